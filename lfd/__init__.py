@@ -1,0 +1,1 @@
+"""Learning from demonstration for the dual-arm assembly cell, and the ``lfd`` command."""

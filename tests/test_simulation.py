@@ -1,0 +1,114 @@
+"""The simulated cell doing real work: a scripted pick-and-place through IK and suction."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+
+from workcell import (
+    ArmKinematics,
+    Executor,
+    FasteningError,
+    JointPlan,
+    PickPlace,
+    grasp_pose,
+    pick_and_place_plan,
+)
+
+pytestmark = pytest.mark.slow
+
+
+def black_part_task(station, context, grasp_offset=(0.0, 0.0, 0.0)):
+    """The right arm's move of the black part to its goal against the base part."""
+    assembly = station.assembly
+    height = assembly.parts["black_part"].height
+    X_WP = station.part_pose(context, "black_part")
+    X_goal = assembly.goal_pose("black_part", station.part_pose(context, assembly.base))
+    X_grasp = grasp_pose(X_WP, height)
+    X_grasp = RigidTransform(X_grasp.rotation(), X_grasp.translation() + grasp_offset)
+    X_release = grasp_pose(RigidTransform(X_goal.rotation(), X_goal.translation() + [0, 0, 0.001]), height)
+    X_release = RigidTransform(X_release.rotation(), X_release.translation() + grasp_offset)
+    return PickPlace("right", X_grasp, X_release), X_WP, X_goal
+
+
+@pytest.fixture(scope="module")
+def right_kinematics(default_scenario):
+    return ArmKinematics(default_scenario.models, "right")
+
+
+def test_pick_and_place_puts_the_black_part_at_its_goal(default_station, right_kinematics):
+    context = default_station.create_context()
+    task, X_W_start, X_goal = black_part_task(default_station, context)
+    plan = pick_and_place_plan(right_kinematics, task)
+    executor = Executor(default_station.scenario, plan)
+    result = executor.run()
+
+    (part, t_on, t_off), = result.attach_intervals("right")
+    assert part == "black_part"
+    on, off = (e.time for e in plan.suction)
+    assert abs(t_on - on) < 0.02 and abs(t_off - off) < 0.02
+    assert result.attach_intervals("left") == []
+
+    error = result.placement["black_part"]
+    assert error.position_m < 0.003
+    assert error.angle_deg < 2.0
+    X_final = result.final_part_poses["black_part"]
+    assert np.linalg.norm(X_final.translation() - X_goal.translation()) < 0.003
+    # The other parts were not disturbed.
+    for name in ("top_part", "left_side_part", "right_side_part", "base_part"):
+        start = default_station.part_pose(default_station.create_context(), name)
+        moved = np.linalg.norm(result.final_part_poses[name].translation() - start.translation())
+        assert moved < 0.001, name
+
+    # The human fastens it; from then on it moves with the base.
+    measured = executor.fasten("black_part")
+    assert measured.position_m == pytest.approx(error.position_m, abs=1e-4)
+    executor.advance_to(executor.time + 0.5)
+    assert executor.placement_error("black_part").position_m < 0.0005
+
+
+def test_with_suction_off_the_part_stays_put(default_station, right_kinematics):
+    context = default_station.create_context()
+    task, X_W_start, _ = black_part_task(default_station, context)
+    plan = pick_and_place_plan(right_kinematics, task)
+    plan = JointPlan(trajectories=plan.trajectories, suction=[])
+    result = Executor(default_station.scenario, plan).run()
+    assert result.attach_intervals("right") == []
+    moved = result.final_part_poses["black_part"].translation() - X_W_start.translation()
+    assert np.linalg.norm(moved) < 0.001
+
+
+def test_a_cup_two_centimetres_above_attaches_nothing(default_station, right_kinematics):
+    context = default_station.create_context()
+    task, X_W_start, _ = black_part_task(default_station, context, grasp_offset=(0, 0, 0.02))
+    plan = pick_and_place_plan(right_kinematics, task)
+    assert len(plan.suction) == 2  # suction is switched On above the part
+    result = Executor(default_station.scenario, plan).run()
+    assert result.attach_intervals("right") == []
+    moved = result.final_part_poses["black_part"].translation() - X_W_start.translation()
+    assert np.linalg.norm(moved) < 0.001
+
+
+def test_a_heavy_part_held_off_centre_swings(default_station, right_kinematics):
+    """The 1 kg black part held 3 cm off its centre hangs tilted, yet stays held."""
+    context = default_station.create_context()
+    task, _, _ = black_part_task(default_station, context, grasp_offset=(0.03, 0, 0))
+    plan = pick_and_place_plan(right_kinematics, task)
+    executor = Executor(default_station.scenario, plan)
+    on, off = (e.time for e in plan.suction)
+    executor.advance_to((on + off) / 2)  # carrying
+    X_WP = executor.station.part_pose(executor.context, "black_part")
+    X_WT = executor.station.tcp_pose(executor.context, "right")
+    tilt = np.degrees(np.arccos(np.clip(X_WP.rotation().col(2) @ -X_WT.rotation().col(2), -1, 1)))
+    assert 0.3 < tilt < 5.0
+    assert X_WP.translation()[2] > default_station.table_top_z + 0.05  # lifted
+    result = executor.run()
+    (part, _, _), = result.attach_intervals("right")
+    assert part == "black_part"
+
+
+def test_fastening_refuses_a_part_far_from_its_goal(default_station):
+    plan = JointPlan(trajectories={}, suction=[])
+    executor = Executor(default_station.scenario, plan)
+    executor.advance_to(0.1)
+    with pytest.raises(FasteningError, match="black_part: cannot be fastened, it lies"):
+        executor.fasten("black_part")

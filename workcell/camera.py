@@ -1,0 +1,106 @@
+"""The Kinect-like RGB-D camera: Drake's RgbdSensor (VTK renderer) plus a depth-noise model.
+
+Noise model (Kinect for Xbox One, time of flight): Gaussian depth noise with standard
+deviation ``sigma(z) = noise_at_1m * z**2`` (1.5 mm at 1 m, 6 mm at 2 m), and unreliable
+edge pixels: where the depth jumps by more than ``edge_jump`` between neighbours, a pixel
+is either dropped (reported 0, as the sensor does) or becomes a "flying pixel" somewhere
+between the two surfaces. Out of range follows Drake: 0 too near, +inf too far. The noise
+of each frame is drawn from a generator seeded by the scenario seed and the frame time,
+so a simulation replays bit for bit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (
+    ClippingRange,
+    ColorRenderCamera,
+    DepthRange,
+    DepthRenderCamera,
+    RenderCameraCore,
+)
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import CameraInfo, ImageDepth32F
+
+__all__ = ["DepthNoiseParams", "DepthNoise", "make_cameras", "RENDERER_NAME"]
+
+RENDERER_NAME = "vtk"
+
+
+@dataclass(frozen=True)
+class DepthNoiseParams:
+    noise_at_1m: float = 0.0015  # m; sigma grows with depth squared
+    edge_jump: float = 0.02  # m; a depth step this large marks both sides unreliable
+    edge_dropout: float = 0.5  # probability that an edge pixel reads 0 (else it flies)
+
+
+def make_cameras(camera_config):
+    """Colour and depth render cameras of the scenario's camera settings."""
+    info = CameraInfo(
+        width=camera_config.width,
+        height=camera_config.height,
+        focal_x=camera_config.focal_px,
+        focal_y=camera_config.focal_px,
+        # Drake puts the centre of pixel (u, v) at (u + 0.5, v + 0.5).
+        center_x=camera_config.width / 2,
+        center_y=camera_config.height / 2,
+    )
+    core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(0.05, 10.0), _identity())
+    color = ColorRenderCamera(core, show_window=False)
+    depth = DepthRenderCamera(core, DepthRange(camera_config.near_m, camera_config.far_m))
+    return color, depth
+
+
+def _identity():
+    from pydrake.math import RigidTransform
+
+    return RigidTransform()
+
+
+def add_depth_noise(depth: np.ndarray, rng: np.random.Generator,
+                    params: DepthNoiseParams = DepthNoiseParams()) -> np.ndarray:
+    """Kinect-like noise on a depth image, array shape (height, width), metres."""
+    out = depth.astype(np.float32, copy=True)
+    valid = np.isfinite(out) & (out > 0)
+    z = np.where(valid, out, 0.0)
+    out[valid] += (rng.standard_normal(np.count_nonzero(valid)) * params.noise_at_1m
+                   * z[valid] ** 2).astype(np.float32)
+    # A pixel whose 4-neighbourhood spans a depth step is unreliable.
+    finite = np.pad(np.where(valid, depth, np.nan), 1, constant_values=np.nan)
+    around = np.stack([finite[1:-1, 1:-1], finite[:-2, 1:-1], finite[2:, 1:-1],
+                       finite[1:-1, :-2], finite[1:-1, 2:]])
+    hi, lo = np.fmax.reduce(around), np.fmin.reduce(around)
+    edge = valid & (hi - lo > params.edge_jump)
+    n_edge = int(np.count_nonzero(edge))
+    if n_edge:
+        drop = rng.random(n_edge) < params.edge_dropout
+        fly = lo[edge] + rng.random(n_edge) * (hi[edge] - lo[edge])
+        out[edge] = np.where(drop, 0.0, fly).astype(np.float32)
+    return out
+
+
+class DepthNoise(LeafSystem):
+    """Adds :func:`add_depth_noise` to a depth image; seeded by ``seed`` and frame time."""
+
+    def __init__(self, width: int, height: int, seed: int,
+                 params: DepthNoiseParams = DepthNoiseParams()):
+        super().__init__()
+        self._seed = seed
+        self._params = params
+        template = AbstractValue.Make(ImageDepth32F(width, height))
+        self._input = self.DeclareAbstractInputPort("depth_image", template)
+        self.DeclareAbstractOutputPort(
+            "depth_image", lambda: AbstractValue.Make(ImageDepth32F(width, height)), self._calc
+        )
+
+    def _calc(self, context, output):
+        image = self._input.Eval(context)
+        depth = np.array(image.data, copy=False)[:, :, 0]
+        frame = int(round(context.get_time() * 1e6))
+        rng = np.random.default_rng([self._seed, frame])
+        noisy = add_depth_noise(depth, rng, self._params)
+        result = output.get_mutable_value()
+        np.array(result.mutable_data, copy=False)[:, :, 0] = noisy

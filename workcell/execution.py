@@ -1,0 +1,242 @@
+"""Run joint trajectories and a suction schedule through the simulated cell.
+
+:class:`Executor` wraps the station in a diagram that plays a :class:`JointPlan` (one
+joint trajectory per arm, a list of suction On/Off events), logs the arms and the suction
+at the UR10 controller's 125 Hz, and lets the caller pause between subtasks for the
+human's fastening step (:meth:`Executor.fasten`). An arm without a trajectory holds its
+rest configuration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from workcell.assembly import ARMS
+from workcell.scenario import Scenario
+from workcell.station import REST_CONFIGURATION, Station, build_station
+
+__all__ = [
+    "SuctionEvent",
+    "JointPlan",
+    "Executor",
+    "ExecutionResult",
+    "FasteningError",
+    "PlacementError",
+    "placement_error",
+    "LOG_RATE_HZ",
+]
+
+LOG_RATE_HZ = 125.0
+# The human can fasten a part only when it lies this close to its goal on the base.
+FASTEN_POSITION_TOLERANCE = 0.005  # m
+FASTEN_ANGLE_TOLERANCE = np.radians(3.0)
+
+
+@dataclass(frozen=True)
+class SuctionEvent:
+    time: float  # s
+    arm: str  # "left" or "right"
+    on: bool
+
+
+@dataclass
+class JointPlan:
+    """What the arms do: ``trajectories[arm]`` is q(t), 6 rows; suction events in time."""
+
+    trajectories: dict
+    suction: list = field(default_factory=list)
+
+    @property
+    def end_time(self) -> float:
+        ends = [t.end_time() for t in self.trajectories.values()]
+        ends += [e.time for e in self.suction]
+        return max(ends, default=0.0)
+
+
+@dataclass(frozen=True)
+class PlacementError:
+    """A part's pose relative to the base part against its goal."""
+
+    part: str
+    position_m: float
+    angle_rad: float
+
+    @property
+    def angle_deg(self) -> float:
+        return float(np.degrees(self.angle_rad))
+
+
+class FasteningError(RuntimeError):
+    """The human cannot fasten a part that lies too far from its goal on the base."""
+
+
+@dataclass
+class ExecutionResult:
+    """What the simulator did.
+
+    Attributes
+    ----------
+    times : array, shape (n,)
+        Log times at 125 Hz.
+    q : dict of arm -> array, shape (n, 6)
+    held : array, shape (n, 2)
+        Part index held by the left and right cup (-1 none); names in ``part_names``.
+    final_part_poses : dict of part -> RigidTransform
+    placement : dict of part -> PlacementError, for every part that has a goal
+    fastened : list of str
+    """
+
+    times: np.ndarray
+    q: dict
+    held: np.ndarray
+    part_names: list
+    final_part_poses: dict
+    placement: dict
+    fastened: list
+
+    def attach_intervals(self, arm: str) -> list:
+        """(part, t_attach, t_release) for each part the arm's cup held."""
+        column = self.held[:, ARMS.index(arm)].astype(int)
+        intervals, start = [], None
+        for i, k in enumerate(column):
+            if start is None and k >= 0:
+                start = i
+            elif start is not None and k != column[start]:
+                intervals.append((self.part_names[column[start]], self.times[start], self.times[i]))
+                start = i if k >= 0 else None
+        if start is not None:
+            intervals.append((self.part_names[column[start]], self.times[start], self.times[-1]))
+        return intervals
+
+
+def placement_error(station: Station, context, part: str) -> PlacementError:
+    """How far ``part`` lies from its goal pose relative to the base part."""
+    assembly = station.assembly
+    X_WBase = station.part_pose(context, assembly.base)
+    X_WP = station.part_pose(context, part)
+    X_err = assembly.goal[part].inverse() @ X_WBase.inverse() @ X_WP
+    return PlacementError(
+        part=part,
+        position_m=float(np.linalg.norm(X_err.translation())),
+        angle_rad=float(X_err.rotation().ToAngleAxis().angle()),
+    )
+
+
+def _suction_trajectory(events: list) -> PiecewisePolynomial:
+    """Piecewise-constant (left, right) commands from On/Off events."""
+    state = np.zeros(2)
+    times, values = [0.0], [state.copy()]
+    for event in sorted(events, key=lambda e: e.time):
+        if event.arm not in ARMS:
+            raise ValueError(f"suction event at t={event.time:g}: unknown arm {event.arm!r}")
+        state[ARMS.index(event.arm)] = 1.0 if event.on else 0.0
+        if event.time <= times[-1]:
+            values[-1] = state.copy()
+        else:
+            times.append(event.time)
+            values.append(state.copy())
+    # A zero-order hold drops its last sample: hold the final state for one more second.
+    times.append(times[-1] + 1.0)
+    values.append(state.copy())
+    return PiecewisePolynomial.ZeroOrderHold(times, np.array(values).T)
+
+
+class Executor:
+    """Plays a :class:`JointPlan` in a freshly built cell of ``scenario``, pausing where asked.
+
+    The cell (``self.station``) belongs to this executor: its diagram is a part of the
+    executor's diagram, and ``self.context`` is the root context of both.
+    """
+
+    def __init__(self, scenario: Scenario, plan: JointPlan, meshcat=None):
+        station = build_station(scenario, meshcat=meshcat)
+        self.station = station
+        self.plan = plan
+        builder = DiagramBuilder()
+        workcell = builder.AddSystem(station.diagram)
+        for arm in ARMS:
+            trajectory = plan.trajectories.get(arm)
+            if trajectory is None:
+                trajectory = PiecewisePolynomial(REST_CONFIGURATION[arm])
+            if trajectory.rows() != 6:
+                raise ValueError(f"{arm} arm trajectory: expected 6 rows (joints), got {trajectory.rows()}")
+            source = builder.AddSystem(TrajectorySource(trajectory, output_derivative_order=1))
+            source.set_name(f"{arm}_trajectory")
+            builder.Connect(source.get_output_port(), workcell.GetInputPort(f"{arm}.desired_state"))
+        suction = builder.AddSystem(TrajectorySource(_suction_trajectory(plan.suction)))
+        suction.set_name("suction_schedule")
+        builder.Connect(suction.get_output_port(), workcell.GetInputPort("suction"))
+        self._state_log = LogVectorOutput(workcell.GetOutputPort("plant_state"), builder, 1 / LOG_RATE_HZ)
+        self._held_log = LogVectorOutput(workcell.GetOutputPort("held"), builder, 1 / LOG_RATE_HZ)
+        self.diagram = builder.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        plant_context = station.plant.GetMyMutableContextFromRoot(self.context)
+        for constraint_id in station.fastening.values():
+            station.plant.SetConstraintActiveStatus(plant_context, constraint_id, False)
+        for arm in ARMS:
+            trajectory = plan.trajectories.get(arm)
+            q0 = REST_CONFIGURATION[arm] if trajectory is None else trajectory.value(trajectory.start_time()).ravel()
+            station.plant.SetPositions(plant_context, station.arms[arm].arm, q0)
+        self.simulator = Simulator(self.diagram, self.context)
+        self.simulator.Initialize()
+        self.fastened: list[str] = []
+
+    @property
+    def time(self) -> float:
+        return self.context.get_time()
+
+    def advance_to(self, t: float) -> None:
+        self.simulator.AdvanceTo(t)
+
+    def run(self, settle: float = 0.5) -> "ExecutionResult":
+        """Play the whole plan and let the parts settle for ``settle`` seconds."""
+        self.advance_to(self.plan.end_time + settle)
+        return self.result()
+
+    def placement_error(self, part: str) -> PlacementError:
+        return placement_error(self.station, self.context, part)
+
+    def fasten(self, part: str) -> PlacementError:
+        """The human screws ``part`` to the base part: a weld at the goal pose from now on.
+
+        Returns the placement error measured before fastening.
+
+        Raises
+        ------
+        FasteningError
+            When the part lies too far from its goal for the screws to go in.
+        """
+        if part not in self.station.fastening:
+            raise FasteningError(f"{part}: has no goal on the base part in this scene")
+        error = self.placement_error(part)
+        if error.position_m > FASTEN_POSITION_TOLERANCE or error.angle_rad > FASTEN_ANGLE_TOLERANCE:
+            raise FasteningError(
+                f"{part}: cannot be fastened, it lies {1000 * error.position_m:.1f} mm and "
+                f"{error.angle_deg:.1f} deg from its goal on the base (the screws need "
+                f"{1000 * FASTEN_POSITION_TOLERANCE:g} mm and {np.degrees(FASTEN_ANGLE_TOLERANCE):g} deg)"
+            )
+        plant_context = self.station.plant.GetMyMutableContextFromRoot(self.context)
+        self.station.plant.SetConstraintActiveStatus(plant_context, self.station.fastening[part], True)
+        self.fastened.append(part)
+        return error
+
+    def result(self) -> ExecutionResult:
+        station = self.station
+        log = self._state_log.FindLog(self.context)
+        held = self._held_log.FindLog(self.context)
+        q = {arm: log.data()[h.position_indices, :].T for arm, h in station.arms.items()}
+        return ExecutionResult(
+            times=log.sample_times().copy(),
+            q=q,
+            held=held.data().T.copy(),
+            part_names=list(station.part_names),
+            final_part_poses={p: station.part_pose(self.context, p) for p in station.part_bodies},
+            placement={p: self.placement_error(p) for p in station.fastening},
+            fastened=list(self.fastened),
+        )

@@ -1,0 +1,99 @@
+"""Kinematics of one arm with its gripper: forward kinematics and Drake IK for TCP poses.
+
+Each :class:`ArmKinematics` holds a small plant with just that arm and gripper, welded
+where the torso mounts it, so IK does not carry the rest of the cell. The TCP is the
+centre of the cup face, its z axis out of the cup; "cup down" means TCP z along world -z.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.solvers import Solve
+
+import models
+from models import resolve
+from workcell import arm_poses
+
+__all__ = ["ArmKinematics", "IKError", "cup_down"]
+
+
+class IKError(RuntimeError):
+    """No joint configuration reaches the asked TCP pose within the tolerances."""
+
+
+def cup_down(xyz, yaw: float = 0.0) -> RigidTransform:
+    """TCP pose at ``xyz`` with the cup pointing straight down, turned by ``yaw`` (rad)."""
+    R = RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeXRotation(np.pi)
+    return RigidTransform(R, np.asarray(xyz, dtype=float))
+
+
+class ArmKinematics:
+    """Forward and inverse kinematics of the ``arm`` ("left" or "right") of a scenario."""
+
+    def __init__(self, model_files, arm: str):
+        self.arm_name = arm
+        plant = MultibodyPlant(0.0)
+        parser = Parser(plant)
+        models.add_package(parser)
+        (torso,) = parser.AddModels(str(resolve(model_files.torso)))
+        (robot,) = parser.AddModels(str(resolve(model_files.arm)))
+        (gripper,) = parser.AddModels(str(resolve(model_files.gripper)))
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("torso", torso))
+        plant.WeldFrames(plant.GetFrameByName(f"{arm}_arm_mount", torso),
+                         plant.GetFrameByName("base_link", robot))
+        plant.WeldFrames(plant.GetFrameByName("tool0", robot),
+                         plant.GetFrameByName("gripper_body", gripper))
+        plant.Finalize()
+        self.plant = plant
+        self.context = plant.CreateDefaultContext()
+        self.tcp = plant.GetFrameByName("tcp", gripper)
+        self.tool0 = plant.GetFrameByName("tool0", robot)
+        self.base = plant.GetFrameByName("base_link", robot)
+        self.lower = plant.GetPositionLowerLimits()
+        self.upper = plant.GetPositionUpperLimits()
+
+    def tcp_pose(self, q) -> RigidTransform:
+        """World pose of the TCP at joint positions ``q``, shape (6,)."""
+        self.plant.SetPositions(self.context, np.asarray(q, dtype=float))
+        return self.tcp.CalcPoseInWorld(self.context)
+
+    def solve(self, X_WT: RigidTransform, q_seed, position_tolerance: float = 1e-4,
+              angle_tolerance: float = 1e-3) -> np.ndarray:
+        """Joint positions, shape (6,), that put the TCP at ``X_WT``, nearest ``q_seed``.
+
+        The solver starts from ``q_seed``, then from the arm's working configuration
+        (elbow up, cup down) pulled towards ``q_seed``.
+
+        Raises
+        ------
+        IKError
+            When the pose is out of reach within the tolerances (m, rad).
+        """
+        q_seed = np.asarray(q_seed, dtype=float)
+        for start in (q_seed, arm_poses.WORK[self.arm_name]):
+            q = self._solve_from(X_WT, q_seed, start, position_tolerance, angle_tolerance)
+            if q is not None:
+                return q
+        p = X_WT.translation()
+        raise IKError(
+            f"{self.arm_name} arm: no configuration puts the TCP at "
+            f"{np.round(p, 4).tolist()} (within {position_tolerance * 1000:g} mm, "
+            f"{np.degrees(angle_tolerance):g} deg); the pose is out of the arm's reach"
+        )
+
+    def _solve_from(self, X_WT, q_seed, q_start, position_tolerance, angle_tolerance):
+        ik = InverseKinematics(self.plant, self.plant.CreateDefaultContext())
+        p = X_WT.translation()
+        ik.AddPositionConstraint(self.tcp, np.zeros(3), self.plant.world_frame(),
+                                 p - position_tolerance, p + position_tolerance)
+        ik.AddOrientationConstraint(self.tcp, RotationMatrix(), self.plant.world_frame(),
+                                    X_WT.rotation(), angle_tolerance)
+        q = ik.q()
+        ik.prog().AddQuadraticErrorCost(np.eye(6), q_seed, q)
+        ik.prog().SetInitialGuess(q, q_start)
+        result = Solve(ik.prog())
+        return result.GetSolution(q) if result.is_success() else None

@@ -1,0 +1,43 @@
+"""Pictures of the cell: a self-contained meshcat page and PNG renderings."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_html", "write_png", "render_overview"]
+
+
+def write_html(meshcat, path: str | Path) -> Path:
+    """Write meshcat's current scene (and recorded animation) as one offline HTML page."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(meshcat.StaticHtml())
+    return path
+
+
+def render_overview(station, context) -> tuple[np.ndarray, np.ndarray]:
+    """RGB images, each array shape (h, w, 3): the overview camera and the head camera."""
+    overview = station.diagram.GetOutputPort("overview_image").Eval(context)
+    head = station.diagram.GetOutputPort("color_image").Eval(context)
+    return np.array(overview.data)[:, :, :3].copy(), np.array(head.data)[:, :, :3].copy()
+
+
+def write_png(images: list, titles: list, path: str | Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(1, len(images), figsize=(6 * len(images), 4.5))
+    for ax, image, title in zip(np.atleast_1d(axes), images, titles):
+        ax.imshow(image)
+        ax.set_title(title)
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

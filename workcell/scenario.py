@@ -1,0 +1,314 @@
+"""Scenario files: which models, where the parts and obstacles are, camera, seed.
+
+A scenario is YAML; every key is optional but ``parts``. Units are metres and degrees,
+and the key names say so. The default scenario, ``models/scenarios/default.yaml``, is the
+scene of the demonstrations and documents every key. :func:`load_scenario` refuses a file
+with a message that names the field and the problem: an unknown key or part, a negative
+size, a part or obstacle that intersects the table or another object, a pose off the
+table.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from models import MODELS_DIR, resolve
+from workcell._checks import (
+    ScenarioError,
+    boolean,
+    check_keys,
+    integer,
+    number,
+    vector,
+)
+from workcell.assembly import DEFAULT_ASSEMBLY, Assembly, load_assembly
+
+__all__ = [
+    "DEFAULT_SCENARIO",
+    "CameraConfig",
+    "ModelFiles",
+    "ObjectPose",
+    "Obstacle",
+    "Scenario",
+    "ScenarioError",
+    "TableTop",
+    "load_scenario",
+    "parse_scenario",
+    "read_table_top",
+]
+
+DEFAULT_SCENARIO = MODELS_DIR / "scenarios" / "default.yaml"
+# Objects may touch the table and each other; overlaps deeper than this are refused.
+_CONTACT_TOLERANCE = 1e-4
+
+
+@dataclass(frozen=True)
+class ModelFiles:
+    arm: str = "package://lfd_models/ur10/ur10.urdf"
+    gripper: str = "package://lfd_models/suction_gripper/suction_gripper.sdf"
+    torso: str = "package://lfd_models/workcell/torso.sdf"
+    table: str = "package://lfd_models/workcell/table.sdf"
+    assembly: str = DEFAULT_ASSEMBLY
+
+
+@dataclass(frozen=True)
+class ObjectPose:
+    """A box's place: centre ``xy`` on the table (m), ``yaw_deg`` about world z, and the
+    height ``z`` of its centre (m; ``None``: resting on the table)."""
+
+    xy: tuple
+    yaw_deg: float = 0.0
+    z: float | None = None
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A box that is no part of the assembly (a tool dropped on the table)."""
+
+    name: str
+    pose: ObjectPose
+    size: tuple  # (length x, width y, height z), metres
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """The Kinect-like RGB-D camera on the robot's head (512 x 424, fx = fy = 365 px)."""
+
+    enabled: bool = True
+    width: int = 512
+    height: int = 424
+    focal_px: float = 365.0
+    near_m: float = 0.5
+    far_m: float = 4.5
+    noise: bool = True
+
+    @property
+    def fov_y_rad(self) -> float:
+        return 2.0 * math.atan(0.5 * self.height / self.focal_px)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    parts: dict  # part name -> ObjectPose
+    obstacles: tuple = ()
+    models: ModelFiles = field(default_factory=ModelFiles)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    time_step: float = 2e-3
+    seed: int = 0
+    source: str = "<memory>"
+
+    @property
+    def assembly(self) -> Assembly:
+        return load_assembly(self.models.assembly)
+
+    def with_seed(self, seed: int) -> "Scenario":
+        return replace(self, seed=seed)
+
+
+@dataclass(frozen=True)
+class TableTop:
+    """The table's top surface: centre, extent and height in the world frame."""
+
+    center_xy: np.ndarray  # shape (2,)
+    size_xy: np.ndarray  # shape (2,)
+    top_z: float
+
+    def contains(self, corners_xy: np.ndarray) -> bool:
+        lo = self.center_xy - self.size_xy / 2 - _CONTACT_TOLERANCE
+        hi = self.center_xy + self.size_xy / 2 + _CONTACT_TOLERANCE
+        return bool(np.all((corners_xy >= lo) & (corners_xy <= hi)))
+
+
+@lru_cache(maxsize=8)
+def read_table_top(table_url: str) -> TableTop:
+    """The top surface of the table model: its collision box ``top_collision``."""
+    from pydrake.geometry import Box, QueryObject, Role, SceneGraph  # noqa: F401
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    import models
+
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    parser = Parser(plant)
+    models.add_package(parser)
+    (instance,) = parser.AddModels(str(resolve(table_url)))
+    body = plant.GetBodyByName("table", instance)
+    plant.WeldFrames(plant.world_frame(), body.body_frame())
+    plant.Finalize()
+    inspector = scene_graph.model_inspector()
+    for geometry_id in plant.GetCollisionGeometriesForBody(body):
+        if inspector.GetName(geometry_id).endswith("top_collision"):
+            shape = inspector.GetShape(geometry_id)
+            X_BG = inspector.GetPoseInFrame(geometry_id)
+            size = np.array([shape.width(), shape.depth(), shape.height()])
+            center = X_BG.translation()
+            return TableTop(center_xy=center[:2], size_xy=size[:2], top_z=center[2] + size[2] / 2)
+    raise ScenarioError(f"{table_url}: the table model has no collision box 'top_collision'")
+
+
+def _footprint(xy, yaw_deg, size) -> np.ndarray:
+    """Corners of a box's footprint, array shape (4, 2)."""
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    half = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * np.asarray(size[:2]) / 2
+    return np.asarray(xy) + half @ np.array([[c, s], [-s, c]])
+
+
+def _rectangles_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test for two convex quadrilaterals, each shape (4, 2)."""
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        for nx, ny in np.stack([-edges[:, 1], edges[:, 0]], axis=1):
+            axis = np.array([nx, ny]) / math.hypot(nx, ny)
+            pa, pb = a @ axis, b @ axis
+            if pa.max() <= pb.min() + _CONTACT_TOLERANCE or pb.max() <= pa.min() + _CONTACT_TOLERANCE:
+                return False
+    return True
+
+
+def _pose(where: str, data) -> ObjectPose:
+    check_keys(where, data, {"xy"}, {"yaw_deg", "z"})
+    xy = vector(f"{where}.xy", data["xy"], 2)
+    yaw = number(f"{where}.yaw_deg", data.get("yaw_deg", 0.0))
+    if abs(yaw) > 360.0:
+        raise ScenarioError(f"{where}.yaw_deg: {yaw:g} is outside [-360, 360]; yaw is in degrees")
+    z = data.get("z")
+    return ObjectPose(xy=xy, yaw_deg=yaw, z=None if z is None else number(f"{where}.z", z))
+
+
+def _camera(where: str, data) -> CameraConfig:
+    keys = {"enabled", "width", "height", "focal_px", "near_m", "far_m", "noise"}
+    check_keys(where, data, set(), keys)
+    default = CameraConfig()
+    camera = CameraConfig(
+        enabled=boolean(f"{where}.enabled", data.get("enabled", default.enabled)),
+        width=integer(f"{where}.width", data.get("width", default.width), minimum=16),
+        height=integer(f"{where}.height", data.get("height", default.height), minimum=16),
+        focal_px=number(f"{where}.focal_px", data.get("focal_px", default.focal_px), positive=True),
+        near_m=number(f"{where}.near_m", data.get("near_m", default.near_m), positive=True),
+        far_m=number(f"{where}.far_m", data.get("far_m", default.far_m), positive=True),
+        noise=boolean(f"{where}.noise", data.get("noise", default.noise)),
+    )
+    if camera.near_m >= camera.far_m:
+        raise ScenarioError(f"{where}: near_m ({camera.near_m:g}) must be below far_m ({camera.far_m:g})")
+    return camera
+
+
+def _models(where: str, data) -> ModelFiles:
+    keys = set(ModelFiles.__dataclass_fields__)
+    check_keys(where, data, set(), keys)
+    files = ModelFiles(**{k: str(v) for k, v in data.items()})
+    for key in keys:
+        url = getattr(files, key)
+        try:
+            path = resolve(url)
+        except ValueError as err:
+            raise ScenarioError(f"{where}.{key}: {err}") from err
+        if not path.is_file():
+            raise ScenarioError(f"{where}.{key}: no such file: {path}")
+    return files
+
+
+def parse_scenario(data, source: str = "<memory>") -> Scenario:
+    """Check a scenario given as plain data (what YAML loads) and build it."""
+    where = source
+    keys = {"models", "parts", "obstacles", "camera", "time_step", "seed"}
+    check_keys(where, data, {"parts"}, keys - {"parts"})
+    models_files = _models(f"{where}: models", data.get("models") or {})
+    assembly = load_assembly(models_files.assembly)
+
+    parts_data = data["parts"]
+    if not isinstance(parts_data, dict) or not parts_data:
+        raise ScenarioError(f"{where}: parts: expected a mapping of part name to pose")
+    parts = {}
+    for name, pose in parts_data.items():
+        if name not in assembly.parts:
+            raise ScenarioError(
+                f"{where}: parts.{name}: unknown part; the assembly has "
+                + ", ".join(assembly.parts)
+            )
+        parts[name] = _pose(f"{where}: parts.{name}", pose)
+
+    obstacles = []
+    for i, item in enumerate(data.get("obstacles") or []):
+        at = f"{where}: obstacles[{i}]"
+        check_keys(at, item, {"name", "xy", "size"}, {"yaw_deg", "z"})
+        size = vector(f"{at}.size", item["size"], 3)
+        if min(size) <= 0:
+            raise ScenarioError(f"{at}.size: every size must be positive (metres), got {list(size)}")
+        name = str(item["name"])
+        if name in assembly.parts or name in [o.name for o in obstacles]:
+            raise ScenarioError(f"{at}.name: {name!r} is already used by a part or obstacle")
+        pose = _pose(at, {k: v for k, v in item.items() if k in ("xy", "yaw_deg", "z")})
+        obstacles.append(Obstacle(name=name, pose=pose, size=size))
+
+    time_step = number(f"{where}: time_step", data.get("time_step", 2e-3), positive=True)
+    if time_step > 0.01:
+        raise ScenarioError(f"{where}: time_step: {time_step:g} s is too coarse; use at most 0.01")
+    scenario = Scenario(
+        parts=parts,
+        obstacles=tuple(obstacles),
+        models=models_files,
+        camera=_camera(f"{where}: camera", data.get("camera") or {}),
+        time_step=time_step,
+        seed=integer(f"{where}: seed", data.get("seed", 0), minimum=0),
+        source=source,
+    )
+    check_placement(scenario, assembly)
+    return scenario
+
+
+def check_placement(scenario: Scenario, assembly: Assembly) -> None:
+    """Refuse objects off the table, sunk into it, or intersecting each other."""
+    table = read_table_top(scenario.models.table)
+    boxes = []  # (field, footprint, z range)
+    for name, pose in scenario.parts.items():
+        boxes.append((f"parts.{name}", pose, assembly.parts[name].size))
+    for i, obstacle in enumerate(scenario.obstacles):
+        boxes.append((f"obstacles[{i}] ({obstacle.name})", obstacle.pose, obstacle.size))
+    placed = []
+    for label, pose, size in boxes:
+        at = f"{scenario.source}: {label}"
+        corners = _footprint(pose.xy, pose.yaw_deg, size)
+        if not table.contains(corners):
+            lo = table.center_xy - table.size_xy / 2
+            hi = table.center_xy + table.size_xy / 2
+            hint = " (positions are in metres)" if max(map(abs, pose.xy)) > 10 else ""
+            raise ScenarioError(
+                f"{at}: pose xy={list(pose.xy)} puts the object outside the table, which spans "
+                f"x in [{lo[0]:.2f}, {hi[0]:.2f}] and y in [{lo[1]:.2f}, {hi[1]:.2f}]{hint}"
+            )
+        z = table.top_z + size[2] / 2 if pose.z is None else pose.z
+        bottom = z - size[2] / 2
+        if bottom < table.top_z - _CONTACT_TOLERANCE:
+            raise ScenarioError(
+                f"{at}.z: the object intersects the table: its bottom is "
+                f"{1000 * (table.top_z - bottom):.1f} mm below the table top (z = {table.top_z:.3f} m); "
+                f"omit z to rest it on the table"
+            )
+        for other_label, other_corners, other_z in placed:
+            z_overlap = min(z + size[2] / 2, other_z[1]) - max(bottom, other_z[0])
+            if z_overlap > _CONTACT_TOLERANCE and _rectangles_overlap(corners, other_corners):
+                raise ScenarioError(f"{at}: intersects {other_label}; move one of them apart")
+        placed.append((label, corners, (bottom, z + size[2] / 2)))
+
+
+def load_scenario(path: str | Path | None = None) -> Scenario:
+    """Read and check a scenario file (``None``: the default scenario)."""
+    path = Path(DEFAULT_SCENARIO if path is None else path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ScenarioError(f"{path}: cannot read the scenario: {err.strerror}") from err
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ScenarioError(f"{path}: not valid YAML: {err}") from err
+    return parse_scenario(data, source=str(path))

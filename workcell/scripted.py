@@ -1,0 +1,109 @@
+"""Scripted pick-and-place motions: TCP waypoints through Drake IK to a joint trajectory.
+
+This is the cell's own "teach pendant": a fixed approach-grasp-carry-release-retreat
+motion for one arm, used to exercise the simulator and as the backbone of the simulated
+teachers. Learned and adapted paths are turned into trajectories elsewhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.trajectories import PiecewisePolynomial
+
+from workcell.execution import JointPlan, SuctionEvent
+from workcell.kinematics import ArmKinematics, cup_down
+from workcell.station import REST_CONFIGURATION
+
+__all__ = ["PickPlace", "grasp_pose", "pick_and_place_plan", "joint_trajectory"]
+
+
+@dataclass(frozen=True)
+class PickPlace:
+    """One pick-and-place: TCP poses at the grasp and at the release."""
+
+    arm: str
+    X_W_grasp: RigidTransform
+    X_W_release: RigidTransform
+    approach_height: float = 0.12  # m above grasp/release for approach and retreat
+    press: float = 0.001  # m the cup is pressed past the face to seal
+
+
+def grasp_pose(X_WP: RigidTransform, part_height: float) -> RigidTransform:
+    """TCP pose on the centre of a part's top face, cup down, turned with the part."""
+    yaw = RotationMatrix(X_WP.rotation()).ToRollPitchYaw().yaw_angle()
+    top = X_WP.translation() + [0.0, 0.0, part_height / 2]
+    return cup_down(top, yaw)
+
+
+def joint_trajectory(waypoints: list, durations: list, t0: float = 0.0) -> PiecewisePolynomial:
+    """Cubic segments, at rest at every waypoint; ``waypoints`` each shape (6,)."""
+    times = t0 + np.concatenate([[0.0], np.cumsum(durations)])
+    Q = np.array(waypoints).T
+    return PiecewisePolynomial.CubicHermite(times, Q, np.zeros_like(Q))
+
+
+def _duration(q0, q1, velocity_limits, speed: float, minimum: float = 0.3) -> float:
+    """Time for a rest-to-rest cubic whose peak joint speed is ``speed`` x the limit."""
+    # A rest-to-rest cubic over T has peak speed 1.5 * dq / T.
+    return max(minimum, float(np.max(1.5 * np.abs(q1 - q0) / (speed * velocity_limits))))
+
+
+def pick_and_place_plan(kinematics: ArmKinematics, task: PickPlace, t0: float = 0.0,
+                        q_start=None, speed: float = 0.4, dwell: float = 0.4,
+                        straight_steps: int = 4) -> JointPlan:
+    """Rest, above grasp, grasp (suction On), above, above release, release (Off), above, rest.
+
+    Vertical moves are solved at ``straight_steps`` intermediate poses so that the cup
+    goes straight down and up. ``speed`` is the fraction of the joint velocity limits.
+    """
+    arm = task.arm
+    q_rest = REST_CONFIGURATION[arm] if q_start is None else np.asarray(q_start)
+    v_max = kinematics.plant.GetVelocityUpperLimits()
+    up = np.array([0.0, 0.0, task.approach_height])
+    press = np.array([0.0, 0.0, -task.press])
+
+    def above(X, offset):
+        return RigidTransform(X.rotation(), X.translation() + offset)
+
+    waypoints, durations, suction = [q_rest], [], []
+    t = t0
+
+    def go(X, seed, slow=False):
+        nonlocal t
+        q = kinematics.solve(X, seed)
+        d = _duration(waypoints[-1], q, v_max, speed / 3 if slow else speed, 0.15 if slow else 0.3)
+        waypoints.append(q)
+        durations.append(d)
+        t += d
+        return q
+
+    def straight(X_from, X_to, seed, slow=True):
+        q = seed
+        for s in np.linspace(0, 1, straight_steps + 1)[1:]:
+            p = (1 - s) * X_from.translation() + s * X_to.translation()
+            q = go(RigidTransform(X_to.rotation(), p), q, slow)
+        return q
+
+    def dwell_here():
+        nonlocal t
+        waypoints.append(waypoints[-1])
+        durations.append(dwell)
+        t += dwell
+
+    q = go(above(task.X_W_grasp, up), q_rest)
+    q = straight(above(task.X_W_grasp, up), above(task.X_W_grasp, press), q)
+    suction.append(SuctionEvent(t, arm, True))
+    dwell_here()
+    q = straight(above(task.X_W_grasp, press), above(task.X_W_grasp, up), q)
+    q = go(above(task.X_W_release, up), q)
+    q = straight(above(task.X_W_release, up), task.X_W_release, q)
+    dwell_here()
+    suction.append(SuctionEvent(t, arm, False))
+    dwell_here()
+    q = straight(task.X_W_release, above(task.X_W_release, up), q)
+    waypoints.append(q_rest)
+    durations.append(_duration(q, q_rest, v_max, speed))
+    return JointPlan(trajectories={arm: joint_trajectory(waypoints, durations, t0)}, suction=suction)

@@ -1,0 +1,349 @@
+"""The simulated workcell as one Drake diagram, built from a scenario in one pass.
+
+Contents: a discrete MultibodyPlant (SAP) with the torso, the table, two UR10 arms with
+suction grippers, the assembly parts as free bodies and the obstacles welded to the
+table; a SceneGraph with a VTK renderer; position control of both arms (Drake's implicit
+PD actuators, gains in the UR10 model, plus gravity feed-forward); the suction grippers;
+the head camera with its noise model; optionally meshcat.
+
+Exported ports
+--------------
+inputs: ``left.desired_state``, ``right.desired_state`` (q, v of the arm, shape (12,)),
+``suction`` (left, right; > 0.5 is On).
+outputs: ``plant_state``, ``body_poses``, ``held`` (part index per cup, -1 none),
+``contact_results``, ``color_image``, ``depth_image`` (noisy when the scenario says),
+``depth_image_ideal``, ``query_object``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import (
+    AddContactMaterial,
+    Box,
+    DepthRange,
+    DepthRenderCamera,
+    MakeRenderEngineVtk,
+    Meshcat,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    ProximityProperties,
+    RenderEngineVtkParams,
+    Role,
+    Sphere,
+)
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlantConfig,
+)
+from pydrake.multibody.tree import SpatialInertia, UnitInertia
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.sensors import RgbdSensor
+
+import models
+from models import resolve
+from workcell import arm_poses
+from workcell.assembly import ARMS, Assembly
+from workcell.camera import RENDERER_NAME, DepthNoise, make_cameras
+from workcell.scenario import Scenario, read_table_top
+from workcell.suction import HeldPart, SuctionCup, SuctionGrippers
+
+__all__ = ["Station", "ArmHandles", "build_station", "REST_CONFIGURATION"]
+
+REST_CONFIGURATION = arm_poses.REST
+PART_FRICTION = CoulombFriction(static_friction=0.6, dynamic_friction=0.5)
+POINT_STIFFNESS = 2.0e5  # N/m per contact point: a 1.5 kg part rests 0.06 mm deep
+CORNER_RADIUS = 0.0005  # m
+
+
+@dataclass
+class ArmHandles:
+    name: str
+    arm: object  # ModelInstanceIndex of the UR10
+    gripper: object  # ModelInstanceIndex of the suction gripper
+    base_frame: object  # the UR10's base_link frame
+    tool0: object
+    tcp: object  # frame at the cup face, z out of the cup
+    joints: list
+    position_indices: np.ndarray  # into the plant's q, shape (6,)
+    velocity_indices: np.ndarray  # into the plant's v, shape (6,)
+
+
+@dataclass
+class Station:
+    diagram: object
+    plant: object
+    scene_graph: object
+    scenario: Scenario
+    assembly: Assembly
+    arms: dict  # "left"/"right" -> ArmHandles
+    part_bodies: dict  # part name -> Body
+    obstacle_bodies: dict
+    fastening: dict  # part name -> weld constraint id (part to base part at the goal)
+    suction: SuctionGrippers
+    meshcat: object = None
+    visualizer: object = None  # MeshcatVisualizer, when built with meshcat
+    table_top_z: float = 0.0
+    part_names: list = field(default_factory=list)  # index order of the ``held`` output
+
+    def create_context(self):
+        """A context in the scenario's initial state: arms at rest, nothing fastened."""
+        context = self.diagram.CreateDefaultContext()
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        for constraint_id in self.fastening.values():
+            self.plant.SetConstraintActiveStatus(plant_context, constraint_id, False)
+        for name, handles in self.arms.items():
+            q = REST_CONFIGURATION[name]
+            self.plant.SetPositions(plant_context, handles.arm, q)
+            self.diagram.GetInputPort(f"{name}.desired_state").FixValue(context, np.r_[q, np.zeros(6)])
+        self.diagram.GetInputPort("suction").FixValue(context, np.zeros(2))
+        return context
+
+    def part_pose(self, context, part: str) -> RigidTransform:
+        plant_context = self.plant.GetMyContextFromRoot(context)
+        return self.plant.EvalBodyPoseInWorld(plant_context, self.part_bodies[part])
+
+    def tcp_pose(self, context, arm: str) -> RigidTransform:
+        plant_context = self.plant.GetMyContextFromRoot(context)
+        return self.arms[arm].tcp.CalcPoseInWorld(plant_context)
+
+
+class GravityFeedForward(LeafSystem):
+    """Actuation that cancels gravity on each arm (as the UR controller's payload model)."""
+
+    def __init__(self, plant, arms: dict):
+        super().__init__()
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._state = self.DeclareVectorInputPort("plant_state", plant.num_multibody_states())
+        for name, handles in arms.items():
+            self.DeclareVectorOutputPort(
+                f"{name}.actuation", 6,
+                lambda context, output, idx=handles.velocity_indices: self._calc(context, output, idx),
+            )
+
+    def _calc(self, context, output, velocity_indices):
+        x = self._state.Eval(context)
+        self._plant.SetPositions(self._plant_context, x[: self._plant.num_positions()])
+        tau_g = self._plant.CalcGravityGeneralizedForces(self._plant_context)
+        output.SetFromVector(-tau_g[velocity_indices])
+
+
+def _box_inertia(mass: float, size) -> SpatialInertia:
+    return SpatialInertia(mass, np.zeros(3), UnitInertia.SolidBox(*size))
+
+
+def _add_box(plant, name, size, color, mass=None, instance=None):
+    """A box body with visual (illustration + perception) and collision geometry.
+
+    Point contact on a box alone touches at one point, so a box resting on a face rocks
+    and sinks; tiny spheres in its eight corners give it a stable support polygon. (This
+    is three times faster than compliant hydroelastic boxes, at the same resting height.)
+    """
+    instance = plant.AddModelInstance(name) if instance is None else instance
+    inertia = _box_inertia(mass, size) if mass else SpatialInertia.Zero()
+    body = plant.AddRigidBody(name, instance, inertia)
+    shape = Box(*size)
+    plant.RegisterVisualGeometry(body, RigidTransform(), shape, f"{name}_visual", np.asarray(color))
+    properties = ProximityProperties()
+    AddContactMaterial(dissipation=5.0, point_stiffness=POINT_STIFFNESS, friction=PART_FRICTION,
+                       properties=properties)
+    plant.RegisterCollisionGeometry(body, RigidTransform(), shape, f"{name}_collision", properties)
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    for i, corner in enumerate(corners * (np.asarray(size) / 2 - CORNER_RADIUS)):
+        plant.RegisterCollisionGeometry(body, RigidTransform(corner), Sphere(CORNER_RADIUS),
+                                        f"{name}_corner_{i}", properties)
+    return body
+
+
+def _object_pose(pose, height, table_top_z) -> RigidTransform:
+    z = table_top_z + height / 2 if pose.z is None else pose.z
+    return RigidTransform(RotationMatrix.MakeZRotation(math.radians(pose.yaw_deg)),
+                          [pose.xy[0], pose.xy[1], z])
+
+
+def _look_at(eye, target) -> RigidTransform:
+    """Camera pose (Drake convention: x right, y down, z forward) at ``eye`` facing ``target``."""
+    eye, target = np.asarray(eye, float), np.asarray(target, float)
+    z = target - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), eye)
+
+
+def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
+                  overview_camera: bool = False) -> Station:
+    """Build the workcell diagram of ``scenario`` (see the module docstring for ports).
+
+    ``overview_camera`` adds a camera that looks at the whole cell from the front left
+    (output ``overview_image``), for pictures of the scene.
+    """
+    assembly = scenario.assembly
+    table = read_table_top(scenario.models.table)
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(
+            time_step=scenario.time_step,
+            discrete_contact_approximation="sap",
+            contact_model="point",
+        ),
+        builder,
+    )
+    parser = Parser(plant)
+    models.add_package(parser)
+
+    def load(url, prefix=""):
+        scoped = Parser(plant, prefix) if prefix else parser
+        models.add_package(scoped)
+        (instance,) = scoped.AddModels(str(resolve(url)))
+        return instance
+
+    torso = load(scenario.models.torso)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("torso", torso))
+    table_instance = load(scenario.models.table)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table_instance))
+
+    arms = {}
+    for name in ARMS:
+        arm = load(scenario.models.arm, prefix=name)
+        gripper = load(scenario.models.gripper, prefix=name)
+        mount = plant.GetFrameByName(f"{name}_arm_mount", torso)
+        plant.WeldFrames(mount, plant.GetFrameByName("base_link", arm))
+        plant.WeldFrames(plant.GetFrameByName("tool0", arm), plant.GetFrameByName("gripper_body", gripper))
+        arms[name] = (arm, gripper)
+
+    part_bodies = {}
+    for name, pose in scenario.parts.items():
+        spec = assembly.parts[name]
+        body = _add_box(plant, name, spec.size, spec.color, mass=spec.mass)
+        plant.SetDefaultFloatingBaseBodyPose(body, _object_pose(pose, spec.height, table.top_z))
+        part_bodies[name] = body
+    obstacle_bodies = {}
+    for obstacle in scenario.obstacles:
+        body = _add_box(plant, obstacle.name, obstacle.size, (0.9, 0.75, 0.1, 1.0))
+        plant.WeldFrames(plant.world_frame(), body.body_frame(),
+                         _object_pose(obstacle.pose, obstacle.size[2], table.top_z))
+        obstacle_bodies[obstacle.name] = body
+
+    # The human's fastening of a placed part: a weld to the base part at the goal pose,
+    # inactive until the part is fastened (see execution.fasten).
+    fastening = {}
+    if assembly.base in part_bodies:
+        base_body = part_bodies[assembly.base]
+        for name, X_BaseP in assembly.goal.items():
+            if name in part_bodies:
+                fastening[name] = plant.AddWeldConstraint(
+                    base_body, X_BaseP, part_bodies[name], RigidTransform()
+                )
+    plant.Finalize()
+
+    handles = {}
+    for name, (arm, gripper) in arms.items():
+        joints = [plant.get_joint(j) for j in plant.GetJointIndices(arm)
+                  if plant.get_joint(j).num_positions() == 1]
+        handles[name] = ArmHandles(
+            name=name,
+            arm=arm,
+            gripper=gripper,
+            base_frame=plant.GetFrameByName("base_link", arm),
+            tool0=plant.GetFrameByName("tool0", arm),
+            tcp=plant.GetFrameByName("tcp", gripper),
+            joints=joints,
+            position_indices=np.array([j.position_start() for j in joints]),
+            velocity_indices=np.array([j.velocity_start() for j in joints]),
+        )
+
+    # Arm control: desired states go to the plant's PD actuators; gravity feed-forward.
+    gravity = builder.AddSystem(GravityFeedForward(plant, handles))
+    gravity.set_name("gravity_feed_forward")
+    builder.Connect(plant.get_state_output_port(), gravity.get_input_port(0))
+    for name, h in handles.items():
+        builder.ExportInput(plant.get_desired_state_input_port(h.arm), f"{name}.desired_state")
+        builder.Connect(gravity.GetOutputPort(f"{name}.actuation"), plant.get_actuation_input_port(h.arm))
+
+    # Suction.
+    part_names = list(part_bodies)
+    cups = [SuctionCup(name, handles[name].tcp.body().index(),
+                       handles[name].tcp.GetFixedPoseInBodyFrame()) for name in ARMS]
+    parts = [HeldPart(n, part_bodies[n].index(), assembly.parts[n].size, assembly.parts[n].mass)
+             for n in part_names]
+    suction = builder.AddSystem(SuctionGrippers(cups, parts, scenario.time_step))
+    suction.set_name("suction_grippers")
+    builder.Connect(plant.get_body_poses_output_port(), suction.get_body_poses_input_port())
+    builder.Connect(plant.get_body_spatial_velocities_output_port(),
+                    suction.get_body_spatial_velocities_input_port())
+    builder.Connect(suction.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
+    builder.ExportInput(suction.get_command_input_port(), "suction")
+    builder.ExportOutput(suction.GetOutputPort("held"), "held")
+
+    # Camera.
+    if scenario.camera.enabled:
+        scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams()))
+        camera_frame = plant.GetFrameByName("camera_optical", torso)
+        color_camera, depth_camera = make_cameras(scenario.camera)
+        sensor = builder.AddSystem(RgbdSensor(
+            plant.GetBodyFrameIdOrThrow(camera_frame.body().index()),
+            camera_frame.GetFixedPoseInBodyFrame(), color_camera, depth_camera))
+        sensor.set_name("head_camera")
+        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+        builder.ExportOutput(sensor.color_image_output_port(), "color_image")
+        builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image_ideal")
+        if overview_camera:
+            from pydrake.geometry import (
+                ClippingRange,
+                ColorRenderCamera,
+                RenderCameraCore,
+            )
+            from pydrake.systems.sensors import CameraInfo
+            info = CameraInfo(width=960, height=720, fov_y=math.radians(45))
+            core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(0.05, 20.0), RigidTransform())
+            overview = builder.AddSystem(RgbdSensor(
+                scene_graph.world_frame_id(), _look_at([2.9, 1.9, 2.4], [0.55, 0.0, 0.95]),
+                ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(0.1, 19.0))))
+            overview.set_name("overview_camera")
+            builder.Connect(scene_graph.get_query_output_port(), overview.query_object_input_port())
+            builder.ExportOutput(overview.color_image_output_port(), "overview_image")
+        if scenario.camera.noise:
+            noise = builder.AddSystem(DepthNoise(scenario.camera.width, scenario.camera.height,
+                                                 scenario.seed))
+            noise.set_name("depth_noise")
+            builder.Connect(sensor.depth_image_32F_output_port(), noise.get_input_port(0))
+            builder.ExportOutput(noise.get_output_port(0), "depth_image")
+        else:
+            builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image")
+
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
+
+    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    diagram = builder.Build()
+    diagram.set_name("workcell")
+    return Station(
+        diagram=diagram,
+        plant=plant,
+        scene_graph=scene_graph,
+        scenario=scenario,
+        assembly=assembly,
+        arms=handles,
+        part_bodies=part_bodies,
+        obstacle_bodies=obstacle_bodies,
+        fastening=fastening,
+        suction=suction,
+        meshcat=meshcat,
+        visualizer=visualizer,
+        table_top_z=table.top_z,
+        part_names=part_names,
+    )

@@ -1,0 +1,263 @@
+"""Vacuum grippers as a Drake system: hold a part only when On and the cup sits on it.
+
+A held part is coupled to the cup by a stiff spring-damper wrench (the cup's seal and
+bellows), applied to the part and, opposite, to the gripper through the plant's
+externally-applied-force port. That is how a real suction cup holds: a heavy part held
+off-centre sags and may swing a little, and a pull beyond the cup's holding force (for
+instance the part caught on an obstacle) tears it off.
+
+Attach rule, checked every plant step while the command is On and nothing is held: the
+cup axis points into one face of a part within ``max_tilt_deg``, the cup face centre lies
+over that face and within ``attach_distance`` of its plane. The part is then pulled flush
+against the cup. Switching Off releases it at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialForce, SpatialVelocity
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+__all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers"]
+
+_FACE_NORMALS = np.vstack([np.eye(3), -np.eye(3)])  # +x, +y, +z, -x, -y, -z
+
+
+@dataclass(frozen=True)
+class SuctionParams:
+    """Physical constants of the 40 mm vacuum cups.
+
+    Attributes
+    ----------
+    attach_distance : float
+        m; how far the cup face may be from a part face and still seal.
+    max_tilt_deg : float
+        Largest angle between cup axis and face normal that still seals.
+    stiffness : float
+        N/m, translational stiffness of the held part against the cup.
+    rotational_stiffness : float
+        N m/rad.
+    damping_ratio : float
+        Of both couplings, given each part's mass and inertia.
+    max_force : float
+        N; the cup's holding force (40 mm cup at -0.7 bar: about 88 N).
+    """
+
+    attach_distance: float = 0.003
+    max_tilt_deg: float = 15.0
+    stiffness: float = 2.0e4
+    rotational_stiffness: float = 15.0
+    damping_ratio: float = 0.7
+    max_force: float = 88.0
+
+
+@dataclass(frozen=True)
+class SuctionCup:
+    """One gripper: the plant body carrying the cup and the TCP (cup face) in that body."""
+
+    name: str
+    body_index: object  # BodyIndex
+    X_BT: RigidTransform
+
+
+@dataclass(frozen=True)
+class HeldPart:
+    """A part that can be picked: its plant body, box size (m) and mass (kg)."""
+
+    name: str
+    body_index: object  # BodyIndex
+    size: np.ndarray
+    mass: float
+
+
+def _pose_to_vector(X: RigidTransform) -> np.ndarray:
+    q = X.rotation().ToQuaternion()
+    return np.concatenate([[q.w(), q.x(), q.y(), q.z()], X.translation()])
+
+
+def _vector_to_pose(v: np.ndarray) -> RigidTransform:
+    q = Quaternion(v[:4] / np.linalg.norm(v[:4]))
+    return RigidTransform(q, v[4:7])
+
+
+def seal_face(X_PT: RigidTransform, size: np.ndarray, params: SuctionParams):
+    """The face of a box (frame P, ``size``) that a cup at ``X_PT`` seals on, or None.
+
+    Returns
+    -------
+    tuple (normal, gap) or None
+        ``normal``, array shape (3,), the face's outward normal in P; ``gap`` the cup
+        face's distance from the face plane (m, negative when pressed in).
+    """
+    axis_P = X_PT.rotation().col(2)
+    p_PT = X_PT.translation()
+    half = np.asarray(size) / 2
+    k = int(np.argmin(_FACE_NORMALS @ axis_P))
+    normal = _FACE_NORMALS[k]
+    if -normal @ axis_P < math.cos(math.radians(params.max_tilt_deg)):
+        return None
+    i = k % 3
+    gap = normal @ p_PT - half[i]
+    others = [j for j in range(3) if j != i]
+    if abs(gap) > params.attach_distance or np.any(np.abs(p_PT[others]) > half[others]):
+        return None
+    return normal, gap
+
+
+class SuctionGrippers(LeafSystem):
+    """Suction for several grippers over several parts.
+
+    Input ports
+    -----------
+    body_poses, body_spatial_velocities
+        From the plant.
+    command : vector, shape (n_cups,)
+        > 0.5 is On.
+
+    Output ports
+    ------------
+    spatial_forces
+        To the plant's ``applied_spatial_force`` input.
+    held : vector, shape (n_cups,)
+        Index into ``parts`` of the part each cup holds, -1 for none.
+    """
+
+    def __init__(self, cups: list[SuctionCup], parts: list[HeldPart], time_step: float,
+                 params: SuctionParams = SuctionParams()):
+        super().__init__()
+        self.cups = list(cups)
+        self.parts = list(parts)
+        self.params = params
+        n = len(self.cups)
+        self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self._velocities = self.DeclareAbstractInputPort(
+            "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()])
+        )
+        self._command = self.DeclareVectorInputPort("command", n)
+        # Per cup: held part index (-1: none), then X_TP as (qw, qx, qy, qz, x, y, z).
+        initial = np.tile(np.r_[-1.0, 1.0, 0, 0, 0, 0, 0, 0], n)
+        self._state = self.DeclareDiscreteState(initial)
+        self.DeclarePeriodicDiscreteUpdateEvent(time_step, 0.0, self._update)
+        self.DeclareAbstractOutputPort(
+            "spatial_forces",
+            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+            self._calc_forces,
+            prerequisites_of_calc={self.xd_ticket(), self.all_input_ports_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "held", BasicVector(n), self._calc_held, prerequisites_of_calc={self.xd_ticket()}
+        )
+        self._damping = []
+        for part in self.parts:
+            inertia_min = part.mass * np.min(
+                [part.size[1] ** 2 + part.size[2] ** 2, part.size[0] ** 2 + part.size[2] ** 2,
+                 part.size[0] ** 2 + part.size[1] ** 2]) / 12.0
+            self._damping.append((
+                2 * params.damping_ratio * math.sqrt(params.stiffness * part.mass),
+                2 * params.damping_ratio * math.sqrt(params.rotational_stiffness * inertia_min),
+            ))
+
+    def get_body_poses_input_port(self):
+        return self._poses
+
+    def get_body_spatial_velocities_input_port(self):
+        return self._velocities
+
+    def get_command_input_port(self):
+        return self._command
+
+    # -- helpers -------------------------------------------------------------
+    def _slot(self, state: np.ndarray, i: int):
+        return int(round(state[8 * i])), state[8 * i + 1: 8 * i + 8]
+
+    def _tcp(self, poses, i) -> RigidTransform:
+        cup = self.cups[i]
+        return poses[int(cup.body_index)] @ cup.X_BT
+
+    def _coupling(self, context, i, k, X_TP_vec):
+        """Wrench (at the seal point, world frame) that the cup applies to the part."""
+        poses = self._poses.Eval(context)
+        velocities = self._velocities.Eval(context)
+        cup, part = self.cups[i], self.parts[k]
+        X_WB = poses[int(cup.body_index)]
+        X_WT = X_WB @ cup.X_BT
+        X_WP = poses[int(part.body_index)]
+        X_TP = _vector_to_pose(X_TP_vec)
+        p_PQ = X_TP.inverse().translation()  # seal point (cup face centre) on the part
+        p_WQ = X_WP @ p_PQ
+        p_WT = X_WT.translation()
+        V_B = velocities[int(cup.body_index)]
+        V_P = velocities[int(part.body_index)]
+        v_T = V_B.translational() + np.cross(V_B.rotational(), p_WT - X_WB.translation())
+        v_Q = V_P.translational() + np.cross(V_P.rotational(), p_WQ - X_WP.translation())
+        R_err = (X_WT.rotation() @ X_TP.rotation()) @ X_WP.rotation().inverse()
+        angle_axis = R_err.ToAngleAxis()
+        theta_W = angle_axis.angle() * angle_axis.axis()
+        c, c_rot = self._damping[k]
+        force = self.params.stiffness * (p_WT - p_WQ) + c * (v_T - v_Q)
+        torque = self.params.rotational_stiffness * theta_W + c_rot * (V_B.rotational() - V_P.rotational())
+        return p_WQ, force, torque
+
+    # -- events and outputs ----------------------------------------------------
+    def _update(self, context, discrete_state):
+        state = context.get_discrete_state_vector().value().copy()
+        command = self._command.Eval(context)
+        poses = self._poses.Eval(context)
+        held_now = {self._slot(state, i)[0] for i in range(len(self.cups))}
+        for i in range(len(self.cups)):
+            held, X_TP_vec = self._slot(state, i)
+            if command[i] < 0.5:
+                state[8 * i] = -1.0
+                continue
+            if held >= 0:
+                _, force, _ = self._coupling(context, i, held, X_TP_vec)
+                if np.linalg.norm(force) > self.params.max_force:
+                    state[8 * i] = -1.0  # torn off the cup
+                continue
+            X_WT = self._tcp(poses, i)
+            best = None
+            for k, part in enumerate(self.parts):
+                if k in held_now:
+                    continue
+                X_PT = poses[int(part.body_index)].inverse() @ X_WT
+                seal = seal_face(X_PT, part.size, self.params)
+                if seal is not None and (best is None or abs(seal[1]) < abs(best[1][1])):
+                    best = (k, seal, X_PT)
+            if best is not None:
+                k, (normal, gap), X_PT = best
+                X_PT_flush = RigidTransform(X_PT.rotation(), X_PT.translation() - gap * normal)
+                state[8 * i] = k
+                state[8 * i + 1: 8 * i + 8] = _pose_to_vector(X_PT_flush.inverse())
+                held_now.add(k)
+        discrete_state.get_mutable_vector().SetFromVector(state)
+
+    def _calc_forces(self, context, output):
+        state = context.get_discrete_state_vector().value()
+        poses = self._poses.Eval(context)
+        forces = []
+        for i, cup in enumerate(self.cups):
+            held, X_TP_vec = self._slot(state, i)
+            if held < 0:
+                continue
+            p_WQ, force, torque = self._coupling(context, i, held, X_TP_vec)
+            on_part = ExternallyAppliedSpatialForce()
+            on_part.body_index = self.parts[held].body_index
+            on_part.p_BoBq_B = poses[int(self.parts[held].body_index)].inverse() @ p_WQ
+            on_part.F_Bq_W = SpatialForce(torque, force)
+            on_cup = ExternallyAppliedSpatialForce()
+            on_cup.body_index = cup.body_index
+            on_cup.p_BoBq_B = poses[int(cup.body_index)].inverse() @ p_WQ
+            on_cup.F_Bq_W = SpatialForce(-torque, -force)
+            forces += [on_part, on_cup]
+        output.set_value(forces)
+
+    def _calc_held(self, context, output):
+        state = context.get_discrete_state_vector().value()
+        output.SetFromVector([self._slot(state, i)[0] for i in range(len(self.cups))])
