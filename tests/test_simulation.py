@@ -42,6 +42,16 @@ def test_pick_and_place_puts_the_black_part_at_its_goal(default_station, right_k
     executor = Executor(default_station.scenario, plan)
     result = executor.run()
 
+    # Both arms are position-controlled: the right one tracks its trajectory, the left rests.
+    trajectory = plan.trajectories["right"]
+    commanded = np.array([trajectory.value(t).ravel() for t in result.times])
+    assert np.max(np.abs(result.q["right"] - commanded)) < 0.005
+    tcp_error = [np.linalg.norm(right_kinematics.tcp_pose(q).translation()
+                                - right_kinematics.tcp_pose(c).translation())
+                 for q, c in zip(result.q["right"], commanded)]
+    assert max(tcp_error) < 0.003
+    assert np.max(np.abs(result.q["left"] - result.q["left"][0])) < 1e-4
+
     (part, t_on, t_off), = result.attach_intervals("right")
     assert part == "black_part"
     on, off = (e.time for e in plan.suction)

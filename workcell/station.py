@@ -44,6 +44,7 @@ from pydrake.multibody.plant import (
 )
 from pydrake.multibody.tree import SpatialInertia, UnitInertia
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer
 from pydrake.systems.sensors import RgbdSensor
 
 import models
@@ -115,24 +116,25 @@ class Station:
 
 
 class GravityFeedForward(LeafSystem):
-    """Actuation that cancels gravity on each arm (as the UR controller's payload model)."""
+    """Actuation that cancels gravity on the arms (as the UR controller's payload model).
+
+    Output ``actuation``: the arms' joint torques stacked in the order of ``arms``, shape
+    (6 * len(arms),).
+    """
 
     def __init__(self, plant, arms: dict):
         super().__init__()
         self._plant = plant
         self._plant_context = plant.CreateDefaultContext()
+        self._indices = np.concatenate([h.velocity_indices for h in arms.values()])
         self._state = self.DeclareVectorInputPort("plant_state", plant.num_multibody_states())
-        for name, handles in arms.items():
-            self.DeclareVectorOutputPort(
-                f"{name}.actuation", 6,
-                lambda context, output, idx=handles.velocity_indices: self._calc(context, output, idx),
-            )
+        self.DeclareVectorOutputPort("actuation", len(self._indices), self._calc)
 
-    def _calc(self, context, output, velocity_indices):
+    def _calc(self, context, output):
         x = self._state.Eval(context)
         self._plant.SetPositions(self._plant_context, x[: self._plant.num_positions()])
         tau_g = self._plant.CalcGravityGeneralizedForces(self._plant_context)
-        output.SetFromVector(-tau_g[velocity_indices])
+        output.SetFromVector(-tau_g[self._indices])
 
 
 def _box_inertia(mass: float, size) -> SpatialInertia:
@@ -265,9 +267,11 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
     gravity = builder.AddSystem(GravityFeedForward(plant, handles))
     gravity.set_name("gravity_feed_forward")
     builder.Connect(plant.get_state_output_port(), gravity.get_input_port(0))
-    for name, h in handles.items():
+    split = builder.AddSystem(Demultiplexer([6] * len(handles)))
+    builder.Connect(gravity.get_output_port(0), split.get_input_port(0))
+    for i, (name, h) in enumerate(handles.items()):
         builder.ExportInput(plant.get_desired_state_input_port(h.arm), f"{name}.desired_state")
-        builder.Connect(gravity.GetOutputPort(f"{name}.actuation"), plant.get_actuation_input_port(h.arm))
+        builder.Connect(split.get_output_port(i), plant.get_actuation_input_port(h.arm))
 
     # Suction.
     part_names = list(part_bodies)

@@ -1,0 +1,43 @@
+"""The ``lfd`` command as a user types it."""
+
+import subprocess
+import sys
+
+import pytest
+
+
+def lfd(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "lfd.cli", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=300)
+
+
+def test_scene_show_writes_a_self_contained_page_and_pictures(tmp_path):
+    html, png = tmp_path / "scene.html", tmp_path / "scene.png"
+    run = lfd("scene", "show", "--html", str(html), "--png", str(png))
+    assert run.returncode == 0, run.stderr
+    page = html.read_text()
+    assert "<html" in page.lower() and "meshcat" in page.lower()
+    # Self-contained: the scene data is embedded, no script is fetched from the web.
+    assert "src=\"http" not in page
+    assert len(page) > 100_000
+    assert png.stat().st_size > 10_000
+
+
+def test_bad_scenario_is_refused_with_the_field_named(tmp_path):
+    scene = tmp_path / "scene.yaml"
+    scene.write_text("parts:\n  black_part: {xy: [0.62, -0.38], yaw_deg: 0, colour: red}\n")
+    run = lfd("scene", "show", "--scenario", str(scene), "--html", str(tmp_path / "x.html"))
+    assert run.returncode == 2
+    assert "parts.black_part" in run.stderr and "unknown key 'colour'" in run.stderr
+    assert not (tmp_path / "x.html").exists()
+
+
+@pytest.mark.slow
+def test_sim_pick_place_reports_the_placement(tmp_path):
+    run = lfd("sim", "pick-place", "--out", str(tmp_path))
+    assert run.returncode == 0, run.stderr
+    import json
+
+    summary = json.loads((tmp_path / "pick_place.json").read_text())
+    assert summary["placement_error_mm"] < 3.0 and summary["placement_error_deg"] < 2.0
+    assert (tmp_path / "pick_place.html").stat().st_size > 100_000
