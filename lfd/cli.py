@@ -22,13 +22,14 @@ def _scene_show(args) -> int:
     from pydrake.geometry import Meshcat
 
     from workcell import build_station, load_scenario
-    from workcell.pictures import render_overview, write_html, write_png
+    from workcell.pictures import frame_cell, render_overview, write_html, write_png
 
     scenario = load_scenario(args.scenario)
     meshcat = Meshcat()
     station = build_station(scenario, meshcat=meshcat, overview_camera=bool(args.png))
     context = station.create_context()
     station.diagram.ForcedPublish(context)
+    frame_cell(meshcat)
     print(f"wrote {write_html(meshcat, args.html)}")
     if args.png:
         overview, head = render_overview(station, context)
@@ -49,7 +50,7 @@ def _sim_pick_place(args) -> int:
         load_scenario,
         pick_and_place_plan,
     )
-    from workcell.pictures import write_html
+    from workcell.pictures import frame_cell, write_html
 
     scenario = load_scenario(args.scenario)
     assembly = scenario.assembly
@@ -77,6 +78,7 @@ def _sim_pick_place(args) -> int:
     wall = time.perf_counter() - start
     station.visualizer.StopRecording()
     station.visualizer.PublishRecording()
+    frame_cell(meshcat)
     error = result.placement[args.part]
     out = Path(args.out)
     summary = {

@@ -12,6 +12,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import Solve
 
 import models
@@ -60,6 +61,46 @@ class ArmKinematics:
         """World pose of the TCP at joint positions ``q``, shape (6,)."""
         self.plant.SetPositions(self.context, np.asarray(q, dtype=float))
         return self.tcp.CalcPoseInWorld(self.context)
+
+    def track(self, poses: list, q0, position_tolerance: float = 1e-5,
+              max_iterations: int = 10, damping: float = 1e-4) -> np.ndarray:
+        """Differential IK along a TCP path: joints, shape (n, 6), for ``poses`` (n poses).
+
+        Each sample starts from the previous solution and takes damped least-squares
+        Newton steps on the 6-D pose error until the TCP is within
+        ``position_tolerance`` (m, and the same in rad): the arm follows the TCP as it does
+        when a person guides it, staying on its configuration branch.
+
+        Raises
+        ------
+        IKError
+            When a sample cannot be reached (out of reach or through a singularity).
+        """
+        plant, context = self.plant, self.context
+        world = plant.world_frame()
+        q = np.asarray(q0, dtype=float).copy()
+        out = np.empty((len(poses), 6))
+        for i, X_target in enumerate(poses):
+            for _ in range(max_iterations):
+                plant.SetPositions(context, q)
+                X = self.tcp.CalcPoseInWorld(context)
+                rotation_error = (X_target.rotation() @ X.rotation().inverse()).ToAngleAxis()
+                error = np.r_[rotation_error.angle() * rotation_error.axis(),
+                              X_target.translation() - X.translation()]
+                if np.max(np.abs(error)) < position_tolerance:
+                    break
+                J = plant.CalcJacobianSpatialVelocity(
+                    context, JacobianWrtVariable.kQDot, self.tcp, np.zeros(3), world, world)
+                dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), error)
+                q = np.clip(q + dq, self.lower, self.upper)
+            else:
+                raise IKError(
+                    f"{self.arm_name} arm: cannot follow the TCP path at sample {i} "
+                    f"({np.round(X_target.translation(), 4).tolist()}): out of reach or through "
+                    f"a singularity (pose error {np.max(np.abs(error)):.2g})"
+                )
+            out[i] = q
+        return out
 
     def solve(self, X_WT: RigidTransform, q_seed, position_tolerance: float = 1e-4,
               angle_tolerance: float = 1e-3) -> np.ndarray:

@@ -6,7 +6,16 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_html", "write_png", "render_overview"]
+__all__ = ["frame_cell", "write_html", "write_png", "render_overview"]
+
+# Where the overview looks from and at (world frame, m): front left of the cell.
+OVERVIEW_EYE = (2.1, 1.35, 1.8)
+OVERVIEW_TARGET = (0.55, 0.0, 0.95)
+
+
+def frame_cell(meshcat) -> None:
+    """Point meshcat's camera at the whole cell (both arms over the table)."""
+    meshcat.SetCameraPose(np.array(OVERVIEW_EYE), np.array(OVERVIEW_TARGET))
 
 
 def write_html(meshcat, path: str | Path) -> Path:

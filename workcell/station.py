@@ -52,6 +52,7 @@ from models import resolve
 from workcell import arm_poses
 from workcell.assembly import ARMS, Assembly
 from workcell.camera import RENDERER_NAME, DepthNoise, make_cameras
+from workcell.pictures import OVERVIEW_EYE, OVERVIEW_TARGET
 from workcell.scenario import Scenario, read_table_top
 from workcell.suction import HeldPart, SuctionCup, SuctionGrippers
 
@@ -310,7 +311,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
             info = CameraInfo(width=960, height=720, fov_y=math.radians(45))
             core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(0.05, 20.0), RigidTransform())
             overview = builder.AddSystem(RgbdSensor(
-                scene_graph.world_frame_id(), _look_at([2.9, 1.9, 2.4], [0.55, 0.0, 0.95]),
+                scene_graph.world_frame_id(), _look_at(OVERVIEW_EYE, OVERVIEW_TARGET),
                 ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(0.1, 19.0))))
             overview.set_name("overview_camera")
             builder.Connect(scene_graph.get_query_output_port(), overview.query_object_input_port())

@@ -1,0 +1,88 @@
+"""Objects on the table as the robot knows them: position, yaw and box dimensions.
+
+This is the record that the perception module reports and that demos store for the
+objects at their start. A box's yaw is only known up to its symmetry, so it is given
+canonically: ``size`` is (length, width, height) with length >= width, and ``yaw`` is the
+direction of the length axis in (-pi/2, pi/2] (for a square footprint, in (-pi/4, pi/4]).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+
+__all__ = ["SceneObject", "canonical_box", "scene_objects", "symmetric_yaw_difference"]
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """An object on the table.
+
+    Attributes
+    ----------
+    name : str
+        The part or obstacle name in simulation; a perception label otherwise.
+    position : tuple of 3 floats
+        Centre of the box in the world frame (m).
+    yaw : float
+        Rad, canonical (see the module docstring).
+    size : tuple of 3 floats
+        (length, width, height) in m, length >= width.
+    """
+
+    name: str
+    position: tuple
+    yaw: float
+    size: tuple
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "position": list(self.position), "yaw": self.yaw,
+                "size": list(self.size)}
+
+    @staticmethod
+    def from_dict(data: dict) -> "SceneObject":
+        return SceneObject(name=str(data["name"]), position=tuple(float(v) for v in data["position"]),
+                           yaw=float(data["yaw"]), size=tuple(float(v) for v in data["size"]))
+
+    @property
+    def pose(self) -> RigidTransform:
+        return RigidTransform(RollPitchYaw(0, 0, self.yaw), np.asarray(self.position))
+
+
+def _wrap(angle: float, period: float) -> float:
+    """``angle`` wrapped into (-period/2, period/2]."""
+    wrapped = math.remainder(angle, period)
+    return period / 2 if math.isclose(wrapped, -period / 2) else wrapped
+
+
+def canonical_box(yaw: float, size) -> tuple[float, tuple]:
+    """The canonical (yaw, size) of a box turned by ``yaw`` about z with ``size`` (l, w, h)."""
+    length, width, height = (float(v) for v in size)
+    if width > length:
+        length, width, yaw = width, length, yaw + math.pi / 2
+    period = math.pi / 2 if math.isclose(length, width, abs_tol=1e-9) else math.pi
+    return _wrap(yaw, period), (length, width, height)
+
+
+def symmetric_yaw_difference(yaw_to: float, yaw_from: float, size) -> float:
+    """Smallest turn from ``yaw_from`` to ``yaw_to`` that the box's symmetry allows (rad)."""
+    length, width = float(size[0]), float(size[1])
+    period = math.pi / 2 if math.isclose(length, width, abs_tol=1e-9) else math.pi
+    return _wrap(yaw_to - yaw_from, period)
+
+
+def scene_objects(station, context) -> list[SceneObject]:
+    """Every part and obstacle of a simulated scene, read from the plant."""
+    objects = []
+    sizes = {name: spec.size for name, spec in station.assembly.parts.items()}
+    sizes.update({o.name: o.size for o in station.scenario.obstacles})
+    plant_context = station.plant.GetMyContextFromRoot(context)
+    bodies = {**station.part_bodies, **station.obstacle_bodies}
+    for name, body in bodies.items():
+        X = station.plant.EvalBodyPoseInWorld(plant_context, body)
+        yaw, size = canonical_box(RollPitchYaw(X.rotation()).yaw_angle(), sizes[name])
+        objects.append(SceneObject(name, tuple(X.translation()), yaw, size))
+    return objects
