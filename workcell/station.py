@@ -26,6 +26,7 @@ from pydrake.geometry import (
     Box,
     DepthRange,
     DepthRenderCamera,
+    HalfSpace,
     MakeRenderEngineVtk,
     Meshcat,
     MeshcatVisualizer,
@@ -209,6 +210,11 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
         (instance,) = scoped.AddModels(str(resolve(url)))
         return instance
 
+    # The floor, so that a dropped part lands somewhere.
+    floor = ProximityProperties()
+    AddContactMaterial(dissipation=5.0, point_stiffness=POINT_STIFFNESS, friction=PART_FRICTION,
+                       properties=floor)
+    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(), HalfSpace(), "floor", floor)
     torso = load(scenario.models.torso)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("torso", torso))
     table_instance = load(scenario.models.table)

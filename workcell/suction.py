@@ -1,7 +1,7 @@
 """Vacuum grippers as a Drake system: hold a part only when On and the cup sits on it.
 
-A held part is coupled to the cup by a stiff spring-damper wrench (the cup's seal and
-bellows), applied to the part and, opposite, to the gripper through the plant's
+A held part is coupled to the cup by a spring-damper wrench at the seal point (the
+cup's seal and bellows; see :func:`coupling_gains`), applied to the part and, opposite, to the gripper through the plant's
 externally-applied-force port. That is how a real suction cup holds: a heavy part held
 off-centre sags and may swing a little, and a pull beyond the cup's holding force (for
 instance the part caught on an obstacle) tears it off.
@@ -25,9 +25,10 @@ from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-__all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers"]
+__all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers", "coupling_gains", "seal_face"]
 
 _FACE_NORMALS = np.vstack([np.eye(3), -np.eye(3)])  # +x, +y, +z, -x, -y, -z
+_SLOT = 12  # state entries per cup
 
 
 @dataclass(frozen=True)
@@ -40,21 +41,25 @@ class SuctionParams:
         m; how far the cup face may be from a part face and still seal.
     max_tilt_deg : float
         Largest angle between cup axis and face normal that still seals.
-    stiffness : float
-        N/m, translational stiffness of the held part against the cup.
-    rotational_stiffness : float
-        N m/rad.
+    frequency_hz, rotational_frequency_hz : float
+        Natural frequencies of the held part on the cup, translating and tilting. The
+        stiffnesses follow from them and the part's mass and inertia seen at the seal
+        point, so that every part, held anywhere, sags and swings alike.
     damping_ratio : float
-        Of both couplings, given each part's mass and inertia.
+        Of both couplings.
+    stability_margin : float
+        The coupling is explicit in the plant's step h: its frequencies are capped at
+        ``stability_margin / h`` (rad/s).
     max_force : float
         N; the cup's holding force (40 mm cup at -0.7 bar: about 88 N).
     """
 
     attach_distance: float = 0.003
     max_tilt_deg: float = 15.0
-    stiffness: float = 2.0e4
-    rotational_stiffness: float = 15.0
+    frequency_hz: float = 40.0
+    rotational_frequency_hz: float = 12.0
     damping_ratio: float = 0.7
+    stability_margin: float = 0.5
     max_force: float = 88.0
 
 
@@ -77,6 +82,11 @@ class HeldPart:
     mass: float
 
 
+def _cross(a, b) -> np.ndarray:
+    """Cross product of two 3-vectors (numpy's is slow for a single pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _pose_to_vector(X: RigidTransform) -> np.ndarray:
     q = X.rotation().ToQuaternion()
     return np.concatenate([[q.w(), q.x(), q.y(), q.z()], X.translation()])
@@ -85,6 +95,27 @@ def _pose_to_vector(X: RigidTransform) -> np.ndarray:
 def _vector_to_pose(v: np.ndarray) -> RigidTransform:
     q = Quaternion(v[:4] / np.linalg.norm(v[:4]))
     return RigidTransform(q, v[4:7])
+
+
+def coupling_gains(mass: float, size, p_PQ, time_step: float, params: SuctionParams):
+    """Stiffness and damping (k, c, k_rot, c_rot) of a box part held at ``p_PQ``.
+
+    ``p_PQ`` is the seal point in the part's frame (origin at its centre of mass). The
+    mass and inertia that the cup feels there set the gains for the wanted frequencies.
+    """
+    a, b, h = np.asarray(size, dtype=float)
+    inertia = mass / 12.0 * np.array([b**2 + h**2, a**2 + h**2, a**2 + b**2])
+    r = np.asarray(p_PQ, dtype=float)
+    r_cross = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+    mobility = np.eye(3) / mass + r_cross @ np.diag(1.0 / inertia) @ r_cross.T
+    effective_mass = 1.0 / np.linalg.eigvalsh(mobility).max()
+    inertia_at_seal = np.linalg.eigvalsh(np.diag(inertia) + mass * (r @ r * np.eye(3) - np.outer(r, r))).min()
+    cap = params.stability_margin / time_step
+    w = min(2 * math.pi * params.frequency_hz, cap)
+    w_rot = min(2 * math.pi * params.rotational_frequency_hz, cap)
+    zeta = params.damping_ratio
+    return (effective_mass * w**2, 2 * zeta * w * effective_mass,
+            inertia_at_seal * w_rot**2, 2 * zeta * w_rot * inertia_at_seal)
 
 
 def seal_face(X_PT: RigidTransform, size: np.ndarray, params: SuctionParams):
@@ -141,8 +172,9 @@ class SuctionGrippers(LeafSystem):
             "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()])
         )
         self._command = self.DeclareVectorInputPort("command", n)
-        # Per cup: held part index (-1: none), then X_TP as (qw, qx, qy, qz, x, y, z).
-        initial = np.tile(np.r_[-1.0, 1.0, 0, 0, 0, 0, 0, 0], n)
+        # Per cup: held part index (-1: none), X_TP as (qw, qx, qy, qz, x, y, z), gains.
+        initial = np.tile(np.r_[-1.0, 1.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], n)
+        self._time_step = time_step
         self._state = self.DeclareDiscreteState(initial)
         self.DeclarePeriodicDiscreteUpdateEvent(time_step, 0.0, self._update)
         self.DeclareAbstractOutputPort(
@@ -154,15 +186,6 @@ class SuctionGrippers(LeafSystem):
         self.DeclareVectorOutputPort(
             "held", BasicVector(n), self._calc_held, prerequisites_of_calc={self.xd_ticket()}
         )
-        self._damping = []
-        for part in self.parts:
-            inertia_min = part.mass * np.min(
-                [part.size[1] ** 2 + part.size[2] ** 2, part.size[0] ** 2 + part.size[2] ** 2,
-                 part.size[0] ** 2 + part.size[1] ** 2]) / 12.0
-            self._damping.append((
-                2 * params.damping_ratio * math.sqrt(params.stiffness * part.mass),
-                2 * params.damping_ratio * math.sqrt(params.rotational_stiffness * inertia_min),
-            ))
 
     def get_body_poses_input_port(self):
         return self._poses
@@ -175,16 +198,16 @@ class SuctionGrippers(LeafSystem):
 
     # -- helpers -------------------------------------------------------------
     def _slot(self, state: np.ndarray, i: int):
-        return int(round(state[8 * i])), state[8 * i + 1: 8 * i + 8]
+        """Held part index, X_TP as a 7-vector, gains (k, c, k_rot, c_rot) of cup i."""
+        base = _SLOT * i
+        return int(round(state[base])), state[base + 1: base + 8], state[base + 8: base + 12]
 
     def _tcp(self, poses, i) -> RigidTransform:
         cup = self.cups[i]
         return poses[int(cup.body_index)] @ cup.X_BT
 
-    def _coupling(self, context, i, k, X_TP_vec):
+    def _coupling(self, poses, velocities, i, k, X_TP_vec, gains):
         """Wrench (at the seal point, world frame) that the cup applies to the part."""
-        poses = self._poses.Eval(context)
-        velocities = self._velocities.Eval(context)
         cup, part = self.cups[i], self.parts[k]
         X_WB = poses[int(cup.body_index)]
         X_WT = X_WB @ cup.X_BT
@@ -195,31 +218,36 @@ class SuctionGrippers(LeafSystem):
         p_WT = X_WT.translation()
         V_B = velocities[int(cup.body_index)]
         V_P = velocities[int(part.body_index)]
-        v_T = V_B.translational() + np.cross(V_B.rotational(), p_WT - X_WB.translation())
-        v_Q = V_P.translational() + np.cross(V_P.rotational(), p_WQ - X_WP.translation())
+        v_T = V_B.translational() + _cross(V_B.rotational(), p_WT - X_WB.translation())
+        v_Q = V_P.translational() + _cross(V_P.rotational(), p_WQ - X_WP.translation())
         R_err = (X_WT.rotation() @ X_TP.rotation()) @ X_WP.rotation().inverse()
         angle_axis = R_err.ToAngleAxis()
         theta_W = angle_axis.angle() * angle_axis.axis()
-        c, c_rot = self._damping[k]
-        force = self.params.stiffness * (p_WT - p_WQ) + c * (v_T - v_Q)
-        torque = self.params.rotational_stiffness * theta_W + c_rot * (V_B.rotational() - V_P.rotational())
+        stiffness, damping, rotational_stiffness, rotational_damping = gains
+        force = stiffness * (p_WT - p_WQ) + damping * (v_T - v_Q)
+        torque = rotational_stiffness * theta_W + rotational_damping * (V_B.rotational() - V_P.rotational())
         return p_WQ, force, torque
 
     # -- events and outputs ----------------------------------------------------
     def _update(self, context, discrete_state):
         state = context.get_discrete_state_vector().value().copy()
         command = self._command.Eval(context)
+        if np.all(command < 0.5):  # all Off: nothing held, nothing to look at
+            state[::_SLOT] = -1.0
+            discrete_state.get_mutable_vector().SetFromVector(state)
+            return
         poses = self._poses.Eval(context)
+        velocities = self._velocities.Eval(context)
         held_now = {self._slot(state, i)[0] for i in range(len(self.cups))}
         for i in range(len(self.cups)):
-            held, X_TP_vec = self._slot(state, i)
+            held, X_TP_vec, gains = self._slot(state, i)
             if command[i] < 0.5:
-                state[8 * i] = -1.0
+                state[_SLOT * i] = -1.0
                 continue
             if held >= 0:
-                _, force, _ = self._coupling(context, i, held, X_TP_vec)
+                _, force, _ = self._coupling(poses, velocities, i, held, X_TP_vec, gains)
                 if np.linalg.norm(force) > self.params.max_force:
-                    state[8 * i] = -1.0  # torn off the cup
+                    state[_SLOT * i] = -1.0  # torn off the cup
                 continue
             X_WT = self._tcp(poses, i)
             best = None
@@ -233,20 +261,28 @@ class SuctionGrippers(LeafSystem):
             if best is not None:
                 k, (normal, gap), X_PT = best
                 X_PT_flush = RigidTransform(X_PT.rotation(), X_PT.translation() - gap * normal)
-                state[8 * i] = k
-                state[8 * i + 1: 8 * i + 8] = _pose_to_vector(X_PT_flush.inverse())
+                part = self.parts[k]
+                base = _SLOT * i
+                state[base] = k
+                state[base + 1: base + 8] = _pose_to_vector(X_PT_flush.inverse())
+                state[base + 8: base + 12] = coupling_gains(
+                    part.mass, part.size, X_PT_flush.translation(), self._time_step, self.params)
                 held_now.add(k)
         discrete_state.get_mutable_vector().SetFromVector(state)
 
     def _calc_forces(self, context, output):
         state = context.get_discrete_state_vector().value()
-        poses = self._poses.Eval(context)
         forces = []
+        if np.all(state[::_SLOT] < 0):
+            output.set_value(forces)
+            return
+        poses = self._poses.Eval(context)
+        velocities = self._velocities.Eval(context)
         for i, cup in enumerate(self.cups):
-            held, X_TP_vec = self._slot(state, i)
+            held, X_TP_vec, gains = self._slot(state, i)
             if held < 0:
                 continue
-            p_WQ, force, torque = self._coupling(context, i, held, X_TP_vec)
+            p_WQ, force, torque = self._coupling(poses, velocities, i, held, X_TP_vec, gains)
             on_part = ExternallyAppliedSpatialForce()
             on_part.body_index = self.parts[held].body_index
             on_part.p_BoBq_B = poses[int(self.parts[held].body_index)].inverse() @ p_WQ

@@ -1,0 +1,363 @@
+"""Simulated teachers: how a person guides the robot's TCP through a demonstration.
+
+A teacher turns the task (which arm moves which part where) into a timed TCP path per
+arm and a suction schedule, in the way a person does it in kinesthetic teaching: one arm
+at a time from its rest pose, an approach from above, the cup pressed onto the part,
+suction On, a carry over the table, the release beside or on the base part, suction Off,
+and back to rest. The teacher's style, seeded, shapes every demo: speed and pauses,
+smoothness (how much speed and via points wander), hand tremor, imprecise grasps and
+placements, needless corrective motions near the targets, and now and then a real
+mistake: a detour during the carry or a hesitant re-approach of the part.
+
+Human reaching follows minimum-jerk profiles (Flash and Hogan 1985); tremor is
+physiological, 6-12 Hz.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from workcell.objects import symmetric_yaw_difference
+
+__all__ = ["TeacherStyle", "TEACHERS", "DemoScript", "SubtaskScript", "script_demo", "RATE_HZ"]
+
+RATE_HZ = 125.0  # the UR10 controller's rate: the demos are sampled at it
+
+
+@dataclass(frozen=True)
+class TeacherStyle:
+    """How one person demonstrates.
+
+    Attributes
+    ----------
+    speed : float
+        Typical TCP speed while moving freely, m/s.
+    pause : float
+        Typical pause at a grasp and at a release, s.
+    smoothness : float
+        In (0, 1]; lower wanders more in speed and via points.
+    tremor : float
+        RMS of hand tremor, m.
+    grasp_sigma : float
+        Std of where on the top face the cup lands, m.
+    placement_sigma, placement_yaw_sigma : float
+        Std of the release offset, m and rad.
+    correction_probability : float
+        Chance of needless corrective motions near each target.
+    mistake_probability : float
+        Chance per subtask of a real mistake (detour or hesitant re-approach).
+    idle : tuple (min, max)
+        Idle time at the start and the end of the demo, s.
+    """
+
+    name: str
+    speed: float
+    pause: float
+    smoothness: float
+    tremor: float
+    grasp_sigma: float
+    placement_sigma: float
+    placement_yaw_sigma: float
+    correction_probability: float
+    mistake_probability: float
+    idle: tuple = (0.5, 1.5)
+
+
+TEACHERS = {
+    "anna": TeacherStyle("anna", speed=0.2, pause=0.8, smoothness=0.9, tremor=0.0002,
+                         grasp_sigma=0.002, placement_sigma=0.0015,
+                         placement_yaw_sigma=math.radians(0.5), correction_probability=0.5,
+                         mistake_probability=0.05, idle=(1.0, 2.0)),
+    "ben": TeacherStyle("ben", speed=0.30, pause=0.4, smoothness=0.7, tremor=0.0004,
+                        grasp_sigma=0.004, placement_sigma=0.004,
+                        placement_yaw_sigma=math.radians(1.5), correction_probability=0.15,
+                        mistake_probability=0.1, idle=(0.3, 0.8)),
+    "chris": TeacherStyle("chris", speed=0.24, pause=1.0, smoothness=0.5, tremor=0.0007,
+                          grasp_sigma=0.005, placement_sigma=0.005,
+                          placement_yaw_sigma=math.radians(2.5), correction_probability=0.35,
+                          mistake_probability=0.2, idle=(0.5, 2.5)),
+}
+
+
+@dataclass
+class SubtaskScript:
+    """What the teacher did in one subtask (for the record; the data is the path)."""
+
+    arm: str
+    part: str
+    t_start: float
+    t_grasp: float  # suction On
+    t_release: float  # suction Off
+    t_end: float
+    grasp_offset: list  # where the cup landed on the top face, part frame (m)
+    placement_offset: list  # intended release offset from the goal: dx, dy (m), dyaw (rad)
+    corrections: int
+    t_return: float = 0.0  # the arm starts back to its rest pose
+    mistake: str | None = None  # "detour" or "re-approach"
+    mistake_interval: list | None = None  # [t0, t1] of the mistake
+
+
+@dataclass
+class DemoScript:
+    """The teacher's whole demo: sampled TCP path per arm, when each arm moves, suction."""
+
+    teacher: str
+    times: np.ndarray  # shape (n,)
+    tcp: dict  # arm -> list of n RigidTransform (at rest: the rest pose)
+    moving: dict  # arm -> bool array, shape (n,)
+    suction: list  # (time, arm, on)
+    subtasks: list = field(default_factory=list)
+
+    def summary(self) -> dict:
+        return {"teacher": self.teacher, "subtasks": [asdict(s) for s in self.subtasks]}
+
+
+def _minimum_jerk(s: np.ndarray) -> np.ndarray:
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+def _slerp(R0: RotationMatrix, R1: RotationMatrix, s: np.ndarray) -> list:
+    q0, q1 = R0.ToQuaternion(), R1.ToQuaternion()
+    return [RotationMatrix(q0.slerp(float(si), q1)) for si in s]
+
+
+class _PathBuilder:
+    """Accumulates minimum-jerk moves and holds of one arm's TCP, sampled at RATE_HZ."""
+
+    def __init__(self, X_start: RigidTransform, t_start: float, style: TeacherStyle, rng):
+        self.style = style
+        self.rng = rng
+        self.t = t_start
+        self.X = X_start
+        self.times: list = []
+        self.poses: list = []
+
+    def _duration(self, X_to: RigidTransform, speed_scale: float) -> float:
+        distance = np.linalg.norm(X_to.translation() - self.X.translation())
+        angle = (self.X.rotation().inverse() @ X_to.rotation()).ToAngleAxis().angle()
+        wander = math.exp(self.rng.normal(0.0, 0.25 * (1 - self.style.smoothness)))
+        # Minimum-jerk peak speed is 1.875 x the mean: size the mean from the typical speed.
+        return max(0.25, (distance / (self.style.speed * speed_scale) + angle / 0.8) * wander)
+
+    def move(self, X_to: RigidTransform, speed_scale: float = 1.0, duration: float | None = None):
+        T = self._duration(X_to, speed_scale) if duration is None else duration
+        n = max(2, int(round(T * RATE_HZ)))
+        s = _minimum_jerk(np.arange(1, n + 1) / n)
+        p0, p1 = self.X.translation(), X_to.translation()
+        rotations = _slerp(self.X.rotation(), X_to.rotation(), s)
+        for k in range(n):
+            self.times.append(self.t + (k + 1) / RATE_HZ)
+            self.poses.append(RigidTransform(rotations[k], p0 + s[k] * (p1 - p0)))
+        self.t += n / RATE_HZ
+        self.X = X_to
+
+    def via(self, X_mid: RigidTransform, X_to: RigidTransform, speed_scale: float = 1.0):
+        """A move through a via point, as one gesture (the via point is passed, not held)."""
+        self.move(X_mid, speed_scale)
+        self.move(X_to, speed_scale)
+
+    def hold(self, duration: float):
+        n = max(1, int(round(duration * RATE_HZ)))
+        for k in range(n):
+            self.times.append(self.t + (k + 1) / RATE_HZ)
+            self.poses.append(self.X)
+        self.t += n / RATE_HZ
+
+
+def _shifted(X: RigidTransform, dxyz) -> RigidTransform:
+    return RigidTransform(X.rotation(), X.translation() + np.asarray(dxyz, dtype=float))
+
+
+def _cup_down(xyz, yaw: float) -> RigidTransform:
+    return RigidTransform(RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeXRotation(np.pi),
+                          np.asarray(xyz, dtype=float))
+
+
+def _tremor(times: np.ndarray, rms: float, rng) -> np.ndarray:
+    """Physiological tremor, shape (n, 3): three 6-12 Hz components per axis."""
+    out = np.zeros((len(times), 3))
+    for axis in range(3):
+        for _ in range(3):
+            frequency = rng.uniform(6.0, 12.0)
+            out[:, axis] += np.sin(2 * np.pi * frequency * times + rng.uniform(0, 2 * np.pi))
+    return out * rms / math.sqrt(1.5)  # 3 unit sines per axis: RMS sqrt(1.5)
+
+
+def _release_offset(style, rng, goal_xyz_in_base, base_size):
+    """A release offset (dx, dy in the base frame, dyaw) that never pushes into the base.
+
+    The person feels the base part: a part placed beside it may land off by millimetres
+    to a centimetre, but not inside it.
+    """
+    dx, dy = rng.normal(0.0, style.placement_sigma, 2)
+    dx, dy = np.clip([dx, dy], -2.0 * style.placement_sigma, 2.0 * style.placement_sigma)
+    half = np.asarray(base_size[:2]) / 2
+    beside_x = abs(goal_xyz_in_base[0]) > half[0]
+    beside_y = abs(goal_xyz_in_base[1]) > half[1]
+    if beside_x:
+        dx = math.copysign(abs(dx), goal_xyz_in_base[0])
+    if beside_y:
+        dy = math.copysign(abs(dy), goal_xyz_in_base[1])
+    dyaw = float(np.clip(rng.normal(0.0, style.placement_yaw_sigma),
+                         -2.0 * style.placement_yaw_sigma, 2.0 * style.placement_yaw_sigma))
+    return float(dx), float(dy), dyaw
+
+
+def script_demo(style: TeacherStyle, assembly, objects: dict, rest_tcp: dict, rng,
+                table_top_z: float, sequence=None) -> DemoScript:
+    """The teacher's TCP paths and suction schedule for the whole task.
+
+    Parameters
+    ----------
+    style : TeacherStyle
+    assembly : workcell.Assembly
+    objects : dict of name -> RigidTransform
+        Where the parts lie at the demo's start.
+    rest_tcp : dict of arm -> RigidTransform
+        The TCP pose of each arm at rest.
+    rng : numpy.random.Generator
+    table_top_z : float
+    sequence : list of SubtaskSpec, optional
+        Default: the assembly's demonstrated order.
+    """
+    sequence = list(assembly.demonstrated_sequence if sequence is None else sequence)
+    base_name = assembly.base
+    X_WBase = objects[base_name]
+    base_size = assembly.parts[base_name].size
+    t = rng.uniform(*style.idle)
+    paths = {arm: [] for arm in rest_tcp}  # arm -> list of (times, poses)
+    suction, subtasks = [], []
+
+    for spec in sequence:
+        arm, part = spec.arm, spec.part
+        size = assembly.parts[part].size
+        X_WP = objects[part]
+        yaw_part = RollPitchYaw(X_WP.rotation()).yaw_angle()
+        builder = _PathBuilder(rest_tcp[arm], t, style, rng)
+        t_start = t
+
+        # Where the cup lands on the top face, and the cup's yaw (the wrist turns the
+        # least that the part's symmetry allows from its rest yaw).
+        margin = np.maximum(np.asarray(size[:2]) / 2 - 0.022, 0.0)
+        offset_xy = np.clip(rng.normal(0.0, style.grasp_sigma, 2), -margin, margin)
+        rest_yaw = RollPitchYaw(rest_tcp[arm].rotation()).yaw_angle()  # cup down: roll = pi
+        grasp_yaw = yaw_part + symmetric_yaw_difference(rest_yaw, yaw_part, size) \
+            + math.radians(rng.normal(0.0, 0.7))
+        top = X_WP @ np.array([offset_xy[0], offset_xy[1], size[2] / 2])
+        press = 0.001
+        X_grasp = _cup_down(top - [0, 0, press], grasp_yaw)
+        X_PT = X_WP.inverse() @ _cup_down(top, grasp_yaw)  # cup on the part
+
+        # The release: the part's goal on the base, turned the least from where it lies,
+        # off by the teacher's imprecision, and let go a little above its support.
+        X_goal = assembly.goal_pose(part, X_WBase)
+        goal_yaw = RollPitchYaw(X_goal.rotation()).yaw_angle()
+        target_yaw = yaw_part + symmetric_yaw_difference(goal_yaw, yaw_part, size)
+        dx, dy, dyaw = _release_offset(style, rng, assembly.goal[part].translation(), base_size)
+        shift = X_WBase.rotation() @ np.array([dx, dy, 0.0])
+        drop = rng.uniform(0.0005, 0.0025)
+        X_target = RigidTransform(RotationMatrix.MakeZRotation(target_yaw + dyaw),
+                                  X_goal.translation() + shift + [0, 0, drop])
+        X_release = X_target @ X_PT
+
+        approach = rng.uniform(0.08, 0.14)
+        carry = max(approach, 0.12) + rng.uniform(0.0, 0.06)
+        X_above_grasp = _shifted(X_grasp, [0, 0, approach])
+        X_above_release = _shifted(X_release, [0, 0, carry])
+
+        # Start arm moving: from rest to above the part, through a raised midpoint.
+        lateral = rng.normal(0.0, 0.04 * (1 - style.smoothness) + 0.005, 3)
+        mid = 0.5 * (rest_tcp[arm].translation() + X_above_grasp.translation()) + lateral
+        mid[2] = max(mid[2], X_above_grasp.translation()[2] + 0.05)
+        builder.via(RigidTransform(X_above_grasp.rotation(), mid), X_above_grasp)
+        mistake, mistake_interval = None, None
+        if rng.random() < style.mistake_probability:
+            mistake = str(rng.choice(["detour", "re-approach"]))
+        if mistake == "re-approach":
+            t0 = builder.t
+            builder.move(_shifted(X_grasp, [rng.normal(0, 0.01), rng.normal(0, 0.01), 0.03]), 0.5)
+            builder.hold(rng.uniform(0.3, 0.8))
+            builder.move(_shifted(X_above_grasp, [0, 0, rng.uniform(0.0, 0.05)]), 0.7)
+            builder.hold(rng.uniform(0.3, 0.8))
+            mistake_interval = [t0, builder.t]
+        corrections = _approach(builder, X_above_grasp, X_grasp, style, rng)
+        builder.hold(0.15)
+        t_grasp = builder.t
+        suction.append((t_grasp, arm, True))
+        builder.hold(style.pause * rng.uniform(0.6, 1.4))
+
+        # Carry: up, over (possibly a detour), down to the release.
+        builder.move(_shifted(X_grasp, [0, 0, carry]), 0.6)
+        X_lift = builder.X
+        if mistake == "detour":
+            t0 = builder.t
+            side = np.array([-(X_above_release.translation() - X_lift.translation())[1],
+                             (X_above_release.translation() - X_lift.translation())[0], 0.0])
+            side = side / (np.linalg.norm(side) + 1e-9) * rng.uniform(0.15, 0.22) * rng.choice([-1, 1])
+            mid = 0.5 * (X_lift.translation() + X_above_release.translation()) + side + [0, 0, rng.uniform(0.05, 0.1)]
+            # Keep the detour over the table, clear of the robot.
+            mid[0] = np.clip(mid[0], 0.45, 1.1)
+            mid[1] = np.clip(mid[1], -0.6, 0.6)
+            builder.move(RigidTransform(X_lift.rotation(), mid), 0.8)
+            builder.hold(rng.uniform(0.2, 0.6))
+            mistake_interval = [t0, builder.t]
+        lateral = rng.normal(0.0, 0.03 * (1 - style.smoothness), 3)
+        mid = 0.5 * (builder.X.translation() + X_above_release.translation()) + lateral
+        mid[2] = max(mid[2], X_above_release.translation()[2] + 0.03)
+        builder.via(RigidTransform(X_above_release.rotation(), mid), X_above_release)
+        corrections += _approach(builder, X_above_release, X_release, style, rng)
+        builder.hold(0.2)
+        t_release = builder.t
+        suction.append((t_release, arm, False))
+        builder.hold(style.pause * rng.uniform(0.6, 1.4))
+
+        # Move away and stop at rest.
+        builder.move(_shifted(X_release, [0, 0, rng.uniform(0.08, 0.14)]), 0.6)
+        t_return = builder.t
+        lateral = rng.normal(0.0, 0.04 * (1 - style.smoothness) + 0.005, 3)
+        mid = 0.5 * (builder.X.translation() + rest_tcp[arm].translation()) + lateral
+        mid[2] = max(mid[2], builder.X.translation()[2] + 0.05)
+        builder.via(RigidTransform(rest_tcp[arm].rotation(), mid), rest_tcp[arm])
+        paths[arm].append((np.array(builder.times), builder.poses))
+        subtasks.append(SubtaskScript(arm, part, t_start, t_grasp, t_release, builder.t,
+                                          [float(offset_xy[0]), float(offset_xy[1])],
+                                    [dx, dy, dyaw], corrections, t_return, mistake, mistake_interval))
+        t = builder.t + rng.uniform(0.3, 1.0) * (1.5 - style.smoothness)
+
+    t_end = t + rng.uniform(*style.idle)
+    times = np.arange(0.0, t_end, 1.0 / RATE_HZ)
+    tcp, moving = {}, {}
+    for arm, segments in paths.items():
+        poses = [rest_tcp[arm]] * len(times)
+        mask = np.zeros(len(times), dtype=bool)
+        for seg_times, seg_poses in segments:
+            idx = np.clip(np.round(seg_times * RATE_HZ).astype(int), 0, len(times) - 1)
+            tremor = _tremor(seg_times, style.tremor, rng)
+            # Tremor fades in and out as the hand takes and leaves the robot.
+            fade = np.minimum(1.0, np.minimum(seg_times - seg_times[0], seg_times[-1] - seg_times) / 0.3)
+            for k, i in enumerate(idx):
+                poses[i] = _shifted(seg_poses[k], tremor[k] * fade[k])
+                mask[i] = True
+        tcp[arm], moving[arm] = poses, mask
+    return DemoScript(teacher=style.name, times=times, tcp=tcp, moving=moving,
+                      suction=suction, subtasks=subtasks)
+
+
+
+def _approach(builder: _PathBuilder, X_above: RigidTransform, X_target: RigidTransform,
+              style: TeacherStyle, rng) -> int:
+    """Down from above to a target, with the teacher's needless corrections near it."""
+    corrections = 0
+    if rng.random() < style.correction_probability:
+        corrections = int(rng.integers(1, 3))
+    builder.move(_shifted(X_target, [0, 0, 0.02 + rng.uniform(0, 0.01)]), 0.5)
+    for _ in range(corrections):
+        wobble = rng.normal(0.0, 0.008, 2)
+        builder.move(_shifted(X_target, [wobble[0], wobble[1], 0.01 + rng.uniform(0, 0.01)]), 0.3)
+        builder.hold(rng.uniform(0.1, 0.4))
+    builder.move(X_target, 0.25)
+    return corrections
