@@ -2,6 +2,12 @@
 
     lfd scene show [--scenario FILE] --html OUT [--png OUT]
     lfd sim pick-place [--scenario FILE] [--part NAME] [--out DIR]
+    lfd demo record [--scenario FILE] [--db DB] --count N --seed S [--workers K]
+    lfd demo list [--db DB] [--json]
+    lfd demo export [--db DB] ID OUT
+    lfd demo import [--db DB] FILE
+
+The database defaults to ``lfd.db`` in the current directory (or ``$LFD_DB``).
 
 Errors in the user's input (a bad scenario, an unreachable pose) end with a one-line
 message naming the problem and exit status 2.
@@ -98,6 +104,92 @@ def _sim_pick_place(args) -> int:
     return 0
 
 
+def _record_one(job):
+    """Worker: record demo ``index`` of a session (runs in a separate process)."""
+    from lfd.recording import demo_seed, record_demo, teacher_for
+
+    scenario, seed, index = job
+    return record_demo(scenario, teacher_for(index), demo_seed(seed, index))
+
+
+def _demo_record(args) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    from tqdm import tqdm
+
+    from lfd.database import RobotDatabase
+    from workcell import load_scenario
+
+    if args.count < 1:
+        raise ValueError(f"--count {args.count}: record at least one demo")
+    if args.workers < 1:
+        raise ValueError(f"--workers {args.workers}: use at least one")
+    scenario = load_scenario(args.scenario)
+    jobs = [(scenario, args.seed, i) for i in range(args.count)]
+    with RobotDatabase(args.db) as db:
+        progress = tqdm(total=args.count, desc="recording demos", unit="demo", file=sys.stderr)
+        if args.workers == 1:
+            results = map(_record_one, jobs)
+            pool = None
+        else:
+            pool = ProcessPoolExecutor(args.workers, mp_context=get_context("spawn"))
+            results = pool.map(_record_one, jobs)
+        try:
+            for demo in results:  # in order: demo i is stored as soon as it and all before are done
+                demo_id = db.add_demo(demo, source=scenario.source)
+                progress.update(1)
+                progress.write(f"demo {demo_id}: {demo.teacher}, {demo.duration:.1f} s, "
+                               f"{len(demo.samples)} samples")
+        finally:
+            progress.close()
+            if pool is not None:
+                pool.shutdown(cancel_futures=True)
+    return 0
+
+
+def _demo_list(args) -> int:
+    from lfd.database import RobotDatabase
+
+    with RobotDatabase(args.db) as db:
+        demos = db.demos()
+    if args.json:
+        print(json.dumps([d.to_dict() for d in demos], indent=2))
+        return 0
+    if not demos:
+        print(f"{args.db}: no demos; record some with 'lfd demo record --count 9 --seed 0'")
+        return 0
+    print(f"{'id':>4} {'teacher':<10} {'seed':>10} {'origin':<10} {'samples':>8} {'duration s':>10}")
+    for d in demos:
+        seed = "-" if d.seed is None else str(d.seed)
+        print(f"{d.id:>4} {d.teacher:<10} {seed:>10} {d.origin:<10} {d.n_samples:>8} {d.duration_s:>10.1f}")
+    return 0
+
+
+def _demo_export(args) -> int:
+    from lfd.database import RobotDatabase
+    from lfd.demo import write_demo_file
+
+    with RobotDatabase(args.db) as db:
+        demo = db.demo(args.id)
+    print(f"wrote {write_demo_file(demo, args.out)}")
+    return 0
+
+
+def _demo_import(args) -> int:
+    from lfd.database import RobotDatabase
+    from lfd.demo import read_demo_file
+    from workcell import ARMS, ArmKinematics, load_scenario
+
+    scenario = load_scenario(args.scenario)
+    kinematics = {arm: ArmKinematics(scenario.models, arm) for arm in ARMS}
+    demo = read_demo_file(args.file, kinematics=kinematics)
+    with RobotDatabase(args.db) as db:
+        demo_id = db.add_demo(demo, source=str(args.file), origin="imported")
+    print(f"imported {args.file} as demo {demo_id} ({demo.teacher}, {len(demo.samples)} samples)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lfd", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -117,17 +209,46 @@ def build_parser() -> argparse.ArgumentParser:
     pick.add_argument("--part", default="black_part", help="which part (default: black_part)")
     pick.add_argument("--out", default="out", help="output folder (default: out)")
     pick.set_defaults(func=_sim_pick_place)
+
+    from lfd.database import default_database_path
+
+    db_help = f"robot database (default: {default_database_path()}; set LFD_DB to change)"
+    demo = commands.add_parser("demo", help="kinesthetic demonstrations").add_subparsers(
+        dest="demo_command", required=True)
+    record = demo.add_parser("record", help="record simulated demos by the teachers in turn")
+    record.add_argument("--scenario", default=None, help=f"scenario YAML (default: {DEFAULT_SCENARIO})")
+    record.add_argument("--db", default=default_database_path(), help=db_help)
+    record.add_argument("--count", type=int, required=True, help="how many demos")
+    record.add_argument("--seed", type=int, required=True, help="seeds the whole session")
+    record.add_argument("--workers", type=int, default=1, help="processes (default: 1)")
+    record.set_defaults(func=_demo_record)
+    listing = demo.add_parser("list", help="the demos in the database")
+    listing.add_argument("--db", default=default_database_path(), help=db_help)
+    listing.add_argument("--json", action="store_true")
+    listing.set_defaults(func=_demo_list)
+    export = demo.add_parser("export", help="write one demo to a file (docs/demo_format.md)")
+    export.add_argument("--db", default=default_database_path(), help=db_help)
+    export.add_argument("id", type=int)
+    export.add_argument("out")
+    export.set_defaults(func=_demo_export)
+    importing = demo.add_parser("import", help="bring a demo file into the database")
+    importing.add_argument("--db", default=default_database_path(), help=db_help)
+    importing.add_argument("--scenario", default=None,
+                           help="the cell whose kinematics the demo must match (default scenario)")
+    importing.add_argument("file")
+    importing.set_defaults(func=_demo_import)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from lfd.database import DatabaseError
     from workcell.kinematics import IKError
     from workcell.scenario import ScenarioError
 
     try:
         return args.func(args)
-    except (ScenarioError, IKError, ValueError) as err:
+    except (ScenarioError, IKError, DatabaseError, ValueError) as err:
         print(f"lfd: error: {err}", file=sys.stderr)
         return 2
 

@@ -26,6 +26,7 @@ from workcell.objects import symmetric_yaw_difference
 __all__ = ["TeacherStyle", "TEACHERS", "DemoScript", "SubtaskScript", "script_demo", "RATE_HZ"]
 
 RATE_HZ = 125.0  # the UR10 controller's rate: the demos are sampled at it
+ON_BASE_LIMIT = 0.004  # m: how far off a part laid on the base may land
 
 
 @dataclass(frozen=True)
@@ -187,23 +188,30 @@ def _tremor(times: np.ndarray, rms: float, rng) -> np.ndarray:
     return out * rms / math.sqrt(1.5)  # 3 unit sines per axis: RMS sqrt(1.5)
 
 
-def _release_offset(style, rng, goal_xyz_in_base, base_size):
+def _release_offset(style, rng, goal_xyz_in_base, base_size, part_size, yaw_slack):
     """A release offset (dx, dy in the base frame, dyaw) that never pushes into the base.
 
     The person feels the base part: a part placed beside it may land off by millimetres
-    to a centimetre, but not inside it.
+    to a centimetre, but not inside it, also when it is turned a little (by ``dyaw`` and
+    the ``yaw_slack`` of the grasp).
     """
     dx, dy = rng.normal(0.0, style.placement_sigma, 2)
     dx, dy = np.clip([dx, dy], -2.0 * style.placement_sigma, 2.0 * style.placement_sigma)
-    half = np.asarray(base_size[:2]) / 2
-    beside_x = abs(goal_xyz_in_base[0]) > half[0]
-    beside_y = abs(goal_xyz_in_base[1]) > half[1]
-    if beside_x:
-        dx = math.copysign(abs(dx), goal_xyz_in_base[0])
-    if beside_y:
-        dy = math.copysign(abs(dy), goal_xyz_in_base[1])
     dyaw = float(np.clip(rng.normal(0.0, style.placement_yaw_sigma),
                          -2.0 * style.placement_yaw_sigma, 2.0 * style.placement_yaw_sigma))
+    # A turned part reaches further towards the base by about half its extent x the turn.
+    clearance = 0.5 * max(part_size[:2]) * math.sin(abs(dyaw) + yaw_slack) + 0.0005
+    half = np.asarray(base_size[:2]) / 2
+    beside_x = abs(goal_xyz_in_base[0]) > half[0]  # beside the base's x end
+    beside_y = abs(goal_xyz_in_base[1]) > half[1]  # beside a long side
+    if beside_x:
+        dx = math.copysign(abs(dx) + clearance, goal_xyz_in_base[0])
+    if beside_y:
+        dy = math.copysign(abs(dy) + clearance, goal_xyz_in_base[1])
+    if not (beside_x or beside_y):
+        # On the base: it must stay on it, square enough for the parts that go beside it.
+        dx, dy = np.clip([dx, dy], -ON_BASE_LIMIT, ON_BASE_LIMIT)
+        dyaw = float(np.clip(dyaw, -math.radians(1.0), math.radians(1.0)))
     return float(dx), float(dy), dyaw
 
 
@@ -245,8 +253,8 @@ def script_demo(style: TeacherStyle, assembly, objects: dict, rest_tcp: dict, rn
         margin = np.maximum(np.asarray(size[:2]) / 2 - 0.022, 0.0)
         offset_xy = np.clip(rng.normal(0.0, style.grasp_sigma, 2), -margin, margin)
         rest_yaw = RollPitchYaw(rest_tcp[arm].rotation()).yaw_angle()  # cup down: roll = pi
-        grasp_yaw = yaw_part + symmetric_yaw_difference(rest_yaw, yaw_part, size) \
-            + math.radians(rng.normal(0.0, 0.7))
+        grasp_yaw_error = math.radians(float(np.clip(rng.normal(0.0, 0.7), -1.5, 1.5)))
+        grasp_yaw = yaw_part + symmetric_yaw_difference(rest_yaw, yaw_part, size) + grasp_yaw_error
         top = X_WP @ np.array([offset_xy[0], offset_xy[1], size[2] / 2])
         press = 0.001
         X_grasp = _cup_down(top - [0, 0, press], grasp_yaw)
@@ -257,7 +265,8 @@ def script_demo(style: TeacherStyle, assembly, objects: dict, rest_tcp: dict, rn
         X_goal = assembly.goal_pose(part, X_WBase)
         goal_yaw = RollPitchYaw(X_goal.rotation()).yaw_angle()
         target_yaw = yaw_part + symmetric_yaw_difference(goal_yaw, yaw_part, size)
-        dx, dy, dyaw = _release_offset(style, rng, assembly.goal[part].translation(), base_size)
+        dx, dy, dyaw = _release_offset(style, rng, assembly.goal[part].translation(), base_size,
+                                       size, abs(grasp_yaw_error) + math.radians(0.5))
         shift = X_WBase.rotation() @ np.array([dx, dy, 0.0])
         drop = rng.uniform(0.0005, 0.0025)
         X_target = RigidTransform(RotationMatrix.MakeZRotation(target_yaw + dyaw),
@@ -265,7 +274,7 @@ def script_demo(style: TeacherStyle, assembly, objects: dict, rest_tcp: dict, rn
         X_release = X_target @ X_PT
 
         approach = rng.uniform(0.08, 0.14)
-        carry = max(approach, 0.12) + rng.uniform(0.0, 0.06)
+        carry = max(approach, 0.12) + rng.uniform(0.0, 0.06)  # above the assembly
         X_above_grasp = _shifted(X_grasp, [0, 0, approach])
         X_above_release = _shifted(X_release, [0, 0, carry])
 
@@ -309,7 +318,11 @@ def script_demo(style: TeacherStyle, assembly, objects: dict, rest_tcp: dict, rn
         mid = 0.5 * (builder.X.translation() + X_above_release.translation()) + lateral
         mid[2] = max(mid[2], X_above_release.translation()[2] + 0.03)
         builder.via(RigidTransform(X_above_release.rotation(), mid), X_above_release)
-        corrections += _approach(builder, X_above_release, X_release, style, rng)
+        # Corrections above the release happen clear of the base part's top.
+        base_top = X_WBase.translation()[2] + base_size[2] / 2
+        part_bottom = X_target.translation()[2] - size[2] / 2
+        clear = max(0.01, base_top - part_bottom + 0.005)
+        corrections += _approach(builder, X_above_release, X_release, style, rng, clear)
         builder.hold(0.2)
         t_release = builder.t
         suction.append((t_release, arm, False))
@@ -349,15 +362,20 @@ def script_demo(style: TeacherStyle, assembly, objects: dict, rest_tcp: dict, rn
 
 
 def _approach(builder: _PathBuilder, X_above: RigidTransform, X_target: RigidTransform,
-              style: TeacherStyle, rng) -> int:
-    """Down from above to a target, with the teacher's needless corrections near it."""
+              style: TeacherStyle, rng, clear_height: float = 0.01) -> int:
+    """Down from above to a target, with the teacher's needless corrections near it.
+
+    The corrections wobble sideways ``clear_height`` (plus up to 1 cm) above the target,
+    where what the cup holds cannot catch on a neighbour; then the cup goes straight down.
+    """
     corrections = 0
     if rng.random() < style.correction_probability:
         corrections = int(rng.integers(1, 3))
-    builder.move(_shifted(X_target, [0, 0, 0.02 + rng.uniform(0, 0.01)]), 0.5)
+    builder.move(_shifted(X_target, [0, 0, clear_height + 0.01 + rng.uniform(0, 0.01)]), 0.5)
     for _ in range(corrections):
         wobble = rng.normal(0.0, 0.008, 2)
-        builder.move(_shifted(X_target, [wobble[0], wobble[1], 0.01 + rng.uniform(0, 0.01)]), 0.3)
+        builder.move(_shifted(X_target, [wobble[0], wobble[1], clear_height + rng.uniform(0, 0.01)]), 0.3)
         builder.hold(rng.uniform(0.1, 0.4))
+    builder.move(_shifted(X_target, [0, 0, clear_height]), 0.4)
     builder.move(X_target, 0.25)
     return corrections

@@ -11,3 +11,17 @@ def default_scenario():
 @pytest.fixture(scope="session")
 def default_station(default_scenario):
     return build_station(default_scenario)
+
+
+@pytest.fixture(scope="session")
+def nine_demos(tmp_path_factory):
+    """A robot database with nine demos of the default scene by three teachers (seed 0).
+
+    Recorded once per test session through the command line, two processes at a time.
+    """
+    from lfd.cli import main
+
+    path = tmp_path_factory.mktemp("demos") / "robot.db"
+    assert main(["demo", "record", "--db", str(path), "--count", "9", "--seed", "0",
+                 "--workers", "2"]) == 0
+    return path

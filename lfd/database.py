@@ -1,0 +1,196 @@
+"""The robot database: one SQLite file holding scenes, demos and, later, learned models,
+sequences and feedback.
+
+The schema is versioned (SQLite's ``user_version``); :data:`MIGRATIONS` lists the steps
+from an empty file to the current version, each applied in its own transaction. Every
+write is one transaction: a failure (or a killed process) in the middle leaves the file
+as it was before. The default file is ``lfd.db`` in the current directory, or the path in
+the ``LFD_DB`` environment variable.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+from contextlib import contextmanager
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from lfd.demo import COLUMNS, Demo
+from workcell.objects import SceneObject
+
+__all__ = ["RobotDatabase", "DatabaseError", "DemoInfo", "default_database_path", "MIGRATIONS"]
+
+# Each entry brings the schema from version i to i + 1.
+MIGRATIONS = [
+    """
+    CREATE TABLE scenes (
+        id INTEGER PRIMARY KEY,
+        created TEXT NOT NULL,
+        source TEXT NOT NULL,            -- scenario file, or where the objects came from
+        objects TEXT NOT NULL            -- JSON list of SceneObject records
+    );
+    CREATE TABLE demos (
+        id INTEGER PRIMARY KEY,
+        scene_id INTEGER NOT NULL REFERENCES scenes(id),
+        created TEXT NOT NULL,
+        origin TEXT NOT NULL,            -- 'simulated' or 'imported'
+        teacher TEXT NOT NULL,
+        seed INTEGER,                    -- NULL for demos recorded on a real robot
+        rate_hz REAL NOT NULL,
+        n_samples INTEGER NOT NULL,
+        duration_s REAL NOT NULL,
+        columns TEXT NOT NULL,           -- JSON list of column names of samples
+        samples BLOB NOT NULL,           -- float64, row-major, n_samples x len(columns)
+        meta TEXT NOT NULL               -- JSON: the teacher's script, placement errors, ...
+    );
+    CREATE INDEX demos_by_teacher ON demos(teacher);
+    """,
+]
+
+
+class DatabaseError(RuntimeError):
+    """The database file cannot be used; the message says why and what to do."""
+
+
+@dataclass(frozen=True)
+class DemoInfo:
+    id: int
+    teacher: str
+    seed: int | None
+    origin: str
+    n_samples: int
+    duration_s: float
+    created: str
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def default_database_path() -> Path:
+    return Path(os.environ.get("LFD_DB", "lfd.db"))
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+class RobotDatabase:
+    """An open robot database; creates and migrates the file as needed."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        try:
+            self._connection = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
+            self._connection.execute("PRAGMA foreign_keys = ON")
+            version = self._connection.execute("PRAGMA user_version").fetchone()[0]
+        except sqlite3.DatabaseError as err:
+            raise DatabaseError(f"{self.path}: not a robot database ({err}); give another --db path") from err
+        if version > len(MIGRATIONS):
+            raise DatabaseError(
+                f"{self.path}: schema version {version} is newer than this lfd knows "
+                f"({len(MIGRATIONS)}); upgrade lfd to use it")
+        for target in range(version + 1, len(MIGRATIONS) + 1):
+            with self.transaction() as cursor:
+                cursor.executescript_in_transaction(MIGRATIONS[target - 1])
+                cursor.execute(f"PRAGMA user_version = {target}")
+
+    @property
+    def schema_version(self) -> int:
+        return self._connection.execute("PRAGMA user_version").fetchone()[0]
+
+    def close(self) -> None:
+        self._connection.close()
+
+    def __enter__(self) -> "RobotDatabase":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @contextmanager
+    def transaction(self):
+        """All statements inside commit together, or none does."""
+        cursor = _Cursor(self._connection.cursor())
+        cursor.execute("BEGIN IMMEDIATE")
+        try:
+            yield cursor
+        except BaseException:
+            self._connection.rollback()
+            raise
+        else:
+            cursor.execute("COMMIT")
+
+    # -- demos ----------------------------------------------------------------------
+    def add_demo(self, demo: Demo, source: str, origin: str = "simulated") -> int:
+        """Store a demo and the scene at its start; returns the demo's id."""
+        samples = np.ascontiguousarray(demo.samples, dtype="<f8")
+        if samples.ndim != 2 or samples.shape[1] != len(COLUMNS):
+            raise ValueError(f"demo samples must have shape (n, {len(COLUMNS)}), got {samples.shape}")
+        with self.transaction() as cursor:
+            cursor.execute(
+                "INSERT INTO scenes (created, source, objects) VALUES (?, ?, ?)",
+                (_now(), source, json.dumps([o.to_dict() for o in demo.objects])))
+            scene_id = cursor.lastrowid
+            cursor.execute(
+                "INSERT INTO demos (scene_id, created, origin, teacher, seed, rate_hz, n_samples,"
+                " duration_s, columns, samples, meta) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (scene_id, _now(), origin, demo.teacher, demo.seed, demo.rate_hz, len(samples),
+                 demo.duration, json.dumps(COLUMNS), samples.tobytes(), json.dumps(demo.meta)))
+            return cursor.lastrowid
+
+    def demos(self) -> list[DemoInfo]:
+        rows = self._connection.execute(
+            "SELECT id, teacher, seed, origin, n_samples, duration_s, created FROM demos ORDER BY id")
+        return [DemoInfo(*row) for row in rows]
+
+    def demo(self, demo_id: int) -> Demo:
+        row = self._connection.execute(
+            "SELECT d.teacher, d.seed, d.rate_hz, d.n_samples, d.columns, d.samples, d.meta, s.objects"
+            " FROM demos d JOIN scenes s ON s.id = d.scene_id WHERE d.id = ?", (demo_id,)).fetchone()
+        if row is None:
+            known = ", ".join(str(d.id) for d in self.demos()) or "none"
+            raise DatabaseError(f"{self.path}: no demo {demo_id} (demos: {known})")
+        teacher, seed, rate, n, columns, blob, meta, objects = row
+        if json.loads(columns) != COLUMNS:
+            raise DatabaseError(f"{self.path}: demo {demo_id} has columns this lfd does not know")
+        samples = np.frombuffer(blob, dtype="<f8").reshape(n, len(COLUMNS)).copy()
+        return Demo(teacher=teacher, seed=seed, rate_hz=rate, samples=samples,
+                    objects=[SceneObject.from_dict(o) for o in json.loads(objects)],
+                    meta=json.loads(meta))
+
+    def count(self, table: str) -> int:
+        if table not in ("scenes", "demos"):
+            raise ValueError(table)
+        return self._connection.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
+
+
+class _Cursor:
+    """A cursor that can run a multi-statement script inside the open transaction.
+
+    (``sqlite3.Cursor.executescript`` commits first, which would break atomicity.)
+    """
+
+    def __init__(self, cursor: sqlite3.Cursor):
+        self._cursor = cursor
+
+    def execute(self, sql: str, parameters=()):
+        return self._cursor.execute(sql, parameters)
+
+    def executescript_in_transaction(self, script: str) -> None:
+        for statement in _statements(script):
+            self._cursor.execute(statement)
+
+    @property
+    def lastrowid(self) -> int:
+        return self._cursor.lastrowid
+
+
+def _statements(script: str) -> list[str]:
+    """Split a schema script into statements (none of ours has ';' inside a string)."""
+    lines = [line.split("--")[0] for line in script.splitlines()]
+    return [s.strip() for s in "\n".join(lines).split(";") if s.strip()]
