@@ -14,28 +14,19 @@ import argparse
 import time
 from dataclasses import replace
 
-from pydrake.math import RigidTransform
-
 from workcell import (
     ArmKinematics,
     Executor,
-    PickPlace,
     build_station,
-    grasp_pose,
     load_scenario,
     pick_and_place_plan,
 )
+from workcell.scripted import goal_pick_place
 
 
 def black_part_plan(scenario):
     station = build_station(scenario)
-    context = station.create_context()
-    assembly = station.assembly
-    height = assembly.parts["black_part"].height
-    X_goal = assembly.goal_pose("black_part", station.part_pose(context, assembly.base))
-    release = RigidTransform(X_goal.rotation(), X_goal.translation() + [0, 0, 0.001])
-    task = PickPlace("right", grasp_pose(station.part_pose(context, "black_part"), height),
-                     grasp_pose(release, height))
+    task = goal_pick_place(station, station.create_context(), "black_part", "right")
     return pick_and_place_plan(ArmKinematics(scenario.models, "right"), task)
 
 

@@ -45,18 +45,16 @@ def _scene_show(args) -> int:
 
 def _sim_pick_place(args) -> int:
     from pydrake.geometry import Meshcat
-    from pydrake.math import RigidTransform
 
     from workcell import (
         ArmKinematics,
         Executor,
-        PickPlace,
         build_station,
-        grasp_pose,
         load_scenario,
         pick_and_place_plan,
     )
     from workcell.pictures import frame_cell, write_html
+    from workcell.scripted import goal_pick_place
 
     scenario = load_scenario(args.scenario)
     assembly = scenario.assembly
@@ -67,13 +65,8 @@ def _sim_pick_place(args) -> int:
             raise ValueError(f"--part {args.part}: {name} is not in the scene {scenario.source}")
     arm = next(s.arm for s in assembly.demonstrated_sequence if s.part == args.part)
     station = build_station(scenario)
-    context = station.create_context()
-    X_WP = station.part_pose(context, args.part)
-    X_goal = assembly.goal_pose(args.part, station.part_pose(context, assembly.base))
-    height = assembly.parts[args.part].height
-    release = RigidTransform(X_goal.rotation(), X_goal.translation() + [0, 0, 0.001])
-    plan = pick_and_place_plan(ArmKinematics(scenario.models, arm),
-                               PickPlace(arm, grasp_pose(X_WP, height), grasp_pose(release, height)))
+    task = goal_pick_place(station, station.create_context(), args.part, arm)
+    plan = pick_and_place_plan(ArmKinematics(scenario.models, arm), task)
     print(f"{arm} arm moves {args.part} to its goal: {plan.end_time:.1f} s of motion")
     meshcat = Meshcat()
     executor = Executor(scenario, plan, meshcat=meshcat)

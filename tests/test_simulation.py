@@ -2,32 +2,24 @@
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform
 
 from workcell import (
     ArmKinematics,
     Executor,
     FasteningError,
     JointPlan,
-    PickPlace,
-    grasp_pose,
     pick_and_place_plan,
 )
+from workcell.scripted import goal_pick_place
 
 pytestmark = pytest.mark.slow
 
 
 def black_part_task(station, context, grasp_offset=(0.0, 0.0, 0.0)):
     """The right arm's move of the black part to its goal against the base part."""
-    assembly = station.assembly
-    height = assembly.parts["black_part"].height
-    X_WP = station.part_pose(context, "black_part")
-    X_goal = assembly.goal_pose("black_part", station.part_pose(context, assembly.base))
-    X_grasp = grasp_pose(X_WP, height)
-    X_grasp = RigidTransform(X_grasp.rotation(), X_grasp.translation() + grasp_offset)
-    X_release = grasp_pose(RigidTransform(X_goal.rotation(), X_goal.translation() + [0, 0, 0.001]), height)
-    X_release = RigidTransform(X_release.rotation(), X_release.translation() + grasp_offset)
-    return PickPlace("right", X_grasp, X_release), X_WP, X_goal
+    task = goal_pick_place(station, context, "black_part", "right", grasp_offset)
+    X_goal = station.assembly.goal_pose("black_part", station.part_pose(context, "base_part"))
+    return task, station.part_pose(context, "black_part"), X_goal
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from workcell.execution import JointPlan, SuctionEvent
 from workcell.kinematics import ArmKinematics, cup_down
 from workcell.station import REST_CONFIGURATION
 
-__all__ = ["PickPlace", "grasp_pose", "pick_and_place_plan", "joint_trajectory"]
+__all__ = ["PickPlace", "grasp_pose", "goal_pick_place", "pick_and_place_plan", "joint_trajectory"]
 
 
 @dataclass(frozen=True)
@@ -36,6 +36,24 @@ def grasp_pose(X_WP: RigidTransform, part_height: float) -> RigidTransform:
     yaw = RotationMatrix(X_WP.rotation()).ToRollPitchYaw().yaw_angle()
     top = X_WP.translation() + [0.0, 0.0, part_height / 2]
     return cup_down(top, yaw)
+
+
+def goal_pick_place(station, context, part: str, arm: str, grasp_offset=(0.0, 0.0, 0.0),
+                    release_height: float = 0.001) -> PickPlace:
+    """Move ``part`` from where it lies to its goal on the base part, cup on its top face.
+
+    ``grasp_offset`` (m, world frame) shifts where the cup lands (and so where it lets
+    go); the part is let go ``release_height`` above its goal.
+    """
+    assembly = station.assembly
+    height = assembly.parts[part].height
+    X_goal = assembly.goal_pose(part, station.part_pose(context, assembly.base))
+    offset = np.asarray(grasp_offset, dtype=float)
+    X_grasp = grasp_pose(station.part_pose(context, part), height)
+    X_release = grasp_pose(RigidTransform(X_goal.rotation(), X_goal.translation() + [0, 0, release_height]),
+                           height)
+    return PickPlace(arm, RigidTransform(X_grasp.rotation(), X_grasp.translation() + offset),
+                     RigidTransform(X_release.rotation(), X_release.translation() + offset))
 
 
 def joint_trajectory(waypoints: list, durations: list, t0: float = 0.0) -> PiecewisePolynomial:
