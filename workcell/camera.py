@@ -25,7 +25,7 @@ from pydrake.geometry import (
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import CameraInfo, ImageDepth32F
 
-__all__ = ["DepthNoiseParams", "DepthNoise", "make_cameras", "RENDERER_NAME"]
+__all__ = ["DepthNoiseParams", "DepthNoise", "make_cameras", "RENDERER_NAME", "Frame", "capture"]
 
 RENDERER_NAME = "vtk"
 
@@ -52,6 +52,45 @@ def make_cameras(camera_config):
     color = ColorRenderCamera(core, show_window=False)
     depth = DepthRenderCamera(core, DepthRange(camera_config.near_m, camera_config.far_m))
     return color, depth
+
+
+@dataclass
+class Frame:
+    """One picture of the head camera, with what perception needs to use it.
+
+    Attributes
+    ----------
+    depth : array, shape (h, w)
+        Metres along the optical axis (0: no return, inf: too far).
+    color : array, shape (h, w, 3), uint8
+    camera : workcell.perception.CameraModel
+    robot_mask : array, shape (h, w), bool
+        The robot's own pixels, from its model at its current joints (self-filter).
+    """
+
+    depth: np.ndarray
+    color: np.ndarray
+    camera: object
+    robot_mask: np.ndarray
+
+
+def capture(station, context) -> Frame:
+    """Take a picture with the station's head camera at the context's state."""
+    from workcell.perception import CameraModel
+
+    diagram = station.diagram
+    depth = np.array(diagram.GetOutputPort("depth_image").Eval(context).data)[:, :, 0].copy()
+    color = np.array(diagram.GetOutputPort("color_image").Eval(context).data)[:, :, :3].copy()
+    labels = np.array(diagram.GetOutputPort("label_image").Eval(context).data)[:, :, 0]
+    plant = station.plant
+    frame = plant.GetFrameByName("camera_optical")
+    X_WC = frame.CalcPoseInWorld(plant.GetMyContextFromRoot(context)).GetAsMatrix4()
+    config = station.scenario.camera
+    camera = CameraModel(config.focal_px, config.focal_px, config.width / 2, config.height / 2, X_WC)
+    robot = [int(i) for h in station.arms.values() for instance in (h.arm, h.gripper)
+             for i in plant.GetBodyIndices(instance)]
+    robot.append(int(frame.body().index()))
+    return Frame(depth=depth, color=color, camera=camera, robot_mask=np.isin(labels, robot))
 
 
 def _identity():

@@ -12,7 +12,7 @@ inputs: ``left.desired_state``, ``right.desired_state`` (q, v of the arm, shape 
 ``suction`` (left, right; > 0.5 is On).
 outputs: ``plant_state``, ``body_poses``, ``held`` (part index per cup, -1 none),
 ``contact_results``, ``color_image``, ``depth_image`` (noisy when the scenario says),
-``depth_image_ideal``, ``query_object``.
+``depth_image_ideal``, ``label_image`` (render label = plant body index), ``query_object``.
 """
 
 from __future__ import annotations
@@ -307,6 +307,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
         builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
         builder.ExportOutput(sensor.color_image_output_port(), "color_image")
         builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image_ideal")
+        builder.ExportOutput(sensor.label_image_output_port(), "label_image")
         if overview_camera:
             from pydrake.geometry import (
                 ClippingRange,

@@ -1,0 +1,441 @@
+"""Environmental perception: from the head camera's depth image to boxes on the table.
+
+Steps (paper section 3): back-project the depth image to a world-frame point cloud
+(the camera pose is known from the robot); find the table plane by RANSAC
+(scikit-learn); mask what stands above it, minus the robot's own pixels (self-filter);
+split the mask into objects (connected components, scipy); and measure each object as a
+box: the height of its top face above the table, and its footprint from the boundary of
+the top face.
+
+The boundary is found at sub-pixel accuracy as the midpoint between the last reliable
+top-face pixel and the first reliable pixel of another surface (unreliable pixels: no
+depth, or on a depth step, as time-of-flight sensors give there), intersected with the
+top-face plane, and a rectangle is fitted to those points by least squares with its yaw
+refined. A boundary where the neighbouring surface is nearer the camera than the top face
+is an occlusion: that side is reported as uncertain, never silently measured short.
+
+Yaw is canonical (see :mod:`workcell.objects`): length >= width, yaw of the length axis
+in (-90, 90] degrees, for a square footprint in (-45, 45].
+
+Status (work in progress, issue 4): on the default scene the heights are within 0.6 mm
+and the base, top and black parts within 2 mm, 2.5 mm and 1 degree; the small tall side
+parts are still off by up to 3 mm and 5 degrees in yaw, because their far sides give
+only a few pixel-quantised boundary points. Identification, the ``lfd perceive``
+command and the randomised accuracy tests are still to come.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage, optimize
+from sklearn.linear_model import LinearRegression, RANSACRegressor
+
+from workcell.objects import SceneObject, canonical_box
+
+__all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "PerceptionError",
+           "perceive", "CameraModel"]
+
+
+class PerceptionError(RuntimeError):
+    """The scene cannot be perceived (no table in view, ...); the message says why."""
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Pinhole intrinsics (Drake's convention: pixel (u, v) centred at (u + .5, v + .5))
+    and the camera pose in the world, a 4x4 matrix."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    X_WC: np.ndarray  # shape (4, 4)
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    min_height: float = 0.006  # m above the table that counts as an object
+    max_height: float = 0.5
+    min_pixels: int = 40
+    depth_step: float = 0.02  # m: a neighbourhood spanning more is unreliable
+    max_gap_px: int = 3  # unreliable pixels allowed between top face and neighbour
+    noise_at_1m: float = 0.0015  # sensor depth noise, sigma = noise_at_1m * z**2
+    ransac_threshold: float = 0.008  # m
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class DetectedObject:
+    """A box found on the table.
+
+    Attributes
+    ----------
+    position : array, shape (3,)
+        Centre of the box, world frame (m).
+    yaw : float
+        Rad, canonical.
+    size : array, shape (3,)
+        Length, width, height above the table (m); length >= width.
+    uncertain : tuple of str
+        What could not be measured because something hides part of the object:
+        any of "length", "width", "position", "yaw". Empty when fully seen.
+    occluded_fraction : float
+        Share of the top face's boundary hidden by something nearer the camera.
+    """
+
+    label: str
+    position: np.ndarray
+    yaw: float
+    size: np.ndarray
+    n_pixels: int
+    uncertain: tuple = ()
+    occluded_fraction: float = 0.0
+
+    def as_scene_object(self) -> SceneObject:
+        return SceneObject(self.label, tuple(map(float, self.position)), float(self.yaw),
+                           tuple(map(float, self.size)))
+
+    def to_dict(self) -> dict:
+        return {"label": self.label, "position": [float(v) for v in self.position],
+                "yaw": float(self.yaw), "yaw_deg": math.degrees(self.yaw),
+                "size": [float(v) for v in self.size], "n_pixels": self.n_pixels,
+                "uncertain": list(self.uncertain), "occluded_fraction": self.occluded_fraction}
+
+
+@dataclass
+class PerceptionResult:
+    objects: list
+    table_height: float  # z of the table plane under the objects (m)
+    table_normal: np.ndarray
+    seconds: dict = field(default_factory=dict)  # time per step
+    warnings: list = field(default_factory=list)
+
+
+def _back_project(depth: np.ndarray, camera: CameraModel):
+    h, w = depth.shape
+    valid = np.isfinite(depth) & (depth > 0)
+    z = np.where(valid, depth, 0.0)
+    u = (np.arange(w) + 0.5 - camera.cx) / camera.fx
+    v = (np.arange(h) + 0.5 - camera.cy) / camera.fy
+    rays_C = np.stack(np.broadcast_arrays(u[None, :], v[:, None], np.ones((h, w))), axis=-1)
+    R, t = camera.X_WC[:3, :3], camera.X_WC[:3, 3]
+    rays_W = rays_C @ R.T
+    points = t + rays_W * z[..., None]
+    return points, rays_W, valid
+
+
+def _depth_steps(depth: np.ndarray, valid: np.ndarray, step: float) -> np.ndarray:
+    """Pixels whose 4-neighbourhood spans a depth step (unreliable on a ToF sensor)."""
+    d = np.pad(np.where(valid, depth, np.nan), 1, constant_values=np.nan)
+    around = np.stack([d[1:-1, 1:-1], d[:-2, 1:-1], d[2:, 1:-1], d[1:-1, :-2], d[1:-1, 2:]])
+    return (np.fmax.reduce(around) - np.fmin.reduce(around)) > step
+
+
+def _table_plane(points, valid, params):
+    """Plane z = a x + b y + c of the largest near-horizontal surface, by RANSAC."""
+    sample = points[::4, ::4][valid[::4, ::4]]
+    if len(sample) < 500:
+        raise PerceptionError("no table in view: the depth image has almost no valid pixels")
+    ransac = RANSACRegressor(LinearRegression(), residual_threshold=params.ransac_threshold,
+                             random_state=params.seed, max_trials=200)
+    ransac.fit(sample[:, :2], sample[:, 2])
+    inliers = ransac.inlier_mask_
+    a, b = ransac.estimator_.coef_
+    normal = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1)
+    if inliers.mean() < 0.2 or normal[2] < math.cos(math.radians(10)):
+        raise PerceptionError(
+            "no table in view: no horizontal plane covers a fifth of the image "
+            f"(best: {100 * inliers.mean():.0f}% of the pixels, tilted {math.degrees(math.acos(normal[2])):.0f} deg)")
+    refit = LinearRegression().fit(sample[inliers, :2], sample[inliers, 2])
+    a, b = refit.coef_
+    normal = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1)
+    return normal, float(refit.intercept_), (float(a), float(b)), float(np.median(sample[inliers, 2]))
+
+
+def _rectangle_fit(points_2d: np.ndarray, yaw0: float):
+    """Least-squares rectangle through boundary points, shape (n, 2).
+
+    Returns the yaw, the offsets of the four sides (+x, -x, +y, -y of the box frame, along
+    its axes) and the side each point was given to (0..3).
+    """
+
+    def assign(yaw):
+        c, s = math.cos(yaw), math.sin(yaw)
+        local = points_2d @ np.array([[c, -s], [s, c]])
+        centre = 0.5 * (local.max(0) + local.min(0))
+        rel = local - centre
+        half = np.maximum(np.abs(rel).max(0), 1e-6)
+        # Each point belongs to the side it is nearest to, relative to the extent.
+        score = np.abs(rel) / half
+        axis = np.argmax(score, axis=1)
+        sign = np.sign(rel[np.arange(len(rel)), axis])
+        side = axis * 2 + (sign < 0)
+        return local, side
+
+    def cost(yaw):
+        local, side = assign(yaw)
+        total = 0.0
+        for k in range(4):
+            values = local[side == k, k // 2]
+            if len(values) > 1:
+                total += np.sum((values - np.median(values)) ** 2)
+        return total
+
+    # A coarse search over the quarter turn (a rectangle repeats every 90 degrees), then
+    # a fine one around the best.
+    grid = yaw0 + np.radians(np.arange(-45.0, 45.0, 1.0))
+    best = grid[int(np.argmin([cost(y) for y in grid]))]
+    yaw = optimize.minimize_scalar(cost, bounds=(best - math.radians(1.5), best + math.radians(1.5)),
+                                   method="bounded", options={"xatol": 1e-5}).x
+    local, side = assign(yaw)
+    offsets = np.full(4, np.nan)
+    for k in range(4):
+        values = local[side == k, k // 2]
+        if len(values):
+            offsets[k] = np.median(values)
+    return yaw, offsets, side
+
+
+def _min_area_yaw(points_2d: np.ndarray) -> float:
+    """Yaw of the minimum-area rectangle around the points (rotating calipers)."""
+    from scipy.spatial import ConvexHull
+
+    hull = points_2d[ConvexHull(points_2d).vertices]
+    edges = np.roll(hull, -1, axis=0) - hull
+    angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), math.pi / 2))
+    best, best_area = 0.0, np.inf
+    for angle in angles:
+        c, s = math.cos(angle), math.sin(angle)
+        local = hull @ np.array([[c, -s], [s, c]])
+        area = np.prod(local.max(0) - local.min(0))
+        if area < best_area:
+            best, best_area = angle, area
+    return float(best)
+
+
+def _boundary_points(top, other, nearer, max_gap: int):
+    """Sub-pixel top-face boundary crossings along rows and columns of a window.
+
+    ``top``: top-face pixels; ``other``: reliable pixels of other surfaces; ``nearer``:
+    of those, the ones nearer the camera than the top face (occluders). Returns crossing
+    pixel coordinates (row, col) as floats, and how many crossings met an occluder.
+    """
+    crossings, occluded = [], 0
+    for axis in (0, 1):
+        T = top if axis == 1 else top.T
+        O = other if axis == 1 else other.T
+        N = nearer if axis == 1 else nearer.T
+        for r in range(T.shape[0]):
+            t_idx = np.flatnonzero(T[r])
+            if len(t_idx) == 0:
+                continue
+            o_idx = np.flatnonzero(O[r])
+            for first, step in ((t_idx[0], -1), (t_idx[-1], 1)):
+                # nearest reliable other pixel beyond the end of the top run
+                beyond = o_idx[o_idx < first] if step < 0 else o_idx[o_idx > first]
+                if len(beyond) == 0:
+                    continue
+                k = beyond[-1] if step < 0 else beyond[0]
+                if abs(k - first) - 1 > max_gap:
+                    continue
+                if N[r, k]:
+                    occluded += 1
+                    continue
+                mid = 0.5 * (first + k)
+                crossings.append((r, mid) if axis == 1 else (mid, r))
+    return np.array(crossings, dtype=float).reshape(-1, 2), occluded
+
+
+def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None = None,
+             params: PerceptionParams = PerceptionParams()) -> PerceptionResult:
+    """Boxes on the table in one depth image, array shape (h, w), metres.
+
+    ``robot_mask``, shape (h, w), marks the robot's own pixels (self-filter).
+
+    Raises
+    ------
+    PerceptionError
+        When no table is in view, or nothing stands on it.
+    """
+    seconds = {}
+    start = time.perf_counter()
+    depth = np.asarray(depth, dtype=np.float64)
+    points, rays, valid = _back_project(depth, camera)
+    unreliable = ~valid | _depth_steps(depth, valid, params.depth_step)
+    if robot_mask is not None:
+        unreliable |= robot_mask
+    seconds["point_cloud"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    normal, intercept, (a, b), table_z = _table_plane(points, valid & ~unreliable, params)
+    height = (points[..., 2] - (a * points[..., 0] + b * points[..., 1] + intercept)) * normal[2]
+    seconds["table_plane"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    above = ~unreliable & (height > params.min_height) & (height < params.max_height)
+    above = ndimage.binary_opening(above, structure=np.ones((2, 2)))
+    labels, n = ndimage.label(above, structure=np.ones((3, 3)))
+    seconds["segmentation"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    objects, warnings = [], []
+    slices = ndimage.find_objects(labels)
+    h_img, w_img = depth.shape
+    for k, window in enumerate(slices, start=1):
+        mask = labels[window] == k
+        if mask.sum() < params.min_pixels:
+            continue
+        r0, r1 = max(window[0].start - 6, 0), min(window[0].stop + 6, h_img)
+        c0, c1 = max(window[1].start - 6, 0), min(window[1].stop + 6, w_img)
+        win = (slice(r0, r1), slice(c0, c1))
+        component = labels[win] == k
+        hts = height[win][component]
+        z_cam = depth[win][component]
+        # The top face: the highest height level with real support.
+        bins = np.arange(params.min_height, hts.max() + 0.003, 0.003)
+        counts, edges = np.histogram(hts, bins=bins)
+        strong = np.flatnonzero(counts >= max(8, 0.08 * counts.max()))
+        top_level = edges[strong[-1]] + 0.0015
+        sigma = params.noise_at_1m * np.median(z_cam) ** 2
+        band = max(0.004, 3 * sigma)
+        near_top = np.abs(hts - top_level) < band + 0.003
+        top_height = float(np.median(hts[near_top]))
+        top = component & (np.abs(height[win] - top_height) < band) & ~unreliable[win]
+        top = ndimage.binary_opening(top, structure=np.ones((2, 2)))
+        if top.sum() < params.min_pixels // 2:
+            continue
+        # Neighbour surfaces, and which of them are nearer the camera than the top face
+        # at that pixel (occluders: another object in front, or the robot).
+        plane_depth = _ray_plane_depth(rays[win], camera, normal, intercept + top_height / normal[2], a, b)
+        other = ~unreliable[win] & ~top
+        nearer = other & (depth[win] < plane_depth - 0.01)
+        if robot_mask is not None:
+            # Robot pixels are occluders when they are in front of the object.
+            robot_near = robot_mask[win] & valid[win] & (depth[win] < plane_depth - 0.01)
+            other |= robot_near
+            nearer |= robot_near
+        crossings, occluded = _boundary_points(top, other, nearer, params.max_gap_px)
+        if len(crossings) < 8:
+            continue
+        xy = _pixels_on_plane(crossings + [r0, c0], camera, normal, intercept + top_height / normal[2], a, b)
+        top_xy = points[win][top][:, :2]
+        yaw0 = _min_area_yaw(top_xy) if len(top_xy) >= 3 else 0.0
+        yaw, offsets, side = _rectangle_fit(xy, yaw0)
+        # Sides that face the camera show their vertical face: its points locate the
+        # edge better than the top face's boundary, which the face's top rows blur.
+        yaw, offsets = _refit_with_side_faces(xy, side, yaw, offsets, points[win], height[win],
+                                              component & ~top & ~unreliable[win], top_height,
+                                              camera.X_WC[:2, 3])
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        centre = np.array([[c, -s_], [s_, c]]) @ [(offsets[0] + offsets[1]) / 2, (offsets[2] + offsets[3]) / 2]
+        length, width = offsets[0] - offsets[1], offsets[2] - offsets[3]
+        uncertain = []
+        occluded_fraction = occluded / max(1, occluded + len(crossings))
+        counts = np.bincount(side, minlength=4)
+        if occluded_fraction > 0.05 or np.any(counts < 3):
+            uncertain = _uncertain_axes(counts, occluded_fraction)
+        touches_border = r0 == 0 or c0 == 0 or r1 == h_img or c1 == w_img
+        if touches_border:
+            uncertain = sorted(set(uncertain) | {"length", "width", "position"})
+            warnings.append(f"object_{len(objects) + 1}: at the edge of the image, partly out of view")
+        z_table = a * centre[0] + b * centre[1] + intercept
+        position = np.array([centre[0], centre[1], z_table + top_height / 2])
+        yaw_c, size = canonical_box(yaw, (length, width, top_height))
+        if abs(width - length) > 1e-9 and size[0] != length:
+            uncertain = [{"length": "width", "width": "length"}.get(u, u) for u in uncertain]
+        objects.append(DetectedObject(
+            label=f"object_{len(objects) + 1}", position=position, yaw=yaw_c, size=np.array(size),
+            n_pixels=int(component.sum()), uncertain=tuple(sorted(set(uncertain))),
+            occluded_fraction=float(occluded_fraction)))
+    seconds["boxes"] = time.perf_counter() - start
+    if not objects:
+        raise PerceptionError("the table is empty: nothing stands on it higher than "
+                              f"{1000 * params.min_height:g} mm")
+    return PerceptionResult(objects=objects, table_height=table_z,
+                            table_normal=normal, seconds=seconds, warnings=warnings)
+
+
+def _refit_with_side_faces(crossings_xy, crossing_side, yaw, offsets, points, height, candidates,
+                           top_height, camera_xy):
+    """Refit the rectangle on unbiased evidence: side-face points for the sides that face
+    the camera, top-face boundary crossings for the sides that face away.
+
+    The top face's boundary on a camera-facing side is blurred outwards by the side
+    face's top rows, whose heights lie within noise of the top; the side face itself,
+    well below the top, locates that edge exactly.
+    """
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s], [s, c]])
+    camera_local = camera_xy @ R
+    facing = [((1.0 if k % 2 == 0 else -1.0) * (camera_local[k // 2] - offsets[k])) > 0 for k in range(4)]
+    face_points = points[..., :2][candidates & (height > 0.2 * top_height) & (height < 0.85 * top_height)]
+    local = face_points @ R
+    out = offsets.copy()
+    groups = {}
+    for _ in range(3):  # assignment and offsets sharpen each other
+        distance = np.full((len(local), 4), np.inf)
+        for k in range(4):
+            if facing[k]:
+                distance[:, k] = np.abs(local[:, k // 2] - out[k])
+        nearest = np.argmin(distance, axis=1)
+        groups = {}
+        for k in range(4):
+            other = 1 - k // 2
+            lo, hi = out[2 * other + 1], out[2 * other]
+            mine = facing[k] & (nearest == k) & (distance[:, k] < 0.025) \
+                & (local[:, other] > lo + 0.006) & (local[:, other] < hi - 0.006)
+            if np.count_nonzero(mine) >= 12:
+                groups[k] = face_points[mine]
+                out[k] = float(np.median(local[mine, k // 2]))
+    groups = [(k, groups.get(k, crossings_xy[crossing_side == k])) for k in range(4)]
+
+    def local_values(yaw_, k, pts):
+        c_, s_ = math.cos(yaw_), math.sin(yaw_)
+        return pts @ np.array([c_, s_]) if k // 2 == 0 else pts @ np.array([-s_, c_])
+
+    def cost(yaw_):
+        return sum(np.sum((v - np.median(v)) ** 2) for k, pts in groups if len(pts) > 1
+                   for v in [local_values(yaw_, k, pts)])
+
+    grid = yaw + np.radians(np.arange(-8.0, 8.01, 0.5))
+    best = grid[int(np.argmin([cost(y) for y in grid]))]
+    yaw = optimize.minimize_scalar(cost, bounds=(best - math.radians(0.5), best + math.radians(0.5)),
+                                   method="bounded", options={"xatol": 1e-5}).x
+    for k, pts in groups:
+        if len(pts):
+            out[k] = float(np.median(local_values(yaw, k, pts)))
+    return yaw, out
+
+
+def _uncertain_axes(counts, occluded_fraction) -> list:
+    out = {"position"}
+    if counts[0] < 3 or counts[1] < 3 or occluded_fraction > 0.05:
+        out.add("length")
+    if counts[2] < 3 or counts[3] < 3 or occluded_fraction > 0.05:
+        out.add("width")
+    if occluded_fraction > 0.2:
+        out.add("yaw")
+    return sorted(out)
+
+
+def _ray_plane_depth(rays_W, camera, normal, c, a, b):
+    """Depth (camera z) at which each ray meets the plane z = a x + b y + c."""
+    t = camera.X_WC[:3, 3]
+    # (t + s r) . (-a, -b, 1) = c  ->  s = (c - (t_z - a t_x - b t_y)) / (r_z - a r_x - b r_y)
+    num = c - (t[2] - a * t[0] - b * t[1])
+    den = rays_W[..., 2] - a * rays_W[..., 0] - b * rays_W[..., 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.abs(den) > 1e-9, num / den, np.inf)
+
+
+def _pixels_on_plane(pixels_rc, camera, normal, c, a, b):
+    """World (x, y) where the rays through sub-pixel positions (row, col) meet the plane."""
+    u = (pixels_rc[:, 1] + 0.5 - camera.cx) / camera.fx
+    v = (pixels_rc[:, 0] + 0.5 - camera.cy) / camera.fy
+    rays = np.stack([u, v, np.ones_like(u)], axis=1) @ camera.X_WC[:3, :3].T
+    s = _ray_plane_depth(rays, camera, normal, c, a, b)
+    return (camera.X_WC[:3, 3] + rays * s[:, None])[:, :2]
