@@ -17,17 +17,20 @@ is an occlusion: that side is reported as uncertain, never silently measured sho
 Yaw is canonical (see :mod:`workcell.objects`): length >= width, yaw of the length axis
 in (-90, 90] degrees, for a square footprint in (-45, 45].
 
-Status (work in progress, issue 4): on the default scene the heights are within 0.6 mm
-and the base, top and black parts within 2 mm, 2.5 mm and 1 degree; the small tall side
-parts are still off by up to 3 mm and 5 degrees in yaw, because their far sides give
-only a few pixel-quantised boundary points. Identification, the ``lfd perceive``
-command and the randomised accuracy tests are still to come.
+Status (work in progress, issue 4): on the default scene heights are within 0.6 mm, the
+base, top and black parts within 1.2 mm, 2.2 mm and 0.4 degrees; the small side parts
+(5 x 4 cm tops, 14 x 11 pixels at 1.3 m) within 3 mm but 2-3.5 degrees in yaw. What
+limits them: an edge nearly parallel to the pixel rows is quantised alike along its
+whole length (half a pixel, 2.3 mm on the table, over 5 cm is 2.6 degrees), so their yaw
+must come from the visible side faces. Identification, ``lfd perceive`` and the
+randomised accuracy tests are still to come.
 """
 
 from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -185,11 +188,7 @@ def _rectangle_fit(points_2d: np.ndarray, yaw0: float):
                 total += np.sum((values - np.median(values)) ** 2)
         return total
 
-    # A coarse search over the quarter turn (a rectangle repeats every 90 degrees), then
-    # a fine one around the best.
-    grid = yaw0 + np.radians(np.arange(-45.0, 45.0, 1.0))
-    best = grid[int(np.argmin([cost(y) for y in grid]))]
-    yaw = optimize.minimize_scalar(cost, bounds=(best - math.radians(1.5), best + math.radians(1.5)),
+    yaw = optimize.minimize_scalar(cost, bounds=(yaw0 - math.radians(3), yaw0 + math.radians(3)),
                                    method="bounded", options={"xatol": 1e-5}).x
     local, side = assign(yaw)
     offsets = np.full(4, np.nan)
@@ -200,21 +199,28 @@ def _rectangle_fit(points_2d: np.ndarray, yaw0: float):
     return yaw, offsets, side
 
 
-def _min_area_yaw(points_2d: np.ndarray) -> float:
-    """Yaw of the minimum-area rectangle around the points (rotating calipers)."""
-    from scipy.spatial import ConvexHull
+def _dominant_yaw(points_2d: np.ndarray, bin_size: float = 0.0025) -> float:
+    """Yaw in [0, 90) deg at which the points pile up most on lines along both axes.
 
-    hull = points_2d[ConvexHull(points_2d).vertices]
-    edges = np.roll(hull, -1, axis=0) - hull
-    angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), math.pi / 2))
-    best, best_area = 0.0, np.inf
-    for angle in angles:
-        c, s = math.cos(angle), math.sin(angle)
-        local = hull @ np.array([[c, -s], [s, c]])
-        area = np.prod(local.max(0) - local.min(0))
-        if area < best_area:
-            best, best_area = angle, area
-    return float(best)
+    The boundary and side-face points of a box lie on four lines, two per axis: turned
+    to the box's yaw, their projections on each axis bunch into two sharp peaks. The sum
+    of squared histogram counts measures that, without assigning points to sides.
+    """
+    def sharpness(yaw):
+        c, s = math.cos(yaw), math.sin(yaw)
+        local = points_2d @ np.array([[c, -s], [s, c]])
+        total = 0.0
+        for axis in (0, 1):
+            values = local[:, axis]
+            counts = np.bincount(((values - values.min()) / bin_size).astype(int))
+            total += float(np.sum(counts.astype(float) ** 2))
+        return total
+
+    coarse = np.radians(np.arange(0.0, 90.0, 1.0))
+    scores = [sharpness(y) + sharpness(y + math.radians(0.5)) for y in coarse]  # bin-phase robust
+    best = coarse[int(np.argmax(scores))]
+    fine = best + np.radians(np.arange(-1.5, 1.51, 0.1))
+    return float(fine[int(np.argmax([sharpness(y) for y in fine]))])
 
 
 def _boundary_points(top, other, nearer, max_gap: int):
@@ -222,7 +228,8 @@ def _boundary_points(top, other, nearer, max_gap: int):
 
     ``top``: top-face pixels; ``other``: reliable pixels of other surfaces; ``nearer``:
     of those, the ones nearer the camera than the top face (occluders). Returns crossing
-    pixel coordinates (row, col) as floats, and how many crossings met an occluder.
+    pixel coordinates (row, col, scan axis: 1 along rows, 0 along columns), and how many
+    crossings met an occluder.
     """
     crossings, occluded = [], 0
     for axis in (0, 1):
@@ -246,8 +253,8 @@ def _boundary_points(top, other, nearer, max_gap: int):
                     occluded += 1
                     continue
                 mid = 0.5 * (first + k)
-                crossings.append((r, mid) if axis == 1 else (mid, r))
-    return np.array(crossings, dtype=float).reshape(-1, 2), occluded
+                crossings.append((r, mid, 1) if axis == 1 else (mid, r, 0))
+    return np.array(crossings, dtype=float).reshape(-1, 3), occluded
 
 
 def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None = None,
@@ -304,7 +311,11 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         band = max(0.004, 3 * sigma)
         near_top = np.abs(hts - top_level) < band + 0.003
         top_height = float(np.median(hts[near_top]))
-        top = component & (np.abs(height[win] - top_height) < band) & ~unreliable[win]
+        # A side face's top rows lie within noise of the top: a 3 x 3 median of the
+        # height (a third of the noise) tells them apart from the top face itself.
+        smooth = _nan_median3(np.where(component & ~unreliable[win], height[win], np.nan))
+        top = component & (np.abs(height[win] - top_height) < band) & ~unreliable[win] \
+            & (smooth > top_height - max(0.0015, band / 3))
         top = ndimage.binary_opening(top, structure=np.ones((2, 2)))
         if top.sum() < params.min_pixels // 2:
             continue
@@ -321,13 +332,22 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         crossings, occluded = _boundary_points(top, other, nearer, params.max_gap_px)
         if len(crossings) < 8:
             continue
-        xy = _pixels_on_plane(crossings + [r0, c0], camera, normal, intercept + top_height / normal[2], a, b)
-        top_xy = points[win][top][:, :2]
-        yaw0 = _min_area_yaw(top_xy) if len(top_xy) >= 3 else 0.0
+        top_plane = intercept + top_height / normal[2]
+        pixels = crossings[:, :2] + [r0, c0]
+        xy = _pixels_on_plane(pixels, camera, normal, top_plane, a, b)
+        # The direction each scan ran in, on the top plane: a crossing says little about
+        # a side that the scan ran along.
+        step = np.where(crossings[:, 2:] == 1, [[0.0, 0.5]], [[0.5, 0.0]])
+        scan = (_pixels_on_plane(pixels + step, camera, normal, top_plane, a, b)
+                - _pixels_on_plane(pixels - step, camera, normal, top_plane, a, b))
+        scan /= np.linalg.norm(scan, axis=1, keepdims=True)
+        faces = component & ~top & ~unreliable[win] & (height[win] > 0.2 * top_height) \
+            & (height[win] < 0.85 * top_height)
+        yaw0 = _dominant_yaw(np.vstack([xy, points[win][faces][:, :2]]))
         yaw, offsets, side = _rectangle_fit(xy, yaw0)
         # Sides that face the camera show their vertical face: its points locate the
         # edge better than the top face's boundary, which the face's top rows blur.
-        yaw, offsets = _refit_with_side_faces(xy, side, yaw, offsets, points[win], height[win],
+        yaw, offsets = _refit_with_side_faces(xy, side, scan, yaw, offsets, points[win], height[win],
                                               component & ~top & ~unreliable[win], top_height,
                                               camera.X_WC[:2, 3])
         c, s_ = math.cos(yaw), math.sin(yaw)
@@ -359,8 +379,8 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
                             table_normal=normal, seconds=seconds, warnings=warnings)
 
 
-def _refit_with_side_faces(crossings_xy, crossing_side, yaw, offsets, points, height, candidates,
-                           top_height, camera_xy):
+def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, points, height,
+                           candidates, top_height, camera_xy):
     """Refit the rectangle on unbiased evidence: side-face points for the sides that face
     the camera, top-face boundary crossings for the sides that face away.
 
@@ -391,7 +411,20 @@ def _refit_with_side_faces(crossings_xy, crossing_side, yaw, offsets, points, he
             if np.count_nonzero(mine) >= 12:
                 groups[k] = face_points[mine]
                 out[k] = float(np.median(local[mine, k // 2]))
-    groups = [(k, groups.get(k, crossings_xy[crossing_side == k])) for k in range(4)]
+    crossing_local = crossings_xy @ R
+    scan_local = scan @ R
+    for k in range(4):
+        if k in groups:
+            continue
+        axis, other = k // 2, 1 - k // 2
+        lo, hi = out[2 * other + 1], out[2 * other]
+        # Crossings away from the corners, from scans that ran across the side.
+        usable = (crossing_side == k) & (crossing_local[:, other] > lo + 0.004) \
+            & (crossing_local[:, other] < hi - 0.004) & (np.abs(scan_local[:, axis]) > 0.5)
+        if np.count_nonzero(usable) < 3:
+            usable = crossing_side == k
+        groups[k] = crossings_xy[usable]
+    groups = [(k, groups[k]) for k in range(4)]
 
     def local_values(yaw_, k, pts):
         c_, s_ = math.cos(yaw_), math.sin(yaw_)
@@ -401,14 +434,22 @@ def _refit_with_side_faces(crossings_xy, crossing_side, yaw, offsets, points, he
         return sum(np.sum((v - np.median(v)) ** 2) for k, pts in groups if len(pts) > 1
                    for v in [local_values(yaw_, k, pts)])
 
-    grid = yaw + np.radians(np.arange(-8.0, 8.01, 0.5))
-    best = grid[int(np.argmin([cost(y) for y in grid]))]
-    yaw = optimize.minimize_scalar(cost, bounds=(best - math.radians(0.5), best + math.radians(0.5)),
+    yaw = optimize.minimize_scalar(cost, bounds=(yaw - math.radians(2), yaw + math.radians(2)),
                                    method="bounded", options={"xatol": 1e-5}).x
     for k, pts in groups:
         if len(pts):
             out[k] = float(np.median(local_values(yaw, k, pts)))
     return yaw, out
+
+
+def _nan_median3(values: np.ndarray) -> np.ndarray:
+    """3 x 3 median of each pixel's reliable neighbours (NaN: not reliable)."""
+    padded = np.pad(values, 1, constant_values=np.nan)
+    h, w = values.shape
+    stack = np.stack([padded[i: i + h, j: j + w] for i in range(3) for j in range(3)])
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmedian(stack, axis=0)
 
 
 def _uncertain_axes(counts, occluded_fraction) -> list:
