@@ -6,6 +6,7 @@
     lfd demo list [--db DB] [--json]
     lfd demo export [--db DB] ID OUT
     lfd demo import [--db DB] FILE
+    lfd perceive [--scenario FILE] [--db DB] [--json] [--png OUT] [--frames N]
 
 The database defaults to ``lfd.db`` in the current directory (or ``$LFD_DB``).
 
@@ -20,6 +21,8 @@ import json
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 from workcell.scenario import DEFAULT_SCENARIO
 
@@ -183,6 +186,62 @@ def _demo_import(args) -> int:
     return 0
 
 
+def _perceive(args) -> int:
+    from lfd.database import RobotDatabase
+    from lfd.identification import identify, originals_from_demos
+    from workcell import build_station, load_scenario
+    from workcell.camera import capture
+    from workcell.perception import perceive
+    from workcell.pictures import draw_boxes
+
+    scenario = load_scenario(args.scenario)
+    station = build_station(scenario)
+    context = station.create_context()
+    frame = capture(station, context, frames=args.frames)
+    result = perceive(frame.depth, frame.camera, frame.robot_mask)
+    originals = []
+    if Path(args.db).exists():
+        with RobotDatabase(args.db) as db:
+            originals = originals_from_demos([db.demo(d.id) for d in db.demos()])
+    report = {"scenario": scenario.source, "frames": args.frames,
+              "table_height_m": result.table_height,
+              "objects": [o.to_dict() for o in result.objects],
+              "warnings": result.warnings, "seconds": result.seconds}
+    boxes = []
+    if originals:
+        identification = identify(result.objects, originals, frame=frame, table_z=result.table_height)
+        report["identification"] = identification.to_dict()
+        for name, obj in identification.parts.items():
+            boxes.append((name, obj.position, obj.yaw, obj.size, "lime"))
+        for obj in identification.obstacles:
+            boxes.append((f"obstacle ({obj.label})", obj.position, obj.yaw, obj.size, "red"))
+    else:
+        boxes = [(o.label, o.position, o.yaw, o.size, "yellow") for o in result.objects]
+    png = draw_boxes(frame.color, frame.camera, boxes, args.png,
+                     title=f"{len(result.objects)} objects on the table")
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(f"table at z = {result.table_height:.4f} m; {len(result.objects)} objects "
+          f"({1000 * sum(result.seconds.values()):.0f} ms)")
+    print(f"{'object':<10} {'x m':>8} {'y m':>8} {'z m':>7} {'yaw deg':>8} {'measured mm':>14}  identity")
+    for measured in result.objects:
+        obj, identity = measured, ""
+        if originals:
+            match = [(n, o) for n, o in identification.parts.items() if o.label == measured.label]
+            identity, obj = match[0] if match else ("obstacle", measured)
+        size = "x".join(f"{1000 * v:.0f}" for v in measured.size)
+        flag = f"  (uncertain: {', '.join(obj.uncertain)})" if obj.uncertain else ""
+        print(f"{obj.label:<10} {obj.position[0]:8.4f} {obj.position[1]:8.4f} {obj.position[2]:7.4f} "
+              f"{np.degrees(obj.yaw):8.2f} {size:>18}  {identity}{flag}")
+    if originals and identification.missing:
+        print(f"not found: {', '.join(identification.missing)}")
+    for warning in result.warnings:
+        print(f"warning: {warning}")
+    print(f"wrote {png}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lfd", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -230,6 +289,16 @@ def build_parser() -> argparse.ArgumentParser:
                            help="the cell whose kinematics the demo must match (default scenario)")
     importing.add_argument("file")
     importing.set_defaults(func=_demo_import)
+
+    perceive = commands.add_parser("perceive", help="find and identify the objects on the table")
+    perceive.add_argument("--scenario", default=None, help=f"scenario YAML (default: {DEFAULT_SCENARIO})")
+    perceive.add_argument("--db", default=default_database_path(),
+                          help=db_help + "; its demos' objects are the originals to identify")
+    perceive.add_argument("--json", action="store_true")
+    perceive.add_argument("--png", default="out/perception.png", help="the image with the detections")
+    perceive.add_argument("--frames", type=int, default=5,
+                          help="depth frames to filter (median; default 5 = 1/6 s at 30 Hz)")
+    perceive.set_defaults(func=_perceive)
     return parser
 
 
@@ -237,11 +306,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from lfd.database import DatabaseError
     from workcell.kinematics import IKError
+    from workcell.perception import PerceptionError
     from workcell.scenario import ScenarioError
 
     try:
         return args.func(args)
-    except (ScenarioError, IKError, DatabaseError, ValueError) as err:
+    except (ScenarioError, IKError, DatabaseError, PerceptionError, ValueError) as err:
         print(f"lfd: error: {err}", file=sys.stderr)
         return 2
 

@@ -1,48 +1,148 @@
-"""Perception on the default scene (work in progress: what already holds)."""
+"""Perception and identification: the head camera's depth image to identified boxes."""
 
+import json
 import math
+import subprocess
+import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from lfd.identification import identify
+from workcell import ArmKinematics, build_station, cup_down
 from workcell.camera import capture
 from workcell.objects import scene_objects, symmetric_yaw_difference
 from workcell.perception import PerceptionError, perceive
+from workcell.scenario import ObjectPose, Obstacle
+from workcell.scenes import random_scene
+
+POSITION_TOLERANCE = 0.003  # m, identified parts
+YAW_TOLERANCE = 1.5  # deg, modulo the part's symmetry
+MEASURED_SIZE_TOLERANCE = 0.007  # m: free measurement, before identification (see README)
 
 
 @pytest.fixture(scope="module")
-def detections(default_station):
-    context = default_station.create_context()
-    frame = capture(default_station, context)
-    truth = {o.name: o for o in scene_objects(default_station, context)}
+def originals(default_station):
+    """The demonstration scene's objects, as the demos record them."""
+    return scene_objects(default_station, default_station.create_context())
+
+
+def look(station, context=None, frames=5):
+    context = station.create_context() if context is None else context
+    frame = capture(station, context, frames=frames)
     result = perceive(frame.depth, frame.camera, frame.robot_mask)
-    matched = {}
-    for obj in result.objects:
-        name = min(truth, key=lambda n: np.linalg.norm(np.array(truth[n].position[:2]) - obj.position[:2]))
-        matched[name] = obj
-    return result, truth, matched
+    return frame, result, {o.name: o for o in scene_objects(station, context)}
 
 
-def test_every_part_is_found_once_on_the_table_plane(detections, default_station):
-    result, truth, matched = detections
-    assert len(result.objects) == len(truth) == len(matched)
+def errors(detected, truth):
+    position = np.linalg.norm(np.asarray(detected.position) - truth.position)
+    yaw = abs(math.degrees(symmetric_yaw_difference(detected.yaw, truth.yaw, truth.size)))
+    return position, yaw
+
+
+def test_the_default_scene_is_seen_and_identified(default_station, originals):
+    frame, result, truth = look(default_station)
     assert result.table_height == pytest.approx(default_station.table_top_z, abs=0.001)
-    for name, obj in matched.items():
-        assert abs(obj.size[2] - truth[name].size[2]) < 0.001, name  # height above the table
-        assert np.linalg.norm(obj.position[:2] - truth[name].position[:2]) < 0.005, name
+    assert len(result.objects) == 5
+    found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
+    assert set(found.parts) == set(truth) and not found.obstacles and not found.missing
+    for name, detected in found.parts.items():
+        position, yaw = errors(detected, truth[name])
+        assert position < POSITION_TOLERANCE and yaw < YAW_TOLERANCE, name
 
 
-def test_large_parts_are_measured_to_millimetres(detections):
-    _, truth, matched = detections
-    for name in ("base_part", "top_part", "black_part"):
-        obj, real = matched[name], truth[name]
-        assert np.linalg.norm(obj.position - real.position) < 0.003, name
-        assert np.all(np.abs(obj.size - np.array(real.size)) < 0.003), name
-        assert abs(math.degrees(symmetric_yaw_difference(obj.yaw, real.yaw, real.size))) < 1.5, name
+@pytest.mark.parametrize("seed", range(12))
+def test_randomised_scenes(seed, default_scenario, default_station, originals):
+    """Parts moved up to 10 cm and turned up to 45 degrees, 0-2 obstacles, noise on."""
+    camera_xyz = default_station.plant.GetFrameByName("camera_optical").CalcPoseInWorld(
+        default_station.plant.CreateDefaultContext()).translation()
+    scenario = random_scene(default_scenario, np.random.default_rng(seed), camera_xyz=camera_xyz)
+    station = build_station(scenario.with_seed(seed))
+    frame, result, truth = look(station)
+    found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
+    parts = set(scenario.parts)
+    assert set(found.parts) == parts, f"missing {found.missing}"
+    for name, detected in found.parts.items():
+        position, yaw = errors(detected, truth[name])
+        assert position < POSITION_TOLERANCE, (name, position)
+        assert yaw < YAW_TOLERANCE, (name, yaw)
+    # The two identical side parts are told apart by pose: each is where it really is.
+    for name in ("left_side_part", "right_side_part"):
+        assert np.linalg.norm(found.parts[name].position[:2] - truth[name].position[:2]) < 0.01
+    # Every obstacle is reported as one, where it stands, its size measured.
+    assert len(found.obstacles) == len(scenario.obstacles)
+    for obstacle in scenario.obstacles:
+        detected = min(found.obstacles, key=lambda o: np.linalg.norm(o.position[:2] - obstacle.pose.xy))
+        assert np.linalg.norm(detected.position[:2] - obstacle.pose.xy) < 0.05
+        if not detected.uncertain:  # obstacles may stand half hidden; then it says so
+            assert np.linalg.norm(detected.position[:2] - obstacle.pose.xy) < 0.01
+            assert np.all(np.abs(detected.size - truth[obstacle.name].size) < 0.01)
+    # Free measurement (what identification works from) of the fully seen parts.
+    for detected in result.objects:
+        name = min(truth, key=lambda n: np.linalg.norm(truth[n].position[:2] - detected.position[:2]))
+        if name in parts and not detected.uncertain:
+            assert np.all(np.abs(detected.size - truth[name].size) < MEASURED_SIZE_TOLERANCE), name
 
 
-def test_an_empty_view_is_refused_with_a_reason(default_station):
+def test_a_part_hidden_by_an_arm_is_flagged_never_silently_wrong(default_station, default_scenario):
+    """The left arm reaches over the top part, between it and the camera."""
     context = default_station.create_context()
-    frame = capture(default_station, context)
+    kinematics = ArmKinematics(default_scenario.models, "left")
+    top = default_station.part_pose(context, "top_part").translation()
+    q = kinematics.solve(cup_down(top + [0.0, 0.0, 0.06]), np.array([-0.4, -1.11, 2.23, -2.69, -1.571, -1.98]))
+    plant_context = default_station.plant.GetMyMutableContextFromRoot(context)
+    default_station.plant.SetPositions(plant_context, default_station.arms["left"].arm, q)
+    labels = np.array(default_station.diagram.GetOutputPort("label_image").Eval(context).data)[:, :, 0]
+    visible = np.count_nonzero(labels == int(default_station.part_bodies["top_part"].index()))
+    assert 0.2 < visible / _visible_pixels(default_station, "top_part") < 0.9  # really half hidden
+    frame, result, truth = look(default_station, context)
+    near = [o for o in result.objects if np.linalg.norm(o.position[:2] - truth["top_part"].position[:2]) < 0.08]
+    assert len(near) == 1  # reported, not lost
+    for detected in near:
+        position, yaw = errors(detected, truth["top_part"])
+        size_error = np.max(np.abs(detected.size - truth["top_part"].size))
+        accurate = position < 0.003 and yaw < 1.5 and size_error < MEASURED_SIZE_TOLERANCE
+        assert accurate or detected.uncertain, (position, yaw, size_error)
+        assert detected.occluded_fraction > 0 or accurate
+
+
+def _visible_pixels(station, part):
+    labels = np.array(station.diagram.GetOutputPort("label_image").Eval(station.create_context()).data)
+    return int(np.count_nonzero(labels[:, :, 0] == int(station.part_bodies[part].index())))
+
+
+def test_a_part_hidden_by_another_object_is_flagged(default_scenario, default_station):
+    """A tall box stands between the camera and about half of the black part."""
+    black = default_scenario.parts["black_part"]
+    wall = Obstacle("wall", ObjectPose(xy=(black.xy[0] - 0.07, black.xy[1] + 0.05)), (0.04, 0.06, 0.12))
+    station = build_station(replace(default_scenario, obstacles=(wall,)))
+    visible = _visible_pixels(station, "black_part") / _visible_pixels(default_station, "black_part")
+    assert 0.3 < visible < 0.8  # the scene is what the test says it is
+    frame, result, truth = look(station)
+    detected = min(result.objects, key=lambda o: np.linalg.norm(o.position[:2] - truth["black_part"].position[:2]))
+    position, yaw = errors(detected, truth["black_part"])
+    size_error = np.max(np.abs(detected.size - truth["black_part"].size))
+    assert detected.uncertain or (position < 0.003 and yaw < 1.5 and size_error < MEASURED_SIZE_TOLERANCE)
+    assert detected.occluded_fraction > 0.05
+
+
+def test_an_empty_table_and_no_table_are_refused_with_a_reason(default_scenario, default_station):
+    empty = build_station(replace(default_scenario, parts={}))
+    frame = capture(empty, empty.create_context())
+    with pytest.raises(PerceptionError, match="the table is empty"):
+        perceive(frame.depth, frame.camera, frame.robot_mask)
     with pytest.raises(PerceptionError, match="no table in view"):
         perceive(np.zeros_like(frame.depth), frame.camera)
+
+
+@pytest.mark.slow
+def test_lfd_perceive_identifies_against_the_demos(nine_demos, tmp_path):
+    run = subprocess.run([sys.executable, "-m", "lfd.cli", "perceive", "--db", str(nine_demos), "--json",
+                          "--png", str(tmp_path / "p.png")], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    report = json.loads(run.stdout)
+    assert set(report["identification"]["parts"]) == {
+        "base_part", "top_part", "black_part", "left_side_part", "right_side_part"}
+    assert report["identification"]["obstacles"] == [] and report["identification"]["missing"] == []
+    assert (tmp_path / "p.png").stat().st_size > 20_000

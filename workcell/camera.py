@@ -11,6 +11,7 @@ so a simulation replays bit for bit.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,12 +75,37 @@ class Frame:
     robot_mask: np.ndarray
 
 
-def capture(station, context) -> Frame:
-    """Take a picture with the station's head camera at the context's state."""
+FRAME_RATE_HZ = 30.0  # the Kinect's
+
+
+def capture(station, context, frames: int = 1) -> Frame:
+    """Take a picture with the station's head camera at the context's state.
+
+    With ``frames`` > 1 the depth is the per-pixel median of that many consecutive frames
+    (at 30 Hz, the scene standing still): temporal filtering as depth pipelines do, which
+    divides the noise by about the square root of ``frames`` and removes most flying
+    pixels. A pixel missing in half the frames or more stays missing.
+    """
     from workcell.perception import CameraModel
 
     diagram = station.diagram
-    depth = np.array(diagram.GetOutputPort("depth_image").Eval(context).data)[:, :, 0].copy()
+    port = diagram.GetOutputPort("depth_image")
+    if frames <= 1:
+        depth = np.array(port.Eval(context).data)[:, :, 0].copy()
+    else:
+        later = context.Clone()
+        stack = []
+        for k in range(frames):
+            later.SetTime(context.get_time() + k / FRAME_RATE_HZ)
+            stack.append(np.array(port.Eval(later).data)[:, :, 0].copy())
+        stack = np.array(stack, dtype=np.float64)
+        seen = np.isfinite(stack) & (stack > 0)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            median = np.nanmedian(np.where(seen, stack, np.nan), axis=0)
+        too_far = np.isinf(stack).sum(axis=0) * 2 >= frames
+        depth = np.where(seen.sum(axis=0) * 2 > frames, median, np.where(too_far, np.inf, 0.0))
+        depth = depth.astype(np.float32)
     color = np.array(diagram.GetOutputPort("color_image").Eval(context).data)[:, :, :3].copy()
     labels = np.array(diagram.GetOutputPort("label_image").Eval(context).data)[:, :, 0]
     plant = station.plant

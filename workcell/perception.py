@@ -17,13 +17,11 @@ is an occlusion: that side is reported as uncertain, never silently measured sho
 Yaw is canonical (see :mod:`workcell.objects`): length >= width, yaw of the length axis
 in (-90, 90] degrees, for a square footprint in (-45, 45].
 
-Status (work in progress, issue 4): on the default scene heights are within 0.6 mm, the
-base, top and black parts within 1.2 mm, 2.2 mm and 0.4 degrees; the small side parts
-(5 x 4 cm tops, 14 x 11 pixels at 1.3 m) within 3 mm but 2-3.5 degrees in yaw. What
-limits them: an edge nearly parallel to the pixel rows is quantised alike along its
-whole length (half a pixel, 2.3 mm on the table, over 5 cm is 2.6 degrees), so their yaw
-must come from the visible side faces. Identification, ``lfd perceive`` and the
-randomised accuracy tests are still to come.
+Accuracy (bench/bench_perception.py, 100 random scenes, 5-frame median depth): after
+identification and the known-size refinement in depth, part positions are within 2.9 mm
+(median 0.14 mm) and yaws within 1.1 degrees at the 95th percentile (worst 3.7); the free
+measurement of sizes is 1.0 mm at the median but 5.4 mm at the 95th percentile (small
+tall parts: 14 x 11 pixels at 1.3 m, where a pixel is 3.6 mm).
 """
 
 from __future__ import annotations
@@ -40,7 +38,7 @@ from sklearn.linear_model import LinearRegression, RANSACRegressor
 from workcell.objects import SceneObject, canonical_box
 
 __all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "PerceptionError",
-           "perceive", "CameraModel"]
+           "perceive", "CameraModel", "fit_known_box"]
 
 
 class PerceptionError(RuntimeError):
@@ -65,7 +63,7 @@ class PerceptionParams:
     max_height: float = 0.5
     min_pixels: int = 40
     depth_step: float = 0.02  # m: a neighbourhood spanning more is unreliable
-    max_gap_px: int = 3  # unreliable pixels allowed between top face and neighbour
+    max_gap_px: int = 4  # unreliable pixels allowed between top face and neighbour
     noise_at_1m: float = 0.0015  # sensor depth noise, sigma = noise_at_1m * z**2
     ransac_threshold: float = 0.008  # m
     seed: int = 0
@@ -97,6 +95,59 @@ class DetectedObject:
     n_pixels: int
     uncertain: tuple = ()
     occluded_fraction: float = 0.0
+    evidence: np.ndarray | None = field(default=None, repr=False, compare=False)
+    """World (x, y) points on the box's sides, shape (n, 2): what the fit used."""
+    pixels: tuple | None = field(default=None, repr=False, compare=False)
+    """(rows, cols) of the reliable pixels of the object and the table around it."""
+
+    def with_known_size(self, size) -> "DetectedObject":
+        """This object refitted as a box of known ``size`` (l, w, h): a better pose.
+
+        Once identified, a part's footprint is known: fitting a rectangle of that size to
+        the boundary evidence fixes position and yaw far better than free measurement,
+        above all for small parts (see :func:`fit_known_box`).
+        """
+        if self.evidence is None or len(self.evidence) < 5:
+            return self
+        centre, yaw = fit_known_box(self.evidence, size[:2], self.position[:2], self.yaw)
+        yaw_c, size_c = canonical_box(yaw, size)
+        position = np.array([centre[0], centre[1], self.position[2] - self.size[2] / 2 + size[2] / 2])
+        return DetectedObject(self.label, position, yaw_c, np.array(size_c), self.n_pixels,
+                              self.uncertain, self.occluded_fraction, self.evidence, self.pixels)
+
+    def refined_in_depth(self, size, depth: np.ndarray, camera: "CameraModel", table_z: float):
+        """This object, of known ``size``, fitted to the depth image itself.
+
+        Analysis by synthesis: the pose (x, y, yaw) whose rendered box (ray-box
+        intersection, the table around it) best explains the measured depth of the
+        object's and the surrounding table's reliable pixels, by robust least squares.
+        Side-face pixels measure their face continuously, so this is not limited by
+        the pixel grid as boundaries are.
+        """
+        start = self.with_known_size(size)
+        if self.pixels is None:
+            return start
+        rows, cols = self.pixels
+        measured = depth[rows, cols]
+        u = (cols + 0.5 - camera.cx) / camera.fx
+        v = (rows + 0.5 - camera.cy) / camera.fy
+        rays = np.stack([u, v, np.ones_like(u)], axis=1) @ camera.X_WC[:3, :3].T
+        origin = camera.X_WC[:3, 3]
+        sigma = 0.0015 * np.maximum(measured, 0.3) ** 2
+        size = np.asarray(start.size, dtype=float)
+        z = table_z + size[2] / 2
+
+        def residuals(p):
+            expected = _render_box_depth(origin, rays, np.array([p[0], p[1], z]), p[2], size, table_z)
+            return (measured - expected) / sigma
+
+        fit = optimize.least_squares(residuals, [start.position[0], start.position[1], start.yaw],
+                                     loss="soft_l1", f_scale=2.0, diff_step=1e-4,
+                                     xtol=1e-6, ftol=1e-5, max_nfev=60)
+        yaw_c, size_c = canonical_box(float(fit.x[2]), size)
+        return DetectedObject(self.label, np.array([fit.x[0], fit.x[1], z]), yaw_c, np.array(size_c),
+                              self.n_pixels, self.uncertain, self.occluded_fraction,
+                              self.evidence, self.pixels)
 
     def as_scene_object(self) -> SceneObject:
         return SceneObject(self.label, tuple(map(float, self.position)), float(self.yaw),
@@ -118,16 +169,29 @@ class PerceptionResult:
     warnings: list = field(default_factory=list)
 
 
+_RAYS_CACHE: dict = {}
+
+
+def _rays(camera: CameraModel, shape) -> np.ndarray:
+    """World direction of every pixel's ray, scaled to unit camera depth, (h, w, 3)."""
+    key = (camera.fx, camera.fy, camera.cx, camera.cy, shape, np.asarray(camera.X_WC).tobytes())
+    rays = _RAYS_CACHE.get(key)
+    if rays is None:
+        h, w = shape
+        u = (np.arange(w) + 0.5 - camera.cx) / camera.fx
+        v = (np.arange(h) + 0.5 - camera.cy) / camera.fy
+        rays_C = np.stack(np.broadcast_arrays(u[None, :], v[:, None], np.ones((h, w))), axis=-1)
+        rays = rays_C @ np.asarray(camera.X_WC)[:3, :3].T
+        _RAYS_CACHE.clear()  # one camera at a time
+        _RAYS_CACHE[key] = rays
+    return rays
+
+
 def _back_project(depth: np.ndarray, camera: CameraModel):
-    h, w = depth.shape
     valid = np.isfinite(depth) & (depth > 0)
     z = np.where(valid, depth, 0.0)
-    u = (np.arange(w) + 0.5 - camera.cx) / camera.fx
-    v = (np.arange(h) + 0.5 - camera.cy) / camera.fy
-    rays_C = np.stack(np.broadcast_arrays(u[None, :], v[:, None], np.ones((h, w))), axis=-1)
-    R, t = camera.X_WC[:3, :3], camera.X_WC[:3, 3]
-    rays_W = rays_C @ R.T
-    points = t + rays_W * z[..., None]
+    rays_W = _rays(camera, depth.shape)
+    points = camera.X_WC[:3, 3] + rays_W * z[..., None]
     return points, rays_W, valid
 
 
@@ -206,21 +270,23 @@ def _dominant_yaw(points_2d: np.ndarray, bin_size: float = 0.0025) -> float:
     to the box's yaw, their projections on each axis bunch into two sharp peaks. The sum
     of squared histogram counts measures that, without assigning points to sides.
     """
-    def sharpness(yaw):
-        c, s = math.cos(yaw), math.sin(yaw)
-        local = points_2d @ np.array([[c, -s], [s, c]])
-        total = 0.0
-        for axis in (0, 1):
-            values = local[:, axis]
-            counts = np.bincount(((values - values.min()) / bin_size).astype(int))
-            total += float(np.sum(counts.astype(float) ** 2))
+    def sharpness(yaws: np.ndarray) -> np.ndarray:
+        total = np.zeros(len(yaws))
+        for phase in (0.0, 0.5):  # two bin phases, so that a peak split by a bin edge counts
+            for axis_angle in (yaws, yaws + math.pi / 2):
+                directions = np.stack([np.cos(axis_angle), np.sin(axis_angle)])
+                projection = points_2d @ directions  # (n, angles)
+                bins = np.floor((projection - projection.min(axis=0)) / bin_size + phase).astype(int)
+                width = bins.max() + 1
+                flat = (bins + np.arange(len(yaws)) * width).ravel()
+                counts = np.bincount(flat, minlength=len(yaws) * width).reshape(len(yaws), width)
+                total += np.sum(counts.astype(float) ** 2, axis=1)
         return total
 
     coarse = np.radians(np.arange(0.0, 90.0, 1.0))
-    scores = [sharpness(y) + sharpness(y + math.radians(0.5)) for y in coarse]  # bin-phase robust
-    best = coarse[int(np.argmax(scores))]
+    best = coarse[int(np.argmax(sharpness(coarse)))]
     fine = best + np.radians(np.arange(-1.5, 1.51, 0.1))
-    return float(fine[int(np.argmax([sharpness(y) for y in fine]))])
+    return float(fine[int(np.argmax(sharpness(fine)))])
 
 
 def _boundary_points(top, other, nearer, max_gap: int):
@@ -228,10 +294,11 @@ def _boundary_points(top, other, nearer, max_gap: int):
 
     ``top``: top-face pixels; ``other``: reliable pixels of other surfaces; ``nearer``:
     of those, the ones nearer the camera than the top face (occluders). Returns crossing
-    pixel coordinates (row, col, scan axis: 1 along rows, 0 along columns), and how many
-    crossings met an occluder.
+    pixel coordinates (row, col, scan axis: 1 along rows, 0 along columns); the ends of
+    top runs whose boundary could not be seen (an occluder, or no data beyond), as
+    (row, col); and how many of those were occluders.
     """
-    crossings, occluded = [], 0
+    crossings, blind, occluded = [], [], 0
     for axis in (0, 1):
         T = top if axis == 1 else top.T
         O = other if axis == 1 else other.T
@@ -244,17 +311,18 @@ def _boundary_points(top, other, nearer, max_gap: int):
             for first, step in ((t_idx[0], -1), (t_idx[-1], 1)):
                 # nearest reliable other pixel beyond the end of the top run
                 beyond = o_idx[o_idx < first] if step < 0 else o_idx[o_idx > first]
-                if len(beyond) == 0:
+                k = None if len(beyond) == 0 else (beyond[-1] if step < 0 else beyond[0])
+                gap = np.inf if k is None else abs(k - first) - 1
+                if gap > 2 * max_gap or (gap <= max_gap and N[r, k]):
+                    occluded += int(gap <= max_gap)
+                    blind.append((r, first) if axis == 1 else (first, r))
                     continue
-                k = beyond[-1] if step < 0 else beyond[0]
-                if abs(k - first) - 1 > max_gap:
-                    continue
-                if N[r, k]:
-                    occluded += 1
-                    continue
+                if gap > max_gap:
+                    continue  # a smeared stretch: neither a measurement nor hidden
                 mid = 0.5 * (first + k)
                 crossings.append((r, mid, 1) if axis == 1 else (mid, r, 0))
-    return np.array(crossings, dtype=float).reshape(-1, 3), occluded
+    return (np.array(crossings, dtype=float).reshape(-1, 3),
+            np.array(blind, dtype=float).reshape(-1, 2), occluded)
 
 
 def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None = None,
@@ -273,6 +341,7 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
     depth = np.asarray(depth, dtype=np.float64)
     points, rays, valid = _back_project(depth, camera)
     unreliable = ~valid | _depth_steps(depth, valid, params.depth_step)
+    near_hole = ndimage.binary_dilation(~valid, structure=np.ones((3, 3)))
     if robot_mask is not None:
         unreliable |= robot_mask
     seconds["point_cloud"] = time.perf_counter() - start
@@ -290,11 +359,15 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
 
     start = time.perf_counter()
     objects, warnings = [], []
-    slices = ndimage.find_objects(labels)
     h_img, w_img = depth.shape
-    for k, window in enumerate(slices, start=1):
-        mask = labels[window] == k
-        if mask.sum() < params.min_pixels:
+    # Objects that touch in the image (one in front of another) share a component: the
+    # highest one is measured first, the pixels it explains are taken out, and what is
+    # left is measured again.
+    queue = [(k, window, np.inf) for k, window in enumerate(ndimage.find_objects(labels), start=1)]
+    next_label = n + 1
+    while queue:
+        k, window, parent_height = queue.pop(0)
+        if window is None or np.count_nonzero(labels[window] == k) < params.min_pixels:
             continue
         r0, r1 = max(window[0].start - 6, 0), min(window[0].stop + 6, h_img)
         c0, c1 = max(window[1].start - 6, 0), min(window[1].stop + 6, w_img)
@@ -311,6 +384,8 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         band = max(0.004, 3 * sigma)
         near_top = np.abs(hts - top_level) < band + 0.003
         top_height = float(np.median(hts[near_top]))
+        if top_height > parent_height - 0.01:
+            continue  # what is left of a taller object is the same object, not another
         # A side face's top rows lie within noise of the top: a 3 x 3 median of the
         # height (a third of the noise) tells them apart from the top face itself.
         smooth = _nan_median3(np.where(component & ~unreliable[win], height[win], np.nan))
@@ -322,14 +397,18 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         # Neighbour surfaces, and which of them are nearer the camera than the top face
         # at that pixel (occluders: another object in front, or the robot).
         plane_depth = _ray_plane_depth(rays[win], camera, normal, intercept + top_height / normal[2], a, b)
-        other = ~unreliable[win] & ~top
+        # A neighbour of a dropped pixel may be a smeared ("flying") one that the step
+        # test missed: it may not stand for another surface at a boundary.
+        other = ~unreliable[win] & ~top & ~near_hole[win]
         nearer = other & (depth[win] < plane_depth - 0.01)
         if robot_mask is not None:
             # Robot pixels are occluders when they are in front of the object.
             robot_near = robot_mask[win] & valid[win] & (depth[win] < plane_depth - 0.01)
             other |= robot_near
             nearer |= robot_near
-        crossings, occluded = _boundary_points(top, other, nearer, params.max_gap_px)
+        # ... and symmetrically, nor may a top pixel beside a dropped one.
+        crossings, blind, occluded = _boundary_points(top & ~near_hole[win], other, nearer,
+                                                      params.max_gap_px)
         if len(crossings) < 8:
             continue
         top_plane = intercept + top_height / normal[2]
@@ -347,17 +426,21 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         yaw, offsets, side = _rectangle_fit(xy, yaw0)
         # Sides that face the camera show their vertical face: its points locate the
         # edge better than the top face's boundary, which the face's top rows blur.
-        yaw, offsets = _refit_with_side_faces(xy, side, scan, yaw, offsets, points[win], height[win],
-                                              component & ~top & ~unreliable[win], top_height,
-                                              camera.X_WC[:2, 3])
+        yaw, offsets, evidence = _refit_with_side_faces(
+            xy, side, scan, yaw, offsets, points[win], height[win],
+            component & ~top & ~unreliable[win], top_height, camera.X_WC[:2, 3])
         c, s_ = math.cos(yaw), math.sin(yaw)
         centre = np.array([[c, -s_], [s_, c]]) @ [(offsets[0] + offsets[1]) / 2, (offsets[2] + offsets[3]) / 2]
         length, width = offsets[0] - offsets[1], offsets[2] - offsets[3]
         uncertain = []
         occluded_fraction = occluded / max(1, occluded + len(crossings))
-        counts = np.bincount(side, minlength=4)
-        if occluded_fraction > 0.05 or np.any(counts < 3):
-            uncertain = _uncertain_axes(counts, occluded_fraction)
+        counts = np.array([len(e) for e in evidence])
+        blind_xy = _pixels_on_plane(blind + [r0, c0], camera, normal, top_plane, a, b)
+        blind_counts = _side_counts(blind_xy, centre, yaw, offsets)
+        # A side is unmeasured where more of its boundary was hidden than seen.
+        unmeasured = (counts == 0) | (blind_counts >= np.maximum(2, counts))
+        if np.any(unmeasured):
+            uncertain = _uncertain_axes(unmeasured)
         touches_border = r0 == 0 or c0 == 0 or r1 == h_img or c1 == w_img
         if touches_border:
             uncertain = sorted(set(uncertain) | {"length", "width", "position"})
@@ -367,10 +450,23 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         yaw_c, size = canonical_box(yaw, (length, width, top_height))
         if abs(width - length) > 1e-9 and size[0] != length:
             uncertain = [{"length": "width", "width": "length"}.get(u, u) for u in uncertain]
+        explained = _inside_box(points[win][..., :2], centre, yaw, (length, width), 0.008) & component
+        rest = component & ~explained
+        if np.count_nonzero(rest) >= 2 * params.min_pixels:
+            parts, n_rest = ndimage.label(rest, structure=np.ones((3, 3)))
+            labels[win][explained] = 0
+            for j, sub in enumerate(ndimage.find_objects(parts), start=1):
+                if np.count_nonzero(parts[sub] == j) < params.min_pixels:
+                    continue
+                labels[win][parts == j] = next_label
+                queue.append((next_label, (slice(sub[0].start + r0, sub[0].stop + r0),
+                                           slice(sub[1].start + c0, sub[1].stop + c0)), top_height))
+                next_label += 1
         objects.append(DetectedObject(
             label=f"object_{len(objects) + 1}", position=position, yaw=yaw_c, size=np.array(size),
             n_pixels=int(component.sum()), uncertain=tuple(sorted(set(uncertain))),
-            occluded_fraction=float(occluded_fraction)))
+            occluded_fraction=float(occluded_fraction), evidence=np.vstack(evidence),
+            pixels=_fit_pixels(component, height[win], unreliable[win], labels[win], k, r0, c0)))
     seconds["boxes"] = time.perf_counter() - start
     if not objects:
         raise PerceptionError("the table is empty: nothing stands on it higher than "
@@ -439,7 +535,69 @@ def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, poin
     for k, pts in groups:
         if len(pts):
             out[k] = float(np.median(local_values(yaw, k, pts)))
-    return yaw, out
+    return yaw, out, [pts for _, pts in groups]
+
+
+def _inside_box(xy: np.ndarray, centre, yaw: float, size_lw, margin: float) -> np.ndarray:
+    """Which points (..., 2) lie inside the rectangle grown by ``margin``."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = (xy - np.asarray(centre)) @ np.array([[c, -s], [s, c]])
+    half = np.asarray(size_lw) / 2 + margin
+    return np.all(np.abs(local) <= half, axis=-1)
+
+
+def _render_box_depth(origin, rays, centre, yaw, size, table_z):
+    """Depth along each ray (unit camera z) to a box standing on the table, else the table."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # world to box
+    o = R @ (origin - centre)
+    d = rays @ R.T
+    half = np.asarray(size) / 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (-half - o) / d
+        t2 = (half - o) / d
+    near = np.nanmax(np.minimum(t1, t2), axis=1)
+    far = np.nanmin(np.maximum(t1, t2), axis=1)
+    hit = (near <= far) & (near > 0)
+    table = (table_z - origin[2]) / rays[:, 2]
+    return np.where(hit, near, table)
+
+
+def _fit_pixels(component, height, unreliable, labels, k, r0, c0, margin: int = 4):
+    """The reliable pixels that tell where the box is: the object's near its outline and
+    on its side faces, and the table's within ``margin`` (a top face's interior says
+    nothing about the pose)."""
+    grown = ndimage.binary_dilation(component, iterations=margin)
+    table = grown & ~component & (labels == 0) & (np.abs(height) < 0.004)
+    interior = ndimage.binary_erosion(component, iterations=3)
+    use = ((component & ~interior) | table) & ~unreliable
+    rows, cols = np.nonzero(use)
+    return rows + r0, cols + c0
+
+
+def fit_known_box(evidence_xy: np.ndarray, size_lw, centre0, yaw0: float):
+    """Centre (2,) and yaw of a rectangle of known size that best fits boundary points.
+
+    Robust least squares (scipy, soft-L1 loss at 2 mm) on each point's distance to the
+    rectangle's outline, from the measured pose and from it turned by 90 degrees (a
+    near-square footprint may have been measured with length and width swapped).
+    """
+    half = np.asarray(size_lw, dtype=float) / 2
+
+    def residuals(p):
+        c, s = math.cos(p[2]), math.sin(p[2])
+        local = (evidence_xy - p[:2]) @ np.array([[c, -s], [s, c]])
+        outside = np.maximum(np.abs(local) - half, 0.0)
+        inside = np.min(half - np.abs(local), axis=1)
+        return np.where(np.any(outside > 0, axis=1), np.linalg.norm(outside, axis=1), inside)
+
+    best = None
+    for turn in (0.0, math.pi / 2):
+        fit = optimize.least_squares(residuals, [centre0[0], centre0[1], yaw0 + turn],
+                                     loss="soft_l1", f_scale=0.002)
+        if best is None or fit.cost < best.cost:
+            best = fit
+    return best.x[:2], float(best.x[2])
 
 
 def _nan_median3(values: np.ndarray) -> np.ndarray:
@@ -452,13 +610,26 @@ def _nan_median3(values: np.ndarray) -> np.ndarray:
         return np.nanmedian(stack, axis=0)
 
 
-def _uncertain_axes(counts, occluded_fraction) -> list:
+def _side_counts(xy: np.ndarray, centre, yaw: float, offsets) -> np.ndarray:
+    """How many points lie nearest each side (+x, -x, +y, -y) of the fitted rectangle."""
+    if len(xy) == 0:
+        return np.zeros(4, dtype=int)
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = (xy - np.asarray(centre)) @ np.array([[c, -s], [s, c]])
+    half = np.array([offsets[0] - offsets[1], offsets[2] - offsets[3]]) / 2
+    distance = np.stack([np.abs(local[:, 0] - half[0]), np.abs(local[:, 0] + half[0]),
+                         np.abs(local[:, 1] - half[1]), np.abs(local[:, 1] + half[1])], axis=1)
+    return np.bincount(np.argmin(distance, axis=1), minlength=4)
+
+
+def _uncertain_axes(unmeasured) -> list:
+    """What unmeasured sides (+x, -x, +y, -y) leave uncertain."""
     out = {"position"}
-    if counts[0] < 3 or counts[1] < 3 or occluded_fraction > 0.05:
+    if unmeasured[0] or unmeasured[1]:
         out.add("length")
-    if counts[2] < 3 or counts[3] < 3 or occluded_fraction > 0.05:
+    if unmeasured[2] or unmeasured[3]:
         out.add("width")
-    if occluded_fraction > 0.2:
+    if unmeasured.sum() >= 3:
         out.add("yaw")
     return sorted(out)
 

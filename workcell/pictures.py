@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["frame_cell", "write_html", "write_png", "render_overview"]
+__all__ = ["frame_cell", "write_html", "write_png", "render_overview", "draw_boxes"]
 
 # Where the overview looks from and at (world frame, m): front left of the cell.
 OVERVIEW_EYE = (2.1, 1.35, 1.8)
@@ -46,6 +46,49 @@ def write_png(images: list, titles: list, path: str | Path) -> Path:
         ax.imshow(image)
         ax.set_title(title)
         ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _project(points_W: np.ndarray, camera) -> np.ndarray:
+    """Pixel coordinates (u, v), shape (n, 2), of world points, shape (n, 3)."""
+    R, t = camera.X_WC[:3, :3], camera.X_WC[:3, 3]
+    p = (points_W - t) @ R
+    return np.stack([p[:, 0] / p[:, 2] * camera.fx + camera.cx,
+                     p[:, 1] / p[:, 2] * camera.fy + camera.cy], axis=1)
+
+
+def draw_boxes(color: np.ndarray, camera, boxes: list, path: str | Path, title: str = "") -> Path:
+    """The camera image with box outlines drawn on it.
+
+    ``boxes``: (text, position (3,), yaw, size (3,), colour) per box.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(10.24, 8.48))
+    ax.imshow(color)
+    for text, position, yaw, size, edge in boxes:
+        c, s = np.cos(yaw), np.sin(yaw)
+        corners = np.array([[sx * size[0] / 2, sy * size[1] / 2, sz * size[2] / 2]
+                            for sz in (1, -1) for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1))])
+        R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        uv = _project(np.asarray(position) + corners @ R.T, camera)
+        top, bottom = uv[:4], uv[4:]
+        ax.plot(*np.vstack([top, top[:1]]).T, "-", color=edge, lw=1.5)
+        ax.plot(*np.vstack([bottom, bottom[:1]]).T, ":", color=edge, lw=1.0)
+        for a, b in zip(top, bottom):
+            ax.plot([a[0], b[0]], [a[1], b[1]], ":", color=edge, lw=1.0)
+        ax.text(top[:, 0].mean(), top[:, 1].min() - 4, text, color=edge, fontsize=8,
+                ha="center", va="bottom", bbox=dict(facecolor="white", alpha=0.6, lw=0, pad=1))
+    ax.set_title(title)
+    ax.axis("off")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -1,0 +1,135 @@
+"""Perception: time per frame and accuracy over seeded random scenes, beside Open3D.
+
+    python bench/bench_perception.py [--scenes N] [--frames K]
+
+Each scene: the default scene with parts moved up to 10 cm and turned up to 45 degrees,
+0-2 obstacles, noise on, no part hidden from the camera. Ours: workcell.perception on
+the K-frame median depth, then identification and the known-size refinement in depth.
+Beside it, when installed (``pip install open3d``), what a user would otherwise write
+with Open3D on the same point cloud: RANSAC plane, DBSCAN clusters above it, and each
+cluster's minimal oriented bounding box. Accuracy is against the plant's true poses;
+times are wall times of the perception step alone (rendering excluded).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from lfd.identification import identify
+from workcell import build_station, load_scenario
+from workcell.camera import capture
+from workcell.objects import canonical_box, scene_objects, symmetric_yaw_difference
+from workcell.perception import _back_project, perceive
+from workcell.scenes import random_scene
+
+
+def open3d_boxes(frame, table_threshold=0.008):
+    """Open3D baseline: (centre (3,), yaw, size (3,)) per cluster above the table plane."""
+    import open3d as o3d
+
+    points, _, valid = _back_project(frame.depth.astype(np.float64), frame.camera)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[valid & ~frame.robot_mask]))
+    plane, inliers = cloud.segment_plane(table_threshold, 3, 200)
+    a, b, c, d = plane
+    xyz = np.asarray(cloud.points)
+    height = (xyz @ np.array([a, b, c]) + d) / math.copysign(math.sqrt(a * a + b * b + c * c), c)
+    above = cloud.select_by_index(np.flatnonzero((height > 0.006) & (height < 0.5)))
+    labels = np.asarray(above.cluster_dbscan(eps=0.01, min_points=10))
+    boxes = []
+    for k in range(labels.max() + 1 if len(labels) else 0):
+        cluster = above.select_by_index(np.flatnonzero(labels == k))
+        if len(cluster.points) < 40:
+            continue
+        box = cluster.get_minimal_oriented_bounding_box()
+        R = np.asarray(box.R)
+        extent = np.asarray(box.extent)
+        up = int(np.argmax(np.abs(R[2, :])))
+        horizontal = [i for i in range(3) if i != up]
+        yaw = math.atan2(R[1, horizontal[0]], R[0, horizontal[0]])
+        yaw, size = canonical_box(yaw, (extent[horizontal[0]], extent[horizontal[1]], extent[up]))
+        boxes.append((np.asarray(box.center), yaw, np.array(size)))
+    return boxes
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenes", type=int, default=100)
+    parser.add_argument("--frames", type=int, default=5)
+    args = parser.parse_args()
+    try:
+        import open3d  # noqa: F401
+
+        with_open3d = True
+    except ImportError:
+        with_open3d = False
+    base = load_scenario()
+    default = build_station(base)
+    originals = scene_objects(default, default.create_context())
+    camera_xyz = default.plant.GetFrameByName("camera_optical").CalcPoseInWorld(
+        default.plant.CreateDefaultContext()).translation()
+    ours = {"time": [], "position": [], "yaw": [], "size": [], "found": 0, "parts": 0,
+            "obstacles_right": 0, "obstacles": 0}
+    theirs = {"time": [], "position": [], "yaw": [], "size": [], "found": 0}
+    for seed in range(args.scenes):
+        scenario = random_scene(base, np.random.default_rng(seed), camera_xyz=camera_xyz).with_seed(seed)
+        station = build_station(scenario)
+        context = station.create_context()
+        frame = capture(station, context, frames=args.frames)
+        truth = {o.name: o for o in scene_objects(station, context)}
+        start = time.perf_counter()
+        result = perceive(frame.depth, frame.camera, frame.robot_mask)
+        found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
+        ours["time"].append(time.perf_counter() - start)
+        ours["parts"] += len(scenario.parts)
+        ours["obstacles"] += len(scenario.obstacles)
+        ours["obstacles_right"] += min(len(found.obstacles), len(scenario.obstacles))
+        for name, detected in found.parts.items():
+            real = truth[name]
+            ours["found"] += 1
+            ours["position"].append(np.linalg.norm(detected.position - real.position))
+            ours["yaw"].append(abs(math.degrees(symmetric_yaw_difference(detected.yaw, real.yaw, real.size))))
+        for detected in result.objects:
+            name = min(truth, key=lambda n: np.linalg.norm(truth[n].position[:2] - detected.position[:2]))
+            if name in scenario.parts and not detected.uncertain:
+                ours["size"].append(np.max(np.abs(detected.size - truth[name].size)))
+        if with_open3d:
+            start = time.perf_counter()
+            boxes = open3d_boxes(frame)
+            theirs["time"].append(time.perf_counter() - start)
+            for name in scenario.parts:
+                real = truth[name]
+                if not boxes:
+                    continue
+                centre, yaw, size = min(boxes, key=lambda b: np.linalg.norm(b[0][:2] - real.position[:2]))
+                if np.linalg.norm(centre[:2] - real.position[:2]) < 0.03:
+                    theirs["found"] += 1
+                    theirs["position"].append(np.linalg.norm(centre[:2] - real.position[:2]))
+                    theirs["yaw"].append(abs(math.degrees(symmetric_yaw_difference(yaw, real.yaw, real.size))))
+                    theirs["size"].append(np.max(np.abs(size - real.size)))
+
+    def line(label, stats, parts):
+        p = np.array(stats["position"]) * 1000
+        y = np.array(stats["yaw"])
+        s = np.array(stats["size"]) * 1000
+        t = np.array(stats["time"]) * 1000
+        print(f"{label:<22} {np.median(t):7.1f} ms  found {stats['found']}/{parts}  "
+              f"position mm p50 {np.median(p):.2f} p95 {np.percentile(p, 95):.2f} max {p.max():.2f}  "
+              f"yaw deg p50 {np.median(y):.2f} p95 {np.percentile(y, 95):.2f} max {y.max():.2f}  "
+              f"size mm p50 {np.median(s):.2f} p95 {np.percentile(s, 95):.2f} max {s.max():.2f}")
+
+    print(f"{args.scenes} scenes, {args.frames}-frame median depth, 512 x 424")
+    line("ours (identified)", ours, ours["parts"])
+    print(f"{'':<22} obstacles reported as obstacles: {ours['obstacles_right']}/{ours['obstacles']}")
+    if with_open3d:
+        line("open3d plane+DBSCAN+OBB", theirs, ours["parts"])
+        print(f"time ratio open3d / ours: {np.median(theirs['time']) / np.median(ours['time']):.2f}")
+    else:
+        print("open3d is not installed: pip install open3d to run the baseline beside ours")
+
+
+if __name__ == "__main__":
+    main()

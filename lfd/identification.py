@@ -1,0 +1,124 @@
+"""Object identification (paper section 3.2): which current object is which original one.
+
+A current object takes the identity of the original object with the same dimensions;
+among several originals of the same dimensions (the two side parts) the one nearest in
+pose; current objects whose dimensions match no original are obstacles. Matching is one
+assignment over all objects (scipy's linear_sum_assignment), so two current objects
+never take the same identity. An identified part's pose is then refined with its known
+size against the depth image (:meth:`DetectedObject.refined_in_depth`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from workcell.objects import SceneObject, symmetric_yaw_difference
+
+__all__ = ["Identification", "identify", "originals_from_demos", "DIMENSION_TOLERANCE"]
+
+# The measured size of a box is within about 6 mm (worst case seen over 100 scenes with
+# 5-frame filtering; see bench/bench_perception.py); parts differ by 3 cm or more.
+DIMENSION_TOLERANCE = 0.010  # m, per dimension
+_YAW_WEIGHT = 0.05  # m per rad when comparing poses
+
+
+@dataclass
+class Identification:
+    """Current objects labelled with the original objects' names.
+
+    Attributes
+    ----------
+    parts : dict of original name -> DetectedObject
+        Identified objects, poses refined with the known size.
+    obstacles : list of DetectedObject
+    missing : list of str
+        Originals that no current object matches.
+    """
+
+    parts: dict = field(default_factory=dict)
+    obstacles: list = field(default_factory=list)
+    missing: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {
+            "parts": {name: obj.to_dict() for name, obj in self.parts.items()},
+            "obstacles": [obj.to_dict() for obj in self.obstacles],
+            "missing": list(self.missing),
+        }
+
+
+def originals_from_demos(demos) -> list[SceneObject]:
+    """The original objects: each object's mean pose over the demos' starting scenes."""
+    by_name: dict = {}
+    for demo in demos:
+        for obj in demo.objects:
+            by_name.setdefault(obj.name, []).append(obj)
+    originals = []
+    for name, objects in by_name.items():
+        reference = objects[0]
+        yaws = [reference.yaw + symmetric_yaw_difference(o.yaw, reference.yaw, o.size) for o in objects]
+        originals.append(SceneObject(
+            name=name,
+            position=tuple(np.mean([o.position for o in objects], axis=0)),
+            yaw=float(np.mean(yaws)),
+            size=tuple(np.mean([o.size for o in objects], axis=0))))
+    return originals
+
+
+def _dimensions_match(detected, original: SceneObject, tolerance: float) -> bool:
+    """Whether a detection can be the original, by size.
+
+    Certain sizes must agree within ``tolerance``; a size that a hidden side left
+    uncertain can only be too small. When anything is uncertain, the footprint may
+    also have been measured turned by 90 degrees (length and width swapped).
+    """
+    measured = np.asarray(detected.size)
+    size = np.asarray(original.size)
+    uncertain = [axis in detected.uncertain for axis in ("length", "width", "height")]
+    pairings = [(0, 1)] if not any(uncertain) else [(0, 1), (1, 0)]
+    for pairing in pairings:
+        target = np.array([size[pairing[0]], size[pairing[1]], size[2]])
+        fits = [measured[i] <= target[i] + tolerance if uncertain[i]
+                else abs(measured[i] - target[i]) <= tolerance for i in range(3)]
+        if all(fits) and not all(uncertain):
+            return True
+    return False
+
+
+def identify(detections: list, originals: list, tolerance: float = DIMENSION_TOLERANCE,
+             frame=None, table_z: float | None = None) -> Identification:
+    """Identify ``detections`` (perception) against ``originals`` (SceneObject records).
+
+    With ``frame`` (a workcell.camera.Frame) and ``table_z``, identified parts are
+    refined against the depth image with their known size.
+    """
+    cost = np.full((len(detections), len(originals)), np.inf)
+    for i, detected in enumerate(detections):
+        for j, original in enumerate(originals):
+            if _dimensions_match(detected, original, tolerance):
+                distance = np.linalg.norm(np.asarray(detected.position[:2]) - original.position[:2])
+                turn = abs(symmetric_yaw_difference(detected.yaw, original.yaw, original.size))
+                cost[i, j] = distance + _YAW_WEIGHT * turn
+    finite = np.where(np.isfinite(cost), cost, 1e6)
+    rows, cols = linear_sum_assignment(finite)
+    result = Identification()
+    matched_detections, matched_originals = set(), set()
+    for i, j in zip(rows, cols):
+        if not np.isfinite(cost[i, j]):
+            continue
+        original = originals[j]
+        detected = detections[i]
+        if frame is not None and table_z is not None:
+            detected = detected.refined_in_depth(original.size, frame.depth, frame.camera, table_z)
+        else:
+            detected = detected.with_known_size(original.size)
+        result.parts[original.name] = detected
+        matched_detections.add(i)
+        matched_originals.add(j)
+    result.obstacles = [d for i, d in enumerate(detections) if i not in matched_detections]
+    result.missing = [o.name for j, o in enumerate(originals) if j not in matched_originals]
+    return result
+

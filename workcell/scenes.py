@@ -1,0 +1,144 @@
+"""Randomised scenes: the parts moved and turned, tools dropped on the table.
+
+The online phase meets changed scenes: :func:`random_scene` makes them, seeded, from a
+base scenario, for tests, evaluation and benchmarks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from workcell.scenario import (
+    ObjectPose,
+    Obstacle,
+    Scenario,
+    ScenarioError,
+    _footprint,
+    check_placement,
+)
+
+__all__ = ["random_scene", "obstacle_size"]
+
+# Tools a person may leave on the table: sizes (m) that are no part of the assembly.
+_MIN_DIFFERENCE = 0.015  # an obstacle differs from every part by this much in some size
+
+
+def obstacle_size(rng, part_sizes) -> tuple:
+    """A box size (l, w, h) clearly unlike every part's (canonical, l >= w)."""
+    canonical = [np.r_[np.sort(np.asarray(p)[:2])[::-1], p[2]] for p in part_sizes]
+    while True:
+        length = rng.uniform(0.06, 0.22)
+        size = np.array([length, rng.uniform(0.03, min(length, 0.12)), rng.uniform(0.03, 0.12)])
+        if all(np.max(np.abs(size - c)) > _MIN_DIFFERENCE for c in canonical):
+            return tuple(float(v) for v in size)
+
+
+def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg: float = 45.0,
+                 obstacles: tuple = (0, 2), camera_xyz=None, attempts: int = 500) -> Scenario:
+    """The scenario with every part moved up to ``max_shift`` (m) and turned up to
+    ``max_turn_deg``, and between ``obstacles[0]`` and ``obstacles[1]`` boxes added.
+
+    Objects keep 2 cm apart. With ``camera_xyz`` (world, m), no object hides any corner
+    of a part's top face from the camera.
+    """
+    assembly = scenario.assembly
+    part_sizes = [spec.size for spec in assembly.parts.values()]
+    n_obstacles = int(rng.integers(obstacles[0], obstacles[1] + 1))
+    for _ in range(attempts):
+        parts = {}
+        for name, pose in scenario.parts.items():
+            radius = max_shift * math.sqrt(rng.random())
+            angle = rng.uniform(0, 2 * math.pi)
+            parts[name] = ObjectPose(
+                xy=(pose.xy[0] + radius * math.cos(angle), pose.xy[1] + radius * math.sin(angle)),
+                yaw_deg=pose.yaw_deg + rng.uniform(-max_turn_deg, max_turn_deg), z=pose.z)
+        boxes = []
+        for i in range(n_obstacles):
+            boxes.append(Obstacle(
+                name=f"obstacle_{i + 1}",
+                pose=ObjectPose(xy=(rng.uniform(0.5, 1.1), rng.uniform(-0.55, 0.55)),
+                                yaw_deg=rng.uniform(-90, 90)),
+                size=obstacle_size(rng, part_sizes)))
+        candidate = replace(scenario, parts=parts, obstacles=tuple(boxes),
+                            source=f"{scenario.source} (randomised)")
+        try:
+            check_placement(candidate, assembly)
+        except ScenarioError:
+            continue
+        if _min_gap(candidate, assembly) < 0.02:
+            continue
+        if camera_xyz is None or _parts_visible(candidate, assembly, np.asarray(camera_xyz, float)):
+            return candidate
+    raise ScenarioError(f"{scenario.source}: no random scene without overlaps in {attempts} tries")
+
+
+def _boxes(scenario: Scenario, assembly, table_z: float = 0.8):
+    """Every object as (name, centre (3,), yaw rad, size (3,)), resting on the table."""
+    out = []
+    for name, pose in scenario.parts.items():
+        size = np.asarray(assembly.parts[name].size)
+        z = table_z + size[2] / 2 if pose.z is None else pose.z
+        out.append((name, np.array([*pose.xy, z]), math.radians(pose.yaw_deg), size))
+    for o in scenario.obstacles:
+        size = np.asarray(o.size)
+        z = table_z + size[2] / 2 if o.pose.z is None else o.pose.z
+        out.append((o.name, np.array([*o.pose.xy, z]), math.radians(o.pose.yaw_deg), size))
+    return out
+
+
+def _segment_hits_box(p0, p1, centre, yaw, size) -> bool:
+    """Whether the segment p0-p1 passes through the box (slab test in the box frame)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    a, b = R.T @ (p0 - centre), R.T @ (p1 - centre)
+    d = b - a
+    t0, t1 = 0.0, 1.0
+    for k in range(3):
+        half = size[k] / 2
+        if abs(d[k]) < 1e-12:
+            if abs(a[k]) > half:
+                return False
+            continue
+        u, v = sorted(((-half - a[k]) / d[k], (half - a[k]) / d[k]))
+        t0, t1 = max(t0, u), min(t1, v)
+        if t0 > t1:
+            return False
+    return True
+
+
+def _parts_visible(scenario: Scenario, assembly, camera_xyz) -> bool:
+    boxes = _boxes(scenario, assembly)
+    for name, centre, yaw, size in boxes:
+        if name not in scenario.parts:
+            continue
+        c, s = math.cos(yaw), math.sin(yaw)
+        corners = [centre + [c * x - s * y, s * x + c * y, size[2] / 2 - 1e-3]
+                   for x in (-size[0] / 2 * 0.9, size[0] / 2 * 0.9)
+                   for y in (-size[1] / 2 * 0.9, size[1] / 2 * 0.9)]
+        for other, o_centre, o_yaw, o_size in boxes:
+            if other != name and any(_segment_hits_box(camera_xyz, p, o_centre, o_yaw, o_size)
+                                     for p in corners):
+                return False
+    return True
+
+
+def _segment_distance(p, a, b) -> float:
+    t = np.clip(np.dot(p - a, b - a) / max(np.dot(b - a, b - a), 1e-12), 0.0, 1.0)
+    return float(np.linalg.norm(p - (a + t * (b - a))))
+
+
+def _min_gap(scenario: Scenario, assembly) -> float:
+    """Smallest distance between the footprints of any two objects (m)."""
+    footprints = [_footprint(p.xy, p.yaw_deg, assembly.parts[n].size) for n, p in scenario.parts.items()]
+    footprints += [_footprint(o.pose.xy, o.pose.yaw_deg, o.size) for o in scenario.obstacles]
+    gap = np.inf
+    for i in range(len(footprints)):
+        for j in range(i + 1, len(footprints)):
+            for P, Q in ((footprints[i], footprints[j]), (footprints[j], footprints[i])):
+                for p in P:
+                    for k in range(4):
+                        gap = min(gap, _segment_distance(p, Q[k], Q[(k + 1) % 4]))
+    return float(gap)
