@@ -39,13 +39,20 @@ def write_png(images: list, titles: list, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, len(images), figsize=(6 * len(images), 4.5))
     for ax, image, title in zip(np.atleast_1d(axes), images, titles):
         ax.imshow(image)
         ax.set_title(title)
         ax.axis("off")
+    return _save(fig, path)
+
+
+def _save(fig, path: str | Path) -> Path:
+    """Write a matplotlib figure as PNG (making its folder) and close it."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -70,8 +77,6 @@ def draw_boxes(color: np.ndarray, camera, boxes: list, path: str | Path, title: 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(10.24, 8.48))
     ax.imshow(color)
     for text, position, yaw, size, edge in boxes:
@@ -89,7 +94,4 @@ def draw_boxes(color: np.ndarray, camera, boxes: list, path: str | Path, title: 
                 ha="center", va="bottom", bbox=dict(facecolor="white", alpha=0.6, lw=0, pad=1))
     ax.set_title(title)
     ax.axis("off")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
