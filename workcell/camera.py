@@ -23,6 +23,7 @@ from pydrake.geometry import (
     DepthRenderCamera,
     RenderCameraCore,
 )
+from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import CameraInfo, ImageDepth32F
 
@@ -49,7 +50,7 @@ def make_cameras(camera_config):
         center_x=camera_config.width / 2,
         center_y=camera_config.height / 2,
     )
-    core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(0.05, 10.0), _identity())
+    core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(0.05, 10.0), RigidTransform())
     color = ColorRenderCamera(core, show_window=False)
     depth = DepthRenderCamera(core, DepthRange(camera_config.near_m, camera_config.far_m))
     return color, depth
@@ -117,12 +118,6 @@ def capture(station, context, frames: int = 1) -> Frame:
              for i in plant.GetBodyIndices(instance)]
     robot.append(int(frame.body().index()))
     return Frame(depth=depth, color=color, camera=camera, robot_mask=np.isin(labels, robot))
-
-
-def _identity():
-    from pydrake.math import RigidTransform
-
-    return RigidTransform()
 
 
 def add_depth_noise(depth: np.ndarray, rng: np.random.Generator,

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import ndimage, optimize
@@ -112,8 +112,7 @@ class DetectedObject:
         centre, yaw = fit_known_box(self.evidence, size[:2], self.position[:2], self.yaw)
         yaw_c, size_c = canonical_box(yaw, size)
         position = np.array([centre[0], centre[1], self.position[2] - self.size[2] / 2 + size[2] / 2])
-        return DetectedObject(self.label, position, yaw_c, np.array(size_c), self.n_pixels,
-                              self.uncertain, self.occluded_fraction, self.evidence, self.pixels)
+        return replace(self, position=position, yaw=yaw_c, size=np.array(size_c))
 
     def refined_in_depth(self, size, depth: np.ndarray, camera: "CameraModel", table_z: float):
         """This object, of known ``size``, fitted to the depth image itself.
@@ -129,9 +128,7 @@ class DetectedObject:
             return start
         rows, cols = self.pixels
         measured = depth[rows, cols]
-        u = (cols + 0.5 - camera.cx) / camera.fx
-        v = (rows + 0.5 - camera.cy) / camera.fy
-        rays = np.stack([u, v, np.ones_like(u)], axis=1) @ camera.X_WC[:3, :3].T
+        rays = _pixel_rays(camera, rows, cols)
         origin = camera.X_WC[:3, 3]
         sigma = 0.0015 * np.maximum(measured, 0.3) ** 2
         size = np.asarray(start.size, dtype=float)
@@ -145,9 +142,8 @@ class DetectedObject:
                                      loss="soft_l1", f_scale=2.0, diff_step=1e-4,
                                      xtol=1e-6, ftol=1e-5, max_nfev=60)
         yaw_c, size_c = canonical_box(float(fit.x[2]), size)
-        return DetectedObject(self.label, np.array([fit.x[0], fit.x[1], z]), yaw_c, np.array(size_c),
-                              self.n_pixels, self.uncertain, self.occluded_fraction,
-                              self.evidence, self.pixels)
+        return replace(self, position=np.array([fit.x[0], fit.x[1], z]), yaw=yaw_c,
+                       size=np.array(size_c))
 
     def as_scene_object(self) -> SceneObject:
         return SceneObject(self.label, tuple(map(float, self.position)), float(self.yaw),
@@ -172,16 +168,22 @@ class PerceptionResult:
 _RAYS_CACHE: dict = {}
 
 
+def _pixel_rays(camera: CameraModel, rows, cols) -> np.ndarray:
+    """World directions, shape (..., 3), of the rays through (sub-)pixels (row, col),
+    scaled to unit camera depth."""
+    u = (np.asarray(cols) + 0.5 - camera.cx) / camera.fx
+    v = (np.asarray(rows) + 0.5 - camera.cy) / camera.fy
+    rays_C = np.stack(np.broadcast_arrays(u, v, np.ones(np.broadcast(u, v).shape)), axis=-1)
+    return rays_C @ np.asarray(camera.X_WC)[:3, :3].T
+
+
 def _rays(camera: CameraModel, shape) -> np.ndarray:
     """World direction of every pixel's ray, scaled to unit camera depth, (h, w, 3)."""
     key = (camera.fx, camera.fy, camera.cx, camera.cy, shape, np.asarray(camera.X_WC).tobytes())
     rays = _RAYS_CACHE.get(key)
     if rays is None:
         h, w = shape
-        u = (np.arange(w) + 0.5 - camera.cx) / camera.fx
-        v = (np.arange(h) + 0.5 - camera.cy) / camera.fy
-        rays_C = np.stack(np.broadcast_arrays(u[None, :], v[:, None], np.ones((h, w))), axis=-1)
-        rays = rays_C @ np.asarray(camera.X_WC)[:3, :3].T
+        rays = _pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
         _RAYS_CACHE.clear()  # one camera at a time
         _RAYS_CACHE[key] = rays
     return rays
@@ -396,7 +398,8 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
             continue
         # Neighbour surfaces, and which of them are nearer the camera than the top face
         # at that pixel (occluders: another object in front, or the robot).
-        plane_depth = _ray_plane_depth(rays[win], camera, normal, intercept + top_height / normal[2], a, b)
+        top_plane = intercept + top_height / normal[2]  # z = a x + b y + top_plane
+        plane_depth = _ray_plane_depth(rays[win], camera, top_plane, a, b)
         # A neighbour of a dropped pixel may be a smeared ("flying") one that the step
         # test missed: it may not stand for another surface at a boundary.
         other = ~unreliable[win] & ~top & ~near_hole[win]
@@ -411,14 +414,13 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
                                                       params.max_gap_px)
         if len(crossings) < 8:
             continue
-        top_plane = intercept + top_height / normal[2]
         pixels = crossings[:, :2] + [r0, c0]
-        xy = _pixels_on_plane(pixels, camera, normal, top_plane, a, b)
+        xy = _pixels_on_plane(pixels, camera, top_plane, a, b)
         # The direction each scan ran in, on the top plane: a crossing says little about
         # a side that the scan ran along.
         step = np.where(crossings[:, 2:] == 1, [[0.0, 0.5]], [[0.5, 0.0]])
-        scan = (_pixels_on_plane(pixels + step, camera, normal, top_plane, a, b)
-                - _pixels_on_plane(pixels - step, camera, normal, top_plane, a, b))
+        scan = (_pixels_on_plane(pixels + step, camera, top_plane, a, b)
+                - _pixels_on_plane(pixels - step, camera, top_plane, a, b))
         scan /= np.linalg.norm(scan, axis=1, keepdims=True)
         faces = component & ~top & ~unreliable[win] & (height[win] > 0.2 * top_height) \
             & (height[win] < 0.85 * top_height)
@@ -427,15 +429,14 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         # Sides that face the camera show their vertical face: its points locate the
         # edge better than the top face's boundary, which the face's top rows blur.
         yaw, offsets, evidence = _refit_with_side_faces(
-            xy, side, scan, yaw, offsets, points[win], height[win],
-            component & ~top & ~unreliable[win], top_height, camera.X_WC[:2, 3])
+            xy, side, scan, yaw, offsets, points[win][faces][:, :2], camera.X_WC[:2, 3])
         c, s_ = math.cos(yaw), math.sin(yaw)
         centre = np.array([[c, -s_], [s_, c]]) @ [(offsets[0] + offsets[1]) / 2, (offsets[2] + offsets[3]) / 2]
         length, width = offsets[0] - offsets[1], offsets[2] - offsets[3]
         uncertain = []
         occluded_fraction = occluded / max(1, occluded + len(crossings))
         counts = np.array([len(e) for e in evidence])
-        blind_xy = _pixels_on_plane(blind + [r0, c0], camera, normal, top_plane, a, b)
+        blind_xy = _pixels_on_plane(blind + [r0, c0], camera, top_plane, a, b)
         blind_counts = _side_counts(blind_xy, centre, yaw, offsets)
         # A side is unmeasured where more of its boundary was hidden than seen.
         unmeasured = (counts == 0) | (blind_counts >= np.maximum(2, counts))
@@ -453,7 +454,7 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         explained = _inside_box(points[win][..., :2], centre, yaw, (length, width), 0.008) & component
         rest = component & ~explained
         if np.count_nonzero(rest) >= 2 * params.min_pixels:
-            parts, n_rest = ndimage.label(rest, structure=np.ones((3, 3)))
+            parts, _ = ndimage.label(rest, structure=np.ones((3, 3)))
             labels[win][explained] = 0
             for j, sub in enumerate(ndimage.find_objects(parts), start=1):
                 if np.count_nonzero(parts[sub] == j) < params.min_pixels:
@@ -466,7 +467,7 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
             label=f"object_{len(objects) + 1}", position=position, yaw=yaw_c, size=np.array(size),
             n_pixels=int(component.sum()), uncertain=tuple(sorted(set(uncertain))),
             occluded_fraction=float(occluded_fraction), evidence=np.vstack(evidence),
-            pixels=_fit_pixels(component, height[win], unreliable[win], labels[win], k, r0, c0)))
+            pixels=_fit_pixels(component, height[win], unreliable[win], labels[win], r0, c0)))
     seconds["boxes"] = time.perf_counter() - start
     if not objects:
         raise PerceptionError("the table is empty: nothing stands on it higher than "
@@ -475,20 +476,20 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
                             table_normal=normal, seconds=seconds, warnings=warnings)
 
 
-def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, points, height,
-                           candidates, top_height, camera_xy):
+def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, face_points,
+                           camera_xy):
     """Refit the rectangle on unbiased evidence: side-face points for the sides that face
     the camera, top-face boundary crossings for the sides that face away.
 
     The top face's boundary on a camera-facing side is blurred outwards by the side
     face's top rows, whose heights lie within noise of the top; the side face itself,
-    well below the top, locates that edge exactly.
+    well below the top, locates that edge exactly. ``face_points``, shape (n, 2): world
+    (x, y) of the object's pixels between 20% and 85% of its height.
     """
     c, s = math.cos(yaw), math.sin(yaw)
     R = np.array([[c, -s], [s, c]])
     camera_local = camera_xy @ R
     facing = [((1.0 if k % 2 == 0 else -1.0) * (camera_local[k // 2] - offsets[k])) > 0 for k in range(4)]
-    face_points = points[..., :2][candidates & (height > 0.2 * top_height) & (height < 0.85 * top_height)]
     local = face_points @ R
     out = offsets.copy()
     groups = {}
@@ -538,10 +539,15 @@ def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, poin
     return yaw, out, [pts for _, pts in groups]
 
 
+def _to_box_frame(xy: np.ndarray, centre, yaw: float) -> np.ndarray:
+    """World (x, y) points, shape (..., 2), in the frame of a rectangle at centre, yaw."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return (xy - np.asarray(centre)) @ np.array([[c, -s], [s, c]])
+
+
 def _inside_box(xy: np.ndarray, centre, yaw: float, size_lw, margin: float) -> np.ndarray:
     """Which points (..., 2) lie inside the rectangle grown by ``margin``."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    local = (xy - np.asarray(centre)) @ np.array([[c, -s], [s, c]])
+    local = _to_box_frame(xy, centre, yaw)
     half = np.asarray(size_lw) / 2 + margin
     return np.all(np.abs(local) <= half, axis=-1)
 
@@ -563,7 +569,7 @@ def _render_box_depth(origin, rays, centre, yaw, size, table_z):
     return np.where(hit, near, table)
 
 
-def _fit_pixels(component, height, unreliable, labels, k, r0, c0, margin: int = 4):
+def _fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 4):
     """The reliable pixels that tell where the box is: the object's near its outline and
     on its side faces, and the table's within ``margin`` (a top face's interior says
     nothing about the pose)."""
@@ -585,8 +591,7 @@ def fit_known_box(evidence_xy: np.ndarray, size_lw, centre0, yaw0: float):
     half = np.asarray(size_lw, dtype=float) / 2
 
     def residuals(p):
-        c, s = math.cos(p[2]), math.sin(p[2])
-        local = (evidence_xy - p[:2]) @ np.array([[c, -s], [s, c]])
+        local = _to_box_frame(evidence_xy, p[:2], p[2])
         outside = np.maximum(np.abs(local) - half, 0.0)
         inside = np.min(half - np.abs(local), axis=1)
         return np.where(np.any(outside > 0, axis=1), np.linalg.norm(outside, axis=1), inside)
@@ -614,8 +619,7 @@ def _side_counts(xy: np.ndarray, centre, yaw: float, offsets) -> np.ndarray:
     """How many points lie nearest each side (+x, -x, +y, -y) of the fitted rectangle."""
     if len(xy) == 0:
         return np.zeros(4, dtype=int)
-    c, s = math.cos(yaw), math.sin(yaw)
-    local = (xy - np.asarray(centre)) @ np.array([[c, -s], [s, c]])
+    local = _to_box_frame(xy, centre, yaw)
     half = np.array([offsets[0] - offsets[1], offsets[2] - offsets[3]]) / 2
     distance = np.stack([np.abs(local[:, 0] - half[0]), np.abs(local[:, 0] + half[0]),
                          np.abs(local[:, 1] - half[1]), np.abs(local[:, 1] + half[1])], axis=1)
@@ -634,7 +638,7 @@ def _uncertain_axes(unmeasured) -> list:
     return sorted(out)
 
 
-def _ray_plane_depth(rays_W, camera, normal, c, a, b):
+def _ray_plane_depth(rays_W, camera, c, a, b):
     """Depth (camera z) at which each ray meets the plane z = a x + b y + c."""
     t = camera.X_WC[:3, 3]
     # (t + s r) . (-a, -b, 1) = c  ->  s = (c - (t_z - a t_x - b t_y)) / (r_z - a r_x - b r_y)
@@ -644,10 +648,8 @@ def _ray_plane_depth(rays_W, camera, normal, c, a, b):
         return np.where(np.abs(den) > 1e-9, num / den, np.inf)
 
 
-def _pixels_on_plane(pixels_rc, camera, normal, c, a, b):
+def _pixels_on_plane(pixels_rc, camera, c, a, b):
     """World (x, y) where the rays through sub-pixel positions (row, col) meet the plane."""
-    u = (pixels_rc[:, 1] + 0.5 - camera.cx) / camera.fx
-    v = (pixels_rc[:, 0] + 0.5 - camera.cy) / camera.fy
-    rays = np.stack([u, v, np.ones_like(u)], axis=1) @ camera.X_WC[:3, :3].T
-    s = _ray_plane_depth(rays, camera, normal, c, a, b)
+    rays = _pixel_rays(camera, pixels_rc[:, 0], pixels_rc[:, 1])
+    s = _ray_plane_depth(rays, camera, c, a, b)
     return (camera.X_WC[:3, 3] + rays * s[:, None])[:, :2]
