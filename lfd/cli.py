@@ -7,6 +7,10 @@
     lfd demo export [--db DB] ID OUT
     lfd demo import [--db DB] FILE
     lfd perceive [--scenario FILE] [--db DB] [--json] [--png OUT] [--frames N]
+    lfd task show [--db DB] [--json] [--report OUT.html]
+    lfd sequence list [--db DB] [--all] [--json]
+    lfd sequence suggest [--db DB] ORDER [--json]
+    lfd sequence feedback [--db DB] ID (--positive | --negative) [--comment TEXT]
 
 The database defaults to ``lfd.db`` in the current directory (or ``$LFD_DB``).
 
@@ -189,6 +193,7 @@ def _demo_import(args) -> int:
 def _perceive(args) -> int:
     from lfd.database import RobotDatabase
     from lfd.identification import identify, originals_from_demos
+    from lfd.task import TaskError, learn_task
     from workcell import build_station, load_scenario
     from workcell.camera import capture
     from workcell.perception import perceive
@@ -199,10 +204,15 @@ def _perceive(args) -> int:
     context = station.create_context()
     frame = capture(station, context, frames=args.frames)
     result = perceive(frame.depth, frame.camera, frame.robot_mask)
-    originals = []
+    originals, object_ids = [], {}
     if Path(args.db).exists():
         with RobotDatabase(args.db) as db:
-            originals = originals_from_demos([db.demo(d.id) for d in db.demos()])
+            demos = {d.id: db.demo(d.id) for d in db.demos()}
+        originals = originals_from_demos(demos.values())
+        try:
+            object_ids = learn_task(demos).object_ids() if demos else {}
+        except TaskError as err:
+            result.warnings.append(f"no object IDs: {err}")
     report = {"scenario": scenario.source, "frames": args.frames,
               "table_height_m": result.table_height,
               "objects": [o.to_dict() for o in result.objects],
@@ -211,6 +221,7 @@ def _perceive(args) -> int:
     if originals:
         identification = identify(result.objects, originals, frame=frame, table_z=result.table_height)
         report["identification"] = identification.to_dict()
+        report["identification"]["ids"] = {name: object_ids.get(name, []) for name in identification.parts}
         for name, obj in identification.parts.items():
             boxes.append((name, obj.position, obj.yaw, obj.size, "lime"))
         for obj in identification.obstacles:
@@ -230,6 +241,8 @@ def _perceive(args) -> int:
         if originals:
             match = [(n, o) for n, o in identification.parts.items() if o.label == measured.label]
             identity, obj = match[0] if match else ("obstacle", measured)
+            if identity in object_ids:
+                identity += f" ({', '.join(object_ids[identity])})"
         size = "x".join(f"{1000 * v:.0f}" for v in measured.size)
         flag = f"  (uncertain: {', '.join(obj.uncertain)})" if obj.uncertain else ""
         print(f"{obj.label:<10} {obj.position[0]:8.4f} {obj.position[1]:8.4f} {obj.position[2]:7.4f} "
@@ -239,6 +252,91 @@ def _perceive(args) -> int:
     for warning in result.warnings:
         print(f"warning: {warning}")
     print(f"wrote {png}")
+    return 0
+
+
+def _existing_database(path):
+    from lfd.database import DatabaseError, RobotDatabase
+
+    if not Path(path).exists():
+        raise DatabaseError(f"{path}: no robot database there; record demos with "
+                            f"'lfd demo record --db {path} --count 9 --seed 0' or give --db")
+    return RobotDatabase(path)
+
+
+def _learned_task(db):
+    """(task, demos by id) from every demo in the database."""
+    from lfd.task import learn_task
+
+    demos = {d.id: db.demo(d.id) for d in db.demos()}
+    return learn_task(demos), demos
+
+
+def _task_show(args) -> int:
+    from lfd.learning_report import learning_report
+
+    with _existing_database(args.db) as db:
+        task, demos = _learned_task(db)
+    if args.report:
+        path = learning_report(task, demos, args.report)
+    if args.json:
+        print(json.dumps(task.to_dict(), indent=2))
+        return 0
+    print(f"learned from {len(task.demos)} demos: {len(task.subtasks)} subtasks")
+    print(f"{'#':>2} {'subtask':<8} {'arm':<6} {'pick (ID)':<32} {'place (ID)':<28} {'relation':<8} after")
+    for k, s in enumerate(task.subtasks, start=1):
+        print(f"{k:>2} {s.key:<8} {s.arm:<6} {s.pick + ' (' + s.pick_id + ')':<32} "
+              f"{s.place + ' (' + s.place_id + ')':<28} {s.relation:<8} {', '.join(s.depends_on) or '-'}")
+    print("action boundaries (s): start arm moving / object grasp / object release / stop arm moving")
+    for segments in task.demos:
+        cells = []
+        for label in segments.labels:
+            t = [segments.times[getattr(label.subtask, a)] for a in ("start", "grasp", "release", "stop")]
+            cells.append(f"{label.subtask.key} " + "/".join(f"{v:.2f}" for v in t))
+        print(f"  demo {segments.demo_id:>3} ({segments.teacher}): " + "; ".join(cells))
+        for note in segments.notes:
+            print(f"    note: {note}")
+    for demo_id, reason in task.disagreeing.items():
+        print(f"left out: demo {demo_id}: {reason}")
+    if args.report:
+        print(f"wrote {path}")
+    return 0
+
+
+def _print_sequences(task, sequences, heading: str) -> None:
+    print(heading)
+    for info in sequences:
+        picks = ", ".join(f"{key} ({task.subtask(key).pick})" for key in info.order)
+        rating = "not rated"
+        if info.feedback:
+            latest = info.feedback[-1]
+            rating = f"{'positive' if latest.positive else 'negative'} {latest.created}"
+            rating += f" ({latest.comment})" if latest.comment else ""
+        print(f"  {info.id:>3}  {info.source:<9} {picks}  [{rating}]")
+
+
+def _sequence(args) -> int:
+    from lfd.sequences import SequenceLibrary
+
+    with _existing_database(args.db) as db:
+        task, _ = _learned_task(db)
+        library = SequenceLibrary(db, task)
+        if args.sequence_command == "list":
+            shown = library.all() if args.all else library.offered()
+            heading = "all stored orders (oldest first):" if args.all else "orders on offer:"
+        elif args.sequence_command == "suggest":
+            shown = [library.suggest(args.order)]
+            heading = "stored the suggested order:" if shown[0].source == "suggested" else \
+                "that is the learned order:"
+        else:
+            shown = [library.feedback(args.id, args.positive, args.comment)]
+            heading = f"recorded {'positive' if args.positive else 'negative'} feedback:"
+    if args.json:
+        print(json.dumps([s.to_dict() for s in shown], indent=2))
+        return 0
+    _print_sequences(task, shown, heading)
+    if args.sequence_command == "list" and not shown:
+        print("  none: every stored order was rated negative; suggest one with 'lfd sequence suggest'")
     return 0
 
 
@@ -299,19 +397,46 @@ def build_parser() -> argparse.ArgumentParser:
     perceive.add_argument("--frames", type=int, default=5,
                           help="depth frames to filter (median; default 5 = 1/6 s at 30 Hz)")
     perceive.set_defaults(func=_perceive)
+
+    task = commands.add_parser("task", help="the task learned from the demos").add_subparsers(
+        dest="task_command", required=True)
+    task_show = task.add_parser("show", help="segment the demos and show the learned sequence")
+    task_show.add_argument("--db", default=default_database_path(), help=db_help)
+    task_show.add_argument("--json", action="store_true")
+    task_show.add_argument("--report", default=None, help="write the learning report (HTML) here")
+    task_show.set_defaults(func=_task_show)
+
+    sequence = commands.add_parser("sequence", help="orders of the subtasks and their feedback").add_subparsers(
+        dest="sequence_command", required=True)
+    seq_list = sequence.add_parser("list", help="the orders on offer (positive feedback, newest first)")
+    seq_list.add_argument("--all", action="store_true", help="every stored order with its rating")
+    suggest = sequence.add_parser("suggest", help="check and store another order of the subtasks")
+    suggest.add_argument("order", help="comma-separated subtask keys (right_1), pick IDs (right_pick_1) "
+                                       "or part names (black_part)")
+    feedback = sequence.add_parser("feedback", help="rate an order after it ran")
+    feedback.add_argument("id", type=int, help="the order's id (from 'lfd sequence list')")
+    rating = feedback.add_mutually_exclusive_group(required=True)
+    rating.add_argument("--positive", dest="positive", action="store_true")
+    rating.add_argument("--negative", dest="positive", action="store_false")
+    feedback.add_argument("--comment", default="", help="what went well or wrong")
+    for sub in (seq_list, suggest, feedback):
+        sub.add_argument("--db", default=default_database_path(), help=db_help)
+        sub.add_argument("--json", action="store_true")
+        sub.set_defaults(func=_sequence)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from lfd.database import DatabaseError
+    from lfd.task import TaskError
     from workcell.kinematics import IKError
     from workcell.perception import PerceptionError
     from workcell.scenario import ScenarioError
 
     try:
         return args.func(args)
-    except (ScenarioError, IKError, DatabaseError, PerceptionError, ValueError) as err:
+    except (ScenarioError, IKError, DatabaseError, PerceptionError, TaskError, ValueError) as err:
         print(f"lfd: error: {err}", file=sys.stderr)
         return 2
 

@@ -1,5 +1,5 @@
-"""The robot database: one SQLite file holding scenes, demos and, later, learned models,
-sequences and feedback.
+"""The robot database: one SQLite file holding scenes, demos, sequences and the
+collaborator's feedback (later also learned models).
 
 The schema is versioned (SQLite's ``user_version``); :data:`MIGRATIONS` lists the steps
 from an empty file to the current version, each applied in its own transaction. Every
@@ -23,7 +23,7 @@ import numpy as np
 from lfd.demo import COLUMNS, Demo
 from workcell.objects import SceneObject
 
-__all__ = ["RobotDatabase", "DatabaseError", "DemoInfo", "default_database_path", "MIGRATIONS"]
+__all__ = ["RobotDatabase", "DatabaseError", "DemoInfo", "SequenceInfo", "Feedback", "default_database_path", "MIGRATIONS"]
 
 # Each entry brings the schema from version i to i + 1.
 MIGRATIONS = [
@@ -50,6 +50,24 @@ MIGRATIONS = [
     );
     CREATE INDEX demos_by_teacher ON demos(teacher);
     """,
+    """
+    CREATE TABLE sequences (
+        id INTEGER PRIMARY KEY,
+        created TEXT NOT NULL,
+        source TEXT NOT NULL,            -- 'learned' or 'suggested'
+        task TEXT NOT NULL,              -- JSON: sorted [key, pick, place] of the task's subtasks
+        subtask_order TEXT NOT NULL,     -- JSON list of subtask keys
+        UNIQUE (task, subtask_order)
+    );
+    CREATE TABLE feedback (
+        id INTEGER PRIMARY KEY,
+        sequence_id INTEGER NOT NULL REFERENCES sequences(id),
+        created TEXT NOT NULL,
+        positive INTEGER NOT NULL CHECK (positive IN (0, 1)),
+        comment TEXT NOT NULL
+    );
+    CREATE INDEX feedback_by_sequence ON feedback(sequence_id);
+    """,
 ]
 
 
@@ -69,6 +87,33 @@ class DemoInfo:
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class Feedback:
+    id: int
+    created: str
+    positive: bool
+    comment: str
+
+    def to_dict(self) -> dict:
+        return {"id": self.id, "created": self.created, "positive": bool(self.positive),
+                "comment": self.comment}
+
+
+@dataclass(frozen=True)
+class SequenceInfo:
+    """A stored order of subtasks and the feedback it got (oldest first)."""
+
+    id: int
+    source: str
+    created: str
+    order: list
+    feedback: list
+
+    def to_dict(self) -> dict:
+        return {"id": self.id, "source": self.source, "created": self.created,
+                "order": list(self.order), "feedback": [f.to_dict() for f in self.feedback]}
 
 
 def default_database_path() -> Path:
@@ -163,8 +208,39 @@ class RobotDatabase:
                     objects=[SceneObject.from_dict(o) for o in json.loads(objects)],
                     meta=json.loads(meta))
 
+    # -- sequences and feedback --------------------------------------------------------
+    def add_sequence(self, task: list, order: list, source: str) -> int:
+        """Store an order of a task's subtasks (once); returns its id."""
+        key = (json.dumps(task), json.dumps(order))
+        with self.transaction() as cursor:
+            cursor.execute("INSERT OR IGNORE INTO sequences (created, source, task, subtask_order)"
+                           " VALUES (?, ?, ?, ?)", (_now(), source, *key))
+            return cursor.execute("SELECT id FROM sequences WHERE task = ? AND subtask_order = ?",
+                                  key).fetchone()[0]
+
+    def sequences(self, task: list) -> list[SequenceInfo]:
+        """The stored orders of ``task``, each with its feedback, oldest first."""
+        rows = self._connection.execute(
+            "SELECT id, source, created, subtask_order FROM sequences WHERE task = ? ORDER BY id",
+            (json.dumps(task),)).fetchall()
+        out = []
+        for sequence_id, source, created, order in rows:
+            feedback = [Feedback(*row) for row in self._connection.execute(
+                "SELECT id, created, positive, comment FROM feedback WHERE sequence_id = ?"
+                " ORDER BY id", (sequence_id,))]
+            out.append(SequenceInfo(sequence_id, source, created, json.loads(order), feedback))
+        return out
+
+    def add_feedback(self, sequence_id: int, positive: bool, comment: str = "") -> int:
+        with self.transaction() as cursor:
+            if cursor.execute("SELECT 1 FROM sequences WHERE id = ?", (sequence_id,)).fetchone() is None:
+                raise DatabaseError(f"{self.path}: no sequence {sequence_id}; `lfd sequence list --all` shows them")
+            cursor.execute("INSERT INTO feedback (sequence_id, created, positive, comment) VALUES (?, ?, ?, ?)",
+                           (sequence_id, _now(), int(bool(positive)), comment))
+            return cursor.lastrowid
+
     def count(self, table: str) -> int:
-        if table not in ("scenes", "demos"):
+        if table not in ("scenes", "demos", "sequences", "feedback"):
             raise ValueError(table)
         return self._connection.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
 

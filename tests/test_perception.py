@@ -145,4 +145,7 @@ def test_lfd_perceive_identifies_against_the_demos(nine_demos, tmp_path):
     assert set(report["identification"]["parts"]) == {
         "base_part", "top_part", "black_part", "left_side_part", "right_side_part"}
     assert report["identification"]["obstacles"] == [] and report["identification"]["missing"] == []
+    ids = report["identification"]["ids"]
+    assert ids["black_part"] == ["right_pick_1"] and ids["left_side_part"] == ["left_pick_2"]
+    assert ids["base_part"] == ["left_place_1", "right_place_1", "left_place_2", "right_place_2"]
     assert (tmp_path / "p.png").stat().st_size > 20_000

@@ -1,0 +1,73 @@
+"""Self-contained HTML reports: headings, text, tables and matplotlib figures inlined as
+PNG, one file that opens offline."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+from pathlib import Path
+
+__all__ = ["HtmlReport", "new_figure"]
+
+_STYLE = """
+body { font-family: sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
+h1 { font-size: 1.6em; } h2 { font-size: 1.3em; margin-top: 1.6em; border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; margin: 0.6em 0; }
+td, th { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; font-size: 0.92em; }
+th { background: #f2f2f2; } .fail { color: #b00020; font-weight: bold; } .pass { color: #1b7f2a; font-weight: bold; }
+figure { margin: 0.8em 0; } figcaption { font-size: 0.9em; color: #555; }
+img { max-width: 100%; }
+"""
+
+
+def new_figure(rows: int = 1, columns: int = 1, size=(10, 4), **kwargs):
+    """A matplotlib (figure, axes) on the non-interactive backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(rows, columns, figsize=size, **kwargs)
+
+
+class HtmlReport:
+    """Collects a report's parts in order; :meth:`write` saves the page."""
+
+    def __init__(self, title: str):
+        self.title = title
+        self._parts: list[str] = [f"<h1>{html.escape(title)}</h1>"]
+
+    def heading(self, text: str) -> None:
+        self._parts.append(f"<h2>{html.escape(text)}</h2>")
+
+    def text(self, text: str, css_class: str | None = None) -> None:
+        attribute = f' class="{css_class}"' if css_class else ""
+        self._parts.append(f"<p{attribute}>{html.escape(text)}</p>")
+
+    def table(self, header: list, rows: list) -> None:
+        head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in row) + "</tr>"
+                       for row in rows)
+        self._parts.append(f"<table><tr>{head}</tr>{body}</table>")
+
+    def figure(self, fig, caption: str = "") -> None:
+        """Inline a matplotlib figure as PNG and close it."""
+        import matplotlib.pyplot as plt
+
+        buffer = io.BytesIO()
+        fig.tight_layout()
+        fig.savefig(buffer, format="png", dpi=90)
+        plt.close(fig)
+        data = base64.b64encode(buffer.getvalue()).decode("ascii")
+        caption_html = f"<figcaption>{html.escape(caption)}</figcaption>" if caption else ""
+        self._parts.append(f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
+                           f"{caption_html}</figure>")
+
+    def write(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        body = "\n".join(self._parts)
+        path.write_text(f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{html.escape(self.title)}"
+                        f"</title><style>{_STYLE}</style></head><body>\n{body}\n</body></html>\n")
+        return path
