@@ -8,6 +8,8 @@
     lfd demo import [--db DB] FILE
     lfd perceive [--scenario FILE] [--db DB] [--json] [--png OUT] [--frames N]
     lfd task show [--db DB] [--json] [--report OUT.html]
+    lfd learn [--db DB] [--gaussians N|bic] [--select DS] [--w1 W] [--seed S] [--report OUT.html]
+    lfd model show [--db DB] [--json]
     lfd sequence list [--db DB] [--all] [--json]
     lfd sequence suggest [--db DB] ORDER [--json]
     lfd sequence feedback [--db DB] ID (--positive | --negative) [--comment TEXT]
@@ -303,6 +305,59 @@ def _task_show(args) -> int:
     return 0
 
 
+def _learn(args) -> int:
+    from lfd.learning import LearningParameters, learn_paths, store_model
+    from lfd.learning_report import learning_report
+
+    gaussians = args.gaussians if args.gaussians == "bic" else _integer("--gaussians", args.gaussians)
+    parameters = LearningParameters(n_components=gaussians, n_selected=args.select, w1=args.w1,
+                                    random_state=args.seed)
+    with _existing_database(args.db) as db:
+        start = time.perf_counter()
+        task, demos = _learned_task(db)
+        print(f"segmented {len(demos)} demos: {len(task.subtasks)} subtasks "
+              f"({', '.join(task.order)}); {len(task.demos)} agree", file=sys.stderr)
+        model = learn_paths(task, parameters)
+        seconds = time.perf_counter() - start
+        model.model_id = store_model(db, model)
+    path = learning_report(task, demos, args.report, model)
+    print(f"model {model.model_id}: learned in {seconds:.1f} s")
+    _print_model(model)
+    print(f"wrote {path}")
+    return 0
+
+
+def _integer(flag: str, text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"{flag} {text}: give a whole number or 'bic'") from None
+
+
+def _print_model(model) -> None:
+    print(f"{'subtask':<8} {'arm':<6} {'Gaussians':>9} {'points':>6} {'ee.on':>6} {'ee.off':>6}  "
+          f"selected demos a | b | c")
+    for m in model.subtasks.values():
+        picks = " | ".join(",".join(map(str, m.selected[s])) for s in ("a", "b", "c"))
+        print(f"{m.key:<8} {m.arm:<6} {m.gmm.n_components:>9} {m.n_steps:>6} {m.ee_on:>6} {m.ee_off:>6}  {picks}")
+
+
+def _model_show(args) -> int:
+    from lfd.learning import load_model
+
+    with _existing_database(args.db) as db:
+        model = load_model(db)
+    if args.json:
+        print(json.dumps({"id": model.model_id, "demo_ids": model.demo_ids,
+                          "parameters": model.parameters.to_dict(), "task": model.task.to_dict(),
+                          "subtasks": [m.to_dict() for m in model.subtasks.values()]}))
+        return 0
+    print(f"model {model.model_id} from demos {', '.join(map(str, model.demo_ids))}: "
+          f"{model.parameters.to_dict()}")
+    _print_model(model)
+    return 0
+
+
 def _print_sequences(task, sequences, heading: str) -> None:
     print(heading)
     for info in sequences:
@@ -406,6 +461,20 @@ def build_parser() -> argparse.ArgumentParser:
     task_show.add_argument("--report", default=None, help="write the learning report (HTML) here")
     task_show.set_defaults(func=_task_show)
 
+    learn = commands.add_parser("learn", help="segment, label, select similar demos and learn the paths")
+    learn.add_argument("--db", default=default_database_path(), help=db_help)
+    learn.add_argument("--gaussians", default="20", help="Gaussians per subtask, or 'bic' (default 20)")
+    learn.add_argument("--select", type=int, default=5, help="demos selected per sub-path, Ds (default 5)")
+    learn.add_argument("--w1", type=float, default=0.5, help="weight of the path distance (default 0.5)")
+    learn.add_argument("--seed", type=int, default=0, help="seeds EM (default 0)")
+    learn.add_argument("--report", default="out/learning.html", help="the learning report (HTML)")
+    learn.set_defaults(func=_learn)
+    model = commands.add_parser("model", help="the learned model").add_subparsers(dest="model_command", required=True)
+    model_show = model.add_parser("show", help="the newest learned model")
+    model_show.add_argument("--db", default=default_database_path(), help=db_help)
+    model_show.add_argument("--json", action="store_true")
+    model_show.set_defaults(func=_model_show)
+
     sequence = commands.add_parser("sequence", help="orders of the subtasks and their feedback").add_subparsers(
         dest="sequence_command", required=True)
     seq_list = sequence.add_parser("list", help="the orders on offer (positive feedback, newest first)")
@@ -429,6 +498,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from lfd.database import DatabaseError
+    from lfd.learning import LearningError
     from lfd.task import TaskError
     from workcell.kinematics import IKError
     from workcell.perception import PerceptionError
@@ -436,7 +506,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return args.func(args)
-    except (ScenarioError, IKError, DatabaseError, PerceptionError, TaskError, ValueError) as err:
+    except (ScenarioError, IKError, DatabaseError, PerceptionError, TaskError, LearningError, ValueError) as err:
         print(f"lfd: error: {err}", file=sys.stderr)
         return 2
 

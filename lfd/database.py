@@ -1,5 +1,5 @@
-"""The robot database: one SQLite file holding scenes, demos, sequences and the
-collaborator's feedback (later also learned models).
+"""The robot database: one SQLite file holding scenes, demos, sequences, the
+collaborator's feedback and the learned models.
 
 The schema is versioned (SQLite's ``user_version``); :data:`MIGRATIONS` lists the steps
 from an empty file to the current version, each applied in its own transaction. Every
@@ -67,6 +67,16 @@ MIGRATIONS = [
         comment TEXT NOT NULL
     );
     CREATE INDEX feedback_by_sequence ON feedback(sequence_id);
+    """,
+    """
+    CREATE TABLE models (
+        id INTEGER PRIMARY KEY,
+        created TEXT NOT NULL,
+        demo_ids TEXT NOT NULL,          -- JSON list: the demos the task was learned from
+        parameters TEXT NOT NULL,        -- JSON: lfd.learning.LearningParameters
+        task TEXT NOT NULL,              -- JSON: the learned task (lfd.task.Task.to_dict)
+        subtasks TEXT NOT NULL           -- JSON list of lfd.learning.SubtaskModel.to_dict
+    );
     """,
 ]
 
@@ -239,8 +249,28 @@ class RobotDatabase:
                            (sequence_id, _now(), int(bool(positive)), comment))
             return cursor.lastrowid
 
+    # -- learned models -------------------------------------------------------------------
+    def add_model(self, demo_ids: list, parameters: dict, task: dict, subtasks: list) -> int:
+        """Store a learned model (JSON records); returns its id."""
+        with self.transaction() as cursor:
+            cursor.execute("INSERT INTO models (created, demo_ids, parameters, task, subtasks) VALUES (?, ?, ?, ?, ?)",
+                           (_now(), json.dumps(demo_ids), json.dumps(parameters), json.dumps(task),
+                            json.dumps(subtasks)))
+            return cursor.lastrowid
+
+    def latest_model(self) -> dict | None:
+        """The newest stored model as its JSON records, or None."""
+        row = self._connection.execute(
+            "SELECT id, created, demo_ids, parameters, task, subtasks FROM models ORDER BY id DESC LIMIT 1").fetchone()
+        if row is None:
+            return None
+        model_id, created, demo_ids, parameters, task, subtasks = row
+        return {"id": model_id, "created": created, "demo_ids": json.loads(demo_ids),
+                "parameters": json.loads(parameters), "task": json.loads(task),
+                "subtasks": json.loads(subtasks)}
+
     def count(self, table: str) -> int:
-        if table not in ("scenes", "demos", "sequences", "feedback"):
+        if table not in ("scenes", "demos", "sequences", "feedback", "models"):
             raise ValueError(table)
         return self._connection.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
 

@@ -2,18 +2,24 @@
 
 Per demo a plot like the paper's Fig. 3: z of each arm's TCP over time, the subtasks
 shaded, the actions (start arm moving, object grasp, object release, stop arm moving)
-as vertical lines and the sub-paths a, b, c named.
+as vertical lines and the sub-paths a, b, c named. With the learned paths, per subtask
+plots like the paper's Fig. 4a-d for x, y and z: the demos, their RDP sub-paths, the
+selected demos with the Gaussians as ellipses (two standard deviations), and the GMR
+path.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
+from lfd.learning import SUB_PATHS
 from lfd.task import DemoSegments, Task
 from workcell.assembly import ARMS
 from workcell.report import HtmlReport, new_figure
 
-__all__ = ["segmentation_figure", "learning_report"]
+__all__ = ["segmentation_figure", "paths_figure", "learning_report"]
 
 _ACTION_STYLE = {"start": ("tab:green", "start arm moving"), "grasp": ("tab:red", "object grasp"),
                  "release": ("tab:purple", "object release"), "stop": ("tab:gray", "stop arm moving")}
@@ -49,8 +55,57 @@ def segmentation_figure(demo, segments: DemoSegments):
     return fig
 
 
-def learning_report(task: Task, demos: dict, path: str | Path) -> Path:
-    """Write the learning report of ``task`` (learned from ``demos``, id -> Demo) to ``path``."""
+def _ellipse(ax, mean, covariance, color):
+    """A 2-sigma ellipse of a 2-D Gaussian."""
+    from matplotlib.patches import Ellipse
+
+    values, vectors = np.linalg.eigh(covariance)
+    values = np.maximum(values, 0.0)
+    angle = np.degrees(np.arctan2(vectors[1, 1], vectors[0, 1]))
+    ax.add_patch(Ellipse(mean, 4 * np.sqrt(values[1]), 4 * np.sqrt(values[0]), angle=angle,
+                         facecolor=color, alpha=0.25, edgecolor=color, lw=0.8))
+
+
+def paths_figure(model):
+    """Fig. 4a-d of one subtask: rows a-d, columns x, y, z (m) against time."""
+    fig, axes = new_figure(4, 3, size=(13, 11))
+    diagnostics = model.diagnostics
+    pick, place = (h[2] for h in model.holds)
+    titles = ["a: demos (s)", "b: RDP sub-paths (points)", "c: selected demos and GMM", "d: GMR path"]
+    for column, (dim, name) in enumerate(zip((1, 2, 3), "xyz")):
+        ax = axes[0, column]
+        for demo_id, sub_paths in diagnostics["demos"].items():
+            rows = np.vstack([sub_paths[s] for s in SUB_PATHS])
+            ax.plot(rows[:, 0] - rows[0, 0], rows[:, dim], lw=0.8, label=f"demo {demo_id}")
+        ax = axes[1, column]
+        for demo_id, rows in diagnostics["resampled"].items():
+            ax.plot(rows[:, 0], rows[:, dim], ".", ms=1.2)
+        ax = axes[2, column]
+        for rows in diagnostics["training"]:
+            ax.plot(rows[:, 0], rows[:, dim], color="0.6", lw=0.6)
+        for k in range(model.gmm.n_components):
+            color = "tab:red" if k == pick else "tab:purple" if k == place else "tab:blue"
+            index = [0, dim]
+            _ellipse(ax, model.gmm.means[k, index], model.gmm.covariances[k][np.ix_(index, index)], color)
+        ax = axes[3, column]
+        for rows in diagnostics["training"]:
+            ax.plot(rows[:, 0], rows[:, dim], color="0.75", lw=0.6)
+        ax.plot(model.path[:, 0], model.path[:, dim], color="k", lw=1.4, label="GMR")
+        for row in range(1, 4):
+            for t, color in ((model.ee_on, "tab:red"), (model.ee_off, "tab:purple")):
+                axes[row, column].axvline(t, color=color, lw=0.8, ls="--")
+        for row in range(4):
+            axes[row, column].set_ylabel(f"{name} (m)")
+            axes[row, column].set_title(titles[row], fontsize=9)
+    axes[0, 0].legend(fontsize=6, ncol=2)
+    fig.suptitle(f"{model.key} ({model.arm} arm): {model.gmm.n_components} Gaussians; "
+                 f"dashed: ee.on (red), ee.off (purple)")
+    return fig
+
+
+def learning_report(task: Task, demos: dict, path: str | Path, model=None) -> Path:
+    """Write the learning report of ``task`` (learned from ``demos``, id -> Demo) to
+    ``path``; with ``model`` (lfd.learning.LearnedModel) also the learned paths."""
     report = HtmlReport("Learning report")
     report.heading("Learned sequence of subtasks")
     report.table(["order", "subtask", "arm", "pick object (ID)", "place object (ID)", "relation", "after"],
@@ -72,4 +127,18 @@ def learning_report(task: Task, demos: dict, path: str | Path) -> Path:
             report.text(f"note: {note}")
         report.figure(segmentation_figure(demo, segments),
                       f"demo {segments.demo_id}: z of each arm's TCP with the subtask and action boundaries")
+    if model is not None:
+        parameters = model.parameters
+        report.heading("Learned end-effector paths (paper Fig. 4a-d)")
+        report.text(f"Gaussians: {parameters.n_components}; demos selected per sub-path (Ds): "
+                    f"{parameters.n_selected}; w1 = {parameters.w1}; seed {parameters.random_state}.")
+        report.table(["subtask", "selected a", "selected b", "selected c", "points a/b/c", "ee.on", "ee.off",
+                      "Gaussians"],
+                     [[m.key, *(", ".join(map(str, m.selected[s])) for s in SUB_PATHS),
+                       "/".join(str(m.lengths[s]) for s in SUB_PATHS), m.ee_on, m.ee_off, m.gmm.n_components]
+                      for m in model.subtasks.values()])
+        for subtask_model in model.subtasks.values():
+            report.figure(paths_figure(subtask_model),
+                          f"{subtask_model.key}: demos, RDP sub-paths, selected demos with the Gaussians "
+                          f"(red: pick, purple: place), GMR path")
     return report.write(path)

@@ -17,6 +17,7 @@ import numpy as np
 
 from lfd.labeling import LabelingError, label_objects
 from lfd.segmentation import SegmentationError, SegmentationParameters, segment
+from workcell.assembly import ARMS
 
 __all__ = ["TaskSubtask", "DemoSegments", "Task", "TaskError", "learn_task"]
 
@@ -70,6 +71,7 @@ class DemoSegments:
     demo_id: int
     teacher: str
     times: np.ndarray  # shape (n_samples,)
+    tcp: dict  # arm -> array, shape (n_samples, 7)
     labels: list  # SubtaskLabels in the demo's order
     notes: list
 
@@ -124,6 +126,14 @@ class Task:
         """What identifies the task for stored sequences: (key, pick, place) by key."""
         return sorted([s.key, s.pick, s.place] for s in self.subtasks)
 
+    @staticmethod
+    def from_dict(data: dict) -> "Task":
+        """The task as stored (subtasks and who was left out; no per-demo segmentation)."""
+        subtasks = [TaskSubtask(key=s["key"], arm=s["arm"], index=int(s["index"]), pick=s["pick"],
+                                place=s["place"], relation=s["relation"], depends_on=tuple(s["depends_on"]))
+                    for s in data["subtasks"]]
+        return Task(subtasks=subtasks, demos=[], disagreeing={int(k): v for k, v in data["disagreeing"].items()})
+
     def to_dict(self) -> dict:
         return {"subtasks": [s.to_dict() for s in self.subtasks],
                 "object_ids": self.object_ids(),
@@ -136,7 +146,8 @@ def _segments(demo_id: int, demo, parameters) -> DemoSegments:
     segmentation = segment(demo, parameters, name=where)
     labels = label_objects(demo, segmentation, name=where)
     return DemoSegments(demo_id=demo_id, teacher=demo.teacher, times=demo.times,
-                        labels=labels, notes=segmentation.notes)
+                        tcp={arm: demo.tcp(arm) for arm in ARMS}, labels=labels,
+                        notes=segmentation.notes)
 
 
 def _describe(signature: tuple) -> str:

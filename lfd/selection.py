@@ -1,0 +1,167 @@
+"""Selection of similar demos (paper section 4.2.1), without DTW.
+
+Per group of sub-paths (one arm's subtask, one of the sub-paths a, b, c, over the demos):
+
+1. :func:`rdp_resample` brings every sub-path to the group's shortest length with a
+   Ramer-Douglas-Peucker variant that keeps a fixed number of points: the points RDP
+   keeps at the tolerance that leaves exactly that many (see :func:`rdp_importance`),
+   in the space of time and pose.
+2. :func:`normalise_group` scales x, y, z to [-1, 1] over the group (time too, per
+   sub-path; quaternions are already within [-1, 1]).
+3. :func:`distance_matrix` is eq. (1): ``w1 * distPath + w2 * distIP``, 7-D Manhattan
+   distances (x, y, z, qx, qy, qz, qw) summed point to point along the sub-paths, and
+   summed over the important points (grasp, release), ``w2 = 1 - w1``, as the paper
+   writes them. distPath sums hundreds of points, distIP one or two, so the path
+   dominates unless ``w1`` is small; that is what keeps a demo with a detour out (with
+   per-point means instead, a detour that returns to the same grasp and release was
+   selected in our tests).
+4. :func:`select` is eq. (2) and step 3: the reference is the sub-path with the smallest
+   summed distance to the others; it and the ``n_selected - 1`` nearest to it are kept.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["rdp_importance", "rdp_resample", "normalise_group", "distance_matrix", "select",
+           "SelectionError"]
+
+_FLAT = 1e-12  # a segment this close to its chord is split in the middle
+
+
+class SelectionError(ValueError):
+    """Demos that cannot be selected from; the message says why."""
+
+
+def rdp_importance(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every point's RDP importance: the largest tolerance at which RDP still keeps it.
+
+    RDP splits a segment at its point farthest from the chord (distance to the chord
+    segment, in the space of ``points``); a point is kept at tolerance ``eps`` when it
+    and every split above it are farther than ``eps``. Its importance is therefore the
+    smallest split distance on its way down the tree (ends: infinite). The tree is
+    built level by level, all segments of a level in one vectorised pass; a segment
+    that lies on its chord is split in its middle, which keeps the tree shallow.
+
+    Parameters
+    ----------
+    points : array, shape (n, dim)
+
+    Returns
+    -------
+    importance : array, shape (n,)
+    depth : array of int, shape (n,)
+        The level at which each point was split off (ends: 0).
+    """
+    points = np.asarray(points, dtype=float)
+    n = len(points)
+    importance = np.full(n, np.inf)
+    depth = np.zeros(n, dtype=int)
+    lo, hi, cap = np.array([0]), np.array([n - 1]), np.array([np.inf])
+    level = 0
+    while len(lo):
+        level += 1
+        inner = hi - lo - 1
+        keep = inner > 0
+        if not keep.all():
+            lo, hi, cap, inner = lo[keep], hi[keep], cap[keep], inner[keep]
+        if not len(lo):
+            break
+        segment = np.repeat(np.arange(len(lo)), inner)
+        first = np.cumsum(inner) - inner
+        index = np.arange(len(segment)) - first[segment] + lo[segment] + 1
+        a = points[lo][segment]
+        chord = points[hi][segment] - a
+        offset = points[index] - a
+        length2 = np.einsum("ij,ij->i", chord, chord)
+        s = np.clip(np.einsum("ij,ij->i", offset, chord) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+        residual = offset - s[:, None] * chord
+        distance = np.sqrt(np.einsum("ij,ij->i", residual, residual))
+        farthest = np.maximum.reduceat(distance, first)
+        split = np.minimum.reduceat(np.where(distance >= farthest[segment], index, n), first)
+        flat = farthest <= _FLAT
+        split[flat] = (lo[flat] + hi[flat]) // 2
+        value = np.minimum(farthest, cap)
+        importance[split] = value
+        depth[split] = level
+        lo, hi, cap = np.concatenate((lo, split)), np.concatenate((split, hi)), np.concatenate((value, value))
+    return importance, depth
+
+
+def rdp_resample(points: np.ndarray, n_points: int) -> np.ndarray:
+    """Indices of the ``n_points`` points the RDP variant keeps, in order, shape (n_points,).
+
+    The most important points (:func:`rdp_importance`), ties taken from the top of the
+    tree first; exactly the RDP result at the tolerance that keeps ``n_points`` when one
+    exists.
+    """
+    n = len(points)
+    if n_points > n:
+        raise SelectionError(f"cannot keep {n_points} of {n} points")
+    if n_points < 2:
+        raise SelectionError("a sub-path needs at least its two ends")
+    importance, depth = rdp_importance(points)
+    order = np.lexsort((np.arange(n), depth, -importance))
+    return np.sort(order[:n_points])
+
+
+def normalise_group(paths: list) -> list:
+    """Sub-paths of one group for comparison: time and x, y, z in [-1, 1].
+
+    Parameters
+    ----------
+    paths : list of array, shape (n_i, 8)
+        ``[t, x, y, z, qx, qy, qz, qw]`` per sample.
+
+    Returns
+    -------
+    list of array, shape (n_i, 8)
+        Time scaled per sub-path, x, y, z by the group's range, quaternions unchanged.
+    """
+    stacked = np.vstack([p[:, 1:4] for p in paths])
+    low, high = stacked.min(axis=0), stacked.max(axis=0)
+    span = np.where(high - low > 1e-9, high - low, 1.0)
+    out = []
+    for p in paths:
+        q = p.copy()
+        t0, t1 = p[0, 0], p[-1, 0]
+        q[:, 0] = 2.0 * (p[:, 0] - t0) / (t1 - t0 if t1 > t0 else 1.0) - 1.0
+        q[:, 1:4] = 2.0 * (p[:, 1:4] - low) / span - 1.0
+        out.append(q)
+    return out
+
+
+def distance_matrix(paths: np.ndarray, important: list, w1: float) -> np.ndarray:
+    """Eq. (1) for every pair of sub-paths of one group.
+
+    Parameters
+    ----------
+    paths : array, shape (n_demos, n_points, 8)
+        Normalised, resampled sub-paths (time first; it is not compared).
+    important : list of int
+        Point indices of the important points (grasp, release) in these sub-paths.
+    w1 : float
+        In [0, 1]; ``w2 = 1 - w1``.
+
+    Returns
+    -------
+    array, shape (n_demos, n_demos)
+    """
+    if not 0.0 <= w1 <= 1.0:
+        raise SelectionError(f"w1 must be within [0, 1], got {w1}")
+    poses = paths[:, :, 1:]
+    path_distance = np.abs(poses[:, None] - poses[None]).sum(axis=(2, 3))
+    ip = poses[:, important]
+    ip_distance = np.abs(ip[:, None] - ip[None]).sum(axis=(2, 3))
+    return w1 * path_distance + (1.0 - w1) * ip_distance
+
+
+def select(distances: np.ndarray, n_selected: int) -> list[int]:
+    """Eq. (2) and step 3: the reference first, then the ``n_selected - 1`` nearest to it."""
+    n = len(distances)
+    if n_selected > n:
+        raise SelectionError(f"cannot select {n_selected} of {n} demos")
+    similarity = distances.sum(axis=1)
+    reference = int(np.argmin(similarity))
+    others = [j for j in np.argsort(distances[reference], kind="stable") if j != reference]
+    return [reference] + [int(j) for j in others[: n_selected - 1]]
