@@ -10,6 +10,7 @@
     lfd task show [--db DB] [--json] [--report OUT.html]
     lfd learn [--db DB] [--gaussians N|bic] [--select DS] [--w1 W] [--seed S] [--report OUT.html]
     lfd model show [--db DB] [--json]
+    lfd adapt [--db DB] [--scenario FILE] [--sequence ORDER] [--json] [--report OUT.html]
     lfd sequence list [--db DB] [--all] [--json]
     lfd sequence suggest [--db DB] ORDER [--json]
     lfd sequence feedback [--db DB] ID (--positive | --negative) [--comment TEXT]
@@ -358,6 +359,71 @@ def _model_show(args) -> int:
     return 0
 
 
+def _perceived_scene(scenario, demos, frames: int):
+    """(identified parts by name, obstacles) of the scenario's scene through the head camera."""
+    from lfd.identification import identify, originals_from_demos
+    from workcell import build_station
+    from workcell.camera import capture
+    from workcell.perception import perceive
+
+    station = build_station(scenario)
+    frame = capture(station, station.create_context(), frames=frames)
+    result = perceive(frame.depth, frame.camera, frame.robot_mask)
+    found = identify(result.objects, originals_from_demos(demos), frame=frame, table_z=result.table_height)
+    return found.parts, found.obstacles
+
+
+def _adapt(args) -> int:
+    from lfd.adaptation import adapt_subtask
+    from lfd.learning import LearningError, learn_paths, load_model, store_model
+    from lfd.learning_report import adaptation_report
+    from lfd.sequences import check_order, parse_order
+    from workcell import ARMS, ArmKinematics, load_scenario
+
+    scenario = load_scenario(args.scenario)
+    with _existing_database(args.db) as db:
+        demos = [db.demo(d.id) for d in db.demos()]
+        try:
+            model = load_model(db)
+        except LearningError as err:
+            print(f"{err}: learning one with the defaults now", file=sys.stderr)
+            task, by_id = _learned_task(db)
+            model = learn_paths(task)
+            model.model_id = store_model(db, model)
+    order = model.task.order if args.sequence is None else check_order(model.task, parse_order(model.task, args.sequence))
+    start = time.perf_counter()
+    parts, obstacles = _perceived_scene(scenario, demos, args.frames)
+    perceived = time.perf_counter() - start
+    shoulders = {arm: ArmKinematics(scenario.models, arm).shoulder_position() for arm in ARMS}
+    adapted, rows = [], []
+    start = time.perf_counter()
+    for key in order:
+        subtask = model.task.subtask(key)
+        result = adapt_subtask(model[key], subtask, parts, obstacles, shoulder=shoulders[subtask.arm])
+        adapted.append(result)
+        rows.append({"key": key, "arm": subtask.arm, "pick": subtask.pick, "place": subtask.place,
+                     "moved": result.moved, "lifted_mm": {str(k): 1000 * v for k, v in result.lifted.items()},
+                     "clearance_m": None if not np.isfinite(result.clearance) else result.clearance,
+                     **result.errors()})
+    seconds = time.perf_counter() - start
+    path = adaptation_report(model, adapted, parts, obstacles, args.report)
+    out = {"scenario": scenario.source, "model_id": model.model_id, "order": order,
+           "obstacles": len(obstacles), "perception_s": perceived, "adaptation_s": seconds,
+           "subtasks": rows, "report": str(path)}
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"{scenario.source}: {len(parts)} parts, {len(obstacles)} obstacles; order {', '.join(order)}")
+    print(f"{'subtask':<8} {'moved':>5} {'lifted':>6}  {'grasp mm/deg':>14}  {'release mm/deg':>14}  clearance")
+    for row in rows:
+        clearance = "-" if row["clearance_m"] is None else f"{1000 * row['clearance_m']:.0f} mm"
+        print(f"{row['key']:<8} {sum(len(v) for v in row['moved'].values()):>5} {len(row['lifted_mm']):>6}  "
+              f"{row['grasp_error_mm']:6.2f} / {row['grasp_error_deg']:5.2f}  "
+              f"{row['release_error_mm']:6.2f} / {row['release_error_deg']:5.2f}  {clearance}")
+    print(f"adapted in {1000 * seconds:.0f} ms; wrote {path}")
+    return 0
+
+
 def _print_sequences(task, sequences, heading: str) -> None:
     print(heading)
     for info in sequences:
@@ -475,6 +541,15 @@ def build_parser() -> argparse.ArgumentParser:
     model_show.add_argument("--json", action="store_true")
     model_show.set_defaults(func=_model_show)
 
+    adapt = commands.add_parser("adapt", help="adapt the learned paths to the perceived scene")
+    adapt.add_argument("--db", default=default_database_path(), help=db_help)
+    adapt.add_argument("--scenario", default=None, help=f"scenario YAML (default: {DEFAULT_SCENARIO})")
+    adapt.add_argument("--sequence", default=None, help="an order of the subtasks (default: the learned one)")
+    adapt.add_argument("--json", action="store_true")
+    adapt.add_argument("--report", default="out/adaptation.html", help="the adaptation report (HTML)")
+    adapt.add_argument("--frames", type=int, default=5, help="depth frames to filter (default 5)")
+    adapt.set_defaults(func=_adapt)
+
     sequence = commands.add_parser("sequence", help="orders of the subtasks and their feedback").add_subparsers(
         dest="sequence_command", required=True)
     seq_list = sequence.add_parser("list", help="the orders on offer (positive feedback, newest first)")
@@ -497,8 +572,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from lfd.adaptation import AdaptationError
     from lfd.database import DatabaseError
     from lfd.learning import LearningError
+    from lfd.sequences import SequenceError
     from lfd.task import TaskError
     from workcell.kinematics import IKError
     from workcell.perception import PerceptionError
@@ -506,7 +583,8 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return args.func(args)
-    except (ScenarioError, IKError, DatabaseError, PerceptionError, TaskError, LearningError, ValueError) as err:
+    except (ScenarioError, IKError, DatabaseError, PerceptionError, TaskError, LearningError, AdaptationError,
+            SequenceError, ValueError) as err:
         print(f"lfd: error: {err}", file=sys.stderr)
         return 2
 

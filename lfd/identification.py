@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from workcell.objects import SceneObject, symmetric_yaw_difference
+from workcell.objects import SceneObject, mean_object, symmetric_yaw_difference
 
 __all__ = ["Identification", "identify", "originals_from_demos", "DIMENSION_TOLERANCE"]
 
@@ -56,16 +56,7 @@ def originals_from_demos(demos) -> list[SceneObject]:
     for demo in demos:
         for obj in demo.objects:
             by_name.setdefault(obj.name, []).append(obj)
-    originals = []
-    for name, objects in by_name.items():
-        reference = objects[0]
-        yaws = [reference.yaw + symmetric_yaw_difference(o.yaw, reference.yaw, o.size) for o in objects]
-        originals.append(SceneObject(
-            name=name,
-            position=tuple(np.mean([o.position for o in objects], axis=0)),
-            yaw=float(np.mean(yaws)),
-            size=tuple(np.mean([o.size for o in objects], axis=0))))
-    return originals
+    return [mean_object(objects) for objects in by_name.values()]
 
 
 def _dimensions_match(detected, original: SceneObject, tolerance: float) -> bool:

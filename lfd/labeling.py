@@ -50,6 +50,8 @@ class SubtaskLabels:
         The TCP at the release in the place object's frame.
     placed : SceneObject
         Where the picked object was let go.
+    pick_object, place_object : SceneObject
+        The pick object at the grasp, the place object at the release.
     """
 
     subtask: Subtask
@@ -59,6 +61,8 @@ class SubtaskLabels:
     grasp_in_pick: np.ndarray
     release_in_place: np.ndarray
     placed: SceneObject
+    pick_object: SceneObject
+    place_object: SceneObject
 
     @property
     def pick_id(self) -> str:
@@ -177,7 +181,7 @@ def label_objects(demo: Demo, segmentation: Segmentation, name: str = "demo") ->
             subtask=subtask, pick=pick, place=place, relation=relation,
             grasp_in_pick=(objects[pick].pose.inverse() @ X_grasp).GetAsMatrix4(),
             release_in_place=(objects[place].pose.inverse() @ X_release).GetAsMatrix4(),
-            placed=placed))
+            placed=placed, pick_object=objects[pick], place_object=objects[place]))
         objects[pick] = placed
     return labels
 

@@ -24,6 +24,7 @@ import numpy as np
 from lfd.gmm import GaussianMixtureModel, GMMError, choose_n_components, fit_gmm
 from lfd.selection import distance_matrix, normalise_group, rdp_resample, select
 from lfd.task import Task
+from workcell.objects import SceneObject, mean_object
 
 __all__ = ["LearningParameters", "SubtaskModel", "LearnedModel", "LearningError", "learn_paths",
            "store_model", "load_model", "aligned_phases", "SUB_PATHS", "continuous_quaternions"]
@@ -94,6 +95,9 @@ class SubtaskModel:
     holds : list of (t0, t1, component, blend)
         The stops at the grasp and the release (see :meth:`GaussianMixtureModel.regress`);
         their components are the pick and the place Gaussian.
+    pick_object, place_object : SceneObject
+        The original pick object at the grasp and place object at the release: their
+        mean over the demos whose grasps (releases) make the pick (place) Gaussian.
     bic : dict of int -> float
         When the number of Gaussians was chosen by BIC.
     """
@@ -108,6 +112,8 @@ class SubtaskModel:
     path: np.ndarray
     durations: dict
     holds: list = field(default_factory=list)
+    pick_object: SceneObject | None = None
+    place_object: SceneObject | None = None
     bic: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict, repr=False)  # for the report; not stored
 
@@ -120,6 +126,7 @@ class SubtaskModel:
                 "ee_on": self.ee_on, "ee_off": self.ee_off, "gmm": self.gmm.to_dict(),
                 "path": self.path.tolist(), "durations": self.durations,
                 "holds": [list(h) for h in self.holds],
+                "pick_object": self.pick_object.to_dict(), "place_object": self.place_object.to_dict(),
                 "bic": {str(k): v for k, v in self.bic.items()}}
 
     @staticmethod
@@ -128,6 +135,8 @@ class SubtaskModel:
                             lengths=data["lengths"], ee_on=int(data["ee_on"]), ee_off=int(data["ee_off"]),
                             gmm=GaussianMixtureModel.from_dict(data["gmm"]), path=np.array(data["path"]),
                             durations=data["durations"], holds=[tuple(h) for h in data.get("holds", [])],
+                            pick_object=SceneObject.from_dict(data["pick_object"]),
+                            place_object=SceneObject.from_dict(data["place_object"]),
                             bic={int(k): v for k, v in data.get("bic", {}).items()})
 
 
@@ -336,9 +345,13 @@ def _learn_subtask(task: Task, key: str, parameters: LearningParameters) -> Subt
     diagnostics = {"demos": {d: paths[d] for d in demo_ids},
                    "resampled": {d: _join(resampled_rows[d], lengths) for d in demo_ids},
                    "training": training}
+    labels = {d.demo_id: next(lab for lab in d.labels if lab.subtask.key == key) for d in task.demos}
     return SubtaskModel(key=key, arm=task.subtask(key).arm, selected=selected, lengths=lengths,
                         ee_on=la, ee_off=la + lb, gmm=gmm, path=np.c_[steps, out],
-                        durations=durations, holds=holds, bic=bic, diagnostics=diagnostics)
+                        durations=durations, holds=holds,
+                        pick_object=mean_object([labels[d].pick_object for d in ip_poses["grasp"]]),
+                        place_object=mean_object([labels[d].place_object for d in ip_poses["release"]]),
+                        bic=bic, diagnostics=diagnostics)
 
 
 def learn_paths(task: Task, parameters: LearningParameters | None = None) -> LearnedModel:
@@ -382,7 +395,11 @@ def load_model(database) -> LearnedModel:
     record = database.latest_model()
     if record is None:
         raise LearningError(f"{database.path}: no learned model; run `lfd learn --db {database.path}`")
-    task = Task.from_dict(record["task"])
-    subtasks = {m["key"]: SubtaskModel.from_dict(m) for m in record["subtasks"]}
+    try:
+        task = Task.from_dict(record["task"])
+        subtasks = {m["key"]: SubtaskModel.from_dict(m) for m in record["subtasks"]}
+    except (KeyError, TypeError) as err:
+        raise LearningError(f"{database.path}: model {record['id']} lacks {err} (stored by an older lfd); "
+                            f"run `lfd learn --db {database.path}` again") from err
     return LearnedModel(task=task, parameters=LearningParameters.from_dict(record["parameters"]),
                         subtasks=subtasks, demo_ids=record["demo_ids"], model_id=record["id"])

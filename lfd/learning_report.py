@@ -19,7 +19,7 @@ from lfd.task import DemoSegments, Task
 from workcell.assembly import ARMS
 from workcell.report import HtmlReport, new_figure
 
-__all__ = ["segmentation_figure", "paths_figure", "learning_report"]
+__all__ = ["segmentation_figure", "paths_figure", "learning_report", "adaptation_figure", "adaptation_report"]
 
 _ACTION_STYLE = {"start": ("tab:green", "start arm moving"), "grasp": ("tab:red", "object grasp"),
                  "release": ("tab:purple", "object release"), "stop": ("tab:gray", "stop arm moving")}
@@ -141,4 +141,63 @@ def learning_report(task: Task, demos: dict, path: str | Path, model=None) -> Pa
             report.figure(paths_figure(subtask_model),
                           f"{subtask_model.key}: demos, RDP sub-paths, selected demos with the Gaussians "
                           f"(red: pick, purple: place), GMR path")
+    return report.write(path)
+
+
+def adaptation_figure(model, adapted, current: dict, obstacles: list):
+    """Fig. 4e-h / 6a-d for one subtask: x, y, z against time with the learned and the
+    adapted means (dots, arrows where moved) and paths, and a top view of the scene."""
+    fig, axes = new_figure(2, 2, size=(13, 8.5))
+    learned, moved = model.gmm.means, adapted.means
+    lifted = set(adapted.lifted)
+    for ax, dim, name in ((axes[0, 0], 1, "x"), (axes[0, 1], 2, "y"), (axes[1, 0], 3, "z")):
+        ax.plot(model.path[:, 0], model.path[:, dim], color="0.6", lw=1.2, label="learned GMR path")
+        ax.plot(adapted.path[:, 0], adapted.path[:, dim], color="k", lw=1.4, label="adapted path")
+        for k in range(len(learned)):
+            _ellipse(ax, learned[k, [0, dim]], model.gmm.covariances[k][np.ix_([0, dim], [0, dim])], "tab:blue")
+            color = "tab:orange" if k in lifted else "tab:green"
+            if np.abs(moved[k, dim] - learned[k, dim]) > 1e-6:
+                ax.annotate("", moved[k, [0, dim]], learned[k, [0, dim]],
+                            arrowprops=dict(arrowstyle="->", color=color, lw=1))
+            ax.plot(*moved[k, [0, dim]], "o", ms=3, color=color)
+        for t, color in ((model.ee_on, "tab:red"), (model.ee_off, "tab:purple")):
+            ax.axvline(t, color=color, lw=0.8, ls="--")
+        ax.set_ylabel(f"{name} (m)")
+        ax.set_xlabel("time (points)")
+    axes[0, 0].legend(fontsize=7)
+    ax = axes[1, 1]
+    from matplotlib.patches import Polygon
+
+    from lfd.clearance import UprightBox, _corners
+
+    for obj, color in [(o, "tab:green") for o in current.values()] + [(o, "tab:red") for o in obstacles]:
+        corners = _corners(UprightBox.of(obj))[0]
+        ax.add_patch(Polygon(corners, closed=True, facecolor=color, alpha=0.3, edgecolor=color))
+    ax.plot(model.path[:, 1], model.path[:, 2], color="0.6", lw=1.0, label="learned")
+    ax.plot(adapted.path[:, 1], adapted.path[:, 2], color="k", lw=1.2, label="adapted")
+    ax.plot(*adapted.grasp[:2], "x", color="tab:red", label="grasp")
+    ax.plot(*adapted.release[:2], "x", color="tab:purple", label="release")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(fontsize=7)
+    ax.set_title("top view: parts (green), obstacles (red)", fontsize=9)
+    fig.suptitle(f"{adapted.key}: means moved (green) and lifted (orange); clearance "
+                 f"{'%.0f mm' % (1000 * adapted.clearance) if np.isfinite(adapted.clearance) else 'no obstacles'}")
+    return fig
+
+
+def adaptation_report(model, adapted: list, current: dict, obstacles: list, path) -> Path:
+    """Write the adaptation report: per subtask its errors and Fig. 4e-h / 6a-d."""
+    report = HtmlReport("Adaptation report")
+    report.table(["subtask", "moved", "lifted (mm)", "grasp error (mm / deg)", "release error (mm / deg)",
+                  "clearance (mm)"],
+                 [[a.key, sum(len(v) for v in a.moved.values()),
+                   ", ".join(f"{k}: {1000 * v:.0f}" for k, v in a.lifted.items()) or "-",
+                   "%.2f / %.2f" % (a.errors()["grasp_error_mm"], a.errors()["grasp_error_deg"]),
+                   "%.2f / %.2f" % (a.errors()["release_error_mm"], a.errors()["release_error_deg"]),
+                   "%.0f" % (1000 * a.clearance) if np.isfinite(a.clearance) else "-"] for a in adapted])
+    for a in adapted:
+        report.figure(adaptation_figure(model[a.key], a, current, obstacles),
+                      f"{a.key}: learned (blue ellipses, grey path) and adapted (dots, black path)")
     return report.write(path)

@@ -57,6 +57,10 @@ class ArmKinematics:
         self.lower = plant.GetPositionLowerLimits()
         self.upper = plant.GetPositionUpperLimits()
 
+    def shoulder_position(self) -> np.ndarray:
+        """World position of the shoulder joint's centre (the UR10's d1 above its base), (3,)."""
+        return self.base.CalcPoseInWorld(self.context) @ np.array([0.0, 0.0, 0.1273])
+
     def tcp_pose(self, q) -> RigidTransform:
         """World pose of the TCP at joint positions ``q``, shape (6,)."""
         self.plant.SetPositions(self.context, np.asarray(q, dtype=float))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
-__all__ = ["SceneObject", "canonical_box", "scene_objects", "symmetric_yaw_difference"]
+__all__ = ["SceneObject", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference"]
 
 
 @dataclass(frozen=True)
@@ -72,6 +72,14 @@ def symmetric_yaw_difference(yaw_to: float, yaw_from: float, size) -> float:
     length, width = float(size[0]), float(size[1])
     period = math.pi / 2 if math.isclose(length, width, abs_tol=1e-9) else math.pi
     return _wrap(yaw_to - yaw_from, period)
+
+
+def mean_object(objects: list) -> SceneObject:
+    """One object's mean pose over several records of it (yaw within its symmetry)."""
+    reference = objects[0]
+    yaws = [reference.yaw + symmetric_yaw_difference(o.yaw, reference.yaw, o.size) for o in objects]
+    return SceneObject(name=reference.name, position=tuple(np.mean([o.position for o in objects], axis=0)),
+                       yaw=float(np.mean(yaws)), size=tuple(np.mean([o.size for o in objects], axis=0)))
 
 
 def scene_objects(station, context) -> list[SceneObject]:

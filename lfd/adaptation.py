@@ -1,0 +1,373 @@
+"""Online adaptation (paper section 5.1): the learned Gaussians' means moved to the current
+objects and lifted over obstacles, then GMR with the modified means (eq. 6).
+
+The steps follow ../shared/SPEC.md "Modification of Gaussian means, reconstructed":
+
+1. The first and the last Gaussian (in time) keep their means: the arm at rest.
+2. The pick and place Gaussians are the learned model's hold Gaussians (highest
+   responsibility at ``ee_on`` and ``ee_off``).
+3. Their means are carried from the original to the current object (findRot): with
+   ``dyaw`` the smallest turn the part's symmetry allows, ``xy' = obj'.xy + Rz(dyaw)
+   (xy - obj.xy)``, ``q' = q_rot(dyaw) q``; z follows the object's height change (ours;
+   the paper keeps z, which is the same for an object on the table).
+4. Close Gaussians (findCloseGaus): means within ``close_threshold`` (per x, y, z) of the
+   pick or place mean; grouped before/after pick and before/after place by time.
+5. They move with their pick or place Gaussian by the same shift, orientation turned by
+   the same ``q_rot`` (modCloseGM).
+6. The rest (modMidGM): the shift and turn are blended in proportion to time between the
+   neighbouring anchors (first: none, pick group, place group, last: none; ours).
+7. Gaussians in obstacles (findObsGM): a mean inside an obstacle's box grown by the
+   safety distance, and between pick and place also by the held part (its footprint
+   sideways, its height below the TCP).
+8. Lift: such a mean rises by the obstacle's height (plus, carrying, the held part's
+   height and the safety distance), and at least to clear the obstacle's top.
+
+Then GMR gives the adapted path. Because Gaussians are lifted only where their means
+are, the path between two of them can still cut an obstacle's corner: the path is
+checked (the gripper and the held part as boxes against every obstacle) and the
+Gaussians responsible where it comes closer than the safety distance are lifted again,
+until it clears (ours). When the paper's assumptions fail the adaptation stops with
+the reason: a part missing, an obstacle on a target, a turn beyond the wrist, a lift out
+of reach, an obstacle it cannot clear.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lfd.clearance import UprightBox, box_distances, carried_boxes, tcp_yaw
+from lfd.learning import SubtaskModel
+from workcell.objects import symmetric_yaw_difference
+
+__all__ = ["AdaptationParameters", "AdaptedSubtask", "AdaptationError", "adapt_subtask",
+           "path_clearance", "quaternion_about_z", "rotate_about_z"]
+
+
+class AdaptationError(ValueError):
+    """The scene breaks an assumption of the adaptation; the message says which and why."""
+
+
+@dataclass(frozen=True)
+class AdaptationParameters:
+    """Thresholds of the adaptation, with their defaults.
+
+    Attributes
+    ----------
+    close_threshold : tuple of 3 floats
+        m, per x, y, z: a mean this close to the pick/place mean moves with it (default
+        6 cm sideways, 25 cm up: the approach and lift from above).
+    safety_distance : float
+        m, what the gripper and the held part keep from obstacles (default 2 cm); an
+        obstacle closer than this to a pick object or to where a part goes is "on a target".
+    max_turn_deg : float
+        The largest turn of a part the wrist may follow (default 120).
+    reach : float
+        m, the farthest TCP from the arm's shoulder (UR10: 1.3 m; default 1.2).
+    max_iterations : int
+        Lifting rounds for the path's clearance.
+    """
+
+    close_threshold: tuple = (0.06, 0.06, 0.25)
+    safety_distance: float = 0.02
+    max_turn_deg: float = 120.0
+    reach: float = 1.2
+    max_iterations: int = 20
+
+
+@dataclass
+class AdaptedSubtask:
+    """The adapted model of one subtask.
+
+    Attributes
+    ----------
+    means : array, shape (n_components, 8)
+        The modified means.
+    path : array, shape (n_steps, 8)
+        GMR with the modified means, quaternions unit.
+    grasp, release : array, shape (7,)
+        The current grasp and release poses the path must reach at ``ee_on``/``ee_off``.
+    moved : dict
+        Component indices: ``pick``, ``place``, ``close_before_pick``, ... , ``blended``.
+    lifted : dict of int -> float
+        Lifted components and by how much (m).
+    clearance : float
+        The smallest distance of gripper and held part to an obstacle along the path (m;
+        inf without obstacles).
+    """
+
+    key: str
+    arm: str
+    means: np.ndarray
+    path: np.ndarray
+    ee_on: int
+    ee_off: int
+    grasp: np.ndarray
+    release: np.ndarray
+    moved: dict
+    lifted: dict = field(default_factory=dict)
+    clearance: float = math.inf
+    original_path: np.ndarray | None = None
+
+    def errors(self) -> dict:
+        """Grasp and release errors of the path: mm and degrees."""
+        out = {}
+        for name, index, target in (("grasp", self.ee_on, self.grasp), ("release", self.ee_off, self.release)):
+            at = self.path[index, 1:]
+            out[f"{name}_error_mm"] = 1000 * float(np.linalg.norm(at[:3] - target[:3]))
+            dot = min(1.0, abs(float(at[3:] @ target[3:])))
+            out[f"{name}_error_deg"] = math.degrees(2 * math.acos(dot))
+        return out
+
+
+def quaternion_about_z(angle: float) -> np.ndarray:
+    """(qx, qy, qz, qw) of a turn by ``angle`` about world z."""
+    return np.array([0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)])
+
+
+def _multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The quaternion product a * b of two (x, y, z, w) quaternions, shape (4,)."""
+    ax, ay, az, aw = (float(v) for v in a)
+    bx, by, bz, bw = (float(v) for v in b)
+    return np.array([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz])
+
+
+def rotate_about_z(mean: np.ndarray, angle: float) -> np.ndarray:
+    """A mean's orientation (columns 4:8 of [t, x, y, z, q]) turned about world z."""
+    out = mean.copy()
+    out[4:] = _multiply(quaternion_about_z(angle), mean[4:])
+    return out
+
+
+def _carry(mean: np.ndarray, original, current, turn: float) -> np.ndarray:
+    """Step 3: a mean at ``original`` carried rigidly (about z) to ``current``."""
+    c, s = math.cos(turn), math.sin(turn)
+    offset = mean[1:3] - np.asarray(original.position[:2])
+    out = rotate_about_z(mean, turn)
+    out[1:3] = np.asarray(current.position[:2]) + [c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]]
+    out[3] = mean[3] + (current.position[2] - original.position[2])
+    return out
+
+
+def _turn(original, current, parameters: AdaptationParameters, what: str) -> float:
+    turn = symmetric_yaw_difference(current.yaw, original.yaw, original.size)
+    if abs(math.degrees(turn)) > parameters.max_turn_deg:
+        raise AdaptationError(f"{what} is turned {math.degrees(turn):.0f} deg from the demos; the wrist "
+                              f"follows at most {parameters.max_turn_deg:.0f} deg: turn it back")
+    return turn
+
+
+def path_clearance(path: np.ndarray, ee_on: int, ee_off: int, held_size, obstacles: list,
+                   held_yaw_offset: float = 0.0) -> np.ndarray:
+    """Smallest distance per step of the gripper (and, between ``ee_on`` and ``ee_off``,
+    the held part) to any obstacle, shape (n_steps,); inf without obstacles."""
+    n = len(path)
+    clearance = np.full(n, np.inf)
+    if not obstacles:
+        return clearance
+    carrying = np.zeros(n, dtype=bool)
+    carrying[ee_on: ee_off] = True
+    gripper, part = carried_boxes(path[:, 1:], held_size, carrying, held_yaw_offset)
+    for obstacle in obstacles:
+        box = UprightBox.of(obstacle)
+        clearance = np.minimum(clearance, box_distances(gripper, box))
+        if carrying.any():
+            clearance[carrying] = np.minimum(clearance[carrying], box_distances(part, box))
+    return clearance
+
+
+def _check_targets(subtask, pick, released, obstacles, parameters):
+    """An obstacle on or crowding the pick object or where the part goes: stop."""
+    for obstacle in obstacles:
+        grown = UprightBox.of(obstacle)
+        for what, target in (("the pick object " + subtask.pick, pick),
+                             (f"where {subtask.pick} goes", released)):
+            gap = float(box_distances(UprightBox.of(target), grown)[0])
+            if gap < parameters.safety_distance:
+                raise AdaptationError(
+                    f"{subtask.key}: an obstacle ({obstacle.size[0] * 100:.0f} x {obstacle.size[1] * 100:.0f} x "
+                    f"{obstacle.size[2] * 100:.0f} cm at x {obstacle.position[0]:.3f}, y {obstacle.position[1]:.3f}) "
+                    f"is {1000 * gap:.0f} mm from {what}, less than the safety distance "
+                    f"{1000 * parameters.safety_distance:.0f} mm: an obstacle on a target; clear it away")
+
+
+def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
+                  parameters: AdaptationParameters | None = None, shoulder=None,
+                  steps: np.ndarray | None = None) -> AdaptedSubtask:
+    """Adapt one learned subtask to the current scene.
+
+    Parameters
+    ----------
+    model : SubtaskModel
+    subtask : lfd.task.TaskSubtask
+        Its pick and place object names.
+    current : dict of name -> object
+        Current objects with ``position`` (3,), ``yaw``, ``size`` (identified parts).
+    obstacles : list of objects
+        The same, for the obstacles.
+    shoulder : array, shape (3,), optional
+        The arm's shoulder in the world, for the reach check.
+    steps : array, optional
+        Times to regress the path at (default: the learned path's, one per point).
+
+    Raises
+    ------
+    AdaptationError
+    """
+    parameters = parameters or AdaptationParameters()
+    for role, name in (("pick", subtask.pick), ("place", subtask.place)):
+        if name not in current:
+            raise AdaptationError(f"{subtask.key}: the {role} object {name} is not on the table (not identified); "
+                                  f"put it back or choose an order without {subtask.key}")
+    pick_now, place_now = current[subtask.pick], current[subtask.place]
+    turn_pick = _turn(model.pick_object, pick_now, parameters, f"{subtask.key}: {subtask.pick}")
+    turn_place = _turn(model.place_object, place_now, parameters, f"{subtask.key}: {subtask.place}")
+
+    gmm = model.gmm
+    means = gmm.means.copy()
+    order = np.argsort(means[:, 0])
+    first, last = int(order[0]), int(order[-1])
+    k_pick, k_place = int(model.holds[0][2]), int(model.holds[1][2])
+    new = {k_pick: _carry(means[k_pick], model.pick_object, pick_now, turn_pick),
+           k_place: _carry(means[k_place], model.place_object, place_now, turn_place)}
+    shift = {k_pick: new[k_pick][1:4] - means[k_pick, 1:4], k_place: new[k_place][1:4] - means[k_place, 1:4]}
+    turn = {k_pick: turn_pick, k_place: turn_place}
+    moved = {"pick": [k_pick], "place": [k_place], "close_before_pick": [], "close_after_pick": [],
+             "close_before_place": [], "close_after_place": [], "blended": []}
+
+    # Steps 4-5: close Gaussians move with their pick or place Gaussian.
+    threshold = np.asarray(parameters.close_threshold)
+    for k in range(len(means)):
+        if k in (first, last, k_pick, k_place):
+            continue
+        near = [a for a in (k_pick, k_place) if np.all(np.abs(means[k, 1:4] - means[a, 1:4]) <= threshold)]
+        if not near:
+            continue
+        anchor = min(near, key=lambda a: abs(means[k, 0] - means[a, 0]))
+        side = "before" if means[k, 0] < means[anchor, 0] else "after"
+        moved[f"close_{side}_{'pick' if anchor == k_pick else 'place'}"].append(k)
+        new[k] = rotate_about_z(means[k], turn[anchor])
+        new[k][1:4] = means[k, 1:4] + shift[anchor]
+        shift[k], turn[k] = shift[anchor], turn[anchor]
+
+    # Step 6: the rest blended in time between anchors (first and last: unmoved).
+    shift[first] = shift[last] = np.zeros(3)
+    turn[first] = turn[last] = 0.0
+    new[first], new[last] = means[first].copy(), means[last].copy()
+    anchors = sorted(shift, key=lambda k: means[k, 0])
+    anchor_times = np.array([means[k, 0] for k in anchors])
+    for k in range(len(means)):
+        if k in new:
+            continue
+        i = int(np.clip(np.searchsorted(anchor_times, means[k, 0]), 1, len(anchors) - 1))
+        a, b = anchors[i - 1], anchors[i]
+        w = (means[k, 0] - means[a, 0]) / max(means[b, 0] - means[a, 0], 1e-9)
+        new[k] = rotate_about_z(means[k], (1 - w) * turn[a] + w * turn[b])
+        new[k][1:4] = means[k, 1:4] + (1 - w) * shift[a] + w * shift[b]
+        moved["blended"].append(k)
+    modified = np.array([new[k] for k in range(len(means))])
+
+    held_size = np.asarray(pick_now.size, dtype=float)
+    held_target = _released_part(model, pick_now, place_now, turn_place)
+    _check_targets(subtask, pick_now, held_target, obstacles, parameters)
+    held_yaw_offset = float(tcp_yaw(modified[k_pick][None, 1:])[0] - pick_now.yaw)
+
+    # Steps 7-8: Gaussians in obstacles are lifted.
+    lifted: dict = {}
+    for k in range(len(modified)):
+        if k in (k_pick, k_place):
+            continue
+        carrying = model.ee_on <= modified[k, 0] <= model.ee_off
+        for obstacle in obstacles:
+            grow = parameters.safety_distance + (0.5 * float(np.hypot(*held_size[:2])) if carrying else 0.0)
+            local = _in_box_frame(obstacle, modified[k, 1:4])
+            half = np.asarray(obstacle.size) / 2
+            top = obstacle.position[2] + half[2]
+            reach_below = held_size[2] if carrying else 0.0
+            inside = np.all(np.abs(local[:2]) <= half[:2] + grow) and \
+                local[2] - reach_below <= half[2] + parameters.safety_distance
+            if inside:
+                lift = obstacle.size[2] + (held_size[2] + parameters.safety_distance if carrying else 0.0)
+                target_z = max(modified[k, 3] + lift, top + parameters.safety_distance + reach_below)
+                lifted[k] = lifted.get(k, 0.0) + target_z - modified[k, 3]
+                modified[k, 3] = target_z
+
+    holds = model.holds
+    steps = model.path[:, 0] if steps is None else np.asarray(steps, dtype=float)
+    ee_on, ee_off = (int(np.searchsorted(steps, t)) for t in (model.ee_on, model.ee_off))
+    path = _regress(gmm, modified, steps, holds)
+    clearance = path_clearance(path, ee_on, ee_off, held_size, obstacles, held_yaw_offset)
+    for _ in range(parameters.max_iterations):
+        short = clearance < parameters.safety_distance
+        if not short.any():
+            break
+        weights = gmm.responsibilities(path[short, 0], modified)
+        # Beside or under an obstacle the path must rise over it; above, by the deficit.
+        carrying = (np.arange(len(path)) >= ee_on) & (np.arange(len(path)) < ee_off)
+        over = max(o.position[2] + o.size[2] / 2 for o in obstacles) + parameters.safety_distance \
+            + np.where(carrying[short], held_size[2], 0.0)
+        deficit = np.maximum(parameters.safety_distance - clearance[short], over - path[short, 3])
+        # Each responsible Gaussian rises by the largest deficit it is responsible for.
+        for k in range(len(modified)):
+            if k in (k_pick, k_place, first, last):
+                continue
+            share = weights[:, k]
+            if share.max() < 0.05:
+                continue
+            rise = float(np.max(deficit * (share > 0.05))) + 0.005
+            modified[k, 3] += rise
+            lifted[k] = lifted.get(k, 0.0) + rise
+        path = _regress(gmm, modified, steps, holds)
+        clearance = path_clearance(path, ee_on, ee_off, held_size, obstacles, held_yaw_offset)
+    if np.any(clearance < parameters.safety_distance):
+        step = int(np.argmin(clearance))
+        raise AdaptationError(
+            f"{subtask.key}: after {parameters.max_iterations} rounds of lifting, the path still comes "
+            f"{1000 * clearance[step]:.0f} mm from an obstacle at step {step} (safety distance "
+            f"{1000 * parameters.safety_distance:.0f} mm): the obstacle is too close to the targets to pass over")
+    if shoulder is not None:
+        distance = np.linalg.norm(path[:, 1:4] - np.asarray(shoulder), axis=1)
+        if distance.max() > parameters.reach:
+            step = int(np.argmax(distance))
+            raise AdaptationError(f"{subtask.key}: the adapted path leaves the arm's reach ({distance[step]:.2f} m "
+                                  f"from the shoulder at step {step}, at most {parameters.reach:.2f} m): "
+                                  f"the lift over an obstacle is too high; move the obstacle")
+    return AdaptedSubtask(key=model.key, arm=model.arm, means=modified, path=path, ee_on=ee_on,
+                          ee_off=ee_off, grasp=new[k_pick][1:].copy(), release=new[k_place][1:].copy(),
+                          moved=moved, lifted=lifted, clearance=float(clearance.min()),
+                          original_path=model.path)
+
+
+def _regress(gmm, means, steps, holds) -> np.ndarray:
+    out = gmm.regress(steps, means=means, holds=holds)
+    out[:, 3:] /= np.linalg.norm(out[:, 3:], axis=1, keepdims=True)
+    return np.c_[steps, out]
+
+
+def _in_box_frame(obstacle, point: np.ndarray) -> np.ndarray:
+    c, s = math.cos(obstacle.yaw), math.sin(obstacle.yaw)
+    d = np.asarray(point) - np.asarray(obstacle.position)
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+
+
+@dataclass(frozen=True)
+class _Box:
+    position: tuple
+    yaw: float
+    size: tuple
+
+
+def _released_part(model: SubtaskModel, pick_now, place_now, turn_place: float) -> _Box:
+    """Where the part will stand after the release: the demos' placement carried to the
+    current place object (the centre of the place Gaussian minus the part's half height
+    below the cup)."""
+    k_place = int(model.holds[1][2])
+    release = _carry(model.gmm.means[k_place], model.place_object, place_now, turn_place)
+    k_pick = int(model.holds[0][2])
+    yaw_offset = float(tcp_yaw(model.gmm.means[k_pick][None, 1:])[0] - model.pick_object.yaw)
+    yaw = float(tcp_yaw(release[None, 1:])[0]) - yaw_offset
+    size = tuple(pick_now.size)
+    return _Box(position=(release[1], release[2], release[3] - size[2] / 2), yaw=yaw, size=size)
