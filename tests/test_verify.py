@@ -1,0 +1,124 @@
+"""Pre-execution verification: Drake IK to joint trajectories, collisions and limits."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lfd.adaptation import adapt_subtask
+from lfd.database import RobotDatabase
+from lfd.learning import learn_paths
+from lfd.task import learn_task
+from verify.collision import CellChecker, _pose
+from verify.trajectory import TrajectoryParameters, plan_arm_trajectory, pose_of
+from verify.verification import ACCELERATION_LIMITS, VerificationParameters, verify_subtask
+from workcell import ARMS, ArmKinematics, build_station
+from workcell.arm_poses import REST
+from workcell.objects import SceneObject, scene_objects
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def model(nine_demos):
+    with RobotDatabase(nine_demos) as db:
+        demos = {d.id: db.demo(d.id) for d in db.demos() if d.origin == "simulated"}
+    return learn_paths(learn_task(demos))
+
+
+@pytest.fixture(scope="module")
+def cell(default_scenario):
+    station = build_station(default_scenario)
+    parts = {o.name: o for o in scene_objects(station, station.create_context())}
+    kinematics = {arm: ArmKinematics(default_scenario.models, arm) for arm in ARMS}
+    return parts, kinematics
+
+
+@pytest.fixture(scope="module")
+def black(model, cell):
+    """The black part's subtask on the default scene: adapted path and trajectory."""
+    parts, kinematics = cell
+    subtask = model.task.subtask("right_1")
+    adapted = adapt_subtask(model["right_1"], subtask, parts, [])
+    trajectory = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics["right"], REST["right"])
+    return subtask, adapted, trajectory
+
+
+def verify(default_scenario, cell, subtask, adapted, trajectory, obstacles, parameters=None):
+    parts, kinematics = cell
+    checker = CellChecker.build(default_scenario, parts, obstacles)
+    poses = {name: _pose(obj) for name, obj in parts.items()}
+    kin = kinematics[subtask.arm]
+    X_grasp = kin.tcp_pose(trajectory.trajectory.value(trajectory.grasp_time).ravel())
+    verdict, _ = verify_subtask(subtask.key, trajectory, adapted.path, kin, checker, {"left": REST["left"]},
+                                subtask.pick, subtask.place, X_grasp.inverse() @ poses[subtask.pick],
+                                parts[subtask.pick].size, poses, parameters)
+    return verdict
+
+
+def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
+    _, kinematics = cell
+    subtask, adapted, trajectory = black
+    parameters = TrajectoryParameters()
+    kin = kinematics["right"]
+    for step, q in zip(trajectory.waypoint_steps, trajectory.waypoint_q):
+        X = kin.tcp_pose(q)
+        target = pose_of(adapted.path[step, 1:])
+        assert np.max(np.abs(X.translation() - target.translation())) <= parameters.position_tolerance + 1e-6
+        angle = (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
+        assert angle <= parameters.angle_tolerance + 1e-6
+    assert np.max(np.abs(np.diff(trajectory.waypoint_q, axis=0))) < parameters.max_joint_step
+    # Timed within the limits, still at the grasp and the release.
+    dt = 0.005
+    times = np.arange(0.0, trajectory.end_time, dt)
+    q = np.array([trajectory.trajectory.value(t).ravel() for t in times])
+    v = np.gradient(q, dt, axis=0)
+    a = np.gradient(v, dt, axis=0)[2:-2]
+    assert np.all(np.abs(v) <= kin.plant.GetVelocityUpperLimits() + 1e-6)
+    assert np.all(np.abs(a) <= ACCELERATION_LIMITS * 1.05)
+    for t in (trajectory.grasp_time, trajectory.release_time):
+        assert np.linalg.norm(trajectory.trajectory.EvalDerivative(t, 1).ravel()) < 1e-6
+    X_grasp = kin.tcp_pose(trajectory.trajectory.value(trajectory.grasp_time).ravel())
+    assert np.linalg.norm(X_grasp.translation() - adapted.grasp[:3]) < 0.001
+    assert trajectory.timing == "toppra"
+
+
+def test_an_obstacle_in_the_way_is_caught_and_the_adapted_plan_passes(black, cell, model, default_scenario):
+    parts, kinematics = cell
+    subtask, plain, trajectory = black
+    box = SceneObject("toolbox", (0.71, -0.19, 0.8 + 0.125), math.radians(30), (0.12, 0.10, 0.25))
+    verdict = verify(default_scenario, cell, subtask, plain, trajectory, [box])
+    assert not verdict.passed
+    collision = verdict.violations[0]
+    assert collision["kind"] == "collision" and "obstacle_0" in collision["between"]
+    # It hits while carrying the part (the held part is a shape of the gripper body).
+    assert trajectory.grasp_time < collision["time_s"] < trajectory.release_time
+    adapted = adapt_subtask(model["right_1"], subtask, parts, [box])
+    replanned = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics["right"], REST["right"])
+    verdict = verify(default_scenario, cell, subtask, adapted, replanned, [box])
+    assert verdict.passed and verdict.min_clearance_m > 0
+    assert verdict.max_path_error_m < 0.01
+
+
+def test_a_thin_obstacle_between_two_samples_is_caught(black, cell, default_scenario):
+    """With samples half a second apart, a 3 mm plate the held part passes through
+    between two of them: no sample touches it, the certification between samples does."""
+    subtask, adapted, trajectory = black
+    kin = cell[1]["right"]
+    parameters = VerificationParameters(resolution=0.5)
+    tcp = lambda t: kin.tcp_pose(trajectory.trajectory.value(t).ravel()).translation()  # noqa: E731
+    grid = np.arange(0.0, trajectory.end_time, parameters.resolution)
+    carry = [t for t in grid if trajectory.grasp_time < t and t + parameters.resolution < trajectory.release_time]
+    t0 = max(carry, key=lambda t: np.linalg.norm(tcp(t + parameters.resolution) - tcp(t)))
+    pa, pb = tcp(t0), tcp(t0 + parameters.resolution)
+    assert np.linalg.norm(pb - pa) > 0.12  # farther than the black part is long
+    direction = (pb - pa) / np.linalg.norm(pb - pa)
+    centre = 0.5 * (pa + pb) - [0, 0, 0.025]  # at the held part's middle height
+    plate = SceneObject("plate", tuple(centre), math.atan2(direction[1], direction[0]), (0.003, 0.09, 0.02))
+    verdict = verify(default_scenario, cell, subtask, adapted, trajectory, [plate], parameters)
+    at = dict(verdict.clearance_curve)
+    assert at[t0] > 0 and at[t0 + parameters.resolution] > 0  # neither sample touches it
+    assert not verdict.passed
+    hit = verdict.violations[0]
+    assert hit["kind"] == "collision" and "obstacle_0" in hit["between"]
+    assert t0 < hit["time_s"] < t0 + parameters.resolution

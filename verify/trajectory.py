@@ -1,0 +1,230 @@
+"""From an adapted TCP path to a timed joint trajectory of one arm.
+
+1. Waypoints: the path's points that RDP keeps at ``waypoint_tolerance`` (in metres of
+   TCP position plus ``lever`` x radians of orientation), never more than
+   ``max_spacing`` apart, the grasp and release always among them.
+2. Joint waypoints by Drake's ``InverseKinematics`` (position and orientation within the
+   given tolerances, joint limits), each seeded with the previous solution and pulled
+   towards it by a quadratic cost, so that the arm stays on its branch; a waypoint whose
+   solution jumps more than ``max_joint_step`` in a joint from the previous one (a
+   branch flip, a full turn of a wrist) is refused.
+3. Timing: each of the sub-paths a, b, c is a cubic spline through its joint waypoints,
+   parameterised by Drake's Toppra within the joint velocity and acceleration limits,
+   rest to rest (the suction switches while the arm is still), with ``dwell`` seconds of
+   stillness at the grasp and the release. When Toppra fails, a fallback stretches a
+   minimum-jerk timing of the spline until the limits hold (reported).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.optimization import CalcGridPointsOptions, Toppra
+from pydrake.solvers import Solve
+from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomial
+
+from lfd.selection import rdp_importance
+
+__all__ = ["TrajectoryParameters", "ArmTrajectory", "PlanningError", "plan_arm_trajectory", "pose_of"]
+
+
+class PlanningError(ValueError):
+    """A path that cannot become a joint trajectory; the message says where and why."""
+
+
+@dataclass(frozen=True)
+class TrajectoryParameters:
+    """Tolerances and limits of the path-to-trajectory step, with their defaults.
+
+    position_tolerance : m, IK's TCP position tolerance (default 0.5 mm).
+    angle_tolerance : rad, IK's orientation tolerance (default 0.5 deg).
+    waypoint_tolerance : m, how far the path may be from its waypoints' polyline (1 mm).
+    max_spacing : m, the most TCP travel between two waypoints (3 cm).
+    max_joint_step : rad, the most a joint may turn between two waypoints (0.6 rad).
+    velocity_scale, acceleration_scale : fractions of the UR10's limits to plan to.
+    dwell : s, stillness at the grasp and the release.
+    """
+
+    position_tolerance: float = 0.0005
+    angle_tolerance: float = math.radians(0.5)
+    waypoint_tolerance: float = 0.001
+    max_spacing: float = 0.03
+    max_joint_step: float = 0.6
+    velocity_scale: float = 0.5
+    acceleration_scale: float = 0.5
+    dwell: float = 0.3
+    lever: float = 0.1
+
+
+@dataclass
+class ArmTrajectory:
+    """One subtask's motion of one arm.
+
+    Attributes
+    ----------
+    trajectory : pydrake Trajectory
+        Joint positions over time, 6 rows, from 0 to ``end_time``.
+    grasp_time, release_time : float
+        When the suction switches On and Off (s, from the trajectory's start).
+    waypoint_steps : array of int
+        Path steps of the waypoints.
+    waypoint_q : array, shape (n_waypoints, 6)
+    timing : str
+        ``"toppra"`` or ``"fallback"``.
+    """
+
+    arm: str
+    trajectory: object
+    grasp_time: float
+    release_time: float
+    waypoint_steps: np.ndarray
+    waypoint_q: np.ndarray
+    timing: str = "toppra"
+    notes: list = field(default_factory=list)
+
+    @property
+    def end_time(self) -> float:
+        return float(self.trajectory.end_time())
+
+
+def pose_of(row: np.ndarray) -> RigidTransform:
+    """(x, y, z, qx, qy, qz, qw) as a RigidTransform."""
+    qx, qy, qz, qw = row[3:7]
+    return RigidTransform(RotationMatrix(Quaternion(w=qw, x=qx, y=qy, z=qz)), row[:3])
+
+
+def _waypoints(path: np.ndarray, ee_on: int, ee_off: int, parameters: TrajectoryParameters) -> np.ndarray:
+    """Path steps kept as waypoints, increasing (ends, grasp and release included)."""
+    keep = set()
+    for lo, hi in ((0, ee_on), (ee_on, ee_off), (ee_off, len(path) - 1)):
+        piece = path[lo: hi + 1]
+        points = np.c_[piece[:, 1:4], parameters.lever * piece[:, 4:]]
+        importance, _ = rdp_importance(points)
+        chosen = np.flatnonzero(importance > parameters.waypoint_tolerance)
+        steps = np.r_[0, chosen, len(piece) - 1]
+        # No more than max_spacing of TCP travel between waypoints.
+        travel = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(piece[:, 1:4], axis=0), axis=1))]
+        steps = np.union1d(steps, np.searchsorted(travel, np.arange(0.0, travel[-1], parameters.max_spacing)))
+        keep.update(int(lo + s) for s in steps)
+    return np.array(sorted(keep))
+
+
+def _solve(kinematics, X: RigidTransform, seed: np.ndarray, parameters: TrajectoryParameters):
+    plant = kinematics.plant
+    ik = InverseKinematics(plant, plant.CreateDefaultContext())
+    p = X.translation()
+    ik.AddPositionConstraint(kinematics.tcp, np.zeros(3), plant.world_frame(),
+                             p - parameters.position_tolerance, p + parameters.position_tolerance)
+    ik.AddOrientationConstraint(kinematics.tcp, RotationMatrix(), plant.world_frame(), X.rotation(),
+                                parameters.angle_tolerance)
+    q = ik.q()
+    ik.prog().AddQuadraticErrorCost(np.eye(6), seed, q)
+    ik.prog().SetInitialGuess(q, seed)
+    result = Solve(ik.prog())
+    return result.GetSolution(q) if result.is_success() else None
+
+
+def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarray):
+    """A rest-to-rest timed spline through joint waypoints (n, 6): (trajectory, timing)."""
+    distance = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
+    if distance[-1] < 1e-9:
+        return PiecewisePolynomial.ZeroOrderHold([0.0, 1e-3], np.c_[q[0], q[0]]), "still"
+    s = distance / distance[-1]
+    s = s + 1e-9 * np.arange(len(s))  # strictly increasing knots
+    path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(s, q.T, np.zeros(6), np.zeros(6))
+    try:
+        toppra = Toppra(path, kinematics.plant, Toppra.CalcGridPoints(path, CalcGridPointsOptions()))
+        toppra.AddJointVelocityLimit(-v_max, v_max)
+        toppra.AddJointAccelerationLimit(-a_max, a_max)
+        s_of_t = toppra.SolvePathParameterization()
+    except RuntimeError:
+        s_of_t = None
+    if s_of_t is not None:
+        return PathParameterizedTrajectory(path, s_of_t), "toppra"
+    # Fallback: a minimum-jerk timing of the spline, stretched until within the limits.
+    samples = np.linspace(0, path.end_time(), 400)
+    dq = np.abs(np.array([path.EvalDerivative(x, 1).ravel() for x in samples]))
+    ddq = np.abs(np.array([path.EvalDerivative(x, 2).ravel() for x in samples]))
+    # Minimum jerk: peak speed 1.875 / T, peak acceleration 5.77 / T^2 of the path parameter.
+    duration = max(1e-3, float(np.max(1.875 * dq / v_max)),
+                   float(np.sqrt(np.max(5.77 * (dq + ddq) / a_max))))
+    times = np.linspace(0.0, duration, 60)
+    tau = times / duration
+    s_values = path.end_time() * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+    s_of_t = PiecewisePolynomial.CubicShapePreserving(times, s_values[None, :], zero_end_point_derivatives=True)
+    return PathParameterizedTrajectory(path, s_of_t), "fallback"
+
+
+def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q_start: np.ndarray,
+                        parameters: TrajectoryParameters | None = None) -> ArmTrajectory:
+    """Joint trajectory of one arm along an adapted path.
+
+    Parameters
+    ----------
+    path : array, shape (n_steps, 8)
+        ``[t, x, y, z, qx, qy, qz, qw]`` (t: path step).
+    ee_on, ee_off : int
+        Steps of the grasp and the release.
+    kinematics : workcell.ArmKinematics
+    q_start : array, shape (6,)
+        The arm's joints now (the seed of the first waypoint).
+
+    Raises
+    ------
+    PlanningError
+        A waypoint out of reach, or a branch flip.
+    """
+    parameters = parameters or TrajectoryParameters()
+    steps = _waypoints(path, ee_on, ee_off, parameters)
+    seed = np.asarray(q_start, dtype=float)
+    qs = []
+    for step in steps:
+        X = pose_of(path[step, 1:])
+        q = _solve(kinematics, X, seed, parameters)
+        if q is None:
+            raise PlanningError(f"{kinematics.arm_name} arm: no joint solution for path step {step} "
+                                f"(TCP at {np.round(X.translation(), 3).tolist()}) within "
+                                f"{1000 * parameters.position_tolerance:g} mm and "
+                                f"{math.degrees(parameters.angle_tolerance):g} deg near the previous "
+                                f"configuration: out of reach or past a joint limit")
+        jump = np.abs(q - seed)
+        if qs and jump.max() > parameters.max_joint_step:
+            joint = int(np.argmax(jump))
+            raise PlanningError(f"{kinematics.arm_name} arm: joint {joint + 1} would turn {jump[joint]:.2f} rad "
+                                f"between path steps {steps[len(qs) - 1]} and {step} (at most "
+                                f"{parameters.max_joint_step} rad): a branch flip or a full wrist turn")
+        qs.append(q)
+        seed = q
+    qs = np.array(qs)
+    velocity = kinematics.plant.GetVelocityUpperLimits() * parameters.velocity_scale
+    acceleration = np.array([3, 3, 4, 6, 6, 6], dtype=float) * parameters.acceleration_scale
+    pieces, timings = [], []
+    i_on, i_off = int(np.searchsorted(steps, ee_on)), int(np.searchsorted(steps, ee_off))
+    for lo, hi in ((0, i_on), (i_on, i_off), (i_off, len(steps) - 1)):
+        trajectory, timing = _time_segment(qs[lo: hi + 1], kinematics, velocity, acceleration)
+        pieces.append(trajectory)
+        timings.append(timing)
+    # One trajectory: a, dwell, b, dwell, c, as dense samples through a shape-preserving cubic.
+    times, values, offset, marks = [], [], 0.0, []
+    for k, piece in enumerate(pieces):
+        local = np.linspace(0.0, piece.end_time(), max(2, int(piece.end_time() / 0.01) + 1))
+        times.append(offset + local)
+        values.append(np.array([piece.value(t).ravel() for t in local]))
+        offset += piece.end_time()
+        if k < 2:
+            marks.append(offset + parameters.dwell / 2)
+            times.append(np.array([offset + parameters.dwell]))
+            values.append(values[-1][-1:])
+            offset += parameters.dwell
+    times, values = np.concatenate(times), np.vstack(values)
+    keep = np.r_[True, np.diff(times) > 1e-6]
+    trajectory = PiecewisePolynomial.CubicShapePreserving(times[keep], values[keep].T, zero_end_point_derivatives=True)
+    timing = "toppra" if all(t in ("toppra", "still") for t in timings) else "fallback"
+    notes = [] if timing == "toppra" else ["Toppra failed on a segment: timed by the minimum-jerk fallback"]
+    return ArmTrajectory(arm=kinematics.arm_name, trajectory=trajectory, grasp_time=marks[0],
+                         release_time=marks[1], waypoint_steps=steps, waypoint_q=qs, timing=timing, notes=notes)

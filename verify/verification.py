@@ -1,0 +1,229 @@
+"""Verification of one subtask's planned motion before it may run.
+
+Checked on the full cell (:class:`verify.collision.CellChecker`) along the whole
+trajectory: collisions and clearance, exact between samples by conservative advancement
+(samples every ``resolution`` seconds to start with); joint positions, velocities and
+accelerations against the UR10's limits; how far the TCP strays from the adapted path;
+the distance to singularities (the smallest singular value of the TCP Jacobian).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from verify.collision import CellChecker, Contact, motion_bound, park
+from verify.trajectory import ArmTrajectory, pose_of
+
+__all__ = ["VerificationParameters", "SubtaskVerdict", "verify_subtask", "ACCELERATION_LIMITS"]
+
+ACCELERATION_LIMITS = np.array([3.0, 3.0, 4.0, 6.0, 6.0, 6.0])  # rad/s^2, as in models/ur10
+
+
+@dataclass(frozen=True)
+class VerificationParameters:
+    """resolution : s between first samples; min_clearance : m required (0: no contact);
+    contact_zone : m around the grasp/release where the expected contacts are exempt;
+    max_path_error : m the TCP may stray from the adapted path; min_singular_value : of
+    the TCP Jacobian (m/rad) below which the arm is too near a singularity;
+    smallest_interval : s below which an uncertified interval counts as a contact."""
+
+    resolution: float = 0.05
+    min_clearance: float = 0.0
+    contact_zone: float = 0.03
+    max_path_error: float = 0.01
+    min_singular_value: float = 0.02
+    smallest_interval: float = 1e-4
+
+
+@dataclass
+class SubtaskVerdict:
+    """What verification found for one subtask (times from the subtask's start)."""
+
+    key: str
+    arm: str
+    passed: bool
+    min_clearance_m: float
+    closest: Contact | None
+    violations: list = field(default_factory=list)
+    max_path_error_m: float = 0.0
+    min_singular_value: float = math.inf
+    max_velocity_ratio: float = 0.0
+    max_acceleration_ratio: float = 0.0
+    samples: int = 0
+    clearance_curve: list = field(default_factory=list)  # (t, clearance)
+
+    def to_dict(self) -> dict:
+        return {"key": self.key, "arm": self.arm, "passed": self.passed,
+                "min_clearance_m": self.min_clearance_m,
+                "closest": None if self.closest is None else self.closest.__dict__,
+                "violations": self.violations, "max_path_error_m": self.max_path_error_m,
+                "min_singular_value": self.min_singular_value,
+                "max_velocity_ratio": self.max_velocity_ratio,
+                "max_acceleration_ratio": self.max_acceleration_ratio, "samples": self.samples}
+
+
+def _joint_checks(trajectory: ArmTrajectory, kinematics, verdict: SubtaskVerdict, dt: float = 0.005):
+    times = np.arange(0.0, trajectory.end_time + dt / 2, dt)
+    q = np.array([trajectory.trajectory.value(t).ravel() for t in times])
+    v = np.gradient(q, dt, axis=0)
+    a = np.gradient(v, dt, axis=0)
+    lower, upper = kinematics.plant.GetPositionLowerLimits(), kinematics.plant.GetPositionUpperLimits()
+    v_max = kinematics.plant.GetVelocityUpperLimits()
+    outside = np.flatnonzero(np.any((q < lower - 1e-9) | (q > upper + 1e-9), axis=1))
+    if len(outside):
+        verdict.violations.append({"kind": "joint position limit", "time_s": float(times[outside[0]])})
+    verdict.max_velocity_ratio = float(np.max(np.abs(v) / v_max))
+    verdict.max_acceleration_ratio = float(np.max(np.abs(a[2:-2]) / ACCELERATION_LIMITS))
+    if verdict.max_velocity_ratio > 1.0:
+        k = int(np.argmax(np.max(np.abs(v) / v_max, axis=1)))
+        verdict.violations.append({"kind": "joint velocity limit", "time_s": float(times[k]),
+                                   "ratio": verdict.max_velocity_ratio})
+    if verdict.max_acceleration_ratio > 1.0:
+        k = int(np.argmax(np.max(np.abs(a[2:-2]) / ACCELERATION_LIMITS, axis=1))) + 2
+        verdict.violations.append({"kind": "joint acceleration limit", "time_s": float(times[k]),
+                                   "ratio": verdict.max_acceleration_ratio})
+    return times, q
+
+
+def _path_and_singularity(times, q, path, kinematics, verdict, parameters):
+    positions = path[:, 1:4]
+    errors, singular = [], []
+    plant, context = kinematics.plant, kinematics.context
+    for qk in q[::4]:
+        plant.SetPositions(context, qk)
+        p = kinematics.tcp.CalcPoseInWorld(context).translation()
+        errors.append(float(np.min(np.linalg.norm(positions - p, axis=1))))
+        J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kQDot, kinematics.tcp,
+                                              np.zeros(3), plant.world_frame(), plant.world_frame())
+        singular.append(float(np.linalg.svd(J, compute_uv=False)[-1]))
+    verdict.max_path_error_m = max(errors)
+    verdict.min_singular_value = min(singular)
+    if verdict.max_path_error_m > parameters.max_path_error:
+        k = int(np.argmax(errors)) * 4
+        verdict.violations.append({"kind": "TCP off the adapted path", "time_s": float(times[k]),
+                                   "distance_m": verdict.max_path_error_m})
+    if verdict.min_singular_value < parameters.min_singular_value:
+        k = int(np.argmin(singular)) * 4
+        verdict.violations.append({"kind": "near a singularity", "time_s": float(times[k]),
+                                   "singular_value": verdict.min_singular_value})
+
+
+def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinematics, cell: CellChecker,
+                   other_q: dict, pick: str, place: str, X_TP: RigidTransform, held_size,
+                   part_poses: dict, parameters: VerificationParameters | None = None) -> tuple:
+    """Verify one subtask's motion; returns (verdict, where the part will be placed).
+
+    Parameters
+    ----------
+    trajectory : ArmTrajectory
+    path : array, shape (n_steps, 8)
+        The adapted path it follows.
+    other_q : dict of arm -> joints of the arms that hold still.
+    X_TP : RigidTransform
+        The pick part in the TCP frame once grasped.
+    part_poses : dict of name -> RigidTransform
+        Where the parts are when the subtask starts.
+    """
+    parameters = parameters or VerificationParameters()
+    arm = trajectory.arm
+    verdict = SubtaskVerdict(key=key, arm=arm, passed=True, min_clearance_m=math.inf, closest=None)
+    times, q = _joint_checks(trajectory, kinematics, verdict)
+    _path_and_singularity(times, q, path, kinematics, verdict, parameters)
+
+    q_of = lambda t: trajectory.trajectory.value(min(max(t, 0.0), trajectory.end_time)).ravel()  # noqa: E731
+    X_grasp = kinematics.tcp_pose(q_of(trajectory.grasp_time))
+    X_release = kinematics.tcp_pose(q_of(trajectory.release_time))
+    placed = X_release @ X_TP
+    gripper = {b.name() for b in cell.gripper_bodies[arm]}
+
+    def state(t):
+        """(full configuration, exempt pairs) at time t."""
+        qa = q_of(t)
+        poses = dict(part_poses)
+        held = trajectory.grasp_time <= t < trajectory.release_time
+        p = kinematics.tcp_pose(qa).translation()
+        exempt = set()
+        if t < trajectory.grasp_time:
+            if np.linalg.norm(p - X_grasp.translation()) < parameters.contact_zone:
+                exempt |= {(g, pick) for g in gripper}
+        elif held:
+            # The held part is a shape of the gripper: it stands on the table (or the place
+            # object) at the grasp and the release.
+            poses[pick] = park()
+            if np.linalg.norm(p - X_release.translation()) < parameters.contact_zone:
+                exempt |= {(g, place) for g in gripper} | {(g, "table") for g in gripper}
+            if np.linalg.norm(p - X_grasp.translation()) < parameters.contact_zone:
+                exempt |= {(g, pick) for g in gripper} | {(g, "table") for g in gripper}
+        else:
+            poses[pick] = placed
+            if np.linalg.norm(p - X_release.translation()) < parameters.contact_zone:
+                exempt |= {(g, pick) for g in gripper} | {(g, place) for g in gripper}
+        return cell.configuration({arm: qa, **other_q}, poses), exempt, held, qa
+
+    attached = None
+
+    def clearance_at(t):
+        nonlocal attached
+        config, exempt, held, qa = state(t)
+        if held != attached:
+            cell.release()
+            if held:
+                cell.hold(arm, pick, X_TP, held_size)
+            attached = held
+        world, own = cell.clearance(config, exempt, arm)
+        return world, own, qa
+
+    samples = np.r_[np.arange(0.0, trajectory.end_time, parameters.resolution), trajectory.end_time]
+    # No interval may cross a grasp or a release (the held part appears or goes).
+    samples = np.union1d(samples, [trajectory.grasp_time - 1e-6, trajectory.grasp_time,
+                                   trajectory.release_time - 1e-6, trajectory.release_time])
+    results = [clearance_at(t) for t in samples]
+    verdict.samples = len(samples)
+    curve = [(float(t), min(r[0][0], r[1][0])) for t, r in zip(samples, results)]
+    contacts = []
+    stack = list(zip(samples[:-1], samples[1:], results[:-1], results[1:]))
+    margin = parameters.min_clearance
+    while stack:
+        t0, t1, r0, r1 = stack.pop()
+        touching = [pair for pair in (r0[0], r0[1], r1[0], r1[1]) if pair[0] <= margin]
+        if touching:
+            worst = min(touching, key=lambda pair: pair[0])
+            at = t0 if worst in (r0[0], r0[1]) else t1
+            contacts.append(Contact(float(at), float(worst[0]), worst[1], worst[2]))
+            continue
+        dq = r1[2] - r0[2]
+        free = motion_bound(dq) < (r0[0][0] - margin) + (r1[0][0] - margin)
+        inboard = min(r0[1][3], r1[1][3])
+        free &= motion_bound(dq, inboard) < (r0[1][0] - margin) + (r1[1][0] - margin)
+        if free:
+            continue
+        if t1 - t0 < parameters.smallest_interval:
+            contacts.append(Contact(float(t0), float(min(r0[0][0], r0[1][0])), r0[0][1], r0[0][2]))
+            continue
+        tm = 0.5 * (t0 + t1)
+        rm = clearance_at(tm)
+        verdict.samples += 1
+        curve.append((float(tm), min(rm[0][0], rm[1][0])))
+        stack += [(t0, tm, r0, rm), (tm, t1, rm, r1)]
+    cell.release()
+    attached = None
+    curve.sort()
+    verdict.clearance_curve = curve
+    best = min(range(len(curve)), key=lambda k: curve[k][1])
+    verdict.min_clearance_m = float(curve[best][1])
+    closest_t = curve[best][0]
+    world, own, _ = clearance_at(closest_t)
+    cell.release()
+    attached = None
+    pair = min(world, own, key=lambda p: p[0])
+    verdict.closest = Contact(closest_t, float(pair[0]), pair[1], pair[2])
+    for contact in sorted(contacts, key=lambda c: c.time)[:10]:
+        verdict.violations.append({"kind": "collision", "time_s": contact.time, "distance_m": contact.distance,
+                                   "between": [contact.robot_body, contact.other_body]})
+    verdict.passed = not verdict.violations
+    return verdict, placed
