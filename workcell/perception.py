@@ -32,7 +32,7 @@ import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy import ndimage, optimize
+from scipy import ndimage, optimize, special
 from sklearn.linear_model import LinearRegression, RANSACRegressor
 
 from workcell.objects import SceneObject, canonical_box
@@ -99,6 +99,8 @@ class DetectedObject:
     """World (x, y) points on the box's sides, shape (n, 2): what the fit used."""
     pixels: tuple | None = field(default=None, repr=False, compare=False)
     """(rows, cols) of the reliable pixels of the object and the table around it."""
+    dropped: tuple | None = field(default=None, repr=False, compare=False)
+    """(rows, cols) of the pixels without depth around the object (its depth steps)."""
 
     def with_known_size(self, size) -> "DetectedObject":
         """This object refitted as a box of known ``size`` (l, w, h): a better pose.
@@ -117,33 +119,29 @@ class DetectedObject:
     def refined_in_depth(self, size, depth: np.ndarray, camera: "CameraModel", table_z: float):
         """This object, of known ``size``, fitted to the depth image itself.
 
-        Analysis by synthesis: the pose (x, y, yaw) whose rendered box (ray-box
-        intersection, the table around it) best explains the measured depth of the
-        object's and the surrounding table's reliable pixels, by robust least squares.
+        Analysis by synthesis (:func:`_fit_box_to_depth`): the pose (x, y, yaw) whose
+        rendered box best explains the measured depth of the object's and the
+        surrounding table's reliable pixels and the dropped pixels on its depth steps.
         Side-face pixels measure their face continuously, so this is not limited by
         the pixel grid as boundaries are.
         """
-        start = self.with_known_size(size)
+        start = self.with_known_size(size) if self.uncertain else self
         if self.pixels is None:
             return start
-        rows, cols = self.pixels
-        measured = depth[rows, cols]
-        rays = _pixel_rays(camera, rows, cols)
-        origin = camera.X_WC[:3, 3]
-        sigma = 0.0015 * np.maximum(measured, 0.3) ** 2
-        size = np.asarray(start.size, dtype=float)
-        z = table_z + size[2] / 2
-
-        def residuals(p):
-            expected = _render_box_depth(origin, rays, np.array([p[0], p[1], z]), p[2], size, table_z)
-            return (measured - expected) / sigma
-
-        fit = optimize.least_squares(residuals, [start.position[0], start.position[1], start.yaw],
-                                     loss="soft_l1", f_scale=2.0, diff_step=1e-4,
-                                     xtol=1e-6, ftol=1e-5, max_nfev=60)
-        yaw_c, size_c = canonical_box(float(fit.x[2]), size)
-        return replace(self, position=np.array([fit.x[0], fit.x[1], z]), yaw=yaw_c,
-                       size=np.array(size_c))
+        size = np.asarray(size, dtype=float)
+        # The measured footprint may be turned by 90 degrees from the known one.
+        yaw = start.yaw if (size[0] >= size[1]) == (self.size[0] >= self.size[1]) \
+            else start.yaw + math.pi / 2
+        dropped = self.dropped if self.dropped is not None else (np.zeros(0, int),) * 2
+        pose0 = [start.position[0], start.position[1], yaw, size[0], size[1]]
+        evidence = _depth_evidence(depth, camera, self.pixels, dropped, PerceptionParams().noise_at_1m,
+                                   pose0, size[2], table_z)
+        pose = _fit_box_to_depth(evidence, pose0, size[2], table_z,
+                                 free=np.array([True, True, True, False, False]),
+                                 softness=_SOFTNESS_KNOWN)
+        yaw_c, size_c = canonical_box(float(pose[2]), size)
+        return replace(self, position=np.array([pose[0], pose[1], table_z + size[2] / 2]),
+                       yaw=yaw_c, size=np.array(size_c))
 
     def as_scene_object(self) -> SceneObject:
         return SceneObject(self.label, tuple(map(float, self.position)), float(self.yaw),
@@ -446,6 +444,19 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         if touches_border:
             uncertain = sorted(set(uncertain) | {"length", "width", "position"})
             warnings.append(f"object_{len(objects) + 1}: at the edge of the image, partly out of view")
+        # What the box fit may explain: the component near the rectangle (it may hold
+        # another object that touches this one in the image), and the table around.
+        mine = component & _inside_box(points[win][..., :2], centre, yaw, (length, width), 0.012)
+        fit_pixels = _fit_pixels(mine, height[win], unreliable[win], labels[win], r0, c0)
+        dropped = _dropped_pixels(mine, ~valid[win], component & ~mine, r0, c0)
+        if not uncertain:
+            z_table = a * centre[0] + b * centre[1] + intercept
+            in_depth = _depth_evidence(depth, camera, fit_pixels, dropped, params.noise_at_1m,
+                                       [centre[0], centre[1], yaw, length, width], top_height, z_table)
+            centre, yaw, length, width = _refine_footprint(
+                in_depth, centre, yaw, length, width, top_height,
+                a * centre[0] + b * centre[1] + intercept)
+            length, width = max(length, 1e-3), max(width, 1e-3)
         z_table = a * centre[0] + b * centre[1] + intercept
         position = np.array([centre[0], centre[1], z_table + top_height / 2])
         yaw_c, size = canonical_box(yaw, (length, width, top_height))
@@ -467,7 +478,7 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
             label=f"object_{len(objects) + 1}", position=position, yaw=yaw_c, size=np.array(size),
             n_pixels=int(component.sum()), uncertain=tuple(sorted(set(uncertain))),
             occluded_fraction=float(occluded_fraction), evidence=np.vstack(evidence),
-            pixels=_fit_pixels(component, height[win], unreliable[win], labels[win], r0, c0)))
+            pixels=fit_pixels, dropped=dropped))
     seconds["boxes"] = time.perf_counter() - start
     if not objects:
         raise PerceptionError("the table is empty: nothing stands on it higher than "
@@ -569,7 +580,7 @@ def _render_box_depth(origin, rays, centre, yaw, size, table_z):
     return np.where(hit, near, table)
 
 
-def _fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 4):
+def _fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7):
     """The reliable pixels that tell where the box is: the object's near its outline and
     on its side faces, and the table's within ``margin`` (a top face's interior says
     nothing about the pose)."""
@@ -578,6 +589,16 @@ def _fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 4):
     interior = ndimage.binary_erosion(component, iterations=3)
     use = ((component & ~interior) | table) & ~unreliable
     rows, cols = np.nonzero(use)
+    return rows + r0, cols + c0
+
+
+def _dropped_pixels(mine, dropped, others, r0, c0, margin: int = 3):
+    """Pixels without depth, (rows, cols), within ``margin`` of the object's pixels
+    ``mine`` and not of ``others``: the sensor drops pixels on depth steps, its
+    silhouette."""
+    near = ndimage.binary_dilation(mine, iterations=margin)
+    others = ndimage.binary_dilation(others, iterations=margin)
+    rows, cols = np.nonzero(dropped & near & ~others)
     return rows + r0, cols + c0
 
 
@@ -653,3 +674,197 @@ def _pixels_on_plane(pixels_rc, camera, c, a, b):
     rays = _pixel_rays(camera, pixels_rc[:, 0], pixels_rc[:, 1])
     s = _ray_plane_depth(rays, camera, c, a, b)
     return (camera.X_WC[:3, 3] + rays * s[:, None])[:, :2]
+
+
+def _box_slabs(origin, rays, poses, height, table_z):
+    """Where each ray enters and leaves the slabs of boxes standing on the table.
+
+    Parameters
+    ----------
+    origin : array, shape (3,)
+        Camera position, world frame.
+    rays : array, shape (n, 3)
+        World ray directions, scaled to unit camera depth.
+    poses : array, shape (k, 5)
+        Boxes as (x, y, yaw, length, width), world frame.
+    height : float
+        Box height (m); the boxes stand on the table plane z = ``table_z``.
+
+    Returns
+    -------
+    near, far : arrays, shape (k, n)
+        Camera depth at which each ray is inside all three slabs, and leaves one: the
+        ray hits the box where ``far > near``; ``far - near`` is a continuous signed
+        measure of how deep inside (or how far outside) the silhouette it passes.
+    """
+    poses = np.atleast_2d(poses)
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]  # (k, 1)
+    ox, oy = origin[0] - poses[:, 0:1], origin[1] - poses[:, 1:2]
+    near = np.full((len(poses), len(rays)), -np.inf)
+    far = np.full((len(poses), len(rays)), np.inf)
+    # Each slab |o + t d| <= half along an axis holds for t in o/d -+ half/|d|.
+    for o, d, half in ((c * ox + s * oy, c * rays[:, 0] + s * rays[:, 1], poses[:, 3:4] / 2),
+                       (c * oy - s * ox, c * rays[:, 1] - s * rays[:, 0], poses[:, 4:5] / 2),
+                       (origin[2] - table_z - height / 2, rays[:, 2], height / 2)):
+        inverse = 1.0 / np.where(np.abs(d) < 1e-12, 1e-12, d)
+        centre, spread = -o * inverse, half * np.abs(inverse)
+        np.maximum(near, centre - spread, out=near)
+        np.minimum(far, centre + spread, out=far)
+    return near, far
+
+
+def _soft_box_depth(origin, rays, poses, height, table_z, softness):
+    """Depth along each ray to boxes standing on the table, with a soft silhouette.
+
+    A pixel's depth is the box's where its ray passes well inside the box, the table's
+    where it passes well outside, and a blend within ``softness`` (m, of ``far - near``
+    in :func:`_box_slabs`) of the silhouette: the depth becomes a smooth function of the
+    pose, so that pixels on either side of a depth step pull the step to the middle
+    between them. Arguments as :func:`_box_slabs`; returns depths, shape (k, n).
+    """
+    near, far = _box_slabs(origin, rays, poses, height, table_z)
+    table = (table_z - origin[2]) / rays[:, 2]  # (n,)
+    inside = special.expit((far - near) / softness)
+    return table + inside * (np.clip(near, 0.0, table) - table)
+
+
+@dataclass(frozen=True)
+class _DepthEvidence:
+    """What a box fit to the depth image explains.
+
+    ``measured``, ``sigma``: shape (n,), depth and its noise at reliable pixels whose
+    rays are ``rays``, shape (n, 3); ``edge_xy``, shape (m, 2): where the rays of
+    pixels that the sensor dropped along the box's far top edges (a depth step: the
+    silhouette) meet the top-face plane.
+    """
+
+    origin: np.ndarray
+    rays: np.ndarray
+    measured: np.ndarray
+    sigma: np.ndarray
+    edge_xy: np.ndarray
+
+
+_EDGE_SCALE = 0.003  # m: a dropped pixel's spread about the silhouette
+# Softness (m) of the rendered silhouette: free measurement needs it to place the far
+# sides between the pixels either side of each step; with a known size, a sharp one
+# lets the side faces' pixels decide the pose.
+_SOFTNESS_FREE = 0.004
+_SOFTNESS_KNOWN = 0.0005
+
+
+def _fit_box_to_depth(evidence: _DepthEvidence, pose0, height, table_z, free, softness,
+                      iterations=15):
+    """Box pose (and footprint) that best explains the depth image near an object.
+
+    Levenberg-Marquardt on the normalised depth residuals of :func:`_soft_box_depth`
+    at reliable pixels, and on how far the silhouette passes from each dropped pixel;
+    reweighted (Cauchy) against pixels that the model does not explain; forward-
+    difference Jacobians, each from one batched rendering.
+
+    Parameters
+    ----------
+    pose0 : array, shape (5,)
+        Start: (x, y, yaw, length, width).
+    free : array of bool, shape (5,)
+        Which of the five are fitted; the others stay as in ``pose0``.
+    softness : float
+        Of the rendered silhouette (m), see :func:`_soft_box_depth`.
+
+    Returns
+    -------
+    array, shape (5,)
+    """
+    free = np.flatnonzero(free)
+    steps = np.array([2e-4, 2e-4, 2e-3, 2e-4, 2e-4])[free]
+    probe = np.zeros((len(free) + 1, 5))
+    probe[np.arange(1, len(free) + 1), free] = steps
+    e = evidence
+
+    def evaluate(pose):
+        rendered = _soft_box_depth(e.origin, e.rays, pose + probe, height, table_z, softness)
+        r = (e.measured - rendered) / e.sigma  # (1 + free, n)
+        if len(e.edge_xy):
+            r = np.hstack([r, _rectangle_distance(e.edge_xy, pose + probe) / _EDGE_SCALE])
+        return r[0], (r[1:] - r[0]).T / steps  # (n,), (n, free)
+
+    def cost(r):
+        return float(np.sum(np.log1p((r / 3.0) ** 2)))
+
+    pose = np.asarray(pose0, dtype=float).copy()
+    r, J = evaluate(pose)
+    current = cost(r)
+    damping = 1e-3
+    for _ in range(iterations):
+        w = 1.0 / (1.0 + (r / 3.0) ** 2)
+        A = J.T @ (J * w[:, None])
+        g = J.T @ (w * r)
+        step = np.linalg.solve(A + damping * np.diag(np.diag(A) + 1e-9), -g)
+        candidate = pose.copy()
+        candidate[free] += step
+        r_new, J_new = evaluate(candidate)
+        new = cost(r_new)
+        if new < current:
+            pose, r, J, current = candidate, r_new, J_new, new
+            damping = max(damping / 4, 1e-6)
+            if np.all(np.abs(step) < steps * 0.05):
+                break
+        else:
+            damping *= 8
+            if damping > 1e4:
+                break
+    return pose
+
+
+def _refine_footprint(evidence, centre, yaw, length, width, height, table_z,
+                      max_change=0.012, max_turn=math.radians(4)):
+    """Centre (2,), yaw, length and width of a box of measured ``height``, refitted to
+    the depth image by :func:`_fit_box_to_depth`; kept as they are if the fit moves
+    them more than ``max_change`` (m) or ``max_turn`` (rad)."""
+    start = np.array([centre[0], centre[1], yaw, length, width])
+    pose = _fit_box_to_depth(evidence, start, height, table_z, free=np.ones(5, dtype=bool),
+                             softness=_SOFTNESS_FREE)
+    change = np.abs(pose - start)
+    if np.any(change[[0, 1, 3, 4]] > max_change) or change[2] > max_turn:
+        pose = start  # the fit ran away where the image holds too little: keep the start
+    return pose[:2], float(pose[2]), float(pose[3]), float(pose[4])
+
+
+def _depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, table_z,
+                    band=0.006) -> _DepthEvidence:
+    """The :class:`_DepthEvidence` of reliable ``pixels`` and ``dropped`` pixels, each
+    (rows, cols), about a box ``pose`` (x, y, yaw, length, width) of ``height``.
+
+    Of the dropped pixels, those within ``band`` (m, on the top-face plane) of a side
+    that faces away from the camera: there the silhouette is the top face's edge, so a
+    dropped pixel's distance to it, on that plane, is a measure of the footprint.
+    """
+    rows, cols = pixels
+    measured = depth[rows, cols]
+    origin = camera.X_WC[:3, 3]
+    top = table_z + height
+    rays = _pixel_rays(camera, *dropped)
+    edge_xy = (origin + rays * ((top - origin[2]) / rays[:, 2])[:, None])[:, :2]
+    local = _to_box_frame(edge_xy, pose[:2], pose[2])
+    camera_local = _to_box_frame(origin[:2], pose[:2], pose[2])
+    half = np.asarray(pose[3:5]) / 2
+    away = np.zeros(len(local), dtype=bool)
+    for axis in (0, 1):
+        for sign in (1.0, -1.0):
+            if sign * camera_local[axis] < half[axis]:  # the camera cannot see this side
+                near_side = (np.abs(sign * local[:, axis] - half[axis]) < band) \
+                    & (np.abs(local[:, 1 - axis]) < half[1 - axis])
+                away |= near_side
+    return _DepthEvidence(origin=origin, rays=_pixel_rays(camera, rows, cols), measured=measured,
+                          sigma=noise_at_1m * np.maximum(measured, 0.3) ** 2, edge_xy=edge_xy[away])
+
+
+def _rectangle_distance(xy, poses):
+    """Signed distance (m), shape (k, m), of points ``xy`` (m, 2) to the outlines of
+    rectangles ``poses`` (k, 5) as (x, y, yaw, length, width): positive outside."""
+    poses = np.atleast_2d(poses)
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    dx, dy = xy[:, 0] - poses[:, 0:1], xy[:, 1] - poses[:, 1:2]
+    along, across = c * dx + s * dy, -s * dx + c * dy
+    return np.maximum(np.abs(along) - poses[:, 3:4] / 2, np.abs(across) - poses[:, 4:5] / 2)
+
