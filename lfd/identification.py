@@ -72,7 +72,7 @@ def _dimensions_match(detected, original: SceneObject, tolerance: float) -> bool
     """Whether a detection can be the original, by size.
 
     Certain sizes must agree within ``tolerance``; a size that a hidden side left
-    uncertain can only be too small. When anything is uncertain, the footprint may
+    uncertain can only be too small, or unmeasured (NaN). When anything is uncertain, the footprint may
     also have been measured turned by 90 degrees (length and width swapped).
     """
     measured = np.asarray(detected.size)
@@ -81,7 +81,8 @@ def _dimensions_match(detected, original: SceneObject, tolerance: float) -> bool
     pairings = [(0, 1)] if not any(uncertain) else [(0, 1), (1, 0)]
     for pairing in pairings:
         target = np.array([size[pairing[0]], size[pairing[1]], size[2]])
-        fits = [measured[i] <= target[i] + tolerance if uncertain[i]
+        # An uncertain size may not have been measured at all (NaN): anything fits it.
+        fits = [not measured[i] > target[i] + tolerance if uncertain[i]
                 else abs(measured[i] - target[i]) <= tolerance for i in range(3)]
         if all(fits) and not all(uncertain):
             return True

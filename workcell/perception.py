@@ -428,6 +428,7 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         # edge better than the top face's boundary, which the face's top rows blur.
         yaw, offsets, evidence = _refit_with_side_faces(
             xy, side, scan, yaw, offsets, points[win][faces][:, :2], camera.X_WC[:2, 3])
+        offsets = _bound_unseen_sides(offsets, yaw, points[win][top][:, :2])
         c, s_ = math.cos(yaw), math.sin(yaw)
         centre = np.array([[c, -s_], [s_, c]]) @ [(offsets[0] + offsets[1]) / 2, (offsets[2] + offsets[3]) / 2]
         length, width = offsets[0] - offsets[1], offsets[2] - offsets[3]
@@ -548,6 +549,18 @@ def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, face
         if len(pts):
             out[k] = float(np.median(local_values(yaw, k, pts)))
     return yaw, out, [pts for _, pts in groups]
+
+
+def _bound_unseen_sides(offsets, yaw: float, top_xy: np.ndarray) -> np.ndarray:
+    """Side offsets (+x, -x, +y, -y of the box frame), shape (4,), with any side that
+    no evidence located (NaN) put at the farthest top-face point ``top_xy`` (n, 2)
+    that way: a lower bound, so that the centre and size stay defined."""
+    if not np.any(np.isnan(offsets)):
+        return offsets
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = top_xy @ np.array([[c, -s], [s, c]])
+    bounds = [local[:, 0].max(), local[:, 0].min(), local[:, 1].max(), local[:, 1].min()]
+    return np.where(np.isnan(offsets), bounds, offsets)
 
 
 def _to_box_frame(xy: np.ndarray, centre, yaw: float) -> np.ndarray:
@@ -817,7 +830,7 @@ def _fit_box_to_depth(evidence: _DepthEvidence, pose0, height, table_z, free, so
 
 
 def _refine_footprint(evidence, centre, yaw, length, width, height, table_z,
-                      max_change=0.012, max_turn=math.radians(4)):
+                      max_change=0.025, max_turn=math.radians(10)):
     """Centre (2,), yaw, length and width of a box of measured ``height``, refitted to
     the depth image by :func:`_fit_box_to_depth`; kept as they are if the fit moves
     them more than ``max_change`` (m) or ``max_turn`` (rad)."""
