@@ -746,9 +746,9 @@ class _DepthEvidence:
     """What a box fit to the depth image explains.
 
     ``measured``, ``sigma``: shape (n,), depth and its noise at reliable pixels whose
-    rays are ``rays``, shape (n, 3); ``edge_xy``, shape (m, 2): where the rays of
-    pixels that the sensor dropped along the box's far top edges (a depth step: the
-    silhouette) meet the top-face plane.
+    rays are ``rays``, shape (n, 3); ``edge_xy``, shape (s, m, 2): where the rays of
+    pixels that the sensor dropped around the box (on a depth step: its silhouette)
+    cross planes from the top face's down to the table's.
     """
 
     origin: np.ndarray
@@ -763,6 +763,7 @@ _EDGE_SCALE = 0.003  # m: a dropped pixel's spread about the silhouette
 # sides between the pixels either side of each step; with a known size, a sharp one
 # lets the side faces' pixels decide the pose.
 _SOFTNESS_FREE = 0.004
+_ROBUST_SCALE = 3.0  # Cauchy scale of the residuals, in sigmas
 _SOFTNESS_KNOWN = 0.0005
 
 
@@ -797,19 +798,19 @@ def _fit_box_to_depth(evidence: _DepthEvidence, pose0, height, table_z, free, so
     def evaluate(pose):
         rendered = _soft_box_depth(e.origin, e.rays, pose + probe, height, table_z, softness)
         r = (e.measured - rendered) / e.sigma  # (1 + free, n)
-        if len(e.edge_xy):
-            r = np.hstack([r, _rectangle_distance(e.edge_xy, pose + probe) / _EDGE_SCALE])
+        if e.edge_xy.shape[1]:
+            r = np.hstack([r, _outline_distance(e.edge_xy, pose + probe) / _EDGE_SCALE])
         return r[0], (r[1:] - r[0]).T / steps  # (n,), (n, free)
 
     def cost(r):
-        return float(np.sum(np.log1p((r / 3.0) ** 2)))
+        return float(np.sum(np.log1p((r / _ROBUST_SCALE) ** 2)))
 
     pose = np.asarray(pose0, dtype=float).copy()
     r, J = evaluate(pose)
     current = cost(r)
     damping = 1e-3
     for _ in range(iterations):
-        w = 1.0 / (1.0 + (r / 3.0) ** 2)
+        w = 1.0 / (1.0 + (r / _ROBUST_SCALE) ** 2)
         A = J.T @ (J * w[:, None])
         g = J.T @ (w * r)
         step = np.linalg.solve(A + damping * np.diag(np.diag(A) + 1e-9), -g)
@@ -844,32 +845,34 @@ def _refine_footprint(evidence, centre, yaw, length, width, height, table_z,
 
 
 def _depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, table_z,
-                    band=0.006) -> _DepthEvidence:
+                    band=0.008, inside=0.003) -> _DepthEvidence:
     """The :class:`_DepthEvidence` of reliable ``pixels`` and ``dropped`` pixels, each
     (rows, cols), about a box ``pose`` (x, y, yaw, length, width) of ``height``.
 
-    Of the dropped pixels, those within ``band`` (m, on the top-face plane) of a side
-    that faces away from the camera: there the silhouette is the top face's edge, so a
-    dropped pixel's distance to it, on that plane, is a measure of the footprint.
+    Of the dropped pixels, those whose rays pass within ``band`` (m) outside the box's
+    outline, or ``inside`` within it, between the table and the top-face planes (the
+    sensor also drops a few pixels on faces seen at a grazing angle).
     """
     rows, cols = pixels
     measured = depth[rows, cols]
     origin = camera.X_WC[:3, 3]
-    top = table_z + height
     rays = _pixel_rays(camera, *dropped)
-    edge_xy = (origin + rays * ((top - origin[2]) / rays[:, 2])[:, None])[:, :2]
-    local = _to_box_frame(edge_xy, pose[:2], pose[2])
-    camera_local = _to_box_frame(origin[:2], pose[:2], pose[2])
-    half = np.asarray(pose[3:5]) / 2
-    away = np.zeros(len(local), dtype=bool)
-    for axis in (0, 1):
-        for sign in (1.0, -1.0):
-            if sign * camera_local[axis] < half[axis]:  # the camera cannot see this side
-                near_side = (np.abs(sign * local[:, axis] - half[axis]) < band) \
-                    & (np.abs(local[:, 1 - axis]) < half[1 - axis])
-                away |= near_side
+    edge_xy = np.stack([(origin + rays * ((z - origin[2]) / rays[:, 2])[:, None])[:, :2]
+                        for z in table_z + height * np.linspace(1.0, 0.0, 7)])  # (7, m, 2)
+    distance = _outline_distance(edge_xy, pose)[0]
+    near = (distance > -inside) & (distance < band)
     return _DepthEvidence(origin=origin, rays=_pixel_rays(camera, rows, cols), measured=measured,
-                          sigma=noise_at_1m * np.maximum(measured, 0.3) ** 2, edge_xy=edge_xy[away])
+                          sigma=noise_at_1m * np.maximum(measured, 0.3) ** 2,
+                          edge_xy=edge_xy[:, near])
+
+
+def _outline_distance(edge_xy, poses):
+    """Signed distance (m), shape (k, m), from the outlines of rectangles ``poses``
+    (k, 5) to rays given by the points ``edge_xy`` (s, m, 2) where they cross planes
+    from the top face's down to the table's: the least over those (positive outside,
+    negative for a ray that passes through the box).
+    """
+    return np.min([_rectangle_distance(xy, poses) for xy in edge_xy], axis=0)
 
 
 def _rectangle_distance(xy, poses):
