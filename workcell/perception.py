@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -253,7 +252,7 @@ def _rectangle_fit(points_2d: np.ndarray, yaw0: float):
         return total
 
     yaw = optimize.minimize_scalar(cost, bounds=(yaw0 - math.radians(3), yaw0 + math.radians(3)),
-                                   method="bounded", options={"xatol": 1e-5}).x
+                                   method="bounded", options={"xatol": 1e-3}).x
     local, side = assign(yaw)
     offsets = np.full(4, np.nan)
     for k in range(4):
@@ -544,7 +543,7 @@ def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, face
                    for v in [local_values(yaw_, k, pts)])
 
     yaw = optimize.minimize_scalar(cost, bounds=(yaw - math.radians(2), yaw + math.radians(2)),
-                                   method="bounded", options={"xatol": 1e-5}).x
+                                   method="bounded", options={"xatol": 1e-3}).x
     for k, pts in groups:
         if len(pts):
             out[k] = float(np.median(local_values(yaw, k, pts)))
@@ -643,10 +642,11 @@ def _nan_median3(values: np.ndarray) -> np.ndarray:
     """3 x 3 median of each pixel's reliable neighbours (NaN: not reliable)."""
     padded = np.pad(values, 1, constant_values=np.nan)
     h, w = values.shape
-    stack = np.stack([padded[i: i + h, j: j + w] for i in range(3) for j in range(3)])
-    with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return np.nanmedian(stack, axis=0)
+    stack = np.sort(np.stack([padded[i: i + h, j: j + w] for i in range(3) for j in range(3)]), axis=0)
+    n = np.count_nonzero(~np.isnan(stack), axis=0)  # NaNs sort last
+    low = np.take_along_axis(stack, np.maximum(n - 1, 0)[None] // 2, axis=0)[0]
+    high = np.take_along_axis(stack, (n // 2)[None], axis=0)[0] if stack.shape[0] else low
+    return np.where(n > 0, 0.5 * (low + high), np.nan)
 
 
 def _side_counts(xy: np.ndarray, centre, yaw: float, offsets) -> np.ndarray:
@@ -821,7 +821,7 @@ def _fit_box_to_depth(evidence: _DepthEvidence, pose0, height, table_z, free, so
         if new < current:
             pose, r, J, current = candidate, r_new, J_new, new
             damping = max(damping / 4, 1e-6)
-            if np.all(np.abs(step) < steps * 0.05):
+            if np.all(np.abs(step) < steps * 0.2):
                 break
         else:
             damping *= 8
@@ -872,7 +872,9 @@ def _outline_distance(edge_xy, poses):
     from the top face's down to the table's: the least over those (positive outside,
     negative for a ray that passes through the box).
     """
-    return np.min([_rectangle_distance(xy, poses) for xy in edge_xy], axis=0)
+    s, m = edge_xy.shape[:2]
+    distance = _rectangle_distance(edge_xy.reshape(s * m, 2), poses)  # (k, s m)
+    return distance.reshape(len(distance), s, m).min(axis=1)
 
 
 def _rectangle_distance(xy, poses):
