@@ -444,18 +444,18 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         if touches_border:
             uncertain = sorted(set(uncertain) | {"length", "width", "position"})
             warnings.append(f"object_{len(objects) + 1}: at the edge of the image, partly out of view")
-        # What the box fit may explain: the component near the rectangle (it may hold
-        # another object that touches this one in the image), and the table around.
-        mine = component & _inside_box(points[win][..., :2], centre, yaw, (length, width), 0.012)
+        # The footprint fitted to the depth image, on the pixels it may explain (the
+        # component may hold another object that touches this one in the image).
+        z_table = a * centre[0] + b * centre[1] + intercept
+        mine = _own_pixels(component, top, points[win][..., :2], centre, yaw, (length, width),
+                           camera.X_WC[:2, 3])
         fit_pixels = _fit_pixels(mine, height[win], unreliable[win], labels[win], r0, c0)
         dropped = _dropped_pixels(mine, ~valid[win], component & ~mine, r0, c0)
         if not uncertain:
-            z_table = a * centre[0] + b * centre[1] + intercept
             in_depth = _depth_evidence(depth, camera, fit_pixels, dropped, params.noise_at_1m,
                                        [centre[0], centre[1], yaw, length, width], top_height, z_table)
             centre, yaw, length, width = _refine_footprint(
-                in_depth, centre, yaw, length, width, top_height,
-                a * centre[0] + b * centre[1] + intercept)
+                in_depth, centre, yaw, length, width, top_height, z_table)
             length, width = max(length, 1e-3), max(width, 1e-3)
         z_table = a * centre[0] + b * centre[1] + intercept
         position = np.array([centre[0], centre[1], z_table + top_height / 2])
@@ -548,6 +548,24 @@ def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, face
         if len(pts):
             out[k] = float(np.median(local_values(yaw, k, pts)))
     return yaw, out, [pts for _, pts in groups]
+
+
+def _own_pixels(component, top, xy, centre, yaw: float, size_lw, camera_xy,
+                margin: float = 0.012, inside: float = 0.003) -> np.ndarray:
+    """Which pixels of ``component`` (h, w) can be the box's own: within ``margin`` (m)
+    of its rectangle (``xy``, shape (h, w, 2), world points), and, unless on the top
+    face (``top``), not beyond (less ``inside``) a side that faces away from the camera:
+    a box shows no face there, what is seen past the top's far edge is another surface.
+    """
+    local = _to_box_frame(xy, centre, yaw)
+    camera_local = _to_box_frame(camera_xy, centre, yaw)
+    half = np.asarray(size_lw) / 2
+    own = component & np.all(np.abs(local) <= half + margin, axis=-1)
+    for axis in (0, 1):
+        for sign in (1.0, -1.0):
+            if sign * camera_local[axis] < half[axis]:  # this side faces away
+                own &= top | (sign * local[..., axis] < half[axis] - inside)
+    return own
 
 
 def _bound_unseen_sides(offsets, yaw: float, top_xy: np.ndarray) -> np.ndarray:
