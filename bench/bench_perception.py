@@ -1,8 +1,10 @@
 """Perception: time per frame and accuracy over seeded random scenes, beside Open3D.
 
-    python bench/bench_perception.py [--scenes N] [--frames K]
+    python bench/bench_perception.py [--scenes N] [--first-seed S] [--frames K]
 
-Each scene: the default scene with parts moved up to 10 cm and turned up to 45 degrees,
+Scenes are seeded S, S + 1, ... (S = 0 by default: seeds 0..99 are the measure; other
+seeds, e.g. --first-seed 100, check that nothing was tuned to those). Each scene: the
+default scene with parts moved up to 10 cm and turned up to 45 degrees,
 0-2 obstacles, noise on, no part hidden from the camera. Ours: workcell.perception on
 the K-frame median depth, then identification and the known-size refinement in depth.
 Beside it, when installed (``pip install open3d``), what a user would otherwise write
@@ -58,6 +60,7 @@ def open3d_boxes(frame, table_threshold=0.008):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenes", type=int, default=100)
+    parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--frames", type=int, default=5)
     args = parser.parse_args()
     try:
@@ -74,7 +77,7 @@ def main() -> None:
     ours = {"time": [], "position": [], "yaw": [], "size": [], "found": 0, "parts": 0,
             "obstacles_right": 0, "obstacles": 0}
     theirs = {"time": [], "position": [], "yaw": [], "size": [], "found": 0}
-    for seed in range(args.scenes):
+    for seed in range(args.first_seed, args.first_seed + args.scenes):
         scenario = random_scene(base, np.random.default_rng(seed), camera_xyz=camera_xyz).with_seed(seed)
         station = build_station(scenario)
         context = station.create_context()
@@ -121,7 +124,8 @@ def main() -> None:
               f"yaw deg p50 {np.median(y):.2f} p95 {np.percentile(y, 95):.2f} max {y.max():.2f}  "
               f"size mm p50 {np.median(s):.2f} p95 {np.percentile(s, 95):.2f} max {s.max():.2f}")
 
-    print(f"{args.scenes} scenes, {args.frames}-frame median depth, 512 x 424")
+    print(f"{args.scenes} scenes (seeds {args.first_seed}..{args.first_seed + args.scenes - 1}), "
+          f"{args.frames}-frame median depth, 512 x 424")
     line("ours (identified)", ours, ours["parts"])
     print(f"{'':<22} obstacles reported as obstacles: {ours['obstacles_right']}/{ours['obstacles']}")
     if with_open3d:
