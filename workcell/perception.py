@@ -14,6 +14,14 @@ top-face plane, and a rectangle is fitted to those points by least squares with 
 refined. A boundary where the neighbouring surface is nearer the camera than the top face
 is an occlusion: that side is reported as uncertain, never silently measured short.
 
+A fully seen box's footprint (centre, yaw, length, width) is then fitted to the depth
+image itself, analysis by synthesis: the box is rendered (ray-box intersection, the
+table around it) with a slightly soft silhouette, so that its far sides settle midway
+between the pixels either side of each depth step, while side-face pixels locate the
+camera-facing sides continuously; pixels that the sensor dropped, which lie on depth
+steps, say where the silhouette runs. Identified parts are fitted the same way with
+their known size (:meth:`DetectedObject.refined_in_depth`).
+
 Yaw is canonical (see :mod:`workcell.objects`): length >= width, yaw of the length axis
 in (-90, 90] degrees, for a square footprint in (-45, 45].
 
