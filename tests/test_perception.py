@@ -19,7 +19,7 @@ from workcell.scenes import random_scene
 
 POSITION_TOLERANCE = 0.003  # m, identified parts
 YAW_TOLERANCE = 1.5  # deg, modulo the part's symmetry
-MEASURED_SIZE_TOLERANCE = 0.007  # m: free measurement, before identification (see README)
+MEASURED_SIZE_TOLERANCE = 0.005  # m: free measurement, before identification (see README)
 
 
 @pytest.fixture(scope="module")
