@@ -601,23 +601,6 @@ def _inside_box(xy: np.ndarray, centre, yaw: float, size_lw, margin: float) -> n
     return np.all(np.abs(local) <= half, axis=-1)
 
 
-def _render_box_depth(origin, rays, centre, yaw, size, table_z):
-    """Depth along each ray (unit camera z) to a box standing on the table, else the table."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    R = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # world to box
-    o = R @ (origin - centre)
-    d = rays @ R.T
-    half = np.asarray(size) / 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1 = (-half - o) / d
-        t2 = (half - o) / d
-    near = np.nanmax(np.minimum(t1, t2), axis=1)
-    far = np.nanmin(np.maximum(t1, t2), axis=1)
-    hit = (near <= far) & (near > 0)
-    table = (table_z - origin[2]) / rays[:, 2]
-    return np.where(hit, near, table)
-
-
 def _fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7):
     """The reliable pixels that tell where the box is: the object's near its outline and
     on its side faces, and the table's within ``margin`` (a top face's interior says
