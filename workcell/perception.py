@@ -214,8 +214,10 @@ def _table_plane(points, valid, params):
     sample = points[::4, ::4][valid[::4, ::4]]
     if len(sample) < 500:
         raise PerceptionError("no table in view: the depth image has almost no valid pixels")
+    # A plane under most of the image is the table: no need to try further.
     ransac = RANSACRegressor(LinearRegression(), residual_threshold=params.ransac_threshold,
-                             random_state=params.seed, max_trials=200)
+                             random_state=params.seed, max_trials=200,
+                             stop_n_inliers=int(0.6 * len(sample)))
     ransac.fit(sample[:, :2], sample[:, 2])
     inliers = ransac.inlier_mask_
     a, b = ransac.estimator_.coef_
@@ -224,7 +226,9 @@ def _table_plane(points, valid, params):
         raise PerceptionError(
             "no table in view: no horizontal plane covers a fifth of the image "
             f"(best: {100 * inliers.mean():.0f}% of the pixels, tilted {math.degrees(math.acos(normal[2])):.0f} deg)")
-    refit = LinearRegression().fit(sample[inliers, :2], sample[inliers, 2])
+    for _ in range(2):  # least squares on the inliers, which then are those of the refit
+        refit = LinearRegression().fit(sample[inliers, :2], sample[inliers, 2])
+        inliers = np.abs(refit.predict(sample[:, :2]) - sample[:, 2]) < params.ransac_threshold
     a, b = refit.coef_
     normal = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1)
     return normal, float(refit.intercept_), (float(a), float(b)), float(np.median(sample[inliers, 2]))
