@@ -11,6 +11,8 @@
     lfd learn [--db DB] [--gaussians N|bic] [--select DS] [--w1 W] [--seed S] [--report OUT.html]
     lfd model show [--db DB] [--json]
     lfd adapt [--db DB] [--scenario FILE] [--sequence ORDER] [--json] [--report OUT.html]
+    lfd plan [--db DB] [--scenario FILE] [--sequence ORDER] --out DIR
+    lfd execute --out DIR
     lfd sequence list [--db DB] [--all] [--json]
     lfd sequence suggest [--db DB] ORDER [--json]
     lfd sequence feedback [--db DB] ID (--positive | --negative) [--comment TEXT]
@@ -424,6 +426,105 @@ def _adapt(args) -> int:
     return 0
 
 
+def _model_and_scene(args):
+    """(model, scenario, parts, obstacles, order) for adapt and plan."""
+    from lfd.learning import LearningError, learn_paths, load_model, store_model
+    from lfd.sequences import check_order, parse_order
+    from workcell import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    with _existing_database(args.db) as db:
+        demos = [db.demo(d.id) for d in db.demos()]
+        try:
+            model = load_model(db)
+        except LearningError as err:
+            print(f"{err}: learning one with the defaults now", file=sys.stderr)
+            task, _ = _learned_task(db)
+            model = learn_paths(task)
+            model.model_id = store_model(db, model)
+    order = model.task.order if args.sequence is None else check_order(model.task, parse_order(model.task, args.sequence))
+    parts, obstacles = _perceived_scene(scenario, demos, args.frames)
+    return model, scenario, parts, obstacles, order
+
+
+def _plan(args) -> int:
+    from lfd.adaptation import adapt_subtask
+    from verify.plan import plan_scene
+    from verify.report import save_plan, write_html_report, write_json, write_preview
+    from workcell import ARMS, ArmKinematics
+
+    start = time.perf_counter()
+    model, scenario, parts, obstacles, order = _model_and_scene(args)
+    perceived = time.perf_counter() - start
+    kinematics = {arm: ArmKinematics(scenario.models, arm) for arm in ARMS}
+    start = time.perf_counter()
+    subtasks = [model.task.subtask(key) for key in order]
+    adapted = [adapt_subtask(model[s.key], s, parts, obstacles, shoulder=kinematics[s.arm].shoulder_position())
+               for s in subtasks]
+    adapt_seconds = time.perf_counter() - start
+    print(f"{len(parts)} parts, {len(obstacles)} obstacles; adapted {', '.join(order)}; planning and verifying ...",
+          file=sys.stderr)
+    plan = plan_scene(scenario, adapted, subtasks, parts, obstacles, kinematics)
+    out = Path(args.out)
+    result = plan.to_dict()
+    result["scenario"] = scenario.source
+    result["seconds"].update(perception=perceived, adaptation=adapt_seconds)
+    write_json(result, out / "verification.json")
+    save_plan(plan, scenario.source, out / "plan.npz")
+    write_html_report(plan, kinematics, out / "report.html")
+    for s in result["subtasks"]:
+        status = "passed" if s["passed"] else "FAILED"
+        clearance = "-" if s.get("min_clearance_m") is None else f"{1000 * s['min_clearance_m']:.1f} mm"
+        print(f"{s['key']:<8} {status:<7} min clearance {clearance}")
+        for violation in s["violations"][:3]:
+            where = f" at {violation['time_s']:.2f} s" if "time_s" in violation else ""
+            between = f" ({' / '.join(violation['between'])})" if "between" in violation else ""
+            print(f"         {violation['kind']}{where}{between}{': ' + violation['message'] if 'message' in violation else ''}")
+    if plan.passed:
+        print(f"wrote {write_preview(scenario, plan, out / 'preview.html')}")
+    print(f"{'PASSED' if plan.passed else 'FAILED'}: wrote {out / 'verification.json'}, {out / 'report.html'}"
+          + ("; run 'lfd execute --out " + str(out) + "'" if plan.passed else "; nothing may be executed"))
+    return 0 if plan.passed else 1
+
+
+def _execute(args) -> int:
+    from verify.plan import NotVerifiedError, execution_plan
+    from verify.report import append_execution, load_plan, write_json
+    from workcell import load_scenario
+    from workcell.execution import Executor, FasteningError
+
+    out = Path(args.out)
+    report_path = out / "verification.json"
+    if not report_path.exists() or not (out / "plan.npz").exists():
+        raise ValueError(f"{out}: no verified plan there; run 'lfd plan --out {out}' first")
+    report = json.loads(report_path.read_text())
+    plan, source = load_plan(out / "plan.npz")
+    if not report.get("passed") or not plan.passed:
+        raise NotVerifiedError(f"{report_path}: verification did not pass; the plan may not be executed")
+    scenario = load_scenario(source)
+    joint_plan, boundaries = execution_plan(plan)
+    executor = Executor(scenario, joint_plan)
+    placement = {}
+    for key, pick, t0, t1 in boundaries:
+        executor.advance_to(t1 + 0.3)
+        try:
+            error = executor.fasten(pick)
+            fastened = True
+        except FasteningError as err:
+            error = executor.placement_error(pick)
+            fastened = False
+            print(f"{key}: {err}", file=sys.stderr)
+        placement[pick] = {"position_mm": 1000 * error.position_m, "angle_deg": error.angle_deg,
+                           "fastened": fastened}
+        print(f"{key}: {pick} placed {1000 * error.position_m:.2f} mm, {error.angle_deg:.2f} deg from its goal"
+              + ("" if fastened else " (not fastened)"))
+    result = executor.result()
+    report["execution"] = {"placement": placement, "simulated_s": float(result.times[-1])}
+    write_json(report, report_path)
+    print(f"wrote {report_path} and {append_execution(out / 'report.html', report['execution'])}")
+    return 0
+
+
 def _print_sequences(task, sequences, heading: str) -> None:
     print(heading)
     for info in sequences:
@@ -550,6 +651,17 @@ def build_parser() -> argparse.ArgumentParser:
     adapt.add_argument("--frames", type=int, default=5, help="depth frames to filter (default 5)")
     adapt.set_defaults(func=_adapt)
 
+    plan = commands.add_parser("plan", help="adapt, turn into joint trajectories and verify before execution")
+    plan.add_argument("--db", default=default_database_path(), help=db_help)
+    plan.add_argument("--scenario", default=None, help=f"scenario YAML (default: {DEFAULT_SCENARIO})")
+    plan.add_argument("--sequence", default=None, help="an order of the subtasks (default: the learned one)")
+    plan.add_argument("--out", required=True, help="folder for verification.json, report.html, preview.html")
+    plan.add_argument("--frames", type=int, default=5, help="depth frames to filter (default 5)")
+    plan.set_defaults(func=_plan)
+    execute = commands.add_parser("execute", help="run a verified plan in the simulator")
+    execute.add_argument("--out", required=True, help="the folder 'lfd plan' wrote")
+    execute.set_defaults(func=_execute)
+
     sequence = commands.add_parser("sequence", help="orders of the subtasks and their feedback").add_subparsers(
         dest="sequence_command", required=True)
     seq_list = sequence.add_parser("list", help="the orders on offer (positive feedback, newest first)")
@@ -577,6 +689,8 @@ def main(argv: list[str] | None = None) -> int:
     from lfd.learning import LearningError
     from lfd.sequences import SequenceError
     from lfd.task import TaskError
+    from verify.plan import NotVerifiedError
+    from verify.trajectory import PlanningError
     from workcell.kinematics import IKError
     from workcell.perception import PerceptionError
     from workcell.scenario import ScenarioError
@@ -584,7 +698,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except (ScenarioError, IKError, DatabaseError, PerceptionError, TaskError, LearningError, AdaptationError,
-            SequenceError, ValueError) as err:
+            SequenceError, PlanningError, NotVerifiedError, ValueError) as err:
         print(f"lfd: error: {err}", file=sys.stderr)
         return 2
 

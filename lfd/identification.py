@@ -19,7 +19,7 @@ from workcell.objects import SceneObject, mean_object, symmetric_yaw_difference
 
 __all__ = ["Identification", "identify", "originals_from_demos", "DIMENSION_TOLERANCE"]
 
-# The measured size of a box is within about 6 mm (worst case seen over 100 scenes with
+# The measured size of a box is within about 4 mm (worst case seen over 200 scenes with
 # 5-frame filtering; see bench/bench_perception.py); parts differ by 3 cm or more.
 DIMENSION_TOLERANCE = 0.010  # m, per dimension
 _YAW_WEIGHT = 0.05  # m per rad when comparing poses

@@ -11,7 +11,11 @@ from lfd.learning import learn_paths
 from lfd.task import learn_task
 from verify.collision import CellChecker, _pose
 from verify.trajectory import TrajectoryParameters, plan_arm_trajectory, pose_of
-from verify.verification import ACCELERATION_LIMITS, VerificationParameters, verify_subtask
+from verify.verification import (
+    ACCELERATION_LIMITS,
+    VerificationParameters,
+    verify_subtask,
+)
 from workcell import ARMS, ArmKinematics, build_station
 from workcell.arm_poses import REST
 from workcell.objects import SceneObject, scene_objects
@@ -116,9 +120,54 @@ def test_a_thin_obstacle_between_two_samples_is_caught(black, cell, default_scen
     centre = 0.5 * (pa + pb) - [0, 0, 0.025]  # at the held part's middle height
     plate = SceneObject("plate", tuple(centre), math.atan2(direction[1], direction[0]), (0.003, 0.09, 0.02))
     verdict = verify(default_scenario, cell, subtask, adapted, trajectory, [plate], parameters)
-    at = dict(verdict.clearance_curve)
+    at = {t: min(world, own) for t, world, own in verdict.clearance_curve}
     assert at[t0] > 0 and at[t0 + parameters.resolution] > 0  # neither sample touches it
     assert not verdict.passed
     hit = verdict.violations[0]
     assert hit["kind"] == "collision" and "obstacle_0" in hit["between"]
     assert t0 < hit["time_s"] < t0 + parameters.resolution
+
+
+def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demos, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from models import resolve
+    from workcell.scenario import DEFAULT_SCENARIO
+
+    db = tmp_path / "robot.db"
+    db.write_bytes(nine_demos.read_bytes())
+    lfd = [sys.executable, "-m", "lfd.cli"]
+    tall = tmp_path / "tall.yaml"
+    tall.write_text(resolve(str(DEFAULT_SCENARIO)).read_text().replace(
+        "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.70, -0.20], yaw_deg: 30, size: [0.12, 0.10, 0.25]}"))
+    refused = tmp_path / "refused"
+    run = subprocess.run(lfd + ["plan", "--db", str(db), "--scenario", str(tall), "--out", str(refused)],
+                         capture_output=True, text=True, timeout=900)
+    assert run.returncode == 1, run.stderr
+    report = json.loads((refused / "verification.json").read_text())
+    assert report["passed"] is False
+    failed = [s for s in report["subtasks"] if not s["passed"]]
+    assert failed and all(v["kind"] == "collision" for s in failed for v in s["violations"])
+    assert any("obstacle_0" in v["between"] for s in failed for v in s["violations"])
+    assert not (refused / "preview.html").exists()
+    run = subprocess.run(lfd + ["execute", "--out", str(refused)], capture_output=True, text=True, timeout=900)
+    assert run.returncode == 2 and "may not be executed" in run.stderr
+
+    verified = tmp_path / "verified"
+    run = subprocess.run(lfd + ["plan", "--db", str(db), "--out", str(verified)],
+                         capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr + run.stdout
+    report = json.loads((verified / "verification.json").read_text())
+    assert report["passed"] is True and all(s["min_clearance_m"] > 0 for s in report["subtasks"])
+    page = (verified / "preview.html").read_text()
+    assert "meshcat" in page.lower() and len(page) > 1_000_000  # the animation of the whole plan
+    run = subprocess.run(lfd + ["execute", "--out", str(verified)], capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr
+    placement = json.loads((verified / "verification.json").read_text())["execution"]["placement"]
+    assert set(placement) == {"top_part", "black_part", "left_side_part", "right_side_part"}
+    # Placed where the demos placed them, within their spread (the learned release is
+    # the demos' mean, not the catalogue's goal: see README).
+    assert all(p["position_mm"] < 8 and p["angle_deg"] < 3 for p in placement.values())
+    assert "Executed in the simulator" in (verified / "report.html").read_text()

@@ -39,9 +39,12 @@ class PlannedSubtask:
     verdict: object  # verify.verification.SubtaskVerdict, or None
     error: str | None = None
     seconds: dict = field(default_factory=dict)
+    verified: bool | None = None  # the verdict of a plan read back from a file
 
     @property
     def passed(self) -> bool:
+        if self.verified is not None:
+            return self.verified
         return self.error is None and self.verdict is not None and self.verdict.passed
 
 

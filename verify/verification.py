@@ -17,7 +17,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from verify.collision import CellChecker, Contact, motion_bound, park
-from verify.trajectory import ArmTrajectory, pose_of
+from verify.trajectory import ArmTrajectory
 
 __all__ = ["VerificationParameters", "SubtaskVerdict", "verify_subtask", "ACCELERATION_LIMITS"]
 
@@ -55,7 +55,7 @@ class SubtaskVerdict:
     max_velocity_ratio: float = 0.0
     max_acceleration_ratio: float = 0.0
     samples: int = 0
-    clearance_curve: list = field(default_factory=list)  # (t, clearance)
+    clearance_curve: list = field(default_factory=list)  # (t, clearance to the rest of the cell, within the arm)
 
     def to_dict(self) -> dict:
         return {"key": self.key, "arm": self.arm, "passed": self.passed,
@@ -184,7 +184,7 @@ def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinema
                                    trajectory.release_time - 1e-6, trajectory.release_time])
     results = [clearance_at(t) for t in samples]
     verdict.samples = len(samples)
-    curve = [(float(t), min(r[0][0], r[1][0])) for t, r in zip(samples, results)]
+    curve = [(float(t), r[0][0], r[1][0]) for t, r in zip(samples, results)]
     contacts = []
     stack = list(zip(samples[:-1], samples[1:], results[:-1], results[1:]))
     margin = parameters.min_clearance
@@ -208,14 +208,14 @@ def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinema
         tm = 0.5 * (t0 + t1)
         rm = clearance_at(tm)
         verdict.samples += 1
-        curve.append((float(tm), min(rm[0][0], rm[1][0])))
+        curve.append((float(tm), rm[0][0], rm[1][0]))
         stack += [(t0, tm, r0, rm), (tm, t1, rm, r1)]
     cell.release()
     attached = None
     curve.sort()
     verdict.clearance_curve = curve
-    best = min(range(len(curve)), key=lambda k: curve[k][1])
-    verdict.min_clearance_m = float(curve[best][1])
+    best = min(range(len(curve)), key=lambda k: min(curve[k][1:]))
+    verdict.min_clearance_m = float(min(curve[best][1:]))
     closest_t = curve[best][0]
     world, own, _ = clearance_at(closest_t)
     cell.release()

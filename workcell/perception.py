@@ -25,11 +25,11 @@ their known size (:meth:`DetectedObject.refined_in_depth`).
 Yaw is canonical (see :mod:`workcell.objects`): length >= width, yaw of the length axis
 in (-90, 90] degrees, for a square footprint in (-45, 45].
 
-Accuracy (bench/bench_perception.py, 100 random scenes, 5-frame median depth): after
-identification and the known-size refinement in depth, part positions are within 2.9 mm
-(median 0.14 mm) and yaws within 1.1 degrees at the 95th percentile (worst 3.7); the free
-measurement of sizes is 1.0 mm at the median but 5.4 mm at the 95th percentile (small
-tall parts: 14 x 11 pixels at 1.3 m, where a pixel is 3.6 mm).
+Accuracy (bench/bench_perception.py, random scenes 0-99, 5-frame median depth): after
+identification and the known-size fit in depth, part positions are within 1.45 mm
+(median 0.14 mm) and yaws within 0.94 degrees at the 95th percentile (worst 1.89); the
+free measurement of sizes is 0.64 mm at the median, 2.0 mm at the 95th percentile and
+4.1 mm at worst (small tall parts: 14 x 11 pixels at 1.3 m, where a pixel is 3.6 mm).
 """
 
 from __future__ import annotations
