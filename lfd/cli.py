@@ -464,7 +464,8 @@ def _plan(args) -> int:
     adapt_seconds = time.perf_counter() - start
     print(f"{len(parts)} parts, {len(obstacles)} obstacles; adapted {', '.join(order)}; planning and verifying ...",
           file=sys.stderr)
-    plan = plan_scene(scenario, adapted, subtasks, parts, obstacles, kinematics)
+    plan = plan_scene(scenario, adapted, subtasks, parts, obstacles, kinematics,
+                      placements={key: model[key].placement for key in order})
     out = Path(args.out)
     result = plan.to_dict()
     result["scenario"] = scenario.source
@@ -488,7 +489,7 @@ def _plan(args) -> int:
 
 
 def _execute(args) -> int:
-    from verify.plan import NotVerifiedError, execution_plan
+    from verify.plan import NotVerifiedError, execution_plan, placement_against_demos
     from verify.report import append_execution, load_plan, write_json
     from workcell import load_scenario
     from workcell.execution import Executor, FasteningError
@@ -505,8 +506,12 @@ def _execute(args) -> int:
     joint_plan, boundaries = execution_plan(plan)
     executor = Executor(scenario, joint_plan)
     placement = {}
-    for key, pick, t0, t1 in boundaries:
+    station = executor.station
+    for (key, pick, t0, t1), planned in zip(boundaries, plan.subtasks):
         executor.advance_to(t1 + 0.3)
+        demonstrated = placement_against_demos(station.part_pose(executor.context, planned.place),
+                                               station.part_pose(executor.context, pick), planned.placement,
+                                               station.assembly.parts[pick].size)
         try:
             error = executor.fasten(pick)
             fastened = True
@@ -514,10 +519,12 @@ def _execute(args) -> int:
             error = executor.placement_error(pick)
             fastened = False
             print(f"{key}: {err}", file=sys.stderr)
-        placement[pick] = {"position_mm": 1000 * error.position_m, "angle_deg": error.angle_deg,
+        placement[pick] = {"demonstrated_mm": demonstrated[0], "demonstrated_deg": demonstrated[1],
+                           "position_mm": 1000 * error.position_m, "angle_deg": error.angle_deg,
                            "fastened": fastened}
-        print(f"{key}: {pick} placed {1000 * error.position_m:.2f} mm, {error.angle_deg:.2f} deg from its goal"
-              + ("" if fastened else " (not fastened)"))
+        print(f"{key}: {pick} placed {demonstrated[0]:.2f} mm, {demonstrated[1]:.2f} deg from where the demos "
+              f"placed it ({1000 * error.position_m:.2f} mm, {error.angle_deg:.2f} deg from the catalogue goal)"
+              + ("" if fastened else "; not fastened"))
     result = executor.result()
     report["execution"] = {"placement": placement, "simulated_s": float(result.times[-1])}
     write_json(report, report_path)

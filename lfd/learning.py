@@ -24,7 +24,7 @@ import numpy as np
 from lfd.gmm import GaussianMixtureModel, GMMError, choose_n_components, fit_gmm
 from lfd.selection import distance_matrix, normalise_group, rdp_resample, select
 from lfd.task import Task
-from workcell.objects import SceneObject, mean_object
+from workcell.objects import SceneObject, mean_object, symmetric_yaw_difference
 
 __all__ = ["LearningParameters", "SubtaskModel", "LearnedModel", "LearningError", "learn_paths",
            "store_model", "load_model", "aligned_phases", "SUB_PATHS", "continuous_quaternions"]
@@ -98,6 +98,9 @@ class SubtaskModel:
     pick_object, place_object : SceneObject
         The original pick object at the grasp and place object at the release: their
         mean over the demos whose grasps (releases) make the pick (place) Gaussian.
+    placement : tuple (x, y, z, yaw)
+        The demonstrated placement: the part at rest in the place object's frame (m,
+        rad), mean over those demos; what an executed placement is measured against.
     bic : dict of int -> float
         When the number of Gaussians was chosen by BIC.
     """
@@ -114,6 +117,7 @@ class SubtaskModel:
     holds: list = field(default_factory=list)
     pick_object: SceneObject | None = None
     place_object: SceneObject | None = None
+    placement: tuple = ()  # (x, y, z, yaw) of the placed part in the place object's frame
     bic: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict, repr=False)  # for the report; not stored
 
@@ -127,6 +131,7 @@ class SubtaskModel:
                 "path": self.path.tolist(), "durations": self.durations,
                 "holds": [list(h) for h in self.holds],
                 "pick_object": self.pick_object.to_dict(), "place_object": self.place_object.to_dict(),
+                "placement": list(self.placement),
                 "bic": {str(k): v for k, v in self.bic.items()}}
 
     @staticmethod
@@ -137,6 +142,7 @@ class SubtaskModel:
                             durations=data["durations"], holds=[tuple(h) for h in data.get("holds", [])],
                             pick_object=SceneObject.from_dict(data["pick_object"]),
                             place_object=SceneObject.from_dict(data["place_object"]),
+                            placement=tuple(data["placement"]),
                             bic={int(k): v for k, v in data.get("bic", {}).items()})
 
 
@@ -351,7 +357,26 @@ def _learn_subtask(task: Task, key: str, parameters: LearningParameters) -> Subt
                         durations=durations, holds=holds,
                         pick_object=mean_object([labels[d].pick_object for d in ip_poses["grasp"]]),
                         place_object=mean_object([labels[d].place_object for d in ip_poses["release"]]),
+                        placement=_demonstrated_placement([labels[d] for d in ip_poses["release"]],
+                                                          task.subtask(key).relation),
                         bic=bic, diagnostics=diagnostics)
+
+
+def _demonstrated_placement(labels: list, relation: str) -> tuple:
+    """Mean pose (x, y, z, yaw) of the released part at rest in the place object's frame."""
+    rows = []
+    for label in labels:
+        place, part = label.place_object, label.placed
+        c, s = np.cos(place.yaw), np.sin(place.yaw)
+        d = np.asarray(part.position) - np.asarray(place.position)
+        # At rest: on the place object's top, or on the table beside it.
+        z = (place.size[2] + part.size[2]) / 2 if relation == "on" else (part.size[2] - place.size[2]) / 2
+        turn = symmetric_yaw_difference(part.yaw, place.yaw, part.size)
+        rows.append([c * d[0] + s * d[1], -s * d[0] + c * d[1], z, turn])
+    reference = rows[0][3]
+    for row in rows:  # one branch of the part's symmetry
+        row[3] = reference + symmetric_yaw_difference(row[3], reference, labels[0].placed.size)
+    return tuple(float(v) for v in np.mean(rows, axis=0))
 
 
 def learn_paths(task: Task, parameters: LearningParameters | None = None) -> LearnedModel:

@@ -167,7 +167,8 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert run.returncode == 0, run.stderr
     placement = json.loads((verified / "verification.json").read_text())["execution"]["placement"]
     assert set(placement) == {"top_part", "black_part", "left_side_part", "right_side_part"}
-    # Placed where the demos placed them, within their spread (the learned release is
-    # the demos' mean, not the catalogue's goal: see README).
-    assert all(p["position_mm"] < 8 and p["angle_deg"] < 3 for p in placement.values())
+    # Placed where the demos placed them (relative to the base part); the catalogue's goal
+    # is farther: the demos themselves missed it by millimetres (see README).
+    assert all(p["demonstrated_mm"] < 3 and p["demonstrated_deg"] < 3 for p in placement.values())
+    assert all(p["position_mm"] < 8 for p in placement.values())
     assert "Executed in the simulator" in (verified / "report.html").read_text()

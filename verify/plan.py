@@ -22,7 +22,8 @@ from verify.verification import VerificationParameters, verify_subtask
 from workcell.arm_poses import REST
 from workcell.assembly import ARMS
 
-__all__ = ["ScenePlan", "PlannedSubtask", "plan_scene", "execution_plan", "NotVerifiedError"]
+__all__ = ["ScenePlan", "PlannedSubtask", "plan_scene", "execution_plan", "placement_against_demos",
+           "NotVerifiedError"]
 
 
 class NotVerifiedError(RuntimeError):
@@ -40,6 +41,7 @@ class PlannedSubtask:
     error: str | None = None
     seconds: dict = field(default_factory=dict)
     verified: bool | None = None  # the verdict of a plan read back from a file
+    placement: tuple = ()  # the demonstrated placement (x, y, z, yaw) in the place object's frame
 
     @property
     def passed(self) -> bool:
@@ -78,9 +80,11 @@ class ScenePlan:
 
 def plan_scene(scenario, adapted: list, subtasks: list, parts: dict, obstacles: list, kinematics: dict,
                trajectory_parameters: TrajectoryParameters | None = None,
-               verification_parameters: VerificationParameters | None = None) -> ScenePlan:
+               verification_parameters: VerificationParameters | None = None,
+               placements: dict | None = None) -> ScenePlan:
     """Plan and verify ``adapted`` (AdaptedSubtask list, in order) for ``subtasks``
-    (TaskSubtask list, same order) in the scene of ``parts`` and ``obstacles``."""
+    (TaskSubtask list, same order) in the scene of ``parts`` and ``obstacles``;
+    ``placements`` (key -> the model's demonstrated placement) travel with the plan."""
     start = time.perf_counter()
     cell = CellChecker.build(scenario, parts, obstacles)
     seconds = {"build_checker": time.perf_counter() - start}
@@ -107,7 +111,7 @@ def plan_scene(scenario, adapted: list, subtasks: list, parts: dict, obstacles: 
         timings["verification"] = time.perf_counter() - t0
         poses[subtask.pick] = _settled(placed, poses[subtask.place], parts, subtask)
         planned.append(PlannedSubtask(subtask.key, arm, subtask.pick, subtask.place, trajectory, verdict,
-                                      seconds=timings))
+                                      seconds=timings, placement=tuple((placements or {}).get(subtask.key, ()))))
     seconds["total"] = time.perf_counter() - start
     return ScenePlan(order=[s.key for s in subtasks], subtasks=planned, seconds=seconds)
 
@@ -123,6 +127,21 @@ def _settled(placed: RigidTransform, place_pose: RigidTransform, parts: dict, su
         support = table_top
     p[2] = support + size[2] / 2
     return RigidTransform(placed.rotation(), p)
+
+
+def placement_against_demos(X_place: RigidTransform, X_part: RigidTransform, placement: tuple, size) -> tuple:
+    """(mm, deg): a part's pose relative to its place object against the demonstrated one."""
+    from pydrake.math import RollPitchYaw
+
+    from workcell.objects import symmetric_yaw_difference
+
+    X_rel = X_place.inverse() @ X_part
+    position = 1000 * float(np.linalg.norm(X_rel.translation() - np.asarray(placement[:3])))
+    yaw = RollPitchYaw(X_rel.rotation()).yaw_angle()
+    tilt = RollPitchYaw(X_rel.rotation())
+    turn = abs(symmetric_yaw_difference(yaw, placement[3], size))
+    angle = float(np.degrees(np.hypot(turn, np.hypot(tilt.roll_angle(), tilt.pitch_angle()))))
+    return position, angle
 
 
 def execution_plan(plan: ScenePlan):

@@ -68,9 +68,9 @@ def append_execution(path: str | Path, execution: dict) -> Path:
     section = HtmlReport("")
     section._parts = []
     section.heading("Executed in the simulator")
-    section.table(["part", "placement error mm", "deg", "fastened"],
-                  [[p, f"{e['position_mm']:.2f}", f"{e['angle_deg']:.2f}", e["fastened"]]
-                   for p, e in execution["placement"].items()])
+    section.table(["part", "against the demos mm", "deg", "against the catalogue goal mm", "deg", "fastened"],
+                  [[p, f"{e['demonstrated_mm']:.2f}", f"{e['demonstrated_deg']:.2f}", f"{e['position_mm']:.2f}",
+                    f"{e['angle_deg']:.2f}", e["fastened"]] for p, e in execution["placement"].items()])
     path = Path(path)
     page = path.read_text()
     path.write_text(page.replace("</body>", "\n".join(section._parts) + "\n</body>", 1))
@@ -153,6 +153,7 @@ def save_plan(plan, scenario_source: str, path: str | Path) -> Path:
         arrays[f"s{k}_t"] = times
         arrays[f"s{k}_meta"] = np.array([s.key, s.arm, s.pick, s.place])
         arrays[f"s{k}_events"] = np.array([s.trajectory.grasp_time, s.trajectory.release_time])
+        arrays[f"s{k}_placement"] = np.array(s.placement, dtype=float)
     path = Path(path)
     np.savez_compressed(path, **arrays)
     return path
@@ -173,7 +174,7 @@ def load_plan(path: str | Path):
         trajectory = PiecewisePolynomial.CubicShapePreserving(data[f"s{k}_t"], data[f"s{k}_q"].T, True)
         grasp, release = (float(x) for x in data[f"s{k}_events"])
         arm_trajectory = ArmTrajectory(arm, trajectory, grasp, release, np.array([]), np.empty((0, 6)))
-        subtasks.append(PlannedSubtask(key, arm, pick, place, arm_trajectory, None,
-                                       verified=bool(data["passed"])))
+        subtasks.append(PlannedSubtask(key, arm, pick, place, arm_trajectory, None, verified=bool(data["passed"]),
+                                       placement=tuple(float(v) for v in data[f"s{k}_placement"])))
         k += 1
     return ScenePlan(order=[str(x) for x in data["order"]], subtasks=subtasks, seconds={}), str(data["scenario"])
