@@ -14,25 +14,16 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
 from dataclasses import replace
 
 import numpy as np
+from _timing import best_of
 
 from lfd.adaptation import adapt_subtask
 from lfd.database import RobotDatabase
 from lfd.learning import learn_paths
 from lfd.task import learn_task
 from workcell.objects import SceneObject
-
-
-def best_of(function, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main() -> None:

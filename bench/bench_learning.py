@@ -21,6 +21,7 @@ import argparse
 import time
 
 import numpy as np
+from _timing import best_of
 
 from lfd.database import RobotDatabase
 from lfd.learning import (
@@ -35,14 +36,6 @@ from lfd.task import learn_task
 
 IMPORTANT = {"a": [-1], "b": [0, -1], "c": [0]}
 
-
-def best_of(function, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def ours(groups: list, n_selected: int, w1: float) -> list:

@@ -377,24 +377,11 @@ def _perceived_scene(scenario, demos, frames: int):
 
 def _adapt(args) -> int:
     from lfd.adaptation import adapt_subtask
-    from lfd.learning import LearningError, learn_paths, load_model, store_model
     from lfd.learning_report import adaptation_report
-    from lfd.sequences import check_order, parse_order
-    from workcell import ARMS, ArmKinematics, load_scenario
+    from workcell import ARMS, ArmKinematics
 
-    scenario = load_scenario(args.scenario)
-    with _existing_database(args.db) as db:
-        demos = [db.demo(d.id) for d in db.demos()]
-        try:
-            model = load_model(db)
-        except LearningError as err:
-            print(f"{err}: learning one with the defaults now", file=sys.stderr)
-            task, by_id = _learned_task(db)
-            model = learn_paths(task)
-            model.model_id = store_model(db, model)
-    order = model.task.order if args.sequence is None else check_order(model.task, parse_order(model.task, args.sequence))
     start = time.perf_counter()
-    parts, obstacles = _perceived_scene(scenario, demos, args.frames)
+    model, scenario, parts, obstacles, order = _model_and_scene(args)
     perceived = time.perf_counter() - start
     shoulders = {arm: ArmKinematics(scenario.models, arm).shoulder_position() for arm in ARMS}
     adapted, rows = [], []

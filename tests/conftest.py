@@ -33,3 +33,15 @@ def nine_demos(tmp_path_factory):
     assert main(["demo", "record", "--db", str(path), "--count", "9", "--seed", "0",
                  "--workers", "2"]) == 0
     return path
+
+
+@pytest.fixture(scope="session")
+def learned_model(nine_demos):
+    """The model learned with the default parameters from the nine simulated demos."""
+    from lfd.database import RobotDatabase
+    from lfd.learning import learn_paths
+    from lfd.task import learn_task
+
+    with RobotDatabase(nine_demos) as db:
+        demos = {d.id: db.demo(d.id) for d in db.demos() if d.origin == "simulated"}
+    return learn_paths(learn_task(demos))

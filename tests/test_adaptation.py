@@ -17,9 +17,6 @@ from lfd.adaptation import (
     adapt_subtask,
     path_clearance,
 )
-from lfd.database import RobotDatabase
-from lfd.learning import learn_paths
-from lfd.task import learn_task
 from workcell import ARMS, ArmKinematics, build_station
 from workcell.objects import SceneObject, scene_objects, symmetric_yaw_difference
 from workcell.scenes import random_scene
@@ -28,10 +25,8 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def model(nine_demos):
-    with RobotDatabase(nine_demos) as db:
-        demos = {d.id: db.demo(d.id) for d in db.demos() if d.origin == "simulated"}
-    return learn_paths(learn_task(demos))
+def model(learned_model):
+    return learned_model
 
 
 @pytest.fixture(scope="module")

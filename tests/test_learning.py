@@ -152,8 +152,8 @@ def task(demos):
 
 
 @pytest.fixture(scope="module")
-def model(task):
-    return learn_paths(task)
+def model(learned_model):
+    return learned_model
 
 
 def important_points(task, model, key):

@@ -6,9 +6,6 @@ import numpy as np
 import pytest
 
 from lfd.adaptation import adapt_subtask
-from lfd.database import RobotDatabase
-from lfd.learning import learn_paths
-from lfd.task import learn_task
 from verify.collision import CellChecker, _pose
 from verify.trajectory import TrajectoryParameters, plan_arm_trajectory, pose_of
 from verify.verification import (
@@ -24,10 +21,8 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def model(nine_demos):
-    with RobotDatabase(nine_demos) as db:
-        demos = {d.id: db.demo(d.id) for d in db.demos() if d.origin == "simulated"}
-    return learn_paths(learn_task(demos))
+def model(learned_model):
+    return learned_model
 
 
 @pytest.fixture(scope="module")
