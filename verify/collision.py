@@ -7,12 +7,15 @@ obstacles, the other arm and itself); the part held between grasp and release is
 to the gripper's body as a box (the checker reports robot-involved pairs only), and its
 free box is moved out of the way meanwhile.
 
-Certification between samples is conservative advancement: no point of the robot moves
-more than ``sum_j R_j |dq_j|`` between two configurations, ``R_j`` bounding the distance
-of any robot geometry outboard of joint j from its axis (:data:`JOINT_REACH`). An
-interval whose motion bound is less than the clearances at its two ends is free; any
-other is split in time until it is certified free or a sample touches (clearance below
-zero), so a thin obstacle between two samples is still found. Expected contacts are
+Certification between samples is conservative advancement: no point of a robot body b
+moves more than ``sum_k R_k(b) |dq_k|`` between two configurations, ``R_k(b)`` bounding
+the distance of b's geometry from joint k's axis (the joint offsets between them plus
+b's extent, :meth:`CellChecker.reach`; relative to an inner link of the same arm only the
+joints between the two count). An interval is free when every body's bound is less than
+its clearances at the two ends (and every pair's within the arm); any other is split in
+time until it is certified free or a sample touches (clearance below zero), so a thin
+obstacle between two samples is still found. :data:`JOINT_REACH` bounds all bodies at
+once (for those beyond the influence distance). Expected contacts are
 exempt: the cup with the pick object while within ``contact_zone`` of the grasp, and the
 held part with the place object (and the cup with the placed part) within it of the
 release.
@@ -32,7 +35,7 @@ import models
 from models import resolve
 from workcell.assembly import ARMS
 
-__all__ = ["CellChecker", "Contact", "JOINT_REACH", "motion_bound"]
+__all__ = ["CellChecker", "Contact", "JOINT_REACH"]
 
 # m: the farthest robot geometry outboard of each UR10 joint from that joint's axis, with
 # the gripper (0.12 m past the flange) and a held part up to 0.22 m across.
@@ -62,6 +65,7 @@ class CellChecker:
     gripper_bodies: dict
     part_poses: dict = field(default_factory=dict)
     influence: float = 0.3
+    extent: dict = field(default_factory=dict)  # robot body index -> geometry extent (m)
 
     @staticmethod
     def build(scenario, parts: dict, obstacles: list, influence: float = 0.3) -> "CellChecker":
@@ -109,8 +113,17 @@ class CellChecker:
                                              edge_step_size=0.05, env_collision_padding=0.0,
                                              self_collision_padding=0.0)
         context = plant.CreateDefaultContext()
+        robot_bodies = [plant.get_body(b) for instance in robots for b in plant.GetBodyIndices(instance)]
+        extent = _extents(plant, diagram, robot_bodies)
+        for arm, bodies in gripper_bodies.items():
+            wrist = plant.GetBodyByName("wrist_3_link", arm_instances[arm][0])
+            for body in bodies:  # the gripper and a held part, about the wrist's frame
+                offset = np.linalg.norm(plant.CalcRelativeTransform(plant.CreateDefaultContext(), wrist.body_frame(),
+                                                                    body.body_frame()).translation())
+                extent[body.index()] = offset + extent[body.index()] + HELD_PART_ALLOWANCE
         out = CellChecker(checker=checker, plant=plant, context=context, arm_instances=arm_instances,
-                          part_bodies=part_bodies, gripper_bodies=gripper_bodies, influence=influence)
+                          part_bodies=part_bodies, gripper_bodies=gripper_bodies, influence=influence,
+                          extent=extent)
         for name, obj in parts.items():
             out.part_poses[name] = _pose(obj)
         return out
@@ -134,28 +147,32 @@ class CellChecker:
         self.checker.RemoveAllAddedCollisionShapes("held")
 
     def clearance(self, q: np.ndarray, exempt: set, moving: str) -> tuple:
-        """The closest non-exempt pairs within the influence distance (else that distance).
+        """Distances of the moving arm's bodies within the influence distance.
 
-        Returns ``(distance, robot body, other body, inboard)`` of the closest pair that
-        the moving arm's whole motion can close, and the same for the closest pair within
-        the moving arm itself; ``inboard`` is the joint count up to that pair's inner body,
-        so that only the joints beyond it can close it (see :func:`motion_bound`).
+        Returns ``(world, own)``: ``world`` maps each body of the moving arm to its
+        smallest distance (and the other body's name) to anything that is not that arm
+        (table, parts, obstacles, the other arm); ``own`` maps pairs of bodies within the
+        moving arm to their distance. Bodies and pairs beyond the influence distance are
+        absent. Exempt pairs (by body names) are left out.
         """
         result = self.checker.CalcRobotClearance(q, self.influence)
-        world = (self.influence, "", "", 0)
-        own = (self.influence, "", "", 0)
+        world, own = {}, {}
         for distance, robot, other in zip(result.distances(), result.robot_indices(), result.other_indices()):
             robot_body, other_body = self.plant.get_body(robot), self.plant.get_body(other)
-            a, b = robot_body.name(), other_body.name()
-            if (a, b) in exempt or (b, a) in exempt:
+            names = (robot_body.name(), other_body.name())
+            if names in exempt or names[::-1] in exempt:
                 continue
-            same_arm = (self._arm_of(robot_body) == moving and self._arm_of(other_body) == moving)
-            if same_arm:
-                inboard = min(_LINK_JOINTS.get(a, 6), _LINK_JOINTS.get(b, 6))
-                if distance < own[0]:
-                    own = (float(distance), a, b, inboard)
-            elif distance < world[0]:
-                world = (float(distance), a, b, 0)
+            robot_arm, other_arm = self._arm_of(robot_body), self._arm_of(other_body)
+            if robot_arm == moving and other_arm == moving:
+                key = (min(robot, other), max(robot, other))
+                own[key] = min(own.get(key, np.inf), float(distance))
+                continue
+            if robot_arm != moving:  # the resting arm against the moving one: swap sides
+                if other_arm != moving:
+                    continue
+                robot, names = other, names[::-1]
+            if float(distance) < world.get(robot, (np.inf,))[0]:
+                world[robot] = (float(distance), names[0], names[1])
         return world, own
 
     def _arm_of(self, body) -> str | None:
@@ -164,15 +181,53 @@ class CellChecker:
                 return arm
         return None
 
+    def link_of(self, index) -> int:
+        """How many of its arm's joints move robot body ``index`` (0: the base)."""
+        body = self.plant.get_body(index)
+        return _LINK_JOINTS.get(body.name(), 6)
+
+    def reach(self, index, joint: int) -> float:
+        """A bound on the distance from joint ``joint``'s axis (1-6) to any point of body
+        ``index`` (and, on the gripper, of a held part): the joint offsets between them
+        plus the body's extent about its frame."""
+        link = self.link_of(index)
+        return float(sum(_LINK_OFFSETS[joint - 1: link - 1]) + self.extent[index])
+
 
 # Joints between the arm's base and each link (the gripper rides on the last).
 _LINK_JOINTS = {"base_link": 0, "shoulder_link": 1, "upper_arm_link": 2, "forearm_link": 3,
                 "wrist_1_link": 4, "wrist_2_link": 5, "wrist_3_link": 6}
+# m: from each joint's origin to the next one's (UR10 DH: d1, a2, a3, d4, d5).
+_LINK_OFFSETS = (0.1273, 0.612, 0.5723, 0.163941, 0.1157)
+HELD_PART_ALLOWANCE = 0.25  # m beyond the gripper's geometry for a held part (base part: 0.22)
 
 
-def motion_bound(dq: np.ndarray, inboard: int = 0) -> float:
-    """How far any robot point beyond joint ``inboard`` can move for joint changes ``dq``."""
-    return float(JOINT_REACH[inboard:] @ np.abs(dq[inboard:]))
+def _shape_radius(shape) -> float:
+    from pydrake.geometry import Box as BoxShape
+    from pydrake.geometry import Capsule, Cylinder, Sphere
+
+    if isinstance(shape, Sphere):
+        return shape.radius()
+    if isinstance(shape, Capsule):
+        return shape.length() / 2 + shape.radius()
+    if isinstance(shape, Cylinder):
+        return float(np.hypot(shape.length() / 2, shape.radius()))
+    if isinstance(shape, BoxShape):
+        return float(np.linalg.norm([shape.width(), shape.depth(), shape.height()]) / 2)
+    return 1.0  # unknown shapes: a generous bound
+
+
+def _extents(plant, diagram, bodies) -> dict:
+    """Body index -> the farthest collision geometry point from the body's frame (m)."""
+    inspector = diagram.scene_graph().model_inspector()
+    out = {}
+    for body in bodies:
+        r = 0.0
+        for geometry in plant.GetCollisionGeometriesForBody(body):
+            X = inspector.GetPoseInFrame(geometry)
+            r = max(r, float(np.linalg.norm(X.translation())) + _shape_radius(inspector.GetShape(geometry)))
+        out[body.index()] = r
+    return out
 
 
 def _proximity():

@@ -16,7 +16,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from verify.collision import CellChecker, Contact, motion_bound, park
+from verify.collision import JOINT_REACH, CellChecker, Contact, park
 from verify.trajectory import ArmTrajectory
 
 __all__ = ["VerificationParameters", "SubtaskVerdict", "verify_subtask", "ACCELERATION_LIMITS"]
@@ -184,31 +184,64 @@ def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinema
                                    trajectory.release_time - 1e-6, trajectory.release_time])
     results = [clearance_at(t) for t in samples]
     verdict.samples = len(samples)
-    curve = [(float(t), r[0][0], r[1][0]) for t, r in zip(samples, results)]
+    margin = parameters.min_clearance
+    influence = cell.influence
+
+    def smallest(result):
+        world, own, _ = result
+        w = min((v[0] for v in world.values()), default=influence)
+        o = min(own.values(), default=influence)
+        return w, o
+
+    def certified(r0, r1) -> bool:
+        """Every body's (and self pair's) motion bound below its clearances at both ends."""
+        dq = np.abs(r1[2] - r0[2])
+        for body in set(r0[0]) | set(r1[0]):
+            room = (r0[0].get(body, (influence,))[0] - margin) + (r1[0].get(body, (influence,))[0] - margin)
+            link = cell.link_of(body)
+            motion = sum(cell.reach(body, k) * dq[k - 1] for k in range(1, link + 1))
+            if motion >= room:
+                return False
+        # Bodies near nothing: their motion must stay below the influence distance.
+        if float(JOINT_REACH @ dq) >= 2 * (influence - margin):
+            return False
+        for pair in set(r0[1]) | set(r1[1]):
+            room = (r0[1].get(pair, influence) - margin) + (r1[1].get(pair, influence) - margin)
+            inner, outer = sorted(pair, key=cell.link_of)
+            motion = sum(cell.reach(outer, k) * dq[k - 1]
+                         for k in range(cell.link_of(inner) + 1, cell.link_of(outer) + 1))
+            if motion >= room:
+                return False
+        return True
+
+    def touching(result, at):
+        world, own, _ = result
+        for body, (distance, robot_name, other_name) in world.items():
+            if distance <= margin:
+                return Contact(float(at), distance, robot_name, other_name)
+        for (a, b), distance in own.items():
+            if distance <= margin:
+                return Contact(float(at), distance, cell.plant.get_body(a).name(), cell.plant.get_body(b).name())
+        return None
+
+    curve = [(float(t), *smallest(r)) for t, r in zip(samples, results)]
     contacts = []
     stack = list(zip(samples[:-1], samples[1:], results[:-1], results[1:]))
-    margin = parameters.min_clearance
     while stack:
         t0, t1, r0, r1 = stack.pop()
-        touching = [pair for pair in (r0[0], r0[1], r1[0], r1[1]) if pair[0] <= margin]
-        if touching:
-            worst = min(touching, key=lambda pair: pair[0])
-            at = t0 if worst in (r0[0], r0[1]) else t1
-            contacts.append(Contact(float(at), float(worst[0]), worst[1], worst[2]))
+        contact = touching(r0, t0) or touching(r1, t1)
+        if contact:
+            contacts.append(contact)
             continue
-        dq = r1[2] - r0[2]
-        free = motion_bound(dq) < (r0[0][0] - margin) + (r1[0][0] - margin)
-        inboard = min(r0[1][3], r1[1][3])
-        free &= motion_bound(dq, inboard) < (r0[1][0] - margin) + (r1[1][0] - margin)
-        if free:
+        if certified(r0, r1):
             continue
         if t1 - t0 < parameters.smallest_interval:
-            contacts.append(Contact(float(t0), float(min(r0[0][0], r0[1][0])), r0[0][1], r0[0][2]))
+            contacts.append(Contact(float(t0), float(min(smallest(r0))), "uncertified", "interval"))
             continue
         tm = 0.5 * (t0 + t1)
         rm = clearance_at(tm)
         verdict.samples += 1
-        curve.append((float(tm), rm[0][0], rm[1][0]))
+        curve.append((float(tm), *smallest(rm)))
         stack += [(t0, tm, r0, rm), (tm, t1, rm, r1)]
     cell.release()
     attached = None
@@ -220,7 +253,9 @@ def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinema
     world, own, _ = clearance_at(closest_t)
     cell.release()
     attached = None
-    pair = min(world, own, key=lambda p: p[0])
+    candidates = [(d, a, b) for d, a, b in world.values()]
+    candidates += [(d, cell.plant.get_body(a).name(), cell.plant.get_body(b).name()) for (a, b), d in own.items()]
+    pair = min(candidates, default=(influence, "", ""))
     verdict.closest = Contact(closest_t, float(pair[0]), pair[1], pair[2])
     for contact in sorted(contacts, key=lambda c: c.time)[:10]:
         verdict.violations.append({"kind": "collision", "time_s": contact.time, "distance_m": contact.distance,
