@@ -167,3 +167,91 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert all(p["demonstrated_mm"] < 3 and p["demonstrated_deg"] < 3 for p in placement.values())
     assert all(p["position_mm"] < 8 for p in placement.values())
     assert "Executed in the simulator" in (verified / "report.html").read_text()
+
+
+def unexpected(contacts, plan, boundaries, gripper_names, obstacle_names):
+    """Contacts the plan did not intend: an arm link touching anything, a gripper touching
+    anything but the part it moves, anything touching an obstacle."""
+    out = []
+    for t, a, b in contacts:
+        names = {a, b}
+        if names & set(obstacle_names):
+            out.append((t, a, b))
+            continue
+        robot = [n for n in names if n not in gripper_names and n.endswith("_link")]
+        if robot:
+            out.append((t, a, b))
+            continue
+        part = next((n for n in names if n not in gripper_names), None)
+        moving = [pick for key, pick, t0, t1 in boundaries if t0 - 0.05 <= t <= t1 + 0.35]
+        if part not in moving:
+            out.append((t, a, b))
+    return out
+
+
+def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cell):
+    """Seeded scenes with obstacles: every plan verification passes runs without any
+    contact it did not intend (and at least one does pass)."""
+    from lfd.adaptation import AdaptationError
+    from verify.plan import execution_plan, plan_scene
+    from workcell.execution import Executor
+    from workcell.scenes import random_scene
+
+    kinematics = cell[1]
+    executed = 0
+    for seed in range(3):
+        scenario = random_scene(default_scenario, np.random.default_rng(1000 + seed), max_shift=0.05,
+                                max_turn_deg=20, obstacles=(1, 1))
+        station = build_station(scenario)
+        objects = {o.name: o for o in scene_objects(station, station.create_context())}
+        parts = {n: o for n, o in objects.items() if n in scenario.parts}
+        obstacles = [o for n, o in objects.items() if n not in scenario.parts]
+        subtasks = model.task.subtasks
+        try:
+            adapted = [adapt_subtask(model[s.key], s, parts, obstacles) for s in subtasks]
+        except AdaptationError:
+            continue
+        plan = plan_scene(scenario, adapted, subtasks, parts, obstacles, kinematics)
+        if not plan.passed:
+            continue
+        joint_plan, boundaries = execution_plan(plan)
+        executor = Executor(scenario, joint_plan)
+        executor.run(settle=0.3)
+        grippers = {b.name() for arm in ARMS for b in
+                    [station.plant.get_body(i) for i in station.plant.GetBodyIndices(station.arms[arm].gripper)]}
+        assert not unexpected(executor.contacts, plan, boundaries, grippers, [o.name for o in scenario.obstacles]), seed
+        assert executor.contacts  # the cups did touch their parts
+        executed += 1
+    assert executed >= 1
+
+
+def test_the_contact_watch_sees_what_verification_refused(model, default_scenario, cell):
+    """The tall box beside the right arm's path: verification refuses the plan; forced
+    through (the gate bypassed here, on purpose) the simulator shows the forearm hitting it."""
+    from dataclasses import replace as replaced
+
+    from verify.plan import execution_plan, plan_scene
+    from workcell.execution import Executor
+    from workcell.scenario import ObjectPose, Obstacle
+
+    scenario = replaced(default_scenario, obstacles=(
+        Obstacle(name="toolbox", pose=ObjectPose(xy=(0.70, -0.20), yaw_deg=30), size=(0.12, 0.10, 0.25)),))
+    station = build_station(scenario)
+    objects = {o.name: o for o in scene_objects(station, station.create_context())}
+    parts = {n: o for n, o in objects.items() if n in scenario.parts}
+    obstacles = [objects["toolbox"]]
+    subtasks = [model.task.subtask("right_2")]
+    adapted = [adapt_subtask(model["right_2"], subtasks[0], parts, obstacles)]
+    plan = plan_scene(scenario, adapted, subtasks, parts, obstacles, cell[1])
+    assert not plan.passed
+    hit = plan.subtasks[0].verdict.violations[0]
+    for planned in plan.subtasks:
+        planned.verified = True  # bypass the gate for this test only
+    joint_plan, boundaries = execution_plan(plan)
+    executor = Executor(scenario, joint_plan)
+    executor.run(settle=0.3)
+    grippers = {station.plant.get_body(i).name() for i in station.plant.GetBodyIndices(station.arms["right"].gripper)}
+    found = unexpected(executor.contacts, plan, boundaries, grippers, ["toolbox"])
+    assert found and any("toolbox" in (a, b) for _, a, b in found)
+    first = min(t for t, a, b in found) - boundaries[0][2]
+    assert abs(first - hit["time_s"]) < 0.5  # where verification said it would hit

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -36,6 +36,9 @@ LOG_RATE_HZ = 125.0
 # The human can fasten a part only when it lies this close to its goal on the base.
 FASTEN_POSITION_TOLERANCE = 0.005  # m
 FASTEN_ANGLE_TOLERANCE = np.radians(3.0)
+
+
+CONTACT_CHECK_PERIOD = 0.01  # s between the executor's looks at the contacts
 
 
 @dataclass(frozen=True)
@@ -184,12 +187,42 @@ class Executor:
             q0 = REST_CONFIGURATION[arm] if trajectory is None else trajectory.value(trajectory.start_time()).ravel()
             station.plant.SetPositions(plant_context, station.arms[arm].arm, q0)
         self.simulator = Simulator(self.diagram, self.context)
+        self.contacts: list = []  # (time, body, body): what touched an arm, a gripper or an obstacle
+        self._watched = self._watched_bodies()
+        self._next_contact_check = 0.0
+        self.simulator.set_monitor(self._record_contacts)
         self.simulator.Initialize()
         self.fastened: list[str] = []
 
     @property
     def time(self) -> float:
         return self.context.get_time()
+
+    def _watched_bodies(self) -> dict:
+        """Body index -> name of every arm, gripper and obstacle body."""
+        plant, watched = self.station.plant, {}
+        instances = [h.arm for h in self.station.arms.values()] + [h.gripper for h in self.station.arms.values()]
+        for instance in instances:
+            for index in plant.GetBodyIndices(instance):
+                watched[index] = plant.get_body(index).name()
+        for name, body in self.station.obstacle_bodies.items():
+            watched[body.index()] = name
+        return watched
+
+    def _record_contacts(self, root_context):
+        """Simulator monitor: every 10 ms, the contacts that involve a watched body."""
+        t = root_context.get_time()
+        if t >= self._next_contact_check:
+            self._next_contact_check = t + CONTACT_CHECK_PERIOD
+            station_context = self.station.diagram.GetMyContextFromRoot(root_context)
+            results = self.station.diagram.GetOutputPort("contact_results").Eval(station_context)
+            plant = self.station.plant
+            for i in range(results.num_point_pair_contacts()):
+                info = results.point_pair_contact_info(i)
+                a, b = info.bodyA_index(), info.bodyB_index()
+                if a in self._watched or b in self._watched:
+                    self.contacts.append((t, plant.get_body(a).name(), plant.get_body(b).name()))
+        return EventStatus.Succeeded()
 
     def advance_to(self, t: float) -> None:
         self.simulator.AdvanceTo(t)
