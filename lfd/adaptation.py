@@ -9,7 +9,9 @@ The steps follow ../shared/SPEC.md "Modification of Gaussian means, reconstructe
 3. Their means are carried from the original to the current object (findRot): with
    ``dyaw`` the smallest turn the part's symmetry allows, ``xy' = obj'.xy + Rz(dyaw)
    (xy - obj.xy)``, ``q' = q_rot(dyaw) q``; z follows the object's height change (ours;
-   the paper keeps z, which is the same for an object on the table).
+   the paper keeps z, which is the same for an object on the table). The place mean is
+   then moved in x, y and yaw so that the part, held as the pick mean grasps it, lands
+   at the demonstrated placement (ours; see ``_release_for_placement``).
 4. Close Gaussians (findCloseGaus): means within ``close_threshold`` (per x, y, z) of the
    pick or place mean; grouped before/after pick and before/after place by time.
 5. They move with their pick or place Gaussian by the same shift, orientation turned by
@@ -152,6 +154,38 @@ def _carry(mean: np.ndarray, original, current, turn: float) -> np.ndarray:
     return out
 
 
+def _release_for_placement(grasp: np.ndarray, release: np.ndarray, pick_now, place_now, placement) -> tuple:
+    """The place mean moved so that the part, held as it is grasped now, lands where the
+    demos placed it relative to the place object (ours).
+
+    The pick and place Gaussians are means over different demos (those selected for
+    sub-paths a and b, and for b and c), so the carried release alone can turn the part
+    by a teacher's spread (2 degrees measured). Here the grasp of now (the TCP in the part's
+    frame) is composed with the demonstrated placement for x, y and the turn about z; the
+    height stays the carried release's (the demos let go a little above the support).
+
+    Returns the new mean (8,) and the extra turn about z (rad).
+    """
+    tcp_yaw_grasp = float(tcp_yaw(grasp[None, 1:])[0])
+    offset_yaw = tcp_yaw_grasp - float(pick_now.yaw)  # how the cup sits on the part
+    c, s = math.cos(pick_now.yaw), math.sin(pick_now.yaw)
+    d = grasp[1:3] - np.asarray(pick_now.position[:2])
+    in_part = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])  # the cup in the part's frame
+    x, y, _, yaw = placement
+    cp, sp = math.cos(place_now.yaw), math.sin(place_now.yaw)
+    part_xy = np.asarray(place_now.position[:2]) + [cp * x - sp * y, sp * x + cp * y]
+    part_yaw = float(place_now.yaw) + yaw
+    # The demonstrated yaw is known up to the part's symmetry: take the branch nearest the
+    # carried release, so that the wrist turns the least.
+    carried_part_yaw = float(tcp_yaw(release[None, 1:])[0]) - offset_yaw
+    part_yaw = carried_part_yaw + symmetric_yaw_difference(part_yaw, carried_part_yaw, pick_now.size)
+    cy, sy = math.cos(part_yaw), math.sin(part_yaw)
+    extra = part_yaw - carried_part_yaw
+    out = rotate_about_z(release, extra)
+    out[1:3] = part_xy + [cy * in_part[0] - sy * in_part[1], sy * in_part[0] + cy * in_part[1]]
+    return out, extra
+
+
 def _turn(original, current, parameters: AdaptationParameters, what: str) -> float:
     turn = symmetric_yaw_difference(current.yaw, original.yaw, original.size)
     if abs(math.degrees(turn)) > parameters.max_turn_deg:
@@ -233,6 +267,9 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
     k_pick, k_place = int(model.holds[0][2]), int(model.holds[1][2])
     new = {k_pick: _carry(means[k_pick], model.pick_object, pick_now, turn_pick),
            k_place: _carry(means[k_place], model.place_object, place_now, turn_place)}
+    if model.placement:
+        new[k_place], extra = _release_for_placement(new[k_pick], new[k_place], pick_now, place_now, model.placement)
+        turn_place += extra
     shift = {k_pick: new[k_pick][1:4] - means[k_pick, 1:4], k_place: new[k_place][1:4] - means[k_place, 1:4]}
     turn = {k_pick: turn_pick, k_place: turn_place}
     moved = {"pick": [k_pick], "place": [k_place], "close_before_pick": [], "close_after_pick": [],

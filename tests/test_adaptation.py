@@ -78,12 +78,26 @@ def test_randomised_scenes(seed, model, default_scenario, shoulders):
         # The grasp is where the demos' grasp relative to the original object lands on the
         # current one (computed here as a rigid carry, independently of the algorithm).
         k_pick, k_place = m.holds[0][2], m.holds[1][2]
-        for k, original, current, target in ((k_pick, m.pick_object, parts[subtask.pick], adapted.grasp),
-                                             (k_place, m.place_object, parts[subtask.place], adapted.release)):
-            expected = carried(pose(m.gmm.means[k, 1:]), original, current)
-            got = pose(target)
-            assert np.linalg.norm(got.translation() - expected.translation()) < 1e-9
-            assert (got.rotation().inverse() @ expected.rotation()).ToAngleAxis().angle() < 1e-9
+        expected = carried(pose(m.gmm.means[k_pick, 1:]), m.pick_object, parts[subtask.pick])
+        got = pose(adapted.grasp)
+        assert np.linalg.norm(got.translation() - expected.translation()) < 1e-9
+        assert (got.rotation().inverse() @ expected.rotation()).ToAngleAxis().angle() < 1e-9
+        # The release puts the part, held as it is grasped now, where the demos placed it
+        # relative to the place object (height: the carried release's).
+        pick, place = parts[subtask.pick], parts[subtask.place]
+        X_PT = RigidTransform(RollPitchYaw(0, 0, pick.yaw), pick.position).inverse() @ got
+        x, y, z, yaw = m.placement
+        X_WPlace = RigidTransform(RollPitchYaw(0, 0, place.yaw), place.position)
+        release = pose(adapted.release)
+        period = math.pi / 2 if math.isclose(pick.size[0], pick.size[1]) else math.pi  # the part's symmetry
+        candidates = [X_WPlace @ RigidTransform(RollPitchYaw(0, 0, yaw + k * period), [x, y, z]) @ X_PT
+                      for k in range(-4, 5)]
+        best = min(candidates, key=lambda X: (X.rotation().inverse() @ release.rotation()).ToAngleAxis().angle())
+        assert np.linalg.norm(best.translation()[:2] - release.translation()[:2]) < 1e-9
+        turn = RollPitchYaw(best.rotation()).yaw_angle() - RollPitchYaw(release.rotation()).yaw_angle()
+        assert abs(math.remainder(turn, 2 * math.pi)) < 1e-9  # the turn about z; tilt: the demos' release
+        carried_release = carried(pose(m.gmm.means[k_place, 1:]), m.place_object, place)
+        assert abs(release.translation()[2] - carried_release.translation()[2]) < 1e-12
         check_shape(adapted, table_z)
         first = np.argmin(m.gmm.means[:, 0])
         assert np.array_equal(adapted.means[first], m.gmm.means[first])  # the first Gaussian stays
@@ -100,7 +114,9 @@ def test_the_papers_fig4_case(model, default_scenario, shoulders):
     shift = adapted.means - m.gmm.means
     k_pick, k_place = m.holds[0][2], m.holds[1][2]
     assert np.allclose(shift[k_pick], [0, 0.02, 0, 0, 0, 0, 0, 0], atol=1e-12)
-    assert np.allclose(shift[k_place], 0, atol=1e-12)
+    # The place object did not move: the place Gaussian moves only to reconcile the
+    # grasp with the demonstrated placement (their demos differ), under a millimetre.
+    assert np.linalg.norm(shift[k_place, 1:4]) < 0.001 and shift[k_place, 0] == 0
     for k in adapted.moved["close_before_pick"] + adapted.moved["close_after_pick"]:
         assert np.allclose(shift[k], shift[k_pick], atol=1e-12)
     first, last = np.argmin(m.gmm.means[:, 0]), np.argmax(m.gmm.means[:, 0])

@@ -156,6 +156,7 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert run.returncode == 0, run.stderr + run.stdout
     report = json.loads((verified / "verification.json").read_text())
     assert report["passed"] is True and all(s["min_clearance_m"] > 0 for s in report["subtasks"])
+    assert all(min(s["min_clearance_by_sub_path_m"].values()) == s["min_clearance_m"] for s in report["subtasks"])
     page = (verified / "preview.html").read_text()
     assert "meshcat" in page.lower() and len(page) > 1_000_000  # the animation of the whole plan
     run = subprocess.run(lfd + ["execute", "--out", str(verified)], capture_output=True, text=True, timeout=900)
@@ -164,7 +165,7 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert set(placement) == {"top_part", "black_part", "left_side_part", "right_side_part"}
     # Placed where the demos placed them (relative to the base part); the catalogue's goal
     # is farther: the demos themselves missed it by millimetres (see README).
-    assert all(p["demonstrated_mm"] < 3 and p["demonstrated_deg"] < 3 for p in placement.values())
+    assert all(p["demonstrated_mm"] < 3 and p["demonstrated_deg"] < 2 for p in placement.values())
     assert all(p["position_mm"] < 8 for p in placement.values())
     assert "Executed in the simulator" in (verified / "report.html").read_text()
 

@@ -32,7 +32,7 @@ def write_json(plan_dict: dict, path: str | Path) -> Path:
 
 def _subtask_figure(planned, kinematics):
     verdict, trajectory = planned.verdict, planned.trajectory
-    fig, axes = new_figure(3, 1, size=(11, 8.5), sharex=True)
+    fig, axes = new_figure(4, 1, size=(11, 10.5), sharex=True)
     t, world, own = np.array(verdict.clearance_curve).T
     axes[0].plot(t, 1000 * np.minimum(world, 0.3), color="k", lw=1, label="to table, parts, obstacles, other arm")
     axes[0].plot(t, 1000 * np.minimum(own, 0.3), color="tab:blue", lw=0.8, label="within the arm")
@@ -54,7 +54,10 @@ def _subtask_figure(planned, kinematics):
     axes[2].axhline(1, color="tab:red", lw=0.8)
     axes[2].axhline(-1, color="tab:red", lw=0.8)
     axes[2].set_ylabel("velocity / limit")
-    axes[2].set_xlabel("time (s)")
+    te, error = np.array(verdict.path_error_curve).T
+    axes[3].plot(te, 1000 * error, color="k", lw=1)
+    axes[3].set_ylabel("TCP off the path (mm)")
+    axes[3].set_xlabel("time (s)")
     for ax in axes:
         for mark in (trajectory.grasp_time, trajectory.release_time):
             ax.axvline(mark, color="0.5", lw=0.6, ls="--")

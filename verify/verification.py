@@ -55,6 +55,8 @@ class SubtaskVerdict:
     max_velocity_ratio: float = 0.0
     max_acceleration_ratio: float = 0.0
     samples: int = 0
+    min_clearance_by_sub_path_m: dict = field(default_factory=dict)  # a, b, c
+    path_error_curve: list = field(default_factory=list)  # (t, m)
     clearance_curve: list = field(default_factory=list)  # (t, clearance to the rest of the cell, within the arm)
 
     def to_dict(self) -> dict:
@@ -64,7 +66,8 @@ class SubtaskVerdict:
                 "violations": self.violations, "max_path_error_m": self.max_path_error_m,
                 "min_singular_value": self.min_singular_value,
                 "max_velocity_ratio": self.max_velocity_ratio,
-                "max_acceleration_ratio": self.max_acceleration_ratio, "samples": self.samples}
+                "max_acceleration_ratio": self.max_acceleration_ratio, "samples": self.samples,
+                "min_clearance_by_sub_path_m": self.min_clearance_by_sub_path_m}
 
 
 def _joint_checks(trajectory: ArmTrajectory, kinematics, verdict: SubtaskVerdict, dt: float = 0.005):
@@ -102,6 +105,7 @@ def _path_and_singularity(times, q, path, kinematics, verdict, parameters):
                                               np.zeros(3), plant.world_frame(), plant.world_frame())
         singular.append(float(np.linalg.svd(J, compute_uv=False)[-1]))
     verdict.max_path_error_m = max(errors)
+    verdict.path_error_curve = [(float(t), e) for t, e in zip(times[::4], errors)]
     verdict.min_singular_value = min(singular)
     if verdict.max_path_error_m > parameters.max_path_error:
         k = int(np.argmax(errors)) * 4
@@ -247,6 +251,10 @@ def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinema
     attached = None
     curve.sort()
     verdict.clearance_curve = curve
+    for name, (lo, hi) in (("a", (0.0, trajectory.grasp_time)), ("b", (trajectory.grasp_time, trajectory.release_time)),
+                           ("c", (trajectory.release_time, trajectory.end_time + 1e-9))):
+        inside = [min(c[1:]) for c in curve if lo <= c[0] < hi]
+        verdict.min_clearance_by_sub_path_m[name] = float(min(inside)) if inside else None
     best = min(range(len(curve)), key=lambda k: min(curve[k][1:]))
     verdict.min_clearance_m = float(min(curve[best][1:]))
     closest_t = curve[best][0]
