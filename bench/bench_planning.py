@@ -20,10 +20,11 @@ import numpy as np
 
 from lfd.adaptation import adapt_subtask
 from lfd.database import RobotDatabase
+from lfd.labeling import tcp_pose
 from lfd.learning import learn_paths
 from lfd.task import learn_task
 from verify.plan import plan_scene
-from verify.trajectory import plan_arm_trajectory, pose_of
+from verify.trajectory import plan_arm_trajectory
 from workcell import ARMS, ArmKinematics, build_station, load_scenario
 from workcell.arm_poses import REST
 from workcell.objects import scene_objects
@@ -52,7 +53,7 @@ def main() -> None:
         X_base = kin.base.CalcPoseInWorld(kin.context)
         kin.plant.SetPositions(kin.context, REST[s.arm])
         X_tcp_tool0 = kin.tcp.CalcPoseInWorld(kin.context).inverse() @ kin.tool0.CalcPoseInWorld(kin.context)
-        poses = [(X_base.inverse() @ pose_of(a.path[step, 1:]) @ X_tcp_tool0).GetAsMatrix4()
+        poses = [(X_base.inverse() @ tcp_pose(a.path[step, 1:]) @ X_tcp_tool0).GetAsMatrix4()
                  for step in trajectory.waypoint_steps]
         start = time.perf_counter()
         seed = np.asarray(REST[s.arm], dtype=float)

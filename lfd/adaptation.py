@@ -42,7 +42,7 @@ import numpy as np
 
 from lfd.clearance import UprightBox, box_distances, carried_boxes, tcp_yaw
 from lfd.learning import SubtaskModel
-from workcell.objects import symmetric_yaw_difference
+from workcell.objects import symmetric_yaw_difference, upright_pose
 
 __all__ = ["AdaptationParameters", "AdaptedSubtask", "AdaptationError", "adapt_subtask",
            "path_clearance", "quaternion_about_z", "rotate_about_z"]
@@ -320,7 +320,7 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
         carrying = model.ee_on <= modified[k, 0] <= model.ee_off
         for obstacle in obstacles:
             grow = parameters.safety_distance + (0.5 * float(np.hypot(*held_size[:2])) if carrying else 0.0)
-            local = _in_box_frame(obstacle, modified[k, 1:4])
+            local = upright_pose(obstacle).inverse() @ modified[k, 1:4]
             half = np.asarray(obstacle.size) / 2
             top = obstacle.position[2] + half[2]
             reach_below = held_size[2] if carrying else 0.0
@@ -382,12 +382,6 @@ def _regress(gmm, means, steps, holds) -> np.ndarray:
     out = gmm.regress(steps, means=means, holds=holds)
     out[:, 3:] /= np.linalg.norm(out[:, 3:], axis=1, keepdims=True)
     return np.c_[steps, out]
-
-
-def _in_box_frame(obstacle, point: np.ndarray) -> np.ndarray:
-    c, s = math.cos(obstacle.yaw), math.sin(obstacle.yaw)
-    d = np.asarray(point) - np.asarray(obstacle.position)
-    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
 
 
 @dataclass(frozen=True)

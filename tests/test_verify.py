@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from lfd.adaptation import adapt_subtask
-from verify.collision import CellChecker, _pose
-from verify.trajectory import TrajectoryParameters, plan_arm_trajectory, pose_of
+from lfd.labeling import tcp_pose
+from verify.collision import CellChecker
+from verify.trajectory import TrajectoryParameters, plan_arm_trajectory
 from verify.verification import (
     ACCELERATION_LIMITS,
     VerificationParameters,
@@ -15,7 +16,7 @@ from verify.verification import (
 )
 from workcell import ARMS, ArmKinematics, build_station
 from workcell.arm_poses import REST
-from workcell.objects import SceneObject, scene_objects
+from workcell.objects import SceneObject, scene_objects, upright_pose
 
 pytestmark = pytest.mark.slow
 
@@ -46,7 +47,7 @@ def black(model, cell):
 def verify(default_scenario, cell, subtask, adapted, trajectory, obstacles, parameters=None):
     parts, kinematics = cell
     checker = CellChecker.build(default_scenario, parts, obstacles)
-    poses = {name: _pose(obj) for name, obj in parts.items()}
+    poses = {name: upright_pose(obj) for name, obj in parts.items()}
     kin = kinematics[subtask.arm]
     X_grasp = kin.tcp_pose(trajectory.trajectory.value(trajectory.grasp_time).ravel())
     verdict, _ = verify_subtask(subtask.key, trajectory, adapted.path, kin, checker, {"left": REST["left"]},
@@ -62,7 +63,7 @@ def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
     kin = kinematics["right"]
     for step, q in zip(trajectory.waypoint_steps, trajectory.waypoint_q):
         X = kin.tcp_pose(q)
-        target = pose_of(adapted.path[step, 1:])
+        target = tcp_pose(adapted.path[step, 1:])
         assert np.max(np.abs(X.translation() - target.translation())) <= parameters.position_tolerance + 1e-6
         angle = (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
         assert angle <= parameters.angle_tolerance + 1e-6

@@ -27,13 +27,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import Box
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform
 from pydrake.multibody.tree import SpatialInertia, UnitInertia
 from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 
 import models
 from models import resolve
 from workcell.assembly import ARMS
+from workcell.objects import upright_pose
 
 __all__ = ["CellChecker", "Contact", "JOINT_REACH"]
 
@@ -105,7 +106,7 @@ class CellChecker:
             instance = plant.AddModelInstance(f"obstacle_{k}")
             body = plant.AddRigidBody(f"obstacle_{k}", instance, SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidBox(*obj.size)))
             plant.RegisterCollisionGeometry(body, RigidTransform(), Box(*obj.size), f"obstacle_{k}_box", _proximity())
-            plant.WeldFrames(plant.world_frame(), body.body_frame(), _pose(obj))
+            plant.WeldFrames(plant.world_frame(), body.body_frame(), upright_pose(obj))
         plant.Finalize()
         diagram = builder.Build()
         robots = [instance for pair in arm_instances.values() for instance in pair]
@@ -125,7 +126,7 @@ class CellChecker:
                           part_bodies=part_bodies, gripper_bodies=gripper_bodies, influence=influence,
                           extent=extent)
         for name, obj in parts.items():
-            out.part_poses[name] = _pose(obj)
+            out.part_poses[name] = upright_pose(obj)
         return out
 
     def configuration(self, q_arms: dict, part_poses: dict | None = None) -> np.ndarray:
@@ -234,10 +235,6 @@ def _proximity():
     from pydrake.geometry import ProximityProperties
 
     return ProximityProperties()
-
-
-def _pose(obj) -> RigidTransform:
-    return RigidTransform(RollPitchYaw(0.0, 0.0, float(obj.yaw)), np.asarray(obj.position, dtype=float))
 
 
 def park() -> RigidTransform:

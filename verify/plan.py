@@ -16,11 +16,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.math import RigidTransform
 
-from verify.collision import CellChecker, _pose
+from verify.collision import CellChecker
 from verify.trajectory import PlanningError, TrajectoryParameters, plan_arm_trajectory
 from verify.verification import VerificationParameters, verify_subtask
 from workcell.arm_poses import REST
 from workcell.assembly import ARMS
+from workcell.objects import upright_pose
 
 __all__ = ["ScenePlan", "PlannedSubtask", "plan_scene", "execution_plan", "placement_against_demos",
            "NotVerifiedError"]
@@ -88,7 +89,7 @@ def plan_scene(scenario, adapted: list, subtasks: list, parts: dict, obstacles: 
     start = time.perf_counter()
     cell = CellChecker.build(scenario, parts, obstacles)
     seconds = {"build_checker": time.perf_counter() - start}
-    poses = {name: _pose(obj) for name, obj in parts.items()}
+    poses = {name: upright_pose(obj) for name, obj in parts.items()}
     planned = []
     for subtask, path in zip(subtasks, adapted):
         arm = subtask.arm

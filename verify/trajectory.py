@@ -21,16 +21,16 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.optimization import CalcGridPointsOptions, Toppra
 from pydrake.solvers import Solve
 from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomial
 
+from lfd.labeling import tcp_pose
 from lfd.selection import rdp_importance
 
-__all__ = ["TrajectoryParameters", "ArmTrajectory", "PlanningError", "plan_arm_trajectory", "pose_of"]
+__all__ = ["TrajectoryParameters", "ArmTrajectory", "PlanningError", "plan_arm_trajectory"]
 
 
 class PlanningError(ValueError):
@@ -90,12 +90,6 @@ class ArmTrajectory:
     @property
     def end_time(self) -> float:
         return float(self.trajectory.end_time())
-
-
-def pose_of(row: np.ndarray) -> RigidTransform:
-    """(x, y, z, qx, qy, qz, qw) as a RigidTransform."""
-    qx, qy, qz, qw = row[3:7]
-    return RigidTransform(RotationMatrix(Quaternion(w=qw, x=qx, y=qy, z=qz)), row[:3])
 
 
 def _waypoints(path: np.ndarray, ee_on: int, ee_off: int, parameters: TrajectoryParameters) -> np.ndarray:
@@ -184,7 +178,7 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     seed = np.asarray(q_start, dtype=float)
     qs = []
     for step in steps:
-        X = pose_of(path[step, 1:])
+        X = tcp_pose(path[step, 1:])
         q = _solve(kinematics, X, seed, parameters)
         if q is None:
             raise PlanningError(f"{kinematics.arm_name} arm: no joint solution for path step {step} "

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
-__all__ = ["SceneObject", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference"]
+__all__ = ["SceneObject", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference",
+           "upright_pose"]
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,12 @@ class SceneObject:
 
     @property
     def pose(self) -> RigidTransform:
-        return RigidTransform(RollPitchYaw(0, 0, self.yaw), np.asarray(self.position))
+        return upright_pose(self)
+
+
+def upright_pose(obj) -> RigidTransform:
+    """The pose of anything with ``position`` (3,) and ``yaw`` (a SceneObject, a detection)."""
+    return RigidTransform(RollPitchYaw(0.0, 0.0, float(obj.yaw)), np.asarray(obj.position, dtype=float))
 
 
 def _wrap(angle: float, period: float) -> float:
