@@ -42,7 +42,7 @@ import numpy as np
 
 from lfd.clearance import UprightBox, box_distances, carried_boxes, tcp_yaw
 from lfd.learning import SubtaskModel
-from workcell.objects import symmetric_yaw_difference, upright_pose
+from workcell.objects import SceneObject, symmetric_yaw_difference, upright_pose
 
 __all__ = ["AdaptationParameters", "AdaptedSubtask", "AdaptationError", "adapt_subtask",
            "path_clearance", "quaternion_about_z", "rotate_about_z"]
@@ -308,9 +308,12 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
     modified = np.array([new[k] for k in range(len(means))])
 
     held_size = np.asarray(pick_now.size, dtype=float)
-    held_target = _released_part(model, pick_now, place_now, turn_place)
-    _check_targets(subtask, pick_now, held_target, obstacles, parameters)
     held_yaw_offset = float(tcp_yaw(modified[k_pick][None, 1:])[0] - pick_now.yaw)
+    # Where the part will stand: below the cup at the adapted release, turned as it is held.
+    release = modified[k_place]
+    released = SceneObject(subtask.pick, (release[1], release[2], release[3] - held_size[2] / 2),
+                           float(tcp_yaw(release[None, 1:])[0]) - held_yaw_offset, tuple(held_size))
+    _check_targets(subtask, pick_now, released, obstacles, parameters)
 
     # Steps 7-8: Gaussians in obstacles are lifted.
     lifted: dict = {}
@@ -382,23 +385,3 @@ def _regress(gmm, means, steps, holds) -> np.ndarray:
     out = gmm.regress(steps, means=means, holds=holds)
     out[:, 3:] /= np.linalg.norm(out[:, 3:], axis=1, keepdims=True)
     return np.c_[steps, out]
-
-
-@dataclass(frozen=True)
-class _Box:
-    position: tuple
-    yaw: float
-    size: tuple
-
-
-def _released_part(model: SubtaskModel, pick_now, place_now, turn_place: float) -> _Box:
-    """Where the part will stand after the release: the demos' placement carried to the
-    current place object (the centre of the place Gaussian minus the part's half height
-    below the cup)."""
-    k_place = int(model.holds[1][2])
-    release = _carry(model.gmm.means[k_place], model.place_object, place_now, turn_place)
-    k_pick = int(model.holds[0][2])
-    yaw_offset = float(tcp_yaw(model.gmm.means[k_pick][None, 1:])[0] - model.pick_object.yaw)
-    yaw = float(tcp_yaw(release[None, 1:])[0]) - yaw_offset
-    size = tuple(pick_now.size)
-    return _Box(position=(release[1], release[2], release[3] - size[2] / 2), yaw=yaw, size=size)
