@@ -21,7 +21,7 @@ from lfd.demo import Demo
 from lfd.segmentation import Segmentation, Subtask
 from workcell.objects import SceneObject
 
-__all__ = ["SubtaskLabels", "LabelingError", "label_objects", "object_ids", "tcp_pose"]
+__all__ = ["SubtaskLabels", "LabelingError", "label_objects", "object_ids", "rest_height", "tcp_pose"]
 
 GRASP_HEIGHT_TOLERANCE = 0.01  # m: the cup face against the top face (pressed in a little)
 GRASP_FOOTPRINT_MARGIN = 0.005  # m: the cup centre may sit this far beyond a top face's edge
@@ -71,6 +71,14 @@ class SubtaskLabels:
     @property
     def place_id(self) -> str:
         return f"{self.subtask.arm}_place_{self.subtask.index}"
+
+
+def rest_height(relation: str, place_size, part_size) -> float:
+    """Height of a placed part's centre above its place object's centre once it rests:
+    on the object's top (``"on"``), or on the table beside it (``"beside"``)."""
+    if relation == "on":
+        return (place_size[2] + part_size[2]) / 2
+    return (part_size[2] - place_size[2]) / 2
 
 
 def tcp_pose(row: np.ndarray) -> RigidTransform:

@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from lfd.gmm import GaussianMixtureModel, GMMError, choose_n_components, fit_gmm
+from lfd.labeling import rest_height
 from lfd.selection import distance_matrix, normalise_group, rdp_resample, select
 from lfd.task import Task
 from workcell.objects import SceneObject, mean_object, symmetric_yaw_difference
@@ -369,8 +370,7 @@ def _demonstrated_placement(labels: list, relation: str) -> tuple:
         place, part = label.place_object, label.placed
         c, s = np.cos(place.yaw), np.sin(place.yaw)
         d = np.asarray(part.position) - np.asarray(place.position)
-        # At rest: on the place object's top, or on the table beside it.
-        z = (place.size[2] + part.size[2]) / 2 if relation == "on" else (part.size[2] - place.size[2]) / 2
+        z = rest_height(relation, place.size, part.size)
         turn = symmetric_yaw_difference(part.yaw, place.yaw, part.size)
         rows.append([c * d[0] + s * d[1], -s * d[0] + c * d[1], z, turn])
     reference = rows[0][3]

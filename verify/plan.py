@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.math import RigidTransform
 
+from lfd.labeling import rest_height
 from verify.collision import CellChecker
 from verify.trajectory import PlanningError, TrajectoryParameters, plan_arm_trajectory
 from verify.verification import VerificationParameters, verify_subtask
@@ -119,14 +120,9 @@ def plan_scene(scenario, adapted: list, subtasks: list, parts: dict, obstacles: 
 
 def _settled(placed: RigidTransform, place_pose: RigidTransform, parts: dict, subtask) -> RigidTransform:
     """Where a released part comes to rest: let go a little above its support, it drops."""
-    size = parts[subtask.pick].size
     p = placed.translation().copy()
-    table_top = parts[subtask.place].position[2] - parts[subtask.place].size[2] / 2
-    if subtask.relation == "on":
-        support = place_pose.translation()[2] + parts[subtask.place].size[2] / 2
-    else:
-        support = table_top
-    p[2] = support + size[2] / 2
+    p[2] = place_pose.translation()[2] + rest_height(subtask.relation, parts[subtask.place].size,
+                                                     parts[subtask.pick].size)
     return RigidTransform(placed.rotation(), p)
 
 

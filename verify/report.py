@@ -69,14 +69,13 @@ def _subtask_figure(planned, kinematics):
 def append_execution(path: str | Path, execution: dict) -> Path:
     """Add the simulated result to a written report.html."""
     section = HtmlReport("")
-    section._parts = []
     section.heading("Executed in the simulator")
     section.table(["part", "against the demos mm", "deg", "against the catalogue goal mm", "deg", "fastened"],
                   [[p, f"{e['demonstrated_mm']:.2f}", f"{e['demonstrated_deg']:.2f}", f"{e['position_mm']:.2f}",
                     f"{e['angle_deg']:.2f}", e["fastened"]] for p, e in execution["placement"].items()])
     path = Path(path)
     page = path.read_text()
-    path.write_text(page.replace("</body>", "\n".join(section._parts) + "\n</body>", 1))
+    path.write_text(page.replace("</body>", section.body(title=False) + "\n</body>", 1))
     return path
 
 

@@ -64,10 +64,14 @@ class HtmlReport:
         self._parts.append(f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
                            f"{caption_html}</figure>")
 
+    def body(self, title: bool = True) -> str:
+        """The report's HTML body (without the title heading when ``title`` is false)."""
+        return "\n".join(self._parts if title else self._parts[1:])
+
     def write(self, path: str | Path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        body = "\n".join(self._parts)
+        body = self.body()
         path.write_text(f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{html.escape(self.title)}"
                         f"</title><style>{_STYLE}</style></head><body>\n{body}\n</body></html>\n")
         return path
