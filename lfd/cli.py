@@ -1,5 +1,7 @@
 """The ``lfd`` command line.
 
+    lfd run [--scenario FILE] [--db DB] [--out DIR] [--seed S] [--sequence ORDER] [--yes]
+    lfd evaluate --scenes N --seed S [--workers K] [--ray ADDRESS] --out DIR
     lfd scene show [--scenario FILE] --html OUT [--png OUT]
     lfd sim pick-place [--scenario FILE] [--part NAME] [--out DIR]
     lfd demo record [--scenario FILE] [--db DB] --count N --seed S [--workers K]
@@ -34,6 +36,65 @@ from pathlib import Path
 import numpy as np
 
 from workcell.scenario import DEFAULT_SCENARIO
+
+
+def _run(args) -> int:
+    from lfd.run import Collaborator, RunOptions, collaborative_run
+
+    options = RunOptions(scenario=args.scenario, demo_scenario=args.demo_scenario, db=args.db, out=args.out,
+                         seed=args.seed, sequence=args.sequence, yes=args.yes, demos=args.demos,
+                         workers=args.workers, frames=args.frames)
+    if args.demos < 1:
+        raise ValueError(f"--demos {args.demos}: the task needs at least one demo (the paper used nine)")
+    try:
+        return collaborative_run(options, Collaborator(assume_yes=args.yes))
+    except KeyboardInterrupt:
+        print("lfd: interrupted", file=sys.stderr)
+        return 130
+
+
+def _evaluate(args) -> int:
+    import shlex
+
+    from tqdm import tqdm
+
+    from lfd.evaluation import evaluate, scene_jobs, summarise, write_evaluation
+    from lfd.identification import originals_from_demos
+    from lfd.learning import model_to_record
+    from workcell import load_scenario
+
+    if args.scenes < 1:
+        raise ValueError(f"--scenes {args.scenes}: evaluate at least one scene")
+    if args.workers < 1:
+        raise ValueError(f"--workers {args.workers}: use at least one")
+    with _existing_database(args.db) as db:
+        model = _stored_or_new_model(db)
+        originals = [o.to_dict() for o in originals_from_demos(db.demo(d.id) for d in db.demos())]
+    base = load_scenario(args.scenario)
+    jobs = scene_jobs(base, model.task, args.scenes, args.seed)
+    where = f"on Ray at {args.ray}" if args.ray else f"{args.workers} worker(s)"
+    print(f"model {model.model_id}: {args.scenes} randomised scenes of {base.source}, seed {args.seed}, {where}",
+          file=sys.stderr)
+    counts = {"success": 0}
+    start = time.perf_counter()
+    with tqdm(total=len(jobs), desc="scenes", unit="scene", file=sys.stderr) as progress:
+        def finished(record):
+            counts["success"] += record["outcome"] == "success"
+            progress.update(1)
+            progress.set_postfix(success=f"{counts['success']}/{progress.n}")
+            if record["outcome"] != "success":
+                progress.write(f"scene {record['index']}: {record['outcome']}: {record['reason']}")
+
+        records = evaluate(model_to_record(model), originals, jobs, args.workers, args.ray, finished)
+    summary = summarise(records, time.perf_counter() - start, args.workers, args.ray)
+    command = (f"lfd evaluate --scenes {args.scenes} --seed {args.seed} --workers {args.workers}"
+               + (f" --ray {shlex.quote(args.ray)}" if args.ray else "") + f" --out {shlex.quote(str(args.out))}")
+    paths = write_evaluation(summary, records, Path(args.out), command)
+    print(f"success rate {100 * summary['success_rate']:.1f}% ({summary['outcomes']['success']}/{len(records)}); "
+          f"{summary['collisions_executed']} executed motions collided; "
+          + ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items() if v and k != "success"))
+    print(f"{summary['scenes_per_minute']:.1f} scenes per minute; wrote {', '.join(str(p) for p in paths)}")
+    return 0 if summary["collisions_executed"] == 0 else 1
 
 
 def _scene_show(args) -> int:
@@ -109,21 +170,11 @@ def _sim_pick_place(args) -> int:
     return 0
 
 
-def _record_one(job):
-    """Worker: record demo ``index`` of a session (runs in a separate process)."""
-    from lfd.recording import demo_seed, record_demo, teacher_for
-
-    scenario, seed, index = job
-    return record_demo(scenario, teacher_for(index), demo_seed(seed, index))
-
-
 def _demo_record(args) -> int:
-    from concurrent.futures import ProcessPoolExecutor
-    from multiprocessing import get_context
-
     from tqdm import tqdm
 
     from lfd.database import RobotDatabase
+    from lfd.recording import record_demos
     from workcell import load_scenario
 
     if args.count < 1:
@@ -131,25 +182,13 @@ def _demo_record(args) -> int:
     if args.workers < 1:
         raise ValueError(f"--workers {args.workers}: use at least one")
     scenario = load_scenario(args.scenario)
-    jobs = [(scenario, args.seed, i) for i in range(args.count)]
-    with RobotDatabase(args.db) as db:
-        progress = tqdm(total=args.count, desc="recording demos", unit="demo", file=sys.stderr)
-        if args.workers == 1:
-            results = map(_record_one, jobs)
-            pool = None
-        else:
-            pool = ProcessPoolExecutor(args.workers, mp_context=get_context("spawn"))
-            results = pool.map(_record_one, jobs)
-        try:
-            for demo in results:  # in order: demo i is stored as soon as it and all before are done
-                demo_id = db.add_demo(demo, source=scenario.source)
-                progress.update(1)
-                progress.write(f"demo {demo_id}: {demo.teacher}, {demo.duration:.1f} s, "
-                               f"{len(demo.samples)} samples")
-        finally:
-            progress.close()
-            if pool is not None:
-                pool.shutdown(cancel_futures=True)
+    with RobotDatabase(args.db) as db, tqdm(total=args.count, desc="recording demos", unit="demo",
+                                            file=sys.stderr) as progress:
+        def stored(demo_id, demo):
+            progress.update(1)
+            progress.write(f"demo {demo_id}: {demo.teacher}, {demo.duration:.1f} s, {len(demo.samples)} samples")
+
+        record_demos(db, scenario, args.seed, range(args.count), args.workers, stored)
     return 0
 
 
@@ -363,16 +402,11 @@ def _model_show(args) -> int:
 
 def _perceived_scene(scenario, demos, frames: int):
     """(identified parts by name, obstacles) of the scenario's scene through the head camera."""
-    from lfd.identification import identify, originals_from_demos
-    from workcell import build_station
-    from workcell.camera import capture
-    from workcell.perception import perceive
+    from lfd.identification import originals_from_demos
+    from lfd.online import perceive_scene
 
-    station = build_station(scenario)
-    frame = capture(station, station.create_context(), frames=frames)
-    result = perceive(frame.depth, frame.camera, frame.robot_mask)
-    found = identify(result.objects, originals_from_demos(demos), frame=frame, table_z=result.table_height)
-    return found.parts, found.obstacles
+    scene = perceive_scene(scenario, originals_from_demos(demos), frames)
+    return scene.parts, scene.obstacles
 
 
 def _adapt(args) -> int:
@@ -413,73 +447,67 @@ def _adapt(args) -> int:
     return 0
 
 
-def _model_and_scene(args):
-    """(model, scenario, parts, obstacles, order) for adapt and plan."""
+def _stored_or_new_model(db):
+    """The newest stored model, or (when there is none) one learned now with the defaults."""
     from lfd.learning import LearningError, learn_paths, load_model, store_model
+
+    try:
+        return load_model(db)
+    except LearningError as err:
+        print(f"{err}: learning one with the defaults now", file=sys.stderr)
+        task, _ = _learned_task(db)
+        model = learn_paths(task)
+        model.model_id = store_model(db, model)
+        return model
+
+
+def _chosen_order(model, sequence: str | None) -> list:
     from lfd.sequences import check_order, parse_order
+
+    return model.task.order if sequence is None else check_order(model.task, parse_order(model.task, sequence))
+
+
+def _model_and_scene(args):
+    """(model, scenario, parts, obstacles, order) for adapt."""
     from workcell import load_scenario
 
     scenario = load_scenario(args.scenario)
     with _existing_database(args.db) as db:
         demos = [db.demo(d.id) for d in db.demos()]
-        try:
-            model = load_model(db)
-        except LearningError as err:
-            print(f"{err}: learning one with the defaults now", file=sys.stderr)
-            task, _ = _learned_task(db)
-            model = learn_paths(task)
-            model.model_id = store_model(db, model)
-    order = model.task.order if args.sequence is None else check_order(model.task, parse_order(model.task, args.sequence))
+        model = _stored_or_new_model(db)
+    order = _chosen_order(model, args.sequence)
     parts, obstacles = _perceived_scene(scenario, demos, args.frames)
     return model, scenario, parts, obstacles, order
 
 
 def _plan(args) -> int:
-    from lfd.adaptation import adapt_subtask
-    from verify.plan import plan_scene
-    from verify.report import save_plan, write_html_report, write_json, write_preview
-    from workcell import ARMS, ArmKinematics
+    from lfd.identification import originals_from_demos
+    from lfd.online import arm_kinematics, perceive_scene, plan_order, verdict_lines
+    from verify.report import write_plan_reports
+    from workcell import load_scenario
 
-    start = time.perf_counter()
-    model, scenario, parts, obstacles, order = _model_and_scene(args)
-    perceived = time.perf_counter() - start
-    kinematics = {arm: ArmKinematics(scenario.models, arm) for arm in ARMS}
-    start = time.perf_counter()
-    subtasks = [model.task.subtask(key) for key in order]
-    adapted = [adapt_subtask(model[s.key], s, parts, obstacles, shoulder=kinematics[s.arm].shoulder_position())
-               for s in subtasks]
-    adapt_seconds = time.perf_counter() - start
-    print(f"{len(parts)} parts, {len(obstacles)} obstacles; adapted {', '.join(order)}; planning and verifying ...",
-          file=sys.stderr)
-    plan = plan_scene(scenario, adapted, subtasks, parts, obstacles, kinematics,
-                      placements={key: model[key].placement for key in order})
-    out = Path(args.out)
-    result = plan.to_dict()
-    result["scenario"] = scenario.source
-    result["seconds"].update(perception=perceived, adaptation=adapt_seconds)
-    write_json(result, out / "verification.json")
-    save_plan(plan, scenario.source, out / "plan.npz")
-    write_html_report(plan, kinematics, out / "report.html")
-    for s in result["subtasks"]:
-        status = "passed" if s["passed"] else "FAILED"
-        clearance = "-" if s.get("min_clearance_m") is None else f"{1000 * s['min_clearance_m']:.1f} mm"
-        print(f"{s['key']:<8} {status:<7} min clearance {clearance}")
-        for violation in s["violations"][:3]:
-            where = f" at {violation['time_s']:.2f} s" if "time_s" in violation else ""
-            between = f" ({' / '.join(violation['between'])})" if "between" in violation else ""
-            print(f"         {violation['kind']}{where}{between}{': ' + violation['message'] if 'message' in violation else ''}")
-    if plan.passed:
-        print(f"wrote {write_preview(scenario, plan, out / 'preview.html')}")
-    print(f"{'PASSED' if plan.passed else 'FAILED'}: wrote {out / 'verification.json'}, {out / 'report.html'}"
-          + ("; run 'lfd execute --out " + str(out) + "'" if plan.passed else "; nothing may be executed"))
+    scenario = load_scenario(args.scenario)
+    with _existing_database(args.db) as db:
+        model = _stored_or_new_model(db)
+        demos = [db.demo(d.id) for d in db.demos()]
+    order = _chosen_order(model, args.sequence)
+    scene = perceive_scene(scenario, originals_from_demos(demos), args.frames)
+    kinematics = arm_kinematics(scenario)
+    print(f"{len(scene.parts)} parts, {len(scene.obstacles)} obstacles; planning and verifying "
+          f"{', '.join(order)} ...", file=sys.stderr)
+    plan, _ = plan_order(model, scenario, scene, order, kinematics)
+    paths = write_plan_reports(plan, scenario, kinematics, Path(args.out))
+    print("\n".join(verdict_lines(plan)))
+    print(f"{'PASSED' if plan.passed else 'FAILED'}: wrote {', '.join(str(p) for p in paths)}"
+          + ("; run 'lfd execute --out " + str(args.out) + "'" if plan.passed else "; nothing may be executed"))
     return 0 if plan.passed else 1
 
 
 def _execute(args) -> int:
-    from verify.plan import NotVerifiedError, execution_plan, placement_against_demos
+    from lfd.online import execute_plan, execution_line
+    from verify.plan import NotVerifiedError
     from verify.report import append_execution, load_plan, write_json
     from workcell import load_scenario
-    from workcell.execution import Executor, FasteningError
 
     out = Path(args.out)
     report_path = out / "verification.json"
@@ -489,32 +517,11 @@ def _execute(args) -> int:
     plan, source = load_plan(out / "plan.npz")
     if not report.get("passed") or not plan.passed:
         raise NotVerifiedError(f"{report_path}: verification did not pass; the plan may not be executed")
-    scenario = load_scenario(source)
-    joint_plan, boundaries = execution_plan(plan)
-    executor = Executor(scenario, joint_plan)
-    placement = {}
-    station = executor.station
-    for (key, pick, t0, t1), planned in zip(boundaries, plan.subtasks):
-        executor.advance_to(t1 + 0.3)
-        demonstrated = placement_against_demos(station.part_pose(executor.context, planned.place),
-                                               station.part_pose(executor.context, pick), planned.placement,
-                                               station.assembly.parts[pick].size)
-        try:
-            error = executor.fasten(pick)
-            fastened = True
-        except FasteningError as err:
-            error = executor.placement_error(pick)
-            fastened = False
-            print(f"{key}: {err}", file=sys.stderr)
-        placement[pick] = {"demonstrated_mm": demonstrated[0], "demonstrated_deg": demonstrated[1],
-                           "position_mm": 1000 * error.position_m, "angle_deg": error.angle_deg,
-                           "fastened": fastened}
-        print(f"{key}: {pick} placed {demonstrated[0]:.2f} mm, {demonstrated[1]:.2f} deg from where the demos "
-              f"placed it ({1000 * error.position_m:.2f} mm, {error.angle_deg:.2f} deg from the catalogue goal)"
-              + ("" if fastened else "; not fastened"))
-    result = executor.result()
-    report["execution"] = {"placement": placement, "simulated_s": float(result.times[-1])}
+    outcome = execute_plan(load_scenario(source), plan, after_subtask=lambda done, _: print(execution_line(done)) or True)
+    report["execution"] = outcome.to_dict()
     write_json(report, report_path)
+    for t, a, b in outcome.collisions[:5]:
+        print(f"unintended contact at {t:.2f} s: {a} / {b}", file=sys.stderr)
     print(f"wrote {report_path} and {append_execution(out / 'report.html', report['execution'])}")
     return 0
 
@@ -560,6 +567,38 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lfd", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
 
+    from lfd.database import default_database_path
+    from lfd.run import DEFAULT_WORKING_SCENARIO
+
+    db_help = f"robot database (default: {default_database_path()}; set LFD_DB to change)"
+    run = commands.add_parser("run", help="the whole collaborative assembly: demos, learning, the changed "
+                                          "scene, your choice of order, verification, execution, feedback")
+    run.add_argument("--scenario", default=None, help=f"the changed scene to work in (default: "
+                                                      f"{DEFAULT_WORKING_SCENARIO})")
+    run.add_argument("--demo-scenario", default=None, help=f"the scene of the demos (default: {DEFAULT_SCENARIO})")
+    run.add_argument("--db", default=default_database_path(), help=db_help)
+    run.add_argument("--out", default="out", help="folder for the reports (default: out)")
+    run.add_argument("--seed", type=int, default=0, help="seeds the demos and learning (default 0)")
+    run.add_argument("--sequence", default=None, help="the order to run (subtask keys or part names)")
+    run.add_argument("--yes", action="store_true", help="answer every question automatically: the learned "
+                                                        "order, execute, go on, feedback from the result")
+    run.add_argument("--demos", type=int, default=9, help="demos to have in the database (default 9)")
+    run.add_argument("--workers", type=int, default=0, help="processes recording demos (default: up to 2)")
+    run.add_argument("--frames", type=int, default=5, help="depth frames to filter (default 5)")
+    run.set_defaults(func=_run)
+    evaluation = commands.add_parser("evaluate", help="plan, verify and execute the learned task in many "
+                                                      "randomised scenes; success rate and collisions")
+    evaluation.add_argument("--scenes", type=int, required=True, help="how many scenes")
+    evaluation.add_argument("--seed", type=int, default=0, help="seeds the scenes (default 0)")
+    evaluation.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    evaluation.add_argument("--ray", default=None, metavar="ADDRESS",
+                            help="run the scenes on this Ray cluster ('auto', 'ray://host:10001', 'host:6379')")
+    evaluation.add_argument("--out", required=True, help="folder for evaluation.json and evaluation.html")
+    evaluation.add_argument("--db", default=default_database_path(), help=db_help)
+    evaluation.add_argument("--scenario", default=None,
+                            help=f"the scene to randomise (default: {DEFAULT_SCENARIO}, the demos' scene)")
+    evaluation.set_defaults(func=_evaluate)
+
     scene = commands.add_parser("scene", help="the simulated workcell").add_subparsers(
         dest="scene_command", required=True)
     show = scene.add_parser("show", help="write a self-contained meshcat page of the scene")
@@ -576,9 +615,6 @@ def build_parser() -> argparse.ArgumentParser:
     pick.add_argument("--out", default="out", help="output folder (default: out)")
     pick.set_defaults(func=_sim_pick_place)
 
-    from lfd.database import default_database_path
-
-    db_help = f"robot database (default: {default_database_path()}; set LFD_DB to change)"
     demo = commands.add_parser("demo", help="kinesthetic demonstrations").add_subparsers(
         dest="demo_command", required=True)
     record = demo.add_parser("record", help="record simulated demos by the teachers in turn")

@@ -23,7 +23,8 @@ import numpy as np
 from lfd.demo import COLUMNS, Demo
 from workcell.objects import SceneObject
 
-__all__ = ["RobotDatabase", "DatabaseError", "DemoInfo", "SequenceInfo", "Feedback", "default_database_path", "MIGRATIONS"]
+__all__ = ["RobotDatabase", "DatabaseError", "DemoInfo", "SequenceInfo", "Feedback", "default_database_path", "MIGRATIONS",
+           "RUN_STAGES", "UNFINISHED_RUN_STAGES"]
 
 # Each entry brings the schema from version i to i + 1.
 MIGRATIONS = [
@@ -78,7 +79,34 @@ MIGRATIONS = [
         subtasks TEXT NOT NULL           -- JSON list of lfd.learning.SubtaskModel.to_dict
     );
     """,
+    """
+    CREATE TABLE runs (
+        id INTEGER PRIMARY KEY,
+        created TEXT NOT NULL,
+        updated TEXT NOT NULL,
+        scenario TEXT NOT NULL,          -- the working scene
+        out_dir TEXT NOT NULL,           -- where the run's reports are
+        stage TEXT NOT NULL,             -- see RUN_STAGES
+        model_id INTEGER REFERENCES models(id),
+        sequence_id INTEGER REFERENCES sequences(id),
+        executed TEXT NOT NULL,          -- JSON list of the subtask keys executed so far
+        summary TEXT NOT NULL            -- JSON: placements, clearances, times
+    );
+    """,
 ]
+
+# What a run (``lfd run``) is doing or how it ended. A run found in an unfinished stage
+# was interrupted (Ctrl-C, a crash) and is marked ``interrupted`` by the next one.
+RUN_STAGES = {
+    "planning": "perceiving, adapting, planning and verifying",
+    "executing": "executing in the simulator",
+    "refused": "verification (or adaptation) refused the plan",
+    "declined": "the collaborator did not let the plan run",
+    "stopped": "the collaborator stopped the robot between subtasks",
+    "executed": "every subtask executed",
+    "interrupted": "interrupted before it finished",
+}
+UNFINISHED_RUN_STAGES = ("planning", "executing")
 
 
 class DatabaseError(RuntimeError):
@@ -269,8 +297,41 @@ class RobotDatabase:
                 "parameters": json.loads(parameters), "task": json.loads(task),
                 "subtasks": json.loads(subtasks)}
 
+    # -- runs ---------------------------------------------------------------------------
+    def start_run(self, scenario: str, out_dir: str, model_id: int | None) -> int:
+        with self.transaction() as cursor:
+            cursor.execute("INSERT INTO runs (created, updated, scenario, out_dir, stage, model_id, executed, summary)"
+                           " VALUES (?, ?, ?, ?, 'planning', ?, '[]', '{}')",
+                           (_now(), _now(), scenario, str(out_dir), model_id))
+            return cursor.lastrowid
+
+    def update_run(self, run_id: int, stage: str | None = None, sequence_id: int | None = None,
+                   executed: list | None = None, summary: dict | None = None) -> None:
+        """Change what is given of run ``run_id``, all in one transaction."""
+        if stage is not None and stage not in RUN_STAGES:
+            raise ValueError(f"run stage {stage!r}: one of {', '.join(RUN_STAGES)}")
+        changes = {"stage": stage, "sequence_id": sequence_id,
+                   "executed": None if executed is None else json.dumps(list(executed)),
+                   "summary": None if summary is None else json.dumps(summary)}
+        changes = {k: v for k, v in changes.items() if v is not None}
+        with self.transaction() as cursor:
+            cursor.execute(f"UPDATE runs SET updated = ?{''.join(f', {k} = ?' for k in changes)} WHERE id = ?",
+                           (_now(), *changes.values(), run_id))
+
+    def runs(self) -> list[dict]:
+        """Every run, oldest first, as dicts (executed and summary decoded)."""
+        rows = self._connection.execute(
+            "SELECT id, created, updated, scenario, out_dir, stage, model_id, sequence_id, executed, summary"
+            " FROM runs ORDER BY id").fetchall()
+        keys = ("id", "created", "updated", "scenario", "out_dir", "stage", "model_id", "sequence_id",
+                "executed", "summary")
+        out = [dict(zip(keys, row)) for row in rows]
+        for run in out:
+            run["executed"], run["summary"] = json.loads(run["executed"]), json.loads(run["summary"])
+        return out
+
     def count(self, table: str) -> int:
-        if table not in ("scenes", "demos", "sequences", "feedback", "models"):
+        if table not in ("scenes", "demos", "sequences", "feedback", "models", "runs"):
             raise ValueError(table)
         return self._connection.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
 

@@ -28,7 +28,7 @@ from lfd.task import Task
 from workcell.objects import SceneObject, mean_object, symmetric_yaw_difference
 
 __all__ = ["LearningParameters", "SubtaskModel", "LearnedModel", "LearningError", "learn_paths",
-           "store_model", "load_model", "aligned_phases", "SUB_PATHS", "continuous_quaternions"]
+           "store_model", "load_model", "model_to_record", "model_from_record", "aligned_phases", "SUB_PATHS", "continuous_quaternions"]
 
 SUB_PATHS = ("a", "b", "c")
 
@@ -410,9 +410,8 @@ def learn_paths(task: Task, parameters: LearningParameters | None = None) -> Lea
 
 def store_model(database, model: LearnedModel) -> int:
     """Store ``model`` in the robot database with the parameters that made it."""
-    task = model.task.to_dict()
-    return database.add_model(model.demo_ids, model.parameters.to_dict(), task,
-                              [m.to_dict() for m in model.subtasks.values()])
+    record = model_to_record(model)
+    return database.add_model(record["demo_ids"], record["parameters"], record["task"], record["subtasks"])
 
 
 def load_model(database) -> LearnedModel:
@@ -421,10 +420,21 @@ def load_model(database) -> LearnedModel:
     if record is None:
         raise LearningError(f"{database.path}: no learned model; run `lfd learn --db {database.path}`")
     try:
-        task = Task.from_dict(record["task"])
-        subtasks = {m["key"]: SubtaskModel.from_dict(m) for m in record["subtasks"]}
+        return model_from_record(record)
     except (KeyError, TypeError) as err:
         raise LearningError(f"{database.path}: model {record['id']} lacks {err} (stored by an older lfd); "
                             f"run `lfd learn --db {database.path}` again") from err
+
+
+def model_to_record(model: LearnedModel) -> dict:
+    """The model as JSON-able records (what the database stores; what worker processes get)."""
+    return {"id": model.model_id, "demo_ids": list(model.demo_ids), "parameters": model.parameters.to_dict(),
+            "task": model.task.to_dict(), "subtasks": [m.to_dict() for m in model.subtasks.values()]}
+
+
+def model_from_record(record: dict) -> LearnedModel:
+    """The inverse of :func:`model_to_record` (and of a database row)."""
+    task = Task.from_dict(record["task"])
+    subtasks = {m["key"]: SubtaskModel.from_dict(m) for m in record["subtasks"]}
     return LearnedModel(task=task, parameters=LearningParameters.from_dict(record["parameters"]),
                         subtasks=subtasks, demo_ids=record["demo_ids"], model_id=record["id"])

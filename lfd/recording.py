@@ -26,7 +26,7 @@ from workcell.objects import scene_objects
 from workcell.scenario import ObjectPose, Scenario, ScenarioError, check_placement
 from workcell.station import build_station
 
-__all__ = ["perturbed_scenario", "record_demo", "demo_seed", "teacher_for"]
+__all__ = ["perturbed_scenario", "record_demo", "record_demos", "demo_seed", "teacher_for"]
 
 PLACEMENT_SIGMA = 0.01  # m: how far from the scenario's poses a person puts a part down
 PLACEMENT_YAW_SIGMA = math.radians(3.0)
@@ -133,3 +133,36 @@ def record_demo(scenario: Scenario, teacher: TeacherStyle, seed: int,
     }
     return Demo(teacher=teacher.name, seed=int(seed), rate_hz=RATE_HZ, samples=samples,
                 objects=objects_start, meta=meta)
+
+
+def _record_job(job) -> Demo:
+    """Worker: demo ``index`` of a session seeded with ``seed`` (runs in its own process)."""
+    scenario, seed, index = job
+    return record_demo(scenario, teacher_for(index), demo_seed(seed, index))
+
+
+def record_demos(database, scenario: Scenario, seed: int, indices, workers: int = 1, on_stored=None) -> list:
+    """Record the demos ``indices`` of the session ``seed`` into ``database``; their ids.
+
+    ``workers`` processes record at once; each demo is stored (in one transaction) as
+    soon as it and every one before it are done, so an interrupted session keeps whole
+    demos only and can go on from ``len(database.demos())``. ``on_stored(id, demo)`` is
+    called after each.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    if workers < 1:
+        raise ValueError(f"workers={workers}: use at least one")
+    jobs = [(scenario, seed, i) for i in indices]
+    pool = None if workers == 1 or len(jobs) == 1 else ProcessPoolExecutor(workers, mp_context=get_context("spawn"))
+    ids = []
+    try:
+        for demo in (map(_record_job, jobs) if pool is None else pool.map(_record_job, jobs)):
+            ids.append(database.add_demo(demo, source=scenario.source))
+            if on_stored is not None:
+                on_stored(ids[-1], demo)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    return ids

@@ -191,9 +191,10 @@ def _tremor(times: np.ndarray, rms: float, rng) -> np.ndarray:
 def _release_offset(style, rng, goal_xyz_in_base, base_size, part_size, yaw_slack):
     """A release offset (dx, dy in the base frame, dyaw) that never pushes into the base.
 
-    The person feels the base part: a part placed beside it may land off by millimetres
-    to a centimetre, but not inside it, also when it is turned a little (by ``dyaw`` and
-    the ``yaw_slack`` of the grasp).
+    The person feels the base part: a part placed beside it is pressed towards it until
+    it nearly touches, so across the base's face it lands just outside its goal (by the
+    room a part turned a little by ``dyaw`` and the grasp's ``yaw_slack`` needs, plus a
+    quarter of the teacher's scatter), never inside it; along the face it scatters freely.
     """
     dx, dy = rng.normal(0.0, style.placement_sigma, 2)
     dx, dy = np.clip([dx, dy], -2.0 * style.placement_sigma, 2.0 * style.placement_sigma)
@@ -205,9 +206,9 @@ def _release_offset(style, rng, goal_xyz_in_base, base_size, part_size, yaw_slac
     beside_x = abs(goal_xyz_in_base[0]) > half[0]  # beside the base's x end
     beside_y = abs(goal_xyz_in_base[1]) > half[1]  # beside a long side
     if beside_x:
-        dx = math.copysign(abs(dx) + clearance, goal_xyz_in_base[0])
+        dx = math.copysign(0.25 * abs(dx) + clearance, goal_xyz_in_base[0])
     if beside_y:
-        dy = math.copysign(abs(dy) + clearance, goal_xyz_in_base[1])
+        dy = math.copysign(0.25 * abs(dy) + clearance, goal_xyz_in_base[1])
     if not (beside_x or beside_y):
         # On the base: it must stay on it, square enough for the parts that go beside it.
         dx, dy = np.clip([dx, dy], -ON_BASE_LIMIT, ON_BASE_LIMIT)

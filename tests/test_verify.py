@@ -171,26 +171,6 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert "Executed in the simulator" in (verified / "report.html").read_text()
 
 
-def unexpected(contacts, plan, boundaries, gripper_names, obstacle_names):
-    """Contacts the plan did not intend: an arm link touching anything, a gripper touching
-    anything but the part it moves, anything touching an obstacle."""
-    out = []
-    for t, a, b in contacts:
-        names = {a, b}
-        if names & set(obstacle_names):
-            out.append((t, a, b))
-            continue
-        robot = [n for n in names if n not in gripper_names and n.endswith("_link")]
-        if robot:
-            out.append((t, a, b))
-            continue
-        part = next((n for n in names if n not in gripper_names), None)
-        moving = [pick for key, pick, t0, t1 in boundaries if t0 - 0.05 <= t <= t1 + 0.35]
-        if part not in moving:
-            out.append((t, a, b))
-    return out
-
-
 def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cell):
     """Seeded scenes with obstacles: every plan verification passes runs without any
     contact it did not intend (and at least one does pass)."""
@@ -219,9 +199,7 @@ def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cel
         joint_plan, boundaries = execution_plan(plan)
         executor = Executor(scenario, joint_plan)
         executor.run(settle=0.3)
-        grippers = {b.name() for arm in ARMS for b in
-                    [station.plant.get_body(i) for i in station.plant.GetBodyIndices(station.arms[arm].gripper)]}
-        assert not unexpected(executor.contacts, plan, boundaries, grippers, [o.name for o in scenario.obstacles]), seed
+        assert not executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries]), seed
         assert executor.contacts  # the cups did touch their parts
         executed += 1
     assert executed >= 1
@@ -252,8 +230,7 @@ def test_the_contact_watch_sees_what_verification_refused(model, default_scenari
     joint_plan, boundaries = execution_plan(plan)
     executor = Executor(scenario, joint_plan)
     executor.run(settle=0.3)
-    grippers = {station.plant.get_body(i).name() for i in station.plant.GetBodyIndices(station.arms["right"].gripper)}
-    found = unexpected(executor.contacts, plan, boundaries, grippers, ["toolbox"])
+    found = executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries])
     assert found and any("toolbox" in (a, b) for _, a, b in found)
     first = min(t for t, a, b in found) - boundaries[0][2]
     assert abs(first - hit["time_s"]) < 0.5  # where verification said it would hit

@@ -12,22 +12,22 @@ execution, ``execution`` with the simulated placement of every part.
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
 import numpy as np
 
 from verify.verification import ACCELERATION_LIMITS
+from workcell.files import write_atomically
 from workcell.report import HtmlReport, new_figure
 
-__all__ = ["write_json", "write_html_report", "append_execution", "write_preview", "save_plan", "load_plan"]
+__all__ = ["write_json", "write_html_report", "append_execution", "write_preview", "save_plan", "load_plan",
+           "write_plan_reports"]
 
 
 def write_json(plan_dict: dict, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(plan_dict, indent=2) + "\n")
-    return path
+    return write_atomically(path, json.dumps(plan_dict, indent=2) + "\n")
 
 
 def _subtask_figure(planned, kinematics):
@@ -73,10 +73,8 @@ def append_execution(path: str | Path, execution: dict) -> Path:
     section.table(["part", "against the demos mm", "deg", "against the catalogue goal mm", "deg", "fastened"],
                   [[p, f"{e['demonstrated_mm']:.2f}", f"{e['demonstrated_deg']:.2f}", f"{e['position_mm']:.2f}",
                     f"{e['angle_deg']:.2f}", e["fastened"]] for p, e in execution["placement"].items()])
-    path = Path(path)
-    page = path.read_text()
-    path.write_text(page.replace("</body>", section.body(title=False) + "\n</body>", 1))
-    return path
+    page = Path(path).read_text()
+    return write_atomically(path, page.replace("</body>", section.body(title=False) + "\n</body>", 1))
 
 
 def write_html_report(plan, kinematics: dict, path: str | Path, execution: dict | None = None) -> Path:
@@ -156,9 +154,9 @@ def save_plan(plan, scenario_source: str, path: str | Path) -> Path:
         arrays[f"s{k}_meta"] = np.array([s.key, s.arm, s.pick, s.place])
         arrays[f"s{k}_events"] = np.array([s.trajectory.grasp_time, s.trajectory.release_time])
         arrays[f"s{k}_placement"] = np.array(s.placement, dtype=float)
-    path = Path(path)
-    np.savez_compressed(path, **arrays)
-    return path
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return write_atomically(path, buffer.getvalue())
 
 
 def load_plan(path: str | Path):
@@ -180,3 +178,16 @@ def load_plan(path: str | Path):
                                        placement=tuple(float(v) for v in data[f"s{k}_placement"])))
         k += 1
     return ScenePlan(order=[str(x) for x in data["order"]], subtasks=subtasks, seconds={}), str(data["scenario"])
+
+
+def write_plan_reports(plan, scenario, kinematics: dict, out: str | Path) -> list:
+    """``verification.json``, ``plan.npz``, ``report.html`` and, for a passed plan,
+    ``preview.html`` in the folder ``out``; their paths."""
+    out = Path(out)
+    result = plan.to_dict()
+    result["scenario"] = scenario.source
+    paths = [write_json(result, out / "verification.json"), save_plan(plan, scenario.source, out / "plan.npz"),
+             write_html_report(plan, kinematics, out / "report.html")]
+    if plan.passed:
+        paths.append(write_preview(scenario, plan, out / "preview.html"))
+    return paths

@@ -139,7 +139,7 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
     except RuntimeError:
         s_of_t = None
     if s_of_t is not None:
-        return PathParameterizedTrajectory(path, s_of_t), "toppra"
+        return _within_limits(PathParameterizedTrajectory(path, s_of_t), s_of_t, path, v_max, a_max), "toppra"
     # Fallback: a minimum-jerk timing of the spline, stretched until within the limits.
     samples = np.linspace(0, path.end_time(), 400)
     dq = np.abs(np.array([path.EvalDerivative(x, 1).ravel() for x in samples]))
@@ -152,6 +152,31 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
     s_values = path.end_time() * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
     s_of_t = PiecewisePolynomial.CubicShapePreserving(times, s_values[None, :], zero_end_point_derivatives=True)
     return PathParameterizedTrajectory(path, s_of_t), "fallback"
+
+
+def _within_limits(trajectory, s_of_t, path, v_max: np.ndarray, a_max: np.ndarray, slack: float = 1.5,
+                   dt: float = 0.005):
+    """``trajectory`` slowed down uniformly where it overshoots ``slack`` x the limits.
+
+    Toppra keeps the limits at its grid points; between them the spline's curvature can
+    raise the joint acceleration above them (seen: 2.4x at a sharp bend). Verification
+    checks every 5 ms, so the same check here decides a time stretch ``k`` (velocity
+    / k, acceleration / k^2) instead of a refusal.
+    """
+    times = np.arange(0.0, trajectory.end_time() + dt / 2, dt)
+    if len(times) < 5:
+        return trajectory
+    q = np.array([trajectory.value(t).ravel() for t in times])
+    v = np.gradient(q, dt, axis=0)
+    a = np.gradient(v, dt, axis=0)[2:-2]
+    k = max(1.0, float(np.max(np.abs(v) / v_max)) / slack, float(np.sqrt(np.max(np.abs(a) / a_max) / slack)))
+    if k <= 1.0:
+        return trajectory
+    knots = np.linspace(s_of_t.start_time(), s_of_t.end_time(), max(20, int(s_of_t.end_time() / 0.02)))
+    values = np.array([s_of_t.value(t).ravel() for t in knots]).T
+    rates = np.array([s_of_t.EvalDerivative(t, 1).ravel() for t in knots]).T / k
+    stretched = PiecewisePolynomial.CubicHermite(k * knots, values, rates)
+    return PathParameterizedTrajectory(path, stretched)
 
 
 def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q_start: np.ndarray,

@@ -224,6 +224,28 @@ class Executor:
                     self.contacts.append((t, plant.get_body(a).name(), plant.get_body(b).name()))
         return EventStatus.Succeeded()
 
+    def unintended_contacts(self, handled: list) -> list:
+        """The recorded contacts the plan did not intend, as (time s, body, body).
+
+        ``handled`` lists (part, t0, t1): a cup may touch ``part`` from shortly before
+        ``t0`` to shortly after ``t1`` (the subtask that moves it, and its settling).
+        Anything else an arm link, a cup or an obstacle touched was not meant to happen.
+        """
+        plant = self.station.plant
+        cups = {plant.get_body(i).name() for h in self.station.arms.values()
+                for i in plant.GetBodyIndices(h.gripper)}
+        obstacles = set(self.station.obstacle_bodies)
+        out = []
+        for t, a, b in self.contacts:
+            names = {a, b}
+            if names & obstacles or any(n not in cups and n.endswith("_link") for n in names):
+                out.append((t, a, b))
+                continue
+            other = next((n for n in names if n not in cups), None)
+            if not any(part == other and t0 - 0.05 <= t <= t1 + 0.35 for part, t0, t1 in handled):
+                out.append((t, a, b))
+        return out
+
     def advance_to(self, t: float) -> None:
         self.simulator.AdvanceTo(t)
 

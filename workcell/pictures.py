@@ -20,10 +20,9 @@ def frame_cell(meshcat) -> None:
 
 def write_html(meshcat, path: str | Path) -> Path:
     """Write meshcat's current scene (and recorded animation) as one offline HTML page."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(meshcat.StaticHtml())
-    return path
+    from workcell.files import write_atomically
+
+    return write_atomically(path, meshcat.StaticHtml())
 
 
 def render_overview(station, context) -> tuple[np.ndarray, np.ndarray]:

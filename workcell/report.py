@@ -69,9 +69,8 @@ class HtmlReport:
         return "\n".join(self._parts if title else self._parts[1:])
 
     def write(self, path: str | Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        body = self.body()
-        path.write_text(f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{html.escape(self.title)}"
-                        f"</title><style>{_STYLE}</style></head><body>\n{body}\n</body></html>\n")
-        return path
+        from workcell.files import write_atomically
+
+        return write_atomically(path, f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>"
+                                f"{html.escape(self.title)}</title><style>{_STYLE}</style></head><body>\n"
+                                f"{self.body()}\n</body></html>\n")

@@ -11,6 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from workcell.assembly import pose_from_xyz_yaw
 from workcell.scenario import (
     ObjectPose,
     Obstacle,
@@ -37,12 +38,15 @@ def obstacle_size(rng, part_sizes) -> tuple:
 
 
 def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg: float = 45.0,
-                 obstacles: tuple = (0, 2), camera_xyz=None, attempts: int = 500) -> Scenario:
+                 obstacles: tuple = (0, 2), camera_xyz=None, attempts: int = 500,
+                 clear_of_assembly: float | None = None) -> Scenario:
     """The scenario with every part moved up to ``max_shift`` (m) and turned up to
     ``max_turn_deg``, and between ``obstacles[0]`` and ``obstacles[1]`` boxes added.
 
     Objects keep 2 cm apart. With ``camera_xyz`` (world, m), no object hides any corner
-    of a part's top face from the camera.
+    of a part's top face from the camera. With ``clear_of_assembly`` (m), no obstacle
+    comes closer than that to where the assembled parts will stand around the moved
+    base part (the paper's premise: no obstacle on a target).
     """
     assembly = scenario.assembly
     part_sizes = [spec.size for spec in assembly.parts.values()]
@@ -69,6 +73,8 @@ def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg:
         except ScenarioError:
             continue
         if _min_gap(candidate, assembly) < 0.02:
+            continue
+        if clear_of_assembly is not None and _assembly_gap(candidate, assembly) < clear_of_assembly:
             continue
         if camera_xyz is None or _parts_visible(candidate, assembly, np.asarray(camera_xyz, float)):
             return candidate
@@ -128,6 +134,31 @@ def _parts_visible(scenario: Scenario, assembly, camera_xyz) -> bool:
 def _segment_distance(p, a, b) -> float:
     t = np.clip(np.dot(p - a, b - a) / max(np.dot(b - a, b - a), 1e-12), 0.0, 1.0)
     return float(np.linalg.norm(p - (a + t * (b - a))))
+
+
+def _footprint_gap(P, Q) -> float:
+    """Distance between two footprints (4 corners each, m); 0 when they overlap."""
+    def inside(p, R):
+        signs = [np.cross(R[(k + 1) % 4] - R[k], p - R[k]) for k in range(4)]
+        return all(v >= 0 for v in signs) or all(v <= 0 for v in signs)
+
+    P, Q = np.asarray(P, float)[:, :2], np.asarray(Q, float)[:, :2]
+    if any(inside(p, Q) for p in P) or any(inside(q, P) for q in Q):
+        return 0.0
+    return min(_segment_distance(p, B[k], B[(k + 1) % 4]) for A, B in ((P, Q), (Q, P)) for p in A for k in range(4))
+
+
+def _assembly_gap(scenario: Scenario, assembly) -> float:
+    """Smallest distance from an obstacle to a part at its goal around the scene's base part."""
+    base = scenario.parts[assembly.base]
+    X_WBase = pose_from_xyz_yaw([*base.xy, 0.0], base.yaw_deg)
+    goals = []
+    for name, X_BP in assembly.goal.items():
+        X_WP = X_WBase @ X_BP
+        yaw = math.degrees(math.atan2(X_WP.rotation().matrix()[1, 0], X_WP.rotation().matrix()[0, 0]))
+        goals.append(_footprint(X_WP.translation()[:2], yaw, assembly.parts[name].size))
+    return min((_footprint_gap(_footprint(o.pose.xy, o.pose.yaw_deg, o.size), g)
+                for o in scenario.obstacles for g in goals), default=math.inf)
 
 
 def _min_gap(scenario: Scenario, assembly) -> float:

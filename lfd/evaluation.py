@@ -1,0 +1,296 @@
+"""``lfd evaluate``: how well a learned task holds up over many randomised scenes.
+
+Each scene (:func:`scene_jobs`) is the demonstration scene with every part moved up to
+10 cm and turned up to 45 degrees, zero to two tools dropped on the table (never on a
+target, the paper's premise) and an order of the subtasks: the learned one or, half of
+the time, another one the task's dependencies allow (a collaborator's suggestion).
+:func:`evaluate_scene` runs the whole online phase on it (:mod:`lfd.online`): perceive,
+identify, adapt, plan, verify and, when verification passes, execute in the simulator.
+
+A scene is a success when the plan was verified and executed, every part lies within
+3 mm and 2 degrees of where the demos placed it and was fastened, and nothing touched
+anything the plan did not intend. ``collisions_executed`` counts the executed motions
+that did touch something: verification passed them, so it must be zero.
+
+Scenes run in a process pool (``workers``) or on a Ray cluster (``ray_address``); the
+work and the results are the same. ``evaluation.json`` is documented in
+``docs/evaluation_format.md``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["SceneJob", "scene_jobs", "evaluate_scene", "evaluate", "summarise", "write_evaluation",
+           "OUTCOMES"]
+
+OUTCOMES = {
+    "success": "executed; every part at its goal and fastened; no unintended contact",
+    "refused_perception": "the camera did not find every part",
+    "refused_adaptation": "the learned paths could not be adapted (the reason says why)",
+    "refused_verification": "verification refused the plan (or no joint trajectory was found)",
+    "collided": "executed, but something touched what the plan did not intend",
+    "misplaced": "executed without contact, but a part missed its goal or could not be fastened",
+}
+_CLEAR_OF_ASSEMBLY = 0.04  # m: obstacles keep this far from the assembled parts' spots
+
+
+@dataclass(frozen=True)
+class SceneJob:
+    index: int
+    scenario: object  # workcell.scenario.Scenario
+    order: tuple
+    learned_order: bool
+
+
+def _allowed_orders(task) -> list:
+    from lfd.sequences import SequenceError, check_order
+
+    orders = []
+    for order in itertools.permutations(task.order):
+        try:
+            orders.append(tuple(check_order(task, list(order))))
+        except SequenceError:
+            continue
+    return orders
+
+
+def scene_jobs(base_scenario, task, n_scenes: int, seed: int) -> list:
+    """``n_scenes`` randomised scenes with their orders, each from its own seed (seed, i)."""
+    from workcell import build_station
+    from workcell.scenes import random_scene
+
+    station = build_station(base_scenario)
+    camera_xyz = station.plant.GetFrameByName("camera_optical").CalcPoseInWorld(
+        station.plant.CreateDefaultContext()).translation()
+    others = [o for o in _allowed_orders(task) if list(o) != list(task.order)]
+    jobs = []
+    for i in range(n_scenes):
+        rng = np.random.default_rng([seed, i])
+        scenario = random_scene(base_scenario, rng, camera_xyz=camera_xyz, clear_of_assembly=_CLEAR_OF_ASSEMBLY)
+        scenario = scenario.with_seed(int(rng.integers(2**31)))
+        learned = not others or rng.random() < 0.5
+        order = tuple(task.order) if learned else others[int(rng.integers(len(others)))]
+        jobs.append(SceneJob(i, scenario, order, learned))
+    return jobs
+
+
+def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
+    """The online phase on one scene; a JSON-able record of what happened (see OUTCOMES).
+
+    ``model_record`` is :func:`lfd.learning.model_to_record`, ``originals`` the demos'
+    objects as :meth:`SceneObject.to_dict` records: plain data, so that the job can run in
+    another process or on another machine.
+    """
+    from lfd.adaptation import AdaptationError
+    from lfd.learning import model_from_record
+    from lfd.online import arm_kinematics, execute_plan, perceive_scene, plan_order
+    from workcell.objects import SceneObject
+    from workcell.perception import PerceptionError
+
+    start = time.perf_counter()
+    model = model_from_record(model_record)
+    record = {"index": job.index, "seed": job.scenario.seed, "order": list(job.order),
+              "learned_order": job.learned_order, "obstacles": len(job.scenario.obstacles),
+              "scene": {"parts": {n: {"xy": list(p.xy), "yaw_deg": p.yaw_deg} for n, p in job.scenario.parts.items()},
+                        "obstacles": [{"xy": list(o.pose.xy), "yaw_deg": o.pose.yaw_deg, "size": list(o.size)}
+                                      for o in job.scenario.obstacles]},
+              "seconds": {}}
+    try:
+        scene = perceive_scene(job.scenario, [SceneObject.from_dict(o) for o in originals])
+    except PerceptionError as err:
+        return _done(record, "refused_perception", str(err), start)
+    record["seconds"]["perception"] = scene.seconds
+    if scene.missing:
+        return _done(record, "refused_perception", f"not found: {', '.join(scene.missing)}", start)
+    record["obstacles_perceived"] = len(scene.obstacles)
+    kinematics = arm_kinematics(job.scenario)
+    try:
+        plan, adapted = plan_order(model, job.scenario, scene, list(job.order), kinematics)
+    except AdaptationError as err:
+        return _done(record, "refused_adaptation", str(err), start)
+    record["seconds"].update(adaptation=plan.seconds["adaptation"], planning_and_verification=plan.seconds["total"])
+    verdicts = plan.to_dict()["subtasks"]
+    record["min_clearance_m"] = min((s["min_clearance_m"] for s in verdicts if s.get("min_clearance_m") is not None),
+                                    default=None)
+    if not plan.passed:
+        first = next(s for s in verdicts if not s["passed"])
+        violation = first["violations"][0] if first["violations"] else {"kind": "unknown"}
+        reason = f"{first['key']}: {violation['kind']}"
+        if "between" in violation:
+            reason += f" ({' / '.join(violation['between'])})"
+        if "message" in violation:
+            reason += f": {violation['message']}"
+        record["refused_kind"] = violation["kind"]
+        return _done(record, "refused_verification", reason, start)
+    outcome = execute_plan(job.scenario, plan)
+    record["seconds"]["execution"] = outcome.wall_s
+    record["execution"] = outcome.to_dict()
+    if outcome.collisions or outcome.disturbed:
+        first = outcome.collisions[0] if outcome.collisions else None
+        reason = (f"contact {first[1]} / {first[2]} at {first[0]:.2f} s" if first else
+                  f"{outcome.disturbed[0][1]} pushed {outcome.disturbed[0][2]:.1f} mm")
+        return _done(record, "collided", reason, start)
+    if not outcome.success:
+        worst = max(outcome.subtasks, key=lambda s: s.demonstrated_mm)
+        missed = [s for s in outcome.subtasks if not (s.at_goal and s.fastened)]
+        reason = "; ".join(f"{s.part} {s.demonstrated_mm:.1f} mm {s.demonstrated_deg:.1f} deg"
+                           + ("" if s.fastened else " not fastened") for s in (missed or [worst]))
+        return _done(record, "misplaced", reason, start)
+    return _done(record, "success", "", start)
+
+
+def _done(record: dict, outcome: str, reason: str, start: float) -> dict:
+    record.update(outcome=outcome, reason=reason)
+    record["seconds"]["total"] = time.perf_counter() - start
+    return record
+
+
+def _pool_results(model_record, originals, jobs, workers: int):
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from multiprocessing import get_context
+
+    if workers == 1:
+        for job in jobs:
+            yield evaluate_scene(model_record, originals, job)
+        return
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(evaluate_scene, model_record, originals, job) for job in jobs]
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def _ray_results(model_record, originals, jobs, address: str):
+    import ray
+
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address, log_to_driver=False, include_dashboard=False)
+    try:
+        remote = ray.remote(num_cpus=1)(evaluate_scene)
+        shared_model, shared_originals = ray.put(model_record), ray.put(originals)
+        pending = [remote.remote(shared_model, shared_originals, job) for job in jobs]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+def evaluate(model_record: dict, originals: list, jobs: list, workers: int = 1, ray_address: str | None = None,
+             on_result=None) -> list:
+    """Every job's record (sorted by scene index); ``on_result(record)`` as each finishes."""
+    if workers < 1:
+        raise ValueError(f"workers={workers}: use at least one")
+    results = (_ray_results(model_record, originals, jobs, ray_address) if ray_address
+               else _pool_results(model_record, originals, jobs, workers))
+    records = []
+    for record in results:
+        records.append(record)
+        if on_result is not None:
+            on_result(record)
+    return sorted(records, key=lambda r: r["index"])
+
+
+def summarise(records: list, wall_s: float, workers: int, ray_address: str | None) -> dict:
+    """The top level of ``evaluation.json``."""
+    n = len(records)
+    counts = {k: sum(r["outcome"] == k for r in records) for k in OUTCOMES}
+    placements = [p for r in records if "execution" in r for p in r["execution"]["placement"].values()]
+    stages = {}
+    for r in records:
+        for stage, seconds in r["seconds"].items():
+            stages.setdefault(stage, []).append(seconds)
+    refused = [r for r in records if r["outcome"].startswith("refused")]
+    return {
+        "scenes": n,
+        "success_rate": counts["success"] / n if n else 0.0,
+        "outcomes": counts,
+        "collisions_executed": counts["collided"],
+        "executed": sum("execution" in r for r in records),
+        "refused": [{"index": r["index"], "outcome": r["outcome"], "reason": r["reason"]} for r in refused],
+        "placement": {
+            "parts": len(placements),
+            "max_demonstrated_mm": max((p["demonstrated_mm"] for p in placements), default=None),
+            "max_demonstrated_deg": max((p["demonstrated_deg"] for p in placements), default=None),
+            "median_demonstrated_mm": float(np.median([p["demonstrated_mm"] for p in placements]))
+            if placements else None,
+            "fastened": sum(p["fastened"] for p in placements),
+        },
+        "stage_seconds": {k: {"mean": float(np.mean(v)), "max": float(np.max(v))} for k, v in stages.items()},
+        "wall_s": wall_s,
+        "scenes_per_minute": 60.0 * n / wall_s if wall_s > 0 else None,
+        "workers": workers,
+        "ray": ray_address,
+    }
+
+
+def write_evaluation(summary: dict, records: list, out, command: str) -> list:
+    """``evaluation.json`` (summary, the command, every scene) and ``evaluation.html``."""
+    from verify.report import write_json
+
+    out = Path(out)
+    paths = [write_json({**summary, "command": command, "outcome_meanings": OUTCOMES, "scenes_detail": records},
+                        out / "evaluation.json")]
+    paths.append(_html(summary, records, out / "evaluation.html", command))
+    return paths
+
+
+def _html(summary: dict, records: list, path: Path, command: str) -> Path:
+    from workcell.report import HtmlReport, new_figure
+
+    report = HtmlReport("Evaluation over randomised scenes")
+    report.text(f"<code>{command}</code>")
+    report.text(f"{summary['scenes']} scenes: success rate {100 * summary['success_rate']:.1f}%, "
+                f"{summary['collisions_executed']} executed motions collided, {summary['executed']} executed; "
+                f"{summary['wall_s']:.0f} s with {summary['workers']} worker(s)"
+                + (f" on Ray at {summary['ray']}" if summary["ray"] else "")
+                + f" ({summary['scenes_per_minute']:.1f} scenes per minute)")
+    report.table(["outcome", "scenes", "meaning"], [[k, v, OUTCOMES[k]] for k, v in summary["outcomes"].items()])
+    placements = [(r["index"], p) for r in records if "execution" in r for p in r["execution"]["placement"].values()]
+    fig, axes = new_figure(1, 3, size=(15, 4))
+    if placements:
+        mm = [p["demonstrated_mm"] for _, p in placements]
+        deg = [p["demonstrated_deg"] for _, p in placements]
+        axes[0].hist(mm, bins=30)
+        axes[0].axvline(3.0, color="r", ls="--", label="3 mm")
+        axes[0].set(xlabel="placement error against the demos (mm)", ylabel="parts", title="position")
+        axes[0].legend()
+        axes[1].hist(deg, bins=30)
+        axes[1].axvline(2.0, color="r", ls="--", label="2 deg")
+        axes[1].set(xlabel="placement error (deg)", title="orientation")
+        axes[1].legend()
+    stages = summary["stage_seconds"]
+    names = [k for k in stages if k != "total"]
+    axes[2].bar(names, [stages[k]["mean"] for k in names])
+    axes[2].set(ylabel="mean seconds per scene", title="stage times")
+    axes[2].tick_params(axis="x", rotation=30)
+    report.figure(fig, "Placement of every executed part relative to its place object, against the "
+                       "demonstrated placement; mean time of each stage per scene.")
+    clearances = [(r["index"], r["min_clearance_m"]) for r in records if r.get("min_clearance_m") is not None]
+    if clearances:
+        fig, ax = new_figure(1, 1, size=(15, 3.5))
+        colours = {"success": "tab:green", "collided": "tab:red", "misplaced": "tab:orange",
+                   "refused_verification": "tab:gray"}
+        for r in records:
+            if r.get("min_clearance_m") is not None:
+                ax.scatter(r["index"], 1000 * r["min_clearance_m"], color=colours.get(r["outcome"], "k"), s=12)
+        ax.set(xlabel="scene", ylabel="smallest clearance (mm)",
+               title="smallest verified clearance per scene (green success, orange misplaced, grey refused)")
+        report.figure(fig)
+    report.heading("Scenes that did not succeed")
+    report.table(["scene", "order", "obstacles", "outcome", "reason"],
+                 [[r["index"], ", ".join(r["order"]), r["obstacles"], r["outcome"], r["reason"]]
+                  for r in records if r["outcome"] != "success"] or [["-", "-", "-", "-", "-"]])
+    return report.write(path)

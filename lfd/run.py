@@ -1,0 +1,363 @@
+"""``lfd run``: the collaborative assembly from nothing to a rated, executed task.
+
+One session with the collaborator, in the paper's order:
+
+1. demos: recorded on the demonstration scene when the database has fewer than asked
+   (an interrupted recording keeps its whole demos and goes on from there);
+2. learning: the newest model learned from exactly these demos, or a new one;
+3. perception of the changed scene and identification of its objects;
+4. the sequence: the learned and the positively rated orders are shown; the
+   collaborator picks one or types another (``--sequence``; ``--yes`` takes the learned);
+5. adaptation, planning and verification; the preview and the report are written;
+6. the collaborator confirms; the simulator executes subtask by subtask, the human
+   fastens each placed part and confirms before the robot goes on;
+7. feedback on the order, stored for the next time; a summary and ``run.json``.
+
+Every stored step is one database transaction and every file is written whole
+(:func:`workcell.files.write_atomically`); the run's own record (table ``runs``) says how
+far it got, so a run stopped anywhere (Ctrl-C, a crash) is found and reported by the
+next one, which then starts the scene afresh: the simulated cell holds no state between
+runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from workcell.scenario import MODELS_DIR
+
+__all__ = ["RunOptions", "Collaborator", "collaborative_run", "DEFAULT_WORKING_SCENARIO"]
+
+# The changed scene of the default run: parts moved and turned, a tool left on the table.
+DEFAULT_WORKING_SCENARIO = MODELS_DIR / "scenarios" / "changed.yaml"
+
+
+@dataclass
+class RunOptions:
+    scenario: str | None = None  # the working scene (default: DEFAULT_WORKING_SCENARIO)
+    demo_scenario: str | None = None  # the demonstration scene (default: the default scenario)
+    db: str = "lfd.db"
+    out: str = "out"
+    seed: int = 0
+    sequence: str | None = None
+    yes: bool = False
+    demos: int = 9
+    workers: int = 0  # 0: up to two, as many as there are cores
+    frames: int = 5
+
+
+class Collaborator:
+    """The person at the cell: reads answers from ``stdin``; with ``assume_yes`` every
+    question takes its automatic answer (the learned order, go on, feedback from the
+    measured result)."""
+
+    def __init__(self, assume_yes: bool = False, stdin=None, stdout=None):
+        self.assume_yes = assume_yes
+        self.stdin = stdin or sys.stdin
+        self.stdout = stdout or sys.stdout
+
+    def say(self, text: str = "") -> None:
+        print(text, file=self.stdout, flush=True)
+
+    def ask(self, question: str, automatic: str) -> str:
+        """The answer to ``question`` (stripped); ``automatic`` under ``--yes``."""
+        if self.assume_yes:
+            self.say(f"{question} {automatic}  (--yes)")
+            return automatic
+        print(question + " ", end="", file=self.stdout, flush=True)
+        line = self.stdin.readline()
+        if not line:
+            raise EOFError("no answer: the input ended; answer the questions, or run with --yes")
+        return line.strip()
+
+    def confirm(self, question: str, automatic: bool = True) -> bool:
+        """A yes/no question; Enter means no (nothing runs without a yes)."""
+        while True:
+            answer = self.ask(f"{question} [y/n]", "y" if automatic else "n").lower()
+            if answer in ("y", "yes"):
+                return True
+            if answer in ("n", "no", ""):
+                return False
+            self.say("  please answer y or n")
+
+
+class _Clock:
+    def __init__(self):
+        self.start = time.perf_counter()
+        self.stages: dict = {}
+
+    def stage(self, name: str, since: float) -> float:
+        self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - since
+        return time.perf_counter()
+
+    def elapsed(self) -> str:
+        return f"[{time.perf_counter() - self.start:6.1f} s]"
+
+
+def collaborative_run(options: RunOptions, collaborator: Collaborator) -> int:
+    """The whole session; returns the exit status (0: executed, every part at its goal)."""
+    from lfd.database import UNFINISHED_RUN_STAGES, RobotDatabase
+
+    out = Path(options.out)
+    clock = _Clock()
+    with RobotDatabase(options.db) as db:
+        collaborator.say(f"{clock.elapsed()} robot database {db.path}: {db.count('demos')} demos, "
+                         f"{db.count('models')} models, {db.count('feedback')} ratings, {db.count('runs')} runs")
+        for earlier in db.runs():
+            if earlier["stage"] in UNFINISHED_RUN_STAGES:
+                done = ", ".join(earlier["executed"]) or "nothing"
+                collaborator.say(f"  run {earlier['id']} (started {earlier['created']}) did not finish: it stopped "
+                                 f"while {earlier['stage']} (executed: {done}); not rated. Marked interrupted; "
+                                 f"this run starts the scene afresh.")
+                db.update_run(earlier["id"], stage="interrupted")
+        demos = _demos(db, options, collaborator, clock)
+        model = _model(db, demos, options, collaborator, clock, out)
+        run_id = db.start_run(_scenario_text(options), str(out), model.model_id)
+        try:
+            return _online(db, run_id, model, demos, options, collaborator, clock, out)
+        except BaseException as err:
+            stage = next(r["stage"] for r in db.runs() if r["id"] == run_id)
+            if stage in UNFINISHED_RUN_STAGES:
+                db.update_run(run_id, stage="interrupted", summary={"interrupted_by": type(err).__name__})
+                collaborator.say(f"\nrun {run_id} interrupted while {stage} ({type(err).__name__}); what it stored "
+                                 f"is whole; the next run goes on from the demos and the model")
+            raise
+
+
+def _scenario_text(options: RunOptions) -> str:
+    return str(options.scenario or DEFAULT_WORKING_SCENARIO)
+
+
+def _demos(db, options: RunOptions, collaborator: Collaborator, clock: _Clock) -> dict:
+    from tqdm import tqdm
+
+    from lfd.recording import record_demos
+    from workcell import load_scenario
+
+    have = len(db.demos())
+    if have < options.demos:
+        started = time.perf_counter()
+        scenario = load_scenario(options.demo_scenario)
+        workers = options.workers or max(1, min(2, os.cpu_count() or 1))
+        collaborator.say(f"{clock.elapsed()} {have} demos of {options.demos}: the teachers demonstrate "
+                         f"{options.demos - have} more on {scenario.source} ({workers} at a time)")
+        with tqdm(total=options.demos - have, desc="recording demos", unit="demo", file=sys.stderr) as progress:
+            record_demos(db, scenario, options.seed, range(have, options.demos), workers,
+                         lambda demo_id, demo: progress.update(1))
+        clock.stage("recording", started)
+    return {d.id: db.demo(d.id) for d in db.demos()}
+
+
+def _model(db, demos: dict, options: RunOptions, collaborator: Collaborator, clock: _Clock, out: Path):
+    from lfd.learning import (
+        LearningError,
+        LearningParameters,
+        learn_paths,
+        load_model,
+        store_model,
+    )
+    from lfd.learning_report import learning_report
+    from lfd.task import learn_task
+
+    try:
+        model = load_model(db)
+        if sorted(model.demo_ids) == sorted(demos):
+            collaborator.say(f"{clock.elapsed()} model {model.model_id} was learned from these {len(demos)} demos: "
+                             f"using it")
+            return model
+        collaborator.say(f"{clock.elapsed()} model {model.model_id} was learned from other demos: learning anew")
+    except LearningError:
+        pass
+    started = time.perf_counter()
+    collaborator.say(f"{clock.elapsed()} learning from {len(demos)} demos: segmentation, labeling, selection, "
+                     f"GMM/GMR ...")
+    task = learn_task(demos)
+    model = learn_paths(task, LearningParameters(random_state=options.seed))
+    model.model_id = store_model(db, model)
+    clock.stage("learning", started)
+    report = learning_report(task, demos, out / "learning.html", model)
+    collaborator.say(f"{clock.elapsed()} model {model.model_id}: {len(task.subtasks)} subtasks "
+                     f"({', '.join(task.order)}) from {len(task.demos)} agreeing demos; wrote {report}")
+    for demo_id, reason in task.disagreeing.items():
+        collaborator.say(f"  left out demo {demo_id}: {reason}")
+    return model
+
+
+def _describe(model, order: list) -> str:
+    return ", ".join(f"{key} ({model.task.subtask(key).pick})" for key in order)
+
+
+def _choose_order(library, model, options: RunOptions, collaborator: Collaborator):
+    """The SequenceInfo the collaborator chose."""
+    from lfd.sequences import SequenceError
+
+    if options.sequence is not None:
+        return library.suggest(options.sequence)
+    offered = library.offered() or [library.learned()]
+    collaborator.say("orders on offer:")
+    for k, info in enumerate(offered, start=1):
+        rating = "learned, not rated" if not info.feedback else "rated positive"
+        collaborator.say(f"  {k}. {_describe(model, info.order)}  [{rating}]")
+    learned = next(k for k, info in enumerate(offered, start=1) if info.order == model.task.order) \
+        if any(info.order == model.task.order for info in offered) else 1
+    while True:
+        answer = collaborator.ask(f"which order? a number, or another order as subtask keys or part names "
+                                  f"(Enter: {learned})", str(learned))
+        if answer == "":
+            return offered[learned - 1]
+        if answer.isdigit():
+            if 1 <= int(answer) <= len(offered):
+                return offered[int(answer) - 1]
+            collaborator.say(f"  {answer}: choose 1 to {len(offered)}")
+            continue
+        try:
+            return library.suggest(answer)
+        except SequenceError as err:
+            collaborator.say(f"  {err}")
+            if collaborator.assume_yes:
+                raise
+
+
+def _online(db, run_id, model, demos, options: RunOptions, collaborator: Collaborator, clock: _Clock,
+            out: Path) -> int:
+    from lfd.adaptation import AdaptationError
+    from lfd.identification import originals_from_demos
+    from lfd.online import (
+        arm_kinematics,
+        execute_plan,
+        execution_line,
+        perceive_scene,
+        plan_order,
+        verdict_lines,
+    )
+    from lfd.sequences import SequenceLibrary
+    from verify.report import write_plan_reports
+    from workcell import load_scenario
+
+    scenario = load_scenario(options.scenario or DEFAULT_WORKING_SCENARIO)
+    started = time.perf_counter()
+    scene = perceive_scene(scenario, originals_from_demos(demos.values()), options.frames)
+    started = clock.stage("perception", started)
+    collaborator.say(f"{clock.elapsed()} {scenario.source}: the camera finds "
+                     f"{', '.join(scene.parts) or 'no parts'}; {len(scene.obstacles)} obstacle(s)"
+                     + (f"; missing: {', '.join(scene.missing)}" if scene.missing else ""))
+    for obstacle in scene.obstacles:
+        collaborator.say(f"  obstacle at ({obstacle.position[0]:.3f}, {obstacle.position[1]:.3f}) m, "
+                         f"{' x '.join(f'{1000 * v:.0f}' for v in obstacle.size)} mm")
+    library = SequenceLibrary(db, model.task)
+    chosen = _choose_order(library, model, options, collaborator)
+    db.update_run(run_id, sequence_id=chosen.id)
+    summary = {"run_id": run_id, "scenario": scenario.source, "model_id": model.model_id, "order": chosen.order,
+               "sequence_id": chosen.id}
+    collaborator.say(f"{clock.elapsed()} order {chosen.id}: {_describe(model, chosen.order)}; adapting, planning "
+                     f"and verifying ...")
+    started = time.perf_counter()
+    kinematics = arm_kinematics(scenario)
+    try:
+        plan, _ = plan_order(model, scenario, scene, chosen.order, kinematics)
+    except AdaptationError as err:
+        clock.stage("planning", started)
+        collaborator.say(f"adaptation refused the order: {err}")
+        summary.update(stage="refused", reason=str(err), seconds=clock.stages)
+        return _finish(db, run_id, "refused", summary, out, collaborator, 1)
+    started = clock.stage("planning", started)
+    paths = write_plan_reports(plan, scenario, kinematics, out)
+    clock.stage("reports", started)
+    collaborator.say("\n".join(verdict_lines(plan)))
+    summary["verification"] = {s["key"]: {"passed": s["passed"], "min_clearance_m": s.get("min_clearance_m")}
+                               for s in plan.to_dict()["subtasks"]}
+    summary["reports"] = [str(p) for p in paths]
+    if not plan.passed:
+        collaborator.say(f"{clock.elapsed()} verification refused the plan (see {out / 'report.html'}): "
+                         f"nothing runs")
+        summary.update(stage="refused", seconds=clock.stages)
+        return _finish(db, run_id, "refused", summary, out, collaborator, 1)
+    collaborator.say(f"{clock.elapsed()} verified. What the robot will do: {out / 'preview.html'} "
+                     f"(meshcat, offline); the checks: {out / 'report.html'}")
+    if not collaborator.confirm("execute the verified plan in the simulator?"):
+        collaborator.say("not executed")
+        summary.update(stage="declined", seconds=clock.stages)
+        _ask_feedback(library, chosen, None, collaborator, summary)
+        return _finish(db, run_id, "declined", summary, out, collaborator, 0)
+
+    db.update_run(run_id, stage="executing")
+    executed = []
+
+    def between(done, remaining) -> bool:
+        collaborator.say(execution_line(done))
+        executed.append(done.key)
+        db.update_run(run_id, executed=executed)
+        if not remaining:
+            return True
+        if not done.fastened:
+            collaborator.say(f"  the human could not fasten {done.part}")
+        return collaborator.confirm(f"  {done.part} {'fastened' if done.fastened else 'left as it lies'}: "
+                                    f"may the robot go on with {remaining[0]}?", automatic=True)
+
+    started = time.perf_counter()
+    outcome = execute_plan(scenario, plan, after_subtask=between)
+    clock.stage("execution", started)
+    summary["execution"] = outcome.to_dict()
+    for t, a, b in outcome.collisions[:5]:
+        collaborator.say(f"  unintended contact at {t:.2f} s: {a} / {b}")
+    stage = "executed" if outcome.complete else "stopped"
+    if not outcome.complete:
+        collaborator.say(f"stopped by the collaborator after {outcome.stopped_after}")
+    _ask_feedback(library, chosen, outcome, collaborator, summary)
+    summary.update(stage=stage, seconds=clock.stages)
+    return _finish(db, run_id, stage, summary, out, collaborator, 0 if outcome.success else 1)
+
+
+def _ask_feedback(library, chosen, outcome, collaborator: Collaborator, summary: dict) -> None:
+    """The collaborator's rating of the order, stored with the sequence."""
+    if outcome is None:
+        automatic, comment = "s", ""
+    elif outcome.success:
+        automatic, comment = "p", "every part at its goal (automatic, --yes)"
+    else:
+        automatic, comment = "n", "not every part at its goal, or a contact (automatic, --yes)"
+    while True:
+        answer = collaborator.ask("your feedback on this order: p(ositive), n(egative) or Enter to skip?",
+                                  automatic).lower()
+        if answer in ("", "s", "skip"):
+            summary["feedback"] = None
+            return
+        if answer[:1] in ("p", "n"):
+            break
+        collaborator.say("  please answer p, n or Enter")
+    positive = answer[0] == "p"
+    if not collaborator.assume_yes:
+        comment = collaborator.ask("a comment (Enter: none)?", "")
+    library.feedback(chosen.id, positive, comment)
+    summary["feedback"] = {"positive": positive, "comment": comment}
+    collaborator.say(f"stored {'positive' if positive else 'negative'} feedback on order {chosen.id}"
+                     + ("" if positive else ": it will not be offered again"))
+
+
+def _finish(db, run_id: int, stage: str, summary: dict, out: Path, collaborator: Collaborator, status: int) -> int:
+    from workcell.files import write_atomically
+
+    db.update_run(run_id, stage=stage, summary=summary)
+    path = write_atomically(out / "run.json", json.dumps(summary, indent=2) + "\n")
+    collaborator.say("")
+    collaborator.say(f"run {run_id}: {stage}")
+    execution = summary.get("execution")
+    if execution:
+        for part, p in execution["placement"].items():
+            collaborator.say(f"  {part:<16} {p['demonstrated_mm']:5.2f} mm {p['demonstrated_deg']:5.2f} deg from the "
+                             f"demonstrated placement{'' if p['fastened'] else ' (not fastened)'}")
+        collaborator.say(f"  {'success' if execution['success'] else 'NOT a success'}: "
+                         f"{len(execution['collisions'])} unintended contacts, "
+                         f"{len(execution['disturbed'])} parts pushed; simulated {execution['simulated_s']:.1f} s")
+    for key, v in summary.get("verification", {}).items():
+        clearance = v["min_clearance_m"]
+        collaborator.say(f"  {key:<8} verification {'passed' if v['passed'] else 'FAILED'}, min clearance "
+                         + ("-" if clearance is None else f"{1000 * clearance:.0f} mm"))
+    collaborator.say("  times: " + ", ".join(f"{k} {v:.1f} s" for k, v in summary.get("seconds", {}).items()))
+    collaborator.say(f"  reports: {', '.join(summary.get('reports', []) + [str(path)])}")
+    return status
