@@ -70,6 +70,11 @@ class AdaptationParameters:
         m, the farthest TCP from the arm's shoulder (UR10: 1.3 m; default 1.2).
     max_iterations : int
         Lifting rounds for the path's clearance.
+    straight_height, straight_blend : float
+        m: the last (first) ``straight_height`` of the path towards (away from) a grasp or
+        a release go straight down (up) over it, blended in over ``straight_blend`` above
+        (ours, not the paper's: GMR's descent drifts sideways by millimetres, and a part
+        placed 4 mm beside the base part would graze its edge on the way down).
     """
 
     close_threshold: tuple = (0.06, 0.06, 0.25)
@@ -77,6 +82,8 @@ class AdaptationParameters:
     max_turn_deg: float = 120.0
     reach: float = 1.2
     max_iterations: int = 20
+    straight_height: float = 0.04
+    straight_blend: float = 0.02
 
 
 @dataclass
@@ -338,7 +345,7 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
     holds = model.holds
     steps = model.path[:, 0] if steps is None else np.asarray(steps, dtype=float)
     ee_on, ee_off = (int(np.searchsorted(steps, t)) for t in (model.ee_on, model.ee_off))
-    path = _regress(gmm, modified, steps, holds)
+    path = _straight_at_targets(_regress(gmm, modified, steps, holds), (ee_on, ee_off), parameters)
     clearance = path_clearance(path, ee_on, ee_off, held_size, obstacles, held_yaw_offset)
     for _ in range(parameters.max_iterations):
         short = clearance < parameters.safety_distance
@@ -360,7 +367,7 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
             rise = float(np.max(deficit * (share > 0.05))) + 0.005
             modified[k, 3] += rise
             lifted[k] = lifted.get(k, 0.0) + rise
-        path = _regress(gmm, modified, steps, holds)
+        path = _straight_at_targets(_regress(gmm, modified, steps, holds), (ee_on, ee_off), parameters)
         clearance = path_clearance(path, ee_on, ee_off, held_size, obstacles, held_yaw_offset)
     if np.any(clearance < parameters.safety_distance):
         step = int(np.argmin(clearance))
@@ -379,6 +386,23 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
                           ee_off=ee_off, grasp=new[k_pick][1:].copy(), release=new[k_place][1:].copy(),
                           moved=moved, lifted=lifted, clearance=float(clearance.min()),
                           original_path=model.path)
+
+
+def _straight_at_targets(path: np.ndarray, targets, parameters: AdaptationParameters) -> np.ndarray:
+    """``path`` (n, 8) with its x, y pulled over each target step's where it is lower than
+    ``straight_height`` above it (fully) or up to ``straight_blend`` higher (smoothly)."""
+    path = path.copy()
+    reach = parameters.straight_height + parameters.straight_blend
+    for target in targets:
+        xy, z = path[target, 1:3].copy(), path[target, 3]
+        for direction in (-1, 1):
+            i = target + direction
+            while 0 <= i < len(path) and path[i, 3] - z < reach:
+                u = np.clip((path[i, 3] - z - parameters.straight_height) / parameters.straight_blend, 0.0, 1.0)
+                w = u * u * (3 - 2 * u)  # 0 near the target, 1 above the blend
+                path[i, 1:3] = w * path[i, 1:3] + (1 - w) * xy
+                i += direction
+    return path
 
 
 def _regress(gmm, means, steps, holds) -> np.ndarray:

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from workcell.camera import DEFAULT_FRAMES
 from workcell.scenario import DEFAULT_SCENARIO
 
 
@@ -584,7 +585,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                         "order, execute, go on, feedback from the result")
     run.add_argument("--demos", type=int, default=9, help="demos to have in the database (default 9)")
     run.add_argument("--workers", type=int, default=0, help="processes recording demos (default: up to 2)")
-    run.add_argument("--frames", type=int, default=5, help="depth frames to filter (default 5)")
+    run.add_argument("--frames", type=int, default=DEFAULT_FRAMES,
+                     help=f"depth frames to filter (default {DEFAULT_FRAMES})")
     run.set_defaults(func=_run)
     evaluation = commands.add_parser("evaluate", help="plan, verify and execute the learned task in many "
                                                       "randomised scenes; success rate and collisions")
@@ -646,8 +648,8 @@ def build_parser() -> argparse.ArgumentParser:
                           help=db_help + "; its demos' objects are the originals to identify")
     perceive.add_argument("--json", action="store_true")
     perceive.add_argument("--png", default="out/perception.png", help="the image with the detections")
-    perceive.add_argument("--frames", type=int, default=5,
-                          help="depth frames to filter (median; default 5 = 1/6 s at 30 Hz)")
+    perceive.add_argument("--frames", type=int, default=DEFAULT_FRAMES,
+                          help=f"depth frames to filter (median; default {DEFAULT_FRAMES} = 0.3 s at 30 Hz)")
     perceive.set_defaults(func=_perceive)
 
     task = commands.add_parser("task", help="the task learned from the demos").add_subparsers(
@@ -683,7 +685,8 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument("--db", default=default_database_path(), help=db_help)
         sub.add_argument("--scenario", default=None, help=f"scenario YAML (default: {DEFAULT_SCENARIO})")
         sub.add_argument("--sequence", default=None, help="an order of the subtasks (default: the learned one)")
-        sub.add_argument("--frames", type=int, default=5, help="depth frames to filter (default 5)")
+        sub.add_argument("--frames", type=int, default=DEFAULT_FRAMES,
+                         help=f"depth frames to filter (default {DEFAULT_FRAMES})")
     execute = commands.add_parser("execute", help="run a verified plan in the simulator")
     execute.add_argument("--out", required=True, help="the folder 'lfd plan' wrote")
     execute.set_defaults(func=_execute)

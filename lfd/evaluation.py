@@ -37,7 +37,7 @@ OUTCOMES = {
     "collided": "executed, but something touched what the plan did not intend",
     "misplaced": "executed without contact, but a part missed its goal or could not be fastened",
 }
-_CLEAR_OF_ASSEMBLY = 0.04  # m: obstacles keep this far from the assembled parts' spots
+_OBSTACLE_CLEARANCE = 0.04  # m: obstacles keep this far from the parts and their goal spots
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ def scene_jobs(base_scenario, task, n_scenes: int, seed: int) -> list:
     jobs = []
     for i in range(n_scenes):
         rng = np.random.default_rng([seed, i])
-        scenario = random_scene(base_scenario, rng, camera_xyz=camera_xyz, clear_of_assembly=_CLEAR_OF_ASSEMBLY)
+        scenario = random_scene(base_scenario, rng, camera_xyz=camera_xyz, obstacle_clearance=_OBSTACLE_CLEARANCE)
         scenario = scenario.with_seed(int(rng.integers(2**31)))
         learned = not others or rng.random() < 0.5
         order = tuple(task.order) if learned else others[int(rng.integers(len(others)))]

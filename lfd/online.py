@@ -24,6 +24,7 @@ import numpy as np
 from lfd.adaptation import AdaptationError, adapt_subtask
 from verify.plan import ScenePlan, execution_plan, placement_against_demos, plan_scene
 from workcell.assembly import ARMS
+from workcell.camera import DEFAULT_FRAMES
 
 __all__ = ["PerceivedScene", "SubtaskExecution", "ExecutionOutcome", "perceive_scene", "plan_order",
            "execute_plan", "arm_kinematics", "verdict_lines", "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
@@ -46,7 +47,7 @@ class PerceivedScene:
     seconds: float
 
 
-def perceive_scene(scenario, originals: list, frames: int = 5) -> PerceivedScene:
+def perceive_scene(scenario, originals: list, frames: int = DEFAULT_FRAMES) -> PerceivedScene:
     """Capture the head camera's depth (median of ``frames``), perceive and identify.
 
     ``originals`` are the demos' objects (:func:`lfd.identification.originals_from_demos`).

@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from workcell.camera import DEFAULT_FRAMES
 from workcell.scenario import MODELS_DIR
 
 __all__ = ["RunOptions", "Collaborator", "collaborative_run", "DEFAULT_WORKING_SCENARIO"]
@@ -48,7 +49,7 @@ class RunOptions:
     yes: bool = False
     demos: int = 9
     workers: int = 0  # 0: up to two, as many as there are cores
-    frames: int = 5
+    frames: int = DEFAULT_FRAMES
 
 
 class Collaborator:

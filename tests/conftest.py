@@ -1,3 +1,9 @@
+import os
+import shutil
+import sqlite3
+import subprocess
+import sys
+
 import pytest
 
 from workcell import build_station, load_scenario
@@ -13,25 +19,38 @@ def default_station(default_scenario):
     return build_station(default_scenario)
 
 
+LFD = [sys.executable, "-m", "lfd.cli"]
+
+
 @pytest.fixture(scope="session")
-def nine_demos(tmp_path_factory):
-    """A robot database with nine demos of the default scene by three teachers (seed 0).
-
-    Recorded once per test session through the command line, two processes at a time.
-    While developing, ``LFD_TEST_DEMOS=FILE`` reuses a copy of such a database instead
-    (CI never sets it).
-    """
-    import os
-    import shutil
-
-    from lfd.cli import main
-
-    path = tmp_path_factory.mktemp("demos") / "robot.db"
+def first_run(tmp_path_factory):
+    """``lfd run --yes`` in an empty folder, as a newcomer types it: it records nine demos
+    of the default scene (three teachers, seed 0), learns, works in the changed scene and
+    executes. (folder, the finished process). While developing, ``LFD_TEST_DEMOS=FILE``
+    puts a copy of such a database there first (CI never sets it)."""
+    folder = tmp_path_factory.mktemp("first_run")
     if os.environ.get("LFD_TEST_DEMOS"):
-        shutil.copy(os.environ["LFD_TEST_DEMOS"], path)
-        return path
-    assert main(["demo", "record", "--db", str(path), "--count", "9", "--seed", "0",
-                 "--workers", "2"]) == 0
+        shutil.copy(os.environ["LFD_TEST_DEMOS"], folder / "lfd.db")
+        _only_demos(folder / "lfd.db")
+    run = subprocess.run(LFD + ["run", "--yes"], cwd=folder, capture_output=True, text=True, timeout=1500)
+    return folder, run
+
+
+def _only_demos(path) -> None:
+    """Keep a robot database's demos, drop what learning and running stored."""
+    with sqlite3.connect(path) as connection:
+        for table in ("runs", "feedback", "sequences", "models"):
+            connection.execute(f"DELETE FROM {table}")
+
+
+@pytest.fixture(scope="session")
+def nine_demos(first_run, tmp_path_factory):
+    """A robot database with nothing but the nine demos the first run recorded."""
+    folder, run = first_run
+    assert run.returncode in (0, 1), run.stderr[-3000:]
+    path = tmp_path_factory.mktemp("demos") / "robot.db"
+    shutil.copy(folder / "lfd.db", path)
+    _only_demos(path)
     return path
 
 

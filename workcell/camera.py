@@ -29,6 +29,11 @@ from pydrake.systems.sensors import CameraInfo, ImageDepth32F
 
 __all__ = ["DepthNoiseParams", "DepthNoise", "make_cameras", "RENDERER_NAME", "Frame", "capture"]
 
+# Depth frames the online phase filters (median): 9 at 30 Hz is 0.3 s of a still scene.
+# Over randomised scenes, 5 frames left a small side part's yaw up to 2.5 degrees off,
+# 9 up to about 1.5 (a 4 x 5 cm top face is nearly square: its yaw is the hardest).
+DEFAULT_FRAMES = 9
+
 RENDERER_NAME = "vtk"
 
 

@@ -12,12 +12,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.math import RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from workcell.assembly import ARMS
+from workcell.objects import symmetric_yaw_difference
 from workcell.scenario import Scenario
 from workcell.station import REST_CONFIGURATION, Station, build_station
 
@@ -33,9 +35,11 @@ __all__ = [
 ]
 
 LOG_RATE_HZ = 125.0
-# The human can fasten a part only when it lies this close to its goal on the base.
-FASTEN_POSITION_TOLERANCE = 0.005  # m
-FASTEN_ANGLE_TOLERANCE = np.radians(3.0)
+# The human can fasten a part only when it lies this close to its goal on the base: the
+# person slides it into line with the screw holes by hand; farther off is placing it
+# again, not fastening. (The teachers' own placements scatter up to about 1 cm.)
+FASTEN_POSITION_TOLERANCE = 0.010  # m
+FASTEN_ANGLE_TOLERANCE = np.radians(5.0)
 
 
 CONTACT_CHECK_PERIOD = 0.01  # s between the executor's looks at the contacts
@@ -124,10 +128,13 @@ def placement_error(station: Station, context, part: str) -> PlacementError:
     X_WBase = station.part_pose(context, assembly.base)
     X_WP = station.part_pose(context, part)
     X_err = assembly.goal[part].inverse() @ X_WBase.inverse() @ X_WP
+    # A box fits its goal turned by any of its symmetries (a square part by 90 degrees).
+    rpy = RollPitchYaw(X_err.rotation())
+    turn = symmetric_yaw_difference(rpy.yaw_angle(), 0.0, assembly.parts[part].size)
     return PlacementError(
         part=part,
         position_m=float(np.linalg.norm(X_err.translation())),
-        angle_rad=float(X_err.rotation().ToAngleAxis().angle()),
+        angle_rad=float(np.hypot(turn, np.hypot(rpy.roll_angle(), rpy.pitch_angle()))),
     )
 
 

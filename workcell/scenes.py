@@ -39,14 +39,14 @@ def obstacle_size(rng, part_sizes) -> tuple:
 
 def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg: float = 45.0,
                  obstacles: tuple = (0, 2), camera_xyz=None, attempts: int = 500,
-                 clear_of_assembly: float | None = None) -> Scenario:
+                 obstacle_clearance: float | None = None) -> Scenario:
     """The scenario with every part moved up to ``max_shift`` (m) and turned up to
     ``max_turn_deg``, and between ``obstacles[0]`` and ``obstacles[1]`` boxes added.
 
     Objects keep 2 cm apart. With ``camera_xyz`` (world, m), no object hides any corner
-    of a part's top face from the camera. With ``clear_of_assembly`` (m), no obstacle
-    comes closer than that to where the assembled parts will stand around the moved
-    base part (the paper's premise: no obstacle on a target).
+    of a part's top face from the camera. With ``obstacle_clearance`` (m), no obstacle
+    comes closer than that to a part or to where the assembled parts will stand around
+    the moved base part (the paper's premise: no obstacle on a target).
     """
     assembly = scenario.assembly
     part_sizes = [spec.size for spec in assembly.parts.values()]
@@ -74,7 +74,7 @@ def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg:
             continue
         if _min_gap(candidate, assembly) < 0.02:
             continue
-        if clear_of_assembly is not None and _assembly_gap(candidate, assembly) < clear_of_assembly:
+        if obstacle_clearance is not None and _obstacle_gap(candidate, assembly) < obstacle_clearance:
             continue
         if camera_xyz is None or _parts_visible(candidate, assembly, np.asarray(camera_xyz, float)):
             return candidate
@@ -148,17 +148,18 @@ def _footprint_gap(P, Q) -> float:
     return min(_segment_distance(p, B[k], B[(k + 1) % 4]) for A, B in ((P, Q), (Q, P)) for p in A for k in range(4))
 
 
-def _assembly_gap(scenario: Scenario, assembly) -> float:
-    """Smallest distance from an obstacle to a part at its goal around the scene's base part."""
+def _obstacle_gap(scenario: Scenario, assembly) -> float:
+    """Smallest distance from an obstacle to a part, or to a part at its goal around the
+    scene's base part."""
     base = scenario.parts[assembly.base]
     X_WBase = pose_from_xyz_yaw([*base.xy, 0.0], base.yaw_deg)
-    goals = []
+    keep_off = [_footprint(p.xy, p.yaw_deg, assembly.parts[n].size) for n, p in scenario.parts.items()]
     for name, X_BP in assembly.goal.items():
         X_WP = X_WBase @ X_BP
         yaw = math.degrees(math.atan2(X_WP.rotation().matrix()[1, 0], X_WP.rotation().matrix()[0, 0]))
-        goals.append(_footprint(X_WP.translation()[:2], yaw, assembly.parts[name].size))
-    return min((_footprint_gap(_footprint(o.pose.xy, o.pose.yaw_deg, o.size), g)
-                for o in scenario.obstacles for g in goals), default=math.inf)
+        keep_off.append(_footprint(X_WP.translation()[:2], yaw, assembly.parts[name].size))
+    return min((_footprint_gap(_footprint(o.pose.xy, o.pose.yaw_deg, o.size), f)
+                for o in scenario.obstacles for f in keep_off), default=math.inf)
 
 
 def _min_gap(scenario: Scenario, assembly) -> float:

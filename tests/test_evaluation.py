@@ -1,0 +1,105 @@
+"""`lfd evaluate`: randomised scenes planned, verified and executed, in a process pool and
+on a Ray instance the test starts; the two give the same results."""
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lfd.evaluation import OUTCOMES, scene_jobs
+from tests.conftest import LFD
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def trained(first_run, tmp_path_factory):
+    """A database with the demos and the model of the first run."""
+    folder = tmp_path_factory.mktemp("evaluation")
+    shutil.copy(first_run[0] / "lfd.db", folder / "lfd.db")
+    return folder
+
+
+@pytest.fixture(scope="module")
+def pooled(trained):
+    run = subprocess.run(LFD + ["evaluate", "--scenes", "2", "--seed", "3", "--workers", "2", "--out", "pool"],
+                         cwd=trained, capture_output=True, text=True, timeout=1200)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    return json.loads((trained / "pool" / "evaluation.json").read_text()), run
+
+
+def test_evaluation_json_reports_success_collisions_and_stage_times(pooled, trained):
+    report, run = pooled
+    assert report["scenes"] == 2 and 0.0 <= report["success_rate"] <= 1.0
+    assert report["collisions_executed"] == 0  # verified motions never collide
+    assert sum(report["outcomes"].values()) == 2 and set(report["outcomes"]) == set(OUTCOMES)
+    assert report["command"].startswith("lfd evaluate --scenes 2 --seed 3 --workers 2")
+    for scene in report["scenes_detail"]:
+        assert scene["outcome"] in OUTCOMES
+        assert scene["seconds"]["total"] > 0 and "perception" in scene["seconds"]
+        if scene["outcome"] == "success":
+            placement = scene["execution"]["placement"]
+            assert len(placement) == 4
+            assert all(p["demonstrated_mm"] < 3 and p["demonstrated_deg"] < 2 and p["fastened"]
+                       for p in placement.values())
+        else:
+            assert scene["reason"]
+    assert report["success_rate"] == report["outcomes"]["success"] / 2
+    assert report["success_rate"] >= 0.5
+    assert {"perception", "adaptation", "planning_and_verification"} <= set(report["stage_seconds"])
+    page = (trained / "pool" / "evaluation.html").read_text()
+    assert "success rate" in page and page.count("<img") >= 1
+    assert "success rate" in run.stdout
+
+
+def test_scene_jobs_are_seeded_and_keep_obstacles_off_the_targets(default_scenario, learned_model):
+    jobs = scene_jobs(default_scenario, learned_model.task, 6, seed=11)
+    again = scene_jobs(default_scenario, learned_model.task, 6, seed=11)
+    assert [(j.scenario.parts, j.scenario.obstacles, j.order) for j in jobs] == \
+        [(j.scenario.parts, j.scenario.obstacles, j.order) for j in again]
+    base = default_scenario.parts
+    for job in jobs:
+        for name, pose in job.scenario.parts.items():
+            assert np.hypot(*np.subtract(pose.xy, base[name].xy)) <= 0.10 + 1e-9
+            assert abs(pose.yaw_deg - base[name].yaw_deg) <= 45 + 1e-9
+        assert sorted(job.order) == sorted(learned_model.task.order)
+    assert any(not j.learned_order for j in jobs) and any(j.scenario.obstacles for j in jobs)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_the_same_scenes_on_a_local_ray_cluster(pooled, trained, tmp_path):
+    pytest.importorskip("ray")
+    ray = str(Path(sys.executable).parent / "ray")
+    port = _free_port()
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    start = subprocess.run([ray, "start", "--head", "--port", str(port), "--num-cpus", "2",
+                            "--include-dashboard=false", "--temp-dir", str(tmp_path / "ray")],
+                           capture_output=True, text=True, timeout=300, env=env)
+    assert start.returncode == 0, start.stdout + start.stderr
+    try:
+        run = subprocess.run(LFD + ["evaluate", "--scenes", "2", "--seed", "3", "--ray", f"127.0.0.1:{port}",
+                                    "--out", "ray"], cwd=trained, capture_output=True, text=True, timeout=1200,
+                             env=env)
+        assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    finally:
+        subprocess.run([ray, "stop", "--force"], capture_output=True, timeout=300, env=env)
+    on_ray = json.loads((trained / "ray" / "evaluation.json").read_text())
+    in_pool = pooled[0]
+    assert on_ray["ray"] == f"127.0.0.1:{port}"
+    for a, b in zip(on_ray["scenes_detail"], in_pool["scenes_detail"]):
+        assert a["outcome"] == b["outcome"] and a["order"] == b["order"]
+        if "execution" in a:
+            for part, p in a["execution"]["placement"].items():
+                assert p["demonstrated_mm"] == pytest.approx(b["execution"]["placement"][part]["demonstrated_mm"],
+                                                             abs=1e-6)
