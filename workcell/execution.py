@@ -187,8 +187,9 @@ class Executor:
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
         plant_context = station.plant.GetMyMutableContextFromRoot(self.context)
-        for constraint_id in station.fastening.values():
-            station.plant.SetConstraintActiveStatus(plant_context, constraint_id, False)
+        for welds in station.fastening.values():
+            for _, constraint_id in welds:
+                station.plant.SetConstraintActiveStatus(plant_context, constraint_id, False)
         for arm in ARMS:
             trajectory = plan.trajectories.get(arm)
             q0 = REST_CONFIGURATION[arm] if trajectory is None else trajectory.value(trajectory.start_time()).ravel()
@@ -284,7 +285,13 @@ class Executor:
                 f"{1000 * FASTEN_POSITION_TOLERANCE:g} mm and {np.degrees(FASTEN_ANGLE_TOLERANCE):g} deg)"
             )
         plant_context = self.station.plant.GetMyMutableContextFromRoot(self.context)
-        self.station.plant.SetConstraintActiveStatus(plant_context, self.station.fastening[part], True)
+        # The weld of the symmetric twin of the goal the part lies nearest to.
+        station = self.station
+        X_rel = station.assembly.goal[part].inverse() @ station.part_pose(self.context, station.assembly.base).inverse() \
+            @ station.part_pose(self.context, part)
+        yaw = RollPitchYaw(X_rel.rotation()).yaw_angle()
+        _, weld = min(station.fastening[part], key=lambda tw: abs(np.angle(np.exp(1j * (yaw - tw[0])))))
+        station.plant.SetConstraintActiveStatus(plant_context, weld, True)
         self.fastened.append(part)
         return error
 

@@ -88,7 +88,7 @@ class Station:
     arms: dict  # "left"/"right" -> ArmHandles
     part_bodies: dict  # part name -> Body
     obstacle_bodies: dict
-    fastening: dict  # part name -> weld constraint id (part to base part at the goal)
+    fastening: dict  # part name -> [(turn about z, weld constraint id)]: the goal and its symmetric twins
     suction: SuctionGrippers
     meshcat: object = None
     visualizer: object = None  # MeshcatVisualizer, when built with meshcat
@@ -99,8 +99,9 @@ class Station:
         """A context in the scenario's initial state: arms at rest, nothing fastened."""
         context = self.diagram.CreateDefaultContext()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
-        for constraint_id in self.fastening.values():
-            self.plant.SetConstraintActiveStatus(plant_context, constraint_id, False)
+        for welds in self.fastening.values():
+            for _, constraint_id in welds:
+                self.plant.SetConstraintActiveStatus(plant_context, constraint_id, False)
         for name, handles in self.arms.items():
             q = REST_CONFIGURATION[name]
             self.plant.SetPositions(plant_context, handles.arm, q)
@@ -249,9 +250,14 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
         base_body = part_bodies[assembly.base]
         for name, X_BaseP in assembly.goal.items():
             if name in part_bodies:
-                fastening[name] = plant.AddWeldConstraint(
-                    base_body, X_BaseP, part_bodies[name], RigidTransform()
-                )
+                # One weld per pose the box fits its goal in (turned by its symmetries):
+                # constraint offsets are fixed once the plant is finalised.
+                size = assembly.parts[name].size
+                turns = (0.0, math.pi / 2, math.pi, 3 * math.pi / 2) if math.isclose(size[0], size[1]) \
+                    else (0.0, math.pi)
+                fastening[name] = [(turn, plant.AddWeldConstraint(
+                    base_body, X_BaseP @ RigidTransform(RotationMatrix.MakeZRotation(turn)),
+                    part_bodies[name], RigidTransform())) for turn in turns]
     plant.Finalize()
 
     handles = {}
