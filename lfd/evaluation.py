@@ -237,14 +237,15 @@ def summarise(records: list, wall_s: float, workers: int, ray_address: str | Non
 
 
 def write_evaluation(summary: dict, records: list, out, command: str) -> list:
-    """``evaluation.json`` (summary, the command, every scene) and ``evaluation.html``."""
+    """``evaluation.json`` (summary, the command, every scene), ``evaluation.html`` and its
+    main figure ``evaluation.png``."""
     from verify.report import write_json
 
     out = Path(out)
     paths = [write_json({**summary, "command": command, "outcome_meanings": OUTCOMES, "scenes_detail": records},
                         out / "evaluation.json")]
     paths.append(_html(summary, records, out / "evaluation.html", command))
-    return paths
+    return paths + [out / "evaluation.png"]
 
 
 def _html(summary: dict, records: list, path: Path, command: str) -> Path:
@@ -276,6 +277,10 @@ def _html(summary: dict, records: list, path: Path, command: str) -> Path:
     axes[2].bar(names, [stages[k]["mean"] for k in names])
     axes[2].set(ylabel="mean seconds per scene", title="stage times")
     axes[2].tick_params(axis="x", rotation=30)
+    fig.suptitle(f"{summary['scenes']} randomised scenes: success {100 * summary['success_rate']:.0f}%, "
+                 f"{summary['collisions_executed']} executed motions collided ({command})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path.parent / "evaluation.png", dpi=90)
     report.figure(fig, "Placement of every executed part relative to its place object, against the "
                        "demonstrated placement; mean time of each stage per scene.")
     clearances = [(r["index"], r["min_clearance_m"]) for r in records if r.get("min_clearance_m") is not None]

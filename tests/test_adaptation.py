@@ -58,6 +58,11 @@ def check_shape(adapted, table_z):
         assert window[:, 2].min() > target[2] - 0.001  # nothing below the grasp / release
         low = window[window[:, 2] < target[2] + 0.01]
         assert np.max(np.linalg.norm(low[:, :2] - target[:2], axis=1)) < 0.005  # from above
+        # The last and first 4 cm go straight down to and up from the target.
+        k = index
+        while k > 0 and path[k - 1, 2] < target[2] + 0.04:
+            k -= 1
+        assert np.max(np.linalg.norm(path[k:index + 1, :2] - target[:2], axis=1)) < 1e-9
 
 
 @pytest.mark.parametrize("seed", range(8))

@@ -28,8 +28,11 @@ TCP_ON_TOOL0 = RigidTransform([0.0, 0.0, 0.12])
 
 
 @pytest.fixture(scope="module")
-def db(nine_demos):
-    with RobotDatabase(nine_demos) as database:
+def db(nine_demos, tmp_path_factory):
+    """A copy of the nine demos' database: these tests add to it, the others must not see that."""
+    path = tmp_path_factory.mktemp("demos_copy") / "robot.db"
+    path.write_bytes(nine_demos.read_bytes())
+    with RobotDatabase(path) as database:
         yield database
 
 

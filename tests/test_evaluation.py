@@ -7,6 +7,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +71,10 @@ def test_scene_jobs_are_seeded_and_keep_obstacles_off_the_targets(default_scenar
             assert abs(pose.yaw_deg - base[name].yaw_deg) <= 45 + 1e-9
         assert sorted(job.order) == sorted(learned_model.task.order)
     assert any(not j.learned_order for j in jobs) and any(j.scenario.obstacles for j in jobs)
+    # No obstacle on a target: 4 cm from every part and every goal spot around the base.
+    from workcell.scenes import _obstacle_gap
+
+    assert all(_obstacle_gap(j.scenario, default_scenario.assembly) >= 0.04 for j in jobs if j.scenario.obstacles)
 
 
 def _free_port() -> int:
@@ -78,13 +83,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_the_same_scenes_on_a_local_ray_cluster(pooled, trained, tmp_path):
+def test_the_same_scenes_on_a_local_ray_cluster(pooled, trained):
     pytest.importorskip("ray")
     ray = str(Path(sys.executable).parent / "ray")
     port = _free_port()
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    # Ray's socket paths must stay under 107 bytes: a short folder of its own.
+    temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")
     start = subprocess.run([ray, "start", "--head", "--port", str(port), "--num-cpus", "2",
-                            "--include-dashboard=false", "--temp-dir", str(tmp_path / "ray")],
+                            "--include-dashboard=false", "--temp-dir", temp],
                            capture_output=True, text=True, timeout=300, env=env)
     assert start.returncode == 0, start.stdout + start.stderr
     try:
@@ -94,6 +101,7 @@ def test_the_same_scenes_on_a_local_ray_cluster(pooled, trained, tmp_path):
         assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     finally:
         subprocess.run([ray, "stop", "--force"], capture_output=True, timeout=300, env=env)
+        shutil.rmtree(temp, ignore_errors=True)
     on_ray = json.loads((trained / "ray" / "evaluation.json").read_text())
     in_pool = pooled[0]
     assert on_ray["ray"] == f"127.0.0.1:{port}"

@@ -2,6 +2,7 @@
 prompt, and a run killed during execution found by the next one."""
 
 import json
+import os
 import shutil
 import signal
 import sqlite3
@@ -25,7 +26,8 @@ def _database(folder):
 def test_lfd_run_yes_from_an_empty_folder_assembles_the_parts(first_run):
     folder, run = first_run
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
-    assert "0 demos of 9: the teachers demonstrate 9 more" in run.stdout
+    if not os.environ.get("LFD_TEST_DEMOS"):  # (a developer's shortcut puts the demos there first)
+        assert "0 demos of 9: the teachers demonstrate 9 more" in run.stdout
     summary = json.loads((folder / "out" / "run.json").read_text())
     placement = summary["execution"]["placement"]
     assert set(placement) == PARTS

@@ -114,3 +114,26 @@ def test_fastening_refuses_a_part_far_from_its_goal(default_station):
     executor.advance_to(0.1)
     with pytest.raises(FasteningError, match="black_part: cannot be fastened, it lies"):
         executor.fasten("black_part")
+
+
+def test_a_square_part_turned_90_degrees_is_fastened_as_it_lies(default_scenario):
+    """The black part is square: turned by 90 degrees it fits its goal; the screws hold it
+    there (the weld of that symmetric twin) instead of wrenching it round."""
+    from dataclasses import replace
+
+    from workcell.scenario import ObjectPose
+
+    parts = dict(default_scenario.parts)
+    parts["black_part"] = ObjectPose(xy=(0.942, 0.0), yaw_deg=90.0)
+    scenario = replace(default_scenario, parts=parts)
+    executor = Executor(scenario, JointPlan(trajectories={}, suction=[]))
+    executor.advance_to(0.1)
+    station = executor.station
+    before = {p: station.part_pose(executor.context, p) for p in ("base_part", "black_part")}
+    error = executor.fasten("black_part")
+    assert error.position_m < 0.001 and error.angle_deg < 0.5
+    executor.advance_to(1.0)
+    for part, X in before.items():
+        X_now = station.part_pose(executor.context, part)
+        assert np.linalg.norm(X_now.translation() - X.translation()) < 0.001, part
+        assert (X.rotation().inverse() @ X_now.rotation()).ToAngleAxis().angle() < np.radians(0.5), part

@@ -145,7 +145,7 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     report = json.loads((refused / "verification.json").read_text())
     assert report["passed"] is False
     failed = [s for s in report["subtasks"] if not s["passed"]]
-    assert failed and all(v["kind"] == "collision" for s in failed for v in s["violations"])
+    assert failed and all(v["kind"] == "collision" for s in failed for v in s["violations"]), failed
     assert any("obstacle_0" in v["between"] for s in failed for v in s["violations"])
     assert not (refused / "preview.html").exists()
     run = subprocess.run(lfd + ["execute", "--out", str(refused)], capture_output=True, text=True, timeout=900)

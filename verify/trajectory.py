@@ -108,6 +108,27 @@ def _waypoints(path: np.ndarray, ee_on: int, ee_off: int, parameters: Trajectory
     return np.array(sorted(keep))
 
 
+def _bridged(kinematics, path, previous: int, step: int, seed, parameters: TrajectoryParameters, depth: int = 4):
+    """The joints at ``step`` reached from ``seed`` (the joints at ``previous``) through
+    the path steps halfway, recursively, or None.
+
+    From a seed a few centimetres away the solver now and then lands on the other wrist
+    branch (seen: wrist 2 flipped from -pi/2 to pi/2 for a 3 cm lift off a grasp); from
+    a seed nearer it stays on the seed's branch."""
+    if depth == 0 or step - previous < 2:
+        return None
+    middle = (previous + step) // 2
+    q_middle = _solve(kinematics, tcp_pose(path[middle, 1:]), seed, parameters)
+    if q_middle is None or np.abs(q_middle - seed).max() > parameters.max_joint_step:
+        q_middle = _bridged(kinematics, path, previous, middle, seed, parameters, depth - 1)
+        if q_middle is None:
+            return None
+    q = _solve(kinematics, tcp_pose(path[step, 1:]), q_middle, parameters)
+    if q is None or np.abs(q - q_middle).max() > parameters.max_joint_step:
+        return _bridged(kinematics, path, middle, step, q_middle, parameters, depth - 1)
+    return q
+
+
 def _solve(kinematics, X: RigidTransform, seed: np.ndarray, parameters: TrajectoryParameters):
     plant = kinematics.plant
     ik = InverseKinematics(plant, plant.CreateDefaultContext())
@@ -205,6 +226,9 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     for step in steps:
         X = tcp_pose(path[step, 1:])
         q = _solve(kinematics, X, seed, parameters)
+        if qs and (q is None or np.abs(q - seed).max() > parameters.max_joint_step):
+            bridged = _bridged(kinematics, path, int(steps[len(qs) - 1]), int(step), seed, parameters)
+            q = q if bridged is None else bridged
         if q is None:
             raise PlanningError(f"{kinematics.arm_name} arm: no joint solution for path step {step} "
                                 f"(TCP at {np.round(X.translation(), 3).tolist()}) within "
