@@ -108,12 +108,15 @@ def with_chatter(demo, rng, burst=5):
     for arm in ARMS:
         column = COLUMNS.index(f"{arm}_suction")
         on = samples[:, column].copy()
-        for edge in np.flatnonzero(on[1:] != on[:-1]) + 1:
+        edges = np.flatnonzero(on[1:] != on[:-1]) + 1
+        for edge in edges:
             for k in range(1, burst, 2):
                 samples[edge + k, column] = 1 - on[edge]
-        for i in rng.choice(len(on) - 2, 4, replace=False) + 1:
-            if on[i - 1] == on[i] == on[i + 1]:
-                samples[i, column] = 1 - on[i]
+        # Steady: at least 0.2 s from a real switch (a flip closer than 0.1 s to one is
+        # chatter of that switch, by the segmentation's rule).
+        steady = [i for i in range(1, len(on) - 1) if np.all(np.abs(edges - i) > 0.2 * demo.rate_hz)]
+        for i in rng.choice(steady, 4, replace=False):
+            samples[i, column] = 1 - on[i]
     return replace(demo, samples=samples)
 
 
