@@ -139,7 +139,8 @@ def _segment_distance(p, a, b) -> float:
 def _footprint_gap(P, Q) -> float:
     """Distance between two footprints (4 corners each, m); 0 when they overlap."""
     def inside(p, R):
-        signs = [np.cross(R[(k + 1) % 4] - R[k], p - R[k]) for k in range(4)]
+        edges = [(R[(k + 1) % 4] - R[k], p - R[k]) for k in range(4)]
+        signs = [e[0] * d[1] - e[1] * d[0] for e, d in edges]  # z of the 2-D cross products
         return all(v >= 0 for v in signs) or all(v <= 0 for v in signs)
 
     P, Q = np.asarray(P, float)[:, :2], np.asarray(Q, float)[:, :2]
