@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -87,13 +89,43 @@ class Collaborator:
             self.say("  please answer y or n")
 
 
+class _Interrupts:
+    """Ctrl-C during a run: raised at once and, should a callback from Drake's C++ code
+    have swallowed it (Python drops an exception raised while it runs a destructor or a
+    callback it cannot propagate), again at the next stage boundary."""
+
+    def __init__(self):
+        self.requested = False
+        self._previous = None
+
+    def __enter__(self) -> "_Interrupts":
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+    def _handle(self, signum, frame):
+        self.requested = True
+        raise KeyboardInterrupt
+
+    def check(self) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+
+
 class _Clock:
     def __init__(self):
         self.start = time.perf_counter()
         self.stages: dict = {}
+        self.check = lambda: None  # raises KeyboardInterrupt once Ctrl-C was pressed
 
     def stage(self, name: str, since: float) -> float:
+        """Book the time of a finished stage (and stop here if Ctrl-C came during it)."""
         self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - since
+        self.check()
         return time.perf_counter()
 
     def elapsed(self) -> str:
@@ -120,7 +152,9 @@ def collaborative_run(options: RunOptions, collaborator: Collaborator) -> int:
         model = _model(db, demos, options, collaborator, clock, out)
         run_id = db.start_run(_scenario_text(options), str(out), model.model_id)
         try:
-            return _online(db, run_id, model, demos, options, collaborator, clock, out)
+            with _Interrupts() as interrupts:
+                clock.check = interrupts.check
+                return _online(db, run_id, model, demos, options, collaborator, clock, out)
         except BaseException as err:
             stage = next(r["stage"] for r in db.runs() if r["id"] == run_id)
             if stage in UNFINISHED_RUN_STAGES:
@@ -290,6 +324,7 @@ def _online(db, run_id, model, demos, options: RunOptions, collaborator: Collabo
     executed = []
 
     def between(done, remaining) -> bool:
+        clock.check()
         collaborator.say(execution_line(done))
         executed.append(done.key)
         db.update_run(run_id, executed=executed)
