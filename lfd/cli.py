@@ -39,14 +39,18 @@ from workcell.camera import DEFAULT_FRAMES
 from workcell.scenario import DEFAULT_SCENARIO
 
 
+def _at_least_one(flag: str, value: int, fix: str) -> None:
+    if value < 1:
+        raise ValueError(f"{flag} {value}: {fix}")
+
+
 def _run(args) -> int:
     from lfd.run import Collaborator, RunOptions, collaborative_run
 
     options = RunOptions(scenario=args.scenario, demo_scenario=args.demo_scenario, db=args.db, out=args.out,
                          seed=args.seed, sequence=args.sequence, yes=args.yes, demos=args.demos,
                          workers=args.workers, frames=args.frames)
-    if args.demos < 1:
-        raise ValueError(f"--demos {args.demos}: the task needs at least one demo (the paper used nine)")
+    _at_least_one("--demos", args.demos, "the task needs at least one demo (the paper used nine)")
     try:
         return collaborative_run(options, Collaborator(assume_yes=args.yes))
     except KeyboardInterrupt:
@@ -64,10 +68,8 @@ def _evaluate(args) -> int:
     from lfd.learning import model_to_record
     from workcell import load_scenario
 
-    if args.scenes < 1:
-        raise ValueError(f"--scenes {args.scenes}: evaluate at least one scene")
-    if args.workers < 1:
-        raise ValueError(f"--workers {args.workers}: use at least one")
+    _at_least_one("--scenes", args.scenes, "evaluate at least one scene")
+    _at_least_one("--workers", args.workers, "use at least one")
     with _existing_database(args.db) as db:
         model = _stored_or_new_model(db)
         originals = [o.to_dict() for o in originals_from_demos(db.demo(d.id) for d in db.demos())]
@@ -178,10 +180,8 @@ def _demo_record(args) -> int:
     from lfd.recording import record_demos
     from workcell import load_scenario
 
-    if args.count < 1:
-        raise ValueError(f"--count {args.count}: record at least one demo")
-    if args.workers < 1:
-        raise ValueError(f"--workers {args.workers}: use at least one")
+    _at_least_one("--count", args.count, "record at least one demo")
+    _at_least_one("--workers", args.workers, "use at least one")
     scenario = load_scenario(args.scenario)
     with RobotDatabase(args.db) as db, tqdm(total=args.count, desc="recording demos", unit="demo",
                                             file=sys.stderr) as progress:

@@ -150,6 +150,10 @@ def collaborative_run(options: RunOptions, collaborator: Collaborator) -> int:
                 db.update_run(earlier["id"], stage="interrupted")
         demos = _demos(db, options, collaborator, clock)
         model = _model(db, demos, options, collaborator, clock, out)
+        if options.sequence is not None:  # a bad order is the user's input error, not an interrupted run
+            from lfd.sequences import check_order, parse_order
+
+            check_order(model.task, parse_order(model.task, options.sequence))
         run_id = db.start_run(_scenario_text(options), str(out), model.model_id)
         try:
             with _Interrupts() as interrupts:
