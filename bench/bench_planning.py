@@ -25,7 +25,7 @@ from lfd.learning import learn_paths
 from lfd.task import learn_task
 from verify.plan import plan_scene
 from verify.trajectory import plan_arm_trajectory
-from workcell import ARMS, ArmKinematics, build_station, load_scenario
+from workcell import arm_kinematics, build_station, load_scenario
 from workcell.arm_poses import REST
 from workcell.objects import scene_objects
 
@@ -42,7 +42,7 @@ def main() -> None:
     scenario = load_scenario()
     station = build_station(scenario)
     parts = {o.name: o for o in scene_objects(station, station.create_context())}
-    kinematics = {arm: ArmKinematics(scenario.models, arm) for arm in ARMS}
+    kinematics = arm_kinematics(scenario.models)
     subtasks = model.task.subtasks
     adapted = [adapt_subtask(model[s.key], s, parts, []) for s in subtasks]
     for s, a in zip(subtasks, adapted):

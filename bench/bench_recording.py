@@ -12,7 +12,7 @@ import argparse
 import time
 
 from lfd.recording import demo_seed, record_demo, teacher_for
-from workcell import ARMS, ArmKinematics, load_scenario
+from workcell import arm_kinematics, load_scenario
 
 
 def main() -> None:
@@ -21,7 +21,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     scenario = load_scenario()
-    kinematics = {arm: ArmKinematics(scenario.models, arm) for arm in ARMS}
+    kinematics = arm_kinematics(scenario.models)
     print(f"{'demo':>4} {'teacher':<8} {'demo s':>8} {'wall s':>8} {'faster than real time':>22}")
     for i in range(args.count):
         start = time.perf_counter()

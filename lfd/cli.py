@@ -401,24 +401,16 @@ def _model_show(args) -> int:
     return 0
 
 
-def _perceived_scene(scenario, demos, frames: int):
-    """(identified parts by name, obstacles) of the scenario's scene through the head camera."""
-    from lfd.identification import originals_from_demos
-    from lfd.online import perceive_scene
-
-    scene = perceive_scene(scenario, originals_from_demos(demos), frames)
-    return scene.parts, scene.obstacles
-
-
 def _adapt(args) -> int:
     from lfd.adaptation import adapt_subtask
     from lfd.learning_report import adaptation_report
-    from workcell import ARMS, ArmKinematics
+    from workcell import arm_kinematics
 
     start = time.perf_counter()
-    model, scenario, parts, obstacles, order = _model_and_scene(args)
+    model, scenario, scene, order = _model_and_scene(args)
     perceived = time.perf_counter() - start
-    shoulders = {arm: ArmKinematics(scenario.models, arm).shoulder_position() for arm in ARMS}
+    parts, obstacles = scene.parts, scene.obstacles
+    shoulders = {arm: k.shoulder_position() for arm, k in arm_kinematics(scenario.models).items()}
     adapted, rows = [], []
     start = time.perf_counter()
     for key in order:
@@ -469,7 +461,9 @@ def _chosen_order(model, sequence: str | None) -> list:
 
 
 def _model_and_scene(args):
-    """(model, scenario, parts, obstacles, order) for adapt."""
+    """(model, scenario, lfd.online.PerceivedScene, order) for adapt and plan."""
+    from lfd.identification import originals_from_demos
+    from lfd.online import perceive_scene
     from workcell import load_scenario
 
     scenario = load_scenario(args.scenario)
@@ -477,23 +471,16 @@ def _model_and_scene(args):
         demos = [db.demo(d.id) for d in db.demos()]
         model = _stored_or_new_model(db)
     order = _chosen_order(model, args.sequence)
-    parts, obstacles = _perceived_scene(scenario, demos, args.frames)
-    return model, scenario, parts, obstacles, order
+    return model, scenario, perceive_scene(scenario, originals_from_demos(demos), args.frames), order
 
 
 def _plan(args) -> int:
-    from lfd.identification import originals_from_demos
-    from lfd.online import arm_kinematics, perceive_scene, plan_order, verdict_lines
+    from lfd.online import plan_order, verdict_lines
     from verify.report import write_plan_reports
-    from workcell import load_scenario
+    from workcell import arm_kinematics
 
-    scenario = load_scenario(args.scenario)
-    with _existing_database(args.db) as db:
-        model = _stored_or_new_model(db)
-        demos = [db.demo(d.id) for d in db.demos()]
-    order = _chosen_order(model, args.sequence)
-    scene = perceive_scene(scenario, originals_from_demos(demos), args.frames)
-    kinematics = arm_kinematics(scenario)
+    model, scenario, scene, order = _model_and_scene(args)
+    kinematics = arm_kinematics(scenario.models)
     print(f"{len(scene.parts)} parts, {len(scene.obstacles)} obstacles; planning and verifying "
           f"{', '.join(order)} ...", file=sys.stderr)
     plan, _ = plan_order(model, scenario, scene, order, kinematics)

@@ -89,7 +89,8 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
     """
     from lfd.adaptation import AdaptationError
     from lfd.learning import model_from_record
-    from lfd.online import arm_kinematics, execute_plan, perceive_scene, plan_order
+    from lfd.online import execute_plan, perceive_scene, plan_order
+    from workcell import arm_kinematics
     from workcell.objects import SceneObject
     from workcell.perception import PerceptionError
 
@@ -109,7 +110,7 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
     if scene.missing:
         return _done(record, "refused_perception", f"not found: {', '.join(scene.missing)}", start)
     record["obstacles_perceived"] = len(scene.obstacles)
-    kinematics = arm_kinematics(job.scenario)
+    kinematics = arm_kinematics(job.scenario.models)
     try:
         plan, adapted = plan_order(model, job.scenario, scene, list(job.order), kinematics)
     except AdaptationError as err:

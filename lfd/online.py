@@ -23,11 +23,10 @@ import numpy as np
 
 from lfd.adaptation import AdaptationError, adapt_subtask
 from verify.plan import ScenePlan, execution_plan, placement_against_demos, plan_scene
-from workcell.assembly import ARMS
 from workcell.camera import DEFAULT_FRAMES
 
 __all__ = ["PerceivedScene", "SubtaskExecution", "ExecutionOutcome", "perceive_scene", "plan_order",
-           "execute_plan", "arm_kinematics", "verdict_lines", "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
+           "execute_plan", "verdict_lines", "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
 
 # A part is at its goal when it lies this close to where the demos placed it relative to
 # its place object (SPEC: placement accuracy; issue 9: 3 mm and 2 degrees).
@@ -204,13 +203,6 @@ def execute_plan(scenario, plan: ScenePlan, after_subtask=None, meshcat=None) ->
     outcome.simulated_s = executor.time
     outcome.wall_s = time.perf_counter() - start
     return outcome
-
-
-def arm_kinematics(scenario) -> dict:
-    """ArmKinematics of both arms of the scenario's cell, by arm."""
-    from workcell import ArmKinematics
-
-    return {arm: ArmKinematics(scenario.models, arm) for arm in ARMS}
 
 
 def verdict_lines(plan: ScenePlan) -> list:

@@ -21,7 +21,7 @@ from lfd.teachers import RATE_HZ, TEACHERS, TeacherStyle, script_demo
 from workcell.arm_poses import REST
 from workcell.assembly import ARMS
 from workcell.execution import Executor, JointPlan, SuctionEvent
-from workcell.kinematics import ArmKinematics
+from workcell.kinematics import ArmKinematics, arm_kinematics
 from workcell.objects import scene_objects
 from workcell.scenario import ObjectPose, Scenario, ScenarioError, check_placement
 from workcell.station import build_station
@@ -94,7 +94,7 @@ def record_demo(scenario: Scenario, teacher: TeacherStyle, seed: int,
     """One demonstration of the scenario's task by ``teacher``, reproducible from ``seed``."""
     rng = np.random.default_rng(seed)
     scene = perturbed_scenario(scenario, rng)
-    kinematics = kinematics or {arm: ArmKinematics(scenario.models, arm) for arm in ARMS}
+    kinematics = kinematics or arm_kinematics(scenario.models)
     rest_tcp = {arm: kinematics[arm].tcp_pose(REST[arm]) for arm in ARMS}
 
     # Scripted from the parts' poses at the start, which the plant reports.

@@ -53,6 +53,10 @@ class RunOptions:
     workers: int = 0  # 0: up to two, as many as there are cores
     frames: int = DEFAULT_FRAMES
 
+    @property
+    def working_scenario(self):
+        return self.scenario or DEFAULT_WORKING_SCENARIO
+
 
 class Collaborator:
     """The person at the cell: reads answers from ``stdin``; with ``assume_yes`` every
@@ -154,7 +158,7 @@ def collaborative_run(options: RunOptions, collaborator: Collaborator) -> int:
             from lfd.sequences import check_order, parse_order
 
             check_order(model.task, parse_order(model.task, options.sequence))
-        run_id = db.start_run(_scenario_text(options), str(out), model.model_id)
+        run_id = db.start_run(str(options.working_scenario), str(out), model.model_id)
         try:
             with _Interrupts() as interrupts:
                 clock.check = interrupts.check
@@ -166,10 +170,6 @@ def collaborative_run(options: RunOptions, collaborator: Collaborator) -> int:
                 collaborator.say(f"\nrun {run_id} interrupted while {stage} ({type(err).__name__}); what it stored "
                                  f"is whole; the next run goes on from the demos and the model")
             raise
-
-
-def _scenario_text(options: RunOptions) -> str:
-    return str(options.scenario or DEFAULT_WORKING_SCENARIO)
 
 
 def _demos(db, options: RunOptions, collaborator: Collaborator, clock: _Clock) -> dict:
@@ -242,8 +242,7 @@ def _choose_order(library, model, options: RunOptions, collaborator: Collaborato
     for k, info in enumerate(offered, start=1):
         rating = "learned, not rated" if not info.feedback else "rated positive"
         collaborator.say(f"  {k}. {_describe(model, info.order)}  [{rating}]")
-    learned = next(k for k, info in enumerate(offered, start=1) if info.order == model.task.order) \
-        if any(info.order == model.task.order for info in offered) else 1
+    learned = next((k for k, info in enumerate(offered, start=1) if info.order == model.task.order), 1)
     while True:
         answer = collaborator.ask(f"which order? a number, or another order as subtask keys or part names "
                                   f"(Enter: {learned})", str(learned))
@@ -267,7 +266,6 @@ def _online(db, run_id, model, demos, options: RunOptions, collaborator: Collabo
     from lfd.adaptation import AdaptationError
     from lfd.identification import originals_from_demos
     from lfd.online import (
-        arm_kinematics,
         execute_plan,
         execution_line,
         perceive_scene,
@@ -276,9 +274,9 @@ def _online(db, run_id, model, demos, options: RunOptions, collaborator: Collabo
     )
     from lfd.sequences import SequenceLibrary
     from verify.report import write_plan_reports
-    from workcell import load_scenario
+    from workcell import arm_kinematics, load_scenario
 
-    scenario = load_scenario(options.scenario or DEFAULT_WORKING_SCENARIO)
+    scenario = load_scenario(options.working_scenario)
     started = time.perf_counter()
     scene = perceive_scene(scenario, originals_from_demos(demos.values()), options.frames)
     started = clock.stage("perception", started)
@@ -296,7 +294,7 @@ def _online(db, run_id, model, demos, options: RunOptions, collaborator: Collabo
     collaborator.say(f"{clock.elapsed()} order {chosen.id}: {_describe(model, chosen.order)}; adapting, planning "
                      f"and verifying ...")
     started = time.perf_counter()
-    kinematics = arm_kinematics(scenario)
+    kinematics = arm_kinematics(scenario.models)
     try:
         plan, _ = plan_order(model, scenario, scene, chosen.order, kinematics)
     except AdaptationError as err:

@@ -3,7 +3,6 @@
 import json
 import math
 import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
@@ -17,6 +16,7 @@ from lfd.adaptation import (
     path_clearance,
 )
 from lfd.labeling import tcp_pose
+from tests.conftest import LFD
 from workcell import ARMS, ArmKinematics, build_station
 from workcell.objects import SceneObject, scene_objects, symmetric_yaw_difference
 from workcell.scenes import random_scene
@@ -181,7 +181,7 @@ def test_cli_adapt(nine_demos, tmp_path):
         "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.71, -0.19], yaw_deg: 30, size: [0.12, 0.10, 0.25]}")
     scenario.write_text(text.replace("black_part: {xy: [0.62, -0.38], yaw_deg: 0}",
                                      "black_part: {xy: [0.60, -0.42], yaw_deg: 25}"))
-    run = subprocess.run([sys.executable, "-m", "lfd.cli", "adapt", "--db", str(db), "--scenario", str(scenario),
+    run = subprocess.run([*LFD, "adapt", "--db", str(db), "--scenario", str(scenario),
                           "--json", "--report", str(tmp_path / "adaptation.html")],
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr

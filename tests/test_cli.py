@@ -1,13 +1,14 @@
 """The ``lfd`` command as a user types it."""
 
 import subprocess
-import sys
 
 import pytest
 
+from tests.conftest import LFD
+
 
 def lfd(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "lfd.cli", *args], capture_output=True,
+    return subprocess.run([*LFD, *args], capture_output=True,
                           text=True, cwd=cwd, timeout=300)
 
 

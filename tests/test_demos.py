@@ -4,7 +4,6 @@ import math
 import signal
 import sqlite3
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -16,7 +15,8 @@ from test_ur10_model import dh_transform
 from lfd.database import MIGRATIONS, DatabaseError, RobotDatabase
 from lfd.demo import COLUMNS, DemoFileError, read_demo_file, write_demo_file
 from lfd.recording import demo_seed, record_demo, teacher_for
-from workcell import ARMS, ArmKinematics
+from tests.conftest import LFD
+from workcell import ARMS, arm_kinematics
 
 pytestmark = pytest.mark.slow
 
@@ -109,7 +109,7 @@ def test_the_same_seed_gives_the_same_demo(default_scenario, demos):
 
 def test_export_then_import_round_trips_bit_for_bit(db, demos, tmp_path, default_scenario):
     path = write_demo_file(demos[2], tmp_path / "demo.csv")
-    kinematics = {arm: ArmKinematics(default_scenario.models, arm) for arm in ARMS}
+    kinematics = arm_kinematics(default_scenario.models)
     back = read_demo_file(path, kinematics=kinematics)
     assert back.samples.tobytes() == demos[2].samples.tobytes()
     assert (back.teacher, back.seed, back.rate_hz) == (demos[2].teacher, demos[2].seed, demos[2].rate_hz)
@@ -183,7 +183,7 @@ def test_malformed_import_is_refused_and_changes_nothing(case, demo_text, nine_d
         path.write_text(text)
     before = sqlite3.connect(nine_demos).execute(
         "SELECT (SELECT COUNT(*) FROM demos), (SELECT COUNT(*) FROM scenes)").fetchone()
-    run = subprocess.run([sys.executable, "-m", "lfd.cli", "demo", "import", "--db", str(nine_demos),
+    run = subprocess.run([*LFD, "demo", "import", "--db", str(nine_demos),
                           str(path)], capture_output=True, text=True, timeout=120)
     assert run.returncode == 2
     assert expected in run.stderr, run.stderr
@@ -201,7 +201,7 @@ def test_a_demo_from_another_tool_is_refused(demo_text, tmp_path, default_scenar
         row[k] = repr(float(row[k]) + 0.05)  # a 5 cm longer tool
     path = tmp_path / "other_tool.csv"
     path.write_text("\n".join(lines[:header + 1] + [",".join(r) for r in rows] + lines[-1:]) + "\n")
-    kinematics = {arm: ArmKinematics(default_scenario.models, arm) for arm in ARMS}
+    kinematics = arm_kinematics(default_scenario.models)
     with pytest.raises(DemoFileError, match="another tool or mount"):
         read_demo_file(path, kinematics=kinematics)
 
@@ -232,7 +232,7 @@ def test_schema_versions(tmp_path):
 
 def test_a_killed_recording_keeps_every_finished_demo(tmp_path):
     path = tmp_path / "robot.db"
-    process = subprocess.Popen([sys.executable, "-m", "lfd.cli", "demo", "record", "--db", str(path),
+    process = subprocess.Popen([*LFD, "demo", "record", "--db", str(path),
                                 "--count", "3", "--seed", "5"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

@@ -2,7 +2,6 @@
 
 import json
 import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
@@ -28,6 +27,7 @@ from lfd.learning import (
 from lfd.segmentation import segment
 from lfd.selection import rdp_resample
 from lfd.task import learn_task
+from tests.conftest import LFD
 
 # -- the GMM/GMR core, on any time-indexed data -----------------------------------------------
 
@@ -254,17 +254,16 @@ def test_models_are_stored_with_their_parameters(task, model, tmp_path):
 def test_cli_learn_and_model_show(nine_demos, tmp_path):
     db = tmp_path / "robot.db"
     db.write_bytes(nine_demos.read_bytes())
-    lfd = [sys.executable, "-m", "lfd.cli"]
     report = tmp_path / "learning.html"
-    run = subprocess.run(lfd + ["learn", "--db", str(db), "--gaussians", "12", "--report", str(report)],
+    run = subprocess.run(LFD + ["learn", "--db", str(db), "--gaussians", "12", "--report", str(report)],
                          capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert "model 1" in run.stdout and "left_1" in run.stdout
-    shown = json.loads(subprocess.run(lfd + ["model", "show", "--db", str(db), "--json"],
+    shown = json.loads(subprocess.run(LFD + ["model", "show", "--db", str(db), "--json"],
                                       capture_output=True, text=True).stdout)
     assert shown["parameters"]["n_components"] == 12 and len(shown["subtasks"]) == 4
     assert all(s["gmm"]["means"] and len(s["gmm"]["means"]) == 12 for s in shown["subtasks"])
     page = report.read_text()
     assert page.count("<img") >= 4 + len(shown["demo_ids"])  # Fig. 3 per demo, Fig. 4 per subtask
-    run = subprocess.run(lfd + ["learn", "--db", str(db), "--select", "20"], capture_output=True, text=True)
+    run = subprocess.run(LFD + ["learn", "--db", str(db), "--select", "20"], capture_output=True, text=True)
     assert run.returncode == 2 and "needs at least that many" in run.stderr

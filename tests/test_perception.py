@@ -3,13 +3,13 @@
 import json
 import math
 import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from lfd.identification import identify
+from tests.conftest import LFD
 from workcell import ArmKinematics, build_station, cup_down
 from workcell.camera import capture
 from workcell.objects import scene_objects, symmetric_yaw_difference
@@ -138,7 +138,7 @@ def test_an_empty_table_and_no_table_are_refused_with_a_reason(default_scenario,
 
 @pytest.mark.slow
 def test_lfd_perceive_identifies_against_the_demos(nine_demos, tmp_path):
-    run = subprocess.run([sys.executable, "-m", "lfd.cli", "perceive", "--db", str(nine_demos), "--json",
+    run = subprocess.run([*LFD, "perceive", "--db", str(nine_demos), "--json",
                           "--png", str(tmp_path / "p.png")], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     report = json.loads(run.stdout)

@@ -2,7 +2,6 @@
 
 import json
 import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
@@ -16,7 +15,8 @@ from lfd.segmentation import SegmentationError, segment
 from lfd.sequences import SequenceError, SequenceLibrary
 from lfd.task import learn_task
 from lfd.teachers import RATE_HZ, TEACHERS, script_demo
-from workcell import ARMS, ArmKinematics
+from tests.conftest import LFD
+from workcell import ARMS, arm_kinematics
 from workcell.arm_poses import REST
 from workcell.assembly import SubtaskSpec
 from workcell.objects import scene_objects
@@ -155,7 +155,7 @@ def scripted_demo(default_station, assembly, teacher, seed, sequence=None) -> De
     rng = np.random.default_rng(seed)
     context = default_station.create_context()
     poses = {name: default_station.part_pose(context, name) for name in default_station.part_bodies}
-    kinematics = {arm: ArmKinematics(default_station.scenario.models, arm) for arm in ARMS}
+    kinematics = arm_kinematics(default_station.scenario.models)
     rest = {arm: kinematics[arm].tcp_pose(REST[arm]) for arm in ARMS}
     script = script_demo(TEACHERS[teacher], assembly, poses, rest, rng, default_station.table_top_z,
                          sequence=sequence)
@@ -264,9 +264,8 @@ def test_suggestion_refusal_and_feedback_through_the_database(stacking_task, tmp
 def test_cli_task_show_and_sequences(nine_demos, tmp_path):
     db = tmp_path / "robot.db"
     db.write_bytes(nine_demos.read_bytes())
-    lfd = [sys.executable, "-m", "lfd.cli"]
     report = tmp_path / "learning.html"
-    run = subprocess.run(lfd + ["task", "show", "--db", str(db), "--json", "--report", str(report)],
+    run = subprocess.run(LFD + ["task", "show", "--db", str(db), "--json", "--report", str(report)],
                          capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     task = json.loads(run.stdout)
@@ -279,18 +278,18 @@ def test_cli_task_show_and_sequences(nine_demos, tmp_path):
     assert page.count("<img src=\"data:image/png;base64,") == len(task["demos"])
     assert "left_pick_1" in page and "http" not in page.replace("http-equiv", "")
 
-    run = subprocess.run(lfd + ["sequence", "suggest", "--db", str(db), "right_1,left_1,right_2,left_2", "--json"],
+    run = subprocess.run(LFD + ["sequence", "suggest", "--db", str(db), "right_1,left_1,right_2,left_2", "--json"],
                          capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     suggested = json.loads(run.stdout)[0]
-    run = subprocess.run(lfd + ["sequence", "feedback", "--db", str(db), str(suggested["id"]), "--negative",
+    run = subprocess.run(LFD + ["sequence", "feedback", "--db", str(db), str(suggested["id"]), "--negative",
                                 "--comment", "too slow"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
-    offered = json.loads(subprocess.run(lfd + ["sequence", "list", "--db", str(db), "--json"],
+    offered = json.loads(subprocess.run(LFD + ["sequence", "list", "--db", str(db), "--json"],
                                         capture_output=True, text=True).stdout)
     assert [s["order"] for s in offered] == [LEARNED]
-    run = subprocess.run(lfd + ["sequence", "suggest", "--db", str(db), "right_1,left_1"],
+    run = subprocess.run(LFD + ["sequence", "suggest", "--db", str(db), "right_1,left_1"],
                          capture_output=True, text=True)
     assert run.returncode == 2 and "leaves out left_2 (left_side_part), right_2 (right_side_part)" in run.stderr
-    run = subprocess.run(lfd + ["task", "show", "--db", str(tmp_path / "none.db")], capture_output=True, text=True)
+    run = subprocess.run(LFD + ["task", "show", "--db", str(tmp_path / "none.db")], capture_output=True, text=True)
     assert run.returncode == 2 and "no robot database" in run.stderr and not (tmp_path / "none.db").exists()

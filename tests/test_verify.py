@@ -7,6 +7,7 @@ import pytest
 
 from lfd.adaptation import adapt_subtask
 from lfd.labeling import tcp_pose
+from tests.conftest import LFD
 from verify.collision import CellChecker
 from verify.trajectory import TrajectoryParameters, plan_arm_trajectory
 from verify.verification import (
@@ -14,7 +15,7 @@ from verify.verification import (
     VerificationParameters,
     verify_subtask,
 )
-from workcell import ARMS, ArmKinematics, build_station
+from workcell import arm_kinematics, build_station
 from workcell.arm_poses import REST
 from workcell.objects import SceneObject, scene_objects, upright_pose
 
@@ -30,7 +31,7 @@ def model(learned_model):
 def cell(default_scenario):
     station = build_station(default_scenario)
     parts = {o.name: o for o in scene_objects(station, station.create_context())}
-    kinematics = {arm: ArmKinematics(default_scenario.models, arm) for arm in ARMS}
+    kinematics = arm_kinematics(default_scenario.models)
     return parts, kinematics
 
 
@@ -127,19 +128,17 @@ def test_a_thin_obstacle_between_two_samples_is_caught(black, cell, default_scen
 def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demos, tmp_path):
     import json
     import subprocess
-    import sys
 
     from models import resolve
     from workcell.scenario import DEFAULT_SCENARIO
 
     db = tmp_path / "robot.db"
     db.write_bytes(nine_demos.read_bytes())
-    lfd = [sys.executable, "-m", "lfd.cli"]
     tall = tmp_path / "tall.yaml"
     tall.write_text(resolve(str(DEFAULT_SCENARIO)).read_text().replace(
         "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.70, -0.20], yaw_deg: 30, size: [0.12, 0.10, 0.25]}"))
     refused = tmp_path / "refused"
-    run = subprocess.run(lfd + ["plan", "--db", str(db), "--scenario", str(tall), "--out", str(refused)],
+    run = subprocess.run(LFD + ["plan", "--db", str(db), "--scenario", str(tall), "--out", str(refused)],
                          capture_output=True, text=True, timeout=900)
     assert run.returncode == 1, run.stderr
     report = json.loads((refused / "verification.json").read_text())
@@ -148,11 +147,11 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert failed and all(v["kind"] == "collision" for s in failed for v in s["violations"]), failed
     assert any("obstacle_0" in v["between"] for s in failed for v in s["violations"])
     assert not (refused / "preview.html").exists()
-    run = subprocess.run(lfd + ["execute", "--out", str(refused)], capture_output=True, text=True, timeout=900)
+    run = subprocess.run(LFD + ["execute", "--out", str(refused)], capture_output=True, text=True, timeout=900)
     assert run.returncode == 2 and "may not be executed" in run.stderr
 
     verified = tmp_path / "verified"
-    run = subprocess.run(lfd + ["plan", "--db", str(db), "--out", str(verified)],
+    run = subprocess.run(LFD + ["plan", "--db", str(db), "--out", str(verified)],
                          capture_output=True, text=True, timeout=900)
     assert run.returncode == 0, run.stderr + run.stdout
     report = json.loads((verified / "verification.json").read_text())
@@ -160,7 +159,7 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert all(min(s["min_clearance_by_sub_path_m"].values()) == s["min_clearance_m"] for s in report["subtasks"])
     page = (verified / "preview.html").read_text()
     assert "meshcat" in page.lower() and len(page) > 1_000_000  # the animation of the whole plan
-    run = subprocess.run(lfd + ["execute", "--out", str(verified)], capture_output=True, text=True, timeout=900)
+    run = subprocess.run(LFD + ["execute", "--out", str(verified)], capture_output=True, text=True, timeout=900)
     assert run.returncode == 0, run.stderr
     placement = json.loads((verified / "verification.json").read_text())["execution"]["placement"]
     assert set(placement) == {"top_part", "black_part", "left_side_part", "right_side_part"}

@@ -128,17 +128,11 @@ def _settled(placed: RigidTransform, place_pose: RigidTransform, parts: dict, su
 
 def placement_against_demos(X_place: RigidTransform, X_part: RigidTransform, placement: tuple, size) -> tuple:
     """(mm, deg): a part's pose relative to its place object against the demonstrated one."""
-    from pydrake.math import RollPitchYaw
-
-    from workcell.objects import symmetric_yaw_difference
+    from workcell.objects import symmetric_angle
 
     X_rel = X_place.inverse() @ X_part
     position = 1000 * float(np.linalg.norm(X_rel.translation() - np.asarray(placement[:3])))
-    yaw = RollPitchYaw(X_rel.rotation()).yaw_angle()
-    tilt = RollPitchYaw(X_rel.rotation())
-    turn = abs(symmetric_yaw_difference(yaw, placement[3], size))
-    angle = float(np.degrees(np.hypot(turn, np.hypot(tilt.roll_angle(), tilt.pitch_angle()))))
-    return position, angle
+    return position, float(np.degrees(symmetric_angle(X_rel.rotation(), size, placement[3])))
 
 
 def execution_plan(plan: ScenePlan):

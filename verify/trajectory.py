@@ -30,7 +30,7 @@ from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomia
 from lfd.labeling import tcp_pose
 from lfd.selection import rdp_importance
 
-__all__ = ["TrajectoryParameters", "ArmTrajectory", "PlanningError", "plan_arm_trajectory"]
+__all__ = ["joint_samples", "TrajectoryParameters", "ArmTrajectory", "PlanningError", "plan_arm_trajectory"]
 
 
 class PlanningError(ValueError):
@@ -175,6 +175,16 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
     return PathParameterizedTrajectory(path, s_of_t), "fallback"
 
 
+def joint_samples(trajectory, dt: float = 0.005) -> tuple:
+    """(times (n,), q, v, a (n, 6) each): ``trajectory`` sampled every ``dt`` from 0 to its
+    end, velocity and acceleration by central differences; ``a`` lacks the two samples at
+    either end, where the differences are one-sided (shape (n - 4, 6))."""
+    times = np.arange(0.0, trajectory.end_time() + dt / 2, dt)
+    q = np.array([trajectory.value(t).ravel() for t in times])
+    v = np.gradient(q, dt, axis=0)
+    return times, q, v, np.gradient(v, dt, axis=0)[2:-2]
+
+
 def _within_limits(trajectory, s_of_t, path, v_max: np.ndarray, a_max: np.ndarray, slack: float = 1.5,
                    dt: float = 0.005):
     """``trajectory`` slowed down uniformly where it overshoots ``slack`` x the limits.
@@ -184,12 +194,9 @@ def _within_limits(trajectory, s_of_t, path, v_max: np.ndarray, a_max: np.ndarra
     checks every 5 ms, so the same check here decides a time stretch ``k`` (velocity
     / k, acceleration / k^2) instead of a refusal.
     """
-    times = np.arange(0.0, trajectory.end_time() + dt / 2, dt)
-    if len(times) < 5:
+    if trajectory.end_time() < 3.5 * dt:  # fewer than five samples: no central differences
         return trajectory
-    q = np.array([trajectory.value(t).ravel() for t in times])
-    v = np.gradient(q, dt, axis=0)
-    a = np.gradient(v, dt, axis=0)[2:-2]
+    _, q, v, a = joint_samples(trajectory, dt)
     k = max(1.0, float(np.max(np.abs(v) / v_max)) / slack, float(np.sqrt(np.max(np.abs(a) / a_max) / slack)))
     if k <= 1.0:
         return trajectory

@@ -17,7 +17,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from verify.collision import JOINT_REACH, CellChecker, Contact, park
-from verify.trajectory import ArmTrajectory
+from verify.trajectory import ArmTrajectory, joint_samples
 
 __all__ = ["VerificationParameters", "SubtaskVerdict", "verify_subtask", "ACCELERATION_LIMITS"]
 
@@ -71,23 +71,20 @@ class SubtaskVerdict:
 
 
 def _joint_checks(trajectory: ArmTrajectory, kinematics, verdict: SubtaskVerdict, dt: float = 0.005):
-    times = np.arange(0.0, trajectory.end_time + dt / 2, dt)
-    q = np.array([trajectory.trajectory.value(t).ravel() for t in times])
-    v = np.gradient(q, dt, axis=0)
-    a = np.gradient(v, dt, axis=0)
+    times, q, v, a = joint_samples(trajectory.trajectory, dt)
     lower, upper = kinematics.plant.GetPositionLowerLimits(), kinematics.plant.GetPositionUpperLimits()
     v_max = kinematics.plant.GetVelocityUpperLimits()
     outside = np.flatnonzero(np.any((q < lower - 1e-9) | (q > upper + 1e-9), axis=1))
     if len(outside):
         verdict.violations.append({"kind": "joint position limit", "time_s": float(times[outside[0]])})
     verdict.max_velocity_ratio = float(np.max(np.abs(v) / v_max))
-    verdict.max_acceleration_ratio = float(np.max(np.abs(a[2:-2]) / ACCELERATION_LIMITS))
+    verdict.max_acceleration_ratio = float(np.max(np.abs(a) / ACCELERATION_LIMITS))
     if verdict.max_velocity_ratio > 1.0:
         k = int(np.argmax(np.max(np.abs(v) / v_max, axis=1)))
         verdict.violations.append({"kind": "joint velocity limit", "time_s": float(times[k]),
                                    "ratio": verdict.max_velocity_ratio})
     if verdict.max_acceleration_ratio > 1.0:
-        k = int(np.argmax(np.max(np.abs(a[2:-2]) / ACCELERATION_LIMITS, axis=1))) + 2
+        k = int(np.argmax(np.max(np.abs(a) / ACCELERATION_LIMITS, axis=1))) + 2
         verdict.violations.append({"kind": "joint acceleration limit", "time_s": float(times[k]),
                                    "ratio": verdict.max_acceleration_ratio})
     return times, q

@@ -15,7 +15,7 @@ from workcell.execution import (
     SuctionEvent,
     placement_error,
 )
-from workcell.kinematics import ArmKinematics, IKError, cup_down
+from workcell.kinematics import ArmKinematics, IKError, arm_kinematics, cup_down
 from workcell.scenario import (
     DEFAULT_SCENARIO,
     Scenario,
@@ -29,6 +29,7 @@ from workcell.station import Station, build_station
 __all__ = [
     "ARMS",
     "ArmKinematics",
+    "arm_kinematics",
     "Assembly",
     "DEFAULT_SCENARIO",
     "ExecutionResult",

@@ -19,7 +19,7 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from workcell.assembly import ARMS
-from workcell.objects import symmetric_yaw_difference
+from workcell.objects import symmetric_angle
 from workcell.scenario import Scenario
 from workcell.station import REST_CONFIGURATION, Station, build_station
 
@@ -122,19 +122,20 @@ class ExecutionResult:
         return intervals
 
 
+def _against_goal(station: Station, context, part: str):
+    """``part``'s pose in the frame of its goal on the base part."""
+    X_WBase = station.part_pose(context, station.assembly.base)
+    return station.assembly.goal[part].inverse() @ X_WBase.inverse() @ station.part_pose(context, part)
+
+
 def placement_error(station: Station, context, part: str) -> PlacementError:
     """How far ``part`` lies from its goal pose relative to the base part."""
-    assembly = station.assembly
-    X_WBase = station.part_pose(context, assembly.base)
-    X_WP = station.part_pose(context, part)
-    X_err = assembly.goal[part].inverse() @ X_WBase.inverse() @ X_WP
+    X_err = _against_goal(station, context, part)
     # A box fits its goal turned by any of its symmetries (a square part by 90 degrees).
-    rpy = RollPitchYaw(X_err.rotation())
-    turn = symmetric_yaw_difference(rpy.yaw_angle(), 0.0, assembly.parts[part].size)
     return PlacementError(
         part=part,
         position_m=float(np.linalg.norm(X_err.translation())),
-        angle_rad=float(np.hypot(turn, np.hypot(rpy.roll_angle(), rpy.pitch_angle()))),
+        angle_rad=symmetric_angle(X_err.rotation(), station.assembly.parts[part].size),
     )
 
 
@@ -287,9 +288,7 @@ class Executor:
         plant_context = self.station.plant.GetMyMutableContextFromRoot(self.context)
         # The weld of the symmetric twin of the goal the part lies nearest to.
         station = self.station
-        X_rel = station.assembly.goal[part].inverse() @ station.part_pose(self.context, station.assembly.base).inverse() \
-            @ station.part_pose(self.context, part)
-        yaw = RollPitchYaw(X_rel.rotation()).yaw_angle()
+        yaw = RollPitchYaw(_against_goal(station, self.context, part).rotation()).yaw_angle()
         _, weld = min(station.fastening[part], key=lambda tw: abs(np.angle(np.exp(1j * (yaw - tw[0])))))
         station.plant.SetConstraintActiveStatus(plant_context, weld, True)
         self.fastened.append(part)

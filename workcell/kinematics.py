@@ -19,7 +19,7 @@ import models
 from models import resolve
 from workcell import arm_poses
 
-__all__ = ["ArmKinematics", "IKError", "cup_down"]
+__all__ = ["ArmKinematics", "IKError", "cup_down", "arm_kinematics"]
 
 
 class IKError(RuntimeError):
@@ -142,3 +142,10 @@ class ArmKinematics:
         ik.prog().SetInitialGuess(q, q_start)
         result = Solve(ik.prog())
         return result.GetSolution(q) if result.is_success() else None
+
+
+def arm_kinematics(models) -> dict:
+    """ArmKinematics of both arms of a cell with ``models`` (a scenario's), by arm name."""
+    from workcell.assembly import ARMS
+
+    return {arm: ArmKinematics(models, arm) for arm in ARMS}

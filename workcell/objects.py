@@ -15,7 +15,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 __all__ = ["SceneObject", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference",
-           "upright_pose"]
+           "upright_pose", "symmetry_period", "symmetric_angle"]
 
 
 @dataclass(frozen=True)
@@ -64,20 +64,30 @@ def _wrap(angle: float, period: float) -> float:
     return period / 2 if math.isclose(wrapped, -period / 2) else wrapped
 
 
+def symmetry_period(size) -> float:
+    """The yaw period of a box of ``size`` (l, w, ...) about z: pi/2 when square, else pi."""
+    return math.pi / 2 if math.isclose(float(size[0]), float(size[1]), abs_tol=1e-9) else math.pi
+
+
 def canonical_box(yaw: float, size) -> tuple[float, tuple]:
     """The canonical (yaw, size) of a box turned by ``yaw`` about z with ``size`` (l, w, h)."""
     length, width, height = (float(v) for v in size)
     if width > length:
         length, width, yaw = width, length, yaw + math.pi / 2
-    period = math.pi / 2 if math.isclose(length, width, abs_tol=1e-9) else math.pi
-    return _wrap(yaw, period), (length, width, height)
+    return _wrap(yaw, symmetry_period((length, width))), (length, width, height)
 
 
 def symmetric_yaw_difference(yaw_to: float, yaw_from: float, size) -> float:
     """Smallest turn from ``yaw_from`` to ``yaw_to`` that the box's symmetry allows (rad)."""
-    length, width = float(size[0]), float(size[1])
-    period = math.pi / 2 if math.isclose(length, width, abs_tol=1e-9) else math.pi
-    return _wrap(yaw_to - yaw_from, period)
+    return _wrap(yaw_to - yaw_from, symmetry_period(size))
+
+
+def symmetric_angle(rotation, size, yaw_reference: float = 0.0) -> float:
+    """The angle (rad) of ``rotation`` (a RotationMatrix of an upright box of ``size``)
+    away from an upright pose at ``yaw_reference``, its yaw counted modulo the box's symmetry."""
+    rpy = RollPitchYaw(rotation)
+    turn = symmetric_yaw_difference(rpy.yaw_angle(), yaw_reference, size)
+    return float(np.hypot(turn, np.hypot(rpy.roll_angle(), rpy.pitch_angle())))
 
 
 def mean_object(objects: list) -> SceneObject:

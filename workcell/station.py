@@ -53,6 +53,7 @@ from models import resolve
 from workcell import arm_poses
 from workcell.assembly import ARMS, Assembly
 from workcell.camera import RENDERER_NAME, DepthNoise, make_cameras
+from workcell.objects import symmetry_period
 from workcell.pictures import OVERVIEW_EYE, OVERVIEW_TARGET
 from workcell.scenario import Scenario, read_table_top
 from workcell.suction import HeldPart, SuctionCup, SuctionGrippers
@@ -252,12 +253,11 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
             if name in part_bodies:
                 # One weld per pose the box fits its goal in (turned by its symmetries):
                 # constraint offsets are fixed once the plant is finalised.
-                size = assembly.parts[name].size
-                turns = (0.0, math.pi / 2, math.pi, 3 * math.pi / 2) if math.isclose(size[0], size[1]) \
-                    else (0.0, math.pi)
+                period = symmetry_period(assembly.parts[name].size)
+                turns = np.arange(0.0, 2 * math.pi - 1e-9, period)
                 fastening[name] = [(turn, plant.AddWeldConstraint(
                     base_body, X_BaseP @ RigidTransform(RotationMatrix.MakeZRotation(turn)),
-                    part_bodies[name], RigidTransform())) for turn in turns]
+                    part_bodies[name], RigidTransform())) for turn in turns.tolist()]
     plant.Finalize()
 
     handles = {}
