@@ -6,7 +6,8 @@ Scenes are seeded S, S + 1, ... (S = 0 by default: seeds 0..99 are the measure; 
 seeds, e.g. --first-seed 100, check that nothing was tuned to those). Each scene: the
 default scene with parts moved up to 10 cm and turned up to 45 degrees,
 0-2 obstacles, noise on, no part hidden from the camera. Ours: workcell.perception on
-the K-frame median depth, then identification and the known-size refinement in depth.
+the K-frame median depth and the colour camera's frame, then identification and the
+known-size refinement; and the same on depth alone (what the colour adds).
 Beside it, when installed (``pip install open3d``), what a user would otherwise write
 with Open3D on the same point cloud: RANSAC plane, DBSCAN clusters above it, and each
 cluster's minimal oriented bounding box. Accuracy is against the plant's true poses;
@@ -18,14 +19,15 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from lfd.identification import identify
 from workcell import build_station, load_scenario
-from workcell.camera import capture
+from workcell.camera import DEFAULT_FRAMES, capture
 from workcell.objects import canonical_box, scene_objects, symmetric_yaw_difference
-from workcell.perception import _back_project, perceive
+from workcell.perception import _back_project, perceive_frame
 from workcell.scenes import random_scene
 
 
@@ -57,11 +59,31 @@ def open3d_boxes(frame, table_threshold=0.008):
     return boxes
 
 
+def measure(frame, scenario, truth, originals, stats) -> None:
+    """Our perception and identification on one frame: time and errors into ``stats``."""
+    start = time.perf_counter()
+    result = perceive_frame(frame)
+    found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
+    stats["time"].append(time.perf_counter() - start)
+    stats["parts"] += len(scenario.parts)
+    stats["obstacles"] += len(scenario.obstacles)
+    stats["obstacles_right"] += min(len(found.obstacles), len(scenario.obstacles))
+    for name, detected in found.parts.items():
+        real = truth[name]
+        stats["found"] += 1
+        stats["position"].append(np.linalg.norm(detected.position - real.position))
+        stats["yaw"].append(abs(math.degrees(symmetric_yaw_difference(detected.yaw, real.yaw, real.size))))
+    for detected in result.objects:
+        name = min(truth, key=lambda n: np.linalg.norm(truth[n].position[:2] - detected.position[:2]))
+        if name in scenario.parts and not detected.uncertain:
+            stats["size"].append(np.max(np.abs(detected.size - truth[name].size)))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenes", type=int, default=100)
     parser.add_argument("--first-seed", type=int, default=0)
-    parser.add_argument("--frames", type=int, default=5)
+    parser.add_argument("--frames", type=int, default=DEFAULT_FRAMES)
     args = parser.parse_args()
     try:
         import open3d  # noqa: F401
@@ -76,6 +98,8 @@ def main() -> None:
         default.plant.CreateDefaultContext()).translation()
     ours = {"time": [], "position": [], "yaw": [], "size": [], "found": 0, "parts": 0,
             "obstacles_right": 0, "obstacles": 0}
+    depth_only = {"time": [], "position": [], "yaw": [], "size": [], "found": 0, "parts": 0,
+                  "obstacles_right": 0, "obstacles": 0}
     theirs = {"time": [], "position": [], "yaw": [], "size": [], "found": 0}
     for seed in range(args.first_seed, args.first_seed + args.scenes):
         scenario = random_scene(base, np.random.default_rng(seed), camera_xyz=camera_xyz).with_seed(seed)
@@ -83,22 +107,8 @@ def main() -> None:
         context = station.create_context()
         frame = capture(station, context, frames=args.frames)
         truth = {o.name: o for o in scene_objects(station, context)}
-        start = time.perf_counter()
-        result = perceive(frame.depth, frame.camera, frame.robot_mask)
-        found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
-        ours["time"].append(time.perf_counter() - start)
-        ours["parts"] += len(scenario.parts)
-        ours["obstacles"] += len(scenario.obstacles)
-        ours["obstacles_right"] += min(len(found.obstacles), len(scenario.obstacles))
-        for name, detected in found.parts.items():
-            real = truth[name]
-            ours["found"] += 1
-            ours["position"].append(np.linalg.norm(detected.position - real.position))
-            ours["yaw"].append(abs(math.degrees(symmetric_yaw_difference(detected.yaw, real.yaw, real.size))))
-        for detected in result.objects:
-            name = min(truth, key=lambda n: np.linalg.norm(truth[n].position[:2] - detected.position[:2]))
-            if name in scenario.parts and not detected.uncertain:
-                ours["size"].append(np.max(np.abs(detected.size - truth[name].size)))
+        measure(frame, scenario, truth, originals, ours)
+        measure(replace(frame, color_hd=None), scenario, truth, originals, depth_only)
         if with_open3d:
             start = time.perf_counter()
             boxes = open3d_boxes(frame)
@@ -125,9 +135,10 @@ def main() -> None:
               f"size mm p50 {np.median(s):.2f} p95 {np.percentile(s, 95):.2f} max {s.max():.2f}")
 
     print(f"{args.scenes} scenes (seeds {args.first_seed}..{args.first_seed + args.scenes - 1}), "
-          f"{args.frames}-frame median depth, 512 x 424")
+          f"{args.frames}-frame median depth 512 x 424, one colour frame 1920 x 1080")
     line("ours (identified)", ours, ours["parts"])
     print(f"{'':<22} obstacles reported as obstacles: {ours['obstacles_right']}/{ours['obstacles']}")
+    line("ours, depth alone", depth_only, depth_only["parts"])
     if with_open3d:
         line("open3d plane+DBSCAN+OBB", theirs, ours["parts"])
         print(f"time ratio open3d / ours: {np.median(theirs['time']) / np.median(ours['time']):.2f}")

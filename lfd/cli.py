@@ -241,14 +241,14 @@ def _perceive(args) -> int:
     from lfd.task import TaskError, learn_task
     from workcell import build_station, load_scenario
     from workcell.camera import capture
-    from workcell.perception import perceive
+    from workcell.perception import perceive_frame
     from workcell.pictures import draw_boxes
 
     scenario = load_scenario(args.scenario)
     station = build_station(scenario)
     context = station.create_context()
     frame = capture(station, context, frames=args.frames)
-    result = perceive(frame.depth, frame.camera, frame.robot_mask)
+    result = perceive_frame(frame)
     originals, object_ids = [], {}
     if Path(args.db).exists():
         with RobotDatabase(args.db) as db:

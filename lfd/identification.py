@@ -5,7 +5,7 @@ among several originals of the same dimensions (the two side parts) the one near
 pose; current objects whose dimensions match no original are obstacles. Matching is one
 assignment over all objects (scipy's linear_sum_assignment), so two current objects
 never take the same identity. An identified part's pose is then refined with its known
-size against the depth image (:meth:`DetectedObject.refined_in_depth`).
+size against the depth image (:meth:`DetectedObject.refined_in_images`).
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from workcell.objects import SceneObject, mean_object, symmetric_yaw_difference
 
 __all__ = ["Identification", "identify", "originals_from_demos", "DIMENSION_TOLERANCE"]
 
-# The measured size of a box is within about 4 mm (worst case seen over 200 scenes with
-# 5-frame filtering; see bench/bench_perception.py); parts differ by 3 cm or more.
+# The measured size of a box is within 2.4 mm (worst case over 200 scenes; 3.9 mm on
+# depth alone; see bench/bench_perception.py); parts differ by 3 cm or more.
 DIMENSION_TOLERANCE = 0.010  # m, per dimension
 _YAW_WEIGHT = 0.05  # m per rad when comparing poses
 
@@ -104,7 +104,8 @@ def identify(detections: list, originals: list, tolerance: float = DIMENSION_TOL
         original = originals[j]
         detected = detections[i]
         if frame is not None and table_z is not None:
-            detected = detected.refined_in_depth(original.size, frame.depth, frame.camera, table_z)
+            detected = detected.refined_in_images(original.size, frame.depth, frame.camera, table_z,
+                                                 color=frame.color_hd, color_camera=frame.color_camera)
         else:
             detected = detected.with_known_size(original.size)
         result.parts[original.name] = detected

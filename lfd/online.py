@@ -54,12 +54,12 @@ def perceive_scene(scenario, originals: list, frames: int = DEFAULT_FRAMES) -> P
     from lfd.identification import identify
     from workcell import build_station
     from workcell.camera import capture
-    from workcell.perception import perceive
+    from workcell.perception import perceive_frame
 
     start = time.perf_counter()
     station = build_station(scenario)
     frame = capture(station, station.create_context(), frames=frames)
-    result = perceive(frame.depth, frame.camera, frame.robot_mask)
+    result = perceive_frame(frame)
     found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
     return PerceivedScene(found.parts, found.obstacles, list(found.missing), time.perf_counter() - start)
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from workcell import build_station
-from workcell.camera import DepthNoiseParams
+from workcell.box_colour import project
+from workcell.camera import DepthNoiseParams, capture
 
 
 def camera_rays(station, context):
@@ -135,3 +136,53 @@ def test_camera_matches_the_kinect(default_scenario):
     fov_x = np.degrees(2 * np.arctan(camera.width / 2 / camera.focal_px))
     assert fov_x == pytest.approx(70, abs=1.0)
     assert np.degrees(camera.fov_y_rad) == pytest.approx(60, abs=1.0)
+
+
+def test_the_colour_camera_matches_the_kinect_and_sees_the_parts_where_they_are(default_scenario, default_station):
+    """The Kinect v2's colour camera: 1920 x 1080, 84 x 54 degrees, 5.2 cm beside the depth
+    camera; a part's centre projects onto the part's colour."""
+    camera = default_scenario.camera
+    assert (camera.color_width, camera.color_height) == (1920, 1080)
+    assert np.degrees(2 * np.arctan(camera.color_width / 2 / camera.color_focal_px)) == pytest.approx(84, abs=1)
+    assert np.degrees(2 * np.arctan(camera.color_height / 2 / camera.color_focal_px)) == pytest.approx(54, abs=1)
+    context = default_station.create_context()
+    frame = capture(default_station, context)
+    assert frame.color_hd.shape == (1080, 1920, 3)
+    assert np.linalg.norm(frame.color_camera.X_WC[:3, 3] - frame.camera.X_WC[:3, 3]) == pytest.approx(0.052)
+    for name, spec in default_station.assembly.parts.items():
+        top = default_station.part_pose(context, name).translation() + [0, 0, spec.size[2] / 2]
+        u, v = project(frame.color_camera, top[None])[0]
+        seen = frame.color_hd[int(v) - 2:int(v) + 3, int(u) - 2:int(u) + 3].reshape(-1, 3).astype(float)
+        table = np.array([0.78, 0.72, 0.6]) * 255
+        # Lit faces are shaded, so compare the hue: nearer the part's paint than the table's.
+        paint = np.array(spec.color[:3]) * 255
+        hue = seen.mean(axis=0) / max(seen.mean(), 1.0)
+        assert np.linalg.norm(hue - paint / max(paint.mean(), 1.0)) < np.linalg.norm(hue - table / table.mean()), name
+
+
+def test_colour_noise_is_seeded_and_can_be_turned_off(default_scenario):
+    def colour(scenario):
+        station = build_station(scenario)
+        context = station.create_context()
+        noisy = np.array(station.diagram.GetOutputPort("color_image_hd").Eval(context).data)[:, :, :3]
+        return noisy.astype(float), station
+
+    a, station = colour(default_scenario)
+    b, _ = colour(default_scenario)
+    c, _ = colour(default_scenario.with_seed(1))
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    # The noise is what the model says, about the noise-free rendering.
+    context = station.create_context()
+    ideal = capture_ideal_hd(station, context)
+    assert np.std(a - ideal) == pytest.approx(DepthNoiseParams().color_noise, rel=0.1)
+    quiet = replace(default_scenario, camera=replace(default_scenario.camera, noise=False))
+    clean, _ = colour(quiet)
+    np.testing.assert_array_equal(clean, ideal)
+
+
+def capture_ideal_hd(station, context):
+    """The colour camera's image without noise, rendered by its sensor directly."""
+    sensor = station.diagram.GetSubsystemByName("color_camera")
+    image = sensor.color_image_output_port().Eval(sensor.GetMyContextFromRoot(context))
+    return np.array(image.data)[:, :, :3].astype(float)

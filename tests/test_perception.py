@@ -13,13 +13,17 @@ from tests.conftest import LFD
 from workcell import ArmKinematics, build_station, cup_down
 from workcell.camera import capture
 from workcell.objects import scene_objects, symmetric_yaw_difference
-from workcell.perception import PerceptionError, perceive
+from workcell.perception import PerceptionError, perceive, perceive_frame
 from workcell.scenario import ObjectPose, Obstacle
 from workcell.scenes import random_scene
 
 POSITION_TOLERANCE = 0.003  # m, identified parts
 YAW_TOLERANCE = 1.5  # deg, modulo the part's symmetry
-MEASURED_SIZE_TOLERANCE = 0.005  # m: free measurement, before identification (see README)
+MEASURED_SIZE_TOLERANCE = 0.003  # m: free measurement, before identification
+# What the colour camera's outlines give a fully seen part (README: worst over 200 scenes
+# 0.5 mm and 0.4 degrees): far inside the bounds above.
+COLOUR_POSITION_TOLERANCE = 0.001  # m
+COLOUR_YAW_TOLERANCE = 0.5  # deg
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +35,7 @@ def originals(default_station):
 def look(station, context=None, frames=5):
     context = station.create_context() if context is None else context
     frame = capture(station, context, frames=frames)
-    result = perceive(frame.depth, frame.camera, frame.robot_mask)
+    result = perceive_frame(frame)
     return frame, result, {o.name: o for o in scene_objects(station, context)}
 
 
@@ -63,10 +67,14 @@ def test_randomised_scenes(seed, default_scenario, default_station, originals):
     found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
     parts = set(scenario.parts)
     assert set(found.parts) == parts, f"missing {found.missing}"
+    seen = {name for name in parts if any(
+        not o.uncertain and np.linalg.norm(o.position[:2] - truth[name].position[:2]) < 0.02 for o in result.objects)}
     for name, detected in found.parts.items():
         position, yaw = errors(detected, truth[name])
         assert position < POSITION_TOLERANCE, (name, position)
         assert yaw < YAW_TOLERANCE, (name, yaw)
+        if name in seen:
+            assert position < COLOUR_POSITION_TOLERANCE and yaw < COLOUR_YAW_TOLERANCE, (name, position, yaw)
     # The two identical side parts are told apart by pose: each is where it really is.
     for name in ("left_side_part", "right_side_part"):
         assert np.linalg.norm(found.parts[name].position[:2] - truth[name].position[:2]) < 0.01
@@ -83,6 +91,24 @@ def test_randomised_scenes(seed, default_scenario, default_station, originals):
         name = min(truth, key=lambda n: np.linalg.norm(truth[n].position[:2] - detected.position[:2]))
         if name in parts and not detected.uncertain:
             assert np.all(np.abs(detected.size - truth[name].size) < MEASURED_SIZE_TOLERANCE), name
+            assert detected.measured_in_colour, name
+
+
+def test_without_colour_contrast_the_depth_alone_measures(default_station, originals):
+    """A washed-out colour image (every pixel the table's colour, as a part painted like the
+    table would look): no colour fit, the depth fit alone, within the issue's bounds."""
+    context = default_station.create_context()
+    frame = capture(default_station, context, frames=9)
+    table_colour = np.round(np.array([0.78, 0.72, 0.6]) * 255).astype(np.uint8)  # models/workcell/table.sdf
+    blank = replace(frame, color_hd=np.broadcast_to(table_colour, frame.color_hd.shape).copy())
+    result = perceive_frame(blank)
+    truth = {o.name: o for o in scene_objects(default_station, context)}
+    assert len(result.objects) == 5 and not any(o.measured_in_colour for o in result.objects)
+    found = identify(result.objects, originals, frame=blank, table_z=result.table_height)
+    assert set(found.parts) == set(truth)
+    for name, detected in found.parts.items():
+        position, yaw = errors(detected, truth[name])
+        assert position < POSITION_TOLERANCE and yaw < YAW_TOLERANCE, (name, position, yaw)
 
 
 def test_a_part_hidden_by_an_arm_is_flagged_never_silently_wrong(default_station, default_scenario):

@@ -4,9 +4,10 @@ Noise model (Kinect for Xbox One, time of flight): Gaussian depth noise with sta
 deviation ``sigma(z) = noise_at_1m * z**2`` (1.5 mm at 1 m, 6 mm at 2 m), and unreliable
 edge pixels: where the depth jumps by more than ``edge_jump`` between neighbours, a pixel
 is either dropped (reported 0, as the sensor does) or becomes a "flying pixel" somewhere
-between the two surfaces. Out of range follows Drake: 0 too near, +inf too far. The noise
-of each frame is drawn from a generator seeded by the scenario seed and the frame time,
-so a simulation replays bit for bit.
+between the two surfaces. Out of range follows Drake: 0 too near, +inf too far. The colour
+image gets Gaussian noise of ``color_noise`` levels (of 255) per channel. The noise of each
+frame is drawn from a generator seeded by the scenario seed and the frame time, so a
+simulation replays bit for bit.
 """
 
 from __future__ import annotations
@@ -25,9 +26,11 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
-from pydrake.systems.sensors import CameraInfo, ImageDepth32F
+from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
 
-__all__ = ["DepthNoiseParams", "DepthNoise", "make_cameras", "RENDERER_NAME", "Frame", "capture"]
+__all__ = ["DepthNoiseParams", "DepthNoise", "ColorNoise", "make_cameras", "make_color_camera",
+           "RENDERER_NAME", "Frame",
+           "capture", "add_depth_noise", "add_color_noise"]
 
 # Depth frames the online phase filters (median): 9 at 30 Hz is 0.3 s of a still scene.
 # Over randomised scenes, 5 frames left a small side part's yaw up to 2.5 degrees off,
@@ -42,6 +45,18 @@ class DepthNoiseParams:
     noise_at_1m: float = 0.0015  # m; sigma grows with depth squared
     edge_jump: float = 0.02  # m; a depth step this large marks both sides unreliable
     edge_dropout: float = 0.5  # probability that an edge pixel reads 0 (else it flies)
+    color_noise: float = 3.0  # levels of 255, standard deviation per colour channel
+
+
+def make_color_camera(camera_config):
+    """The render camera of the Kinect's full-resolution colour camera (its own
+    intrinsics; it sits at the ``color_optical`` frame)."""
+    width, height, focal = camera_config.color_width, camera_config.color_height, camera_config.color_focal_px
+    info = CameraInfo(width=width, height=height, focal_x=focal, focal_y=focal,
+                      center_x=width / 2, center_y=height / 2)
+    core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(0.05, 10.0), RigidTransform())
+    return ColorRenderCamera(core, show_window=False), DepthRenderCamera(
+        core, DepthRange(camera_config.near_m, camera_config.far_m))
 
 
 def make_cameras(camera_config):
@@ -70,15 +85,21 @@ class Frame:
     depth : array, shape (h, w)
         Metres along the optical axis (0: no return, inf: too far).
     color : array, shape (h, w, 3), uint8
+        The colour registered to the depth image (for pictures).
     camera : workcell.perception.CameraModel
+        The depth camera's.
     robot_mask : array, shape (h, w), bool
         The robot's own pixels, from its model at its current joints (self-filter).
+    color_hd : array, shape (H, W, 3), uint8, optional
+        The colour camera's own full-resolution image, and ``color_camera`` its model.
     """
 
     depth: np.ndarray
     color: np.ndarray
     camera: object
     robot_mask: np.ndarray
+    color_hd: np.ndarray | None = None
+    color_camera: object = None
 
 
 FRAME_RATE_HZ = 30.0  # the Kinect's
@@ -90,20 +111,26 @@ def capture(station, context, frames: int = 1) -> Frame:
     With ``frames`` > 1 the depth is the per-pixel median of that many consecutive frames
     (at 30 Hz, the scene standing still): temporal filtering as depth pipelines do, which
     divides the noise by about the square root of ``frames`` and removes most flying
-    pixels. A pixel missing in half the frames or more stays missing.
+    pixels. A pixel missing in half the frames or more stays missing. The registered
+    colour image is the mean of the same frames; the full-resolution colour image is one
+    frame.
     """
     from workcell.perception import CameraModel
 
     diagram = station.diagram
     port = diagram.GetOutputPort("depth_image")
+    color_port = diagram.GetOutputPort("color_image")
     if frames <= 1:
         depth = np.array(port.Eval(context).data)[:, :, 0].copy()
+        color = np.array(color_port.Eval(context).data)[:, :, :3].copy()
     else:
         later = context.Clone()
-        stack = []
+        stack, colors = [], []
         for k in range(frames):
             later.SetTime(context.get_time() + k / FRAME_RATE_HZ)
             stack.append(np.array(port.Eval(later).data)[:, :, 0].copy())
+            colors.append(np.array(color_port.Eval(later).data)[:, :, :3])
+        color = np.rint(np.mean(colors, axis=0)).astype(np.uint8)
         stack = np.array(stack, dtype=np.float64)
         seen = np.isfinite(stack) & (stack > 0)
         with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -112,7 +139,6 @@ def capture(station, context, frames: int = 1) -> Frame:
         too_far = np.isinf(stack).sum(axis=0) * 2 >= frames
         depth = np.where(seen.sum(axis=0) * 2 > frames, median, np.where(too_far, np.inf, 0.0))
         depth = depth.astype(np.float32)
-    color = np.array(diagram.GetOutputPort("color_image").Eval(context).data)[:, :, :3].copy()
     labels = np.array(diagram.GetOutputPort("label_image").Eval(context).data)[:, :, 0]
     plant = station.plant
     frame = plant.GetFrameByName("camera_optical")
@@ -122,7 +148,15 @@ def capture(station, context, frames: int = 1) -> Frame:
     robot = [int(i) for h in station.arms.values() for instance in (h.arm, h.gripper)
              for i in plant.GetBodyIndices(instance)]
     robot.append(int(frame.body().index()))
-    return Frame(depth=depth, color=color, camera=camera, robot_mask=np.isin(labels, robot))
+    color_hd = color_camera = None
+    if diagram.HasOutputPort("color_image_hd"):
+        color_hd = np.array(diagram.GetOutputPort("color_image_hd").Eval(context).data)[:, :, :3].copy()
+        color_frame = plant.GetFrameByName("color_optical")
+        X_WH = color_frame.CalcPoseInWorld(plant.GetMyContextFromRoot(context)).GetAsMatrix4()
+        color_camera = CameraModel(config.color_focal_px, config.color_focal_px, config.color_width / 2,
+                                   config.color_height / 2, X_WH)
+    return Frame(depth=depth, color=color, camera=camera, robot_mask=np.isin(labels, robot),
+                 color_hd=color_hd, color_camera=color_camera)
 
 
 def add_depth_noise(depth: np.ndarray, rng: np.random.Generator,
@@ -169,3 +203,35 @@ class DepthNoise(LeafSystem):
         noisy = add_depth_noise(depth, rng, self._params)
         result = output.get_mutable_value()
         np.array(result.mutable_data, copy=False)[:, :, 0] = noisy
+
+
+def add_color_noise(color: np.ndarray, rng: np.random.Generator,
+                    params: DepthNoiseParams = DepthNoiseParams()) -> np.ndarray:
+    """Sensor noise on a colour image, array shape (height, width, channels), uint8."""
+    noisy = color.astype(np.float32) + rng.standard_normal(color.shape, dtype=np.float32) * params.color_noise
+    return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+
+
+class ColorNoise(LeafSystem):
+    """Adds :func:`add_color_noise` to the RGB channels of a colour image; seeded by
+    ``seed``, frame time and ``stream`` (one per camera, independent of the depth noise)."""
+
+    def __init__(self, width: int, height: int, seed: int,
+                 params: DepthNoiseParams = DepthNoiseParams(), stream: int = 1):
+        super().__init__()
+        self._seed = seed
+        self._stream = stream
+        self._params = params
+        template = AbstractValue.Make(ImageRgba8U(width, height))
+        self._input = self.DeclareAbstractInputPort("color_image", template)
+        self.DeclareAbstractOutputPort(
+            "color_image", lambda: AbstractValue.Make(ImageRgba8U(width, height)), self._calc
+        )
+
+    def _calc(self, context, output):
+        image = np.array(self._input.Eval(context).data, copy=False)
+        frame = int(round(context.get_time() * 1e6))
+        rng = np.random.default_rng([self._seed, frame, self._stream])
+        out = np.array(output.get_mutable_value().mutable_data, copy=False)
+        out[:, :, :3] = add_color_noise(image[:, :, :3], rng, self._params)
+        out[:, :, 3] = image[:, :, 3]

@@ -19,17 +19,22 @@ image itself, analysis by synthesis: the box is rendered (ray-box intersection, 
 table around it) with a slightly soft silhouette, so that its far sides settle midway
 between the pixels either side of each depth step, while side-face pixels locate the
 camera-facing sides continuously; pixels that the sensor dropped, which lie on depth
-steps, say where the silhouette runs. Identified parts are fitted the same way with
-their known size (:meth:`DetectedObject.refined_in_depth`).
+steps, say where the silhouette runs. With the colour camera's image (1920 x 1080,
+beside the depth camera), the footprint is then fitted to the outlines of the box's
+faces in colour, coarse to fine (:mod:`workcell.box_colour`): a colour pixel there is
+about a third of a depth pixel and free of the depth noise, so this is what measures.
+Where colour shows too little (no contrast against the table, a third surface near
+every edge), the depth fit stands. Identified parts are fitted the same way with their
+known size (:meth:`DetectedObject.refined_in_images`).
 
 Yaw is canonical (see :mod:`workcell.objects`): length >= width, yaw of the length axis
 in (-90, 90] degrees, for a square footprint in (-45, 45].
 
-Accuracy (bench/bench_perception.py, random scenes 0-99, 5-frame median depth): after
-identification and the known-size fit in depth, part positions are within 1.45 mm
-(median 0.14 mm) and yaws within 0.94 degrees at the 95th percentile (worst 1.89); the
-free measurement of sizes is 0.64 mm at the median, 2.0 mm at the 95th percentile and
-4.1 mm at worst (small tall parts: 14 x 11 pixels at 1.3 m, where a pixel is 3.6 mm).
+Accuracy (bench/bench_perception.py, random scenes 0-99, 9-frame median depth and one
+colour frame): identified parts within 0.43 mm (median 0.04) and 0.26 degrees (median
+0.03); the free measurement of sizes 0.16 mm at the median, 0.6 at the 95th percentile
+and 2.3 at worst. Depth alone (the colour image washed out): positions within 1.6 mm,
+yaws within 1.6 degrees, sizes within 3.9 mm.
 """
 
 from __future__ import annotations
@@ -42,10 +47,11 @@ import numpy as np
 from scipy import ndimage, optimize, special
 from sklearn.linear_model import LinearRegression, RANSACRegressor
 
+from workcell.box_colour import ColourRegion, colour_evidence, colour_residuals
 from workcell.objects import SceneObject, canonical_box
 
 __all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "PerceptionError",
-           "perceive", "CameraModel", "fit_known_box"]
+           "perceive", "perceive_frame", "CameraModel", "fit_known_box"]
 
 
 class PerceptionError(RuntimeError):
@@ -72,6 +78,7 @@ class PerceptionParams:
     depth_step: float = 0.02  # m: a neighbourhood spanning more is unreliable
     max_gap_px: int = 4  # unreliable pixels allowed between top face and neighbour
     noise_at_1m: float = 0.0015  # sensor depth noise, sigma = noise_at_1m * z**2
+    colour_noise: float = 3.0  # colour noise, standard deviation in levels of 255
     ransac_threshold: float = 0.008  # m
     seed: int = 0
 
@@ -102,12 +109,16 @@ class DetectedObject:
     n_pixels: int
     uncertain: tuple = ()
     occluded_fraction: float = 0.0
+    measured_in_colour: bool = False
+    """Whether the footprint was fitted to the colour image (else to depth alone)."""
     evidence: np.ndarray | None = field(default=None, repr=False, compare=False)
     """World (x, y) points on the box's sides, shape (n, 2): what the fit used."""
     pixels: tuple | None = field(default=None, repr=False, compare=False)
     """(rows, cols) of the reliable pixels of the object and the table around it."""
     dropped: tuple | None = field(default=None, repr=False, compare=False)
     """(rows, cols) of the pixels without depth around the object (its depth steps)."""
+    colour_region: ColourRegion | None = field(default=None, repr=False, compare=False)
+    """Where the object's colour mixes only with the table's (no third surface near)."""
 
     def with_known_size(self, size) -> "DetectedObject":
         """This object refitted as a box of known ``size`` (l, w, h): a better pose.
@@ -123,14 +134,16 @@ class DetectedObject:
         position = np.array([centre[0], centre[1], self.position[2] - self.size[2] / 2 + size[2] / 2])
         return replace(self, position=position, yaw=yaw_c, size=np.array(size_c))
 
-    def refined_in_depth(self, size, depth: np.ndarray, camera: "CameraModel", table_z: float):
-        """This object, of known ``size``, fitted to the depth image itself.
+    def refined_in_images(self, size, depth: np.ndarray, camera: "CameraModel", table_z: float,
+                         color: np.ndarray | None = None, color_camera: "CameraModel | None" = None):
+        """This object, of known ``size``, fitted to the images themselves.
 
-        Analysis by synthesis (:func:`_fit_box_to_depth`): the pose (x, y, yaw) whose
-        rendered box best explains the measured depth of the object's and the
-        surrounding table's reliable pixels and the dropped pixels on its depth steps.
-        Side-face pixels measure their face continuously, so this is not limited by
-        the pixel grid as boundaries are.
+        Analysis by synthesis: the pose (x, y, yaw) whose rendered box best explains the
+        colour image ``color`` seen by ``color_camera`` (default: the depth camera)
+        about its faces' outlines (:func:`_fit_box_to_colour`); without a colour image
+        or where it shows too little, the depth of the object's and the surrounding
+        table's reliable pixels and the dropped pixels on its depth steps
+        (:func:`_fit_box_to_depth`).
         """
         start = self.with_known_size(size) if self.uncertain else self
         if self.pixels is None:
@@ -143,9 +156,17 @@ class DetectedObject:
         pose0 = [start.position[0], start.position[1], yaw, size[0], size[1]]
         evidence = _depth_evidence(depth, camera, self.pixels, dropped, PerceptionParams().noise_at_1m,
                                    pose0, size[2], table_z)
-        pose = _fit_box_to_depth(evidence, pose0, size[2], table_z,
-                                 free=np.array([True, True, True, False, False]),
-                                 softness=_SOFTNESS_KNOWN)
+        free = np.array([True, True, True, False, False])
+        colour = _colour_source(color, color_camera or camera, self.colour_region,
+                                PerceptionParams().colour_noise)
+        pose = np.asarray(pose0, dtype=float)
+        in_colour = None
+        if colour is not None:
+            # From a footprint already fitted in colour, the sharp stages suffice.
+            stages = _KNOWN_STAGES if self.measured_in_colour else _COLOUR_STAGES
+            in_colour = _fit_box_to_colour(colour, pose, size[2], table_z, free=free, stages=stages)
+        pose = in_colour if in_colour is not None else _fit_box_to_depth(
+            evidence, pose0, size[2], table_z, free=free, softness=_SOFTNESS_KNOWN)
         yaw_c, size_c = canonical_box(float(pose[2]), size)
         return replace(self, position=np.array([pose[0], pose[1], table_z + size[2] / 2]),
                        yaw=yaw_c, size=np.array(size_c))
@@ -336,11 +357,22 @@ def _boundary_points(top, other, nearer, max_gap: int):
             np.array(blind, dtype=float).reshape(-1, 2), occluded)
 
 
+def perceive_frame(frame, params: PerceptionParams = PerceptionParams()) -> PerceptionResult:
+    """:func:`perceive` on a :class:`workcell.camera.Frame`: its depth, robot mask and
+    full-resolution colour image."""
+    return perceive(frame.depth, frame.camera, frame.robot_mask, params,
+                    color=frame.color_hd, color_camera=frame.color_camera)
+
+
 def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None = None,
-             params: PerceptionParams = PerceptionParams()) -> PerceptionResult:
+             params: PerceptionParams = PerceptionParams(),
+             color: np.ndarray | None = None, color_camera: CameraModel | None = None) -> PerceptionResult:
     """Boxes on the table in one depth image, array shape (h, w), metres.
 
     ``robot_mask``, shape (h, w), marks the robot's own pixels (self-filter).
+    ``color``, shape (H, W, 3), uint8, a colour image seen by ``color_camera`` (by
+    default the depth camera: a registered image): with it, each footprint is then
+    fitted to the outlines of the box's faces in colour (:mod:`workcell.box_colour`).
 
     Raises
     ------
@@ -463,11 +495,19 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
                            camera.X_WC[:2, 3])
         fit_pixels = _fit_pixels(mine, height[win], unreliable[win], labels[win], r0, c0)
         dropped = _dropped_pixels(mine, ~valid[win], component & ~mine, r0, c0)
+        others = (labels[win] != 0) & ~mine
+        if robot_mask is not None:
+            others |= robot_mask[win]
+        colour_region = ColourRegion(camera, r0, c0, _colour_usable(others, r0, c0, depth.shape),
+                                     points[win][others & valid[win]])
+        in_colour = False
         if not uncertain:
+            start_pose = [centre[0], centre[1], yaw, length, width]
             in_depth = _depth_evidence(depth, camera, fit_pixels, dropped, params.noise_at_1m,
-                                       [centre[0], centre[1], yaw, length, width], top_height, z_table)
-            centre, yaw, length, width = _refine_footprint(
-                in_depth, centre, yaw, length, width, top_height, z_table)
+                                       start_pose, top_height, z_table)
+            colour = _colour_source(color, color_camera or camera, colour_region, params.colour_noise)
+            centre, yaw, length, width, in_colour = _refine_footprint(
+                in_depth, centre, yaw, length, width, top_height, z_table, colour=colour)
             length, width = max(length, 1e-3), max(width, 1e-3)
         z_table = a * centre[0] + b * centre[1] + intercept
         position = np.array([centre[0], centre[1], z_table + top_height / 2])
@@ -489,8 +529,9 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         objects.append(DetectedObject(
             label=f"object_{len(objects) + 1}", position=position, yaw=yaw_c, size=np.array(size),
             n_pixels=int(component.sum()), uncertain=tuple(sorted(set(uncertain))),
-            occluded_fraction=float(occluded_fraction), evidence=np.vstack(evidence),
-            pixels=fit_pixels, dropped=dropped))
+            occluded_fraction=float(occluded_fraction), measured_in_colour=in_colour,
+            evidence=np.vstack(evidence),
+            pixels=fit_pixels, dropped=dropped, colour_region=colour_region))
     seconds["boxes"] = time.perf_counter() - start
     if not objects:
         raise PerceptionError("the table is empty: nothing stands on it higher than "
@@ -615,6 +656,22 @@ def _fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7):
     use = ((component & ~interior) | table) & ~unreliable
     rows, cols = np.nonzero(use)
     return rows + r0, cols + c0
+
+
+def _colour_usable(others, r0, c0, image_shape, margin: int = 2) -> np.ndarray:
+    """Which pixels of the window, shape like ``others``, may lend their colour: none
+    within ``margin`` of ``others`` (another object, the robot) or of the image's border."""
+    usable = ~ndimage.binary_dilation(others, iterations=margin)
+    rows, cols = np.indices(others.shape)
+    usable &= (rows + r0 >= margin) & (cols + c0 >= margin) & (rows + r0 < image_shape[0] - margin) \
+        & (cols + c0 < image_shape[1] - margin)
+    return usable
+
+
+def _colour_source(color, camera, region, noise) -> "_ColourSource | None":
+    if color is None or camera is None or region is None:
+        return None
+    return _ColourSource(np.asarray(color), camera, region, noise)
 
 
 def _dropped_pixels(mine, dropped, others, r0, c0, margin: int = 3):
@@ -778,6 +835,13 @@ _EDGE_SCALE = 0.003  # m: a dropped pixel's spread about the silhouette
 _SOFTNESS_FREE = 0.004
 _ROBUST_SCALE = 3.0  # Cauchy scale of the residuals, in sigmas
 _SOFTNESS_KNOWN = 0.0005
+_MIN_CONTRAST = 25.0  # levels of 255 between a box and the table for its colour to count
+# Colour fit stages, coarse to fine: (edge slope 1/px, band px, iterations, at most pixels),
+# see workcell.box_colour. A free footprint starts from the depth fit, some pixels of the
+# colour image off: blurred edges over a wide band first. A known size starts from a
+# footprint already fitted in colour: the sharp stage alone.
+_COLOUR_STAGES = ((1.5, 5.0, 5, 500), (7.0, 2.0, 5, 1000))
+_KNOWN_STAGES = ((7.0, 2.0, 5, 1000),)
 
 
 def _fit_box_to_depth(evidence: _DepthEvidence, pose0, height, table_z, free, softness,
@@ -803,9 +867,8 @@ def _fit_box_to_depth(evidence: _DepthEvidence, pose0, height, table_z, free, so
     array, shape (5,)
     """
     free = np.flatnonzero(free)
-    steps = np.array([2e-4, 2e-4, 2e-3, 2e-4, 2e-4])[free]
-    probe = np.zeros((len(free) + 1, 5))
-    probe[np.arange(1, len(free) + 1), free] = steps
+    steps = _STEPS[free]
+    probe = _probes(free)
     e = evidence
 
     def evaluate(pose):
@@ -815,10 +878,64 @@ def _fit_box_to_depth(evidence: _DepthEvidence, pose0, height, table_z, free, so
             r = np.hstack([r, _outline_distance(e.edge_xy, pose + probe) / _EDGE_SCALE])
         return r[0], (r[1:] - r[0]).T / steps  # (n,), (n, free)
 
+    return _levenberg_marquardt(evaluate, np.asarray(pose0, dtype=float), free, steps, iterations)
+
+
+@dataclass(frozen=True)
+class _ColourSource:
+    """A colour image, its camera, and where in it an object's colour may be read."""
+
+    color: np.ndarray
+    camera: CameraModel
+    region: ColourRegion
+    noise: float
+
+
+def _fit_box_to_colour(source: _ColourSource, pose0, height, table_z, free, stages=_COLOUR_STAGES):
+    """Box pose (and footprint) that best explains the colour image near an object
+    (:func:`workcell.box_colour.colour_residuals`), or None where the image shows too
+    little of it (no contrast against the table, hidden).
+
+    Colour edges are sharp, so the fit is coarse to fine: the edges rendered blurred
+    over a wide band of pixels first (a wide basin around a start some pixels off),
+    then sharper over narrower bands, each band taken about the pose found so far.
+    Arguments as :func:`_fit_box_to_depth`.
+    """
+    free = np.flatnonzero(free)
+    steps = _STEPS[free]
+    probe = _probes(free)
+    pose = np.asarray(pose0, dtype=float)
+    for slope, band, iterations, max_pixels in stages:
+        evidence = colour_evidence(source.color, source.camera, source.region, pose, height, table_z,
+                                   source.noise, band_px=band, max_pixels=int(max_pixels))
+        if len(evidence) < 20 or evidence.contrast < _MIN_CONTRAST:
+            return None
+
+        def evaluate(p):
+            return colour_residuals(evidence, source.camera, p, height, table_z, slope, probe[1:])
+
+        pose = _levenberg_marquardt(evaluate, pose, free, steps, int(iterations))
+    return pose
+
+
+_STEPS = np.array([2e-4, 2e-4, 2e-3, 2e-4, 2e-4])  # finite-difference steps of (x, y, yaw, l, w)
+
+
+def _probes(free) -> np.ndarray:
+    """Pose offsets, shape (1 + len(free), 5): none, then each free one's step."""
+    probe = np.zeros((len(free) + 1, 5))
+    probe[np.arange(1, len(free) + 1), free] = _STEPS[free]
+    return probe
+
+
+def _levenberg_marquardt(evaluate, pose, free, steps, iterations):
+    """Minimise the Cauchy cost of ``evaluate(pose)`` -> (residuals (n,), Jacobian
+    (n, len(free))) over ``pose[free]``; stops when a step is below a fifth of
+    ``steps`` (the finite-difference steps) or the damping runs away."""
     def cost(r):
         return float(np.sum(np.log1p((r / _ROBUST_SCALE) ** 2)))
 
-    pose = np.asarray(pose0, dtype=float).copy()
+    pose = pose.copy()
     r, J = evaluate(pose)
     current = cost(r)
     damping = 1e-3
@@ -844,17 +961,24 @@ def _fit_box_to_depth(evidence: _DepthEvidence, pose0, height, table_z, free, so
 
 
 def _refine_footprint(evidence, centre, yaw, length, width, height, table_z,
-                      max_change=0.025, max_turn=math.radians(10)):
+                      max_change=0.025, max_turn=math.radians(10), colour=None):
     """Centre (2,), yaw, length and width of a box of measured ``height``, refitted to
-    the depth image by :func:`_fit_box_to_depth`; kept as they are if the fit moves
-    them more than ``max_change`` (m) or ``max_turn`` (rad)."""
+    the depth image by :func:`_fit_box_to_depth` and then, with ``colour`` (a
+    _ColourSource), to the colour image by :func:`_fit_box_to_colour`, and whether the
+    colour fit held; kept as they are if the fit moves them more than ``max_change``
+    (m) or ``max_turn`` (rad)."""
     start = np.array([centre[0], centre[1], yaw, length, width])
-    pose = _fit_box_to_depth(evidence, start, height, table_z, free=np.ones(5, dtype=bool),
-                             softness=_SOFTNESS_FREE)
+    free = np.ones(5, dtype=bool)
+    # A start for the colour fit, which does the measuring: a few iterations suffice.
+    pose = _fit_box_to_depth(evidence, start, height, table_z, free=free, softness=_SOFTNESS_FREE,
+                             iterations=6 if colour is not None else 15)
+    in_colour = None if colour is None else _fit_box_to_colour(colour, pose, height, table_z, free=free)
+    if in_colour is not None:
+        pose = in_colour
     change = np.abs(pose - start)
     if np.any(change[[0, 1, 3, 4]] > max_change) or change[2] > max_turn:
-        pose = start  # the fit ran away where the image holds too little: keep the start
-    return pose[:2], float(pose[2]), float(pose[3]), float(pose[4])
+        pose, in_colour = start, None  # the fit ran away where the image holds too little
+    return pose[:2], float(pose[2]), float(pose[3]), float(pose[4]), in_colour is not None
 
 
 def _depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, table_z,

@@ -78,7 +78,10 @@ class Obstacle:
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """The Kinect-like RGB-D camera on the robot's head (512 x 424, fx = fy = 365 px)."""
+    """The Kinect-like RGB-D camera on the robot's head: depth 512 x 424 (fx = fy = 365
+    px), and the Kinect's own colour camera, 1920 x 1080 (fx = fy = 1066 px, 84 x 54
+    degrees), 5.2 cm beside it. ``width``, ``height`` and ``focal_px`` are the depth
+    camera's (and of the colour image registered to it)."""
 
     enabled: bool = True
     width: int = 512
@@ -87,6 +90,9 @@ class CameraConfig:
     near_m: float = 0.5
     far_m: float = 4.5
     noise: bool = True
+    color_width: int = 1920
+    color_height: int = 1080
+    color_focal_px: float = 1066.0
 
     @property
     def fov_y_rad(self) -> float:
@@ -184,7 +190,8 @@ def _pose(where: str, data) -> ObjectPose:
 
 
 def _camera(where: str, data) -> CameraConfig:
-    keys = {"enabled", "width", "height", "focal_px", "near_m", "far_m", "noise"}
+    keys = {"enabled", "width", "height", "focal_px", "near_m", "far_m", "noise",
+            "color_width", "color_height", "color_focal_px"}
     check_keys(where, data, set(), keys)
     default = CameraConfig()
     camera = CameraConfig(
@@ -195,6 +202,11 @@ def _camera(where: str, data) -> CameraConfig:
         near_m=number(f"{where}.near_m", data.get("near_m", default.near_m), positive=True),
         far_m=number(f"{where}.far_m", data.get("far_m", default.far_m), positive=True),
         noise=boolean(f"{where}.noise", data.get("noise", default.noise)),
+        color_width=integer(f"{where}.color_width", data.get("color_width", default.color_width), minimum=16),
+        color_height=integer(f"{where}.color_height", data.get("color_height", default.color_height),
+                             minimum=16),
+        color_focal_px=number(f"{where}.color_focal_px", data.get("color_focal_px", default.color_focal_px),
+                              positive=True),
     )
     if camera.near_m >= camera.far_m:
         raise ScenarioError(f"{where}: near_m ({camera.near_m:g}) must be below far_m ({camera.far_m:g})")

@@ -11,8 +11,9 @@ Exported ports
 inputs: ``left.desired_state``, ``right.desired_state`` (q, v of the arm, shape (12,)),
 ``suction`` (left, right; > 0.5 is On).
 outputs: ``plant_state``, ``body_poses``, ``held`` (part index per cup, -1 none),
-``contact_results``, ``color_image``, ``depth_image`` (noisy when the scenario says),
-``depth_image_ideal``, ``label_image`` (render label = plant body index), ``query_object``.
+``contact_results``, ``color_image`` and ``depth_image`` (noisy when the scenario says),
+``color_image_hd`` (the colour camera's full resolution, noisy likewise),
+``color_image_ideal``, ``depth_image_ideal``, ``label_image`` (render label = plant body index), ``query_object``.
 """
 
 from __future__ import annotations
@@ -52,7 +53,13 @@ import models
 from models import resolve
 from workcell import arm_poses
 from workcell.assembly import ARMS, Assembly
-from workcell.camera import RENDERER_NAME, DepthNoise, make_cameras
+from workcell.camera import (
+    RENDERER_NAME,
+    ColorNoise,
+    DepthNoise,
+    make_cameras,
+    make_color_camera,
+)
 from workcell.objects import symmetry_period
 from workcell.pictures import OVERVIEW_EYE, OVERVIEW_TARGET
 from workcell.scenario import Scenario, read_table_top
@@ -311,9 +318,17 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
             camera_frame.GetFixedPoseInBodyFrame(), color_camera, depth_camera))
         sensor.set_name("head_camera")
         builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
-        builder.ExportOutput(sensor.color_image_output_port(), "color_image")
+        builder.ExportOutput(sensor.color_image_output_port(), "color_image_ideal")
         builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image_ideal")
         builder.ExportOutput(sensor.label_image_output_port(), "label_image")
+        # The Kinect's own colour camera, beside the depth camera (its depth is never read).
+        color_frame = plant.GetFrameByName("color_optical", torso)
+        hd_color, hd_depth = make_color_camera(scenario.camera)
+        hd_sensor = builder.AddSystem(RgbdSensor(
+            plant.GetBodyFrameIdOrThrow(color_frame.body().index()),
+            color_frame.GetFixedPoseInBodyFrame(), hd_color, hd_depth))
+        hd_sensor.set_name("color_camera")
+        builder.Connect(scene_graph.get_query_output_port(), hd_sensor.query_object_input_port())
         if overview_camera:
             from pydrake.geometry import (
                 ClippingRange,
@@ -335,8 +350,20 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
             noise.set_name("depth_noise")
             builder.Connect(sensor.depth_image_32F_output_port(), noise.get_input_port(0))
             builder.ExportOutput(noise.get_output_port(0), "depth_image")
+            color_noise = builder.AddSystem(ColorNoise(scenario.camera.width, scenario.camera.height,
+                                                       scenario.seed))
+            color_noise.set_name("color_noise")
+            builder.Connect(sensor.color_image_output_port(), color_noise.get_input_port(0))
+            builder.ExportOutput(color_noise.get_output_port(0), "color_image")
+            hd_noise = builder.AddSystem(ColorNoise(scenario.camera.color_width, scenario.camera.color_height,
+                                                    scenario.seed, stream=2))
+            hd_noise.set_name("color_camera_noise")
+            builder.Connect(hd_sensor.color_image_output_port(), hd_noise.get_input_port(0))
+            builder.ExportOutput(hd_noise.get_output_port(0), "color_image_hd")
         else:
             builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image")
+            builder.ExportOutput(sensor.color_image_output_port(), "color_image")
+            builder.ExportOutput(hd_sensor.color_image_output_port(), "color_image_hd")
 
     visualizer = None
     if meshcat is not None:

@@ -33,7 +33,10 @@ camera:
   focal_px: 365     # fx = fy; about 70 x 60 degrees field of view
   near_m: 0.5       # depth range
   far_m: 4.5
-  noise: true       # depth noise growing with distance, unreliable edge pixels
+  noise: true       # depth noise growing with distance, unreliable edge pixels; colour noise
+  color_width: 1920   # px, the Kinect's colour camera, 5.2 cm beside the depth camera
+  color_height: 1080  # px
+  color_focal_px: 1066  # about 84 x 54 degrees
 
 time_step: 0.002    # s, of the discrete (SAP) plant
 seed: 0             # seeds every random choice (sensor noise, ...)

@@ -1,0 +1,287 @@
+"""A box in the colour image: its faces' outlines, to a fraction of a pixel.
+
+A colour camera integrates light over each pixel, so a pixel on an edge shows a mix of
+the colours either side of it in proportion to how much of the pixel each covers. The
+outline of every visible face of a box is therefore measurable well below the pixel
+pitch, and without the depth sensor's noise and flying pixels: the faces are shaded
+differently (the light falls on them at different angles), so the top face's edges
+against the side faces show as well as the silhouette against the table.
+
+The model (analysis by synthesis, as :mod:`workcell.perception` does in depth): a
+pixel's colour is the table's, plus, for each face the camera sees, the face's coverage
+of the pixel times the face's colour difference from the table. Coverage follows the
+signed distance ``d`` (pixels, positive outside) of the pixel centre from the face's
+projected outline as ``expit(-7 d)``, calibrated on the VTK renderer's anti-aliased
+images at the true poses (0.51 on the outline, 0.84 a quarter pixel inside, 0.14 a
+quarter pixel outside). Face colours are not known beforehand (shading, the part's
+paint): for any pose they are the least-squares ones, so the residual measures only
+how well the pose's outlines explain the image. The fit (in :mod:`workcell.perception`)
+is coarse to fine: a smaller slope blurs the edges and widens the basin around a start
+some pixels off.
+
+Corner order of a box (:func:`box_corners`): index ``4 i + 2 j + k`` is the corner at
+``(-+)[i] length/2, (-+)[j] width/2`` in the box frame, on the table (k = 0) or on top.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage, special
+
+__all__ = ["ColourEvidence", "ColourRegion", "box_corners", "project", "colour_evidence",
+           "colour_residuals", "COVERAGE_SLOPE"]
+
+COVERAGE_SLOPE = 7.0  # 1/px: a face's coverage of a pixel = expit(-COVERAGE_SLOPE * distance)
+_TABLE_PX = (3.0, 6.0)  # the table's colour: the median of pixels this far outside
+_MODEL_SCATTER = 0.1  # of the contrast: how far edge pixels stray from the model
+_MAX_PIXELS = 1000  # kept for a fit, at most
+_GRID_PIXELS = 15000  # looked at about one box, about at most
+
+# Each face: outward normal in the box frame, and its corners in order around it.
+_FACES = (
+    ((0.0, 0.0, 1.0), (1, 3, 7, 5)),
+    ((1.0, 0.0, 0.0), (4, 5, 7, 6)),
+    ((-1.0, 0.0, 0.0), (0, 2, 3, 1)),
+    ((0.0, 1.0, 0.0), (2, 6, 7, 3)),
+    ((0.0, -1.0, 0.0), (0, 1, 5, 4)),
+)
+
+
+@dataclass(frozen=True)
+class ColourEvidence:
+    """The pixels of one box and the table around it, in colour.
+
+    Attributes
+    ----------
+    uv : array, shape (n, 2)
+        Pixel centres as continuous image coordinates (column + 0.5, row + 0.5).
+    colour : array, shape (n, 3)
+        Their observed colours minus the table's, in levels of 255.
+    scale : float
+        Expected scatter of a pixel's colour about the model, in levels of 255: the
+        sensor's noise and the model's own (a tenth of the contrast between the box
+        and the table: a renderer's or a lens's edge blending is not exactly the
+        pixel's coverage).
+    contrast : float
+        Between the box and the table, levels of 255 (90th percentile of the pixels'
+        colour differences from the table): too little, and the colour says nothing.
+    """
+
+    uv: np.ndarray
+    colour: np.ndarray
+    scale: float
+    contrast: float = 0.0
+
+    def __len__(self) -> int:
+        return len(self.uv)
+
+
+def box_corners(poses, height: float, table_z: float) -> np.ndarray:
+    """Corners, shape (..., 8, 3), of boxes at ``poses`` (..., 5) as (x, y, yaw,
+    length, width), standing on the table plane z = ``table_z``."""
+    poses = np.asarray(poses, dtype=float)
+    x, y, yaw, length, width = (poses[..., i, None] for i in range(5))
+    c, s = np.cos(yaw), np.sin(yaw)
+    a = np.array([-1, -1, -1, -1, 1, 1, 1, 1]) * length / 2
+    b = np.array([-1, -1, 1, 1, -1, -1, 1, 1]) * width / 2
+    z = np.broadcast_to(table_z + np.array([0, 1, 0, 1, 0, 1, 0, 1]) * height, a.shape)
+    return np.stack([x + c * a - s * b, y + s * a + c * b, z], axis=-1)
+
+
+def project(camera, points_W: np.ndarray) -> np.ndarray:
+    """Image coordinates (u, v), shape (n, 2), of world points, shape (n, 3); pixel
+    (row, col) has its centre at (col + 0.5, row + 0.5), as in Drake's renderer."""
+    X_WC = np.asarray(camera.X_WC)
+    p_C = (points_W - X_WC[:3, 3]) @ X_WC[:3, :3]
+    return np.stack([camera.fx * p_C[:, 0] / p_C[:, 2] + camera.cx,
+                     camera.fy * p_C[:, 1] / p_C[:, 2] + camera.cy], axis=1)
+
+
+def _faces(camera, poses, height: float, table_z: float):
+    """Image outlines, shape (k, 5, 4, 2), of the five faces (top and sides) of boxes
+    ``poses`` (k, 5), and whether each faces the camera, shape (k, 5)."""
+    poses = np.atleast_2d(poses)
+    corners = box_corners(poses, height, table_z)  # (k, 8, 3)
+    index = np.array([face for _, face in _FACES])  # (5, 4)
+    normals_box = np.array([normal for normal, _ in _FACES])  # (5, 3)
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    normals = np.stack([c[:, None] * normals_box[:, 0] - s[:, None] * normals_box[:, 1],
+                        s[:, None] * normals_box[:, 0] + c[:, None] * normals_box[:, 1],
+                        np.broadcast_to(normals_box[:, 2], (len(poses), 5))], axis=2)  # (k, 5, 3)
+    eye = np.asarray(camera.X_WC)[:3, 3]
+    centres = corners[:, index].mean(axis=2)  # (k, 5, 3)
+    facing = np.einsum("kfd,kfd->kf", normals, eye - centres) > 0
+    image = project(camera, corners.reshape(-1, 3)).reshape(len(poses), 8, 2)
+    return image[:, index], facing
+
+
+def _edge_lines(polygons: np.ndarray):
+    """Outward unit normals, shape (..., m, 2), and offsets, shape (..., m), of the edge
+    lines of convex polygons, corners (..., m, 2) in order either way round: a point
+    ``p`` is at signed distance ``normal . p - offset`` from an edge's line."""
+    edges = np.roll(polygons, -1, axis=-2) - polygons
+    area = np.sum(polygons[..., 0] * np.roll(polygons[..., 1], -1, axis=-1)
+                  - np.roll(polygons[..., 0], -1, axis=-1) * polygons[..., 1], axis=-1)
+    normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1) * np.sign(area)[..., None, None]
+    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+    return normals, np.sum(normals * polygons, axis=-1)
+
+
+def _polygon_distances(polygons: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Signed distances (pixels, positive outside), shape (..., n), from convex polygons,
+    corners (..., m, 2), to points ``uv`` (n, 2): the largest distance to an edge's line
+    (exact inside and beside an edge; off a corner, a little less than the distance to
+    the corner)."""
+    normals, offsets = _edge_lines(polygons)
+    return np.max(normals @ uv.T - offsets[..., None], axis=-2)
+
+
+@dataclass(frozen=True)
+class ColourRegion:
+    """Where an object's colour may be read, told by the depth image.
+
+    ``mask`` (h, w) is a window of the depth image seen by ``camera``, its top-left
+    pixel at (``row``, ``col``): True where no third surface (another object, the
+    robot) is near. The colour camera sits beside the depth camera and sees nearer
+    surfaces shifted against farther ones (parallax), so the third surfaces' own
+    points, ``others_W`` (m, 3) in the world, are also projected into the colour image
+    and the pixels they fall on are left out.
+    """
+
+    camera: object
+    row: int
+    col: int
+    mask: np.ndarray
+    others_W: np.ndarray
+
+    def contains(self, points_W: np.ndarray) -> np.ndarray:
+        """Whether world points, shape (n, 3), fall on usable pixels of the window."""
+        uv = project(self.camera, points_W)
+        rows = np.floor(uv[:, 1]).astype(int) - self.row
+        cols = np.floor(uv[:, 0]).astype(int) - self.col
+        h, w = self.mask.shape
+        inside = (rows >= 0) & (cols >= 0) & (rows < h) & (cols < w)
+        out = np.zeros(len(uv), dtype=bool)
+        out[inside] = self.mask[rows[inside], cols[inside]]
+        return out
+
+    def blocked(self, camera, r0: int, c0: int, stride: int, shape, radius: int) -> np.ndarray:
+        """Which pixels of a grid of ``camera``'s image (from row ``r0``, column ``c0``,
+        every ``stride``-th, ``shape`` of them) lie within ``radius`` grid steps of
+        where the third surfaces' points fall."""
+        out = np.zeros(shape, dtype=bool)
+        if len(self.others_W):
+            uv = project(camera, self.others_W)
+            rows = (np.floor(uv[:, 1]).astype(int) - r0) // stride
+            cols = (np.floor(uv[:, 0]).astype(int) - c0) // stride
+            inside = (rows >= 0) & (cols >= 0) & (rows < shape[0]) & (cols < shape[1])
+            out[rows[inside], cols[inside]] = True
+        return ndimage.binary_dilation(out, iterations=radius) if out.any() else out
+
+
+def _rays(camera, uv: np.ndarray) -> np.ndarray:
+    """World directions, shape (n, 3), of the rays through image points ``uv`` (n, 2),
+    scaled to unit camera depth."""
+    d_C = np.stack([(uv[:, 0] - camera.cx) / camera.fx, (uv[:, 1] - camera.cy) / camera.fy,
+                    np.ones(len(uv))], axis=1)
+    return d_C @ np.asarray(camera.X_WC)[:3, :3].T
+
+
+def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, height: float,
+                    table_z: float, colour_noise: float, band_px: float = 2.0,
+                    max_pixels: int = _MAX_PIXELS) -> ColourEvidence:
+    """The colour pixels near the faces' outlines of a box near ``pose`` (x, y, yaw,
+    length, width); a face's interior says nothing of the pose.
+
+    Parameters
+    ----------
+    color : array, shape (h, w, 3), uint8
+        Seen by ``camera`` (a workcell.perception.CameraModel).
+    region : ColourRegion
+        Where the colour may be read: the pixels whose rays pass, at the box's mid
+        height, through its usable depth pixels.
+    colour_noise : float
+        Standard deviation of the colour noise, in levels of 255.
+    band_px : float
+        The pixels within this of a face's outline are kept.
+    max_pixels : int
+        At most this many pixels are kept (every k-th, in raster order): enough to fix
+        a pose, few enough to fit fast.
+    """
+    empty = ColourEvidence(np.zeros((0, 2)), np.zeros((0, 3)), colour_noise)
+    faces, facing = _faces(camera, pose, height, table_z)
+    visible = faces[0][facing[0]]
+    corners = visible.reshape(-1, 2)
+    h, w = color.shape[:2]
+    margin = max(_TABLE_PX[1], band_px) + 1
+    c0, r0 = np.maximum(np.floor(corners.min(axis=0) - margin).astype(int), 0)
+    c1, r1 = np.minimum(np.ceil(corners.max(axis=0) + margin).astype(int), [w, h])
+    if c1 <= c0 or r1 <= r0:
+        return empty
+    # A large box's outline holds more pixels than a fit needs: sample a coarser grid.
+    stride = max(1, int(math.sqrt((r1 - r0) * (c1 - c0) / _GRID_PIXELS)))
+    rows, cols = np.mgrid[r0:r1:stride, c0:c1:stride]
+    uv = np.stack([cols.ravel() + 0.5, rows.ravel() + 0.5], axis=1)
+    distance = _polygon_distances(visible, uv)  # (visible faces, n)
+    silhouette = distance.min(axis=0)
+    near = np.any(np.abs(distance) < band_px, axis=0)
+    ring = (silhouette > _TABLE_PX[0]) & (silhouette < _TABLE_PX[1])
+    # A depth pixel spans several colour pixels: the third surfaces' points are grown
+    # by one and a half of them to close the gaps between them.
+    radius = int(math.ceil(1.5 * camera.fx / region.camera.fx / stride))
+    blocked = region.blocked(camera, r0, c0, stride, rows.shape, radius)
+    candidates = np.flatnonzero((near | ring) & ~blocked.ravel())
+    eye = np.asarray(camera.X_WC)[:3, 3]
+    rays = _rays(camera, uv[candidates])
+    usable = region.contains(eye + rays * ((table_z + height / 2 - eye[2]) / rays[:, 2])[:, None])
+    table = candidates[usable & ring[candidates]]
+    use = candidates[usable & near[candidates]]
+    if len(table) < 5 or len(use) == 0:
+        return empty
+    use = use[::int(math.ceil(len(use) / max_pixels))]
+    flat = color.reshape(-1, color.shape[-1])
+    index = rows.ravel() * w + cols.ravel()
+    colour = flat[index[use]].astype(np.float64) - np.median(flat[index[table]], axis=0)
+    contrast = np.percentile(np.linalg.norm(colour, axis=1), 90)
+    scale = math.hypot(colour_noise, _MODEL_SCATTER * contrast)
+    return ColourEvidence(uv=uv[use], colour=colour, scale=scale, contrast=float(contrast))
+
+
+def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, table_z: float,
+                     slope: float = COVERAGE_SLOPE, probes: np.ndarray | None = None):
+    """Observed minus rendered colour over the scale, shape (3 n,), for a box at
+    ``pose`` (5,) with its least-squares face colours; edges rendered with coverage
+    ``expit(-slope * distance)`` (a smaller slope blurs them).
+
+    With ``probes``, shape (p, 5), small pose offsets, also the Jacobian, shape (3 n, p):
+    each residual's change per unit of each offset. Only the edge lines are moved by
+    finite differences (each pixel keeps the edge it is nearest to), the pixels see the
+    change through their distance to it, and the face colours are held (Kaufman's
+    approximation of variable projection): one rendering for all the derivatives.
+    """
+    pose = np.asarray(pose, dtype=float)
+    poses = pose[None] if probes is None else np.vstack([pose, pose + probes])
+    faces, facing = _faces(camera, poses, height, table_z)
+    normals, offsets = _edge_lines(faces[:, facing[0]])  # (k, f, 4, 2), (k, f, 4)
+    lines = normals[0] @ evidence.uv.T - offsets[0][..., None]  # (f, 4, n)
+    nearest = np.argmax(lines, axis=1)  # (f, n): the edge that decides each distance
+    distance = np.take_along_axis(lines, nearest[:, None], axis=1)[:, 0]  # (f, n)
+    coverage = special.expit(-slope * distance)
+    normal = coverage @ coverage.T + 1e-9 * np.eye(len(coverage))
+    face_colours = np.linalg.solve(normal, coverage @ evidence.colour)  # (f, 3)
+    residuals = (evidence.colour - coverage.T @ face_colours) / evidence.scale  # (n, 3)
+    if probes is None:
+        return residuals.ravel()
+    sizes = np.linalg.norm(probes, axis=1)[:, None, None]
+    d_normals = (normals[1:] - normals[0]) / sizes[..., None]  # (p, f, 4, 2)
+    d_offsets = (offsets[1:] - offsets[0]) / sizes  # (p, f, 4)
+    index = np.broadcast_to(nearest, (len(probes),) + nearest.shape)  # (p, f, n)
+    d_distance = (np.take_along_axis(d_normals[..., 0], index, axis=2) * evidence.uv[:, 0]
+                  + np.take_along_axis(d_normals[..., 1], index, axis=2) * evidence.uv[:, 1]
+                  - np.take_along_axis(d_offsets, index, axis=2))  # (p, f, n)
+    d_coverage = -slope * coverage * (1.0 - coverage) * d_distance
+    jacobian = -(d_coverage.transpose(0, 2, 1) @ face_colours) / evidence.scale  # (p, n, 3)
+    return residuals.ravel(), jacobian.reshape(len(probes), -1).T
