@@ -289,7 +289,8 @@ def _perceive(args) -> int:
             if identity in object_ids:
                 identity += f" ({', '.join(object_ids[identity])})"
         size = "x".join(f"{1000 * v:.0f}" for v in measured.size)
-        flag = f"  (uncertain: {', '.join(obj.uncertain)})" if obj.uncertain else ""
+        flag = f"  (uncertain: {', '.join(obj.uncertain)})" if obj.uncertain else \
+            "" if obj.measured_in_colour else "  (depth alone: no colour contrast)"
         print(f"{obj.label:<10} {obj.position[0]:8.4f} {obj.position[1]:8.4f} {obj.position[2]:7.4f} "
               f"{np.degrees(obj.yaw):8.2f} {size:>18}  {identity}{flag}")
     if originals and identification.missing:

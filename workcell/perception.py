@@ -179,7 +179,8 @@ class DetectedObject:
         return {"label": self.label, "position": [float(v) for v in self.position],
                 "yaw": float(self.yaw), "yaw_deg": math.degrees(self.yaw),
                 "size": [float(v) for v in self.size], "n_pixels": self.n_pixels,
-                "uncertain": list(self.uncertain), "occluded_fraction": self.occluded_fraction}
+                "uncertain": list(self.uncertain), "occluded_fraction": self.occluded_fraction,
+                "measured_in": "colour" if self.measured_in_colour else "depth"}
 
 
 @dataclass
