@@ -192,6 +192,16 @@ def _look_at(eye, target) -> RigidTransform:
     return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), eye)
 
 
+def _add_sensor(builder, plant, scene_graph, frame, cameras, name: str):
+    """An RgbdSensor at ``frame`` (a frame fixed to a body) with ``cameras`` (colour,
+    depth render cameras), fed by the scene graph."""
+    sensor = builder.AddSystem(RgbdSensor(plant.GetBodyFrameIdOrThrow(frame.body().index()),
+                                          frame.GetFixedPoseInBodyFrame(), *cameras))
+    sensor.set_name(name)
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    return sensor
+
+
 def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
                   overview_camera: bool = False) -> Station:
     """Build the workcell diagram of ``scenario`` (see the module docstring for ports).
@@ -311,24 +321,14 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
     # Camera.
     if scenario.camera.enabled:
         scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams()))
-        camera_frame = plant.GetFrameByName("camera_optical", torso)
-        color_camera, depth_camera = make_cameras(scenario.camera)
-        sensor = builder.AddSystem(RgbdSensor(
-            plant.GetBodyFrameIdOrThrow(camera_frame.body().index()),
-            camera_frame.GetFixedPoseInBodyFrame(), color_camera, depth_camera))
-        sensor.set_name("head_camera")
-        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+        sensor = _add_sensor(builder, plant, scene_graph, plant.GetFrameByName("camera_optical", torso),
+                             make_cameras(scenario.camera), "head_camera")
         builder.ExportOutput(sensor.color_image_output_port(), "color_image_ideal")
         builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image_ideal")
         builder.ExportOutput(sensor.label_image_output_port(), "label_image")
         # The Kinect's own colour camera, beside the depth camera (its depth is never read).
-        color_frame = plant.GetFrameByName("color_optical", torso)
-        hd_color, hd_depth = make_color_camera(scenario.camera)
-        hd_sensor = builder.AddSystem(RgbdSensor(
-            plant.GetBodyFrameIdOrThrow(color_frame.body().index()),
-            color_frame.GetFixedPoseInBodyFrame(), hd_color, hd_depth))
-        hd_sensor.set_name("color_camera")
-        builder.Connect(scene_graph.get_query_output_port(), hd_sensor.query_object_input_port())
+        hd_sensor = _add_sensor(builder, plant, scene_graph, plant.GetFrameByName("color_optical", torso),
+                                make_color_camera(scenario.camera), "color_camera")
         if overview_camera:
             from pydrake.geometry import (
                 ClippingRange,
