@@ -19,7 +19,7 @@ from workcell.objects import SceneObject, mean_object, symmetric_yaw_difference
 
 __all__ = ["Identification", "identify", "originals_from_demos", "DIMENSION_TOLERANCE"]
 
-# The measured size of a box is within 2.4 mm (worst case over 200 scenes; 3.9 mm on
+# The measured size of a box is within 2.3 mm (worst case over 200 scenes; 3.9 mm on
 # depth alone; see bench/bench_perception.py); parts differ by 3 cm or more.
 DIMENSION_TOLERANCE = 0.010  # m, per dimension
 _YAW_WEIGHT = 0.05  # m per rad when comparing poses

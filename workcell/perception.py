@@ -31,7 +31,7 @@ Yaw is canonical (see :mod:`workcell.objects`): length >= width, yaw of the leng
 in (-90, 90] degrees, for a square footprint in (-45, 45].
 
 Accuracy (bench/bench_perception.py, random scenes 0-99, 9-frame median depth and one
-colour frame): identified parts within 0.43 mm (median 0.04) and 0.26 degrees (median
+colour frame): identified parts within 0.43 mm (median 0.04) and 0.32 degrees (median
 0.03); the free measurement of sizes 0.16 mm at the median, 0.6 at the 95th percentile
 and 2.3 at worst. Depth alone (the colour image washed out): positions within 1.6 mm,
 yaws within 1.6 degrees, sizes within 3.9 mm.
