@@ -111,26 +111,20 @@ def capture(station, context, frames: int = 1) -> Frame:
     With ``frames`` > 1 the depth is the per-pixel median of that many consecutive frames
     (at 30 Hz, the scene standing still): temporal filtering as depth pipelines do, which
     divides the noise by about the square root of ``frames`` and removes most flying
-    pixels. A pixel missing in half the frames or more stays missing. The registered
-    colour image is the mean of the same frames; the full-resolution colour image is one
-    frame.
+    pixels. A pixel missing in half the frames or more stays missing. Each colour image
+    is one frame (the registered one is for pictures; perception fits the full-resolution
+    one, whose noise the fit averages over its many edge pixels).
     """
-    from workcell.perception import CameraModel
-
     diagram = station.diagram
     port = diagram.GetOutputPort("depth_image")
-    color_port = diagram.GetOutputPort("color_image")
     if frames <= 1:
         depth = np.array(port.Eval(context).data)[:, :, 0].copy()
-        color = np.array(color_port.Eval(context).data)[:, :, :3].copy()
     else:
         later = context.Clone()
-        stack, colors = [], []
+        stack = []
         for k in range(frames):
             later.SetTime(context.get_time() + k / FRAME_RATE_HZ)
             stack.append(np.array(port.Eval(later).data)[:, :, 0].copy())
-            colors.append(np.array(color_port.Eval(later).data)[:, :, :3])
-        color = np.rint(np.mean(colors, axis=0)).astype(np.uint8)
         stack = np.array(stack, dtype=np.float64)
         seen = np.isfinite(stack) & (stack > 0)
         with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -139,24 +133,29 @@ def capture(station, context, frames: int = 1) -> Frame:
         too_far = np.isinf(stack).sum(axis=0) * 2 >= frames
         depth = np.where(seen.sum(axis=0) * 2 > frames, median, np.where(too_far, np.inf, 0.0))
         depth = depth.astype(np.float32)
+    def color(name):
+        return np.array(diagram.GetOutputPort(name).Eval(context).data)[:, :, :3].copy()
+
     labels = np.array(diagram.GetOutputPort("label_image").Eval(context).data)[:, :, 0]
     plant = station.plant
-    frame = plant.GetFrameByName("camera_optical")
-    X_WC = frame.CalcPoseInWorld(plant.GetMyContextFromRoot(context)).GetAsMatrix4()
     config = station.scenario.camera
-    camera = CameraModel(config.focal_px, config.focal_px, config.width / 2, config.height / 2, X_WC)
     robot = [int(i) for h in station.arms.values() for instance in (h.arm, h.gripper)
              for i in plant.GetBodyIndices(instance)]
-    robot.append(int(frame.body().index()))
-    color_hd = color_camera = None
-    if diagram.HasOutputPort("color_image_hd"):
-        color_hd = np.array(diagram.GetOutputPort("color_image_hd").Eval(context).data)[:, :, :3].copy()
-        color_frame = plant.GetFrameByName("color_optical")
-        X_WH = color_frame.CalcPoseInWorld(plant.GetMyContextFromRoot(context)).GetAsMatrix4()
-        color_camera = CameraModel(config.color_focal_px, config.color_focal_px, config.color_width / 2,
-                                   config.color_height / 2, X_WH)
-    return Frame(depth=depth, color=color, camera=camera, robot_mask=np.isin(labels, robot),
-                 color_hd=color_hd, color_camera=color_camera)
+    robot.append(int(plant.GetFrameByName("camera_optical").body().index()))
+    return Frame(depth=depth, color=color("color_image"),
+                 camera=_camera_model(plant, context, "camera_optical", config.focal_px, config.width,
+                                      config.height),
+                 robot_mask=np.isin(labels, robot), color_hd=color("color_image_hd"),
+                 color_camera=_camera_model(plant, context, "color_optical", config.color_focal_px,
+                                            config.color_width, config.color_height))
+
+
+def _camera_model(plant, context, frame_name: str, focal_px: float, width: int, height: int):
+    """The workcell.perception.CameraModel of a camera at the plant frame ``frame_name``."""
+    from workcell.perception import CameraModel
+
+    X_WC = plant.GetFrameByName(frame_name).CalcPoseInWorld(plant.GetMyContextFromRoot(context))
+    return CameraModel(focal_px, focal_px, width / 2, height / 2, X_WC.GetAsMatrix4())
 
 
 def add_depth_noise(depth: np.ndarray, rng: np.random.Generator,
