@@ -350,20 +350,19 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
             noise.set_name("depth_noise")
             builder.Connect(sensor.depth_image_32F_output_port(), noise.get_input_port(0))
             builder.ExportOutput(noise.get_output_port(0), "depth_image")
-            color_noise = builder.AddSystem(ColorNoise(scenario.camera.width, scenario.camera.height,
-                                                       scenario.seed))
-            color_noise.set_name("color_noise")
-            builder.Connect(sensor.color_image_output_port(), color_noise.get_input_port(0))
-            builder.ExportOutput(color_noise.get_output_port(0), "color_image")
-            hd_noise = builder.AddSystem(ColorNoise(scenario.camera.color_width, scenario.camera.color_height,
-                                                    scenario.seed, stream=2))
-            hd_noise.set_name("color_camera_noise")
-            builder.Connect(hd_sensor.color_image_output_port(), hd_noise.get_input_port(0))
-            builder.ExportOutput(hd_noise.get_output_port(0), "color_image_hd")
         else:
             builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image")
-            builder.ExportOutput(sensor.color_image_output_port(), "color_image")
-            builder.ExportOutput(hd_sensor.color_image_output_port(), "color_image_hd")
+        camera = scenario.camera
+        for colour_sensor, size, stream, name in (
+                (sensor, (camera.width, camera.height), 1, "color_image"),
+                (hd_sensor, (camera.color_width, camera.color_height), 2, "color_image_hd")):
+            port = colour_sensor.color_image_output_port()
+            if camera.noise:
+                noise = builder.AddSystem(ColorNoise(*size, scenario.seed, stream=stream))
+                noise.set_name(f"{name}_noise")
+                builder.Connect(port, noise.get_input_port(0))
+                port = noise.get_output_port(0)
+            builder.ExportOutput(port, name)
 
     visualizer = None
     if meshcat is not None:
