@@ -5,7 +5,8 @@ among several originals of the same dimensions (the two side parts) the one near
 pose; current objects whose dimensions match no original are obstacles. Matching is one
 assignment over all objects (scipy's linear_sum_assignment), so two current objects
 never take the same identity. An identified part's pose is then refined with its known
-size against the depth image (:meth:`DetectedObject.refined_in_images`).
+size against the colour image, or the depth image where colour shows too little
+(:meth:`DetectedObject.refined_in_images`).
 """
 
 from __future__ import annotations

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage, special
 
-__all__ = ["ColourEvidence", "ColourRegion", "box_corners", "project", "colour_evidence",
-           "colour_residuals", "COVERAGE_SLOPE"]
+__all__ = ["ColourEvidence", "ColourRegion", "box_corners", "project", "image_rays",
+           "colour_evidence", "colour_residuals", "COVERAGE_SLOPE"]
 
 COVERAGE_SLOPE = 7.0  # 1/px: a face's coverage of a pixel = expit(-COVERAGE_SLOPE * distance)
 _TABLE_PX = (3.0, 6.0)  # the table's colour: the median of pixels this far outside
@@ -159,12 +159,8 @@ class ColourRegion:
 
     def contains(self, points_W: np.ndarray) -> np.ndarray:
         """Whether world points, shape (n, 3), fall on usable pixels of the window."""
-        uv = project(self.camera, points_W)
-        rows = np.floor(uv[:, 1]).astype(int) - self.row
-        cols = np.floor(uv[:, 0]).astype(int) - self.col
-        h, w = self.mask.shape
-        inside = (rows >= 0) & (cols >= 0) & (rows < h) & (cols < w)
-        out = np.zeros(len(uv), dtype=bool)
+        rows, cols, inside = _grid_cells(self.camera, points_W, self.row, self.col, 1, self.mask.shape)
+        out = np.zeros(len(points_W), dtype=bool)
         out[inside] = self.mask[rows[inside], cols[inside]]
         return out
 
@@ -174,19 +170,28 @@ class ColourRegion:
         where the third surfaces' points fall."""
         out = np.zeros(shape, dtype=bool)
         if len(self.others_W):
-            uv = project(camera, self.others_W)
-            rows = (np.floor(uv[:, 1]).astype(int) - r0) // stride
-            cols = (np.floor(uv[:, 0]).astype(int) - c0) // stride
-            inside = (rows >= 0) & (cols >= 0) & (rows < shape[0]) & (cols < shape[1])
+            rows, cols, inside = _grid_cells(camera, self.others_W, r0, c0, stride, shape)
             out[rows[inside], cols[inside]] = True
         return ndimage.binary_dilation(out, iterations=radius) if out.any() else out
 
 
-def _rays(camera, uv: np.ndarray) -> np.ndarray:
-    """World directions, shape (n, 3), of the rays through image points ``uv`` (n, 2),
-    scaled to unit camera depth."""
-    d_C = np.stack([(uv[:, 0] - camera.cx) / camera.fx, (uv[:, 1] - camera.cy) / camera.fy,
-                    np.ones(len(uv))], axis=1)
+def _grid_cells(camera, points_W: np.ndarray, r0: int, c0: int, stride: int, shape):
+    """(rows, cols, inside), each shape (n,): the cells of a grid of ``camera``'s pixels
+    (from row ``r0``, column ``c0``, every ``stride``-th, ``shape`` cells) that world
+    points (n, 3) fall in, and whether they fall in the grid at all."""
+    uv = project(camera, points_W)
+    rows = (np.floor(uv[:, 1]).astype(int) - r0) // stride
+    cols = (np.floor(uv[:, 0]).astype(int) - c0) // stride
+    return rows, cols, (rows >= 0) & (cols >= 0) & (rows < shape[0]) & (cols < shape[1])
+
+
+def image_rays(camera, uv: np.ndarray) -> np.ndarray:
+    """World directions, shape (..., 3), of the rays through image points ``uv``
+    (..., 2) (pixel (row, col) has its centre at (col + 0.5, row + 0.5)), scaled to unit
+    camera depth."""
+    uv = np.asarray(uv, dtype=float)
+    d_C = np.stack([(uv[..., 0] - camera.cx) / camera.fx, (uv[..., 1] - camera.cy) / camera.fy,
+                    np.ones(uv.shape[:-1])], axis=-1)
     return d_C @ np.asarray(camera.X_WC)[:3, :3].T
 
 
@@ -235,8 +240,8 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
     blocked = region.blocked(camera, r0, c0, stride, rows.shape, radius)
     candidates = np.flatnonzero((near | ring) & ~blocked.ravel())
     eye = np.asarray(camera.X_WC)[:3, 3]
-    rays = _rays(camera, uv[candidates])
-    usable = region.contains(eye + rays * ((table_z + height / 2 - eye[2]) / rays[:, 2])[:, None])
+    directions = image_rays(camera, uv[candidates])
+    usable = region.contains(eye + directions * ((table_z + height / 2 - eye[2]) / directions[:, 2])[:, None])
     table = candidates[usable & ring[candidates]]
     use = candidates[usable & near[candidates]]
     if len(table) < 5 or len(use) == 0:

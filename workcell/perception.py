@@ -47,7 +47,12 @@ import numpy as np
 from scipy import ndimage, optimize, special
 from sklearn.linear_model import LinearRegression, RANSACRegressor
 
-from workcell.box_colour import ColourRegion, colour_evidence, colour_residuals
+from workcell.box_colour import (
+    ColourRegion,
+    colour_evidence,
+    colour_residuals,
+    image_rays,
+)
 from workcell.objects import SceneObject, canonical_box
 
 __all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "PerceptionError",
@@ -152,21 +157,20 @@ class DetectedObject:
         # The measured footprint may be turned by 90 degrees from the known one.
         yaw = start.yaw if (size[0] >= size[1]) == (self.size[0] >= self.size[1]) \
             else start.yaw + math.pi / 2
-        dropped = self.dropped if self.dropped is not None else (np.zeros(0, int),) * 2
-        pose0 = [start.position[0], start.position[1], yaw, size[0], size[1]]
-        evidence = _depth_evidence(depth, camera, self.pixels, dropped, PerceptionParams().noise_at_1m,
-                                   pose0, size[2], table_z)
+        pose0 = np.array([start.position[0], start.position[1], yaw, size[0], size[1]])
         free = np.array([True, True, True, False, False])
         colour = _colour_source(color, color_camera or camera, self.colour_region,
                                 PerceptionParams().colour_noise)
-        pose = np.asarray(pose0, dtype=float)
-        in_colour = None
+        pose = None
         if colour is not None:
             # From a footprint already fitted in colour, the sharp stages suffice.
             stages = _KNOWN_STAGES if self.measured_in_colour else _COLOUR_STAGES
-            in_colour = _fit_box_to_colour(colour, pose, size[2], table_z, free=free, stages=stages)
-        pose = in_colour if in_colour is not None else _fit_box_to_depth(
-            evidence, pose0, size[2], table_z, free=free, softness=_SOFTNESS_KNOWN)
+            pose = _fit_box_to_colour(colour, pose0, size[2], table_z, free=free, stages=stages)
+        if pose is None:
+            dropped = self.dropped if self.dropped is not None else (np.zeros(0, int),) * 2
+            evidence = _depth_evidence(depth, camera, self.pixels, dropped, PerceptionParams().noise_at_1m,
+                                       pose0, size[2], table_z)
+            pose = _fit_box_to_depth(evidence, pose0, size[2], table_z, free=free, softness=_SOFTNESS_KNOWN)
         yaw_c, size_c = canonical_box(float(pose[2]), size)
         return replace(self, position=np.array([pose[0], pose[1], table_z + size[2] / 2]),
                        yaw=yaw_c, size=np.array(size_c))
@@ -198,10 +202,8 @@ _RAYS_CACHE: dict = {}
 def _pixel_rays(camera: CameraModel, rows, cols) -> np.ndarray:
     """World directions, shape (..., 3), of the rays through (sub-)pixels (row, col),
     scaled to unit camera depth."""
-    u = (np.asarray(cols) + 0.5 - camera.cx) / camera.fx
-    v = (np.asarray(rows) + 0.5 - camera.cy) / camera.fy
-    rays_C = np.stack(np.broadcast_arrays(u, v, np.ones(np.broadcast(u, v).shape)), axis=-1)
-    return rays_C @ np.asarray(camera.X_WC)[:3, :3].T
+    u, v = np.broadcast_arrays(np.asarray(cols) + 0.5, np.asarray(rows) + 0.5)
+    return image_rays(camera, np.stack([u, v], axis=-1))
 
 
 def _rays(camera: CameraModel, shape) -> np.ndarray:
