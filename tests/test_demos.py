@@ -20,7 +20,7 @@ from workcell import ARMS, arm_kinematics
 
 pytestmark = pytest.mark.slow
 
-# Where the torso mounts each arm (models/workcell/torso.sdf) and where the TCP sits on
+# Where the torso mounts each arm (models/cell/dual_ur10.dmd.yaml) and where the TCP sits on
 # tool0 (models/suction_gripper): written out here to check the recording independently.
 MOUNT = {"left": RigidTransform(RotationMatrix.MakeZRotation(math.pi), [0.10, 0.30, 1.00]),
          "right": RigidTransform(RotationMatrix.MakeZRotation(math.pi), [0.10, -0.30, 1.00])}

@@ -1,6 +1,6 @@
 """Scenario files: the default scene, and one refused file per kind of error."""
 
-
+import numpy as np
 import pytest
 import yaml
 
@@ -102,8 +102,49 @@ def test_camera_range(default_data):
 
 
 def test_missing_model_file(default_data):
-    default_data["models"]["arm"] = "package://lfd_models/ur5/ur5.urdf"
-    refused(default_data, "models.arm", "no such file")
+    default_data["models"]["directives"] = "package://lfd_models/cell/ur5_cell.dmd.yaml"
+    refused(default_data, "models.directives", "no such file")
+
+
+def test_the_former_model_keys_point_to_the_directives(default_data):
+    default_data["models"] = {"arm": "package://lfd_models/ur10/ur10.urdf"}
+    refused(default_data, "models.arm", "models.directives")
+
+
+def test_directives_without_an_arm_are_refused(default_data, tmp_path):
+    from models import resolve
+    from workcell.cell import DEFAULT_DIRECTIVES
+
+    text = resolve(DEFAULT_DIRECTIVES).read_text()
+    cut = tmp_path / "one_arm.dmd.yaml"
+    cut.write_text(text.replace("name: right_gripper", "name: spare_gripper"))
+    default_data["models"]["directives"] = str(cut)
+    refused(default_data, "one_arm.dmd.yaml", "right_gripper")
+
+
+def test_a_cell_with_other_mounts_is_a_file(default_data, tmp_path):
+    """Moving the arms 5 cm apart is one edit of the directives: every plant follows."""
+    from models import resolve
+    from verify.collision import CellChecker
+    from workcell import arm_kinematics
+    from workcell.cell import DEFAULT_DIRECTIVES
+    from workcell.station import build_station
+
+    wide = tmp_path / "wide.dmd.yaml"
+    wide.write_text(resolve(DEFAULT_DIRECTIVES).read_text().replace("[0.10, 0.30, 1.00]", "[0.10, 0.35, 1.00]"))
+    default_data["models"]["directives"] = str(wide)
+    scenario = parse_scenario(default_data, source="wide.yaml")
+    default = parse_scenario(yaml.safe_load(DEFAULT_SCENARIO.read_text()), source="default.yaml")
+    moved = arm_kinematics(scenario.models)["left"].shoulder_position() - \
+        arm_kinematics(default.models)["left"].shoulder_position()
+    assert np.allclose(moved, [0.0, 0.05, 0.0])
+    station = build_station(scenario)
+    X = station.plant.EvalBodyPoseInWorld(station.plant.CreateDefaultContext(),
+                                          station.plant.GetBodyByName("base_link", station.arms["left"].arm))
+    assert np.allclose(X.translation(), [0.10, 0.35, 1.00])
+    checker = CellChecker.build(scenario, {}, [])
+    base = checker.plant.GetBodyByName("base_link", checker.arm_instances["left"][0])
+    assert np.allclose(checker.plant.EvalBodyPoseInWorld(checker.context, base).translation(), [0.10, 0.35, 1.00])
 
 
 def test_unreadable_and_malformed_files(tmp_path):

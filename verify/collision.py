@@ -31,9 +31,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import SpatialInertia, UnitInertia
 from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 
-import models
-from models import resolve
-from workcell.assembly import ARMS
+from workcell.cell import add_cell
 from workcell.objects import upright_pose
 
 __all__ = ["CellChecker", "Contact", "JOINT_REACH"]
@@ -72,29 +70,9 @@ class CellChecker:
     def build(scenario, parts: dict, obstacles: list, influence: float = 0.3) -> "CellChecker":
         builder = RobotDiagramBuilder(time_step=0.0)
         plant = builder.plant()
-        parser = builder.parser()
-        models.add_package(parser)
-
-        def load(url, prefix=None):
-            from pydrake.multibody.parsing import Parser
-
-            scoped = Parser(plant, prefix) if prefix else parser
-            models.add_package(scoped)
-            (instance,) = scoped.AddModels(str(resolve(url)))
-            return instance
-
-        torso = load(scenario.models.torso)
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("torso", torso))
-        table = load(scenario.models.table)
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table))
-        arm_instances, gripper_bodies = {}, {}
-        for arm in ARMS:
-            robot = load(scenario.models.arm, prefix=arm)
-            gripper = load(scenario.models.gripper, prefix=arm)
-            plant.WeldFrames(plant.GetFrameByName(f"{arm}_arm_mount", torso), plant.GetFrameByName("base_link", robot))
-            plant.WeldFrames(plant.GetFrameByName("tool0", robot), plant.GetFrameByName("gripper_body", gripper))
-            arm_instances[arm] = (robot, gripper)
-            gripper_bodies[arm] = [plant.get_body(b) for b in plant.GetBodyIndices(gripper)]
+        arm_instances = add_cell(plant, scenario.models.directives, parser=builder.parser()).arms
+        gripper_bodies = {arm: [plant.get_body(b) for b in plant.GetBodyIndices(gripper)]
+                          for arm, (_, gripper) in arm_instances.items()}
         part_bodies = {}
         for name, obj in parts.items():
             instance = plant.AddModelInstance(f"part_{name}")

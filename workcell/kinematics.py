@@ -1,7 +1,8 @@
 """Kinematics of one arm with its gripper: forward kinematics and Drake IK for TCP poses.
 
-Each :class:`ArmKinematics` holds a small plant with just that arm and gripper, welded
-where the torso mounts it, so IK does not carry the rest of the cell. The TCP is the
+Each :class:`ArmKinematics` holds a small plant with just the torso, that arm and its
+gripper, from the cell's directives (:mod:`workcell.cell`), so IK does not carry the
+rest of the cell. The TCP is the
 centre of the cup face, its z axis out of the cup; "cup down" means TCP z along world -z.
 """
 
@@ -10,19 +11,18 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import Solve
 
-import models
-from models import resolve
 from workcell import arm_poses
+from workcell.cell import add_cell
+from workcell.errors import UserError
 
 __all__ = ["ArmKinematics", "IKError", "cup_down", "arm_kinematics"]
 
 
-class IKError(RuntimeError):
+class IKError(UserError):
     """No joint configuration reaches the asked TCP pose within the tolerances."""
 
 
@@ -38,16 +38,7 @@ class ArmKinematics:
     def __init__(self, model_files, arm: str):
         self.arm_name = arm
         plant = MultibodyPlant(0.0)
-        parser = Parser(plant)
-        models.add_package(parser)
-        (torso,) = parser.AddModels(str(resolve(model_files.torso)))
-        (robot,) = parser.AddModels(str(resolve(model_files.arm)))
-        (gripper,) = parser.AddModels(str(resolve(model_files.gripper)))
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("torso", torso))
-        plant.WeldFrames(plant.GetFrameByName(f"{arm}_arm_mount", torso),
-                         plant.GetFrameByName("base_link", robot))
-        plant.WeldFrames(plant.GetFrameByName("tool0", robot),
-                         plant.GetFrameByName("gripper_body", gripper))
+        robot, gripper = add_cell(plant, model_files.directives, arms=(arm,), table=False).arms[arm]
         plant.Finalize()
         self.plant = plant
         self.context = plant.CreateDefaultContext()

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +27,7 @@ from workcell._checks import (
     vector,
 )
 from workcell.assembly import DEFAULT_ASSEMBLY, Assembly, load_assembly
+from workcell.cell import DEFAULT_DIRECTIVES
 
 __all__ = [
     "DEFAULT_SCENARIO",
@@ -50,10 +50,10 @@ _CONTACT_TOLERANCE = 1e-4
 
 @dataclass(frozen=True)
 class ModelFiles:
-    arm: str = "package://lfd_models/ur10/ur10.urdf"
-    gripper: str = "package://lfd_models/suction_gripper/suction_gripper.sdf"
-    torso: str = "package://lfd_models/workcell/torso.sdf"
-    table: str = "package://lfd_models/workcell/table.sdf"
+    """The cell (a model-directives file, see :mod:`workcell.cell`) and the product's
+    catalogue (:mod:`workcell.assembly`), as package://lfd_models/ URLs or file paths."""
+
+    directives: str = DEFAULT_DIRECTIVES
     assembly: str = DEFAULT_ASSEMBLY
 
 
@@ -102,6 +102,7 @@ class CameraConfig:
 @dataclass(frozen=True)
 class Scenario:
     parts: dict  # part name -> ObjectPose
+    table: "TableTop"  # the top surface of the cell's table (read from its model)
     obstacles: tuple = ()
     models: ModelFiles = field(default_factory=ModelFiles)
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -131,33 +132,29 @@ class TableTop:
         return bool(np.all((corners_xy >= lo) & (corners_xy <= hi)))
 
 
-@lru_cache(maxsize=8)
-def read_table_top(table_url: str) -> TableTop:
-    """The top surface of the table model: its collision box ``top_collision``."""
-    from pydrake.geometry import Box, QueryObject, Role, SceneGraph  # noqa: F401
-    from pydrake.multibody.parsing import Parser
+def read_table_top(directives_url: str) -> TableTop:
+    """The top surface of the cell's table: the collision box ``top_collision`` of the
+    model instance ``table`` of the cell's directives."""
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
 
-    import models
+    from workcell.cell import add_cell
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-    parser = Parser(plant)
-    models.add_package(parser)
-    (instance,) = parser.AddModels(str(resolve(table_url)))
-    body = plant.GetBodyByName("table", instance)
-    plant.WeldFrames(plant.world_frame(), body.body_frame())
+    cell = add_cell(plant, directives_url, arms=(), torso=False)
     plant.Finalize()
     inspector = scene_graph.model_inspector()
-    for geometry_id in plant.GetCollisionGeometriesForBody(body):
-        if inspector.GetName(geometry_id).endswith("top_collision"):
-            shape = inspector.GetShape(geometry_id)
-            X_BG = inspector.GetPoseInFrame(geometry_id)
-            size = np.array([shape.width(), shape.depth(), shape.height()])
-            center = X_BG.translation()
-            return TableTop(center_xy=center[:2], size_xy=size[:2], top_z=center[2] + size[2] / 2)
-    raise ScenarioError(f"{table_url}: the table model has no collision box 'top_collision'")
+    for body_index in plant.GetBodyIndices(cell.table):
+        for geometry_id in plant.GetCollisionGeometriesForBody(plant.get_body(body_index)):
+            if inspector.GetName(geometry_id).endswith("top_collision"):
+                shape = inspector.GetShape(geometry_id)
+                X_BG = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id)).body_frame() \
+                    .CalcPoseInWorld(plant.CreateDefaultContext()) @ inspector.GetPoseInFrame(geometry_id)
+                size = np.array([shape.width(), shape.depth(), shape.height()])
+                center = X_BG.translation()
+                return TableTop(center_xy=center[:2], size_xy=size[:2], top_z=center[2] + size[2] / 2)
+    raise ScenarioError(f"{directives_url}: the cell's table has no collision box 'top_collision'")
 
 
 def _footprint(xy, yaw_deg, size) -> np.ndarray:
@@ -213,8 +210,15 @@ def _camera(where: str, data) -> CameraConfig:
     return camera
 
 
+_FORMER_MODEL_KEYS = {"arm", "gripper", "torso", "table"}
+
+
 def _models(where: str, data) -> ModelFiles:
     keys = set(ModelFiles.__dataclass_fields__)
+    former = sorted(_FORMER_MODEL_KEYS & set(data or {}))
+    if former:
+        raise ScenarioError(f"{where}.{former[0]}: the cell's models are one model-directives file now: give "
+                            f"models.directives (see {DEFAULT_DIRECTIVES}) instead of arm, gripper, torso, table")
     check_keys(where, data, set(), keys)
     files = ModelFiles(**{k: str(v) for k, v in data.items()})
     for key in keys:
@@ -266,6 +270,7 @@ def parse_scenario(data, source: str = "<memory>") -> Scenario:
         raise ScenarioError(f"{where}: time_step: {time_step:g} s is too coarse; use at most 0.01")
     scenario = Scenario(
         parts=parts,
+        table=read_table_top(models_files.directives),
         obstacles=tuple(obstacles),
         models=models_files,
         camera=_camera(f"{where}: camera", data.get("camera") or {}),
@@ -279,7 +284,7 @@ def parse_scenario(data, source: str = "<memory>") -> Scenario:
 
 def check_placement(scenario: Scenario, assembly: Assembly) -> None:
     """Refuse objects off the table, sunk into it, or intersecting each other."""
-    table = read_table_top(scenario.models.table)
+    table = scenario.table
     boxes = []  # (field, footprint, z range)
     for name, pose in scenario.parts.items():
         boxes.append((f"parts.{name}", pose, assembly.parts[name].size))

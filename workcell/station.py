@@ -38,7 +38,6 @@ from pydrake.geometry import (
     Sphere,
 )
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
     CoulombFriction,
@@ -49,8 +48,6 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 from pydrake.systems.sensors import RgbdSensor
 
-import models
-from models import resolve
 from workcell import arm_poses
 from workcell.assembly import ARMS, Assembly
 from workcell.camera import (
@@ -60,9 +57,10 @@ from workcell.camera import (
     make_cameras,
     make_color_camera,
 )
+from workcell.cell import add_cell
 from workcell.objects import symmetry_period
 from workcell.pictures import OVERVIEW_EYE, OVERVIEW_TARGET
-from workcell.scenario import Scenario, read_table_top
+from workcell.scenario import Scenario
 from workcell.suction import HeldPart, SuctionCup, SuctionGrippers
 
 __all__ = ["Station", "ArmHandles", "build_station", "REST_CONFIGURATION"]
@@ -70,6 +68,7 @@ __all__ = ["Station", "ArmHandles", "build_station", "REST_CONFIGURATION"]
 REST_CONFIGURATION = arm_poses.REST
 PART_FRICTION = CoulombFriction(static_friction=0.6, dynamic_friction=0.5)
 POINT_STIFFNESS = 2.0e5  # N/m per contact point: a 1.5 kg part rests 0.06 mm deep
+OBSTACLE_COLOR = (0.9, 0.75, 0.1, 1.0)
 CORNER_RADIUS = 0.0005  # m
 
 
@@ -210,90 +209,97 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
     (output ``overview_image``), for pictures of the scene.
     """
     assembly = scenario.assembly
-    table = read_table_top(scenario.models.table)
     builder = DiagramBuilder()
+    # The discrete plant with SAP contact (weld constraints need it), point contact.
     plant, scene_graph = AddMultibodyPlant(
-        MultibodyPlantConfig(
-            time_step=scenario.time_step,
-            discrete_contact_approximation="sap",
-            contact_model="point",
-        ),
-        builder,
-    )
-    parser = Parser(plant)
-    models.add_package(parser)
+        MultibodyPlantConfig(time_step=scenario.time_step, discrete_contact_approximation="sap",
+                             contact_model="point"), builder)
+    # The floor, so that a dropped part lands somewhere; then the cell from its directives.
+    _add_floor(plant)
+    cell = add_cell(plant, scenario.models.directives)
+    # The parts as free boxes where the scenario puts them; the obstacles welded.
+    part_bodies = _add_parts(plant, scenario, assembly)
+    obstacle_bodies = _add_obstacles(plant, scenario)
+    # The human's fastening: a weld to the base part per goal pose, inactive until fastened.
+    fastening = _add_fastening(plant, assembly, part_bodies)
+    plant.Finalize()
+    handles = {name: _arm_handles(plant, name, *instances) for name, instances in cell.arms.items()}
+    # Arm control: desired states to the plant's PD actuators, gravity feed-forward.
+    _add_arm_control(builder, plant, handles)
+    suction = _add_suction(builder, plant, scenario, assembly, handles, part_bodies)
+    if scenario.camera.enabled:
+        _add_cameras(builder, plant, scene_graph, scenario, cell.torso, overview_camera)
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
+    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    diagram = builder.Build()
+    diagram.set_name("workcell")
+    return Station(diagram=diagram, plant=plant, scene_graph=scene_graph, scenario=scenario, assembly=assembly,
+                   arms=handles, part_bodies=part_bodies, obstacle_bodies=obstacle_bodies, fastening=fastening,
+                   suction=suction, meshcat=meshcat, visualizer=visualizer, table_top_z=scenario.table.top_z,
+                   part_names=list(part_bodies))
 
-    def load(url, prefix=""):
-        scoped = Parser(plant, prefix) if prefix else parser
-        models.add_package(scoped)
-        (instance,) = scoped.AddModels(str(resolve(url)))
-        return instance
 
-    # The floor, so that a dropped part lands somewhere.
+def _add_floor(plant) -> None:
     floor = ProximityProperties()
     AddContactMaterial(dissipation=5.0, point_stiffness=POINT_STIFFNESS, friction=PART_FRICTION,
                        properties=floor)
     plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(), HalfSpace(), "floor", floor)
-    torso = load(scenario.models.torso)
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("torso", torso))
-    table_instance = load(scenario.models.table)
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table_instance))
 
-    arms = {}
-    for name in ARMS:
-        arm = load(scenario.models.arm, prefix=name)
-        gripper = load(scenario.models.gripper, prefix=name)
-        mount = plant.GetFrameByName(f"{name}_arm_mount", torso)
-        plant.WeldFrames(mount, plant.GetFrameByName("base_link", arm))
-        plant.WeldFrames(plant.GetFrameByName("tool0", arm), plant.GetFrameByName("gripper_body", gripper))
-        arms[name] = (arm, gripper)
 
-    part_bodies = {}
+def _add_parts(plant, scenario: Scenario, assembly: Assembly) -> dict:
+    """Part name -> free body, at its scenario pose."""
+    bodies = {}
     for name, pose in scenario.parts.items():
         spec = assembly.parts[name]
         body = _add_box(plant, name, spec.size, spec.color, mass=spec.mass)
-        plant.SetDefaultFloatingBaseBodyPose(body, _object_pose(pose, spec.height, table.top_z))
-        part_bodies[name] = body
-    obstacle_bodies = {}
+        plant.SetDefaultFloatingBaseBodyPose(body, _object_pose(pose, spec.height, scenario.table.top_z))
+        bodies[name] = body
+    return bodies
+
+
+def _add_obstacles(plant, scenario: Scenario) -> dict:
+    """Obstacle name -> body welded to the world where it stands."""
+    bodies = {}
     for obstacle in scenario.obstacles:
-        body = _add_box(plant, obstacle.name, obstacle.size, (0.9, 0.75, 0.1, 1.0))
+        body = _add_box(plant, obstacle.name, obstacle.size, OBSTACLE_COLOR)
         plant.WeldFrames(plant.world_frame(), body.body_frame(),
-                         _object_pose(obstacle.pose, obstacle.size[2], table.top_z))
-        obstacle_bodies[obstacle.name] = body
+                         _object_pose(obstacle.pose, obstacle.size[2], scenario.table.top_z))
+        bodies[obstacle.name] = body
+    return bodies
 
-    # The human's fastening of a placed part: a weld to the base part at the goal pose,
-    # inactive until the part is fastened (see execution.fasten).
+
+def _add_fastening(plant, assembly: Assembly, part_bodies: dict) -> dict:
+    """Part name -> [(turn about z, weld constraint id)]: a weld to the base part at the
+    goal pose and at each symmetric twin of it (constraint offsets are fixed once the
+    plant is finalised), all inactive (see :meth:`Station.create_context`)."""
     fastening = {}
-    if assembly.base in part_bodies:
-        base_body = part_bodies[assembly.base]
-        for name, X_BaseP in assembly.goal.items():
-            if name in part_bodies:
-                # One weld per pose the box fits its goal in (turned by its symmetries):
-                # constraint offsets are fixed once the plant is finalised.
-                period = symmetry_period(assembly.parts[name].size)
-                turns = np.arange(0.0, 2 * math.pi - 1e-9, period)
-                fastening[name] = [(turn, plant.AddWeldConstraint(
-                    base_body, X_BaseP @ RigidTransform(RotationMatrix.MakeZRotation(turn)),
-                    part_bodies[name], RigidTransform())) for turn in turns.tolist()]
-    plant.Finalize()
+    if assembly.base not in part_bodies:
+        return fastening
+    base_body = part_bodies[assembly.base]
+    for name, X_BaseP in assembly.goal.items():
+        if name in part_bodies:
+            turns = np.arange(0.0, 2 * math.pi - 1e-9, symmetry_period(assembly.parts[name].size))
+            fastening[name] = [(turn, plant.AddWeldConstraint(
+                base_body, X_BaseP @ RigidTransform(RotationMatrix.MakeZRotation(turn)),
+                part_bodies[name], RigidTransform())) for turn in turns.tolist()]
+    return fastening
 
-    handles = {}
-    for name, (arm, gripper) in arms.items():
-        joints = [plant.get_joint(j) for j in plant.GetJointIndices(arm)
-                  if plant.get_joint(j).num_positions() == 1]
-        handles[name] = ArmHandles(
-            name=name,
-            arm=arm,
-            gripper=gripper,
-            base_frame=plant.GetFrameByName("base_link", arm),
-            tool0=plant.GetFrameByName("tool0", arm),
-            tcp=plant.GetFrameByName("tcp", gripper),
-            joints=joints,
-            position_indices=np.array([j.position_start() for j in joints]),
-            velocity_indices=np.array([j.velocity_start() for j in joints]),
-        )
 
-    # Arm control: desired states go to the plant's PD actuators; gravity feed-forward.
+def _arm_handles(plant, name: str, arm, gripper) -> ArmHandles:
+    joints = [plant.get_joint(j) for j in plant.GetJointIndices(arm) if plant.get_joint(j).num_positions() == 1]
+    return ArmHandles(name=name, arm=arm, gripper=gripper, base_frame=plant.GetFrameByName("base_link", arm),
+                      tool0=plant.GetFrameByName("tool0", arm), tcp=plant.GetFrameByName("tcp", gripper),
+                      joints=joints, position_indices=np.array([j.position_start() for j in joints]),
+                      velocity_indices=np.array([j.velocity_start() for j in joints]))
+
+
+def _add_arm_control(builder, plant, handles: dict) -> None:
     gravity = builder.AddSystem(GravityFeedForward(plant, handles))
     gravity.set_name("gravity_feed_forward")
     builder.Connect(plant.get_state_output_port(), gravity.get_input_port(0))
@@ -303,12 +309,13 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
         builder.ExportInput(plant.get_desired_state_input_port(h.arm), f"{name}.desired_state")
         builder.Connect(split.get_output_port(i), plant.get_actuation_input_port(h.arm))
 
-    # Suction.
-    part_names = list(part_bodies)
-    cups = [SuctionCup(name, handles[name].tcp.body().index(),
-                       handles[name].tcp.GetFixedPoseInBodyFrame()) for name in ARMS]
-    parts = [HeldPart(n, part_bodies[n].index(), assembly.parts[n].size, assembly.parts[n].mass)
-             for n in part_names]
+
+def _add_suction(builder, plant, scenario: Scenario, assembly: Assembly, handles: dict,
+                 part_bodies: dict) -> SuctionGrippers:
+    cups = [SuctionCup(name, handles[name].tcp.body().index(), handles[name].tcp.GetFixedPoseInBodyFrame())
+            for name in ARMS]
+    parts = [HeldPart(n, body.index(), assembly.parts[n].size, assembly.parts[n].mass)
+             for n, body in part_bodies.items()]
     suction = builder.AddSystem(SuctionGrippers(cups, parts, scenario.time_step))
     suction.set_name("suction_grippers")
     builder.Connect(plant.get_body_poses_output_port(), suction.get_body_poses_input_port())
@@ -317,77 +324,53 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
     builder.Connect(suction.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
     builder.ExportInput(suction.get_command_input_port(), "suction")
     builder.ExportOutput(suction.GetOutputPort("held"), "held")
+    return suction
 
-    # Camera.
-    if scenario.camera.enabled:
-        scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams()))
-        sensor = _add_sensor(builder, plant, scene_graph, plant.GetFrameByName("camera_optical", torso),
-                             make_cameras(scenario.camera), "head_camera")
-        builder.ExportOutput(sensor.color_image_output_port(), "color_image_ideal")
-        builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image_ideal")
-        builder.ExportOutput(sensor.label_image_output_port(), "label_image")
-        # The Kinect's own colour camera, beside the depth camera (its depth is never read).
-        hd_sensor = _add_sensor(builder, plant, scene_graph, plant.GetFrameByName("color_optical", torso),
-                                make_color_camera(scenario.camera), "color_camera")
-        if overview_camera:
-            from pydrake.geometry import (
-                ClippingRange,
-                ColorRenderCamera,
-                RenderCameraCore,
-            )
-            from pydrake.systems.sensors import CameraInfo
-            info = CameraInfo(width=960, height=720, fov_y=math.radians(45))
-            core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(0.05, 20.0), RigidTransform())
-            overview = builder.AddSystem(RgbdSensor(
-                scene_graph.world_frame_id(), _look_at(OVERVIEW_EYE, OVERVIEW_TARGET),
-                ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(0.1, 19.0))))
-            overview.set_name("overview_camera")
-            builder.Connect(scene_graph.get_query_output_port(), overview.query_object_input_port())
-            builder.ExportOutput(overview.color_image_output_port(), "overview_image")
-        if scenario.camera.noise:
-            noise = builder.AddSystem(DepthNoise(scenario.camera.width, scenario.camera.height,
-                                                 scenario.seed))
-            noise.set_name("depth_noise")
-            builder.Connect(sensor.depth_image_32F_output_port(), noise.get_input_port(0))
-            builder.ExportOutput(noise.get_output_port(0), "depth_image")
-        else:
-            builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image")
-        camera = scenario.camera
-        for colour_sensor, size, stream, name in (
-                (sensor, (camera.width, camera.height), 1, "color_image"),
-                (hd_sensor, (camera.color_width, camera.color_height), 2, "color_image_hd")):
-            port = colour_sensor.color_image_output_port()
-            if camera.noise:
-                noise = builder.AddSystem(ColorNoise(*size, scenario.seed, stream=stream))
-                noise.set_name(f"{name}_noise")
-                builder.Connect(port, noise.get_input_port(0))
-                port = noise.get_output_port(0)
-            builder.ExportOutput(port, name)
 
-    visualizer = None
-    if meshcat is not None:
-        visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
+def _add_cameras(builder, plant, scene_graph, scenario: Scenario, torso, overview_camera: bool) -> None:
+    """The head camera (depth, registered colour, labels), the colour camera beside it,
+    their noise, and optionally the overview camera."""
+    camera = scenario.camera
+    scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    sensor = _add_sensor(builder, plant, scene_graph, plant.GetFrameByName("camera_optical", torso),
+                         make_cameras(camera), "head_camera")
+    builder.ExportOutput(sensor.color_image_output_port(), "color_image_ideal")
+    builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image_ideal")
+    builder.ExportOutput(sensor.label_image_output_port(), "label_image")
+    # The Kinect's own colour camera, beside the depth camera (its depth is never read).
+    hd_sensor = _add_sensor(builder, plant, scene_graph, plant.GetFrameByName("color_optical", torso),
+                            make_color_camera(camera), "color_camera")
+    if overview_camera:
+        _add_overview_camera(builder, scene_graph)
+    depth = sensor.depth_image_32F_output_port()
+    if camera.noise:
+        noise = builder.AddSystem(DepthNoise(camera.width, camera.height, scenario.seed))
+        noise.set_name("depth_noise")
+        builder.Connect(depth, noise.get_input_port(0))
+        depth = noise.get_output_port(0)
+    builder.ExportOutput(depth, "depth_image")
+    for colour_sensor, size, stream, name in (
+            (sensor, (camera.width, camera.height), 1, "color_image"),
+            (hd_sensor, (camera.color_width, camera.color_height), 2, "color_image_hd")):
+        port = colour_sensor.color_image_output_port()
+        if camera.noise:
+            noise = builder.AddSystem(ColorNoise(*size, scenario.seed, stream=stream))
+            noise.set_name(f"{name}_noise")
+            builder.Connect(port, noise.get_input_port(0))
+            port = noise.get_output_port(0)
+        builder.ExportOutput(port, name)
 
-    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
-    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
-    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
-    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
-    diagram = builder.Build()
-    diagram.set_name("workcell")
-    return Station(
-        diagram=diagram,
-        plant=plant,
-        scene_graph=scene_graph,
-        scenario=scenario,
-        assembly=assembly,
-        arms=handles,
-        part_bodies=part_bodies,
-        obstacle_bodies=obstacle_bodies,
-        fastening=fastening,
-        suction=suction,
-        meshcat=meshcat,
-        visualizer=visualizer,
-        table_top_z=table.top_z,
-        part_names=part_names,
-    )
+
+def _add_overview_camera(builder, scene_graph) -> None:
+    """A camera looking at the whole cell from the front left (output ``overview_image``)."""
+    from pydrake.geometry import ClippingRange, ColorRenderCamera, RenderCameraCore
+    from pydrake.systems.sensors import CameraInfo
+
+    info = CameraInfo(width=960, height=720, fov_y=math.radians(45))
+    core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(0.05, 20.0), RigidTransform())
+    overview = builder.AddSystem(RgbdSensor(
+        scene_graph.world_frame_id(), _look_at(OVERVIEW_EYE, OVERVIEW_TARGET),
+        ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(0.1, 19.0))))
+    overview.set_name("overview_camera")
+    builder.Connect(scene_graph.get_query_output_port(), overview.query_object_input_port())
+    builder.ExportOutput(overview.color_image_output_port(), "overview_image")

@@ -2,12 +2,11 @@
 # Units are metres and degrees. Every key but `parts` may be left out; the values
 # below are the defaults where one exists.
 
-# Model files, as package://lfd_models/... URLs or file paths.
+# Model files, as package://lfd_models/... URLs or file paths: the cell (Drake model
+# directives: torso, table, both UR10s and their grippers, where they and the head
+# camera are mounted) and the product's catalogue.
 models:
-  arm: package://lfd_models/ur10/ur10.urdf                      # both arms
-  gripper: package://lfd_models/suction_gripper/suction_gripper.sdf
-  torso: package://lfd_models/workcell/torso.sdf                # arm mounts, head camera
-  table: package://lfd_models/workcell/table.sdf
+  directives: package://lfd_models/cell/dual_ur10.dmd.yaml      # the cell
   assembly: package://lfd_models/assembly/assembly.yaml         # parts, goal, task order
 
 # Where each part lies on the table: `xy` of its centre (m), `yaw_deg` about the
