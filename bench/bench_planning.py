@@ -20,14 +20,15 @@ import numpy as np
 
 from lfd.adaptation import adapt_subtask
 from lfd.database import RobotDatabase
-from lfd.labeling import tcp_pose
 from lfd.learning import learn_paths
+from lfd.online import subtask_motions
 from lfd.task import learn_task
 from verify.plan import plan_scene
 from verify.trajectory import plan_arm_trajectory
 from workcell import arm_kinematics, build_station, load_scenario
 from workcell.arm_poses import REST
 from workcell.objects import scene_objects
+from workcell.poses import pose_from_row
 
 
 def main() -> None:
@@ -53,7 +54,7 @@ def main() -> None:
         X_base = kin.base.CalcPoseInWorld(kin.context)
         kin.plant.SetPositions(kin.context, REST[s.arm])
         X_tcp_tool0 = kin.tcp.CalcPoseInWorld(kin.context).inverse() @ kin.tool0.CalcPoseInWorld(kin.context)
-        poses = [(X_base.inverse() @ tcp_pose(a.path[step, 1:]) @ X_tcp_tool0).GetAsMatrix4()
+        poses = [(X_base.inverse() @ pose_from_row(a.path[step, 1:]) @ X_tcp_tool0).GetAsMatrix4()
                  for step in trajectory.waypoint_steps]
         start = time.perf_counter()
         seed = np.asarray(REST[s.arm], dtype=float)
@@ -66,7 +67,7 @@ def main() -> None:
               f"({1000 * drake / n:.2f} ms a waypoint); ur-analytic-ik {1000 * analytic:6.2f} ms "
               f"({1e6 * analytic / n:.1f} us a waypoint); ratio {drake / analytic:.0f}x")
     start = time.perf_counter()
-    plan = plan_scene(scenario, adapted, subtasks, parts, [], kinematics)
+    plan = plan_scene(scenario, subtask_motions(model, adapted), parts, [], kinematics)
     total = time.perf_counter() - start
     for s in plan.subtasks:
         print(f"{s.key:<8} verification {s.seconds['verification']:.2f} s ({s.verdict.samples} configurations), "

@@ -40,16 +40,26 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lfd.clearance import UprightBox, box_distances, carried_boxes, tcp_yaw
+from lfd.clearance import UprightBox, box_distances, carried_boxes
 from lfd.learning import SubtaskModel
+from workcell.errors import UserError
 from workcell.objects import SceneObject, symmetric_yaw_difference, upright_pose
+from workcell.poses import tcp_yaw, turned_about_z
 
 __all__ = ["AdaptationParameters", "AdaptedSubtask", "AdaptationError", "adapt_subtask",
-           "path_clearance", "quaternion_about_z", "rotate_about_z"]
+           "path_clearance"]
 
 
-class AdaptationError(ValueError):
-    """The scene breaks an assumption of the adaptation; the message says which and why."""
+class AdaptationError(UserError):
+    """The scene breaks an assumption of the adaptation; the message says which and why.
+
+    ``kind`` names the assumption in a few words: ``part missing``, ``turned too far``,
+    ``obstacle on a target``, ``obstacle in the way``, ``out of reach``.
+    """
+
+    def __init__(self, message: str, kind: str = "adaptation"):
+        super().__init__(message)
+        self.kind = kind
 
 
 @dataclass(frozen=True)
@@ -131,31 +141,11 @@ class AdaptedSubtask:
         return out
 
 
-def quaternion_about_z(angle: float) -> np.ndarray:
-    """(qx, qy, qz, qw) of a turn by ``angle`` about world z."""
-    return np.array([0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)])
-
-
-def _multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The quaternion product a * b of two (x, y, z, w) quaternions, shape (4,)."""
-    ax, ay, az, aw = (float(v) for v in a)
-    bx, by, bz, bw = (float(v) for v in b)
-    return np.array([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz])
-
-
-def rotate_about_z(mean: np.ndarray, angle: float) -> np.ndarray:
-    """A mean's orientation (columns 4:8 of [t, x, y, z, q]) turned about world z."""
-    out = mean.copy()
-    out[4:] = _multiply(quaternion_about_z(angle), mean[4:])
-    return out
-
-
 def _carry(mean: np.ndarray, original, current, turn: float) -> np.ndarray:
     """Step 3: a mean at ``original`` carried rigidly (about z) to ``current``."""
     c, s = math.cos(turn), math.sin(turn)
     offset = mean[1:3] - np.asarray(original.position[:2])
-    out = rotate_about_z(mean, turn)
+    out = turned_about_z(mean, turn)
     out[1:3] = np.asarray(current.position[:2]) + [c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]]
     out[3] = mean[3] + (current.position[2] - original.position[2])
     return out
@@ -188,7 +178,7 @@ def _release_for_placement(grasp: np.ndarray, release: np.ndarray, pick_now, pla
     part_yaw = carried_part_yaw + symmetric_yaw_difference(part_yaw, carried_part_yaw, pick_now.size)
     cy, sy = math.cos(part_yaw), math.sin(part_yaw)
     extra = part_yaw - carried_part_yaw
-    out = rotate_about_z(release, extra)
+    out = turned_about_z(release, extra)
     out[1:3] = part_xy + [cy * in_part[0] - sy * in_part[1], sy * in_part[0] + cy * in_part[1]]
     return out, extra
 
@@ -197,7 +187,8 @@ def _turn(original, current, parameters: AdaptationParameters, what: str) -> flo
     turn = symmetric_yaw_difference(current.yaw, original.yaw, original.size)
     if abs(math.degrees(turn)) > parameters.max_turn_deg:
         raise AdaptationError(f"{what} is turned {math.degrees(turn):.0f} deg from the demos; the wrist "
-                              f"follows at most {parameters.max_turn_deg:.0f} deg: turn it back")
+                              f"follows at most {parameters.max_turn_deg:.0f} deg: turn it back",
+                              kind="turned too far")
     return turn
 
 
@@ -232,7 +223,8 @@ def _check_targets(subtask, pick, released, obstacles, parameters):
                     f"{subtask.key}: an obstacle ({obstacle.size[0] * 100:.0f} x {obstacle.size[1] * 100:.0f} x "
                     f"{obstacle.size[2] * 100:.0f} cm at x {obstacle.position[0]:.3f}, y {obstacle.position[1]:.3f}) "
                     f"is {1000 * gap:.0f} mm from {what}, less than the safety distance "
-                    f"{1000 * parameters.safety_distance:.0f} mm: an obstacle on a target; clear it away")
+                    f"{1000 * parameters.safety_distance:.0f} mm: an obstacle on a target; clear it away",
+                    kind="obstacle on a target")
 
 
 def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
@@ -262,13 +254,44 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
     for role, name in (("pick", subtask.pick), ("place", subtask.place)):
         if name not in current:
             raise AdaptationError(f"{subtask.key}: the {role} object {name} is not on the table (not identified); "
-                                  f"put it back or choose an order without {subtask.key}")
+                                  f"put it back or choose an order without {subtask.key}", kind="part missing")
     pick_now, place_now = current[subtask.pick], current[subtask.place]
     turn_pick = _turn(model.pick_object, pick_now, parameters, f"{subtask.key}: {subtask.pick}")
     turn_place = _turn(model.place_object, place_now, parameters, f"{subtask.key}: {subtask.place}")
+    modified, moved = _modified_means(model, pick_now, place_now, turn_pick, turn_place, parameters)
+    k_pick, k_place = moved["pick"][0], moved["place"][0]
+    held_size = np.asarray(pick_now.size, dtype=float)
+    held_yaw_offset = float(tcp_yaw(modified[k_pick][None, 1:])[0] - pick_now.yaw)
+    # Where the part will stand: below the cup at the adapted release, turned as it is held.
+    release = modified[k_place]
+    released = SceneObject(subtask.pick, (release[1], release[2], release[3] - held_size[2] / 2),
+                           float(tcp_yaw(release[None, 1:])[0]) - held_yaw_offset, tuple(held_size))
+    _check_targets(subtask, pick_now, released, obstacles, parameters)
+    grasp, release = modified[k_pick, 1:].copy(), modified[k_place, 1:].copy()
+    lifted = _lift_out_of_obstacles(modified, model, held_size, obstacles, parameters, (k_pick, k_place))
+    steps = model.path[:, 0] if steps is None else np.asarray(steps, dtype=float)
+    ee_on, ee_off = (int(np.searchsorted(steps, t)) for t in (model.ee_on, model.ee_off))
+    order = np.argsort(model.gmm.means[:, 0])
+    fixed = (k_pick, k_place, int(order[0]), int(order[-1]))
+    path, clearance = _clear_path(model, modified, steps, (ee_on, ee_off), held_size, held_yaw_offset, obstacles,
+                                  lifted, fixed, parameters, subtask.key)
+    if shoulder is not None:
+        distance = np.linalg.norm(path[:, 1:4] - np.asarray(shoulder), axis=1)
+        if distance.max() > parameters.reach:
+            step = int(np.argmax(distance))
+            raise AdaptationError(f"{subtask.key}: the adapted path leaves the arm's reach ({distance[step]:.2f} m "
+                                  f"from the shoulder at step {step}, at most {parameters.reach:.2f} m): "
+                                  f"the lift over an obstacle is too high; move the obstacle", kind="out of reach")
+    return AdaptedSubtask(key=model.key, arm=model.arm, means=modified, path=path, ee_on=ee_on,
+                          ee_off=ee_off, grasp=grasp, release=release, moved=moved, lifted=lifted,
+                          clearance=float(clearance.min()), original_path=model.path)
 
-    gmm = model.gmm
-    means = gmm.means.copy()
+
+def _modified_means(model: SubtaskModel, pick_now, place_now, turn_pick: float, turn_place: float,
+                    parameters: AdaptationParameters) -> tuple:
+    """Steps 1-6: the means (n_components, 8) carried to the current objects, and which
+    components moved how (``pick``, ``place``, ``close_before_pick``, ..., ``blended``)."""
+    means = model.gmm.means.copy()
     order = np.argsort(means[:, 0])
     first, last = int(order[0]), int(order[-1])
     k_pick, k_place = int(model.holds[0][2]), int(model.holds[1][2])
@@ -281,22 +304,7 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
     turn = {k_pick: turn_pick, k_place: turn_place}
     moved = {"pick": [k_pick], "place": [k_place], "close_before_pick": [], "close_after_pick": [],
              "close_before_place": [], "close_after_place": [], "blended": []}
-
-    # Steps 4-5: close Gaussians move with their pick or place Gaussian.
-    threshold = np.asarray(parameters.close_threshold)
-    for k in range(len(means)):
-        if k in (first, last, k_pick, k_place):
-            continue
-        near = [a for a in (k_pick, k_place) if np.all(np.abs(means[k, 1:4] - means[a, 1:4]) <= threshold)]
-        if not near:
-            continue
-        anchor = min(near, key=lambda a: abs(means[k, 0] - means[a, 0]))
-        side = "before" if means[k, 0] < means[anchor, 0] else "after"
-        moved[f"close_{side}_{'pick' if anchor == k_pick else 'place'}"].append(k)
-        new[k] = rotate_about_z(means[k], turn[anchor])
-        new[k][1:4] = means[k, 1:4] + shift[anchor]
-        shift[k], turn[k] = shift[anchor], turn[anchor]
-
+    _move_close(means, new, shift, turn, moved, (first, last), parameters)
     # Step 6: the rest blended in time between anchors (first and last: unmoved).
     shift[first] = shift[last] = np.zeros(3)
     turn[first] = turn[last] = 0.0
@@ -309,23 +317,41 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
         i = int(np.clip(np.searchsorted(anchor_times, means[k, 0]), 1, len(anchors) - 1))
         a, b = anchors[i - 1], anchors[i]
         w = (means[k, 0] - means[a, 0]) / max(means[b, 0] - means[a, 0], 1e-9)
-        new[k] = rotate_about_z(means[k], (1 - w) * turn[a] + w * turn[b])
+        new[k] = turned_about_z(means[k], (1 - w) * turn[a] + w * turn[b])
         new[k][1:4] = means[k, 1:4] + (1 - w) * shift[a] + w * shift[b]
         moved["blended"].append(k)
-    modified = np.array([new[k] for k in range(len(means))])
+    return np.array([new[k] for k in range(len(means))]), moved
 
-    held_size = np.asarray(pick_now.size, dtype=float)
-    held_yaw_offset = float(tcp_yaw(modified[k_pick][None, 1:])[0] - pick_now.yaw)
-    # Where the part will stand: below the cup at the adapted release, turned as it is held.
-    release = modified[k_place]
-    released = SceneObject(subtask.pick, (release[1], release[2], release[3] - held_size[2] / 2),
-                           float(tcp_yaw(release[None, 1:])[0]) - held_yaw_offset, tuple(held_size))
-    _check_targets(subtask, pick_now, released, obstacles, parameters)
 
-    # Steps 7-8: Gaussians in obstacles are lifted.
+def _move_close(means, new: dict, shift: dict, turn: dict, moved: dict, ends: tuple,
+                parameters: AdaptationParameters) -> None:
+    """Steps 4-5: Gaussians close to the pick or place Gaussian move with it (the same
+    shift, the same turn about z); ``new``, ``shift``, ``turn`` and ``moved`` gain them."""
+    k_pick, k_place = moved["pick"][0], moved["place"][0]
+    threshold = np.asarray(parameters.close_threshold)
+    for k in range(len(means)):
+        if k in (*ends, k_pick, k_place):
+            continue
+        near = [a for a in (k_pick, k_place) if np.all(np.abs(means[k, 1:4] - means[a, 1:4]) <= threshold)]
+        if not near:
+            continue
+        anchor = min(near, key=lambda a: abs(means[k, 0] - means[a, 0]))
+        side = "before" if means[k, 0] < means[anchor, 0] else "after"
+        moved[f"close_{side}_{'pick' if anchor == k_pick else 'place'}"].append(k)
+        new[k] = turned_about_z(means[k], turn[anchor])
+        new[k][1:4] = means[k, 1:4] + shift[anchor]
+        shift[k], turn[k] = shift[anchor], turn[anchor]
+
+
+def _lift_out_of_obstacles(modified: np.ndarray, model: SubtaskModel, held_size, obstacles: list,
+                           parameters: AdaptationParameters, targets: tuple) -> dict:
+    """Steps 7-8: a mean inside an obstacle's box (grown by the safety distance and, while
+    carrying, by the held part) rises by the obstacle's height (plus, carrying, the held
+    part's and the safety distance), at least to clear its top. Changes ``modified``;
+    returns component -> lift (m)."""
     lifted: dict = {}
     for k in range(len(modified)):
-        if k in (k_pick, k_place):
+        if k in targets:
             continue
         carrying = model.ee_on <= modified[k, 0] <= model.ee_off
         for obstacle in obstacles:
@@ -341,11 +367,18 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
                 target_z = max(modified[k, 3] + lift, top + parameters.safety_distance + reach_below)
                 lifted[k] = lifted.get(k, 0.0) + target_z - modified[k, 3]
                 modified[k, 3] = target_z
+    return lifted
 
-    holds = model.holds
-    steps = model.path[:, 0] if steps is None else np.asarray(steps, dtype=float)
-    ee_on, ee_off = (int(np.searchsorted(steps, t)) for t in (model.ee_on, model.ee_off))
-    path = _straight_at_targets(_regress(gmm, modified, steps, holds), (ee_on, ee_off), parameters)
+
+def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple, held_size, held_yaw_offset: float,
+                obstacles: list, lifted: dict, fixed: tuple, parameters: AdaptationParameters, key: str) -> tuple:
+    """GMR with the modified means, straight at the targets; where the path still comes
+    closer than the safety distance to an obstacle, the Gaussians responsible there
+    (except ``fixed``) rise again, until it clears. Returns (path, clearance per step);
+    changes ``modified`` and ``lifted``."""
+    gmm, holds = model.gmm, model.holds
+    ee_on, ee_off = targets
+    path = _straight_at_targets(_regress(gmm, modified, steps, holds), targets, parameters)
     clearance = path_clearance(path, ee_on, ee_off, held_size, obstacles, held_yaw_offset)
     for _ in range(parameters.max_iterations):
         short = clearance < parameters.safety_distance
@@ -359,7 +392,7 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
         deficit = np.maximum(parameters.safety_distance - clearance[short], over - path[short, 3])
         # Each responsible Gaussian rises by the largest deficit it is responsible for.
         for k in range(len(modified)):
-            if k in (k_pick, k_place, first, last):
+            if k in fixed:
                 continue
             share = weights[:, k]
             if share.max() < 0.05:
@@ -367,25 +400,16 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
             rise = float(np.max(deficit * (share > 0.05))) + 0.005
             modified[k, 3] += rise
             lifted[k] = lifted.get(k, 0.0) + rise
-        path = _straight_at_targets(_regress(gmm, modified, steps, holds), (ee_on, ee_off), parameters)
+        path = _straight_at_targets(_regress(gmm, modified, steps, holds), targets, parameters)
         clearance = path_clearance(path, ee_on, ee_off, held_size, obstacles, held_yaw_offset)
     if np.any(clearance < parameters.safety_distance):
         step = int(np.argmin(clearance))
         raise AdaptationError(
-            f"{subtask.key}: after {parameters.max_iterations} rounds of lifting, the path still comes "
+            f"{key}: after {parameters.max_iterations} rounds of lifting, the path still comes "
             f"{1000 * clearance[step]:.0f} mm from an obstacle at step {step} (safety distance "
-            f"{1000 * parameters.safety_distance:.0f} mm): the obstacle is too close to the targets to pass over")
-    if shoulder is not None:
-        distance = np.linalg.norm(path[:, 1:4] - np.asarray(shoulder), axis=1)
-        if distance.max() > parameters.reach:
-            step = int(np.argmax(distance))
-            raise AdaptationError(f"{subtask.key}: the adapted path leaves the arm's reach ({distance[step]:.2f} m "
-                                  f"from the shoulder at step {step}, at most {parameters.reach:.2f} m): "
-                                  f"the lift over an obstacle is too high; move the obstacle")
-    return AdaptedSubtask(key=model.key, arm=model.arm, means=modified, path=path, ee_on=ee_on,
-                          ee_off=ee_off, grasp=new[k_pick][1:].copy(), release=new[k_place][1:].copy(),
-                          moved=moved, lifted=lifted, clearance=float(clearance.min()),
-                          original_path=model.path)
+            f"{1000 * parameters.safety_distance:.0f} mm): the obstacle is too close to the targets to pass over",
+            kind="obstacle in the way")
+    return path, clearance
 
 
 def _straight_at_targets(path: np.ndarray, targets, parameters: AdaptationParameters) -> np.ndarray:

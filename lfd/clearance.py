@@ -14,7 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["UprightBox", "box_distances", "carried_boxes", "tcp_yaw", "GRIPPER_SIZE"]
+from workcell.poses import tcp_yaw
+
+__all__ = ["UprightBox", "box_distances", "carried_boxes", "GRIPPER_SIZE"]
 
 # The suction gripper as a box above the TCP: its 40 mm cup and body, 12 cm to the flange.
 GRIPPER_SIZE = (0.06, 0.06, 0.12)
@@ -77,12 +79,6 @@ def box_distances(a: UprightBox, b: UprightBox) -> np.ndarray:
     size_b = np.broadcast_to(np.asarray(b.size, dtype=float), (n, 3))
     gap = np.maximum(np.abs(a.centres[:, 2] - b.centres[:, 2]) - (size_a[:, 2] + size_b[:, 2]) / 2, 0.0)
     return np.hypot(d_xy, gap)
-
-
-def tcp_yaw(path: np.ndarray) -> np.ndarray:
-    """Yaw of the TCP's x axis for (n, 7) poses; for a cup pointing down, the wrist's turn."""
-    x, y, z, w = path[:, 3], path[:, 4], path[:, 5], path[:, 6]
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 def carried_boxes(path: np.ndarray, held_size, carrying: np.ndarray, held_yaw_offset: float = 0.0) -> list:

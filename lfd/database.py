@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from lfd.demo import COLUMNS, Demo
+from workcell.errors import UserError
 from workcell.objects import SceneObject
 
 __all__ = ["RobotDatabase", "DatabaseError", "DemoInfo", "SequenceInfo", "Feedback", "default_database_path", "MIGRATIONS",
@@ -109,7 +110,7 @@ RUN_STAGES = {
 UNFINISHED_RUN_STAGES = ("planning", "executing")
 
 
-class DatabaseError(RuntimeError):
+class DatabaseError(UserError):
     """The database file cannot be used; the message says why and what to do."""
 
 

@@ -16,13 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from workcell.assembly import ARMS
+from workcell.errors import UserError
 from workcell.objects import SceneObject
+from workcell.poses import POSE_FIELDS
 
 __all__ = ["Demo", "DemoFileError", "COLUMNS", "FORMAT_LINE", "read_demo_file", "write_demo_file",
-           "demo_columns", "quaternion_rows", "check_tcp_matches_joints"]
+           "demo_columns", "check_tcp_matches_joints"]
 
 FORMAT_LINE = "# lfd-demo 1"
-POSE_FIELDS = ("x", "y", "z", "qx", "qy", "qz", "qw")
 
 
 def demo_columns(arms=ARMS) -> list[str]:
@@ -36,7 +37,7 @@ def demo_columns(arms=ARMS) -> list[str]:
 COLUMNS = demo_columns()
 
 
-class DemoFileError(ValueError):
+class DemoFileError(UserError):
     """A demo file that cannot be imported; the message names the problem."""
 
 
@@ -260,18 +261,3 @@ def check_tcp_matches_joints(demo: Demo, kinematics: dict, tolerance: float, whe
                     f"{where}: sample {row}: the {arm} TCP is {1000 * error:.1f} mm from forward "
                     f"kinematics of its joints through this cell's UR10 and gripper (tolerance "
                     f"{1000 * tolerance:g} mm): was it recorded with another tool or mount?")
-
-
-def quaternion_rows(poses) -> np.ndarray:
-    """RigidTransforms to (x, y, z, qx, qy, qz, qw) rows, shape (n, 7), in one hemisphere."""
-    out = np.empty((len(poses), 7))
-    previous = None
-    for k, X in enumerate(poses):
-        q = X.rotation().ToQuaternion()
-        v = np.array([q.x(), q.y(), q.z(), q.w()])
-        if previous is not None and v @ previous < 0:
-            v = -v
-        out[k, :3], out[k, 3:] = X.translation(), v
-        previous = v
-    return out
-

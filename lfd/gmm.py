@@ -25,6 +25,8 @@ import numpy as np
 from sklearn.mixture import GaussianMixture
 from threadpoolctl import threadpool_limits
 
+from workcell.errors import UserError
+
 __all__ = ["GaussianMixtureModel", "GMMError", "fit_gmm", "imitate", "choose_n_components",
            "MIN_SAMPLES_PER_COMPONENT"]
 
@@ -34,7 +36,7 @@ MIN_SAMPLES_PER_COMPONENT = 3
 _REG_COVAR = 1e-6  # added to covariance diagonals: keeps repeated demos well posed
 
 
-class GMMError(ValueError):
+class GMMError(UserError):
     """A model that the data cannot support; the message says what to change."""
 
 

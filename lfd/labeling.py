@@ -14,14 +14,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw
 
 from lfd.demo import Demo
 from lfd.segmentation import Segmentation, Subtask
+from workcell.errors import UserError
 from workcell.objects import SceneObject
+from workcell.poses import pose_from_row
 
-__all__ = ["SubtaskLabels", "LabelingError", "label_objects", "object_ids", "rest_height", "tcp_pose"]
+__all__ = ["SubtaskLabels", "LabelingError", "label_objects", "object_ids"]
 
 GRASP_HEIGHT_TOLERANCE = 0.01  # m: the cup face against the top face (pressed in a little)
 GRASP_FOOTPRINT_MARGIN = 0.005  # m: the cup centre may sit this far beyond a top face's edge
@@ -30,7 +31,7 @@ ON_TOLERANCE = 0.01  # m: "on" means the bottom this close to the other's top
 CONTACT_BAND = 0.003  # m: surface within this of the nearest gap counts as touching
 
 
-class LabelingError(ValueError):
+class LabelingError(UserError):
     """An object that cannot be labelled; the message names the demo time and the cause."""
 
 
@@ -71,20 +72,6 @@ class SubtaskLabels:
     @property
     def place_id(self) -> str:
         return f"{self.subtask.arm}_place_{self.subtask.index}"
-
-
-def rest_height(relation: str, place_size, part_size) -> float:
-    """Height of a placed part's centre above its place object's centre once it rests:
-    on the object's top (``"on"``), or on the table beside it (``"beside"``)."""
-    if relation == "on":
-        return (place_size[2] + part_size[2]) / 2
-    return (part_size[2] - place_size[2]) / 2
-
-
-def tcp_pose(row: np.ndarray) -> RigidTransform:
-    """A (x, y, z, qx, qy, qz, qw) row as a RigidTransform."""
-    qx, qy, qz, qw = row[3:7]
-    return RigidTransform(RotationMatrix(Quaternion(w=qw, x=qx, y=qy, z=qz)), row[:3])
 
 
 def _in_object(obj: SceneObject, point: np.ndarray) -> np.ndarray:
@@ -180,8 +167,8 @@ def label_objects(demo: Demo, segmentation: Segmentation, name: str = "demo") ->
     for subtask in segmentation.subtasks:
         tcp = demo.tcp(subtask.arm)
         where = f"{name}, {subtask.key} ({subtask.arm} arm)"
-        X_grasp = tcp_pose(tcp[subtask.grasp])
-        X_release = tcp_pose(tcp[subtask.release - 1])  # the last sample still On
+        X_grasp = pose_from_row(tcp[subtask.grasp])
+        X_release = pose_from_row(tcp[subtask.release - 1])  # the last sample still On
         pick = _picked(objects, X_grasp, f"{where}, grasp at {demo.times[subtask.grasp]:.2f} s")
         placed = _carried(objects[pick], X_grasp, X_release)
         place, relation = _placed_on(objects, placed, f"{where}, release at {demo.times[subtask.release]:.2f} s")

@@ -16,13 +16,14 @@ from dataclasses import replace
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from lfd.demo import Demo, quaternion_rows
+from lfd.demo import Demo
 from lfd.teachers import RATE_HZ, TEACHERS, TeacherStyle, script_demo
 from workcell.arm_poses import REST
 from workcell.assembly import ARMS
 from workcell.execution import Executor, JointPlan, SuctionEvent
 from workcell.kinematics import ArmKinematics, arm_kinematics
 from workcell.objects import scene_objects
+from workcell.poses import rows_from_poses
 from workcell.scenario import ObjectPose, Scenario, ScenarioError, check_placement
 from workcell.station import build_station
 
@@ -115,7 +116,7 @@ def record_demo(scenario: Scenario, teacher: TeacherStyle, seed: int,
     samples[:, 0] = result.times
     for k, arm in enumerate(ARMS):
         samples[:, 1 + 6 * k: 7 + 6 * k] = result.q[arm]
-        samples[:, 13 + 7 * k: 20 + 7 * k] = quaternion_rows(
+        samples[:, 13 + 7 * k: 20 + 7 * k] = rows_from_poses(
             [kinematics[arm].tcp_pose(q) for q in result.q[arm]])
     command = np.zeros((n, 2))
     for event in sorted(suction, key=lambda e: e.time):

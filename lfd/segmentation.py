@@ -30,12 +30,13 @@ from scipy.signal import savgol_filter
 
 from lfd.demo import Demo
 from workcell.assembly import ARMS
+from workcell.errors import UserError
 
 __all__ = ["SegmentationParameters", "Subtask", "Segmentation", "SegmentationError",
            "segment", "clean_switches", "tcp_speed"]
 
 
-class SegmentationError(ValueError):
+class SegmentationError(UserError):
     """A demo that cannot be segmented; the message names the demo time and the cause."""
 
 

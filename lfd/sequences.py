@@ -16,11 +16,12 @@ from __future__ import annotations
 
 from lfd.database import RobotDatabase, SequenceInfo
 from lfd.task import Task
+from workcell.errors import UserError
 
 __all__ = ["SequenceError", "SequenceLibrary", "check_order", "parse_order"]
 
 
-class SequenceError(ValueError):
+class SequenceError(UserError):
     """An order the collaborator suggested that cannot be done; the message says why."""
 
 

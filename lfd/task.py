@@ -18,11 +18,12 @@ import numpy as np
 from lfd.labeling import LabelingError, label_objects
 from lfd.segmentation import SegmentationError, SegmentationParameters, segment
 from workcell.assembly import ARMS
+from workcell.errors import UserError
 
 __all__ = ["TaskSubtask", "DemoSegments", "Task", "TaskError", "learn_task"]
 
 
-class TaskError(ValueError):
+class TaskError(UserError):
     """No task can be learned from the demos; the message says why."""
 
 

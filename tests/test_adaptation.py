@@ -15,10 +15,10 @@ from lfd.adaptation import (
     adapt_subtask,
     path_clearance,
 )
-from lfd.labeling import tcp_pose
 from tests.conftest import LFD
 from workcell import ARMS, ArmKinematics, build_station
 from workcell.objects import SceneObject, scene_objects, symmetric_yaw_difference
+from workcell.poses import pose_from_row
 from workcell.scenes import random_scene
 
 pytestmark = pytest.mark.slow
@@ -78,8 +78,8 @@ def test_randomised_scenes(seed, model, default_scenario, shoulders):
         # The grasp is where the demos' grasp relative to the original object lands on the
         # current one (computed here as a rigid carry, independently of the algorithm).
         k_pick, k_place = m.holds[0][2], m.holds[1][2]
-        expected = carried(tcp_pose(m.gmm.means[k_pick, 1:]), m.pick_object, parts[subtask.pick])
-        got = tcp_pose(adapted.grasp)
+        expected = carried(pose_from_row(m.gmm.means[k_pick, 1:]), m.pick_object, parts[subtask.pick])
+        got = pose_from_row(adapted.grasp)
         assert np.linalg.norm(got.translation() - expected.translation()) < 1e-9
         assert (got.rotation().inverse() @ expected.rotation()).ToAngleAxis().angle() < 1e-9
         # The release puts the part, held as it is grasped now, where the demos placed it
@@ -88,7 +88,7 @@ def test_randomised_scenes(seed, model, default_scenario, shoulders):
         X_PT = RigidTransform(RollPitchYaw(0, 0, pick.yaw), pick.position).inverse() @ got
         x, y, z, yaw = m.placement
         X_WPlace = RigidTransform(RollPitchYaw(0, 0, place.yaw), place.position)
-        release = tcp_pose(adapted.release)
+        release = pose_from_row(adapted.release)
         period = math.pi / 2 if math.isclose(pick.size[0], pick.size[1]) else math.pi  # the part's symmetry
         candidates = [X_WPlace @ RigidTransform(RollPitchYaw(0, 0, yaw + k * period), [x, y, z]) @ X_PT
                       for k in range(-4, 5)]
@@ -96,7 +96,7 @@ def test_randomised_scenes(seed, model, default_scenario, shoulders):
         assert np.linalg.norm(best.translation()[:2] - release.translation()[:2]) < 1e-9
         turn = RollPitchYaw(best.rotation()).yaw_angle() - RollPitchYaw(release.rotation()).yaw_angle()
         assert abs(math.remainder(turn, 2 * math.pi)) < 1e-9  # the turn about z; tilt: the demos' release
-        carried_release = carried(tcp_pose(m.gmm.means[k_place, 1:]), m.place_object, place)
+        carried_release = carried(pose_from_row(m.gmm.means[k_place, 1:]), m.place_object, place)
         assert abs(release.translation()[2] - carried_release.translation()[2]) < 1e-12
         check_shape(adapted, table_z)
         first = np.argmin(m.gmm.means[:, 0])

@@ -9,7 +9,7 @@ import pytest
 from pydrake.math import RigidTransform
 
 from lfd.database import RobotDatabase
-from lfd.demo import COLUMNS, Demo, quaternion_rows
+from lfd.demo import COLUMNS, Demo
 from lfd.labeling import LabelingError, label_objects
 from lfd.segmentation import SegmentationError, segment
 from lfd.sequences import SequenceError, SequenceLibrary
@@ -20,6 +20,7 @@ from workcell import ARMS, arm_kinematics
 from workcell.arm_poses import REST
 from workcell.assembly import SubtaskSpec
 from workcell.objects import scene_objects
+from workcell.poses import rows_from_poses
 
 LEARNED = ["left_1", "right_1", "left_2", "right_2"]
 PICKS = {"left_1": "top_part", "right_1": "black_part", "left_2": "left_side_part",
@@ -164,7 +165,7 @@ def scripted_demo(default_station, assembly, teacher, seed, sequence=None) -> De
     samples[:, 0] = script.times
     for arm in ARMS:
         i = COLUMNS.index(f"{arm}_x")
-        samples[:, i: i + 7] = quaternion_rows(script.tcp[arm])
+        samples[:, i: i + 7] = rows_from_poses(script.tcp[arm])
         column = COLUMNS.index(f"{arm}_suction")
         for t, who, on in script.suction:
             if who == arm:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lfd.adaptation import adapt_subtask
-from lfd.labeling import tcp_pose
+from lfd.online import subtask_motions
 from tests.conftest import LFD
 from verify.collision import CellChecker
 from verify.trajectory import TrajectoryParameters, plan_arm_trajectory
@@ -18,6 +18,7 @@ from verify.verification import (
 from workcell import arm_kinematics, build_station
 from workcell.arm_poses import REST
 from workcell.objects import SceneObject, scene_objects, upright_pose
+from workcell.poses import pose_from_row
 
 pytestmark = pytest.mark.slow
 
@@ -64,7 +65,7 @@ def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
     kin = kinematics["right"]
     for step, q in zip(trajectory.waypoint_steps, trajectory.waypoint_q):
         X = kin.tcp_pose(q)
-        target = tcp_pose(adapted.path[step, 1:])
+        target = pose_from_row(adapted.path[step, 1:])
         assert np.max(np.abs(X.translation() - target.translation())) <= parameters.position_tolerance + 1e-6
         angle = (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
         assert angle <= parameters.angle_tolerance + 1e-6
@@ -91,9 +92,9 @@ def test_an_obstacle_in_the_way_is_caught_and_the_adapted_plan_passes(black, cel
     verdict = verify(default_scenario, cell, subtask, plain, trajectory, [box])
     assert not verdict.passed
     collision = verdict.violations[0]
-    assert collision["kind"] == "collision" and "obstacle_0" in collision["between"]
+    assert collision.kind == "collision" and "obstacle_0" in collision.between
     # It hits while carrying the part (the held part is a shape of the gripper body).
-    assert trajectory.grasp_time < collision["time_s"] < trajectory.release_time
+    assert trajectory.grasp_time < collision.time_s < trajectory.release_time
     adapted = adapt_subtask(model["right_1"], subtask, parts, [box])
     replanned = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics["right"], REST["right"])
     verdict = verify(default_scenario, cell, subtask, adapted, replanned, [box])
@@ -121,8 +122,8 @@ def test_a_thin_obstacle_between_two_samples_is_caught(black, cell, default_scen
     assert at[t0] > 0 and at[t0 + parameters.resolution] > 0  # neither sample touches it
     assert not verdict.passed
     hit = verdict.violations[0]
-    assert hit["kind"] == "collision" and "obstacle_0" in hit["between"]
-    assert t0 < hit["time_s"] < t0 + parameters.resolution
+    assert hit.kind == "collision" and "obstacle_0" in hit.between
+    assert t0 < hit.time_s < t0 + parameters.resolution
 
 
 def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demos, tmp_path):
@@ -192,7 +193,7 @@ def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cel
             adapted = [adapt_subtask(model[s.key], s, parts, obstacles) for s in subtasks]
         except AdaptationError:
             continue
-        plan = plan_scene(scenario, adapted, subtasks, parts, obstacles, kinematics)
+        plan = plan_scene(scenario, subtask_motions(model, adapted), parts, obstacles, kinematics)
         if not plan.passed:
             continue
         joint_plan, boundaries = execution_plan(plan)
@@ -221,7 +222,7 @@ def test_the_contact_watch_sees_what_verification_refused(model, default_scenari
     obstacles = [objects["toolbox"]]
     subtasks = [model.task.subtask("right_2")]
     adapted = [adapt_subtask(model["right_2"], subtasks[0], parts, obstacles)]
-    plan = plan_scene(scenario, adapted, subtasks, parts, obstacles, cell[1])
+    plan = plan_scene(scenario, subtask_motions(model, adapted), parts, obstacles, cell[1])
     assert not plan.passed
     hit = plan.subtasks[0].verdict.violations[0]
     for planned in plan.subtasks:
@@ -232,4 +233,4 @@ def test_the_contact_watch_sees_what_verification_refused(model, default_scenari
     found = executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries])
     assert found and any("toolbox" in (a, b) for _, a, b in found)
     first = min(t for t, a, b in found) - boundaries[0][2]
-    assert abs(first - hit["time_s"]) < 0.5  # where verification said it would hit
+    assert abs(first - hit.time_s) < 0.5  # where verification said it would hit

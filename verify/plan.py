@@ -1,11 +1,12 @@
 """A whole scene planned and verified: every subtask in the chosen order.
 
-For each subtask: its adapted path (:mod:`lfd.adaptation`) becomes a joint trajectory
-(:mod:`verify.trajectory`) that starts where the arm is (at rest) and ends at rest; the
-other arm holds still; verification (:mod:`verify.verification`) runs on the cell as it
-will be then, with the parts placed by the earlier subtasks where their releases put
-them. The plan passes when every subtask passes; only a passed plan may be executed
-(:func:`execution_plan` refuses the others).
+For each subtask (a :class:`SubtaskMotion`: who moves what where, along which TCP path):
+the path becomes a joint trajectory (:mod:`verify.trajectory`) that starts where the arm
+is (at rest) and ends at rest; the other arm holds still; verification
+(:mod:`verify.verification`) runs on the cell as it will be then, with the parts placed
+by the earlier subtasks where their releases put them. The plan passes when every
+subtask passes; only a passed plan may be executed (:func:`execution_plan` refuses the
+others).
 """
 
 from __future__ import annotations
@@ -16,20 +17,49 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.math import RigidTransform
 
-from lfd.labeling import rest_height
 from verify.collision import CellChecker
 from verify.trajectory import PlanningError, TrajectoryParameters, plan_arm_trajectory
-from verify.verification import VerificationParameters, verify_subtask
+from verify.verification import VerificationParameters, Violation, verify_subtask
 from workcell.arm_poses import REST
 from workcell.assembly import ARMS
-from workcell.objects import upright_pose
+from workcell.errors import UserError
+from workcell.objects import rest_height, upright_pose
 
-__all__ = ["ScenePlan", "PlannedSubtask", "plan_scene", "execution_plan", "placement_against_demos",
-           "NotVerifiedError"]
+__all__ = ["SubtaskMotion", "ScenePlan", "PlannedSubtask", "plan_scene", "execution_plan", "NotVerifiedError"]
 
 
-class NotVerifiedError(RuntimeError):
+class NotVerifiedError(UserError):
     """A plan that verification did not pass was sent to execution."""
+
+
+@dataclass(frozen=True)
+class SubtaskMotion:
+    """What planning and verification need of one subtask.
+
+    Attributes
+    ----------
+    key, arm : str
+        The subtask (``left_1``) and the arm that does it.
+    pick, place : str
+        The part it moves and the object it goes on (``relation`` "on") or beside.
+    path : array, shape (n_steps, 8)
+        The TCP path ``[t, x, y, z, qx, qy, qz, qw]`` (:mod:`workcell.poses`).
+    ee_on, ee_off : int
+        Path steps of the grasp and the release.
+    placement : tuple (x, y, z, yaw)
+        The demonstrated placement of the part in the place object's frame (m, rad), or
+        empty; it travels with the plan to measure the executed placement against.
+    """
+
+    key: str
+    arm: str
+    pick: str
+    place: str
+    relation: str
+    path: np.ndarray
+    ee_on: int
+    ee_off: int
+    placement: tuple = ()
 
 
 @dataclass
@@ -51,6 +81,24 @@ class PlannedSubtask:
             return self.verified
         return self.error is None and self.verdict is not None and self.verdict.passed
 
+    @property
+    def violations(self) -> list:
+        """What kept it from passing (:class:`verify.verification.Violation`)."""
+        if self.error is not None:
+            return [Violation("planning", message=self.error)]
+        return list(self.verdict.violations) if self.verdict is not None else []
+
+    def to_dict(self) -> dict:
+        entry = {"key": self.key, "arm": self.arm, "pick": self.pick, "place": self.place, "passed": self.passed,
+                 "seconds": self.seconds}
+        if self.error:
+            entry.update(min_clearance_m=None, violations=[v.to_dict() for v in self.violations])
+            return entry
+        entry.update(self.verdict.to_dict())
+        entry.update(passed=self.passed, duration_s=self.trajectory.end_time, grasp_time_s=self.trajectory.grasp_time,
+                     release_time_s=self.trajectory.release_time, timing=self.trajectory.timing)
+        return entry
+
 
 @dataclass
 class ScenePlan:
@@ -62,77 +110,59 @@ class ScenePlan:
     def passed(self) -> bool:
         return all(s.passed for s in self.subtasks)
 
-    def to_dict(self) -> dict:
-        out = {"passed": self.passed, "order": list(self.order), "seconds": self.seconds, "subtasks": []}
+    def first_failure(self):
+        """(PlannedSubtask, Violation or None) of the first subtask that did not pass, or None."""
         for s in self.subtasks:
-            entry = {"key": s.key, "arm": s.arm, "pick": s.pick, "place": s.place, "passed": s.passed,
-                     "seconds": s.seconds}
-            if s.error:
-                entry.update(min_clearance_m=None, violations=[{"kind": "planning", "message": s.error}])
-            else:
-                entry.update(s.verdict.to_dict())
-                entry["passed"] = s.passed
-                entry["duration_s"] = s.trajectory.end_time
-                entry["grasp_time_s"] = s.trajectory.grasp_time
-                entry["release_time_s"] = s.trajectory.release_time
-                entry["timing"] = s.trajectory.timing
-            out["subtasks"].append(entry)
-        return out
+            if not s.passed:
+                return s, next(iter(s.violations), None)
+        return None
+
+    def to_dict(self) -> dict:
+        return {"passed": self.passed, "order": list(self.order), "seconds": self.seconds,
+                "subtasks": [s.to_dict() for s in self.subtasks]}
 
 
-def plan_scene(scenario, adapted: list, subtasks: list, parts: dict, obstacles: list, kinematics: dict,
+def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics: dict,
                trajectory_parameters: TrajectoryParameters | None = None,
-               verification_parameters: VerificationParameters | None = None,
-               placements: dict | None = None) -> ScenePlan:
-    """Plan and verify ``adapted`` (AdaptedSubtask list, in order) for ``subtasks``
-    (TaskSubtask list, same order) in the scene of ``parts`` and ``obstacles``;
-    ``placements`` (key -> the model's demonstrated placement) travel with the plan."""
+               verification_parameters: VerificationParameters | None = None) -> ScenePlan:
+    """Plan and verify ``motions`` (:class:`SubtaskMotion`, in order) in the scene of
+    ``parts`` (name -> object with position, yaw, size) and ``obstacles``."""
     start = time.perf_counter()
     cell = CellChecker.build(scenario, parts, obstacles)
     seconds = {"build_checker": time.perf_counter() - start}
     poses = {name: upright_pose(obj) for name, obj in parts.items()}
     planned = []
-    for subtask, path in zip(subtasks, adapted):
-        arm = subtask.arm
-        timings = {}
+    for motion in motions:
+        arm = motion.arm
         t0 = time.perf_counter()
         try:
-            trajectory = plan_arm_trajectory(path.path, path.ee_on, path.ee_off, kinematics[arm], REST[arm],
+            trajectory = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics[arm], REST[arm],
                                              trajectory_parameters)
         except PlanningError as err:
-            planned.append(PlannedSubtask(subtask.key, arm, subtask.pick, subtask.place, None, None, str(err)))
+            planned.append(PlannedSubtask(motion.key, arm, motion.pick, motion.place, None, None, str(err)))
             continue
-        timings["ik_and_timing"] = time.perf_counter() - t0
+        timings = {"ik_and_timing": time.perf_counter() - t0}
         X_grasp = kinematics[arm].tcp_pose(trajectory.trajectory.value(trajectory.grasp_time).ravel())
-        X_TP = X_grasp.inverse() @ poses[subtask.pick]
+        X_TP = X_grasp.inverse() @ poses[motion.pick]
         t0 = time.perf_counter()
         others = {a: REST[a] for a in ARMS if a != arm}
-        verdict, placed = verify_subtask(subtask.key, trajectory, path.path, kinematics[arm], cell, others,
-                                         subtask.pick, subtask.place, X_TP, parts[subtask.pick].size, poses,
+        verdict, placed = verify_subtask(motion.key, trajectory, motion.path, kinematics[arm], cell, others,
+                                         motion.pick, motion.place, X_TP, parts[motion.pick].size, poses,
                                          verification_parameters)
         timings["verification"] = time.perf_counter() - t0
-        poses[subtask.pick] = _settled(placed, poses[subtask.place], parts, subtask)
-        planned.append(PlannedSubtask(subtask.key, arm, subtask.pick, subtask.place, trajectory, verdict,
-                                      seconds=timings, placement=tuple((placements or {}).get(subtask.key, ()))))
+        poses[motion.pick] = _settled(placed, poses[motion.place], parts, motion)
+        planned.append(PlannedSubtask(motion.key, arm, motion.pick, motion.place, trajectory, verdict,
+                                      seconds=timings, placement=tuple(motion.placement)))
     seconds["total"] = time.perf_counter() - start
-    return ScenePlan(order=[s.key for s in subtasks], subtasks=planned, seconds=seconds)
+    return ScenePlan(order=[m.key for m in motions], subtasks=planned, seconds=seconds)
 
 
-def _settled(placed: RigidTransform, place_pose: RigidTransform, parts: dict, subtask) -> RigidTransform:
+def _settled(placed: RigidTransform, place_pose: RigidTransform, parts: dict, motion: SubtaskMotion) -> RigidTransform:
     """Where a released part comes to rest: let go a little above its support, it drops."""
     p = placed.translation().copy()
-    p[2] = place_pose.translation()[2] + rest_height(subtask.relation, parts[subtask.place].size,
-                                                     parts[subtask.pick].size)
+    p[2] = place_pose.translation()[2] + rest_height(motion.relation, parts[motion.place].size,
+                                                     parts[motion.pick].size)
     return RigidTransform(placed.rotation(), p)
-
-
-def placement_against_demos(X_place: RigidTransform, X_part: RigidTransform, placement: tuple, size) -> tuple:
-    """(mm, deg): a part's pose relative to its place object against the demonstrated one."""
-    from workcell.objects import symmetric_angle
-
-    X_rel = X_place.inverse() @ X_part
-    position = 1000 * float(np.linalg.norm(X_rel.translation() - np.asarray(placement[:3])))
-    return position, float(np.degrees(symmetric_angle(X_rel.rotation(), size, placement[3])))
 
 
 def execution_plan(plan: ScenePlan):

@@ -39,7 +39,7 @@ def _subtask_figure(planned, kinematics):
     axes[0].legend(fontsize=7)
     axes[0].axhline(0, color="tab:red", lw=0.8)
     for violation in verdict.violations:
-        axes[0].axvline(violation["time_s"], color="tab:red", lw=0.6, ls=":")
+        axes[0].axvline(violation.time_s, color="tab:red", lw=0.6, ls=":")
     axes[0].set_ylabel("clearance (mm, cut at 300)")
     dt = 0.01
     times = np.arange(0, trajectory.end_time, dt)
@@ -87,8 +87,7 @@ def write_html_report(plan, kinematics: dict, path: str | Path, execution: dict 
             rows.append([s.key, s.arm, s.pick, "FAILED", "-", s.error])
             continue
         v = s.verdict
-        what = "; ".join(f"{x['kind']} at {x['time_s']:.2f} s" + (f" ({' / '.join(x['between'])})" if "between" in x else "")
-                         for x in v.violations[:3]) or "-"
+        what = "; ".join(x.describe() for x in v.violations[:3]) or "-"
         rows.append([s.key, s.arm, s.pick, "passed" if s.passed else "FAILED",
                      f"{1000 * v.min_clearance_m:.1f} ({v.closest.robot_body} / {v.closest.other_body})", what])
     report.table(["subtask", "arm", "part", "verdict", "min clearance mm (closest pair)", "violations"], rows)

@@ -27,13 +27,14 @@ from pydrake.multibody.optimization import CalcGridPointsOptions, Toppra
 from pydrake.solvers import Solve
 from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomial
 
-from lfd.labeling import tcp_pose
-from lfd.selection import rdp_importance
+from workcell.errors import UserError
+from workcell.polyline import rdp_importance
+from workcell.poses import pose_from_row
 
 __all__ = ["joint_samples", "TrajectoryParameters", "ArmTrajectory", "PlanningError", "plan_arm_trajectory"]
 
 
-class PlanningError(ValueError):
+class PlanningError(UserError):
     """A path that cannot become a joint trajectory; the message says where and why."""
 
 
@@ -118,12 +119,12 @@ def _bridged(kinematics, path, previous: int, step: int, seed, parameters: Traje
     if depth == 0 or step - previous < 2:
         return None
     middle = (previous + step) // 2
-    q_middle = _solve(kinematics, tcp_pose(path[middle, 1:]), seed, parameters)
+    q_middle = _solve(kinematics, pose_from_row(path[middle, 1:]), seed, parameters)
     if q_middle is None or np.abs(q_middle - seed).max() > parameters.max_joint_step:
         q_middle = _bridged(kinematics, path, previous, middle, seed, parameters, depth - 1)
         if q_middle is None:
             return None
-    q = _solve(kinematics, tcp_pose(path[step, 1:]), q_middle, parameters)
+    q = _solve(kinematics, pose_from_row(path[step, 1:]), q_middle, parameters)
     if q is None or np.abs(q - q_middle).max() > parameters.max_joint_step:
         return _bridged(kinematics, path, middle, step, q_middle, parameters, depth - 1)
     return q
@@ -231,7 +232,7 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     seed = np.asarray(q_start, dtype=float)
     qs = []
     for step in steps:
-        X = tcp_pose(path[step, 1:])
+        X = pose_from_row(path[step, 1:])
         q = _solve(kinematics, X, seed, parameters)
         if qs and (q is None or np.abs(q - seed).max() > parameters.max_joint_step):
             bridged = _bridged(kinematics, path, int(steps[len(qs) - 1]), int(step), seed, parameters)

@@ -19,7 +19,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from verify.collision import JOINT_REACH, CellChecker, Contact, park
 from verify.trajectory import ArmTrajectory, joint_samples
 
-__all__ = ["VerificationParameters", "SubtaskVerdict", "verify_subtask", "ACCELERATION_LIMITS"]
+__all__ = ["VerificationParameters", "SubtaskVerdict", "Violation", "verify_subtask", "ACCELERATION_LIMITS"]
 
 ACCELERATION_LIMITS = np.array([3.0, 3.0, 4.0, 6.0, 6.0, 6.0])  # rad/s^2, as in models/ur10
 
@@ -40,6 +40,54 @@ class VerificationParameters:
     smallest_interval: float = 1e-4
 
 
+@dataclass(frozen=True)
+class Violation:
+    """One thing verification found wrong with a motion.
+
+    Attributes
+    ----------
+    kind : str
+        ``collision``, ``joint position limit``, ``joint velocity limit``, ``joint
+        acceleration limit``, ``TCP off the adapted path``, ``near a singularity`` or
+        ``planning`` (no joint trajectory: no IK solution, a branch flip).
+    time_s : float or None
+        When, from the subtask's start (None for ``planning``).
+    between : tuple of str
+        A collision's robot body and the other body.
+    distance_m, ratio, singular_value : float or None
+        The measured quantity, where the kind has one.
+    message : str
+        What a person reads (``planning``: why no trajectory was found).
+    """
+
+    kind: str
+    time_s: float | None = None
+    between: tuple = ()
+    distance_m: float | None = None
+    ratio: float | None = None
+    singular_value: float | None = None
+    message: str = ""
+
+    def describe(self) -> str:
+        """One line: the kind, when, between what, and the message."""
+        where = "" if self.time_s is None else f" at {self.time_s:.2f} s"
+        between = f" ({' / '.join(self.between)})" if self.between else ""
+        return f"{self.kind}{where}{between}" + (f": {self.message}" if self.message else "")
+
+    def to_dict(self) -> dict:
+        out = {"kind": self.kind}
+        if self.time_s is not None:
+            out["time_s"] = self.time_s
+        for key in ("distance_m", "ratio", "singular_value"):
+            if getattr(self, key) is not None:
+                out[key] = getattr(self, key)
+        if self.between:
+            out["between"] = list(self.between)
+        if self.message:
+            out["message"] = self.message
+        return out
+
+
 @dataclass
 class SubtaskVerdict:
     """What verification found for one subtask (times from the subtask's start)."""
@@ -49,7 +97,7 @@ class SubtaskVerdict:
     passed: bool
     min_clearance_m: float
     closest: Contact | None
-    violations: list = field(default_factory=list)
+    violations: list = field(default_factory=list)  # of Violation
     max_path_error_m: float = 0.0
     min_singular_value: float = math.inf
     max_velocity_ratio: float = 0.0
@@ -63,7 +111,7 @@ class SubtaskVerdict:
         return {"key": self.key, "arm": self.arm, "passed": self.passed,
                 "min_clearance_m": self.min_clearance_m,
                 "closest": None if self.closest is None else self.closest.__dict__,
-                "violations": self.violations, "max_path_error_m": self.max_path_error_m,
+                "violations": [v.to_dict() for v in self.violations], "max_path_error_m": self.max_path_error_m,
                 "min_singular_value": self.min_singular_value,
                 "max_velocity_ratio": self.max_velocity_ratio,
                 "max_acceleration_ratio": self.max_acceleration_ratio, "samples": self.samples,
@@ -76,17 +124,17 @@ def _joint_checks(trajectory: ArmTrajectory, kinematics, verdict: SubtaskVerdict
     v_max = kinematics.plant.GetVelocityUpperLimits()
     outside = np.flatnonzero(np.any((q < lower - 1e-9) | (q > upper + 1e-9), axis=1))
     if len(outside):
-        verdict.violations.append({"kind": "joint position limit", "time_s": float(times[outside[0]])})
+        verdict.violations.append(Violation("joint position limit", float(times[outside[0]])))
     verdict.max_velocity_ratio = float(np.max(np.abs(v) / v_max))
     verdict.max_acceleration_ratio = float(np.max(np.abs(a) / ACCELERATION_LIMITS))
     if verdict.max_velocity_ratio > 1.0:
         k = int(np.argmax(np.max(np.abs(v) / v_max, axis=1)))
-        verdict.violations.append({"kind": "joint velocity limit", "time_s": float(times[k]),
-                                   "ratio": verdict.max_velocity_ratio})
+        verdict.violations.append(Violation("joint velocity limit", float(times[k]),
+                                            ratio=verdict.max_velocity_ratio))
     if verdict.max_acceleration_ratio > 1.0:
         k = int(np.argmax(np.max(np.abs(a) / ACCELERATION_LIMITS, axis=1))) + 2
-        verdict.violations.append({"kind": "joint acceleration limit", "time_s": float(times[k]),
-                                   "ratio": verdict.max_acceleration_ratio})
+        verdict.violations.append(Violation("joint acceleration limit", float(times[k]),
+                                            ratio=verdict.max_acceleration_ratio))
     return times, q
 
 
@@ -106,12 +154,169 @@ def _path_and_singularity(times, q, path, kinematics, verdict, parameters):
     verdict.min_singular_value = min(singular)
     if verdict.max_path_error_m > parameters.max_path_error:
         k = int(np.argmax(errors)) * 4
-        verdict.violations.append({"kind": "TCP off the adapted path", "time_s": float(times[k]),
-                                   "distance_m": verdict.max_path_error_m})
+        verdict.violations.append(Violation("TCP off the adapted path", float(times[k]),
+                                            distance_m=verdict.max_path_error_m))
     if verdict.min_singular_value < parameters.min_singular_value:
         k = int(np.argmin(singular)) * 4
-        verdict.violations.append({"kind": "near a singularity", "time_s": float(times[k]),
-                                   "singular_value": verdict.min_singular_value})
+        verdict.violations.append(Violation("near a singularity", float(times[k]),
+                                            singular_value=verdict.min_singular_value))
+
+
+class _MovingCell:
+    """The cell as one subtask moves it: the arm at time t, the pick part on the table,
+    held (a shape of the gripper) or placed, and the contacts expected at that moment."""
+
+    def __init__(self, trajectory: ArmTrajectory, kinematics, cell: CellChecker, other_q: dict, pick: str,
+                 place: str, X_TP: RigidTransform, held_size, part_poses: dict, parameters):
+        self.trajectory, self.kinematics, self.cell = trajectory, kinematics, cell
+        self.other_q, self.pick, self.place = other_q, pick, place
+        self.X_TP, self.held_size, self.part_poses, self.parameters = X_TP, held_size, part_poses, parameters
+        self.arm = trajectory.arm
+        self.X_grasp = kinematics.tcp_pose(self.q(trajectory.grasp_time))
+        self.X_release = kinematics.tcp_pose(self.q(trajectory.release_time))
+        self.placed = self.X_release @ X_TP
+        self.gripper = {b.name() for b in cell.gripper_bodies[self.arm]}
+        self._attached = None
+
+    def q(self, t: float) -> np.ndarray:
+        return self.trajectory.trajectory.value(min(max(t, 0.0), self.trajectory.end_time)).ravel()
+
+    def _state(self, t):
+        """(full configuration, exempt pairs, holding, arm joints) at time t."""
+        trajectory, zone, pick, place, gripper = (self.trajectory, self.parameters.contact_zone, self.pick,
+                                                  self.place, self.gripper)
+        qa = self.q(t)
+        poses = dict(self.part_poses)
+        held = trajectory.grasp_time <= t < trajectory.release_time
+        p = self.kinematics.tcp_pose(qa).translation()
+        near_grasp = np.linalg.norm(p - self.X_grasp.translation()) < zone
+        near_release = np.linalg.norm(p - self.X_release.translation()) < zone
+        exempt = set()
+        if t < trajectory.grasp_time:
+            if near_grasp:
+                exempt |= {(g, pick) for g in gripper}
+        elif held:
+            # The held part is a shape of the gripper: it stands on the table (or the place
+            # object) at the grasp and the release.
+            poses[pick] = park()
+            if near_release:
+                exempt |= {(g, place) for g in gripper} | {(g, "table") for g in gripper}
+            if near_grasp:
+                exempt |= {(g, pick) for g in gripper} | {(g, "table") for g in gripper}
+        else:
+            poses[pick] = self.placed
+            if near_release:
+                exempt |= {(g, pick) for g in gripper} | {(g, place) for g in gripper}
+        return self.cell.configuration({self.arm: qa, **self.other_q}, poses), exempt, held, qa
+
+    def clearance_at(self, t: float) -> tuple:
+        """(world, own, arm joints) at time t: see :meth:`CellChecker.clearance`."""
+        config, exempt, held, qa = self._state(t)
+        if held != self._attached:
+            self.cell.release()
+            if held:
+                self.cell.hold(self.arm, self.pick, self.X_TP, self.held_size)
+            self._attached = held
+        world, own = self.cell.clearance(config, exempt, self.arm)
+        return world, own, qa
+
+    def let_go(self) -> None:
+        self.cell.release()
+        self._attached = None
+
+
+def _smallest(result, influence: float) -> tuple:
+    """(to the rest of the cell, within the arm) of one clearance result."""
+    world, own, _ = result
+    return min((v[0] for v in world.values()), default=influence), min(own.values(), default=influence)
+
+
+def _certified(cell: CellChecker, r0, r1, margin: float) -> bool:
+    """Every body's (and self pair's) motion bound below its clearances at both ends."""
+    influence = cell.influence
+    dq = np.abs(r1[2] - r0[2])
+    for body in set(r0[0]) | set(r1[0]):
+        room = (r0[0].get(body, (influence,))[0] - margin) + (r1[0].get(body, (influence,))[0] - margin)
+        link = cell.link_of(body)
+        motion = sum(cell.reach(body, k) * dq[k - 1] for k in range(1, link + 1))
+        if motion >= room:
+            return False
+    # Bodies near nothing: their motion must stay below the influence distance.
+    if float(JOINT_REACH @ dq) >= 2 * (influence - margin):
+        return False
+    for pair in set(r0[1]) | set(r1[1]):
+        room = (r0[1].get(pair, influence) - margin) + (r1[1].get(pair, influence) - margin)
+        inner, outer = sorted(pair, key=cell.link_of)
+        motion = sum(cell.reach(outer, k) * dq[k - 1]
+                     for k in range(cell.link_of(inner) + 1, cell.link_of(outer) + 1))
+        if motion >= room:
+            return False
+    return True
+
+
+def _touching(cell: CellChecker, result, at: float, margin: float) -> Contact | None:
+    world, own, _ = result
+    for distance, robot_name, other_name in world.values():
+        if distance <= margin:
+            return Contact(float(at), distance, robot_name, other_name)
+    for (a, b), distance in own.items():
+        if distance <= margin:
+            return Contact(float(at), distance, cell.plant.get_body(a).name(), cell.plant.get_body(b).name())
+    return None
+
+
+def _find_contacts(moving: _MovingCell, samples, verdict: SubtaskVerdict, parameters) -> tuple:
+    """Conservative advancement over the sampled intervals: each is certified free, or
+    split until a sample touches (or the interval is too short to certify). Returns the
+    contacts and the clearance curve [(t, to the rest of the cell, within the arm)]."""
+    cell, margin, influence = moving.cell, parameters.min_clearance, moving.cell.influence
+    results = [moving.clearance_at(t) for t in samples]
+    verdict.samples = len(samples)
+    curve = [(float(t), *_smallest(r, influence)) for t, r in zip(samples, results)]
+    contacts = []
+    stack = list(zip(samples[:-1], samples[1:], results[:-1], results[1:]))
+    while stack:
+        t0, t1, r0, r1 = stack.pop()
+        contact = _touching(cell, r0, t0, margin) or _touching(cell, r1, t1, margin)
+        if contact:
+            contacts.append(contact)
+            continue
+        if _certified(cell, r0, r1, margin):
+            continue
+        if t1 - t0 < parameters.smallest_interval:
+            contacts.append(Contact(float(t0), float(min(_smallest(r0, influence))), "uncertified", "interval"))
+            continue
+        tm = 0.5 * (t0 + t1)
+        rm = moving.clearance_at(tm)
+        verdict.samples += 1
+        curve.append((float(tm), *_smallest(rm, influence)))
+        stack += [(t0, tm, r0, rm), (tm, t1, rm, r1)]
+    moving.let_go()
+    curve.sort()
+    return contacts, curve
+
+
+def _record_clearance(moving: _MovingCell, curve: list, contacts: list, verdict: SubtaskVerdict) -> None:
+    """The clearance curve, its minimum per sub-path and overall with the closest pair,
+    and the collisions, into ``verdict``."""
+    trajectory, cell = moving.trajectory, moving.cell
+    verdict.clearance_curve = curve
+    for name, (lo, hi) in (("a", (0.0, trajectory.grasp_time)), ("b", (trajectory.grasp_time, trajectory.release_time)),
+                           ("c", (trajectory.release_time, trajectory.end_time + 1e-9))):
+        inside = [min(c[1:]) for c in curve if lo <= c[0] < hi]
+        verdict.min_clearance_by_sub_path_m[name] = float(min(inside)) if inside else None
+    best = min(range(len(curve)), key=lambda k: min(curve[k][1:]))
+    verdict.min_clearance_m = float(min(curve[best][1:]))
+    closest_t = curve[best][0]
+    world, own, _ = moving.clearance_at(closest_t)
+    moving.let_go()
+    candidates = [(d, a, b) for d, a, b in world.values()]
+    candidates += [(d, cell.plant.get_body(a).name(), cell.plant.get_body(b).name()) for (a, b), d in own.items()]
+    pair = min(candidates, default=(cell.influence, "", ""))
+    verdict.closest = Contact(closest_t, float(pair[0]), pair[1], pair[2])
+    for contact in sorted(contacts, key=lambda c: c.time)[:10]:
+        verdict.violations.append(Violation("collision", contact.time, between=(contact.robot_body, contact.other_body),
+                                            distance_m=contact.distance))
 
 
 def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinematics, cell: CellChecker,
@@ -131,139 +336,15 @@ def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinema
         Where the parts are when the subtask starts.
     """
     parameters = parameters or VerificationParameters()
-    arm = trajectory.arm
-    verdict = SubtaskVerdict(key=key, arm=arm, passed=True, min_clearance_m=math.inf, closest=None)
+    verdict = SubtaskVerdict(key=key, arm=trajectory.arm, passed=True, min_clearance_m=math.inf, closest=None)
     times, q = _joint_checks(trajectory, kinematics, verdict)
     _path_and_singularity(times, q, path, kinematics, verdict, parameters)
-
-    q_of = lambda t: trajectory.trajectory.value(min(max(t, 0.0), trajectory.end_time)).ravel()  # noqa: E731
-    X_grasp = kinematics.tcp_pose(q_of(trajectory.grasp_time))
-    X_release = kinematics.tcp_pose(q_of(trajectory.release_time))
-    placed = X_release @ X_TP
-    gripper = {b.name() for b in cell.gripper_bodies[arm]}
-
-    def state(t):
-        """(full configuration, exempt pairs) at time t."""
-        qa = q_of(t)
-        poses = dict(part_poses)
-        held = trajectory.grasp_time <= t < trajectory.release_time
-        p = kinematics.tcp_pose(qa).translation()
-        exempt = set()
-        if t < trajectory.grasp_time:
-            if np.linalg.norm(p - X_grasp.translation()) < parameters.contact_zone:
-                exempt |= {(g, pick) for g in gripper}
-        elif held:
-            # The held part is a shape of the gripper: it stands on the table (or the place
-            # object) at the grasp and the release.
-            poses[pick] = park()
-            if np.linalg.norm(p - X_release.translation()) < parameters.contact_zone:
-                exempt |= {(g, place) for g in gripper} | {(g, "table") for g in gripper}
-            if np.linalg.norm(p - X_grasp.translation()) < parameters.contact_zone:
-                exempt |= {(g, pick) for g in gripper} | {(g, "table") for g in gripper}
-        else:
-            poses[pick] = placed
-            if np.linalg.norm(p - X_release.translation()) < parameters.contact_zone:
-                exempt |= {(g, pick) for g in gripper} | {(g, place) for g in gripper}
-        return cell.configuration({arm: qa, **other_q}, poses), exempt, held, qa
-
-    attached = None
-
-    def clearance_at(t):
-        nonlocal attached
-        config, exempt, held, qa = state(t)
-        if held != attached:
-            cell.release()
-            if held:
-                cell.hold(arm, pick, X_TP, held_size)
-            attached = held
-        world, own = cell.clearance(config, exempt, arm)
-        return world, own, qa
-
+    moving = _MovingCell(trajectory, kinematics, cell, other_q, pick, place, X_TP, held_size, part_poses, parameters)
     samples = np.r_[np.arange(0.0, trajectory.end_time, parameters.resolution), trajectory.end_time]
     # No interval may cross a grasp or a release (the held part appears or goes).
     samples = np.union1d(samples, [trajectory.grasp_time - 1e-6, trajectory.grasp_time,
                                    trajectory.release_time - 1e-6, trajectory.release_time])
-    results = [clearance_at(t) for t in samples]
-    verdict.samples = len(samples)
-    margin = parameters.min_clearance
-    influence = cell.influence
-
-    def smallest(result):
-        world, own, _ = result
-        w = min((v[0] for v in world.values()), default=influence)
-        o = min(own.values(), default=influence)
-        return w, o
-
-    def certified(r0, r1) -> bool:
-        """Every body's (and self pair's) motion bound below its clearances at both ends."""
-        dq = np.abs(r1[2] - r0[2])
-        for body in set(r0[0]) | set(r1[0]):
-            room = (r0[0].get(body, (influence,))[0] - margin) + (r1[0].get(body, (influence,))[0] - margin)
-            link = cell.link_of(body)
-            motion = sum(cell.reach(body, k) * dq[k - 1] for k in range(1, link + 1))
-            if motion >= room:
-                return False
-        # Bodies near nothing: their motion must stay below the influence distance.
-        if float(JOINT_REACH @ dq) >= 2 * (influence - margin):
-            return False
-        for pair in set(r0[1]) | set(r1[1]):
-            room = (r0[1].get(pair, influence) - margin) + (r1[1].get(pair, influence) - margin)
-            inner, outer = sorted(pair, key=cell.link_of)
-            motion = sum(cell.reach(outer, k) * dq[k - 1]
-                         for k in range(cell.link_of(inner) + 1, cell.link_of(outer) + 1))
-            if motion >= room:
-                return False
-        return True
-
-    def touching(result, at):
-        world, own, _ = result
-        for body, (distance, robot_name, other_name) in world.items():
-            if distance <= margin:
-                return Contact(float(at), distance, robot_name, other_name)
-        for (a, b), distance in own.items():
-            if distance <= margin:
-                return Contact(float(at), distance, cell.plant.get_body(a).name(), cell.plant.get_body(b).name())
-        return None
-
-    curve = [(float(t), *smallest(r)) for t, r in zip(samples, results)]
-    contacts = []
-    stack = list(zip(samples[:-1], samples[1:], results[:-1], results[1:]))
-    while stack:
-        t0, t1, r0, r1 = stack.pop()
-        contact = touching(r0, t0) or touching(r1, t1)
-        if contact:
-            contacts.append(contact)
-            continue
-        if certified(r0, r1):
-            continue
-        if t1 - t0 < parameters.smallest_interval:
-            contacts.append(Contact(float(t0), float(min(smallest(r0))), "uncertified", "interval"))
-            continue
-        tm = 0.5 * (t0 + t1)
-        rm = clearance_at(tm)
-        verdict.samples += 1
-        curve.append((float(tm), *smallest(rm)))
-        stack += [(t0, tm, r0, rm), (tm, t1, rm, r1)]
-    cell.release()
-    attached = None
-    curve.sort()
-    verdict.clearance_curve = curve
-    for name, (lo, hi) in (("a", (0.0, trajectory.grasp_time)), ("b", (trajectory.grasp_time, trajectory.release_time)),
-                           ("c", (trajectory.release_time, trajectory.end_time + 1e-9))):
-        inside = [min(c[1:]) for c in curve if lo <= c[0] < hi]
-        verdict.min_clearance_by_sub_path_m[name] = float(min(inside)) if inside else None
-    best = min(range(len(curve)), key=lambda k: min(curve[k][1:]))
-    verdict.min_clearance_m = float(min(curve[best][1:]))
-    closest_t = curve[best][0]
-    world, own, _ = clearance_at(closest_t)
-    cell.release()
-    attached = None
-    candidates = [(d, a, b) for d, a, b in world.values()]
-    candidates += [(d, cell.plant.get_body(a).name(), cell.plant.get_body(b).name()) for (a, b), d in own.items()]
-    pair = min(candidates, default=(influence, "", ""))
-    verdict.closest = Contact(closest_t, float(pair[0]), pair[1], pair[2])
-    for contact in sorted(contacts, key=lambda c: c.time)[:10]:
-        verdict.violations.append({"kind": "collision", "time_s": contact.time, "distance_m": contact.distance,
-                                   "between": [contact.robot_body, contact.other_body]})
+    contacts, curve = _find_contacts(moving, samples, verdict, parameters)
+    _record_clearance(moving, curve, contacts, verdict)
     verdict.passed = not verdict.violations
-    return verdict, placed
+    return verdict, moving.placed

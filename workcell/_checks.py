@@ -5,8 +5,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from workcell.errors import UserError
 
-class ScenarioError(ValueError):
+
+class ScenarioError(UserError):
     """A scenario or model file that cannot be used; the message names field and fix."""
 
 

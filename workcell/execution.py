@@ -19,6 +19,7 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from workcell.assembly import ARMS
+from workcell.errors import UserError
 from workcell.objects import symmetric_angle
 from workcell.scenario import Scenario
 from workcell.station import REST_CONFIGURATION, Station, build_station
@@ -79,7 +80,7 @@ class PlacementError:
         return float(np.degrees(self.angle_rad))
 
 
-class FasteningError(RuntimeError):
+class FasteningError(UserError):
     """The human cannot fasten a part that lies too far from its goal on the base."""
 
 

@@ -15,7 +15,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 __all__ = ["SceneObject", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference",
-           "upright_pose", "symmetry_period", "symmetric_angle"]
+           "upright_pose", "symmetry_period", "symmetric_angle", "rest_height", "placement_against"]
 
 
 @dataclass(frozen=True)
@@ -88,6 +88,22 @@ def symmetric_angle(rotation, size, yaw_reference: float = 0.0) -> float:
     rpy = RollPitchYaw(rotation)
     turn = symmetric_yaw_difference(rpy.yaw_angle(), yaw_reference, size)
     return float(np.hypot(turn, np.hypot(rpy.roll_angle(), rpy.pitch_angle())))
+
+
+def rest_height(relation: str, place_size, part_size) -> float:
+    """Height of a placed part's centre above its place object's centre once it rests:
+    on the object's top (``"on"``), or on the table beside it (``"beside"``)."""
+    if relation == "on":
+        return (place_size[2] + part_size[2]) / 2
+    return (part_size[2] - place_size[2]) / 2
+
+
+def placement_against(X_place: RigidTransform, X_part: RigidTransform, placement: tuple, size) -> tuple:
+    """(mm, deg): a part's pose relative to its place object against ``placement``
+    (x, y, z, yaw of the part in the place object's frame; yaw modulo the part's symmetry)."""
+    X_rel = X_place.inverse() @ X_part
+    position = 1000 * float(np.linalg.norm(X_rel.translation() - np.asarray(placement[:3])))
+    return position, float(np.degrees(symmetric_angle(X_rel.rotation(), size, placement[3])))
 
 
 def mean_object(objects: list) -> SceneObject:

@@ -53,13 +53,14 @@ from workcell.box_colour import (
     colour_residuals,
     image_rays,
 )
+from workcell.errors import UserError
 from workcell.objects import SceneObject, canonical_box
 
 __all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "PerceptionError",
            "perceive", "perceive_frame", "CameraModel", "fit_known_box"]
 
 
-class PerceptionError(RuntimeError):
+class PerceptionError(UserError):
     """The scene cannot be perceived (no table in view, ...); the message says why."""
 
 
