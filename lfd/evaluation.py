@@ -26,18 +26,17 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SceneJob", "scene_jobs", "evaluate_scene", "evaluate", "summarise", "write_evaluation",
+from lfd.online import OUTCOMES
+from workcell.errors import UserError
+
+__all__ = ["EvaluationError", "SceneJob", "scene_jobs", "evaluate_scene", "evaluate", "summarise", "write_evaluation",
            "OUTCOMES"]
 
-OUTCOMES = {
-    "success": "executed; every part at its goal and fastened; no unintended contact",
-    "refused_perception": "the camera did not find every part",
-    "refused_adaptation": "the learned paths could not be adapted (the reason says why)",
-    "refused_verification": "verification refused the plan (or no joint trajectory was found)",
-    "collided": "executed, but something touched what the plan did not intend",
-    "misplaced": "executed without contact, but a part missed its goal or could not be fastened",
-}
 _OBSTACLE_CLEARANCE = 0.04  # m: obstacles keep this far from the parts and their goal spots
+
+
+class EvaluationError(UserError):
+    """An evaluation that cannot run as asked (workers, the Ray cluster); the message says why."""
 
 
 @dataclass(frozen=True)
@@ -87,68 +86,40 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
     objects as :meth:`SceneObject.to_dict` records: plain data, so that the job can run in
     another process or on another machine.
     """
-    from lfd.adaptation import AdaptationError
     from lfd.learning import model_from_record
-    from lfd.online import execute_plan, perceive_scene, plan_order
-    from workcell import arm_kinematics
+    from lfd.online import OnlinePhase, RefusedError, StageClock, classify, verification_refusal
     from workcell.objects import SceneObject
-    from workcell.perception import PerceptionError
 
-    start = time.perf_counter()
-    model = model_from_record(model_record)
+    clock = StageClock()
+    phase = OnlinePhase(job.scenario, [SceneObject.from_dict(o) for o in originals], model_from_record(model_record),
+                        clock=clock)
     record = {"index": job.index, "seed": job.scenario.seed, "order": list(job.order),
               "learned_order": job.learned_order, "obstacles": len(job.scenario.obstacles),
               "scene": {"parts": {n: {"xy": list(p.xy), "yaw_deg": p.yaw_deg} for n, p in job.scenario.parts.items()},
                         "obstacles": [{"xy": list(o.pose.xy), "yaw_deg": o.pose.yaw_deg, "size": list(o.size)}
                                       for o in job.scenario.obstacles]},
-              "seconds": {}}
+              "seconds": clock.seconds}
     try:
-        scene = perceive_scene(job.scenario, [SceneObject.from_dict(o) for o in originals])
-    except PerceptionError as err:
-        return _done(record, "refused_perception", str(err), start)
-    record["seconds"]["perception"] = scene.seconds
-    if scene.missing:
-        return _done(record, "refused_perception", f"not found: {', '.join(scene.missing)}", start)
-    record["obstacles_perceived"] = len(scene.obstacles)
-    kinematics = arm_kinematics(job.scenario.models)
-    try:
-        plan, adapted = plan_order(model, job.scenario, scene, list(job.order), kinematics)
-    except AdaptationError as err:
-        return _done(record, "refused_adaptation", str(err), start)
-    record["seconds"].update(adaptation=plan.seconds["adaptation"], planning_and_verification=plan.seconds["total"])
-    verdicts = plan.to_dict()["subtasks"]
-    record["min_clearance_m"] = min((s["min_clearance_m"] for s in verdicts if s.get("min_clearance_m") is not None),
-                                    default=None)
-    if not plan.passed:
-        first = next(s for s in verdicts if not s["passed"])
-        violation = first["violations"][0] if first["violations"] else {"kind": "unknown"}
-        reason = f"{first['key']}: {violation['kind']}"
-        if "between" in violation:
-            reason += f" ({' / '.join(violation['between'])})"
-        if "message" in violation:
-            reason += f": {violation['message']}"
-        record["refused_kind"] = violation["kind"]
-        return _done(record, "refused_verification", reason, start)
-    outcome = execute_plan(job.scenario, plan)
-    record["seconds"]["execution"] = outcome.wall_s
+        scene = phase.perceive()
+        record["obstacles_perceived"] = len(scene.obstacles)
+        plan = phase.plan(scene, list(job.order))
+    except RefusedError as err:
+        return _done(record, classify(err.refusal), clock, err.refusal.kind)
+    verdicts = [s.verdict for s in plan.subtasks if s.verdict is not None]
+    record["min_clearance_m"] = min((v.min_clearance_m for v in verdicts), default=None)
+    refusal = verification_refusal(plan)
+    if refusal is not None:
+        return _done(record, classify(refusal), clock, refusal.kind)
+    outcome = phase.execute(plan)
     record["execution"] = outcome.to_dict()
-    if outcome.collisions or outcome.disturbed:
-        first = outcome.collisions[0] if outcome.collisions else None
-        reason = (f"contact {first[1]} / {first[2]} at {first[0]:.2f} s" if first else
-                  f"{outcome.disturbed[0][1]} pushed {outcome.disturbed[0][2]:.1f} mm")
-        return _done(record, "collided", reason, start)
-    if not outcome.success:
-        worst = max(outcome.subtasks, key=lambda s: s.demonstrated_mm)
-        missed = [s for s in outcome.subtasks if not (s.at_goal and s.fastened)]
-        reason = "; ".join(f"{s.part} {s.demonstrated_mm:.1f} mm {s.demonstrated_deg:.1f} deg"
-                           + ("" if s.fastened else " not fastened") for s in (missed or [worst]))
-        return _done(record, "misplaced", reason, start)
-    return _done(record, "success", "", start)
+    return _done(record, classify(outcome=outcome), clock)
 
 
-def _done(record: dict, outcome: str, reason: str, start: float) -> dict:
-    record.update(outcome=outcome, reason=reason)
-    record["seconds"]["total"] = time.perf_counter() - start
+def _done(record: dict, outcome: tuple, clock, refused_kind: str | None = None) -> dict:
+    record["outcome"], record["reason"] = outcome
+    if refused_kind is not None:
+        record["refused_kind"] = refused_kind
+    record["seconds"] = dict(clock.seconds, total=time.perf_counter() - clock.start)
     return record
 
 
@@ -171,12 +142,12 @@ def _pool_results(model_record, originals, jobs, workers: int):
             raise
 
 
-def _ray_results(model_record, originals, jobs, address: str):
+def _ray_results(model_record, originals, jobs, address: str, token_file: str | None = None):
     import ray
 
     started_here = not ray.is_initialized()
     if started_here:
-        ray.init(address=address, log_to_driver=False, include_dashboard=False)
+        _connect_to_ray(ray, address, token_file)
     try:
         remote = ray.remote(num_cpus=1)(evaluate_scene)
         shared_model, shared_originals = ray.put(model_record), ray.put(originals)
@@ -189,12 +160,45 @@ def _ray_results(model_record, originals, jobs, address: str):
             ray.shutdown()
 
 
+def _connect_to_ray(ray, address: str, token_file: str | None) -> None:
+    """``ray.init`` at ``address``; with ``token_file``, the cluster's authentication token.
+
+    Ray 2.52 and newer authenticate with a token (on by default in recent releases):
+    Ray reads it from ``RAY_AUTH_TOKEN``, the file ``RAY_AUTH_TOKEN_PATH`` names, or
+    ``~/.ray/auth_token``; ``token_file`` sets ``RAY_AUTH_TOKEN_PATH`` for this process.
+    """
+    import os
+
+    if token_file is not None:
+        path = Path(token_file).expanduser()
+        if not path.is_file() or not path.read_text().strip():
+            raise EvaluationError(f"--ray-token {token_file}: no token in that file; copy the cluster's token "
+                                  f"there ('ray get-auth-token' on the head node prints it)")
+        os.environ["RAY_AUTH_MODE"] = "token"
+        os.environ["RAY_AUTH_TOKEN_PATH"] = str(path.resolve())
+    try:
+        ray.init(address=address, log_to_driver=False, include_dashboard=False)
+    except Exception as err:  # Ray raises its own types (AuthenticationError, ConnectionError, ...)
+        if "auth" in type(err).__name__.lower() or "token" in str(err).lower():
+            raise EvaluationError(f"--ray {address}: the cluster refused this client's authentication: give "
+                                  f"its token with --ray-token FILE (or set RAY_AUTH_TOKEN_PATH); "
+                                  f"'ray get-auth-token' on the head node prints it") from err
+        if isinstance(err, ConnectionError):
+            raise EvaluationError(f"--ray {address}: no Ray cluster answers there ({err}); start one with "
+                                  f"'ray start --head' or give 'local' for a new local instance") from err
+        raise
+
+
 def evaluate(model_record: dict, originals: list, jobs: list, workers: int = 1, ray_address: str | None = None,
-             on_result=None) -> list:
-    """Every job's record (sorted by scene index); ``on_result(record)`` as each finishes."""
+             on_result=None, ray_token_file: str | None = None) -> list:
+    """Every job's record (sorted by scene index); ``on_result(record)`` as each finishes.
+
+    With ``ray_address`` the scenes run as Ray tasks on that cluster (``ray_token_file``:
+    its authentication token, see :func:`_connect_to_ray`), else in ``workers`` processes.
+    """
     if workers < 1:
-        raise ValueError(f"workers={workers}: use at least one")
-    results = (_ray_results(model_record, originals, jobs, ray_address) if ray_address
+        raise EvaluationError(f"--workers {workers}: use at least one")
+    results = (_ray_results(model_record, originals, jobs, ray_address, ray_token_file) if ray_address
                else _pool_results(model_record, originals, jobs, workers))
     records = []
     for record in results:

@@ -22,18 +22,19 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from lfd.gmm import GaussianMixtureModel, GMMError, choose_n_components, fit_gmm
-from lfd.labeling import rest_height
 from lfd.selection import distance_matrix, normalise_group, rdp_resample, select
 from lfd.task import Task
-from workcell.objects import SceneObject, mean_object, symmetric_yaw_difference
+from workcell.errors import UserError
+from workcell.objects import SceneObject, mean_object, rest_height, symmetric_yaw_difference
+from workcell.poses import continuous_quaternions
 
 __all__ = ["LearningParameters", "SubtaskModel", "LearnedModel", "LearningError", "learn_paths",
-           "store_model", "load_model", "model_to_record", "model_from_record", "aligned_phases", "SUB_PATHS", "continuous_quaternions"]
+           "store_model", "load_model", "newest_model", "newest_or_learned_model", "model_to_record", "model_from_record", "aligned_phases", "SUB_PATHS"]
 
 SUB_PATHS = ("a", "b", "c")
 
 
-class LearningError(ValueError):
+class LearningError(UserError):
     """Paths that cannot be learned with the given parameters; the message says what to change."""
 
 
@@ -159,14 +160,6 @@ class LearnedModel:
 
     def __getitem__(self, key: str) -> SubtaskModel:
         return self.subtasks[key]
-
-
-def continuous_quaternions(q: np.ndarray) -> np.ndarray:
-    """Quaternion rows (n, 4) with signs flipped so that neighbours agree (q ~ -q)."""
-    q = np.array(q, dtype=float)
-    flips = np.cumsum(np.r_[False, np.einsum("ij,ij->i", q[1:], q[:-1]) < 0]) % 2 == 1
-    q[flips] *= -1.0
-    return q
 
 
 def _subtask_paths(task: Task, key: str) -> dict:
@@ -414,16 +407,38 @@ def store_model(database, model: LearnedModel) -> int:
     return database.add_model(record["demo_ids"], record["parameters"], record["task"], record["subtasks"])
 
 
-def load_model(database) -> LearnedModel:
-    """The newest model in the database (its task without the per-demo segmentation)."""
+def newest_model(database) -> LearnedModel | None:
+    """The newest model in the database (its task without the per-demo segmentation), or None."""
     record = database.latest_model()
     if record is None:
-        raise LearningError(f"{database.path}: no learned model; run `lfd learn --db {database.path}`")
+        return None
     try:
         return model_from_record(record)
     except (KeyError, TypeError) as err:
         raise LearningError(f"{database.path}: model {record['id']} lacks {err} (stored by an older lfd); "
                             f"run `lfd learn --db {database.path}` again") from err
+
+
+def newest_or_learned_model(database, say=None) -> LearnedModel:
+    """The newest stored model or, when there is none, one learned now from every demo
+    with the default parameters and stored (``say`` is told so)."""
+    from lfd.task import learn_task
+
+    model = newest_model(database)
+    if model is None:
+        if say is not None:
+            say(f"{database.path}: no learned model: learning one with the defaults now")
+        model = learn_paths(learn_task({d.id: database.demo(d.id) for d in database.demos()}))
+        model.model_id = store_model(database, model)
+    return model
+
+
+def load_model(database) -> LearnedModel:
+    """The newest model in the database; LearningError when there is none."""
+    model = newest_model(database)
+    if model is None:
+        raise LearningError(f"{database.path}: no learned model; run `lfd learn --db {database.path}`")
+    return model
 
 
 def model_to_record(model: LearnedModel) -> dict:

@@ -1,89 +1,139 @@
-"""The online working phase for one scene: perceive, adapt, plan and verify, execute.
+"""The online working phase as one object: perceive, offer orders, plan, execute, rate.
 
-The stages :func:`lfd.run` (the collaborator's session) and :mod:`lfd.evaluation`
-(many scenes) share. Each takes what the one before returned; none reaches back:
+:class:`OnlinePhase` holds what the phase works with (the learned model, the demos'
+objects, the scene's scenario, the arms' kinematics) and offers the paper's stages in
+order; every front end (``lfd run`` with its prompts, ``lfd evaluate`` over many scenes,
+the step commands ``lfd perceive/adapt/plan/execute``) is a thin layer over it:
 
-1. :func:`perceive_scene`: the head camera's picture, perception, identification.
-2. :func:`plan_order`: every subtask of the chosen order adapted to the perceived scene
-   (:mod:`lfd.adaptation`), then planned and verified on the whole cell
-   (:mod:`verify.plan`). An adaptation that must stop (an obstacle on a target, a part
-   missing) refuses the whole order with its reason.
-3. :func:`execute_plan`: a passed plan in the simulator, subtask by subtask: after each
-   one the human fastens the placed part and the collaborator may stop the robot. Every
-   placement is measured against the demonstrated one (the SPEC's measure), and every
-   contact the plan did not intend and every part pushed out of place is reported.
+1. :meth:`~OnlinePhase.perceive`: the head camera's picture, perception, identification.
+2. :meth:`~OnlinePhase.offered` / :meth:`~OnlinePhase.choose`: the orders on offer (the
+   learned one and those rated positive) and the collaborator's choice or suggestion,
+   checked against the task's dependencies (:mod:`lfd.sequences`).
+3. :meth:`~OnlinePhase.plan`: every subtask of the order adapted to the perceived scene
+   (:mod:`lfd.adaptation`), then planned and verified on the whole cell (:mod:`verify.plan`).
+4. :meth:`~OnlinePhase.execute`: a verified plan in the simulator, subtask by subtask;
+   after each one the human fastens the placed part and the collaborator may stop the
+   robot (the ``after_subtask`` callback). Every placement is measured against the
+   demonstrated one, and every contact the plan did not intend is reported.
+5. :meth:`~OnlinePhase.rate`: the collaborator's feedback on the order.
+
+Where a stage cannot go on it raises :class:`RefusedError` carrying a :class:`Refusal`
+(stage, kind, and a reason a person can act on); a plan that verification refused is
+returned (its reports are worth writing) and :func:`verification_refusal` says why. Each
+stage's wall time is booked on the phase's :class:`StageClock`.
 """
 
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from lfd.adaptation import AdaptationError, adapt_subtask
-from verify.plan import ScenePlan, execution_plan, placement_against_demos, plan_scene
 from workcell.camera import DEFAULT_FRAMES
+from workcell.errors import UserError
 
-__all__ = ["PerceivedScene", "SubtaskExecution", "ExecutionOutcome", "perceive_scene", "plan_order",
-           "execute_plan", "verdict_lines", "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
+__all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskExecution", "ExecutionOutcome",
+           "OnlinePhase", "OUTCOMES", "classify", "verification_refusal", "subtask_motions", "verdict_lines",
+           "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
 
 # A part is at its goal when it lies this close to where the demos placed it relative to
-# its place object (SPEC: placement accuracy; issue 9: 3 mm and 2 degrees).
+# its place object (the placement accuracy we measure).
 PLACEMENT_TOLERANCE_MM = 3.0
 PLACEMENT_TOLERANCE_DEG = 2.0
 # A part that no subtask is moving must stay where it is.
 _DISTURBED_MM = 3.0
 
+# How one scene of the online phase can end (evaluation.json's ``outcome``).
+OUTCOMES = {
+    "success": "executed; every part at its goal and fastened; no unintended contact",
+    "refused_perception": "the camera did not find every part",
+    "refused_adaptation": "the learned paths could not be adapted (the reason says why)",
+    "refused_verification": "verification refused the plan (or no joint trajectory was found)",
+    "collided": "executed, but something touched what the plan did not intend",
+    "misplaced": "executed without contact, but a part missed its goal or could not be fastened",
+}
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """Why the online phase does not go on.
+
+    Attributes
+    ----------
+    stage : str
+        ``perception``, ``adaptation`` or ``verification``.
+    kind : str
+        A few words: ``part missing``, ``obstacle on a target``, ``collision``, ...
+    reason : str
+        What a person reads: the problem and what to do about it.
+    """
+
+    stage: str
+    kind: str
+    reason: str
+
+    def to_dict(self) -> dict:
+        return {"stage": self.stage, "kind": self.kind, "reason": self.reason}
+
+
+class RefusedError(UserError):
+    """A stage of the online phase refused to go on (:attr:`refusal` says why)."""
+
+    def __init__(self, refusal: Refusal):
+        super().__init__(refusal.reason)
+        self.refusal = refusal
+
+
+class StageClock:
+    """Wall time per stage of a run, booked in one place.
+
+    ``check`` runs after every stage (``lfd run`` raises a Ctrl-C there that a callback
+    from Drake's C++ code swallowed).
+    """
+
+    def __init__(self, check=None):
+        self.start = time.perf_counter()
+        self.seconds: dict = {}
+        self.check = check or (lambda: None)
+
+    @contextmanager
+    def stage(self, name: str):
+        started = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - started
+        self.check()
+
+    def elapsed(self) -> str:
+        return f"[{time.perf_counter() - self.start:6.1f} s]"
+
 
 @dataclass
 class PerceivedScene:
-    """The scene as the robot sees it: identified parts by name, obstacles, stage times."""
+    """The scene as the robot sees it.
+
+    Attributes
+    ----------
+    parts : dict of name -> DetectedObject
+        Identified parts, poses refined with their known size.
+    obstacles : list of DetectedObject
+    missing : list of str
+        Parts of the demos that the camera does not find.
+    detections : workcell.perception.PerceptionResult
+        Every object found, before identification (with the table and the warnings).
+    frame : workcell.camera.Frame
+        The pictures it was found in.
+    """
 
     parts: dict
     obstacles: list
     missing: list
-    seconds: float
-
-
-def perceive_scene(scenario, originals: list, frames: int = DEFAULT_FRAMES) -> PerceivedScene:
-    """Capture the head camera's depth (median of ``frames``), perceive and identify.
-
-    ``originals`` are the demos' objects (:func:`lfd.identification.originals_from_demos`).
-    """
-    from lfd.identification import identify
-    from workcell import build_station
-    from workcell.camera import capture
-    from workcell.perception import perceive_frame
-
-    start = time.perf_counter()
-    station = build_station(scenario)
-    frame = capture(station, station.create_context(), frames=frames)
-    result = perceive_frame(frame)
-    found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
-    return PerceivedScene(found.parts, found.obstacles, list(found.missing), time.perf_counter() - start)
-
-
-def plan_order(model, scenario, scene: PerceivedScene, order: list, kinematics: dict) -> tuple:
-    """(ScenePlan, adapted subtasks, seconds) of ``order`` (subtask keys) in ``scene``.
-
-    Raises
-    ------
-    AdaptationError
-        When the learned paths cannot be adapted to the scene (the message says why).
-    """
-    if scene.missing:
-        raise AdaptationError(f"the camera does not find {', '.join(scene.missing)} on the table: "
-                              "put the part back in view, or teach the task without it")
-    start = time.perf_counter()
-    subtasks = [model.task.subtask(key) for key in order]
-    adapted = [adapt_subtask(model[s.key], s, scene.parts, scene.obstacles,
-                             shoulder=kinematics[s.arm].shoulder_position()) for s in subtasks]
-    adapt_seconds = time.perf_counter() - start
-    plan = plan_scene(scenario, adapted, subtasks, scene.parts, scene.obstacles, kinematics,
-                      placements={key: model[key].placement for key in order})
-    plan.seconds.update(perception=scene.seconds, adaptation=adapt_seconds)
-    return plan, adapted
+    detections: object
+    frame: object
+    seconds: float = 0.0
 
 
 @dataclass
@@ -153,20 +203,172 @@ class ExecutionOutcome:
                 "simulated_s": self.simulated_s, "wall_s": self.wall_s}
 
 
-def execute_plan(scenario, plan: ScenePlan, after_subtask=None, meshcat=None) -> ExecutionOutcome:
-    """Run a verified ``plan`` in a fresh simulated cell of ``scenario``.
+def classify(refusal: Refusal | None = None, outcome: ExecutionOutcome | None = None) -> tuple:
+    """(one of :data:`OUTCOMES`, the reason) of a scene that was refused or executed."""
+    if refusal is not None:
+        return f"refused_{refusal.stage}", refusal.reason
+    if outcome.collisions or outcome.disturbed:
+        if outcome.collisions:
+            t, a, b = outcome.collisions[0]
+            return "collided", f"contact {a} / {b} at {t:.2f} s"
+        return "collided", f"{outcome.disturbed[0][1]} pushed {outcome.disturbed[0][2]:.1f} mm"
+    if not outcome.success:
+        missed = [s for s in outcome.subtasks if not (s.at_goal and s.fastened)]
+        worst = max(outcome.subtasks, key=lambda s: s.demonstrated_mm)
+        return "misplaced", "; ".join(f"{s.part} {s.demonstrated_mm:.1f} mm {s.demonstrated_deg:.1f} deg"
+                                      + ("" if s.fastened else " not fastened") for s in (missed or [worst]))
+    return "success", ""
 
-    After each subtask the arm is back at rest and the part has settled; its placement is
-    measured, the human fastens it (refused when it is too far from its goal) and
-    ``after_subtask(SubtaskExecution, remaining keys)`` is called: a false answer stops
-    the robot there (the collaborator's confirmation).
 
-    Raises
-    ------
-    verify.plan.NotVerifiedError
-        When ``plan`` did not pass verification.
+def verification_refusal(plan) -> Refusal | None:
+    """Why verification refused ``plan`` (its first failing subtask), or None if it passed."""
+    failure = plan.first_failure()
+    if failure is None:
+        return None
+    subtask, violation = failure
+    kind = violation.kind if violation is not None else "unknown"
+    return Refusal("verification", kind, f"{subtask.key}: " + (violation.describe() if violation else kind))
+
+
+def subtask_motions(model, adapted: list) -> list:
+    """What verification needs of each adapted subtask (:class:`verify.plan.SubtaskMotion`)."""
+    from verify.plan import SubtaskMotion
+
+    motions = []
+    for a in adapted:
+        subtask = model.task.subtask(a.key)
+        motions.append(SubtaskMotion(key=a.key, arm=subtask.arm, pick=subtask.pick, place=subtask.place,
+                                     relation=subtask.relation, path=a.path, ee_on=a.ee_on, ee_off=a.ee_off,
+                                     placement=tuple(model[a.key].placement)))
+    return motions
+
+
+class OnlinePhase:
+    """The online phase in one scene.
+
+    Parameters
+    ----------
+    scenario : workcell.scenario.Scenario
+        The scene (the simulated cell builds it; a real cell would be its pictures).
+    originals : list of SceneObject
+        The demos' objects, to identify the perceived ones against
+        (:func:`lfd.identification.originals_from_demos`).
+    model : lfd.learning.LearnedModel, optional
+        What was learned; needed from :meth:`plan` on.
+    frames : int
+        Depth frames the camera's picture filters (median).
+    clock : StageClock, optional
     """
+
+    def __init__(self, scenario, originals: list, model=None, frames: int = DEFAULT_FRAMES,
+                 clock: StageClock | None = None):
+        self.scenario, self.originals, self.model, self.frames = scenario, originals, model, frames
+        self.clock = clock or StageClock()
+        self._kinematics = None
+
+    @property
+    def kinematics(self) -> dict:
+        """Arm name -> :class:`workcell.kinematics.ArmKinematics` of the scene's cell."""
+        if self._kinematics is None:
+            from workcell.kinematics import arm_kinematics
+
+            self._kinematics = arm_kinematics(self.scenario.models)
+        return self._kinematics
+
+    def perceive(self) -> PerceivedScene:
+        """Take the head camera's picture (median of ``frames`` depth frames), find and
+        identify the objects. Raises RefusedError when the camera sees no table or an
+        empty one."""
+        from lfd.identification import identify
+        from workcell.camera import capture
+        from workcell.perception import PerceptionError, perceive_frame
+        from workcell.station import build_station
+
+        start = time.perf_counter()
+        with self.clock.stage("perception"):
+            station = build_station(self.scenario)
+            frame = capture(station, station.create_context(), frames=self.frames)
+            try:
+                result = perceive_frame(frame)
+            except PerceptionError as err:
+                raise RefusedError(Refusal("perception", "nothing to perceive", str(err))) from err
+            found = identify(result.objects, self.originals, frame=frame, table_z=result.table_height)
+        return PerceivedScene(found.parts, found.obstacles, list(found.missing), result, frame,
+                              time.perf_counter() - start)
+
+    def offered(self, library) -> list:
+        """The orders on offer (SequenceInfo): those rated positive, then the learned one."""
+        return library.offered() or [library.learned()]
+
+    def choose(self, library, order) -> object:
+        """The SequenceInfo of ``order`` (subtask keys, pick IDs or part names, a list or
+        one comma-separated string), checked against the task and stored.
+
+        Raises
+        ------
+        lfd.sequences.SequenceError
+            When the order leaves out a subtask, repeats one, or breaks a dependency.
+        """
+        return library.suggest(order)
+
+    def adapt(self, scene: PerceivedScene, order: list) -> list:
+        """The learned paths of ``order`` (subtask keys) adapted to ``scene``
+        (:class:`lfd.adaptation.AdaptedSubtask` list). Raises RefusedError."""
+        from lfd.adaptation import AdaptationError, adapt_subtask
+
+        if scene.missing:
+            raise RefusedError(Refusal("perception", "part missing",
+                                       f"the camera does not find {', '.join(scene.missing)} on the table: put the "
+                                       f"part back in view, or teach the task without it"))
+        with self.clock.stage("adaptation"):
+            adapted = []
+            for key in order:
+                subtask = self.model.task.subtask(key)
+                try:
+                    adapted.append(adapt_subtask(self.model[key], subtask, scene.parts, scene.obstacles,
+                                                 shoulder=self.kinematics[subtask.arm].shoulder_position()))
+                except AdaptationError as err:
+                    raise RefusedError(Refusal("adaptation", err.kind, str(err))) from err
+        return adapted
+
+    def plan(self, scene: PerceivedScene, order: list):
+        """Adapt, plan and verify ``order`` in ``scene``: a verify.plan.ScenePlan, passed or
+        not (:func:`verification_refusal`). Raises RefusedError when adaptation refuses."""
+        from verify.plan import plan_scene
+
+        adapted = self.adapt(scene, order)
+        with self.clock.stage("planning_and_verification"):
+            plan = plan_scene(self.scenario, subtask_motions(self.model, adapted), scene.parts, scene.obstacles,
+                              self.kinematics)
+        plan.seconds.update(perception=scene.seconds, adaptation=self.clock.seconds["adaptation"])
+        return plan
+
+    def execute(self, plan, after_subtask=None, meshcat=None) -> ExecutionOutcome:
+        """Run a verified ``plan`` in a fresh simulated cell of the scenario.
+
+        After each subtask the arm is back at rest and the part has settled; its placement
+        is measured, the human fastens it (refused when it is too far from its goal) and
+        ``after_subtask(SubtaskExecution, remaining keys)`` is called: a false answer stops
+        the robot there (the collaborator's go-ahead).
+
+        Raises
+        ------
+        verify.plan.NotVerifiedError
+            When ``plan`` did not pass verification.
+        """
+        with self.clock.stage("execution"):
+            return _execute(self.scenario, plan, after_subtask, meshcat)
+
+    def rate(self, library, sequence_id: int, positive: bool, comment: str = ""):
+        """Store the collaborator's feedback on an order: only positively rated orders
+        are offered again."""
+        return library.feedback(sequence_id, positive, comment)
+
+
+def _execute(scenario, plan, after_subtask, meshcat) -> ExecutionOutcome:
+    from verify.plan import execution_plan
     from workcell.execution import Executor, FasteningError
+    from workcell.objects import placement_against
 
     start = time.perf_counter()
     joint_plan, boundaries = execution_plan(plan)
@@ -181,8 +383,8 @@ def execute_plan(scenario, plan: ScenePlan, after_subtask=None, meshcat=None) ->
             moved = 1000 * float(np.linalg.norm(X.translation() - poses[name].translation()))
             if name != pick and name not in executor.fastened and moved > _DISTURBED_MM:
                 outcome.disturbed.append((key, name, moved))
-        demonstrated = placement_against_demos(now[planned.place], now[pick], planned.placement,
-                                               station.assembly.parts[pick].size)
+        demonstrated = placement_against(now[planned.place], now[pick], planned.placement,
+                                         station.assembly.parts[pick].size)
         message = ""
         try:
             goal = executor.fasten(pick)
@@ -205,17 +407,13 @@ def execute_plan(scenario, plan: ScenePlan, after_subtask=None, meshcat=None) ->
     return outcome
 
 
-def verdict_lines(plan: ScenePlan) -> list:
+def verdict_lines(plan) -> list:
     """One line per planned subtask (passed or not, clearance) and its first violations."""
     lines = []
-    for s in plan.to_dict()["subtasks"]:
-        clearance = "-" if s.get("min_clearance_m") is None else f"{1000 * s['min_clearance_m']:.1f} mm"
-        lines.append(f"{s['key']:<8} {'passed' if s['passed'] else 'FAILED':<7} min clearance {clearance}")
-        for violation in s["violations"][:3]:
-            where = f" at {violation['time_s']:.2f} s" if "time_s" in violation else ""
-            between = f" ({' / '.join(violation['between'])})" if "between" in violation else ""
-            lines.append(f"         {violation['kind']}{where}{between}"
-                         + (f": {violation['message']}" if "message" in violation else ""))
+    for s in plan.subtasks:
+        clearance = "-" if s.verdict is None else f"{1000 * s.verdict.min_clearance_m:.1f} mm"
+        lines.append(f"{s.key:<8} {'passed' if s.passed else 'FAILED':<7} min clearance {clearance}")
+        lines += [f"         {violation.describe()}" for violation in s.violations[:3]]
     return lines
 
 

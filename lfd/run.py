@@ -13,11 +13,12 @@ One session with the collaborator, in the paper's order:
    fastens each placed part and confirms before the robot goes on;
 7. feedback on the order, stored for the next time; a summary and ``run.json``.
 
-Every stored step is one database transaction and every file is written whole
-(:func:`workcell.files.write_atomically`); the run's own record (table ``runs``) says how
-far it got, so a run stopped anywhere (Ctrl-C, a crash) is found and reported by the
-next one, which then starts the scene afresh: the simulated cell holds no state between
-runs.
+Steps 3-7 are the online phase (:class:`lfd.online.OnlinePhase`); this module adds the
+collaborator's prompts. Every stored step is one database transaction and every file is
+written whole (:func:`workcell.files.write_atomically`); the run's own record
+(:mod:`lfd.run_record`) says how far it got, so a run stopped anywhere (Ctrl-C, a crash)
+is found and reported by the next one, which then starts the scene afresh: the
+simulated cell holds no state between runs.
 """
 
 from __future__ import annotations
@@ -27,10 +28,10 @@ import os
 import signal
 import sys
 import threading
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from lfd.online import StageClock
 from workcell.camera import DEFAULT_FRAMES
 from workcell.scenario import MODELS_DIR
 
@@ -120,59 +121,37 @@ class _Interrupts:
             raise KeyboardInterrupt
 
 
-class _Clock:
-    def __init__(self):
-        self.start = time.perf_counter()
-        self.stages: dict = {}
-        self.check = lambda: None  # raises KeyboardInterrupt once Ctrl-C was pressed
-
-    def stage(self, name: str, since: float) -> float:
-        """Book the time of a finished stage (and stop here if Ctrl-C came during it)."""
-        self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - since
-        self.check()
-        return time.perf_counter()
-
-    def elapsed(self) -> str:
-        return f"[{time.perf_counter() - self.start:6.1f} s]"
-
-
 def collaborative_run(options: RunOptions, collaborator: Collaborator) -> int:
     """The whole session; returns the exit status (0: executed, every part at its goal)."""
-    from lfd.database import UNFINISHED_RUN_STAGES, RobotDatabase
+    from lfd.database import RobotDatabase
+    from lfd.run_record import RunRecord, close_unfinished
+    from lfd.sequences import check_order, parse_order
 
     out = Path(options.out)
-    clock = _Clock()
+    clock = StageClock()
     with RobotDatabase(options.db) as db:
         collaborator.say(f"{clock.elapsed()} robot database {db.path}: {db.count('demos')} demos, "
                          f"{db.count('models')} models, {db.count('feedback')} ratings, {db.count('runs')} runs")
-        for earlier in db.runs():
-            if earlier["stage"] in UNFINISHED_RUN_STAGES:
-                done = ", ".join(earlier["executed"]) or "nothing"
-                collaborator.say(f"  run {earlier['id']} (started {earlier['created']}) did not finish: it stopped "
-                                 f"while {earlier['stage']} (executed: {done}); not rated. Marked interrupted; "
-                                 f"this run starts the scene afresh.")
-                db.update_run(earlier["id"], stage="interrupted")
+        for line in close_unfinished(db):
+            collaborator.say(f"  {line}")
         demos = _demos(db, options, collaborator, clock)
         model = _model(db, demos, options, collaborator, clock, out)
         if options.sequence is not None:  # a bad order is the user's input error, not an interrupted run
-            from lfd.sequences import check_order, parse_order
-
             check_order(model.task, parse_order(model.task, options.sequence))
-        run_id = db.start_run(str(options.working_scenario), str(out), model.model_id)
+        record = RunRecord.start(db, str(options.working_scenario), str(out), model.model_id)
         try:
             with _Interrupts() as interrupts:
                 clock.check = interrupts.check
-                return _online(db, run_id, model, demos, options, collaborator, clock, out)
+                return _online(db, record, model, demos, options, collaborator, clock, out)
         except BaseException as err:
-            stage = next(r["stage"] for r in db.runs() if r["id"] == run_id)
-            if stage in UNFINISHED_RUN_STAGES:
-                db.update_run(run_id, stage="interrupted", summary={"interrupted_by": type(err).__name__})
-                collaborator.say(f"\nrun {run_id} interrupted while {stage} ({type(err).__name__}); what it stored "
-                                 f"is whole; the next run goes on from the demos and the model")
+            stage = record.interrupted(type(err).__name__)
+            if stage is not None:
+                collaborator.say(f"\nrun {record.id} interrupted while {stage} ({type(err).__name__}); what it "
+                                 f"stored is whole; the next run goes on from the demos and the model")
             raise
 
 
-def _demos(db, options: RunOptions, collaborator: Collaborator, clock: _Clock) -> dict:
+def _demos(db, options: RunOptions, collaborator: Collaborator, clock: StageClock) -> dict:
     from tqdm import tqdm
 
     from lfd.recording import record_demos
@@ -180,45 +159,35 @@ def _demos(db, options: RunOptions, collaborator: Collaborator, clock: _Clock) -
 
     have = len(db.demos())
     if have < options.demos:
-        started = time.perf_counter()
         scenario = load_scenario(options.demo_scenario)
         workers = options.workers or max(1, min(2, os.cpu_count() or 1))
         collaborator.say(f"{clock.elapsed()} {have} demos of {options.demos}: the teachers demonstrate "
                          f"{options.demos - have} more on {scenario.source} ({workers} at a time)")
-        with tqdm(total=options.demos - have, desc="recording demos", unit="demo", file=sys.stderr) as progress:
+        with clock.stage("recording"), tqdm(total=options.demos - have, desc="recording demos", unit="demo",
+                                            file=sys.stderr) as progress:
             record_demos(db, scenario, options.seed, range(have, options.demos), workers,
                          lambda demo_id, demo: progress.update(1))
-        clock.stage("recording", started)
     return {d.id: db.demo(d.id) for d in db.demos()}
 
 
-def _model(db, demos: dict, options: RunOptions, collaborator: Collaborator, clock: _Clock, out: Path):
-    from lfd.learning import (
-        LearningError,
-        LearningParameters,
-        learn_paths,
-        load_model,
-        store_model,
-    )
+def _model(db, demos: dict, options: RunOptions, collaborator: Collaborator, clock: StageClock, out: Path):
+    from lfd.learning import LearningParameters, learn_paths, newest_model, store_model
     from lfd.learning_report import learning_report
     from lfd.task import learn_task
 
-    try:
-        model = load_model(db)
-        if sorted(model.demo_ids) == sorted(demos):
-            collaborator.say(f"{clock.elapsed()} model {model.model_id} was learned from these {len(demos)} demos: "
-                             f"using it")
-            return model
+    model = newest_model(db)
+    if model is not None and sorted(model.demo_ids) == sorted(demos):
+        collaborator.say(f"{clock.elapsed()} model {model.model_id} was learned from these {len(demos)} demos: "
+                         f"using it")
+        return model
+    if model is not None:
         collaborator.say(f"{clock.elapsed()} model {model.model_id} was learned from other demos: learning anew")
-    except LearningError:
-        pass
-    started = time.perf_counter()
     collaborator.say(f"{clock.elapsed()} learning from {len(demos)} demos: segmentation, labeling, selection, "
                      f"GMM/GMR ...")
-    task = learn_task(demos)
-    model = learn_paths(task, LearningParameters(random_state=options.seed))
-    model.model_id = store_model(db, model)
-    clock.stage("learning", started)
+    with clock.stage("learning"):
+        task = learn_task(demos)
+        model = learn_paths(task, LearningParameters(random_state=options.seed))
+        model.model_id = store_model(db, model)
     report = learning_report(task, demos, out / "learning.html", model)
     collaborator.say(f"{clock.elapsed()} model {model.model_id}: {len(task.subtasks)} subtasks "
                      f"({', '.join(task.order)}) from {len(task.demos)} agreeing demos; wrote {report}")
@@ -231,13 +200,14 @@ def _describe(model, order: list) -> str:
     return ", ".join(f"{key} ({model.task.subtask(key).pick})" for key in order)
 
 
-def _choose_order(library, model, options: RunOptions, collaborator: Collaborator):
-    """The SequenceInfo the collaborator chose."""
+def _choose_order(phase, library, model, options: RunOptions, collaborator: Collaborator):
+    """The SequenceInfo the collaborator chose: a number from the orders on offer, or
+    another order typed (checked against the task's dependencies)."""
     from lfd.sequences import SequenceError
 
     if options.sequence is not None:
-        return library.suggest(options.sequence)
-    offered = library.offered() or [library.learned()]
+        return phase.choose(library, options.sequence)
+    offered = phase.offered(library)
     collaborator.say("orders on offer:")
     for k, info in enumerate(offered, start=1):
         rating = "learned, not rated" if not info.feedback else "rated positive"
@@ -254,82 +224,87 @@ def _choose_order(library, model, options: RunOptions, collaborator: Collaborato
             collaborator.say(f"  {answer}: choose 1 to {len(offered)}")
             continue
         try:
-            return library.suggest(answer)
+            return phase.choose(library, answer)
         except SequenceError as err:
             collaborator.say(f"  {err}")
             if collaborator.assume_yes:
                 raise
 
 
-def _online(db, run_id, model, demos, options: RunOptions, collaborator: Collaborator, clock: _Clock,
+def _online(db, record, model, demos, options: RunOptions, collaborator: Collaborator, clock: StageClock,
             out: Path) -> int:
-    from lfd.adaptation import AdaptationError
+    """Steps 3-7 with the collaborator: perceive, choose, plan, confirm, execute, rate."""
     from lfd.identification import originals_from_demos
-    from lfd.online import (
-        execute_plan,
-        execution_line,
-        perceive_scene,
-        plan_order,
-        verdict_lines,
-    )
+    from lfd.online import OnlinePhase, RefusedError, verdict_lines, verification_refusal
     from lfd.sequences import SequenceLibrary
     from verify.report import write_plan_reports
-    from workcell import arm_kinematics, load_scenario
+    from workcell import load_scenario
 
     scenario = load_scenario(options.working_scenario)
-    started = time.perf_counter()
-    scene = perceive_scene(scenario, originals_from_demos(demos.values()), options.frames)
-    started = clock.stage("perception", started)
+    phase = OnlinePhase(scenario, originals_from_demos(demos.values()), model, options.frames, clock)
+    scene = phase.perceive()
+    _say_scene(collaborator, clock, scenario, scene)
+    library = SequenceLibrary(db, model.task)
+    chosen = _choose_order(phase, library, model, options, collaborator)
+    record.chose(chosen.id)
+    summary = {"run_id": record.id, "scenario": scenario.source, "model_id": model.model_id, "order": chosen.order,
+               "sequence_id": chosen.id}
+    collaborator.say(f"{clock.elapsed()} order {chosen.id}: {_describe(model, chosen.order)}; adapting, planning "
+                     f"and verifying ...")
+    try:
+        plan = phase.plan(scene, chosen.order)
+    except RefusedError as err:
+        collaborator.say(f"{err.refusal.stage} refused the order: {err}")
+        return _refused(record, err.refusal, summary, out, collaborator, clock)
+    with clock.stage("reports"):
+        paths = write_plan_reports(plan, scenario, phase.kinematics, out)
+    collaborator.say("\n".join(verdict_lines(plan)))
+    summary["verification"] = {s.key: {"passed": s.passed, "min_clearance_m": None if s.verdict is None
+                                       else s.verdict.min_clearance_m} for s in plan.subtasks}
+    summary["reports"] = [str(p) for p in paths]
+    refusal = verification_refusal(plan)
+    if refusal is not None:
+        collaborator.say(f"{clock.elapsed()} verification refused the plan (see {out / 'report.html'}): "
+                         f"nothing runs")
+        return _refused(record, refusal, summary, out, collaborator, clock)
+    collaborator.say(f"{clock.elapsed()} verified. What the robot will do: {out / 'preview.html'} "
+                     f"(meshcat, offline); the checks: {out / 'report.html'}")
+    if not collaborator.confirm("execute the verified plan in the simulator?"):
+        collaborator.say("not executed")
+        _ask_feedback(phase, library, chosen, None, collaborator, summary)
+        summary.update(stage="declined", seconds=clock.seconds)
+        return _finish(record, "declined", summary, out, collaborator, 0)
+    record.executing()
+    outcome = phase.execute(plan, after_subtask=_go_ahead(record, collaborator, clock))
+    summary["execution"] = outcome.to_dict()
+    for t, a, b in outcome.collisions[:5]:
+        collaborator.say(f"  unintended contact at {t:.2f} s: {a} / {b}")
+    if not outcome.complete:
+        collaborator.say(f"stopped by the collaborator after {outcome.stopped_after}")
+    _ask_feedback(phase, library, chosen, outcome, collaborator, summary)
+    stage = "executed" if outcome.complete else "stopped"
+    summary.update(stage=stage, seconds=clock.seconds)
+    return _finish(record, stage, summary, out, collaborator, 0 if outcome.success else 1)
+
+
+def _say_scene(collaborator: Collaborator, clock: StageClock, scenario, scene) -> None:
     collaborator.say(f"{clock.elapsed()} {scenario.source}: the camera finds "
                      f"{', '.join(scene.parts) or 'no parts'}; {len(scene.obstacles)} obstacle(s)"
                      + (f"; missing: {', '.join(scene.missing)}" if scene.missing else ""))
     for obstacle in scene.obstacles:
         collaborator.say(f"  obstacle at ({obstacle.position[0]:.3f}, {obstacle.position[1]:.3f}) m, "
                          f"{' x '.join(f'{1000 * v:.0f}' for v in obstacle.size)} mm")
-    library = SequenceLibrary(db, model.task)
-    chosen = _choose_order(library, model, options, collaborator)
-    db.update_run(run_id, sequence_id=chosen.id)
-    summary = {"run_id": run_id, "scenario": scenario.source, "model_id": model.model_id, "order": chosen.order,
-               "sequence_id": chosen.id}
-    collaborator.say(f"{clock.elapsed()} order {chosen.id}: {_describe(model, chosen.order)}; adapting, planning "
-                     f"and verifying ...")
-    started = time.perf_counter()
-    kinematics = arm_kinematics(scenario.models)
-    try:
-        plan, _ = plan_order(model, scenario, scene, chosen.order, kinematics)
-    except AdaptationError as err:
-        clock.stage("planning", started)
-        collaborator.say(f"adaptation refused the order: {err}")
-        summary.update(stage="refused", reason=str(err), seconds=clock.stages)
-        return _finish(db, run_id, "refused", summary, out, collaborator, 1)
-    started = clock.stage("planning", started)
-    paths = write_plan_reports(plan, scenario, kinematics, out)
-    clock.stage("reports", started)
-    collaborator.say("\n".join(verdict_lines(plan)))
-    summary["verification"] = {s["key"]: {"passed": s["passed"], "min_clearance_m": s.get("min_clearance_m")}
-                               for s in plan.to_dict()["subtasks"]}
-    summary["reports"] = [str(p) for p in paths]
-    if not plan.passed:
-        collaborator.say(f"{clock.elapsed()} verification refused the plan (see {out / 'report.html'}): "
-                         f"nothing runs")
-        summary.update(stage="refused", seconds=clock.stages)
-        return _finish(db, run_id, "refused", summary, out, collaborator, 1)
-    collaborator.say(f"{clock.elapsed()} verified. What the robot will do: {out / 'preview.html'} "
-                     f"(meshcat, offline); the checks: {out / 'report.html'}")
-    if not collaborator.confirm("execute the verified plan in the simulator?"):
-        collaborator.say("not executed")
-        summary.update(stage="declined", seconds=clock.stages)
-        _ask_feedback(library, chosen, None, collaborator, summary)
-        return _finish(db, run_id, "declined", summary, out, collaborator, 0)
 
-    db.update_run(run_id, stage="executing")
-    executed = []
+
+def _go_ahead(record, collaborator: Collaborator, clock: StageClock):
+    """The callback after each executed subtask: the part's placement, and the
+    collaborator's go-ahead (Enter means no)."""
+    from lfd.online import execution_line
 
     def between(done, remaining) -> bool:
         clock.check()
         collaborator.say(execution_line(done))
-        executed.append(done.key)
-        db.update_run(run_id, executed=executed)
+        record.executed(done.key)
         if not remaining:
             return True
         if not done.fastened:
@@ -337,21 +312,15 @@ def _online(db, run_id, model, demos, options: RunOptions, collaborator: Collabo
         return collaborator.confirm(f"  {done.part} {'fastened' if done.fastened else 'left as it lies'}: "
                                     f"may the robot go on with {remaining[0]}?", automatic=True)
 
-    started = time.perf_counter()
-    outcome = execute_plan(scenario, plan, after_subtask=between)
-    clock.stage("execution", started)
-    summary["execution"] = outcome.to_dict()
-    for t, a, b in outcome.collisions[:5]:
-        collaborator.say(f"  unintended contact at {t:.2f} s: {a} / {b}")
-    stage = "executed" if outcome.complete else "stopped"
-    if not outcome.complete:
-        collaborator.say(f"stopped by the collaborator after {outcome.stopped_after}")
-    _ask_feedback(library, chosen, outcome, collaborator, summary)
-    summary.update(stage=stage, seconds=clock.stages)
-    return _finish(db, run_id, stage, summary, out, collaborator, 0 if outcome.success else 1)
+    return between
 
 
-def _ask_feedback(library, chosen, outcome, collaborator: Collaborator, summary: dict) -> None:
+def _refused(record, refusal, summary: dict, out: Path, collaborator: Collaborator, clock: StageClock) -> int:
+    summary.update(stage="refused", reason=refusal.reason, refusal=refusal.to_dict(), seconds=clock.seconds)
+    return _finish(record, "refused", summary, out, collaborator, 1)
+
+
+def _ask_feedback(phase, library, chosen, outcome, collaborator: Collaborator, summary: dict) -> None:
     """The collaborator's rating of the order, stored with the sequence."""
     if outcome is None:
         automatic, comment = "s", ""
@@ -371,19 +340,19 @@ def _ask_feedback(library, chosen, outcome, collaborator: Collaborator, summary:
     positive = answer[0] == "p"
     if not collaborator.assume_yes:
         comment = collaborator.ask("a comment (Enter: none)?", "")
-    library.feedback(chosen.id, positive, comment)
+    phase.rate(library, chosen.id, positive, comment)
     summary["feedback"] = {"positive": positive, "comment": comment}
     collaborator.say(f"stored {'positive' if positive else 'negative'} feedback on order {chosen.id}"
                      + ("" if positive else ": it will not be offered again"))
 
 
-def _finish(db, run_id: int, stage: str, summary: dict, out: Path, collaborator: Collaborator, status: int) -> int:
+def _finish(record, stage: str, summary: dict, out: Path, collaborator: Collaborator, status: int) -> int:
     from workcell.files import write_atomically
 
-    db.update_run(run_id, stage=stage, summary=summary)
+    record.finish(stage, summary)
     path = write_atomically(out / "run.json", json.dumps(summary, indent=2) + "\n")
     collaborator.say("")
-    collaborator.say(f"run {run_id}: {stage}")
+    collaborator.say(f"run {record.id}: {stage}")
     execution = summary.get("execution")
     if execution:
         for part, p in execution["placement"].items():

@@ -13,11 +13,12 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial
 
-from workcell.execution import JointPlan, SuctionEvent
+from workcell.execution import Executor, JointPlan, SuctionEvent
 from workcell.kinematics import ArmKinematics, cup_down
 from workcell.station import REST_CONFIGURATION
 
-__all__ = ["PickPlace", "grasp_pose", "goal_pick_place", "pick_and_place_plan", "joint_trajectory"]
+__all__ = ["PickPlace", "grasp_pose", "goal_pick_place", "pick_and_place_plan", "joint_trajectory",
+           "simulate_pick_place"]
 
 
 @dataclass(frozen=True)
@@ -125,3 +126,44 @@ def pick_and_place_plan(kinematics: ArmKinematics, task: PickPlace, t0: float = 
     waypoints.append(q_rest)
     durations.append(_duration(q, q_rest, v_max, speed))
     return JointPlan(trajectories={arm: joint_trajectory(waypoints, durations, t0)}, suction=suction)
+
+
+def simulate_pick_place(scenario, part: str, meshcat=None) -> dict:
+    """The demonstrated arm moves ``part`` to its goal by :func:`pick_and_place_plan` in
+    the simulator (recorded in ``meshcat`` when given); what happened, JSON-able.
+
+    Raises
+    ------
+    workcell.scenario.ScenarioError
+        When ``part`` has no goal or it or the base part is not in the scene.
+    """
+    import time
+
+    from workcell.kinematics import ArmKinematics
+    from workcell.scenario import ScenarioError
+    from workcell.station import build_station
+
+    assembly = scenario.assembly
+    if part not in assembly.goal:
+        raise ScenarioError(f"--part {part}: not a part with a goal; choose one of {', '.join(assembly.goal)}")
+    for name in (part, assembly.base):
+        if name not in scenario.parts:
+            raise ScenarioError(f"--part {part}: {name} is not in the scene {scenario.source}")
+    arm = next(s.arm for s in assembly.demonstrated_sequence if s.part == part)
+    station = build_station(scenario)
+    plan = pick_and_place_plan(ArmKinematics(scenario.models, arm),
+                               goal_pick_place(station, station.create_context(), part, arm))
+    executor = Executor(scenario, plan, meshcat=meshcat)
+    visualizer = executor.station.visualizer
+    if visualizer is not None:
+        visualizer.StartRecording(False)
+    start = time.perf_counter()
+    result = executor.run()
+    wall = time.perf_counter() - start
+    if visualizer is not None:
+        visualizer.StopRecording()
+        visualizer.PublishRecording()
+    error = result.placement[part]
+    return {"part": part, "arm": arm, "motion_s": plan.end_time, "placement_error_mm": 1000 * error.position_m,
+            "placement_error_deg": error.angle_deg, "simulated_s": float(result.times[-1]), "wall_s": wall,
+            "real_time_factor": float(result.times[-1]) / wall}

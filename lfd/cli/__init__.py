@@ -1,0 +1,64 @@
+"""The ``lfd`` command line.
+
+    lfd run [--scenario FILE] [--db DB] [--out DIR] [--seed S] [--sequence ORDER] [--yes]
+    lfd evaluate --scenes N --seed S [--workers K] [--ray ADDRESS [--ray-token FILE]] --out DIR
+    lfd scene show [--scenario FILE] --html OUT [--png OUT]
+    lfd sim pick-place [--scenario FILE] [--part NAME] [--out DIR]
+    lfd demo record [--scenario FILE] [--db DB] --count N --seed S [--workers K]
+    lfd demo list [--db DB] [--json]
+    lfd demo export [--db DB] ID OUT
+    lfd demo import [--db DB] FILE
+    lfd perceive [--scenario FILE] [--db DB] [--json] [--png OUT] [--frames N]
+    lfd task show [--db DB] [--json] [--report OUT.html]
+    lfd learn [--db DB] [--gaussians N|bic] [--select DS] [--w1 W] [--seed S] [--report OUT.html]
+    lfd model show [--db DB] [--json]
+    lfd adapt [--db DB] [--scenario FILE] [--sequence ORDER] [--json] [--report OUT.html]
+    lfd plan [--db DB] [--scenario FILE] [--sequence ORDER] --out DIR
+    lfd execute --out DIR
+    lfd sequence list [--db DB] [--all] [--json]
+    lfd sequence suggest [--db DB] ORDER [--json]
+    lfd sequence feedback [--db DB] ID (--positive | --negative) [--comment TEXT]
+
+The database defaults to ``lfd.db`` in the current directory (or ``$LFD_DB``). Every
+command takes ``--verbose`` to show Drake's own messages, which otherwise go to
+``lfd.log`` beside the database.
+
+A mistake of the user's (a bad scenario, an unreachable pose, an order that breaks the
+task) ends with a one-line message naming the problem and exit status 2; Ctrl-C with
+status 130. Anything else is a bug in lfd and shows its traceback (status 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from lfd.cli import cell, demos, learning, online, sessions
+
+__all__ = ["main", "build_parser"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="lfd", description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    for group in (sessions, cell, demos, online, learning):
+        group.add_commands(commands)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from lfd.database import default_database_path
+    from lfd.logs import configure
+    from workcell.errors import UserError
+
+    args = build_parser().parse_args(argv)
+    configure(args.verbose, Path(getattr(args, "db", None) or default_database_path()).parent)
+    try:
+        return args.func(args)
+    except UserError as err:
+        print(f"lfd: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("lfd: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,5 @@
+import sys
+
+from lfd.cli import main
+
+sys.exit(main())

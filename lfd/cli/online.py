@@ -1,0 +1,185 @@
+"""``lfd perceive``, ``lfd adapt``, ``lfd plan`` and ``lfd execute``: the online phase a step
+at a time (:class:`lfd.online.OnlinePhase`)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from lfd.cli._common import DEFAULT_SCENARIO, add_db, add_frames, add_json, add_scenario, command, existing_database
+
+__all__ = ["add_commands"]
+
+
+def add_commands(commands) -> None:
+    perceive = command(commands, "perceive", "find and identify the objects on the table", _perceive)
+    add_scenario(perceive)
+    add_db(perceive, "; its demos' objects are the originals to identify")
+    add_json(perceive)
+    perceive.add_argument("--png", default="out/perception.png", help="the image with the detections")
+    add_frames(perceive)
+    adapt = command(commands, "adapt", "adapt the learned paths to the perceived scene", _adapt)
+    add_json(adapt)
+    adapt.add_argument("--report", default="out/adaptation.html", help="the adaptation report (HTML)")
+    plan = command(commands, "plan", "adapt, turn into joint trajectories and verify before execution", _plan)
+    plan.add_argument("--out", required=True, help="folder for verification.json, report.html, preview.html")
+    for sub in (adapt, plan):  # both perceive a scene and adapt the stored model to it
+        add_db(sub)
+        add_scenario(sub, DEFAULT_SCENARIO)
+        sub.add_argument("--sequence", default=None, help="an order of the subtasks (default: the learned one)")
+        add_frames(sub)
+    execute = command(commands, "execute", "run a verified plan in the simulator", _execute)
+    execute.add_argument("--out", required=True, help="the folder 'lfd plan' wrote")
+
+
+def _phase(args):
+    """(OnlinePhase of the scenario, the order) with the database's demos and model."""
+    from lfd.identification import originals_from_demos
+    from lfd.learning import newest_or_learned_model
+    from lfd.online import OnlinePhase
+    from lfd.sequences import check_order, parse_order
+    from workcell import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    with existing_database(args.db) as db:
+        originals = originals_from_demos(db.demo(d.id) for d in db.demos())
+        model = newest_or_learned_model(db, say=lambda text: print(text, file=sys.stderr))
+    order = model.task.order if args.sequence is None else check_order(model.task, parse_order(model.task, args.sequence))
+    return OnlinePhase(scenario, originals, model, args.frames), order
+
+
+def _perceive(args) -> int:
+    from lfd.database import RobotDatabase
+    from lfd.identification import originals_from_demos
+    from lfd.online import OnlinePhase
+    from lfd.task import TaskError, learn_task
+    from workcell import load_scenario
+    from workcell.pictures import draw_boxes
+
+    demos = {}
+    if Path(args.db).exists():
+        with RobotDatabase(args.db) as db:
+            demos = {d.id: db.demo(d.id) for d in db.demos()}
+    phase = OnlinePhase(load_scenario(args.scenario), originals_from_demos(demos.values()), frames=args.frames)
+    scene = phase.perceive()
+    result = scene.detections
+    object_ids = {}
+    try:
+        object_ids = learn_task(demos).object_ids() if demos else {}
+    except TaskError as err:
+        result.warnings.append(f"no object IDs: {err}")
+    identity = {obj.label: name for name, obj in scene.parts.items()} if demos else {}
+    boxes = [(name, obj.position, obj.yaw, obj.size, "lime") for name, obj in scene.parts.items()]
+    boxes += [(f"obstacle ({o.label})", o.position, o.yaw, o.size, "red") for o in scene.obstacles] if demos else \
+        [(o.label, o.position, o.yaw, o.size, "yellow") for o in result.objects]
+    png = draw_boxes(scene.frame.color, scene.frame.camera, boxes, args.png,
+                     title=f"{len(result.objects)} objects on the table")
+    if args.json:
+        report = {"scenario": phase.scenario.source, "frames": args.frames,
+                  "table_height_m": result.table_height, "objects": [o.to_dict() for o in result.objects],
+                  "warnings": result.warnings, "seconds": result.seconds}
+        if demos:
+            report["identification"] = {"parts": {n: o.to_dict() for n, o in scene.parts.items()},
+                                        "obstacles": [o.to_dict() for o in scene.obstacles],
+                                        "missing": list(scene.missing),
+                                        "ids": {n: object_ids.get(n, []) for n in scene.parts}}
+        print(json.dumps(report, indent=2))
+        return 0
+    _print_perception(scene, identity, object_ids, bool(demos))
+    print(f"wrote {png}")
+    return 0
+
+
+def _print_perception(scene, identity: dict, object_ids: dict, identified: bool) -> None:
+    result = scene.detections
+    print(f"table at z = {result.table_height:.4f} m; {len(result.objects)} objects "
+          f"({1000 * sum(result.seconds.values()):.0f} ms)")
+    print(f"{'object':<10} {'x m':>8} {'y m':>8} {'z m':>7} {'yaw deg':>8} {'measured mm':>14}  identity")
+    for measured in result.objects:
+        name = identity.get(measured.label, "obstacle" if identified else "")
+        obj = scene.parts.get(name, measured)
+        label = name + (f" ({', '.join(object_ids[name])})" if name in object_ids else "")
+        size = "x".join(f"{1000 * v:.0f}" for v in measured.size)
+        flag = f"  (uncertain: {', '.join(obj.uncertain)})" if obj.uncertain else \
+            "" if obj.measured_in_colour else "  (depth alone: no colour contrast)"
+        print(f"{obj.label:<10} {obj.position[0]:8.4f} {obj.position[1]:8.4f} {obj.position[2]:7.4f} "
+              f"{np.degrees(obj.yaw):8.2f} {size:>18}  {label}{flag}")
+    if identified and scene.missing:
+        print(f"not found: {', '.join(scene.missing)}")
+    for warning in result.warnings:
+        print(f"warning: {warning}")
+
+
+def _adapt(args) -> int:
+    from lfd.learning_report import adaptation_report
+
+    phase, order = _phase(args)
+    scene = phase.perceive()
+    adapted = phase.adapt(scene, order)
+    path = adaptation_report(phase.model, adapted, scene.parts, scene.obstacles, args.report)
+    rows = []
+    for result in adapted:
+        subtask = phase.model.task.subtask(result.key)
+        rows.append({"key": result.key, "arm": subtask.arm, "pick": subtask.pick, "place": subtask.place,
+                     "moved": result.moved, "lifted_mm": {str(k): 1000 * v for k, v in result.lifted.items()},
+                     "clearance_m": None if not np.isfinite(result.clearance) else result.clearance,
+                     **result.errors()})
+    seconds = phase.clock.seconds
+    if args.json:
+        print(json.dumps({"scenario": phase.scenario.source, "model_id": phase.model.model_id, "order": order,
+                          "obstacles": len(scene.obstacles), "perception_s": seconds["perception"],
+                          "adaptation_s": seconds["adaptation"], "subtasks": rows, "report": str(path)}, indent=2))
+        return 0
+    print(f"{phase.scenario.source}: {len(scene.parts)} parts, {len(scene.obstacles)} obstacles; "
+          f"order {', '.join(order)}")
+    print(f"{'subtask':<8} {'moved':>5} {'lifted':>6}  {'grasp mm/deg':>14}  {'release mm/deg':>14}  clearance")
+    for row in rows:
+        clearance = "-" if row["clearance_m"] is None else f"{1000 * row['clearance_m']:.0f} mm"
+        print(f"{row['key']:<8} {sum(len(v) for v in row['moved'].values()):>5} {len(row['lifted_mm']):>6}  "
+              f"{row['grasp_error_mm']:6.2f} / {row['grasp_error_deg']:5.2f}  "
+              f"{row['release_error_mm']:6.2f} / {row['release_error_deg']:5.2f}  {clearance}")
+    print(f"adapted in {1000 * seconds['adaptation']:.0f} ms; wrote {path}")
+    return 0
+
+
+def _plan(args) -> int:
+    from lfd.online import verdict_lines
+    from verify.report import write_plan_reports
+
+    phase, order = _phase(args)
+    scene = phase.perceive()
+    print(f"{phase.scenario.source}: {len(scene.parts)} parts, {len(scene.obstacles)} obstacles; planning and "
+          f"verifying {', '.join(order)} ...", file=sys.stderr)
+    plan = phase.plan(scene, order)
+    paths = write_plan_reports(plan, phase.scenario, phase.kinematics, Path(args.out))
+    print("\n".join(verdict_lines(plan)))
+    print(f"{'PASSED' if plan.passed else 'FAILED'}: wrote {', '.join(str(p) for p in paths)}"
+          + ("; run 'lfd execute --out " + str(args.out) + "'" if plan.passed else "; nothing may be executed"))
+    return 0 if plan.passed else 1
+
+
+def _execute(args) -> int:
+    from lfd.online import OnlinePhase, execution_line
+    from verify.plan import NotVerifiedError
+    from verify.report import append_execution, load_plan, write_json
+    from workcell import load_scenario
+
+    out = Path(args.out)
+    report_path = out / "verification.json"
+    if not report_path.exists() or not (out / "plan.npz").exists():
+        raise NotVerifiedError(f"{out}: no verified plan there; run 'lfd plan --out {out}' first")
+    report = json.loads(report_path.read_text())
+    plan, source = load_plan(out / "plan.npz")
+    if not report.get("passed") or not plan.passed:
+        raise NotVerifiedError(f"{report_path}: verification did not pass; the plan may not be executed")
+    phase = OnlinePhase(load_scenario(source), [])
+    outcome = phase.execute(plan, after_subtask=lambda done, _: print(execution_line(done)) or True)
+    report["execution"] = outcome.to_dict()
+    write_json(report, report_path)
+    for t, a, b in outcome.collisions[:5]:
+        print(f"unintended contact at {t:.2f} s: {a} / {b}", file=sys.stderr)
+    print(f"wrote {report_path} and {append_execution(out / 'report.html', report['execution'])}")
+    return 0
