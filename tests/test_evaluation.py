@@ -4,6 +4,7 @@ niceness 15: on a machine busy with other work they crawl, so run this test on i
 
 import json
 import os
+import secrets
 import shutil
 import socket
 import subprocess
@@ -84,28 +85,41 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_the_same_scenes_on_a_local_ray_cluster(pooled, trained):
-    pytest.importorskip("ray")
+def test_the_same_scenes_on_a_local_ray_cluster_with_token_authentication(pooled, trained):
+    """A secured cluster, as recent Ray releases start one: the head gets a token; lfd is
+    given the token file (--ray-token) and nothing else, and without it is refused clearly."""
+    import ray as _  # noqa: F401  (the test needs Ray; it is in the test extra)
+
     ray = str(Path(sys.executable).parent / "ray")
     port = _free_port()
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
     # Ray's socket paths must stay under 107 bytes: a short folder of its own.
     temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")
+    token = Path(temp) / "auth_token"
+    token.write_text(secrets.token_hex(32))
+    client = {k: v for k, v in os.environ.items() if not k.startswith("RAY_AUTH")}
+    client.update(RAY_USAGE_STATS_ENABLED="0", HOME=temp)  # no ~/.ray/auth_token to fall back on
+    head = {**client, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token)}
     start = subprocess.run([ray, "start", "--head", "--port", str(port), "--num-cpus", "2",
-                            "--include-dashboard=false", "--temp-dir", temp],
-                           capture_output=True, text=True, timeout=300, env=env)
+                            "--include-dashboard=false", "--temp-dir", str(Path(temp) / "t")],
+                           capture_output=True, text=True, timeout=300, env=head)
     assert start.returncode == 0, start.stdout + start.stderr
+    address = f"127.0.0.1:{port}"
     try:
-        run = subprocess.run(LFD + ["evaluate", "--scenes", "1", "--seed", "3", "--ray", f"127.0.0.1:{port}",
-                                    "--out", "ray"], cwd=trained, capture_output=True, text=True, timeout=1200,
-                             env=env)
+        refused = subprocess.run(LFD + ["evaluate", "--scenes", "1", "--seed", "3", "--ray", address,
+                                        "--out", "refused"], cwd=trained, capture_output=True, text=True,
+                                 timeout=600, env=client)
+        assert refused.returncode == 2, refused.stdout[-3000:] + refused.stderr[-3000:]
+        assert "--ray-token" in refused.stderr and "Traceback" not in refused.stderr
+        run = subprocess.run(LFD + ["evaluate", "--scenes", "1", "--seed", "3", "--ray", address,
+                                    "--ray-token", str(token), "--out", "ray"], cwd=trained, capture_output=True,
+                             text=True, timeout=1200, env=client)
         assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     finally:
-        subprocess.run([ray, "stop", "--force"], capture_output=True, timeout=300, env=env)
+        subprocess.run([ray, "stop", "--force"], capture_output=True, timeout=300, env=head)
         shutil.rmtree(temp, ignore_errors=True)
     on_ray = json.loads((trained / "ray" / "evaluation.json").read_text())
     in_pool = pooled[0]
-    assert on_ray["ray"] == f"127.0.0.1:{port}" and on_ray["scenes"] == 1
+    assert on_ray["ray"] == address and on_ray["scenes"] == 1
     for a, b in zip(on_ray["scenes_detail"], in_pool["scenes_detail"]):
         assert a["outcome"] == b["outcome"] and a["order"] == b["order"]
         if "execution" in a:
