@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from workcell import build_station
-from workcell.box_colour import project
-from workcell.camera import DepthNoiseParams, capture
+from workcell.camera import DepthNoiseParams, capture, project
 
 
 def camera_rays(station, context):

@@ -31,8 +31,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage, special
 
-__all__ = ["ColourEvidence", "ColourRegion", "box_corners", "project", "image_rays",
-           "colour_evidence", "colour_residuals", "COVERAGE_SLOPE"]
+from workcell.camera import image_rays, project
+
+__all__ = ["ColourEvidence", "ColourRegion", "box_corners", "colour_evidence", "colour_residuals",
+           "COVERAGE_SLOPE"]
 
 COVERAGE_SLOPE = 7.0  # 1/px: a face's coverage of a pixel = expit(-COVERAGE_SLOPE * distance)
 _TABLE_PX = (3.0, 6.0)  # the table's colour: the median of pixels this far outside
@@ -89,15 +91,6 @@ def box_corners(poses, height: float, table_z: float) -> np.ndarray:
     b = np.array([-1, -1, 1, 1, -1, -1, 1, 1]) * width / 2
     z = np.broadcast_to(table_z + np.array([0, 1, 0, 1, 0, 1, 0, 1]) * height, a.shape)
     return np.stack([x + c * a - s * b, y + s * a + c * b, z], axis=-1)
-
-
-def project(camera, points_W: np.ndarray) -> np.ndarray:
-    """Image coordinates (u, v), shape (n, 2), of world points, shape (n, 3); pixel
-    (row, col) has its centre at (col + 0.5, row + 0.5), as in Drake's renderer."""
-    X_WC = np.asarray(camera.X_WC)
-    p_C = (points_W - X_WC[:3, 3]) @ X_WC[:3, :3]
-    return np.stack([camera.fx * p_C[:, 0] / p_C[:, 2] + camera.cx,
-                     camera.fy * p_C[:, 1] / p_C[:, 2] + camera.cy], axis=1)
 
 
 def _faces(camera, poses, height: float, table_z: float):
@@ -185,16 +178,6 @@ def _grid_cells(camera, points_W: np.ndarray, r0: int, c0: int, stride: int, sha
     return rows, cols, (rows >= 0) & (cols >= 0) & (rows < shape[0]) & (cols < shape[1])
 
 
-def image_rays(camera, uv: np.ndarray) -> np.ndarray:
-    """World directions, shape (..., 3), of the rays through image points ``uv``
-    (..., 2) (pixel (row, col) has its centre at (col + 0.5, row + 0.5)), scaled to unit
-    camera depth."""
-    uv = np.asarray(uv, dtype=float)
-    d_C = np.stack([(uv[..., 0] - camera.cx) / camera.fx, (uv[..., 1] - camera.cy) / camera.fy,
-                    np.ones(uv.shape[:-1])], axis=-1)
-    return d_C @ np.asarray(camera.X_WC)[:3, :3].T
-
-
 def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, height: float,
                     table_z: float, colour_noise: float, band_px: float = 2.0,
                     max_pixels: int = _MAX_PIXELS) -> ColourEvidence:
@@ -204,7 +187,7 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
     Parameters
     ----------
     color : array, shape (h, w, 3), uint8
-        Seen by ``camera`` (a workcell.perception.CameraModel).
+        Seen by ``camera`` (a :class:`workcell.camera.CameraModel`).
     region : ColourRegion
         Where the colour may be read: the pixels whose rays pass, at the box's mid
         height, through its usable depth pixels.

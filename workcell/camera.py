@@ -8,6 +8,11 @@ between the two surfaces. Out of range follows Drake: 0 too near, +inf too far. 
 image gets Gaussian noise of ``color_noise`` levels (of 255) per channel. The noise of each
 frame is drawn from a generator seeded by the scenario seed and the frame time, so a
 simulation replays bit for bit.
+
+Camera geometry: a camera is a pinhole (:class:`CameraModel`, Drake's convention: pixel
+(row, col) has its centre at (col + 0.5, row + 0.5)) at a known pose; :func:`project`
+takes world points into its image, :func:`image_rays` and :func:`pixel_rays` take image
+points and pixels back to world rays.
 """
 
 from __future__ import annotations
@@ -28,7 +33,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
 
-__all__ = ["DepthNoiseParams", "DepthNoise", "ColorNoise", "make_cameras", "make_color_camera",
+__all__ = ["CameraModel", "project", "image_rays", "pixel_rays",
+           "DepthNoiseParams", "DepthNoise", "ColorNoise", "make_cameras", "make_color_camera",
            "RENDERER_NAME", "Frame",
            "capture", "add_depth_noise", "add_color_noise"]
 
@@ -38,6 +44,50 @@ __all__ = ["DepthNoiseParams", "DepthNoise", "ColorNoise", "make_cameras", "make
 DEFAULT_FRAMES = 9
 
 RENDERER_NAME = "vtk"
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Pinhole intrinsics (Drake's convention: pixel (u, v) centred at (u + .5, v + .5))
+    and the camera pose in the world, a 4x4 matrix."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    X_WC: np.ndarray  # shape (4, 4)
+
+
+def project(camera: CameraModel, points_W: np.ndarray) -> np.ndarray:
+    """Image coordinates (u, v), shape (n, 2), of world points, shape (n, 3); pixel
+    (row, col) has its centre at (col + 0.5, row + 0.5), as in Drake's renderer."""
+    X_WC = np.asarray(camera.X_WC)
+    p_C = (points_W - X_WC[:3, 3]) @ X_WC[:3, :3]
+    return np.stack([camera.fx * p_C[:, 0] / p_C[:, 2] + camera.cx,
+                     camera.fy * p_C[:, 1] / p_C[:, 2] + camera.cy], axis=1)
+
+
+def image_rays(camera: CameraModel, uv: np.ndarray) -> np.ndarray:
+    """World directions, shape (..., 3), of the rays through image points ``uv``
+    (..., 2) (pixel (row, col) has its centre at (col + 0.5, row + 0.5)), scaled to unit
+    camera depth."""
+    uv = np.asarray(uv, dtype=float)
+    d_C = np.stack([(uv[..., 0] - camera.cx) / camera.fx, (uv[..., 1] - camera.cy) / camera.fy,
+                    np.ones(uv.shape[:-1])], axis=-1)
+    return d_C @ np.asarray(camera.X_WC)[:3, :3].T
+
+
+def pixel_rays(camera: CameraModel, rows, cols) -> np.ndarray:
+    """World directions, shape (..., 3), of the rays through (sub-)pixels (row, col),
+    scaled to unit camera depth.
+
+    Parameters
+    ----------
+    rows, cols : array_like, broadcastable to one shape (...)
+        Pixel coordinates; whole numbers are pixel centres.
+    """
+    u, v = np.broadcast_arrays(np.asarray(cols) + 0.5, np.asarray(rows) + 0.5)
+    return image_rays(camera, np.stack([u, v], axis=-1))
 
 
 @dataclass(frozen=True)
@@ -86,7 +136,7 @@ class Frame:
         Metres along the optical axis (0: no return, inf: too far).
     color : array, shape (h, w, 3), uint8
         The colour registered to the depth image (for pictures).
-    camera : workcell.perception.CameraModel
+    camera : CameraModel
         The depth camera's.
     robot_mask : array, shape (h, w), bool
         The robot's own pixels, from its model at its current joints (self-filter).
@@ -96,10 +146,10 @@ class Frame:
 
     depth: np.ndarray
     color: np.ndarray
-    camera: object
+    camera: CameraModel
     robot_mask: np.ndarray
     color_hd: np.ndarray | None = None
-    color_camera: object = None
+    color_camera: CameraModel | None = None
 
 
 FRAME_RATE_HZ = 30.0  # the Kinect's
@@ -150,10 +200,9 @@ def capture(station, context, frames: int = 1) -> Frame:
                                             config.color_width, config.color_height))
 
 
-def _camera_model(plant, context, frame_name: str, focal_px: float, width: int, height: int):
-    """The workcell.perception.CameraModel of a camera at the plant frame ``frame_name``."""
-    from workcell.perception import CameraModel
-
+def _camera_model(plant, context, frame_name: str, focal_px: float, width: int,
+                  height: int) -> CameraModel:
+    """The :class:`CameraModel` of a camera at the plant frame ``frame_name``."""
     X_WC = plant.GetFrameByName(frame_name).CalcPoseInWorld(plant.GetMyContextFromRoot(context))
     return CameraModel(focal_px, focal_px, width / 2, height / 2, X_WC.GetAsMatrix4())
 

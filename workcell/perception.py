@@ -47,32 +47,16 @@ import numpy as np
 from scipy import ndimage, optimize, special
 from sklearn.linear_model import LinearRegression, RANSACRegressor
 
-from workcell.box_colour import (
-    ColourRegion,
-    colour_evidence,
-    colour_residuals,
-    image_rays,
-)
+from workcell.box_colour import ColourRegion, colour_evidence, colour_residuals
+from workcell.camera import CameraModel, pixel_rays
 from workcell.objects import SceneObject, canonical_box
 
 __all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "PerceptionError",
-           "perceive", "perceive_frame", "CameraModel", "fit_known_box"]
+           "perceive", "perceive_frame", "fit_known_box"]
 
 
 class PerceptionError(RuntimeError):
     """The scene cannot be perceived (no table in view, ...); the message says why."""
-
-
-@dataclass(frozen=True)
-class CameraModel:
-    """Pinhole intrinsics (Drake's convention: pixel (u, v) centred at (u + .5, v + .5))
-    and the camera pose in the world, a 4x4 matrix."""
-
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    X_WC: np.ndarray  # shape (4, 4)
 
 
 @dataclass(frozen=True)
@@ -199,20 +183,13 @@ class PerceptionResult:
 _RAYS_CACHE: dict = {}
 
 
-def _pixel_rays(camera: CameraModel, rows, cols) -> np.ndarray:
-    """World directions, shape (..., 3), of the rays through (sub-)pixels (row, col),
-    scaled to unit camera depth."""
-    u, v = np.broadcast_arrays(np.asarray(cols) + 0.5, np.asarray(rows) + 0.5)
-    return image_rays(camera, np.stack([u, v], axis=-1))
-
-
 def _rays(camera: CameraModel, shape) -> np.ndarray:
     """World direction of every pixel's ray, scaled to unit camera depth, (h, w, 3)."""
     key = (camera.fx, camera.fy, camera.cx, camera.cy, shape, np.asarray(camera.X_WC).tobytes())
     rays = _RAYS_CACHE.get(key)
     if rays is None:
         h, w = shape
-        rays = _pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
+        rays = pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
         _RAYS_CACHE.clear()  # one camera at a time
         _RAYS_CACHE[key] = rays
     return rays
@@ -757,7 +734,7 @@ def _ray_plane_depth(rays_W, camera, c, a, b):
 
 def _pixels_on_plane(pixels_rc, camera, c, a, b):
     """World (x, y) where the rays through sub-pixel positions (row, col) meet the plane."""
-    rays = _pixel_rays(camera, pixels_rc[:, 0], pixels_rc[:, 1])
+    rays = pixel_rays(camera, pixels_rc[:, 0], pixels_rc[:, 1])
     s = _ray_plane_depth(rays, camera, c, a, b)
     return (camera.X_WC[:3, 3] + rays * s[:, None])[:, :2]
 
@@ -996,12 +973,12 @@ def _depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, t
     rows, cols = pixels
     measured = depth[rows, cols]
     origin = camera.X_WC[:3, 3]
-    rays = _pixel_rays(camera, *dropped)
+    rays = pixel_rays(camera, *dropped)
     edge_xy = np.stack([(origin + rays * ((z - origin[2]) / rays[:, 2])[:, None])[:, :2]
                         for z in table_z + height * np.linspace(1.0, 0.0, 7)])  # (7, m, 2)
     distance = _outline_distance(edge_xy, pose)[0]
     near = (distance > -inside) & (distance < band)
-    return _DepthEvidence(origin=origin, rays=_pixel_rays(camera, rows, cols), measured=measured,
+    return _DepthEvidence(origin=origin, rays=pixel_rays(camera, rows, cols), measured=measured,
                           sigma=noise_at_1m * np.maximum(measured, 0.3) ** 2,
                           edge_xy=edge_xy[:, near])
 

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from workcell.camera import project
+
 __all__ = ["frame_cell", "write_html", "write_png", "render_overview", "draw_boxes"]
 
 # Where the overview looks from and at (world frame, m): front left of the cell.
@@ -58,14 +60,6 @@ def _save(fig, path: str | Path) -> Path:
     return path
 
 
-def _project(points_W: np.ndarray, camera) -> np.ndarray:
-    """Pixel coordinates (u, v), shape (n, 2), of world points, shape (n, 3)."""
-    R, t = camera.X_WC[:3, :3], camera.X_WC[:3, 3]
-    p = (points_W - t) @ R
-    return np.stack([p[:, 0] / p[:, 2] * camera.fx + camera.cx,
-                     p[:, 1] / p[:, 2] * camera.fy + camera.cy], axis=1)
-
-
 def draw_boxes(color: np.ndarray, camera, boxes: list, path: str | Path, title: str = "") -> Path:
     """The camera image with box outlines drawn on it.
 
@@ -83,7 +77,7 @@ def draw_boxes(color: np.ndarray, camera, boxes: list, path: str | Path, title: 
         corners = np.array([[sx * size[0] / 2, sy * size[1] / 2, sz * size[2] / 2]
                             for sz in (1, -1) for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1))])
         R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-        uv = _project(np.asarray(position) + corners @ R.T, camera)
+        uv = project(camera, np.asarray(position) + corners @ R.T)
         top, bottom = uv[:4], uv[4:]
         ax.plot(*np.vstack([top, top[:1]]).T, "-", color=edge, lw=1.5)
         ax.plot(*np.vstack([bottom, bottom[:1]]).T, ":", color=edge, lw=1.0)
