@@ -27,7 +27,8 @@ from lfd.identification import identify
 from workcell import build_station, load_scenario
 from workcell.camera import DEFAULT_FRAMES, capture
 from workcell.objects import canonical_box, scene_objects, symmetric_yaw_difference
-from workcell.perception import _back_project, perceive_frame
+from workcell.perception import perceive_frame
+from workcell.perception.table import back_project
 from workcell.scenes import random_scene
 
 
@@ -35,7 +36,7 @@ def open3d_boxes(frame, table_threshold=0.008):
     """Open3D baseline: (centre (3,), yaw, size (3,)) per cluster above the table plane."""
     import open3d as o3d
 
-    points, _, valid = _back_project(frame.depth.astype(np.float64), frame.camera)
+    points, _, valid = back_project(frame.depth.astype(np.float64), frame.camera)
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[valid & ~frame.robot_mask]))
     plane, inliers = cloud.segment_plane(table_threshold, 3, 200)
     a, b, c, d = plane

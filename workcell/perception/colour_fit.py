@@ -7,7 +7,7 @@ pitch, and without the depth sensor's noise and flying pixels: the faces are sha
 differently (the light falls on them at different angles), so the top face's edges
 against the side faces show as well as the silhouette against the table.
 
-The model (analysis by synthesis, as :mod:`workcell.perception` does in depth): a
+The model (analysis by synthesis, as :mod:`workcell.perception.depth_fit` does in depth): a
 pixel's colour is the table's, plus, for each face the camera sees, the face's coverage
 of the pixel times the face's colour difference from the table. Coverage follows the
 signed distance ``d`` (pixels, positive outside) of the pixel centre from the face's
@@ -15,9 +15,9 @@ projected outline as ``expit(-7 d)``, calibrated on the VTK renderer's anti-alia
 images at the true poses (0.51 on the outline, 0.84 a quarter pixel inside, 0.14 a
 quarter pixel outside). Face colours are not known beforehand (shading, the part's
 paint): for any pose they are the least-squares ones, so the residual measures only
-how well the pose's outlines explain the image. The fit (in :mod:`workcell.perception`)
-is coarse to fine: a smaller slope blurs the edges and widens the basin around a start
-some pixels off.
+how well the pose's outlines explain the image. The fit (:func:`fit_box_to_colour`) is
+coarse to fine: a smaller slope blurs the edges and widens the basin around a start some
+pixels off.
 
 Corner order of a box (:func:`box_corners`): index ``4 i + 2 j + k`` is the corner at
 ``(-+)[i] length/2, (-+)[j] width/2`` in the box frame, on the table (k = 0) or on top.
@@ -31,16 +31,25 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage, special
 
-from workcell.camera import image_rays, project
+from workcell.camera import CameraModel, image_rays, project
+from workcell.perception._levenberg_marquardt import FINITE_DIFFERENCE_STEPS, levenberg_marquardt, probes
 
-__all__ = ["ColourEvidence", "ColourRegion", "box_corners", "colour_evidence", "colour_residuals",
-           "COVERAGE_SLOPE"]
+__all__ = ["ColourEvidence", "ColourRegion", "ColourSource", "box_corners", "colour_evidence",
+           "colour_residuals", "colour_usable", "colour_source", "fit_box_to_colour", "COVERAGE_SLOPE",
+           "COLOUR_STAGES", "KNOWN_STAGES"]
 
 COVERAGE_SLOPE = 7.0  # 1/px: a face's coverage of a pixel = expit(-COVERAGE_SLOPE * distance)
 _TABLE_PX = (3.0, 6.0)  # the table's colour: the median of pixels this far outside
 _MODEL_SCATTER = 0.1  # of the contrast: how far edge pixels stray from the model
 _MAX_PIXELS = 1000  # kept for a fit, at most
 _GRID_PIXELS = 15000  # looked at about one box, about at most
+_MIN_CONTRAST = 25.0  # levels of 255 between a box and the table for its colour to count
+# Colour fit stages, coarse to fine: (edge slope 1/px, band px, iterations, at most pixels).
+# A free footprint starts from the depth fit, some pixels of the colour image off:
+# blurred edges over a wide band first. A known size starts from a footprint already
+# fitted in colour: the sharp stage alone.
+COLOUR_STAGES = ((1.5, 5.0, 5, 500), (7.0, 2.0, 5, 1000))
+KNOWN_STAGES = ((7.0, 2.0, 5, 1000),)
 
 # Each face: outward normal in the box frame, and its corners in order around it.
 _FACES = (
@@ -273,3 +282,56 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     d_coverage = -slope * coverage * (1.0 - coverage) * d_distance
     jacobian = -(d_coverage.transpose(0, 2, 1) @ face_colours) / evidence.scale  # (p, n, 3)
     return residuals.ravel(), jacobian.reshape(len(probes), -1).T
+
+
+def colour_usable(others, r0, c0, image_shape, margin: int = 2) -> np.ndarray:
+    """Which pixels of the window, shape like ``others``, may lend their colour: none
+    within ``margin`` of ``others`` (another object, the robot) or of the image's border."""
+    usable = ~ndimage.binary_dilation(others, iterations=margin)
+    rows, cols = np.indices(others.shape)
+    usable &= (rows + r0 >= margin) & (cols + c0 >= margin) & (rows + r0 < image_shape[0] - margin) \
+        & (cols + c0 < image_shape[1] - margin)
+    return usable
+
+
+@dataclass(frozen=True)
+class ColourSource:
+    """A colour image, its camera, and where in it an object's colour may be read."""
+
+    color: np.ndarray
+    camera: CameraModel
+    region: ColourRegion
+    noise: float
+
+
+def colour_source(color, camera, region, noise) -> "ColourSource | None":
+    if color is None or camera is None or region is None:
+        return None
+    return ColourSource(np.asarray(color), camera, region, noise)
+
+
+def fit_box_to_colour(source: ColourSource, pose0, height, table_z, free, stages=COLOUR_STAGES):
+    """Box pose (and footprint) that best explains the colour image near an object
+    (:func:`colour_residuals`), or None where the image shows too little of it (no
+    contrast against the table, hidden).
+
+    Colour edges are sharp, so the fit is coarse to fine: the edges rendered blurred
+    over a wide band of pixels first (a wide basin around a start some pixels off),
+    then sharper over narrower bands, each band taken about the pose found so far.
+    Arguments as :func:`workcell.perception.depth_fit.fit_box_to_depth`.
+    """
+    free = np.flatnonzero(free)
+    steps = FINITE_DIFFERENCE_STEPS[free]
+    probe = probes(free)
+    pose = np.asarray(pose0, dtype=float)
+    for slope, band, iterations, max_pixels in stages:
+        evidence = colour_evidence(source.color, source.camera, source.region, pose, height, table_z,
+                                   source.noise, band_px=band, max_pixels=int(max_pixels))
+        if len(evidence) < 20 or evidence.contrast < _MIN_CONTRAST:
+            return None
+
+        def evaluate(p):
+            return colour_residuals(evidence, source.camera, p, height, table_z, slope, probe[1:])
+
+        pose = levenberg_marquardt(evaluate, pose, free, steps, int(iterations))
+    return pose

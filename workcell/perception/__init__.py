@@ -1,0 +1,54 @@
+"""Environmental perception: from the head camera's depth image to boxes on the table.
+
+Steps (paper section 3), one module each, run in order by :func:`perceive`
+(:mod:`workcell.perception.detect`): back-project the depth image to a world-frame point
+cloud (the camera pose is known from the robot) and find the table plane by RANSAC
+(scikit-learn) (:mod:`workcell.perception.table`); mask what stands above it, minus the
+robot's own pixels (self-filter), and split the mask into objects (connected
+components, scipy) (:mod:`workcell.perception.segmentation`); and measure each object as
+a box: the height of its top face above the table, and its footprint from the boundary
+of the top face (:mod:`workcell.perception.footprint`).
+
+The boundary is found at sub-pixel accuracy as the midpoint between the last reliable
+top-face pixel and the first reliable pixel of another surface (unreliable pixels: no
+depth, or on a depth step, as time-of-flight sensors give there), intersected with the
+top-face plane, and a rectangle is fitted to those points by least squares with its yaw
+refined. A boundary where the neighbouring surface is nearer the camera than the top face
+is an occlusion: that side is reported as uncertain, never silently measured short.
+
+A fully seen box's footprint (centre, yaw, length, width) is then fitted to the depth
+image itself, analysis by synthesis (:mod:`workcell.perception.depth_fit`): the box is
+rendered (ray-box intersection, the table around it) with a slightly soft silhouette,
+so that its far sides settle midway between the pixels either side of each depth step,
+while side-face pixels locate the camera-facing sides continuously; pixels that the
+sensor dropped, which lie on depth steps, say where the silhouette runs. With the colour
+camera's image (1920 x 1080, beside the depth camera), the footprint is then fitted to
+the outlines of the box's faces in colour, coarse to fine
+(:mod:`workcell.perception.colour_fit`): a colour pixel there is about a third of a
+depth pixel and free of the depth noise, so this is what measures. Where colour shows
+too little (no contrast against the table, a third surface near every edge), the depth
+fit stands. Identified parts are fitted the same way with their known size
+(:meth:`DetectedObject.refined_in_images`).
+
+Yaw is canonical (see :mod:`workcell.objects`): length >= width, yaw of the length axis
+in (-90, 90] degrees, for a square footprint in (-45, 45].
+
+Accuracy (bench/bench_perception.py, random scenes 0-99, 9-frame median depth and one
+colour frame): identified parts within 0.43 mm (median 0.04) and 0.32 degrees (median
+0.03); the free measurement of sizes 0.16 mm at the median, 0.6 at the 95th percentile
+and 2.3 at worst. Depth alone (the colour image washed out): positions within 1.6 mm,
+yaws within 1.6 degrees, sizes within 3.9 mm.
+"""
+
+from workcell.perception._errors import PerceptionError
+from workcell.perception.detect import (
+    DetectedObject,
+    PerceptionParams,
+    PerceptionResult,
+    perceive,
+    perceive_frame,
+)
+from workcell.perception.footprint import fit_known_box
+
+__all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "PerceptionError",
+           "perceive", "perceive_frame", "fit_known_box"]

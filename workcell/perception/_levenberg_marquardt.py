@@ -1,0 +1,55 @@
+"""The solver both image fits share: Levenberg-Marquardt on a box's pose.
+
+A pose is (x, y, yaw, length, width) of a box standing on the table; a fit moves some of
+them (``free``, indices into the five). Its Jacobians are forward differences: the fit
+renders the pose and, in the same batch, the pose with each free value moved by its
+step (:func:`probes`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["FINITE_DIFFERENCE_STEPS", "probes", "levenberg_marquardt"]
+
+FINITE_DIFFERENCE_STEPS = np.array([2e-4, 2e-4, 2e-3, 2e-4, 2e-4])  # of (x, y, yaw, l, w)
+_ROBUST_SCALE = 3.0  # Cauchy scale of the residuals, in sigmas
+
+
+def probes(free) -> np.ndarray:
+    """Pose offsets, shape (1 + len(free), 5): none, then each free one's step."""
+    probe = np.zeros((len(free) + 1, 5))
+    probe[np.arange(1, len(free) + 1), free] = FINITE_DIFFERENCE_STEPS[free]
+    return probe
+
+
+def levenberg_marquardt(evaluate, pose, free, steps, iterations):
+    """Minimise the Cauchy cost of ``evaluate(pose)`` -> (residuals (n,), Jacobian
+    (n, len(free))) over ``pose[free]``; stops when a step is below a fifth of
+    ``steps`` (the finite-difference steps) or the damping runs away."""
+    def cost(r):
+        return float(np.sum(np.log1p((r / _ROBUST_SCALE) ** 2)))
+
+    pose = pose.copy()
+    r, J = evaluate(pose)
+    current = cost(r)
+    damping = 1e-3
+    for _ in range(iterations):
+        w = 1.0 / (1.0 + (r / _ROBUST_SCALE) ** 2)
+        A = J.T @ (J * w[:, None])
+        g = J.T @ (w * r)
+        step = np.linalg.solve(A + damping * np.diag(np.diag(A) + 1e-9), -g)
+        candidate = pose.copy()
+        candidate[free] += step
+        r_new, J_new = evaluate(candidate)
+        new = cost(r_new)
+        if new < current:
+            pose, r, J, current = candidate, r_new, J_new, new
+            damping = max(damping / 4, 1e-6)
+            if np.all(np.abs(step) < steps * 0.2):
+                break
+        else:
+            damping *= 8
+            if damping > 1e4:
+                break
+    return pose

@@ -1,0 +1,175 @@
+"""A box's pose fitted to the depth image itself: analysis by synthesis.
+
+The box is rendered (ray-box intersection, the table around it) with a slightly soft
+silhouette, so that its far sides settle midway between the pixels either side of each
+depth step, while side-face pixels locate the camera-facing sides continuously; pixels
+that the sensor dropped, which lie on depth steps, say where the silhouette runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import special
+
+from workcell.camera import pixel_rays
+from workcell.perception._levenberg_marquardt import FINITE_DIFFERENCE_STEPS, levenberg_marquardt, probes
+
+__all__ = ["DepthEvidence", "depth_evidence", "fit_box_to_depth", "SOFTNESS_FREE", "SOFTNESS_KNOWN"]
+
+_EDGE_SCALE = 0.003  # m: a dropped pixel's spread about the silhouette
+# Softness (m) of the rendered silhouette: free measurement needs it to place the far
+# sides between the pixels either side of each step; with a known size, a sharp one
+# lets the side faces' pixels decide the pose.
+SOFTNESS_FREE = 0.004
+SOFTNESS_KNOWN = 0.0005
+
+
+def _box_slabs(origin, rays, poses, height, table_z):
+    """Where each ray enters and leaves the slabs of boxes standing on the table.
+
+    Parameters
+    ----------
+    origin : array, shape (3,)
+        Camera position, world frame.
+    rays : array, shape (n, 3)
+        World ray directions, scaled to unit camera depth.
+    poses : array, shape (k, 5)
+        Boxes as (x, y, yaw, length, width), world frame.
+    height : float
+        Box height (m); the boxes stand on the table plane z = ``table_z``.
+
+    Returns
+    -------
+    near, far : arrays, shape (k, n)
+        Camera depth at which each ray is inside all three slabs, and leaves one: the
+        ray hits the box where ``far > near``; ``far - near`` is a continuous signed
+        measure of how deep inside (or how far outside) the silhouette it passes.
+    """
+    poses = np.atleast_2d(poses)
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]  # (k, 1)
+    ox, oy = origin[0] - poses[:, 0:1], origin[1] - poses[:, 1:2]
+    near = np.full((len(poses), len(rays)), -np.inf)
+    far = np.full((len(poses), len(rays)), np.inf)
+    # Each slab |o + t d| <= half along an axis holds for t in o/d -+ half/|d|.
+    for o, d, half in ((c * ox + s * oy, c * rays[:, 0] + s * rays[:, 1], poses[:, 3:4] / 2),
+                       (c * oy - s * ox, c * rays[:, 1] - s * rays[:, 0], poses[:, 4:5] / 2),
+                       (origin[2] - table_z - height / 2, rays[:, 2], height / 2)):
+        inverse = 1.0 / np.where(np.abs(d) < 1e-12, 1e-12, d)
+        centre, spread = -o * inverse, half * np.abs(inverse)
+        np.maximum(near, centre - spread, out=near)
+        np.minimum(far, centre + spread, out=far)
+    return near, far
+
+
+def _soft_box_depth(origin, rays, poses, height, table_z, softness):
+    """Depth along each ray to boxes standing on the table, with a soft silhouette.
+
+    A pixel's depth is the box's where its ray passes well inside the box, the table's
+    where it passes well outside, and a blend within ``softness`` (m, of ``far - near``
+    in :func:`_box_slabs`) of the silhouette: the depth becomes a smooth function of the
+    pose, so that pixels on either side of a depth step pull the step to the middle
+    between them. Arguments as :func:`_box_slabs`; returns depths, shape (k, n).
+    """
+    near, far = _box_slabs(origin, rays, poses, height, table_z)
+    table = (table_z - origin[2]) / rays[:, 2]  # (n,)
+    inside = special.expit((far - near) / softness)
+    return table + inside * (np.clip(near, 0.0, table) - table)
+
+
+@dataclass(frozen=True)
+class DepthEvidence:
+    """What a box fit to the depth image explains.
+
+    ``measured``, ``sigma``: shape (n,), depth and its noise at reliable pixels whose
+    rays are ``rays``, shape (n, 3); ``edge_xy``, shape (s, m, 2): where the rays of
+    pixels that the sensor dropped around the box (on a depth step: its silhouette)
+    cross planes from the top face's down to the table's.
+    """
+
+    origin: np.ndarray
+    rays: np.ndarray
+    measured: np.ndarray
+    sigma: np.ndarray
+    edge_xy: np.ndarray
+
+
+def depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, table_z,
+                   band=0.008, inside=0.003) -> DepthEvidence:
+    """The :class:`DepthEvidence` of reliable ``pixels`` and ``dropped`` pixels, each
+    (rows, cols), about a box ``pose`` (x, y, yaw, length, width) of ``height``.
+
+    Of the dropped pixels, those whose rays pass within ``band`` (m) outside the box's
+    outline, or ``inside`` within it, between the table and the top-face planes (the
+    sensor also drops a few pixels on faces seen at a grazing angle).
+    """
+    rows, cols = pixels
+    measured = depth[rows, cols]
+    origin = camera.X_WC[:3, 3]
+    rays = pixel_rays(camera, *dropped)
+    edge_xy = np.stack([(origin + rays * ((z - origin[2]) / rays[:, 2])[:, None])[:, :2]
+                        for z in table_z + height * np.linspace(1.0, 0.0, 7)])  # (7, m, 2)
+    distance = _outline_distance(edge_xy, pose)[0]
+    near = (distance > -inside) & (distance < band)
+    return DepthEvidence(origin=origin, rays=pixel_rays(camera, rows, cols), measured=measured,
+                         sigma=noise_at_1m * np.maximum(measured, 0.3) ** 2,
+                         edge_xy=edge_xy[:, near])
+
+
+def fit_box_to_depth(evidence: DepthEvidence, pose0, height, table_z, free, softness,
+                     iterations=15):
+    """Box pose (and footprint) that best explains the depth image near an object.
+
+    Levenberg-Marquardt on the normalised depth residuals of :func:`_soft_box_depth`
+    at reliable pixels, and on how far the silhouette passes from each dropped pixel;
+    reweighted (Cauchy) against pixels that the model does not explain; forward-
+    difference Jacobians, each from one batched rendering.
+
+    Parameters
+    ----------
+    pose0 : array, shape (5,)
+        Start: (x, y, yaw, length, width).
+    free : array of bool, shape (5,)
+        Which of the five are fitted; the others stay as in ``pose0``.
+    softness : float
+        Of the rendered silhouette (m), see :func:`_soft_box_depth`.
+
+    Returns
+    -------
+    array, shape (5,)
+    """
+    free = np.flatnonzero(free)
+    steps = FINITE_DIFFERENCE_STEPS[free]
+    probe = probes(free)
+    e = evidence
+
+    def evaluate(pose):
+        rendered = _soft_box_depth(e.origin, e.rays, pose + probe, height, table_z, softness)
+        r = (e.measured - rendered) / e.sigma  # (1 + free, n)
+        if e.edge_xy.shape[1]:
+            r = np.hstack([r, _outline_distance(e.edge_xy, pose + probe) / _EDGE_SCALE])
+        return r[0], (r[1:] - r[0]).T / steps  # (n,), (n, free)
+
+    return levenberg_marquardt(evaluate, np.asarray(pose0, dtype=float), free, steps, iterations)
+
+
+def _outline_distance(edge_xy, poses):
+    """Signed distance (m), shape (k, m), from the outlines of rectangles ``poses``
+    (k, 5) to rays given by the points ``edge_xy`` (s, m, 2) where they cross planes
+    from the top face's down to the table's: the least over those (positive outside,
+    negative for a ray that passes through the box).
+    """
+    s, m = edge_xy.shape[:2]
+    distance = _rectangle_distance(edge_xy.reshape(s * m, 2), poses)  # (k, s m)
+    return distance.reshape(len(distance), s, m).min(axis=1)
+
+
+def _rectangle_distance(xy, poses):
+    """Signed distance (m), shape (k, m), of points ``xy`` (m, 2) to the outlines of
+    rectangles ``poses`` (k, 5) as (x, y, yaw, length, width): positive outside."""
+    poses = np.atleast_2d(poses)
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    dx, dy = xy[:, 0] - poses[:, 0:1], xy[:, 1] - poses[:, 1:2]
+    along, across = c * dx + s * dy, -s * dx + c * dy
+    return np.maximum(np.abs(along) - poses[:, 3:4] / 2, np.abs(across) - poses[:, 4:5] / 2)

@@ -1,0 +1,377 @@
+"""Boxes on the table in one depth image (and the colour camera's image): :func:`perceive`
+runs the steps in order, and what it reports.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy import ndimage
+
+from workcell.camera import CameraModel
+from workcell.objects import SceneObject, canonical_box
+from workcell.perception._errors import PerceptionError
+from workcell.perception.colour_fit import (
+    COLOUR_STAGES,
+    KNOWN_STAGES,
+    ColourRegion,
+    colour_source,
+    colour_usable,
+    fit_box_to_colour,
+)
+from workcell.perception.depth_fit import SOFTNESS_FREE, SOFTNESS_KNOWN, depth_evidence, fit_box_to_depth
+from workcell.perception.footprint import (
+    Footprint,
+    dropped_pixels,
+    fit_footprint,
+    fit_known_box,
+    fit_pixels,
+    inside_box,
+    own_pixels,
+    top_face_boundary,
+    uncertain_sides,
+)
+from workcell.perception.segmentation import (
+    Component,
+    component_window,
+    label_objects_above,
+    peel,
+    side_faces,
+    top_face,
+    top_face_height,
+)
+from workcell.perception.table import DepthImage, TablePlane, fit_table_plane, read_depth_image
+
+__all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "perceive", "perceive_frame"]
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    min_height: float = 0.006  # m above the table that counts as an object
+    max_height: float = 0.5
+    min_pixels: int = 40
+    depth_step: float = 0.02  # m: a neighbourhood spanning more is unreliable
+    max_gap_px: int = 4  # unreliable pixels allowed between top face and neighbour
+    noise_at_1m: float = 0.0015  # sensor depth noise, sigma = noise_at_1m * z**2
+    colour_noise: float = 3.0  # colour noise, standard deviation in levels of 255
+    ransac_threshold: float = 0.008  # m
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class DetectedObject:
+    """A box found on the table.
+
+    Attributes
+    ----------
+    position : array, shape (3,)
+        Centre of the box, world frame (m).
+    yaw : float
+        Rad, canonical.
+    size : array, shape (3,)
+        Length, width, height above the table (m); length >= width.
+    uncertain : tuple of str
+        What could not be measured because something hides part of the object:
+        any of "length", "width", "position", "yaw". Empty when fully seen.
+    occluded_fraction : float
+        Share of the top face's boundary hidden by something nearer the camera.
+    """
+
+    label: str
+    position: np.ndarray
+    yaw: float
+    size: np.ndarray
+    n_pixels: int
+    uncertain: tuple = ()
+    occluded_fraction: float = 0.0
+    measured_in_colour: bool = False
+    """Whether the footprint was fitted to the colour image (else to depth alone)."""
+    evidence: np.ndarray | None = field(default=None, repr=False, compare=False)
+    """World (x, y) points on the box's sides, shape (n, 2): what the fit used."""
+    pixels: tuple | None = field(default=None, repr=False, compare=False)
+    """(rows, cols) of the reliable pixels of the object and the table around it."""
+    dropped: tuple | None = field(default=None, repr=False, compare=False)
+    """(rows, cols) of the pixels without depth around the object (its depth steps)."""
+    colour_region: ColourRegion | None = field(default=None, repr=False, compare=False)
+    """Where the object's colour mixes only with the table's (no third surface near)."""
+
+    def with_known_size(self, size) -> "DetectedObject":
+        """This object refitted as a box of known ``size`` (l, w, h): a better pose.
+
+        Once identified, a part's footprint is known: fitting a rectangle of that size to
+        the boundary evidence fixes position and yaw far better than free measurement,
+        above all for small parts (see :func:`~workcell.perception.footprint.fit_known_box`).
+        """
+        if self.evidence is None or len(self.evidence) < 5:
+            return self
+        centre, yaw = fit_known_box(self.evidence, size[:2], self.position[:2], self.yaw)
+        yaw_c, size_c = canonical_box(yaw, size)
+        position = np.array([centre[0], centre[1], self.position[2] - self.size[2] / 2 + size[2] / 2])
+        return replace(self, position=position, yaw=yaw_c, size=np.array(size_c))
+
+    def refined_in_images(self, size, depth: np.ndarray, camera: "CameraModel", table_z: float,
+                          color: np.ndarray | None = None, color_camera: "CameraModel | None" = None):
+        """This object, of known ``size``, fitted to the images themselves.
+
+        Analysis by synthesis: the pose (x, y, yaw) whose rendered box best explains the
+        colour image ``color`` seen by ``color_camera`` (default: the depth camera)
+        about its faces' outlines (:func:`~workcell.perception.colour_fit.fit_box_to_colour`);
+        without a colour image or where it shows too little, the depth of the object's
+        and the surrounding table's reliable pixels and the dropped pixels on its depth
+        steps (:func:`~workcell.perception.depth_fit.fit_box_to_depth`).
+        """
+        start = self.with_known_size(size) if self.uncertain else self
+        if self.pixels is None:
+            return start
+        size = np.asarray(size, dtype=float)
+        # The measured footprint may be turned by 90 degrees from the known one.
+        yaw = start.yaw if (size[0] >= size[1]) == (self.size[0] >= self.size[1]) \
+            else start.yaw + math.pi / 2
+        pose0 = np.array([start.position[0], start.position[1], yaw, size[0], size[1]])
+        free = np.array([True, True, True, False, False])
+        colour = colour_source(color, color_camera or camera, self.colour_region,
+                               PerceptionParams().colour_noise)
+        pose = None
+        if colour is not None:
+            # From a footprint already fitted in colour, the sharp stages suffice.
+            stages = KNOWN_STAGES if self.measured_in_colour else COLOUR_STAGES
+            pose = fit_box_to_colour(colour, pose0, size[2], table_z, free=free, stages=stages)
+        if pose is None:
+            dropped = self.dropped if self.dropped is not None else (np.zeros(0, int),) * 2
+            evidence = depth_evidence(depth, camera, self.pixels, dropped, PerceptionParams().noise_at_1m,
+                                      pose0, size[2], table_z)
+            pose = fit_box_to_depth(evidence, pose0, size[2], table_z, free=free, softness=SOFTNESS_KNOWN)
+        yaw_c, size_c = canonical_box(float(pose[2]), size)
+        return replace(self, position=np.array([pose[0], pose[1], table_z + size[2] / 2]),
+                       yaw=yaw_c, size=np.array(size_c))
+
+    def as_scene_object(self) -> SceneObject:
+        return SceneObject(self.label, tuple(map(float, self.position)), float(self.yaw),
+                           tuple(map(float, self.size)))
+
+    def to_dict(self) -> dict:
+        return {"label": self.label, "position": [float(v) for v in self.position],
+                "yaw": float(self.yaw), "yaw_deg": math.degrees(self.yaw),
+                "size": [float(v) for v in self.size], "n_pixels": self.n_pixels,
+                "uncertain": list(self.uncertain), "occluded_fraction": self.occluded_fraction,
+                "measured_in": "colour" if self.measured_in_colour else "depth"}
+
+
+@dataclass
+class PerceptionResult:
+    objects: list
+    table_height: float  # z of the table plane under the objects (m)
+    table_normal: np.ndarray
+    seconds: dict = field(default_factory=dict)  # time per step
+    warnings: list = field(default_factory=list)
+
+
+def perceive_frame(frame, params: PerceptionParams = PerceptionParams()) -> PerceptionResult:
+    """:func:`perceive` on a :class:`workcell.camera.Frame`: its depth, robot mask and
+    full-resolution colour image."""
+    return perceive(frame.depth, frame.camera, frame.robot_mask, params,
+                    color=frame.color_hd, color_camera=frame.color_camera)
+
+
+def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None = None,
+             params: PerceptionParams = PerceptionParams(),
+             color: np.ndarray | None = None, color_camera: CameraModel | None = None) -> PerceptionResult:
+    """Boxes on the table in one depth image, array shape (h, w), metres.
+
+    ``robot_mask``, shape (h, w), marks the robot's own pixels (self-filter).
+    ``color``, shape (H, W, 3), uint8, a colour image seen by ``color_camera`` (by
+    default the depth camera: a registered image): with it, each footprint is then
+    fitted to the outlines of the box's faces in colour
+    (:mod:`workcell.perception.colour_fit`).
+
+    Raises
+    ------
+    PerceptionError
+        When no table is in view, or nothing stands on it.
+    """
+    seconds = {}
+    with _timed(seconds, "point_cloud"):
+        image = read_depth_image(depth, camera, robot_mask, params.depth_step)
+    with _timed(seconds, "table_plane"):
+        table = fit_table_plane(image.points, image.valid & ~image.unreliable, params.ransac_threshold,
+                                params.seed)
+        height = table.height_above(image.points)
+    with _timed(seconds, "segmentation"):
+        labels, n = label_objects_above(height, image.unreliable, params.min_height, params.max_height)
+    with _timed(seconds, "boxes"):
+        objects, warnings = _measure_objects(image, height, table, labels, n, params,
+                                             color, color_camera or camera)
+    if not objects:
+        raise PerceptionError("the table is empty: nothing stands on it higher than "
+                              f"{1000 * params.min_height:g} mm")
+    return PerceptionResult(objects=objects, table_height=table.z,
+                            table_normal=table.normal, seconds=seconds, warnings=warnings)
+
+
+@contextmanager
+def _timed(seconds: dict, step: str):
+    """Time the block into ``seconds[step]`` (wall time, s)."""
+    start = time.perf_counter()
+    yield
+    seconds[step] = time.perf_counter() - start
+
+
+def _measure_objects(image: DepthImage, height: np.ndarray, table: TablePlane, labels: np.ndarray,
+                     n_labels: int, params: PerceptionParams, color, color_camera) -> tuple:
+    """Every object on the table, as :class:`DetectedObject` in the order measured, and
+    warnings (list of str).
+
+    ``height``, shape (h, w): each pixel's height above ``table``; ``labels``, shape
+    (h, w): the objects' connected components 1..``n_labels``, changed in place as
+    objects are peeled apart.
+    """
+    objects, warnings = [], []
+    # Objects that touch in the image (one in front of another) share a component: the
+    # highest one is measured first, the pixels it explains are taken out, and what is
+    # left is measured again.
+    queue = [(k, bounds, np.inf) for k, bounds in enumerate(ndimage.find_objects(labels), start=1)]
+    next_label = n_labels + 1
+    while queue:
+        k, bounds, parent_height = queue.pop(0)
+        if bounds is None or np.count_nonzero(labels[bounds] == k) < params.min_pixels:
+            continue
+        component = component_window(labels, k, bounds)
+        measured = _measure_component(image, height, table, labels, component, parent_height, params,
+                                      color, color_camera, label=f"object_{len(objects) + 1}")
+        if measured is None:
+            continue
+        detected, explained, top_height = measured
+        if component.touches_border:
+            warnings.append(f"{detected.label}: at the edge of the image, partly out of view")
+        pieces = peel(labels, component, explained, params.min_pixels, next_label)
+        queue += [(piece, bounds, top_height) for piece, bounds in pieces]
+        next_label += len(pieces)
+        objects.append(detected)
+    return objects, warnings
+
+
+def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane, labels: np.ndarray,
+                       component: Component, parent_height: float, params: PerceptionParams, color,
+                       color_camera, label: str):
+    """The box of a component's highest top face.
+
+    Its top face, the boundary of that, the footprint the boundary and the side faces
+    locate, what hidden sides leave uncertain, and, for a fully seen box, the footprint
+    fitted to the images.
+
+    Returns
+    -------
+    (DetectedObject, array of bool, float) or None
+        The box, which pixels of the component it explains (shape (h, w) of the
+        component's window), and its height above the table; None where the component
+        shows no top face of its own (none below ``parent_height``, the height of the
+        object it was peeled from) or too little of its boundary.
+    """
+    win, mask = component.window, component.mask
+    local, local_height = image.window(win), height[win]
+    top_height, band = top_face_height(local_height[mask], local.depth[mask], params.min_height,
+                                       params.noise_at_1m)
+    if top_height > parent_height - 0.01:
+        return None  # what is left of a taller object is the same object, not another
+    top = top_face(mask, local_height, local.unreliable, top_height, band)
+    if top.sum() < params.min_pixels // 2:
+        return None
+    boundary = top_face_boundary(local, top, table.raised_by(top_height), table.slope, params.max_gap_px,
+                                 component.offset)
+    if len(boundary.xy) < 8:
+        return None
+    faces = side_faces(mask, top, local.unreliable, local_height, top_height)
+    footprint = fit_footprint(boundary, local.points[faces][:, :2], local.points[top][:, :2],
+                              image.camera.X_WC[:2, 3])
+    uncertain = uncertain_sides(footprint, boundary)
+    if component.touches_border:
+        uncertain = sorted(set(uncertain) | {"length", "width", "position"})
+    pixels, dropped, colour_region = _pixels_for_fits(image, local_height, labels, component, top,
+                                                      footprint)
+    centre, yaw, length, width = footprint.centre, footprint.yaw, footprint.length, footprint.width
+    in_colour = False
+    if not uncertain:
+        centre, yaw, length, width, in_colour = _footprint_in_images(
+            image, footprint, pixels, dropped, colour_region, top_height, table.z_at(centre), params,
+            color, color_camera)
+    position = np.array([centre[0], centre[1], table.z_at(centre) + top_height / 2])
+    yaw_c, size = canonical_box(yaw, (length, width, top_height))
+    if abs(width - length) > 1e-9 and size[0] != length:
+        uncertain = [{"length": "width", "width": "length"}.get(u, u) for u in uncertain]
+    explained = inside_box(local.points[..., :2], centre, yaw, (length, width), 0.008) & mask
+    detected = DetectedObject(
+        label=label, position=position, yaw=yaw_c, size=np.array(size),
+        n_pixels=int(mask.sum()), uncertain=tuple(sorted(set(uncertain))),
+        occluded_fraction=float(boundary.occluded_fraction), measured_in_colour=in_colour,
+        evidence=np.vstack(footprint.evidence),
+        pixels=pixels, dropped=dropped, colour_region=colour_region)
+    return detected, explained, top_height
+
+
+def _pixels_for_fits(image: DepthImage, height: np.ndarray, labels: np.ndarray, component: Component,
+                     top: np.ndarray, footprint: Footprint) -> tuple:
+    """What the fits to the images may use of an object: (rows, cols) of the reliable
+    pixels near its outline and of the table's around it, (rows, cols) of the pixels
+    without depth on its depth steps, and the :class:`ColourRegion` where its colour
+    may be read.
+
+    Only the pixels the footprint may explain count as the object's own: the component
+    may hold another object that touches this one in the image. ``height``, ``top``:
+    shape (h, w) of the component's window.
+    """
+    win = component.window
+    r0, c0 = component.offset
+    local = image.window(win)
+    mine = own_pixels(component.mask, top, local.points[..., :2], footprint.centre, footprint.yaw,
+                      (footprint.length, footprint.width), image.camera.X_WC[:2, 3])
+    pixels = fit_pixels(mine, height, local.unreliable, labels[win], r0, c0)
+    dropped = dropped_pixels(mine, ~local.valid, component.mask & ~mine, r0, c0)
+    others = (labels[win] != 0) & ~mine
+    if local.robot_mask is not None:
+        others |= local.robot_mask
+    region = ColourRegion(image.camera, r0, c0, colour_usable(others, r0, c0, image.depth.shape),
+                          local.points[others & local.valid])
+    return pixels, dropped, region
+
+
+def _footprint_in_images(image: DepthImage, footprint: Footprint, pixels, dropped,
+                         colour_region: ColourRegion, height: float, table_z: float,
+                         params: PerceptionParams, color, color_camera) -> tuple:
+    """Centre (2,), yaw, length and width of a fully seen box of measured ``height``
+    standing at ``table_z``, fitted to the depth and then the colour image (see
+    :func:`_refine_footprint`), and whether the colour fit held."""
+    start_pose = [footprint.centre[0], footprint.centre[1], footprint.yaw, footprint.length,
+                  footprint.width]
+    in_depth = depth_evidence(image.depth, image.camera, pixels, dropped, params.noise_at_1m,
+                              start_pose, height, table_z)
+    colour = colour_source(color, color_camera, colour_region, params.colour_noise)
+    centre, yaw, length, width, in_colour = _refine_footprint(
+        in_depth, footprint.centre, footprint.yaw, footprint.length, footprint.width, height, table_z,
+        colour=colour)
+    return centre, yaw, max(length, 1e-3), max(width, 1e-3), in_colour
+
+
+def _refine_footprint(evidence, centre, yaw, length, width, height, table_z,
+                      max_change=0.025, max_turn=math.radians(10), colour=None):
+    """Centre (2,), yaw, length and width of a box of measured ``height``, refitted to
+    the depth image by :func:`~workcell.perception.depth_fit.fit_box_to_depth` and then, with
+    ``colour`` (a ColourSource), to the colour image by
+    :func:`~workcell.perception.colour_fit.fit_box_to_colour`, and whether the
+    colour fit held; kept as they are if the fit moves them more than ``max_change``
+    (m) or ``max_turn`` (rad)."""
+    start = np.array([centre[0], centre[1], yaw, length, width])
+    free = np.ones(5, dtype=bool)
+    # A start for the colour fit, which does the measuring: a few iterations suffice.
+    pose = fit_box_to_depth(evidence, start, height, table_z, free=free, softness=SOFTNESS_FREE,
+                            iterations=6 if colour is not None else 15)
+    in_colour = None if colour is None else fit_box_to_colour(colour, pose, height, table_z, free=free)
+    if in_colour is not None:
+        pose = in_colour
+    change = np.abs(pose - start)
+    if np.any(change[[0, 1, 3, 4]] > max_change) or change[2] > max_turn:
+        pose, in_colour = start, None  # the fit ran away where the image holds too little
+    return pose[:2], float(pose[2]), float(pose[3]), float(pose[4]), in_colour is not None

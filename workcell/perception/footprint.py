@@ -1,0 +1,442 @@
+"""A box's footprint (centre, yaw, length, width) from its top face and side faces.
+
+The top face's boundary is found at sub-pixel accuracy as the midpoint between the last
+reliable top-face pixel and the first reliable pixel of another surface (unreliable
+pixels: no depth, or on a depth step, as time-of-flight sensors give there), intersected
+with the top-face plane, and a rectangle is fitted to those points by least squares with
+its yaw refined; sides that face the camera are then located by the points of their
+vertical faces. A boundary where the neighbouring surface is nearer the camera than the
+top face is an occlusion: a side hidden more than seen is reported as uncertain, never
+silently measured short.
+
+Also here: which pixels around an object a fit to the images may use (its own, the
+table's around it, the dropped ones on its depth steps), and the fit of a rectangle of
+known size to the boundary evidence (:func:`fit_known_box`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage, optimize
+
+from workcell.perception.table import DepthImage, pixels_on_plane, ray_plane_depth
+
+__all__ = ["Boundary", "Footprint", "top_face_boundary", "fit_footprint", "uncertain_sides",
+           "own_pixels", "fit_pixels", "dropped_pixels", "inside_box", "fit_known_box"]
+
+
+@dataclass(frozen=True)
+class Boundary:
+    """Where a top face's boundary was seen, and where it was not.
+
+    Attributes
+    ----------
+    xy : array, shape (n, 2)
+        World (x, y) of the sub-pixel boundary crossings, on the top-face plane.
+    scan : array, shape (n, 2)
+        Unit direction, on that plane, of the image row or column each crossing was found
+        along.
+    blind_xy : array, shape (m, 2)
+        World (x, y) of the ends of top-face runs whose boundary could not be seen (an
+        occluder, or no data beyond).
+    occluded : int
+        How many of those were occluders.
+    """
+
+    xy: np.ndarray
+    scan: np.ndarray
+    blind_xy: np.ndarray
+    occluded: int
+
+    @property
+    def occluded_fraction(self) -> float:
+        """Share of the boundary hidden by something nearer the camera."""
+        return self.occluded / max(1, self.occluded + len(self.xy))
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """A rectangle fitted to a box's boundary and side-face points.
+
+    Attributes
+    ----------
+    centre : array, shape (2,)
+        World (x, y).
+    yaw : float
+        Rad, of the box frame's x axis (not canonical).
+    length, width : float
+        Along the box frame's x and y (m); not ordered.
+    offsets : array, shape (4,)
+        The sides +x, -x, +y, -y, along the axes of the box frame turned by ``yaw`` about
+        the world origin.
+    evidence : list of array
+        Per side, shape (n_k, 2): the world (x, y) points that located it.
+    """
+
+    centre: np.ndarray
+    yaw: float
+    length: float
+    width: float
+    offsets: np.ndarray
+    evidence: list
+
+
+def top_face_boundary(image: DepthImage, top: np.ndarray, top_plane: float, slope: tuple,
+                      max_gap: int, offset: tuple) -> Boundary:
+    """The :class:`Boundary` of a top face.
+
+    Parameters
+    ----------
+    image : DepthImage
+        The window of the image about the object.
+    top : array, shape (h, w), bool
+        The top face's pixels in the window.
+    top_plane, slope : float, (float, float)
+        The top face's plane z = a x + b y + ``top_plane``, (a, b) = ``slope``.
+    max_gap : int
+        Unreliable pixels allowed between the top face and a neighbouring surface.
+    offset : (int, int)
+        (row, col) of the window in the image.
+    """
+    a, b = slope
+    # Neighbour surfaces, and which of them are nearer the camera than the top face
+    # at that pixel (occluders: another object in front, or the robot).
+    plane_depth = ray_plane_depth(image.rays, image.camera, top_plane, a, b)
+    # A neighbour of a dropped pixel may be a smeared ("flying") one that the step
+    # test missed: it may not stand for another surface at a boundary.
+    other = ~image.unreliable & ~top & ~image.near_hole
+    nearer = other & (image.depth < plane_depth - 0.01)
+    if image.robot_mask is not None:
+        # Robot pixels are occluders when they are in front of the object.
+        robot_near = image.robot_mask & image.valid & (image.depth < plane_depth - 0.01)
+        other |= robot_near
+        nearer |= robot_near
+    # ... and symmetrically, nor may a top pixel beside a dropped one.
+    crossings, blind, occluded = _boundary_points(top & ~image.near_hole, other, nearer, max_gap)
+    pixels = crossings[:, :2] + offset
+    xy = pixels_on_plane(pixels, image.camera, top_plane, a, b)
+    # The direction each scan ran in, on the top plane: a crossing says little about
+    # a side that the scan ran along.
+    step = np.where(crossings[:, 2:] == 1, [[0.0, 0.5]], [[0.5, 0.0]])
+    scan = (pixels_on_plane(pixels + step, image.camera, top_plane, a, b)
+            - pixels_on_plane(pixels - step, image.camera, top_plane, a, b))
+    scan /= np.linalg.norm(scan, axis=1, keepdims=True)
+    blind_xy = pixels_on_plane(blind + offset, image.camera, top_plane, a, b)
+    return Boundary(xy=xy, scan=scan, blind_xy=blind_xy, occluded=occluded)
+
+
+def _boundary_points(top, other, nearer, max_gap: int):
+    """Sub-pixel top-face boundary crossings along rows and columns of a window.
+
+    ``top``: top-face pixels; ``other``: reliable pixels of other surfaces; ``nearer``:
+    of those, the ones nearer the camera than the top face (occluders). Returns crossing
+    pixel coordinates (row, col, scan axis: 1 along rows, 0 along columns); the ends of
+    top runs whose boundary could not be seen (an occluder, or no data beyond), as
+    (row, col); and how many of those were occluders.
+    """
+    crossings, blind, occluded = [], [], 0
+    for axis in (0, 1):
+        T = top if axis == 1 else top.T
+        O = other if axis == 1 else other.T
+        N = nearer if axis == 1 else nearer.T
+        for r in range(T.shape[0]):
+            t_idx = np.flatnonzero(T[r])
+            if len(t_idx) == 0:
+                continue
+            o_idx = np.flatnonzero(O[r])
+            for first, step in ((t_idx[0], -1), (t_idx[-1], 1)):
+                # nearest reliable other pixel beyond the end of the top run
+                beyond = o_idx[o_idx < first] if step < 0 else o_idx[o_idx > first]
+                k = None if len(beyond) == 0 else (beyond[-1] if step < 0 else beyond[0])
+                gap = np.inf if k is None else abs(k - first) - 1
+                if gap > 2 * max_gap or (gap <= max_gap and N[r, k]):
+                    occluded += int(gap <= max_gap)
+                    blind.append((r, first) if axis == 1 else (first, r))
+                    continue
+                if gap > max_gap:
+                    continue  # a smeared stretch: neither a measurement nor hidden
+                mid = 0.5 * (first + k)
+                crossings.append((r, mid, 1) if axis == 1 else (mid, r, 0))
+    return (np.array(crossings, dtype=float).reshape(-1, 3),
+            np.array(blind, dtype=float).reshape(-1, 2), occluded)
+
+
+def fit_footprint(boundary: Boundary, face_xy: np.ndarray, top_xy: np.ndarray,
+                  camera_xy: np.ndarray) -> Footprint:
+    """The rectangle that the boundary crossings and the side faces' points locate.
+
+    Parameters
+    ----------
+    face_xy : array, shape (n, 2)
+        World (x, y) of the object's side-face pixels.
+    top_xy : array, shape (m, 2)
+        World (x, y) of its top-face pixels: bounds for a side that nothing located.
+    camera_xy : array, shape (2,)
+        The camera's world (x, y).
+    """
+    yaw0 = _dominant_yaw(np.vstack([boundary.xy, face_xy]))
+    yaw, offsets, side = _rectangle_fit(boundary.xy, yaw0)
+    # Sides that face the camera show their vertical face: its points locate the
+    # edge better than the top face's boundary, which the face's top rows blur.
+    yaw, offsets, evidence = _refit_with_side_faces(boundary.xy, side, boundary.scan, yaw, offsets,
+                                                    face_xy, camera_xy)
+    offsets = _bound_unseen_sides(offsets, yaw, top_xy)
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    centre = np.array([[c, -s_], [s_, c]]) @ [(offsets[0] + offsets[1]) / 2, (offsets[2] + offsets[3]) / 2]
+    length, width = offsets[0] - offsets[1], offsets[2] - offsets[3]
+    return Footprint(centre=centre, yaw=yaw, length=length, width=width, offsets=offsets,
+                     evidence=evidence)
+
+
+def uncertain_sides(footprint: Footprint, boundary: Boundary) -> list:
+    """What a footprint leaves uncertain (any of "length", "width", "position", "yaw";
+    empty when every side was measured): a side is unmeasured where more of its
+    boundary was hidden than seen."""
+    counts = np.array([len(e) for e in footprint.evidence])
+    blind_counts = _side_counts(boundary.blind_xy, footprint.centre, footprint.yaw, footprint.offsets)
+    unmeasured = (counts == 0) | (blind_counts >= np.maximum(2, counts))
+    return _uncertain_axes(unmeasured) if np.any(unmeasured) else []
+
+
+def _rectangle_fit(points_2d: np.ndarray, yaw0: float):
+    """Least-squares rectangle through boundary points, shape (n, 2).
+
+    Returns the yaw, the offsets of the four sides (+x, -x, +y, -y of the box frame, along
+    its axes) and the side each point was given to (0..3).
+    """
+
+    def assign(yaw):
+        c, s = math.cos(yaw), math.sin(yaw)
+        local = points_2d @ np.array([[c, -s], [s, c]])
+        centre = 0.5 * (local.max(0) + local.min(0))
+        rel = local - centre
+        half = np.maximum(np.abs(rel).max(0), 1e-6)
+        # Each point belongs to the side it is nearest to, relative to the extent.
+        score = np.abs(rel) / half
+        axis = np.argmax(score, axis=1)
+        sign = np.sign(rel[np.arange(len(rel)), axis])
+        side = axis * 2 + (sign < 0)
+        return local, side
+
+    def cost(yaw):
+        local, side = assign(yaw)
+        total = 0.0
+        for k in range(4):
+            values = local[side == k, k // 2]
+            if len(values) > 1:
+                total += np.sum((values - np.median(values)) ** 2)
+        return total
+
+    yaw = optimize.minimize_scalar(cost, bounds=(yaw0 - math.radians(3), yaw0 + math.radians(3)),
+                                   method="bounded", options={"xatol": 1e-3}).x
+    local, side = assign(yaw)
+    offsets = np.full(4, np.nan)
+    for k in range(4):
+        values = local[side == k, k // 2]
+        if len(values):
+            offsets[k] = np.median(values)
+    return yaw, offsets, side
+
+
+def _dominant_yaw(points_2d: np.ndarray, bin_size: float = 0.0025) -> float:
+    """Yaw in [0, 90) deg at which the points pile up most on lines along both axes.
+
+    The boundary and side-face points of a box lie on four lines, two per axis: turned
+    to the box's yaw, their projections on each axis bunch into two sharp peaks. The sum
+    of squared histogram counts measures that, without assigning points to sides.
+    """
+    def sharpness(yaws: np.ndarray) -> np.ndarray:
+        total = np.zeros(len(yaws))
+        for phase in (0.0, 0.5):  # two bin phases, so that a peak split by a bin edge counts
+            for axis_angle in (yaws, yaws + math.pi / 2):
+                directions = np.stack([np.cos(axis_angle), np.sin(axis_angle)])
+                projection = points_2d @ directions  # (n, angles)
+                bins = np.floor((projection - projection.min(axis=0)) / bin_size + phase).astype(int)
+                width = bins.max() + 1
+                flat = (bins + np.arange(len(yaws)) * width).ravel()
+                counts = np.bincount(flat, minlength=len(yaws) * width).reshape(len(yaws), width)
+                total += np.sum(counts.astype(float) ** 2, axis=1)
+        return total
+
+    coarse = np.radians(np.arange(0.0, 90.0, 1.0))
+    best = coarse[int(np.argmax(sharpness(coarse)))]
+    fine = best + np.radians(np.arange(-1.5, 1.51, 0.1))
+    return float(fine[int(np.argmax(sharpness(fine)))])
+
+
+def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, face_points,
+                           camera_xy):
+    """Refit the rectangle on unbiased evidence: side-face points for the sides that face
+    the camera, top-face boundary crossings for the sides that face away.
+
+    The top face's boundary on a camera-facing side is blurred outwards by the side
+    face's top rows, whose heights lie within noise of the top; the side face itself,
+    well below the top, locates that edge exactly. ``face_points``, shape (n, 2): world
+    (x, y) of the object's pixels between 20% and 85% of its height.
+    """
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s], [s, c]])
+    camera_local = camera_xy @ R
+    facing = [((1.0 if k % 2 == 0 else -1.0) * (camera_local[k // 2] - offsets[k])) > 0 for k in range(4)]
+    local = face_points @ R
+    out = offsets.copy()
+    groups = {}
+    for _ in range(3):  # assignment and offsets sharpen each other
+        distance = np.full((len(local), 4), np.inf)
+        for k in range(4):
+            if facing[k]:
+                distance[:, k] = np.abs(local[:, k // 2] - out[k])
+        nearest = np.argmin(distance, axis=1)
+        groups = {}
+        for k in range(4):
+            other = 1 - k // 2
+            lo, hi = out[2 * other + 1], out[2 * other]
+            mine = facing[k] & (nearest == k) & (distance[:, k] < 0.025) \
+                & (local[:, other] > lo + 0.006) & (local[:, other] < hi - 0.006)
+            if np.count_nonzero(mine) >= 12:
+                groups[k] = face_points[mine]
+                out[k] = float(np.median(local[mine, k // 2]))
+    crossing_local = crossings_xy @ R
+    scan_local = scan @ R
+    for k in range(4):
+        if k in groups:
+            continue
+        axis, other = k // 2, 1 - k // 2
+        lo, hi = out[2 * other + 1], out[2 * other]
+        # Crossings away from the corners, from scans that ran across the side.
+        usable = (crossing_side == k) & (crossing_local[:, other] > lo + 0.004) \
+            & (crossing_local[:, other] < hi - 0.004) & (np.abs(scan_local[:, axis]) > 0.5)
+        if np.count_nonzero(usable) < 3:
+            usable = crossing_side == k
+        groups[k] = crossings_xy[usable]
+    groups = [(k, groups[k]) for k in range(4)]
+
+    def local_values(yaw_, k, pts):
+        c_, s_ = math.cos(yaw_), math.sin(yaw_)
+        return pts @ np.array([c_, s_]) if k // 2 == 0 else pts @ np.array([-s_, c_])
+
+    def cost(yaw_):
+        return sum(np.sum((v - np.median(v)) ** 2) for k, pts in groups if len(pts) > 1
+                   for v in [local_values(yaw_, k, pts)])
+
+    yaw = optimize.minimize_scalar(cost, bounds=(yaw - math.radians(2), yaw + math.radians(2)),
+                                   method="bounded", options={"xatol": 1e-3}).x
+    for k, pts in groups:
+        if len(pts):
+            out[k] = float(np.median(local_values(yaw, k, pts)))
+    return yaw, out, [pts for _, pts in groups]
+
+
+def _bound_unseen_sides(offsets, yaw: float, top_xy: np.ndarray) -> np.ndarray:
+    """Side offsets (+x, -x, +y, -y of the box frame), shape (4,), with any side that
+    no evidence located (NaN) put at the farthest top-face point ``top_xy`` (n, 2)
+    that way: a lower bound, so that the centre and size stay defined."""
+    if not np.any(np.isnan(offsets)):
+        return offsets
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = top_xy @ np.array([[c, -s], [s, c]])
+    bounds = [local[:, 0].max(), local[:, 0].min(), local[:, 1].max(), local[:, 1].min()]
+    return np.where(np.isnan(offsets), bounds, offsets)
+
+
+def _side_counts(xy: np.ndarray, centre, yaw: float, offsets) -> np.ndarray:
+    """How many points lie nearest each side (+x, -x, +y, -y) of the fitted rectangle."""
+    if len(xy) == 0:
+        return np.zeros(4, dtype=int)
+    local = _to_box_frame(xy, centre, yaw)
+    half = np.array([offsets[0] - offsets[1], offsets[2] - offsets[3]]) / 2
+    distance = np.stack([np.abs(local[:, 0] - half[0]), np.abs(local[:, 0] + half[0]),
+                         np.abs(local[:, 1] - half[1]), np.abs(local[:, 1] + half[1])], axis=1)
+    return np.bincount(np.argmin(distance, axis=1), minlength=4)
+
+
+def _uncertain_axes(unmeasured) -> list:
+    """What unmeasured sides (+x, -x, +y, -y) leave uncertain."""
+    out = {"position"}
+    if unmeasured[0] or unmeasured[1]:
+        out.add("length")
+    if unmeasured[2] or unmeasured[3]:
+        out.add("width")
+    if unmeasured.sum() >= 3:
+        out.add("yaw")
+    return sorted(out)
+
+
+def own_pixels(component, top, xy, centre, yaw: float, size_lw, camera_xy,
+               margin: float = 0.012, inside: float = 0.003) -> np.ndarray:
+    """Which pixels of ``component`` (h, w) can be the box's own: within ``margin`` (m)
+    of its rectangle (``xy``, shape (h, w, 2), world points), and, unless on the top
+    face (``top``), not beyond (less ``inside``) a side that faces away from the camera:
+    a box shows no face there, what is seen past the top's far edge is another surface.
+    """
+    local = _to_box_frame(xy, centre, yaw)
+    camera_local = _to_box_frame(camera_xy, centre, yaw)
+    half = np.asarray(size_lw) / 2
+    own = component & np.all(np.abs(local) <= half + margin, axis=-1)
+    for axis in (0, 1):
+        for sign in (1.0, -1.0):
+            if sign * camera_local[axis] < half[axis]:  # this side faces away
+                own &= top | (sign * local[..., axis] < half[axis] - inside)
+    return own
+
+
+def fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7):
+    """The reliable pixels that tell where the box is: the object's near its outline and
+    on its side faces, and the table's within ``margin`` (a top face's interior says
+    nothing about the pose)."""
+    grown = ndimage.binary_dilation(component, iterations=margin)
+    table = grown & ~component & (labels == 0) & (np.abs(height) < 0.004)
+    interior = ndimage.binary_erosion(component, iterations=3)
+    use = ((component & ~interior) | table) & ~unreliable
+    rows, cols = np.nonzero(use)
+    return rows + r0, cols + c0
+
+
+def dropped_pixels(mine, dropped, others, r0, c0, margin: int = 3):
+    """Pixels without depth, (rows, cols), within ``margin`` of the object's pixels
+    ``mine`` and not of ``others``: the sensor drops pixels on depth steps, its
+    silhouette."""
+    near = ndimage.binary_dilation(mine, iterations=margin)
+    others = ndimage.binary_dilation(others, iterations=margin)
+    rows, cols = np.nonzero(dropped & near & ~others)
+    return rows + r0, cols + c0
+
+
+def _to_box_frame(xy: np.ndarray, centre, yaw: float) -> np.ndarray:
+    """World (x, y) points, shape (..., 2), in the frame of a rectangle at centre, yaw."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return (xy - np.asarray(centre)) @ np.array([[c, -s], [s, c]])
+
+
+def inside_box(xy: np.ndarray, centre, yaw: float, size_lw, margin: float) -> np.ndarray:
+    """Which points (..., 2) lie inside the rectangle grown by ``margin``."""
+    local = _to_box_frame(xy, centre, yaw)
+    half = np.asarray(size_lw) / 2 + margin
+    return np.all(np.abs(local) <= half, axis=-1)
+
+
+def fit_known_box(evidence_xy: np.ndarray, size_lw, centre0, yaw0: float):
+    """Centre (2,) and yaw of a rectangle of known size that best fits boundary points.
+
+    Robust least squares (scipy, soft-L1 loss at 2 mm) on each point's distance to the
+    rectangle's outline, from the measured pose and from it turned by 90 degrees (a
+    near-square footprint may have been measured with length and width swapped).
+    """
+    half = np.asarray(size_lw, dtype=float) / 2
+
+    def residuals(p):
+        local = _to_box_frame(evidence_xy, p[:2], p[2])
+        outside = np.maximum(np.abs(local) - half, 0.0)
+        inside = np.min(half - np.abs(local), axis=1)
+        return np.where(np.any(outside > 0, axis=1), np.linalg.norm(outside, axis=1), inside)
+
+    best = None
+    for turn in (0.0, math.pi / 2):
+        fit = optimize.least_squares(residuals, [centre0[0], centre0[1], yaw0 + turn],
+                                     loss="soft_l1", f_scale=0.002)
+        if best is None or fit.cost < best.cost:
+            best = fit
+    return best.x[:2], float(best.x[2])

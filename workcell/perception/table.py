@@ -1,0 +1,215 @@
+"""The table under the objects: the depth image back-projected into the world, which of
+its pixels to trust, and the table plane (RANSAC, scikit-learn).
+
+A time-of-flight sensor gives no depth, or a depth somewhere between the two surfaces,
+on a depth step: pixels whose neighbourhood spans one are unreliable, as are the robot's
+own (self-filter). The camera pose is known from the robot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from sklearn.linear_model import LinearRegression, RANSACRegressor
+
+from workcell.camera import CameraModel, pixel_rays
+from workcell.perception._errors import PerceptionError
+
+__all__ = ["DepthImage", "TablePlane", "back_project", "depth_steps", "read_depth_image",
+           "fit_table_plane", "ray_plane_depth", "pixels_on_plane"]
+
+
+@dataclass(frozen=True)
+class DepthImage:
+    """A depth image back-projected into the world, and which of its pixels to trust.
+
+    Attributes
+    ----------
+    depth : array, shape (h, w)
+        Metres along the optical axis, float64 (0: no return, inf: too far).
+    camera : CameraModel
+    points : array, shape (h, w, 3)
+        World point of every pixel (the camera's position where there is no depth).
+    rays : array, shape (h, w, 3)
+        World direction of every pixel's ray, scaled to unit camera depth.
+    valid : array, shape (h, w), bool
+        Pixels with a depth.
+    unreliable : array, shape (h, w), bool
+        Pixels without depth, on a depth step, or the robot's own.
+    near_hole : array, shape (h, w), bool
+        Pixels next to (or themselves) a pixel without depth.
+    robot_mask : array, shape (h, w), bool, or None
+        The robot's own pixels.
+    """
+
+    depth: np.ndarray
+    camera: CameraModel
+    points: np.ndarray
+    rays: np.ndarray
+    valid: np.ndarray
+    unreliable: np.ndarray
+    near_hole: np.ndarray
+    robot_mask: np.ndarray | None
+
+    def window(self, window) -> "DepthImage":
+        """The part of the image in ``window``, (row slice, column slice): views, not copies."""
+        return DepthImage(self.depth[window], self.camera, self.points[window], self.rays[window],
+                          self.valid[window], self.unreliable[window], self.near_hole[window],
+                          None if self.robot_mask is None else self.robot_mask[window])
+
+
+@dataclass(frozen=True)
+class TablePlane:
+    """The table's plane z = a x + b y + c in the world.
+
+    Attributes
+    ----------
+    normal : array, shape (3,)
+        Unit normal, upwards.
+    intercept : float
+        c.
+    slope : tuple of float
+        (a, b).
+    z : float
+        The median z of the table's pixels (m): the table's height under the objects.
+    """
+
+    normal: np.ndarray
+    intercept: float
+    slope: tuple
+    z: float
+
+    def height_above(self, points: np.ndarray) -> np.ndarray:
+        """Height above the plane (m, along its normal), shape (...), of world points (..., 3)."""
+        a, b = self.slope
+        return (points[..., 2] - (a * points[..., 0] + b * points[..., 1] + self.intercept)) * self.normal[2]
+
+    def z_at(self, xy) -> float:
+        """z of the plane at world (x, y)."""
+        a, b = self.slope
+        return a * xy[0] + b * xy[1] + self.intercept
+
+    def raised_by(self, height: float) -> float:
+        """The intercept c of the parallel plane z = a x + b y + c ``height`` above this one."""
+        return self.intercept + height / self.normal[2]
+
+
+_RAYS_CACHE: dict = {}
+
+
+def _rays(camera: CameraModel, shape) -> np.ndarray:
+    """World direction of every pixel's ray, scaled to unit camera depth, (h, w, 3)."""
+    key = (camera.fx, camera.fy, camera.cx, camera.cy, shape, np.asarray(camera.X_WC).tobytes())
+    rays = _RAYS_CACHE.get(key)
+    if rays is None:
+        h, w = shape
+        rays = pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
+        _RAYS_CACHE.clear()  # one camera at a time
+        _RAYS_CACHE[key] = rays
+    return rays
+
+
+def back_project(depth: np.ndarray, camera: CameraModel) -> tuple:
+    """Every pixel of a depth image (h, w), metres, as a world point.
+
+    Returns
+    -------
+    points : array, shape (h, w, 3)
+        World points (the camera's position where there is no depth).
+    rays : array, shape (h, w, 3)
+        World direction of every pixel's ray, scaled to unit camera depth.
+    valid : array, shape (h, w), bool
+        Pixels with a depth.
+    """
+    valid = np.isfinite(depth) & (depth > 0)
+    z = np.where(valid, depth, 0.0)
+    rays_W = _rays(camera, depth.shape)
+    points = camera.X_WC[:3, 3] + rays_W * z[..., None]
+    return points, rays_W, valid
+
+
+def depth_steps(depth: np.ndarray, valid: np.ndarray, step: float) -> np.ndarray:
+    """Pixels whose 4-neighbourhood spans a depth step (unreliable on a ToF sensor)."""
+    d = np.pad(np.where(valid, depth, np.nan), 1, constant_values=np.nan)
+    around = np.stack([d[1:-1, 1:-1], d[:-2, 1:-1], d[2:, 1:-1], d[1:-1, :-2], d[1:-1, 2:]])
+    return (np.fmax.reduce(around) - np.fmin.reduce(around)) > step
+
+
+def read_depth_image(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None,
+                     depth_step: float) -> DepthImage:
+    """The :class:`DepthImage` of ``depth`` (h, w), metres, seen by ``camera``; a pixel whose
+    4-neighbourhood spans more than ``depth_step`` (m) is unreliable, and so is every pixel
+    of ``robot_mask`` (h, w)."""
+    depth = np.asarray(depth, dtype=np.float64)
+    points, rays, valid = back_project(depth, camera)
+    unreliable = ~valid | depth_steps(depth, valid, depth_step)
+    near_hole = ndimage.binary_dilation(~valid, structure=np.ones((3, 3)))
+    if robot_mask is not None:
+        unreliable |= robot_mask
+    return DepthImage(depth, camera, points, rays, valid, unreliable, near_hole, robot_mask)
+
+
+def fit_table_plane(points: np.ndarray, reliable: np.ndarray, threshold: float, seed: int) -> TablePlane:
+    """The plane of the largest near-horizontal surface, by RANSAC.
+
+    Parameters
+    ----------
+    points : array, shape (h, w, 3)
+        World points of the pixels.
+    reliable : array, shape (h, w), bool
+        The pixels to fit to.
+    threshold : float
+        A point within this (m) of a plane lies on it.
+    seed : int
+        Of RANSAC's random samples.
+
+    Raises
+    ------
+    PerceptionError
+        When too few pixels have a depth, or no horizontal plane covers a fifth of them.
+    """
+    sample = points[::4, ::4][reliable[::4, ::4]]
+    if len(sample) < 500:
+        raise PerceptionError("no table in view: the depth image has almost no valid pixels")
+    # A plane under most of the image is the table: no need to try further.
+    ransac = RANSACRegressor(LinearRegression(), residual_threshold=threshold,
+                             random_state=seed, max_trials=200,
+                             stop_n_inliers=int(0.6 * len(sample)))
+    ransac.fit(sample[:, :2], sample[:, 2])
+    inliers = ransac.inlier_mask_
+    a, b = ransac.estimator_.coef_
+    normal = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1)
+    if inliers.mean() < 0.2 or normal[2] < math.cos(math.radians(10)):
+        raise PerceptionError(
+            "no table in view: no horizontal plane covers a fifth of the image "
+            f"(best: {100 * inliers.mean():.0f}% of the pixels, tilted {math.degrees(math.acos(normal[2])):.0f} deg)")
+    for _ in range(2):  # least squares on the inliers, which then are those of the refit
+        refit = LinearRegression().fit(sample[inliers, :2], sample[inliers, 2])
+        inliers = np.abs(refit.predict(sample[:, :2]) - sample[:, 2]) < threshold
+    a, b = refit.coef_
+    normal = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1)
+    return TablePlane(normal=normal, intercept=float(refit.intercept_), slope=(float(a), float(b)),
+                      z=float(np.median(sample[inliers, 2])))
+
+
+def ray_plane_depth(rays_W: np.ndarray, camera: CameraModel, c: float, a: float, b: float) -> np.ndarray:
+    """Depth (camera z), shape (...), at which each ray ``rays_W`` (..., 3), scaled to
+    unit camera depth, meets the plane z = a x + b y + c (inf: parallel to it)."""
+    t = camera.X_WC[:3, 3]
+    # (t + s r) . (-a, -b, 1) = c  ->  s = (c - (t_z - a t_x - b t_y)) / (r_z - a r_x - b r_y)
+    num = c - (t[2] - a * t[0] - b * t[1])
+    den = rays_W[..., 2] - a * rays_W[..., 0] - b * rays_W[..., 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.abs(den) > 1e-9, num / den, np.inf)
+
+
+def pixels_on_plane(pixels_rc: np.ndarray, camera: CameraModel, c: float, a: float,
+                    b: float) -> np.ndarray:
+    """World (x, y), shape (n, 2), where the rays through sub-pixel positions (row, col),
+    shape (n, 2), meet the plane z = a x + b y + c."""
+    rays = pixel_rays(camera, pixels_rc[:, 0], pixels_rc[:, 1])
+    s = ray_plane_depth(rays, camera, c, a, b)
+    return (camera.X_WC[:3, 3] + rays * s[:, None])[:, :2]
