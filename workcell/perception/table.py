@@ -34,7 +34,8 @@ class DepthImage:
     points : array, shape (h, w, 3)
         World point of every pixel (the camera's position where there is no depth).
     rays : array, shape (h, w, 3)
-        World direction of every pixel's ray, scaled to unit camera depth.
+        World direction of every pixel's ray, scaled to unit camera depth: computed once
+        per image, here, for every step that needs them.
     valid : array, shape (h, w), bool
         Pixels with a depth.
     unreliable : array, shape (h, w), bool
@@ -97,21 +98,6 @@ class TablePlane:
         return self.intercept + height / self.normal[2]
 
 
-_RAYS_CACHE: dict = {}
-
-
-def _rays(camera: CameraModel, shape) -> np.ndarray:
-    """World direction of every pixel's ray, scaled to unit camera depth, (h, w, 3)."""
-    key = (camera.fx, camera.fy, camera.cx, camera.cy, shape, np.asarray(camera.X_WC).tobytes())
-    rays = _RAYS_CACHE.get(key)
-    if rays is None:
-        h, w = shape
-        rays = pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
-        _RAYS_CACHE.clear()  # one camera at a time
-        _RAYS_CACHE[key] = rays
-    return rays
-
-
 def back_project(depth: np.ndarray, camera: CameraModel) -> tuple:
     """Every pixel of a depth image (h, w), metres, as a world point.
 
@@ -126,7 +112,8 @@ def back_project(depth: np.ndarray, camera: CameraModel) -> tuple:
     """
     valid = np.isfinite(depth) & (depth > 0)
     z = np.where(valid, depth, 0.0)
-    rays_W = _rays(camera, depth.shape)
+    h, w = depth.shape
+    rays_W = pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
     points = camera.X_WC[:3, 3] + rays_W * z[..., None]
     return points, rays_W, valid
 
