@@ -12,6 +12,7 @@ from lfd.identification import identify
 from tests.conftest import LFD
 from workcell import ArmKinematics, build_station, cup_down
 from workcell.camera import capture
+from workcell.errors import UserError
 from workcell.objects import scene_objects, symmetric_yaw_difference
 from workcell.perception import PerceptionError, perceive, perceive_frame
 from workcell.scenario import ObjectPose, Obstacle
@@ -160,6 +161,7 @@ def test_an_empty_table_and_no_table_are_refused_with_a_reason(default_scenario,
         perceive(frame.depth, frame.camera, frame.robot_mask)
     with pytest.raises(PerceptionError, match="no table in view"):
         perceive(np.zeros_like(frame.depth), frame.camera)
+    assert issubclass(PerceptionError, UserError)  # the user can change the scene
 
 
 @pytest.mark.slow

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from workcell.errors import UserError
+
 __all__ = ["PerceptionError"]
 
 
-class PerceptionError(RuntimeError):
+class PerceptionError(UserError):
     """The scene cannot be perceived (no table in view, ...); the message says why."""
