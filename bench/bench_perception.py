@@ -80,6 +80,39 @@ def measure(frame, scenario, truth, originals, stats) -> None:
             stats["size"].append(np.max(np.abs(detected.size - truth[name].size)))
 
 
+def measure_open3d(frame, scenario, truth, stats) -> None:
+    """The Open3D baseline on one frame: time and errors into ``stats``."""
+    start = time.perf_counter()
+    boxes = open3d_boxes(frame)
+    stats["time"].append(time.perf_counter() - start)
+    for name in scenario.parts:
+        real = truth[name]
+        if not boxes:
+            continue
+        centre, yaw, size = min(boxes, key=lambda b: np.linalg.norm(b[0][:2] - real.position[:2]))
+        if np.linalg.norm(centre[:2] - real.position[:2]) < 0.03:
+            stats["found"] += 1
+            stats["position"].append(np.linalg.norm(centre[:2] - real.position[:2]))
+            stats["yaw"].append(abs(math.degrees(symmetric_yaw_difference(yaw, real.yaw, real.size))))
+            stats["size"].append(np.max(np.abs(size - real.size)))
+
+
+def line(label, stats, parts) -> None:
+    p = np.array(stats["position"]) * 1000
+    y = np.array(stats["yaw"])
+    s = np.array(stats["size"]) * 1000
+    t = np.array(stats["time"]) * 1000
+    print(f"{label:<22} {np.median(t):7.1f} ms  found {stats['found']}/{parts}  "
+          f"position mm p50 {np.median(p):.2f} p95 {np.percentile(p, 95):.2f} max {p.max():.2f}  "
+          f"yaw deg p50 {np.median(y):.2f} p95 {np.percentile(y, 95):.2f} max {y.max():.2f}  "
+          f"size mm p50 {np.median(s):.2f} p95 {np.percentile(s, 95):.2f} max {s.max():.2f}")
+
+
+def _stats() -> dict:
+    return {"time": [], "position": [], "yaw": [], "size": [], "found": 0, "parts": 0,
+            "obstacles_right": 0, "obstacles": 0}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenes", type=int, default=100)
@@ -97,11 +130,7 @@ def main() -> None:
     originals = scene_objects(default, default.create_context())
     camera_xyz = default.plant.GetFrameByName("camera_optical").CalcPoseInWorld(
         default.plant.CreateDefaultContext()).translation()
-    ours = {"time": [], "position": [], "yaw": [], "size": [], "found": 0, "parts": 0,
-            "obstacles_right": 0, "obstacles": 0}
-    depth_only = {"time": [], "position": [], "yaw": [], "size": [], "found": 0, "parts": 0,
-                  "obstacles_right": 0, "obstacles": 0}
-    theirs = {"time": [], "position": [], "yaw": [], "size": [], "found": 0}
+    ours, depth_only, theirs = _stats(), _stats(), _stats()
     for seed in range(args.first_seed, args.first_seed + args.scenes):
         scenario = random_scene(base, np.random.default_rng(seed), camera_xyz=camera_xyz).with_seed(seed)
         station = build_station(scenario)
@@ -111,30 +140,7 @@ def main() -> None:
         measure(frame, scenario, truth, originals, ours)
         measure(replace(frame, color_hd=None), scenario, truth, originals, depth_only)
         if with_open3d:
-            start = time.perf_counter()
-            boxes = open3d_boxes(frame)
-            theirs["time"].append(time.perf_counter() - start)
-            for name in scenario.parts:
-                real = truth[name]
-                if not boxes:
-                    continue
-                centre, yaw, size = min(boxes, key=lambda b: np.linalg.norm(b[0][:2] - real.position[:2]))
-                if np.linalg.norm(centre[:2] - real.position[:2]) < 0.03:
-                    theirs["found"] += 1
-                    theirs["position"].append(np.linalg.norm(centre[:2] - real.position[:2]))
-                    theirs["yaw"].append(abs(math.degrees(symmetric_yaw_difference(yaw, real.yaw, real.size))))
-                    theirs["size"].append(np.max(np.abs(size - real.size)))
-
-    def line(label, stats, parts):
-        p = np.array(stats["position"]) * 1000
-        y = np.array(stats["yaw"])
-        s = np.array(stats["size"]) * 1000
-        t = np.array(stats["time"]) * 1000
-        print(f"{label:<22} {np.median(t):7.1f} ms  found {stats['found']}/{parts}  "
-              f"position mm p50 {np.median(p):.2f} p95 {np.percentile(p, 95):.2f} max {p.max():.2f}  "
-              f"yaw deg p50 {np.median(y):.2f} p95 {np.percentile(y, 95):.2f} max {y.max():.2f}  "
-              f"size mm p50 {np.median(s):.2f} p95 {np.percentile(s, 95):.2f} max {s.max():.2f}")
-
+            measure_open3d(frame, scenario, truth, theirs)
     print(f"{args.scenes} scenes (seeds {args.first_seed}..{args.first_seed + args.scenes - 1}), "
           f"{args.frames}-frame median depth 512 x 424, one colour frame 1920 x 1080")
     line("ours (identified)", ours, ours["parts"])

@@ -1,7 +1,7 @@
 """Online adaptation (paper section 5.1): the learned Gaussians' means moved to the current
 objects and lifted over obstacles, then GMR with the modified means (eq. 6).
 
-The steps follow ../shared/SPEC.md "Modification of Gaussian means, reconstructed":
+The steps follow the reconstruction in docs/adaptation.md:
 
 1. The first and the last Gaussian (in time) keep their means: the arm at rest.
 2. The pick and place Gaussians are the learned model's hold Gaussians (highest

@@ -161,6 +161,18 @@ def read_demo_file(path: str | Path, kinematics: dict | None = None,
     if not lines or lines[0].strip() != FORMAT_LINE:
         raise DemoFileError(f"{where}: not an lfd demo file: the first line must be {FORMAT_LINE!r}")
     header, i = _header(lines, where)
+    rate, objects = _checked_header(header, where)
+    samples = _samples(lines, i, where)
+    _check_samples(samples, where, first_line=i + 2)
+    demo = Demo(teacher=str(header["teacher"]), seed=header["seed"], rate_hz=float(rate),
+                samples=samples, objects=objects, meta=header.get("meta") or {})
+    if kinematics is not None:
+        check_tcp_matches_joints(demo, kinematics, tcp_tolerance, where)
+    return demo
+
+
+def _checked_header(header: dict, where: str) -> tuple:
+    """(rate in Hz, objects at the start) of a header that has every key a demo needs."""
     for key in ("teacher", "seed", "rate_hz", "arms", "objects"):
         if key not in header:
             raise DemoFileError(f"{where}: the header has no '{key}' line")
@@ -176,7 +188,12 @@ def read_demo_file(path: str | Path, kinematics: dict | None = None,
         objects = [SceneObject.from_dict(o) for o in header["objects"]]
     except (KeyError, TypeError, ValueError) as err:
         raise DemoFileError(f"{where}: objects: each needs name, position [x, y, z], yaw, size [l, w, h] ({err})") from err
+    return rate, objects
 
+
+def _samples(lines: list, i: int, where: str) -> np.ndarray:
+    """The sample rows after the column line ``lines[i]``, in :data:`COLUMNS` order,
+    shape (n, 29), up to the ``# end: N samples`` line (which must count them)."""
     if i >= len(lines):
         raise DemoFileError(f"{where}: the file ends after the header: truncated (no column line, no samples)")
     columns = lines[i].split(",")
@@ -187,7 +204,6 @@ def read_demo_file(path: str | Path, kinematics: dict | None = None,
     if unknown:
         raise DemoFileError(f"{where}: line {i + 1}: unknown column {unknown[0]!r}")
     order = [columns.index(c) for c in COLUMNS]
-
     rows, end = [], None
     for k, line in enumerate(lines[i + 1:], start=i + 2):
         if line.startswith("# end:"):
@@ -211,13 +227,7 @@ def read_demo_file(path: str | Path, kinematics: dict | None = None,
         raise DemoFileError(f"{where}: the '# end' line says {expected} samples, the file holds {len(rows)}: truncated")
     if len(rows) < 2:
         raise DemoFileError(f"{where}: a demo needs at least two samples, got {len(rows)}")
-    samples = np.array(rows)
-    _check_samples(samples, where, first_line=i + 2)
-    demo = Demo(teacher=str(header["teacher"]), seed=header["seed"], rate_hz=float(rate),
-                samples=samples, objects=objects, meta=header.get("meta") or {})
-    if kinematics is not None:
-        check_tcp_matches_joints(demo, kinematics, tcp_tolerance, where)
-    return demo
+    return np.array(rows)
 
 
 def _check_samples(samples: np.ndarray, where: str, first_line: int) -> None:

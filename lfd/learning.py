@@ -290,12 +290,16 @@ def _join(rows: dict, lengths: dict) -> np.ndarray:
     return np.vstack(pieces)
 
 
-def _learn_subtask(task: Task, key: str, parameters: LearningParameters) -> SubtaskModel:
-    paths = _subtask_paths(task, key)
+def _select_sub_paths(paths: dict, parameters: LearningParameters, key: str) -> tuple:
+    """Per sub-path (a, b, c): the demos' landmark-aligned RDP paths compared and selected.
+
+    Returns (selected: sub-path -> demo ids, lengths: sub-path -> points, durations,
+    fractions: the landmarks' phases, resampled: demo -> sub-path -> rows, important:
+    grasp/release -> demo -> pose of the selected demos there)."""
     demo_ids = list(paths)
     selected, lengths, durations, fractions = {}, {}, {}, {}
-    resampled_rows = {d: {} for d in demo_ids}  # demo -> sub-path -> RDP rows (phase-timed)
-    ip_poses = {"grasp": {}, "release": {}}
+    resampled = {d: {} for d in demo_ids}  # demo -> sub-path -> RDP rows (phase-timed)
+    important = {"grasp": {}, "release": {}}
     for name in SUB_PATHS:
         group = [paths[d][name] for d in demo_ids]
         phases, fractions[name] = aligned_phases(group, name)
@@ -307,51 +311,59 @@ def _learn_subtask(task: Task, key: str, parameters: LearningParameters) -> Subt
         keep = [rdp_resample(p, n_points) for p in normalised]
         distances = distance_matrix(np.array([p[k] for p, k in zip(normalised, keep)]),
                                     _IMPORTANT[name], parameters.w1)
-        picks = select(distances, parameters.n_selected)
-        selected[name] = [demo_ids[i] for i in picks]
+        selected[name] = [demo_ids[i] for i in select(distances, parameters.n_selected)]
         durations[name] = float(np.mean([paths[d][name][-1, 0] - paths[d][name][0, 0] for d in selected[name]]))
         lengths[name] = n_points
         for i, demo_id in enumerate(demo_ids):
-            resampled_rows[demo_id][name] = group[i][keep[i]]
+            resampled[demo_id][name] = group[i][keep[i]]
         for demo_id in selected[name]:  # the important points of every selected sub-path
             for where, point in _IP_NAMES[name]:
-                ip_poses[where].setdefault(demo_id, paths[demo_id][name][point, 1:])
-    # The k-th selected sub-paths a, b, c make the k-th training path (eq. 3).
-    training = [_join({name: resampled_rows[selected[name][k]][name] for name in SUB_PATHS}, lengths)
-                for k in range(parameters.n_selected)]
-    data = np.vstack(training)
-    scale = _pose_scale(data)
-    # The stops at the grasp and at the release each start a Gaussian of their own.
-    la, lb = lengths["a"], lengths["b"]
-    breaks = [fractions["a"][1] * la, la + fractions["b"][1] * lb,
-              la + fractions["b"][2] * lb, la + lb + fractions["c"][1] * lengths["c"]]
+                important[where].setdefault(demo_id, paths[demo_id][name][point, 1:])
+    return selected, lengths, durations, fractions, resampled, important
+
+
+def _fit(data: np.ndarray, breaks: list, n_steps: int, parameters: LearningParameters, key: str) -> tuple:
+    """(GMM, BIC scores) of the training data; the number of Gaussians checked against
+    the points the path has, or chosen by BIC."""
     bic, n_components = {}, parameters.n_components
-    n_steps = sum(lengths.values()) + 1
     if n_components != "bic" and n_components > n_steps // POINTS_PER_GAUSSIAN:
         raise LearningError(f"{key}: {n_components} Gaussians for a path of {n_steps} points: at most "
                             f"{n_steps // POINTS_PER_GAUSSIAN} ({POINTS_PER_GAUSSIAN} points each); use fewer "
                             f"or choose by BIC")
+    scale = _pose_scale(data)
     try:
         if n_components == "bic":
             n_components, bic = choose_n_components(data, parameters.bic_candidates, parameters.random_state,
                                                     scale, breaks)
-        gmm = fit_gmm(data, int(n_components), parameters.random_state, scale=scale, breaks=breaks)
+        return fit_gmm(data, int(n_components), parameters.random_state, scale=scale, breaks=breaks), bic
     except GMMError as err:
         raise LearningError(f"{key}: {err}") from err
-    holds = _holds(gmm, breaks, lengths, [_mean_pose(ip_poses["grasp"]), _mean_pose(ip_poses["release"])])
+
+
+def _learn_subtask(task: Task, key: str, parameters: LearningParameters) -> SubtaskModel:
+    paths = _subtask_paths(task, key)
+    selected, lengths, durations, fractions, resampled, important = _select_sub_paths(paths, parameters, key)
+    # The k-th selected sub-paths a, b, c make the k-th training path (eq. 3).
+    training = [_join({name: resampled[selected[name][k]][name] for name in SUB_PATHS}, lengths)
+                for k in range(parameters.n_selected)]
+    # The stops at the grasp and at the release each start a Gaussian of their own.
+    la, lb = lengths["a"], lengths["b"]
+    breaks = [fractions["a"][1] * la, la + fractions["b"][1] * lb,
+              la + fractions["b"][2] * lb, la + lb + fractions["c"][1] * lengths["c"]]
+    gmm, bic = _fit(np.vstack(training), breaks, sum(lengths.values()) + 1, parameters, key)
+    holds = _holds(gmm, breaks, lengths, [_mean_pose(important["grasp"]), _mean_pose(important["release"])])
     steps = np.arange(sum(lengths.values()) + 1, dtype=float)
     out = gmm.regress(steps, holds=holds)
     out[:, 3:] /= np.linalg.norm(out[:, 3:], axis=1, keepdims=True)
-    diagnostics = {"demos": {d: paths[d] for d in demo_ids},
-                   "resampled": {d: _join(resampled_rows[d], lengths) for d in demo_ids},
+    diagnostics = {"demos": dict(paths), "resampled": {d: _join(resampled[d], lengths) for d in paths},
                    "training": training}
     labels = {d.demo_id: next(lab for lab in d.labels if lab.subtask.key == key) for d in task.demos}
     return SubtaskModel(key=key, arm=task.subtask(key).arm, selected=selected, lengths=lengths,
                         ee_on=la, ee_off=la + lb, gmm=gmm, path=np.c_[steps, out],
                         durations=durations, holds=holds,
-                        pick_object=mean_object([labels[d].pick_object for d in ip_poses["grasp"]]),
-                        place_object=mean_object([labels[d].place_object for d in ip_poses["release"]]),
-                        placement=_demonstrated_placement([labels[d] for d in ip_poses["release"]],
+                        pick_object=mean_object([labels[d].pick_object for d in important["grasp"]]),
+                        place_object=mean_object([labels[d].place_object for d in important["release"]]),
+                        placement=_demonstrated_placement([labels[d] for d in important["release"]],
                                                           task.subtask(key).relation),
                         bic=bic, diagnostics=diagnostics)
 

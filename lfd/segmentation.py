@@ -210,60 +210,11 @@ def segment(demo: Demo, parameters: SegmentationParameters | None = None,
         The suction is On at the end (a part still held), or an arm grasps and never moves.
     """
     parameters = parameters or SegmentationParameters()
-    rate = demo.rate_hz
-    n = len(demo.times)
-    min_samples = max(1, int(round(parameters.min_switch_interval * rate)))
     notes, found = [], []
     for arm in ARMS:
-        tcp = demo.tcp(arm)
-        positions = tcp[:, :3]
-        raw = demo.suction(arm)
-        on = clean_switches(raw, min_samples)
-        if np.count_nonzero(on != raw):
-            notes.append(f"{arm} suction: {np.count_nonzero(on != raw)} chattering samples ignored")
-        if on[-1]:
-            first = _runs(on)[-1][0]
-            raise SegmentationError(
-                f"{name}: the {arm} suction switches On at {demo.times[first]:.2f} s and is still "
-                f"On at the end ({demo.times[-1]:.2f} s): the demo ends holding a part; record "
-                f"it to the release and back to rest")
-        grasps = []
-        for first, last in _runs(on):
-            travel = float(np.sum(np.linalg.norm(np.diff(positions[first: last + 2], axis=0), axis=1)))
-            if travel < parameters.min_carry:
-                notes.append(f"{arm} suction On {demo.times[first]:.2f}-{demo.times[last + 1]:.2f} s "
-                             f"without carrying ({1000 * travel:.0f} mm): a re-grasp, not a subtask")
-                continue
-            grasps.append((first, last + 1))
-        if not grasps:
-            continue
-        speed = tcp_speed(tcp, rate, parameters)
-        # Rests: before the first grasp, between subtasks, after the last release.
-        rests = []
-        edges = [(None, grasps[0][0])] + [(grasps[k][1], grasps[k + 1][0]) for k in range(len(grasps) - 1)] \
-            + [(grasps[-1][1], None)]
-        for release, grasp in edges:
-            lo = 0 if release is None else release
-            hi = n - 1 if grasp is None else grasp
-            targets = [positions[i] for i in (release, grasp) if i is not None]
-            rest = _rest_between(speed, positions, lo, hi, targets, parameters, rate)
-            if rest is None:
-                if release is None or grasp is None:
-                    rest = (lo, lo) if release is None else (hi, hi)
-                else:
-                    far = [np.min([np.linalg.norm(positions[i] - t) for t in targets]) for i in range(lo, hi + 1)]
-                    split = lo + int(np.argmax(np.asarray(far) - 10.0 * speed[lo: hi + 1]))
-                    rest = (split, split)
-                    notes.append(f"{arm}: no rest between the subtasks at {demo.times[release]:.2f} s "
-                                 f"and {demo.times[grasp]:.2f} s; split at {demo.times[split]:.2f} s")
-            rests.append(rest)
-        for k, (grasp, release) in enumerate(grasps):
-            before, after = rests[k], rests[k + 1]
-            start = before[1] + 1 if before[1] + 1 <= grasp else grasp
-            start = _onset(speed, start, -1, before[0] - 1, parameters) if start < grasp else start
-            stop = after[0] - 1 if after[0] - 1 >= release else release
-            stop = _onset(speed, stop, +1, after[1] + 1, parameters) if stop > release else stop
-            found.append((grasp, arm, start, release, stop))
+        grasps = _carries(demo, arm, parameters, notes, name)
+        if grasps:
+            found += _bounds(demo, arm, grasps, parameters, notes)
     if not found:
         raise SegmentationError(f"{name}: neither arm's suction switches On and Off around a carry: "
                                 f"no pick-and-place in the demo")
@@ -275,3 +226,66 @@ def segment(demo: Demo, parameters: SegmentationParameters | None = None,
         subtasks.append(Subtask(arm=arm, index=counts[arm], order=order, start=start,
                                 grasp=grasp, release=release, stop=stop))
     return Segmentation(subtasks=subtasks, notes=notes)
+
+
+def _carries(demo: Demo, arm: str, parameters: SegmentationParameters, notes: list, name: str) -> list:
+    """(grasp, release) sample indices of every carry of ``arm``: suction On (chatter
+    cleaned) while the TCP travels at least ``min_carry``; re-grasps in place are noted."""
+    min_samples = max(1, int(round(parameters.min_switch_interval * demo.rate_hz)))
+    positions = demo.tcp(arm)[:, :3]
+    raw = demo.suction(arm)
+    on = clean_switches(raw, min_samples)
+    if np.count_nonzero(on != raw):
+        notes.append(f"{arm} suction: {np.count_nonzero(on != raw)} chattering samples ignored")
+    if on[-1]:
+        first = _runs(on)[-1][0]
+        raise SegmentationError(
+            f"{name}: the {arm} suction switches On at {demo.times[first]:.2f} s and is still "
+            f"On at the end ({demo.times[-1]:.2f} s): the demo ends holding a part; record "
+            f"it to the release and back to rest")
+    grasps = []
+    for first, last in _runs(on):
+        travel = float(np.sum(np.linalg.norm(np.diff(positions[first: last + 2], axis=0), axis=1)))
+        if travel < parameters.min_carry:
+            notes.append(f"{arm} suction On {demo.times[first]:.2f}-{demo.times[last + 1]:.2f} s "
+                         f"without carrying ({1000 * travel:.0f} mm): a re-grasp, not a subtask")
+            continue
+        grasps.append((first, last + 1))
+    return grasps
+
+
+def _bounds(demo: Demo, arm: str, grasps: list, parameters: SegmentationParameters, notes: list) -> list:
+    """(grasp, arm, start, release, stop) of each carry: start and stop where the TCP's
+    speed leaves and enters the rests before and after it."""
+    rate, n = demo.rate_hz, len(demo.times)
+    tcp = demo.tcp(arm)
+    positions = tcp[:, :3]
+    speed = tcp_speed(tcp, rate, parameters)
+    # Rests: before the first grasp, between subtasks, after the last release.
+    rests = []
+    edges = [(None, grasps[0][0])] + [(grasps[k][1], grasps[k + 1][0]) for k in range(len(grasps) - 1)] \
+        + [(grasps[-1][1], None)]
+    for release, grasp in edges:
+        lo = 0 if release is None else release
+        hi = n - 1 if grasp is None else grasp
+        targets = [positions[i] for i in (release, grasp) if i is not None]
+        rest = _rest_between(speed, positions, lo, hi, targets, parameters, rate)
+        if rest is None:
+            if release is None or grasp is None:
+                rest = (lo, lo) if release is None else (hi, hi)
+            else:
+                far = [np.min([np.linalg.norm(positions[i] - t) for t in targets]) for i in range(lo, hi + 1)]
+                split = lo + int(np.argmax(np.asarray(far) - 10.0 * speed[lo: hi + 1]))
+                rest = (split, split)
+                notes.append(f"{arm}: no rest between the subtasks at {demo.times[release]:.2f} s "
+                             f"and {demo.times[grasp]:.2f} s; split at {demo.times[split]:.2f} s")
+        rests.append(rest)
+    found = []
+    for k, (grasp, release) in enumerate(grasps):
+        before, after = rests[k], rests[k + 1]
+        start = before[1] + 1 if before[1] + 1 <= grasp else grasp
+        start = _onset(speed, start, -1, before[0] - 1, parameters) if start < grasp else start
+        stop = after[0] - 1 if after[0] - 1 >= release else release
+        stop = _onset(speed, stop, +1, after[1] + 1, parameters) if stop > release else stop
+        found.append((grasp, arm, start, release, stop))
+    return found

@@ -234,132 +234,167 @@ def script_demo(style: TeacherStyle, assembly, objects: dict, rest_tcp: dict, rn
         Default: the assembly's demonstrated order.
     """
     sequence = list(assembly.demonstrated_sequence if sequence is None else sequence)
-    base_name = assembly.base
-    X_WBase = objects[base_name]
-    base_size = assembly.parts[base_name].size
     t = rng.uniform(*style.idle)
     paths = {arm: [] for arm in rest_tcp}  # arm -> list of (times, poses)
     suction, subtasks = [], []
-
     for spec in sequence:
-        arm, part = spec.arm, spec.part
-        size = assembly.parts[part].size
-        X_WP = objects[part]
-        yaw_part = RollPitchYaw(X_WP.rotation()).yaw_angle()
-        builder = _PathBuilder(rest_tcp[arm], t, style, rng)
-        t_start = t
-
-        # Where the cup lands on the top face, and the cup's yaw (the wrist turns the
-        # least that the part's symmetry allows from its rest yaw).
-        margin = np.maximum(np.asarray(size[:2]) / 2 - 0.022, 0.0)
-        offset_xy = np.clip(rng.normal(0.0, style.grasp_sigma, 2), -margin, margin)
-        rest_yaw = RollPitchYaw(rest_tcp[arm].rotation()).yaw_angle()  # cup down: roll = pi
-        grasp_yaw_error = math.radians(float(np.clip(rng.normal(0.0, 0.7), -1.5, 1.5)))
-        grasp_yaw = yaw_part + symmetric_yaw_difference(rest_yaw, yaw_part, size) + grasp_yaw_error
-        top = X_WP @ np.array([offset_xy[0], offset_xy[1], size[2] / 2])
-        press = 0.001
-        X_grasp = _cup_down(top - [0, 0, press], grasp_yaw)
-        X_PT = X_WP.inverse() @ _cup_down(top, grasp_yaw)  # cup on the part
-
-        # The release: the part's goal on the base, turned the least from where it lies,
-        # off by the teacher's imprecision, and let go a little above its support.
-        X_goal = assembly.goal_pose(part, X_WBase)
-        goal_yaw = RollPitchYaw(X_goal.rotation()).yaw_angle()
-        target_yaw = yaw_part + symmetric_yaw_difference(goal_yaw, yaw_part, size)
-        dx, dy, dyaw = _release_offset(style, rng, assembly.goal[part].translation(), base_size,
-                                       size, abs(grasp_yaw_error) + math.radians(0.5))
-        shift = X_WBase.rotation() @ np.array([dx, dy, 0.0])
-        drop = rng.uniform(0.0005, 0.0025)
-        X_target = RigidTransform(RotationMatrix.MakeZRotation(target_yaw + dyaw),
-                                  X_goal.translation() + shift + [0, 0, drop])
-        X_release = X_target @ X_PT
-
-        approach = rng.uniform(0.08, 0.14)
-        carry = max(approach, 0.12) + rng.uniform(0.0, 0.06)  # above the assembly
-        X_above_grasp = _shifted(X_grasp, [0, 0, approach])
-        X_above_release = _shifted(X_release, [0, 0, carry])
-
-        # Start arm moving: from rest to above the part, through a raised midpoint.
-        lateral = rng.normal(0.0, 0.04 * (1 - style.smoothness) + 0.005, 3)
-        mid = 0.5 * (rest_tcp[arm].translation() + X_above_grasp.translation()) + lateral
-        mid[2] = max(mid[2], X_above_grasp.translation()[2] + 0.05)
-        builder.via(RigidTransform(X_above_grasp.rotation(), mid), X_above_grasp)
-        mistake, mistake_interval = None, None
-        if rng.random() < style.mistake_probability:
-            mistake = str(rng.choice(["detour", "re-approach"]))
-        if mistake == "re-approach":
-            t0 = builder.t
-            builder.move(_shifted(X_grasp, [rng.normal(0, 0.01), rng.normal(0, 0.01), 0.03]), 0.5)
-            builder.hold(rng.uniform(0.3, 0.8))
-            builder.move(_shifted(X_above_grasp, [0, 0, rng.uniform(0.0, 0.05)]), 0.7)
-            builder.hold(rng.uniform(0.3, 0.8))
-            mistake_interval = [t0, builder.t]
-        corrections = _approach(builder, X_above_grasp, X_grasp, style, rng)
-        builder.hold(0.15)
-        t_grasp = builder.t
-        suction.append((t_grasp, arm, True))
-        builder.hold(style.pause * rng.uniform(0.6, 1.4))
-
-        # Carry: up, over (possibly a detour), down to the release.
-        builder.move(_shifted(X_grasp, [0, 0, carry]), 0.6)
-        X_lift = builder.X
-        if mistake == "detour":
-            t0 = builder.t
-            side = np.array([-(X_above_release.translation() - X_lift.translation())[1],
-                             (X_above_release.translation() - X_lift.translation())[0], 0.0])
-            side = side / (np.linalg.norm(side) + 1e-9) * rng.uniform(0.15, 0.22) * rng.choice([-1, 1])
-            mid = 0.5 * (X_lift.translation() + X_above_release.translation()) + side + [0, 0, rng.uniform(0.05, 0.1)]
-            # Keep the detour over the table, clear of the robot.
-            mid[0] = np.clip(mid[0], 0.45, 1.1)
-            mid[1] = np.clip(mid[1], -0.6, 0.6)
-            builder.move(RigidTransform(X_lift.rotation(), mid), 0.8)
-            builder.hold(rng.uniform(0.2, 0.6))
-            mistake_interval = [t0, builder.t]
-        lateral = rng.normal(0.0, 0.03 * (1 - style.smoothness), 3)
-        mid = 0.5 * (builder.X.translation() + X_above_release.translation()) + lateral
-        mid[2] = max(mid[2], X_above_release.translation()[2] + 0.03)
-        builder.via(RigidTransform(X_above_release.rotation(), mid), X_above_release)
-        # Corrections above the release happen clear of the base part's top.
-        base_top = X_WBase.translation()[2] + base_size[2] / 2
-        part_bottom = X_target.translation()[2] - size[2] / 2
-        clear = max(0.01, base_top - part_bottom + 0.005)
-        corrections += _approach(builder, X_above_release, X_release, style, rng, clear)
-        builder.hold(0.2)
-        t_release = builder.t
-        suction.append((t_release, arm, False))
-        builder.hold(style.pause * rng.uniform(0.6, 1.4))
-
-        # Move away and stop at rest.
-        builder.move(_shifted(X_release, [0, 0, rng.uniform(0.08, 0.14)]), 0.6)
-        t_return = builder.t
-        lateral = rng.normal(0.0, 0.04 * (1 - style.smoothness) + 0.005, 3)
-        mid = 0.5 * (builder.X.translation() + rest_tcp[arm].translation()) + lateral
-        mid[2] = max(mid[2], builder.X.translation()[2] + 0.05)
-        builder.via(RigidTransform(rest_tcp[arm].rotation(), mid), rest_tcp[arm])
-        paths[arm].append((np.array(builder.times), builder.poses))
-        subtasks.append(SubtaskScript(arm, part, t_start, t_grasp, t_release, builder.t,
-                                          [float(offset_xy[0]), float(offset_xy[1])],
-                                    [dx, dy, dyaw], corrections, t_return, mistake, mistake_interval))
+        builder = _PathBuilder(rest_tcp[spec.arm], t, style, rng)
+        targets = _targets(style, assembly, spec, objects, rest_tcp[spec.arm], rng)
+        t_grasp, mistake, mistake_interval, corrections = _to_grasp(builder, targets, style, rng, rest_tcp[spec.arm])
+        t_release, detour, corrections_above = _carry(builder, targets, style, rng, mistake,
+                                                      objects[assembly.base], assembly.parts[assembly.base].size)
+        t_return = _back_to_rest(builder, targets, style, rng, rest_tcp[spec.arm])
+        suction += [(t_grasp, spec.arm, True), (t_release, spec.arm, False)]
+        paths[spec.arm].append((np.array(builder.times), builder.poses))
+        subtasks.append(SubtaskScript(spec.arm, spec.part, t, t_grasp, t_release, builder.t,
+                                      [float(targets.offset_xy[0]), float(targets.offset_xy[1])],
+                                      list(targets.release_offset), corrections + corrections_above, t_return,
+                                      mistake, detour or mistake_interval))
         t = builder.t + rng.uniform(0.3, 1.0) * (1.5 - style.smoothness)
-
     t_end = t + rng.uniform(*style.idle)
     times = np.arange(0.0, t_end, 1.0 / RATE_HZ)
     tcp, moving = {}, {}
     for arm, segments in paths.items():
-        poses = [rest_tcp[arm]] * len(times)
-        mask = np.zeros(len(times), dtype=bool)
-        for seg_times, seg_poses in segments:
-            idx = np.clip(np.round(seg_times * RATE_HZ).astype(int), 0, len(times) - 1)
-            tremor = _tremor(seg_times, style.tremor, rng)
-            # Tremor fades in and out as the hand takes and leaves the robot.
-            fade = np.minimum(1.0, np.minimum(seg_times - seg_times[0], seg_times[-1] - seg_times) / 0.3)
-            for k, i in enumerate(idx):
-                poses[i] = _shifted(seg_poses[k], tremor[k] * fade[k])
-                mask[i] = True
-        tcp[arm], moving[arm] = poses, mask
+        tcp[arm], moving[arm] = _sampled(segments, rest_tcp[arm], times, style, rng)
     return DemoScript(teacher=style.name, times=times, tcp=tcp, moving=moving,
                       suction=suction, subtasks=subtasks)
 
+
+@dataclass(frozen=True)
+class _Targets:
+    """Where one subtask's cup goes: the grasp (pressed on the top face), the release
+    (the part at its goal, off by the teacher's imprecision), and above each."""
+
+    X_grasp: RigidTransform
+    X_release: RigidTransform
+    X_target: RigidTransform  # where the part is let go
+    X_above_grasp: RigidTransform
+    X_above_release: RigidTransform
+    carry: float  # m above the grasp while carrying
+    offset_xy: np.ndarray  # where on the top face the cup lands (part frame)
+    release_offset: tuple  # (dx, dy, dyaw) of the release from the goal
+    part_size: np.ndarray
+
+
+def _targets(style: TeacherStyle, assembly, spec, objects: dict, X_rest: RigidTransform, rng) -> _Targets:
+    size = assembly.parts[spec.part].size
+    X_WP, X_WBase = objects[spec.part], objects[assembly.base]
+    yaw_part = RollPitchYaw(X_WP.rotation()).yaw_angle()
+    # Where the cup lands on the top face, and the cup's yaw (the wrist turns the least
+    # that the part's symmetry allows from its rest yaw).
+    margin = np.maximum(np.asarray(size[:2]) / 2 - 0.022, 0.0)
+    offset_xy = np.clip(rng.normal(0.0, style.grasp_sigma, 2), -margin, margin)
+    rest_yaw = RollPitchYaw(X_rest.rotation()).yaw_angle()  # cup down: roll = pi
+    grasp_yaw_error = math.radians(float(np.clip(rng.normal(0.0, 0.7), -1.5, 1.5)))
+    grasp_yaw = yaw_part + symmetric_yaw_difference(rest_yaw, yaw_part, size) + grasp_yaw_error
+    top = X_WP @ np.array([offset_xy[0], offset_xy[1], size[2] / 2])
+    press = 0.001
+    X_grasp = _cup_down(top - [0, 0, press], grasp_yaw)
+    X_PT = X_WP.inverse() @ _cup_down(top, grasp_yaw)  # cup on the part
+    # The release: the part's goal on the base, turned the least from where it lies,
+    # off by the teacher's imprecision, and let go a little above its support.
+    X_goal = assembly.goal_pose(spec.part, X_WBase)
+    goal_yaw = RollPitchYaw(X_goal.rotation()).yaw_angle()
+    target_yaw = yaw_part + symmetric_yaw_difference(goal_yaw, yaw_part, size)
+    dx, dy, dyaw = _release_offset(style, rng, assembly.goal[spec.part].translation(),
+                                   assembly.parts[assembly.base].size, size,
+                                   abs(grasp_yaw_error) + math.radians(0.5))
+    shift = X_WBase.rotation() @ np.array([dx, dy, 0.0])
+    drop = rng.uniform(0.0005, 0.0025)
+    X_target = RigidTransform(RotationMatrix.MakeZRotation(target_yaw + dyaw),
+                              X_goal.translation() + shift + [0, 0, drop])
+    X_release = X_target @ X_PT
+    approach = rng.uniform(0.08, 0.14)
+    carry = max(approach, 0.12) + rng.uniform(0.0, 0.06)  # above the assembly
+    return _Targets(X_grasp, X_release, X_target, _shifted(X_grasp, [0, 0, approach]),
+                    _shifted(X_release, [0, 0, carry]), carry, offset_xy, (dx, dy, dyaw), np.asarray(size))
+
+
+def _to_grasp(builder: _PathBuilder, targets: _Targets, style: TeacherStyle, rng, X_rest: RigidTransform) -> tuple:
+    """Start arm moving: from rest to above the part through a raised midpoint, perhaps a
+    hesitant re-approach, down onto the part, suction On, the pause. Returns (grasp
+    time, the mistake planned for this subtask or None, the re-approach's interval or
+    None, corrective motions)."""
+    lateral = rng.normal(0.0, 0.04 * (1 - style.smoothness) + 0.005, 3)
+    mid = 0.5 * (X_rest.translation() + targets.X_above_grasp.translation()) + lateral
+    mid[2] = max(mid[2], targets.X_above_grasp.translation()[2] + 0.05)
+    builder.via(RigidTransform(targets.X_above_grasp.rotation(), mid), targets.X_above_grasp)
+    mistake, interval = None, None
+    if rng.random() < style.mistake_probability:
+        mistake = str(rng.choice(["detour", "re-approach"]))
+    if mistake == "re-approach":
+        t0 = builder.t
+        builder.move(_shifted(targets.X_grasp, [rng.normal(0, 0.01), rng.normal(0, 0.01), 0.03]), 0.5)
+        builder.hold(rng.uniform(0.3, 0.8))
+        builder.move(_shifted(targets.X_above_grasp, [0, 0, rng.uniform(0.0, 0.05)]), 0.7)
+        builder.hold(rng.uniform(0.3, 0.8))
+        interval = [t0, builder.t]
+    corrections = _approach(builder, targets.X_above_grasp, targets.X_grasp, style, rng)
+    builder.hold(0.15)
+    t_grasp = builder.t
+    builder.hold(style.pause * rng.uniform(0.6, 1.4))
+    return t_grasp, mistake, interval, corrections
+
+
+def _carry(builder: _PathBuilder, targets: _Targets, style: TeacherStyle, rng, mistake, X_WBase,
+           base_size) -> tuple:
+    """Carry: up, over (a detour when that is the mistake), down to the release, suction
+    Off, the pause. Returns (release time, the detour's interval or None, corrections)."""
+    builder.move(_shifted(targets.X_grasp, [0, 0, targets.carry]), 0.6)
+    X_lift, X_above_release = builder.X, targets.X_above_release
+    detour = None
+    if mistake == "detour":
+        t0 = builder.t
+        side = np.array([-(X_above_release.translation() - X_lift.translation())[1],
+                         (X_above_release.translation() - X_lift.translation())[0], 0.0])
+        side = side / (np.linalg.norm(side) + 1e-9) * rng.uniform(0.15, 0.22) * rng.choice([-1, 1])
+        mid = 0.5 * (X_lift.translation() + X_above_release.translation()) + side + [0, 0, rng.uniform(0.05, 0.1)]
+        # Keep the detour over the table, clear of the robot.
+        mid[0] = np.clip(mid[0], 0.45, 1.1)
+        mid[1] = np.clip(mid[1], -0.6, 0.6)
+        builder.move(RigidTransform(X_lift.rotation(), mid), 0.8)
+        builder.hold(rng.uniform(0.2, 0.6))
+        detour = [t0, builder.t]
+    lateral = rng.normal(0.0, 0.03 * (1 - style.smoothness), 3)
+    mid = 0.5 * (builder.X.translation() + X_above_release.translation()) + lateral
+    mid[2] = max(mid[2], X_above_release.translation()[2] + 0.03)
+    builder.via(RigidTransform(X_above_release.rotation(), mid), X_above_release)
+    # Corrections above the release happen clear of the base part's top.
+    base_top = X_WBase.translation()[2] + base_size[2] / 2
+    part_bottom = targets.X_target.translation()[2] - targets.part_size[2] / 2
+    clear = max(0.01, base_top - part_bottom + 0.005)
+    corrections = _approach(builder, X_above_release, targets.X_release, style, rng, clear)
+    builder.hold(0.2)
+    t_release = builder.t
+    builder.hold(style.pause * rng.uniform(0.6, 1.4))
+    return t_release, detour, corrections
+
+
+def _back_to_rest(builder: _PathBuilder, targets: _Targets, style: TeacherStyle, rng, X_rest: RigidTransform) -> float:
+    """Move away and stop at rest; returns when the way back to rest begins."""
+    builder.move(_shifted(targets.X_release, [0, 0, rng.uniform(0.08, 0.14)]), 0.6)
+    t_return = builder.t
+    lateral = rng.normal(0.0, 0.04 * (1 - style.smoothness) + 0.005, 3)
+    mid = 0.5 * (builder.X.translation() + X_rest.translation()) + lateral
+    mid[2] = max(mid[2], builder.X.translation()[2] + 0.05)
+    builder.via(RigidTransform(X_rest.rotation(), mid), X_rest)
+    return t_return
+
+
+def _sampled(segments: list, X_rest: RigidTransform, times: np.ndarray, style: TeacherStyle, rng) -> tuple:
+    """One arm's TCP poses at ``times`` (at rest outside its segments, with the hand's
+    tremor inside them) and where it moves, array of bool."""
+    poses = [X_rest] * len(times)
+    mask = np.zeros(len(times), dtype=bool)
+    for seg_times, seg_poses in segments:
+        idx = np.clip(np.round(seg_times * RATE_HZ).astype(int), 0, len(times) - 1)
+        tremor = _tremor(seg_times, style.tremor, rng)
+        # Tremor fades in and out as the hand takes and leaves the robot.
+        fade = np.minimum(1.0, np.minimum(seg_times - seg_times[0], seg_times[-1] - seg_times) / 0.3)
+        for k, i in enumerate(idx):
+            poses[i] = _shifted(seg_poses[k], tremor[k] * fade[k])
+            mask[i] = True
+    return poses, mask
 
 
 def _approach(builder: _PathBuilder, X_above: RigidTransform, X_target: RigidTransform,

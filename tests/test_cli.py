@@ -42,3 +42,29 @@ def test_sim_pick_place_reports_the_placement(tmp_path):
     summary = json.loads((tmp_path / "pick_place.json").read_text())
     assert summary["placement_error_mm"] < 3.0 and summary["placement_error_deg"] < 2.0
     assert (tmp_path / "pick_place.html").stat().st_size > 100_000
+
+
+def test_drakes_messages_go_to_the_log_unless_verbose(tmp_path, monkeypatch, capsys):
+    """What a user reads is what they need: no 'Meshcat listening at ...' for a page that
+    serves nothing, no warning about deformable contact; both in lfd.log beside the
+    database, and on the console with --verbose."""
+    from lfd.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["scene", "show", "--html", "scene.html"]) == 0
+    quiet = capsys.readouterr()
+    assert "wrote scene.html" in quiet.out
+    assert "Meshcat" not in quiet.err and "half spaces" not in quiet.err, quiet.err
+    log = (tmp_path / "lfd.log").read_text()
+    assert "Meshcat listening" in log and "half spaces are not currently supported" in log
+    assert main(["scene", "show", "--html", "again.html", "--verbose"]) == 0
+    assert "Meshcat listening" in capsys.readouterr().err
+
+
+def test_a_user_error_is_a_message_and_status_2(tmp_path, capsys):
+    from lfd.cli import main
+
+    assert main(["plan", "--db", str(tmp_path / "none.db"), "--out", str(tmp_path / "plan")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("lfd: error: ") and "no robot database there" in err and "Traceback" not in err
+    assert not (tmp_path / "none.db").exists() and not (tmp_path / "plan").exists()

@@ -1,4 +1,4 @@
-"""The UR10 model against Universal Robots' DH table and published limits (SPEC.md)."""
+"""The UR10 model against Universal Robots' DH table and published limits (docs/cell.md)."""
 
 import math
 import sys
@@ -89,7 +89,7 @@ def test_link_masses(ur10):
 
 
 def test_collision_geometry_envelopes_links(ur10):
-    """Every moving link has primitive collision shapes with the radii of SPEC.md."""
+    """Every moving link has primitive collision shapes with the radii of docs/cell.md."""
     from pydrake.geometry import SceneGraph
 
     plant = MultibodyPlant(0.0)

@@ -1,5 +1,10 @@
-"""Pre-execution verification of planned motions (IK, collisions, limits, reports).
+"""Pre-execution verification: a planned motion is proved safe before the simulator runs it.
 
-Empty until the verification issue lands: the package exists so that the project's
-layers (workcell -> lfd -> verify -> execution) have their place from the start.
+:func:`verify.plan.plan_scene` turns each subtask's TCP path (a
+:class:`verify.plan.SubtaskMotion`) into a joint trajectory by Drake IK and Toppra
+(:mod:`verify.trajectory`) and checks it on the full cell (:mod:`verify.collision`,
+:mod:`verify.verification`): collisions, exact between samples, joint limits, path
+error, singularities. Only a plan that passed becomes the simulator's joint plan
+(:func:`verify.plan.execution_plan`); :mod:`verify.report` writes verification.json,
+report.html and the meshcat preview. This package imports nothing from :mod:`lfd`.
 """

@@ -229,6 +229,16 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     """
     parameters = parameters or TrajectoryParameters()
     steps = _waypoints(path, ee_on, ee_off, parameters)
+    qs = _joint_waypoints(path, steps, kinematics, q_start, parameters)
+    trajectory, marks, timing = _timed(qs, steps, ee_on, ee_off, kinematics, parameters)
+    notes = [] if timing == "toppra" else ["Toppra failed on a segment: timed by the minimum-jerk fallback"]
+    return ArmTrajectory(arm=kinematics.arm_name, trajectory=trajectory, grasp_time=marks[0],
+                         release_time=marks[1], waypoint_steps=steps, waypoint_q=qs, timing=timing, notes=notes)
+
+
+def _joint_waypoints(path: np.ndarray, steps: np.ndarray, kinematics, q_start, parameters) -> np.ndarray:
+    """Joints at the waypoint ``steps``, shape (n_waypoints, 6), each solution seeded with
+    (and pulled towards) the one before; a jump bridged through the path steps halfway."""
     seed = np.asarray(q_start, dtype=float)
     qs = []
     for step in steps:
@@ -251,7 +261,12 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
                                 f"{parameters.max_joint_step} rad): a branch flip or a full wrist turn")
         qs.append(q)
         seed = q
-    qs = np.array(qs)
+    return np.array(qs)
+
+
+def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematics, parameters) -> tuple:
+    """(trajectory, (grasp time, release time), "toppra" or "fallback"): sub-paths a, b, c
+    timed rest to rest, with ``dwell`` seconds still at the grasp and the release."""
     velocity = kinematics.plant.GetVelocityUpperLimits() * parameters.velocity_scale
     acceleration = np.array([3, 3, 4, 6, 6, 6], dtype=float) * parameters.acceleration_scale
     pieces, timings = [], []
@@ -276,6 +291,4 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     keep = np.r_[True, np.diff(times) > 1e-6]
     trajectory = PiecewisePolynomial.CubicShapePreserving(times[keep], values[keep].T, zero_end_point_derivatives=True)
     timing = "toppra" if all(t in ("toppra", "still") for t in timings) else "fallback"
-    notes = [] if timing == "toppra" else ["Toppra failed on a segment: timed by the minimum-jerk fallback"]
-    return ArmTrajectory(arm=kinematics.arm_name, trajectory=trajectory, grasp_time=marks[0],
-                         release_time=marks[1], waypoint_steps=steps, waypoint_q=qs, timing=timing, notes=notes)
+    return trajectory, marks, timing

@@ -54,3 +54,16 @@ def boolean(where: str, value: Any) -> bool:
     if not isinstance(value, bool):
         raise ScenarioError(f"{where}: expected true or false, got {value!r}")
     return value
+
+
+def existing_file(where: str, url: str):
+    """The file behind ``url`` (a package://lfd_models/ URL or a path), which must exist."""
+    from models import resolve
+
+    try:
+        path = resolve(url)
+    except ValueError as err:
+        raise ScenarioError(f"{where}: {err}") from err
+    if not path.is_file():
+        raise ScenarioError(f"{where}: no such file: {path}")
+    return path

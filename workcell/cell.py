@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import models
 from models import resolve
-from workcell._checks import ScenarioError
+from workcell._checks import ScenarioError, existing_file
 from workcell.assembly import ARMS
 
 __all__ = ["DEFAULT_DIRECTIVES", "CellInstances", "add_cell", "arm_instance_names", "check_directives"]
@@ -54,12 +54,7 @@ def _load(url: str):
     """The directives of ``url`` (a package:// URL or a file path), checked for our instances."""
     from pydrake.multibody.parsing import LoadModelDirectives
 
-    try:
-        path = resolve(url)
-    except ValueError as err:
-        raise ScenarioError(f"models.directives: {err}") from err
-    if not path.is_file():
-        raise ScenarioError(f"models.directives: no such file: {path}")
+    path = existing_file("models.directives", url)
     try:
         directives = LoadModelDirectives(str(path))
     except RuntimeError as err:

@@ -17,11 +17,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from models import MODELS_DIR, resolve
+from models import MODELS_DIR
 from workcell._checks import (
     ScenarioError,
     boolean,
     check_keys,
+    existing_file,
     integer,
     number,
     vector,
@@ -222,13 +223,7 @@ def _models(where: str, data) -> ModelFiles:
     check_keys(where, data, set(), keys)
     files = ModelFiles(**{k: str(v) for k, v in data.items()})
     for key in keys:
-        url = getattr(files, key)
-        try:
-            path = resolve(url)
-        except ValueError as err:
-            raise ScenarioError(f"{where}.{key}: {err}") from err
-        if not path.is_file():
-            raise ScenarioError(f"{where}.{key}: no such file: {path}")
+        existing_file(f"{where}.{key}", getattr(files, key))
     return files
 
 

@@ -1,0 +1,35 @@
+"""The layer contract (pyproject.toml, import-linter): data flows one way, and an import
+that reaches back breaks the suite."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+LINT_IMPORTS = str(Path(sys.executable).parent / "lint-imports")
+
+
+def _lint(folder: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([LINT_IMPORTS, "--no-cache"], cwd=folder, capture_output=True, text=True, timeout=300,
+                          env={"PYTHONPATH": str(folder), "PATH": str(Path(sys.executable).parent)})
+
+
+def test_the_project_keeps_its_layers():
+    run = _lint(ROOT)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "3 kept, 0 broken" in run.stdout
+
+
+def test_a_back_import_from_verify_into_lfd_is_caught(tmp_path):
+    for name in ("lfd", "verify", "workcell", "models"):
+        shutil.copytree(ROOT / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__", "*.urdf", "*.obj"))
+    shutil.copy(ROOT / "pyproject.toml", tmp_path)
+    plan = tmp_path / "verify" / "plan.py"
+    plan.write_text(plan.read_text().replace("from verify.collision import CellChecker",
+                                             "from lfd.online import OnlinePhase  # reaching back\n"
+                                             "from verify.collision import CellChecker"))
+    run = _lint(tmp_path)
+    assert run.returncode == 1, run.stdout
+    assert "packages: lfd over verify over workcell over models BROKEN" in run.stdout
+    assert "verify.plan -> lfd.online" in run.stdout

@@ -1,0 +1,62 @@
+"""The online phase as one object: each stage's refusal is typed (stage, kind, a reason a
+person can act on), and the phase's stages are timed in one place."""
+
+from dataclasses import replace
+
+import pytest
+
+from lfd.online import OnlinePhase, RefusedError, StageClock, classify, verification_refusal
+from verify.plan import NotVerifiedError
+from workcell.objects import scene_objects
+from workcell.scenario import ObjectPose, Obstacle
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def originals(default_station):
+    """The demonstration scene's objects, as the demos record them."""
+    return scene_objects(default_station, default_station.create_context())
+
+
+def test_a_missing_part_is_refused_by_perception(default_scenario, originals, learned_model):
+    scenario = replace(default_scenario, parts={n: p for n, p in default_scenario.parts.items() if n != "top_part"})
+    phase = OnlinePhase(scenario, originals, learned_model, frames=3)
+    scene = phase.perceive()
+    assert scene.missing == ["top_part"]
+    with pytest.raises(RefusedError) as refused:
+        phase.plan(scene, learned_model.task.order)
+    refusal = refused.value.refusal
+    assert (refusal.stage, refusal.kind) == ("perception", "part missing")
+    assert "top_part" in refusal.reason and "put the part back" in refusal.reason
+    assert classify(refusal) == ("refused_perception", refusal.reason)
+    assert set(phase.clock.seconds) == {"perception"}  # adaptation never started
+
+
+def test_an_obstacle_on_a_target_is_refused_by_adaptation(default_scenario, originals, learned_model):
+    black = default_scenario.parts["black_part"]
+    tool = Obstacle("tool", ObjectPose(xy=(black.xy[0] + 0.075, black.xy[1])), (0.06, 0.06, 0.10))
+    phase = OnlinePhase(replace(default_scenario, obstacles=(tool,)), originals, learned_model, frames=3)
+    scene = phase.perceive()
+    assert len(scene.obstacles) == 1 and not scene.missing
+    with pytest.raises(RefusedError) as refused:
+        phase.plan(scene, learned_model.task.order)
+    refusal = refused.value.refusal
+    assert (refusal.stage, refusal.kind) == ("adaptation", "obstacle on a target")
+    assert "right_1" in refusal.reason and "clear it away" in refusal.reason
+
+
+def test_a_tall_box_beside_the_carry_is_refused_by_verification(default_scenario, originals, learned_model):
+    """Adaptation lifts the path over the box's top, but the forearm comes down beside
+    it: verification refuses, and the refusal names the collision."""
+    box = Obstacle("toolbox", ObjectPose(xy=(0.70, -0.20), yaw_deg=30), (0.12, 0.10, 0.25))
+    clock = StageClock()
+    phase = OnlinePhase(replace(default_scenario, obstacles=(box,)), originals, learned_model, frames=3, clock=clock)
+    plan = phase.plan(phase.perceive(), ["right_2"])
+    refusal = verification_refusal(plan)
+    assert not plan.passed and refusal is not None
+    assert (refusal.stage, refusal.kind) == ("verification", "collision")
+    assert refusal.reason.startswith("right_2: collision at ")
+    assert set(clock.seconds) == {"perception", "adaptation", "planning_and_verification"}
+    with pytest.raises(NotVerifiedError, match="verification did not pass right_2"):
+        phase.execute(plan)
