@@ -127,11 +127,13 @@ def _pool_results(model_record, originals, jobs, workers: int):
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from multiprocessing import get_context
 
+    from lfd.logs import configure_from_environment
+
     if workers == 1:
         for job in jobs:
             yield evaluate_scene(model_record, originals, job)
         return
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=configure_from_environment) as pool:
         futures = [pool.submit(evaluate_scene, model_record, originals, job) for job in jobs]
         try:
             for future in as_completed(futures):
@@ -244,10 +246,12 @@ def summarise(records: list, wall_s: float, workers: int, ray_address: str | Non
 def write_evaluation(summary: dict, records: list, out, command: str) -> list:
     """``evaluation.json`` (summary, the command, every scene), ``evaluation.html`` and its
     main figure ``evaluation.png``."""
+    from verify.plan_files import now
     from verify.report import write_json
 
     out = Path(out)
-    paths = [write_json({**summary, "command": command, "outcome_meanings": OUTCOMES, "scenes_detail": records},
+    paths = [write_json({"format": "lfd-evaluation 2", "created": now(), **summary, "command": command,
+                         "outcome_meanings": OUTCOMES, "scenes_detail": records},
                         out / "evaluation.json")]
     paths.append(_html(summary, records, out / "evaluation.html", command))
     return paths + [out / "evaluation.png"]

@@ -25,7 +25,8 @@ _FORMAT = "%(asctime)s %(process)d %(name)s %(levelname)s: %(message)s"
 
 def configure(verbose: bool = False, folder: str | Path | None = None) -> Path | None:
     """Route Drake's messages to ``folder/lfd.log`` (when the folder exists) and to the
-    console: all of them when ``verbose``, else errors only. Returns the log file's path."""
+    console: all of them when ``verbose``, else only critical ones. Returns the log
+    file's path."""
     import pydrake.common  # noqa: F401  (pydrake sets up its logger when imported; we reconfigure it)
 
     log_file = None if folder is None or not Path(folder).is_dir() else Path(folder) / LOG_NAME
@@ -51,7 +52,9 @@ def _apply(verbose: bool, log_file: Path | None) -> None:
     drake.setLevel(logging.INFO)
     drake.propagate = False
     console = logging.StreamHandler(sys.stderr)
-    console.setLevel(logging.INFO if verbose else logging.ERROR)
+    # Drake's errors that matter surface as exceptions; those it logs and goes on from
+    # (Toppra found no parameterization: lfd times the segment otherwise) are the log's.
+    console.setLevel(logging.INFO if verbose else logging.CRITICAL)
     console.setFormatter(logging.Formatter("%(name)s %(levelname)s: %(message)s"))
     drake.addHandler(console)
     if log_file is not None:

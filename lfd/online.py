@@ -35,8 +35,8 @@ from workcell.camera import DEFAULT_FRAMES
 from workcell.errors import UserError
 
 __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskExecution", "ExecutionOutcome",
-           "OnlinePhase", "OUTCOMES", "classify", "verification_refusal", "subtask_motions", "verdict_lines",
-           "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
+           "OnlinePhase", "OUTCOMES", "classify", "verification_refusal", "subtask_motions", "plan_context",
+           "verdict_lines", "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
 
 # A part is at its goal when it lies this close to where the demos placed it relative to
 # its place object (the placement accuracy we measure).
@@ -221,13 +221,28 @@ def classify(refusal: Refusal | None = None, outcome: ExecutionOutcome | None = 
 
 
 def verification_refusal(plan) -> Refusal | None:
-    """Why verification refused ``plan`` (its first failing subtask), or None if it passed."""
+    """Why verification refused ``plan`` (its first failing subtask, the collisions named
+    first), or None if it passed."""
     failure = plan.first_failure()
     if failure is None:
         return None
-    subtask, violation = failure
-    kind = violation.kind if violation is not None else "unknown"
-    return Refusal("verification", kind, f"{subtask.key}: " + (violation.describe() if violation else kind))
+    subtask, _ = failure
+    violations = sorted(subtask.violations, key=lambda v: v.kind != "collision")
+    kind = violations[0].kind if violations else "unknown"
+    described = list(dict.fromkeys(v.describe() for v in violations))  # in order, once each
+    return Refusal("verification", kind, f"{subtask.key}: " + ("; ".join(described[:3]) or kind))
+
+
+def plan_context(phase, order: list, folder, links: dict | None = None):
+    """What a plan's pages say it is (:class:`verify.plan_files.PlanContext`)."""
+    from verify.plan_files import PlanContext
+
+    model = phase.model
+    demos = sorted(model.demo_ids)
+    span = f"{demos[0]}-{demos[-1]}" if demos == list(range(demos[0], demos[-1] + 1)) else ", ".join(map(str, demos))
+    described = f"model {model.model_id}, learned from demos {span}" if model.model_id is not None else \
+        f"learned from demos {span}"
+    return PlanContext(scenario=phase.scenario.source, model=described, order=list(order), links=dict(links or {}))
 
 
 def subtask_motions(model, adapted: list) -> list:
@@ -264,6 +279,7 @@ class OnlinePhase:
                  clock: StageClock | None = None):
         self.scenario, self.originals, self.model, self.frames = scenario, originals, model, frames
         self.clock = clock or StageClock()
+        self.motions: list = []  # what the last plan moved: verify.plan.SubtaskMotion records
         self._kinematics = None
 
     @property
@@ -337,11 +353,41 @@ class OnlinePhase:
         from verify.plan import plan_scene
 
         adapted = self.adapt(scene, order)
+        self.motions = subtask_motions(self.model, adapted)
         with self.clock.stage("planning_and_verification"):
-            plan = plan_scene(self.scenario, subtask_motions(self.model, adapted), scene.parts, scene.obstacles,
-                              self.kinematics)
+            plan = plan_scene(self.scenario, self.motions, scene.parts, scene.obstacles, self.kinematics)
         plan.seconds.update(perception=scene.seconds, adaptation=self.clock.seconds["adaptation"])
         return plan
+
+    def verify_stored(self, stored) -> tuple:
+        """(ScenePlan, PerceivedScene): a stored plan's trajectories verified again, in the
+        scene the camera sees now, before they may run (the execution gate: nothing in
+        the plan's files is trusted but its trajectories, which are checked).
+
+        ``stored`` is a :class:`verify.plan_files.StoredPlan`; the phase's originals are
+        its parts. Raises RefusedError when a part is missing, when the plan's own
+        verification refused a subtask, or when the check fails now.
+        """
+        from verify.plan import verify_scene
+
+        claimed = [s["key"] for s in stored.verification.get("subtasks", []) if not s.get("passed")]
+        if claimed or not stored.verification.get("passed"):
+            raise RefusedError(Refusal("verification", "not verified",
+                                       f"{stored.folder}: verification did not pass "
+                                       f"{', '.join(claimed) or 'the plan'}; the plan may not be executed"))
+        scene = self.perceive()
+        if scene.missing:
+            raise RefusedError(Refusal("perception", "part missing",
+                                       f"the camera does not find {', '.join(scene.missing)}, which the plan moves"))
+        with self.clock.stage("verification_before_execution"):
+            plan = verify_scene(self.scenario, stored.motions, stored.trajectories, scene.parts, scene.obstacles,
+                                self.kinematics)
+        refusal = verification_refusal(plan)
+        if refusal is not None:
+            raise RefusedError(Refusal("verification", refusal.kind,
+                                       f"the plan in {stored.folder} does not pass verification in the scene now: "
+                                       f"{refusal.reason}; nothing was executed"))
+        return plan, scene
 
     def execute(self, plan, after_subtask=None, meshcat=None) -> ExecutionOutcome:
         """Run a verified ``plan`` in a fresh simulated cell of the scenario.
@@ -408,11 +454,14 @@ def _execute(scenario, plan, after_subtask, meshcat) -> ExecutionOutcome:
 
 
 def verdict_lines(plan) -> list:
-    """One line per planned subtask (passed or not, clearance) and its first violations."""
+    """One line per planned subtask (passed or not, its clearance to the world and the
+    pair) and its first violations."""
     lines = []
     for s in plan.subtasks:
-        clearance = "-" if s.verdict is None else f"{1000 * s.verdict.min_clearance_m:.1f} mm"
-        lines.append(f"{s.key:<8} {'passed' if s.passed else 'FAILED':<7} min clearance {clearance}")
+        closest = None if s.verdict is None else s.verdict.closest
+        clearance = "-" if closest is None else \
+            f"{1000 * closest.distance:.1f} mm ({closest.robot_body} / {closest.other_body})"
+        lines.append(f"{s.key:<8} {'passed' if s.passed else 'FAILED':<7} clearance {clearance}")
         lines += [f"         {violation.describe()}" for violation in s.violations[:3]]
     return lines
 

@@ -153,10 +153,13 @@ def record_demos(database, scenario: Scenario, seed: int, indices, workers: int 
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
+    from lfd.logs import configure_from_environment
+
     if workers < 1:
         raise ValueError(f"workers={workers}: use at least one")
     jobs = [(scenario, seed, i) for i in indices]
-    pool = None if workers == 1 or len(jobs) == 1 else ProcessPoolExecutor(workers, mp_context=get_context("spawn"))
+    pool = None if workers == 1 or len(jobs) == 1 else ProcessPoolExecutor(
+        workers, mp_context=get_context("spawn"), initializer=configure_from_environment)
     ids = []
     try:
         for demo in (map(_record_job, jobs) if pool is None else pool.map(_record_job, jobs)):

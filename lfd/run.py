@@ -237,7 +237,6 @@ def _online(db, record, model, demos, options: RunOptions, collaborator: Collabo
     from lfd.identification import originals_from_demos
     from lfd.online import OnlinePhase, RefusedError, verdict_lines, verification_refusal
     from lfd.sequences import SequenceLibrary
-    from verify.report import write_plan_reports
     from workcell import load_scenario
 
     scenario = load_scenario(options.working_scenario)
@@ -256,19 +255,23 @@ def _online(db, record, model, demos, options: RunOptions, collaborator: Collabo
     except RefusedError as err:
         collaborator.say(f"{err.refusal.stage} refused the order: {err}")
         return _refused(record, err.refusal, summary, out, collaborator, clock)
-    with clock.stage("reports"):
-        paths = write_plan_reports(plan, scenario, phase.kinematics, out)
+    folder = out / "plan"
+    write_plan = _plan_writer(phase, plan, scene, folder, clock)
+    write_plan()
     collaborator.say("\n".join(verdict_lines(plan)))
     summary["verification"] = {s.key: {"passed": s.passed, "min_clearance_m": None if s.verdict is None
-                                       else s.verdict.min_clearance_m} for s in plan.subtasks}
-    summary["reports"] = [str(p) for p in paths]
+                                       else s.verdict.min_clearance_m,
+                                       "closest": None if s.verdict is None else
+                                       [s.verdict.closest.robot_body, s.verdict.closest.other_body]}
+                               for s in plan.subtasks}
+    summary["plan"] = "plan"  # relative to the run's folder
     refusal = verification_refusal(plan)
     if refusal is not None:
-        collaborator.say(f"{clock.elapsed()} verification refused the plan (see {out / 'report.html'}): "
+        collaborator.say(f"{clock.elapsed()} verification refused the plan (see {folder / 'report.html'}): "
                          f"nothing runs")
         return _refused(record, refusal, summary, out, collaborator, clock)
-    collaborator.say(f"{clock.elapsed()} verified. What the robot will do: {out / 'preview.html'} "
-                     f"(meshcat, offline); the checks: {out / 'report.html'}")
+    collaborator.say(f"{clock.elapsed()} verified. What the robot will do: {folder / 'preview.html'} "
+                     f"(meshcat, offline); the checks: {folder / 'report.html'}")
     if not collaborator.confirm("execute the verified plan in the simulator?"):
         collaborator.say("not executed")
         _ask_feedback(phase, library, chosen, None, collaborator, summary)
@@ -277,6 +280,7 @@ def _online(db, record, model, demos, options: RunOptions, collaborator: Collabo
     record.executing()
     outcome = phase.execute(plan, after_subtask=_go_ahead(record, collaborator, clock))
     summary["execution"] = outcome.to_dict()
+    write_plan(summary["execution"])  # what the simulator did, in the plan's report and verification.json
     for t, a, b in outcome.collisions[:5]:
         collaborator.say(f"  unintended contact at {t:.2f} s: {a} / {b}")
     if not outcome.complete:
@@ -285,6 +289,22 @@ def _online(db, record, model, demos, options: RunOptions, collaborator: Collabo
     stage = "executed" if outcome.complete else "stopped"
     summary.update(stage=stage, seconds=clock.seconds)
     return _finish(record, stage, summary, out, collaborator, 0 if outcome.success else 1)
+
+
+def _plan_writer(phase, plan, scene, folder: Path, clock: StageClock):
+    """A function that writes the plan's folder (and, given it, what the simulator did)."""
+    from lfd.online import plan_context
+    from verify.plan_files import write_plan_folder
+
+    context = plan_context(phase, plan.order, folder, {"learning report": "../learning.html",
+                                                       "the run's record": "../run.json"})
+
+    def write(execution=None):
+        with clock.stage("reports"):
+            write_plan_folder(folder, plan, phase.scenario, phase.kinematics, context, phase.motions, scene.parts,
+                              scene.obstacles, execution=execution)
+
+    return write
 
 
 def _say_scene(collaborator: Collaborator, clock: StageClock, scenario, scene) -> None:
@@ -347,10 +367,12 @@ def _ask_feedback(phase, library, chosen, outcome, collaborator: Collaborator, s
 
 
 def _finish(record, stage: str, summary: dict, out: Path, collaborator: Collaborator, status: int) -> int:
+    from verify.plan_files import now
     from workcell.files import write_atomically
 
     record.finish(stage, summary)
-    path = write_atomically(out / "run.json", json.dumps(summary, indent=2) + "\n")
+    path = write_atomically(out / "run.json", json.dumps({"format": "lfd-run 2", "created": now(), **summary},
+                                                         indent=2) + "\n")
     collaborator.say("")
     collaborator.say(f"run {record.id}: {stage}")
     execution = summary.get("execution")
@@ -363,8 +385,9 @@ def _finish(record, stage: str, summary: dict, out: Path, collaborator: Collabor
                          f"{len(execution['disturbed'])} parts pushed; simulated {execution['simulated_s']:.1f} s")
     for key, v in summary.get("verification", {}).items():
         clearance = v["min_clearance_m"]
-        collaborator.say(f"  {key:<8} verification {'passed' if v['passed'] else 'FAILED'}, min clearance "
-                         + ("-" if clearance is None else f"{1000 * clearance:.0f} mm"))
+        collaborator.say(f"  {key:<8} verification {'passed' if v['passed'] else 'FAILED'}, clearance to the world "
+                         + ("-" if clearance is None else f"{1000 * clearance:.1f} mm ({' / '.join(v['closest'])})"))
     collaborator.say("  times: " + ", ".join(f"{k} {v:.1f} s" for k, v in summary.get("seconds", {}).items()))
-    collaborator.say(f"  reports: {', '.join(summary.get('reports', []) + [str(path)])}")
+    plan = f"{out / summary['plan']}/ (report.html, preview.html, verification.json), " if "plan" in summary else ""
+    collaborator.say(f"  reports: {plan}{path}")
     return status

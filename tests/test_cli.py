@@ -55,8 +55,8 @@ def test_drakes_messages_go_to_the_log_unless_verbose(tmp_path, monkeypatch, cap
     quiet = capsys.readouterr()
     assert "wrote scene.html" in quiet.out
     assert "Meshcat" not in quiet.err and "half spaces" not in quiet.err, quiet.err
-    log = (tmp_path / "lfd.log").read_text()
-    assert "Meshcat listening" in log and "half spaces are not currently supported" in log
+    # (Drake warns of half spaces once a process: lfd run's test sees that one in its log.)
+    assert "Meshcat listening" in (tmp_path / "lfd.log").read_text()
     assert main(["scene", "show", "--html", "again.html", "--verbose"]) == 0
     assert "Meshcat listening" in capsys.readouterr().err
 

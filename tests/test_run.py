@@ -28,6 +28,9 @@ def test_lfd_run_yes_from_an_empty_folder_assembles_the_parts(first_run):
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     if not os.environ.get("LFD_TEST_DEMOS"):  # (a developer's shortcut puts the demos there first)
         assert "0 demos of 9: the teachers demonstrate 9 more" in run.stdout
+    # Drake's own messages, of the recording processes too, are in the log, not the console.
+    assert "drake" not in run.stderr.lower() and "Meshcat listening" not in run.stdout, run.stderr[-2000:]
+    assert "half spaces are not currently supported" in (folder / "lfd.log").read_text()
     summary = json.loads((folder / "out" / "run.json").read_text())
     placement = summary["execution"]["placement"]
     assert set(placement) == PARTS
@@ -37,8 +40,14 @@ def test_lfd_run_yes_from_an_empty_folder_assembles_the_parts(first_run):
         assert p["fastened"], (part, p)
     assert summary["execution"]["collisions"] == [] and summary["execution"]["disturbed"] == []
     assert summary["stage"] == "executed" and summary["feedback"]["positive"]
-    for name in ("verification.json", "report.html", "preview.html", "learning.html", "run.json"):
-        assert (folder / "out" / name).stat().st_size > 1000, name
+    for name in ("plan/verification.json", "plan/report.html", "plan/preview.html", "plan/manifest.json",
+                 "learning.html", "run.json"):
+        assert (folder / "out" / name).stat().st_size > 400, name
+    # What the simulator did is in the plan's own evidence too, beside the checks.
+    verification = json.loads((folder / "out" / "plan" / "verification.json").read_text())
+    assert verification["execution"]["placement"] == placement
+    report = (folder / "out" / "plan" / "report.html").read_text()
+    assert 'id="summary"' in report and 'id="execution"' in report and "NOT a success" not in report
     with _database(folder) as db:
         assert db.execute("SELECT COUNT(*) FROM demos").fetchone()[0] == 9
         runs = db.execute("SELECT stage, executed FROM runs").fetchall()
@@ -102,7 +111,7 @@ def test_a_run_killed_while_executing_is_found_by_the_next(rated_folder):
             break
     process.wait(timeout=60)
     assert process.returncode == -signal.SIGKILL, "".join(seen)
-    json.loads((rated_folder / "out" / "verification.json").read_text())  # whole
+    json.loads((rated_folder / "out" / "plan" / "verification.json").read_text())  # whole
     with _database(rated_folder) as db:
         stage, executed = db.execute("SELECT stage, executed FROM runs ORDER BY id DESC").fetchone()
         assert stage == "executing" and json.loads(executed) == ["left_1"]

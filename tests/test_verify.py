@@ -210,7 +210,7 @@ def test_the_contact_watch_sees_what_verification_refused(model, default_scenari
     through (the gate bypassed here, on purpose) the simulator shows the forearm hitting it."""
     from dataclasses import replace as replaced
 
-    from verify.plan import execution_plan, plan_scene
+    from verify.plan import _joint_plan, plan_scene
     from workcell.execution import Executor
     from workcell.scenario import ObjectPose, Obstacle
 
@@ -225,9 +225,7 @@ def test_the_contact_watch_sees_what_verification_refused(model, default_scenari
     plan = plan_scene(scenario, subtask_motions(model, adapted), parts, obstacles, cell[1])
     assert not plan.passed
     hit = plan.subtasks[0].verdict.violations[0]
-    for planned in plan.subtasks:
-        planned.verified = True  # bypass the gate for this test only
-    joint_plan, boundaries = execution_plan(plan)
+    joint_plan, boundaries = _joint_plan(plan)  # the gate bypassed, for this test only
     executor = Executor(scenario, joint_plan)
     executor.run(settle=0.3)
     found = executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries])

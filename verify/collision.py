@@ -65,6 +65,7 @@ class CellChecker:
     part_poses: dict = field(default_factory=dict)
     influence: float = 0.3
     extent: dict = field(default_factory=dict)  # robot body index -> geometry extent (m)
+    _query_context: object = None  # for part_clearance, made on first use
 
     @staticmethod
     def build(scenario, parts: dict, obstacles: list, influence: float = 0.3) -> "CellChecker":
@@ -124,6 +125,35 @@ class CellChecker:
 
     def release(self) -> None:
         self.checker.RemoveAllAddedCollisionShapes("held")
+
+    def part_clearance(self, part: str, q: np.ndarray, ignore: set) -> tuple:
+        """(distance m, the other body's name) of ``part``'s own box at configuration ``q``
+        to the nearest body within the influence distance that is not in ``ignore``
+        (body names); (influence, "") when nothing is that near.
+
+        A direct signed-distance query on the checker's scene (not the checker's robot
+        clearance, which counts a held part as a shape of the gripper): what the held
+        part itself keeps from the world. ``q`` puts the part where it is held.
+        """
+        # A context of the model itself: the checker's own contexts filter every pair of
+        # bodies that are not robot, the held part against the table among them.
+        model = self.checker.model()
+        if self._query_context is None:
+            self._query_context = model.CreateDefaultContext()
+        model.plant().SetPositions(model.plant().GetMyMutableContextFromRoot(self._query_context), q)
+        query = model.scene_graph().get_query_output_port().Eval(
+            model.scene_graph().GetMyContextFromRoot(self._query_context))
+        inspector = query.inspector()
+        own = set(self.plant.GetCollisionGeometriesForBody(self.part_bodies[part]))
+        best = (self.influence, "")
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(self.influence):
+            if (pair.id_A in own) == (pair.id_B in own):
+                continue
+            other = pair.id_B if pair.id_A in own else pair.id_A
+            name = self.plant.GetBodyFromFrameId(inspector.GetFrameId(other)).name()
+            if name not in ignore and pair.distance < best[0]:
+                best = (float(pair.distance), name)
+        return best
 
     def clearance(self, q: np.ndarray, exempt: set, moving: str) -> tuple:
         """Distances of the moving arm's bodies within the influence distance.

@@ -25,7 +25,8 @@ from workcell.assembly import ARMS
 from workcell.errors import UserError
 from workcell.objects import rest_height, upright_pose
 
-__all__ = ["SubtaskMotion", "ScenePlan", "PlannedSubtask", "plan_scene", "execution_plan", "NotVerifiedError"]
+__all__ = ["SubtaskMotion", "ScenePlan", "PlannedSubtask", "plan_scene", "verify_scene", "execution_plan",
+           "NotVerifiedError"]
 
 
 class NotVerifiedError(UserError):
@@ -72,13 +73,10 @@ class PlannedSubtask:
     verdict: object  # verify.verification.SubtaskVerdict, or None
     error: str | None = None
     seconds: dict = field(default_factory=dict)
-    verified: bool | None = None  # the verdict of a plan read back from a file
     placement: tuple = ()  # the demonstrated placement (x, y, z, yaw) in the place object's frame
 
     @property
     def passed(self) -> bool:
-        if self.verified is not None:
-            return self.verified
         return self.error is None and self.verdict is not None and self.verdict.passed
 
     @property
@@ -126,34 +124,56 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
                trajectory_parameters: TrajectoryParameters | None = None,
                verification_parameters: VerificationParameters | None = None) -> ScenePlan:
     """Plan and verify ``motions`` (:class:`SubtaskMotion`, in order) in the scene of
-    ``parts`` (name -> object with position, yaw, size) and ``obstacles``."""
+    ``parts`` (name -> object with position, yaw, size) and ``obstacles``: each path to a
+    joint trajectory (Drake IK, Toppra), then :func:`verify_scene`."""
+    start = time.perf_counter()
+    trajectories, timings = {}, {}
+    for motion in motions:
+        t0 = time.perf_counter()
+        try:
+            trajectories[motion.key] = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off,
+                                                           kinematics[motion.arm], REST[motion.arm],
+                                                           trajectory_parameters)
+        except PlanningError as err:
+            trajectories[motion.key] = str(err)
+        timings[motion.key] = time.perf_counter() - t0
+    plan = verify_scene(scenario, motions, trajectories, parts, obstacles, kinematics, verification_parameters)
+    for s in plan.subtasks:
+        s.seconds["ik_and_timing"] = timings[s.key]
+    plan.seconds["total"] = time.perf_counter() - start
+    return plan
+
+
+def verify_scene(scenario, motions: list, trajectories: dict, parts: dict, obstacles: list, kinematics: dict,
+                 parameters: VerificationParameters | None = None) -> ScenePlan:
+    """Verify the joint trajectories of ``motions`` (key -> ArmTrajectory, or the reason
+    none was found) on the whole cell, subtask after subtask: the other arm at rest, the
+    parts placed by the earlier subtasks where their releases leave them.
+
+    What planning verifies before the plan is shown, and what execution verifies again,
+    on the trajectories it is about to run and the scene it sees then."""
     start = time.perf_counter()
     cell = CellChecker.build(scenario, parts, obstacles)
     seconds = {"build_checker": time.perf_counter() - start}
     poses = {name: upright_pose(obj) for name, obj in parts.items()}
     planned = []
     for motion in motions:
-        arm = motion.arm
-        t0 = time.perf_counter()
-        try:
-            trajectory = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics[arm], REST[arm],
-                                             trajectory_parameters)
-        except PlanningError as err:
-            planned.append(PlannedSubtask(motion.key, arm, motion.pick, motion.place, None, None, str(err)))
+        arm, trajectory = motion.arm, trajectories[motion.key]
+        if isinstance(trajectory, str):
+            planned.append(PlannedSubtask(motion.key, arm, motion.pick, motion.place, None, None, trajectory,
+                                          placement=tuple(motion.placement)))
             continue
-        timings = {"ik_and_timing": time.perf_counter() - t0}
         X_grasp = kinematics[arm].tcp_pose(trajectory.trajectory.value(trajectory.grasp_time).ravel())
         X_TP = X_grasp.inverse() @ poses[motion.pick]
         t0 = time.perf_counter()
         others = {a: REST[a] for a in ARMS if a != arm}
         verdict, placed = verify_subtask(motion.key, trajectory, motion.path, kinematics[arm], cell, others,
-                                         motion.pick, motion.place, X_TP, parts[motion.pick].size, poses,
-                                         verification_parameters)
-        timings["verification"] = time.perf_counter() - t0
+                                         motion.pick, motion.place, X_TP, parts[motion.pick].size, poses, parameters)
         poses[motion.pick] = _settled(placed, poses[motion.place], parts, motion)
         planned.append(PlannedSubtask(motion.key, arm, motion.pick, motion.place, trajectory, verdict,
-                                      seconds=timings, placement=tuple(motion.placement)))
-    seconds["total"] = time.perf_counter() - start
+                                      seconds={"verification": time.perf_counter() - t0},
+                                      placement=tuple(motion.placement)))
+    seconds["verification"] = time.perf_counter() - start
     return ScenePlan(order=[m.key for m in motions], subtasks=planned, seconds=seconds)
 
 
@@ -171,6 +191,11 @@ def execution_plan(plan: ScenePlan):
     if not plan.passed:
         failed = [s.key for s in plan.subtasks if not s.passed]
         raise NotVerifiedError(f"verification did not pass {', '.join(failed)}: the plan may not be executed")
+    return _joint_plan(plan)
+
+
+def _joint_plan(plan):
+    """(JointPlan, [(key, pick, start s, end s)]) of ``plan``'s trajectories, unchecked."""
     from pydrake.trajectories import PiecewisePolynomial
 
     from workcell.execution import JointPlan, SuctionEvent

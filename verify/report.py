@@ -1,192 +1,195 @@
-"""The verification report: ``verification.json``, ``report.html`` and ``preview.html``.
+"""``report.html``: the evidence that a plan is safe, as a page a person can check.
 
-``verification.json`` (see docs/verification_format.md): top-level ``passed`` (true only
-if every subtask passed), ``order``, ``seconds`` (stage times), and per subtask ``key``,
-``arm``, ``pick``, ``place``, ``passed``, ``min_clearance_m``, ``closest`` (time, distance,
-the two bodies), ``violations`` (each with ``kind`` and ``time_s``: collision, joint
-position/velocity/acceleration limit, TCP off the adapted path, near a singularity,
-planning), ``max_path_error_m``, ``min_singular_value``, ``max_velocity_ratio``,
-``max_acceleration_ratio``, ``duration_s``, ``grasp_time_s``, ``release_time_s``; after
-execution, ``execution`` with the simulated placement of every part.
+On top the summary: scenario, when, model and demos, order, verdict, and once the plan
+ran, what the simulator did (every part's placement, fastened, contacts); links to the
+preview and the run's other pages. Then each subtask's verdict with its clearances (to
+the world, of the held part, of the arm to itself, per body) and its checks plotted
+against their limits: clearance and the required margin, joint positions and their
+limits, velocity and acceleration over their limits, and how far the TCP strays from
+the adapted path against the tolerance; the grasp and the release marked.
 """
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
 import numpy as np
 
-from verify.verification import ACCELERATION_LIMITS
+from verify.trajectory import joint_samples
+from verify.verification import ACCELERATION_LIMITS, VerificationParameters
 from workcell.files import write_atomically
 from workcell.report import HtmlReport, new_figure
 
-__all__ = ["write_json", "write_html_report", "append_execution", "write_preview", "save_plan", "load_plan",
-           "write_plan_reports"]
+__all__ = ["write_json", "write_html_report", "JOINT_NAMES"]
+
+JOINT_NAMES = ("shoulder pan", "shoulder lift", "elbow", "wrist 1", "wrist 2", "wrist 3")
+_LEGEND = 9  # pt
 
 
-def write_json(plan_dict: dict, path: str | Path) -> Path:
-    return write_atomically(path, json.dumps(plan_dict, indent=2) + "\n")
+def write_json(data: dict, path: str | Path) -> Path:
+    return write_atomically(path, json.dumps(data, indent=2) + "\n")
 
 
-def _subtask_figure(planned, kinematics):
-    verdict, trajectory = planned.verdict, planned.trajectory
-    fig, axes = new_figure(4, 1, size=(11, 10.5), sharex=True)
-    t, world, own = np.array(verdict.clearance_curve).T
-    axes[0].plot(t, 1000 * np.minimum(world, 0.3), color="k", lw=1, label="to table, parts, obstacles, other arm")
-    axes[0].plot(t, 1000 * np.minimum(own, 0.3), color="tab:blue", lw=0.8, label="within the arm")
-    axes[0].legend(fontsize=7)
-    axes[0].axhline(0, color="tab:red", lw=0.8)
-    for violation in verdict.violations:
-        axes[0].axvline(violation.time_s, color="tab:red", lw=0.6, ls=":")
-    axes[0].set_ylabel("clearance (mm, cut at 300)")
-    dt = 0.01
-    times = np.arange(0, trajectory.end_time, dt)
-    q = np.array([trajectory.trajectory.value(x).ravel() for x in times])
-    v = np.gradient(q, dt, axis=0)
-    v_max = kinematics.plant.GetVelocityUpperLimits()
-    for j in range(6):
-        axes[1].plot(times, q[:, j], lw=1, label=f"q{j + 1}")
-        axes[2].plot(times, v[:, j] / v_max[j], lw=1)
-    axes[1].set_ylabel("joints (rad)")
-    axes[1].legend(fontsize=7, ncol=6)
-    axes[2].axhline(1, color="tab:red", lw=0.8)
-    axes[2].axhline(-1, color="tab:red", lw=0.8)
-    axes[2].set_ylabel("velocity / limit")
-    te, error = np.array(verdict.path_error_curve).T
-    axes[3].plot(te, 1000 * error, color="k", lw=1)
-    axes[3].set_ylabel("TCP off the path (mm)")
-    axes[3].set_xlabel("time (s)")
-    for ax in axes:
-        for mark in (trajectory.grasp_time, trajectory.release_time):
-            ax.axvline(mark, color="0.5", lw=0.6, ls="--")
-    fig.suptitle(f"{planned.key} ({planned.arm} arm, {planned.pick}): "
-                 f"{'passed' if planned.passed else 'FAILED'}; min clearance {1000 * verdict.min_clearance_m:.1f} mm")
-    return fig
+def _mm(contact) -> str:
+    if contact is None:
+        return "-"
+    return f"{1000 * contact.distance:.1f} ({contact.robot_body} / {contact.other_body}, at {contact.time:.2f} s)"
 
 
-def append_execution(path: str | Path, execution: dict) -> Path:
-    """Add the simulated result to a written report.html."""
-    section = HtmlReport("")
-    section.heading("Executed in the simulator")
-    section.table(["part", "against the demos mm", "deg", "against the catalogue goal mm", "deg", "fastened"],
-                  [[p, f"{e['demonstrated_mm']:.2f}", f"{e['demonstrated_deg']:.2f}", f"{e['position_mm']:.2f}",
-                    f"{e['angle_deg']:.2f}", e["fastened"]] for p, e in execution["placement"].items()])
-    page = Path(path).read_text()
-    return write_atomically(path, page.replace("</body>", section.body(title=False) + "\n</body>", 1))
+def write_html_report(plan, kinematics: dict, path: str | Path, context, execution: dict | None = None,
+                      parameters: VerificationParameters | None = None) -> Path:
+    """Write the report of ``plan`` (a verify.plan.ScenePlan) to ``path``.
 
-
-def write_html_report(plan, kinematics: dict, path: str | Path, execution: dict | None = None) -> Path:
+    ``context`` is a :class:`verify.plan_files.PlanContext`; ``execution`` what the
+    simulator did (lfd.online.ExecutionOutcome.to_dict), once the plan ran.
+    """
+    parameters = parameters or VerificationParameters()
     report = HtmlReport("Verification report")
-    report.text("PASSED: the plan may be executed" if plan.passed else
-                "FAILED: the plan is not executed", "pass" if plan.passed else "fail")
-    rows = []
+    _summary(report, plan, context, execution)
+    _verdicts(report, plan)
+    if execution is not None:
+        _execution(report, execution)
+    report.heading("The checks, subtask by subtask", anchor="subtasks")
+    report.text("Clearance is certified between the samples by conservative advancement (no point of the arm "
+                "moves farther than the joint motion allows), so a thin obstacle between two samples is still "
+                "found. Pairs that cannot meet (adjacent links, and those the cell's directives filter) are not "
+                f"counted. Joint acceleration limits: {ACCELERATION_LIMITS.tolist()} rad/s^2 (ours; UR publishes "
+                f"none); planned to half of them and half the velocity limits.")
     for s in plan.subtasks:
-        if s.error:
-            rows.append([s.key, s.arm, s.pick, "FAILED", "-", s.error])
+        report.heading(f"{s.key}: {s.pick} with the {s.arm} arm", anchor=s.key)
+        if s.error is not None:
+            report.text(f"FAILED: {s.error}", "fail")
             continue
-        v = s.verdict
-        what = "; ".join(x.describe() for x in v.violations[:3]) or "-"
-        rows.append([s.key, s.arm, s.pick, "passed" if s.passed else "FAILED",
-                     f"{1000 * v.min_clearance_m:.1f} ({v.closest.robot_body} / {v.closest.other_body})", what])
-    report.table(["subtask", "arm", "part", "verdict", "min clearance mm (closest pair)", "violations"], rows)
-    report.text(f"Joint acceleration limits (rad/s^2): {ACCELERATION_LIMITS.tolist()}; collision checking "
-                f"certified between samples by conservative advancement (verify/collision.py).")
-    if execution:
-        report.heading("Executed in the simulator")
-        report.table(["part", "placement error mm", "deg", "fastened"],
-                     [[p, f"{e['position_mm']:.2f}", f"{e['angle_deg']:.2f}", e["fastened"]]
-                      for p, e in execution["placement"].items()])
-    for s in plan.subtasks:
-        if s.error is None:
-            report.heading(s.key)
-            report.figure(_subtask_figure(s, kinematics[s.arm]), "clearance, joints and velocities over time")
+        _body_table(report, s.verdict)
+        report.figure(_subtask_figure(s, kinematics[s.arm], parameters),
+                      "Each check over the subtask's time, its limit drawn in red.")
     return report.write(path)
 
 
-def write_preview(scenario, plan, path: str | Path) -> Path:
-    """A self-contained meshcat animation of the whole plan, held parts moving with the cup."""
-    from pydrake.geometry import Meshcat
-
-    from verify.plan import execution_plan
-    from workcell.pictures import frame_cell, write_html
-    from workcell.station import build_station
-
-    joint_plan, boundaries = execution_plan(plan)
-    meshcat = Meshcat()
-    station = build_station(scenario, meshcat=meshcat)
-    context = station.create_context()
-    plant = station.plant
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-    visualizer = station.visualizer
-    visualizer.StartRecording(False)
-    held = {}
-    fps = 25.0
-    for t in np.arange(0.0, joint_plan.end_time, 1.0 / fps):
-        context.SetTime(t)
-        for arm, trajectory in joint_plan.trajectories.items():
-            plant.SetPositions(plant_context, station.arms[arm].arm, trajectory.value(t).ravel())
-        for (key, pick, t0, t1), s in zip(boundaries, plan.subtasks):
-            grasp, release = t0 + s.trajectory.grasp_time, t0 + s.trajectory.release_time
-            X_tcp = station.arms[s.arm].tcp.CalcPoseInWorld(plant_context)
-            if grasp <= t < release:
-                if pick not in held:
-                    held[pick] = X_tcp.inverse() @ plant.EvalBodyPoseInWorld(plant_context, station.part_bodies[pick])
-                plant.SetFreeBodyPose(plant_context, station.part_bodies[pick], X_tcp @ held[pick])
-        visualizer.ForcedPublish(visualizer.GetMyContextFromRoot(context))
-    visualizer.StopRecording()
-    visualizer.PublishRecording()
-    frame_cell(meshcat)
-    return write_html(meshcat, path)
+def _summary(report: HtmlReport, plan, context, execution) -> None:
+    rows = [("scenario", context.scenario), ("planned", context.created), ("model", context.model or "-"),
+            ("order", ", ".join(f"{s.key} ({s.pick})" for s in plan.subtasks)),
+            ("verdict", ("PASSED: every subtask may be executed", "pass") if plan.passed else
+             (f"FAILED: {_first_failure(plan)}; nothing is executed", "fail"))]
+    closest = min((s.verdict.closest for s in plan.subtasks if s.verdict is not None),
+                  key=lambda c: c.distance, default=None)
+    rows.append(("smallest clearance", _mm(closest)))
+    if execution is not None:
+        placed = execution["placement"]
+        rows.append(("executed", (("success: " if execution["success"] else "NOT a success: ")
+                                  + f"{sum(p['at_goal'] for p in placed.values())} of {len(placed)} parts at their "
+                                    f"goal, {sum(p['fastened'] for p in placed.values())} fastened, "
+                                    f"{len(execution['collisions'])} unintended contacts",
+                                  "pass" if execution["success"] else "fail")))
+    else:
+        rows.append(("executed", "not yet"))
+    report.heading("Summary", anchor="summary")
+    report.facts(rows, anchor="summary-facts")
+    links = ([("the motion (preview)", "preview.html")] if plan.passed else []) + list(context.links.items())
+    if links:
+        report.links(links)
 
 
-def save_plan(plan, scenario_source: str, path: str | Path) -> Path:
-    """The verified joint plan, for ``lfd execute``: 100 Hz samples per subtask."""
-    arrays = {"order": np.array(plan.order), "passed": np.array(plan.passed), "scenario": np.array(scenario_source)}
-    for k, s in enumerate(plan.subtasks):
-        if s.trajectory is None:
+def _first_failure(plan) -> str:
+    failure = plan.first_failure()
+    if failure is None:
+        return ""
+    subtask, violation = failure
+    return f"{subtask.key}: {violation.describe() if violation else 'not verified'}"
+
+
+def _verdicts(report: HtmlReport, plan) -> None:
+    rows = []
+    for s in plan.subtasks:
+        if s.error is not None:
+            rows.append([s.key, s.arm, s.pick, "FAILED", "-", "-", "-", "-", s.error])
             continue
-        times = np.linspace(0, s.trajectory.end_time, max(2, int(s.trajectory.end_time / 0.01) + 1))
-        arrays[f"s{k}_q"] = np.array([s.trajectory.trajectory.value(t).ravel() for t in times])
-        arrays[f"s{k}_t"] = times
-        arrays[f"s{k}_meta"] = np.array([s.key, s.arm, s.pick, s.place])
-        arrays[f"s{k}_events"] = np.array([s.trajectory.grasp_time, s.trajectory.release_time])
-        arrays[f"s{k}_placement"] = np.array(s.placement, dtype=float)
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
-    return write_atomically(path, buffer.getvalue())
+        v = s.verdict
+        rows.append([s.key, s.arm, s.pick, "passed" if s.passed else "FAILED", _mm(v.closest), _mm(v.closest_held),
+                     _mm(v.closest_self), f"{1000 * v.max_path_error_m:.1f}",
+                     "; ".join(x.describe() for x in v.violations[:3]) or "-"])
+    report.heading("Verdict per subtask", anchor="verdicts")
+    report.table(["subtask", "arm", "part", "verdict", "clearance to the world mm (pair, when)",
+                  "held part's clearance mm", "arm to itself mm", "TCP off the path, max mm", "violations"], rows)
 
 
-def load_plan(path: str | Path):
-    """A saved plan as a ScenePlan whose trajectories are the saved samples."""
-    from pydrake.trajectories import PiecewisePolynomial
-
-    from verify.plan import PlannedSubtask, ScenePlan
-    from verify.trajectory import ArmTrajectory
-
-    data = np.load(path)
-    subtasks = []
-    k = 0
-    while f"s{k}_q" in data:
-        key, arm, pick, place = (str(x) for x in data[f"s{k}_meta"])
-        trajectory = PiecewisePolynomial.CubicShapePreserving(data[f"s{k}_t"], data[f"s{k}_q"].T, True)
-        grasp, release = (float(x) for x in data[f"s{k}_events"])
-        arm_trajectory = ArmTrajectory(arm, trajectory, grasp, release, np.array([]), np.empty((0, 6)))
-        subtasks.append(PlannedSubtask(key, arm, pick, place, arm_trajectory, None, verified=bool(data["passed"]),
-                                       placement=tuple(float(v) for v in data[f"s{k}_placement"])))
-        k += 1
-    return ScenePlan(order=[str(x) for x in data["order"]], subtasks=subtasks, seconds={}), str(data["scenario"])
+def _execution(report: HtmlReport, execution: dict) -> None:
+    report.heading("Executed in the simulator", anchor="execution")
+    report.table(["part", "against the demonstrated placement mm", "deg", "against the catalogue goal mm", "deg",
+                  "fastened", "at its goal"],
+                 [[p, f"{e['demonstrated_mm']:.2f}", f"{e['demonstrated_deg']:.2f}", f"{e['position_mm']:.2f}",
+                   f"{e['angle_deg']:.2f}", "yes" if e["fastened"] else f"no: {e['message']}",
+                   "yes" if e["at_goal"] else "no"] for p, e in execution["placement"].items()])
+    contacts = execution["collisions"]
+    report.text(f"{len(contacts)} contacts the plan did not intend"
+                + (": " + "; ".join(f"{c['between'][0]} / {c['between'][1]} at {c['time_s']:.2f} s"
+                                    for c in contacts[:5]) if contacts else "")
+                + f"; {len(execution['disturbed'])} parts pushed; simulated {execution['simulated_s']:.1f} s"
+                + ("" if execution["complete"] else f"; stopped after {execution['stopped_after']}"))
 
 
-def write_plan_reports(plan, scenario, kinematics: dict, out: str | Path) -> list:
-    """``verification.json``, ``plan.npz``, ``report.html`` and, for a passed plan,
-    ``preview.html`` in the folder ``out``; their paths."""
-    out = Path(out)
-    result = plan.to_dict()
-    result["scenario"] = scenario.source
-    paths = [write_json(result, out / "verification.json"), save_plan(plan, scenario.source, out / "plan.npz"),
-             write_html_report(plan, kinematics, out / "report.html")]
-    if plan.passed:
-        paths.append(write_preview(scenario, plan, out / "preview.html"))
-    return paths
+def _body_table(report: HtmlReport, verdict) -> None:
+    report.table(["moving body", "smallest clearance mm", "to", "at s"],
+                 [[body, f"{1000 * c.distance:.1f}", c.other_body, f"{c.time:.2f}"]
+                  for body, c in verdict.body_clearance.items()]
+                 + ([[verdict.closest_held.robot_body, f"{1000 * verdict.closest_held.distance:.1f}",
+                      verdict.closest_held.other_body, f"{verdict.closest_held.time:.2f}"]]
+                    if verdict.closest_held else []))
+
+
+def _subtask_figure(planned, kinematics, parameters: VerificationParameters):
+    verdict, trajectory = planned.verdict, planned.trajectory
+    fig, axes = new_figure(5, 1, size=(12, 17), sharex=True)
+    _clearance_panel(axes[0], verdict, parameters)
+    times, q, v, a = joint_samples(trajectory.trajectory, 0.01)
+    lower, upper = kinematics.plant.GetPositionLowerLimits(), kinematics.plant.GetPositionUpperLimits()
+    v_max = kinematics.plant.GetVelocityUpperLimits()
+    colours = [f"C{j}" for j in range(6)]
+    for j in range(6):
+        axes[1].plot(times, q[:, j], lw=1.2, color=colours[j], label=JOINT_NAMES[j])
+        axes[2].plot(times, v[:, j] / v_max[j], lw=1.2, color=colours[j], label=JOINT_NAMES[j])
+        axes[3].plot(times[2:-2], a[:, j] / ACCELERATION_LIMITS[j], lw=1.2, color=colours[j], label=JOINT_NAMES[j])
+    for limit in sorted(set(np.round(np.r_[lower, upper], 6))):
+        axes[1].axhline(limit, color="tab:red", lw=1, ls="--")
+    axes[1].plot([], [], color="tab:red", ls="--", label="position limits (elbow +-pi, others +-2 pi)")
+    axes[1].set_ylabel("joint position (rad)")
+    axes[1].set_ylim(min(lower) - 0.4, max(upper) + 4.5)
+    for ax, name in ((axes[2], "velocity"), (axes[3], "acceleration")):
+        ax.axhline(1, color="tab:red", lw=1)
+        ax.axhline(-1, color="tab:red", lw=1, label=f"{name} limit")
+        ax.set_ylabel(f"joint {name} / its limit (1)")
+        ax.set_ylim(-1.15, 1.9)
+    te, error = np.array(verdict.path_error_curve).T
+    axes[4].plot(te, 1000 * error, color="k", lw=1.2, label="TCP distance from the adapted path")
+    axes[4].axhline(1000 * parameters.max_path_error, color="tab:red", lw=1,
+                    label=f"tolerance {1000 * parameters.max_path_error:g} mm")
+    axes[4].set_ylabel("TCP off the path (mm)")
+    axes[4].set_xlabel("time from the subtask's start (s)")
+    for ax in axes:
+        ax.axvline(trajectory.grasp_time, color="tab:green", lw=1, ls=":", label="grasp (suction On)")
+        ax.axvline(trajectory.release_time, color="tab:purple", lw=1, ls=":", label="release (suction Off)")
+        ax.legend(fontsize=_LEGEND, loc="upper right", framealpha=0.85, ncol=2)
+        ax.tick_params(labelsize=_LEGEND)
+    fig.suptitle(f"{planned.key} ({planned.arm} arm, {planned.pick}): {'passed' if planned.passed else 'FAILED'}; "
+                 f"clearance to the world {1000 * verdict.min_clearance_m:.1f} mm "
+                 f"({verdict.closest.robot_body} / {verdict.closest.other_body})", fontsize=12)
+    return fig
+
+
+def _clearance_panel(ax, verdict, parameters: VerificationParameters) -> None:
+    cap = 300.0
+    t, world, own = np.array(verdict.clearance_curve).T
+    ax.plot(t, np.minimum(1000 * world, cap), color="k", lw=1.2,
+            label="arm, gripper and held part to the world (table, torso, parts, obstacles, other arm)")
+    if verdict.held_curve:
+        th, held = np.array(verdict.held_curve).T
+        ax.plot(th, np.minimum(1000 * held, cap), color="tab:orange", lw=1.2, label="the held part itself")
+    ax.plot(t, np.minimum(1000 * own, cap), color="tab:blue", lw=1, ls="-.", label="the arm to itself")
+    ax.axhline(1000 * parameters.min_clearance, color="tab:red", lw=1,
+               label=f"required clearance ({1000 * parameters.min_clearance:g} mm: no contact)")
+    for violation in verdict.violations:
+        if violation.time_s is not None:
+            ax.axvline(violation.time_s, color="tab:red", lw=0.8, ls=":")
+    ax.set_ylabel(f"clearance (mm, cut at {cap:g})")
+    ax.set_ylim(-10, 1.45 * cap)  # room for the legend above the curves

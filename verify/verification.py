@@ -90,7 +90,15 @@ class Violation:
 
 @dataclass
 class SubtaskVerdict:
-    """What verification found for one subtask (times from the subtask's start)."""
+    """What verification found for one subtask (times from the subtask's start).
+
+    The clearances: ``min_clearance_m`` and ``closest`` are the headline, the smallest
+    distance of the moving arm (with its gripper and the held part) to anything it could
+    hit: the table, the torso, the parts, the obstacles, the other arm. The held part's
+    own clearance, the arm's clearance to itself and each body's smallest clearance are
+    reported apart. Pairs that cannot meet are left out by the cell's collision filters
+    (models/cell/dual_ur10.dmd.yaml).
+    """
 
     key: str
     arm: str
@@ -104,17 +112,29 @@ class SubtaskVerdict:
     max_acceleration_ratio: float = 0.0
     samples: int = 0
     min_clearance_by_sub_path_m: dict = field(default_factory=dict)  # a, b, c
+    min_self_clearance_m: float | None = None
+    closest_self: Contact | None = None
+    held_part_clearance_m: float | None = None
+    closest_held: Contact | None = None
+    body_clearance: dict = field(default_factory=dict)  # robot body -> Contact: its closest approach
     path_error_curve: list = field(default_factory=list)  # (t, m)
-    clearance_curve: list = field(default_factory=list)  # (t, clearance to the rest of the cell, within the arm)
+    clearance_curve: list = field(default_factory=list)  # (t, to the rest of the cell, within the arm)
+    held_curve: list = field(default_factory=list)  # (t, the held part's clearance)
 
     def to_dict(self) -> dict:
+        def contact(c):
+            return None if c is None else {"time_s": c.time, "distance_m": c.distance, "robot_body": c.robot_body,
+                                           "other_body": c.other_body}
+
         return {"key": self.key, "arm": self.arm, "passed": self.passed,
-                "min_clearance_m": self.min_clearance_m,
-                "closest": None if self.closest is None else self.closest.__dict__,
+                "min_clearance_m": self.min_clearance_m, "closest": contact(self.closest),
+                "held_part_clearance_m": self.held_part_clearance_m, "closest_held": contact(self.closest_held),
+                "min_self_clearance_m": self.min_self_clearance_m, "closest_self": contact(self.closest_self),
+                "body_clearance": {body: contact(c) for body, c in self.body_clearance.items()},
                 "violations": [v.to_dict() for v in self.violations], "max_path_error_m": self.max_path_error_m,
-                "min_singular_value": self.min_singular_value,
+                "min_singular_value_m_per_rad": self.min_singular_value,
                 "max_velocity_ratio": self.max_velocity_ratio,
-                "max_acceleration_ratio": self.max_acceleration_ratio, "samples": self.samples,
+                "max_acceleration_ratio": self.max_acceleration_ratio, "samples_checked": self.samples,
                 "min_clearance_by_sub_path_m": self.min_clearance_by_sub_path_m}
 
 
@@ -224,6 +244,20 @@ class _MovingCell:
         self.cell.release()
         self._attached = None
 
+    def held_clearance(self, t: float) -> tuple:
+        """(distance m, the other body) of the held part itself at time t (while held),
+        the gripper and the contacts expected at the grasp and the release left out."""
+        qa = self.q(t)
+        poses = dict(self.part_poses, **{self.pick: self.kinematics.tcp_pose(qa) @ self.X_TP})
+        p = self.kinematics.tcp_pose(qa).translation()
+        ignore = self.gripper | {"wrist_3_link"}  # what the part hangs from, rigidly
+        if np.linalg.norm(p - self.X_grasp.translation()) < self.parameters.contact_zone:
+            ignore.add("table")
+        if np.linalg.norm(p - self.X_release.translation()) < self.parameters.contact_zone:
+            ignore |= {"table", self.place}
+        config = self.cell.configuration({self.arm: qa, **self.other_q}, poses)
+        return self.cell.part_clearance(self.pick, config, ignore)
+
 
 def _smallest(result, influence: float) -> tuple:
     """(to the rest of the cell, within the arm) of one clearance result."""
@@ -268,11 +302,11 @@ def _touching(cell: CellChecker, result, at: float, margin: float) -> Contact | 
 def _find_contacts(moving: _MovingCell, samples, verdict: SubtaskVerdict, parameters) -> tuple:
     """Conservative advancement over the sampled intervals: each is certified free, or
     split until a sample touches (or the interval is too short to certify). Returns the
-    contacts and the clearance curve [(t, to the rest of the cell, within the arm)]."""
+    contacts and every sample evaluated, in time: [(t, (world, own, joints))]."""
     cell, margin, influence = moving.cell, parameters.min_clearance, moving.cell.influence
     results = [moving.clearance_at(t) for t in samples]
     verdict.samples = len(samples)
-    curve = [(float(t), *_smallest(r, influence)) for t, r in zip(samples, results)]
+    seen = list(zip((float(t) for t in samples), results))
     contacts = []
     stack = list(zip(samples[:-1], samples[1:], results[:-1], results[1:]))
     while stack:
@@ -289,31 +323,49 @@ def _find_contacts(moving: _MovingCell, samples, verdict: SubtaskVerdict, parame
         tm = 0.5 * (t0 + t1)
         rm = moving.clearance_at(tm)
         verdict.samples += 1
-        curve.append((float(tm), *_smallest(rm, influence)))
+        seen.append((float(tm), rm))
         stack += [(t0, tm, r0, rm), (tm, t1, rm, r1)]
     moving.let_go()
-    curve.sort()
-    return contacts, curve
+    seen.sort(key=lambda sample: sample[0])
+    return contacts, seen
 
 
-def _record_clearance(moving: _MovingCell, curve: list, contacts: list, verdict: SubtaskVerdict) -> None:
-    """The clearance curve, its minimum per sub-path and overall with the closest pair,
-    and the collisions, into ``verdict``."""
-    trajectory, cell = moving.trajectory, moving.cell
-    verdict.clearance_curve = curve
+def _record_clearance(moving: _MovingCell, seen: list, contacts: list, verdict: SubtaskVerdict) -> None:
+    """The clearance curves, the headline (smallest to the world, the pair named), the
+    held part's, the arm's to itself, each body's closest approach and the collisions,
+    into ``verdict``."""
+    trajectory, cell, influence = moving.trajectory, moving.cell, moving.cell.influence
+    verdict.clearance_curve = [(t, *_smallest(r, influence)) for t, r in seen]
+    closest, closest_self, bodies = None, None, {}
+    for t, (world, own, _) in seen:
+        for distance, robot_name, other_name in world.values():
+            if closest is None or distance < closest.distance:
+                closest = Contact(t, distance, robot_name, other_name)
+            if robot_name not in bodies or distance < bodies[robot_name].distance:
+                bodies[robot_name] = Contact(t, distance, robot_name, other_name)
+        for (a, b), distance in own.items():
+            if closest_self is None or distance < closest_self.distance:
+                closest_self = Contact(t, distance, cell.plant.get_body(a).name(), cell.plant.get_body(b).name())
+    held = [t for t, _ in seen if trajectory.grasp_time <= t < trajectory.release_time]
+    verdict.held_curve = [(t, moving.held_clearance(t)[0]) for t in held[::2]]
+    if verdict.held_curve:
+        t_held = min(verdict.held_curve, key=lambda c: c[1])[0]
+        distance, other = moving.held_clearance(t_held)
+        verdict.held_part_clearance_m = distance
+        verdict.closest_held = Contact(t_held, distance, f"{moving.pick} (held)", other)
+        # Where the gripper's closest approach is its held part's, name the part.
+        if closest is not None and closest.robot_body in moving.gripper and distance <= closest.distance + 5e-4 \
+                and trajectory.grasp_time <= closest.time < trajectory.release_time and other == closest.other_body:
+            closest = Contact(closest.time, closest.distance, verdict.closest_held.robot_body, other)
+    verdict.closest = closest or Contact(0.0, influence, "", "")
+    verdict.min_clearance_m = verdict.closest.distance
+    verdict.closest_self = closest_self
+    verdict.min_self_clearance_m = None if closest_self is None else closest_self.distance
+    verdict.body_clearance = dict(sorted(bodies.items(), key=lambda kv: kv[1].distance))
     for name, (lo, hi) in (("a", (0.0, trajectory.grasp_time)), ("b", (trajectory.grasp_time, trajectory.release_time)),
                            ("c", (trajectory.release_time, trajectory.end_time + 1e-9))):
-        inside = [min(c[1:]) for c in curve if lo <= c[0] < hi]
+        inside = [c[1] for c in verdict.clearance_curve if lo <= c[0] < hi]
         verdict.min_clearance_by_sub_path_m[name] = float(min(inside)) if inside else None
-    best = min(range(len(curve)), key=lambda k: min(curve[k][1:]))
-    verdict.min_clearance_m = float(min(curve[best][1:]))
-    closest_t = curve[best][0]
-    world, own, _ = moving.clearance_at(closest_t)
-    moving.let_go()
-    candidates = [(d, a, b) for d, a, b in world.values()]
-    candidates += [(d, cell.plant.get_body(a).name(), cell.plant.get_body(b).name()) for (a, b), d in own.items()]
-    pair = min(candidates, default=(cell.influence, "", ""))
-    verdict.closest = Contact(closest_t, float(pair[0]), pair[1], pair[2])
     for contact in sorted(contacts, key=lambda c: c.time)[:10]:
         verdict.violations.append(Violation("collision", contact.time, between=(contact.robot_body, contact.other_body),
                                             distance_m=contact.distance))
@@ -344,7 +396,7 @@ def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinema
     # No interval may cross a grasp or a release (the held part appears or goes).
     samples = np.union1d(samples, [trajectory.grasp_time - 1e-6, trajectory.grasp_time,
                                    trajectory.release_time - 1e-6, trajectory.release_time])
-    contacts, curve = _find_contacts(moving, samples, verdict, parameters)
-    _record_clearance(moving, curve, contacts, verdict)
+    contacts, seen = _find_contacts(moving, samples, verdict, parameters)
+    _record_clearance(moving, seen, contacts, verdict)
     verdict.passed = not verdict.violations
     return verdict, moving.placed

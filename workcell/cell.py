@@ -98,8 +98,12 @@ def _kept(directives, keep: set) -> list:
             ends = {_owner(d.add_weld.parent, frame_owner), _owner(d.add_weld.child, frame_owner)} - {"world"}
             if ends <= keep:
                 kept.append(d)
+        elif d.add_collision_filter_group is not None:
+            members = {_owner(m, frame_owner) for m in d.add_collision_filter_group.members}
+            if members <= keep:
+                kept.append(d)
         else:
-            kept.append(d)  # collision filter groups and the like: Drake ignores absent members
+            kept.append(d)
     return kept
 
 

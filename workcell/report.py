@@ -18,6 +18,7 @@ td, th { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; font-s
 th { background: #f2f2f2; } .fail { color: #b00020; font-weight: bold; } .pass { color: #1b7f2a; font-weight: bold; }
 figure { margin: 0.8em 0; } figcaption { font-size: 0.9em; color: #555; }
 img { max-width: 100%; }
+table.facts th { width: 11em; background: #f7f7f7; } p.links a { margin-right: 0.2em; }
 """
 
 
@@ -38,8 +39,25 @@ class HtmlReport:
         self.title = title
         self._parts: list[str] = [f"<h1>{html.escape(title)}</h1>"]
 
-    def heading(self, text: str) -> None:
-        self._parts.append(f"<h2>{html.escape(text)}</h2>")
+    def heading(self, text: str, anchor: str | None = None) -> None:
+        """A section heading; ``anchor`` gives it an id to link to."""
+        attribute = f' id="{html.escape(anchor)}"' if anchor else ""
+        self._parts.append(f"<h2{attribute}>{html.escape(text)}</h2>")
+
+    def facts(self, rows: list, anchor: str | None = None) -> None:
+        """A block of (label, value) lines, the values as text (or ``(text, css class)``)."""
+        cells = []
+        for label, value in rows:
+            text, css = value if isinstance(value, tuple) else (value, None)
+            attribute = f' class="{css}"' if css else ""
+            cells.append(f"<tr><th>{html.escape(str(label))}</th><td{attribute}>{html.escape(str(text))}</td></tr>")
+        attribute = f' id="{html.escape(anchor)}"' if anchor else ""
+        self._parts.append(f'<table class="facts"{attribute}>{"".join(cells)}</table>')
+
+    def links(self, links: list) -> None:
+        """A line of links: (label, href relative to the page) each."""
+        items = " &middot; ".join(f'<a href="{html.escape(href)}">{html.escape(label)}</a>' for label, href in links)
+        self._parts.append(f'<p class="links">{items}</p>')
 
     def text(self, text: str, css_class: str | None = None) -> None:
         attribute = f' class="{css_class}"' if css_class else ""

@@ -27,13 +27,18 @@ from pydrake.geometry import (
     Box,
     DepthRange,
     DepthRenderCamera,
+    GeometryInstance,
     HalfSpace,
+    IllustrationProperties,
     MakeRenderEngineVtk,
     Meshcat,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
+    PerceptionProperties,
     ProximityProperties,
     RenderEngineVtkParams,
+    RenderLabel,
+    Rgba,
     Role,
     Sphere,
 )
@@ -68,7 +73,8 @@ __all__ = ["Station", "ArmHandles", "build_station", "REST_CONFIGURATION"]
 REST_CONFIGURATION = arm_poses.REST
 PART_FRICTION = CoulombFriction(static_friction=0.6, dynamic_friction=0.5)
 POINT_STIFFNESS = 2.0e5  # N/m per contact point: a 1.5 kg part rests 0.06 mm deep
-OBSTACLE_COLOR = (0.9, 0.75, 0.1, 1.0)
+OBSTACLE_COLOR = (0.9, 0.75, 0.1, 1.0)  # what the cameras see of a tool left on the table
+OBSTACLE_SHOWN_COLOR = (0.62, 0.18, 0.78, 1.0)  # what meshcat draws: no part's or gripper's colour
 CORNER_RADIUS = 0.0005  # m
 
 
@@ -151,18 +157,30 @@ def _box_inertia(mass: float, size) -> SpatialInertia:
     return SpatialInertia(mass, np.zeros(3), UnitInertia.SolidBox(*size))
 
 
-def _add_box(plant, name, size, color, mass=None, instance=None):
+def _add_box(plant, name, size, color, mass=None, instance=None, shown_color=None):
     """A box body with visual (illustration + perception) and collision geometry.
 
-    Point contact on a box alone touches at one point, so a box resting on a face rocks
-    and sinks; tiny spheres in its eight corners give it a stable support polygon. (This
-    is three times faster than compliant hydroelastic boxes, at the same resting height.)
+    ``color`` is what the cameras see; ``shown_color`` what meshcat draws (default: the
+    same). Point contact on a box alone touches at one point, so a box resting on a face
+    rocks and sinks; tiny spheres in its eight corners give it a stable support polygon.
+    (This is three times faster than compliant hydroelastic boxes, at the same resting
+    height.)
     """
     instance = plant.AddModelInstance(name) if instance is None else instance
     inertia = _box_inertia(mass, size) if mass else SpatialInertia.Zero()
     body = plant.AddRigidBody(name, instance, inertia)
     shape = Box(*size)
-    plant.RegisterVisualGeometry(body, RigidTransform(), shape, f"{name}_visual", np.asarray(color))
+    if shown_color is None:
+        plant.RegisterVisualGeometry(body, RigidTransform(), shape, f"{name}_visual", np.asarray(color))
+    else:
+        visual = GeometryInstance(RigidTransform(), shape, f"{name}_visual")
+        seen, shown = PerceptionProperties(), IllustrationProperties()
+        seen.AddProperty("phong", "diffuse", Rgba(*color))
+        seen.AddProperty("label", "id", RenderLabel(int(body.index())))
+        shown.AddProperty("phong", "diffuse", Rgba(*shown_color))
+        visual.set_perception_properties(seen)
+        visual.set_illustration_properties(shown)
+        plant.RegisterVisualGeometry(body, visual)
     properties = ProximityProperties()
     AddContactMaterial(dissipation=5.0, point_stiffness=POINT_STIFFNESS, friction=PART_FRICTION,
                        properties=properties)
@@ -267,7 +285,7 @@ def _add_obstacles(plant, scenario: Scenario) -> dict:
     """Obstacle name -> body welded to the world where it stands."""
     bodies = {}
     for obstacle in scenario.obstacles:
-        body = _add_box(plant, obstacle.name, obstacle.size, OBSTACLE_COLOR)
+        body = _add_box(plant, obstacle.name, obstacle.size, OBSTACLE_COLOR, shown_color=OBSTACLE_SHOWN_COLOR)
         plant.WeldFrames(plant.world_frame(), body.body_frame(),
                          _object_pose(obstacle.pose, obstacle.size[2], scenario.table.top_z))
         bodies[obstacle.name] = body

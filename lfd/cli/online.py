@@ -31,8 +31,10 @@ def add_commands(commands) -> None:
         add_scenario(sub, DEFAULT_SCENARIO)
         sub.add_argument("--sequence", default=None, help="an order of the subtasks (default: the learned one)")
         add_frames(sub)
-    execute = command(commands, "execute", "run a verified plan in the simulator", _execute)
+    execute = command(commands, "execute", "verify a plan again in the scene now, then run it in the simulator",
+                      _execute)
     execute.add_argument("--out", required=True, help="the folder 'lfd plan' wrote")
+    add_frames(execute)
 
 
 def _phase(args):
@@ -146,15 +148,17 @@ def _adapt(args) -> int:
 
 
 def _plan(args) -> int:
-    from lfd.online import verdict_lines
-    from verify.report import write_plan_reports
+    from lfd.online import plan_context, verdict_lines
+    from verify.plan_files import write_plan_folder
 
     phase, order = _phase(args)
     scene = phase.perceive()
     print(f"{phase.scenario.source}: {len(scene.parts)} parts, {len(scene.obstacles)} obstacles; planning and "
           f"verifying {', '.join(order)} ...", file=sys.stderr)
     plan = phase.plan(scene, order)
-    paths = write_plan_reports(plan, phase.scenario, phase.kinematics, Path(args.out))
+    out = Path(args.out)
+    paths = write_plan_folder(out, plan, phase.scenario, phase.kinematics, plan_context(phase, order, out),
+                              phase.motions, scene.parts, scene.obstacles)
     print("\n".join(verdict_lines(plan)))
     print(f"{'PASSED' if plan.passed else 'FAILED'}: wrote {', '.join(str(p) for p in paths)}"
           + ("; run 'lfd execute --out " + str(args.out) + "'" if plan.passed else "; nothing may be executed"))
@@ -163,23 +167,17 @@ def _plan(args) -> int:
 
 def _execute(args) -> int:
     from lfd.online import OnlinePhase, execution_line
-    from verify.plan import NotVerifiedError
-    from verify.report import append_execution, load_plan, write_json
+    from verify.plan_files import read_plan_folder, write_plan_folder
     from workcell import load_scenario
 
-    out = Path(args.out)
-    report_path = out / "verification.json"
-    if not report_path.exists() or not (out / "plan.npz").exists():
-        raise NotVerifiedError(f"{out}: no verified plan there; run 'lfd plan --out {out}' first")
-    report = json.loads(report_path.read_text())
-    plan, source = load_plan(out / "plan.npz")
-    if not report.get("passed") or not plan.passed:
-        raise NotVerifiedError(f"{report_path}: verification did not pass; the plan may not be executed")
-    phase = OnlinePhase(load_scenario(source), [])
+    stored = read_plan_folder(args.out)
+    phase = OnlinePhase(load_scenario(stored.context.scenario), list(stored.parts.values()), frames=args.frames)
+    print(f"{args.out}: verifying the plan again in the scene the camera sees now ...", file=sys.stderr)
+    plan, scene = phase.verify_stored(stored)
     outcome = phase.execute(plan, after_subtask=lambda done, _: print(execution_line(done)) or True)
-    report["execution"] = outcome.to_dict()
-    write_json(report, report_path)
     for t, a, b in outcome.collisions[:5]:
         print(f"unintended contact at {t:.2f} s: {a} / {b}", file=sys.stderr)
-    print(f"wrote {report_path} and {append_execution(out / 'report.html', report['execution'])}")
-    return 0
+    paths = write_plan_folder(args.out, plan, phase.scenario, phase.kinematics, stored.context, stored.motions,
+                              scene.parts, scene.obstacles, execution=outcome.to_dict())
+    print(f"{'success' if outcome.success else 'NOT a success'}; wrote {paths[0]} and {paths[2]}")
+    return 0 if outcome.success else 1
