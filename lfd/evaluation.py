@@ -33,6 +33,7 @@ __all__ = ["EvaluationError", "SceneJob", "scene_jobs", "evaluate_scene", "evalu
            "OUTCOMES"]
 
 _OBSTACLE_CLEARANCE = 0.04  # m: obstacles keep this far from the parts and their goal spots
+_SCENES_PER_WORKER = 8
 
 
 class EvaluationError(UserError):
@@ -64,7 +65,7 @@ def scene_jobs(base_scenario, task, n_scenes: int, seed: int) -> list:
     from workcell import build_station
     from workcell.scenes import random_scene
 
-    station = build_station(base_scenario)
+    station = build_station(base_scenario, cameras=False)
     camera_xyz = station.plant.GetFrameByName("camera_optical").CalcPoseInWorld(
         station.plant.CreateDefaultContext()).translation()
     others = [o for o in _allowed_orders(task) if list(o) != list(task.order)]
@@ -133,7 +134,11 @@ def _pool_results(model_record, originals, jobs, workers: int):
         for job in jobs:
             yield evaluate_scene(model_record, originals, job)
         return
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=configure_from_environment) as pool:
+    # pydrake keeps every diagram that holds a Python system alive (about 130 MB a
+    # scene, the camera's renderer most of it): a worker is replaced after a few scenes,
+    # else a 100-scene evaluation ran out of memory.
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=configure_from_environment,
+                             max_tasks_per_child=_SCENES_PER_WORKER) as pool:
         futures = [pool.submit(evaluate_scene, model_record, originals, job) for job in jobs]
         try:
             for future in as_completed(futures):

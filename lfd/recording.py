@@ -99,7 +99,7 @@ def record_demo(scenario: Scenario, teacher: TeacherStyle, seed: int,
     rest_tcp = {arm: kinematics[arm].tcp_pose(REST[arm]) for arm in ARMS}
 
     # Scripted from the parts' poses at the start, which the plant reports.
-    station = build_station(scene)
+    station = build_station(scene, cameras=False)
     context = station.create_context()
     objects_start = scene_objects(station, context)
     poses = {name: station.part_pose(context, name) for name in station.part_bodies}

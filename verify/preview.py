@@ -55,7 +55,7 @@ def write_preview(scenario, plan, path: str | Path, context=None) -> Path:
 
     joint_plan, boundaries = execution_plan(plan)
     meshcat = Meshcat()
-    station = build_station(scenario, meshcat=meshcat)
+    station = build_station(scenario, meshcat=meshcat, cameras=False)
     _record(station, plan, joint_plan, boundaries)
     meshcat.SetProperty("/Axes", "visible", False)  # the world frame's triad on the floor
     meshcat.SetCameraPose(np.array(PREVIEW_EYE), np.array(PREVIEW_TARGET))

@@ -167,7 +167,7 @@ class Executor:
     """
 
     def __init__(self, scenario: Scenario, plan: JointPlan, meshcat=None):
-        station = build_station(scenario, meshcat=meshcat)
+        station = build_station(scenario, meshcat=meshcat, cameras=False)
         self.station = station
         self.plan = plan
         builder = DiagramBuilder()

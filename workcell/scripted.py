@@ -150,7 +150,7 @@ def simulate_pick_place(scenario, part: str, meshcat=None) -> dict:
         if name not in scenario.parts:
             raise ScenarioError(f"--part {part}: {name} is not in the scene {scenario.source}")
     arm = next(s.arm for s in assembly.demonstrated_sequence if s.part == part)
-    station = build_station(scenario)
+    station = build_station(scenario, cameras=False)
     plan = pick_and_place_plan(ArmKinematics(scenario.models, arm),
                                goal_pick_place(station, station.create_context(), part, arm))
     executor = Executor(scenario, plan, meshcat=meshcat)

@@ -219,12 +219,15 @@ def _add_sensor(builder, plant, scene_graph, frame, cameras, name: str):
     return sensor
 
 
-def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
-                  overview_camera: bool = False) -> Station:
+def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_camera: bool = False,
+                  cameras: bool = True) -> Station:
     """Build the workcell diagram of ``scenario`` (see the module docstring for ports).
 
     ``overview_camera`` adds a camera that looks at the whole cell from the front left
-    (output ``overview_image``), for pictures of the scene.
+    (output ``overview_image``), for pictures of the scene. Without ``cameras`` the head
+    camera is left out (and its renderer): for what only moves the cell, faster to build
+    and lighter (pydrake keeps every diagram with a Python system alive, and a renderer
+    holds some 70 MB).
     """
     assembly = scenario.assembly
     builder = DiagramBuilder()
@@ -245,7 +248,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None,
     # Arm control: desired states to the plant's PD actuators, gravity feed-forward.
     _add_arm_control(builder, plant, handles)
     suction = _add_suction(builder, plant, scenario, assembly, handles, part_bodies)
-    if scenario.camera.enabled:
+    if scenario.camera.enabled and cameras:
         _add_cameras(builder, plant, scene_graph, scenario, cell.torso, overview_camera)
     visualizer = None
     if meshcat is not None:
