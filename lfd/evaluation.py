@@ -130,23 +130,26 @@ def _pool_results(model_record, originals, jobs, workers: int):
 
     from lfd.logs import configure_from_environment
 
-    if workers == 1:
+    if workers == 1 and len(jobs) <= _SCENES_PER_WORKER:
         for job in jobs:
             yield evaluate_scene(model_record, originals, job)
         return
-    # pydrake keeps every diagram that holds a Python system alive (about 130 MB a
-    # scene, the camera's renderer most of it): a worker is replaced after a few scenes,
-    # else a 100-scene evaluation ran out of memory.
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=configure_from_environment,
-                             max_tasks_per_child=_SCENES_PER_WORKER) as pool:
-        futures = [pool.submit(evaluate_scene, model_record, originals, job) for job in jobs]
-        try:
-            for future in as_completed(futures):
-                yield future.result()
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
+    # pydrake keeps every diagram that holds a Python system alive (about 80 MB a
+    # scene), so even one worker runs in its own process, and each pool serves a few scenes per
+    # worker and is then replaced. (Python 3.11's max_tasks_per_child would do this
+    # but can deadlock once a worker retires: CPython gh-115634.)
+    batch = workers * _SCENES_PER_WORKER
+    for start in range(0, len(jobs), batch):
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
+                                 initializer=configure_from_environment) as pool:
+            futures = [pool.submit(evaluate_scene, model_record, originals, job) for job in jobs[start:start + batch]]
+            try:
+                for future in as_completed(futures):
+                    yield future.result()
+            except BaseException:
+                for future in futures:
+                    future.cancel()
+                raise
 
 
 def _ray_results(model_record, originals, jobs, address: str, token_file: str | None = None):

@@ -27,10 +27,19 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
+from lfd.outcomes import (
+    OUTCOMES,
+    PLACEMENT_TOLERANCE_DEG,
+    PLACEMENT_TOLERANCE_MM,
+    ExecutionOutcome,
+    SubtaskExecution,
+    classify,
+    execution_line,
+)
 from workcell.camera import DEFAULT_FRAMES
 from workcell.errors import UserError
 
@@ -38,23 +47,8 @@ __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskEx
            "OnlinePhase", "OUTCOMES", "classify", "verification_refusal", "subtask_motions", "plan_context",
            "verdict_lines", "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
 
-# A part is at its goal when it lies this close to where the demos placed it relative to
-# its place object (the placement accuracy we measure).
-PLACEMENT_TOLERANCE_MM = 3.0
-PLACEMENT_TOLERANCE_DEG = 2.0
 # A part that no subtask is moving must stay where it is.
 _DISTURBED_MM = 3.0
-
-# How one scene of the online phase can end (evaluation.json's ``outcome``).
-OUTCOMES = {
-    "success": "executed; every part at its goal and fastened; no unintended contact",
-    "refused_perception": "the camera did not find every part",
-    "refused_adaptation": "the learned paths could not be adapted (the reason says why)",
-    "refused_verification": "verification refused the plan (or no joint trajectory was found)",
-    "collided": "executed, but something touched what the plan did not intend",
-    "misplaced": "executed without contact, but a part missed its goal or could not be fastened",
-}
-
 
 @dataclass(frozen=True)
 class Refusal:
@@ -134,90 +128,6 @@ class PerceivedScene:
     detections: object
     frame: object
     seconds: float = 0.0
-
-
-@dataclass
-class SubtaskExecution:
-    """One executed subtask: where its part came to rest and what the human could do."""
-
-    key: str
-    part: str
-    demonstrated_mm: float  # against the demonstrated placement on its place object
-    demonstrated_deg: float
-    goal_mm: float  # against the catalogue goal on the base part
-    goal_deg: float
-    fastened: bool
-    message: str = ""
-
-    @property
-    def at_goal(self) -> bool:
-        return self.demonstrated_mm <= PLACEMENT_TOLERANCE_MM and self.demonstrated_deg <= PLACEMENT_TOLERANCE_DEG
-
-    def to_dict(self) -> dict:
-        return {"key": self.key, "part": self.part, "demonstrated_mm": self.demonstrated_mm,
-                "demonstrated_deg": self.demonstrated_deg, "position_mm": self.goal_mm,
-                "angle_deg": self.goal_deg, "fastened": self.fastened, "at_goal": self.at_goal,
-                "message": self.message}
-
-
-@dataclass
-class ExecutionOutcome:
-    """What the simulator did with a verified plan.
-
-    Attributes
-    ----------
-    subtasks : list of SubtaskExecution
-        In the order executed (fewer than planned when the collaborator stopped the robot).
-    stopped_after : str or None
-        The subtask after which the collaborator stopped the robot.
-    collisions : list of (time s, body, body)
-        Contacts the plan did not intend (an arm touching anything, a cup touching a part
-        it is not moving, anything touching an obstacle).
-    disturbed : list of (subtask key, part, mm)
-        Parts that moved although no subtask was moving them.
-    simulated_s, wall_s : float
-    """
-
-    subtasks: list = field(default_factory=list)
-    stopped_after: str | None = None
-    collisions: list = field(default_factory=list)
-    disturbed: list = field(default_factory=list)
-    simulated_s: float = 0.0
-    wall_s: float = 0.0
-
-    @property
-    def complete(self) -> bool:
-        return self.stopped_after is None
-
-    @property
-    def success(self) -> bool:
-        """Every subtask ran, every part is at its goal and fastened, nothing hit anything."""
-        return (self.complete and not self.collisions and not self.disturbed
-                and all(s.at_goal and s.fastened for s in self.subtasks))
-
-    def to_dict(self) -> dict:
-        return {"success": self.success, "complete": self.complete, "stopped_after": self.stopped_after,
-                "placement": {s.part: s.to_dict() for s in self.subtasks},
-                "collisions": [{"time_s": t, "between": [a, b]} for t, a, b in self.collisions],
-                "disturbed": [{"after": k, "part": p, "moved_mm": mm} for k, p, mm in self.disturbed],
-                "simulated_s": self.simulated_s, "wall_s": self.wall_s}
-
-
-def classify(refusal: Refusal | None = None, outcome: ExecutionOutcome | None = None) -> tuple:
-    """(one of :data:`OUTCOMES`, the reason) of a scene that was refused or executed."""
-    if refusal is not None:
-        return f"refused_{refusal.stage}", refusal.reason
-    if outcome.collisions or outcome.disturbed:
-        if outcome.collisions:
-            t, a, b = outcome.collisions[0]
-            return "collided", f"contact {a} / {b} at {t:.2f} s"
-        return "collided", f"{outcome.disturbed[0][1]} pushed {outcome.disturbed[0][2]:.1f} mm"
-    if not outcome.success:
-        missed = [s for s in outcome.subtasks if not (s.at_goal and s.fastened)]
-        worst = max(outcome.subtasks, key=lambda s: s.demonstrated_mm)
-        return "misplaced", "; ".join(f"{s.part} {s.demonstrated_mm:.1f} mm {s.demonstrated_deg:.1f} deg"
-                                      + ("" if s.fastened else " not fastened") for s in (missed or [worst]))
-    return "success", ""
 
 
 def verification_refusal(plan) -> Refusal | None:
@@ -389,13 +299,15 @@ class OnlinePhase:
                                        f"{refusal.reason}; nothing was executed"))
         return plan, scene
 
-    def execute(self, plan, after_subtask=None, meshcat=None) -> ExecutionOutcome:
+    def execute(self, plan, after_subtask=None, meshcat=None, halt=None, realtime_rate: float = 0.0) -> ExecutionOutcome:
         """Run a verified ``plan`` in a fresh simulated cell of the scenario.
 
         After each subtask the arm is back at rest and the part has settled; its placement
         is measured, the human fastens it (refused when it is too far from its goal) and
         ``after_subtask(SubtaskExecution, remaining keys)`` is called: a false answer stops
-        the robot there (the collaborator's go-ahead).
+        the robot there (the collaborator's go-ahead). ``halt``, a callable asked every
+        simulator step, stops the cell where it is when it answers true (Stop pressed);
+        ``realtime_rate`` paces the simulation (0: as fast as it can), ``meshcat`` shows it.
 
         Raises
         ------
@@ -403,7 +315,7 @@ class OnlinePhase:
             When ``plan`` did not pass verification.
         """
         with self.clock.stage("execution"):
-            return _execute(self.scenario, plan, after_subtask, meshcat)
+            return _execute(self.scenario, plan, after_subtask, meshcat, halt, realtime_rate)
 
     def rate(self, library, sequence_id: int, positive: bool, comment: str = ""):
         """Store the collaborator's feedback on an order: only positively rated orders
@@ -411,46 +323,60 @@ class OnlinePhase:
         return library.feedback(sequence_id, positive, comment)
 
 
-def _execute(scenario, plan, after_subtask, meshcat) -> ExecutionOutcome:
+def _execute(scenario, plan, after_subtask, meshcat, halt, realtime_rate) -> ExecutionOutcome:
     from verify.plan import execution_plan
-    from workcell.execution import Executor, FasteningError
-    from workcell.objects import placement_against
+    from workcell.execution import Executor
 
     start = time.perf_counter()
     joint_plan, boundaries = execution_plan(plan)
-    executor = Executor(scenario, joint_plan, meshcat=meshcat)
+    executor = Executor(scenario, joint_plan, meshcat=meshcat, halt=halt, realtime_rate=realtime_rate)
     station, context = executor.station, executor.context
     outcome = ExecutionOutcome()
     poses = {name: station.part_pose(context, name) for name in station.part_bodies}
     for k, ((key, pick, t0, t1), planned) in enumerate(zip(boundaries, plan.subtasks)):
-        executor.advance_to(t1 + 0.3)
-        now = {name: station.part_pose(context, name) for name in station.part_bodies}
-        for name, X in now.items():
-            moved = 1000 * float(np.linalg.norm(X.translation() - poses[name].translation()))
-            if name != pick and name not in executor.fastened and moved > _DISTURBED_MM:
-                outcome.disturbed.append((key, name, moved))
-        demonstrated = placement_against(now[planned.place], now[pick], planned.placement,
-                                         station.assembly.parts[pick].size)
-        message = ""
-        try:
-            goal = executor.fasten(pick)
-            fastened = True
-        except FasteningError as err:
-            goal, fastened, message = executor.placement_error(pick), False, str(err)
-        done = SubtaskExecution(key, pick, demonstrated[0], demonstrated[1], 1000 * goal.position_m,
-                                goal.angle_deg, fastened, message)
-        outcome.subtasks.append(done)
+        if not executor.advance_to(t1 + 0.3):
+            outcome.halted_during = key
+            break
+        done = _measured(executor, key, pick, planned, poses, outcome)
         remaining = [s.key for s in plan.subtasks[k + 1:]]
         if after_subtask is not None and not after_subtask(done, remaining) and remaining:
             outcome.stopped_after = key
             break
-        if remaining:  # the screws pull the fastened part (and the base) together before the next subtask
-            executor.advance_to(boundaries[k + 1][2])
+        # The screws pull the fastened part (and the base) together before the next subtask.
+        if remaining and not executor.advance_to(boundaries[k + 1][2]):
+            outcome.halted_during = remaining[0]
+            break
         poses = {name: station.part_pose(context, name) for name in station.part_bodies}
     outcome.collisions = executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries])
     outcome.simulated_s = executor.time
     outcome.wall_s = time.perf_counter() - start
     return outcome
+
+
+def _measured(executor, key: str, pick: str, planned, poses: dict, outcome: ExecutionOutcome) -> SubtaskExecution:
+    """A subtask just done: the parts it should not have moved, where its part lies
+    against the demos and the catalogue goal, and the human's fastening of it."""
+    from workcell.execution import FasteningError
+    from workcell.objects import placement_against
+
+    station, context = executor.station, executor.context
+    now = {name: station.part_pose(context, name) for name in station.part_bodies}
+    for name, X in now.items():
+        moved = 1000 * float(np.linalg.norm(X.translation() - poses[name].translation()))
+        if name != pick and name not in executor.fastened and moved > _DISTURBED_MM:
+            outcome.disturbed.append((key, name, moved))
+    demonstrated = placement_against(now[planned.place], now[pick], planned.placement,
+                                     station.assembly.parts[pick].size)
+    message = ""
+    try:
+        goal = executor.fasten(pick)
+        fastened = True
+    except FasteningError as err:
+        goal, fastened, message = executor.placement_error(pick), False, str(err)
+    done = SubtaskExecution(key, pick, demonstrated[0], demonstrated[1], 1000 * goal.position_m, goal.angle_deg,
+                            fastened, message)
+    outcome.subtasks.append(done)
+    return done
 
 
 def verdict_lines(plan) -> list:
@@ -464,10 +390,3 @@ def verdict_lines(plan) -> list:
         lines.append(f"{s.key:<8} {'passed' if s.passed else 'FAILED':<7} clearance {clearance}")
         lines += [f"         {violation.describe()}" for violation in s.violations[:3]]
     return lines
-
-
-def execution_line(done: SubtaskExecution) -> str:
-    """One executed subtask: where its part lies against the demos and the catalogue goal."""
-    return (f"{done.key}: {done.part} placed {done.demonstrated_mm:.2f} mm, {done.demonstrated_deg:.2f} deg from "
-            f"where the demos placed it ({done.goal_mm:.2f} mm, {done.goal_deg:.2f} deg from the catalogue goal)"
-            + ("; fastened" if done.fastened else f"; not fastened: {done.message}"))

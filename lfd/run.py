@@ -24,7 +24,6 @@ simulated cell holds no state between runs.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import sys
 import threading
@@ -33,12 +32,12 @@ from pathlib import Path
 
 from lfd.online import StageClock
 from workcell.camera import DEFAULT_FRAMES
-from workcell.scenario import MODELS_DIR
+from workcell.scenario import CHANGED_SCENARIO
 
 __all__ = ["RunOptions", "Collaborator", "collaborative_run", "DEFAULT_WORKING_SCENARIO"]
 
 # The changed scene of the default run: parts moved and turned, a tool left on the table.
-DEFAULT_WORKING_SCENARIO = MODELS_DIR / "scenarios" / "changed.yaml"
+DEFAULT_WORKING_SCENARIO = CHANGED_SCENARIO
 
 
 @dataclass
@@ -154,46 +153,27 @@ def collaborative_run(options: RunOptions, collaborator: Collaborator) -> int:
 def _demos(db, options: RunOptions, collaborator: Collaborator, clock: StageClock) -> dict:
     from tqdm import tqdm
 
-    from lfd.recording import record_demos
-    from workcell import load_scenario
+    from lfd.offline import ensure_demos
 
-    have = len(db.demos())
-    if have < options.demos:
-        scenario = load_scenario(options.demo_scenario)
-        workers = options.workers or max(1, min(2, os.cpu_count() or 1))
-        collaborator.say(f"{clock.elapsed()} {have} demos of {options.demos}: the teachers demonstrate "
-                         f"{options.demos - have} more on {scenario.source} ({workers} at a time)")
-        with clock.stage("recording"), tqdm(total=options.demos - have, desc="recording demos", unit="demo",
-                                            file=sys.stderr) as progress:
-            record_demos(db, scenario, options.seed, range(have, options.demos), workers,
-                         lambda demo_id, demo: progress.update(1))
-    return {d.id: db.demo(d.id) for d in db.demos()}
+    bar = None
+
+    def progress(done, total):
+        nonlocal bar
+        bar = bar or tqdm(total=total, desc="recording demos", unit="demo", file=sys.stderr)
+        bar.update(done - bar.n)
+
+    try:
+        return ensure_demos(db, options.demos, options.demo_scenario, options.seed, options.workers,
+                            collaborator.say, progress, clock)
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def _model(db, demos: dict, options: RunOptions, collaborator: Collaborator, clock: StageClock, out: Path):
-    from lfd.learning import LearningParameters, learn_paths, newest_model, store_model
-    from lfd.learning_report import learning_report
-    from lfd.task import learn_task
+    from lfd.offline import ensure_model
 
-    model = newest_model(db)
-    if model is not None and sorted(model.demo_ids) == sorted(demos):
-        collaborator.say(f"{clock.elapsed()} model {model.model_id} was learned from these {len(demos)} demos: "
-                         f"using it")
-        return model
-    if model is not None:
-        collaborator.say(f"{clock.elapsed()} model {model.model_id} was learned from other demos: learning anew")
-    collaborator.say(f"{clock.elapsed()} learning from {len(demos)} demos: segmentation, labeling, selection, "
-                     f"GMM/GMR ...")
-    with clock.stage("learning"):
-        task = learn_task(demos)
-        model = learn_paths(task, LearningParameters(random_state=options.seed))
-        model.model_id = store_model(db, model)
-    report = learning_report(task, demos, out / "learning.html", model)
-    collaborator.say(f"{clock.elapsed()} model {model.model_id}: {len(task.subtasks)} subtasks "
-                     f"({', '.join(task.order)}) from {len(task.demos)} agreeing demos; wrote {report}")
-    for demo_id, reason in task.disagreeing.items():
-        collaborator.say(f"  left out demo {demo_id}: {reason}")
-    return model
+    return ensure_model(db, demos, options.seed, out, collaborator.say, clock)
 
 
 def _describe(model, order: list) -> str:

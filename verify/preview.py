@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_preview", "timeline"]
+__all__ = ["write_preview", "animate", "frame_table", "timeline", "legend"]
 
 # Where the preview looks from and at (world frame, m): the table from the front left,
 # both arms in view.
@@ -51,19 +51,35 @@ def write_preview(scenario, plan, path: str | Path, context=None) -> Path:
 
     from verify.plan import execution_plan
     from workcell.files import write_atomically
-    from workcell.station import build_station
 
     joint_plan, boundaries = execution_plan(plan)
     meshcat = Meshcat()
-    station = build_station(scenario, meshcat=meshcat, cameras=False)
-    _record(station, plan, joint_plan, boundaries)
-    meshcat.SetProperty("/Axes", "visible", False)  # the world frame's triad on the floor
-    meshcat.SetCameraPose(np.array(PREVIEW_EYE), np.array(PREVIEW_TARGET))
+    station = animate(meshcat, scenario, plan)
     title = "Preview of the verified plan" + (f": {Path(context.scenario).name}, {', '.join(plan.order)}"
                                                if context is not None else "")
     page = meshcat.StaticHtml().replace("<title>Drake MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
-    overlay = _overlay(title, timeline(plan, boundaries), _legend(station), joint_plan.end_time)
+    overlay = _overlay(title, timeline(plan, boundaries), legend(station), joint_plan.end_time)
     return write_atomically(path, page.replace("</body>", overlay + "\n</body>", 1))
+
+
+def animate(meshcat, scenario, plan):
+    """Draw the cell of ``scenario`` in ``meshcat`` and record ``plan``'s motion there as an
+    animation to play and scrub (its controls under Animations); the station it drew."""
+    from verify.plan import execution_plan
+    from workcell.station import build_station
+
+    joint_plan, boundaries = execution_plan(plan)
+    station = build_station(scenario, meshcat=meshcat, cameras=False)
+    _record(station, plan, joint_plan, boundaries)
+    frame_table(meshcat)
+    return station
+
+
+def frame_table(meshcat) -> None:
+    """The view a person wants: the table from the front left, both arms in it, without
+    the world frame's triad on the floor."""
+    meshcat.SetProperty("/Axes", "visible", False)
+    meshcat.SetCameraPose(np.array(PREVIEW_EYE), np.array(PREVIEW_TARGET))
 
 
 def _record(station, plan, joint_plan, boundaries) -> None:
@@ -89,7 +105,7 @@ def _record(station, plan, joint_plan, boundaries) -> None:
     visualizer.PublishRecording()
 
 
-def _legend(station) -> list:
+def legend(station) -> list:
     """(name, CSS colour) of every part and obstacle, as meshcat draws them."""
     from pydrake.geometry import Role
 

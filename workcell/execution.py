@@ -163,10 +163,13 @@ class Executor:
     """Plays a :class:`JointPlan` in a freshly built cell of ``scenario``, pausing where asked.
 
     The cell (``self.station``) belongs to this executor: its diagram is a part of the
-    executor's diagram, and ``self.context`` is the root context of both.
+    executor's diagram, and ``self.context`` is the root context of both. ``halt``, a
+    callable, is asked every simulator step: when it answers true the simulation stops
+    there and goes no further (a protective stop). ``realtime_rate`` paces the
+    simulation (0: as fast as it can; 1: as the real cell would move, to watch it).
     """
 
-    def __init__(self, scenario: Scenario, plan: JointPlan, meshcat=None):
+    def __init__(self, scenario: Scenario, plan: JointPlan, meshcat=None, halt=None, realtime_rate: float = 0.0):
         station = build_station(scenario, meshcat=meshcat, cameras=False)
         self.station = station
         self.plan = plan
@@ -197,6 +200,9 @@ class Executor:
             q0 = REST_CONFIGURATION[arm] if trajectory is None else trajectory.value(trajectory.start_time()).ravel()
             station.plant.SetPositions(plant_context, station.arms[arm].arm, q0)
         self.simulator = Simulator(self.diagram, self.context)
+        self.simulator.set_target_realtime_rate(realtime_rate)
+        self.halt = halt  # a callable: true stops the simulation where it is (a protective stop)
+        self.halted = False
         self.contacts: list = []  # (time, body, body): what touched an arm, a gripper or an obstacle
         self._watched = self._watched_bodies()
         self._next_contact_check = 0.0
@@ -220,8 +226,12 @@ class Executor:
         return watched
 
     def _record_contacts(self, root_context):
-        """Simulator monitor: every 10 ms, the contacts that involve a watched body."""
+        """Simulator monitor: every 10 ms, the contacts that involve a watched body; and
+        the protective stop, when ``halt`` says so."""
         t = root_context.get_time()
+        if self.halt is not None and self.halt():
+            self.halted = True
+            return EventStatus.ReachedTermination(self.diagram, "halted: a protective stop")
         if t >= self._next_contact_check:
             self._next_contact_check = t + CONTACT_CHECK_PERIOD
             station_context = self.station.diagram.GetMyContextFromRoot(root_context)
@@ -256,8 +266,11 @@ class Executor:
                 out.append((t, a, b))
         return out
 
-    def advance_to(self, t: float) -> None:
-        self.simulator.AdvanceTo(t)
+    def advance_to(self, t: float) -> bool:
+        """Simulate up to time ``t``; False when a protective stop halted it before."""
+        if not self.halted:
+            self.simulator.AdvanceTo(t)
+        return not self.halted
 
     def run(self, settle: float = 0.5) -> "ExecutionResult":
         """Play the whole plan and let the parts settle for ``settle`` seconds."""

@@ -32,6 +32,7 @@ from workcell.cell import DEFAULT_DIRECTIVES
 
 __all__ = [
     "DEFAULT_SCENARIO",
+    "CHANGED_SCENARIO",
     "CameraConfig",
     "ModelFiles",
     "ObjectPose",
@@ -45,6 +46,9 @@ __all__ = [
 ]
 
 DEFAULT_SCENARIO = MODELS_DIR / "scenarios" / "default.yaml"
+# The changed scene the collaborative sessions work in by default: every part moved and
+# turned, a tool left on the table.
+CHANGED_SCENARIO = MODELS_DIR / "scenarios" / "changed.yaml"
 # Objects may touch the table and each other; overlaps deeper than this are refused.
 _CONTACT_TOLERANCE = 1e-4
 

@@ -2,6 +2,7 @@
 
     lfd run [--scenario FILE] [--db DB] [--out DIR] [--seed S] [--sequence ORDER] [--yes]
     lfd evaluate --scenes N --seed S [--workers K] [--ray ADDRESS [--ray-token FILE]] --out DIR
+    lfd station [--scenario FILE] [--db DB] [--out DIR] [--port P]
     lfd scene show [--scenario FILE] --html OUT [--png OUT]
     lfd sim pick-place [--scenario FILE] [--part NAME] [--out DIR]
     lfd demo record [--scenario FILE] [--db DB] --count N --seed S [--workers K]
@@ -34,7 +35,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from lfd.cli import cell, demos, learning, online, sessions
+from lfd.cli import cell, demos, learning, online, sessions, station
 
 __all__ = ["main", "build_parser"]
 
@@ -42,7 +43,7 @@ __all__ = ["main", "build_parser"]
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lfd", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
-    for group in (sessions, cell, demos, online, learning):
+    for group in (sessions, station, cell, demos, online, learning):
         group.add_commands(commands)
     return parser
 

@@ -1,0 +1,37 @@
+"""``lfd station``: the collaborator's station, a page in the browser on localhost."""
+
+from __future__ import annotations
+
+from lfd.cli._common import DEFAULT_SCENARIO, add_db, add_frames, add_scenario, at_least, command
+
+__all__ = ["add_commands"]
+
+
+def add_commands(commands) -> None:
+    from workcell.scenario import CHANGED_SCENARIO
+
+    station = command(commands, "station", "the collaborator's station: a local web page to choose the order, "
+                                           "watch the plan, execute with your go-ahead and rate", _station)
+    add_scenario(station, CHANGED_SCENARIO, "the changed scene to work in")
+    station.add_argument("--demo-scenario", default=None, help=f"the scene of the demos (default: {DEFAULT_SCENARIO})")
+    add_db(station)
+    station.add_argument("--out", default="out", help="folder for the reports (default: out)")
+    station.add_argument("--port", type=at_least(0), default=0, help="the page's port on 127.0.0.1 (default: a free one)")
+    station.add_argument("--seed", type=at_least(0), default=0, help="seeds the demos and learning (default 0)")
+    station.add_argument("--demos", type=at_least(1), default=9, help="demos to have in the database (default 9)")
+    station.add_argument("--workers", type=at_least(0), default=0, help="processes recording demos (default: up to 2)")
+    station.add_argument("--realtime-rate", type=float, default=1.0,
+                         help="how fast execution plays: 1 as the cell would move (default), 0 as fast as it can")
+    add_frames(station)
+
+
+def _station(args) -> int:
+    from lfd.station import StationOptions, StationSession, serve
+
+    session = StationSession(StationOptions(db=str(args.db), out=args.out, scenario=args.scenario,
+                                            demo_scenario=args.demo_scenario, demos=args.demos, seed=args.seed,
+                                            workers=args.workers, frames=args.frames,
+                                            realtime_rate=max(0.0, args.realtime_rate)))
+    serve(session, args.port, on_ready=lambda url: print(f"station at {url} (open it in a browser; Ctrl-C ends it)",
+                                                         flush=True))
+    return 0

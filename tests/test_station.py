@@ -1,0 +1,262 @@
+"""The collaborator's station, driven in a real browser (Debian's Chromium through
+Selenium) and through its HTTP API, against a real server process and database."""
+
+import http.cookiejar
+import json
+import re
+import shutil
+import signal
+import sqlite3
+import subprocess
+import time
+import urllib.request
+
+import pytest
+
+from tests.conftest import LFD
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture
+def trained(first_run, tmp_path):
+    """A copy of the first run's database: its demos, its model, the learned order rated positive."""
+    shutil.copy(first_run[0] / "lfd.db", tmp_path / "lfd.db")
+    return tmp_path
+
+
+class Station:
+    """``lfd station`` in its own process, on a free port."""
+
+    def __init__(self, folder):
+        self.folder = folder
+        self.process = subprocess.Popen(LFD + ["station", "--realtime-rate", "0"], cwd=folder,
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = self.process.stdout.readline()
+        found = re.search(r"station at (http://127\.0\.0\.1:\d+/)", line)
+        assert found, line + self.process.stderr.read()
+        self.url = found.group(1)
+
+    def stop(self, sig=signal.SIGINT):
+        self.process.send_signal(sig)
+        self.process.wait(timeout=60)
+
+
+class Client:
+    """A browser's side of the API, with its own cookie."""
+
+    def __init__(self, url):
+        self.url = url
+        self.opener = urllib.request.build_opener(urllib.request.HTTPCookieProcessor(http.cookiejar.CookieJar()))
+        self.opener.open(url).read()
+
+    def state(self) -> dict:
+        return json.loads(self.opener.open(self.url + "api/state").read())
+
+    def post(self, path, body=None, method="POST"):
+        request = urllib.request.Request(self.url + path, data=json.dumps(body or {}).encode(), method=method,
+                                         headers={"Content-Type": "application/json"})
+        try:
+            return 200, json.loads(self.opener.open(request).read())
+        except urllib.error.HTTPError as err:
+            return err.code, json.loads(err.read())
+
+    def wait(self, *stages, timeout=400) -> dict:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            state = self.state()
+            if state["stage"] in stages:
+                return state
+            assert state["stage"] != "error", state["error"]
+            time.sleep(0.3)
+        raise AssertionError(f"the station never reached {stages}: {self.state()['stage']}")
+
+
+def _database(folder):
+    connection = sqlite3.connect(folder / "lfd.db")
+    connection.row_factory = sqlite3.Row
+    return connection
+
+
+@pytest.fixture
+def browser():
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    from tests.test_pages import CHROMEDRIVER, CHROMIUM
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader",
+                 "--enable-unsafe-swiftshader", "--disable-quic", "--no-first-run", "--disable-sync",
+                 "--disable-background-networking", "--disable-component-update", "--window-size=1500,950"):
+        options.add_argument(flag)
+    drivers = []
+
+    def open_one():
+        drivers.append(webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options))
+        return drivers[-1]
+
+    yield open_one
+    for driver in drivers:
+        if driver.service.process is not None and driver.service.process.poll() is None:  # not closed by the test
+            driver.quit()
+
+
+def _stage(driver):
+    return driver.execute_script("return state && state.stage")
+
+
+def _wait(driver, *stages, timeout=400):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        stage = _stage(driver)
+        if stage in stages:
+            return stage
+        time.sleep(0.3)
+    raise AssertionError(f"the page never reached {stages}: {_stage(driver)}")
+
+
+def _take_control(driver):
+    driver.find_element("id", "take").click()
+    deadline = time.monotonic() + 10
+    while "You drive the cell" not in driver.find_element("id", "banner").text:
+        assert time.monotonic() < deadline, driver.find_element("id", "banner").text
+        time.sleep(0.1)
+
+
+def test_a_whole_session_in_the_browser(trained, browser):
+    """A suggested order, planned, watched, executed with the go-ahead after each
+    subtask, rated negative with a comment: all of it in the robot database, and the
+    order no longer offered. A second browser watches and cannot take over."""
+    station = Station(trained)
+    try:
+        page = browser()
+        page.get(station.url)
+        _wait(page, "choose")
+        _take_control(page)
+        watcher = Client(station.url)
+        code, answer = watcher.post("api/control")
+        assert code == 409 and "another browser drives the cell" in answer["reason"]
+        assert watcher.post("api/command/execute")[0] == 409
+        page.find_element("id", "compose").send_keys("right_1, left_1, right_1")  # a bad order first
+        page.find_element("id", "plan").click()
+        time.sleep(2.0)
+        assert "appears twice" in page.find_element("id", "refusal").text
+        page.find_element("id", "compose").clear()
+        page.find_element("id", "compose").send_keys("right_1, left_1, left_2, right_2")
+        page.find_element("id", "plan").click()
+        assert _wait(page, "verified", "refused") == "verified"
+        assert "PASSED" in page.find_element("id", "verdict").text
+        assert page.find_element("id", "cell").get_attribute("src").endswith("/plan/preview.html")
+        assert "mm (" in page.find_element("id", "verdicts").text  # clearance with the pair named
+        page.find_element("id", "execute").click()
+        for _ in range(3):
+            _wait(page, "waiting")
+            assert "give the go-ahead" in page.find_element("id", "waiting").text
+            page.find_element("id", "continue").click()
+            time.sleep(1.0)
+        _wait(page, "rate")
+        assert len(page.find_elements("css selector", "#executed li")) == 4
+        page.find_element("id", "negative").click()
+        page.find_element("id", "comment").send_keys("the black part first hides the top part")
+        page.find_element("id", "rate").click()
+        _wait(page, "done")
+        offered = [o["order"] for o in watcher.state()["orders"]]
+        assert offered == [["left_1", "right_1", "left_2", "right_2"]]  # the rated-negative order is gone
+    finally:
+        station.stop()
+    with _database(trained) as db:
+        run = db.execute("SELECT * FROM runs ORDER BY id DESC").fetchone()
+        assert run["stage"] == "executed"
+        assert json.loads(run["executed"]) == ["right_1", "left_1", "left_2", "right_2"]
+        order = db.execute("SELECT * FROM sequences WHERE id = ?", (run["sequence_id"],)).fetchone()
+        assert order["source"] == "suggested" and json.loads(order["subtask_order"])[0] == "right_1"
+        rating = db.execute("SELECT positive, comment FROM feedback WHERE sequence_id = ?", (order["id"],)).fetchall()
+        assert [tuple(r) for r in rating] == [(0, "the black part first hides the top part")]
+    placement = json.loads((trained / "out" / "run.json").read_text())["execution"]["placement"]
+    assert all(p["fastened"] and p["at_goal"] for p in placement.values())
+
+
+def test_a_closed_tab_and_a_killed_server_stop_the_run_and_the_next_session_says_how_far(trained, browser):
+    station = Station(trained)
+    page = browser()
+    page.get(station.url)
+    _wait(page, "choose")
+    _take_control(page)
+    page.find_element("id", "plan").click()  # the order on offer: the learned one
+    _wait(page, "verified")
+    page.find_element("id", "execute").click()
+    _wait(page, "waiting")  # the first subtask is done
+    page.quit()  # the tab closes
+    watcher = Client(station.url)
+    state = watcher.wait("done", timeout=60)
+    assert state["execution"]["reason"] == "the driving browser went away"
+    with _database(trained) as db:
+        run = db.execute("SELECT * FROM runs ORDER BY id DESC").fetchone()
+        assert run["stage"] == "interrupted" and json.loads(run["executed"]) == ["left_1"]
+        assert json.loads(run["summary"])["execution"]["placement"]["top_part"]["fastened"]
+    # Another browser takes over, runs again, and the server is killed while it executes.
+    assert watcher.post("api/control")[0] == 200
+    assert watcher.post("api/command/new-run")[0] == 200
+    watcher.wait("choose")
+    learned = next(o["id"] for o in watcher.state()["orders"] if o["learned"])
+    watcher.post("api/command/order", {"sequence_id": learned})
+    watcher.wait("verified")
+    watcher.post("api/command/execute")
+    watcher.wait("waiting")
+    watcher.post("api/command/continue")
+    watcher.wait("executing")
+    station.stop(signal.SIGKILL)
+    restarted = Station(trained)
+    try:
+        driver = Client(restarted.url)
+        earlier = driver.wait("choose")["earlier"]
+        assert len(earlier) == 1 and "did not finish: it stopped while executing (executed: left_1)" in earlier[0]
+        # Stop while the first subtask moves: a protective stop where the arm is.
+        assert driver.post("api/control")[0] == 200
+        driver.post("api/command/order", {"sequence_id": learned})
+        driver.wait("verified")
+        driver.post("api/command/execute")
+        driver.wait("executing")
+        assert driver.post("api/command/stop")[0] == 200
+        execution = driver.wait("done", timeout=60)["execution"]
+        assert execution["reason"] == "Stop pressed" and execution["halted_during"] == "left_1"
+        assert execution["done"] == []
+        driver.post("api/command/new-run")
+        driver.wait("choose")
+    finally:
+        restarted.stop()
+    with _database(trained) as db:
+        runs = db.execute("SELECT stage, executed, summary FROM runs ORDER BY id").fetchall()[-4:]
+        assert [r["stage"] for r in runs] == ["interrupted"] * 4
+        assert [json.loads(r["executed"]) for r in runs] == [["left_1"], ["left_1"], [], []]
+        assert [json.loads(r["summary"]).get("interrupted_by") for r in runs[2:]] == [
+            "Stop pressed", "the station was shut down"]
+
+
+def test_the_station_places_the_parts_as_lfd_run_does(first_run, trained):
+    """The same seeded scene, the learned order: the same placements as ``lfd run --yes``."""
+    station = Station(trained)
+    try:
+        client = Client(station.url)
+        client.wait("choose")
+        assert client.post("api/control")[0] == 200
+        learned = next(o["id"] for o in client.state()["orders"] if o["learned"])
+        client.post("api/command/order", {"sequence_id": learned})
+        client.wait("verified")
+        client.post("api/command/execute")
+        for _ in range(3):
+            client.wait("waiting")
+            client.post("api/command/continue")
+        client.wait("rate")
+        assert client.post("api/command/feedback", {"positive": True, "comment": "as lfd run"})[0] == 200
+        client.wait("done")
+    finally:
+        station.stop()
+    here = json.loads((trained / "out" / "run.json").read_text())["execution"]["placement"]
+    there = json.loads((first_run[0] / "out" / "run.json").read_text())["execution"]["placement"]
+    assert set(here) == set(there)
+    for part in here:
+        assert here[part]["demonstrated_mm"] == pytest.approx(there[part]["demonstrated_mm"], abs=1e-6)
+        assert here[part]["demonstrated_deg"] == pytest.approx(there[part]["demonstrated_deg"], abs=1e-6)
