@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-import yaml
 from pydrake.math import RigidTransform, RotationMatrix
 
-from models import resolve
-from workcell._checks import ScenarioError, check_keys, number, vector
+from workcell._checks import ScenarioError, check_keys, existing_file, name, number, sequence, vector
+from workcell.errors import clip, cut
+from workcell.yaml_files import read_yaml
 
 DEFAULT_ASSEMBLY = "package://lfd_models/assembly/assembly.yaml"
 ARMS = ("left", "right")
@@ -69,43 +68,66 @@ def pose_from_xyz_yaw(xyz, yaw_deg: float) -> RigidTransform:
 
 
 def load_assembly(url: str = DEFAULT_ASSEMBLY) -> Assembly:
-    """Read the catalogue (see ``models/assembly/assembly.yaml`` for its format)."""
-    path = resolve(url)
+    """Read the catalogue (see ``models/assembly/assembly.yaml`` for its format).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the file and the field: a part without a positive size or mass, a colour
+        outside [0, 1], a base or goal that is not a part, a demonstrated step with a part
+        that has no goal (or that comes twice) or an arm the cell does not have.
+    """
+    path = existing_file("models.assembly", url)
     where = str(path)
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError) as err:
-        raise ScenarioError(f"{where}: cannot read the assembly catalogue: {err}") from err
-    check_keys(where, data, {"base", "parts", "goal", "demonstrated_sequence"}, set())
-    parts = {}
-    for name, spec in check_keys(f"{where}: parts", data["parts"], set(), set(data["parts"] or {})).items():
-        at = f"{where}: parts.{name}"
-        check_keys(at, spec, {"size", "mass", "color"}, set())
-        parts[name] = PartSpec(
-            name=name,
-            size=np.array(vector(f"{at}.size", spec["size"], 3, positive=True)),
-            mass=number(f"{at}.mass", spec["mass"], positive=True),
-            color=vector(f"{at}.color", spec["color"], 4),
-        )
+    data = check_keys(where, read_yaml(path, "assembly catalogue"),
+                      {"base", "parts", "goal", "demonstrated_sequence"}, set())
+    parts = _parts(where, data["parts"])
     base = data["base"]
-    if base not in parts:
-        raise ScenarioError(f"{where}: base: {base!r} is not one of the parts")
-    goal = {}
-    for name, pose in (data["goal"] or {}).items():
-        at = f"{where}: goal.{name}"
-        if name not in parts or name == base:
-            raise ScenarioError(f"{at}: not a part other than the base")
-        check_keys(at, pose, {"xyz", "yaw_deg"}, set())
-        goal[name] = pose_from_xyz_yaw(
-            vector(f"{at}.xyz", pose["xyz"], 3), number(f"{at}.yaw_deg", pose["yaw_deg"])
-        )
-    sequence = []
-    for i, step in enumerate(data["demonstrated_sequence"] or []):
+    if not isinstance(base, str) or base not in parts:
+        raise ScenarioError(f"{where}: base: {cut(base)} is not one of the parts ({', '.join(parts)})")
+    goal = _goal(where, data["goal"], parts, base)
+    sequence_data = sequence(f"{where}: demonstrated_sequence", data["demonstrated_sequence"])
+    if not sequence_data:
+        raise ScenarioError(f"{where}: demonstrated_sequence: empty; list the demonstrated steps "
+                            f"({{part: ..., arm: ...}}) in their order")
+    steps = []
+    for i, step in enumerate(sequence_data):
         at = f"{where}: demonstrated_sequence[{i}]"
         check_keys(at, step, {"part", "arm"}, set())
-        if step["part"] not in goal:
-            raise ScenarioError(f"{at}.part: {step['part']!r} has no goal pose")
+        if not isinstance(step["part"], str) or step["part"] not in goal:
+            raise ScenarioError(f"{at}.part: {cut(step['part'])} has no goal pose")
+        if step["part"] in [s.part for s in steps]:
+            raise ScenarioError(f"{at}.part: {step['part']!r} is demonstrated twice; each part is placed once")
         if step["arm"] not in ARMS:
-            raise ScenarioError(f"{at}.arm: must be one of {ARMS}, got {step['arm']!r}")
-        sequence.append(SubtaskSpec(part=step["part"], arm=step["arm"]))
-    return Assembly(parts=parts, base=base, goal=goal, demonstrated_sequence=tuple(sequence))
+            raise ScenarioError(f"{at}.arm: must be one of {ARMS}, got {cut(step['arm'])}")
+        steps.append(SubtaskSpec(part=step["part"], arm=step["arm"]))
+    return Assembly(parts=parts, base=base, goal=goal, demonstrated_sequence=tuple(steps))
+
+
+def _parts(where: str, data) -> dict:
+    """The catalogue's parts by name, each with a positive size and mass and an RGBA colour."""
+    parts = {}
+    for part, spec in check_keys(f"{where}: parts", data, set(), set(data) if isinstance(data, dict) else set()).items():
+        at = f"{where}: parts.{clip(part)}"
+        name(at, part)
+        check_keys(at, spec, {"size", "mass", "color"}, set())
+        color = vector(f"{at}.color", spec["color"], 4)
+        if not all(0.0 <= c <= 1.0 for c in color):
+            raise ScenarioError(f"{at}.color: RGBA values are in [0, 1], got {list(color)}")
+        parts[part] = PartSpec(name=part, size=np.array(vector(f"{at}.size", spec["size"], 3, positive=True)),
+                               mass=number(f"{at}.mass", spec["mass"], positive=True), color=color)
+    if len(parts) < 2:
+        raise ScenarioError(f"{where}: parts: an assembly needs a base part and at least one other")
+    return parts
+
+
+def _goal(where: str, data, parts: dict, base: str) -> dict:
+    """Each non-base part's pose relative to the base part."""
+    goal = {}
+    for part, pose in check_keys(f"{where}: goal", data, set(), set(data) if isinstance(data, dict) else set()).items():
+        at = f"{where}: goal.{clip(part)}"
+        if part not in parts or part == base:
+            raise ScenarioError(f"{at}: not a part other than the base")
+        check_keys(at, pose, {"xyz", "yaw_deg"}, set())
+        goal[part] = pose_from_xyz_yaw(vector(f"{at}.xyz", pose["xyz"], 3), number(f"{at}.yaw_deg", pose["yaw_deg"]))
+    return goal

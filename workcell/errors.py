@@ -9,8 +9,29 @@ bug in lfd and shows its traceback (exit 1), never disguised as the user's mista
 
 from __future__ import annotations
 
-__all__ = ["UserError"]
+__all__ = ["UserError", "clip", "cut"]
 
 
 class UserError(Exception):
     """Something the user can change: bad input, an impossible request, a refusal."""
+
+
+def cut(value, limit: int = 60) -> str:
+    """``value`` as a quoted, escaped string of at most about ``limit`` characters, for a
+    message that shows what the user gave: a long value (a whole line of a file, a
+    pasted blob) is cut and says how long it was, so no message echoes unbounded input."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 256:
+        return f"an integer of {value.bit_length()} bits"
+    plain = value if isinstance(value, (str, int, float, bool, type(None))) else str(value)
+    text = repr(plain)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(str(plain))} characters)"
+
+
+def clip(text, limit: int = 60) -> str:
+    """``text`` (a field name, a key) as it is, but cut after ``limit`` characters and
+    with control characters escaped: for the unquoted names in a message."""
+    text = str(text)
+    shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text[:limit])
+    return shown if len(text) <= limit else f"{shown}... ({len(text)} characters)"

@@ -15,7 +15,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from models import MODELS_DIR
 from workcell._checks import (
@@ -24,11 +23,15 @@ from workcell._checks import (
     check_keys,
     existing_file,
     integer,
+    name,
     number,
+    sequence,
     vector,
 )
 from workcell.assembly import DEFAULT_ASSEMBLY, Assembly, load_assembly
 from workcell.cell import DEFAULT_DIRECTIVES
+from workcell.errors import clip
+from workcell.yaml_files import read_yaml
 
 __all__ = [
     "DEFAULT_SCENARIO",
@@ -47,6 +50,12 @@ __all__ = [
 DEFAULT_SCENARIO = MODELS_DIR / "scenarios" / "default.yaml"
 # Objects may touch the table and each other; overlaps deeper than this are refused.
 _CONTACT_TOLERANCE = 1e-4
+# Bounds on what a scenario may ask for: beyond them the simulator or the renderer would
+# run for hours or exhaust memory rather than fail.
+_MAX_IMAGE_PX = 8192
+_MIN_TIME_STEP = 1e-5
+_MAX_SEED = 2**32 - 1  # the simulator's and numpy's random generators take 32-bit seeds
+_MAX_HEIGHT_ABOVE_TABLE = 1.0  # m: a box's centre higher than this floats
 
 
 @dataclass(frozen=True)
@@ -194,15 +203,15 @@ def _camera(where: str, data) -> CameraConfig:
     default = CameraConfig()
     camera = CameraConfig(
         enabled=boolean(f"{where}.enabled", data.get("enabled", default.enabled)),
-        width=integer(f"{where}.width", data.get("width", default.width), minimum=16),
-        height=integer(f"{where}.height", data.get("height", default.height), minimum=16),
+        width=integer(f"{where}.width", data.get("width", default.width), minimum=16, maximum=_MAX_IMAGE_PX),
+        height=integer(f"{where}.height", data.get("height", default.height), minimum=16, maximum=_MAX_IMAGE_PX),
         focal_px=number(f"{where}.focal_px", data.get("focal_px", default.focal_px), positive=True),
         near_m=number(f"{where}.near_m", data.get("near_m", default.near_m), positive=True),
         far_m=number(f"{where}.far_m", data.get("far_m", default.far_m), positive=True),
         noise=boolean(f"{where}.noise", data.get("noise", default.noise)),
-        color_width=integer(f"{where}.color_width", data.get("color_width", default.color_width), minimum=16),
+        color_width=integer(f"{where}.color_width", data.get("color_width", default.color_width), minimum=16, maximum=_MAX_IMAGE_PX),
         color_height=integer(f"{where}.color_height", data.get("color_height", default.color_height),
-                             minimum=16),
+                             minimum=16, maximum=_MAX_IMAGE_PX),
         color_focal_px=number(f"{where}.color_focal_px", data.get("color_focal_px", default.color_focal_px),
                               positive=True),
     )
@@ -216,12 +225,15 @@ _FORMER_MODEL_KEYS = {"arm", "gripper", "torso", "table"}
 
 def _models(where: str, data) -> ModelFiles:
     keys = set(ModelFiles.__dataclass_fields__)
-    former = sorted(_FORMER_MODEL_KEYS & set(data or {}))
+    check_keys(where, data, set(), keys | _FORMER_MODEL_KEYS)
+    former = sorted(_FORMER_MODEL_KEYS & set(data))
     if former:
         raise ScenarioError(f"{where}.{former[0]}: the cell's models are one model-directives file now: give "
                             f"models.directives (see {DEFAULT_DIRECTIVES}) instead of arm, gripper, torso, table")
-    check_keys(where, data, set(), keys)
-    files = ModelFiles(**{k: str(v) for k, v in data.items()})
+    for key, url in data.items():
+        if not isinstance(url, str):
+            raise ScenarioError(f"{where}.{key}: expected a file path or a package://lfd_models/ URL")
+    files = ModelFiles(**data)
     for key in keys:
         existing_file(f"{where}.{key}", getattr(files, key))
     return files
@@ -232,37 +244,27 @@ def parse_scenario(data, source: str = "<memory>") -> Scenario:
     where = source
     keys = {"models", "parts", "obstacles", "camera", "time_step", "seed"}
     check_keys(where, data, {"parts"}, keys - {"parts"})
-    models_files = _models(f"{where}: models", data.get("models") or {})
+    models = data.get("models")
+    models_files = _models(f"{where}: models", {} if models is None else models)
     assembly = load_assembly(models_files.assembly)
 
     parts_data = data["parts"]
     if not isinstance(parts_data, dict) or not parts_data:
         raise ScenarioError(f"{where}: parts: expected a mapping of part name to pose")
     parts = {}
-    for name, pose in parts_data.items():
-        if name not in assembly.parts:
-            raise ScenarioError(
-                f"{where}: parts.{name}: unknown part; the assembly has "
-                + ", ".join(assembly.parts)
-            )
-        parts[name] = _pose(f"{where}: parts.{name}", pose)
+    for part, pose in parts_data.items():
+        if part not in assembly.parts:
+            raise ScenarioError(f"{where}: parts.{clip(part)}: unknown part; the assembly has "
+                                + ", ".join(assembly.parts))
+        parts[part] = _pose(f"{where}: parts.{part}", pose)
 
-    obstacles = []
-    for i, item in enumerate(data.get("obstacles") or []):
-        at = f"{where}: obstacles[{i}]"
-        check_keys(at, item, {"name", "xy", "size"}, {"yaw_deg", "z"})
-        size = vector(f"{at}.size", item["size"], 3)
-        if min(size) <= 0:
-            raise ScenarioError(f"{at}.size: every size must be positive (metres), got {list(size)}")
-        name = str(item["name"])
-        if name in assembly.parts or name in [o.name for o in obstacles]:
-            raise ScenarioError(f"{at}.name: {name!r} is already used by a part or obstacle")
-        pose = _pose(at, {k: v for k, v in item.items() if k in ("xy", "yaw_deg", "z")})
-        obstacles.append(Obstacle(name=name, pose=pose, size=size))
-
+    obstacles = _obstacles(where, data.get("obstacles"), assembly)
     time_step = number(f"{where}: time_step", data.get("time_step", 2e-3), positive=True)
     if time_step > 0.01:
         raise ScenarioError(f"{where}: time_step: {time_step:g} s is too coarse; use at most 0.01")
+    if time_step < _MIN_TIME_STEP:
+        raise ScenarioError(f"{where}: time_step: {time_step:g} s is too fine (a demo would take days to "
+                            f"simulate); use at least {_MIN_TIME_STEP:g}")
     scenario = Scenario(
         parts=parts,
         table=read_table_top(models_files.directives),
@@ -270,11 +272,28 @@ def parse_scenario(data, source: str = "<memory>") -> Scenario:
         models=models_files,
         camera=_camera(f"{where}: camera", data.get("camera") or {}),
         time_step=time_step,
-        seed=integer(f"{where}: seed", data.get("seed", 0), minimum=0),
+        seed=integer(f"{where}: seed", data.get("seed", 0), minimum=0, maximum=_MAX_SEED),
         source=source,
     )
     check_placement(scenario, assembly)
     return scenario
+
+
+def _obstacles(where: str, data, assembly: Assembly) -> list:
+    """The scenario's obstacles: boxes with a unique name, a positive size and a pose."""
+    obstacles = []
+    for i, item in enumerate(sequence(f"{where}: obstacles", data)):
+        at = f"{where}: obstacles[{i}]"
+        check_keys(at, item, {"name", "xy", "size"}, {"yaw_deg", "z"})
+        size = vector(f"{at}.size", item["size"], 3)
+        if min(size) <= 0:
+            raise ScenarioError(f"{at}.size: every size must be positive (metres), got {list(size)}")
+        label = name(f"{at}.name", item["name"])
+        if label in assembly.parts or label in [o.name for o in obstacles]:
+            raise ScenarioError(f"{at}.name: {label!r} is already used by a part or obstacle")
+        pose = _pose(at, {k: v for k, v in item.items() if k in ("xy", "yaw_deg", "z")})
+        obstacles.append(Obstacle(name=label, pose=pose, size=size))
+    return obstacles
 
 
 def check_placement(scenario: Scenario, assembly: Assembly) -> None:
@@ -305,6 +324,9 @@ def check_placement(scenario: Scenario, assembly: Assembly) -> None:
                 f"{1000 * (table.top_z - bottom):.1f} mm below the table top (z = {table.top_z:.3f} m); "
                 f"omit z to rest it on the table"
             )
+        if bottom > table.top_z + _MAX_HEIGHT_ABOVE_TABLE:
+            raise ScenarioError(f"{at}.z: the object floats {bottom - table.top_z:.3g} m above the table "
+                                f"(z is the height of its centre, in metres); omit z to rest it on the table")
         for other_label, other_corners, other_z in placed:
             z_overlap = min(z + size[2] / 2, other_z[1]) - max(bottom, other_z[0])
             if z_overlap > _CONTACT_TOLERANCE and _rectangles_overlap(corners, other_corners):
@@ -315,12 +337,4 @@ def check_placement(scenario: Scenario, assembly: Assembly) -> None:
 def load_scenario(path: str | Path | None = None) -> Scenario:
     """Read and check a scenario file (``None``: the default scenario)."""
     path = Path(DEFAULT_SCENARIO if path is None else path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ScenarioError(f"{path}: cannot read the scenario: {err.strerror}") from err
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ScenarioError(f"{path}: not valid YAML: {err}") from err
-    return parse_scenario(data, source=str(path))
+    return parse_scenario(read_yaml(path, "scenario"), source=str(path))

@@ -1,0 +1,140 @@
+"""The one reader of the project's YAML files (scenarios, the assembly catalogue).
+
+PyYAML's safe loader builds plain data but trusts the file's size and shape; this reader
+bounds them before anything else looks at the data: the file's size, its nesting depth,
+the number of aliases and how far they expand (a few lines of anchors can stand for
+billions of nodes), and it refuses a key given twice in one mapping (YAML keeps the last
+one silently), naming its line. A file that is binary or not UTF-8 is named as such.
+Every refusal is a :class:`~workcell._checks.ScenarioError` that starts with the file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from workcell._checks import ScenarioError
+from workcell.errors import cut
+
+__all__ = ["read_yaml", "MAX_YAML_BYTES", "MAX_YAML_DEPTH", "MAX_YAML_ALIASES", "MAX_YAML_NODES"]
+
+MAX_YAML_BYTES = 1 << 20  # a scenario is a few kB; the catalogue too
+MAX_YAML_DEPTH = 32  # ours nest four deep
+MAX_YAML_ALIASES = 100
+MAX_YAML_NODES = 100_000  # nodes with every alias expanded
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """A safe loader that counts depth and aliases while composing and refuses
+    duplicate keys while constructing."""
+
+    def __init__(self, stream, where: str):
+        super().__init__(stream)
+        self.where = where
+        self.depth = 0
+        self.aliases = 0
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            self.aliases += 1
+            if self.aliases > MAX_YAML_ALIASES:
+                raise ScenarioError(f"{self.where}: line {self.peek_event().start_mark.line + 1}: more than "
+                                    f"{MAX_YAML_ALIASES} aliases (*name); write the values out")
+            return super().compose_node(parent, index)
+        self.depth += 1
+        try:
+            if self.depth > MAX_YAML_DEPTH:
+                raise ScenarioError(f"{self.where}: line {self.peek_event().start_mark.line + 1}: nested more "
+                                    f"than {MAX_YAML_DEPTH} levels deep; this is not a file lfd reads")
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
+
+    def construct_mapping(self, node, deep=False):
+        first_line = {}
+        for key_node, _ in node.value:
+            if key_node.tag == _MERGE_TAG or not isinstance(key_node, yaml.ScalarNode):
+                continue
+            key = (key_node.tag, key_node.value)
+            line = key_node.start_mark.line + 1
+            if key in first_line:
+                raise ScenarioError(f"{self.where}: line {line}: key {cut(key_node.value)} is given twice "
+                                    f"(first on line {first_line[key]}); keep one")
+            first_line[key] = line
+        return super().construct_mapping(node, deep)
+
+
+def _expanded_size(node, where: str, sizes: dict, open_nodes: set) -> int:
+    """The number of nodes under ``node`` with every alias expanded (memoised)."""
+    key = id(node)
+    if key in sizes:
+        return sizes[key]
+    if key in open_nodes:
+        raise ScenarioError(f"{where}: line {node.start_mark.line + 1}: an alias refers to a value that "
+                            f"contains it (a recursive structure); write the values out")
+    open_nodes.add(key)
+    children = []
+    if isinstance(node, yaml.SequenceNode):
+        children = node.value
+    elif isinstance(node, yaml.MappingNode):
+        children = [n for pair in node.value for n in pair]
+    total = 1
+    for child in children:
+        total += _expanded_size(child, where, sizes, open_nodes)
+        if total > MAX_YAML_NODES:
+            raise ScenarioError(f"{where}: its aliases expand to more than {MAX_YAML_NODES} values; "
+                                f"this is not a file lfd reads")
+    open_nodes.discard(key)
+    sizes[key] = total
+    return total
+
+
+def _text(path: Path, what: str) -> str:
+    """The file's text: bounded in size, UTF-8, not binary."""
+    try:
+        if path.is_dir():
+            raise ScenarioError(f"{path}: is a folder; give the {what} file")
+        with open(path, "rb") as file:
+            raw = file.read(MAX_YAML_BYTES + 1)
+    except OSError as err:
+        raise ScenarioError(f"{path}: cannot read the {what}: {err.strerror}") from err
+    if len(raw) > MAX_YAML_BYTES:
+        raise ScenarioError(f"{path}: larger than {MAX_YAML_BYTES >> 10} KiB; a {what} is a few kB of YAML")
+    if b"\0" in raw:
+        raise ScenarioError(f"{path}: a binary file (it holds NUL bytes), not a {what} (YAML text)")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {err.start} is {raw[err.start]:#04x}); "
+                            f"save the {what} as UTF-8") from err
+
+
+def read_yaml(path: str | Path, what: str = "YAML file"):
+    """The plain data of the YAML file ``path`` (``what`` names it in messages).
+
+    Raises
+    ------
+    ScenarioError
+        The file is missing, a folder, too large, binary, not UTF-8, not valid YAML,
+        nested too deep, has too many aliases or aliases that expand too far, or gives
+        a key twice in one mapping; the message starts with the file and names the line.
+    """
+    path = Path(path)
+    where = str(path)
+    text = _text(path, what)
+    loader = None
+    try:
+        loader = _BoundedLoader(text, where)
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _expanded_size(node, where, {}, set())
+        return loader.construct_document(node)
+    except yaml.YAMLError as err:
+        problem = " ".join(str(err).replace('"<unicode string>", ', "").split())
+        raise ScenarioError(f"{where}: not valid YAML: {problem[:300]}") from err
+    finally:
+        if loader is not None:
+            loader.dispose()
