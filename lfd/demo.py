@@ -9,21 +9,32 @@ project; the reader checks everything a real recording can get wrong and names i
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from lfd.demo_checks import (
+    HEADER_KEYS,
+    TCP_TOLERANCE_M,
+    DemoFileError,
+    check_kinematics,
+    check_samples,
+    checked_header,
+    parse_header_value,
+)
 from workcell.assembly import ARMS
-from workcell.errors import UserError
-from workcell.objects import SceneObject
+from workcell.errors import cut
+from workcell.files import write_atomically
 from workcell.poses import POSE_FIELDS
 
-__all__ = ["Demo", "DemoFileError", "COLUMNS", "FORMAT_LINE", "read_demo_file", "write_demo_file",
-           "demo_columns", "check_tcp_matches_joints"]
+__all__ = ["Demo", "DemoFileError", "COLUMNS", "FORMAT_LINE", "MAX_DEMO_BYTES", "read_demo_file",
+           "write_demo_file", "demo_columns", "demo_digest", "content_digest"]
 
 FORMAT_LINE = "# lfd-demo 1"
+MAX_DEMO_BYTES = 256 << 20
 
 
 def demo_columns(arms=ARMS) -> list[str]:
@@ -35,10 +46,6 @@ def demo_columns(arms=ARMS) -> list[str]:
 
 
 COLUMNS = demo_columns()
-
-
-class DemoFileError(UserError):
-    """A demo file that cannot be imported; the message names the problem."""
 
 
 @dataclass
@@ -113,82 +120,140 @@ def write_demo_file(demo: Demo, path: str | Path) -> Path:
         lines.append(",".join(str(int(v)) if i in suction_columns else _format(v)
                               for i, v in enumerate(row)))
     lines.append(f"# end: {len(demo.samples)} samples")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_atomically(path, "\n".join(lines) + "\n")
+
+
+def demo_digest(demo: Demo) -> str:
+    """SHA-256 of what was recorded (the samples, the rate, the objects at the start):
+    the same demo imported twice has the same digest, whoever is named its teacher."""
+    return content_digest(np.ascontiguousarray(demo.samples, dtype="<f8").tobytes(), demo.rate_hz,
+                          [o.to_dict() for o in demo.objects])
+
+
+def content_digest(samples: bytes, rate_hz: float, objects: list) -> str:
+    """:func:`demo_digest` of a demo's parts as the database stores them (the samples as
+    little-endian doubles, the objects as the records of ``SceneObject.to_dict``)."""
+    digest = hashlib.sha256(samples)
+    digest.update(json.dumps({"rate_hz": float(rate_hz), "objects": objects}, sort_keys=True).encode())
+    return digest.hexdigest()
+
+
+def _text(path: Path, where: str) -> str:
+    """The file's text: a file, at most :data:`MAX_DEMO_BYTES`, UTF-8."""
+    try:
+        if path.is_dir():
+            raise DemoFileError(f"{where}: is a folder; give a demo file (docs/demo_format.md)")
+        with open(path, "rb") as file:
+            raw = file.read(MAX_DEMO_BYTES + 1)
+    except OSError as err:
+        raise DemoFileError(f"{where}: cannot read: {err.strerror}") from err
+    if len(raw) > MAX_DEMO_BYTES:
+        raise DemoFileError(f"{where}: larger than {MAX_DEMO_BYTES >> 20} MiB: not a demo this lfd reads "
+                            f"(an hour at 125 Hz is about 250 MiB); split the recording")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise DemoFileError(f"{where}: not an lfd demo file (not UTF-8 text: byte {err.start} is "
+                            f"{raw[err.start]:#04x})") from err
 
 
 def _header(lines: list[str], where: str) -> tuple[dict, int]:
+    """The header's values by key, and the index of the first line after the header."""
     header, i = {}, 1
     while i < len(lines) and lines[i].startswith("# "):
+        at = f"{where}: line {i + 1}"
         key, sep, value = lines[i][2:].partition(": ")
         if not sep:
-            raise DemoFileError(f"{where}: line {i + 1}: expected '# key: value', got {lines[i][:60]!r}")
-        try:
-            header[key] = json.loads(value)
-        except json.JSONDecodeError as err:
-            raise DemoFileError(f"{where}: line {i + 1}: the value of {key!r} is not valid JSON ({err.msg})") from err
+            raise DemoFileError(f"{at}: expected '# key: value', got {cut(lines[i])}")
+        if key not in HEADER_KEYS:
+            raise DemoFileError(f"{at}: unknown header key {cut(key)} (a demo's header has "
+                                f"{', '.join(HEADER_KEYS)})")
+        if key in header:
+            raise DemoFileError(f"{at}: a second '{key}' line; keep one")
+        header[key] = parse_header_value(value, key, at)
         i += 1
     return header, i
 
 
 def read_demo_file(path: str | Path, kinematics: dict | None = None,
-                   tcp_tolerance: float = 0.005) -> Demo:
-    """Read and check a demo file.
+                   tcp_tolerance: float = TCP_TOLERANCE_M, assembly=None) -> Demo:
+    """Read and check a demo file (docs/demo_format.md says what is checked).
 
     Parameters
     ----------
     kinematics : dict of arm -> workcell.ArmKinematics, optional
-        When given, the recorded TCP poses must equal forward kinematics of the recorded
-        joints within ``tcp_tolerance`` (m): a demo recorded with another tool, mount or
-        robot is refused.
+        When given, every sample's joints must lie within the joint limits of the
+        kinematics' plant, and its TCP pose must equal forward kinematics of its joints
+        within ``tcp_tolerance`` (m) and :data:`~lfd.demo_checks.TCP_TOLERANCE_DEG`: a
+        demo recorded with another tool, mount or robot is refused.
+    assembly : workcell.Assembly, optional
+        When given, the objects at the start must include its base part and every part
+        of its demonstrated sequence.
 
     Raises
     ------
     DemoFileError
-        Naming the problem: not a demo, truncated, a missing column, a NaN, a non-unit
-        quaternion, time going backwards, suction that never switches, the wrong arms.
+        Naming the file, the line or field, the problem and the fix.
     """
     path = Path(path)
     where = str(path)
-    try:
-        text = path.read_text()
-    except UnicodeDecodeError as err:
-        raise DemoFileError(f"{where}: not an lfd demo file (not text)") from err
-    except OSError as err:
-        raise DemoFileError(f"{where}: cannot read: {err.strerror}") from err
-    lines = text.splitlines()
+    lines = _text(path, where).splitlines()
     if not lines or lines[0].strip() != FORMAT_LINE:
         raise DemoFileError(f"{where}: not an lfd demo file: the first line must be {FORMAT_LINE!r}")
     header, i = _header(lines, where)
-    rate, objects = _checked_header(header, where)
+    values = checked_header(header, where, assembly)
     samples = _samples(lines, i, where)
-    _check_samples(samples, where, first_line=i + 2)
-    demo = Demo(teacher=str(header["teacher"]), seed=header["seed"], rate_hz=float(rate),
-                samples=samples, objects=objects, meta=header.get("meta") or {})
+    check_samples(samples, COLUMNS, values["rate_hz"], where, first_line=i + 2)
+    demo = Demo(samples=samples, **values)
     if kinematics is not None:
-        check_tcp_matches_joints(demo, kinematics, tcp_tolerance, where)
+        check_kinematics(demo, kinematics, where, first_line=i + 2, tolerance_m=tcp_tolerance)
     return demo
 
 
-def _checked_header(header: dict, where: str) -> tuple:
-    """(rate in Hz, objects at the start) of a header that has every key a demo needs."""
-    for key in ("teacher", "seed", "rate_hz", "arms", "objects"):
-        if key not in header:
-            raise DemoFileError(f"{where}: the header has no '{key}' line")
-    arms = header["arms"]
-    if not isinstance(arms, list) or sorted(arms) != sorted(ARMS):
-        raise DemoFileError(
-            f"{where}: this cell has two arms ({', '.join(ARMS)}); the file records "
-            f"{len(arms) if isinstance(arms, list) else arms!r}: {arms}")
-    rate = header["rate_hz"]
-    if not isinstance(rate, (int, float)) or not rate > 0:
-        raise DemoFileError(f"{where}: rate_hz must be a positive number, got {rate!r}")
+def _columns(line: str, where: str) -> list:
+    """The order of :data:`COLUMNS` in the column line ``line``."""
+    columns = line.split(",")
+    missing = [c for c in COLUMNS if c not in columns]
+    if missing:
+        raise DemoFileError(f"{where}: missing column {missing[0]!r} (a demo has {', '.join(COLUMNS)})")
+    unknown = [c for c in columns if c not in COLUMNS]
+    if unknown:
+        raise DemoFileError(f"{where}: unknown column {cut(unknown[0])}")
+    twice = next((c for c in columns if columns.count(c) > 1), None)
+    if twice is not None:
+        raise DemoFileError(f"{where}: column {twice!r} is given twice")
+    return [columns.index(c) for c in COLUMNS]
+
+
+def _row(line: str, order: list, width: int, where: str, last: bool) -> list:
+    values = line.split(",")
+    if len(values) != width:
+        raise DemoFileError(f"{where}: {len(values)} values for {width} columns" + (": truncated?" if last else ""))
     try:
-        objects = [SceneObject.from_dict(o) for o in header["objects"]]
-    except (KeyError, TypeError, ValueError) as err:
-        raise DemoFileError(f"{where}: objects: each needs name, position [x, y, z], yaw, size [l, w, h] ({err})") from err
-    return rate, objects
+        return [float(values[j]) for j in order]
+    except ValueError:
+        bad = next(j for j in order if not _is_number(values[j]))
+        raise DemoFileError(f"{where}: {COLUMNS[order.index(bad)]} is not a number: {cut(values[bad])}") from None
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _end_count(lines: list, end: int, where: str) -> int:
+    """The N of the ``# end: N samples`` line ``lines[end - 1]``; nothing may follow it."""
+    try:
+        count = int(lines[end - 1].split(":")[1].split()[0])
+    except (IndexError, ValueError) as err:
+        raise DemoFileError(f"{where}: line {end}: expected '# end: N samples'") from err
+    extra = next((k for k in range(end, len(lines)) if lines[k].strip()), None)
+    if extra is not None:
+        raise DemoFileError(f"{where}: line {extra + 1}: text after the '# end' line; a file holds one demo")
+    return count
 
 
 def _samples(lines: list, i: int, where: str) -> np.ndarray:
@@ -196,78 +261,20 @@ def _samples(lines: list, i: int, where: str) -> np.ndarray:
     shape (n, 29), up to the ``# end: N samples`` line (which must count them)."""
     if i >= len(lines):
         raise DemoFileError(f"{where}: the file ends after the header: truncated (no column line, no samples)")
-    columns = lines[i].split(",")
-    missing = [c for c in COLUMNS if c not in columns]
-    if missing:
-        raise DemoFileError(f"{where}: line {i + 1}: missing column {missing[0]!r} (a demo has {', '.join(COLUMNS)})")
-    unknown = [c for c in columns if c not in COLUMNS]
-    if unknown:
-        raise DemoFileError(f"{where}: line {i + 1}: unknown column {unknown[0]!r}")
-    order = [columns.index(c) for c in COLUMNS]
+    order = _columns(lines[i], f"{where}: line {i + 1}")
+    width = len(lines[i].split(","))
     rows, end = [], None
     for k, line in enumerate(lines[i + 1:], start=i + 2):
         if line.startswith("# end:"):
             end = k
             break
-        values = line.split(",")
-        if len(values) != len(columns):
-            raise DemoFileError(f"{where}: line {k}: {len(values)} values for {len(columns)} columns"
-                                + (": truncated?" if k == len(lines) else ""))
-        try:
-            rows.append([float(values[j]) for j in order])
-        except ValueError as err:
-            raise DemoFileError(f"{where}: line {k}: not a number ({err})") from err
+        rows.append(_row(line, order, width, f"{where}: line {k}", last=k == len(lines)))
     if end is None:
         raise DemoFileError(f"{where}: the file ends at line {len(lines)} without its '# end' line: truncated")
-    try:
-        expected = int(lines[end - 1].split(":")[1].split()[0])
-    except (IndexError, ValueError) as err:
-        raise DemoFileError(f"{where}: line {end}: expected '# end: N samples'") from err
+    expected = _end_count(lines, end, where)
     if expected != len(rows):
-        raise DemoFileError(f"{where}: the '# end' line says {expected} samples, the file holds {len(rows)}: truncated")
+        raise DemoFileError(f"{where}: the '# end' line says {cut(expected)} samples, the file holds {len(rows)}: "
+                            f"truncated")
     if len(rows) < 2:
         raise DemoFileError(f"{where}: a demo needs at least two samples, got {len(rows)}")
     return np.array(rows)
-
-
-def _check_samples(samples: np.ndarray, where: str, first_line: int) -> None:
-    bad = ~np.isfinite(samples)
-    if bad.any():
-        row, col = np.argwhere(bad)[0]
-        raise DemoFileError(f"{where}: line {first_line + row}: {COLUMNS[col]} is {samples[row, col]}")
-    dt = np.diff(samples[:, 0])
-    if np.any(dt <= 0):
-        row = int(np.flatnonzero(dt <= 0)[0]) + 1
-        raise DemoFileError(f"{where}: line {first_line + row}: time goes backwards or stands still "
-                            f"({samples[row - 1, 0]:g} s, then {samples[row, 0]:g} s)")
-    for arm in ARMS:
-        i = COLUMNS.index(f"{arm}_qx")
-        norms = np.linalg.norm(samples[:, i: i + 4], axis=1)
-        if np.any(np.abs(norms - 1) > 1e-6):
-            row = int(np.flatnonzero(np.abs(norms - 1) > 1e-6)[0])
-            raise DemoFileError(f"{where}: line {first_line + row}: the {arm} TCP quaternion has norm "
-                                f"{norms[row]:.6g}; it must be a unit quaternion (qx, qy, qz, qw)")
-        suction = samples[:, COLUMNS.index(f"{arm}_suction")]
-        if not np.all((suction == 0) | (suction == 1)):
-            row = int(np.flatnonzero((suction != 0) & (suction != 1))[0])
-            raise DemoFileError(f"{where}: line {first_line + row}: {arm}_suction must be 0 or 1")
-    switches = sum(int(np.count_nonzero(np.diff(samples[:, COLUMNS.index(f"{arm}_suction")])))
-                   for arm in ARMS)
-    if switches == 0:
-        raise DemoFileError(f"{where}: the suction never switches: a demo must grasp (On) and "
-                            f"release (Off) at least one part")
-
-
-def check_tcp_matches_joints(demo: Demo, kinematics: dict, tolerance: float, where: str) -> None:
-    """Refuse a demo whose TCP poses disagree with forward kinematics of its joints."""
-    for arm in ARMS:
-        q, tcp = demo.joints(arm), demo.tcp(arm)
-        step = max(1, len(q) // 200)
-        for row in range(0, len(q), step):
-            p = kinematics[arm].tcp_pose(q[row]).translation()
-            error = float(np.linalg.norm(p - tcp[row, :3]))
-            if error > tolerance:
-                raise DemoFileError(
-                    f"{where}: sample {row}: the {arm} TCP is {1000 * error:.1f} mm from forward "
-                    f"kinematics of its joints through this cell's UR10 and gripper (tolerance "
-                    f"{1000 * tolerance:g} mm): was it recorded with another tool or mount?")
