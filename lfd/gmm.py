@@ -27,13 +27,16 @@ from threadpoolctl import threadpool_limits
 
 from workcell.errors import UserError
 
-__all__ = ["GaussianMixtureModel", "GMMError", "fit_gmm", "imitate", "choose_n_components",
-           "MIN_SAMPLES_PER_COMPONENT"]
+__all__ = ["GaussianMixtureModel", "GMMError", "fit_gmm", "imitate", "choose_n_components", "distinct_times",
+           "MIN_SAMPLES_PER_COMPONENT", "TIME_TOLERANCE"]
 
 # Each Gaussian must see at least this many distinct time steps; fewer cannot support a
 # full covariance over time and space.
 MIN_SAMPLES_PER_COMPONENT = 3
 _REG_COVAR = 1e-6  # added to covariance diagonals: keeps repeated demos well posed
+# Times closer than this fraction of the data's time span are one time step: the same
+# step of several demos computed in floating point (0.1 + 0.2 against 0.3) is counted once.
+TIME_TOLERANCE = 1e-9
 
 
 class GMMError(UserError):
@@ -113,8 +116,33 @@ class GaussianMixtureModel:
                                     np.array(data["covariances"]))
 
 
-def _check_data(data: np.ndarray, n_components: int) -> np.ndarray:
-    data = np.asarray(data, dtype=float)
+def _whole_number(n_components) -> int:
+    """``n_components`` as an int: a whole number (Python's or numpy's), not a bool or a float."""
+    if isinstance(n_components, (bool, np.bool_)) or not isinstance(n_components, (int, np.integer)):
+        raise GMMError(f"n_components must be a whole number of Gaussians, got {n_components!r:.60}")
+    return int(n_components)
+
+
+def _as_array(data, what: str) -> np.ndarray:
+    try:
+        return np.asarray(data, dtype=float)
+    except (TypeError, ValueError) as err:  # ragged lists, strings: numpy's own refusal
+        raise GMMError(f"{what} must be an array of numbers, shape (n_samples, 1 + d): {err}") from None
+
+
+def distinct_times(t: np.ndarray) -> int:
+    """The number of distinct time steps in ``t``, times within :data:`TIME_TOLERANCE` of
+    the time span of each other counted once."""
+    t = np.sort(np.asarray(t, dtype=float))
+    span = t[-1] - t[0] if len(t) else 0.0
+    if span == 0:
+        return min(len(t), 1)
+    return 1 + int(np.count_nonzero(np.diff(t) > TIME_TOLERANCE * span))
+
+
+def _check_data(data: np.ndarray, n_components) -> np.ndarray:
+    data = _as_array(data, "data")
+    n_components = _whole_number(n_components)
     if data.ndim != 2 or data.shape[1] < 2:
         raise GMMError(f"data must have shape (n_samples, 1 + d) with time in column 0, got {data.shape}")
     if not np.all(np.isfinite(data)):
@@ -122,7 +150,7 @@ def _check_data(data: np.ndarray, n_components: int) -> np.ndarray:
         raise GMMError(f"data row {row} is not finite ({data[row]}); remove NaN or inf samples")
     if n_components < 1:
         raise GMMError(f"n_components must be at least 1, got {n_components}")
-    distinct = len(np.unique(data[:, 0]))
+    distinct = distinct_times(data[:, 0])
     if n_components * MIN_SAMPLES_PER_COMPONENT > distinct:
         raise GMMError(
             f"{n_components} Gaussians for {distinct} distinct time steps: each needs at least "
@@ -219,19 +247,39 @@ def fit_gmm(data: np.ndarray, n_components: int, random_state: int = 0,
         Too many Gaussians for the data, or data that are not finite.
     """
     data = _check_data(data, n_components)
+    n_components = int(n_components)
     mixture, scale, _ = _fit_mixture(data, n_components, random_state, max_iter, tol, scale, breaks)
     return GaussianMixtureModel(priors=mixture.weights_.copy(), means=mixture.means_ * scale,
                                 covariances=mixture.covariances_ * np.outer(scale, scale)[None])
 
 
 def imitate(demos: list, n_components: int, random_state: int = 0) -> GaussianMixtureModel:
-    """A GMM of several time-indexed demos, each an array of shape (n_i, 1 + d)."""
+    """A GMM of several time-indexed demos, each an array of shape (n_i, 1 + d).
+
+    Raises
+    ------
+    GMMError
+        ``demos`` is not a list (a stacked 3-D array is refused: pass ``list(array)``),
+        a demo is not 2-D or of another width, a demo's clock runs backwards, or the
+        data cannot support ``n_components`` (see :func:`fit_gmm`).
+    """
+    if isinstance(demos, np.ndarray) or not isinstance(demos, (list, tuple)):
+        shape = f" of shape {demos.shape}" if isinstance(demos, np.ndarray) else ""
+        raise GMMError(f"demos must be a list of arrays, one per demo, each (n_i, 1 + d); got a "
+                       f"{type(demos).__name__}{shape} (for a stacked array of demos pass list(array))")
     if not demos:
         raise GMMError("no demos to imitate")
-    widths = {np.asarray(d).shape[1] if np.ndim(d) == 2 else None for d in demos}
+    arrays = [_as_array(d, f"demo {i}") for i, d in enumerate(demos)]
+    widths = {a.shape[1] if a.ndim == 2 else None for a in arrays}
     if len(widths) != 1 or None in widths:
         raise GMMError(f"every demo must have shape (n_i, 1 + d) with the same d; got widths {sorted(map(str, widths))}")
-    return fit_gmm(np.vstack(demos), n_components, random_state)
+    for i, demo in enumerate(arrays):
+        backwards = np.flatnonzero(np.diff(demo[:, 0]) < 0)
+        if len(backwards):
+            k = int(backwards[0])
+            raise GMMError(f"demo {i}: its clock runs backwards at row {k + 1} ({demo[k, 0]:g}, then "
+                           f"{demo[k + 1, 0]:g}); time (column 0) must not decrease")
+    return fit_gmm(np.vstack(arrays), n_components, random_state)
 
 
 def choose_n_components(data: np.ndarray, candidates, random_state: int = 0,
@@ -241,11 +289,12 @@ def choose_n_components(data: np.ndarray, candidates, random_state: int = 0,
     BIC is computed on the standardised data (a fixed scaling shifts every candidate's
     BIC by the same amount). Candidates the data cannot support are skipped.
     """
-    data = np.asarray(data, dtype=float)
+    data = _as_array(data, "data")
+    candidates = [_whole_number(k) for k in candidates]
     bics = {}
     for k in candidates:
         try:
-            _check_data(data, int(k))
+            _check_data(data, k)
         except GMMError:
             continue
         try:
