@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from lfd.demo import COLUMNS, Demo
-from workcell.errors import UserError
-from workcell.objects import SceneObject
+from lfd.database_files import MAKE_ONE, Cursor, DatabaseError, check_database_path, check_schema, connect
+from lfd.demo import COLUMNS, Demo, DemoFileError, content_digest, demo_digest
+from lfd.demo_checks import check_stored_demo, stored_objects
 
-__all__ = ["RobotDatabase", "DatabaseError", "DemoInfo", "SequenceInfo", "Feedback", "default_database_path", "MIGRATIONS",
+__all__ = ["RobotDatabase", "DatabaseError", "DuplicateDemoError", "MAKE_ONE", "DemoInfo", "SequenceInfo", "Feedback", "default_database_path", "MIGRATIONS",
            "RUN_STAGES", "UNFINISHED_RUN_STAGES"]
 
 # Each entry brings the schema from version i to i + 1.
@@ -94,6 +94,12 @@ MIGRATIONS = [
         summary TEXT NOT NULL            -- JSON: placements, clearances, times
     );
     """,
+    """
+    ALTER TABLE demos ADD COLUMN digest TEXT;         -- lfd.demo.demo_digest; NULL: stored by an older lfd
+    ALTER TABLE demos ADD COLUMN disabled INTEGER NOT NULL DEFAULT 0;  -- 1: kept, but left out of learning
+    ALTER TABLE models ADD COLUMN stale TEXT;         -- why the model no longer stands for its demos, or NULL
+    CREATE INDEX demos_by_digest ON demos(digest);
+    """,
 ]
 
 # What a run (``lfd run``) is doing or how it ended. A run found in an unfinished stage
@@ -110,8 +116,12 @@ RUN_STAGES = {
 UNFINISHED_RUN_STAGES = ("planning", "executing")
 
 
-class DatabaseError(UserError):
-    """The database file cannot be used; the message says why and what to do."""
+class DuplicateDemoError(DatabaseError):
+    """The demo is stored already (same samples, rate and objects); nothing was added."""
+
+    def __init__(self, message: str, demo_id: int):
+        super().__init__(message)
+        self.demo_id = demo_id
 
 
 @dataclass(frozen=True)
@@ -123,9 +133,14 @@ class DemoInfo:
     n_samples: int
     duration_s: float
     created: str
+    enabled: bool = True  # False: kept, but left out of learning (`lfd demo disable`)
+
+    @property
+    def state(self) -> str:
+        return "enabled" if self.enabled else "disabled"
 
     def to_dict(self) -> dict:
-        return dict(self.__dict__)
+        return {**self.__dict__, "enabled": bool(self.enabled), "state": self.state}
 
 
 @dataclass(frozen=True)
@@ -155,6 +170,11 @@ class SequenceInfo:
                 "order": list(self.order), "feedback": [f.to_dict() for f in self.feedback]}
 
 
+# What SQLite raises for the file's state (locked, full, read-only, damaged); its other
+# errors (a constraint, an API misuse) are lfd's bugs and keep their traceback.
+_FILE_ERRORS = (sqlite3.OperationalError, sqlite3.DatabaseError)
+
+
 def default_database_path() -> Path:
     return Path(os.environ.get("LFD_DB", "lfd.db"))
 
@@ -164,28 +184,46 @@ def _now() -> str:
 
 
 class RobotDatabase:
-    """An open robot database; creates and migrates the file as needed."""
+    """An open robot database.
 
-    def __init__(self, path: str | Path):
+    Parameters
+    ----------
+    path : path of the SQLite file
+    read_only : bool
+        Open with SQLite's ``mode=ro``: the file must exist and is never written (nor
+        migrated: an older schema is read as it is). Otherwise a missing file is created
+        and an older schema migrated, each step in its own transaction.
+
+    Raises
+    ------
+    DatabaseError
+        The path is a folder or in a missing folder; a read-only open of a missing file;
+        the file is not a robot database (see :mod:`lfd.database_files`), or newer.
+    """
+
+    def __init__(self, path: str | Path, read_only: bool = False):
         self.path = Path(path)
+        self.read_only = read_only
+        check_database_path(self.path, read_only)
+        self._connection = connect(self.path, read_only)
         try:
-            self._connection = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
-            self._connection.execute("PRAGMA foreign_keys = ON")
-            version = self._connection.execute("PRAGMA user_version").fetchone()[0]
-        except sqlite3.DatabaseError as err:
-            raise DatabaseError(f"{self.path}: not a robot database ({err}); give another --db path") from err
-        if version > len(MIGRATIONS):
-            raise DatabaseError(
-                f"{self.path}: schema version {version} is newer than this lfd knows "
-                f"({len(MIGRATIONS)}); upgrade lfd to use it")
-        for target in range(version + 1, len(MIGRATIONS) + 1):
+            self._version = check_schema(self._connection, self.path, MIGRATIONS)
+            if not read_only:
+                self._migrate()
+        except BaseException:
+            self._connection.close()
+            raise
+
+    def _migrate(self) -> None:
+        for target in range(self._version + 1, len(MIGRATIONS) + 1):
             with self.transaction() as cursor:
                 cursor.executescript_in_transaction(MIGRATIONS[target - 1])
                 cursor.execute(f"PRAGMA user_version = {target}")
+            self._version = target
 
     @property
     def schema_version(self) -> int:
-        return self._connection.execute("PRAGMA user_version").fetchone()[0]
+        return self._read("PRAGMA user_version")[0][0]
 
     def close(self) -> None:
         self._connection.close()
@@ -196,56 +234,160 @@ class RobotDatabase:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    def _column(self, name: str, version: int, default: str) -> str:
+        """``name`` where the schema has that column (from ``version`` on), else ``default``:
+        a read-only open reads an older schema as it is."""
+        return name if self._version >= version else default
+
+    def _read(self, sql: str, parameters=()) -> list:
+        """The rows of a query; a damaged file is the user's to know, not a traceback."""
+        try:
+            return self._connection.execute(sql, parameters).fetchall()
+        except sqlite3.DatabaseError as err:
+            if type(err) not in _FILE_ERRORS:
+                raise
+            raise DatabaseError(f"{self.path}: cannot read it ({err}); restore it from a copy") from err
+
     @contextmanager
     def transaction(self):
         """All statements inside commit together, or none does."""
-        cursor = _Cursor(self._connection.cursor())
-        cursor.execute("BEGIN IMMEDIATE")
+        if self.read_only:
+            raise DatabaseError(f"{self.path}: opened read-only; this command cannot change it")
+        try:
+            cursor = Cursor(self._connection.cursor())
+            cursor.execute("BEGIN IMMEDIATE")
+        except sqlite3.OperationalError as err:
+            raise DatabaseError(f"{self.path}: cannot write to it ({err})") from err
         try:
             yield cursor
+            cursor.execute("COMMIT")
+        except sqlite3.DatabaseError as err:
+            self._connection.rollback()
+            if type(err) not in _FILE_ERRORS:
+                raise
+            raise DatabaseError(f"{self.path}: the change was not stored ({err}); nothing changed") from err
         except BaseException:
             self._connection.rollback()
             raise
-        else:
-            cursor.execute("COMMIT")
 
     # -- demos ----------------------------------------------------------------------
-    def add_demo(self, demo: Demo, source: str, origin: str = "simulated") -> int:
-        """Store a demo and the scene at its start; returns the demo's id."""
+    def add_demo(self, demo: Demo, source: str, origin: str = "simulated", unique: bool = False) -> int:
+        """Store a demo and the scene at its start; returns the demo's id.
+
+        With ``unique``, a demo whose digest (:func:`lfd.demo.demo_digest`) is stored
+        already raises :class:`DuplicateDemoError` naming it, and nothing is added.
+        """
         samples = np.ascontiguousarray(demo.samples, dtype="<f8")
         if samples.ndim != 2 or samples.shape[1] != len(COLUMNS):
             raise ValueError(f"demo samples must have shape (n, {len(COLUMNS)}), got {samples.shape}")
+        digest = demo_digest(demo)
         with self.transaction() as cursor:
+            if unique:
+                self._refuse_duplicate(cursor, digest)
             cursor.execute(
                 "INSERT INTO scenes (created, source, objects) VALUES (?, ?, ?)",
                 (_now(), source, json.dumps([o.to_dict() for o in demo.objects])))
             scene_id = cursor.lastrowid
             cursor.execute(
                 "INSERT INTO demos (scene_id, created, origin, teacher, seed, rate_hz, n_samples,"
-                " duration_s, columns, samples, meta) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                " duration_s, columns, samples, meta, digest) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (scene_id, _now(), origin, demo.teacher, demo.seed, demo.rate_hz, len(samples),
-                 demo.duration, json.dumps(COLUMNS), samples.tobytes(), json.dumps(demo.meta)))
+                 demo.duration, json.dumps(COLUMNS), samples.tobytes(), json.dumps(demo.meta), digest))
             return cursor.lastrowid
 
-    def demos(self) -> list[DemoInfo]:
-        rows = self._connection.execute(
-            "SELECT id, teacher, seed, origin, n_samples, duration_s, created FROM demos ORDER BY id")
-        return [DemoInfo(*row) for row in rows]
+    def _refuse_duplicate(self, cursor, digest: str) -> None:
+        """Raise DuplicateDemoError when a stored demo has ``digest`` (digests of demos
+        stored by an older lfd are filled in first, in the same transaction)."""
+        for demo_id, rate, n, blob, objects in cursor.execute(
+                "SELECT d.id, d.rate_hz, d.n_samples, d.samples, s.objects FROM demos d"
+                " JOIN scenes s ON s.id = d.scene_id WHERE d.digest IS NULL").fetchall():
+            try:
+                stored = content_digest(blob, rate, json.loads(objects))
+            except json.JSONDecodeError:  # a record no file can match
+                stored = content_digest(blob + objects.encode(), rate, [])
+            cursor.execute("UPDATE demos SET digest = ? WHERE id = ?", (stored, demo_id))
+        row = cursor.execute("SELECT id, disabled FROM demos WHERE digest = ? ORDER BY id LIMIT 1",
+                             (digest,)).fetchone()
+        if row is not None:
+            state = f" (disabled: 'lfd demo enable {row[0]}' brings it back)" if row[1] else ""
+            raise DuplicateDemoError(f"already demo {row[0]}{state}: the same samples and objects; "
+                                     f"nothing added", row[0])
+
+    def demos(self, include_disabled: bool = False) -> list[DemoInfo]:
+        """The demos learning uses (every enabled one), oldest first; with
+        ``include_disabled``, every stored demo."""
+        disabled = self._column("disabled", 5, "0")
+        rows = self._read(
+            f"SELECT id, teacher, seed, origin, n_samples, duration_s, created, {disabled} = 0 FROM demos"
+            + ("" if include_disabled else f" WHERE {disabled} = 0") + " ORDER BY id")
+        return [DemoInfo(*row[:-1], enabled=bool(row[-1])) for row in rows]
 
     def demo(self, demo_id: int) -> Demo:
-        row = self._connection.execute(
+        """Demo ``demo_id`` (enabled or not), checked as the demo reader checks a file's
+        values: a demo stored broken by an older lfd is named with what to do."""
+        rows = self._read(
             "SELECT d.teacher, d.seed, d.rate_hz, d.n_samples, d.columns, d.samples, d.meta, s.objects"
-            " FROM demos d JOIN scenes s ON s.id = d.scene_id WHERE d.id = ?", (demo_id,)).fetchone()
-        if row is None:
-            known = ", ".join(str(d.id) for d in self.demos()) or "none"
+            " FROM demos d JOIN scenes s ON s.id = d.scene_id WHERE d.id = ?", (demo_id,))
+        if not rows:
+            known = ", ".join(str(d.id) for d in self.demos(include_disabled=True)) or "none"
             raise DatabaseError(f"{self.path}: no demo {demo_id} (demos: {known})")
-        teacher, seed, rate, n, columns, blob, meta, objects = row
+        teacher, seed, rate, n, columns, blob, meta, objects = rows[0]
+        where = f"{self.path}: demo {demo_id}"
+        advice = f"; delete it ('lfd demo delete {demo_id}') or leave it out ('lfd demo disable {demo_id}')"
         if json.loads(columns) != COLUMNS:
-            raise DatabaseError(f"{self.path}: demo {demo_id} has columns this lfd does not know")
-        samples = np.frombuffer(blob, dtype="<f8").reshape(n, len(COLUMNS)).copy()
-        return Demo(teacher=teacher, seed=seed, rate_hz=rate, samples=samples,
-                    objects=[SceneObject.from_dict(o) for o in json.loads(objects)],
-                    meta=json.loads(meta))
+            raise DatabaseError(f"{where} has columns this lfd does not know{advice}")
+        if not isinstance(blob, bytes) or len(blob) != 8 * n * len(COLUMNS):
+            raise DatabaseError(f"{where}: its samples are not {n} rows of {len(COLUMNS)} numbers{advice}")
+        try:
+            demo = Demo(teacher=teacher, seed=seed, rate_hz=rate,
+                        samples=np.frombuffer(blob, dtype="<f8").reshape(n, len(COLUMNS)).copy(),
+                        objects=stored_objects(objects, where), meta=json.loads(meta))
+            check_stored_demo(demo, COLUMNS, where)
+        except DemoFileError as err:
+            raise DatabaseError(f"{err}{advice}") from err
+        return demo
+
+    def delete_demos(self, demo_ids: list) -> list:
+        """Delete the demos (and their scenes) in one transaction; every model learned
+        from one of them is marked stale. Returns the models marked."""
+        demo_ids = sorted(set(demo_ids))
+        with self.transaction() as cursor:
+            self._known(cursor, demo_ids)
+            for demo_id in demo_ids:
+                scene_id = cursor.execute("SELECT scene_id FROM demos WHERE id = ?", (demo_id,)).fetchone()[0]
+                cursor.execute("DELETE FROM demos WHERE id = ?", (demo_id,))
+                if cursor.execute("SELECT 1 FROM demos WHERE scene_id = ?", (scene_id,)).fetchone() is None:
+                    cursor.execute("DELETE FROM scenes WHERE id = ?", (scene_id,))
+            return self._mark_stale(cursor, demo_ids, "deleted")
+
+    def set_demos_enabled(self, demo_ids: list, enabled: bool) -> list:
+        """Enable or disable the demos in one transaction; disabling marks every model
+        learned from one of them stale. Returns the models marked."""
+        demo_ids = sorted(set(demo_ids))
+        with self.transaction() as cursor:
+            self._known(cursor, demo_ids)
+            cursor.execute(f"UPDATE demos SET disabled = ? WHERE id IN ({', '.join('?' * len(demo_ids))})",
+                           (int(not enabled), *demo_ids))
+            return [] if enabled else self._mark_stale(cursor, demo_ids, "disabled")
+
+    def _known(self, cursor, demo_ids: list) -> None:
+        stored = {row[0] for row in cursor.execute("SELECT id FROM demos")}
+        unknown = [i for i in demo_ids if i not in stored]
+        if unknown:
+            known = ", ".join(map(str, sorted(stored))) or "none"
+            raise DatabaseError(f"{self.path}: no demo {unknown[0]} (demos: {known}); nothing changed")
+
+    def _mark_stale(self, cursor, demo_ids: list, what: str) -> list:
+        """Mark every current model learned from one of ``demo_ids`` stale; their ids."""
+        marked = []
+        for model_id, learned_from in cursor.execute(
+                "SELECT id, demo_ids FROM models WHERE stale IS NULL").fetchall():
+            gone = sorted(set(demo_ids) & set(json.loads(learned_from)))
+            if gone:
+                reason = f"demo {', '.join(map(str, gone))} {'was' if len(gone) == 1 else 'were'} {what}"
+                cursor.execute("UPDATE models SET stale = ? WHERE id = ?", (f"{reason} on {_now()}", model_id))
+                marked.append(model_id)
+        return marked
 
     # -- sequences and feedback --------------------------------------------------------
     def add_sequence(self, task: list, order: list, source: str) -> int:
@@ -259,12 +401,12 @@ class RobotDatabase:
 
     def sequences(self, task: list) -> list[SequenceInfo]:
         """The stored orders of ``task``, each with its feedback, oldest first."""
-        rows = self._connection.execute(
+        rows = self._read(
             "SELECT id, source, created, subtask_order FROM sequences WHERE task = ? ORDER BY id",
-            (json.dumps(task),)).fetchall()
+            (json.dumps(task),))
         out = []
         for sequence_id, source, created, order in rows:
-            feedback = [Feedback(*row) for row in self._connection.execute(
+            feedback = [Feedback(*row) for row in self._read(
                 "SELECT id, created, positive, comment FROM feedback WHERE sequence_id = ?"
                 " ORDER BY id", (sequence_id,))]
             out.append(SequenceInfo(sequence_id, source, created, json.loads(order), feedback))
@@ -288,15 +430,17 @@ class RobotDatabase:
             return cursor.lastrowid
 
     def latest_model(self) -> dict | None:
-        """The newest stored model as its JSON records, or None."""
-        row = self._connection.execute(
-            "SELECT id, created, demo_ids, parameters, task, subtasks FROM models ORDER BY id DESC LIMIT 1").fetchone()
-        if row is None:
+        """The newest stored model as its JSON records, or None. ``stale`` says why the
+        model no longer stands for its demos (one was deleted or disabled), else None."""
+        stale = self._column("stale", 5, "NULL")
+        rows = self._read(f"SELECT id, created, demo_ids, parameters, task, subtasks, {stale} FROM models"
+                          f" ORDER BY id DESC LIMIT 1")
+        if not rows:
             return None
-        model_id, created, demo_ids, parameters, task, subtasks = row
+        model_id, created, demo_ids, parameters, task, subtasks, stale = rows[0]
         return {"id": model_id, "created": created, "demo_ids": json.loads(demo_ids),
                 "parameters": json.loads(parameters), "task": json.loads(task),
-                "subtasks": json.loads(subtasks)}
+                "subtasks": json.loads(subtasks), "stale": stale}
 
     # -- runs ---------------------------------------------------------------------------
     def start_run(self, scenario: str, out_dir: str, model_id: int | None) -> int:
@@ -321,9 +465,9 @@ class RobotDatabase:
 
     def runs(self) -> list[dict]:
         """Every run, oldest first, as dicts (executed and summary decoded)."""
-        rows = self._connection.execute(
+        rows = self._read(
             "SELECT id, created, updated, scenario, out_dir, stage, model_id, sequence_id, executed, summary"
-            " FROM runs ORDER BY id").fetchall()
+            " FROM runs ORDER BY id")
         keys = ("id", "created", "updated", "scenario", "out_dir", "stage", "model_id", "sequence_id",
                 "executed", "summary")
         out = [dict(zip(keys, row)) for row in rows]
@@ -334,31 +478,4 @@ class RobotDatabase:
     def count(self, table: str) -> int:
         if table not in ("scenes", "demos", "sequences", "feedback", "models", "runs"):
             raise ValueError(table)
-        return self._connection.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
-
-
-class _Cursor:
-    """A cursor that can run a multi-statement script inside the open transaction.
-
-    (``sqlite3.Cursor.executescript`` commits first, which would break atomicity.)
-    """
-
-    def __init__(self, cursor: sqlite3.Cursor):
-        self._cursor = cursor
-
-    def execute(self, sql: str, parameters=()):
-        return self._cursor.execute(sql, parameters)
-
-    def executescript_in_transaction(self, script: str) -> None:
-        for statement in _statements(script):
-            self._cursor.execute(statement)
-
-    @property
-    def lastrowid(self) -> int:
-        return self._cursor.lastrowid
-
-
-def _statements(script: str) -> list[str]:
-    """Split a schema script into statements (none of ours has ';' inside a string)."""
-    lines = [line.split("--")[0] for line in script.splitlines()]
-    return [s.strip() for s in "\n".join(lines).split(";") if s.strip()]
+        return self._read(f"SELECT COUNT(*) FROM {table}")[0][0]

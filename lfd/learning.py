@@ -157,6 +157,7 @@ class LearnedModel:
     subtasks: dict  # key -> SubtaskModel, in the task's order
     demo_ids: list
     model_id: int | None = None  # once stored
+    stale: str | None = None  # why it no longer stands for its demos (one deleted or disabled), else None
 
     def __getitem__(self, key: str) -> SubtaskModel:
         return self.subtasks[key]
@@ -420,7 +421,11 @@ def store_model(database, model: LearnedModel) -> int:
 
 
 def newest_model(database) -> LearnedModel | None:
-    """The newest model in the database (its task without the per-demo segmentation), or None."""
+    """The newest model in the database (its task without the per-demo segmentation), or None.
+
+    The model is returned stale or not; ``model.stale`` says why it is (a demo it was
+    learned from was deleted or disabled): use such a model only to show it.
+    """
     record = database.latest_model()
     if record is None:
         return None
@@ -432,14 +437,15 @@ def newest_model(database) -> LearnedModel | None:
 
 
 def newest_or_learned_model(database, say=None) -> LearnedModel:
-    """The newest stored model or, when there is none, one learned now from every demo
-    with the default parameters and stored (``say`` is told so)."""
+    """The newest stored model or, when there is none or it is stale, one learned now
+    from every enabled demo with the default parameters and stored (``say`` is told so)."""
     from lfd.task import learn_task
 
     model = newest_model(database)
-    if model is None:
+    if model is None or model.stale is not None:
         if say is not None:
-            say(f"{database.path}: no learned model: learning one with the defaults now")
+            why = "no learned model" if model is None else f"model {model.model_id} is stale ({model.stale})"
+            say(f"{database.path}: {why}: learning one with the defaults now")
         model = learn_paths(learn_task({d.id: database.demo(d.id) for d in database.demos()}))
         model.model_id = store_model(database, model)
     return model
@@ -464,4 +470,5 @@ def model_from_record(record: dict) -> LearnedModel:
     task = Task.from_dict(record["task"])
     subtasks = {m["key"]: SubtaskModel.from_dict(m) for m in record["subtasks"]}
     return LearnedModel(task=task, parameters=LearningParameters.from_dict(record["parameters"]),
-                        subtasks=subtasks, demo_ids=record["demo_ids"], model_id=record["id"])
+                        subtasks=subtasks, demo_ids=record["demo_ids"], model_id=record["id"],
+                        stale=record.get("stale"))

@@ -176,12 +176,13 @@ def _model(db, demos: dict, options: RunOptions, collaborator: Collaborator, clo
     from lfd.task import learn_task
 
     model = newest_model(db)
-    if model is not None and sorted(model.demo_ids) == sorted(demos):
+    if model is not None and model.stale is None and sorted(model.demo_ids) == sorted(demos):
         collaborator.say(f"{clock.elapsed()} model {model.model_id} was learned from these {len(demos)} demos: "
                          f"using it")
         return model
     if model is not None:
-        collaborator.say(f"{clock.elapsed()} model {model.model_id} was learned from other demos: learning anew")
+        why = f"is stale ({model.stale})" if model.stale else "was learned from other demos"
+        collaborator.say(f"{clock.elapsed()} model {model.model_id} {why}: learning anew")
     collaborator.say(f"{clock.elapsed()} learning from {len(demos)} demos: segmentation, labeling, selection, "
                      f"GMM/GMR ...")
     with clock.stage("learning"):

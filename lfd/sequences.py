@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from lfd.database import RobotDatabase, SequenceInfo
 from lfd.task import Task
-from workcell.errors import UserError
+from workcell.errors import UserError, cut
 
 __all__ = ["SequenceError", "SequenceLibrary", "check_order", "parse_order"]
 
@@ -39,7 +39,7 @@ def parse_order(task: Task, items) -> list[str]:
     for item in items:
         if item not in names:
             known = ", ".join(f"{s.key} ({s.pick})" for s in task.subtasks)
-            raise SequenceError(f"{item!r} is not a subtask of the learned task; its subtasks are {known}")
+            raise SequenceError(f"{cut(item)} is not a subtask of the learned task; its subtasks are {known}")
         keys.append(names[item])
     return keys
 
@@ -82,7 +82,11 @@ class SequenceLibrary:
         self._task_key = task.signature()
 
     def learned(self) -> SequenceInfo:
-        """The demonstrated order (stored on first use)."""
+        """The demonstrated order (stored on first use; on a database opened read-only,
+        an unstored one has no id)."""
+        if self.database.read_only:
+            stored = [s for s in self.database.sequences(self._task_key) if s.order == self.task.order]
+            return stored[0] if stored else SequenceInfo(None, "learned", "-", list(self.task.order), [])
         sequence_id = self.database.add_sequence(self._task_key, self.task.order, "learned")
         return self._by_id(sequence_id)
 
@@ -99,8 +103,9 @@ class SequenceLibrary:
         return self._by_id(sequence_id)
 
     def all(self) -> list[SequenceInfo]:
-        self.learned()
-        return self.database.sequences(self._task_key)
+        learned = self.learned()
+        stored = self.database.sequences(self._task_key)
+        return stored if learned.id is not None else [learned] + stored
 
     def offered(self) -> list[SequenceInfo]:
         """Orders on offer, in the order to show them (see the module docstring)."""
