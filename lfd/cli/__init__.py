@@ -7,7 +7,10 @@
     lfd demo record [--scenario FILE] [--db DB] --count N --seed S [--workers K]
     lfd demo list [--db DB] [--json]
     lfd demo export [--db DB] ID OUT
-    lfd demo import [--db DB] FILE
+    lfd demo import [--db DB] [--scenario FILE] FILE
+    lfd demo delete [--db DB] ID [ID ...]
+    lfd demo disable [--db DB] ID [ID ...]
+    lfd demo enable [--db DB] ID [ID ...]
     lfd perceive [--scenario FILE] [--db DB] [--json] [--png OUT] [--frames N]
     lfd task show [--db DB] [--json] [--report OUT.html]
     lfd learn [--db DB] [--gaussians N|bic] [--select DS] [--w1 W] [--seed S] [--report OUT.html]
@@ -19,7 +22,9 @@
     lfd sequence suggest [--db DB] ORDER [--json]
     lfd sequence feedback [--db DB] ID (--positive | --negative) [--comment TEXT]
 
-The database defaults to ``lfd.db`` in the current directory (or ``$LFD_DB``). Every
+The database defaults to ``lfd.db`` in the current directory (or ``$LFD_DB``). The
+commands that only read it (demo list and export, task show, model show, sequence list,
+perceive) open it read-only and never create, migrate or change it. Every
 command takes ``--verbose`` to show Drake's own messages, which otherwise go to
 ``lfd.log`` beside the database.
 
@@ -48,6 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from lfd.cli._common import shown
     from lfd.database import default_database_path
     from lfd.logs import configure
     from workcell.errors import UserError
@@ -57,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except UserError as err:
-        print(f"lfd: error: {err}", file=sys.stderr)
+        print(f"lfd: error: {shown(err, keep=chr(10))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("lfd: interrupted", file=sys.stderr)

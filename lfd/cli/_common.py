@@ -6,10 +6,18 @@ import argparse
 from pathlib import Path
 
 from workcell.camera import DEFAULT_FRAMES
+from workcell.errors import clip, cut
 from workcell.scenario import DEFAULT_SCENARIO
 
 __all__ = ["command", "add_db", "add_scenario", "add_frames", "add_json", "at_least", "existing_database",
-           "learned_task", "DEFAULT_SCENARIO"]
+           "learned_task", "DEFAULT_SCENARIO", "SEED", "WORKERS", "ID", "fraction", "output_file", "output_folder",
+           "comment_text", "shown", "MAX_FRAMES"]
+
+MAX_SEED = 2**32 - 1  # numpy's and scikit-learn's random generators take 32-bit seeds
+MAX_WORKERS = 64
+MAX_FRAMES = 300  # ten seconds of the depth camera
+MAX_COMMENT = 500
+
 
 
 def add_db(parser, extra: str = "") -> None:
@@ -24,7 +32,7 @@ def add_scenario(parser, default=DEFAULT_SCENARIO, what: str = "scenario YAML") 
 
 
 def add_frames(parser) -> None:
-    parser.add_argument("--frames", type=at_least(1), default=DEFAULT_FRAMES,
+    parser.add_argument("--frames", type=at_least(1, MAX_FRAMES), default=DEFAULT_FRAMES,
                         help=f"depth frames to filter (median; default {DEFAULT_FRAMES} = 0.3 s at 30 Hz)")
 
 
@@ -32,29 +40,88 @@ def add_json(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON for machines")
 
 
-def at_least(minimum: int):
-    """An argparse type: a whole number of at least ``minimum``."""
+def at_least(minimum: int, maximum: int | None = None):
+    """An argparse type: a whole number of at least ``minimum`` (and at most ``maximum``)."""
     def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        digits = text.strip().lstrip("+-")
+        if not digits.isdigit() or not digits.isascii() or len(digits) > 30:
+            raise argparse.ArgumentTypeError(f"{cut(text)} is not a whole number")
+        value = int(text)
         if value < minimum:
             raise argparse.ArgumentTypeError(f"{value}: must be at least {minimum}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"{value}: must be at most {maximum}")
         return value
 
     parse.__name__ = f"at least {minimum}"
     return parse
 
 
-def existing_database(path):
-    """The robot database at ``path``; an error that says how to make one if there is none."""
-    from lfd.database import DatabaseError, RobotDatabase
+SEED = at_least(0, MAX_SEED)
+WORKERS = at_least(1, MAX_WORKERS)
+ID = at_least(1)
 
-    if not Path(path).exists():
-        raise DatabaseError(f"{path}: no robot database there; record demos with "
-                            f"'lfd demo record --db {path} --count 9 --seed 0' or give --db")
-    return RobotDatabase(path)
+
+def fraction(text: str) -> float:
+    """An argparse type: a number in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{cut(text)} is not a number") from None
+    if not 0.0 <= value <= 1.0:  # NaN fails too
+        raise argparse.ArgumentTypeError(f"{cut(text)}: give a weight in [0, 1]")
+    return value
+
+
+def _place(text: str) -> Path:
+    if not text or "\0" in text:
+        raise argparse.ArgumentTypeError("give a path")
+    path = Path(text)
+    for folder in path.absolute().parents:
+        if folder.exists() and not folder.is_dir():
+            raise argparse.ArgumentTypeError(f"{clip(text, 200)}: {clip(folder, 200)} is a file, not a folder")
+    return path
+
+
+def output_file(text: str) -> str:
+    """An argparse type: where a file will be written (not a folder, not under a file)."""
+    if _place(text).is_dir():
+        raise argparse.ArgumentTypeError(f"{clip(text, 200)} is a folder; give the file's name")
+    return text
+
+
+def output_folder(text: str) -> str:
+    """An argparse type: a folder to write into (missing or a folder, not a file or under one)."""
+    path = _place(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{clip(text, 200)} is a file; give a folder (it is made if missing)")
+    return text
+
+
+def comment_text(text: str) -> str:
+    """An argparse type: a comment of at most MAX_COMMENT printable characters."""
+    if len(text) > MAX_COMMENT or not text.isprintable():
+        raise argparse.ArgumentTypeError(f"a comment is at most {MAX_COMMENT} printable characters (no "
+                                         f"control characters), got {cut(text)}")
+    return text
+
+
+def shown(text, keep: str = "") -> str:
+    """Stored text (a teacher's name, a comment) as the terminal may show it: control
+    characters but those in ``keep`` escaped, so nothing stored can move the cursor or
+    recolour the screen."""
+    return "".join(c if c.isprintable() or c in keep else c.encode("unicode_escape").decode("ascii")
+                   for c in str(text))
+
+
+def existing_database(path, read_only: bool = False):
+    """The robot database at ``path`` (``read_only``: opened with SQLite's mode=ro); an
+    error that says how to make one if there is none."""
+    from lfd.database import RobotDatabase
+    from lfd.database_files import check_database_path
+
+    check_database_path(Path(path), read_only=True)  # a command that needs its demos: the file must be there
+    return RobotDatabase(path, read_only=read_only)
 
 
 def learned_task(db):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from lfd.cli._common import add_scenario, command
+from lfd.cli._common import add_scenario, command, output_file, output_folder
 
 __all__ = ["add_commands"]
 
@@ -15,14 +15,14 @@ def add_commands(commands) -> None:
         dest="scene_command", required=True)
     show = command(scene, "show", "write a self-contained meshcat page of the scene", _scene_show)
     add_scenario(show)
-    show.add_argument("--html", required=True, help="output HTML file")
-    show.add_argument("--png", default=None, help="also render the cell and the head camera to PNG")
+    show.add_argument("--html", type=output_file, required=True, help="output HTML file")
+    show.add_argument("--png", type=output_file, default=None, help="also render the cell and the head camera to PNG")
     sim = commands.add_parser("sim", help="run motions in the simulator").add_subparsers(
         dest="sim_command", required=True)
     pick = command(sim, "pick-place", "a scripted pick-and-place of one part to its goal", _sim_pick_place)
     add_scenario(pick)
     pick.add_argument("--part", default="black_part", help="which part (default: black_part)")
-    pick.add_argument("--out", default="out", help="output folder (default: out)")
+    pick.add_argument("--out", type=output_folder, default="out", help="output folder (default: out)")
 
 
 def _scene_show(args) -> int:

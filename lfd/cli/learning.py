@@ -7,7 +7,20 @@ import json
 import sys
 import time
 
-from lfd.cli._common import add_db, add_json, at_least, command, existing_database, learned_task
+from lfd.cli._common import (
+    ID,
+    SEED,
+    add_db,
+    add_json,
+    at_least,
+    comment_text,
+    command,
+    existing_database,
+    fraction,
+    learned_task,
+    output_file,
+    shown,
+)
 
 __all__ = ["add_commands"]
 
@@ -18,14 +31,15 @@ def add_commands(commands) -> None:
     show = command(task, "show", "segment the demos and show the learned sequence", _task_show)
     add_db(show)
     add_json(show)
-    show.add_argument("--report", default=None, help="write the learning report (HTML) here")
+    show.add_argument("--report", type=output_file, default=None, help="write the learning report (HTML) here")
     learn = command(commands, "learn", "segment, label, select similar demos and learn the paths", _learn)
     add_db(learn)
     learn.add_argument("--gaussians", type=_gaussians, default=20, help="Gaussians per subtask, or 'bic' (default 20)")
-    learn.add_argument("--select", type=at_least(1), default=5, help="demos selected per sub-path, Ds (default 5)")
-    learn.add_argument("--w1", type=float, default=0.5, help="weight of the path distance (default 0.5)")
-    learn.add_argument("--seed", type=at_least(0), default=0, help="seeds EM (default 0)")
-    learn.add_argument("--report", default="out/learning.html", help="the learning report (HTML)")
+    learn.add_argument("--select", type=at_least(1, 1000), default=5,
+                       help="demos selected per sub-path, Ds (default 5)")
+    learn.add_argument("--w1", type=fraction, default=0.5, help="weight of the path distance, in [0, 1] (default 0.5)")
+    learn.add_argument("--seed", type=SEED, default=0, help="seeds EM (default 0)")
+    learn.add_argument("--report", type=output_file, default="out/learning.html", help="the learning report (HTML)")
     model = commands.add_parser("model", help="the learned model").add_subparsers(dest="model_command", required=True)
     model_show = command(model, "show", "the newest learned model", _model_show)
     add_db(model_show)
@@ -38,29 +52,31 @@ def add_commands(commands) -> None:
     suggest.add_argument("order", help="comma-separated subtask keys (right_1), pick IDs (right_pick_1) "
                                        "or part names (black_part)")
     feedback = command(sequence, "feedback", "rate an order after it ran", _sequence_feedback)
-    feedback.add_argument("id", type=int, help="the order's id (from 'lfd sequence list')")
+    feedback.add_argument("id", type=ID, help="the order's id (from 'lfd sequence list')")
     rating = feedback.add_mutually_exclusive_group(required=True)
     rating.add_argument("--positive", dest="positive", action="store_true")
     rating.add_argument("--negative", dest="positive", action="store_false")
-    feedback.add_argument("--comment", default="", help="what went well or wrong")
+    feedback.add_argument("--comment", type=comment_text, default="", help="what went well or wrong")
     for sub in (listing, suggest, feedback):
         add_db(sub)
         add_json(sub)
 
 
 def _gaussians(text: str):
+    """'bic', or a whole number of Gaussians of at least 5 (see lfd.learning.learn_paths)."""
     if text == "bic":
         return text
     try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number or 'bic'") from None
+        return at_least(5, 1000)(text)
+    except argparse.ArgumentTypeError as err:
+        raise argparse.ArgumentTypeError(f"{err}; give a whole number of at least 5 (one for each stop at the "
+                                         f"grasp and release and the moves between) or 'bic'") from None
 
 
 def _task_show(args) -> int:
     from lfd.learning_report import learning_report
 
-    with existing_database(args.db) as db:
+    with existing_database(args.db, read_only=True) as db:
         task, demos = learned_task(db)
     path = learning_report(task, demos, args.report) if args.report else None
     if args.json:
@@ -77,11 +93,11 @@ def _task_show(args) -> int:
         for label in segments.labels:
             t = [segments.times[getattr(label.subtask, a)] for a in ("start", "grasp", "release", "stop")]
             cells.append(f"{label.subtask.key} " + "/".join(f"{v:.2f}" for v in t))
-        print(f"  demo {segments.demo_id:>3} ({segments.teacher}): " + "; ".join(cells))
+        print(f"  demo {segments.demo_id:>3} ({shown(segments.teacher)}): " + "; ".join(cells))
         for note in segments.notes:
-            print(f"    note: {note}")
+            print(f"    note: {shown(note)}")
     for demo_id, reason in task.disagreeing.items():
-        print(f"left out: demo {demo_id}: {reason}")
+        print(f"left out: demo {demo_id}: {shown(reason)}")
     if path:
         print(f"wrote {path}")
     return 0
@@ -119,15 +135,18 @@ def _print_model(model) -> None:
 def _model_show(args) -> int:
     from lfd.learning import load_model, model_to_record
 
-    with existing_database(args.db) as db:
+    with existing_database(args.db, read_only=True) as db:
         model = load_model(db)
     if args.json:
         record = model_to_record(model)
         print(json.dumps({"id": record["id"], "demo_ids": record["demo_ids"], "parameters": record["parameters"],
-                          "task": record["task"], "subtasks": record["subtasks"]}))
+                          "task": record["task"], "subtasks": record["subtasks"], "stale": model.stale}))
         return 0
     print(f"model {model.model_id} from demos {', '.join(map(str, model.demo_ids))}: "
           f"{model.parameters.to_dict()}")
+    if model.stale:
+        print(f"STALE: {shown(model.stale)}; 'lfd learn' learns a current one ('lfd run' and 'lfd plan' do so "
+              f"by themselves)")
     _print_model(model)
     return 0
 
@@ -140,12 +159,12 @@ def _library(db):
 
 
 def _sequence_list(args) -> int:
-    with existing_database(args.db) as db:
+    with existing_database(args.db, read_only=True) as db:
         task, library = _library(db)
-        shown = library.all() if args.all else library.offered()
+        orders = library.all() if args.all else library.offered()
     heading = "all stored orders (oldest first):" if args.all else "orders on offer:"
-    _print_sequences(args, task, shown, heading)
-    if not args.json and not shown:
+    _print_sequences(args, task, orders, heading)
+    if not args.json and not orders:
         print("  none: every stored order was rated negative; suggest one with 'lfd sequence suggest'")
     return 0
 
@@ -153,17 +172,17 @@ def _sequence_list(args) -> int:
 def _sequence_suggest(args) -> int:
     with existing_database(args.db) as db:
         task, library = _library(db)
-        shown = library.suggest(args.order)
-    heading = "stored the suggested order:" if shown.source == "suggested" else "that is the learned order:"
-    _print_sequences(args, task, [shown], heading)
+        stored = library.suggest(args.order)
+    heading = "stored the suggested order:" if stored.source == "suggested" else "that is the learned order:"
+    _print_sequences(args, task, [stored], heading)
     return 0
 
 
 def _sequence_feedback(args) -> int:
     with existing_database(args.db) as db:
         task, library = _library(db)
-        shown = library.feedback(args.id, args.positive, args.comment)
-    _print_sequences(args, task, [shown], f"recorded {'positive' if args.positive else 'negative'} feedback:")
+        rated = library.feedback(args.id, args.positive, args.comment)
+    _print_sequences(args, task, [rated], f"recorded {'positive' if args.positive else 'negative'} feedback:")
     return 0
 
 
@@ -178,5 +197,6 @@ def _print_sequences(args, task, sequences, heading: str) -> None:
         if info.feedback:
             latest = info.feedback[-1]
             rating = f"{'positive' if latest.positive else 'negative'} {latest.created}"
-            rating += f" ({latest.comment})" if latest.comment else ""
-        print(f"  {info.id:>3}  {info.source:<9} {picks}  [{rating}]")
+            rating += f" ({shown(latest.comment)})" if latest.comment else ""
+        number = "-" if info.id is None else info.id
+        print(f"  {number:>3}  {info.source:<9} {picks}  [{rating}]")

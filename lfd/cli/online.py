@@ -9,7 +9,17 @@ from pathlib import Path
 
 import numpy as np
 
-from lfd.cli._common import DEFAULT_SCENARIO, add_db, add_frames, add_json, add_scenario, command, existing_database
+from lfd.cli._common import (
+    DEFAULT_SCENARIO,
+    add_db,
+    add_frames,
+    add_json,
+    add_scenario,
+    command,
+    existing_database,
+    output_file,
+    output_folder,
+)
 
 __all__ = ["add_commands"]
 
@@ -19,13 +29,16 @@ def add_commands(commands) -> None:
     add_scenario(perceive)
     add_db(perceive, "; its demos' objects are the originals to identify")
     add_json(perceive)
-    perceive.add_argument("--png", default="out/perception.png", help="the image with the detections")
+    perceive.add_argument("--png", type=output_file, default="out/perception.png",
+                          help="the image with the detections")
     add_frames(perceive)
     adapt = command(commands, "adapt", "adapt the learned paths to the perceived scene", _adapt)
     add_json(adapt)
-    adapt.add_argument("--report", default="out/adaptation.html", help="the adaptation report (HTML)")
+    adapt.add_argument("--report", type=output_file, default="out/adaptation.html",
+                       help="the adaptation report (HTML)")
     plan = command(commands, "plan", "adapt, turn into joint trajectories and verify before execution", _plan)
-    plan.add_argument("--out", required=True, help="folder for verification.json, report.html, preview.html")
+    plan.add_argument("--out", type=output_folder, required=True,
+                      help="folder for verification.json, report.html, preview.html (made if missing)")
     for sub in (adapt, plan):  # both perceive a scene and adapt the stored model to it
         add_db(sub)
         add_scenario(sub, DEFAULT_SCENARIO)
@@ -63,7 +76,7 @@ def _perceive(args) -> int:
 
     demos = {}
     if Path(args.db).exists():
-        with RobotDatabase(args.db) as db:
+        with RobotDatabase(args.db, read_only=True) as db:
             demos = {d.id: db.demo(d.id) for d in db.demos()}
     phase = OnlinePhase(load_scenario(args.scenario), originals_from_demos(demos.values()), frames=args.frames)
     scene = phase.perceive()

@@ -7,7 +7,18 @@ import sys
 import time
 from pathlib import Path
 
-from lfd.cli._common import DEFAULT_SCENARIO, add_db, add_frames, add_scenario, at_least, command, existing_database
+from lfd.cli._common import (
+    DEFAULT_SCENARIO,
+    SEED,
+    WORKERS,
+    add_db,
+    add_frames,
+    add_scenario,
+    at_least,
+    command,
+    existing_database,
+    output_folder,
+)
 
 __all__ = ["add_commands"]
 
@@ -20,26 +31,28 @@ def add_commands(commands) -> None:
     add_scenario(run, DEFAULT_WORKING_SCENARIO, "the changed scene to work in")
     run.add_argument("--demo-scenario", default=None, help=f"the scene of the demos (default: {DEFAULT_SCENARIO})")
     add_db(run)
-    run.add_argument("--out", default="out", help="folder for the reports (default: out)")
-    run.add_argument("--seed", type=at_least(0), default=0, help="seeds the demos and learning (default 0)")
+    run.add_argument("--out", type=output_folder, default="out", help="folder for the reports (default: out)")
+    run.add_argument("--seed", type=SEED, default=0, help="seeds the demos and learning (default 0)")
     run.add_argument("--sequence", default=None, help="the order to run (subtask keys or part names)")
     run.add_argument("--yes", action="store_true", help="answer every question automatically: the learned "
                                                         "order, execute, go on, feedback from the result")
-    run.add_argument("--demos", type=at_least(1), default=9, help="demos to have in the database (default 9)")
-    run.add_argument("--workers", type=at_least(0), default=0, help="processes recording demos (default: up to 2)")
+    run.add_argument("--demos", type=at_least(1, 1000), default=9, help="demos to have in the database (default 9)")
+    run.add_argument("--workers", type=at_least(0, 64), default=0,
+                     help="processes recording demos (default: up to 2)")
     add_frames(run)
     evaluation = command(commands, "evaluate", "plan, verify and execute the learned task in many randomised "
                                                "scenes; success rate and collisions", _evaluate)
-    evaluation.add_argument("--scenes", type=at_least(1), required=True, help="how many scenes")
-    evaluation.add_argument("--seed", type=at_least(0), default=0, help="seeds the scenes (default 0)")
-    evaluation.add_argument("--workers", type=at_least(1), default=1, help="processes (default 1)")
+    evaluation.add_argument("--scenes", type=at_least(1, 100_000), required=True, help="how many scenes")
+    evaluation.add_argument("--seed", type=SEED, default=0, help="seeds the scenes (default 0)")
+    evaluation.add_argument("--workers", type=WORKERS, default=1, help="processes (default 1)")
     evaluation.add_argument("--ray", default=None, metavar="ADDRESS",
                             help="run the scenes on this Ray cluster ('auto', 'ray://host:10001', 'host:6379', "
                                  "or 'local' for a new local instance)")
     evaluation.add_argument("--ray-token", default=None, metavar="FILE",
                             help="the Ray cluster's authentication token (default: what RAY_AUTH_TOKEN_PATH names, "
                                  "or ~/.ray/auth_token)")
-    evaluation.add_argument("--out", required=True, help="folder for evaluation.json and evaluation.html")
+    evaluation.add_argument("--out", type=output_folder, required=True,
+                            help="folder for evaluation.json and evaluation.html")
     add_db(evaluation)
     add_scenario(evaluation, what="the scene to randomise (the demos' scene)")
 
