@@ -217,8 +217,10 @@ class RobotDatabase:
     def _migrate(self) -> None:
         for target in range(self._version + 1, len(MIGRATIONS) + 1):
             with self.transaction() as cursor:
-                cursor.executescript_in_transaction(MIGRATIONS[target - 1])
-                cursor.execute(f"PRAGMA user_version = {target}")
+                # Another process may have migrated since the check: each step once.
+                if cursor.execute("PRAGMA user_version").fetchone()[0] < target:
+                    cursor.executescript_in_transaction(MIGRATIONS[target - 1])
+                    cursor.execute(f"PRAGMA user_version = {target}")
             self._version = target
 
     @property

@@ -422,3 +422,24 @@ def test_the_gmm_api_refuses_what_the_data_cannot_support(case):
     with pytest.raises(lfd.gmm.GMMError, match=None) as refusal:
         call(lfd.gmm)
     assert fragment in str(refusal.value)
+
+
+def test_writers_that_open_a_new_database_at_once_migrate_it_once(database, folder):
+    """Six writers open one new file together and each stores a demo: one schema, six demos."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from lfd.database import RobotDatabase
+
+    with RobotDatabase(database, read_only=True) as db:
+        demo = db.demo(1)
+    path = folder / "together.db"
+
+    def write(index):
+        with RobotDatabase(path) as db:
+            return db.add_demo(demo, source=f"writer {index}")
+
+    with ThreadPoolExecutor(6) as pool:
+        ids = sorted(pool.map(write, range(6)))
+    assert ids == [1, 2, 3, 4, 5, 6]
+    assert state(path)[:3] == ({"scenes": 6, "demos": 6, "sequences": 0, "feedback": 0, "models": 0, "runs": 0},
+                               "ok", 5)
