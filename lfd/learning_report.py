@@ -51,7 +51,8 @@ def segmentation_figure(demo, segments: DemoSegments):
         ax.set_ylabel(f"{arm} z (m)")
         ax.set_ylim(low - 0.02, high + 0.08)
     axes[-1].set_xlabel("time (s)")
-    fig.suptitle(f"demo {segments.demo_id} ({segments.teacher}): segmentation into subtasks and actions")
+    teacher = segments.teacher.replace("$", r"\$")  # a name is text, not matplotlib's mathtext
+    fig.suptitle(f"demo {segments.demo_id} ({teacher}): segmentation into subtasks and actions")
     return fig
 
 

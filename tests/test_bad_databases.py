@@ -382,6 +382,12 @@ def test_stored_text_cannot_drive_the_terminal(database, folder, capsys):
         assert code == 0, err
         assert "\x1b" not in out and "\x07" not in out
     assert "\\x1b[2J\\x1b[31mben" in run_lfd(["demo", "list", "--db", path], capsys)[1]
+    connection = sqlite3.connect(path)
+    connection.execute("UPDATE demos SET teacher = ? WHERE id = 3", ("$\\undefined{x}$",))  # not mathtext
+    connection.commit()
+    connection.close()
+    code, out, err = run_lfd(["task", "show", "--db", path, "--report", folder / "names.html"], capsys)
+    assert code == 0, err
 
 
 # -- the GMM API ------------------------------------------------------------------------------
