@@ -102,8 +102,12 @@ def check_schema(connection: sqlite3.Connection, path: Path, migrations: list) -
     """
     shown = clip(path, 200)
     try:
-        version = connection.execute("PRAGMA user_version").fetchone()[0]
-        actual = _schema(connection)
+        connection.execute("BEGIN")  # one snapshot: another process may be migrating the file
+        try:
+            version = connection.execute("PRAGMA user_version").fetchone()[0]
+            actual = _schema(connection)
+        finally:
+            connection.execute("ROLLBACK")
     except sqlite3.DatabaseError as err:
         raise DatabaseError(f"{shown}: not a robot database ({err}); give another --db") from err
     newest = len(migrations)
