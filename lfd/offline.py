@@ -21,7 +21,7 @@ def ensure_demos(db, wanted: int, scenario_path, seed: int, workers: int = 0, sa
     two) as many more as ``wanted`` asks; ``progress(done, total)`` after each."""
     from contextlib import nullcontext
 
-    from lfd.recording import record_demos
+    from lfd.recording import next_indices, record_demos
     from workcell import load_scenario
 
     have = len(db.demos())
@@ -41,7 +41,8 @@ def ensure_demos(db, wanted: int, scenario_path, seed: int, workers: int = 0, sa
                 progress(done[0], wanted - have)
 
         with clock.stage("recording") if clock is not None else nullcontext():
-            record_demos(db, scenario, seed, range(have, wanted), workers, stored)
+            stored_seeds = [d.seed for d in db.demos(include_disabled=True) if d.seed is not None]
+            record_demos(db, scenario, seed, next_indices(stored_seeds, seed, wanted - have), workers, stored)
     return {d.id: db.demo(d.id) for d in db.demos()}
 
 
@@ -56,11 +57,12 @@ def ensure_model(db, demos: dict, seed: int, out, say=print, clock=None):
 
     elapsed = (lambda: clock.elapsed() + " ") if clock is not None else (lambda: "")
     model = newest_model(db)
-    if model is not None and sorted(model.demo_ids) == sorted(demos):
+    if model is not None and model.stale is None and sorted(model.demo_ids) == sorted(demos):
         say(f"{elapsed()}model {model.model_id} was learned from these {len(demos)} demos: using it")
         return model
     if model is not None:
-        say(f"{elapsed()}model {model.model_id} was learned from other demos: learning anew")
+        why = f"is stale ({model.stale})" if model.stale else "was learned from other demos"
+        say(f"{elapsed()}model {model.model_id} {why}: learning anew")
     say(f"{elapsed()}learning from {len(demos)} demos: segmentation, labeling, selection, GMM/GMR ...")
     with clock.stage("learning") if clock is not None else nullcontext():
         task = learn_task(demos)

@@ -38,6 +38,15 @@ def demo_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
 
 
+def next_indices(stored_seeds, seed: int, count: int, search: int = 10_000) -> range:
+    """The next ``count`` demo indices of the session ``seed``: those after the last one
+    whose demo is stored (its seed among ``stored_seeds``), so a demo deleted or disabled
+    is not recorded again, nor a stored one twice."""
+    stored = set(stored_seeds)
+    last = max((i for i in range(search) if demo_seed(seed, i) in stored), default=-1) if stored else -1
+    return range(last + 1, last + 1 + count)
+
+
 def teacher_for(index: int, teachers=tuple(sorted(TEACHERS))) -> TeacherStyle:
     """Teachers take turns: demo 0 by the first, 1 by the second, ..."""
     return TEACHERS[teachers[index % len(teachers)]]
@@ -147,7 +156,7 @@ def record_demos(database, scenario: Scenario, seed: int, indices, workers: int 
 
     ``workers`` processes record at once; each demo is stored (in one transaction) as
     soon as it and every one before it are done, so an interrupted session keeps whole
-    demos only and can go on from ``len(database.demos())``. ``on_stored(id, demo)`` is
+    demos only and can go on with :func:`next_indices`. ``on_stored(id, demo)`` is
     called after each.
     """
     from concurrent.futures import ProcessPoolExecutor

@@ -322,6 +322,8 @@ def _refused(record, refusal, summary: dict, out: Path, collaborator: Collaborat
 
 def _ask_feedback(phase, library, chosen, outcome, collaborator: Collaborator, summary: dict) -> None:
     """The collaborator's rating of the order, stored with the sequence."""
+    from lfd.sequences import SequenceError, check_comment
+
     if outcome is None:
         automatic, comment = "s", ""
     elif outcome.success:
@@ -338,8 +340,13 @@ def _ask_feedback(phase, library, chosen, outcome, collaborator: Collaborator, s
             break
         collaborator.say("  please answer p, n or Enter")
     positive = answer[0] == "p"
-    if not collaborator.assume_yes:
+    while not collaborator.assume_yes:
         comment = collaborator.ask("a comment (Enter: none)?", "")
+        try:
+            check_comment(comment)
+            break
+        except SequenceError as err:
+            collaborator.say(f"  {err}")
     phase.rate(library, chosen.id, positive, comment)
     summary["feedback"] = {"positive": positive, "comment": comment}
     collaborator.say(f"stored {'positive' if positive else 'negative'} feedback on order {chosen.id}"

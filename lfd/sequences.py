@@ -16,9 +16,26 @@ from __future__ import annotations
 
 from lfd.database import RobotDatabase, SequenceInfo
 from lfd.task import Task
-from workcell.errors import UserError
+from workcell.errors import UserError, cut
 
 __all__ = ["SequenceError", "SequenceLibrary", "check_order", "parse_order"]
+
+
+MAX_COMMENT = 500  # characters of a comment on an order
+
+
+def check_comment(comment: str) -> str:
+    """A comment on an order as it may be stored: at most MAX_COMMENT printable characters.
+
+    Raises
+    ------
+    SequenceError
+        When it is longer or holds control characters (a terminal would act on them).
+    """
+    if not isinstance(comment, str) or len(comment) > MAX_COMMENT or not comment.isprintable():
+        raise SequenceError(f"a comment is at most {MAX_COMMENT} printable characters (no control characters, "
+                            f"no line breaks), got {cut(repr(comment))}: shorten it")
+    return comment
 
 
 class SequenceError(UserError):
@@ -39,7 +56,7 @@ def parse_order(task: Task, items) -> list[str]:
     for item in items:
         if item not in names:
             known = ", ".join(f"{s.key} ({s.pick})" for s in task.subtasks)
-            raise SequenceError(f"{item!r} is not a subtask of the learned task; its subtasks are {known}")
+            raise SequenceError(f"{cut(item)} is not a subtask of the learned task; its subtasks are {known}")
         keys.append(names[item])
     return keys
 
@@ -82,7 +99,11 @@ class SequenceLibrary:
         self._task_key = task.signature()
 
     def learned(self) -> SequenceInfo:
-        """The demonstrated order (stored on first use)."""
+        """The demonstrated order (stored on first use; on a database opened read-only,
+        an unstored one has no id)."""
+        if self.database.read_only:
+            stored = [s for s in self.database.sequences(self._task_key) if s.order == self.task.order]
+            return stored[0] if stored else SequenceInfo(None, "learned", "-", list(self.task.order), [])
         sequence_id = self.database.add_sequence(self._task_key, self.task.order, "learned")
         return self._by_id(sequence_id)
 
@@ -95,12 +116,14 @@ class SequenceLibrary:
 
     def feedback(self, sequence_id: int, positive: bool, comment: str = "") -> SequenceInfo:
         self._by_id(sequence_id)  # it must be an order of this task
+        check_comment(comment)
         self.database.add_feedback(sequence_id, positive, comment)
         return self._by_id(sequence_id)
 
     def all(self) -> list[SequenceInfo]:
-        self.learned()
-        return self.database.sequences(self._task_key)
+        learned = self.learned()
+        stored = self.database.sequences(self._task_key)
+        return stored if learned.id is not None else [learned] + stored
 
     def offered(self) -> list[SequenceInfo]:
         """Orders on offer, in the order to show them (see the module docstring)."""

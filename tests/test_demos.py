@@ -261,3 +261,22 @@ def test_a_killed_recording_keeps_every_finished_demo(tmp_path):
             demo = database.demo(info.id)
             assert len(demo.samples) == info.n_samples
             assert len(demo.suction_events("left")) == 4
+
+
+def test_demos_recorded_after_a_delete_are_new_ones(nine_demos, tmp_path):
+    """A deleted or disabled demo is neither recorded again nor does a stored one get a
+    twin: the next demos of the session are those after the last one stored."""
+    from lfd.recording import next_indices
+
+    path = tmp_path / "robot.db"
+    path.write_bytes(nine_demos.read_bytes())
+    with RobotDatabase(path) as database:
+        first = database.demos()[0]
+        database.delete_demos([database.demos()[4].id])
+        database.set_demos_enabled([first.id], False)
+        stored = {d.seed for d in database.demos(include_disabled=True)}
+    assert len(stored) == 8
+    indices = next_indices(stored, 0, 2)
+    assert list(indices) == [9, 10]
+    assert not {demo_seed(0, i) for i in indices} & stored
+    assert [teacher_for(i).name for i in indices] == [teacher_for(0).name, teacher_for(1).name]

@@ -135,6 +135,10 @@ class StationSession:
         if name == "continue":
             self._go_ahead.put("continue")
             return None
+        if name == "feedback":
+            refused = _feedback_refused(arguments)
+            if refused is not None:
+                return refused
         self._commands.put((name, arguments))
         return None
 
@@ -225,3 +229,16 @@ class StationSession:
         self.halt_reason = None
         while not self._go_ahead.empty():
             self._go_ahead.get_nowait()
+
+
+def _feedback_refused(arguments: dict) -> str | None:
+    """Why a feedback command cannot be stored as given, or None."""
+    from lfd.sequences import SequenceError, check_comment
+
+    if not isinstance(arguments.get("positive"), bool):
+        return "feedback: say positive (true) or negative (false)"
+    try:
+        check_comment(arguments.get("comment", ""))
+    except SequenceError as err:
+        return f"feedback: {err}"
+    return None
