@@ -385,8 +385,9 @@ def _demonstrated_placement(labels: list, relation: str) -> tuple:
     return tuple(float(v) for v in np.mean(rows, axis=0))
 
 
-def learn_paths(task: Task, parameters: LearningParameters | None = None) -> LearnedModel:
-    """Select similar demos and learn the GMM and GMR path of every subtask.
+def learn_paths(task: Task, parameters: LearningParameters | None = None, progress=None) -> LearnedModel:
+    """Select similar demos and learn the GMM and GMR path of every subtask;
+    ``progress(label, done, total)`` after each subtask.
 
     Each :class:`SubtaskModel` also carries ``diagnostics`` (not stored): per demo its
     sub-paths, its RDP path, and the training paths, for the learning report.
@@ -409,7 +410,11 @@ def learn_paths(task: Task, parameters: LearningParameters | None = None) -> Lea
                                                  and parameters.n_components >= 5):
         raise LearningError(f"--gaussians {parameters.n_components}: give 'bic' or a number of at least 5 "
                             f"(one for each stop at the grasp and release and the moves between)")
-    models = {s.key: _learn_subtask(task, s.key, parameters) for s in task.subtasks}
+    models = {}
+    for k, subtask in enumerate(task.subtasks):
+        models[subtask.key] = _learn_subtask(task, subtask.key, parameters)
+        if progress is not None:
+            progress(f"learned {subtask.key}", k + 1, len(task.subtasks))
     return LearnedModel(task=task, parameters=parameters, subtasks=models,
                         demo_ids=[d.demo_id for d in task.demos])
 

@@ -46,7 +46,7 @@ def ensure_demos(db, wanted: int, scenario_path, seed: int, workers: int = 0, sa
     return {d.id: db.demo(d.id) for d in db.demos()}
 
 
-def ensure_model(db, demos: dict, seed: int, out, say=print, clock=None):
+def ensure_model(db, demos: dict, seed: int, out, say=print, clock=None, progress=None):
     """The newest model learned from exactly ``demos``, or one learned now (EM seeded by
     ``seed``) and stored, its learning report written to ``out/learning.html``."""
     from contextlib import nullcontext
@@ -66,7 +66,7 @@ def ensure_model(db, demos: dict, seed: int, out, say=print, clock=None):
     say(f"{elapsed()}learning from {len(demos)} demos: segmentation, labeling, selection, GMM/GMR ...")
     with clock.stage("learning") if clock is not None else nullcontext():
         task = learn_task(demos)
-        model = learn_paths(task, LearningParameters(random_state=seed))
+        model = learn_paths(task, LearningParameters(random_state=seed), progress)
         model.model_id = store_model(db, model)
     report = learning_report(task, demos, Path(out) / "learning.html", model)
     say(f"{elapsed()}model {model.model_id}: {len(task.subtasks)} subtasks ({', '.join(task.order)}) from "

@@ -257,15 +257,17 @@ class OnlinePhase:
                     raise RefusedError(Refusal("adaptation", err.kind, str(err))) from err
         return adapted
 
-    def plan(self, scene: PerceivedScene, order: list):
+    def plan(self, scene: PerceivedScene, order: list, progress=None):
         """Adapt, plan and verify ``order`` in ``scene``: a verify.plan.ScenePlan, passed or
-        not (:func:`verification_refusal`). Raises RefusedError when adaptation refuses."""
+        not (:func:`verification_refusal`); ``progress(label, done, total)`` as it goes.
+        Raises RefusedError when adaptation refuses."""
         from verify.plan import plan_scene
 
         adapted = self.adapt(scene, order)
         self.motions = subtask_motions(self.model, adapted)
         with self.clock.stage("planning_and_verification"):
-            plan = plan_scene(self.scenario, self.motions, scene.parts, scene.obstacles, self.kinematics)
+            plan = plan_scene(self.scenario, self.motions, scene.parts, scene.obstacles, self.kinematics,
+                              progress=progress)
         plan.seconds.update(perception=scene.seconds, adaptation=self.clock.seconds["adaptation"])
         return plan
 

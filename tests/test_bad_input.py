@@ -355,6 +355,31 @@ CATALOGUE_CASES = {
     "an alias bomb": (lambda c: c + "".join(f"b{i}: &b{i} [{', '.join([f'*b{i - 1}'] * 9)}]\n" if i else
                                             "b0: &b0 [1, 2, 3, 4, 5, 6, 7, 8, 9]\n" for i in range(8)),
                       "expand to more than"),
+    "goal a list": (lambda c: c[: c.index("goal:")] + "goal: [1, 2]\n" + c[c.index("# The demonstrated task"):],
+                    "goal: expected a mapping, got list"),
+    "goal inside the base": (lambda c: c.replace("black_part: {xyz: [0.142, 0.0, 0.005]",
+                                                 "black_part: {xyz: [0.0, 0.0, 0.005]"),
+                             "goal.black_part: the assembled black_part intersects base_part"),
+    "two goals at one place": (lambda c: c.replace("right_side_part: {xyz: [0.0, -0.062, 0.01]",
+                                                   "right_side_part: {xyz: [0.0, 0.062, 0.01]"),
+                               "the assembled right_side_part intersects left_side_part"),
+}
+
+CELL = DEFAULT_SCENARIO.parent.parent / "cell" / "dual_ur10.dmd.yaml"
+CELL_CASES = {  # the cell's model directives; the model files in them written beside them
+    "binary": (lambda d: b"\x00\xff" * 100, "a binary file (it holds NUL bytes), not a model-directives file"),
+    "not YAML": (lambda d: "directives: [\n", "not valid YAML"),
+    "an alias bomb": (lambda d: d + "".join(f"b{i}: &b{i} [{', '.join([f'*b{i - 1}'] * 9)}]\n" if i else
+                                            "b0: &b0 [1, 2, 3, 4, 5, 6, 7, 8, 9]\n" for i in range(8)),
+                      "expand to more than"),
+    "no torso": (lambda d: d.replace("name: torso", "name: trunk"), "the cell's directives add no torso"),
+    "a model file that is not XML": (lambda d: d.replace("package://lfd_models/workcell/torso.sdf", "file://{folder}/x.sdf"),
+                                     "Drake cannot build the cell from these directives: error: Error parsing XML"),
+    "a model file given as a path": (lambda d: d.replace("package://lfd_models/workcell/torso.sdf", "{folder}/x.sdf"),
+                                     "a package://lfd_models/... or file:///absolute/path URI"),
+    "a model file of another package": (lambda d: d.replace("package://lfd_models/workcell/torso.sdf",
+                                                            "package://drake_models/torso.sdf"),
+                                        "Drake cannot build the cell from these directives"),
 }
 
 
@@ -381,6 +406,18 @@ def test_a_bad_catalogue_is_refused(case, valid_demo, database, folder, capsys):
     demo = _write(folder / "good.csv", valid_demo)
     refused(["demo", "import", "--db", database, "--scenario", path, demo], capsys, database, str(catalogue),
             fragment)
+
+
+@pytest.mark.parametrize("case", list(CELL_CASES))
+def test_a_bad_cell_description_is_refused(case, database, folder, capsys):
+    change, fragment = CELL_CASES[case]
+    _write(folder / "x.sdf", "not a model\n")
+    changed = change(CELL.read_text())
+    cell = _write(folder / "cell.dmd.yaml", changed.replace("{folder}", str(folder)) if isinstance(changed, str)
+                  else changed)
+    path = _write(folder / "with_cell.yaml", DEFAULT_SCENARIO.read_text().replace(
+        "package://lfd_models/cell/dual_ur10.dmd.yaml", str(cell)))
+    refused(["perceive", "--db", database, "--scenario", path], capsys, database, str(cell), fragment)
 
 
 @pytest.mark.parametrize("case", ["missing", "a folder"])

@@ -124,6 +124,34 @@ def test_a_refused_subtask_under_a_passed_plan_is_refused(passed, tmp_path, caps
     assert f"verification did not pass {report['subtasks'][1]['key']}" in err
 
 
+BROKEN_FOLDERS = {  # what a disk, a copy or an editor can leave; (file, how, what the refusal says)
+    "verification.json truncated": ("verification.json", lambda b: b[: len(b) // 2],
+                                    "verification.json is not the file that was verified"),
+    "verification.json not JSON, resealed": ("verification.json", lambda b: b"{oops", "verification.json"),
+    "plan.npz truncated": ("plan.npz", lambda b: b[: len(b) // 3], "plan.npz is not the file that was verified"),
+    "plan.npz garbage, resealed": ("plan.npz", lambda b: b"PK garbage", "plan.npz"),
+    "manifest.json truncated": ("manifest.json", lambda b: b[: len(b) // 2], "manifest.json: not a plan manifest"),
+    "manifest.json missing": ("manifest.json", None, "no plan there (no manifest.json); run 'lfd plan --out"),
+    "plan.npz missing": ("plan.npz", None, "plan.npz"),
+}
+
+
+@pytest.mark.parametrize("case", list(BROKEN_FOLDERS))
+def test_a_broken_plan_folder_is_refused_with_the_file_named(case, passed, tmp_path, capsys):
+    name, how, fragment = BROKEN_FOLDERS[case]
+    folder = _copy(passed, tmp_path)
+    if how is None:
+        (folder / name).unlink()
+    else:
+        (folder / name).write_bytes(how((folder / name).read_bytes()))
+        if "resealed" in case:
+            _reseal(folder)
+    assert main(["execute", "--out", str(folder)]) == 2
+    out = capsys.readouterr()
+    assert "Traceback" not in out.err and "placed" not in out.out, out.err  # nothing executed
+    assert fragment in out.err and str(folder) in out.err, out.err
+
+
 def test_a_re_plan_killed_at_any_moment_never_leaves_a_mixed_folder(passed, db, tmp_path):
     from verify.plan_files import read_plan_folder
 

@@ -146,6 +146,11 @@ def test_a_whole_session_in_the_browser(trained, browser):
         page.find_element("id", "compose").clear()
         page.find_element("id", "compose").send_keys("right_1, left_1, left_2, right_2")
         page.find_element("id", "plan").click()
+        shown = set()  # the progress bar's labels while it plans
+        while _stage(page) in ("choose", "planning"):
+            shown.add(page.find_element("id", "progress-label").text)
+            time.sleep(0.05)
+        assert any(re.fullmatch(r"(planned \w+ \(IK, timing\)|verified \w+) \([1-8]/8\)", label) for label in shown), shown
         assert _wait(page, "verified", "refused") == "verified"
         assert "PASSED" in page.find_element("id", "verdict").text
         assert page.find_element("id", "cell").get_attribute("src").endswith("/plan/preview.html")
@@ -192,8 +197,8 @@ def test_a_closed_tab_and_a_killed_server_stop_the_run_and_the_next_session_says
     page.find_element("id", "plan").click()  # the order on offer: the learned one
     _wait(page, "verified")
     page.find_element("id", "execute").click()
-    _wait(page, "waiting")  # the first subtask is done
-    page.quit()  # the tab closes
+    _wait(page, "executing")
+    page.quit()  # the tab closes while the first subtask runs
     watcher = Client(station.url)
     state = watcher.wait("done", timeout=60)
     assert state["execution"]["reason"] == "the driving browser went away"

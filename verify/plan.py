@@ -122,13 +122,15 @@ class ScenePlan:
 
 def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics: dict,
                trajectory_parameters: TrajectoryParameters | None = None,
-               verification_parameters: VerificationParameters | None = None) -> ScenePlan:
+               verification_parameters: VerificationParameters | None = None, progress=None) -> ScenePlan:
     """Plan and verify ``motions`` (:class:`SubtaskMotion`, in order) in the scene of
     ``parts`` (name -> object with position, yaw, size) and ``obstacles``: each path to a
-    joint trajectory (Drake IK, Toppra), then :func:`verify_scene`."""
+    joint trajectory (Drake IK, Toppra), then :func:`verify_scene`;
+    ``progress(label, done, total)`` after each subtask planned and each verified."""
     start = time.perf_counter()
     trajectories, timings = {}, {}
-    for motion in motions:
+    total = 2 * len(motions)
+    for k, motion in enumerate(motions):
         t0 = time.perf_counter()
         try:
             trajectories[motion.key] = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off,
@@ -137,7 +139,11 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
         except PlanningError as err:
             trajectories[motion.key] = str(err)
         timings[motion.key] = time.perf_counter() - t0
-    plan = verify_scene(scenario, motions, trajectories, parts, obstacles, kinematics, verification_parameters)
+        if progress is not None:
+            progress(f"planned {motion.key} (IK, timing)", k + 1, total)
+    verified = None if progress is None else (lambda label, done, _: progress(label, len(motions) + done, total))
+    plan = verify_scene(scenario, motions, trajectories, parts, obstacles, kinematics, verification_parameters,
+                        verified)
     for s in plan.subtasks:
         s.seconds["ik_and_timing"] = timings[s.key]
     plan.seconds["total"] = time.perf_counter() - start
@@ -145,19 +151,22 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
 
 
 def verify_scene(scenario, motions: list, trajectories: dict, parts: dict, obstacles: list, kinematics: dict,
-                 parameters: VerificationParameters | None = None) -> ScenePlan:
+                 parameters: VerificationParameters | None = None, progress=None) -> ScenePlan:
     """Verify the joint trajectories of ``motions`` (key -> ArmTrajectory, or the reason
     none was found) on the whole cell, subtask after subtask: the other arm at rest, the
     parts placed by the earlier subtasks where their releases leave them.
 
     What planning verifies before the plan is shown, and what execution verifies again,
-    on the trajectories it is about to run and the scene it sees then."""
+    on the trajectories it is about to run and the scene it sees then;
+    ``progress(label, done, total)`` after each subtask."""
     start = time.perf_counter()
     cell = CellChecker.build(scenario, parts, obstacles)
     seconds = {"build_checker": time.perf_counter() - start}
     poses = {name: upright_pose(obj) for name, obj in parts.items()}
     planned = []
     for motion in motions:
+        if progress is not None and planned:
+            progress(f"verified {planned[-1].key}", len(planned), len(motions))
         arm, trajectory = motion.arm, trajectories[motion.key]
         if isinstance(trajectory, str):
             planned.append(PlannedSubtask(motion.key, arm, motion.pick, motion.place, None, None, trajectory,
@@ -174,6 +183,8 @@ def verify_scene(scenario, motions: list, trajectories: dict, parts: dict, obsta
                                       seconds={"verification": time.perf_counter() - t0},
                                       placement=tuple(motion.placement)))
     seconds["verification"] = time.perf_counter() - start
+    if progress is not None and planned:
+        progress(f"verified {planned[-1].key}", len(planned), len(motions))
     return ScenePlan(order=[m.key for m in motions], subtasks=planned, seconds=seconds)
 
 

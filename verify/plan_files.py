@@ -165,6 +165,55 @@ def _record(name: str, obj) -> dict:
             "size": [float(v) for v in obj.size]}
 
 
+def _check_manifest(out: Path) -> None:
+    """Refuse a folder whose files are not the set its manifest lists."""
+    manifest_path = out / "manifest.json"
+    if not manifest_path.is_file():
+        raise NotVerifiedError(f"{out}: no plan there (no manifest.json); run 'lfd plan --out {out}' first")
+    try:
+        manifest = json.loads(manifest_path.read_text())
+        digests = manifest["files_sha256"]
+        if not isinstance(digests, dict):
+            raise TypeError("files_sha256 is not a mapping")
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as err:
+        raise NotVerifiedError(f"{manifest_path}: not a plan manifest ({err}); plan again") from err
+    if manifest.get("format") != FORMAT:
+        raise NotVerifiedError(f"{manifest_path}: format {manifest.get('format')!r}, this lfd reads {FORMAT!r}; "
+                               f"plan again")
+    for name in ("plan.npz", "verification.json"):
+        if name not in digests:
+            raise NotVerifiedError(f"{manifest_path}: lists no {name}; the folder does not hold one verified plan; "
+                                   f"plan again")
+    for name, digest in digests.items():
+        path = out / str(name)
+        if not path.is_file() or _sha256(path) != digest:
+            what = "is missing" if not path.is_file() else "is not the file that was verified (it changed since)"
+            raise NotVerifiedError(f"{path} {what}: the folder does not hold one verified plan; plan again")
+
+
+def _read_plan_arrays(path: Path) -> tuple:
+    """(motions, trajectories by key, meta) from a plan's ``plan.npz``."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from verify.trajectory import ArmTrajectory
+
+    with np.load(path) as data:
+        meta = json.loads(str(data["meta"]))
+        motions, trajectories = [], {}
+        for k, m in enumerate(meta["motions"]):
+            motions.append(SubtaskMotion(key=m["key"], arm=m["arm"], pick=m["pick"], place=m["place"],
+                                         relation=m["relation"], path=data[f"s{k}_path"], ee_on=m["ee_on"],
+                                         ee_off=m["ee_off"], placement=tuple(m["placement"])))
+            if f"s{k}_q" in data:
+                trajectory = PiecewisePolynomial.CubicShapePreserving(data[f"s{k}_t"], data[f"s{k}_q"].T, True)
+                grasp, release = (float(x) for x in data[f"s{k}_events"])
+                trajectories[m["key"]] = ArmTrajectory(m["arm"], trajectory, grasp, release, np.array([]),
+                                                       np.empty((0, 6)))
+            else:
+                trajectories[m["key"]] = "no joint trajectory was found when it was planned"
+    return motions, trajectories, meta
+
+
 def read_plan_folder(out) -> StoredPlan:
     """The plan in ``out``, once its files are the set its manifest lists.
 
@@ -172,45 +221,23 @@ def read_plan_folder(out) -> StoredPlan:
     ------
     NotVerifiedError
         No plan there, or files that are not the ones verified (changed, missing, or
-        from two different plans).
+        from two different plans), or files that digest right and still do not read
+        as lfd wrote them.
     """
-    from pydrake.trajectories import PiecewisePolynomial
-
-    from verify.trajectory import ArmTrajectory
-
     out = Path(out)
-    manifest_path = out / "manifest.json"
-    if not manifest_path.is_file():
-        raise NotVerifiedError(f"{out}: no plan there (no manifest.json); run 'lfd plan --out {out}' first")
+    _check_manifest(out)
     try:
-        manifest = json.loads(manifest_path.read_text())
-        digests = manifest["files_sha256"]
-    except (json.JSONDecodeError, KeyError, TypeError) as err:
-        raise NotVerifiedError(f"{manifest_path}: not a plan manifest ({err}); plan again") from err
-    if manifest.get("format") != FORMAT:
-        raise NotVerifiedError(f"{manifest_path}: format {manifest.get('format')!r}, this lfd reads {FORMAT!r}; "
-                               f"plan again")
-    for name, digest in digests.items():
-        path = out / name
-        if not path.is_file() or _sha256(path) != digest:
-            what = "is missing" if not path.is_file() else "is not the file that was verified (it changed since)"
-            raise NotVerifiedError(f"{path} {what}: the folder does not hold one verified plan; plan again")
-    data = np.load(out / "plan.npz")
-    meta = json.loads(str(data["meta"]))
-    motions, trajectories = [], {}
-    for k, m in enumerate(meta["motions"]):
-        motions.append(SubtaskMotion(key=m["key"], arm=m["arm"], pick=m["pick"], place=m["place"],
-                                     relation=m["relation"], path=data[f"s{k}_path"], ee_on=m["ee_on"],
-                                     ee_off=m["ee_off"], placement=tuple(m["placement"])))
-        if f"s{k}_q" in data:
-            trajectory = PiecewisePolynomial.CubicShapePreserving(data[f"s{k}_t"], data[f"s{k}_q"].T, True)
-            grasp, release = (float(x) for x in data[f"s{k}_events"])
-            trajectories[m["key"]] = ArmTrajectory(m["arm"], trajectory, grasp, release, np.array([]),
-                                                   np.empty((0, 6)))
-        else:
-            trajectories[m["key"]] = "no joint trajectory was found when it was planned"
-    verification = json.loads((out / "verification.json").read_text())
-    return StoredPlan(folder=out, context=PlanContext.from_dict(verification), motions=motions,
-                      trajectories=trajectories,
-                      parts={n: SceneObject.from_dict(r) for n, r in meta["parts"].items()},
-                      obstacles=[SceneObject.from_dict(r) for r in meta["obstacles"]], verification=verification)
+        motions, trajectories, meta = _read_plan_arrays(out / "plan.npz")
+        parts = {n: SceneObject.from_dict(r) for n, r in meta["parts"].items()}
+        obstacles = [SceneObject.from_dict(r) for r in meta["obstacles"]]
+    except Exception as err:  # numpy, zipfile, json, Drake: a file lfd did not write as it is
+        raise NotVerifiedError(f"{out / 'plan.npz'}: not a plan lfd wrote ({type(err).__name__}: "
+                               f"{str(err)[:200]}); plan again") from err
+    try:
+        verification = json.loads((out / "verification.json").read_text())
+        context = PlanContext.from_dict(verification)
+    except Exception as err:
+        raise NotVerifiedError(f"{out / 'verification.json'}: not a verification report lfd wrote "
+                               f"({type(err).__name__}: {str(err)[:200]}); plan again") from err
+    return StoredPlan(folder=out, context=context, motions=motions, trajectories=trajectories, parts=parts,
+                      obstacles=obstacles, verification=verification)

@@ -10,6 +10,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from workcell._checks import ScenarioError, check_keys, existing_file, name, number, sequence, vector
 from workcell.errors import clip, cut
+from workcell.objects import footprint_corners, footprints_overlap
 from workcell.yaml_files import read_yaml
 
 DEFAULT_ASSEMBLY = "package://lfd_models/assembly/assembly.yaml"
@@ -130,4 +131,27 @@ def _goal(where: str, data, parts: dict, base: str) -> dict:
             raise ScenarioError(f"{at}: not a part other than the base")
         check_keys(at, pose, {"xyz", "yaw_deg"}, set())
         goal[part] = pose_from_xyz_yaw(vector(f"{at}.xyz", pose["xyz"], 3), number(f"{at}.yaw_deg", pose["yaw_deg"]))
+    _refuse_intersecting_goals(where, goal, parts, base)
     return goal
+
+
+_GOAL_CONTACT_TOLERANCE = 1e-3  # m: assembled parts may touch (and press) this much, no more
+
+
+def _refuse_intersecting_goals(where: str, goal: dict, parts: dict, base: str) -> None:
+    """Refuse an assembled product in which two parts' boxes intersect (a goal inside the
+    base, two parts at one place): no placement could reach it."""
+    placed = [(base, RigidTransform())] + list(goal.items())
+    boxes = []
+    for part, X_BP in placed:
+        size = parts[part].size
+        yaw = math.degrees(math.atan2(X_BP.rotation().matrix()[1, 0], X_BP.rotation().matrix()[0, 0]))
+        centre = X_BP.translation()
+        boxes.append((part, footprint_corners(centre[:2], yaw, size), (centre[2] - size[2] / 2, centre[2] + size[2] / 2)))
+    for i, (part, corners, (low, high)) in enumerate(boxes):
+        for other, other_corners, (other_low, other_high) in boxes[:i]:
+            z_overlap = min(high, other_high) - max(low, other_low)
+            if z_overlap > _GOAL_CONTACT_TOLERANCE and footprints_overlap(corners, other_corners,
+                                                                          _GOAL_CONTACT_TOLERANCE):
+                raise ScenarioError(f"{where}: goal.{part}: the assembled {part} intersects {other}; "
+                                    f"give goal poses where the parts' boxes at most touch")

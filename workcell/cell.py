@@ -23,6 +23,7 @@ import models
 from models import resolve
 from workcell._checks import ScenarioError, existing_file
 from workcell.assembly import ARMS
+from workcell.yaml_files import read_yaml
 
 __all__ = ["DEFAULT_DIRECTIVES", "CellInstances", "add_cell", "arm_instance_names", "check_directives"]
 
@@ -55,6 +56,7 @@ def _load(url: str):
     from pydrake.multibody.parsing import LoadModelDirectives
 
     path = existing_file("models.directives", url)
+    read_yaml(path, "model-directives file", drake_tags=True)  # bounded, UTF-8, valid YAML, before Drake reads it
     try:
         directives = LoadModelDirectives(str(path))
     except RuntimeError as err:
@@ -134,8 +136,11 @@ def add_cell(plant, directives_url: str = DEFAULT_DIRECTIVES, arms=ARMS, table: 
     try:
         ProcessModelDirectives(ModelDirectives(directives=_kept(_load(directives_url), keep)), plant, parser)
     except RuntimeError as err:
+        problem = str(err).splitlines()[0]
+        hint = (" (a model's file is a package://lfd_models/... or file:///absolute/path URI)"
+                if "URI" in problem else "")
         raise ScenarioError(f"{resolve(directives_url)}: Drake cannot build the cell from these directives: "
-                            f"{str(err).splitlines()[0]}") from err
+                            f"{problem}{hint}") from err
     instance = plant.GetModelInstanceByName
     return CellInstances(torso=instance("torso") if torso else None, table=instance("table") if table else None,
                          arms={arm: tuple(instance(n) for n in arm_instance_names(arm)) for arm in arms})

@@ -15,7 +15,8 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 __all__ = ["SceneObject", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference",
-           "upright_pose", "symmetry_period", "symmetric_angle", "rest_height", "placement_against"]
+           "upright_pose", "symmetry_period", "symmetric_angle", "rest_height", "placement_against",
+           "footprint_corners", "footprints_overlap"]
 
 
 @dataclass(frozen=True)
@@ -126,3 +127,23 @@ def scene_objects(station, context) -> list[SceneObject]:
         yaw, size = canonical_box(RollPitchYaw(X.rotation()).yaw_angle(), sizes[name])
         objects.append(SceneObject(name, tuple(X.translation()), yaw, size))
     return objects
+
+
+def footprint_corners(xy, yaw_deg: float, size) -> np.ndarray:
+    """Corners of a box's footprint on the table, array shape (4, 2)."""
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    half = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * np.asarray(size[:2]) / 2
+    return np.asarray(xy) + half @ np.array([[c, s], [-s, c]])
+
+
+def footprints_overlap(a: np.ndarray, b: np.ndarray, tolerance: float = 1e-4) -> bool:
+    """Whether two convex quadrilaterals (each shape (4, 2)) overlap by more than
+    ``tolerance`` (m) along every separating axis; touching is not overlapping."""
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        for nx, ny in np.stack([-edges[:, 1], edges[:, 0]], axis=1):
+            axis = np.array([nx, ny]) / math.hypot(nx, ny)
+            pa, pb = a @ axis, b @ axis
+            if pa.max() <= pb.min() + tolerance or pb.max() <= pa.min() + tolerance:
+                return False
+    return True

@@ -31,6 +31,7 @@ from workcell._checks import (
 from workcell.assembly import DEFAULT_ASSEMBLY, Assembly, load_assembly
 from workcell.cell import DEFAULT_DIRECTIVES
 from workcell.errors import clip
+from workcell.objects import footprint_corners, footprints_overlap
 from workcell.yaml_files import read_yaml
 
 __all__ = [
@@ -171,25 +172,6 @@ def read_table_top(directives_url: str) -> TableTop:
     raise ScenarioError(f"{directives_url}: the cell's table has no collision box 'top_collision'")
 
 
-def _footprint(xy, yaw_deg, size) -> np.ndarray:
-    """Corners of a box's footprint, array shape (4, 2)."""
-    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
-    half = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * np.asarray(size[:2]) / 2
-    return np.asarray(xy) + half @ np.array([[c, s], [-s, c]])
-
-
-def _rectangles_overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    """Separating-axis test for two convex quadrilaterals, each shape (4, 2)."""
-    for poly in (a, b):
-        edges = np.roll(poly, -1, axis=0) - poly
-        for nx, ny in np.stack([-edges[:, 1], edges[:, 0]], axis=1):
-            axis = np.array([nx, ny]) / math.hypot(nx, ny)
-            pa, pb = a @ axis, b @ axis
-            if pa.max() <= pb.min() + _CONTACT_TOLERANCE or pb.max() <= pa.min() + _CONTACT_TOLERANCE:
-                return False
-    return True
-
-
 def _pose(where: str, data) -> ObjectPose:
     check_keys(where, data, {"xy"}, {"yaw_deg", "z"})
     xy = vector(f"{where}.xy", data["xy"], 2)
@@ -311,7 +293,7 @@ def check_placement(scenario: Scenario, assembly: Assembly) -> None:
     placed = []
     for label, pose, size in boxes:
         at = f"{scenario.source}: {label}"
-        corners = _footprint(pose.xy, pose.yaw_deg, size)
+        corners = footprint_corners(pose.xy, pose.yaw_deg, size)
         if not table.contains(corners):
             lo = table.center_xy - table.size_xy / 2
             hi = table.center_xy + table.size_xy / 2
@@ -333,7 +315,7 @@ def check_placement(scenario: Scenario, assembly: Assembly) -> None:
                                 f"(z is the height of its centre, in metres); omit z to rest it on the table")
         for other_label, other_corners, other_z in placed:
             z_overlap = min(z + size[2] / 2, other_z[1]) - max(bottom, other_z[0])
-            if z_overlap > _CONTACT_TOLERANCE and _rectangles_overlap(corners, other_corners):
+            if z_overlap > _CONTACT_TOLERANCE and footprints_overlap(corners, other_corners, _CONTACT_TOLERANCE):
                 raise ScenarioError(f"{at}: intersects {other_label}; move one of them apart")
         placed.append((label, corners, (bottom, z + size[2] / 2)))
 

@@ -12,12 +12,12 @@ from dataclasses import replace
 import numpy as np
 
 from workcell.assembly import pose_from_xyz_yaw
+from workcell.objects import footprint_corners
 from workcell.scenario import (
     ObjectPose,
     Obstacle,
     Scenario,
     ScenarioError,
-    _footprint,
     check_placement,
 )
 
@@ -154,19 +154,19 @@ def _obstacle_gap(scenario: Scenario, assembly) -> float:
     scene's base part."""
     base = scenario.parts[assembly.base]
     X_WBase = pose_from_xyz_yaw([*base.xy, 0.0], base.yaw_deg)
-    keep_off = [_footprint(p.xy, p.yaw_deg, assembly.parts[n].size) for n, p in scenario.parts.items()]
+    keep_off = [footprint_corners(p.xy, p.yaw_deg, assembly.parts[n].size) for n, p in scenario.parts.items()]
     for name, X_BP in assembly.goal.items():
         X_WP = X_WBase @ X_BP
         yaw = math.degrees(math.atan2(X_WP.rotation().matrix()[1, 0], X_WP.rotation().matrix()[0, 0]))
-        keep_off.append(_footprint(X_WP.translation()[:2], yaw, assembly.parts[name].size))
-    return min((_footprint_gap(_footprint(o.pose.xy, o.pose.yaw_deg, o.size), f)
+        keep_off.append(footprint_corners(X_WP.translation()[:2], yaw, assembly.parts[name].size))
+    return min((_footprint_gap(footprint_corners(o.pose.xy, o.pose.yaw_deg, o.size), f)
                 for o in scenario.obstacles for f in keep_off), default=math.inf)
 
 
 def _min_gap(scenario: Scenario, assembly) -> float:
     """Smallest distance between the footprints of any two objects (m)."""
-    footprints = [_footprint(p.xy, p.yaw_deg, assembly.parts[n].size) for n, p in scenario.parts.items()]
-    footprints += [_footprint(o.pose.xy, o.pose.yaw_deg, o.size) for o in scenario.obstacles]
+    footprints = [footprint_corners(p.xy, p.yaw_deg, assembly.parts[n].size) for n, p in scenario.parts.items()]
+    footprints += [footprint_corners(o.pose.xy, o.pose.yaw_deg, o.size) for o in scenario.obstacles]
     gap = np.inf
     for i in range(len(footprints)):
         for j in range(i + 1, len(footprints)):

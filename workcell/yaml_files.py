@@ -66,6 +66,22 @@ class _BoundedLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep)
 
 
+class _DrakeTagsLoader(_BoundedLoader):
+    """The bounded loader that also reads Drake's schema tags (``!Rpy``, ``!AngleAxis``,
+    ...) as the plain values they tag: model-directives files use them."""
+
+
+def _tagged(loader, suffix, node):
+    if isinstance(node, yaml.MappingNode):
+        return loader.construct_mapping(node, deep=True)
+    if isinstance(node, yaml.SequenceNode):
+        return loader.construct_sequence(node, deep=True)
+    return loader.construct_scalar(node)
+
+
+_DrakeTagsLoader.add_multi_constructor("!", _tagged)
+
+
 def _expanded_size(node, where: str, sizes: dict, open_nodes: set) -> int:
     """The number of nodes under ``node`` with every alias expanded (memoised)."""
     key = id(node)
@@ -111,8 +127,9 @@ def _text(path: Path, what: str) -> str:
                             f"save the {what} as UTF-8") from err
 
 
-def read_yaml(path: str | Path, what: str = "YAML file"):
-    """The plain data of the YAML file ``path`` (``what`` names it in messages).
+def read_yaml(path: str | Path, what: str = "YAML file", drake_tags: bool = False):
+    """The plain data of the YAML file ``path`` (``what`` names it in messages); with
+    ``drake_tags``, Drake's schema tags (``!Rpy``) are read as the values they tag.
 
     Raises
     ------
@@ -126,7 +143,7 @@ def read_yaml(path: str | Path, what: str = "YAML file"):
     text = _text(path, what)
     loader = None
     try:
-        loader = _BoundedLoader(text, where)
+        loader = (_DrakeTagsLoader if drake_tags else _BoundedLoader)(text, where)
         node = loader.get_single_node()
         if node is None:
             return None

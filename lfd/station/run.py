@@ -95,9 +95,11 @@ class StationRun:
         session._set(stage="planning", refusal=None, plan=None, orders=self._orders())
         session._say(f"order {self.chosen.id}: {', '.join(self.chosen.order)}; adapting, planning and verifying ...")
         try:
-            self.plan = self.phase.plan(self.scene, self.chosen.order)
+            self.plan = self.phase.plan(self.scene, self.chosen.order, progress=session.show_progress)
         except RefusedError as err:
             return self._refused(err.refusal, finish=False)
+        finally:
+            session._set(progress=None)
         folder = session.out / "plan"
         self._context = plan_context(self.phase, self.plan.order, folder, {"learning report": "../learning.html",
                                                                            "the run's record": "../run.json"})

@@ -203,11 +203,15 @@ class StationSession:
         self._set(stage="recording")
         demos = ensure_demos(db, self.options.demos, self.options.demo_scenario, self.options.seed,
                              self.options.workers, self._say,
-                             lambda done, total: self._set(progress={"label": "recording demos", "done": done,
-                                                                     "total": total}))
+                             lambda done, total: self.show_progress("recording demos", done, total))
         self._set(stage="learning", progress=None)
-        model = ensure_model(db, demos, self.options.seed, self.out, self._say)
+        model = ensure_model(db, demos, self.options.seed, self.out, self._say, progress=self.show_progress)
+        self._set(progress=None)
         return model, demos
+
+    def show_progress(self, label: str, done: int, total: int) -> None:
+        """A long stage's progress bar on the page."""
+        self._set(progress={"label": label, "done": done, "total": total})
 
     # -- what a run uses while it executes ------------------------------------------------
     def halting(self) -> bool:
