@@ -167,7 +167,7 @@ def test_a_whole_session_in_the_browser(trained, browser):
         page.find_element("id", "comment").send_keys("two\nlines")  # refused: the page says why, nothing stored
         page.find_element("id", "rate").click()
         time.sleep(1.0)
-        assert "printable characters" in page.find_element("id", "refusal").text and _stage(page) == "rate"
+        assert "printable characters" in page.find_element("id", "feedback-refusal").text and _stage(page) == "rate"
         page.find_element("id", "comment").clear()
         page.find_element("id", "comment").send_keys("the black part first hides the top part")
         page.find_element("id", "rate").click()
