@@ -34,7 +34,7 @@ def check_comment(comment: str) -> str:
     """
     if not isinstance(comment, str) or len(comment) > MAX_COMMENT or not comment.isprintable():
         raise SequenceError(f"a comment is at most {MAX_COMMENT} printable characters (no control characters, "
-                            f"no line breaks), got {cut(comment)}: shorten it")
+                            f"no line breaks), got {cut(comment)}: write it as one shorter line")
     return comment
 
 
