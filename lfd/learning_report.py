@@ -17,6 +17,7 @@ import numpy as np
 from lfd.learning import SUB_PATHS
 from lfd.task import DemoSegments, Task
 from workcell.assembly import ARMS
+from workcell.errors import escaped
 from workcell.report import HtmlReport, new_figure
 
 __all__ = ["segmentation_figure", "paths_figure", "learning_report", "adaptation_figure", "adaptation_report"]
@@ -51,7 +52,7 @@ def segmentation_figure(demo, segments: DemoSegments):
         ax.set_ylabel(f"{arm} z (m)")
         ax.set_ylim(low - 0.02, high + 0.08)
     axes[-1].set_xlabel("time (s)")
-    teacher = segments.teacher.replace("$", r"\$")  # a name is text, not matplotlib's mathtext
+    teacher = escaped(segments.teacher).replace("$", r"\$")  # a name is text, not matplotlib's mathtext
     fig.suptitle(f"demo {segments.demo_id} ({teacher}): segmentation into subtasks and actions")
     return fig
 

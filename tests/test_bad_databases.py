@@ -24,12 +24,32 @@ def folder(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def old_database(request, folder):
-    """The nine demos' database as the previous schema version left it (no migration)."""
-    path = copy_database(source_database(request), folder / "old.db")
+    """The nine demos' database as the previous schema version (4) holds them: the source
+    itself when it is that old, else its rows in a file made by the first four migrations."""
+    from lfd.database import MIGRATIONS
+    from lfd.database_files import statements
+
+    source = source_database(request)
+    with sqlite3.connect(source) as connection:
+        version = connection.execute("PRAGMA user_version").fetchone()[0]
+    if version == 4:
+        return copy_database(source, folder / "old.db")
+    path = folder / "old.db"
     connection = sqlite3.connect(path)
-    if connection.execute("PRAGMA user_version").fetchone()[0] != 4:
-        pytest.skip("the source database is not of schema version 4")
+    for step in MIGRATIONS[:4]:
+        for statement in statements(step):  # as lfd's migrations run them
+            connection.execute(statement)
+    connection.execute("PRAGMA user_version = 4")
+    connection.execute("ATTACH DATABASE ? AS source", (str(source),))
+    tables = [r[0] for r in connection.execute("SELECT name FROM main.sqlite_master WHERE type = 'table' "
+                                               "AND name NOT LIKE 'sqlite_%'")]
+    for table in tables:
+        columns = ", ".join(r[1] for r in connection.execute(f"PRAGMA main.table_info({table})"))
+        connection.execute(f"INSERT INTO main.{table} ({columns}) SELECT {columns} FROM source.{table}")
+    connection.commit()
+    connection.execute("DETACH DATABASE source")
     connection.close()
+    assert sqlite3.connect(path).execute("SELECT COUNT(*) FROM demos").fetchone()[0] == 9
     return path
 
 

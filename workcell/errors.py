@@ -9,7 +9,7 @@ bug in lfd and shows its traceback (exit 1), never disguised as the user's mista
 
 from __future__ import annotations
 
-__all__ = ["UserError", "clip", "cut"]
+__all__ = ["UserError", "clip", "cut", "escaped"]
 
 
 class UserError(Exception):
@@ -35,3 +35,10 @@ def clip(text, limit: int = 60) -> str:
     text = str(text)
     shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text[:limit])
     return shown if len(text) <= limit else f"{shown}... ({len(text)} characters)"
+
+
+def escaped(text, keep: str = "") -> str:
+    """``text`` with its control characters (but those in ``keep``) escaped, as a
+    terminal, a page or a plot may show it: nothing stored can move a cursor."""
+    return "".join(c if c.isprintable() or c in keep else c.encode("unicode_escape").decode("ascii")
+                   for c in str(text))

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from workcell.camera import DEFAULT_FRAMES
-from workcell.errors import clip, cut
+from workcell.errors import clip, cut, escaped
 from workcell.scenario import DEFAULT_SCENARIO
 
 __all__ = ["command", "add_db", "add_scenario", "add_frames", "add_json", "at_least", "existing_database",
@@ -111,8 +111,7 @@ def shown(text, keep: str = "") -> str:
     """Stored text (a teacher's name, a comment) as the terminal may show it: control
     characters but those in ``keep`` escaped, so nothing stored can move the cursor or
     recolour the screen."""
-    return "".join(c if c.isprintable() or c in keep else c.encode("unicode_escape").decode("ascii")
-                   for c in str(text))
+    return escaped(text, keep)
 
 
 def existing_database(path, read_only: bool = False):
