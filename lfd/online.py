@@ -367,8 +367,9 @@ def _measured(executor, key: str, pick: str, planned, poses: dict, outcome: Exec
         moved = 1000 * float(np.linalg.norm(X.translation() - poses[name].translation()))
         if name != pick and name not in executor.fastened and moved > _DISTURBED_MM:
             outcome.disturbed.append((key, name, moved))
-    demonstrated = placement_against(now[planned.place], now[pick], planned.placement,
-                                     station.assembly.parts[pick].size)
+    parts = station.assembly.parts
+    demonstrated = placement_against(now[planned.place], now[pick], planned.placement, parts[pick].size,
+                                     parts[planned.place].size)
     message = ""
     try:
         goal = executor.fasten(pick)

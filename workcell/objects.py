@@ -12,10 +12,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 __all__ = ["SceneObject", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference",
            "upright_pose", "symmetry_period", "symmetric_angle", "rest_height", "placement_against",
+           "canonical_pose",
            "footprint_corners", "footprints_overlap"]
 
 
@@ -99,9 +100,28 @@ def rest_height(relation: str, place_size, part_size) -> float:
     return (part_size[2] - place_size[2]) / 2
 
 
-def placement_against(X_place: RigidTransform, X_part: RigidTransform, placement: tuple, size) -> tuple:
-    """(mm, deg): a part's pose relative to its place object against ``placement``
-    (x, y, z, yaw of the part in the place object's frame; yaw modulo the part's symmetry)."""
+def canonical_pose(X_body: RigidTransform, size) -> tuple[RigidTransform, tuple]:
+    """A body's pose (in its model's frame, as the plant has it) and size in the frame a
+    :class:`SceneObject` uses (:func:`canonical_box`: length along x >= width, yaw wrapped
+    into the box's symmetry): the body frame turned about its z by a multiple of 90 deg."""
+    body_yaw = RollPitchYaw(X_body.rotation()).yaw_angle()
+    yaw, canonical_size = canonical_box(body_yaw, size)
+    return X_body @ RigidTransform(RotationMatrix.MakeZRotation(yaw - body_yaw)), canonical_size
+
+
+def placement_against(X_place: RigidTransform, X_part: RigidTransform, placement: tuple, part_size,
+                      place_size) -> tuple:
+    """(mm, deg): a part's pose relative to its place object against ``placement``.
+
+    ``X_place`` and ``X_part`` are body poses in the catalogue's frames (as the plant has
+    them) and the sizes the catalogue's; ``placement`` (x, y, z, yaw of the part in the
+    place object's frame) is in the frames scene objects use, as the demos recorded it.
+    Both poses are taken to those frames first (:func:`canonical_pose`), so a part or
+    place object longer along y is measured as one longer along x; the yaw counts modulo
+    the part's symmetry.
+    """
+    X_place, _ = canonical_pose(X_place, place_size)
+    X_part, size = canonical_pose(X_part, part_size)
     X_rel = X_place.inverse() @ X_part
     position = 1000 * float(np.linalg.norm(X_rel.translation() - np.asarray(placement[:3])))
     return position, float(np.degrees(symmetric_angle(X_rel.rotation(), size, placement[3])))
