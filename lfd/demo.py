@@ -225,10 +225,10 @@ def _columns(line: str, where: str) -> list:
     return [columns.index(c) for c in COLUMNS]
 
 
-def _row(line: str, order: list, width: int, where: str, last: bool) -> list:
+def _row(line: str, order: list, width: int, where: str) -> list:
     values = line.split(",")
     if len(values) != width:
-        raise DemoFileError(f"{where}: {len(values)} values for {width} columns" + (": truncated?" if last else ""))
+        raise DemoFileError(f"{where}: {len(values)} values for {width} columns")
     try:
         return [float(values[j]) for j in order]
     except ValueError:
@@ -263,14 +263,12 @@ def _samples(lines: list, i: int, where: str) -> np.ndarray:
         raise DemoFileError(f"{where}: the file ends after the header: truncated (no column line, no samples)")
     order = _columns(lines[i], f"{where}: line {i + 1}")
     width = len(lines[i].split(","))
-    rows, end = [], None
-    for k, line in enumerate(lines[i + 1:], start=i + 2):
-        if line.startswith("# end:"):
-            end = k
-            break
-        rows.append(_row(line, order, width, f"{where}: line {k}", last=k == len(lines)))
+    # A file cut anywhere (mid-line too) lacks its end line: say so before its last row is read.
+    end = next((k for k, line in enumerate(lines[i + 1:], start=i + 2) if line.startswith("# end:")), None)
     if end is None:
         raise DemoFileError(f"{where}: the file ends at line {len(lines)} without its '# end' line: truncated")
+    rows = [_row(line, order, width, f"{where}: line {k}")
+            for k, line in enumerate(lines[i + 1:end - 1], start=i + 2)]
     expected = _end_count(lines, end, where)
     if expected != len(rows):
         raise DemoFileError(f"{where}: the '# end' line says {cut(expected)} samples, the file holds {len(rows)}: "

@@ -192,6 +192,21 @@ def test_malformed_import_is_refused_and_changes_nothing(case, demo_text, nine_d
     assert after == before
 
 
+def test_a_file_cut_anywhere_is_called_truncated(demo_text, tmp_path):
+    # Every cut in the samples: mid-number, after a comma, before a newline, mid-header line.
+    lines = demo_text.splitlines(keepends=True)
+    header = next(i for i, line in enumerate(lines) if line.startswith("t,"))
+    start = sum(len(line) for line in lines[:header + 1])
+    row = lines[header + 5]
+    at_row = start + sum(len(line) for line in lines[header + 1:header + 5])
+    cuts = [at_row + j for j in range(1, len(row))] + list(range(start + 1, len(demo_text) - len(lines[-1]), 997))
+    path = tmp_path / "cut.csv"
+    for cut in cuts:
+        path.write_text(demo_text[:cut])
+        with pytest.raises(DemoFileError, match="truncated"):
+            read_demo_file(path)
+
+
 def test_a_demo_from_another_tool_is_refused(demo_text, tmp_path, default_scenario):
     lines = demo_text.splitlines()
     header = next(i for i, line in enumerate(lines) if line.startswith("t,"))
