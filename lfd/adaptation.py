@@ -115,6 +115,9 @@ class AdaptedSubtask:
     clearance : float
         The smallest distance of gripper and held part to an obstacle along the path (m;
         inf without obstacles).
+    placed : SceneObject
+        Where the part will stand after the release: the place object of a later subtask
+        that puts a part on or beside this one.
     """
 
     key: str
@@ -129,6 +132,7 @@ class AdaptedSubtask:
     lifted: dict = field(default_factory=dict)
     clearance: float = math.inf
     original_path: np.ndarray | None = None
+    placed: SceneObject | None = None
 
     def errors(self) -> dict:
         """Grasp and release errors of the path: mm and degrees."""
@@ -151,7 +155,8 @@ def _carry(mean: np.ndarray, original, current, turn: float) -> np.ndarray:
     return out
 
 
-def _release_for_placement(grasp: np.ndarray, release: np.ndarray, pick_now, place_now, placement) -> tuple:
+def _release_for_placement(grasp: np.ndarray, release: np.ndarray, pick_now, place_now, place_yaw: float,
+                           placement) -> tuple:
     """The place mean moved so that the part, held as it is grasped now, lands where the
     demos placed it relative to the place object (ours).
 
@@ -161,6 +166,9 @@ def _release_for_placement(grasp: np.ndarray, release: np.ndarray, pick_now, pla
     frame) is composed with the demonstrated placement for x, y and the turn about z; the
     height stays the carried release's (the demos let go a little above the support).
 
+    ``place_yaw`` is the place object's yaw in the symmetric frame the placement was
+    learned in (the demos' place object turned by the smallest turn to it now).
+
     Returns the new mean (8,) and the extra turn about z (rad).
     """
     tcp_yaw_grasp = float(tcp_yaw(grasp[None, 1:])[0])
@@ -169,9 +177,9 @@ def _release_for_placement(grasp: np.ndarray, release: np.ndarray, pick_now, pla
     d = grasp[1:3] - np.asarray(pick_now.position[:2])
     in_part = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])  # the cup in the part's frame
     x, y, _, yaw = placement
-    cp, sp = math.cos(place_now.yaw), math.sin(place_now.yaw)
+    cp, sp = math.cos(place_yaw), math.sin(place_yaw)
     part_xy = np.asarray(place_now.position[:2]) + [cp * x - sp * y, sp * x + cp * y]
-    part_yaw = float(place_now.yaw) + yaw
+    part_yaw = float(place_yaw) + yaw
     # The demonstrated yaw is known up to the part's symmetry: take the branch nearest the
     # carried release, so that the wrist turns the least.
     carried_part_yaw = float(tcp_yaw(release[None, 1:])[0]) - offset_yaw
@@ -284,7 +292,7 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
                                   f"the lift over an obstacle is too high; move the obstacle", kind="out of reach")
     return AdaptedSubtask(key=model.key, arm=model.arm, means=modified, path=path, ee_on=ee_on,
                           ee_off=ee_off, grasp=grasp, release=release, moved=moved, lifted=lifted,
-                          clearance=float(clearance.min()), original_path=model.path)
+                          clearance=float(clearance.min()), original_path=model.path, placed=released)
 
 
 def _modified_means(model: SubtaskModel, pick_now, place_now, turn_pick: float, turn_place: float,
@@ -298,7 +306,8 @@ def _modified_means(model: SubtaskModel, pick_now, place_now, turn_pick: float, 
     new = {k_pick: _carry(means[k_pick], model.pick_object, pick_now, turn_pick),
            k_place: _carry(means[k_place], model.place_object, place_now, turn_place)}
     if model.placement:
-        new[k_place], extra = _release_for_placement(new[k_pick], new[k_place], pick_now, place_now, model.placement)
+        new[k_place], extra = _release_for_placement(new[k_pick], new[k_place], pick_now, place_now,
+                                                     model.place_object.yaw + turn_place, model.placement)
         turn_place += extra
     shift = {k_pick: new[k_pick][1:4] - means[k_pick, 1:4], k_place: new[k_place][1:4] - means[k_place, 1:4]}
     turn = {k_pick: turn_pick, k_place: turn_place}

@@ -25,7 +25,7 @@ from lfd.gmm import GaussianMixtureModel, GMMError, choose_n_components, fit_gmm
 from lfd.selection import distance_matrix, normalise_group, rdp_resample, select
 from lfd.task import Task
 from workcell.errors import UserError
-from workcell.objects import SceneObject, mean_object, rest_height, symmetric_yaw_difference
+from workcell.objects import SceneObject, mean_object, nearest_symmetric_yaw, rest_height, symmetric_yaw_difference
 from workcell.poses import continuous_quaternions
 
 __all__ = ["LearningParameters", "SubtaskModel", "LearnedModel", "LearningError", "learn_paths",
@@ -370,14 +370,22 @@ def _learn_subtask(task: Task, key: str, parameters: LearningParameters) -> Subt
 
 
 def _demonstrated_placement(labels: list, relation: str) -> tuple:
-    """Mean pose (x, y, z, yaw) of the released part at rest in the place object's frame."""
+    """Mean pose (x, y, z, yaw) of the released part at rest in the place object's frame.
+
+    The frame is the first demo's place object frame, and every demo's place object is
+    taken in its symmetric frame nearest that one (a plate long along y lies at the wrap
+    of the canonical yaw, +-90 degrees: averaged as recorded, a part beside its +x end
+    and the same part beside its -x end would mean a part in its middle).
+    """
     rows = []
+    reference_yaw = labels[0].place_object.yaw
     for label in labels:
         place, part = label.place_object, label.placed
-        c, s = np.cos(place.yaw), np.sin(place.yaw)
+        place_yaw = nearest_symmetric_yaw(place.yaw, reference_yaw, place.size)
+        c, s = np.cos(place_yaw), np.sin(place_yaw)
         d = np.asarray(part.position) - np.asarray(place.position)
         z = rest_height(relation, place.size, part.size)
-        turn = symmetric_yaw_difference(part.yaw, place.yaw, part.size)
+        turn = symmetric_yaw_difference(part.yaw, place_yaw, part.size)
         rows.append([c * d[0] + s * d[1], -s * d[0] + c * d[1], z, turn])
     reference = rows[0][3]
     for row in rows:  # one branch of the part's symmetry

@@ -248,13 +248,17 @@ class OnlinePhase:
                                        f"part back in view, or teach the task without it"))
         with self.clock.stage("adaptation"):
             adapted = []
+            # The scene as each subtask will find it: a part an earlier subtask placed is
+            # where that subtask puts it (a later part may go on it).
+            current = dict(scene.parts)
             for key in order:
                 subtask = self.model.task.subtask(key)
                 try:
-                    adapted.append(adapt_subtask(self.model[key], subtask, scene.parts, scene.obstacles,
+                    adapted.append(adapt_subtask(self.model[key], subtask, current, scene.obstacles,
                                                  shoulder=self.kinematics[subtask.arm].shoulder_position()))
                 except AdaptationError as err:
                     raise RefusedError(Refusal("adaptation", err.kind, str(err))) from err
+                current[subtask.pick] = adapted[-1].placed
         return adapted
 
     def plan(self, scene: PerceivedScene, order: list, progress=None):

@@ -57,3 +57,24 @@ def test_a_part_at_its_demonstrated_placement_measures_zero(tmp_path, base_yaw_d
     X_moved = X_top_now @ RigidTransform(RotationMatrix.MakeZRotation(math.radians(1.5)), [0.0, 0.002, 0.0])
     mm, deg = placement_against(X_base, X_moved, placement, sizes["top_part"], sizes["base_part"])
     assert mm == pytest.approx(2.0, abs=1e-6) and deg == pytest.approx(1.5, abs=1e-6)
+
+
+def test_a_place_object_recorded_at_either_wrap_of_its_yaw_gives_one_placement():
+    # A plate longer along y lies at the wrap of the canonical yaw: the demos record it at
+    # +90 or -90 degrees (the same box). A part 87 mm beside its catalogue +x side is 87 mm
+    # beside it in the learned placement, not the mean of +87 and -87 mm.
+    from workcell.objects import SceneObject
+
+    plate = dict(name="plate", position=(0.8, 0.0, 0.8), size=(0.22, 0.10, 0.025))
+    sensor = SceneObject("sensor", (0.887, 0.001, 0.8), 0.0, (0.07, 0.07, 0.05))
+    labels = [SimpleNamespace(place_object=SceneObject(yaw=math.radians(yaw), **plate), placed=sensor)
+              for yaw in (89.9, -89.9, 89.8, -90.0)]
+    x, y, _, _ = _demonstrated_placement(labels, "beside")
+    assert math.hypot(x, y) == pytest.approx(0.087, abs=2e-4), (x, y)
+    # Measured against the plate turned either way, the part there is at its placement.
+    X_plate = RigidTransform([0.8, 0.0, 0.8])  # the catalogue gives the plate 100 mm along x, 220 along y
+    X_sensor = RigidTransform([0.887, 0.001, 0.8])
+    for turn in (0.0, 180.0):
+        X = X_plate @ RigidTransform(RotationMatrix.MakeZRotation(math.radians(turn)))
+        mm, deg = placement_against(X, X_sensor, (x, y, 0.0, 0.0), (0.07, 0.07, 0.05), (0.10, 0.22, 0.025))
+        assert mm < 0.5 and deg < 0.5, (turn, mm, deg)

@@ -15,7 +15,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 __all__ = ["SceneObject", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference",
-           "upright_pose", "symmetry_period", "symmetric_angle", "rest_height", "placement_against",
+           "upright_pose", "symmetry_period", "symmetric_turns", "nearest_symmetric_yaw", "symmetric_angle", "rest_height", "placement_against",
            "canonical_pose",
            "footprint_corners", "footprints_overlap"]
 
@@ -118,13 +118,29 @@ def placement_against(X_place: RigidTransform, X_part: RigidTransform, placement
     place object's frame) is in the frames scene objects use, as the demos recorded it.
     Both poses are taken to those frames first (:func:`canonical_pose`), so a part or
     place object longer along y is measured as one longer along x; the yaw counts modulo
-    the part's symmetry.
+    the part's symmetry, and the place object's frame is the one of its symmetric frames
+    that fits best (a box turned 180 degrees is the same box: a place object at the wrap
+    of its canonical yaw may be recorded either way).
     """
-    X_place, _ = canonical_pose(X_place, place_size)
+    X_place, canonical_place_size = canonical_pose(X_place, place_size)
     X_part, size = canonical_pose(X_part, part_size)
-    X_rel = X_place.inverse() @ X_part
-    position = 1000 * float(np.linalg.norm(X_rel.translation() - np.asarray(placement[:3])))
-    return position, float(np.degrees(symmetric_angle(X_rel.rotation(), size, placement[3])))
+    measures = []
+    for turn in symmetric_turns(canonical_place_size):  # the place object's frame is known up to its symmetry
+        X_rel = (X_place @ RigidTransform(RotationMatrix.MakeZRotation(turn))).inverse() @ X_part
+        position = 1000 * float(np.linalg.norm(X_rel.translation() - np.asarray(placement[:3])))
+        measures.append((position, float(np.degrees(symmetric_angle(X_rel.rotation(), size, placement[3])))))
+    return min(measures)
+
+
+def symmetric_turns(size) -> list[float]:
+    """The turns about z (rad) that map a box of ``size`` onto itself: [0, pi], or four for a square one."""
+    period = symmetry_period(size)
+    return [k * period for k in range(round(2 * math.pi / period))]
+
+
+def nearest_symmetric_yaw(yaw: float, reference: float, size) -> float:
+    """The yaw among ``yaw``'s symmetric equivalents (rad) nearest ``reference``."""
+    return reference + symmetric_yaw_difference(yaw, reference, size)
 
 
 def mean_object(objects: list) -> SceneObject:
