@@ -1,0 +1,85 @@
+"""A second product, the sensor mount (models/assembly/sensor_mount.yaml), end to end from
+nothing like the gripper: its parts are longer along y than along x, the cover goes on
+the spacer that an earlier subtask places (so some orders are refused), and the left arm
+does two subtasks in a row."""
+
+import json
+import os
+import shutil
+import sqlite3
+import subprocess
+
+import pytest
+
+from tests.bad_inputs import run_lfd
+from tests.conftest import LFD, _only_demos
+from models import MODELS_DIR
+
+SCENES = MODELS_DIR / "scenarios" / "sensor_mount"
+PARTS = {"spacer", "cover", "sensor", "bracket"}
+LONGER_ALONG_Y = {"spacer", "cover", "bracket"}  # and the plate they are placed against
+DEMOS = 6
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def sensor_mount_run(tmp_path_factory):
+    """``lfd run --yes`` with the sensor mount's scenes in an empty folder: (folder, process).
+    While developing, ``LFD_TEST_SENSOR_MOUNT_DEMOS=FILE`` puts a copy of a database with
+    its demos there first (CI never sets it)."""
+    folder = tmp_path_factory.mktemp("sensor_mount")
+    if os.environ.get("LFD_TEST_SENSOR_MOUNT_DEMOS"):
+        shutil.copy(os.environ["LFD_TEST_SENSOR_MOUNT_DEMOS"], folder / "lfd.db")
+        _only_demos(folder / "lfd.db")
+    run = subprocess.run(LFD + ["run", "--yes", "--demos", str(DEMOS), "--demo-scenario", str(SCENES / "default.yaml"),
+                                "--scenario", str(SCENES / "changed.yaml")],
+                         cwd=folder, capture_output=True, text=True, timeout=1500)
+    return folder, run
+
+
+def test_the_sensor_mount_from_nothing_places_and_fastens_every_part(sensor_mount_run):
+    folder, run = sensor_mount_run
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    if not os.environ.get("LFD_TEST_SENSOR_MOUNT_DEMOS"):
+        assert f"0 demos of {DEMOS}: the teachers demonstrate {DEMOS} more" in run.stdout
+    summary = json.loads((folder / "out" / "run.json").read_text())
+    placement = summary["execution"]["placement"]
+    assert set(placement) == PARTS
+    for part, p in placement.items():
+        assert p["demonstrated_mm"] < 3.0 and p["demonstrated_deg"] < 2.0 and p["fastened"], (part, p)
+        if part in LONGER_ALONG_Y:  # measured in the catalogue's frames turned to the canonical ones
+            assert p["demonstrated_deg"] < 1.0, (part, p)
+    assert summary["execution"]["collisions"] == [] and summary["execution"]["disturbed"] == []
+    assert summary["stage"] == "executed" and summary["feedback"]["positive"]
+    assert summary["order"] == ["left_1", "left_2", "right_1", "right_2"]
+    # The tool on the table is in the left arm's way: seen as an obstacle.
+    assert "1 obstacle(s)" in run.stdout
+
+
+def test_the_learned_task_puts_the_cover_on_the_spacer_after_it(sensor_mount_run, capsys):
+    folder, _ = sensor_mount_run
+    status, out, err = run_lfd(["task", "show", "--json", "--db", folder / "lfd.db"], capsys)
+    assert status == 0, err
+    task = json.loads(out)
+    assert task["disagreeing"] == {}
+    learned = [(s["key"], s["pick"], s["relation"], s["place"], s["depends_on"]) for s in task["subtasks"]]
+    assert learned == [("left_1", "spacer", "on", "mount_plate", []),
+                       ("left_2", "cover", "on", "spacer", ["left_1"]),  # the left arm twice in a row
+                       ("right_1", "sensor", "beside", "mount_plate", []),
+                       ("right_2", "bracket", "beside", "mount_plate", [])]
+
+
+@pytest.mark.parametrize("order", ["cover,spacer,sensor,bracket", "left_2,right_1,left_1,right_2",
+                                   "sensor,bracket,cover,spacer"])
+def test_an_order_that_puts_the_cover_before_the_spacer_is_refused_with_the_reason(sensor_mount_run, capsys,
+                                                                                  order):
+    folder, _ = sensor_mount_run
+    database = folder / "lfd.db"
+    stored = sqlite3.connect(database).execute("SELECT COUNT(*) FROM sequences").fetchone()[0]
+    status, out, err = run_lfd(["sequence", "suggest", order, "--db", database], capsys)
+    assert status == 2, out + err
+    assert "left_2 places cover on spacer, which left_1 places" in err and "left_1 comes first" in err, err
+    assert sqlite3.connect(database).execute("SELECT COUNT(*) FROM sequences").fetchone()[0] == stored
+    # An order that keeps the spacer first is taken.
+    status, out, err = run_lfd(["sequence", "suggest", "sensor,spacer,bracket,cover", "--db", database], capsys)
+    assert status == 0, err
