@@ -1,9 +1,11 @@
-"""The gripper-assembly catalogue: part boxes, the assembled goal and the demonstrated order."""
+"""The gripper-assembly catalogue: the parts (boxes or meshes), the assembled goal and the
+demonstrated order."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
@@ -11,6 +13,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from workcell._checks import ScenarioError, check_keys, existing_file, name, number, sequence, vector
 from workcell.errors import clip, cut
 from workcell.objects import footprint_corners, footprints_overlap
+from workcell.suction import CUP_RADIUS
 from workcell.yaml_files import read_yaml
 
 DEFAULT_ASSEMBLY = "package://lfd_models/assembly/assembly.yaml"
@@ -19,23 +22,69 @@ ARMS = ("left", "right")
 
 @dataclass(frozen=True)
 class PartSpec:
-    """One box-shaped part.
+    """One part: a box, or a mesh (:mod:`workcell.meshes`).
+
+    The part's frame is the centre of its (axis-aligned) bounding box, z up; the part
+    rests on its bottom face, at z = -size[2] / 2. What is left out when a PartSpec is
+    made is a box's: its outline the four corners, its grasp face the top, its symmetry
+    2 (4 when square), its centre of mass the frame's origin.
 
     Attributes
     ----------
     name : str
     size : array, shape (3,)
-        Length (x), width (y), height (z) in metres; the frame is at the box centre.
+        The bounding box: length (x), width (y), height (z) in metres.
     mass : float
         kg.
     color : tuple of 4 floats
         RGBA.
+    shape : str
+        ``"box"`` or ``"mesh"``.
+    mesh_file : pathlib.Path or None
+        A mesh part's checked OBJ or STL file (its vertices in the file's own origin;
+        :func:`workcell.meshes.load_part_mesh` gives them in the part's frame).
+    outline : array, shape (k, 2)
+        The top-view outline in the part's frame, counter-clockwise (m).
+    yaw_symmetry : int
+        Order of rotational symmetry about z: 2 for a box (4 square), 1 for none, 0 for
+        continuous (a cylinder).
+    grasp_faces : tuple of (array shape (3,), float)
+        The flat upward faces a suction cup can seal on: centre in the part frame, area
+        (m^2); largest first. A box's is its top face.
+    grasp_outlines : tuple of array shape (m, 2)
+        Each grasp face's polygon in the part frame's xy, in the order of ``grasp_faces``.
+    center_of_mass : array, shape (3,)
+    inertia : array, shape (3, 3)
+        About the centre of mass, kg m^2 (a mesh part's from trimesh, uniform density).
+    hull : array, shape (n, 3) or None
+        A mesh part's convex hull vertices in its frame (its collision shape).
     """
 
     name: str
     size: np.ndarray
     mass: float
     color: tuple
+    shape: str = "box"
+    mesh_file: Path | None = None
+    outline: np.ndarray = None
+    yaw_symmetry: int = None
+    grasp_faces: tuple = None
+    grasp_outlines: tuple = None
+    center_of_mass: np.ndarray = None
+    inertia: np.ndarray = None
+    hull: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        size = np.asarray(self.size, dtype=float)
+        a, b, h = size
+        corners = np.array([[-a, -b], [a, -b], [a, b], [-a, b]]) / 2
+        box = {"outline": corners, "yaw_symmetry": 4 if math.isclose(a, b, abs_tol=1e-9) else 2,
+               "grasp_faces": ((np.array([0.0, 0.0, h / 2]), float(a * b)),), "grasp_outlines": (corners,),
+               "center_of_mass": np.zeros(3),
+               "inertia": self.mass / 12.0 * np.diag([b**2 + h**2, a**2 + h**2, a**2 + b**2])}
+        for key, value in box.items():
+            if getattr(self, key) is None:
+                object.__setattr__(self, key, value)
 
     @property
     def height(self) -> float:
@@ -106,20 +155,45 @@ def load_assembly(url: str = DEFAULT_ASSEMBLY) -> Assembly:
 
 
 def _parts(where: str, data) -> dict:
-    """The catalogue's parts by name, each with a positive size and mass and an RGBA colour."""
+    """The catalogue's parts by name, each a box of positive size or a checked mesh, with
+    a positive mass and an RGBA colour."""
     parts = {}
     for part, spec in check_keys(f"{where}: parts", data, set(), set(data) if isinstance(data, dict) else set()).items():
         at = f"{where}: parts.{clip(part)}"
         name(at, part)
-        check_keys(at, spec, {"size", "mass", "color"}, set())
+        check_keys(at, spec, {"mass", "color"}, {"size", "mesh"})
+        if ("size" in spec) == ("mesh" in spec):
+            raise ScenarioError(f"{at}: give either size (a box, [x, y, z] in metres) or mesh (an OBJ or STL "
+                                f"file), {'not both' if 'size' in spec else 'one of them'}")
         color = vector(f"{at}.color", spec["color"], 4)
         if not all(0.0 <= c <= 1.0 for c in color):
             raise ScenarioError(f"{at}.color: RGBA values are in [0, 1], got {list(color)}")
-        parts[part] = PartSpec(name=part, size=np.array(vector(f"{at}.size", spec["size"], 3, positive=True)),
-                               mass=number(f"{at}.mass", spec["mass"], positive=True), color=color)
+        mass = number(f"{at}.mass", spec["mass"], positive=True)
+        if "mesh" in spec:
+            parts[part] = _mesh_part(f"{at}.mesh", part, spec["mesh"], Path(where).parent, mass, color)
+        else:
+            parts[part] = PartSpec(name=part, size=np.array(vector(f"{at}.size", spec["size"], 3, positive=True)),
+                                   mass=mass, color=color)
     if len(parts) < 2:
         raise ScenarioError(f"{where}: parts: an assembly needs a base part and at least one other")
     return parts
+
+
+def _mesh_part(at: str, part: str, url, folder: Path, mass: float, color: tuple) -> PartSpec:
+    """A part given by a mesh file (relative to the catalogue's folder, or a
+    package://lfd_models/ URL), checked and measured."""
+    from workcell.meshes import measure_mesh
+
+    relative = isinstance(url, str) and url and not url.startswith("package://") and not Path(url).is_absolute()
+    path = existing_file(at, str(folder / url) if relative else url)
+    measured = measure_mesh(path, at, mass, CUP_RADIUS)
+    if not measured.grasp_faces:
+        raise ScenarioError(f"{at}: {path}: no flat upward face of the part is large enough for the "
+                            f"{2000 * CUP_RADIUS:.0f} mm suction cup; the robot could not pick it")
+    return PartSpec(name=part, size=measured.size, mass=mass, color=color, shape="mesh", mesh_file=path,
+                    outline=measured.outline, yaw_symmetry=measured.yaw_symmetry,
+                    grasp_faces=measured.grasp_faces, grasp_outlines=measured.grasp_outlines,
+                    center_of_mass=measured.center_of_mass, inertia=measured.inertia, hull=measured.hull)
 
 
 def _goal(where: str, data, parts: dict, base: str) -> dict:

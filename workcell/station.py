@@ -22,15 +22,19 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common import MemoryFile
 from pydrake.geometry import (
     AddContactMaterial,
     Box,
+    Convex,
     DepthRange,
     DepthRenderCamera,
     GeometryInstance,
     HalfSpace,
     IllustrationProperties,
+    InMemoryMesh,
     MakeRenderEngineVtk,
+    Mesh,
     Meshcat,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
@@ -48,13 +52,13 @@ from pydrake.multibody.plant import (
     CoulombFriction,
     MultibodyPlantConfig,
 )
-from pydrake.multibody.tree import SpatialInertia, UnitInertia
+from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 from pydrake.systems.sensors import RgbdSensor
 
 from workcell import arm_poses
-from workcell.assembly import ARMS, Assembly
+from workcell.assembly import ARMS, Assembly, PartSpec
 from workcell.camera import (
     RENDERER_NAME,
     ColorNoise,
@@ -63,7 +67,7 @@ from workcell.camera import (
     make_color_camera,
 )
 from workcell.cell import add_cell
-from workcell.objects import symmetry_period
+from workcell.meshes import CONTINUOUS, load_part_mesh, obj_text, support_points
 from workcell.pictures import OVERVIEW_EYE, OVERVIEW_TARGET
 from workcell.scenario import Scenario
 from workcell.suction import HeldPart, SuctionCup, SuctionGrippers
@@ -153,43 +157,87 @@ class GravityFeedForward(LeafSystem):
         output.SetFromVector(-tau_g[self._indices])
 
 
-def _box_inertia(mass: float, size) -> SpatialInertia:
-    return SpatialInertia(mass, np.zeros(3), UnitInertia.SolidBox(*size))
+def _spatial_inertia(spec: PartSpec) -> SpatialInertia:
+    """The part's mass, centre of mass and inertia about it (a mesh part's from trimesh)."""
+    I = spec.inertia
+    return SpatialInertia.MakeFromCentralInertia(
+        spec.mass, np.asarray(spec.center_of_mass, float),
+        RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]))
+
+
+def _contact_properties() -> ProximityProperties:
+    properties = ProximityProperties()
+    AddContactMaterial(dissipation=5.0, point_stiffness=POINT_STIFFNESS, friction=PART_FRICTION,
+                       properties=properties)
+    return properties
+
+
+def _register_visual(plant, body, name, shape, color, shown_color=None) -> None:
+    """Illustration and perception geometry (render label: the body's index); ``color``
+    is what the cameras see, ``shown_color`` what meshcat draws (default: the same)."""
+    if shown_color is None:
+        plant.RegisterVisualGeometry(body, RigidTransform(), shape, f"{name}_visual", np.asarray(color))
+        return
+    visual = GeometryInstance(RigidTransform(), shape, f"{name}_visual")
+    seen, shown = PerceptionProperties(), IllustrationProperties()
+    seen.AddProperty("phong", "diffuse", Rgba(*color))
+    seen.AddProperty("label", "id", RenderLabel(int(body.index())))
+    shown.AddProperty("phong", "diffuse", Rgba(*shown_color))
+    visual.set_perception_properties(seen)
+    visual.set_illustration_properties(shown)
+    plant.RegisterVisualGeometry(body, visual)
+
+
+def _register_supports(plant, body, name, centres, properties) -> None:
+    """Tiny spheres at ``centres`` (array shape (n, 3)): point contact on a flat face alone
+    touches at one point, so a part resting on it rocks and sinks; the spheres give it a
+    stable support polygon."""
+    for i, centre in enumerate(centres):
+        plant.RegisterCollisionGeometry(body, RigidTransform(centre), Sphere(CORNER_RADIUS),
+                                        f"{name}_corner_{i}", properties)
 
 
 def _add_box(plant, name, size, color, mass=None, instance=None, shown_color=None):
     """A box body with visual (illustration + perception) and collision geometry.
 
     ``color`` is what the cameras see; ``shown_color`` what meshcat draws (default: the
-    same). Point contact on a box alone touches at one point, so a box resting on a face
-    rocks and sinks; tiny spheres in its eight corners give it a stable support polygon.
-    (This is three times faster than compliant hydroelastic boxes, at the same resting
-    height.)
+    same). Tiny spheres in its eight corners give it a stable support polygon (three
+    times faster than compliant hydroelastic boxes, at the same resting height).
     """
     instance = plant.AddModelInstance(name) if instance is None else instance
-    inertia = _box_inertia(mass, size) if mass else SpatialInertia.Zero()
+    inertia = _spatial_inertia(PartSpec(name, np.asarray(size), mass, color)) if mass else SpatialInertia.Zero()
     body = plant.AddRigidBody(name, instance, inertia)
     shape = Box(*size)
-    if shown_color is None:
-        plant.RegisterVisualGeometry(body, RigidTransform(), shape, f"{name}_visual", np.asarray(color))
-    else:
-        visual = GeometryInstance(RigidTransform(), shape, f"{name}_visual")
-        seen, shown = PerceptionProperties(), IllustrationProperties()
-        seen.AddProperty("phong", "diffuse", Rgba(*color))
-        seen.AddProperty("label", "id", RenderLabel(int(body.index())))
-        shown.AddProperty("phong", "diffuse", Rgba(*shown_color))
-        visual.set_perception_properties(seen)
-        visual.set_illustration_properties(shown)
-        plant.RegisterVisualGeometry(body, visual)
-    properties = ProximityProperties()
-    AddContactMaterial(dissipation=5.0, point_stiffness=POINT_STIFFNESS, friction=PART_FRICTION,
-                       properties=properties)
+    _register_visual(plant, body, name, shape, color, shown_color)
+    properties = _contact_properties()
     plant.RegisterCollisionGeometry(body, RigidTransform(), shape, f"{name}_collision", properties)
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
-    for i, corner in enumerate(corners * (np.asarray(size) / 2 - CORNER_RADIUS)):
-        plant.RegisterCollisionGeometry(body, RigidTransform(corner), Sphere(CORNER_RADIUS),
-                                        f"{name}_corner_{i}", properties)
+    _register_supports(plant, body, name, corners * (np.asarray(size) / 2 - CORNER_RADIUS), properties)
     return body
+
+
+def _add_mesh_part(plant, spec: PartSpec):
+    """A mesh part: the mesh itself as its visual, its convex hull (Drake ``Convex``) for
+    contact with spheres in the hull's bottom and top corners, inertia from trimesh."""
+    body = plant.AddRigidBody(spec.name, plant.AddModelInstance(spec.name), _spatial_inertia(spec))
+    visual = InMemoryMesh()
+    visual.mesh_file = MemoryFile(obj_text(load_part_mesh(spec.mesh_file, spec.name)), ".obj",
+                                  f"{spec.name}.obj")
+    _register_visual(plant, body, spec.name, Mesh(visual), spec.color)
+    properties = _contact_properties()
+    plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(np.asarray(spec.hull, float).T, spec.name),
+                                    f"{spec.name}_collision", properties)
+    _register_supports(plant, body, spec.name, _inset(support_points(spec.hull)), properties)
+    return body
+
+
+def _inset(points: np.ndarray) -> np.ndarray:
+    """Support points (shape (n, 3), on the hull's bottom and top planes) moved a sphere's
+    radius into the hull: towards the z axis and off their plane."""
+    xy = points[:, :2]
+    radial = np.linalg.norm(xy, axis=1, keepdims=True)
+    inward = np.where(radial > CORNER_RADIUS, xy * (1 - CORNER_RADIUS / np.maximum(radial, 1e-12)), 0.0)
+    return np.column_stack([inward, points[:, 2] - np.sign(points[:, 2]) * CORNER_RADIUS])
 
 
 def _object_pose(pose, height, table_top_z) -> RigidTransform:
@@ -278,7 +326,8 @@ def _add_parts(plant, scenario: Scenario, assembly: Assembly) -> dict:
     bodies = {}
     for name, pose in scenario.parts.items():
         spec = assembly.parts[name]
-        body = _add_box(plant, name, spec.size, spec.color, mass=spec.mass)
+        body = (_add_mesh_part(plant, spec) if spec.shape == "mesh"
+                else _add_box(plant, name, spec.size, spec.color, mass=spec.mass))
         plant.SetDefaultFloatingBaseBodyPose(body, _object_pose(pose, spec.height, scenario.table.top_z))
         bodies[name] = body
     return bodies
@@ -305,11 +354,20 @@ def _add_fastening(plant, assembly: Assembly, part_bodies: dict) -> dict:
     base_body = part_bodies[assembly.base]
     for name, X_BaseP in assembly.goal.items():
         if name in part_bodies:
-            turns = np.arange(0.0, 2 * math.pi - 1e-9, symmetry_period(assembly.parts[name].size))
             fastening[name] = [(turn, plant.AddWeldConstraint(
                 base_body, X_BaseP @ RigidTransform(RotationMatrix.MakeZRotation(turn)),
-                part_bodies[name], RigidTransform())) for turn in turns.tolist()]
+                part_bodies[name], RigidTransform())) for turn in _symmetric_turns(assembly.parts[name])]
     return fastening
+
+
+_ROUND_TURN_DEG = 5.0  # a round part is fastened as it lies, to this much
+
+
+def _symmetric_turns(spec: PartSpec) -> list:
+    """The turns about z (rad, in [0, 2 pi)) that map the part onto itself; a round part's
+    every 5 degrees (weld offsets are fixed once the plant is finalised)."""
+    order = round(360 / _ROUND_TURN_DEG) if spec.yaw_symmetry == CONTINUOUS else spec.yaw_symmetry
+    return [2 * math.pi * k / order for k in range(order)]
 
 
 def _arm_handles(plant, name: str, arm, gripper) -> ArmHandles:
@@ -335,8 +393,7 @@ def _add_suction(builder, plant, scenario: Scenario, assembly: Assembly, handles
                  part_bodies: dict) -> SuctionGrippers:
     cups = [SuctionCup(name, handles[name].tcp.body().index(), handles[name].tcp.GetFixedPoseInBodyFrame())
             for name in ARMS]
-    parts = [HeldPart(n, body.index(), assembly.parts[n].size, assembly.parts[n].mass)
-             for n, body in part_bodies.items()]
+    parts = [HeldPart.of(assembly.parts[n], body.index()) for n, body in part_bodies.items()]
     suction = builder.AddSystem(SuctionGrippers(cups, parts, scenario.time_step))
     suction.set_name("suction_grippers")
     builder.Connect(plant.get_body_poses_output_port(), suction.get_body_poses_input_port())

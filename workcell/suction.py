@@ -7,9 +7,12 @@ off-centre sags and may swing a little, and a pull beyond the cup's holding forc
 instance the part caught on an obstacle) tears it off.
 
 Attach rule, checked every plant step while the command is On and nothing is held: the
-cup axis points into one face of a part within ``max_tilt_deg``, the cup face centre lies
-over that face and within ``attach_distance`` of its plane. The part is then pulled flush
-against the cup. Switching Off releases it at once.
+cup axis points into one face of a part within ``max_tilt_deg`` and the cup face is within
+``attach_distance`` of the face's plane; on a box, the cup face centre lies over the face;
+on a mesh part the face is one of its grasp faces (the flat upward faces of the catalogue,
+:attr:`workcell.assembly.PartSpec.grasp_faces`) and the whole cup, a disc of
+``cup_radius``, lies on it. The part is then pulled flush against the cup. Switching Off
+releases it at once.
 """
 
 from __future__ import annotations
@@ -25,8 +28,10 @@ from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-__all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers", "coupling_gains", "seal_face"]
+__all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers", "coupling_gains", "seal_face",
+           "seal_grasp_face", "CUP_RADIUS"]
 
+CUP_RADIUS = 0.02  # m: the 40 mm cups of models/suction_gripper
 _FACE_NORMALS = np.vstack([np.eye(3), -np.eye(3)])  # +x, +y, +z, -x, -y, -z
 _SLOT = 12  # state entries per cup
 
@@ -52,6 +57,8 @@ class SuctionParams:
         ``stability_margin / h`` (rad/s).
     max_force : float
         N; the cup's holding force (40 mm cup at -0.7 bar: about 88 N).
+    cup_radius : float
+        m; on a mesh part's grasp face the whole cup disc must lie on the face.
     """
 
     attach_distance: float = 0.003
@@ -61,6 +68,7 @@ class SuctionParams:
     damping_ratio: float = 0.7
     stability_margin: float = 0.5
     max_force: float = 88.0
+    cup_radius: float = CUP_RADIUS
 
 
 @dataclass(frozen=True)
@@ -74,12 +82,38 @@ class SuctionCup:
 
 @dataclass(frozen=True)
 class HeldPart:
-    """A part that can be picked: its plant body, box size (m) and mass (kg)."""
+    """A part that can be picked: its plant body, bounding box size (m), mass (kg).
+
+    ``inertia`` (array shape (3, 3), kg m^2, about the centre of mass) and
+    ``center_of_mass`` (array shape (3,), in the part's frame) default to a uniform box's;
+    ``faces``, a mesh part's grasp faces as (height z of the face in the part's frame,
+    polygon array shape (m, 2) in its xy), to None: a box, sealed on any of its six faces.
+    """
 
     name: str
     body_index: object  # BodyIndex
     size: np.ndarray
     mass: float
+    inertia: np.ndarray = None
+    center_of_mass: np.ndarray = None
+    faces: tuple | None = None
+
+    def __post_init__(self):
+        if self.inertia is None:
+            a, b, h = np.asarray(self.size, dtype=float)
+            object.__setattr__(self, "inertia", self.mass / 12.0 * np.diag([b**2 + h**2, a**2 + h**2, a**2 + b**2]))
+        if self.center_of_mass is None:
+            object.__setattr__(self, "center_of_mass", np.zeros(3))
+
+    @staticmethod
+    def of(spec, body_index) -> "HeldPart":
+        """The held part of a catalogue part (:class:`workcell.assembly.PartSpec`)."""
+        faces = None
+        if spec.shape == "mesh":
+            faces = tuple((float(centre[2]), np.asarray(outline, float))
+                          for (centre, _), outline in zip(spec.grasp_faces, spec.grasp_outlines))
+        return HeldPart(spec.name, body_index, np.asarray(spec.size, float), spec.mass,
+                        np.asarray(spec.inertia, float), np.asarray(spec.center_of_mass, float), faces)
 
 
 def _cross(a, b) -> np.ndarray:
@@ -97,19 +131,19 @@ def _vector_to_pose(v: np.ndarray) -> RigidTransform:
     return RigidTransform(q, v[4:7])
 
 
-def coupling_gains(mass: float, size, p_PQ, time_step: float, params: SuctionParams):
-    """Stiffness and damping (k, c, k_rot, c_rot) of a box part held at ``p_PQ``.
+def coupling_gains(mass: float, inertia, p_CQ, time_step: float, params: SuctionParams):
+    """Stiffness and damping (k, c, k_rot, c_rot) of a part held at ``p_CQ``.
 
-    ``p_PQ`` is the seal point in the part's frame (origin at its centre of mass). The
-    mass and inertia that the cup feels there set the gains for the wanted frequencies.
+    ``inertia`` (array shape (3, 3)) is the part's about its centre of mass, ``p_CQ`` the
+    seal point from the centre of mass (both in the part's axes). The mass and inertia
+    that the cup feels there set the gains for the wanted frequencies.
     """
-    a, b, h = np.asarray(size, dtype=float)
-    inertia = mass / 12.0 * np.array([b**2 + h**2, a**2 + h**2, a**2 + b**2])
-    r = np.asarray(p_PQ, dtype=float)
+    inertia = np.asarray(inertia, dtype=float)
+    r = np.asarray(p_CQ, dtype=float)
     r_cross = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
-    mobility = np.eye(3) / mass + r_cross @ np.diag(1.0 / inertia) @ r_cross.T
+    mobility = np.eye(3) / mass + r_cross @ np.linalg.inv(inertia) @ r_cross.T
     effective_mass = 1.0 / np.linalg.eigvalsh(mobility).max()
-    inertia_at_seal = np.linalg.eigvalsh(np.diag(inertia) + mass * (r @ r * np.eye(3) - np.outer(r, r))).min()
+    inertia_at_seal = np.linalg.eigvalsh(inertia + mass * (r @ r * np.eye(3) - np.outer(r, r))).min()
     cap = params.stability_margin / time_step
     w = min(2 * math.pi * params.frequency_hz, cap)
     w_rot = min(2 * math.pi * params.rotational_frequency_hz, cap)
@@ -140,6 +174,46 @@ def seal_face(X_PT: RigidTransform, size: np.ndarray, params: SuctionParams):
     if abs(gap) > params.attach_distance or np.any(np.abs(p_PT[others]) > half[others]):
         return None
     return normal, gap
+
+
+def seal_grasp_face(X_PT: RigidTransform, faces, params: SuctionParams):
+    """The grasp face of a mesh part (frame P) that a cup at ``X_PT`` seals on, or None.
+
+    ``faces`` are (height z, polygon array shape (m, 2)) of the part's flat upward faces
+    (see :class:`HeldPart`); the cup seals when its axis points down into a face within
+    ``max_tilt_deg``, its face is within ``attach_distance`` of the face's plane and its
+    whole disc lies on the face.
+
+    Returns
+    -------
+    tuple (normal, gap) or None
+        As :func:`seal_face`: ``normal`` is +z.
+    """
+    axis_P = X_PT.rotation().col(2)
+    if -axis_P[2] < math.cos(math.radians(params.max_tilt_deg)):
+        return None
+    p_PT = X_PT.translation()
+    best = None
+    for z, polygon in faces:
+        gap = p_PT[2] - z
+        if abs(gap) <= params.attach_distance and (best is None or abs(gap) < abs(best)) \
+                and _disc_inside(p_PT[:2], params.cup_radius, polygon):
+            best = gap
+    return None if best is None else (np.array([0.0, 0.0, 1.0]), best)
+
+
+def _disc_inside(centre: np.ndarray, radius: float, polygon: np.ndarray) -> bool:
+    """Whether the disc lies inside the simple polygon (array shape (m, 2))."""
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    # Inside: a ray to +x crosses the boundary an odd number of times.
+    straddles = (a[:, 1] > centre[1]) != (b[:, 1] > centre[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[:, 0] + (centre[1] - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    if np.count_nonzero(straddles & (x_cross > centre[0])) % 2 == 0:
+        return False
+    edge = b - a
+    t = np.clip(np.einsum("ij,ij->i", centre - a, edge) / np.einsum("ij,ij->i", edge, edge), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(a + t[:, None] * edge - centre, axis=1))) >= radius
 
 
 class SuctionGrippers(LeafSystem):
@@ -255,7 +329,8 @@ class SuctionGrippers(LeafSystem):
                 if k in held_now:
                     continue
                 X_PT = poses[int(part.body_index)].inverse() @ X_WT
-                seal = seal_face(X_PT, part.size, self.params)
+                seal = (seal_face(X_PT, part.size, self.params) if part.faces is None
+                        else seal_grasp_face(X_PT, part.faces, self.params))
                 if seal is not None and (best is None or abs(seal[1]) < abs(best[1][1])):
                     best = (k, seal, X_PT)
             if best is not None:
@@ -266,7 +341,8 @@ class SuctionGrippers(LeafSystem):
                 state[base] = k
                 state[base + 1: base + 8] = _pose_to_vector(X_PT_flush.inverse())
                 state[base + 8: base + 12] = coupling_gains(
-                    part.mass, part.size, X_PT_flush.translation(), self._time_step, self.params)
+                    part.mass, part.inertia, X_PT_flush.translation() - part.center_of_mass, self._time_step,
+                    self.params)
                 held_now.add(k)
         discrete_state.get_mutable_vector().SetFromVector(state)
 

@@ -1,0 +1,300 @@
+"""Catalogue parts given as meshes (OBJ or STL): load, check and measure them with trimesh.
+
+A part mesh is one closed, outward-facing body in metres. :func:`load_part_mesh` refuses
+anything else with a :class:`~workcell._checks.ScenarioError` that names the file and the
+fix, and recentres the mesh on its axis-aligned bounding box: that centre is the part's
+frame (z up, the part lying on its bottom face at z = -height / 2). :func:`measure_mesh`
+gives what the cell needs of it: the bounding box, mass properties scaled to the
+catalogue's mass, the convex hull (the collision shape), the top-view outline, the flat
+upward faces a suction cup can seal on, and the symmetry about z.
+
+Top-view geometry is done with shapely (trimesh's own polygon tools use it): an outline is
+the union of the mesh's upward triangles seen from above, so an L-bracket keeps its notch.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import shapely
+import trimesh
+from shapely.geometry import Point, Polygon
+from shapely.geometry.polygon import orient
+from shapely.ops import polylabel, unary_union
+
+from workcell._checks import ScenarioError
+
+__all__ = ["MeshPart", "load_part_mesh", "measure_mesh", "mass_properties", "top_outline", "grasp_faces",
+           "yaw_symmetry", "support_points", "obj_text", "MAX_MESH_BYTES", "MAX_MESH_FACES",
+           "MAX_PART_EXTENT", "MIN_PART_EXTENT", "CONTINUOUS"]
+
+MAX_MESH_BYTES = 20 << 20  # a part mesh of the size below is a few MB at most
+MAX_MESH_FACES = 200_000
+MAX_PART_EXTENT = 2.0  # m: larger than the table; a mesh in millimetres measures 1000x
+MIN_PART_EXTENT = 0.005  # m: smaller than a cup can pick
+_FORMATS = (".obj", ".stl")
+_FLAT_DEG = 1.0  # a face within this of +z counts as upward
+_SYMMETRY_TOLERANCE = 0.01  # of the outline's area: what a turn may leave uncovered
+_MAX_ORDER = 12  # highest discrete order of yaw symmetry looked for
+CONTINUOUS = 0  # yaw_symmetry of a part that looks the same turned by any angle
+
+
+@dataclass(frozen=True)
+class MeshPart:
+    """What the cell needs of a checked part mesh, in the part's frame (metres, kg).
+
+    Attributes
+    ----------
+    mesh : trimesh.Trimesh
+        The mesh, recentred on its bounding box.
+    size : array, shape (3,)
+        The bounding box [x, y, z].
+    center_of_mass : array, shape (3,)
+    inertia : array, shape (3, 3)
+        Rotational inertia about the centre of mass (kg m^2), for the catalogue's mass.
+    hull : array, shape (n, 3)
+        Vertices of the convex hull.
+    outline : array, shape (k, 2)
+        Top-view outline, counter-clockwise.
+    grasp_faces : tuple of (array shape (3,), float)
+        Centre and area (m^2) of each flat upward face a cup can seal on, largest first.
+    grasp_outlines : tuple of array shape (m, 2)
+        Each grasp face's polygon in xy (counter-clockwise), in the order of ``grasp_faces``.
+    yaw_symmetry : int
+        Order of rotational symmetry about the frame's z axis (1: none; 0: continuous).
+    """
+
+    mesh: trimesh.Trimesh
+    size: np.ndarray
+    center_of_mass: np.ndarray
+    inertia: np.ndarray
+    hull: np.ndarray
+    outline: np.ndarray
+    grasp_faces: tuple
+    grasp_outlines: tuple
+    yaw_symmetry: int
+
+
+def load_part_mesh(path, where: str) -> trimesh.Trimesh:
+    """The checked mesh of a part, recentred on its bounding box.
+
+    Parameters
+    ----------
+    path : path-like
+        An OBJ or STL file.
+    where : str
+        Where the file was named (catalogue file and field), to start each message.
+
+    Raises
+    ------
+    ScenarioError
+        A file that is not OBJ or STL, too large, not a mesh, not closed (watertight),
+        of more than one body, not in metres (bounding box over 2 m or under 5 mm),
+        enclosing no volume, or with its faces wound inside out.
+    """
+    path = Path(path)
+    at = f"{where}: {path}"
+    if path.suffix.lower() not in _FORMATS:
+        raise ScenarioError(f"{at}: a part mesh is an OBJ or STL file, not {path.suffix or 'a file without a suffix'}; "
+                            f"export it as .obj or .stl")
+    if path.stat().st_size > MAX_MESH_BYTES:
+        raise ScenarioError(f"{at}: {path.stat().st_size / 2**20:.0f} MB is larger than a part mesh needs "
+                            f"({MAX_MESH_BYTES >> 20} MB at most); simplify it")
+    mesh = _read(path, at)
+    if len(mesh.faces) > MAX_MESH_FACES:
+        raise ScenarioError(f"{at}: {len(mesh.faces)} faces, more than a part needs ({MAX_MESH_FACES} at most); "
+                            f"simplify it (e.g. trimesh's simplify_quadric_decimation)")
+    bodies = len(mesh.split(only_watertight=False))
+    if bodies > 1:
+        raise ScenarioError(f"{at}: {bodies} separate bodies; a part is one piece: give each body its own part "
+                            f"(or join them into one closed mesh)")
+    if not mesh.is_watertight:
+        raise ScenarioError(f"{at}: not watertight (the surface has holes or open edges); close it "
+                            f"(e.g. trimesh's fill_holes, or re-export the solid) so that it encloses a volume")
+    extents = mesh.extents
+    if extents.max() > MAX_PART_EXTENT:
+        raise ScenarioError(f"{at}: measures {_dimensions(extents)} m, larger than {MAX_PART_EXTENT:g} m: "
+                            f"give it in metres; a mesh in millimetres would measure 1000x")
+    if extents.max() < MIN_PART_EXTENT:
+        raise ScenarioError(f"{at}: measures {_dimensions(extents)} m, smaller than {1000 * MIN_PART_EXTENT:g} mm: "
+                            f"give it in metres (a mesh in kilometres or scaled down measures this small)")
+    if not mesh.is_winding_consistent:
+        raise ScenarioError(f"{at}: its faces are wound inconsistently (some face in, some out); orient them "
+                            f"(trimesh's fix_normals) and export it again")
+    if abs(mesh.volume) < 1e-3 * float(np.prod(extents)) or abs(mesh.volume) < 1e-12:
+        raise ScenarioError(f"{at}: encloses (almost) no volume ({abs(mesh.volume):.3g} m^3): degenerate, "
+                            f"a flat or collapsed surface; give the part's solid")
+    if mesh.volume < 0:
+        raise ScenarioError(f"{at}: its faces are wound inside out (negative volume {mesh.volume:.3g} m^3); "
+                            f"flip them (trimesh's fix_normals, or invert the normals in the modeller) and "
+                            f"export it again")
+    mesh.apply_translation(-mesh.bounds.mean(axis=0))
+    return mesh
+
+
+def _read(path: Path, at: str) -> trimesh.Trimesh:
+    """The file as one triangle mesh with coincident vertices merged, or a refusal."""
+    try:
+        loaded = trimesh.load(str(path), force="mesh", process=True)
+    except Exception as err:  # trimesh raises whatever its readers raise on bad bytes
+        raise ScenarioError(f"{at}: not a readable mesh ({type(err).__name__}: {str(err)[:120]}); "
+                            f"give an OBJ or STL file of the part") from None
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise ScenarioError(f"{at}: not a mesh (no triangles found in it); give an OBJ or STL file of the part")
+    # Seams of texture coordinates or normals split vertices; merged, the surface closes.
+    loaded.merge_vertices(merge_tex=True, merge_norm=True)
+    loaded.remove_unreferenced_vertices()
+    return loaded
+
+
+def _dimensions(extents) -> str:
+    return " x ".join(f"{v:.4g}" for v in extents)
+
+
+def mass_properties(mesh: trimesh.Trimesh, mass: float) -> tuple[np.ndarray, np.ndarray]:
+    """(centre of mass, array shape (3,); inertia about it, array shape (3, 3), kg m^2) of a
+    solid of uniform density and total ``mass`` (kg) filling ``mesh``."""
+    properties = trimesh.triangles.mass_properties(mesh.triangles, density=mass / mesh.volume)
+    return np.asarray(properties.center_mass, float), np.asarray(properties.inertia, float)
+
+
+def _upward(mesh: trimesh.Trimesh) -> np.ndarray:
+    """Indices of the faces whose normal is within a degree of +z."""
+    return np.flatnonzero(mesh.face_normals[:, 2] > math.cos(math.radians(_FLAT_DEG)))
+
+
+def _xy_polygon(mesh: trimesh.Trimesh, faces) -> Polygon | None:
+    """Union of ``faces`` seen from above (shapely), or None when it is not one polygon."""
+    triangles = [Polygon(t) for t in mesh.triangles[faces][:, :, :2]]
+    union = unary_union([t for t in triangles if t.area > 0]).buffer(0)
+    if union.geom_type == "MultiPolygon":
+        return None
+    return union if not union.is_empty else None
+
+
+def _ring(polygon: Polygon, scale: float) -> np.ndarray:
+    """The polygon's exterior without its closing point, collinear points dropped,
+    counter-clockwise, shape (k, 2)."""
+    simple = orient(polygon.simplify(1e-6 * scale, preserve_topology=True), 1.0)
+    return np.asarray(simple.exterior.coords)[:-1]
+
+
+def top_outline(mesh: trimesh.Trimesh) -> np.ndarray:
+    """The part's top-view outline: everything of it seen from above, array shape (k, 2),
+    counter-clockwise (an L-bracket's six corners; a hole through the part is ignored).
+
+    The union of the triangles that face up covers the projection of a closed mesh;
+    should it fall apart (a part with an overhang on stalks), the convex hull of the
+    projection stands in."""
+    up = np.flatnonzero(mesh.face_normals[:, 2] > 1e-9)
+    polygon = _xy_polygon(mesh, up)
+    if polygon is None:
+        polygon = shapely.MultiPoint(mesh.vertices[:, :2]).convex_hull
+    return _ring(Polygon(polygon.exterior), float(mesh.scale))
+
+
+def grasp_faces(mesh: trimesh.Trimesh, cup_radius: float) -> tuple[tuple, tuple]:
+    """The flat upward faces that a cup of ``cup_radius`` (m) can seal on: a disc of that
+    radius fits inside the face.
+
+    Returns
+    -------
+    faces : tuple of (array shape (3,), float)
+        Each face's centre (where the cup goes: the face's centroid when the disc fits
+        there, else the point farthest inside the face) and its area (m^2), largest first.
+    outlines : tuple of array shape (m, 2)
+        Each face's polygon in xy, counter-clockwise, in the same order.
+    """
+    up = set(_upward(mesh).tolist())
+    groups = [list(f) for f in mesh.facets if int(f[0]) in up]
+    grouped = {int(i) for g in groups for i in g}
+    groups += [[i] for i in sorted(up - grouped)]  # single triangles are no facet
+    found = []
+    for group in groups:
+        polygon = _xy_polygon(mesh, group)
+        if polygon is None or polygon.buffer(-cup_radius).is_empty:
+            continue
+        centre = polygon.centroid
+        if not polygon.contains(centre.buffer(cup_radius)):
+            centre = polylabel(polygon, tolerance=1e-5)
+        z = float(mesh.vertices[mesh.faces[group]][:, :, 2].mean())
+        found.append((polygon.area, np.array([centre.x, centre.y, z]), _ring(polygon, float(mesh.scale))))
+    found.sort(key=lambda item: -item[0])
+    return (tuple((centre, float(area)) for area, centre, _ in found),
+            tuple(outline for _, _, outline in found))
+
+
+def yaw_symmetry(outline: np.ndarray) -> int:
+    """Order of the rotational symmetry of ``outline`` (array shape (k, 2)) about the
+    origin: the largest n <= 12 such that turned by 360/n degrees it covers itself (to 1 %
+    of its area); :data:`CONTINUOUS` (0) when any turn does (a cylinder); 1 for none."""
+    polygon = Polygon(outline)
+
+    def covers(angle: float) -> bool:
+        c, s = math.cos(angle), math.sin(angle)
+        turned = Polygon(np.asarray(outline) @ np.array([[c, s], [-s, c]]))
+        return polygon.symmetric_difference(turned).area < _SYMMETRY_TOLERANCE * polygon.area
+
+    # Turns no discrete symmetry of order <= 12 allows (none is a multiple of 30 degrees).
+    if all(covers(math.radians(a)) for a in (17.0, 41.0, 113.0)):
+        return CONTINUOUS
+    for order in range(_MAX_ORDER, 1, -1):
+        if covers(2 * math.pi / order):
+            return order
+    return 1
+
+
+def support_points(hull: np.ndarray, count: int = 8) -> np.ndarray:
+    """Up to ``count`` hull vertices in each of the bottom and the top plane, spread out
+    (farthest-point order from the first), array shape (m, 3): where small spheres give
+    point contact a support polygon to rest on."""
+    hull = np.asarray(hull, float)
+    low, high = hull[:, 2].min(), hull[:, 2].max()
+    tolerance = 1e-6 + 1e-4 * (high - low)
+    chosen = []
+    for plane in (low, high):
+        candidates = hull[np.abs(hull[:, 2] - plane) < tolerance]
+        picked = [candidates[np.argmax(np.linalg.norm(candidates[:, :2], axis=1))]]
+        distance = np.linalg.norm(candidates - picked[0], axis=1)
+        while len(picked) < min(count, len(candidates)):
+            picked.append(candidates[int(np.argmax(distance))])
+            distance = np.minimum(distance, np.linalg.norm(candidates - picked[-1], axis=1))
+        chosen += picked
+    return np.array(chosen)
+
+
+def obj_text(mesh: trimesh.Trimesh) -> str:
+    """The mesh as the text of an OBJ file for a renderer: vertices, normals (renderers
+    need them) and faces, split at sharp edges (trimesh's ``smooth_shaded``) so that a
+    flat face shades flat and a round one smooth."""
+    shaded = mesh.smooth_shaded
+    lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in shaded.vertices]
+    lines += [f"vn {x:.6f} {y:.6f} {z:.6f}" for x, y, z in shaded.vertex_normals]
+    lines += [f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in shaded.faces + 1]
+    return "\n".join(lines) + "\n"
+
+
+def measure_mesh(path, where: str, mass: float, cup_radius: float) -> MeshPart:
+    """Load and check ``path`` (:func:`load_part_mesh`) and measure it (see :class:`MeshPart`).
+
+    Measured once per file version: the result is kept while the file's size and
+    modification time stay the same."""
+    path = Path(path)
+    stat = path.stat()
+    return _measured(str(path), stat.st_mtime_ns, stat.st_size, where, float(mass), float(cup_radius))
+
+
+@functools.lru_cache(maxsize=64)
+def _measured(path: str, mtime_ns: int, size: int, where: str, mass: float, cup_radius: float) -> MeshPart:
+    del mtime_ns, size  # the cache key: a changed file is measured anew
+    mesh = load_part_mesh(path, where)
+    center_of_mass, inertia = mass_properties(mesh, mass)
+    outline = top_outline(mesh)
+    faces, outlines = grasp_faces(mesh, cup_radius)
+    return MeshPart(mesh=mesh, size=np.asarray(mesh.extents, float), center_of_mass=center_of_mass,
+                    inertia=inertia, hull=np.asarray(mesh.convex_hull.vertices, float), outline=outline,
+                    grasp_faces=faces, grasp_outlines=outlines, yaw_symmetry=yaw_symmetry(outline))
