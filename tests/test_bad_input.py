@@ -333,6 +333,8 @@ CATALOGUE_CASES = {
     "size negative": (lambda c: c.replace("size: [0.12, 0.06, 0.02]", "size: [0.12, -0.06, 0.02]"), "must be positive"),
     "size NaN": (lambda c: c.replace("size: [0.12, 0.06, 0.02]", "size: [.nan, 0.06, 0.02]"), "finite"),
     "mass zero": (lambda c: c.replace("mass: 0.35", "mass: 0"), "mass: must be positive"),
+    "mesh not a mesh file": (lambda c: c.replace(
+        "size: [0.12, 0.06, 0.02]", "mesh: package://lfd_models/assembly/meshes/make_meshes.py"), "an OBJ or STL file"),
     "colour three values": (lambda c: c.replace("color: [0.85, 0.2, 0.15, 1.0]", "color: [0.85, 0.2, 0.15]"),
                             "expected a list of 4 numbers"),
     "colour out of range": (lambda c: c.replace("color: [0.85, 0.2, 0.15, 1.0]", "color: [255, 0, 0, 1.0]"),

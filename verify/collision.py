@@ -1,11 +1,12 @@
 """Collision verification of a planned motion on the full cell, exact between samples.
 
 The checker's plant holds the torso, the table, both arms with their grippers (the
-robot), every part as a free box and every obstacle welded. Drake's
+robot), every part as a free body and every obstacle welded. A part is its box, or, when
+the catalogue gives it as a mesh, the mesh's convex hull (a Drake ``Convex``). Drake's
 ``SceneGraphCollisionChecker`` measures the robot's clearance (arm against table, parts,
 obstacles, the other arm and itself); the part held between grasp and release is added
-to the gripper's body as a box (the checker reports robot-involved pairs only), and its
-free box is moved out of the way meanwhile.
+to the gripper's body as that same shape (the checker reports robot-involved pairs
+only), and its free body is moved out of the way meanwhile.
 
 Certification between samples is conservative advancement: no point of a robot body b
 moves more than ``sum_k R_k(b) |dq_k|`` between two configurations, ``R_k(b)`` bounding
@@ -26,8 +27,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.geometry import Box
-from pydrake.math import RigidTransform
+from pydrake.geometry import Box, Convex
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import SpatialInertia, UnitInertia
 from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 
@@ -66,6 +67,7 @@ class CellChecker:
     influence: float = 0.3
     extent: dict = field(default_factory=dict)  # robot body index -> geometry extent (m)
     _query_context: object = None  # for part_clearance, made on first use
+    part_shapes: dict = field(default_factory=dict)  # part name -> (shape, pose in the part's frame)
 
     @staticmethod
     def build(scenario, parts: dict, obstacles: list, influence: float = 0.3) -> "CellChecker":
@@ -74,12 +76,14 @@ class CellChecker:
         arm_instances = add_cell(plant, scenario.models.directives, parser=builder.parser()).arms
         gripper_bodies = {arm: [plant.get_body(b) for b in plant.GetBodyIndices(gripper)]
                           for arm, (_, gripper) in arm_instances.items()}
-        part_bodies = {}
+        part_bodies, part_shapes = {}, {}
+        catalogue = scenario.assembly.parts
         for name, obj in parts.items():
             instance = plant.AddModelInstance(f"part_{name}")
             body = plant.AddRigidBody(name, instance, SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidBox(*obj.size)))
-            plant.RegisterCollisionGeometry(body, RigidTransform(), Box(*obj.size), f"{name}_box",
-                                            _proximity())
+            part_shapes[name] = part_shape(catalogue.get(name), name, obj.size)
+            shape, X_PG = part_shapes[name]
+            plant.RegisterCollisionGeometry(body, X_PG, shape, f"{name}_shape", _proximity())
             part_bodies[name] = body
         for k, obj in enumerate(obstacles):
             instance = plant.AddModelInstance(f"obstacle_{k}")
@@ -103,7 +107,7 @@ class CellChecker:
                 extent[body.index()] = offset + extent[body.index()] + HELD_PART_ALLOWANCE
         out = CellChecker(checker=checker, plant=plant, context=context, arm_instances=arm_instances,
                           part_bodies=part_bodies, gripper_bodies=gripper_bodies, influence=influence,
-                          extent=extent)
+                          extent=extent, part_shapes=part_shapes)
         for name, obj in parts.items():
             out.part_poses[name] = upright_pose(obj)
         return out
@@ -118,10 +122,12 @@ class CellChecker:
         return self.plant.GetPositions(self.context).copy()
 
     def hold(self, arm: str, part: str, X_TP: RigidTransform, size) -> None:
-        """Attach the held part's box to the gripper (pose ``X_TP`` in the TCP frame)."""
+        """Attach the held part's shape to the gripper (pose ``X_TP`` in the TCP frame): the
+        part's own (a mesh part's convex hull), or a box of ``size`` for a part the checker
+        was not built with."""
         tcp = self.plant.GetFrameByName("tcp", self.arm_instances[arm][1])
-        X_BP = tcp.GetFixedPoseInBodyFrame() @ X_TP
-        self.checker.AddCollisionShapeToBody("held", tcp.body(), Box(*size), X_BP)
+        shape, X_PG = self.part_shapes.get(part, (Box(*size), RigidTransform()))
+        self.checker.AddCollisionShapeToBody("held", tcp.body(), shape, tcp.GetFixedPoseInBodyFrame() @ X_TP @ X_PG)
 
     def release(self) -> None:
         self.checker.RemoveAllAddedCollisionShapes("held")
@@ -209,6 +215,21 @@ _LINK_JOINTS = {"base_link": 0, "shoulder_link": 1, "upper_arm_link": 2, "forear
 # m: from each joint's origin to the next one's (UR10 DH: d1, a2, a3, d4, d5).
 _LINK_OFFSETS = (0.1273, 0.612, 0.5723, 0.163941, 0.1157)
 HELD_PART_ALLOWANCE = 0.25  # m beyond the gripper's geometry for a held part (base part: 0.22)
+
+
+def part_shape(spec, name: str, size) -> tuple:
+    """(Drake shape, its pose in the part's frame) of a part seen with bounding box
+    ``size``: a box of that size, or, for a mesh part of the catalogue (``spec``, a
+    :class:`workcell.assembly.PartSpec`), its convex hull.
+
+    A scene object's frame may be the part's turned by 90 degrees about z, its size
+    listed length first (:func:`workcell.objects.canonical_box`): the hull is turned back."""
+    if spec is None or spec.shape != "mesh":
+        return Box(*size), RigidTransform()
+    length, width = spec.size[:2]
+    swapped = (size[0] >= size[1]) != (length >= width) and abs(length - width) > 0.02 * max(length, width)
+    turn = RotationMatrix.MakeZRotation(-np.pi / 2 if swapped else 0.0)
+    return Convex(np.asarray(spec.hull, float).T, name), RigidTransform(turn, np.zeros(3))
 
 
 def _shape_radius(shape) -> float:

@@ -22,11 +22,12 @@ from pathlib import Path
 import numpy as np
 import shapely
 import trimesh
-from shapely.geometry import Point, Polygon
+from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 from shapely.ops import polylabel, unary_union
 
 from workcell._checks import ScenarioError
+from workcell.errors import clip
 
 __all__ = ["MeshPart", "load_part_mesh", "measure_mesh", "mass_properties", "top_outline", "grasp_faces",
            "yaw_symmetry", "support_points", "obj_text", "MAX_MESH_BYTES", "MAX_MESH_FACES",
@@ -98,6 +99,8 @@ def load_part_mesh(path, where: str) -> trimesh.Trimesh:
     """
     path = Path(path)
     at = f"{where}: {path}"
+    if not path.is_file():
+        raise ScenarioError(f"{at}: no such file")
     if path.suffix.lower() not in _FORMATS:
         raise ScenarioError(f"{at}: a part mesh is an OBJ or STL file, not {path.suffix or 'a file without a suffix'}; "
                             f"export it as .obj or .stl")
@@ -105,10 +108,18 @@ def load_part_mesh(path, where: str) -> trimesh.Trimesh:
         raise ScenarioError(f"{at}: {path.stat().st_size / 2**20:.0f} MB is larger than a part mesh needs "
                             f"({MAX_MESH_BYTES >> 20} MB at most); simplify it")
     mesh = _read(path, at)
+    with np.errstate(divide="ignore", invalid="ignore"):  # trimesh divides by a degenerate mesh's volume
+        _check(mesh, at)
+    mesh.apply_translation(-mesh.bounds.mean(axis=0))
+    return mesh
+
+
+def _check(mesh: trimesh.Trimesh, at: str) -> None:
+    """Refuse a mesh that is no single closed outward-facing body in metres."""
     if len(mesh.faces) > MAX_MESH_FACES:
         raise ScenarioError(f"{at}: {len(mesh.faces)} faces, more than a part needs ({MAX_MESH_FACES} at most); "
                             f"simplify it (e.g. trimesh's simplify_quadric_decimation)")
-    bodies = len(mesh.split(only_watertight=False))
+    bodies = mesh.body_count  # connected pieces, as mesh.split() would cut it into
     if bodies > 1:
         raise ScenarioError(f"{at}: {bodies} separate bodies; a part is one piece: give each body its own part "
                             f"(or join them into one closed mesh)")
@@ -132,8 +143,6 @@ def load_part_mesh(path, where: str) -> trimesh.Trimesh:
         raise ScenarioError(f"{at}: its faces are wound inside out (negative volume {mesh.volume:.3g} m^3); "
                             f"flip them (trimesh's fix_normals, or invert the normals in the modeller) and "
                             f"export it again")
-    mesh.apply_translation(-mesh.bounds.mean(axis=0))
-    return mesh
 
 
 def _read(path: Path, at: str) -> trimesh.Trimesh:
@@ -141,10 +150,11 @@ def _read(path: Path, at: str) -> trimesh.Trimesh:
     try:
         loaded = trimesh.load(str(path), force="mesh", process=True)
     except Exception as err:  # trimesh raises whatever its readers raise on bad bytes
-        raise ScenarioError(f"{at}: not a readable mesh ({type(err).__name__}: {str(err)[:120]}); "
+        raise ScenarioError(f"{at}: not a readable mesh ({type(err).__name__}: {clip(err, 120)}); "
                             f"give an OBJ or STL file of the part") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise ScenarioError(f"{at}: not a mesh (no triangles found in it); give an OBJ or STL file of the part")
+        raise ScenarioError(f"{at}: not a readable mesh (no triangles found in it); give an OBJ or STL file "
+                            f"of the part")
     # Seams of texture coordinates or normals split vertices; merged, the surface closes.
     loaded.merge_vertices(merge_tex=True, merge_norm=True)
     loaded.remove_unreferenced_vertices()
