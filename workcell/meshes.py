@@ -30,7 +30,7 @@ from workcell._checks import ScenarioError
 from workcell.errors import clip
 
 __all__ = ["MeshPart", "load_part_mesh", "measure_mesh", "mass_properties", "top_outline", "grasp_faces",
-           "yaw_symmetry", "support_points", "obj_text", "MAX_MESH_BYTES", "MAX_MESH_FACES",
+           "yaw_symmetry", "support_points", "obj_text", "render_obj", "MAX_MESH_BYTES", "MAX_MESH_FACES",
            "MAX_PART_EXTENT", "MIN_PART_EXTENT", "CONTINUOUS"]
 
 MAX_MESH_BYTES = 20 << 20  # a part mesh of the size below is a few MB at most
@@ -286,6 +286,20 @@ def obj_text(mesh: trimesh.Trimesh) -> str:
     lines += [f"vn {x:.6f} {y:.6f} {z:.6f}" for x, y, z in shaded.vertex_normals]
     lines += [f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in shaded.faces + 1]
     return "\n".join(lines) + "\n"
+
+
+def render_obj(path) -> str:
+    """The checked, recentred mesh of ``path`` as OBJ text for a renderer (:func:`obj_text`),
+    kept while the file stays the same (every simulator built draws it)."""
+    path = Path(path)
+    stat = path.stat()
+    return _render_obj(str(path), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _render_obj(path: str, mtime_ns: int, size: int) -> str:
+    del mtime_ns, size  # the cache key
+    return obj_text(load_part_mesh(path, path))
 
 
 def measure_mesh(path, where: str, mass: float, cup_radius: float) -> MeshPart:

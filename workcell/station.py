@@ -67,7 +67,7 @@ from workcell.camera import (
     make_color_camera,
 )
 from workcell.cell import add_cell
-from workcell.meshes import CONTINUOUS, load_part_mesh, obj_text, support_points
+from workcell.meshes import CONTINUOUS, render_obj, support_points
 from workcell.pictures import OVERVIEW_EYE, OVERVIEW_TARGET
 from workcell.scenario import Scenario
 from workcell.suction import HeldPart, SuctionCup, SuctionGrippers
@@ -221,8 +221,7 @@ def _add_mesh_part(plant, spec: PartSpec):
     contact with spheres in the hull's bottom and top corners, inertia from trimesh."""
     body = plant.AddRigidBody(spec.name, plant.AddModelInstance(spec.name), _spatial_inertia(spec))
     visual = InMemoryMesh()
-    visual.mesh_file = MemoryFile(obj_text(load_part_mesh(spec.mesh_file, spec.name)), ".obj",
-                                  f"{spec.name}.obj")
+    visual.mesh_file = MemoryFile(render_obj(spec.mesh_file), ".obj", f"{spec.name}.obj")
     _register_visual(plant, body, spec.name, Mesh(visual), spec.color)
     properties = _contact_properties()
     plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(np.asarray(spec.hull, float).T, spec.name),

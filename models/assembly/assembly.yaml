@@ -3,6 +3,18 @@
 # centre; size is [length along x, width along y, height along z] in metres, mass in
 # kg, color RGBA in [0, 1]. The left and right side parts are identical on purpose:
 # only their pose tells them apart.
+#
+# A part may be given by a mesh instead of a size (see mesh_parts.yaml):
+#   bracket:
+#     mesh: meshes/l_bracket.obj   # relative to this file, or package://lfd_models/...
+#     mass: 0.3
+#     color: [0.9, 0.7, 0.1, 1.0]
+# The mesh is an OBJ or STL file in metres: one closed (watertight) body, faces facing
+# out, between 5 mm and 2 m across; anything else is refused, naming the fix. Its frame
+# is the centre of its bounding box (the file's own origin does not matter), z up, and
+# it rests on the table as it lies in the file. Mass properties are the mesh's, at
+# uniform density; it collides as its convex hull; the suction cup seals only on a flat
+# upward face that the whole 40 mm cup fits on (a part without one is refused).
 base: base_part
 parts:
   base_part:
