@@ -1,8 +1,8 @@
 """The simulated workcell as one Drake diagram, built from a scenario in one pass.
 
 Contents: a discrete MultibodyPlant (SAP) with the torso, the table, two UR10 arms with
-suction grippers, the assembly parts as free bodies and the obstacles welded to the
-table; a SceneGraph with a VTK renderer; position control of both arms (Drake's implicit
+suction grippers, the assembly parts as free bodies (boxes, or meshes drawn as themselves
+and colliding as their convex hull) and the obstacles welded to the table; a SceneGraph with a VTK renderer; position control of both arms (Drake's implicit
 PD actuators, gains in the UR10 model, plus gravity feed-forward); the suction grippers;
 the head camera with its noise model; optionally meshcat.
 
