@@ -191,6 +191,12 @@ def _release_for_placement(grasp: np.ndarray, release: np.ndarray, pick_now, pla
     return out, extra
 
 
+def _rotated(xy: np.ndarray, yaw: float) -> np.ndarray:
+    """``xy`` (2,) turned by ``yaw`` about z."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * xy[0] - s * xy[1], s * xy[0] + c * xy[1]])
+
+
 def _turn(original, current, parameters: AdaptationParameters, what: str) -> float:
     turn = symmetric_yaw_difference(current.yaw, original.yaw, original.size)
     if abs(math.degrees(turn)) > parameters.max_turn_deg:
@@ -270,10 +276,13 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
     k_pick, k_place = moved["pick"][0], moved["place"][0]
     held_size = np.asarray(pick_now.size, dtype=float)
     held_yaw_offset = float(tcp_yaw(modified[k_pick][None, 1:])[0] - pick_now.yaw)
-    # Where the part will stand: below the cup at the adapted release, turned as it is held.
+    # Where the part will stand: held as it is grasped, at the adapted release.
     release = modified[k_place]
-    released = SceneObject(subtask.pick, (release[1], release[2], release[3] - held_size[2] / 2),
-                           float(tcp_yaw(release[None, 1:])[0]) - held_yaw_offset, tuple(held_size))
+    part_yaw = float(tcp_yaw(release[None, 1:])[0]) - held_yaw_offset
+    cup_in_part = _rotated(modified[k_pick, 1:3] - np.asarray(pick_now.position[:2]), -float(pick_now.yaw))
+    centre = release[1:3] - _rotated(cup_in_part, part_yaw)
+    released = SceneObject(subtask.pick, (centre[0], centre[1], release[3] - held_size[2] / 2), part_yaw,
+                           tuple(held_size))
     _check_targets(subtask, pick_now, released, obstacles, parameters)
     grasp, release = modified[k_pick, 1:].copy(), modified[k_place, 1:].copy()
     lifted = _lift_out_of_obstacles(modified, model, held_size, obstacles, parameters, (k_pick, k_place))

@@ -249,8 +249,9 @@ class OnlinePhase:
         with self.clock.stage("adaptation"):
             adapted = []
             # The scene as each subtask will find it: a part an earlier subtask placed is
-            # where that subtask puts it (a later part may go on it).
+            # where the human fastens it, at its goal on the base (a later part may go on it).
             current = dict(scene.parts)
+            assembly, base = self.scenario.assembly, self.scenario.assembly.base
             for key in order:
                 subtask = self.model.task.subtask(key)
                 try:
@@ -258,7 +259,9 @@ class OnlinePhase:
                                                  shoulder=self.kinematics[subtask.arm].shoulder_position()))
                 except AdaptationError as err:
                     raise RefusedError(Refusal("adaptation", err.kind, str(err))) from err
-                current[subtask.pick] = adapted[-1].placed
+                placed = adapted[-1].placed
+                current[subtask.pick] = (assembly.fastened_object(subtask.pick, current[base], placed.position)
+                                         if subtask.pick in assembly.goal and base in current else placed)
         return adapted
 
     def plan(self, scene: PerceivedScene, order: list, progress=None):
@@ -373,7 +376,8 @@ def _measured(executor, key: str, pick: str, planned, poses: dict, outcome: Exec
             outcome.disturbed.append((key, name, moved))
     parts = station.assembly.parts
     demonstrated = placement_against(now[planned.place], now[pick], planned.placement, parts[pick].size,
-                                     parts[planned.place].size)
+                                     parts[planned.place].size, parts[pick].yaw_symmetry,
+                                     parts[planned.place].yaw_symmetry)
     message = ""
     try:
         goal = executor.fasten(pick)

@@ -137,3 +137,26 @@ def test_a_square_part_turned_90_degrees_is_fastened_as_it_lies(default_scenario
         X_now = station.part_pose(executor.context, part)
         assert np.linalg.norm(X_now.translation() - X.translation()) < 0.001, part
         assert (X.rotation().inverse() @ X_now.rotation()).ToAngleAxis().angle() < np.radians(0.5), part
+
+
+def test_fastening_a_part_a_few_millimetres_off_moves_the_part_never_the_base(default_scenario):
+    """The human holds the base and pushes the part onto its goal as the screws go in: the
+    base stays where it was (a weld pulling the part in from where it lay dragged the base
+    along, and a part later placed on an earlier one missed it)."""
+    from dataclasses import replace
+
+    from workcell.scenario import ObjectPose
+
+    parts = dict(default_scenario.parts)
+    parts["black_part"] = ObjectPose(xy=(0.942 + 0.004, 0.003), yaw_deg=1.5)  # 5 mm, 1.5 deg off its goal
+    executor = Executor(replace(default_scenario, parts=parts), JointPlan(trajectories={}, suction=[]))
+    executor.advance_to(0.1)
+    station = executor.station
+    X_base = station.part_pose(executor.context, "base_part")
+    error = executor.fasten("black_part")
+    assert error.position_m == pytest.approx(0.005, abs=5e-4) and error.angle_deg == pytest.approx(1.5, abs=0.1)
+    executor.advance_to(1.0)
+    moved = station.part_pose(executor.context, "base_part").translation() - X_base.translation()
+    assert np.linalg.norm(moved) < 5e-5, moved
+    assert executor.placement_error("black_part").position_m < 2e-4
+    assert executor.placement_error("black_part").angle_deg < 0.05

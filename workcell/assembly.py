@@ -8,11 +8,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from workcell._checks import ScenarioError, check_keys, existing_file, name, number, sequence, vector
 from workcell.errors import clip, cut
-from workcell.objects import footprint_corners, footprints_overlap
+from workcell.objects import (
+    SceneObject,
+    canonical_box,
+    footprint_corners,
+    footprints_overlap,
+    symmetric_turns,
+    upright_pose,
+)
 from workcell.suction import CUP_RADIUS
 from workcell.yaml_files import read_yaml
 
@@ -111,6 +118,24 @@ class Assembly:
     def goal_pose(self, part: str, X_WBase: RigidTransform) -> RigidTransform:
         """World pose of ``part`` in the assembly whose base part is at ``X_WBase``."""
         return X_WBase @ self.goal[part]
+
+    def fastened_object(self, part: str, base_now: SceneObject, near) -> SceneObject:
+        """Where ``part`` lies once the human has fastened it: at its goal on the base part
+        as it lies now (``base_now``, with ``position`` and canonical ``yaw``: its catalogue frame is known up to the
+        base's symmetry, so the goal of the twin nearest ``near``, the position (3,) the
+        part was put at). The screws pull a part set down a few millimetres off onto its
+        goal, so a later part that goes on it is carried to there."""
+        base = self.parts[self.base]
+        spec = self.parts[part]
+        along_y = math.pi / 2 if base.size[1] > base.size[0] else 0.0  # its canonical frame is turned so
+        candidates = []
+        for turn in symmetric_turns(base.size, base.yaw_symmetry):
+            X_WBase = upright_pose(base_now) @ RigidTransform(RotationMatrix.MakeZRotation(turn - along_y))
+            X_WP = self.goal_pose(part, X_WBase)
+            candidates.append((float(np.linalg.norm(X_WP.translation() - np.asarray(near))), X_WP))
+        X_WP = min(candidates, key=lambda c: c[0])[1]
+        yaw, size = canonical_box(RollPitchYaw(X_WP.rotation()).yaw_angle(), spec.size, spec.yaw_symmetry)
+        return SceneObject(part, tuple(X_WP.translation()), yaw, size)
 
 
 def pose_from_xyz_yaw(xyz, yaw_deg: float) -> RigidTransform:

@@ -12,7 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.math import RollPitchYaw
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
@@ -132,11 +133,12 @@ def _against_goal(station: Station, context, part: str):
 def placement_error(station: Station, context, part: str) -> PlacementError:
     """How far ``part`` lies from its goal pose relative to the base part."""
     X_err = _against_goal(station, context, part)
-    # A box fits its goal turned by any of its symmetries (a square part by 90 degrees).
+    # A part fits its goal turned by any of its symmetries (a square box by 90 degrees, a round part by any).
+    spec = station.assembly.parts[part]
     return PlacementError(
         part=part,
         position_m=float(np.linalg.norm(X_err.translation())),
-        angle_rad=symmetric_angle(X_err.rotation(), station.assembly.parts[part].size),
+        angle_rad=symmetric_angle(X_err.rotation(), spec.size, yaw_symmetry=spec.yaw_symmetry),
     )
 
 
@@ -283,6 +285,12 @@ class Executor:
     def fasten(self, part: str) -> PlacementError:
         """The human screws ``part`` to the base part: a weld at the goal pose from now on.
 
+        The human holds the base and pushes the part onto its goal as the screws go in:
+        the part is set at its goal (the symmetric twin it lies nearest, at most the
+        fastening tolerance away) before the weld holds it, so fastening moves the part,
+        never the base. (A weld that pulled the part in from where it lay would drag the
+        base along: 1.5-3 mm per part, which a later part placed on an earlier one missed.)
+
         Returns the placement error measured before fastening.
 
         Raises
@@ -303,7 +311,11 @@ class Executor:
         # The weld of the symmetric twin of the goal the part lies nearest to.
         station = self.station
         yaw = RollPitchYaw(_against_goal(station, self.context, part).rotation()).yaw_angle()
-        _, weld = min(station.fastening[part], key=lambda tw: abs(np.angle(np.exp(1j * (yaw - tw[0])))))
+        turn, weld = min(station.fastening[part], key=lambda tw: abs(np.angle(np.exp(1j * (yaw - tw[0])))))
+        body = station.part_bodies[part]
+        X_goal = station.assembly.goal_pose(part, station.part_pose(self.context, station.assembly.base))
+        station.plant.SetFreeBodyPose(plant_context, body, X_goal @ RigidTransform(RotationMatrix.MakeZRotation(turn)))
+        station.plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
         station.plant.SetConstraintActiveStatus(plant_context, weld, True)
         self.fastened.append(part)
         return error

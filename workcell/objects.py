@@ -61,34 +61,42 @@ def upright_pose(obj) -> RigidTransform:
 
 
 def _wrap(angle: float, period: float) -> float:
-    """``angle`` wrapped into (-period/2, period/2]."""
+    """``angle`` wrapped into (-period/2, period/2]; 0 for a period of 0 (any turn)."""
+    if period == 0.0:
+        return 0.0
     wrapped = math.remainder(angle, period)
     return period / 2 if math.isclose(wrapped, -period / 2) else wrapped
 
 
-def symmetry_period(size) -> float:
-    """The yaw period of a box of ``size`` (l, w, ...) about z: pi/2 when square, else pi."""
-    return math.pi / 2 if math.isclose(float(size[0]), float(size[1]), abs_tol=1e-9) else math.pi
+def symmetry_period(size, yaw_symmetry: int | None = None) -> float:
+    """The yaw period (rad) of a part about z: 2 pi / ``yaw_symmetry`` (the catalogue's
+    :attr:`PartSpec.yaw_symmetry`), 0 for a round part (0: any turn maps it onto itself);
+    without it, a box's by its ``size`` (l, w, ...): pi/2 when square, else pi."""
+    if yaw_symmetry is None:
+        return math.pi / 2 if math.isclose(float(size[0]), float(size[1]), abs_tol=1e-9) else math.pi
+    return 0.0 if yaw_symmetry == 0 else 2 * math.pi / yaw_symmetry
 
 
-def canonical_box(yaw: float, size) -> tuple[float, tuple]:
-    """The canonical (yaw, size) of a box turned by ``yaw`` about z with ``size`` (l, w, h)."""
+def canonical_box(yaw: float, size, yaw_symmetry: int | None = None) -> tuple[float, tuple]:
+    """The canonical (yaw, size) of a part turned by ``yaw`` about z with bounding box
+    ``size`` (l, w, h): length along x >= width, yaw wrapped into the part's symmetry
+    (:func:`symmetry_period`; a round part's yaw is 0)."""
     length, width, height = (float(v) for v in size)
     if width > length:
         length, width, yaw = width, length, yaw + math.pi / 2
-    return _wrap(yaw, symmetry_period((length, width))), (length, width, height)
+    return _wrap(yaw, symmetry_period((length, width), yaw_symmetry)), (length, width, height)
 
 
-def symmetric_yaw_difference(yaw_to: float, yaw_from: float, size) -> float:
-    """Smallest turn from ``yaw_from`` to ``yaw_to`` that the box's symmetry allows (rad)."""
-    return _wrap(yaw_to - yaw_from, symmetry_period(size))
+def symmetric_yaw_difference(yaw_to: float, yaw_from: float, size, yaw_symmetry: int | None = None) -> float:
+    """Smallest turn from ``yaw_from`` to ``yaw_to`` that the part's symmetry allows (rad)."""
+    return _wrap(yaw_to - yaw_from, symmetry_period(size, yaw_symmetry))
 
 
-def symmetric_angle(rotation, size, yaw_reference: float = 0.0) -> float:
-    """The angle (rad) of ``rotation`` (a RotationMatrix of an upright box of ``size``)
-    away from an upright pose at ``yaw_reference``, its yaw counted modulo the box's symmetry."""
+def symmetric_angle(rotation, size, yaw_reference: float = 0.0, yaw_symmetry: int | None = None) -> float:
+    """The angle (rad) of ``rotation`` (a RotationMatrix of an upright part of ``size``)
+    away from an upright pose at ``yaw_reference``, its yaw counted modulo the part's symmetry."""
     rpy = RollPitchYaw(rotation)
-    turn = symmetric_yaw_difference(rpy.yaw_angle(), yaw_reference, size)
+    turn = symmetric_yaw_difference(rpy.yaw_angle(), yaw_reference, size, yaw_symmetry)
     return float(np.hypot(turn, np.hypot(rpy.roll_angle(), rpy.pitch_angle())))
 
 
@@ -100,17 +108,17 @@ def rest_height(relation: str, place_size, part_size) -> float:
     return (part_size[2] - place_size[2]) / 2
 
 
-def canonical_pose(X_body: RigidTransform, size) -> tuple[RigidTransform, tuple]:
+def canonical_pose(X_body: RigidTransform, size, yaw_symmetry: int | None = None) -> tuple[RigidTransform, tuple]:
     """A body's pose (in its model's frame, as the plant has it) and size in the frame a
     :class:`SceneObject` uses (:func:`canonical_box`: length along x >= width, yaw wrapped
-    into the box's symmetry): the body frame turned about its z by a multiple of 90 deg."""
+    into the part's symmetry): the body frame turned about its z."""
     body_yaw = RollPitchYaw(X_body.rotation()).yaw_angle()
-    yaw, canonical_size = canonical_box(body_yaw, size)
+    yaw, canonical_size = canonical_box(body_yaw, size, yaw_symmetry)
     return X_body @ RigidTransform(RotationMatrix.MakeZRotation(yaw - body_yaw)), canonical_size
 
 
 def placement_against(X_place: RigidTransform, X_part: RigidTransform, placement: tuple, part_size,
-                      place_size) -> tuple:
+                      place_size, part_symmetry: int | None = None, place_symmetry: int | None = None) -> tuple:
     """(mm, deg): a part's pose relative to its place object against ``placement``.
 
     ``X_place`` and ``X_part`` are body poses in the catalogue's frames (as the plant has
@@ -120,27 +128,30 @@ def placement_against(X_place: RigidTransform, X_part: RigidTransform, placement
     place object longer along y is measured as one longer along x; the yaw counts modulo
     the part's symmetry, and the place object's frame is the one of its symmetric frames
     that fits best (a box turned 180 degrees is the same box: a place object at the wrap
-    of its canonical yaw may be recorded either way).
+    of its canonical yaw may be recorded either way). The symmetries are the catalogue's
+    (:attr:`PartSpec.yaw_symmetry`; left out: a box's by its size).
     """
-    X_place, canonical_place_size = canonical_pose(X_place, place_size)
-    X_part, size = canonical_pose(X_part, part_size)
+    X_place, canonical_place_size = canonical_pose(X_place, place_size, place_symmetry)
+    X_part, size = canonical_pose(X_part, part_size, part_symmetry)
     measures = []
-    for turn in symmetric_turns(canonical_place_size):  # the place object's frame is known up to its symmetry
+    for turn in symmetric_turns(canonical_place_size, place_symmetry):  # the place frame, up to its symmetry
         X_rel = (X_place @ RigidTransform(RotationMatrix.MakeZRotation(turn))).inverse() @ X_part
         position = 1000 * float(np.linalg.norm(X_rel.translation() - np.asarray(placement[:3])))
-        measures.append((position, float(np.degrees(symmetric_angle(X_rel.rotation(), size, placement[3])))))
+        angle = symmetric_angle(X_rel.rotation(), size, placement[3], part_symmetry)
+        measures.append((position, float(np.degrees(angle))))
     return min(measures)
 
 
-def symmetric_turns(size) -> list[float]:
-    """The turns about z (rad) that map a box of ``size`` onto itself: [0, pi], or four for a square one."""
-    period = symmetry_period(size)
-    return [k * period for k in range(round(2 * math.pi / period))]
+def symmetric_turns(size, yaw_symmetry: int | None = None) -> list[float]:
+    """The turns about z (rad) that map a part onto itself: [0, pi] for a box, four for a
+    square one; a round part's frame is any, so [0]."""
+    period = symmetry_period(size, yaw_symmetry)
+    return [0.0] if period == 0.0 else [k * period for k in range(round(2 * math.pi / period))]
 
 
-def nearest_symmetric_yaw(yaw: float, reference: float, size) -> float:
+def nearest_symmetric_yaw(yaw: float, reference: float, size, yaw_symmetry: int | None = None) -> float:
     """The yaw among ``yaw``'s symmetric equivalents (rad) nearest ``reference``."""
-    return reference + symmetric_yaw_difference(yaw, reference, size)
+    return reference + symmetric_yaw_difference(yaw, reference, size, yaw_symmetry)
 
 
 def mean_object(objects: list) -> SceneObject:
@@ -154,13 +165,13 @@ def mean_object(objects: list) -> SceneObject:
 def scene_objects(station, context) -> list[SceneObject]:
     """Every part and obstacle of a simulated scene, read from the plant."""
     objects = []
-    sizes = {name: spec.size for name, spec in station.assembly.parts.items()}
-    sizes.update({o.name: o.size for o in station.scenario.obstacles})
+    sizes = {name: (spec.size, spec.yaw_symmetry) for name, spec in station.assembly.parts.items()}
+    sizes.update({o.name: (o.size, None) for o in station.scenario.obstacles})
     plant_context = station.plant.GetMyContextFromRoot(context)
     bodies = {**station.part_bodies, **station.obstacle_bodies}
     for name, body in bodies.items():
         X = station.plant.EvalBodyPoseInWorld(plant_context, body)
-        yaw, size = canonical_box(RollPitchYaw(X.rotation()).yaw_angle(), sizes[name])
+        yaw, size = canonical_box(RollPitchYaw(X.rotation()).yaw_angle(), *sizes[name])
         objects.append(SceneObject(name, tuple(X.translation()), yaw, size))
     return objects
 
