@@ -10,7 +10,7 @@ parts:
     mass: 1.2
     color: [0.55, 0.6, 0.5, 1.0]
   spacer:
-    size: [0.05, 0.12, 0.02]
+    size: [0.07, 0.12, 0.02]
     mass: 0.2
     color: [0.9, 0.55, 0.1, 1.0]
   cover:
@@ -28,7 +28,9 @@ parts:
 # The assembled mount, relative to the plate's frame (xyz in metres, yaw in degrees):
 # the spacer lies on the plate, the cover on the spacer; the sensor stands on the table
 # against the plate's +x side, the bracket against its -x side, 2 mm gaps to fasten;
-# the gripper's flange (90 mm across) clears the stack by 12 mm as it sets them down.
+# the gripper's flange (90 mm across) clears the stack by 12 mm as it sets them down;
+# the spacer is 20 mm wider than the cover, which a cup a few millimetres off would
+# otherwise set down hanging over its edge, tilted.
 goal:
   spacer: {xyz: [0.0, 0.0, 0.0225], yaw_deg: 0.0}
   cover: {xyz: [0.0, 0.0, 0.04], yaw_deg: 0.0}
