@@ -4,6 +4,12 @@ This is the record that the perception module reports and that demos store for t
 objects at their start. A box's yaw is only known up to its symmetry, so it is given
 canonically: ``size`` is (length, width, height) with length >= width, and ``yaw`` is the
 direction of the length axis in (-pi/2, pi/2] (for a square footprint, in (-pi/4, pi/4]).
+
+A part of another shape (a catalogue mesh) states its symmetry instead
+(``yaw_symmetry``: the order of its rotational symmetry about z, 0 for continuous): its
+``size`` is its bounding box in its own frame, as the catalogue gives it, and its yaw
+that of its frame, in (-pi/n, pi/n] for symmetry n (in (-pi, pi] for an L-bracket),
+and 0 for continuous symmetry (a cylinder's yaw says nothing).
 """
 
 from __future__ import annotations
@@ -33,22 +39,32 @@ class SceneObject:
     yaw : float
         Rad, canonical (see the module docstring).
     size : tuple of 3 floats
-        (length, width, height) in m, length >= width.
+        (length, width, height) in m, length >= width; of a part with ``yaw_symmetry``,
+        its bounding box in its frame.
+    yaw_symmetry : int or None
+        None for a box (its symmetry follows from its size); else the order of the
+        part's rotational symmetry about z (0 continuous, 1 none, 2, 4).
     """
 
     name: str
     position: tuple
     yaw: float
     size: tuple
+    yaw_symmetry: int | None = None
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "position": list(self.position), "yaw": self.yaw,
-                "size": list(self.size)}
+        out = {"name": self.name, "position": list(self.position), "yaw": self.yaw,
+               "size": list(self.size)}
+        if self.yaw_symmetry is not None:
+            out["yaw_symmetry"] = self.yaw_symmetry
+        return out
 
     @staticmethod
     def from_dict(data: dict) -> "SceneObject":
+        symmetry = data.get("yaw_symmetry")
         return SceneObject(name=str(data["name"]), position=tuple(float(v) for v in data["position"]),
-                           yaw=float(data["yaw"]), size=tuple(float(v) for v in data["size"]))
+                           yaw=float(data["yaw"]), size=tuple(float(v) for v in data["size"]),
+                           yaw_symmetry=None if symmetry is None else int(symmetry))
 
     @property
     def pose(self) -> RigidTransform:
@@ -61,34 +77,42 @@ def upright_pose(obj) -> RigidTransform:
 
 
 def _wrap(angle: float, period: float) -> float:
-    """``angle`` wrapped into (-period/2, period/2]."""
+    """``angle`` wrapped into (-period/2, period/2]; 0 for a period of 0 (any angle)."""
+    if period == 0.0:
+        return 0.0
     wrapped = math.remainder(angle, period)
     return period / 2 if math.isclose(wrapped, -period / 2) else wrapped
 
 
-def symmetry_period(size) -> float:
-    """The yaw period of a box of ``size`` (l, w, ...) about z: pi/2 when square, else pi."""
+def symmetry_period(size, yaw_symmetry: int | None = None) -> float:
+    """The yaw period of a box of ``size`` (l, w, ...) about z: pi/2 when square, else pi;
+    of a part with ``yaw_symmetry`` n, 2 pi / n, and 0 for continuous symmetry (n = 0)."""
+    if yaw_symmetry is not None:
+        return 0.0 if yaw_symmetry == 0 else 2 * math.pi / yaw_symmetry
     return math.pi / 2 if math.isclose(float(size[0]), float(size[1]), abs_tol=1e-9) else math.pi
 
 
-def canonical_box(yaw: float, size) -> tuple[float, tuple]:
-    """The canonical (yaw, size) of a box turned by ``yaw`` about z with ``size`` (l, w, h)."""
+def canonical_box(yaw: float, size, yaw_symmetry: int | None = None) -> tuple[float, tuple]:
+    """The canonical (yaw, size) of a box turned by ``yaw`` about z with ``size`` (l, w, h);
+    of a part with ``yaw_symmetry``, its size as it is and its yaw wrapped into its period."""
     length, width, height = (float(v) for v in size)
-    if width > length:
+    if yaw_symmetry is None and width > length:
         length, width, yaw = width, length, yaw + math.pi / 2
-    return _wrap(yaw, symmetry_period((length, width))), (length, width, height)
+    return _wrap(yaw, symmetry_period((length, width), yaw_symmetry)), (length, width, height)
 
 
-def symmetric_yaw_difference(yaw_to: float, yaw_from: float, size) -> float:
-    """Smallest turn from ``yaw_from`` to ``yaw_to`` that the box's symmetry allows (rad)."""
-    return _wrap(yaw_to - yaw_from, symmetry_period(size))
+def symmetric_yaw_difference(yaw_to: float, yaw_from: float, size, yaw_symmetry: int | None = None) -> float:
+    """Smallest turn from ``yaw_from`` to ``yaw_to`` that the box's (the part's) symmetry
+    allows (rad)."""
+    return _wrap(yaw_to - yaw_from, symmetry_period(size, yaw_symmetry))
 
 
-def symmetric_angle(rotation, size, yaw_reference: float = 0.0) -> float:
+def symmetric_angle(rotation, size, yaw_reference: float = 0.0, yaw_symmetry: int | None = None) -> float:
     """The angle (rad) of ``rotation`` (a RotationMatrix of an upright box of ``size``)
-    away from an upright pose at ``yaw_reference``, its yaw counted modulo the box's symmetry."""
+    away from an upright pose at ``yaw_reference``, its yaw counted modulo the box's
+    (the part's) symmetry."""
     rpy = RollPitchYaw(rotation)
-    turn = symmetric_yaw_difference(rpy.yaw_angle(), yaw_reference, size)
+    turn = symmetric_yaw_difference(rpy.yaw_angle(), yaw_reference, size, yaw_symmetry)
     return float(np.hypot(turn, np.hypot(rpy.roll_angle(), rpy.pitch_angle())))
 
 
@@ -100,12 +124,14 @@ def rest_height(relation: str, place_size, part_size) -> float:
     return (part_size[2] - place_size[2]) / 2
 
 
-def canonical_pose(X_body: RigidTransform, size) -> tuple[RigidTransform, tuple]:
+def canonical_pose(X_body: RigidTransform, size, yaw_symmetry: int | None = None) -> tuple[RigidTransform, tuple]:
     """A body's pose (in its model's frame, as the plant has it) and size in the frame a
     :class:`SceneObject` uses (:func:`canonical_box`: length along x >= width, yaw wrapped
-    into the box's symmetry): the body frame turned about its z by a multiple of 90 deg."""
+    into the box's symmetry): the body frame turned about its z by a multiple of 90 deg
+    (for a part with ``yaw_symmetry``, by a multiple of its period; to yaw 0 for a
+    continuous one)."""
     body_yaw = RollPitchYaw(X_body.rotation()).yaw_angle()
-    yaw, canonical_size = canonical_box(body_yaw, size)
+    yaw, canonical_size = canonical_box(body_yaw, size, yaw_symmetry)
     return X_body @ RigidTransform(RotationMatrix.MakeZRotation(yaw - body_yaw)), canonical_size
 
 
@@ -130,9 +156,11 @@ def placement_against(X_place: RigidTransform, X_part: RigidTransform, placement
 def mean_object(objects: list) -> SceneObject:
     """One object's mean pose over several records of it (yaw within its symmetry)."""
     reference = objects[0]
-    yaws = [reference.yaw + symmetric_yaw_difference(o.yaw, reference.yaw, o.size) for o in objects]
+    yaws = [reference.yaw + symmetric_yaw_difference(o.yaw, reference.yaw, o.size, o.yaw_symmetry)
+            for o in objects]
     return SceneObject(name=reference.name, position=tuple(np.mean([o.position for o in objects], axis=0)),
-                       yaw=float(np.mean(yaws)), size=tuple(np.mean([o.size for o in objects], axis=0)))
+                       yaw=float(np.mean(yaws)), size=tuple(np.mean([o.size for o in objects], axis=0)),
+                       yaw_symmetry=reference.yaw_symmetry)
 
 
 def scene_objects(station, context) -> list[SceneObject]:

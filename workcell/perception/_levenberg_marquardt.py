@@ -1,9 +1,9 @@
-"""The solver both image fits share: Levenberg-Marquardt on a box's pose.
+"""The solver the image fits share: Levenberg-Marquardt on an object's pose.
 
-A pose is (x, y, yaw, length, width) of a box standing on the table; a fit moves some of
-them (``free``, indices into the five). Its Jacobians are forward differences: the fit
-renders the pose and, in the same batch, the pose with each free value moved by its
-step (:func:`probes`).
+A pose is (x, y, yaw, length, width) of a box standing on the table, or (x, y, yaw) of a
+part of known outline; a fit moves some of them (``free``, indices into the pose). Its
+Jacobians are forward differences: the fit renders the pose and, in the same batch, the
+pose with each free value moved by its step (:func:`probes`).
 """
 
 from __future__ import annotations
@@ -16,9 +16,10 @@ FINITE_DIFFERENCE_STEPS = np.array([2e-4, 2e-4, 2e-3, 2e-4, 2e-4])  # of (x, y, 
 _ROBUST_SCALE = 3.0  # Cauchy scale of the residuals, in sigmas
 
 
-def probes(free) -> np.ndarray:
-    """Pose offsets, shape (1 + len(free), 5): none, then each free one's step."""
-    probe = np.zeros((len(free) + 1, 5))
+def probes(free, n: int = 5) -> np.ndarray:
+    """Pose offsets, shape (1 + len(free), n): none, then each free one's step (a pose of
+    an outline of known shape is the first three, (x, y, yaw))."""
+    probe = np.zeros((len(free) + 1, n))
     probe[np.arange(1, len(free) + 1), free] = FINITE_DIFFERENCE_STEPS[free]
     return probe
 

@@ -35,8 +35,8 @@ from workcell.camera import CameraModel, image_rays, project
 from workcell.perception._levenberg_marquardt import FINITE_DIFFERENCE_STEPS, levenberg_marquardt, probes
 
 __all__ = ["ColourEvidence", "ColourRegion", "ColourSource", "box_corners", "colour_evidence",
-           "colour_residuals", "colour_usable", "colour_source", "fit_box_to_colour", "COVERAGE_SLOPE",
-           "COLOUR_STAGES", "KNOWN_STAGES"]
+           "colour_evidence_about", "colour_residuals", "colour_usable", "colour_source", "fit_box_to_colour",
+           "fit_in_stages", "COVERAGE_SLOPE", "COLOUR_STAGES", "KNOWN_STAGES"]
 
 COVERAGE_SLOPE = 7.0  # 1/px: a face's coverage of a pixel = expit(-COVERAGE_SLOPE * distance)
 _TABLE_PX = (3.0, 6.0)  # the table's colour: the median of pixels this far outside
@@ -208,10 +208,25 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
         At most this many pixels are kept (every k-th, in raster order): enough to fix
         a pose, few enough to fit fast.
     """
-    empty = ColourEvidence(np.zeros((0, 2)), np.zeros((0, 3)), colour_noise)
     faces, facing = _faces(camera, pose, height, table_z)
     visible = faces[0][facing[0]]
-    corners = visible.reshape(-1, 2)
+    return colour_evidence_about(color, camera, region, visible.reshape(-1, 2),
+                                 lambda uv: _polygon_distances(visible, uv), height, table_z, colour_noise,
+                                 band_px, max_pixels)
+
+
+def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corners: np.ndarray, distances,
+                          height: float, table_z: float, colour_noise: float, band_px: float = 2.0,
+                          max_pixels: int = _MAX_PIXELS, excluded=None) -> ColourEvidence:
+    """The colour pixels near the outlines of an object's visible faces, of any shape.
+
+    ``corners`` (m, 2): image points that bound the faces; ``distances(uv)``: the signed
+    distances (pixels, positive outside), shape (f, n), of image points ``uv`` (n, 2)
+    from each visible face's outline; the least of them is the distance from the
+    silhouette. ``excluded(uv)``, shape (n,), bool: image points the model does not
+    explain (left out). Other arguments as :func:`colour_evidence`.
+    """
+    empty = ColourEvidence(np.zeros((0, 2)), np.zeros((0, 3)), colour_noise)
     h, w = color.shape[:2]
     margin = max(_TABLE_PX[1], band_px) + 1
     c0, r0 = np.maximum(np.floor(corners.min(axis=0) - margin).astype(int), 0)
@@ -222,7 +237,7 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
     stride = max(1, int(math.sqrt((r1 - r0) * (c1 - c0) / _GRID_PIXELS)))
     rows, cols = np.mgrid[r0:r1:stride, c0:c1:stride]
     uv = np.stack([cols.ravel() + 0.5, rows.ravel() + 0.5], axis=1)
-    distance = _polygon_distances(visible, uv)  # (visible faces, n)
+    distance = distances(uv)  # (visible faces, n)
     silhouette = distance.min(axis=0)
     near = np.any(np.abs(distance) < band_px, axis=0)
     ring = (silhouette > _TABLE_PX[0]) & (silhouette < _TABLE_PX[1])
@@ -230,6 +245,9 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
     # by one and a half of them to close the gaps between them.
     radius = int(math.ceil(1.5 * camera.fx / region.camera.fx / stride))
     blocked = region.blocked(camera, r0, c0, stride, rows.shape, radius)
+    if excluded is not None:
+        explained = ~excluded(uv)
+        near, ring = near & explained, ring & explained
     candidates = np.flatnonzero((near | ring) & ~blocked.ravel())
     eye = np.asarray(camera.X_WC)[:3, 3]
     directions = image_rays(camera, uv[candidates])
@@ -320,18 +338,35 @@ def fit_box_to_colour(source: ColourSource, pose0, height, table_z, free, stages
     then sharper over narrower bands, each band taken about the pose found so far.
     Arguments as :func:`workcell.perception.depth_fit.fit_box_to_depth`.
     """
+    def evidence(pose, band, max_pixels):
+        return colour_evidence(source.color, source.camera, source.region, pose, height, table_z,
+                               source.noise, band_px=band, max_pixels=max_pixels)
+
+    def residuals(evidence, pose, slope, offsets):
+        return colour_residuals(evidence, source.camera, pose, height, table_z, slope, offsets)
+
+    return fit_in_stages(evidence, residuals, pose0, free, stages)
+
+
+def fit_in_stages(evidence, residuals, pose0, free, stages=COLOUR_STAGES):
+    """The coarse-to-fine colour fit of :func:`fit_box_to_colour`, for any shape: the
+    pose (shape like ``pose0``), or None where the image shows too little.
+
+    ``evidence(pose, band_px, max_pixels)`` gathers a :class:`ColourEvidence` about a
+    pose; ``residuals(evidence, pose, slope, probes)`` returns the residuals and their
+    Jacobian for pose offsets ``probes`` (p, len(pose0)), as :func:`colour_residuals`.
+    """
     free = np.flatnonzero(free)
     steps = FINITE_DIFFERENCE_STEPS[free]
-    probe = probes(free)
+    probe = probes(free, len(pose0))
     pose = np.asarray(pose0, dtype=float)
     for slope, band, iterations, max_pixels in stages:
-        evidence = colour_evidence(source.color, source.camera, source.region, pose, height, table_z,
-                                   source.noise, band_px=band, max_pixels=int(max_pixels))
-        if len(evidence) < 20 or evidence.contrast < _MIN_CONTRAST:
+        found = evidence(pose, band, int(max_pixels))
+        if len(found) < 20 or found.contrast < _MIN_CONTRAST:
             return None
 
         def evaluate(p):
-            return colour_residuals(evidence, source.camera, p, height, table_z, slope, probe[1:])
+            return residuals(found, p, slope, probe[1:])
 
         pose = levenberg_marquardt(evaluate, pose, free, steps, int(iterations))
     return pose

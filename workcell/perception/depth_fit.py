@@ -16,7 +16,8 @@ from scipy import special
 from workcell.camera import pixel_rays
 from workcell.perception._levenberg_marquardt import FINITE_DIFFERENCE_STEPS, levenberg_marquardt, probes
 
-__all__ = ["DepthEvidence", "depth_evidence", "fit_box_to_depth", "SOFTNESS_FREE", "SOFTNESS_KNOWN"]
+__all__ = ["DepthEvidence", "depth_evidence", "fit_box_to_depth", "fit_to_depth", "SOFTNESS_FREE",
+           "SOFTNESS_KNOWN"]
 
 _EDGE_SCALE = 0.003  # m: a dropped pixel's spread about the silhouette
 # Softness (m) of the rendered silhouette: free measurement needs it to place the far
@@ -96,13 +97,15 @@ class DepthEvidence:
 
 
 def depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, table_z,
-                   band=0.008, inside=0.003) -> DepthEvidence:
+                   band=0.008, inside=0.003, outline_distance=None) -> DepthEvidence:
     """The :class:`DepthEvidence` of reliable ``pixels`` and ``dropped`` pixels, each
     (rows, cols), about a box ``pose`` (x, y, yaw, length, width) of ``height``.
 
     Of the dropped pixels, those whose rays pass within ``band`` (m) outside the box's
     outline, or ``inside`` within it, between the table and the top-face planes (the
-    sensor also drops a few pixels on faces seen at a grazing angle).
+    sensor also drops a few pixels on faces seen at a grazing angle). For another shape,
+    ``outline_distance(edge_xy)`` gives those distances, shape (m,), of the rays'
+    crossings ``edge_xy`` (s, m, 2) (as :func:`_outline_distance` does for the box).
     """
     rows, cols = pixels
     measured = depth[rows, cols]
@@ -110,7 +113,7 @@ def depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, ta
     rays = pixel_rays(camera, *dropped)
     edge_xy = np.stack([(origin + rays * ((z - origin[2]) / rays[:, 2])[:, None])[:, :2]
                         for z in table_z + height * np.linspace(1.0, 0.0, 7)])  # (7, m, 2)
-    distance = _outline_distance(edge_xy, pose)[0]
+    distance = _outline_distance(edge_xy, pose)[0] if outline_distance is None else outline_distance(edge_xy)
     near = (distance > -inside) & (distance < band)
     return DepthEvidence(origin=origin, rays=pixel_rays(camera, rows, cols), measured=measured,
                          sigma=noise_at_1m * np.maximum(measured, 0.3) ** 2,
@@ -139,16 +142,29 @@ def fit_box_to_depth(evidence: DepthEvidence, pose0, height, table_z, free, soft
     -------
     array, shape (5,)
     """
+    e = evidence
+    return fit_to_depth(evidence, lambda poses: _soft_box_depth(e.origin, e.rays, poses, height, table_z, softness),
+                        lambda poses: _outline_distance(e.edge_xy, poses), pose0, free, iterations)
+
+
+def fit_to_depth(evidence: DepthEvidence, render, outline_distance, pose0, free, iterations):
+    """The pose that best explains the depth image near an object, for any shape.
+
+    Levenberg-Marquardt as :func:`fit_box_to_depth` describes, on the depths
+    ``render(poses)`` (shape (p, n), of poses (p, len(pose0))) at the evidence's reliable
+    pixels and the distances ``outline_distance(poses)`` (shape (p, m)) of the
+    silhouette from its dropped pixels. ``free``: array of bool, shape like ``pose0``.
+    """
     free = np.flatnonzero(free)
     steps = FINITE_DIFFERENCE_STEPS[free]
-    probe = probes(free)
+    probe = probes(free, len(pose0))
     e = evidence
 
     def evaluate(pose):
-        rendered = _soft_box_depth(e.origin, e.rays, pose + probe, height, table_z, softness)
+        rendered = render(pose + probe)
         r = (e.measured - rendered) / e.sigma  # (1 + free, n)
         if e.edge_xy.shape[1]:
-            r = np.hstack([r, _outline_distance(e.edge_xy, pose + probe) / _EDGE_SCALE])
+            r = np.hstack([r, outline_distance(pose + probe) / _EDGE_SCALE])
         return r[0], (r[1:] - r[0]).T / steps  # (n,), (n, free)
 
     return levenberg_marquardt(evaluate, np.asarray(pose0, dtype=float), free, steps, iterations)

@@ -35,6 +35,8 @@ from workcell.perception.footprint import (
     top_face_boundary,
     uncertain_sides,
 )
+from workcell.perception.outline_fit import fit_outline_in_images, inside_outline, outline_own_pixels
+from workcell.perception.outline_match import OutlineMatch, match_outline
 from workcell.perception.segmentation import (
     Component,
     component_window,
@@ -64,16 +66,17 @@ class PerceptionParams:
 
 @dataclass(frozen=True)
 class DetectedObject:
-    """A box found on the table.
+    """A box found on the table, or a part recognised by its outline.
 
     Attributes
     ----------
     position : array, shape (3,)
-        Centre of the box, world frame (m).
+        Centre of the box (of a recognised part's bounding box), world frame (m).
     yaw : float
-        Rad, canonical.
+        Rad, canonical (a recognised part's: of its frame, modulo its symmetry).
     size : array, shape (3,)
-        Length, width, height above the table (m); length >= width.
+        Length, width, height above the table (m); length >= width. A recognised
+        part's: its bounding box in its frame.
     uncertain : tuple of str
         What could not be measured because something hides part of the object:
         any of "length", "width", "position", "yaw". Empty when fully seen.
@@ -98,6 +101,10 @@ class DetectedObject:
     """(rows, cols) of the pixels without depth around the object (its depth steps)."""
     colour_region: ColourRegion | None = field(default=None, repr=False, compare=False)
     """Where the object's colour mixes only with the table's (no third surface near)."""
+    part: str | None = None
+    """The catalogue part whose outline this is (one of those with that outline); None for a box."""
+    yaw_symmetry: int | None = None
+    """That part's rotational symmetry about z (0 continuous, 1 none, 2, 4); None for a box."""
 
     def with_known_size(self, size) -> "DetectedObject":
         """This object refitted as a box of known ``size`` (l, w, h): a better pose.
@@ -105,8 +112,9 @@ class DetectedObject:
         Once identified, a part's footprint is known: fitting a rectangle of that size to
         the boundary evidence fixes position and yaw far better than free measurement,
         above all for small parts (see :func:`~workcell.perception.footprint.fit_known_box`).
+        A part recognised by its outline was fitted with its shape already.
         """
-        if self.evidence is None or len(self.evidence) < 5:
+        if self.part is not None or self.evidence is None or len(self.evidence) < 5:
             return self
         centre, yaw = fit_known_box(self.evidence, size[:2], self.position[:2], self.yaw)
         yaw_c, size_c = canonical_box(yaw, size)
@@ -122,8 +130,11 @@ class DetectedObject:
         about its faces' outlines (:func:`~workcell.perception.colour_fit.fit_box_to_colour`);
         without a colour image or where it shows too little, the depth of the object's
         and the surrounding table's reliable pixels and the dropped pixels on its depth
-        steps (:func:`~workcell.perception.depth_fit.fit_box_to_depth`).
+        steps (:func:`~workcell.perception.depth_fit.fit_box_to_depth`). A part
+        recognised by its outline was fitted so already.
         """
+        if self.part is not None:
+            return self
         start = self.with_known_size(size) if self.uncertain else self
         if self.pixels is None:
             return start
@@ -151,14 +162,17 @@ class DetectedObject:
 
     def as_scene_object(self) -> SceneObject:
         return SceneObject(self.label, tuple(map(float, self.position)), float(self.yaw),
-                           tuple(map(float, self.size)))
+                           tuple(map(float, self.size)), yaw_symmetry=self.yaw_symmetry)
 
     def to_dict(self) -> dict:
-        return {"label": self.label, "position": [float(v) for v in self.position],
-                "yaw": float(self.yaw), "yaw_deg": math.degrees(self.yaw),
-                "size": [float(v) for v in self.size], "n_pixels": self.n_pixels,
-                "uncertain": list(self.uncertain), "occluded_fraction": self.occluded_fraction,
-                "measured_in": "colour" if self.measured_in_colour else "depth"}
+        out = {"label": self.label, "position": [float(v) for v in self.position],
+               "yaw": float(self.yaw), "yaw_deg": math.degrees(self.yaw),
+               "size": [float(v) for v in self.size], "n_pixels": self.n_pixels,
+               "uncertain": list(self.uncertain), "occluded_fraction": self.occluded_fraction,
+               "measured_in": "colour" if self.measured_in_colour else "depth"}
+        if self.part is not None:
+            out.update(part=self.part, yaw_symmetry=self.yaw_symmetry)
+        return out
 
 
 @dataclass
@@ -170,23 +184,29 @@ class PerceptionResult:
     warnings: list = field(default_factory=list)
 
 
-def perceive_frame(frame, params: PerceptionParams = PerceptionParams()) -> PerceptionResult:
+def perceive_frame(frame, params: PerceptionParams = PerceptionParams(), known: tuple = ()) -> PerceptionResult:
     """:func:`perceive` on a :class:`workcell.camera.Frame`: its depth, robot mask and
     full-resolution colour image."""
     return perceive(frame.depth, frame.camera, frame.robot_mask, params,
-                    color=frame.color_hd, color_camera=frame.color_camera)
+                    color=frame.color_hd, color_camera=frame.color_camera, known=known)
 
 
 def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None = None,
              params: PerceptionParams = PerceptionParams(),
-             color: np.ndarray | None = None, color_camera: CameraModel | None = None) -> PerceptionResult:
-    """Boxes on the table in one depth image, array shape (h, w), metres.
+             color: np.ndarray | None = None, color_camera: CameraModel | None = None,
+             known: tuple = ()) -> PerceptionResult:
+    """Boxes on the table in one depth image, array shape (h, w), metres, and the parts
+    of ``known`` outline among them.
 
     ``robot_mask``, shape (h, w), marks the robot's own pixels (self-filter).
     ``color``, shape (H, W, 3), uint8, a colour image seen by ``color_camera`` (by
     default the depth camera: a registered image): with it, each footprint is then
     fitted to the outlines of the box's faces in colour
-    (:mod:`workcell.perception.colour_fit`).
+    (:mod:`workcell.perception.colour_fit`). ``known``: the
+    :class:`~workcell.perception.outline.KnownOutline` of the catalogue's parts that
+    are not boxes (:func:`~workcell.perception.outline.known_outlines`): an object that
+    one of them explains as well as a box, or better, is reported as that part
+    (:mod:`workcell.perception.outline_match`), its pose fitted with its shape.
 
     Raises
     ------
@@ -204,7 +224,7 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
         labels, n = label_objects_above(height, image.unreliable, params.min_height, params.max_height)
     with _timed(seconds, "boxes"):
         objects, warnings = _measure_objects(image, height, table, labels, n, params,
-                                             color, color_camera or camera)
+                                             color, color_camera or camera, tuple(known))
     if not objects:
         raise PerceptionError("the table is empty: nothing stands on it higher than "
                               f"{1000 * params.min_height:g} mm")
@@ -221,7 +241,7 @@ def _timed(seconds: dict, step: str):
 
 
 def _measure_objects(image: DepthImage, height: np.ndarray, table: TablePlane, labels: np.ndarray,
-                     n_labels: int, params: PerceptionParams, color, color_camera) -> tuple:
+                     n_labels: int, params: PerceptionParams, color, color_camera, known: tuple) -> tuple:
     """Every object on the table, as :class:`DetectedObject` in the order measured, and
     warnings (list of str).
 
@@ -241,7 +261,7 @@ def _measure_objects(image: DepthImage, height: np.ndarray, table: TablePlane, l
             continue
         component = component_window(labels, k, bounds)
         measured = _measure_component(image, height, table, labels, component, parent_height, params,
-                                      color, color_camera, label=f"object_{len(objects) + 1}")
+                                      color, color_camera, known, label=f"object_{len(objects) + 1}")
         if measured is None:
             continue
         detected, explained, top_height = measured
@@ -256,12 +276,14 @@ def _measure_objects(image: DepthImage, height: np.ndarray, table: TablePlane, l
 
 def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane, labels: np.ndarray,
                        component: Component, parent_height: float, params: PerceptionParams, color,
-                       color_camera, label: str):
-    """The box of a component's highest top face.
+                       color_camera, known: tuple, label: str):
+    """The box of a component's highest top face, or the part of ``known`` outline it is.
 
     Its top face, the boundary of that, the footprint the boundary and the side faces
     locate, what hidden sides leave uncertain, and, for a fully seen box, the footprint
-    fitted to the images.
+    fitted to the images; or, where a known outline explains the boundary as well
+    (:func:`~workcell.perception.outline_match.match_outline`), that part's pose fitted
+    to the images (:func:`_measure_known_outline`).
 
     Returns
     -------
@@ -290,8 +312,20 @@ def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane,
     uncertain = uncertain_sides(footprint, boundary)
     if component.touches_border:
         uncertain = sorted(set(uncertain) | {"length", "width", "position"})
-    pixels, dropped, colour_region = _pixels_for_fits(image, local_height, labels, component, top,
-                                                      footprint)
+    match = None
+    if known:
+        table_near = (labels[win] == 0) & ~local.unreliable & (np.abs(local_height) < 0.004)
+        match = match_outline(known, top_height, np.vstack([boundary.xy, local.points[faces][:, :2]]),
+                              local.points[top][:, :2], local.points[table_near][:, :2],
+                              (footprint.centre, footprint.yaw, footprint.length, footprint.width))
+    if match is not None:
+        detected, explained = _measure_known_outline(image, local_height, table, labels, component, top, match,
+                                                     uncertain, params, color, color_camera, label)
+        return replace(detected, occluded_fraction=float(boundary.occluded_fraction),
+                       evidence=np.vstack(footprint.evidence)), explained, top_height
+    mine = own_pixels(component.mask, top, local.points[..., :2], footprint.centre, footprint.yaw,
+                      (footprint.length, footprint.width), image.camera.X_WC[:2, 3])
+    pixels, dropped, colour_region = _pixels_for_fits(image, local_height, labels, component, mine)
     centre, yaw, length, width = footprint.centre, footprint.yaw, footprint.length, footprint.width
     in_colour = False
     if not uncertain:
@@ -312,22 +346,47 @@ def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane,
     return detected, explained, top_height
 
 
+def _measure_known_outline(image: DepthImage, height: np.ndarray, table: TablePlane, labels: np.ndarray,
+                           component: Component, top: np.ndarray, match: OutlineMatch, uncertain,
+                           params: PerceptionParams, color, color_camera, label: str) -> tuple:
+    """The part of a component that ``match`` recognised, fitted to the images
+    (:func:`~workcell.perception.outline_fit.fit_outline_in_images`), and which pixels of
+    the component's window it explains. Its shape is known, so a part partly hidden is
+    fitted too (as an identified box is); its position (and yaw) are then reported
+    uncertain, as the box measurement found them."""
+    shape = match.shape
+    local = image.window(component.window)
+    mine = outline_own_pixels(component.mask, top, local.points[..., :2], shape, match.pose,
+                              image.camera.X_WC[:2, 3])
+    pixels, dropped, colour_region = _pixels_for_fits(image, height, labels, component, mine)
+    colour = colour_source(color, color_camera, colour_region, params.colour_noise)
+    pose, in_colour = fit_outline_in_images(shape, match.pose, image.depth, image.camera, pixels, dropped,
+                                            params.noise_at_1m, table.z_at(match.pose[:2]), colour)
+    hidden = {"position"} | ({"yaw"} & set(uncertain)) if uncertain else set()
+    detected = DetectedObject(
+        label=label, position=np.array([pose[0], pose[1], table.z_at(pose[:2]) + shape.height / 2]),
+        yaw=canonical_box(float(pose[2]), shape.size, shape.yaw_symmetry)[0], size=shape.size.copy(),
+        n_pixels=int(component.mask.sum()), uncertain=tuple(sorted(hidden)), measured_in_colour=in_colour,
+        pixels=pixels, dropped=dropped, colour_region=colour_region, part=shape.name,
+        yaw_symmetry=shape.yaw_symmetry)
+    explained = inside_outline(local.points[..., :2], shape, pose, 0.008) & component.mask
+    return detected, explained
+
+
 def _pixels_for_fits(image: DepthImage, height: np.ndarray, labels: np.ndarray, component: Component,
-                     top: np.ndarray, footprint: Footprint) -> tuple:
+                     mine: np.ndarray) -> tuple:
     """What the fits to the images may use of an object: (rows, cols) of the reliable
     pixels near its outline and of the table's around it, (rows, cols) of the pixels
     without depth on its depth steps, and the :class:`ColourRegion` where its colour
     may be read.
 
-    Only the pixels the footprint may explain count as the object's own: the component
-    may hold another object that touches this one in the image. ``height``, ``top``:
+    Only the pixels the object may explain, ``mine``, count as its own: the component
+    may hold another object that touches this one in the image. ``height``, ``mine``:
     shape (h, w) of the component's window.
     """
     win = component.window
     r0, c0 = component.offset
     local = image.window(win)
-    mine = own_pixels(component.mask, top, local.points[..., :2], footprint.centre, footprint.yaw,
-                      (footprint.length, footprint.width), image.camera.X_WC[:2, 3])
     pixels = fit_pixels(mine, height, local.unreliable, labels[win], r0, c0)
     dropped = dropped_pixels(mine, ~local.valid, component.mask & ~mine, r0, c0)
     others = (labels[win] != 0) & ~mine
