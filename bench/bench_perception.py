@@ -32,8 +32,9 @@ from workcell.perception.table import back_project
 from workcell.scenes import random_scene
 
 
-def open3d_boxes(frame, table_threshold=0.008):
-    """Open3D baseline: (centre (3,), yaw, size (3,)) per cluster above the table plane."""
+def open3d_clusters(frame, table_threshold=0.008) -> list:
+    """Open3D: the point clouds of the clusters above the table plane (RANSAC plane,
+    DBSCAN clusters of 40 points or more), the robot's pixels left out."""
     import open3d as o3d
 
     points, _, valid = back_project(frame.depth.astype(np.float64), frame.camera)
@@ -44,20 +45,26 @@ def open3d_boxes(frame, table_threshold=0.008):
     height = (xyz @ np.array([a, b, c]) + d) / math.copysign(math.sqrt(a * a + b * b + c * c), c)
     above = cloud.select_by_index(np.flatnonzero((height > 0.006) & (height < 0.5)))
     labels = np.asarray(above.cluster_dbscan(eps=0.01, min_points=10))
-    boxes = []
-    for k in range(labels.max() + 1 if len(labels) else 0):
-        cluster = above.select_by_index(np.flatnonzero(labels == k))
-        if len(cluster.points) < 40:
-            continue
-        box = cluster.get_minimal_oriented_bounding_box()
-        R = np.asarray(box.R)
-        extent = np.asarray(box.extent)
-        up = int(np.argmax(np.abs(R[2, :])))
-        horizontal = [i for i in range(3) if i != up]
-        yaw = math.atan2(R[1, horizontal[0]], R[0, horizontal[0]])
-        yaw, size = canonical_box(yaw, (extent[horizontal[0]], extent[horizontal[1]], extent[up]))
-        boxes.append((np.asarray(box.center), yaw, np.array(size)))
-    return boxes
+    clusters = [above.select_by_index(np.flatnonzero(labels == k))
+                for k in range(labels.max() + 1 if len(labels) else 0)]
+    return [cluster for cluster in clusters if len(cluster.points) >= 40]
+
+
+def open3d_box(cluster) -> tuple:
+    """(centre (3,), yaw, size (3,)) of a cluster's minimal oriented bounding box (Open3D)."""
+    box = cluster.get_minimal_oriented_bounding_box()
+    R = np.asarray(box.R)
+    extent = np.asarray(box.extent)
+    up = int(np.argmax(np.abs(R[2, :])))
+    horizontal = [i for i in range(3) if i != up]
+    yaw = math.atan2(R[1, horizontal[0]], R[0, horizontal[0]])
+    yaw, size = canonical_box(yaw, (extent[horizontal[0]], extent[horizontal[1]], extent[up]))
+    return np.asarray(box.center), yaw, np.array(size)
+
+
+def open3d_boxes(frame, table_threshold=0.008):
+    """Open3D baseline: (centre (3,), yaw, size (3,)) per cluster above the table plane."""
+    return [open3d_box(cluster) for cluster in open3d_clusters(frame, table_threshold)]
 
 
 def measure(frame, scenario, truth, originals, stats) -> None:

@@ -175,7 +175,8 @@ def _release_for_placement(grasp: np.ndarray, release: np.ndarray, pick_now, pla
     # The demonstrated yaw is known up to the part's symmetry: take the branch nearest the
     # carried release, so that the wrist turns the least.
     carried_part_yaw = float(tcp_yaw(release[None, 1:])[0]) - offset_yaw
-    part_yaw = carried_part_yaw + symmetric_yaw_difference(part_yaw, carried_part_yaw, pick_now.size)
+    part_yaw = carried_part_yaw + symmetric_yaw_difference(part_yaw, carried_part_yaw, pick_now.size,
+                                                            pick_now.yaw_symmetry)
     cy, sy = math.cos(part_yaw), math.sin(part_yaw)
     extra = part_yaw - carried_part_yaw
     out = turned_about_z(release, extra)
@@ -184,7 +185,7 @@ def _release_for_placement(grasp: np.ndarray, release: np.ndarray, pick_now, pla
 
 
 def _turn(original, current, parameters: AdaptationParameters, what: str) -> float:
-    turn = symmetric_yaw_difference(current.yaw, original.yaw, original.size)
+    turn = symmetric_yaw_difference(current.yaw, original.yaw, original.size, original.yaw_symmetry)
     if abs(math.degrees(turn)) > parameters.max_turn_deg:
         raise AdaptationError(f"{what} is turned {math.degrees(turn):.0f} deg from the demos; the wrist "
                               f"follows at most {parameters.max_turn_deg:.0f} deg: turn it back",
@@ -265,7 +266,8 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
     # Where the part will stand: below the cup at the adapted release, turned as it is held.
     release = modified[k_place]
     released = SceneObject(subtask.pick, (release[1], release[2], release[3] - held_size[2] / 2),
-                           float(tcp_yaw(release[None, 1:])[0]) - held_yaw_offset, tuple(held_size))
+                           float(tcp_yaw(release[None, 1:])[0]) - held_yaw_offset, tuple(held_size),
+                           yaw_symmetry=pick_now.yaw_symmetry)
     _check_targets(subtask, pick_now, released, obstacles, parameters)
     grasp, release = modified[k_pick, 1:].copy(), modified[k_place, 1:].copy()
     lifted = _lift_out_of_obstacles(modified, model, held_size, obstacles, parameters, (k_pick, k_place))

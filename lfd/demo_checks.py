@@ -32,6 +32,8 @@ _MAX_RATE_HZ = 10_000.0  # a UR10 controller records at 125 Hz, e-series at 500
 _MAX_COORDINATE_M = 10.0  # the cell is a few metres across
 _MAX_SIZE_M = 5.0
 _MAX_OBJECTS = 64
+_MAX_SYMMETRY = 12  # the highest order of yaw symmetry a mesh part is given (workcell.meshes)
+_OBJECT_KEYS = {"name", "position", "yaw", "size"}
 _MAX_NAME = 64
 _MAX_SEED = 2**63 - 1  # SQLite's largest integer
 _MAX_INT_DIGITS = 40
@@ -100,20 +102,37 @@ def _name(where: str, value) -> str:
 
 
 def _scene_object(where: str, data, strict: bool) -> SceneObject:
-    """One object of the header: name, position (m), canonical yaw (rad), size (m).
-    Not ``strict`` (a stored demo): any non-empty name, any finite yaw, any order of
-    length and width."""
-    if not isinstance(data, dict) or set(data) != {"name", "position", "yaw", "size"}:
+    """One object of the header: name, position (m), canonical yaw (rad), size (m), and
+    a mesh part's ``yaw_symmetry`` when given. Not ``strict`` (a stored demo): any
+    non-empty name, any finite yaw, any order of length and width."""
+    if not isinstance(data, dict) or not _OBJECT_KEYS <= set(data) <= _OBJECT_KEYS | {"yaw_symmetry"}:
         raise DemoFileError(f"{where}: each object is {{\"name\", \"position\": [x, y, z], \"yaw\", "
-                            f"\"size\": [l, w, h]}} and nothing else, got {cut(data)}")
+                            f"\"size\": [l, w, h]}} (and a mesh part's \"yaw_symmetry\") and nothing else, "
+                            f"got {cut(data)}")
     name = _name(f"{where}.name", data["name"]) if strict or not isinstance(data["name"], str) or \
         not data["name"] else data["name"]
     position = _triple(f"{where}.position", data["position"], bound=_MAX_COORDINATE_M)
     yaw = _number(f"{where}.yaw", data["yaw"])
     size = _triple(f"{where}.size", data["size"], positive=True, bound=_MAX_SIZE_M)
-    if strict:
+    symmetry = data.get("yaw_symmetry")
+    if symmetry is not None and (not isinstance(symmetry, int) or isinstance(symmetry, bool)
+                                 or not 0 <= symmetry <= _MAX_SYMMETRY):
+        raise DemoFileError(f"{where}.yaw_symmetry: expected the order of the part's yaw symmetry, a whole "
+                            f"number from 0 (continuous) to {_MAX_SYMMETRY}, got {cut(symmetry)}")
+    if strict and symmetry is not None:
+        _check_canonical_symmetric(where, yaw, symmetry)
+    elif strict:
         _check_canonical(where, yaw, size)
-    return SceneObject(name=name, position=position, yaw=yaw, size=size)
+    return SceneObject(name=name, position=position, yaw=yaw, size=size, yaw_symmetry=symmetry)
+
+
+def _check_canonical_symmetric(where: str, yaw: float, symmetry: int) -> None:
+    if symmetry == 0 and abs(yaw) > 1e-9:
+        raise DemoFileError(f"{where}.yaw: {yaw:g} rad for a part of continuous yaw symmetry; give 0 "
+                            f"(docs/demo_format.md)")
+    if symmetry > 0 and not -math.pi / symmetry - 1e-9 < yaw <= math.pi / symmetry + 1e-9:
+        raise DemoFileError(f"{where}.yaw: {yaw:g} rad is outside (-pi/{symmetry}, pi/{symmetry}]; give the "
+                            f"part's yaw modulo its symmetry (docs/demo_format.md)")
 
 
 def _check_canonical(where: str, yaw: float, size: tuple) -> None:

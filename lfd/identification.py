@@ -2,7 +2,10 @@
 
 A current object takes the identity of the original object with the same dimensions;
 among several originals of the same dimensions (the two side parts) the one nearest in
-pose; current objects whose dimensions match no original are obstacles. Matching is one
+pose; current objects whose dimensions match no original are obstacles. A part that
+perception recognised by its outline (a mesh part: a cylinder, an L-bracket) is one of
+the originals of that symmetry and bounding box, which it reports in the part's own
+frame; a box is never one of those, nor such a part a box. Matching is one
 assignment over all objects (scipy's linear_sum_assignment), so two current objects
 never take the same identity. An identified part's pose is then refined with its known
 size against the colour image, or the depth image where colour shows too little
@@ -65,10 +68,14 @@ def _dimensions_match(detected, original: SceneObject, tolerance: float) -> bool
 
     Certain sizes must agree within ``tolerance``; a size that a hidden side left
     uncertain can only be too small, or unmeasured (NaN). When anything is uncertain, the footprint may
-    also have been measured turned by 90 degrees (length and width swapped).
+    also have been measured turned by 90 degrees (length and width swapped). A part
+    recognised by its outline and an original with a ``yaw_symmetry`` match when both
+    state the same one and their bounding boxes agree.
     """
     measured = np.asarray(detected.size)
     size = np.asarray(original.size)
+    if detected.yaw_symmetry is not None or original.yaw_symmetry is not None:
+        return detected.yaw_symmetry == original.yaw_symmetry and bool(np.all(np.abs(measured - size) <= tolerance))
     uncertain = [axis in detected.uncertain for axis in ("length", "width", "height")]
     pairings = [(0, 1)] if not any(uncertain) else [(0, 1), (1, 0)]
     for pairing in pairings:
@@ -93,7 +100,7 @@ def identify(detections: list, originals: list, tolerance: float = DIMENSION_TOL
         for j, original in enumerate(originals):
             if _dimensions_match(detected, original, tolerance):
                 distance = np.linalg.norm(np.asarray(detected.position[:2]) - original.position[:2])
-                turn = abs(symmetric_yaw_difference(detected.yaw, original.yaw, original.size))
+                turn = abs(symmetric_yaw_difference(detected.yaw, original.yaw, original.size, original.yaw_symmetry))
                 cost[i, j] = distance + _YAW_WEIGHT * turn
     finite = np.where(np.isfinite(cost), cost, 1e6)
     rows, cols = linear_sum_assignment(finite)

@@ -151,7 +151,8 @@ def _carried(obj: SceneObject, X_grasp: RigidTransform, X_release: RigidTransfor
     """``obj`` moved rigidly with the TCP from ``X_grasp`` to ``X_release``."""
     X = X_release @ X_grasp.inverse() @ obj.pose
     yaw = RollPitchYaw(X.rotation()).yaw_angle()
-    return SceneObject(name=obj.name, position=tuple(X.translation()), yaw=float(yaw), size=obj.size)
+    return SceneObject(name=obj.name, position=tuple(X.translation()), yaw=float(yaw), size=obj.size,
+                       yaw_symmetry=obj.yaw_symmetry)
 
 
 def label_objects(demo: Demo, segmentation: Segmentation, name: str = "demo") -> list[SubtaskLabels]:

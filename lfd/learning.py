@@ -377,11 +377,12 @@ def _demonstrated_placement(labels: list, relation: str) -> tuple:
         c, s = np.cos(place.yaw), np.sin(place.yaw)
         d = np.asarray(part.position) - np.asarray(place.position)
         z = rest_height(relation, place.size, part.size)
-        turn = symmetric_yaw_difference(part.yaw, place.yaw, part.size)
+        turn = symmetric_yaw_difference(part.yaw, place.yaw, part.size, part.yaw_symmetry)
         rows.append([c * d[0] + s * d[1], -s * d[0] + c * d[1], z, turn])
     reference = rows[0][3]
     for row in rows:  # one branch of the part's symmetry
-        row[3] = reference + symmetric_yaw_difference(row[3], reference, labels[0].placed.size)
+        row[3] = reference + symmetric_yaw_difference(row[3], reference, labels[0].placed.size,
+                                                      labels[0].placed.yaw_symmetry)
     return tuple(float(v) for v in np.mean(rows, axis=0))
 
 

@@ -207,7 +207,7 @@ class OnlinePhase:
         empty one."""
         from lfd.identification import identify
         from workcell.camera import capture
-        from workcell.perception import PerceptionError, perceive_frame
+        from workcell.perception import PerceptionError, known_outlines, perceive_frame
         from workcell.station import build_station
 
         start = time.perf_counter()
@@ -215,7 +215,7 @@ class OnlinePhase:
             station = build_station(self.scenario)
             frame = capture(station, station.create_context(), frames=self.frames)
             try:
-                result = perceive_frame(frame)
+                result = perceive_frame(frame, known=known_outlines(station.assembly.parts))
             except PerceptionError as err:
                 raise RefusedError(Refusal("perception", "nothing to perceive", str(err))) from err
             found = identify(result.objects, self.originals, frame=frame, table_z=result.table_height)
@@ -359,7 +359,7 @@ def _measured(executor, key: str, pick: str, planned, poses: dict, outcome: Exec
     """A subtask just done: the parts it should not have moved, where its part lies
     against the demos and the catalogue goal, and the human's fastening of it."""
     from workcell.execution import FasteningError
-    from workcell.objects import placement_against
+    from workcell.objects import part_yaw_symmetry, placement_against
 
     station, context = executor.station, executor.context
     now = {name: station.part_pose(context, name) for name in station.part_bodies}
@@ -369,7 +369,8 @@ def _measured(executor, key: str, pick: str, planned, poses: dict, outcome: Exec
             outcome.disturbed.append((key, name, moved))
     parts = station.assembly.parts
     demonstrated = placement_against(now[planned.place], now[pick], planned.placement, parts[pick].size,
-                                     parts[planned.place].size)
+                                     parts[planned.place].size, part_yaw_symmetry(parts[pick]),
+                                     part_yaw_symmetry(parts[planned.place]))
     message = ""
     try:
         goal = executor.fasten(pick)

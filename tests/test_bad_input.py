@@ -159,6 +159,13 @@ DEMO_CASES = {
     "size zero": (_objects(_set(3, "size", [0.05, 0.04, 0])), "must be a positive number"),
     "size width over length": (_objects(_set(0, "size", [0.08, 0.2, 0.04])), "give length >= width"),
     "size huge": (_objects(_set(0, "size", [50.0, 0.2, 0.04])), "of at most 5"),
+    "yaw symmetry a string": (_objects(_set(0, "yaw_symmetry", "2")), "yaw_symmetry: expected the order"),
+    "yaw symmetry too high": (_objects(_set(0, "yaw_symmetry", 13)), "yaw_symmetry: expected the order"),
+    "yaw symmetry true": (_objects(_set(0, "yaw_symmetry", True)), "yaw_symmetry: expected the order"),
+    "continuous symmetry, a yaw": (_objects(lambda o: o[0].update(yaw_symmetry=0, yaw=0.3)),
+                                   "for a part of continuous yaw symmetry; give 0"),
+    "yaw outside the symmetry": (_objects(lambda o: o[0].update(yaw_symmetry=4, yaw=1.0)),
+                                 "outside (-pi/4, pi/4]"),
     "a demonstrated part missing": (_objects(lambda o: o.pop(2)), "no black_part"),
     "the base part missing": (_objects(lambda o: o.pop(0)), "no base_part"),
     "too many objects": (_objects(lambda o: o.extend(

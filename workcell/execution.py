@@ -20,7 +20,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from workcell.assembly import ARMS
 from workcell.errors import UserError
-from workcell.objects import symmetric_angle
+from workcell.objects import part_yaw_symmetry, symmetric_angle
 from workcell.scenario import Scenario
 from workcell.station import REST_CONFIGURATION, Station, build_station
 
@@ -132,11 +132,13 @@ def _against_goal(station: Station, context, part: str):
 def placement_error(station: Station, context, part: str) -> PlacementError:
     """How far ``part`` lies from its goal pose relative to the base part."""
     X_err = _against_goal(station, context, part)
-    # A box fits its goal turned by any of its symmetries (a square part by 90 degrees).
+    # A box fits its goal turned by any of its symmetries (a square part by 90 degrees), a
+    # mesh part by its own.
+    spec = station.assembly.parts[part]
     return PlacementError(
         part=part,
         position_m=float(np.linalg.norm(X_err.translation())),
-        angle_rad=symmetric_angle(X_err.rotation(), station.assembly.parts[part].size),
+        angle_rad=symmetric_angle(X_err.rotation(), spec.size, yaw_symmetry=part_yaw_symmetry(spec)),
     )
 
 

@@ -22,7 +22,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 __all__ = ["SceneObject", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference",
            "upright_pose", "symmetry_period", "symmetric_angle", "rest_height", "placement_against",
-           "canonical_pose",
+           "canonical_pose", "part_yaw_symmetry",
            "footprint_corners", "footprints_overlap"]
 
 
@@ -136,7 +136,7 @@ def canonical_pose(X_body: RigidTransform, size, yaw_symmetry: int | None = None
 
 
 def placement_against(X_place: RigidTransform, X_part: RigidTransform, placement: tuple, part_size,
-                      place_size) -> tuple:
+                      place_size, part_symmetry: int | None = None, place_symmetry: int | None = None) -> tuple:
     """(mm, deg): a part's pose relative to its place object against ``placement``.
 
     ``X_place`` and ``X_part`` are body poses in the catalogue's frames (as the plant has
@@ -144,13 +144,14 @@ def placement_against(X_place: RigidTransform, X_part: RigidTransform, placement
     place object's frame) is in the frames scene objects use, as the demos recorded it.
     Both poses are taken to those frames first (:func:`canonical_pose`), so a part or
     place object longer along y is measured as one longer along x; the yaw counts modulo
-    the part's symmetry.
+    the part's symmetry (``part_symmetry``, ``place_symmetry``: a mesh part's
+    ``yaw_symmetry``, None for a box).
     """
-    X_place, _ = canonical_pose(X_place, place_size)
-    X_part, size = canonical_pose(X_part, part_size)
+    X_place, _ = canonical_pose(X_place, place_size, place_symmetry)
+    X_part, size = canonical_pose(X_part, part_size, part_symmetry)
     X_rel = X_place.inverse() @ X_part
     position = 1000 * float(np.linalg.norm(X_rel.translation() - np.asarray(placement[:3])))
-    return position, float(np.degrees(symmetric_angle(X_rel.rotation(), size, placement[3])))
+    return position, float(np.degrees(symmetric_angle(X_rel.rotation(), size, placement[3], part_symmetry)))
 
 
 def mean_object(objects: list) -> SceneObject:
@@ -163,17 +164,25 @@ def mean_object(objects: list) -> SceneObject:
                        yaw_symmetry=reference.yaw_symmetry)
 
 
+def part_yaw_symmetry(spec) -> int | None:
+    """What a :class:`SceneObject` of a catalogue part (``PartSpec``) records as its
+    ``yaw_symmetry``: None for a box (its symmetry follows from its size), the part's
+    own for a mesh."""
+    return None if spec.shape == "box" else int(spec.yaw_symmetry)
+
+
 def scene_objects(station, context) -> list[SceneObject]:
     """Every part and obstacle of a simulated scene, read from the plant."""
     objects = []
     sizes = {name: spec.size for name, spec in station.assembly.parts.items()}
     sizes.update({o.name: o.size for o in station.scenario.obstacles})
+    symmetry = {name: part_yaw_symmetry(spec) for name, spec in station.assembly.parts.items()}
     plant_context = station.plant.GetMyContextFromRoot(context)
     bodies = {**station.part_bodies, **station.obstacle_bodies}
     for name, body in bodies.items():
         X = station.plant.EvalBodyPoseInWorld(plant_context, body)
-        yaw, size = canonical_box(RollPitchYaw(X.rotation()).yaw_angle(), sizes[name])
-        objects.append(SceneObject(name, tuple(X.translation()), yaw, size))
+        yaw, size = canonical_box(RollPitchYaw(X.rotation()).yaw_angle(), sizes[name], symmetry.get(name))
+        objects.append(SceneObject(name, tuple(X.translation()), yaw, size, yaw_symmetry=symmetry.get(name)))
     return objects
 
 

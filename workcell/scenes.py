@@ -1,7 +1,8 @@
 """Randomised scenes: the parts moved and turned, tools dropped on the table.
 
 The online phase meets changed scenes: :func:`random_scene` makes them, seeded, from a
-base scenario, for tests, evaluation and benchmarks.
+base scenario, for tests, evaluation and benchmarks; :func:`shape_scene` those of the
+mesh-parts product (a cylinder and an L-bracket beside a box), turned any amount.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from models import MODELS_DIR
 from workcell.assembly import pose_from_xyz_yaw
 from workcell.objects import footprint_corners
 from workcell.scenario import (
@@ -19,9 +21,13 @@ from workcell.scenario import (
     Scenario,
     ScenarioError,
     check_placement,
+    load_scenario,
 )
 
-__all__ = ["random_scene", "obstacle_size"]
+__all__ = ["random_scene", "obstacle_size", "shape_scene", "SHAPES_SCENARIO"]
+
+# The product whose parts are a box, a cylinder and an L-bracket (see its catalogue).
+SHAPES_SCENARIO = MODELS_DIR / "scenarios" / "mesh_parts.yaml"
 
 # Tools a person may leave on the table: sizes (m) that are no part of the assembly.
 _MIN_DIFFERENCE = 0.015  # an obstacle differs from every part by this much in some size
@@ -79,6 +85,16 @@ def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg:
         if camera_xyz is None or _parts_visible(candidate, assembly, np.asarray(camera_xyz, float)):
             return candidate
     raise ScenarioError(f"{scenario.source}: no random scene without overlaps in {attempts} tries")
+
+
+def shape_scene(seed: int, camera_xyz=None, scenario: Scenario | None = None) -> Scenario:
+    """Scene ``seed`` of the mesh-parts product (``scenario``, by default
+    :data:`SHAPES_SCENARIO`): every part moved up to 12 cm and turned any amount, one or
+    two obstacles, none hiding a part from the camera at ``camera_xyz`` (world, m);
+    sensor noise seeded by ``seed``."""
+    base = load_scenario(SHAPES_SCENARIO) if scenario is None else scenario
+    return random_scene(base, np.random.default_rng(seed), max_shift=0.12, max_turn_deg=180.0, obstacles=(1, 2),
+                        camera_xyz=camera_xyz).with_seed(seed)
 
 
 def _boxes(scenario: Scenario, assembly, table_z: float = 0.8):

@@ -49,6 +49,7 @@ from workcell.perception.detect import (
     perceive_frame,
 )
 from workcell.perception.footprint import fit_known_box
+from workcell.perception.outline import KnownOutline, known_outlines
 
 __all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "PerceptionError",
-           "perceive", "perceive_frame", "fit_known_box"]
+           "perceive", "perceive_frame", "fit_known_box", "KnownOutline", "known_outlines"]

@@ -19,11 +19,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["KnownOutline", "COARSE_TOLERANCE", "known_outlines", "box_outline", "posed_outline", "signed_distance",
-           "squared_segment_distances", "piece_slabs", "rays_through", "convex_pieces", "hull_edges", "simplified"]
+__all__ = ["KnownOutline", "FINE_TOLERANCE", "COARSE_TOLERANCE", "known_outlines", "box_outline", "posed_outline",
+           "signed_distance", "squared_segment_distances", "piece_slabs", "rays_through", "convex_pieces",
+           "hull_edges", "simplified"]
 
 
-COARSE_TOLERANCE = 0.0005  # m: of the coarse outline from the part's
+# How far (m) the outline the image fits use may stray from the catalogue's (a twentieth
+# of a colour pixel: a cylinder's 128 sides become 64), and the coarse one.
+FINE_TOLERANCE = 0.00005
+COARSE_TOLERANCE = 0.0005
 
 
 @dataclass(frozen=True)
@@ -35,7 +39,8 @@ class KnownOutline:
     name : str
         The catalogue part (the first of the parts with this outline and height).
     outline : array, shape (k, 2)
-        Counter-clockwise polygon in the part frame (m).
+        Counter-clockwise polygon in the part frame (m): the catalogue's, less the
+        vertices it can spare within ``FINE_TOLERANCE``.
     height : float
         Of the part's top face above the table (m).
     yaw_symmetry : int
@@ -66,7 +71,7 @@ class KnownOutline:
     @staticmethod
     def of(name: str, outline, height: float, yaw_symmetry: int, size=None) -> "KnownOutline":
         """The record of a part with ``outline`` (k, 2), in either order round."""
-        polygon = np.asarray(outline, dtype=float)
+        polygon = simplified(np.asarray(outline, dtype=float), FINE_TOLERANCE)
         if _area(polygon) < 0:
             polygon = polygon[::-1].copy()
         if size is None:

@@ -15,13 +15,18 @@ import math
 
 import numpy as np
 
-from workcell.perception.colour_fit import KNOWN_STAGES, ColourSource
+from workcell.perception.colour_fit import ColourSource
 from workcell.perception.depth_fit import SOFTNESS_FREE, SOFTNESS_KNOWN
 from workcell.perception.outline import KnownOutline, posed_outline, signed_distance
 from workcell.perception.outline_colour import fit_outline_to_colour
 from workcell.perception.outline_depth import fit_outline_to_depth, outline_depth_evidence
 
-__all__ = ["outline_own_pixels", "inside_outline", "fit_outline_in_images"]
+__all__ = ["outline_own_pixels", "inside_outline", "fit_outline_in_images", "OUTLINE_STAGES"]
+
+# The colour fit's stages (as colour_fit.COLOUR_STAGES): the sharp depth fit starts it
+# within about a colour pixel, so the sharp stage alone, on fewer pixels than a box's
+# (a part's outline holds more edge than the pose needs).
+OUTLINE_STAGES = ((7.0, 2.0, 5, 600),)
 
 
 def outline_own_pixels(component, top, xy, shape: KnownOutline, pose, camera_xy, margin: float = 0.012,
@@ -63,8 +68,7 @@ def fit_outline_in_images(shape: KnownOutline, pose0, depth, camera, pixels, dro
     for softness, iterations in ((SOFTNESS_FREE, 8), (SOFTNESS_KNOWN, 8)):
         evidence = outline_depth_evidence(depth, camera, pixels, dropped, noise_at_1m, shape.rough, pose, table_z)
         pose = fit_outline_to_depth(evidence, shape.rough, pose, table_z, softness, iterations)
-    # The sharp depth fit is within about a colour pixel: the sharp colour stage suffices.
-    in_colour = None if colour is None else fit_outline_to_colour(colour, shape, pose, table_z, KNOWN_STAGES)
+    in_colour = None if colour is None else fit_outline_to_colour(colour, shape, pose, table_z, OUTLINE_STAGES)
     if in_colour is not None:
         pose = in_colour
     turn = abs(math.remainder(pose[2] - start[2], 2 * math.pi))

@@ -7,7 +7,7 @@ side faces' points lie on its outline, the top face's points inside it and the t
 points seen around the object outside it (what tells an L from the same L turned over
 and from its bounding box: the table seen in its corner). The pose is searched from a
 grid of yaws over the outline's symmetry (the outline's centroid on the top face's),
-then refined by robust least squares (scipy, soft-L1 loss at 2 mm).
+then refined by robust least squares (Levenberg-Marquardt, Cauchy loss at 3 mm).
 
 The object is that part when its outline explains the points about as well as the free
 box measured from them, or better (:func:`match_outline`): a box explains an L's or a
@@ -21,9 +21,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, spatial
+from scipy import spatial
 
 from workcell.objects import symmetry_period
+from workcell.perception._levenberg_marquardt import FINITE_DIFFERENCE_STEPS, levenberg_marquardt, probes
 from workcell.perception.outline import KnownOutline, box_outline, posed_outline, signed_distance
 
 __all__ = ["OutlineMatch", "match_outline", "outline_score"]
@@ -32,6 +33,8 @@ _TRUNCATE = 0.005  # m: a point this far off counts as this far (an outlier)
 _YAW_GRID = math.radians(10.0)
 _STARTS = 3  # refined from the grid, at most
 _MIN_START_GAP = math.radians(20.0)
+_LOSS_UNIT = 0.001  # m: residuals in these units for the solver (its Cauchy scale is 3 of them)
+_ITERATIONS = 20
 _MAX_POINTS = 150  # of the boundary's, the top face's and the table's points, each, at most
 
 
@@ -65,20 +68,21 @@ class _Points:
     inside: np.ndarray
     outside: np.ndarray
 
-    def residuals(self, outline: np.ndarray, pose) -> np.ndarray:
-        """Signed distances of the boundary points and the violations of the others (m)."""
-        polygon = posed_outline(outline, pose)
-        on = signed_distance(self.boundary, polygon)
-        inside = signed_distance(self.inside, polygon) if len(self.inside) else np.zeros(0)
-        outside = signed_distance(self.outside, polygon) if len(self.outside) else np.zeros(0)
-        return np.concatenate([on, np.maximum(inside, 0.0), np.maximum(-outside, 0.0)])
+    def residuals(self, outline: np.ndarray, poses) -> np.ndarray:
+        """Signed distances of the boundary points and the violations of the others (m),
+        shape (..., m), for the outline at ``poses`` (..., 3)."""
+        distance = signed_distance(np.vstack([self.boundary, self.inside, self.outside]),
+                                   posed_outline(outline, poses))
+        n, m = len(self.boundary), len(self.boundary) + len(self.inside)
+        return np.concatenate([distance[..., :n], np.maximum(distance[..., n:m], 0.0),
+                               np.maximum(-distance[..., m:], 0.0)], axis=-1)
 
 
-def outline_score(residuals: np.ndarray, n_boundary: int) -> float:
-    """Root mean square of ``residuals`` truncated at 5 mm, over the boundary points: the
-    violations by points that should lie inside or outside add to it."""
+def outline_score(residuals: np.ndarray, n_boundary: int):
+    """Root mean square of ``residuals`` (..., m) truncated at 5 mm, over the boundary
+    points: the violations by points that should lie inside or outside add to it."""
     clipped = np.minimum(np.abs(residuals), _TRUNCATE)
-    return float(math.sqrt(np.sum(clipped ** 2) / max(n_boundary, 1)))
+    return np.sqrt(np.sum(clipped ** 2, axis=-1) / max(n_boundary, 1))
 
 
 def _hull_area(points: np.ndarray) -> float:
@@ -101,41 +105,35 @@ def _fit(points: _Points, shape: KnownOutline, top_centre: np.ndarray, box_centr
     multiples of 90 degrees (an outline's edges run along the box's), each with the
     outline's centroid on the top face's ``top_centre`` and with the part's origin (its
     bounding box's centre) on the free box's ``box_centre``; the best few of them at
-    least 20 degrees apart are refined.
+    least 20 degrees apart, and within half as much again of the best's score, are
+    refined (Levenberg-Marquardt, Cauchy loss at 3 mm).
     """
     period = symmetry_period(shape.size, shape.yaw_symmetry)
-    if period:
-        yaws = np.r_[np.arange(0.0, period - 1e-9, _YAW_GRID), box_yaw + np.arange(4) * math.pi / 2]
-    else:
-        yaws = np.zeros(1)
-    starts = []
-    for yaw in yaws:
-        c, s = math.cos(yaw), math.sin(yaw)
-        for centre in (top_centre - np.array([[c, -s], [s, c]]) @ shape.centroid, box_centre):
-            pose = np.array([centre[0], centre[1], yaw])
-            starts.append((outline_score(points.residuals(shape.outline, pose), len(points.boundary)), pose))
-    starts.sort(key=lambda item: item[0])
+    yaws = np.r_[np.arange(0.0, period - 1e-9, _YAW_GRID), box_yaw + np.arange(4) * math.pi / 2] if period \
+        else np.zeros(1)
+    c, s = np.cos(yaws)[:, None], np.sin(yaws)[:, None]
+    by_centroid = top_centre - np.hstack([c * shape.centroid[0] - s * shape.centroid[1],
+                                          s * shape.centroid[0] + c * shape.centroid[1]])
+    starts = np.vstack([np.c_[by_centroid, yaws], np.c_[np.broadcast_to(box_centre, (len(yaws), 2)), yaws]])
+    scores = outline_score(points.residuals(shape.outline, starts), len(points.boundary))
     chosen = []
-    for _, pose in starts:
-        if all(abs(_wrapped(pose[2] - other[2], period)) > _MIN_START_GAP for other in chosen):
-            chosen.append(pose)
-        if len(chosen) == _STARTS:
+    for k in np.argsort(scores):
+        if scores[k] > 1.5 * scores.min() or len(chosen) == _STARTS:
             break
-    free = slice(0, 3 if period else 2)
-    best = (np.inf, None)
-    for start in chosen:
-        def residuals(p, start=start):
-            pose = start.copy()
-            pose[free] = p
-            return points.residuals(shape.outline, pose)
+        if all(abs(_wrapped(starts[k, 2] - other[2], period)) > _MIN_START_GAP for other in chosen):
+            chosen.append(starts[k])
+    free = np.arange(3 if period else 2)
+    steps = FINITE_DIFFERENCE_STEPS[free]
+    probe = probes(free, 3)
 
-        fit = optimize.least_squares(residuals, start[free], loss="soft_l1", f_scale=0.002, x_scale=0.01)
-        pose = start.copy()
-        pose[free] = fit.x
-        score = outline_score(points.residuals(shape.outline, pose), len(points.boundary))
-        if score < best[0]:
-            best = (score, pose)
-    return best[1], best[0]
+    def evaluate(pose):
+        r = points.residuals(shape.outline, pose + probe) / _LOSS_UNIT
+        return r[0], (r[1:] - r[0]).T / steps
+
+    refined = [levenberg_marquardt(evaluate, start, free, steps, _ITERATIONS) for start in chosen]
+    scores = outline_score(points.residuals(shape.outline, np.array(refined)), len(points.boundary))
+    best = int(np.argmin(scores))
+    return refined[best], float(scores[best])
 
 
 def _wrapped(angle: float, period: float) -> float:
@@ -176,8 +174,8 @@ def match_outline(known, top_height: float, boundary_xy: np.ndarray, top_xy: np.
                      _subsample(table_xy, _MAX_POINTS))
     centre, yaw, length, width = box
     rectangle = box_outline("box", (length, width, top_height)).outline
-    box_score = outline_score(points.residuals(rectangle, np.array([centre[0], centre[1], yaw])),
-                              len(points.boundary))
+    box_score = float(outline_score(points.residuals(rectangle, np.array([centre[0], centre[1], yaw])),
+                                    len(points.boundary)))
     best = None
     top_centre = top_xy.mean(axis=0)
     for shape in candidates:
