@@ -1,4 +1,5 @@
-"""Environmental perception: from the head camera's depth image to boxes on the table.
+"""Environmental perception: from the head camera's depth image to boxes on the table,
+and to the catalogue's parts of other shapes among them.
 
 Steps (paper section 3), one module each, run in order by :func:`perceive`
 (:mod:`workcell.perception.detect`): back-project the depth image to a world-frame point
@@ -30,8 +31,23 @@ too little (no contrast against the table, a third surface near every edge), the
 fit stands. Identified parts are fitted the same way with their known size
 (:meth:`DetectedObject.refined_in_images`).
 
+Parts of known outline (catalogue meshes: a cylinder, an L-bracket; their outlines from
+:func:`~workcell.perception.outline.known_outlines`, given to :func:`perceive`) are
+recognised among the boxes by their top face's boundary, the side faces' points and the
+table seen around them (:mod:`workcell.perception.outline_match`: the part whose outline
+explains them as well as the free box does, or better, with a start pose). Their pose
+(x, y, yaw of the part frame, the bounding box's centre) is then fitted as a box's is:
+to the depth image, the extruded outline ray-cast with a soft silhouette
+(:mod:`workcell.perception.outline_depth`), and to the colour image, the top face, the
+silhouette and the side faces of the extrusion rendered with anti-aliased edges
+(:mod:`workcell.perception.outline_colour`), by :mod:`workcell.perception.outline_fit`.
+They are reported as boxes are, with their bounding box as size, the catalogue part's
+name (``part``) and its ``yaw_symmetry``. Without known outlines every box is measured
+exactly as before.
+
 Yaw is canonical (see :mod:`workcell.objects`): length >= width, yaw of the length axis
-in (-90, 90] degrees, for a square footprint in (-45, 45].
+in (-90, 90] degrees, for a square footprint in (-45, 45]; a recognised part's yaw is
+that of its frame modulo its symmetry (360-degree-unique for an L, 0 for a cylinder).
 
 Accuracy (bench/bench_perception.py, random scenes 0-99, 9-frame median depth and one
 colour frame): identified parts within 0.43 mm (median 0.04) and 0.32 degrees (median

@@ -217,14 +217,16 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
 
 def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corners: np.ndarray, distances,
                           height: float, table_z: float, colour_noise: float, band_px: float = 2.0,
-                          max_pixels: int = _MAX_PIXELS, excluded=None) -> ColourEvidence:
+                          max_pixels: int = _MAX_PIXELS, excluded=None,
+                          grid_pixels: int = _GRID_PIXELS) -> ColourEvidence:
     """The colour pixels near the outlines of an object's visible faces, of any shape.
 
     ``corners`` (m, 2): image points that bound the faces; ``distances(uv)``: the signed
     distances (pixels, positive outside), shape (f, n), of image points ``uv`` (n, 2)
     from each visible face's outline; the least of them is the distance from the
     silhouette. ``excluded(uv)``, shape (n,), bool: image points the model does not
-    explain (left out). Other arguments as :func:`colour_evidence`.
+    explain (left out). ``grid_pixels``: the pixels about the object are looked at on a
+    grid of about at most this many. Other arguments as :func:`colour_evidence`.
     """
     empty = ColourEvidence(np.zeros((0, 2)), np.zeros((0, 3)), colour_noise)
     h, w = color.shape[:2]
@@ -234,7 +236,7 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
     if c1 <= c0 or r1 <= r0:
         return empty
     # A large box's outline holds more pixels than a fit needs: sample a coarser grid.
-    stride = max(1, int(math.sqrt((r1 - r0) * (c1 - c0) / _GRID_PIXELS)))
+    stride = max(1, int(math.sqrt((r1 - r0) * (c1 - c0) / grid_pixels)))
     rows, cols = np.mgrid[r0:r1:stride, c0:c1:stride]
     uv = np.stack([cols.ravel() + 0.5, rows.ravel() + 0.5], axis=1)
     distance = distances(uv)  # (visible faces, n)

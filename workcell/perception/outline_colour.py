@@ -14,14 +14,17 @@ outline), for the extrusion of an outline:
   faces (a cylinder's) would each cover a pixel by more than its share, so the side
   faces only split the sides' coverage between their colours, in proportion to their
   own coverages. With up to three side faces in view each has its own colour; with more
-  (a curved side), the colour follows the face's normal angle ``phi`` as
-  ``a + b cos(phi) + c sin(phi)`` (diffuse light: linear in the normal);
+  (a curved side, its faces merged into at most eight for their shares), the colour
+  follows the face's normal angle ``phi`` as ``a + b cos(phi) + c sin(phi)`` (diffuse
+  light: linear in the normal);
 - a side face off the convex hull that faces the camera (inside an L's corner) may be
   hidden in part by the part itself: the pixels near it are left out.
 
 Face colours are the least-squares ones for each pose, as for a box; the fit is the same
-coarse-to-fine Levenberg-Marquardt (:func:`~workcell.perception.colour_fit.fit_in_stages`)
-on (x, y, yaw), with forward-difference Jacobians at held colours.
+staged Levenberg-Marquardt (:func:`~workcell.perception.colour_fit.fit_in_stages`) on
+(x, y, yaw), with forward-difference Jacobians at held colours. The pixels are chosen
+about the coarse outline (:attr:`~workcell.perception.outline.KnownOutline.rough`), the
+model renders the fine one.
 """
 
 from __future__ import annotations
@@ -50,6 +53,9 @@ __all__ = ["outline_colour_evidence", "outline_colour_residuals", "fit_outline_t
 
 _SHARED_COLOURS = 3  # more side faces in view than this: colours by normal angle
 _SIDE_GROUPS = 8  # side faces in view are merged into at most this many for their shares
+# The pixels about a part are looked at on a grid of about at most this many: a part's
+# outline is longer than a box's, and a coarser grid holds enough of it.
+_GRID_PIXELS = 5000
 
 
 class _Projection:
@@ -185,7 +191,8 @@ def outline_colour_evidence(source: ColourSource, shape: KnownOutline, pose, tab
 
     corners = np.vstack([view.top[0], view.bottom[0]])
     return colour_evidence_about(source.color, source.camera, source.region, corners, distances, shape.height,
-                                 table_z, source.noise, band_px, max_pixels, excluded=excluded)
+                                 table_z, source.noise, band_px, max_pixels, excluded=excluded,
+                                 grid_pixels=_GRID_PIXELS)
 
 
 def fit_outline_to_colour(source: ColourSource, shape: KnownOutline, pose0, table_z: float,

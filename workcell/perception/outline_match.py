@@ -4,10 +4,11 @@ An object's top face, its boundary and its side faces (as the box measurement fi
 them, :mod:`workcell.perception.footprint`) are compared with each catalogue outline of
 about the top face's height. A pose explains them when the boundary crossings and the
 side faces' points lie on its outline, the top face's points inside it and the table's
-points seen around the object outside it (what tells an L from the same L turned over
-and from its bounding box: the table seen in its corner). The pose is searched from a
-grid of yaws over the outline's symmetry (the outline's centroid on the top face's),
-then refined by robust least squares (Levenberg-Marquardt, Cauchy loss at 3 mm).
+points seen around the object outside it (what tells an L from the same L turned half
+round and from its bounding box: the table seen in its inner corner). The pose is
+searched from a grid of yaws over the outline's symmetry and from the free box's yaw,
+the outline centred on the top face's centroid or on the free box's centre, then
+refined by robust least squares (Levenberg-Marquardt, Cauchy loss at 3 mm).
 
 The object is that part when its outline explains the points about as well as the free
 box measured from them, or better (:func:`match_outline`): a box explains an L's or a
