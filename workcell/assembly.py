@@ -17,6 +17,7 @@ from workcell.objects import (
     canonical_box,
     footprint_corners,
     footprints_overlap,
+    part_yaw_symmetry,
     symmetric_turns,
     upright_pose,
 )
@@ -121,21 +122,23 @@ class Assembly:
 
     def fastened_object(self, part: str, base_now: SceneObject, near) -> SceneObject:
         """Where ``part`` lies once the human has fastened it: at its goal on the base part
-        as it lies now (``base_now``, with ``position`` and canonical ``yaw``: its catalogue frame is known up to the
-        base's symmetry, so the goal of the twin nearest ``near``, the position (3,) the
-        part was put at). The screws pull a part set down a few millimetres off onto its
+        as it lies now (``base_now``, with ``position`` and canonical ``yaw``: its catalogue
+        frame is known up to the base's symmetry, so the goal of the twin nearest ``near``,
+        the position (3,) the part was put at). The screws pull a part set down a few millimetres off onto its
         goal, so a later part that goes on it is carried to there."""
         base = self.parts[self.base]
         spec = self.parts[part]
-        along_y = math.pi / 2 if base.size[1] > base.size[0] else 0.0  # its canonical frame is turned so
+        base_symmetry, part_symmetry = part_yaw_symmetry(base), part_yaw_symmetry(spec)
+        # A box base longer along y is perceived in a frame turned 90 degrees from the catalogue's.
+        along_y = math.pi / 2 if base_symmetry is None and base.size[1] > base.size[0] else 0.0
         candidates = []
-        for turn in symmetric_turns(base.size, base.yaw_symmetry):
+        for turn in symmetric_turns(base.size, base_symmetry):
             X_WBase = upright_pose(base_now) @ RigidTransform(RotationMatrix.MakeZRotation(turn - along_y))
             X_WP = self.goal_pose(part, X_WBase)
             candidates.append((float(np.linalg.norm(X_WP.translation() - np.asarray(near))), X_WP))
         X_WP = min(candidates, key=lambda c: c[0])[1]
-        yaw, size = canonical_box(RollPitchYaw(X_WP.rotation()).yaw_angle(), spec.size, spec.yaw_symmetry)
-        return SceneObject(part, tuple(X_WP.translation()), yaw, size)
+        yaw, size = canonical_box(RollPitchYaw(X_WP.rotation()).yaw_angle(), spec.size, part_symmetry)
+        return SceneObject(part, tuple(X_WP.translation()), yaw, size, yaw_symmetry=part_symmetry)
 
 
 def pose_from_xyz_yaw(xyz, yaw_deg: float) -> RigidTransform:

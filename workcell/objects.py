@@ -4,6 +4,12 @@ This is the record that the perception module reports and that demos store for t
 objects at their start. A box's yaw is only known up to its symmetry, so it is given
 canonically: ``size`` is (length, width, height) with length >= width, and ``yaw`` is the
 direction of the length axis in (-pi/2, pi/2] (for a square footprint, in (-pi/4, pi/4]).
+
+A part of another shape (a catalogue mesh) states its symmetry instead
+(``yaw_symmetry``: the order of its rotational symmetry about z, 0 for continuous): its
+``size`` is its bounding box in its own frame, as the catalogue gives it, and its yaw
+that of its frame, in (-pi/n, pi/n] for symmetry n (in (-pi, pi] for an L-bracket),
+and 0 for continuous symmetry (a cylinder's yaw says nothing).
 """
 
 from __future__ import annotations
@@ -15,8 +21,8 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 __all__ = ["SceneObject", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference",
-           "upright_pose", "symmetry_period", "symmetric_turns", "nearest_symmetric_yaw", "symmetric_angle", "rest_height", "placement_against",
-           "canonical_pose",
+           "upright_pose", "symmetry_period", "symmetric_turns", "nearest_symmetric_yaw", "symmetric_angle",
+           "rest_height", "placement_against", "canonical_pose", "part_yaw_symmetry",
            "footprint_corners", "footprints_overlap"]
 
 
@@ -33,22 +39,32 @@ class SceneObject:
     yaw : float
         Rad, canonical (see the module docstring).
     size : tuple of 3 floats
-        (length, width, height) in m, length >= width.
+        (length, width, height) in m, length >= width; of a part with ``yaw_symmetry``,
+        its bounding box in its frame.
+    yaw_symmetry : int or None
+        None for a box (its symmetry follows from its size); else the order of the
+        part's rotational symmetry about z (0 continuous, 1 none, 2, 4).
     """
 
     name: str
     position: tuple
     yaw: float
     size: tuple
+    yaw_symmetry: int | None = None
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "position": list(self.position), "yaw": self.yaw,
-                "size": list(self.size)}
+        out = {"name": self.name, "position": list(self.position), "yaw": self.yaw,
+               "size": list(self.size)}
+        if self.yaw_symmetry is not None:
+            out["yaw_symmetry"] = self.yaw_symmetry
+        return out
 
     @staticmethod
     def from_dict(data: dict) -> "SceneObject":
+        symmetry = data.get("yaw_symmetry")
         return SceneObject(name=str(data["name"]), position=tuple(float(v) for v in data["position"]),
-                           yaw=float(data["yaw"]), size=tuple(float(v) for v in data["size"]))
+                           yaw=float(data["yaw"]), size=tuple(float(v) for v in data["size"]),
+                           yaw_symmetry=None if symmetry is None else int(symmetry))
 
     @property
     def pose(self) -> RigidTransform:
@@ -61,7 +77,7 @@ def upright_pose(obj) -> RigidTransform:
 
 
 def _wrap(angle: float, period: float) -> float:
-    """``angle`` wrapped into (-period/2, period/2]; 0 for a period of 0 (any turn)."""
+    """``angle`` wrapped into (-period/2, period/2]; 0 for a period of 0 (any angle)."""
     if period == 0.0:
         return 0.0
     wrapped = math.remainder(angle, period)
@@ -69,32 +85,32 @@ def _wrap(angle: float, period: float) -> float:
 
 
 def symmetry_period(size, yaw_symmetry: int | None = None) -> float:
-    """The yaw period (rad) of a part about z: 2 pi / ``yaw_symmetry`` (the catalogue's
-    :attr:`PartSpec.yaw_symmetry`), 0 for a round part (0: any turn maps it onto itself);
-    without it, a box's by its ``size`` (l, w, ...): pi/2 when square, else pi."""
-    if yaw_symmetry is None:
-        return math.pi / 2 if math.isclose(float(size[0]), float(size[1]), abs_tol=1e-9) else math.pi
-    return 0.0 if yaw_symmetry == 0 else 2 * math.pi / yaw_symmetry
+    """The yaw period of a box of ``size`` (l, w, ...) about z: pi/2 when square, else pi;
+    of a part with ``yaw_symmetry`` n, 2 pi / n, and 0 for continuous symmetry (n = 0)."""
+    if yaw_symmetry is not None:
+        return 0.0 if yaw_symmetry == 0 else 2 * math.pi / yaw_symmetry
+    return math.pi / 2 if math.isclose(float(size[0]), float(size[1]), abs_tol=1e-9) else math.pi
 
 
 def canonical_box(yaw: float, size, yaw_symmetry: int | None = None) -> tuple[float, tuple]:
-    """The canonical (yaw, size) of a part turned by ``yaw`` about z with bounding box
-    ``size`` (l, w, h): length along x >= width, yaw wrapped into the part's symmetry
-    (:func:`symmetry_period`; a round part's yaw is 0)."""
+    """The canonical (yaw, size) of a box turned by ``yaw`` about z with ``size`` (l, w, h);
+    of a part with ``yaw_symmetry``, its size as it is and its yaw wrapped into its period."""
     length, width, height = (float(v) for v in size)
-    if width > length:
+    if yaw_symmetry is None and width > length:
         length, width, yaw = width, length, yaw + math.pi / 2
     return _wrap(yaw, symmetry_period((length, width), yaw_symmetry)), (length, width, height)
 
 
 def symmetric_yaw_difference(yaw_to: float, yaw_from: float, size, yaw_symmetry: int | None = None) -> float:
-    """Smallest turn from ``yaw_from`` to ``yaw_to`` that the part's symmetry allows (rad)."""
+    """Smallest turn from ``yaw_from`` to ``yaw_to`` that the box's (the part's) symmetry
+    allows (rad)."""
     return _wrap(yaw_to - yaw_from, symmetry_period(size, yaw_symmetry))
 
 
 def symmetric_angle(rotation, size, yaw_reference: float = 0.0, yaw_symmetry: int | None = None) -> float:
-    """The angle (rad) of ``rotation`` (a RotationMatrix of an upright part of ``size``)
-    away from an upright pose at ``yaw_reference``, its yaw counted modulo the part's symmetry."""
+    """The angle (rad) of ``rotation`` (a RotationMatrix of an upright box of ``size``)
+    away from an upright pose at ``yaw_reference``, its yaw counted modulo the box's
+    (the part's) symmetry."""
     rpy = RollPitchYaw(rotation)
     turn = symmetric_yaw_difference(rpy.yaw_angle(), yaw_reference, size, yaw_symmetry)
     return float(np.hypot(turn, np.hypot(rpy.roll_angle(), rpy.pitch_angle())))
@@ -111,7 +127,9 @@ def rest_height(relation: str, place_size, part_size) -> float:
 def canonical_pose(X_body: RigidTransform, size, yaw_symmetry: int | None = None) -> tuple[RigidTransform, tuple]:
     """A body's pose (in its model's frame, as the plant has it) and size in the frame a
     :class:`SceneObject` uses (:func:`canonical_box`: length along x >= width, yaw wrapped
-    into the part's symmetry): the body frame turned about its z."""
+    into the box's symmetry): the body frame turned about its z by a multiple of 90 deg
+    (for a part with ``yaw_symmetry``, by a multiple of its period; to yaw 0 for a
+    continuous one)."""
     body_yaw = RollPitchYaw(X_body.rotation()).yaw_angle()
     yaw, canonical_size = canonical_box(body_yaw, size, yaw_symmetry)
     return X_body @ RigidTransform(RotationMatrix.MakeZRotation(yaw - body_yaw)), canonical_size
@@ -129,7 +147,7 @@ def placement_against(X_place: RigidTransform, X_part: RigidTransform, placement
     the part's symmetry, and the place object's frame is the one of its symmetric frames
     that fits best (a box turned 180 degrees is the same box: a place object at the wrap
     of its canonical yaw may be recorded either way). The symmetries are the catalogue's
-    (:attr:`PartSpec.yaw_symmetry`; left out: a box's by its size).
+    (``part_symmetry``, ``place_symmetry``: a mesh part's ``yaw_symmetry``, None for a box).
     """
     X_place, canonical_place_size = canonical_pose(X_place, place_size, place_symmetry)
     X_part, size = canonical_pose(X_part, part_size, part_symmetry)
@@ -157,22 +175,32 @@ def nearest_symmetric_yaw(yaw: float, reference: float, size, yaw_symmetry: int 
 def mean_object(objects: list) -> SceneObject:
     """One object's mean pose over several records of it (yaw within its symmetry)."""
     reference = objects[0]
-    yaws = [reference.yaw + symmetric_yaw_difference(o.yaw, reference.yaw, o.size) for o in objects]
+    yaws = [reference.yaw + symmetric_yaw_difference(o.yaw, reference.yaw, o.size, o.yaw_symmetry)
+            for o in objects]
     return SceneObject(name=reference.name, position=tuple(np.mean([o.position for o in objects], axis=0)),
-                       yaw=float(np.mean(yaws)), size=tuple(np.mean([o.size for o in objects], axis=0)))
+                       yaw=float(np.mean(yaws)), size=tuple(np.mean([o.size for o in objects], axis=0)),
+                       yaw_symmetry=reference.yaw_symmetry)
+
+
+def part_yaw_symmetry(spec) -> int | None:
+    """What a :class:`SceneObject` of a catalogue part (``PartSpec``) records as its
+    ``yaw_symmetry``: None for a box (its symmetry follows from its size), the part's
+    own for a mesh."""
+    return None if spec.shape == "box" else int(spec.yaw_symmetry)
 
 
 def scene_objects(station, context) -> list[SceneObject]:
     """Every part and obstacle of a simulated scene, read from the plant."""
     objects = []
-    sizes = {name: (spec.size, spec.yaw_symmetry) for name, spec in station.assembly.parts.items()}
-    sizes.update({o.name: (o.size, None) for o in station.scenario.obstacles})
+    sizes = {name: spec.size for name, spec in station.assembly.parts.items()}
+    sizes.update({o.name: o.size for o in station.scenario.obstacles})
+    symmetry = {name: part_yaw_symmetry(spec) for name, spec in station.assembly.parts.items()}
     plant_context = station.plant.GetMyContextFromRoot(context)
     bodies = {**station.part_bodies, **station.obstacle_bodies}
     for name, body in bodies.items():
         X = station.plant.EvalBodyPoseInWorld(plant_context, body)
-        yaw, size = canonical_box(RollPitchYaw(X.rotation()).yaw_angle(), *sizes[name])
-        objects.append(SceneObject(name, tuple(X.translation()), yaw, size))
+        yaw, size = canonical_box(RollPitchYaw(X.rotation()).yaw_angle(), sizes[name], symmetry.get(name))
+        objects.append(SceneObject(name, tuple(X.translation()), yaw, size, yaw_symmetry=symmetry.get(name)))
     return objects
 
 
