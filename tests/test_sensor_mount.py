@@ -1,7 +1,7 @@
 """A second product, the sensor mount (models/assembly/sensor_mount.yaml), end to end from
 nothing like the gripper: its parts are longer along y than along x, the cover goes on
-the spacer that an earlier subtask places (so some orders are refused), and the left arm
-does two subtasks in a row."""
+the spacer that an earlier subtask places (so some orders are refused), the left arm
+does two subtasks in a row, and the sensor is a cylinder given as a mesh."""
 
 import json
 import os
@@ -52,8 +52,8 @@ def test_the_sensor_mount_from_nothing_places_and_fastens_every_part(sensor_moun
     assert summary["execution"]["collisions"] == [] and summary["execution"]["disturbed"] == []
     assert summary["stage"] == "executed" and summary["feedback"]["positive"]
     assert summary["order"] == ["left_1", "left_2", "right_1", "right_2"]
-    # The tool on the table is in the left arm's way: seen as an obstacle.
-    assert "1 obstacle(s)" in run.stdout
+    # The camera found the cylinder among the boxes, and the tool in the left arm's way.
+    assert "the camera finds cover, bracket, mount_plate, sensor, spacer; 1 obstacle(s)" in run.stdout
 
 
 def test_the_learned_task_puts_the_cover_on_the_spacer_after_it(sensor_mount_run, capsys):

@@ -1,8 +1,9 @@
 # A sensor mount: a second product, unlike the gripper where it matters. Its base plate
 # and most parts are longer along y than along x; the cover goes on the spacer, which an
 # earlier subtask places, so the task allows only the orders with the spacer first; the
-# left arm does two subtasks in a row. Same format as assembly.yaml: every part is a box
-# with its frame at the box centre, size [x, y, z] in metres, mass in kg, RGBA colour.
+# left arm does two subtasks in a row; the sensor is a cylinder given as a mesh. Same
+# format as assembly.yaml: a box part has its frame at the box centre, size [x, y, z] in
+# metres; a mesh part's frame is its bounding box's centre; mass in kg, RGBA colour.
 base: mount_plate
 parts:
   mount_plate:
@@ -18,7 +19,7 @@ parts:
     mass: 0.15
     color: [0.15, 0.3, 0.75, 1.0]
   sensor:
-    size: [0.07, 0.07, 0.05]
+    mesh: meshes/cylinder.obj     # 0.07 m across, 0.05 m tall: round, any yaw fits
     mass: 0.4
     color: [0.1, 0.1, 0.1, 1.0]
   bracket:
