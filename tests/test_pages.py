@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.waiting import until
+
 pytestmark = pytest.mark.slow
 
 CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
@@ -40,11 +42,12 @@ def plan_folder(first_run):
 def test_the_preview_plays_the_plan_with_its_controls_open(browser, plan_folder, tmp_path):
     browser.get((plan_folder / "preview.html").as_uri())
     assert browser.title.startswith("Preview of the verified plan: changed.yaml")
-    time.sleep(3.0)
-    first = browser.execute_script("return Math.max(0, ...viewer.animator.actions.map(a => a.time))")
+    played = "Math.max(0, ...viewer.animator.actions.map(a => a.time))"  # seconds into the motion
+    started = f"return typeof viewer !== 'undefined' && viewer.animator && {played}"
+    first = until(lambda: browser.execute_script(started), "the animation started", timeout=120)
     banner = browser.find_element("id", "lfd-timeline").text
-    time.sleep(2.0)
-    later = browser.execute_script("return Math.max(0, ...viewer.animator.actions.map(a => a.time))")
+    time.sleep(2.0)  # the animation plays on meanwhile
+    later = browser.execute_script(f"return {played}")
     assert later > first + 1.0  # the animation plays
     assert browser.find_element("id", "lfd-timeline").text != banner
     assert banner.startswith("t = ") and ("left_1" in banner or "at rest" in banner), banner

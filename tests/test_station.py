@@ -14,6 +14,7 @@ import urllib.request
 import pytest
 
 from tests.conftest import LFD
+from tests.waiting import until
 
 pytestmark = pytest.mark.slow
 
@@ -60,6 +61,13 @@ class Client:
             return 200, json.loads(self.opener.open(request).read())
         except urllib.error.HTTPError as err:
             return err.code, json.loads(err.read())
+
+    def go_ahead(self) -> None:
+        """Continue, and the cell seen to take it: it no longer waits for that subtask (a
+        wait for the next "waiting" could otherwise see this one)."""
+        waiting_for = self.state()["execution"]["waiting_for"]
+        assert self.post("api/command/continue")[0] == 200
+        until(lambda: self.state()["execution"]["waiting_for"] != waiting_for, f"the go-ahead for {waiting_for}")
 
     def wait(self, *stages, timeout=400) -> dict:
         deadline = time.monotonic() + timeout
@@ -117,12 +125,22 @@ def _wait(driver, *stages, timeout=400):
     raise AssertionError(f"the page never reached {stages}: {_stage(driver)}")
 
 
+def _text(driver, element_id):
+    """The element's text once it has one (a refusal appears when the server answers)."""
+    return until(lambda: driver.find_element("id", element_id).text, f"text in #{element_id}")
+
+
+def _go_ahead(driver):
+    """Continue pressed, and the cell seen to take it (see :meth:`Client.go_ahead`)."""
+    waiting_for = driver.execute_script("return state.execution.waiting_for")
+    driver.find_element("id", "continue").click()
+    until(lambda: driver.execute_script("return state.execution.waiting_for") != waiting_for,
+          f"the go-ahead for {waiting_for}")
+
+
 def _take_control(driver):
     driver.find_element("id", "take").click()
-    deadline = time.monotonic() + 10
-    while "You drive the cell" not in driver.find_element("id", "banner").text:
-        assert time.monotonic() < deadline, driver.find_element("id", "banner").text
-        time.sleep(0.1)
+    until(lambda: "You drive the cell" in driver.find_element("id", "banner").text, "control of the cell", timeout=10)
 
 
 def test_a_whole_session_in_the_browser(trained, browser):
@@ -141,8 +159,7 @@ def test_a_whole_session_in_the_browser(trained, browser):
         assert watcher.post("api/command/execute")[0] == 409
         page.find_element("id", "compose").send_keys("right_1, left_1, right_1")  # a bad order first
         page.find_element("id", "plan").click()
-        time.sleep(2.0)
-        assert "appears twice" in page.find_element("id", "refusal").text
+        assert "appears twice" in _text(page, "refusal")
         page.find_element("id", "compose").clear()
         page.find_element("id", "compose").send_keys("right_1, left_1, left_2, right_2")
         page.find_element("id", "plan").click()
@@ -159,15 +176,13 @@ def test_a_whole_session_in_the_browser(trained, browser):
         for _ in range(3):
             _wait(page, "waiting")
             assert "give the go-ahead" in page.find_element("id", "waiting").text
-            page.find_element("id", "continue").click()
-            time.sleep(1.0)
+            _go_ahead(page)
         _wait(page, "rate")
         assert len(page.find_elements("css selector", "#executed li")) == 4
         page.find_element("id", "negative").click()
         page.find_element("id", "comment").send_keys("two\nlines")  # refused: the page says why, nothing stored
         page.find_element("id", "rate").click()
-        time.sleep(1.0)
-        assert "printable characters" in page.find_element("id", "feedback-refusal").text and _stage(page) == "rate"
+        assert "printable characters" in _text(page, "feedback-refusal") and _stage(page) == "rate"
         page.find_element("id", "comment").clear()
         page.find_element("id", "comment").send_keys("the black part first hides the top part")
         page.find_element("id", "rate").click()
@@ -258,7 +273,7 @@ def test_the_station_places_the_parts_as_lfd_run_does(first_run, trained):
         client.post("api/command/execute")
         for _ in range(3):
             client.wait("waiting")
-            client.post("api/command/continue")
+            client.go_ahead()
         client.wait("rate")
         assert client.post("api/command/feedback", {"positive": True, "comment": "as lfd run"})[0] == 200
         client.wait("done")
