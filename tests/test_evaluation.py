@@ -1,6 +1,5 @@
 """`lfd evaluate`: randomised scenes planned, verified and executed, in a process pool and
-on a Ray instance the test starts; the two give the same results. (Ray runs its workers at
-niceness 15: on a machine busy with other work they crawl, so run this test on its own.)"""
+on a Ray instance the test starts; the two give the same results."""
 
 import json
 import os
@@ -10,6 +9,8 @@ import socket
 import subprocess
 import sys
 import tempfile
+import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -79,10 +80,39 @@ def test_scene_jobs_are_seeded_and_keep_obstacles_off_the_targets(default_scenar
     assert all(_obstacle_gap(j.scenario, default_scenario.assembly) >= 0.04 for j in jobs if j.scenario.obstacles)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def _free_ports(count: int) -> list:
+    """``count`` different ports nothing listens on now."""
+    sockets = [socket.socket() for _ in range(count)]
+    try:
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
+
+
+@contextmanager
+def _ray_head(temp: Path, env: dict):
+    """A Ray head of this test's own: ``ray start --head --block``, on free ports. Yields
+    its address; afterwards SIGTERM to that command stops what it started, and nothing
+    else (``ray stop`` stops every Ray instance on the machine)."""
+    ray = str(Path(sys.executable).parent / "ray")
+    port, agent_port = _free_ports(2)
+    log = temp / "ray_start.log"
+    with log.open("w") as out:
+        head = subprocess.Popen([ray, "start", "--head", "--block", "--port", str(port), "--num-cpus", "2",
+                                 "--include-dashboard=false", "--dashboard-agent-listen-port", str(agent_port),
+                                 "--temp-dir", str(temp / "t")], stdout=out, stderr=subprocess.STDOUT, env=env)
+    try:
+        deadline = time.monotonic() + 300
+        while "Ray runtime started" not in log.read_text():
+            assert head.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.5)
+        yield f"127.0.0.1:{port}"
+    finally:
+        head.terminate()
+        head.wait(timeout=120)
 
 
 def test_the_same_scenes_on_a_local_ray_cluster_with_token_authentication(pooled, trained):
@@ -90,32 +120,26 @@ def test_the_same_scenes_on_a_local_ray_cluster_with_token_authentication(pooled
     given the token file (--ray-token) and nothing else, and without it is refused clearly."""
     import ray as _  # noqa: F401  (the test needs Ray; it is in the test extra)
 
-    ray = str(Path(sys.executable).parent / "ray")
-    port = _free_port()
     # Ray's socket paths must stay under 107 bytes: a short folder of its own.
-    temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")
-    token = Path(temp) / "auth_token"
+    temp = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))
+    token = temp / "auth_token"
     token.write_text(secrets.token_hex(32))
     client = {k: v for k, v in os.environ.items() if not k.startswith("RAY_AUTH")}
-    client.update(RAY_USAGE_STATS_ENABLED="0", HOME=temp)  # no ~/.ray/auth_token to fall back on
-    head = {**client, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token)}
-    start = subprocess.run([ray, "start", "--head", "--port", str(port), "--num-cpus", "2",
-                            "--include-dashboard=false", "--temp-dir", str(Path(temp) / "t")],
-                           capture_output=True, text=True, timeout=300, env=head)
-    assert start.returncode == 0, start.stdout + start.stderr
-    address = f"127.0.0.1:{port}"
+    client.update(RAY_USAGE_STATS_ENABLED="0", HOME=str(temp))  # no ~/.ray/auth_token to fall back on
+    # Ray starts its workers at niceness 15: beside the other test worker they would crawl.
+    head = {**client, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token), "RAY_worker_niceness": "0"}
     try:
-        refused = subprocess.run(LFD + ["evaluate", "--scenes", "1", "--seed", "3", "--ray", address,
-                                        "--out", "refused"], cwd=trained, capture_output=True, text=True,
-                                 timeout=600, env=client)
-        assert refused.returncode == 2, refused.stdout[-3000:] + refused.stderr[-3000:]
-        assert "--ray-token" in refused.stderr and "Traceback" not in refused.stderr
-        run = subprocess.run(LFD + ["evaluate", "--scenes", "1", "--seed", "3", "--ray", address,
-                                    "--ray-token", str(token), "--out", "ray"], cwd=trained, capture_output=True,
-                             text=True, timeout=1200, env=client)
-        assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+        with _ray_head(temp, head) as address:
+            refused = subprocess.run(LFD + ["evaluate", "--scenes", "1", "--seed", "3", "--ray", address,
+                                            "--out", "refused"], cwd=trained, capture_output=True, text=True,
+                                     timeout=600, env=client)
+            assert refused.returncode == 2, refused.stdout[-3000:] + refused.stderr[-3000:]
+            assert "--ray-token" in refused.stderr and "Traceback" not in refused.stderr
+            run = subprocess.run(LFD + ["evaluate", "--scenes", "1", "--seed", "3", "--ray", address,
+                                        "--ray-token", str(token), "--out", "ray"], cwd=trained,
+                                 capture_output=True, text=True, timeout=1200, env=client)
+            assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     finally:
-        subprocess.run([ray, "stop", "--force"], capture_output=True, timeout=300, env=head)
         shutil.rmtree(temp, ignore_errors=True)
     on_ray = json.loads((trained / "ray" / "evaluation.json").read_text())
     in_pool = pooled[0]
