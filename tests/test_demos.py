@@ -101,6 +101,7 @@ def test_demos_differ_as_the_teacher_styles_say(demos):
     assert mistakes.count(None) > len(mistakes) / 2
 
 
+@pytest.mark.long
 def test_the_same_seed_gives_the_same_demo(default_scenario, demos):
     again = record_demo(default_scenario, teacher_for(1), demo_seed(0, 1))
     assert np.array_equal(again.samples, demos[1].samples)
@@ -192,6 +193,7 @@ def test_malformed_import_is_refused_and_changes_nothing(case, demo_text, nine_d
     assert after == before
 
 
+@pytest.mark.long
 def test_a_file_cut_anywhere_is_called_truncated(demo_text, tmp_path):
     # Every cut in the samples: mid-number, after a comma, before a newline, mid-header line.
     lines = demo_text.splitlines(keepends=True)
@@ -245,6 +247,7 @@ def test_schema_versions(tmp_path):
         RobotDatabase(junk)
 
 
+@pytest.mark.long
 def test_a_killed_recording_keeps_every_finished_demo(tmp_path):
     path = tmp_path / "robot.db"
     process = subprocess.Popen([*LFD, "demo", "record", "--db", str(path),

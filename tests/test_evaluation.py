@@ -19,7 +19,8 @@ import pytest
 from lfd.evaluation import OUTCOMES, scene_jobs
 from tests.conftest import LFD
 
-pytestmark = pytest.mark.slow
+# The pooled evaluation takes half a minute: the module's tests stay on one worker.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("evaluation")]
 
 
 @pytest.fixture(scope="module")
@@ -38,6 +39,7 @@ def pooled(trained):
     return json.loads((trained / "pool" / "evaluation.json").read_text()), run
 
 
+@pytest.mark.long
 def test_evaluation_json_reports_success_collisions_and_stage_times(pooled, trained):
     report, run = pooled
     assert report["scenes"] == 2 and 0.0 <= report["success_rate"] <= 1.0
@@ -115,6 +117,7 @@ def _ray_head(temp: Path, env: dict):
         head.wait(timeout=120)
 
 
+@pytest.mark.long
 def test_the_same_scenes_on_a_local_ray_cluster_with_token_authentication(pooled, trained):
     """A secured cluster, as recent Ray releases start one: the head gets a token; lfd is
     given the token file (--ray-token) and nothing else, and without it is refused clearly."""

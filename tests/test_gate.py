@@ -17,7 +17,8 @@ import pytest
 from lfd.cli import main
 from tests.conftest import LFD
 
-pytestmark = pytest.mark.slow
+# The module's plan folders take a planning each: its tests stay on one worker.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("gate")]
 
 
 @pytest.fixture(scope="module")
@@ -152,6 +153,7 @@ def test_a_broken_plan_folder_is_refused_with_the_file_named(case, passed, tmp_p
     assert fragment in out.err and str(folder) in out.err, out.err
 
 
+@pytest.mark.long
 def test_a_re_plan_killed_at_any_moment_never_leaves_a_mixed_folder(passed, db, tmp_path):
     from verify.plan_files import read_plan_folder
 

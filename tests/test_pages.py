@@ -39,6 +39,7 @@ def plan_folder(first_run):
     return folder / "out" / "plan"
 
 
+@pytest.mark.long
 def test_the_preview_plays_the_plan_with_its_controls_open(browser, plan_folder, tmp_path):
     browser.get((plan_folder / "preview.html").as_uri())
     assert browser.title.startswith("Preview of the verified plan: changed.yaml")

@@ -66,6 +66,7 @@ def rated_folder(first_run, tmp_path):
     return tmp_path
 
 
+@pytest.mark.long
 def test_interactive_run_suggested_order_stopped_and_rated_negative(rated_folder):
     """The collaborator types another order (after a wrong number), lets the plan run, stops
     the robot after the first subtask and rates the order negative with a comment."""
@@ -96,6 +97,7 @@ def test_interactive_run_suggested_order_stopped_and_rated_negative(rated_folder
     assert offered == [["left_1", "right_1", "left_2", "right_2"]]
 
 
+@pytest.mark.long
 def test_a_run_killed_while_executing_is_found_by_the_next(rated_folder):
     """SIGKILL in the middle of execution (nothing can clean up): the files are whole, the
     run's record says how far it got; the next run reports it and goes on; the collaborator

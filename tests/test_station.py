@@ -143,6 +143,7 @@ def _take_control(driver):
     until(lambda: "You drive the cell" in driver.find_element("id", "banner").text, "control of the cell", timeout=10)
 
 
+@pytest.mark.long
 def test_a_whole_session_in_the_browser(trained, browser):
     """A suggested order, planned, watched, executed with the go-ahead after each
     subtask, rated negative with a comment: all of it in the robot database, and the
@@ -203,6 +204,7 @@ def test_a_whole_session_in_the_browser(trained, browser):
     assert all(p["fastened"] and p["at_goal"] for p in placement.values())
 
 
+@pytest.mark.long
 def test_a_closed_tab_and_a_killed_server_stop_the_run_and_the_next_session_says_how_far(trained, browser):
     station = Station(trained)
     page = browser()
@@ -260,6 +262,7 @@ def test_a_closed_tab_and_a_killed_server_stop_the_run_and_the_next_session_says
             "Stop pressed", "the station was shut down"]
 
 
+@pytest.mark.long
 def test_the_station_places_the_parts_as_lfd_run_does(first_run, trained):
     """The same seeded scene, the learned order: the same placements as ``lfd run --yes``."""
     station = Station(trained)

@@ -262,6 +262,7 @@ def test_suggestion_refusal_and_feedback_through_the_database(stacking_task, tmp
 
 
 @pytest.mark.slow
+@pytest.mark.long
 def test_cli_task_show_and_sequences(nine_demos, tmp_path):
     db = tmp_path / "robot.db"
     db.write_bytes(nine_demos.read_bytes())

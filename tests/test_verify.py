@@ -126,6 +126,7 @@ def test_a_thin_obstacle_between_two_samples_is_caught(black, cell, default_scen
     assert t0 < hit.time_s < t0 + parameters.resolution
 
 
+@pytest.mark.long
 def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demos, tmp_path):
     import json
     import subprocess
@@ -171,6 +172,7 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert "Executed in the simulator" in (verified / "report.html").read_text()
 
 
+@pytest.mark.long
 def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cell):
     """Seeded scenes with obstacles: every plan verification passes runs without any
     contact it did not intend (and at least one does pass)."""
