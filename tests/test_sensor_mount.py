@@ -19,7 +19,8 @@ SCENES = MODELS_DIR / "scenarios" / "sensor_mount"
 PARTS = {"spacer", "cover", "sensor", "bracket"}
 LONGER_ALONG_Y = {"spacer", "cover", "bracket"}  # and the plate they are placed against
 DEMOS = 6
-pytestmark = pytest.mark.slow
+# One worker builds the run from nothing (about three minutes) and runs every test on it.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("sensor_mount")]
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +38,7 @@ def sensor_mount_run(tmp_path_factory):
     return folder, run
 
 
+@pytest.mark.long
 def test_the_sensor_mount_from_nothing_places_and_fastens_every_part(sensor_mount_run):
     folder, run = sensor_mount_run
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
