@@ -20,7 +20,8 @@ clusters above it (as bench/bench_perception.py), then each cluster registered t
 mesh part's model cloud (FPFH features, RANSAC global registration, point-to-plane ICP),
 the part with the best fitness taken; the box part by its minimal oriented bounding box.
 Times are wall times of the perception step alone (rendering and the models' sampling
-excluded).
+excluded), and the CPU time of the process over it (all its threads: less disturbed by
+other work on a shared machine).
 """
 
 from __future__ import annotations
@@ -53,10 +54,11 @@ def yaw_error_deg(yaw, real) -> float:
 
 def measure(frame, scenario, truth, originals, known, stats) -> None:
     """Our perception and identification on one frame: time and per-part errors."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     result = perceive_frame(frame, known=known)
     found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
     stats["time"].append(time.perf_counter() - start)
+    stats["cpu"].append(time.process_time() - cpu)
     stats["obstacles"] += len(scenario.obstacles)
     stats["obstacles_right"] += min(len(found.obstacles), len(scenario.obstacles))
     for name in scenario.parts:
@@ -131,9 +133,10 @@ def open3d_parts(frame, models: dict) -> list:
 
 def measure_open3d(frame, scenario, truth, models, stats) -> None:
     """The Open3D baseline on one frame: time and per-part errors."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     found = open3d_parts(frame, models)
     stats["time"].append(time.perf_counter() - start)
+    stats["cpu"].append(time.process_time() - cpu)
     for name in scenario.parts:
         real = truth[name]
         part = stats["parts"].setdefault(name, _part_stats())
@@ -154,12 +157,13 @@ def _part_stats() -> dict:
 
 
 def _stats() -> dict:
-    return {"time": [], "parts": {}, "obstacles": 0, "obstacles_right": 0}
+    return {"time": [], "cpu": [], "parts": {}, "obstacles": 0, "obstacles_right": 0}
 
 
 def report(label: str, stats: dict, bounds: bool) -> None:
-    t = np.array(stats["time"]) * 1000
-    print(f"{label}: {np.median(t):.1f} ms a frame (p95 {np.percentile(t, 95):.1f})")
+    t, cpu = np.array(stats["time"]) * 1000, np.array(stats["cpu"]) * 1000
+    print(f"{label}: {np.median(t):.1f} ms a frame (p95 {np.percentile(t, 95):.1f}), "
+          f"CPU {np.median(cpu):.1f} ms (p95 {np.percentile(cpu, 95):.1f})")
     for name, part in stats["parts"].items():
         p, y = np.array(part["position"]), np.array(part["yaw"])
         line = f"  {name:<10} found {part['found']}/{part['n']} identified {part['identified']}/{part['n']}"
@@ -212,7 +216,8 @@ def main() -> None:
     report("ours, depth alone", depth_only, bounds=True)
     if with_open3d:
         report("open3d plane+DBSCAN+FPFH/RANSAC+ICP", theirs, bounds=False)
-        print(f"time ratio open3d / ours: {np.median(theirs['time']) / np.median(ours['time']):.2f}")
+        print(f"time ratio open3d / ours: {np.median(theirs['time']) / np.median(ours['time']):.2f} "
+              f"(CPU {np.median(theirs['cpu']) / np.median(ours['cpu']):.2f})")
     else:
         print("open3d is not installed: pip install open3d to run the baseline beside ours")
 

@@ -53,7 +53,10 @@ Accuracy (bench/bench_perception.py, random scenes 0-99, 9-frame median depth an
 colour frame): identified parts within 0.43 mm (median 0.04) and 0.32 degrees (median
 0.03); the free measurement of sizes 0.16 mm at the median, 0.6 at the 95th percentile
 and 2.3 at worst. Depth alone (the colour image washed out): positions within 1.6 mm,
-yaws within 1.6 degrees, sizes within 3.9 mm.
+yaws within 1.6 degrees, sizes within 3.9 mm. Parts of known outline
+(bench/bench_shapes.py, 50 scenes of a cylinder, an L-bracket and a box turned any
+amount): all found and identified, the cylinder within 0.10 mm, the L within 0.18 mm and
+0.13 degrees; depth alone 0.24 mm, 0.79 mm and 0.50 degrees.
 """
 
 from workcell.perception._errors import PerceptionError
