@@ -59,9 +59,11 @@ def fit_outline_in_images(shape: KnownOutline, pose0, depth, camera, pixels, dro
     image (reliable ``pixels`` and ``dropped`` ones, each (rows, cols), of ``depth``
     seen by ``camera``) and then to ``colour``, and whether the colour fit held.
 
-    The depth fit runs first with the soft silhouette of free measurement (a start some
-    millimetres off), then with the sharp one of a known size; the pose found stands
-    unless it moved more than ``max_change`` (m) or ``max_turn`` (rad) from ``pose0``.
+    The depth fit, on the coarse outline (the depth's noise is coarser still), runs
+    first with the soft silhouette of free measurement (a start some millimetres off),
+    then with the sharp one of a known size; the colour fit renders the fine outline. The
+    pose found stands unless it moved more than ``max_change`` (m) or ``max_turn`` (rad)
+    from ``pose0``.
     """
     start = np.asarray(pose0, dtype=float)
     pose = start
