@@ -19,7 +19,9 @@ from pathlib import Path
 import pytest
 from filelock import FileLock
 
-__all__ = ["built_once", "shared_folder"]
+__all__ = ["built_once", "shared_folder", "BUILD_WAIT_S"]
+
+BUILD_WAIT_S = 2400  # s a worker waits for another's build before it gives up (filelock.Timeout)
 
 
 def shared_folder(tmp_path_factory) -> Path:
@@ -51,7 +53,9 @@ def built_once(tmp_path_factory, name: str, build) -> tuple[Path, dict]:
     """
     root = shared_folder(tmp_path_factory)
     folder, record = root / name, root / f"{name}.json"
-    with FileLock(root / f"{name}.lock"):
+    # A build takes minutes (more on a loaded machine): it is timed by its own subprocess
+    # timeouts, not by pytest-timeout, which times the tests alone (timeout_func_only).
+    with FileLock(root / f"{name}.lock", timeout=BUILD_WAIT_S):
         if not record.exists():
             shutil.rmtree(folder, ignore_errors=True)  # left by a worker killed while building
             folder.mkdir()
