@@ -85,3 +85,18 @@ def test_an_order_that_puts_the_cover_before_the_spacer_is_refused_with_the_reas
     # An order that keeps the spacer first is taken.
     status, out, err = run_lfd(["sequence", "suggest", "sensor,spacer,bracket,cover", "--db", database], capsys)
     assert status == 0, err
+
+
+def test_the_sensor_mount_is_evaluated_over_randomised_scenes(sensor_mount_run, tmp_path, capsys):
+    folder, _ = sensor_mount_run
+    database = tmp_path / "robot.db"
+    shutil.copy(folder / "lfd.db", database)
+    status, out, err = run_lfd(["evaluate", "--scenes", "2", "--seed", "0", "--db", database,
+                                "--scenario", SCENES / "default.yaml", "--out", tmp_path / "evaluation"], capsys)
+    assert status == 0, out + err
+    assert "success rate 100.0% (2/2); 0 executed motions collided" in out, out
+    evaluation = json.loads((tmp_path / "evaluation" / "evaluation.json").read_text())
+    for scene in evaluation["scenes_detail"]:
+        assert set(scene["execution"]["placement"]) == PARTS
+        # Any order the scene took keeps the spacer before the cover.
+        assert scene["order"].index("left_1") < scene["order"].index("left_2")
