@@ -8,7 +8,7 @@ mesh-parts product (a cylinder and an L-bracket beside a box), turned any amount
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -24,7 +24,8 @@ from workcell.scenario import (
     load_scenario,
 )
 
-__all__ = ["random_scene", "obstacle_size", "shape_scene", "SHAPES_SCENARIO"]
+__all__ = ["random_scene", "obstacle_size", "shape_scene", "goal_footprints", "Difficulty", "DIFFICULTIES",
+           "SHAPES_SCENARIO"]
 
 # The product whose parts are a box, a cylinder and an L-bracket (see its catalogue).
 SHAPES_SCENARIO = MODELS_DIR / "scenarios" / "mesh_parts.yaml"
@@ -33,26 +34,79 @@ SHAPES_SCENARIO = MODELS_DIR / "scenarios" / "mesh_parts.yaml"
 _MIN_DIFFERENCE = 0.015  # an obstacle differs from every part by this much in some size
 
 
-def obstacle_size(rng, part_sizes) -> tuple:
-    """A box size (l, w, h) clearly unlike every part's (canonical, l >= w)."""
+@dataclass(frozen=True)
+class Difficulty:
+    """How far a randomised scene departs from the demonstrations' (``lfd evaluate
+    --difficulty``).
+
+    Attributes
+    ----------
+    name : str
+    max_shift : float
+        m, the farthest a part moves from where the demos found it.
+    max_turn_deg : float
+        The largest turn of a part (180: any).
+    obstacles : tuple of 2 ints
+        The fewest and most obstacles (tools) on the table.
+    obstacle_height : tuple of 2 floats
+        m, the range of the obstacles' heights.
+    obstacle_clearance : float
+        m, the least distance of an obstacle from a part and from where a part goes.
+    in_the_way : float
+        The chance that an obstacle stands across a carry path: on the line from a part to
+        where it goes, rather than anywhere on the table.
+    every_order : bool
+        Scenes take the orders the task allows in turn (else the learned order, or half of
+        the time another allowed one).
+    """
+
+    name: str
+    max_shift: float
+    max_turn_deg: float
+    obstacles: tuple
+    obstacle_height: tuple
+    obstacle_clearance: float
+    in_the_way: float = 0.0
+    every_order: bool = False
+
+
+DIFFICULTIES = {
+    # The paper's setting: parts moved and turned a little, low tools kept away.
+    "paper": Difficulty("paper", max_shift=0.10, max_turn_deg=45.0, obstacles=(0, 2),
+                        obstacle_height=(0.03, 0.12), obstacle_clearance=0.04),
+    # A collaborator's day: parts set down turned any way, tall things left in the carry
+    # paths, a tool close beside a part.
+    "hard": Difficulty("hard", max_shift=0.15, max_turn_deg=180.0, obstacles=(0, 3),
+                       obstacle_height=(0.02, 0.30), obstacle_clearance=0.025, in_the_way=0.5,
+                       every_order=True),
+}
+
+
+def obstacle_size(rng, part_sizes, heights: tuple = (0.03, 0.12)) -> tuple:
+    """A box size (l, w, h) clearly unlike every part's (canonical, l >= w), its height
+    in ``heights`` (m)."""
     canonical = [np.r_[np.sort(np.asarray(p)[:2])[::-1], p[2]] for p in part_sizes]
     while True:
         length = rng.uniform(0.06, 0.22)
-        size = np.array([length, rng.uniform(0.03, min(length, 0.12)), rng.uniform(0.03, 0.12)])
+        size = np.array([length, rng.uniform(0.03, min(length, 0.12)), rng.uniform(*heights)])
         if all(np.max(np.abs(size - c)) > _MIN_DIFFERENCE for c in canonical):
             return tuple(float(v) for v in size)
 
 
 def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg: float = 45.0,
                  obstacles: tuple = (0, 2), camera_xyz=None, attempts: int = 500,
-                 obstacle_clearance: float | None = None) -> Scenario:
+                 obstacle_clearance: float | None = None, obstacle_height: tuple = (0.03, 0.12),
+                 in_the_way: float = 0.0) -> Scenario:
     """The scenario with every part moved up to ``max_shift`` (m) and turned up to
-    ``max_turn_deg``, and between ``obstacles[0]`` and ``obstacles[1]`` boxes added.
+    ``max_turn_deg``, and between ``obstacles[0]`` and ``obstacles[1]`` boxes added,
+    ``obstacle_height`` (m) high.
 
     Objects keep 2 cm apart. With ``camera_xyz`` (world, m), no object hides any corner
     of a part's top face from the camera. With ``obstacle_clearance`` (m), no obstacle
     comes closer than that to a part or to where the assembled parts will stand around
-    the moved base part (the paper's premise: no obstacle on a target).
+    the moved base part (the paper's premise: no obstacle on a target). With
+    ``in_the_way`` > 0, that share of the obstacles stands across a carry path: centred
+    on the line from a part to where it goes (see :class:`Difficulty`).
     """
     assembly = scenario.assembly
     part_sizes = [spec.size for spec in assembly.parts.values()]
@@ -67,11 +121,11 @@ def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg:
                 yaw_deg=pose.yaw_deg + rng.uniform(-max_turn_deg, max_turn_deg), z=pose.z)
         boxes = []
         for i in range(n_obstacles):
-            boxes.append(Obstacle(
-                name=f"obstacle_{i + 1}",
-                pose=ObjectPose(xy=(rng.uniform(0.5, 1.1), rng.uniform(-0.55, 0.55)),
-                                yaw_deg=rng.uniform(-90, 90)),
-                size=obstacle_size(rng, part_sizes)))
+            xy = (rng.uniform(0.5, 1.1), rng.uniform(-0.55, 0.55))
+            if in_the_way > 0 and rng.random() < in_the_way:
+                xy = _on_a_carry_path(scenario, parts, rng)
+            boxes.append(Obstacle(name=f"obstacle_{i + 1}", pose=ObjectPose(xy=xy, yaw_deg=rng.uniform(-90, 90)),
+                                  size=obstacle_size(rng, part_sizes, obstacle_height)))
         candidate = replace(scenario, parts=parts, obstacles=tuple(boxes),
                             source=f"{scenario.source} (randomised)")
         try:
@@ -85,6 +139,29 @@ def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg:
         if camera_xyz is None or _parts_visible(candidate, assembly, np.asarray(camera_xyz, float)):
             return candidate
     raise ScenarioError(f"{scenario.source}: no random scene without overlaps in {attempts} tries")
+
+
+def goal_footprints(parts: dict, assembly) -> dict:
+    """Where each part goes, around the base part at ``parts[assembly.base]``
+    (an ObjectPose): part name -> footprint corners, shape (4, 2)."""
+    base = parts[assembly.base]
+    X_WBase = pose_from_xyz_yaw([*base.xy, 0.0], base.yaw_deg)
+    out = {}
+    for name, X_BP in assembly.goal.items():
+        X_WP = X_WBase @ X_BP
+        yaw = math.degrees(math.atan2(X_WP.rotation().matrix()[1, 0], X_WP.rotation().matrix()[0, 0]))
+        out[name] = footprint_corners(X_WP.translation()[:2], yaw, assembly.parts[name].size)
+    return out
+
+
+def _on_a_carry_path(scenario: Scenario, parts: dict, rng) -> tuple:
+    """A point on the line from a part (not the base) to where it goes, a quarter to
+    three quarters of the way."""
+    assembly = scenario.assembly
+    goals = goal_footprints(parts, assembly)
+    name = sorted(goals)[int(rng.integers(len(goals)))]
+    start, end = np.asarray(parts[name].xy), np.mean(goals[name], axis=0)[:2]
+    return tuple(float(v) for v in start + rng.uniform(0.25, 0.75) * (end - start))
 
 
 def shape_scene(seed: int, camera_xyz=None, scenario: Scenario | None = None) -> Scenario:
@@ -168,13 +245,8 @@ def _footprint_gap(P, Q) -> float:
 def _obstacle_gap(scenario: Scenario, assembly) -> float:
     """Smallest distance from an obstacle to a part, or to a part at its goal around the
     scene's base part."""
-    base = scenario.parts[assembly.base]
-    X_WBase = pose_from_xyz_yaw([*base.xy, 0.0], base.yaw_deg)
     keep_off = [footprint_corners(p.xy, p.yaw_deg, assembly.parts[n].size) for n, p in scenario.parts.items()]
-    for name, X_BP in assembly.goal.items():
-        X_WP = X_WBase @ X_BP
-        yaw = math.degrees(math.atan2(X_WP.rotation().matrix()[1, 0], X_WP.rotation().matrix()[0, 0]))
-        keep_off.append(footprint_corners(X_WP.translation()[:2], yaw, assembly.parts[name].size))
+    keep_off += list(goal_footprints(scenario.parts, assembly).values())
     return min((_footprint_gap(footprint_corners(o.pose.xy, o.pose.yaw_deg, o.size), f)
                 for o in scenario.obstacles for f in keep_off), default=math.inf)
 
