@@ -47,7 +47,11 @@ from workcell.objects import SceneObject, symmetric_yaw_difference, upright_pose
 from workcell.poses import tcp_yaw, turned_about_z
 
 __all__ = ["AdaptationParameters", "AdaptedSubtask", "AdaptationError", "adapt_subtask",
-           "path_clearance"]
+           "path_clearance", "LIFT_RULES"]
+
+# How far a Gaussian inside an obstacle rises: "clearance" (ours) just over the obstacle's
+# top by the safety distance; "paper" by the obstacle's full height (its rule).
+LIFT_RULES = ("clearance", "paper")
 
 
 class AdaptationError(UserError):
@@ -85,6 +89,14 @@ class AdaptationParameters:
         a release go straight down (up) over it, blended in over ``straight_blend`` above
         (ours, not the paper's: GMR's descent drifts sideways by millimetres, and a part
         placed 4 mm beside the base part would graze its edge on the way down).
+    lift : str
+        The lift rule (:data:`LIFT_RULES`): ``clearance`` (default) raises a Gaussian in an
+        obstacle just over its top by the safety distance; ``paper`` by the obstacle's
+        height (plus, carrying, the held part's and the safety distance).
+    part_margin : float
+        m, what the gripper and the held part keep from the other parts (waiting on the
+        table or placed by earlier subtasks) outside the straight approach to a grasp or a
+        release, where parts stand closer than the safety distance by design (default 5 mm).
     """
 
     close_threshold: tuple = (0.06, 0.06, 0.25)
@@ -94,6 +106,12 @@ class AdaptationParameters:
     max_iterations: int = 20
     straight_height: float = 0.04
     straight_blend: float = 0.02
+    lift: str = "clearance"
+    part_margin: float = 0.005
+
+    def __post_init__(self):
+        if self.lift not in LIFT_RULES:
+            raise AdaptationError(f"lift rule {self.lift!r}: use one of {', '.join(LIFT_RULES)}", kind="parameters")
 
 
 @dataclass
@@ -226,6 +244,18 @@ def path_clearance(path: np.ndarray, ee_on: int, ee_off: int, held_size, obstacl
     return clearance
 
 
+def _check_reach(subtask, arm: str, pick, released, shoulder, parameters: AdaptationParameters) -> None:
+    """A part, or where it goes, farther from the arm's shoulder than the arm reaches: stop."""
+    for what, target in ((subtask.pick, pick), (f"where {subtask.pick} goes", released)):
+        top = np.asarray(target.position, dtype=float) + [0.0, 0.0, target.size[2] / 2]
+        distance = float(np.linalg.norm(top - np.asarray(shoulder)))
+        if distance > parameters.reach:
+            raise AdaptationError(
+                f"{subtask.key}: {what} (x {top[0]:.3f}, y {top[1]:.3f}) is {distance:.2f} m from the {arm} arm's "
+                f"shoulder; it reaches {parameters.reach:.2f} m: out of reach; move {subtask.pick} towards the "
+                f"{arm} arm", kind="out of reach")
+
+
 def _check_targets(subtask, pick, released, obstacles, parameters):
     """An obstacle on or crowding the pick object or where the part goes: stop."""
     for obstacle in obstacles:
@@ -244,7 +274,7 @@ def _check_targets(subtask, pick, released, obstacles, parameters):
 
 def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
                   parameters: AdaptationParameters | None = None, shoulder=None,
-                  steps: np.ndarray | None = None) -> AdaptedSubtask:
+                  steps: np.ndarray | None = None, parts_in_the_way: list | None = None) -> AdaptedSubtask:
     """Adapt one learned subtask to the current scene.
 
     Parameters
@@ -260,6 +290,9 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
         The arm's shoulder in the world, for the reach check.
     steps : array, optional
         Times to regress the path at (default: the learned path's, one per point).
+    parts_in_the_way : list of objects, optional
+        The other parts on the table (waiting, or placed by earlier subtasks): the path
+        keeps ``parameters.part_margin`` from them outside its straight approaches.
 
     Raises
     ------
@@ -286,6 +319,8 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
                            tuple(held_size),
                            yaw_symmetry=pick_now.yaw_symmetry)
     _check_targets(subtask, pick_now, released, obstacles, parameters)
+    if shoulder is not None:
+        _check_reach(subtask, model.arm, pick_now, released, shoulder, parameters)
     grasp, release = modified[k_pick, 1:].copy(), modified[k_place, 1:].copy()
     lifted = _lift_out_of_obstacles(modified, model, held_size, obstacles, parameters, (k_pick, k_place))
     steps = model.path[:, 0] if steps is None else np.asarray(steps, dtype=float)
@@ -293,7 +328,7 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
     order = np.argsort(model.gmm.means[:, 0])
     fixed = (k_pick, k_place, int(order[0]), int(order[-1]))
     path, clearance = _clear_path(model, modified, steps, (ee_on, ee_off), held_size, held_yaw_offset, obstacles,
-                                  lifted, fixed, parameters, subtask.key)
+                                  list(parts_in_the_way or ()), lifted, fixed, parameters, subtask.key)
     if shoulder is not None:
         distance = np.linalg.norm(path[:, 1:4] - np.asarray(shoulder), axis=1)
         if distance.max() > parameters.reach:
@@ -383,33 +418,44 @@ def _lift_out_of_obstacles(modified: np.ndarray, model: SubtaskModel, held_size,
             inside = np.all(np.abs(local[:2]) <= half[:2] + grow) and \
                 local[2] - reach_below <= half[2] + parameters.safety_distance
             if inside:
-                lift = obstacle.size[2] + (held_size[2] + parameters.safety_distance if carrying else 0.0)
-                target_z = max(modified[k, 3] + lift, top + parameters.safety_distance + reach_below)
+                target_z = top + parameters.safety_distance + reach_below
+                if parameters.lift == "paper":
+                    lift = obstacle.size[2] + (held_size[2] + parameters.safety_distance if carrying else 0.0)
+                    target_z = max(modified[k, 3] + lift, target_z)
+                target_z = max(modified[k, 3], target_z)
                 lifted[k] = lifted.get(k, 0.0) + target_z - modified[k, 3]
                 modified[k, 3] = target_z
     return lifted
 
 
 def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple, held_size, held_yaw_offset: float,
-                obstacles: list, lifted: dict, fixed: tuple, parameters: AdaptationParameters, key: str) -> tuple:
+                obstacles: list, parts: list, lifted: dict, fixed: tuple, parameters: AdaptationParameters,
+                key: str) -> tuple:
     """GMR with the modified means, straight at the targets; where the path still comes
-    closer than the safety distance to an obstacle, the Gaussians responsible there
-    (except ``fixed``) rise again, until it clears. Returns (path, clearance per step);
+    closer than the safety distance to an obstacle (than ``part_margin`` to another part,
+    outside the straight approaches), the Gaussians responsible there (except ``fixed``)
+    rise again, until it clears. Returns (path, clearance to the obstacles per step);
     changes ``modified`` and ``lifted``."""
     gmm, holds = model.gmm, model.holds
     ee_on, ee_off = targets
-    path = _straight_at_targets(_regress(gmm, modified, steps, holds), targets, parameters)
-    clearance = path_clearance(path, ee_on, ee_off, held_size, obstacles, held_yaw_offset)
-    for _ in range(parameters.max_iterations):
-        short = clearance < parameters.safety_distance
-        if not short.any():
+    carrying = None
+    for _ in range(parameters.max_iterations + 1):
+        path = _straight_at_targets(_regress(gmm, modified, steps, holds), targets, parameters)
+        if carrying is None:
+            carrying = (np.arange(len(path)) >= ee_on) & (np.arange(len(path)) < ee_off)
+            approach = _approaches(path, targets, parameters)
+        # On the straight approaches the path cannot move: there an obstacle must keep the
+        # part margin (one closer than the safety distance to the target itself was refused
+        # as an obstacle on a target; verification checks the exact geometry).
+        margin = np.where(approach, parameters.part_margin, parameters.safety_distance)
+        clearance, deficit = _shortfall(path, ee_on, ee_off, held_size, held_yaw_offset, carrying, obstacles, margin)
+        _, part_deficit = _shortfall(path, ee_on, ee_off, held_size, held_yaw_offset, carrying, parts,
+                                     parameters.part_margin)
+        deficit = np.maximum(deficit, np.where(approach, 0.0, part_deficit))
+        short = deficit > 0
+        if not short.any() or _ == parameters.max_iterations:
             break
         weights = gmm.responsibilities(path[short, 0], modified)
-        # Beside or under an obstacle the path must rise over it; above, by the deficit.
-        carrying = (np.arange(len(path)) >= ee_on) & (np.arange(len(path)) < ee_off)
-        over = max(o.position[2] + o.size[2] / 2 for o in obstacles) + parameters.safety_distance \
-            + np.where(carrying[short], held_size[2], 0.0)
-        deficit = np.maximum(parameters.safety_distance - clearance[short], over - path[short, 3])
         # Each responsible Gaussian rises by the largest deficit it is responsible for.
         for k in range(len(modified)):
             if k in fixed:
@@ -417,19 +463,50 @@ def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple
             share = weights[:, k]
             if share.max() < 0.05:
                 continue
-            rise = float(np.max(deficit * (share > 0.05))) + 0.005
+            rise = float(np.max(deficit[short] * (share > 0.05))) + 0.005
             modified[k, 3] += rise
             lifted[k] = lifted.get(k, 0.0) + rise
-        path = _straight_at_targets(_regress(gmm, modified, steps, holds), targets, parameters)
-        clearance = path_clearance(path, ee_on, ee_off, held_size, obstacles, held_yaw_offset)
-    if np.any(clearance < parameters.safety_distance):
-        step = int(np.argmin(clearance))
+    if short.any():
+        step = int(np.argmax(deficit))
+        what = ("an obstacle" if clearance[step] < margin[step] else "another part")
         raise AdaptationError(
             f"{key}: after {parameters.max_iterations} rounds of lifting, the path still comes "
-            f"{1000 * clearance[step]:.0f} mm from an obstacle at step {step} (safety distance "
-            f"{1000 * parameters.safety_distance:.0f} mm): the obstacle is too close to the targets to pass over",
-            kind="obstacle in the way")
+            f"{1000 * deficit[step]:.0f} mm too close to {what} at step {step} (safety distance "
+            f"{1000 * parameters.safety_distance:.0f} mm from obstacles, {1000 * parameters.part_margin:.0f} mm from "
+            f"parts): it is too close to the targets to pass over; move it", kind="obstacle in the way")
     return path, clearance
+
+
+def _approaches(path: np.ndarray, targets, parameters: AdaptationParameters) -> np.ndarray:
+    """Steps of the straight approaches: next to a target step and lower than
+    ``straight_height + straight_blend`` above it, shape (n_steps,) bool."""
+    inside = np.zeros(len(path), dtype=bool)
+    reach = parameters.straight_height + parameters.straight_blend
+    for target in targets:
+        inside[target] = True
+        for direction in (-1, 1):
+            i = target + direction
+            while 0 <= i < len(path) and path[i, 3] - path[target, 3] < reach:
+                inside[i] = True
+                i += direction
+    return inside
+
+
+def _shortfall(path, ee_on: int, ee_off: int, held_size, held_yaw_offset: float, carrying, boxes: list,
+               margin) -> tuple:
+    """(clearance (n_steps,), deficit (n_steps,)): the distance of gripper and held part to
+    ``boxes`` per step, and how much the path must rise where it is closer than
+    ``margin`` (m, one or per step): by the shortfall, and at least over the top of the
+    box it is too close to (the held part's height more while carrying)."""
+    clearance, deficit = np.full(len(path), np.inf), np.zeros(len(path))
+    reach_below = np.where(carrying, held_size[2], 0.0)
+    for box in boxes:
+        one = path_clearance(path, ee_on, ee_off, held_size, [box], held_yaw_offset)
+        close = one < margin
+        over = box.position[2] + box.size[2] / 2 + margin + reach_below - path[:, 3]
+        deficit = np.where(close, np.maximum(deficit, np.maximum(margin - one, over)), deficit)
+        clearance = np.minimum(clearance, one)
+    return clearance, deficit
 
 
 def _straight_at_targets(path: np.ndarray, targets, parameters: AdaptationParameters) -> np.ndarray:

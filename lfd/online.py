@@ -186,9 +186,10 @@ class OnlinePhase:
     """
 
     def __init__(self, scenario, originals: list, model=None, frames: int = DEFAULT_FRAMES,
-                 clock: StageClock | None = None):
+                 clock: StageClock | None = None, adaptation=None):
         self.scenario, self.originals, self.model, self.frames = scenario, originals, model, frames
         self.clock = clock or StageClock()
+        self.adaptation = adaptation  # lfd.adaptation.AdaptationParameters, None: the defaults
         self.motions: list = []  # what the last plan moved: verify.plan.SubtaskMotion records
         self._kinematics = None
 
@@ -254,9 +255,13 @@ class OnlinePhase:
             assembly, base = self.scenario.assembly, self.scenario.assembly.base
             for key in order:
                 subtask = self.model.task.subtask(key)
+                # The other parts, waiting on the table or placed already, are in the way too.
+                others = [o for name, o in current.items() if name not in (subtask.pick, subtask.place)]
                 try:
                     adapted.append(adapt_subtask(self.model[key], subtask, current, scene.obstacles,
-                                                 shoulder=self.kinematics[subtask.arm].shoulder_position()))
+                                                 parameters=self.adaptation,
+                                                 shoulder=self.kinematics[subtask.arm].shoulder_position(),
+                                                 parts_in_the_way=others))
                 except AdaptationError as err:
                     raise RefusedError(Refusal("adaptation", err.kind, str(err))) from err
                 placed = adapted[-1].placed
