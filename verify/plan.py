@@ -11,8 +11,9 @@ others).
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -24,9 +25,14 @@ from workcell.arm_poses import REST
 from workcell.assembly import ARMS
 from workcell.errors import UserError
 from workcell.objects import rest_height, upright_pose
+from workcell.suction import swing_per_acceleration
 
 __all__ = ["SubtaskMotion", "ScenePlan", "PlannedSubtask", "plan_scene", "verify_scene", "execution_plan",
-           "NotVerifiedError"]
+           "carry_acceleration", "NotVerifiedError", "SWING_TOLERANCE_DEG"]
+
+# The most a held part may tilt on the cup while it is carried (degrees): the placement
+# tolerance (bench/bench_swing.py measures the tilt against the carry's acceleration).
+SWING_TOLERANCE_DEG = 2.0
 
 
 class NotVerifiedError(UserError):
@@ -122,20 +128,29 @@ class ScenePlan:
 
 def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics: dict,
                trajectory_parameters: TrajectoryParameters | None = None,
-               verification_parameters: VerificationParameters | None = None, progress=None) -> ScenePlan:
+               verification_parameters: VerificationParameters | None = None, progress=None,
+               swing_tolerance_deg: float | None = SWING_TOLERANCE_DEG) -> ScenePlan:
     """Plan and verify ``motions`` (:class:`SubtaskMotion`, in order) in the scene of
     ``parts`` (name -> object with position, yaw, size) and ``obstacles``: each path to a
     joint trajectory (Drake IK, Toppra), then :func:`verify_scene`;
-    ``progress(label, done, total)`` after each subtask planned and each verified."""
+    ``progress(label, done, total)`` after each subtask planned and each verified.
+
+    With ``swing_tolerance_deg``, each carry is timed so that the held part's steady
+    tilt on the cup stays within it (:func:`carry_acceleration`); None: joint limits only."""
     start = time.perf_counter()
     trajectories, timings = {}, {}
     total = 2 * len(motions)
+    base_parameters = trajectory_parameters or TrajectoryParameters()
     for k, motion in enumerate(motions):
         t0 = time.perf_counter()
+        parameters = base_parameters
+        if swing_tolerance_deg is not None and base_parameters.carry_acceleration is None:
+            parameters = replace(base_parameters, carry_acceleration=carry_acceleration(
+                scenario.assembly.parts[motion.pick], scenario.time_step, swing_tolerance_deg))
         try:
             trajectories[motion.key] = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off,
                                                            kinematics[motion.arm], REST[motion.arm],
-                                                           trajectory_parameters)
+                                                           parameters)
         except PlanningError as err:
             trajectories[motion.key] = str(err)
         timings[motion.key] = time.perf_counter() - t0
@@ -148,6 +163,12 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
         s.seconds["ik_and_timing"] = timings[s.key]
     plan.seconds["total"] = time.perf_counter() - start
     return plan
+
+
+def carry_acceleration(spec, time_step: float, swing_tolerance_deg: float = SWING_TOLERANCE_DEG) -> float:
+    """m/s^2: the TCP acceleration at which the part of ``spec``, held on its top face,
+    tilts ``swing_tolerance_deg`` on the cup (:func:`workcell.suction.swing_per_acceleration`)."""
+    return math.radians(swing_tolerance_deg) / swing_per_acceleration(spec, time_step)
 
 
 def verify_scene(scenario, motions: list, trajectories: dict, parts: dict, obstacles: list, kinematics: dict,

@@ -49,6 +49,9 @@ class TrajectoryParameters:
     max_joint_step : rad, the most a joint may turn between two waypoints (0.6 rad).
     velocity_scale, acceleration_scale : fractions of the UR10's limits to plan to.
     dwell : s, stillness at the grasp and the release.
+    carry_acceleration : m/s^2, the most the TCP accelerates (each world axis) while it
+        carries a part, or None (no limit but the joints'): keeps a heavy part's swing on
+        the cup within bounds (set per part by :func:`verify.plan.plan_scene`).
     """
 
     position_tolerance: float = 0.0005
@@ -60,6 +63,7 @@ class TrajectoryParameters:
     acceleration_scale: float = 0.5
     dwell: float = 0.3
     lever: float = 0.1
+    carry_acceleration: float | None = None
 
 
 @dataclass
@@ -145,8 +149,10 @@ def _solve(kinematics, X: RigidTransform, seed: np.ndarray, parameters: Trajecto
     return result.GetSolution(q) if result.is_success() else None
 
 
-def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarray):
-    """A rest-to-rest timed spline through joint waypoints (n, 6): (trajectory, timing)."""
+def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarray,
+                  tcp_acceleration: float | None = None):
+    """A rest-to-rest timed spline through joint waypoints (n, 6): (trajectory, timing);
+    with ``tcp_acceleration`` (m/s^2), the TCP's translational acceleration bounded too."""
     distance = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
     if distance[-1] < 1e-9:
         return PiecewisePolynomial.ZeroOrderHold([0.0, 1e-3], np.c_[q[0], q[0]]), "still"
@@ -157,6 +163,9 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
         toppra = Toppra(path, kinematics.plant, Toppra.CalcGridPoints(path, CalcGridPointsOptions()))
         toppra.AddJointVelocityLimit(-v_max, v_max)
         toppra.AddJointAccelerationLimit(-a_max, a_max)
+        if tcp_acceleration is not None:
+            limit = np.r_[np.full(3, 1e3), np.full(3, tcp_acceleration)]  # [angular, translational]
+            toppra.AddFrameAccelerationLimit(kinematics.tcp, -limit, limit)
         s_of_t = toppra.SolvePathParameterization()
     except RuntimeError:
         s_of_t = None
@@ -271,8 +280,9 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
     acceleration = np.array([3, 3, 4, 6, 6, 6], dtype=float) * parameters.acceleration_scale
     pieces, timings = [], []
     i_on, i_off = int(np.searchsorted(steps, ee_on)), int(np.searchsorted(steps, ee_off))
-    for lo, hi in ((0, i_on), (i_on, i_off), (i_off, len(steps) - 1)):
-        trajectory, timing = _time_segment(qs[lo: hi + 1], kinematics, velocity, acceleration)
+    for lo, hi, carrying in ((0, i_on, False), (i_on, i_off, True), (i_off, len(steps) - 1, False)):
+        trajectory, timing = _time_segment(qs[lo: hi + 1], kinematics, velocity, acceleration,
+                                           parameters.carry_acceleration if carrying else None)
         pieces.append(trajectory)
         timings.append(timing)
     # One trajectory: a, dwell, b, dwell, c, as dense samples through a shape-preserving cubic.

@@ -28,7 +28,8 @@ from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-__all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers", "coupling_gains", "seal_face",
+__all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers", "coupling_gains", "swing_per_acceleration",
+           "seal_face",
            "seal_grasp_face", "CUP_RADIUS"]
 
 CUP_RADIUS = 0.02  # m: the 40 mm cups of models/suction_gripper
@@ -150,6 +151,17 @@ def coupling_gains(mass: float, inertia, p_CQ, time_step: float, params: Suction
     zeta = params.damping_ratio
     return (effective_mass * w**2, 2 * zeta * w * effective_mass,
             inertia_at_seal * w_rot**2, 2 * zeta * w_rot * inertia_at_seal)
+
+
+def swing_per_acceleration(spec, time_step: float, params: SuctionParams | None = None) -> float:
+    """How far a part held on the centre of its top face tilts on the cup per unit of
+    sideways acceleration, rad per m/s^2: the steady tilt ``m a d / k_rot`` of the
+    coupling (``d``: the centre of mass below the seal). ``spec`` is a
+    :class:`workcell.assembly.PartSpec` (``mass``, ``size``, ``center_of_mass``, ``inertia``)."""
+    params = params or SuctionParams()
+    p_CQ = np.array([0.0, 0.0, spec.size[2] / 2]) - np.asarray(spec.center_of_mass, dtype=float)
+    _, _, k_rot, _ = coupling_gains(spec.mass, spec.inertia, p_CQ, time_step, params)
+    return float(spec.mass * abs(p_CQ[2]) / k_rot)
 
 
 def seal_face(X_PT: RigidTransform, size: np.ndarray, params: SuctionParams):
