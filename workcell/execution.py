@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
@@ -21,7 +21,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from workcell.assembly import ARMS
 from workcell.errors import UserError
-from workcell.objects import part_yaw_symmetry, symmetric_angle
+from workcell.objects import part_yaw_symmetry, symmetric_angle, symmetric_turns
 from workcell.scenario import Scenario
 from workcell.station import REST_CONFIGURATION, Station, build_station
 
@@ -124,14 +124,20 @@ class ExecutionResult:
         return intervals
 
 
-def _against_goal(station: Station, context, part: str):
-    """``part``'s pose in the frame of its goal on the base part."""
-    X_WBase = station.part_pose(context, station.assembly.base)
-    return station.assembly.goal[part].inverse() @ X_WBase.inverse() @ station.part_pose(context, part)
+def _against_goal(station: Station, context, part: str) -> RigidTransform:
+    """``part``'s pose in the frame of its goal on the base part: of the goal at the end of
+    the base it lies nearest (the base's symmetric twin, see :func:`goal_twins`)."""
+    X_BaseP = station.part_pose(context, station.assembly.base).inverse() @ station.part_pose(context, part)
+    base = station.assembly.parts[station.assembly.base]
+    goal = station.assembly.goal[part]
+    twins = [RigidTransform(RotationMatrix.MakeZRotation(turn)) @ goal
+             for turn in symmetric_turns(base.size, part_yaw_symmetry(base))]
+    return min((X.inverse() @ X_BaseP for X in twins), key=lambda X: np.linalg.norm(X.translation()))
 
 
 def placement_error(station: Station, context, part: str) -> PlacementError:
-    """How far ``part`` lies from its goal pose relative to the base part."""
+    """How far ``part`` lies from its goal pose relative to the base part (at the base's
+    end it lies nearest)."""
     X_err = _against_goal(station, context, part)
     # A box fits its goal turned by any of its symmetries (a square part by 90 degrees), a
     # mesh part by its own.
@@ -309,13 +315,19 @@ class Executor:
                 f"{1000 * FASTEN_POSITION_TOLERANCE:g} mm and {np.degrees(FASTEN_ANGLE_TOLERANCE):g} deg)"
             )
         plant_context = self.station.plant.GetMyMutableContextFromRoot(self.context)
-        # The weld of the symmetric twin of the goal the part lies nearest to.
+        # The weld of the twin of the goal the part lies nearest to (its own symmetry and
+        # the base's), and the part set there.
         station = self.station
-        yaw = RollPitchYaw(_against_goal(station, self.context, part).rotation()).yaw_angle()
-        turn, weld = min(station.fastening[part], key=lambda tw: abs(np.angle(np.exp(1j * (yaw - tw[0])))))
+        X_WBase = station.part_pose(self.context, station.assembly.base)
+        X_WP = station.part_pose(self.context, part)
+
+        def distance(twin) -> float:
+            X_err = (X_WBase @ twin[0]).inverse() @ X_WP
+            return float(np.linalg.norm(X_err.translation())) + 0.1 * X_err.rotation().ToAngleAxis().angle()
+
+        X_BaseP, weld = min(station.fastening[part], key=distance)
         body = station.part_bodies[part]
-        X_goal = station.assembly.goal_pose(part, station.part_pose(self.context, station.assembly.base))
-        station.plant.SetFreeBodyPose(plant_context, body, X_goal @ RigidTransform(RotationMatrix.MakeZRotation(turn)))
+        station.plant.SetFreeBodyPose(plant_context, body, X_WBase @ X_BaseP)
         station.plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
         station.plant.SetConstraintActiveStatus(plant_context, weld, True)
         self.fastened.append(part)

@@ -72,7 +72,7 @@ from workcell.pictures import OVERVIEW_EYE, OVERVIEW_TARGET
 from workcell.scenario import Scenario
 from workcell.suction import HeldPart, SuctionCup, SuctionGrippers
 
-__all__ = ["Station", "ArmHandles", "build_station", "REST_CONFIGURATION"]
+__all__ = ["Station", "ArmHandles", "build_station", "goal_twins", "REST_CONFIGURATION"]
 
 REST_CONFIGURATION = arm_poses.REST
 PART_FRICTION = CoulombFriction(static_friction=0.6, dynamic_friction=0.5)
@@ -344,19 +344,32 @@ def _add_obstacles(plant, scenario: Scenario) -> dict:
 
 
 def _add_fastening(plant, assembly: Assembly, part_bodies: dict) -> dict:
-    """Part name -> [(turn about z, weld constraint id)]: a weld to the base part at the
-    goal pose and at each symmetric twin of it (constraint offsets are fixed once the
-    plant is finalised), all inactive (see :meth:`Station.create_context`)."""
+    """Part name -> [(X_BaseP, weld constraint id)]: a weld to the base part at each pose
+    the part fits its goal in (offsets are fixed once the plant is finalised), all
+    inactive (see :meth:`Station.create_context`): the goal and its twins by the part's
+    symmetry, and those of the goal at the base's other end, turned by the base's own
+    symmetry (a camera cannot tell a box's two ends apart, nor can the human: the
+    assembly is the same built on either)."""
     fastening = {}
     if assembly.base not in part_bodies:
         return fastening
     base_body = part_bodies[assembly.base]
-    for name, X_BaseP in assembly.goal.items():
+    for name in assembly.goal:
         if name in part_bodies:
-            fastening[name] = [(turn, plant.AddWeldConstraint(
-                base_body, X_BaseP @ RigidTransform(RotationMatrix.MakeZRotation(turn)),
-                part_bodies[name], RigidTransform())) for turn in _symmetric_turns(assembly.parts[name])]
+            fastening[name] = [(X_BaseP, plant.AddWeldConstraint(base_body, X_BaseP, part_bodies[name],
+                                                                 RigidTransform()))
+                               for X_BaseP in goal_twins(assembly, name)]
     return fastening
+
+
+def goal_twins(assembly: Assembly, part: str) -> list:
+    """Every pose of ``part`` in the base part's frame that fits its goal (RigidTransforms):
+    the goal turned by the part's symmetries, at each of the base's symmetric twins."""
+    base_turns = [0.0] if assembly.parts[assembly.base].yaw_symmetry == CONTINUOUS else \
+        _symmetric_turns(assembly.parts[assembly.base])
+    return [RigidTransform(RotationMatrix.MakeZRotation(base_turn)) @ assembly.goal[part]
+            @ RigidTransform(RotationMatrix.MakeZRotation(turn))
+            for base_turn in base_turns for turn in _symmetric_turns(assembly.parts[part])]
 
 
 _ROUND_TURN_DEG = 5.0  # a round part is fastened as it lies, to this much
