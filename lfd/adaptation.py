@@ -82,6 +82,11 @@ class AdaptationParameters:
         The largest turn of a part the wrist may follow (default 120).
     reach : float
         m, the farthest TCP from the arm's shoulder (UR10: 1.3 m; default 1.2).
+    inner_radius : float
+        m, how near the TCP may come to the vertical axis through the arm's shoulder
+        (default 0.42; ours): nearer, the elbow folds the forearm onto the shoulder link
+        (a self-collision verification refuses). The path is pushed out to it, except
+        on the straight approaches.
     max_iterations : int
         Lifting rounds for the path's clearance.
     straight_height, straight_blend : float
@@ -103,6 +108,7 @@ class AdaptationParameters:
     safety_distance: float = 0.02
     max_turn_deg: float = 120.0
     reach: float = 1.2
+    inner_radius: float = 0.42
     max_iterations: int = 20
     straight_height: float = 0.04
     straight_blend: float = 0.02
@@ -330,6 +336,7 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
     path, clearance = _clear_path(model, modified, steps, (ee_on, ee_off), held_size, held_yaw_offset, obstacles,
                                   list(parts_in_the_way or ()), lifted, fixed, parameters, subtask.key)
     if shoulder is not None:
+        path = _out_of_the_inner_cylinder(path, (ee_on, ee_off), np.asarray(shoulder), parameters)
         distance = np.linalg.norm(path[:, 1:4] - np.asarray(shoulder), axis=1)
         if distance.max() > parameters.reach:
             step = int(np.argmax(distance))
@@ -439,7 +446,7 @@ def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple
     gmm, holds = model.gmm, model.holds
     ee_on, ee_off = targets
     carrying = None
-    for _ in range(parameters.max_iterations + 1):
+    for round_ in range(parameters.max_iterations + 1):
         path = _straight_at_targets(_regress(gmm, modified, steps, holds), targets, parameters)
         if carrying is None:
             carrying = (np.arange(len(path)) >= ee_on) & (np.arange(len(path)) < ee_off)
@@ -453,7 +460,7 @@ def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple
                                      parameters.part_margin)
         deficit = np.maximum(deficit, np.where(approach, 0.0, part_deficit))
         short = deficit > 0
-        if not short.any() or _ == parameters.max_iterations:
+        if not short.any() or round_ == parameters.max_iterations:
             break
         weights = gmm.responsibilities(path[short, 0], modified)
         # Each responsible Gaussian rises by the largest deficit it is responsible for.
@@ -475,6 +482,21 @@ def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple
             f"{1000 * parameters.safety_distance:.0f} mm from obstacles, {1000 * parameters.part_margin:.0f} mm from "
             f"parts): it is too close to the targets to pass over; move it", kind="obstacle in the way")
     return path, clearance
+
+
+def _out_of_the_inner_cylinder(path: np.ndarray, targets, shoulder: np.ndarray,
+                               parameters: AdaptationParameters) -> np.ndarray:
+    """``path`` (n, 8) with every step nearer than ``inner_radius`` to the vertical axis
+    through ``shoulder`` pushed out to it (sideways, height kept), but for the straight
+    approaches to ``targets``."""
+    offset = path[:, 1:3] - shoulder[:2]
+    radius = np.linalg.norm(offset, axis=1)
+    inside = (radius < parameters.inner_radius) & ~_approaches(path, targets, parameters)
+    if not inside.any():
+        return path
+    path = path.copy()
+    path[inside, 1:3] = shoulder[:2] + offset[inside] * (parameters.inner_radius / np.maximum(radius[inside], 1e-6))[:, None]
+    return path
 
 
 def _approaches(path: np.ndarray, targets, parameters: AdaptationParameters) -> np.ndarray:
