@@ -34,6 +34,9 @@ from workcell.poses import pose_from_row
 __all__ = ["joint_samples", "TrajectoryParameters", "ArmTrajectory", "PlanningError", "plan_arm_trajectory"]
 
 
+_LONGEST_SEGMENT_S = 120.0  # s: a Toppra timing longer than this is taken as failed
+
+
 class PlanningError(UserError):
     """A path that cannot become a joint trajectory; the message says where and why."""
 
@@ -45,6 +48,9 @@ class TrajectoryParameters:
     position_tolerance : m, IK's TCP position tolerance (default 0.5 mm).
     angle_tolerance : rad, IK's orientation tolerance (default 0.5 deg).
     waypoint_tolerance : m, how far the path may be from its waypoints' polyline (1 mm).
+    joint_path_tolerance : m, how far the TCP may stray from the path between two joint
+        waypoints (their joint-space interpolation; 3 mm): where it strays farther, the
+        path step halfway becomes a waypoint too.
     max_spacing : m, the most TCP travel between two waypoints (3 cm).
     max_joint_step : rad, the most a joint may turn between two waypoints (0.6 rad).
     velocity_scale, acceleration_scale : fractions of the UR10's limits to plan to.
@@ -57,6 +63,7 @@ class TrajectoryParameters:
     position_tolerance: float = 0.0005
     angle_tolerance: float = math.radians(0.5)
     waypoint_tolerance: float = 0.001
+    joint_path_tolerance: float = 0.003
     max_spacing: float = 0.03
     max_joint_step: float = 0.6
     velocity_scale: float = 0.5
@@ -169,20 +176,34 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
         s_of_t = toppra.SolvePathParameterization()
     except RuntimeError:
         s_of_t = None
+    if s_of_t is not None and not 0.0 < s_of_t.end_time() < _LONGEST_SEGMENT_S:
+        s_of_t = None  # a degenerate solution (seen: a speed of zero inside the path)
     if s_of_t is not None:
         return _within_limits(PathParameterizedTrajectory(path, s_of_t), s_of_t, path, v_max, a_max), "toppra"
-    # Fallback: a minimum-jerk timing of the spline, stretched until within the limits.
-    samples = np.linspace(0, path.end_time(), 400)
-    dq = np.abs(np.array([path.EvalDerivative(x, 1).ravel() for x in samples]))
-    ddq = np.abs(np.array([path.EvalDerivative(x, 2).ravel() for x in samples]))
-    # Minimum jerk: peak speed 1.875 / T, peak acceleration 5.77 / T^2 of the path parameter.
-    duration = max(1e-3, float(np.max(1.875 * dq / v_max)),
-                   float(np.sqrt(np.max(5.77 * (dq + ddq) / a_max))))
-    times = np.linspace(0.0, duration, 60)
-    tau = times / duration
-    s_values = path.end_time() * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
-    s_of_t = PiecewisePolynomial.CubicShapePreserving(times, s_values[None, :], zero_end_point_derivatives=True)
-    return PathParameterizedTrajectory(path, s_of_t), "fallback"
+    return _fallback_timing(q, v_max, a_max), "fallback"
+
+
+def _fallback_timing(q: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, slack: float = 1.5):
+    """When Toppra fails: a shape-preserving cubic through the joint waypoints (n, 6), each
+    segment given the time a rest-to-rest cubic needs within the limits (peak speed
+    1.5 dq / T, peak acceleration 6 dq / T^2), the whole stretched until it keeps
+    ``slack`` x the limits. (A minimum-jerk timing of the path spline took 87 s and once
+    12 800 s: the spline's derivatives explode between waypoints a hair apart.)"""
+    keep = np.r_[True, np.linalg.norm(np.diff(q, axis=0), axis=1) > 1e-9]
+    q = q[keep]
+    if len(q) < 2:
+        return PiecewisePolynomial.ZeroOrderHold([0.0, 1e-3], np.c_[q[0], q[0]])
+    step = np.abs(np.diff(q, axis=0))
+    durations = np.maximum(0.02, np.maximum(np.max(1.5 * step / v_max, axis=1), np.sqrt(np.max(6 * step / a_max, axis=1))))
+    times = np.r_[0.0, np.cumsum(durations)]
+    for _ in range(5):
+        trajectory = PiecewisePolynomial.CubicShapePreserving(times, q.T, zero_end_point_derivatives=True)
+        _, _, v, a = joint_samples(trajectory)
+        k = max(1.0, float(np.max(np.abs(v) / v_max)) / slack, float(np.sqrt(np.max(np.abs(a) / a_max) / slack)))
+        if k <= 1.0 + 1e-6:
+            break
+        times = times * k
+    return trajectory
 
 
 def joint_samples(trajectory, dt: float = 0.005) -> tuple:
@@ -239,10 +260,39 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     parameters = parameters or TrajectoryParameters()
     steps = _waypoints(path, ee_on, ee_off, parameters)
     qs = _joint_waypoints(path, steps, kinematics, q_start, parameters)
+    steps, qs = _densified(path, steps, qs, kinematics, parameters)
     trajectory, marks, timing = _timed(qs, steps, ee_on, ee_off, kinematics, parameters)
     notes = [] if timing == "toppra" else ["Toppra failed on a segment: timed by the minimum-jerk fallback"]
     return ArmTrajectory(arm=kinematics.arm_name, trajectory=trajectory, grasp_time=marks[0],
                          release_time=marks[1], waypoint_steps=steps, waypoint_q=qs, timing=timing, notes=notes)
+
+
+def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, kinematics, parameters,
+               rounds: int = 4) -> tuple:
+    """(steps, qs) with a waypoint added halfway wherever the TCP, half way between two
+    waypoints' joints, strays more than ``joint_path_tolerance`` from the path step
+    halfway (a big wrist turn between two waypoints swings the TCP off the path)."""
+    for _ in range(rounds):
+        added = []
+        for i in range(len(steps) - 1):
+            a, b = int(steps[i]), int(steps[i + 1])
+            if b - a < 2:
+                continue
+            middle = (a + b) // 2
+            w = (path[middle, 0] - path[a, 0]) / max(path[b, 0] - path[a, 0], 1e-12)
+            q_mid = (1 - w) * qs[i] + w * qs[i + 1]
+            if np.linalg.norm(kinematics.tcp_pose(q_mid).translation() - path[middle, 1:4]) <= \
+                    parameters.joint_path_tolerance:
+                continue
+            q = _solve(kinematics, pose_from_row(path[middle, 1:]), q_mid, parameters)
+            if q is not None and max(np.abs(q - qs[i]).max(), np.abs(q - qs[i + 1]).max()) <= parameters.max_joint_step:
+                added.append((i + 1, middle, q))
+        if not added:
+            break
+        for index, step, q in reversed(added):
+            steps = np.insert(steps, index, step)
+            qs = np.insert(qs, index, q, axis=0)
+    return steps, qs
 
 
 def _joint_waypoints(path: np.ndarray, steps: np.ndarray, kinematics, q_start, parameters) -> np.ndarray:

@@ -19,7 +19,8 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from verify.collision import JOINT_REACH, CellChecker, Contact, park
 from verify.trajectory import ArmTrajectory, joint_samples
 
-__all__ = ["VerificationParameters", "SubtaskVerdict", "Violation", "verify_subtask", "ACCELERATION_LIMITS"]
+__all__ = ["VerificationParameters", "SubtaskVerdict", "Violation", "verify_subtask", "distance_to_polyline",
+           "ACCELERATION_LIMITS"]
 
 ACCELERATION_LIMITS = np.array([3.0, 3.0, 4.0, 6.0, 6.0, 6.0])  # rad/s^2, as in models/ur10
 
@@ -158,17 +159,32 @@ def _joint_checks(trajectory: ArmTrajectory, kinematics, verdict: SubtaskVerdict
     return times, q
 
 
+def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance of each point (m, 3) to the polyline through ``polyline`` (n, 3), shape (m,).
+
+    The path's samples are not the path: where it climbs or drops steeply they lie
+    centimetres apart, and a TCP on the path between two of them is far from both."""
+    a, d = polyline[:-1], np.diff(polyline, axis=0)
+    length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
+    out = np.empty(len(points))
+    for start in range(0, len(points), 64):
+        chunk = points[start:start + 64, None, :]  # (k, 1, 3)
+        t = np.clip(np.einsum("kij,ij->ki", chunk - a, d) / length2, 0.0, 1.0)
+        nearest = a + t[..., None] * d
+        out[start:start + 64] = np.min(np.linalg.norm(chunk - nearest, axis=2), axis=1)
+    return out
+
+
 def _path_and_singularity(times, q, path, kinematics, verdict, parameters):
-    positions = path[:, 1:4]
-    errors, singular = [], []
+    tcp_positions, singular = [], []
     plant, context = kinematics.plant, kinematics.context
     for qk in q[::4]:
         plant.SetPositions(context, qk)
-        p = kinematics.tcp.CalcPoseInWorld(context).translation()
-        errors.append(float(np.min(np.linalg.norm(positions - p, axis=1))))
+        tcp_positions.append(kinematics.tcp.CalcPoseInWorld(context).translation())
         J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kQDot, kinematics.tcp,
                                               np.zeros(3), plant.world_frame(), plant.world_frame())
         singular.append(float(np.linalg.svd(J, compute_uv=False)[-1]))
+    errors = [float(e) for e in distance_to_polyline(np.array(tcp_positions), path[:, 1:4])]
     verdict.max_path_error_m = max(errors)
     verdict.path_error_curve = [(float(t), e) for t, e in zip(times[::4], errors)]
     verdict.min_singular_value = min(singular)
