@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -29,11 +29,24 @@ import numpy as np
 from lfd.online import OUTCOMES
 from workcell.errors import UserError
 
-__all__ = ["EvaluationError", "SceneJob", "scene_jobs", "evaluate_scene", "evaluate", "summarise", "write_evaluation",
-           "OUTCOMES"]
+__all__ = ["EvaluationError", "SceneJob", "scene_jobs", "scene_strata", "evaluate_scene", "evaluate", "summarise",
+           "write_evaluation", "hazard_named", "STRATA", "OUTCOMES"]
 
 _OBSTACLE_CLEARANCE = 0.04  # m: obstacles keep this far from the parts and their goal spots
 _SCENES_PER_WORKER = 8
+
+# What the evaluation is broken down by: a scene record's ``strata`` key -> (title, bins);
+# a bin is (label, low, high) of the value, low included; text values are their own bins.
+STRATA = {
+    "shift_cm": ("largest part shift (cm)", [("0-5", 0, 5), ("5-10", 5, 10), ("10-15", 10, 15.001),
+                                             ("over 15", 15.001, float("inf"))]),
+    "turn_deg": ("largest part turn (deg)", [("0-30", 0, 30), ("30-60", 30, 60), ("60-90", 60, 90.001),
+                                             ("over 90", 90.001, float("inf"))]),
+    "obstacles": ("obstacles", [("0", 0, 1), ("1", 1, 2), ("2", 2, 3), ("3", 3, 4), ("4+", 4, float("inf"))]),
+    "obstacle_height_cm": ("tallest obstacle (cm)", [("none", 0, 1e-9), ("up to 10", 1e-9, 10),
+                                                    ("10-20", 10, 20), ("20-30", 20, 30.001)]),
+    "order": ("order", None),
+}
 
 
 class EvaluationError(UserError):
@@ -42,10 +55,21 @@ class EvaluationError(UserError):
 
 @dataclass(frozen=True)
 class SceneJob:
+    """One scene to evaluate: the scenario, the order to run, and what sets it apart.
+
+    ``strata`` holds what the evaluation is broken down by (:data:`STRATA`); ``hazard``
+    (an *extreme* scene) what makes it impossible (:meth:`workcell.hazards.Hazard.to_dict`).
+    """
+
     index: int
     scenario: object  # workcell.scenario.Scenario
     order: tuple
     learned_order: bool
+    difficulty: str = "paper"
+    strata: dict = field(default_factory=dict)
+    hazard: dict | None = None
+    preview_dir: str | None = None  # where a scene that did not succeed writes its preview
+    lift: str = "clearance"  # the adaptation's lift rule (lfd.adaptation.LIFT_RULES)
 
 
 def _allowed_orders(task) -> list:
@@ -60,24 +84,76 @@ def _allowed_orders(task) -> list:
     return orders
 
 
-def scene_jobs(base_scenario, task, n_scenes: int, seed: int) -> list:
-    """``n_scenes`` randomised scenes with their orders, each from its own seed (seed, i)."""
+def scene_jobs(base_scenario, task, n_scenes: int, seed: int, difficulty: str = "paper",
+               only: list | None = None) -> list:
+    """``n_scenes`` randomised scenes with their orders, each from its own seed (seed, i),
+    at ``difficulty`` (``paper``, ``hard`` or ``extreme``: see :mod:`workcell.scenes`
+    and :mod:`workcell.hazards`); with ``only``, just those scene indices."""
     from workcell import build_station
-    from workcell.scenes import random_scene
+    from workcell.hazards import HAZARDS, extreme_scene
+    from workcell.kinematics import arm_kinematics
+    from workcell.scenes import DIFFICULTIES, random_scene
 
+    if difficulty not in (*DIFFICULTIES, "extreme"):
+        raise EvaluationError(f"--difficulty {difficulty}: use one of {', '.join([*DIFFICULTIES, 'extreme'])}")
+    if only is not None and any(not 0 <= i < n_scenes for i in only):
+        raise EvaluationError(f"--only {','.join(map(str, only))}: scene indices run from 0 to {n_scenes - 1}")
     station = build_station(base_scenario, cameras=False)
     camera_xyz = station.plant.GetFrameByName("camera_optical").CalcPoseInWorld(
         station.plant.CreateDefaultContext()).translation()
-    others = [o for o in _allowed_orders(task) if list(o) != list(task.order)]
+    allowed = _allowed_orders(task)
+    others = [o for o in allowed if list(o) != list(task.order)]
+    shoulders = ({arm: k.shoulder_position() for arm, k in arm_kinematics(base_scenario.models).items()}
+                 if difficulty == "extreme" else None)
     jobs = []
-    for i in range(n_scenes):
+    for i in range(n_scenes) if only is None else sorted(set(only)):
         rng = np.random.default_rng([seed, i])
-        scenario = random_scene(base_scenario, rng, camera_xyz=camera_xyz, obstacle_clearance=_OBSTACLE_CLEARANCE)
+        hazard = None
+        if difficulty == "extreme":
+            # The hazards in turn, so that any three scenes in a row hold each.
+            scenario, found = extreme_scene(base_scenario, rng, shoulders, camera_xyz=camera_xyz,
+                                            kind=HAZARDS[i % len(HAZARDS)])
+            hazard = found.to_dict()
+        elif difficulty == "paper":
+            scenario = random_scene(base_scenario, rng, camera_xyz=camera_xyz,
+                                    obstacle_clearance=_OBSTACLE_CLEARANCE)
+        else:
+            level = DIFFICULTIES[difficulty]
+            scenario = random_scene(base_scenario, rng, max_shift=level.max_shift, max_turn_deg=level.max_turn_deg,
+                                    obstacles=level.obstacles, camera_xyz=camera_xyz,
+                                    obstacle_clearance=level.obstacle_clearance,
+                                    obstacle_height=level.obstacle_height, in_the_way=level.in_the_way)
         scenario = scenario.with_seed(int(rng.integers(2**31)))
-        learned = not others or rng.random() < 0.5
-        order = tuple(task.order) if learned else others[int(rng.integers(len(others)))]
-        jobs.append(SceneJob(i, scenario, order, learned))
+        if difficulty == "hard":
+            order = allowed[i % len(allowed)]
+        else:
+            learned = not others or rng.random() < 0.5
+            order = tuple(task.order) if learned else others[int(rng.integers(len(others)))]
+        learned = list(order) == list(task.order)
+        jobs.append(SceneJob(i, scenario, tuple(order), learned, difficulty,
+                             scene_strata(base_scenario, scenario, learned), hazard))
     return jobs
+
+
+def scene_strata(base_scenario, scenario, learned_order: bool) -> dict:
+    """What sets a scene apart from the demonstrations' (:data:`STRATA`): the largest
+    part shift (cm) and turn (degrees, the smallest the part's symmetry allows), the
+    obstacles' count and largest height (cm), and whether the order is the learned one."""
+    import math
+
+    from workcell.objects import part_yaw_symmetry, symmetric_yaw_difference
+
+    assembly = scenario.assembly
+    shift, turn = 0.0, 0.0
+    for name, pose in scenario.parts.items():
+        before = base_scenario.parts[name]
+        shift = max(shift, math.dist(pose.xy, before.xy))
+        spec = assembly.parts[name]
+        turn = max(turn, abs(math.degrees(symmetric_yaw_difference(
+            math.radians(pose.yaw_deg), math.radians(before.yaw_deg), spec.size, part_yaw_symmetry(spec)))))
+    return {"shift_cm": 100 * shift, "turn_deg": turn, "obstacles": len(scenario.obstacles),
+            "obstacle_height_cm": 100 * max((o.size[2] for o in scenario.obstacles), default=0.0),
+            "order": "learned" if learned_order else "other"}
 
 
 def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
@@ -91,11 +167,14 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
     from lfd.online import OnlinePhase, RefusedError, StageClock, classify, verification_refusal
     from workcell.objects import SceneObject
 
+    from lfd.adaptation import AdaptationParameters
+
     clock = StageClock()
     phase = OnlinePhase(job.scenario, [SceneObject.from_dict(o) for o in originals], model_from_record(model_record),
-                        clock=clock)
+                        clock=clock, adaptation=AdaptationParameters(lift=job.lift))
     record = {"index": job.index, "seed": job.scenario.seed, "order": list(job.order),
               "learned_order": job.learned_order, "obstacles": len(job.scenario.obstacles),
+              "difficulty": job.difficulty, "strata": job.strata, "hazard": job.hazard,
               "scene": {"parts": {n: {"xy": list(p.xy), "yaw_deg": p.yaw_deg} for n, p in job.scenario.parts.items()},
                         "obstacles": [{"xy": list(o.pose.xy), "yaw_deg": o.pose.yaw_deg, "size": list(o.size)}
                                       for o in job.scenario.obstacles]},
@@ -105,23 +184,47 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
         record["obstacles_perceived"] = len(scene.obstacles)
         plan = phase.plan(scene, list(job.order))
     except RefusedError as err:
-        return _done(record, classify(err.refusal), clock, err.refusal.kind)
+        return _done(record, classify(err.refusal), clock, job, err.refusal.kind)
     verdicts = [s.verdict for s in plan.subtasks if s.verdict is not None]
     record["min_clearance_m"] = min((v.min_clearance_m for v in verdicts), default=None)
     refusal = verification_refusal(plan)
     if refusal is not None:
-        return _done(record, classify(refusal), clock, refusal.kind)
+        return _done(record, classify(refusal), clock, job, refusal.kind, plan)
     outcome = phase.execute(plan)
     record["execution"] = outcome.to_dict()
-    return _done(record, classify(outcome=outcome), clock)
+    return _done(record, classify(outcome=outcome), clock, job, plan=plan)
 
 
-def _done(record: dict, outcome: tuple, clock, refused_kind: str | None = None) -> dict:
+def _done(record: dict, outcome: tuple, clock, job: SceneJob, refused_kind: str | None = None, plan=None) -> dict:
     record["outcome"], record["reason"] = outcome
     if refused_kind is not None:
         record["refused_kind"] = refused_kind
+    if job.hazard is not None:
+        record["hazard_named"] = hazard_named(job.hazard, record)
+    if plan is not None and job.preview_dir is not None and record["outcome"] != "success":
+        from verify.preview import write_preview
+
+        path = Path(job.preview_dir) / f"scene_{job.index:04d}.html"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_preview(job.scenario, plan, path, refused=True)
+        record["preview"] = str(path.relative_to(Path(job.preview_dir).parent))
     record["seconds"] = dict(clock.seconds, total=time.perf_counter() - clock.start)
     return record
+
+
+def hazard_named(hazard: dict, record: dict) -> bool:
+    """Whether an *extreme* scene got the right answer: refused before execution, with a
+    reason that names the part the hazard concerns (or another it lets name: ``named``),
+    or the obstacle by where it stands ("at x 0.803, y 0.151", within 3 cm)."""
+    import re
+
+    if not record["outcome"].startswith("refused"):
+        return False
+    if any(n in record["reason"] for n in hazard.get("named", [hazard["part"]])):
+        return True
+    where = hazard.get("obstacle_xy")
+    places = re.findall(r"at x (-?\d+\.\d+), y (-?\d+\.\d+)", record["reason"])
+    return where is not None and any(np.hypot(float(x) - where[0], float(y) - where[1]) < 0.03 for x, y in places)
 
 
 def _pool_results(model_record, originals, jobs, workers: int):
@@ -244,6 +347,8 @@ def summarise(records: list, wall_s: float, workers: int, ray_address: str | Non
             "fastened": sum(p["fastened"] for p in placements),
         },
         "stage_seconds": {k: {"mean": float(np.mean(v)), "max": float(np.max(v))} for k, v in stages.items()},
+        "strata": strata_table(records),
+        "hazards": _hazards(records),
         "wall_s": wall_s,
         "scenes_per_minute": 60.0 * n / wall_s if wall_s > 0 else None,
         "workers": workers,
@@ -251,14 +356,54 @@ def summarise(records: list, wall_s: float, workers: int, ray_address: str | Non
     }
 
 
-def write_evaluation(summary: dict, records: list, out, command: str) -> list:
+def strata_table(records: list) -> dict:
+    """Per stratum of :data:`STRATA`, per bin: scenes, successes, refusals, collisions."""
+    table = {}
+    for key, (title, bins) in STRATA.items():
+        rows = {}
+        for r in records:
+            value = r.get("strata", {}).get(key)
+            if value is None:
+                continue
+            label = value if bins is None else next((b[0] for b in bins if b[1] <= value < b[2]), "other")
+            row = rows.setdefault(label, {"scenes": 0, "success": 0, "refused": 0, "collided": 0})
+            row["scenes"] += 1
+            row["success"] += r["outcome"] == "success"
+            row["refused"] += r["outcome"].startswith("refused")
+            row["collided"] += r["outcome"] == "collided"
+        order = [b[0] for b in bins] if bins else sorted(rows)
+        table[key] = {"title": title, "bins": {label: rows[label] for label in order if label in rows}}
+    return table
+
+
+def _hazards(records: list) -> dict | None:
+    """For *extreme* scenes: how many, refused with the part named, executed; per kind."""
+    hazardous = [r for r in records if r.get("hazard")]
+    if not hazardous:
+        return None
+    kinds = {}
+    for r in hazardous:
+        row = kinds.setdefault(r["hazard"]["kind"], {"scenes": 0, "refused_named": 0, "executed": 0})
+        row["scenes"] += 1
+        row["refused_named"] += bool(r.get("hazard_named"))
+        row["executed"] += "execution" in r
+    return {"scenes": len(hazardous), "refused_named": sum(bool(r.get("hazard_named")) for r in hazardous),
+            "executed": sum("execution" in r for r in hazardous), "kinds": kinds}
+
+
+def write_evaluation(summary: dict, records: list, out, command: str, scene_command: str | None = None) -> list:
     """``evaluation.json`` (summary, the command, every scene), ``evaluation.html`` and its
-    main figure ``evaluation.png``."""
+    main figure ``evaluation.png``. ``scene_command`` (with ``{index}``) reproduces one
+    scene; each record that did not succeed gets its ``command``."""
     from verify.plan_files import now
     from verify.report import write_json
 
     out = Path(out)
-    paths = [write_json({"format": "lfd-evaluation 2", "created": now(), **summary, "command": command,
+    if scene_command is not None:
+        for r in records:
+            if r["outcome"] != "success":
+                r["command"] = scene_command.format(index=r["index"])
+    paths = [write_json({"format": "lfd-evaluation 3", "created": now(), **summary, "command": command,
                          "outcome_meanings": OUTCOMES, "scenes_detail": records},
                         out / "evaluation.json")]
     paths.append(_html(summary, records, out / "evaluation.html", command))
@@ -311,8 +456,45 @@ def _html(summary: dict, records: list, path: Path, command: str) -> Path:
         ax.set(xlabel="scene", ylabel="smallest clearance (mm)",
                title="smallest verified clearance per scene (green success, orange misplaced, grey refused)")
         report.figure(fig)
+    _strata_section(report, summary)
+    if summary.get("hazards"):
+        hazards = summary["hazards"]
+        report.heading("Impossible scenes (extreme)")
+        report.text(f"{hazards['refused_named']} of {hazards['scenes']} refused before execution with a reason "
+                    f"naming the part or the obstacle; {hazards['executed']} executed.")
+        report.table(["hazard", "scenes", "refused, part named", "executed"],
+                     [[k, v["scenes"], v["refused_named"], v["executed"]] for k, v in hazards["kinds"].items()])
     report.heading("Scenes that did not succeed")
-    report.table(["scene", "order", "obstacles", "outcome", "reason"],
-                 [[r["index"], ", ".join(r["order"]), r["obstacles"], r["outcome"], r["reason"]]
-                  for r in records if r["outcome"] != "success"] or [["-", "-", "-", "-", "-"]])
+    failed = [r for r in records if r["outcome"] != "success"]
+    report.table(["scene", "order", "obstacles", "outcome", "reason", "preview", "reproduce"],
+                 [[r["index"], ", ".join(r["order"]), r["obstacles"],
+                   r["outcome"] + (f" ({r['hazard']['kind']}: {r['hazard']['part']})" if r.get("hazard") else ""),
+                   r["reason"], report.link(r["preview"], "preview") if r.get("preview") else "-",
+                   report.code(r.get("command", ""))] for r in failed] or [["-"] * 7])
     return report.write(path)
+
+
+def _strata_section(report, summary: dict) -> None:
+    """The success rate per stratum: one table and one bar chart a stratum."""
+    from workcell.report import new_figure
+
+    strata = {k: v for k, v in summary["strata"].items() if v["bins"]}
+    if not strata:
+        return
+    report.heading("By stratum")
+    fig, axes = new_figure(1, len(strata), size=(3.2 * len(strata), 3.2))
+    axes = np.atleast_1d(axes)
+    rows = []
+    for ax, (key, stratum) in zip(axes, strata.items()):
+        labels = list(stratum["bins"])
+        rates = [100 * b["success"] / b["scenes"] for b in stratum["bins"].values()]
+        ax.bar(labels, rates, color="tab:green")
+        for x, b in enumerate(stratum["bins"].values()):
+            ax.text(x, 2, str(b["scenes"]), ha="center", fontsize=8, color="white")
+        ax.set(ylim=(0, 105), title=stratum["title"], ylabel="success (%)" if ax is axes[0] else None)
+        ax.tick_params(axis="x", rotation=30, labelsize=8)
+        rows += [[stratum["title"], label, b["scenes"], b["success"], f"{100 * b['success'] / b['scenes']:.0f}%",
+                  b["refused"], b["collided"]] for label, b in stratum["bins"].items()]
+    fig.tight_layout()
+    report.figure(fig, "Success rate per stratum (the number in each bar: its scenes).")
+    report.table(["stratum", "bin", "scenes", "success", "rate", "refused", "collided"], rows)

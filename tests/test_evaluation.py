@@ -45,7 +45,7 @@ def test_evaluation_json_reports_success_collisions_and_stage_times(pooled, trai
     assert report["scenes"] == 2 and 0.0 <= report["success_rate"] <= 1.0
     assert report["collisions_executed"] == 0  # verified motions never collide
     assert sum(report["outcomes"].values()) == 2 and set(report["outcomes"]) == set(OUTCOMES)
-    assert report["command"].startswith("lfd evaluate --scenes 2 --seed 3 --workers 2")
+    assert report["command"].startswith("lfd evaluate --difficulty paper --scenes 2 --seed 3 --workers 2")
     for scene in report["scenes_detail"]:
         assert scene["outcome"] in OUTCOMES
         assert scene["seconds"]["total"] > 0 and "perception" in scene["seconds"]

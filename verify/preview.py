@@ -44,31 +44,49 @@ def timeline(plan, boundaries: list) -> list:
     return [(float(a), float(b), text) for a, b, text in out]
 
 
-def write_preview(scenario, plan, path: str | Path, context=None) -> Path:
+def write_preview(scenario, plan, path: str | Path, context=None, refused: bool = False) -> Path:
     """Write the animation of ``plan`` (verified; verify.plan.ScenePlan) in ``scenario``'s
-    cell to ``path``."""
+    cell to ``path``. With ``refused``, a plan verification refused is animated too (to
+    see what it refused; its title says so), as far as it was planned."""
     from pydrake.geometry import Meshcat
 
-    from verify.plan import execution_plan
     from workcell.files import write_atomically
 
-    joint_plan, boundaries = execution_plan(plan)
+    plan = _planned(plan) if refused else plan
+    joint_plan, boundaries = _joint_plan_of(plan, refused)
     meshcat = Meshcat()
-    station = animate(meshcat, scenario, plan)
-    title = "Preview of the verified plan" + (f": {Path(context.scenario).name}, {', '.join(plan.order)}"
-                                               if context is not None else "")
+    station = animate(meshcat, scenario, plan, refused)
+    title = ("Preview of a plan verification refused" if refused and not plan.passed else
+             "Preview of the verified plan") + (f": {Path(context.scenario).name}, {', '.join(plan.order)}"
+                                                if context is not None else "")
     page = meshcat.StaticHtml().replace("<title>Drake MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
     overlay = _overlay(title, timeline(plan, boundaries), legend(station), joint_plan.end_time)
     return write_atomically(path, page.replace("</body>", overlay + "\n</body>", 1))
 
 
-def animate(meshcat, scenario, plan):
+def _planned(plan):
+    """``plan`` with just its subtasks that have a trajectory (planning may have failed on some)."""
+    from dataclasses import replace
+
+    return replace(plan, subtasks=[s for s in plan.subtasks if s.trajectory is not None])
+
+
+def _joint_plan_of(plan, refused: bool):
+    """(JointPlan, boundaries) of a verified plan; with ``refused``, of any plan whose
+    subtasks all have a trajectory (:func:`_planned`)."""
+    from verify.plan import _joint_plan, execution_plan
+
+    return _joint_plan(plan) if refused and not plan.passed else execution_plan(plan)
+
+
+def animate(meshcat, scenario, plan, refused: bool = False):
     """Draw the cell of ``scenario`` in ``meshcat`` and record ``plan``'s motion there as an
-    animation to play and scrub (its controls under Animations); the station it drew."""
-    from verify.plan import execution_plan
+    animation to play and scrub (its controls under Animations); the station it drew.
+    ``refused``: as in :func:`write_preview`."""
     from workcell.station import build_station
 
-    joint_plan, boundaries = execution_plan(plan)
+    plan = _planned(plan) if refused else plan
+    joint_plan, boundaries = _joint_plan_of(plan, refused)
     station = build_station(scenario, meshcat=meshcat, cameras=False)
     _record(station, plan, joint_plan, boundaries)
     frame_table(meshcat)

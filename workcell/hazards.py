@@ -6,7 +6,8 @@ and breaks it in one way a collaborator might:
 - ``obstacle on a goal``: a tool stands where a part goes, around the base part;
 - ``obstacle on a part``: a board lies across a part, hiding it from the camera;
 - ``out of reach``: a part lies at the table's far corner, away from the arm that
-  moves it, farther from that arm's shoulder than the arm reaches.
+  moves it, farther from that arm's shoulder than the arm reaches (never one of two
+  identical parts: the other arm would take it).
 
 Each comes with a :class:`Hazard` record: what was done, to which part and obstacle,
 so that an evaluation can check that the refusal names them.
@@ -42,20 +43,24 @@ class Hazard:
     named : tuple of str
         The parts a right refusal may name: ``part``, and for a tool standing on the base
         part (where ``part`` goes) the base part too, which the camera may then not find.
+    obstacle_xy : tuple or None
+        Where the obstacle stands (m): a refusal may name it by its place instead.
     """
 
     kind: str
     part: str
     obstacle: str | None = None
     named: tuple = ()
+    obstacle_xy: tuple | None = None
 
     def to_dict(self) -> dict:
         return {"kind": self.kind, "part": self.part, "obstacle": self.obstacle,
-                "named": list(self.named or (self.part,))}
+                "named": list(self.named or (self.part,)),
+                "obstacle_xy": None if self.obstacle_xy is None else list(self.obstacle_xy)}
 
 
 def extreme_scene(scenario: Scenario, rng, shoulders: dict, camera_xyz=None, reach: float = 1.3,
-                  attempts: int = 200) -> tuple:
+                  attempts: int = 200, kind: str | None = None) -> tuple:
     """A scene with one hazard of :data:`HAZARDS`, and the :class:`Hazard`.
 
     Parameters
@@ -69,11 +74,21 @@ def extreme_scene(scenario: Scenario, rng, shoulders: dict, camera_xyz=None, rea
         The head camera; the other parts stay in its view.
     reach : float
         m, the arm's reach from its shoulder.
+    kind : str, optional
+        The hazard (one of :data:`HAZARDS`); by default drawn from ``rng``.
     """
     assembly = scenario.assembly
     arm_of = {step.part: step.arm for step in assembly.demonstrated_sequence}
     movable = sorted(arm_of)
-    kind = HAZARDS[int(rng.integers(len(HAZARDS)))]
+    kind = HAZARDS[int(rng.integers(len(HAZARDS)))] if kind is None else kind
+    if kind not in HAZARDS:
+        raise ValueError(f"hazard {kind!r}: use one of {', '.join(HAZARDS)}")
+    if kind == "out of reach":
+        # Not a part with a twin: the camera cannot tell two identical parts apart, so
+        # with one far from its arm the other arm takes it, and the twin is the near one.
+        movable = [p for p in movable
+                   if not any(q != p and np.allclose(assembly.parts[q].size, assembly.parts[p].size)
+                              and assembly.parts[q].shape == assembly.parts[p].shape for q in assembly.parts)]
     part = movable[int(rng.integers(len(movable)))]
     for _ in range(attempts):
         base = random_scene(scenario, rng, max_shift=0.08, max_turn_deg=30.0, obstacles=(0, 1),
@@ -86,7 +101,8 @@ def extreme_scene(scenario: Scenario, rng, shoulders: dict, camera_xyz=None, rea
             maker = _on_goal if kind == "obstacle on a goal" else _on_part
             candidate = maker(base, part, name, rng)
             on_base = candidate is not None and candidate.obstacles[-1].pose.z is not None and kind != "obstacle on a part"
-            hazard = Hazard(kind, part, name, (part, assembly.base) if on_base else (part,))
+            hazard = Hazard(kind, part, name, (part, assembly.base) if on_base else (part,),
+                            None if candidate is None else tuple(candidate.obstacles[-1].pose.xy))
         if candidate is None:
             continue
         try:

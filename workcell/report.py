@@ -8,7 +8,7 @@ import html
 import io
 from pathlib import Path
 
-__all__ = ["HtmlReport", "new_figure"]
+__all__ = ["HtmlReport", "Html", "new_figure"]
 
 _STYLE = """
 body { font-family: sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
@@ -32,8 +32,22 @@ def new_figure(rows: int = 1, columns: int = 1, size=(10, 4), **kwargs):
     return plt.subplots(rows, columns, figsize=size, **kwargs)
 
 
+class Html(str):
+    """A table cell that is HTML already (:meth:`HtmlReport.link`, :meth:`HtmlReport.code`)."""
+
+
 class HtmlReport:
     """Collects a report's parts in order; :meth:`write` saves the page."""
+
+    @staticmethod
+    def link(href: str, label: str) -> Html:
+        """A table cell linking to ``href`` (relative to the page)."""
+        return Html(f'<a href="{html.escape(href)}">{html.escape(label)}</a>')
+
+    @staticmethod
+    def code(text: str) -> Html:
+        """A table cell of code (a command to copy)."""
+        return Html(f"<code>{html.escape(text)}</code>")
 
     def __init__(self, title: str):
         self.title = title
@@ -65,8 +79,8 @@ class HtmlReport:
 
     def table(self, header: list, rows: list) -> None:
         head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
-        body = "".join("<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in row) + "</tr>"
-                       for row in rows)
+        body = "".join("<tr>" + "".join(f"<td>{v if isinstance(v, Html) else html.escape(str(v))}</td>"
+                                        for v in row) + "</tr>" for row in rows)
         self._parts.append(f"<table><tr>{head}</tr>{body}</table>")
 
     def figure(self, fig, caption: str = "") -> None:
