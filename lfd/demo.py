@@ -30,7 +30,7 @@ from workcell.errors import cut
 from workcell.files import write_atomically
 from workcell.poses import POSE_FIELDS
 
-__all__ = ["Demo", "DemoFileError", "COLUMNS", "FORMAT_LINE", "MAX_DEMO_BYTES", "read_demo_file",
+__all__ = ["Demo", "DemoFileError", "COLUMNS", "FORMAT_LINE", "MAX_DEMO_BYTES", "read_demo_file", "check_demo",
            "write_demo_file", "demo_columns", "demo_digest", "content_digest"]
 
 FORMAT_LINE = "# lfd-demo 1"
@@ -208,6 +208,35 @@ def read_demo_file(path: str | Path, kinematics: dict | None = None,
     if kinematics is not None:
         check_kinematics(demo, kinematics, where, first_line=i + 2, tolerance_m=tcp_tolerance)
     return demo
+
+
+def check_demo(demo: Demo, where: str, kinematics: dict | None = None, tcp_tolerance: float = TCP_TOLERANCE_M,
+               assembly=None) -> Demo:
+    """The checks of :func:`read_demo_file` on a demo made in memory (from a recording in
+    another format): its header values, its samples and, with ``kinematics`` and
+    ``assembly``, the cell's; refusals name samples by index. The demo as the file reader
+    would give it (its header values as checked).
+
+    Raises
+    ------
+    DemoFileError
+        Naming ``where``, the field or sample, the problem and the fix.
+    """
+    header = {"teacher": demo.teacher, "seed": demo.seed, "rate_hz": demo.rate_hz, "arms": list(ARMS),
+              "objects": [o.to_dict() for o in demo.objects], "meta": demo.meta}
+    # Through JSON, as a file's header: the same values, the same refusals.
+    header = {key: parse_header_value(json.dumps(value, sort_keys=True), key, where)
+              for key, value in header.items()}
+    values = checked_header(header, where, assembly)
+    samples = np.array(demo.samples, dtype=float)
+    if samples.ndim != 2 or samples.shape[1] != len(COLUMNS) or len(samples) < 2:
+        raise DemoFileError(f"{where}: a demo needs at least two samples of {len(COLUMNS)} values, got an array of "
+                            f"shape {samples.shape}")
+    check_samples(samples, COLUMNS, values["rate_hz"], where)
+    checked = Demo(samples=samples, **values)
+    if kinematics is not None:
+        check_kinematics(checked, kinematics, where, first_line=None, tolerance_m=tcp_tolerance)
+    return checked
 
 
 def _columns(line: str, where: str) -> list:

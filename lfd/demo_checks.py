@@ -256,10 +256,11 @@ def _forward(kinematics, q: np.ndarray) -> tuple:
     return positions, quaternions
 
 
-def check_kinematics(demo, kinematics: dict, where: str, first_line: int,
+def check_kinematics(demo, kinematics: dict, where: str, first_line: int | None,
                      tolerance_m: float = TCP_TOLERANCE_M, tolerance_deg: float = TCP_TOLERANCE_DEG) -> None:
     """Every sample's joints within the plant's limits, and its TCP within ``tolerance_m``
-    and ``tolerance_deg`` of forward kinematics of its joints through this cell."""
+    and ``tolerance_deg`` of forward kinematics of its joints through this cell.
+    ``first_line``: the file's line of the first sample (None: not from a file)."""
     for arm in ARMS:
         arm_kinematics, q, tcp = kinematics[arm], demo.joints(arm), demo.tcp(arm)
         low, high = arm_kinematics.lower - _JOINT_LIMIT_SLACK, arm_kinematics.upper + _JOINT_LIMIT_SLACK
@@ -267,7 +268,7 @@ def check_kinematics(demo, kinematics: dict, where: str, first_line: int,
         if outside.any():
             row, joint = np.argwhere(outside)[0]
             raise DemoFileError(
-                f"{where}: line {first_line + row}: {arm}_q{joint + 1} = {q[row, joint]:.6g} rad is outside the "
+                f"{_at(where, first_line, row)}: {arm}_q{joint + 1} = {q[row, joint]:.6g} rad is outside the "
                 f"joint's limits [{arm_kinematics.lower[joint]:.4g}, {arm_kinematics.upper[joint]:.4g}]")
         positions, quaternions = _forward(arm_kinematics, q)
         error = np.linalg.norm(positions - tcp[:, :3], axis=1)
@@ -277,7 +278,7 @@ def check_kinematics(demo, kinematics: dict, where: str, first_line: int,
             if np.any(misfit > limit):
                 row = _first(misfit > limit)
                 raise DemoFileError(
-                    f"{where}: line {first_line + row}: the {arm} TCP {name} is {scale * misfit[row]:.3g} {unit} "
+                    f"{_at(where, first_line, row)}: the {arm} TCP {name} is {scale * misfit[row]:.3g} {unit} "
                     f"from forward kinematics of its joints through this cell's UR10 and gripper (tolerance "
                     f"{scale * limit:g} {unit}): was it recorded with another tool or mount?")
 

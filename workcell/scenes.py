@@ -14,7 +14,7 @@ import numpy as np
 
 from models import MODELS_DIR
 from workcell.assembly import pose_from_xyz_yaw
-from workcell.objects import footprint_corners
+from workcell.objects import SceneObject, canonical_box, footprint_corners, part_yaw_symmetry
 from workcell.scenario import (
     ObjectPose,
     Obstacle,
@@ -24,7 +24,7 @@ from workcell.scenario import (
     load_scenario,
 )
 
-__all__ = ["random_scene", "obstacle_size", "shape_scene", "SHAPES_SCENARIO"]
+__all__ = ["random_scene", "obstacle_size", "shape_scene", "start_objects", "SHAPES_SCENARIO"]
 
 # The product whose parts are a box, a cylinder and an L-bracket (see its catalogue).
 SHAPES_SCENARIO = MODELS_DIR / "scenarios" / "mesh_parts.yaml"
@@ -95,6 +95,21 @@ def shape_scene(seed: int, camera_xyz=None, scenario: Scenario | None = None) ->
     base = load_scenario(SHAPES_SCENARIO) if scenario is None else scenario
     return random_scene(base, np.random.default_rng(seed), max_shift=0.12, max_turn_deg=180.0, obstacles=(1, 2),
                         camera_xyz=camera_xyz).with_seed(seed)
+
+
+def start_objects(scenario: Scenario) -> list:
+    """The scenario's parts and obstacles as the robot knows them at a demo's start
+    (:class:`~workcell.objects.SceneObject`: centre, canonical yaw, size), each where the
+    scenario lays it, resting on the table when it gives no ``z``: what a demo recorded
+    in that scene stores as its objects."""
+    assembly = scenario.assembly
+    objects = []
+    for name, centre, yaw, size in _boxes(scenario, assembly, scenario.table.top_z):
+        symmetry = part_yaw_symmetry(assembly.parts[name]) if name in assembly.parts else None
+        yaw, size = canonical_box(yaw, tuple(float(v) for v in size), symmetry)
+        objects.append(SceneObject(name, tuple(float(v) for v in centre), float(yaw), tuple(size),
+                                   yaw_symmetry=symmetry))
+    return objects
 
 
 def _boxes(scenario: Scenario, assembly, table_z: float = 0.8):

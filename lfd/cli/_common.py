@@ -11,7 +11,7 @@ from workcell.scenario import DEFAULT_SCENARIO
 
 __all__ = ["command", "add_db", "add_scenario", "add_frames", "add_json", "at_least", "existing_database",
            "learned_task", "DEFAULT_SCENARIO", "SEED", "WORKERS", "ID", "fraction", "output_file", "output_folder",
-           "comment_text", "shown", "MAX_FRAMES"]
+           "comment_text", "shown", "MAX_FRAMES", "topic_name", "joint_prefix", "teacher_name"]
 
 MAX_SEED = 2**32 - 1  # numpy's and scikit-learn's random generators take 32-bit seeds
 MAX_WORKERS = 64
@@ -94,6 +94,34 @@ def output_folder(text: str) -> str:
     path = _place(text)
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"{clip(text, 200)} is a file; give a folder (it is made if missing)")
+    return text
+
+
+_ROS_NAME = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_/")
+_MAX_ROS_NAME = 256
+
+
+def topic_name(text: str) -> str:
+    """An argparse type: a ROS 2 topic as a bag names it (``/joint_states``: absolute,
+    letters, digits, ``_`` and ``/``)."""
+    if not text.startswith("/") or len(text) > _MAX_ROS_NAME or not set(text) <= _ROS_NAME or "//" in text:
+        raise argparse.ArgumentTypeError(f"{cut(text)} is not a ROS 2 topic as a bag names it (like /joint_states: "
+                                         f"starts with /, then letters, digits, _ and /)")
+    return text
+
+
+def joint_prefix(text: str) -> str:
+    """An argparse type: a joint-name prefix (the UR driver's ``tf_prefix``: ``left_``), or ''."""
+    if len(text) > 64 or not set(text) <= _ROS_NAME - {"/"}:
+        raise argparse.ArgumentTypeError(f"{cut(text)} is not a joint-name prefix (letters, digits and _, like "
+                                         f"left_; '' for none)")
+    return text
+
+
+def teacher_name(text: str) -> str:
+    """An argparse type: a teacher's name as a demo stores it (1 to 64 printable characters)."""
+    if not text.strip() or len(text) > 64 or not text.isprintable():
+        raise argparse.ArgumentTypeError(f"{cut(text)}: give a name of 1 to 64 printable characters")
     return text
 
 

@@ -15,7 +15,10 @@ from lfd.cli._common import (
     command,
     existing_database,
     output_file,
+    joint_prefix,
     shown,
+    teacher_name,
+    topic_name,
 )
 
 __all__ = ["add_commands"]
@@ -43,6 +46,7 @@ def add_commands(commands) -> None:
     add_db(importing)
     add_scenario(importing, what="the cell whose kinematics and catalogue the demo must match")
     importing.add_argument("file")
+    _add_import_bag(demo)
     for name, func, text in (
             ("delete", _delete, "delete demos; models learned from them become stale"),
             ("disable", _disable, "keep demos but leave them out of learning; models learned from them "
@@ -97,20 +101,89 @@ def _export(args) -> int:
     return 0
 
 
-def _import(args) -> int:
+def _add_import_bag(demo) -> None:
+    from lfd.bags import DEFAULT_IO_TOPIC, DEFAULT_JOINT_TOPIC, DEFAULT_PINS, DEFAULT_PREFIXES, RATE_HZ
+    from workcell.ros2_types import MAX_PIN
+
+    bag = command(demo, "import-bag", "bring a demo recorded on the real cell (a rosbag2 of the UR driver's "
+                                      "topics) into the database (docs/ros2.md)", _import_bag)
+    add_db(bag)
+    add_scenario(bag, what="the cell whose kinematics and catalogue the demo must match")
+    bag.add_argument("bag", help="the rosbag2 folder 'ros2 bag record' wrote (sqlite3 or MCAP), or its .db3/.mcap file")
+    bag.add_argument("--objects-from", default=None, metavar="SCENARIO",
+                     help="the scenario file that says where the objects lay at the demo's start (default: "
+                          "--scenario's); lfd has no saved camera frames to perceive them from")
+    bag.add_argument("--teacher", type=teacher_name, default=None, help="who demonstrated (default: the bag's name)")
+    joints = bag.add_argument_group("joint states (sensor_msgs/msg/JointState; joints mapped by name)")
+    joints.add_argument("--topic", type=topic_name, default=None,
+                        help=f"one topic with both arms' joints (default: {DEFAULT_JOINT_TOPIC})")
+    joints.add_argument("--topic-left", type=topic_name, default=None,
+                        help="the left arm's own topic (with --topic-right), e.g. /left/joint_states")
+    joints.add_argument("--topic-right", type=topic_name, default=None, help="the right arm's own topic")
+    for arm in ("left", "right"):
+        joints.add_argument(f"--prefix-{arm}", type=joint_prefix, default=DEFAULT_PREFIXES[arm],
+                            help=f"the {arm} arm's joint-name prefix, the driver's tf_prefix (default: "
+                                 f"{DEFAULT_PREFIXES[arm]!r}: {DEFAULT_PREFIXES[arm]}shoulder_pan_joint ...; '' for none)")
+    io = bag.add_argument_group("suction outputs (ur_msgs/msg/IOStates)")
+    io.add_argument("--io-topic", type=topic_name, default=None,
+                    help=f"one IO topic for both arms (default: {DEFAULT_IO_TOPIC})")
+    for arm in ("left", "right"):
+        io.add_argument(f"--io-topic-{arm}", type=topic_name, default=None,
+                        help=f"the {arm} arm's own IO topic (its controller's), e.g. /{arm}{DEFAULT_IO_TOPIC}")
+        io.add_argument(f"--pin-{arm}", type=at_least(0, MAX_PIN), default=DEFAULT_PINS[arm],
+                        help=f"the digital output that switches the {arm} suction valve (default: "
+                             f"{DEFAULT_PINS[arm]})")
+    bag.epilog = (f"Joints are resampled at {RATE_HZ:g} Hz (linear interpolation), suction held from the latest IO "
+                  f"message; the TCP is this cell's forward kinematics (world frame). Checked as 'lfd demo import' "
+                  f"checks a demo file.")
+
+
+def _store(db_path, demo, source: str) -> int:
+    """Store a checked demo as an imported one: refused (nothing stored) when it is a
+    stored demo's duplicate."""
     from lfd.database import DuplicateDemoError, RobotDatabase
+
+    with RobotDatabase(db_path) as db:
+        try:
+            return db.add_demo(demo, source=source, origin="imported", unique=True)
+        except DuplicateDemoError as err:
+            raise DuplicateDemoError(f"{source}: {err}", err.demo_id) from err
+
+
+def _import(args) -> int:
     from lfd.demo import read_demo_file
     from workcell import arm_kinematics, load_scenario
 
     scenario = load_scenario(args.scenario)
     demo = read_demo_file(args.file, kinematics=arm_kinematics(scenario.models), assembly=scenario.assembly)
-    with RobotDatabase(args.db) as db:
-        try:
-            demo_id = db.add_demo(demo, source=str(args.file), origin="imported", unique=True)
-        except DuplicateDemoError as err:
-            raise DuplicateDemoError(f"{args.file}: {err}", err.demo_id) from err
+    demo_id = _store(args.db, demo, str(args.file))
     print(f"imported {shown(args.file)} as demo {demo_id} ({shown(demo.teacher)}, {len(demo.samples)} samples)")
     return 0
+
+
+def _import_bag(args) -> int:
+    from pathlib import Path
+
+    from lfd.bags import bag_topics, demo_from_bag
+    from workcell import arm_kinematics, load_scenario
+    from workcell.scenes import start_objects
+
+    topics = bag_topics(args.topic, args.topic_left, args.topic_right, args.prefix_left, args.prefix_right,
+                        args.io_topic, args.io_topic_left, args.io_topic_right, args.pin_left, args.pin_right)
+    scenario = load_scenario(args.scenario)
+    objects = start_objects(scenario if args.objects_from is None else load_scenario(args.objects_from))
+    teacher = args.teacher or _bag_teacher(Path(args.bag))
+    demo = demo_from_bag(args.bag, topics, arm_kinematics(scenario.models), objects, teacher, scenario.assembly)
+    demo_id = _store(args.db, demo, str(args.bag))
+    print(f"imported {shown(args.bag)} as demo {demo_id} ({shown(demo.teacher)}, {len(demo.samples)} samples at "
+          f"{demo.rate_hz:g} Hz, {demo.duration:.1f} s)")
+    return 0
+
+
+def _bag_teacher(path) -> str:
+    """A teacher's name from the bag's own: its printable characters, at most 64."""
+    name = "".join(c for c in path.absolute().name if c.isprintable()).strip()[:64]
+    return name or "rosbag2"
 
 
 def _stale_line(models: list) -> str:
