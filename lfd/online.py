@@ -45,6 +45,7 @@ from workcell.errors import UserError
 
 __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskExecution", "ExecutionOutcome",
            "OnlinePhase", "OUTCOMES", "classify", "verification_refusal", "subtask_motions", "plan_context",
+           "refuse_unverified", "verified_again",
            "verdict_lines", "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
 
 # A part that no subtask is moving must stay where it is.
@@ -141,6 +142,33 @@ def verification_refusal(plan) -> Refusal | None:
     kind = violations[0].kind if violations else "unknown"
     described = list(dict.fromkeys(v.describe() for v in violations))  # in order, once each
     return Refusal("verification", kind, f"{subtask.key}: " + ("; ".join(described[:3]) or kind))
+
+
+def refuse_unverified(stored, use: str) -> None:
+    """Refuse a stored plan (:class:`verify.plan_files.StoredPlan`) whose own verification
+    refused a subtask, or the whole plan: it may not be ``use`` d ("executed")."""
+    claimed = [s["key"] for s in stored.verification.get("subtasks", []) if not s.get("passed")]
+    if claimed or not stored.verification.get("passed"):
+        raise RefusedError(Refusal("verification", "not verified",
+                                   f"{stored.folder}: verification did not pass "
+                                   f"{', '.join(claimed) or 'the plan'}; the plan may not be {use}"))
+
+
+def verified_again(stored, scenario, kinematics: dict, parts: dict, obstacles: list, scene_words: str,
+                   consequence: str):
+    """The stored plan's trajectories verified again in the scene of ``parts`` and
+    ``obstacles`` (nothing in its files is trusted but the trajectories, which are
+    checked): the verify.plan.ScenePlan. Raises RefusedError, naming the violation, the
+    scene (``scene_words``) and the ``consequence``, when it does not pass."""
+    from verify.plan import verify_scene
+
+    plan = verify_scene(scenario, stored.motions, stored.trajectories, parts, obstacles, kinematics)
+    refusal = verification_refusal(plan)
+    if refusal is not None:
+        raise RefusedError(Refusal("verification", refusal.kind,
+                                   f"the plan in {stored.folder} does not pass verification {scene_words}: "
+                                   f"{refusal.reason}; {consequence}"))
+    return plan
 
 
 def plan_context(phase, order: list, folder, links: dict | None = None):
@@ -287,25 +315,14 @@ class OnlinePhase:
         its parts. Raises RefusedError when a part is missing, when the plan's own
         verification refused a subtask, or when the check fails now.
         """
-        from verify.plan import verify_scene
-
-        claimed = [s["key"] for s in stored.verification.get("subtasks", []) if not s.get("passed")]
-        if claimed or not stored.verification.get("passed"):
-            raise RefusedError(Refusal("verification", "not verified",
-                                       f"{stored.folder}: verification did not pass "
-                                       f"{', '.join(claimed) or 'the plan'}; the plan may not be executed"))
+        refuse_unverified(stored, "executed")
         scene = self.perceive()
         if scene.missing:
             raise RefusedError(Refusal("perception", "part missing",
                                        f"the camera does not find {', '.join(scene.missing)}, which the plan moves"))
         with self.clock.stage("verification_before_execution"):
-            plan = verify_scene(self.scenario, stored.motions, stored.trajectories, scene.parts, scene.obstacles,
-                                self.kinematics)
-        refusal = verification_refusal(plan)
-        if refusal is not None:
-            raise RefusedError(Refusal("verification", refusal.kind,
-                                       f"the plan in {stored.folder} does not pass verification in the scene now: "
-                                       f"{refusal.reason}; nothing was executed"))
+            plan = verified_again(stored, self.scenario, self.kinematics, scene.parts, scene.obstacles,
+                                  "in the scene now", "nothing was executed")
         return plan, scene
 
     def execute(self, plan, after_subtask=None, meshcat=None, halt=None, realtime_rate: float = 0.0) -> ExecutionOutcome:

@@ -9,6 +9,8 @@
     lfd demo list [--db DB] [--json]
     lfd demo export [--db DB] ID OUT
     lfd demo import [--db DB] [--scenario FILE] FILE
+    lfd demo import-bag [--db DB] [--scenario FILE] [--objects-from FILE] [--topic T | --topic-left T --topic-right T]
+                        [--prefix-left P] [--prefix-right P] [--io-topic T] [--pin-left N] [--pin-right N] BAG
     lfd demo delete [--db DB] ID [ID ...]
     lfd demo disable [--db DB] ID [ID ...]
     lfd demo enable [--db DB] ID [ID ...]
@@ -19,6 +21,7 @@
     lfd adapt [--db DB] [--scenario FILE] [--sequence ORDER] [--json] [--report OUT.html]
     lfd plan [--db DB] [--scenario FILE] [--sequence ORDER] --out DIR
     lfd execute --out DIR
+    lfd export --plan DIR --format ros2 --out DIR [--storage sqlite3|mcap] [--prefix-left P] [--namespace-left NS] ...
     lfd sequence list [--db DB] [--all] [--json]
     lfd sequence suggest [--db DB] ORDER [--json]
     lfd sequence feedback [--db DB] ID (--positive | --negative) [--comment TEXT]
@@ -40,7 +43,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from lfd.cli import cell, demos, learning, online, sessions, station
+from lfd.cli import cell, demos, export, learning, online, sessions, station
 
 __all__ = ["main", "build_parser"]
 
@@ -48,7 +51,7 @@ __all__ = ["main", "build_parser"]
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lfd", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
-    for group in (sessions, station, cell, demos, online, learning):
+    for group in (sessions, station, cell, demos, online, export, learning):
         group.add_commands(commands)
     return parser
 
