@@ -339,7 +339,7 @@ def export_plan(plan, out, names: CellNames | None = None, created: str = "", so
 
     if not plan.passed:
         failed = [s.key for s in plan.subtasks if not s.passed]
-        raise NotVerifiedError(f"verification did not pass {', '.join(failed)}: the plan may not be exported")
+        raise NotVerifiedError(f"verification did not pass {', '.join(failed)}: the plan may not be exported; plan again")
     names = names or CellNames()
     subtasks = [_exported(s, names) for s in plan.subtasks]
     steps = {"format": FORMAT, "plan": source, "created": created, "order": [s.key for s in subtasks],

@@ -113,24 +113,24 @@ def _add_import_bag(demo) -> None:
     bag.add_argument("--objects-from", default=None, metavar="SCENARIO",
                      help="the scenario file that says where the objects lay at the demo's start (default: "
                           "--scenario's); lfd has no saved camera frames to perceive them from")
-    bag.add_argument("--teacher", type=teacher_name, default=None, help="who demonstrated (default: the bag's name)")
+    bag.add_argument("--teacher", type=teacher_name, default=None, metavar="NAME", help="who demonstrated (default: the bag's name)")
     joints = bag.add_argument_group("joint states (sensor_msgs/msg/JointState; joints mapped by name)")
-    joints.add_argument("--topic", type=topic_name, default=None,
+    joints.add_argument("--topic", type=topic_name, default=None, metavar="TOPIC",
                         help=f"one topic with both arms' joints (default: {DEFAULT_JOINT_TOPIC})")
-    joints.add_argument("--topic-left", type=topic_name, default=None,
+    joints.add_argument("--topic-left", type=topic_name, default=None, metavar="TOPIC",
                         help="the left arm's own topic (with --topic-right), e.g. /left/joint_states")
-    joints.add_argument("--topic-right", type=topic_name, default=None, help="the right arm's own topic")
+    joints.add_argument("--topic-right", type=topic_name, default=None, metavar="TOPIC", help="the right arm's own topic")
     for arm in ("left", "right"):
-        joints.add_argument(f"--prefix-{arm}", type=joint_prefix, default=DEFAULT_PREFIXES[arm],
+        joints.add_argument(f"--prefix-{arm}", type=joint_prefix, default=DEFAULT_PREFIXES[arm], metavar="PREFIX",
                             help=f"the {arm} arm's joint-name prefix, the driver's tf_prefix (default: "
                                  f"{DEFAULT_PREFIXES[arm]!r}: {DEFAULT_PREFIXES[arm]}shoulder_pan_joint ...; '' for none)")
     io = bag.add_argument_group("suction outputs (ur_msgs/msg/IOStates)")
-    io.add_argument("--io-topic", type=topic_name, default=None,
+    io.add_argument("--io-topic", type=topic_name, default=None, metavar="TOPIC",
                     help=f"one IO topic for both arms (default: {DEFAULT_IO_TOPIC})")
     for arm in ("left", "right"):
-        io.add_argument(f"--io-topic-{arm}", type=topic_name, default=None,
+        io.add_argument(f"--io-topic-{arm}", type=topic_name, default=None, metavar="TOPIC",
                         help=f"the {arm} arm's own IO topic (its controller's), e.g. /{arm}{DEFAULT_IO_TOPIC}")
-        io.add_argument(f"--pin-{arm}", type=at_least(0, MAX_PIN), default=DEFAULT_PINS[arm],
+        io.add_argument(f"--pin-{arm}", type=at_least(0, MAX_PIN), default=DEFAULT_PINS[arm], metavar="PIN",
                         help=f"the digital output that switches the {arm} suction valve (default: "
                              f"{DEFAULT_PINS[arm]})")
     bag.epilog = (f"Joints are resampled at {RATE_HZ:g} Hz (linear interpolation), suction held from the latest IO "
