@@ -290,9 +290,12 @@ def _joint_states(reader, topic: str, arms: list, topics: BagTopics, where: str)
 def _no_joints_message(where: str, topic: str, arm: str, wanted: list, seen: list, topics: BagTopics) -> str:
     names = ", ".join(clip(n, 40) for n in seen[:_SHOWN_NAMES]) + (" ..." if len(seen) > _SHOWN_NAMES else "")
     prefixes = sorted({n[: -len("shoulder_pan_joint")] for n in seen if n.endswith("shoulder_pan_joint")})
-    if prefixes:
-        fix = (f"the bag's UR joints have the prefix {' or '.join(repr(p) for p in prefixes)}: give the {arm} arm's "
-               f"with --prefix-{arm}" + ("" if len(prefixes) > 1 else " (and record both arms)"))
+    others = {topics.prefixes[a] for a in ARMS if a != arm and topics.joints[a] == topic}
+    free = [p for p in prefixes if p not in others]
+    if free:
+        fix = f"the bag's UR joints have the prefix {' or '.join(map(repr, free))}: give the {arm} arm's with --prefix-{arm}"
+    elif prefixes:
+        fix = f"the bag holds the other arm's joints only ({', '.join(map(repr, prefixes))}): record both arms"
     else:
         fix = ("these are not a UR arm's joints (ur_description names them shoulder_pan_joint ... wrist_3_joint): "
                "record the UR driver's joint states")

@@ -211,7 +211,7 @@ BAD_BAGS = {  # what the driver's recording did -> what the refusal names (the p
                      "--io-topic"]),
     "one arm only": (dict(only_left=True), [],
                      ["no JointState on /joint_states names the right arm's joints", "right_shoulder_pan_joint",
-                      "A demo needs both arms"]),
+                      "A demo needs both arms", "the other arm's joints only ('left_'): record both arms"]),
     "a gap of seconds": (dict(gap_s=(4.0, 6.5)), [],
                          ["a gap of 2.5 s in the left arm's joint states", "messages were lost", "record again"]),
     "a Panda's joints": (dict(only_left=True, names=[f"panda_joint{i}" for i in range(1, 8)]), [],
