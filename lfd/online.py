@@ -146,12 +146,14 @@ def verification_refusal(plan) -> Refusal | None:
 
 def refuse_unverified(stored, use: str) -> None:
     """Refuse a stored plan (:class:`verify.plan_files.StoredPlan`) whose own verification
-    refused a subtask, or the whole plan: it may not be ``use`` d ("executed")."""
+    refused a subtask, or the whole plan, for what it was to be (``use``: "executed",
+    "exported")."""
     claimed = [s["key"] for s in stored.verification.get("subtasks", []) if not s.get("passed")]
     if claimed or not stored.verification.get("passed"):
         raise RefusedError(Refusal("verification", "not verified",
                                    f"{stored.folder}: verification did not pass "
-                                   f"{', '.join(claimed) or 'the plan'}; the plan may not be {use}"))
+                                   f"{', '.join(claimed) or 'the plan'}; the plan may not be {use}: plan again "
+                                   f"(lfd plan) in a scene where it passes"))
 
 
 def verified_again(stored, scenario, kinematics: dict, parts: dict, obstacles: list, scene_words: str,
