@@ -49,7 +49,7 @@ def test_hard_scenes_move_parts_farther_and_put_tall_tools_in_the_way(hard_jobs,
     assert in_the_way >= 3  # tools left across the carry paths
     # Every order the task allows, in turn.
     allowed = _allowed_orders(learned_model.task)
-    assert {j.order for j in hard_jobs} == set(allowed) and len(allowed) > 1
+    assert len(allowed) > 1 and [j.order for j in hard_jobs] == [allowed[i % len(allowed)] for i in range(12)]
     # Seeded: the same scenes again.
     again = scene_jobs(default_scenario, learned_model.task, 3, seed=5, difficulty="hard", only=[1, 2])
     assert [(j.scenario.parts, j.scenario.obstacles) for j in again] == \
