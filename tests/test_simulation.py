@@ -160,3 +160,24 @@ def test_fastening_a_part_a_few_millimetres_off_moves_the_part_never_the_base(de
     assert np.linalg.norm(moved) < 5e-5, moved
     assert executor.placement_error("black_part").position_m < 2e-4
     assert executor.placement_error("black_part").angle_deg < 0.05
+
+
+def test_a_part_at_the_other_end_of_the_base_is_fastened_there(default_scenario):
+    """The base part is a box: turned half a turn it looks the same, and a part put at its
+    other end fits the goal there. The screws hold it where it was put."""
+    from dataclasses import replace
+
+    from workcell.scenario import ObjectPose
+
+    parts = dict(default_scenario.parts)
+    parts["black_part"] = ObjectPose(xy=(0.8 - 0.142, 0.0), yaw_deg=0.0)  # the goal is at +0.142
+    executor = Executor(replace(default_scenario, parts=parts), JointPlan(trajectories={}, suction=[]))
+    executor.advance_to(0.1)
+    station = executor.station
+    X_before = station.part_pose(executor.context, "black_part")
+    error = executor.fasten("black_part")
+    assert error.position_m < 0.001 and error.angle_deg < 0.5
+    executor.advance_to(1.0)
+    X_now = station.part_pose(executor.context, "black_part")
+    assert np.linalg.norm(X_now.translation() - X_before.translation()) < 0.001
+    assert executor.fastened == ["black_part"] and executor.placement_error("black_part").position_m < 0.001
