@@ -414,7 +414,7 @@ def _html(summary: dict, records: list, path: Path, command: str) -> Path:
     from workcell.report import HtmlReport, new_figure
 
     report = HtmlReport("Evaluation over randomised scenes")
-    report.text(f"<code>{command}</code>")
+    report.text(f"Command: {command}")
     report.text(f"{summary['scenes']} scenes: success rate {100 * summary['success_rate']:.1f}%, "
                 f"{summary['collisions_executed']} executed motions collided, {summary['executed']} executed; "
                 f"{summary['wall_s']:.0f} s with {summary['workers']} worker(s)"
