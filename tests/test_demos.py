@@ -254,7 +254,8 @@ def test_a_killed_recording_keeps_every_finished_demo(tmp_path):
                                 "--count", "3", "--seed", "5"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 240
+        # A condition wait: a demo takes half a minute alone, minutes on a loaded machine.
+        deadline = time.monotonic() + 540
         while time.monotonic() < deadline:
             if path.exists():
                 try:

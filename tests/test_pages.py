@@ -51,7 +51,11 @@ def test_the_preview_plays_the_plan_with_its_controls_open(browser, plan_folder,
     later = browser.execute_script(f"return {played}")
     assert later > first + 1.0  # the animation plays
     assert browser.find_element("id", "lfd-timeline").text != banner
-    assert banner.startswith("t = ") and ("left_1" in banner or "at rest" in banner), banner
+    # Where the animation is when first seen depends on how fast the page loaded: the banner
+    # names what plays then, a subtask of the plan (its arm, part and action) or the rest.
+    subtasks = ("left_1: left arm, top_part", "right_1: right arm, black_part", "left_2: left arm, left_side_part",
+                "right_2: right arm, right_side_part")
+    assert banner.startswith("t = ") and (any(s in banner for s in subtasks) or "at rest" in banner), banner
     closers = [e.text for e in browser.find_elements("css selector", ".dg.main .close-button")]
     assert "Close Controls" in closers  # the controls are open
     assert browser.find_element("xpath", "//li[contains(., 'Animations')]").is_displayed()
