@@ -186,3 +186,21 @@ def test_the_fallback_timing_keeps_the_limits_in_reasonable_time():
     assert np.abs(v / v_max).max() <= 1.5 + 1e-6 and np.abs(a / a_max).max() <= 1.5 + 1e-6
     assert trajectory.end_time() < 30.0  # 60 steps of at most 5 cm a joint
     assert np.allclose(samples[0], q[0]) and np.allclose(samples[-1], q[-1], atol=1e-6)
+
+
+def test_a_demo_set_that_is_not_there_is_refused_with_the_fix(nine_demos, tmp_path, capsys):
+    import shutil
+
+    from lfd.cli import main
+
+    db = tmp_path / "robot.db"
+    shutil.copy(nine_demos, db)
+    before = db.read_bytes()
+    out = str(tmp_path / "out")
+    assert main(["evaluate", "--demos", "12", "--scenes", "1", "--db", str(db), "--out", out]) == 2
+    said = capsys.readouterr().err
+    assert "--demos 12: " in said and "has only 9 such demos" in said
+    assert main(["evaluate", "--teacher", "nobody", "--scenes", "1", "--db", str(db), "--out", out]) == 2
+    said = capsys.readouterr().err
+    assert "--teacher nobody: no demos by that teacher" in said and "anna" in said
+    assert db.read_bytes() == before  # nothing learned was stored

@@ -127,7 +127,7 @@ def _evaluate(args) -> int:
 def _evaluated_model(db, args) -> tuple:
     """(model, demo ids): the stored model (learned now if stale) or, with --demos or
     --teacher, one learned now from those demos only, in memory."""
-    from lfd.learning import learn_paths, newest_or_learned_model
+    from lfd.learning import LearningParameters, learn_paths, newest_or_learned_model
     from lfd.task import learn_task
 
     demos = db.demos()
@@ -146,8 +146,11 @@ def _evaluated_model(db, args) -> tuple:
                             f"record more ('lfd demo record') or ask for fewer")
         demos = demos[:args.demos]
     ids = [d.id for d in demos]
-    print(f"learning from demos {', '.join(map(str, ids))} (not stored)", file=sys.stderr)
-    model = learn_paths(learn_task({i: db.demo(i) for i in ids}))
+    # Fewer demos than the selection takes (five): select them all.
+    parameters = LearningParameters(n_selected=min(LearningParameters().n_selected, len(ids)))
+    print(f"learning from demos {', '.join(map(str, ids))} (not stored; selecting {parameters.n_selected})",
+          file=sys.stderr)
+    model = learn_paths(learn_task({i: db.demo(i) for i in ids}), parameters)
     return model, ids
 
 
