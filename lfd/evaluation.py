@@ -32,7 +32,6 @@ from workcell.errors import UserError
 __all__ = ["EvaluationError", "SceneJob", "scene_jobs", "scene_strata", "evaluate_scene", "evaluate", "summarise",
            "write_evaluation", "hazard_named", "STRATA", "OUTCOMES"]
 
-_OBSTACLE_CLEARANCE = 0.04  # m: obstacles keep this far from the parts and their goal spots
 _SCENES_PER_WORKER = 8
 
 # What the evaluation is broken down by: a scene record's ``strata`` key -> (title, bins);
@@ -114,9 +113,6 @@ def scene_jobs(base_scenario, task, n_scenes: int, seed: int, difficulty: str = 
             scenario, found = extreme_scene(base_scenario, rng, shoulders, camera_xyz=camera_xyz,
                                             kind=HAZARDS[i % len(HAZARDS)])
             hazard = found.to_dict()
-        elif difficulty == "paper":
-            scenario = random_scene(base_scenario, rng, camera_xyz=camera_xyz,
-                                    obstacle_clearance=_OBSTACLE_CLEARANCE)
         else:
             level = DIFFICULTIES[difficulty]
             scenario = random_scene(base_scenario, rng, max_shift=level.max_shift, max_turn_deg=level.max_turn_deg,
@@ -124,7 +120,7 @@ def scene_jobs(base_scenario, task, n_scenes: int, seed: int, difficulty: str = 
                                     obstacle_clearance=level.obstacle_clearance,
                                     obstacle_height=level.obstacle_height, in_the_way=level.in_the_way)
         scenario = scenario.with_seed(int(rng.integers(2**31)))
-        if difficulty == "hard":
+        if difficulty != "extreme" and DIFFICULTIES[difficulty].every_order:
             order = allowed[i % len(allowed)]
         else:
             learned = not others or rng.random() < 0.5
