@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
@@ -21,9 +21,9 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from workcell.assembly import ARMS
 from workcell.errors import UserError
-from workcell.objects import part_yaw_symmetry, symmetric_angle, symmetric_turns
+from workcell.objects import part_yaw_symmetry, symmetric_angle
 from workcell.scenario import Scenario
-from workcell.station import REST_CONFIGURATION, Station, build_station
+from workcell.station import REST_CONFIGURATION, Station, build_station, goal_twins
 
 __all__ = [
     "SuctionEvent",
@@ -128,11 +128,8 @@ def _against_goal(station: Station, context, part: str) -> RigidTransform:
     """``part``'s pose in the frame of its goal on the base part: of the goal at the end of
     the base it lies nearest (the base's symmetric twin, see :func:`goal_twins`)."""
     X_BaseP = station.part_pose(context, station.assembly.base).inverse() @ station.part_pose(context, part)
-    base = station.assembly.parts[station.assembly.base]
-    goal = station.assembly.goal[part]
-    twins = [RigidTransform(RotationMatrix.MakeZRotation(turn)) @ goal
-             for turn in symmetric_turns(base.size, part_yaw_symmetry(base))]
-    return min((X.inverse() @ X_BaseP for X in twins), key=lambda X: np.linalg.norm(X.translation()))
+    return min((X.inverse() @ X_BaseP for X in goal_twins(station.assembly, part)),
+               key=lambda X: np.linalg.norm(X.translation()))
 
 
 def placement_error(station: Station, context, part: str) -> PlacementError:
