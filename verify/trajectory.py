@@ -198,8 +198,7 @@ def _fallback_timing(q: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, slack:
     times = np.r_[0.0, np.cumsum(durations)]
     for _ in range(5):
         trajectory = PiecewisePolynomial.CubicShapePreserving(times, q.T, zero_end_point_derivatives=True)
-        _, _, v, a = joint_samples(trajectory)
-        k = max(1.0, float(np.max(np.abs(v) / v_max)) / slack, float(np.sqrt(np.max(np.abs(a) / a_max) / slack)))
+        k = _stretch_factor(trajectory, v_max, a_max, slack)
         if k <= 1.0 + 1e-6:
             break
         times = times * k
@@ -216,6 +215,13 @@ def joint_samples(trajectory, dt: float = 0.005) -> tuple:
     return times, q, v, np.gradient(v, dt, axis=0)[2:-2]
 
 
+def _stretch_factor(trajectory, v_max: np.ndarray, a_max: np.ndarray, slack: float, dt: float = 0.005) -> float:
+    """The time stretch ``k`` >= 1 (velocity / k, acceleration / k^2) that brings
+    ``trajectory``, sampled every ``dt``, within ``slack`` x the limits."""
+    _, _, v, a = joint_samples(trajectory, dt)
+    return max(1.0, float(np.max(np.abs(v) / v_max)) / slack, float(np.sqrt(np.max(np.abs(a) / a_max) / slack)))
+
+
 def _within_limits(trajectory, s_of_t, path, v_max: np.ndarray, a_max: np.ndarray, slack: float = 1.5,
                    dt: float = 0.005):
     """``trajectory`` slowed down uniformly where it overshoots ``slack`` x the limits.
@@ -227,8 +233,7 @@ def _within_limits(trajectory, s_of_t, path, v_max: np.ndarray, a_max: np.ndarra
     """
     if trajectory.end_time() < 3.5 * dt:  # fewer than five samples: no central differences
         return trajectory
-    _, q, v, a = joint_samples(trajectory, dt)
-    k = max(1.0, float(np.max(np.abs(v) / v_max)) / slack, float(np.sqrt(np.max(np.abs(a) / a_max) / slack)))
+    k = _stretch_factor(trajectory, v_max, a_max, slack, dt)
     if k <= 1.0:
         return trajectory
     knots = np.linspace(s_of_t.start_time(), s_of_t.end_time(), max(20, int(s_of_t.end_time() / 0.02)))
