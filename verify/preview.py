@@ -55,7 +55,7 @@ def write_preview(scenario, plan, path: str | Path, context=None, refused: bool 
     plan = _planned(plan) if refused else plan
     joint_plan, boundaries = _joint_plan_of(plan, refused)
     meshcat = Meshcat()
-    station = animate(meshcat, scenario, plan, refused)
+    station = _draw(meshcat, scenario, plan, joint_plan, boundaries)
     title = ("Preview of a plan verification refused" if refused and not plan.passed else
              "Preview of the verified plan") + (f": {Path(context.scenario).name}, {', '.join(plan.order)}"
                                                 if context is not None else "")
@@ -83,10 +83,14 @@ def animate(meshcat, scenario, plan, refused: bool = False):
     """Draw the cell of ``scenario`` in ``meshcat`` and record ``plan``'s motion there as an
     animation to play and scrub (its controls under Animations); the station it drew.
     ``refused``: as in :func:`write_preview`."""
+    plan = _planned(plan) if refused else plan
+    return _draw(meshcat, scenario, plan, *_joint_plan_of(plan, refused))
+
+
+def _draw(meshcat, scenario, plan, joint_plan, boundaries):
+    """:func:`animate` of a plan whose joint plan is made already."""
     from workcell.station import build_station
 
-    plan = _planned(plan) if refused else plan
-    joint_plan, boundaries = _joint_plan_of(plan, refused)
     station = build_station(scenario, meshcat=meshcat, cameras=False)
     _record(station, plan, joint_plan, boundaries)
     frame_table(meshcat)
