@@ -181,3 +181,40 @@ def test_a_part_at_the_other_end_of_the_base_is_fastened_there(default_scenario)
     X_now = station.part_pose(executor.context, "black_part")
     assert np.linalg.norm(X_now.translation() - X_before.translation()) < 0.001
     assert executor.fastened == ["black_part"] and executor.placement_error("black_part").position_m < 0.001
+
+
+def test_holding_resting_bodies_still_changes_no_placement(default_station, right_kinematics):
+    """What rests is held still (workcell.resting): the parts the arm never comes near and
+    the idle left arm sleep through the carry, and every part ends where it ends when
+    every body is simulated at every step."""
+    context = default_station.create_context()
+    task, _, _ = black_part_task(default_station, context)
+    plan = pick_and_place_plan(right_kinematics, task)
+    on, off = (e.time for e in plan.suction)
+    results = {}
+    for rest in (False, True):
+        executor = Executor(default_station.scenario, plan, rest_bodies=rest)
+        executor.advance_to((on + off) / 2)
+        if rest:
+            assert {"left", "top_part", "left_side_part"} <= executor.resting
+            assert "black_part" not in executor.resting and "right" not in executor.resting
+        results[rest] = executor.run()
+    full, resting = results[False], results[True]
+    assert resting.attach_intervals("right") == full.attach_intervals("right")
+    for part, X in full.final_part_poses.items():
+        assert np.linalg.norm(resting.final_part_poses[part].translation() - X.translation()) < 5e-5, part
+    assert abs(resting.placement["black_part"].position_m - full.placement["black_part"].position_m) < 5e-5
+
+
+def test_a_cup_pushed_into_a_resting_part_touches_it(default_station, right_kinematics):
+    """A collision is never hidden by holding resting bodies still: the cup driven 2 cm
+    into the top part (suction off) touches it, with or without."""
+    context = default_station.create_context()
+    task = goal_pick_place(default_station, context, "top_part", "right", grasp_offset=(0.0, 0.0, -0.02))
+    plan = pick_and_place_plan(right_kinematics, task)
+    touched = {}
+    for rest in (False, True):
+        executor = Executor(default_station.scenario, JointPlan(trajectories=plan.trajectories), rest_bodies=rest)
+        executor.run()
+        touched[rest] = {b for _, a, b2 in executor.contacts for b in (a, b2)}
+    assert "top_part" in touched[True] and "top_part" in touched[False]

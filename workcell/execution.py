@@ -22,6 +22,8 @@ from pydrake.trajectories import PiecewisePolynomial
 from workcell.assembly import ARMS
 from workcell.errors import UserError
 from workcell.objects import part_yaw_symmetry, symmetric_angle
+from workcell.resting import CHECK_PERIOD as RESTING_CHECK_PERIOD
+from workcell.resting import RestingBodies
 from workcell.scenario import Scenario
 from workcell.station import REST_CONFIGURATION, Station, build_station, goal_twins
 
@@ -173,9 +175,12 @@ class Executor:
     callable, is asked every simulator step: when it answers true the simulation stops
     there and goes no further (a protective stop). ``realtime_rate`` paces the
     simulation (0: as fast as it can; 1: as the real cell would move, to watch it).
+    ``rest_bodies`` holds still what rests (:mod:`workcell.resting`); False simulates
+    every body at every step (the same motion, several times slower).
     """
 
-    def __init__(self, scenario: Scenario, plan: JointPlan, meshcat=None, halt=None, realtime_rate: float = 0.0):
+    def __init__(self, scenario: Scenario, plan: JointPlan, meshcat=None, halt=None, realtime_rate: float = 0.0,
+                 rest_bodies: bool = True):
         station = build_station(scenario, meshcat=meshcat, cameras=False)
         self.station = station
         self.plan = plan
@@ -213,12 +218,18 @@ class Executor:
         self._watched = self._watched_bodies()
         self._next_contact_check = 0.0
         self.simulator.set_monitor(self._record_contacts)
+        self._resting = RestingBodies(station, plan) if rest_bodies else None
         self.simulator.Initialize()
         self.fastened: list[str] = []
 
     @property
     def time(self) -> float:
         return self.context.get_time()
+
+    @property
+    def resting(self) -> set:
+        """Names of the parts and arms held still now (empty without ``rest_bodies``)."""
+        return set() if self._resting is None else self._resting.asleep
 
     def _watched_bodies(self) -> dict:
         """Body index -> name of every arm, gripper and obstacle body."""
@@ -274,8 +285,13 @@ class Executor:
 
     def advance_to(self, t: float) -> bool:
         """Simulate up to time ``t``; False when a protective stop halted it before."""
-        if not self.halted:
-            self.simulator.AdvanceTo(t)
+        if self._resting is None:
+            if not self.halted:
+                self.simulator.AdvanceTo(t)
+            return not self.halted
+        while not self.halted and self.time < t:
+            self._resting.update(self.context)
+            self.simulator.AdvanceTo(min(t, self.time + RESTING_CHECK_PERIOD))
         return not self.halted
 
     def run(self, settle: float = 0.5) -> "ExecutionResult":
@@ -327,6 +343,8 @@ class Executor:
         station.plant.SetFreeBodyPose(plant_context, body, X_WBase @ X_BaseP)
         station.plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
         station.plant.SetConstraintActiveStatus(plant_context, weld, True)
+        if self._resting is not None:
+            self._resting.fasten(part)
         self.fastened.append(part)
         return error
 

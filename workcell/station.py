@@ -53,8 +53,9 @@ from pydrake.multibody.plant import (
     MultibodyPlantConfig,
 )
 from pydrake.multibody.tree import RotationalInertia, SpatialInertia
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Demultiplexer
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.primitives import Demultiplexer, MatrixGain
 from pydrake.systems.sensors import RgbdSensor
 
 from workcell import arm_poses
@@ -133,28 +134,6 @@ class Station:
     def tcp_pose(self, context, arm: str) -> RigidTransform:
         plant_context = self.plant.GetMyContextFromRoot(context)
         return self.arms[arm].tcp.CalcPoseInWorld(plant_context)
-
-
-class GravityFeedForward(LeafSystem):
-    """Actuation that cancels gravity on the arms (as the UR controller's payload model).
-
-    Output ``actuation``: the arms' joint torques stacked in the order of ``arms``, shape
-    (6 * len(arms),).
-    """
-
-    def __init__(self, plant, arms: dict):
-        super().__init__()
-        self._plant = plant
-        self._plant_context = plant.CreateDefaultContext()
-        self._indices = np.concatenate([h.velocity_indices for h in arms.values()])
-        self._state = self.DeclareVectorInputPort("plant_state", plant.num_multibody_states())
-        self.DeclareVectorOutputPort("actuation", len(self._indices), self._calc)
-
-    def _calc(self, context, output):
-        x = self._state.Eval(context)
-        self._plant.SetPositions(self._plant_context, x[: self._plant.num_positions()])
-        tau_g = self._plant.CalcGravityGeneralizedForces(self._plant_context)
-        output.SetFromVector(-tau_g[self._indices])
 
 
 def _spatial_inertia(spec: PartSpec) -> SpatialInertia:
@@ -292,7 +271,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
     fastening = _add_fastening(plant, assembly, part_bodies)
     plant.Finalize()
     handles = {name: _arm_handles(plant, name, *instances) for name, instances in cell.arms.items()}
-    # Arm control: desired states to the plant's PD actuators, gravity feed-forward.
+    # Arm control: desired states to the plant's PD actuators, gravity compensated.
     _add_arm_control(builder, plant, handles)
     suction = _add_suction(builder, plant, scenario, assembly, handles, part_bodies)
     if scenario.camera.enabled and cameras:
@@ -391,11 +370,17 @@ def _arm_handles(plant, name: str, arm, gripper) -> ArmHandles:
 
 
 def _add_arm_control(builder, plant, handles: dict) -> None:
-    gravity = builder.AddSystem(GravityFeedForward(plant, handles))
-    gravity.set_name("gravity_feed_forward")
-    builder.Connect(plant.get_state_output_port(), gravity.get_input_port(0))
+    """Desired states to the plant's PD actuators, and the torques that cancel gravity on
+    the arms (as the UR controller's payload model) as their feed-forward: Drake's
+    gravity compensation of the whole plant, the arms' joints picked out of it."""
+    gravity = builder.AddSystem(InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+    gravity.set_name("gravity_compensation")
+    builder.Connect(plant.get_state_output_port(), gravity.get_input_port_estimated_state())
+    indices = np.concatenate([h.velocity_indices for h in handles.values()])
+    pick = builder.AddSystem(MatrixGain(np.eye(plant.num_velocities())[indices]))
+    builder.Connect(gravity.get_output_port_generalized_force(), pick.get_input_port())
     split = builder.AddSystem(Demultiplexer([6] * len(handles)))
-    builder.Connect(gravity.get_output_port(0), split.get_input_port(0))
+    builder.Connect(pick.get_output_port(), split.get_input_port(0))
     for i, (name, h) in enumerate(handles.items()):
         builder.ExportInput(plant.get_desired_state_input_port(h.arm), f"{name}.desired_state")
         builder.Connect(split.get_output_port(i), plant.get_actuation_input_port(h.arm))

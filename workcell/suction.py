@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce, SpatialVelocity
@@ -34,7 +33,8 @@ __all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers", "coupli
 
 CUP_RADIUS = 0.02  # m: the 40 mm cups of models/suction_gripper
 _FACE_NORMALS = np.vstack([np.eye(3), -np.eye(3)])  # +x, +y, +z, -x, -y, -z
-_SLOT = 12  # state entries per cup
+_SLOT = 24  # state entries per cup (see SuctionGrippers.__init__)
+_WRENCH = 12  # where a slot's wrench begins
 
 
 @dataclass(frozen=True)
@@ -127,9 +127,20 @@ def _pose_to_vector(X: RigidTransform) -> np.ndarray:
     return np.concatenate([[q.w(), q.x(), q.y(), q.z()], X.translation()])
 
 
-def _vector_to_pose(v: np.ndarray) -> RigidTransform:
-    q = Quaternion(v[:4] / np.linalg.norm(v[:4]))
-    return RigidTransform(q, v[4:7])
+def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
+    """The rotation matrix, shape (3, 3), of the quaternion ``q`` = (w, x, y, z), any norm."""
+    w, x, y, z = q / np.sqrt(q @ q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _rotation_vector(R: np.ndarray) -> np.ndarray:
+    """Angle times axis, shape (3,), of the rotation matrix ``R`` (an angle below pi)."""
+    vee = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2  # sin(angle) axis
+    sin = math.sqrt(vee @ vee)
+    angle = math.atan2(sin, (R[0, 0] + R[1, 1] + R[2, 2] - 1) / 2)
+    return vee * (angle / sin if sin > 1e-12 else 1.0)
 
 
 def coupling_gains(mass: float, inertia, p_CQ, time_step: float, params: SuctionParams):
@@ -258,16 +269,19 @@ class SuctionGrippers(LeafSystem):
             "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()])
         )
         self._command = self.DeclareVectorInputPort("command", n)
-        # Per cup: held part index (-1: none), X_TP as (qw, qx, qy, qz, x, y, z), gains.
-        initial = np.tile(np.r_[-1.0, 1.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], n)
+        # Per cup: held part index (-1: none), X_TP as (qw, qx, qy, qz, x, y, z), gains;
+        # then the wrench to apply over the next step: torque and force on the part (world
+        # frame), where it acts on the part (part frame) and on the cup body (its frame).
+        initial = np.tile(np.r_[-1.0, 1.0, np.zeros(_SLOT - 2)], n)
         self._time_step = time_step
+        self._cup_frames = [(cup.X_BT.rotation().matrix(), cup.X_BT.translation()) for cup in self.cups]
         self._state = self.DeclareDiscreteState(initial)
         self.DeclarePeriodicDiscreteUpdateEvent(time_step, 0.0, self._update)
         self.DeclareAbstractOutputPort(
             "spatial_forces",
             lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
             self._calc_forces,
-            prerequisites_of_calc={self.xd_ticket(), self.all_input_ports_ticket()},
+            prerequisites_of_calc={self.xd_ticket()},
         )
         self.DeclareVectorOutputPort(
             "held", BasicVector(n), self._calc_held, prerequisites_of_calc={self.xd_ticket()}
@@ -292,33 +306,43 @@ class SuctionGrippers(LeafSystem):
         cup = self.cups[i]
         return poses[int(cup.body_index)] @ cup.X_BT
 
-    def _coupling(self, poses, velocities, i, k, X_TP_vec, gains):
-        """Wrench (at the seal point, world frame) that the cup applies to the part."""
+    def _coupling(self, poses, velocities, i, k, X_TP_vec, gains) -> np.ndarray:
+        """The wrench cup ``i`` applies to part ``k``, array shape (12,): torque and
+        force (world frame) at the seal point, the seal point in the part's frame and in
+        the cup body's frame. (In numpy on rotation matrices: this runs every step.)"""
         cup, part = self.cups[i], self.parts[k]
         X_WB = poses[int(cup.body_index)]
-        X_WT = X_WB @ cup.X_BT
         X_WP = poses[int(part.body_index)]
-        X_TP = _vector_to_pose(X_TP_vec)
-        p_PQ = X_TP.inverse().translation()  # seal point (cup face centre) on the part
-        p_WQ = X_WP @ p_PQ
-        p_WT = X_WT.translation()
+        R_WB, p_WB = X_WB.rotation().matrix(), X_WB.translation()
+        R_WP, p_WP = X_WP.rotation().matrix(), X_WP.translation()
+        R_BT, p_BT = self._cup_frames[i]
+        R_WT, p_WT = R_WB @ R_BT, R_WB @ p_BT + p_WB
+        R_TP = _quaternion_matrix(X_TP_vec[:4])
+        p_PQ = -R_TP.T @ X_TP_vec[4:7]  # seal point (cup face centre) on the part
+        p_WQ = R_WP @ p_PQ + p_WP
         V_B = velocities[int(cup.body_index)]
         V_P = velocities[int(part.body_index)]
-        v_T = V_B.translational() + _cross(V_B.rotational(), p_WT - X_WB.translation())
-        v_Q = V_P.translational() + _cross(V_P.rotational(), p_WQ - X_WP.translation())
-        R_err = (X_WT.rotation() @ X_TP.rotation()) @ X_WP.rotation().inverse()
-        angle_axis = R_err.ToAngleAxis()
-        theta_W = angle_axis.angle() * angle_axis.axis()
+        w_B, w_P = V_B.rotational(), V_P.rotational()
+        v_T = V_B.translational() + _cross(w_B, p_WT - p_WB)
+        v_Q = V_P.translational() + _cross(w_P, p_WQ - p_WP)
+        theta_W = _rotation_vector(R_WT @ R_TP @ R_WP.T)
         stiffness, damping, rotational_stiffness, rotational_damping = gains
         force = stiffness * (p_WT - p_WQ) + damping * (v_T - v_Q)
-        torque = rotational_stiffness * theta_W + rotational_damping * (V_B.rotational() - V_P.rotational())
-        return p_WQ, force, torque
+        torque = rotational_stiffness * theta_W + rotational_damping * (w_B - w_P)
+        return np.concatenate([torque, force, p_PQ, R_WB.T @ (p_WQ - p_WB)])
 
     # -- events and outputs ----------------------------------------------------
     def _update(self, context, discrete_state):
+        """Grip, hold or release per cup, and the coupling wrench of each held part.
+
+        The plant steps first (an unrestricted update) and this update sees the state it
+        stepped to, which is the state the plant's next step starts from: the wrench
+        computed here from it is the one that step must apply, so it is stored and
+        :meth:`_calc_forces` only hands it over (computing it there would repeat this
+        work every step)."""
         state = context.get_discrete_state_vector().value().copy()
         command = self._command.Eval(context)
-        if np.all(command < 0.5):  # all Off: nothing held, nothing to look at
+        if max(command) < 0.5:  # all Off: nothing held, nothing to look at
             state[::_SLOT] = -1.0
             discrete_state.get_mutable_vector().SetFromVector(state)
             return
@@ -326,58 +350,66 @@ class SuctionGrippers(LeafSystem):
         velocities = self._velocities.Eval(context)
         held_now = {self._slot(state, i)[0] for i in range(len(self.cups))}
         for i in range(len(self.cups)):
+            base = _SLOT * i
             held, X_TP_vec, gains = self._slot(state, i)
             if command[i] < 0.5:
-                state[_SLOT * i] = -1.0
+                state[base] = -1.0
                 continue
             if held >= 0:
-                _, force, _ = self._coupling(poses, velocities, i, held, X_TP_vec, gains)
-                if np.linalg.norm(force) > self.params.max_force:
-                    state[_SLOT * i] = -1.0  # torn off the cup
+                wrench = self._coupling(poses, velocities, i, held, X_TP_vec, gains)
+                if np.linalg.norm(wrench[3:6]) > self.params.max_force:
+                    state[base] = -1.0  # torn off the cup
+                else:
+                    state[base + _WRENCH: base + _SLOT] = wrench
                 continue
-            X_WT = self._tcp(poses, i)
-            best = None
-            for k, part in enumerate(self.parts):
-                if k in held_now:
-                    continue
-                X_PT = poses[int(part.body_index)].inverse() @ X_WT
-                seal = (seal_face(X_PT, part.size, self.params) if part.faces is None
-                        else seal_grasp_face(X_PT, part.faces, self.params))
-                if seal is not None and (best is None or abs(seal[1]) < abs(best[1][1])):
-                    best = (k, seal, X_PT)
-            if best is not None:
-                k, (normal, gap), X_PT = best
-                X_PT_flush = RigidTransform(X_PT.rotation(), X_PT.translation() - gap * normal)
-                part = self.parts[k]
-                base = _SLOT * i
+            gripped = self._grip(poses, i, held_now)
+            if gripped is not None:
+                k, X_TP_flush, part_gains = gripped
                 state[base] = k
-                state[base + 1: base + 8] = _pose_to_vector(X_PT_flush.inverse())
-                state[base + 8: base + 12] = coupling_gains(
-                    part.mass, part.inertia, X_PT_flush.translation() - part.center_of_mass, self._time_step,
-                    self.params)
+                state[base + 1: base + 8] = _pose_to_vector(X_TP_flush)
+                state[base + 8: base + 12] = part_gains
+                state[base + _WRENCH: base + _SLOT] = self._coupling(
+                    poses, velocities, i, k, state[base + 1: base + 8], part_gains)
                 held_now.add(k)
         discrete_state.get_mutable_vector().SetFromVector(state)
+
+    def _grip(self, poses, i: int, taken: set):
+        """The part cup ``i`` seals on now, if any: (part index, X_TP flush, gains)."""
+        X_WT = self._tcp(poses, i)
+        best = None
+        for k, part in enumerate(self.parts):
+            if k in taken:
+                continue
+            X_PT = poses[int(part.body_index)].inverse() @ X_WT
+            seal = (seal_face(X_PT, part.size, self.params) if part.faces is None
+                    else seal_grasp_face(X_PT, part.faces, self.params))
+            if seal is not None and (best is None or abs(seal[1]) < abs(best[1][1])):
+                best = (k, seal, X_PT)
+        if best is None:
+            return None
+        k, (normal, gap), X_PT = best
+        X_PT_flush = RigidTransform(X_PT.rotation(), X_PT.translation() - gap * normal)
+        part = self.parts[k]
+        gains = coupling_gains(part.mass, part.inertia, X_PT_flush.translation() - part.center_of_mass,
+                               self._time_step, self.params)
+        return k, X_PT_flush.inverse(), gains
 
     def _calc_forces(self, context, output):
         state = context.get_discrete_state_vector().value()
         forces = []
-        if np.all(state[::_SLOT] < 0):
-            output.set_value(forces)
-            return
-        poses = self._poses.Eval(context)
-        velocities = self._velocities.Eval(context)
         for i, cup in enumerate(self.cups):
-            held, X_TP_vec, gains = self._slot(state, i)
+            base = _SLOT * i
+            held = int(round(state[base]))
             if held < 0:
                 continue
-            p_WQ, force, torque = self._coupling(poses, velocities, i, held, X_TP_vec, gains)
+            torque, force = state[base + _WRENCH: base + _WRENCH + 3], state[base + _WRENCH + 3: base + _WRENCH + 6]
             on_part = ExternallyAppliedSpatialForce()
             on_part.body_index = self.parts[held].body_index
-            on_part.p_BoBq_B = poses[int(self.parts[held].body_index)].inverse() @ p_WQ
+            on_part.p_BoBq_B = state[base + _WRENCH + 6: base + _WRENCH + 9]
             on_part.F_Bq_W = SpatialForce(torque, force)
             on_cup = ExternallyAppliedSpatialForce()
             on_cup.body_index = cup.body_index
-            on_cup.p_BoBq_B = poses[int(cup.body_index)].inverse() @ p_WQ
+            on_cup.p_BoBq_B = state[base + _WRENCH + 9: base + _SLOT]
             on_cup.F_Bq_W = SpatialForce(-torque, -force)
             forces += [on_part, on_cup]
         output.set_value(forces)
