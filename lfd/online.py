@@ -366,11 +366,15 @@ def _execute(scenario, plan, after_subtask, meshcat, halt, realtime_rate) -> Exe
     station, context = executor.station, executor.context
     outcome = ExecutionOutcome()
     poses = {name: station.part_pose(context, name) for name in station.part_bodies}
+    moved = []  # (part the cup took, t0, t1) of every subtask begun
     for k, ((key, pick, t0, t1), planned) in enumerate(zip(boundaries, plan.subtasks)):
         if not executor.advance_to(t1 + 0.3):
             outcome.halted_during = key
+            moved.append((executor.part_held(planned.arm, t0, executor.time) or pick, t0, t1))
             break
-        done = _measured(executor, key, pick, planned, poses, outcome)
+        body = executor.part_held(planned.arm, t0, t1) or pick
+        moved.append((body, t0, t1))
+        done = _measured(executor, key, pick, body, planned, poses, outcome)
         remaining = [s.key for s in plan.subtasks[k + 1:]]
         if after_subtask is not None and not after_subtask(done, remaining) and remaining:
             outcome.stopped_after = key
@@ -380,15 +384,19 @@ def _execute(scenario, plan, after_subtask, meshcat, halt, realtime_rate) -> Exe
             outcome.halted_during = remaining[0]
             break
         poses = {name: station.part_pose(context, name) for name in station.part_bodies}
-    outcome.collisions = executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries])
+    moved += [(pick, t0, t1) for _, pick, t0, t1 in boundaries[len(moved):]]
+    outcome.collisions = executor.unintended_contacts(moved)
     outcome.simulated_s = executor.time
     outcome.wall_s = time.perf_counter() - start
     return outcome
 
 
-def _measured(executor, key: str, pick: str, planned, poses: dict, outcome: ExecutionOutcome) -> SubtaskExecution:
+def _measured(executor, key: str, pick: str, body: str, planned, poses: dict,
+              outcome: ExecutionOutcome) -> SubtaskExecution:
     """A subtask just done: the parts it should not have moved, where its part lies
-    against the demos and the catalogue goal, and the human's fastening of it."""
+    against the demos and the catalogue goal, and the human's fastening of it. ``pick``
+    is the part as the plan names it, ``body`` the simulator's part the cup took (of two
+    identical parts perception may have named either)."""
     from workcell.execution import FasteningError
     from workcell.objects import part_yaw_symmetry, placement_against
 
@@ -396,18 +404,18 @@ def _measured(executor, key: str, pick: str, planned, poses: dict, outcome: Exec
     now = {name: station.part_pose(context, name) for name in station.part_bodies}
     for name, X in now.items():
         moved = 1000 * float(np.linalg.norm(X.translation() - poses[name].translation()))
-        if name != pick and name not in executor.fastened and moved > _DISTURBED_MM:
+        if name != body and name not in executor.fastened and moved > _DISTURBED_MM:
             outcome.disturbed.append((key, name, moved))
     parts = station.assembly.parts
-    demonstrated = placement_against(now[planned.place], now[pick], planned.placement, parts[pick].size,
+    demonstrated = placement_against(now[planned.place], now[body], planned.placement, parts[pick].size,
                                      parts[planned.place].size, part_yaw_symmetry(parts[pick]),
                                      part_yaw_symmetry(parts[planned.place]))
     message = ""
     try:
-        goal = executor.fasten(pick)
+        goal = executor.fasten(body)
         fastened = True
     except FasteningError as err:
-        goal, fastened, message = executor.placement_error(pick), False, str(err)
+        goal, fastened, message = executor.placement_error(body), False, str(err)
     done = SubtaskExecution(key, pick, demonstrated[0], demonstrated[1], 1000 * goal.position_m, goal.angle_deg,
                             fastened, message)
     outcome.subtasks.append(done)

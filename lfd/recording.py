@@ -100,8 +100,9 @@ def _follow(script, arm: str, kinematics: ArmKinematics) -> np.ndarray:
 
 
 def record_demo(scenario: Scenario, teacher: TeacherStyle, seed: int,
-                kinematics: dict | None = None) -> Demo:
-    """One demonstration of the scenario's task by ``teacher``, reproducible from ``seed``."""
+                kinematics: dict | None = None, rest_bodies: bool = True) -> Demo:
+    """One demonstration of the scenario's task by ``teacher``, reproducible from ``seed``
+    (``rest_bodies``: as :class:`workcell.execution.Executor` takes it)."""
     rng = np.random.default_rng(seed)
     scene = perturbed_scenario(scenario, rng)
     kinematics = kinematics or arm_kinematics(scenario.models)
@@ -117,7 +118,7 @@ def record_demo(scenario: Scenario, teacher: TeacherStyle, seed: int,
     trajectories = {arm: _joint_trajectory(script.times, _follow(script, arm, kinematics[arm]))
                     for arm in ARMS}
     suction = [SuctionEvent(t, arm, on) for t, arm, on in script.suction]
-    executor = Executor(scene, JointPlan(trajectories=trajectories, suction=suction))
+    executor = Executor(scene, JointPlan(trajectories=trajectories, suction=suction), rest_bodies=rest_bodies)
     result = executor.run(settle=0.0)
 
     n = len(result.times)

@@ -60,3 +60,21 @@ def test_a_tall_box_beside_the_carry_is_refused_by_verification(default_scenario
     assert set(clock.seconds) == {"perception", "adaptation", "planning_and_verification"}
     with pytest.raises(NotVerifiedError, match="verification did not pass right_2"):
         phase.execute(plan)
+
+
+def test_identical_parts_named_the_other_way_round_are_placed_and_fastened(default_scenario, originals,
+                                                                          learned_model):
+    """The two side parts look the same: perception may name either one left. The cup
+    takes the part that lies where the plan goes, and that part is the one placed and
+    fastened at the left goal (at the base's other end, turned), with no collision."""
+    phase = OnlinePhase(default_scenario, originals, learned_model, frames=3)
+    scene = phase.perceive()
+    parts = dict(scene.parts, left_side_part=scene.parts["right_side_part"],
+                 right_side_part=scene.parts["left_side_part"])
+    plan = phase.plan(replace(scene, parts=parts), ["left_2"])
+    assert plan.passed
+    outcome = phase.execute(plan)
+    (done,) = outcome.subtasks
+    assert done.part == "left_side_part"  # as the plan names it
+    assert done.fastened and done.goal_mm < 3.0, done.message
+    assert outcome.collisions == [] and outcome.disturbed == []

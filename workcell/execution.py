@@ -348,6 +348,20 @@ class Executor:
         self.fastened.append(part)
         return error
 
+    def part_held(self, arm: str, t0: float, t1: float) -> str | None:
+        """The part ``arm``'s cup held longest between ``t0`` and ``t1`` (s), or None.
+
+        The plan names the part it moves by what perception took it for; of identical
+        parts (the two side parts look the same) the one the cup took is the one moved,
+        whichever name perception gave it."""
+        log = self._held_log.FindLog(self.context)
+        times, column = log.sample_times(), log.data()[ARMS.index(arm)].astype(int)
+        held = column[(times >= t0) & (times <= t1)]
+        held = held[held >= 0]
+        if held.size == 0:
+            return None
+        return self.station.part_names[int(np.bincount(held).argmax())]
+
     def result(self) -> ExecutionResult:
         station = self.station
         log = self._state_log.FindLog(self.context)
