@@ -31,7 +31,7 @@ from lfd.learning import (
     aligned_phases,
     learn_paths,
 )
-from lfd.selection import distance_matrix, normalise_group, rdp_resample, select
+from lfd.selection import distance_matrix, normalise_group, resample_group, select
 from lfd.task import learn_task
 
 IMPORTANT = {"a": [-1], "b": [0, -1], "c": [0]}
@@ -44,7 +44,7 @@ def ours(groups: list, n_selected: int, w1: float) -> list:
         phases, _ = aligned_phases(raw, name)
         group = normalise_group([np.c_[p, rows[:, 1:]] for p, rows in zip(phases, raw)])
         n_points = min(len(p) for p in group)
-        resampled = np.array([p[rdp_resample(p, n_points)] for p in group])
+        resampled = np.array([p[k] for p, k in zip(group, resample_group(group, n_points))])
         picks.append(select(distance_matrix(resampled, IMPORTANT[name], w1), n_selected))
     return picks
 

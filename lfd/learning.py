@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from lfd.gmm import GaussianMixtureModel, GMMError, choose_n_components, fit_gmm
-from lfd.selection import distance_matrix, normalise_group, rdp_resample, select
+from lfd.selection import distance_matrix, normalise_group, resample_group, select
 from lfd.task import Task
 from workcell.errors import UserError
 from workcell.objects import SceneObject, mean_object, nearest_symmetric_yaw, rest_height, symmetric_yaw_difference
@@ -309,7 +309,7 @@ def _select_sub_paths(paths: dict, parameters: LearningParameters, key: str) -> 
         if n_points < 2:
             raise LearningError(f"{key}: sub-path {name} of a demo has fewer than two samples")
         normalised = normalise_group(group)
-        keep = [rdp_resample(p, n_points) for p in normalised]
+        keep = resample_group(normalised, n_points)
         distances = distance_matrix(np.array([p[k] for p, k in zip(normalised, keep)]),
                                     _IMPORTANT[name], parameters.w1)
         selected[name] = [demo_ids[i] for i in select(distances, parameters.n_selected)]

@@ -2,10 +2,10 @@
 
 Per group of sub-paths (one arm's subtask, one of the sub-paths a, b, c, over the demos):
 
-1. :func:`rdp_resample` brings every sub-path to the group's shortest length with a
-   Ramer-Douglas-Peucker variant that keeps a fixed number of points: the points RDP
-   keeps at the tolerance that leaves exactly that many (see :func:`rdp_importance`),
-   in the space of time and pose.
+1. :func:`resample_group` brings every sub-path to the group's shortest length with a
+   Ramer-Douglas-Peucker variant that keeps a fixed number of points (:func:`rdp_resample`):
+   the points RDP keeps at the tolerance that leaves exactly that many (see
+   :func:`rdp_importance`), in the space of time and pose.
 2. :func:`normalise_group` scales x, y, z to [-1, 1] over the group (time too, per
    sub-path; quaternions are already within [-1, 1]).
 3. :func:`distance_matrix` is eq. (1): ``w1 * distPath + w2 * distIP``, 7-D Manhattan
@@ -24,10 +24,10 @@ from __future__ import annotations
 import numpy as np
 
 from workcell.errors import UserError
-from workcell.polyline import rdp_importance
+from workcell.polyline import rdp_importance, rdp_importances
 
-__all__ = ["rdp_importance", "rdp_resample", "normalise_group", "distance_matrix", "select",
-           "SelectionError"]
+__all__ = ["rdp_importance", "rdp_resample", "resample_group", "normalise_group", "distance_matrix",
+           "select", "SelectionError"]
 
 class SelectionError(UserError):
     """Demos that cannot be selected from; the message says why."""
@@ -40,13 +40,49 @@ def rdp_resample(points: np.ndarray, n_points: int) -> np.ndarray:
     tree first; exactly the RDP result at the tolerance that keeps ``n_points`` when one
     exists.
     """
-    n = len(points)
+    _check_resampling(len(points), n_points)
+    importance, depth = rdp_importance(points)
+    return _most_important(importance, depth, n_points)
+
+
+def resample_group(paths: list, n_points: int) -> np.ndarray:
+    """:func:`rdp_resample` of every sub-path of a group, the RDP trees built together.
+
+    Parameters
+    ----------
+    paths : list of array, shape (n_i, dim)
+        Each with at least ``n_points`` points.
+    n_points : int
+
+    Returns
+    -------
+    array of int, shape (len(paths), n_points)
+        Row ``i``: ``rdp_resample(paths[i], n_points)``.
+    """
+    lengths = [len(p) for p in paths]
+    for n in lengths:
+        _check_resampling(n, n_points)
+    keep = np.tile(np.arange(n_points), (len(paths), 1))  # a path of n_points keeps every point
+    longer = [i for i, n in enumerate(lengths) if n > n_points]
+    if longer:
+        importance, depth, starts = rdp_importances([paths[i] for i in longer])
+        for i, start in zip(longer, starts):
+            part = slice(start, start + lengths[i])
+            keep[i] = _most_important(importance[part], depth[part], n_points)
+    return keep
+
+
+def _check_resampling(n: int, n_points: int) -> None:
     if n_points > n:
         raise SelectionError(f"cannot keep {n_points} of {n} points")
     if n_points < 2:
         raise SelectionError("a sub-path needs at least its two ends")
-    importance, depth = rdp_importance(points)
-    order = np.lexsort((np.arange(n), depth, -importance))
+
+
+def _most_important(importance: np.ndarray, depth: np.ndarray, n_points: int) -> np.ndarray:
+    """Indices of the ``n_points`` most important points, increasing, shape (n_points,);
+    ties go to the shallower point, then the earlier."""
+    order = np.lexsort((np.arange(len(importance)), depth, -importance))
     return np.sort(order[:n_points])
 
 
@@ -95,10 +131,22 @@ def distance_matrix(paths: np.ndarray, important: list, w1: float) -> np.ndarray
     if not 0.0 <= w1 <= 1.0:
         raise SelectionError(f"w1 must be within [0, 1], got {w1}")
     poses = paths[:, :, 1:]
-    path_distance = np.abs(poses[:, None] - poses[None]).sum(axis=(2, 3))
+    path_distance = _pairwise_manhattan(poses)
     ip = poses[:, important]
     ip_distance = np.abs(ip[:, None] - ip[None]).sum(axis=(2, 3))
     return w1 * path_distance + (1.0 - w1) * ip_distance
+
+
+def _pairwise_manhattan(poses: np.ndarray) -> np.ndarray:
+    """Summed absolute differences of every pair of sub-paths, shape (n, n), from poses of
+    shape (n, n_points, dim); each pair once (the matrix is symmetric, its diagonal 0)."""
+    n = len(poses)
+    row, column = np.triu_indices(n, 1)
+    difference = poses[row] - poses[column]
+    np.abs(difference, out=difference)
+    out = np.zeros((n, n))
+    out[row, column] = out[column, row] = difference.sum(axis=(1, 2))
+    return out
 
 
 def select(distances: np.ndarray, n_selected: int) -> list[int]:

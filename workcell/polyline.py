@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["rdp_importance"]
+__all__ = ["rdp_importance", "rdp_importances"]
 
 _FLAT = 1e-12  # a segment this close to its chord is split in the middle
 
@@ -35,10 +35,42 @@ def rdp_importance(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         The level at which each point was split off (ends: 0).
     """
     points = np.asarray(points, dtype=float)
+    return _rdp_tree(points, np.array([0]), np.array([len(points) - 1]))
+
+
+def rdp_importances(polylines: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`rdp_importance` of several polylines at once, their points concatenated.
+
+    One tree per polyline, all of them built together, a level of every tree in one
+    vectorised pass: the same values as one call per polyline, in far fewer passes.
+
+    Parameters
+    ----------
+    polylines : list of array, shape (n_i, dim)
+        At least one; the same ``dim`` for all.
+
+    Returns
+    -------
+    importance : array, shape (sum n_i,)
+        Polyline after polyline, in their order.
+    depth : array of int, shape (sum n_i,)
+    starts : array of int, shape (len(polylines),)
+        Where each polyline's points begin in ``importance`` and ``depth``.
+    """
+    lengths = np.array([len(p) for p in polylines])
+    starts = np.cumsum(lengths) - lengths
+    points = np.concatenate([np.asarray(p, dtype=float) for p in polylines])
+    importance, depth = _rdp_tree(points, starts, starts + lengths - 1)
+    return importance, depth, starts
+
+
+def _rdp_tree(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Importance and depth of every point, shapes (n,), for the trees over segments
+    ``points[lo[k]: hi[k] + 1]`` (disjoint; the points outside them stay infinite, 0)."""
     n = len(points)
     importance = np.full(n, np.inf)
     depth = np.zeros(n, dtype=int)
-    lo, hi, cap = np.array([0]), np.array([n - 1]), np.array([np.inf])
+    cap = np.full(len(lo), np.inf)
     level = 0
     while len(lo):
         level += 1
@@ -48,22 +80,39 @@ def rdp_importance(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             lo, hi, cap, inner = lo[keep], hi[keep], cap[keep], inner[keep]
         if not len(lo):
             break
-        segment = np.repeat(np.arange(len(lo)), inner)
-        first = np.cumsum(inner) - inner
-        index = np.arange(len(segment)) - first[segment] + lo[segment] + 1
-        a = points[lo][segment]
-        chord = points[hi][segment] - a
-        offset = points[index] - a
-        length2 = np.einsum("ij,ij->i", chord, chord)
-        s = np.clip(np.einsum("ij,ij->i", offset, chord) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
-        residual = offset - s[:, None] * chord
-        distance = np.sqrt(np.einsum("ij,ij->i", residual, residual))
-        farthest = np.maximum.reduceat(distance, first)
-        split = np.minimum.reduceat(np.where(distance >= farthest[segment], index, n), first)
-        flat = farthest <= _FLAT
-        split[flat] = (lo[flat] + hi[flat]) // 2
+        split, farthest = _split_points(points, lo, hi, inner)
         value = np.minimum(farthest, cap)
         importance[split] = value
         depth[split] = level
         lo, hi, cap = np.concatenate((lo, split)), np.concatenate((split, hi)), np.concatenate((value, value))
     return importance, depth
+
+
+def _split_points(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, inner: np.ndarray) -> tuple:
+    """Where RDP splits each segment and its distance there, shapes (n_segments,).
+
+    The first of the inner points farthest from the chord segment; the middle when all
+    lie on it. The per-segment start, chord and chord length are made once and
+    repeated to the segment's points; the (m, dim) arrays are updated in place.
+    """
+    first = np.cumsum(inner) - inner
+    segment = np.repeat(np.arange(len(lo)), inner)
+    index = np.arange(len(segment)) + np.repeat(lo + 1 - first, inner)
+    start = points.take(lo, axis=0)
+    chord = points.take(hi, axis=0) - start
+    length2 = np.einsum("ij,ij->i", chord, chord)
+    length2[length2 <= 0] = 1.0
+    chord = chord.take(segment, axis=0)
+    offset = points.take(index, axis=0)
+    offset -= start.take(segment, axis=0)
+    s = np.einsum("ij,ij->i", offset, chord)
+    s /= length2.take(segment)
+    np.clip(s, 0.0, 1.0, out=s)
+    chord *= s[:, None]
+    offset -= chord  # the residual: offset from the nearest point of the chord segment
+    distance = np.sqrt(np.einsum("ij,ij->i", offset, offset))
+    farthest = np.maximum.reduceat(distance, first)
+    split = np.minimum.reduceat(np.where(distance >= farthest.take(segment), index, len(points)), first)
+    flat = farthest <= _FLAT
+    split[flat] = (lo[flat] + hi[flat]) // 2
+    return split, farthest
