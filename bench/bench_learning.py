@@ -42,7 +42,7 @@ def ours(groups: list, n_selected: int, w1: float) -> list:
     picks = []
     for name, raw in groups:
         phases, _ = aligned_phases(raw, name)
-        group = normalise_group([np.c_[p, rows[:, 1:]] for p, rows in zip(phases, raw)])
+        group = normalise_group([np.column_stack((p, rows[:, 1:])) for p, rows in zip(phases, raw)])
         n_points = min(len(p) for p in group)
         resampled = np.array([p[k] for p, k in zip(group, resample_group(group, n_points))])
         picks.append(select(distance_matrix(resampled, IMPORTANT[name], w1), n_selected))

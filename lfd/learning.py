@@ -208,9 +208,9 @@ def _landmarks(rows: np.ndarray, name: str) -> list[int]:
         return int(far[0]) - 1 if len(far) else len(rows) - 1
 
     n = len(rows) - 1
-    marks = {"a": [arrives(position[-1])], "b": [leaves(position[0]), arrives(position[-1])],
-             "c": [leaves(position[0])]}[name]
-    return [min(max(m, 0), n) for m in marks]
+    first, last = position[0], position[-1]
+    wanted = {"a": [(arrives, last)], "b": [(leaves, first), (arrives, last)], "c": [(leaves, first)]}[name]
+    return [min(max(find(target), 0), n) for find, target in wanted]
 
 
 def aligned_phases(group: list, name: str) -> list:
@@ -236,7 +236,7 @@ def aligned_phases(group: list, name: str) -> list:
     for rows in group:
         t = rows[:, 0]
         marks = [t[m] for m in _landmarks(rows, name)]
-        knots.append(np.r_[t[0], np.maximum.accumulate(marks), t[-1]])
+        knots.append(np.concatenate(([t[0]], np.maximum.accumulate(marks), [t[-1]])))
     fractions = np.mean([(k - k[0]) / (k[-1] - k[0]) for k in knots], axis=0)
     phases = [np.interp(rows[:, 0], np.maximum.accumulate(k) + 1e-9 * np.arange(len(k)), fractions)
               for rows, k in zip(group, knots)]
@@ -304,7 +304,7 @@ def _select_sub_paths(paths: dict, parameters: LearningParameters, key: str) -> 
     for name in SUB_PATHS:
         group = [paths[d][name] for d in demo_ids]
         phases, fractions[name] = aligned_phases(group, name)
-        group = [np.c_[phase, rows[:, 1:]] for phase, rows in zip(phases, group)]
+        group = [np.column_stack((phase, rows[:, 1:])) for phase, rows in zip(phases, group)]
         n_points = min(len(p) for p in group)
         if n_points < 2:
             raise LearningError(f"{key}: sub-path {name} of a demo has fewer than two samples")

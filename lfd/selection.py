@@ -97,19 +97,20 @@ def normalise_group(paths: list) -> list:
     Returns
     -------
     list of array, shape (n_i, 8)
-        Time scaled per sub-path, x, y, z by the group's range, quaternions unchanged.
+        Time scaled per sub-path, x, y, z by the group's range, quaternions unchanged;
+        views into one new array.
     """
-    stacked = np.vstack([p[:, 1:4] for p in paths])
-    low, high = stacked.min(axis=0), stacked.max(axis=0)
+    lengths = [len(p) for p in paths]
+    out = np.concatenate(paths)
+    position = out[:, 1:4]
+    low, high = position.min(axis=0), position.max(axis=0)
     span = np.where(high - low > 1e-9, high - low, 1.0)
-    out = []
-    for p in paths:
-        q = p.copy()
-        t0, t1 = p[0, 0], p[-1, 0]
-        q[:, 0] = 2.0 * (p[:, 0] - t0) / (t1 - t0 if t1 > t0 else 1.0) - 1.0
-        q[:, 1:4] = 2.0 * (p[:, 1:4] - low) / span - 1.0
-        out.append(q)
-    return out
+    ends = np.cumsum(lengths)
+    t0, t1 = out[ends - lengths, 0], out[ends - 1, 0]
+    duration = np.where(t1 > t0, t1 - t0, 1.0)
+    out[:, 0] = 2.0 * (out[:, 0] - np.repeat(t0, lengths)) / np.repeat(duration, lengths) - 1.0
+    position[:] = 2.0 * (position - low) / span - 1.0
+    return np.split(out, ends[:-1])
 
 
 def distance_matrix(paths: np.ndarray, important: list, w1: float) -> np.ndarray:
@@ -140,12 +141,13 @@ def distance_matrix(paths: np.ndarray, important: list, w1: float) -> np.ndarray
 def _pairwise_manhattan(poses: np.ndarray) -> np.ndarray:
     """Summed absolute differences of every pair of sub-paths, shape (n, n), from poses of
     shape (n, n_points, dim); each pair once (the matrix is symmetric, its diagonal 0)."""
+    poses = np.ascontiguousarray(poses)
     n = len(poses)
-    row, column = np.triu_indices(n, 1)
-    difference = poses[row] - poses[column]
-    np.abs(difference, out=difference)
     out = np.zeros((n, n))
-    out[row, column] = out[column, row] = difference.sum(axis=(1, 2))
+    for i in range(n - 1):  # row i of the upper triangle
+        difference = poses[i + 1:] - poses[i]
+        np.abs(difference, out=difference)
+        out[i, i + 1:] = out[i + 1:, i] = difference.sum(axis=(1, 2))
     return out
 
 
