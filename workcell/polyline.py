@@ -71,6 +71,9 @@ def _rdp_tree(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.nd
     importance = np.full(n, np.inf)
     depth = np.zeros(n, dtype=int)
     cap = np.full(len(lo), np.inf)
+    # Work space for every level's (inner points, dim) arrays: made once, because fresh
+    # arrays of this size per level cost more in page faults than the arithmetic.
+    offset, scratch = np.empty_like(points), np.empty_like(points)
     level = 0
     while len(lo):
         level += 1
@@ -80,7 +83,7 @@ def _rdp_tree(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.nd
             lo, hi, cap, inner = lo[keep], hi[keep], cap[keep], inner[keep]
         if not len(lo):
             break
-        split, farthest = _split_points(points, lo, hi, inner)
+        split, farthest = _split_points(points, lo, hi, inner, offset, scratch)
         value = np.minimum(farthest, cap)
         importance[split] = value
         depth[split] = level
@@ -88,23 +91,27 @@ def _rdp_tree(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.nd
     return importance, depth
 
 
-def _split_points(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, inner: np.ndarray) -> tuple:
+def _split_points(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, inner: np.ndarray,
+                  offset: np.ndarray, scratch: np.ndarray) -> tuple:
     """Where RDP splits each segment and its distance there, shapes (n_segments,).
 
     The first of the inner points farthest from the chord segment; the middle when all
     lie on it. The per-segment start, chord and chord length are made once and
-    repeated to the segment's points; the (m, dim) arrays are updated in place.
+    repeated to the segment's points; ``offset`` and ``scratch``, shape (n, dim), are
+    overwritten (their first ``inner.sum()`` rows).
     """
     first = np.cumsum(inner) - inner
     segment = np.repeat(np.arange(len(lo)), inner)
     index = np.arange(len(segment)) + np.repeat(lo + 1 - first, inner)
+    offset, chord = offset[:len(index)], scratch[:len(index)]
     start = points.take(lo, axis=0)
-    chord = points.take(hi, axis=0) - start
-    length2 = np.einsum("ij,ij->i", chord, chord)
+    segment_chord = points.take(hi, axis=0) - start
+    length2 = np.einsum("ij,ij->i", segment_chord, segment_chord)
     length2[length2 <= 0] = 1.0
-    chord = chord.take(segment, axis=0)
-    offset = points.take(index, axis=0)
-    offset -= start.take(segment, axis=0)
+    # mode="clip" (the indices are valid): take into out= without an extra buffered copy
+    points.take(index, axis=0, out=offset, mode="clip")
+    offset -= start.take(segment, axis=0, out=chord, mode="clip")
+    segment_chord.take(segment, axis=0, out=chord, mode="clip")
     s = np.einsum("ij,ij->i", offset, chord)
     s /= length2.take(segment)
     np.clip(s, 0.0, 1.0, out=s)
