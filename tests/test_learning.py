@@ -25,7 +25,7 @@ from lfd.learning import (
     store_model,
 )
 from lfd.segmentation import segment
-from lfd.selection import rdp_resample
+from lfd.selection import rdp_resample, resample_group
 from lfd.task import learn_task
 from tests.conftest import LFD
 
@@ -136,6 +136,17 @@ def test_rdp_variant_keeps_what_rdp_keeps():
         expected = reference_rdp(points, epsilon)
         assert list(rdp_resample(points, len(expected))) == expected
     assert len(rdp_resample(points, 123)) == 123
+
+
+def test_a_group_is_resampled_as_each_of_its_sub_paths_alone():
+    rng = np.random.default_rng(2)
+    paths = [np.cumsum(rng.normal(size=(n, 8)), axis=0) for n in (40, 55, 40, 73)]
+    paths[1][10:30] = paths[1][10]  # held still: segments on their chord, split in the middle
+    for n_points in (2, 17, 40):
+        keep = resample_group(paths, n_points)
+        assert keep.shape == (len(paths), n_points)
+        for row, path in zip(keep, paths):
+            assert list(row) == list(rdp_resample(path, n_points))
 
 
 # -- learning from the nine demos ------------------------------------------------------------
