@@ -107,10 +107,10 @@ def _split_points(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, inner: np.
     start = points.take(lo, axis=0)
     segment_chord = points.take(hi, axis=0) - start
     length2 = np.einsum("ij,ij->i", segment_chord, segment_chord)
-    length2[length2 <= 0] = 1.0
+    length2 = np.where(length2 > 0, length2, 1.0)
     # mode="clip" (the indices are valid): take into out= without an extra buffered copy
     points.take(index, axis=0, out=offset, mode="clip")
-    offset -= start.take(segment, axis=0, out=chord, mode="clip")
+    offset -= start.take(segment, axis=0, out=chord, mode="clip")  # chord's rows lent to the starts
     segment_chord.take(segment, axis=0, out=chord, mode="clip")
     s = np.einsum("ij,ij->i", offset, chord)
     s /= length2.take(segment)
