@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.geometry import Box, Convex
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.tree import SpatialInertia, UnitInertia
+from pydrake.multibody.tree import BodyIndex, SpatialInertia, UnitInertia
 from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 
 from workcell.cell import add_cell
@@ -68,6 +68,10 @@ class CellChecker:
     extent: dict = field(default_factory=dict)  # robot body index -> geometry extent (m)
     _query_context: object = None  # for part_clearance, made on first use
     part_shapes: dict = field(default_factory=dict)  # part name -> (shape, pose in the part's frame)
+    # By int(body index), made once in build: clearance() looks them up some 50 times a query.
+    body_names: list = field(default_factory=list)
+    body_arms: list = field(default_factory=list)  # arm name, or None for a body of no arm
+    _reach_rows: dict = field(default_factory=dict)  # body or (inner, outer) pair -> shape (6,)
 
     @staticmethod
     def build(scenario, parts: dict, obstacles: list, influence: float = 0.3) -> "CellChecker":
@@ -110,6 +114,8 @@ class CellChecker:
                           extent=extent, part_shapes=part_shapes)
         for name, obj in parts.items():
             out.part_poses[name] = upright_pose(obj)
+        out.body_names = [plant.get_body(BodyIndex(i)).name() for i in range(plant.num_bodies())]
+        out.body_arms = [out._arm_of(plant.get_body(BodyIndex(i))) for i in range(plant.num_bodies())]
         return out
 
     def configuration(self, q_arms: dict, part_poses: dict | None = None) -> np.ndarray:
@@ -171,23 +177,24 @@ class CellChecker:
         absent. Exempt pairs (by body names) are left out.
         """
         result = self.checker.CalcRobotClearance(q, self.influence)
+        names, arms = self.body_names, self.body_arms
         world, own = {}, {}
-        for distance, robot, other in zip(result.distances(), result.robot_indices(), result.other_indices()):
-            robot_body, other_body = self.plant.get_body(robot), self.plant.get_body(other)
-            names = (robot_body.name(), other_body.name())
-            if names in exempt or names[::-1] in exempt:
+        for distance, robot, other in zip(result.distances().tolist(), result.robot_indices(),
+                                          result.other_indices()):
+            robot_name, other_name = names[int(robot)], names[int(other)]
+            if (robot_name, other_name) in exempt or (other_name, robot_name) in exempt:
                 continue
-            robot_arm, other_arm = self._arm_of(robot_body), self._arm_of(other_body)
+            robot_arm, other_arm = arms[int(robot)], arms[int(other)]
             if robot_arm == moving and other_arm == moving:
                 key = (min(robot, other), max(robot, other))
-                own[key] = min(own.get(key, np.inf), float(distance))
+                own[key] = min(own.get(key, np.inf), distance)
                 continue
             if robot_arm != moving:  # the resting arm against the moving one: swap sides
                 if other_arm != moving:
                     continue
-                robot, names = other, names[::-1]
-            if float(distance) < world.get(robot, (np.inf,))[0]:
-                world[robot] = (float(distance), names[0], names[1])
+                robot, robot_name, other_name = other, other_name, robot_name
+            if distance < world.get(robot, (np.inf,))[0]:
+                world[robot] = (distance, robot_name, other_name)
         return world, own
 
     def _arm_of(self, body) -> str | None:
@@ -207,6 +214,25 @@ class CellChecker:
         plus the body's extent about its frame."""
         link = self.link_of(index)
         return float(sum(_LINK_OFFSETS[joint - 1: link - 1]) + self.extent[index])
+
+
+    def reach_row(self, index) -> np.ndarray:
+        """:meth:`reach` of robot body ``index`` for joints 1-6, zero for the joints that
+        do not move it, shape (6,): ``reach_row @ |dq|`` bounds how far the body moves."""
+        if index not in self._reach_rows:
+            link = self.link_of(index)
+            self._reach_rows[index] = np.array([self.reach(index, k) if k <= link else 0.0 for k in range(1, 7)])
+        return self._reach_rows[index]
+
+    def pair_reach_row(self, a, b) -> np.ndarray:
+        """Like :meth:`reach_row` for the motion of body ``b`` relative to body ``a`` of the
+        same arm (or the other way round): only the joints between the two count, shape (6,)."""
+        key = (a, b)
+        if key not in self._reach_rows:
+            inner, outer = sorted((a, b), key=self.link_of)
+            lo, hi = self.link_of(inner), self.link_of(outer)
+            self._reach_rows[key] = np.array([self.reach(outer, k) if lo < k <= hi else 0.0 for k in range(1, 7)])
+        return self._reach_rows[key]
 
 
 # Joints between the arm's base and each link (the gripper rides on the last).

@@ -285,21 +285,16 @@ def _certified(cell: CellChecker, r0, r1, margin: float) -> bool:
     """Every body's (and self pair's) motion bound below its clearances at both ends."""
     influence = cell.influence
     dq = np.abs(r1[2] - r0[2])
-    for body in set(r0[0]) | set(r1[0]):
-        room = (r0[0].get(body, (influence,))[0] - margin) + (r1[0].get(body, (influence,))[0] - margin)
-        link = cell.link_of(body)
-        motion = sum(cell.reach(body, k) * dq[k - 1] for k in range(1, link + 1))
-        if motion >= room:
-            return False
     # Bodies near nothing: their motion must stay below the influence distance.
     if float(JOINT_REACH @ dq) >= 2 * (influence - margin):
         return False
+    for body in set(r0[0]) | set(r1[0]):
+        room = (r0[0].get(body, (influence,))[0] - margin) + (r1[0].get(body, (influence,))[0] - margin)
+        if float(cell.reach_row(body) @ dq) >= room:
+            return False
     for pair in set(r0[1]) | set(r1[1]):
         room = (r0[1].get(pair, influence) - margin) + (r1[1].get(pair, influence) - margin)
-        inner, outer = sorted(pair, key=cell.link_of)
-        motion = sum(cell.reach(outer, k) * dq[k - 1]
-                     for k in range(cell.link_of(inner) + 1, cell.link_of(outer) + 1))
-        if motion >= room:
+        if float(cell.pair_reach_row(*pair) @ dq) >= room:
             return False
     return True
 
