@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.inverse_kinematics import InverseKinematics, OrientationConstraint
 from pydrake.multibody.optimization import CalcGridPointsOptions, Toppra
-from pydrake.solvers import Solve
+from pydrake.solvers import ChooseBestSolver, MakeSolver
 from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomial
 
 from workcell.errors import UserError
@@ -120,40 +120,65 @@ def _waypoints(path: np.ndarray, ee_on: int, ee_off: int, parameters: Trajectory
     return np.array(sorted(keep))
 
 
-def _bridged(kinematics, path, previous: int, step: int, seed, parameters: TrajectoryParameters, depth: int = 4):
+class _PoseSolver:
+    """Drake ``InverseKinematics`` of one arm's TCP pose, the program made once and its
+    target and seed changed per solve (making a program and its context for every
+    waypoint took a fifth of the IK's time); the solutions are the same.
+
+    Per solve: the TCP position within ``position_tolerance`` (each axis) and its
+    orientation within ``angle_tolerance`` of the target, joint limits, and a quadratic
+    cost pulling the joints towards the seed (also the initial guess), solved by SNOPT.
+    """
+
+    def __init__(self, kinematics, parameters: TrajectoryParameters):
+        self.kinematics, self.parameters = kinematics, parameters
+        plant = kinematics.plant
+        self._context = plant.CreateDefaultContext()
+        self._ik = InverseKinematics(plant, self._context)
+        self._position = self._ik.AddPositionConstraint(kinematics.tcp, np.zeros(3), plant.world_frame(),
+                                                        -np.ones(3), np.ones(3))
+        self._orientation = self._ik.AddOrientationConstraint(kinematics.tcp, RotationMatrix(), plant.world_frame(),
+                                                              RotationMatrix(), parameters.angle_tolerance)
+        self._cost = self._ik.prog().AddQuadraticErrorCost(np.eye(6), np.zeros(6), self._ik.q())
+        self._solver = MakeSolver(ChooseBestSolver(self._ik.prog()))  # what Solve() picks: SNOPT
+
+    def solve(self, X: RigidTransform, seed: np.ndarray) -> np.ndarray | None:
+        """Joints, shape (6,), putting the TCP at ``X`` (world) near ``seed`` (6,), or None."""
+        plant, prog, q, tolerance = self.kinematics.plant, self._ik.prog(), self._ik.q(), self.parameters
+        p = X.translation()
+        self._position.evaluator().set_bounds(p - tolerance.position_tolerance, p + tolerance.position_tolerance)
+        # Removed and added again, the orientation constraint stays after the position's,
+        # as in a program made afresh (SNOPT sees the constraints in that order).
+        prog.RemoveConstraint(self._orientation)
+        self._orientation = prog.AddConstraint(
+            OrientationConstraint(plant, self.kinematics.tcp, RotationMatrix(), plant.world_frame(), X.rotation(),
+                                  tolerance.angle_tolerance, self._context), q)
+        prog.RemoveCost(self._cost)
+        self._cost = prog.AddQuadraticErrorCost(np.eye(6), seed, q)
+        result = self._solver.Solve(prog, seed, None)
+        return result.GetSolution(q) if result.is_success() else None
+
+
+def _bridged(solver: _PoseSolver, path, previous: int, step: int, seed, depth: int = 4):
     """The joints at ``step`` reached from ``seed`` (the joints at ``previous``) through
     the path steps halfway, recursively, or None.
 
     From a seed a few centimetres away the solver now and then lands on the other wrist
     branch (seen: wrist 2 flipped from -pi/2 to pi/2 for a 3 cm lift off a grasp); from
     a seed nearer it stays on the seed's branch."""
+    parameters = solver.parameters
     if depth == 0 or step - previous < 2:
         return None
     middle = (previous + step) // 2
-    q_middle = _solve(kinematics, pose_from_row(path[middle, 1:]), seed, parameters)
+    q_middle = solver.solve(pose_from_row(path[middle, 1:]), seed)
     if q_middle is None or np.abs(q_middle - seed).max() > parameters.max_joint_step:
-        q_middle = _bridged(kinematics, path, previous, middle, seed, parameters, depth - 1)
+        q_middle = _bridged(solver, path, previous, middle, seed, depth - 1)
         if q_middle is None:
             return None
-    q = _solve(kinematics, pose_from_row(path[step, 1:]), q_middle, parameters)
+    q = solver.solve(pose_from_row(path[step, 1:]), q_middle)
     if q is None or np.abs(q - q_middle).max() > parameters.max_joint_step:
-        return _bridged(kinematics, path, middle, step, q_middle, parameters, depth - 1)
+        return _bridged(solver, path, middle, step, q_middle, depth - 1)
     return q
-
-
-def _solve(kinematics, X: RigidTransform, seed: np.ndarray, parameters: TrajectoryParameters):
-    plant = kinematics.plant
-    ik = InverseKinematics(plant, plant.CreateDefaultContext())
-    p = X.translation()
-    ik.AddPositionConstraint(kinematics.tcp, np.zeros(3), plant.world_frame(),
-                             p - parameters.position_tolerance, p + parameters.position_tolerance)
-    ik.AddOrientationConstraint(kinematics.tcp, RotationMatrix(), plant.world_frame(), X.rotation(),
-                                parameters.angle_tolerance)
-    q = ik.q()
-    ik.prog().AddQuadraticErrorCost(np.eye(6), seed, q)
-    ik.prog().SetInitialGuess(q, seed)
-    result = Solve(ik.prog())
-    return result.GetSolution(q) if result.is_success() else None
 
 
 def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarray,
@@ -264,19 +289,21 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     """
     parameters = parameters or TrajectoryParameters()
     steps = _waypoints(path, ee_on, ee_off, parameters)
-    qs = _joint_waypoints(path, steps, kinematics, q_start, parameters)
-    steps, qs = _densified(path, steps, qs, kinematics, parameters)
+    solver = _PoseSolver(kinematics, parameters)
+    qs = _joint_waypoints(path, steps, solver, q_start)
+    steps, qs = _densified(path, steps, qs, solver)
     trajectory, marks, timing = _timed(qs, steps, ee_on, ee_off, kinematics, parameters)
     notes = [] if timing == "toppra" else ["Toppra failed on a segment: timed by the minimum-jerk fallback"]
     return ArmTrajectory(arm=kinematics.arm_name, trajectory=trajectory, grasp_time=marks[0],
                          release_time=marks[1], waypoint_steps=steps, waypoint_q=qs, timing=timing, notes=notes)
 
 
-def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, kinematics, parameters,
+def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _PoseSolver,
                rounds: int = 4) -> tuple:
     """(steps, qs) with a waypoint added halfway wherever the TCP, half way between two
     waypoints' joints, strays more than ``joint_path_tolerance`` from the path step
     halfway (a big wrist turn between two waypoints swings the TCP off the path)."""
+    kinematics, parameters = solver.kinematics, solver.parameters
     for _ in range(rounds):
         added = []
         for i in range(len(steps) - 1):
@@ -289,7 +316,7 @@ def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, kinematics, 
             if np.linalg.norm(kinematics.tcp_pose(q_mid).translation() - path[middle, 1:4]) <= \
                     parameters.joint_path_tolerance:
                 continue
-            q = _solve(kinematics, pose_from_row(path[middle, 1:]), q_mid, parameters)
+            q = solver.solve(pose_from_row(path[middle, 1:]), q_mid)
             if q is not None and max(np.abs(q - qs[i]).max(), np.abs(q - qs[i + 1]).max()) <= parameters.max_joint_step:
                 added.append((i + 1, middle, q))
         if not added:
@@ -300,16 +327,17 @@ def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, kinematics, 
     return steps, qs
 
 
-def _joint_waypoints(path: np.ndarray, steps: np.ndarray, kinematics, q_start, parameters) -> np.ndarray:
+def _joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: _PoseSolver, q_start) -> np.ndarray:
     """Joints at the waypoint ``steps``, shape (n_waypoints, 6), each solution seeded with
     (and pulled towards) the one before; a jump bridged through the path steps halfway."""
+    kinematics, parameters = solver.kinematics, solver.parameters
     seed = np.asarray(q_start, dtype=float)
     qs = []
     for step in steps:
         X = pose_from_row(path[step, 1:])
-        q = _solve(kinematics, X, seed, parameters)
+        q = solver.solve(X, seed)
         if qs and (q is None or np.abs(q - seed).max() > parameters.max_joint_step):
-            bridged = _bridged(kinematics, path, int(steps[len(qs) - 1]), int(step), seed, parameters)
+            bridged = _bridged(solver, path, int(steps[len(qs) - 1]), int(step), seed)
             q = q if bridged is None else bridged
         if q is None:
             raise PlanningError(f"{kinematics.arm_name} arm: no joint solution for path step {step} "
