@@ -235,7 +235,7 @@ def joint_samples(trajectory, dt: float = 0.005) -> tuple:
     end, velocity and acceleration by central differences; ``a`` lacks the two samples at
     either end, where the differences are one-sided (shape (n - 4, 6))."""
     times = np.arange(0.0, trajectory.end_time() + dt / 2, dt)
-    q = np.array([trajectory.value(t).ravel() for t in times])
+    q = trajectory.vector_values(times).T
     v = np.gradient(q, dt, axis=0)
     return times, q, v, np.gradient(v, dt, axis=0)[2:-2]
 
@@ -373,7 +373,7 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
     for k, piece in enumerate(pieces):
         local = np.linspace(0.0, piece.end_time(), max(2, int(piece.end_time() / 0.01) + 1))
         times.append(offset + local)
-        values.append(np.array([piece.value(t).ravel() for t in local]))
+        values.append(piece.vector_values(local).T)
         offset += piece.end_time()
         if k < 2:
             marks.append(offset + parameters.dwell / 2)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
+from scipy.spatial import cKDTree
 
 from verify.collision import JOINT_REACH, CellChecker, Contact, park
 from verify.trajectory import ArmTrajectory, joint_samples
@@ -163,15 +164,24 @@ def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray
     """Distance of each point (m, 3) to the polyline through ``polyline`` (n, 3), shape (m,).
 
     The path's samples are not the path: where it climbs or drops steeply they lie
-    centimetres apart, and a TCP on the path between two of them is far from both."""
+    centimetres apart, and a TCP on the path between two of them is far from both.
+
+    Exact, measured to the segments that can be nearest only: a point's nearest vertex
+    bounds its distance ``u``, so its nearest segment's midpoint lies within ``u`` plus
+    half the longest segment (all segments took 60 ms a subtask; these, 3)."""
+    if len(polyline) < 2:
+        return np.linalg.norm(points - polyline[0], axis=1)
     a, d = polyline[:-1], np.diff(polyline, axis=0)
     length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
-    out = np.empty(len(points))
-    for start in range(0, len(points), 64):
-        chunk = points[start:start + 64, None, :]  # (k, 1, 3)
-        t = np.clip(np.einsum("kij,ij->ki", chunk - a, d) / length2, 0.0, 1.0)
-        nearest = a + t[..., None] * d
-        out[start:start + 64] = np.min(np.linalg.norm(chunk - nearest, axis=2), axis=1)
+    vertex_distance, _ = cKDTree(polyline).query(points)
+    radius = vertex_distance + 0.5 * np.sqrt(length2.max()) + 1e-9
+    candidates = cKDTree(a + 0.5 * d).query_ball_point(points, radius)
+    point = np.repeat(np.arange(len(points)), [len(c) for c in candidates])
+    segment = np.concatenate([np.asarray(c, dtype=int) for c in candidates])
+    offset = points[point] - a[segment]
+    t = np.clip(np.einsum("ij,ij->i", offset, d[segment]) / length2[segment], 0.0, 1.0)
+    out = np.full(len(points), np.inf)
+    np.minimum.at(out, point, np.linalg.norm(offset - t[:, None] * d[segment], axis=1))
     return out
 
 
