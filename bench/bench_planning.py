@@ -7,8 +7,11 @@ The default scene; every subtask adapted, then its waypoints solved by Drake's
 InverseKinematics (what ``verify.trajectory`` does, with Toppra timing) and, as a speed
 anchor, by ``ur_analytic_ik.ur10.inverse_kinematics_closest`` on the same tool0 poses
 (pip install ur-analytic-ik; the package's UR10 equals our base_link-to-tool0 chain to
-1e-11). Then verification per subtask, and the whole scene (checker, IK, timing and
-verification of four subtasks) as ``lfd plan`` runs it.
+1e-11). Then the whole scene (checker, IK, timing and verification of four subtasks) as
+``lfd plan`` runs it, ``--repeats`` times: the fastest run's wall and CPU time, its stages
+and each subtask's verdict and clearance. (Learning the task from the demos comes first
+and is not timed.) Run from another checkout's tree (``PYTHONPATH=/tmp/plan-orig``) it
+times that tree's planning with the same bench.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from workcell.poses import pose_from_row
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--db", required=True)
+    parser.add_argument("--repeats", type=int, default=3, help="scene runs; the fastest is shown")
     args = parser.parse_args()
     import ur_analytic_ik
 
@@ -66,14 +70,41 @@ def main() -> None:
         print(f"{s.key:<8} {n} waypoints: Drake IK + Toppra {1000 * drake:7.1f} ms "
               f"({1000 * drake / n:.2f} ms a waypoint); ur-analytic-ik {1000 * analytic:6.2f} ms "
               f"({1e6 * analytic / n:.1f} us a waypoint); ratio {drake / analytic:.0f}x")
-    start = time.perf_counter()
-    plan = plan_scene(scenario, subtask_motions(model, adapted), parts, [], kinematics)
-    total = time.perf_counter() - start
+    motions = subtask_motions(model, adapted)
+    runs = [_timed_scene(scenario, motions, parts, kinematics) for _ in range(args.repeats)]
+    wall, cpu, plan = min(runs, key=lambda run: run[0])
     for s in plan.subtasks:
+        if s.verdict is None:
+            print(f"{s.key:<8} not planned: {s.error}")
+            continue
         print(f"{s.key:<8} verification {s.seconds['verification']:.2f} s ({s.verdict.samples} configurations), "
-              f"IK and timing {s.seconds['ik_and_timing']:.2f} s, passed {s.passed}")
-    print(f"scene of {len(subtasks)} subtasks planned and verified in {total:.2f} s (aim: under 1 s)")
+              f"IK and timing {s.seconds['ik_and_timing']:.2f} s, passed {s.passed}, min clearance "
+              f"{1000 * s.verdict.min_clearance_m:.4f} mm ({s.verdict.closest.robot_body} / "
+              f"{s.verdict.closest.other_body})")
+    print(f"scene of {len(subtasks)} subtasks planned and verified in {wall:.2f} s wall, {cpu:.2f} s CPU "
+          f"(best of {args.repeats}: {', '.join(f'{run[0]:.2f}' for run in runs)} s; aim: under 1 s)")
+    print("  stages: " + ", ".join(f"{name} {seconds:.2f} s" for name, seconds in _stages(plan).items()))
 
+
+def _timed_scene(scenario, motions: list, parts: dict, kinematics: dict) -> tuple:
+    """(wall s, process CPU s, ScenePlan) of one plan_scene of ``motions``."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    plan = plan_scene(scenario, motions, parts, [], kinematics)
+    return time.perf_counter() - wall, time.process_time() - cpu, plan
+
+
+def _stages(plan) -> dict:
+    """Seconds of the scene's stages, summed over its subtasks: IK (waypoints and their
+    joints), timing (Toppra), checker (building the collision checker), verification.
+    A tree without the IK/timing split (the original commit) gives "IK and timing"."""
+    subtasks = plan.subtasks
+    if all("ik" in s.seconds for s in subtasks):
+        stages = {"IK": sum(s.seconds["ik"] for s in subtasks), "timing": sum(s.seconds["timing"] for s in subtasks)}
+    else:
+        stages = {"IK and timing": sum(s.seconds["ik_and_timing"] for s in subtasks)}
+    stages["checker"] = plan.seconds["build_checker"]
+    stages["verification"] = sum(s.seconds["verification"] for s in subtasks)
+    return stages
 
 if __name__ == "__main__":
     main()

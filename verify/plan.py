@@ -141,12 +141,13 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
     trajectories, timings = {}, {}
     total = 2 * len(motions)
     base_parameters = trajectory_parameters or TrajectoryParameters()
+    catalogue = scenario.assembly.parts  # read from its file on each access
     for k, motion in enumerate(motions):
         t0 = time.perf_counter()
         parameters = base_parameters
         if swing_tolerance_deg is not None and base_parameters.carry_acceleration is None:
             parameters = replace(base_parameters, carry_acceleration=carry_acceleration(
-                scenario.assembly.parts[motion.pick], scenario.time_step, swing_tolerance_deg))
+                catalogue[motion.pick], scenario.time_step, swing_tolerance_deg))
         try:
             trajectories[motion.key] = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off,
                                                            kinematics[motion.arm], REST[motion.arm],
@@ -161,6 +162,8 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
                         verified)
     for s in plan.subtasks:
         s.seconds["ik_and_timing"] = timings[s.key]
+        if s.trajectory is not None:
+            s.seconds.update(s.trajectory.seconds)
     plan.seconds["total"] = time.perf_counter() - start
     return plan
 

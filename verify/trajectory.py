@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -88,6 +89,8 @@ class ArmTrajectory:
     waypoint_q : array, shape (n_waypoints, 6)
     timing : str
         ``"toppra"`` or ``"fallback"``.
+    seconds : dict
+        Wall time of the stages: ``ik`` (waypoints and their joints), ``timing`` (Toppra).
     """
 
     arm: str
@@ -98,6 +101,7 @@ class ArmTrajectory:
     waypoint_q: np.ndarray
     timing: str = "toppra"
     notes: list = field(default_factory=list)
+    seconds: dict = field(default_factory=dict)
 
     @property
     def end_time(self) -> float:
@@ -288,14 +292,17 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
         A waypoint out of reach, or a branch flip.
     """
     parameters = parameters or TrajectoryParameters()
+    start = time.perf_counter()
     steps = _waypoints(path, ee_on, ee_off, parameters)
     solver = _PoseSolver(kinematics, parameters)
     qs = _joint_waypoints(path, steps, solver, q_start)
     steps, qs = _densified(path, steps, qs, solver)
+    solved = time.perf_counter()
     trajectory, marks, timing = _timed(qs, steps, ee_on, ee_off, kinematics, parameters)
     notes = [] if timing == "toppra" else ["Toppra failed on a segment: timed by the minimum-jerk fallback"]
     return ArmTrajectory(arm=kinematics.arm_name, trajectory=trajectory, grasp_time=marks[0],
-                         release_time=marks[1], waypoint_steps=steps, waypoint_q=qs, timing=timing, notes=notes)
+                         release_time=marks[1], waypoint_steps=steps, waypoint_q=qs, timing=timing, notes=notes,
+                         seconds={"ik": solved - start, "timing": time.perf_counter() - solved})
 
 
 def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _PoseSolver,
