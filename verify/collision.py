@@ -215,7 +215,6 @@ class CellChecker:
         link = self.link_of(index)
         return float(sum(_LINK_OFFSETS[joint - 1: link - 1]) + self.extent[index])
 
-
     def reach_row(self, index) -> np.ndarray:
         """:meth:`reach` of robot body ``index`` for joints 1-6, zero for the joints that
         do not move it, shape (6,): ``reach_row @ |dq|`` bounds how far the body moves."""
