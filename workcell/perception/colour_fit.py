@@ -51,7 +51,8 @@ _MIN_CONTRAST = 25.0  # levels of 255 between a box and the table for its colour
 COLOUR_STAGES = ((1.5, 5.0, 5, 500), (7.0, 2.0, 5, 1000))
 KNOWN_STAGES = ((7.0, 2.0, 5, 1000),)
 
-# Each face: outward normal in the box frame, and its corners in order around it.
+# Each face: outward normal in the box frame, and its corners in order around it
+# (:func:`_facing_camera` follows this order).
 _FACES = (
     ((0.0, 0.0, 1.0), (1, 3, 7, 5)),
     ((1.0, 0.0, 0.0), (4, 5, 7, 6)),
@@ -59,6 +60,7 @@ _FACES = (
     ((0.0, 1.0, 0.0), (2, 6, 7, 3)),
     ((0.0, -1.0, 0.0), (0, 1, 5, 4)),
 )
+_FACE_CORNERS = np.array([corners for _, corners in _FACES])  # (5, 4)
 
 
 @dataclass(frozen=True)
@@ -107,38 +109,50 @@ def _faces(camera, poses, height: float, table_z: float):
     ``poses`` (k, 5), and whether each faces the camera, shape (k, 5)."""
     poses = np.atleast_2d(poses)
     corners = box_corners(poses, height, table_z)  # (k, 8, 3)
-    index = np.array([face for _, face in _FACES])  # (5, 4)
-    normals_box = np.array([normal for normal, _ in _FACES])  # (5, 3)
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    normals = np.stack([c[:, None] * normals_box[:, 0] - s[:, None] * normals_box[:, 1],
-                        s[:, None] * normals_box[:, 0] + c[:, None] * normals_box[:, 1],
-                        np.broadcast_to(normals_box[:, 2], (len(poses), 5))], axis=2)  # (k, 5, 3)
-    eye = np.asarray(camera.X_WC)[:3, 3]
-    centres = corners[:, index].mean(axis=2)  # (k, 5, 3)
-    facing = np.einsum("kfd,kfd->kf", normals, eye - centres) > 0
     image = project(camera, corners.reshape(-1, 3)).reshape(len(poses), 8, 2)
-    return image[:, index], facing
+    return image[:, _FACE_CORNERS], _facing_camera(np.asarray(camera.X_WC)[:3, 3], poses, height, table_z)
+
+
+def _facing_camera(eye, poses, height: float, table_z: float) -> np.ndarray:
+    """Whether each face of boxes ``poses`` (k, 5) faces a camera at ``eye`` (3,),
+    shape (k, 5) in the order of ``_FACES``: the camera is on the outer side of the
+    face's plane (a side face's plane lies half the box's extent out from its centre)."""
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    dx, dy = eye[0] - poses[:, 0], eye[1] - poses[:, 1]
+    along, across = c * dx + s * dy, c * dy - s * dx
+    half_length, half_width = poses[:, 3] / 2, poses[:, 4] / 2
+    above = np.full(len(poses), eye[2] - table_z - height)
+    return np.stack([above, along - half_length, -along - half_length,
+                     across - half_width, -across - half_width], axis=1) > 0
+
+
+_NEXT_CORNER = np.array([1, 2, 3, 0])  # around a face's four corners
 
 
 def _edge_lines(polygons: np.ndarray):
-    """Outward unit normals, shape (..., m, 2), and offsets, shape (..., m), of the edge
-    lines of convex polygons, corners (..., m, 2) in order either way round: a point
-    ``p`` is at signed distance ``normal . p - offset`` from an edge's line."""
-    edges = np.roll(polygons, -1, axis=-2) - polygons
-    area = np.sum(polygons[..., 0] * np.roll(polygons[..., 1], -1, axis=-1)
-                  - np.roll(polygons[..., 0], -1, axis=-1) * polygons[..., 1], axis=-1)
-    normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1) * np.sign(area)[..., None, None]
-    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+    """Outward unit normals, shape (..., 4, 2), and offsets, shape (..., 4), of the edge
+    lines of convex quadrilaterals, corners (..., 4, 2) in order either way round: a
+    point ``p`` is at signed distance ``normal . p - offset`` from an edge's line."""
+    following = polygons[..., _NEXT_CORNER, :]
+    edges = following - polygons
+    area = np.sum(polygons[..., 0] * following[..., 1] - following[..., 0] * polygons[..., 1], axis=-1)
+    normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)
+    normals *= (np.sign(area)[..., None] / np.sqrt(np.sum(normals * normals, axis=-1)))[..., None]
     return normals, np.sum(normals * polygons, axis=-1)
 
 
 def _polygon_distances(polygons: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Signed distances (pixels, positive outside), shape (..., n), from convex polygons,
-    corners (..., m, 2), to points ``uv`` (n, 2): the largest distance to an edge's line
-    (exact inside and beside an edge; off a corner, a little less than the distance to
-    the corner)."""
-    normals, offsets = _edge_lines(polygons)
-    return np.max(normals @ uv.T - offsets[..., None], axis=-2)
+    """Signed distances (pixels, positive outside), shape (..., n), from convex
+    quadrilaterals, corners (..., 4, 2), to points ``uv`` (n, 2): the largest distance
+    to an edge's line (exact inside and beside an edge; off a corner, a little less than
+    the distance to the corner)."""
+    return np.max(_line_distances(*_edge_lines(polygons), uv), axis=-2)
+
+
+def _line_distances(normals: np.ndarray, offsets: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Signed distances, shape (..., n), of points ``uv`` (n, 2) from lines of unit
+    ``normals`` (..., 2) and ``offsets`` (...) (as :func:`_edge_lines` gives them)."""
+    return normals @ uv.T - offsets[..., None]
 
 
 @dataclass(frozen=True)
@@ -283,22 +297,18 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     poses = pose[None] if probes is None else np.vstack([pose, pose + probes])
     faces, facing = _faces(camera, poses, height, table_z)
     normals, offsets = _edge_lines(faces[:, facing[0]])  # (k, f, 4, 2), (k, f, 4)
-    lines = normals[0] @ evidence.uv.T - offsets[0][..., None]  # (f, 4, n)
-    nearest = np.argmax(lines, axis=1)  # (f, n): the edge that decides each distance
-    distance = np.take_along_axis(lines, nearest[:, None], axis=1)[:, 0]  # (f, n)
-    coverage = special.expit(-slope * distance)
+    lines = _line_distances(normals, offsets, evidence.uv)  # (k, f, 4, n)
+    nearest = np.argmax(lines[0], axis=1)  # (f, n): the edge that decides each distance
+    # Every pose's distance to the edge that decides it at the unprobed pose.
+    distances = np.take_along_axis(lines, nearest[None, :, None], axis=2)[:, :, 0]  # (k, f, n)
+    coverage = special.expit(-slope * distances[0])
     normal = coverage @ coverage.T + 1e-9 * np.eye(len(coverage))
     face_colours = np.linalg.solve(normal, coverage @ evidence.colour)  # (f, 3)
     residuals = (evidence.colour - coverage.T @ face_colours) / evidence.scale  # (n, 3)
     if probes is None:
         return residuals.ravel()
     sizes = np.linalg.norm(probes, axis=1)[:, None, None]
-    d_normals = (normals[1:] - normals[0]) / sizes[..., None]  # (p, f, 4, 2)
-    d_offsets = (offsets[1:] - offsets[0]) / sizes  # (p, f, 4)
-    index = np.broadcast_to(nearest, (len(probes),) + nearest.shape)  # (p, f, n)
-    d_distance = (np.take_along_axis(d_normals[..., 0], index, axis=2) * evidence.uv[:, 0]
-                  + np.take_along_axis(d_normals[..., 1], index, axis=2) * evidence.uv[:, 1]
-                  - np.take_along_axis(d_offsets, index, axis=2))  # (p, f, n)
+    d_distance = (distances[1:] - distances[0]) / sizes  # (p, f, n)
     d_coverage = -slope * coverage * (1.0 - coverage) * d_distance
     jacobian = -(d_coverage.transpose(0, 2, 1) @ face_colours) / evidence.scale  # (p, n, 3)
     return residuals.ravel(), jacobian.reshape(len(probes), -1).T
