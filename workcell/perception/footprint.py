@@ -221,24 +221,46 @@ def _rectangle_fit(points_2d: np.ndarray, yaw0: float):
         side = axis * 2 + (sign < 0)
         return local, side
 
-    def cost(yaw):
+    def side_values(yaw):
         local, side = assign(yaw)
-        total = 0.0
-        for k in range(4):
-            values = local[side == k, k // 2]
-            if len(values) > 1:
-                total += np.sum((values - np.median(values)) ** 2)
-        return total
+        return local[np.arange(len(local)), side // 2], side  # each point along its side's axis
+
+    def cost(yaw):
+        return _spread_about_medians(*side_values(yaw), 4)
 
     yaw = optimize.minimize_scalar(cost, bounds=(yaw0 - math.radians(3), yaw0 + math.radians(3)),
                                    method="bounded", options={"xatol": 1e-3}).x
-    local, side = assign(yaw)
-    offsets = np.full(4, np.nan)
-    for k in range(4):
-        values = local[side == k, k // 2]
-        if len(values):
-            offsets[k] = np.median(values)
+    values, side = side_values(yaw)
+    offsets = _group_medians(values, side, 4)[0]
     return yaw, offsets, side
+
+
+def _group_medians(values: np.ndarray, groups: np.ndarray, n_groups: int) -> tuple:
+    """The median of ``values`` (n,) in each group, shape (n_groups,) (NaN for an empty
+    one), the values sorted by group then value, shape (n,), and each group's count.
+
+    ``groups`` (n,): each value's group, 0..n_groups - 1. One sort for all the groups
+    (as np.median per group gives them: the mean of the two middle values when even).
+    """
+    order = np.lexsort((values, groups))
+    ordered = values[order]
+    counts = np.bincount(groups, minlength=n_groups)
+    starts = np.cumsum(counts) - counts
+    low = starts + np.maximum(counts - 1, 0) // 2
+    high = starts + counts // 2
+    seen = counts > 0
+    medians = np.full(n_groups, np.nan)
+    medians[seen] = 0.5 * (ordered[low[seen]] + ordered[high[seen]])
+    return medians, ordered, groups[order], counts
+
+
+def _spread_about_medians(values: np.ndarray, groups: np.ndarray, n_groups: int) -> float:
+    """Sum of squared deviations of ``values`` (n,) from their group's median, over the
+    groups of two values or more (``groups`` (n,): 0..n_groups - 1)."""
+    medians, ordered, ordered_groups, counts = _group_medians(values, groups, n_groups)
+    counted = counts[ordered_groups] > 1
+    deviation = ordered[counted] - medians[ordered_groups[counted]]
+    return float(np.sum(deviation * deviation))
 
 
 def _dominant_yaw(points_2d: np.ndarray, bin_size: float = 0.0025) -> float:
@@ -312,22 +334,22 @@ def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, face
         if np.count_nonzero(usable) < 3:
             usable = crossing_side == k
         groups[k] = crossings_xy[usable]
-    groups = [(k, groups[k]) for k in range(4)]
+    points = np.vstack([groups[k] for k in range(4)])  # (n, 2), side by side
+    side = np.repeat(np.arange(4), [len(groups[k]) for k in range(4)])
+    across_y = side >= 2  # the sides +y, -y are located along the box frame's y axis
 
-    def local_values(yaw_, k, pts):
+    def local_values(yaw_):
         c_, s_ = math.cos(yaw_), math.sin(yaw_)
-        return pts @ np.array([c_, s_]) if k // 2 == 0 else pts @ np.array([-s_, c_])
+        return np.where(across_y, points @ np.array([-s_, c_]), points @ np.array([c_, s_]))
 
     def cost(yaw_):
-        return sum(np.sum((v - np.median(v)) ** 2) for k, pts in groups if len(pts) > 1
-                   for v in [local_values(yaw_, k, pts)])
+        return _spread_about_medians(local_values(yaw_), side, 4)
 
     yaw = optimize.minimize_scalar(cost, bounds=(yaw - math.radians(2), yaw + math.radians(2)),
                                    method="bounded", options={"xatol": 1e-3}).x
-    for k, pts in groups:
-        if len(pts):
-            out[k] = float(np.median(local_values(yaw, k, pts)))
-    return yaw, out, [pts for _, pts in groups]
+    medians = _group_medians(local_values(yaw), side, 4)[0]
+    out = np.where(np.isnan(medians), out, medians)
+    return yaw, out, [groups[k] for k in range(4)]
 
 
 def _bound_unseen_sides(offsets, yaw: float, top_xy: np.ndarray) -> np.ndarray:
