@@ -174,12 +174,20 @@ def fit_table_plane(points: np.ndarray, reliable: np.ndarray, threshold: float, 
             "no table in view: no horizontal plane covers a fifth of the image "
             f"(best: {100 * inliers.mean():.0f}% of the pixels, tilted {math.degrees(math.acos(normal[2])):.0f} deg)")
     for _ in range(2):  # least squares on the inliers, which then are those of the refit
-        refit = LinearRegression().fit(sample[inliers, :2], sample[inliers, 2])
-        inliers = np.abs(refit.predict(sample[:, :2]) - sample[:, 2]) < threshold
-    a, b = refit.coef_
+        a, b, c = _least_squares_plane(sample[inliers])
+        inliers = np.abs(sample[:, :2] @ [a, b] + c - sample[:, 2]) < threshold
     normal = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1)
-    return TablePlane(normal=normal, intercept=float(refit.intercept_), slope=(float(a), float(b)),
-                      z=float(np.median(sample[inliers, 2])))
+    return TablePlane(normal=normal, intercept=c, slope=(a, b), z=float(np.median(sample[inliers, 2])))
+
+
+def _least_squares_plane(points: np.ndarray) -> tuple:
+    """(a, b, c) of the plane z = a x + b y + c through world points (n, 3) by least
+    squares (as LinearRegression fits it, centred, without its input checks, which cost
+    more than the fit)."""
+    mean = points.mean(axis=0)
+    centred = points - mean
+    (a, b), *_ = np.linalg.lstsq(centred[:, :2], centred[:, 2], rcond=None)
+    return float(a), float(b), float(mean[2] - a * mean[0] - b * mean[1])
 
 
 def ray_plane_depth(rays_W: np.ndarray, camera: CameraModel, c: float, a: float, b: float) -> np.ndarray:
