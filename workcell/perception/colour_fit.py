@@ -96,12 +96,21 @@ def box_corners(poses, height: float, table_z: float) -> np.ndarray:
     """Corners, shape (..., 8, 3), of boxes at ``poses`` (..., 5) as (x, y, yaw,
     length, width), standing on the table plane z = ``table_z``."""
     poses = np.asarray(poses, dtype=float)
-    x, y, yaw, length, width = (poses[..., i, None] for i in range(5))
-    c, s = np.cos(yaw), np.sin(yaw)
-    a = np.array([-1, -1, -1, -1, 1, 1, 1, 1]) * length / 2
-    b = np.array([-1, -1, 1, 1, -1, -1, 1, 1]) * width / 2
-    z = np.broadcast_to(table_z + np.array([0, 1, 0, 1, 0, 1, 0, 1]) * height, a.shape)
-    return np.stack([x + c * a - s * b, y + s * a + c * b, z], axis=-1)
+    c, s = np.cos(poses[..., 2:3]), np.sin(poses[..., 2:3])
+    a = _CORNER_ALONG * poses[..., 3:4]
+    b = _CORNER_ACROSS * poses[..., 4:5]
+    corners = np.empty(poses.shape[:-1] + (8, 3))
+    corners[..., 0] = poses[..., 0:1] + c * a - s * b
+    corners[..., 1] = poses[..., 1:2] + s * a + c * b
+    corners[..., 2] = table_z + _CORNER_UP * height
+    return corners
+
+
+# The corners' offsets from the box's centre, in halves of its length and width, and
+# which are on top (the order of box_corners: 4 i + 2 j + k).
+_CORNER_ALONG = np.array([-1, -1, -1, -1, 1, 1, 1, 1]) / 2
+_CORNER_ACROSS = np.array([-1, -1, 1, 1, -1, -1, 1, 1]) / 2
+_CORNER_UP = np.array([0, 1, 0, 1, 0, 1, 0, 1])
 
 
 def _faces(camera, poses, height: float, table_z: float):
