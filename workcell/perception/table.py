@@ -18,7 +18,7 @@ from sklearn.linear_model import LinearRegression, RANSACRegressor
 from workcell.camera import CameraModel, pixel_rays
 from workcell.perception._errors import PerceptionError
 
-__all__ = ["DepthImage", "TablePlane", "back_project", "depth_steps", "read_depth_image",
+__all__ = ["DepthImage", "TablePlane", "back_project", "image_pixel_rays", "depth_steps", "read_depth_image",
            "fit_table_plane", "ray_plane_depth", "pixels_on_plane"]
 
 
@@ -112,17 +112,42 @@ def back_project(depth: np.ndarray, camera: CameraModel) -> tuple:
     """
     valid = np.isfinite(depth) & (depth > 0)
     z = np.where(valid, depth, 0.0)
-    h, w = depth.shape
-    rays_W = pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
+    rays_W = image_pixel_rays(camera, depth.shape)
     points = camera.X_WC[:3, 3] + rays_W * z[..., None]
     return points, rays_W, valid
 
 
+_last_rays: dict = {}  # the rays of the last camera seen: the head camera seldom moves
+
+
+def image_pixel_rays(camera: CameraModel, shape: tuple) -> np.ndarray:
+    """World direction, shape (h, w, 3), of every pixel's ray of an image of ``shape``
+    (h, w) seen by ``camera``, scaled to unit camera depth; read-only.
+
+    Kept for the last camera (intrinsics and pose) asked about: frame after frame from
+    a camera that has not moved, they are the same.
+    """
+    X_WC = np.asarray(camera.X_WC, dtype=float)
+    key = (tuple(shape), camera.fx, camera.fy, camera.cx, camera.cy, X_WC.tobytes())
+    if _last_rays.get("key") != key:
+        h, w = shape
+        rays = pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
+        rays.flags.writeable = False
+        _last_rays.update(key=key, rays=rays)
+    return _last_rays["rays"]
+
+
 def depth_steps(depth: np.ndarray, valid: np.ndarray, step: float) -> np.ndarray:
     """Pixels whose 4-neighbourhood spans a depth step (unreliable on a ToF sensor)."""
-    d = np.pad(np.where(valid, depth, np.nan), 1, constant_values=np.nan)
-    around = np.stack([d[1:-1, 1:-1], d[:-2, 1:-1], d[2:, 1:-1], d[1:-1, :-2], d[1:-1, 2:]])
-    return (np.fmax.reduce(around) - np.fmin.reduce(around)) > step
+    d = np.where(valid, depth, np.nan)
+    high, low = d.copy(), d.copy()
+    # Each pixel against its neighbour above, below, left and right (NaN: none there).
+    for here, there in (((slice(1, None),), (slice(None, -1),)), ((slice(None, -1),), (slice(1, None),)),
+                        ((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
+                        ((slice(None), slice(None, -1)), (slice(None), slice(1, None)))):
+        np.fmax(high[here], d[there], out=high[here])
+        np.fmin(low[here], d[there], out=low[here])
+    return (high - low) > step
 
 
 def read_depth_image(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None,
@@ -133,7 +158,7 @@ def read_depth_image(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndar
     depth = np.asarray(depth, dtype=np.float64)
     points, rays, valid = back_project(depth, camera)
     unreliable = ~valid | depth_steps(depth, valid, depth_step)
-    near_hole = ndimage.binary_dilation(~valid, structure=np.ones((3, 3)))
+    near_hole = ndimage.maximum_filter(~valid, size=3, mode="constant", cval=False)  # a 3 x 3 dilation
     if robot_mask is not None:
         unreliable |= robot_mask
     return DepthImage(depth, camera, points, rays, valid, unreliable, near_hole, robot_mask)
