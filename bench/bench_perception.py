@@ -155,9 +155,20 @@ def main() -> None:
     line("ours, depth alone", depth_only, depth_only["parts"])
     if with_open3d:
         line("open3d plane+DBSCAN+OBB", theirs, ours["parts"])
-        print(f"time ratio open3d / ours: {np.median(theirs['time']) / np.median(ours['time']):.2f}")
     else:
         print("open3d is not installed: pip install open3d to run the baseline beside ours")
+    print(colour_time_line(ours, theirs if with_open3d else None))
+
+
+def colour_time_line(ours, theirs=None) -> str:
+    """Median time per frame with the colour fit (perception and identification), the
+    peer's beside it when it ran, and their ratio."""
+    ours_ms = 1000 * np.median(ours["time"])
+    text = f"per frame with the colour fit: ours {ours_ms:.1f} ms"
+    if theirs is not None:
+        theirs_ms = 1000 * np.median(theirs["time"])
+        text += f", open3d {theirs_ms:.1f} ms, time ratio open3d / ours {theirs_ms / ours_ms:.2f}"
+    return text
 
 
 if __name__ == "__main__":
