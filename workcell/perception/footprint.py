@@ -272,11 +272,12 @@ def _dominant_yaw(points_2d: np.ndarray, bin_size: float = 0.0025) -> float:
     """
     def sharpness(yaws: np.ndarray) -> np.ndarray:
         total = np.zeros(len(yaws))
-        for phase in (0.0, 0.5):  # two bin phases, so that a peak split by a bin edge counts
-            for axis_angle in (yaws, yaws + math.pi / 2):
-                directions = np.stack([np.cos(axis_angle), np.sin(axis_angle)])
-                projection = points_2d @ directions  # (n, angles)
-                bins = np.floor((projection - projection.min(axis=0)) / bin_size + phase).astype(int)
+        for axis_angle in (yaws, yaws + math.pi / 2):
+            directions = np.stack([np.cos(axis_angle), np.sin(axis_angle)])
+            projection = points_2d @ directions  # (n, angles)
+            scaled = (projection - projection.min(axis=0)) / bin_size
+            for phase in (0.0, 0.5):  # two bin phases, so that a peak split by a bin edge counts
+                bins = np.floor(scaled + phase).astype(int)
                 width = bins.max() + 1
                 flat = (bins + np.arange(len(yaws)) * width).ravel()
                 counts = np.bincount(flat, minlength=len(yaws) * width).reshape(len(yaws), width)
