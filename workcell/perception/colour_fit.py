@@ -235,13 +235,42 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
     visible = faces[0][facing[0]]
     return colour_evidence_about(color, camera, region, visible.reshape(-1, 2),
                                  lambda uv: _polygon_distances(visible, uv), height, table_z, colour_noise,
-                                 band_px, max_pixels)
+                                 band_px, max_pixels, screen_blocks=True)
+
+
+_SCREEN_BLOCK = 4  # grid points a side of the blocks that colour_evidence_about screens
+
+
+def _blocks_near_outlines(distances, rows: np.ndarray, cols: np.ndarray, stride: int,
+                          band_px: float) -> np.ndarray:
+    """Flat indices, in raster order, of the points of a grid (``rows``, ``cols``, shape
+    (r, c), of pixels every ``stride``) in blocks that may hold a point within
+    ``band_px`` of a face's outline or on the table's ring around the silhouette.
+
+    ``distances`` as :func:`colour_evidence_about`'s, changing by no more than the
+    points move: a block whose middle is farther than its half diagonal from all that
+    holds no such point.
+    """
+    block = _SCREEN_BLOCK
+    middle = stride * (block - 1) / 2
+    reach = middle * math.sqrt(2.0)  # from a block's middle to its farthest point
+    block_rows = rows[::block, 0] + middle + 0.5
+    block_cols = cols[0, ::block] + middle + 0.5
+    u, v = np.meshgrid(block_cols, block_rows)
+    distance = distances(np.stack([u.ravel(), v.ravel()], axis=1))  # (faces, blocks)
+    silhouette = distance.min(axis=0)
+    keep = np.any(np.abs(distance) < band_px + reach, axis=0) \
+        | ((silhouette > _TABLE_PX[0] - reach) & (silhouette < _TABLE_PX[1] + reach))
+    keep = keep.reshape(u.shape)
+    block_of_row = np.arange(rows.shape[0]) // block
+    block_of_col = np.arange(rows.shape[1]) // block
+    return np.flatnonzero(keep[block_of_row][:, block_of_col])
 
 
 def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corners: np.ndarray, distances,
                           height: float, table_z: float, colour_noise: float, band_px: float = 2.0,
                           max_pixels: int = _MAX_PIXELS, excluded=None,
-                          grid_pixels: int = _GRID_PIXELS) -> ColourEvidence:
+                          grid_pixels: int = _GRID_PIXELS, screen_blocks: bool = False) -> ColourEvidence:
     """The colour pixels near the outlines of an object's visible faces, of any shape.
 
     ``corners`` (m, 2): image points that bound the faces; ``distances(uv)``: the signed
@@ -249,7 +278,11 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
     from each visible face's outline; the least of them is the distance from the
     silhouette. ``excluded(uv)``, shape (n,), bool: image points the model does not
     explain (left out). ``grid_pixels``: the pixels about the object are looked at on a
-    grid of about at most this many. Other arguments as :func:`colour_evidence`.
+    grid of about at most this many. ``screen_blocks``: whether ``distances`` change by
+    no more than the points move (true distances, or the largest of distances to lines);
+    then blocks of the grid far from every outline are passed over, by the distances at
+    their middles (:func:`_blocks_near_outlines`): the same pixels, fewer distances.
+    Other arguments as :func:`colour_evidence`.
     """
     empty = ColourEvidence(np.zeros((0, 2)), np.zeros((0, 3)), colour_noise)
     h, w = color.shape[:2]
@@ -261,7 +294,10 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
     # A large box's outline holds more pixels than a fit needs: sample a coarser grid.
     stride = max(1, int(math.sqrt((r1 - r0) * (c1 - c0) / grid_pixels)))
     rows, cols = np.mgrid[r0:r1:stride, c0:c1:stride]
-    uv = np.stack([cols.ravel() + 0.5, rows.ravel() + 0.5], axis=1)
+    # Grid points (flat indices) that may lie near an outline or on the table's ring.
+    looked_at = _blocks_near_outlines(distances, rows, cols, stride, band_px) if screen_blocks \
+        else np.arange(rows.size)
+    uv = np.stack([cols.ravel()[looked_at] + 0.5, rows.ravel()[looked_at] + 0.5], axis=1)
     distance = distances(uv)  # (visible faces, n)
     silhouette = distance.min(axis=0)
     near = np.any(np.abs(distance) < band_px, axis=0)
@@ -269,11 +305,11 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
     # A depth pixel spans several colour pixels: the third surfaces' points are grown
     # by one and a half of them to close the gaps between them.
     radius = int(math.ceil(1.5 * camera.fx / region.camera.fx / stride))
-    blocked = region.blocked(camera, r0, c0, stride, rows.shape, radius)
+    blocked = region.blocked(camera, r0, c0, stride, rows.shape, radius).ravel()[looked_at]
     if excluded is not None:
         explained = ~excluded(uv)
         near, ring = near & explained, ring & explained
-    candidates = np.flatnonzero((near | ring) & ~blocked.ravel())
+    candidates = np.flatnonzero((near | ring) & ~blocked)  # into uv, in raster order
     eye = np.asarray(camera.X_WC)[:3, 3]
     directions = image_rays(camera, uv[candidates])
     usable = region.contains(eye + directions * ((table_z + height / 2 - eye[2]) / directions[:, 2])[:, None])
@@ -283,7 +319,7 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
         return empty
     use = use[::int(math.ceil(len(use) / max_pixels))]
     flat = color.reshape(-1, color.shape[-1])
-    index = rows.ravel() * w + cols.ravel()
+    index = (rows.ravel() * w + cols.ravel())[looked_at]
     colour = flat[index[use]].astype(np.float64) - np.median(flat[index[table]], axis=0)
     contrast = np.percentile(np.linalg.norm(colour, axis=1), 90)
     scale = math.hypot(colour_noise, _MODEL_SCATTER * contrast)
