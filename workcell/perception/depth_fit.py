@@ -51,17 +51,21 @@ def _box_slabs(origin, rays, poses, height, table_z):
     poses = np.atleast_2d(poses)
     c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]  # (k, 1)
     ox, oy = origin[0] - poses[:, 0:1], origin[1] - poses[:, 1:2]
-    near = np.full((len(poses), len(rays)), -np.inf)
-    far = np.full((len(poses), len(rays)), np.inf)
-    # Each slab |o + t d| <= half along an axis holds for t in o/d -+ half/|d|.
+    # The height's slab is the same for every pose: (n,), broadcast over the poses.
+    near, far = _slab(origin[2] - table_z - height / 2, rays[:, 2], height / 2)
     for o, d, half in ((c * ox + s * oy, c * rays[:, 0] + s * rays[:, 1], poses[:, 3:4] / 2),
-                       (c * oy - s * ox, c * rays[:, 1] - s * rays[:, 0], poses[:, 4:5] / 2),
-                       (origin[2] - table_z - height / 2, rays[:, 2], height / 2)):
-        inverse = 1.0 / np.where(np.abs(d) < 1e-12, 1e-12, d)
-        centre, spread = -o * inverse, half * np.abs(inverse)
-        np.maximum(near, centre - spread, out=near)
-        np.minimum(far, centre + spread, out=far)
+                       (c * oy - s * ox, c * rays[:, 1] - s * rays[:, 0], poses[:, 4:5] / 2)):
+        enter, leave = _slab(o, d, half)
+        near, far = np.maximum(near, enter), np.minimum(far, leave)
     return near, far
+
+
+def _slab(o, d, half):
+    """Camera depths (arrays broadcast from the arguments') between which a ray is
+    inside a slab |o + t d| <= ``half``: o/d -+ half/|d|."""
+    inverse = 1.0 / np.where(np.abs(d) < 1e-12, 1e-12, d)
+    centre, spread = -o * inverse, half * np.abs(inverse)
+    return centre - spread, centre + spread
 
 
 def _soft_box_depth(origin, rays, poses, height, table_z, softness):
