@@ -129,12 +129,14 @@ def image_pixel_rays(camera: CameraModel, shape: tuple) -> np.ndarray:
     """
     X_WC = np.asarray(camera.X_WC, dtype=float)
     key = (tuple(shape), camera.fx, camera.fy, camera.cx, camera.cy, X_WC.tobytes())
-    if _last_rays.get("key") != key:
-        h, w = shape
-        rays = pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
-        rays.flags.writeable = False
-        _last_rays.update(key=key, rays=rays)
-    return _last_rays["rays"]
+    last = _last_rays.get("last")
+    if last is not None and last[0] == key:
+        return last[1]
+    h, w = shape
+    rays = pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
+    rays.flags.writeable = False
+    _last_rays["last"] = (key, rays)  # one assignment: a thread reads a key with its own rays
+    return rays
 
 
 def depth_steps(depth: np.ndarray, valid: np.ndarray, step: float) -> np.ndarray:
