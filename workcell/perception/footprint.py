@@ -237,7 +237,8 @@ def _rectangle_fit(points_2d: np.ndarray, yaw0: float):
 
 def _group_medians(values: np.ndarray, groups: np.ndarray, n_groups: int) -> tuple:
     """The median of ``values`` (n,) in each group, shape (n_groups,) (NaN for an empty
-    one), the values sorted by group then value, shape (n,), and each group's count.
+    one); the values sorted by group then value, and their groups, shapes (n,); and
+    each group's count, shape (n_groups,).
 
     ``groups`` (n,): each value's group, 0..n_groups - 1. One sort for all the groups
     (as np.median per group gives them: the mean of the two middle values when even).
