@@ -253,7 +253,7 @@ def _blocks_near_outlines(distances, rows: np.ndarray, cols: np.ndarray, stride:
     """
     block = _SCREEN_BLOCK
     middle = stride * (block - 1) / 2
-    reach = middle * math.sqrt(2.0)  # from a block's middle to its farthest point
+    reach = middle * math.sqrt(2.0) + 1e-6  # from a block's middle to its farthest point (and rounding)
     block_rows = rows[::block, 0] + middle + 0.5
     block_cols = cols[0, ::block] + middle + 0.5
     u, v = np.meshgrid(block_cols, block_rows)
