@@ -51,7 +51,8 @@ _MIN_CONTRAST = 25.0  # levels of 255 between a box and the table for its colour
 COLOUR_STAGES = ((1.5, 5.0, 5, 500), (7.0, 2.0, 5, 1000))
 KNOWN_STAGES = ((7.0, 2.0, 5, 1000),)
 
-# Each face: outward normal in the box frame, and its corners in order around it.
+# Each face: outward normal in the box frame, and its corners in order around it
+# (:func:`_facing_camera` follows this order).
 _FACES = (
     ((0.0, 0.0, 1.0), (1, 3, 7, 5)),
     ((1.0, 0.0, 0.0), (4, 5, 7, 6)),
@@ -59,6 +60,7 @@ _FACES = (
     ((0.0, 1.0, 0.0), (2, 6, 7, 3)),
     ((0.0, -1.0, 0.0), (0, 1, 5, 4)),
 )
+_FACE_CORNERS = np.array([corners for _, corners in _FACES])  # (5, 4)
 
 
 @dataclass(frozen=True)
@@ -94,12 +96,21 @@ def box_corners(poses, height: float, table_z: float) -> np.ndarray:
     """Corners, shape (..., 8, 3), of boxes at ``poses`` (..., 5) as (x, y, yaw,
     length, width), standing on the table plane z = ``table_z``."""
     poses = np.asarray(poses, dtype=float)
-    x, y, yaw, length, width = (poses[..., i, None] for i in range(5))
-    c, s = np.cos(yaw), np.sin(yaw)
-    a = np.array([-1, -1, -1, -1, 1, 1, 1, 1]) * length / 2
-    b = np.array([-1, -1, 1, 1, -1, -1, 1, 1]) * width / 2
-    z = np.broadcast_to(table_z + np.array([0, 1, 0, 1, 0, 1, 0, 1]) * height, a.shape)
-    return np.stack([x + c * a - s * b, y + s * a + c * b, z], axis=-1)
+    c, s = np.cos(poses[..., 2:3]), np.sin(poses[..., 2:3])
+    a = _CORNER_ALONG * poses[..., 3:4]
+    b = _CORNER_ACROSS * poses[..., 4:5]
+    corners = np.empty(poses.shape[:-1] + (8, 3))
+    corners[..., 0] = poses[..., 0:1] + c * a - s * b
+    corners[..., 1] = poses[..., 1:2] + s * a + c * b
+    corners[..., 2] = table_z + _CORNER_UP * height
+    return corners
+
+
+# The corners' offsets from the box's centre, in halves of its length and width, and
+# which are on top (the order of box_corners: 4 i + 2 j + k).
+_CORNER_ALONG = np.array([-1, -1, -1, -1, 1, 1, 1, 1]) / 2
+_CORNER_ACROSS = np.array([-1, -1, 1, 1, -1, -1, 1, 1]) / 2
+_CORNER_UP = np.array([0, 1, 0, 1, 0, 1, 0, 1])
 
 
 def _faces(camera, poses, height: float, table_z: float):
@@ -107,38 +118,50 @@ def _faces(camera, poses, height: float, table_z: float):
     ``poses`` (k, 5), and whether each faces the camera, shape (k, 5)."""
     poses = np.atleast_2d(poses)
     corners = box_corners(poses, height, table_z)  # (k, 8, 3)
-    index = np.array([face for _, face in _FACES])  # (5, 4)
-    normals_box = np.array([normal for normal, _ in _FACES])  # (5, 3)
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    normals = np.stack([c[:, None] * normals_box[:, 0] - s[:, None] * normals_box[:, 1],
-                        s[:, None] * normals_box[:, 0] + c[:, None] * normals_box[:, 1],
-                        np.broadcast_to(normals_box[:, 2], (len(poses), 5))], axis=2)  # (k, 5, 3)
-    eye = np.asarray(camera.X_WC)[:3, 3]
-    centres = corners[:, index].mean(axis=2)  # (k, 5, 3)
-    facing = np.einsum("kfd,kfd->kf", normals, eye - centres) > 0
     image = project(camera, corners.reshape(-1, 3)).reshape(len(poses), 8, 2)
-    return image[:, index], facing
+    return image[:, _FACE_CORNERS], _facing_camera(np.asarray(camera.X_WC)[:3, 3], poses, height, table_z)
+
+
+def _facing_camera(eye, poses, height: float, table_z: float) -> np.ndarray:
+    """Whether each face of boxes ``poses`` (k, 5) faces a camera at ``eye`` (3,),
+    shape (k, 5) in the order of ``_FACES``: the camera is on the outer side of the
+    face's plane (a side face's plane lies half the box's extent out from its centre)."""
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    dx, dy = eye[0] - poses[:, 0], eye[1] - poses[:, 1]
+    along, across = c * dx + s * dy, c * dy - s * dx
+    half_length, half_width = poses[:, 3] / 2, poses[:, 4] / 2
+    above = np.full(len(poses), eye[2] - table_z - height)
+    return np.stack([above, along - half_length, -along - half_length,
+                     across - half_width, -across - half_width], axis=1) > 0
+
+
+_NEXT_CORNER = np.array([1, 2, 3, 0])  # around a face's four corners
 
 
 def _edge_lines(polygons: np.ndarray):
-    """Outward unit normals, shape (..., m, 2), and offsets, shape (..., m), of the edge
-    lines of convex polygons, corners (..., m, 2) in order either way round: a point
-    ``p`` is at signed distance ``normal . p - offset`` from an edge's line."""
-    edges = np.roll(polygons, -1, axis=-2) - polygons
-    area = np.sum(polygons[..., 0] * np.roll(polygons[..., 1], -1, axis=-1)
-                  - np.roll(polygons[..., 0], -1, axis=-1) * polygons[..., 1], axis=-1)
-    normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1) * np.sign(area)[..., None, None]
-    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+    """Outward unit normals, shape (..., 4, 2), and offsets, shape (..., 4), of the edge
+    lines of convex quadrilaterals, corners (..., 4, 2) in order either way round: a
+    point ``p`` is at signed distance ``normal . p - offset`` from an edge's line."""
+    following = polygons[..., _NEXT_CORNER, :]
+    edges = following - polygons
+    area = np.sum(polygons[..., 0] * following[..., 1] - following[..., 0] * polygons[..., 1], axis=-1)
+    normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)
+    normals *= (np.sign(area)[..., None] / np.sqrt(np.sum(normals * normals, axis=-1)))[..., None]
     return normals, np.sum(normals * polygons, axis=-1)
 
 
 def _polygon_distances(polygons: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Signed distances (pixels, positive outside), shape (..., n), from convex polygons,
-    corners (..., m, 2), to points ``uv`` (n, 2): the largest distance to an edge's line
-    (exact inside and beside an edge; off a corner, a little less than the distance to
-    the corner)."""
-    normals, offsets = _edge_lines(polygons)
-    return np.max(normals @ uv.T - offsets[..., None], axis=-2)
+    """Signed distances (pixels, positive outside), shape (..., n), from convex
+    quadrilaterals, corners (..., 4, 2), to points ``uv`` (n, 2): the largest distance
+    to an edge's line (exact inside and beside an edge; off a corner, a little less than
+    the distance to the corner)."""
+    return np.max(_line_distances(*_edge_lines(polygons), uv), axis=-2)
+
+
+def _line_distances(normals: np.ndarray, offsets: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Signed distances, shape (..., n), of points ``uv`` (n, 2) from lines of unit
+    ``normals`` (..., 2) and ``offsets`` (...) (as :func:`_edge_lines` gives them)."""
+    return normals @ uv.T - offsets[..., None]
 
 
 @dataclass(frozen=True)
@@ -212,13 +235,42 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
     visible = faces[0][facing[0]]
     return colour_evidence_about(color, camera, region, visible.reshape(-1, 2),
                                  lambda uv: _polygon_distances(visible, uv), height, table_z, colour_noise,
-                                 band_px, max_pixels)
+                                 band_px, max_pixels, screen_blocks=True)
+
+
+_SCREEN_BLOCK = 4  # grid points a side of the blocks that colour_evidence_about screens
+
+
+def _blocks_near_outlines(distances, rows: np.ndarray, cols: np.ndarray, stride: int,
+                          band_px: float) -> np.ndarray:
+    """Flat indices, in raster order, of the points of a grid (``rows``, ``cols``, shape
+    (r, c), of pixels every ``stride``) in blocks that may hold a point within
+    ``band_px`` of a face's outline or on the table's ring around the silhouette.
+
+    ``distances`` as :func:`colour_evidence_about`'s, changing by no more than the
+    points move: a block whose middle is farther than its half diagonal from all that
+    holds no such point.
+    """
+    block = _SCREEN_BLOCK
+    middle = stride * (block - 1) / 2
+    reach = middle * math.sqrt(2.0) + 1e-6  # from a block's middle to its farthest point (and rounding)
+    block_rows = rows[::block, 0] + middle + 0.5
+    block_cols = cols[0, ::block] + middle + 0.5
+    u, v = np.meshgrid(block_cols, block_rows)
+    distance = distances(np.stack([u.ravel(), v.ravel()], axis=1))  # (faces, blocks)
+    silhouette = distance.min(axis=0)
+    keep = np.any(np.abs(distance) < band_px + reach, axis=0) \
+        | ((silhouette > _TABLE_PX[0] - reach) & (silhouette < _TABLE_PX[1] + reach))
+    keep = keep.reshape(u.shape)
+    block_of_row = np.arange(rows.shape[0]) // block
+    block_of_col = np.arange(rows.shape[1]) // block
+    return np.flatnonzero(keep[block_of_row][:, block_of_col])
 
 
 def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corners: np.ndarray, distances,
                           height: float, table_z: float, colour_noise: float, band_px: float = 2.0,
                           max_pixels: int = _MAX_PIXELS, excluded=None,
-                          grid_pixels: int = _GRID_PIXELS) -> ColourEvidence:
+                          grid_pixels: int = _GRID_PIXELS, screen_blocks: bool = False) -> ColourEvidence:
     """The colour pixels near the outlines of an object's visible faces, of any shape.
 
     ``corners`` (m, 2): image points that bound the faces; ``distances(uv)``: the signed
@@ -226,7 +278,11 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
     from each visible face's outline; the least of them is the distance from the
     silhouette. ``excluded(uv)``, shape (n,), bool: image points the model does not
     explain (left out). ``grid_pixels``: the pixels about the object are looked at on a
-    grid of about at most this many. Other arguments as :func:`colour_evidence`.
+    grid of about at most this many. ``screen_blocks``: whether ``distances`` change by
+    no more than the points move (true distances, or the largest of distances to lines);
+    then blocks of the grid far from every outline are passed over, by the distances at
+    their middles (:func:`_blocks_near_outlines`): the same pixels, fewer distances.
+    Other arguments as :func:`colour_evidence`.
     """
     empty = ColourEvidence(np.zeros((0, 2)), np.zeros((0, 3)), colour_noise)
     h, w = color.shape[:2]
@@ -238,7 +294,10 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
     # A large box's outline holds more pixels than a fit needs: sample a coarser grid.
     stride = max(1, int(math.sqrt((r1 - r0) * (c1 - c0) / grid_pixels)))
     rows, cols = np.mgrid[r0:r1:stride, c0:c1:stride]
-    uv = np.stack([cols.ravel() + 0.5, rows.ravel() + 0.5], axis=1)
+    # Grid points (flat indices) that may lie near an outline or on the table's ring.
+    looked_at = _blocks_near_outlines(distances, rows, cols, stride, band_px) if screen_blocks \
+        else np.arange(rows.size)
+    uv = np.stack([cols.ravel()[looked_at] + 0.5, rows.ravel()[looked_at] + 0.5], axis=1)
     distance = distances(uv)  # (visible faces, n)
     silhouette = distance.min(axis=0)
     near = np.any(np.abs(distance) < band_px, axis=0)
@@ -246,11 +305,11 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
     # A depth pixel spans several colour pixels: the third surfaces' points are grown
     # by one and a half of them to close the gaps between them.
     radius = int(math.ceil(1.5 * camera.fx / region.camera.fx / stride))
-    blocked = region.blocked(camera, r0, c0, stride, rows.shape, radius)
+    blocked = region.blocked(camera, r0, c0, stride, rows.shape, radius).ravel()[looked_at]
     if excluded is not None:
         explained = ~excluded(uv)
         near, ring = near & explained, ring & explained
-    candidates = np.flatnonzero((near | ring) & ~blocked.ravel())
+    candidates = np.flatnonzero((near | ring) & ~blocked)  # into uv, in raster order
     eye = np.asarray(camera.X_WC)[:3, 3]
     directions = image_rays(camera, uv[candidates])
     usable = region.contains(eye + directions * ((table_z + height / 2 - eye[2]) / directions[:, 2])[:, None])
@@ -260,7 +319,7 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
         return empty
     use = use[::int(math.ceil(len(use) / max_pixels))]
     flat = color.reshape(-1, color.shape[-1])
-    index = rows.ravel() * w + cols.ravel()
+    index = (rows.ravel() * w + cols.ravel())[looked_at]
     colour = flat[index[use]].astype(np.float64) - np.median(flat[index[table]], axis=0)
     contrast = np.percentile(np.linalg.norm(colour, axis=1), 90)
     scale = math.hypot(colour_noise, _MODEL_SCATTER * contrast)
@@ -283,22 +342,18 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     poses = pose[None] if probes is None else np.vstack([pose, pose + probes])
     faces, facing = _faces(camera, poses, height, table_z)
     normals, offsets = _edge_lines(faces[:, facing[0]])  # (k, f, 4, 2), (k, f, 4)
-    lines = normals[0] @ evidence.uv.T - offsets[0][..., None]  # (f, 4, n)
-    nearest = np.argmax(lines, axis=1)  # (f, n): the edge that decides each distance
-    distance = np.take_along_axis(lines, nearest[:, None], axis=1)[:, 0]  # (f, n)
-    coverage = special.expit(-slope * distance)
+    lines = _line_distances(normals, offsets, evidence.uv)  # (k, f, 4, n)
+    nearest = np.argmax(lines[0], axis=1)  # (f, n): the edge that decides each distance
+    # Every pose's distance to the edge that decides it at the unprobed pose.
+    distances = np.take_along_axis(lines, nearest[None, :, None], axis=2)[:, :, 0]  # (k, f, n)
+    coverage = special.expit(-slope * distances[0])
     normal = coverage @ coverage.T + 1e-9 * np.eye(len(coverage))
     face_colours = np.linalg.solve(normal, coverage @ evidence.colour)  # (f, 3)
     residuals = (evidence.colour - coverage.T @ face_colours) / evidence.scale  # (n, 3)
     if probes is None:
         return residuals.ravel()
     sizes = np.linalg.norm(probes, axis=1)[:, None, None]
-    d_normals = (normals[1:] - normals[0]) / sizes[..., None]  # (p, f, 4, 2)
-    d_offsets = (offsets[1:] - offsets[0]) / sizes  # (p, f, 4)
-    index = np.broadcast_to(nearest, (len(probes),) + nearest.shape)  # (p, f, n)
-    d_distance = (np.take_along_axis(d_normals[..., 0], index, axis=2) * evidence.uv[:, 0]
-                  + np.take_along_axis(d_normals[..., 1], index, axis=2) * evidence.uv[:, 1]
-                  - np.take_along_axis(d_offsets, index, axis=2))  # (p, f, n)
+    d_distance = (distances[1:] - distances[0]) / sizes  # (p, f, n)
     d_coverage = -slope * coverage * (1.0 - coverage) * d_distance
     jacobian = -(d_coverage.transpose(0, 2, 1) @ face_colours) / evidence.scale  # (p, n, 3)
     return residuals.ravel(), jacobian.reshape(len(probes), -1).T

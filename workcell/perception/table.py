@@ -18,7 +18,7 @@ from sklearn.linear_model import LinearRegression, RANSACRegressor
 from workcell.camera import CameraModel, pixel_rays
 from workcell.perception._errors import PerceptionError
 
-__all__ = ["DepthImage", "TablePlane", "back_project", "depth_steps", "read_depth_image",
+__all__ = ["DepthImage", "TablePlane", "back_project", "image_pixel_rays", "depth_steps", "read_depth_image",
            "fit_table_plane", "ray_plane_depth", "pixels_on_plane"]
 
 
@@ -112,17 +112,44 @@ def back_project(depth: np.ndarray, camera: CameraModel) -> tuple:
     """
     valid = np.isfinite(depth) & (depth > 0)
     z = np.where(valid, depth, 0.0)
-    h, w = depth.shape
-    rays_W = pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
+    rays_W = image_pixel_rays(camera, depth.shape)
     points = camera.X_WC[:3, 3] + rays_W * z[..., None]
     return points, rays_W, valid
 
 
+_last_rays: dict = {}  # the rays of the last camera seen: the head camera seldom moves
+
+
+def image_pixel_rays(camera: CameraModel, shape: tuple) -> np.ndarray:
+    """World direction, shape (h, w, 3), of every pixel's ray of an image of ``shape``
+    (h, w) seen by ``camera``, scaled to unit camera depth; read-only.
+
+    Kept for the last camera (intrinsics and pose) asked about: frame after frame from
+    a camera that has not moved, they are the same.
+    """
+    X_WC = np.asarray(camera.X_WC, dtype=float)
+    key = (tuple(shape), camera.fx, camera.fy, camera.cx, camera.cy, X_WC.tobytes())
+    last = _last_rays.get("last")
+    if last is not None and last[0] == key:
+        return last[1]
+    h, w = shape
+    rays = pixel_rays(camera, np.arange(h)[:, None], np.arange(w)[None, :])
+    rays.flags.writeable = False
+    _last_rays["last"] = (key, rays)  # one assignment: a thread reads a key with its own rays
+    return rays
+
+
 def depth_steps(depth: np.ndarray, valid: np.ndarray, step: float) -> np.ndarray:
     """Pixels whose 4-neighbourhood spans a depth step (unreliable on a ToF sensor)."""
-    d = np.pad(np.where(valid, depth, np.nan), 1, constant_values=np.nan)
-    around = np.stack([d[1:-1, 1:-1], d[:-2, 1:-1], d[2:, 1:-1], d[1:-1, :-2], d[1:-1, 2:]])
-    return (np.fmax.reduce(around) - np.fmin.reduce(around)) > step
+    d = np.where(valid, depth, np.nan)
+    high, low = d.copy(), d.copy()
+    # Each pixel against its neighbour above, below, left and right (NaN: none there).
+    for here, there in (((slice(1, None),), (slice(None, -1),)), ((slice(None, -1),), (slice(1, None),)),
+                        ((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
+                        ((slice(None), slice(None, -1)), (slice(None), slice(1, None)))):
+        np.fmax(high[here], d[there], out=high[here])
+        np.fmin(low[here], d[there], out=low[here])
+    return (high - low) > step
 
 
 def read_depth_image(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None,
@@ -133,7 +160,7 @@ def read_depth_image(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndar
     depth = np.asarray(depth, dtype=np.float64)
     points, rays, valid = back_project(depth, camera)
     unreliable = ~valid | depth_steps(depth, valid, depth_step)
-    near_hole = ndimage.binary_dilation(~valid, structure=np.ones((3, 3)))
+    near_hole = ndimage.maximum_filter(~valid, size=3, mode="constant", cval=False)  # a 3 x 3 dilation
     if robot_mask is not None:
         unreliable |= robot_mask
     return DepthImage(depth, camera, points, rays, valid, unreliable, near_hole, robot_mask)
@@ -174,12 +201,20 @@ def fit_table_plane(points: np.ndarray, reliable: np.ndarray, threshold: float, 
             "no table in view: no horizontal plane covers a fifth of the image "
             f"(best: {100 * inliers.mean():.0f}% of the pixels, tilted {math.degrees(math.acos(normal[2])):.0f} deg)")
     for _ in range(2):  # least squares on the inliers, which then are those of the refit
-        refit = LinearRegression().fit(sample[inliers, :2], sample[inliers, 2])
-        inliers = np.abs(refit.predict(sample[:, :2]) - sample[:, 2]) < threshold
-    a, b = refit.coef_
+        a, b, c = _least_squares_plane(sample[inliers])
+        inliers = np.abs(sample[:, :2] @ [a, b] + c - sample[:, 2]) < threshold
     normal = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1)
-    return TablePlane(normal=normal, intercept=float(refit.intercept_), slope=(float(a), float(b)),
-                      z=float(np.median(sample[inliers, 2])))
+    return TablePlane(normal=normal, intercept=c, slope=(a, b), z=float(np.median(sample[inliers, 2])))
+
+
+def _least_squares_plane(points: np.ndarray) -> tuple:
+    """(a, b, c) of the plane z = a x + b y + c through world points (n, 3) by least
+    squares (as LinearRegression fits it, centred, without its input checks, which cost
+    more than the fit)."""
+    mean = points.mean(axis=0)
+    centred = points - mean
+    (a, b), *_ = np.linalg.lstsq(centred[:, :2], centred[:, 2], rcond=None)
+    return float(a), float(b), float(mean[2] - a * mean[0] - b * mean[1])
 
 
 def ray_plane_depth(rays_W: np.ndarray, camera: CameraModel, c: float, a: float, b: float) -> np.ndarray:
