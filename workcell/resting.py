@@ -62,9 +62,9 @@ def motion_windows(trajectory, suction_on: list, step: float = 0.004) -> list:
     return merged
 
 
-def suction_on_intervals(events: list, arm: str, end_time: float) -> list:
-    """(t_on, t_off) of ``arm``'s cup from On/Off ``events`` (an On without Off lasts to
-    ``end_time`` and beyond)."""
+def suction_on_intervals(events: list, arm: str) -> list:
+    """(t_on, t_off) of ``arm``'s cup from On/Off ``events`` (an On without Off lasts for
+    ever)."""
     intervals, start = [], None
     for event in sorted((e for e in events if e.arm == arm), key=lambda e: e.time):
         if event.on and start is None:
@@ -93,7 +93,7 @@ class RestingBodies:
         self._plant = plant
         self._arms = {arm: station.arms[arm] for arm in ARMS if arm in station.arms}
         self._windows = {
-            arm: motion_windows(plan.trajectories.get(arm), suction_on_intervals(plan.suction, arm, plan.end_time))
+            arm: motion_windows(plan.trajectories.get(arm), suction_on_intervals(plan.suction, arm))
             for arm in self._arms}
         self._part_joint = {name: plant.get_joint(plant.GetJointIndices(body.model_instance())[0])
                             for name, body in station.part_bodies.items()}
@@ -146,16 +146,6 @@ class RestingBodies:
         self._asleep_parts = asleep
         if changed or arms_changed:
             self._filter_still_pairs(context)
-
-    def wake_all(self, context) -> None:
-        """Unlock everything (before the caller moves a body by hand)."""
-        plant_context = self._plant.GetMyMutableContextFromRoot(context)
-        for name in self._asleep_parts:
-            self._part_joint[name].Unlock(plant_context)
-        self._lock_arms(plant_context, set())
-        self._asleep_parts = set()
-        self._still_since = {name: context.get_time() for name in self._still_since}
-        self._filter_still_pairs(context)
 
     def _filter_still_pairs(self, context) -> None:
         """No contact query between bodies that cannot move: resting parts and arms, and
