@@ -30,7 +30,7 @@ from lfd.online import OUTCOMES
 from workcell.errors import UserError
 
 __all__ = ["EvaluationError", "SceneJob", "scene_jobs", "scene_strata", "evaluate_scene", "evaluate", "summarise",
-           "write_evaluation", "hazard_named", "STRATA", "OUTCOMES"]
+           "write_evaluation", "hazard_named", "crashed_record", "STRATA", "OUTCOMES"]
 
 _SCENES_PER_WORKER = 8
 
@@ -168,13 +168,7 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
     clock = StageClock()
     phase = OnlinePhase(job.scenario, [SceneObject.from_dict(o) for o in originals], model_from_record(model_record),
                         clock=clock, adaptation=AdaptationParameters(lift=job.lift))
-    record = {"index": job.index, "seed": job.scenario.seed, "order": list(job.order),
-              "learned_order": job.learned_order, "obstacles": len(job.scenario.obstacles),
-              "difficulty": job.difficulty, "strata": job.strata, "hazard": job.hazard,
-              "scene": {"parts": {n: {"xy": list(p.xy), "yaw_deg": p.yaw_deg} for n, p in job.scenario.parts.items()},
-                        "obstacles": [{"xy": list(o.pose.xy), "yaw_deg": o.pose.yaw_deg, "size": list(o.size)}
-                                      for o in job.scenario.obstacles]},
-              "seconds": clock.seconds}
+    record = _scene_record(job, clock.seconds)
     try:
         scene = phase.perceive()
         record["obstacles_perceived"] = len(scene.obstacles)
@@ -189,6 +183,28 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
     outcome = phase.execute(plan)
     record["execution"] = outcome.to_dict()
     return _done(record, classify(outcome=outcome), clock, job, plan=plan)
+
+
+def _scene_record(job: SceneJob, seconds: dict) -> dict:
+    """What a scene's record says before it runs: the scene, its order, its strata."""
+    return {"index": job.index, "seed": job.scenario.seed, "order": list(job.order),
+            "learned_order": job.learned_order, "obstacles": len(job.scenario.obstacles),
+            "difficulty": job.difficulty, "strata": job.strata, "hazard": job.hazard,
+            "scene": {"parts": {n: {"xy": list(p.xy), "yaw_deg": p.yaw_deg} for n, p in job.scenario.parts.items()},
+                      "obstacles": [{"xy": list(o.pose.xy), "yaw_deg": o.pose.yaw_deg, "size": list(o.size)}
+                                    for o in job.scenario.obstacles]},
+            "seconds": seconds}
+
+
+def crashed_record(job: SceneJob, how: str) -> dict:
+    """The record of a scene that stopped with an error, or whose process died, before
+    it ended (outcome ``crashed``); ``how`` says what happened."""
+    record = _scene_record(job, {})
+    record["outcome"] = "crashed"
+    record["reason"] = f"the scene stopped before it ended: {how}"
+    if job.hazard is not None:
+        record["hazard_named"] = False
+    return record
 
 
 def _done(record: dict, outcome: tuple, clock, job: SceneJob, refused_kind: str | None = None, plan=None) -> dict:
@@ -224,14 +240,12 @@ def hazard_named(hazard: dict, record: dict) -> bool:
 
 
 def _pool_results(model_record, originals, jobs, workers: int):
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from multiprocessing import get_context
-
-    from lfd.logs import configure_from_environment
-
     if workers == 1 and len(jobs) <= _SCENES_PER_WORKER:
         for job in jobs:
-            yield evaluate_scene(model_record, originals, job)
+            try:
+                yield evaluate_scene(model_record, originals, job)
+            except (Exception, SystemExit) as err:  # pydrake reports a failed Drake check as SystemExit
+                yield crashed_record(job, _error_words(err))
         return
     # pydrake keeps every diagram that holds a Python system alive (about 80 MB a
     # scene), so even one worker runs in its own process, and each pool serves a few scenes per
@@ -239,16 +253,45 @@ def _pool_results(model_record, originals, jobs, workers: int):
     # but can deadlock once a worker retires: CPython gh-115634.)
     batch = workers * _SCENES_PER_WORKER
     for start in range(0, len(jobs), batch):
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
-                                 initializer=configure_from_environment) as pool:
-            futures = [pool.submit(evaluate_scene, model_record, originals, job) for job in jobs[start:start + batch]]
-            try:
-                for future in as_completed(futures):
-                    yield future.result()
-            except BaseException:
-                for future in futures:
-                    future.cancel()
-                raise
+        unfinished = yield from _pool_batch(model_record, originals, jobs[start:start + batch], workers)
+        # A scene killed its worker (a library's abort takes the process with it) and the
+        # pool with it: each scene it left unfinished runs alone, to tell which one died.
+        for job in unfinished:
+            if (yield from _pool_batch(model_record, originals, [job], 1)):
+                yield crashed_record(job, "its process died (the terminal shows what it printed last)")
+
+
+def _error_words(err: BaseException) -> str:
+    return f"{type(err).__name__}: {str(err).strip() or 'no message'}"
+
+
+def _pool_batch(model_record, originals, jobs: list, workers: int):
+    """Yields the records of ``jobs`` run in a fresh pool of ``workers``; returns the jobs
+    left without a record when a worker process died."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+    from multiprocessing import get_context
+
+    from lfd.logs import configure_from_environment
+
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=configure_from_environment) as pool:
+        futures = {pool.submit(evaluate_scene, model_record, originals, job): job for job in jobs}
+        done = set()
+        try:
+            for future in as_completed(futures):
+                try:
+                    record = future.result()
+                except BrokenProcessPool:
+                    break
+                except (Exception, SystemExit) as err:  # pydrake reports a failed Drake check as SystemExit
+                    record = crashed_record(futures[future], _error_words(err))
+                done.add(future)
+                yield record
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+    return [job for future, job in futures.items() if future not in done]
 
 
 def _ray_results(model_record, originals, jobs, address: str, token_file: str | None = None):
@@ -261,9 +304,14 @@ def _ray_results(model_record, originals, jobs, address: str, token_file: str | 
         remote = ray.remote(num_cpus=1)(evaluate_scene)
         shared_model, shared_originals = ray.put(model_record), ray.put(originals)
         pending = [remote.remote(shared_model, shared_originals, job) for job in jobs]
+        jobs_of = dict(zip(pending, jobs))
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
-            yield ray.get(done[0])
+            try:
+                record = ray.get(done[0])
+            except (ray.exceptions.RayTaskError, ray.exceptions.WorkerCrashedError) as err:
+                record = crashed_record(jobs_of[done[0]], _error_words(err))
+            yield record
     finally:
         if started_here:
             ray.shutdown()

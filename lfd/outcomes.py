@@ -25,6 +25,8 @@ OUTCOMES = {
     "refused_verification": "verification refused the plan (or no joint trajectory was found)",
     "collided": "executed, but something touched what the plan did not intend",
     "misplaced": "executed without contact, but a part missed its goal or could not be fastened",
+    "crashed": "the scene stopped with an error, or its process died, before it ended (the reason says which; "
+               "lfd evaluate goes on with the others)",
 }
 
 

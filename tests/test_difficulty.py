@@ -13,7 +13,7 @@ from lfd.adaptation import AdaptationError, AdaptationParameters, adapt_subtask,
 from lfd.evaluation import _allowed_orders, scene_jobs
 from workcell import ARMS, ArmKinematics, build_station
 from workcell.objects import SceneObject, scene_objects
-from workcell.scenes import DIFFICULTIES, _obstacle_gap, _segment_distance, goal_footprints
+from workcell.scenes import DIFFICULTIES, _obstacle_gap, _segment_distance, built_end_turn, goal_footprints
 
 pytestmark = pytest.mark.slow
 
@@ -40,7 +40,8 @@ def test_hard_scenes_move_parts_farther_and_put_tall_tools_in_the_way(hard_jobs,
         heights += [o.size[2] for o in job.scenario.obstacles]
         if job.scenario.obstacles:
             assert _obstacle_gap(job.scenario, assembly) >= level.obstacle_clearance - 1e-9
-        goals = goal_footprints(job.scenario.parts, assembly)
+        turn = built_end_turn(assembly, base[assembly.base].yaw_deg, job.scenario.parts[assembly.base].yaw_deg)
+        goals = goal_footprints(job.scenario.parts, assembly, turn)
         lines = [(np.asarray(job.scenario.parts[n].xy), np.mean(goals[n], axis=0)) for n in goals]
         in_the_way += sum(min(_segment_distance(np.asarray(o.pose.xy), a, b) for a, b in lines) < 0.01
                           for o in job.scenario.obstacles)

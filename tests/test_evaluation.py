@@ -82,6 +82,31 @@ def test_scene_jobs_are_seeded_and_keep_obstacles_off_the_targets(default_scenar
     assert all(_obstacle_gap(j.scenario, default_scenario.assembly) >= 0.04 for j in jobs if j.scenario.obstacles)
 
 
+def test_a_scene_that_kills_its_worker_is_marked_crashed_and_the_others_go_on(trained, default_scenario):
+    """Drake stops on a box of negative size (a wrong measurement once gave one, and the
+    whole evaluation ended there): that scene is recorded as crashed, with Drake's words,
+    and the other scenes still get theirs."""
+    from dataclasses import replace
+
+    from lfd.database import RobotDatabase
+    from lfd.evaluation import evaluate
+    from lfd.identification import originals_from_demos
+    from lfd.learning import model_to_record, newest_or_learned_model
+    from workcell.scenario import ObjectPose, Obstacle
+
+    with RobotDatabase(trained / "lfd.db") as db:
+        model = newest_or_learned_model(db, say=lambda text: None)
+        originals = [o.to_dict() for o in originals_from_demos(db.demo(d) for d in model.demo_ids)]
+    # Extreme scenes: each is refused before execution, so the test stays short.
+    jobs = scene_jobs(default_scenario, model.task, 3, seed=0, difficulty="extreme")
+    broken = Obstacle(name="obstacle_9", pose=ObjectPose(xy=(0.6, 0.0)), size=(0.1, -0.05, 0.1))
+    jobs[1] = replace(jobs[1], scenario=replace(jobs[1].scenario, obstacles=(*jobs[1].scenario.obstacles, broken)))
+    records = evaluate(model_to_record(model), originals, jobs, workers=2)
+    assert [r["index"] for r in records] == [0, 1, 2]
+    assert records[1]["outcome"] == "crashed" and "Box" in records[1]["reason"]
+    assert all(r["outcome"].startswith("refused") for r in (records[0], records[2]))
+
+
 def _free_ports(count: int) -> list:
     """``count`` different ports nothing listens on now."""
     sockets = [socket.socket() for _ in range(count)]

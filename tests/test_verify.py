@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RotationMatrix
 
 from lfd.adaptation import adapt_subtask
 from lfd.online import subtask_motions
@@ -207,13 +208,12 @@ def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cel
     assert executed >= 1
 
 
-def test_the_contact_watch_sees_what_verification_refused(model, default_scenario, cell):
-    """The tall box beside the right arm's path: verification refuses the plan; forced
-    through (the gate bypassed here, on purpose) the simulator shows the forearm hitting it."""
+@pytest.fixture(scope="module")
+def toolbox_scene(model, default_scenario):
+    """A tall toolbox beside the right arm's way to the right side part, where the
+    forearm comes down on the usual wrist branch: (scenario, parts, obstacles, motions)."""
     from dataclasses import replace as replaced
 
-    from verify.plan import _joint_plan, plan_scene
-    from workcell.execution import Executor
     from workcell.scenario import ObjectPose, Obstacle
 
     scenario = replaced(default_scenario, obstacles=(
@@ -222,11 +222,25 @@ def test_the_contact_watch_sees_what_verification_refused(model, default_scenari
     objects = {o.name: o for o in scene_objects(station, station.create_context())}
     parts = {n: o for n, o in objects.items() if n in scenario.parts}
     obstacles = [objects["toolbox"]]
-    subtasks = [model.task.subtask("right_2")]
-    adapted = [adapt_subtask(model["right_2"], subtasks[0], parts, obstacles)]
-    plan = plan_scene(scenario, subtask_motions(model, adapted), parts, obstacles, cell[1])
+    adapted = [adapt_subtask(model["right_2"], model.task.subtask("right_2"), parts, obstacles)]
+    return scenario, parts, obstacles, subtask_motions(model, adapted)
+
+
+def test_the_contact_watch_sees_what_verification_refused(toolbox_scene, cell):
+    """The tall box beside the right arm's path: on the usual wrist branch verification
+    refuses the motion; forced through (the gate bypassed here, on purpose) the simulator
+    shows the forearm hitting it."""
+    from verify.plan import _joint_plan, verify_scene
+    from workcell.execution import Executor
+
+    scenario, parts, obstacles, motions = toolbox_scene
+    kinematics = cell[1]
+    motion = motions[0]
+    usual = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics["right"], REST["right"])
+    plan = verify_scene(scenario, motions, {motion.key: usual}, parts, obstacles, kinematics)
     assert not plan.passed
     hit = plan.subtasks[0].verdict.violations[0]
+    assert hit.kind == "collision" and hit.between == ("forearm_link", "obstacle_0")
     joint_plan, boundaries = _joint_plan(plan)  # the gate bypassed, for this test only
     executor = Executor(scenario, joint_plan)
     executor.run(settle=0.3)
@@ -234,3 +248,103 @@ def test_the_contact_watch_sees_what_verification_refused(model, default_scenari
     assert found and any("toolbox" in (a, b) for _, a, b in found)
     first = min(t for t, a, b in found) - boundaries[0][2]
     assert abs(first - hit.time_s) < 0.5  # where verification said it would hit
+
+
+def test_the_forearm_clears_the_tall_box_on_the_other_wrist_branch(toolbox_scene, cell):
+    """The same scene planned: the motion is planned again on the other wrist branch
+    (joint moves into it and back at rest), verification passes it, and the simulator
+    runs it without touching anything it should not, the part fastened at its goal."""
+    from verify.plan import execution_plan, plan_scene
+    from workcell.execution import Executor
+
+    scenario, parts, obstacles, motions = toolbox_scene
+    kinematics = cell[1]
+    plan = plan_scene(scenario, motions, parts, obstacles, kinematics)
+    assert plan.passed, plan.subtasks[0].violations
+    trajectory = plan.subtasks[0].trajectory
+    (in_start, in_end), (out_start, out_end) = trajectory.joint_moves
+    assert in_start == 0.0 and in_end < trajectory.grasp_time < trajectory.release_time < out_start
+    assert out_end == pytest.approx(trajectory.end_time)
+    # Wrist 2 turned the other way along the path, and back at rest at the end.
+    q_grasp = trajectory.trajectory.value(trajectory.grasp_time).ravel()
+    assert math.sin(q_grasp[4]) * math.sin(REST["right"][4]) < 0
+    assert np.allclose(trajectory.trajectory.value(trajectory.end_time).ravel(), REST["right"], atol=1e-6)
+    # The TCP leaves the path only in the joint moves.
+    assert plan.subtasks[0].verdict.max_path_error_m < VerificationParameters().max_path_error
+    joint_plan, boundaries = execution_plan(plan)
+    executor = Executor(scenario, joint_plan)
+    executor.run(settle=0.3)
+    assert not executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries])
+    error = executor.fasten("right_side_part")  # raises when it lies too far from its goal
+    assert error.position_m < 0.003 and error.angle_deg < 2.0
+
+
+def test_a_spun_cup_carries_the_part_exactly_as_before():
+    """Spinning the round cup about its own axis from the grasp to the release leaves the
+    carry's every motion since the grasp, X(t) X(grasp)^-1 (so the held part's motion),
+    unchanged, also where the cup is tilted; the ends, at rest, keep their orientation."""
+    from pydrake.math import RollPitchYaw
+
+    from verify.trajectory import spun_cup
+    from workcell.poses import rows_from_poses
+
+    rng = np.random.default_rng(3)
+    poses = [RigidTransform(RollPitchYaw(math.pi + rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3),
+                                         rng.uniform(-math.pi, math.pi)), rng.uniform(-1, 1, 3)) for _ in range(60)]
+    path = np.c_[np.arange(60.0), rows_from_poses(poses)]
+    spun = spun_cup(path, 20, 40, math.pi / 2)
+    assert np.array_equal(spun[[0, -1]], path[[0, -1]]) and np.array_equal(spun[:, :4], path[:, :4])
+    X, Y = [pose_from_row(r[1:]) for r in path], [pose_from_row(r[1:]) for r in spun]
+    for k in range(20, 41):
+        assert np.allclose((X[k] @ X[20].inverse()).GetAsMatrix4(), (Y[k] @ Y[20].inverse()).GetAsMatrix4(),
+                           atol=1e-12)
+        assert np.allclose((X[k].inverse() @ Y[k]).rotation().matrix(),
+                           RotationMatrix.MakeZRotation(math.pi / 2).matrix(), atol=1e-12)
+
+
+def test_a_carry_past_the_last_wrist_joints_limit_is_planned_with_the_cup_spun(cell, monkeypatch):
+    """A carry that turns the part far (from a pick on the right to the base, the part
+    turned 85 degrees): on the path as adapted, the right arm's last joint would pass its
+    limit of two turns; planned with the cup spun about its axis, the part still goes
+    from the grasp to the release exactly as the path carries it."""
+    import verify.trajectory as trajectories
+    from verify.trajectory import PlanningError
+    from workcell.poses import rows_from_poses, tcp_yaw, turned_about_z
+
+    kin = cell[1]["right"]
+    rest = np.r_[0.0, rows_from_poses([kin.tcp_pose(REST["right"])])[0]]
+    rest_yaw = float(tcp_yaw(rest[None, 1:])[0])
+    # (x, y, z, TCP yaw deg): the pick, then the place (steps of a taught carry).
+    keys = [(0.674, -0.512, 1.013, 5), (1.066, -0.387, 0.977, 6), (1.076, -0.383, 0.86, 7),
+            (1.068, -0.378, 0.98, 5), (0.897, -0.22, 1.034, -32), (0.682, 0.009, 0.978, -75),
+            (0.674, 0.011, 0.862, -78), (0.695, 0.007, 0.961, -69), (0.707, -0.392, 0.999, -42),
+            (0.215, -0.802, 1.042, -19)]
+    frames = [rest] + [np.r_[0.0, xyz, turned_about_z(rest, math.radians(yaw) - rest_yaw)[4:]]
+                       for *xyz, yaw in keys] + [rest]
+    rows, marks = [], []
+    for a, b in zip(frames[:-1], frames[1:]):
+        n = max(2, int(np.linalg.norm(b[1:4] - a[1:4]) / 0.005))
+        for w in np.linspace(0, 1, n, endpoint=False):
+            row = a + w * (b - a)
+            row[4:] /= np.linalg.norm(row[4:])
+            rows.append(row)
+        marks.append(len(rows))
+    rows.append(frames[-1])
+    path = np.array(rows)
+    path[:, 0] = np.arange(len(path))
+    ee_on, ee_off = marks[2], marks[6]  # the pick and the place frames
+    monkeypatch.setattr(trajectories, "CUP_SPINS", (0.0,))
+    with pytest.raises(PlanningError, match="joint limit"):
+        plan_arm_trajectory(path, ee_on, ee_off, kin, REST["right"])
+    monkeypatch.undo()
+    trajectory = plan_arm_trajectory(path, ee_on, ee_off, kin, REST["right"])
+    assert trajectory.cup_spin != 0.0 and "spun" in trajectory.notes[-1]
+    q = trajectory.trajectory.vector_values(np.linspace(0, trajectory.end_time, 2000)).T
+    assert np.all(q >= kin.lower - 1e-9) and np.all(q <= kin.upper + 1e-9)
+    X_grasp = kin.tcp_pose(trajectory.trajectory.value(trajectory.grasp_time).ravel())
+    X_release = kin.tcp_pose(trajectory.trajectory.value(trajectory.release_time).ravel())
+    # A part under the cup where the path grasps it lands where the path lets it go.
+    X_pick, X_place = pose_from_row(path[ee_on, 1:]), pose_from_row(path[ee_off, 1:])
+    landed = X_release @ X_grasp.inverse() @ X_pick
+    assert np.linalg.norm(landed.translation() - X_place.translation()) < 0.002
+    assert (landed.rotation().inverse() @ X_place.rotation()).ToAngleAxis().angle() < math.radians(1.0)

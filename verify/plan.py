@@ -135,6 +135,10 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
     joint trajectory (Drake IK, Toppra), then :func:`verify_scene`;
     ``progress(label, done, total)`` after each subtask planned and each verified.
 
+    A subtask whose arm links (not the gripper) collide is planned again on the other
+    wrist branch (:func:`verify.trajectory.plan_arm_trajectory`'s ``flip_wrist``), and
+    the scene verified again; that plan is kept when fewer subtasks fail.
+
     With ``swing_tolerance_deg``, each carry is timed so that the held part's steady
     tilt on the cup stays within it (:func:`carry_acceleration`); None: joint limits only."""
     start = time.perf_counter()
@@ -142,30 +146,57 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
     total = 2 * len(motions)
     base_parameters = trajectory_parameters or TrajectoryParameters()
     catalogue = scenario.assembly.parts  # read from its file on each access
-    for k, motion in enumerate(motions):
-        t0 = time.perf_counter()
+
+    def planned(motion, flip_wrist=False):
         parameters = base_parameters
         if swing_tolerance_deg is not None and base_parameters.carry_acceleration is None:
             parameters = replace(base_parameters, carry_acceleration=carry_acceleration(
                 catalogue[motion.pick], scenario.time_step, swing_tolerance_deg))
         try:
-            trajectories[motion.key] = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off,
-                                                           kinematics[motion.arm], REST[motion.arm],
-                                                           parameters)
+            return plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics[motion.arm],
+                                       REST[motion.arm], parameters, flip_wrist=flip_wrist)
         except PlanningError as err:
-            trajectories[motion.key] = str(err)
+            return str(err)
+
+    for k, motion in enumerate(motions):
+        t0 = time.perf_counter()
+        trajectories[motion.key] = planned(motion)
         timings[motion.key] = time.perf_counter() - t0
         if progress is not None:
             progress(f"planned {motion.key} (IK, timing)", k + 1, total)
     verified = None if progress is None else (lambda label, done, _: progress(label, len(motions) + done, total))
     plan = verify_scene(scenario, motions, trajectories, parts, obstacles, kinematics, verification_parameters,
                         verified)
+    # An arm link (not the gripper or the held part) in collision: the adaptation keeps
+    # the TCP and the part clear, not the forearm; the other wrist branch may.
+    flipped = {}
+    for motion, subtask in zip(motions, plan.subtasks):
+        if subtask.trajectory is not None and _an_arm_link_collides(subtask):
+            t0 = time.perf_counter()
+            trajectory = planned(motion, flip_wrist=True)
+            timings[motion.key] += time.perf_counter() - t0
+            if not isinstance(trajectory, str):
+                flipped[motion.key] = trajectory
+    if flipped:
+        again = verify_scene(scenario, motions, {**trajectories, **flipped}, parts, obstacles, kinematics,
+                             verification_parameters, verified)
+        if sum(not s.passed for s in again.subtasks) < sum(not s.passed for s in plan.subtasks):
+            again.seconds["verification"] += plan.seconds["verification"]
+            plan = again
     for s in plan.subtasks:
         s.seconds["ik_and_timing"] = timings[s.key]
         if s.trajectory is not None:
             s.seconds.update(s.trajectory.seconds)
     plan.seconds["total"] = time.perf_counter() - start
     return plan
+
+
+# The links of a UR10 arm (the gripper and a held part are kept clear by the adaptation).
+ARM_LINKS = ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link")
+
+
+def _an_arm_link_collides(subtask: PlannedSubtask) -> bool:
+    return any(v.kind == "collision" and v.between and v.between[0] in ARM_LINKS for v in subtask.violations)
 
 
 def carry_acceleration(spec, time_step: float, swing_tolerance_deg: float = SWING_TOLERANCE_DEG) -> float:

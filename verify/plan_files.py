@@ -155,6 +155,7 @@ def _plan_arrays(plan, motions: list, parts: dict, obstacles: list, scenario_sou
         arrays[f"s{k}_t"] = times
         arrays[f"s{k}_q"] = np.array([s.trajectory.trajectory.value(t).ravel() for t in times])
         arrays[f"s{k}_events"] = np.array([s.trajectory.grasp_time, s.trajectory.release_time])
+        arrays[f"s{k}_joint_moves"] = np.array(s.trajectory.joint_moves, dtype=float).reshape(-1, 2)
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)
     return buffer.getvalue()
@@ -207,8 +208,10 @@ def _read_plan_arrays(path: Path) -> tuple:
             if f"s{k}_q" in data:
                 trajectory = PiecewisePolynomial.CubicShapePreserving(data[f"s{k}_t"], data[f"s{k}_q"].T, True)
                 grasp, release = (float(x) for x in data[f"s{k}_events"])
+                moves = data[f"s{k}_joint_moves"] if f"s{k}_joint_moves" in data else np.empty((0, 2))
                 trajectories[m["key"]] = ArmTrajectory(m["arm"], trajectory, grasp, release, np.array([]),
-                                                       np.empty((0, 6)))
+                                                       np.empty((0, 6)),
+                                                       joint_moves=tuple((float(a), float(b)) for a, b in moves))
             else:
                 trajectories[m["key"]] = "no joint trajectory was found when it was planned"
     return motions, trajectories, meta

@@ -8,6 +8,15 @@
    towards it by a quadratic cost, so that the arm stays on its branch; a waypoint whose
    solution jumps more than ``max_joint_step`` in a joint from the previous one (a
    branch flip, a full turn of a wrist) is refused.
+   When the arm cannot follow the path so (in practice: the last wrist joint would pass
+   its limit of two turns), the cup is spun about its own axis by a quarter or half turn
+   while it holds the part, and the path is tried again: the cup is round, and a spin
+   about its axis at the grasp that stays until the release carries the part exactly as
+   before (the spin blends in over the approach, and out after the release).
+   With ``flip_wrist``, the path is followed on the other wrist branch (wrist 2 turned
+   the other way, the forearm reaching the TCP from beyond it rather than from the robot's
+   side: a tall tool beside a part can stand where the forearm would come down), reached
+   by a joint move from the rest configuration and left by one back to it.
 3. Timing: each of the sub-paths a, b, c is a cubic spline through its joint waypoints,
    parameterised by Drake's Toppra within the joint velocity and acceleration limits,
    rest to rest (the suction switches while the arm is still), with ``dwell`` seconds of
@@ -30,12 +39,15 @@ from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomia
 
 from workcell.errors import UserError
 from workcell.polyline import rdp_importance
-from workcell.poses import pose_from_row
+from workcell.poses import pose_from_row, quaternion_about_z, quaternion_product
 
-__all__ = ["joint_samples", "TrajectoryParameters", "ArmTrajectory", "PlanningError", "plan_arm_trajectory"]
+__all__ = ["joint_samples", "TrajectoryParameters", "ArmTrajectory", "PlanningError", "plan_arm_trajectory",
+           "spun_cup", "flipped_wrist", "CUP_SPINS"]
 
 
 _LONGEST_SEGMENT_S = 120.0  # s: a Toppra timing longer than this is taken as failed
+# Spins of the cup about its axis (rad) tried in turn when the arm cannot follow the path.
+CUP_SPINS = (0.0, math.pi / 2, -math.pi / 2, math.pi, -math.pi)
 
 
 class PlanningError(UserError):
@@ -89,6 +101,12 @@ class ArmTrajectory:
     waypoint_q : array, shape (n_waypoints, 6)
     timing : str
         ``"toppra"`` or ``"fallback"``.
+    joint_moves : tuple of (float, float)
+        Time windows (s) of joint moves into and out of the other wrist branch, in which
+        the TCP leaves the path (see ``flip_wrist``); empty when there are none.
+    cup_spin : float
+        rad, the cup's spin about its own axis from the grasp to the release (0: the path's
+        orientation as adapted; see the module's step 2).
     seconds : dict
         Wall time of the stages: ``ik`` (waypoints and their joints), ``timing`` (Toppra).
     """
@@ -100,6 +118,8 @@ class ArmTrajectory:
     waypoint_steps: np.ndarray
     waypoint_q: np.ndarray
     timing: str = "toppra"
+    cup_spin: float = 0.0
+    joint_moves: tuple = ()
     notes: list = field(default_factory=list)
     seconds: dict = field(default_factory=dict)
 
@@ -273,7 +293,7 @@ def _within_limits(trajectory, s_of_t, path, v_max: np.ndarray, a_max: np.ndarra
 
 
 def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q_start: np.ndarray,
-                        parameters: TrajectoryParameters | None = None) -> ArmTrajectory:
+                        parameters: TrajectoryParameters | None = None, flip_wrist: bool = False) -> ArmTrajectory:
     """Joint trajectory of one arm along an adapted path.
 
     Parameters
@@ -284,7 +304,11 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
         Steps of the grasp and the release.
     kinematics : workcell.ArmKinematics
     q_start : array, shape (6,)
-        The arm's joints now (the seed of the first waypoint).
+        The arm's joints now (the seed of the first waypoint), where the path starts and
+        ends.
+    flip_wrist : bool
+        Follow the path on the other wrist branch than ``q_start``'s, with joint moves
+        into it and back (see the module's step 2).
 
     Raises
     ------
@@ -293,16 +317,82 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     """
     parameters = parameters or TrajectoryParameters()
     start = time.perf_counter()
-    steps = _waypoints(path, ee_on, ee_off, parameters)
     solver = _PoseSolver(kinematics, parameters)
-    qs = _joint_waypoints(path, steps, solver, q_start)
-    steps, qs = _densified(path, steps, qs, solver)
+    q_start = np.asarray(q_start, dtype=float)
+    q_path = flipped_wrist(solver, q_start) if flip_wrist else q_start
+    first_error = None
+    for spin in CUP_SPINS:
+        spun = spun_cup(path, ee_on, ee_off, spin)
+        steps = _waypoints(spun, ee_on, ee_off, parameters)
+        try:
+            qs = _joint_waypoints(spun, steps, solver, q_path)
+            break
+        except PlanningError as err:
+            first_error = first_error or err
+    else:
+        raise first_error
+    steps, qs = _densified(spun, steps, qs, solver)
     solved = time.perf_counter()
-    trajectory, marks, timing = _timed(qs, steps, ee_on, ee_off, kinematics, parameters)
+    trajectory, marks, timing, moves = _timed(qs, steps, ee_on, ee_off, kinematics, parameters,
+                                              q_start if flip_wrist else None)
     notes = [] if timing == "toppra" else ["Toppra failed on a segment: timed by the minimum-jerk fallback"]
+    if flip_wrist:
+        notes.append("on the other wrist branch (wrist 2 turned the other way), with joint moves into it and back "
+                     "at rest")
+    if spin:
+        notes.append(f"the cup spun {math.degrees(spin):+.0f} deg about its axis while it holds the part: "
+                     f"as adapted, the wrist could not follow ({first_error})")
     return ArmTrajectory(arm=kinematics.arm_name, trajectory=trajectory, grasp_time=marks[0],
-                         release_time=marks[1], waypoint_steps=steps, waypoint_q=qs, timing=timing, notes=notes,
-                         seconds={"ik": solved - start, "timing": time.perf_counter() - solved})
+                         release_time=marks[1], waypoint_steps=steps, waypoint_q=qs, timing=timing, cup_spin=spin,
+                         joint_moves=moves, notes=notes, seconds={"ik": solved - start, "timing": time.perf_counter() - solved})
+
+
+def flipped_wrist(solver: _PoseSolver, q: np.ndarray) -> np.ndarray:
+    """The joints, shape (6,), that put the TCP where ``q`` (6,) puts it on the other
+    wrist branch (the sign of sin(wrist 2) changed), the nearest such to ``q``; seeded by
+    ``q`` with wrist 2 and wrist 3 turned half a turn and wrist 1 by none or half a turn.
+
+    Raises PlanningError when no seed converges within the joint limits."""
+    kinematics = solver.kinematics
+    X = kinematics.tcp_pose(q)
+    found = []
+    for d4 in (0.0, math.pi, -math.pi):
+        for d5 in (math.pi, -math.pi):
+            for d6 in (math.pi, -math.pi):
+                seed = q + [0.0, 0.0, 0.0, d4, d5, d6]
+                if np.any(seed < kinematics.lower) or np.any(seed > kinematics.upper):
+                    continue
+                solution = solver.solve(X, seed)
+                if solution is not None and math.sin(solution[4]) * math.sin(q[4]) < 0:
+                    found.append(solution)
+    if not found:
+        raise PlanningError(f"{kinematics.arm_name} arm: no configuration on the other wrist branch at rest "
+                            f"within the joint limits")
+    return min(found, key=lambda s: float(np.abs(s - q).sum()))
+
+
+def spun_cup(path: np.ndarray, ee_on: int, ee_off: int, spin: float, blend: float = 0.8) -> np.ndarray:
+    """``path`` (n, 8) with the cup spun by ``spin`` (rad) about its own z axis from the
+    grasp step ``ee_on`` to the release step ``ee_off``, blended in smoothly over the
+    first ``blend`` of the steps before the grasp and out over the last ``blend`` of
+    those after the release (the ends, the arm at rest, keep their orientation).
+
+    A turn about the TCP's own axis (the quaternion multiplied on the right) leaves the
+    held part's motion exactly as it was: X_WT(t) Rz X_WT(grasp)^-1 Rz^-1 is X_WT(t)
+    X_WT(grasp)^-1 for any path orientation, not only for a cup pointing straight down.
+    """
+    if spin == 0.0:
+        return path
+    n = len(path)
+    steps = np.arange(n, dtype=float)
+    rise = np.clip(steps / max(blend * ee_on, 1.0), 0.0, 1.0)
+    fall = np.clip((n - 1 - steps) / max(blend * (n - 1 - ee_off), 1.0), 0.0, 1.0)
+    share = np.where(steps <= ee_on, rise, np.where(steps >= ee_off, fall, 1.0))
+    share = share * share * (3 - 2 * share)  # smoothstep: no jolt where the spin starts
+    out = path.copy()
+    for k in np.flatnonzero(share > 0):
+        out[k, 4:] = quaternion_product(path[k, 4:], quaternion_about_z(spin * share[k]))
+    return out
 
 
 def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _PoseSolver,
@@ -363,26 +453,37 @@ def _joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: _PoseSolver, q
     return np.array(qs)
 
 
-def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematics, parameters) -> tuple:
-    """(trajectory, (grasp time, release time), "toppra" or "fallback"): sub-paths a, b, c
-    timed rest to rest, with ``dwell`` seconds still at the grasp and the release."""
+def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematics, parameters,
+           q_rest: np.ndarray | None = None) -> tuple:
+    """(trajectory, (grasp time, release time), "toppra" or "fallback", joint moves):
+    sub-paths a, b, c timed rest to rest, with ``dwell`` seconds still at the grasp and
+    the release; with ``q_rest``, a joint move from it to the first waypoint before and
+    one from the last back to it after, each rest to rest (their time windows, s, are
+    the joint moves)."""
     velocity = kinematics.plant.GetVelocityUpperLimits() * parameters.velocity_scale
     acceleration = np.array([3, 3, 4, 6, 6, 6], dtype=float) * parameters.acceleration_scale
-    pieces, timings = [], []
     i_on, i_off = int(np.searchsorted(steps, ee_on)), int(np.searchsorted(steps, ee_off))
-    for lo, hi, carrying in ((0, i_on, False), (i_on, i_off, True), (i_off, len(steps) - 1, False)):
-        trajectory, timing = _time_segment(qs[lo: hi + 1], kinematics, velocity, acceleration,
+    segments = [(qs[0: i_on + 1], False), (qs[i_on: i_off + 1], True), (qs[i_off:], False)]
+    if q_rest is not None:
+        segments = [(np.array([q_rest, qs[0]]), False), *segments, (np.array([qs[-1], q_rest]), False)]
+    first = 0 if q_rest is None else 1  # sub-path a's segment
+    dwell_after = {first, first + 1}  # a dwell after sub-paths a and b
+    pieces, timings = [], []
+    for q, carrying in segments:
+        trajectory, timing = _time_segment(q, kinematics, velocity, acceleration,
                                            parameters.carry_acceleration if carrying else None)
         pieces.append(trajectory)
         timings.append(timing)
-    # One trajectory: a, dwell, b, dwell, c, as dense samples through a shape-preserving cubic.
-    times, values, offset, marks = [], [], 0.0, []
+    # One trajectory: [move in], a, dwell, b, dwell, c, [move out], as dense samples
+    # through a shape-preserving cubic.
+    times, values, offset, marks, starts = [], [], 0.0, [], []
     for k, piece in enumerate(pieces):
+        starts.append(offset)
         local = np.linspace(0.0, piece.end_time(), max(2, int(piece.end_time() / 0.01) + 1))
         times.append(offset + local)
         values.append(piece.vector_values(local).T)
         offset += piece.end_time()
-        if k < 2:
+        if k in dwell_after:
             marks.append(offset + parameters.dwell / 2)
             times.append(np.array([offset + parameters.dwell]))
             values.append(values[-1][-1:])
@@ -391,4 +492,5 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
     keep = np.r_[True, np.diff(times) > 1e-6]
     trajectory = PiecewisePolynomial.CubicShapePreserving(times[keep], values[keep].T, zero_end_point_derivatives=True)
     timing = "toppra" if all(t in ("toppra", "still") for t in timings) else "fallback"
-    return trajectory, marks, timing
+    moves = () if q_rest is None else ((0.0, pieces[0].end_time()), (starts[-1], offset))
+    return trajectory, marks, timing, moves

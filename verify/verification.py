@@ -185,7 +185,7 @@ def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray
     return out
 
 
-def _path_and_singularity(times, q, path, kinematics, verdict, parameters):
+def _path_and_singularity(times, q, path, trajectory, kinematics, verdict, parameters):
     tcp_positions, singular = [], []
     plant, context = kinematics.plant, kinematics.context
     for qk in q[::4]:
@@ -194,16 +194,23 @@ def _path_and_singularity(times, q, path, kinematics, verdict, parameters):
         J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kQDot, kinematics.tcp,
                                               np.zeros(3), plant.world_frame(), plant.world_frame())
         singular.append(float(np.linalg.svd(J, compute_uv=False)[-1]))
-    errors = [float(e) for e in distance_to_polyline(np.array(tcp_positions), path[:, 1:4])]
-    verdict.max_path_error_m = max(errors)
-    verdict.path_error_curve = [(float(t), e) for t, e in zip(times[::4], errors)]
-    verdict.min_singular_value = min(singular)
+    # In a joint move into or out of the other wrist branch the TCP leaves the path by
+    # design, and wrist 2 passes through zero (a singularity only for a Cartesian motion:
+    # a joint move is defined in joints); collisions and limits are still checked there.
+    sampled = times[::4]
+    on_path = np.ones(len(sampled), dtype=bool)
+    for t0, t1 in trajectory.joint_moves:
+        on_path &= ~((sampled > t0) & (sampled < t1))
+    errors, singular = distance_to_polyline(np.array(tcp_positions), path[:, 1:4]), np.asarray(singular)
+    verdict.max_path_error_m = float(errors[on_path].max())
+    verdict.path_error_curve = [(float(t), float(e)) for t, e in zip(sampled[on_path], errors[on_path])]
+    verdict.min_singular_value = float(singular[on_path].min())
     if verdict.max_path_error_m > parameters.max_path_error:
-        k = int(np.argmax(errors)) * 4
+        k = int(np.flatnonzero(on_path)[np.argmax(errors[on_path])]) * 4
         verdict.violations.append(Violation("TCP off the adapted path", float(times[k]),
                                             distance_m=verdict.max_path_error_m))
     if verdict.min_singular_value < parameters.min_singular_value:
-        k = int(np.argmin(singular)) * 4
+        k = int(np.flatnonzero(on_path)[np.argmin(singular[on_path])]) * 4
         verdict.violations.append(Violation("near a singularity", float(times[k]),
                                             singular_value=verdict.min_singular_value))
 
@@ -411,7 +418,7 @@ def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinema
     parameters = parameters or VerificationParameters()
     verdict = SubtaskVerdict(key=key, arm=trajectory.arm, passed=True, min_clearance_m=math.inf, closest=None)
     times, q = _joint_checks(trajectory, kinematics, verdict)
-    _path_and_singularity(times, q, path, kinematics, verdict, parameters)
+    _path_and_singularity(times, q, path, trajectory, kinematics, verdict, parameters)
     moving = _MovingCell(trajectory, kinematics, cell, other_q, pick, place, X_TP, held_size, part_poses, parameters)
     samples = np.r_[np.arange(0.0, trajectory.end_time, parameters.resolution), trajectory.end_time]
     # No interval may cross a grasp or a release (the held part appears or goes).

@@ -24,7 +24,8 @@ from workcell.scenario import (
     load_scenario,
 )
 
-__all__ = ["random_scene", "obstacle_size", "shape_scene", "start_objects", "goal_footprints", "Difficulty",
+__all__ = ["random_scene", "obstacle_size", "shape_scene", "start_objects", "goal_footprints", "base_twin_turns",
+           "built_end_turn", "Difficulty",
            "DIFFICULTIES", "SHAPES_SCENARIO"]
 
 # The product whose parts are a box, a cylinder and an L-bracket (see its catalogue).
@@ -141,11 +142,12 @@ def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg:
     raise ScenarioError(f"{scenario.source}: no random scene without overlaps in {attempts} tries")
 
 
-def goal_footprints(parts: dict, assembly) -> dict:
+def goal_footprints(parts: dict, assembly, base_turn_deg: float = 0.0) -> dict:
     """Where each part goes, around the base part at ``parts[assembly.base]``
-    (an ObjectPose): part name -> footprint corners, shape (4, 2)."""
+    (an ObjectPose) turned ``base_turn_deg`` more (a twin of a symmetric base, see
+    :func:`base_twin_turns`): part name -> footprint corners, shape (4, 2)."""
     base = parts[assembly.base]
-    X_WBase = pose_from_xyz_yaw([*base.xy, 0.0], base.yaw_deg)
+    X_WBase = pose_from_xyz_yaw([*base.xy, 0.0], base.yaw_deg + base_turn_deg)
     out = {}
     for name, X_BP in assembly.goal.items():
         X_WP = X_WBase @ X_BP
@@ -154,11 +156,28 @@ def goal_footprints(parts: dict, assembly) -> dict:
     return out
 
 
+def base_twin_turns(assembly) -> list:
+    """The turns of the base part (degrees) that look the same to the camera: a box base
+    built at either end is the same assembly, and the planner builds at the end the
+    demos' base is turned least to (a round base: its every turn, so its one goal)."""
+    order = assembly.parts[assembly.base].yaw_symmetry or 1
+    return [360.0 * k / order for k in range(order)]
+
+
+def built_end_turn(assembly, demo_base_yaw_deg: float, base_yaw_deg: float) -> float:
+    """Of :func:`base_twin_turns`, the one (degrees) at whose end the planner builds: the
+    base's twin turned least from the demos' base (as the adaptation turns its place
+    Gaussians by the smallest turn the base's symmetry allows)."""
+    return min(base_twin_turns(assembly),
+               key=lambda turn: abs(math.remainder(base_yaw_deg + turn - demo_base_yaw_deg, 360.0)))
+
+
 def _on_a_carry_path(scenario: Scenario, parts: dict, rng) -> tuple:
     """A point on the line from a part (not the base) to where it goes, a quarter to
     three quarters of the way."""
     assembly = scenario.assembly
-    goals = goal_footprints(parts, assembly)
+    turn = built_end_turn(assembly, scenario.parts[assembly.base].yaw_deg, parts[assembly.base].yaw_deg)
+    goals = goal_footprints(parts, assembly, turn)
     name = sorted(goals)[int(rng.integers(len(goals)))]
     start, end = np.asarray(parts[name].xy), np.mean(goals[name], axis=0)[:2]
     return tuple(float(v) for v in start + rng.uniform(0.25, 0.75) * (end - start))
@@ -259,9 +278,11 @@ def _footprint_gap(P, Q) -> float:
 
 def _obstacle_gap(scenario: Scenario, assembly) -> float:
     """Smallest distance from an obstacle to a part, or to a part at its goal around the
-    scene's base part."""
+    scene's base part at either of its ends (where the planner builds depends on how far
+    the base is turned from the demos', which the scene does not decide)."""
     keep_off = [footprint_corners(p.xy, p.yaw_deg, assembly.parts[n].size) for n, p in scenario.parts.items()]
-    keep_off += list(goal_footprints(scenario.parts, assembly).values())
+    for turn in base_twin_turns(assembly):
+        keep_off += list(goal_footprints(scenario.parts, assembly, turn).values())
     return min((_footprint_gap(footprint_corners(o.pose.xy, o.pose.yaw_deg, o.size), f)
                 for o in scenario.obstacles for f in keep_off), default=math.inf)
 
