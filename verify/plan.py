@@ -100,7 +100,9 @@ class PlannedSubtask:
             return entry
         entry.update(self.verdict.to_dict())
         entry.update(passed=self.passed, duration_s=self.trajectory.end_time, grasp_time_s=self.trajectory.grasp_time,
-                     release_time_s=self.trajectory.release_time, timing=self.trajectory.timing)
+                     release_time_s=self.trajectory.release_time, timing=self.trajectory.timing,
+                     cup_spin_deg=math.degrees(self.trajectory.cup_spin),
+                     joint_moves_s=[list(w) for w in self.trajectory.joint_moves], notes=list(self.trajectory.notes))
         return entry
 
 

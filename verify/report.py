@@ -112,6 +112,10 @@ def _verdicts(report: HtmlReport, plan) -> None:
     report.heading("Verdict per subtask", anchor="verdicts")
     report.table(["subtask", "arm", "part", "verdict", "clearance to the world mm (pair, when)",
                   "held part's clearance mm", "arm to itself mm", "TCP off the path, max mm", "violations"], rows)
+    notes = [(s.key, note) for s in plan.subtasks if s.trajectory is not None for note in s.trajectory.notes]
+    if notes:
+        report.text("Planning besides the path: " + "; ".join(f"{key}: {note}" for key, note in notes)
+                    + " (the TCP path check skips joint moves; collisions and limits are checked there too)")
 
 
 def _execution(report: HtmlReport, execution: dict) -> None:
