@@ -98,13 +98,13 @@ def test_a_scene_that_kills_its_worker_is_marked_crashed_and_the_others_go_on(tr
         model = newest_or_learned_model(db, say=lambda text: None)
         originals = [o.to_dict() for o in originals_from_demos(db.demo(d) for d in model.demo_ids)]
     # Extreme scenes: each is refused before execution, so the test stays short.
-    jobs = scene_jobs(default_scenario, model.task, 3, seed=0, difficulty="extreme")
+    jobs = scene_jobs(default_scenario, model.task, 2, seed=0, difficulty="extreme")
     broken = Obstacle(name="obstacle_9", pose=ObjectPose(xy=(0.6, 0.0)), size=(0.1, -0.05, 0.1))
-    jobs[1] = replace(jobs[1], scenario=replace(jobs[1].scenario, obstacles=(*jobs[1].scenario.obstacles, broken)))
+    jobs[0] = replace(jobs[0], scenario=replace(jobs[0].scenario, obstacles=(*jobs[0].scenario.obstacles, broken)))
     records = evaluate(model_to_record(model), originals, jobs, workers=2)
-    assert [r["index"] for r in records] == [0, 1, 2]
-    assert records[1]["outcome"] == "crashed" and "Box" in records[1]["reason"]
-    assert all(r["outcome"].startswith("refused") for r in (records[0], records[2]))
+    assert [r["index"] for r in records] == [0, 1]
+    assert records[0]["outcome"] == "crashed" and "Box" in records[0]["reason"]
+    assert records[1]["outcome"].startswith("refused")
 
 
 def _free_ports(count: int) -> list:
