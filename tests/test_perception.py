@@ -11,7 +11,7 @@ import pytest
 from lfd.identification import identify
 from tests.conftest import LFD
 from workcell import ArmKinematics, build_station, cup_down
-from workcell.camera import capture
+from workcell.camera import DEFAULT_FRAMES, capture
 from workcell.errors import UserError
 from workcell.objects import scene_objects, symmetric_yaw_difference
 from workcell.perception import PerceptionError, perceive, perceive_frame
@@ -152,6 +152,69 @@ def test_a_part_hidden_by_another_object_is_flagged(default_scenario, default_st
     size_error = np.max(np.abs(detected.size - truth["black_part"].size))
     assert detected.uncertain or (position < 0.003 and yaw < 1.5 and size_error < MEASURED_SIZE_TOLERANCE)
     assert detected.occluded_fraction > 0.05
+
+
+# Scenes of ``lfd evaluate --difficulty hard`` (seed 0) as its generator made them:
+# parts as (x, y, yaw deg), obstacles as ((x, y, yaw deg), (l, w, h)), and the noise's seed.
+_HARD_SCENES = {
+    5: ({"base_part": (0.7093475514, -0.0856484057, -112.7200836657),
+         "top_part": (0.5286113238, 0.3428908777, -25.4227840208),
+         "black_part": (0.5376573650, -0.2897391240, 92.8704822622),
+         "left_side_part": (0.9699155206, 0.4367595467, -150.1861730546),
+         "right_side_part": (0.9778648224, -0.3040633164, 148.0052624859)},
+        [((0.9395724363, -0.1996776584, -15.3194219064), (0.0680161573, 0.0325266760, 0.1514816117)),
+         ((0.7855237606, -0.2406112432, -31.6962740477), (0.0777543945, 0.0361448832, 0.1756734931))],
+        973030337),
+    22: ({"base_part": (0.9160834055, 0.0297814617, 147.4365376583),
+          "top_part": (0.6286856633, 0.4511277123, -173.3439282813),
+          "black_part": (0.7151428131, -0.4120226728, -156.6957254184),
+          "left_side_part": (0.8241002716, 0.3674548770, 120.0779628384),
+          "right_side_part": (0.9176949172, -0.5121411667, 145.1178073903)},
+         [((0.7436924383, -0.2299563101, 46.1609484985), (0.1644668022, 0.0381385510, 0.1497527752)),
+          ((0.9160885493, 0.3564403043, -61.2253133349), (0.0935145036, 0.0336196895, 0.1383898068)),
+          ((1.0701452668, -0.1034268561, 58.5560054093), (0.1451312004, 0.0471468654, 0.1109883115))],
+         2128695403),
+}
+
+
+def _hard_scene(default_scenario, index: int):
+    """The station of hard scene ``index`` (:data:`_HARD_SCENES`)."""
+    parts, obstacles, seed = _HARD_SCENES[index]
+    scenario = replace(default_scenario, parts={n: ObjectPose(xy=p[:2], yaw_deg=p[2]) for n, p in parts.items()},
+                       obstacles=tuple(Obstacle(f"obstacle_{k + 1}", ObjectPose(xy=pose[:2], yaw_deg=pose[2]), size)
+                                       for k, (pose, size) in enumerate(obstacles)))
+    return build_station(scenario.with_seed(seed))
+
+
+def _covered_by(detected, obstacle) -> float:
+    """How far (m) the true obstacle's footprint reaches outside the detected one's
+    (negative: covered with room to spare)."""
+    yaw = math.radians(obstacle.pose.yaw_deg)
+    half = np.asarray(obstacle.size[:2]) / 2
+    corners = np.array([[sx * half[0], sy * half[1]] for sx in (1, -1) for sy in (1, -1)])
+    c, s = math.cos(yaw), math.sin(yaw)
+    world = corners @ np.array([[c, s], [-s, c]]) + obstacle.pose.xy
+    c, s = math.cos(detected.yaw), math.sin(detected.yaw)
+    local = (world - detected.position[:2]) @ np.array([[c, -s], [s, c]])
+    return float(np.max(np.abs(local) - detected.size[:2] / 2))
+
+
+def test_an_obstacle_with_no_data_past_its_far_sides_covers_what_was_seen(default_scenario, originals):
+    """Hard scene 22, the depth sensor reporting no return (0) for the void past the
+    table's far edge: the tool there shows its top face's boundary on one long side
+    alone. Its footprint is never of no width: the sides that nothing located are
+    uncertain and reach as far as its top face, within about a pixel of the tool's."""
+    station = _hard_scene(default_scenario, 22)
+    frame = capture(station, station.create_context(), frames=DEFAULT_FRAMES)
+    frame = replace(frame, depth=np.where(np.isinf(frame.depth), 0.0, frame.depth).astype(frame.depth.dtype))
+    result = perceive_frame(frame)
+    assert all(np.all(o.size > 0.01) for o in result.objects)
+    found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
+    assert not found.missing and len(found.obstacles) == 3
+    tool = station.scenario.obstacles[2]
+    detected = min(found.obstacles, key=lambda o: np.linalg.norm(o.position[:2] - tool.pose.xy))
+    assert {"length", "width"} <= set(detected.uncertain)
+    assert _covered_by(detected, tool) < 0.007  # a pixel of the top face, seen at a grazing angle
 
 
 def test_an_empty_table_and_no_table_are_refused_with_a_reason(default_scenario, default_station):

@@ -309,7 +309,7 @@ def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane,
     faces = side_faces(mask, top, local.unreliable, local_height, top_height)
     footprint = fit_footprint(boundary, local.points[faces][:, :2], local.points[top][:, :2],
                               image.camera.X_WC[:2, 3])
-    uncertain = uncertain_sides(footprint, boundary)
+    uncertain = uncertain_sides(footprint)
     if component.touches_border:
         uncertain = sorted(set(uncertain) | {"length", "width", "position"})
     match = None

@@ -7,7 +7,7 @@ with the top-face plane, and a rectangle is fitted to those points by least squa
 its yaw refined; sides that face the camera are then located by the points of their
 vertical faces. A boundary where the neighbouring surface is nearer the camera than the
 top face is an occlusion: a side hidden more than seen is reported as uncertain, never
-silently measured short.
+silently measured short, and put as far out as the top face reaches (a lower bound).
 
 Also here: which pixels around an object a fit to the images may use (its own, the
 table's around it, the dropped ones on its depth steps), and the fit of a rectangle of
@@ -74,6 +74,9 @@ class Footprint:
         the world origin.
     evidence : list of array
         Per side, shape (n_k, 2): the world (x, y) points that located it.
+    unmeasured : array, shape (4,), bool
+        The sides that more of their boundary hid than showed (or nothing showed): put
+        at least as far out as the top face reaches, a lower bound.
     """
 
     centre: np.ndarray
@@ -82,6 +85,7 @@ class Footprint:
     width: float
     offsets: np.ndarray
     evidence: list
+    unmeasured: np.ndarray
 
 
 def top_face_boundary(image: DepthImage, top: np.ndarray, top_plane: float, slope: tuple,
@@ -178,42 +182,67 @@ def fit_footprint(boundary: Boundary, face_xy: np.ndarray, top_xy: np.ndarray,
         The camera's world (x, y).
     """
     yaw0 = _dominant_yaw(np.vstack([boundary.xy, face_xy]))
-    yaw, offsets, side = _rectangle_fit(boundary.xy, yaw0)
+    yaw, offsets, side = _rectangle_fit(boundary.xy, yaw0, top_xy)
+    # A side that no crossing located is bounded by the top face for the refit too,
+    # which needs all four sides to tell a side's points from its neighbours'.
+    offsets = _bound_unseen_sides(offsets, yaw, top_xy)
     # Sides that face the camera show their vertical face: its points locate the
     # edge better than the top face's boundary, which the face's top rows blur.
     yaw, offsets, evidence = _refit_with_side_faces(boundary.xy, side, boundary.scan, yaw, offsets,
                                                     face_xy, camera_xy)
-    offsets = _bound_unseen_sides(offsets, yaw, top_xy)
+    unmeasured = _unmeasured_sides(evidence, boundary.blind_xy, yaw, offsets)
+    # What little was seen of a hidden side may be its corners, or points of its
+    # neighbours: the top face itself reaches at least as far.
+    offsets = _bound_unseen_sides(offsets, yaw, top_xy, unmeasured)
     c, s_ = math.cos(yaw), math.sin(yaw)
     centre = np.array([[c, -s_], [s_, c]]) @ [(offsets[0] + offsets[1]) / 2, (offsets[2] + offsets[3]) / 2]
     length, width = offsets[0] - offsets[1], offsets[2] - offsets[3]
     return Footprint(centre=centre, yaw=yaw, length=length, width=width, offsets=offsets,
-                     evidence=evidence)
+                     evidence=evidence, unmeasured=unmeasured)
 
 
-def uncertain_sides(footprint: Footprint, boundary: Boundary) -> list:
+def uncertain_sides(footprint: Footprint) -> list:
     """What a footprint leaves uncertain (any of "length", "width", "position", "yaw";
-    empty when every side was measured): a side is unmeasured where more of its
-    boundary was hidden than seen."""
-    counts = np.array([len(e) for e in footprint.evidence])
-    blind_counts = _side_counts(boundary.blind_xy, footprint.centre, footprint.yaw, footprint.offsets)
-    unmeasured = (counts == 0) | (blind_counts >= np.maximum(2, counts))
+    empty when every side was measured)."""
+    unmeasured = footprint.unmeasured
     return _uncertain_axes(unmeasured) if np.any(unmeasured) else []
 
 
-def _rectangle_fit(points_2d: np.ndarray, yaw0: float):
+def _unmeasured_sides(evidence: list, blind_xy: np.ndarray, yaw: float, offsets: np.ndarray) -> np.ndarray:
+    """Which sides (+x, -x, +y, -y), shape (4,), bool, are unmeasured: nothing located
+    them (``evidence``, per side shape (n_k, 2)), or at least as many of the top face's
+    blind run ends ``blind_xy`` (m, 2) lie nearest them as points located them (and
+    two or more)."""
+    counts = np.array([len(e) for e in evidence])
+    c, s = math.cos(yaw), math.sin(yaw)
+    centre = np.array([[c, -s], [s, c]]) @ [(offsets[0] + offsets[1]) / 2, (offsets[2] + offsets[3]) / 2]
+    blind_counts = _side_counts(blind_xy, centre, yaw, offsets)
+    return (counts == 0) | (blind_counts >= np.maximum(2, counts))
+
+
+def _rectangle_fit(points_2d: np.ndarray, yaw0: float, top_xy: np.ndarray):
     """Least-squares rectangle through boundary points, shape (n, 2).
 
+    Each point is given to the side it is nearest, relative to the extent of the
+    rectangle, which the top face's points ``top_xy``, shape (m, 2), span as well as
+    the boundary points: the top face lies inside the footprint. From the boundary
+    points alone, a side seen without its opposite (hidden, or against no data) would
+    be split between the two, a rectangle of no width.
+
     Returns the yaw, the offsets of the four sides (+x, -x, +y, -y of the box frame, along
-    its axes) and the side each point was given to (0..3).
+    its axes; NaN for a side given no point) and the side each point was given to (0..3).
     """
 
     def assign(yaw):
         c, s = math.cos(yaw), math.sin(yaw)
-        local = points_2d @ np.array([[c, -s], [s, c]])
-        centre = 0.5 * (local.max(0) + local.min(0))
+        R = np.array([[c, -s], [s, c]])
+        local = points_2d @ R
+        top_local = top_xy @ R
+        high = np.maximum(local.max(0), top_local.max(0))
+        low = np.minimum(local.min(0), top_local.min(0))
+        centre = 0.5 * (high + low)
         rel = local - centre
-        half = np.maximum(np.abs(rel).max(0), 1e-6)
+        half = np.maximum(0.5 * (high - low), 1e-6)
         # Each point belongs to the side it is nearest to, relative to the extent.
         score = np.abs(rel) / half
         axis = np.argmax(score, axis=1)
@@ -349,21 +378,24 @@ def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, face
 
     yaw = optimize.minimize_scalar(cost, bounds=(yaw - math.radians(2), yaw + math.radians(2)),
                                    method="bounded", options={"xatol": 1e-3}).x
+    # A side that nothing located stays NaN: bounded at the final yaw, not this start's.
     medians = _group_medians(local_values(yaw), side, 4)[0]
-    out = np.where(np.isnan(medians), out, medians)
-    return yaw, out, [groups[k] for k in range(4)]
+    return yaw, medians, [groups[k] for k in range(4)]
 
 
-def _bound_unseen_sides(offsets, yaw: float, top_xy: np.ndarray) -> np.ndarray:
+def _bound_unseen_sides(offsets, yaw: float, top_xy: np.ndarray, unseen=None) -> np.ndarray:
     """Side offsets (+x, -x, +y, -y of the box frame), shape (4,), with any side that
-    no evidence located (NaN) put at the farthest top-face point ``top_xy`` (n, 2)
-    that way: a lower bound, so that the centre and size stay defined."""
-    if not np.any(np.isnan(offsets)):
+    no evidence located (NaN), or that ``unseen`` (4,), bool, marks, put at least as
+    far out as the farthest top-face point ``top_xy`` (n, 2) that way: a lower bound,
+    so that the centre and size stay defined and the footprint covers what was seen."""
+    unseen = np.isnan(offsets) if unseen is None else unseen | np.isnan(offsets)
+    if not np.any(unseen):
         return offsets
     c, s = math.cos(yaw), math.sin(yaw)
     local = top_xy @ np.array([[c, -s], [s, c]])
-    bounds = [local[:, 0].max(), local[:, 0].min(), local[:, 1].max(), local[:, 1].min()]
-    return np.where(np.isnan(offsets), bounds, offsets)
+    reach = [np.fmax(offsets[0], local[:, 0].max()), np.fmin(offsets[1], local[:, 0].min()),
+             np.fmax(offsets[2], local[:, 1].max()), np.fmin(offsets[3], local[:, 1].min())]
+    return np.where(unseen, reach, offsets)
 
 
 def _side_counts(xy: np.ndarray, centre, yaw: float, offsets) -> np.ndarray:
