@@ -217,6 +217,24 @@ def test_an_obstacle_with_no_data_past_its_far_sides_covers_what_was_seen(defaul
     assert _covered_by(detected, tool) < 0.007  # a pixel of the top face, seen at a grazing angle
 
 
+def test_an_obstacle_seen_against_the_void_past_the_table_is_measured(default_scenario, originals):
+    """Hard scene 22: a tool near the table's far edge, whose top face the camera sees
+    against nothing (beyond the depth sensor's range) on three sides and beside its
+    side face on the fourth. Its footprint is never of no width: it covers the tool."""
+    station = _hard_scene(default_scenario, 22)
+    frame, result, truth = look(station, frames=DEFAULT_FRAMES)
+    assert all(np.all(o.size > 0.01) for o in result.objects)
+    found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
+    assert not found.missing and len(found.obstacles) == 3
+    tool = station.scenario.obstacles[2]
+    detected = min(found.obstacles, key=lambda o: np.linalg.norm(o.position[:2] - tool.pose.xy))
+    assert _covered_by(detected, tool) < 0.001
+    # Seen whole: measured as a fully seen box is.
+    assert not detected.uncertain
+    assert np.linalg.norm(detected.position[:2] - tool.pose.xy) < POSITION_TOLERANCE
+    assert np.all(np.abs(detected.size - truth[tool.name].size) < MEASURED_SIZE_TOLERANCE)
+
+
 def test_an_empty_table_and_no_table_are_refused_with_a_reason(default_scenario, default_station):
     empty = build_station(replace(default_scenario, parts={}))
     frame = capture(empty, empty.create_context())

@@ -103,7 +103,8 @@ class DepthEvidence:
 def depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, table_z,
                    band=0.008, inside=0.003, outline_distance=None) -> DepthEvidence:
     """The :class:`DepthEvidence` of reliable ``pixels`` and ``dropped`` pixels, each
-    (rows, cols), about a box ``pose`` (x, y, yaw, length, width) of ``height``.
+    (rows, cols), about a box ``pose`` (x, y, yaw, length, width) of ``height``. A
+    pixel of ``pixels`` beyond the sensor's range (inf) counts as the table's.
 
     Of the dropped pixels, those whose rays pass within ``band`` (m) outside the box's
     outline, or ``inside`` within it, between the table and the top-face planes (the
@@ -112,14 +113,19 @@ def depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, ta
     crossings ``edge_xy`` (s, m, 2) (as :func:`_outline_distance` does for the box).
     """
     rows, cols = pixels
-    measured = depth[rows, cols]
+    measured = depth[rows, cols].astype(np.float64)
     origin = camera.X_WC[:3, 3]
+    pixel_rays_W = pixel_rays(camera, rows, cols)
+    # A ray beyond the sensor's range missed the box: to the fit, as one that met the
+    # table behind it would have.
+    beyond = np.isinf(measured)
+    measured[beyond] = (table_z - origin[2]) / pixel_rays_W[beyond, 2]
     rays = pixel_rays(camera, *dropped)
     edge_xy = np.stack([(origin + rays * ((z - origin[2]) / rays[:, 2])[:, None])[:, :2]
                         for z in table_z + height * np.linspace(1.0, 0.0, 7)])  # (7, m, 2)
     distance = _outline_distance(edge_xy, pose)[0] if outline_distance is None else outline_distance(edge_xy)
     near = (distance > -inside) & (distance < band)
-    return DepthEvidence(origin=origin, rays=pixel_rays(camera, rows, cols), measured=measured,
+    return DepthEvidence(origin=origin, rays=pixel_rays_W, measured=measured,
                          sigma=noise_at_1m * np.maximum(measured, 0.3) ** 2,
                          edge_xy=edge_xy[:, near])
 

@@ -387,9 +387,13 @@ def _pixels_for_fits(image: DepthImage, height: np.ndarray, labels: np.ndarray, 
     win = component.window
     r0, c0 = component.offset
     local = image.window(win)
-    pixels = fit_pixels(mine, height, local.unreliable, labels[win], r0, c0)
-    dropped = dropped_pixels(mine, ~local.valid, component.mask & ~mine, r0, c0)
-    others = (labels[win] != 0) & ~mine
+    # Rays beyond the sensor's range (the void past the table's far edge) missed the
+    # object: the depth fit takes them for the table there. They are no depth step,
+    # nor the table whose colour the colour fit reads around the object.
+    too_far = np.isinf(local.depth)
+    pixels = fit_pixels(mine, height, local.unreliable, labels[win], r0, c0, beyond=too_far)
+    dropped = dropped_pixels(mine, ~local.valid & ~too_far, component.mask & ~mine, r0, c0)
+    others = ((labels[win] != 0) & ~mine) | too_far
     if local.robot_mask is not None:
         others |= local.robot_mask
     region = ColourRegion(image.camera, r0, c0, colour_usable(others, r0, c0, image.depth.shape),

@@ -8,6 +8,8 @@ its yaw refined; sides that face the camera are then located by the points of th
 vertical faces. A boundary where the neighbouring surface is nearer the camera than the
 top face is an occlusion: a side hidden more than seen is reported as uncertain, never
 silently measured short, and put as far out as the top face reaches (a lower bound).
+A pixel beyond the sensor's range is a farther surface: a top face seen against the
+void past the table's far edge is seen there.
 
 Also here: which pixels around an object a fit to the images may use (its own, the
 table's around it, the dropped ones on its depth steps), and the fit of a rectangle of
@@ -113,6 +115,9 @@ def top_face_boundary(image: DepthImage, top: np.ndarray, top_plane: float, slop
     # test missed: it may not stand for another surface at a boundary.
     other = ~image.unreliable & ~top & ~image.near_hole
     nearer = other & (image.depth < plane_depth - 0.01)
+    # A ray beyond the sensor's range passed the top face by: a farther surface (a top
+    # face seen against the void past the table's far edge is seen whole).
+    other |= np.isinf(image.depth)
     if image.robot_mask is not None:
         # Robot pixels are occluders when they are in front of the object.
         robot_near = image.robot_mask & image.valid & (image.depth < plane_depth - 0.01)
@@ -439,14 +444,17 @@ def own_pixels(component, top, xy, centre, yaw: float, size_lw, camera_xy,
     return own
 
 
-def fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7):
+def fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7, beyond=None):
     """The reliable pixels that tell where the box is: the object's near its outline and
     on its side faces, and the table's within ``margin`` (a top face's interior says
-    nothing about the pose)."""
+    nothing about the pose); and, where ``beyond`` (h, w), bool, marks the pixels beyond
+    the sensor's range, those within ``margin``: their rays missed the object too."""
     grown = ndimage.binary_dilation(component, iterations=margin)
     table = grown & ~component & (labels == 0) & (np.abs(height) < 0.004)
     interior = ndimage.binary_erosion(component, iterations=3)
     use = ((component & ~interior) | table) & ~unreliable
+    if beyond is not None:
+        use |= grown & ~component & beyond
     rows, cols = np.nonzero(use)
     return rows + r0, cols + c0
 

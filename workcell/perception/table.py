@@ -41,7 +41,8 @@ class DepthImage:
     unreliable : array, shape (h, w), bool
         Pixels without depth, on a depth step, or the robot's own.
     near_hole : array, shape (h, w), bool
-        Pixels next to (or themselves) a pixel without depth.
+        Pixels next to (or themselves) a pixel that the sensor dropped (no return; not
+        one beyond its range).
     robot_mask : array, shape (h, w), bool, or None
         The robot's own pixels.
     """
@@ -160,7 +161,10 @@ def read_depth_image(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndar
     depth = np.asarray(depth, dtype=np.float64)
     points, rays, valid = back_project(depth, camera)
     unreliable = ~valid | depth_steps(depth, valid, depth_step)
-    near_hole = ndimage.maximum_filter(~valid, size=3, mode="constant", cval=False)  # a 3 x 3 dilation
+    # Only a dropped pixel (no return) may hide a smeared neighbour; a ray beyond the
+    # sensor's range (inf) passed everything by.
+    dropped = ~valid & ~np.isinf(depth)
+    near_hole = ndimage.maximum_filter(dropped, size=3, mode="constant", cval=False)  # a 3 x 3 dilation
     if robot_mask is not None:
         unreliable |= robot_mask
     return DepthImage(depth, camera, points, rays, valid, unreliable, near_hole, robot_mask)
