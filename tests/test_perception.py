@@ -199,6 +199,20 @@ def _covered_by(detected, obstacle) -> float:
     return float(np.max(np.abs(local) - detected.size[:2] / 2))
 
 
+def test_a_small_part_whose_near_side_a_tall_tool_hides_is_found(default_scenario, originals):
+    """Hard scene 5: a tall tool in front hides the right side part's camera-facing
+    side faces, though none of its top face's corners; what is left of its top face's
+    boundary is depth steps, mostly smeared over more unreliable pixels than a crossing
+    allows. It is found, where it is."""
+    frame, result, truth = look(_hard_scene(default_scenario, 5), frames=DEFAULT_FRAMES)
+    found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
+    assert not found.missing
+    for name, detected in found.parts.items():
+        position, yaw = errors(detected, truth[name])
+        assert position < POSITION_TOLERANCE and yaw < YAW_TOLERANCE, (name, position, yaw)
+    assert len(found.obstacles) == 2
+
+
 def test_an_obstacle_with_no_data_past_its_far_sides_covers_what_was_seen(default_scenario, originals):
     """Hard scene 22, the depth sensor reporting no return (0) for the void past the
     table's far edge: the tool there shows its top face's boundary on one long side

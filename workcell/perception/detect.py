@@ -25,6 +25,7 @@ from workcell.perception.colour_fit import (
 )
 from workcell.perception.depth_fit import SOFTNESS_FREE, SOFTNESS_KNOWN, depth_evidence, fit_box_to_depth
 from workcell.perception.footprint import (
+    MIN_CROSSINGS,
     Footprint,
     dropped_pixels,
     fit_footprint,
@@ -304,7 +305,7 @@ def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane,
         return None
     boundary = top_face_boundary(local, top, table.raised_by(top_height), table.slope, params.max_gap_px,
                                  component.offset)
-    if len(boundary.xy) < 8:
+    if len(boundary.xy) < MIN_CROSSINGS:
         return None
     faces = side_faces(mask, top, local.unreliable, local_height, top_height)
     footprint = fit_footprint(boundary, local.points[faces][:, :2], local.points[top][:, :2],

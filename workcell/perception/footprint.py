@@ -26,7 +26,9 @@ from scipy import ndimage, optimize
 
 from workcell.perception.table import DepthImage, pixels_on_plane, ray_plane_depth
 
-__all__ = ["Boundary", "Footprint", "top_face_boundary", "fit_footprint", "uncertain_sides",
+MIN_CROSSINGS = 8  # boundary crossings to fit a footprint to, at least
+
+__all__ = ["MIN_CROSSINGS", "Boundary", "Footprint", "top_face_boundary", "fit_footprint", "uncertain_sides",
            "own_pixels", "fit_pixels", "dropped_pixels", "inside_box", "fit_known_box"]
 
 
@@ -124,7 +126,11 @@ def top_face_boundary(image: DepthImage, top: np.ndarray, top_plane: float, slop
         other |= robot_near
         nearer |= robot_near
     # ... and symmetrically, nor may a top pixel beside a dropped one.
-    crossings, blind, occluded = _boundary_points(top & ~image.near_hole, other, nearer, max_gap)
+    crossings, smeared, blind, occluded = _boundary_points(top & ~image.near_hole, other, nearer, max_gap)
+    if len(crossings) < MIN_CROSSINGS:
+        # A small top face whose boundary is mostly depth steps, its camera-facing side
+        # hidden: the smeared stretches' middles, rougher, locate it rather than nothing.
+        crossings = np.vstack([crossings, smeared])
     pixels = crossings[:, :2] + offset
     xy = pixels_on_plane(pixels, image.camera, top_plane, a, b)
     # The direction each scan ran in, on the top plane: a crossing says little about
@@ -142,11 +148,14 @@ def _boundary_points(top, other, nearer, max_gap: int):
 
     ``top``: top-face pixels; ``other``: reliable pixels of other surfaces; ``nearer``:
     of those, the ones nearer the camera than the top face (occluders). Returns crossing
-    pixel coordinates (row, col, scan axis: 1 along rows, 0 along columns); the ends of
-    top runs whose boundary could not be seen (an occluder, or no data beyond), as
+    pixel coordinates, shape (n, 3), as (row, col, scan axis: 1 along rows, 0 along
+    columns), where at most ``max_gap`` unreliable pixels separate the top face from a
+    surface beyond; the same, shape (s, 3), of the smeared stretches, where up to twice
+    that many separate it from a surface that is not nearer; the ends of top runs whose
+    boundary could not be seen (an occluder, or no data beyond), shape (m, 2), as
     (row, col); and how many of those were occluders.
     """
-    crossings, blind, occluded = [], [], 0
+    crossings, smeared, blind, occluded = [], [], [], 0
     for axis in (0, 1):
         T = top if axis == 1 else top.T
         O = other if axis == 1 else other.T
@@ -165,11 +174,12 @@ def _boundary_points(top, other, nearer, max_gap: int):
                     occluded += int(gap <= max_gap)
                     blind.append((r, first) if axis == 1 else (first, r))
                     continue
-                if gap > max_gap:
-                    continue  # a smeared stretch: neither a measurement nor hidden
+                if gap > max_gap and N[r, k]:
+                    continue  # smeared before an occluder: neither a measurement nor hidden
                 mid = 0.5 * (first + k)
-                crossings.append((r, mid, 1) if axis == 1 else (mid, r, 0))
-    return (np.array(crossings, dtype=float).reshape(-1, 3),
+                # A smeared stretch is a rough measurement, for where nothing better is seen.
+                (smeared if gap > max_gap else crossings).append((r, mid, 1) if axis == 1 else (mid, r, 0))
+    return (np.array(crossings, dtype=float).reshape(-1, 3), np.array(smeared, dtype=float).reshape(-1, 3),
             np.array(blind, dtype=float).reshape(-1, 2), occluded)
 
 
