@@ -25,6 +25,7 @@ from workcell.perception.colour_fit import (
 )
 from workcell.perception.depth_fit import SOFTNESS_FREE, SOFTNESS_KNOWN, depth_evidence, fit_box_to_depth
 from workcell.perception.footprint import (
+    MIN_CROSSINGS,
     Footprint,
     dropped_pixels,
     fit_footprint,
@@ -304,12 +305,12 @@ def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane,
         return None
     boundary = top_face_boundary(local, top, table.raised_by(top_height), table.slope, params.max_gap_px,
                                  component.offset)
-    if len(boundary.xy) < 8:
+    if len(boundary.xy) < MIN_CROSSINGS:
         return None
     faces = side_faces(mask, top, local.unreliable, local_height, top_height)
     footprint = fit_footprint(boundary, local.points[faces][:, :2], local.points[top][:, :2],
                               image.camera.X_WC[:2, 3])
-    uncertain = uncertain_sides(footprint, boundary)
+    uncertain = uncertain_sides(footprint)
     if component.touches_border:
         uncertain = sorted(set(uncertain) | {"length", "width", "position"})
     match = None
@@ -387,9 +388,13 @@ def _pixels_for_fits(image: DepthImage, height: np.ndarray, labels: np.ndarray, 
     win = component.window
     r0, c0 = component.offset
     local = image.window(win)
-    pixels = fit_pixels(mine, height, local.unreliable, labels[win], r0, c0)
-    dropped = dropped_pixels(mine, ~local.valid, component.mask & ~mine, r0, c0)
-    others = (labels[win] != 0) & ~mine
+    # Rays beyond the sensor's range (the void past the table's far edge) missed the
+    # object: the depth fit takes them for the table there. They are no depth step,
+    # nor the table whose colour the colour fit reads around the object.
+    too_far = np.isinf(local.depth)
+    pixels = fit_pixels(mine, height, local.unreliable, labels[win], r0, c0, beyond=too_far)
+    dropped = dropped_pixels(mine, ~local.valid & ~too_far, component.mask & ~mine, r0, c0)
+    others = ((labels[win] != 0) & ~mine) | too_far
     if local.robot_mask is not None:
         others |= local.robot_mask
     region = ColourRegion(image.camera, r0, c0, colour_usable(others, r0, c0, image.depth.shape),

@@ -7,7 +7,9 @@ with the top-face plane, and a rectangle is fitted to those points by least squa
 its yaw refined; sides that face the camera are then located by the points of their
 vertical faces. A boundary where the neighbouring surface is nearer the camera than the
 top face is an occlusion: a side hidden more than seen is reported as uncertain, never
-silently measured short.
+silently measured short, and put as far out as the top face reaches (a lower bound).
+A pixel beyond the sensor's range is a farther surface: a top face seen against the
+void past the table's far edge is seen there.
 
 Also here: which pixels around an object a fit to the images may use (its own, the
 table's around it, the dropped ones on its depth steps), and the fit of a rectangle of
@@ -24,7 +26,9 @@ from scipy import ndimage, optimize
 
 from workcell.perception.table import DepthImage, pixels_on_plane, ray_plane_depth
 
-__all__ = ["Boundary", "Footprint", "top_face_boundary", "fit_footprint", "uncertain_sides",
+MIN_CROSSINGS = 8  # boundary crossings to fit a footprint to, at least
+
+__all__ = ["MIN_CROSSINGS", "Boundary", "Footprint", "top_face_boundary", "fit_footprint", "uncertain_sides",
            "own_pixels", "fit_pixels", "dropped_pixels", "inside_box", "fit_known_box"]
 
 
@@ -74,6 +78,9 @@ class Footprint:
         the world origin.
     evidence : list of array
         Per side, shape (n_k, 2): the world (x, y) points that located it.
+    unmeasured : array, shape (4,), bool
+        The sides that more of their boundary hid than showed (or nothing showed): put
+        at least as far out as the top face reaches, a lower bound.
     """
 
     centre: np.ndarray
@@ -82,6 +89,7 @@ class Footprint:
     width: float
     offsets: np.ndarray
     evidence: list
+    unmeasured: np.ndarray
 
 
 def top_face_boundary(image: DepthImage, top: np.ndarray, top_plane: float, slope: tuple,
@@ -109,13 +117,20 @@ def top_face_boundary(image: DepthImage, top: np.ndarray, top_plane: float, slop
     # test missed: it may not stand for another surface at a boundary.
     other = ~image.unreliable & ~top & ~image.near_hole
     nearer = other & (image.depth < plane_depth - 0.01)
+    # A ray beyond the sensor's range passed the top face by: a farther surface (a top
+    # face seen against the void past the table's far edge is seen whole).
+    other |= np.isinf(image.depth)
     if image.robot_mask is not None:
         # Robot pixels are occluders when they are in front of the object.
         robot_near = image.robot_mask & image.valid & (image.depth < plane_depth - 0.01)
         other |= robot_near
         nearer |= robot_near
     # ... and symmetrically, nor may a top pixel beside a dropped one.
-    crossings, blind, occluded = _boundary_points(top & ~image.near_hole, other, nearer, max_gap)
+    crossings, smeared, blind, occluded = _boundary_points(top & ~image.near_hole, other, nearer, max_gap)
+    if len(crossings) < MIN_CROSSINGS:
+        # A small top face whose boundary is mostly depth steps, its camera-facing side
+        # hidden: the smeared stretches' middles, rougher, locate it rather than nothing.
+        crossings = np.vstack([crossings, smeared])
     pixels = crossings[:, :2] + offset
     xy = pixels_on_plane(pixels, image.camera, top_plane, a, b)
     # The direction each scan ran in, on the top plane: a crossing says little about
@@ -133,11 +148,14 @@ def _boundary_points(top, other, nearer, max_gap: int):
 
     ``top``: top-face pixels; ``other``: reliable pixels of other surfaces; ``nearer``:
     of those, the ones nearer the camera than the top face (occluders). Returns crossing
-    pixel coordinates (row, col, scan axis: 1 along rows, 0 along columns); the ends of
-    top runs whose boundary could not be seen (an occluder, or no data beyond), as
+    pixel coordinates, shape (n, 3), as (row, col, scan axis: 1 along rows, 0 along
+    columns), where at most ``max_gap`` unreliable pixels separate the top face from a
+    surface beyond; the same, shape (s, 3), of the smeared stretches, where up to twice
+    that many separate it from a surface that is not nearer; the ends of top runs whose
+    boundary could not be seen (an occluder, or no data beyond), shape (m, 2), as
     (row, col); and how many of those were occluders.
     """
-    crossings, blind, occluded = [], [], 0
+    crossings, smeared, blind, occluded = [], [], [], 0
     for axis in (0, 1):
         T = top if axis == 1 else top.T
         O = other if axis == 1 else other.T
@@ -156,11 +174,12 @@ def _boundary_points(top, other, nearer, max_gap: int):
                     occluded += int(gap <= max_gap)
                     blind.append((r, first) if axis == 1 else (first, r))
                     continue
-                if gap > max_gap:
-                    continue  # a smeared stretch: neither a measurement nor hidden
+                if gap > max_gap and N[r, k]:
+                    continue  # smeared before an occluder: neither a measurement nor hidden
                 mid = 0.5 * (first + k)
-                crossings.append((r, mid, 1) if axis == 1 else (mid, r, 0))
-    return (np.array(crossings, dtype=float).reshape(-1, 3),
+                # A smeared stretch is a rough measurement, for where nothing better is seen.
+                (smeared if gap > max_gap else crossings).append((r, mid, 1) if axis == 1 else (mid, r, 0))
+    return (np.array(crossings, dtype=float).reshape(-1, 3), np.array(smeared, dtype=float).reshape(-1, 3),
             np.array(blind, dtype=float).reshape(-1, 2), occluded)
 
 
@@ -178,42 +197,67 @@ def fit_footprint(boundary: Boundary, face_xy: np.ndarray, top_xy: np.ndarray,
         The camera's world (x, y).
     """
     yaw0 = _dominant_yaw(np.vstack([boundary.xy, face_xy]))
-    yaw, offsets, side = _rectangle_fit(boundary.xy, yaw0)
+    yaw, offsets, side = _rectangle_fit(boundary.xy, yaw0, top_xy)
+    # A side that no crossing located is bounded by the top face for the refit too,
+    # which needs all four sides to tell a side's points from its neighbours'.
+    offsets = _bound_unseen_sides(offsets, yaw, top_xy)
     # Sides that face the camera show their vertical face: its points locate the
     # edge better than the top face's boundary, which the face's top rows blur.
     yaw, offsets, evidence = _refit_with_side_faces(boundary.xy, side, boundary.scan, yaw, offsets,
                                                     face_xy, camera_xy)
-    offsets = _bound_unseen_sides(offsets, yaw, top_xy)
+    unmeasured = _unmeasured_sides(evidence, boundary.blind_xy, yaw, offsets)
+    # What little was seen of a hidden side may be its corners, or points of its
+    # neighbours: the top face itself reaches at least as far.
+    offsets = _bound_unseen_sides(offsets, yaw, top_xy, unmeasured)
     c, s_ = math.cos(yaw), math.sin(yaw)
     centre = np.array([[c, -s_], [s_, c]]) @ [(offsets[0] + offsets[1]) / 2, (offsets[2] + offsets[3]) / 2]
     length, width = offsets[0] - offsets[1], offsets[2] - offsets[3]
     return Footprint(centre=centre, yaw=yaw, length=length, width=width, offsets=offsets,
-                     evidence=evidence)
+                     evidence=evidence, unmeasured=unmeasured)
 
 
-def uncertain_sides(footprint: Footprint, boundary: Boundary) -> list:
+def uncertain_sides(footprint: Footprint) -> list:
     """What a footprint leaves uncertain (any of "length", "width", "position", "yaw";
-    empty when every side was measured): a side is unmeasured where more of its
-    boundary was hidden than seen."""
-    counts = np.array([len(e) for e in footprint.evidence])
-    blind_counts = _side_counts(boundary.blind_xy, footprint.centre, footprint.yaw, footprint.offsets)
-    unmeasured = (counts == 0) | (blind_counts >= np.maximum(2, counts))
+    empty when every side was measured)."""
+    unmeasured = footprint.unmeasured
     return _uncertain_axes(unmeasured) if np.any(unmeasured) else []
 
 
-def _rectangle_fit(points_2d: np.ndarray, yaw0: float):
+def _unmeasured_sides(evidence: list, blind_xy: np.ndarray, yaw: float, offsets: np.ndarray) -> np.ndarray:
+    """Which sides (+x, -x, +y, -y), shape (4,), bool, are unmeasured: nothing located
+    them (``evidence``, per side shape (n_k, 2)), or at least as many of the top face's
+    blind run ends ``blind_xy`` (m, 2) lie nearest them as points located them (and
+    two or more)."""
+    counts = np.array([len(e) for e in evidence])
+    c, s = math.cos(yaw), math.sin(yaw)
+    centre = np.array([[c, -s], [s, c]]) @ [(offsets[0] + offsets[1]) / 2, (offsets[2] + offsets[3]) / 2]
+    blind_counts = _side_counts(blind_xy, centre, yaw, offsets)
+    return (counts == 0) | (blind_counts >= np.maximum(2, counts))
+
+
+def _rectangle_fit(points_2d: np.ndarray, yaw0: float, top_xy: np.ndarray):
     """Least-squares rectangle through boundary points, shape (n, 2).
 
+    Each point is given to the side it is nearest, relative to the extent of the
+    rectangle, which the top face's points ``top_xy``, shape (m, 2), span as well as
+    the boundary points: the top face lies inside the footprint. From the boundary
+    points alone, a side seen without its opposite (hidden, or against no data) would
+    be split between the two, a rectangle of no width.
+
     Returns the yaw, the offsets of the four sides (+x, -x, +y, -y of the box frame, along
-    its axes) and the side each point was given to (0..3).
+    its axes; NaN for a side given no point) and the side each point was given to (0..3).
     """
 
     def assign(yaw):
         c, s = math.cos(yaw), math.sin(yaw)
-        local = points_2d @ np.array([[c, -s], [s, c]])
-        centre = 0.5 * (local.max(0) + local.min(0))
+        R = np.array([[c, -s], [s, c]])
+        local = points_2d @ R
+        top_local = top_xy @ R
+        high = np.maximum(local.max(0), top_local.max(0))
+        low = np.minimum(local.min(0), top_local.min(0))
+        centre = 0.5 * (high + low)
         rel = local - centre
-        half = np.maximum(np.abs(rel).max(0), 1e-6)
+        half = np.maximum(0.5 * (high - low), 1e-6)
         # Each point belongs to the side it is nearest to, relative to the extent.
         score = np.abs(rel) / half
         axis = np.argmax(score, axis=1)
@@ -349,21 +393,24 @@ def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, face
 
     yaw = optimize.minimize_scalar(cost, bounds=(yaw - math.radians(2), yaw + math.radians(2)),
                                    method="bounded", options={"xatol": 1e-3}).x
+    # A side that nothing located stays NaN: bounded at the final yaw, not this start's.
     medians = _group_medians(local_values(yaw), side, 4)[0]
-    out = np.where(np.isnan(medians), out, medians)
-    return yaw, out, [groups[k] for k in range(4)]
+    return yaw, medians, [groups[k] for k in range(4)]
 
 
-def _bound_unseen_sides(offsets, yaw: float, top_xy: np.ndarray) -> np.ndarray:
+def _bound_unseen_sides(offsets, yaw: float, top_xy: np.ndarray, unseen=None) -> np.ndarray:
     """Side offsets (+x, -x, +y, -y of the box frame), shape (4,), with any side that
-    no evidence located (NaN) put at the farthest top-face point ``top_xy`` (n, 2)
-    that way: a lower bound, so that the centre and size stay defined."""
-    if not np.any(np.isnan(offsets)):
+    no evidence located (NaN), or that ``unseen`` (4,), bool, marks, put at least as
+    far out as the farthest top-face point ``top_xy`` (n, 2) that way: a lower bound,
+    so that the centre and size stay defined and the footprint covers what was seen."""
+    unseen = np.isnan(offsets) if unseen is None else unseen | np.isnan(offsets)
+    if not np.any(unseen):
         return offsets
     c, s = math.cos(yaw), math.sin(yaw)
     local = top_xy @ np.array([[c, -s], [s, c]])
-    bounds = [local[:, 0].max(), local[:, 0].min(), local[:, 1].max(), local[:, 1].min()]
-    return np.where(np.isnan(offsets), bounds, offsets)
+    reach = [np.fmax(offsets[0], local[:, 0].max()), np.fmin(offsets[1], local[:, 0].min()),
+             np.fmax(offsets[2], local[:, 1].max()), np.fmin(offsets[3], local[:, 1].min())]
+    return np.where(unseen, reach, offsets)
 
 
 def _side_counts(xy: np.ndarray, centre, yaw: float, offsets) -> np.ndarray:
@@ -407,14 +454,17 @@ def own_pixels(component, top, xy, centre, yaw: float, size_lw, camera_xy,
     return own
 
 
-def fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7):
+def fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7, beyond=None):
     """The reliable pixels that tell where the box is: the object's near its outline and
     on its side faces, and the table's within ``margin`` (a top face's interior says
-    nothing about the pose)."""
+    nothing about the pose); and, where ``beyond`` (h, w), bool, marks the pixels beyond
+    the sensor's range, those within ``margin``: their rays missed the object too."""
     grown = ndimage.binary_dilation(component, iterations=margin)
     table = grown & ~component & (labels == 0) & (np.abs(height) < 0.004)
     interior = ndimage.binary_erosion(component, iterations=3)
     use = ((component & ~interior) | table) & ~unreliable
+    if beyond is not None:
+        use |= grown & ~component & beyond
     rows, cols = np.nonzero(use)
     return rows + r0, cols + c0
 
