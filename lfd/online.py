@@ -137,14 +137,15 @@ _SMALLEST_SIZE_M = 0.002  # a perceived box thinner than this in any direction i
 def _refuse_degenerate(objects: list) -> None:
     """Refuse a scene in which perception measured an object no solid box can be (a
     size that is not a number, or under 2 mm): planning and verification would build
-    shapes of it (and Drake aborts the process on a box of negative size)."""
-    for obj in objects:
+    shapes of it, and Drake stops on a box of negative size. ``objects``: (what to call
+    it, DetectedObject) pairs."""
+    for what, obj in objects:
         size = np.asarray(obj.size, dtype=float)
         if not np.all(np.isfinite(size)) or size.min() < _SMALLEST_SIZE_M:
-            where = np.round(np.asarray(obj.position, dtype=float)[:2], 3)
+            where = np.asarray(obj.position, dtype=float)[:2]
             raise RefusedError(Refusal(
                 "perception", "wrong fit",
-                f"perception measured {obj.name} at x {where[0]:.3f}, y {where[1]:.3f} as "
+                f"perception measured {what} at x {where[0]:.3f}, y {where[1]:.3f} as "
                 f"{' x '.join(f'{100 * v:.1f}' for v in size)} cm, which no solid object is: take the picture "
                 f"again (lfd perceive --png shows what the camera found)"))
 
@@ -268,7 +269,7 @@ class OnlinePhase:
             except PerceptionError as err:
                 raise RefusedError(Refusal("perception", "nothing to perceive", str(err))) from err
             found = identify(result.objects, self.originals, frame=frame, table_z=result.table_height)
-        _refuse_degenerate([*found.parts.values(), *found.obstacles])
+        _refuse_degenerate([*found.parts.items(), *(("an obstacle", o) for o in found.obstacles)])
         return PerceivedScene(found.parts, found.obstacles, list(found.missing), result, frame,
                               time.perf_counter() - start)
 

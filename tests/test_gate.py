@@ -37,14 +37,16 @@ def passed(db, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def refused(db, tmp_path_factory):
-    """The tall box beside the right arm's way: the forearm would hit it."""
+    """The tall box beside the right arm's way, and a board beyond the right side part:
+    the forearm would hit one on either wrist branch."""
     from models import resolve
     from workcell.scenario import DEFAULT_SCENARIO
 
     base = tmp_path_factory.mktemp("gate")
     tall = base / "tall.yaml"
     tall.write_text(resolve(str(DEFAULT_SCENARIO)).read_text().replace(
-        "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.70, -0.20], yaw_deg: 30, size: [0.12, 0.10, 0.25]}"))
+        "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.70, -0.20], yaw_deg: 30, size: [0.12, 0.10, 0.25]}"
+                         "\n  - {name: board, xy: [1.08, -0.40], yaw_deg: 0, size: [0.06, 0.12, 0.28]}"))
     folder = base / "refused"
     assert main(["plan", "--db", str(db), "--scenario", str(tall), "--out", str(folder)]) == 1
     return folder
@@ -85,7 +87,7 @@ def test_a_refused_plan_flipped_to_passed_is_refused(refused, tmp_path, capsys):
     assert "verification.json is not the file that was verified" in err
     _reseal(folder)
     err = _execute_refused(folder, capsys)
-    assert "does not pass verification in the scene now" in err and "collision" in err and "obstacle_0" in err, err
+    assert "does not pass verification in the scene now" in err and "collision" in err and "obstacle_" in err, err
 
 
 def test_an_edited_trajectory_is_refused(passed, tmp_path, capsys):

@@ -48,10 +48,13 @@ def test_an_obstacle_on_a_target_is_refused_by_adaptation(default_scenario, orig
 
 def test_a_tall_box_beside_the_carry_is_refused_by_verification(default_scenario, originals, learned_model):
     """Adaptation lifts the path over the box's top, but the forearm comes down beside
-    it: verification refuses, and the refusal names the collision."""
+    it, and on the other wrist branch onto a board beyond the part: verification
+    refuses, and the refusal names the collision."""
     box = Obstacle("toolbox", ObjectPose(xy=(0.70, -0.20), yaw_deg=30), (0.12, 0.10, 0.25))
+    board = Obstacle("board", ObjectPose(xy=(1.08, -0.40), yaw_deg=0), (0.06, 0.12, 0.28))
     clock = StageClock()
-    phase = OnlinePhase(replace(default_scenario, obstacles=(box,)), originals, learned_model, frames=3, clock=clock)
+    phase = OnlinePhase(replace(default_scenario, obstacles=(box, board)), originals, learned_model, frames=3,
+                        clock=clock)
     plan = phase.plan(phase.perceive(), ["right_2"])
     refusal = verification_refusal(plan)
     assert not plan.passed and refusal is not None
@@ -78,3 +81,23 @@ def test_identical_parts_named_the_other_way_round_are_placed_and_fastened(defau
     assert done.part == "left_side_part"  # as the plan names it
     assert done.fastened and done.goal_mm < 3.0, done.message
     assert outcome.collisions == [] and outcome.disturbed == []
+
+
+def test_a_perceived_box_of_no_width_is_refused_naming_where_it_is():
+    """A fit that collapsed (a tool seen against the void past the table once came out
+    9 x -0 x 11 cm) is refused by perception with where it is, before planning builds a
+    shape of it (Drake stops on a box of negative size)."""
+    import numpy as np
+
+    from lfd.online import _refuse_degenerate
+    from workcell.perception import DetectedObject
+
+    collapsed = DetectedObject("box", np.array([1.045, -0.097, 0.855]), 1.02, np.array([0.09, -0.0004, 0.11]), 412)
+    whole = DetectedObject("box", np.array([0.70, -0.20, 0.925]), 0.5, np.array([0.12, 0.10, 0.25]), 900)
+    _refuse_degenerate([("an obstacle", whole)])
+    with pytest.raises(RefusedError) as refused:
+        _refuse_degenerate([("an obstacle", whole), ("an obstacle", collapsed)])
+    refusal = refused.value.refusal
+    assert (refusal.stage, refusal.kind) == ("perception", "wrong fit")
+    assert "an obstacle at x 1.045, y -0.097 as 9.0 x -0.0 x 11.0 cm" in refusal.reason
+    assert "take the picture again" in refusal.reason
