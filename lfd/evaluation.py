@@ -177,6 +177,8 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
         return _done(record, classify(err.refusal), clock, job, err.refusal.kind)
     verdicts = [s.verdict for s in plan.subtasks if s.verdict is not None]
     record["min_clearance_m"] = min((v.min_clearance_m for v in verdicts), default=None)
+    record["planning_notes"] = {s.key: list(s.trajectory.notes) for s in plan.subtasks
+                                if s.trajectory is not None and s.trajectory.notes}
     refusal = verification_refusal(plan)
     if refusal is not None:
         return _done(record, classify(refusal), clock, job, refusal.kind, plan)
