@@ -139,8 +139,9 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     db.write_bytes(nine_demos.read_bytes())
     tall = tmp_path / "tall.yaml"
     tall.write_text(resolve(str(DEFAULT_SCENARIO)).read_text().replace(
-        "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.70, -0.20], yaw_deg: 30, size: [0.12, 0.10, 0.25]}"))
-    refused = tmp_path / "refused"
+        "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.70, -0.20], yaw_deg: 30, size: [0.12, 0.10, 0.25]}"
+                         "\n  - {name: board, xy: [1.08, -0.40], yaw_deg: 0, size: [0.06, 0.12, 0.28]}"))
+    refused = tmp_path / "refused"  # the forearm hits the toolbox or, on the other wrist branch, the board
     run = subprocess.run(LFD + ["plan", "--db", str(db), "--scenario", str(tall), "--out", str(refused)],
                          capture_output=True, text=True, timeout=900)
     assert run.returncode == 1, run.stderr
@@ -148,7 +149,7 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert report["passed"] is False
     failed = [s for s in report["subtasks"] if not s["passed"]]
     assert failed and all(v["kind"] == "collision" for s in failed for v in s["violations"]), failed
-    assert any("obstacle_0" in v["between"] for s in failed for v in s["violations"])
+    assert any(v["between"][1].startswith("obstacle_") for s in failed for v in s["violations"])
     assert not (refused / "preview.html").exists()
     run = subprocess.run(LFD + ["execute", "--out", str(refused)], capture_output=True, text=True, timeout=900)
     assert run.returncode == 2 and "may not be executed" in run.stderr
