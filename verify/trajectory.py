@@ -476,9 +476,8 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
         timings.append(timing)
     # One trajectory: [move in], a, dwell, b, dwell, c, [move out], as dense samples
     # through a shape-preserving cubic.
-    times, values, offset, marks, starts = [], [], 0.0, [], []
+    times, values, offset, marks = [], [], 0.0, []
     for k, piece in enumerate(pieces):
-        starts.append(offset)
         local = np.linspace(0.0, piece.end_time(), max(2, int(piece.end_time() / 0.01) + 1))
         times.append(offset + local)
         values.append(piece.vector_values(local).T)
@@ -492,5 +491,5 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
     keep = np.r_[True, np.diff(times) > 1e-6]
     trajectory = PiecewisePolynomial.CubicShapePreserving(times[keep], values[keep].T, zero_end_point_derivatives=True)
     timing = "toppra" if all(t in ("toppra", "still") for t in timings) else "fallback"
-    moves = () if q_rest is None else ((0.0, pieces[0].end_time()), (starts[-1], offset))
+    moves = () if q_rest is None else ((0.0, pieces[0].end_time()), (offset - pieces[-1].end_time(), offset))
     return trajectory, marks, timing, moves

@@ -14,7 +14,14 @@ import numpy as np
 
 from models import MODELS_DIR
 from workcell.assembly import pose_from_xyz_yaw
-from workcell.objects import SceneObject, canonical_box, footprint_corners, part_yaw_symmetry
+from workcell.objects import (
+    SceneObject,
+    canonical_box,
+    footprint_corners,
+    part_yaw_symmetry,
+    symmetric_yaw_difference,
+    symmetry_period,
+)
 from workcell.scenario import (
     ObjectPose,
     Obstacle,
@@ -157,19 +164,22 @@ def goal_footprints(parts: dict, assembly, base_turn_deg: float = 0.0) -> dict:
 
 
 def base_twin_turns(assembly) -> list:
-    """The turns of the base part (degrees) that look the same to the camera: a box base
-    built at either end is the same assembly, and the planner builds at the end the
-    demos' base is turned least to (a round base: its every turn, so its one goal)."""
-    order = assembly.parts[assembly.base].yaw_symmetry or 1
-    return [360.0 * k / order for k in range(order)]
+    """The turns of the base part (degrees) that look the same to the camera, one per
+    period of its symmetry: a box base built at either end is the same assembly (a round
+    base: no turn but none)."""
+    spec = assembly.parts[assembly.base]
+    period = math.degrees(symmetry_period(spec.size, part_yaw_symmetry(spec)))
+    return [0.0] if period == 0.0 else [period * k for k in range(round(360.0 / period))]
 
 
 def built_end_turn(assembly, demo_base_yaw_deg: float, base_yaw_deg: float) -> float:
-    """Of :func:`base_twin_turns`, the one (degrees) at whose end the planner builds: the
-    base's twin turned least from the demos' base (as the adaptation turns its place
-    Gaussians by the smallest turn the base's symmetry allows)."""
-    return min(base_twin_turns(assembly),
-               key=lambda turn: abs(math.remainder(base_yaw_deg + turn - demo_base_yaw_deg, 360.0)))
+    """The turn (degrees, one of :func:`base_twin_turns` for a box base) of the base's
+    twin at whose end the planner builds: the adaptation turns the demos' goals by the
+    smallest turn the base's symmetry allows (:func:`symmetric_yaw_difference`)."""
+    spec = assembly.parts[assembly.base]
+    turn = math.degrees(symmetric_yaw_difference(math.radians(base_yaw_deg), math.radians(demo_base_yaw_deg),
+                                                 spec.size, part_yaw_symmetry(spec)))
+    return (demo_base_yaw_deg + turn - base_yaw_deg) % 360.0
 
 
 def _on_a_carry_path(scenario: Scenario, parts: dict, rng) -> tuple:
