@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FINITE_DIFFERENCE_STEPS", "probes", "levenberg_marquardt"]
+__all__ = ["FINITE_DIFFERENCE_STEPS", "probes", "levenberg_marquardt", "cauchy_cost"]
 
 FINITE_DIFFERENCE_STEPS = np.array([2e-4, 2e-4, 2e-3, 2e-4, 2e-4])  # of (x, y, yaw, l, w)
 _ROBUST_SCALE = 3.0  # Cauchy scale of the residuals, in sigmas
@@ -24,16 +24,18 @@ def probes(free, n: int = 5) -> np.ndarray:
     return probe
 
 
+def cauchy_cost(residuals: np.ndarray) -> float:
+    """The robust cost that :func:`levenberg_marquardt` minimises, of residuals (n,)."""
+    return float(np.sum(np.log1p((residuals / _ROBUST_SCALE) ** 2)))
+
+
 def levenberg_marquardt(evaluate, pose, free, steps, iterations):
     """Minimise the Cauchy cost of ``evaluate(pose)`` -> (residuals (n,), Jacobian
     (n, len(free))) over ``pose[free]``; stops when a step is below a fifth of
     ``steps`` (the finite-difference steps) or the damping runs away."""
-    def cost(r):
-        return float(np.sum(np.log1p((r / _ROBUST_SCALE) ** 2)))
-
     pose = pose.copy()
     r, J = evaluate(pose)
-    current = cost(r)
+    current = cauchy_cost(r)
     damping = 1e-3
     for _ in range(iterations):
         w = 1.0 / (1.0 + (r / _ROBUST_SCALE) ** 2)
@@ -43,7 +45,7 @@ def levenberg_marquardt(evaluate, pose, free, steps, iterations):
         candidate = pose.copy()
         candidate[free] += step
         r_new, J_new = evaluate(candidate)
-        new = cost(r_new)
+        new = cauchy_cost(r_new)
         if new < current:
             pose, r, J, current = candidate, r_new, J_new, new
             damping = max(damping / 4, 1e-6)

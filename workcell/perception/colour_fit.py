@@ -32,11 +32,17 @@ import numpy as np
 from scipy import ndimage, special
 
 from workcell.camera import CameraModel, image_rays, project
-from workcell.perception._levenberg_marquardt import FINITE_DIFFERENCE_STEPS, levenberg_marquardt, probes
+from workcell.perception._levenberg_marquardt import (
+    FINITE_DIFFERENCE_STEPS,
+    cauchy_cost,
+    levenberg_marquardt,
+    probes,
+)
 
 __all__ = ["ColourEvidence", "ColourRegion", "ColourSource", "box_corners", "colour_evidence",
            "colour_evidence_about", "colour_residuals", "colour_usable", "colour_source", "fit_box_to_colour",
-           "fit_in_stages", "COVERAGE_SLOPE", "COLOUR_STAGES", "KNOWN_STAGES"]
+           "fit_in_stages", "fit_box_to_colour_any_yaw", "COVERAGE_SLOPE", "COLOUR_STAGES", "KNOWN_STAGES",
+           "ANY_YAW_STAGES"]
 
 COVERAGE_SLOPE = 7.0  # 1/px: a face's coverage of a pixel = expit(-COVERAGE_SLOPE * distance)
 _TABLE_PX = (3.0, 6.0)  # the table's colour: the median of pixels this far outside
@@ -50,6 +56,10 @@ _MIN_CONTRAST = 25.0  # levels of 255 between a box and the table for its colour
 # fitted in colour: the sharp stage alone.
 COLOUR_STAGES = ((1.5, 5.0, 5, 500), (7.0, 2.0, 5, 1000))
 KNOWN_STAGES = ((7.0, 2.0, 5, 1000),)
+# A box whose yaw its hidden sides left unknown starts from yaws up to 15 degrees off:
+# from there the same stages converge (to 0.1 degree) only with more iterations.
+ANY_YAW_STAGES = ((1.5, 5.0, 15, 500), (7.0, 2.0, 15, 1000))
+ANY_YAW_STARTS = 6  # spread over half a turn: each within 15 degrees of any yaw
 
 # Each face: outward normal in the box frame, and its corners in order around it
 # (:func:`_facing_camera` follows this order).
@@ -403,6 +413,41 @@ def fit_box_to_colour(source: ColourSource, pose0, height, table_z, free, stages
         return colour_residuals(evidence, source.camera, pose, height, table_z, slope, offsets)
 
     return fit_in_stages(evidence, residuals, pose0, free, stages)
+
+
+def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free,
+                              starts: int = ANY_YAW_STARTS, stages=ANY_YAW_STAGES):
+    """The pose of a box of known footprint (``pose0``'s length and width) whose yaw
+    was measured from too little of its outline (a near side hidden): the colour fit
+    from ``starts`` yaws spread over half a turn (``pose0``'s first), and of those the
+    pose that best explains the image about the box; None where the image shows too
+    little of it.
+
+    The fits are compared on the same pixels, every usable one within the box's half
+    diagonal (and a margin) of the start's centre, as :func:`colour_residuals` renders
+    each pose: a pose whose outline runs where the image shows none costs there, as
+    one whose outline the image hides cannot hide it.
+    """
+    pose0 = np.asarray(pose0, dtype=float)
+    fits = []
+    for k in range(starts):
+        start = pose0.copy()
+        start[2] += k * math.pi / starts
+        pose = fit_box_to_colour(source, start, height, table_z, free, stages)
+        if pose is not None:
+            fits.append(pose)
+    if not fits:
+        return None
+    reach = float(np.hypot(pose0[3], pose0[4])) + 0.02
+    about = np.array([pose0[0], pose0[1], 0.0, reach, reach])  # a square every yaw of the box lies in
+    eye = np.asarray(source.camera.X_WC)[:3, 3]
+    band_px = source.camera.fx * reach / np.linalg.norm(eye - [pose0[0], pose0[1], table_z])
+    common = colour_evidence(source.color, source.camera, source.region, about, height, table_z,
+                             source.noise, band_px=band_px, max_pixels=4 * _MAX_PIXELS)
+    if len(common) < 20:
+        return fits[0]
+
+    return min(fits, key=lambda pose: cauchy_cost(colour_residuals(common, source.camera, pose, height, table_z)))
 
 
 def fit_in_stages(evidence, residuals, pose0, free, stages=COLOUR_STAGES):

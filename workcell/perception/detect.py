@@ -22,6 +22,7 @@ from workcell.perception.colour_fit import (
     colour_source,
     colour_usable,
     fit_box_to_colour,
+    fit_box_to_colour_any_yaw,
 )
 from workcell.perception.depth_fit import SOFTNESS_FREE, SOFTNESS_KNOWN, depth_evidence, fit_box_to_depth
 from workcell.perception.footprint import (
@@ -148,7 +149,11 @@ class DetectedObject:
         colour = colour_source(color, color_camera or camera, self.colour_region,
                                PerceptionParams().colour_noise)
         pose = None
-        if colour is not None:
+        if colour is not None and self.uncertain:
+            # A hidden side left the yaw to few points (a small part behind a tool: 27
+            # degrees off seen): from starts all round, the best.
+            pose = fit_box_to_colour_any_yaw(colour, pose0, size[2], table_z, free=free)
+        elif colour is not None:
             # From a footprint already fitted in colour, the sharp stages suffice.
             stages = KNOWN_STAGES if self.measured_in_colour else COLOUR_STAGES
             pose = fit_box_to_colour(colour, pose0, size[2], table_z, free=free, stages=stages)
