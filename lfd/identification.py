@@ -63,14 +63,17 @@ def originals_from_demos(demos) -> list[SceneObject]:
     return [mean_object(objects) for objects in by_name.values()]
 
 
-def _dimensions_match(detected, original: SceneObject, tolerance: float) -> bool:
+def _dimensions_match(detected, original: SceneObject, tolerance: float, turned: bool = False) -> bool:
     """Whether a detection can be the original, by size.
 
     Certain sizes must agree within ``tolerance``; a size that a hidden side left
     uncertain can only be too small, or unmeasured (NaN). When anything is uncertain, the footprint may
-    also have been measured turned by 90 degrees (length and width swapped). A part
-    recognised by its outline and an original with a ``yaw_symmetry`` match when both
-    state the same one and their bounding boxes agree.
+    also have been measured turned by 90 degrees (length and width swapped). With
+    ``turned``, an uncertain size may also reach the original footprint's diagonal: the
+    little seen of a partly hidden box may have put its yaw off (seen: 49 degrees, a
+    5 x 4 cm part measured 6.2 cm long). A part recognised by its outline and an
+    original with a ``yaw_symmetry`` match when both state the same one and their
+    bounding boxes agree.
     """
     measured = np.asarray(detected.size)
     size = np.asarray(original.size)
@@ -78,14 +81,32 @@ def _dimensions_match(detected, original: SceneObject, tolerance: float) -> bool
         return detected.yaw_symmetry == original.yaw_symmetry and bool(np.all(np.abs(measured - size) <= tolerance))
     uncertain = [axis in detected.uncertain for axis in ("length", "width", "height")]
     pairings = [(0, 1)] if not any(uncertain) else [(0, 1), (1, 0)]
+    diagonal = float(np.hypot(size[0], size[1]))
     for pairing in pairings:
         target = np.array([size[pairing[0]], size[pairing[1]], size[2]])
+        bound = np.array([diagonal, diagonal, size[2]]) if turned else target
         # An uncertain size may not have been measured at all (NaN): anything fits it.
-        fits = [not measured[i] > target[i] + tolerance if uncertain[i]
+        fits = [not measured[i] > bound[i] + tolerance if uncertain[i]
                 else abs(measured[i] - target[i]) <= tolerance for i in range(3)]
         if all(fits) and not all(uncertain):
             return True
     return False
+
+
+def _assigned(detections: list, originals: list, tolerance: float, turned: bool) -> list:
+    """(detection index, original index) pairs: the assignment of least total cost (the
+    distance from the original's pose, and the turn) among those whose sizes match."""
+    cost = np.full((len(detections), len(originals)), np.inf)
+    for i, detected in enumerate(detections):
+        for j, original in enumerate(originals):
+            if _dimensions_match(detected, original, tolerance, turned):
+                distance = np.linalg.norm(np.asarray(detected.position[:2]) - original.position[:2])
+                turn = abs(symmetric_yaw_difference(detected.yaw, original.yaw, original.size, original.yaw_symmetry))
+                cost[i, j] = distance + _YAW_WEIGHT * turn
+    if cost.size == 0:
+        return []
+    rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, 1e6))
+    return [(i, j) for i, j in zip(rows, cols) if np.isfinite(cost[i, j])]
 
 
 def identify(detections: list, originals: list, tolerance: float = DIMENSION_TOLERANCE,
@@ -95,31 +116,24 @@ def identify(detections: list, originals: list, tolerance: float = DIMENSION_TOL
     With ``frame`` (a workcell.camera.Frame) and ``table_z``, identified parts are
     refined against the depth image with their known size.
     """
-    cost = np.full((len(detections), len(originals)), np.inf)
-    for i, detected in enumerate(detections):
-        for j, original in enumerate(originals):
-            if _dimensions_match(detected, original, tolerance):
-                distance = np.linalg.norm(np.asarray(detected.position[:2]) - original.position[:2])
-                turn = abs(symmetric_yaw_difference(detected.yaw, original.yaw, original.size, original.yaw_symmetry))
-                cost[i, j] = distance + _YAW_WEIGHT * turn
-    finite = np.where(np.isfinite(cost), cost, 1e6)
-    rows, cols = linear_sum_assignment(finite)
+    pairs = _assigned(detections, originals, tolerance, turned=False)
+    # An original left over may be a partly hidden detection whose yaw its hidden sides
+    # put off: matched among those left over only, never taking a detection that fits.
+    left_detections = [i for i in range(len(detections)) if i not in {i for i, _ in pairs}]
+    left_originals = [j for j in range(len(originals)) if j not in {j for _, j in pairs}]
+    if left_detections and left_originals:
+        pairs += [(left_detections[a], left_originals[b]) for a, b in _assigned(
+            [detections[i] for i in left_detections], [originals[j] for j in left_originals], tolerance, turned=True)]
     result = Identification()
-    matched_detections, matched_originals = set(), set()
-    for i, j in zip(rows, cols):
-        if not np.isfinite(cost[i, j]):
-            continue
-        original = originals[j]
-        detected = detections[i]
+    for i, j in pairs:
+        original, detected = originals[j], detections[i]
         if frame is not None and table_z is not None:
             detected = detected.refined_in_images(original.size, frame.depth, frame.camera, table_z,
                                                  color=frame.color_hd, color_camera=frame.color_camera)
         else:
             detected = detected.with_known_size(original.size)
         result.parts[original.name] = detected
-        matched_detections.add(i)
-        matched_originals.add(j)
+    matched_detections, matched_originals = {i for i, _ in pairs}, {j for _, j in pairs}
     result.obstacles = [d for i, d in enumerate(detections) if i not in matched_detections]
     result.missing = [o.name for j, o in enumerate(originals) if j not in matched_originals]
     return result
-
