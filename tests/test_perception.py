@@ -174,6 +174,24 @@ _HARD_SCENES = {
           ((0.9160885493, 0.3564403043, -61.2253133349), (0.0935145036, 0.0336196895, 0.1383898068)),
           ((1.0701452668, -0.1034268561, 58.5560054093), (0.1451312004, 0.0471468654, 0.1109883115))],
          2128695403),
+    43: ({"base_part": (0.8307249718, 0.1153933412, 84.1676530221),
+          "top_part": (0.5420176165, 0.4690624242, 133.0804230774),
+          "black_part": (0.5373216510, -0.3211709621, -64.4579727765),
+          "left_side_part": (0.8676659096, 0.3596978378, -144.0709356978),
+          "right_side_part": (0.8974895140, -0.5192480707, -120.7220155259)},
+         [((0.8953576746, -0.2558469958, 33.9752381360), (0.0671919864, 0.0398460901, 0.1029336067)),
+          ((0.6891174533, 0.2888638133, -14.1390388643), (0.1282961958, 0.0767858377, 0.1626727320)),
+          ((0.6299938975, -0.1472171574, -45.9366054607), (0.1300193141, 0.0613807222, 0.2617557323))],
+         1494261671),
+    88: ({"base_part": (0.7741393948, 0.1146722968, 121.9366527753),
+          "top_part": (0.5017717524, 0.2988737506, 91.6791819943),
+          "black_part": (0.5626559184, -0.4222714229, 67.6163737973),
+          "left_side_part": (1.0023613499, 0.5265388247, -140.0126946868),
+          "right_side_part": (0.9150079409, -0.5046649798, 128.2901116380)},
+         [((0.7645531413, -0.1790454237, 43.2084251170), (0.1718131397, 0.1088694991, 0.1774451285)),
+          ((0.8176368964, 0.4360224431, 59.9506162031), (0.0841938422, 0.0673896359, 0.1511401720)),
+          ((0.8613311091, -0.3419452648, -54.8408923938), (0.0703199460, 0.0399492010, 0.1204877756))],
+         273023254),
 }
 
 
@@ -211,6 +229,40 @@ def test_a_small_part_whose_near_side_a_tall_tool_hides_is_found(default_scenari
         position, yaw = errors(detected, truth[name])
         assert position < POSITION_TOLERANCE and yaw < YAW_TOLERANCE, (name, position, yaw)
     assert len(found.obstacles) == 2
+
+
+def test_a_turned_part_behind_a_tall_tool_is_measured_at_its_yaw(default_scenario, originals):
+    """Hard scene 43: a 16 cm tool stands between the camera and the left side part
+    (5 x 4 cm, turned 36 degrees), hiding its near sides; the little of its outline
+    the depth image shows put its yaw 41 degrees off, and a fit to the colour image
+    from there stopped 27 degrees off. Fitted from yaws all round, it is where it is."""
+    frame, result, truth = look(_hard_scene(default_scenario, 43), frames=DEFAULT_FRAMES)
+    found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
+    assert not found.missing
+    hidden = found.parts["left_side_part"]
+    assert "position" in hidden.uncertain  # the scene is what the test says it is
+    for name, detected in found.parts.items():
+        position, yaw = errors(detected, truth[name])
+        assert position < POSITION_TOLERANCE and yaw < YAW_TOLERANCE, (name, position, yaw)
+    position, yaw = errors(hidden, truth["left_side_part"])
+    assert position < COLOUR_POSITION_TOLERANCE and yaw < COLOUR_YAW_TOLERANCE, (position, yaw)
+
+
+def test_a_part_measured_turned_by_its_hidden_sides_is_identified(default_scenario, originals):
+    """Hard scene 88: a 15 cm tool in front of the left side part hides its near
+    sides; measured from the rest, its footprint came out turned 49 degrees, 6.2 cm
+    long, longer than the part. It is identified all the same, as the part left over
+    (the tools are not taken for it), and fitted where it is."""
+    frame, result, truth = look(_hard_scene(default_scenario, 88), frames=DEFAULT_FRAMES)
+    raw = min(result.objects, key=lambda o: np.linalg.norm(o.position[:2] - truth["left_side_part"].position[:2]))
+    assert raw.size[0] > 0.05 + 0.010  # longer than a certain match allows: the scene is what it says
+    found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
+    assert not found.missing and len(found.obstacles) == 3
+    for name, detected in found.parts.items():
+        position, yaw = errors(detected, truth[name])
+        assert position < POSITION_TOLERANCE and yaw < YAW_TOLERANCE, (name, position, yaw)
+    position, yaw = errors(found.parts["left_side_part"], truth["left_side_part"])
+    assert position < COLOUR_POSITION_TOLERANCE and yaw < COLOUR_YAW_TOLERANCE, (position, yaw)
 
 
 def test_an_obstacle_with_no_data_past_its_far_sides_covers_what_was_seen(default_scenario, originals):
