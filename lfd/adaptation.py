@@ -334,9 +334,8 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
     order = np.argsort(model.gmm.means[:, 0])
     fixed = (k_pick, k_place, int(order[0]), int(order[-1]))
     path, clearance = _clear_path(model, modified, steps, (ee_on, ee_off), held_size, held_yaw_offset, obstacles,
-                                  list(parts_in_the_way or ()), lifted, fixed, parameters, subtask.key)
+                                  list(parts_in_the_way or ()), lifted, fixed, parameters, subtask.key, shoulder)
     if shoulder is not None:
-        path = _out_of_the_inner_cylinder(path, (ee_on, ee_off), np.asarray(shoulder), parameters)
         distance = np.linalg.norm(path[:, 1:4] - np.asarray(shoulder), axis=1)
         if distance.max() > parameters.reach:
             step = int(np.argmax(distance))
@@ -437,8 +436,9 @@ def _lift_out_of_obstacles(modified: np.ndarray, model: SubtaskModel, held_size,
 
 def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple, held_size, held_yaw_offset: float,
                 obstacles: list, parts: list, lifted: dict, fixed: tuple, parameters: AdaptationParameters,
-                key: str) -> tuple:
-    """GMR with the modified means, straight at the targets; where the path still comes
+                key: str, shoulder=None) -> tuple:
+    """GMR with the modified means, straight at the targets, and, with ``shoulder`` (3,),
+    pushed out of the inner cylinder about it; where the path still comes
     closer than the safety distance to an obstacle (than ``part_margin`` to another part,
     outside the straight approaches), the Gaussians responsible there (except ``fixed``)
     rise again, until it clears. Returns (path, clearance to the obstacles per step);
@@ -448,6 +448,10 @@ def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple
     carrying = None
     for round_ in range(parameters.max_iterations + 1):
         path = _straight_at_targets(_regress(gmm, modified, steps, holds), targets, parameters)
+        if shoulder is not None:
+            # Pushed sideways, the path may meet an obstacle (seen: a 23 cm tool at the
+            # cylinder's edge): the clearance is checked after the push.
+            path = _out_of_the_inner_cylinder(path, targets, np.asarray(shoulder), parameters)
         if carrying is None:
             carrying = (np.arange(len(path)) >= ee_on) & (np.arange(len(path)) < ee_off)
             approach = _approaches(path, targets, parameters)

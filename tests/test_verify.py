@@ -209,6 +209,17 @@ def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cel
     assert executed >= 1
 
 
+def _right_2_in(model, scenario):
+    """(scenario, parts, obstacles, motions): the right arm's subtask right_2 adapted to
+    ``scenario``'s parts and obstacles as they stand in the simulator."""
+    station = build_station(scenario)
+    objects = {o.name: o for o in scene_objects(station, station.create_context())}
+    parts = {n: o for n, o in objects.items() if n in scenario.parts}
+    obstacles = [o for n, o in objects.items() if n not in scenario.parts]
+    adapted = [adapt_subtask(model["right_2"], model.task.subtask("right_2"), parts, obstacles)]
+    return scenario, parts, obstacles, subtask_motions(model, adapted)
+
+
 @pytest.fixture(scope="module")
 def toolbox_scene(model, default_scenario):
     """A tall toolbox beside the right arm's way to the right side part, where the
@@ -219,12 +230,7 @@ def toolbox_scene(model, default_scenario):
 
     scenario = replaced(default_scenario, obstacles=(
         Obstacle(name="toolbox", pose=ObjectPose(xy=(0.70, -0.20), yaw_deg=30), size=(0.12, 0.10, 0.25)),))
-    station = build_station(scenario)
-    objects = {o.name: o for o in scene_objects(station, station.create_context())}
-    parts = {n: o for n, o in objects.items() if n in scenario.parts}
-    obstacles = [objects["toolbox"]]
-    adapted = [adapt_subtask(model["right_2"], model.task.subtask("right_2"), parts, obstacles)]
-    return scenario, parts, obstacles, subtask_motions(model, adapted)
+    return _right_2_in(model, scenario)
 
 
 def test_the_contact_watch_sees_what_verification_refused(toolbox_scene, cell):
@@ -251,12 +257,29 @@ def test_the_contact_watch_sees_what_verification_refused(toolbox_scene, cell):
     assert abs(first - hit.time_s) < 0.5  # where verification said it would hit
 
 
+def _back_at_rest_and_run_cleanly(scenario, plan, part: str) -> None:
+    """A one-subtask plan of the right arm that passed on another branch: back at rest
+    at its end, the TCP off the path only in the joint moves; run in the simulator,
+    without a contact it did not intend, ``part`` fastened at its goal."""
+    from verify.plan import execution_plan
+    from workcell.execution import Executor
+
+    trajectory = plan.subtasks[0].trajectory
+    assert np.allclose(trajectory.trajectory.value(trajectory.end_time).ravel(), REST["right"], atol=1e-6)
+    assert plan.subtasks[0].verdict.max_path_error_m < VerificationParameters().max_path_error
+    joint_plan, boundaries = execution_plan(plan)
+    executor = Executor(scenario, joint_plan)
+    executor.run(settle=0.3)
+    assert not executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries])
+    error = executor.fasten(part)  # raises when it lies too far from its goal
+    assert error.position_m < 0.003 and error.angle_deg < 2.0
+
+
 def test_the_forearm_clears_the_tall_box_on_the_other_wrist_branch(toolbox_scene, cell):
     """The same scene planned: the motion is planned again on the other wrist branch
     (joint moves into it and back at rest), verification passes it, and the simulator
     runs it without touching anything it should not, the part fastened at its goal."""
-    from verify.plan import execution_plan, plan_scene
-    from workcell.execution import Executor
+    from verify.plan import plan_scene
 
     scenario, parts, obstacles, motions = toolbox_scene
     kinematics = cell[1]
@@ -269,15 +292,51 @@ def test_the_forearm_clears_the_tall_box_on_the_other_wrist_branch(toolbox_scene
     # Wrist 2 turned the other way along the path, and back at rest at the end.
     q_grasp = trajectory.trajectory.value(trajectory.grasp_time).ravel()
     assert math.sin(q_grasp[4]) * math.sin(REST["right"][4]) < 0
-    assert np.allclose(trajectory.trajectory.value(trajectory.end_time).ravel(), REST["right"], atol=1e-6)
-    # The TCP leaves the path only in the joint moves.
-    assert plan.subtasks[0].verdict.max_path_error_m < VerificationParameters().max_path_error
-    joint_plan, boundaries = execution_plan(plan)
-    executor = Executor(scenario, joint_plan)
-    executor.run(settle=0.3)
-    assert not executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries])
-    error = executor.fasten("right_side_part")  # raises when it lies too far from its goal
-    assert error.position_m < 0.003 and error.angle_deg < 2.0
+    _back_at_rest_and_run_cleanly(scenario, plan, "right_side_part")
+
+
+@pytest.fixture(scope="module")
+def tall_tool_scene(model, default_scenario):
+    """A 30 cm tool 16 cm beside the right side part, on the side of the line from the
+    right shoulder to the part where the UR10's upper arm and forearm pass (they are
+    offset sideways from its pan axis): (scenario, parts, obstacles, motions)."""
+    from dataclasses import replace as replaced
+
+    from workcell.scenario import ObjectPose, Obstacle
+
+    parts = dict(default_scenario.parts)
+    parts["right_side_part"] = ObjectPose(xy=(0.870, -0.323), yaw_deg=154.0)
+    scenario = replaced(default_scenario, parts=parts, obstacles=(
+        Obstacle(name="tool", pose=ObjectPose(xy=(0.819, -0.481), yaw_deg=-9.7), size=(0.184, 0.118, 0.297)),))
+    return _right_2_in(model, scenario)
+
+
+@pytest.mark.long
+def test_the_arm_clears_a_tall_tool_beside_the_part_on_the_other_shoulder_branch(tall_tool_scene, cell):
+    """On either wrist branch the forearm comes down on the tool; planned on the other
+    shoulder branch (the pan turned, the links on the tool's far side; joint moves in
+    and out at rest), verification passes the motion, and the simulator runs it
+    without touching anything it should not, the part fastened at its goal."""
+    from verify.plan import plan_scene, verify_scene
+
+    scenario, parts, obstacles, motions = tall_tool_scene
+    kinematics = cell[1]
+    motion = motions[0]
+    pans = []
+    for flip_wrist in (False, True):
+        trajectory = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics["right"],
+                                         REST["right"], flip_wrist=flip_wrist)
+        wrist_branch = verify_scene(scenario, motions, {motion.key: trajectory}, parts, obstacles, kinematics)
+        hits = {v.between for v in wrist_branch.subtasks[0].violations if v.kind == "collision"}
+        assert ("forearm_link", "obstacle_0") in hits, (flip_wrist, hits)
+        pans.append(trajectory.trajectory.value(trajectory.grasp_time).ravel()[0])
+    plan = plan_scene(scenario, motions, parts, obstacles, kinematics)
+    assert plan.passed, plan.subtasks[0].violations
+    trajectory = plan.subtasks[0].trajectory
+    assert any("other shoulder branch" in note for note in trajectory.notes)
+    pan = trajectory.trajectory.value(trajectory.grasp_time).ravel()[0]
+    assert all(abs(math.remainder(pan - other, 2 * math.pi)) > 1.0 for other in pans)  # the pan's other solution
+    _back_at_rest_and_run_cleanly(scenario, plan, "right_side_part")
 
 
 def test_a_spun_cup_carries_the_part_exactly_as_before():

@@ -137,9 +137,10 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
     joint trajectory (Drake IK, Toppra), then :func:`verify_scene`;
     ``progress(label, done, total)`` after each subtask planned and each verified.
 
-    A subtask whose arm links (not the gripper) collide is planned again on the other
-    wrist branch (:func:`verify.trajectory.plan_arm_trajectory`'s ``flip_wrist``), and
-    the scene verified again; that plan is kept when fewer subtasks fail.
+    A subtask whose arm links (not the gripper) collide is planned again on the arm's
+    other branches in turn (:data:`OTHER_BRANCHES`: the other wrist branch, the other
+    shoulder branch, both; :func:`verify.trajectory.plan_arm_trajectory`), the scene
+    verified again each time, until it passes; a plan is kept when fewer subtasks fail.
 
     With ``swing_tolerance_deg``, each carry is timed so that the held part's steady
     tilt on the cup stays within it (:func:`carry_acceleration`); None: joint limits only."""
@@ -149,14 +150,15 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
     base_parameters = trajectory_parameters or TrajectoryParameters()
     catalogue = scenario.assembly.parts  # read from its file on each access
 
-    def planned(motion, flip_wrist=False):
+    def planned(motion, flip_wrist=False, flip_shoulder=False):
         parameters = base_parameters
         if swing_tolerance_deg is not None and base_parameters.carry_acceleration is None:
             parameters = replace(base_parameters, carry_acceleration=carry_acceleration(
                 catalogue[motion.pick], scenario.time_step, swing_tolerance_deg))
         try:
             return plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics[motion.arm],
-                                       REST[motion.arm], parameters, flip_wrist=flip_wrist)
+                                       REST[motion.arm], parameters, flip_wrist=flip_wrist,
+                                       flip_shoulder=flip_shoulder)
         except PlanningError as err:
             return str(err)
 
@@ -170,27 +172,40 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
     plan = verify_scene(scenario, motions, trajectories, parts, obstacles, kinematics, verification_parameters,
                         verified)
     # An arm link (not the gripper or the held part) in collision: the adaptation keeps
-    # the TCP and the part clear, not the forearm; the other wrist branch may.
-    flipped = {}
-    for motion, subtask in zip(motions, plan.subtasks):
-        if subtask.trajectory is not None and _an_arm_link_collides(subtask):
+    # the TCP and the part clear, not the forearm; another branch of the arm may.
+    verification_s = plan.seconds["verification"]
+    for k, motion in enumerate(motions):
+        if plan.subtasks[k].trajectory is None or not _an_arm_link_collides(plan.subtasks[k]):
+            continue
+        for flip_wrist, flip_shoulder in OTHER_BRANCHES:
             t0 = time.perf_counter()
-            trajectory = planned(motion, flip_wrist=True)
+            trajectory = planned(motion, flip_wrist, flip_shoulder)
             timings[motion.key] += time.perf_counter() - t0
-            if not isinstance(trajectory, str):
-                flipped[motion.key] = trajectory
-    if flipped:
-        again = verify_scene(scenario, motions, {**trajectories, **flipped}, parts, obstacles, kinematics,
-                             verification_parameters, verified)
-        if sum(not s.passed for s in again.subtasks) < sum(not s.passed for s in plan.subtasks):
-            again.seconds["verification"] += plan.seconds["verification"]
-            plan = again
+            if isinstance(trajectory, str):
+                continue
+            again = verify_scene(scenario, motions, {**trajectories, motion.key: trajectory}, parts, obstacles,
+                                 kinematics, verification_parameters, verified)
+            verification_s += again.seconds["verification"]
+            if _failures(again) < _failures(plan):
+                trajectories[motion.key], plan = trajectory, again
+            if plan.subtasks[k].passed:
+                break
+    plan.seconds["verification"] = verification_s
     for s in plan.subtasks:
         s.seconds["ik_and_timing"] = timings[s.key]
         if s.trajectory is not None:
             s.seconds.update(s.trajectory.seconds)
     plan.seconds["total"] = time.perf_counter() - start
     return plan
+
+
+# The branches a subtask whose arm links collide is planned on again, in turn, as
+# (flip_wrist, flip_shoulder) of verify.trajectory.plan_arm_trajectory.
+OTHER_BRANCHES = ((True, False), (False, True), (True, True))
+
+
+def _failures(plan: ScenePlan) -> int:
+    return sum(not s.passed for s in plan.subtasks)
 
 
 # The links of a UR10 arm (the gripper and a held part are kept clear by the adaptation).

@@ -15,8 +15,11 @@
    before (the spin blends in over the approach, and out after the release).
    With ``flip_wrist``, the path is followed on the other wrist branch (wrist 2 turned
    the other way, the forearm reaching the TCP from beyond it rather than from the robot's
-   side: a tall tool beside a part can stand where the forearm would come down), reached
-   by a joint move from the rest configuration and left by one back to it.
+   side: a tall tool beside a part can stand where the forearm would come down); with
+   ``flip_shoulder``, on the other shoulder branch (the pan turned so that the upper arm
+   and forearm, offset sideways from the pan axis, pass on the other side of the line
+   from the shoulder to the wrist: a tall tool on the one side is then clear); each
+   reached by a joint move from the rest configuration and left by one back to it.
 3. Timing: each of the sub-paths a, b, c is a cubic spline through its joint waypoints,
    parameterised by Drake's Toppra within the joint velocity and acceleration limits,
    rest to rest (the suction switches while the arm is still), with ``dwell`` seconds of
@@ -42,10 +45,13 @@ from workcell.polyline import rdp_importance
 from workcell.poses import pose_from_row, quaternion_about_z, quaternion_product
 
 __all__ = ["joint_samples", "TrajectoryParameters", "ArmTrajectory", "PlanningError", "plan_arm_trajectory",
-           "spun_cup", "flipped_wrist", "CUP_SPINS"]
+           "spun_cup", "other_branch", "CUP_SPINS"]
 
 
 _LONGEST_SEGMENT_S = 120.0  # s: a Toppra timing longer than this is taken as failed
+_UR10_D4 = 0.163941  # m: the sideways offset of the UR10's wrist from its pan axis (DH d4)
+_UR10_D6 = 0.0922  # m: from the wrist centre to the flange (DH d6)
+SEAM_MARGIN = 0.9  # of the UR10's joint limits: the most a whole subtask's motion may use
 # Spins of the cup about its axis (rad) tried in turn when the arm cannot follow the path.
 CUP_SPINS = (0.0, math.pi / 2, -math.pi / 2, math.pi, -math.pi)
 
@@ -293,7 +299,8 @@ def _within_limits(trajectory, s_of_t, path, v_max: np.ndarray, a_max: np.ndarra
 
 
 def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q_start: np.ndarray,
-                        parameters: TrajectoryParameters | None = None, flip_wrist: bool = False) -> ArmTrajectory:
+                        parameters: TrajectoryParameters | None = None, flip_wrist: bool = False,
+                        flip_shoulder: bool = False) -> ArmTrajectory:
     """Joint trajectory of one arm along an adapted path.
 
     Parameters
@@ -306,9 +313,10 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     q_start : array, shape (6,)
         The arm's joints now (the seed of the first waypoint), where the path starts and
         ends.
-    flip_wrist : bool
-        Follow the path on the other wrist branch than ``q_start``'s, with joint moves
-        into it and back (see the module's step 2).
+    flip_wrist, flip_shoulder : bool
+        Follow the path on the other wrist branch, or the other shoulder branch, than
+        ``q_start``'s (or both), with joint moves into it and back (see the module's
+        step 2).
 
     Raises
     ------
@@ -319,7 +327,8 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     start = time.perf_counter()
     solver = _PoseSolver(kinematics, parameters)
     q_start = np.asarray(q_start, dtype=float)
-    q_path = flipped_wrist(solver, q_start) if flip_wrist else q_start
+    flipped = flip_wrist or flip_shoulder
+    q_path = other_branch(solver, q_start, flip_wrist, flip_shoulder) if flipped else q_start
     first_error = None
     for spin in CUP_SPINS:
         spun = spun_cup(path, ee_on, ee_off, spin)
@@ -334,11 +343,11 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     steps, qs = _densified(spun, steps, qs, solver)
     solved = time.perf_counter()
     trajectory, marks, timing, moves = _timed(qs, steps, ee_on, ee_off, kinematics, parameters,
-                                              q_start if flip_wrist else None)
+                                              q_start if flipped else None)
     notes = [] if timing == "toppra" else ["Toppra failed on a segment: timed by the minimum-jerk fallback"]
-    if flip_wrist:
-        notes.append("on the other wrist branch (wrist 2 turned the other way), with joint moves into it and back "
-                     "at rest")
+    if flipped:
+        notes.append(f"on the other {_branch_words(flip_wrist, flip_shoulder)}, with joint moves into it and back "
+                     f"at rest")
     if spin:
         notes.append(f"the cup spun {math.degrees(spin):+.0f} deg about its axis while it holds the part: "
                      f"as adapted, the wrist could not follow ({first_error})")
@@ -347,27 +356,56 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
                          joint_moves=moves, notes=notes, seconds={"ik": solved - start, "timing": time.perf_counter() - solved})
 
 
-def flipped_wrist(solver: _PoseSolver, q: np.ndarray) -> np.ndarray:
-    """The joints, shape (6,), that put the TCP where ``q`` (6,) puts it on the other
-    wrist branch (the sign of sin(wrist 2) changed), the nearest such to ``q``; seeded by
-    ``q`` with wrist 2 and wrist 3 turned half a turn and wrist 1 by none or half a turn.
+def _branch_words(flip_wrist: bool, flip_shoulder: bool) -> str:
+    wrist, shoulder = "wrist branch (wrist 2 turned the other way)", "shoulder branch (the pan turned, the arm's " \
+        "links on the other side)"
+    return " and ".join(words for flip, words in ((flip_shoulder, shoulder), (flip_wrist, wrist)) if flip)
+
+
+def other_branch(solver: _PoseSolver, q: np.ndarray, flip_wrist: bool, flip_shoulder: bool) -> np.ndarray:
+    """The joints, shape (6,), that put the TCP where ``q`` (6,) puts it on another
+    branch, the nearest such to ``q``: with ``flip_wrist``, the sign of sin(wrist 2)
+    changed; with ``flip_shoulder``, the pan on its other solution (the links from the
+    shoulder to the wrist, offset sideways from the pan axis, on the other side);
+    either or both.
+
+    Seeds: for the wrist, ``q`` with wrist 2 and wrist 3 turned half a turn and wrist 1
+    by none or half a turn; for the shoulder, the pan turned by either way by the angle
+    between its two solutions, 2 acos(d4 / r) (r the wrist centre's distance from the
+    pan axis, d4 the UR10's sideways offset), and the lift, elbow and wrist 1 mirrored.
 
     Raises PlanningError when no seed converges within the joint limits."""
     kinematics = solver.kinematics
     X = kinematics.tcp_pose(q)
+    seeds = []
+    if flip_shoulder:
+        X0 = kinematics.tool0.CalcPoseInWorld(kinematics.context)  # at q, which tcp_pose set
+        wrist = X0.translation() - _UR10_D6 * X0.rotation().col(2)  # the wrist centre, above the flange
+        axis = kinematics.shoulder_position()
+        reach = max(float(np.hypot(*(wrist - axis)[:2])), _UR10_D4 + 1e-3)
+        turn = 2.0 * math.acos(_UR10_D4 / reach)
+        for pan in (q[0] + turn, q[0] - turn, q[0] + turn - 2 * math.pi, q[0] - turn + 2 * math.pi):
+            for d4 in (0.0, math.pi, -math.pi):
+                seeds.append([pan, -math.pi - q[1], -q[2], -math.pi - q[3] + d4, q[4], q[5]])
+    else:
+        for d4 in (0.0, math.pi, -math.pi):
+            for d5 in (math.pi, -math.pi):
+                for d6 in (math.pi, -math.pi):
+                    seeds.append(q + [0.0, 0.0, 0.0, d4, d5, d6])
     found = []
-    for d4 in (0.0, math.pi, -math.pi):
-        for d5 in (math.pi, -math.pi):
-            for d6 in (math.pi, -math.pi):
-                seed = q + [0.0, 0.0, 0.0, d4, d5, d6]
-                if np.any(seed < kinematics.lower) or np.any(seed > kinematics.upper):
-                    continue
-                solution = solver.solve(X, seed)
-                if solution is not None and math.sin(solution[4]) * math.sin(q[4]) < 0:
-                    found.append(solution)
+    for seed in np.array(seeds):
+        if np.any(seed < kinematics.lower) or np.any(seed > kinematics.upper):
+            continue
+        solution = solver.solve(X, seed)
+        if solution is None:
+            continue
+        wrist_flipped = math.sin(solution[4]) * math.sin(q[4]) < 0
+        shoulder_flipped = abs(math.remainder(solution[0] - q[0], 2 * math.pi)) > 0.5
+        if wrist_flipped == flip_wrist and shoulder_flipped == flip_shoulder:
+            found.append(solution)
     if not found:
-        raise PlanningError(f"{kinematics.arm_name} arm: no configuration on the other wrist branch at rest "
-                            f"within the joint limits")
+        raise PlanningError(f"{kinematics.arm_name} arm: no configuration on the other "
+                            f"{_branch_words(flip_wrist, flip_shoulder)} at rest within the joint limits")
     return min(found, key=lambda s: float(np.abs(s - q).sum()))
 
 
@@ -489,7 +527,18 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
             offset += parameters.dwell
     times, values = np.concatenate(times), np.vstack(values)
     keep = np.r_[True, np.diff(times) > 1e-6]
-    trajectory = PiecewisePolynomial.CubicShapePreserving(times[keep], values[keep].T, zero_end_point_derivatives=True)
+    times, values = times[keep], values[keep]
+    trajectory = PiecewisePolynomial.CubicShapePreserving(times, values.T, zero_end_point_derivatives=True)
+    # The spline through the pieces' samples can overshoot where a piece starts from
+    # rest (seen: 1.02 x the UR10's joint acceleration limit just after a release, the
+    # pieces themselves within 0.75 x): then the whole is slowed, uniformly, to keep
+    # within SEAM_MARGIN of the UR10's limits.
+    stretch = _stretch_factor(trajectory, velocity / parameters.velocity_scale,
+                              acceleration / parameters.acceleration_scale, slack=SEAM_MARGIN)
+    if stretch > 1.0:
+        times, offset, marks = stretch * times, stretch * offset, [stretch * m for m in marks]
+        trajectory = PiecewisePolynomial.CubicShapePreserving(times, values.T, zero_end_point_derivatives=True)
     timing = "toppra" if all(t in ("toppra", "still") for t in timings) else "fallback"
-    moves = () if q_rest is None else ((0.0, pieces[0].end_time()), (offset - pieces[-1].end_time(), offset))
+    moves = () if q_rest is None else ((0.0, stretch * pieces[0].end_time()),
+                                       (offset - stretch * pieces[-1].end_time(), offset))
     return trajectory, marks, timing, moves
