@@ -11,7 +11,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from shapely.geometry import Point, Polygon
 
 from models import MODELS_DIR
-from verify.collision import CellChecker
+from verify.collision import OBSTACLE_PADDING, CellChecker
 from workcell import ArmKinematics, Executor, PickPlace, ScenarioError, load_assembly, load_scenario, pick_and_place_plan
 from workcell.arm_poses import REST
 from workcell.assembly import DEFAULT_ASSEMBLY
@@ -266,8 +266,8 @@ def test_the_cup_picks_the_cylinder_up_by_its_top(mesh_scenario):
 
 
 def test_the_checker_sees_a_mesh_part_and_a_held_one_as_their_convex_hull(mesh_scenario):
-    """A box beside the cylinder's bounding-box corner clears the round part by 14 mm;
-    as a box the cylinder would touch it."""
+    """A box beside the cylinder's bounding-box corner clears the round part by 14 mm
+    (less the obstacles' padding); as a box the cylinder would touch it."""
     station = build_station(mesh_scenario, cameras=False)
     parts = {o.name: o for o in scene_objects(station, station.create_context())}
     cylinder = parts["cylinder"]
@@ -277,7 +277,10 @@ def test_the_checker_sees_a_mesh_part_and_a_held_one_as_their_convex_hull(mesh_s
     q = checker.configuration(REST)
     distance, other = checker.part_clearance("cylinder", q, ignore={"table"})
     assert other == "obstacle_0"
-    assert distance == pytest.approx(math.hypot(RADIUS, RADIUS) - RADIUS, abs=0.001)
+    # To the tool's box grown by the padding the robot keeps from obstacles: its corner,
+    # grown that much each way, comes sqrt(2) times as much nearer along the diagonal.
+    grown = math.sqrt(2) * OBSTACLE_PADDING
+    assert distance == pytest.approx(math.hypot(RADIUS, RADIUS) - RADIUS - grown, abs=0.001)
 
     # Held under the left cup at rest, its hull (not its box) is what the gripper carries.
     kinematics = ArmKinematics(mesh_scenario.models, "left")
@@ -290,4 +293,5 @@ def test_the_checker_sees_a_mesh_part_and_a_held_one_as_their_convex_hull(mesh_s
     checker.hold("left", "cylinder", X_TP, cylinder.size)
     world, _ = checker.clearance(checker.configuration(REST), set(), "left")
     to_tool = [d for d, _, other in world.values() if other == "obstacle_0"]
-    assert to_tool and min(to_tool) == pytest.approx(math.hypot(RADIUS, RADIUS) - RADIUS, abs=0.002)
+    assert to_tool
+    assert min(to_tool) == pytest.approx(math.hypot(RADIUS, RADIUS) - RADIUS - grown, abs=0.002)

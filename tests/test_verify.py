@@ -339,6 +339,61 @@ def test_the_arm_clears_a_tall_tool_beside_the_part_on_the_other_shoulder_branch
     _back_at_rest_and_run_cleanly(scenario, plan, "right_side_part")
 
 
+# Hard scene 181 of ``lfd evaluate`` (seed 0): parts (x, y, yaw deg), tools ((x, y, yaw deg), size).
+_SCENE_181 = ({"base_part": (0.8062831700, 0.1072542749, -131.3370934871),
+               "top_part": (0.5023492356, 0.3421650576, -160.9494260461),
+               "black_part": (0.4794222633, -0.3445556662, -73.4074474990),
+               "left_side_part": (0.8306413651, 0.4834563667, 170.8351873124),
+               "right_side_part": (0.9660757789, -0.2588453645, -15.1780024868)},
+              [((0.7990179658, 0.3339458263, -29.3421764865), (0.1225043322, 0.0450900586, 0.1304671495)),
+               ((0.8998735313, -0.0687581090, -47.5778454478), (0.1572396157, 0.0613335334, 0.2144640305)),
+               ((0.6537083773, 0.2251794551, 56.0030846619), (0.0881939942, 0.0774676641, 0.0907479833))])
+
+
+def test_an_arm_passing_a_tool_closer_than_the_padding_is_refused_and_planned_on_another_branch(
+        model, cell, default_scenario):
+    """Hard scene 181: the black part's carry takes the right arm's wrist 0.4 mm past a
+    13 cm tool (in the simulator it touched the tool). Against the tool grown by the
+    padding the robot keeps from obstacles, verification refuses the motion, naming the
+    wrist and the tool; planned, the subtask passes on another branch of the arm."""
+    from dataclasses import replace as replaced
+
+    from verify.collision import OBSTACLE_PADDING
+    from verify.plan import plan_scene
+    from workcell.scenario import ObjectPose, Obstacle
+
+    placed, tools = _SCENE_181
+    scenario = replaced(default_scenario, parts={n: ObjectPose(xy=p[:2], yaw_deg=p[2]) for n, p in placed.items()},
+                        obstacles=tuple(Obstacle(f"tool_{k}", ObjectPose(xy=pose[:2], yaw_deg=pose[2]), size)
+                                        for k, (pose, size) in enumerate(tools)))
+    station = build_station(scenario)
+    objects = {o.name: o for o in scene_objects(station, station.create_context())}
+    parts = {n: o for n, o in objects.items() if n in scenario.parts}
+    obstacles = [o for n, o in objects.items() if n not in scenario.parts]
+    kinematics = cell[1]
+    subtask = model.task.subtask("right_1")
+    adapted = adapt_subtask(model["right_1"], subtask, parts, obstacles,
+                            shoulder=kinematics["right"].shoulder_position())
+    usual = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics["right"], REST["right"])
+    poses = {name: upright_pose(obj) for name, obj in parts.items()}
+    X_grasp = kinematics["right"].tcp_pose(usual.trajectory.value(usual.grasp_time).ravel())
+    verdicts = {}
+    for padding in (0.0, OBSTACLE_PADDING):
+        checker = CellChecker.build(scenario, parts, obstacles, obstacle_padding=padding)
+        verdicts[padding], _ = verify_subtask("right_1", usual, adapted.path, kinematics["right"], checker,
+                                              {"left": REST["left"]}, "black_part", "base_part",
+                                              X_grasp.inverse() @ poses["black_part"], parts["black_part"].size,
+                                              poses)
+    wrist = verdicts[0.0].body_clearance["wrist_1_link"]
+    assert verdicts[0.0].passed and 0.0 < wrist.distance < OBSTACLE_PADDING  # the scene is what it says
+    assert not verdicts[OBSTACLE_PADDING].passed
+    hit = verdicts[OBSTACLE_PADDING].violations[0]
+    assert hit.kind == "collision" and hit.between == ("wrist_1_link", wrist.other_body)
+    assert wrist.other_body.startswith("obstacle_")
+    plan = plan_scene(scenario, subtask_motions(model, [adapted]), parts, obstacles, kinematics)
+    assert plan.passed and plan.subtasks[0].trajectory.joint_moves  # on another branch
+
+
 def test_a_spun_cup_carries_the_part_exactly_as_before():
     """Spinning the round cup about its own axis from the grasp to the release leaves the
     carry's every motion since the grasp, X(t) X(grasp)^-1 (so the held part's motion),

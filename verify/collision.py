@@ -6,7 +6,8 @@ the catalogue gives it as a mesh, the mesh's convex hull (a Drake ``Convex``). D
 ``SceneGraphCollisionChecker`` measures the robot's clearance (arm against table, parts,
 obstacles, the other arm and itself); the part held between grasp and release is added
 to the gripper's body as that same shape (the checker reports robot-involved pairs
-only), and its free body is moved out of the way meanwhile.
+only), and its free body is moved out of the way meanwhile. An obstacle is its box
+grown by :data:`OBSTACLE_PADDING`: a clearance to it is measured to that.
 
 Certification between samples is conservative advancement: no point of a robot body b
 moves more than ``sum_k R_k(b) |dq_k|`` between two configurations, ``R_k(b)`` bounding
@@ -35,12 +36,18 @@ from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 from workcell.cell import add_cell
 from workcell.objects import upright_pose
 
-__all__ = ["CellChecker", "Contact", "JOINT_REACH"]
+__all__ = ["CellChecker", "Contact", "JOINT_REACH", "OBSTACLE_PADDING"]
 
 # m: the farthest robot geometry outboard of each UR10 joint from that joint's axis, with
 # the gripper (0.12 m past the flange) and a held part up to 0.22 m across.
 JOINT_REACH = np.array([1.95, 1.85, 1.30, 0.70, 0.55, 0.40])
 _PARK = RigidTransform([0.0, 0.0, -10.0])  # where a held part's free box waits
+# m: what the robot keeps from an obstacle (a perceived tool) beyond touching it. The
+# obstacle's box is grown by this on every side: perception measures a tool to about
+# 2 mm and up to 4 mm short on a side it cannot see, and a verified motion that passed
+# a tool by 0.5 mm touched it in the simulator (its tracking). Parts are not grown:
+# a part is set down millimetres beside another by design.
+OBSTACLE_PADDING = 0.005
 
 
 @dataclass(frozen=True)
@@ -74,7 +81,11 @@ class CellChecker:
     _reach_rows: dict = field(default_factory=dict)  # body or (inner, outer) pair -> shape (6,)
 
     @staticmethod
-    def build(scenario, parts: dict, obstacles: list, influence: float = 0.3) -> "CellChecker":
+    def build(scenario, parts: dict, obstacles: list, influence: float = 0.3,
+              obstacle_padding: float = OBSTACLE_PADDING) -> "CellChecker":
+        """The checker of a scene: the cell, ``parts`` (name -> SceneObject) as free
+        bodies, ``obstacles`` (SceneObject) welded, each grown by ``obstacle_padding`` (m)
+        on every side."""
         builder = RobotDiagramBuilder(time_step=0.0)
         plant = builder.plant()
         arm_instances = add_cell(plant, scenario.models.directives, parser=builder.parser()).arms
@@ -92,7 +103,8 @@ class CellChecker:
         for k, obj in enumerate(obstacles):
             instance = plant.AddModelInstance(f"obstacle_{k}")
             body = plant.AddRigidBody(f"obstacle_{k}", instance, SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidBox(*obj.size)))
-            plant.RegisterCollisionGeometry(body, RigidTransform(), Box(*obj.size), f"obstacle_{k}_box", _proximity())
+            padded = np.asarray(obj.size, dtype=float) + 2 * obstacle_padding
+            plant.RegisterCollisionGeometry(body, RigidTransform(), Box(*padded), f"obstacle_{k}_box", _proximity())
             plant.WeldFrames(plant.world_frame(), body.body_frame(), upright_pose(obj))
         plant.Finalize()
         diagram = builder.Build()
