@@ -70,6 +70,12 @@ def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
         assert np.max(np.abs(X.translation() - target.translation())) <= parameters.position_tolerance + 1e-6
         angle = (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
         assert angle <= parameters.angle_tolerance + 1e-6
+    # At the grasp and the release the cup is as the path has it to the tighter tolerance.
+    for step in (adapted.ee_on, adapted.ee_off):
+        q = trajectory.waypoint_q[list(trajectory.waypoint_steps).index(step)]
+        target = pose_from_row(adapted.path[step, 1:])
+        angle = (kin.tcp_pose(q).rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
+        assert angle <= parameters.target_angle_tolerance + 1e-6
     assert np.max(np.abs(np.diff(trajectory.waypoint_q, axis=0))) < parameters.max_joint_step
     # Timed within the limits, still at the grasp and the release.
     dt = 0.005
@@ -392,6 +398,39 @@ def test_an_arm_passing_a_tool_closer_than_the_padding_is_refused_and_planned_on
     assert wrist.other_body.startswith("obstacle_")
     plan = plan_scene(scenario, subtask_motions(model, [adapted]), parts, obstacles, kinematics)
     assert plan.passed and plan.subtasks[0].trajectory.joint_moves  # on another branch
+
+
+@pytest.mark.long
+def test_a_part_turned_a_quarter_turn_is_set_down_square(model, cell, default_scenario):
+    """Hard scene 198: the left side part turned 86 degrees from the demos'. With the cup
+    up to 0.5 degrees off at the grasp and the release (the IK's tolerance along the
+    path) the simulator set it down 1.9 degrees from its goal, alone (2.2 in the whole
+    scene; 2 is the tolerance); with the IK keeping 0.05 degrees there, 1.5."""
+    from dataclasses import replace as replaced
+
+    from verify.plan import execution_plan, plan_scene
+    from workcell.execution import Executor
+    from workcell.scenario import ObjectPose
+
+    placed = {"base_part": (0.8578292920, 0.0253498779, 146.8233781088),
+              "top_part": (0.4922956435, 0.3782764650, -117.9500230275),
+              "black_part": (0.7499083674, -0.3959255143, 21.6946376622),
+              "left_side_part": (0.9886393717, 0.4283418805, -86.2899063609),
+              "right_side_part": (1.0923922434, -0.3668850456, -61.5700356589)}
+    scenario = replaced(default_scenario, parts={n: ObjectPose(xy=p[:2], yaw_deg=p[2]) for n, p in placed.items()})
+    station = build_station(scenario)
+    parts = {o.name: o for o in scene_objects(station, station.create_context()) if o.name in scenario.parts}
+    kinematics = cell[1]
+    subtask = model.task.subtask("left_2")
+    adapted = adapt_subtask(model["left_2"], subtask, parts, [], shoulder=kinematics["left"].shoulder_position())
+    plan = plan_scene(scenario, subtask_motions(model, [adapted]), parts, [], kinematics)
+    assert plan.passed
+    joint_plan, boundaries = execution_plan(plan)
+    executor = Executor(scenario, joint_plan)
+    executor.run(settle=0.3)
+    assert not executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries])
+    error = executor.fasten("left_side_part")
+    assert error.position_m < 0.003 and error.angle_deg < 1.7, (error.position_m, error.angle_deg)
 
 
 def test_a_spun_cup_carries_the_part_exactly_as_before():

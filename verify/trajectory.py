@@ -66,6 +66,8 @@ class TrajectoryParameters:
 
     position_tolerance : m, IK's TCP position tolerance (default 0.5 mm).
     angle_tolerance : rad, IK's orientation tolerance (default 0.5 deg).
+    target_angle_tolerance : rad, the same at the grasp and the release (default 0.05
+        deg): a cup tilted 0.5 deg there set a side part down 2.2 deg turned.
     waypoint_tolerance : m, how far the path may be from its waypoints' polyline (1 mm).
     joint_path_tolerance : m, how far the TCP may stray from the path between two joint
         waypoints (their joint-space interpolation; 3 mm): where it strays farther, the
@@ -81,6 +83,7 @@ class TrajectoryParameters:
 
     position_tolerance: float = 0.0005
     angle_tolerance: float = math.radians(0.5)
+    target_angle_tolerance: float = math.radians(0.05)
     waypoint_tolerance: float = 0.001
     joint_path_tolerance: float = 0.003
     max_spacing: float = 0.03
@@ -172,8 +175,9 @@ class _PoseSolver:
         self._cost = self._ik.prog().AddQuadraticErrorCost(np.eye(6), np.zeros(6), self._ik.q())
         self._solver = MakeSolver(ChooseBestSolver(self._ik.prog()))  # what Solve() picks: SNOPT
 
-    def solve(self, X: RigidTransform, seed: np.ndarray) -> np.ndarray | None:
-        """Joints, shape (6,), putting the TCP at ``X`` (world) near ``seed`` (6,), or None."""
+    def solve(self, X: RigidTransform, seed: np.ndarray, angle_tolerance: float | None = None) -> np.ndarray | None:
+        """Joints, shape (6,), putting the TCP at ``X`` (world) near ``seed`` (6,), or None;
+        the orientation within ``angle_tolerance`` (default the parameters')."""
         plant, prog, q, tolerance = self.kinematics.plant, self._ik.prog(), self._ik.q(), self.parameters
         p = X.translation()
         self._position.evaluator().set_bounds(p - tolerance.position_tolerance, p + tolerance.position_tolerance)
@@ -182,7 +186,8 @@ class _PoseSolver:
         prog.RemoveConstraint(self._orientation)
         self._orientation = prog.AddConstraint(
             OrientationConstraint(plant, self.kinematics.tcp, RotationMatrix(), plant.world_frame(), X.rotation(),
-                                  tolerance.angle_tolerance, self._context), q)
+                                  tolerance.angle_tolerance if angle_tolerance is None else angle_tolerance,
+                                  self._context), q)
         prog.RemoveCost(self._cost)
         self._cost = prog.AddQuadraticErrorCost(np.eye(6), seed, q)
         result = self._solver.Solve(prog, seed, None)
@@ -334,7 +339,7 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
         spun = spun_cup(path, ee_on, ee_off, spin)
         steps = _waypoints(spun, ee_on, ee_off, parameters)
         try:
-            qs = _joint_waypoints(spun, steps, solver, q_path)
+            qs = _joint_waypoints(spun, steps, solver, q_path, (ee_on, ee_off))
             break
         except PlanningError as err:
             first_error = first_error or err
@@ -462,9 +467,12 @@ def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _Pos
     return steps, qs
 
 
-def _joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: _PoseSolver, q_start) -> np.ndarray:
+def _joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: _PoseSolver, q_start,
+                     targets: tuple = ()) -> np.ndarray:
     """Joints at the waypoint ``steps``, shape (n_waypoints, 6), each solution seeded with
-    (and pulled towards) the one before; a jump bridged through the path steps halfway."""
+    (and pulled towards) the one before; a jump bridged through the path steps halfway.
+    At the ``targets`` (the grasp and release steps), refined from there to within the
+    parameters' ``target_angle_tolerance``."""
     kinematics, parameters = solver.kinematics, solver.parameters
     seed = np.asarray(q_start, dtype=float)
     qs = []
@@ -480,6 +488,9 @@ def _joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: _PoseSolver, q
                                 f"{1000 * parameters.position_tolerance:g} mm and "
                                 f"{math.degrees(parameters.angle_tolerance):g} deg near the previous "
                                 f"configuration: out of reach or past a joint limit")
+        if step in targets:
+            refined = solver.solve(X, q, parameters.target_angle_tolerance)
+            q = q if refined is None else refined
         jump = np.abs(q - seed)
         if qs and jump.max() > parameters.max_joint_step:
             joint = int(np.argmax(jump))
