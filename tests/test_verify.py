@@ -356,6 +356,7 @@ _SCENE_181 = ({"base_part": (0.8062831700, 0.1072542749, -131.3370934871),
                ((0.6537083773, 0.2251794551, 56.0030846619), (0.0881939942, 0.0774676641, 0.0907479833))])
 
 
+@pytest.mark.long
 def test_an_arm_passing_a_tool_closer_than_the_padding_is_refused_and_planned_on_another_branch(
         model, cell, default_scenario):
     """Hard scene 181: the black part's carry takes the right arm's wrist 0.4 mm past a
