@@ -10,6 +10,7 @@ from pydrake.geometry import Role
 
 from lfd.adaptation import adapt_subtask, path_clearance
 from lfd.online import subtask_motions
+from verify.collision import OBSTACLE_PADDING
 from verify.plan import plan_scene
 from workcell import arm_kinematics, build_station
 from workcell.objects import SceneObject, scene_objects
@@ -78,7 +79,8 @@ def test_a_tall_obstacle_beside_the_carry_is_the_reported_clearance(learned_mode
     theirs = {g for g in plant.GetCollisionGeometriesForBody(station.obstacle_bodies["tower"])
               if inspector.GetShape(g).__class__.__name__ == "Box"}
     independent = min(query.ComputeSignedDistancePairClosestPoints(a, b).distance for a in mine for b in theirs)
-    assert abs(independent - closest.distance) < 0.001, (independent, closest.distance)
+    # Verification measures to the tower grown by the padding the robot keeps from obstacles.
+    assert abs(independent - OBSTACLE_PADDING - closest.distance) < 0.001, (independent, closest.distance)
     assert all(inspector.GetProperties(g, Role.kProximity) is not None for g in mine)
 
 

@@ -381,7 +381,10 @@ def test_an_arm_passing_a_tool_closer_than_the_padding_is_refused_and_planned_on
     subtask = model.task.subtask("right_1")
     adapted = adapt_subtask(model["right_1"], subtask, parts, obstacles,
                             shoulder=kinematics["right"].shoulder_position())
-    usual = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics["right"], REST["right"])
+    # As it was planned when it touched (the cup within 0.5 degrees at the grasp and release too).
+    loose = TrajectoryParameters(target_angle_tolerance=TrajectoryParameters().angle_tolerance)
+    usual = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics["right"], REST["right"],
+                                loose)
     poses = {name: upright_pose(obj) for name, obj in parts.items()}
     X_grasp = kinematics["right"].tcp_pose(usual.trajectory.value(usual.grasp_time).ravel())
     verdicts = {}
