@@ -509,8 +509,9 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
     the release; with ``q_rest``, a joint move from it to the first waypoint before and
     one from the last back to it after, each rest to rest (their time windows, s, are
     the joint moves)."""
-    velocity = kinematics.plant.GetVelocityUpperLimits() * parameters.velocity_scale
-    acceleration = np.array([3, 3, 4, 6, 6, 6], dtype=float) * parameters.acceleration_scale
+    # The UR10's limits, as its model states them (drake:acceleration in the URDF).
+    v_limit, a_limit = kinematics.plant.GetVelocityUpperLimits(), kinematics.plant.GetAccelerationUpperLimits()
+    velocity, acceleration = v_limit * parameters.velocity_scale, a_limit * parameters.acceleration_scale
     i_on, i_off = int(np.searchsorted(steps, ee_on)), int(np.searchsorted(steps, ee_off))
     segments = [(qs[0: i_on + 1], False), (qs[i_on: i_off + 1], True), (qs[i_off:], False)]
     if q_rest is not None:
@@ -544,8 +545,7 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
     # rest (seen: 1.02 x the UR10's joint acceleration limit just after a release, the
     # pieces themselves within 0.75 x): then the whole is slowed, uniformly, to keep
     # within SEAM_MARGIN of the UR10's limits.
-    stretch = _stretch_factor(trajectory, velocity / parameters.velocity_scale,
-                              acceleration / parameters.acceleration_scale, slack=SEAM_MARGIN)
+    stretch = _stretch_factor(trajectory, v_limit, a_limit, slack=SEAM_MARGIN)
     if stretch > 1.0:
         times, offset, marks = stretch * times, stretch * offset, [stretch * m for m in marks]
         trajectory = PiecewisePolynomial.CubicShapePreserving(times, values.T, zero_end_point_derivatives=True)
