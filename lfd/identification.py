@@ -119,8 +119,8 @@ def identify(detections: list, originals: list, tolerance: float = DIMENSION_TOL
     pairs = _assigned(detections, originals, tolerance, turned=False)
     # An original left over may be a partly hidden detection whose yaw its hidden sides
     # put off: matched among those left over only, never taking a detection that fits.
-    left_detections = [i for i in range(len(detections)) if i not in {i for i, _ in pairs}]
-    left_originals = [j for j in range(len(originals)) if j not in {j for _, j in pairs}]
+    left_detections = sorted(set(range(len(detections))) - {i for i, _ in pairs})
+    left_originals = sorted(set(range(len(originals))) - {j for _, j in pairs})
     if left_detections and left_originals:
         pairs += [(left_detections[a], left_originals[b]) for a, b in _assigned(
             [detections[i] for i in left_detections], [originals[j] for j in left_originals], tolerance, turned=True)]
