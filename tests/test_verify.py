@@ -180,6 +180,14 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert "Executed in the simulator" in (verified / "report.html").read_text()
 
 
+def _parts_and_obstacles(scenario) -> tuple:
+    """(parts by name, obstacles): ``scenario``'s objects as they stand in the simulator."""
+    station = build_station(scenario)
+    objects = {o.name: o for o in scene_objects(station, station.create_context())}
+    parts = {n: o for n, o in objects.items() if n in scenario.parts}
+    return parts, [o for n, o in objects.items() if n not in scenario.parts]
+
+
 @pytest.mark.long
 def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cell):
     """Seeded scenes with obstacles: every plan verification passes runs without any
@@ -194,10 +202,7 @@ def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cel
     for seed in range(3):
         scenario = random_scene(default_scenario, np.random.default_rng(1000 + seed), max_shift=0.05,
                                 max_turn_deg=20, obstacles=(1, 1))
-        station = build_station(scenario)
-        objects = {o.name: o for o in scene_objects(station, station.create_context())}
-        parts = {n: o for n, o in objects.items() if n in scenario.parts}
-        obstacles = [o for n, o in objects.items() if n not in scenario.parts]
+        parts, obstacles = _parts_and_obstacles(scenario)
         subtasks = model.task.subtasks
         try:
             adapted = [adapt_subtask(model[s.key], s, parts, obstacles) for s in subtasks]
@@ -218,10 +223,7 @@ def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cel
 def _right_2_in(model, scenario):
     """(scenario, parts, obstacles, motions): the right arm's subtask right_2 adapted to
     ``scenario``'s parts and obstacles as they stand in the simulator."""
-    station = build_station(scenario)
-    objects = {o.name: o for o in scene_objects(station, station.create_context())}
-    parts = {n: o for n, o in objects.items() if n in scenario.parts}
-    obstacles = [o for n, o in objects.items() if n not in scenario.parts]
+    parts, obstacles = _parts_and_obstacles(scenario)
     adapted = [adapt_subtask(model["right_2"], model.task.subtask("right_2"), parts, obstacles)]
     return scenario, parts, obstacles, subtask_motions(model, adapted)
 
@@ -373,10 +375,7 @@ def test_an_arm_passing_a_tool_closer_than_the_padding_is_refused_and_planned_on
     scenario = replaced(default_scenario, parts={n: ObjectPose(xy=p[:2], yaw_deg=p[2]) for n, p in placed.items()},
                         obstacles=tuple(Obstacle(f"tool_{k}", ObjectPose(xy=pose[:2], yaw_deg=pose[2]), size)
                                         for k, (pose, size) in enumerate(tools)))
-    station = build_station(scenario)
-    objects = {o.name: o for o in scene_objects(station, station.create_context())}
-    parts = {n: o for n, o in objects.items() if n in scenario.parts}
-    obstacles = [o for n, o in objects.items() if n not in scenario.parts]
+    parts, obstacles = _parts_and_obstacles(scenario)
     kinematics = cell[1]
     subtask = model.task.subtask("right_1")
     adapted = adapt_subtask(model["right_1"], subtask, parts, obstacles,
@@ -422,8 +421,7 @@ def test_a_part_turned_a_quarter_turn_is_set_down_square(model, cell, default_sc
               "left_side_part": (0.9886393717, 0.4283418805, -86.2899063609),
               "right_side_part": (1.0923922434, -0.3668850456, -61.5700356589)}
     scenario = replaced(default_scenario, parts={n: ObjectPose(xy=p[:2], yaw_deg=p[2]) for n, p in placed.items()})
-    station = build_station(scenario)
-    parts = {o.name: o for o in scene_objects(station, station.create_context()) if o.name in scenario.parts}
+    parts, _ = _parts_and_obstacles(scenario)
     kinematics = cell[1]
     subtask = model.task.subtask("left_2")
     adapted = adapt_subtask(model["left_2"], subtask, parts, [], shoulder=kinematics["left"].shoulder_position())
