@@ -90,6 +90,31 @@ def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
     X_grasp = kin.tcp_pose(trajectory.trajectory.value(trajectory.grasp_time).ravel())
     assert np.linalg.norm(X_grasp.translation() - adapted.grasp[:3]) < 0.001
     assert trajectory.timing == "toppra"
+    # It starts and ends where the arm stands, joined to the path by joint moves that are
+    # part of it (and so verified with it), none on the path's first or last point.
+    assert np.allclose(trajectory.trajectory.value(0.0).ravel(), REST["right"], atol=1e-9)
+    assert np.allclose(trajectory.trajectory.value(trajectory.end_time).ravel(), REST["right"], atol=1e-9)
+    assert np.abs(trajectory.waypoint_q[0] - REST["right"]).max() > 1e-3  # the path starts off rest
+    (in_start, in_end), (out_start, out_end) = trajectory.joint_moves
+    assert in_start == 0.0 < in_end < trajectory.grasp_time < trajectory.release_time < out_start < out_end
+    assert out_end == pytest.approx(trajectory.end_time)
+
+
+def _every_motion_verified(plan, joint_plan, boundaries) -> None:
+    """The simulator's joint plan moves each arm only inside its own subtasks' windows,
+    along their verified trajectories, and holds it at rest everywhere else."""
+    windows = [(s, t0) for s, (_, _, t0, _) in zip(plan.subtasks, boundaries)]
+    end = max(t1 for *_, t1 in boundaries) + 0.5
+    for t in np.arange(0.0, end, 0.05):
+        moving = {s.arm: (s, t - t0) for s, t0 in windows if t0 <= t <= t0 + s.trajectory.end_time}
+        for arm, trajectory in joint_plan.trajectories.items():
+            q = trajectory.value(t).ravel()
+            if arm in moving:
+                s, local = moving[arm]
+                expected = s.trajectory.trajectory.value(local).ravel()
+            else:
+                expected = REST[arm]
+            assert np.abs(q - expected).max() < 2e-3, (arm, t)
 
 
 def test_an_obstacle_in_the_way_is_caught_and_the_adapted_plan_passes(black, cell, model, default_scenario):
@@ -212,6 +237,7 @@ def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cel
         if not plan.passed:
             continue
         joint_plan, boundaries = execution_plan(plan)
+        _every_motion_verified(plan, joint_plan, boundaries)
         executor = Executor(scenario, joint_plan)
         executor.run(settle=0.3)
         assert not executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries]), seed
@@ -400,7 +426,7 @@ def test_an_arm_passing_a_tool_closer_than_the_padding_is_refused_and_planned_on
     assert hit.kind == "collision" and hit.between == ("wrist_1_link", wrist.other_body)
     assert wrist.other_body.startswith("obstacle_")
     plan = plan_scene(scenario, subtask_motions(model, [adapted]), parts, obstacles, kinematics)
-    assert plan.passed and plan.subtasks[0].trajectory.joint_moves  # on another branch
+    assert plan.passed and any("other" in note for note in plan.subtasks[0].trajectory.notes)  # another branch
 
 
 @pytest.mark.long

@@ -24,7 +24,10 @@
    parameterised by Drake's Toppra within the joint velocity and acceleration limits,
    rest to rest (the suction switches while the arm is still), with ``dwell`` seconds of
    stillness at the grasp and the release. When Toppra fails, a fallback stretches a
-   minimum-jerk timing of the spline until the limits hold (reported).
+   minimum-jerk timing of the spline until the limits hold (reported). A joint move, timed
+   the same way, leads from where the arm stands to the path's first waypoint and one from
+   the last waypoint back: the trajectory starts and ends where the arm stands, and
+   every motion the arm makes is in it.
 """
 
 from __future__ import annotations
@@ -111,8 +114,9 @@ class ArmTrajectory:
     timing : str
         ``"toppra"`` or ``"fallback"``.
     joint_moves : tuple of (float, float)
-        Time windows (s) of joint moves into and out of the other wrist branch, in which
-        the TCP leaves the path (see ``flip_wrist``); empty when there are none.
+        Time windows (s) of the two joint moves, from where the arm stands to the path's
+        first point and from its last point back (into and out of another branch, see
+        ``flip_wrist``), in which the TCP is off the path by design.
     cup_spin : float
         rad, the cup's spin about its own axis from the grasp to the release (0: the path's
         orientation as adapted; see the module's step 2).
@@ -316,8 +320,8 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
         Steps of the grasp and the release.
     kinematics : workcell.ArmKinematics
     q_start : array, shape (6,)
-        The arm's joints now (the seed of the first waypoint), where the path starts and
-        ends.
+        The arm's joints now (the seed of the first waypoint), where the trajectory starts
+        and ends: joint moves join it to the path's first and last points.
     flip_wrist, flip_shoulder : bool
         Follow the path on the other wrist branch, or the other shoulder branch, than
         ``q_start``'s (or both), with joint moves into it and back (see the module's
@@ -347,8 +351,10 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
         raise first_error
     steps, qs = _densified(spun, steps, qs, solver)
     solved = time.perf_counter()
-    trajectory, marks, timing, moves = _timed(qs, steps, ee_on, ee_off, kinematics, parameters,
-                                              q_start if flipped else None)
+    # The trajectory starts and ends at q_start, where the arm stands: the path's first
+    # and last points are near it but not at it (the learned Gaussians' means), and the
+    # joint moves that join them are timed and verified with the rest.
+    trajectory, marks, timing, moves = _timed(qs, steps, ee_on, ee_off, kinematics, parameters, q_start)
     notes = [] if timing == "toppra" else ["Toppra failed on a segment: timed by the minimum-jerk fallback"]
     if flipped:
         notes.append(f"on the other {_branch_words(flip_wrist, flip_shoulder)}, with joint moves into it and back "
@@ -508,7 +514,7 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
     sub-paths a, b, c timed rest to rest, with ``dwell`` seconds still at the grasp and
     the release; with ``q_rest``, a joint move from it to the first waypoint before and
     one from the last back to it after, each rest to rest (their time windows, s, are
-    the joint moves)."""
+    the joint moves; a move of no length is a still moment of 1 ms)."""
     # The UR10's limits, as its model states them (drake:acceleration in the URDF).
     v_limit, a_limit = kinematics.plant.GetVelocityUpperLimits(), kinematics.plant.GetAccelerationUpperLimits()
     velocity, acceleration = v_limit * parameters.velocity_scale, a_limit * parameters.acceleration_scale
