@@ -12,7 +12,6 @@ from tests.conftest import LFD
 from verify.collision import CellChecker
 from verify.trajectory import TrajectoryParameters, plan_arm_trajectory
 from verify.verification import (
-    ACCELERATION_LIMITS,
     VerificationParameters,
     verify_subtask,
 )
@@ -84,7 +83,7 @@ def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
     v = np.gradient(q, dt, axis=0)
     a = np.gradient(v, dt, axis=0)[2:-2]
     assert np.all(np.abs(v) <= kin.plant.GetVelocityUpperLimits() + 1e-6)
-    assert np.all(np.abs(a) <= ACCELERATION_LIMITS * 1.05)
+    assert np.all(np.abs(a) <= kin.plant.GetAccelerationUpperLimits() * 1.05)
     for t in (trajectory.grasp_time, trajectory.release_time):
         assert np.linalg.norm(trajectory.trajectory.EvalDerivative(t, 1).ravel()) < 1e-6
     X_grasp = kin.tcp_pose(trajectory.trajectory.value(trajectory.grasp_time).ravel())

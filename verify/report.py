@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from verify.trajectory import joint_samples
-from verify.verification import ACCELERATION_LIMITS, VerificationParameters
+from verify.verification import VerificationParameters
 from workcell.files import write_atomically
 from workcell.report import HtmlReport, new_figure
 
@@ -45,6 +45,7 @@ def write_html_report(plan, kinematics: dict, path: str | Path, context, executi
     simulator did (lfd.online.ExecutionOutcome.to_dict), once the plan ran.
     """
     parameters = parameters or VerificationParameters()
+    a_max = next(iter(kinematics.values())).plant.GetAccelerationUpperLimits()
     report = HtmlReport("Verification report")
     _summary(report, plan, context, execution)
     _verdicts(report, plan)
@@ -54,7 +55,7 @@ def write_html_report(plan, kinematics: dict, path: str | Path, context, executi
     report.text("Clearance is certified between the samples by conservative advancement (no point of the arm "
                 "moves farther than the joint motion allows), so a thin obstacle between two samples is still "
                 "found. Pairs that cannot meet (adjacent links, and those the cell's directives filter) are not "
-                f"counted. Joint acceleration limits: {ACCELERATION_LIMITS.tolist()} rad/s^2 (ours; UR publishes "
+                f"counted. Joint acceleration limits: {np.round(a_max, 3).tolist()} rad/s^2 (ours; UR publishes "
                 f"none); planned to half of them and half the velocity limits.")
     for s in plan.subtasks:
         report.heading(f"{s.key}: {s.pick} with the {s.arm} arm", anchor=s.key)
@@ -148,12 +149,12 @@ def _subtask_figure(planned, kinematics, parameters: VerificationParameters):
     _clearance_panel(axes[0], verdict, parameters)
     times, q, v, a = joint_samples(trajectory.trajectory, 0.01)
     lower, upper = kinematics.plant.GetPositionLowerLimits(), kinematics.plant.GetPositionUpperLimits()
-    v_max = kinematics.plant.GetVelocityUpperLimits()
+    v_max, a_max = kinematics.plant.GetVelocityUpperLimits(), kinematics.plant.GetAccelerationUpperLimits()
     colours = [f"C{j}" for j in range(6)]
     for j in range(6):
         axes[1].plot(times, q[:, j], lw=1.2, color=colours[j], label=JOINT_NAMES[j])
         axes[2].plot(times, v[:, j] / v_max[j], lw=1.2, color=colours[j], label=JOINT_NAMES[j])
-        axes[3].plot(times[2:-2], a[:, j] / ACCELERATION_LIMITS[j], lw=1.2, color=colours[j], label=JOINT_NAMES[j])
+        axes[3].plot(times[2:-2], a[:, j] / a_max[j], lw=1.2, color=colours[j], label=JOINT_NAMES[j])
     for limit in sorted(set(np.round(np.r_[lower, upper], 6))):
         axes[1].axhline(limit, color="tab:red", lw=1, ls="--")
     axes[1].plot([], [], color="tab:red", ls="--", label="position limits (elbow +-pi, others +-2 pi)")

@@ -20,10 +20,7 @@ from scipy.spatial import cKDTree
 from verify.collision import JOINT_REACH, CellChecker, Contact, park
 from verify.trajectory import ArmTrajectory, joint_samples
 
-__all__ = ["VerificationParameters", "SubtaskVerdict", "Violation", "verify_subtask", "distance_to_polyline",
-           "ACCELERATION_LIMITS"]
-
-ACCELERATION_LIMITS = np.array([3.0, 3.0, 4.0, 6.0, 6.0, 6.0])  # rad/s^2, as in models/ur10
+__all__ = ["VerificationParameters", "SubtaskVerdict", "Violation", "verify_subtask", "distance_to_polyline"]
 
 
 @dataclass(frozen=True)
@@ -143,18 +140,20 @@ class SubtaskVerdict:
 def _joint_checks(trajectory: ArmTrajectory, kinematics, verdict: SubtaskVerdict, dt: float = 0.005):
     times, q, v, a = joint_samples(trajectory.trajectory, dt)
     lower, upper = kinematics.plant.GetPositionLowerLimits(), kinematics.plant.GetPositionUpperLimits()
-    v_max = kinematics.plant.GetVelocityUpperLimits()
+    # The UR10's limits as its model states them (acceleration: drake:acceleration in the
+    # URDF, ours; UR publishes none), the same that planning times the motion within.
+    v_max, a_max = kinematics.plant.GetVelocityUpperLimits(), kinematics.plant.GetAccelerationUpperLimits()
     outside = np.flatnonzero(np.any((q < lower - 1e-9) | (q > upper + 1e-9), axis=1))
     if len(outside):
         verdict.violations.append(Violation("joint position limit", float(times[outside[0]])))
     verdict.max_velocity_ratio = float(np.max(np.abs(v) / v_max))
-    verdict.max_acceleration_ratio = float(np.max(np.abs(a) / ACCELERATION_LIMITS))
+    verdict.max_acceleration_ratio = float(np.max(np.abs(a) / a_max))
     if verdict.max_velocity_ratio > 1.0:
         k = int(np.argmax(np.max(np.abs(v) / v_max, axis=1)))
         verdict.violations.append(Violation("joint velocity limit", float(times[k]),
                                             ratio=verdict.max_velocity_ratio))
     if verdict.max_acceleration_ratio > 1.0:
-        k = int(np.argmax(np.max(np.abs(a) / ACCELERATION_LIMITS, axis=1))) + 2
+        k = int(np.argmax(np.max(np.abs(a) / a_max, axis=1))) + 2
         verdict.violations.append(Violation("joint acceleration limit", float(times[k]),
                                             ratio=verdict.max_acceleration_ratio))
     return times, q
