@@ -99,6 +99,29 @@ def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
     assert out_end == pytest.approx(trajectory.end_time)
 
 
+def test_a_plan_that_does_not_start_at_rest_is_not_executed(black, cell, default_scenario):
+    """A plan (say, from an older plan file) whose trajectory starts on the path rather
+    than at rest would need a move nobody verified: execution refuses it, saying so."""
+    import dataclasses
+
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from verify.plan import NotVerifiedError, PlannedSubtask, ScenePlan, execution_plan
+
+    subtask, adapted, trajectory = black
+    verdict = verify(default_scenario, cell, subtask, adapted, trajectory, [])
+    assert verdict.passed
+    planned = PlannedSubtask(subtask.key, subtask.arm, subtask.pick, subtask.place, trajectory, verdict)
+    execution_plan(ScenePlan([subtask.key], [planned], {}))  # as planned: accepted
+    (_, t0), (t1, _) = trajectory.joint_moves
+    times = np.linspace(t0, t1, 200)
+    on_the_path = PiecewisePolynomial.FirstOrderHold(
+        times - t0, np.array([trajectory.trajectory.value(t).ravel() for t in times]).T)
+    planned.trajectory = dataclasses.replace(trajectory, trajectory=on_the_path)
+    with pytest.raises(NotVerifiedError, match=r"right_1's trajectory starts 0\.\d+ rad from the right arm's rest"):
+        execution_plan(ScenePlan([subtask.key], [planned], {}))
+
+
 def _every_motion_verified(plan, joint_plan, boundaries) -> None:
     """The simulator's joint plan moves each arm only inside its own subtasks' windows,
     along their verified trajectories, and holds it at rest everywhere else."""

@@ -274,6 +274,16 @@ def execution_plan(plan: ScenePlan):
     if not plan.passed:
         failed = [s.key for s in plan.subtasks if not s.passed]
         raise NotVerifiedError(f"verification did not pass {', '.join(failed)}: the plan may not be executed")
+    for s in plan.subtasks:
+        # Between subtasks an arm stands at rest; a trajectory that does not start and end
+        # there would be joined to it by a move nobody verified.
+        trajectory = s.trajectory.trajectory
+        for when, t in (("starts", trajectory.start_time()), ("ends", trajectory.end_time())):
+            off = float(np.abs(trajectory.value(t).ravel() - REST[s.arm]).max())
+            if off > 1e-6:
+                raise NotVerifiedError(f"{s.key}'s trajectory {when} {off:.3f} rad from the {s.arm} arm's rest "
+                                       f"configuration, and the move from rest to it is not verified: plan the "
+                                       f"scene again (lfd plan) before executing it")
     return _joint_plan(plan)
 
 
