@@ -10,9 +10,10 @@ from lfd.adaptation import adapt_subtask
 from lfd.online import subtask_motions
 from tests.conftest import LFD
 from verify.collision import CellChecker
-from verify.trajectory import TrajectoryParameters, plan_arm_trajectory
+from verify.trajectory import TrajectoryParameters, contact_steps, plan_arm_trajectory
 from verify.verification import (
     VerificationParameters,
+    distance_to_polyline,
     verify_subtask,
 )
 from workcell import arm_kinematics, build_station
@@ -69,12 +70,38 @@ def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
         assert np.max(np.abs(X.translation() - target.translation())) <= parameters.position_tolerance + 1e-6
         angle = (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
         assert angle <= parameters.angle_tolerance + 1e-6
-    # At the grasp and the release the cup is as the path has it to the tighter tolerance.
-    for step in (adapted.ee_on, adapted.ee_off):
-        q = trajectory.waypoint_q[list(trajectory.waypoint_steps).index(step)]
-        target = pose_from_row(adapted.path[step, 1:])
-        angle = (kin.tcp_pose(q).rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
-        assert angle <= parameters.target_angle_tolerance + 1e-6
+    # Where the cup comes down onto the part and lifts off it, and sets it down (within
+    # the contact zone of the grasp and the release), it is where the path has it to the
+    # tighter tolerances, and so is the TCP between those waypoints.
+    contact = contact_steps(adapted.path, adapted.ee_on, adapted.ee_off, parameters.contact_zone)
+    assert {adapted.ee_on, adapted.ee_off} <= set(trajectory.waypoint_steps[contact[trajectory.waypoint_steps]])
+    for step, q in zip(trajectory.waypoint_steps, trajectory.waypoint_q):
+        if contact[step]:
+            target = pose_from_row(adapted.path[step, 1:])
+            X = kin.tcp_pose(q)
+            assert np.max(np.abs(X.translation() - target.translation())) <= parameters.contact_position_tolerance + 1e-7
+            angle = (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
+            assert angle <= parameters.target_angle_tolerance + 1e-6
+    # The timed motion itself, wherever its TCP is within 2 cm of the grasp or the release:
+    # on the path to within half a millimetre, the cup turned less than 0.15 degrees from
+    # the nearest path step (the IK's 0.5 allowed along the rest of the path).
+    ends = adapted.path[[adapted.ee_on, adapted.ee_off], 1:4]
+    near = 0
+    for t in np.arange(0.0, trajectory.end_time, 0.005):
+        X = kin.tcp_pose(trajectory.trajectory.value(t).ravel())
+        if np.min(np.linalg.norm(ends - X.translation(), axis=1)) > 0.02:
+            continue
+        near += 1
+        # The sub-path it is on: down to the grasp, the carry, or up from the release (the
+        # way down and the way up pass the same points, with the cup turned differently).
+        lo, hi = (0, adapted.ee_on) if t <= trajectory.grasp_time else (
+            (adapted.ee_on, adapted.ee_off) if t <= trajectory.release_time else (adapted.ee_off, len(adapted.path)))
+        piece = adapted.path[lo: hi + 1]
+        assert distance_to_polyline(X.translation()[None], piece[:, 1:4])[0] < 0.0005, t
+        nearest = lo + np.argmin(np.linalg.norm(piece[:, 1:4] - X.translation(), axis=1))
+        turn = (X.rotation().inverse() @ pose_from_row(adapted.path[nearest, 1:]).rotation()).ToAngleAxis().angle()
+        assert math.degrees(turn) < 0.15, t
+    assert near > 100
     assert np.max(np.abs(np.diff(trajectory.waypoint_q, axis=0))) < parameters.max_joint_step
     # Timed within the limits, still at the grasp and the release.
     dt = 0.005
@@ -480,7 +507,7 @@ def test_a_part_turned_a_quarter_turn_is_set_down_square(model, cell, default_sc
     executor.run(settle=0.3)
     assert not executor.unintended_contacts([(pick, t0, t1) for _, pick, t0, t1 in boundaries])
     error = executor.fasten("left_side_part")
-    assert error.position_m < 0.003 and error.angle_deg < 1.7, (error.position_m, error.angle_deg)
+    assert error.position_m < 0.003 and error.angle_deg < 0.7, (error.position_m, error.angle_deg)
 
 
 def test_a_spun_cup_carries_the_part_exactly_as_before():

@@ -69,8 +69,17 @@ class TrajectoryParameters:
 
     position_tolerance : m, IK's TCP position tolerance (default 0.5 mm).
     angle_tolerance : rad, IK's orientation tolerance (default 0.5 deg).
-    target_angle_tolerance : rad, the same at the grasp and the release (default 0.05
-        deg): a cup tilted 0.5 deg there set a side part down 2.2 deg turned.
+    target_angle_tolerance : rad, the same at the grasp and the release and within
+        ``contact_zone`` of them (default 0.05 deg): a cup tilted 0.5 deg there set a side
+        part down 2.2 deg turned.
+    contact_zone : m of TCP travel along the path before and after the grasp and the
+        release (3 cm): where the cup comes down onto the part and lifts off it, and the
+        held part onto its support. There, waypoints are solved within
+        ``contact_position_tolerance`` (0.1 mm) and ``target_angle_tolerance``, and the
+        TCP between them kept within ``contact_path_tolerance`` (0.3 mm) of the path and
+        twice ``target_angle_tolerance`` of its orientation: a
+        cup that came down 0.5 deg tilted and wandering a millimetre sideways between
+        waypoints turned a side part 2.4 deg as it touched it.
     waypoint_tolerance : m, how far the path may be from its waypoints' polyline (1 mm).
     joint_path_tolerance : m, how far the TCP may stray from the path between two joint
         waypoints (their joint-space interpolation; 3 mm): where it strays farther, the
@@ -87,6 +96,9 @@ class TrajectoryParameters:
     position_tolerance: float = 0.0005
     angle_tolerance: float = math.radians(0.5)
     target_angle_tolerance: float = math.radians(0.05)
+    contact_zone: float = 0.03
+    contact_position_tolerance: float = 0.0001
+    contact_path_tolerance: float = 0.0003
     waypoint_tolerance: float = 0.001
     joint_path_tolerance: float = 0.003
     max_spacing: float = 0.03
@@ -141,6 +153,14 @@ class ArmTrajectory:
         return float(self.trajectory.end_time())
 
 
+def contact_steps(path: np.ndarray, ee_on: int, ee_off: int, zone: float) -> np.ndarray:
+    """Boolean mask, shape (n_steps,): the path steps within ``zone`` (m) of TCP travel
+    along ``path`` (n_steps, 8) before or after the grasp step ``ee_on`` or the release
+    step ``ee_off``."""
+    travel = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path[:, 1:4], axis=0), axis=1))]
+    return (np.abs(travel - travel[ee_on]) <= zone) | (np.abs(travel - travel[ee_off]) <= zone)
+
+
 def _waypoints(path: np.ndarray, ee_on: int, ee_off: int, parameters: TrajectoryParameters) -> np.ndarray:
     """Path steps kept as waypoints, increasing (ends, grasp and release included)."""
     keep = set()
@@ -179,18 +199,19 @@ class _PoseSolver:
         self._cost = self._ik.prog().AddQuadraticErrorCost(np.eye(6), np.zeros(6), self._ik.q())
         self._solver = MakeSolver(ChooseBestSolver(self._ik.prog()))  # what Solve() picks: SNOPT
 
-    def solve(self, X: RigidTransform, seed: np.ndarray, angle_tolerance: float | None = None) -> np.ndarray | None:
+    def solve(self, X: RigidTransform, seed: np.ndarray, tight: bool = False) -> np.ndarray | None:
         """Joints, shape (6,), putting the TCP at ``X`` (world) near ``seed`` (6,), or None;
-        the orientation within ``angle_tolerance`` (default the parameters')."""
+        ``tight``: within the contact zone's tolerances rather than the path's."""
         plant, prog, q, tolerance = self.kinematics.plant, self._ik.prog(), self._ik.q(), self.parameters
         p = X.translation()
-        self._position.evaluator().set_bounds(p - tolerance.position_tolerance, p + tolerance.position_tolerance)
+        position = tolerance.contact_position_tolerance if tight else tolerance.position_tolerance
+        self._position.evaluator().set_bounds(p - position, p + position)
         # Removed and added again, the orientation constraint stays after the position's,
         # as in a program made afresh (SNOPT sees the constraints in that order).
         prog.RemoveConstraint(self._orientation)
         self._orientation = prog.AddConstraint(
             OrientationConstraint(plant, self.kinematics.tcp, RotationMatrix(), plant.world_frame(), X.rotation(),
-                                  tolerance.angle_tolerance if angle_tolerance is None else angle_tolerance,
+                                  tolerance.target_angle_tolerance if tight else tolerance.angle_tolerance,
                                   self._context), q)
         prog.RemoveCost(self._cost)
         self._cost = prog.AddQuadraticErrorCost(np.eye(6), seed, q)
@@ -339,17 +360,18 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     flipped = flip_wrist or flip_shoulder
     q_path = other_branch(solver, q_start, flip_wrist, flip_shoulder) if flipped else q_start
     first_error = None
+    contact = contact_steps(path, ee_on, ee_off, parameters.contact_zone)
     for spin in CUP_SPINS:
         spun = spun_cup(path, ee_on, ee_off, spin)
         steps = _waypoints(spun, ee_on, ee_off, parameters)
         try:
-            qs = _joint_waypoints(spun, steps, solver, q_path, (ee_on, ee_off))
+            qs = _joint_waypoints(spun, steps, solver, q_path, contact)
             break
         except PlanningError as err:
             first_error = first_error or err
     else:
         raise first_error
-    steps, qs = _densified(spun, steps, qs, solver)
+    steps, qs = _densified(spun, steps, qs, solver, contact)
     solved = time.perf_counter()
     # The trajectory starts and ends at q_start, where the arm stands: the path's first
     # and last points are near it but not at it (the learned Gaussians' means), and the
@@ -444,11 +466,13 @@ def spun_cup(path: np.ndarray, ee_on: int, ee_off: int, spin: float, blend: floa
     return out
 
 
-def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _PoseSolver,
+def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _PoseSolver, contact: np.ndarray,
                rounds: int = 4) -> tuple:
     """(steps, qs) with a waypoint added halfway wherever the TCP, half way between two
     waypoints' joints, strays more than ``joint_path_tolerance`` from the path step
-    halfway (a big wrist turn between two waypoints swings the TCP off the path)."""
+    halfway (a big wrist turn between two waypoints swings the TCP off the path); in the
+    ``contact`` steps (mask, shape (n_steps,)), more than ``contact_path_tolerance`` or
+    turned more than twice ``target_angle_tolerance`` from it."""
     kinematics, parameters = solver.kinematics, solver.parameters
     for _ in range(rounds):
         added = []
@@ -459,10 +483,16 @@ def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _Pos
             middle = (a + b) // 2
             w = (path[middle, 0] - path[a, 0]) / max(path[b, 0] - path[a, 0], 1e-12)
             q_mid = (1 - w) * qs[i] + w * qs[i + 1]
-            if np.linalg.norm(kinematics.tcp_pose(q_mid).translation() - path[middle, 1:4]) <= \
-                    parameters.joint_path_tolerance:
+            X, target = kinematics.tcp_pose(q_mid), pose_from_row(path[middle, 1:])
+            off = np.linalg.norm(X.translation() - target.translation())
+            if contact[middle]:
+                turn = (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
+                strays = off > parameters.contact_path_tolerance or turn > 2 * parameters.target_angle_tolerance
+            else:
+                strays = off > parameters.joint_path_tolerance
+            if not strays:
                 continue
-            q = solver.solve(pose_from_row(path[middle, 1:]), q_mid)
+            q = solver.solve(target, q_mid, tight=bool(contact[middle]))
             if q is not None and max(np.abs(q - qs[i]).max(), np.abs(q - qs[i + 1]).max()) <= parameters.max_joint_step:
                 added.append((i + 1, middle, q))
         if not added:
@@ -474,11 +504,11 @@ def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _Pos
 
 
 def _joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: _PoseSolver, q_start,
-                     targets: tuple = ()) -> np.ndarray:
+                     contact: np.ndarray | None = None) -> np.ndarray:
     """Joints at the waypoint ``steps``, shape (n_waypoints, 6), each solution seeded with
     (and pulled towards) the one before; a jump bridged through the path steps halfway.
-    At the ``targets`` (the grasp and release steps), refined from there to within the
-    parameters' ``target_angle_tolerance``."""
+    In the ``contact`` steps (mask, shape (n_steps,): near the grasp and the release),
+    refined from there to within the contact zone's tolerances."""
     kinematics, parameters = solver.kinematics, solver.parameters
     seed = np.asarray(q_start, dtype=float)
     qs = []
@@ -494,8 +524,8 @@ def _joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: _PoseSolver, q
                                 f"{1000 * parameters.position_tolerance:g} mm and "
                                 f"{math.degrees(parameters.angle_tolerance):g} deg near the previous "
                                 f"configuration: out of reach or past a joint limit")
-        if step in targets:
-            refined = solver.solve(X, q, parameters.target_angle_tolerance)
+        if contact is not None and contact[step]:
+            refined = solver.solve(X, q, tight=True)
             q = q if refined is None else refined
         jump = np.abs(q - seed)
         if qs and jump.max() > parameters.max_joint_step:
@@ -551,9 +581,15 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
     # rest (seen: 1.02 x the UR10's joint acceleration limit just after a release, the
     # pieces themselves within 0.75 x): then the whole is slowed, uniformly, to keep
     # within SEAM_MARGIN of the UR10's limits.
-    stretch = _stretch_factor(trajectory, v_limit, a_limit, slack=SEAM_MARGIN)
-    if stretch > 1.0:
-        times, offset, marks = stretch * times, stretch * offset, [stretch * m for m in marks]
+    # Sampled anew once stretched, a sharp bend can read higher than before (seen: 0.9 x
+    # the limit become 1.001 x): checked again until it holds.
+    stretch = 1.0
+    for _ in range(4):
+        k = _stretch_factor(trajectory, v_limit, a_limit, slack=SEAM_MARGIN)
+        if k <= 1.0:
+            break
+        stretch *= k
+        times, offset, marks = k * times, k * offset, [k * m for m in marks]
         trajectory = PiecewisePolynomial.CubicShapePreserving(times, values.T, zero_end_point_derivatives=True)
     timing = "toppra" if all(t in ("toppra", "still") for t in timings) else "fallback"
     moves = () if q_rest is None else ((0.0, stretch * pieces[0].end_time()),
