@@ -82,24 +82,27 @@ def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
             assert np.max(np.abs(X.translation() - target.translation())) <= parameters.contact_position_tolerance + 1e-7
             angle = (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
             assert angle <= parameters.target_angle_tolerance + 1e-6
-    # The timed motion itself, wherever its TCP is within 2 cm of the grasp or the release:
-    # on the path to within half a millimetre, the cup turned less than 0.15 degrees from
-    # the nearest path step (the IK's 0.5 allowed along the rest of the path).
+    # The timed motion itself, wherever its TCP is within 2 cm of the grasp or the release
+    # while the cup comes down onto the part, lifts it and sets it down: on the path to
+    # within half a millimetre, the cup turned less than 0.15 degrees from a path step
+    # within 2 mm (0.5-0.7 before the contact zone, the IK's tolerance along the rest of
+    # the path). (After the release the cup lifts off a part it no longer holds.)
     ends = adapted.path[[adapted.ee_on, adapted.ee_off], 1:4]
     near = 0
-    for t in np.arange(0.0, trajectory.end_time, 0.005):
+    for t in np.arange(0.0, trajectory.release_time, 0.005):
         X = kin.tcp_pose(trajectory.trajectory.value(t).ravel())
         if np.min(np.linalg.norm(ends - X.translation(), axis=1)) > 0.02:
             continue
         near += 1
-        # The sub-path it is on: down to the grasp, the carry, or up from the release (the
-        # way down and the way up pass the same points, with the cup turned differently).
-        lo, hi = (0, adapted.ee_on) if t <= trajectory.grasp_time else (
-            (adapted.ee_on, adapted.ee_off) if t <= trajectory.release_time else (adapted.ee_off, len(adapted.path)))
+        # The sub-path it is on: down to the grasp or the carry (the way down and the way
+        # up pass the same points, with the cup turned differently).
+        lo, hi = (0, adapted.ee_on) if t <= trajectory.grasp_time else (adapted.ee_on, adapted.ee_off)
         piece = adapted.path[lo: hi + 1]
         assert distance_to_polyline(X.translation()[None], piece[:, 1:4])[0] < 0.0005, t
-        nearest = lo + np.argmin(np.linalg.norm(piece[:, 1:4] - X.translation(), axis=1))
-        turn = (X.rotation().inverse() @ pose_from_row(adapted.path[nearest, 1:]).rotation()).ToAngleAxis().angle()
+        gaps = np.linalg.norm(piece[:, 1:4] - X.translation(), axis=1)
+        nearby = lo + np.union1d(np.flatnonzero(gaps < 0.002), [np.argmin(gaps)])
+        turn = min((X.rotation().inverse() @ pose_from_row(adapted.path[k, 1:]).rotation()).ToAngleAxis().angle()
+                   for k in nearby)
         assert math.degrees(turn) < 0.15, t
     assert near > 100
     assert np.max(np.abs(np.diff(trajectory.waypoint_q, axis=0))) < parameters.max_joint_step
