@@ -10,7 +10,7 @@ from lfd.adaptation import adapt_subtask
 from lfd.online import subtask_motions
 from tests.conftest import LFD
 from verify.collision import CellChecker
-from verify.trajectory import TrajectoryParameters, contact_steps, plan_arm_trajectory
+from verify.trajectory import TrajectoryParameters, contact_steps, plan_arm_trajectory, steady_cup
 from verify.verification import (
     VerificationParameters,
     distance_to_polyline,
@@ -64,29 +64,25 @@ def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
     subtask, adapted, trajectory = black
     parameters = TrajectoryParameters()
     kin = kinematics["right"]
-    for step, q in zip(trajectory.waypoint_steps, trajectory.waypoint_q):
-        X = kin.tcp_pose(q)
-        target = pose_from_row(adapted.path[step, 1:])
-        assert np.max(np.abs(X.translation() - target.translation())) <= parameters.position_tolerance + 1e-6
-        angle = (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
-        assert angle <= parameters.angle_tolerance + 1e-6
-    # Where the cup comes down onto the part and lifts off it, and sets it down (within
-    # the contact zone of the grasp and the release), it is where the path has it to the
-    # tighter tolerances, and so is the TCP between those waypoints.
+    # Each waypoint where the path has it, within the tolerances; where the cup comes down
+    # onto the part and lifts off it, and sets it down (within the contact zone of the
+    # grasp and the release), held still there, and to the tighter tolerances.
     contact = contact_steps(adapted.path, adapted.ee_on, adapted.ee_off, parameters.contact_zone)
+    steadied = steady_cup(adapted.path, adapted.ee_on, adapted.ee_off, contact)
     assert {adapted.ee_on, adapted.ee_off} <= set(trajectory.waypoint_steps[contact[trajectory.waypoint_steps]])
     for step, q in zip(trajectory.waypoint_steps, trajectory.waypoint_q):
-        if contact[step]:
-            target = pose_from_row(adapted.path[step, 1:])
-            X = kin.tcp_pose(q)
-            assert np.max(np.abs(X.translation() - target.translation())) <= parameters.contact_position_tolerance + 1e-7
-            angle = (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
-            assert angle <= parameters.target_angle_tolerance + 1e-6
+        X = kin.tcp_pose(q)
+        target = pose_from_row(steadied[step, 1:])
+        position, angle = (parameters.contact_position_tolerance, parameters.target_angle_tolerance) if \
+            contact[step] else (parameters.position_tolerance, parameters.angle_tolerance)
+        assert np.max(np.abs(X.translation() - target.translation())) <= position + 1e-7
+        assert (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle() <= angle + 1e-6
     # The timed motion itself, wherever its TCP is within 2 cm of the grasp or the release
     # while the cup comes down onto the part, lifts it and sets it down: on the path to
-    # within half a millimetre, the cup turned less than 0.15 degrees from a path step
-    # within 2 mm (0.5-0.7 before the contact zone, the IK's tolerance along the rest of
-    # the path). (After the release the cup lifts off a part it no longer holds.)
+    # within half a millimetre, the cup turned less than 0.3 degrees from the steadied
+    # orientation of a path step within 2 mm (0.5-0.7 before the contact zone, the IK's
+    # tolerance along the rest of the path; the joint spline between the zone's waypoints
+    # adds up to 0.2). (After the release the cup lifts off a part it no longer holds.)
     ends = adapted.path[[adapted.ee_on, adapted.ee_off], 1:4]
     near = 0
     for t in np.arange(0.0, trajectory.release_time, 0.005):
@@ -101,9 +97,9 @@ def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
         assert distance_to_polyline(X.translation()[None], piece[:, 1:4])[0] < 0.0005, t
         gaps = np.linalg.norm(piece[:, 1:4] - X.translation(), axis=1)
         nearby = lo + np.union1d(np.flatnonzero(gaps < 0.002), [np.argmin(gaps)])
-        turn = min((X.rotation().inverse() @ pose_from_row(adapted.path[k, 1:]).rotation()).ToAngleAxis().angle()
+        turn = min((X.rotation().inverse() @ pose_from_row(steadied[k, 1:]).rotation()).ToAngleAxis().angle()
                    for k in nearby)
-        assert math.degrees(turn) < 0.15, t
+        assert math.degrees(turn) < 0.3, t
     assert near > 100
     assert np.max(np.abs(np.diff(trajectory.waypoint_q, axis=0))) < parameters.max_joint_step
     # Timed within the limits, still at the grasp and the release.

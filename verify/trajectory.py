@@ -48,7 +48,7 @@ from workcell.polyline import rdp_importance
 from workcell.poses import pose_from_row, quaternion_about_z, quaternion_product
 
 __all__ = ["joint_samples", "TrajectoryParameters", "ArmTrajectory", "PlanningError", "plan_arm_trajectory",
-           "spun_cup", "other_branch", "CUP_SPINS"]
+           "spun_cup", "steady_cup", "contact_steps", "other_branch", "CUP_SPINS"]
 
 
 _LONGEST_SEGMENT_S = 120.0  # s: a Toppra timing longer than this is taken as failed
@@ -74,12 +74,13 @@ class TrajectoryParameters:
         part down 2.2 deg turned.
     contact_zone : m of TCP travel along the path before and after the grasp and the
         release (3 cm): where the cup comes down onto the part and lifts off it, and the
-        held part onto its support. There, waypoints are solved within
-        ``contact_position_tolerance`` (0.1 mm) and ``target_angle_tolerance``, and the
-        TCP between them kept within ``contact_path_tolerance`` (0.3 mm) of the path and
-        twice ``target_angle_tolerance`` of its orientation: a
-        cup that came down 0.5 deg tilted and wandering a millimetre sideways between
-        waypoints turned a side part 2.4 deg as it touched it.
+        held part onto its support. There, the cup keeps the grasp's (or the release's)
+        orientation (:func:`steady_cup`) and the waypoints are solved within
+        ``contact_position_tolerance`` (0.1 mm) and ``target_angle_tolerance``: a cup
+        that came down 0.5 deg tilted and wandering a millimetre sideways turned a side
+        part 2.4 deg as it touched it. (Waypoints added there to hold the TCP closer
+        between them made the timing slow the motion down by up to 2x: knots that close
+        make the joint spline ring.)
     waypoint_tolerance : m, how far the path may be from its waypoints' polyline (1 mm).
     joint_path_tolerance : m, how far the TCP may stray from the path between two joint
         waypoints (their joint-space interpolation; 3 mm): where it strays farther, the
@@ -98,7 +99,6 @@ class TrajectoryParameters:
     target_angle_tolerance: float = math.radians(0.05)
     contact_zone: float = 0.03
     contact_position_tolerance: float = 0.0001
-    contact_path_tolerance: float = 0.0003
     waypoint_tolerance: float = 0.001
     joint_path_tolerance: float = 0.003
     max_spacing: float = 0.03
@@ -361,8 +361,9 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     q_path = other_branch(solver, q_start, flip_wrist, flip_shoulder) if flipped else q_start
     first_error = None
     contact = contact_steps(path, ee_on, ee_off, parameters.contact_zone)
+    steadied = steady_cup(path, ee_on, ee_off, contact)
     for spin in CUP_SPINS:
-        spun = spun_cup(path, ee_on, ee_off, spin)
+        spun = spun_cup(steadied, ee_on, ee_off, spin)  # a spin, blended in before the zone, turns it as a whole
         steps = _waypoints(spun, ee_on, ee_off, parameters)
         try:
             qs = _joint_waypoints(spun, steps, solver, q_path, contact)
@@ -442,6 +443,20 @@ def other_branch(solver: _PoseSolver, q: np.ndarray, flip_wrist: bool, flip_shou
     return min(found, key=lambda s: float(np.abs(s - q).sum()))
 
 
+def steady_cup(path: np.ndarray, ee_on: int, ee_off: int, contact: np.ndarray) -> np.ndarray:
+    """``path`` (n, 8) with the cup's orientation in the ``contact`` steps (mask, shape
+    (n,)) held at the grasp's (the steps nearer the grasp) or the release's: the cup comes
+    down onto the part, and sets it down, without turning. The learned orientation wobbles
+    by tenths of a degree there, which IK within the contact zone's tolerance would follow
+    with the wrist, and the timing would slow down for."""
+    out = path.copy()
+    steps = np.flatnonzero(contact)
+    nearer_grasp = steps < (ee_on + ee_off) / 2
+    out[steps[nearer_grasp], 4:] = path[ee_on, 4:]
+    out[steps[~nearer_grasp], 4:] = path[ee_off, 4:]
+    return out
+
+
 def spun_cup(path: np.ndarray, ee_on: int, ee_off: int, spin: float, blend: float = 0.8) -> np.ndarray:
     """``path`` (n, 8) with the cup spun by ``spin`` (rad) about its own z axis from the
     grasp step ``ee_on`` to the release step ``ee_off``, blended in smoothly over the
@@ -470,9 +485,9 @@ def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _Pos
                rounds: int = 4) -> tuple:
     """(steps, qs) with a waypoint added halfway wherever the TCP, half way between two
     waypoints' joints, strays more than ``joint_path_tolerance`` from the path step
-    halfway (a big wrist turn between two waypoints swings the TCP off the path); in the
-    ``contact`` steps (mask, shape (n_steps,)), more than ``contact_path_tolerance`` or
-    turned more than twice ``target_angle_tolerance`` from it."""
+    halfway (a big wrist turn between two waypoints swings the TCP off the path); one in
+    the ``contact`` steps (mask, shape (n_steps,)) solved within the contact zone's
+    tolerances."""
     kinematics, parameters = solver.kinematics, solver.parameters
     for _ in range(rounds):
         added = []
@@ -483,14 +498,9 @@ def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _Pos
             middle = (a + b) // 2
             w = (path[middle, 0] - path[a, 0]) / max(path[b, 0] - path[a, 0], 1e-12)
             q_mid = (1 - w) * qs[i] + w * qs[i + 1]
-            X, target = kinematics.tcp_pose(q_mid), pose_from_row(path[middle, 1:])
-            off = np.linalg.norm(X.translation() - target.translation())
-            if contact[middle]:
-                turn = (X.rotation().inverse() @ target.rotation()).ToAngleAxis().angle()
-                strays = off > parameters.contact_path_tolerance or turn > 2 * parameters.target_angle_tolerance
-            else:
-                strays = off > parameters.joint_path_tolerance
-            if not strays:
+            target = pose_from_row(path[middle, 1:])
+            if np.linalg.norm(kinematics.tcp_pose(q_mid).translation() - target.translation()) <= \
+                    parameters.joint_path_tolerance:
                 continue
             q = solver.solve(target, q_mid, tight=bool(contact[middle]))
             if q is not None and max(np.abs(q - qs[i]).max(), np.abs(q - qs[i + 1]).max()) <= parameters.max_joint_step:
