@@ -274,9 +274,9 @@ def _pool_batch(model_record, originals, jobs: list, workers: int):
     from concurrent.futures.process import BrokenProcessPool
     from multiprocessing import get_context
 
-    from lfd.logs import configure_from_environment
+    from lfd.worker_process import start_worker
 
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=configure_from_environment) as pool:
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=start_worker) as pool:
         futures = {pool.submit(evaluate_scene, model_record, originals, job): job for job in jobs}
         done = set()
         try:

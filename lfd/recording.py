@@ -163,13 +163,13 @@ def record_demos(database, scenario: Scenario, seed: int, indices, workers: int 
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
-    from lfd.logs import configure_from_environment
+    from lfd.worker_process import start_worker
 
     if workers < 1:
         raise ValueError(f"workers={workers}: use at least one")
     jobs = [(scenario, seed, i) for i in indices]
     pool = None if workers == 1 or len(jobs) == 1 else ProcessPoolExecutor(
-        workers, mp_context=get_context("spawn"), initializer=configure_from_environment)
+        workers, mp_context=get_context("spawn"), initializer=start_worker)
     ids = []
     try:
         for demo in (map(_record_job, jobs) if pool is None else pool.map(_record_job, jobs)):

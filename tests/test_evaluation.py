@@ -82,6 +82,52 @@ def test_scene_jobs_are_seeded_and_keep_obstacles_off_the_targets(default_scenar
     assert all(_obstacle_gap(j.scenario, default_scenario.assembly) >= 0.04 for j in jobs if j.scenario.obstacles)
 
 
+_POOL_THAT_IS_KILLED = """
+import sys, time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from lfd.worker_process import start_worker
+if __name__ == "__main__":
+    pool = ProcessPoolExecutor(2, mp_context=get_context("spawn"), initializer=start_worker)
+    busy = [pool.submit(time.sleep, 60) for _ in range(2)]  # two workers, each busy a minute
+    time.sleep(8)  # the workers started (spawned, pydrake not imported)
+    print("ready", flush=True)
+    time.sleep(120)
+"""
+
+
+def _children(pid: int) -> set:
+    children = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            children.add(int(stat.parent.name))
+    return children
+
+
+def test_the_workers_of_a_killed_command_stop_with_it():
+    """``kill`` the command (not Ctrl-C) in the middle of its scenes: its busy workers
+    end within seconds, rather than go on computing what no one will collect."""
+    parent = subprocess.Popen([sys.executable, "-c", _POOL_THAT_IS_KILLED], stdout=subprocess.PIPE, text=True)
+    try:
+        assert parent.stdout.readline().strip() == "ready"
+        workers = {pid for pid in _children(parent.pid)
+                   if "spawn_main" in Path(f"/proc/{pid}/cmdline").read_text(errors="replace")}
+        assert len(workers) == 2
+    finally:
+        parent.kill()
+        parent.wait()
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and any(Path(f"/proc/{pid}").exists() for pid in workers):
+        time.sleep(0.2)
+    alive = [pid for pid in workers if Path(f"/proc/{pid}").exists()
+             and Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"]
+    assert not alive, f"workers {alive} outlived their command"
+
+
 def test_a_scene_that_kills_its_worker_is_marked_crashed_and_the_others_go_on(trained, default_scenario):
     """Drake stops on a box of negative size (a wrong measurement once gave one, and the
     whole evaluation ended there): that scene is recorded as crashed, with Drake's words,
