@@ -482,7 +482,9 @@ def test_a_part_turned_a_quarter_turn_is_set_down_square(model, cell, default_sc
     """Hard scene 198: the left side part turned 86 degrees from the demos'. With the cup
     up to 0.5 degrees off at the grasp and the release (the IK's tolerance along the
     path) the simulator set it down 1.9 degrees from its goal, alone (2.2 in the whole
-    scene; 2 is the tolerance); with the IK keeping 0.05 degrees there, 1.5."""
+    scene; 2 is the tolerance); with the IK keeping 0.05 degrees there, 1.5; with the cup
+    held still and the waypoints tight within 3 cm of the grasp and the release (the
+    contact zone), under 0.7."""
     from dataclasses import replace as replaced
 
     from verify.plan import execution_plan, plan_scene

@@ -498,11 +498,10 @@ def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _Pos
             middle = (a + b) // 2
             w = (path[middle, 0] - path[a, 0]) / max(path[b, 0] - path[a, 0], 1e-12)
             q_mid = (1 - w) * qs[i] + w * qs[i + 1]
-            target = pose_from_row(path[middle, 1:])
-            if np.linalg.norm(kinematics.tcp_pose(q_mid).translation() - target.translation()) <= \
+            if np.linalg.norm(kinematics.tcp_pose(q_mid).translation() - path[middle, 1:4]) <= \
                     parameters.joint_path_tolerance:
                 continue
-            q = solver.solve(target, q_mid, tight=bool(contact[middle]))
+            q = solver.solve(pose_from_row(path[middle, 1:]), q_mid, tight=bool(contact[middle]))
             if q is not None and max(np.abs(q - qs[i]).max(), np.abs(q - qs[i + 1]).max()) <= parameters.max_joint_step:
                 added.append((i + 1, middle, q))
         if not added:
@@ -514,7 +513,7 @@ def _densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: _Pos
 
 
 def _joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: _PoseSolver, q_start,
-                     contact: np.ndarray | None = None) -> np.ndarray:
+                     contact: np.ndarray) -> np.ndarray:
     """Joints at the waypoint ``steps``, shape (n_waypoints, 6), each solution seeded with
     (and pulled towards) the one before; a jump bridged through the path steps halfway.
     In the ``contact`` steps (mask, shape (n_steps,): near the grasp and the release),
@@ -534,7 +533,7 @@ def _joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: _PoseSolver, q
                                 f"{1000 * parameters.position_tolerance:g} mm and "
                                 f"{math.degrees(parameters.angle_tolerance):g} deg near the previous "
                                 f"configuration: out of reach or past a joint limit")
-        if contact is not None and contact[step]:
+        if contact[step]:
             refined = solver.solve(X, q, tight=True)
             q = q if refined is None else refined
         jump = np.abs(q - seed)
@@ -549,28 +548,26 @@ def _joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: _PoseSolver, q
 
 
 def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematics, parameters,
-           q_rest: np.ndarray | None = None) -> tuple:
+           q_rest: np.ndarray) -> tuple:
     """(trajectory, (grasp time, release time), "toppra" or "fallback", joint moves):
     sub-paths a, b, c timed rest to rest, with ``dwell`` seconds still at the grasp and
-    the release; with ``q_rest``, a joint move from it to the first waypoint before and
-    one from the last back to it after, each rest to rest (their time windows, s, are
-    the joint moves; a move of no length is a still moment of 1 ms)."""
+    the release; a joint move from ``q_rest`` to the first waypoint before them and one
+    from the last back to it after, each rest to rest (their time windows, s, are the
+    joint moves; a move of no length is a still moment of 1 ms)."""
     # The UR10's limits, as its model states them (drake:acceleration in the URDF).
     v_limit, a_limit = kinematics.plant.GetVelocityUpperLimits(), kinematics.plant.GetAccelerationUpperLimits()
     velocity, acceleration = v_limit * parameters.velocity_scale, a_limit * parameters.acceleration_scale
     i_on, i_off = int(np.searchsorted(steps, ee_on)), int(np.searchsorted(steps, ee_off))
-    segments = [(qs[0: i_on + 1], False), (qs[i_on: i_off + 1], True), (qs[i_off:], False)]
-    if q_rest is not None:
-        segments = [(np.array([q_rest, qs[0]]), False), *segments, (np.array([qs[-1], q_rest]), False)]
-    first = 0 if q_rest is None else 1  # sub-path a's segment
-    dwell_after = {first, first + 1}  # a dwell after sub-paths a and b
+    segments = [(np.array([q_rest, qs[0]]), False), (qs[0: i_on + 1], False), (qs[i_on: i_off + 1], True),
+                (qs[i_off:], False), (np.array([qs[-1], q_rest]), False)]
+    dwell_after = {1, 2}  # a dwell after sub-paths a and b
     pieces, timings = [], []
     for q, carrying in segments:
         trajectory, timing = _time_segment(q, kinematics, velocity, acceleration,
                                            parameters.carry_acceleration if carrying else None)
         pieces.append(trajectory)
         timings.append(timing)
-    # One trajectory: [move in], a, dwell, b, dwell, c, [move out], as dense samples
+    # One trajectory: move in, a, dwell, b, dwell, c, move out, as dense samples
     # through a shape-preserving cubic.
     times, values, offset, marks = [], [], 0.0, []
     for k, piece in enumerate(pieces):
@@ -602,6 +599,5 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
         times, offset, marks = k * times, k * offset, [k * m for m in marks]
         trajectory = PiecewisePolynomial.CubicShapePreserving(times, values.T, zero_end_point_derivatives=True)
     timing = "toppra" if all(t in ("toppra", "still") for t in timings) else "fallback"
-    moves = () if q_rest is None else ((0.0, stretch * pieces[0].end_time()),
-                                       (offset - stretch * pieces[-1].end_time(), offset))
+    moves = ((0.0, stretch * pieces[0].end_time()), (offset - stretch * pieces[-1].end_time(), offset))
     return trajectory, marks, timing, moves
