@@ -511,6 +511,26 @@ def test_a_part_turned_a_quarter_turn_is_set_down_square(model, cell, default_sc
     assert error.position_m < 0.003 and error.angle_deg < 0.7, (error.position_m, error.angle_deg)
 
 
+def test_the_descent_onto_a_part_the_demos_paused_above_stays_on_the_path(model, default_scenario):
+    """Hard scene 84: the demos paused above the top part before the grasp, which left two
+    joint waypoints 1e-4 rad apart at the foot of the 3 cm descent. The timing spline
+    through them swung the TCP 12 mm off the descent, and verification refused the scene
+    (10 mm is the bound). With such near twins one knot, the scene passes, every subtask
+    within 2 mm of its path and timed by Toppra (its default grid found a speed of zero
+    on one of them, which the fallback timed at 23 s against Toppra's 4.4 on a denser grid)."""
+    from lfd.evaluation import scene_jobs
+    from lfd.online import OnlinePhase
+
+    job = scene_jobs(default_scenario, model.task, 200, seed=0, difficulty="hard", only=[84])[0]
+    station = build_station(default_scenario)
+    phase = OnlinePhase(job.scenario, scene_objects(station, station.create_context()), model)
+    plan = phase.plan(phase.perceive(), list(job.order))
+    assert plan.passed, [v.describe() for s in plan.subtasks for v in s.violations]
+    for s in plan.subtasks:
+        assert s.verdict.max_path_error_m < 0.002, (s.key, s.verdict.max_path_error_m)
+        assert s.trajectory.timing == "toppra", (s.key, s.trajectory.notes)
+
+
 def test_a_spun_cup_carries_the_part_exactly_as_before():
     """Spinning the round cup about its own axis from the grasp to the release leaves the
     carry's every motion since the grasp, X(t) X(grasp)^-1 (so the held part's motion),

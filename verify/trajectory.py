@@ -55,6 +55,8 @@ _LONGEST_SEGMENT_S = 120.0  # s: a Toppra timing longer than this is taken as fa
 _UR10_D4 = 0.163941  # m: the sideways offset of the UR10's wrist from its pan axis (DH d4)
 _UR10_D6 = 0.0922  # m: from the wrist centre to the flange (DH d6)
 SEAM_MARGIN = 0.9  # of the UR10's joint limits: the most a whole subtask's motion may use
+NEAR_TWIN_RAD = 1e-3  # rad: joint waypoints closer than this are one knot of the timing spline
+TOPPRA_GRID_ERRORS = (1e-3, 1e-4)  # Toppra's grids tried in turn: Drake's default, then a denser one
 # Spins of the cup about its axis (rad) tried in turn when the arm cannot follow the path.
 CUP_SPINS = (0.0, math.pi / 2, -math.pi / 2, math.pi, -math.pi)
 
@@ -245,14 +247,31 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
                   tcp_acceleration: float | None = None):
     """A rest-to-rest timed spline through joint waypoints (n, 6): (trajectory, timing);
     with ``tcp_acceleration`` (m/s^2), the TCP's translational acceleration bounded too."""
+    q = _without_near_twins(q)
     distance = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
     if distance[-1] < 1e-9:
         return PiecewisePolynomial.ZeroOrderHold([0.0, 1e-3], np.c_[q[0], q[0]]), "still"
     s = distance / distance[-1]
     s = s + 1e-9 * np.arange(len(s))  # strictly increasing knots
     path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(s, q.T, np.zeros(6), np.zeros(6))
+    # Toppra on its default grid can find a speed of zero inside the path where the
+    # spline bends hard between grid points (seen: hard scene 84); a grid of about three
+    # times the points then times it (4.39 s, against 23 s by the fallback).
+    for max_err in TOPPRA_GRID_ERRORS:
+        s_of_t = _toppra(path, kinematics, v_max, a_max, tcp_acceleration, max_err)
+        if s_of_t is not None:
+            return _within_limits(PathParameterizedTrajectory(path, s_of_t), s_of_t, path, v_max, a_max), "toppra"
+    return _fallback_timing(q, v_max, a_max), "fallback"
+
+
+def _toppra(path, kinematics, v_max: np.ndarray, a_max: np.ndarray, tcp_acceleration: float | None,
+            max_err: float):
+    """Toppra's time scaling s(t) of the joint ``path`` within the limits, on a grid of
+    ``max_err`` (CalcGridPointsOptions), or None where it fails."""
+    options = CalcGridPointsOptions()
+    options.max_err = max_err
     try:
-        toppra = Toppra(path, kinematics.plant, Toppra.CalcGridPoints(path, CalcGridPointsOptions()))
+        toppra = Toppra(path, kinematics.plant, Toppra.CalcGridPoints(path, options))
         toppra.AddJointVelocityLimit(-v_max, v_max)
         toppra.AddJointAccelerationLimit(-a_max, a_max)
         if tcp_acceleration is not None:
@@ -260,12 +279,30 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
             toppra.AddFrameAccelerationLimit(kinematics.tcp, -limit, limit)
         s_of_t = toppra.SolvePathParameterization()
     except RuntimeError:
-        s_of_t = None
-    if s_of_t is not None and not 0.0 < s_of_t.end_time() < _LONGEST_SEGMENT_S:
-        s_of_t = None  # a degenerate solution (seen: a speed of zero inside the path)
-    if s_of_t is not None:
-        return _within_limits(PathParameterizedTrajectory(path, s_of_t), s_of_t, path, v_max, a_max), "toppra"
-    return _fallback_timing(q, v_max, a_max), "fallback"
+        return None
+    if s_of_t is None or not 0.0 < s_of_t.end_time() < _LONGEST_SEGMENT_S:
+        return None  # failed, or a degenerate solution (a speed of zero inside the path)
+    return s_of_t
+
+
+def _without_near_twins(q: np.ndarray, within: float = NEAR_TWIN_RAD) -> np.ndarray:
+    """The joint waypoints (n, 6) without those ``within`` rad (joint-space norm) of the
+    one kept before them; the last waypoint is kept, in place of its near twin before it.
+
+    Where the arm stands almost still on the path (the demos paused before the grasp:
+    0.05 mm of TCP travel over 27 path steps), two waypoints lie 1e-4 rad apart. The C2
+    spline through them must turn within that hair of an interval, and swings the curve
+    off the path over the waypoints before it (seen: 12 mm in the 3 cm descent to a
+    part, hard scene 84)."""
+    keep = [0]
+    for k in range(1, len(q)):
+        if np.linalg.norm(q[k] - q[keep[-1]]) >= within:
+            keep.append(k)
+        elif k == len(q) - 1 and keep[-1] != 0:
+            keep[-1] = k
+    if keep[-1] != len(q) - 1:
+        keep.append(len(q) - 1)
+    return q[keep]
 
 
 def _fallback_timing(q: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, slack: float = 1.5):
