@@ -20,10 +20,11 @@
    and forearm, offset sideways from the pan axis, pass on the other side of the line
    from the shoulder to the wrist: a tall tool on the one side is then clear); each
    reached by a joint move from the rest configuration and left by one back to it.
-3. Timing: each of the sub-paths a, b, c is a cubic spline through its joint waypoints,
-   parameterised by Drake's Toppra within the joint velocity and acceleration limits,
-   rest to rest (the suction switches while the arm is still), with ``dwell`` seconds of
-   stillness at the grasp and the release. When Toppra fails, a fallback stretches a
+3. Timing: each of the sub-paths a, b, c is a cubic spline through its joint waypoints
+   (those within ``NEAR_TWIN_RAD`` of the one before taken as one knot), parameterised by
+   Drake's Toppra within the joint velocity and acceleration limits, rest to rest (the
+   suction switches while the arm is still), with ``dwell`` seconds of stillness at the
+   grasp and the release. When Toppra fails (on its default grid and on a denser one), a fallback stretches a
    minimum-jerk timing of the spline until the limits hold (reported). A joint move, timed
    the same way, leads from where the arm stands to the path's first waypoint and one from
    the last waypoint back: the trajectory starts and ends where the arm stands, and
