@@ -27,6 +27,11 @@ __all__ = ["Identification", "identify", "originals_from_demos", "DIMENSION_TOLE
 # depth alone; see bench/bench_perception.py); parts differ by 3 cm or more.
 DIMENSION_TOLERANCE = 0.010  # m, per dimension
 _YAW_WEIGHT = 0.05  # m per rad when comparing poses
+# Cost (m) of taking a detection with a size left uncertain for a part, beyond any
+# distance on the table: a detection that fits a part's every size is that part before
+# one that only might be (seen: a part moved 1.1 m lay fully in view, while a 6 cm tool
+# near its old place, one side of it unmeasured, fitted too and was taken for it).
+_UNCERTAIN_COST = 10.0
 
 
 @dataclass
@@ -95,14 +100,16 @@ def _dimensions_match(detected, original: SceneObject, tolerance: float, turned:
 
 def _assigned(detections: list, originals: list, tolerance: float, turned: bool) -> list:
     """(detection index, original index) pairs: the assignment of least total cost (the
-    distance from the original's pose, and the turn) among those whose sizes match."""
+    distance from the original's pose, the turn, and :data:`_UNCERTAIN_COST` for a
+    detection with an uncertain size) among those whose sizes match."""
     cost = np.full((len(detections), len(originals)), np.inf)
     for i, detected in enumerate(detections):
         for j, original in enumerate(originals):
             if _dimensions_match(detected, original, tolerance, turned):
                 distance = np.linalg.norm(np.asarray(detected.position[:2]) - original.position[:2])
                 turn = abs(symmetric_yaw_difference(detected.yaw, original.yaw, original.size, original.yaw_symmetry))
-                cost[i, j] = distance + _YAW_WEIGHT * turn
+                uncertain = any(axis in detected.uncertain for axis in ("length", "width", "height"))
+                cost[i, j] = distance + _YAW_WEIGHT * turn + _UNCERTAIN_COST * uncertain
     if cost.size == 0:
         return []
     rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, 1e6))

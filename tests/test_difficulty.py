@@ -163,6 +163,26 @@ def test_extreme_evaluation_refuses_every_scene_naming_the_part(nine_demos, tmp_
     assert [(s["index"], s["outcome"], s["reason"]) for s in again] == [(2, first["outcome"], first["reason"])]
 
 
+def test_a_part_moved_out_of_reach_is_not_taken_for_a_tool_near_where_it_was(learned_model, default_scenario):
+    """Extreme scene 26 of seed 0: the black part moved 1.1 m, beyond the right arm's
+    reach, in full view. A tool of 8.5 x 4.4 x 6 cm near its old place, one side of it
+    unmeasured, fitted the black part's sizes too and was taken for it: the robot went for
+    the tool, and hit it in the simulator. The detection that fits every size is the part:
+    the black part is found where it is, and the scene refused, naming it out of reach."""
+    from lfd.online import OnlinePhase, RefusedError
+
+    job = scene_jobs(default_scenario, learned_model.task, 50, seed=0, difficulty="extreme", only=[26])[0]
+    assert (job.hazard["kind"], job.hazard["part"]) == ("out of reach", "black_part")
+    phase = OnlinePhase(job.scenario, list(_scene_objects(default_scenario)[0].values()), learned_model)
+    scene = phase.perceive()
+    found = np.asarray(scene.parts["black_part"].position[:2])
+    assert np.linalg.norm(found - job.scenario.parts["black_part"].xy) < 0.005, found
+    assert len(scene.obstacles) == 1 and not scene.missing
+    with pytest.raises(RefusedError) as refused:
+        phase.plan(scene, list(job.order))
+    assert "black_part" in refused.value.refusal.reason and "out of reach" in refused.value.refusal.reason
+
+
 def test_the_tcp_is_measured_against_the_path_between_its_samples():
     """Where the path drops steeply its samples lie centimetres apart: a TCP between two of
     them is on the path, one beside it is as far off as it is."""
