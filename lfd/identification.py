@@ -14,6 +14,7 @@ size against the colour image, or the depth image where colour shows too little
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,13 @@ _YAW_WEIGHT = 0.05  # m per rad when comparing poses
 # one that only might be (seen: a part moved 1.1 m lay fully in view, while a 6 cm tool
 # near its old place, one side of it unmeasured, fitted too and was taken for it).
 _UNCERTAIN_COST = 10.0
+# A part whose detection's outline lies this far (m) beyond the part's fitted footprint,
+# for more than UNEXPLAINED_SHARE of its points, was seen merged with something lying
+# against it (a tool of about its height, side by side: the fit of the part's known size
+# then lands 3 cm and 25 degrees off). Over the 200 hard scenes of seed 0 the share is 0
+# for every part; for such a merge, 0.39.
+UNEXPLAINED_DISTANCE = 0.02
+UNEXPLAINED_SHARE = 0.2
 
 
 @dataclass
@@ -45,11 +53,15 @@ class Identification:
     obstacles : list of DetectedObject
     missing : list of str
         Originals that no current object matches.
+    merged : dict of original name -> (share, (x, y))
+        Parts whose detection is more than the part: the share of its outline's points
+        beyond the fitted footprint (:func:`unexplained`), and their mean.
     """
 
     parts: dict = field(default_factory=dict)
     obstacles: list = field(default_factory=list)
     missing: list = field(default_factory=list)
+    merged: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {
@@ -57,6 +69,23 @@ class Identification:
             "obstacles": [obj.to_dict() for obj in self.obstacles],
             "missing": list(self.missing),
         }
+
+
+def unexplained(detected, fitted) -> tuple:
+    """(share, (x, y)): of ``detected``'s outline points (its ``evidence``, shape (n, 2)),
+    the share more than :data:`UNEXPLAINED_DISTANCE` outside the footprint of ``fitted``
+    (the part's known size fitted to it), and their mean (NaN when there are none)."""
+    points = detected.evidence
+    if points is None or len(points) == 0 or fitted.part is not None:
+        return 0.0, (math.nan, math.nan)
+    c, s = math.cos(fitted.yaw), math.sin(fitted.yaw)
+    d = np.asarray(points) - np.asarray(fitted.position[:2])
+    local = np.c_[c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]]
+    beyond = np.hypot(*np.maximum(np.abs(local) - np.asarray(fitted.size[:2]) / 2, 0.0).T) > UNEXPLAINED_DISTANCE
+    if not beyond.any():
+        return 0.0, (math.nan, math.nan)
+    x, y = np.asarray(points)[beyond].mean(axis=0)
+    return float(beyond.mean()), (float(x), float(y))
 
 
 def originals_from_demos(demos) -> list[SceneObject]:
@@ -140,6 +169,9 @@ def identify(detections: list, originals: list, tolerance: float = DIMENSION_TOL
         else:
             detected = detected.with_known_size(original.size)
         result.parts[original.name] = detected
+        share, where = unexplained(detections[i], detected)
+        if share > UNEXPLAINED_SHARE:
+            result.merged[original.name] = (share, where)
     matched_detections, matched_originals = {i for i, _ in pairs}, {j for _, j in pairs}
     result.obstacles = [d for i, d in enumerate(detections) if i not in matched_detections]
     result.missing = [o.name for j, o in enumerate(originals) if j not in matched_originals]

@@ -134,6 +134,19 @@ class PerceivedScene:
 _SMALLEST_SIZE_M = 0.002  # a perceived box thinner than this in any direction is a wrong fit
 
 
+def _refuse_merged(merged: dict) -> None:
+    """Refuse a part the camera saw merged with something lying against it
+    (:attr:`lfd.identification.Identification.merged`): its pose, fitted to the whole,
+    cannot be trusted, and every part placed on or beside it would follow it."""
+    if not merged:
+        return
+    name, (share, _) = next(iter(merged.items()))
+    raise RefusedError(Refusal("perception", "part not clear",
+                               f"the camera sees {name} merged with something lying against it ({100 * share:.0f}% "
+                               f"of the outline it found lies more than 2 cm beyond {name}'s size): move what "
+                               f"touches {name} away from it"))
+
+
 def _refuse_degenerate(objects: list) -> None:
     """Refuse a scene in which perception measured an object no solid box can be (a
     size that is not a number, or under 2 mm): planning and verification would build
@@ -270,6 +283,7 @@ class OnlinePhase:
                 raise RefusedError(Refusal("perception", "nothing to perceive", str(err))) from err
             found = identify(result.objects, self.originals, frame=frame, table_z=result.table_height)
         _refuse_degenerate([*found.parts.items(), *(("an obstacle", o) for o in found.obstacles)])
+        _refuse_merged(found.merged)
         return PerceivedScene(found.parts, found.obstacles, list(found.missing), result, frame,
                               time.perf_counter() - start)
 

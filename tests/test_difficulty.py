@@ -183,6 +183,25 @@ def test_a_part_moved_out_of_reach_is_not_taken_for_a_tool_near_where_it_was(lea
     assert "black_part" in refused.value.refusal.reason and "out of reach" in refused.value.refusal.reason
 
 
+def test_a_part_seen_merged_with_a_tool_against_it_is_refused_naming_it(learned_model, default_scenario):
+    """Extreme scene 81 of seed 0: a tool about the base's height lies against the base,
+    where a side part goes. The camera saw the two as one object; the base's known size,
+    fitted to the whole, landed 3 cm and 25 degrees off, every part was set down 3-7 cm
+    from its goal, and the top part hit the tool in the simulator. Now perception refuses
+    the scene, naming the base and what to do."""
+    from lfd.online import OnlinePhase, RefusedError
+
+    job = scene_jobs(default_scenario, learned_model.task, 200, seed=0, difficulty="extreme", only=[81])[0]
+    assert job.hazard["kind"] == "obstacle on a goal"
+    phase = OnlinePhase(job.scenario, list(_scene_objects(default_scenario)[0].values()), learned_model)
+    with pytest.raises(RefusedError) as refused:
+        phase.perceive()
+    refusal = refused.value.refusal
+    assert (refusal.stage, refusal.kind) == ("perception", "part not clear")
+    assert "the camera sees base_part merged with something lying against it" in refusal.reason
+    assert "move what touches base_part away from it" in refusal.reason
+
+
 def test_the_tcp_is_measured_against_the_path_between_its_samples():
     """Where the path drops steeply its samples lie centimetres apart: a TCP between two of
     them is on the path, one beside it is as far off as it is."""
