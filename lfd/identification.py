@@ -22,7 +22,8 @@ from scipy.optimize import linear_sum_assignment
 
 from workcell.objects import SceneObject, mean_object, symmetric_yaw_difference
 
-__all__ = ["Identification", "identify", "originals_from_demos", "DIMENSION_TOLERANCE"]
+__all__ = ["Identification", "identify", "originals_from_demos", "unexplained", "DIMENSION_TOLERANCE",
+           "UNEXPLAINED_DISTANCE", "UNEXPLAINED_SHARE"]
 
 # The measured size of a box is within 2.3 mm (worst case over 200 scenes; 3.9 mm on
 # depth alone; see bench/bench_perception.py); parts differ by 3 cm or more.
@@ -53,9 +54,9 @@ class Identification:
     obstacles : list of DetectedObject
     missing : list of str
         Originals that no current object matches.
-    merged : dict of original name -> (share, (x, y))
+    merged : dict of original name -> float
         Parts whose detection is more than the part: the share of its outline's points
-        beyond the fitted footprint (:func:`unexplained`), and their mean.
+        beyond the fitted footprint (:func:`unexplained`).
     """
 
     parts: dict = field(default_factory=dict)
@@ -71,21 +72,18 @@ class Identification:
         }
 
 
-def unexplained(detected, fitted) -> tuple:
-    """(share, (x, y)): of ``detected``'s outline points (its ``evidence``, shape (n, 2)),
-    the share more than :data:`UNEXPLAINED_DISTANCE` outside the footprint of ``fitted``
-    (the part's known size fitted to it), and their mean (NaN when there are none)."""
+def unexplained(detected, fitted) -> float:
+    """Of ``detected``'s outline points (its ``evidence``, shape (n, 2)), the share more
+    than :data:`UNEXPLAINED_DISTANCE` outside the footprint of ``fitted`` (the part's
+    known size fitted to it); 0 for a part recognised by its outline."""
     points = detected.evidence
     if points is None or len(points) == 0 or fitted.part is not None:
-        return 0.0, (math.nan, math.nan)
+        return 0.0
     c, s = math.cos(fitted.yaw), math.sin(fitted.yaw)
     d = np.asarray(points) - np.asarray(fitted.position[:2])
     local = np.c_[c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]]
     beyond = np.hypot(*np.maximum(np.abs(local) - np.asarray(fitted.size[:2]) / 2, 0.0).T) > UNEXPLAINED_DISTANCE
-    if not beyond.any():
-        return 0.0, (math.nan, math.nan)
-    x, y = np.asarray(points)[beyond].mean(axis=0)
-    return float(beyond.mean()), (float(x), float(y))
+    return float(beyond.mean())
 
 
 def originals_from_demos(demos) -> list[SceneObject]:
@@ -169,9 +167,9 @@ def identify(detections: list, originals: list, tolerance: float = DIMENSION_TOL
         else:
             detected = detected.with_known_size(original.size)
         result.parts[original.name] = detected
-        share, where = unexplained(detections[i], detected)
+        share = unexplained(detections[i], detected)
         if share > UNEXPLAINED_SHARE:
-            result.merged[original.name] = (share, where)
+            result.merged[original.name] = share
     matched_detections, matched_originals = {i for i, _ in pairs}, {j for _, j in pairs}
     result.obstacles = [d for i, d in enumerate(detections) if i not in matched_detections]
     result.missing = [o.name for j, o in enumerate(originals) if j not in matched_originals]

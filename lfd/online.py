@@ -140,11 +140,13 @@ def _refuse_merged(merged: dict) -> None:
     cannot be trusted, and every part placed on or beside it would follow it."""
     if not merged:
         return
-    name, (share, _) = next(iter(merged.items()))
+    from lfd.identification import UNEXPLAINED_DISTANCE
+
+    name, share = next(iter(merged.items()))
     raise RefusedError(Refusal("perception", "part not clear",
                                f"the camera sees {name} merged with something lying against it ({100 * share:.0f}% "
-                               f"of the outline it found lies more than 2 cm beyond {name}'s size): move what "
-                               f"touches {name} away from it"))
+                               f"of the outline it found lies more than {100 * UNEXPLAINED_DISTANCE:g} cm beyond "
+                               f"{name}'s size): move what touches {name} away from it"))
 
 
 def _refuse_degenerate(objects: list) -> None:

@@ -511,7 +511,7 @@ def test_a_part_turned_a_quarter_turn_is_set_down_square(model, cell, default_sc
     assert error.position_m < 0.003 and error.angle_deg < 0.7, (error.position_m, error.angle_deg)
 
 
-def test_the_descent_onto_a_part_the_demos_paused_above_stays_on_the_path(model, default_scenario):
+def test_the_descent_onto_a_part_the_demos_paused_above_stays_on_the_path(model, cell, default_scenario):
     """Hard scene 84: the demos paused above the top part before the grasp, which left two
     joint waypoints 1e-4 rad apart at the foot of the 3 cm descent. The timing spline
     through them swung the TCP 12 mm off the descent, and verification refused the scene
@@ -522,8 +522,7 @@ def test_the_descent_onto_a_part_the_demos_paused_above_stays_on_the_path(model,
     from lfd.online import OnlinePhase
 
     job = scene_jobs(default_scenario, model.task, 200, seed=0, difficulty="hard", only=[84])[0]
-    station = build_station(default_scenario)
-    phase = OnlinePhase(job.scenario, scene_objects(station, station.create_context()), model)
+    phase = OnlinePhase(job.scenario, list(cell[0].values()), model)  # the demos' scene's objects
     plan = phase.plan(phase.perceive(), list(job.order))
     assert plan.passed, [v.describe() for s in plan.subtasks for v in s.violations]
     for s in plan.subtasks:
