@@ -382,12 +382,12 @@ CELL_CASES = {  # the cell's model directives; the model files in them written b
                                             "b0: &b0 [1, 2, 3, 4, 5, 6, 7, 8, 9]\n" for i in range(8)),
                       "expand to more than"),
     "no torso": (lambda d: d.replace("name: torso", "name: trunk"), "the cell's directives add no torso"),
-    "a model file that is not XML": (lambda d: d.replace("package://lfd_models/workcell/torso.sdf", "file://{folder}/x.sdf"),
-                                     "Drake cannot build the cell from these directives: error: Error parsing XML"),
-    "a model file given as a path": (lambda d: d.replace("package://lfd_models/workcell/torso.sdf", "{folder}/x.sdf"),
+    "a model file that is not XML": (lambda d: d.replace("package://lfd_models/workcell/torso.urdf", "file://{folder}/x.urdf"),
+                                     "x.urdf:1: error: Failed to parse XML file"),
+    "a model file given as a path": (lambda d: d.replace("package://lfd_models/workcell/torso.urdf", "{folder}/x.urdf"),
                                      "a package://lfd_models/... or file:///absolute/path URI"),
-    "a model file of another package": (lambda d: d.replace("package://lfd_models/workcell/torso.sdf",
-                                                            "package://drake_models/torso.sdf"),
+    "a model file of another package": (lambda d: d.replace("package://lfd_models/workcell/torso.urdf",
+                                                            "package://drake_models/torso.urdf"),
                                         "Drake cannot build the cell from these directives"),
 }
 
@@ -420,7 +420,7 @@ def test_a_bad_catalogue_is_refused(case, valid_demo, database, folder, capsys):
 @pytest.mark.parametrize("case", list(CELL_CASES))
 def test_a_bad_cell_description_is_refused(case, database, folder, capsys):
     change, fragment = CELL_CASES[case]
-    _write(folder / "x.sdf", "not a model\n")
+    _write(folder / "x.urdf", "not a model\n")
     changed = change(CELL.read_text())
     cell = _write(folder / "cell.dmd.yaml", changed.replace("{folder}", str(folder)) if isinstance(changed, str)
                   else changed)

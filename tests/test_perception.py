@@ -100,7 +100,7 @@ def test_without_colour_contrast_the_depth_alone_measures(default_station, origi
     table would look): no colour fit, the depth fit alone, within the issue's bounds."""
     context = default_station.create_context()
     frame = capture(default_station, context, frames=9)
-    table_colour = np.round(np.array([0.78, 0.72, 0.6]) * 255).astype(np.uint8)  # models/workcell/table.sdf
+    table_colour = np.round(np.array([0.78, 0.72, 0.6]) * 255).astype(np.uint8)  # models/workcell/table.urdf
     blank = replace(frame, color_hd=np.broadcast_to(table_colour, frame.color_hd.shape).copy())
     result = perceive_frame(blank)
     truth = {o.name: o for o in scene_objects(default_station, context)}

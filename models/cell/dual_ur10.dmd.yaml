@@ -13,13 +13,13 @@
 directives:
 - add_model:
     name: torso
-    file: package://lfd_models/workcell/torso.sdf
+    file: package://lfd_models/workcell/torso.urdf
 - add_weld:
     parent: world
     child: torso::torso
 - add_model:
     name: table
-    file: package://lfd_models/workcell/table.sdf
+    file: package://lfd_models/workcell/table.urdf
 - add_weld:
     parent: world
     child: table::table
@@ -30,7 +30,7 @@ directives:
     file: package://lfd_models/ur10/ur10.urdf
 - add_model:
     name: left_gripper
-    file: package://lfd_models/suction_gripper/suction_gripper.sdf
+    file: package://lfd_models/suction_gripper/suction_gripper.urdf
 - add_frame:
     name: left_arm_mount
     X_PF:
@@ -48,7 +48,7 @@ directives:
     file: package://lfd_models/ur10/ur10.urdf
 - add_model:
     name: right_gripper
-    file: package://lfd_models/suction_gripper/suction_gripper.sdf
+    file: package://lfd_models/suction_gripper/suction_gripper.urdf
 - add_frame:
     name: right_arm_mount
     X_PF:
