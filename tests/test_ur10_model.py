@@ -58,6 +58,40 @@ def test_forward_kinematics_is_the_dh_chain(ur10):
         assert angle < 1e-9
 
 
+def test_the_closed_form_ik_finds_every_configuration_of_a_pose(ur10):
+    """workcell.closed_form_ik, against Drake's model: each of a pose's solutions puts
+    the flange where the pose says (1e-9 m, 1e-9 rad), the configuration the pose came
+    from is among them, and the one nearest a seed near it is that configuration (a
+    milliradian away: near a singularity two branches can lie centiradians apart)."""
+    from workcell.closed_form_ik import flange_solutions, nearest_solution
+
+    context = ur10.CreateDefaultContext()
+    base, tool0 = ur10.GetFrameByName("base_link"), ur10.GetFrameByName("tool0")
+    lower, upper = ur10.GetPositionLowerLimits(), ur10.GetPositionUpperLimits()
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        q = rng.uniform(lower, upper)
+        ur10.SetPositions(context, q)
+        T = tool0.CalcPose(context, base).GetAsMatrix4()
+        solutions = flange_solutions(T)
+        assert 1 <= len(solutions) <= 8
+        for solution in solutions:
+            ur10.SetPositions(context, solution)
+            assert np.abs(tool0.CalcPose(context, base).GetAsMatrix4() - T).max() < 1e-9
+        turns = np.remainder(solutions - q + math.pi, 2 * math.pi) - math.pi
+        assert np.abs(turns).max(axis=1).min() < 1e-7
+        nearest = nearest_solution(T, q + rng.uniform(-1e-3, 1e-3, 6), lower, upper)
+        assert nearest is not None and np.abs(nearest - q).max() < 1e-7
+
+
+def test_the_closed_form_ik_gives_nothing_out_of_reach():
+    from workcell.closed_form_ik import flange_solutions
+
+    T = np.eye(4)
+    T[:3, 3] = [1.5, 0.2, 0.3]  # beyond the 1.3 m of the UR10's reach
+    assert len(flange_solutions(T)) == 0
+
+
 def test_zero_configuration_reach(ur10):
     """At q = 0 the arm lies stretched out: tool0 at x = a2 + a3, y = -(d4 + d6)."""
     context = ur10.CreateDefaultContext()

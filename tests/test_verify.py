@@ -59,6 +59,32 @@ def verify(default_scenario, cell, subtask, adapted, trajectory, obstacles, para
     return verdict
 
 
+def test_the_ik_puts_each_waypoint_on_the_path_by_the_closed_form(black, cell):
+    """The black part's subtask: every waypoint's joints are the UR10's closed-form
+    solution of its pose (Drake's IK program certified, no numerical solve), so the TCP
+    is on the path at each (the numerical solve, pulled towards the previous waypoint,
+    stopped at the edge of its 0.5 mm tolerance). Solved numerically instead, the same
+    waypoints come out within the tolerance of those."""
+    from verify.trajectory import _PoseSolver
+
+    _, kinematics = cell
+    _, adapted, trajectory = black
+    kin = kinematics["right"]
+    parameters = TrajectoryParameters()
+    contact = contact_steps(adapted.path, adapted.ee_on, adapted.ee_off, parameters.contact_zone)
+    steadied = steady_cup(adapted.path, adapted.ee_on, adapted.ee_off, contact)
+    assert trajectory.ik_solves["numerical"] == 0 and trajectory.ik_solves["closed form"] >= len(trajectory.waypoint_q)
+    numerical = _PoseSolver(kin, parameters)
+    numerical._flange = None  # as for an arm the closed form does not describe
+    for step, q in zip(trajectory.waypoint_steps[::10], trajectory.waypoint_q[::10]):
+        target = pose_from_row(steadied[step, 1:])
+        assert np.linalg.norm(kin.tcp_pose(q).translation() - target.translation()) < 1e-9
+        q_numerical = numerical.solve(target, q + 0.01, tight=bool(contact[step]))
+        offset = np.abs(kin.tcp_pose(q_numerical).translation() - target.translation()).max()
+        assert offset <= parameters.position_tolerance + 1e-7
+    assert numerical.numerical_solves > 0 and numerical.closed_form_solves == 0
+
+
 def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
     _, kinematics = cell
     subtask, adapted, trajectory = black
@@ -435,10 +461,13 @@ _SCENE_181 = ({"base_part": (0.8062831700, 0.1072542749, -131.3370934871),
 @pytest.mark.long
 def test_an_arm_passing_a_tool_closer_than_the_padding_is_refused_and_planned_on_another_branch(
         model, cell, default_scenario):
-    """Hard scene 181: the black part's carry takes the right arm's wrist 0.4 mm past a
-    13 cm tool (in the simulator it touched the tool). Against the tool grown by the
-    padding the robot keeps from obstacles, verification refuses the motion, naming the
-    wrist and the tool; planned, the subtask passes on another branch of the arm."""
+    """Hard scene 181, its 21 cm tool set 2 mm farther from the carry: the black part's
+    carry takes the right arm's wrist 0.75 mm past it (in the hard run, with the tool
+    where it stood, 0.4 mm, and the simulator touched the tool; with the IK's waypoints
+    on the path rather than up to 0.5 mm short of them, 0.76 mm into it, which
+    verification refuses unpadded too). Against the tool grown by the padding the robot
+    keeps from obstacles, verification refuses the motion, naming the wrist and the
+    tool; planned, the subtask passes on another branch of the arm."""
     from dataclasses import replace as replaced
 
     from verify.collision import OBSTACLE_PADDING
@@ -446,6 +475,8 @@ def test_an_arm_passing_a_tool_closer_than_the_padding_is_refused_and_planned_on
     from workcell.scenario import ObjectPose, Obstacle
 
     placed, tools = _SCENE_181
+    (x, y, yaw), size = tools[1]
+    tools = [tools[0], ((x, y - 0.002, yaw), size), tools[2]]
     scenario = replaced(default_scenario, parts={n: ObjectPose(xy=p[:2], yaw_deg=p[2]) for n, p in placed.items()},
                         obstacles=tuple(Obstacle(f"tool_{k}", ObjectPose(xy=pose[:2], yaw_deg=pose[2]), size)
                                         for k, (pose, size) in enumerate(tools)))

@@ -26,7 +26,9 @@
    suction switches while the arm is still), with ``dwell`` seconds of stillness at the
    grasp and the release. When Toppra fails (on its default grid and on a denser one), a fallback stretches a
    minimum-jerk timing of the spline until the limits hold (reported). A joint move, timed
-   the same way, leads from where the arm stands to the path's first waypoint and one from
+   in closed form (along its straight line in joint space, the trapezoidal speed profile
+   within the limits: Toppra's answer, without its grid), leads from where the arm stands
+   to the path's first waypoint and one from
    the last waypoint back: the trajectory starts and ends where the arm stands, and
    every motion the arm makes is in it.
 """
@@ -44,6 +46,7 @@ from pydrake.multibody.optimization import CalcGridPointsOptions, Toppra
 from pydrake.solvers import ChooseBestSolver, MakeSolver
 from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomial
 
+from workcell.closed_form_ik import flange_pose, nearest_solution
 from workcell.errors import UserError
 from workcell.polyline import rdp_importance
 from workcell.poses import pose_from_row, quaternion_about_z, quaternion_product
@@ -137,6 +140,9 @@ class ArmTrajectory:
         orientation as adapted; see the module's step 2).
     seconds : dict
         Wall time of the stages: ``ik`` (waypoints and their joints), ``timing`` (Toppra).
+    ik_solves : dict
+        How the IK program's solutions were found: ``closed form`` (the UR10's, satisfying
+        every constraint of the program) and ``numerical`` (SNOPT), counts.
     """
 
     arm: str
@@ -150,6 +156,7 @@ class ArmTrajectory:
     joint_moves: tuple = ()
     notes: list = field(default_factory=list)
     seconds: dict = field(default_factory=dict)
+    ik_solves: dict = field(default_factory=dict)
 
     @property
     def end_time(self) -> float:
@@ -182,12 +189,20 @@ def _waypoints(path: np.ndarray, ee_on: int, ee_off: int, parameters: Trajectory
 
 class _PoseSolver:
     """Drake ``InverseKinematics`` of one arm's TCP pose, the program made once and its
-    target and seed changed per solve (making a program and its context for every
-    waypoint took a fifth of the IK's time); the solutions are the same.
+    target and reference changed per solve (making a program and its context for every
+    waypoint took a fifth of the IK's time).
 
-    Per solve: the TCP position within ``position_tolerance`` (each axis) and its
-    orientation within ``angle_tolerance`` of the target, joint limits, and a quadratic
-    cost pulling the joints towards the seed (also the initial guess), solved by SNOPT.
+    The program, per solve: the TCP position within ``position_tolerance`` (each axis)
+    and its orientation within ``angle_tolerance`` of the target, the joint limits, and
+    a quadratic cost pulling the joints towards a reference. The reference is the UR10's
+    closed-form solution of the target nearest to the seed (:mod:`workcell.closed_form_ik`,
+    the same branch as the seed): that solution is the program's optimum (the cost is
+    zero there), and once Drake's evaluators of the program's constraints find it
+    satisfies all of them it is the answer without a numerical solve (a SNOPT solve
+    from it took 0.4 ms, all overhead; the closed form and the check, 0.07 ms). Where
+    there is none (an arm the closed form does not describe, a pose at a wrist
+    singularity, none within the limits) the reference is the seed and SNOPT solves the
+    program from it.
     """
 
     def __init__(self, kinematics, parameters: TrajectoryParameters):
@@ -201,6 +216,8 @@ class _PoseSolver:
                                                               RotationMatrix(), parameters.angle_tolerance)
         self._cost = self._ik.prog().AddQuadraticErrorCost(np.eye(6), np.zeros(6), self._ik.q())
         self._solver = MakeSolver(ChooseBestSolver(self._ik.prog()))  # what Solve() picks: SNOPT
+        self._flange = _flange_map(kinematics)
+        self.closed_form_solves = self.numerical_solves = 0
 
     def solve(self, X: RigidTransform, seed: np.ndarray, tight: bool = False) -> np.ndarray | None:
         """Joints, shape (6,), putting the TCP at ``X`` (world) near ``seed`` (6,), or None;
@@ -216,10 +233,38 @@ class _PoseSolver:
             OrientationConstraint(plant, self.kinematics.tcp, RotationMatrix(), plant.world_frame(), X.rotation(),
                                   tolerance.target_angle_tolerance if tight else tolerance.angle_tolerance,
                                   self._context), q)
+        closed_form = self._closed_form(X, seed)
+        if closed_form is not None and prog.CheckSatisfied(prog.GetAllConstraints(), closed_form, 1e-9):
+            self.closed_form_solves += 1
+            return closed_form
         prog.RemoveCost(self._cost)
         self._cost = prog.AddQuadraticErrorCost(np.eye(6), seed, q)
+        self.numerical_solves += 1
         result = self._solver.Solve(prog, seed, None)
         return result.GetSolution(q) if result.is_success() else None
+
+    def _closed_form(self, X: RigidTransform, seed: np.ndarray) -> np.ndarray | None:
+        """The closed-form solution (6,) of the TCP pose ``X`` nearest to ``seed``, or None."""
+        if self._flange is None:
+            return None
+        X_base_inv, X_tcp_flange = self._flange
+        T = (X_base_inv @ X @ X_tcp_flange).GetAsMatrix4()
+        return nearest_solution(T, seed, self.kinematics.lower, self.kinematics.upper)
+
+
+def _flange_map(kinematics, samples: int = 4, tolerance: float = 1e-9):
+    """(base_link's pose in the world, inverted; the flange in the TCP frame) when the
+    arm's ``base_link``-to-``tool0`` chain is the UR10 of :mod:`workcell.closed_form_ik`
+    (checked against Drake's kinematics at a few configurations), else None."""
+    plant, context = kinematics.plant, kinematics.plant.CreateDefaultContext()
+    rng = np.random.default_rng(0)
+    for q in rng.uniform(-math.pi, math.pi, (samples, 6)):
+        plant.SetPositions(context, q)
+        X = kinematics.base.CalcPoseInWorld(context).inverse() @ kinematics.tool0.CalcPoseInWorld(context)
+        if np.abs(X.GetAsMatrix4() - flange_pose(q)).max() > tolerance:
+            return None
+    X_tcp_flange = kinematics.tcp.CalcPoseInWorld(context).inverse() @ kinematics.tool0.CalcPoseInWorld(context)
+    return kinematics.base.CalcPoseInWorld(context).inverse(), X_tcp_flange
 
 
 def _bridged(solver: _PoseSolver, path, previous: int, step: int, seed, depth: int = 4):
@@ -263,6 +308,32 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
         if s_of_t is not None:
             return _within_limits(PathParameterizedTrajectory(path, s_of_t), s_of_t, path, v_max, a_max), "toppra"
     return _fallback_timing(q, v_max, a_max), "fallback"
+
+
+def _straight_move(q0: np.ndarray, q1: np.ndarray, v_max: np.ndarray, a_max: np.ndarray):
+    """The time-optimal rest-to-rest motion along the straight joint-space line from
+    ``q0`` to ``q1`` (6,) within the joint limits: the trapezoidal (or triangular) speed
+    profile, exactly what Toppra finds on that path, in closed form (Toppra took 10-20 ms
+    on its 129 grid points for it). Returns (trajectory, "trapezoid")."""
+    delta = np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float)
+    moving = np.abs(delta) > 0
+    if not moving.any():
+        return PiecewisePolynomial.ZeroOrderHold([0.0, 1e-3], np.c_[q0, q0]), "still"
+    speed = float(np.min(v_max[moving] / np.abs(delta[moving])))  # of the line's parameter u in [0, 1]
+    acceleration = float(np.min(a_max[moving] / np.abs(delta[moving])))
+    t_ramp = speed / acceleration
+    if speed * t_ramp >= 1.0:  # triangular: the top speed is never reached
+        t_ramp = math.sqrt(1.0 / acceleration)
+        speed, t_cruise = acceleration * t_ramp, 0.0
+    else:
+        t_cruise = (1.0 - speed * t_ramp) / speed
+    breaks = [0.0, t_ramp, t_ramp + t_cruise, 2 * t_ramp + t_cruise]
+    u = [0.0, 0.5 * speed * t_ramp, 1.0 - 0.5 * speed * t_ramp, 1.0]
+    du = [0.0, speed, speed, 0.0]
+    keep = np.r_[True, np.diff(breaks) > 1e-12]  # no cruise: the two middle breaks are one
+    breaks, u, du = np.array(breaks)[keep], np.array(u)[keep], np.array(du)[keep]
+    # Each piece is a quadratic in t, which a cubic Hermite through its ends reproduces.
+    return PiecewisePolynomial.CubicHermite(breaks, np.outer(delta, u) + q0[:, None], np.outer(delta, du)), "trapezoid"
 
 
 def _toppra(path, kinematics, v_max: np.ndarray, a_max: np.ndarray, tcp_acceleration: float | None,
@@ -425,7 +496,8 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
                      f"as adapted, the wrist could not follow ({first_error})")
     return ArmTrajectory(arm=kinematics.arm_name, trajectory=trajectory, grasp_time=marks[0],
                          release_time=marks[1], waypoint_steps=steps, waypoint_q=qs, timing=timing, cup_spin=spin,
-                         joint_moves=moves, notes=notes, seconds={"ik": solved - start, "timing": time.perf_counter() - solved})
+                         joint_moves=moves, notes=notes, seconds={"ik": solved - start, "timing": time.perf_counter() - solved},
+                         ik_solves={"closed form": solver.closed_form_solves, "numerical": solver.numerical_solves})
 
 
 def _branch_words(flip_wrist: bool, flip_shoulder: bool) -> str:
@@ -600,9 +672,12 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
                 (qs[i_off:], False), (np.array([qs[-1], q_rest]), False)]
     dwell_after = {1, 2}  # a dwell after sub-paths a and b
     pieces, timings = [], []
-    for q, carrying in segments:
-        trajectory, timing = _time_segment(q, kinematics, velocity, acceleration,
-                                           parameters.carry_acceleration if carrying else None)
+    for k, (q, carrying) in enumerate(segments):
+        if k in (0, len(segments) - 1):  # the joint moves
+            trajectory, timing = _straight_move(q[0], q[1], velocity, acceleration)
+        else:
+            trajectory, timing = _time_segment(q, kinematics, velocity, acceleration,
+                                               parameters.carry_acceleration if carrying else None)
         pieces.append(trajectory)
         timings.append(timing)
     # One trajectory: move in, a, dwell, b, dwell, c, move out, as dense samples
@@ -636,6 +711,6 @@ def _timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematic
         stretch *= k
         times, offset, marks = k * times, k * offset, [k * m for m in marks]
         trajectory = PiecewisePolynomial.CubicShapePreserving(times, values.T, zero_end_point_derivatives=True)
-    timing = "toppra" if all(t in ("toppra", "still") for t in timings) else "fallback"
+    timing = "toppra" if all(t in ("toppra", "still", "trapezoid") for t in timings) else "fallback"
     moves = ((0.0, stretch * pieces[0].end_time()), (offset - stretch * pieces[-1].end_time(), offset))
     return trajectory, marks, timing, moves
