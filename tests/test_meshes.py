@@ -291,7 +291,7 @@ def test_the_checker_sees_a_mesh_part_and_a_held_one_as_their_convex_hull(mesh_s
                          (0.05, 0.05, TALL))
     checker = CellChecker.build(mesh_scenario, parts, [beside])
     checker.hold("left", "cylinder", X_TP, cylinder.size)
-    world, _ = checker.clearance(checker.configuration(REST), set(), "left")
-    to_tool = [d for d, _, other in world.values() if other == "obstacle_0"]
+    clearance = checker.clearance(checker.configuration(REST), set(), "left")
+    to_tool = [d for d, _, other in clearance.nearest() if other == "obstacle_0"]
     assert to_tool
     assert min(to_tool) == pytest.approx(math.hypot(RADIUS, RADIUS) - RADIUS - grown, abs=0.002)

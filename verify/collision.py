@@ -16,8 +16,8 @@ b's extent, :meth:`CellChecker.reach`; relative to an inner link of the same arm
 joints between the two count). An interval is free when every body's bound is less than
 its clearances at the two ends (and every pair's within the arm); any other is split in
 time until it is certified free or a sample touches (clearance below zero), so a thin
-obstacle between two samples is still found. :data:`JOINT_REACH` bounds all bodies at
-once (for those beyond the influence distance). Expected contacts are
+obstacle between two samples is still found. A body or pair beyond the influence
+distance (:data:`INFLUENCE_DISTANCE`) counts that as its clearance. Expected contacts are
 exempt: the cup with the pick object while within ``contact_zone`` of the grasp, and the
 held part with the place object (and the cup with the placed part) within it of the
 release.
@@ -36,11 +36,12 @@ from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 from workcell.cell import add_cell
 from workcell.objects import upright_pose
 
-__all__ = ["CellChecker", "Contact", "JOINT_REACH", "OBSTACLE_PADDING"]
+__all__ = ["CellChecker", "ArmClearance", "Contact", "INFLUENCE_DISTANCE", "OBSTACLE_PADDING"]
 
-# m: the farthest robot geometry outboard of each UR10 joint from that joint's axis, with
-# the gripper (0.12 m past the flange) and a held part up to 0.22 m across.
-JOINT_REACH = np.array([1.95, 1.85, 1.30, 0.70, 0.55, 0.40])
+# m: the distance within which the checker measures each pair of bodies. The cost of a
+# query grows with the pairs within it (some 55 at 0.3 m, 14 at 0.15 m: 0.63 and 0.24 ms);
+# at 0.15 m the samples 50 ms apart are still certified free between them as often.
+INFLUENCE_DISTANCE = 0.15
 _PARK = RigidTransform([0.0, 0.0, -10.0])  # where a held part's free box waits
 # m: what the robot keeps from an obstacle (a perceived tool) beyond touching it. The
 # obstacle's box is grown by this on every side: perception measures a tool to about
@@ -60,6 +61,52 @@ class Contact:
     other_body: str
 
 
+@dataclass(frozen=True)
+class ArmClearance:
+    """The moving arm's clearances at one configuration (:meth:`CellChecker.clearance`),
+    over its m robot bodies (the links, the gripper and a held part on it).
+
+    Attributes
+    ----------
+    arm : str
+        The moving arm.
+    world : array, shape (m,)
+        Each body's smallest distance (m) to anything not of the arm; the influence
+        distance where nothing is nearer.
+    other : array of int, shape (m,)
+        The body index of what that is, -1 where nothing is within the influence distance.
+    own : array, shape (m, m)
+        Distances between the arm's bodies, pair (i, j) at i < j; the influence distance
+        where the pair is farther or filtered.
+    bodies : array of int, shape (m,)
+        The bodies' indices in the checker's plant.
+    names : list of str
+        Body names by body index.
+    influence : float
+        m, the distance beyond which nothing is measured.
+    """
+
+    arm: str
+    world: np.ndarray
+    other: np.ndarray
+    own: np.ndarray
+    bodies: np.ndarray
+    names: list  # by int(body index)
+    influence: float
+
+    def nearest(self) -> list:
+        """(distance, robot body name, other body name) of each body with something
+        within the influence distance."""
+        return [(float(self.world[i]), self.names[self.bodies[i]], self.names[self.other[i]])
+                for i in np.flatnonzero(self.other >= 0)]
+
+    def pairs(self) -> list:
+        """(distance, body name, body name) of each pair of the arm's bodies within the
+        influence distance of each other."""
+        i, j = np.nonzero(np.triu(self.own < self.influence, 1))
+        return [(float(self.own[a, b]), self.names[self.bodies[a]], self.names[self.bodies[b]]) for a, b in zip(i, j)]
+
+
 @dataclass
 class CellChecker:
     """A collision checker of one scene (parts and obstacles as :class:`SceneObject`)."""
@@ -71,17 +118,23 @@ class CellChecker:
     part_bodies: dict
     gripper_bodies: dict
     part_poses: dict = field(default_factory=dict)
-    influence: float = 0.3
+    influence: float = INFLUENCE_DISTANCE
     extent: dict = field(default_factory=dict)  # robot body index -> geometry extent (m)
     _query_context: object = None  # for part_clearance, made on first use
     part_shapes: dict = field(default_factory=dict)  # part name -> (shape, pose in the part's frame)
-    # By int(body index), made once in build: clearance() looks them up some 50 times a query.
-    body_names: list = field(default_factory=list)
-    body_arms: list = field(default_factory=list)  # arm name, or None for a body of no arm
+    body_names: list = field(default_factory=list)  # by int(body index)
+    body_indices: dict = field(default_factory=dict)  # body name -> int(body index) of each body of that name
+    # Per arm, made once in build: its robot bodies (int body indices, shape (m,)), where
+    # each stands among them (shape (num_bodies,), -1: not the arm's), their reach_row
+    # (m, 6) and pair_reach_row (m, m, 6).
+    arm_bodies: dict = field(default_factory=dict)
+    local_index: dict = field(default_factory=dict)
+    arm_reach: dict = field(default_factory=dict)
+    arm_pair_reach: dict = field(default_factory=dict)
     _reach_rows: dict = field(default_factory=dict)  # body or (inner, outer) pair -> shape (6,)
 
     @staticmethod
-    def build(scenario, parts: dict, obstacles: list, influence: float = 0.3,
+    def build(scenario, parts: dict, obstacles: list, influence: float = INFLUENCE_DISTANCE,
               obstacle_padding: float = OBSTACLE_PADDING) -> "CellChecker":
         """The checker of a scene: the cell, ``parts`` (name -> SceneObject) as free
         bodies, ``obstacles`` (SceneObject) welded, each grown by ``obstacle_padding`` (m)
@@ -127,7 +180,17 @@ class CellChecker:
         for name, obj in parts.items():
             out.part_poses[name] = upright_pose(obj)
         out.body_names = [plant.get_body(BodyIndex(i)).name() for i in range(plant.num_bodies())]
-        out.body_arms = [out._arm_of(plant.get_body(BodyIndex(i))) for i in range(plant.num_bodies())]
+        for i, name in enumerate(out.body_names):
+            out.body_indices.setdefault(name, []).append(i)
+        for arm in arm_instances:
+            bodies = np.array([i for i in range(plant.num_bodies())
+                               if out._arm_of(plant.get_body(BodyIndex(i))) == arm and BodyIndex(i) in extent])
+            out.arm_bodies[arm] = bodies
+            out.local_index[arm] = np.full(plant.num_bodies(), -1)
+            out.local_index[arm][bodies] = np.arange(len(bodies))
+            out.arm_reach[arm] = np.array([out.reach_row(BodyIndex(int(i))) for i in bodies])
+            out.arm_pair_reach[arm] = np.array([[out.pair_reach_row(BodyIndex(int(i)), BodyIndex(int(j)))
+                                                 for j in bodies] for i in bodies])
         return out
 
     def configuration(self, q_arms: dict, part_poses: dict | None = None) -> np.ndarray:
@@ -179,35 +242,47 @@ class CellChecker:
                 best = (float(pair.distance), name)
         return best
 
-    def clearance(self, q: np.ndarray, exempt: set, moving: str) -> tuple:
-        """Distances of the moving arm's bodies within the influence distance.
+    def clearance(self, q: np.ndarray, exempt: set, moving: str) -> "ArmClearance":
+        """Distances of the moving arm's bodies within the influence distance at the
+        configuration ``q``: each body's smallest to anything that is not that arm
+        (table, parts, obstacles, the other arm) and each pair's within the arm
+        (:class:`ArmClearance`; ``influence`` where nothing is that near). Exempt pairs
+        (of body names) are left out.
 
-        Returns ``(world, own)``: ``world`` maps each body of the moving arm to its
-        smallest distance (and the other body's name) to anything that is not that arm
-        (table, parts, obstacles, the other arm); ``own`` maps pairs of bodies within the
-        moving arm to their distance. Bodies and pairs beyond the influence distance are
-        absent. Exempt pairs (by body names) are left out.
-        """
+        In arrays over the pairs the checker reports (some 50 at 0.3 m): a loop over them
+        in Python took four tenths of a query's time."""
         result = self.checker.CalcRobotClearance(q, self.influence)
-        names, arms = self.body_names, self.body_arms
-        world, own = {}, {}
-        for distance, robot, other in zip(result.distances().tolist(), result.robot_indices(),
-                                          result.other_indices()):
-            robot_name, other_name = names[int(robot)], names[int(other)]
-            if (robot_name, other_name) in exempt or (other_name, robot_name) in exempt:
-                continue
-            robot_arm, other_arm = arms[int(robot)], arms[int(other)]
-            if robot_arm == moving and other_arm == moving:
-                key = (min(robot, other), max(robot, other))
-                own[key] = min(own.get(key, np.inf), distance)
-                continue
-            if robot_arm != moving:  # the resting arm against the moving one: swap sides
-                if other_arm != moving:
-                    continue
-                robot, robot_name, other_name = other, other_name, robot_name
-            if distance < world.get(robot, (np.inf,))[0]:
-                world[robot] = (distance, robot_name, other_name)
-        return world, own
+        bodies = self.arm_bodies[moving]
+        m, n = len(bodies), len(self.body_names)
+        world, other, own = np.full(m, self.influence), np.full(m, -1), np.full((m, m), self.influence)
+        if result.size() == 0:
+            return ArmClearance(moving, world, other, own, bodies, self.body_names, self.influence)
+        distance = result.distances()
+        robot = np.fromiter(map(int, result.robot_indices()), dtype=int, count=result.size())
+        another = np.fromiter(map(int, result.other_indices()), dtype=int, count=result.size())
+        if exempt:
+            index = self.body_indices
+            keys = [i * n + j for a, b in exempt for i in index.get(a, ()) for j in index.get(b, ())]
+            keys += [j * n + i for a, b in exempt for i in index.get(a, ()) for j in index.get(b, ())]
+            keep = ~np.isin(robot * n + another, keys)
+            distance, robot, another = distance[keep], robot[keep], another[keep]
+        local = self.local_index[moving]
+        a, b = local[robot], local[another]
+        inside = (a >= 0) & (b >= 0)
+        np.minimum.at(own, (np.minimum(a, b)[inside], np.maximum(a, b)[inside]), distance[inside])
+        # A body of the moving arm against anything else (the resting arm reported as
+        # the robot body of the pair: its sides swapped).
+        across = (a >= 0) ^ (b >= 0)
+        body = np.where(a >= 0, a, b)[across]
+        partner = np.where(a >= 0, another, robot)[across]
+        distance = distance[across]
+        if len(distance):
+            order = np.lexsort((distance, body))
+            first = np.r_[True, np.diff(body[order]) != 0]
+            nearest = order[first]
+            world[body[nearest]] = distance[nearest]
+            other[body[nearest]] = partner[nearest]
+        return ArmClearance(moving, world, other, own, bodies, self.body_names, self.influence)
 
     def _arm_of(self, body) -> str | None:
         for arm, instances in self.arm_instances.items():

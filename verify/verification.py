@@ -17,7 +17,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.spatial import cKDTree
 
-from verify.collision import JOINT_REACH, CellChecker, Contact, park
+from verify.collision import CellChecker, Contact, park
 from verify.trajectory import ArmTrajectory, joint_samples
 
 __all__ = ["VerificationParameters", "SubtaskVerdict", "Violation", "verify_subtask", "distance_to_polyline"]
@@ -185,14 +185,14 @@ def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray
 
 
 def _path_and_singularity(times, q, path, trajectory, kinematics, verdict, parameters):
-    tcp_positions, singular = [], []
+    tcp_positions, jacobians = [], []
     plant, context = kinematics.plant, kinematics.context
     for qk in q[::4]:
         plant.SetPositions(context, qk)
         tcp_positions.append(kinematics.tcp.CalcPoseInWorld(context).translation())
-        J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kQDot, kinematics.tcp,
-                                              np.zeros(3), plant.world_frame(), plant.world_frame())
-        singular.append(float(np.linalg.svd(J, compute_uv=False)[-1]))
+        jacobians.append(plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kQDot, kinematics.tcp,
+                                                           np.zeros(3), plant.world_frame(), plant.world_frame()))
+    singular = np.linalg.svd(np.array(jacobians), compute_uv=False)[:, -1]
     # In a joint move into or out of the other wrist branch the TCP leaves the path by
     # design, and wrist 2 passes through zero (a singularity only for a Cartesian motion:
     # a joint move is defined in joints); collisions and limits are still checked there.
@@ -200,7 +200,7 @@ def _path_and_singularity(times, q, path, trajectory, kinematics, verdict, param
     on_path = np.ones(len(sampled), dtype=bool)
     for t0, t1 in trajectory.joint_moves:
         on_path &= ~((sampled > t0) & (sampled < t1))
-    errors, singular = distance_to_polyline(np.array(tcp_positions), path[:, 1:4]), np.asarray(singular)
+    errors = distance_to_polyline(np.array(tcp_positions), path[:, 1:4])
     verdict.max_path_error_m = float(errors[on_path].max())
     verdict.path_error_curve = [(float(t), float(e)) for t, e in zip(sampled[on_path], errors[on_path])]
     verdict.min_singular_value = float(singular[on_path].min())
@@ -262,15 +262,14 @@ class _MovingCell:
         return self.cell.configuration({self.arm: qa, **self.other_q}, poses), exempt, held, qa
 
     def clearance_at(self, t: float) -> tuple:
-        """(world, own, arm joints) at time t: see :meth:`CellChecker.clearance`."""
+        """(:class:`verify.collision.ArmClearance`, arm joints (6,)) at time t."""
         config, exempt, held, qa = self._state(t)
         if held != self._attached:
             self.cell.release()
             if held:
                 self.cell.hold(self.arm, self.pick, self.X_TP, self.held_size)
             self._attached = held
-        world, own = self.cell.clearance(config, exempt, self.arm)
-        return world, own, qa
+        return self.cell.clearance(config, exempt, self.arm), qa
 
     def let_go(self) -> None:
         self.cell.release()
@@ -291,46 +290,43 @@ class _MovingCell:
         return self.cell.part_clearance(self.pick, config, ignore)
 
 
-def _smallest(result, influence: float) -> tuple:
+def _smallest(result) -> tuple:
     """(to the rest of the cell, within the arm) of one clearance result."""
-    world, own, _ = result
-    return min((v[0] for v in world.values()), default=influence), min(own.values(), default=influence)
+    clearance, _ = result
+    return float(clearance.world.min()), float(clearance.own.min())
 
 
 def _certified(cell: CellChecker, r0, r1, margin: float) -> bool:
-    """Every body's (and self pair's) motion bound below its clearances at both ends."""
-    influence = cell.influence
-    dq = np.abs(r1[2] - r0[2])
-    # Bodies near nothing: their motion must stay below the influence distance.
-    if float(JOINT_REACH @ dq) >= 2 * (influence - margin):
+    """Every body's (and self pair's) motion bound below its clearances at both ends
+    (a body or pair beyond the influence distance has that distance as its clearance)."""
+    (c0, q0), (c1, q1) = r0, r1
+    dq = np.abs(q1 - q0)
+    arm = c0.arm
+    if np.any(cell.arm_reach[arm] @ dq >= c0.world + c1.world - 2 * margin):
         return False
-    for body in set(r0[0]) | set(r1[0]):
-        room = (r0[0].get(body, (influence,))[0] - margin) + (r1[0].get(body, (influence,))[0] - margin)
-        if float(cell.reach_row(body) @ dq) >= room:
-            return False
-    for pair in set(r0[1]) | set(r1[1]):
-        room = (r0[1].get(pair, influence) - margin) + (r1[1].get(pair, influence) - margin)
-        if float(cell.pair_reach_row(*pair) @ dq) >= room:
-            return False
-    return True
+    # The pairs' lower triangle holds the influence distance: checked against it, it
+    # passes where the upper one does.
+    return not np.any(cell.arm_pair_reach[arm] @ dq >= c0.own + c1.own - 2 * margin)
 
 
-def _touching(cell: CellChecker, result, at: float, margin: float) -> Contact | None:
-    world, own, _ = result
-    for distance, robot_name, other_name in world.values():
+def _touching(result, at: float, margin: float) -> Contact | None:
+    clearance, _ = result
+    if clearance.world.min() > margin and clearance.own.min() > margin:
+        return None
+    for distance, robot_name, other_name in clearance.nearest():
         if distance <= margin:
             return Contact(float(at), distance, robot_name, other_name)
-    for (a, b), distance in own.items():
+    for distance, a, b in clearance.pairs():
         if distance <= margin:
-            return Contact(float(at), distance, cell.plant.get_body(a).name(), cell.plant.get_body(b).name())
+            return Contact(float(at), distance, a, b)
     return None
 
 
 def _find_contacts(moving: _MovingCell, samples, verdict: SubtaskVerdict, parameters) -> tuple:
     """Conservative advancement over the sampled intervals: each is certified free, or
     split until a sample touches (or the interval is too short to certify). Returns the
-    contacts and every sample evaluated, in time: [(t, (world, own, joints))]."""
-    cell, margin, influence = moving.cell, parameters.min_clearance, moving.cell.influence
+    contacts and every sample evaluated, in time: [(t, (ArmClearance, joints))]."""
+    cell, margin = moving.cell, parameters.min_clearance
     results = [moving.clearance_at(t) for t in samples]
     verdict.samples = len(samples)
     seen = list(zip((float(t) for t in samples), results))
@@ -338,14 +334,14 @@ def _find_contacts(moving: _MovingCell, samples, verdict: SubtaskVerdict, parame
     stack = list(zip(samples[:-1], samples[1:], results[:-1], results[1:]))
     while stack:
         t0, t1, r0, r1 = stack.pop()
-        contact = _touching(cell, r0, t0, margin) or _touching(cell, r1, t1, margin)
+        contact = _touching(r0, t0, margin) or _touching(r1, t1, margin)
         if contact:
             contacts.append(contact)
             continue
         if _certified(cell, r0, r1, margin):
             continue
         if t1 - t0 < parameters.smallest_interval:
-            contacts.append(Contact(float(t0), float(min(_smallest(r0, influence))), "uncertified", "interval"))
+            contacts.append(Contact(float(t0), min(_smallest(r0)), "uncertified", "interval"))
             continue
         tm = 0.5 * (t0 + t1)
         rm = moving.clearance_at(tm)
@@ -361,18 +357,18 @@ def _record_clearance(moving: _MovingCell, seen: list, contacts: list, verdict: 
     """The clearance curves, the headline (smallest to the world, the pair named), the
     held part's, the arm's to itself, each body's closest approach and the collisions,
     into ``verdict``."""
-    trajectory, cell, influence = moving.trajectory, moving.cell, moving.cell.influence
-    verdict.clearance_curve = [(t, *_smallest(r, influence)) for t, r in seen]
+    trajectory, influence = moving.trajectory, moving.cell.influence
+    verdict.clearance_curve = [(t, *_smallest(r)) for t, r in seen]
     closest, closest_self, bodies = None, None, {}
-    for t, (world, own, _) in seen:
-        for distance, robot_name, other_name in world.values():
+    for t, (clearance, _) in seen:
+        for distance, robot_name, other_name in clearance.nearest():
             if closest is None or distance < closest.distance:
                 closest = Contact(t, distance, robot_name, other_name)
             if robot_name not in bodies or distance < bodies[robot_name].distance:
                 bodies[robot_name] = Contact(t, distance, robot_name, other_name)
-        for (a, b), distance in own.items():
+        for distance, a, b in clearance.pairs():
             if closest_self is None or distance < closest_self.distance:
-                closest_self = Contact(t, distance, cell.plant.get_body(a).name(), cell.plant.get_body(b).name())
+                closest_self = Contact(t, distance, a, b)
     held = [t for t, _ in seen if trajectory.grasp_time <= t < trajectory.release_time]
     verdict.held_curve = [(t, moving.held_clearance(t)[0]) for t in held[::2]]
     if verdict.held_curve:
