@@ -3,9 +3,10 @@ beside the closed-form UR10 inverse kinematics of ``ur-analytic-ik`` on the same
 
     python bench/bench_planning.py --db DB     # a database with demos (lfd demo record)
 
-The default scene; every subtask adapted, then its waypoints solved by Drake's
-InverseKinematics (what ``verify.trajectory`` does, with Toppra timing) and, as a speed
-anchor, by ``ur_analytic_ik.ur10.inverse_kinematics_closest`` on the same tool0 poses
+The default scene; every subtask adapted, then its waypoints solved as
+``verify.trajectory`` does (Drake's IK program, solved by the UR10's closed form where it
+applies, else SNOPT; then Toppra timing) and, as a speed anchor, by
+``ur_analytic_ik.ur10.inverse_kinematics_closest`` on the same tool0 poses
 (pip install ur-analytic-ik; the package's UR10 equals our base_link-to-tool0 chain to
 1e-11). Then the whole scene (checker, IK, timing and verification of four subtasks) as
 ``lfd plan`` runs it, ``--repeats`` times: the fastest run's wall and CPU time, its stages
@@ -67,9 +68,12 @@ def main() -> None:
             seed = solutions[0] if solutions else seed
         analytic = time.perf_counter() - start
         n = len(poses)
-        print(f"{s.key:<8} {n} waypoints: Drake IK + Toppra {1000 * drake:7.1f} ms "
-              f"({1000 * drake / n:.2f} ms a waypoint); ur-analytic-ik {1000 * analytic:6.2f} ms "
-              f"({1e6 * analytic / n:.1f} us a waypoint); ratio {drake / analytic:.0f}x")
+        ik = trajectory.seconds.get("ik", drake)
+        solves = getattr(trajectory, "ik_solves", {}) or {"numerical": "all"}
+        print(f"{s.key:<8} {n} waypoints: IK {1000 * ik:6.1f} ms ({1000 * ik / n:.2f} ms a waypoint; "
+              f"solves {', '.join(f'{k} {v}' for k, v in solves.items())}), with timing {1000 * drake:6.1f} ms; "
+              f"ur-analytic-ik {1000 * analytic:5.2f} ms ({1e6 * analytic / n:.1f} us a waypoint); "
+              f"IK / ur-analytic-ik {ik / analytic:.0f}x")
     motions = subtask_motions(model, adapted)
     runs = [_timed_scene(scenario, motions, parts, kinematics) for _ in range(args.repeats)]
     wall, cpu, plan = min(runs, key=lambda run: run[0])
