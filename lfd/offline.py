@@ -46,9 +46,10 @@ def ensure_demos(db, wanted: int, scenario_path, seed: int, workers: int = 0, sa
     return {d.id: db.demo(d.id) for d in db.demos()}
 
 
-def ensure_model(db, demos: dict, seed: int, out, say=print, clock=None, progress=None):
+def ensure_model(db, demos: dict, seed: int, out, say=print, clock=None, progress=None, background=None):
     """The newest model learned from exactly ``demos``, or one learned now (EM seeded by
-    ``seed``) and stored, its learning report written to ``out/learning.html``."""
+    ``seed``) and stored, its learning report written to ``out/learning.html`` (given a
+    :class:`lfd.background.BackgroundWriter`, by its worker: the caller waits for it)."""
     from contextlib import nullcontext
 
     from lfd.learning import LearningParameters, learn_paths, newest_model, store_model
@@ -68,9 +69,14 @@ def ensure_model(db, demos: dict, seed: int, out, say=print, clock=None, progres
         task = learn_task(demos)
         model = learn_paths(task, LearningParameters(random_state=seed), progress)
         model.model_id = store_model(db, model)
-    report = learning_report(task, demos, Path(out) / "learning.html", model)
+    path = Path(out) / "learning.html"
+    if background is None:
+        written = f"wrote {learning_report(task, demos, path, model)}"
+    else:
+        background.submit(f"learning report {path}", learning_report, task, demos, path, model)
+        written = f"writing {path} beside the run"
     say(f"{elapsed()}model {model.model_id}: {len(task.subtasks)} subtasks ({', '.join(task.order)}) from "
-        f"{len(task.demos)} agreeing demos; wrote {report}")
+        f"{len(task.demos)} agreeing demos; {written}")
     for demo_id, reason in task.disagreeing.items():
         say(f"  left out demo {demo_id}: {reason}")
     return model

@@ -126,22 +126,29 @@ def collaborative_run(options: RunOptions, collaborator: Collaborator) -> int:
     from lfd.run_record import RunRecord, close_unfinished
     from lfd.sequences import check_order, parse_order
 
+    from lfd.background import BackgroundWriter
+
     out = Path(options.out)
     clock = StageClock()
-    with RobotDatabase(options.db) as db:
+    with RobotDatabase(options.db) as db, BackgroundWriter() as background:
         collaborator.say(f"{clock.elapsed()} robot database {db.path}: {db.count('demos')} demos, "
                          f"{db.count('models')} models, {db.count('feedback')} ratings, {db.count('runs')} runs")
         for line in close_unfinished(db):
             collaborator.say(f"  {line}")
         demos = _demos(db, options, collaborator, clock)
-        model = _model(db, demos, options, collaborator, clock, out)
+        model = _model(db, demos, options, collaborator, clock, out, background)
         if options.sequence is not None:  # a bad order is the user's input error, not an interrupted run
             check_order(model.task, parse_order(model.task, options.sequence))
         record = RunRecord.start(db, str(options.working_scenario), str(out), model.model_id)
         try:
             with _Interrupts() as interrupts:
                 clock.check = interrupts.check
-                return _online(db, record, model, demos, options, collaborator, clock, out)
+                status = _online(db, record, model, demos, options, collaborator, clock, out)
+            for what, result in background.wait():
+                collaborator.say(f"  {what}: " + (f"not written ({type(result).__name__}: {result}); "
+                                                 f"`lfd learn --report FILE` writes it again"
+                                                 if isinstance(result, Exception) else "written"))
+            return status
         except BaseException as err:
             stage = record.interrupted(type(err).__name__)
             if stage is not None:
@@ -170,10 +177,11 @@ def _demos(db, options: RunOptions, collaborator: Collaborator, clock: StageCloc
             bar.close()
 
 
-def _model(db, demos: dict, options: RunOptions, collaborator: Collaborator, clock: StageClock, out: Path):
+def _model(db, demos: dict, options: RunOptions, collaborator: Collaborator, clock: StageClock, out: Path,
+           background):
     from lfd.offline import ensure_model
 
-    return ensure_model(db, demos, options.seed, out, collaborator.say, clock)
+    return ensure_model(db, demos, options.seed, out, collaborator.say, clock, background=background)
 
 
 def _describe(model, order: list) -> str:

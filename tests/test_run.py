@@ -43,6 +43,10 @@ def test_lfd_run_yes_from_an_empty_folder_assembles_the_parts(first_run):
     for name in ("plan/verification.json", "plan/report.html", "plan/preview.html", "plan/manifest.json",
                  "learning.html", "run.json"):
         assert (folder / "out" / name).stat().st_size > 400, name
+    # The learning report, written beside the online phase, is whole: every demo's
+    # segmentation and every subtask's paths.
+    assert "learning report out/learning.html: written" in run.stdout
+    assert (folder / "out" / "learning.html").read_text().count("<img") == 9 + 4
     # What the simulator did is in the plan's own evidence too, beside the checks.
     verification = json.loads((folder / "out" / "plan" / "verification.json").read_text())
     assert verification["execution"]["placement"] == placement
@@ -142,3 +146,17 @@ def test_ctrl_c_marks_the_run_interrupted(rated_folder):
     assert "interrupted while planning" in rest
     with _database(rated_folder) as db:
         assert db.execute("SELECT stage FROM runs ORDER BY id DESC").fetchone()[0] == "interrupted"
+
+
+def test_a_report_that_fails_beside_the_run_is_reported_not_lost():
+    """What the background writer could not write comes back with the error, in order."""
+    import os
+
+    from lfd.background import BackgroundWriter
+
+    with BackgroundWriter() as background:
+        background.submit("a file that is not there", os.path.getsize, "/nonexistent/learning.html")
+        background.submit("this test's file", os.path.getsize, __file__)
+        (what, error), (other, size) = background.wait()
+    assert what == "a file that is not there" and isinstance(error, FileNotFoundError)
+    assert other == "this test's file" and size == os.path.getsize(__file__)
