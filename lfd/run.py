@@ -287,10 +287,12 @@ def _plan_writer(phase, plan, scene, folder: Path, clock: StageClock):
     context = plan_context(phase, plan.order, folder, {"learning report": "../learning.html",
                                                        "the run's record": "../run.json"})
 
+    figures = {}  # the report's figures of this plan, drawn once for both writes
+
     def write(execution=None):
         with clock.stage("reports"):
             write_plan_folder(folder, plan, phase.scenario, phase.kinematics, context, phase.motions, scene.parts,
-                              scene.obstacles, execution=execution)
+                              scene.obstacles, execution=execution, figures=figures)
 
     return write
 

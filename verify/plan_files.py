@@ -98,12 +98,13 @@ def _sha256(path: Path) -> str:
 
 
 def write_plan_folder(out, plan, scenario, kinematics: dict, context: PlanContext, motions: list, parts: dict,
-                      obstacles: list, execution: dict | None = None) -> list:
+                      obstacles: list, execution: dict | None = None, figures: dict | None = None) -> list:
     """Write the plan's set of files into ``out`` as one set; their paths.
 
     ``motions`` are the SubtaskMotion records planned, ``parts`` and ``obstacles`` the
     scene they were verified in; ``execution`` what the simulator did (once executed).
-    A preview already in ``out`` for the same plan is kept, not made again.
+    A preview already in ``out`` for the same plan is kept, not made again, and so are
+    the report's figures kept in ``figures`` (:func:`verify.report.write_html_report`).
     """
     from verify.preview import write_preview
     from verify.report import write_html_report
@@ -113,7 +114,7 @@ def write_plan_folder(out, plan, scenario, kinematics: dict, context: PlanContex
     with replaced_folder(out, owned=_OWNED) as folder:
         _write_json(folder / "verification.json", _verification(plan, scenario, context, execution))
         write_atomically(folder / "plan.npz", _plan_arrays(plan, motions, parts, obstacles, scenario.source))
-        write_html_report(plan, kinematics, folder / "report.html", context, execution)
+        write_html_report(plan, kinematics, folder / "report.html", context, execution, figures=figures)
         if plan.passed:
             kept = out / "preview.html"
             if execution is not None and kept.is_file():

@@ -16,10 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
+from verify.collision import INFLUENCE_DISTANCE
 from verify.trajectory import joint_samples
 from verify.verification import VerificationParameters
 from workcell.files import write_atomically
-from workcell.report import HtmlReport, new_figure
+from workcell.report import HtmlReport, figure_png, new_figure
 
 __all__ = ["write_json", "write_html_report", "JOINT_NAMES"]
 
@@ -38,11 +39,13 @@ def _mm(contact) -> str:
 
 
 def write_html_report(plan, kinematics: dict, path: str | Path, context, execution: dict | None = None,
-                      parameters: VerificationParameters | None = None) -> Path:
+                      parameters: VerificationParameters | None = None, figures: dict | None = None) -> Path:
     """Write the report of ``plan`` (a verify.plan.ScenePlan) to ``path``.
 
     ``context`` is a :class:`verify.plan_files.PlanContext`; ``execution`` what the
-    simulator did (lfd.online.ExecutionOutcome.to_dict), once the plan ran.
+    simulator did (lfd.online.ExecutionOutcome.to_dict), once the plan ran. ``figures``,
+    a dict kept between two reports of the same plan (before and after it ran), keeps
+    the subtasks' figures, which depend on the plan alone (1-1.5 s each to draw).
     """
     parameters = parameters or VerificationParameters()
     a_max = next(iter(kinematics.values())).plant.GetAccelerationUpperLimits()
@@ -63,8 +66,8 @@ def write_html_report(plan, kinematics: dict, path: str | Path, context, executi
             report.text(f"FAILED: {s.error}", "fail")
             continue
         _body_table(report, s.verdict)
-        report.figure(_subtask_figure(s, kinematics[s.arm], parameters),
-                      "Each check over the subtask's time, its limit drawn in red.")
+        report.image(_subtask_png(s, kinematics[s.arm], parameters, {} if figures is None else figures),
+                     "Each check over the subtask's time, its limit drawn in red.")
     return report.write(path)
 
 
@@ -143,6 +146,15 @@ def _body_table(report: HtmlReport, verdict) -> None:
                     if verdict.closest_held else []))
 
 
+def _subtask_png(planned, kinematics, parameters: VerificationParameters, figures: dict) -> bytes:
+    """The subtask's figure as PNG, from ``figures`` when it holds this very verdict's."""
+    verdict, png = figures.get(planned.key, (None, None))
+    if verdict is not planned.verdict:
+        png = figure_png(_subtask_figure(planned, kinematics, parameters))
+        figures[planned.key] = (planned.verdict, png)
+    return png
+
+
 def _subtask_figure(planned, kinematics, parameters: VerificationParameters):
     verdict, trajectory = planned.verdict, planned.trajectory
     fig, axes = new_figure(5, 1, size=(12, 17), sharex=True)
@@ -183,7 +195,7 @@ def _subtask_figure(planned, kinematics, parameters: VerificationParameters):
 
 
 def _clearance_panel(ax, verdict, parameters: VerificationParameters) -> None:
-    cap = 300.0
+    cap = 1000 * INFLUENCE_DISTANCE  # mm: the checker measures no farther
     t, world, own = np.array(verdict.clearance_curve).T
     ax.plot(t, np.minimum(1000 * world, cap), color="k", lw=1.2,
             label="arm, gripper and held part to the world (table, torso, parts, obstacles, other arm)")

@@ -22,6 +22,17 @@ table.facts th { width: 11em; background: #f7f7f7; } p.links a { margin-right: 0
 """
 
 
+def figure_png(fig) -> bytes:
+    """A matplotlib figure laid out and rendered as PNG (90 dpi), then closed."""
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buffer, format="png", dpi=90)
+    plt.close(fig)
+    return buffer.getvalue()
+
+
 def new_figure(rows: int = 1, columns: int = 1, size=(10, 4), **kwargs):
     """A matplotlib (figure, axes) on the non-interactive backend."""
     import matplotlib
@@ -85,13 +96,11 @@ class HtmlReport:
 
     def figure(self, fig, caption: str = "") -> None:
         """Inline a matplotlib figure as PNG and close it."""
-        import matplotlib.pyplot as plt
+        self.image(figure_png(fig), caption)
 
-        buffer = io.BytesIO()
-        fig.tight_layout()
-        fig.savefig(buffer, format="png", dpi=90)
-        plt.close(fig)
-        data = base64.b64encode(buffer.getvalue()).decode("ascii")
+    def image(self, png: bytes, caption: str = "") -> None:
+        """Inline a PNG image (:func:`figure_png`)."""
+        data = base64.b64encode(png).decode("ascii")
         caption_html = f"<figcaption>{html.escape(caption)}</figcaption>" if caption else ""
         self._parts.append(f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
                            f"{caption_html}</figure>")

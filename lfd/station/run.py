@@ -30,6 +30,7 @@ class StationRun:
         self.record = None
         self.scene = self.plan = self.chosen = self.outcome = None
         self.summary: dict = {}
+        self._figures: dict = {}  # the plan report's figures, drawn once for its writes before and after it ran
 
     # -- the steps ------------------------------------------------------------------------
     def begin(self) -> None:
@@ -105,7 +106,7 @@ class StationRun:
                                                                            "the run's record": "../run.json"})
         self._folder = folder
         write_plan_folder(folder, self.plan, self.scenario, self.phase.kinematics, self._context, self.phase.motions,
-                          self.scene.parts, self.scene.obstacles)
+                          self.scene.parts, self.scene.obstacles, figures=self._figures)
         session._set(plan=self._plan_state())
         refusal = verification_refusal(self.plan)
         if refusal is not None:
@@ -131,7 +132,8 @@ class StationRun:
         execution = self.outcome.to_dict()
         self.summary["execution"] = execution
         write_plan_folder(self._folder, self.plan, self.scenario, self.phase.kinematics, self._context,
-                          self.phase.motions, self.scene.parts, self.scene.obstacles, execution=execution)
+                          self.phase.motions, self.scene.parts, self.scene.obstacles, execution=execution,
+                          figures=self._figures)
         state = session.state()["execution"]
         if self.outcome.complete:
             session._set(stage="rate", execution=dict(state, current=None, waiting_for=None))
