@@ -561,6 +561,28 @@ def test_the_descent_onto_a_part_the_demos_paused_above_stays_on_the_path(model,
         assert s.trajectory.timing == "toppra", (s.key, s.trajectory.notes)
 
 
+def test_a_carry_that_takes_wrist_3_to_its_limit_keeps_within_it(model, cell, default_scenario):
+    """Hard scene 34: the right side part's carry turns wrist 3 to 0.2 mrad of its limit of
+    two turns at the exact IK solution, and the spline through such waypoints swung 1.5
+    mrad past it (verification refused the subtask). Near a limit the waypoint is solved
+    by SNOPT, which stops where the orientation tolerance first allows: the scene passes,
+    every joint within its limits all along, and the closed form did the other waypoints."""
+    from lfd.evaluation import scene_jobs
+    from lfd.online import OnlinePhase
+    from verify.trajectory import joint_samples
+
+    job = scene_jobs(default_scenario, model.task, 200, seed=0, difficulty="hard", only=[34])[0]
+    phase = OnlinePhase(job.scenario, list(cell[0].values()), model)
+    plan = phase.plan(phase.perceive(), list(job.order))
+    assert plan.passed, [v.describe() for s in plan.subtasks for v in s.violations]
+    kin = cell[1]["right"]
+    right_2 = next(s for s in plan.subtasks if s.key == "right_2")
+    _, q, _, _ = joint_samples(right_2.trajectory.trajectory)
+    assert np.all(q <= kin.upper) and np.all(q >= kin.lower) and q[:, 5].max() > kin.upper[5] - 0.1
+    solves = right_2.trajectory.ik_solves
+    assert solves["numerical"] > 0 and solves["closed form"] > 5 * solves["numerical"], solves
+
+
 def test_a_spun_cup_carries_the_part_exactly_as_before():
     """Spinning the round cup about its own axis from the grasp to the release leaves the
     carry's every motion since the grasp, X(t) X(grasp)^-1 (so the held part's motion),

@@ -60,6 +60,7 @@ _UR10_D4 = 0.163941  # m: the sideways offset of the UR10's wrist from its pan a
 _UR10_D6 = 0.0922  # m: from the wrist centre to the flange (DH d6)
 SEAM_MARGIN = 0.9  # of the UR10's joint limits: the most a whole subtask's motion may use
 NEAR_TWIN_RAD = 1e-3  # rad: joint waypoints closer than this are one knot of the timing spline
+LIMIT_MARGIN_RAD = 0.05  # rad: a closed-form IK solution nearer a joint limit is solved by SNOPT instead
 TOPPRA_GRID_ERRORS = (1e-3, 1e-4)  # Toppra's grids tried in turn: Drake's default, then a denser one
 # Spins of the cup about its axis (rad) tried in turn when the arm cannot follow the path.
 CUP_SPINS = (0.0, math.pi / 2, -math.pi / 2, math.pi, -math.pi)
@@ -201,8 +202,8 @@ class _PoseSolver:
     satisfies all of them it is the answer without a numerical solve (a SNOPT solve
     from it took 0.4 ms, all overhead; the closed form and the check, 0.07 ms). Where
     there is none (an arm the closed form does not describe, a pose at a wrist
-    singularity, none within the limits) the reference is the seed and SNOPT solves the
-    program from it.
+    singularity, none within the limits, one within :data:`LIMIT_MARGIN_RAD` of them) the
+    reference is the seed and SNOPT solves the program from it.
     """
 
     def __init__(self, kinematics, parameters: TrajectoryParameters):
@@ -234,7 +235,8 @@ class _PoseSolver:
                                   tolerance.target_angle_tolerance if tight else tolerance.angle_tolerance,
                                   self._context), q)
         closed_form = self._closed_form(X, seed)
-        if closed_form is not None and prog.CheckSatisfied(prog.GetAllConstraints(), closed_form, 1e-9):
+        if closed_form is not None and self._clear_of_limits(closed_form) \
+                and prog.CheckSatisfied(prog.GetAllConstraints(), closed_form, 1e-9):
             self.closed_form_solves += 1
             return closed_form
         prog.RemoveCost(self._cost)
@@ -242,6 +244,17 @@ class _PoseSolver:
         self.numerical_solves += 1
         result = self._solver.Solve(prog, seed, None)
         return result.GetSolution(q) if result.is_success() else None
+
+    def _clear_of_limits(self, q: np.ndarray) -> bool:
+        """Every joint of ``q`` (6,) at least :data:`LIMIT_MARGIN_RAD` inside its limits.
+
+        Nearer a limit, SNOPT solves instead: pulled towards the previous waypoint, it
+        stops where the orientation tolerance first allows, which leaves the spline
+        through the waypoints room to swing (seen: hard scene 34, wrist 3 at 0.2 mrad
+        from its limit of two turns at the exact solution, and the spline 1.5 mrad past
+        it)."""
+        kinematics = self.kinematics
+        return bool(np.all(q > kinematics.lower + LIMIT_MARGIN_RAD) and np.all(q < kinematics.upper - LIMIT_MARGIN_RAD))
 
     def _closed_form(self, X: RigidTransform, seed: np.ndarray) -> np.ndarray | None:
         """The closed-form solution (6,) of the TCP pose ``X`` nearest to ``seed``, or None."""
