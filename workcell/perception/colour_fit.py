@@ -42,7 +42,7 @@ from workcell.perception._levenberg_marquardt import (
 __all__ = ["ColourEvidence", "ColourRegion", "ColourSource", "box_corners", "colour_evidence",
            "colour_evidence_about", "colour_residuals", "colour_usable", "colour_source", "fit_box_to_colour",
            "fit_in_stages", "fit_box_to_colour_any_yaw", "COVERAGE_SLOPE", "COLOUR_STAGES", "KNOWN_STAGES",
-           "ANY_YAW_STAGES"]
+           "ANY_YAW_STAGES", "ANY_YAW_KEEP"]
 
 COVERAGE_SLOPE = 7.0  # 1/px: a face's coverage of a pixel = expit(-COVERAGE_SLOPE * distance)
 _TABLE_PX = (3.0, 6.0)  # the table's colour: the median of pixels this far outside
@@ -60,6 +60,10 @@ KNOWN_STAGES = ((7.0, 2.0, 5, 1000),)
 # from there the same stages converge (to 0.1 degree) only with more iterations.
 ANY_YAW_STAGES = ((1.5, 5.0, 15, 500), (7.0, 2.0, 15, 1000))
 ANY_YAW_STARTS = 6  # spread over half a turn: each within 15 degrees of any yaw
+# After the coarse stage, a start whose pose costs (on the pixels about the box) more
+# than this many times the least never won after the fine stages: over the 78 such
+# fits of seeds 0-99 the poses that went on to lose cost 5.3 times the winner's or more.
+ANY_YAW_KEEP = 2.0
 
 # Each face: outward normal in the box frame, and its corners in order around it
 # (:func:`_facing_camera` follows this order).
@@ -352,19 +356,23 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     poses = pose[None] if probes is None else np.vstack([pose, pose + probes])
     faces, facing = _faces(camera, poses, height, table_z)
     normals, offsets = _edge_lines(faces[:, facing[0]])  # (k, f, 4, 2), (k, f, 4)
-    lines = _line_distances(normals, offsets, evidence.uv)  # (k, f, 4, n)
-    nearest = np.argmax(lines[0], axis=1)  # (f, n): the edge that decides each distance
-    # Every pose's distance to the edge that decides it at the unprobed pose.
-    distances = np.take_along_axis(lines, nearest[None, :, None], axis=2)[:, :, 0]  # (k, f, n)
-    coverage = special.expit(-slope * distances[0])
+    lines = _line_distances(normals[0], offsets[0], evidence.uv)  # (f, 4, n)
+    distance = lines.max(axis=1)  # (f, n)
+    coverage = special.expit(-slope * distance)
     normal = coverage @ coverage.T + 1e-9 * np.eye(len(coverage))
     face_colours = np.linalg.solve(normal, coverage @ evidence.colour)  # (f, 3)
     residuals = (evidence.colour - coverage.T @ face_colours) / evidence.scale  # (n, 3)
     if probes is None:
         return residuals.ravel()
-    sizes = np.linalg.norm(probes, axis=1)[:, None, None]
-    d_distance = (distances[1:] - distances[0]) / sizes  # (p, f, n)
-    d_coverage = -slope * coverage * (1.0 - coverage) * d_distance
+    # Each probe's change of the distance to the edge that decides it at the unprobed
+    # pose: the change of that edge's line, taken at the pixel.
+    f, n = distance.shape
+    nearest = np.argmax(lines, axis=1)  # (f, n)
+    sizes = np.linalg.norm(probes, axis=1)
+    changes = _line_distances(normals[1:] - normals[0], offsets[1:] - offsets[0], evidence.uv)  # (p, f, 4, n)
+    chosen = ((np.arange(f)[:, None] * 4 + nearest) * n + np.arange(n)).ravel()
+    d_distance = changes.reshape(len(probes), -1)[:, chosen].reshape(len(probes), f, n) / sizes[:, None, None]
+    d_coverage = (-slope * coverage * (1.0 - coverage)) * d_distance  # (p, f, n)
     jacobian = -(d_coverage.transpose(0, 2, 1) @ face_colours) / evidence.scale  # (p, n, 3)
     return residuals.ravel(), jacobian.reshape(len(probes), -1).T
 
@@ -426,28 +434,58 @@ def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free
     The fits are compared on the same pixels, every usable one within the box's half
     diagonal (and a margin) of the start's centre, as :func:`colour_residuals` renders
     each pose: a pose whose outline runs where the image shows none costs there, as
-    one whose outline the image hides cannot hide it.
+    one whose outline the image hides cannot hide it. Every start runs the first
+    (coarse) stage; only those whose pose then costs at most :data:`ANY_YAW_KEEP` times
+    the least run the later stages. A square footprint repeats every quarter turn: the
+    starts beyond one are the same poses and are left out.
     """
     pose0 = np.asarray(pose0, dtype=float)
-    fits = []
+    turn = math.pi / 2 if abs(pose0[3] - pose0[4]) < 1e-6 else math.pi
+    coarse = []
     for k in range(starts):
+        if k * math.pi / starts >= turn - 1e-9:
+            break
         start = pose0.copy()
         start[2] += k * math.pi / starts
-        pose = fit_box_to_colour(source, start, height, table_z, free, stages)
+        pose = fit_box_to_colour(source, start, height, table_z, free, stages[:1])
+        if pose is not None:
+            coarse.append(pose)
+    if not coarse:
+        return None
+    common = _evidence_about_any_yaw(source, pose0, height, table_z)
+
+    def cost(pose):
+        return cauchy_cost(colour_residuals(common, source.camera, pose, height, table_z))
+
+    if len(common) < 20:
+        order, kept = list(range(len(coarse))), len(coarse)
+    else:
+        costs = np.array([cost(pose) for pose in coarse])
+        order = list(np.argsort(costs, kind="stable"))
+        kept = int(np.count_nonzero(costs <= ANY_YAW_KEEP * costs.min()))
+    fits = []
+    for rank, i in enumerate(order):
+        if fits and (rank >= kept or len(common) < 20):
+            break  # the others could not win; without common pixels the first stands
+        pose = fit_box_to_colour(source, coarse[i], height, table_z, free, stages[1:])
         if pose is not None:
             fits.append(pose)
     if not fits:
         return None
-    reach = float(np.hypot(pose0[3], pose0[4])) + 0.02
-    about = np.array([pose0[0], pose0[1], 0.0, reach, reach])  # a square every yaw of the box lies in
-    eye = np.asarray(source.camera.X_WC)[:3, 3]
-    band_px = source.camera.fx * reach / np.linalg.norm(eye - [pose0[0], pose0[1], table_z])
-    common = colour_evidence(source.color, source.camera, source.region, about, height, table_z,
-                             source.noise, band_px=band_px, max_pixels=4 * _MAX_PIXELS)
     if len(common) < 20:
         return fits[0]
+    return min(fits, key=cost)
 
-    return min(fits, key=lambda pose: cauchy_cost(colour_residuals(common, source.camera, pose, height, table_z)))
+
+def _evidence_about_any_yaw(source: ColourSource, pose0, height, table_z) -> ColourEvidence:
+    """The usable colour pixels within the half diagonal of a box at ``pose0`` (5,)
+    (and a margin) of its centre: a square every yaw of the box lies in."""
+    reach = float(np.hypot(pose0[3], pose0[4])) + 0.02
+    about = np.array([pose0[0], pose0[1], 0.0, reach, reach])
+    eye = np.asarray(source.camera.X_WC)[:3, 3]
+    band_px = source.camera.fx * reach / np.linalg.norm(eye - [pose0[0], pose0[1], table_z])
+    return colour_evidence(source.color, source.camera, source.region, about, height, table_z,
+                           source.noise, band_px=band_px, max_pixels=4 * _MAX_PIXELS)
 
 
 def fit_in_stages(evidence, residuals, pose0, free, stages=COLOUR_STAGES):
