@@ -354,27 +354,63 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     """
     pose = np.asarray(pose, dtype=float)
     poses = pose[None] if probes is None else np.vstack([pose, pose + probes])
-    faces, facing = _faces(camera, poses, height, table_z)
-    normals, offsets = _edge_lines(faces[:, facing[0]])  # (k, f, 4, 2), (k, f, 4)
-    lines = _line_distances(normals[0], offsets[0], evidence.uv)  # (f, 4, n)
-    distance = lines.max(axis=1)  # (f, n)
-    coverage = special.expit(-slope * distance)
-    normal = coverage @ coverage.T + 1e-9 * np.eye(len(coverage))
+    lines = _visible_edge_lines(camera, poses, height, table_z)  # (k, 4, f, 3)
+    k, _, f, _ = lines.shape
+    uv1 = np.c_[evidence.uv, np.ones(len(evidence))]  # (n, 3)
+    distances = (lines[0].reshape(4 * f, 3) @ uv1.T).reshape(4, f, -1)  # to each edge's line
+    distance = distances.max(axis=0)  # (f, n)
+    coverage = coverage_of(distance, slope)
+    normal = coverage @ coverage.T + 1e-9 * np.eye(f)
     face_colours = np.linalg.solve(normal, coverage @ evidence.colour)  # (f, 3)
     residuals = (evidence.colour - coverage.T @ face_colours) / evidence.scale  # (n, 3)
     if probes is None:
         return residuals.ravel()
     # Each probe's change of the distance to the edge that decides it at the unprobed
     # pose: the change of that edge's line, taken at the pixel.
-    f, n = distance.shape
-    nearest = np.argmax(lines, axis=1)  # (f, n)
-    sizes = np.linalg.norm(probes, axis=1)
-    changes = _line_distances(normals[1:] - normals[0], offsets[1:] - offsets[0], evidence.uv)  # (p, f, 4, n)
-    chosen = ((np.arange(f)[:, None] * 4 + nearest) * n + np.arange(n)).ravel()
-    d_distance = changes.reshape(len(probes), -1)[:, chosen].reshape(len(probes), f, n) / sizes[:, None, None]
-    d_coverage = (-slope * coverage * (1.0 - coverage)) * d_distance  # (p, f, n)
-    jacobian = -(d_coverage.transpose(0, 2, 1) @ face_colours) / evidence.scale  # (p, n, 3)
-    return residuals.ravel(), jacobian.reshape(len(probes), -1).T
+    p, n = k - 1, len(uv1)
+    changes = ((lines[1:] - lines[0]).reshape(p * 4 * f, 3) @ uv1.T).reshape(p, 4, f, n)
+    # The deciding edge is the farthest line's (a pixel exactly between two counts both:
+    # a set of no area).
+    nearest = (distances == distance).astype(float)  # (4, f, n)
+    d_distance = np.einsum("pefn,efn->pfn", changes, nearest) / np.linalg.norm(probes, axis=1)[:, None, None]
+    d_coverage = (-slope * coverage * (1.0 - coverage)) * d_distance
+    jacobian = -(face_colours.T @ d_coverage) / evidence.scale  # (p, 3, n)
+    return residuals.ravel(), jacobian.transpose(2, 1, 0).reshape(3 * n, p)
+
+
+def coverage_of(distance: np.ndarray, slope: float) -> np.ndarray:
+    """A face's coverage of pixels at signed ``distance`` (pixels, positive outside,
+    any shape) from its outline, ``expit(-slope * distance)``, as ``tanh`` gives it
+    (a third of scipy's time for this)."""
+    return 0.5 - 0.5 * np.tanh((0.5 * slope) * distance)
+
+
+def _visible_edge_lines(camera, poses, height: float, table_z: float) -> np.ndarray:
+    """The edge lines in the image of the faces of boxes ``poses`` (k, 5) that face the
+    camera at the first pose, shape (k, 4, f, 3), edge by edge (the order around each
+    face of ``_FACES``), then face by face: a line (a, b, c) is the unit outward normal
+    (a, b) and the offset -c, so that image point (u, v) lies at signed distance
+    ``a u + b v + c`` (pixels, positive outside) from it.
+
+    :func:`box_corners`, :func:`workcell.camera.project` and :func:`_edge_lines` in one,
+    written out for the few values a fit's every evaluation takes."""
+    eye = np.asarray(camera.X_WC)[:3, 3]
+    faces = _FACE_CORNERS[_facing_camera(eye, poses[:1], height, table_z)[0]].T  # (4, f)
+    c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+    along, across = _CORNER_ALONG * poses[:, 3:4], _CORNER_ACROSS * poses[:, 4:5]  # (k, 8)
+    dx = poses[:, 0:1] + c * along - s * across - eye[0]
+    dy = poses[:, 1:2] + s * along + c * across - eye[1]
+    dz = table_z + _CORNER_UP * height - eye[2]  # (8,)
+    R = np.asarray(camera.X_WC)[:3, :3]
+    depth = dx * R[0, 2] + dy * R[1, 2] + dz * R[2, 2]
+    u = (camera.fx * (dx * R[0, 0] + dy * R[1, 0] + dz * R[2, 0]) / depth + camera.cx)[:, faces]  # (k, 4, f)
+    v = (camera.fy * (dx * R[0, 1] + dy * R[1, 1] + dz * R[2, 1]) / depth + camera.cy)[:, faces]
+    u_next, v_next = u[:, _NEXT_CORNER], v[:, _NEXT_CORNER]
+    turn = np.sign(np.sum(u * v_next - u_next * v, axis=1, keepdims=True))  # (k, 1, f): the way round
+    a, b = v_next - v, u - u_next
+    scale = turn / np.sqrt(a * a + b * b)
+    a, b = a * scale, b * scale
+    return np.stack([a, b, -(a * u + b * v)], axis=-1)
 
 
 def colour_usable(others, r0, c0, image_shape, margin: int = 2) -> np.ndarray:
