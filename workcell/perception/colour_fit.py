@@ -42,7 +42,7 @@ from workcell.perception._levenberg_marquardt import (
 __all__ = ["ColourEvidence", "ColourRegion", "ColourSource", "box_corners", "colour_evidence",
            "colour_evidence_about", "colour_residuals", "colour_usable", "colour_source", "fit_box_to_colour",
            "fit_in_stages", "fit_box_to_colour_any_yaw", "COVERAGE_SLOPE", "COLOUR_STAGES", "KNOWN_STAGES",
-           "ANY_YAW_STAGES", "ANY_YAW_KEEP"]
+           "ANY_YAW_STAGES", "ANY_YAW_SCREENING", "ANY_YAW_KEEP"]
 
 COVERAGE_SLOPE = 7.0  # 1/px: a face's coverage of a pixel = expit(-COVERAGE_SLOPE * distance)
 _TABLE_PX = (3.0, 6.0)  # the table's colour: the median of pixels this far outside
@@ -60,9 +60,11 @@ KNOWN_STAGES = ((7.0, 2.0, 5, 1000),)
 # from there the same stages converge (to 0.1 degree) only with more iterations.
 ANY_YAW_STAGES = ((1.5, 5.0, 15, 500), (7.0, 2.0, 15, 1000))
 ANY_YAW_STARTS = 6  # spread over half a turn: each within 15 degrees of any yaw
-# After the coarse stage, a start whose pose costs (on the pixels about the box) more
-# than this many times the least never won after the fine stages: over the 78 such
-# fits of seeds 0-99 the poses that went on to lose cost 5.3 times the winner's or more.
+# Every start runs this many iterations of the coarse stage; then a start whose pose
+# costs (on the pixels about the box) more than ANY_YAW_KEEP times the least never won
+# after the remaining stages: over the 73 such fits of seeds 0-99 the starts that
+# ended more than 3 degrees or 2 mm from the winner cost 4.6 times its start's or more.
+ANY_YAW_SCREENING = 5
 ANY_YAW_KEEP = 2.0
 
 # Each face: outward normal in the box frame, and its corners in order around it
@@ -127,15 +129,6 @@ _CORNER_ACROSS = np.array([-1, -1, 1, 1, -1, -1, 1, 1]) / 2
 _CORNER_UP = np.array([0, 1, 0, 1, 0, 1, 0, 1])
 
 
-def _faces(camera, poses, height: float, table_z: float):
-    """Image outlines, shape (k, 5, 4, 2), of the five faces (top and sides) of boxes
-    ``poses`` (k, 5), and whether each faces the camera, shape (k, 5)."""
-    poses = np.atleast_2d(poses)
-    corners = box_corners(poses, height, table_z)  # (k, 8, 3)
-    image = project(camera, corners.reshape(-1, 3)).reshape(len(poses), 8, 2)
-    return image[:, _FACE_CORNERS], _facing_camera(np.asarray(camera.X_WC)[:3, 3], poses, height, table_z)
-
-
 def _facing_camera(eye, poses, height: float, table_z: float) -> np.ndarray:
     """Whether each face of boxes ``poses`` (k, 5) faces a camera at ``eye`` (3,),
     shape (k, 5) in the order of ``_FACES``: the camera is on the outer side of the
@@ -150,32 +143,6 @@ def _facing_camera(eye, poses, height: float, table_z: float) -> np.ndarray:
 
 
 _NEXT_CORNER = np.array([1, 2, 3, 0])  # around a face's four corners
-
-
-def _edge_lines(polygons: np.ndarray):
-    """Outward unit normals, shape (..., 4, 2), and offsets, shape (..., 4), of the edge
-    lines of convex quadrilaterals, corners (..., 4, 2) in order either way round: a
-    point ``p`` is at signed distance ``normal . p - offset`` from an edge's line."""
-    following = polygons[..., _NEXT_CORNER, :]
-    edges = following - polygons
-    area = np.sum(polygons[..., 0] * following[..., 1] - following[..., 0] * polygons[..., 1], axis=-1)
-    normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)
-    normals *= (np.sign(area)[..., None] / np.sqrt(np.sum(normals * normals, axis=-1)))[..., None]
-    return normals, np.sum(normals * polygons, axis=-1)
-
-
-def _polygon_distances(polygons: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Signed distances (pixels, positive outside), shape (..., n), from convex
-    quadrilaterals, corners (..., 4, 2), to points ``uv`` (n, 2): the largest distance
-    to an edge's line (exact inside and beside an edge; off a corner, a little less than
-    the distance to the corner)."""
-    return np.max(_line_distances(*_edge_lines(polygons), uv), axis=-2)
-
-
-def _line_distances(normals: np.ndarray, offsets: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Signed distances, shape (..., n), of points ``uv`` (n, 2) from lines of unit
-    ``normals`` (..., 2) and ``offsets`` (...) (as :func:`_edge_lines` gives them)."""
-    return normals @ uv.T - offsets[..., None]
 
 
 @dataclass(frozen=True)
@@ -245,11 +212,18 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
         At most this many pixels are kept (every k-th, in raster order): enough to fix
         a pose, few enough to fit fast.
     """
-    faces, facing = _faces(camera, pose, height, table_z)
-    visible = faces[0][facing[0]]
-    return colour_evidence_about(color, camera, region, visible.reshape(-1, 2),
-                                 lambda uv: _polygon_distances(visible, uv), height, table_z, colour_noise,
-                                 band_px, max_pixels, screen_blocks=True)
+    u, v = _visible_faces(camera, np.asarray(pose, dtype=float)[None], height, table_z)
+    lines = _edge_lines(u, v)[0].transpose(1, 0, 2)  # (f, 4, 3)
+    normals, offsets = lines[..., :2].copy(), lines[..., 2:].copy()
+
+    def distances(uv):
+        # The largest distance to an edge's line: exact inside and beside an edge; off
+        # a corner, a little less than the distance to the corner. One small product a
+        # face: a single one for all runs on two threads, and costs more.
+        return np.max(normals @ uv.T + offsets, axis=1)
+
+    return colour_evidence_about(color, camera, region, np.c_[u[0].ravel(), v[0].ravel()], distances, height,
+                                 table_z, colour_noise, band_px, max_pixels, screen_blocks=True)
 
 
 _SCREEN_BLOCK = 4  # grid points a side of the blocks that colour_evidence_about screens
@@ -356,7 +330,7 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     poses = pose[None] if probes is None else np.vstack([pose, pose + probes])
     lines = _visible_edge_lines(camera, poses, height, table_z)  # (k, 4, f, 3)
     k, _, f, _ = lines.shape
-    uv1 = np.c_[evidence.uv, np.ones(len(evidence))]  # (n, 3)
+    uv1 = _homogeneous(evidence.uv)  # (n, 3)
     distances = (lines[0].reshape(4 * f, 3) @ uv1.T).reshape(4, f, -1)  # to each edge's line
     distance = distances.max(axis=0)  # (f, n)
     coverage = coverage_of(distance, slope)
@@ -387,13 +361,17 @@ def coverage_of(distance: np.ndarray, slope: float) -> np.ndarray:
 
 def _visible_edge_lines(camera, poses, height: float, table_z: float) -> np.ndarray:
     """The edge lines in the image of the faces of boxes ``poses`` (k, 5) that face the
-    camera at the first pose, shape (k, 4, f, 3), edge by edge (the order around each
-    face of ``_FACES``), then face by face: a line (a, b, c) is the unit outward normal
-    (a, b) and the offset -c, so that image point (u, v) lies at signed distance
-    ``a u + b v + c`` (pixels, positive outside) from it.
+    camera at the first pose, shape (k, 4, f, 3), as :func:`_edge_lines` gives them."""
+    return _edge_lines(*_visible_faces(camera, poses, height, table_z))
 
-    :func:`box_corners`, :func:`workcell.camera.project` and :func:`_edge_lines` in one,
-    written out for the few values a fit's every evaluation takes."""
+
+def _visible_faces(camera, poses, height: float, table_z: float):
+    """Image corners (u, v), each shape (k, 4, f), of the faces of boxes ``poses`` (k, 5)
+    that face the camera at the first pose: corner by corner (the order around each
+    face of ``_FACES``), then face by face.
+
+    :func:`box_corners` and :func:`workcell.camera.project` in one, written out for the
+    few values a fit's every evaluation takes."""
     eye = np.asarray(camera.X_WC)[:3, 3]
     faces = _FACE_CORNERS[_facing_camera(eye, poses[:1], height, table_z)[0]].T  # (4, f)
     c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
@@ -403,14 +381,27 @@ def _visible_edge_lines(camera, poses, height: float, table_z: float) -> np.ndar
     dz = table_z + _CORNER_UP * height - eye[2]  # (8,)
     R = np.asarray(camera.X_WC)[:3, :3]
     depth = dx * R[0, 2] + dy * R[1, 2] + dz * R[2, 2]
-    u = (camera.fx * (dx * R[0, 0] + dy * R[1, 0] + dz * R[2, 0]) / depth + camera.cx)[:, faces]  # (k, 4, f)
+    u = (camera.fx * (dx * R[0, 0] + dy * R[1, 0] + dz * R[2, 0]) / depth + camera.cx)[:, faces]
     v = (camera.fy * (dx * R[0, 1] + dy * R[1, 1] + dz * R[2, 1]) / depth + camera.cy)[:, faces]
+    return u, v
+
+
+def _edge_lines(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The edge lines of convex quadrilaterals, corners (u, v) each shape (k, 4, f) in
+    order either way round, shape (k, 4, f, 3): a line (a, b, c) is the unit outward
+    normal (a, b) and the offset -c, so that image point (u, v) lies at signed distance
+    ``a u + b v + c`` (pixels, positive outside) from it."""
     u_next, v_next = u[:, _NEXT_CORNER], v[:, _NEXT_CORNER]
     turn = np.sign(np.sum(u * v_next - u_next * v, axis=1, keepdims=True))  # (k, 1, f): the way round
     a, b = v_next - v, u - u_next
     scale = turn / np.sqrt(a * a + b * b)
     a, b = a * scale, b * scale
     return np.stack([a, b, -(a * u + b * v)], axis=-1)
+
+
+def _homogeneous(uv: np.ndarray) -> np.ndarray:
+    """Image points (n, 2) as (u, v, 1), shape (n, 3)."""
+    return np.c_[uv, np.ones(len(uv))]
 
 
 def colour_usable(others, r0, c0, image_shape, margin: int = 2) -> np.ndarray:
@@ -471,19 +462,24 @@ def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free
     diagonal (and a margin) of the start's centre, as :func:`colour_residuals` renders
     each pose: a pose whose outline runs where the image shows none costs there, as
     one whose outline the image hides cannot hide it. Every start runs the first
-    (coarse) stage; only those whose pose then costs at most :data:`ANY_YAW_KEEP` times
-    the least run the later stages. A square footprint repeats every quarter turn: the
-    starts beyond one are the same poses and are left out.
+    :data:`ANY_YAW_SCREENING` iterations of the first (coarse) stage; only those whose
+    pose then costs at most :data:`ANY_YAW_KEEP` times the least run the rest. A square
+    footprint repeats every quarter turn: the starts beyond one are the same poses and
+    are left out.
     """
     pose0 = np.asarray(pose0, dtype=float)
     turn = math.pi / 2 if abs(pose0[3] - pose0[4]) < 1e-6 else math.pi
+    slope, band, iterations, max_pixels = stages[0]
+    screening = min(ANY_YAW_SCREENING, iterations)
+    rest = ((slope, band, iterations - screening, max_pixels),) if iterations > screening else ()
+    rest += tuple(stages[1:])
     coarse = []
     for k in range(starts):
         if k * math.pi / starts >= turn - 1e-9:
             break
         start = pose0.copy()
         start[2] += k * math.pi / starts
-        pose = fit_box_to_colour(source, start, height, table_z, free, stages[:1])
+        pose = fit_box_to_colour(source, start, height, table_z, free, ((slope, band, screening, max_pixels),))
         if pose is not None:
             coarse.append(pose)
     if not coarse:
@@ -503,7 +499,7 @@ def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free
     for rank, i in enumerate(order):
         if fits and (rank >= kept or len(common) < 20):
             break  # the others could not win; without common pixels the first stands
-        pose = fit_box_to_colour(source, coarse[i], height, table_z, free, stages[1:])
+        pose = fit_box_to_colour(source, coarse[i], height, table_z, free, rest)
         if pose is not None:
             fits.append(pose)
     if not fits:
