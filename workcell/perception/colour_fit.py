@@ -26,7 +26,7 @@ Corner order of a box (:func:`box_corners`): index ``4 i + 2 j + k`` is the corn
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage, special
@@ -129,17 +129,17 @@ _CORNER_ACROSS = np.array([-1, -1, 1, 1, -1, -1, 1, 1]) / 2
 _CORNER_UP = np.array([0, 1, 0, 1, 0, 1, 0, 1])
 
 
-def _facing_camera(eye, poses, height: float, table_z: float) -> np.ndarray:
-    """Whether each face of boxes ``poses`` (k, 5) faces a camera at ``eye`` (3,),
-    shape (k, 5) in the order of ``_FACES``: the camera is on the outer side of the
-    face's plane (a side face's plane lies half the box's extent out from its centre)."""
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    dx, dy = eye[0] - poses[:, 0], eye[1] - poses[:, 1]
+def _facing_camera(eye, pose, height: float, table_z: float) -> list:
+    """Whether each face of a box at ``pose`` (5,) faces a camera at ``eye`` (3,), 5
+    bools in the order of ``_FACES``: the camera is on the outer side of the face's
+    plane (a side face's plane lies half the box's extent out from its centre). In
+    Python's floats: a fit asks at every evaluation."""
+    x, y, yaw, length, width = (float(value) for value in pose)
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = float(eye[0]) - x, float(eye[1]) - y
     along, across = c * dx + s * dy, c * dy - s * dx
-    half_length, half_width = poses[:, 3] / 2, poses[:, 4] / 2
-    above = np.full(len(poses), eye[2] - table_z - height)
-    return np.stack([above, along - half_length, -along - half_length,
-                     across - half_width, -across - half_width], axis=1) > 0
+    return [float(eye[2]) - table_z - height > 0, along - length / 2 > 0, -along - length / 2 > 0,
+            across - width / 2 > 0, -across - width / 2 > 0]
 
 
 _NEXT_CORNER = np.array([1, 2, 3, 0])  # around a face's four corners
@@ -162,6 +162,8 @@ class ColourRegion:
     col: int
     mask: np.ndarray
     others_W: np.ndarray
+    _pixels: dict = field(default_factory=dict, repr=False, compare=False)
+    """The pixels (rows, cols) that ``others_W`` fall on, by colour camera: each fit asks."""
 
     def contains(self, points_W: np.ndarray) -> np.ndarray:
         """Whether world points, shape (n, 3), fall on usable pixels of the window."""
@@ -176,7 +178,12 @@ class ColourRegion:
         where the third surfaces' points fall."""
         out = np.zeros(shape, dtype=bool)
         if len(self.others_W):
-            rows, cols, inside = _grid_cells(camera, self.others_W, r0, c0, stride, shape)
+            if id(camera) not in self._pixels:
+                uv = project(camera, self.others_W)
+                self._pixels[id(camera)] = (camera, np.floor(uv[:, 1]).astype(int), np.floor(uv[:, 0]).astype(int))
+            _, pixel_rows, pixel_cols = self._pixels[id(camera)]
+            rows, cols = (pixel_rows - r0) // stride, (pixel_cols - c0) // stride
+            inside = (rows >= 0) & (cols >= 0) & (rows < shape[0]) & (cols < shape[1])
             out[rows[inside], cols[inside]] = True
         return ndimage.binary_dilation(out, iterations=radius) if out.any() else out
 
@@ -373,7 +380,7 @@ def _visible_faces(camera, poses, height: float, table_z: float):
     :func:`box_corners` and :func:`workcell.camera.project` in one, written out for the
     few values a fit's every evaluation takes."""
     eye = np.asarray(camera.X_WC)[:3, 3]
-    faces = _FACE_CORNERS[_facing_camera(eye, poses[:1], height, table_z)[0]].T  # (4, f)
+    faces = _FACE_CORNERS[_facing_camera(eye, poses[0], height, table_z)].T  # (4, f)
     c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
     along, across = _CORNER_ALONG * poses[:, 3:4], _CORNER_ACROSS * poses[:, 4:5]  # (k, 8)
     dx = poses[:, 0:1] + c * along - s * across - eye[0]
