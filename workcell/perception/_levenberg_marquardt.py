@@ -29,27 +29,36 @@ def cauchy_cost(residuals: np.ndarray) -> float:
     return float(np.sum(np.log1p((residuals / _ROBUST_SCALE) ** 2)))
 
 
-def levenberg_marquardt(evaluate, pose, free, steps, iterations):
+def levenberg_marquardt(evaluate, pose, free, steps, iterations, residuals=None):
     """Minimise the Cauchy cost of ``evaluate(pose)`` -> (residuals (n,), Jacobian
     (n, len(free))) over ``pose[free]``; stops when a step is below a fifth of
-    ``steps`` (the finite-difference steps) or the damping runs away."""
+    ``steps`` (the finite-difference steps) or the damping runs away.
+
+    ``residuals(pose)``, the residuals alone, cheaper: what a step that will be the last
+    if it is taken (the last iteration's, or one that small) is judged by; a step not
+    taken keeps the Jacobian it started from, so its own is never needed.
+    """
     pose = pose.copy()
     r, J = evaluate(pose)
     current = cauchy_cost(r)
     damping = 1e-3
-    for _ in range(iterations):
+    for iteration in range(iterations):
         w = 1.0 / (1.0 + (r / _ROBUST_SCALE) ** 2)
         A = J.T @ (J * w[:, None])
         g = J.T @ (w * r)
         step = np.linalg.solve(A + damping * np.diag(np.diag(A) + 1e-9), -g)
         candidate = pose.copy()
         candidate[free] += step
-        r_new, J_new = evaluate(candidate)
+        small = np.all(np.abs(step) < steps * 0.2)
+        if residuals is not None and (small or iteration == iterations - 1):
+            r_new, J_new = residuals(candidate), None
+        else:
+            r_new, J_new = evaluate(candidate)
         new = cauchy_cost(r_new)
         if new < current:
             pose, r, J, current = candidate, r_new, J_new, new
             damping = max(damping / 4, 1e-6)
-            if np.all(np.abs(step) < steps * 0.2):
+            if small:
                 break
         else:
             damping *= 8

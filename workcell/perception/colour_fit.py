@@ -547,5 +547,8 @@ def fit_in_stages(evidence, residuals, pose0, free, stages=COLOUR_STAGES):
         def evaluate(p):
             return residuals(found, p, slope, probe[1:])
 
-        pose = levenberg_marquardt(evaluate, pose, free, steps, int(iterations))
+        def residuals_alone(p):
+            return residuals(found, p, slope, None)
+
+        pose = levenberg_marquardt(evaluate, pose, free, steps, int(iterations), residuals_alone)
     return pose
