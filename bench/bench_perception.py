@@ -11,18 +11,21 @@ known-size refinement; and the same on depth alone (what the colour adds).
 Beside it, when installed (``pip install open3d``), what a user would otherwise write
 with Open3D on the same point cloud: RANSAC plane, DBSCAN clusters above it, and each
 cluster's minimal oriented bounding box. Accuracy is against the plant's true poses;
-times are wall times of the perception step alone (rendering excluded).
+times are wall times of the perception step alone (rendering excluded), the
+process's CPU time beside them (on a shared machine the steadier of the two).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 from dataclasses import replace
 
 import numpy as np
 
+import workcell
 from lfd.identification import identify
 from workcell import build_station, load_scenario
 from workcell.camera import DEFAULT_FRAMES, capture
@@ -69,10 +72,11 @@ def open3d_boxes(frame, table_threshold=0.008):
 
 def measure(frame, scenario, truth, originals, stats) -> None:
     """Our perception and identification on one frame: time and errors into ``stats``."""
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     result = perceive_frame(frame)
     found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
     stats["time"].append(time.perf_counter() - start)
+    stats["cpu"].append(time.process_time() - start_cpu)
     stats["parts"] += len(scenario.parts)
     stats["obstacles"] += len(scenario.obstacles)
     stats["obstacles_right"] += min(len(found.obstacles), len(scenario.obstacles))
@@ -89,9 +93,10 @@ def measure(frame, scenario, truth, originals, stats) -> None:
 
 def measure_open3d(frame, scenario, truth, stats) -> None:
     """The Open3D baseline on one frame: time and errors into ``stats``."""
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     boxes = open3d_boxes(frame)
     stats["time"].append(time.perf_counter() - start)
+    stats["cpu"].append(time.process_time() - start_cpu)
     for name in scenario.parts:
         real = truth[name]
         if not boxes:
@@ -109,14 +114,15 @@ def line(label, stats, parts) -> None:
     y = np.array(stats["yaw"])
     s = np.array(stats["size"]) * 1000
     t = np.array(stats["time"]) * 1000
-    print(f"{label:<22} {np.median(t):7.1f} ms  found {stats['found']}/{parts}  "
+    cpu = 1000 * np.median(stats["cpu"])
+    print(f"{label:<22} {np.median(t):7.1f} ms (CPU {cpu:.1f})  found {stats['found']}/{parts}  "
           f"position mm p50 {np.median(p):.2f} p95 {np.percentile(p, 95):.2f} max {p.max():.2f}  "
           f"yaw deg p50 {np.median(y):.2f} p95 {np.percentile(y, 95):.2f} max {y.max():.2f}  "
           f"size mm p50 {np.median(s):.2f} p95 {np.percentile(s, 95):.2f} max {s.max():.2f}")
 
 
 def _stats() -> dict:
-    return {"time": [], "position": [], "yaw": [], "size": [], "found": 0, "parts": 0,
+    return {"time": [], "cpu": [], "position": [], "yaw": [], "size": [], "found": 0, "parts": 0,
             "obstacles_right": 0, "obstacles": 0}
 
 
@@ -148,6 +154,7 @@ def main() -> None:
         measure(replace(frame, color_hd=None), scenario, truth, originals, depth_only)
         if with_open3d:
             measure_open3d(frame, scenario, truth, theirs)
+    print(f"perception from {os.path.dirname(os.path.dirname(workcell.__file__))}")
     print(f"{args.scenes} scenes (seeds {args.first_seed}..{args.first_seed + args.scenes - 1}), "
           f"{args.frames}-frame median depth 512 x 424, one colour frame 1920 x 1080")
     line("ours (identified)", ours, ours["parts"])
@@ -165,6 +172,8 @@ def colour_time_line(ours, theirs=None) -> str:
     peer's beside it when it ran, and their ratio."""
     ours_ms = 1000 * np.median(ours["time"])
     text = f"per frame with the colour fit: ours {ours_ms:.1f} ms"
+    if ours.get("cpu"):
+        text += f" (CPU {1000 * np.median(ours['cpu']):.1f} ms)"
     if theirs is not None:
         theirs_ms = 1000 * np.median(theirs["time"])
         text += f", open3d {theirs_ms:.1f} ms, time ratio open3d / ours {theirs_ms / ours_ms:.2f}"
