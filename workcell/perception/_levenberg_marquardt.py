@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FINITE_DIFFERENCE_STEPS", "probes", "levenberg_marquardt", "cauchy_cost"]
+__all__ = ["FINITE_DIFFERENCE_STEPS", "probes", "levenberg_marquardt", "levenberg_marquardt_iterates",
+           "cauchy_cost"]
 
 FINITE_DIFFERENCE_STEPS = np.array([2e-4, 2e-4, 2e-3, 2e-4, 2e-4])  # of (x, y, yaw, l, w)
 _ROBUST_SCALE = 3.0  # Cauchy scale of the residuals, in sigmas
@@ -38,7 +39,16 @@ def levenberg_marquardt(evaluate, pose, free, steps, iterations, residuals=None)
     if it is taken (the last iteration's, or one that small) is judged by; a step not
     taken keeps the Jacobian it started from, so its own is never needed.
     """
+    for pose in levenberg_marquardt_iterates(evaluate, pose, free, steps, iterations, residuals):
+        pass
+    return pose
+
+
+def levenberg_marquardt_iterates(evaluate, pose, free, steps, iterations, residuals=None):
+    """:func:`levenberg_marquardt` one iteration at a time: yields the pose (a copy)
+    before the first iteration and after each, until it stops; the last is its result."""
     pose = pose.copy()
+    yield pose.copy()
     r, J = evaluate(pose)
     current = cauchy_cost(r)
     damping = 1e-3
@@ -59,9 +69,11 @@ def levenberg_marquardt(evaluate, pose, free, steps, iterations, residuals=None)
             pose, r, J, current = candidate, r_new, J_new, new
             damping = max(damping / 4, 1e-6)
             if small:
-                break
+                yield pose.copy()
+                return
         else:
             damping *= 8
             if damping > 1e4:
-                break
-    return pose
+                yield pose.copy()
+                return
+        yield pose.copy()

@@ -35,13 +35,13 @@ from workcell.camera import CameraModel, image_rays, project
 from workcell.perception._levenberg_marquardt import (
     FINITE_DIFFERENCE_STEPS,
     cauchy_cost,
-    levenberg_marquardt,
+    levenberg_marquardt_iterates,
     probes,
 )
 
 __all__ = ["ColourEvidence", "ColourRegion", "ColourSource", "box_corners", "colour_evidence",
            "colour_evidence_about", "colour_residuals", "colour_usable", "colour_source", "fit_box_to_colour",
-           "fit_in_stages", "fit_box_to_colour_any_yaw", "COVERAGE_SLOPE", "COLOUR_STAGES", "KNOWN_STAGES",
+           "fit_in_stages", "stage_iterates", "fit_box_to_colour_any_yaw", "COVERAGE_SLOPE", "COLOUR_STAGES", "KNOWN_STAGES",
            "ANY_YAW_STAGES", "ANY_YAW_SCREENING", "ANY_YAW_KEEP"]
 
 COVERAGE_SLOPE = 7.0  # 1/px: a face's coverage of a pixel = expit(-COVERAGE_SLOPE * distance)
@@ -62,8 +62,10 @@ ANY_YAW_STAGES = ((1.5, 5.0, 15, 500), (7.0, 2.0, 15, 1000))
 ANY_YAW_STARTS = 6  # spread over half a turn: each within 15 degrees of any yaw
 # Every start runs this many iterations of the coarse stage; then a start whose pose
 # costs (on the pixels about the box) more than ANY_YAW_KEEP times the least never won
-# after the remaining stages: over the 73 such fits of seeds 0-99 the starts that
+# after the rest of the stages: over the 73 such fits of seeds 0-99 the starts that
 # ended more than 3 degrees or 2 mm from the winner cost 4.6 times its start's or more.
+# The kept starts' coarse stage goes on where it stopped (the same pixels, the same
+# solver state): each kept start ends where it would have without the pause.
 ANY_YAW_SCREENING = 5
 ANY_YAW_KEEP = 2.0
 
@@ -447,6 +449,11 @@ def fit_box_to_colour(source: ColourSource, pose0, height, table_z, free, stages
     then sharper over narrower bands, each band taken about the pose found so far.
     Arguments as :func:`workcell.perception.depth_fit.fit_box_to_depth`.
     """
+    return fit_in_stages(*_box_in_colour(source, height, table_z), pose0, free, stages)
+
+
+def _box_in_colour(source: ColourSource, height, table_z) -> tuple:
+    """(evidence, residuals) of a box in ``source``, as :func:`fit_in_stages` takes them."""
     def evidence(pose, band, max_pixels):
         return colour_evidence(source.color, source.camera, source.region, pose, height, table_z,
                                source.noise, band_px=band, max_pixels=max_pixels)
@@ -454,7 +461,7 @@ def fit_box_to_colour(source: ColourSource, pose0, height, table_z, free, stages
     def residuals(evidence, pose, slope, offsets):
         return colour_residuals(evidence, source.camera, pose, height, table_z, slope, offsets)
 
-    return fit_in_stages(evidence, residuals, pose0, free, stages)
+    return evidence, residuals
 
 
 def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free,
@@ -476,18 +483,18 @@ def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free
     """
     pose0 = np.asarray(pose0, dtype=float)
     turn = math.pi / 2 if abs(pose0[3] - pose0[4]) < 1e-6 else math.pi
-    slope, band, iterations, max_pixels = stages[0]
-    screening = min(ANY_YAW_SCREENING, iterations)
-    rest = ((slope, band, iterations - screening, max_pixels),) if iterations > screening else ()
-    rest += tuple(stages[1:])
-    coarse = []
+    in_colour = _box_in_colour(source, height, table_z)
+    runs, coarse = [], []  # each start's first stage, iteration by iteration, and its pose so far
     for k in range(starts):
         if k * math.pi / starts >= turn - 1e-9:
             break
         start = pose0.copy()
         start[2] += k * math.pi / starts
-        pose = fit_box_to_colour(source, start, height, table_z, free, ((slope, band, screening, max_pixels),))
-        if pose is not None:
+        iterates = stage_iterates(*in_colour, start, free, stages[0])
+        if iterates is not None:
+            for _, pose in zip(range(ANY_YAW_SCREENING + 1), iterates):
+                pass
+            runs.append(iterates)
             coarse.append(pose)
     if not coarse:
         return None
@@ -506,7 +513,10 @@ def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free
     for rank, i in enumerate(order):
         if fits and (rank >= kept or len(common) < 20):
             break  # the others could not win; without common pixels the first stands
-        pose = fit_box_to_colour(source, coarse[i], height, table_z, free, rest)
+        pose = coarse[i]
+        for pose in runs[i]:  # the first stage goes on where it was compared
+            pass
+        pose = fit_in_stages(*in_colour, pose, free, stages[1:])
         if pose is not None:
             fits.append(pose)
     if not fits:
@@ -535,20 +545,33 @@ def fit_in_stages(evidence, residuals, pose0, free, stages=COLOUR_STAGES):
     pose; ``residuals(evidence, pose, slope, probes)`` returns the residuals and their
     Jacobian for pose offsets ``probes`` (p, len(pose0)), as :func:`colour_residuals`.
     """
-    free = np.flatnonzero(free)
-    steps = FINITE_DIFFERENCE_STEPS[free]
-    probe = probes(free, len(pose0))
     pose = np.asarray(pose0, dtype=float)
-    for slope, band, iterations, max_pixels in stages:
-        found = evidence(pose, band, int(max_pixels))
-        if len(found) < 20 or found.contrast < _MIN_CONTRAST:
+    for stage in stages:
+        iterates = stage_iterates(evidence, residuals, pose, free, stage)
+        if iterates is None:
             return None
-
-        def evaluate(p):
-            return residuals(found, p, slope, probe[1:])
-
-        def residuals_alone(p):
-            return residuals(found, p, slope, None)
-
-        pose = levenberg_marquardt(evaluate, pose, free, steps, int(iterations), residuals_alone)
+        for pose in iterates:
+            pass
     return pose
+
+
+def stage_iterates(evidence, residuals, pose0, free, stage):
+    """One stage (slope, band px, iterations, at most pixels) of :func:`fit_in_stages`
+    from ``pose0``, an iteration at a time
+    (:func:`~workcell.perception._levenberg_marquardt.levenberg_marquardt_iterates`, on
+    the pixels gathered about ``pose0``), or None where the image shows too little."""
+    slope, band, iterations, max_pixels = stage
+    found = evidence(np.asarray(pose0, dtype=float), band, int(max_pixels))
+    if len(found) < 20 or found.contrast < _MIN_CONTRAST:
+        return None
+    free = np.flatnonzero(free)
+    probe = probes(free, len(pose0))
+
+    def evaluate(p):
+        return residuals(found, p, slope, probe[1:])
+
+    def residuals_alone(p):
+        return residuals(found, p, slope, None)
+
+    return levenberg_marquardt_iterates(evaluate, np.asarray(pose0, dtype=float), free, FINITE_DIFFERENCE_STEPS[free],
+                                        int(iterations), residuals_alone)
