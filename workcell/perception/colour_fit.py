@@ -26,7 +26,7 @@ Corner order of a box (:func:`box_corners`): index ``4 i + 2 j + k`` is the corn
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage, special
@@ -35,14 +35,14 @@ from workcell.camera import CameraModel, image_rays, project
 from workcell.perception._levenberg_marquardt import (
     FINITE_DIFFERENCE_STEPS,
     cauchy_cost,
-    levenberg_marquardt,
+    levenberg_marquardt_iterates,
     probes,
 )
 
 __all__ = ["ColourEvidence", "ColourRegion", "ColourSource", "box_corners", "colour_evidence",
            "colour_evidence_about", "colour_residuals", "colour_usable", "colour_source", "fit_box_to_colour",
-           "fit_in_stages", "fit_box_to_colour_any_yaw", "COVERAGE_SLOPE", "COLOUR_STAGES", "KNOWN_STAGES",
-           "ANY_YAW_STAGES"]
+           "fit_in_stages", "stage_iterates", "fit_box_to_colour_any_yaw", "COVERAGE_SLOPE", "COLOUR_STAGES", "KNOWN_STAGES",
+           "ANY_YAW_STAGES", "ANY_YAW_SCREENING", "ANY_YAW_KEEP"]
 
 COVERAGE_SLOPE = 7.0  # 1/px: a face's coverage of a pixel = expit(-COVERAGE_SLOPE * distance)
 _TABLE_PX = (3.0, 6.0)  # the table's colour: the median of pixels this far outside
@@ -60,6 +60,14 @@ KNOWN_STAGES = ((7.0, 2.0, 5, 1000),)
 # from there the same stages converge (to 0.1 degree) only with more iterations.
 ANY_YAW_STAGES = ((1.5, 5.0, 15, 500), (7.0, 2.0, 15, 1000))
 ANY_YAW_STARTS = 6  # spread over half a turn: each within 15 degrees of any yaw
+# Every start runs this many iterations of the coarse stage; then a start whose pose
+# costs (on the pixels about the box) more than ANY_YAW_KEEP times the least never won
+# after the rest of the stages: over the 73 such fits of seeds 0-99 the starts that
+# ended more than 3 degrees or 2 mm from the winner cost 4.6 times its start's or more.
+# The kept starts' coarse stage goes on where it stopped (the same pixels, the same
+# solver state): each kept start ends where it would have without the pause.
+ANY_YAW_SCREENING = 5
+ANY_YAW_KEEP = 2.0
 
 # Each face: outward normal in the box frame, and its corners in order around it
 # (:func:`_facing_camera` follows this order).
@@ -123,55 +131,20 @@ _CORNER_ACROSS = np.array([-1, -1, 1, 1, -1, -1, 1, 1]) / 2
 _CORNER_UP = np.array([0, 1, 0, 1, 0, 1, 0, 1])
 
 
-def _faces(camera, poses, height: float, table_z: float):
-    """Image outlines, shape (k, 5, 4, 2), of the five faces (top and sides) of boxes
-    ``poses`` (k, 5), and whether each faces the camera, shape (k, 5)."""
-    poses = np.atleast_2d(poses)
-    corners = box_corners(poses, height, table_z)  # (k, 8, 3)
-    image = project(camera, corners.reshape(-1, 3)).reshape(len(poses), 8, 2)
-    return image[:, _FACE_CORNERS], _facing_camera(np.asarray(camera.X_WC)[:3, 3], poses, height, table_z)
-
-
-def _facing_camera(eye, poses, height: float, table_z: float) -> np.ndarray:
-    """Whether each face of boxes ``poses`` (k, 5) faces a camera at ``eye`` (3,),
-    shape (k, 5) in the order of ``_FACES``: the camera is on the outer side of the
-    face's plane (a side face's plane lies half the box's extent out from its centre)."""
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    dx, dy = eye[0] - poses[:, 0], eye[1] - poses[:, 1]
+def _facing_camera(eye, pose, height: float, table_z: float) -> list:
+    """Whether each face of a box at ``pose`` (5,) faces a camera at ``eye`` (3,), 5
+    bools in the order of ``_FACES``: the camera is on the outer side of the face's
+    plane (a side face's plane lies half the box's extent out from its centre). In
+    Python's floats: a fit asks at every evaluation."""
+    x, y, yaw, length, width = (float(value) for value in pose)
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = float(eye[0]) - x, float(eye[1]) - y
     along, across = c * dx + s * dy, c * dy - s * dx
-    half_length, half_width = poses[:, 3] / 2, poses[:, 4] / 2
-    above = np.full(len(poses), eye[2] - table_z - height)
-    return np.stack([above, along - half_length, -along - half_length,
-                     across - half_width, -across - half_width], axis=1) > 0
+    return [float(eye[2]) - table_z - height > 0, along - length / 2 > 0, -along - length / 2 > 0,
+            across - width / 2 > 0, -across - width / 2 > 0]
 
 
 _NEXT_CORNER = np.array([1, 2, 3, 0])  # around a face's four corners
-
-
-def _edge_lines(polygons: np.ndarray):
-    """Outward unit normals, shape (..., 4, 2), and offsets, shape (..., 4), of the edge
-    lines of convex quadrilaterals, corners (..., 4, 2) in order either way round: a
-    point ``p`` is at signed distance ``normal . p - offset`` from an edge's line."""
-    following = polygons[..., _NEXT_CORNER, :]
-    edges = following - polygons
-    area = np.sum(polygons[..., 0] * following[..., 1] - following[..., 0] * polygons[..., 1], axis=-1)
-    normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)
-    normals *= (np.sign(area)[..., None] / np.sqrt(np.sum(normals * normals, axis=-1)))[..., None]
-    return normals, np.sum(normals * polygons, axis=-1)
-
-
-def _polygon_distances(polygons: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Signed distances (pixels, positive outside), shape (..., n), from convex
-    quadrilaterals, corners (..., 4, 2), to points ``uv`` (n, 2): the largest distance
-    to an edge's line (exact inside and beside an edge; off a corner, a little less than
-    the distance to the corner)."""
-    return np.max(_line_distances(*_edge_lines(polygons), uv), axis=-2)
-
-
-def _line_distances(normals: np.ndarray, offsets: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Signed distances, shape (..., n), of points ``uv`` (n, 2) from lines of unit
-    ``normals`` (..., 2) and ``offsets`` (...) (as :func:`_edge_lines` gives them)."""
-    return normals @ uv.T - offsets[..., None]
 
 
 @dataclass(frozen=True)
@@ -191,6 +164,8 @@ class ColourRegion:
     col: int
     mask: np.ndarray
     others_W: np.ndarray
+    _pixels: dict = field(default_factory=dict, repr=False, compare=False)
+    """The pixels (rows, cols) that ``others_W`` fall on, by colour camera: each fit asks."""
 
     def contains(self, points_W: np.ndarray) -> np.ndarray:
         """Whether world points, shape (n, 3), fall on usable pixels of the window."""
@@ -205,7 +180,12 @@ class ColourRegion:
         where the third surfaces' points fall."""
         out = np.zeros(shape, dtype=bool)
         if len(self.others_W):
-            rows, cols, inside = _grid_cells(camera, self.others_W, r0, c0, stride, shape)
+            if id(camera) not in self._pixels:
+                uv = project(camera, self.others_W)
+                self._pixels[id(camera)] = (camera, np.floor(uv[:, 1]).astype(int), np.floor(uv[:, 0]).astype(int))
+            _, pixel_rows, pixel_cols = self._pixels[id(camera)]
+            rows, cols = (pixel_rows - r0) // stride, (pixel_cols - c0) // stride
+            inside = (rows >= 0) & (cols >= 0) & (rows < shape[0]) & (cols < shape[1])
             out[rows[inside], cols[inside]] = True
         return ndimage.binary_dilation(out, iterations=radius) if out.any() else out
 
@@ -241,11 +221,18 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
         At most this many pixels are kept (every k-th, in raster order): enough to fix
         a pose, few enough to fit fast.
     """
-    faces, facing = _faces(camera, pose, height, table_z)
-    visible = faces[0][facing[0]]
-    return colour_evidence_about(color, camera, region, visible.reshape(-1, 2),
-                                 lambda uv: _polygon_distances(visible, uv), height, table_z, colour_noise,
-                                 band_px, max_pixels, screen_blocks=True)
+    u, v = _visible_faces(camera, np.asarray(pose, dtype=float)[None], height, table_z)
+    lines = _edge_lines(u, v)[0].transpose(1, 0, 2)  # (f, 4, 3)
+    normals, offsets = lines[..., :2].copy(), lines[..., 2:].copy()
+
+    def distances(uv):
+        # The largest distance to an edge's line: exact inside and beside an edge; off
+        # a corner, a little less than the distance to the corner. One small product a
+        # face: a single one for all runs on two threads, and costs more.
+        return np.max(normals @ uv.T + offsets, axis=1)
+
+    return colour_evidence_about(color, camera, region, np.c_[u[0].ravel(), v[0].ravel()], distances, height,
+                                 table_z, colour_noise, band_px, max_pixels, screen_blocks=True)
 
 
 _SCREEN_BLOCK = 4  # grid points a side of the blocks that colour_evidence_about screens
@@ -350,23 +337,80 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     """
     pose = np.asarray(pose, dtype=float)
     poses = pose[None] if probes is None else np.vstack([pose, pose + probes])
-    faces, facing = _faces(camera, poses, height, table_z)
-    normals, offsets = _edge_lines(faces[:, facing[0]])  # (k, f, 4, 2), (k, f, 4)
-    lines = _line_distances(normals, offsets, evidence.uv)  # (k, f, 4, n)
-    nearest = np.argmax(lines[0], axis=1)  # (f, n): the edge that decides each distance
-    # Every pose's distance to the edge that decides it at the unprobed pose.
-    distances = np.take_along_axis(lines, nearest[None, :, None], axis=2)[:, :, 0]  # (k, f, n)
-    coverage = special.expit(-slope * distances[0])
-    normal = coverage @ coverage.T + 1e-9 * np.eye(len(coverage))
+    lines = _visible_edge_lines(camera, poses, height, table_z)  # (k, 4, f, 3)
+    k, _, f, _ = lines.shape
+    uv1 = _homogeneous(evidence.uv)  # (n, 3)
+    distances = (lines[0].reshape(4 * f, 3) @ uv1.T).reshape(4, f, -1)  # to each edge's line
+    distance = distances.max(axis=0)  # (f, n)
+    coverage = coverage_of(distance, slope)
+    normal = coverage @ coverage.T + 1e-9 * np.eye(f)
     face_colours = np.linalg.solve(normal, coverage @ evidence.colour)  # (f, 3)
     residuals = (evidence.colour - coverage.T @ face_colours) / evidence.scale  # (n, 3)
     if probes is None:
         return residuals.ravel()
-    sizes = np.linalg.norm(probes, axis=1)[:, None, None]
-    d_distance = (distances[1:] - distances[0]) / sizes  # (p, f, n)
-    d_coverage = -slope * coverage * (1.0 - coverage) * d_distance
-    jacobian = -(d_coverage.transpose(0, 2, 1) @ face_colours) / evidence.scale  # (p, n, 3)
-    return residuals.ravel(), jacobian.reshape(len(probes), -1).T
+    # Each probe's change of the distance to the edge that decides it at the unprobed
+    # pose: the change of that edge's line, taken at the pixel.
+    p, n = k - 1, len(uv1)
+    changes = ((lines[1:] - lines[0]).reshape(p * 4 * f, 3) @ uv1.T).reshape(p, 4, f, n)
+    # The deciding edge is the farthest line's (a pixel exactly between two counts both:
+    # a set of no area).
+    nearest = (distances == distance).astype(float)  # (4, f, n)
+    d_distance = np.einsum("pefn,efn->pfn", changes, nearest) / np.linalg.norm(probes, axis=1)[:, None, None]
+    d_coverage = (-slope * coverage * (1.0 - coverage)) * d_distance
+    jacobian = -(face_colours.T @ d_coverage) / evidence.scale  # (p, 3, n)
+    return residuals.ravel(), jacobian.transpose(2, 1, 0).reshape(3 * n, p)
+
+
+def coverage_of(distance: np.ndarray, slope: float) -> np.ndarray:
+    """A face's coverage of pixels at signed ``distance`` (pixels, positive outside,
+    any shape) from its outline, ``expit(-slope * distance)``, as ``tanh`` gives it
+    (a third of scipy's time for this)."""
+    return 0.5 - 0.5 * np.tanh((0.5 * slope) * distance)
+
+
+def _visible_edge_lines(camera, poses, height: float, table_z: float) -> np.ndarray:
+    """The edge lines in the image of the faces of boxes ``poses`` (k, 5) that face the
+    camera at the first pose, shape (k, 4, f, 3), as :func:`_edge_lines` gives them."""
+    return _edge_lines(*_visible_faces(camera, poses, height, table_z))
+
+
+def _visible_faces(camera, poses, height: float, table_z: float):
+    """Image corners (u, v), each shape (k, 4, f), of the faces of boxes ``poses`` (k, 5)
+    that face the camera at the first pose: corner by corner (the order around each
+    face of ``_FACES``), then face by face.
+
+    :func:`box_corners` and :func:`workcell.camera.project` in one, written out for the
+    few values a fit's every evaluation takes."""
+    eye = np.asarray(camera.X_WC)[:3, 3]
+    faces = _FACE_CORNERS[_facing_camera(eye, poses[0], height, table_z)].T  # (4, f)
+    c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+    along, across = _CORNER_ALONG * poses[:, 3:4], _CORNER_ACROSS * poses[:, 4:5]  # (k, 8)
+    dx = poses[:, 0:1] + c * along - s * across - eye[0]
+    dy = poses[:, 1:2] + s * along + c * across - eye[1]
+    dz = table_z + _CORNER_UP * height - eye[2]  # (8,)
+    R = np.asarray(camera.X_WC)[:3, :3]
+    depth = dx * R[0, 2] + dy * R[1, 2] + dz * R[2, 2]
+    u = (camera.fx * (dx * R[0, 0] + dy * R[1, 0] + dz * R[2, 0]) / depth + camera.cx)[:, faces]
+    v = (camera.fy * (dx * R[0, 1] + dy * R[1, 1] + dz * R[2, 1]) / depth + camera.cy)[:, faces]
+    return u, v
+
+
+def _edge_lines(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The edge lines of convex quadrilaterals, corners (u, v) each shape (k, 4, f) in
+    order either way round, shape (k, 4, f, 3): a line (a, b, c) is the unit outward
+    normal (a, b) and the offset -c, so that image point (u, v) lies at signed distance
+    ``a u + b v + c`` (pixels, positive outside) from it."""
+    u_next, v_next = u[:, _NEXT_CORNER], v[:, _NEXT_CORNER]
+    turn = np.sign(np.sum(u * v_next - u_next * v, axis=1, keepdims=True))  # (k, 1, f): the way round
+    a, b = v_next - v, u - u_next
+    scale = turn / np.sqrt(a * a + b * b)
+    a, b = a * scale, b * scale
+    return np.stack([a, b, -(a * u + b * v)], axis=-1)
+
+
+def _homogeneous(uv: np.ndarray) -> np.ndarray:
+    """Image points (n, 2) as (u, v, 1), shape (n, 3)."""
+    return np.c_[uv, np.ones(len(uv))]
 
 
 def colour_usable(others, r0, c0, image_shape, margin: int = 2) -> np.ndarray:
@@ -405,6 +449,11 @@ def fit_box_to_colour(source: ColourSource, pose0, height, table_z, free, stages
     then sharper over narrower bands, each band taken about the pose found so far.
     Arguments as :func:`workcell.perception.depth_fit.fit_box_to_depth`.
     """
+    return fit_in_stages(*_box_in_colour(source, height, table_z), pose0, free, stages)
+
+
+def _box_in_colour(source: ColourSource, height, table_z) -> tuple:
+    """(evidence, residuals) of a box in ``source``, as :func:`fit_in_stages` takes them."""
     def evidence(pose, band, max_pixels):
         return colour_evidence(source.color, source.camera, source.region, pose, height, table_z,
                                source.noise, band_px=band, max_pixels=max_pixels)
@@ -412,7 +461,7 @@ def fit_box_to_colour(source: ColourSource, pose0, height, table_z, free, stages
     def residuals(evidence, pose, slope, offsets):
         return colour_residuals(evidence, source.camera, pose, height, table_z, slope, offsets)
 
-    return fit_in_stages(evidence, residuals, pose0, free, stages)
+    return evidence, residuals
 
 
 def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free,
@@ -426,28 +475,66 @@ def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free
     The fits are compared on the same pixels, every usable one within the box's half
     diagonal (and a margin) of the start's centre, as :func:`colour_residuals` renders
     each pose: a pose whose outline runs where the image shows none costs there, as
-    one whose outline the image hides cannot hide it.
+    one whose outline the image hides cannot hide it. Every start runs the first
+    :data:`ANY_YAW_SCREENING` iterations of the first (coarse) stage; only those whose
+    pose then costs at most :data:`ANY_YAW_KEEP` times the least run the rest. A square
+    footprint repeats every quarter turn: the starts beyond one are the same poses and
+    are left out.
     """
     pose0 = np.asarray(pose0, dtype=float)
-    fits = []
+    turn = math.pi / 2 if abs(pose0[3] - pose0[4]) < 1e-6 else math.pi
+    in_colour = _box_in_colour(source, height, table_z)
+    runs, coarse = [], []  # each start's first stage, iteration by iteration, and its pose so far
     for k in range(starts):
+        if k * math.pi / starts >= turn - 1e-9:
+            break
         start = pose0.copy()
         start[2] += k * math.pi / starts
-        pose = fit_box_to_colour(source, start, height, table_z, free, stages)
+        iterates = stage_iterates(*in_colour, start, free, stages[0])
+        if iterates is not None:
+            for _, pose in zip(range(ANY_YAW_SCREENING + 1), iterates):
+                pass
+            runs.append(iterates)
+            coarse.append(pose)
+    if not coarse:
+        return None
+    common = _evidence_about_any_yaw(source, pose0, height, table_z)
+
+    def cost(pose):
+        return cauchy_cost(colour_residuals(common, source.camera, pose, height, table_z))
+
+    if len(common) < 20:
+        order, kept = list(range(len(coarse))), len(coarse)
+    else:
+        costs = np.array([cost(pose) for pose in coarse])
+        order = list(np.argsort(costs, kind="stable"))
+        kept = int(np.count_nonzero(costs <= ANY_YAW_KEEP * costs.min()))
+    fits = []
+    for rank, i in enumerate(order):
+        if fits and (rank >= kept or len(common) < 20):
+            break  # the others could not win; without common pixels the first stands
+        pose = coarse[i]
+        for pose in runs[i]:  # the first stage goes on where it was compared
+            pass
+        pose = fit_in_stages(*in_colour, pose, free, stages[1:])
         if pose is not None:
             fits.append(pose)
     if not fits:
         return None
-    reach = float(np.hypot(pose0[3], pose0[4])) + 0.02
-    about = np.array([pose0[0], pose0[1], 0.0, reach, reach])  # a square every yaw of the box lies in
-    eye = np.asarray(source.camera.X_WC)[:3, 3]
-    band_px = source.camera.fx * reach / np.linalg.norm(eye - [pose0[0], pose0[1], table_z])
-    common = colour_evidence(source.color, source.camera, source.region, about, height, table_z,
-                             source.noise, band_px=band_px, max_pixels=4 * _MAX_PIXELS)
     if len(common) < 20:
         return fits[0]
+    return min(fits, key=cost)
 
-    return min(fits, key=lambda pose: cauchy_cost(colour_residuals(common, source.camera, pose, height, table_z)))
+
+def _evidence_about_any_yaw(source: ColourSource, pose0, height, table_z) -> ColourEvidence:
+    """The usable colour pixels within the half diagonal of a box at ``pose0`` (5,)
+    (and a margin) of its centre: a square every yaw of the box lies in."""
+    reach = float(np.hypot(pose0[3], pose0[4])) + 0.02
+    about = np.array([pose0[0], pose0[1], 0.0, reach, reach])
+    eye = np.asarray(source.camera.X_WC)[:3, 3]
+    band_px = source.camera.fx * reach / np.linalg.norm(eye - [pose0[0], pose0[1], table_z])
+    return colour_evidence(source.color, source.camera, source.region, about, height, table_z,
+                           source.noise, band_px=band_px, max_pixels=4 * _MAX_PIXELS)
 
 
 def fit_in_stages(evidence, residuals, pose0, free, stages=COLOUR_STAGES):
@@ -458,17 +545,33 @@ def fit_in_stages(evidence, residuals, pose0, free, stages=COLOUR_STAGES):
     pose; ``residuals(evidence, pose, slope, probes)`` returns the residuals and their
     Jacobian for pose offsets ``probes`` (p, len(pose0)), as :func:`colour_residuals`.
     """
-    free = np.flatnonzero(free)
-    steps = FINITE_DIFFERENCE_STEPS[free]
-    probe = probes(free, len(pose0))
     pose = np.asarray(pose0, dtype=float)
-    for slope, band, iterations, max_pixels in stages:
-        found = evidence(pose, band, int(max_pixels))
-        if len(found) < 20 or found.contrast < _MIN_CONTRAST:
+    for stage in stages:
+        iterates = stage_iterates(evidence, residuals, pose, free, stage)
+        if iterates is None:
             return None
-
-        def evaluate(p):
-            return residuals(found, p, slope, probe[1:])
-
-        pose = levenberg_marquardt(evaluate, pose, free, steps, int(iterations))
+        for pose in iterates:
+            pass
     return pose
+
+
+def stage_iterates(evidence, residuals, pose0, free, stage):
+    """One stage (slope, band px, iterations, at most pixels) of :func:`fit_in_stages`
+    from ``pose0``, an iteration at a time
+    (:func:`~workcell.perception._levenberg_marquardt.levenberg_marquardt_iterates`, on
+    the pixels gathered about ``pose0``), or None where the image shows too little."""
+    slope, band, iterations, max_pixels = stage
+    found = evidence(np.asarray(pose0, dtype=float), band, int(max_pixels))
+    if len(found) < 20 or found.contrast < _MIN_CONTRAST:
+        return None
+    free = np.flatnonzero(free)
+    probe = probes(free, len(pose0))
+
+    def evaluate(p):
+        return residuals(found, p, slope, probe[1:])
+
+    def residuals_alone(p):
+        return residuals(found, p, slope, None)
+
+    return levenberg_marquardt_iterates(evaluate, np.asarray(pose0, dtype=float), free, FINITE_DIFFERENCE_STEPS[free],
+                                        int(iterations), residuals_alone)
