@@ -47,6 +47,7 @@ FASTEN_ANGLE_TOLERANCE = np.radians(5.0)
 
 
 CONTACT_CHECK_PERIOD = 0.01  # s between the executor's looks at the contacts
+_SUCCEEDED = EventStatus.Succeeded()  # the monitor's answer every step: made once
 
 
 @dataclass(frozen=True)
@@ -259,7 +260,7 @@ class Executor:
                 a, b = info.bodyA_index(), info.bodyB_index()
                 if a in self._watched or b in self._watched:
                     self.contacts.append((t, plant.get_body(a).name(), plant.get_body(b).name()))
-        return EventStatus.Succeeded()
+        return _SUCCEEDED
 
     def unintended_contacts(self, handled: list) -> list:
         """The recorded contacts the plan did not intend, as (time s, body, body).

@@ -297,11 +297,6 @@ class SuctionGrippers(LeafSystem):
         return self._command
 
     # -- helpers -------------------------------------------------------------
-    def _slot(self, state: np.ndarray, i: int):
-        """Held part index, X_TP as a 7-vector, gains (k, c, k_rot, c_rot) of cup i."""
-        base = _SLOT * i
-        return int(round(state[base])), state[base + 1: base + 8], state[base + 8: base + 12]
-
     def _tcp(self, poses, i) -> RigidTransform:
         cup = self.cups[i]
         return poses[int(cup.body_index)] @ cup.X_BT
@@ -340,23 +335,28 @@ class SuctionGrippers(LeafSystem):
         computed here from it is the one that step must apply, so it is stored and
         :meth:`_calc_forces` only hands it over (computing it there would repeat this
         work every step)."""
-        state = context.get_discrete_state_vector().value().copy()
-        command = self._command.Eval(context)
-        if max(command) < 0.5:  # all Off: nothing held, nothing to look at
-            state[::_SLOT] = -1.0
-            discrete_state.get_mutable_vector().SetFromVector(state)
+        state = context.get_discrete_state_vector().value()
+        command = self._command.Eval(context).tolist()
+        held = [int(state[_SLOT * i]) for i in range(len(self.cups))]
+        # ``discrete_state`` comes holding the current state: a step that changes nothing
+        # (all Off and nothing held, most of the time) leaves it as it is.
+        if max(command) < 0.5 and max(held) < 0:
             return
-        poses = self._poses.Eval(context)
-        velocities = self._velocities.Eval(context)
-        held_now = {self._slot(state, i)[0] for i in range(len(self.cups))}
+        state = state.copy()
+        poses = velocities = None  # every body's, a list each: evaluated only when needed
+        held_now = set(held)
         for i in range(len(self.cups)):
             base = _SLOT * i
-            held, X_TP_vec, gains = self._slot(state, i)
             if command[i] < 0.5:
                 state[base] = -1.0
                 continue
-            if held >= 0:
-                wrench = self._coupling(poses, velocities, i, held, X_TP_vec, gains)
+            if poses is None:
+                poses = self._poses.Eval(context)
+            if held[i] >= 0:
+                if velocities is None:
+                    velocities = self._velocities.Eval(context)
+                wrench = self._coupling(poses, velocities, i, held[i], state[base + 1: base + 8],
+                                        state[base + 8: base + 12])
                 if np.linalg.norm(wrench[3:6]) > self.params.max_force:
                     state[base] = -1.0  # torn off the cup
                 else:
@@ -365,6 +365,8 @@ class SuctionGrippers(LeafSystem):
             gripped = self._grip(poses, i, held_now)
             if gripped is not None:
                 k, X_TP_flush, part_gains = gripped
+                if velocities is None:
+                    velocities = self._velocities.Eval(context)
                 state[base] = k
                 state[base + 1: base + 8] = _pose_to_vector(X_TP_flush)
                 state[base + 8: base + 12] = part_gains
@@ -399,7 +401,7 @@ class SuctionGrippers(LeafSystem):
         forces = []
         for i, cup in enumerate(self.cups):
             base = _SLOT * i
-            held = int(round(state[base]))
+            held = int(state[base])
             if held < 0:
                 continue
             torque, force = state[base + _WRENCH: base + _WRENCH + 3], state[base + _WRENCH + 3: base + _WRENCH + 6]
@@ -416,4 +418,4 @@ class SuctionGrippers(LeafSystem):
 
     def _calc_held(self, context, output):
         state = context.get_discrete_state_vector().value()
-        output.SetFromVector([self._slot(state, i)[0] for i in range(len(self.cups))])
+        output.SetFromVector(state[::_SLOT])
