@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.geometry import Role
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
@@ -217,6 +218,7 @@ class Executor:
         self.halted = False
         self.contacts: list = []  # (time, body, body): what touched an arm, a gripper or an obstacle
         self._watched = self._watched_bodies()
+        self._body_names = self._geometry_bodies()
         self._next_contact_check = 0.0
         self.simulator.set_monitor(self._record_contacts)
         self._resting = RestingBodies(station, plan) if rest_bodies else None
@@ -243,23 +245,33 @@ class Executor:
             watched[body.index()] = name
         return watched
 
+    def _geometry_bodies(self) -> dict:
+        """Collision geometry id -> (body index, body name)."""
+        plant, inspector = self.station.plant, self.station.scene_graph.model_inspector()
+        bodies = {}
+        for geometry in inspector.GetAllGeometryIds(Role.kProximity):
+            body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry))
+            bodies[geometry] = (body.index(), body.name())
+        return bodies
+
     def _record_contacts(self, root_context):
-        """Simulator monitor: every 10 ms, the contacts that involve a watched body; and
-        the protective stop, when ``halt`` says so."""
+        """Simulator monitor: every 10 ms, the contacts that involve a watched body (the
+        geometry touching in the state the step ended in); and the protective stop, when
+        ``halt`` says so."""
         t = root_context.get_time()
         if self.halt is not None and self.halt():
             self.halted = True
             return EventStatus.ReachedTermination(self.diagram, "halted: a protective stop")
         if t >= self._next_contact_check:
             self._next_contact_check = t + CONTACT_CHECK_PERIOD
+            # The geometry's own penetrations: the plant's contact results would solve the
+            # next step's contact problem again here (its outputs are not sampled).
             station_context = self.station.diagram.GetMyContextFromRoot(root_context)
-            results = self.station.diagram.GetOutputPort("contact_results").Eval(station_context)
-            plant = self.station.plant
-            for i in range(results.num_point_pair_contacts()):
-                info = results.point_pair_contact_info(i)
-                a, b = info.bodyA_index(), info.bodyB_index()
+            query = self.station.diagram.GetOutputPort("query_object").Eval(station_context)
+            for pair in query.ComputePointPairPenetration():
+                (a, name_a), (b, name_b) = self._body_names[pair.id_A], self._body_names[pair.id_B]
                 if a in self._watched or b in self._watched:
-                    self.contacts.append((t, plant.get_body(a).name(), plant.get_body(b).name()))
+                    self.contacts.append((t, name_a, name_b))
         return _SUCCEEDED
 
     def unintended_contacts(self, handled: list) -> list:

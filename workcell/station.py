@@ -11,7 +11,8 @@ Exported ports
 inputs: ``left.desired_state``, ``right.desired_state`` (q, v of the arm, shape (12,)),
 ``suction`` (left, right; > 0.5 is On).
 outputs: ``plant_state``, ``body_poses``, ``held`` (part index per cup, -1 none),
-``contact_results``, ``color_image`` and ``depth_image`` (noisy when the scenario says),
+``contact_results`` (of the state now: evaluating it solves the contact problem of the next
+step), ``color_image`` and ``depth_image`` (noisy when the scenario says),
 ``color_image_hd`` (the colour camera's full resolution, noisy likewise),
 ``color_image_ideal``, ``depth_image_ideal``, ``label_image`` (render label = plant body index), ``query_object``.
 """
@@ -257,10 +258,13 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
     """
     assembly = scenario.assembly
     builder = DiagramBuilder()
-    # The discrete plant with SAP contact (weld constraints need it), point contact.
+    # The discrete plant with SAP contact (weld constraints need it), point contact. Its
+    # outputs are not sampled: sampling computes every output (reaction forces, contact
+    # results, ...) at every step for nothing that reads them, 12 % of a step; and the
+    # plant steps in a discrete update, after the suction's unrestricted one.
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(time_step=scenario.time_step, discrete_contact_approximation="sap",
-                             contact_model="point"), builder)
+                             contact_model="point", use_sampled_output_ports=False), builder)
     # The floor, so that a dropped part lands somewhere; then the cell from its directives.
     _add_floor(plant)
     cell = add_cell(plant, scenario.models.directives)

@@ -25,7 +25,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 __all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers", "coupling_gains", "swing_per_acceleration",
            "seal_face",
@@ -272,20 +272,26 @@ class SuctionGrippers(LeafSystem):
         # Per cup: held part index (-1: none), X_TP as (qw, qx, qy, qz, x, y, z), gains;
         # then the wrench to apply over the next step: torque and force on the part (world
         # frame), where it acts on the part (part frame) and on the cup body (its frame).
-        initial = np.tile(np.r_[-1.0, 1.0, np.zeros(_SLOT - 2)], n)
+        # After the cups' slots: the command as it was at the last step (see _update).
+        initial = np.r_[np.tile(np.r_[-1.0, 1.0, np.zeros(_SLOT - 2)], n), np.zeros(n)]
         self._time_step = time_step
         self._cup_frames = [(cup.X_BT.rotation().matrix(), cup.X_BT.translation()) for cup in self.cups]
+        self._slots = _SLOT * n
         self._state = self.DeclareDiscreteState(initial)
-        self.DeclarePeriodicDiscreteUpdateEvent(time_step, 0.0, self._update)
-        self.DeclareAbstractOutputPort(
-            "spatial_forces",
-            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-            self._calc_forces,
-            prerequisites_of_calc={self.xd_ticket()},
-        )
-        self.DeclareVectorOutputPort(
-            "held", BasicVector(n), self._calc_held, prerequisites_of_calc={self.xd_ticket()}
-        )
+        no_forces = AbstractValue.Make([ExternallyAppliedSpatialForce()])
+        no_forces.set_value([])
+        self._forces = self.DeclareAbstractState(no_forces)
+        # The update's result, cached: the ``held`` output (logged, read between steps)
+        # asks for it in the same state as the update that follows.
+        self._next = self.DeclareCacheEntry(
+            description="slots after the update",
+            value_producer=ValueProducer(allocate=AbstractValue.Make(object()).Clone,
+                                         calc=lambda context, value: value.set_value(self._next_slots(context))),
+            prerequisites_of_calc={self.all_sources_ticket()})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(time_step, 0.0, self._update)
+        # Handed to the plant by Drake itself: no Python call per step.
+        self.DeclareStateOutputPort("spatial_forces", self._forces)
+        self.DeclareVectorOutputPort("held", BasicVector(n), self._calc_held)
 
     def get_body_poses_input_port(self):
         return self._poses
@@ -327,22 +333,35 @@ class SuctionGrippers(LeafSystem):
         return np.concatenate([torque, force, p_PQ, R_WB.T @ (p_WQ - p_WB)])
 
     # -- events and outputs ----------------------------------------------------
-    def _update(self, context, discrete_state):
-        """Grip, hold or release per cup, and the coupling wrench of each held part.
+    def _update(self, context, state):
+        """Grip, hold or release per cup, and the coupling wrench of each held part, for
+        the plant's step that follows.
 
-        The plant steps first (an unrestricted update) and this update sees the state it
-        stepped to, which is the state the plant's next step starts from: the wrench
-        computed here from it is the one that step must apply, so it is stored and
-        :meth:`_calc_forces` only hands it over (computing it there would repeat this
-        work every step)."""
-        state = context.get_discrete_state_vector().value()
-        command = self._command.Eval(context).tolist()
-        held = [int(state[_SLOT * i]) for i in range(len(self.cups))]
-        # ``discrete_state`` comes holding the current state: a step that changes nothing
-        # (all Off and nothing held, most of the time) leaves it as it is.
+        The plant steps in a discrete update, after this unrestricted one (Drake's order
+        within a step), from the state this update sees: the wrench computed here is the
+        one that step applies, handed over as abstract state. The cups act on the command
+        of the step before, as when this update followed the plant's step and its command
+        was read before the step: a command takes effect one step after it is given."""
+        slots = self._next.Eval(context)
+        command = self._command.Eval(context)
+        xd = context.get_discrete_state_vector().value()
+        if slots is None:  # all Off, nothing held (most steps): nothing to hand over
+            if np.array_equal(command, xd[self._slots:]):
+                return
+            slots = xd[:self._slots]
+        else:
+            state.get_mutable_abstract_state().get_mutable_value(0).set_value(self._wrenches(slots))
+        state.get_mutable_discrete_state().get_mutable_vector().SetFromVector(np.r_[slots, command])
+
+    def _next_slots(self, context):
+        """The cups' slots after this step's update, array shape (24 n,), or None when they
+        stay as they are (all Off and nothing held)."""
+        xd = context.get_discrete_state_vector().value()
+        command = xd[self._slots:].tolist()
+        held = [int(xd[_SLOT * i]) for i in range(len(self.cups))]
         if max(command) < 0.5 and max(held) < 0:
-            return
-        state = state.copy()
+            return None
+        state = xd[:self._slots].copy()
         poses = velocities = None  # every body's, a list each: evaluated only when needed
         held_now = set(held)
         for i in range(len(self.cups)):
@@ -373,7 +392,7 @@ class SuctionGrippers(LeafSystem):
                 state[base + _WRENCH: base + _SLOT] = self._coupling(
                     poses, velocities, i, k, state[base + 1: base + 8], part_gains)
                 held_now.add(k)
-        discrete_state.get_mutable_vector().SetFromVector(state)
+        return state
 
     def _grip(self, poses, i: int, taken: set):
         """The part cup ``i`` seals on now, if any: (part index, X_TP flush, gains)."""
@@ -396,26 +415,31 @@ class SuctionGrippers(LeafSystem):
                                self._time_step, self.params)
         return k, X_PT_flush.inverse(), gains
 
-    def _calc_forces(self, context, output):
-        state = context.get_discrete_state_vector().value()
+    def _wrenches(self, slots: np.ndarray) -> list:
+        """The ExternallyAppliedSpatialForces of the cups' ``slots``: on each held part and,
+        opposite, on its cup's body."""
         forces = []
         for i, cup in enumerate(self.cups):
             base = _SLOT * i
-            held = int(state[base])
+            held = int(slots[base])
             if held < 0:
                 continue
-            torque, force = state[base + _WRENCH: base + _WRENCH + 3], state[base + _WRENCH + 3: base + _WRENCH + 6]
+            torque, force = slots[base + _WRENCH: base + _WRENCH + 3], slots[base + _WRENCH + 3: base + _WRENCH + 6]
             on_part = ExternallyAppliedSpatialForce()
             on_part.body_index = self.parts[held].body_index
-            on_part.p_BoBq_B = state[base + _WRENCH + 6: base + _WRENCH + 9]
+            on_part.p_BoBq_B = slots[base + _WRENCH + 6: base + _WRENCH + 9]
             on_part.F_Bq_W = SpatialForce(torque, force)
             on_cup = ExternallyAppliedSpatialForce()
             on_cup.body_index = cup.body_index
-            on_cup.p_BoBq_B = state[base + _WRENCH + 9: base + _SLOT]
+            on_cup.p_BoBq_B = slots[base + _WRENCH + 9: base + _SLOT]
             on_cup.F_Bq_W = SpatialForce(-torque, -force)
             forces += [on_part, on_cup]
-        output.set_value(forces)
+        return forces
 
     def _calc_held(self, context, output):
-        state = context.get_discrete_state_vector().value()
-        output.SetFromVector(state[::_SLOT])
+        """What each cup holds now: the slots the next update makes from the state the last
+        plant step ended in (the cups act one step late, see :meth:`_update`)."""
+        slots = self._next.Eval(context)
+        if slots is None:
+            slots = context.get_discrete_state_vector().value()[:self._slots]
+        output.SetFromVector(slots[::_SLOT])
