@@ -255,6 +255,10 @@ class SuctionGrippers(LeafSystem):
         To the plant's ``applied_spatial_force`` input.
     held : vector, shape (n_cups,)
         Index into ``parts`` of the part each cup holds, -1 for none.
+
+    The plant must step in a discrete update (unsampled outputs, as the station builds
+    it): this system's unrestricted update runs before it in each step (see
+    :meth:`_update`).
     """
 
     def __init__(self, cups: list[SuctionCup], parts: list[HeldPart], time_step: float,
