@@ -25,7 +25,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 __all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers", "coupling_gains", "swing_per_acceleration",
            "seal_face",
@@ -255,6 +255,10 @@ class SuctionGrippers(LeafSystem):
         To the plant's ``applied_spatial_force`` input.
     held : vector, shape (n_cups,)
         Index into ``parts`` of the part each cup holds, -1 for none.
+
+    The plant must step in a discrete update (unsampled outputs, as the station builds
+    it): this system's unrestricted update runs before it in each step (see
+    :meth:`_update`).
     """
 
     def __init__(self, cups: list[SuctionCup], parts: list[HeldPart], time_step: float,
@@ -272,20 +276,26 @@ class SuctionGrippers(LeafSystem):
         # Per cup: held part index (-1: none), X_TP as (qw, qx, qy, qz, x, y, z), gains;
         # then the wrench to apply over the next step: torque and force on the part (world
         # frame), where it acts on the part (part frame) and on the cup body (its frame).
-        initial = np.tile(np.r_[-1.0, 1.0, np.zeros(_SLOT - 2)], n)
+        # After the cups' slots: the command as it was at the last step (see _update).
+        initial = np.r_[np.tile(np.r_[-1.0, 1.0, np.zeros(_SLOT - 2)], n), np.zeros(n)]
         self._time_step = time_step
         self._cup_frames = [(cup.X_BT.rotation().matrix(), cup.X_BT.translation()) for cup in self.cups]
+        self._slots = _SLOT * n
         self._state = self.DeclareDiscreteState(initial)
-        self.DeclarePeriodicDiscreteUpdateEvent(time_step, 0.0, self._update)
-        self.DeclareAbstractOutputPort(
-            "spatial_forces",
-            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-            self._calc_forces,
-            prerequisites_of_calc={self.xd_ticket()},
-        )
-        self.DeclareVectorOutputPort(
-            "held", BasicVector(n), self._calc_held, prerequisites_of_calc={self.xd_ticket()}
-        )
+        no_forces = AbstractValue.Make([ExternallyAppliedSpatialForce()])
+        no_forces.set_value([])
+        self._forces = self.DeclareAbstractState(no_forces)
+        # The update's result, cached: the ``held`` output (logged, read between steps)
+        # asks for it in the same state as the update that follows.
+        self._next = self.DeclareCacheEntry(
+            description="slots after the update",
+            value_producer=ValueProducer(allocate=AbstractValue.Make(object()).Clone,
+                                         calc=lambda context, value: value.set_value(self._next_slots(context))),
+            prerequisites_of_calc={self.all_sources_ticket()})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(time_step, 0.0, self._update)
+        # Handed to the plant by Drake itself: no Python call per step.
+        self.DeclareStateOutputPort("spatial_forces", self._forces)
+        self.DeclareVectorOutputPort("held", BasicVector(n), self._calc_held)
 
     def get_body_poses_input_port(self):
         return self._poses
@@ -297,11 +307,6 @@ class SuctionGrippers(LeafSystem):
         return self._command
 
     # -- helpers -------------------------------------------------------------
-    def _slot(self, state: np.ndarray, i: int):
-        """Held part index, X_TP as a 7-vector, gains (k, c, k_rot, c_rot) of cup i."""
-        base = _SLOT * i
-        return int(round(state[base])), state[base + 1: base + 8], state[base + 8: base + 12]
-
     def _tcp(self, poses, i) -> RigidTransform:
         cup = self.cups[i]
         return poses[int(cup.body_index)] @ cup.X_BT
@@ -332,31 +337,49 @@ class SuctionGrippers(LeafSystem):
         return np.concatenate([torque, force, p_PQ, R_WB.T @ (p_WQ - p_WB)])
 
     # -- events and outputs ----------------------------------------------------
-    def _update(self, context, discrete_state):
-        """Grip, hold or release per cup, and the coupling wrench of each held part.
+    def _update(self, context, state):
+        """Grip, hold or release per cup, and the coupling wrench of each held part, for
+        the plant's step that follows.
 
-        The plant steps first (an unrestricted update) and this update sees the state it
-        stepped to, which is the state the plant's next step starts from: the wrench
-        computed here from it is the one that step must apply, so it is stored and
-        :meth:`_calc_forces` only hands it over (computing it there would repeat this
-        work every step)."""
-        state = context.get_discrete_state_vector().value().copy()
+        The plant steps in a discrete update, after this unrestricted one (Drake's order
+        within a step), from the state this update sees: the wrench computed here is the
+        one that step applies, handed over as abstract state. The cups act on the command
+        of the step before, as when this update followed the plant's step and its command
+        was read before the step: a command takes effect one step after it is given."""
+        slots = self._next.Eval(context)
         command = self._command.Eval(context)
-        if max(command) < 0.5:  # all Off: nothing held, nothing to look at
-            state[::_SLOT] = -1.0
-            discrete_state.get_mutable_vector().SetFromVector(state)
-            return
-        poses = self._poses.Eval(context)
-        velocities = self._velocities.Eval(context)
-        held_now = {self._slot(state, i)[0] for i in range(len(self.cups))}
+        xd = context.get_discrete_state_vector().value()
+        if slots is None:  # all Off, nothing held (most steps): nothing to hand over
+            if np.array_equal(command, xd[self._slots:]):
+                return
+            slots = xd[:self._slots]
+        else:
+            state.get_mutable_abstract_state().get_mutable_value(0).set_value(self._wrenches(slots))
+        state.get_mutable_discrete_state().get_mutable_vector().SetFromVector(np.r_[slots, command])
+
+    def _next_slots(self, context):
+        """The cups' slots after this step's update, array shape (24 n,), or None when they
+        stay as they are (all Off and nothing held)."""
+        xd = context.get_discrete_state_vector().value()
+        command = xd[self._slots:].tolist()
+        held = [int(xd[_SLOT * i]) for i in range(len(self.cups))]
+        if max(command) < 0.5 and max(held) < 0:
+            return None
+        state = xd[:self._slots].copy()
+        poses = velocities = None  # every body's, a list each: evaluated only when needed
+        held_now = set(held)
         for i in range(len(self.cups)):
             base = _SLOT * i
-            held, X_TP_vec, gains = self._slot(state, i)
             if command[i] < 0.5:
                 state[base] = -1.0
                 continue
-            if held >= 0:
-                wrench = self._coupling(poses, velocities, i, held, X_TP_vec, gains)
+            if poses is None:
+                poses = self._poses.Eval(context)
+            if held[i] >= 0:
+                if velocities is None:
+                    velocities = self._velocities.Eval(context)
+                wrench = self._coupling(poses, velocities, i, held[i], state[base + 1: base + 8],
+                                        state[base + 8: base + 12])
                 if np.linalg.norm(wrench[3:6]) > self.params.max_force:
                     state[base] = -1.0  # torn off the cup
                 else:
@@ -365,13 +388,15 @@ class SuctionGrippers(LeafSystem):
             gripped = self._grip(poses, i, held_now)
             if gripped is not None:
                 k, X_TP_flush, part_gains = gripped
+                if velocities is None:
+                    velocities = self._velocities.Eval(context)
                 state[base] = k
                 state[base + 1: base + 8] = _pose_to_vector(X_TP_flush)
                 state[base + 8: base + 12] = part_gains
                 state[base + _WRENCH: base + _SLOT] = self._coupling(
                     poses, velocities, i, k, state[base + 1: base + 8], part_gains)
                 held_now.add(k)
-        discrete_state.get_mutable_vector().SetFromVector(state)
+        return state
 
     def _grip(self, poses, i: int, taken: set):
         """The part cup ``i`` seals on now, if any: (part index, X_TP flush, gains)."""
@@ -394,26 +419,31 @@ class SuctionGrippers(LeafSystem):
                                self._time_step, self.params)
         return k, X_PT_flush.inverse(), gains
 
-    def _calc_forces(self, context, output):
-        state = context.get_discrete_state_vector().value()
+    def _wrenches(self, slots: np.ndarray) -> list:
+        """The ExternallyAppliedSpatialForces of the cups' ``slots``: on each held part and,
+        opposite, on its cup's body."""
         forces = []
         for i, cup in enumerate(self.cups):
             base = _SLOT * i
-            held = int(round(state[base]))
+            held = int(slots[base])
             if held < 0:
                 continue
-            torque, force = state[base + _WRENCH: base + _WRENCH + 3], state[base + _WRENCH + 3: base + _WRENCH + 6]
+            torque, force = slots[base + _WRENCH: base + _WRENCH + 3], slots[base + _WRENCH + 3: base + _WRENCH + 6]
             on_part = ExternallyAppliedSpatialForce()
             on_part.body_index = self.parts[held].body_index
-            on_part.p_BoBq_B = state[base + _WRENCH + 6: base + _WRENCH + 9]
+            on_part.p_BoBq_B = slots[base + _WRENCH + 6: base + _WRENCH + 9]
             on_part.F_Bq_W = SpatialForce(torque, force)
             on_cup = ExternallyAppliedSpatialForce()
             on_cup.body_index = cup.body_index
-            on_cup.p_BoBq_B = state[base + _WRENCH + 9: base + _SLOT]
+            on_cup.p_BoBq_B = slots[base + _WRENCH + 9: base + _SLOT]
             on_cup.F_Bq_W = SpatialForce(-torque, -force)
             forces += [on_part, on_cup]
-        output.set_value(forces)
+        return forces
 
     def _calc_held(self, context, output):
-        state = context.get_discrete_state_vector().value()
-        output.SetFromVector([self._slot(state, i)[0] for i in range(len(self.cups))])
+        """What each cup holds now: the slots the next update makes from the state the last
+        plant step ended in (the cups act one step late, see :meth:`_update`)."""
+        slots = self._next.Eval(context)
+        if slots is None:
+            slots = context.get_discrete_state_vector().value()[:self._slots]
+        output.SetFromVector(slots[::_SLOT])
