@@ -29,7 +29,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage, special
+from scipy import ndimage
 
 from workcell.camera import CameraModel, image_rays, project
 from workcell.perception._levenberg_marquardt import (
