@@ -583,6 +583,32 @@ def test_a_carry_that_takes_wrist_3_to_its_limit_keeps_within_it(model, cell, de
     assert solves["numerical"] > 0 and solves["closed form"] > 5 * solves["numerical"], solves
 
 
+def test_the_other_wrist_branch_is_tried_with_wrist_2_turned_either_way(model, cell, default_scenario):
+    """Hard scene 89: a tool stands under the left arm's forearm on the way to the left
+    side part's goal, which the other wrist branch clears. Wrist 2 reaches that branch by
+    half a turn either way from rest, equally far; the turn nearest by a hair sweeps wrist
+    3 through the forearm, and verification refuses it. The other turn is planned too,
+    and the scene passes on it."""
+    from lfd.evaluation import scene_jobs
+    from lfd.online import OnlinePhase
+
+    job = scene_jobs(default_scenario, model.task, 200, seed=0, difficulty="hard", only=[89])[0]
+    phase = OnlinePhase(job.scenario, list(cell[0].values()), model)
+    plan = phase.plan(phase.perceive(), list(job.order))
+    assert plan.passed, [v.describe() for s in plan.subtasks for v in s.violations]
+    left_2 = next(s for s in plan.subtasks if s.key == "left_2")
+    assert any("other wrist branch" in note for note in left_2.trajectory.notes)
+    q_path = left_2.trajectory.waypoint_q[0]
+    turn = q_path[4] - REST["left"][4]
+    assert abs(abs(turn) - math.pi) < 0.3  # half a turn of wrist 2 ...
+    # ... the other way round than the nearest configuration of that branch.
+    from verify.trajectory import TrajectoryParameters as Parameters
+    from verify.trajectory import _PoseSolver, other_branch
+
+    nearest = other_branch(_PoseSolver(cell[1]["left"], Parameters()), np.asarray(REST["left"], float), True, False)
+    assert (nearest[4] - REST["left"][4]) * turn < 0
+
+
 def test_a_spun_cup_carries_the_part_exactly_as_before():
     """Spinning the round cup about its own axis from the grasp to the release leaves the
     carry's every motion since the grasp, X(t) X(grasp)^-1 (so the held part's motion),

@@ -150,7 +150,7 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
     base_parameters = trajectory_parameters or TrajectoryParameters()
     catalogue = scenario.assembly.parts  # read from its file on each access
 
-    def planned(motion, flip_wrist=False, flip_shoulder=False):
+    def planned(motion, flip_wrist=False, flip_shoulder=False, rank=0):
         parameters = base_parameters
         if swing_tolerance_deg is not None and base_parameters.carry_acceleration is None:
             parameters = replace(base_parameters, carry_acceleration=carry_acceleration(
@@ -158,7 +158,7 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
         try:
             return plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics[motion.arm],
                                        REST[motion.arm], parameters, flip_wrist=flip_wrist,
-                                       flip_shoulder=flip_shoulder)
+                                       flip_shoulder=flip_shoulder, branch_rank=rank)
         except PlanningError as err:
             return str(err)
 
@@ -177,9 +177,9 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
     for k, motion in enumerate(motions):
         if plan.subtasks[k].trajectory is None or not _an_arm_link_collides(plan.subtasks[k]):
             continue
-        for flip_wrist, flip_shoulder in OTHER_BRANCHES:
+        for flip_wrist, flip_shoulder, rank in OTHER_BRANCHES:
             t0 = time.perf_counter()
-            trajectory = planned(motion, flip_wrist, flip_shoulder)
+            trajectory = planned(motion, flip_wrist, flip_shoulder, rank)
             timings[motion.key] += time.perf_counter() - t0
             if isinstance(trajectory, str):
                 continue
@@ -200,8 +200,10 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
 
 
 # The branches a subtask whose arm links collide is planned on again, in turn, as
-# (flip_wrist, flip_shoulder) of verify.trajectory.plan_arm_trajectory.
-OTHER_BRANCHES = ((True, False), (False, True), (True, True))
+# (flip_wrist, flip_shoulder, branch_rank) of verify.trajectory.plan_arm_trajectory: the
+# other wrist branch reached by wrist 2's half turn either way (equally far from rest;
+# hard scene 89 clears the forearm one way only), the other shoulder branch, both.
+OTHER_BRANCHES = ((True, False, 0), (True, False, 1), (False, True, 0), (True, True, 0))
 
 
 def _failures(plan: ScenePlan) -> int:

@@ -452,7 +452,7 @@ def _within_limits(trajectory, s_of_t, path, v_max: np.ndarray, a_max: np.ndarra
 
 def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q_start: np.ndarray,
                         parameters: TrajectoryParameters | None = None, flip_wrist: bool = False,
-                        flip_shoulder: bool = False) -> ArmTrajectory:
+                        flip_shoulder: bool = False, branch_rank: int = 0) -> ArmTrajectory:
     """Joint trajectory of one arm along an adapted path.
 
     Parameters
@@ -480,7 +480,7 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     solver = _PoseSolver(kinematics, parameters)
     q_start = np.asarray(q_start, dtype=float)
     flipped = flip_wrist or flip_shoulder
-    q_path = other_branch(solver, q_start, flip_wrist, flip_shoulder) if flipped else q_start
+    q_path = other_branch(solver, q_start, flip_wrist, flip_shoulder, branch_rank) if flipped else q_start
     first_error = None
     contact = contact_steps(path, ee_on, ee_off, parameters.contact_zone)
     steadied = steady_cup(path, ee_on, ee_off, contact)
@@ -519,7 +519,8 @@ def _branch_words(flip_wrist: bool, flip_shoulder: bool) -> str:
     return " and ".join(words for flip, words in ((flip_shoulder, shoulder), (flip_wrist, wrist)) if flip)
 
 
-def other_branch(solver: _PoseSolver, q: np.ndarray, flip_wrist: bool, flip_shoulder: bool) -> np.ndarray:
+def other_branch(solver: _PoseSolver, q: np.ndarray, flip_wrist: bool, flip_shoulder: bool,
+                 rank: int = 0) -> np.ndarray:
     """The joints, shape (6,), that put the TCP where ``q`` (6,) puts it on another
     branch, the nearest such to ``q``: with ``flip_wrist``, the sign of sin(wrist 2)
     changed; with ``flip_shoulder``, the pan on its other solution (the links from the
@@ -530,6 +531,10 @@ def other_branch(solver: _PoseSolver, q: np.ndarray, flip_wrist: bool, flip_shou
     by none or half a turn; for the shoulder, the pan turned by either way by the angle
     between its two solutions, 2 acos(d4 / r) (r the wrist centre's distance from the
     pan axis, d4 the UR10's sideways offset), and the lift, elbow and wrist 1 mirrored.
+
+    ``rank``: the nearest such (0), or (1) the nearest with wrist 2 turned the other way
+    round than to that one (for the wrist, as far from ``q``: which of the two joint
+    moves clears the arm only verification can tell).
 
     Raises PlanningError when no seed converges within the joint limits."""
     kinematics = solver.kinematics
@@ -563,7 +568,16 @@ def other_branch(solver: _PoseSolver, q: np.ndarray, flip_wrist: bool, flip_shou
     if not found:
         raise PlanningError(f"{kinematics.arm_name} arm: no configuration on the other "
                             f"{_branch_words(flip_wrist, flip_shoulder)} at rest within the joint limits")
-    return min(found, key=lambda s: float(np.abs(s - q).sum()))
+    found.sort(key=lambda s: float(np.abs(s - q).sum()))
+    if rank == 0:
+        return found[0]
+    # Wrist 2 turned the other way round than to the nearest.
+    other_way = [s for s in found if (s[4] - q[4]) * (found[0][4] - q[4]) < 0]
+    if not other_way:
+        raise PlanningError(f"{kinematics.arm_name} arm: no configuration on the other "
+                            f"{_branch_words(flip_wrist, flip_shoulder)} with wrist 2 turned the other way "
+                            f"within the joint limits")
+    return other_way[0]
 
 
 def steady_cup(path: np.ndarray, ee_on: int, ee_off: int, contact: np.ndarray) -> np.ndarray:
