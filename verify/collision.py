@@ -262,8 +262,8 @@ class CellChecker:
         another = np.fromiter(map(int, result.other_indices()), dtype=int, count=result.size())
         if exempt:
             index = self.body_indices
-            keys = [i * n + j for a, b in exempt for i in index.get(a, ()) for j in index.get(b, ())]
-            keys += [j * n + i for a, b in exempt for i in index.get(a, ()) for j in index.get(b, ())]
+            keys = [key for a, b in exempt for i in index.get(a, ()) for j in index.get(b, ())
+                    for key in (i * n + j, j * n + i)]  # either body may be the pair's robot side
             keep = ~np.isin(robot * n + another, keys)
             distance, robot, another = distance[keep], robot[keep], another[keep]
         local = self.local_index[moving]

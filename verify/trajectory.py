@@ -235,8 +235,7 @@ class _PoseSolver:
                                   tolerance.target_angle_tolerance if tight else tolerance.angle_tolerance,
                                   self._context), q)
         closed_form = self._closed_form(X, seed)
-        if closed_form is not None and self._clear_of_limits(closed_form) \
-                and prog.CheckSatisfied(prog.GetAllConstraints(), closed_form, 1e-9):
+        if closed_form is not None and prog.CheckSatisfied(prog.GetAllConstraints(), closed_form, 1e-9):
             self.closed_form_solves += 1
             return closed_form
         prog.RemoveCost(self._cost)
@@ -245,24 +244,21 @@ class _PoseSolver:
         result = self._solver.Solve(prog, seed, None)
         return result.GetSolution(q) if result.is_success() else None
 
-    def _clear_of_limits(self, q: np.ndarray) -> bool:
-        """Every joint of ``q`` (6,) at least :data:`LIMIT_MARGIN_RAD` inside its limits.
+    def _closed_form(self, X: RigidTransform, seed: np.ndarray) -> np.ndarray | None:
+        """The closed-form solution (6,) of the TCP pose ``X`` nearest to ``seed``, or None,
+        also where it lies within :data:`LIMIT_MARGIN_RAD` of a joint limit.
 
         Nearer a limit, SNOPT solves instead: pulled towards the previous waypoint, it
         stops where the orientation tolerance first allows, which leaves the spline
         through the waypoints room to swing (seen: hard scene 34, wrist 3 at 0.2 mrad
         from its limit of two turns at the exact solution, and the spline 1.5 mrad past
         it)."""
-        kinematics = self.kinematics
-        return bool(np.all(q > kinematics.lower + LIMIT_MARGIN_RAD) and np.all(q < kinematics.upper - LIMIT_MARGIN_RAD))
-
-    def _closed_form(self, X: RigidTransform, seed: np.ndarray) -> np.ndarray | None:
-        """The closed-form solution (6,) of the TCP pose ``X`` nearest to ``seed``, or None."""
         if self._flange is None:
             return None
         X_base_inv, X_tcp_flange = self._flange
         T = (X_base_inv @ X @ X_tcp_flange).GetAsMatrix4()
-        return nearest_solution(T, seed, self.kinematics.lower, self.kinematics.upper)
+        return nearest_solution(T, seed, self.kinematics.lower + LIMIT_MARGIN_RAD,
+                                self.kinematics.upper - LIMIT_MARGIN_RAD)
 
 
 def _flange_map(kinematics, samples: int = 4, tolerance: float = 1e-9):
