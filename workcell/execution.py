@@ -89,6 +89,18 @@ class FasteningError(UserError):
     """The human cannot fasten a part that lies too far from its goal on the base."""
 
 
+def _resampled(sample_times: np.ndarray, samples: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """``samples`` (array, shape (n, m), column j taken at ``sample_times[j]``, increasing)
+    linearly interpolated at ``times`` (array, shape (k,)): array, shape (n, k). At a
+    sample's own time it is that sample exactly; outside their span, the nearest one."""
+    last = len(sample_times) - 1
+    left = np.clip(np.searchsorted(sample_times, times, side="right") - 1, 0, last)
+    right = np.minimum(left + 1, last)
+    span = sample_times[right] - sample_times[left]
+    weight = np.clip((times - sample_times[left]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
+    return samples[:, left] + weight * (samples[:, right] - samples[:, left])
+
+
 @dataclass
 class ExecutionResult:
     """What the simulator did.
@@ -200,8 +212,11 @@ class Executor:
         suction = builder.AddSystem(TrajectorySource(_suction_trajectory(plan.suction)))
         suction.set_name("suction_schedule")
         builder.Connect(suction.get_output_port(), workcell.GetInputPort("suction"))
-        self._state_log = LogVectorOutput(workcell.GetOutputPort("plant_state"), builder, 1 / LOG_RATE_HZ)
-        self._held_log = LogVectorOutput(workcell.GetOutputPort("held"), builder, 1 / LOG_RATE_HZ)
+        # Logged at every plant step and resampled to the controller's 125 Hz in result():
+        # a log of its own rate would make steps of their own where the plant's step does
+        # not divide its 8 ms, and log a state up to a step old there.
+        self._state_log = LogVectorOutput(workcell.GetOutputPort("plant_state"), builder, scenario.time_step)
+        self._held_log = LogVectorOutput(workcell.GetOutputPort("held"), builder, scenario.time_step)
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
         plant_context = station.plant.GetMyMutableContextFromRoot(self.context)
@@ -219,8 +234,9 @@ class Executor:
         self.contacts: list = []  # (time, body, body): what touched an arm, a gripper or an obstacle
         self._watched = self._watched_bodies()
         self._body_names = self._geometry_bodies()
-        self._next_contact_check = 0.0
-        self.simulator.set_monitor(self._record_contacts)
+        self._next_contact_check = self._next_resting_check = 0.0
+        if halt is not None:
+            self.simulator.set_monitor(self._check_halt)
         self._resting = RestingBodies(station, plan) if rest_bodies else None
         self.simulator.Initialize()
         self.fastened: list[str] = []
@@ -254,25 +270,25 @@ class Executor:
             bodies[geometry] = (body.index(), body.name())
         return bodies
 
-    def _record_contacts(self, root_context):
-        """Simulator monitor: every 10 ms, the contacts that involve a watched body (the
-        geometry touching in the state the step ended in); and the protective stop, when
-        ``halt`` says so."""
-        t = root_context.get_time()
-        if self.halt is not None and self.halt():
+    def _check_halt(self, root_context):
+        """Simulator monitor, every step: the protective stop, when ``halt`` says so."""
+        if self.halt():
             self.halted = True
             return EventStatus.ReachedTermination(self.diagram, "halted: a protective stop")
-        if t >= self._next_contact_check:
-            self._next_contact_check = t + CONTACT_CHECK_PERIOD
-            # The geometry's own penetrations: the plant's contact results would solve the
-            # next step's contact problem again here (its outputs are not sampled).
-            station_context = self.station.diagram.GetMyContextFromRoot(root_context)
-            query = self.station.diagram.GetOutputPort("query_object").Eval(station_context)
-            for pair in query.ComputePointPairPenetration():
-                (a, name_a), (b, name_b) = self._body_names[pair.id_A], self._body_names[pair.id_B]
-                if a in self._watched or b in self._watched:
-                    self.contacts.append((t, name_a, name_b))
         return _SUCCEEDED
+
+    def _record_contacts(self) -> None:
+        """The contacts that involve a watched body now (the geometry touching in the
+        state the last step ended in)."""
+        # The geometry's own penetrations: the plant's contact results would solve the
+        # next step's contact problem again here (its outputs are not sampled).
+        station_context = self.station.diagram.GetMyContextFromRoot(self.context)
+        query = self.station.diagram.GetOutputPort("query_object").Eval(station_context)
+        t = self.time
+        for pair in query.ComputePointPairPenetration():
+            (a, name_a), (b, name_b) = self._body_names[pair.id_A], self._body_names[pair.id_B]
+            if a in self._watched or b in self._watched:
+                self.contacts.append((t, name_a, name_b))
 
     def unintended_contacts(self, handled: list) -> list:
         """The recorded contacts the plan did not intend, as (time s, body, body).
@@ -297,14 +313,22 @@ class Executor:
         return out
 
     def advance_to(self, t: float) -> bool:
-        """Simulate up to time ``t``; False when a protective stop halted it before."""
-        if self._resting is None:
-            if not self.halted:
-                self.simulator.AdvanceTo(t)
-            return not self.halted
+        """Simulate up to time ``t``; False when a protective stop halted it before.
+
+        In strides between the simulator's steps: a look at the contacts every
+        ``CONTACT_CHECK_PERIOD`` and, with ``rest_bodies``, at what rests every
+        ``RESTING_CHECK_PERIOD`` from now (no Python runs at each step but the stop's
+        monitor)."""
+        self._next_resting_check = self.time
         while not self.halted and self.time < t:
-            self._resting.update(self.context)
-            self.simulator.AdvanceTo(min(t, self.time + RESTING_CHECK_PERIOD))
+            if self._resting is not None and self.time >= self._next_resting_check:
+                self._resting.update(self.context)
+                self._next_resting_check = self.time + RESTING_CHECK_PERIOD
+            if self.time >= self._next_contact_check:
+                self._record_contacts()
+                self._next_contact_check = self.time + CONTACT_CHECK_PERIOD
+            self.simulator.AdvanceTo(min(t, self._next_contact_check,
+                                         self._next_resting_check if self._resting is not None else t))
         return not self.halted
 
     def run(self, settle: float = 0.5) -> "ExecutionResult":
@@ -379,11 +403,15 @@ class Executor:
         station = self.station
         log = self._state_log.FindLog(self.context)
         held = self._held_log.FindLog(self.context)
-        q = {arm: log.data()[h.position_indices, :].T for arm, h in station.arms.items()}
+        # The controller's samples up to now (after the last step: the state it left).
+        times = np.arange(int(self.time * LOG_RATE_HZ + 1e-6) + 1) * (1 / LOG_RATE_HZ)
+        states = _resampled(log.sample_times(), log.data(), times)
+        q = {arm: states[h.position_indices, :].T for arm, h in station.arms.items()}
+        before = np.clip(np.searchsorted(held.sample_times(), times, side="right") - 1, 0, None)
         return ExecutionResult(
-            times=log.sample_times().copy(),
+            times=times,
             q=q,
-            held=held.data().T.copy(),
+            held=held.data()[:, before].T.copy(),
             part_names=list(station.part_names),
             final_part_poses={p: station.part_pose(self.context, p) for p in station.part_bodies},
             placement={p: self.placement_error(p) for p in station.fastening},

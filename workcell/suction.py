@@ -25,7 +25,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import BasicVector, LeafSystem
 
 __all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers", "coupling_gains", "swing_per_acceleration",
            "seal_face",
@@ -285,13 +285,6 @@ class SuctionGrippers(LeafSystem):
         no_forces = AbstractValue.Make([ExternallyAppliedSpatialForce()])
         no_forces.set_value([])
         self._forces = self.DeclareAbstractState(no_forces)
-        # The update's result, cached: the ``held`` output (logged, read between steps)
-        # asks for it in the same state as the update that follows.
-        self._next = self.DeclareCacheEntry(
-            description="slots after the update",
-            value_producer=ValueProducer(allocate=AbstractValue.Make(object()).Clone,
-                                         calc=lambda context, value: value.set_value(self._next_slots(context))),
-            prerequisites_of_calc={self.all_sources_ticket()})
         self.DeclarePeriodicUnrestrictedUpdateEvent(time_step, 0.0, self._update)
         # Handed to the plant by Drake itself: no Python call per step.
         self.DeclareStateOutputPort("spatial_forces", self._forces)
@@ -346,7 +339,7 @@ class SuctionGrippers(LeafSystem):
         one that step applies, handed over as abstract state. The cups act on the command
         of the step before, as when this update followed the plant's step and its command
         was read before the step: a command takes effect one step after it is given."""
-        slots = self._next.Eval(context)
+        slots = self._next_slots(context)
         command = self._command.Eval(context)
         xd = context.get_discrete_state_vector().value()
         if slots is None:  # all Off, nothing held (most steps): nothing to hand over
@@ -441,9 +434,6 @@ class SuctionGrippers(LeafSystem):
         return forces
 
     def _calc_held(self, context, output):
-        """What each cup holds now: the slots the next update makes from the state the last
-        plant step ended in (the cups act one step late, see :meth:`_update`)."""
-        slots = self._next.Eval(context)
-        if slots is None:
-            slots = context.get_discrete_state_vector().value()[:self._slots]
-        output.SetFromVector(slots[::_SLOT])
+        """What each cup holds in the plant step under way (the last update's; reading
+        it costs no update of its own, so it can be logged every step)."""
+        output.SetFromVector(context.get_discrete_state_vector().value()[:self._slots:_SLOT])
