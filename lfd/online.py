@@ -453,7 +453,7 @@ def _measured(executor, key: str, pick: str, body: str, planned, poses: dict,
     except FasteningError as err:
         goal, fastened, message = executor.placement_error(body), False, str(err)
     done = SubtaskExecution(key, pick, demonstrated[0], demonstrated[1], 1000 * goal.position_m, goal.angle_deg,
-                            fastened, message)
+                            fastened, message, pose=now[body])
     outcome.subtasks.append(done)
     return done
 

@@ -42,6 +42,7 @@ class SubtaskExecution:
     goal_deg: float
     fastened: bool
     message: str = ""
+    pose: object = None  # RigidTransform: where the part lay in the world when measured
 
     @property
     def at_goal(self) -> bool:

@@ -59,6 +59,10 @@ _CONTACT_TOLERANCE = 1e-4
 # run for hours or exhaust memory rather than fail.
 _MAX_IMAGE_PX = 8192
 _MIN_TIME_STEP = 1e-5
+# s: the plant's step. Placements agree with those at 2 ms and at 1 ms to 0.07 mm (the
+# 1 ms and 2 ms runs differ as much; 4 ms is 0.14 mm off); it divides the 8 ms of the
+# controller's 125 Hz log evenly every 24 ms (bench/bench_execution.py compares them).
+DEFAULT_TIME_STEP = 3e-3
 _MAX_SEED = 2**32 - 1  # the simulator's and numpy's random generators take 32-bit seeds
 _MAX_HEIGHT_ABOVE_TABLE = 1.0  # m: a box's centre higher than this floats
 
@@ -121,7 +125,7 @@ class Scenario:
     obstacles: tuple = ()
     models: ModelFiles = field(default_factory=ModelFiles)
     camera: CameraConfig = field(default_factory=CameraConfig)
-    time_step: float = 2e-3
+    time_step: float = DEFAULT_TIME_STEP
     seed: int = 0
     source: str = "<memory>"
 
@@ -245,7 +249,7 @@ def parse_scenario(data, source: str = "<memory>") -> Scenario:
         parts[part] = _pose(f"{where}: parts.{part}", pose)
 
     obstacles = _obstacles(where, data.get("obstacles"), assembly)
-    time_step = number(f"{where}: time_step", data.get("time_step", 2e-3), positive=True)
+    time_step = number(f"{where}: time_step", data.get("time_step", DEFAULT_TIME_STEP), positive=True)
     if time_step > 0.01:
         raise ScenarioError(f"{where}: time_step: {time_step:g} s is too coarse; use at most 0.01")
     if time_step < _MIN_TIME_STEP:

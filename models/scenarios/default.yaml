@@ -37,5 +37,5 @@ camera:
   color_height: 1080  # px
   color_focal_px: 1066  # about 84 x 54 degrees
 
-time_step: 0.002    # s, of the discrete (SAP) plant
+time_step: 0.003    # s, of the discrete (SAP) plant
 seed: 0             # seeds every random choice (sensor noise, ...)
