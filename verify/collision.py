@@ -132,6 +132,8 @@ class CellChecker:
     arm_reach: dict = field(default_factory=dict)
     arm_pair_reach: dict = field(default_factory=dict)
     _reach_rows: dict = field(default_factory=dict)  # body or (inner, outer) pair -> shape (6,)
+    _layout: tuple = None  # for configuration(), made on first use
+    _positions: dict = field(default_factory=dict)  # id(pose) -> (pose, free body positions)
 
     @staticmethod
     def build(scenario, parts: dict, obstacles: list, influence: float = INFLUENCE_DISTANCE,
@@ -194,13 +196,39 @@ class CellChecker:
         return out
 
     def configuration(self, q_arms: dict, part_poses: dict | None = None) -> np.ndarray:
-        """The full plant configuration for both arms' joints and the parts' poses."""
-        for arm, q in q_arms.items():
-            self.plant.SetPositions(self.context, self.arm_instances[arm][0], np.asarray(q, dtype=float))
-        for name, body in self.part_bodies.items():
-            X = (part_poses or {}).get(name, self.part_poses[name])
-            self.plant.SetFreeBodyPose(self.context, body, X)
-        return self.plant.GetPositions(self.context).copy()
+        """The full plant configuration, array shape (num_positions,), for both arms'
+        joints (``q_arms``: arm -> array shape (6,)) and the parts' poses (``part_poses``:
+        part -> RigidTransform; the scene's poses for the others).
+
+        Written into a copy of the scene's configuration, not through the plant: setting
+        five free bodies' poses on the plant cost a third of a clearance query's time."""
+        if self._layout is None:
+            for name, body in self.part_bodies.items():
+                self.plant.SetFreeBodyPose(self.context, body, self.part_poses[name])
+            arms = {arm: self.plant.GetJointIndices(instances[0]) for arm, instances in self.arm_instances.items()}
+            arms = {arm: np.array([self.plant.get_joint(j).position_start() for j in joints
+                                   if self.plant.get_joint(j).num_positions() == 1]) for arm, joints in arms.items()}
+            parts = {name: body.floating_positions_start() for name, body in self.part_bodies.items()}
+            self._layout = (self.plant.GetPositions(self.context).copy(), arms, parts)
+        scene, arms, parts = self._layout
+        q = scene.copy()
+        for arm, q_arm in q_arms.items():
+            q[arms[arm]] = q_arm
+        for name, X in (part_poses or {}).items():
+            if name in parts:
+                q[parts[name]: parts[name] + 7] = self._free_body_positions(X)
+        return q
+
+    def _free_body_positions(self, X: RigidTransform) -> np.ndarray:
+        """A free body's positions (qw, qx, qy, qz, x, y, z), shape (7,), at pose ``X``, as
+        the plant sets them; remembered for the poses a verification passes again and again."""
+        hit = self._positions.get(id(X))
+        if hit is None or hit[0] is not X:
+            if len(self._positions) > 256:
+                self._positions.clear()
+            hit = (X, np.r_[X.rotation().ToQuaternion().wxyz(), X.translation()])
+            self._positions[id(X)] = hit
+        return hit[1]
 
     def hold(self, arm: str, part: str, X_TP: RigidTransform, size) -> None:
         """Attach the held part's shape to the gripper (pose ``X_TP`` in the TCP frame): the
