@@ -2,9 +2,9 @@
 
     python bench/bench_simulation.py [--repeat N]
 
-Runs the same plan at the default step (2 ms) and at 1 ms, each with every body simulated
-at every step (Drake's plain way) and with resting bodies held still (ours, the default;
-:mod:`workcell.resting`), and prints simulated time, CPU time, their ratio (the real-time
+Runs the same plan at the scenario's step (3 ms), at 2 ms (the cell's step before) and at
+1 ms, each with every body simulated at every step (Drake's plain way) and with resting
+bodies held still (ours, the default; :mod:`workcell.resting`), and prints simulated time, CPU time, their ratio (the real-time
 factor; > 1 is faster than real time), our speed-up over the plain way and the placement
 error. The simulator is single-threaded: this is one core's figure. Times on a shared
 machine are noisy (CPU time less so than wall time); the ratio between runs in one
@@ -42,7 +42,7 @@ def main() -> None:
     print(f"black-part pick-and-place: {plan.end_time:.1f} s of motion, +0.5 s settling")
     print(f"{'step':>8} {'bodies':>8} {'simulated s':>12} {'cpu s':>8} {'real-time factor':>17} "
           f"{'speed-up':>9} {'error mm':>9}")
-    for step in (scenario.time_step, 0.001):
+    for step in (scenario.time_step, 0.002, 0.001):
         best = {}
         for _ in range(args.repeat):
             for rest in (False, True):
