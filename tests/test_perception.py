@@ -324,3 +324,21 @@ def test_lfd_perceive_identifies_against_the_demos(nine_demos, tmp_path):
     assert ids["black_part"] == ["right_pick_1"] and ids["left_side_part"] == ["left_pick_2"]
     assert ids["base_part"] == ["left_place_1", "right_place_1", "left_place_2", "right_place_2"]
     assert (tmp_path / "p.png").stat().st_size > 20_000
+
+
+def test_morphology_is_scipys():
+    """The shifted-array morphology that perception uses gives what scipy.ndimage gives."""
+    from scipy import ndimage
+
+    from workcell.perception._morphology import dilate_cross, dilate_square3, erode_cross, open_square2
+
+    rng = np.random.default_rng(0)
+    for shape in [(1, 1), (1, 6), (2, 2), (5, 3), (40, 57)]:
+        for share in (0.0, 0.02, 0.3, 0.7, 0.97, 1.0):
+            mask = rng.random(shape) < share
+            assert np.array_equal(dilate_square3(mask),
+                                  ndimage.maximum_filter(mask, size=3, mode="constant", cval=False))
+            assert np.array_equal(open_square2(mask), ndimage.binary_opening(mask, structure=np.ones((2, 2))))
+            for iterations in (1, 2, 3, 7):
+                assert np.array_equal(dilate_cross(mask, iterations), ndimage.binary_dilation(mask, iterations=iterations))
+                assert np.array_equal(erode_cross(mask, iterations), ndimage.binary_erosion(mask, iterations=iterations))

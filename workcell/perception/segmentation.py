@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from workcell.perception._morphology import open_square2
+
 __all__ = ["Component", "label_objects_above", "component_window", "top_face_height", "top_face",
            "side_faces", "peel"]
 
@@ -62,7 +64,7 @@ def label_objects_above(height: np.ndarray, unreliable: np.ndarray, min_height: 
     n : int
     """
     above = ~unreliable & (height > min_height) & (height < max_height)
-    above = ndimage.binary_opening(above, structure=np.ones((2, 2)))
+    above = open_square2(above)
     return ndimage.label(above, structure=np.ones((3, 3)))
 
 
@@ -109,7 +111,7 @@ def top_face(component: np.ndarray, height: np.ndarray, unreliable: np.ndarray, 
     smooth = _nan_median3(np.where(component & ~unreliable, height, np.nan))
     top = component & (np.abs(height - top_height) < band) & ~unreliable \
         & (smooth > top_height - max(0.0015, band / 3))
-    return ndimage.binary_opening(top, structure=np.ones((2, 2)))
+    return open_square2(top)
 
 
 def side_faces(component: np.ndarray, top: np.ndarray, unreliable: np.ndarray, height: np.ndarray,

@@ -1,5 +1,5 @@
 """The table under the objects: the depth image back-projected into the world, which of
-its pixels to trust, and the table plane (RANSAC, scikit-learn).
+its pixels to trust, and the table plane (RANSAC, scikit-learn's sampling).
 
 A time-of-flight sensor gives no depth, or a depth somewhere between the two surfaces,
 on a depth step: pixels whose neighbourhood spans one are unreliable, as are the robot's
@@ -12,11 +12,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
-from sklearn.linear_model import LinearRegression, RANSACRegressor
+from sklearn.utils import check_random_state
+from sklearn.utils.random import sample_without_replacement
 
 from workcell.camera import CameraModel, pixel_rays
 from workcell.perception._errors import PerceptionError
+from workcell.perception._morphology import dilate_square3
 
 __all__ = ["DepthImage", "TablePlane", "back_project", "image_pixel_rays", "depth_steps", "read_depth_image",
            "fit_table_plane", "ray_plane_depth", "pixels_on_plane"]
@@ -114,7 +115,12 @@ def back_project(depth: np.ndarray, camera: CameraModel) -> tuple:
     valid = np.isfinite(depth) & (depth > 0)
     z = np.where(valid, depth, 0.0)
     rays_W = image_pixel_rays(camera, depth.shape)
-    points = camera.X_WC[:3, 3] + rays_W * z[..., None]
+    points = np.empty_like(rays_W)
+    # Coordinate by coordinate: numpy's loops over a trailing axis of 3 cost 3 times more.
+    for axis, origin in enumerate(camera.X_WC[:3, 3]):
+        coordinate = points[..., axis]
+        np.multiply(rays_W[..., axis], z, out=coordinate)
+        coordinate += origin
     return points, rays_W, valid
 
 
@@ -141,8 +147,11 @@ def image_pixel_rays(camera: CameraModel, shape: tuple) -> np.ndarray:
 
 
 def depth_steps(depth: np.ndarray, valid: np.ndarray, step: float) -> np.ndarray:
-    """Pixels whose 4-neighbourhood spans a depth step (unreliable on a ToF sensor)."""
-    d = np.where(valid, depth, np.nan)
+    """Pixels whose 4-neighbourhood spans a depth step (unreliable on a ToF sensor).
+
+    ``depth`` (h, w) may be the sensor's float32: the neighbourhood's extremes are
+    picked in its own precision (exactly) and only their difference in float64."""
+    d = np.where(valid, depth, np.array(np.nan, dtype=depth.dtype))
     high, low = d.copy(), d.copy()
     # Each pixel against its neighbour above, below, left and right (NaN: none there).
     for here, there in (((slice(1, None),), (slice(None, -1),)), ((slice(None, -1),), (slice(1, None),)),
@@ -150,7 +159,7 @@ def depth_steps(depth: np.ndarray, valid: np.ndarray, step: float) -> np.ndarray
                         ((slice(None), slice(None, -1)), (slice(None), slice(1, None)))):
         np.fmax(high[here], d[there], out=high[here])
         np.fmin(low[here], d[there], out=low[here])
-    return (high - low) > step
+    return (high.astype(np.float64) - low) > step
 
 
 def read_depth_image(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None,
@@ -158,13 +167,14 @@ def read_depth_image(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndar
     """The :class:`DepthImage` of ``depth`` (h, w), metres, seen by ``camera``; a pixel whose
     4-neighbourhood spans more than ``depth_step`` (m) is unreliable, and so is every pixel
     of ``robot_mask`` (h, w)."""
-    depth = np.asarray(depth, dtype=np.float64)
+    sensor_depth = np.asarray(depth)
+    depth = sensor_depth.astype(np.float64)
     points, rays, valid = back_project(depth, camera)
-    unreliable = ~valid | depth_steps(depth, valid, depth_step)
+    unreliable = ~valid | depth_steps(sensor_depth, valid, depth_step)
     # Only a dropped pixel (no return) may hide a smeared neighbour; a ray beyond the
     # sensor's range (inf) passed everything by.
     dropped = ~valid & ~np.isinf(depth)
-    near_hole = ndimage.maximum_filter(dropped, size=3, mode="constant", cval=False)  # a 3 x 3 dilation
+    near_hole = dilate_square3(dropped)
     if robot_mask is not None:
         unreliable |= robot_mask
     return DepthImage(depth, camera, points, rays, valid, unreliable, near_hole, robot_mask)
@@ -193,22 +203,86 @@ def fit_table_plane(points: np.ndarray, reliable: np.ndarray, threshold: float, 
     if len(sample) < 500:
         raise PerceptionError("no table in view: the depth image has almost no valid pixels")
     # A plane under most of the image is the table: no need to try further.
-    ransac = RANSACRegressor(LinearRegression(), residual_threshold=threshold,
-                             random_state=seed, max_trials=200,
-                             stop_n_inliers=int(0.6 * len(sample)))
-    ransac.fit(sample[:, :2], sample[:, 2])
-    inliers = ransac.inlier_mask_
-    a, b = ransac.estimator_.coef_
+    inliers = _ransac_plane_inliers(sample, threshold, seed, max_trials=200,
+                                    stop_n_inliers=int(0.6 * len(sample)))
+    a, b, c = _least_squares_plane(sample[inliers])
     normal = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1)
     if inliers.mean() < 0.2 or normal[2] < math.cos(math.radians(10)):
         raise PerceptionError(
             "no table in view: no horizontal plane covers a fifth of the image "
             f"(best: {100 * inliers.mean():.0f}% of the pixels, tilted {math.degrees(math.acos(normal[2])):.0f} deg)")
-    for _ in range(2):  # least squares on the inliers, which then are those of the refit
-        a, b, c = _least_squares_plane(sample[inliers])
+    for refit in range(2):  # least squares on the inliers, which then are those of the refit
+        if refit:
+            a, b, c = _least_squares_plane(sample[inliers])
         inliers = np.abs(sample[:, :2] @ [a, b] + c - sample[:, 2]) < threshold
     normal = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1)
     return TablePlane(normal=normal, intercept=c, slope=(a, b), z=float(np.median(sample[inliers, 2])))
+
+
+def _ransac_plane_inliers(points: np.ndarray, threshold: float, seed: int, max_trials: int,
+                          stop_n_inliers: int) -> np.ndarray:
+    """The inliers, shape (n,), bool, of the plane z = a x + b y + c through three of
+    ``points`` (n, 3) that most points lie within ``threshold`` of (vertically).
+
+    scikit-learn's ``RANSACRegressor(LinearRegression())`` written out for a plane:
+    the same random samples (its sampler, seeded alike), the same trials, the same
+    stops (``stop_n_inliers``, or enough trials for 99% confidence), ties in the count
+    broken by the inliers' R^2 as it does; without its input checks and routing at
+    every trial, which cost ten times the arithmetic (5-9 ms an image).
+    """
+    random_state = check_random_state(seed)
+    n = len(points)
+    xy, z = points[:, :2], points[:, 2]
+    best_count, best_score, best = 1, -np.inf, None
+    trials = 0
+    while trials < max_trials:
+        trials += 1
+        a, b, c = _plane_through(points[sample_without_replacement(n, 3, random_state=random_state)])
+        predicted = xy @ [a, b] + c
+        inliers = np.abs(z - predicted) <= threshold
+        count = int(np.count_nonzero(inliers))
+        if count < best_count:
+            continue
+        score = _r2(z[inliers], predicted[inliers])
+        if count == best_count and score < best_score:
+            continue
+        best_count, best_score, best = count, score, inliers
+        max_trials = min(max_trials, _trials_for_confidence(count / n, 3, 0.99))
+        if best_count >= stop_n_inliers:
+            break
+    if best is None:
+        raise PerceptionError("no table in view: no plane through the depth image's points")
+    return best
+
+
+def _plane_through(points: np.ndarray) -> tuple:
+    """(a, b, c) of z = a x + b y + c through three points (3, 3), as LinearRegression
+    fits them (centred least squares: the minimum-norm slope if they are collinear)."""
+    mean = points.mean(axis=0)
+    centred = points - mean
+    (a, b), *_ = np.linalg.lstsq(centred[:, :2], centred[:, 2], rcond=None)
+    return a, b, mean[2] - a * mean[0] - b * mean[1]
+
+
+def _r2(observed: np.ndarray, predicted: np.ndarray) -> float:
+    """The coefficient of determination of ``predicted`` for ``observed`` (n,) (scikit-learn's
+    r2_score: 1 for a perfect fit of constant data, 0 for an imperfect one)."""
+    residual = np.sum((observed - predicted) ** 2)
+    total = np.sum((observed - observed.mean()) ** 2)
+    if total == 0:
+        return 1.0 if residual == 0 else 0.0
+    return float(1 - residual / total)
+
+
+def _trials_for_confidence(inlier_ratio: float, min_samples: int, probability: float) -> float:
+    """Trials enough that one of them drew inliers alone with ``probability``
+    (scikit-learn's RANSAC's _dynamic_max_trials)."""
+    epsilon = np.spacing(1)
+    nom = max(epsilon, 1 - probability)
+    denom = max(epsilon, 1 - inlier_ratio ** min_samples)
+    if denom == 1:
+        return float("inf")
+    return abs(float(np.ceil(np.log(nom) / np.log(denom))))
 
 
 def _least_squares_plane(points: np.ndarray) -> tuple:
