@@ -29,15 +29,15 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage
 
-from workcell.camera import CameraModel, image_rays, project
+from workcell.camera import CameraModel, project
 from workcell.perception._levenberg_marquardt import (
     FINITE_DIFFERENCE_STEPS,
     cauchy_cost,
     levenberg_marquardt_iterates,
     probes,
 )
+from workcell.perception._morphology import dilate_cross
 
 __all__ = ["ColourEvidence", "ColourRegion", "ColourSource", "box_corners", "colour_evidence",
            "colour_evidence_about", "colour_residuals", "colour_usable", "colour_source", "fit_box_to_colour",
@@ -174,6 +174,18 @@ class ColourRegion:
         out[inside] = self.mask[rows[inside], cols[inside]]
         return out
 
+    def contains_on_plane(self, camera, uv: np.ndarray, plane_z: float) -> np.ndarray:
+        """Whether the rays of ``camera``'s image points ``uv`` (n, 2) meet the plane
+        z = ``plane_z`` on usable pixels of the window: :meth:`contains` of those
+        points, by the homography that takes one image to the other through the plane."""
+        homogeneous = _plane_homography(camera, self.camera, plane_z) @ np.vstack([uv.T, np.ones(len(uv))])
+        rows = np.floor(homogeneous[1] / homogeneous[2]).astype(int) - self.row
+        cols = np.floor(homogeneous[0] / homogeneous[2]).astype(int) - self.col
+        inside = (rows >= 0) & (cols >= 0) & (rows < self.mask.shape[0]) & (cols < self.mask.shape[1])
+        out = np.zeros(len(uv), dtype=bool)
+        out[inside] = self.mask[rows[inside], cols[inside]]
+        return out
+
     def blocked(self, camera, r0: int, c0: int, stride: int, shape, radius: int) -> np.ndarray:
         """Which pixels of a grid of ``camera``'s image (from row ``r0``, column ``c0``,
         every ``stride``-th, ``shape`` of them) lie within ``radius`` grid steps of
@@ -187,7 +199,24 @@ class ColourRegion:
             rows, cols = (pixel_rows - r0) // stride, (pixel_cols - c0) // stride
             inside = (rows >= 0) & (cols >= 0) & (rows < shape[0]) & (cols < shape[1])
             out[rows[inside], cols[inside]] = True
-        return ndimage.binary_dilation(out, iterations=radius) if out.any() else out
+        return dilate_cross(out, radius) if out.any() else out
+
+
+def _plane_homography(camera, other, plane_z: float) -> np.ndarray:
+    """The homography (3, 3) that takes a point (u, v, 1) of ``camera``'s image to the
+    point (homogeneous) of ``other``'s image where its ray meets the plane z = ``plane_z``.
+
+    A ray d = R K^-1 (u, v, 1) from eye e meets the plane at e + d (z - e_z) / d_z; times
+    d_z (the projection takes no scale), seen from the other eye e': d_z (e - e') +
+    (z - e_z) d, linear in d."""
+    X_WC, X_WO = np.asarray(camera.X_WC), np.asarray(other.X_WC)
+    eye, other_eye = X_WC[:3, 3], X_WO[:3, 3]
+    unproject = np.array([[1 / camera.fx, 0.0, -camera.cx / camera.fx],
+                          [0.0, 1 / camera.fy, -camera.cy / camera.fy], [0.0, 0.0, 1.0]])
+    through_plane = (plane_z - eye[2]) * np.eye(3)
+    through_plane[:, 2] += eye - other_eye
+    intrinsics = np.array([[other.fx, 0.0, other.cx], [0.0, other.fy, other.cy], [0.0, 0.0, 1.0]])
+    return intrinsics @ X_WO[:3, :3].T @ through_plane @ X_WC[:3, :3] @ unproject
 
 
 def _grid_cells(camera, points_W: np.ndarray, r0: int, c0: int, stride: int, shape):
@@ -238,11 +267,12 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
 _SCREEN_BLOCK = 4  # grid points a side of the blocks that colour_evidence_about screens
 
 
-def _blocks_near_outlines(distances, rows: np.ndarray, cols: np.ndarray, stride: int,
+def _blocks_near_outlines(distances, grid_rows: np.ndarray, grid_cols: np.ndarray, stride: int,
                           band_px: float) -> np.ndarray:
-    """Flat indices, in raster order, of the points of a grid (``rows``, ``cols``, shape
-    (r, c), of pixels every ``stride``) in blocks that may hold a point within
-    ``band_px`` of a face's outline or on the table's ring around the silhouette.
+    """Flat indices, in raster order, of the points of a grid (rows ``grid_rows`` (r,),
+    columns ``grid_cols`` (c,) of pixels every ``stride``) in blocks that may hold a
+    point within ``band_px`` of a face's outline or on the table's ring around the
+    silhouette.
 
     ``distances`` as :func:`colour_evidence_about`'s, changing by no more than the
     points move: a block whose middle is farther than its half diagonal from all that
@@ -251,16 +281,16 @@ def _blocks_near_outlines(distances, rows: np.ndarray, cols: np.ndarray, stride:
     block = _SCREEN_BLOCK
     middle = stride * (block - 1) / 2
     reach = middle * math.sqrt(2.0) + 1e-6  # from a block's middle to its farthest point (and rounding)
-    block_rows = rows[::block, 0] + middle + 0.5
-    block_cols = cols[0, ::block] + middle + 0.5
+    block_rows = grid_rows[::block] + middle + 0.5
+    block_cols = grid_cols[::block] + middle + 0.5
     u, v = np.meshgrid(block_cols, block_rows)
     distance = distances(np.stack([u.ravel(), v.ravel()], axis=1))  # (faces, blocks)
     silhouette = distance.min(axis=0)
     keep = np.any(np.abs(distance) < band_px + reach, axis=0) \
         | ((silhouette > _TABLE_PX[0] - reach) & (silhouette < _TABLE_PX[1] + reach))
     keep = keep.reshape(u.shape)
-    block_of_row = np.arange(rows.shape[0]) // block
-    block_of_col = np.arange(rows.shape[1]) // block
+    block_of_row = np.arange(len(grid_rows)) // block
+    block_of_col = np.arange(len(grid_cols)) // block
     return np.flatnonzero(keep[block_of_row][:, block_of_col])
 
 
@@ -290,11 +320,13 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
         return empty
     # A large box's outline holds more pixels than a fit needs: sample a coarser grid.
     stride = max(1, int(math.sqrt((r1 - r0) * (c1 - c0) / grid_pixels)))
-    rows, cols = np.mgrid[r0:r1:stride, c0:c1:stride]
+    grid_rows, grid_cols = np.arange(r0, r1, stride), np.arange(c0, c1, stride)
+    shape = (len(grid_rows), len(grid_cols))
     # Grid points (flat indices) that may lie near an outline or on the table's ring.
-    looked_at = _blocks_near_outlines(distances, rows, cols, stride, band_px) if screen_blocks \
-        else np.arange(rows.size)
-    uv = np.stack([cols.ravel()[looked_at] + 0.5, rows.ravel()[looked_at] + 0.5], axis=1)
+    looked_at = _blocks_near_outlines(distances, grid_rows, grid_cols, stride, band_px) if screen_blocks \
+        else np.arange(shape[0] * shape[1])
+    rows, cols = grid_rows[looked_at // shape[1]], grid_cols[looked_at % shape[1]]
+    uv = np.stack([cols + 0.5, rows + 0.5], axis=1)
     distance = distances(uv)  # (visible faces, n)
     silhouette = distance.min(axis=0)
     near = np.any(np.abs(distance) < band_px, axis=0)
@@ -302,25 +334,48 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
     # A depth pixel spans several colour pixels: the third surfaces' points are grown
     # by one and a half of them to close the gaps between them.
     radius = int(math.ceil(1.5 * camera.fx / region.camera.fx / stride))
-    blocked = region.blocked(camera, r0, c0, stride, rows.shape, radius).ravel()[looked_at]
+    blocked = region.blocked(camera, r0, c0, stride, shape, radius).ravel()[looked_at]
     if excluded is not None:
         explained = ~excluded(uv)
         near, ring = near & explained, ring & explained
     candidates = np.flatnonzero((near | ring) & ~blocked)  # into uv, in raster order
-    eye = np.asarray(camera.X_WC)[:3, 3]
-    directions = image_rays(camera, uv[candidates])
-    usable = region.contains(eye + directions * ((table_z + height / 2 - eye[2]) / directions[:, 2])[:, None])
+    usable = region.contains_on_plane(camera, uv[candidates], table_z + height / 2)
     table = candidates[usable & ring[candidates]]
     use = candidates[usable & near[candidates]]
     if len(table) < 5 or len(use) == 0:
         return empty
     use = use[::int(math.ceil(len(use) / max_pixels))]
     flat = color.reshape(-1, color.shape[-1])
-    index = (rows.ravel() * w + cols.ravel())[looked_at]
-    colour = flat[index[use]].astype(np.float64) - np.median(flat[index[table]], axis=0)
-    contrast = np.percentile(np.linalg.norm(colour, axis=1), 90)
+    index = rows * w + cols
+    colour = flat[index[use]].astype(np.float64) - _median_levels(flat[index[table]])
+    contrast = _percentile_90(np.linalg.norm(colour, axis=1))
     scale = math.hypot(colour_noise, _MODEL_SCATTER * contrast)
     return ColourEvidence(uv=uv[use], colour=colour, scale=scale, contrast=float(contrast))
+
+
+def _median_levels(levels: np.ndarray) -> np.ndarray:
+    """The median, shape (c,), of each channel of ``levels`` (n, c), uint8, n > 0, as
+    ``np.median(levels, axis=0)`` gives it (the mean of the two middle values when n
+    is even), from each channel's histogram."""
+    n = len(levels)
+    counts = np.cumsum(np.bincount((levels + np.arange(levels.shape[1]) * 256).ravel(),
+                                   minlength=256 * levels.shape[1]).reshape(-1, 256), axis=1)
+    low = np.argmax(counts > (n - 1) // 2, axis=1)  # the value at that rank of the sorted channel
+    high = np.argmax(counts > n // 2, axis=1)
+    return (low + high) / 2
+
+
+def _percentile_90(values: np.ndarray) -> float:
+    """``np.percentile(values, 90)`` of ``values`` (n,), n > 0 (its default linear
+    method, its arithmetic), by a partition without its generality's overhead."""
+    n = len(values)
+    virtual = (n - 1) * 0.9
+    if virtual >= n - 1:
+        return float(np.max(values))
+    below = math.floor(virtual)
+    a, b = np.partition(values, (below, below + 1))[below:below + 2]
+    gamma = virtual - below
+    return float(b - (b - a) * (1 - gamma) if gamma >= 0.5 else a + (b - a) * gamma)
 
 
 def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, table_z: float,
@@ -416,7 +471,7 @@ def _homogeneous(uv: np.ndarray) -> np.ndarray:
 def colour_usable(others, r0, c0, image_shape, margin: int = 2) -> np.ndarray:
     """Which pixels of the window, shape like ``others``, may lend their colour: none
     within ``margin`` of ``others`` (another object, the robot) or of the image's border."""
-    usable = ~ndimage.binary_dilation(others, iterations=margin)
+    usable = ~dilate_cross(others, margin)
     rows, cols = np.indices(others.shape)
     usable &= (rows + r0 >= margin) & (cols + c0 >= margin) & (rows + r0 < image_shape[0] - margin) \
         & (cols + c0 < image_shape[1] - margin)
