@@ -22,8 +22,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage, optimize
+from scipy import optimize
 
+from workcell.perception._morphology import dilate_cross, erode_cross
 from workcell.perception.table import DepthImage, pixels_on_plane, ray_plane_depth
 
 MIN_CROSSINGS = 8  # boundary crossings to fit a footprint to, at least
@@ -459,9 +460,9 @@ def fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7, b
     on its side faces, and the table's within ``margin`` (a top face's interior says
     nothing about the pose); and, where ``beyond`` (h, w), bool, marks the pixels beyond
     the sensor's range, those within ``margin``: their rays missed the object too."""
-    grown = ndimage.binary_dilation(component, iterations=margin)
+    grown = dilate_cross(component, margin)
     table = grown & ~component & (labels == 0) & (np.abs(height) < 0.004)
-    interior = ndimage.binary_erosion(component, iterations=3)
+    interior = erode_cross(component, 3)
     use = ((component & ~interior) | table) & ~unreliable
     if beyond is not None:
         use |= grown & ~component & beyond
@@ -473,8 +474,8 @@ def dropped_pixels(mine, dropped, others, r0, c0, margin: int = 3):
     """Pixels without depth, (rows, cols), within ``margin`` of the object's pixels
     ``mine`` and not of ``others``: the sensor drops pixels on depth steps, its
     silhouette."""
-    near = ndimage.binary_dilation(mine, iterations=margin)
-    others = ndimage.binary_dilation(others, iterations=margin)
+    near = dilate_cross(mine, margin)
+    others = dilate_cross(others, margin)
     rows, cols = np.nonzero(dropped & near & ~others)
     return rows + r0, cols + c0
 
@@ -507,10 +508,31 @@ def fit_known_box(evidence_xy: np.ndarray, size_lw, centre0, yaw0: float):
         inside = np.min(half - np.abs(local), axis=1)
         return np.where(np.any(outside > 0, axis=1), np.linalg.norm(outside, axis=1), inside)
 
+    def jacobian(p):
+        return _forward_differences(residuals, p)
+
     best = None
     for turn in (0.0, math.pi / 2):
-        fit = optimize.least_squares(residuals, [centre0[0], centre0[1], yaw0 + turn],
+        fit = optimize.least_squares(residuals, [centre0[0], centre0[1], yaw0 + turn], jac=jacobian,
                                      loss="soft_l1", f_scale=0.002)
         if best is None or fit.cost < best.cost:
             best = fit
     return best.x[:2], float(best.x[2])
+
+
+_FORWARD_STEP = np.finfo(float).eps ** 0.5  # relative
+
+
+def _forward_differences(residuals, p: np.ndarray) -> np.ndarray:
+    """The Jacobian, shape (m, n), of ``residuals`` (m,) at ``p`` (n,) by forward
+    differences, exactly as scipy's least_squares takes it by default ('2-point':
+    a step of sqrt(eps) relative, at least absolute, the step as represented), without
+    the general machinery that cost it more than the differences themselves."""
+    f0 = residuals(p)
+    step = _FORWARD_STEP * ((p >= 0).astype(float) * 2 - 1) * np.maximum(1.0, np.abs(p))
+    columns = []
+    for i in range(len(p)):
+        probe = p.copy()
+        probe[i] = p[i] + step[i]
+        columns.append((residuals(probe) - f0) / ((p[i] + step[i]) - p[i]))
+    return np.stack(columns, axis=1)
