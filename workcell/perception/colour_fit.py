@@ -434,20 +434,44 @@ def _visible_faces(camera, poses, height: float, table_z: float):
     that face the camera at the first pose: corner by corner (the order around each
     face of ``_FACES``), then face by face.
 
-    :func:`box_corners` and :func:`workcell.camera.project` in one, written out for the
-    few values a fit's every evaluation takes."""
+    :func:`box_corners` and :func:`workcell.camera.project` in one: a corner's image
+    point (homogeneous) is linear in (x - eye x, y - eye y, cos yaw length, sin yaw
+    length, cos yaw width, sin yaw width) of its box (:func:`_corner_projection`), one
+    small product for all the poses a fit's every evaluation takes."""
     eye = np.asarray(camera.X_WC)[:3, 3]
     faces = _FACE_CORNERS[_facing_camera(eye, poses[0], height, table_z)].T  # (4, f)
-    c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
-    along, across = _CORNER_ALONG * poses[:, 3:4], _CORNER_ACROSS * poses[:, 4:5]  # (k, 8)
-    dx = poses[:, 0:1] + c * along - s * across - eye[0]
-    dy = poses[:, 1:2] + s * along + c * across - eye[1]
-    dz = table_z + _CORNER_UP * height - eye[2]  # (8,)
-    R = np.asarray(camera.X_WC)[:3, :3]
-    depth = dx * R[0, 2] + dy * R[1, 2] + dz * R[2, 2]
-    u = (camera.fx * (dx * R[0, 0] + dy * R[1, 0] + dz * R[2, 0]) / depth + camera.cx)[:, faces]
-    v = (camera.fy * (dx * R[0, 1] + dy * R[1, 1] + dz * R[2, 1]) / depth + camera.cy)[:, faces]
-    return u, v
+    linear, offset = _corner_projection(camera, height, table_z)
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    terms = np.stack([poses[:, 0] - eye[0], poses[:, 1] - eye[1], c * poses[:, 3], s * poses[:, 3],
+                      c * poses[:, 4], s * poses[:, 4]], axis=1)  # (k, 6)
+    image = (terms @ linear + offset).reshape(len(poses), 8, 3)[:, faces]  # (k, 4, f, 3)
+    return image[..., 0] / image[..., 2], image[..., 1] / image[..., 2]
+
+
+_projections: dict = {}  # the last camera's corner projection, by height and table: a fit asks at every evaluation
+
+
+def _corner_projection(camera, height: float, table_z: float) -> tuple:
+    """(linear (6, 24), offset (24,)): the homogeneous image points (8 corners x 3) of a
+    box as ``terms @ linear + offset``, ``terms`` as :func:`_visible_faces` builds them.
+
+    A corner's offset from the eye is (x - e_x + c a l - s b w, y - e_y + s a l + c b w,
+    z - e_z) (a, b: its halves along and across, :data:`_CORNER_ALONG`); seen by the
+    camera, K R^T of it: the sum of those terms times K R^T's columns."""
+    X_WC = np.asarray(camera.X_WC)
+    key = (id(camera), float(height), float(table_z))
+    last = _projections.get("last")
+    if last is not None and last[0] == key and last[1] is camera:
+        return last[2]
+    intrinsics = np.array([[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]])
+    columns = intrinsics @ X_WC[:3, :3].T  # (3, 3): the image point per unit of world x, y, z
+    gx, gy, gz = columns.T
+    along, across = _CORNER_ALONG[:, None], _CORNER_ACROSS[:, None]
+    linear = np.stack([np.broadcast_to(gx, (8, 3)), np.broadcast_to(gy, (8, 3)), along * gx, along * gy,
+                       across * gy, -across * gx]).reshape(6, 24)
+    offset = ((table_z + _CORNER_UP * height - X_WC[2, 3])[:, None] * gz).reshape(24)
+    _projections["last"] = (key, camera, (linear, offset))
+    return linear, offset
 
 
 def _edge_lines(u: np.ndarray, v: np.ndarray) -> np.ndarray:
