@@ -161,27 +161,65 @@ def _boundary_points(top, other, nearer, max_gap: int):
         T = top if axis == 1 else top.T
         O = other if axis == 1 else other.T
         N = nearer if axis == 1 else nearer.T
-        for r in range(T.shape[0]):
-            t_idx = np.flatnonzero(T[r])
-            if len(t_idx) == 0:
-                continue
-            o_idx = np.flatnonzero(O[r])
-            for first, step in ((t_idx[0], -1), (t_idx[-1], 1)):
-                # nearest reliable other pixel beyond the end of the top run
-                beyond = o_idx[o_idx < first] if step < 0 else o_idx[o_idx > first]
-                k = None if len(beyond) == 0 else (beyond[-1] if step < 0 else beyond[0])
-                gap = np.inf if k is None else abs(k - first) - 1
-                if gap > 2 * max_gap or (gap <= max_gap and N[r, k]):
-                    occluded += int(gap <= max_gap)
-                    blind.append((r, first) if axis == 1 else (first, r))
-                    continue
-                if gap > max_gap and N[r, k]:
-                    continue  # smeared before an occluder: neither a measurement nor hidden
-                mid = 0.5 * (first + k)
-                # A smeared stretch is a rough measurement, for where nothing better is seen.
-                (smeared if gap > max_gap else crossings).append((r, mid, 1) if axis == 1 else (mid, r, 0))
-    return (np.array(crossings, dtype=float).reshape(-1, 3), np.array(smeared, dtype=float).reshape(-1, 3),
-            np.array(blind, dtype=float).reshape(-1, 2), occluded)
+        ends = _run_ends(T, O, N, max_gap)
+        occluded += ends.occluded
+        # As (row, col, scan axis) of the window, each scan line's two ends in turn.
+        if axis == 1:
+            crossings.append(np.c_[ends.crossings, np.ones(len(ends.crossings))])
+            smeared.append(np.c_[ends.smeared, np.ones(len(ends.smeared))])
+            blind.append(ends.blind)
+        else:
+            crossings.append(np.c_[ends.crossings[:, ::-1], np.zeros(len(ends.crossings))])
+            smeared.append(np.c_[ends.smeared[:, ::-1], np.zeros(len(ends.smeared))])
+            blind.append(ends.blind[:, ::-1])
+    return np.vstack(crossings), np.vstack(smeared), np.vstack(blind), occluded
+
+
+@dataclass(frozen=True)
+class _RunEnds:
+    """What the ends of the top face's runs along the lines of a window saw, each
+    line's first end then its last, line by line: (line, sub-pixel position) of the
+    crossings (n, 2) and of the smeared stretches (s, 2), (line, end) of the blind
+    ends (m, 2), and how many of those were occluders."""
+
+    crossings: np.ndarray
+    smeared: np.ndarray
+    blind: np.ndarray
+    occluded: int
+
+
+def _run_ends(top: np.ndarray, other: np.ndarray, nearer: np.ndarray, max_gap: int) -> _RunEnds:
+    """:func:`_boundary_points` along the lines (rows) of ``top``, ``other``, ``nearer``
+    (h, w), bool, all lines at once: from each end of a line's top run, the nearest
+    other pixel beyond it and the gap between."""
+    lines = np.flatnonzero(top.any(axis=1))
+    width = top.shape[1]
+    run = top[lines]
+    first = np.argmax(run, axis=1)
+    last = width - 1 - np.argmax(run[:, ::-1], axis=1)
+    columns = np.arange(width)
+    # The nearest other pixel before each column, and after it (-1, width: none).
+    before = np.maximum.accumulate(np.where(other[lines], columns, -1), axis=1)
+    after = np.minimum.accumulate(np.where(other[lines], columns, width)[:, ::-1], axis=1)[:, ::-1]
+    beyond_first = np.where(first > 0, before[np.arange(len(lines)), np.maximum(first - 1, 0)], -1)
+    beyond_last = np.where(last < width - 1, after[np.arange(len(lines)), np.minimum(last + 1, width - 1)], width)
+    end = np.stack([first, last], axis=1).ravel()  # each line's first end, then its last
+    line = np.repeat(lines, 2)
+    k = np.stack([beyond_first, beyond_last], axis=1).ravel()
+    seen = (k >= 0) & (k < width)
+    gap = np.where(seen, np.abs(k - end) - 1, np.inf)
+    occluder = np.zeros(len(k), dtype=bool)
+    occluder[seen] = nearer[line[seen], k[seen]]
+    is_blind = (gap > 2 * max_gap) | ((gap <= max_gap) & occluder)
+    # Smeared before an occluder: neither a measurement nor hidden.
+    measured = ~is_blind & ~((gap > max_gap) & occluder)
+    middle = 0.5 * (end + np.where(seen, k, 0))
+    is_smeared = measured & (gap > max_gap)
+    is_crossing = measured & (gap <= max_gap)
+    return _RunEnds(crossings=np.stack([line[is_crossing], middle[is_crossing]], axis=1).astype(float),
+                    smeared=np.stack([line[is_smeared], middle[is_smeared]], axis=1).astype(float),
+                    blind=np.stack([line[is_blind], end[is_blind]], axis=1).astype(float),
+                    occluded=int(np.count_nonzero(is_blind & (gap <= max_gap))))
 
 
 def fit_footprint(boundary: Boundary, face_xy: np.ndarray, top_xy: np.ndarray,
