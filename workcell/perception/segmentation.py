@@ -108,9 +108,11 @@ def top_face(component: np.ndarray, height: np.ndarray, unreliable: np.ndarray, 
     within ``band`` of ``top_height`` (see :func:`top_face_height`), not a side face's top."""
     # A side face's top rows lie within noise of the top: a 3 x 3 median of the
     # height (a third of the noise) tells them apart from the top face itself.
-    smooth = _nan_median3(np.where(component & ~unreliable, height, np.nan))
-    top = component & (np.abs(height - top_height) < band) & ~unreliable \
-        & (smooth > top_height - max(0.0015, band / 3))
+    candidates = component & (np.abs(height - top_height) < band) & ~unreliable
+    rows, cols = np.nonzero(candidates)
+    smooth = _nan_median3_at(np.where(component & ~unreliable, height, np.nan), rows, cols)
+    top = np.zeros_like(candidates)
+    top[rows, cols] = smooth > top_height - max(0.0015, band / 3)
     return open_square2(top)
 
 
@@ -149,12 +151,13 @@ def peel(labels: np.ndarray, component: Component, explained: np.ndarray, min_pi
     return pieces
 
 
-def _nan_median3(values: np.ndarray) -> np.ndarray:
-    """3 x 3 median of each pixel's reliable neighbours (NaN: not reliable)."""
+def _nan_median3_at(values: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """3 x 3 median of the reliable neighbours (NaN: not reliable) in ``values`` (h, w)
+    of the pixels (``rows``, ``cols``), each (n,), shape (n,): only those are asked
+    about (NaN where none is reliable)."""
     padded = np.pad(values, 1, constant_values=np.nan)
-    h, w = values.shape
-    stack = np.sort(np.stack([padded[i: i + h, j: j + w] for i in range(3) for j in range(3)]), axis=0)
+    stack = np.sort(np.stack([padded[rows + i, cols + j] for i in range(3) for j in range(3)]), axis=0)
     n = np.count_nonzero(~np.isnan(stack), axis=0)  # NaNs sort last
     low = np.take_along_axis(stack, np.maximum(n - 1, 0)[None] // 2, axis=0)[0]
-    high = np.take_along_axis(stack, (n // 2)[None], axis=0)[0] if stack.shape[0] else low
+    high = np.take_along_axis(stack, (n // 2)[None], axis=0)[0]
     return np.where(n > 0, 0.5 * (low + high), np.nan)
