@@ -355,18 +355,19 @@ def _dominant_yaw(points_2d: np.ndarray, bin_size: float = 0.0025) -> float:
     of squared histogram counts measures that, without assigning points to sides.
     """
     def sharpness(yaws: np.ndarray) -> np.ndarray:
-        total = np.zeros(len(yaws))
-        for axis_angle in (yaws, yaws + math.pi / 2):
-            directions = np.stack([np.cos(axis_angle), np.sin(axis_angle)])
-            projection = points_2d @ directions  # (n, angles)
-            scaled = (projection - projection.min(axis=0)) / bin_size
-            for phase in (0.0, 0.5):  # two bin phases, so that a peak split by a bin edge counts
-                bins = np.floor(scaled + phase).astype(int)
-                width = bins.max() + 1
-                flat = (bins + np.arange(len(yaws)) * width).ravel()
-                counts = np.bincount(flat, minlength=len(yaws) * width).reshape(len(yaws), width)
-                total += np.sum(counts.astype(float) ** 2, axis=1)
-        return total
+        # Both axes of every yaw in one projection, (n, 2 angles), and each phase's
+        # histograms in one count; squared counts summed in integers (exact, as before).
+        angles = np.concatenate([yaws, yaws + math.pi / 2])
+        projection = points_2d @ np.stack([np.cos(angles), np.sin(angles)])
+        scaled = (projection - projection.min(axis=0)) / bin_size
+        total = np.zeros(len(angles), dtype=np.int64)
+        for phase in (0.0, 0.5):  # two bin phases, so that a peak split by a bin edge counts
+            bins = np.floor(scaled + phase).astype(np.int64)
+            width = int(bins.max()) + 1
+            bins += np.arange(len(angles)) * width
+            counts = np.bincount(bins.ravel(), minlength=len(angles) * width).reshape(len(angles), width)
+            total += np.einsum("ij,ij->i", counts, counts)
+        return (total[:len(yaws)] + total[len(yaws):]).astype(float)
 
     coarse = np.radians(np.arange(0.0, 90.0, 1.0))
     best = coarse[int(np.argmax(sharpness(coarse)))]
