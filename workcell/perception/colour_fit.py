@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -108,6 +109,11 @@ class ColourEvidence:
 
     def __len__(self) -> int:
         return len(self.uv)
+
+    @cached_property
+    def uv1(self) -> np.ndarray:
+        """The pixel centres as (u, v, 1), shape (n, 3): every evaluation of a fit asks."""
+        return _homogeneous(self.uv)
 
 
 def box_corners(poses, height: float, table_z: float) -> np.ndarray:
@@ -394,7 +400,7 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     poses = pose[None] if probes is None else np.vstack([pose, pose + probes])
     lines = _visible_edge_lines(camera, poses, height, table_z)  # (k, 4, f, 3)
     k, _, f, _ = lines.shape
-    uv1 = _homogeneous(evidence.uv)  # (n, 3)
+    uv1 = evidence.uv1  # (n, 3)
     distances = (lines[0].reshape(4 * f, 3) @ uv1.T).reshape(4, f, -1)  # to each edge's line
     distance = distances.max(axis=0)  # (f, n)
     coverage = coverage_of(distance, slope)
