@@ -22,8 +22,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage, optimize
+from scipy import optimize
 
+from workcell.perception._morphology import dilate_cross, erode_cross
 from workcell.perception.table import DepthImage, pixels_on_plane, ray_plane_depth
 
 MIN_CROSSINGS = 8  # boundary crossings to fit a footprint to, at least
@@ -160,27 +161,65 @@ def _boundary_points(top, other, nearer, max_gap: int):
         T = top if axis == 1 else top.T
         O = other if axis == 1 else other.T
         N = nearer if axis == 1 else nearer.T
-        for r in range(T.shape[0]):
-            t_idx = np.flatnonzero(T[r])
-            if len(t_idx) == 0:
-                continue
-            o_idx = np.flatnonzero(O[r])
-            for first, step in ((t_idx[0], -1), (t_idx[-1], 1)):
-                # nearest reliable other pixel beyond the end of the top run
-                beyond = o_idx[o_idx < first] if step < 0 else o_idx[o_idx > first]
-                k = None if len(beyond) == 0 else (beyond[-1] if step < 0 else beyond[0])
-                gap = np.inf if k is None else abs(k - first) - 1
-                if gap > 2 * max_gap or (gap <= max_gap and N[r, k]):
-                    occluded += int(gap <= max_gap)
-                    blind.append((r, first) if axis == 1 else (first, r))
-                    continue
-                if gap > max_gap and N[r, k]:
-                    continue  # smeared before an occluder: neither a measurement nor hidden
-                mid = 0.5 * (first + k)
-                # A smeared stretch is a rough measurement, for where nothing better is seen.
-                (smeared if gap > max_gap else crossings).append((r, mid, 1) if axis == 1 else (mid, r, 0))
-    return (np.array(crossings, dtype=float).reshape(-1, 3), np.array(smeared, dtype=float).reshape(-1, 3),
-            np.array(blind, dtype=float).reshape(-1, 2), occluded)
+        ends = _run_ends(T, O, N, max_gap)
+        occluded += ends.occluded
+        # As (row, col, scan axis) of the window, each scan line's two ends in turn.
+        if axis == 1:
+            crossings.append(np.c_[ends.crossings, np.ones(len(ends.crossings))])
+            smeared.append(np.c_[ends.smeared, np.ones(len(ends.smeared))])
+            blind.append(ends.blind)
+        else:
+            crossings.append(np.c_[ends.crossings[:, ::-1], np.zeros(len(ends.crossings))])
+            smeared.append(np.c_[ends.smeared[:, ::-1], np.zeros(len(ends.smeared))])
+            blind.append(ends.blind[:, ::-1])
+    return np.vstack(crossings), np.vstack(smeared), np.vstack(blind), occluded
+
+
+@dataclass(frozen=True)
+class _RunEnds:
+    """What the ends of the top face's runs along the lines of a window saw, each
+    line's first end then its last, line by line: (line, sub-pixel position) of the
+    crossings (n, 2) and of the smeared stretches (s, 2), (line, end) of the blind
+    ends (m, 2), and how many of those were occluders."""
+
+    crossings: np.ndarray
+    smeared: np.ndarray
+    blind: np.ndarray
+    occluded: int
+
+
+def _run_ends(top: np.ndarray, other: np.ndarray, nearer: np.ndarray, max_gap: int) -> _RunEnds:
+    """:func:`_boundary_points` along the lines (rows) of ``top``, ``other``, ``nearer``
+    (h, w), bool, all lines at once: from each end of a line's top run, the nearest
+    other pixel beyond it and the gap between."""
+    lines = np.flatnonzero(top.any(axis=1))
+    width = top.shape[1]
+    run = top[lines]
+    first = np.argmax(run, axis=1)
+    last = width - 1 - np.argmax(run[:, ::-1], axis=1)
+    columns = np.arange(width)
+    # The nearest other pixel before each column, and after it (-1, width: none).
+    before = np.maximum.accumulate(np.where(other[lines], columns, -1), axis=1)
+    after = np.minimum.accumulate(np.where(other[lines], columns, width)[:, ::-1], axis=1)[:, ::-1]
+    beyond_first = np.where(first > 0, before[np.arange(len(lines)), np.maximum(first - 1, 0)], -1)
+    beyond_last = np.where(last < width - 1, after[np.arange(len(lines)), np.minimum(last + 1, width - 1)], width)
+    end = np.stack([first, last], axis=1).ravel()  # each line's first end, then its last
+    line = np.repeat(lines, 2)
+    k = np.stack([beyond_first, beyond_last], axis=1).ravel()
+    seen = (k >= 0) & (k < width)
+    gap = np.where(seen, np.abs(k - end) - 1, np.inf)
+    occluder = np.zeros(len(k), dtype=bool)
+    occluder[seen] = nearer[line[seen], k[seen]]
+    is_blind = (gap > 2 * max_gap) | ((gap <= max_gap) & occluder)
+    # Smeared before an occluder: neither a measurement nor hidden.
+    measured = ~is_blind & ~((gap > max_gap) & occluder)
+    middle = 0.5 * (end + np.where(seen, k, 0))
+    is_smeared = measured & (gap > max_gap)
+    is_crossing = measured & (gap <= max_gap)
+    return _RunEnds(crossings=np.stack([line[is_crossing], middle[is_crossing]], axis=1).astype(float),
+                    smeared=np.stack([line[is_smeared], middle[is_smeared]], axis=1).astype(float),
+                    blind=np.stack([line[is_blind], end[is_blind]], axis=1).astype(float),
+                    occluded=int(np.count_nonzero(is_blind & (gap <= max_gap))))
 
 
 def fit_footprint(boundary: Boundary, face_xy: np.ndarray, top_xy: np.ndarray,
@@ -272,11 +311,84 @@ def _rectangle_fit(points_2d: np.ndarray, yaw0: float, top_xy: np.ndarray):
     def cost(yaw):
         return _spread_about_medians(*side_values(yaw), 4)
 
-    yaw = optimize.minimize_scalar(cost, bounds=(yaw0 - math.radians(3), yaw0 + math.radians(3)),
-                                   method="bounded", options={"xatol": 1e-3}).x
+    yaw = _bounded_minimum(cost, yaw0 - math.radians(3), yaw0 + math.radians(3), xatol=1e-3)
     values, side = side_values(yaw)
     offsets = _group_medians(values, side, 4)[0]
     return yaw, offsets, side
+
+
+def _bounded_minimum(cost, lower: float, upper: float, xatol: float, max_evaluations: int = 500) -> float:
+    """The minimum in [``lower``, ``upper``] of a function of one float, ``cost``, by
+    Brent's bounded method: scipy's ``minimize_scalar(method="bounded")`` step by step,
+    its arithmetic in Python's floats (the same), without its numpy calls on scalars and
+    its result object, which cost as much as the evaluations of a footprint's cost."""
+    sqrt_eps = math.sqrt(2.2e-16)
+    golden_mean = 0.5 * (3.0 - math.sqrt(5.0))
+    a, b = lower, upper
+    fulc = a + golden_mean * (b - a)
+    nfc, xf = fulc, fulc
+    rat = e = 0.0
+    fx = cost(xf)
+    evaluations = 1
+    ffulc = fnfc = fx
+    xm = 0.5 * (a + b)
+    tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+    tol2 = 2.0 * tol1
+    while abs(xf - xm) > (tol2 - 0.5 * (b - a)):
+        golden = True
+        if abs(e) > tol1:  # try a parabolic step
+            golden = False
+            r = (xf - nfc) * (fx - ffulc)
+            q = (xf - fulc) * (fx - fnfc)
+            p = (xf - fulc) * q - (xf - nfc) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            r = e
+            e = rat
+            if abs(p) < abs(0.5 * q * r) and p > q * (a - xf) and p < q * (b - xf):
+                rat = (p + 0.0) / q
+                x = xf + rat
+                if (x - a) < tol2 or (b - x) < tol2:
+                    rat = tol1 * (_sign(xm - xf) + ((xm - xf) == 0))
+            else:
+                golden = True
+        if golden:  # a golden-section step
+            e = a - xf if xf >= xm else b - xf
+            rat = golden_mean * e
+        x = xf + (_sign(rat) + (rat == 0)) * max(abs(rat), tol1)
+        fu = cost(x)
+        evaluations += 1
+        if fu <= fx:
+            if x >= xf:
+                a = xf
+            else:
+                b = xf
+            fulc, ffulc = nfc, fnfc
+            nfc, fnfc = xf, fx
+            xf, fx = x, fu
+        else:
+            if x < xf:
+                a = x
+            else:
+                b = x
+            if fu <= fnfc or nfc == xf:
+                fulc, ffulc = nfc, fnfc
+                nfc, fnfc = x, fu
+            elif fu <= ffulc or fulc == xf or fulc == nfc:
+                fulc, ffulc = x, fu
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if evaluations >= max_evaluations:
+            break
+    return xf
+
+
+def _sign(value: float) -> float:
+    """-1.0, 0.0 or 1.0 as ``value``'s sign (numpy.sign of a float)."""
+    return float((value > 0) - (value < 0))
 
 
 def _group_medians(values: np.ndarray, groups: np.ndarray, n_groups: int) -> tuple:
@@ -316,18 +428,19 @@ def _dominant_yaw(points_2d: np.ndarray, bin_size: float = 0.0025) -> float:
     of squared histogram counts measures that, without assigning points to sides.
     """
     def sharpness(yaws: np.ndarray) -> np.ndarray:
-        total = np.zeros(len(yaws))
-        for axis_angle in (yaws, yaws + math.pi / 2):
-            directions = np.stack([np.cos(axis_angle), np.sin(axis_angle)])
-            projection = points_2d @ directions  # (n, angles)
-            scaled = (projection - projection.min(axis=0)) / bin_size
-            for phase in (0.0, 0.5):  # two bin phases, so that a peak split by a bin edge counts
-                bins = np.floor(scaled + phase).astype(int)
-                width = bins.max() + 1
-                flat = (bins + np.arange(len(yaws)) * width).ravel()
-                counts = np.bincount(flat, minlength=len(yaws) * width).reshape(len(yaws), width)
-                total += np.sum(counts.astype(float) ** 2, axis=1)
-        return total
+        # Both axes of every yaw in one projection, (n, 2 angles), and each phase's
+        # histograms in one count; squared counts summed in integers (exact, as before).
+        angles = np.concatenate([yaws, yaws + math.pi / 2])
+        projection = points_2d @ np.stack([np.cos(angles), np.sin(angles)])
+        scaled = (projection - projection.min(axis=0)) / bin_size
+        total = np.zeros(len(angles), dtype=np.int64)
+        for phase in (0.0, 0.5):  # two bin phases, so that a peak split by a bin edge counts
+            bins = np.floor(scaled + phase).astype(np.int64)
+            width = int(bins.max()) + 1
+            bins += np.arange(len(angles)) * width
+            counts = np.bincount(bins.ravel(), minlength=len(angles) * width).reshape(len(angles), width)
+            total += np.einsum("ij,ij->i", counts, counts)
+        return (total[:len(yaws)] + total[len(yaws):]).astype(float)
 
     coarse = np.radians(np.arange(0.0, 90.0, 1.0))
     best = coarse[int(np.argmax(sharpness(coarse)))]
@@ -391,8 +504,7 @@ def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, face
     def cost(yaw_):
         return _spread_about_medians(local_values(yaw_), side, 4)
 
-    yaw = optimize.minimize_scalar(cost, bounds=(yaw - math.radians(2), yaw + math.radians(2)),
-                                   method="bounded", options={"xatol": 1e-3}).x
+    yaw = _bounded_minimum(cost, yaw - math.radians(2), yaw + math.radians(2), xatol=1e-3)
     # A side that nothing located stays NaN: bounded at the final yaw, not this start's.
     medians = _group_medians(local_values(yaw), side, 4)[0]
     return yaw, medians, [groups[k] for k in range(4)]
@@ -459,9 +571,9 @@ def fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7, b
     on its side faces, and the table's within ``margin`` (a top face's interior says
     nothing about the pose); and, where ``beyond`` (h, w), bool, marks the pixels beyond
     the sensor's range, those within ``margin``: their rays missed the object too."""
-    grown = ndimage.binary_dilation(component, iterations=margin)
+    grown = dilate_cross(component, margin)
     table = grown & ~component & (labels == 0) & (np.abs(height) < 0.004)
-    interior = ndimage.binary_erosion(component, iterations=3)
+    interior = erode_cross(component, 3)
     use = ((component & ~interior) | table) & ~unreliable
     if beyond is not None:
         use |= grown & ~component & beyond
@@ -473,8 +585,8 @@ def dropped_pixels(mine, dropped, others, r0, c0, margin: int = 3):
     """Pixels without depth, (rows, cols), within ``margin`` of the object's pixels
     ``mine`` and not of ``others``: the sensor drops pixels on depth steps, its
     silhouette."""
-    near = ndimage.binary_dilation(mine, iterations=margin)
-    others = ndimage.binary_dilation(others, iterations=margin)
+    near = dilate_cross(mine, margin)
+    others = dilate_cross(others, margin)
     rows, cols = np.nonzero(dropped & near & ~others)
     return rows + r0, cols + c0
 
@@ -507,10 +619,31 @@ def fit_known_box(evidence_xy: np.ndarray, size_lw, centre0, yaw0: float):
         inside = np.min(half - np.abs(local), axis=1)
         return np.where(np.any(outside > 0, axis=1), np.linalg.norm(outside, axis=1), inside)
 
+    def jacobian(p):
+        return _forward_differences(residuals, p)
+
     best = None
     for turn in (0.0, math.pi / 2):
-        fit = optimize.least_squares(residuals, [centre0[0], centre0[1], yaw0 + turn],
+        fit = optimize.least_squares(residuals, [centre0[0], centre0[1], yaw0 + turn], jac=jacobian,
                                      loss="soft_l1", f_scale=0.002)
         if best is None or fit.cost < best.cost:
             best = fit
     return best.x[:2], float(best.x[2])
+
+
+_FORWARD_STEP = np.finfo(float).eps ** 0.5  # relative
+
+
+def _forward_differences(residuals, p: np.ndarray) -> np.ndarray:
+    """The Jacobian, shape (m, n), of ``residuals`` (m,) at ``p`` (n,) by forward
+    differences, exactly as scipy's least_squares takes it by default ('2-point':
+    a step of sqrt(eps) relative, at least absolute, the step as represented), without
+    the general machinery that cost it more than the differences themselves."""
+    f0 = residuals(p)
+    step = _FORWARD_STEP * ((p >= 0).astype(float) * 2 - 1) * np.maximum(1.0, np.abs(p))
+    columns = []
+    for i in range(len(p)):
+        probe = p.copy()
+        probe[i] = p[i] + step[i]
+        columns.append((residuals(probe) - f0) / ((p[i] + step[i]) - p[i]))
+    return np.stack(columns, axis=1)
