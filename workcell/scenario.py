@@ -59,9 +59,9 @@ _CONTACT_TOLERANCE = 1e-4
 # run for hours or exhaust memory rather than fail.
 _MAX_IMAGE_PX = 8192
 _MIN_TIME_STEP = 1e-5
-# s: the plant's step. Placements agree with those at 2 ms and at 1 ms to 0.07 mm (the
-# 1 ms and 2 ms runs differ as much; 4 ms is 0.14 mm off); it divides the 8 ms of the
-# controller's 125 Hz log evenly every 24 ms (bench/bench_execution.py compares them).
+# s: the plant's step, the coarsest that keeps placements to 0.1 mm: they agree with
+# those at 2 ms to 0.07 mm, as the 1 ms and 2 ms runs do with each other; at 4 ms they
+# are 0.14 mm off (bench/bench_execution.py compares them).
 DEFAULT_TIME_STEP = 3e-3
 _MAX_SEED = 2**32 - 1  # the simulator's and numpy's random generators take 32-bit seeds
 _MAX_HEIGHT_ABOVE_TABLE = 1.0  # m: a box's centre higher than this floats
