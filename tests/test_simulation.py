@@ -34,6 +34,11 @@ def test_pick_and_place_puts_the_black_part_at_its_goal(default_station, right_k
     executor = Executor(default_station.scenario, plan)
     result = executor.run()
 
+    # Logged as the UR10 controller logs, at 125 Hz to the end, whatever the plant's step
+    # (3 ms: the executor resamples its every-step log).
+    assert default_station.scenario.time_step == pytest.approx(0.003)
+    assert np.allclose(np.diff(result.times), 0.008, rtol=0, atol=1e-9) and result.times[0] == 0.0
+    assert 0.0 <= executor.time - result.times[-1] < 0.008
     # Both arms are position-controlled: the right one tracks its trajectory, the left rests.
     trajectory = plan.trajectories["right"]
     commanded = np.array([trajectory.value(t).ravel() for t in result.times])
