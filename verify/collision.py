@@ -132,7 +132,9 @@ class CellChecker:
     arm_reach: dict = field(default_factory=dict)
     arm_pair_reach: dict = field(default_factory=dict)
     _reach_rows: dict = field(default_factory=dict)  # body or (inner, outer) pair -> shape (6,)
-    _layout: tuple = None  # for configuration(), made on first use
+    # For configuration(), made once in build: the scene's configuration (num_positions,),
+    # each arm's joints' position indices (6,), each part's first free-body position.
+    _layout: tuple = None
     _positions: dict = field(default_factory=dict)  # id(pose) -> (pose, free body positions)
 
     @staticmethod
@@ -184,6 +186,13 @@ class CellChecker:
         out.body_names = [plant.get_body(BodyIndex(i)).name() for i in range(plant.num_bodies())]
         for i, name in enumerate(out.body_names):
             out.body_indices.setdefault(name, []).append(i)
+        for name, body in part_bodies.items():
+            plant.SetFreeBodyPose(context, body, out.part_poses[name])
+        position = np.arange(plant.num_positions(), dtype=float)
+        out._layout = (plant.GetPositions(context).copy(),
+                       {arm: plant.GetPositionsFromArray(instances[0], position).astype(int)
+                        for arm, instances in arm_instances.items()},
+                       {name: body.floating_positions_start() for name, body in part_bodies.items()})
         for arm in arm_instances:
             bodies = np.array([i for i in range(plant.num_bodies())
                                if out._arm_of(plant.get_body(BodyIndex(i))) == arm and BodyIndex(i) in extent])
@@ -202,14 +211,6 @@ class CellChecker:
 
         Written into a copy of the scene's configuration, not through the plant: setting
         five free bodies' poses on the plant cost a third of a clearance query's time."""
-        if self._layout is None:
-            for name, body in self.part_bodies.items():
-                self.plant.SetFreeBodyPose(self.context, body, self.part_poses[name])
-            arms = {arm: self.plant.GetJointIndices(instances[0]) for arm, instances in self.arm_instances.items()}
-            arms = {arm: np.array([self.plant.get_joint(j).position_start() for j in joints
-                                   if self.plant.get_joint(j).num_positions() == 1]) for arm, joints in arms.items()}
-            parts = {name: body.floating_positions_start() for name, body in self.part_bodies.items()}
-            self._layout = (self.plant.GetPositions(self.context).copy(), arms, parts)
         scene, arms, parts = self._layout
         q = scene.copy()
         for arm, q_arm in q_arms.items():

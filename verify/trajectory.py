@@ -305,7 +305,7 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
     q = _without_near_twins(q)
     distance = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
     if distance[-1] < 1e-9:
-        return PiecewisePolynomial.ZeroOrderHold([0.0, 1e-3], np.c_[q[0], q[0]]), "still"
+        return _still(q[0])
     s = distance / distance[-1]
     s = s + 1e-9 * np.arange(len(s))  # strictly increasing knots
     path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(s, q.T, np.zeros(6), np.zeros(6))
@@ -319,6 +319,12 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
     return _fallback_timing(q, v_max, a_max), "fallback"
 
 
+def _still(q: np.ndarray):
+    """A segment that does not move: the arm held at ``q`` (6,) for a millisecond.
+    Returns (trajectory, "still")."""
+    return PiecewisePolynomial.ZeroOrderHold([0.0, 1e-3], np.c_[q, q]), "still"
+
+
 def _straight_move(q0: np.ndarray, q1: np.ndarray, v_max: np.ndarray, a_max: np.ndarray):
     """The time-optimal rest-to-rest motion along the straight joint-space line from
     ``q0`` to ``q1`` (6,) within the joint limits: the trapezoidal (or triangular) speed
@@ -327,7 +333,7 @@ def _straight_move(q0: np.ndarray, q1: np.ndarray, v_max: np.ndarray, a_max: np.
     delta = np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float)
     moving = np.abs(delta) > 0
     if not moving.any():
-        return PiecewisePolynomial.ZeroOrderHold([0.0, 1e-3], np.c_[q0, q0]), "still"
+        return _still(q0)
     speed = float(np.min(v_max[moving] / np.abs(delta[moving])))  # of the line's parameter u in [0, 1]
     acceleration = float(np.min(a_max[moving] / np.abs(delta[moving])))
     t_ramp = speed / acceleration

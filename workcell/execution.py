@@ -9,6 +9,7 @@ rest configuration.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -234,7 +235,8 @@ class Executor:
         self.contacts: list = []  # (time, body, body): what touched an arm, a gripper or an obstacle
         self._watched = self._watched_bodies()
         self._body_names = self._geometry_bodies()
-        self._next_contact_check = self._next_resting_check = 0.0
+        self._next_contact_check = 0.0
+        self._next_resting_check = math.inf  # set by advance_to when bodies rest
         if halt is not None:
             self.simulator.set_monitor(self._check_halt)
         self._resting = RestingBodies(station, plan) if rest_bodies else None
@@ -319,16 +321,16 @@ class Executor:
         ``CONTACT_CHECK_PERIOD`` and, with ``rest_bodies``, at what rests every
         ``RESTING_CHECK_PERIOD`` from now (no Python runs at each step but the stop's
         monitor)."""
-        self._next_resting_check = self.time
+        if self._resting is not None:
+            self._next_resting_check = self.time
         while not self.halted and self.time < t:
-            if self._resting is not None and self.time >= self._next_resting_check:
+            if self.time >= self._next_resting_check:
                 self._resting.update(self.context)
                 self._next_resting_check = self.time + RESTING_CHECK_PERIOD
             if self.time >= self._next_contact_check:
                 self._record_contacts()
                 self._next_contact_check = self.time + CONTACT_CHECK_PERIOD
-            self.simulator.AdvanceTo(min(t, self._next_contact_check,
-                                         self._next_resting_check if self._resting is not None else t))
+            self.simulator.AdvanceTo(min(t, self._next_contact_check, self._next_resting_check))
         return not self.halted
 
     def run(self, settle: float = 0.5) -> "ExecutionResult":
