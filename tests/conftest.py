@@ -24,9 +24,17 @@ def working_folder(tmp_path_factory):
 def pytest_collection_modifyitems(items):
     """On xdist's workers, the tests marked ``long`` first: xdist hands tests out in this
     order, so both workers start on long ones and end together on short ones. (Run
-    serially, the files' order: each module's fixtures are made once.)"""
+    serially, the files' order: each module's fixtures are made once.)
+
+    Most tests wait for the first run's recording (:func:`first_run`), which one worker
+    builds. The first long test handed out needs it, so that build starts at once; the
+    tests marked ``from_nothing`` (a product recorded from nothing of its own) come
+    next, so the other worker records that meanwhile rather than wait for the first."""
     if os.environ.get("PYTEST_XDIST_WORKER"):
         items.sort(key=lambda item: item.get_closest_marker("long") is None)
+        beside = [item for item in items if item.get_closest_marker("from_nothing")]
+        rest = [item for item in items if not item.get_closest_marker("from_nothing")]
+        items[:] = rest[:1] + beside + rest[1:]
 
 
 @pytest.fixture(scope="session")

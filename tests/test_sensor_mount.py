@@ -20,7 +20,7 @@ PARTS = {"spacer", "cover", "sensor", "bracket"}
 LONGER_ALONG_Y = {"spacer", "cover", "bracket"}  # and the plate they are placed against
 DEMOS = 6
 # One worker builds the run from nothing (about three minutes) and runs every test on it.
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("sensor_mount")]
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("sensor_mount"), pytest.mark.from_nothing]
 
 
 @pytest.fixture(scope="module")
