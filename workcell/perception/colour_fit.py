@@ -256,8 +256,8 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
         At most this many pixels are kept (every k-th, in raster order): enough to fix
         a pose, few enough to fit fast.
     """
-    u, v = _visible_faces(camera, np.asarray(pose, dtype=float)[None], height, table_z)
-    lines = _edge_lines(u, v)[0].transpose(1, 0, 2)  # (f, 4, 3)
+    u, v, lines = _visible_outlines(camera, np.asarray(pose, dtype=float)[None], height, table_z)
+    lines = lines[0].transpose(1, 0, 2)  # (f, 4, 3)
     normals, offsets = lines[..., :2].copy(), lines[..., 2:].copy()
 
     def distances(uv):
@@ -432,60 +432,72 @@ def coverage_of(distance: np.ndarray, slope: float) -> np.ndarray:
 def _visible_edge_lines(camera, poses, height: float, table_z: float) -> np.ndarray:
     """The edge lines in the image of the faces of boxes ``poses`` (k, 5) that face the
     camera at the first pose, shape (k, 4, f, 3), as :func:`_edge_lines` gives them."""
-    return _edge_lines(*_visible_faces(camera, poses, height, table_z))
+    return _visible_outlines(camera, poses, height, table_z)[2]
 
 
-def _visible_faces(camera, poses, height: float, table_z: float):
-    """Image corners (u, v), each shape (k, 4, f), of the faces of boxes ``poses`` (k, 5)
-    that face the camera at the first pose: corner by corner (the order around each
-    face of ``_FACES``), then face by face.
+def _visible_outlines(camera, poses, height: float, table_z: float) -> tuple:
+    """(u, v, lines): the image corners u, v, each shape (k, 4, f), of the faces of
+    boxes ``poses`` (k, 5) that face the camera at the first pose (corner by corner in
+    the order around each face of ``_FACES``, then face by face), and those faces' edge
+    lines, shape (k, 4, f, 3), as :func:`_edge_lines` gives them.
 
     :func:`box_corners` and :func:`workcell.camera.project` in one: a corner's image
     point (homogeneous) is linear in (x - eye x, y - eye y, cos yaw length, sin yaw
-    length, cos yaw width, sin yaw width) of its box (:func:`_corner_projection`), one
-    small product for all the poses a fit's every evaluation takes."""
+    length, cos yaw width, sin yaw width) of its box (:func:`_corner_projection`). One
+    small product gives every visible corner, and the corner after it round its face,
+    for all the poses a fit's every evaluation takes."""
     eye = np.asarray(camera.X_WC)[:3, 3]
-    faces = _FACE_CORNERS[_facing_camera(eye, poses[0], height, table_z)].T  # (4, f)
-    linear, offset = _corner_projection(camera, height, table_z)
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    terms = np.stack([poses[:, 0] - eye[0], poses[:, 1] - eye[1], c * poses[:, 3], s * poses[:, 3],
-                      c * poses[:, 4], s * poses[:, 4]], axis=1)  # (k, 6)
-    image = (terms @ linear + offset).reshape(len(poses), 8, 3)[:, faces]  # (k, 4, f, 3)
-    return image[..., 0] / image[..., 2], image[..., 1] / image[..., 2]
+    linear, offset = _corner_projection(camera, height, table_z,
+                                        tuple(_facing_camera(eye, poses[0], height, table_z)))
+    cos_sin = np.stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])], axis=1)  # (k, 2)
+    terms = np.concatenate([poses[:, :2] - eye[:2], cos_sin * poses[:, 3:4], cos_sin * poses[:, 4:5]], axis=1)
+    image = (terms @ linear + offset).reshape(len(poses), 2, 3, 4, -1)  # (k, corner or next, u v w, 4, f)
+    uv = image[:, :, :2] / image[:, :, 2:]
+    u, v = uv[:, 0, 0], uv[:, 0, 1]
+    return u, v, _edge_lines(u, v, uv[:, 1, 0], uv[:, 1, 1])
 
 
-_projections: dict = {}  # the last camera's corner projection, by height and table: a fit asks at every evaluation
+_projections: dict = {}  # the last camera's corner projections, by height, table and faces: a fit asks at every evaluation
 
 
-def _corner_projection(camera, height: float, table_z: float) -> tuple:
-    """(linear (6, 24), offset (24,)): the homogeneous image points (8 corners x 3) of a
-    box as ``terms @ linear + offset``, ``terms`` as :func:`_visible_faces` builds them.
+def _corner_projection(camera, height: float, table_z: float, facing: tuple) -> tuple:
+    """(linear (6, 24 f), offset (24 f,)): the homogeneous image points of the
+    corners of a box's faces that face the camera (``facing``, 5 bools in the order of
+    ``_FACES``, f of them true), and of the corner after each round its face, as
+    ``terms @ linear + offset``, ``terms`` as :func:`_visible_outlines` builds them;
+    laid out (corner or next, u v w, 4, f).
 
     A corner's offset from the eye is (x - e_x + c a l - s b w, y - e_y + s a l + c b w,
     z - e_z) (a, b: its halves along and across, :data:`_CORNER_ALONG`); seen by the
     camera, K R^T of it: the sum of those terms times K R^T's columns."""
+    if _projections.get("camera") is not camera:
+        _projections.clear()
+        _projections["camera"] = camera
+    key = (float(height), float(table_z), facing)
+    if key in _projections:
+        return _projections[key]
     X_WC = np.asarray(camera.X_WC)
-    key = (id(camera), float(height), float(table_z))
-    last = _projections.get("last")
-    if last is not None and last[0] == key and last[1] is camera:
-        return last[2]
     intrinsics = np.array([[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]])
     columns = intrinsics @ X_WC[:3, :3].T  # (3, 3): the image point per unit of world x, y, z
     gx, gy, gz = columns.T
     along, across = _CORNER_ALONG[:, None], _CORNER_ACROSS[:, None]
     linear = np.stack([np.broadcast_to(gx, (8, 3)), np.broadcast_to(gy, (8, 3)), along * gx, along * gy,
-                       across * gy, -across * gx]).reshape(6, 24)
-    offset = ((table_z + _CORNER_UP * height - X_WC[2, 3])[:, None] * gz).reshape(24)
-    _projections["last"] = (key, camera, (linear, offset))
+                       across * gy, -across * gx])  # (6, 8 corners, 3)
+    offset = (table_z + _CORNER_UP * height - X_WC[2, 3])[:, None] * gz  # (8, 3)
+    faces = _FACE_CORNERS[list(facing)].T  # (4, f)
+    corners = np.stack([faces, faces[_NEXT_CORNER]])  # (2, 4, f)
+    linear = np.ascontiguousarray(linear[:, corners].transpose(0, 1, 4, 2, 3).reshape(6, -1))
+    offset = np.ascontiguousarray(offset[corners].transpose(0, 3, 1, 2).reshape(-1))
+    _projections[key] = (linear, offset)
     return linear, offset
 
 
-def _edge_lines(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+def _edge_lines(u: np.ndarray, v: np.ndarray, u_next: np.ndarray, v_next: np.ndarray) -> np.ndarray:
     """The edge lines of convex quadrilaterals, corners (u, v) each shape (k, 4, f) in
-    order either way round, shape (k, 4, f, 3): a line (a, b, c) is the unit outward
-    normal (a, b) and the offset -c, so that image point (u, v) lies at signed distance
-    ``a u + b v + c`` (pixels, positive outside) from it."""
-    u_next, v_next = u[:, _NEXT_CORNER], v[:, _NEXT_CORNER]
+    order either way round and the corner after each (``u_next``, ``v_next``), shape
+    (k, 4, f, 3): a line (a, b, c) is the unit outward normal (a, b) and the offset -c,
+    so that image point (u, v) lies at signed distance ``a u + b v + c`` (pixels,
+    positive outside) from it."""
     turn = np.sign(np.sum(u * v_next - u_next * v, axis=1, keepdims=True))  # (k, 1, f): the way round
     a, b = v_next - v, u - u_next
     scale = turn / np.sqrt(a * a + b * b)
