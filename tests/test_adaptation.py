@@ -2,7 +2,6 @@
 
 import json
 import math
-import subprocess
 from dataclasses import replace
 
 import numpy as np
@@ -15,7 +14,7 @@ from lfd.adaptation import (
     adapt_subtask,
     path_clearance,
 )
-from tests.conftest import LFD
+from tests.bad_inputs import run_lfd
 from workcell import ARMS, ArmKinematics, build_station
 from workcell.objects import SceneObject, scene_objects, symmetric_yaw_difference
 from workcell.poses import pose_from_row
@@ -170,7 +169,7 @@ def test_broken_assumptions_stop_with_the_reason(model, default_scenario, should
         adapt_subtask(m, subtask, parts, [tower], shoulder=shoulders["right"])
 
 
-def test_cli_adapt(nine_demos, tmp_path):
+def test_cli_adapt(nine_demos, tmp_path, capsys):
     db = tmp_path / "robot.db"
     db.write_bytes(nine_demos.read_bytes())
     scenario = tmp_path / "scene.yaml"
@@ -181,11 +180,10 @@ def test_cli_adapt(nine_demos, tmp_path):
         "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.71, -0.19], yaw_deg: 30, size: [0.12, 0.10, 0.25]}")
     scenario.write_text(text.replace("black_part: {xy: [0.62, -0.38], yaw_deg: 0}",
                                      "black_part: {xy: [0.60, -0.42], yaw_deg: 25}"))
-    run = subprocess.run([*LFD, "adapt", "--db", str(db), "--scenario", str(scenario),
-                          "--json", "--report", str(tmp_path / "adaptation.html")],
-                         capture_output=True, text=True, timeout=600)
-    assert run.returncode == 0, run.stderr
-    out = json.loads(run.stdout)
+    status, out, err = run_lfd(["adapt", "--db", db, "--scenario", scenario, "--json", "--report",
+                                tmp_path / "adaptation.html"], capsys)
+    assert status == 0, err
+    out = json.loads(out)
     assert [s["key"] for s in out["subtasks"]] == ["left_1", "right_1", "left_2", "right_2"]
     assert out["obstacles"] == 1
     for s in out["subtasks"]:

@@ -15,6 +15,7 @@ from test_ur10_model import dh_transform
 from lfd.database import MIGRATIONS, DatabaseError, RobotDatabase
 from lfd.demo import COLUMNS, DemoFileError, read_demo_file, write_demo_file
 from lfd.recording import demo_seed, record_demo, teacher_for
+from tests.bad_inputs import run_lfd
 from tests.conftest import LFD
 from workcell import ARMS, arm_kinematics
 
@@ -173,7 +174,7 @@ def _malformed(text):
 @pytest.mark.parametrize("case", ["missing column", "NaN", "non-unit quaternion", "time backwards",
                                   "suction never switching", "wrong arm count", "truncated",
                                   "truncated mid-line", "not a demo", "binary"])
-def test_malformed_import_is_refused_and_changes_nothing(case, demo_text, nine_demos, tmp_path):
+def test_malformed_import_is_refused_and_changes_nothing(case, demo_text, nine_demos, tmp_path, capsys):
 
     cases, _ = _malformed(demo_text)
     text, expected = cases[case]
@@ -184,10 +185,9 @@ def test_malformed_import_is_refused_and_changes_nothing(case, demo_text, nine_d
         path.write_text(text)
     before = sqlite3.connect(nine_demos).execute(
         "SELECT (SELECT COUNT(*) FROM demos), (SELECT COUNT(*) FROM scenes)").fetchone()
-    run = subprocess.run([*LFD, "demo", "import", "--db", str(nine_demos),
-                          str(path)], capture_output=True, text=True, timeout=120)
-    assert run.returncode == 2
-    assert expected in run.stderr, run.stderr
+    status, _, err = run_lfd(["demo", "import", "--db", nine_demos, path], capsys)
+    assert status == 2
+    assert expected in err, err
     after = sqlite3.connect(nine_demos).execute(
         "SELECT (SELECT COUNT(*) FROM demos), (SELECT COUNT(*) FROM scenes)").fetchone()
     assert after == before

@@ -1,7 +1,6 @@
 """Low-level learning: RDP resampling, selection of similar demos, GMM/GMR, stored models."""
 
 import json
-import subprocess
 from dataclasses import replace
 
 import numpy as np
@@ -27,7 +26,7 @@ from lfd.learning import (
 from lfd.segmentation import segment
 from lfd.selection import rdp_resample, resample_group
 from lfd.task import learn_task
-from tests.conftest import LFD
+from tests.bad_inputs import run_lfd
 
 # -- the GMM/GMR core, on any time-indexed data -----------------------------------------------
 
@@ -262,19 +261,18 @@ def test_models_are_stored_with_their_parameters(task, model, tmp_path):
 
 
 @pytest.mark.slow
-def test_cli_learn_and_model_show(nine_demos, tmp_path):
+def test_cli_learn_and_model_show(nine_demos, tmp_path, capsys):
     db = tmp_path / "robot.db"
     db.write_bytes(nine_demos.read_bytes())
     report = tmp_path / "learning.html"
-    run = subprocess.run(LFD + ["learn", "--db", str(db), "--gaussians", "12", "--report", str(report)],
-                         capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr
-    assert "model 1" in run.stdout and "left_1" in run.stdout
-    shown = json.loads(subprocess.run(LFD + ["model", "show", "--db", str(db), "--json"],
-                                      capture_output=True, text=True).stdout)
+    status, out, err = run_lfd(["learn", "--db", db, "--gaussians", "12", "--report", report], capsys)
+    assert status == 0, err
+    assert "model 1" in out and "left_1" in out
+    status, out, err = run_lfd(["model", "show", "--db", db, "--json"], capsys)
+    shown = json.loads(out)
     assert shown["parameters"]["n_components"] == 12 and len(shown["subtasks"]) == 4
     assert all(s["gmm"]["means"] and len(s["gmm"]["means"]) == 12 for s in shown["subtasks"])
     page = report.read_text()
     assert page.count("<img") >= 4 + len(shown["demo_ids"])  # Fig. 3 per demo, Fig. 4 per subtask
-    run = subprocess.run(LFD + ["learn", "--db", str(db), "--select", "20"], capture_output=True, text=True)
-    assert run.returncode == 2 and "needs at least that many" in run.stderr
+    status, _, err = run_lfd(["learn", "--db", db, "--select", "20"], capsys)
+    assert status == 2 and "needs at least that many" in err

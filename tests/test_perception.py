@@ -2,14 +2,13 @@
 
 import json
 import math
-import subprocess
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from lfd.identification import identify
-from tests.conftest import LFD
+from tests.bad_inputs import run_lfd
 from workcell import ArmKinematics, build_station, cup_down
 from workcell.camera import DEFAULT_FRAMES, capture
 from workcell.errors import UserError
@@ -312,11 +311,10 @@ def test_an_empty_table_and_no_table_are_refused_with_a_reason(default_scenario,
 
 
 @pytest.mark.slow
-def test_lfd_perceive_identifies_against_the_demos(nine_demos, tmp_path):
-    run = subprocess.run([*LFD, "perceive", "--db", str(nine_demos), "--json",
-                          "--png", str(tmp_path / "p.png")], capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, run.stderr
-    report = json.loads(run.stdout)
+def test_lfd_perceive_identifies_against_the_demos(nine_demos, tmp_path, capsys):
+    status, out, err = run_lfd(["perceive", "--db", nine_demos, "--json", "--png", tmp_path / "p.png"], capsys)
+    assert status == 0, err
+    report = json.loads(out)
     assert set(report["identification"]["parts"]) == {
         "base_part", "top_part", "black_part", "left_side_part", "right_side_part"}
     assert report["identification"]["obstacles"] == [] and report["identification"]["missing"] == []

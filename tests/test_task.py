@@ -1,7 +1,6 @@
 """High-level learning: segmentation, object labeling, the learned task, the sequence library."""
 
 import json
-import subprocess
 from dataclasses import replace
 
 import numpy as np
@@ -15,7 +14,7 @@ from lfd.segmentation import SegmentationError, segment
 from lfd.sequences import SequenceError, SequenceLibrary
 from lfd.task import learn_task
 from lfd.teachers import RATE_HZ, TEACHERS, script_demo
-from tests.conftest import LFD
+from tests.bad_inputs import run_lfd
 from workcell import ARMS, arm_kinematics
 from workcell.arm_poses import REST
 from workcell.assembly import SubtaskSpec
@@ -263,14 +262,13 @@ def test_suggestion_refusal_and_feedback_through_the_database(stacking_task, tmp
 
 @pytest.mark.slow
 @pytest.mark.long
-def test_cli_task_show_and_sequences(nine_demos, tmp_path):
+def test_cli_task_show_and_sequences(nine_demos, tmp_path, capsys):
     db = tmp_path / "robot.db"
     db.write_bytes(nine_demos.read_bytes())
     report = tmp_path / "learning.html"
-    run = subprocess.run(LFD + ["task", "show", "--db", str(db), "--json", "--report", str(report)],
-                         capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr
-    task = json.loads(run.stdout)
+    status, out, err = run_lfd(["task", "show", "--db", db, "--json", "--report", report], capsys)
+    assert status == 0, err
+    task = json.loads(out)
     assert [s["key"] for s in task["subtasks"]] == LEARNED
     assert [s["pick_id"] for s in task["subtasks"]] == ["left_pick_1", "right_pick_1", "left_pick_2", "right_pick_2"]
     for demo in task["demos"]:
@@ -280,18 +278,15 @@ def test_cli_task_show_and_sequences(nine_demos, tmp_path):
     assert page.count("<img src=\"data:image/png;base64,") == len(task["demos"])
     assert "left_pick_1" in page and "http" not in page.replace("http-equiv", "")
 
-    run = subprocess.run(LFD + ["sequence", "suggest", "--db", str(db), "right_1,left_1,right_2,left_2", "--json"],
-                         capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr
-    suggested = json.loads(run.stdout)[0]
-    run = subprocess.run(LFD + ["sequence", "feedback", "--db", str(db), str(suggested["id"]), "--negative",
-                                "--comment", "too slow"], capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr
-    offered = json.loads(subprocess.run(LFD + ["sequence", "list", "--db", str(db), "--json"],
-                                        capture_output=True, text=True).stdout)
-    assert [s["order"] for s in offered] == [LEARNED]
-    run = subprocess.run(LFD + ["sequence", "suggest", "--db", str(db), "right_1,left_1"],
-                         capture_output=True, text=True)
-    assert run.returncode == 2 and "leaves out left_2 (left_side_part), right_2 (right_side_part)" in run.stderr
-    run = subprocess.run(LFD + ["task", "show", "--db", str(tmp_path / "none.db")], capture_output=True, text=True)
-    assert run.returncode == 2 and "no robot database" in run.stderr and not (tmp_path / "none.db").exists()
+    status, out, err = run_lfd(["sequence", "suggest", "--db", db, "right_1,left_1,right_2,left_2", "--json"], capsys)
+    assert status == 0, err
+    suggested = json.loads(out)[0]
+    status, _, err = run_lfd(["sequence", "feedback", "--db", db, suggested["id"], "--negative",
+                              "--comment", "too slow"], capsys)
+    assert status == 0, err
+    status, out, err = run_lfd(["sequence", "list", "--db", db, "--json"], capsys)
+    assert [s["order"] for s in json.loads(out)] == [LEARNED]
+    status, _, err = run_lfd(["sequence", "suggest", "--db", db, "right_1,left_1"], capsys)
+    assert status == 2 and "leaves out left_2 (left_side_part), right_2 (right_side_part)" in err
+    status, _, err = run_lfd(["task", "show", "--db", tmp_path / "none.db"], capsys)
+    assert status == 2 and "no robot database" in err and not (tmp_path / "none.db").exists()

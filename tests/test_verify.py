@@ -8,7 +8,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from lfd.adaptation import adapt_subtask
 from lfd.online import subtask_motions
-from tests.conftest import LFD
+from tests.bad_inputs import run_lfd
 from verify.collision import CellChecker
 from verify.trajectory import TrajectoryParameters, contact_steps, plan_arm_trajectory, steady_cup
 from verify.verification import (
@@ -233,9 +233,8 @@ def test_a_thin_obstacle_between_two_samples_is_caught(black, cell, default_scen
 
 
 @pytest.mark.long
-def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demos, tmp_path):
+def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demos, tmp_path, capsys):
     import json
-    import subprocess
 
     from models import resolve
     from workcell.scenario import DEFAULT_SCENARIO
@@ -247,29 +246,27 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
         "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.70, -0.20], yaw_deg: 30, size: [0.12, 0.10, 0.25]}"
                          "\n  - {name: board, xy: [1.08, -0.40], yaw_deg: 0, size: [0.06, 0.12, 0.28]}"))
     refused = tmp_path / "refused"  # the forearm hits the toolbox or, on the other wrist branch, the board
-    run = subprocess.run(LFD + ["plan", "--db", str(db), "--scenario", str(tall), "--out", str(refused)],
-                         capture_output=True, text=True, timeout=900)
-    assert run.returncode == 1, run.stderr
+    status, _, err = run_lfd(["plan", "--db", db, "--scenario", tall, "--out", refused], capsys)
+    assert status == 1, err
     report = json.loads((refused / "verification.json").read_text())
     assert report["passed"] is False
     failed = [s for s in report["subtasks"] if not s["passed"]]
     assert failed and all(v["kind"] == "collision" for s in failed for v in s["violations"]), failed
     assert any(v["between"][1].startswith("obstacle_") for s in failed for v in s["violations"])
     assert not (refused / "preview.html").exists()
-    run = subprocess.run(LFD + ["execute", "--out", str(refused)], capture_output=True, text=True, timeout=900)
-    assert run.returncode == 2 and "may not be executed" in run.stderr
+    status, _, err = run_lfd(["execute", "--out", refused], capsys)
+    assert status == 2 and "may not be executed" in err
 
     verified = tmp_path / "verified"
-    run = subprocess.run(LFD + ["plan", "--db", str(db), "--out", str(verified)],
-                         capture_output=True, text=True, timeout=900)
-    assert run.returncode == 0, run.stderr + run.stdout
+    status, out, err = run_lfd(["plan", "--db", db, "--out", verified], capsys)
+    assert status == 0, err + out
     report = json.loads((verified / "verification.json").read_text())
     assert report["passed"] is True and all(s["min_clearance_m"] > 0 for s in report["subtasks"])
     assert all(min(s["min_clearance_by_sub_path_m"].values()) == s["min_clearance_m"] for s in report["subtasks"])
     page = (verified / "preview.html").read_text()
     assert "meshcat" in page.lower() and len(page) > 1_000_000  # the animation of the whole plan
-    run = subprocess.run(LFD + ["execute", "--out", str(verified)], capture_output=True, text=True, timeout=900)
-    assert run.returncode == 0, run.stderr
+    status, _, err = run_lfd(["execute", "--out", verified], capsys)
+    assert status == 0, err
     placement = json.loads((verified / "verification.json").read_text())["execution"]["placement"]
     assert set(placement) == {"top_part", "black_part", "left_side_part", "right_side_part"}
     # Placed where the demos placed them (relative to the base part); the catalogue's goal
