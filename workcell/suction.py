@@ -25,7 +25,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 __all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers", "coupling_gains", "swing_per_acceleration",
            "seal_face",
@@ -282,13 +282,17 @@ class SuctionGrippers(LeafSystem):
         self._cup_frames = [(cup.X_BT.rotation().matrix(), cup.X_BT.translation()) for cup in self.cups]
         self._slots = _SLOT * n
         self._state = self.DeclareDiscreteState(initial)
+        # What each cup holds, the slots' first entries again: a state of its own, so that
+        # the held output (logged every step) is handed out by Drake, no Python call.
+        self._held = self.DeclareDiscreteState(np.full(n, -1.0))
         no_forces = AbstractValue.Make([ExternallyAppliedSpatialForce()])
         no_forces.set_value([])
         self._forces = self.DeclareAbstractState(no_forces)
         self.DeclarePeriodicUnrestrictedUpdateEvent(time_step, 0.0, self._update)
         # Handed to the plant by Drake itself: no Python call per step.
         self.DeclareStateOutputPort("spatial_forces", self._forces)
-        self.DeclareVectorOutputPort("held", BasicVector(n), self._calc_held)
+        # What each cup holds in the plant step under way (the last update's).
+        self.DeclareStateOutputPort("held", self._held)
 
     def get_body_poses_input_port(self):
         return self._poses
@@ -341,19 +345,21 @@ class SuctionGrippers(LeafSystem):
         was read before the step: a command takes effect one step after it is given."""
         slots = self._next_slots(context)
         command = self._command.Eval(context)
-        xd = context.get_discrete_state_vector().value()
+        xd = context.get_discrete_state(self._state).value()
         if slots is None:  # all Off, nothing held (most steps): nothing to hand over
             if np.array_equal(command, xd[self._slots:]):
                 return
             slots = xd[:self._slots]
         else:
             state.get_mutable_abstract_state().get_mutable_value(0).set_value(self._wrenches(slots))
-        state.get_mutable_discrete_state().get_mutable_vector().SetFromVector(np.r_[slots, command])
+        discrete = state.get_mutable_discrete_state()
+        discrete.get_mutable_vector(self._state).SetFromVector(np.r_[slots, command])
+        discrete.get_mutable_vector(self._held).SetFromVector(slots[::_SLOT])
 
     def _next_slots(self, context):
         """The cups' slots after this step's update, array shape (24 n,), or None when they
         stay as they are (all Off and nothing held)."""
-        xd = context.get_discrete_state_vector().value()
+        xd = context.get_discrete_state(self._state).value()
         command = xd[self._slots:].tolist()
         held = [int(xd[_SLOT * i]) for i in range(len(self.cups))]
         if max(command) < 0.5 and max(held) < 0:
@@ -432,8 +438,3 @@ class SuctionGrippers(LeafSystem):
             on_cup.F_Bq_W = SpatialForce(-torque, -force)
             forces += [on_part, on_cup]
         return forces
-
-    def _calc_held(self, context, output):
-        """What each cup holds in the plant step under way (the last update's; reading
-        it costs no update of its own, so it can be logged every step)."""
-        output.SetFromVector(context.get_discrete_state_vector().value()[:self._slots:_SLOT])
