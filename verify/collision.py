@@ -136,6 +136,11 @@ class CellChecker:
     # each arm's joints' position indices (6,), each part's first free-body position.
     _layout: tuple = None
     _positions: dict = field(default_factory=dict)  # id(pose) -> (pose, free body positions)
+    # Per moving arm, made once in build: the checker's collision filters with every pair
+    # that holds no body of that arm filtered (the resting arm against the world and
+    # itself: a clearance query reports only the moving arm's pairs), and which is active.
+    _moving_filters: dict = field(default_factory=dict)
+    _filtered_for: str | None = None
 
     @staticmethod
     def build(scenario, parts: dict, obstacles: list, influence: float = INFLUENCE_DISTANCE,
@@ -202,6 +207,13 @@ class CellChecker:
             out.arm_reach[arm] = np.array([out.reach_row(BodyIndex(int(i))) for i in bodies])
             out.arm_pair_reach[arm] = np.array([[out.pair_reach_row(BodyIndex(int(i)), BodyIndex(int(j)))
                                                  for j in bodies] for i in bodies])
+        nominal = checker.GetNominalFilteredCollisionMatrix()
+        for arm, instances in arm_instances.items():
+            own = np.zeros(len(nominal), dtype=bool)
+            own[[int(b) for instance in instances for b in plant.GetBodyIndices(instance)]] = True
+            filters = nominal.copy()
+            filters[np.outer(~own, ~own) & (filters == 0)] = 1
+            out._moving_filters[arm] = filters
         return out
 
     def configuration(self, q_arms: dict, part_poses: dict | None = None) -> np.ndarray:
@@ -280,6 +292,9 @@ class CellChecker:
 
         In arrays over the pairs the checker reports (some 50 at 0.3 m): a loop over them
         in Python took four tenths of a query's time."""
+        if self._filtered_for != moving:
+            self.checker.SetCollisionFilterMatrix(self._moving_filters[moving])
+            self._filtered_for = moving
         result = self.checker.CalcRobotClearance(q, self.influence)
         bodies = self.arm_bodies[moving]
         m, n = len(bodies), len(self.body_names)
