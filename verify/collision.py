@@ -198,19 +198,16 @@ class CellChecker:
                        {arm: plant.GetPositionsFromArray(instances[0], position).astype(int)
                         for arm, instances in arm_instances.items()},
                        {name: body.floating_positions_start() for name, body in part_bodies.items()})
+        nominal = checker.GetNominalFilteredCollisionMatrix()
         for arm in arm_instances:
-            bodies = np.array([i for i in range(plant.num_bodies())
-                               if out._arm_of(plant.get_body(BodyIndex(i))) == arm and BodyIndex(i) in extent])
+            own = np.array([out._arm_of(plant.get_body(BodyIndex(i))) == arm for i in range(plant.num_bodies())])
+            bodies = np.array([i for i in np.flatnonzero(own) if BodyIndex(int(i)) in extent])
             out.arm_bodies[arm] = bodies
             out.local_index[arm] = np.full(plant.num_bodies(), -1)
             out.local_index[arm][bodies] = np.arange(len(bodies))
             out.arm_reach[arm] = np.array([out.reach_row(BodyIndex(int(i))) for i in bodies])
             out.arm_pair_reach[arm] = np.array([[out.pair_reach_row(BodyIndex(int(i)), BodyIndex(int(j)))
                                                  for j in bodies] for i in bodies])
-        nominal = checker.GetNominalFilteredCollisionMatrix()
-        for arm, instances in arm_instances.items():
-            own = np.zeros(len(nominal), dtype=bool)
-            own[[int(b) for instance in instances for b in plant.GetBodyIndices(instance)]] = True
             filters = nominal.copy()
             filters[np.outer(~own, ~own) & (filters == 0)] = 1
             out._moving_filters[arm] = filters

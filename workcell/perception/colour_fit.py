@@ -173,17 +173,11 @@ class ColourRegion:
     _pixels: dict = field(default_factory=dict, repr=False, compare=False)
     """The pixels (rows, cols) that ``others_W`` fall on, by colour camera: each fit asks."""
 
-    def contains(self, points_W: np.ndarray) -> np.ndarray:
-        """Whether world points, shape (n, 3), fall on usable pixels of the window."""
-        rows, cols, inside = _grid_cells(self.camera, points_W, self.row, self.col, 1, self.mask.shape)
-        out = np.zeros(len(points_W), dtype=bool)
-        out[inside] = self.mask[rows[inside], cols[inside]]
-        return out
-
     def contains_on_plane(self, camera, uv: np.ndarray, plane_z: float) -> np.ndarray:
         """Whether the rays of ``camera``'s image points ``uv`` (n, 2) meet the plane
-        z = ``plane_z`` on usable pixels of the window: :meth:`contains` of those
-        points, by the homography that takes one image to the other through the plane."""
+        z = ``plane_z`` on usable pixels of the window: where those points fall in this
+        window's image, by the homography that takes one image to the other through the
+        plane."""
         homogeneous = _plane_homography(camera, self.camera, plane_z) @ np.vstack([uv.T, np.ones(len(uv))])
         rows = np.floor(homogeneous[1] / homogeneous[2]).astype(int) - self.row
         cols = np.floor(homogeneous[0] / homogeneous[2]).astype(int) - self.col
@@ -223,16 +217,6 @@ def _plane_homography(camera, other, plane_z: float) -> np.ndarray:
     through_plane[:, 2] += eye - other_eye
     intrinsics = np.array([[other.fx, 0.0, other.cx], [0.0, other.fy, other.cy], [0.0, 0.0, 1.0]])
     return intrinsics @ X_WO[:3, :3].T @ through_plane @ X_WC[:3, :3] @ unproject
-
-
-def _grid_cells(camera, points_W: np.ndarray, r0: int, c0: int, stride: int, shape):
-    """(rows, cols, inside), each shape (n,): the cells of a grid of ``camera``'s pixels
-    (from row ``r0``, column ``c0``, every ``stride``-th, ``shape`` cells) that world
-    points (n, 3) fall in, and whether they fall in the grid at all."""
-    uv = project(camera, points_W)
-    rows = (np.floor(uv[:, 1]).astype(int) - r0) // stride
-    cols = (np.floor(uv[:, 0]).astype(int) - c0) // stride
-    return rows, cols, (rows >= 0) & (cols >= 0) & (rows < shape[0]) & (cols < shape[1])
 
 
 def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, height: float,

@@ -211,10 +211,10 @@ def fit_table_plane(points: np.ndarray, reliable: np.ndarray, threshold: float, 
         raise PerceptionError(
             "no table in view: no horizontal plane covers a fifth of the image "
             f"(best: {100 * inliers.mean():.0f}% of the pixels, tilted {math.degrees(math.acos(normal[2])):.0f} deg)")
-    for refit in range(2):  # least squares on the inliers, which then are those of the refit
-        if refit:
-            a, b, c = _least_squares_plane(sample[inliers])
-        inliers = np.abs(sample[:, :2] @ [a, b] + c - sample[:, 2]) < threshold
+    # Least squares on the inliers of that plane, and the inliers of the refit.
+    inliers = np.abs(sample[:, :2] @ [a, b] + c - sample[:, 2]) < threshold
+    a, b, c = _least_squares_plane(sample[inliers])
+    inliers = np.abs(sample[:, :2] @ [a, b] + c - sample[:, 2]) < threshold
     normal = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1)
     return TablePlane(normal=normal, intercept=c, slope=(a, b), z=float(np.median(sample[inliers, 2])))
 
@@ -237,7 +237,7 @@ def _ransac_plane_inliers(points: np.ndarray, threshold: float, seed: int, max_t
     trials = 0
     while trials < max_trials:
         trials += 1
-        a, b, c = _plane_through(points[sample_without_replacement(n, 3, random_state=random_state)])
+        a, b, c = _least_squares_plane(points[sample_without_replacement(n, 3, random_state=random_state)])
         predicted = xy @ [a, b] + c
         inliers = np.abs(z - predicted) <= threshold
         count = int(np.count_nonzero(inliers))
@@ -253,15 +253,6 @@ def _ransac_plane_inliers(points: np.ndarray, threshold: float, seed: int, max_t
     if best is None:
         raise PerceptionError("no table in view: no plane through the depth image's points")
     return best
-
-
-def _plane_through(points: np.ndarray) -> tuple:
-    """(a, b, c) of z = a x + b y + c through three points (3, 3), as LinearRegression
-    fits them (centred least squares: the minimum-norm slope if they are collinear)."""
-    mean = points.mean(axis=0)
-    centred = points - mean
-    (a, b), *_ = np.linalg.lstsq(centred[:, :2], centred[:, 2], rcond=None)
-    return a, b, mean[2] - a * mean[0] - b * mean[1]
 
 
 def _r2(observed: np.ndarray, predicted: np.ndarray) -> float:
@@ -288,7 +279,8 @@ def _trials_for_confidence(inlier_ratio: float, min_samples: int, probability: f
 def _least_squares_plane(points: np.ndarray) -> tuple:
     """(a, b, c) of the plane z = a x + b y + c through world points (n, 3) by least
     squares (as LinearRegression fits it, centred, without its input checks, which cost
-    more than the fit)."""
+    more than the fit): through three points, the plane through them (the minimum-norm
+    slope if they are collinear), as RANSAC's trials take it."""
     mean = points.mean(axis=0)
     centred = points - mean
     (a, b), *_ = np.linalg.lstsq(centred[:, :2], centred[:, 2], rcond=None)
