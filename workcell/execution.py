@@ -28,6 +28,7 @@ from workcell.resting import CHECK_PERIOD as RESTING_CHECK_PERIOD
 from workcell.resting import RestingBodies
 from workcell.scenario import Scenario
 from workcell.station import REST_CONFIGURATION, Station, build_station, goal_twins
+from workcell.suction import Suction
 
 __all__ = [
     "SuctionEvent",
@@ -163,6 +164,18 @@ def placement_error(station: Station, context, part: str) -> PlacementError:
     )
 
 
+def _on_segments(schedule: PiecewisePolynomial) -> list:
+    """(start, end) times (s) of the pieces of a suction ``schedule`` in which a cup is
+    On (the last one lasts for ever)."""
+    times = schedule.get_segment_times()
+    segments = []
+    for i in range(len(times) - 1):
+        if schedule.value(times[i]).max() >= 0.5:
+            end = math.inf if i == len(times) - 2 else times[i + 1]
+            segments.append((times[i], end))
+    return segments
+
+
 def _suction_trajectory(events: list) -> PiecewisePolynomial:
     """Piecewise-constant (left, right) commands from On/Off events."""
     state = np.zeros(2)
@@ -210,9 +223,6 @@ class Executor:
             source = builder.AddSystem(TrajectorySource(trajectory, output_derivative_order=1))
             source.set_name(f"{arm}_trajectory")
             builder.Connect(source.get_output_port(), workcell.GetInputPort(f"{arm}.desired_state"))
-        suction = builder.AddSystem(TrajectorySource(_suction_trajectory(plan.suction)))
-        suction.set_name("suction_schedule")
-        builder.Connect(suction.get_output_port(), workcell.GetInputPort("suction"))
         # Logged at every plant step and resampled to the controller's 125 Hz in result():
         # a log of its own rate would make steps of their own where the plant's step does
         # not divide its 8 ms, and log a state up to a step old there.
@@ -235,8 +245,14 @@ class Executor:
         self.contacts: list = []  # (time, body, body): what touched an arm, a gripper or an obstacle
         self._watched = self._watched_bodies()
         self._body_names = self._geometry_bodies()
+        self._watched_geometries = {g for g, (body, _) in self._body_names.items() if body in self._watched}
+        self._query_port = station.diagram.GetOutputPort("query_object")
+        self._station_context = station.diagram.GetMyContextFromRoot(self.context)
         self._next_contact_check = 0.0
         self._next_resting_check = math.inf  # set by advance_to when bodies rest
+        self._schedule = _suction_trajectory(plan.suction)
+        self._on_segments = _on_segments(self._schedule)
+        self._look = self._next_suction_look(0)  # the next plant step the suction acts before
         if halt is not None:
             self.simulator.set_monitor(self._check_halt)
         self._resting = RestingBodies(station, plan) if rest_bodies else None
@@ -284,13 +300,12 @@ class Executor:
         state the last step ended in)."""
         # The geometry's own penetrations: the plant's contact results would solve the
         # next step's contact problem again here (its outputs are not sampled).
-        station_context = self.station.diagram.GetMyContextFromRoot(self.context)
-        query = self.station.diagram.GetOutputPort("query_object").Eval(station_context)
-        t = self.time
+        query = self._query_port.Eval(self._station_context)
+        t, watched, names = self.time, self._watched_geometries, self._body_names
         for pair in query.ComputePointPairPenetration():
-            (a, name_a), (b, name_b) = self._body_names[pair.id_A], self._body_names[pair.id_B]
-            if a in self._watched or b in self._watched:
-                self.contacts.append((t, name_a, name_b))
+            a, b = pair.id_A, pair.id_B
+            if a in watched or b in watched:
+                self.contacts.append((t, names[a][1], names[b][1]))
 
     def unintended_contacts(self, handled: list) -> list:
         """The recorded contacts the plan did not intend, as (time s, body, body).
@@ -317,12 +332,14 @@ class Executor:
     def advance_to(self, t: float) -> bool:
         """Simulate up to time ``t``; False when a protective stop halted it before.
 
-        In strides between the simulator's steps: a look at the contacts every
-        ``CONTACT_CHECK_PERIOD`` and, with ``rest_bodies``, at what rests every
-        ``RESTING_CHECK_PERIOD`` from now (no Python runs at each step but the stop's
-        monitor)."""
+        In strides between the simulator's steps: the suction before each step in which a
+        cup is On or holds a part (:meth:`workcell.suction.Suction.update`), a look at the
+        contacts every ``CONTACT_CHECK_PERIOD`` and, with ``rest_bodies``, at what rests
+        every ``RESTING_CHECK_PERIOD`` from now (no Python runs at the other steps but the
+        stop's monitor)."""
         if self._resting is not None:
             self._next_resting_check = self.time
+        h = self.station.scenario.time_step
         while not self.halted and self.time < t:
             if self.time >= self._next_resting_check:
                 self._resting.update(self.context)
@@ -330,8 +347,39 @@ class Executor:
             if self.time >= self._next_contact_check:
                 self._record_contacts()
                 self._next_contact_check = self.time + CONTACT_CHECK_PERIOD
-            self.simulator.AdvanceTo(min(t, self._next_contact_check, self._next_resting_check))
+            # Halfway between two steps: the step at look * h is the one still to come.
+            if self.time >= (self._look - 0.5) * h:
+                self.station.suction.update(self.context, self._command(self._look))
+                self._look = self._next_suction_look(self._look + 1)
+            self.simulator.AdvanceTo(min(t, self._next_contact_check, self._next_resting_check,
+                                         (self._look - 0.5) * h))
         return not self.halted
+
+    def _command(self, k: int) -> np.ndarray:
+        """The suction command (left, right) the cups act on in the plant's step ``k``
+        (from time ``k`` h): the schedule's at the step before. A command takes effect one
+        step after it is given, as a controller's output read at one step acts at the next."""
+        if k <= 0:
+            return np.zeros(len(ARMS))
+        return self._schedule.value((k - 1) * self.station.scenario.time_step).ravel()
+
+    def _next_suction_look(self, k: int) -> float:
+        """The first plant step from step ``k`` on that the suction must act before: ``k``
+        itself while a cup holds a part, else the first step in which a cup is On (inf:
+        none)."""
+        if Suction.needs_update(self.station.suction.held(self.context), self._command(k)):
+            return k
+        h = self.station.scenario.time_step
+        for start, end in self._on_segments:
+            if end <= (k - 1) * h:
+                continue
+            # The schedule's own value at each step's time, as a source sampled there.
+            j = max(k - 1, math.floor(start / h) - 1, 0)
+            while j * h < end:
+                if self._schedule.value(j * h).max() >= 0.5:
+                    return j + 1
+                j += 1
+        return math.inf
 
     def run(self, settle: float = 0.5) -> "ExecutionResult":
         """Play the whole plan and let the parts settle for ``settle`` seconds."""

@@ -131,7 +131,7 @@ class RestingBodies:
         plant_context = self._plant.GetMyMutableContextFromRoot(context)
         t = context.get_time()
         awake_arms = {arm for arm, windows in self._windows.items() if any(a <= t <= b for a, b in windows)}
-        held = self.station.diagram.GetOutputPort("held").Eval(self.station.diagram.GetMyContextFromRoot(context))
+        held = self.station.suction.held(context)
         awake = self._awake_parts(plant_context, t, awake_arms, {self.station.part_names[int(k)] for k in held if k >= 0})
         for name in list(awake):
             awake |= self._groups[name]

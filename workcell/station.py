@@ -8,8 +8,9 @@ the head camera with its noise model; optionally meshcat.
 
 Exported ports
 --------------
-inputs: ``left.desired_state``, ``right.desired_state`` (q, v of the arm, shape (12,)),
-``suction`` (left, right; > 0.5 is On).
+inputs: ``left.desired_state``, ``right.desired_state`` (q, v of the arm, shape (12,)).
+The suction is no port: :attr:`Station.suction` grips and releases between the plant's
+steps (:class:`workcell.suction.Suction`), as the executor runs it.
 outputs: ``plant_state``, ``body_poses``, ``held`` (part index per cup, -1 none),
 ``contact_results`` (of the state now: evaluating it solves the contact problem of the next
 step), ``color_image`` and ``depth_image`` (noisy when the scenario says),
@@ -72,7 +73,7 @@ from workcell.cell import add_cell
 from workcell.meshes import CONTINUOUS, render_obj, support_points
 from workcell.pictures import OVERVIEW_EYE, OVERVIEW_TARGET
 from workcell.scenario import Scenario
-from workcell.suction import HeldPart, SuctionCup, SuctionGrippers
+from workcell.suction import HeldPart, HeldState, Suction, SuctionCup, add_couplings
 
 __all__ = ["Station", "ArmHandles", "build_station", "goal_twins", "REST_CONFIGURATION"]
 
@@ -108,7 +109,7 @@ class Station:
     part_bodies: dict  # part name -> Body
     obstacle_bodies: dict
     fastening: dict  # part name -> [(turn about z, weld constraint id)]: the goal and its symmetric twins
-    suction: SuctionGrippers
+    suction: Suction
     meshcat: object = None
     visualizer: object = None  # MeshcatVisualizer, when built with meshcat
     table_top_z: float = 0.0
@@ -125,7 +126,6 @@ class Station:
             q = REST_CONFIGURATION[name]
             self.plant.SetPositions(plant_context, handles.arm, q)
             self.diagram.GetInputPort(f"{name}.desired_state").FixValue(context, np.r_[q, np.zeros(6)])
-        self.diagram.GetInputPort("suction").FixValue(context, np.zeros(2))
         return context
 
     def part_pose(self, context, part: str) -> RigidTransform:
@@ -261,7 +261,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
     # The discrete plant with SAP contact (weld constraints need it), point contact. Its
     # outputs are not sampled: sampling computes every output (reaction forces, contact
     # results, ...) at every step for nothing that reads them, 12 % of a step; and the
-    # plant steps in a discrete update, after the suction's unrestricted one.
+    # plant steps in a discrete update.
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(time_step=scenario.time_step, discrete_contact_approximation="sap",
                              contact_model="point", use_sampled_output_ports=False), builder)
@@ -273,11 +273,14 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
     obstacle_bodies = _add_obstacles(plant, scenario)
     # The human's fastening: a weld to the base part per goal pose, inactive until fastened.
     fastening = _add_fastening(plant, assembly, part_bodies)
+    # The cups' couplings to the parts, slack until a cup grips.
+    tcps = {arm: plant.GetFrameByName("tcp", gripper) for arm, (_, gripper) in cell.arms.items()}
+    couplings = add_couplings(plant, tcps, part_bodies)
     plant.Finalize()
     handles = {name: _arm_handles(plant, name, *instances) for name, instances in cell.arms.items()}
     # Arm control: desired states to the plant's PD actuators, gravity compensated.
     _add_arm_control(builder, plant, handles)
-    suction = _add_suction(builder, plant, scenario, assembly, handles, part_bodies)
+    suction = _add_suction(builder, plant, scenario, assembly, handles, part_bodies, couplings)
     if scenario.camera.enabled and cameras:
         _add_cameras(builder, plant, scene_graph, scenario, cell.torso, overview_camera)
     visualizer = None
@@ -391,19 +394,14 @@ def _add_arm_control(builder, plant, handles: dict) -> None:
 
 
 def _add_suction(builder, plant, scenario: Scenario, assembly: Assembly, handles: dict,
-                 part_bodies: dict) -> SuctionGrippers:
+                 part_bodies: dict, couplings: dict) -> Suction:
     cups = [SuctionCup(name, handles[name].tcp.body().index(), handles[name].tcp.GetFixedPoseInBodyFrame())
             for name in ARMS]
     parts = [HeldPart.of(assembly.parts[n], body.index()) for n, body in part_bodies.items()]
-    suction = builder.AddSystem(SuctionGrippers(cups, parts, scenario.time_step))
-    suction.set_name("suction_grippers")
-    builder.Connect(plant.get_body_poses_output_port(), suction.get_body_poses_input_port())
-    builder.Connect(plant.get_body_spatial_velocities_output_port(),
-                    suction.get_body_spatial_velocities_input_port())
-    builder.Connect(suction.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
-    builder.ExportInput(suction.get_command_input_port(), "suction")
-    builder.ExportOutput(suction.GetOutputPort("held"), "held")
-    return suction
+    held_state = builder.AddSystem(HeldState(len(cups)))
+    held_state.set_name("suction_held")
+    builder.ExportOutput(held_state.GetOutputPort("held"), "held")
+    return Suction(plant, cups, parts, couplings, held_state, scenario.time_step)
 
 
 def _add_cameras(builder, plant, scene_graph, scenario: Scenario, torso, overview_camera: bool) -> None:

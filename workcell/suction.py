@@ -1,18 +1,18 @@
-"""Vacuum grippers as a Drake system: hold a part only when On and the cup sits on it.
+"""Vacuum grippers: hold a part only when On and the cup sits on it.
 
-A held part is coupled to the cup by a spring-damper wrench at the seal point (the
-cup's seal and bellows; see :func:`coupling_gains`), applied to the part and, opposite, to the gripper through the plant's
-externally-applied-force port. That is how a real suction cup holds: a heavy part held
+A held part is coupled to the cup by a spring-damper at the seal point (the cup's seal
+and bellows; see :func:`coupling_gains`): a Drake bushing between the cup face and the
+part, slack until the cup grips. That is how a real suction cup holds: a heavy part held
 off-centre sags and may swing a little, and a pull beyond the cup's holding force (for
 instance the part caught on an obstacle) tears it off.
 
-Attach rule, checked every plant step while the command is On and nothing is held: the
-cup axis points into one face of a part within ``max_tilt_deg`` and the cup face is within
-``attach_distance`` of the face's plane; on a box, the cup face centre lies over the face;
-on a mesh part the face is one of its grasp faces (the flat upward faces of the catalogue,
-:attr:`workcell.assembly.PartSpec.grasp_faces`) and the whole cup, a disc of
+Attach rule, checked before every plant step while the command is On and nothing is
+held: the cup axis points into one face of a part within ``max_tilt_deg`` and the cup face
+is within ``attach_distance`` of the face's plane; on a box, the cup face centre lies over
+the face; on a mesh part the face is one of its grasp faces (the flat upward faces of the
+catalogue, :attr:`workcell.assembly.PartSpec.grasp_faces`) and the whole cup, a disc of
 ``cup_radius``, lies on it. The part is then pulled flush against the cup. Switching Off
-releases it at once.
+releases it at the next step.
 """
 
 from __future__ import annotations
@@ -21,20 +21,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.multibody.math import SpatialForce, SpatialVelocity
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.multibody.tree import FixedOffsetFrame, LinearBushingRollPitchYaw
 from pydrake.systems.framework import LeafSystem
 
-__all__ = ["SuctionParams", "SuctionCup", "HeldPart", "SuctionGrippers", "coupling_gains", "swing_per_acceleration",
-           "seal_face",
-           "seal_grasp_face", "CUP_RADIUS"]
+__all__ = ["SuctionParams", "SuctionCup", "HeldPart", "Suction", "HeldState", "add_couplings", "coupling_gains",
+           "swing_per_acceleration", "seal_face", "seal_grasp_face", "CUP_RADIUS"]
 
 CUP_RADIUS = 0.02  # m: the 40 mm cups of models/suction_gripper
 _FACE_NORMALS = np.vstack([np.eye(3), -np.eye(3)])  # +x, +y, +z, -x, -y, -z
-_SLOT = 24  # state entries per cup (see SuctionGrippers.__init__)
-_WRENCH = 12  # where a slot's wrench begins
 
 
 @dataclass(frozen=True)
@@ -115,32 +110,6 @@ class HeldPart:
                           for (centre, _), outline in zip(spec.grasp_faces, spec.grasp_outlines))
         return HeldPart(spec.name, body_index, np.asarray(spec.size, float), spec.mass,
                         np.asarray(spec.inertia, float), np.asarray(spec.center_of_mass, float), faces)
-
-
-def _cross(a, b) -> np.ndarray:
-    """Cross product of two 3-vectors (numpy's is slow for a single pair)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-def _pose_to_vector(X: RigidTransform) -> np.ndarray:
-    q = X.rotation().ToQuaternion()
-    return np.concatenate([[q.w(), q.x(), q.y(), q.z()], X.translation()])
-
-
-def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
-    """The rotation matrix, shape (3, 3), of the quaternion ``q`` = (w, x, y, z), any norm."""
-    w, x, y, z = q / np.sqrt(q @ q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
-def _rotation_vector(R: np.ndarray) -> np.ndarray:
-    """Angle times axis, shape (3,), of the rotation matrix ``R`` (an angle below pi)."""
-    vee = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2  # sin(angle) axis
-    sin = math.sqrt(vee @ vee)
-    angle = math.atan2(sin, (R[0, 0] + R[1, 1] + R[2, 2] - 1) / 2)
-    return vee * (angle / sin if sin > 1e-12 else 1.0)
 
 
 def coupling_gains(mass: float, inertia, p_CQ, time_step: float, params: SuctionParams):
@@ -239,172 +208,161 @@ def _disc_inside(centre: np.ndarray, radius: float, polygon: np.ndarray) -> bool
     return float(np.min(np.linalg.norm(a + t[:, None] * edge - centre, axis=1))) >= radius
 
 
-class SuctionGrippers(LeafSystem):
-    """Suction for several grippers over several parts.
+def add_couplings(plant, tcp_frames: dict, part_bodies: dict) -> dict:
+    """A cup-to-part coupling for every cup and every part: Drake's
+    ``LinearBushingRollPitchYaw`` between the cup's TCP frame and a frame on the part,
+    slack (all gains zero) until the cup grips the part. Call before ``Finalize()``.
 
-    Input ports
-    -----------
-    body_poses, body_spatial_velocities
-        From the plant.
-    command : vector, shape (n_cups,)
-        > 0.5 is On.
+    Parameters
+    ----------
+    plant : MultibodyPlant
+    tcp_frames : dict of cup name -> Frame
+        The cup face's frame, z out of the cup.
+    part_bodies : dict of part name -> Body
+
+    Returns
+    -------
+    dict of (cup name, part name) -> (FixedOffsetFrame, LinearBushingRollPitchYaw)
+        The frame on the part that the TCP is held at (placed at the grip) and the bushing.
+    """
+    couplings = {}
+    zero = np.zeros(3)
+    for cup, tcp in tcp_frames.items():
+        for part, body in part_bodies.items():
+            seal = plant.AddFrame(FixedOffsetFrame(f"{cup}_cup_seal", body.body_frame(), RigidTransform()))
+            bushing = plant.AddForceElement(LinearBushingRollPitchYaw(tcp, seal, zero, zero, zero, zero))
+            couplings[cup, part] = (seal, bushing)
+    return couplings
+
+
+class HeldState(LeafSystem):
+    """What each cup holds, as a discrete state with an output (no events, no Python per
+    step): :class:`Suction` sets it between the plant's steps.
 
     Output ports
     ------------
-    spatial_forces
-        To the plant's ``applied_spatial_force`` input.
     held : vector, shape (n_cups,)
-        Index into ``parts`` of the part each cup holds, -1 for none.
-
-    The plant must step in a discrete update (unsampled outputs, as the station builds
-    it): this system's unrestricted update runs before it in each step (see
-    :meth:`_update`).
+        Index into the parts of the part each cup holds, -1 for none.
     """
 
-    def __init__(self, cups: list[SuctionCup], parts: list[HeldPart], time_step: float,
-                 params: SuctionParams = SuctionParams()):
+    def __init__(self, n_cups: int):
         super().__init__()
+        self._held = self.DeclareDiscreteState(np.full(n_cups, -1.0))
+        self.DeclareStateOutputPort("held", self._held)
+
+    def held(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._held).value()
+
+    def set_held(self, context, held) -> None:
+        context.get_mutable_discrete_state(self._held).SetFromVector(held)
+
+
+class Suction:
+    """The cups of a cell: grip, hold and release, applied between the plant's steps.
+
+    Each (cup, part) pair has a bushing in the plant (:func:`add_couplings`), slack until
+    the cup grips the part: then its frame on the part is put where the cup face is
+    (pulled flush onto the face) and its gains set for the part held there
+    (:func:`coupling_gains`). The plant applies the coupling in C++ at every step
+    (explicitly, as a force element), so no Python runs at the steps in which nothing
+    changes. Drake sets a force element's gains and a frame's pose only in the context's
+    parameters, which an event cannot write: whoever steps the simulator calls
+    :meth:`update` before every step in which a cup is On or holds a part
+    (:meth:`needs_update`), as :class:`workcell.execution.Executor` does.
+
+    Parameters
+    ----------
+    plant : MultibodyPlant
+    cups : list of SuctionCup
+    parts : list of HeldPart
+    couplings : dict
+        From :func:`add_couplings`, keyed by (cup name, part name).
+    held_state : HeldState
+        In the same diagram as the plant.
+    time_step : float
+        The plant's step (s): the coupling is explicit in it (see :func:`coupling_gains`).
+    params : SuctionParams
+    """
+
+    def __init__(self, plant, cups: list, parts: list, couplings: dict, held_state: HeldState, time_step: float,
+                 params: SuctionParams = SuctionParams()):
+        self.plant = plant
         self.cups = list(cups)
         self.parts = list(parts)
         self.params = params
-        n = len(self.cups)
-        self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
-        self._velocities = self.DeclareAbstractInputPort(
-            "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()])
-        )
-        self._command = self.DeclareVectorInputPort("command", n)
-        # Per cup: held part index (-1: none), X_TP as (qw, qx, qy, qz, x, y, z), gains;
-        # then the wrench to apply over the next step: torque and force on the part (world
-        # frame), where it acts on the part (part frame) and on the cup body (its frame).
-        # After the cups' slots: the command as it was at the last step (see _update).
-        initial = np.r_[np.tile(np.r_[-1.0, 1.0, np.zeros(_SLOT - 2)], n), np.zeros(n)]
-        self._time_step = time_step
-        self._cup_frames = [(cup.X_BT.rotation().matrix(), cup.X_BT.translation()) for cup in self.cups]
-        self._slots = _SLOT * n
-        self._state = self.DeclareDiscreteState(initial)
-        # What each cup holds, the slots' first entries again: a state of its own, so that
-        # the held output (logged every step) is handed out by Drake, no Python call.
-        self._held = self.DeclareDiscreteState(np.full(n, -1.0))
-        no_forces = AbstractValue.Make([ExternallyAppliedSpatialForce()])
-        no_forces.set_value([])
-        self._forces = self.DeclareAbstractState(no_forces)
-        self.DeclarePeriodicUnrestrictedUpdateEvent(time_step, 0.0, self._update)
-        # Handed to the plant by Drake itself: no Python call per step.
-        self.DeclareStateOutputPort("spatial_forces", self._forces)
-        # What each cup holds in the plant step under way (the last update's).
-        self.DeclareStateOutputPort("held", self._held)
+        self.time_step = time_step
+        self.held_state = held_state
+        self._couplings = [[couplings[cup.name, part.name] for part in self.parts] for cup in self.cups]
+        self._slack = np.zeros(3)
 
-    def get_body_poses_input_port(self):
-        return self._poses
+    def held(self, context) -> np.ndarray:
+        """Part index each cup holds (-1 none), array shape (n_cups,); ``context`` is the
+        root context."""
+        return self.held_state.held(self.held_state.GetMyContextFromRoot(context))
 
-    def get_body_spatial_velocities_input_port(self):
-        return self._velocities
+    @staticmethod
+    def needs_update(held, command) -> bool:
+        """Whether the step about to be taken needs :meth:`update`: a cup holds a part or
+        is On (``held``, ``command``: array shape (n_cups,))."""
+        return max(held) >= 0 or max(command) >= 0.5
 
-    def get_command_input_port(self):
-        return self._command
+    def update(self, context, command) -> None:
+        """Grip, hold or release per cup for the plant's next step, from the state in
+        ``context`` (the root context, between two steps) and ``command`` (array shape
+        (n_cups,), > 0.5 On).
 
-    # -- helpers -------------------------------------------------------------
-    def _tcp(self, poses, i) -> RigidTransform:
-        cup = self.cups[i]
-        return poses[int(cup.body_index)] @ cup.X_BT
-
-    def _coupling(self, poses, velocities, i, k, X_TP_vec, gains) -> np.ndarray:
-        """The wrench cup ``i`` applies to part ``k``, array shape (12,): torque and
-        force (world frame) at the seal point, the seal point in the part's frame and in
-        the cup body's frame. (In numpy on rotation matrices: this runs every step.)"""
-        cup, part = self.cups[i], self.parts[k]
-        X_WB = poses[int(cup.body_index)]
-        X_WP = poses[int(part.body_index)]
-        R_WB, p_WB = X_WB.rotation().matrix(), X_WB.translation()
-        R_WP, p_WP = X_WP.rotation().matrix(), X_WP.translation()
-        R_BT, p_BT = self._cup_frames[i]
-        R_WT, p_WT = R_WB @ R_BT, R_WB @ p_BT + p_WB
-        R_TP = _quaternion_matrix(X_TP_vec[:4])
-        p_PQ = -R_TP.T @ X_TP_vec[4:7]  # seal point (cup face centre) on the part
-        p_WQ = R_WP @ p_PQ + p_WP
-        V_B = velocities[int(cup.body_index)]
-        V_P = velocities[int(part.body_index)]
-        w_B, w_P = V_B.rotational(), V_P.rotational()
-        v_T = V_B.translational() + _cross(w_B, p_WT - p_WB)
-        v_Q = V_P.translational() + _cross(w_P, p_WQ - p_WP)
-        theta_W = _rotation_vector(R_WT @ R_TP @ R_WP.T)
-        stiffness, damping, rotational_stiffness, rotational_damping = gains
-        force = stiffness * (p_WT - p_WQ) + damping * (v_T - v_Q)
-        torque = rotational_stiffness * theta_W + rotational_damping * (w_B - w_P)
-        return np.concatenate([torque, force, p_PQ, R_WB.T @ (p_WQ - p_WB)])
-
-    # -- events and outputs ----------------------------------------------------
-    def _update(self, context, state):
-        """Grip, hold or release per cup, and the coupling wrench of each held part, for
-        the plant's step that follows.
-
-        The plant steps in a discrete update, after this unrestricted one (Drake's order
-        within a step), from the state this update sees: the wrench computed here is the
-        one that step applies, handed over as abstract state. The cups act on the command
-        of the step before, as when this update followed the plant's step and its command
-        was read before the step: a command takes effect one step after it is given."""
-        slots = self._next_slots(context)
-        command = self._command.Eval(context)
-        xd = context.get_discrete_state(self._state).value()
-        if slots is None:  # all Off, nothing held (most steps): nothing to hand over
-            if np.array_equal(command, xd[self._slots:]):
-                return
-            slots = xd[:self._slots]
-        else:
-            state.get_mutable_abstract_state().get_mutable_value(0).set_value(self._wrenches(slots))
-        discrete = state.get_mutable_discrete_state()
-        discrete.get_mutable_vector(self._state).SetFromVector(np.r_[slots, command])
-        discrete.get_mutable_vector(self._held).SetFromVector(slots[::_SLOT])
-
-    def _next_slots(self, context):
-        """The cups' slots after this step's update, array shape (24 n,), or None when they
-        stay as they are (all Off and nothing held)."""
-        xd = context.get_discrete_state(self._state).value()
-        command = xd[self._slots:].tolist()
-        held = [int(xd[_SLOT * i]) for i in range(len(self.cups))]
-        if max(command) < 0.5 and max(held) < 0:
-            return None
-        state = xd[:self._slots].copy()
-        poses = velocities = None  # every body's, a list each: evaluated only when needed
-        held_now = set(held)
+        A cup that is Off releases what it holds; a held part pulled harder than the cup's
+        holding force is torn off; a cup that is On and holds nothing grips the part it
+        seals on (:func:`seal_face`, :func:`seal_grasp_face`), if any."""
+        held_context = self.held_state.GetMyMutableContextFromRoot(context)
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        held = self.held_state.held(held_context).copy()
+        taken = {int(k) for k in held if k >= 0}
+        changed = False
         for i in range(len(self.cups)):
-            base = _SLOT * i
+            k = int(held[i])
             if command[i] < 0.5:
-                state[base] = -1.0
-                continue
-            if poses is None:
-                poses = self._poses.Eval(context)
-            if held[i] >= 0:
-                if velocities is None:
-                    velocities = self._velocities.Eval(context)
-                wrench = self._coupling(poses, velocities, i, held[i], state[base + 1: base + 8],
-                                        state[base + 8: base + 12])
-                if np.linalg.norm(wrench[3:6]) > self.params.max_force:
-                    state[base] = -1.0  # torn off the cup
-                else:
-                    state[base + _WRENCH: base + _SLOT] = wrench
-                continue
-            gripped = self._grip(poses, i, held_now)
-            if gripped is not None:
-                k, X_TP_flush, part_gains = gripped
-                if velocities is None:
-                    velocities = self._velocities.Eval(context)
-                state[base] = k
-                state[base + 1: base + 8] = _pose_to_vector(X_TP_flush)
-                state[base + 8: base + 12] = part_gains
-                state[base + _WRENCH: base + _SLOT] = self._coupling(
-                    poses, velocities, i, k, state[base + 1: base + 8], part_gains)
-                held_now.add(k)
-        return state
+                if k >= 0:
+                    self._slacken(plant_context, i, k)
+                    held[i], changed = -1.0, True
+            elif k >= 0:
+                _, bushing = self._couplings[i][k]
+                force = bushing.CalcBushingSpatialForceOnFrameC(plant_context).translational()
+                if math.sqrt(force @ force) > self.params.max_force:  # torn off the cup
+                    self._slacken(plant_context, i, k)
+                    held[i], changed = -1.0, True
+            else:
+                gripped = self._grip(plant_context, i, taken)
+                if gripped is not None:
+                    k, X_PT_flush, gains = gripped
+                    seal, bushing = self._couplings[i][k]
+                    seal.SetPoseInParentFrame(plant_context, X_PT_flush)
+                    stiffness, damping, rotational_stiffness, rotational_damping = gains
+                    bushing.SetForceStiffnessConstants(plant_context, np.full(3, stiffness))
+                    bushing.SetForceDampingConstants(plant_context, np.full(3, damping))
+                    bushing.SetTorqueStiffnessConstants(plant_context, np.full(3, rotational_stiffness))
+                    bushing.SetTorqueDampingConstants(plant_context, np.full(3, rotational_damping))
+                    held[i], changed = float(k), True
+                    taken.add(k)
+        if changed:
+            self.held_state.set_held(held_context, held)
 
-    def _grip(self, poses, i: int, taken: set):
-        """The part cup ``i`` seals on now, if any: (part index, X_TP flush, gains)."""
-        X_WT = self._tcp(poses, i)
+    def _slacken(self, plant_context, i: int, k: int) -> None:
+        _, bushing = self._couplings[i][k]
+        for setter in (bushing.SetForceStiffnessConstants, bushing.SetForceDampingConstants,
+                       bushing.SetTorqueStiffnessConstants, bushing.SetTorqueDampingConstants):
+            setter(plant_context, self._slack)
+
+    def _grip(self, plant_context, i: int, taken: set):
+        """The part cup ``i`` seals on now, if any: (part index, X_PT flush, gains)."""
+        plant = self.plant
+        cup = self.cups[i]
+        X_WT = plant.EvalBodyPoseInWorld(plant_context, plant.get_body(cup.body_index)) @ cup.X_BT
         best = None
         for k, part in enumerate(self.parts):
             if k in taken:
                 continue
-            X_PT = poses[int(part.body_index)].inverse() @ X_WT
+            X_PT = plant.EvalBodyPoseInWorld(plant_context, plant.get_body(part.body_index)).inverse() @ X_WT
             seal = (seal_face(X_PT, part.size, self.params) if part.faces is None
                     else seal_grasp_face(X_PT, part.faces, self.params))
             if seal is not None and (best is None or abs(seal[1]) < abs(best[1][1])):
@@ -415,26 +373,5 @@ class SuctionGrippers(LeafSystem):
         X_PT_flush = RigidTransform(X_PT.rotation(), X_PT.translation() - gap * normal)
         part = self.parts[k]
         gains = coupling_gains(part.mass, part.inertia, X_PT_flush.translation() - part.center_of_mass,
-                               self._time_step, self.params)
-        return k, X_PT_flush.inverse(), gains
-
-    def _wrenches(self, slots: np.ndarray) -> list:
-        """The ExternallyAppliedSpatialForces of the cups' ``slots``: on each held part and,
-        opposite, on its cup's body."""
-        forces = []
-        for i, cup in enumerate(self.cups):
-            base = _SLOT * i
-            held = int(slots[base])
-            if held < 0:
-                continue
-            torque, force = slots[base + _WRENCH: base + _WRENCH + 3], slots[base + _WRENCH + 3: base + _WRENCH + 6]
-            on_part = ExternallyAppliedSpatialForce()
-            on_part.body_index = self.parts[held].body_index
-            on_part.p_BoBq_B = slots[base + _WRENCH + 6: base + _WRENCH + 9]
-            on_part.F_Bq_W = SpatialForce(torque, force)
-            on_cup = ExternallyAppliedSpatialForce()
-            on_cup.body_index = cup.body_index
-            on_cup.p_BoBq_B = slots[base + _WRENCH + 9: base + _SLOT]
-            on_cup.F_Bq_W = SpatialForce(-torque, -force)
-            forces += [on_part, on_cup]
-        return forces
+                               self.time_step, self.params)
+        return k, X_PT_flush, gains
