@@ -1,6 +1,7 @@
 """High-level learning: segmentation, object labeling, the learned task, the sequence library."""
 
 import json
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -276,7 +277,10 @@ def test_cli_task_show_and_sequences(nine_demos, tmp_path, capsys):
             assert s["t_start"] < s["t_grasp"] < s["t_release"] < s["t_stop"]
     page = report.read_text()
     assert page.count("<img src=\"data:image/png;base64,") == len(task["demos"])
-    assert "left_pick_1" in page and "http" not in page.replace("http-equiv", "")
+    # Self-contained: no address to fetch anything from (the pictures' base64 left out,
+    # in which any four letters can stand).
+    text = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", page)
+    assert "left_pick_1" in page and "http" not in text.replace("http-equiv", "")
 
     status, out, err = run_lfd(["sequence", "suggest", "--db", db, "right_1,left_1,right_2,left_2", "--json"], capsys)
     assert status == 0, err
