@@ -28,7 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.geometry import Box, Convex
+from pydrake.geometry import Box, CollisionFilterDeclaration, Convex, GeometrySet, Role
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import BodyIndex, SpatialInertia, UnitInertia
 from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
@@ -121,6 +121,9 @@ class CellChecker:
     influence: float = INFLUENCE_DISTANCE
     extent: dict = field(default_factory=dict)  # robot body index -> geometry extent (m)
     _query_context: object = None  # for part_clearance, made on first use
+    _query_filter: tuple = (None, None)  # (the part it measures, its filter declaration's id)
+    _geometry_names: dict = field(default_factory=dict)  # geometry id -> body name, in the query context
+    _part_geometries: dict = field(default_factory=dict)  # part name -> its collision geometry ids
     part_shapes: dict = field(default_factory=dict)  # part name -> (shape, pose in the part's frame)
     body_names: list = field(default_factory=list)  # by int(body index)
     body_indices: dict = field(default_factory=dict)  # body name -> int(body index) of each body of that name
@@ -141,6 +144,10 @@ class CellChecker:
     # itself: a clearance query reports only the moving arm's pairs), and which is active.
     _moving_filters: dict = field(default_factory=dict)
     _filtered_for: str | None = None
+    # Per moving arm: ArmClearance's world, other and own with nothing near (copied per
+    # query); the exempt pairs' masks by set (_exempt_pairs).
+    _nothing_near: dict = field(default_factory=dict)
+    _exempt_masks: dict = field(default_factory=dict)
 
     @staticmethod
     def build(scenario, parts: dict, obstacles: list, influence: float = INFLUENCE_DISTANCE,
@@ -211,6 +218,8 @@ class CellChecker:
             filters = nominal.copy()
             filters[np.outer(~own, ~own) & (filters == 0)] = 1
             out._moving_filters[arm] = filters
+            m = len(bodies)
+            out._nothing_near[arm] = (np.full(m, influence), np.full(m, -1), np.full((m, m), influence))
         return out
 
     def configuration(self, q_arms: dict, part_poses: dict | None = None) -> np.ndarray:
@@ -261,23 +270,35 @@ class CellChecker:
         part itself keeps from the world. ``q`` puts the part where it is held.
         """
         # A context of the model itself: the checker's own contexts filter every pair of
-        # bodies that are not robot, the held part against the table among them.
+        # bodies that are not robot, the held part against the table among them. In it,
+        # every pair without this part is filtered (the query measures the part's only).
         model = self.checker.model()
         if self._query_context is None:
             self._query_context = model.CreateDefaultContext()
+            inspector = model.scene_graph().model_inspector()
+            self._geometry_names = {g: self.plant.GetBodyFromFrameId(inspector.GetFrameId(g)).name()
+                                    for g in inspector.GetAllGeometryIds(Role.kProximity)}
+        own = self._part_geometries.get(part)
+        if own is None:
+            own = self._part_geometries[part] = frozenset(self.plant.GetCollisionGeometriesForBody(self.part_bodies[part]))
+        if self._query_filter[0] != part:
+            manager = model.scene_graph().collision_filter_manager(
+                model.scene_graph().GetMyMutableContextFromRoot(self._query_context))
+            if self._query_filter[1] is not None:
+                manager.RemoveDeclaration(self._query_filter[1])
+            others = [g for g in self._geometry_names if g not in own]
+            self._query_filter = (part, manager.ApplyTransient(
+                CollisionFilterDeclaration().ExcludeWithin(GeometrySet(others))))
         model.plant().SetPositions(model.plant().GetMyMutableContextFromRoot(self._query_context), q)
         query = model.scene_graph().get_query_output_port().Eval(
             model.scene_graph().GetMyContextFromRoot(self._query_context))
-        inspector = query.inspector()
-        own = set(self.plant.GetCollisionGeometriesForBody(self.part_bodies[part]))
         best = (self.influence, "")
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(self.influence):
-            if (pair.id_A in own) == (pair.id_B in own):
-                continue
-            other = pair.id_B if pair.id_A in own else pair.id_A
-            name = self.plant.GetBodyFromFrameId(inspector.GetFrameId(other)).name()
-            if name not in ignore and pair.distance < best[0]:
-                best = (float(pair.distance), name)
+            if pair.distance < best[0]:
+                other = pair.id_B if pair.id_A in own else pair.id_A
+                name = self._geometry_names[other]
+                if name not in ignore:
+                    best = (float(pair.distance), name)
         return best
 
     def clearance(self, q: np.ndarray, exempt: set, moving: str) -> "ArmClearance":
@@ -294,18 +315,15 @@ class CellChecker:
             self._filtered_for = moving
         result = self.checker.CalcRobotClearance(q, self.influence)
         bodies = self.arm_bodies[moving]
-        m, n = len(bodies), len(self.body_names)
-        world, other, own = np.full(m, self.influence), np.full(m, -1), np.full((m, m), self.influence)
+        n = len(self.body_names)
+        world, other, own = (array.copy() for array in self._nothing_near[moving])
         if result.size() == 0:
             return ArmClearance(moving, world, other, own, bodies, self.body_names, self.influence)
         distance = result.distances()
         robot = np.fromiter(map(int, result.robot_indices()), dtype=int, count=result.size())
         another = np.fromiter(map(int, result.other_indices()), dtype=int, count=result.size())
         if exempt:
-            index = self.body_indices
-            keys = [key for a, b in exempt for i in index.get(a, ()) for j in index.get(b, ())
-                    for key in (i * n + j, j * n + i)]  # either body may be the pair's robot side
-            keep = ~np.isin(robot * n + another, keys)
+            keep = ~self._exempt_pairs(exempt)[robot * n + another]
             distance, robot, another = distance[keep], robot[keep], another[keep]
         local = self.local_index[moving]
         a, b = local[robot], local[another]
@@ -319,11 +337,33 @@ class CellChecker:
         distance = distance[across]
         if len(distance):
             order = np.lexsort((distance, body))
-            first = np.r_[True, np.diff(body[order]) != 0]
+            sorted_body = body[order]
+            first = np.empty(len(order), dtype=bool)  # the nearest of each body: its first
+            first[0] = True
+            np.not_equal(sorted_body[1:], sorted_body[:-1], out=first[1:])
             nearest = order[first]
             world[body[nearest]] = distance[nearest]
             other[body[nearest]] = partner[nearest]
         return ArmClearance(moving, world, other, own, bodies, self.body_names, self.influence)
+
+    def _exempt_pairs(self, exempt) -> np.ndarray:
+        """Which ordered pairs of bodies (i, j) are exempt, at ``i * num_bodies + j``, array
+        of bool shape (num_bodies ** 2,), for the ``exempt`` pairs of body names (either
+        body may be a pair's robot side); remembered per set, as a verification asks for
+        the same few sets again and again."""
+        key = frozenset(exempt)
+        mask = self._exempt_masks.get(key)
+        if mask is None:
+            n, index = len(self.body_names), self.body_indices
+            mask = np.zeros(n * n, dtype=bool)
+            for a, b in exempt:
+                for i in index.get(a, ()):
+                    for j in index.get(b, ()):
+                        mask[i * n + j] = mask[j * n + i] = True
+            if len(self._exempt_masks) > 64:
+                self._exempt_masks.clear()
+            self._exempt_masks[key] = mask
+        return mask
 
     def _arm_of(self, body) -> str | None:
         for arm, instances in self.arm_instances.items():

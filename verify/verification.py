@@ -241,8 +241,8 @@ class _MovingCell:
         poses = dict(self.part_poses)
         held = trajectory.grasp_time <= t < trajectory.release_time
         p = self.kinematics.tcp_pose(qa).translation()
-        near_grasp = np.linalg.norm(p - self.X_grasp.translation()) < zone
-        near_release = np.linalg.norm(p - self.X_release.translation()) < zone
+        near_grasp = _norm(p - self.X_grasp.translation()) < zone
+        near_release = _norm(p - self.X_release.translation()) < zone
         exempt = set()
         if t < trajectory.grasp_time:
             if near_grasp:
@@ -279,15 +279,22 @@ class _MovingCell:
         """(distance m, the other body) of the held part itself at time t (while held),
         the gripper and the contacts expected at the grasp and the release left out."""
         qa = self.q(t)
-        poses = dict(self.part_poses, **{self.pick: self.kinematics.tcp_pose(qa) @ self.X_TP})
-        p = self.kinematics.tcp_pose(qa).translation()
+        X_WT = self.kinematics.tcp_pose(qa)
+        poses = dict(self.part_poses, **{self.pick: X_WT @ self.X_TP})
+        p = X_WT.translation()
         ignore = self.gripper | {"wrist_3_link"}  # what the part hangs from, rigidly
-        if np.linalg.norm(p - self.X_grasp.translation()) < self.parameters.contact_zone:
+        if _norm(p - self.X_grasp.translation()) < self.parameters.contact_zone:
             ignore.add("table")
-        if np.linalg.norm(p - self.X_release.translation()) < self.parameters.contact_zone:
+        if _norm(p - self.X_release.translation()) < self.parameters.contact_zone:
             ignore |= {"table", self.place}
         config = self.cell.configuration({self.arm: qa, **self.other_q}, poses)
         return self.cell.part_clearance(self.pick, config, ignore)
+
+
+def _norm(v: np.ndarray) -> float:
+    """The length of the 3-vector ``v``: numpy.linalg.norm's arithmetic (the square root
+    of the dot product) without its overhead (twice a sample)."""
+    return math.sqrt(v.dot(v))
 
 
 def _smallest(result) -> tuple:
@@ -366,9 +373,11 @@ def _record_clearance(moving: _MovingCell, seen: list, contacts: list, verdict: 
                 closest = Contact(t, distance, robot_name, other_name)
             if robot_name not in bodies or distance < bodies[robot_name].distance:
                 bodies[robot_name] = Contact(t, distance, robot_name, other_name)
-        for distance, a, b in clearance.pairs():
-            if closest_self is None or distance < closest_self.distance:
-                closest_self = Contact(t, distance, a, b)
+        # Only a sample with a pair nearer than the nearest so far can name a new one.
+        if clearance.own.min() < (influence if closest_self is None else closest_self.distance):
+            for distance, a, b in clearance.pairs():
+                if closest_self is None or distance < closest_self.distance:
+                    closest_self = Contact(t, distance, a, b)
     held = [t for t, _ in seen if trajectory.grasp_time <= t < trajectory.release_time]
     verdict.held_curve = [(t, moving.held_clearance(t)[0]) for t in held[::2]]
     if verdict.held_curve:

@@ -22,7 +22,7 @@ from workcell.objects import (
     upright_pose,
 )
 from workcell.suction import CUP_RADIUS
-from workcell.yaml_files import read_yaml
+from workcell.yaml_files import file_version, read_yaml
 
 DEFAULT_ASSEMBLY = "package://lfd_models/assembly/assembly.yaml"
 ARMS = ("left", "right")
@@ -145,8 +145,14 @@ def pose_from_xyz_yaw(xyz, yaw_deg: float) -> RigidTransform:
     return RigidTransform(RotationMatrix.MakeZRotation(math.radians(yaw_deg)), np.asarray(xyz))
 
 
+# Catalogue path -> (versions of the files it was read from, the Assembly): a scene's
+# catalogue is asked for many times (every station, checker and plan).
+_CATALOGUES: dict = {}
+
+
 def load_assembly(url: str = DEFAULT_ASSEMBLY) -> Assembly:
-    """Read the catalogue (see ``models/assembly/assembly.yaml`` for its format).
+    """Read the catalogue (see ``models/assembly/assembly.yaml`` for its format); read
+    again only when it or one of its mesh files has changed.
 
     Raises
     ------
@@ -156,6 +162,17 @@ def load_assembly(url: str = DEFAULT_ASSEMBLY) -> Assembly:
         that has no goal (or that comes twice) or an arm the cell does not have.
     """
     path = existing_file("models.assembly", url)
+    hit = _CATALOGUES.get(str(path))
+    if hit is not None and all(file_version(version[0]) == version for version in hit[0]):
+        return hit[1]
+    version = file_version(path)  # before reading: an edit while it is read is read next time
+    assembly = _read_assembly(path)
+    meshes = [file_version(spec.mesh_file) for spec in assembly.parts.values() if spec.mesh_file is not None]
+    _CATALOGUES[str(path)] = ([version, *meshes], assembly)
+    return assembly
+
+
+def _read_assembly(path: Path) -> Assembly:
     where = str(path)
     data = check_keys(where, read_yaml(path, "assembly catalogue"),
                       {"base", "parts", "goal", "demonstrated_sequence"}, set())

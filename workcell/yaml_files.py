@@ -10,6 +10,8 @@ Every refusal is a :class:`~workcell._checks.ScenarioError` that starts with the
 
 from __future__ import annotations
 
+import hashlib
+
 from pathlib import Path
 
 import yaml
@@ -17,7 +19,7 @@ import yaml
 from workcell._checks import ScenarioError
 from workcell.errors import cut
 
-__all__ = ["read_yaml", "MAX_YAML_BYTES", "MAX_YAML_DEPTH", "MAX_YAML_ALIASES", "MAX_YAML_NODES"]
+__all__ = ["read_yaml", "file_version", "MAX_YAML_BYTES", "MAX_YAML_DEPTH", "MAX_YAML_ALIASES", "MAX_YAML_NODES"]
 
 MAX_YAML_BYTES = 1 << 20  # a scenario is a few kB; the catalogue too
 MAX_YAML_DEPTH = 32  # ours nest four deep
@@ -155,3 +157,15 @@ def read_yaml(path: str | Path, what: str = "YAML file", drake_tags: bool = Fals
     finally:
         if loader is not None:
             loader.dispose()
+
+
+def file_version(path: str | Path) -> tuple:
+    """What tells one version of the file ``path`` from another: (path, digest of its
+    bytes), or (path, None) for a file that cannot be read. A cache of what was read from
+    a file keys on it, so an edited file is read again (even within the file system's
+    time resolution, and whatever its size)."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError:
+        return str(path), None
+    return str(path), hashlib.blake2b(data, digest_size=16).digest()
