@@ -1,5 +1,7 @@
 """The simulated cell doing real work: a scripted pick-and-place through IK and suction."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -111,6 +113,25 @@ def test_a_heavy_part_held_off_centre_swings(default_station, right_kinematics):
     result = executor.run()
     (part, _, _), = result.attach_intervals("right")
     assert part == "black_part"
+
+
+def test_a_part_heavier_than_the_cup_holds_is_torn_off_as_it_is_lifted(default_station, right_kinematics):
+    """A cup that holds 5 N, not 88, seals on the 1 kg black part (9.8 N) and loses it as
+    the arm lifts: the part drops back near where it lay, and the cup, still On, does not
+    take it again."""
+    context = default_station.create_context()
+    task, X_W_start, _ = black_part_task(default_station, context)
+    plan = pick_and_place_plan(right_kinematics, task)
+    executor = Executor(default_station.scenario, plan)
+    executor.station.suction.params = replace(executor.station.suction.params, max_force=5.0)
+    result = executor.run()
+    (part, t_attach, t_torn), = result.attach_intervals("right")
+    on, off = (e.time for e in plan.suction)
+    assert part == "black_part" and abs(t_attach - on) < 0.02
+    assert t_torn < off - 1.0  # long before the suction switches Off
+    moved = result.final_part_poses["black_part"].translation() - X_W_start.translation()
+    assert np.linalg.norm(moved[:2]) < 0.02 and abs(moved[2]) < 0.005  # back on the table where it lay
+    assert result.placement["black_part"].position_m > 0.05  # not at its goal
 
 
 def test_fastening_refuses_a_part_far_from_its_goal(default_station):

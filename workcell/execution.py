@@ -28,7 +28,6 @@ from workcell.resting import CHECK_PERIOD as RESTING_CHECK_PERIOD
 from workcell.resting import RestingBodies
 from workcell.scenario import Scenario
 from workcell.station import REST_CONFIGURATION, Station, build_station, goal_twins
-from workcell.suction import Suction
 
 __all__ = [
     "SuctionEvent",
@@ -365,9 +364,9 @@ class Executor:
 
     def _next_suction_look(self, k: int) -> float:
         """The first plant step from step ``k`` on that the suction must act before: ``k``
-        itself while a cup holds a part, else the first step in which a cup is On (inf:
-        none)."""
-        if Suction.needs_update(self.station.suction.held(self.context), self._command(k)):
+        itself while a cup holds a part (or has lost one), else the first step in which a
+        cup is On (inf: none)."""
+        if self.station.suction.needs_update(self.context, self._command(k)):
             return k
         h = self.station.scenario.time_step
         for start, end in self._on_segments:

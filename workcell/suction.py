@@ -248,13 +248,19 @@ class HeldState(LeafSystem):
     def __init__(self, n_cups: int):
         super().__init__()
         self._held = self.DeclareDiscreteState(np.full(n_cups, -1.0))
+        # 1 where a cup has lost its part (torn off) and has not been switched Off since.
+        self._lost = self.DeclareDiscreteState(np.zeros(n_cups))
         self.DeclareStateOutputPort("held", self._held)
 
     def held(self, context) -> np.ndarray:
         return context.get_discrete_state(self._held).value()
 
-    def set_held(self, context, held) -> None:
+    def lost(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._lost).value()
+
+    def set_held(self, context, held, lost) -> None:
         context.get_mutable_discrete_state(self._held).SetFromVector(held)
+        context.get_mutable_discrete_state(self._lost).SetFromVector(lost)
 
 
 class Suction:
@@ -300,11 +306,13 @@ class Suction:
         root context."""
         return self.held_state.held(self.held_state.GetMyContextFromRoot(context))
 
-    @staticmethod
-    def needs_update(held, command) -> bool:
-        """Whether the step about to be taken needs :meth:`update`: a cup holds a part or
-        is On (``held``, ``command``: array shape (n_cups,))."""
-        return max(held) >= 0 or max(command) >= 0.5
+    def needs_update(self, context, command) -> bool:
+        """Whether the step about to be taken, with ``command`` (array shape (n_cups,)),
+        needs :meth:`update`: a cup holds a part, is On, or has lost its part (switched
+        Off now, it may seal again)."""
+        held_context = self.held_state.GetMyContextFromRoot(context)
+        return (max(self.held_state.held(held_context)) >= 0 or max(command) >= 0.5
+                or max(self.held_state.lost(held_context)) > 0)
 
     def update(self, context, command) -> None:
         """Grip, hold or release per cup for the plant's next step, from the state in
@@ -312,11 +320,14 @@ class Suction:
         (n_cups,), > 0.5 On).
 
         A cup that is Off releases what it holds; a held part pulled harder than the cup's
-        holding force is torn off; a cup that is On and holds nothing grips the part it
+        holding force is torn off, and that cup seals again only after it has been
+        switched Off (its vacuum is lost; a part too heavy for it is not picked up again
+        and again as it falls); a cup that is On and holds nothing grips the part it
         seals on (:func:`seal_face`, :func:`seal_grasp_face`), if any."""
         held_context = self.held_state.GetMyMutableContextFromRoot(context)
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         held = self.held_state.held(held_context).copy()
+        lost = self.held_state.lost(held_context).copy()
         taken = {int(k) for k in held if k >= 0}
         changed = False
         for i in range(len(self.cups)):
@@ -325,13 +336,15 @@ class Suction:
                 if k >= 0:
                     self._slacken(plant_context, i, k)
                     held[i], changed = -1.0, True
+                if lost[i]:
+                    lost[i], changed = 0.0, True
             elif k >= 0:
                 _, bushing = self._couplings[i][k]
                 force = bushing.CalcBushingSpatialForceOnFrameC(plant_context).translational()
                 if math.sqrt(force @ force) > self.params.max_force:  # torn off the cup
                     self._slacken(plant_context, i, k)
-                    held[i], changed = -1.0, True
-            else:
+                    held[i], lost[i], changed = -1.0, 1.0, True
+            elif not lost[i]:
                 gripped = self._grip(plant_context, i, taken)
                 if gripped is not None:
                     k, X_PT_flush, gains = gripped
@@ -345,7 +358,7 @@ class Suction:
                     held[i], changed = float(k), True
                     taken.add(k)
         if changed:
-            self.held_state.set_held(held_context, held)
+            self.held_state.set_held(held_context, held, lost)
 
     def _slacken(self, plant_context, i: int, k: int) -> None:
         _, bushing = self._couplings[i][k]
