@@ -203,7 +203,9 @@ class Executor:
     there and goes no further (a protective stop). ``realtime_rate`` paces the
     simulation (0: as fast as it can; 1: as the real cell would move, to watch it).
     ``rest_bodies`` holds still what rests (:mod:`workcell.resting`); False simulates
-    every body at every step (the same motion, several times slower).
+    every body at every step (the same motion, several times slower). Advance it with
+    :meth:`advance_to` or :meth:`run`, not through ``self.simulator``: the suction grips
+    and releases between the steps they take (:class:`workcell.suction.Suction`).
     """
 
     def __init__(self, scenario: Scenario, plan: JointPlan, meshcat=None, halt=None, realtime_rate: float = 0.0,
