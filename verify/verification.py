@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree
 
 from verify.collision import CellChecker, Contact, park
 from verify.trajectory import ArmTrajectory, joint_samples
+from workcell.poses import vector_length
 
 __all__ = ["VerificationParameters", "SubtaskVerdict", "Violation", "verify_subtask", "distance_to_polyline"]
 
@@ -241,8 +242,8 @@ class _MovingCell:
         poses = dict(self.part_poses)
         held = trajectory.grasp_time <= t < trajectory.release_time
         p = self.kinematics.tcp_pose(qa).translation()
-        near_grasp = _norm(p - self.X_grasp.translation()) < zone
-        near_release = _norm(p - self.X_release.translation()) < zone
+        near_grasp = vector_length(p - self.X_grasp.translation()) < zone
+        near_release = vector_length(p - self.X_release.translation()) < zone
         exempt = set()
         if t < trajectory.grasp_time:
             if near_grasp:
@@ -283,18 +284,12 @@ class _MovingCell:
         poses = dict(self.part_poses, **{self.pick: X_WT @ self.X_TP})
         p = X_WT.translation()
         ignore = self.gripper | {"wrist_3_link"}  # what the part hangs from, rigidly
-        if _norm(p - self.X_grasp.translation()) < self.parameters.contact_zone:
+        if vector_length(p - self.X_grasp.translation()) < self.parameters.contact_zone:
             ignore.add("table")
-        if _norm(p - self.X_release.translation()) < self.parameters.contact_zone:
+        if vector_length(p - self.X_release.translation()) < self.parameters.contact_zone:
             ignore |= {"table", self.place}
         config = self.cell.configuration({self.arm: qa, **self.other_q}, poses)
         return self.cell.part_clearance(self.pick, config, ignore)
-
-
-def _norm(v: np.ndarray) -> float:
-    """The length of the 3-vector ``v``: numpy.linalg.norm's arithmetic (the square root
-    of the dot product) without its overhead (twice a sample)."""
-    return math.sqrt(v.dot(v))
 
 
 def _smallest(result) -> tuple:

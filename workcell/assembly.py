@@ -22,7 +22,7 @@ from workcell.objects import (
     upright_pose,
 )
 from workcell.suction import CUP_RADIUS
-from workcell.yaml_files import file_version, read_yaml
+from workcell.yaml_files import FileCache, read_yaml
 
 DEFAULT_ASSEMBLY = "package://lfd_models/assembly/assembly.yaml"
 ARMS = ("left", "right")
@@ -145,9 +145,8 @@ def pose_from_xyz_yaw(xyz, yaw_deg: float) -> RigidTransform:
     return RigidTransform(RotationMatrix.MakeZRotation(math.radians(yaw_deg)), np.asarray(xyz))
 
 
-# Catalogue path -> (versions of the files it was read from, the Assembly): a scene's
-# catalogue is asked for many times (every station, checker and plan).
-_CATALOGUES: dict = {}
+# A scene's catalogue is asked for many times (every station, checker and plan).
+_CATALOGUES = FileCache()
 
 
 def load_assembly(url: str = DEFAULT_ASSEMBLY) -> Assembly:
@@ -161,15 +160,9 @@ def load_assembly(url: str = DEFAULT_ASSEMBLY) -> Assembly:
         outside [0, 1], a base or goal that is not a part, a demonstrated step with a part
         that has no goal (or that comes twice) or an arm the cell does not have.
     """
-    path = existing_file("models.assembly", url)
-    hit = _CATALOGUES.get(str(path))
-    if hit is not None and all(file_version(version[0]) == version for version in hit[0]):
-        return hit[1]
-    version = file_version(path)  # before reading: an edit while it is read is read next time
-    assembly = _read_assembly(path)
-    meshes = [file_version(spec.mesh_file) for spec in assembly.parts.values() if spec.mesh_file is not None]
-    _CATALOGUES[str(path)] = ([version, *meshes], assembly)
-    return assembly
+    return _CATALOGUES.get(existing_file("models.assembly", url), _read_assembly,
+                           also=lambda assembly: [spec.mesh_file for spec in assembly.parts.values()
+                                                  if spec.mesh_file is not None])
 
 
 def _read_assembly(path: Path) -> Assembly:

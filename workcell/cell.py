@@ -23,7 +23,7 @@ import models
 from models import resolve
 from workcell._checks import ScenarioError, existing_file
 from workcell.assembly import ARMS
-from workcell.yaml_files import file_version, read_yaml
+from workcell.yaml_files import FileCache, read_yaml
 
 __all__ = ["DEFAULT_DIRECTIVES", "CellInstances", "add_cell", "arm_instance_names", "check_directives"]
 
@@ -51,21 +51,13 @@ class CellInstances:
     arms: dict
 
 
-# Directives path -> (its version, the checked directives): read once per version.
-_DIRECTIVES: dict = {}
+_DIRECTIVES = FileCache()
 
 
 def _load(url: str):
     """The directives of ``url`` (a package:// URL or a file path), checked for our
     instances; read again only when the file has changed."""
-    path = existing_file("models.directives", url)
-    hit = _DIRECTIVES.get(str(path))
-    if hit is not None and file_version(path) == hit[0]:
-        return hit[1]
-    version = file_version(path)
-    directives = _read_directives(path)
-    _DIRECTIVES[str(path)] = (version, directives)
-    return directives
+    return _DIRECTIVES.get(existing_file("models.directives", url), _read_directives)
 
 
 def _read_directives(path):

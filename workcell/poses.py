@@ -17,7 +17,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 
 __all__ = ["POSE_FIELDS", "pose_from_row", "rows_from_poses", "continuous_quaternions", "quaternion_about_z",
-           "quaternion_product", "turned_about_z", "tcp_yaw"]
+           "quaternion_product", "turned_about_z", "tcp_yaw", "vector_length"]
 
 POSE_FIELDS = ("x", "y", "z", "qx", "qy", "qz", "qw")
 
@@ -76,3 +76,10 @@ def tcp_yaw(rows: np.ndarray) -> np.ndarray:
     """Yaw of the TCP's x axis for pose rows (n, 7); for a cup pointing down, the wrist's turn."""
     x, y, z, w = rows[:, 3], rows[:, 4], rows[:, 5], rows[:, 6]
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def vector_length(v: np.ndarray) -> float:
+    """The length of the 3-vector ``v``: numpy.linalg.norm's arithmetic (the square root of
+    the dot product, the same float) without its overhead, which counts where it runs at
+    every sample or check."""
+    return math.sqrt(v.dot(v))

@@ -26,12 +26,11 @@ simulator steps; a TCP moves at most a few centimetres in that time, well inside
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 
 from workcell.assembly import ARMS
+from workcell.poses import vector_length
 
 __all__ = ["RestingBodies", "CHECK_PERIOD", "WAKE_MARGIN", "STILL_TIME"]
 
@@ -184,8 +183,8 @@ class RestingBodies:
             if name in self._asleep_parts:
                 continue
             V = plant.EvalBodySpatialVelocityInWorld(plant_context, body)
-            if (_norm(V.translational()) > STILL_SPEED
-                    or _norm(V.rotational()) > 10 * STILL_SPEED):
+            if (vector_length(V.translational()) > STILL_SPEED
+                    or vector_length(V.rotational()) > 10 * STILL_SPEED):
                 self._still_since[name] = t
                 moving.add(name)
             elif t - self._still_since[name] < STILL_TIME:
@@ -193,21 +192,15 @@ class RestingBodies:
         tcps = [self._arms[arm].tcp.CalcPoseInWorld(plant_context).translation() for arm in awake_arms]
         awake = moving | unsettled
         for name, centre in centres.items():
-            near_tcp = any(_norm(centre - p) < self._radius[name] + HELD_PART_REACH + WAKE_MARGIN
+            near_tcp = any(vector_length(centre - p) < self._radius[name] + HELD_PART_REACH + WAKE_MARGIN
                            for p in tcps)
-            near_moving = any(_norm(centre - centres[other]) < self._radius[name] + self._radius[other]
+            near_moving = any(vector_length(centre - centres[other]) < self._radius[name] + self._radius[other]
                               + WAKE_MARGIN for other in moving if other != name)
             if near_tcp or near_moving:
                 awake.add(name)
                 if name in self._asleep_parts:
                     self._still_since[name] = t
         return awake
-
-
-def _norm(v: np.ndarray) -> float:
-    """The length of the 3-vector ``v``: numpy.linalg.norm's arithmetic (the square root of
-    the dot product) without its overhead, which counted here (every check, every part)."""
-    return math.sqrt(v.dot(v))
 
 
 def _bounding_radius(spec) -> float:

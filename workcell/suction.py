@@ -25,6 +25,8 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import FixedOffsetFrame, LinearBushingRollPitchYaw
 from pydrake.systems.framework import LeafSystem
 
+from workcell.poses import vector_length
+
 __all__ = ["SuctionParams", "SuctionCup", "HeldPart", "Suction", "HeldState", "add_couplings", "coupling_gains",
            "swing_per_acceleration", "seal_face", "seal_grasp_face", "CUP_RADIUS"]
 
@@ -299,7 +301,6 @@ class Suction:
         self.time_step = time_step
         self.held_state = held_state
         self._couplings = [[couplings[cup.name, part.name] for part in self.parts] for cup in self.cups]
-        self._slack = np.zeros(3)
 
     def held(self, context) -> np.ndarray:
         """Part index each cup holds (-1 none), array shape (n_cups,); ``context`` is the
@@ -341,7 +342,7 @@ class Suction:
             elif k >= 0:
                 _, bushing = self._couplings[i][k]
                 force = bushing.CalcBushingSpatialForceOnFrameC(plant_context).translational()
-                if math.sqrt(force @ force) > self.params.max_force:  # torn off the cup
+                if vector_length(force) > self.params.max_force:  # torn off the cup
                     self._slacken(plant_context, i, k)
                     held[i], lost[i], changed = -1.0, 1.0, True
             elif not lost[i]:
@@ -350,21 +351,14 @@ class Suction:
                     k, X_PT_flush, gains = gripped
                     seal, bushing = self._couplings[i][k]
                     seal.SetPoseInParentFrame(plant_context, X_PT_flush)
-                    stiffness, damping, rotational_stiffness, rotational_damping = gains
-                    bushing.SetForceStiffnessConstants(plant_context, np.full(3, stiffness))
-                    bushing.SetForceDampingConstants(plant_context, np.full(3, damping))
-                    bushing.SetTorqueStiffnessConstants(plant_context, np.full(3, rotational_stiffness))
-                    bushing.SetTorqueDampingConstants(plant_context, np.full(3, rotational_damping))
+                    _set_gains(plant_context, bushing, gains)
                     held[i], changed = float(k), True
                     taken.add(k)
         if changed:
             self.held_state.set_held(held_context, held, lost)
 
     def _slacken(self, plant_context, i: int, k: int) -> None:
-        _, bushing = self._couplings[i][k]
-        for setter in (bushing.SetForceStiffnessConstants, bushing.SetForceDampingConstants,
-                       bushing.SetTorqueStiffnessConstants, bushing.SetTorqueDampingConstants):
-            setter(plant_context, self._slack)
+        _set_gains(plant_context, self._couplings[i][k][1], (0.0, 0.0, 0.0, 0.0))
 
     def _grip(self, plant_context, i: int, taken: set):
         """The part cup ``i`` seals on now, if any: (part index, X_PT flush, gains)."""
@@ -388,3 +382,13 @@ class Suction:
         gains = coupling_gains(part.mass, part.inertia, X_PT_flush.translation() - part.center_of_mass,
                                self.time_step, self.params)
         return k, X_PT_flush, gains
+
+
+def _set_gains(plant_context, bushing, gains) -> None:
+    """Set ``bushing``'s gains (k, c, k_rot, c_rot) of :func:`coupling_gains`, the same
+    on every axis; zeros make it slack."""
+    stiffness, damping, rotational_stiffness, rotational_damping = gains
+    bushing.SetForceStiffnessConstants(plant_context, np.full(3, stiffness))
+    bushing.SetForceDampingConstants(plant_context, np.full(3, damping))
+    bushing.SetTorqueStiffnessConstants(plant_context, np.full(3, rotational_stiffness))
+    bushing.SetTorqueDampingConstants(plant_context, np.full(3, rotational_damping))

@@ -19,7 +19,7 @@ import yaml
 from workcell._checks import ScenarioError
 from workcell.errors import cut
 
-__all__ = ["read_yaml", "file_version", "MAX_YAML_BYTES", "MAX_YAML_DEPTH", "MAX_YAML_ALIASES", "MAX_YAML_NODES"]
+__all__ = ["read_yaml", "file_version", "FileCache", "MAX_YAML_BYTES", "MAX_YAML_DEPTH", "MAX_YAML_ALIASES", "MAX_YAML_NODES"]
 
 MAX_YAML_BYTES = 1 << 20  # a scenario is a few kB; the catalogue too
 MAX_YAML_DEPTH = 32  # ours nest four deep
@@ -169,3 +169,23 @@ def file_version(path: str | Path) -> tuple:
     except OSError:
         return str(path), None
     return str(path), hashlib.blake2b(data, digest_size=16).digest()
+
+
+class FileCache:
+    """Values read from files, each read again only when a file it was read from has
+    changed (:func:`file_version`)."""
+
+    def __init__(self):
+        self._entries: dict = {}  # path -> (versions of the files it was read from, value)
+
+    def get(self, path, read, also=lambda value: ()):
+        """``read(path)``, or what it gave before if neither ``path`` nor the files
+        ``also(value)`` names (say, a catalogue's meshes) have changed since. A
+        refusal (an exception) is not kept: it is read again the next time."""
+        version = file_version(path)  # before reading: an edit while it is read is read next time
+        hit = self._entries.get(version[0])
+        if hit is not None and hit[0][0] == version and all(file_version(v[0]) == v for v in hit[0][1:]):
+            return hit[1]
+        value = read(path)
+        self._entries[version[0]] = ([version, *(file_version(f) for f in also(value))], value)
+        return value
