@@ -37,6 +37,7 @@ from workcell.perception._levenberg_marquardt import (
     cauchy_cost,
     levenberg_marquardt_iterates,
     probes,
+    solve_small,
 )
 from workcell.perception._morphology import dilate_cross
 
@@ -63,11 +64,13 @@ ANY_YAW_STAGES = ((1.5, 5.0, 15, 500), (7.0, 2.0, 15, 1000))
 ANY_YAW_STARTS = 6  # spread over half a turn: each within 15 degrees of any yaw
 # Every start runs this many iterations of the coarse stage; then a start whose pose
 # costs (on the pixels about the box) more than ANY_YAW_KEEP times the least never won
-# after the rest of the stages: over the 73 such fits of seeds 0-99 the starts that
-# ended more than 3 degrees or 2 mm from the winner cost 4.6 times its start's or more.
+# after the rest of the stages: over the 140 such fits of seeds 0-199, after two
+# iterations a start that ends at the winner (within 3 degrees and 2 mm) was always
+# the cheapest, and those that end elsewhere cost 2.6 times as much or more (after one
+# iteration, 1.4 times: too close to tell).
 # The kept starts' coarse stage goes on where it stopped (the same pixels, the same
 # solver state): each kept start ends where it would have without the pause.
-ANY_YAW_SCREENING = 5
+ANY_YAW_SCREENING = 2
 ANY_YAW_KEEP = 2.0
 
 # Each face: outward normal in the box frame, and its corners in order around it
@@ -109,6 +112,11 @@ class ColourEvidence:
 
     def __len__(self) -> int:
         return len(self.uv)
+
+    @cached_property
+    def colour_by_channel(self) -> np.ndarray:
+        """``colour`` channel by channel, shape (3, n): every evaluation of a fit asks."""
+        return np.ascontiguousarray(self.colour.T)
 
     @cached_property
     def uv1(self) -> np.ndarray:
@@ -171,19 +179,24 @@ class ColourRegion:
     mask: np.ndarray
     others_W: np.ndarray
     _pixels: dict = field(default_factory=dict, repr=False, compare=False)
-    """The pixels (rows, cols) that ``others_W`` fall on, by colour camera: each fit asks."""
+    """The pixels (rows, cols) that ``others_W`` fall on, and the homographies to this
+    window through planes, by colour camera (each kept with its camera): each fit asks."""
 
     def contains_on_plane(self, camera, uv: np.ndarray, plane_z: float) -> np.ndarray:
         """Whether the rays of ``camera``'s image points ``uv`` (n, 2) meet the plane
         z = ``plane_z`` on usable pixels of the window: where those points fall in this
         window's image, by the homography that takes one image to the other through the
         plane."""
-        homogeneous = _plane_homography(camera, self.camera, plane_z) @ np.vstack([uv.T, np.ones(len(uv))])
+        key = (id(camera), plane_z)  # a fit asks about the same plane at every stage
+        if key not in self._pixels:
+            self._pixels[key] = (camera, _plane_homography(camera, self.camera, plane_z))
+        homogeneous = self._pixels[key][1] @ np.vstack([uv.T, np.ones(len(uv))])
         rows = np.floor(homogeneous[1] / homogeneous[2]).astype(int) - self.row
         cols = np.floor(homogeneous[0] / homogeneous[2]).astype(int) - self.col
-        inside = (rows >= 0) & (cols >= 0) & (rows < self.mask.shape[0]) & (cols < self.mask.shape[1])
+        h, w = self.mask.shape
+        inside = (rows.view(np.uint64) < h) & (cols.view(np.uint64) < w)  # a negative one wraps past them
         out = np.zeros(len(uv), dtype=bool)
-        out[inside] = self.mask[rows[inside], cols[inside]]
+        out[inside] = self.mask.ravel()[(rows * w + cols)[inside]]
         return out
 
     def blocked(self, camera, r0: int, c0: int, stride: int, shape, radius: int) -> np.ndarray:
@@ -241,14 +254,19 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
         a pose, few enough to fit fast.
     """
     u, v, lines = _visible_outlines(camera, np.asarray(pose, dtype=float)[None], height, table_z)
-    lines = lines[0].transpose(1, 0, 2)  # (f, 4, 3)
-    normals, offsets = lines[..., :2].copy(), lines[..., 2:].copy()
+    edges = lines[0].transpose(1, 0, 2).reshape(-1, 3)  # (f 4, 3): face by face, edge by edge
+    normals, offsets = np.ascontiguousarray(edges[:, :2]), edges[:, 2:].copy()
 
     def distances(uv):
         # The largest distance to an edge's line: exact inside and beside an edge; off
-        # a corner, a little less than the distance to the corner. One small product a
-        # face: a single one for all runs on two threads, and costs more.
-        return np.max(normals @ uv.T + offsets, axis=1)
+        # a corner, a little less than the distance to the corner. One product for all
+        # the edges, and the largest of four rows in three passes (numpy's max over a
+        # middle axis of four, and a product broadcast over the faces, cost several
+        # times as much).
+        along = normals @ uv.T
+        along += offsets
+        along = along.reshape(-1, 4, len(uv))  # (f, 4, n)
+        return np.maximum(np.maximum(along[:, 0], along[:, 1]), np.maximum(along[:, 2], along[:, 3]))
 
     return colour_evidence_about(color, camera, region, np.c_[u[0].ravel(), v[0].ravel()], distances, height,
                                  table_z, colour_noise, band_px, max_pixels, screen_blocks=True)
@@ -273,12 +291,14 @@ def _blocks_near_outlines(distances, grid_rows: np.ndarray, grid_cols: np.ndarra
     reach = middle * math.sqrt(2.0) + 1e-6  # from a block's middle to its farthest point (and rounding)
     block_rows = grid_rows[::block] + middle + 0.5
     block_cols = grid_cols[::block] + middle + 0.5
-    u, v = np.meshgrid(block_cols, block_rows)
-    distance = distances(np.stack([u.ravel(), v.ravel()], axis=1))  # (faces, blocks)
+    middles = np.empty((len(block_rows), len(block_cols), 2))  # (u, v) of each block's middle
+    middles[..., 0] = block_cols
+    middles[..., 1] = block_rows[:, None]
+    distance = distances(middles.reshape(-1, 2))  # (faces, blocks)
     silhouette = distance.min(axis=0)
     keep = np.any(np.abs(distance) < band_px + reach, axis=0) \
         | ((silhouette > _TABLE_PX[0] - reach) & (silhouette < _TABLE_PX[1] + reach))
-    keep = keep.reshape(u.shape)
+    keep = keep.reshape(middles.shape[:2])
     block_of_row = np.arange(len(grid_rows)) // block
     block_of_col = np.arange(len(grid_cols)) // block
     return np.flatnonzero(keep[block_of_row][:, block_of_col])
@@ -315,8 +335,11 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
     # Grid points (flat indices) that may lie near an outline or on the table's ring.
     looked_at = _blocks_near_outlines(distances, grid_rows, grid_cols, stride, band_px) if screen_blocks \
         else np.arange(shape[0] * shape[1])
-    rows, cols = grid_rows[looked_at // shape[1]], grid_cols[looked_at % shape[1]]
-    uv = np.stack([cols + 0.5, rows + 0.5], axis=1)
+    grid_row, grid_col = np.divmod(looked_at, shape[1])
+    rows, cols = grid_rows[grid_row], grid_cols[grid_col]
+    uv = np.empty((len(looked_at), 2))
+    uv[:, 0] = cols + 0.5
+    uv[:, 1] = rows + 0.5
     distance = distances(uv)  # (visible faces, n)
     silhouette = distance.min(axis=0)
     near = np.any(np.abs(distance) < band_px, axis=0)
@@ -370,12 +393,12 @@ def _percentile_90(values: np.ndarray) -> float:
 
 def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, table_z: float,
                      slope: float = COVERAGE_SLOPE, probes: np.ndarray | None = None):
-    """Observed minus rendered colour over the scale, shape (3 n,), for a box at
-    ``pose`` (5,) with its least-squares face colours; edges rendered with coverage
-    ``expit(-slope * distance)`` (a smaller slope blurs them).
+    """Observed minus rendered colour over the scale, shape (3 n,) (channel by channel),
+    for a box at ``pose`` (5,) with its least-squares face colours; edges rendered with
+    coverage ``expit(-slope * distance)`` (a smaller slope blurs them).
 
-    With ``probes``, shape (p, 5), small pose offsets, also the Jacobian, shape (3 n, p):
-    each residual's change per unit of each offset. Only the edge lines are moved by
+    With ``probes``, shape (p, 5), small pose offsets, also the Jacobian's transpose,
+    shape (p, 3 n): each residual's change per unit of each offset. Only the edge lines are moved by
     finite differences (each pixel keeps the edge it is nearest to), the pixels see the
     change through their distance to it, and the face colours are held (Kaufman's
     approximation of variable projection): one rendering for all the derivatives.
@@ -389,8 +412,8 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     distance = distances.max(axis=0)  # (f, n)
     coverage = coverage_of(distance, slope)
     normal = coverage @ coverage.T + 1e-9 * np.eye(f)
-    face_colours = np.linalg.solve(normal, coverage @ evidence.colour)  # (f, 3)
-    residuals = (evidence.colour - coverage.T @ face_colours) / evidence.scale  # (n, 3)
+    face_colours = solve_small(normal, coverage @ evidence.colour)  # (f, 3)
+    residuals = (evidence.colour_by_channel - face_colours.T @ coverage) / evidence.scale  # (3, n)
     if probes is None:
         return residuals.ravel()
     # Each probe's change of the distance to the edge that decides it at the unprobed
@@ -403,7 +426,7 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     d_distance = np.einsum("pefn,efn->pfn", changes, nearest) / np.linalg.norm(probes, axis=1)[:, None, None]
     d_coverage = (-slope * coverage * (1.0 - coverage)) * d_distance
     jacobian = -(face_colours.T @ d_coverage) / evidence.scale  # (p, 3, n)
-    return residuals.ravel(), jacobian.transpose(2, 1, 0).reshape(3 * n, p)
+    return residuals.ravel(), jacobian.reshape(p, 3 * n)
 
 
 def coverage_of(distance: np.ndarray, slope: float) -> np.ndarray:
@@ -433,8 +456,14 @@ def _visible_outlines(camera, poses, height: float, table_z: float) -> tuple:
     eye = np.asarray(camera.X_WC)[:3, 3]
     linear, offset = _corner_projection(camera, height, table_z,
                                         tuple(_facing_camera(eye, poses[0], height, table_z)))
-    cos_sin = np.stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])], axis=1)  # (k, 2)
-    terms = np.concatenate([poses[:, :2] - eye[:2], cos_sin * poses[:, 3:4], cos_sin * poses[:, 4:5]], axis=1)
+    # Each numpy call into a slice of one array: at some twenty elements a call, the
+    # calls are the cost.
+    terms = np.empty((len(poses), 6))
+    np.subtract(poses[:, :2], eye[:2], out=terms[:, :2])
+    np.cos(poses[:, 2], out=terms[:, 2])
+    np.sin(poses[:, 2], out=terms[:, 3])
+    np.multiply(terms[:, 2:4], poses[:, 4:5], out=terms[:, 4:6])
+    terms[:, 2:4] *= poses[:, 3:4]
     image = (terms @ linear + offset).reshape(len(poses), 2, 3, 4, -1)  # (k, corner or next, u v w, 4, f)
     uv = image[:, :, :2] / image[:, :, 2:]
     u, v = uv[:, 0, 0], uv[:, 0, 1]
@@ -482,11 +511,22 @@ def _edge_lines(u: np.ndarray, v: np.ndarray, u_next: np.ndarray, v_next: np.nda
     (k, 4, f, 3): a line (a, b, c) is the unit outward normal (a, b) and the offset -c,
     so that image point (u, v) lies at signed distance ``a u + b v + c`` (pixels,
     positive outside) from it."""
-    turn = np.sign(np.sum(u * v_next - u_next * v, axis=1, keepdims=True))  # (k, 1, f): the way round
+    # As :func:`_visible_outlines`, the arithmetic in place, into the one result.
+    cross = u * v_next
+    cross -= u_next * v
+    turn = np.sign(np.add.reduce(cross, axis=1, keepdims=True))  # (k, 1, f): the way round
     a, b = v_next - v, u - u_next
-    scale = turn / np.sqrt(a * a + b * b)
-    a, b = a * scale, b * scale
-    return np.stack([a, b, -(a * u + b * v)], axis=-1)
+    scale = a * a
+    scale += b * b
+    np.sqrt(scale, out=scale)
+    np.divide(turn, scale, out=scale)
+    lines = np.empty(u.shape + (3,))
+    a = np.multiply(a, scale, out=lines[..., 0])
+    b = np.multiply(b, scale, out=lines[..., 1])
+    offset = a * u
+    offset += b * v
+    np.negative(offset, out=lines[..., 2])
+    return lines
 
 
 def _homogeneous(uv: np.ndarray) -> np.ndarray:
@@ -602,7 +642,7 @@ def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free
             fits.append(pose)
     if not fits:
         return None
-    if len(common) < 20:
+    if len(common) < 20 or len(fits) == 1:
         return fits[0]
     return min(fits, key=cost)
 

@@ -175,7 +175,7 @@ def fit_to_depth(evidence: DepthEvidence, render, outline_distance, pose0, free,
         r = (e.measured - rendered) / e.sigma  # (1 + free, n)
         if e.edge_xy.shape[1]:
             r = np.hstack([r, outline_distance(pose + probe) / _EDGE_SCALE])
-        return r[0], (r[1:] - r[0]).T / steps  # (n,), (n, free)
+        return r[0], (r[1:] - r[0]) / steps[:, None]  # (n,), (free, n)
 
     return levenberg_marquardt(evaluate, np.asarray(pose0, dtype=float), free, steps, iterations)
 

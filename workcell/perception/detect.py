@@ -137,27 +137,28 @@ class DetectedObject:
         """
         if self.part is not None:
             return self
-        start = self.with_known_size(size) if self.uncertain else self
         if self.pixels is None:
-            return start
+            return self.with_known_size(size) if self.uncertain else self
         size = np.asarray(size, dtype=float)
-        # The measured footprint may be turned by 90 degrees from the known one.
-        yaw = start.yaw if (size[0] >= size[1]) == (self.size[0] >= self.size[1]) \
-            else start.yaw + math.pi / 2
-        pose0 = np.array([start.position[0], start.position[1], yaw, size[0], size[1]])
         free = np.array([True, True, True, False, False])
         colour = colour_source(color, color_camera or camera, self.colour_region,
                                PerceptionParams().colour_noise)
         pose = None
         if colour is not None and self.uncertain:
             # A hidden side left the yaw to few points (a small part behind a tool: 27
-            # degrees off seen): from starts all round, the best.
-            pose = fit_box_to_colour_any_yaw(colour, pose0, size[2], table_z, free=free)
+            # degrees off seen): from starts all round, the best. Their coarse stage's
+            # wide basin takes the measured centre, a hidden side's length off: the
+            # known box's fit to the boundary points (with_known_size) would add a
+            # tenth of the time and no accuracy (seeds 0-99: the same worst errors).
+            pose = fit_box_to_colour_any_yaw(colour, self._pose_of_size(self, size), size[2], table_z, free=free)
         elif colour is not None:
             # From a footprint already fitted in colour, the sharp stages suffice.
             stages = KNOWN_STAGES if self.measured_in_colour else COLOUR_STAGES
-            pose = fit_box_to_colour(colour, pose0, size[2], table_z, free=free, stages=stages)
+            pose = fit_box_to_colour(colour, self._pose_of_size(self, size), size[2], table_z, free=free,
+                                     stages=stages)
         if pose is None:
+            start = self.with_known_size(size) if self.uncertain else self
+            pose0 = self._pose_of_size(start, size)
             dropped = self.dropped if self.dropped is not None else (np.zeros(0, int),) * 2
             evidence = depth_evidence(depth, camera, self.pixels, dropped, PerceptionParams().noise_at_1m,
                                       pose0, size[2], table_z)
@@ -165,6 +166,13 @@ class DetectedObject:
         yaw_c, size_c = canonical_box(float(pose[2]), size)
         return replace(self, position=np.array([pose[0], pose[1], table_z + size[2] / 2]),
                        yaw=yaw_c, size=np.array(size_c))
+
+    def _pose_of_size(self, start: "DetectedObject", size: np.ndarray) -> np.ndarray:
+        """(x, y, yaw, length, width), shape (5,): ``start``'s place with the known
+        ``size``, the yaw turned by 90 degrees where this object was measured with its
+        length and width the other way round."""
+        yaw = start.yaw if (size[0] >= size[1]) == (self.size[0] >= self.size[1]) else start.yaw + math.pi / 2
+        return np.array([start.position[0], start.position[1], yaw, size[0], size[1]])
 
     def as_scene_object(self) -> SceneObject:
         return SceneObject(self.label, tuple(map(float, self.position)), float(self.yaw),

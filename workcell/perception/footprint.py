@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize
+from scipy import optimize, spatial
 
 from workcell.perception._morphology import dilate_cross, erode_cross
 from workcell.perception.table import DepthImage, pixels_on_plane, ray_plane_depth
@@ -286,27 +286,26 @@ def _rectangle_fit(points_2d: np.ndarray, yaw0: float, top_xy: np.ndarray):
     Returns the yaw, the offsets of the four sides (+x, -x, +y, -y of the box frame, along
     its axes; NaN for a side given no point) and the side each point was given to (0..3).
     """
+    n = len(points_2d)
+    # Only the top face's extent counts, at every yaw tried: its convex hull's corners
+    # have it. Those after the boundary points: one product turns both.
+    both = np.vstack([points_2d, _hull_corners(top_xy)])
 
-    def assign(yaw):
+    def side_values(yaw):
+        """Each point's value along its side's axis, shape (n,), and its side (0..3)."""
         c, s = math.cos(yaw), math.sin(yaw)
-        R = np.array([[c, -s], [s, c]])
-        local = points_2d @ R
-        top_local = top_xy @ R
-        high = np.maximum(local.max(0), top_local.max(0))
-        low = np.minimum(local.min(0), top_local.min(0))
+        turned = both @ np.array([[c, -s], [s, c]])
+        high, low = turned.max(axis=0), turned.min(axis=0)
+        local = turned[:n]
         centre = 0.5 * (high + low)
         rel = local - centre
         half = np.maximum(0.5 * (high - low), 1e-6)
-        # Each point belongs to the side it is nearest to, relative to the extent.
+        # Each point belongs to the side it is nearest to, relative to the extent (of
+        # two as near, the x side: numpy's argmax).
         score = np.abs(rel) / half
-        axis = np.argmax(score, axis=1)
-        sign = np.sign(rel[np.arange(len(rel)), axis])
-        side = axis * 2 + (sign < 0)
-        return local, side
-
-    def side_values(yaw):
-        local, side = assign(yaw)
-        return local[np.arange(len(local)), side // 2], side  # each point along its side's axis
+        along_y = score[:, 1] > score[:, 0]
+        side = 2 * along_y + (np.where(along_y, rel[:, 1], rel[:, 0]) < 0)
+        return np.where(along_y, local[:, 1], local[:, 0]), side
 
     def cost(yaw):
         return _spread_about_medians(*side_values(yaw), 4)
@@ -315,6 +314,17 @@ def _rectangle_fit(points_2d: np.ndarray, yaw0: float, top_xy: np.ndarray):
     values, side = side_values(yaw)
     offsets = _group_medians(values, side, 4)[0]
     return yaw, offsets, side
+
+
+def _hull_corners(xy: np.ndarray) -> np.ndarray:
+    """The corners, shape (k, 2), of the convex hull of points ``xy`` (n, 2): where
+    their extent along any direction is reached; all the points where they span no area."""
+    if len(xy) < 4:
+        return xy
+    try:
+        return xy[spatial.ConvexHull(xy).vertices]
+    except spatial.QhullError:  # on one line
+        return xy
 
 
 def _bounded_minimum(cost, lower: float, upper: float, xatol: float, max_evaluations: int = 500) -> float:
@@ -411,13 +421,26 @@ def _group_medians(values: np.ndarray, groups: np.ndarray, n_groups: int) -> tup
     return medians, ordered, groups[order], counts
 
 
+def _median(values: np.ndarray) -> float:
+    """``np.median(values)`` of ``values`` (n,), n > 0 (the mean of the two middle
+    values when n is even), by one partition without its generality's overhead."""
+    middle = len(values) // 2
+    if len(values) % 2:
+        return float(np.partition(values, middle)[middle])
+    low, high = np.partition(values, (middle - 1, middle))[middle - 1:middle + 1]
+    return float((low + high) / 2)
+
+
 def _spread_about_medians(values: np.ndarray, groups: np.ndarray, n_groups: int) -> float:
     """Sum of squared deviations of ``values`` (n,) from their group's median, over the
     groups of two values or more (``groups`` (n,): 0..n_groups - 1)."""
     medians, ordered, ordered_groups, counts = _group_medians(values, groups, n_groups)
-    counted = counts[ordered_groups] > 1
-    deviation = ordered[counted] - medians[ordered_groups[counted]]
-    return float(np.sum(deviation * deviation))
+    if counts.min() > 1:
+        deviation = ordered - medians[ordered_groups]
+    else:
+        counted = counts[ordered_groups] > 1
+        deviation = ordered[counted] - medians[ordered_groups[counted]]
+    return float(np.add.reduce(deviation * deviation))
 
 
 def _dominant_yaw(points_2d: np.ndarray, bin_size: float = 0.0025) -> float:
@@ -479,7 +502,7 @@ def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, face
                 & (local[:, other] > lo + 0.006) & (local[:, other] < hi - 0.006)
             if np.count_nonzero(mine) >= 12:
                 groups[k] = face_points[mine]
-                out[k] = float(np.median(local[mine, k // 2]))
+                out[k] = _median(local[mine, k // 2])
     crossing_local = crossings_xy @ R
     scan_local = scan @ R
     for k in range(4):

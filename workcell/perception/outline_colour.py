@@ -33,6 +33,7 @@ import numpy as np
 from scipy import special
 
 from workcell.camera import image_rays, project
+from workcell.perception._levenberg_marquardt import solve_small
 from workcell.perception.colour_fit import (
     COLOUR_STAGES,
     COVERAGE_SLOPE,
@@ -154,20 +155,20 @@ def outline_colour_residuals(evidence: ColourEvidence, camera, shape: KnownOutli
                              slope: float = COVERAGE_SLOPE, probes: np.ndarray | None = None):
     """Observed minus rendered colour over the scale, shape (3 n,), for the part at
     ``pose`` (x, y, yaw) with its least-squares colours; with ``probes`` (q, 3), pose
-    offsets, also the Jacobian, shape (3 n, q), the colours held."""
+    offsets, also the Jacobian's transpose, shape (q, 3 n), the colours held."""
     pose = np.asarray(pose, dtype=float)
     poses = pose[None] if probes is None else np.vstack([pose, pose + probes])
     design = _design(camera, shape, poses, table_z, slope, evidence.uv)  # (1 + q, n, b)
     base = design[0]
     normal = base.T @ base
     normal += 1e-6 * np.trace(normal) / len(normal) * np.eye(len(normal))
-    colours = np.linalg.solve(normal, base.T @ evidence.colour)  # (b, 3)
+    colours = solve_small(normal, base.T @ evidence.colour)  # (b, 3)
     residuals = (evidence.colour - base @ colours) / evidence.scale
     if probes is None:
         return residuals.ravel()
     sizes = np.linalg.norm(probes, axis=1)[:, None, None]
     jacobian = -((design[1:] - base) @ colours) / sizes / evidence.scale  # (q, n, 3)
-    return residuals.ravel(), jacobian.reshape(len(probes), -1).T
+    return residuals.ravel(), jacobian.reshape(len(probes), -1)
 
 
 def outline_colour_evidence(source: ColourSource, shape: KnownOutline, pose, table_z: float,

@@ -129,7 +129,7 @@ def _fit(points: _Points, shape: KnownOutline, top_centre: np.ndarray, box_centr
 
     def evaluate(pose):
         r = points.residuals(shape.outline, pose + probe) / _LOSS_UNIT
-        return r[0], (r[1:] - r[0]).T / steps
+        return r[0], (r[1:] - r[0]) / steps[:, None]
 
     refined = [levenberg_marquardt(evaluate, start, free, steps, _ITERATIONS) for start in chosen]
     scores = outline_score(points.residuals(shape.outline, np.array(refined)), len(points.boundary))
