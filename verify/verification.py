@@ -9,6 +9,7 @@ the distance to singularities (the smallest singular value of the TCP Jacobian).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -176,12 +177,16 @@ def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray
     vertex_distance, _ = cKDTree(polyline).query(points)
     radius = vertex_distance + 0.5 * np.sqrt(length2.max()) + 1e-9
     candidates = cKDTree(a + 0.5 * d).query_ball_point(points, radius)
-    point = np.repeat(np.arange(len(points)), [len(c) for c in candidates])
-    segment = np.concatenate([np.asarray(c, dtype=int) for c in candidates])
+    counts = np.fromiter(map(len, candidates), dtype=np.intp, count=len(points))
+    point = np.repeat(np.arange(len(points)), counts)
+    segment = np.fromiter(itertools.chain.from_iterable(candidates), dtype=np.intp, count=int(counts.sum()))
     offset = points[point] - a[segment]
     t = np.clip(np.einsum("ij,ij->i", offset, d[segment]) / length2[segment], 0.0, 1.0)
+    distance = np.linalg.norm(offset - t[:, None] * d[segment], axis=1)
+    if counts.min() > 0:  # (always: the nearest vertex's segments are among them) each point's least
+        return np.minimum.reduceat(distance, np.r_[0, np.cumsum(counts[:-1])])
     out = np.full(len(points), np.inf)
-    np.minimum.at(out, point, np.linalg.norm(offset - t[:, None] * d[segment], axis=1))
+    np.minimum.at(out, point, distance)
     return out
 
 
