@@ -80,6 +80,7 @@ def levenberg_marquardt_iterates(evaluate, pose, free, steps, iterations, residu
     r, Jt = evaluate(pose)
     squares = _scaled_squares(r)
     current = _cost_of_squares(squares)
+    small_step = steps * 0.2
     damping = 1e-3
     for iteration in range(iterations):
         weighted = Jt * (1.0 / (1.0 + squares))  # the Cauchy weights
@@ -90,7 +91,7 @@ def levenberg_marquardt_iterates(evaluate, pose, free, steps, iterations, residu
         step = solve_small(A, -g)
         candidate = pose.copy()
         candidate[free] += step
-        small = np.all(np.abs(step) < steps * 0.2)
+        small = bool(np.all(np.abs(step) < small_step))
         if residuals is not None and (small or iteration == iterations - 1):
             r_new, Jt_new = residuals(candidate), None
         else:

@@ -404,7 +404,12 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     approximation of variable projection): one rendering for all the derivatives.
     """
     pose = np.asarray(pose, dtype=float)
-    poses = pose[None] if probes is None else np.vstack([pose, pose + probes])
+    if probes is None:
+        poses = pose[None]
+    else:
+        poses = np.empty((1 + len(probes), len(pose)))
+        poses[0] = pose
+        np.add(pose, probes, out=poses[1:])
     lines = _visible_edge_lines(camera, poses, height, table_z)  # (k, 4, f, 3)
     k, _, f, _ = lines.shape
     uv1 = evidence.uv1  # (n, 3)
@@ -433,7 +438,11 @@ def coverage_of(distance: np.ndarray, slope: float) -> np.ndarray:
     """A face's coverage of pixels at signed ``distance`` (pixels, positive outside,
     any shape) from its outline, ``expit(-slope * distance)``, as ``tanh`` gives it
     (a third of scipy's time for this)."""
-    return 0.5 - 0.5 * np.tanh((0.5 * slope) * distance)
+    coverage = (0.5 * slope) * distance
+    np.tanh(coverage, out=coverage)
+    coverage *= -0.5  # -(0.5 tanh), exactly
+    coverage += 0.5
+    return coverage
 
 
 def _visible_edge_lines(camera, poses, height: float, table_z: float) -> np.ndarray:
@@ -649,7 +658,10 @@ def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free
 
 def _evidence_about_any_yaw(source: ColourSource, pose0, height, table_z) -> ColourEvidence:
     """The usable colour pixels within the half diagonal of a box at ``pose0`` (5,)
-    (and a margin) of its centre: a square every yaw of the box lies in."""
+    (and a margin) of its centre: a square every yaw of the box lies in. (A grid of
+    4000 points instead of 15000, five times fewer pixels, chose the same starts over
+    seeds 0-199 in a quarter of the time, and the wrong one for the part behind a tool
+    of ``test_a_turned_part_behind_a_tall_tool_is_measured_at_its_yaw``.)"""
     reach = float(np.hypot(pose0[3], pose0[4])) + 0.02
     about = np.array([pose0[0], pose0[1], 0.0, reach, reach])
     eye = np.asarray(source.camera.X_WC)[:3, 3]

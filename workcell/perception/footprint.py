@@ -412,12 +412,16 @@ def _group_medians(values: np.ndarray, groups: np.ndarray, n_groups: int) -> tup
     order = np.lexsort((values, groups))
     ordered = values[order]
     counts = np.bincount(groups, minlength=n_groups)
-    starts = np.cumsum(counts) - counts
-    low = starts + np.maximum(counts - 1, 0) // 2
-    high = starts + counts // 2
-    seen = counts > 0
+    # Where each group's middle values lie, in Python's ints: a few groups, many calls.
+    low, high, seen, start = [], [], [], 0
+    for group, count in enumerate(counts.tolist()):
+        if count:
+            low.append(start + (count - 1) // 2)
+            high.append(start + count // 2)
+            seen.append(group)
+        start += count
     medians = np.full(n_groups, np.nan)
-    medians[seen] = 0.5 * (ordered[low[seen]] + ordered[high[seen]])
+    medians[seen] = 0.5 * (ordered[low] + ordered[high])
     return medians, ordered, groups[order], counts
 
 
