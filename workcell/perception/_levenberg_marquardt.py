@@ -28,8 +28,8 @@ def probes(free, n: int = 5) -> np.ndarray:
 
 def solve_small(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """x with ``A`` x = ``b``, ``A`` (n, n), ``b`` (n,) or (n, k), as ``numpy.linalg.solve``
-    gives it (LAPACK's gesv, the same arithmetic) without its checks, six times its
-    own time on the few unknowns of a pose or a box's face colours.
+    gives it (LAPACK's gesv, the same arithmetic) without its wrapping, which takes five
+    times the solve's own time for the few unknowns of a pose or a box's face colours.
 
     Raises
     ------
@@ -53,6 +53,7 @@ def _scaled_squares(residuals: np.ndarray) -> np.ndarray:
 
 
 def _cost_of_squares(squares: np.ndarray) -> float:
+    """The Cauchy cost of residuals whose :func:`_scaled_squares` are ``squares`` (n,)."""
     return float(np.sum(np.log1p(squares)))
 
 

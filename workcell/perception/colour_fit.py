@@ -398,10 +398,11 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, tabl
     coverage ``expit(-slope * distance)`` (a smaller slope blurs them).
 
     With ``probes``, shape (p, 5), small pose offsets, also the Jacobian's transpose,
-    shape (p, 3 n): each residual's change per unit of each offset. Only the edge lines are moved by
-    finite differences (each pixel keeps the edge it is nearest to), the pixels see the
-    change through their distance to it, and the face colours are held (Kaufman's
-    approximation of variable projection): one rendering for all the derivatives.
+    shape (p, 3 n): each residual's change per unit of each offset. Only the edge lines
+    are moved by finite differences (each pixel keeps the edge it is nearest to), the
+    pixels see the change through their distance to it, and the face colours are held
+    (Kaufman's approximation of variable projection): one rendering for all the
+    derivatives.
     """
     pose = np.asarray(pose, dtype=float)
     if probes is None:
@@ -520,7 +521,7 @@ def _edge_lines(u: np.ndarray, v: np.ndarray, u_next: np.ndarray, v_next: np.nda
     (k, 4, f, 3): a line (a, b, c) is the unit outward normal (a, b) and the offset -c,
     so that image point (u, v) lies at signed distance ``a u + b v + c`` (pixels,
     positive outside) from it."""
-    # As :func:`_visible_outlines`, the arithmetic in place, into the one result.
+    # The arithmetic in place, into the one result (as in :func:`_visible_outlines`).
     cross = u * v_next
     cross -= u_next * v
     turn = np.sign(np.add.reduce(cross, axis=1, keepdims=True))  # (k, 1, f): the way round
