@@ -222,15 +222,16 @@ class CellChecker:
             out._nothing_near[arm] = (np.full(m, influence), np.full(m, -1), np.full((m, m), influence))
         return out
 
-    def configuration(self, q_arms: dict, part_poses: dict | None = None) -> np.ndarray:
+    def configuration(self, q_arms: dict, part_poses: dict | None = None, base: np.ndarray | None = None) -> np.ndarray:
         """The full plant configuration, array shape (num_positions,), for both arms'
         joints (``q_arms``: arm -> array shape (6,)) and the parts' poses (``part_poses``:
-        part -> RigidTransform; the scene's poses for the others).
+        part -> RigidTransform; the scene's poses for the others), or ``base`` (such a
+        configuration) with those changed.
 
         Written into a copy of the scene's configuration, not through the plant: setting
         five free bodies' poses on the plant cost a third of a clearance query's time."""
         scene, arms, parts = self._layout
-        q = scene.copy()
+        q = (scene if base is None else base).copy()
         for arm, q_arm in q_arms.items():
             q[arms[arm]] = q_arm
         for name, X in (part_poses or {}).items():

@@ -235,6 +235,7 @@ class _MovingCell:
         self.placed = self.X_release @ X_TP
         self.gripper = {b.name() for b in cell.gripper_bodies[self.arm]}
         self._attached = None
+        self._bases = {}  # phase -> what holds still in it (_still_part_of)
 
     def q(self, t: float) -> np.ndarray:
         return self.trajectory.trajectory.value(min(max(t, 0.0), self.trajectory.end_time)).ravel()
@@ -244,28 +245,42 @@ class _MovingCell:
         trajectory, zone, pick, place, gripper = (self.trajectory, self.parameters.contact_zone, self.pick,
                                                   self.place, self.gripper)
         qa = self.q(t)
-        poses = dict(self.part_poses)
         held = trajectory.grasp_time <= t < trajectory.release_time
         p = self.kinematics.tcp_pose(qa).translation()
         near_grasp = vector_length(p - self.X_grasp.translation()) < zone
         near_release = vector_length(p - self.X_release.translation()) < zone
         exempt = set()
         if t < trajectory.grasp_time:
+            phase = "before"
             if near_grasp:
                 exempt |= {(g, pick) for g in gripper}
         elif held:
             # The held part is a shape of the gripper: it stands on the table (or the place
             # object) at the grasp and the release.
-            poses[pick] = park()
+            phase = "held"
             if near_release:
                 exempt |= {(g, place) for g in gripper} | {(g, "table") for g in gripper}
             if near_grasp:
                 exempt |= {(g, pick) for g in gripper} | {(g, "table") for g in gripper}
         else:
-            poses[pick] = self.placed
+            phase = "after"
             if near_release:
                 exempt |= {(g, pick) for g in gripper} | {(g, place) for g in gripper}
-        return self.cell.configuration({self.arm: qa, **self.other_q}, poses), exempt, held, qa
+        return self.cell.configuration({self.arm: qa}, base=self._still_part_of(phase)), exempt, held, qa
+
+    def _still_part_of(self, phase: str) -> np.ndarray:
+        """The configuration, shape (num_positions,), of what holds still in ``phase``
+        ("before" the grasp, "held", "after" the release): the other arms, and the parts
+        with the pick part on the table, parked (a shape of the gripper) or placed. Made
+        once a phase: at every sample only the moving arm's joints change."""
+        if phase not in self._bases:
+            poses = dict(self.part_poses)
+            if phase == "held":
+                poses[self.pick] = park()
+            elif phase == "after":
+                poses[self.pick] = self.placed
+            self._bases[phase] = self.cell.configuration(dict(self.other_q), poses)
+        return self._bases[phase]
 
     def clearance_at(self, t: float) -> tuple:
         """(:class:`verify.collision.ArmClearance`, arm joints (6,)) at time t."""
