@@ -27,7 +27,7 @@ SOFTNESS_FREE = 0.004
 SOFTNESS_KNOWN = 0.0005
 
 
-def _box_slabs(origin, rays, poses, height, table_z, height_slab=None):
+def _box_slabs(origin, rays, poses, height_slab):
     """Where each ray enters and leaves the slabs of boxes standing on the table.
 
     Parameters
@@ -38,12 +38,9 @@ def _box_slabs(origin, rays, poses, height, table_z, height_slab=None):
         World ray directions, scaled to unit camera depth.
     poses : array, shape (k, 5)
         Boxes as (x, y, yaw, length, width), world frame.
-    height : float
-        Box height (m); the boxes stand on the table plane z = ``table_z``.
-
-    height_slab : tuple of arrays, shape (n,), optional
-        The rays' (near, far) of the height's slab, the same for every pose: computed
-        once by a fit (:func:`_box_depth_renderer`).
+    height_slab : tuple of arrays, shape (n,)
+        The rays' (near, far) of the slab between the table and the boxes' top, the
+        same for every pose (:func:`_soft_box_depth` computes it once).
 
     Returns
     -------
@@ -55,18 +52,12 @@ def _box_slabs(origin, rays, poses, height, table_z, height_slab=None):
     poses = np.atleast_2d(poses)
     c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]  # (k, 1)
     ox, oy = origin[0] - poses[:, 0:1], origin[1] - poses[:, 1:2]
-    # The height's slab is the same for every pose: (n,), broadcast over the poses.
-    near, far = _height_slab(origin, rays, height, table_z) if height_slab is None else height_slab
+    near, far = height_slab  # (n,), broadcast over the poses
     for o, d, half in ((c * ox + s * oy, c * rays[:, 0] + s * rays[:, 1], poses[:, 3:4] / 2),
                        (c * oy - s * ox, c * rays[:, 1] - s * rays[:, 0], poses[:, 4:5] / 2)):
         enter, leave = _slab(o, d, half)
         near, far = np.maximum(near, enter), np.minimum(far, leave)
     return near, far
-
-
-def _height_slab(origin, rays, height, table_z) -> tuple:
-    """(near, far), each shape (n,): where the rays are between the table and a box's top."""
-    return _slab(origin[2] - table_z - height / 2, rays[:, 2], height / 2)
 
 
 def _slab(o, d, half):
@@ -77,26 +68,22 @@ def _slab(o, d, half):
     return centre - spread, centre + spread
 
 
-def _soft_box_depth(origin, rays, poses, height, table_z, softness):
-    """Depth along each ray to boxes standing on the table, with a soft silhouette.
+def _soft_box_depth(origin, rays, height, table_z, softness):
+    """``render(poses)``: the depth along each ray, shape (k, n), to boxes ``poses``
+    (k, 5) of ``height`` standing on the table z = ``table_z``, with a soft silhouette;
+    what no pose changes (the table's depth, the height's slab) computed once.
 
     A pixel's depth is the box's where its ray passes well inside the box, the table's
     where it passes well outside, and a blend within ``softness`` (m, of ``far - near``
     in :func:`_box_slabs`) of the silhouette: the depth becomes a smooth function of the
     pose, so that pixels on either side of a depth step pull the step to the middle
-    between them. Arguments as :func:`_box_slabs`; returns depths, shape (k, n).
+    between them. ``origin``, ``rays`` as :func:`_box_slabs`'s.
     """
-    return _box_depth_renderer(origin, rays, height, table_z, softness)(poses)
-
-
-def _box_depth_renderer(origin, rays, height, table_z, softness):
-    """``render(poses)``: :func:`_soft_box_depth` of boxes ``poses`` (k, 5) for these
-    rays, what no pose changes (the table's depth, the height's slab) computed once."""
     table = (table_z - origin[2]) / rays[:, 2]  # (n,)
-    height_slab = _height_slab(origin, rays, height, table_z)
+    height_slab = _slab(origin[2] - table_z - height / 2, rays[:, 2], height / 2)
 
     def render(poses):
-        near, far = _box_slabs(origin, rays, poses, height, table_z, height_slab)
+        near, far = _box_slabs(origin, rays, poses, height_slab)
         inside = special.expit((far - near) / softness)
         return table + inside * (np.clip(near, 0.0, table) - table)
 
@@ -173,7 +160,7 @@ def fit_box_to_depth(evidence: DepthEvidence, pose0, height, table_z, free, soft
     array, shape (5,)
     """
     e = evidence
-    return fit_to_depth(evidence, _box_depth_renderer(e.origin, e.rays, height, table_z, softness),
+    return fit_to_depth(evidence, _soft_box_depth(e.origin, e.rays, height, table_z, softness),
                         lambda poses: _outline_distance(e.edge_xy, poses), pose0, free, iterations)
 
 
