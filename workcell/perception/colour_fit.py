@@ -179,18 +179,20 @@ class ColourRegion:
     mask: np.ndarray
     others_W: np.ndarray
     _pixels: dict = field(default_factory=dict, repr=False, compare=False)
-    """The pixels (rows, cols) that ``others_W`` fall on, and the homographies to this
-    window through planes, by colour camera (each kept with its camera): each fit asks."""
+    """The pixels (rows, cols) that ``others_W`` fall on, by colour camera: each fit asks."""
+    _homographies: dict = field(default_factory=dict, repr=False, compare=False)
+    """By (colour camera, plane z): the homography to this window through that plane,
+    kept with its camera. A fit asks about the same plane at every stage."""
 
     def contains_on_plane(self, camera, uv: np.ndarray, plane_z: float) -> np.ndarray:
         """Whether the rays of ``camera``'s image points ``uv`` (n, 2) meet the plane
         z = ``plane_z`` on usable pixels of the window: where those points fall in this
         window's image, by the homography that takes one image to the other through the
         plane."""
-        key = (id(camera), plane_z)  # a fit asks about the same plane at every stage
-        if key not in self._pixels:
-            self._pixels[key] = (camera, _plane_homography(camera, self.camera, plane_z))
-        homogeneous = self._pixels[key][1] @ np.vstack([uv.T, np.ones(len(uv))])
+        key = (id(camera), plane_z)
+        if key not in self._homographies:
+            self._homographies[key] = (camera, _plane_homography(camera, self.camera, plane_z))
+        homogeneous = self._homographies[key][1] @ np.vstack([uv.T, np.ones(len(uv))])
         rows = np.floor(homogeneous[1] / homogeneous[2]).astype(int) - self.row
         cols = np.floor(homogeneous[0] / homogeneous[2]).astype(int) - self.col
         h, w = self.mask.shape
