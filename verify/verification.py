@@ -301,14 +301,14 @@ class _MovingCell:
         the gripper and the contacts expected at the grasp and the release left out."""
         qa = self.q(t)
         X_WT = self.kinematics.tcp_pose(qa)
-        poses = dict(self.part_poses, **{self.pick: X_WT @ self.X_TP})
         p = X_WT.translation()
         ignore = self.gripper | {"wrist_3_link"}  # what the part hangs from, rigidly
         if vector_length(p - self.X_grasp.translation()) < self.parameters.contact_zone:
             ignore.add("table")
         if vector_length(p - self.X_release.translation()) < self.parameters.contact_zone:
             ignore |= {"table", self.place}
-        config = self.cell.configuration({self.arm: qa, **self.other_q}, poses)
+        config = self.cell.configuration({self.arm: qa}, {self.pick: X_WT @ self.X_TP},
+                                         base=self._still_part_of("held"))
         return self.cell.part_clearance(self.pick, config, ignore)
 
 
