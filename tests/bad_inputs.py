@@ -66,6 +66,41 @@ def run_lfd(argv: list, capsys) -> tuple:
     return status, out, err
 
 
+def tree_state(folder: Path, ignore=()) -> dict:
+    """Everything under ``folder`` as a user would compare it before and after: each
+    entry's kind and, for a file, its bytes' digest and inode (a file copied back in
+    place of the original is a change); a symbolic link's target (a link replaced by a
+    copy of what it points to is a change). Names in ``ignore`` (relative paths, and
+    what lies under them) are left out: the files lfd owns there."""
+    folder = Path(folder)
+    found = {}
+    for root, dirs, files in os.walk(folder, followlinks=False):
+        for name in dirs + files:
+            path = Path(root) / name
+            relative = path.relative_to(folder).as_posix()
+            if any(relative == i or relative.startswith(i.rstrip("/") + "/") for i in ignore):
+                continue
+            if path.is_symlink():
+                found[relative] = ("link", os.readlink(path))
+            elif path.is_dir():
+                found[relative] = ("folder",)
+            elif path.is_file():
+                info = path.stat()
+                found[relative] = ("file", hashlib.sha256(path.read_bytes()).hexdigest(), info.st_ino)
+            else:
+                found[relative] = ("other", path.lstat().st_mode)
+    return found
+
+
+def assert_clean_refusal(status: int, err: str, *words: str) -> None:
+    """A refusal as a user reads it: exit status 2, lfd's message with ``words`` in it,
+    no traceback."""
+    assert status == 2, err[-2000:]
+    assert "Traceback" not in err, err[-2000:]
+    for word in words:
+        assert word in err, (word, err[-2000:])
+
+
 # -- demo files -------------------------------------------------------------------------------
 
 def shrunk(text: str, every: int = SHRINK) -> str:
