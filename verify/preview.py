@@ -48,13 +48,13 @@ def write_preview(scenario, plan, path: str | Path, context=None, refused: bool 
     """Write the animation of ``plan`` (verified; verify.plan.ScenePlan) in ``scenario``'s
     cell to ``path``. With ``refused``, a plan verification refused is animated too (to
     see what it refused; its title says so), as far as it was planned."""
-    from pydrake.geometry import Meshcat
+    from workcell.local_meshcat import local_meshcat
 
     from workcell.files import write_atomically
 
     plan = _planned(plan) if refused else plan
     joint_plan, boundaries = _joint_plan_of(plan, refused)
-    meshcat = Meshcat()
+    meshcat = local_meshcat()
     station = _draw(meshcat, scenario, plan, joint_plan, boundaries)
     title = ("Preview of a plan verification refused" if refused and not plan.passed else
              "Preview of the verified plan") + (f": {Path(context.scenario).name}, {', '.join(plan.order)}"

@@ -26,13 +26,13 @@ def add_commands(commands) -> None:
 
 
 def _scene_show(args) -> int:
-    from pydrake.geometry import Meshcat
+    from workcell.local_meshcat import local_meshcat
 
     from workcell import build_station, load_scenario
     from workcell.pictures import frame_cell, render_overview, write_html, write_png
 
     scenario = load_scenario(args.scenario)
-    meshcat = Meshcat()
+    meshcat = local_meshcat()
     station = build_station(scenario, meshcat=meshcat, overview_camera=bool(args.png))
     context = station.create_context()
     station.diagram.ForcedPublish(context)
@@ -45,14 +45,14 @@ def _scene_show(args) -> int:
 
 
 def _sim_pick_place(args) -> int:
-    from pydrake.geometry import Meshcat
+    from workcell.local_meshcat import local_meshcat
 
     from workcell import load_scenario
     from workcell.files import write_atomically
     from workcell.pictures import frame_cell, write_html
     from workcell.scripted import simulate_pick_place
 
-    meshcat = Meshcat()
+    meshcat = local_meshcat()
     summary = simulate_pick_place(load_scenario(args.scenario), args.part, meshcat)
     frame_cell(meshcat)
     out = Path(args.out)

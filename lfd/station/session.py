@@ -161,14 +161,14 @@ class StationSession:
             self._state["log"] = (self._state["log"] + [text])[-_LOG_LINES:]
 
     def _cell(self) -> None:
-        from pydrake.geometry import Meshcat
+        from workcell.local_meshcat import local_meshcat
 
         from lfd.database import RobotDatabase
         from lfd.identification import originals_from_demos
         from lfd.station.run import StationRun
 
         try:
-            meshcat = Meshcat()
+            meshcat = local_meshcat()
             self._set(meshcat_url=meshcat.web_url())
             with RobotDatabase(self.options.db) as db:
                 model, demos = self._prepare(db)
