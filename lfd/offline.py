@@ -16,9 +16,11 @@ __all__ = ["ensure_demos", "ensure_model"]
 
 
 def ensure_demos(db, wanted: int, scenario_path, seed: int, workers: int = 0, say=print, progress=None,
-                 clock=None) -> dict:
+                 clock=None, cancel=None) -> dict:
     """The database's demos by id, after recording (``workers`` processes; 0: up to
-    two) as many more as ``wanted`` asks; ``progress(done, total)`` after each."""
+    two) as many more as ``wanted`` asks; ``progress(done, total)`` after each. Once
+    ``cancel`` (a :class:`threading.Event`) is set, the recording stops within a moment
+    and raises :class:`lfd.recording.RecordingCancelled`; the demos finished are kept."""
     from contextlib import nullcontext
 
     from lfd.recording import next_indices, record_demos
@@ -42,7 +44,8 @@ def ensure_demos(db, wanted: int, scenario_path, seed: int, workers: int = 0, sa
 
         with clock.stage("recording") if clock is not None else nullcontext():
             stored_seeds = [d.seed for d in db.demos(include_disabled=True) if d.seed is not None]
-            record_demos(db, scenario, seed, next_indices(stored_seeds, seed, wanted - have), workers, stored)
+            record_demos(db, scenario, seed, next_indices(stored_seeds, seed, wanted - have), workers, stored,
+                         cancel=cancel)
     return {d.id: db.demo(d.id) for d in db.demos()}
 
 

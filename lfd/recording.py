@@ -27,10 +27,20 @@ from workcell.poses import rows_from_poses
 from workcell.scenario import ObjectPose, Scenario, ScenarioError, check_placement
 from workcell.station import build_station
 
-__all__ = ["perturbed_scenario", "record_demo", "record_demos", "demo_seed", "teacher_for"]
+__all__ = ["perturbed_scenario", "record_demo", "record_demos", "demo_seed", "teacher_for", "RecordingCancelled"]
+
+CANCEL_POLL_S = 0.2  # how often a cancellable recording looks at its cancel event
 
 PLACEMENT_SIGMA = 0.01  # m: how far from the scenario's poses a person puts a part down
 PLACEMENT_YAW_SIGMA = math.radians(3.0)
+
+
+class RecordingCancelled(Exception):
+    """A recording stopped by its cancel event; ``ids`` are the demos it stored before."""
+
+    def __init__(self, ids: list):
+        super().__init__(f"recording cancelled after {len(ids)} demo(s)")
+        self.ids = ids
 
 
 def demo_seed(seed: int, index: int) -> int:
@@ -152,22 +162,27 @@ def _record_job(job) -> Demo:
     return record_demo(scenario, teacher_for(index), demo_seed(seed, index))
 
 
-def record_demos(database, scenario: Scenario, seed: int, indices, workers: int = 1, on_stored=None) -> list:
+def record_demos(database, scenario: Scenario, seed: int, indices, workers: int = 1, on_stored=None,
+                 cancel=None) -> list:
     """Record the demos ``indices`` of the session ``seed`` into ``database``; their ids.
 
     ``workers`` processes record at once; each demo is stored (in one transaction) as
     soon as it and every one before it are done, so an interrupted session keeps whole
     demos only and can go on with :func:`next_indices`. ``on_stored(id, demo)`` is
-    called after each.
+    called after each. Given ``cancel`` (a :class:`threading.Event`), every demo is
+    recorded in a worker process, and once the event is set the workers are ended, the
+    demos not yet stored are dropped and :class:`RecordingCancelled` is raised.
     """
+    if workers < 1:
+        raise ValueError(f"workers={workers}: use at least one")
+    jobs = [(scenario, seed, i) for i in indices]
+    if cancel is not None:
+        return _record_cancellable(database, scenario, jobs, workers, on_stored, cancel)
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
     from lfd.worker_process import start_worker
 
-    if workers < 1:
-        raise ValueError(f"workers={workers}: use at least one")
-    jobs = [(scenario, seed, i) for i in indices]
     pool = None if workers == 1 or len(jobs) == 1 else ProcessPoolExecutor(
         workers, mp_context=get_context("spawn"), initializer=start_worker)
     ids = []
@@ -180,3 +195,44 @@ def record_demos(database, scenario: Scenario, seed: int, indices, workers: int 
         if pool is not None:
             pool.shutdown(cancel_futures=True)
     return ids
+
+
+def _record_cancellable(database, scenario: Scenario, jobs: list, workers: int, on_stored, cancel) -> list:
+    """:func:`record_demos` in worker processes that ``cancel`` ends at once."""
+    from concurrent.futures import ProcessPoolExecutor, wait
+    from multiprocessing import get_context
+
+    from lfd.worker_process import start_worker
+
+    if not jobs:
+        return []
+    pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=get_context("spawn"), initializer=start_worker)
+    ids = []
+    try:
+        futures = [pool.submit(_record_job, job) for job in jobs]
+        for future in futures:
+            while not wait([future], timeout=CANCEL_POLL_S).done:
+                if cancel.is_set():
+                    raise RecordingCancelled(ids)
+            if cancel.is_set():
+                raise RecordingCancelled(ids)
+            demo = future.result()
+            ids.append(database.add_demo(demo, source=scenario.source))
+            if on_stored is not None:
+                on_stored(ids[-1], demo)
+    except BaseException:
+        _end_workers(pool)
+        raise
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+    return ids
+
+
+def _end_workers(pool) -> None:
+    """End a pool's worker processes now, a demo half recorded or not. The executor has
+    no public way to do it (Python 3.14 adds ``terminate_workers``)."""
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        if process.is_alive():
+            process.terminate()
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.join(timeout=5)

@@ -11,11 +11,14 @@ from workcell.scenario import DEFAULT_SCENARIO
 
 __all__ = ["command", "add_db", "add_scenario", "add_frames", "add_json", "at_least", "existing_database",
            "learned_task", "DEFAULT_SCENARIO", "SEED", "WORKERS", "ID", "fraction", "output_file", "output_folder",
-           "comment_text", "shown", "MAX_FRAMES", "topic_name", "joint_prefix", "teacher_name"]
+           "comment_text", "shown", "MAX_FRAMES", "topic_name", "joint_prefix", "teacher_name", "DEMOS", "MAX_DEMOS",
+           "PORT", "realtime_rate"]
 
 MAX_SEED = 2**32 - 1  # numpy's and scikit-learn's random generators take 32-bit seeds
 MAX_WORKERS = 64
 MAX_FRAMES = 300  # ten seconds of the depth camera
+MAX_DEMOS = 1000  # demos a session records (as lfd run bounds them): a few hours of recording
+MIN_REALTIME_RATE, MAX_REALTIME_RATE = 0.01, 100.0
 
 
 
@@ -57,6 +60,8 @@ def at_least(minimum: int, maximum: int | None = None):
 
 
 SEED = at_least(0, MAX_SEED)
+DEMOS = at_least(1, MAX_DEMOS)
+PORT = at_least(0, 65535)
 WORKERS = at_least(1, MAX_WORKERS)
 ID = at_least(1)
 
@@ -69,6 +74,19 @@ def fraction(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{cut(text)} is not a number") from None
     if not 0.0 <= value <= 1.0:  # NaN fails too
         raise argparse.ArgumentTypeError(f"{cut(text)}: give a weight in [0, 1]")
+    return value
+
+
+def realtime_rate(text: str) -> float:
+    """An argparse type: how fast a simulation plays, 0 (as fast as it can) or a finite
+    rate from :data:`MIN_REALTIME_RATE` to :data:`MAX_REALTIME_RATE` (1: real time)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{cut(text)} is not a number") from None
+    if value != 0.0 and not MIN_REALTIME_RATE <= value <= MAX_REALTIME_RATE:  # NaN and infinities fail too
+        raise argparse.ArgumentTypeError(f"{cut(text)}: give 0 (as fast as it can) or a rate from "
+                                         f"{MIN_REALTIME_RATE} to {MAX_REALTIME_RATE:g} (1 = real time)")
     return value
 
 

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from lfd.cli._common import DEFAULT_SCENARIO, add_db, add_frames, add_scenario, at_least, command
+from lfd.cli._common import (DEFAULT_SCENARIO, DEMOS, MAX_DEMOS, MAX_WORKERS, PORT, SEED, add_db, add_frames,
+                             add_scenario, at_least, command, realtime_rate)
 
 __all__ = ["add_commands"]
 
@@ -16,12 +17,16 @@ def add_commands(commands) -> None:
     station.add_argument("--demo-scenario", default=None, help=f"the scene of the demos (default: {DEFAULT_SCENARIO})")
     add_db(station)
     station.add_argument("--out", default="out", help="folder for the reports (default: out)")
-    station.add_argument("--port", type=at_least(0), default=0, help="the page's port on 127.0.0.1 (default: a free one)")
-    station.add_argument("--seed", type=at_least(0), default=0, help="seeds the demos and learning (default 0)")
-    station.add_argument("--demos", type=at_least(1), default=9, help="demos to have in the database (default 9)")
-    station.add_argument("--workers", type=at_least(0), default=0, help="processes recording demos (default: up to 2)")
-    station.add_argument("--realtime-rate", type=float, default=1.0,
-                         help="how fast execution plays: 1 as the cell would move (default), 0 as fast as it can")
+    station.add_argument("--port", type=PORT, default=0,
+                         help="the page's port on 127.0.0.1, 0 to 65535 (default 0: a free one)")
+    station.add_argument("--seed", type=SEED, default=0, help="seeds the demos and learning (default 0)")
+    station.add_argument("--demos", type=DEMOS, default=9,
+                         help=f"demos to have in the database, 1 to {MAX_DEMOS} (default 9)")
+    station.add_argument("--workers", type=at_least(0, MAX_WORKERS), default=0,
+                         help="processes recording demos (default: up to 2)")
+    station.add_argument("--realtime-rate", type=realtime_rate, default=1.0,
+                         help="how fast execution plays: 1 as the cell would move (default), 0 as fast as it can, "
+                              "else 0.01 to 100")
     add_frames(station)
 
 
@@ -31,7 +36,7 @@ def _station(args) -> int:
     session = StationSession(StationOptions(db=str(args.db), out=args.out, scenario=args.scenario,
                                             demo_scenario=args.demo_scenario, demos=args.demos, seed=args.seed,
                                             workers=args.workers, frames=args.frames,
-                                            realtime_rate=max(0.0, args.realtime_rate)))
+                                            realtime_rate=args.realtime_rate))
     serve(session, args.port, on_ready=lambda url: print(f"station at {url} (open it in a browser; Ctrl-C ends it)",
                                                          flush=True))
     return 0

@@ -56,21 +56,19 @@ class StationRun:
         if self.scene.missing:
             self._refused(self.phase_refusal_missing(), finish=False)
 
-    def handle(self, name: str, arguments: dict):
-        """Do a command; the run that goes on (a new one after ``new_run``)."""
+    def handle(self, name: str, arguments: dict) -> None:
+        """Do a command of this run (its arguments checked by :mod:`lfd.station.commands`)."""
         if name == "order":
             self.choose(arguments)
         elif name == "execute":
             self.execute()
         elif name == "feedback":
-            self.rate(bool(arguments.get("positive")), str(arguments.get("comment", "")))
-        elif name == "new_run":
-            if self.record is not None and self.record.stage == "planning":
-                self._finish("declined")
-            nxt = StationRun(self.session, self.db, self.model, self.phase.originals, self.meshcat)
-            nxt.begin()
-            return nxt
-        return self
+            self.rate(arguments["positive"], arguments.get("comment", ""))
+
+    def close_unexecuted(self) -> None:
+        """A new run starts: this one, planned but not executed, is recorded as declined."""
+        if self.record is not None and self.record.stage == "planning":
+            self._finish("declined")
 
     def choose(self, arguments: dict) -> None:
         """The order chosen from those on offer (``sequence_id``) or composed (``order``),

@@ -21,10 +21,21 @@ the session's state (:meth:`StationSession.state`, plain data) and hands it comm
 The browser that drives (:class:`Control`) is the only one whose commands count; when
 it goes away (its tab closed: no polling for ``DRIVER_TIMEOUT_S``), a run under way stops
 at the next boundary between subtasks and is recorded as interrupted.
+
+A command is taken once: the check that the station may take it now and the mark that
+it is taken happen under one lock, so a second Execute (a double click) is refused 409
+while the first runs. Whatever a command raises is shown on the page (stage "error",
+the traceback in the terminal) and the cell thread goes on: New run starts afresh.
+Each new run first checks the model: one made stale (a demo it was learned from
+disabled or deleted) or learned from other demos than the enabled ones is replaced by
+one learned now, and the page says so. Ctrl-C ends every stage within seconds: a
+recording stops between demos and its workers are ended (whole demos are kept), and
+learning and planning stop at their next progress step.
 """
 
 from __future__ import annotations
 
+import hmac
 import json
 import queue
 import threading
@@ -35,10 +46,21 @@ from pathlib import Path
 
 from workcell.errors import UserError
 
-__all__ = ["StationOptions", "StationSession", "Control", "DRIVER_TIMEOUT_S"]
+__all__ = ["StationOptions", "StationSession", "Control", "DRIVER_TIMEOUT_S", "StationShutdown"]
 
 DRIVER_TIMEOUT_S = 6.0  # a driving browser that has not asked for the state this long is gone
 _LOG_LINES = 40
+_SHUTDOWN_WAIT_S = 10.0  # how long the server waits for the cell thread to stop before it exits anyway
+_QUEUED = ("order", "execute", "feedback", "new_run")  # commands the cell thread takes from its queue
+_ALLOWED = {"order": ("choose", "refused", "verified"), "execute": ("verified",), "continue": ("waiting",),
+            "stop": ("executing", "waiting"), "feedback": ("rate",),
+            "new_run": ("done", "rate", "refused", "verified", "choose", "error")}
+_DOING = {"order": "planning an order", "execute": "executing", "feedback": "storing the feedback",
+          "new_run": "starting a new run"}
+
+
+class StationShutdown(Exception):
+    """Raised in the cell thread at its next progress step once the station is shutting down."""
 
 
 @dataclass
@@ -56,16 +78,19 @@ class StationOptions:
 
 class Control:
     """Which browser drives the cell: the first to take control, until it releases it or
-    goes away; the others watch."""
+    goes away; the others watch. Tokens are compared in constant time."""
 
     def __init__(self, timeout: float = DRIVER_TIMEOUT_S):
         self.timeout = timeout
         self._token, self._seen = None, 0.0
         self._lock = threading.Lock()
 
+    def _is_driver(self, token) -> bool:
+        return token is not None and self._token is not None and hmac.compare_digest(token, self._token)
+
     def seen(self, token) -> None:
         with self._lock:
-            if token is not None and token == self._token:
+            if self._is_driver(token):
                 self._seen = time.monotonic()
 
     def alive(self) -> bool:
@@ -75,18 +100,22 @@ class Control:
     def take(self, token) -> bool:
         with self._lock:
             free = self._token is None or time.monotonic() - self._seen >= self.timeout
-            if free or token == self._token:
+            if token is not None and (free or self._is_driver(token)):
                 self._token, self._seen = token, time.monotonic()
                 return True
             return False
 
-    def release(self, token) -> None:
+    def release(self, token) -> bool:
+        """Release control if ``token`` holds it; whether it did."""
         with self._lock:
-            if token == self._token:
+            if self._is_driver(token):
                 self._token = None
+                return True
+            return False
 
     def drives(self, token) -> bool:
-        return token is not None and token == self._token and self.alive()
+        with self._lock:
+            return self._is_driver(token) and time.monotonic() - self._seen < self.timeout
 
     def held(self) -> bool:
         return self.alive()
@@ -102,11 +131,15 @@ class StationSession:
         self._lock = threading.Lock()
         self._state = {"stage": "starting", "message": "starting the cell ...", "log": [], "progress": None,
                        "earlier": [], "run": None, "scene": None, "orders": [], "refusal": None, "plan": None,
-                       "execution": None, "feedback": None, "meshcat_url": None, "error": None}
+                       "execution": None, "feedback": None, "meshcat_url": None, "error": None, "notice": None}
         self._commands: queue.Queue = queue.Queue()
         self._go_ahead: queue.Queue = queue.Queue()
+        self._busy = None  # the queued command the cell thread has not finished, or None
         self._halt = threading.Event()
+        self._shutting_down = threading.Event()
         self.halt_reason = None  # why the cell was halted mid-motion
+        self.ended = None  # what the shutdown left: a line for the terminal
+        self._model, self._demos = None, {}
         self._thread = threading.Thread(target=self._cell, name="cell", daemon=True)
 
     # -- what the web server uses ---------------------------------------------------------
@@ -117,38 +150,45 @@ class StationSession:
         with self._lock:
             return json.loads(json.dumps(self._state))
 
-    def command(self, name: str, **arguments) -> str | None:
-        """Hand the cell a command; the reason it cannot take it now, or None."""
-        stage = self.state()["stage"]
-        allowed = {"order": ("choose", "refused", "verified"), "execute": ("verified",),
-                   "continue": ("waiting",), "stop": ("executing", "waiting"),
-                   "feedback": ("rate",), "new_run": ("done", "rate", "refused", "verified", "choose", "error")}
-        if name not in allowed:
+    def command(self, name: str, arguments: dict | None = None) -> str | None:
+        """Hand the cell a command (its arguments checked by :mod:`lfd.station.commands`);
+        the reason it cannot take it now, or None. Taking it is one step under the lock:
+        a second command before the cell thread is done with the first is refused."""
+        arguments = dict(arguments or {})
+        if name not in _ALLOWED:
             return f"{name}: not a command of the station"
-        if stage not in allowed[name]:
-            return f"{name}: not now (the station is {stage.replace('_', ' ')})"
-        if name == "stop":
-            self.halt_reason = "Stop pressed"
-            self._halt.set()
-            self._go_ahead.put("stop")
-            return None
-        if name == "continue":
-            self._go_ahead.put("continue")
-            return None
         if name == "feedback":
             refused = _feedback_refused(arguments)
             if refused is not None:
                 return refused
-        self._commands.put((name, arguments))
+        with self._lock:
+            stage = self._state["stage"]
+            if name in _QUEUED and self._busy is not None:
+                return f"{name}: not now (the station is already {_DOING[self._busy]})"
+            if stage not in _ALLOWED[name]:
+                return f"{name}: not now (the station is {stage.replace('_', ' ')})"
+            if name == "stop":
+                self.halt_reason = "Stop pressed"
+                self._halt.set()
+                self._go_ahead.put("stop")
+            elif name == "continue":
+                self._state["stage"] = "executing"  # a second Continue finds it so and is refused
+                self._go_ahead.put("continue")
+            else:
+                self._busy = name
+                self._commands.put((name, arguments))
         return None
 
-    def shutdown(self) -> None:
-        """The server is going away: halt the cell and record a run under way as interrupted."""
+    def shutdown(self) -> str | None:
+        """The server is going away: halt the cell, stop a long stage at its next step and
+        record a run under way as interrupted; a line saying what was kept, if anything."""
         self.halt_reason = "the station was shut down"
+        self._shutting_down.set()
         self._halt.set()
         self._go_ahead.put("shutdown")
         self._commands.put(("shutdown", {}))
-        self._thread.join(timeout=30)
+        self._thread.join(timeout=_SHUTDOWN_WAIT_S)
+        return self.ended
 
     # -- the cell thread ----------------------------------------------------------------
     def _set(self, **changes) -> None:
@@ -161,35 +201,89 @@ class StationSession:
             self._state["log"] = (self._state["log"] + [text])[-_LOG_LINES:]
 
     def _cell(self) -> None:
-        from workcell.local_meshcat import local_meshcat
-
         from lfd.database import RobotDatabase
-        from lfd.identification import originals_from_demos
-        from lfd.station.run import StationRun
+        from workcell.local_meshcat import local_meshcat
 
         try:
             meshcat = local_meshcat()
             self._set(meshcat_url=meshcat.web_url())
             with RobotDatabase(self.options.db) as db:
-                model, demos = self._prepare(db)
-                run = StationRun(self, db, model, originals_from_demos(demos.values()), meshcat)
-                run.begin()
-                while True:
-                    name, arguments = self._commands.get()
-                    if name == "shutdown":
-                        run.interrupted("the station was shut down")
-                        return
-                    try:
-                        run = run.handle(name, arguments)
-                    except UserError as err:
-                        self._set(stage="error", error=str(err))
-                        self._say(f"refused: {err}")
+                self._prepare(db)
+                self._serve_commands(db, meshcat)
+        except StationShutdown:
+            if self.ended is None:
+                self.ended = f"stopped while {self.state()['stage'].replace('_', ' ')}"
         except BaseException as err:  # the page shows what broke; the terminal has the traceback
             traceback.print_exc()
             self._set(stage="error", error=f"{type(err).__name__}: {err}")
 
-    def _prepare(self, db):
-        from lfd.offline import ensure_demos, ensure_model
+    def _serve_commands(self, db, meshcat) -> None:
+        """One command at a time until the station shuts down; whatever one raises is shown."""
+        run = self._guarded(lambda: self._next_run(db, meshcat, None), None)
+        while True:
+            name, arguments = self._commands.get()
+            if name == "shutdown":
+                if run is not None:
+                    run.interrupted("the station was shut down")
+                return
+            try:
+                if name == "new_run" or run is None:
+                    run = self._guarded(lambda: self._next_run(db, meshcat, run), run)
+                else:
+                    self._guarded(lambda: run.handle(name, arguments), run)
+            finally:
+                with self._lock:
+                    self._busy = None
+            if self._shutting_down.is_set():
+                if run is not None:
+                    run.interrupted("the station was shut down")
+                return
+
+    def _guarded(self, step, run):
+        """``step()``'s result; on an exception, ``run`` after the page is told what broke
+        (the run under way recorded as interrupted). A shutdown is let through."""
+        try:
+            return step()
+        except StationShutdown:
+            if run is not None:
+                run.interrupted("the station was shut down")
+            raise
+        except UserError as err:
+            self._set(stage="error", error=str(err), progress=None)
+            self._say(f"refused: {err}")
+        except Exception as err:  # a bug: the terminal has the traceback, the station stays usable
+            traceback.print_exc()
+            reason = f"{type(err).__name__}: {err}"
+            if run is not None:
+                self._guarded_interrupt(run, reason)
+            self._set(stage="error", error=f"{reason} (a fault in lfd; the terminal shows where): press New run "
+                                           f"to start afresh", progress=None)
+            self._say(f"failed: {reason}")
+        return run
+
+    @staticmethod
+    def _guarded_interrupt(run, reason: str) -> None:
+        try:
+            run.interrupted(f"a fault in lfd ({reason})")
+        except Exception:  # recording the fault must not hide it
+            traceback.print_exc()
+
+    def _next_run(self, db, meshcat, previous):
+        """A run begun on the changed scene, after ``previous`` is closed and the model checked."""
+        from lfd.identification import originals_from_demos
+        from lfd.station.run import StationRun
+
+        if previous is not None:
+            previous.close_unexecuted()
+        model, demos = self._current_model(db)
+        run = StationRun(self, db, model, originals_from_demos(demos.values()), meshcat)
+        run.begin()
+        return run
+
+    def _prepare(self, db) -> None:
+        """Earlier runs reported, the demos recorded (Ctrl-C keeps the finished ones)."""
+        from lfd.offline import ensure_demos
+        from lfd.recording import RecordingCancelled
         from lfd.run_record import close_unfinished
 
         earlier = close_unfinished(db)
@@ -201,16 +295,45 @@ class StationSession:
                            f"{', '.join(last['executed']) or 'nothing'}; not rated. This run starts the scene afresh.")
         self._set(earlier=earlier)
         self._set(stage="recording")
-        demos = ensure_demos(db, self.options.demos, self.options.demo_scenario, self.options.seed,
-                             self.options.workers, self._say,
-                             lambda done, total: self.show_progress("recording demos", done, total))
+        try:
+            ensure_demos(db, self.options.demos, self.options.demo_scenario, self.options.seed,
+                         self.options.workers, self._say,
+                         lambda done, total: self.show_progress("recording demos", done, total),
+                         cancel=self._shutting_down)
+        except (RecordingCancelled, StationShutdown):
+            have = len(db.demos())
+            self.ended = (f"stopped while recording demos: {db.path} holds {have} of the {self.options.demos} "
+                          f"demos asked for (every finished demo is kept; the next start records the rest)")
+            raise StationShutdown from None
+
+    def _current_model(self, db):
+        """(model, demos by id): the model in use, or, when it is stale or the enabled demos
+        changed, the newest that fits them or one learned now (the page says which)."""
+        from lfd.learning import newest_model
+        from lfd.offline import ensure_model
+
+        enabled = sorted(d.id for d in db.demos())
+        newest = newest_model(db)
+        current = self._model
+        if (current is not None and newest is not None and newest.model_id == current.model_id
+                and newest.stale is None and sorted(current.demo_ids) == enabled):
+            return current, self._demos
         self._set(stage="learning", progress=None)
+        demos = {d.id: db.demo(d.id) for d in db.demos()}
         model = ensure_model(db, demos, self.options.seed, self.out, self._say, progress=self.show_progress)
         self._set(progress=None)
+        if current is not None and model.model_id != current.model_id:
+            why = (f"model {current.model_id} is stale ({newest.stale})" if newest is not None and newest.stale
+                   else f"the enabled demos changed since model {current.model_id}")
+            self._set(notice=f"{why}: this run uses model {model.model_id}, learned from the {len(demos)} enabled "
+                             f"demos")
+        self._model, self._demos = model, demos
         return model, demos
 
     def show_progress(self, label: str, done: int, total: int) -> None:
-        """A long stage's progress bar on the page."""
+        """A long stage's progress bar on the page; where a shutdown stops that stage."""
+        if self._shutting_down.is_set():
+            raise StationShutdown
         self._set(progress={"label": label, "done": done, "total": total})
 
     # -- what a run uses while it executes ------------------------------------------------
