@@ -176,6 +176,8 @@ class StationSession:
                 self._go_ahead.put("continue")
             else:
                 self._busy = name
+                if name == "new_run":  # what the page shows until the run begins: not the last one's end
+                    self._state.update(stage="perceiving", error=None, refusal=None, progress=None)
                 self._commands.put((name, arguments))
         return None
 
