@@ -486,6 +486,28 @@ def test_ctrl_c_while_recording_ends_at_once_and_keeps_the_finished_demos(reques
     assert f"holds {kept} of the {have + 3} demos" in err and "kept" in err
 
 
+def test_ctrl_c_while_learning_ends_at_once(request, tmp_path):
+    from tests.conftest import _only_demos
+
+    shutil.copy(source_database(request), tmp_path / "lfd.db")
+    _only_demos(tmp_path / "lfd.db")  # no model: the station learns one first
+    station = Station(tmp_path)
+    try:
+        watcher = Client(station.url)
+        until(lambda: watcher.state()["stage"] == "learning", "the station learning", timeout=120, every=0.05)
+        started = time.monotonic()
+        status, err = station.stop()
+        took = time.monotonic() - started
+    finally:
+        if station.process.poll() is None:
+            station.process.kill()
+    assert status == 130 and "Traceback" not in err, err[-2000:]
+    assert took < 10, took
+    assert "stopped while learning" in err
+    with _database(tmp_path) as db:
+        assert db.execute("SELECT COUNT(*) FROM models").fetchone()[0] == 0
+
+
 def _children(pid: int) -> list[int]:
     """The processes whose parent is ``pid``."""
     found = []

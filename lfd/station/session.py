@@ -59,8 +59,9 @@ _DOING = {"order": "planning an order", "execute": "executing", "feedback": "sto
           "new_run": "starting a new run"}
 
 
-class StationShutdown(Exception):
-    """Raised in the cell thread at its next progress step once the station is shutting down."""
+class StationShutdown(BaseException):
+    """Raised in the cell thread at its next progress step once the station is shutting down
+    (a BaseException, as KeyboardInterrupt is: no ``except Exception`` on the way holds it up)."""
 
 
 @dataclass
