@@ -326,10 +326,8 @@ class StationSession:
         model = ensure_model(db, demos, self.options.seed, self.out, self._say, progress=self.show_progress)
         self._set(progress=None)
         if current is not None and model.model_id != current.model_id:
-            why = (f"model {current.model_id} is stale ({newest.stale})" if newest is not None and newest.stale
-                   else f"the enabled demos changed since model {current.model_id}")
-            self._set(notice=f"{why}: this run uses model {model.model_id}, learned from the {len(demos)} enabled "
-                             f"demos")
+            self._set(notice=f"{_why_changed(current, newest, enabled)}: this run uses model {model.model_id}, "
+                             f"learned from the {len(demos)} enabled demos")
         self._model, self._demos = model, demos
         return model, demos
 
@@ -359,6 +357,17 @@ class StationSession:
         self.halt_reason = None
         while not self._go_ahead.empty():
             self._go_ahead.get_nowait()
+
+
+def _why_changed(current, newest, enabled: list) -> str:
+    """Why the model in use gives way to another at a new run."""
+    if newest is not None and newest.model_id == current.model_id and newest.stale:
+        return f"model {current.model_id} is stale ({newest.stale})"
+    if sorted(current.demo_ids) != enabled:
+        return f"the enabled demos changed since model {current.model_id} was learned"
+    if newest is None:
+        return f"model {current.model_id} is no longer in the database"
+    return f"model {newest.model_id} was stored after model {current.model_id}"
 
 
 def _feedback_refused(arguments: dict) -> str | None:
