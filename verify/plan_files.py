@@ -3,7 +3,8 @@
 ``lfd plan`` (and ``lfd run``) write, into one folder (see docs/verification_format.md):
 
 - ``verification.json``: the verdict of every subtask, the stage times, the summary
-  (scenario, model, order) and, once executed, what the simulator did;
+  (scenario, model, order, the product and the digest of the scene it was verified in)
+  and, once executed, what the simulator did;
 - ``plan.npz``: what execution needs to check and run: each subtask's joint trajectory
   (100 Hz samples and the suction switch times), its TCP path, who moves what where,
   and the scene the plan was verified in;
@@ -11,11 +12,15 @@
   ``preview.html`` (the meshcat animation);
 - ``manifest.json``: the format, when, and the SHA-256 of each of them.
 
-:func:`write_plan_folder` builds the set in a fresh folder that then takes the old
-one's place in one step (:func:`workcell.files.replaced_folder`), so a re-plan killed
-half way leaves the old plan whole. :func:`read_plan_folder` refuses a folder whose files
-do not match their manifest. Neither trusts the stored verdict: ``lfd execute`` verifies
-the stored trajectories again against the scene it is about to run in.
+:func:`write_plan_folder` writes the set into a folder lfd owns
+(:func:`workcell.files.owned_set`): every file whole, the manifest removed first and
+written last; anything else in the folder (the user's ``.git/``, notes, the learning
+report beside a run's plan) is left as it is. :func:`read_plan_folder` reads a plan
+folder as hostile input: every file through :mod:`workcell.reading` (no pipe, no device,
+bounded sizes), the manifest's names inside the folder, ``plan.npz``'s members bounded
+from the zip's headers before one is inflated, every stored number finite, every motion
+of an arm of the cell. Neither trusts the stored verdict: ``lfd execute`` verifies the
+stored trajectories again against the scene it is about to run in.
 """
 
 from __future__ import annotations
@@ -23,7 +28,10 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import math
+import re
 import shutil
+import zipfile
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -31,15 +39,26 @@ from pathlib import Path
 import numpy as np
 
 from verify.plan import NotVerifiedError, SubtaskMotion
-from workcell.files import replaced_folder, write_atomically
+from workcell.assembly import ARMS
+from workcell.errors import clip
+from workcell.files import claim_folder, owned_set, write_atomically
 from workcell.objects import SceneObject
+from workcell.reading import FileKindError, name_inside, read_bounded
 
-__all__ = ["PlanContext", "StoredPlan", "write_plan_folder", "read_plan_folder", "FORMAT", "now"]
+__all__ = ["PlanContext", "StoredPlan", "write_plan_folder", "read_plan_folder", "check_scenario", "FORMAT",
+           "PLAN_FILES", "now", "scene_digest", "product_of"]
 
-FORMAT = "lfd-plan 2"
+FORMAT = "lfd-plan 3"  # 3: the product and the scene digest in verification.json
 # The names of a plan's set: a refused plan has no preview, and leaves none of the plan before.
-_OWNED = ("verification.json", "plan.npz", "report.html", "preview.html", "manifest.json")
+PLAN_FILES = ("verification.json", "plan.npz", "report.html", "preview.html", "manifest.json")
 _SAMPLE_DT = 0.01  # s between the stored joint samples
+# What a plan's files may be (bytes): far above any plan of the cell, far below harm.
+_LIMITS = {"manifest.json": 1 << 20, "verification.json": 32 << 20, "plan.npz": 128 << 20}
+_PAGE_LIMIT = 512 << 20  # report.html, preview.html
+_MEMBER_LIMIT = 128 << 20  # one array of plan.npz, inflated
+_INFLATED_LIMIT = 512 << 20  # all of them
+_MEMBER = re.compile(r"(meta|s\d{1,3}_(path|t|q|events|joint_moves))\.npy")
+_MAX_MOTIONS, _MAX_OBJECTS = 64, 256
 
 
 def now() -> str:
@@ -93,8 +112,26 @@ class StoredPlan:
     verification: dict  # verification.json as written
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def scene_digest(parts: dict, obstacles: list) -> str:
+    """The SHA-256 of a scene (its parts and obstacles as ``plan.npz`` stores them)."""
+    scene = {"parts": {name: _record(name, obj) for name, obj in sorted(parts.items())},
+             "obstacles": [_record(f"obstacle_{k}", obj) for k, obj in enumerate(obstacles)]}
+    return _sha256(json.dumps(scene, sort_keys=True).encode())
+
+
+def product_of(assembly) -> dict:
+    """What a plan is a plan of: its catalogue's parts (size, mass, shape), base and goal,
+    with their SHA-256."""
+    parts = {name: {"size": [round(float(v), 9) for v in spec.size], "mass": round(float(spec.mass), 9),
+                    "shape": spec.shape} for name, spec in sorted(assembly.parts.items())}
+    goal = {name: [round(float(v), 9) for v in X.GetAsMatrix4().ravel()] for name, X in sorted(assembly.goal.items())}
+    product = {"base": assembly.base, "parts": parts, "goal": goal}
+    return {"base": assembly.base, "parts": sorted(parts), "sha256": _sha256(json.dumps(product, sort_keys=True)
+                                                                             .encode())}
 
 
 def write_plan_folder(out, plan, scenario, kinematics: dict, context: PlanContext, motions: list, parts: dict,
@@ -105,35 +142,48 @@ def write_plan_folder(out, plan, scenario, kinematics: dict, context: PlanContex
     scene they were verified in; ``execution`` what the simulator did (once executed).
     A preview already in ``out`` for the same plan is kept, not made again, and so are
     the report's figures kept in ``figures`` (:func:`verify.report.write_html_report`).
+    ``out`` is a folder lfd owns, or new, or empty (:func:`workcell.files.owned_set`).
     """
     from verify.preview import write_preview
     from verify.report import write_html_report
 
     out = Path(out)
     names = ["verification.json", "plan.npz", "report.html"] + (["preview.html"] if plan.passed else [])
-    with replaced_folder(out, owned=_OWNED) as folder:
-        _write_json(folder / "verification.json", _verification(plan, scenario, context, execution))
+    purpose = "planned" if execution is None else "executed"
+    with owned_set(out, what="plan folder", last="manifest.json", purpose=purpose,
+                   expect=PLAN_FILES) as folder:
+        _write_json(folder / "verification.json", _verification(plan, scenario, context, execution, parts,
+                                                                obstacles))
         write_atomically(folder / "plan.npz", _plan_arrays(plan, motions, parts, obstacles, scenario.source))
         write_html_report(plan, kinematics, folder / "report.html", context, execution, figures=figures)
         if plan.passed:
-            kept = out / "preview.html"
-            if execution is not None and kept.is_file():
-                shutil.copy2(kept, folder / "preview.html")
+            if execution is not None and claim_folder(out, what="plan folder").owns("preview.html"):
+                shutil.copyfile(out / "preview.html", folder / "preview.html")
             else:
                 write_preview(scenario, plan, folder / "preview.html", context)
         manifest = {"format": FORMAT, "created": now(), "passed": plan.passed,
-                    "files_sha256": {name: _sha256(folder / name) for name in names}}
+                    "files_sha256": {name: _file_sha256(folder / name) for name in names}}
         _write_json(folder / "manifest.json", manifest)
     return [out / name for name in names + ["manifest.json"]]
+
+
+def _file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as file:
+        while chunk := file.read(1 << 20):
+            digest.update(chunk)
+    return digest.hexdigest()
 
 
 def _write_json(path: Path, data: dict) -> Path:
     return write_atomically(path, json.dumps(data, indent=2) + "\n")
 
 
-def _verification(plan, scenario, context: PlanContext, execution: dict | None) -> dict:
+def _verification(plan, scenario, context: PlanContext, execution: dict | None, parts: dict,
+                  obstacles: list) -> dict:
     out = {"format": "lfd-verification 2", "created": now(), **context.to_dict(), **plan.to_dict(),
-           "scenario": scenario.source}
+           "scenario": scenario.source, "product": product_of(scenario.assembly),
+           "scene_sha256": scene_digest(parts, obstacles)}
     if execution is not None:
         out["executed"] = now()
         out["execution"] = execution
@@ -167,55 +217,247 @@ def _record(name: str, obj) -> dict:
             "size": [float(v) for v in obj.size]}
 
 
-def _check_manifest(out: Path) -> None:
-    """Refuse a folder whose files are not the set its manifest lists."""
+# -- reading a plan folder: hostile input ------------------------------------------------------
+
+class _Bad(ValueError):
+    """A stored value that is not as lfd writes it (the message names where)."""
+
+
+def _no_constant(name: str):
+    raise _Bad(f"holds {name}, not a finite number")
+
+
+def _json(data: bytes):
+    return json.loads(data.decode("utf-8"), parse_constant=_no_constant)
+
+
+def _read(out: Path, name: str, limit: int) -> bytes:
+    path = name_inside(out, name, what="file", error=NotVerifiedError)
+    return read_bounded(path, what=f"plan's {name}", limit=limit, error=NotVerifiedError,
+                        too_large="not a file of a plan lfd wrote; plan again")
+
+
+def _incomplete(out: Path) -> bool:
+    """Whether the folder holds parts of a plan without its manifest."""
+    return any((out / name).exists() for name in PLAN_FILES) or any(out.glob(".lfd-staging-*"))
+
+
+def _check_manifest(out: Path) -> dict:
+    """The bytes of plan.npz and verification.json, once every file is the set the
+    manifest lists (each read once: the bytes checked are the bytes parsed)."""
     manifest_path = out / "manifest.json"
-    if not manifest_path.is_file():
-        raise NotVerifiedError(f"{out}: no plan there (no manifest.json); run 'lfd plan --out {out}' first")
     try:
-        manifest = json.loads(manifest_path.read_text())
+        manifest_path.lstat()
+    except FileNotFoundError:
+        if _incomplete(out):
+            raise NotVerifiedError(f"{out}: the plan there is being written or incomplete (no manifest.json): "
+                                   f"plan again (lfd plan --out {out}), or wait for the plan being made") from None
+        raise NotVerifiedError(f"{out}: no plan there (no manifest.json); run 'lfd plan --out {out}' first") from None
+    except OSError as err:
+        raise NotVerifiedError(f"{out}: cannot read the plan folder: {err.strerror}") from None
+    raw = _read(out, "manifest.json", _LIMITS["manifest.json"])
+    try:
+        manifest = _json(raw)
         digests = manifest["files_sha256"]
-        if not isinstance(digests, dict):
-            raise TypeError("files_sha256 is not a mapping")
-    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as err:
-        raise NotVerifiedError(f"{manifest_path}: not a plan manifest ({err}); plan again") from err
+        if not isinstance(digests, dict) or not all(isinstance(d, str) for d in digests.values()):
+            raise TypeError("files_sha256 is not a mapping of names to digests")
+    except (ValueError, UnicodeDecodeError, KeyError, TypeError) as err:
+        raise NotVerifiedError(f"{manifest_path}: not a plan manifest ({clip(err)}); plan again") from err
     if manifest.get("format") != FORMAT:
-        raise NotVerifiedError(f"{manifest_path}: format {manifest.get('format')!r}, this lfd reads {FORMAT!r}; "
+        raise NotVerifiedError(f"{manifest_path}: format {clip(manifest.get('format'))}, this lfd reads {FORMAT!r}; "
                                f"plan again")
     for name in ("plan.npz", "verification.json"):
         if name not in digests:
             raise NotVerifiedError(f"{manifest_path}: lists no {name}; the folder does not hold one verified plan; "
                                    f"plan again")
+    if len(digests) > len(PLAN_FILES):
+        raise NotVerifiedError(f"{manifest_path}: lists {len(digests)} files, a plan has at most "
+                               f"{len(PLAN_FILES) - 1}; plan again")
+    kept = {}
     for name, digest in digests.items():
-        path = out / str(name)
-        if not path.is_file() or _sha256(path) != digest:
-            what = "is missing" if not path.is_file() else "is not the file that was verified (it changed since)"
-            raise NotVerifiedError(f"{path} {what}: the folder does not hold one verified plan; plan again")
+        path = name_inside(out, name, what="manifest's file", error=NotVerifiedError)
+        if not path.exists() and not path.is_symlink():
+            raise NotVerifiedError(f"{path} is missing: the folder does not hold one verified plan (being written "
+                                   f"or incomplete); plan again")
+        data = _read(out, name, _LIMITS.get(name, _PAGE_LIMIT))
+        if _sha256(data) != digest:
+            raise NotVerifiedError(f"{path} is not the file that was verified (it changed since, or is being "
+                                   f"written): the folder does not hold one verified plan; plan again")
+        if name in ("plan.npz", "verification.json"):
+            kept[name] = data
+    return kept
 
 
-def _read_plan_arrays(path: Path) -> tuple:
-    """(motions, trajectories by key, meta) from a plan's ``plan.npz``."""
+def _npz(data: bytes, where: Path) -> dict:
+    """The arrays of ``plan.npz``: each member's name, type and size checked from the
+    zip's headers and the array's own header before it is inflated."""
+    try:
+        archive = zipfile.ZipFile(io.BytesIO(data))
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as err:
+        raise _Bad(f"not a zip archive ({clip(err)})") from None
+    with archive:
+        members = archive.infolist()
+        if len(members) > 1 + 5 * _MAX_MOTIONS:
+            raise _Bad(f"{len(members)} members, more than a plan holds")
+        names = [m.filename for m in members]
+        if len(set(names)) != len(names):
+            raise _Bad("a member twice")
+        total = 0
+        for member in members:
+            if not _MEMBER.fullmatch(member.filename):
+                raise _Bad(f"a member {clip(member.filename)} that no plan holds")
+            if member.file_size > _MEMBER_LIMIT:
+                raise _Bad(f"{member.filename} inflates to {member.file_size >> 20} MiB, more than "
+                           f"{_MEMBER_LIMIT >> 20} MiB (a zip bomb?)")
+            total += member.file_size
+        if total > _INFLATED_LIMIT:
+            raise _Bad(f"its members inflate to {total >> 20} MiB, more than {_INFLATED_LIMIT >> 20} MiB (a zip bomb?)")
+        return {m.filename[:-4]: _member(archive, m) for m in members}
+
+
+def _member(archive: zipfile.ZipFile, member: zipfile.ZipInfo) -> np.ndarray:
+    from numpy.lib import format as npy
+
+    name = member.filename
+    try:
+        with archive.open(member) as file:
+            version = npy.read_magic(file)
+            reader = {(1, 0): npy.read_array_header_1_0, (2, 0): npy.read_array_header_2_0}.get(version)
+            if reader is None:
+                raise _Bad(f"{name}: .npy version {version}")
+            shape, fortran, dtype = reader(file)
+            if dtype.hasobject or dtype.kind not in ("f", "U") or (dtype.kind == "U") != (name == "meta.npy"):
+                raise _Bad(f"{name}: holds {dtype}, not the numbers lfd stores")
+            if math.prod(shape) * dtype.itemsize != member.file_size - file.tell():
+                raise _Bad(f"{name}: its header's shape {shape} is not the member's size")
+            count = math.prod(shape)
+            array = np.frombuffer(file.read(count * dtype.itemsize), dtype=dtype, count=count).copy()
+            return array.reshape(shape, order="F" if fortran else "C")
+    except _Bad:
+        raise
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError, RuntimeError, NotImplementedError) as err:
+        raise _Bad(f"{name}: {type(err).__name__}: {clip(err)}") from None
+
+
+def _finite(array: np.ndarray, what: str, shape: tuple) -> np.ndarray:
+    """``array`` as floats of ``shape`` (None: any length there), every value finite."""
+    if array.dtype.kind != "f" or array.ndim != len(shape) or any(
+            n is not None and a != n for a, n in zip(array.shape, shape)):
+        raise _Bad(f"{what} has shape {array.shape}, not {tuple('n' if n is None else n for n in shape)}")
+    if not np.all(np.isfinite(array)):
+        raise _Bad(f"{what} holds NaN or infinite values")
+    return np.asarray(array, dtype=float)
+
+
+def _number(value, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise _Bad(f"{what} is {clip(value)}, not a finite number")
+    return float(value)
+
+
+def _object(record, what: str) -> SceneObject:
+    if not isinstance(record, dict) or not isinstance(record.get("name"), str):
+        raise _Bad(f"{what} is not an object record")
+    position, size = record.get("position"), record.get("size")
+    if not isinstance(position, list) or len(position) != 3 or not isinstance(size, list) or len(size) != 3:
+        raise _Bad(f"{what}: position and size are three numbers each")
+    position = [_number(v, f"{what}'s position") for v in position]
+    size = [_number(v, f"{what}'s size") for v in size]
+    if min(size) <= 0:
+        raise _Bad(f"{what}'s size {size} is not positive")
+    _number(record.get("yaw"), f"{what}'s yaw")
+    symmetry = record.get("yaw_symmetry")
+    if symmetry is not None and (not isinstance(symmetry, int) or isinstance(symmetry, bool) or symmetry < 0):
+        raise _Bad(f"{what}'s yaw_symmetry is {clip(symmetry)}")
+    return SceneObject.from_dict(record)
+
+
+def _motion(m, k: int, arrays: dict, parts: dict) -> SubtaskMotion:
+    if not isinstance(m, dict):
+        raise _Bad(f"motion {k} is not a record")
+    for name in ("key", "arm", "pick", "place", "relation"):
+        if not isinstance(m.get(name), str) or not m[name] or len(m[name]) > 100:
+            raise _Bad(f"motion {k}'s {name} is {clip(m.get(name))}")
+    if m["arm"] not in ARMS:
+        raise _Bad(f"motion {m['key']} names the arm {clip(m['arm'])}; the cell's arms are {' and '.join(ARMS)}")
+    for name in ("pick", "place"):
+        if m[name] not in parts:
+            raise _Bad(f"motion {m['key']}'s {name} {clip(m[name])} is no part of the stored scene")
+    if f"s{k}_path" not in arrays:
+        raise _Bad(f"motion {m['key']} has no stored path (s{k}_path)")
+    path = _finite(arrays[f"s{k}_path"], f"s{k}_path", (None, 8))
+    steps = len(path)
+    for name in ("ee_on", "ee_off"):
+        if not isinstance(m.get(name), int) or isinstance(m[name], bool) or not 0 <= m[name] < steps:
+            raise _Bad(f"motion {m['key']}'s {name} is {clip(m.get(name))}, not a step of its path")
+    placement = m.get("placement", [])
+    if not isinstance(placement, list) or len(placement) not in (0, 4):
+        raise _Bad(f"motion {m['key']}'s placement is not (x, y, z, yaw)")
+    return SubtaskMotion(key=m["key"], arm=m["arm"], pick=m["pick"], place=m["place"], relation=m["relation"],
+                         path=path, ee_on=m["ee_on"], ee_off=m["ee_off"],
+                         placement=tuple(_number(v, f"motion {m['key']}'s placement") for v in placement))
+
+
+def _trajectory(k: int, key: str, arm: str, arrays: dict):
     from pydrake.trajectories import PiecewisePolynomial
 
     from verify.trajectory import ArmTrajectory
 
-    with np.load(path) as data:
-        meta = json.loads(str(data["meta"]))
-        motions, trajectories = [], {}
-        for k, m in enumerate(meta["motions"]):
-            motions.append(SubtaskMotion(key=m["key"], arm=m["arm"], pick=m["pick"], place=m["place"],
-                                         relation=m["relation"], path=data[f"s{k}_path"], ee_on=m["ee_on"],
-                                         ee_off=m["ee_off"], placement=tuple(m["placement"])))
-            if f"s{k}_q" in data:
-                trajectory = PiecewisePolynomial.CubicShapePreserving(data[f"s{k}_t"], data[f"s{k}_q"].T, True)
-                grasp, release = (float(x) for x in data[f"s{k}_events"])
-                moves = data[f"s{k}_joint_moves"] if f"s{k}_joint_moves" in data else np.empty((0, 2))
-                trajectories[m["key"]] = ArmTrajectory(m["arm"], trajectory, grasp, release, np.array([]),
-                                                       np.empty((0, 6)),
-                                                       joint_moves=tuple((float(a), float(b)) for a, b in moves))
-            else:
-                trajectories[m["key"]] = "no joint trajectory was found when it was planned"
-    return motions, trajectories, meta
+    if f"s{k}_q" not in arrays:
+        return "no joint trajectory was found when it was planned"
+    times = _finite(arrays.get(f"s{k}_t", np.empty(0)), f"s{k}_t", (None,))
+    q = _finite(arrays[f"s{k}_q"], f"s{k}_q", (len(times), 6))
+    if len(times) < 2 or not np.all(np.diff(times) > 0):
+        raise _Bad(f"s{k}_t: not two or more increasing times")
+    events = _finite(arrays.get(f"s{k}_events", np.empty(0)), f"s{k}_events", (2,))
+    if not times[0] <= events[0] <= events[1] <= times[-1]:
+        raise _Bad(f"s{k}_events: the grasp and release at {events.tolist()} s lie outside the trajectory")
+    moves = _finite(arrays.get(f"s{k}_joint_moves", np.empty((0, 2))), f"s{k}_joint_moves", (None, 2))
+    trajectory = PiecewisePolynomial.CubicShapePreserving(times, q.T, True)
+    return ArmTrajectory(arm, trajectory, float(events[0]), float(events[1]), np.array([]), np.empty((0, 6)),
+                         joint_moves=tuple((float(a), float(b)) for a, b in moves))
+
+
+def _read_plan_arrays(data: bytes, where: Path) -> tuple:
+    """(motions, trajectories by key, parts, obstacles, meta) from a plan's ``plan.npz``."""
+    arrays = _npz(data, where)
+    if "meta" not in arrays or arrays["meta"].shape != ():
+        raise _Bad("no meta record")
+    meta = _json(str(arrays["meta"][()]).encode())
+    if not isinstance(meta, dict) or not isinstance(meta.get("motions"), list) or not isinstance(
+            meta.get("parts"), dict) or not isinstance(meta.get("obstacles"), list):
+        raise _Bad("meta holds no motions, parts and obstacles")
+    if not meta["motions"]:
+        raise _Bad("it holds no motions: a plan with nothing to do vouches for nothing")
+    if len(meta["motions"]) > _MAX_MOTIONS or len(meta["parts"]) > _MAX_OBJECTS or \
+            len(meta["obstacles"]) > _MAX_OBJECTS:
+        raise _Bad("more motions, parts or obstacles than a plan of the cell holds")
+    parts = {name: _object(r, f"part {clip(name)}") for name, r in meta["parts"].items()}
+    obstacles = [_object(r, f"obstacle {k}") for k, r in enumerate(meta["obstacles"])]
+    motions, trajectories = [], {}
+    for k, m in enumerate(meta["motions"]):
+        motion = _motion(m, k, arrays, parts)
+        if motion.key in trajectories:
+            raise _Bad(f"motion {motion.key} twice")
+        motions.append(motion)
+        trajectories[motion.key] = _trajectory(k, motion.key, motion.arm, arrays)
+    return motions, trajectories, parts, obstacles, meta
+
+
+def _context(verification) -> PlanContext:
+    if not isinstance(verification, dict):
+        raise _Bad("not a record")
+    for name in ("scenario", "model", "created"):
+        if not isinstance(verification.get(name, ""), str):
+            raise _Bad(f"{name} is not text")
+    if not isinstance(verification.get("scenario"), str) or not verification["scenario"]:
+        raise _Bad("names no scenario")
+    if not isinstance(verification.get("order", []), list) or not isinstance(verification.get("links", {}), dict):
+        raise _Bad("order or links is not as lfd writes it")
+    if not isinstance(verification.get("subtasks", []), list) or not all(
+            isinstance(s, dict) for s in verification.get("subtasks", [])):
+        raise _Bad("subtasks is not a list of records")
+    return PlanContext.from_dict(verification)
 
 
 def read_plan_folder(out) -> StoredPlan:
@@ -224,24 +466,56 @@ def read_plan_folder(out) -> StoredPlan:
     Raises
     ------
     NotVerifiedError
-        No plan there, or files that are not the ones verified (changed, missing, or
-        from two different plans), or files that digest right and still do not read
-        as lfd wrote them.
+        No plan there, or one being written or left incomplete, or files that are not
+        the ones verified (changed, missing, or from two different plans), or files that
+        digest right and still do not read as lfd wrote them (a value that is NaN or
+        infinite, an arm the cell does not have, a zip member too large, a pipe).
     """
     out = Path(out)
-    _check_manifest(out)
     try:
-        motions, trajectories, meta = _read_plan_arrays(out / "plan.npz")
-        parts = {n: SceneObject.from_dict(r) for n, r in meta["parts"].items()}
-        obstacles = [SceneObject.from_dict(r) for r in meta["obstacles"]]
-    except Exception as err:  # numpy, zipfile, json, Drake: a file lfd did not write as it is
+        files = _check_manifest(out)
+    except FileKindError as err:
+        raise NotVerifiedError(f"{err}; plan again") from None
+    try:
+        motions, trajectories, parts, obstacles, meta = _read_plan_arrays(files["plan.npz"], out / "plan.npz")
+    except (_Bad, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise NotVerifiedError(f"{out / 'plan.npz'}: not a plan lfd wrote: {clip(err, 300)}; plan again") from None
+    except Exception as err:  # numpy, zipfile, Drake: a file lfd did not write as it is
         raise NotVerifiedError(f"{out / 'plan.npz'}: not a plan lfd wrote ({type(err).__name__}: "
-                               f"{str(err)[:200]}); plan again") from err
+                               f"{clip(err, 200)}); plan again") from err
     try:
-        verification = json.loads((out / "verification.json").read_text())
-        context = PlanContext.from_dict(verification)
-    except Exception as err:
+        verification = _json(files["verification.json"])
+        context = _context(verification)
+    except (_Bad, ValueError, UnicodeDecodeError, KeyError, TypeError) as err:
         raise NotVerifiedError(f"{out / 'verification.json'}: not a verification report lfd wrote "
-                               f"({type(err).__name__}: {str(err)[:200]}); plan again") from err
-    return StoredPlan(folder=out, context=context, motions=motions, trajectories=trajectories, parts=parts,
-                      obstacles=obstacles, verification=verification)
+                               f"({type(err).__name__}: {clip(err, 200)}); plan again") from None
+    stored = StoredPlan(folder=out, context=context, motions=motions, trajectories=trajectories, parts=parts,
+                        obstacles=obstacles, verification=verification)
+    _check_scene(stored)
+    return stored
+
+
+def _check_scene(stored: StoredPlan) -> None:
+    """The scene stored in plan.npz must be the one the plan was verified in."""
+    recorded = stored.verification.get("scene_sha256")
+    if recorded != scene_digest(stored.parts, stored.obstacles):
+        what = "records no scene digest" if recorded is None else "records another scene"
+        raise NotVerifiedError(f"{stored.folder / 'plan.npz'}: its stored scene ({len(stored.parts)} parts, "
+                               f"{len(stored.obstacles)} obstacles) is not the scene the plan was verified in "
+                               f"(verification.json {what}); plan again")
+
+
+def check_scenario(stored: StoredPlan, scenario) -> None:
+    """Refuse a scenario that is not of the plan's product: its catalogue's parts, base
+    and goal must be the ones the plan was made for."""
+    recorded = stored.verification.get("product")
+    product = product_of(scenario.assembly)
+    if not isinstance(recorded, dict) or recorded.get("sha256") != product["sha256"]:
+        theirs = ", ".join(map(str, recorded.get("parts", []))) if isinstance(recorded, dict) else "not recorded"
+        raise NotVerifiedError(f"{scenario.source}: its catalogue (parts {', '.join(product['parts'])}) is not the "
+                               f"product the plan in {stored.folder} was made for (parts {clip(theirs, 200)}), or "
+                               f"the catalogue changed since: plan again with this scenario")
+    missing = sorted({m.pick for m in stored.motions} - set(product["parts"]))
+    if missing:
+        raise NotVerifiedError(f"{scenario.source}: its catalogue has no {', '.join(missing)}, which the plan "
+                               f"moves; plan again with this scenario")

@@ -12,7 +12,8 @@ subtask keeps the fewest through which the controller's interpolation stays with
 :data:`MAX_DEVIATION_RAD` of the verified trajectory (measured at every stored sample and
 half way between two, and written down).
 
-Written into one folder, as one set (:func:`workcell.files.replaced_folder`):
+Written into one folder lfd owns, as one set (:func:`workcell.files.owned_set`: the user's
+files there are left as they are; ``steps.yaml`` is removed first and written last):
 
 - ``goals/NN_<key>.yaml``: the ``control_msgs/action/FollowJointTrajectory`` goal, for
   ``ros2 action send_goal <action> control_msgs/action/FollowJointTrajectory "$(cat FILE)"``;
@@ -35,7 +36,7 @@ import yaml
 from workcell.arm_poses import REST
 from workcell.assembly import ARMS
 from workcell.errors import UserError
-from workcell.files import replaced_folder, write_atomically
+from workcell.files import owned_set, write_atomically
 from workcell.ros2_types import (
     FUN_SET_DIGITAL_OUT,
     JOINT_TRAJECTORY,
@@ -65,7 +66,6 @@ GAP_S = 0.5  # the bag's timeline: before the first subtask and between two, as 
 # most 0.08 rad in the first run's plan, so 1 s keeps it gentle: under 0.25 rad/s^2).
 LEAD_IN_S = 1.0
 BAG_TOPICS = {"trajectory": "/lfd/{arm}/joint_trajectory", "set_io": "/lfd/{arm}/set_io"}
-_OWNED = ("goals", "io", "bag", "steps.yaml")
 
 
 class ExportError(UserError):
@@ -340,8 +340,12 @@ def export_plan(plan, out, names: CellNames | None = None, created: str = "", so
     if not plan.passed:
         failed = [s.key for s in plan.subtasks if not s.passed]
         raise NotVerifiedError(f"verification did not pass {', '.join(failed)}: the plan may not be exported; plan again")
+    if not plan.subtasks:
+        raise ExportError("the plan holds no motions: there is nothing to export; plan again")
     names = names or CellNames()
     subtasks = [_exported(s, names) for s in plan.subtasks]
+    stems = [f"{k + 1:02d}_{s.key}" for k, s in enumerate(subtasks)]
+    expect = ["steps.yaml", "goals", "io", "bag"] + [f"{f}/{stem}.yaml" for stem in stems for f in ("goals", "io")]
     steps = {"format": FORMAT, "plan": source, "created": created, "order": [s.key for s in subtasks],
              "before": {"rest_positions": {arm: {"joint_names": names.joints(arm),
                                                  "positions": [float(v) for v in REST[arm]]} for arm in ARMS},
@@ -349,7 +353,7 @@ def export_plan(plan, out, names: CellNames | None = None, created: str = "", so
                                 f"from where it stands to its start_positions in its first {LEAD_IN_S:g} s "
                                 f"(lead_in_s), then follows the verified trajectory"},
              "steps": []}
-    with replaced_folder(out, owned=_OWNED) as folder:
+    with owned_set(out, what="export folder", last="steps.yaml", purpose="exported into", expect=expect) as folder:
         for k, s in enumerate(subtasks):
             stem = f"{k + 1:02d}_{s.key}"
             write_atomically(folder / "goals" / f"{stem}.yaml", _goal_text(names.joints(s.arm), s))

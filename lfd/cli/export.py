@@ -2,11 +2,23 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from lfd.cli._common import at_least, command, joint_prefix, output_folder, shown, topic_name
+from workcell.errors import clip
 
-__all__ = ["add_commands"]
+__all__ = ["add_commands", "writable_folder"]
+
+
+def writable_folder(text: str) -> str:
+    """An argparse type: :func:`lfd.cli._common.output_folder`, and a name the file
+    system cannot take (too long) refused as such rather than as an error of lfd's."""
+    try:
+        return output_folder(text)
+    except OSError as err:
+        fix = "give a shorter name" if err.errno == 36 else "give another folder"
+        raise argparse.ArgumentTypeError(f"{clip(text, 120)}: {err.strerror}; {fix}") from None
 
 
 def add_commands(commands) -> None:
@@ -18,7 +30,7 @@ def add_commands(commands) -> None:
                                          "set-IO requests, one rosbag2), after verifying it again", _export)
     export.add_argument("--plan", required=True, help="the plan's folder ('lfd plan --out', or a run's out/plan)")
     export.add_argument("--format", required=True, choices=["ros2"], help="what to write: ros2 (docs/ros2.md)")
-    export.add_argument("--out", type=output_folder, required=True, help="the folder to write (made if missing)")
+    export.add_argument("--out", type=writable_folder, required=True, help="the folder to write (made if missing)")
     export.add_argument("--storage", choices=["sqlite3", "mcap"], default="sqlite3",
                         help="the bag's storage (default: sqlite3, ROS 2 Humble's own; mcap for Jazzy and later)")
     cell = export.add_argument_group("the real cell's names")
@@ -39,15 +51,23 @@ def add_commands(commands) -> None:
 
 
 def _export(args) -> int:
+    from lfd.cli.online import plan_scenario
     from lfd.online import refuse_unverified, verified_again
-    from verify.plan_files import read_plan_folder
+    from verify.plan_files import check_scenario, read_plan_folder
     from verify.ros2_export import CellNames, export_plan
-    from workcell import arm_kinematics, load_scenario
+    from workcell import arm_kinematics
+    from workcell.files import precheck
 
+    precheck(args.out, what="export folder", expect=("steps.yaml", "goals", "io", "bag"))
     stored = read_plan_folder(args.plan)  # refuses files that are not the set the manifest lists
     refuse_unverified(stored, "exported")
-    scenario = load_scenario(stored.context.scenario)
-    print(f"{args.plan}: verifying the plan again in the scene it was verified in ...", file=sys.stderr)
+    scenario = plan_scenario(stored)
+    check_scenario(stored, scenario)  # the catalogue must be the plan's product
+    # What the gate checks against: the scene stored with the plan, by its digest the one
+    # it was verified in (the camera's scene now is the execute gate's, not the export's).
+    print(f"{args.plan}: verifying the plan again in the scene it was verified in ({len(stored.parts)} parts, "
+          f"{len(stored.obstacles)} obstacles, stored with the plan) with {scenario.source}'s cell and catalogue "
+          f"...", file=sys.stderr)
     plan = verified_again(stored, scenario, arm_kinematics(scenario.models), stored.parts, stored.obstacles,
                           "in the scene it was verified in", "nothing was written")
     names = CellNames(prefixes={"left": args.prefix_left, "right": args.prefix_right},

@@ -18,8 +18,9 @@ from lfd.cli._common import (
     command,
     existing_database,
     output_file,
-    output_folder,
 )
+from lfd.cli.export import writable_folder
+from workcell.errors import UserError
 
 __all__ = ["add_commands"]
 
@@ -37,7 +38,7 @@ def add_commands(commands) -> None:
     adapt.add_argument("--report", type=output_file, default="out/adaptation.html",
                        help="the adaptation report (HTML)")
     plan = command(commands, "plan", "adapt, turn into joint trajectories and verify before execution", _plan)
-    plan.add_argument("--out", type=output_folder, required=True,
+    plan.add_argument("--out", type=writable_folder, required=True,
                       help="folder for verification.json, report.html, preview.html (made if missing)")
     for sub in (adapt, plan):  # both perceive a scene and adapt the stored model to it
         add_db(sub)
@@ -162,16 +163,19 @@ def _adapt(args) -> int:
 
 def _plan(args) -> int:
     from lfd.online import plan_context, verdict_lines
-    from verify.plan_files import write_plan_folder
+    from verify.plan_files import PLAN_FILES, write_plan_folder
+    from workcell.files import folder_in_use, precheck
 
-    phase, order = _phase(args)
-    scene = phase.perceive()
-    print(f"{phase.scenario.source}: {len(scene.parts)} parts, {len(scene.obstacles)} obstacles; planning and "
-          f"verifying {', '.join(order)} ...", file=sys.stderr)
-    plan = phase.plan(scene, order)
     out = Path(args.out)
-    paths = write_plan_folder(out, plan, phase.scenario, phase.kinematics, plan_context(phase, order, out),
-                              phase.motions, scene.parts, scene.obstacles)
+    precheck(out, what="plan folder", expect=PLAN_FILES)  # a folder of the user's is refused before the work
+    with folder_in_use(out, what="plan folder", purpose="planned"):  # and one being executed, at once
+        phase, order = _phase(args)
+        scene = phase.perceive()
+        print(f"{phase.scenario.source}: {len(scene.parts)} parts, {len(scene.obstacles)} obstacles; planning and "
+              f"verifying {', '.join(order)} ...", file=sys.stderr)
+        plan = phase.plan(scene, order)
+        paths = write_plan_folder(out, plan, phase.scenario, phase.kinematics, plan_context(phase, order, out),
+                                  phase.motions, scene.parts, scene.obstacles)
     print("\n".join(verdict_lines(plan)))
     print(f"{'PASSED' if plan.passed else 'FAILED'}: wrote {', '.join(str(p) for p in paths)}"
           + ("; run 'lfd execute --out " + str(args.out) + "'" if plan.passed else "; nothing may be executed"))
@@ -180,17 +184,76 @@ def _plan(args) -> int:
 
 def _execute(args) -> int:
     from lfd.online import OnlinePhase, execution_line
-    from verify.plan_files import read_plan_folder, write_plan_folder
-    from workcell import load_scenario
+    from verify.plan_files import check_scenario, read_plan_folder
+    from workcell.files import RECORD, folder_in_use
 
-    stored = read_plan_folder(args.out)
-    phase = OnlinePhase(load_scenario(stored.context.scenario), list(stored.parts.values()), frames=args.frames)
-    print(f"{args.out}: verifying the plan again in the scene the camera sees now ...", file=sys.stderr)
-    plan, scene = phase.verify_stored(stored)
-    outcome = phase.execute(plan, after_subtask=lambda done, _: print(execution_line(done)) or True)
-    for t, a, b in outcome.collisions[:5]:
-        print(f"unintended contact at {t:.2f} s: {a} / {b}", file=sys.stderr)
-    paths = write_plan_folder(args.out, plan, phase.scenario, phase.kinematics, stored.context, stored.motions,
-                              scene.parts, scene.obstacles, execution=outcome.to_dict())
+    out = Path(args.out)
+    read_plan_folder(out)  # no plan there, or not a plan lfd wrote: refused before the folder is touched
+    if not (out / RECORD).is_file():
+        raise NotExecutedError(f"{out}: holds a plan, but not lfd's record of its files (copied without its hidden "
+                               f"files?), so the execution could not be recorded there: copy the folder whole "
+                               f"(cp -a), or plan again (lfd plan --out NEW)")
+    with folder_in_use(out, what="plan folder", purpose="executed"):  # a re-plan meanwhile is refused at once
+        stored = read_plan_folder(out)
+        scenario = plan_scenario(stored)
+        check_scenario(stored, scenario)
+        phase = OnlinePhase(scenario, list(stored.parts.values()), frames=args.frames)
+        print(f"{args.out}: verifying the plan again in the scene the camera sees now ...", file=sys.stderr)
+        plan, scene = phase.verify_stored(stored)
+        outcome = phase.execute(plan, after_subtask=lambda done, _: print(execution_line(done)) or True)
+        for t, a, b in outcome.collisions[:5]:
+            print(f"unintended contact at {t:.2f} s: {a} / {b}", file=sys.stderr)
+        paths = _record_execution(out, phase, stored, plan, scene, outcome)
     print(f"{'success' if outcome.success else 'NOT a success'}; wrote {paths[0]} and {paths[2]}")
     return 0 if outcome.success else 1
+
+
+class NotExecutedError(UserError):
+    """A plan folder whose execution could not be recorded, or whose record went elsewhere."""
+
+
+def plan_scenario(stored):
+    """The scenario a stored plan names, read as any file a user names (a pipe, a device
+    or a folder is refused, never opened)."""
+    from verify.plan import NotVerifiedError
+    from workcell import load_scenario
+    from workcell.reading import regular_file
+
+    regular_file(stored.context.scenario, what=f"scenario the plan in {stored.folder} names", error=NotVerifiedError)
+    return load_scenario(stored.context.scenario)
+
+
+def _record_execution(out: Path, phase, stored, plan, scene, outcome) -> list:
+    """The plan folder rewritten with what the simulator did; when the folder cannot take
+    it, the record is written beside it (or in the temporary folder) and the refusal says where."""
+    from verify.plan_files import now, write_plan_folder
+
+    try:
+        return write_plan_folder(out, plan, phase.scenario, phase.kinematics, stored.context, stored.motions,
+                                 scene.parts, scene.obstacles, execution=outcome.to_dict())
+    except (UserError, OSError) as err:
+        record = {"format": "lfd-execution 1", "plan": str(out), "executed": now(), "execution": outcome.to_dict(),
+                  "verification": plan.to_dict()}
+        where = _new_file_beside(out, json.dumps(record, indent=2) + "\n")
+        raise NotExecutedError(f"the plan in {out} was executed ({'a success' if outcome.success else 'NOT a success'}"
+                               f"), but the folder could not take its record ({err}): the record is in {where}") from None
+
+
+def _new_file_beside(out: Path, text: str) -> Path:
+    """A new file (never one that exists) beside ``out``, else in the temporary folder."""
+    import os
+    import tempfile
+    from datetime import datetime, timezone
+
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    for folder in (out.absolute().parent, Path(tempfile.gettempdir())):
+        try:
+            descriptor, name = tempfile.mkstemp(dir=folder, prefix=f"{out.name[:100]}.execution-{stamp}-",
+                                                suffix=".json")
+            with os.fdopen(descriptor, "w") as file:
+                file.write(text)
+            return Path(name)
+        except OSError:
+            continue
+    print(text, file=sys.stderr)
+    return Path("<stderr, above>")
