@@ -13,9 +13,14 @@ One session with the collaborator, in the paper's order:
    fastens each placed part and confirms before the robot goes on;
 7. feedback on the order, stored for the next time; a summary and ``run.json``.
 
+The run's folder (``--out``) is lfd's (:mod:`workcell.files`): made if missing, empty, or
+one lfd made; it holds ``run.json``, ``learning.html`` and ``plan/`` (a plan folder of its
+own), and lfd refuses at once, before any work, a run whose files would replace one of
+the user's. It is locked while the run goes on: a second run into it is refused.
+
 Steps 3-7 are the online phase (:class:`lfd.online.OnlinePhase`); this module adds the
 collaborator's prompts. Every stored step is one database transaction and every file is
-written whole (:func:`workcell.files.write_atomically`); the run's own record
+written whole (:func:`workcell.files.write_owned`); the run's own record
 (:mod:`lfd.run_record`) says how far it got, so a run stopped anywhere (Ctrl-C, a crash)
 is found and reported by the next one, which then starts the scene afresh: the
 simulated cell holds no state between runs.
@@ -36,6 +41,8 @@ from workcell.scenario import CHANGED_SCENARIO
 
 __all__ = ["RunOptions", "Collaborator", "collaborative_run", "DEFAULT_WORKING_SCENARIO"]
 
+# The files a run writes into its folder, beside its plan folder plan/.
+RUN_FILES = ("run.json", "learning.html")
 # The changed scene of the default run: parts moved and turned, a tool left on the table.
 DEFAULT_WORKING_SCENARIO = CHANGED_SCENARIO
 
@@ -128,9 +135,15 @@ def collaborative_run(options: RunOptions, collaborator: Collaborator) -> int:
 
     from lfd.background import BackgroundWriter
 
+    from verify.plan_files import PLAN_FILES
+    from workcell.files import folder_in_use, precheck
+
     out = Path(options.out)
+    precheck(out, what="run folder", expect=RUN_FILES)  # a folder of the user's is refused before the work
+    precheck(out / "plan", what="plan folder", expect=PLAN_FILES)
     clock = StageClock()
-    with RobotDatabase(options.db) as db, BackgroundWriter() as background:
+    with folder_in_use(out, what="run folder", purpose="used by lfd run") as folder, \
+            RobotDatabase(options.db) as db, BackgroundWriter() as background:
         collaborator.say(f"{clock.elapsed()} robot database {db.path}: {db.count('demos')} demos, "
                          f"{db.count('models')} models, {db.count('feedback')} ratings, {db.count('runs')} runs")
         for line in close_unfinished(db):
@@ -145,6 +158,8 @@ def collaborative_run(options: RunOptions, collaborator: Collaborator) -> int:
                 clock.check = interrupts.check
                 status = _online(db, record, model, demos, options, collaborator, clock, out)
             for what, result in background.wait():
+                if isinstance(result, Path) and result.name in RUN_FILES and result.parent == out:
+                    folder.record_file(result.name)  # the learning report the worker wrote is lfd's
                 collaborator.say(f"  {what}: " + (f"not written ({type(result).__name__}: {result}); "
                                                  f"`lfd learn --report FILE` writes it again"
                                                  if isinstance(result, Exception) else "written"))
@@ -365,11 +380,11 @@ def _ask_feedback(phase, library, chosen, outcome, collaborator: Collaborator, s
 
 def _finish(record, stage: str, summary: dict, out: Path, collaborator: Collaborator, status: int) -> int:
     from verify.plan_files import now
-    from workcell.files import write_atomically
+    from workcell.files import write_owned
 
     record.finish(stage, summary)
-    path = write_atomically(out / "run.json", json.dumps({"format": "lfd-run 2", "created": now(), **summary},
-                                                         indent=2) + "\n")
+    path = write_owned(out, "run.json", json.dumps({"format": "lfd-run 2", "created": now(), **summary}, indent=2)
+                       + "\n", what="run folder")
     collaborator.say("")
     collaborator.say(f"run {record.id}: {stage}")
     execution = summary.get("execution")

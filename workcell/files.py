@@ -142,6 +142,9 @@ class OwnedFolder:
     def foreign(self, name: str) -> str | None:
         """None when ``name`` is absent or lfd's as its record says; else why it is not."""
         path = self.path / name
+        for parent in list(Path(name).parents)[-2::-1]:  # a folder on the way may be a link of the user's
+            if _lstat(self.path / parent) is not None and stat.S_ISLNK(os.lstat(self.path / parent).st_mode):
+                return f"{self.path / parent}: is a symbolic link, and lfd never writes through or replaces one"
         info = _lstat(path)
         if info is None:
             return None
@@ -188,6 +191,7 @@ class OwnedFolder:
 
     def record_file(self, name: str) -> None:
         """Add the file ``name``, as it is now, to the record (lfd just wrote it there)."""
+        self.reload()
         info = _lstat(self.path / name)
         if info is not None and stat.S_ISREG(info.st_mode):
             self.entries[name] = _entry_of(self.path / name, info)
@@ -315,11 +319,13 @@ def _read_record(folder: Path, what: str) -> OwnedFolder:
 
 
 def _check_entry(folder: Path, name, entry) -> None:
-    from workcell.reading import name_inside
-
-    name_inside(folder, name, what="recorded file", error=FolderError)
-    if name in (RECORD, LOCK) or name.startswith(_STAGING) or ".." in Path(name).parts:
-        raise ValueError(f"{clip(name)} is not a name lfd writes")
+    """A recorded name is a plain relative path inside the folder, by its words alone (a
+    symbolic link since put at it is the user's, told by :meth:`OwnedFolder.foreign`)."""
+    if not isinstance(name, str) or not name or "\0" in name or os.path.isabs(name) or name.startswith("~") \
+            or ".." in Path(name).parts or name in (RECORD, LOCK) or name.startswith(_STAGING):
+        raise ValueError(f"the recorded name {clip(name)} is not a name lfd writes inside the folder")
+    if not isinstance(entry, dict):
+        raise ValueError(f"{clip(name)}: not an entry")
     if entry.get("kind") == "folder":
         return
     if entry.get("kind") != "file" or not all(isinstance(s, int) and isinstance(d, str) for s, d in entry["states"]):
@@ -389,7 +395,8 @@ def precheck(path, *, what: str = "output folder", expect=()) -> None:
     except OSError as err:
         raise folder_error(err, path, "look") from None
     if RECORD in names:
-        _read_record(path, what).refuse_foreign(expect)
+        folder = _read_record(path, what)
+        folder.refuse_foreign(sorted(folder.entries) + list(expect))
     elif names:
         raise _not_lfds(path, names)
 
@@ -474,7 +481,8 @@ def owned_set(path, *, what: str, last: str | None = None, keep=(), purpose: str
         with folder_lock(folder, purpose):
             folder.reload()
             folder.clear_stale_staging()
-            folder.refuse_foreign(expect)
+            # Every file of the set before is replaced or removed: each must still be lfd's.
+            folder.refuse_foreign(sorted(set(folder.entries) - set(keep)) + list(expect))
             staging = folder.new_staging()
             try:
                 yield staging
