@@ -134,7 +134,7 @@ BROKEN_FOLDERS = {  # what a disk, a copy or an editor can leave; (file, how, wh
     "plan.npz truncated": ("plan.npz", lambda b: b[: len(b) // 3], "plan.npz is not the file that was verified"),
     "plan.npz garbage, resealed": ("plan.npz", lambda b: b"PK garbage", "plan.npz"),
     "manifest.json truncated": ("manifest.json", lambda b: b[: len(b) // 2], "manifest.json: not a plan manifest"),
-    "manifest.json missing": ("manifest.json", None, "no plan there (no manifest.json); run 'lfd plan --out"),
+    "manifest.json missing": ("manifest.json", None, "being written or incomplete (no manifest.json): plan again"),
     "plan.npz missing": ("plan.npz", None, "plan.npz"),
 }
 
@@ -157,7 +157,11 @@ def test_a_broken_plan_folder_is_refused_with_the_file_named(case, passed, tmp_p
 
 @pytest.mark.long
 def test_a_re_plan_killed_at_any_moment_never_leaves_a_mixed_folder(passed, db, tmp_path):
+    """Killed while it plans, the old plan stays whole; killed while its files move into
+    place, the folder is refused as being written or incomplete; never parts of two."""
+    from verify.plan import NotVerifiedError
     from verify.plan_files import read_plan_folder
+    from workcell.files import LOCK, RECORD
 
     folder = _copy(passed, tmp_path)
     rng = np.random.default_rng(7)
@@ -167,22 +171,32 @@ def test_a_re_plan_killed_at_any_moment_never_leaves_a_mixed_folder(passed, db, 
         time.sleep(delay)
         process.send_signal(signal.SIGKILL)
         process.wait(timeout=60)
-        stored = read_plan_folder(folder)  # refuses a folder whose files disagree with their manifest
-        assert stored.verification["passed"] and len(stored.motions) == 4
-        assert sorted(p.name for p in folder.iterdir()) == ["manifest.json", "plan.npz", "preview.html",
-                                                            "report.html", "verification.json"]
+        try:
+            stored = read_plan_folder(folder)  # refuses a folder whose files disagree with their manifest
+            assert stored.verification["passed"] and len(stored.motions) == 4
+        except NotVerifiedError as err:
+            assert "being written or incomplete" in str(err) or "is being written" in str(err), err
+        names = {p.name for p in folder.iterdir()}
+        assert {n for n in names if not n.startswith(".")} <= {"manifest.json", "plan.npz", "preview.html",
+                                                                "report.html", "verification.json"}
+        assert all(n in (RECORD, LOCK) or n.startswith(".lfd-staging-") for n in names if n.startswith("."))
+    assert main(["plan", "--db", str(db), "--out", str(folder)]) == 0  # lfd's files, whatever state they were left in
+    assert len(read_plan_folder(folder).motions) == 4
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        [RECORD, LOCK, "manifest.json", "plan.npz", "preview.html", "report.html", "verification.json"])
 
 
 def test_outputs_respect_the_umask(tmp_path):
-    from workcell.files import replaced_folder, write_atomically
+    from workcell.files import RECORD, owned_set, write_atomically
 
     previous = os.umask(0o027)
     try:
         write_atomically(tmp_path / "a.json", "{}")
-        with replaced_folder(tmp_path / "set") as folder:
+        with owned_set(tmp_path / "set", what="folder") as folder:
             write_atomically(folder / "b.json", "{}")
     finally:
         os.umask(previous)
     assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o640
     assert (tmp_path / "set" / "b.json").stat().st_mode & 0o777 == 0o640
+    assert (tmp_path / "set" / RECORD).stat().st_mode & 0o777 == 0o640
     assert (tmp_path / "set").stat().st_mode & 0o777 == 0o750

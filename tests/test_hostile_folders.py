@@ -167,6 +167,7 @@ def test_plan_into_an_empty_folder_and_again_keeps_the_users_files(db, tmp_path,
     (folder / "goals").mkdir()
     (folder / "goals" / "my_own_goal.yaml").write_text("goal: mine\n")
     _with_symlinked_folder(folder)
+    os.mkfifo(folder / "a_pipe")
     ours = [f"empty/{n}" for n in PLAN_SET]
     before = tree_state(tmp_path, ignore=ours)
     inode = (folder / "verification.json").stat().st_ino
@@ -278,6 +279,7 @@ def test_a_re_export_keeps_the_users_goal_and_git(export, plan, tmp_path, capsys
     (folder / ".git").mkdir()
     (folder / ".git" / "HEAD").write_text("ref\n")
     _with_symlinked_folder(folder)
+    os.mkfifo(folder / "a_pipe")  # never opened: lfd reads none of the user's files
     ours = [f"export/{n}" for n in ("steps.yaml", "io", "bag", RECORD, LOCK)] + \
         [f"export/goals/{p.name}" for p in (export / "goals").iterdir()]
     before = tree_state(tmp_path, ignore=ours)
@@ -349,6 +351,30 @@ def test_a_re_plan_while_the_plan_executes_is_refused_and_the_execution_recorded
     assert "success; wrote" in stdout
     stored = read_plan_folder(folder)
     assert stored.verification["execution"]["success"]
+
+
+@pytest.mark.long
+def test_an_execution_the_plan_folder_cannot_take_is_recorded_beside_it(plan, tmp_path, capsys):
+    """The user's report.html put in the plan folder while it executes: lfd does not
+    replace it, and writes what was executed into a new file beside the folder instead."""
+    folder = _copy(plan, tmp_path / "plan")
+    process = subprocess.Popen(LFD + ["execute", "--out", str(folder)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for_lock(folder, process, "executed")
+        (folder / "report.html").write_text("<p>my own report</p>")
+        before = tree_state(tmp_path, ignore=["plan/.lfd-owned.json", "plan/.lfd-lock"])
+        stdout, stderr = process.communicate(timeout=300)
+    finally:
+        process.kill()
+    assert_clean_refusal(process.returncode, stderr, "was executed (a success)", "report.html",
+                         "could not take its record", "the record is in")
+    records = list(tmp_path.glob("plan.execution-*.json"))
+    assert len(records) == 1 and str(records[0]) in stderr
+    assert json.loads(records[0].read_text())["execution"]["success"]
+    after = tree_state(tmp_path, ignore=["plan/.lfd-owned.json", "plan/.lfd-lock"])
+    assert after == {**before, records[0].name: after[records[0].name]}  # nothing else changed
+    assert (folder / "report.html").read_text() == "<p>my own report</p>"
 
 
 def _holder(folder: Path, what: str, purpose: str):
