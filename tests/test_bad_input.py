@@ -432,5 +432,5 @@ def test_a_bad_cell_description_is_refused(case, database, folder, capsys):
 @pytest.mark.parametrize("case", ["missing", "a folder"])
 def test_a_scenario_that_cannot_be_read(case, database, folder, capsys):
     path = folder / "absent.yaml" if case == "missing" else folder
-    fragment = "cannot read the scenario" if case == "missing" else "is a folder"
+    fragment = "no such file; give the scenario" if case == "missing" else "is a folder"
     refused(["perceive", "--db", database, "--scenario", path], capsys, database, fragment)

@@ -83,7 +83,7 @@ def _garbage(path):
 @pytest.mark.parametrize("name, write, message", [
     ("open.obj", _open_box, "not watertight"),
     ("two.obj", _two_cubes, "2 separate bodies"),
-    ("mm.obj", _millimetres, "give it in metres; a mesh in millimetres would measure 1000x"),
+    ("mm.obj", _millimetres, "looks like millimetres: its bounding box is 70 x 70 x 50 m"),
     ("km.obj", _kilometres, "smaller than 5 mm: give it in metres"),
     ("inside_out.obj", _inside_out, "wound inside out"),
     ("flat.obj", _flat, "degenerate"),

@@ -148,7 +148,7 @@ def test_a_cell_with_other_mounts_is_a_file(default_data, tmp_path):
 
 
 def test_unreadable_and_malformed_files(tmp_path):
-    with pytest.raises(ScenarioError, match="cannot read"):
+    with pytest.raises(ScenarioError, match="no such file"):
         load_scenario(tmp_path / "missing.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("parts: {top_part: {xy: [0.6, 0.3]\n")

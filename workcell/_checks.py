@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 from workcell.errors import UserError, cut
@@ -66,6 +67,42 @@ def name(where: str, value: Any, *, limit: int = 64) -> str:
     return value
 
 
+_IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
+IDENTIFIER_RULE = "an ASCII letter, then up to 63 ASCII letters, digits, _ or -"
+
+
+def identifier(where: str, value: Any) -> str:
+    """A name that a part, an obstacle or a product is known by: printable ASCII only
+    (``[A-Za-z][A-Za-z0-9_-]{0,63}``), so that two names that print alike are the same
+    name. A refusal names the first offending character by its code point."""
+    if not isinstance(value, str) or not value:
+        raise ScenarioError(f"{where}: expected a name ({IDENTIFIER_RULE}), got {cut(value)}")
+    if _IDENTIFIER.fullmatch(value):
+        return value
+    if len(value) > 64:
+        raise ScenarioError(f"{where}: {cut(value)} is {len(value)} characters long; a name is "
+                            f"{IDENTIFIER_RULE} (64 at most)")
+    for index, char in enumerate(value):
+        allowed = char.isascii() and (char.isalpha() if index == 0 else (char.isalnum() or char in "_-"))
+        if not allowed:
+            shown = f" {char!r}" if char.isprintable() else ""
+            raise ScenarioError(f"{where}: {cut(value)}: character {index + 1}{shown} (U+{ord(char):04X}) "
+                                f"is not allowed; a name is {IDENTIFIER_RULE}")
+    raise AssertionError("unreachable: a name that fails the pattern has a character that fails")
+
+
+def bounded(where: str, value: Any, *, low: float, high: float, unit: str, what: str = "") -> float:
+    """A finite number in [``low``, ``high``] (``unit`` for the message, ``what`` to say
+    why the bound holds)."""
+    value = number(where, value)
+    if value <= 0 < low:
+        raise ScenarioError(f"{where}: {value:g} {unit}: must be positive, at least {low:g} {unit}{what}")
+    if not low <= value <= high:
+        side = f"below the least, {low:g} {unit}" if value < low else f"above the most, {high:g} {unit}"
+        raise ScenarioError(f"{where}: {value:g} {unit} is {side}{what}")
+    return value
+
+
 def sequence(where: str, value: Any) -> list:
     """A list (YAML sequence); ``None`` (the key left empty) is an empty one."""
     if value is None:
@@ -90,12 +127,17 @@ def existing_file(where: str, url: str):
     if url.startswith("package://") and not url.startswith("package://lfd_models/"):
         raise ScenarioError(f"{where}: {cut(url, 200)}: only package://lfd_models/ URLs resolve offline; "
                             f"give a file path or a package://lfd_models/ URL")
+    from workcell.reading import regular_file
+
     try:
         path = resolve(url)
-        found = path.is_file()
+        path.stat()
+    except FileNotFoundError:
+        raise ScenarioError(f"{where}: no such file: {cut(str(path), 200)}") from None
     except (ValueError, OSError) as err:  # a NUL in the path, a name too long
         reason = getattr(err, "strerror", None) or "not a usable path"
         raise ScenarioError(f"{where}: {cut(url, 200)}: {reason}") from err
-    if not found:
-        raise ScenarioError(f"{where}: no such file: {cut(str(path), 200)}")
-    return path
+    try:
+        return regular_file(path, what="file", error=ScenarioError)
+    except ScenarioError as err:  # a folder, a named pipe, a device: said where it was named
+        raise ScenarioError(f"{where}: {err}") from None

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from workcell._checks import ScenarioError, check_keys, existing_file, name, number, sequence, vector
+from workcell._checks import ScenarioError, bounded, check_keys, existing_file, identifier, sequence, vector
 from workcell.errors import clip, cut
 from workcell.objects import (
     SceneObject,
@@ -21,11 +21,22 @@ from workcell.objects import (
     symmetric_turns,
     upright_pose,
 )
-from workcell.suction import CUP_RADIUS
+from workcell.suction import CUP_RADIUS, SuctionParams
 from workcell.yaml_files import FileCache, read_yaml
 
 DEFAULT_ASSEMBLY = "package://lfd_models/assembly/assembly.yaml"
 ARMS = ("left", "right")
+
+# What this cell can hold (docs/cell.md): a part's box is 5 mm (less than the cup can
+# pick) to 1 m (more than the 0.8 m deep table) on every side; its mass 1 g to what the
+# cup's 88 N hold lifts against gravity at rest (about 9 kg; the shipped parts weigh at
+# most 1.5 kg); a goal within 1 m of the base part, on the 0.8 x 1.4 m table, turned
+# by at most one full turn.
+MIN_PART_SIDE = 0.005  # m
+MAX_PART_SIDE = 1.0  # m
+MIN_PART_MASS = 0.001  # kg
+MAX_PART_MASS = round(SuctionParams().max_force / 9.81, 1)  # kg
+MAX_GOAL_DISTANCE = 1.0  # m, of a part's goal from the base part
 
 
 @dataclass(frozen=True)
@@ -198,7 +209,7 @@ def _parts(where: str, data) -> dict:
     parts = {}
     for part, spec in check_keys(f"{where}: parts", data, set(), set(data) if isinstance(data, dict) else set()).items():
         at = f"{where}: parts.{clip(part)}"
-        name(at, part)
+        identifier(at, part)
         check_keys(at, spec, {"mass", "color"}, {"size", "mesh"})
         if ("size" in spec) == ("mesh" in spec):
             raise ScenarioError(f"{at}: give either size (a box, [x, y, z] in metres) or mesh (an OBJ or STL "
@@ -206,15 +217,23 @@ def _parts(where: str, data) -> dict:
         color = vector(f"{at}.color", spec["color"], 4)
         if not all(0.0 <= c <= 1.0 for c in color):
             raise ScenarioError(f"{at}.color: RGBA values are in [0, 1], got {list(color)}")
-        mass = number(f"{at}.mass", spec["mass"], positive=True)
+        mass = bounded(f"{at}.mass", spec["mass"], low=MIN_PART_MASS, high=MAX_PART_MASS, unit="kg",
+                       what=" for a part in this cell (the suction cup holds 88 N)")
         if "mesh" in spec:
             parts[part] = _mesh_part(f"{at}.mesh", part, spec["mesh"], Path(where).parent, mass, color)
         else:
-            parts[part] = PartSpec(name=part, size=np.array(vector(f"{at}.size", spec["size"], 3, positive=True)),
-                                   mass=mass, color=color)
+            parts[part] = PartSpec(name=part, size=_size(f"{at}.size", spec["size"]), mass=mass, color=color)
     if len(parts) < 2:
         raise ScenarioError(f"{where}: parts: an assembly needs a base part and at least one other")
     return parts
+
+
+def _size(at: str, value) -> np.ndarray:
+    """A box part's [x, y, z] in metres, each side within what the cell can hold."""
+    vector(at, value, 3)  # three finite numbers
+    return np.array([bounded(f"{at}[{i}]", v, low=MIN_PART_SIDE, high=MAX_PART_SIDE, unit="m",
+                             what=" for a part's side in this cell (sizes are in metres)")
+                     for i, v in enumerate(value)])
 
 
 def _mesh_part(at: str, part: str, url, folder: Path, mass: float, color: tuple) -> PartSpec:
@@ -242,7 +261,15 @@ def _goal(where: str, data, parts: dict, base: str) -> dict:
         if part not in parts or part == base:
             raise ScenarioError(f"{at}: not a part other than the base")
         check_keys(at, pose, {"xyz", "yaw_deg"}, set())
-        goal[part] = pose_from_xyz_yaw(vector(f"{at}.xyz", pose["xyz"], 3), number(f"{at}.yaw_deg", pose["yaw_deg"]))
+        xyz = vector(f"{at}.xyz", pose["xyz"], 3)
+        distance = math.hypot(*xyz)
+        if distance > MAX_GOAL_DISTANCE:
+            raise ScenarioError(f"{at}.xyz: {distance:.4g} m from the base part, above the most, "
+                                f"{MAX_GOAL_DISTANCE:g} m: an assembled product lies on the 0.8 x 1.4 m table "
+                                f"(xyz is in metres, relative to the base part)")
+        yaw = bounded(f"{at}.yaw_deg", pose["yaw_deg"], low=-360.0, high=360.0, unit="degrees",
+                      what=" (yaw is in degrees)")
+        goal[part] = pose_from_xyz_yaw(xyz, yaw)
     _refuse_intersecting_goals(where, goal, parts, base)
     return goal
 

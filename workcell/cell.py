@@ -18,17 +18,25 @@ The directives must add these model instances (and weld them where they stand):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import unquote, urlparse
 
 import models
 from models import resolve
 from workcell._checks import ScenarioError, existing_file
 from workcell.assembly import ARMS
+from workcell.errors import clip
+from workcell.reading import regular_file
 from workcell.yaml_files import FileCache, read_yaml
 
-__all__ = ["DEFAULT_DIRECTIVES", "CellInstances", "add_cell", "arm_instance_names", "check_directives"]
+__all__ = ["DEFAULT_DIRECTIVES", "CellInstances", "add_cell", "arm_instance_names", "check_directives",
+           "reserved_names", "DRAKE_INSTANCES"]
 
 DEFAULT_DIRECTIVES = "package://lfd_models/cell/dual_ur10.dmd.yaml"
 CAMERA_FRAMES = ("camera_optical", "color_optical")
+# The model instances every Drake plant has before the cell's are added.
+DRAKE_INSTANCES = ("WorldModelInstance", "DefaultModelInstance")
+_MAX_INCLUDE_DEPTH = 16  # add_directives nested deeper than this is no cell lfd reads
 
 
 def arm_instance_names(arm: str) -> tuple[str, str]:
@@ -51,19 +59,91 @@ class CellInstances:
     arms: dict
 
 
+@dataclass(frozen=True)
+class _CellFile:
+    """A checked directives file: Drake's directives and the model instances they add
+    (those of included files too, with their namespace)."""
+
+    directives: object
+    instances: frozenset
+
+
 _DIRECTIVES = FileCache()
 
 
-def _load(url: str):
+def _load(url: str) -> _CellFile:
     """The directives of ``url`` (a package:// URL or a file path), checked for our
     instances; read again only when the file has changed."""
     return _DIRECTIVES.get(existing_file("models.directives", url), _read_directives)
 
 
-def _read_directives(path):
+def _uri_path(uri) -> Path | None:
+    """The local file a directives file's URI names (package://lfd_models/..., file:///...),
+    or None for one Drake resolves (and refuses) itself."""
+    if not isinstance(uri, str):
+        return None
+    if uri.startswith("package://lfd_models/"):
+        return resolve(uri)
+    if uri.startswith("file://"):
+        return Path(unquote(urlparse(uri).path))
+    return None
+
+
+def _included_file(at: str, uri, what: str) -> Path | None:
+    """The file of ``uri`` if it is a regular one (refused as what it is otherwise: a
+    named pipe would block Drake's parser forever)."""
+    path = _uri_path(uri)
+    if path is None:
+        return None
+    try:
+        return regular_file(path, what=what, error=ScenarioError)
+    except ScenarioError as err:
+        raise ScenarioError(f"{at}: {err}") from None
+
+
+def _walk(path: Path, chain: tuple, namespace: str = "") -> set:
+    """The model instances the directives file ``path`` adds, with every file it names
+    checked before Drake opens any: each YAML file read bounded, each model file a regular
+    file, no file that includes itself (``chain``: the files that led here)."""
+    data = read_yaml(path, "model-directives file", drake_tags=True)
+    items = data.get("directives") if isinstance(data, dict) else None
+    instances = set()
+    for i, item in enumerate(items if isinstance(items, list) else []):
+        if not isinstance(item, dict):
+            continue
+        at = f"{path}: directives[{i}]"
+        model, include = item.get("add_model"), item.get("add_directives")
+        if isinstance(model, dict):
+            _included_file(f"{at}.add_model.file", model.get("file"), "model file (URDF or SDFormat)")
+            if isinstance(model.get("name"), str):
+                instances.add(namespace + model["name"])
+        if isinstance(include, dict):
+            instances |= _include(f"{at}.add_directives", include, chain, namespace)
+    return instances
+
+
+def _include(at: str, include: dict, chain: tuple, namespace: str) -> set:
+    """The instances of an ``add_directives`` entry's file, refused when it includes itself."""
+    path = _included_file(f"{at}.file", include.get("file"), "model-directives file")
+    if path is None:
+        return set()
+    seen = [p.resolve() for p in chain]
+    if path.resolve() in seen:
+        loop = " -> ".join(clip(p, 200) for p in (*chain[seen.index(path.resolve()):], path))
+        raise ScenarioError(f"{at}: {clip(path, 200)} includes itself (via {loop}); remove the add_directives "
+                            f"that closes the loop")
+    if len(chain) >= _MAX_INCLUDE_DEPTH:
+        raise ScenarioError(f"{at}: add_directives nested more than {_MAX_INCLUDE_DEPTH} files deep; "
+                            f"this is not a cell lfd reads")
+    inner = include.get("model_namespace")
+    prefix = f"{namespace}{inner}::" if isinstance(inner, str) and inner else namespace
+    return _walk(path, (*chain, path), prefix)
+
+
+def _read_directives(path) -> _CellFile:
     from pydrake.multibody.parsing import LoadModelDirectives
 
-    read_yaml(path, "model-directives file", drake_tags=True)  # bounded, UTF-8, valid YAML, before Drake reads it
+    instances = _walk(Path(path), (Path(path),))  # bounded, UTF-8, valid YAML, no pipes, before Drake reads it
     try:
         directives = LoadModelDirectives(str(path))
     except RuntimeError as err:
@@ -75,12 +155,19 @@ def _read_directives(path):
     if missing:
         raise ScenarioError(f"{path}: the cell's directives add no {', '.join(missing)} (lfd needs the model "
                             f"instances {', '.join(needed)} and the frames {', '.join(CAMERA_FRAMES)})")
-    return directives
+    return _CellFile(directives=directives, instances=frozenset(instances | set(DRAKE_INSTANCES)))
 
 
 def check_directives(url: str) -> None:
     """Refuse a directives file that cannot be read or lacks one of the cell's parts."""
     _load(url)
+
+
+def reserved_names(url: str = DEFAULT_DIRECTIVES) -> frozenset:
+    """The model instance names the cell of ``url`` takes (``torso``, ``table``, the arms
+    and grippers, whatever else its directives add, and Drake's own): no part or obstacle
+    may be called so."""
+    return _load(url).instances
 
 
 def _owner(name: str, frame_owner: dict) -> str:
@@ -141,7 +228,8 @@ def add_cell(plant, directives_url: str = DEFAULT_DIRECTIVES, arms=ARMS, table: 
     parser = parser or Parser(plant)
     models.add_package(parser)
     try:
-        ProcessModelDirectives(ModelDirectives(directives=_kept(_load(directives_url), keep)), plant, parser)
+        ProcessModelDirectives(ModelDirectives(directives=_kept(_load(directives_url).directives, keep)),
+                               plant, parser)
     except RuntimeError as err:
         problem = str(err).splitlines()[0]
         hint = (" (a model's file is a package://lfd_models/... or file:///absolute/path URI)"

@@ -15,7 +15,9 @@ the union of the mesh's upward triangles seen from above, so an L-bracket keeps 
 from __future__ import annotations
 
 import functools
+import io
 import math
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,7 +29,9 @@ from shapely.geometry.polygon import orient
 from shapely.ops import polylabel, unary_union
 
 from workcell._checks import ScenarioError
-from workcell.errors import clip
+from workcell.assembly import MAX_PART_SIDE, MIN_PART_SIDE
+from workcell.errors import UserError, clip, cut
+from workcell.reading import name_inside, read_bounded, regular_file
 
 __all__ = ["MeshPart", "load_part_mesh", "measure_mesh", "mass_properties", "top_outline", "grasp_faces",
            "yaw_symmetry", "support_points", "obj_text", "render_obj", "MAX_MESH_BYTES", "MAX_MESH_FACES",
@@ -35,9 +39,14 @@ __all__ = ["MeshPart", "load_part_mesh", "measure_mesh", "mass_properties", "top
 
 MAX_MESH_BYTES = 20 << 20  # a part mesh of the size below is a few MB at most
 MAX_MESH_FACES = 200_000
-MAX_PART_EXTENT = 2.0  # m: larger than the table; a mesh in millimetres measures 1000x
-MIN_PART_EXTENT = 0.005  # m: smaller than a cup can pick
+MAX_PART_EXTENT = MAX_PART_SIDE  # m: a box part's bound; a mesh in millimetres measures 1000x
+MIN_PART_EXTENT = MIN_PART_SIDE  # m: smaller than a cup can pick
+MAX_COORDINATE = 1e4  # m from the file's origin: farther is no part of this cell (nor of any in millimetres)
+_MAX_MATERIAL_BYTES = 1 << 20  # a material library is a few lines
 _FORMATS = (".obj", ".stl")
+_ARCHIVES = {b"PK\x03\x04": "a zip archive", b"\x1f\x8b": "a gzip archive", b"7z\xbc\xaf": "a 7-Zip archive",
+             b"Rar!": "a RAR archive", b"\x89PNG": "a PNG image", b"%PDF": "a PDF document",
+             b"\x7fELF": "a program (ELF)", b"glTF": "a binary glTF", b"ply": "a PLY mesh"}
 _FLAT_DEG = 1.0  # a face within this of +z counts as upward
 _SYMMETRY_TOLERANCE = 0.01  # of the outline's area: what a turn may leave uncovered
 _MAX_ORDER = 12  # highest discrete order of yaw symmetry looked for
@@ -99,15 +108,19 @@ def load_part_mesh(path, where: str) -> trimesh.Trimesh:
     """
     path = Path(path)
     at = f"{where}: {path}"
-    if not path.is_file():
-        raise ScenarioError(f"{at}: no such file")
+    try:
+        regular_file(path, what="mesh file (OBJ or STL)", error=ScenarioError)
+    except ScenarioError as err:  # a folder, a named pipe, a device: named as what it is
+        raise ScenarioError(f"{where}: {err}") from None
     if path.suffix.lower() not in _FORMATS:
         raise ScenarioError(f"{at}: a part mesh is an OBJ or STL file, not {path.suffix or 'a file without a suffix'}; "
                             f"export it as .obj or .stl")
-    if path.stat().st_size > MAX_MESH_BYTES:
-        raise ScenarioError(f"{at}: {path.stat().st_size / 2**20:.0f} MB is larger than a part mesh needs "
-                            f"({MAX_MESH_BYTES >> 20} MB at most); simplify it")
-    mesh = _read(path, at)
+    data = read_bounded(path, what="mesh", limit=MAX_MESH_BYTES, error=ScenarioError,
+                        too_large=f"more than a part mesh needs ({MAX_MESH_BYTES >> 20} MB at most); simplify it")
+    _check_format(data, path.suffix.lower(), at)
+    if path.suffix.lower() == ".obj":
+        _check_material_libraries(data, path.parent, at)
+    mesh = _read(data, path, at)
     with np.errstate(divide="ignore", invalid="ignore"):  # trimesh divides by a degenerate mesh's volume
         _check(mesh, at)
     mesh.apply_translation(-mesh.bounds.mean(axis=0))
@@ -119,6 +132,7 @@ def _check(mesh: trimesh.Trimesh, at: str) -> None:
     if len(mesh.faces) > MAX_MESH_FACES:
         raise ScenarioError(f"{at}: {len(mesh.faces)} faces, more than a part needs ({MAX_MESH_FACES} at most); "
                             f"simplify it (e.g. trimesh's simplify_quadric_decimation)")
+    _check_extents(mesh.extents, at)
     bodies = mesh.body_count  # connected pieces, as mesh.split() would cut it into
     if bodies > 1:
         raise ScenarioError(f"{at}: {bodies} separate bodies; a part is one piece: give each body its own part "
@@ -127,34 +141,146 @@ def _check(mesh: trimesh.Trimesh, at: str) -> None:
         raise ScenarioError(f"{at}: not watertight (the surface has holes or open edges); close it "
                             f"(e.g. trimesh's fill_holes, or re-export the solid) so that it encloses a volume")
     extents = mesh.extents
-    if extents.max() > MAX_PART_EXTENT:
-        raise ScenarioError(f"{at}: measures {_dimensions(extents)} m, larger than {MAX_PART_EXTENT:g} m: "
-                            f"give it in metres; a mesh in millimetres would measure 1000x")
-    if extents.max() < MIN_PART_EXTENT:
-        raise ScenarioError(f"{at}: measures {_dimensions(extents)} m, smaller than {1000 * MIN_PART_EXTENT:g} mm: "
-                            f"give it in metres (a mesh in kilometres or scaled down measures this small)")
     if not mesh.is_winding_consistent:
         raise ScenarioError(f"{at}: its faces are wound inconsistently (some face in, some out); orient them "
                             f"(trimesh's fix_normals) and export it again")
     if abs(mesh.volume) < 1e-3 * float(np.prod(extents)) or abs(mesh.volume) < 1e-12:
         raise ScenarioError(f"{at}: encloses (almost) no volume ({abs(mesh.volume):.3g} m^3): degenerate, "
                             f"a flat or collapsed surface; give the part's solid")
+    if extents.min() < MIN_PART_EXTENT:
+        raise ScenarioError(f"{at}: measures {_dimensions(extents)} m, thinner than {1000 * MIN_PART_EXTENT:g} mm "
+                            f"on a side: no part this cell can hold (a foil?); give the part's solid in metres")
     if mesh.volume < 0:
         raise ScenarioError(f"{at}: its faces are wound inside out (negative volume {mesh.volume:.3g} m^3); "
                             f"flip them (trimesh's fix_normals, or invert the normals in the modeller) and "
                             f"export it again")
 
 
-def _read(path: Path, at: str) -> trimesh.Trimesh:
-    """The file as one triangle mesh with coincident vertices merged, or a refusal."""
+def _check_extents(extents, at: str) -> None:
+    """Refuse a bounding box no part of this cell has: in millimetres, too large, too small
+    or too thin on a side."""
+    high = float(extents.max())
+    if high > MAX_PART_EXTENT:
+        if MIN_PART_EXTENT <= high / 1000 <= MAX_PART_EXTENT:
+            raise ScenarioError(f"{at}: looks like millimetres: its bounding box is {_dimensions(extents)} m, "
+                                f"larger than {MAX_PART_EXTENT:g} m; scale it by 0.001 (export it in metres)")
+        raise ScenarioError(f"{at}: measures {_dimensions(extents)} m, larger than {MAX_PART_EXTENT:g} m on a "
+                            f"side: no part of this cell; give it in metres")
+    if high < MIN_PART_EXTENT:
+        raise ScenarioError(f"{at}: measures {_dimensions(extents)} m, smaller than {1000 * MIN_PART_EXTENT:g} mm: "
+                            f"give it in metres (a mesh in kilometres or scaled down measures this small)")
+
+
+def _check_format(data: bytes, suffix: str, at: str) -> None:
+    """Refuse bytes that are not the format the suffix says: an OBJ is text, an STL a
+    binary one of the size its header says or an ASCII one that starts with ``solid``."""
+    for magic, kind in _ARCHIVES.items():
+        if data.startswith(magic) and not (suffix == ".stl" and _binary_stl_size(data) == len(data)):
+            raise ScenarioError(f"{at}: not a readable mesh: the file is {kind}, not {_FORMAT_NAMES[suffix]}; "
+                                f"give an OBJ or STL file of the part")
+    if suffix == ".obj":
+        if b"\0" in data:
+            raise ScenarioError(f"{at}: not a readable mesh: a binary file (it holds NUL bytes), but an OBJ file "
+                                f"is text; give an OBJ or STL file of the part")
+        return
+    if _binary_stl_size(data) == len(data):
+        if (len(data) - 84) // 50 > MAX_MESH_FACES:
+            raise ScenarioError(f"{at}: {(len(data) - 84) // 50} faces, more than a part needs "
+                                f"({MAX_MESH_FACES} at most); simplify it")
+        return
+    if data.lstrip()[:5].lower() == b"solid" and b"\0" not in data:
+        return
+    expected = _binary_stl_size(data)
+    header = (f"its header counts {(expected - 84) // 50} triangles ({expected} bytes), the file has {len(data)}"
+              if expected else f"it is {len(data)} bytes, shorter than an STL header")
+    raise ScenarioError(f"{at}: not a readable mesh: neither a binary STL ({header}) nor an ASCII STL (text "
+                        f"that starts with 'solid'); give an OBJ or STL file of the part")
+
+
+_FORMAT_NAMES = {".obj": "an OBJ mesh (text)", ".stl": "an STL mesh"}
+
+
+def _binary_stl_size(data: bytes) -> int:
+    """The size a binary STL of this header would have (80 bytes, a triangle count, 50
+    bytes a triangle), 0 when it is too short for one."""
+    if len(data) < 84:
+        return 0
+    return 84 + 50 * struct.unpack_from("<I", data, 80)[0]
+
+
+def _check_material_libraries(data: bytes, folder: Path, at: str) -> None:
+    """Refuse an OBJ whose material library (``mtllib``) lies outside its folder or is no
+    regular file: trimesh would open it. A missing one is left out (colours are the
+    catalogue's)."""
+    text = data.decode("utf-8", errors="replace")
+    for line in text.splitlines():
+        if not line.lstrip().startswith("mtllib"):
+            continue
+        name = line.lstrip()[6:].strip()
+        if not name:
+            continue
+        try:
+            library = name_inside(folder, name, what="material library (mtllib)", error=ScenarioError)
+            if library.exists() or library.is_symlink():
+                regular_file(library, what="material library (mtllib) of the mesh", error=ScenarioError)
+        except ScenarioError as err:
+            raise ScenarioError(f"{at}: mtllib {cut(name)}: {err}") from None
+        except (OSError, ValueError) as err:
+            raise ScenarioError(f"{at}: mtllib {cut(name)}: not a usable file name ({err})") from None
+
+
+class _FolderResolver(trimesh.resolvers.Resolver):
+    """What trimesh may open beside a mesh (its material library): files inside the
+    mesh's folder, read through :func:`workcell.reading.read_bounded` (never a pipe)."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+
+    def get(self, key):
+        try:
+            path = name_inside(self.folder, key, what="file", error=ScenarioError)
+            return read_bounded(path, what="material file", limit=_MAX_MATERIAL_BYTES, error=ScenarioError)
+        except UserError as err:
+            raise OSError(str(err)) from None  # trimesh leaves a material it cannot read out
+
+    def write(self, name, data):
+        raise OSError("lfd writes no file beside a mesh")
+
+    def namespaced(self, namespace):
+        return _FolderResolver(self.folder / namespace)
+
+    def keys(self):
+        return iter(())
+
+
+def _check_vertices(vertices: np.ndarray, at: str) -> None:
+    """Refuse a vertex that is not finite or lies farther than any part of the cell."""
+    finite = np.isfinite(vertices).all(axis=1)
+    if not finite.all():
+        index = int(np.flatnonzero(~finite)[0])
+        raise ScenarioError(f"{at}: vertex {index + 1} is not finite ({', '.join(f'{v:g}' for v in vertices[index])}); "
+                            f"give the part's mesh with numbers for every coordinate")
+    reach = float(np.abs(vertices).max()) if len(vertices) else 0.0
+    if reach > MAX_COORDINATE:
+        raise ScenarioError(f"{at}: coordinates up to {reach:.3g} m: not a part of this cell (a part is at most "
+                            f"{MAX_PART_EXTENT:g} m on a side, within {MAX_COORDINATE:g} m of its file's origin); "
+                            f"give it in metres")
+
+
+def _read(data: bytes, path: Path, at: str) -> trimesh.Trimesh:
+    """The file's bytes as one triangle mesh with coincident vertices merged, or a refusal."""
     try:
-        loaded = trimesh.load(str(path), force="mesh", process=True)
+        with np.errstate(all="ignore"):
+            loaded = trimesh.load(io.BytesIO(data), file_type=path.suffix.lower()[1:], force="mesh", process=False,
+                                  resolver=_FolderResolver(path.parent))
     except Exception as err:  # trimesh raises whatever its readers raise on bad bytes
         raise ScenarioError(f"{at}: not a readable mesh ({type(err).__name__}: {clip(err, 120)}); "
                             f"give an OBJ or STL file of the part") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise ScenarioError(f"{at}: not a readable mesh (no triangles found in it); give an OBJ or STL file "
                             f"of the part")
+    _check_vertices(np.asarray(loaded.vertices, float), at)
+    loaded.process()
     # Seams of texture coordinates or normals split vertices; merged, the surface closes.
     loaded.merge_vertices(merge_tex=True, merge_norm=True)
     loaded.remove_unreferenced_vertices()

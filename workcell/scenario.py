@@ -20,16 +20,17 @@ from models import MODELS_DIR
 from workcell._checks import (
     ScenarioError,
     boolean,
+    bounded,
     check_keys,
     existing_file,
+    identifier,
     integer,
-    name,
     number,
     sequence,
     vector,
 )
-from workcell.assembly import DEFAULT_ASSEMBLY, Assembly, load_assembly
-from workcell.cell import DEFAULT_DIRECTIVES
+from workcell.assembly import DEFAULT_ASSEMBLY, MAX_PART_SIDE, MIN_PART_SIDE, Assembly, load_assembly
+from workcell.cell import DEFAULT_DIRECTIVES, reserved_names
 from workcell.errors import clip
 from workcell.objects import footprint_corners, footprints_overlap
 from workcell.yaml_files import read_yaml
@@ -57,7 +58,14 @@ CHANGED_SCENARIO = MODELS_DIR / "scenarios" / "changed.yaml"
 _CONTACT_TOLERANCE = 1e-4
 # Bounds on what a scenario may ask for: beyond them the simulator or the renderer would
 # run for hours or exhaust memory rather than fail.
-_MAX_IMAGE_PX = 8192
+_MAX_IMAGE_PX = 4096  # px a side: larger images need more memory than the renderer gets
+_MAX_IMAGE_PIXELS = 4096 * 2304  # px of one image (4K, 9.4 Mpx); see _camera for what it costs
+_MIN_FOCAL_PX, _MAX_FOCAL_PX = 10.0, 100_000.0  # px: a field of view from about 175 degrees to a few arc minutes
+_MIN_NEAR_M, _MAX_FAR_M = 0.01, 20.0  # m: the depth range; the cell is 2 m across
+# The most obstacles a scene may hold: each is a body with its own collision pairs
+# against both arms in every check (400 took 28 s and 2.9 GB to build), and a table
+# 0.8 x 1.4 m holds few tools beside five parts.
+MAX_OBSTACLES = 50
 _MIN_TIME_STEP = 1e-5
 # s: the plant's step, the coarsest that keeps placements to 0.1 mm: they agree with
 # those at 2 ms to 0.07 mm, as the 1 ms and 2 ms runs do with each other; at 4 ms they
@@ -65,6 +73,7 @@ _MIN_TIME_STEP = 1e-5
 DEFAULT_TIME_STEP = 3e-3
 _MAX_SEED = 2**32 - 1  # the simulator's and numpy's random generators take 32-bit seeds
 _MAX_HEIGHT_ABOVE_TABLE = 1.0  # m: a box's centre higher than this floats
+_MAX_OBSTACLE_SIDE = 1.5  # m: longer than the table (1.4 m); the table check does the rest
 
 
 @dataclass(frozen=True)
@@ -186,25 +195,49 @@ def _pose(where: str, data) -> ObjectPose:
     return ObjectPose(xy=xy, yaw_deg=yaw, z=None if z is None else number(f"{where}.z", z))
 
 
+def _pixels(where: str, data, key: str, default: int) -> int:
+    """An image side in pixels: 16 to what renders within memory."""
+    value = data.get(key, default)
+    if isinstance(value, int) and not isinstance(value, bool) and value > _MAX_IMAGE_PX:
+        raise ScenarioError(f"{where}.{key}: {value} px is above the most, {_MAX_IMAGE_PX} px a side: a larger "
+                            f"image needs more memory than rendering it gets (the depth, colour and label "
+                            f"images of every camera, with --png the pictures too)")
+    return integer(f"{where}.{key}", value, minimum=16, maximum=_MAX_IMAGE_PX)
+
+
+def _image_size(where: str, width: int, height: int, keys: str) -> None:
+    if width * height > _MAX_IMAGE_PIXELS:
+        raise ScenarioError(f"{where}: {keys}: {width} x {height} px ({width * height / 1e6:.1f} Mpx) is above the "
+                            f"most, {_MAX_IMAGE_PIXELS / 1e6:.1f} Mpx an image (4096 x 2304): a larger one needs "
+                            f"more memory than rendering it gets")
+
+
 def _camera(where: str, data) -> CameraConfig:
     keys = {"enabled", "width", "height", "focal_px", "near_m", "far_m", "noise",
             "color_width", "color_height", "color_focal_px"}
     check_keys(where, data, set(), keys)
     default = CameraConfig()
+
+    def focal(key: str) -> float:
+        return bounded(f"{where}.{key}", data.get(key, getattr(default, key)), low=_MIN_FOCAL_PX,
+                       high=_MAX_FOCAL_PX, unit="px", what=" (the focal length in pixels)")
+
     camera = CameraConfig(
         enabled=boolean(f"{where}.enabled", data.get("enabled", default.enabled)),
-        width=integer(f"{where}.width", data.get("width", default.width), minimum=16, maximum=_MAX_IMAGE_PX),
-        height=integer(f"{where}.height", data.get("height", default.height), minimum=16, maximum=_MAX_IMAGE_PX),
-        focal_px=number(f"{where}.focal_px", data.get("focal_px", default.focal_px), positive=True),
-        near_m=number(f"{where}.near_m", data.get("near_m", default.near_m), positive=True),
-        far_m=number(f"{where}.far_m", data.get("far_m", default.far_m), positive=True),
+        width=_pixels(where, data, "width", default.width),
+        height=_pixels(where, data, "height", default.height),
+        focal_px=focal("focal_px"),
+        near_m=bounded(f"{where}.near_m", data.get("near_m", default.near_m), low=_MIN_NEAR_M, high=_MAX_FAR_M,
+                       unit="m", what=" (the depth range in metres)"),
+        far_m=bounded(f"{where}.far_m", data.get("far_m", default.far_m), low=_MIN_NEAR_M, high=_MAX_FAR_M,
+                      unit="m", what=" (the depth range in metres)"),
         noise=boolean(f"{where}.noise", data.get("noise", default.noise)),
-        color_width=integer(f"{where}.color_width", data.get("color_width", default.color_width), minimum=16, maximum=_MAX_IMAGE_PX),
-        color_height=integer(f"{where}.color_height", data.get("color_height", default.color_height),
-                             minimum=16, maximum=_MAX_IMAGE_PX),
-        color_focal_px=number(f"{where}.color_focal_px", data.get("color_focal_px", default.color_focal_px),
-                              positive=True),
+        color_width=_pixels(where, data, "color_width", default.color_width),
+        color_height=_pixels(where, data, "color_height", default.color_height),
+        color_focal_px=focal("color_focal_px"),
     )
+    _image_size(where, camera.width, camera.height, "width x height")
+    _image_size(where, camera.color_width, camera.color_height, "color_width x color_height")
     if camera.near_m >= camera.far_m:
         raise ScenarioError(f"{where}: near_m ({camera.near_m:g}) must be below far_m ({camera.far_m:g})")
     return camera
@@ -237,18 +270,21 @@ def parse_scenario(data, source: str = "<memory>") -> Scenario:
     models = data.get("models")
     models_files = _models(f"{where}: models", {} if models is None else models)
     assembly = load_assembly(models_files.assembly)
+    reserved = reserved_names(models_files.directives)
+    _refuse_reserved_parts(assembly, models_files, reserved)
 
     parts_data = data["parts"]
     if not isinstance(parts_data, dict) or not parts_data:
         raise ScenarioError(f"{where}: parts: expected a mapping of part name to pose")
     parts = {}
     for part, pose in parts_data.items():
+        identifier(f"{where}: parts.{clip(part)}", part)
         if part not in assembly.parts:
             raise ScenarioError(f"{where}: parts.{clip(part)}: unknown part; the assembly has "
                                 + ", ".join(assembly.parts))
         parts[part] = _pose(f"{where}: parts.{part}", pose)
 
-    obstacles = _obstacles(where, data.get("obstacles"), assembly)
+    obstacles = _obstacles(where, data.get("obstacles"), assembly, reserved, models_files.directives)
     time_step = number(f"{where}: time_step", data.get("time_step", DEFAULT_TIME_STEP), positive=True)
     if time_step > 0.01:
         raise ScenarioError(f"{where}: time_step: {time_step:g} s is too coarse; use at most 0.01")
@@ -269,16 +305,39 @@ def parse_scenario(data, source: str = "<memory>") -> Scenario:
     return scenario
 
 
-def _obstacles(where: str, data, assembly: Assembly) -> list:
-    """The scenario's obstacles: boxes with a unique name, a positive size and a pose."""
+def _refuse_reserved_parts(assembly: Assembly, models_files: ModelFiles, reserved: frozenset) -> None:
+    """Refuse a catalogue part named as one of the cell's model instances."""
+    for part in assembly.parts:
+        if part in reserved:
+            raise ScenarioError(f"{existing_file('models.assembly', models_files.assembly)}: parts.{part}: "
+                                f"{_reserved_reason(part, models_files.directives, reserved)}; rename the part")
+
+
+def _reserved_reason(label: str, directives: str, reserved: frozenset) -> str:
+    shown = ", ".join(sorted(reserved))
+    return f"{label!r} is a name the cell takes (its model instances: {shown}, from {clip(directives, 200)})"
+
+
+def _obstacles(where: str, data, assembly: Assembly, reserved: frozenset = frozenset(),
+               directives: str = DEFAULT_DIRECTIVES) -> list:
+    """The scenario's obstacles: at most :data:`MAX_OBSTACLES` boxes with a unique name
+    that the cell does not take, a size the table holds and a pose."""
+    items = sequence(f"{where}: obstacles", data)
+    if len(items) > MAX_OBSTACLES:
+        raise ScenarioError(f"{where}: obstacles: {len(items)} obstacles, above the most, {MAX_OBSTACLES}: "
+                            f"every obstacle is checked against both arms at every step; leave out those "
+                            f"the arms cannot reach")
     obstacles = []
-    for i, item in enumerate(sequence(f"{where}: obstacles", data)):
+    for i, item in enumerate(items):
         at = f"{where}: obstacles[{i}]"
         check_keys(at, item, {"name", "xy", "size"}, {"yaw_deg", "z"})
-        size = vector(f"{at}.size", item["size"], 3)
-        if min(size) <= 0:
-            raise ScenarioError(f"{at}.size: every size must be positive (metres), got {list(size)}")
-        label = name(f"{at}.name", item["name"])
+        vector(f"{at}.size", item["size"], 3)  # three finite numbers
+        size = tuple(bounded(f"{at}.size[{k}]", v, low=MIN_PART_SIDE, high=_MAX_OBSTACLE_SIDE, unit="m",
+                             what=" for an obstacle's side on this table (sizes are in metres)")
+                     for k, v in enumerate(item["size"]))
+        label = identifier(f"{at}.name", item["name"])
+        if label in reserved:
+            raise ScenarioError(f"{at}.name: {_reserved_reason(label, directives, reserved)}; rename the obstacle")
         if label in assembly.parts or label in [o.name for o in obstacles]:
             raise ScenarioError(f"{at}.name: {label!r} is already used by a part or obstacle")
         pose = _pose(at, {k: v for k, v in item.items() if k in ("xy", "yaw_deg", "z")})

@@ -17,7 +17,8 @@ from pathlib import Path
 import yaml
 
 from workcell._checks import ScenarioError
-from workcell.errors import cut
+from workcell.errors import UserError, cut
+from workcell.reading import read_bounded
 
 __all__ = ["read_yaml", "file_version", "FileCache", "MAX_YAML_BYTES", "MAX_YAML_DEPTH", "MAX_YAML_ALIASES", "MAX_YAML_NODES"]
 
@@ -26,6 +27,7 @@ MAX_YAML_DEPTH = 32  # ours nest four deep
 MAX_YAML_ALIASES = 100
 MAX_YAML_NODES = 100_000  # nodes with every alias expanded
 _MERGE_TAG = "tag:yaml.org,2002:merge"
+_MAX_VERSIONED_BYTES = 64 << 20  # the largest file a cache keys on: YAML, meshes
 
 
 class _BoundedLoader(yaml.SafeLoader):
@@ -111,15 +113,8 @@ def _expanded_size(node, where: str, sizes: dict, open_nodes: set) -> int:
 
 def _text(path: Path, what: str) -> str:
     """The file's text: bounded in size, UTF-8, not binary."""
-    try:
-        if path.is_dir():
-            raise ScenarioError(f"{path}: is a folder; give the {what} file")
-        with open(path, "rb") as file:
-            raw = file.read(MAX_YAML_BYTES + 1)
-    except OSError as err:
-        raise ScenarioError(f"{path}: cannot read the {what}: {err.strerror}") from err
-    if len(raw) > MAX_YAML_BYTES:
-        raise ScenarioError(f"{path}: larger than {MAX_YAML_BYTES >> 10} KiB; a {what} is a few kB of YAML")
+    raw = read_bounded(path, what=what, limit=MAX_YAML_BYTES, error=ScenarioError,
+                       too_large=f"a {what} is a few kB of YAML")
     if b"\0" in raw:
         raise ScenarioError(f"{path}: a binary file (it holds NUL bytes), not a {what} (YAML text)")
     try:
@@ -165,8 +160,8 @@ def file_version(path: str | Path) -> tuple:
     a file keys on it, so an edited file is read again (even within the file system's
     time resolution, and whatever its size)."""
     try:
-        data = Path(path).read_bytes()
-    except OSError:
+        data = read_bounded(path, what="file", limit=_MAX_VERSIONED_BYTES)
+    except UserError:  # gone, a pipe, a device, too large: never the version read before
         return str(path), None
     return str(path), hashlib.blake2b(data, digest_size=16).digest()
 
@@ -184,7 +179,7 @@ class FileCache:
         refusal (an exception) is not kept: it is read again the next time."""
         version = file_version(path)  # before reading: an edit while it is read is read next time
         hit = self._entries.get(version[0])
-        if hit is not None and hit[0][0] == version and all(file_version(v[0]) == v for v in hit[0][1:]):
+        if hit is not None and all(v[1] is not None for v in hit[0]) and hit[0][0] == version and all(file_version(v[0]) == v for v in hit[0][1:]):
             return hit[1]
         value = read(path)
         self._entries[version[0]] = ([version, *(file_version(f) for f in also(value))], value)
