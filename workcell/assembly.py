@@ -237,12 +237,20 @@ def _size(at: str, value) -> np.ndarray:
 
 
 def _mesh_part(at: str, part: str, url, folder: Path, mass: float, color: tuple) -> PartSpec:
-    """A part given by a mesh file (relative to the catalogue's folder, or a
+    """A part given by a mesh file (a name inside the catalogue's folder, or a
     package://lfd_models/ URL), checked and measured."""
     from workcell.meshes import measure_mesh
 
-    relative = isinstance(url, str) and url and not url.startswith("package://") and not Path(url).is_absolute()
-    path = existing_file(at, str(folder / url) if relative else url)
+    if not (isinstance(url, str) and url.startswith("package://")):
+        from workcell.reading import name_inside
+
+        _refuse_special(at, folder, url)
+        try:
+            url = str(name_inside(folder, url, what="mesh", error=ScenarioError))
+        except ScenarioError as err:
+            raise ScenarioError(f"{at}: {err}; name a mesh relative to the catalogue's folder (inside it) or "
+                                f"as a package://lfd_models/ URL") from None
+    path = existing_file(at, url)
     measured = measure_mesh(path, at, mass, CUP_RADIUS)
     if not measured.grasp_faces:
         raise ScenarioError(f"{at}: {path}: no flat upward face of the part is large enough for the "
@@ -251,6 +259,20 @@ def _mesh_part(at: str, part: str, url, folder: Path, mass: float, color: tuple)
                     outline=measured.outline, yaw_symmetry=measured.yaw_symmetry,
                     grasp_faces=measured.grasp_faces, grasp_outlines=measured.grasp_outlines,
                     center_of_mass=measured.center_of_mass, inertia=measured.inertia, hull=measured.hull)
+
+
+def _refuse_special(at: str, folder: Path, name) -> None:
+    """Refuse a mesh name that leads to a named pipe, a device or a folder as what it is
+    (even through a link out of the catalogue's folder: its kind is the better reason)."""
+    if not isinstance(name, str) or not name or "\0" in name:
+        return
+    candidate = folder / name
+    try:
+        present = candidate.exists()
+    except OSError:
+        return
+    if present:
+        existing_file(at, str(candidate))
 
 
 def _goal(where: str, data, parts: dict, base: str) -> dict:

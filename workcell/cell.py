@@ -17,6 +17,7 @@ The directives must add these model instances (and weld them where they stand):
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import unquote, urlparse
@@ -26,7 +27,7 @@ from models import resolve
 from workcell._checks import ScenarioError, existing_file
 from workcell.assembly import ARMS
 from workcell.errors import clip
-from workcell.reading import regular_file
+from workcell.reading import read_bounded, regular_file
 from workcell.yaml_files import FileCache, read_yaml
 
 __all__ = ["DEFAULT_DIRECTIVES", "CellInstances", "add_cell", "arm_instance_names", "check_directives",
@@ -66,6 +67,7 @@ class _CellFile:
 
     directives: object
     instances: frozenset
+    included: tuple = ()  # the files it includes (add_directives), to read it again when one changes
 
 
 _DIRECTIVES = FileCache()
@@ -74,7 +76,8 @@ _DIRECTIVES = FileCache()
 def _load(url: str) -> _CellFile:
     """The directives of ``url`` (a package:// URL or a file path), checked for our
     instances; read again only when the file has changed."""
-    return _DIRECTIVES.get(existing_file("models.directives", url), _read_directives)
+    return _DIRECTIVES.get(existing_file("models.directives", url), _read_directives,
+                           also=lambda cell: cell.included)
 
 
 def _uri_path(uri) -> Path | None:
@@ -101,7 +104,33 @@ def _included_file(at: str, uri, what: str) -> Path | None:
         raise ScenarioError(f"{at}: {err}") from None
 
 
-def _walk(path: Path, chain: tuple, namespace: str = "") -> set:
+_REFERENCE = re.compile(rb"""filename\s*=\s*["']([^"']+)["']|<uri>\s*([^<\s]+)\s*</uri>""")
+_MAX_MODEL_BYTES = 16 << 20  # a URDF or SDFormat file is text; ours are a few kB
+
+
+def _check_model_references(at: str, model_file: Path) -> None:
+    """Refuse a model file whose meshes (URDF ``filename=``, SDFormat ``<uri>``) are named
+    pipes, devices or folders: Drake's parser would open them."""
+    data = read_bounded(model_file, what="model file", limit=_MAX_MODEL_BYTES, error=ScenarioError)
+    for match in _REFERENCE.finditer(data):
+        name = (match.group(1) or match.group(2)).decode("utf-8", errors="replace")
+        path = _uri_path(name)
+        if path is None and "://" not in name and not name.startswith("model:"):
+            path = model_file.parent / name
+        if path is None:
+            continue
+        try:
+            present = path.exists() or path.is_symlink()
+        except (OSError, ValueError):
+            continue
+        if present:
+            try:
+                regular_file(path, what="mesh of the model", error=ScenarioError)
+            except ScenarioError as err:
+                raise ScenarioError(f"{at}: {model_file.name} names {clip(name, 200)}: {err}") from None
+
+
+def _walk(path: Path, chain: tuple, namespace: str = "", included: list | None = None) -> set:
     """The model instances the directives file ``path`` adds, with every file it names
     checked before Drake opens any: each YAML file read bounded, each model file a regular
     file, no file that includes itself (``chain``: the files that led here)."""
@@ -114,15 +143,17 @@ def _walk(path: Path, chain: tuple, namespace: str = "") -> set:
         at = f"{path}: directives[{i}]"
         model, include = item.get("add_model"), item.get("add_directives")
         if isinstance(model, dict):
-            _included_file(f"{at}.add_model.file", model.get("file"), "model file (URDF or SDFormat)")
+            model_file = _included_file(f"{at}.add_model.file", model.get("file"), "model file (URDF or SDFormat)")
+            if model_file is not None:
+                _check_model_references(f"{at}.add_model.file", model_file)
             if isinstance(model.get("name"), str):
                 instances.add(namespace + model["name"])
         if isinstance(include, dict):
-            instances |= _include(f"{at}.add_directives", include, chain, namespace)
+            instances |= _include(f"{at}.add_directives", include, chain, namespace, included)
     return instances
 
 
-def _include(at: str, include: dict, chain: tuple, namespace: str) -> set:
+def _include(at: str, include: dict, chain: tuple, namespace: str, included: list | None) -> set:
     """The instances of an ``add_directives`` entry's file, refused when it includes itself."""
     path = _included_file(f"{at}.file", include.get("file"), "model-directives file")
     if path is None:
@@ -137,13 +168,16 @@ def _include(at: str, include: dict, chain: tuple, namespace: str) -> set:
                             f"this is not a cell lfd reads")
     inner = include.get("model_namespace")
     prefix = f"{namespace}{inner}::" if isinstance(inner, str) and inner else namespace
-    return _walk(path, (*chain, path), prefix)
+    if included is not None:
+        included.append(path)
+    return _walk(path, (*chain, path), prefix, included)
 
 
 def _read_directives(path) -> _CellFile:
     from pydrake.multibody.parsing import LoadModelDirectives
 
-    instances = _walk(Path(path), (Path(path),))  # bounded, UTF-8, valid YAML, no pipes, before Drake reads it
+    included = []
+    instances = _walk(Path(path), (Path(path),), included=included)  # bounded, no pipes, before Drake reads it
     try:
         directives = LoadModelDirectives(str(path))
     except RuntimeError as err:
@@ -155,7 +189,8 @@ def _read_directives(path) -> _CellFile:
     if missing:
         raise ScenarioError(f"{path}: the cell's directives add no {', '.join(missing)} (lfd needs the model "
                             f"instances {', '.join(needed)} and the frames {', '.join(CAMERA_FRAMES)})")
-    return _CellFile(directives=directives, instances=frozenset(instances | set(DRAKE_INSTANCES)))
+    return _CellFile(directives=directives, instances=frozenset(instances | set(DRAKE_INSTANCES)),
+                     included=tuple(included))
 
 
 def check_directives(url: str) -> None:

@@ -220,9 +220,9 @@ def _check_material_libraries(data: bytes, folder: Path, at: str) -> None:
         if not name:
             continue
         try:
-            library = name_inside(folder, name, what="material library (mtllib)", error=ScenarioError)
-            if library.exists() or library.is_symlink():
-                regular_file(library, what="material library (mtllib) of the mesh", error=ScenarioError)
+            if "\0" not in name and (folder / name).exists():  # its kind first: a pipe linked from outside is a pipe
+                regular_file(folder / name, what="material library (mtllib) of the mesh", error=ScenarioError)
+            name_inside(folder, name, what="material library (mtllib)", error=ScenarioError)
         except ScenarioError as err:
             raise ScenarioError(f"{at}: mtllib {cut(name)}: {err}") from None
         except (OSError, ValueError) as err:

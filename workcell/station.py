@@ -72,7 +72,7 @@ from workcell.camera import (
 from workcell.cell import add_cell
 from workcell.meshes import CONTINUOUS, render_obj, support_points
 from workcell.pictures import OVERVIEW_EYE, OVERVIEW_TARGET
-from workcell.scenario import Scenario
+from workcell.scenario import Scenario, ScenarioError
 from workcell.suction import HeldPart, HeldState, Suction, SuctionCup, add_couplings
 
 __all__ = ["Station", "ArmHandles", "build_station", "goal_twins", "REST_CONFIGURATION"]
@@ -177,6 +177,17 @@ def _register_supports(plant, body, name, centres, properties) -> None:
                                         f"{name}_corner_{i}", properties)
 
 
+def _new_instance(plant, name: str):
+    """A model instance for a part or an obstacle, refused by name when the cell (or
+    another object) already has one so called: not Drake's duplicate-name error. A
+    scenario file is checked for this before (:func:`workcell.cell.reserved_names`);
+    this guards scenes built in code."""
+    if plant.HasModelInstanceNamed(name):
+        raise ScenarioError(f"{name!r}: the cell already has a model instance of that name; rename the part or "
+                            f"obstacle")
+    return plant.AddModelInstance(name)
+
+
 def _add_box(plant, name, size, color, mass=None, instance=None, shown_color=None):
     """A box body with visual (illustration + perception) and collision geometry.
 
@@ -184,7 +195,7 @@ def _add_box(plant, name, size, color, mass=None, instance=None, shown_color=Non
     same). Tiny spheres in its eight corners give it a stable support polygon (three
     times faster than compliant hydroelastic boxes, at the same resting height).
     """
-    instance = plant.AddModelInstance(name) if instance is None else instance
+    instance = _new_instance(plant, name) if instance is None else instance
     inertia = _spatial_inertia(PartSpec(name, np.asarray(size), mass, color)) if mass else SpatialInertia.Zero()
     body = plant.AddRigidBody(name, instance, inertia)
     shape = Box(*size)
@@ -199,7 +210,7 @@ def _add_box(plant, name, size, color, mass=None, instance=None, shown_color=Non
 def _add_mesh_part(plant, spec: PartSpec):
     """A mesh part: the mesh itself as its visual, its convex hull (Drake ``Convex``) for
     contact with spheres in the hull's bottom and top corners, inertia from trimesh."""
-    body = plant.AddRigidBody(spec.name, plant.AddModelInstance(spec.name), _spatial_inertia(spec))
+    body = plant.AddRigidBody(spec.name, _new_instance(plant, spec.name), _spatial_inertia(spec))
     visual = InMemoryMesh()
     visual.mesh_file = MemoryFile(render_obj(spec.mesh_file), ".obj", f"{spec.name}.obj")
     _register_visual(plant, body, spec.name, Mesh(visual), spec.color)
