@@ -11,6 +11,7 @@ end) anywhere must be refused at once, by name.
 
 from __future__ import annotations
 
+import contextlib
 import gzip
 import io
 import os
@@ -110,10 +111,16 @@ def valid(tmp_path_factory):
     """The valid cell the cases break: it loads (which also imports what lfd needs)."""
     from workcell import load_scenario
 
+    from lfd.cli import main
+
     folder = tmp_path_factory.mktemp("valid") / "cell"
     _write(folder, _base_files())
     scenario = load_scenario(folder / "scenario.yaml")
     assert set(scenario.parts) == {"base_part", "cylinder", "bracket"} and len(scenario.obstacles) == 1
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        # the command's first run imports what it needs: not part of any case's time
+        assert main(["scene", "show", "--scenario", str(folder / "absent.yaml"), "--html",
+                     str(folder.parent / "absent.html")]) == 2
     return folder
 
 
@@ -565,3 +572,32 @@ def test_a_mesh_a_model_file_names_is_checked_before_drake_opens_it(valid, tmp_p
                    _put("torso.urdf", _URDF_WITH_MESH))
     refused(tmp_path, capsys, change, "torso.urdf names torso_mesh.obj", KIND_WORDS[kind],
             special=[(kind, "torso_mesh.obj")], within=1.0)
+
+
+_LEFT_MOUNT = "translation: [0.10, 0.30, 1.00]"
+
+
+@pytest.mark.parametrize("value", [".nan", ".inf", "-.inf"])
+def test_a_non_finite_number_in_the_cell_directives_is_refused_before_drake(valid, tmp_path, capsys, value):
+    change = _replace("cell.dmd.yaml", _LEFT_MOUNT, f"translation: [0.10, {value}, 1.00]")
+    refused(tmp_path, capsys, change, "directives[6].add_frame.X_PF.translation[1]", "is not a finite number")
+
+
+@pytest.mark.parametrize("value", [".nan", ".inf"])
+def test_a_non_finite_angle_in_the_cell_directives_is_refused_before_drake(valid, tmp_path, capsys, value):
+    change = _replace("cell.dmd.yaml", "rotation: !Rpy { deg: [0.0, 0.0, 180.0] }",
+                      f"rotation: !Rpy {{ deg: [0.0, {value}, 180.0] }}")
+    refused(tmp_path, capsys, change, "add_frame.X_PF.rotation.deg[1]", "is not a finite number")
+
+
+def test_directives_that_include_a_file_billions_of_times_are_refused_at_once(valid, tmp_path, capsys):
+    """Ten files that each include the next ten times stand for 10^10 inclusions."""
+    def change(files):
+        files["cell.dmd.yaml"] += "".join("\n- add_directives:\n    file: file://{folder}/level0.dmd.yaml\n"
+                                          for _ in range(10))
+        for level in range(10):
+            inner = "".join(f"- add_directives:\n    file: file://{{folder}}/level{level + 1}.dmd.yaml\n"
+                            for _ in range(10)) if level < 9 else ""
+            files[f"level{level}.dmd.yaml"] = "directives:\n" + (inner or "- add_frame: {name: f, X_PF: "
+                                                                  "{base_frame: world, translation: [0, 0, 0]}}\n")
+    refused(tmp_path, capsys, change, "more than 64 add_directives in all", within=2.0)

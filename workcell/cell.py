@@ -17,6 +17,7 @@ The directives must add these model instances (and weld them where they stand):
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +39,7 @@ CAMERA_FRAMES = ("camera_optical", "color_optical")
 # The model instances every Drake plant has before the cell's are added.
 DRAKE_INSTANCES = ("WorldModelInstance", "DefaultModelInstance")
 _MAX_INCLUDE_DEPTH = 16  # add_directives nested deeper than this is no cell lfd reads
+_MAX_INCLUDES = 64  # files included in all: a few lines that include each other ten times over are billions
 
 
 def arm_instance_names(arm: str) -> tuple[str, str]:
@@ -130,6 +132,19 @@ def _check_model_references(at: str, model_file: Path) -> None:
                 raise ScenarioError(f"{at}: {model_file.name} names {clip(name, 200)}: {err}") from None
 
 
+def _refuse_non_finite(at: str, value) -> None:
+    """Refuse a NaN or an infinity anywhere in a directive (a frame's translation, an
+    angle) before Drake builds a cell at no place."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ScenarioError(f"{at}: {value} is not a finite number; give the pose in metres and degrees")
+    if isinstance(value, dict):
+        for key, inner in value.items():
+            _refuse_non_finite(f"{at}.{clip(key)}", inner)
+    elif isinstance(value, list):
+        for k, inner in enumerate(value):
+            _refuse_non_finite(f"{at}[{k}]", inner)
+
+
 def _walk(path: Path, chain: tuple, namespace: str = "", included: list | None = None) -> set:
     """The model instances the directives file ``path`` adds, with every file it names
     checked before Drake opens any: each YAML file read bounded, each model file a regular
@@ -141,6 +156,7 @@ def _walk(path: Path, chain: tuple, namespace: str = "", included: list | None =
         if not isinstance(item, dict):
             continue
         at = f"{path}: directives[{i}]"
+        _refuse_non_finite(at, item)
         model, include = item.get("add_model"), item.get("add_directives")
         if isinstance(model, dict):
             model_file = _included_file(f"{at}.add_model.file", model.get("file"), "model file (URDF or SDFormat)")
@@ -170,6 +186,9 @@ def _include(at: str, include: dict, chain: tuple, namespace: str, included: lis
     prefix = f"{namespace}{inner}::" if isinstance(inner, str) and inner else namespace
     if included is not None:
         included.append(path)
+        if len(included) > _MAX_INCLUDES:
+            raise ScenarioError(f"{at}: more than {_MAX_INCLUDES} add_directives in all (counting a file each "
+                                f"time it is included); this is not a cell lfd reads")
     return _walk(path, (*chain, path), prefix, included)
 
 
