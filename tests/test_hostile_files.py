@@ -315,6 +315,10 @@ RESERVED = {
     "an obstacle named left_arm": (_replace("scenario.yaml", _OBSTACLE, "name: left_arm"), "'left_arm'"),
     "an obstacle named right_gripper": (_replace("scenario.yaml", _OBSTACLE, "name: right_gripper"),
                                         "'right_gripper'"),
+    "an obstacle named as the head camera's frame": (_replace("scenario.yaml", _OBSTACLE, "name: camera_optical"),
+                                                     "'camera_optical' is a name the cell takes"),
+    "an obstacle named as an arm's mount": (_replace("scenario.yaml", _OBSTACLE, "name: left_arm_mount"),
+                                            "'left_arm_mount'"),
     "an obstacle named as Drake's world": (_replace("scenario.yaml", _OBSTACLE, "name: WorldModelInstance"),
                                            "'WorldModelInstance'"),
     "a part named torso": (_both(_sub("catalogue.yaml", r"(?<![/_])bracket", "torso"),
@@ -335,7 +339,7 @@ RESERVED = {
 @pytest.mark.parametrize("case", list(RESERVED))
 def test_a_name_the_cell_takes_is_refused_by_name_before_drake(valid, tmp_path, capsys, case):
     change, *words = RESERVED[case]
-    err = refused(tmp_path, capsys, change, *words, "model instances")
+    err = refused(tmp_path, capsys, change, *words, "model instances and frames")
     assert "RuntimeError" not in err and "duplicate" not in err.lower()
 
 
@@ -487,7 +491,7 @@ def _with_obstacles(count: int):
 
 LIMITS = {
     "51 obstacles": (_with_obstacles(51), "obstacles: 51 obstacles, above the most, 50"),
-    "1812 obstacles": (_with_obstacles(1812), "1812 obstacles, above the most, 50"),
+    "400 obstacles": (_with_obstacles(400), "400 obstacles, above the most, 50"),
     "a depth camera 8192 px wide": (_scenario("width: 512", "width: 8192"), "camera.width: 8192 px",
                                     "above the most, 4096 px a side", "memory"),
     "a colour camera of 8192 x 8192": (_scenario("width: 512", "width: 512, color_width: 8192, color_height: 8192"),
@@ -601,3 +605,19 @@ def test_directives_that_include_a_file_billions_of_times_are_refused_at_once(va
             files[f"level{level}.dmd.yaml"] = "directives:\n" + (inner or "- add_frame: {name: f, X_PF: "
                                                                   "{base_frame: world, translation: [0, 0, 0]}}\n")
     refused(tmp_path, capsys, change, "more than 64 add_directives in all", within=2.0)
+
+
+@pytest.mark.parametrize("label", ["table", "torso", "left_gripper"])
+def test_a_scene_built_in_code_with_a_name_the_cell_takes_is_refused_by_name(valid, label):
+    """Scenes not read from a file (randomised ones) meet the same refusal in the station."""
+    from dataclasses import replace
+
+    from workcell import ScenarioError, load_scenario
+    from workcell.scenario import Obstacle
+    from workcell.station import build_station
+
+    scenario = load_scenario(valid / "scenario.yaml")
+    obstacle = replace(scenario.obstacles[0], name=label)
+    assert isinstance(obstacle, Obstacle)
+    with pytest.raises(ScenarioError, match=f"'{label}': the cell already has a model instance of that name"):
+        build_station(replace(scenario, obstacles=(obstacle,)), cameras=False)

@@ -64,8 +64,8 @@ class CellInstances:
 
 @dataclass(frozen=True)
 class _CellFile:
-    """A checked directives file: Drake's directives and the model instances they add
-    (those of included files too, with their namespace)."""
+    """A checked directives file: Drake's directives and the names of the model instances
+    and frames they add (those of included files too, with their namespace)."""
 
     directives: object
     instances: frozenset
@@ -146,7 +146,7 @@ def _refuse_non_finite(at: str, value) -> None:
 
 
 def _walk(path: Path, chain: tuple, namespace: str = "", included: list | None = None) -> set:
-    """The model instances the directives file ``path`` adds, with every file it names
+    """The model instances and frames the directives file ``path`` adds, with every file it names
     checked before Drake opens any: each YAML file read bounded, each model file a regular
     file, no file that includes itself (``chain``: the files that led here)."""
     data = read_yaml(path, "model-directives file", drake_tags=True)
@@ -164,6 +164,9 @@ def _walk(path: Path, chain: tuple, namespace: str = "", included: list | None =
                 _check_model_references(f"{at}.add_model.file", model_file)
             if isinstance(model.get("name"), str):
                 instances.add(namespace + model["name"])
+        frame = item.get("add_frame")
+        if isinstance(frame, dict) and isinstance(frame.get("name"), str):
+            instances.add(namespace + frame["name"])  # looked up by name alone (camera_optical)
         if isinstance(include, dict):
             instances |= _include(f"{at}.add_directives", include, chain, namespace, included)
     return instances
@@ -218,9 +221,10 @@ def check_directives(url: str) -> None:
 
 
 def reserved_names(url: str = DEFAULT_DIRECTIVES) -> frozenset:
-    """The model instance names the cell of ``url`` takes (``torso``, ``table``, the arms
-    and grippers, whatever else its directives add, and Drake's own): no part or obstacle
-    may be called so."""
+    """The names the cell of ``url`` takes: its model instances (``torso``, ``table``, the
+    arms and grippers, whatever else its directives add, and Drake's own) and the frames
+    its directives add (``camera_optical``, found by that name alone): no part or obstacle
+    may be called so (each is a model instance, its body's frame named as it is)."""
     return _load(url).instances
 
 

@@ -315,7 +315,8 @@ def _refuse_reserved_parts(assembly: Assembly, models_files: ModelFiles, reserve
 
 def _reserved_reason(label: str, directives: str, reserved: frozenset) -> str:
     shown = ", ".join(sorted(reserved))
-    return f"{label!r} is a name the cell takes (its model instances: {shown}, from {clip(directives, 200)})"
+    return (f"{label!r} is a name the cell takes (its model instances and frames: {shown}, from "
+            f"{clip(directives, 200)})")
 
 
 def _obstacles(where: str, data, assembly: Assembly, reserved: frozenset = frozenset(),
