@@ -272,7 +272,8 @@ FORMATS = {
 @pytest.mark.parametrize("case", list(FORMATS))
 def test_a_mesh_whose_bytes_are_not_its_format_is_refused_with_the_reason(valid, tmp_path, capsys, case):
     name, content, words = FORMATS[case]
-    change = _both(_replace("catalogue.yaml", "meshes/l_bracket.obj", f"meshes/{name}"), _put(f"meshes/{name}", content))
+    change = _both(_replace("catalogue.yaml", "meshes/l_bracket.obj", f"meshes/{name}"),
+                   _put(f"meshes/{name}", content))
     refused(tmp_path, capsys, change, "not a readable mesh", words, f"meshes/{name}")
 
 
@@ -328,7 +329,8 @@ RESERVED = {
                                  _sub("scenario.yaml", r"(?<![/_])cylinder", "table")),
                            "parts.table: 'table' is a name the cell takes"),
     "an obstacle named as an extra model of the directives": (
-        _both(_append("cell.dmd.yaml", "\n- add_model:\n    name: lamp\n    file: package://lfd_models/workcell/table.urdf\n"),
+        _both(_append("cell.dmd.yaml", "\n- add_model:\n    name: lamp\n"
+                                       "    file: package://lfd_models/workcell/table.urdf\n"),
               _replace("scenario.yaml", _OBSTACLE, "name: lamp")), "'lamp' is a name the cell takes"),
     "an obstacle named as a model of an included file": (
         _both(_append("cell.dmd.yaml", _INCLUDE), _put("included.dmd.yaml", _INCLUDED),
@@ -388,7 +390,8 @@ BOUNDS = {
                       "goal.cylinder.xyz[0]", "finite"),
     "a goal at infinity": (_catalogue(_CYLINDER_GOAL, "cylinder: {xyz: [-.inf, 0.0, 0.045], yaw_deg: 0.0}"),
                            "goal.cylinder.xyz[0]", "finite"),
-    "a goal turned 1e300 degrees": (_catalogue(_BRACKET_GOAL, "bracket: {xyz: [0.152, 0.0, -0.005], yaw_deg: 1.0e+300}"),
+    "a goal turned 1e300 degrees": (_catalogue(_BRACKET_GOAL,
+                                               "bracket: {xyz: [0.152, 0.0, -0.005], yaw_deg: 1.0e+300}"),
                                     "goal.bracket.yaw_deg: 1e+300 degrees", "above the most, 360 degrees"),
     "a goal turned NaN degrees": (_catalogue(_BRACKET_GOAL, "bracket: {xyz: [0.152, 0.0, -0.005], yaw_deg: .nan}"),
                                   "goal.bracket.yaw_deg", "finite"),
@@ -396,7 +399,8 @@ BOUNDS = {
                         "parts.base_part.color[0]", "finite"),
     "an obstacle 2 m long": (_scenario(_TOOL_SIZE, "size: [2.0, 0.06, 0.05]"), "obstacles[0].size[0]: 2 m",
                              "above the most, 1.5 m"),
-    "an obstacle 1e-300 m thin": (_scenario(_TOOL_SIZE, "size: [0.16, 1.0e-300, 0.05]"), "obstacles[0].size[1]: 1e-300 m",
+    "an obstacle 1e-300 m thin": (_scenario(_TOOL_SIZE, "size: [0.16, 1.0e-300, 0.05]"),
+                                  "obstacles[0].size[1]: 1e-300 m",
                                   "below the least, 0.005 m"),
     "an obstacle of NaN size": (_scenario(_TOOL_SIZE, "size: [0.16, 0.06, .nan]"), "obstacles[0].size[2]", "finite"),
     "an obstacle of infinite size": (_scenario(_TOOL_SIZE, "size: [.inf, 0.06, 0.05]"), "obstacles[0].size[0]",

@@ -167,9 +167,13 @@ def load_assembly(url: str = DEFAULT_ASSEMBLY) -> Assembly:
     Raises
     ------
     ScenarioError
-        Naming the file and the field: a part without a positive size or mass, a colour
-        outside [0, 1], a base or goal that is not a part, a demonstrated step with a part
-        that has no goal (or that comes twice) or an arm the cell does not have.
+        Naming the file and the field: a part name that is not printable ASCII
+        (``[A-Za-z][A-Za-z0-9_-]{0,63}``), a size outside 5 mm - 1 m a side or a mass
+        outside 1 g - 9 kg (:data:`MIN_PART_SIDE` ... :data:`MAX_PART_MASS`), a value
+        that is not finite, a colour outside [0, 1], a base or goal that is not a part, a
+        goal farther than 1 m from the base part or turned more than 360 degrees, a mesh
+        named outside the catalogue's folder, a demonstrated step with a part that has no
+        goal (or that comes twice) or an arm the cell does not have.
     """
     return _CATALOGUES.get(existing_file("models.assembly", url), _read_assembly,
                            also=lambda assembly: [spec.mesh_file for spec in assembly.parts.values()

@@ -13,6 +13,14 @@ The directives must add these model instances (and weld them where they stand):
 ``torso``, ``table``, and for each arm of :data:`workcell.assembly.ARMS` ``<arm>_arm``
 (a UR10: ``base_link`` ... ``tool0``) and ``<arm>_gripper`` (``gripper_body`` welded to
 ``tool0``, frame ``tcp``); and the frames ``camera_optical`` and ``color_optical``.
+
+Before Drake reads a directives file, lfd reads it and every file it names itself: each
+directives file (the scenario's and those it includes, ``add_directives``) bounded and
+checked as YAML, with no NaN or infinity in it and no file that includes itself; each
+model file (``add_model``) and the meshes that file names a regular file, never a named
+pipe or a device that would block Drake's parser. The names of the model instances and
+frames the directives add (:func:`reserved_names`) are the cell's: no part or obstacle
+may take one.
 """
 
 from __future__ import annotations

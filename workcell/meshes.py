@@ -102,9 +102,17 @@ def load_part_mesh(path, where: str) -> trimesh.Trimesh:
     Raises
     ------
     ScenarioError
-        A file that is not OBJ or STL, too large, not a mesh, not closed (watertight),
-        of more than one body, not in metres (bounding box over 2 m or under 5 mm),
-        enclosing no volume, or with its faces wound inside out.
+        A path that is no regular file (a named pipe, a device, a folder: named as such),
+        a file that is not OBJ or STL or whose bytes are not the format its suffix says
+        (an archive, an image, a binary OBJ, an STL of the wrong size), too large, an OBJ
+        whose material library is no regular file or lies outside its folder, a vertex
+        that is not finite or farther than :data:`MAX_COORDINATE`, not in metres (a
+        bounding box over 1 m: in millimetres, it says so; under 5 mm), thinner than
+        5 mm, not closed (watertight), of more than one body, enclosing no volume, or
+        with its faces wound inside out.
+
+    Nothing but the file itself (and its material library, through
+    :mod:`workcell.reading`) is opened: trimesh reads the bytes read here.
     """
     path = Path(path)
     at = f"{where}: {path}"

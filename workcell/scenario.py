@@ -5,7 +5,12 @@ and the key names say so. The default scenario, ``models/scenarios/default.yaml`
 scene of the demonstrations and documents every key. :func:`load_scenario` refuses a file
 with a message that names the field and the problem: an unknown key or part, a negative
 size, a part or obstacle that intersects the table or another object, a pose off the
-table.
+table, a value that is not finite or beyond what the cell holds (an obstacle 5 mm to
+1.5 m a side, at most :data:`MAX_OBSTACLES` of them, camera images up to 4096 px a side
+and 9.4 Mpx), a name that is not printable ASCII, a part or obstacle named as one of the
+cell's model instances or frames. Every file it names (the catalogue, the cell's
+directives and what they include) is read through :mod:`workcell.reading`: a named pipe,
+a device or a folder is refused as what it is, never opened.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from workcell._checks import (
     sequence,
     vector,
 )
-from workcell.assembly import DEFAULT_ASSEMBLY, MAX_PART_SIDE, MIN_PART_SIDE, Assembly, load_assembly
+from workcell.assembly import DEFAULT_ASSEMBLY, MIN_PART_SIDE, Assembly, load_assembly
 from workcell.cell import DEFAULT_DIRECTIVES, reserved_names
 from workcell.errors import clip
 from workcell.objects import footprint_corners, footprints_overlap
