@@ -625,3 +625,20 @@ def test_a_scene_built_in_code_with_a_name_the_cell_takes_is_refused_by_name(val
     assert isinstance(obstacle, Obstacle)
     with pytest.raises(ScenarioError, match=f"'{label}': the cell already has a model instance of that name"):
         build_station(replace(scenario, obstacles=(obstacle,)), cameras=False)
+
+
+@pytest.mark.timeout(20)
+@pytest.mark.parametrize("kind", ["pipe", "device"])
+def test_a_texture_of_the_material_library_is_never_opened(valid, tmp_path, kind):
+    """Colours are the catalogue's: a texture the material library names (here a named pipe
+    or a device, which would block or never end) is left out, and the part loads."""
+    from workcell import load_scenario
+
+    files = _base_files()
+    files["meshes/l_bracket.obj"] = _WITH_MTLLIB
+    files["meshes/bracket.mtl"] = "newmtl a\nKd 1 0 0\nmap_Kd texture.png\n"
+    _write(tmp_path, files)
+    _special(kind, tmp_path / "meshes" / "texture.png")
+    start = time.monotonic()
+    assert load_scenario(tmp_path / "scenario.yaml").assembly.parts["bracket"].shape == "mesh"
+    assert time.monotonic() - start < 5.0

@@ -238,13 +238,17 @@ def _check_material_libraries(data: bytes, folder: Path, at: str) -> None:
 
 
 class _FolderResolver(trimesh.resolvers.Resolver):
-    """What trimesh may open beside a mesh (its material library): files inside the
-    mesh's folder, read through :func:`workcell.reading.read_bounded` (never a pipe)."""
+    """What trimesh may open beside a mesh: its material library (``.mtl``), inside the
+    mesh's folder, read through :func:`workcell.reading.read_bounded` (never a pipe).
+    Nothing else: a texture image is never decoded (the part's colour is the catalogue's;
+    a small image file can unpack to gigabytes)."""
 
     def __init__(self, folder: Path):
         self.folder = Path(folder)
 
     def get(self, key):
+        if not isinstance(key, str) or not key.strip().lower().endswith(".mtl"):
+            raise OSError("lfd reads no texture of a part mesh")  # trimesh leaves it out
         try:
             path = name_inside(self.folder, key, what="file", error=ScenarioError)
             return read_bounded(path, what="material file", limit=_MAX_MATERIAL_BYTES, error=ScenarioError)
