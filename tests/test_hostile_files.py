@@ -642,3 +642,17 @@ def test_a_texture_of_the_material_library_is_never_opened(valid, tmp_path, kind
     start = time.monotonic()
     assert load_scenario(tmp_path / "scenario.yaml").assembly.parts["bracket"].shape == "mesh"
     assert time.monotonic() - start < 5.0
+
+
+def test_an_edited_included_directives_file_is_read_again(valid, tmp_path):
+    """The cell is kept while its files stay the same: an included file's too."""
+    from workcell import ScenarioError, load_scenario
+
+    files = _base_files()
+    files["cell.dmd.yaml"] += _INCLUDE
+    files["included.dmd.yaml"] = _INCLUDED
+    _write(tmp_path, files)
+    assert load_scenario(tmp_path / "scenario.yaml").obstacles[0].name == "tool_case"
+    (tmp_path / "included.dmd.yaml").write_text(_INCLUDED.replace("name: lamp", "name: tool_case"))
+    with pytest.raises(ScenarioError, match="'tool_case' is a name the cell takes"):
+        load_scenario(tmp_path / "scenario.yaml")

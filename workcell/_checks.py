@@ -118,8 +118,10 @@ def boolean(where: str, value: Any) -> bool:
     return value
 
 
-def existing_file(where: str, url: str):
-    """The file behind ``url`` (a package://lfd_models/ URL or a path), which must exist."""
+def existing_file(where: str, url: str, *, what: str = "file"):
+    """The file behind ``url`` (a package://lfd_models/ URL or a path), which must be a
+    regular file (a named pipe, a device, a folder is refused as what it is; ``what``
+    says what to give instead)."""
     from models import resolve
 
     if not isinstance(url, str) or not url:
@@ -138,6 +140,6 @@ def existing_file(where: str, url: str):
         reason = getattr(err, "strerror", None) or "not a usable path"
         raise ScenarioError(f"{where}: {cut(url, 200)}: {reason}") from err
     try:
-        return regular_file(path, what="file", error=ScenarioError)
+        return regular_file(path, what=what, error=ScenarioError)
     except ScenarioError as err:  # a folder, a named pipe, a device: said where it was named
         raise ScenarioError(f"{where}: {err}") from None

@@ -175,7 +175,7 @@ def load_assembly(url: str = DEFAULT_ASSEMBLY) -> Assembly:
         named outside the catalogue's folder, a demonstrated step with a part that has no
         goal (or that comes twice) or an arm the cell does not have.
     """
-    return _CATALOGUES.get(existing_file("models.assembly", url), _read_assembly,
+    return _CATALOGUES.get(existing_file("models.assembly", url, what="assembly catalogue"), _read_assembly,
                            also=lambda assembly: [spec.mesh_file for spec in assembly.parts.values()
                                                   if spec.mesh_file is not None])
 
@@ -254,7 +254,7 @@ def _mesh_part(at: str, part: str, url, folder: Path, mass: float, color: tuple)
         except ScenarioError as err:
             raise ScenarioError(f"{at}: {err}; name a mesh relative to the catalogue's folder (inside it) or "
                                 f"as a package://lfd_models/ URL") from None
-    path = existing_file(at, url)
+    path = existing_file(at, url, what=_MESH_FILE)
     measured = measure_mesh(path, at, mass, CUP_RADIUS)
     if not measured.grasp_faces:
         raise ScenarioError(f"{at}: {path}: no flat upward face of the part is large enough for the "
@@ -263,6 +263,9 @@ def _mesh_part(at: str, part: str, url, folder: Path, mass: float, color: tuple)
                     outline=measured.outline, yaw_symmetry=measured.yaw_symmetry,
                     grasp_faces=measured.grasp_faces, grasp_outlines=measured.grasp_outlines,
                     center_of_mass=measured.center_of_mass, inertia=measured.inertia, hull=measured.hull)
+
+
+_MESH_FILE = "part's mesh (an OBJ or STL file)"
 
 
 def _refuse_special(at: str, folder: Path, name) -> None:
@@ -276,7 +279,7 @@ def _refuse_special(at: str, folder: Path, name) -> None:
     except OSError:
         return
     if present:
-        existing_file(at, str(candidate))
+        existing_file(at, str(candidate), what=_MESH_FILE)
 
 
 def _goal(where: str, data, parts: dict, base: str) -> dict:

@@ -86,7 +86,7 @@ _DIRECTIVES = FileCache()
 def _load(url: str) -> _CellFile:
     """The directives of ``url`` (a package:// URL or a file path), checked for our
     instances; read again only when the file has changed."""
-    return _DIRECTIVES.get(existing_file("models.directives", url), _read_directives,
+    return _DIRECTIVES.get(existing_file("models.directives", url, what="model-directives file"), _read_directives,
                            also=lambda cell: cell.included)
 
 

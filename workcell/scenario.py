@@ -262,8 +262,8 @@ def _models(where: str, data) -> ModelFiles:
         if not isinstance(url, str):
             raise ScenarioError(f"{where}.{key}: expected a file path or a package://lfd_models/ URL")
     files = ModelFiles(**data)
-    for key in keys:
-        existing_file(f"{where}.{key}", getattr(files, key))
+    for key, what in (("directives", "model-directives file"), ("assembly", "assembly catalogue")):
+        existing_file(f"{where}.{key}", getattr(files, key), what=what)
     return files
 
 

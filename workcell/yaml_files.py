@@ -179,7 +179,8 @@ class FileCache:
         refusal (an exception) is not kept: it is read again the next time."""
         version = file_version(path)  # before reading: an edit while it is read is read next time
         hit = self._entries.get(version[0])
-        if hit is not None and all(v[1] is not None for v in hit[0]) and hit[0][0] == version and all(file_version(v[0]) == v for v in hit[0][1:]):
+        readable = hit is not None and all(v[1] is not None for v in hit[0])  # an unreadable file is no version
+        if readable and hit[0][0] == version and all(file_version(v[0]) == v for v in hit[0][1:]):
             return hit[1]
         value = read(path)
         self._entries[version[0]] = ([version, *(file_version(f) for f in also(value))], value)
