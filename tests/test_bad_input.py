@@ -273,7 +273,7 @@ SCENARIO_CASES = {
                       "expand to more than 100000 values"),
     "too many aliases": (lambda t: t + "a: &a 1\nb: [" + ", ".join(["*a"] * 150) + "]\n", "more than 100 aliases"),
     "a recursive alias": (lambda t: t + "loop: &loop [*loop]\n", "a recursive structure"),
-    "too large": (lambda t: t + "#" * (1 << 20) + "\n", "larger than 1024 KiB"),
+    "too large": (lambda t: t + "#" * (1 << 20) + "\n", "larger than 1 MiB"),
     "unknown key": (lambda t: t + "partz: {}\n", "unknown key 'partz'"),
     "no parts": (lambda t: t.replace("parts:", "pieces:"), "unknown key 'pieces'"),
     "parts a list": (lambda t: t.replace("parts:\n", "parts: []\nold_parts:\n"), "unknown key 'old_parts'"),
@@ -297,16 +297,16 @@ SCENARIO_CASES = {
     "parts intersecting": (lambda t: t.replace("xy: [0.62, -0.38]", "xy: [0.83, 0.02]"), "intersects parts.base_part"),
     "obstacles a number": (lambda t: t.replace("obstacles: []", "obstacles: 3"), "obstacles: expected a list"),
     "obstacle name empty": (lambda t: t.replace("obstacles: []", "obstacles: [{name: '', xy: [0.8, 0.3], "
-                                                                  "size: [0.1, 0.1, 0.1]}]"), "expected a non-empty name"),
+                                                                  "size: [0.1, 0.1, 0.1]}]"), "obstacles[0].name: expected a name"),
     "obstacle name a list": (lambda t: t.replace("obstacles: []", "obstacles: [{name: [a], xy: [0.8, 0.3], "
-                                                                  "size: [0.1, 0.1, 0.1]}]"), "expected a non-empty name"),
+                                                                  "size: [0.1, 0.1, 0.1]}]"), "obstacles[0].name: expected a name"),
     "obstacle named as a part": (lambda t: t.replace("obstacles: []", "obstacles: [{name: top_part, xy: [0.8, 0.3], "
                                                                       "size: [0.1, 0.1, 0.1]}]"), "already used"),
     "obstacle size negative": (lambda t: t.replace("obstacles: []", "obstacles: [{name: box, xy: [0.8, 0.3], "
                                                                     "size: [0.1, -0.1, 0.1]}]"), "must be positive"),
     "camera a list": (lambda t: t.replace("camera:\n  enabled: true", "camera: []\nold_camera:\n  enabled: true"),
                       "unknown key 'old_camera'"),
-    "camera width huge": (lambda t: t.replace("width: 512", "width: 1000000"), "must be at most 8192"),
+    "camera width huge": (lambda t: t.replace("width: 512", "width: 1000000"), "above the most, 4096 px a side"),
     "camera width zero": (lambda t: t.replace("width: 512", "width: 0"), "must be at least 16"),
     "camera width fractional": (lambda t: t.replace("width: 512", "width: 512.5"), "expected an integer"),
     "camera near beyond far": (lambda t: t.replace("near_m: 0.5", "near_m: 5.0"), "must be below far_m"),
@@ -339,14 +339,14 @@ CATALOGUE_CASES = {
                  "at least one other"),
     "size negative": (lambda c: c.replace("size: [0.12, 0.06, 0.02]", "size: [0.12, -0.06, 0.02]"), "must be positive"),
     "size NaN": (lambda c: c.replace("size: [0.12, 0.06, 0.02]", "size: [.nan, 0.06, 0.02]"), "finite"),
-    "mass zero": (lambda c: c.replace("mass: 0.35", "mass: 0"), "mass: must be positive"),
+    "mass zero": (lambda c: c.replace("mass: 0.35", "mass: 0"), "mass: 0 kg: must be positive"),
     "mesh not a mesh file": (lambda c: c.replace(
         "size: [0.12, 0.06, 0.02]", "mesh: package://lfd_models/assembly/meshes/make_meshes.py"), "an OBJ or STL file"),
     "colour three values": (lambda c: c.replace("color: [0.85, 0.2, 0.15, 1.0]", "color: [0.85, 0.2, 0.15]"),
                             "expected a list of 4 numbers"),
     "colour out of range": (lambda c: c.replace("color: [0.85, 0.2, 0.15, 1.0]", "color: [255, 0, 0, 1.0]"),
                             "RGBA values are in [0, 1]"),
-    "a part named by a number": (lambda c: c.replace("  top_part:\n    size", "  7:\n    size"), "expected a non-empty"),
+    "a part named by a number": (lambda c: c.replace("  top_part:\n    size", "  7:\n    size"), "parts.7: expected a name"),
     "goal of an unknown part": (lambda c: c.replace("  top_part: {xyz", "  lid: {xyz"), "goal.lid: not a part"),
     "goal of the base": (lambda c: c.replace("  top_part: {xyz", "  base_part: {xyz"), "not a part other than"),
     "goal xyz two numbers": (lambda c: c.replace("xyz: [0.0, 0.0, 0.03]", "xyz: [0.0, 0.03]"), "list of 3 numbers"),
@@ -432,5 +432,5 @@ def test_a_bad_cell_description_is_refused(case, database, folder, capsys):
 @pytest.mark.parametrize("case", ["missing", "a folder"])
 def test_a_scenario_that_cannot_be_read(case, database, folder, capsys):
     path = folder / "absent.yaml" if case == "missing" else folder
-    fragment = "cannot read the scenario" if case == "missing" else "is a folder"
+    fragment = "no such file; give the scenario" if case == "missing" else "is a folder"
     refused(["perceive", "--db", database, "--scenario", path], capsys, database, fragment)
