@@ -175,6 +175,34 @@ class SequenceInfo:
 _FILE_ERRORS = (sqlite3.OperationalError, sqlite3.DatabaseError)
 
 
+class _NotFinite(ValueError):
+    pass
+
+
+def _refuse_constant(name: str):
+    raise _NotFinite(name)
+
+
+def _finite_float(literal: str) -> float:
+    value = float(literal)
+    if not np.isfinite(value):
+        raise _NotFinite(f"{literal[:40]} (beyond a number's range)")
+    return value
+
+
+def _stored_json(text, where: str):
+    """A stored JSON record, every number in it finite: a model with NaN or Infinity in
+    it (stored by an older lfd, or written by another tool) is refused before any
+    computation takes it. The fix is to learn again, which stores a new newest model."""
+    advice = "learn again ('lfd learn'), which stores a new model in its place"
+    try:
+        return json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
+    except _NotFinite as err:
+        raise DatabaseError(f"{where}: holds {err} where a number must be finite; {advice}") from None
+    except (json.JSONDecodeError, TypeError) as err:
+        raise DatabaseError(f"{where}: is not a JSON record ({type(err).__name__}); {advice}") from None
+
+
 def default_database_path() -> Path:
     return Path(os.environ.get("LFD_DB", "lfd.db"))
 
@@ -440,9 +468,11 @@ class RobotDatabase:
         if not rows:
             return None
         model_id, created, demo_ids, parameters, task, subtasks, stale = rows[0]
-        return {"id": model_id, "created": created, "demo_ids": json.loads(demo_ids),
-                "parameters": json.loads(parameters), "task": json.loads(task),
-                "subtasks": json.loads(subtasks), "stale": stale}
+        where = f"{self.path}: model {model_id}"
+        return {"id": model_id, "created": created, "demo_ids": _stored_json(demo_ids, f"{where} (demo_ids)"),
+                "parameters": _stored_json(parameters, f"{where} (parameters)"),
+                "task": _stored_json(task, f"{where} (task)"),
+                "subtasks": _stored_json(subtasks, f"{where} (subtasks)"), "stale": stale}
 
     # -- runs ---------------------------------------------------------------------------
     def start_run(self, scenario: str, out_dir: str, model_id: int | None) -> int:

@@ -16,10 +16,13 @@ from pathlib import Path
 from urllib.parse import quote
 
 from workcell.errors import UserError, clip
+from workcell.reading import regular_file
 
-__all__ = ["DatabaseError", "Cursor", "check_database_path", "connect", "check_schema", "statements", "MAKE_ONE"]
+__all__ = ["DatabaseError", "Cursor", "check_database_path", "connect", "check_schema", "statements", "MAKE_ONE",
+           "JOURNAL_SUFFIX", "interrupted_write"]
 
 BUSY_TIMEOUT_S = 30.0  # how long a write waits for another process's transaction to end
+JOURNAL_SUFFIX = "-journal"  # SQLite's rollback journal beside the database (journal_mode DELETE)
 MAKE_ONE = "record demos with 'lfd demo record --db {path} --count 9 --seed 0' (or 'lfd run --db {path}')"
 
 
@@ -28,8 +31,9 @@ class DatabaseError(UserError):
 
 
 def check_database_path(path: Path, read_only: bool) -> None:
-    """Refuse a path that cannot hold a robot database: a folder, a missing folder, a
-    missing file for a command that only reads."""
+    """Refuse a path that cannot hold a robot database: a folder, a named pipe, a device
+    (told apart by its mode: a pipe is never opened, which would wait for a writer
+    forever), a missing folder, a missing file for a command that only reads."""
     shown = clip(path, 200)
     if path.is_dir():
         raise DatabaseError(f"{shown}: is a folder; give the database file, e.g. --db {clip(path / 'lfd.db', 200)}")
@@ -39,7 +43,9 @@ def check_database_path(path: Path, read_only: bool) -> None:
                             f"another --db")
     if not parent.is_dir():
         raise DatabaseError(f"{shown}: {clip(parent, 200)} is a file, not a folder; give another --db")
-    if read_only and not path.exists():
+    if path.exists() or path.is_symlink():
+        regular_file(path, what="robot database file (--db)", error=DatabaseError)
+    elif read_only:
         raise DatabaseError(f"{shown}: no robot database there; {MAKE_ONE.format(path=shown)}, or give --db")
 
 
@@ -109,6 +115,8 @@ def check_schema(connection: sqlite3.Connection, path: Path, migrations: list) -
         finally:
             connection.execute("ROLLBACK")
     except sqlite3.DatabaseError as err:
+        if getattr(err, "sqlite_errorname", "") == "SQLITE_READONLY_ROLLBACK":
+            raise DatabaseError(interrupted_write(path)) from err
         raise DatabaseError(f"{shown}: not a robot database ({err}); give another --db") from err
     newest = len(migrations)
     if version > newest:
@@ -125,6 +133,17 @@ def check_schema(connection: sqlite3.Connection, path: Path, migrations: list) -
         raise DatabaseError(f"{shown}: not a robot database of schema version {version}: it {problem}; "
                             f"give another --db (lfd changes nothing in it)")
     return version
+
+
+def interrupted_write(path: Path) -> str:
+    """What to tell a command that only reads a database with a hot journal beside it."""
+    shown = clip(path, 200)
+    return (f"{shown}: a write to it was interrupted (a process was killed in the middle of one: "
+            f"{clip(path.name + JOURNAL_SUFFIX, 80)} beside it holds what that write changed), and a command "
+            f"that only reads cannot undo it. Any lfd command that writes to this database (lfd demo import, "
+            f"record, enable, disable, delete, lfd learn) rolls the interrupted write back first, as SQLite "
+            f"does, leaving the database as it was before that write; then 'lfd demo list --db {shown}' reads "
+            f"it again. Keep the {JOURNAL_SUFFIX} file until then: without it the database is damaged")
 
 
 class Cursor:
