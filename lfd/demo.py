@@ -20,6 +20,7 @@ from lfd.demo_checks import (
     HEADER_KEYS,
     TCP_TOLERANCE_M,
     DemoFileError,
+    check_collisions,
     check_kinematics,
     check_samples,
     checked_header,
@@ -29,6 +30,7 @@ from workcell.assembly import ARMS
 from workcell.errors import cut
 from workcell.files import write_atomically
 from workcell.poses import POSE_FIELDS
+from workcell.reading import read_bounded
 
 __all__ = ["Demo", "DemoFileError", "COLUMNS", "FORMAT_LINE", "MAX_DEMO_BYTES", "read_demo_file", "check_demo",
            "write_demo_file", "demo_columns", "demo_digest", "content_digest"]
@@ -139,17 +141,13 @@ def content_digest(samples: bytes, rate_hz: float, objects: list) -> str:
 
 
 def _text(path: Path, where: str) -> str:
-    """The file's text: a file, at most :data:`MAX_DEMO_BYTES`, UTF-8."""
-    try:
-        if path.is_dir():
-            raise DemoFileError(f"{where}: is a folder; give a demo file (docs/demo_format.md)")
-        with open(path, "rb") as file:
-            raw = file.read(MAX_DEMO_BYTES + 1)
-    except OSError as err:
-        raise DemoFileError(f"{where}: cannot read: {err.strerror}") from err
-    if len(raw) > MAX_DEMO_BYTES:
-        raise DemoFileError(f"{where}: larger than {MAX_DEMO_BYTES >> 20} MiB: not a demo this lfd reads "
-                            f"(an hour at 125 Hz is about 250 MiB); split the recording")
+    """The file's text: a regular file (a named pipe or a device is named as such and
+    never read), at most :data:`MAX_DEMO_BYTES`, UTF-8."""
+    if not path.exists() and not path.is_symlink():
+        raise DemoFileError(f"{where}: cannot read: no such file; give a demo file (docs/demo_format.md)")
+    raw = read_bounded(path, what="demo file (docs/demo_format.md)", limit=MAX_DEMO_BYTES, error=DemoFileError,
+                       too_large="not a demo this lfd reads (an hour at 125 Hz is about 250 MiB); split the "
+                                 "recording")
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as err:
@@ -176,7 +174,7 @@ def _header(lines: list[str], where: str) -> tuple[dict, int]:
 
 
 def read_demo_file(path: str | Path, kinematics: dict | None = None,
-                   tcp_tolerance: float = TCP_TOLERANCE_M, assembly=None) -> Demo:
+                   tcp_tolerance: float = TCP_TOLERANCE_M, assembly=None, cell: str | None = None) -> Demo:
     """Read and check a demo file (docs/demo_format.md says what is checked).
 
     Parameters
@@ -189,6 +187,10 @@ def read_demo_file(path: str | Path, kinematics: dict | None = None,
     assembly : workcell.Assembly, optional
         When given, the objects at the start must include its base part and every part
         of its demonstrated sequence.
+    cell : str, optional
+        The cell's directives (``scenario.models.directives``): when given, the joint
+        path must not pass into the cell's collision geometry
+        (:func:`~lfd.demo_checks.check_collisions`).
 
     Raises
     ------
@@ -207,14 +209,17 @@ def read_demo_file(path: str | Path, kinematics: dict | None = None,
     demo = Demo(samples=samples, **values)
     if kinematics is not None:
         check_kinematics(demo, kinematics, where, first_line=i + 2, tolerance_m=tcp_tolerance)
+    if cell is not None:
+        check_collisions(demo, cell, where, first_line=i + 2)
     return demo
 
 
 def check_demo(demo: Demo, where: str, kinematics: dict | None = None, tcp_tolerance: float = TCP_TOLERANCE_M,
-               assembly=None) -> Demo:
+               assembly=None, cell: str | None = None) -> Demo:
     """The checks of :func:`read_demo_file` on a demo made in memory (from a recording in
     another format): its header values, its samples and, with ``kinematics`` and
-    ``assembly``, the cell's; refusals name samples by index. The demo as the file reader
+    ``assembly``, the cell's, and with ``cell`` (its directives) the path against the cell's
+    collision geometry; refusals name samples by index. The demo as the file reader
     would give it (its header values as checked).
 
     Raises
@@ -236,6 +241,8 @@ def check_demo(demo: Demo, where: str, kinematics: dict | None = None, tcp_toler
     checked = Demo(samples=samples, **values)
     if kinematics is not None:
         check_kinematics(checked, kinematics, where, first_line=None, tolerance_m=tcp_tolerance)
+    if cell is not None:
+        check_collisions(checked, cell, where, first_line=None)
     return checked
 
 

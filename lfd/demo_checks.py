@@ -5,7 +5,9 @@ reader checks it completely at the door: the header's values (finite, in range, 
 objects named once each and the parts the catalogue demonstrates among them), every
 sample (finite, time increasing, unit quaternions, suction 0 or 1) and, with the cell's
 kinematics, every sample's joints against the joint limits and its TCP against forward
-kinematics in position and orientation. Each refusal is a :class:`DemoFileError` naming
+kinematics in position and orientation, and with the cell's directives the path against
+the cell's collision geometry (the robot against itself, the torso, the table and the
+other arm: :mod:`workcell.penetration`). Each refusal is a :class:`DemoFileError` naming
 the file, the line or field, the problem and the fix; values are cut in messages.
 """
 
@@ -21,7 +23,8 @@ from workcell.errors import UserError, cut
 from workcell.objects import SceneObject
 
 __all__ = ["DemoFileError", "HEADER_KEYS", "parse_header_value", "checked_header", "check_samples",
-           "check_kinematics", "check_stored_demo", "stored_objects", "TCP_TOLERANCE_M", "TCP_TOLERANCE_DEG"]
+           "check_kinematics", "check_collisions", "check_stored_demo", "stored_objects", "TCP_TOLERANCE_M",
+           "TCP_TOLERANCE_DEG"]
 
 HEADER_KEYS = ("teacher", "seed", "rate_hz", "arms", "objects", "meta")
 _REQUIRED_KEYS = HEADER_KEYS[:-1]
@@ -282,3 +285,26 @@ def check_kinematics(demo, kinematics: dict, where: str, first_line: int | None,
                     f"from forward kinematics of its joints through this cell's UR10 and gripper (tolerance "
                     f"{scale * limit:g} {unit}): was it recorded with another tool or mount?")
 
+
+
+def check_collisions(demo, directives_url: str, where: str, first_line: int | None,
+                     tolerance_m: float | None = None) -> float | None:
+    """Refuse a demo whose path passes deeper than ``tolerance_m`` (default
+    :data:`workcell.penetration.PENETRATION_TOLERANCE_M`) into the cell's collision
+    geometry: the robot into itself, the torso, the table or the other arm. Such a
+    motion was made by another tool or for another cell, not by this robot. Returns the
+    smallest clearance seen (m; None when nothing came within 5 cm).
+    ``first_line``: the file's line of the first sample (None: not from a file)."""
+    from workcell.penetration import PENETRATION_TOLERANCE_M, deepest_penetration
+
+    tolerance = PENETRATION_TOLERANCE_M if tolerance_m is None else tolerance_m
+    joints = {arm: demo.joints(arm) for arm in ARMS}
+    suction = {arm: demo.suction(arm) for arm in ARMS}
+    deepest, nearest = deepest_penetration(demo.times, joints, suction, directives_url)
+    if deepest is not None and -deepest.distance > tolerance:
+        raise DemoFileError(
+            f"{_at(where, first_line, deepest.row)} (t = {deepest.time:.3f} s): the {deepest.body_a} and the "
+            f"{deepest.body_b} overlap by {-1000 * deepest.distance:.0f} mm (at most {1000 * tolerance:g} mm is "
+            f"allowed): not a motion this cell's robot can make (made by another tool, or for another cell?); "
+            f"record the demo again on this cell, or fix its joint angles there")
+    return None if nearest is None else nearest.distance

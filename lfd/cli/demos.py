@@ -155,7 +155,8 @@ def _import(args) -> int:
     from workcell import arm_kinematics, load_scenario
 
     scenario = load_scenario(args.scenario)
-    demo = read_demo_file(args.file, kinematics=arm_kinematics(scenario.models), assembly=scenario.assembly)
+    demo = read_demo_file(args.file, kinematics=arm_kinematics(scenario.models), assembly=scenario.assembly,
+                          cell=scenario.models.directives)
     demo_id = _store(args.db, demo, str(args.file))
     print(f"imported {shown(args.file)} as demo {demo_id} ({shown(demo.teacher)}, {len(demo.samples)} samples)")
     return 0
@@ -173,7 +174,8 @@ def _import_bag(args) -> int:
     scenario = load_scenario(args.scenario)
     objects = start_objects(scenario if args.objects_from is None else load_scenario(args.objects_from))
     teacher = args.teacher or _bag_teacher(Path(args.bag))
-    demo = demo_from_bag(args.bag, topics, arm_kinematics(scenario.models), objects, teacher, scenario.assembly)
+    demo = demo_from_bag(args.bag, topics, arm_kinematics(scenario.models), objects, teacher, scenario.assembly,
+                         cell=scenario.models.directives)
     demo_id = _store(args.db, demo, str(args.bag))
     print(f"imported {shown(args.bag)} as demo {demo_id} ({shown(demo.teacher)}, {len(demo.samples)} samples at "
           f"{demo.rate_hz:g} Hz, {demo.duration:.1f} s)")
