@@ -27,16 +27,19 @@ another robot, stamps out of order, a gap in the joint states, a missing IO pin.
 
 from __future__ import annotations
 
+import os
 import struct
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePath
 
 import numpy as np
+import yaml
 
 from lfd.demo import Demo, check_demo
 from workcell.assembly import ARMS
 from workcell.errors import UserError, clip, cut
 from workcell.poses import rows_from_poses
+from workcell.reading import read_bounded, regular_file
 from workcell.ros2_types import IO_STATES, JOINT_STATE, MAX_PIN, joint_names, typestore
 
 __all__ = ["BagError", "BagTopics", "Recording", "bag_topics", "read_recording", "resample", "demo_from_bag",
@@ -51,6 +54,10 @@ DEFAULT_IO_TOPIC = "/io_and_status_controller/io_states"  # the driver's GPIO co
 DEFAULT_PREFIXES = {"left": "left_", "right": "right_"}  # the driver's tf_prefix of each arm
 DEFAULT_PINS = {"left": 0, "right": 1}  # digital outputs 0 and 1 switch the two suction valves
 _SHOWN_NAMES = 8
+MAX_METADATA_BYTES = 1 << 20  # metadata.yaml, which rosbags reads whole: a few KiB for any recording
+MAX_STORAGE_BYTES = 8 << 30  # one .db3 or .mcap file: an hour of the driver's topics is well under 1 GiB
+_STORAGE_SUFFIXES = (".db3", ".mcap", ".zstd")
+_BAG = "rosbag2 (the folder 'ros2 bag record' wrote, or its .db3 or .mcap file)"
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/msg/Time in little-endian CDR
 
 
@@ -148,6 +155,7 @@ def _open(path: Path):
     where = clip(path, 200)
     if not path.exists():
         raise BagError(f"{where}: no such file or folder; give the folder 'ros2 bag record' wrote")
+    _check_files(path)
     try:
         reader = Reader(path)
         reader.open()
@@ -155,6 +163,51 @@ def _open(path: Path):
         raise BagError(f"{where}: not a rosbag2 lfd can read ({type(err).__name__}: {cut(str(err), 160)}); give "
                        f"the folder 'ros2 bag record' wrote (its metadata.yaml and .db3 or .mcap files)") from err
     return reader
+
+
+def _check_files(path: Path) -> None:
+    """Every file of the bag rosbags would open is a regular file of bounded size: a
+    named pipe, a device or a folder in its place is named as such and never opened
+    (rosbags would wait on a pipe for ever and read a device without end)."""
+    if not path.is_dir():
+        _check_storage_file(path)
+        return
+    metadata = path / "metadata.yaml"
+    names = []
+    if metadata.exists() or metadata.is_symlink():
+        raw = read_bounded(metadata, what=f"bag's metadata.yaml; give the {_BAG}", limit=MAX_METADATA_BYTES,
+                           error=BagError, too_large="not the metadata.yaml 'ros2 bag record' writes (a few "
+                                                     "KiB); give the folder it wrote")
+        names = _listed_files(raw)
+    with os.scandir(path) as entries:
+        names += [e.name for e in entries if e.name.endswith(_STORAGE_SUFFIXES)]
+    for name in dict.fromkeys(names):
+        member = path / name
+        if member.exists() or member.is_symlink():
+            _check_storage_file(member)
+
+
+def _listed_files(raw: bytes) -> list:
+    """The file names metadata.yaml lists (``relative_file_paths``), as rosbags takes
+    them (the last part of each); none when it cannot be read (rosbags then says why)."""
+    try:
+        data = yaml.safe_load(raw)
+        listed = data["rosbag2_bagfile_information"]["relative_file_paths"]
+    except Exception:  # not YAML, not a bag's metadata: rosbags' own refusal names it
+        return []
+    if not isinstance(listed, list):
+        return []
+    return [PurePath(x).name for x in listed if isinstance(x, str) and PurePath(x).name]
+
+
+def _check_storage_file(path: Path) -> None:
+    regular_file(path, what=_BAG, error=BagError)
+    size = path.stat().st_size
+    if size > MAX_STORAGE_BYTES:
+        raise BagError(f"{clip(path, 200)}: {size / (1 << 30):.3g} GiB, larger than the "
+                       f"{MAX_STORAGE_BYTES >> 30} GiB lfd reads of one bag file (an hour of the driver's "
+                       f"topics is under 1 GiB); record the demo alone ('ros2 bag record' of the joint states and "
+                       f"IO topics) or split the bag ('ros2 bag convert')")
 
 
 def _connections(reader, topic: str, msgtype: str, where: str, option: str) -> list:
@@ -259,7 +312,7 @@ def _joint_states(reader, topic: str, arms: list, topics: BagTopics, where: str)
     option = "--topic" if topics.joints["left"] == topics.joints["right"] else f"--topic-{arms[0]}"
     connections = _connections(reader, topic, JOINT_STATE, where, option)
     wanted = {arm: joint_names(topics.prefixes[arm]) for arm in arms}
-    out = {arm: ([], [], []) for arm in arms}
+    out = {arm: ([], [], [], []) for arm in arms}
     seen, orders = [], {}
     for k, received, names, stamp, positions in _joint_messages(reader, connections, topic, where):
         if names not in orders:
@@ -276,15 +329,54 @@ def _joint_states(reader, topic: str, arms: list, topics: BagTopics, where: str)
                 if present:
                     orders[names][arm] = [index[n] for n in wanted[arm]]
         for arm, order in orders[names].items():
-            stamps, receipts, rows = out[arm]
+            stamps, receipts, rows, indices = out[arm]
             stamps.append(stamp)
             receipts.append(received)
             rows.append(positions[order])
+            indices.append(k)
     for arm in arms:
         if not out[arm][0]:
             raise BagError(_no_joints_message(where, topic, arm, wanted[arm], seen, topics))
-    return {arm: (np.array(s, dtype=np.int64), np.array(r, dtype=np.int64), np.array(q)) for arm, (s, r, q) in
-            out.items()}
+    found = {}
+    for arm, (s, r, q, k) in out.items():
+        found[arm] = (np.array(s, dtype=np.int64), np.array(r, dtype=np.int64), np.array(q))
+        _check_joint_values(*found[arm], np.array(k), arm=arm, topic=topic, names=wanted[arm], where=where)
+    return found
+
+
+def _stamp_text(ns: int) -> str:
+    """A stamp as ROS writes it: sec.nanosec (sec may be negative: before 1970)."""
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return f"{sec}.{nanosec:09d} s"
+
+
+def _check_joint_values(stamps: np.ndarray, received: np.ndarray, q: np.ndarray, indices: np.ndarray, *, arm: str,
+                        topic: str, names: list, where: str) -> None:
+    """Every joint angle an arm's messages give is finite, every stamp and receive time
+    after 1970, and there are at least two messages: each refusal names the message by
+    its index on the topic and its stamp."""
+    bad = ~np.isfinite(q)
+    if bad.any():
+        row, joint = np.argwhere(bad)[0]
+        raise BagError(f"{where}: message {indices[row]} on {clip(topic)} (stamped {_stamp_text(stamps[row])}) "
+                       f"gives {names[joint]} = {q[row, joint]}, not a finite joint angle: the bag is damaged or "
+                       f"was not written by the UR driver (a controller reports every joint's angle); record again")
+    before = (stamps < 0) | ((stamps == 0) & np.any(stamps != 0))
+    if before.any():
+        row = int(np.flatnonzero(before)[0])
+        raise BagError(f"{where}: message {indices[row]} on {clip(topic)} is stamped {_stamp_text(stamps[row])}, "
+                       f"before 1970 (or not at all): the {arm} arm's joint states need the driver's clock; "
+                       f"record again with the robot's clock set (the driver stamps each message)")
+    if np.any(received <= 0):
+        row = int(np.flatnonzero(received <= 0)[0])
+        raise BagError(f"{where}: message {indices[row]} on {clip(topic)} was received at "
+                       f"{_stamp_text(received[row])}, before 1970 (or not at all): the recording computer's clock "
+                       f"was not set; record again with it set")
+    if len(stamps) < 2:
+        raise BagError(f"{where}: {clip(topic)} holds one message of the {arm} arm's joint states (message "
+                       f"{indices[0]}, stamped {_stamp_text(stamps[0])}); a demo needs at least 2, spanning the "
+                       f"whole demonstration: record it with the driver running from before the first grasp to "
+                       f"after the last release")
 
 
 def _no_joints_message(where: str, topic: str, arm: str, wanted: list, seen: list, topics: BagTopics) -> str:
@@ -343,7 +435,16 @@ def _io_states(reader, arm: str, topics: BagTopics, where: str) -> tuple:
                            f"give the {arm} suction valve's output with --pin-{arm}")
         times.append(received)
         states.append(outputs[pin])
-    return np.array(times, dtype=np.int64), np.array(states, dtype=bool), sorted(switching)
+    times = np.array(times, dtype=np.int64)
+    if np.any(times <= 0):
+        k = int(np.flatnonzero(times <= 0)[0])
+        raise BagError(f"{where}: IO message {k} on {clip(topic)} was received at {_stamp_text(times[k])}, before "
+                       f"1970 (or not at all): the recording computer's clock was not set; record again with it set")
+    if len(times) < 2:
+        raise BagError(f"{where}: {clip(topic)} holds one IO message (received at {_stamp_text(times[0])}); a demo "
+                       f"needs at least 2, for the {arm} suction's state over the whole demonstration: record the "
+                       f"driver's io_and_status_controller with the joint states")
+    return times, np.array(states, dtype=bool), sorted(switching)
 
 
 def read_recording(path, topics: BagTopics) -> Recording:
@@ -423,7 +524,7 @@ def resample(recording: Recording, rate_hz: float = RATE_HZ, where: str = "the b
 
 
 def demo_from_bag(path, topics: BagTopics, kinematics: dict, objects: list, teacher: str, assembly=None,
-                  rate_hz: float = RATE_HZ) -> Demo:
+                  rate_hz: float = RATE_HZ, cell: str | None = None) -> Demo:
     """The demo a rosbag2 recorded, checked as an imported demo file is.
 
     Parameters
@@ -438,6 +539,8 @@ def demo_from_bag(path, topics: BagTopics, kinematics: dict, objects: list, teac
     teacher : str
     assembly : workcell.Assembly, optional
         The catalogue whose demonstrated parts must be among ``objects``.
+    cell : str, optional
+        The cell's directives: the joint path must not pass into its collision geometry.
 
     Raises
     ------
@@ -465,4 +568,4 @@ def demo_from_bag(path, topics: BagTopics, kinematics: dict, objects: list, teac
             "messages": {arm: {"joint_states": len(recording.joint_times[arm]), "io_states":
                                len(recording.io_times[arm])} for arm in ARMS}}
     demo = Demo(teacher=teacher, seed=None, rate_hz=rate_hz, samples=samples, objects=list(objects), meta=meta)
-    return check_demo(demo, where, kinematics=kinematics, assembly=assembly)
+    return check_demo(demo, where, kinematics=kinematics, assembly=assembly, cell=cell)

@@ -43,6 +43,11 @@ class DriverRecording:
     names: list | None = None  # other joint names for the left arm (its six motions, then zeros)
     swap_at: int | None = None  # the joint states' stamps k and k + 1 swapped
     without_io: bool = False
+    # Hostile recordings: values written into given messages, a clock before 1970, a cut recording.
+    values: dict = field(default_factory=dict)  # joint-state message index -> {joint name: value (NaN, inf)}
+    epoch_ns: int | None = None  # the joint states' clock at the start (default EPOCH_NS); <= 0: before 1970
+    joint_messages: int | None = None  # keep only the first so many joint-state messages of each topic
+    io_messages: int | None = None  # and of IO messages
 
 
 def _topics(recording: DriverRecording) -> dict:
@@ -124,16 +129,21 @@ def write_driver_bag(demo, path, recording: DriverRecording) -> dict:
         order = sorted((name, arm, j) for arm in group for j, name in enumerate(names[arm]))
         positions = np.column_stack([q[arm][:, j] for _, arm, j in order])
         template = JointStates(store, [name for name, _, _ in order])
-        for k, t in enumerate(stamps):
-            records.append((receive(t, topic), topic, JOINT_STATE, template.cdr(EPOCH_NS + int(round(stamp_times[k] * 1e9)),
-                                                                              positions[k])))
+        column = {name: i for i, (name, _, _) in enumerate(order)}
+        epoch = EPOCH_NS if recording.epoch_ns is None else recording.epoch_ns
+        for k, t in enumerate(stamps[:recording.joint_messages]):
+            row = positions[k].copy()
+            for name, value in recording.values.get(k, {}).items():
+                row[column[name]] = value
+            records.append((receive(t, topic), topic, JOINT_STATE, template.cdr(epoch + int(round(stamp_times[k] * 1e9)),
+                                                                              row)))
     if not recording.without_io:
         io_topics = sorted(set(topics["io"][arm] for arm in arms))
         period = 1.0 / recording.io_rate_hz
         io_times = np.arange(-period / 2, duration + period, period)
         io_times = io_times + np.clip(rng.normal(0.0, recording.jitter_s, len(io_times)), -5e-4, 5e-4)
         for topic in io_topics:
-            for t in io_times:
+            for t in io_times[:recording.io_messages]:
                 row = min(max(int(np.searchsorted(demo.times - t0, t, side="right")) - 1, 0), len(demo.times) - 1)
                 out = [False] * 18
                 for arm in arms:
@@ -172,8 +182,8 @@ class JointStates:
 
     def cdr(self, stamp_ns: int, positions: np.ndarray) -> bytes:
         raw = bytearray(self.raw)
-        raw[self.stamp_at: self.stamp_at + 8] = np.array([stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000],
-                                                         dtype="<u4").tobytes()
+        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)  # builtin_interfaces/Time: int32 sec, uint32 nanosec
+        raw[self.stamp_at: self.stamp_at + 8] = np.array([sec], "<i4").tobytes() + np.array([nanosec], "<u4").tobytes()
         raw[self.position_at: self.position_at + 8 * self.n] = np.asarray(positions, dtype="<f8").tobytes()
         return bytes(raw)
 
