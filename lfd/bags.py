@@ -160,8 +160,12 @@ def _open(path: Path):
         reader = Reader(path)
         reader.open()
     except Exception as err:  # rosbags, sqlite, mcap, YAML: a folder or file rosbags cannot read
-        raise BagError(f"{where}: not a rosbag2 lfd can read ({type(err).__name__}: {cut(str(err), 160)}); give "
-                       f"the folder 'ros2 bag record' wrote (its metadata.yaml and .db3 or .mcap files)") from err
+        looks_like_one = (path / "metadata.yaml").is_file() if path.is_dir() else path.suffix in _STORAGE_SUFFIXES
+        fix = ("the bag is damaged or cut short (copied while 'ros2 bag record' was still writing?): copy it again "
+               "from the recording computer, or record again" if looks_like_one else
+               "give the folder 'ros2 bag record' wrote (its metadata.yaml and .db3 or .mcap files)")
+        raise BagError(f"{where}: not a rosbag2 lfd can read ({type(err).__name__}: {cut(str(err), 160)}); "
+                       f"{fix}") from err
     return reader
 
 

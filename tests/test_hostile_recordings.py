@@ -167,6 +167,7 @@ def _huge(path: Path, size: int) -> None:
         file.truncate(size)  # sparse: no disk used
 
 
+DAMAGED = "the bag is damaged or cut short"
 BAG_FILES = {  # what the bag folder (or the path given) is -> (storage, how to make it, what is given, words)
     "the bag a named pipe": ("mcap", lambda bag: os.mkfifo(bag.parent / "demo.mcap"), "demo.mcap",
                              ["is a named pipe, not a file"]),
@@ -191,11 +192,11 @@ BAG_FILES = {  # what the bag folder (or the path given) is -> (storage, how to 
                      ["larger than the 8 GiB lfd reads of one bag file", "split the bag"]),
     "a huge .db3 given alone": ("sqlite3", lambda bag: _huge(_storage_file(bag), 9 << 30), "bag/bag.db3",
                                 ["larger than the 8 GiB"]),
-    "a truncated .db3": ("sqlite3", lambda bag: _cut(_storage_file(bag)), "bag", ["malformed", "rosbag2"]),
-    "a truncated .mcap": ("mcap", lambda bag: _cut(_storage_file(bag)), "bag", ["rosbag2"]),
-    "a truncated .mcap given alone": ("mcap", lambda bag: _cut(_storage_file(bag)), "bag/bag.mcap", ["rosbag2"]),
+    "a truncated .db3": ("sqlite3", lambda bag: _cut(_storage_file(bag)), "bag", ["malformed", DAMAGED]),
+    "a truncated .mcap": ("mcap", lambda bag: _cut(_storage_file(bag)), "bag", [DAMAGED, "copy it again"]),
+    "a truncated .mcap given alone": ("mcap", lambda bag: _cut(_storage_file(bag)), "bag/bag.mcap", [DAMAGED]),
     "metadata.yaml not YAML": ("sqlite3", lambda bag: (bag / "metadata.yaml").write_text("{{{: ["), "bag",
-                               ["not a rosbag2 lfd can read"]),
+                               ["not a rosbag2 lfd can read", DAMAGED]),
 }
 
 
@@ -400,23 +401,32 @@ def test_an_interrupted_write_is_named_to_a_reader_not_called_foreign(command, h
     assert "not a robot database" not in capsys.readouterr().err
 
 
-def test_a_writer_rolls_the_interrupted_write_back_first(source, folder, capsys):
-    where = folder / "hot_writer"
-    where.mkdir()
+HOT_WRITERS = {  # command -> the demos after it: (id, disabled)
+    "demo disable": (["demo", "disable", "2"], [(i, int(i == 2)) for i in range(1, 10)]),
+    "demo import": (["demo", "import", "{demo}"], [(i, 0) for i in range(1, 11)]),
+}
+
+
+@pytest.mark.parametrize("command", list(HOT_WRITERS))
+def test_a_writer_rolls_the_interrupted_write_back_first(command, source, demo_file, folder, capsys):
+    """SQLite rolls a hot journal back when a writer opens the file: the demos are as
+    they were before the killed write, then the command's own change is made."""
+    argv, after = HOT_WRITERS[command]
+    where = _case_folder(folder / "hot_writer", command)
     path = where / "robot.db"
     shutil.copy(source, path)
     _kill_mid_write(path)
-    status, out, err = run_lfd(["demo", "disable", "2", "--db", path], capsys)
+    status, out, err = run_lfd([a.format(demo=demo_file) for a in argv] + ["--db", path], capsys)
     assert status == 0, err
     assert not Path(f"{path}-journal").exists()
     with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as rolled, \
             sqlite3.connect(f"file:{source}?mode=ro", uri=True) as original:
-        query = "SELECT id, teacher, samples FROM demos ORDER BY id"
+        query = "SELECT id, teacher, samples FROM demos WHERE id <= 9 ORDER BY id"
         assert rolled.execute(query).fetchall() == original.execute(query).fetchall()
         assert rolled.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
-        assert rolled.execute("SELECT id FROM demos WHERE disabled = 1").fetchall() == [(2,)]
+        assert rolled.execute("SELECT id, disabled FROM demos ORDER BY id").fetchall() == after
     status, out, err = run_lfd(["demo", "list", "--db", path], capsys)
-    assert status == 0 and "disabled" in out and "gone" not in out, err
+    assert status == 0 and "gone" not in out, err
 
 
 @pytest.fixture(scope="module")
