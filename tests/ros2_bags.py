@@ -134,7 +134,8 @@ def write_driver_bag(demo, path, recording: DriverRecording) -> dict:
         for k, t in enumerate(stamps[:recording.joint_messages]):
             row = positions[k].copy()
             for name, value in recording.values.get(k, {}).items():
-                row[column[name]] = value
+                if name in column:  # per arm: the arm's own topic
+                    row[column[name]] = value
             records.append((receive(t, topic), topic, JOINT_STATE, template.cdr(epoch + int(round(stamp_times[k] * 1e9)),
                                                                               row)))
     if not recording.without_io:
