@@ -539,6 +539,13 @@ def test_lfd_station_refuses_an_option_out_of_range(option, value, words, capsys
     assert not (tmp_path / "lfd.db").exists()
 
 
+def test_lfd_station_refuses_a_file_for_its_reports_folder(capsys, tmp_path):
+    (tmp_path / "notes").write_text("the user's\n")
+    status, out, err = run_lfd(["station", "--db", tmp_path / "lfd.db", "--out", tmp_path / "notes"], capsys)
+    assert_clean_refusal(status, err, "--out", "is a file; give a folder")
+    assert (tmp_path / "notes").read_text() == "the user's\n" and not (tmp_path / "lfd.db").exists()
+
+
 def test_lfd_station_on_a_port_in_use_says_so(capsys, tmp_path):
     taken = socket.socket()
     taken.bind(("127.0.0.1", 0))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from lfd.cli._common import (DEFAULT_SCENARIO, DEMOS, MAX_DEMOS, MAX_WORKERS, PORT, SEED, add_db, add_frames,
-                             add_scenario, at_least, command, realtime_rate)
+                             add_scenario, at_least, command, output_folder, realtime_rate)
 
 __all__ = ["add_commands"]
 
@@ -16,7 +16,7 @@ def add_commands(commands) -> None:
     add_scenario(station, CHANGED_SCENARIO, "the changed scene to work in")
     station.add_argument("--demo-scenario", default=None, help=f"the scene of the demos (default: {DEFAULT_SCENARIO})")
     add_db(station)
-    station.add_argument("--out", default="out", help="folder for the reports (default: out)")
+    station.add_argument("--out", type=output_folder, default="out", help="folder for the reports (default: out)")
     station.add_argument("--port", type=PORT, default=0,
                          help="the page's port on 127.0.0.1, 0 to 65535 (default 0: a free one)")
     station.add_argument("--seed", type=SEED, default=0, help="seeds the demos and learning (default 0)")
