@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
+from workcell.errors import clip, cut
+
 __all__ = ["ARGUMENTS", "CommandError", "MAX_DEPTH", "parse_arguments"]
 
 MAX_DEPTH = 4  # a command's body is a flat object; a little room for nesting, no more
@@ -54,7 +56,7 @@ def parse_arguments(name: str, body: bytes) -> dict:
     for key in arguments:
         if key not in fields:
             takes = ", ".join(fields) or "no arguments"
-            raise CommandError(f"{name}: unknown argument {_shown(key)} (it takes {takes})")
+            raise CommandError(f"{name}: unknown argument {cut(key)} (it takes {takes})")
     for key, field in fields.items():
         if key not in arguments:
             if field.required:
@@ -76,7 +78,7 @@ def _json_object(body: bytes) -> dict:
     try:
         value = json.loads(text, parse_constant=_no_constant)
     except (ValueError, RecursionError) as err:  # int() past Python's digit limit is a ValueError too
-        raise CommandError(f"the request is not JSON ({_shown(str(err))})") from None
+        raise CommandError(f"the request is not JSON ({clip(err, 120)})") from None
     if not isinstance(value, dict):
         raise CommandError("the request must be a JSON object, like {\"sequence_id\": 1}")
     return value
@@ -115,7 +117,7 @@ def _check(name: str, key: str, field: _Field, value) -> None:
         if type(value) is not int:  # bool is a subclass of int; a float (1.0, 1e400) is no id
             raise CommandError(f"{name}: {key} must be a whole number (an order's number), got {_kind(value)}")
         if not 1 <= value <= MAX_ID:
-            raise CommandError(f"{name}: {key} must be an order's number, 1 or more (got {_shown(str(value))})")
+            raise CommandError(f"{name}: {key} must be an order's number, from 1 to {MAX_ID} (got {cut(value)})")
     elif field.kind == "text":
         if not isinstance(value, str):
             raise CommandError(f"{name}: {key} must be text, got {_kind(value)}")
@@ -129,8 +131,3 @@ def _kind(value) -> str:
     names = {bool: "true/false", int: "a whole number", float: "a decimal number", str: "text", list: "a list",
              dict: "an object", type(None): "null"}
     return names.get(type(value), type(value).__name__)
-
-
-def _shown(text: str, limit: int = 60) -> str:
-    text = repr(text) if len(text) <= limit else repr(text[:limit]) + "..."
-    return "".join(c if c.isprintable() else "?" for c in text)

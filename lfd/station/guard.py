@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import json
 
+from workcell.errors import clip
+
 __all__ = ["Guard", "MAX_BODY"]
 
 MAX_BODY = 8 * 1024  # bytes: a command is a few keys; a comment is at most 500 characters
@@ -63,16 +65,16 @@ class Guard:
         host = headers.get("host", "").lower()
         if host not in self.hosts:
             return 400, (f"this station answers only as http://127.0.0.1:{self.port}/ (the request named the host "
-                         f"{_cut(host) or 'nothing'}): open that address in a browser on this machine")
+                         f"{clip(host) or 'nothing'}): open that address in a browser on this machine")
         if method.upper() in _SAFE_METHODS:
             return None
         origin = headers.get("origin")
         if origin is not None and origin.lower() not in self.origins:
-            return 403, (f"a page from {_cut(origin)} may not command the station: use the station's own page, "
+            return 403, (f"a page from {clip(origin)} may not command the station: use the station's own page, "
                          f"http://127.0.0.1:{self.port}/")
         fetch_site = headers.get("sec-fetch-site")
         if fetch_site is not None and fetch_site.lower() not in ("same-origin", "none"):
-            return 403, (f"a {_cut(fetch_site)} request may not command the station: use the station's own page, "
+            return 403, (f"a {clip(fetch_site)} request may not command the station: use the station's own page, "
                          f"http://127.0.0.1:{self.port}/")
         return None
 
@@ -124,11 +126,6 @@ def _replay(body: bytes, receive):
 
 def _too_big() -> str:
     return f"the request's body is larger than the station takes ({MAX_BODY} bytes): a command is a few short fields"
-
-
-def _cut(text: str, limit: int = 80) -> str:
-    text = "".join(c if c.isprintable() else "?" for c in text)
-    return text if len(text) <= limit else text[:limit] + "..."
 
 
 async def _answer(send, status: int, reason: str) -> None:

@@ -32,7 +32,7 @@ from starlette.routing import Route
 
 from lfd.station.commands import ARGUMENTS, CommandError, parse_arguments
 from lfd.station.guard import Guard
-from workcell.errors import UserError
+from workcell.errors import UserError, clip
 
 __all__ = ["make_app", "serve", "PortInUse"]
 
@@ -125,7 +125,7 @@ class _Api:
     async def command(self, request):
         name = request.path_params["name"].replace("-", "_")
         if name not in ARGUMENTS:
-            return _refused(404, f"{_cut(name)}: not a command of the station (it takes "
+            return _refused(404, f"{clip(name)}: not a command of the station (it takes "
                                  f"{', '.join(n.replace('_', '-') for n in ARGUMENTS)})")
         if not self.session.control.drives(self.token(request)):
             return _refused(409, "you do not drive the cell: take control first (another browser may hold it)")
@@ -155,11 +155,6 @@ class _Api:
 
 def _refused(status: int, reason: str) -> JSONResponse:
     return JSONResponse({"reason": reason}, status_code=status)
-
-
-def _cut(text: str, limit: int = 60) -> str:
-    text = "".join(c if c.isprintable() else "?" for c in text)
-    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def listening_socket(port: int) -> socket.socket:
