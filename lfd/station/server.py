@@ -149,7 +149,7 @@ class _Api:
         allowed = _PLAN_FILES if folder.name == "plan" else ("learning.html", "run.json")
         path = folder / name
         if name not in allowed or not path.is_file():
-            return JSONResponse({"reason": f"{name}: no such page of this run"}, status_code=404)
+            return _refused(404, f"{clip(name)}: no such page of this run")
         return FileResponse(path)
 
 
