@@ -60,8 +60,10 @@ def plan(db, base):
 
 @pytest.fixture(scope="module")
 def obstacle_plan(db, base):
-    """A passed plan of the changed scene: a tool case lies on the table."""
+    """A passed plan of the changed scene (a tool case lies on the table), into an empty
+    folder of the user's: lfd adopts it."""
     folder = base / "obstacle_plan"
+    folder.mkdir()
     assert main(["plan", "--db", str(db), "--scenario", str(CHANGED_SCENARIO), "--out", str(folder)]) == 0
     return folder
 
@@ -155,20 +157,17 @@ def test_dot_in_a_project_is_refused(kind, db, plan, tmp_path, capsys, monkeypat
     assert tree_state(tmp_path) == before
 
 
-def test_plan_into_an_empty_folder_and_again_keeps_the_users_files(db, tmp_path, capsys):
-    """An empty folder is lfd's to write; a re-plan there replaces lfd's files only: the
-    .git/, .env, .venv/, a goal file of the user's and a symlinked folder added since stay."""
-    folder = tmp_path / "empty"
-    folder.mkdir()
-    status, _, err = run_lfd(["plan", "--db", db, "--out", folder], capsys)
-    assert status == 0, err
+def test_a_re_plan_keeps_the_users_files(plan, db, tmp_path, capsys):
+    """A re-plan in lfd's plan folder replaces lfd's files only: the .git/, .env, .venv/,
+    a goal file of the user's, a symlinked folder and a named pipe added since stay."""
+    folder = _copy(plan, tmp_path / "plan")
     _user_tree(folder, "project")
     (folder / ".env").write_text("KEY=1\n")
     (folder / "goals").mkdir()
     (folder / "goals" / "my_own_goal.yaml").write_text("goal: mine\n")
     _with_symlinked_folder(folder)
-    os.mkfifo(folder / "a_pipe")
-    ours = [f"empty/{n}" for n in PLAN_SET]
+    os.mkfifo(folder / "a_pipe")  # never opened: lfd reads none of the user's files
+    ours = [f"plan/{n}" for n in PLAN_SET]
     before = tree_state(tmp_path, ignore=ours)
     inode = (folder / "verification.json").stat().st_ino
     status, _, err = run_lfd(["plan", "--db", db, "--out", folder], capsys)
@@ -177,6 +176,12 @@ def test_plan_into_an_empty_folder_and_again_keeps_the_users_files(db, tmp_path,
     assert (folder / "verification.json").stat().st_ino != inode  # lfd's own file is replaced
     from verify.plan_files import read_plan_folder
     assert len(read_plan_folder(folder).motions) == 4
+
+
+def test_an_empty_folder_is_adopted(obstacle_plan):
+    from verify.plan_files import read_plan_folder
+
+    assert (obstacle_plan / RECORD).is_file() and read_plan_folder(obstacle_plan).obstacles
 
 
 def _edit(kind: str):
@@ -335,8 +340,9 @@ def _wait_for_lock(folder: Path, process, purpose: str, timeout: float = 90.0) -
 
 @pytest.mark.long
 def test_a_re_plan_while_the_plan_executes_is_refused_and_the_execution_recorded(plan, db, tmp_path, capsys):
-    from verify.plan_files import read_plan_folder
-
+    """A real second process executes the plan: a re-plan meanwhile is refused at once,
+    naming it. The user's report.html put in the folder meanwhile is not replaced: what
+    was executed goes into a new file beside the folder, and the refusal says where."""
     folder = _copy(plan, tmp_path / "plan")
     process = subprocess.Popen(LFD + ["execute", "--out", str(folder)], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
@@ -344,29 +350,12 @@ def test_a_re_plan_while_the_plan_executes_is_refused_and_the_execution_recorded
         _wait_for_lock(folder, process, "executed")
         status, _, err = run_lfd(["plan", "--db", db, "--out", folder], capsys)
         assert_clean_refusal(status, err, f"{folder} is being executed (process {process.pid})", "wait")
-        stdout, stderr = process.communicate(timeout=300)
-    finally:
-        process.kill()
-    assert process.returncode == 0, stderr[-3000:]
-    assert "success; wrote" in stdout
-    stored = read_plan_folder(folder)
-    assert stored.verification["execution"]["success"]
-
-
-@pytest.mark.long
-def test_an_execution_the_plan_folder_cannot_take_is_recorded_beside_it(plan, tmp_path, capsys):
-    """The user's report.html put in the plan folder while it executes: lfd does not
-    replace it, and writes what was executed into a new file beside the folder instead."""
-    folder = _copy(plan, tmp_path / "plan")
-    process = subprocess.Popen(LFD + ["execute", "--out", str(folder)], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
-    try:
-        _wait_for_lock(folder, process, "executed")
         (folder / "report.html").write_text("<p>my own report</p>")
         before = tree_state(tmp_path, ignore=["plan/.lfd-owned.json", "plan/.lfd-lock"])
         stdout, stderr = process.communicate(timeout=300)
     finally:
         process.kill()
+    assert "placed" in stdout  # it ran
     assert_clean_refusal(process.returncode, stderr, "was executed (a success)", "report.html",
                          "could not take its record", "the record is in")
     records = list(tmp_path.glob("plan.execution-*.json"))
