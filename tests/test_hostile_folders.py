@@ -294,6 +294,19 @@ def test_a_re_export_keeps_the_users_goal_and_git(export, plan, tmp_path, capsys
     assert "wrote" in out and (folder / "goals" / "my_own_goal.yaml").read_text() == "goal: mine\n"
 
 
+def test_an_export_into_the_plan_folder_leaves_the_plan_whole(plan, tmp_path, capsys):
+    """Two sets in one folder lfd owns: writing one never removes the other's files."""
+    from verify.plan_files import read_plan_folder
+
+    folder = _copy(plan, tmp_path / "plan")
+    before = tree_state(tmp_path, ignore=["plan/" + RECORD, "plan/" + LOCK])
+    status, _, err = run_lfd(["export", "--plan", folder, "--format", "ros2", "--out", folder], capsys)
+    assert status == 0, err
+    after = tree_state(tmp_path, ignore=["plan/" + RECORD, "plan/" + LOCK])
+    assert {k: v for k, v in after.items() if k in before} == before
+    assert (folder / "steps.yaml").is_file() and len(read_plan_folder(folder).motions) == 4
+
+
 RUN_EDITS = {
     "run.json edited": ("run.json", "changed since lfd wrote it"),
     "learning.html of the user's": ("learning.html", "lfd did not write"),
@@ -571,6 +584,9 @@ PLAN_FOLDERS = {  # case -> (change to the folder, what the refusal says)
     "manifest lists /etc/passwd": (_manifest_lists("/etc/passwd"), "not a relative name inside the folder"),
     "manifest lists a link outside": (_link_outside("report.html"), "lies outside the folder"),
     "manifest lists ~root/.bashrc": (_manifest_lists("~root/.bashrc"), "not a relative name"),
+    "manifest lists a name of 5000 characters": (_manifest_lists("x" * 5000), "File name too long"),
+    "a subtask without its key": (_verification_field("subtasks", [{"passed": False}]),
+                                  "subtasks is not a list of records with their keys"),
     "plan.npz of 6 GiB": (_sparse("plan.npz"), "plan.npz: larger than 128 MiB"),
     "report.html of 6 GiB": (_sparse("report.html"), "report.html: larger than 512 MiB"),
     "manifest.json of 6 GiB": (_sparse("manifest.json"), "manifest.json: larger than 1 MiB"),

@@ -275,8 +275,13 @@ def _check_manifest(out: Path) -> dict:
                                f"{len(PLAN_FILES) - 1}; plan again")
     kept = {}
     for name, digest in digests.items():
-        path = name_inside(out, name, what="manifest's file", error=NotVerifiedError)
-        if not path.exists() and not path.is_symlink():
+        try:
+            path = name_inside(out, name, what="manifest's file", error=NotVerifiedError)
+            present = path.exists() or path.is_symlink()
+        except (OSError, RuntimeError) as err:  # a name too long, a link that loops
+            raise NotVerifiedError(f"{manifest_path}: lists {clip(name)}, which cannot be read "
+                                   f"({getattr(err, 'strerror', None) or err}); plan again") from None
+        if not present:
             raise NotVerifiedError(f"{path} is missing: the folder does not hold one verified plan (being written "
                                    f"or incomplete); plan again")
         data = _read(out, name, _LIMITS.get(name, _PAGE_LIMIT))
@@ -455,8 +460,8 @@ def _context(verification) -> PlanContext:
     if not isinstance(verification.get("order", []), list) or not isinstance(verification.get("links", {}), dict):
         raise _Bad("order or links is not as lfd writes it")
     if not isinstance(verification.get("subtasks", []), list) or not all(
-            isinstance(s, dict) for s in verification.get("subtasks", [])):
-        raise _Bad("subtasks is not a list of records")
+            isinstance(s, dict) and isinstance(s.get("key"), str) for s in verification.get("subtasks", [])):
+        raise _Bad("subtasks is not a list of records with their keys")
     return PlanContext.from_dict(verification)
 
 

@@ -131,7 +131,8 @@ class OwnedFolder:
     """A folder lfd owns: its path and its ownership record (name -> entry).
 
     An entry is ``{"kind": "folder"}`` or ``{"kind": "file", "states": [[size, sha256], ...]}``:
-    the states the file may be in and still be lfd's (two while a set is moved into place).
+    the states the file may be in and still be lfd's (two while a set is moved into place);
+    with ``"set"``, the set it belongs to (:func:`owned_set`'s ``what``).
     """
 
     def __init__(self, path: Path, entries: dict, made: bool, staging: list, what: str):
@@ -225,30 +226,35 @@ class OwnedFolder:
         self.save()
 
     def remove_if_unused(self) -> None:
-        """The folder lfd made for a set it then did not write: gone again, if it holds
-        nothing but lfd's record and lock."""
-        if not self.made:
-            return
+        """A folder lfd claimed for a set it then did not write, as it was: lfd's record
+        and lock gone again if it holds nothing else, and the folder too if lfd made it."""
         try:
             if set(os.listdir(self.path)) <= {RECORD, LOCK}:
                 for name in (RECORD, LOCK):
                     (self.path / name).unlink(missing_ok=True)
-                os.rmdir(self.path)
+                if self.made:
+                    os.rmdir(self.path)
         except OSError:
             pass
 
     # -- moving a staged set into place ------------------------------------------------
 
-    def commit(self, staging: Path, *, last: str | None = None, keep=()) -> None:
-        """The staged files take their places; lfd's files of the set before that the new
-        one does not hold are removed (but ``keep``); ``last`` moves in last of all."""
-        staged = _walk(staging)
-        previous = [n for n in self.entries if n not in staged and n not in keep]
+    def of_set(self, group: str) -> list:
+        """The recorded names of the set ``group`` (a plan, an export) in this folder."""
+        return sorted(n for n, e in self.entries.items() if e.get("set") == group)
+
+    def commit(self, staging: Path, *, group: str, last: str | None = None, keep=()) -> None:
+        """The staged files take their places as the set ``group``; lfd's files of that
+        set before that the new one does not hold are removed (but ``keep``; another set
+        in the same folder, a plan beside an export, is left as it is); ``last`` moves in
+        last of all."""
+        staged = {name: dict(entry, set=group) for name, entry in _walk(staging).items()}
+        previous = [n for n in self.of_set(group) if n not in staged and n not in keep]
         self.refuse_foreign(sorted(staged) + previous)
         for name, entry in staged.items():  # lfd's either way while the files move
             old = self.entries.get(name)
             if entry["kind"] == "file" and old is not None and old["kind"] == "file":
-                entry = {"kind": "file", "states": old["states"] + entry["states"]}
+                entry = dict(entry, states=old["states"] + entry["states"])
             self.entries[name] = entry
         self.save()
         if last is not None and last in staged:
@@ -378,8 +384,8 @@ def _not_lfds(path: Path, names: list) -> FolderError:
 
 
 def precheck(path, *, what: str = "output folder", expect=()) -> None:
-    """Refuse at once, before the work, what writing the names ``expect`` into the
-    folder ``path`` would refuse then (nothing is made or written)."""
+    """Refuse at once, before the work, what writing the set ``what`` (the names
+    ``expect``) into the folder ``path`` would refuse then (nothing is made or written)."""
     path = Path(path)
     try:
         info = os.stat(path)
@@ -396,7 +402,7 @@ def precheck(path, *, what: str = "output folder", expect=()) -> None:
         raise folder_error(err, path, "look") from None
     if RECORD in names:
         folder = _read_record(path, what)
-        folder.refuse_foreign(sorted(folder.entries) + list(expect))
+        folder.refuse_foreign(folder.of_set(what) + list(expect))
     elif names:
         raise _not_lfds(path, names)
 
@@ -482,11 +488,11 @@ def owned_set(path, *, what: str, last: str | None = None, keep=(), purpose: str
             folder.reload()
             folder.clear_stale_staging()
             # Every file of the set before is replaced or removed: each must still be lfd's.
-            folder.refuse_foreign(sorted(set(folder.entries) - set(keep)) + list(expect))
+            folder.refuse_foreign(sorted(set(folder.of_set(what)) - set(keep)) + list(expect))
             staging = folder.new_staging()
             try:
                 yield staging
-                folder.commit(staging, last=last, keep=keep)
+                folder.commit(staging, group=what, last=last, keep=keep)
             finally:
                 folder.drop_staging(staging)
     except OSError as err:
