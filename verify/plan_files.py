@@ -43,7 +43,7 @@ from workcell.assembly import ARMS
 from workcell.errors import clip
 from workcell.files import claim_folder, owned_set, write_atomically
 from workcell.objects import SceneObject
-from workcell.reading import FileKindError, name_inside, read_bounded
+from workcell.reading import name_inside, read_bounded
 
 __all__ = ["PlanContext", "StoredPlan", "write_plan_folder", "read_plan_folder", "check_scenario", "FORMAT",
            "PLAN_FILES", "now", "scene_digest", "product_of"]
@@ -293,7 +293,7 @@ def _check_manifest(out: Path) -> dict:
     return kept
 
 
-def _npz(data: bytes, where: Path) -> dict:
+def _npz(data: bytes) -> dict:
     """The arrays of ``plan.npz``: each member's name, type and size checked from the
     zip's headers and the array's own header before it is inflated."""
     try:
@@ -403,7 +403,7 @@ def _motion(m, k: int, arrays: dict, parts: dict) -> SubtaskMotion:
                          placement=tuple(_number(v, f"motion {m['key']}'s placement") for v in placement))
 
 
-def _trajectory(k: int, key: str, arm: str, arrays: dict):
+def _trajectory(k: int, arm: str, arrays: dict):
     from pydrake.trajectories import PiecewisePolynomial
 
     from verify.trajectory import ArmTrajectory
@@ -423,9 +423,9 @@ def _trajectory(k: int, key: str, arm: str, arrays: dict):
                          joint_moves=tuple((float(a), float(b)) for a, b in moves))
 
 
-def _read_plan_arrays(data: bytes, where: Path) -> tuple:
+def _read_plan_arrays(data: bytes) -> tuple:
     """(motions, trajectories by key, parts, obstacles, meta) from a plan's ``plan.npz``."""
-    arrays = _npz(data, where)
+    arrays = _npz(data)
     if "meta" not in arrays or arrays["meta"].shape != ():
         raise _Bad("no meta record")
     meta = _json(str(arrays["meta"][()]).encode())
@@ -445,7 +445,7 @@ def _read_plan_arrays(data: bytes, where: Path) -> tuple:
         if motion.key in trajectories:
             raise _Bad(f"motion {motion.key} twice")
         motions.append(motion)
-        trajectories[motion.key] = _trajectory(k, motion.key, motion.arm, arrays)
+        trajectories[motion.key] = _trajectory(k, motion.arm, arrays)
     return motions, trajectories, parts, obstacles, meta
 
 
@@ -477,12 +477,9 @@ def read_plan_folder(out) -> StoredPlan:
         infinite, an arm the cell does not have, a zip member too large, a pipe).
     """
     out = Path(out)
+    files = _check_manifest(out)
     try:
-        files = _check_manifest(out)
-    except FileKindError as err:
-        raise NotVerifiedError(f"{err}; plan again") from None
-    try:
-        motions, trajectories, parts, obstacles, meta = _read_plan_arrays(files["plan.npz"], out / "plan.npz")
+        motions, trajectories, parts, obstacles, meta = _read_plan_arrays(files["plan.npz"])
     except (_Bad, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise NotVerifiedError(f"{out / 'plan.npz'}: not a plan lfd wrote: {clip(err, 300)}; plan again") from None
     except Exception as err:  # numpy, zipfile, Drake: a file lfd did not write as it is

@@ -235,8 +235,9 @@ def _record_execution(out: Path, phase, stored, plan, scene, outcome) -> list:
         record = {"format": "lfd-execution 1", "plan": str(out), "executed": now(), "execution": outcome.to_dict(),
                   "verification": plan.to_dict()}
         where = _new_file_beside(out, json.dumps(record, indent=2) + "\n")
-        raise NotExecutedError(f"the plan in {out} was executed ({'a success' if outcome.success else 'NOT a success'}"
-                               f"), but the folder could not take its record ({err}): the record is in {where}") from None
+        verdict = "a success" if outcome.success else "NOT a success"
+        raise NotExecutedError(f"the plan in {out} was executed ({verdict}), but the folder could not take its record "
+                               f"({err}): the record is in {where}") from None
 
 
 def _new_file_beside(out: Path, text: str) -> Path:
@@ -246,7 +247,8 @@ def _new_file_beside(out: Path, text: str) -> Path:
     from datetime import datetime, timezone
 
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    for folder in (out.absolute().parent, Path(tempfile.gettempdir())):
+    out = Path(os.path.abspath(out))  # "." has a name too
+    for folder in (out.parent, Path(tempfile.gettempdir())):
         try:
             descriptor, name = tempfile.mkstemp(dir=folder, prefix=f"{out.name[:100]}.execution-{stamp}-",
                                                 suffix=".json")
