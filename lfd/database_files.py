@@ -12,11 +12,12 @@ only reads works on a file it may not write, and never creates, migrates or chan
 from __future__ import annotations
 
 import sqlite3
+import stat
 from pathlib import Path
 from urllib.parse import quote
 
 from workcell.errors import UserError, clip
-from workcell.reading import regular_file
+from workcell.reading import kind_of, regular_file
 
 __all__ = ["DatabaseError", "Cursor", "check_database_path", "connect", "check_schema", "statements", "MAKE_ONE",
            "JOURNAL_SUFFIX", "interrupted_write"]
@@ -47,6 +48,25 @@ def check_database_path(path: Path, read_only: bool) -> None:
         regular_file(path, what="robot database file (--db)", error=DatabaseError)
     elif read_only:
         raise DatabaseError(f"{shown}: no robot database there; {MAKE_ONE.format(path=shown)}, or give --db")
+    _check_companions(path)
+
+
+def _check_companions(path: Path) -> None:
+    """SQLite opens the files it keeps beside a database (its rollback journal, its
+    write-ahead log and shared memory) by their names: one that is a named pipe would
+    block it for ever, a folder fail with a message about transactions."""
+    for suffix in (JOURNAL_SUFFIX, "-wal", "-shm"):
+        companion = path.with_name(path.name + suffix)
+        if companion.is_symlink() or companion.exists():
+            try:
+                mode = companion.stat().st_mode
+            except OSError:
+                mode = companion.lstat().st_mode
+            if not stat.S_ISREG(mode):
+                what = "rollback journal" if suffix == JOURNAL_SUFFIX else f"{suffix[1:]} file"
+                raise DatabaseError(f"{clip(companion, 200)}: is {kind_of(mode)}, where SQLite keeps the "
+                                    f"database's {what}: not one SQLite wrote; move it away and run the command "
+                                    f"again (lfd changes nothing there)")
 
 
 def connect(path: Path, read_only: bool) -> sqlite3.Connection:

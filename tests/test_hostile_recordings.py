@@ -354,6 +354,28 @@ def test_a_database_that_is_no_file_is_refused_by_kind_and_never_blocks(case, co
     refused(argv + ["--db", db], capsys, db, where, words, "--db")
 
 
+COMPANIONS = {  # what lies where SQLite keeps a database's journal or log -> how to make it, the words
+    "a named pipe as its journal": ("-journal", os.mkfifo, "robot.db-journal: is a named pipe"),
+    "a folder as its journal": ("-journal", Path.mkdir, "robot.db-journal: is a folder"),
+    "a device as its write-ahead log": ("-wal", lambda p: os.symlink("/dev/zero", p), "robot.db-wal: is a device"),
+}
+
+
+@pytest.mark.parametrize("command", ["demo list", "demo delete"])
+@pytest.mark.parametrize("case", list(COMPANIONS))
+def test_a_journal_that_is_no_file_is_refused_and_never_blocks(case, command, source, demo_file, folder, capsys):
+    suffix, make, words = COMPANIONS[case]
+    where = _case_folder(folder / "companions", f"{case} {command}")
+    db = where / "robot.db"
+    shutil.copy(source, db)
+    make(Path(f"{db}{suffix}"))
+    argv = [a.format(demo=demo_file) for a in DB_COMMANDS[command]]
+    before = tree_state(where, ignore=LOG)  # the database's bytes too (SQLite would block on the pipe)
+    status, out, err = run_lfd(argv + ["--db", db], capsys)
+    assert_clean_refusal(status, err, words, "where SQLite keeps the database's", "move it away")
+    assert tree_state(where, ignore=LOG) == before
+
+
 def _kill_mid_write(path: Path) -> None:
     """A writer killed in the middle of a transaction: the database and its hot journal."""
     script = ("import os, signal, sqlite3, sys\n"
