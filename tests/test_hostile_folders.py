@@ -362,7 +362,8 @@ def test_a_re_plan_while_the_plan_executes_is_refused_and_the_execution_recorded
     try:
         _wait_for_lock(folder, process, "executed")
         status, _, err = run_lfd(["plan", "--db", db, "--out", folder], capsys)
-        assert_clean_refusal(status, err, f"{folder} is being executed (process {process.pid})", "wait")
+        assert_clean_refusal(status, err, f"{folder} is being executed (process {process.pid}): wait for it to "
+                                          f"finish, or plan into another folder")
         (folder / "report.html").write_text("<p>my own report</p>")
         before = tree_state(tmp_path, ignore=["plan/.lfd-owned.json", "plan/.lfd-lock"])
         stdout, stderr = process.communicate(timeout=300)

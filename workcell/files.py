@@ -409,6 +409,7 @@ def precheck(path, *, what: str = "output folder", expect=()) -> None:
 
 # -- the lock ----------------------------------------------------------------------------
 
+_INSTEAD = {"planned": "plan into another folder", "exported into": "export into another folder"}
 _HELD: dict = {}  # real path of a folder -> [descriptor, purpose, depth]: the locks this process holds
 
 
@@ -446,8 +447,9 @@ def folder_lock(folder: OwnedFolder, purpose: str):
             holder = os.pread(descriptor, 200, 0).decode(errors="replace").split(" ", 1)
             pid = holder[0] if holder[0].strip().isdigit() else "?"
             doing = holder[1].strip() if len(holder) > 1 else "used"
-            raise FolderError(f"{folder.path} is being {doing} (process {pid}): wait for it to finish, or give "
-                              f"another folder") from None
+            instead = _INSTEAD.get(purpose, "give another folder")
+            raise FolderError(f"{folder.path} is being {doing} (process {pid}): wait for it to finish, or "
+                              f"{instead}") from None
         os.ftruncate(descriptor, 0)
         os.pwrite(descriptor, f"{os.getpid()} {purpose}".encode(), 0)
         _HELD[key] = [descriptor, purpose, 1]
