@@ -804,3 +804,23 @@ def test_a_long_folder_name(length, plan, tmp_path, capsys):
     else:
         assert_clean_refusal(status, err, "File name too long", "give a shorter name")
         assert os.listdir(tmp_path) == []
+
+
+def test_execute_of_a_plan_on_a_read_only_file_system_is_refused_before_it_runs(plan, mount, capsys):
+    """The execution could not be recorded there: refused before anything moves."""
+    point = mount("size=32m")
+    folder = _copy(plan, point / "plan")
+    if subprocess.run(["mount", "-o", "remount,ro", str(point)], capture_output=True).returncode != 0:
+        pytest.skip("cannot remount the tmpfs read-only")
+    before = tree_state(point)
+    status, out, err = run_lfd(["execute", "--out", folder], capsys)
+    assert_clean_refusal(status, err, str(folder), "read-only file system")
+    assert "placed" not in out and tree_state(point) == before
+
+
+def test_a_run_into_a_read_only_file_system_is_refused_before_the_database_is_opened(db, mount, capsys):
+    point = mount("ro,size=1m")
+    database = state(db, exact=True)
+    status, _, err = run_lfd(["run", "--db", db, "--out", point / "out", "--yes"], capsys)
+    assert_clean_refusal(status, err, str(point / "out"), "read-only file system")
+    assert os.listdir(point) == [] and state(db, exact=True) == database
