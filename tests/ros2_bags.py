@@ -46,6 +46,7 @@ class DriverRecording:
     # Hostile recordings: values written into given messages, a clock before 1970, a cut recording.
     values: dict = field(default_factory=dict)  # joint-state message index -> {joint name: value (NaN, inf)}
     epoch_ns: int | None = None  # the joint states' clock at the start (default EPOCH_NS); <= 0: before 1970
+    received_epoch_ns: int | None = None  # the recorder's clock at the start (default EPOCH_NS)
     joint_messages: int | None = None  # keep only the first so many joint-state messages of each topic
     io_messages: int | None = None  # and of IO messages
 
@@ -114,8 +115,9 @@ def write_driver_bag(demo, path, recording: DriverRecording) -> dict:
 
     def receive(t_s: float, topic: str) -> int:
         """When the recorder gets a message published at ``t_s``: later, and in order on its topic (DDS)."""
-        ns = EPOCH_NS + int(round((t_s + recording.latency_s + rng.exponential(recording.latency_s)) * 1e9))
-        last[topic] = max(ns, last.get(topic, 0) + 1000)
+        epoch = EPOCH_NS if recording.received_epoch_ns is None else recording.received_epoch_ns
+        ns = epoch + int(round((t_s + recording.latency_s + rng.exponential(recording.latency_s)) * 1e9))
+        last[topic] = max(ns, last.get(topic, -(1 << 62)) + 1000)
         return last[topic]
 
     stamp_times = stamps.copy()

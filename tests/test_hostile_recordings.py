@@ -121,6 +121,9 @@ BAG_VALUES = {  # how the driver's recording is broken -> import options, the wo
                              ["is stamped -1.000000000 s, before 1970"]),
     "stamps before 1970 per arm": (dict(per_arm=True, epoch_ns=-5_000_000_000), True,
                                    ["on /left/joint_states is stamped -5.000000000 s, before 1970"]),
+    "received before 1970": (dict(received_epoch_ns=-3_000_000_000), False,
+                             ["message 0 on /joint_states was received at -3.", "before 1970",
+                              "the recording computer's clock"]),
     "one joint state": (dict(joint_messages=1), False,
                         ["/joint_states holds one message of the left arm's joint states (message 0",
                          "a demo needs at least 2"]),
@@ -516,6 +519,9 @@ INTO_THE_CELL = {
     "the arms through each other": ([-1.30603, -0.74757, 1.33013, -3.10428, -3.27528, 1.3452],
                                     [(0,), (1,), (3,), (4,), (2,), (5,)],
                                     ("the left_", "and the right_arm shoulder_link")),
+    "the gripper folded into its own forearm": ([2.78299, -1.08099, 1.22381, -4.78499, -2.62843, -0.23691],
+                                                [(0, 1, 2, 3, 4, 5)],
+                                                ("the left_arm forearm_link and the left_gripper gripper_body",)),
 }
 JUST_CLEAR = [0.40682, -0.79984, 2.37824, -2.0107, -1.53001, 0.92074]  # the cup 5 mm above the table
 
