@@ -492,6 +492,9 @@ STORED_NAN = {  # command -> the words (the first bad demo or the model, and the
     "learn": (["learn"], ["demo 2", "left_q2 is nan", "'lfd demo disable 2'"]),
     "sequence list": (["sequence", "list"], ["demo 2", "left_q2 is nan", "'lfd demo disable 2'"]),
     "model show": (["model", "show"], ["model 1 (subtasks)", "holds NaN", "'lfd learn'"]),
+    "adapt": (["adapt"], ["demo 2", "left_q2 is nan", "'lfd demo disable 2'"]),
+    "plan": (["plan", "--out", "{out}.plan"], ["demo 2", "left_q2 is nan", "'lfd demo disable 2'"]),
+    "run": (["run", "--yes", "--out", "{out}.run"], ["demo 2", "left_q2 is nan", "'lfd demo disable 2'"]),
 }
 
 
@@ -503,6 +506,28 @@ def test_a_non_finite_stored_value_is_named_with_its_row_and_the_fix(command, st
     refused([a.format(out=out) for a in argv] + ["--db", stored_nan], capsys, stored_nan, stored_nan.parent,
             *words)
     assert not out.exists()
+
+
+@pytest.fixture(scope="module")
+def nan_model(source, folder):
+    """The nine demos as recorded, and a newest model with Infinity in its parameters."""
+    where = folder / "nan_model"
+    where.mkdir()
+    path = where / "robot.db"
+    shutil.copy(source, path)
+    with sqlite3.connect(path) as connection:
+        connection.execute("INSERT INTO models (created, demo_ids, parameters, task, subtasks) VALUES (?, ?, ?, ?, ?)",
+                           ("2025-12-24T00:00:00+00:00", json.dumps(list(range(1, 10))), '{"w1": Infinity}', "{}",
+                            "[]"))
+    return path
+
+
+@pytest.mark.parametrize("command", [["model", "show"], ["adapt"], ["run", "--yes", "--out", "{out}"]],
+                         ids=["model show", "adapt", "run"])
+def test_a_stored_model_that_is_not_finite_is_refused_before_it_is_used(command, nan_model, folder, capsys):
+    out = folder / "nan_model_out" / command[0]
+    refused([a.format(out=out) for a in command] + ["--db", nan_model], capsys, nan_model, nan_model.parent,
+            "model 1 (parameters): holds Infinity where a number must be finite", "learn again ('lfd learn')")
 
 
 # -- demos that pass into the cell --------------------------------------------------------------------
