@@ -22,7 +22,13 @@ cell (world frame). The :class:`~lfd.demo.Demo` is then checked as a demo file i
 
 A bag that cannot give a demo is refused with a :class:`BagError` naming the problem and
 the fix: not a bag, a topic missing or of another type, one arm only or joint names of
-another robot, stamps out of order, a gap in the joint states, a missing IO pin.
+another robot, stamps out of order, a gap in the joint states, a missing IO pin; a joint
+angle that is not finite, a stamp or receive time before 1970, a topic with one message
+(each named by its topic, its index there and its stamp). Before rosbags opens anything,
+every file of the bag it would open (the path given, metadata.yaml and the storage files
+it lists) must be a regular file (a named pipe, a device or a folder is named as such and
+never opened) of bounded size (:data:`MAX_METADATA_BYTES`, :data:`MAX_STORAGE_BYTES`).
+A damaged or cut bag is named so.
 """
 
 from __future__ import annotations
@@ -43,7 +49,7 @@ from workcell.reading import read_bounded, regular_file
 from workcell.ros2_types import IO_STATES, JOINT_STATE, MAX_PIN, joint_names, typestore
 
 __all__ = ["BagError", "BagTopics", "Recording", "bag_topics", "read_recording", "resample", "demo_from_bag",
-           "RATE_HZ", "MAX_GAP_S", "MAX_IO_GAP_S", "DEFAULT_JOINT_TOPIC", "DEFAULT_IO_TOPIC", "DEFAULT_PREFIXES",
+           "RATE_HZ", "MAX_GAP_S", "MAX_METADATA_BYTES", "MAX_STORAGE_BYTES", "MAX_IO_GAP_S", "DEFAULT_JOINT_TOPIC", "DEFAULT_IO_TOPIC", "DEFAULT_PREFIXES",
            "DEFAULT_PINS"]
 
 RATE_HZ = 125.0  # the UR10 (CB3) controller's rate: what every demo of lfd is sampled at
@@ -458,10 +464,11 @@ def read_recording(path, topics: BagTopics) -> Recording:
     Raises
     ------
     BagError
-        Not a bag; a topic missing or of another type; an arm's joints not in it; stamps
-        out of order; a gap of more than :data:`MAX_GAP_S` in an arm's joint states;
-        an IO message without the arm's pin, or a gap of more than :data:`MAX_IO_GAP_S`
-        between IO messages.
+        Not a bag, or a file of it no regular file or too large; a topic missing or of
+        another type; an arm's joints not in it; a joint angle not finite; a stamp or
+        receive time before 1970; one message only; stamps out of order; a gap of more
+        than :data:`MAX_GAP_S` in an arm's joint states; an IO message without the arm's
+        pin, or a gap of more than :data:`MAX_IO_GAP_S` between IO messages.
     """
     path = Path(path)
     where = clip(path, 200)

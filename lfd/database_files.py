@@ -7,6 +7,13 @@ definition. A file that is not (another application's SQLite file, one with a fo
 table or a table of our name defined otherwise, one missing a table) is refused before
 anything is written to it. Read-only opening uses SQLite's ``mode=ro``: a command that
 only reads works on a file it may not write, and never creates, migrates or changes one.
+
+The path must be a regular file (or missing, for a command that creates one): a named
+pipe, a device or a folder is named as such and never opened (SQLite would wait on a
+pipe for ever and take ``/dev/null`` for an empty database); so must the files SQLite
+keeps beside it (``-journal``, ``-wal``, ``-shm``). A hot journal (a writer killed in
+the middle of a transaction) is named for what it is to a command that only reads; any
+command that writes rolls it back on opening, as SQLite does.
 """
 
 from __future__ import annotations
