@@ -12,7 +12,6 @@ this process.
 from __future__ import annotations
 
 import json
-import math
 import os
 import re
 import shutil
