@@ -475,10 +475,20 @@ def stored_nan(source, folder):
         objects[0]["position"][1] = INF
         connection.execute("UPDATE scenes SET objects = ? WHERE id = ?", (json.dumps(objects), scene))
         connection.execute("UPDATE demos SET rate_hz = ? WHERE id = 4", (INF,))  # SQLite keeps no NaN: NULL
-        connection.execute("INSERT INTO models (created, demo_ids, parameters, task, subtasks) VALUES (?, ?, ?, ?, ?)",
-                           ("2025-12-24T00:00:00+00:00", json.dumps(list(range(1, 10))), "{}", "{}",
-                            '[{"key": "top_part", "path": [[0.0, NaN, 1e999]]}]'))
+        _insert_model(connection, "{}", '[{"key": "top_part", "path": [[0.0, NaN, 1e999]]}]')
     return path
+
+
+def _insert_model(connection, parameters: str, subtasks: str) -> int:
+    """A newest model row of these records (the source may hold models of its own already)."""
+    return connection.execute("INSERT INTO models (created, demo_ids, parameters, task, subtasks) VALUES "
+                              "(?, ?, ?, ?, ?)", ("2025-12-24T00:00:00+00:00", json.dumps(list(range(1, 10))),
+                                                  parameters, "{}", subtasks)).lastrowid
+
+
+def _newest_model(path: Path) -> int:
+    with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as connection:
+        return connection.execute("SELECT MAX(id) FROM models").fetchone()[0]
 
 
 STORED_NAN = {  # command -> the words (the first bad demo or the model, and the fix)
@@ -490,7 +500,7 @@ STORED_NAN = {  # command -> the words (the first bad demo or the model, and the
     "task show": (["task", "show"], ["demo 2", "left_q2 is nan", "'lfd demo disable 2'"]),
     "learn": (["learn"], ["demo 2", "left_q2 is nan", "'lfd demo disable 2'"]),
     "sequence list": (["sequence", "list"], ["demo 2", "left_q2 is nan", "'lfd demo disable 2'"]),
-    "model show": (["model", "show"], ["model 1 (subtasks)", "holds NaN", "'lfd learn'"]),
+    "model show": (["model", "show"], ["model {model} (subtasks)", "holds NaN", "'lfd learn'"]),
     "adapt": (["adapt"], ["demo 2", "left_q2 is nan", "'lfd demo disable 2'"]),
     "plan": (["plan", "--out", "{out}.plan"], ["demo 2", "left_q2 is nan", "'lfd demo disable 2'"]),
     "run": (["run", "--yes", "--out", "{out}.run"], ["demo 2", "left_q2 is nan", "'lfd demo disable 2'"]),
@@ -502,8 +512,9 @@ def test_a_non_finite_stored_value_is_named_with_its_row_and_the_fix(command, st
     argv, words = STORED_NAN[command]
     out = folder / "stored_nan_out" / f"{command.replace(' ', '_')}.csv"
     out.parent.mkdir(exist_ok=True)
+    model = _newest_model(stored_nan)
     refused([a.format(out=out) for a in argv] + ["--db", stored_nan], capsys, stored_nan, stored_nan.parent,
-            *words)
+            *(w.format(model=model) for w in words))
     assert not out.exists()
 
 
@@ -515,9 +526,7 @@ def nan_model(source, folder):
     path = where / "robot.db"
     shutil.copy(source, path)
     with sqlite3.connect(path) as connection:
-        connection.execute("INSERT INTO models (created, demo_ids, parameters, task, subtasks) VALUES (?, ?, ?, ?, ?)",
-                           ("2025-12-24T00:00:00+00:00", json.dumps(list(range(1, 10))), '{"w1": Infinity}', "{}",
-                            "[]"))
+        _insert_model(connection, '{"w1": Infinity}', "[]")
     return path
 
 
@@ -526,7 +535,8 @@ def nan_model(source, folder):
 def test_a_stored_model_that_is_not_finite_is_refused_before_it_is_used(command, nan_model, folder, capsys):
     out = folder / "nan_model_out" / command[0]
     refused([a.format(out=out) for a in command] + ["--db", nan_model], capsys, nan_model, nan_model.parent,
-            "model 1 (parameters): holds Infinity where a number must be finite", "learn again ('lfd learn')")
+            f"model {_newest_model(nan_model)} (parameters): holds Infinity where a number must be finite",
+            "learn again ('lfd learn')")
 
 
 # -- demos that pass into the cell --------------------------------------------------------------------
@@ -648,3 +658,23 @@ def test_the_recorded_demos_pass_the_cell_check_quickly(source):
     assert min(clearances) > 0.01, clearances
     assert 75 * max(rates) < 3.0, rates
     print(f"smallest clearance {1000 * min(clearances):.1f} mm; a 75 s demo checked in {75 * max(rates):.2f} s")
+
+
+@pytest.mark.parametrize("speed", [0.1, 3.0, 40.0], ids=["slow", "fast", "a jump between samples"])
+def test_the_checked_configurations_are_never_farther_apart_than_a_step(speed):
+    """However fast the joints move, two consecutive checked configurations are at most
+    STEP_M apart in the travel bound: a penetration deeper than the tolerance plus half a
+    step cannot fall between them."""
+    from workcell.penetration import REACH_M, STEP_M, checked_configurations
+
+    rng = np.random.default_rng(0)
+    times = np.arange(400) / 125.0
+    joints = np.cumsum(rng.normal(0.0, speed / 125.0, (400, 12)), axis=0)
+    switches = np.array([37, 211])
+    chosen = checked_configurations(times, joints, switches)
+    steps = np.abs(np.diff(joints, axis=0)) @ np.tile(REACH_M, 2)  # along the path through the samples
+    covered = np.r_[0.0, np.cumsum(steps)]
+    at = np.array([covered[row] + (f * steps[row] if f else 0.0) for row, f in chosen])
+    assert np.all(np.diff(at) >= 0) and np.diff(at).max() <= STEP_M * (1 + 1e-9)
+    rows = {row for row, f in chosen if f == 0.0}
+    assert {0, 399, 36, 37, 210, 211} <= rows and set(range(0, 400, 5)) <= rows
