@@ -191,6 +191,11 @@ def record_demos(database, scenario: Scenario, seed: int, indices, workers: int 
             ids.append(database.add_demo(demo, source=scenario.source))
             if on_stored is not None:
                 on_stored(ids[-1], demo)
+    except BaseException:  # Ctrl-C: the demos under way are dropped at once, not waited for
+        if pool is not None:
+            _end_workers(pool)
+            pool = None
+        raise
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)

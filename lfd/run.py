@@ -42,7 +42,6 @@ from workcell.scenario import CHANGED_SCENARIO
 __all__ = ["RunOptions", "Collaborator", "collaborative_run", "DEFAULT_WORKING_SCENARIO"]
 
 # The files a run writes into its folder, beside its plan folder plan/.
-RUN_FILES = ("run.json", "learning.html")
 # The changed scene of the default run: parts moved and turned, a tool left on the table.
 DEFAULT_WORKING_SCENARIO = CHANGED_SCENARIO
 
@@ -130,7 +129,7 @@ class _Interrupts:
 def collaborative_run(options: RunOptions, collaborator: Collaborator) -> int:
     """The whole session; returns the exit status (0: executed, every part at its goal)."""
     from lfd.database import RobotDatabase
-    from lfd.run_record import RunRecord, close_unfinished
+    from lfd.run_record import RUN_FILES, RunRecord, close_unfinished
     from lfd.sequences import check_order, parse_order
 
     from lfd.background import BackgroundWriter

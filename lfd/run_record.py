@@ -11,7 +11,9 @@ from __future__ import annotations
 
 from lfd.database import UNFINISHED_RUN_STAGES
 
-__all__ = ["RunRecord", "close_unfinished"]
+__all__ = ["RunRecord", "close_unfinished", "RUN_FILES"]
+
+RUN_FILES = ("run.json", "learning.html")  # what a run writes into its folder, beside the plan folder
 
 
 class RunRecord:

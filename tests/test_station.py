@@ -253,7 +253,7 @@ def test_a_closed_tab_and_a_killed_server_stop_the_run_and_the_next_session_says
         driver.post("api/command/new-run")
         driver.wait("choose")
     finally:
-        restarted.stop()
+        restarted.stop(signal.SIGTERM)  # a service manager stops it as Ctrl-C does
     with _database(trained) as db:
         runs = db.execute("SELECT stage, executed, summary FROM runs ORDER BY id").fetchall()[-4:]
         assert [r["stage"] for r in runs] == ["interrupted"] * 4

@@ -556,3 +556,25 @@ def test_lfd_station_on_a_port_in_use_says_so(capsys, tmp_path):
     finally:
         taken.close()
     assert_clean_refusal(status, err, f"port {port} is in use", "give another --port or 0 for a free one")
+
+
+@pytest.mark.parametrize("layout", ["a project folder", "a user's run.json", "a user's plan folder"])
+def test_lfd_station_refuses_a_reports_folder_it_did_not_make(layout, capsys, tmp_path):
+    """The station writes run.json, learning.html and plan/ only into a folder of its own:
+    a folder of the user's is refused before the cell starts, and nothing in it changes."""
+    from tests.bad_inputs import tree_state
+
+    out = tmp_path / "out"
+    if layout == "a project folder":
+        (out / ".git").mkdir(parents=True)
+        (out / "README.md").write_text("mine\n")
+    elif layout == "a user's run.json":
+        out.mkdir()
+        (out / "run.json").write_text('{"mine": true}\n')
+    else:
+        (out / "plan").mkdir(parents=True)
+        (out / "plan" / "notes.txt").write_text("mine\n")
+    before = tree_state(tmp_path)
+    status, _, err = run_lfd(["station", "--db", tmp_path / "lfd.db", "--out", out], capsys)
+    assert_clean_refusal(status, err, "lfd did not make it", "give a new folder")
+    assert tree_state(tmp_path) == before

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 from pathlib import Path
 
 from workcell.camera import DEFAULT_FRAMES
@@ -94,9 +95,14 @@ def _place(text: str) -> Path:
     if not text or "\0" in text:
         raise argparse.ArgumentTypeError("give a path")
     path = Path(text)
-    for folder in path.absolute().parents:
-        if folder.exists() and not folder.is_dir():
-            raise argparse.ArgumentTypeError(f"{clip(text, 200)}: {clip(folder, 200)} is a file, not a folder")
+    try:
+        for folder in path.absolute().parents:
+            if folder.exists() and not folder.is_dir():
+                raise argparse.ArgumentTypeError(f"{clip(text, 200)}: {clip(folder, 200)} is a file, not a folder")
+        path.is_dir()  # a name the file system cannot take (too long) is refused here, not as lfd's error
+    except OSError as err:
+        fix = "give a shorter name" if err.errno == errno.ENAMETOOLONG else "give another path"
+        raise argparse.ArgumentTypeError(f"{clip(text, 120)}: {err.strerror}; {fix}") from None
     return path
 
 

@@ -2,23 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 from lfd.cli._common import at_least, command, joint_prefix, output_folder, shown, topic_name
-from workcell.errors import clip
 
-__all__ = ["add_commands", "writable_folder"]
-
-
-def writable_folder(text: str) -> str:
-    """An argparse type: :func:`lfd.cli._common.output_folder`, and a name the file
-    system cannot take (too long) refused as such rather than as an error of lfd's."""
-    try:
-        return output_folder(text)
-    except OSError as err:
-        fix = "give a shorter name" if err.errno == 36 else "give another folder"
-        raise argparse.ArgumentTypeError(f"{clip(text, 120)}: {err.strerror}; {fix}") from None
+__all__ = ["add_commands"]
 
 
 def add_commands(commands) -> None:
@@ -30,7 +18,7 @@ def add_commands(commands) -> None:
                                          "set-IO requests, one rosbag2), after verifying it again", _export)
     export.add_argument("--plan", required=True, help="the plan's folder ('lfd plan --out', or a run's out/plan)")
     export.add_argument("--format", required=True, choices=["ros2"], help="what to write: ros2 (docs/ros2.md)")
-    export.add_argument("--out", type=writable_folder, required=True, help="the folder to write (made if missing)")
+    export.add_argument("--out", type=output_folder, required=True, help="the folder to write (made if missing)")
     export.add_argument("--storage", choices=["sqlite3", "mcap"], default="sqlite3",
                         help="the bag's storage (default: sqlite3, ROS 2 Humble's own; mcap for Jazzy and later)")
     cell = export.add_argument_group("the real cell's names")

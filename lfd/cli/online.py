@@ -18,8 +18,8 @@ from lfd.cli._common import (
     command,
     existing_database,
     output_file,
+    output_folder,
 )
-from lfd.cli.export import writable_folder
 from workcell.errors import UserError
 
 __all__ = ["add_commands"]
@@ -38,7 +38,7 @@ def add_commands(commands) -> None:
     adapt.add_argument("--report", type=output_file, default="out/adaptation.html",
                        help="the adaptation report (HTML)")
     plan = command(commands, "plan", "adapt, turn into joint trajectories and verify before execution", _plan)
-    plan.add_argument("--out", type=writable_folder, required=True,
+    plan.add_argument("--out", type=output_folder, required=True,
                       help="folder for verification.json, report.html, preview.html (made if missing)")
     for sub in (adapt, plan):  # both perceive a scene and adapt the stored model to it
         add_db(sub)

@@ -31,8 +31,16 @@ def add_commands(commands) -> None:
 
 
 def _station(args) -> int:
-    from lfd.station import StationOptions, StationSession, serve
+    from pathlib import Path
 
+    from lfd.run_record import RUN_FILES
+    from lfd.station import StationOptions, StationSession, serve
+    from verify.plan_files import PLAN_FILES
+    from workcell.files import precheck
+
+    # A folder of the user's is refused before the cell starts: lfd writes only what it owns.
+    precheck(Path(args.out), what="run folder", expect=RUN_FILES)
+    precheck(Path(args.out) / "plan", what="plan folder", expect=PLAN_FILES)
     session = StationSession(StationOptions(db=str(args.db), out=args.out, scenario=args.scenario,
                                             demo_scenario=args.demo_scenario, demos=args.demos, seed=args.seed,
                                             workers=args.workers, frames=args.frames,

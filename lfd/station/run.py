@@ -255,7 +255,7 @@ class StationRun:
 
     def _finish(self, stage: str, **extra) -> None:
         from verify.plan_files import now
-        from workcell.files import write_atomically
+        from workcell.files import write_owned
 
         self.summary.update(stage=stage, seconds=dict(self.clock.seconds), **extra)
         if self.plan is not None:
@@ -264,5 +264,6 @@ class StationRun:
                 s.key: {"passed": s.passed, "min_clearance_m": None if s.verdict is None else s.verdict.min_clearance_m}
                 for s in self.plan.subtasks}
         self.record.finish(stage, self.summary)
-        write_atomically(self.session.out / "run.json",
-                         json.dumps({"format": "lfd-run 2", "created": now(), **self.summary}, indent=2) + "\n")
+        write_owned(self.session.out, "run.json",
+                    json.dumps({"format": "lfd-run 2", "created": now(), **self.summary}, indent=2) + "\n",
+                    what="run folder")

@@ -21,6 +21,7 @@ from __future__ import annotations
 import errno
 import hashlib
 import secrets
+import signal
 import socket
 import sys
 from collections import OrderedDict
@@ -179,6 +180,10 @@ def listening_socket(port: int) -> socket.socket:
     return sock
 
 
+def _terminated(signum, frame) -> None:
+    raise KeyboardInterrupt  # the run under way is recorded as interrupted, as on Ctrl-C
+
+
 def serve(session, port: int = 0, on_ready=None) -> None:
     """Serve the station on 127.0.0.1 (``port`` 0: a free one) until interrupted;
     ``on_ready(url)`` once it listens."""
@@ -191,9 +196,13 @@ def serve(session, port: int = 0, on_ready=None) -> None:
     session.start()
     if on_ready is not None:
         on_ready(url)
+    # uvicorn raises the signal that stopped it again once it has shut down, with the
+    # handler it found: SIGTERM (a service manager, kill) then ends the station as Ctrl-C does.
+    previous = signal.signal(signal.SIGTERM, _terminated)
     try:
-        server.run(sockets=[sock])  # uvicorn raises the Ctrl-C again once it has shut down
+        server.run(sockets=[sock])
     finally:
+        signal.signal(signal.SIGTERM, previous)
         ended = session.shutdown()
         if ended:
             print(f"station: {ended}", file=sys.stderr, flush=True)

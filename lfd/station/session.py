@@ -141,6 +141,7 @@ class StationSession:
         self.halt_reason = None  # why the cell was halted mid-motion
         self.ended = None  # what the shutdown left: a line for the terminal
         self._model, self._demos = None, {}
+        self._folder = None  # the run folder, lfd's while the station runs
         self._thread = threading.Thread(target=self._cell, name="cell", daemon=True)
 
     # -- what the web server uses ---------------------------------------------------------
@@ -205,12 +206,15 @@ class StationSession:
 
     def _cell(self) -> None:
         from lfd.database import RobotDatabase
+        from workcell.files import folder_in_use
         from workcell.local_meshcat import local_meshcat
 
         try:
             meshcat = local_meshcat()
             self._set(meshcat_url=meshcat.web_url())
-            with RobotDatabase(self.options.db) as db:
+            with folder_in_use(self.out, what="run folder", purpose="used by lfd station") as folder, \
+                    RobotDatabase(self.options.db) as db:
+                self._folder = folder
                 self._prepare(db)
                 self._serve_commands(db, meshcat)
         except StationShutdown:
@@ -324,6 +328,8 @@ class StationSession:
         self._set(stage="learning", progress=None)
         demos = {d.id: db.demo(d.id) for d in db.demos()}
         model = ensure_model(db, demos, self.options.seed, self.out, self._say, progress=self.show_progress)
+        if self._folder is not None and (self.out / "learning.html").is_file():
+            self._folder.record_file("learning.html")  # the report ensure_model wrote is lfd's
         self._set(progress=None)
         if current is not None and model.model_id != current.model_id:
             self._set(notice=f"{_why_changed(current, newest, enabled)}: this run uses model {model.model_id}, "
