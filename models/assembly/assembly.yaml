@@ -10,7 +10,7 @@
 #     mass: 0.3
 #     color: [0.9, 0.7, 0.1, 1.0]
 # The mesh is an OBJ or STL file in metres: one closed (watertight) body, faces facing
-# out, between 5 mm and 2 m across; anything else is refused, naming the fix. Its frame
+# out, 5 mm to 1 m on every side; anything else is refused, naming the fix. Its frame
 # is the centre of its bounding box (the file's own origin does not matter), z up, and
 # it rests on the table as it lies in the file. Mass properties are the mesh's, at
 # uniform density; it collides as its convex hull; the suction cup seals only on a flat
