@@ -254,7 +254,6 @@ class OnlinePhase:
         self.scenario, self.originals, self.model, self.frames = scenario, originals, model, frames
         self.clock = clock or StageClock()
         self.adaptation = adaptation  # lfd.adaptation.AdaptationParameters, None: the defaults
-        self.motions: list = []  # what the last plan moved: verify.plan.SubtaskMotion records
         self._kinematics = None
 
     @property
@@ -337,14 +336,16 @@ class OnlinePhase:
 
     def plan(self, scene: PerceivedScene, order: list, progress=None):
         """Adapt, plan and verify ``order`` in ``scene``: a verify.plan.ScenePlan, passed or
-        not (:func:`verification_refusal`); ``progress(label, done, total)`` as it goes.
-        Raises RefusedError when adaptation refuses."""
+        not (:func:`verification_refusal`), carrying what it was planned in (its
+        ``scene``: the motions, parts, obstacles, scenario and kinematics);
+        ``progress(label, done, total)`` as it goes. Raises RefusedError when adaptation
+        refuses."""
         from verify.plan import plan_scene
 
         adapted = self.adapt(scene, order)
-        self.motions = subtask_motions(self.model, adapted)
+        motions = subtask_motions(self.model, adapted)
         with self.clock.stage("planning_and_verification"):
-            plan = plan_scene(self.scenario, self.motions, scene.parts, scene.obstacles, self.kinematics,
+            plan = plan_scene(self.scenario, motions, scene.parts, scene.obstacles, self.kinematics,
                               progress=progress)
         plan.seconds.update(perception=scene.seconds, adaptation=self.clock.seconds["adaptation"])
         return plan

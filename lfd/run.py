@@ -258,7 +258,7 @@ def _online(db, record, model, demos, options: RunOptions, collaborator: Collabo
         collaborator.say(f"{err.refusal.stage} refused the order: {err}")
         return _refused(record, err.refusal, summary, out, collaborator, clock)
     folder = out / "plan"
-    write_plan = _plan_writer(phase, plan, scene, folder, clock)
+    write_plan = _plan_writer(phase, plan, folder, clock)
     write_plan()
     collaborator.say("\n".join(verdict_lines(plan)))
     summary["verification"] = {s.key: {"passed": s.passed, "min_clearance_m": None if s.verdict is None
@@ -293,7 +293,7 @@ def _online(db, record, model, demos, options: RunOptions, collaborator: Collabo
     return _finish(record, stage, summary, out, collaborator, 0 if outcome.success else 1)
 
 
-def _plan_writer(phase, plan, scene, folder: Path, clock: StageClock):
+def _plan_writer(phase, plan, folder: Path, clock: StageClock):
     """A function that writes the plan's folder (and, given it, what the simulator did)."""
     from lfd.online import plan_context
     from verify.plan_files import write_plan_folder
@@ -305,8 +305,7 @@ def _plan_writer(phase, plan, scene, folder: Path, clock: StageClock):
 
     def write(execution=None):
         with clock.stage("reports"):
-            write_plan_folder(folder, plan, phase.scenario, phase.kinematics, context, phase.motions, scene.parts,
-                              scene.obstacles, execution=execution, figures=figures)
+            write_plan_folder(folder, plan, context, execution=execution, figures=figures)
 
     return write
 

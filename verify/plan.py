@@ -27,7 +27,7 @@ from workcell.errors import UserError
 from workcell.objects import rest_height, upright_pose
 from workcell.suction import swing_per_acceleration
 
-__all__ = ["SubtaskMotion", "ScenePlan", "PlannedSubtask", "plan_scene", "verify_scene", "execution_plan",
+__all__ = ["SubtaskMotion", "PlanScene", "ScenePlan", "PlannedSubtask", "plan_scene", "verify_scene", "execution_plan",
            "carry_acceleration", "NotVerifiedError", "SWING_TOLERANCE_DEG"]
 
 # The most a held part may tilt on the cup while it is carried (degrees): the placement
@@ -106,11 +106,49 @@ class PlannedSubtask:
         return entry
 
 
+@dataclass(frozen=True)
+class PlanScene:
+    """The scene a plan was made and verified in: what writing the plan, verifying it
+    again, exporting and executing it need besides its trajectories.
+
+    Attributes
+    ----------
+    scenario : workcell.scenario.Scenario
+        The cell and its catalogue.
+    kinematics : dict of arm name -> workcell.kinematics.ArmKinematics
+        The arms' kinematics the trajectories were planned and checked with.
+    motions : list of SubtaskMotion
+        Who moves what where, in the plan's order.
+    parts : dict of name -> object with position, yaw, size
+        The parts as perceived (or as stored, for a plan read back).
+    obstacles : list of objects with position, yaw, size
+    """
+
+    scenario: object
+    kinematics: dict
+    motions: list
+    parts: dict
+    obstacles: list
+
+
 @dataclass
 class ScenePlan:
+    """Every subtask of an order planned and verified.
+
+    Attributes
+    ----------
+    order : list of str
+        The subtask keys, in order.
+    subtasks : list of PlannedSubtask
+    seconds : dict of stage -> float
+    scene : PlanScene or None
+        What it was planned and verified in (None for a plan put together by hand).
+    """
+
     order: list
     subtasks: list
     seconds: dict
+    scene: PlanScene | None = None
 
     @property
     def passed(self) -> bool:
@@ -259,7 +297,9 @@ def verify_scene(scenario, motions: list, trajectories: dict, parts: dict, obsta
     seconds["verification"] = time.perf_counter() - start
     if progress is not None and planned:
         progress(f"verified {planned[-1].key}", len(planned), len(motions))
-    return ScenePlan(order=[m.key for m in motions], subtasks=planned, seconds=seconds)
+    scene = PlanScene(scenario=scenario, kinematics=kinematics, motions=list(motions), parts=parts,
+                      obstacles=list(obstacles))
+    return ScenePlan(order=[m.key for m in motions], subtasks=planned, seconds=seconds, scene=scene)
 
 
 def _settled(placed: RigidTransform, place_pose: RigidTransform, parts: dict, motion: SubtaskMotion) -> RigidTransform:

@@ -134,28 +134,33 @@ def product_of(assembly) -> dict:
                                                                              .encode())}
 
 
-def write_plan_folder(out, plan, scenario, kinematics: dict, context: PlanContext, motions: list, parts: dict,
-                      obstacles: list, execution: dict | None = None, figures: dict | None = None) -> list:
+def write_plan_folder(out, plan, context: PlanContext, execution: dict | None = None,
+                      figures: dict | None = None) -> list:
     """Write the plan's set of files into ``out`` as one set; their paths.
 
-    ``motions`` are the SubtaskMotion records planned, ``parts`` and ``obstacles`` the
-    scene they were verified in; ``execution`` what the simulator did (once executed).
-    A preview already in ``out`` for the same plan is kept, not made again, and so are
-    the report's figures kept in ``figures`` (:func:`verify.report.write_html_report`).
-    ``out`` is a folder lfd owns, or new, or empty (:func:`workcell.files.owned_set`).
+    ``plan`` is a :class:`verify.plan.ScenePlan` with its scene (the motions planned, the
+    parts and obstacles they were verified in, the scenario and the kinematics);
+    ``context`` what its pages say it is; ``execution`` what the simulator did (once
+    executed). A preview already in ``out`` for the same plan is kept, not made again,
+    and so are the report's figures kept in ``figures``
+    (:func:`verify.report.write_html_report`). ``out`` is a folder lfd owns, or new, or
+    empty (:func:`workcell.files.owned_set`).
     """
     from verify.preview import write_preview
     from verify.report import write_html_report
 
+    scene = plan.scene
+    scenario = scene.scenario
     out = Path(out)
     names = ["verification.json", "plan.npz", "report.html"] + (["preview.html"] if plan.passed else [])
     purpose = "planned" if execution is None else "executed"
     with owned_set(out, what="plan folder", last="manifest.json", purpose=purpose,
                    expect=PLAN_FILES) as folder:
-        _write_json(folder / "verification.json", _verification(plan, scenario, context, execution, parts,
-                                                                obstacles))
-        write_atomically(folder / "plan.npz", _plan_arrays(plan, motions, parts, obstacles, scenario.source))
-        write_html_report(plan, kinematics, folder / "report.html", context, execution, figures=figures)
+        _write_json(folder / "verification.json", _verification(plan, scenario, context, execution, scene.parts,
+                                                                scene.obstacles))
+        write_atomically(folder / "plan.npz", _plan_arrays(plan, scene.motions, scene.parts, scene.obstacles,
+                                                           scenario.source))
+        write_html_report(plan, scene.kinematics, folder / "report.html", context, execution, figures=figures)
         if plan.passed:
             if execution is not None and claim_folder(out, what="plan folder").owns("preview.html"):
                 shutil.copyfile(out / "preview.html", folder / "preview.html")

@@ -174,8 +174,7 @@ def _plan(args) -> int:
         print(f"{phase.scenario.source}: {len(scene.parts)} parts, {len(scene.obstacles)} obstacles; planning and "
               f"verifying {', '.join(order)} ...", file=sys.stderr)
         plan = phase.plan(scene, order)
-        paths = write_plan_folder(out, plan, phase.scenario, phase.kinematics, plan_context(phase, order, out),
-                                  phase.motions, scene.parts, scene.obstacles)
+        paths = write_plan_folder(out, plan, plan_context(phase, order, out))
     print("\n".join(verdict_lines(plan)))
     print(f"{'PASSED' if plan.passed else 'FAILED'}: wrote {', '.join(str(p) for p in paths)}"
           + ("; run 'lfd execute --out " + str(args.out) + "'" if plan.passed else "; nothing may be executed"))
@@ -199,11 +198,11 @@ def _execute(args) -> int:
         check_scenario(stored, scenario)
         phase = OnlinePhase(scenario, list(stored.parts.values()), frames=args.frames)
         print(f"{args.out}: verifying the plan again in the scene the camera sees now ...", file=sys.stderr)
-        plan, scene = phase.verify_stored(stored)
+        plan, _ = phase.verify_stored(stored)
         outcome = phase.execute(plan, after_subtask=lambda done, _: print(execution_line(done)) or True)
         for t, a, b in outcome.collisions[:5]:
             print(f"unintended contact at {t:.2f} s: {a} / {b}", file=sys.stderr)
-        paths = _record_execution(out, phase, stored, plan, scene, outcome)
+        paths = _record_execution(out, stored, plan, outcome)
     print(f"{'success' if outcome.success else 'NOT a success'}; wrote {paths[0]} and {paths[2]}")
     return 0 if outcome.success else 1
 
@@ -223,14 +222,13 @@ def plan_scenario(stored):
     return load_scenario(stored.context.scenario)
 
 
-def _record_execution(out: Path, phase, stored, plan, scene, outcome) -> list:
+def _record_execution(out: Path, stored, plan, outcome) -> list:
     """The plan folder rewritten with what the simulator did; when the folder cannot take
     it, the record is written beside it (or in the temporary folder) and the refusal says where."""
     from verify.plan_files import now, write_plan_folder
 
     try:
-        return write_plan_folder(out, plan, phase.scenario, phase.kinematics, stored.context, stored.motions,
-                                 scene.parts, scene.obstacles, execution=outcome.to_dict())
+        return write_plan_folder(out, plan, stored.context, execution=outcome.to_dict())
     except (UserError, OSError) as err:
         record = {"format": "lfd-execution 1", "plan": str(out), "executed": now(), "execution": outcome.to_dict(),
                   "verification": plan.to_dict()}

@@ -103,8 +103,7 @@ class StationRun:
         self._context = plan_context(self.phase, self.plan.order, folder, {"learning report": "../learning.html",
                                                                            "the run's record": "../run.json"})
         self._folder = folder
-        write_plan_folder(folder, self.plan, self.scenario, self.phase.kinematics, self._context, self.phase.motions,
-                          self.scene.parts, self.scene.obstacles, figures=self._figures)
+        write_plan_folder(folder, self.plan, self._context, figures=self._figures)
         session._set(plan=self._plan_state())
         refusal = verification_refusal(self.plan)
         if refusal is not None:
@@ -129,9 +128,7 @@ class StationRun:
                                           halt=session.halting, realtime_rate=session.options.realtime_rate)
         execution = self.outcome.to_dict()
         self.summary["execution"] = execution
-        write_plan_folder(self._folder, self.plan, self.scenario, self.phase.kinematics, self._context,
-                          self.phase.motions, self.scene.parts, self.scene.obstacles, execution=execution,
-                          figures=self._figures)
+        write_plan_folder(self._folder, self.plan, self._context, execution=execution, figures=self._figures)
         state = session.state()["execution"]
         if self.outcome.complete:
             session._set(stage="rate", execution=dict(state, current=None, waiting_for=None))
