@@ -78,12 +78,12 @@ def add_commands(commands) -> None:
 
 
 def _run(args) -> int:
-    from lfd.run import Collaborator, RunOptions, collaborative_run
+    from lfd.run import RunOptions, TerminalDialogue, collaborative_run
 
     options = RunOptions(scenario=args.scenario, demo_scenario=args.demo_scenario, db=args.db, out=args.out,
                          seed=args.seed, sequence=args.sequence, yes=args.yes, demos=args.demos,
                          workers=args.workers, frames=args.frames)
-    return collaborative_run(options, Collaborator(assume_yes=args.yes))
+    return collaborative_run(options, TerminalDialogue(assume_yes=args.yes, sequence=args.sequence))
 
 
 def _evaluate(args) -> int:

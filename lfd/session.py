@@ -1,0 +1,281 @@
+"""One run of the online phase with a collaborator: the run layer under every front end.
+
+:class:`RunSession` owns a run's lifecycle, whichever front end drives it: the run's own
+record in the robot database (:mod:`lfd.run_record`), the sequence library (the orders
+on offer, the collaborator's choice, the feedback), the plan folder ``plan/`` written
+once the order is verified and again once it ran, and ``run.json`` (format
+``lfd-run 2``) when it ends. It also says what every front end says alike: the order
+described with its parts, the stored feedback.
+
+A front end holds only its dialogue with the collaborator. A dialogue that asks its
+questions in turn implements :class:`Collaborator` and hands it to :func:`converse`,
+which walks the paper's order: perceive, choose, plan, confirm, execute with the
+go-ahead after each subtask, rate (``lfd run`` does so in the terminal,
+:mod:`lfd.run`). A dialogue driven by events calls the session's steps itself, one
+event at a time (the station in the browser, :mod:`lfd.station.run`).
+
+A new front end: implement :class:`Collaborator` (five methods) and call
+:func:`converse`, or call the steps of :class:`RunSession` as its events come.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from collections.abc import Callable
+from typing import Protocol
+
+from lfd.online import OnlinePhase, PerceivedScene, RefusedError, StageClock, verdict_lines, verification_refusal
+
+__all__ = ["RunSession", "Collaborator", "Offer", "converse", "describe_order", "RUN_FORMAT", "PLAN_FOLDER"]
+
+RUN_FORMAT = "lfd-run 2"  # run.json's format
+PLAN_FOLDER = "plan"  # the run's plan folder, relative to the run's folder
+# The other pages of the run, as the plan's pages link them (relative to the plan folder).
+_PLAN_LINKS = {"learning report": "../learning.html", "the run's record": "../run.json"}
+
+
+def describe_order(task, order: list) -> str:
+    """``order`` (subtask keys) as a person reads it: each key with the part it moves."""
+    return ", ".join(f"{key} ({task.subtask(key).pick})" for key in order)
+
+
+@dataclass(frozen=True)
+class Offer:
+    """An order on offer.
+
+    Attributes
+    ----------
+    sequence : lfd.database.SequenceInfo
+        The stored order (its id, source, subtask keys and feedback).
+    described : str
+        The order with the parts it moves (:func:`describe_order`).
+    learned : bool
+        Whether it is the demonstrated order.
+    """
+
+    sequence: object
+    described: str
+    learned: bool
+
+    @property
+    def latest(self):
+        """The order's latest rating (lfd.database.FeedbackInfo), or None."""
+        return self.sequence.feedback[-1] if self.sequence.feedback else None
+
+
+class Collaborator(Protocol):
+    """The person at the cell, as :func:`converse` asks them in turn."""
+
+    def say(self, text: str = "") -> None:
+        """Tell the collaborator ``text``."""
+
+    def choose_order(self, offered: list, compose: Callable[[str], object]) -> object:
+        """The SequenceInfo of the order to run: one of ``offered`` (:class:`Offer`), or
+        ``compose(typed)`` of an order typed (subtask keys or part names; it raises
+        lfd.sequences.SequenceError for an order the task does not allow)."""
+
+    def confirm_execution(self, plan) -> bool:
+        """Whether the verified ``plan`` (verify.plan.ScenePlan) may run."""
+
+    def go_ahead(self, done, remaining: list) -> bool:
+        """After the subtask ``done`` (lfd.outcomes.SubtaskExecution): whether the robot
+        may go on with ``remaining`` (subtask keys; empty after the last, when the answer
+        is not asked for)."""
+
+    def feedback(self, outcome) -> tuple | None:
+        """(positive, comment) on the order, or None to skip; ``outcome`` is the
+        ExecutionOutcome, or None when the plan was not executed."""
+
+
+class RunSession:
+    """A run's lifecycle: its record, its orders, its plan folder and its run.json.
+
+    Parameters
+    ----------
+    db : lfd.database.RobotDatabase
+    model : lfd.learning.LearnedModel
+    out : Path
+        The run's folder (lfd's): ``run.json`` and ``plan/`` are written there.
+    scenario : str
+        The working scene's file, as the run's record names it.
+    clock : StageClock
+    say : callable(str)
+        Where the session's own lines go (the front end's log or terminal).
+
+    Attributes
+    ----------
+    record : lfd.run_record.RunRecord
+    library : lfd.sequences.SequenceLibrary
+    phase : OnlinePhase or None
+        From :meth:`perceive` on.
+    scene, chosen, plan, outcome
+        What the run has come to: PerceivedScene, SequenceInfo, verify.plan.ScenePlan,
+        ExecutionOutcome (None until then).
+    summary : dict
+        What run.json and the run's record will hold.
+    run_json : Path or None
+        Once written.
+    """
+
+    def __init__(self, db, model, *, out: Path, scenario: str, clock: StageClock, say: Callable[[str], None]):
+        from lfd.run_record import RunRecord
+        from lfd.sequences import SequenceLibrary
+
+        self.db, self.model, self.out, self.clock, self.say = db, model, Path(out), clock, say
+        self.record = RunRecord.start(db, scenario, str(out), model.model_id)
+        self.library = SequenceLibrary(db, model.task)
+        self.phase: OnlinePhase | None = None
+        self.scene: PerceivedScene | None = None
+        self.chosen = self.plan = self.outcome = None
+        self.summary: dict = {"run_id": self.record.id}
+        self.run_json: Path | None = None
+        self._context = None  # the plan's verify.plan_files.PlanContext, from plan() on
+        self._figures: dict = {}  # the plan report's figures, drawn once for its writes before and after it ran
+
+    @property
+    def plan_folder(self) -> Path:
+        return self.out / PLAN_FOLDER
+
+    # -- the steps, in order ------------------------------------------------------------
+    def perceive(self, scenario, originals: list, frames: int) -> PerceivedScene:
+        """The online phase in ``scenario`` (its objects identified against ``originals``)
+        and the scene its camera sees (raises RefusedError)."""
+        self.phase = OnlinePhase(scenario, originals, self.model, frames, self.clock)
+        self.summary.update(scenario=scenario.source, model_id=self.model.model_id)
+        self.scene = self.phase.perceive()
+        return self.scene
+
+    def describe(self, order: list) -> str:
+        return describe_order(self.model.task, order)
+
+    def offered(self) -> list:
+        """The orders on offer (:class:`Offer`): those rated positive, then the learned one."""
+        task = self.model.task
+        return [Offer(info, self.describe(info.order), info.order == task.order)
+                for info in self.phase.offered(self.library)]
+
+    def compose(self, order) -> object:
+        """The SequenceInfo of an order typed or composed (stored; raises
+        lfd.sequences.SequenceError when the task does not allow it)."""
+        return self.phase.choose(self.library, order)
+
+    def choose(self, sequence) -> None:
+        """``sequence`` (SequenceInfo) is the order this run plans."""
+        self.chosen = sequence
+        self.record.chose(sequence.id)
+        self.summary.update(order=sequence.order, sequence_id=sequence.id)
+
+    def plan_order(self, progress=None):
+        """The chosen order adapted, planned and verified (verify.plan.ScenePlan, passed or
+        not), its plan folder written and its verdicts in the summary; raises RefusedError
+        when adaptation refuses. ``progress(label, done, total)`` as it goes."""
+        from lfd.online import plan_context
+
+        self.plan = self.phase.plan(self.scene, self.chosen.order, progress=progress)
+        self._context = plan_context(self.phase, self.plan.order, self.plan_folder, _PLAN_LINKS)
+        self._write_plan()
+        self.summary["verification"] = {
+            s.key: {"passed": s.passed, "min_clearance_m": None if s.verdict is None else s.verdict.min_clearance_m,
+                    "closest": None if s.verdict is None else [s.verdict.closest.robot_body,
+                                                               s.verdict.closest.other_body]}
+            for s in self.plan.subtasks}
+        self.summary["plan"] = PLAN_FOLDER
+        return self.plan
+
+    def execute(self, go_ahead: Callable, **simulation):
+        """The verified plan in the simulator (ExecutionOutcome): after each subtask the
+        record notes it and ``go_ahead(done, remaining)`` says whether the robot goes on;
+        ``simulation`` goes to :meth:`lfd.online.OnlinePhase.execute` (meshcat, halt,
+        realtime_rate). The plan folder is written again with what the simulator did."""
+        self.record.executing()
+
+        def between(done, remaining) -> bool:
+            self.clock.check()
+            self.record.executed(done.key)
+            return go_ahead(done, remaining)
+
+        self.outcome = self.phase.execute(self.plan, after_subtask=between, **simulation)
+        self.summary["execution"] = self.outcome.to_dict()
+        self._write_plan(self.summary["execution"])  # in the plan's report and verification.json
+        return self.outcome
+
+    def rate(self, feedback: tuple | None) -> None:
+        """Store the collaborator's (positive, comment) on the chosen order; None: skipped."""
+        if feedback is None:
+            self.summary["feedback"] = None
+            return
+        positive, comment = feedback
+        self.phase.rate(self.library, self.chosen.id, positive, comment)
+        self.summary["feedback"] = {"positive": positive, "comment": comment}
+        self.say(f"stored {'positive' if positive else 'negative'} feedback on order {self.chosen.id}"
+                 + ("" if positive else ": it will not be offered again"))
+
+    # -- endings ------------------------------------------------------------------------
+    def refused(self, refusal) -> Path:
+        """The run ends refused (:class:`lfd.online.Refusal`); run.json's path."""
+        return self.finish("refused", reason=refusal.reason, refusal=refusal.to_dict())
+
+    def finish(self, stage: str, **extra) -> Path:
+        """The run ends in ``stage`` (executed, stopped, declined, refused, interrupted):
+        its record finished and run.json written; run.json's path."""
+        from verify.plan_files import now
+        from workcell.files import write_owned
+
+        self.summary.update(stage=stage, seconds=self.clock.seconds, **extra)
+        self.record.finish(stage, self.summary)
+        self.run_json = write_owned(self.out, "run.json",
+                                    json.dumps({"format": RUN_FORMAT, "created": now(), **self.summary}, indent=2)
+                                    + "\n", what="run folder")
+        return self.run_json
+
+    def _write_plan(self, execution: dict | None = None) -> None:
+        from verify.plan_files import write_plan_folder
+
+        with self.clock.stage("reports"):
+            write_plan_folder(self.plan_folder, self.plan, self._context, execution=execution, figures=self._figures)
+
+
+def converse(run: RunSession, collaborator: Collaborator, *, scenario, originals: list, frames: int) -> int:
+    """The online phase with a collaborator asked in turn: perceive ``scenario``, choose,
+    plan, confirm, execute, rate; run.json written. The exit status: 0 executed with
+    every part at its goal, or declined; 1 refused or not a success."""
+    clock, say = run.clock, collaborator.say
+    scene = run.perceive(scenario, originals, frames)
+    say(f"{clock.elapsed()} {scenario.source}: the camera finds {', '.join(scene.parts) or 'no parts'}; "
+        f"{len(scene.obstacles)} obstacle(s)" + (f"; missing: {', '.join(scene.missing)}" if scene.missing else ""))
+    for obstacle in scene.obstacles:
+        say(f"  obstacle at ({obstacle.position[0]:.3f}, {obstacle.position[1]:.3f}) m, "
+            f"{' x '.join(f'{1000 * v:.0f}' for v in obstacle.size)} mm")
+    run.choose(collaborator.choose_order(run.offered(), run.compose))
+    say(f"{clock.elapsed()} order {run.chosen.id}: {run.describe(run.chosen.order)}; adapting, planning and "
+        f"verifying ...")
+    try:
+        plan = run.plan_order()
+    except RefusedError as err:
+        say(f"{err.refusal.stage} refused the order: {err}")
+        run.refused(err.refusal)
+        return 1
+    folder = run.plan_folder
+    say("\n".join(verdict_lines(plan)))
+    refusal = verification_refusal(plan)
+    if refusal is not None:
+        say(f"{clock.elapsed()} verification refused the plan (see {folder / 'report.html'}): nothing runs")
+        run.refused(refusal)
+        return 1
+    say(f"{clock.elapsed()} verified. What the robot will do: {folder / 'preview.html'} (meshcat, offline); the "
+        f"checks: {folder / 'report.html'}")
+    if not collaborator.confirm_execution(plan):
+        say("not executed")
+        run.rate(collaborator.feedback(None))
+        run.finish("declined")
+        return 0
+    outcome = run.execute(collaborator.go_ahead)
+    for t, a, b in outcome.collisions[:5]:
+        say(f"  unintended contact at {t:.2f} s: {a} / {b}")
+    if not outcome.complete:
+        say(f"stopped by the collaborator after {outcome.stopped_after}")
+    run.rate(collaborator.feedback(outcome))
+    run.finish("executed" if outcome.complete else "stopped")
+    return 0 if outcome.success else 1
