@@ -44,7 +44,7 @@ from workcell.camera import DEFAULT_FRAMES
 from workcell.errors import UserError
 
 __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskExecution", "ExecutionOutcome",
-           "OnlinePhase", "OUTCOMES", "classify", "verification_refusal", "subtask_motions", "plan_context",
+           "OnlinePhase", "OUTCOMES", "classify", "missing_parts_refusal", "verification_refusal", "subtask_motions", "plan_context",
            "refuse_unverified", "verified_again",
            "verdict_lines", "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
 
@@ -163,6 +163,13 @@ def _refuse_degenerate(objects: list) -> None:
                 f"perception measured {what} at x {where[0]:.3f}, y {where[1]:.3f} as "
                 f"{' x '.join(f'{100 * v:.1f}' for v in size)} cm, which no solid object is: take the picture "
                 f"again (lfd perceive --png shows what the camera found)"))
+
+
+def missing_parts_refusal(missing: list, remedy: str = "or teach the task without it") -> Refusal:
+    """The refusal of a scene in which the camera does not find the parts ``missing``;
+    ``remedy`` follows "put the part back in view"."""
+    return Refusal("perception", "part missing", f"the camera does not find {', '.join(missing)} on the table: put "
+                                                 f"the part back in view, {remedy}")
 
 
 def verification_refusal(plan) -> Refusal | None:
@@ -288,6 +295,28 @@ class OnlinePhase:
         return PerceivedScene(found.parts, found.obstacles, list(found.missing), result, frame,
                               time.perf_counter() - start)
 
+    def show(self, scene: PerceivedScene, meshcat) -> None:
+        """What the robot believes is on the table, in ``meshcat``: the cell with the parts
+        and obstacles where perception put them (the parts in their identities' colours,
+        the obstacles in the obstacles' colour)."""
+        from dataclasses import replace
+
+        from verify.preview import frame_table
+        from workcell.scenario import ObjectPose, Obstacle
+        from workcell.station import build_station
+
+        def pose(obj):
+            return ObjectPose(xy=(float(obj.position[0]), float(obj.position[1])),
+                              yaw_deg=float(np.degrees(obj.yaw)), z=float(obj.position[2]))
+
+        believed = replace(self.scenario, parts={name: pose(obj) for name, obj in scene.parts.items()},
+                           obstacles=tuple(Obstacle(f"obstacle_{k + 1}", pose(obj), tuple(float(v) for v in obj.size))
+                                           for k, obj in enumerate(scene.obstacles)))
+        meshcat.Delete()
+        station = build_station(believed, meshcat=meshcat, cameras=False)
+        station.diagram.ForcedPublish(station.create_context())
+        frame_table(meshcat)
+
     def offered(self, library) -> list:
         """The orders on offer (SequenceInfo): those rated positive, then the learned one."""
         return library.offered() or [library.learned()]
@@ -309,9 +338,7 @@ class OnlinePhase:
         from lfd.adaptation import AdaptationError, adapt_subtask
 
         if scene.missing:
-            raise RefusedError(Refusal("perception", "part missing",
-                                       f"the camera does not find {', '.join(scene.missing)} on the table: put the "
-                                       f"part back in view, or teach the task without it"))
+            raise RefusedError(missing_parts_refusal(scene.missing))
         with self.clock.stage("adaptation"):
             adapted = []
             # The scene as each subtask will find it: a part an earlier subtask placed is

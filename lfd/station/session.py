@@ -194,16 +194,19 @@ class StationSession:
         self._thread.join(timeout=_SHUTDOWN_WAIT_S)
         return self.ended
 
-    # -- the cell thread ----------------------------------------------------------------
-    def _set(self, **changes) -> None:
+    # -- what the page shows: set by the cell thread and its run --------------------------
+    def set_state(self, **changes) -> None:
+        """Change what the page shows (keys of :meth:`state`: stage, scene, orders, plan, ...)."""
         with self._lock:
             self._state.update(changes)
 
-    def _say(self, text: str) -> None:
+    def say(self, text: str) -> None:
+        """The page's message, and a line of its log."""
         with self._lock:
             self._state["message"] = text
             self._state["log"] = (self._state["log"] + [text])[-_LOG_LINES:]
 
+    # -- the cell thread ----------------------------------------------------------------
     def _cell(self) -> None:
         from lfd.database import RobotDatabase
         from workcell.files import folder_in_use
@@ -211,7 +214,7 @@ class StationSession:
 
         try:
             meshcat = local_meshcat()
-            self._set(meshcat_url=meshcat.web_url())
+            self.set_state(meshcat_url=meshcat.web_url())
             with folder_in_use(self.out, what="run folder", purpose="used by lfd station") as folder, \
                     RobotDatabase(self.options.db) as db:
                 self._folder = folder
@@ -222,7 +225,7 @@ class StationSession:
                 self.ended = f"stopped while {self.state()['stage'].replace('_', ' ')}"
         except BaseException as err:  # the page shows what broke; the terminal has the traceback
             traceback.print_exc()
-            self._set(stage="error", error=f"{type(err).__name__}: {err}")
+            self.set_state(stage="error", error=f"{type(err).__name__}: {err}")
 
     def _serve_commands(self, db, meshcat) -> None:
         """One command at a time until the station shuts down; whatever one raises is shown."""
@@ -256,16 +259,16 @@ class StationSession:
                 run.interrupted("the station was shut down")
             raise
         except UserError as err:
-            self._set(stage="error", error=str(err), progress=None)
-            self._say(f"refused: {err}")
+            self.set_state(stage="error", error=str(err), progress=None)
+            self.say(f"refused: {err}")
         except Exception as err:  # a bug: the terminal has the traceback, the station stays usable
             traceback.print_exc()
             reason = f"{type(err).__name__}: {err}"
             if run is not None:
                 self._guarded_interrupt(run, reason)
-            self._set(stage="error", error=f"{reason} (a fault in lfd; the terminal shows where): press New run "
+            self.set_state(stage="error", error=f"{reason} (a fault in lfd; the terminal shows where): press New run "
                                            f"to start afresh", progress=None)
-            self._say(f"failed: {reason}")
+            self.say(f"failed: {reason}")
         return run
 
     @staticmethod
@@ -300,11 +303,11 @@ class StationSession:
             by = last["summary"].get("interrupted_by", "an interruption")
             earlier.append(f"run {last['id']} was interrupted ({by}) after "
                            f"{', '.join(last['executed']) or 'nothing'}; not rated. This run starts the scene afresh.")
-        self._set(earlier=earlier)
-        self._set(stage="recording")
+        self.set_state(earlier=earlier)
+        self.set_state(stage="recording")
         try:
             ensure_demos(db, self.options.demos, self.options.demo_scenario, self.options.seed,
-                         self.options.workers, self._say,
+                         self.options.workers, self.say,
                          lambda done, total: self.show_progress("recording demos", done, total),
                          cancel=self._shutting_down)
         except (RecordingCancelled, StationShutdown):
@@ -325,14 +328,14 @@ class StationSession:
         if (current is not None and newest is not None and newest.model_id == current.model_id
                 and newest.stale is None and sorted(current.demo_ids) == enabled):
             return current, self._demos
-        self._set(stage="learning", progress=None)
+        self.set_state(stage="learning", progress=None)
         demos = {d.id: db.demo(d.id) for d in db.demos()}
-        model = ensure_model(db, demos, self.options.seed, self.out, self._say, progress=self.show_progress)
+        model = ensure_model(db, demos, self.options.seed, self.out, self.say, progress=self.show_progress)
         if self._folder is not None and (self.out / "learning.html").is_file():
             self._folder.record_file("learning.html")  # the report ensure_model wrote is lfd's
-        self._set(progress=None)
+        self.set_state(progress=None)
         if current is not None and model.model_id != current.model_id:
-            self._set(notice=f"{_why_changed(current, newest, enabled)}: this run uses model {model.model_id}, "
+            self.set_state(notice=f"{_why_changed(current, newest, enabled)}: this run uses model {model.model_id}, "
                              f"learned from the {len(demos)} enabled demos")
         self._model, self._demos = model, demos
         return model, demos
@@ -341,7 +344,7 @@ class StationSession:
         """A long stage's progress bar on the page; where a shutdown stops that stage."""
         if self._shutting_down.is_set():
             raise StationShutdown
-        self._set(progress={"label": label, "done": done, "total": total})
+        self.set_state(progress={"label": label, "done": done, "total": total})
 
     # -- what a run uses while it executes ------------------------------------------------
     def halting(self) -> bool:
