@@ -206,13 +206,11 @@ def collaborative_run(options: RunOptions, collaborator: TerminalDialogue) -> in
     from lfd.database import RobotDatabase
     from lfd.run_record import RUN_FILES, close_unfinished
     from lfd.sequences import check_order, parse_order
-    from lfd.session import PLAN_FOLDER, RunSession
-    from verify.plan_files import PLAN_FILES
-    from workcell.files import folder_in_use, precheck
+    from lfd.session import RunSession, precheck_run_folder
+    from workcell.files import folder_in_use
 
     out = Path(options.out)
-    precheck(out, what="run folder", expect=RUN_FILES)  # a folder of the user's is refused before the work
-    precheck(out / PLAN_FOLDER, what="plan folder", expect=PLAN_FILES)
+    precheck_run_folder(out)  # a folder of the user's is refused before the work
     clock = StageClock()
     with folder_in_use(out, what="run folder", purpose="used by lfd run") as folder, \
             RobotDatabase(options.db) as db, BackgroundWriter() as background:

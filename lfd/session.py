@@ -28,12 +28,25 @@ from typing import Protocol
 
 from lfd.online import OnlinePhase, PerceivedScene, RefusedError, StageClock, verdict_lines, verification_refusal
 
-__all__ = ["RunSession", "Collaborator", "Offer", "converse", "describe_order", "RUN_FORMAT", "PLAN_FOLDER"]
+__all__ = ["RunSession", "Collaborator", "Offer", "converse", "describe_order", "precheck_run_folder", "RUN_FORMAT",
+           "PLAN_FOLDER"]
 
 RUN_FORMAT = "lfd-run 2"  # run.json's format
 PLAN_FOLDER = "plan"  # the run's plan folder, relative to the run's folder
 # The other pages of the run, as the plan's pages link them (relative to the plan folder).
 _PLAN_LINKS = {"learning report": "../learning.html", "the run's record": "../run.json"}
+
+
+def precheck_run_folder(out) -> None:
+    """Refuse, before any work, a run folder ``out`` whose files would replace one of the
+    user's: the run's own files and its plan folder's (:func:`workcell.files.precheck`)."""
+    from lfd.run_record import RUN_FILES
+    from verify.plan_files import PLAN_FILES
+    from workcell.files import precheck
+
+    out = Path(out)
+    precheck(out, what="run folder", expect=RUN_FILES)
+    precheck(out / PLAN_FOLDER, what="plan folder", expect=PLAN_FILES)
 
 
 def describe_order(task, order: list) -> str:

@@ -18,13 +18,17 @@ def _lint(folder: Path) -> subprocess.CompletedProcess:
 def test_the_project_keeps_its_layers():
     run = _lint(ROOT)
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "3 kept, 0 broken" in run.stdout
+    assert "5 kept, 0 broken" in run.stdout
+
+
+def _copy(folder: Path) -> None:
+    for name in ("lfd", "verify", "workcell", "models"):
+        shutil.copytree(ROOT / name, folder / name, ignore=shutil.ignore_patterns("__pycache__", "*.urdf", "*.obj"))
+    shutil.copy(ROOT / "pyproject.toml", folder)
 
 
 def test_a_back_import_from_verify_into_lfd_is_caught(tmp_path):
-    for name in ("lfd", "verify", "workcell", "models"):
-        shutil.copytree(ROOT / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__", "*.urdf", "*.obj"))
-    shutil.copy(ROOT / "pyproject.toml", tmp_path)
+    _copy(tmp_path)
     plan = tmp_path / "verify" / "plan.py"
     plan.write_text(plan.read_text().replace("from verify.collision import CellChecker",
                                              "from lfd.online import OnlinePhase  # reaching back\n"
@@ -33,3 +37,14 @@ def test_a_back_import_from_verify_into_lfd_is_caught(tmp_path):
     assert run.returncode == 1, run.stdout
     assert "packages: lfd over verify over workcell over models BROKEN" in run.stdout
     assert "verify.plan -> lfd.online" in run.stdout
+
+
+def test_a_front_end_reaching_into_verify_past_the_run_layer_is_caught(tmp_path):
+    _copy(tmp_path)
+    run_py = tmp_path / "lfd" / "station" / "run.py"
+    run_py.write_text(run_py.read_text().replace("import numpy as np\n",
+                                                 "import numpy as np\n\nfrom verify.plan_files import now  # past it\n"))
+    run = _lint(tmp_path)
+    assert run.returncode == 1, run.stdout
+    assert "lfd.station is not allowed to import verify" in run.stdout
+    assert "lfd.station.run -> verify.plan_files" in run.stdout
