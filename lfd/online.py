@@ -2,8 +2,9 @@
 
 :class:`OnlinePhase` holds what the phase works with (the learned model, the demos'
 objects, the scene's scenario, the arms' kinematics) and offers the paper's stages in
-order; every front end (``lfd run`` with its prompts, ``lfd evaluate`` over many scenes,
-the step commands ``lfd perceive/adapt/plan/execute``) is a thin layer over it:
+order; every front end is a thin layer over it (``lfd run`` and the station through the
+run layer :mod:`lfd.session`, which keeps a run's record and files; ``lfd evaluate`` over
+many scenes; the step commands ``lfd perceive/adapt/plan/execute``):
 
 1. :meth:`~OnlinePhase.perceive`: the head camera's picture, perception, identification.
 2. :meth:`~OnlinePhase.offered` / :meth:`~OnlinePhase.choose`: the orders on offer (the
