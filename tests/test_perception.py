@@ -20,7 +20,7 @@ from workcell.scenes import random_scene
 POSITION_TOLERANCE = 0.003  # m, identified parts
 YAW_TOLERANCE = 1.5  # deg, modulo the part's symmetry
 MEASURED_SIZE_TOLERANCE = 0.003  # m: free measurement, before identification
-# What the colour camera's outlines give a fully seen part (README: worst over 200 scenes
+# What the colour camera's outlines give a fully seen part (docs/benchmarks.md: worst over 200 scenes
 # 0.56 mm and 0.39 degrees): far inside the bounds above.
 COLOUR_POSITION_TOLERANCE = 0.001  # m
 COLOUR_YAW_TOLERANCE = 0.5  # deg

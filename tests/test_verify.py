@@ -270,7 +270,7 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     placement = json.loads((verified / "verification.json").read_text())["execution"]["placement"]
     assert set(placement) == {"top_part", "black_part", "left_side_part", "right_side_part"}
     # Placed where the demos placed them (relative to the base part); the catalogue's goal
-    # is farther: the demos themselves missed it by millimetres (see README).
+    # is farther: the demos themselves missed it by millimetres (docs/demonstrations.md).
     assert all(p["demonstrated_mm"] < 3 and p["demonstrated_deg"] < 2 for p in placement.values())
     assert all(p["position_mm"] < 8 for p in placement.values())
     assert "Executed in the simulator" in (verified / "report.html").read_text()
