@@ -215,7 +215,7 @@ def test_the_tcp_is_measured_against_the_path_between_its_samples():
 def test_the_fallback_timing_keeps_the_limits_in_reasonable_time():
     """Where Toppra fails, the waypoints are timed segment by segment: waypoints a hair
     apart (which made the old fallback take hours) cost nothing, and the limits hold."""
-    from verify.trajectory import _fallback_timing, joint_samples
+    from verify.timing import _fallback_timing, joint_samples
 
     rng = np.random.default_rng(3)
     q = np.cumsum(rng.uniform(-0.05, 0.05, (60, 6)), axis=0)

@@ -10,7 +10,8 @@ from lfd.adaptation import adapt_subtask
 from lfd.online import subtask_motions
 from tests.bad_inputs import run_lfd
 from verify.collision import CellChecker
-from verify.trajectory import TrajectoryParameters, contact_steps, plan_arm_trajectory, steady_cup
+from verify.cup_orientation import contact_steps, steady_cup
+from verify.trajectory import TrajectoryParameters, plan_arm_trajectory
 from verify.verification import (
     VerificationParameters,
     distance_to_polyline,
@@ -65,7 +66,7 @@ def test_the_ik_puts_each_waypoint_on_the_path_by_the_closed_form(black, cell):
     is on the path at each (the numerical solve, pulled towards the previous waypoint,
     stopped at the edge of its 0.5 mm tolerance). Solved numerically instead, the same
     waypoints come out within the tolerance of those."""
-    from verify.trajectory import _PoseSolver
+    from verify.path_ik import PoseSolver
 
     _, kinematics = cell
     _, adapted, trajectory = black
@@ -74,7 +75,7 @@ def test_the_ik_puts_each_waypoint_on_the_path_by_the_closed_form(black, cell):
     contact = contact_steps(adapted.path, adapted.ee_on, adapted.ee_off, parameters.contact_zone)
     steadied = steady_cup(adapted.path, adapted.ee_on, adapted.ee_off, contact)
     assert trajectory.ik_solves["numerical"] == 0 and trajectory.ik_solves["closed form"] >= len(trajectory.waypoint_q)
-    numerical = _PoseSolver(kin, parameters)
+    numerical = PoseSolver(kin, parameters)
     numerical._flange = None  # as for an arm the closed form does not describe
     for step, q in zip(trajectory.waypoint_steps[::10], trajectory.waypoint_q[::10]):
         target = pose_from_row(steadied[step, 1:])
@@ -571,7 +572,7 @@ def test_a_carry_that_takes_wrist_3_to_its_limit_keeps_within_it(model, cell, de
     every joint within its limits all along, and the closed form did the other waypoints."""
     from lfd.evaluation import scene_jobs
     from lfd.online import OnlinePhase
-    from verify.trajectory import joint_samples
+    from verify.timing import joint_samples
 
     job = scene_jobs(default_scenario, model.task, 200, seed=0, difficulty="hard", only=[34])[0]
     phase = OnlinePhase(job.scenario, list(cell[0].values()), model)
@@ -605,9 +606,10 @@ def test_the_other_wrist_branch_is_tried_with_wrist_2_turned_either_way(model, c
     assert abs(abs(turn) - math.pi) < 0.3  # half a turn of wrist 2 ...
     # ... the other way round than the nearest configuration of that branch.
     from verify.trajectory import TrajectoryParameters as Parameters
-    from verify.trajectory import _PoseSolver, other_branch
+    from verify.branches import other_branch
+    from verify.path_ik import PoseSolver
 
-    nearest = other_branch(_PoseSolver(cell[1]["left"], Parameters()), np.asarray(REST["left"], float), True, False)
+    nearest = other_branch(PoseSolver(cell[1]["left"], Parameters()), np.asarray(REST["left"], float), True, False)
     assert (nearest[4] - REST["left"][4]) * turn < 0
 
 
@@ -617,7 +619,7 @@ def test_a_spun_cup_carries_the_part_exactly_as_before():
     unchanged, also where the cup is tilted; the ends, at rest, keep their orientation."""
     from pydrake.math import RollPitchYaw
 
-    from verify.trajectory import spun_cup
+    from verify.cup_orientation import spun_cup
     from workcell.poses import rows_from_poses
 
     rng = np.random.default_rng(3)

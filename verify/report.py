@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from verify.collision import INFLUENCE_DISTANCE
-from verify.trajectory import joint_samples
+from verify.timing import joint_samples
 from verify.verification import VerificationParameters
 from workcell.files import write_atomically
 from workcell.report import HtmlReport, figure_png, new_figure

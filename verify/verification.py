@@ -19,7 +19,8 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.spatial import cKDTree
 
 from verify.collision import CellChecker, Contact, park
-from verify.trajectory import ArmTrajectory, joint_samples
+from verify.timing import joint_samples
+from verify.trajectory import ArmTrajectory
 from workcell.poses import vector_length
 
 __all__ = ["VerificationParameters", "SubtaskVerdict", "Violation", "verify_subtask", "distance_to_polyline"]
