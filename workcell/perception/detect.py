@@ -15,12 +15,11 @@ from scipy import ndimage
 from workcell.camera import CameraModel
 from workcell.objects import SceneObject, canonical_box
 from workcell.perception._errors import PerceptionError
+from workcell.perception.colour_evidence import ColourRegion, colour_usable
 from workcell.perception.colour_fit import (
     COLOUR_STAGES,
     KNOWN_STAGES,
-    ColourRegion,
     colour_source,
-    colour_usable,
     fit_box_to_colour,
     fit_box_to_colour_any_yaw,
 )

@@ -34,14 +34,9 @@ from scipy import special
 
 from workcell.camera import image_rays, project
 from workcell.perception._levenberg_marquardt import solve_small
-from workcell.perception.colour_fit import (
-    COLOUR_STAGES,
-    COVERAGE_SLOPE,
-    ColourEvidence,
-    ColourSource,
-    colour_evidence_about,
-    fit_in_stages,
-)
+from workcell.perception.colour_evidence import ColourEvidence, colour_evidence_about
+from workcell.perception.colour_fit import COLOUR_STAGES, ColourSource, fit_in_stages
+from workcell.perception.colour_outlines import COVERAGE_SLOPE
 from workcell.perception.outline import (
     KnownOutline,
     posed_outline,
