@@ -15,6 +15,7 @@ from scipy import ndimage
 from workcell.camera import CameraModel
 from workcell.objects import SceneObject, canonical_box
 from workcell.perception._errors import PerceptionError
+from workcell.perception.box_pixels import dropped_pixels, fit_pixels, inside_box, own_pixels
 from workcell.perception.colour_evidence import ColourRegion, colour_usable
 from workcell.perception.colour_fit import (
     COLOUR_STAGES,
@@ -24,18 +25,7 @@ from workcell.perception.colour_fit import (
     fit_box_to_colour_any_yaw,
 )
 from workcell.perception.depth_fit import SOFTNESS_FREE, SOFTNESS_KNOWN, depth_evidence, fit_box_to_depth
-from workcell.perception.footprint import (
-    MIN_CROSSINGS,
-    Footprint,
-    dropped_pixels,
-    fit_footprint,
-    fit_known_box,
-    fit_pixels,
-    inside_box,
-    own_pixels,
-    top_face_boundary,
-    uncertain_sides,
-)
+from workcell.perception.footprint import Footprint, fit_footprint, fit_known_box, uncertain_sides
 from workcell.perception.outline_fit import fit_outline_in_images, inside_outline, outline_own_pixels
 from workcell.perception.outline_match import OutlineMatch, match_outline
 from workcell.perception.segmentation import (
@@ -48,6 +38,7 @@ from workcell.perception.segmentation import (
     top_face_height,
 )
 from workcell.perception.table import DepthImage, TablePlane, fit_table_plane, read_depth_image
+from workcell.perception.top_face_boundary import MIN_CROSSINGS, top_face_boundary
 
 __all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "perceive", "perceive_frame"]
 

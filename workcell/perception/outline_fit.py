@@ -35,7 +35,7 @@ def outline_own_pixels(component, top, xy, shape: KnownOutline, pose, camera_xy,
     of its outline at ``pose`` (``xy``, shape (h, w, 2), world points), and, unless on
     the top face (``top``), not beyond (less ``inside``) an edge whose side face faces
     away from the camera at ``camera_xy`` (2,): the part shows no face there (as
-    :func:`workcell.perception.footprint.own_pixels` for a box)."""
+    :func:`workcell.perception.box_pixels.own_pixels` for a box)."""
     polygon = posed_outline(shape.rough.outline, pose)
     distance, edge = signed_distance(xy.reshape(-1, 2), polygon, nearest=True)
     middle = 0.5 * (polygon + np.roll(polygon, -1, axis=0))
