@@ -449,7 +449,7 @@ def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple
     for round_ in range(parameters.max_iterations + 1):
         path = _straight_at_targets(_regress(gmm, modified, steps, holds), targets, parameters)
         if shoulder is not None:
-            # Pushed sideways, the path may meet an obstacle (seen: a 23 cm tool at the
+            # Pushed sideways, the path may meet an obstacle (a tall tool at the
             # cylinder's edge): the clearance is checked after the push.
             path = _out_of_the_inner_cylinder(path, targets, np.asarray(shoulder), parameters)
         if carrying is None:

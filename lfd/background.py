@@ -1,8 +1,8 @@
 """Reports written by another process while the run goes on.
 
 The online phase (perception, planning, the simulator) runs on one core; on a machine of
-two, the other is idle meanwhile. The learning report's figures took 8-12 s of
-matplotlib in ``lfd run``: written by a worker process beside the run they cost it
+two, the other is idle meanwhile. The learning report's figures are some ten seconds
+of matplotlib in ``lfd run``: written by a worker process beside the run they cost it
 nothing (the worker's start, a second or two, is on the other core too).
 """
 

@@ -216,7 +216,7 @@ def _fit_mixture(data: np.ndarray, n_components: int, random_state: int, max_ite
         tol=tol, random_state=random_state, weights_init=weights, means_init=means,
         precisions_init=precisions)
     # One BLAS thread: these matrices are small, and threads fighting over the cores of a
-    # busy machine made EM ten times slower (measured on 2 cores).
+    # busy machine make EM up to ten times slower.
     with threadpool_limits(limits=1):
         mixture.fit(standard)
     return mixture, scale, standard

@@ -25,20 +25,20 @@ from workcell.objects import SceneObject, mean_object, symmetric_yaw_difference
 __all__ = ["Identification", "identify", "originals_from_demos", "unexplained", "DIMENSION_TOLERANCE",
            "UNEXPLAINED_DISTANCE", "UNEXPLAINED_SHARE"]
 
-# The measured size of a box is within 2.3 mm (worst case over 200 scenes; 3.9 mm on
-# depth alone; see bench/bench_perception.py); parts differ by 3 cm or more.
+# The measured size of a box is within a few millimetres (with the colour image about
+# 2 mm at worst, on depth alone about 4 mm); parts differ by 3 cm or more.
 DIMENSION_TOLERANCE = 0.010  # m, per dimension
 _YAW_WEIGHT = 0.05  # m per rad when comparing poses
 # Cost (m) of taking a detection with a size left uncertain for a part, beyond any
 # distance on the table: a detection that fits a part's every size is that part before
-# one that only might be (seen: a part moved 1.1 m lay fully in view, while a 6 cm tool
-# near its old place, one side of it unmeasured, fitted too and was taken for it).
+# one that only might be (else a part moved far, fully in view, can lose to a small
+# tool near its old place that, one side of it unmeasured, fits the part's size too).
 _UNCERTAIN_COST = 10.0
 # A part whose detection's outline lies this far (m) beyond the part's fitted footprint,
 # for more than UNEXPLAINED_SHARE of its points, was seen merged with something lying
 # against it (a tool of about its height, side by side: the fit of the part's known size
-# then lands 3 cm and 25 degrees off). Over the 200 hard scenes of seed 0 the share is 0
-# for every part; for such a merge, 0.39.
+# then lands 3 cm and 25 degrees off). For a part measured on its own the share is 0;
+# for such a merge, about 0.4.
 UNEXPLAINED_DISTANCE = 0.02
 UNEXPLAINED_SHARE = 0.2
 
@@ -102,8 +102,8 @@ def _dimensions_match(detected, original: SceneObject, tolerance: float, turned:
     uncertain can only be too small, or unmeasured (NaN). When anything is uncertain, the footprint may
     also have been measured turned by 90 degrees (length and width swapped). With
     ``turned``, an uncertain size may also reach the original footprint's diagonal: the
-    little seen of a partly hidden box may have put its yaw off (seen: 49 degrees, a
-    5 x 4 cm part measured 6.2 cm long). A part recognised by its outline and an
+    little seen of a partly hidden box may have put its yaw off (by tens of degrees, a
+    5 x 4 cm part measured over 6 cm long). A part recognised by its outline and an
     original with a ``yaw_symmetry`` match when both state the same one and their
     bounding boxes agree.
     """

@@ -45,9 +45,9 @@ class LearningParameters:
     Attributes
     ----------
     n_components : int or "bic"
-        Gaussians per subtask (default 20: over the nine demos of seed 0 the GMR path
-        keeps within about 10 mm RMS of the selected demos' mean, 15 gives 15-18 mm,
-        30 about 8 mm at four times the fitting time); "bic" chooses among
+        Gaussians per subtask (default 20: the GMR path keeps within about 10 mm RMS
+        of the selected demos' mean, 15 gives 15-18 mm, 30 about 8 mm at four times
+        the fitting time); "bic" chooses among
         ``bic_candidates`` by BIC (it tends to the largest).
     n_selected : int
         ``Ds``, demos kept per group (default 5: about half of nine demos).

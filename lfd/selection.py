@@ -13,8 +13,8 @@ Per group of sub-paths (one arm's subtask, one of the sub-paths a, b, c, over th
    summed over the important points (grasp, release), ``w2 = 1 - w1``, as the paper
    writes them. distPath sums hundreds of points, distIP one or two, so the path
    dominates unless ``w1`` is small; that is what keeps a demo with a detour out (with
-   per-point means instead, a detour that returns to the same grasp and release was
-   selected in our tests).
+   per-point means instead, a detour that returns to the same grasp and release would
+   be selected).
 4. :func:`select` is eq. (2) and step 3: the reference is the sub-path with the smallest
    summed distance to the others; it and the ``n_selected - 1`` nearest to it are kept.
 """

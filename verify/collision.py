@@ -39,8 +39,8 @@ from workcell.objects import upright_pose
 __all__ = ["CellChecker", "ArmClearance", "Contact", "INFLUENCE_DISTANCE", "OBSTACLE_PADDING"]
 
 # m: the distance within which the checker measures each pair of bodies. The cost of a
-# query grows with the pairs within it (some 55 at 0.3 m, 14 at 0.15 m: 0.63 and 0.24 ms);
-# at 0.15 m the samples 50 ms apart are still certified free between them as often.
+# query grows with the pairs within it (some 55 at 0.3 m, 14 at 0.15 m); at 0.15 m the
+# samples 50 ms apart are still certified free between them as often as at 0.3 m.
 INFLUENCE_DISTANCE = 0.15
 _PARK = RigidTransform([0.0, 0.0, -10.0])  # where a held part's free box waits
 # m: what the robot keeps from an obstacle (a perceived tool) beyond touching it. The
@@ -310,7 +310,7 @@ class CellChecker:
         (of body names) are left out.
 
         In arrays over the pairs the checker reports (some 50 at 0.3 m): a loop over them
-        in Python took four tenths of a query's time."""
+        in Python would cost four tenths of a query's time."""
         if self._filtered_for != moving:
             self.checker.SetCollisionFilterMatrix(self._moving_filters[moving])
             self._filtered_for = moving

@@ -170,7 +170,8 @@ def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray
 
     Exact, measured to the segments that can be nearest only: a point's nearest vertex
     bounds its distance ``u``, so its nearest segment's midpoint lies within ``u`` plus
-    half the longest segment (all segments took 60 ms a subtask; these, 3)."""
+    half the longest segment (measuring to every segment costs some twenty times as
+    much)."""
     if len(polyline) < 2:
         return np.linalg.norm(points - polyline[0], axis=1)
     a, d = polyline[:-1], np.diff(polyline, axis=0)

@@ -48,7 +48,7 @@ def flange_solutions(T: np.ndarray, singular: float = 1e-9) -> np.ndarray:
     singularity (wrist 2 at 0 or pi, ``|sin| < singular``) wrist 3 is not determined by
     the pose: such solutions are left out.
 
-    In scalars (a 4 x 4 product per step took 15 times as long): with z1 the axis of
+    In scalars (a 4 x 4 product per step costs 15 times as much): with z1 the axis of
     joints 2-4, (sin q1, -cos q1, 0), the flange lies ``d4 + d6 cos q5`` along it; the
     axis of wrist 2 is z1 x z6 / sin q5; the elbow is the planar two-link problem of the
     wrist-1 origin in frame 1."""

@@ -68,7 +68,8 @@ _MAX_IMAGE_PIXELS = 4096 * 2304  # px of one image (4K, 9.4 Mpx); see _camera fo
 _MIN_FOCAL_PX, _MAX_FOCAL_PX = 10.0, 100_000.0  # px: a field of view from about 175 degrees to a few arc minutes
 _MIN_NEAR_M, _MAX_FAR_M = 0.01, 20.0  # m: the depth range; the cell is 2 m across
 # The most obstacles a scene may hold: each is a body with its own collision pairs
-# against both arms in every check (400 took 28 s and 2.9 GB to build), and a table
+# against both arms in every check (hundreds take tens of seconds and gigabytes of
+# memory to build), and a table
 # 0.8 x 1.4 m holds few tools beside five parts.
 MAX_OBSTACLES = 50
 _MIN_TIME_STEP = 1e-5

@@ -135,11 +135,11 @@ class DetectedObject:
                                PerceptionParams().colour_noise)
         pose = None
         if colour is not None and self.uncertain:
-            # A hidden side left the yaw to few points (a small part behind a tool: 27
-            # degrees off seen): from starts all round, the best. Their coarse stage's
-            # wide basin takes the measured centre, a hidden side's length off: the
-            # known box's fit to the boundary points (with_known_size) would add a
-            # tenth of the time and no accuracy (seeds 0-199: the same worst errors).
+            # A hidden side left the yaw to few points (a small part behind a tool can
+            # be measured tens of degrees off): from starts all round, the best. Their
+            # coarse stage's wide basin takes the measured centre, a hidden side's
+            # length off: the known box's fit to the boundary points (with_known_size)
+            # would add a tenth of the time and no accuracy.
             pose = fit_box_to_colour_any_yaw(colour, self._pose_of_size(self, size), size[2], table_z, free=free)
         elif colour is not None:
             # From a footprint already fitted in colour, the sharp stages suffice.

@@ -228,7 +228,7 @@ def _ransac_plane_inliers(points: np.ndarray, threshold: float, seed: int, max_t
     the same random samples (its sampler, seeded alike), the same trials, the same
     stops (``stop_n_inliers``, or enough trials for 99% confidence), ties in the count
     broken by the inliers' R^2 as it does; without its input checks and routing at
-    every trial, which cost ten times the arithmetic (5-9 ms an image).
+    every trial, which cost ten times the arithmetic.
     """
     random_state = check_random_state(seed)
     n = len(points)
