@@ -140,7 +140,7 @@ def _bridged(solver: PoseSolver, path, previous: int, step: int, seed, depth: in
 
 
 def densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: PoseSolver, contact: np.ndarray,
-               rounds: int = 4) -> tuple:
+              rounds: int = 4) -> tuple:
     """(steps, qs) with a waypoint added halfway wherever the TCP, half way between two
     waypoints' joints, strays more than ``joint_path_tolerance`` from the path step
     halfway (a big wrist turn between two waypoints swings the TCP off the path); one in
@@ -171,7 +171,7 @@ def densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: PoseS
 
 
 def joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: PoseSolver, q_start,
-                     contact: np.ndarray) -> np.ndarray:
+                    contact: np.ndarray) -> np.ndarray:
     """Joints at the waypoint ``steps``, shape (n_waypoints, 6), each solution seeded with
     (and pulled towards) the one before; a jump bridged through the path steps halfway.
     In the ``contact`` steps (mask, shape (n_steps,): near the grasp and the release),

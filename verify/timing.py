@@ -25,7 +25,7 @@ TOPPRA_GRID_ERRORS = (1e-3, 1e-4)  # Toppra's grids tried in turn: Drake's defau
 
 
 def timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematics, parameters,
-           q_rest: np.ndarray) -> tuple:
+          q_rest: np.ndarray) -> tuple:
     """(trajectory, (grasp time, release time), "toppra" or "fallback", joint moves):
     sub-paths a, b, c timed rest to rest, with ``dwell`` seconds still at the grasp and
     the release; a joint move from ``q_rest`` to the first waypoint before them and one

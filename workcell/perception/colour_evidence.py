@@ -67,6 +67,7 @@ class ColourEvidence:
         """The pixel centres as (u, v, 1), shape (n, 3): every evaluation of a fit asks."""
         return _homogeneous(self.uv)
 
+
 @dataclass(frozen=True)
 class ColourRegion:
     """Where an object's colour may be read, told by the depth image.

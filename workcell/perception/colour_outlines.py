@@ -31,6 +31,7 @@ _FACES = (
 )
 _FACE_CORNERS = np.array([corners for _, corners in _FACES])  # (5, 4)
 
+
 def box_corners(poses, height: float, table_z: float) -> np.ndarray:
     """Corners, shape (..., 8, 3), of boxes at ``poses`` (..., 5) as (x, y, yaw,
     length, width), standing on the table plane z = ``table_z``."""
@@ -66,6 +67,7 @@ def _facing_camera(eye, pose, height: float, table_z: float) -> list:
 
 
 _NEXT_CORNER = np.array([1, 2, 3, 0])  # around a face's four corners
+
 
 def coverage_of(distance: np.ndarray, slope: float) -> np.ndarray:
     """A face's coverage of pixels at signed ``distance`` (pixels, positive outside,
