@@ -33,3 +33,24 @@ def test_a_back_import_from_verify_into_lfd_is_caught(tmp_path):
     assert run.returncode == 1, run.stdout
     assert "packages: lfd over verify over workcell over models BROKEN" in run.stdout
     assert "verify.plan -> lfd.online" in run.stdout
+
+
+RUFF = str(Path(sys.executable).parent / "ruff")
+
+
+def _ruff(folder: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([RUFF, "check", "--no-cache", "--output-format", "concise", "."], cwd=folder,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_the_code_passes_the_linter():
+    run = _ruff(ROOT)
+    assert run.returncode == 0, run.stdout + run.stderr
+
+
+def test_an_undefined_name_is_caught_by_the_linter(tmp_path):
+    shutil.copy(ROOT / "pyproject.toml", tmp_path)
+    (tmp_path / "broken.py").write_text("def place(part):\n    return prat.pose\n")
+    run = _ruff(tmp_path)
+    assert run.returncode == 1, run.stdout
+    assert "broken.py:2:12: F821 Undefined name `prat`" in run.stdout

@@ -139,10 +139,10 @@ class Station:
 
 def _spatial_inertia(spec: PartSpec) -> SpatialInertia:
     """The part's mass, centre of mass and inertia about it (a mesh part's from trimesh)."""
-    I = spec.inertia
+    inertia = spec.inertia
     return SpatialInertia.MakeFromCentralInertia(
         spec.mass, np.asarray(spec.center_of_mass, float),
-        RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]))
+        RotationalInertia(inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]))
 
 
 def _contact_properties() -> ProximityProperties:

@@ -117,10 +117,8 @@ def _boundary_points(top, other, nearer, max_gap: int):
     """
     crossings, smeared, blind, occluded = [], [], [], 0
     for axis in (0, 1):
-        T = top if axis == 1 else top.T
-        O = other if axis == 1 else other.T
-        N = nearer if axis == 1 else nearer.T
-        ends = _run_ends(T, O, N, max_gap)
+        ends = _run_ends(top if axis == 1 else top.T, other if axis == 1 else other.T,
+                         nearer if axis == 1 else nearer.T, max_gap)
         occluded += ends.occluded
         # As (row, col, scan axis) of the window, each scan line's two ends in turn.
         if axis == 1:
