@@ -15,28 +15,17 @@ from scipy import ndimage
 from workcell.camera import CameraModel
 from workcell.objects import SceneObject, canonical_box
 from workcell.perception._errors import PerceptionError
+from workcell.perception.box_pixels import dropped_pixels, fit_pixels, inside_box, own_pixels
+from workcell.perception.colour_evidence import ColourRegion, colour_usable
 from workcell.perception.colour_fit import (
     COLOUR_STAGES,
     KNOWN_STAGES,
-    ColourRegion,
     colour_source,
-    colour_usable,
     fit_box_to_colour,
     fit_box_to_colour_any_yaw,
 )
 from workcell.perception.depth_fit import SOFTNESS_FREE, SOFTNESS_KNOWN, depth_evidence, fit_box_to_depth
-from workcell.perception.footprint import (
-    MIN_CROSSINGS,
-    Footprint,
-    dropped_pixels,
-    fit_footprint,
-    fit_known_box,
-    fit_pixels,
-    inside_box,
-    own_pixels,
-    top_face_boundary,
-    uncertain_sides,
-)
+from workcell.perception.footprint import Footprint, fit_footprint, fit_known_box, uncertain_sides
 from workcell.perception.outline_fit import fit_outline_in_images, inside_outline, outline_own_pixels
 from workcell.perception.outline_match import OutlineMatch, match_outline
 from workcell.perception.segmentation import (
@@ -49,6 +38,7 @@ from workcell.perception.segmentation import (
     top_face_height,
 )
 from workcell.perception.table import DepthImage, TablePlane, fit_table_plane, read_depth_image
+from workcell.perception.top_face_boundary import MIN_CROSSINGS, top_face_boundary
 
 __all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "perceive", "perceive_frame"]
 
@@ -145,11 +135,11 @@ class DetectedObject:
                                PerceptionParams().colour_noise)
         pose = None
         if colour is not None and self.uncertain:
-            # A hidden side left the yaw to few points (a small part behind a tool: 27
-            # degrees off seen): from starts all round, the best. Their coarse stage's
-            # wide basin takes the measured centre, a hidden side's length off: the
-            # known box's fit to the boundary points (with_known_size) would add a
-            # tenth of the time and no accuracy (seeds 0-199: the same worst errors).
+            # A hidden side left the yaw to few points (a small part behind a tool can
+            # be measured tens of degrees off): from starts all round, the best. Their
+            # coarse stage's wide basin takes the measured centre, a hidden side's
+            # length off: the known box's fit to the boundary points (with_known_size)
+            # would add a tenth of the time and no accuracy.
             pose = fit_box_to_colour_any_yaw(colour, self._pose_of_size(self, size), size[2], table_z, free=free)
         elif colour is not None:
             # From a footprint already fitted in colour, the sharp stages suffice.
