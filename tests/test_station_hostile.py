@@ -269,6 +269,18 @@ def test_a_bad_command_body_is_refused_with_a_reason(usable, command, body, stat
     assert _stage(usable) == before
 
 
+def _answer_until_closed(sock) -> str:
+    """What the station answered, read until it closes the connection (its refusals say
+    ``Connection: close``): a head and its body may come in separate packets."""
+    received = b""
+    while len(received) < 65536:
+        data = sock.recv(4096)
+        if not data:
+            break
+        received += data
+    return received.decode("latin-1")
+
+
 def test_a_content_length_over_the_limit_is_refused_before_the_body(usable):
     """50 MB announced, nothing sent: the answer comes at once."""
     with socket.create_connection(("127.0.0.1", usable.port), timeout=10) as sock:
@@ -276,7 +288,7 @@ def test_a_content_length_over_the_limit_is_refused_before_the_body(usable):
                       f"Cookie: {_COOKIE}={usable.driver_cookie}\r\nContent-Type: application/json\r\n"
                       f"Content-Length: 50000000\r\n\r\n").encode())
         started = time.monotonic()
-        head = sock.recv(4096).decode("latin-1")
+        head = _answer_until_closed(sock)
     assert head.startswith("HTTP/1.1 413") and "larger than the station takes" in head
     assert time.monotonic() - started < 5
 
@@ -296,7 +308,7 @@ def test_a_streamed_body_is_cut_off_past_the_limit(usable):
         except OSError:  # the station closed the connection: it read no further
             pass
         sock.settimeout(10)
-        head = sock.recv(4096).decode("latin-1")
+        head = _answer_until_closed(sock)
     assert head.startswith("HTTP/1.1 413"), head[:200]
     assert sent < 50_000_000
 

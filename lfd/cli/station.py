@@ -31,16 +31,10 @@ def add_commands(commands) -> None:
 
 
 def _station(args) -> int:
-    from pathlib import Path
-
-    from lfd.run_record import RUN_FILES
+    from lfd.session import precheck_run_folder
     from lfd.station import StationOptions, StationSession, serve
-    from verify.plan_files import PLAN_FILES
-    from workcell.files import precheck
 
-    # A folder of the user's is refused before the cell starts: lfd writes only what it owns.
-    precheck(Path(args.out), what="run folder", expect=RUN_FILES)
-    precheck(Path(args.out) / "plan", what="plan folder", expect=PLAN_FILES)
+    precheck_run_folder(args.out)  # a folder of the user's is refused before the cell starts
     session = StationSession(StationOptions(db=str(args.db), out=args.out, scenario=args.scenario,
                                             demo_scenario=args.demo_scenario, demos=args.demos, seed=args.seed,
                                             workers=args.workers, frames=args.frames,
