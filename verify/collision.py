@@ -26,12 +26,15 @@ release.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
-from pydrake.geometry import Box, CollisionFilterDeclaration, Convex, GeometrySet, Role
+from pydrake.geometry import Box, CollisionFilterDeclaration, Convex, GeometrySet, QueryObject, Role
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, SpatialInertia, UnitInertia
 from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
+from pydrake.systems.framework import Context
 
 from workcell.cell import add_cell
 from workcell.objects import upright_pose
@@ -42,7 +45,8 @@ __all__ = ["CellChecker", "ArmClearance", "Contact", "INFLUENCE_DISTANCE", "OBST
 # query grows with the pairs within it (some 55 at 0.3 m, 14 at 0.15 m); at 0.15 m the
 # samples 50 ms apart are still certified free between them as often as at 0.3 m.
 INFLUENCE_DISTANCE = 0.15
-_PARK = RigidTransform([0.0, 0.0, -10.0])  # where a held part's free box waits
+# Where a held part's free box waits.
+_PARK = RigidTransform([0.0, 0.0, -10.0])  # type: ignore[call-overload]  # pydrake's stub lacks the (list) overload
 # m: what the robot keeps from an obstacle (a perceived tool) beyond touching it. The
 # obstacle's box is grown by this on every side: perception measures a tool to about
 # 2 mm and up to 4 mm short on a side it cannot see, and a verified motion that passed
@@ -111,16 +115,16 @@ class ArmClearance:
 class CellChecker:
     """A collision checker of one scene (parts and obstacles as :class:`SceneObject`)."""
 
-    checker: object
-    plant: object
-    context: object
+    checker: SceneGraphCollisionChecker
+    plant: MultibodyPlant
+    context: Context
     arm_instances: dict
     part_bodies: dict
     gripper_bodies: dict
     part_poses: dict = field(default_factory=dict)
     influence: float = INFLUENCE_DISTANCE
     extent: dict = field(default_factory=dict)  # robot body index -> geometry extent (m)
-    _query_context: object = None  # for part_clearance, made on first use
+    _query_context: Context | None = None  # for part_clearance, made on first use
     _query_filter: tuple = (None, None)  # (the part it measures, its filter declaration's id)
     _geometry_names: dict = field(default_factory=dict)  # geometry id -> body name, in the query context
     _part_geometries: dict = field(default_factory=dict)  # part name -> its collision geometry ids
@@ -137,7 +141,7 @@ class CellChecker:
     _reach_rows: dict = field(default_factory=dict)  # body or (inner, outer) pair -> shape (6,)
     # For configuration(), made once in build: the scene's configuration (num_positions,),
     # each arm's joints' position indices (6,), each part's first free-body position.
-    _layout: tuple = None
+    _layout: tuple | None = None
     _positions: dict = field(default_factory=dict)  # id(pose) -> (pose, free body positions)
     # Per moving arm, made once in build: the checker's collision filters with every pair
     # that holds no body of that arm filtered (the resting arm against the world and
@@ -164,29 +168,29 @@ class CellChecker:
         catalogue = scenario.assembly.parts
         for name, obj in parts.items():
             instance = plant.AddModelInstance(f"part_{name}")
-            body = plant.AddRigidBody(name, instance, SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidBox(*obj.size)))
+            body = plant.AddRigidBody(name, instance, SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidBox(*obj.size)))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
             part_shapes[name] = part_shape(catalogue.get(name), name, obj.size)
             shape, X_PG = part_shapes[name]
             plant.RegisterCollisionGeometry(body, X_PG, shape, f"{name}_shape", _proximity())
             part_bodies[name] = body
         for k, obj in enumerate(obstacles):
             instance = plant.AddModelInstance(f"obstacle_{k}")
-            body = plant.AddRigidBody(f"obstacle_{k}", instance, SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidBox(*obj.size)))
+            body = plant.AddRigidBody(f"obstacle_{k}", instance, SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidBox(*obj.size)))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
             padded = np.asarray(obj.size, dtype=float) + 2 * obstacle_padding
             plant.RegisterCollisionGeometry(body, RigidTransform(), Box(*padded), f"obstacle_{k}_box", _proximity())
             plant.WeldFrames(plant.world_frame(), body.body_frame(), upright_pose(obj))
         plant.Finalize()
         diagram = builder.Build()
         robots = [instance for pair in arm_instances.values() for instance in pair]
-        checker = SceneGraphCollisionChecker(model=diagram, robot_model_instances=robots,
+        checker = SceneGraphCollisionChecker(model=diagram, robot_model_instances=robots,  # type: ignore[call-arg]  # pydrake's stub lacks the keyword constructor
                                              edge_step_size=0.05, env_collision_padding=0.0,
                                              self_collision_padding=0.0)
         context = plant.CreateDefaultContext()
         robot_bodies = [plant.get_body(b) for instance in robots for b in plant.GetBodyIndices(instance)]
         extent = _extents(plant, diagram, robot_bodies)
-        for arm, bodies in gripper_bodies.items():
+        for arm, grip in gripper_bodies.items():
             wrist = plant.GetBodyByName("wrist_3_link", arm_instances[arm][0])
-            for body in bodies:  # the gripper and a held part, about the wrist's frame
+            for body in grip:  # the gripper and a held part, about the wrist's frame
                 offset = np.linalg.norm(plant.CalcRelativeTransform(plant.CreateDefaultContext(), wrist.body_frame(),
                                                                     body.body_frame()).translation())
                 extent[body.index()] = offset + extent[body.index()] + HELD_PART_ALLOWANCE
@@ -202,7 +206,7 @@ class CellChecker:
             plant.SetFreeBodyPose(context, body, out.part_poses[name])
         position = np.arange(plant.num_positions(), dtype=float)
         out._layout = (plant.GetPositions(context).copy(),
-                       {arm: plant.GetPositionsFromArray(instances[0], position).astype(int)
+                       {arm: plant.GetPositionsFromArray(instances[0], position).astype(int)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
                         for arm, instances in arm_instances.items()},
                        {name: body.floating_positions_start() for name, body in part_bodies.items()})
         nominal = checker.GetNominalFilteredCollisionMatrix()
@@ -230,6 +234,7 @@ class CellChecker:
 
         Written into a copy of the scene's configuration, not through the plant: setting
         five free bodies' poses on the plant cost a third of a clearance query's time."""
+        assert self._layout is not None, "made in build"
         scene, arms, parts = self._layout
         q = (scene if base is None else base).copy()
         for arm, q_arm in q_arms.items():
@@ -290,9 +295,9 @@ class CellChecker:
             others = [g for g in self._geometry_names if g not in own]
             self._query_filter = (part, manager.ApplyTransient(
                 CollisionFilterDeclaration().ExcludeWithin(GeometrySet(others))))
-        model.plant().SetPositions(model.plant().GetMyMutableContextFromRoot(self._query_context), q)
-        query = model.scene_graph().get_query_output_port().Eval(
-            model.scene_graph().GetMyContextFromRoot(self._query_context))
+        model.plant().SetPositions(model.plant().GetMyMutableContextFromRoot(self._query_context), q)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+        query = cast(QueryObject, model.scene_graph().get_query_output_port().Eval(
+            model.scene_graph().GetMyContextFromRoot(self._query_context)))
         best = (self.influence, "")
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(self.influence):
             if pair.distance < best[0]:
@@ -314,7 +319,7 @@ class CellChecker:
         if self._filtered_for != moving:
             self.checker.SetCollisionFilterMatrix(self._moving_filters[moving])
             self._filtered_for = moving
-        result = self.checker.CalcRobotClearance(q, self.influence)
+        result = self.checker.CalcRobotClearance(q, self.influence)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         bodies = self.arm_bodies[moving]
         n = len(self.body_names)
         world, other, own = (array.copy() for array in self._nothing_near[moving])
@@ -423,7 +428,7 @@ def part_shape(spec, name: str, size) -> tuple:
     length, width = spec.size[:2]
     swapped = (size[0] >= size[1]) != (length >= width) and abs(length - width) > 0.02 * max(length, width)
     turn = RotationMatrix.MakeZRotation(-np.pi / 2 if swapped else 0.0)
-    return Convex(np.asarray(spec.hull, float).T, name), RigidTransform(turn, np.zeros(3))
+    return Convex(np.asarray(spec.hull, float).T, name), RigidTransform(turn, np.zeros(3))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
 
 
 def _shape_radius(shape) -> float:

@@ -52,11 +52,11 @@ class PoseSolver:
         plant = kinematics.plant
         self._context = plant.CreateDefaultContext()
         self._ik = InverseKinematics(plant, self._context)
-        self._position = self._ik.AddPositionConstraint(kinematics.tcp, np.zeros(3), plant.world_frame(),
-                                                        -np.ones(3), np.ones(3))
+        self._position = self._ik.AddPositionConstraint(kinematics.tcp, np.zeros(3), plant.world_frame(),  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+                                                        -np.ones(3), np.ones(3))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         self._orientation = self._ik.AddOrientationConstraint(kinematics.tcp, RotationMatrix(), plant.world_frame(),
                                                               RotationMatrix(), parameters.angle_tolerance)
-        self._cost = self._ik.prog().AddQuadraticErrorCost(np.eye(6), np.zeros(6), self._ik.q())
+        self._cost = self._ik.prog().AddQuadraticErrorCost(np.eye(6), np.zeros(6), self._ik.q())  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         self._solver = MakeSolver(ChooseBestSolver(self._ik.prog()))  # what Solve() picks: SNOPT
         self._flange = _flange_map(kinematics)
         self.closed_form_solves = self.numerical_solves = 0
@@ -65,9 +65,9 @@ class PoseSolver:
         """Joints, shape (6,), putting the TCP at ``X`` (world) near ``seed`` (6,), or None;
         ``tight``: within the contact zone's tolerances rather than the path's."""
         plant, prog, q, tolerance = self.kinematics.plant, self._ik.prog(), self._ik.q(), self.parameters
-        p = X.translation()
+        p = np.asarray(X.translation(), float)
         position = tolerance.contact_position_tolerance if tight else tolerance.position_tolerance
-        self._position.evaluator().set_bounds(p - position, p + position)
+        self._position.evaluator().set_bounds(p - position, p + position)  # type: ignore[attr-defined]  # pydrake's stub declares set_bounds on Constraint's subclasses only
         # Removed and added again, the orientation constraint stays after the position's,
         # as in a program made afresh (SNOPT sees the constraints in that order).
         prog.RemoveConstraint(self._orientation)
@@ -76,14 +76,14 @@ class PoseSolver:
                                   tolerance.target_angle_tolerance if tight else tolerance.angle_tolerance,
                                   self._context), q)
         closed_form = self._closed_form(X, seed)
-        if closed_form is not None and prog.CheckSatisfied(prog.GetAllConstraints(), closed_form, 1e-9):
+        if closed_form is not None and prog.CheckSatisfied(prog.GetAllConstraints(), closed_form, 1e-9):  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
             self.closed_form_solves += 1
             return closed_form
-        prog.RemoveCost(self._cost)
-        self._cost = prog.AddQuadraticErrorCost(np.eye(6), seed, q)
+        prog.RemoveCost(self._cost)  # type: ignore[arg-type]  # pydrake's stub: a Binding[QuadraticCost] is a Binding[Cost]
+        self._cost = prog.AddQuadraticErrorCost(np.eye(6), seed, q)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         self.numerical_solves += 1
-        result = self._solver.Solve(prog, seed, None)
-        return result.GetSolution(q) if result.is_success() else None
+        result = self._solver.Solve(prog, seed, None)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+        return np.asarray(result.GetSolution(q), float) if result.is_success() else None
 
     def _closed_form(self, X: RigidTransform, seed: np.ndarray) -> np.ndarray | None:
         """The closed-form solution (6,) of the TCP pose ``X`` nearest to ``seed``, or None,
@@ -178,7 +178,7 @@ def joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: PoseSolver, q_s
     refined from there to within the contact zone's tolerances."""
     kinematics, parameters = solver.kinematics, solver.parameters
     seed = np.asarray(q_start, dtype=float)
-    qs = []
+    qs: list[np.ndarray] = []  # each shape (6,)
     for step in steps:
         X = pose_from_row(path[step, 1:])
         q = solver.solve(X, seed)

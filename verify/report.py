@@ -167,7 +167,7 @@ def _subtask_figure(planned, kinematics, parameters: VerificationParameters):
         axes[1].plot(times, q[:, j], lw=1.2, color=colours[j], label=JOINT_NAMES[j])
         axes[2].plot(times, v[:, j] / v_max[j], lw=1.2, color=colours[j], label=JOINT_NAMES[j])
         axes[3].plot(times[2:-2], a[:, j] / a_max[j], lw=1.2, color=colours[j], label=JOINT_NAMES[j])
-    for limit in sorted(set(np.round(np.r_[lower, upper], 6))):
+    for limit in np.unique(np.round(np.r_[lower, upper], 6)):  # sorted, each once
         axes[1].axhline(limit, color="tab:red", lw=1, ls="--")
     axes[1].plot([], [], color="tab:red", ls="--", label="position limits (elbow +-pi, others +-2 pi)")
     axes[1].set_ylabel("joint position (rad)")

@@ -346,13 +346,14 @@ def export_plan(plan, out, names: CellNames | None = None, created: str = "", so
     subtasks = [_exported(s, names) for s in plan.subtasks]
     stems = [f"{k + 1:02d}_{s.key}" for k, s in enumerate(subtasks)]
     expect = ["steps.yaml", "goals", "io", "bag"] + [f"{f}/{stem}.yaml" for stem in stems for f in ("goals", "io")]
+    step_entries: list[dict] = []  # one a subtask, filled as its files are written
     steps = {"format": FORMAT, "plan": source, "created": created, "order": [s.key for s in subtasks],
              "before": {"rest_positions": {arm: {"joint_names": names.joints(arm),
                                                  "positions": [float(v) for v in REST[arm]]} for arm in ARMS},
                         "note": "both arms at rest, suction off, before the first goal; each goal moves its arm "
                                 f"from where it stands to its start_positions in its first {LEAD_IN_S:g} s "
                                 f"(lead_in_s), then follows the verified trajectory"},
-             "steps": []}
+             "steps": step_entries}
     with owned_set(out, what="export folder", last="steps.yaml", purpose="exported into", expect=expect) as folder:
         for k, s in enumerate(subtasks):
             stem = f"{k + 1:02d}_{s.key}"
@@ -361,15 +362,15 @@ def export_plan(plan, out, names: CellNames | None = None, created: str = "", so
             write_atomically(folder / "io" / f"{stem}.yaml",
                              yaml.safe_dump({"subtask": s.key, "arm": s.arm, "requests": io}, sort_keys=False,
                                             default_flow_style=None))
-            steps["steps"].append({"subtask": s.key, "arm": s.arm, "action": names.action(s.arm),
-                                   "action_type": "control_msgs/action/FollowJointTrajectory",
-                                   "goal": f"goals/{stem}.yaml", "io": f"io/{stem}.yaml",
-                                   "duration_s": float(s.times_from_start[-1]), "points": len(s.times),
-                                   "lead_in_s": s.lead_in_s,
-                                   "start_positions": [float(v) for v in s.positions[0]],
-                                   "max_interpolation_error_rad": s.max_error_rad,
-                                   "switches": [{"due_s": r["due_s"], "service": r["service"],
-                                                 "request": r["request"]} for r in io]})
+            step_entries.append({"subtask": s.key, "arm": s.arm, "action": names.action(s.arm),
+                                 "action_type": "control_msgs/action/FollowJointTrajectory",
+                                 "goal": f"goals/{stem}.yaml", "io": f"io/{stem}.yaml",
+                                 "duration_s": float(s.times_from_start[-1]), "points": len(s.times),
+                                 "lead_in_s": s.lead_in_s,
+                                 "start_positions": [float(v) for v in s.positions[0]],
+                                 "max_interpolation_error_rad": s.max_error_rad,
+                                 "switches": [{"due_s": r["due_s"], "service": r["service"],
+                                               "request": r["request"]} for r in io]})
         write_atomically(folder / "steps.yaml", yaml.safe_dump(steps, sort_keys=False, default_flow_style=None,
                                                                width=10_000))
         _write_bag(folder / "bag", subtasks, names, _epoch_ns(created), storage)

@@ -49,18 +49,20 @@ def timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematics
         timings.append(timing)
     # One trajectory: move in, a, dwell, b, dwell, c, move out, as dense samples
     # through a shape-preserving cubic.
-    times, values, offset, marks = [], [], 0.0, []
+    time_pieces: list[np.ndarray] = []  # each shape (n_k,)
+    value_pieces: list[np.ndarray] = []  # each shape (n_k, 6)
+    offset, marks = 0.0, []
     for k, piece in enumerate(pieces):
         local = np.linspace(0.0, piece.end_time(), max(2, int(piece.end_time() / 0.01) + 1))
-        times.append(offset + local)
-        values.append(piece.vector_values(local).T)
+        time_pieces.append(offset + local)
+        value_pieces.append(piece.vector_values(local).T)
         offset += piece.end_time()
         if k in dwell_after:
             marks.append(offset + parameters.dwell / 2)
-            times.append(np.array([offset + parameters.dwell]))
-            values.append(values[-1][-1:])
+            time_pieces.append(np.array([offset + parameters.dwell]))
+            value_pieces.append(value_pieces[-1][-1:])
             offset += parameters.dwell
-    times, values = np.concatenate(times), np.vstack(values)
+    times, values = np.concatenate(time_pieces), np.vstack(value_pieces)
     keep = np.r_[True, np.diff(times) > 1e-6]
     times, values = times[keep], values[keep]
     trajectory = PiecewisePolynomial.CubicShapePreserving(times, values.T, zero_end_point_derivatives=True)
@@ -72,11 +74,11 @@ def timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematics
     # under the limit to just over it): checked again until it holds.
     stretch = 1.0
     for _ in range(4):
-        k = _stretch_factor(trajectory, v_limit, a_limit, slack=SEAM_MARGIN)
-        if k <= 1.0:
+        factor = _stretch_factor(trajectory, v_limit, a_limit, slack=SEAM_MARGIN)
+        if factor <= 1.0:
             break
-        stretch *= k
-        times, offset, marks = k * times, k * offset, [k * m for m in marks]
+        stretch *= factor
+        times, offset, marks = factor * times, factor * offset, [factor * m for m in marks]
         trajectory = PiecewisePolynomial.CubicShapePreserving(times, values.T, zero_end_point_derivatives=True)
     timing = "toppra" if all(t in ("toppra", "still", "trapezoid") for t in timings) else "fallback"
     moves = ((0.0, stretch * pieces[0].end_time()), (offset - stretch * pieces[-1].end_time(), offset))
@@ -93,7 +95,7 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
         return _still(q[0])
     s = distance / distance[-1]
     s = s + 1e-9 * np.arange(len(s))  # strictly increasing knots
-    path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(s, q.T, np.zeros(6), np.zeros(6))
+    path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(s, q.T, np.zeros(6), np.zeros(6))  # type: ignore[call-overload]  # pydrake's stub lacks the (vector, matrix) overload
     # Toppra on its default grid can find a speed of zero inside the path where the
     # spline bends hard between grid points; a grid of about three times the points
     # then times it, a motion several times faster than the fallback's.
@@ -144,8 +146,8 @@ def _toppra(path, kinematics, v_max: np.ndarray, a_max: np.ndarray, tcp_accelera
     options.max_err = max_err
     try:
         toppra = Toppra(path, kinematics.plant, Toppra.CalcGridPoints(path, options))
-        toppra.AddJointVelocityLimit(-v_max, v_max)
-        toppra.AddJointAccelerationLimit(-a_max, a_max)
+        toppra.AddJointVelocityLimit(-v_max, v_max)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+        toppra.AddJointAccelerationLimit(-a_max, a_max)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         if tcp_acceleration is not None:
             limit = np.r_[np.full(3, 1e3), np.full(3, tcp_acceleration)]  # [angular, translational]
             toppra.AddFrameAccelerationLimit(kinematics.tcp, -limit, limit)

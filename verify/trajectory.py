@@ -43,8 +43,10 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
+from pydrake.trajectories import Trajectory
 
 from verify.branches import branch_words, other_branch
 from verify.cup_orientation import contact_steps, spun_cup, steady_cup
@@ -89,12 +91,12 @@ class ArmTrajectory:
     """
 
     arm: str
-    trajectory: object
+    trajectory: Trajectory
     grasp_time: float
     release_time: float
     waypoint_steps: np.ndarray
     waypoint_q: np.ndarray
-    timing: str = "toppra"
+    timing: Literal["toppra", "fallback"] = "toppra"
     cup_spin: float = 0.0
     joint_moves: tuple = ()
     notes: list = field(default_factory=list)
@@ -108,7 +110,7 @@ class ArmTrajectory:
 
 def _waypoints(path: np.ndarray, ee_on: int, ee_off: int, parameters: TrajectoryParameters) -> np.ndarray:
     """Path steps kept as waypoints, increasing (ends, grasp and release included)."""
-    keep = set()
+    keep: set[int] = set()
     for lo, hi in ((0, ee_on), (ee_on, ee_off), (ee_off, len(path) - 1)):
         piece = path[lo: hi + 1]
         points = np.c_[piece[:, 1:4], parameters.lever * piece[:, 4:]]
@@ -153,7 +155,7 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     q_start = np.asarray(q_start, dtype=float)
     flipped = flip_wrist or flip_shoulder
     q_path = other_branch(solver, q_start, flip_wrist, flip_shoulder, branch_rank) if flipped else q_start
-    first_error = None
+    first_error: PlanningError | None = None
     contact = contact_steps(path, ee_on, ee_off, parameters.contact_zone)
     steadied = steady_cup(path, ee_on, ee_off, contact)
     for spin in CUP_SPINS:
@@ -165,6 +167,7 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
         except PlanningError as err:
             first_error = first_error or err
     else:
+        assert first_error is not None  # the loop tries at least once
         raise first_error
     steps, qs = densified(spun, steps, qs, solver, contact)
     solved = time.perf_counter()

@@ -77,7 +77,7 @@ class Violation:
         return f"{self.kind}{where}{between}" + (f": {self.message}" if self.message else "")
 
     def to_dict(self) -> dict:
-        out = {"kind": self.kind}
+        out: dict[str, object] = {"kind": self.kind}
         if self.time_s is not None:
             out["time_s"] = self.time_s
         for key in ("distance_m", "ratio", "singular_value"):
@@ -237,7 +237,7 @@ class _MovingCell:
         self.placed = self.X_release @ X_TP
         self.gripper = {b.name() for b in cell.gripper_bodies[self.arm]}
         self._attached = None
-        self._bases = {}  # phase -> what holds still in it (_still_part_of)
+        self._bases: dict[str, np.ndarray] = {}  # phase -> what holds still in it (_still_part_of)
 
     def q(self, t: float) -> np.ndarray:
         return self.trajectory.trajectory.value(min(max(t, 0.0), self.trajectory.end_time)).ravel()
@@ -383,7 +383,9 @@ def _record_clearance(moving: _MovingCell, seen: list, contacts: list, verdict: 
     into ``verdict``."""
     trajectory, influence = moving.trajectory, moving.cell.influence
     verdict.clearance_curve = [(t, *_smallest(r)) for t, r in seen]
-    closest, closest_self, bodies = None, None, {}
+    closest: Contact | None = None
+    closest_self: Contact | None = None
+    bodies: dict[str, Contact] = {}  # robot body name -> its closest approach
     for t, (clearance, _) in seen:
         for distance, robot_name, other_name in clearance.nearest():
             if closest is None or distance < closest.distance:
