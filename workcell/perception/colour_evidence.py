@@ -16,7 +16,7 @@ from functools import cached_property
 
 import numpy as np
 
-from workcell.camera import project
+from workcell.camera import CameraModel, project
 from workcell.perception._morphology import dilate_cross
 from workcell.perception.colour_outlines import visible_outlines
 
@@ -80,7 +80,7 @@ class ColourRegion:
     and the pixels they fall on are left out.
     """
 
-    camera: object
+    camera: CameraModel
     row: int
     col: int
     mask: np.ndarray

@@ -29,6 +29,7 @@ round (:func:`fit_box_to_colour_any_yaw`). The outlines are rendered by
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,7 +144,7 @@ def fit_box_to_colour(source: ColourSource, pose0, height, table_z, free, stages
     return fit_in_stages(*_box_in_colour(source, height, table_z), pose0, free, stages)
 
 
-def _box_in_colour(source: ColourSource, height, table_z) -> tuple:
+def _box_in_colour(source: ColourSource, height, table_z) -> tuple[Callable, Callable]:
     """(evidence, residuals) of a box in ``source``, as :func:`fit_in_stages` takes them."""
     def evidence(pose, band, max_pixels):
         return colour_evidence(source.color, source.camera, source.region, pose, height, table_z,
@@ -200,7 +201,7 @@ def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free
         costs = np.array([cost(pose) for pose in coarse])
         order = list(np.argsort(costs, kind="stable"))
         kept = int(np.count_nonzero(costs <= ANY_YAW_KEEP * costs.min()))
-    fits = []
+    fits: list[np.ndarray] = []  # each (x, y, yaw)
     for rank, i in enumerate(order):
         if fits and (rank >= kept or len(common) < 20):
             break  # the others could not win; without common pixels the first stands

@@ -217,7 +217,7 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
     PerceptionError
         When no table is in view, or nothing stands on it.
     """
-    seconds = {}
+    seconds: dict[str, float] = {}
     with _timed(seconds, "point_cloud"):
         image = read_depth_image(depth, camera, robot_mask, params.depth_step)
     with _timed(seconds, "table_plane"):
@@ -253,7 +253,8 @@ def _measure_objects(image: DepthImage, height: np.ndarray, table: TablePlane, l
     (h, w): the objects' connected components 1..``n_labels``, changed in place as
     objects are peeled apart.
     """
-    objects, warnings = [], []
+    objects: list[DetectedObject] = []
+    warnings: list[str] = []
     # Objects that touch in the image (one in front of another) share a component: the
     # highest one is measured first, the pixels it explains are taken out, and what is
     # left is measured again.

@@ -318,6 +318,7 @@ def fit_known_box(evidence_xy: np.ndarray, size_lw, centre0, yaw0: float):
                                      loss="soft_l1", f_scale=0.002)
         if best is None or fit.cost < best.cost:
             best = fit
+    assert best is not None  # the loop fits at least once
     return best.x[:2], float(best.x[2])
 
 

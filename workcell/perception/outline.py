@@ -98,7 +98,7 @@ class KnownOutline:
 def known_outlines(parts: dict) -> tuple:
     """The :class:`KnownOutline` of every catalogue part (``PartSpec`` by name) that is not
     a box, one per distinct outline and height."""
-    out = []
+    out: list[KnownOutline] = []
     for spec in parts.values():
         if spec.shape == "box":
             continue

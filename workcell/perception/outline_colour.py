@@ -94,7 +94,8 @@ class _Projection:
         (first, last) edge indices and the mean normal angle at each pose, (p, f)."""
         k = self.top.shape[1]
         size = max(1, int(np.ceil(len(faces) / _SIDE_GROUPS)))
-        runs, run = [], []
+        runs: list[list[int]] = []
+        run: list[int] = []
         for face in faces:
             if run and (face != (run[-1] + 1) % k or len(run) == size):
                 runs.append(run)

@@ -117,7 +117,7 @@ def _fit(points: _Points, shape: KnownOutline, top_centre: np.ndarray, box_centr
                                           s * shape.centroid[0] + c * shape.centroid[1]])
     starts = np.vstack([np.c_[by_centroid, yaws], np.c_[np.broadcast_to(box_centre, (len(yaws), 2)), yaws]])
     scores = outline_score(points.residuals(shape.outline, starts), len(points.boundary))
-    chosen = []
+    chosen: list[np.ndarray] = []  # each (x, y, yaw)
     for k in np.argsort(scores):
         if scores[k] > 1.5 * scores.min() or len(chosen) == _STARTS:
             break

@@ -235,7 +235,8 @@ def _ransac_plane_inliers(points: np.ndarray, threshold: float, seed: int, max_t
     xy, z = points[:, :2], points[:, 2]
     best_count, best_score, best = 1, -np.inf, None
     trials = 0
-    while trials < max_trials:
+    trial_limit: float = max_trials  # lowered as inliers are found (inf: no bound yet)
+    while trials < trial_limit:
         trials += 1
         a, b, c = _least_squares_plane(points[sample_without_replacement(n, 3, random_state=random_state)])
         predicted = xy @ [a, b] + c
@@ -247,7 +248,7 @@ def _ransac_plane_inliers(points: np.ndarray, threshold: float, seed: int, max_t
         if count == best_count and score < best_score:
             continue
         best_count, best_score, best = count, score, inliers
-        max_trials = min(max_trials, _trials_for_confidence(count / n, 3, 0.99))
+        trial_limit = min(trial_limit, _trials_for_confidence(count / n, 3, 0.99))
         if best_count >= stop_n_inliers:
             break
     if best is None:
