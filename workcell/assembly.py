@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
@@ -83,14 +84,14 @@ class PartSpec:
     size: np.ndarray
     mass: float
     color: tuple
-    shape: str = "box"
+    shape: Literal["box", "mesh"] = "box"
     mesh_file: Path | None = None
-    outline: np.ndarray = None
-    yaw_symmetry: int = None
-    grasp_faces: tuple = None
-    grasp_outlines: tuple = None
-    center_of_mass: np.ndarray = None
-    inertia: np.ndarray = None
+    outline: np.ndarray | None = None
+    yaw_symmetry: int | None = None
+    grasp_faces: tuple | None = None
+    grasp_outlines: tuple | None = None
+    center_of_mass: np.ndarray | None = None
+    inertia: np.ndarray | None = None
     hull: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -153,7 +154,7 @@ class Assembly:
 
 
 def pose_from_xyz_yaw(xyz, yaw_deg: float) -> RigidTransform:
-    return RigidTransform(RotationMatrix.MakeZRotation(math.radians(yaw_deg)), np.asarray(xyz))
+    return RigidTransform(RotationMatrix.MakeZRotation(math.radians(yaw_deg)), np.asarray(xyz))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
 
 
 # A scene's catalogue is asked for many times (every station, checker and plan).
@@ -193,7 +194,7 @@ def _read_assembly(path: Path) -> Assembly:
     if not sequence_data:
         raise ScenarioError(f"{where}: demonstrated_sequence: empty; list the demonstrated steps "
                             f"({{part: ..., arm: ...}}) in their order")
-    steps = []
+    steps: list[SubtaskSpec] = []
     for i, step in enumerate(sequence_data):
         at = f"{where}: demonstrated_sequence[{i}]"
         check_keys(at, step, {"part", "arm"}, set())

@@ -171,11 +171,11 @@ def capture(station, context, frames: int = 1) -> Frame:
         depth = np.array(port.Eval(context).data)[:, :, 0].copy()
     else:
         later = context.Clone()
-        stack = []
+        images = []
         for k in range(frames):
             later.SetTime(context.get_time() + k / FRAME_RATE_HZ)
-            stack.append(np.array(port.Eval(later).data)[:, :, 0].copy())
-        stack = np.array(stack, dtype=np.float64)
+            images.append(np.array(port.Eval(later).data)[:, :, 0].copy())
+        stack = np.array(images, dtype=np.float64)
         seen = np.isfinite(stack) & (stack > 0)
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)

@@ -206,10 +206,10 @@ def _include(at: str, include: dict, chain: tuple, namespace: str, included: lis
 def _read_directives(path) -> _CellFile:
     from pydrake.multibody.parsing import LoadModelDirectives
 
-    included = []
+    included: list[Path] = []
     instances = _walk(Path(path), (Path(path),), included=included)  # bounded, no pipes, before Drake reads it
     try:
-        directives = LoadModelDirectives(str(path))
+        directives = LoadModelDirectives(str(path))  # type: ignore[arg-type]  # pydrake's stub: it takes a str filename too
     except RuntimeError as err:
         raise ScenarioError(f"{path}: not a Drake model-directives file: {str(err).splitlines()[0]}") from err
     names = {d.add_model.name for d in directives.directives if d.add_model is not None}
@@ -245,7 +245,7 @@ def _owner(name: str, frame_owner: dict) -> str:
 
 def _kept(directives, keep: set) -> list:
     """The directives that touch only the model instances in ``keep`` (and the world)."""
-    frame_owner = {}
+    frame_owner: dict[str, str] = {}  # added frame -> its model instance
     kept = []
     for d in directives.directives:
         if d.add_model is not None:

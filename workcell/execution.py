@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
-from pydrake.geometry import Role
+from pydrake.geometry import QueryObject, Role
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
@@ -218,7 +219,7 @@ class Executor:
         for arm in ARMS:
             trajectory = plan.trajectories.get(arm)
             if trajectory is None:
-                trajectory = PiecewisePolynomial(REST_CONFIGURATION[arm])
+                trajectory = PiecewisePolynomial(REST_CONFIGURATION[arm])  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
             if trajectory.rows() != 6:
                 raise ValueError(f"{arm} arm trajectory: expected 6 rows (joints), got {trajectory.rows()}")
             source = builder.AddSystem(TrajectorySource(trajectory, output_derivative_order=1))
@@ -238,7 +239,7 @@ class Executor:
         for arm in ARMS:
             trajectory = plan.trajectories.get(arm)
             q0 = REST_CONFIGURATION[arm] if trajectory is None else trajectory.value(trajectory.start_time()).ravel()
-            station.plant.SetPositions(plant_context, station.arms[arm].arm, q0)
+            station.plant.SetPositions(plant_context, station.arms[arm].arm, q0)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         self.simulator = Simulator(self.diagram, self.context)
         self.simulator.set_target_realtime_rate(realtime_rate)
         self.halt = halt  # a callable: true stops the simulation where it is (a protective stop)
@@ -301,7 +302,7 @@ class Executor:
         state the last step ended in)."""
         # The geometry's own penetrations: the plant's contact results would solve the
         # next step's contact problem again here (its outputs are not sampled).
-        query = self._query_port.Eval(self._station_context)
+        query = cast(QueryObject, self._query_port.Eval(self._station_context))
         t, watched, names = self.time, self._watched_geometries, self._body_names
         for pair in query.ComputePointPairPenetration():
             a, b = pair.id_A, pair.id_B
@@ -342,16 +343,17 @@ class Executor:
             self._next_resting_check = self.time
         h = self.station.scenario.time_step
         while not self.halted and self.time < t:
-            if self.time >= self._next_resting_check:
+            if self._resting is not None and self.time >= self._next_resting_check:
                 self._resting.update(self.context)
                 self._next_resting_check = self.time + RESTING_CHECK_PERIOD
             if self.time >= self._next_contact_check:
                 self._record_contacts()
                 self._next_contact_check = self.time + CONTACT_CHECK_PERIOD
             # Halfway between two steps: the step at look * h is the one still to come.
-            if self.time >= (self._look - 0.5) * h:
-                self.station.suction.update(self.context, self._command(self._look))
-                self._look = self._next_suction_look(self._look + 1)
+            if self.time >= (self._look - 0.5) * h:  # reached: the look is a step, not inf
+                step = int(self._look)
+                self.station.suction.update(self.context, self._command(step))
+                self._look = self._next_suction_look(step + 1)
             self.simulator.AdvanceTo(min(t, self._next_contact_check, self._next_resting_check,
                                          (self._look - 0.5) * h))
         return not self.halted
@@ -443,7 +445,7 @@ class Executor:
         parts (the two side parts look the same) the one the cup took is the one moved,
         whichever name perception gave it."""
         log = self._held_log.FindLog(self.context)
-        times, column = log.sample_times(), log.data()[ARMS.index(arm)].astype(int)
+        times, column = np.asarray(log.sample_times(), float), log.data()[ARMS.index(arm)].astype(int)
         held = column[(times >= t0) & (times <= t1)]
         held = held[held >= 0]
         if held.size == 0:
@@ -456,7 +458,7 @@ class Executor:
         held = self._held_log.FindLog(self.context)
         # The controller's samples up to now (after the last step: the state it left).
         times = np.arange(int(self.time * LOG_RATE_HZ + 1e-6) + 1) * (1 / LOG_RATE_HZ)
-        states = _resampled(log.sample_times(), log.data(), times)
+        states = _resampled(np.asarray(log.sample_times(), float), np.asarray(log.data(), float), times)
         q = {arm: states[h.position_indices, :].T for arm, h in station.arms.items()}
         before = np.clip(np.searchsorted(held.sample_times(), times, side="right") - 1, 0, None)
         return ExecutionResult(

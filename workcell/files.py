@@ -54,7 +54,8 @@ _RECORD_FORMAT = "lfd-owned 1"
 _RECORD_LIMIT = 4 << 20
 _CHUNK = 1 << 20
 # What the OS says when a folder cannot take lfd's files, and what the user can do.
-_FIXES = {errno.ENOSPC: "the disk is full: free some space, or give a folder on another disk",
+# errno -> what to do (an OSError's errno may be None).
+_FIXES: dict[int | None, str] = {errno.ENOSPC: "the disk is full: free some space, or give a folder on another disk",
           errno.EDQUOT: "the disk quota is used up: free some space, or give a folder on another disk",
           errno.EROFS: "it is on a read-only file system: give a folder you can write",
           errno.EACCES: "no permission to write there: give a folder you can write",

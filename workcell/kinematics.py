@@ -29,7 +29,7 @@ class IKError(UserError):
 def cup_down(xyz, yaw: float = 0.0) -> RigidTransform:
     """TCP pose at ``xyz`` with the cup pointing straight down, turned by ``yaw`` (rad)."""
     R = RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeXRotation(np.pi)
-    return RigidTransform(R, np.asarray(xyz, dtype=float))
+    return RigidTransform(R, np.asarray(xyz, dtype=float))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
 
 
 class ArmKinematics:
@@ -54,7 +54,7 @@ class ArmKinematics:
 
     def tcp_pose(self, q) -> RigidTransform:
         """World pose of the TCP at joint positions ``q``, shape (6,)."""
-        self.plant.SetPositions(self.context, np.asarray(q, dtype=float))
+        self.plant.SetPositions(self.context, np.asarray(q, dtype=float))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         return self.tcp.CalcPoseInWorld(self.context)
 
     def track(self, poses: list, q0, position_tolerance: float = 1e-5,
@@ -77,7 +77,7 @@ class ArmKinematics:
         out = np.empty((len(poses), 6))
         for i, X_target in enumerate(poses):
             for _ in range(max_iterations):
-                plant.SetPositions(context, q)
+                plant.SetPositions(context, q)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
                 X = self.tcp.CalcPoseInWorld(context)
                 rotation_error = (X_target.rotation() @ X.rotation().inverse()).ToAngleAxis()
                 error = np.r_[rotation_error.angle() * rotation_error.axis(),
@@ -85,8 +85,8 @@ class ArmKinematics:
                 if np.max(np.abs(error)) < position_tolerance:
                     break
                 J = plant.CalcJacobianSpatialVelocity(
-                    context, JacobianWrtVariable.kQDot, self.tcp, np.zeros(3), world, world)
-                dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), error)
+                    context, JacobianWrtVariable.kQDot, self.tcp, np.zeros(3), world, world)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+                dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), error)  # type: ignore[misc]  # pydrake's stub: its ndarray[float64[m, 1]] result is no array to numpy
                 q = np.clip(q + dq, self.lower, self.upper)
             else:
                 raise IKError(

@@ -73,7 +73,7 @@ class SceneObject:
 
 def upright_pose(obj) -> RigidTransform:
     """The pose of anything with ``position`` (3,) and ``yaw`` (a SceneObject, a detection)."""
-    return RigidTransform(RollPitchYaw(0.0, 0.0, float(obj.yaw)), np.asarray(obj.position, dtype=float))
+    return RigidTransform(RollPitchYaw(0.0, 0.0, float(obj.yaw)), np.asarray(obj.position, dtype=float))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
 
 
 def _wrap(angle: float, period: float) -> float:

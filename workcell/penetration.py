@@ -20,10 +20,14 @@ STEP_M = 20 mm every penetration deeper than the tolerance plus 10 mm is found.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from workcell.assembly import ARMS
+
+if TYPE_CHECKING:
+    from pydrake.geometry import QueryObject
 
 __all__ = ["Contact", "CellGeometry", "cell_geometry", "deepest_penetration", "checked_configurations",
            "CHECK_RATE_HZ", "STEP_M", "REACH_M", "PENETRATION_TOLERANCE_M"]
@@ -66,14 +70,14 @@ class CellGeometry:
     directives file, and its signed-distance query."""
 
     def __init__(self, directives_url: str):
-        from pydrake.planning import RobotDiagramBuilder
+        from pydrake.planning import RobotDiagram, RobotDiagramBuilder
 
         from workcell.cell import add_cell
 
         builder = RobotDiagramBuilder(0.0)
         cell = add_cell(builder.plant(), directives_url)
         builder.plant().Finalize()
-        self.diagram = builder.Build()
+        self.diagram = cast(RobotDiagram, builder.Build())  # pydrake's stub: Build returns object
         self.plant, self.scene_graph = self.diagram.plant(), self.diagram.scene_graph()
         self.context = self.diagram.CreateDefaultContext()
         self.plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
@@ -94,8 +98,8 @@ class CellGeometry:
         joint positions (shape (6,) each), or None."""
         q = np.zeros(self.plant.num_positions())
         q[self.positions["left"]], q[self.positions["right"]] = q_left, q_right
-        self.plant.SetPositions(self.plant_context, q)
-        query = self.scene_graph.get_query_output_port().Eval(self.scene_graph_context)
+        self.plant.SetPositions(self.plant_context, q)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+        query = cast("QueryObject", self.scene_graph.get_query_output_port().Eval(self.scene_graph_context))
         pairs = query.ComputeSignedDistancePairwiseClosestPoints(_MEASURED_M)
         if not pairs:
             return None

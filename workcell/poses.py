@@ -25,7 +25,7 @@ POSE_FIELDS = ("x", "y", "z", "qx", "qy", "qz", "qw")
 def pose_from_row(row: np.ndarray) -> RigidTransform:
     """A pose row (x, y, z, qx, qy, qz, qw), shape (7,), as a RigidTransform."""
     qx, qy, qz, qw = row[3:7]
-    return RigidTransform(RotationMatrix(Quaternion(w=qw, x=qx, y=qy, z=qz)), row[:3])
+    return RigidTransform(RotationMatrix(Quaternion(w=qw, x=qx, y=qy, z=qz)), row[:3])  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
 
 
 def rows_from_poses(poses) -> np.ndarray:

@@ -54,7 +54,7 @@ def motion_windows(trajectory, suction_on: list, step: float = 0.004) -> list:
         edges = np.flatnonzero(np.diff(np.r_[0, moving.astype(int), 0]))
         windows += [(times[a], times[min(b, len(times) - 1)]) for a, b in zip(edges[::2], edges[1::2])]
     windows = sorted((t0 - ARM_LEAD_TIME, t1 + ARM_SETTLE_TIME) for t0, t1 in windows)
-    merged = []
+    merged: list[tuple[float, float]] = []
     for t0, t1 in windows:
         if merged and t0 <= merged[-1][1]:
             merged[-1] = (merged[-1][0], max(merged[-1][1], t1))

@@ -334,7 +334,7 @@ def _obstacles(where: str, data, assembly: Assembly, reserved: frozenset = froze
         raise ScenarioError(f"{where}: obstacles: {len(items)} obstacles, above the most, {MAX_OBSTACLES}: "
                             f"every obstacle is checked against both arms at every step; leave out those "
                             f"the arms cannot reach")
-    obstacles = []
+    obstacles: list[Obstacle] = []
     for i, item in enumerate(items):
         at = f"{where}: obstacles[{i}]"
         check_keys(at, item, {"name", "xy", "size"}, {"yaw_deg", "z"})
@@ -360,7 +360,7 @@ def check_placement(scenario: Scenario, assembly: Assembly) -> None:
         boxes.append((f"parts.{part}", pose, assembly.parts[part].size))
     for i, obstacle in enumerate(scenario.obstacles):
         boxes.append((f"obstacles[{i}] ({obstacle.name})", obstacle.pose, obstacle.size))
-    placed = []
+    placed: list[tuple] = []  # (label, corners (4, 2), (bottom z, top z))
     for label, pose, size in boxes:
         at = f"{scenario.source}: {label}"
         corners = footprint_corners(pose.xy, pose.yaw_deg, size)

@@ -35,7 +35,7 @@ class PickPlace:
 def grasp_pose(X_WP: RigidTransform, part_height: float) -> RigidTransform:
     """TCP pose on the centre of a part's top face, cup down, turned with the part."""
     yaw = RotationMatrix(X_WP.rotation()).ToRollPitchYaw().yaw_angle()
-    top = X_WP.translation() + [0.0, 0.0, part_height / 2]
+    top = X_WP.translation() + [0.0, 0.0, part_height / 2]  # type: ignore[misc]  # pydrake's stub: its ndarray[float64[m, 1]] result is no array to numpy
     return cup_down(top, yaw)
 
 

@@ -46,16 +46,18 @@ from pydrake.geometry import (
     RenderLabel,
     Rgba,
     Role,
+    SceneGraph,
     Sphere,
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
     CoulombFriction,
+    MultibodyPlant,
     MultibodyPlantConfig,
 )
-from pydrake.multibody.tree import RotationalInertia, SpatialInertia
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.multibody.tree import MultibodyConstraintId, RotationalInertia, SpatialInertia
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.primitives import Demultiplexer, MatrixGain
 from pydrake.systems.sensors import RgbdSensor
@@ -100,9 +102,9 @@ class ArmHandles:
 
 @dataclass
 class Station:
-    diagram: object
-    plant: object
-    scene_graph: object
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
     scenario: Scenario
     assembly: Assembly
     arms: dict  # "left"/"right" -> ArmHandles
@@ -110,8 +112,8 @@ class Station:
     obstacle_bodies: dict
     fastening: dict  # part name -> [(turn about z, weld constraint id)]: the goal and its symmetric twins
     suction: Suction
-    meshcat: object = None
-    visualizer: object = None  # MeshcatVisualizer, when built with meshcat
+    meshcat: Meshcat | None = None
+    visualizer: MeshcatVisualizer | None = None  # when built with meshcat
     table_top_z: float = 0.0
     part_names: list = field(default_factory=list)  # index order of the ``held`` output
 
@@ -140,8 +142,9 @@ class Station:
 def _spatial_inertia(spec: PartSpec) -> SpatialInertia:
     """The part's mass, centre of mass and inertia about it (a mesh part's from trimesh)."""
     inertia = spec.inertia
+    assert inertia is not None, "set in PartSpec.__post_init__"
     return SpatialInertia.MakeFromCentralInertia(
-        spec.mass, np.asarray(spec.center_of_mass, float),
+        spec.mass, np.asarray(spec.center_of_mass, float),  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         RotationalInertia(inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]))
 
 
@@ -210,12 +213,13 @@ def _add_box(plant, name, size, color, mass=None, instance=None, shown_color=Non
 def _add_mesh_part(plant, spec: PartSpec):
     """A mesh part: the mesh itself as its visual, its convex hull (Drake ``Convex``) for
     contact with spheres in the hull's bottom and top corners, inertia from trimesh."""
+    assert spec.hull is not None, "a mesh part has its hull"
     body = plant.AddRigidBody(spec.name, _new_instance(plant, spec.name), _spatial_inertia(spec))
     visual = InMemoryMesh()
     visual.mesh_file = MemoryFile(render_obj(spec.mesh_file), ".obj", f"{spec.name}.obj")
     _register_visual(plant, body, spec.name, Mesh(visual), spec.color)
     properties = _contact_properties()
-    plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(np.asarray(spec.hull, float).T, spec.name),
+    plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(np.asarray(spec.hull, float).T, spec.name),  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
                                     f"{spec.name}_collision", properties)
     _register_supports(plant, body, spec.name, _inset(support_points(spec.hull)), properties)
     return body
@@ -233,7 +237,7 @@ def _inset(points: np.ndarray) -> np.ndarray:
 def _object_pose(pose, height, table_top_z) -> RigidTransform:
     z = table_top_z + height / 2 if pose.z is None else pose.z
     return RigidTransform(RotationMatrix.MakeZRotation(math.radians(pose.yaw_deg)),
-                          [pose.xy[0], pose.xy[1], z])
+                          [pose.xy[0], pose.xy[1], z])  # type: ignore[call-overload]  # pydrake's stub lacks the (list) overload
 
 
 def _look_at(eye, target) -> RigidTransform:
@@ -347,7 +351,7 @@ def _add_fastening(plant, assembly: Assembly, part_bodies: dict) -> dict:
     symmetry, and those of the goal at the base's other end, turned by the base's own
     symmetry (a camera cannot tell a box's two ends apart, nor can the human: the
     assembly is the same built on either)."""
-    fastening = {}
+    fastening: dict[str, list[tuple[RigidTransform, MultibodyConstraintId]]] = {}
     if assembly.base not in part_bodies:
         return fastening
     base_body = part_bodies[assembly.base]
@@ -375,6 +379,7 @@ _ROUND_TURN_DEG = 5.0  # a round part is fastened as it lies, to this much
 def _symmetric_turns(spec: PartSpec) -> list:
     """The turns about z (rad, in [0, 2 pi)) that map the part onto itself; a round part's
     every 5 degrees (weld offsets are fixed once the plant is finalised)."""
+    assert spec.yaw_symmetry is not None, "set in PartSpec.__post_init__"
     order = round(360 / _ROUND_TURN_DEG) if spec.yaw_symmetry == CONTINUOUS else spec.yaw_symmetry
     return [2 * math.pi * k / order for k in range(order)]
 

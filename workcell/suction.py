@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform
-from pydrake.multibody.tree import FixedOffsetFrame, LinearBushingRollPitchYaw
+from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, LinearBushingRollPitchYaw
 from pydrake.systems.framework import LeafSystem
 
 from workcell.poses import vector_length
@@ -89,11 +89,11 @@ class HeldPart:
     """
 
     name: str
-    body_index: object  # BodyIndex
+    body_index: BodyIndex
     size: np.ndarray
     mass: float
-    inertia: np.ndarray = None
-    center_of_mass: np.ndarray = None
+    inertia: np.ndarray | None = None
+    center_of_mass: np.ndarray | None = None
     faces: tuple | None = None
 
     def __post_init__(self):
@@ -232,7 +232,7 @@ def add_couplings(plant, tcp_frames: dict, part_bodies: dict) -> dict:
     for cup, tcp in tcp_frames.items():
         for part, body in part_bodies.items():
             seal = plant.AddFrame(FixedOffsetFrame(f"{cup}_cup_seal", body.body_frame(), RigidTransform()))
-            bushing = plant.AddForceElement(LinearBushingRollPitchYaw(tcp, seal, zero, zero, zero, zero))
+            bushing = plant.AddForceElement(LinearBushingRollPitchYaw(tcp, seal, zero, zero, zero, zero))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
             couplings[cup, part] = (seal, bushing)
     return couplings
 
@@ -249,9 +249,9 @@ class HeldState(LeafSystem):
 
     def __init__(self, n_cups: int):
         super().__init__()
-        self._held = self.DeclareDiscreteState(np.full(n_cups, -1.0))
+        self._held = self.DeclareDiscreteState(np.full(n_cups, -1.0))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         # 1 where a cup has lost its part (torn off) and has not been switched Off since.
-        self._lost = self.DeclareDiscreteState(np.zeros(n_cups))
+        self._lost = self.DeclareDiscreteState(np.zeros(n_cups))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         self.DeclareStateOutputPort("held", self._held)
 
     def held(self, context) -> np.ndarray:
