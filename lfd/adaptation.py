@@ -358,6 +358,7 @@ def _modified_means(model: SubtaskModel, pick_now, place_now, turn_pick: float, 
     new = {k_pick: _carry(means[k_pick], model.pick_object, pick_now, turn_pick),
            k_place: _carry(means[k_place], model.place_object, place_now, turn_place)}
     if model.placement:
+        assert model.place_object is not None, "a learned model has its objects"
         new[k_place], extra = _release_for_placement(new[k_pick], new[k_place], pick_now, place_now,
                                                      model.place_object.yaw + turn_place, model.placement)
         turn_place += extra

@@ -322,8 +322,9 @@ def _joint_states(reader, topic: str, arms: list, topics: BagTopics, where: str)
     option = "--topic" if topics.joints["left"] == topics.joints["right"] else f"--topic-{arms[0]}"
     connections = _connections(reader, topic, JOINT_STATE, where, option)
     wanted = {arm: joint_names(topics.prefixes[arm]) for arm in arms}
-    out = {arm: ([], [], [], []) for arm in arms}
-    seen, orders = [], {}
+    out: dict[str, tuple[list, list, list, list]] = {arm: ([], [], [], []) for arm in arms}
+    seen: list[str] = []  # the joint names met, for the error that lists them
+    orders: dict[tuple, dict[str, list[int]]] = {}  # message's names -> arm -> its joints' indices
     for k, received, names, stamp, positions in _joint_messages(reader, connections, topic, where):
         if names not in orders:
             if len(seen) < _SHOWN_NAMES:
@@ -429,7 +430,11 @@ def _io_states(reader, arm: str, topics: BagTopics, where: str) -> tuple:
     topic, pin = topics.io[arm], topics.pins[arm]
     option = "--io-topic" if topics.io["left"] == topics.io["right"] else f"--io-topic-{arm}"
     connections = _connections(reader, topic, IO_STATES, where, option)
-    times, states, known, last, switching = [], [], {}, None, set()
+    received_ns: list[int] = []
+    states: list[bool] = []
+    known: dict[bytes, dict[int, bool]] = {}  # message bytes -> pin -> state
+    last: dict[int, bool] | None = None
+    switching: set[int] = set()
     for k, (received, raw) in enumerate(_raw_messages(reader, connections, where)):
         raw = bytes(raw)
         if raw not in known:  # the same bytes, the same states: a few distinct messages in a recording
@@ -443,9 +448,9 @@ def _io_states(reader, arm: str, topics: BagTopics, where: str) -> tuple:
             have = ", ".join(map(str, sorted(outputs))) or "none"
             raise BagError(f"{where}: IO message {k} on {clip(topic)} has no digital output pin {pin} (pins: {have}); "
                            f"give the {arm} suction valve's output with --pin-{arm}")
-        times.append(received)
+        received_ns.append(received)
         states.append(outputs[pin])
-    times = np.array(times, dtype=np.int64)
+    times = np.array(received_ns, dtype=np.int64)
     if np.any(times <= 0):
         k = int(np.flatnonzero(times <= 0)[0])
         raise BagError(f"{where}: IO message {k} on {clip(topic)} was received at {_stamp_text(times[k])}, before "

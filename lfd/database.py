@@ -159,7 +159,7 @@ class Feedback:
 class SequenceInfo:
     """A stored order of subtasks and the feedback it got (oldest first)."""
 
-    id: int
+    id: int | None  # None: not stored (the learned order on a database opened read-only)
     source: str
     created: str
     order: list
@@ -350,7 +350,8 @@ class RobotDatabase:
         rows = self._read(
             f"SELECT id, teacher, seed, origin, n_samples, duration_s, created, {disabled} = 0 FROM demos"
             + ("" if include_disabled else f" WHERE {disabled} = 0") + " ORDER BY id")
-        return [DemoInfo(*row[:-1], enabled=bool(row[-1])) for row in rows]
+        return [DemoInfo(demo_id, teacher, seed, origin, n_samples, duration_s, created, enabled=bool(enabled))
+                for demo_id, teacher, seed, origin, n_samples, duration_s, created, enabled in rows]
 
     def demo(self, demo_id: int) -> Demo:
         """Demo ``demo_id`` (enabled or not), checked as the demo reader checks a file's

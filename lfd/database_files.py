@@ -191,7 +191,9 @@ class Cursor:
 
     @property
     def lastrowid(self) -> int:
-        return self._cursor.lastrowid
+        rowid = self._cursor.lastrowid
+        assert rowid is not None, "read after an insert"
+        return rowid
 
 
 def statements(script: str) -> list[str]:

@@ -23,11 +23,15 @@ import itertools
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lfd.online import OUTCOMES
 from workcell.errors import UserError
+
+if TYPE_CHECKING:
+    from workcell.scenario import Scenario
 
 __all__ = ["EvaluationError", "SceneJob", "scene_jobs", "scene_strata", "evaluate_scene", "evaluate", "summarise",
            "write_evaluation", "hazard_named", "crashed_record", "STRATA", "OUTCOMES"]
@@ -36,7 +40,8 @@ _SCENES_PER_WORKER = 8
 
 # What the evaluation is broken down by: a scene record's ``strata`` key -> (title, bins);
 # a bin is (label, low, high) of the value, low included; text values are their own bins.
-STRATA = {
+# Stratum -> (title, bins (label, low, high) or None: by the value itself).
+STRATA: dict[str, tuple[str, list[tuple[str, float, float]] | None]] = {
     "shift_cm": ("largest part shift (cm)", [("0-5", 0, 5), ("5-10", 5, 10), ("10-15", 10, 15.001),
                                              ("over 15", 15.001, float("inf"))]),
     "turn_deg": ("largest part turn (deg)", [("0-30", 0, 30), ("30-60", 30, 60), ("60-90", 60, 90.001),
@@ -61,7 +66,7 @@ class SceneJob:
     """
 
     index: int
-    scenario: object  # workcell.scenario.Scenario
+    scenario: Scenario
     order: tuple
     learned_order: bool
     difficulty: str = "paper"
@@ -109,6 +114,7 @@ def scene_jobs(base_scenario, task, n_scenes: int, seed: int, difficulty: str = 
         rng = np.random.default_rng([seed, i])
         hazard = None
         if difficulty == "extreme":
+            assert shoulders is not None  # measured for extreme scenes
             # The hazards in turn, so that any three scenes in a row hold each.
             scenario, found = extreme_scene(base_scenario, rng, shoulders, camera_xyz=camera_xyz,
                                             kind=HAZARDS[i % len(HAZARDS)])
@@ -372,7 +378,7 @@ def summarise(records: list, wall_s: float, workers: int, ray_address: str | Non
     n = len(records)
     counts = {k: sum(r["outcome"] == k for r in records) for k in OUTCOMES}
     placements = [p for r in records if "execution" in r for p in r["execution"]["placement"].values()]
-    stages = {}
+    stages: dict[str, list[float]] = {}
     for r in records:
         for stage, seconds in r["seconds"].items():
             stages.setdefault(stage, []).append(seconds)
@@ -406,7 +412,7 @@ def strata_table(records: list) -> dict:
     """Per stratum of :data:`STRATA`, per bin: scenes, successes, refusals, collisions."""
     table = {}
     for key, (title, bins) in STRATA.items():
-        rows = {}
+        rows: dict[str, dict[str, int]] = {}
         for r in records:
             value = r.get("strata", {}).get(key)
             if value is None:
@@ -427,7 +433,7 @@ def _hazards(records: list) -> dict | None:
     hazardous = [r for r in records if r.get("hazard")]
     if not hazardous:
         return None
-    kinds = {}
+    kinds: dict[str, dict[str, int]] = {}
     for r in hazardous:
         row = kinds.setdefault(r["hazard"]["kind"], {"scenes": 0, "refused_named": 0, "executed": 0})
         row["scenes"] += 1

@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from sklearn.mixture import GaussianMixture
 from threadpoolctl import threadpool_limits
 
@@ -63,7 +64,7 @@ class GaussianMixtureModel:
     def n_components(self) -> int:
         return len(self.priors)
 
-    def responsibilities(self, t: np.ndarray, means: np.ndarray | None = None) -> np.ndarray:
+    def responsibilities(self, t: ArrayLike, means: np.ndarray | None = None) -> np.ndarray:
         """``a_n(t)``: the weight of each Gaussian at each time, shape (n_times, n_components)."""
         t = np.asarray(t, dtype=float).reshape(-1)
         means = self.means if means is None else means
@@ -291,7 +292,7 @@ def choose_n_components(data: np.ndarray, candidates, random_state: int = 0,
     """
     data = _as_array(data, "data")
     candidates = [_whole_number(k) for k in candidates]
-    bics = {}
+    bics: dict[int, float] = {}  # by number of Gaussians
     for k in candidates:
         try:
             _check_data(data, k)
@@ -304,4 +305,4 @@ def choose_n_components(data: np.ndarray, candidates, random_state: int = 0,
         bics[int(k)] = float(mixture.bic(standard))
     if not bics:
         raise GMMError(f"none of {list(candidates)} Gaussians fits {len(data)} samples; try fewer")
-    return min(bics, key=bics.get), bics
+    return min(bics, key=bics.__getitem__), bics

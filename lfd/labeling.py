@@ -96,7 +96,7 @@ def _distances_to_box(obj: SceneObject, points: np.ndarray) -> np.ndarray:
 
 def _picked(objects: dict, X_WT: RigidTransform, where: str) -> str:
     """The object whose top face the cup is on."""
-    cup = X_WT.translation()
+    cup = np.asarray(X_WT.translation(), float)
     scores = {}
     for name, obj in objects.items():
         p = _in_object(obj, cup)
@@ -129,14 +129,14 @@ def _placed_on(objects: dict, held: SceneObject, where: str) -> tuple[str, str]:
     if not distances:
         raise LabelingError(f"{where}: the part is released with no other object on the table")
     gaps = {name: float(d.min()) for name, d in distances.items()}
-    for name in sorted(gaps, key=gaps.get):
+    for name in sorted(gaps, key=gaps.__getitem__):
         obj = objects[name]
         centre = _in_object(obj, np.asarray(held.position))
         over = np.all(np.abs(centre[:2]) <= np.asarray(obj.size[:2]) / 2)
         top = obj.position[2] + obj.size[2] / 2
         if over and abs(bottom - top) <= ON_TOLERANCE:
             return name, "on"
-    nearest = min(gaps, key=gaps.get)
+    nearest = min(gaps, key=gaps.__getitem__)
     if gaps[nearest] > PLACE_DISTANCE:
         raise LabelingError(
             f"{where}: {held.name} is released {1000 * gaps[nearest]:.0f} mm from the nearest "

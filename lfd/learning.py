@@ -18,6 +18,7 @@ the learned path, its quaternions normalised.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -57,7 +58,7 @@ class LearningParameters:
     bic_candidates : tuple of int
     """
 
-    n_components: int | str = 20
+    n_components: int | Literal["bic"] = 20
     n_selected: int = 5
     w1: float = 0.5
     random_state: int = 0
@@ -128,6 +129,7 @@ class SubtaskModel:
         return len(self.path)
 
     def to_dict(self) -> dict:
+        assert self.pick_object is not None and self.place_object is not None, "a learned model has both"
         return {"key": self.key, "arm": self.arm, "selected": self.selected, "lengths": self.lengths,
                 "ee_on": self.ee_on, "ee_off": self.ee_off, "gmm": self.gmm.to_dict(),
                 "path": self.path.tolist(), "durations": self.durations,
@@ -213,7 +215,7 @@ def _landmarks(rows: np.ndarray, name: str) -> list[int]:
     return [min(max(find(target), 0), n) for find, target in wanted]
 
 
-def aligned_phases(group: list, name: str) -> list:
+def aligned_phases(group: list, name: str) -> tuple[list, np.ndarray]:
     """Phase in [0, 1] of every sample of a group's sub-paths, landmarks aligned.
 
     Each sub-path's time is mapped piecewise linearly so that its landmarks
@@ -299,8 +301,8 @@ def _select_sub_paths(paths: dict, parameters: LearningParameters, key: str) -> 
     grasp/release -> demo -> pose of the selected demos there)."""
     demo_ids = list(paths)
     selected, lengths, durations, fractions = {}, {}, {}, {}
-    resampled = {d: {} for d in demo_ids}  # demo -> sub-path -> RDP rows (phase-timed)
-    important = {"grasp": {}, "release": {}}
+    resampled: dict[int, dict[str, np.ndarray]] = {d: {} for d in demo_ids}  # demo -> sub-path -> RDP rows (phase-timed)
+    important: dict[str, dict[int, np.ndarray]] = {"grasp": {}, "release": {}}  # -> demo -> pose
     for name in SUB_PATHS:
         group = [paths[d][name] for d in demo_ids]
         phases, fractions[name] = aligned_phases(group, name)
@@ -326,7 +328,8 @@ def _select_sub_paths(paths: dict, parameters: LearningParameters, key: str) -> 
 def _fit(data: np.ndarray, breaks: list, n_steps: int, parameters: LearningParameters, key: str) -> tuple:
     """(GMM, BIC scores) of the training data; the number of Gaussians checked against
     the points the path has, or chosen by BIC."""
-    bic, n_components = {}, parameters.n_components
+    bic: dict[int, float] = {}  # by number of Gaussians, when chosen by BIC
+    n_components = parameters.n_components
     if n_components != "bic" and n_components > n_steps // POINTS_PER_GAUSSIAN:
         raise LearningError(f"{key}: {n_components} Gaussians for a path of {n_steps} points: at most "
                             f"{n_steps // POINTS_PER_GAUSSIAN} ({POINTS_PER_GAUSSIAN} points each); use fewer "

@@ -107,6 +107,7 @@ def classify(refusal=None, outcome: ExecutionOutcome | None = None) -> tuple:
     (``refusal``, an lfd.online.Refusal) or executed (``outcome``)."""
     if refusal is not None:
         return f"refused_{refusal.stage}", refusal.reason
+    assert outcome is not None, "classify takes a refusal or an outcome"
     if outcome.collisions or outcome.disturbed:
         if outcome.collisions:
             t, a, b = outcome.collisions[0]

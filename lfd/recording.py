@@ -84,7 +84,7 @@ def perturbed_scenario(scenario: Scenario, rng, attempts: int = 50) -> Scenario:
 
 def _joint_trajectory(times: np.ndarray, q: np.ndarray) -> PiecewisePolynomial:
     """Shape-preserving cubic through 125 Hz joint samples (no overshoot)."""
-    return PiecewisePolynomial.CubicShapePreserving(times, q.T, zero_end_point_derivatives=True)
+    return PiecewisePolynomial.CubicShapePreserving(times, q.T, zero_end_point_derivatives=True)  # type: ignore[call-overload]  # pydrake's stub lacks the (vector, matrix) overload
 
 
 def _follow(script, arm: str, kinematics: ArmKinematics) -> np.ndarray:
@@ -185,7 +185,7 @@ def record_demos(database, scenario: Scenario, seed: int, indices, workers: int 
 
     pool = None if workers == 1 or len(jobs) == 1 else ProcessPoolExecutor(
         workers, mp_context=get_context("spawn"), initializer=start_worker)
-    ids = []
+    ids: list[int] = []
     try:
         for demo in (map(_record_job, jobs) if pool is None else pool.map(_record_job, jobs)):
             ids.append(database.add_demo(demo, source=scenario.source))
@@ -212,7 +212,7 @@ def _record_cancellable(database, scenario: Scenario, jobs: list, workers: int, 
     if not jobs:
         return []
     pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=get_context("spawn"), initializer=start_worker)
-    ids = []
+    ids: list[int] = []
     try:
         futures = [pool.submit(_record_job, job) for job in jobs]
         for future in futures:

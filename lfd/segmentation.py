@@ -210,7 +210,8 @@ def segment(demo: Demo, parameters: SegmentationParameters | None = None,
         The suction is On at the end (a part still held), or an arm grasps and never moves.
     """
     parameters = parameters or SegmentationParameters()
-    notes, found = [], []
+    notes: list[str] = []
+    found: list[tuple] = []  # (grasp, arm, start, release, stop) step indices of each carry
     for arm in ARMS:
         grasps = _carries(demo, arm, parameters, notes, name)
         if grasps:

@@ -138,7 +138,7 @@ class _PathBuilder:
         self.poses: list = []
 
     def _duration(self, X_to: RigidTransform, speed_scale: float) -> float:
-        distance = np.linalg.norm(X_to.translation() - self.X.translation())
+        distance = np.linalg.norm(X_to.translation() - self.X.translation())  # type: ignore[misc]  # pydrake's stub: its ndarray[float64[m, 1]] result is no array to numpy
         angle = (self.X.rotation().inverse() @ X_to.rotation()).ToAngleAxis().angle()
         wander = math.exp(self.rng.normal(0.0, 0.25 * (1 - self.style.smoothness)))
         # Minimum-jerk peak speed is 1.875 x the mean: size the mean from the typical speed.
@@ -148,11 +148,11 @@ class _PathBuilder:
         T = self._duration(X_to, speed_scale) if duration is None else duration
         n = max(2, int(round(T * RATE_HZ)))
         s = _minimum_jerk(np.arange(1, n + 1) / n)
-        p0, p1 = self.X.translation(), X_to.translation()
+        p0, p1 = np.asarray(self.X.translation(), float), np.asarray(X_to.translation(), float)
         rotations = _slerp(self.X.rotation(), X_to.rotation(), s)
         for k in range(n):
             self.times.append(self.t + (k + 1) / RATE_HZ)
-            self.poses.append(RigidTransform(rotations[k], p0 + s[k] * (p1 - p0)))
+            self.poses.append(RigidTransform(rotations[k], p0 + s[k] * (p1 - p0)))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         self.t += n / RATE_HZ
         self.X = X_to
 
@@ -175,7 +175,7 @@ def _shifted(X: RigidTransform, dxyz) -> RigidTransform:
 
 def _cup_down(xyz, yaw: float) -> RigidTransform:
     return RigidTransform(RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeXRotation(np.pi),
-                          np.asarray(xyz, dtype=float))
+                          np.asarray(xyz, dtype=float))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
 
 
 def _tremor(times: np.ndarray, rms: float, rng) -> np.ndarray:
@@ -235,7 +235,7 @@ def script_demo(style: TeacherStyle, assembly, objects: dict, rest_tcp: dict, rn
     """
     sequence = list(assembly.demonstrated_sequence if sequence is None else sequence)
     t = rng.uniform(*style.idle)
-    paths = {arm: [] for arm in rest_tcp}  # arm -> list of (times, poses)
+    paths: dict[str, list[tuple[np.ndarray, list[RigidTransform]]]] = {arm: [] for arm in rest_tcp}  # arm -> (times, poses)
     suction, subtasks = [], []
     for spec in sequence:
         builder = _PathBuilder(rest_tcp[spec.arm], t, style, rng)
@@ -316,7 +316,7 @@ def _to_grasp(builder: _PathBuilder, targets: _Targets, style: TeacherStyle, rng
     time, the mistake planned for this subtask or None, the re-approach's interval or
     None, corrective motions)."""
     lateral = rng.normal(0.0, 0.04 * (1 - style.smoothness) + 0.005, 3)
-    mid = 0.5 * (X_rest.translation() + targets.X_above_grasp.translation()) + lateral
+    mid = 0.5 * (X_rest.translation() + targets.X_above_grasp.translation()) + lateral  # type: ignore[misc]  # pydrake's stub: its ndarray[float64[m, 1]] result is no array to numpy
     mid[2] = max(mid[2], targets.X_above_grasp.translation()[2] + 0.05)
     builder.via(RigidTransform(targets.X_above_grasp.rotation(), mid), targets.X_above_grasp)
     mistake, interval = None, None
@@ -345,10 +345,10 @@ def _carry(builder: _PathBuilder, targets: _Targets, style: TeacherStyle, rng, m
     detour = None
     if mistake == "detour":
         t0 = builder.t
-        side = np.array([-(X_above_release.translation() - X_lift.translation())[1],
-                         (X_above_release.translation() - X_lift.translation())[0], 0.0])
+        p_lift, p_release = np.asarray(X_lift.translation(), float), np.asarray(X_above_release.translation(), float)
+        side = np.array([-(p_release - p_lift)[1], (p_release - p_lift)[0], 0.0])
         side = side / (np.linalg.norm(side) + 1e-9) * rng.uniform(0.15, 0.22) * rng.choice([-1, 1])
-        mid = 0.5 * (X_lift.translation() + X_above_release.translation()) + side + [0, 0, rng.uniform(0.05, 0.1)]
+        mid = 0.5 * (p_lift + p_release) + side + [0, 0, rng.uniform(0.05, 0.1)]
         # Keep the detour over the table, clear of the robot.
         mid[0] = np.clip(mid[0], 0.45, 1.1)
         mid[1] = np.clip(mid[1], -0.6, 0.6)
@@ -356,7 +356,7 @@ def _carry(builder: _PathBuilder, targets: _Targets, style: TeacherStyle, rng, m
         builder.hold(rng.uniform(0.2, 0.6))
         detour = [t0, builder.t]
     lateral = rng.normal(0.0, 0.03 * (1 - style.smoothness), 3)
-    mid = 0.5 * (builder.X.translation() + X_above_release.translation()) + lateral
+    mid = 0.5 * (builder.X.translation() + X_above_release.translation()) + lateral  # type: ignore[misc]  # pydrake's stub: its ndarray[float64[m, 1]] result is no array to numpy
     mid[2] = max(mid[2], X_above_release.translation()[2] + 0.03)
     builder.via(RigidTransform(X_above_release.rotation(), mid), X_above_release)
     # Corrections above the release happen clear of the base part's top.
@@ -375,7 +375,7 @@ def _back_to_rest(builder: _PathBuilder, targets: _Targets, style: TeacherStyle,
     builder.move(_shifted(targets.X_release, [0, 0, rng.uniform(0.08, 0.14)]), 0.6)
     t_return = builder.t
     lateral = rng.normal(0.0, 0.04 * (1 - style.smoothness) + 0.005, 3)
-    mid = 0.5 * (builder.X.translation() + X_rest.translation()) + lateral
+    mid = 0.5 * (builder.X.translation() + X_rest.translation()) + lateral  # type: ignore[misc]  # pydrake's stub: its ndarray[float64[m, 1]] result is no array to numpy
     mid[2] = max(mid[2], builder.X.translation()[2] + 0.05)
     builder.via(RigidTransform(X_rest.rotation(), mid), X_rest)
     return t_return
