@@ -152,7 +152,7 @@ class _PathBuilder:
         rotations = _slerp(self.X.rotation(), X_to.rotation(), s)
         for k in range(n):
             self.times.append(self.t + (k + 1) / RATE_HZ)
-            self.poses.append(RigidTransform(rotations[k], p0 + s[k] * (p1 - p0)))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+            self.poses.append(RigidTransform(rotations[k], p0 + s[k] * (p1 - p0)))
         self.t += n / RATE_HZ
         self.X = X_to
 
