@@ -41,8 +41,10 @@ from lfd.outcomes import (
     classify,
     execution_line,
 )
-from workcell.camera import DEFAULT_FRAMES
+from lfd.database import SequenceInfo
+from workcell.camera import DEFAULT_FRAMES, Frame
 from workcell.errors import UserError
+from workcell.perception import PerceptionResult
 
 __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskExecution", "ExecutionOutcome",
            "OnlinePhase", "OUTCOMES", "classify", "missing_parts_refusal", "verification_refusal", "subtask_motions", "plan_context",
@@ -127,8 +129,8 @@ class PerceivedScene:
     parts: dict
     obstacles: list
     missing: list
-    detections: object
-    frame: object
+    detections: PerceptionResult
+    frame: Frame
     seconds: float = 0.0
 
 
@@ -262,7 +264,7 @@ class OnlinePhase:
         self.scenario, self.originals, self.model, self.frames = scenario, originals, model, frames
         self.clock = clock or StageClock()
         self.adaptation = adaptation  # lfd.adaptation.AdaptationParameters, None: the defaults
-        self._kinematics = None
+        self._kinematics: dict | None = None
 
     @property
     def kinematics(self) -> dict:
@@ -322,7 +324,7 @@ class OnlinePhase:
         """The orders on offer (SequenceInfo): those rated positive, then the learned one."""
         return library.offered() or [library.learned()]
 
-    def choose(self, library, order) -> object:
+    def choose(self, library, order) -> SequenceInfo:
         """The SequenceInfo of ``order`` (subtask keys, pick IDs or part names, a list or
         one comma-separated string), checked against the task and stored.
 
@@ -358,6 +360,7 @@ class OnlinePhase:
                 except AdaptationError as err:
                     raise RefusedError(Refusal("adaptation", err.kind, str(err))) from err
                 placed = adapted[-1].placed
+                assert placed is not None  # adapt_subtask always says where the part is released
                 current[subtask.pick] = (assembly.fastened_object(subtask.pick, current[base], placed.position)
                                          if subtask.pick in assembly.goal and base in current else placed)
         return adapted

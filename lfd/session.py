@@ -24,9 +24,17 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 from collections.abc import Callable
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol, TypeVar
 
 from lfd.online import OnlinePhase, PerceivedScene, RefusedError, StageClock, verdict_lines, verification_refusal
+
+if TYPE_CHECKING:  # for annotations only: the run layer reaches verify and the outcomes through the phase
+    from lfd.outcomes import ExecutionOutcome
+    from lfd.database import SequenceInfo
+    from verify.plan import ScenePlan
+    from verify.plan_files import PlanContext
+
+_T = TypeVar("_T")
 
 __all__ = ["RunSession", "Collaborator", "Offer", "converse", "describe_order", "precheck_run_folder", "RUN_FORMAT",
            "PLAN_FOLDER"]
@@ -84,7 +92,7 @@ class Collaborator(Protocol):
     def say(self, text: str = "") -> None:
         """Tell the collaborator ``text``."""
 
-    def choose_order(self, offered: list, compose: Callable[[str], object]) -> object:
+    def choose_order(self, offered: list, compose: Callable[[str], SequenceInfo]) -> SequenceInfo:
         """The SequenceInfo of the order to run: one of ``offered`` (:class:`Offer`), or
         ``compose(typed)`` of an order typed (subtask keys or part names; it raises
         lfd.sequences.SequenceError for an order the task does not allow)."""
@@ -141,10 +149,12 @@ class RunSession:
         self.library = SequenceLibrary(db, model.task)
         self.phase: OnlinePhase | None = None
         self.scene: PerceivedScene | None = None
-        self.chosen = self.plan = self.outcome = None
+        self.chosen: SequenceInfo | None = None
+        self.plan: ScenePlan | None = None
+        self.outcome: ExecutionOutcome | None = None
         self.summary: dict = {"run_id": self.record.id}
         self.run_json: Path | None = None
-        self._context = None  # the plan's verify.plan_files.PlanContext, from plan() on
+        self._context: PlanContext | None = None  # the plan's context, from plan_order() on
         self._figures: dict = {}  # the plan report's figures, drawn once for its writes before and after it ran
 
     @property
@@ -167,12 +177,12 @@ class RunSession:
         """The orders on offer (:class:`Offer`): those rated positive, then the learned one."""
         task = self.model.task
         return [Offer(info, self.describe(info.order), info.order == task.order)
-                for info in self.phase.offered(self.library)]
+                for info in _after(self.phase, 'perceive').offered(self.library)]
 
-    def compose(self, order) -> object:
+    def compose(self, order) -> SequenceInfo:
         """The SequenceInfo of an order typed or composed (stored; raises
         lfd.sequences.SequenceError when the task does not allow it)."""
-        return self.phase.choose(self.library, order)
+        return _after(self.phase, 'perceive').choose(self.library, order)
 
     def choose(self, sequence) -> None:
         """``sequence`` (SequenceInfo) is the order this run plans."""
@@ -186,8 +196,9 @@ class RunSession:
         when adaptation refuses. ``progress(label, done, total)`` as it goes."""
         from lfd.online import plan_context
 
-        self.plan = self.phase.plan(self.scene, self.chosen.order, progress=progress)
-        self._context = plan_context(self.phase, self.plan.order, self.plan_folder, _PLAN_LINKS)
+        phase = _after(self.phase, "perceive")
+        self.plan = phase.plan(_after(self.scene, "perceive"), _after(self.chosen, "choose").order, progress=progress)
+        self._context = plan_context(phase, self.plan.order, self.plan_folder, _PLAN_LINKS)
         self._write_plan()
         self.summary["verification"] = {
             s.key: {"passed": s.passed, "min_clearance_m": None if s.verdict is None else s.verdict.min_clearance_m,
@@ -209,7 +220,8 @@ class RunSession:
             self.record.executed(done.key)
             return go_ahead(done, remaining)
 
-        self.outcome = self.phase.execute(self.plan, after_subtask=between, **simulation)
+        self.outcome = _after(self.phase, "perceive").execute(_after(self.plan, "plan_order"), after_subtask=between,
+                                                              **simulation)
         self.summary["execution"] = self.outcome.to_dict()
         self._write_plan(self.summary["execution"])  # in the plan's report and verification.json
         return self.outcome
@@ -220,9 +232,12 @@ class RunSession:
             self.summary["feedback"] = None
             return
         positive, comment = feedback
-        self.phase.rate(self.library, self.chosen.id, positive, comment)
+        chosen = _after(self.chosen, "choose")
+        if chosen.id is None:  # only a writable database gives a run, and it stores every order it offers
+            raise RuntimeError(f"order {chosen.order} was never stored: it cannot be rated")
+        _after(self.phase, "perceive").rate(self.library, chosen.id, positive, comment)
         self.summary["feedback"] = {"positive": positive, "comment": comment}
-        self.say(f"stored {'positive' if positive else 'negative'} feedback on order {self.chosen.id}"
+        self.say(f"stored {'positive' if positive else 'negative'} feedback on order {chosen.id}"
                  + ("" if positive else ": it will not be offered again"))
 
     # -- endings ------------------------------------------------------------------------
@@ -247,7 +262,15 @@ class RunSession:
         from verify.plan_files import write_plan_folder
 
         with self.clock.stage("reports"):
-            write_plan_folder(self.plan_folder, self.plan, self._context, execution=execution, figures=self._figures)
+            write_plan_folder(self.plan_folder, _after(self.plan, "plan_order"), _after(self._context, "plan_order"),
+                              execution=execution, figures=self._figures)
+
+
+def _after(value: _T | None, step: str) -> _T:
+    """``value``, which the run's step ``step`` sets: a step called out of order is lfd's bug."""
+    if value is None:
+        raise RuntimeError(f"RunSession: {step}() must come first")
+    return value
 
 
 def converse(run: RunSession, collaborator: Collaborator, *, scenario, originals: list, frames: int) -> int:
@@ -261,8 +284,9 @@ def converse(run: RunSession, collaborator: Collaborator, *, scenario, originals
     for obstacle in scene.obstacles:
         say(f"  obstacle at ({obstacle.position[0]:.3f}, {obstacle.position[1]:.3f}) m, "
             f"{' x '.join(f'{1000 * v:.0f}' for v in obstacle.size)} mm")
-    run.choose(collaborator.choose_order(run.offered(), run.compose))
-    say(f"{clock.elapsed()} order {run.chosen.id}: {run.describe(run.chosen.order)}; adapting, planning and "
+    chosen = collaborator.choose_order(run.offered(), run.compose)
+    run.choose(chosen)
+    say(f"{clock.elapsed()} order {chosen.id}: {run.describe(chosen.order)}; adapting, planning and "
         f"verifying ...")
     try:
         plan = run.plan_order()

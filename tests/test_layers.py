@@ -1,6 +1,7 @@
 """The layer contract (pyproject.toml, import-linter): data flows one way, and an import
 that reaches back breaks the suite."""
 
+import os
 import shutil
 import subprocess
 import sys
@@ -69,3 +70,23 @@ def test_an_undefined_name_is_caught_by_the_linter(tmp_path):
     run = _ruff(tmp_path)
     assert run.returncode == 1, run.stdout
     assert "broken.py:2:12: F821 Undefined name `prat`" in run.stdout
+
+
+def _mypy(folder: Path, *files: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "mypy", "--no-incremental", "--cache-dir", os.devnull, *files],
+                          cwd=folder, capture_output=True, text=True, timeout=600,
+                          env=dict(os.environ, PYTHONPATH=str(folder)))
+
+
+def test_the_code_passes_the_type_checker():
+    run = _mypy(ROOT)
+    assert run.returncode == 0, run.stdout[-5000:] + run.stderr[-2000:]
+    assert "Success: no issues found" in run.stdout
+
+
+def test_a_wrong_type_is_caught_by_the_type_checker(tmp_path):
+    shutil.copy(ROOT / "pyproject.toml", tmp_path)
+    (tmp_path / "broken.py").write_text("def clearance_mm(metres: float) -> float:\n    return f'{metres} m'\n")
+    run = _mypy(tmp_path, "broken.py")
+    assert run.returncode == 1, run.stdout
+    assert 'broken.py:2: error: Incompatible return value type (got "str", expected "float")' in run.stdout

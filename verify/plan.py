@@ -19,8 +19,8 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from verify.collision import CellChecker
-from verify.trajectory import PlanningError, TrajectoryParameters, plan_arm_trajectory
-from verify.verification import VerificationParameters, Violation, verify_subtask
+from verify.trajectory import ArmTrajectory, PlanningError, TrajectoryParameters, plan_arm_trajectory
+from verify.verification import SubtaskVerdict, VerificationParameters, Violation, verify_subtask
 from workcell.arm_poses import REST
 from workcell.assembly import ARMS
 from workcell.errors import UserError
@@ -75,8 +75,8 @@ class PlannedSubtask:
     arm: str
     pick: str
     place: str
-    trajectory: object  # verify.trajectory.ArmTrajectory, or None if planning failed
-    verdict: object  # verify.verification.SubtaskVerdict, or None
+    trajectory: ArmTrajectory | None  # None: planning failed (``error`` says why)
+    verdict: SubtaskVerdict | None  # None: not verified
     error: str | None = None
     seconds: dict = field(default_factory=dict)
     placement: tuple = ()  # the demonstrated placement (x, y, z, yaw) in the place object's frame
@@ -95,7 +95,7 @@ class PlannedSubtask:
     def to_dict(self) -> dict:
         entry = {"key": self.key, "arm": self.arm, "pick": self.pick, "place": self.place, "passed": self.passed,
                  "seconds": self.seconds}
-        if self.error:
+        if self.error or self.verdict is None or self.trajectory is None:
             entry.update(min_clearance_m=None, violations=[v.to_dict() for v in self.violations])
             return entry
         entry.update(self.verdict.to_dict())
@@ -275,7 +275,7 @@ def verify_scene(scenario, motions: list, trajectories: dict, parts: dict, obsta
     cell = CellChecker.build(scenario, parts, obstacles)
     seconds = {"build_checker": time.perf_counter() - start}
     poses = {name: upright_pose(obj) for name, obj in parts.items()}
-    planned = []
+    planned: list[PlannedSubtask] = []
     for motion in motions:
         if progress is not None and planned:
             progress(f"verified {planned[-1].key}", len(planned), len(motions))

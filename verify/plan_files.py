@@ -213,7 +213,7 @@ def _plan_arrays(plan, motions: list, parts: dict, obstacles: list, scenario_sou
         arrays[f"s{k}_events"] = np.array([s.trajectory.grasp_time, s.trajectory.release_time])
         arrays[f"s{k}_joint_moves"] = np.array(s.trajectory.joint_moves, dtype=float).reshape(-1, 2)
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
+    np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]  # numpy's stub: **arrays could reach allow_pickle
     return buffer.getvalue()
 
 
@@ -423,7 +423,7 @@ def _trajectory(k: int, arm: str, arrays: dict):
     if not times[0] <= events[0] <= events[1] <= times[-1]:
         raise _Bad(f"s{k}_events: the grasp and release at {events.tolist()} s lie outside the trajectory")
     moves = _finite(arrays.get(f"s{k}_joint_moves", np.empty((0, 2))), f"s{k}_joint_moves", (None, 2))
-    trajectory = PiecewisePolynomial.CubicShapePreserving(times, q.T, True)
+    trajectory = PiecewisePolynomial.CubicShapePreserving(times, q.T, True)  # type: ignore[call-overload]  # pydrake's stub lacks the (vector, matrix) overload
     return ArmTrajectory(arm, trajectory, float(events[0]), float(events[1]), np.array([]), np.empty((0, 6)),
                          joint_moves=tuple((float(a), float(b)) for a, b in moves))
 

@@ -81,7 +81,7 @@ class Guard:
 
 def _headers(scope) -> dict:
     """The request's headers by lower-case name (the first of a repeated one)."""
-    found = {}
+    found: dict[str, str] = {}
     for name, value in scope.get("headers", []):
         found.setdefault(name.decode("latin-1").lower(), value.decode("latin-1").strip())
     return found
@@ -96,7 +96,8 @@ def _declared_too_big(length: str | None) -> bool:
 
 async def _bounded_body(receive) -> bytes | None:
     """The whole body, or None once it passes :data:`MAX_BODY` (the rest is not read)."""
-    chunks, size = [], 0
+    chunks: list[bytes] = []
+    size = 0
     while True:
         message = await receive()
         if message["type"] == "http.disconnect":

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lfd.session import RunSession
+
 __all__ = ["StationRun"]
 
 _OBSTACLE_RGBA = (0.62, 0.18, 0.78, 1.0)  # as workcell.station draws obstacles
@@ -37,14 +39,20 @@ class StationRun:
 
         self.session, self.db, self.model, self.originals, self.meshcat = session, db, model, originals, meshcat
         self.scenario = load_scenario(session.options.scenario or CHANGED_SCENARIO)
-        self.run = None  # lfd.session.RunSession, from begin() on
-        self._stop_reason = None  # why the collaborator's answer stopped the robot between subtasks
+        self.run: RunSession | None = None  # from begin() on
+        self._stop_reason: str | None = None  # why the collaborator's answer stopped the robot between subtasks
+
+    @property
+    def begun(self) -> RunSession:
+        """The run under way (:meth:`begin` starts it)."""
+        if self.run is None:
+            raise RuntimeError("StationRun: begin() must come first")
+        return self.run
 
     # -- the steps ------------------------------------------------------------------------
     def begin(self) -> None:
         """Perceive the scene, show it, list the orders on offer."""
         from lfd.online import RefusedError, StageClock, missing_parts_refusal
-        from lfd.session import RunSession
 
         session = self.session
         run = self.run = RunSession(self.db, self.model, out=session.out, scenario=self.scenario.source,
@@ -57,6 +65,7 @@ class StationRun:
             scene = run.perceive(self.scenario, self.originals, session.options.frames)
         except RefusedError as err:
             return self._refused(err.refusal, finish=True)
+        assert run.phase is not None  # perceive() made it
         run.phase.show(scene, self.meshcat)
         session.set_state(scene=self._scene_state(), orders=self._orders(), stage="choose")
         session.say(f"the camera finds {', '.join(scene.parts) or 'no parts'} and {len(scene.obstacles)} "
@@ -84,7 +93,7 @@ class StationRun:
         from lfd.online import RefusedError, verification_refusal
         from lfd.sequences import SequenceError
 
-        session, run = self.session, self.run
+        session, run = self.session, self.begun
         try:
             if arguments.get("sequence_id") is not None:
                 wanted = int(arguments["sequence_id"])
@@ -100,13 +109,13 @@ class StationRun:
         session.set_state(stage="planning", refusal=None, plan=None, orders=self._orders())
         session.say(f"order {chosen.id}: {run.describe(chosen.order)}; adapting, planning and verifying ...")
         try:
-            run.plan_order(progress=session.show_progress)
+            plan = run.plan_order(progress=session.show_progress)
         except RefusedError as err:
             return self._refused(err.refusal, finish=False)
         finally:
             session.set_state(progress=None)
         session.set_state(plan=self._plan_state())
-        refusal = verification_refusal(run.plan)
+        refusal = verification_refusal(plan)
         if refusal is not None:
             return self._refused(refusal, finish=False)
         session.set_state(stage="verified")
@@ -115,9 +124,11 @@ class StationRun:
 
     def execute(self) -> None:
         """The verified plan in the simulator, live in meshcat, the go-ahead after each subtask."""
-        session, run = self.session, self.run
+        session, run = self.session, self.begun
         session.fresh_run()
         self.meshcat.Delete()
+        if run.plan is None:
+            raise RuntimeError("StationRun: execute() needs a verified plan")
         first = run.plan.order[0]
         session.set_state(stage="executing", execution={"done": [], "current": first, "waiting_for": None,
                                                         "halted_during": None, "reason": None})
@@ -138,7 +149,7 @@ class StationRun:
                     f"{', '.join(s.key for s in outcome.subtasks) or 'nothing'}")
 
     def rate(self, positive: bool, comment: str) -> None:
-        run = self.run
+        run = self.begun
         run.rate((positive, comment))
         run.finish("executed")
         self.session.set_state(stage="done", feedback={"positive": positive, "comment": comment},
@@ -175,7 +186,8 @@ class StationRun:
     # -- what the page shows ------------------------------------------------------------
     def _scene_state(self) -> dict:
         catalogue = self.scenario.assembly.parts
-        scene = self.run.scene
+        scene = self.begun.scene
+        assert scene is not None  # shown only once perceived
 
         def row(name, obj, rgba):
             return {"name": name, "x_m": float(obj.position[0]), "y_m": float(obj.position[1]),
@@ -188,7 +200,7 @@ class StationRun:
 
     def _orders(self) -> list:
         rows = []
-        for offer in self.run.offered():
+        for offer in self.begun.offered():
             info, latest = offer.sequence, offer.latest
             rows.append({"id": info.id, "order": list(info.order), "source": info.source,
                          "described": offer.described,
@@ -197,7 +209,8 @@ class StationRun:
         return rows
 
     def _plan_state(self) -> dict:
-        plan = self.run.plan
+        plan = self.begun.plan
+        assert plan is not None  # shown only once planned
         rows = []
         for s in plan.subtasks:
             closest = None if s.verdict is None else s.verdict.closest
@@ -215,4 +228,4 @@ class StationRun:
         self.session.set_state(stage="refused" if not finish else "done", refusal=refusal.to_dict())
         self.session.say(f"{refusal.stage} refused: {refusal.reason}")
         if finish:
-            self.run.refused(refusal)
+            self.begun.refused(refusal)

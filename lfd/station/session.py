@@ -43,8 +43,12 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+from lfd.demo import Demo
+from lfd.learning import LearnedModel
 from workcell.errors import UserError
+from workcell.files import OwnedFolder
 
 __all__ = ["StationOptions", "StationSession", "Control", "DRIVER_TIMEOUT_S", "StationShutdown"]
 
@@ -130,18 +134,19 @@ class StationSession:
         self.out = Path(options.out)
         self.control = Control()
         self._lock = threading.Lock()
-        self._state = {"stage": "starting", "message": "starting the cell ...", "log": [], "progress": None,
+        self._state: dict[str, Any] = {"stage": "starting", "message": "starting the cell ...", "log": [], "progress": None,
                        "earlier": [], "run": None, "scene": None, "orders": [], "refusal": None, "plan": None,
                        "execution": None, "feedback": None, "meshcat_url": None, "error": None, "notice": None}
         self._commands: queue.Queue = queue.Queue()
         self._go_ahead: queue.Queue = queue.Queue()
-        self._busy = None  # the queued command the cell thread has not finished, or None
+        self._busy: str | None = None  # the queued command the cell thread has not finished
         self._halt = threading.Event()
         self._shutting_down = threading.Event()
-        self.halt_reason = None  # why the cell was halted mid-motion
-        self.ended = None  # what the shutdown left: a line for the terminal
-        self._model, self._demos = None, {}
-        self._folder = None  # the run folder, lfd's while the station runs
+        self.halt_reason: str | None = None  # why the cell was halted mid-motion
+        self.ended: str | None = None  # what the shutdown left: a line for the terminal
+        self._model: LearnedModel | None = None
+        self._demos: dict[int, Demo] = {}
+        self._folder: OwnedFolder | None = None  # the run folder, lfd's while the station runs
         self._thread = threading.Thread(target=self._cell, name="cell", daemon=True)
 
     # -- what the web server uses ---------------------------------------------------------
@@ -164,7 +169,7 @@ class StationSession:
             if refused is not None:
                 return refused
         with self._lock:
-            stage = self._state["stage"]
+            stage: str = self._state["stage"]
             if name in _QUEUED and self._busy is not None:
                 return f"{name}: not now (the station is already {_DOING[self._busy]})"
             if stage not in _ALLOWED[name]:
@@ -204,7 +209,8 @@ class StationSession:
         """The page's message, and a line of its log."""
         with self._lock:
             self._state["message"] = text
-            self._state["log"] = (self._state["log"] + [text])[-_LOG_LINES:]
+            log: list[str] = self._state["log"]
+            self._state["log"] = (log + [text])[-_LOG_LINES:]
 
     # -- the cell thread ----------------------------------------------------------------
     def _cell(self) -> None:
