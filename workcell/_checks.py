@@ -6,7 +6,9 @@ import math
 import re
 from typing import Any
 
+from models import resolve
 from workcell.errors import UserError, cut
+from workcell.reading import regular_file
 
 
 class ScenarioError(UserError):
@@ -122,14 +124,11 @@ def existing_file(where: str, url: str, *, what: str = "file"):
     """The file behind ``url`` (a package://lfd_models/ URL or a path), which must be a
     regular file (a named pipe, a device, a folder is refused as what it is; ``what``
     says what to give instead)."""
-    from models import resolve
-
     if not isinstance(url, str) or not url:
         raise ScenarioError(f"{where}: expected a file path or a package://lfd_models/ URL, got {cut(url)}")
     if url.startswith("package://") and not url.startswith("package://lfd_models/"):
         raise ScenarioError(f"{where}: {cut(url, 200)}: only package://lfd_models/ URLs resolve offline; "
                             f"give a file path or a package://lfd_models/ URL")
-    from workcell.reading import regular_file
 
     try:
         path = resolve(url)

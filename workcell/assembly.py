@@ -22,6 +22,7 @@ from workcell.objects import (
     symmetric_turns,
     upright_pose,
 )
+from workcell.reading import name_inside
 from workcell.suction import CUP_RADIUS, SuctionParams
 from workcell.yaml_files import FileCache, read_yaml
 
@@ -244,11 +245,9 @@ def _size(at: str, value) -> np.ndarray:
 def _mesh_part(at: str, part: str, url, folder: Path, mass: float, color: tuple) -> PartSpec:
     """A part given by a mesh file (a name inside the catalogue's folder, or a
     package://lfd_models/ URL), checked and measured."""
-    from workcell.meshes import measure_mesh
+    from workcell.meshes import measure_mesh  # cycle: workcell.meshes -> workcell.assembly imports this module
 
     if not (isinstance(url, str) and url.startswith("package://")):
-        from workcell.reading import name_inside
-
         _refuse_special(at, folder, url)
         try:
             url = str(name_inside(folder, url, what="mesh", error=ScenarioError))

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
+from pydrake.multibody.parsing import LoadModelDirectives, ModelDirectives, Parser, ProcessModelDirectives
+
 import models
 from models import resolve
 from workcell._checks import ScenarioError, existing_file
@@ -204,8 +206,6 @@ def _include(at: str, include: dict, chain: tuple, namespace: str, included: lis
 
 
 def _read_directives(path) -> _CellFile:
-    from pydrake.multibody.parsing import LoadModelDirectives
-
     included: list[Path] = []
     instances = _walk(Path(path), (Path(path),), included=included)  # bounded, no pipes, before Drake reads it
     try:
@@ -287,8 +287,6 @@ def add_cell(plant, directives_url: str = DEFAULT_DIRECTIVES, arms=ARMS, table: 
     ScenarioError
         When the file cannot be read or lacks one of the cell's parts.
     """
-    from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
-
     keep = {name for arm in arms for name in arm_instance_names(arm)}
     keep |= {name for name, wanted in (("torso", torso), ("table", table)) if wanted}
     parser = parser or Parser(plant)

@@ -42,7 +42,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from workcell.errors import UserError, clip
-from workcell.reading import kind_of
+from workcell.reading import kind_of, read_bounded
 
 __all__ = ["write_atomically", "owned_set", "claim_folder", "folder_lock", "folder_in_use", "precheck",
            "write_owned", "FolderError", "OwnedFolder", "RECORD", "LOCK", "folder_error"]
@@ -304,8 +304,6 @@ def _walk(staging: Path) -> dict:
 
 
 def _read_record(folder: Path, what: str) -> OwnedFolder:
-    from workcell.reading import read_bounded
-
     path = folder / RECORD
     if stat.S_ISLNK(os.lstat(path).st_mode):
         raise FolderError(f"{path}: is a symbolic link, not lfd's ownership record: lfd did not make {folder}; "

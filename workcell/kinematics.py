@@ -16,6 +16,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import Solve
 
 from workcell import arm_poses
+from workcell.assembly import ARMS
 from workcell.cell import add_cell
 from workcell.errors import UserError
 
@@ -137,6 +138,4 @@ class ArmKinematics:
 
 def arm_kinematics(models) -> dict:
     """ArmKinematics of both arms of a cell with ``models`` (a scenario's), by arm name."""
-    from workcell.assembly import ARMS
-
     return {arm: ArmKinematics(models, arm) for arm in ARMS}

@@ -8,6 +8,8 @@ listens on 127.0.0.1; its ``web_url()`` names that address.
 
 from __future__ import annotations
 
+from pydrake.geometry import Meshcat, MeshcatParams
+
 __all__ = ["LOOPBACK", "local_meshcat"]
 
 LOOPBACK = "127.0.0.1"
@@ -16,6 +18,4 @@ LOOPBACK = "127.0.0.1"
 def local_meshcat():
     """A :class:`pydrake.geometry.Meshcat` that listens on 127.0.0.1 only (a free port
     from Drake's usual range)."""
-    from pydrake.geometry import Meshcat, MeshcatParams
-
     return Meshcat(MeshcatParams(host=LOOPBACK))

@@ -23,8 +23,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
+from pydrake.planning import RobotDiagram, RobotDiagramBuilder
 
 from workcell.assembly import ARMS
+from workcell.cell import add_cell
 
 if TYPE_CHECKING:
     from pydrake.geometry import QueryObject
@@ -70,10 +72,6 @@ class CellGeometry:
     directives file, and its signed-distance query."""
 
     def __init__(self, directives_url: str):
-        from pydrake.planning import RobotDiagram, RobotDiagramBuilder
-
-        from workcell.cell import add_cell
-
         builder = RobotDiagramBuilder(0.0)
         cell = add_cell(builder.plant(), directives_url)
         builder.plant().Finalize()

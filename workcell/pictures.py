@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from workcell.camera import project
+from workcell.files import write_atomically
 
 __all__ = ["frame_cell", "write_html", "write_png", "render_overview", "draw_boxes"]
 
@@ -22,8 +23,6 @@ def frame_cell(meshcat) -> None:
 
 def write_html(meshcat, path: str | Path) -> Path:
     """Write meshcat's current scene (and recorded animation) as one offline HTML page."""
-    from workcell.files import write_atomically
-
     return write_atomically(path, meshcat.StaticHtml())
 
 
@@ -35,10 +34,10 @@ def render_overview(station, context) -> tuple[np.ndarray, np.ndarray]:
 
 
 def write_png(images: list, titles: list, path: str | Path) -> Path:
-    import matplotlib
+    import matplotlib  # heavy: pyplot costs 0.4 s that lfd --help must not pay
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy: pyplot costs 0.4 s that lfd --help must not pay
 
     fig, axes = plt.subplots(1, len(images), figsize=(6 * len(images), 4.5))
     for ax, image, title in zip(np.atleast_1d(axes), images, titles):
@@ -50,7 +49,7 @@ def write_png(images: list, titles: list, path: str | Path) -> Path:
 
 def _save(fig, path: str | Path) -> Path:
     """Write a matplotlib figure as PNG (making its folder) and close it."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy: pyplot costs 0.4 s that lfd --help must not pay
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -65,10 +64,10 @@ def draw_boxes(color: np.ndarray, camera, boxes: list, path: str | Path, title: 
 
     ``boxes``: (text, position (3,), yaw, size (3,), colour) per box.
     """
-    import matplotlib
+    import matplotlib  # heavy: pyplot costs 0.4 s that lfd --help must not pay
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy: pyplot costs 0.4 s that lfd --help must not pay
 
     fig, ax = plt.subplots(figsize=(10.24, 8.48))
     ax.imshow(color)

@@ -8,6 +8,8 @@ import html
 import io
 from pathlib import Path
 
+from workcell.files import write_atomically
+
 __all__ = ["HtmlReport", "Html", "new_figure"]
 
 _STYLE = """
@@ -24,7 +26,7 @@ table.facts th { width: 11em; background: #f7f7f7; } p.links a { margin-right: 0
 
 def figure_png(fig) -> bytes:
     """A matplotlib figure laid out and rendered as PNG (90 dpi), then closed."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy: pyplot costs 0.4 s that lfd --help must not pay
 
     buffer = io.BytesIO()
     fig.tight_layout()
@@ -35,10 +37,10 @@ def figure_png(fig) -> bytes:
 
 def new_figure(rows: int = 1, columns: int = 1, size=(10, 4), **kwargs):
     """A matplotlib (figure, axes) on the non-interactive backend."""
-    import matplotlib
+    import matplotlib  # heavy: pyplot costs 0.4 s that lfd --help must not pay
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy: pyplot costs 0.4 s that lfd --help must not pay
 
     return plt.subplots(rows, columns, figsize=size, **kwargs)
 
@@ -110,8 +112,6 @@ class HtmlReport:
         return "\n".join(self._parts if title else self._parts[1:])
 
     def write(self, path: str | Path) -> Path:
-        from workcell.files import write_atomically
-
         return write_atomically(path, f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>"
                                 f"{html.escape(self.title)}</title><style>{_STYLE}</style></head><body>\n"
                                 f"{self.body()}\n</body></html>\n")

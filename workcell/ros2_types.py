@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
 __all__ = ["typestore", "joint_names", "UR_JOINTS", "JOINT_STATE", "IO_STATES", "JOINT_TRAJECTORY", "SET_IO_REQUEST",
            "FUN_SET_DIGITAL_OUT", "MAX_PIN", "UR_MSGS", "seconds_of", "duration_of"]
 
@@ -113,8 +115,6 @@ UR_MSGS = {"ur_msgs/msg/Digital": _DIGITAL, "ur_msgs/msg/Analog": _ANALOG, "ur_m
 @lru_cache(maxsize=1)
 def typestore():
     """rosbags' ROS 2 Humble typestore with the ``ur_msgs`` types registered (one per process)."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
     store = get_typestore(Stores.ROS2_HUMBLE)
     types = {}
     for name, text in UR_MSGS.items():

@@ -20,6 +20,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.framework import DiagramBuilder
 
 from models import MODELS_DIR
 from workcell._checks import (
@@ -35,7 +37,7 @@ from workcell._checks import (
     vector,
 )
 from workcell.assembly import DEFAULT_ASSEMBLY, MIN_PART_SIDE, Assembly, load_assembly
-from workcell.cell import DEFAULT_DIRECTIVES, reserved_names
+from workcell.cell import DEFAULT_DIRECTIVES, add_cell, reserved_names
 from workcell.errors import clip
 from workcell.objects import footprint_corners, footprints_overlap
 from workcell.yaml_files import read_yaml
@@ -169,11 +171,6 @@ class TableTop:
 def read_table_top(directives_url: str) -> TableTop:
     """The top surface of the cell's table: the collision box ``top_collision`` of the
     model instance ``table`` of the cell's directives."""
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-    from pydrake.systems.framework import DiagramBuilder
-
-    from workcell.cell import add_cell
-
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     cell = add_cell(plant, directives_url, arms=(), torso=False)

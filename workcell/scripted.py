@@ -7,6 +7,7 @@ teachers. Learned and adapted paths are turned into trajectories elsewhere.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +16,8 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from workcell.execution import Executor, JointPlan, SuctionEvent
 from workcell.kinematics import ArmKinematics, cup_down
-from workcell.station import REST_CONFIGURATION
+from workcell.scenario import ScenarioError
+from workcell.station import REST_CONFIGURATION, build_station
 
 __all__ = ["PickPlace", "grasp_pose", "goal_pick_place", "pick_and_place_plan", "joint_trajectory",
            "simulate_pick_place"]
@@ -137,12 +139,6 @@ def simulate_pick_place(scenario, part: str, meshcat=None) -> dict:
     workcell.scenario.ScenarioError
         When ``part`` has no goal or it or the base part is not in the scene.
     """
-    import time
-
-    from workcell.kinematics import ArmKinematics
-    from workcell.scenario import ScenarioError
-    from workcell.station import build_station
-
     assembly = scenario.assembly
     if part not in assembly.goal:
         raise ScenarioError(f"--part {part}: not a part with a goal; choose one of {', '.join(assembly.goal)}")

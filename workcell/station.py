@@ -28,6 +28,8 @@ from pydrake.common import MemoryFile
 from pydrake.geometry import (
     AddContactMaterial,
     Box,
+    ClippingRange,
+    ColorRenderCamera,
     Convex,
     DepthRange,
     DepthRenderCamera,
@@ -42,6 +44,7 @@ from pydrake.geometry import (
     MeshcatVisualizerParams,
     PerceptionProperties,
     ProximityProperties,
+    RenderCameraCore,
     RenderEngineVtkParams,
     RenderLabel,
     Rgba,
@@ -57,10 +60,10 @@ from pydrake.multibody.plant import (
     MultibodyPlantConfig,
 )
 from pydrake.multibody.tree import MultibodyConstraintId, RotationalInertia, SpatialInertia
-from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, MatrixGain
-from pydrake.systems.sensors import RgbdSensor
+from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from workcell import arm_poses
 from workcell.assembly import ARMS, Assembly, PartSpec
@@ -456,9 +459,6 @@ def _add_cameras(builder, plant, scene_graph, scenario: Scenario, torso, overvie
 
 def _add_overview_camera(builder, scene_graph) -> None:
     """A camera looking at the whole cell from the front left (output ``overview_image``)."""
-    from pydrake.geometry import ClippingRange, ColorRenderCamera, RenderCameraCore
-    from pydrake.systems.sensors import CameraInfo
-
     info = CameraInfo(width=960, height=720, fov_y=math.radians(45))
     core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(0.05, 20.0), RigidTransform())
     overview = builder.AddSystem(RgbdSensor(
