@@ -29,7 +29,18 @@ from dataclasses import dataclass, field
 from typing import cast
 
 import numpy as np
-from pydrake.geometry import Box, CollisionFilterDeclaration, Convex, GeometrySet, QueryObject, Role
+from pydrake.geometry import (
+    Box,
+    Capsule,
+    CollisionFilterDeclaration,
+    Convex,
+    Cylinder,
+    GeometrySet,
+    ProximityProperties,
+    QueryObject,
+    Role,
+    Sphere,
+)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, SpatialInertia, UnitInertia
@@ -432,16 +443,13 @@ def part_shape(spec, name: str, size) -> tuple:
 
 
 def _shape_radius(shape) -> float:
-    from pydrake.geometry import Box as BoxShape
-    from pydrake.geometry import Capsule, Cylinder, Sphere
-
     if isinstance(shape, Sphere):
         return shape.radius()
     if isinstance(shape, Capsule):
         return shape.length() / 2 + shape.radius()
     if isinstance(shape, Cylinder):
         return float(np.hypot(shape.length() / 2, shape.radius()))
-    if isinstance(shape, BoxShape):
+    if isinstance(shape, Box):
         return float(np.linalg.norm([shape.width(), shape.depth(), shape.height()]) / 2)
     return 1.0  # unknown shapes: a generous bound
 
@@ -460,8 +468,6 @@ def _extents(plant, diagram, bodies) -> dict:
 
 
 def _proximity():
-    from pydrake.geometry import ProximityProperties
-
     return ProximityProperties()
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from pydrake.math import RigidTransform
+from pydrake.trajectories import PiecewisePolynomial
 
 from verify.collision import CellChecker
 from verify.trajectory import ArmTrajectory, PlanningError, TrajectoryParameters, plan_arm_trajectory
@@ -24,6 +25,7 @@ from verify.verification import SubtaskVerdict, VerificationParameters, Violatio
 from workcell.arm_poses import REST
 from workcell.assembly import ARMS
 from workcell.errors import UserError
+from workcell.execution import JointPlan, SuctionEvent
 from workcell.objects import rest_height, upright_pose
 from workcell.suction import swing_per_acceleration
 
@@ -331,10 +333,6 @@ def execution_plan(plan: ScenePlan):
 
 def _joint_plan(plan):
     """(JointPlan, [(key, pick, start s, end s)]) of ``plan``'s trajectories, unchecked."""
-    from pydrake.trajectories import PiecewisePolynomial
-
-    from workcell.execution import JointPlan, SuctionEvent
-
     samples = {arm: ([0.0], [REST[arm]]) for arm in ARMS}
     suction, offset, boundaries = [], 0.5, []
     for s in plan.subtasks:

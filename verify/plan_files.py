@@ -37,8 +37,13 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+from numpy.lib import format as npy
+from pydrake.trajectories import PiecewisePolynomial
 
 from verify.plan import NotVerifiedError, SubtaskMotion
+from verify.preview import write_preview
+from verify.report import write_html_report
+from verify.trajectory import ArmTrajectory
 from workcell.assembly import ARMS
 from workcell.errors import clip
 from workcell.files import claim_folder, owned_set, write_atomically
@@ -146,9 +151,6 @@ def write_plan_folder(out, plan, context: PlanContext, execution: dict | None = 
     (:func:`verify.report.write_html_report`). ``out`` is a folder lfd owns, or new, or
     empty (:func:`workcell.files.owned_set`).
     """
-    from verify.preview import write_preview
-    from verify.report import write_html_report
-
     scene = plan.scene
     scenario = scene.scenario
     out = Path(out)
@@ -326,8 +328,6 @@ def _npz(data: bytes) -> dict:
 
 
 def _member(archive: zipfile.ZipFile, member: zipfile.ZipInfo) -> np.ndarray:
-    from numpy.lib import format as npy
-
     name = member.filename
     try:
         with archive.open(member) as file:
@@ -409,10 +409,6 @@ def _motion(m, k: int, arrays: dict, parts: dict) -> SubtaskMotion:
 
 
 def _trajectory(k: int, arm: str, arrays: dict):
-    from pydrake.trajectories import PiecewisePolynomial
-
-    from verify.trajectory import ArmTrajectory
-
     if f"s{k}_q" not in arrays:
         return "no joint trajectory was found when it was planned"
     times = _finite(arrays.get(f"s{k}_t", np.empty(0)), f"s{k}_t", (None,))

@@ -12,9 +12,16 @@ from __future__ import annotations
 
 import html
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import Role
+
+from verify.plan import _joint_plan, execution_plan
+from workcell.files import write_atomically
+from workcell.local_meshcat import local_meshcat
+from workcell.station import build_station
 
 __all__ = ["write_preview", "animate", "frame_table", "timeline", "legend"]
 
@@ -48,10 +55,6 @@ def write_preview(scenario, plan, path: str | Path, context=None, refused: bool 
     """Write the animation of ``plan`` (verified; verify.plan.ScenePlan) in ``scenario``'s
     cell to ``path``. With ``refused``, a plan verification refused is animated too (to
     see what it refused; its title says so), as far as it was planned."""
-    from workcell.local_meshcat import local_meshcat
-
-    from workcell.files import write_atomically
-
     plan = _planned(plan) if refused else plan
     joint_plan, boundaries = _joint_plan_of(plan, refused)
     meshcat = local_meshcat()
@@ -66,16 +69,12 @@ def write_preview(scenario, plan, path: str | Path, context=None, refused: bool 
 
 def _planned(plan):
     """``plan`` with just its subtasks that have a trajectory (planning may have failed on some)."""
-    from dataclasses import replace
-
     return replace(plan, subtasks=[s for s in plan.subtasks if s.trajectory is not None])
 
 
 def _joint_plan_of(plan, refused: bool):
     """(JointPlan, boundaries) of a verified plan; with ``refused``, of any plan whose
     subtasks all have a trajectory (:func:`_planned`)."""
-    from verify.plan import _joint_plan, execution_plan
-
     return _joint_plan(plan) if refused and not plan.passed else execution_plan(plan)
 
 
@@ -89,8 +88,6 @@ def animate(meshcat, scenario, plan, refused: bool = False):
 
 def _draw(meshcat, scenario, plan, joint_plan, boundaries):
     """:func:`animate` of a plan whose joint plan is made already."""
-    from workcell.station import build_station
-
     station = build_station(scenario, meshcat=meshcat, cameras=False)
     _record(station, plan, joint_plan, boundaries)
     frame_table(meshcat)
@@ -129,8 +126,6 @@ def _record(station, plan, joint_plan, boundaries) -> None:
 
 def legend(station) -> list:
     """(name, CSS colour) of every part and obstacle, as meshcat draws them."""
-    from pydrake.geometry import Role
-
     inspector = station.scene_graph.model_inspector()
     out = []
     for kind, bodies in (("part", station.part_bodies), ("obstacle", station.obstacle_bodies)):

@@ -32,7 +32,9 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from rosbags.rosbag2 import StoragePlugin, Writer
 
+from verify.plan import NotVerifiedError
 from workcell.arm_poses import REST
 from workcell.assembly import ARMS
 from workcell.errors import UserError
@@ -275,8 +277,6 @@ def _timeline(subtasks: list) -> list:
 
 
 def _write_bag(folder: Path, subtasks: list, names: CellNames, epoch_ns: int, storage: str) -> None:
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
     store = typestore()
     JointTrajectory = store.types[JOINT_TRAJECTORY]
     Point = store.types["trajectory_msgs/msg/JointTrajectoryPoint"]
@@ -335,8 +335,6 @@ def export_plan(plan, out, names: CellNames | None = None, created: str = "", so
     -------
     list of ExportedSubtask
     """
-    from verify.plan import NotVerifiedError
-
     if not plan.passed:
         failed = [s.key for s in plan.subtasks if not s.passed]
         raise NotVerifiedError(f"verification did not pass {', '.join(failed)}: the plan may not be exported; plan again")
