@@ -8,6 +8,11 @@ nothing (the worker's start, a second or two, is on the other core too).
 
 from __future__ import annotations
 
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+
+from lfd.worker_process import start_worker
+
 __all__ = ["BackgroundWriter"]
 
 
@@ -24,11 +29,6 @@ class BackgroundWriter:
         """Run ``function(*args)`` (picklable, at module level) in the worker; ``what``
         names it in :meth:`wait`'s report."""
         if self._pool is None:
-            from concurrent.futures import ProcessPoolExecutor
-            from multiprocessing import get_context
-
-            from lfd.worker_process import start_worker
-
             self._pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=start_worker)
         self._pending.append((what, self._pool.submit(function, *args)))
 

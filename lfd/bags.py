@@ -40,6 +40,7 @@ from pathlib import Path, PurePath
 
 import numpy as np
 import yaml
+from rosbags.rosbag2 import Reader
 
 from lfd.demo import Demo, check_demo
 from workcell.assembly import ARMS
@@ -156,8 +157,6 @@ class Recording:
 
 def _open(path: Path):
     """The bag's rosbags Reader, opened."""
-    from rosbags.rosbag2 import Reader
-
     where = clip(path, 200)
     if not path.exists():
         raise BagError(f"{where}: no such file or folder; give the folder 'ros2 bag record' wrote")

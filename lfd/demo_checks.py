@@ -21,6 +21,7 @@ import numpy as np
 from workcell.assembly import ARMS
 from workcell.errors import UserError, cut
 from workcell.objects import SceneObject
+from workcell.penetration import PENETRATION_TOLERANCE_M, deepest_penetration
 
 __all__ = ["DemoFileError", "HEADER_KEYS", "parse_header_value", "checked_header", "check_samples",
            "check_kinematics", "check_collisions", "check_stored_demo", "stored_objects", "TCP_TOLERANCE_M",
@@ -295,8 +296,6 @@ def check_collisions(demo, directives_url: str, where: str, first_line: int | No
     motion was made by another tool or for another cell, not by this robot. Returns the
     smallest clearance seen (m; None when nothing came within 5 cm).
     ``first_line``: the file's line of the first sample (None: not from a file)."""
-    from workcell.penetration import PENETRATION_TOLERANCE_M, deepest_penetration
-
     tolerance = PENETRATION_TOLERANCE_M if tolerance_m is None else tolerance_m
     joints = {arm: demo.joints(arm) for arm in ARMS}
     suction = {arm: demo.suction(arm) for arm in ARMS}

@@ -20,15 +20,34 @@ work and the results are the same. ``evaluation.json`` is documented in
 from __future__ import annotations
 
 import itertools
+import math
+import os
+import re
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
+from multiprocessing import get_context
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lfd.online import OUTCOMES
+from lfd.adaptation import AdaptationParameters
+from lfd.learning import model_from_record
+from lfd.online import OUTCOMES, OnlinePhase, RefusedError, StageClock, classify, verification_refusal
+from lfd.sequences import SequenceError, check_order
+from lfd.worker_process import start_worker
+from verify.plan_files import now
+from verify.preview import write_preview
+from verify.report import write_json
+from workcell import build_station
 from workcell.errors import UserError
+from workcell.hazards import HAZARDS, extreme_scene
+from workcell.kinematics import arm_kinematics
+from workcell.objects import SceneObject, part_yaw_symmetry, symmetric_yaw_difference
+from workcell.report import HtmlReport, new_figure
+from workcell.scenes import DIFFICULTIES, random_scene
 
 if TYPE_CHECKING:
     from workcell.scenario import Scenario
@@ -77,8 +96,6 @@ class SceneJob:
 
 
 def _allowed_orders(task) -> list:
-    from lfd.sequences import SequenceError, check_order
-
     orders = []
     for order in itertools.permutations(task.order):
         try:
@@ -93,11 +110,6 @@ def scene_jobs(base_scenario, task, n_scenes: int, seed: int, difficulty: str = 
     """``n_scenes`` randomised scenes with their orders, each from its own seed (seed, i),
     at ``difficulty`` (``paper``, ``hard`` or ``extreme``: see :mod:`workcell.scenes`
     and :mod:`workcell.hazards`); with ``only``, just those scene indices."""
-    from workcell import build_station
-    from workcell.hazards import HAZARDS, extreme_scene
-    from workcell.kinematics import arm_kinematics
-    from workcell.scenes import DIFFICULTIES, random_scene
-
     if difficulty not in (*DIFFICULTIES, "extreme"):
         raise EvaluationError(f"--difficulty {difficulty}: use one of {', '.join([*DIFFICULTIES, 'extreme'])}")
     if only is not None and any(not 0 <= i < n_scenes for i in only):
@@ -141,10 +153,6 @@ def scene_strata(base_scenario, scenario, learned_order: bool) -> dict:
     """What sets a scene apart from the demonstrations' (:data:`STRATA`): the largest
     part shift (cm) and turn (degrees, the smallest the part's symmetry allows), the
     obstacles' count and largest height (cm), and whether the order is the learned one."""
-    import math
-
-    from workcell.objects import part_yaw_symmetry, symmetric_yaw_difference
-
     assembly = scenario.assembly
     shift, turn = 0.0, 0.0
     for name, pose in scenario.parts.items():
@@ -165,12 +173,6 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
     objects as :meth:`SceneObject.to_dict` records: plain data, so that the job can run in
     another process or on another machine.
     """
-    from lfd.learning import model_from_record
-    from lfd.online import OnlinePhase, RefusedError, StageClock, classify, verification_refusal
-    from workcell.objects import SceneObject
-
-    from lfd.adaptation import AdaptationParameters
-
     clock = StageClock()
     phase = OnlinePhase(job.scenario, [SceneObject.from_dict(o) for o in originals], model_from_record(model_record),
                         clock=clock, adaptation=AdaptationParameters(lift=job.lift))
@@ -222,8 +224,6 @@ def _done(record: dict, outcome: tuple, clock, job: SceneJob, refused_kind: str 
     if job.hazard is not None:
         record["hazard_named"] = hazard_named(job.hazard, record)
     if plan is not None and job.preview_dir is not None and record["outcome"] != "success":
-        from verify.preview import write_preview
-
         path = Path(job.preview_dir) / f"scene_{job.index:04d}.html"
         path.parent.mkdir(parents=True, exist_ok=True)
         write_preview(job.scenario, plan, path, refused=True)
@@ -236,8 +236,6 @@ def hazard_named(hazard: dict, record: dict) -> bool:
     """Whether an *extreme* scene got the right answer: refused before execution, with a
     reason that names the part the hazard concerns (or another it lets name: ``named``),
     or the obstacle by where it stands ("at x 0.803, y 0.151", within 3 cm)."""
-    import re
-
     if not record["outcome"].startswith("refused"):
         return False
     if any(n in record["reason"] for n in hazard.get("named", [hazard["part"]])):
@@ -276,12 +274,6 @@ def _error_words(err: BaseException) -> str:
 def _pool_batch(model_record, originals, jobs: list, workers: int):
     """Yields the records of ``jobs`` run in a fresh pool of ``workers``; returns the jobs
     left without a record when a worker process died."""
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
-    from multiprocessing import get_context
-
-    from lfd.worker_process import start_worker
-
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=start_worker) as pool:
         futures = {pool.submit(evaluate_scene, model_record, originals, job): job for job in jobs}
         done = set()
@@ -303,7 +295,7 @@ def _pool_batch(model_record, originals, jobs: list, workers: int):
 
 
 def _ray_results(model_record, originals, jobs, address: str, token_file: str | None = None):
-    import ray
+    import ray  # optional: ray is the [ray] extra
 
     started_here = not ray.is_initialized()
     if started_here:
@@ -332,8 +324,6 @@ def _connect_to_ray(ray, address: str, token_file: str | None) -> None:
     Ray reads it from ``RAY_AUTH_TOKEN``, the file ``RAY_AUTH_TOKEN_PATH`` names, or
     ``~/.ray/auth_token``; ``token_file`` sets ``RAY_AUTH_TOKEN_PATH`` for this process.
     """
-    import os
-
     if token_file is not None:
         path = Path(token_file).expanduser()
         if not path.is_file() or not path.read_text().strip():
@@ -447,9 +437,6 @@ def write_evaluation(summary: dict, records: list, out, command: str, scene_comm
     """``evaluation.json`` (summary, the command, every scene), ``evaluation.html`` and its
     main figure ``evaluation.png``. ``scene_command`` (with ``{index}``) reproduces one
     scene; each record that did not succeed gets its ``command``."""
-    from verify.plan_files import now
-    from verify.report import write_json
-
     out = Path(out)
     if scene_command is not None:
         for r in records:
@@ -463,8 +450,6 @@ def write_evaluation(summary: dict, records: list, out, command: str, scene_comm
 
 
 def _html(summary: dict, records: list, path: Path, command: str) -> Path:
-    from workcell.report import HtmlReport, new_figure
-
     report = HtmlReport("Evaluation over randomised scenes")
     report.text(f"Command: {command}")
     report.text(f"{summary['scenes']} scenes: success rate {100 * summary['success_rate']:.1f}%, "
@@ -528,8 +513,6 @@ def _html(summary: dict, records: list, path: Path, command: str) -> Path:
 
 def _strata_section(report, summary: dict) -> None:
     """The success rate per stratum: one table and one bar chart a stratum."""
-    from workcell.report import new_figure
-
     strata = {k: v for k, v in summary["strata"].items() if v["bins"]}
     if not strata:
         return

@@ -24,7 +24,7 @@ import numpy as np
 
 from lfd.gmm import GaussianMixtureModel, GMMError, choose_n_components, fit_gmm
 from lfd.selection import distance_matrix, normalise_group, resample_group, select
-from lfd.task import Task
+from lfd.task import Task, learn_task
 from workcell.errors import UserError
 from workcell.objects import SceneObject, mean_object, nearest_symmetric_yaw, rest_height, symmetric_yaw_difference
 from workcell.poses import continuous_quaternions
@@ -456,8 +456,6 @@ def newest_model(database) -> LearnedModel | None:
 def newest_or_learned_model(database, say=None) -> LearnedModel:
     """The newest stored model or, when there is none or it is stale, one learned now
     from every enabled demo with the default parameters and stored (``say`` is told so)."""
-    from lfd.task import learn_task
-
     model = newest_model(database)
     if model is None or model.stale is not None:
         if say is not None:

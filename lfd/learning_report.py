@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lfd.clearance import UprightBox, _corners
 from lfd.learning import SUB_PATHS
 from lfd.task import DemoSegments, Task
 from workcell.assembly import ARMS
@@ -59,7 +60,7 @@ def segmentation_figure(demo, segments: DemoSegments):
 
 def _ellipse(ax, mean, covariance, color):
     """A 2-sigma ellipse of a 2-D Gaussian."""
-    from matplotlib.patches import Ellipse
+    from matplotlib.patches import Ellipse  # heavy: matplotlib costs 0.13 s that lfd --help must not pay
 
     values, vectors = np.linalg.eigh(covariance)
     values = np.maximum(values, 0.0)
@@ -168,9 +169,8 @@ def adaptation_figure(model, adapted, current: dict, obstacles: list):
         ax.set_xlabel("time (points)")
     axes[0, 0].legend(fontsize=7)
     ax = axes[1, 1]
-    from matplotlib.patches import Polygon
+    from matplotlib.patches import Polygon  # heavy: matplotlib costs 0.13 s that lfd --help must not pay
 
-    from lfd.clearance import UprightBox, _corners
 
     for obj, color in [(o, "tab:green") for o in current.values()] + [(o, "tab:red") for o in obstacles]:
         corners = _corners(UprightBox.of(obj))[0]

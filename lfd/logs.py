@@ -16,6 +16,8 @@ import os
 import sys
 from pathlib import Path
 
+import pydrake.common  # noqa: F401  (pydrake sets up its logger when imported; we reconfigure it)
+
 __all__ = ["configure", "configure_from_environment", "LOG_NAME"]
 
 LOG_NAME = "lfd.log"
@@ -27,8 +29,6 @@ def configure(verbose: bool = False, folder: str | Path | None = None) -> Path |
     """Route Drake's messages to ``folder/lfd.log`` (when the folder exists) and to the
     console: all of them when ``verbose``, else only critical ones. Returns the log
     file's path."""
-    import pydrake.common  # noqa: F401  (pydrake sets up its logger when imported; we reconfigure it)
-
     log_file = None if folder is None or not Path(folder).is_dir() else Path(folder) / LOG_NAME
     os.environ[_ENV_VERBOSE] = "1" if verbose else ""
     os.environ[_ENV_FILE] = "" if log_file is None else str(log_file.resolve())
@@ -40,8 +40,6 @@ def configure_from_environment() -> None:
     """In a worker process: the settings the command's process chose."""
     file = os.environ.get(_ENV_FILE)
     if _ENV_VERBOSE in os.environ:
-        import pydrake.common  # noqa: F401
-
         _apply(bool(os.environ.get(_ENV_VERBOSE)), Path(file) if file else None)
 
 

@@ -10,7 +10,14 @@ similar demos, GMM/GMR) and stored, with its learning report.
 from __future__ import annotations
 
 import os
+from contextlib import nullcontext
 from pathlib import Path
+
+from lfd.learning import LearningParameters, learn_paths, newest_model, store_model
+from lfd.learning_report import learning_report
+from lfd.recording import next_indices, record_demos
+from lfd.task import learn_task
+from workcell import load_scenario
 
 __all__ = ["ensure_demos", "ensure_model"]
 
@@ -21,11 +28,6 @@ def ensure_demos(db, wanted: int, scenario_path, seed: int, workers: int = 0, sa
     two) as many more as ``wanted`` asks; ``progress(done, total)`` after each. Once
     ``cancel`` (a :class:`threading.Event`) is set, the recording stops within a moment
     and raises :class:`lfd.recording.RecordingCancelled`; the demos finished are kept."""
-    from contextlib import nullcontext
-
-    from lfd.recording import next_indices, record_demos
-    from workcell import load_scenario
-
     have = len(db.demos())
     if have < wanted:
         scenario = load_scenario(scenario_path)
@@ -53,12 +55,6 @@ def ensure_model(db, demos: dict, seed: int, out, say=print, clock=None, progres
     """The newest model learned from exactly ``demos``, or one learned now (EM seeded by
     ``seed``) and stored, its learning report written to ``out/learning.html`` (given a
     :class:`lfd.background.BackgroundWriter`, by its worker: the caller waits for it)."""
-    from contextlib import nullcontext
-
-    from lfd.learning import LearningParameters, learn_paths, newest_model, store_model
-    from lfd.learning_report import learning_report
-    from lfd.task import learn_task
-
     elapsed = (lambda: clock.elapsed() + " ") if clock is not None else (lambda: "")
     model = newest_model(db)
     if model is not None and model.stale is None and sorted(model.demo_ids) == sorted(demos):

@@ -28,10 +28,13 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from lfd.adaptation import AdaptationError, adapt_subtask
+from lfd.database import SequenceInfo
+from lfd.identification import UNEXPLAINED_DISTANCE, identify
 from lfd.outcomes import (
     OUTCOMES,
     PLACEMENT_TOLERANCE_DEG,
@@ -41,10 +44,17 @@ from lfd.outcomes import (
     classify,
     execution_line,
 )
-from lfd.database import SequenceInfo
-from workcell.camera import DEFAULT_FRAMES, Frame
+from verify.plan import SubtaskMotion, execution_plan, plan_scene, verify_scene
+from verify.plan_files import PlanContext
+from verify.preview import frame_table
+from workcell.camera import DEFAULT_FRAMES, Frame, capture
 from workcell.errors import UserError
-from workcell.perception import PerceptionResult
+from workcell.execution import Executor, FasteningError
+from workcell.kinematics import arm_kinematics
+from workcell.objects import part_yaw_symmetry, placement_against
+from workcell.perception import PerceptionError, PerceptionResult, known_outlines, perceive_frame
+from workcell.scenario import ObjectPose, Obstacle
+from workcell.station import build_station
 
 __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskExecution", "ExecutionOutcome",
            "OnlinePhase", "OUTCOMES", "classify", "missing_parts_refusal", "verification_refusal", "subtask_motions", "plan_context",
@@ -143,7 +153,6 @@ def _refuse_merged(merged: dict) -> None:
     cannot be trusted, and every part placed on or beside it would follow it."""
     if not merged:
         return
-    from lfd.identification import UNEXPLAINED_DISTANCE
 
     name, share = next(iter(merged.items()))
     raise RefusedError(Refusal("perception", "part not clear",
@@ -206,8 +215,6 @@ def verified_again(stored, scenario, kinematics: dict, parts: dict, obstacles: l
     ``obstacles`` (nothing in its files is trusted but the trajectories, which are
     checked): the verify.plan.ScenePlan. Raises RefusedError, naming the violation, the
     scene (``scene_words``) and the ``consequence``, when it does not pass."""
-    from verify.plan import verify_scene
-
     plan = verify_scene(scenario, stored.motions, stored.trajectories, parts, obstacles, kinematics)
     refusal = verification_refusal(plan)
     if refusal is not None:
@@ -219,8 +226,6 @@ def verified_again(stored, scenario, kinematics: dict, parts: dict, obstacles: l
 
 def plan_context(phase, order: list, folder, links: dict | None = None):
     """What a plan's pages say it is (:class:`verify.plan_files.PlanContext`)."""
-    from verify.plan_files import PlanContext
-
     model = phase.model
     demos = sorted(model.demo_ids)
     span = f"{demos[0]}-{demos[-1]}" if demos == list(range(demos[0], demos[-1] + 1)) else ", ".join(map(str, demos))
@@ -231,8 +236,6 @@ def plan_context(phase, order: list, folder, links: dict | None = None):
 
 def subtask_motions(model, adapted: list) -> list:
     """What verification needs of each adapted subtask (:class:`verify.plan.SubtaskMotion`)."""
-    from verify.plan import SubtaskMotion
-
     motions = []
     for a in adapted:
         subtask = model.task.subtask(a.key)
@@ -270,8 +273,6 @@ class OnlinePhase:
     def kinematics(self) -> dict:
         """Arm name -> :class:`workcell.kinematics.ArmKinematics` of the scene's cell."""
         if self._kinematics is None:
-            from workcell.kinematics import arm_kinematics
-
             self._kinematics = arm_kinematics(self.scenario.models)
         return self._kinematics
 
@@ -279,11 +280,6 @@ class OnlinePhase:
         """Take the head camera's picture (median of ``frames`` depth frames), find and
         identify the objects. Raises RefusedError when the camera sees no table or an
         empty one."""
-        from lfd.identification import identify
-        from workcell.camera import capture
-        from workcell.perception import PerceptionError, known_outlines, perceive_frame
-        from workcell.station import build_station
-
         start = time.perf_counter()
         with self.clock.stage("perception"):
             station = build_station(self.scenario)
@@ -302,12 +298,6 @@ class OnlinePhase:
         """What the robot believes is on the table, in ``meshcat``: the cell with the parts
         and obstacles where perception put them (the parts in their identities' colours,
         the obstacles in the obstacles' colour)."""
-        from dataclasses import replace
-
-        from verify.preview import frame_table
-        from workcell.scenario import ObjectPose, Obstacle
-        from workcell.station import build_station
-
         def pose(obj):
             return ObjectPose(xy=(float(obj.position[0]), float(obj.position[1])),
                               yaw_deg=float(np.degrees(obj.yaw)), z=float(obj.position[2]))
@@ -338,8 +328,6 @@ class OnlinePhase:
     def adapt(self, scene: PerceivedScene, order: list) -> list:
         """The learned paths of ``order`` (subtask keys) adapted to ``scene``
         (:class:`lfd.adaptation.AdaptedSubtask` list). Raises RefusedError."""
-        from lfd.adaptation import AdaptationError, adapt_subtask
-
         if scene.missing:
             raise RefusedError(missing_parts_refusal(scene.missing))
         with self.clock.stage("adaptation"):
@@ -371,8 +359,6 @@ class OnlinePhase:
         ``scene``: the motions, parts, obstacles, scenario and kinematics);
         ``progress(label, done, total)`` as it goes. Raises RefusedError when adaptation
         refuses."""
-        from verify.plan import plan_scene
-
         adapted = self.adapt(scene, order)
         motions = subtask_motions(self.model, adapted)
         with self.clock.stage("planning_and_verification"):
@@ -425,9 +411,6 @@ class OnlinePhase:
 
 
 def _execute(scenario, plan, after_subtask, meshcat, halt, realtime_rate) -> ExecutionOutcome:
-    from verify.plan import execution_plan
-    from workcell.execution import Executor
-
     start = time.perf_counter()
     joint_plan, boundaries = execution_plan(plan)
     executor = Executor(scenario, joint_plan, meshcat=meshcat, halt=halt, realtime_rate=realtime_rate)
@@ -465,9 +448,6 @@ def _measured(executor, key: str, pick: str, body: str, planned, poses: dict,
     against the demos and the catalogue goal, and the human's fastening of it. ``pick``
     is the part as the plan names it, ``body`` the simulator's part the cup took (of two
     identical parts perception may have named either)."""
-    from workcell.execution import FasteningError
-    from workcell.objects import part_yaw_symmetry, placement_against
-
     station, context = executor.station, executor.context
     now = {name: station.part_pose(context, name) for name in station.part_bodies}
     for name, X in now.items():

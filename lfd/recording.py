@@ -11,13 +11,16 @@ kinematics of those joints, suction states, and the objects at the start.
 from __future__ import annotations
 
 import math
+from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import replace
+from multiprocessing import get_context
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from lfd.demo import Demo
 from lfd.teachers import RATE_HZ, TEACHERS, TeacherStyle, script_demo
+from lfd.worker_process import start_worker
 from workcell.arm_poses import REST
 from workcell.assembly import ARMS
 from workcell.execution import Executor, JointPlan, SuctionEvent
@@ -178,10 +181,7 @@ def record_demos(database, scenario: Scenario, seed: int, indices, workers: int 
     jobs = [(scenario, seed, i) for i in indices]
     if cancel is not None:
         return _record_cancellable(database, scenario, jobs, workers, on_stored, cancel)
-    from concurrent.futures import ProcessPoolExecutor
-    from multiprocessing import get_context
 
-    from lfd.worker_process import start_worker
 
     pool = None if workers == 1 or len(jobs) == 1 else ProcessPoolExecutor(
         workers, mp_context=get_context("spawn"), initializer=start_worker)
@@ -204,11 +204,6 @@ def record_demos(database, scenario: Scenario, seed: int, indices, workers: int 
 
 def _record_cancellable(database, scenario: Scenario, jobs: list, workers: int, on_stored, cancel) -> list:
     """:func:`record_demos` in worker processes that ``cancel`` ends at once."""
-    from concurrent.futures import ProcessPoolExecutor, wait
-    from multiprocessing import get_context
-
-    from lfd.worker_process import start_worker
-
     if not jobs:
         return []
     pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=get_context("spawn"), initializer=start_worker)

@@ -34,8 +34,19 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from lfd.online import StageClock
+from tqdm import tqdm
+
+from lfd.background import BackgroundWriter
+from lfd.database import RobotDatabase
+from lfd.identification import originals_from_demos
+from lfd.offline import ensure_demos, ensure_model
+from lfd.online import StageClock, execution_line
+from lfd.run_record import RUN_FILES, close_unfinished
+from lfd.sequences import SequenceError, check_comment, check_order, parse_order
+from lfd.session import RunSession, converse, precheck_run_folder
+from workcell import load_scenario
 from workcell.camera import DEFAULT_FRAMES
+from workcell.files import folder_in_use
 from workcell.scenario import CHANGED_SCENARIO
 
 __all__ = ["RunOptions", "TerminalDialogue", "collaborative_run", "DEFAULT_WORKING_SCENARIO"]
@@ -103,8 +114,6 @@ class TerminalDialogue:
     def choose_order(self, offered: list, compose):
         """A number from the orders on offer, or another order typed (checked against the
         task's dependencies; a refused one is asked again)."""
-        from lfd.sequences import SequenceError
-
         if self.sequence is not None:
             return compose(self.sequence)
         self.say("orders on offer:")
@@ -134,8 +143,6 @@ class TerminalDialogue:
 
     def go_ahead(self, done, remaining: list) -> bool:
         """The part's placement, and the go-ahead for the next subtask (Enter means no)."""
-        from lfd.online import execution_line
-
         self.say(execution_line(done))
         if not remaining:
             return True
@@ -147,8 +154,6 @@ class TerminalDialogue:
     def feedback(self, outcome) -> tuple | None:
         """p(ositive) or n(egative) and a comment, or Enter to skip; under ``--yes`` from
         the measured result."""
-        from lfd.sequences import SequenceError, check_comment
-
         if outcome is None:
             automatic, comment = "s", ""
         elif outcome.success:
@@ -202,13 +207,6 @@ class _Interrupts:
 
 def collaborative_run(options: RunOptions, collaborator: TerminalDialogue) -> int:
     """The whole session; returns the exit status (0: executed, every part at its goal)."""
-    from lfd.background import BackgroundWriter
-    from lfd.database import RobotDatabase
-    from lfd.run_record import RUN_FILES, close_unfinished
-    from lfd.sequences import check_order, parse_order
-    from lfd.session import RunSession, precheck_run_folder
-    from workcell.files import folder_in_use
-
     out = Path(options.out)
     precheck_run_folder(out)  # a folder of the user's is refused before the work
     clock = StageClock()
@@ -244,10 +242,6 @@ def collaborative_run(options: RunOptions, collaborator: TerminalDialogue) -> in
 
 
 def _demos(db, options: RunOptions, collaborator: TerminalDialogue, clock: StageClock) -> dict:
-    from tqdm import tqdm
-
-    from lfd.offline import ensure_demos
-
     bar = None
 
     def progress(done, total):
@@ -265,17 +259,11 @@ def _demos(db, options: RunOptions, collaborator: TerminalDialogue, clock: Stage
 
 def _model(db, demos: dict, options: RunOptions, collaborator: TerminalDialogue, clock: StageClock, out: Path,
            background):
-    from lfd.offline import ensure_model
-
     return ensure_model(db, demos, options.seed, out, collaborator.say, clock, background=background)
 
 
 def _online(run, demos: dict, options: RunOptions, collaborator: TerminalDialogue) -> int:
     """Steps 3-7 with the collaborator (:func:`lfd.session.converse`), then the run's summary."""
-    from lfd.identification import originals_from_demos
-    from lfd.session import converse
-    from workcell import load_scenario
-
     scenario = load_scenario(options.working_scenario)
     status = converse(run, collaborator, scenario=scenario, originals=originals_from_demos(demos.values()),
                       frames=options.frames)

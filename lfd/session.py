@@ -21,16 +21,28 @@ A new front end: implement :class:`Collaborator` (five methods) and call
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Protocol, TypeVar
 
-from lfd.online import OnlinePhase, PerceivedScene, RefusedError, StageClock, verdict_lines, verification_refusal
+from lfd.online import (
+    OnlinePhase,
+    PerceivedScene,
+    RefusedError,
+    StageClock,
+    plan_context,
+    verdict_lines,
+    verification_refusal,
+)
+from lfd.run_record import RUN_FILES, RunRecord
+from lfd.sequences import SequenceLibrary
+from verify.plan_files import PLAN_FILES, now, write_plan_folder
+from workcell.files import precheck, write_owned
 
 if TYPE_CHECKING:  # for annotations only: the run layer reaches verify and the outcomes through the phase
-    from lfd.outcomes import ExecutionOutcome
     from lfd.database import SequenceInfo
+    from lfd.outcomes import ExecutionOutcome
     from verify.plan import ScenePlan
     from verify.plan_files import PlanContext
 
@@ -48,10 +60,6 @@ _PLAN_LINKS = {"learning report": "../learning.html", "the run's record": "../ru
 def precheck_run_folder(out) -> None:
     """Refuse, before any work, a run folder ``out`` whose files would replace one of the
     user's: the run's own files and its plan folder's (:func:`workcell.files.precheck`)."""
-    from lfd.run_record import RUN_FILES
-    from verify.plan_files import PLAN_FILES
-    from workcell.files import precheck
-
     out = Path(out)
     precheck(out, what="run folder", expect=RUN_FILES)
     precheck(out / PLAN_FOLDER, what="plan folder", expect=PLAN_FILES)
@@ -141,9 +149,6 @@ class RunSession:
     """
 
     def __init__(self, db, model, *, out: Path, scenario: str, clock: StageClock, say: Callable[[str], None]):
-        from lfd.run_record import RunRecord
-        from lfd.sequences import SequenceLibrary
-
         self.db, self.model, self.out, self.clock, self.say = db, model, Path(out), clock, say
         self.record = RunRecord.start(db, scenario, str(out), model.model_id)
         self.library = SequenceLibrary(db, model.task)
@@ -194,8 +199,6 @@ class RunSession:
         """The chosen order adapted, planned and verified (verify.plan.ScenePlan, passed or
         not), its plan folder written and its verdicts in the summary; raises RefusedError
         when adaptation refuses. ``progress(label, done, total)`` as it goes."""
-        from lfd.online import plan_context
-
         phase = _after(self.phase, "perceive")
         self.plan = phase.plan(_after(self.scene, "perceive"), _after(self.chosen, "choose").order, progress=progress)
         self._context = plan_context(phase, self.plan.order, self.plan_folder, _PLAN_LINKS)
@@ -248,9 +251,6 @@ class RunSession:
     def finish(self, stage: str, **extra) -> Path:
         """The run ends in ``stage`` (executed, stopped, declined, refused, interrupted):
         its record finished and run.json written; run.json's path."""
-        from verify.plan_files import now
-        from workcell.files import write_owned
-
         self.summary.update(stage=stage, seconds=self.clock.seconds, **extra)
         self.record.finish(stage, self.summary)
         self.run_json = write_owned(self.out, "run.json",
@@ -259,8 +259,6 @@ class RunSession:
         return self.run_json
 
     def _write_plan(self, execution: dict | None = None) -> None:
-        from verify.plan_files import write_plan_folder
-
         with self.clock.stage("reports"):
             write_plan_folder(self.plan_folder, _after(self.plan, "plan_order"), _after(self._context, "plan_order"),
                               execution=execution, figures=self._figures)

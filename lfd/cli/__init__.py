@@ -44,6 +44,10 @@ import sys
 from pathlib import Path
 
 from lfd.cli import cell, demos, export, learning, online, sessions, station
+from lfd.cli._common import shown
+from lfd.database import default_database_path
+from lfd.logs import configure
+from workcell.errors import UserError
 
 __all__ = ["main", "build_parser"]
 
@@ -57,11 +61,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from lfd.cli._common import shown
-    from lfd.database import default_database_path
-    from lfd.logs import configure
-    from workcell.errors import UserError
-
     args = build_parser().parse_args(argv)
     configure(args.verbose, Path(getattr(args, "db", None) or default_database_path()).parent)
     try:

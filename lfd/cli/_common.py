@@ -6,6 +6,10 @@ import argparse
 import errno
 from pathlib import Path
 
+from lfd.database import RobotDatabase, default_database_path
+from lfd.database_files import check_database_path
+from lfd.sequences import SequenceError, check_comment
+from lfd.task import learn_task
 from workcell.camera import DEFAULT_FRAMES
 from workcell.errors import clip, cut, escaped
 from workcell.scenario import DEFAULT_SCENARIO
@@ -24,8 +28,6 @@ MIN_REALTIME_RATE, MAX_REALTIME_RATE = 0.01, 100.0
 
 
 def add_db(parser, extra: str = "") -> None:
-    from lfd.database import default_database_path
-
     parser.add_argument("--db", default=default_database_path(),
                         help=f"robot database (default: {default_database_path()}; set LFD_DB to change){extra}")
 
@@ -151,8 +153,6 @@ def teacher_name(text: str) -> str:
 
 def comment_text(text: str) -> str:
     """An argparse type: a comment as :func:`lfd.sequences.check_comment` allows it."""
-    from lfd.sequences import SequenceError, check_comment
-
     try:
         return check_comment(text)
     except SequenceError as err:
@@ -169,17 +169,12 @@ def shown(text, keep: str = "") -> str:
 def existing_database(path, read_only: bool = False):
     """The robot database at ``path`` (``read_only``: opened with SQLite's mode=ro); an
     error that says how to make one if there is none."""
-    from lfd.database import RobotDatabase
-    from lfd.database_files import check_database_path
-
     check_database_path(Path(path), read_only=True)  # a command that needs its demos: the file must be there
     return RobotDatabase(path, read_only=read_only)
 
 
 def learned_task(db):
     """(task, demos by id) from every demo in the database."""
-    from lfd.task import learn_task
-
     demos = {d.id: db.demo(d.id) for d in db.demos()}
     return learn_task(demos), demos
 

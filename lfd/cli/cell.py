@@ -6,6 +6,11 @@ import json
 from pathlib import Path
 
 from lfd.cli._common import add_scenario, command, output_file, output_folder
+from workcell import build_station, load_scenario
+from workcell.files import write_atomically
+from workcell.local_meshcat import local_meshcat
+from workcell.pictures import frame_cell, render_overview, write_html, write_png
+from workcell.scripted import simulate_pick_place
 
 __all__ = ["add_commands"]
 
@@ -26,11 +31,6 @@ def add_commands(commands) -> None:
 
 
 def _scene_show(args) -> int:
-    from workcell.local_meshcat import local_meshcat
-
-    from workcell import build_station, load_scenario
-    from workcell.pictures import frame_cell, render_overview, write_html, write_png
-
     scenario = load_scenario(args.scenario)
     meshcat = local_meshcat()
     station = build_station(scenario, meshcat=meshcat, overview_camera=bool(args.png))
@@ -45,13 +45,6 @@ def _scene_show(args) -> int:
 
 
 def _sim_pick_place(args) -> int:
-    from workcell.local_meshcat import local_meshcat
-
-    from workcell import load_scenario
-    from workcell.files import write_atomically
-    from workcell.pictures import frame_cell, write_html
-    from workcell.scripted import simulate_pick_place
-
     meshcat = local_meshcat()
     summary = simulate_pick_place(load_scenario(args.scenario), args.part, meshcat)
     frame_cell(meshcat)

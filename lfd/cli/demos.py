@@ -4,7 +4,19 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
+from tqdm import tqdm
+
+from lfd.bags import (
+    DEFAULT_IO_TOPIC,
+    DEFAULT_JOINT_TOPIC,
+    DEFAULT_PINS,
+    DEFAULT_PREFIXES,
+    RATE_HZ,
+    bag_topics,
+    demo_from_bag,
+)
 from lfd.cli._common import (
     ID,
     WORKERS,
@@ -14,12 +26,18 @@ from lfd.cli._common import (
     at_least,
     command,
     existing_database,
-    output_file,
     joint_prefix,
+    output_file,
     shown,
     teacher_name,
     topic_name,
 )
+from lfd.database import DuplicateDemoError, RobotDatabase
+from lfd.demo import read_demo_file, write_demo_file
+from lfd.recording import record_demos
+from workcell import arm_kinematics, load_scenario
+from workcell.ros2_types import MAX_PIN
+from workcell.scenes import start_objects
 
 __all__ = ["add_commands"]
 
@@ -58,12 +76,6 @@ def add_commands(commands) -> None:
 
 
 def _record(args) -> int:
-    from tqdm import tqdm
-
-    from lfd.database import RobotDatabase
-    from lfd.recording import record_demos
-    from workcell import load_scenario
-
     scenario = load_scenario(args.scenario)
     with RobotDatabase(args.db) as db, tqdm(total=args.count, desc="recording demos", unit="demo",
                                             file=sys.stderr) as progress:
@@ -93,8 +105,6 @@ def _list(args) -> int:
 
 
 def _export(args) -> int:
-    from lfd.demo import write_demo_file
-
     with existing_database(args.db, read_only=True) as db:
         demo = db.demo(args.id)
     print(f"wrote {shown(write_demo_file(demo, args.out))}")
@@ -102,9 +112,6 @@ def _export(args) -> int:
 
 
 def _add_import_bag(demo) -> None:
-    from lfd.bags import DEFAULT_IO_TOPIC, DEFAULT_JOINT_TOPIC, DEFAULT_PINS, DEFAULT_PREFIXES, RATE_HZ
-    from workcell.ros2_types import MAX_PIN
-
     bag = command(demo, "import-bag", "bring a demo recorded on the real cell (a rosbag2 of the UR driver's "
                                       "topics) into the database (docs/ros2.md)", _import_bag)
     add_db(bag)
@@ -141,8 +148,6 @@ def _add_import_bag(demo) -> None:
 def _store(db_path, demo, source: str) -> int:
     """Store a checked demo as an imported one: refused (nothing stored) when it is a
     stored demo's duplicate."""
-    from lfd.database import DuplicateDemoError, RobotDatabase
-
     with RobotDatabase(db_path) as db:
         try:
             return db.add_demo(demo, source=source, origin="imported", unique=True)
@@ -151,9 +156,6 @@ def _store(db_path, demo, source: str) -> int:
 
 
 def _import(args) -> int:
-    from lfd.demo import read_demo_file
-    from workcell import arm_kinematics, load_scenario
-
     scenario = load_scenario(args.scenario)
     demo = read_demo_file(args.file, kinematics=arm_kinematics(scenario.models), assembly=scenario.assembly,
                           cell=scenario.models.directives)
@@ -163,12 +165,6 @@ def _import(args) -> int:
 
 
 def _import_bag(args) -> int:
-    from pathlib import Path
-
-    from lfd.bags import bag_topics, demo_from_bag
-    from workcell import arm_kinematics, load_scenario
-    from workcell.scenes import start_objects
-
     topics = bag_topics(args.topic, args.topic_left, args.topic_right, args.prefix_left, args.prefix_right,
                         args.io_topic, args.io_topic_left, args.io_topic_right, args.pin_left, args.pin_right)
     scenario = load_scenario(args.scenario)

@@ -5,14 +5,18 @@ from __future__ import annotations
 import sys
 
 from lfd.cli._common import at_least, command, joint_prefix, output_folder, shown, topic_name
+from lfd.cli.online import plan_scenario
+from lfd.online import refuse_unverified, verified_again
+from verify.plan_files import check_scenario, read_plan_folder
+from verify.ros2_export import CellNames, export_plan
+from workcell import arm_kinematics
+from workcell.files import precheck
+from workcell.ros2_types import MAX_PIN
 
 __all__ = ["add_commands"]
 
 
 def add_commands(commands) -> None:
-    from verify.ros2_export import CellNames
-    from workcell.ros2_types import MAX_PIN
-
     names = CellNames()
     export = command(commands, "export", "write a verified plan as the UR ROS 2 driver's goals (trajectories, "
                                          "set-IO requests, one rosbag2), after verifying it again", _export)
@@ -39,13 +43,6 @@ def add_commands(commands) -> None:
 
 
 def _export(args) -> int:
-    from lfd.cli.online import plan_scenario
-    from lfd.online import refuse_unverified, verified_again
-    from verify.plan_files import check_scenario, read_plan_folder
-    from verify.ros2_export import CellNames, export_plan
-    from workcell import arm_kinematics
-    from workcell.files import precheck
-
     precheck(args.out, what="export folder", expect=("steps.yaml", "goals", "io", "bag"))
     stored = read_plan_folder(args.plan)  # refuses files that are not the set the manifest lists
     refuse_unverified(stored, "exported")

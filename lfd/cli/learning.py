@@ -21,6 +21,9 @@ from lfd.cli._common import (
     output_file,
     shown,
 )
+from lfd.learning import LearningParameters, learn_paths, load_model, model_to_record, store_model
+from lfd.learning_report import learning_report
+from lfd.sequences import SequenceLibrary
 
 __all__ = ["add_commands"]
 
@@ -74,8 +77,6 @@ def _gaussians(text: str):
 
 
 def _task_show(args) -> int:
-    from lfd.learning_report import learning_report
-
     with existing_database(args.db, read_only=True) as db:
         task, demos = learned_task(db)
     path = learning_report(task, demos, args.report) if args.report else None
@@ -104,9 +105,6 @@ def _task_show(args) -> int:
 
 
 def _learn(args) -> int:
-    from lfd.learning import LearningParameters, learn_paths, store_model
-    from lfd.learning_report import learning_report
-
     parameters = LearningParameters(n_components=args.gaussians, n_selected=args.select, w1=args.w1,
                                     random_state=args.seed)
     with existing_database(args.db) as db:
@@ -133,8 +131,6 @@ def _print_model(model) -> None:
 
 
 def _model_show(args) -> int:
-    from lfd.learning import load_model, model_to_record
-
     with existing_database(args.db, read_only=True) as db:
         model = load_model(db)
     if args.json:
@@ -152,8 +148,6 @@ def _model_show(args) -> int:
 
 
 def _library(db):
-    from lfd.sequences import SequenceLibrary
-
     task, _ = learned_task(db)
     return task, SequenceLibrary(db, task)
 

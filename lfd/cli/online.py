@@ -4,7 +4,10 @@ at a time (:class:`lfd.online.OnlinePhase`)."""
 from __future__ import annotations
 
 import json
+import os
 import sys
+import tempfile
+from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +23,20 @@ from lfd.cli._common import (
     output_file,
     output_folder,
 )
+from lfd.database import RobotDatabase
+from lfd.identification import originals_from_demos
+from lfd.learning import newest_or_learned_model
+from lfd.learning_report import adaptation_report
+from lfd.online import OnlinePhase, execution_line, plan_context, verdict_lines
+from lfd.sequences import check_order, parse_order
+from lfd.task import TaskError, learn_task
+from verify.plan import NotVerifiedError
+from verify.plan_files import PLAN_FILES, check_scenario, now, read_plan_folder, write_plan_folder
+from workcell import load_scenario
 from workcell.errors import UserError
+from workcell.files import RECORD, folder_in_use, precheck
+from workcell.pictures import draw_boxes
+from workcell.reading import regular_file
 
 __all__ = ["add_commands"]
 
@@ -53,12 +69,6 @@ def add_commands(commands) -> None:
 
 def _phase(args):
     """(OnlinePhase of the scenario, the order) with the database's demos and model."""
-    from lfd.identification import originals_from_demos
-    from lfd.learning import newest_or_learned_model
-    from lfd.online import OnlinePhase
-    from lfd.sequences import check_order, parse_order
-    from workcell import load_scenario
-
     scenario = load_scenario(args.scenario)
     with existing_database(args.db) as db:
         originals = originals_from_demos(db.demo(d.id) for d in db.demos())
@@ -68,13 +78,6 @@ def _phase(args):
 
 
 def _perceive(args) -> int:
-    from lfd.database import RobotDatabase
-    from lfd.identification import originals_from_demos
-    from lfd.online import OnlinePhase
-    from lfd.task import TaskError, learn_task
-    from workcell import load_scenario
-    from workcell.pictures import draw_boxes
-
     demos = {}
     if Path(args.db).exists():
         with RobotDatabase(args.db, read_only=True) as db:
@@ -130,8 +133,6 @@ def _print_perception(scene, identity: dict, object_ids: dict, identified: bool)
 
 
 def _adapt(args) -> int:
-    from lfd.learning_report import adaptation_report
-
     phase, order = _phase(args)
     scene = phase.perceive()
     adapted = phase.adapt(scene, order)
@@ -162,10 +163,6 @@ def _adapt(args) -> int:
 
 
 def _plan(args) -> int:
-    from lfd.online import plan_context, verdict_lines
-    from verify.plan_files import PLAN_FILES, write_plan_folder
-    from workcell.files import folder_in_use, precheck
-
     out = Path(args.out)
     precheck(out, what="plan folder", expect=PLAN_FILES)  # a folder of the user's is refused before the work
     with folder_in_use(out, what="plan folder", purpose="planned"):  # and one being executed, at once
@@ -182,10 +179,6 @@ def _plan(args) -> int:
 
 
 def _execute(args) -> int:
-    from lfd.online import OnlinePhase, execution_line
-    from verify.plan_files import check_scenario, read_plan_folder
-    from workcell.files import RECORD, folder_in_use
-
     out = Path(args.out)
     read_plan_folder(out)  # no plan there, or not a plan lfd wrote: refused before the folder is touched
     if not (out / RECORD).is_file():
@@ -214,10 +207,6 @@ class NotExecutedError(UserError):
 def plan_scenario(stored):
     """The scenario a stored plan names, read as any file a user names (a pipe, a device
     or a folder is refused, never opened)."""
-    from verify.plan import NotVerifiedError
-    from workcell import load_scenario
-    from workcell.reading import regular_file
-
     regular_file(stored.context.scenario, what=f"scenario the plan in {stored.folder} names", error=NotVerifiedError)
     return load_scenario(stored.context.scenario)
 
@@ -225,8 +214,6 @@ def plan_scenario(stored):
 def _record_execution(out: Path, stored, plan, outcome) -> list:
     """The plan folder rewritten with what the simulator did; when the folder cannot take
     it, the record is written beside it (or in the temporary folder) and the refusal says where."""
-    from verify.plan_files import now, write_plan_folder
-
     try:
         return write_plan_folder(out, plan, stored.context, execution=outcome.to_dict())
     except (UserError, OSError) as err:
@@ -240,10 +227,6 @@ def _record_execution(out: Path, stored, plan, outcome) -> list:
 
 def _new_file_beside(out: Path, text: str) -> Path:
     """A new file (never one that exists) beside ``out``, else in the temporary folder."""
-    import os
-    import tempfile
-    from datetime import datetime, timezone
-
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     out = Path(os.path.abspath(out))  # "." has a name too
     for folder in (out.parent, Path(tempfile.gettempdir())):

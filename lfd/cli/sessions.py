@@ -9,6 +9,9 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from tqdm import tqdm
+
+from lfd.adaptation import LIFT_RULES
 from lfd.cli._common import (
     DEFAULT_SCENARIO,
     SEED,
@@ -21,15 +24,18 @@ from lfd.cli._common import (
     existing_database,
     output_folder,
 )
+from lfd.evaluation import evaluate, scene_jobs, summarise, write_evaluation
+from lfd.identification import originals_from_demos
+from lfd.learning import LearningParameters, learn_paths, model_to_record, newest_or_learned_model
+from lfd.run import DEFAULT_WORKING_SCENARIO, RunOptions, TerminalDialogue, collaborative_run
+from lfd.task import learn_task
+from workcell import load_scenario
 from workcell.errors import UserError
 
 __all__ = ["add_commands"]
 
 
 def add_commands(commands) -> None:
-    from lfd.adaptation import LIFT_RULES
-    from lfd.run import DEFAULT_WORKING_SCENARIO
-
     run = command(commands, "run", "the whole collaborative assembly: demos, learning, the changed scene, your "
                                    "choice of order, verification, execution, feedback", _run)
     add_scenario(run, DEFAULT_WORKING_SCENARIO, "the changed scene to work in")
@@ -78,8 +84,6 @@ def add_commands(commands) -> None:
 
 
 def _run(args) -> int:
-    from lfd.run import RunOptions, TerminalDialogue, collaborative_run
-
     options = RunOptions(scenario=args.scenario, demo_scenario=args.demo_scenario, db=args.db, out=args.out,
                          seed=args.seed, sequence=args.sequence, yes=args.yes, demos=args.demos,
                          workers=args.workers, frames=args.frames)
@@ -87,13 +91,6 @@ def _run(args) -> int:
 
 
 def _evaluate(args) -> int:
-    from tqdm import tqdm
-
-    from lfd.evaluation import evaluate, scene_jobs, summarise, write_evaluation
-    from lfd.identification import originals_from_demos
-    from lfd.learning import model_to_record
-    from workcell import load_scenario
-
     with existing_database(args.db) as db:
         model, used = _evaluated_model(db, args)
         originals = [o.to_dict() for o in originals_from_demos(db.demo(d) for d in used)]
@@ -127,9 +124,6 @@ def _evaluate(args) -> int:
 def _evaluated_model(db, args) -> tuple:
     """(model, demo ids): the stored model (learned now if stale) or, with --demos or
     --teacher, one learned now from those demos only, in memory."""
-    from lfd.learning import LearningParameters, learn_paths, newest_or_learned_model
-    from lfd.task import learn_task
-
     demos = db.demos()
     if args.demos is None and args.teacher is None:
         model = newest_or_learned_model(db, say=lambda text: print(text, file=sys.stderr))

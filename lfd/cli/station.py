@@ -2,15 +2,29 @@
 
 from __future__ import annotations
 
-from lfd.cli._common import (DEFAULT_SCENARIO, DEMOS, MAX_DEMOS, MAX_WORKERS, PORT, SEED, add_db, add_frames,
-                             add_scenario, at_least, command, output_folder, realtime_rate)
+from lfd.cli._common import (
+    DEFAULT_SCENARIO,
+    DEMOS,
+    MAX_DEMOS,
+    MAX_WORKERS,
+    PORT,
+    SEED,
+    add_db,
+    add_frames,
+    add_scenario,
+    at_least,
+    command,
+    output_folder,
+    realtime_rate,
+)
+from lfd.session import precheck_run_folder
+from lfd.station import StationOptions, StationSession, serve
+from workcell.scenario import CHANGED_SCENARIO
 
 __all__ = ["add_commands"]
 
 
 def add_commands(commands) -> None:
-    from workcell.scenario import CHANGED_SCENARIO
-
     station = command(commands, "station", "the collaborator's station: a local web page to choose the order, "
                                            "watch the plan, execute with your go-ahead and rate", _station)
     add_scenario(station, CHANGED_SCENARIO, "the changed scene to work in")
@@ -31,9 +45,6 @@ def add_commands(commands) -> None:
 
 
 def _station(args) -> int:
-    from lfd.session import precheck_run_folder
-    from lfd.station import StationOptions, StationSession, serve
-
     precheck_run_folder(args.out)  # a folder of the user's is refused before the cell starts
     session = StationSession(StationOptions(db=str(args.db), out=args.out, scenario=args.scenario,
                                             demo_scenario=args.demo_scenario, demos=args.demos, seed=args.seed,

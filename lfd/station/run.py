@@ -8,7 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from lfd.online import RefusedError, StageClock, execution_line, missing_parts_refusal, verification_refusal
+from lfd.sequences import SequenceError
 from lfd.session import RunSession
+from workcell import load_scenario
+from workcell.scenario import CHANGED_SCENARIO
 
 __all__ = ["StationRun"]
 
@@ -34,9 +38,6 @@ class StationRun:
     """
 
     def __init__(self, session, db, model, originals: list, meshcat):
-        from workcell import load_scenario
-        from workcell.scenario import CHANGED_SCENARIO
-
         self.session, self.db, self.model, self.originals, self.meshcat = session, db, model, originals, meshcat
         self.scenario = load_scenario(session.options.scenario or CHANGED_SCENARIO)
         self.run: RunSession | None = None  # from begin() on
@@ -52,8 +53,6 @@ class StationRun:
     # -- the steps ------------------------------------------------------------------------
     def begin(self) -> None:
         """Perceive the scene, show it, list the orders on offer."""
-        from lfd.online import RefusedError, StageClock, missing_parts_refusal
-
         session = self.session
         run = self.run = RunSession(self.db, self.model, out=session.out, scenario=self.scenario.source,
                                     clock=StageClock(), say=session.say)
@@ -90,9 +89,6 @@ class StationRun:
     def choose(self, arguments: dict) -> None:
         """The order chosen from those on offer (``sequence_id``) or composed (``order``),
         then adapted, planned and verified."""
-        from lfd.online import RefusedError, verification_refusal
-        from lfd.sequences import SequenceError
-
         session, run = self.session, self.begun
         try:
             if arguments.get("sequence_id") is not None:
@@ -163,8 +159,6 @@ class StationRun:
     # -- between subtasks ---------------------------------------------------------------
     def _between(self, done, remaining) -> bool:
         """The page's account of the subtask ``done``; the collaborator's go-ahead for the next."""
-        from lfd.online import execution_line
-
         session = self.session
         state = session.state()["execution"]
         state["done"].append({"key": done.key, "part": done.part, "line": execution_line(done),

@@ -27,6 +27,7 @@ import sys
 from collections import OrderedDict
 from importlib import resources
 
+import uvicorn
 from starlette.applications import Starlette
 from starlette.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
@@ -187,8 +188,6 @@ def _terminated(signum, frame) -> None:
 def serve(session, port: int = 0, on_ready=None) -> None:
     """Serve the station on 127.0.0.1 (``port`` 0: a free one) until interrupted;
     ``on_ready(url)`` once it listens."""
-    import uvicorn
-
     sock = listening_socket(port)
     port = sock.getsockname()[1]
     url = f"http://127.0.0.1:{port}/"

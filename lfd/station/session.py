@@ -45,10 +45,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from lfd.database import RobotDatabase
 from lfd.demo import Demo
-from lfd.learning import LearnedModel
+from lfd.identification import originals_from_demos
+from lfd.learning import LearnedModel, newest_model
+from lfd.offline import ensure_demos, ensure_model
+from lfd.recording import RecordingCancelled
+from lfd.run_record import close_unfinished
+from lfd.sequences import SequenceError, check_comment
+from lfd.station.run import StationRun
 from workcell.errors import UserError
-from workcell.files import OwnedFolder
+from workcell.files import OwnedFolder, folder_in_use
+from workcell.local_meshcat import local_meshcat
 
 __all__ = ["StationOptions", "StationSession", "Control", "DRIVER_TIMEOUT_S", "StationShutdown"]
 
@@ -214,10 +222,6 @@ class StationSession:
 
     # -- the cell thread ----------------------------------------------------------------
     def _cell(self) -> None:
-        from lfd.database import RobotDatabase
-        from workcell.files import folder_in_use
-        from workcell.local_meshcat import local_meshcat
-
         try:
             meshcat = local_meshcat()
             self.set_state(meshcat_url=meshcat.web_url())
@@ -286,9 +290,6 @@ class StationSession:
 
     def _next_run(self, db, meshcat, previous):
         """A run begun on the changed scene, after ``previous`` is closed and the model checked."""
-        from lfd.identification import originals_from_demos
-        from lfd.station.run import StationRun
-
         if previous is not None:
             previous.close_unexecuted()
         model, demos = self._current_model(db)
@@ -298,10 +299,6 @@ class StationSession:
 
     def _prepare(self, db) -> None:
         """Earlier runs reported, the demos recorded (Ctrl-C keeps the finished ones)."""
-        from lfd.offline import ensure_demos
-        from lfd.recording import RecordingCancelled
-        from lfd.run_record import close_unfinished
-
         earlier = close_unfinished(db)
         runs = db.runs()
         if runs and runs[-1]["stage"] == "interrupted" and not earlier:
@@ -325,9 +322,6 @@ class StationSession:
     def _current_model(self, db):
         """(model, demos by id): the model in use, or, when it is stale or the enabled demos
         changed, the newest that fits them or one learned now (the page says which)."""
-        from lfd.learning import newest_model
-        from lfd.offline import ensure_model
-
         enabled = sorted(d.id for d in db.demos())
         newest = newest_model(db)
         current = self._model
@@ -387,8 +381,6 @@ def _why_changed(current, newest, enabled: list) -> str:
 
 def _feedback_refused(arguments: dict) -> str | None:
     """Why a feedback command cannot be stored as given, or None."""
-    from lfd.sequences import SequenceError, check_comment
-
     if not isinstance(arguments.get("positive"), bool):
         return "feedback: say positive (true) or negative (false)"
     try:
