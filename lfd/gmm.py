@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from sklearn.mixture import GaussianMixture
 from threadpoolctl import threadpool_limits
 
 from workcell.errors import UserError
@@ -207,6 +206,8 @@ def _fit_mixture(data: np.ndarray, n_components: int, random_state: int, max_ite
     same in every dimension: metres, quaternion units and time steps differ by orders);
     returns the fitted mixture, the scale and the scaled data. Default scale: each
     dimension's standard deviation."""
+    from sklearn.mixture import GaussianMixture  # heavy: 0.6 s that every command, lfd --help too, would pay
+
     scale = data.std(axis=0) if scale is None else np.array(scale, dtype=float)
     scale[scale == 0] = 1.0
     standard = data / scale
