@@ -48,10 +48,11 @@ from workcell.ros2_types import (
     typestore,
 )
 
-__all__ = ["CellNames", "ExportedSubtask", "export_plan", "subtask_points", "FORMAT", "MAX_GOAL_BYTES",
+__all__ = ["CellNames", "ExportedSubtask", "export_plan", "subtask_points", "FORMAT", "EXPORT_FILES", "MAX_GOAL_BYTES",
            "MAX_DEVIATION_RAD", "DEVIATIONS_RAD", "GAP_S", "LEAD_IN_S", "BAG_TOPICS"]
 
 FORMAT = "lfd-ros2-export 1"
+EXPORT_FILES = ("steps.yaml", "goals", "io", "bag")  # what an export writes into its folder
 # A goal goes to `ros2 action send_goal` as one shell argument, "$(cat FILE)": Linux takes
 # at most 128 KiB (MAX_ARG_STRLEN) in one argument. The goal files stay under it.
 MAX_GOAL_BYTES = 120 * 1024
@@ -343,7 +344,7 @@ def export_plan(plan, out, names: CellNames | None = None, created: str = "", so
     names = names or CellNames()
     subtasks = [_exported(s, names) for s in plan.subtasks]
     stems = [f"{k + 1:02d}_{s.key}" for k, s in enumerate(subtasks)]
-    expect = ["steps.yaml", "goals", "io", "bag"] + [f"{f}/{stem}.yaml" for stem in stems for f in ("goals", "io")]
+    expect = [*EXPORT_FILES] + [f"{f}/{stem}.yaml" for stem in stems for f in ("goals", "io")]
     step_entries: list[dict] = []  # one a subtask, filled as its files are written
     steps = {"format": FORMAT, "plan": source, "created": created, "order": [s.key for s in subtasks],
              "before": {"rest_positions": {arm: {"joint_names": names.joints(arm),

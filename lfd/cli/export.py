@@ -8,7 +8,7 @@ from lfd.cli._common import at_least, command, joint_prefix, output_folder, show
 from lfd.cli.online import plan_scenario
 from lfd.online import refuse_unverified, verified_again
 from verify.plan_files import check_scenario, read_plan_folder
-from verify.ros2_export import CellNames, export_plan
+from verify.ros2_export import EXPORT_FILES, CellNames, export_plan
 from workcell import arm_kinematics
 from workcell.files import precheck
 from workcell.ros2_types import MAX_PIN
@@ -43,7 +43,7 @@ def add_commands(commands) -> None:
 
 
 def _export(args) -> int:
-    precheck(args.out, what="export folder", expect=("steps.yaml", "goals", "io", "bag"))
+    precheck(args.out, what="export folder", expect=EXPORT_FILES)
     stored = read_plan_folder(args.plan)  # refuses files that are not the set the manifest lists
     refuse_unverified(stored, "exported")
     scenario = plan_scenario(stored)
