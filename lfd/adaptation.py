@@ -43,6 +43,7 @@ import numpy as np
 from lfd.clearance import UprightBox, box_distances, carried_boxes
 from lfd.learning import SubtaskModel
 from workcell.errors import UserError
+from workcell.grippers import SUCTION_CUP
 from workcell.objects import SceneObject, symmetric_yaw_difference, upright_pose
 from workcell.poses import tcp_yaw, turned_about_z
 
@@ -102,6 +103,9 @@ class AdaptationParameters:
         m, what the gripper and the held part keep from the other parts (waiting on the
         table or placed by earlier subtasks) outside the straight approach to a grasp or a
         release, where parts stand closer than the safety distance by design (default 5 mm).
+    gripper_envelope : tuple of 3 floats
+        m, the gripper as a box (l, w, h) above the TCP
+        (:attr:`workcell.grippers.Gripper.envelope`; the round cup's by default).
     """
 
     close_threshold: tuple = (0.06, 0.06, 0.25)
@@ -114,6 +118,7 @@ class AdaptationParameters:
     straight_blend: float = 0.02
     lift: str = "clearance"
     part_margin: float = 0.005
+    gripper_envelope: tuple = SUCTION_CUP.envelope
 
     def __post_init__(self):
         if self.lift not in LIFT_RULES:
@@ -232,16 +237,17 @@ def _turn(original, current, parameters: AdaptationParameters, what: str) -> flo
 
 
 def path_clearance(path: np.ndarray, ee_on: int, ee_off: int, held_size, obstacles: list,
-                   held_yaw_offset: float = 0.0) -> np.ndarray:
-    """Smallest distance per step of the gripper (and, between ``ee_on`` and ``ee_off``,
-    the held part) to any obstacle, shape (n_steps,); inf without obstacles."""
+                   held_yaw_offset: float = 0.0, *, envelope=SUCTION_CUP.envelope) -> np.ndarray:
+    """Smallest distance per step of the gripper (its ``envelope``, a box (l, w, h) above
+    the TCP) and, between ``ee_on`` and ``ee_off``, the held part to any obstacle, shape
+    (n_steps,); inf without obstacles."""
     n = len(path)
     clearance = np.full(n, np.inf)
     if not obstacles:
         return clearance
     carrying = np.zeros(n, dtype=bool)
     carrying[ee_on: ee_off] = True
-    gripper, part = carried_boxes(path[:, 1:], held_size, carrying, held_yaw_offset)
+    gripper, part = carried_boxes(path[:, 1:], held_size, carrying, held_yaw_offset, envelope=envelope)
     for obstacle in obstacles:
         box = UprightBox.of(obstacle)
         clearance = np.minimum(clearance, box_distances(gripper, box))
@@ -460,9 +466,10 @@ def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple
         # part margin (one closer than the safety distance to the target itself was refused
         # as an obstacle on a target; verification checks the exact geometry).
         margin = np.where(approach, parameters.part_margin, parameters.safety_distance)
-        clearance, deficit = _shortfall(path, ee_on, ee_off, held_size, held_yaw_offset, carrying, obstacles, margin)
+        clearance, deficit = _shortfall(path, ee_on, ee_off, held_size, held_yaw_offset, carrying, obstacles, margin,
+                                        envelope=parameters.gripper_envelope)
         _, part_deficit = _shortfall(path, ee_on, ee_off, held_size, held_yaw_offset, carrying, parts,
-                                     parameters.part_margin)
+                                     parameters.part_margin, envelope=parameters.gripper_envelope)
         deficit = np.maximum(deficit, np.where(approach, 0.0, part_deficit))
         short = deficit > 0
         if not short.any() or round_ == parameters.max_iterations:
@@ -520,7 +527,7 @@ def _approaches(path: np.ndarray, targets, parameters: AdaptationParameters) -> 
 
 
 def _shortfall(path, ee_on: int, ee_off: int, held_size, held_yaw_offset: float, carrying, boxes: list,
-               margin) -> tuple:
+               margin, *, envelope) -> tuple:
     """(clearance (n_steps,), deficit (n_steps,)): the distance of gripper and held part to
     ``boxes`` per step, and how much the path must rise where it is closer than
     ``margin`` (m, one or per step): by the shortfall, and at least over the top of the
@@ -528,7 +535,7 @@ def _shortfall(path, ee_on: int, ee_off: int, held_size, held_yaw_offset: float,
     clearance, deficit = np.full(len(path), np.inf), np.zeros(len(path))
     reach_below = np.where(carrying, held_size[2], 0.0)
     for box in boxes:
-        one = path_clearance(path, ee_on, ee_off, held_size, [box], held_yaw_offset)
+        one = path_clearance(path, ee_on, ee_off, held_size, [box], held_yaw_offset, envelope=envelope)
         close = one < margin
         over = box.position[2] + box.size[2] / 2 + margin + reach_below - path[:, 3]
         deficit = np.where(close, np.maximum(deficit, np.maximum(margin - one, over)), deficit)

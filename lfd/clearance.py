@@ -14,12 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from workcell.grippers import SUCTION_CUP
 from workcell.poses import tcp_yaw
 
-__all__ = ["UprightBox", "box_distances", "carried_boxes", "GRIPPER_SIZE"]
-
-# The suction gripper as a box above the TCP: its 40 mm cup and body, 12 cm to the flange.
-GRIPPER_SIZE = (0.06, 0.06, 0.12)
+__all__ = ["UprightBox", "box_distances", "carried_boxes"]
 
 
 @dataclass(frozen=True)
@@ -81,7 +79,8 @@ def box_distances(a: UprightBox, b: UprightBox) -> np.ndarray:
     return np.hypot(d_xy, gap)
 
 
-def carried_boxes(path: np.ndarray, held_size, carrying: np.ndarray, held_yaw_offset: float = 0.0) -> list:
+def carried_boxes(path: np.ndarray, held_size, carrying: np.ndarray, held_yaw_offset: float = 0.0, *,
+                  envelope=SUCTION_CUP.envelope) -> list:
     """The gripper over every TCP pose of ``path`` and, where ``carrying``, the part below.
 
     Parameters
@@ -93,6 +92,8 @@ def carried_boxes(path: np.ndarray, held_size, carrying: np.ndarray, held_yaw_of
     carrying : array of bool, shape (n,)
     held_yaw_offset : float
         The TCP's yaw minus the held part's yaw (how the cup sat on it).
+    envelope : tuple (l, w, h)
+        The gripper's box above the TCP (:attr:`workcell.grippers.Gripper.envelope`).
 
     Returns
     -------
@@ -101,7 +102,8 @@ def carried_boxes(path: np.ndarray, held_size, carrying: np.ndarray, held_yaw_of
         when none).
     """
     yaw = tcp_yaw(path)
-    gripper = UprightBox(path[:, :3] + [0.0, 0.0, GRIPPER_SIZE[2] / 2], yaw, np.array(GRIPPER_SIZE))
+    size = np.asarray(envelope, dtype=float)
+    gripper = UprightBox(path[:, :3] + [0.0, 0.0, size[2] / 2], yaw, size)
     held = np.asarray(held_size, dtype=float)
     centres = path[carrying, :3] - [0.0, 0.0, held[2] / 2]
     part = UprightBox(centres, yaw[carrying] - held_yaw_offset, held)

@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lfd.adaptation import AdaptationError, adapt_subtask
+from lfd.adaptation import AdaptationError, AdaptationParameters, adapt_subtask
 from lfd.database import SequenceInfo
 from lfd.identification import UNEXPLAINED_DISTANCE, identify
 from lfd.outcomes import (
@@ -276,6 +276,12 @@ class OnlinePhase:
             self._kinematics = arm_kinematics(self.scenario.models)
         return self._kinematics
 
+    @property
+    def adaptation_parameters(self) -> AdaptationParameters:
+        """The adaptation's thresholds (``adaptation``, or the defaults) with the scene's
+        gripper as its envelope."""
+        return replace(self.adaptation or AdaptationParameters(), gripper_envelope=self.scenario.gripper.envelope)
+
     def perceive(self) -> PerceivedScene:
         """Take the head camera's picture (median of ``frames`` depth frames), find and
         identify the objects. Raises RefusedError when the camera sees no table or an
@@ -342,7 +348,7 @@ class OnlinePhase:
                 others = [o for name, o in current.items() if name not in (subtask.pick, subtask.place)]
                 try:
                     adapted.append(adapt_subtask(self.model[key], subtask, current, scene.obstacles,
-                                                 parameters=self.adaptation,
+                                                 parameters=self.adaptation_parameters,
                                                  shoulder=self.kinematics[subtask.arm].shoulder_position(),
                                                  parts_in_the_way=others))
                 except AdaptationError as err:

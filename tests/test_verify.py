@@ -636,12 +636,11 @@ def test_a_spun_cup_carries_the_part_exactly_as_before():
                            RotationMatrix.MakeZRotation(math.pi / 2).matrix(), atol=1e-12)
 
 
-def test_a_carry_past_the_last_wrist_joints_limit_is_planned_with_the_cup_spun(cell, monkeypatch):
+def test_a_carry_past_the_last_wrist_joints_limit_is_planned_with_the_cup_spun(cell):
     """A carry that turns the part far (from a pick on the right to the base, the part
     turned 85 degrees): on the path as adapted, the right arm's last joint would pass its
     limit of two turns; planned with the cup spun about its axis, the part still goes
     from the grasp to the release exactly as the path carries it."""
-    import verify.trajectory as trajectories
     from verify.trajectory import PlanningError
     from workcell.poses import rows_from_poses, tcp_yaw, turned_about_z
 
@@ -667,10 +666,8 @@ def test_a_carry_past_the_last_wrist_joints_limit_is_planned_with_the_cup_spun(c
     path = np.array(rows)
     path[:, 0] = np.arange(len(path))
     ee_on, ee_off = marks[2], marks[6]  # the pick and the place frames
-    monkeypatch.setattr(trajectories, "CUP_SPINS", (0.0,))
     with pytest.raises(PlanningError, match="joint limit"):
-        plan_arm_trajectory(path, ee_on, ee_off, kin, REST["right"])
-    monkeypatch.undo()
+        plan_arm_trajectory(path, ee_on, ee_off, kin, REST["right"], TrajectoryParameters(cup_spins=(0.0,)))
     trajectory = plan_arm_trajectory(path, ee_on, ee_off, kin, REST["right"])
     assert trajectory.cup_spin != 0.0 and "spun" in trajectory.notes[-1]
     q = trajectory.trajectory.vector_values(np.linspace(0, trajectory.end_time, 2000)).T

@@ -27,7 +27,7 @@ from workcell.assembly import ARMS
 from workcell.errors import UserError
 from workcell.execution import JointPlan, SuctionEvent
 from workcell.objects import rest_height, upright_pose
-from workcell.suction import swing_per_acceleration
+from workcell.suction import SuctionParams, swing_per_acceleration
 
 __all__ = ["SubtaskMotion", "PlanScene", "ScenePlan", "PlannedSubtask", "plan_scene", "verify_scene", "execution_plan",
            "carry_acceleration", "NotVerifiedError", "SWING_TOLERANCE_DEG"]
@@ -191,10 +191,11 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
     catalogue = scenario.assembly.parts  # read from its file on each access
 
     def planned(motion, flip_wrist=False, flip_shoulder=False, rank=0):
-        parameters = base_parameters
+        parameters = replace(base_parameters, cup_spins=scenario.gripper.spins)
         if swing_tolerance_deg is not None and base_parameters.carry_acceleration is None:
             parameters = replace(base_parameters, carry_acceleration=carry_acceleration(
-                catalogue[motion.pick], scenario.time_step, swing_tolerance_deg))
+                catalogue[motion.pick], scenario.time_step, swing_tolerance_deg,
+                params=scenario.gripper.suction_params()))
         try:
             return plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics[motion.arm],
                                        REST[motion.arm], parameters, flip_wrist=flip_wrist,
@@ -258,10 +259,12 @@ def _an_arm_link_collides(subtask: PlannedSubtask) -> bool:
     return any(v.kind == "collision" and v.between and v.between[0] in ARM_LINKS for v in subtask.violations)
 
 
-def carry_acceleration(spec, time_step: float, swing_tolerance_deg: float = SWING_TOLERANCE_DEG) -> float:
+def carry_acceleration(spec, time_step: float, swing_tolerance_deg: float = SWING_TOLERANCE_DEG, *,
+                       params: SuctionParams | None = None) -> float:
     """m/s^2: the TCP acceleration at which the part of ``spec``, held on its top face,
-    tilts ``swing_tolerance_deg`` on the cup (:func:`workcell.suction.swing_per_acceleration`)."""
-    return math.radians(swing_tolerance_deg) / swing_per_acceleration(spec, time_step)
+    tilts ``swing_tolerance_deg`` on the cup (:func:`workcell.suction.swing_per_acceleration`;
+    ``params``: the gripper's, by default the round cup's)."""
+    return math.radians(swing_tolerance_deg) / swing_per_acceleration(spec, time_step, params)
 
 
 def verify_scene(scenario, motions: list, trajectories: dict, parts: dict, obstacles: list, kinematics: dict,

@@ -47,6 +47,7 @@ from verify.trajectory import ArmTrajectory
 from workcell.assembly import ARMS
 from workcell.errors import clip
 from workcell.files import claim_folder, owned_set, write_atomically
+from workcell.grippers import DEFAULT_GRIPPER
 from workcell.objects import SceneObject
 from workcell.reading import name_inside, read_bounded
 
@@ -189,7 +190,7 @@ def _write_json(path: Path, data: dict) -> Path:
 def _verification(plan, scenario, context: PlanContext, execution: dict | None, parts: dict,
                   obstacles: list) -> dict:
     out = {"format": "lfd-verification 2", "created": now(), **context.to_dict(), **plan.to_dict(),
-           "scenario": scenario.source, "product": product_of(scenario.assembly),
+           "scenario": scenario.source, "product": product_of(scenario.assembly), "gripper": scenario.gripper.name,
            "scene_sha256": scene_digest(parts, obstacles)}
     if execution is not None:
         out["executed"] = now()
@@ -509,8 +510,8 @@ def _check_scene(stored: StoredPlan) -> None:
 
 
 def check_scenario(stored: StoredPlan, scenario) -> None:
-    """Refuse a scenario that is not of the plan's product: its catalogue's parts, base
-    and goal must be the ones the plan was made for."""
+    """Refuse a scenario that is not of the plan's product (its catalogue's parts, base
+    and goal must be the ones the plan was made for) or whose arms carry another gripper."""
     recorded = stored.verification.get("product")
     product = product_of(scenario.assembly)
     if not isinstance(recorded, dict) or recorded.get("sha256") != product["sha256"]:
@@ -518,6 +519,12 @@ def check_scenario(stored: StoredPlan, scenario) -> None:
         raise NotVerifiedError(f"{scenario.source}: its catalogue (parts {', '.join(product['parts'])}) is not the "
                                f"product the plan in {stored.folder} was made for (parts {clip(theirs, 200)}), or "
                                f"the catalogue changed since: plan again with this scenario")
+    # A plan from before grippers were named was made for the round cup.
+    gripper = stored.verification.get("gripper", DEFAULT_GRIPPER)
+    if gripper != scenario.gripper.name:
+        raise NotVerifiedError(f"{scenario.source}: its arms carry the {scenario.gripper.name} gripper, but the plan "
+                               f"in {stored.folder} was verified for the {clip(gripper, 60)} gripper: plan again "
+                               f"with this scenario")
     missing = sorted({m.pick for m in stored.motions} - set(product["parts"]))
     if missing:
         raise NotVerifiedError(f"{scenario.source}: its catalogue has no {', '.join(missing)}, which the plan "

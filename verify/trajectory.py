@@ -12,10 +12,11 @@
    from the previous one (a branch flip, a full turn of a wrist) is refused.
    When the arm cannot follow the path so (in practice: the last wrist joint would pass
    its limit of two turns), the cup is spun about its own axis by a quarter or half turn
-   while it holds the part (:data:`CUP_SPINS`, :mod:`verify.cup_orientation`), and the
-   path is tried again: the cup is round, and a spin about its axis at the grasp that
-   stays until the release carries the part exactly as before (the spin blends in over
-   the approach, and out after the release).
+   while it holds the part (``parameters.cup_spins``: the gripper's spins that seal
+   alike, :attr:`workcell.grippers.Gripper.spins`; :mod:`verify.cup_orientation`), and
+   the path is tried again: a spin about the cup's axis at the grasp that stays until the
+   release carries the part exactly as before (the spin blends in over the approach,
+   and out after the release).
    With ``flip_wrist``, the path is followed on the other wrist branch (wrist 2 turned
    the other way, the forearm reaching the TCP from beyond it rather than from the robot's
    side: a tall tool beside a part can stand where the forearm would come down); with
@@ -55,10 +56,7 @@ from verify.timing import timed
 from verify.trajectory_parameters import PlanningError, TrajectoryParameters
 from workcell.polyline import rdp_importance
 
-__all__ = ["ArmTrajectory", "PlanningError", "TrajectoryParameters", "plan_arm_trajectory", "CUP_SPINS"]
-
-# Spins of the cup about its axis (rad) tried in turn when the arm cannot follow the path.
-CUP_SPINS = (0.0, math.pi / 2, -math.pi / 2, math.pi, -math.pi)
+__all__ = ["ArmTrajectory", "PlanningError", "TrajectoryParameters", "plan_arm_trajectory"]
 
 
 @dataclass
@@ -158,7 +156,7 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     first_error: PlanningError | None = None
     contact = contact_steps(path, ee_on, ee_off, parameters.contact_zone)
     steadied = steady_cup(path, ee_on, ee_off, contact)
-    for spin in CUP_SPINS:
+    for spin in parameters.cup_spins:
         spun = spun_cup(steadied, ee_on, ee_off, spin)  # a spin, blended in before the zone, turns it as a whole
         steps = _waypoints(spun, ee_on, ee_off, parameters)
         try:

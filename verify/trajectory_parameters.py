@@ -8,6 +8,7 @@ import math
 from dataclasses import dataclass
 
 from workcell.errors import UserError
+from workcell.grippers import SUCTION_CUP
 
 __all__ = ["PlanningError", "TrajectoryParameters"]
 
@@ -45,6 +46,10 @@ class TrajectoryParameters:
     carry_acceleration : m/s^2, the most the TCP accelerates (each world axis) while it
         carries a part, or None (no limit but the joints'): keeps a heavy part's swing on
         the cup within bounds (set per part by :func:`verify.plan.plan_scene`).
+    cup_spins : tuple of float
+        Turns of the cup about its axis (rad) tried in turn while it holds the part when
+        the arm cannot follow the path: those that seal alike
+        (:attr:`workcell.grippers.Gripper.spins`; the round cup's by default).
     """
 
     position_tolerance: float = 0.0005
@@ -61,3 +66,4 @@ class TrajectoryParameters:
     dwell: float = 0.3
     lever: float = 0.1
     carry_acceleration: float | None = None
+    cup_spins: tuple[float, ...] = SUCTION_CUP.spins

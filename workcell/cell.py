@@ -31,7 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
-from pydrake.multibody.parsing import LoadModelDirectives, ModelDirectives, Parser, ProcessModelDirectives
+from pydrake.multibody.parsing import (AddModel, LoadModelDirectives, ModelDirective, ModelDirectives, Parser,
+                                       ProcessModelDirectives)
 
 import models
 from models import resolve
@@ -269,8 +270,16 @@ def _kept(directives, keep: set) -> list:
     return kept
 
 
+def _with_gripper(directives: list, gripper_model: str) -> list:
+    """``directives`` with every arm's gripper (``add_model`` of ``<arm>_gripper``) loaded
+    from ``gripper_model`` instead (new directives: the cached ones stay as they are)."""
+    grippers = {arm_instance_names(arm)[1] for arm in ARMS}
+    return [ModelDirective(add_model=AddModel(name=d.add_model.name, file=gripper_model))
+            if d.add_model is not None and d.add_model.name in grippers else d for d in directives]
+
+
 def add_cell(plant, directives_url: str = DEFAULT_DIRECTIVES, arms=ARMS, table: bool = True,
-             torso: bool = True, parser=None) -> CellInstances:
+             torso: bool = True, *, parser=None, gripper_model: str | None = None) -> CellInstances:
     """Add the cell of ``directives_url`` to ``plant`` (before ``Finalize``).
 
     Parameters
@@ -281,6 +290,9 @@ def add_cell(plant, directives_url: str = DEFAULT_DIRECTIVES, arms=ARMS, table: 
         Whether to add the table and the torso.
     parser : pydrake Parser, optional
         The parser to use (a RobotDiagramBuilder's); by default a new one for ``plant``.
+    gripper_model : str, optional
+        A gripper's model file (:attr:`workcell.grippers.Gripper.model`) that both arms
+        carry instead of the grippers the directives name.
 
     Raises
     ------
@@ -292,8 +304,10 @@ def add_cell(plant, directives_url: str = DEFAULT_DIRECTIVES, arms=ARMS, table: 
     parser = parser or Parser(plant)
     models.add_package(parser)
     try:
-        ProcessModelDirectives(ModelDirectives(directives=_kept(_load(directives_url).directives, keep)),
-                               plant, parser)
+        kept = _kept(_load(directives_url).directives, keep)
+        if gripper_model is not None:
+            kept = _with_gripper(kept, gripper_model)
+        ProcessModelDirectives(ModelDirectives(directives=kept), plant, parser)
     except RuntimeError as err:
         problem = str(err).splitlines()[0]
         hint = (" (a model's file is a package://lfd_models/... or file:///absolute/path URI)"

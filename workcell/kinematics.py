@@ -39,7 +39,8 @@ class ArmKinematics:
     def __init__(self, model_files, arm: str):
         self.arm_name = arm
         plant = MultibodyPlant(0.0)
-        robot, gripper = add_cell(plant, model_files.directives, arms=(arm,), table=False).arms[arm]
+        robot, gripper = add_cell(plant, model_files.directives, arms=(arm,), table=False,
+                                  gripper_model=model_files.gripper_model).arms[arm]
         plant.Finalize()
         self.plant = plant
         self.context = plant.CreateDefaultContext()

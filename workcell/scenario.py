@@ -39,6 +39,7 @@ from workcell._checks import (
 from workcell.assembly import DEFAULT_ASSEMBLY, MIN_PART_SIDE, Assembly, load_assembly
 from workcell.cell import DEFAULT_DIRECTIVES, add_cell, reserved_names
 from workcell.errors import clip
+from workcell.grippers import DEFAULT_GRIPPER, GRIPPERS, Gripper, gripper_named
 from workcell.objects import footprint_corners, footprints_overlap
 from workcell.yaml_files import read_yaml
 
@@ -81,6 +82,7 @@ _MIN_TIME_STEP = 1e-5
 DEFAULT_TIME_STEP = 3e-3
 _MAX_SEED = 2**32 - 1  # the simulator's and numpy's random generators take 32-bit seeds
 _MAX_HEIGHT_ABOVE_TABLE = 1.0  # m: a box's centre higher than this floats
+_GRAVITY = 9.81  # m/s^2
 _MAX_OBSTACLE_SIDE = 1.5  # m: longer than the table (1.4 m); the table check does the rest
 
 
@@ -91,6 +93,13 @@ class ModelFiles:
 
     directives: str = DEFAULT_DIRECTIVES
     assembly: str = DEFAULT_ASSEMBLY
+    gripper: str | None = None  # a name in workcell.grippers.GRIPPERS; None: the directives' own
+
+    @property
+    def gripper_model(self) -> str | None:
+        """The model file both arms' grippers are loaded from instead of the directives'
+        (None: the directives' own)."""
+        return None if self.gripper is None else gripper_named(self.gripper).model
 
 
 @dataclass(frozen=True)
@@ -149,6 +158,11 @@ class Scenario:
     @property
     def assembly(self) -> Assembly:
         return load_assembly(self.models.assembly)
+
+    @property
+    def gripper(self) -> Gripper:
+        """The gripper both arms carry (:mod:`workcell.grippers`)."""
+        return gripper_named(self.models.gripper or DEFAULT_GRIPPER)
 
     def with_seed(self, seed: int) -> "Scenario":
         return replace(self, seed=seed)
@@ -246,7 +260,7 @@ def _camera(where: str, data) -> CameraConfig:
     return camera
 
 
-_FORMER_MODEL_KEYS = {"arm", "gripper", "torso", "table"}
+_FORMER_MODEL_KEYS = {"arm", "torso", "table"}
 
 
 def _models(where: str, data) -> ModelFiles:
@@ -255,10 +269,14 @@ def _models(where: str, data) -> ModelFiles:
     former = sorted(_FORMER_MODEL_KEYS & set(data))
     if former:
         raise ScenarioError(f"{where}.{former[0]}: the cell's models are one model-directives file now: give "
-                            f"models.directives (see {DEFAULT_DIRECTIVES}) instead of arm, gripper, torso, table")
+                            f"models.directives (see {DEFAULT_DIRECTIVES}) instead of arm, torso, table")
     for key, url in data.items():
         if not isinstance(url, str):
-            raise ScenarioError(f"{where}.{key}: expected a file path or a package://lfd_models/ URL")
+            what = "a gripper's name" if key == "gripper" else "a file path or a package://lfd_models/ URL"
+            raise ScenarioError(f"{where}.{key}: expected {what}")
+    if "gripper" in data and data["gripper"] not in GRIPPERS:
+        raise ScenarioError(f"{where}.gripper: {clip(data['gripper'], 200)!r} is no gripper lfd knows; name one of "
+                            f"{', '.join(sorted(GRIPPERS))} (a new gripper is a module in workcell/grippers)")
     files = ModelFiles(**data)
     for key, what in (("directives", "model-directives file"), ("assembly", "assembly catalogue")):
         existing_file(f"{where}.{key}", getattr(files, key), what=what)
@@ -275,6 +293,7 @@ def parse_scenario(data, source: str = "<memory>") -> Scenario:
     assembly = load_assembly(models_files.assembly)
     reserved = reserved_names(models_files.directives)
     _refuse_reserved_parts(assembly, models_files, reserved)
+    _refuse_ungrippable_parts(f"{where}: models.gripper", assembly, gripper_named(models_files.gripper or DEFAULT_GRIPPER))
 
     parts_data = data["parts"]
     if not isinstance(parts_data, dict) or not parts_data:
@@ -306,6 +325,31 @@ def parse_scenario(data, source: str = "<memory>") -> Scenario:
     )
     check_placement(scenario, assembly)
     return scenario
+
+
+def _refuse_ungrippable_parts(where: str, assembly: Assembly, gripper: Gripper) -> None:
+    """Refuse a gripper that cannot hold one of the parts the robot moves, by the
+    simulator's seal rule (:mod:`workcell.suction`) with the cups turned as the part lies
+    (or by a half turn): on a box, every cup's centre over its top face; on a mesh part,
+    every cup's disc on one of its grasp faces. And the part's weight must be within the
+    gripper's holding force."""
+    for name, spec in assembly.parts.items():
+        if name == assembly.base:
+            continue
+        if spec.mass * _GRAVITY > gripper.holding_force:
+            raise ScenarioError(f"{where}: the {gripper.name} gripper holds {gripper.holding_force:g} N, less than "
+                                f"{name}'s weight ({spec.mass * _GRAVITY:.1f} N); use a gripper that holds more")
+        if spec.shape == "box":
+            fits = bool(np.all(np.abs(gripper.footprint()[:, :2]) <= np.asarray(spec.size[:2]) / 2))
+        else:
+            faces = zip(spec.grasp_faces or (), spec.grasp_outlines or ())
+            fits = any(gripper.fits_on(outline, centre[:2], yaw) for (centre, _), outline in faces
+                       for yaw in (0.0, math.pi))
+        if not fits:
+            length, width = gripper.span()
+            raise ScenarioError(f"{where}: the {gripper.name} gripper ({gripper.description}, "
+                                f"{1000 * length:.0f} x {1000 * width:.0f} mm) fits on no flat upward face of "
+                                f"{name}; use a gripper whose cups fit on it")
 
 
 def _refuse_reserved_parts(assembly: Assembly, models_files: ModelFiles, reserved: frozenset) -> None:

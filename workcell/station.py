@@ -285,7 +285,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
                              contact_model="point", use_sampled_output_ports=False), builder)
     # The floor, so that a dropped part lands somewhere; then the cell from its directives.
     _add_floor(plant)
-    cell = add_cell(plant, scenario.models.directives)
+    cell = add_cell(plant, scenario.models.directives, gripper_model=scenario.models.gripper_model)
     # The parts as free boxes where the scenario puts them; the obstacles welded.
     part_bodies = _add_parts(plant, scenario, assembly)
     obstacle_bodies = _add_obstacles(plant, scenario)
@@ -420,7 +420,7 @@ def _add_suction(builder, plant, scenario: Scenario, assembly: Assembly, handles
     held_state = builder.AddSystem(HeldState(len(cups)))
     held_state.set_name("suction_held")
     builder.ExportOutput(held_state.GetOutputPort("held"), "held")
-    return Suction(plant, cups, parts, couplings, held_state, scenario.time_step)
+    return Suction(plant, cups, parts, couplings, held_state, scenario.time_step, scenario.gripper.suction_params())
 
 
 def _add_cameras(builder, plant, scene_graph, scenario: Scenario, torso, overview_camera: bool) -> None:

@@ -8,10 +8,11 @@ instance the part caught on an obstacle) tears it off.
 
 Attach rule, checked before every plant step while the command is On and nothing is
 held: the cup axis points into one face of a part within ``max_tilt_deg`` and the cup face
-is within ``attach_distance`` of the face's plane; on a box, the cup face centre lies over
+is within ``attach_distance`` of the face's plane; on a box, the centre of every cup of the
+gripper (``cups``; one 40 mm cup by default, others in :mod:`workcell.grippers`) lies over
 the face; on a mesh part the face is one of its grasp faces (the flat upward faces of the
-catalogue, :attr:`workcell.assembly.PartSpec.grasp_faces`) and the whole cup, a disc of
-``cup_radius``, lies on it. The part is then pulled flush against the cup. Switching Off
+catalogue, :attr:`workcell.assembly.PartSpec.grasp_faces`) and every cup, a disc, lies on
+it. The part is then pulled flush against the cup. Switching Off
 releases it at the next step.
 """
 
@@ -28,7 +29,7 @@ from pydrake.systems.framework import LeafSystem
 from workcell.poses import vector_length
 
 __all__ = ["SuctionParams", "SuctionCup", "HeldPart", "Suction", "HeldState", "add_couplings", "coupling_gains",
-           "swing_per_acceleration", "seal_face", "seal_grasp_face", "CUP_RADIUS"]
+           "swing_per_acceleration", "seal_face", "seal_grasp_face", "disc_inside", "CUP_RADIUS"]
 
 CUP_RADIUS = 0.02  # m: the 40 mm cups of models/suction_gripper
 _FACE_NORMALS = np.vstack([np.eye(3), -np.eye(3)])  # +x, +y, +z, -x, -y, -z
@@ -36,7 +37,8 @@ _FACE_NORMALS = np.vstack([np.eye(3), -np.eye(3)])  # +x, +y, +z, -x, -y, -z
 
 @dataclass(frozen=True)
 class SuctionParams:
-    """Physical constants of the 40 mm vacuum cups.
+    """Physical constants of a gripper's vacuum cups (by default one 40 mm cup; a
+    gripper's own come from :meth:`workcell.grippers.Gripper.suction_params`).
 
     Attributes
     ----------
@@ -54,9 +56,11 @@ class SuctionParams:
         The coupling is explicit in the plant's step h: its frequencies are capped at
         ``stability_margin / h`` (rad/s).
     max_force : float
-        N; the cup's holding force (40 mm cup at -0.7 bar: about 88 N).
-    cup_radius : float
-        m; on a mesh part's grasp face the whole cup disc must lie on the face.
+        N; the gripper's holding force, all cups together (one 40 mm cup at -0.7 bar:
+        about 88 N).
+    cups : tuple of (x, y, radius)
+        m; each cup's centre in the TCP frame's xy and its radius: on a box every cup's
+        centre must lie over the face, on a mesh part's grasp face every cup's disc.
     """
 
     attach_distance: float = 0.003
@@ -66,7 +70,7 @@ class SuctionParams:
     damping_ratio: float = 0.7
     stability_margin: float = 0.5
     max_force: float = 88.0
-    cup_radius: float = CUP_RADIUS
+    cups: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, CUP_RADIUS),)
 
 
 @dataclass(frozen=True)
@@ -165,8 +169,11 @@ def seal_face(X_PT: RigidTransform, size: np.ndarray, params: SuctionParams):
     i = k % 3
     gap = normal @ p_PT - half[i]
     others = [j for j in range(3) if j != i]
-    if abs(gap) > params.attach_distance or np.any(np.abs(p_PT[others]) > half[others]):
+    if abs(gap) > params.attach_distance:
         return None
+    for p_PC in _cup_centres(X_PT, params):
+        if np.any(np.abs(p_PC[others]) > half[others]):
+            return None
     return normal, gap
 
 
@@ -176,7 +183,7 @@ def seal_grasp_face(X_PT: RigidTransform, faces, params: SuctionParams):
     ``faces`` are (height z, polygon array shape (m, 2)) of the part's flat upward faces
     (see :class:`HeldPart`); the cup seals when its axis points down into a face within
     ``max_tilt_deg``, its face is within ``attach_distance`` of the face's plane and its
-    whole disc lies on the face.
+    every cup's disc lies on the face.
 
     Returns
     -------
@@ -187,16 +194,24 @@ def seal_grasp_face(X_PT: RigidTransform, faces, params: SuctionParams):
     if -axis_P[2] < math.cos(math.radians(params.max_tilt_deg)):
         return None
     p_PT = X_PT.translation()
+    cups = [(p_PC[:2], radius) for p_PC, (_, _, radius) in zip(_cup_centres(X_PT, params), params.cups)]
     best = None
     for z, polygon in faces:
         gap = p_PT[2] - z
         if abs(gap) <= params.attach_distance and (best is None or abs(gap) < abs(best)) \
-                and _disc_inside(p_PT[:2], params.cup_radius, polygon):
+                and all(disc_inside(centre, radius, polygon) for centre, radius in cups):
             best = gap
     return None if best is None else (np.array([0.0, 0.0, 1.0]), best)
 
 
-def _disc_inside(centre: np.ndarray, radius: float, polygon: np.ndarray) -> bool:
+def _cup_centres(X_PT: RigidTransform, params: SuctionParams) -> list[np.ndarray]:
+    """Each cup's centre in the part's frame P, arrays shape (3,), with the TCP at ``X_PT``
+    (a cup at the TCP is the TCP's position itself)."""
+    return [np.asarray(X_PT.translation() if x == 0.0 and y == 0.0 else X_PT @ np.array([x, y, 0.0]), dtype=float)
+            for x, y, _ in params.cups]
+
+
+def disc_inside(centre: np.ndarray, radius: float, polygon: np.ndarray) -> bool:
     """Whether the disc lies inside the simple polygon (array shape (m, 2))."""
     a, b = polygon, np.roll(polygon, -1, axis=0)
     # Inside: a ray to +x crosses the boundary an odd number of times.

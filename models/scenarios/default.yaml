@@ -8,6 +8,8 @@
 models:
   directives: package://lfd_models/cell/dual_ur10.dmd.yaml      # the cell
   assembly: package://lfd_models/assembly/assembly.yaml         # parts, goal, task order
+  # gripper: double_cup   # both arms' gripper by name (workcell/grippers): suction_cup (one
+  #                       # 40 mm cup) or double_cup (two 20 mm cups); left out: the cell's own
 
 # Where each part lies on the table: `xy` of its centre (m), `yaw_deg` about the
 # table normal, optional `z` of its centre (m; left out: resting on the table).
