@@ -5,6 +5,7 @@ holding its own force, and checked against the parts before a run."""
 import json
 import math
 import shutil
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,11 +13,15 @@ import yaml
 from pydrake.math import RigidTransform, RotationMatrix
 
 from models import MODELS_DIR
+from lfd.online import OnlinePhase
 from tests.bad_inputs import run_lfd
+from verify.plan import verify_scene
+from verify.seal import seal_at_grasp
 from workcell import ScenarioError, load_assembly, load_scenario
 from workcell.assembly import DEFAULT_ASSEMBLY
 from workcell.grippers import DOUBLE_CUP, GRIPPERS, SUCTION_CUP
 from workcell.kinematics import ArmKinematics
+from workcell.objects import scene_objects
 from workcell.arm_poses import REST
 from workcell.scenario import parse_scenario
 from workcell.station import build_station
@@ -143,3 +148,44 @@ def test_the_double_cup_plans_verifies_and_executes_the_changed_scene(nine_demos
     assert "its arms carry the suction_cup gripper, but the plan" in err + out
     assert "was verified for the double_cup gripper: plan again with this scenario" in err + out
     assert "Traceback" not in err
+
+
+def test_a_grasp_whose_cups_miss_the_face_is_a_violation_named_for_the_gripper():
+    spec = load_assembly(DEFAULT_ASSEMBLY).parts["left_side_part"]
+
+    def grasp(x, above=0.0):  # the part in the TCP frame, the cup down on (above) its top face
+        return RigidTransform(CUP_DOWN, [x, 0.0, SIDE_PART[2] / 2 + above]).inverse()
+
+    for gripper in (SUCTION_CUP, DOUBLE_CUP):
+        assert seal_at_grasp(grasp(0.0), spec, SIDE_PART, gripper, time_s=1.0, part="left_side_part") is None
+        above = seal_at_grasp(grasp(0.0, above=0.005), spec, SIDE_PART, gripper, time_s=1.0, part="left_side_part")
+        assert above is not None and above.kind == "no seal"  # 5 mm above the face
+    assert seal_at_grasp(grasp(0.015), spec, SIDE_PART, SUCTION_CUP, time_s=1.0, part="left_side_part") is None
+    off = seal_at_grasp(grasp(0.015), spec, SIDE_PART, DOUBLE_CUP, time_s=1.0, part="left_side_part")
+    assert off.describe() == ("no seal at 1.00 s: the double_cup gripper's cups would not seal on left_side_part at "
+                              "the grasp (each cup over its face, within 3 mm and 15 deg of it)")
+
+
+@pytest.mark.slow
+def test_verification_refuses_a_plan_whose_double_cup_would_miss_the_part(default_scenario, default_station,
+                                                                          learned_model):
+    """The same trajectories verified against a belief of the part 15 mm along its length
+    from where they grasp it: the round cup still seals there, one of the double cup's
+    two cups is past the face's end."""
+    originals = scene_objects(default_station, default_station.create_context())
+    kinds = {}
+    for gripper in ("suction_cup", "double_cup"):
+        scenario = replace(default_scenario, models=replace(default_scenario.models, gripper=gripper))
+        phase = OnlinePhase(scenario, originals, learned_model, frames=3)
+        scene = phase.perceive()
+        plan = phase.plan(scene, ["left_2"])
+        assert plan.passed, plan.subtasks[0].verdict.violations
+        part = scene.parts["left_side_part"]
+        along = np.array([math.cos(part.yaw), math.sin(part.yaw), 0.0])  # its length: the canonical yaw's axis
+        moved = tuple(np.asarray(part.position) + 0.015 * along)
+        believed = dict(scene.parts, left_side_part=replace(part, position=moved))
+        trajectories = {s.key: s.trajectory for s in plan.subtasks}
+        again = verify_scene(scenario, plan.scene.motions, trajectories, believed, plan.scene.obstacles,
+                             plan.scene.kinematics)
+        kinds[gripper] = {v.kind for v in again.subtasks[0].verdict.violations}
+    assert "no seal" not in kinds["suction_cup"] and "no seal" in kinds["double_cup"], kinds

@@ -20,6 +20,7 @@ from pydrake.math import RigidTransform
 from pydrake.trajectories import PiecewisePolynomial
 
 from verify.collision import CellChecker
+from verify.seal import seal_at_grasp
 from verify.trajectory import ArmTrajectory, PlanningError, TrajectoryParameters, plan_arm_trajectory
 from verify.verification import SubtaskVerdict, VerificationParameters, Violation, verify_subtask
 from workcell.arm_poses import REST
@@ -280,6 +281,7 @@ def verify_scene(scenario, motions: list, trajectories: dict, parts: dict, obsta
     cell = CellChecker.build(scenario, parts, obstacles)
     seconds = {"build_checker": time.perf_counter() - start}
     poses = {name: upright_pose(obj) for name, obj in parts.items()}
+    catalogue = scenario.assembly.parts
     planned: list[PlannedSubtask] = []
     for motion in motions:
         if progress is not None and planned:
@@ -295,6 +297,11 @@ def verify_scene(scenario, motions: list, trajectories: dict, parts: dict, obsta
         others = {a: REST[a] for a in ARMS if a != arm}
         verdict, placed = verify_subtask(motion.key, trajectory, motion.path, kinematics[arm], cell, others,
                                          motion.pick, motion.place, X_TP, parts[motion.pick].size, poses, parameters)
+        no_seal = seal_at_grasp(X_TP, catalogue[motion.pick], parts[motion.pick].size,
+                                scenario.gripper, time_s=trajectory.grasp_time, part=motion.pick)
+        if no_seal is not None:
+            verdict.violations.insert(0, no_seal)
+            verdict.passed = False
         poses[motion.pick] = _settled(placed, poses[motion.place], parts, motion)
         planned.append(PlannedSubtask(motion.key, arm, motion.pick, motion.place, trajectory, verdict,
                                       seconds={"verification": time.perf_counter() - t0},

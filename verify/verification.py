@@ -50,8 +50,10 @@ class Violation:
     ----------
     kind : str
         ``collision``, ``joint position limit``, ``joint velocity limit``, ``joint
-        acceleration limit``, ``TCP off the adapted path``, ``near a singularity`` or
-        ``planning`` (no joint trajectory: no IK solution, a branch flip).
+        acceleration limit``, ``TCP off the adapted path``, ``near a singularity``, ``no
+        seal`` (the gripper's cups would not seal on the part at the grasp,
+        :mod:`verify.seal`) or ``planning`` (no joint trajectory: no IK solution, a
+        branch flip).
     time_s : float or None
         When, from the subtask's start (None for ``planning``).
     between : tuple of str
