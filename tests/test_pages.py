@@ -69,6 +69,7 @@ def test_the_report_opens_with_the_summary_and_what_was_executed(browser, plan_f
     browser.get((plan_folder / "report.html").as_uri())
     summary = browser.find_element("id", "summary-facts").text
     assert "PASSED" in summary and "changed.yaml" in summary and "model" in summary
+    assert "gripper suction_cup: one round 40 mm vacuum cup, 88 N" in summary
     assert "success: 4 of 4 parts at their goal, 4 fastened, 0 unintended contacts" in summary
     execution = browser.find_element("id", "execution")
     assert execution.is_displayed() and execution.text == "Executed in the simulator"

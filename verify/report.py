@@ -72,7 +72,11 @@ def write_html_report(plan, kinematics: dict, path: str | Path, context, executi
 
 
 def _summary(report: HtmlReport, plan, context, execution) -> None:
-    rows = [("scenario", context.scenario), ("planned", context.created), ("model", context.model or "-"),
+    rows = [("scenario", context.scenario)]
+    if plan.scene is not None:
+        gripper = plan.scene.scenario.gripper
+        rows.append(("gripper", f"{gripper.name}: {gripper.description}, {gripper.holding_force:g} N"))
+    rows += [("planned", context.created), ("model", context.model or "-"),
             ("order", ", ".join(f"{s.key} ({s.pick})" for s in plan.subtasks)),
             ("verdict", ("PASSED: every subtask may be executed", "pass") if plan.passed else
              (f"FAILED: {_first_failure(plan)}; nothing is executed", "fail"))]
