@@ -22,7 +22,6 @@ from workcell.objects import (
     symmetric_turns,
     upright_pose,
 )
-from workcell.reading import name_inside
 from workcell.suction import CUP_RADIUS, SuctionParams
 from workcell.yaml_files import FileCache, read_yaml
 
@@ -245,16 +244,9 @@ def _size(at: str, value) -> np.ndarray:
 def _mesh_part(at: str, part: str, url, folder: Path, mass: float, color: tuple) -> PartSpec:
     """A part given by a mesh file (a name inside the catalogue's folder, or a
     package://lfd_models/ URL), checked and measured."""
-    from workcell.meshes import measure_mesh  # cycle: workcell.meshes -> workcell.assembly imports this module
+    from workcell.meshes import measure_mesh, named_mesh_file  # cycle: workcell.meshes -> workcell.assembly imports this module
 
-    if not (isinstance(url, str) and url.startswith("package://")):
-        _refuse_special(at, folder, url)
-        try:
-            url = str(name_inside(folder, url, what="mesh", error=ScenarioError))
-        except ScenarioError as err:
-            raise ScenarioError(f"{at}: {err}; name a mesh relative to the catalogue's folder (inside it) or "
-                                f"as a package://lfd_models/ URL") from None
-    path = existing_file(at, url, what=_MESH_FILE)
+    path = named_mesh_file(at, url, folder, what=_MESH_FILE, named_in="catalogue")
     measured = measure_mesh(path, at, mass, CUP_RADIUS)
     if not measured.grasp_faces:
         raise ScenarioError(f"{at}: {path}: no flat upward face of the part is large enough for the "
@@ -266,20 +258,6 @@ def _mesh_part(at: str, part: str, url, folder: Path, mass: float, color: tuple)
 
 
 _MESH_FILE = "part's mesh (an OBJ or STL file)"
-
-
-def _refuse_special(at: str, folder: Path, name) -> None:
-    """Refuse a mesh name that leads to a named pipe, a device or a folder as what it is
-    (even through a link out of the catalogue's folder: its kind is the better reason)."""
-    if not isinstance(name, str) or not name or "\0" in name:
-        return
-    candidate = folder / name
-    try:
-        present = candidate.exists()
-    except OSError:
-        return
-    if present:
-        existing_file(at, str(candidate), what=_MESH_FILE)
 
 
 def _goal(where: str, data, parts: dict, base: str) -> dict:

@@ -28,12 +28,12 @@ from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 from shapely.ops import polylabel, unary_union
 
-from workcell._checks import ScenarioError
+from workcell._checks import ScenarioError, existing_file
 from workcell.assembly import MAX_PART_SIDE, MIN_PART_SIDE
 from workcell.errors import UserError, clip, cut
 from workcell.reading import name_inside, read_bounded, regular_file
 
-__all__ = ["MeshPart", "load_part_mesh", "measure_mesh", "mass_properties", "top_outline", "grasp_faces",
+__all__ = ["MeshPart", "named_mesh_file", "load_part_mesh", "measure_mesh", "mass_properties", "top_outline", "grasp_faces",
            "yaw_symmetry", "support_points", "obj_text", "render_obj", "MAX_MESH_BYTES", "MAX_MESH_FACES",
            "MAX_PART_EXTENT", "MIN_PART_EXTENT", "CONTINUOUS"]
 
@@ -87,6 +87,40 @@ class MeshPart:
     grasp_faces: tuple
     grasp_outlines: tuple
     yaw_symmetry: int
+
+
+def named_mesh_file(at: str, name, folder: Path, *, what: str, named_in: str) -> Path:
+    """The mesh file a file names: a package://lfd_models/ URL, or a name inside
+    ``folder`` (the naming file's; ``named_in`` says whose, "catalogue" or "scenario").
+
+    Raises
+    ------
+    ScenarioError
+        A name that leads to a named pipe, a device or a folder (said as what it is, even
+        through a link out of the folder: its kind is the better reason), a name outside
+        the folder, a file that does not exist. ``what`` is what to give instead.
+    """
+    if not (isinstance(name, str) and name.startswith("package://")):
+        _refuse_special(at, folder, name, what=what)
+        try:
+            name = str(name_inside(folder, name, what="mesh", error=ScenarioError))
+        except ScenarioError as err:
+            raise ScenarioError(f"{at}: {err}; name a mesh relative to the {named_in}'s folder (inside it) or "
+                                f"as a package://lfd_models/ URL") from None
+    return existing_file(at, name, what=what)
+
+
+def _refuse_special(at: str, folder: Path, name, *, what: str) -> None:
+    """Refuse a mesh name that leads to a named pipe, a device or a folder as what it is."""
+    if not isinstance(name, str) or not name or "\0" in name:
+        return
+    candidate = folder / name
+    try:
+        present = candidate.exists()
+    except OSError:
+        return
+    if present:
+        existing_file(at, str(candidate), what=what)
 
 
 def load_part_mesh(path, where: str) -> trimesh.Trimesh:
