@@ -201,7 +201,7 @@ def _scene_record(job: SceneJob, seconds: dict) -> dict:
             "learned_order": job.learned_order, "obstacles": len(job.scenario.obstacles),
             "difficulty": job.difficulty, "strata": job.strata, "hazard": job.hazard,
             "scene": {"parts": {n: {"xy": list(p.xy), "yaw_deg": p.yaw_deg} for n, p in job.scenario.parts.items()},
-                      "obstacles": [{"xy": list(o.pose.xy), "yaw_deg": o.pose.yaw_deg, "size": list(o.size)}
+                      "obstacles": [{"xy": list(o.pose.xy), "yaw_deg": o.pose.yaw_deg, **o.shape.entry()}
                                     for o in job.scenario.obstacles]},
             "seconds": seconds}
 

@@ -52,6 +52,7 @@ from workcell.errors import UserError
 from workcell.execution import Executor, FasteningError
 from workcell.kinematics import arm_kinematics
 from workcell.objects import part_yaw_symmetry, placement_against
+from workcell.obstacle_shapes import BoxShape
 from workcell.perception import PerceptionError, PerceptionResult, known_outlines, perceive_frame
 from workcell.scenario import ObjectPose, Obstacle
 from workcell.station import build_station
@@ -303,7 +304,8 @@ class OnlinePhase:
                               yaw_deg=float(np.degrees(obj.yaw)), z=float(obj.position[2]))
 
         believed = replace(self.scenario, parts={name: pose(obj) for name, obj in scene.parts.items()},
-                           obstacles=tuple(Obstacle(f"obstacle_{k + 1}", pose(obj), tuple(float(v) for v in obj.size))
+                           obstacles=tuple(Obstacle(f"obstacle_{k + 1}", pose(obj),
+                                                    BoxShape(tuple(float(v) for v in obj.size)))
                                            for k, obj in enumerate(scene.obstacles)))
         meshcat.Delete()
         station = build_station(believed, meshcat=meshcat, cameras=False)

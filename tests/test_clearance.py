@@ -14,6 +14,7 @@ from verify.collision import OBSTACLE_PADDING
 from verify.plan import plan_scene
 from workcell import arm_kinematics, build_station
 from workcell.objects import SceneObject, scene_objects
+from workcell.obstacle_shapes import BoxShape
 from workcell.scenario import ObjectPose, Obstacle
 
 pytestmark = pytest.mark.slow
@@ -52,7 +53,7 @@ def test_a_tall_obstacle_beside_the_carry_is_the_reported_clearance(learned_mode
     tower, gap = _tower_beside_the_carry(learned_model, parts)
     assert 0.020 <= gap <= 0.030
     scenario = replace(default_scenario, obstacles=(Obstacle("tower", ObjectPose(
-        xy=tuple(tower.position[:2]), yaw_deg=math.degrees(tower.yaw)), TOWER),))
+        xy=tuple(tower.position[:2]), yaw_deg=math.degrees(tower.yaw)), BoxShape(TOWER)),))
     parts, obstacles = _objects(scenario)
     subtask = learned_model.task.subtask("left_1")
     adapted = adapt_subtask(learned_model["left_1"], subtask, parts, obstacles)

@@ -138,6 +138,7 @@ def test_a_scene_that_kills_its_worker_is_marked_crashed_and_the_others_go_on(tr
     from lfd.evaluation import evaluate
     from lfd.identification import originals_from_demos
     from lfd.learning import model_to_record, newest_or_learned_model
+    from workcell.obstacle_shapes import BoxShape
     from workcell.scenario import ObjectPose, Obstacle
 
     with RobotDatabase(trained / "lfd.db") as db:
@@ -145,7 +146,7 @@ def test_a_scene_that_kills_its_worker_is_marked_crashed_and_the_others_go_on(tr
         originals = [o.to_dict() for o in originals_from_demos(db.demo(d) for d in model.demo_ids)]
     # Extreme scenes: each is refused before execution, so the test stays short.
     jobs = scene_jobs(default_scenario, model.task, 2, seed=0, difficulty="extreme")
-    broken = Obstacle(name="obstacle_9", pose=ObjectPose(xy=(0.6, 0.0)), size=(0.1, -0.05, 0.1))
+    broken = Obstacle(name="obstacle_9", pose=ObjectPose(xy=(0.6, 0.0)), shape=BoxShape((0.1, -0.05, 0.1)))
     jobs[0] = replace(jobs[0], scenario=replace(jobs[0].scenario, obstacles=(*jobs[0].scenario.obstacles, broken)))
     records = evaluate(model_to_record(model), originals, jobs, workers=2)
     assert [r["index"] for r in records] == [0, 1]

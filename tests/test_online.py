@@ -8,6 +8,7 @@ import pytest
 from lfd.online import OnlinePhase, RefusedError, StageClock, classify, verification_refusal
 from verify.plan import NotVerifiedError
 from workcell.objects import scene_objects
+from workcell.obstacle_shapes import BoxShape
 from workcell.scenario import ObjectPose, Obstacle
 
 pytestmark = pytest.mark.slow
@@ -35,7 +36,7 @@ def test_a_missing_part_is_refused_by_perception(default_scenario, originals, le
 
 def test_an_obstacle_on_a_target_is_refused_by_adaptation(default_scenario, originals, learned_model):
     black = default_scenario.parts["black_part"]
-    tool = Obstacle("tool", ObjectPose(xy=(black.xy[0] + 0.075, black.xy[1])), (0.06, 0.06, 0.10))
+    tool = Obstacle("tool", ObjectPose(xy=(black.xy[0] + 0.075, black.xy[1])), BoxShape((0.06, 0.06, 0.10)))
     phase = OnlinePhase(replace(default_scenario, obstacles=(tool,)), originals, learned_model, frames=3)
     scene = phase.perceive()
     assert len(scene.obstacles) == 1 and not scene.missing
@@ -50,8 +51,8 @@ def test_a_tall_box_beside_the_carry_is_refused_by_verification(default_scenario
     """Adaptation lifts the path over the box's top, but the forearm comes down beside
     it, and on the other wrist branch onto a board beyond the part: verification
     refuses, and the refusal names the collision."""
-    box = Obstacle("toolbox", ObjectPose(xy=(0.70, -0.20), yaw_deg=30), (0.12, 0.10, 0.25))
-    board = Obstacle("board", ObjectPose(xy=(1.08, -0.40), yaw_deg=0), (0.06, 0.12, 0.28))
+    box = Obstacle("toolbox", ObjectPose(xy=(0.70, -0.20), yaw_deg=30), BoxShape((0.12, 0.10, 0.25)))
+    board = Obstacle("board", ObjectPose(xy=(1.08, -0.40), yaw_deg=0), BoxShape((0.06, 0.12, 0.28)))
     clock = StageClock()
     phase = OnlinePhase(replace(default_scenario, obstacles=(box, board)), originals, learned_model, frames=3,
                         clock=clock)

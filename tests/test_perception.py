@@ -14,6 +14,7 @@ from workcell.camera import DEFAULT_FRAMES, capture
 from workcell.errors import UserError
 from workcell.objects import scene_objects, symmetric_yaw_difference
 from workcell.perception import PerceptionError, perceive, perceive_frame
+from workcell.obstacle_shapes import BoxShape
 from workcell.scenario import ObjectPose, Obstacle
 from workcell.scenes import random_scene
 
@@ -141,7 +142,7 @@ def _visible_pixels(station, part):
 def test_a_part_hidden_by_another_object_is_flagged(default_scenario, default_station):
     """A tall box stands between the camera and about half of the black part."""
     black = default_scenario.parts["black_part"]
-    wall = Obstacle("wall", ObjectPose(xy=(black.xy[0] - 0.07, black.xy[1] + 0.05)), (0.04, 0.06, 0.12))
+    wall = Obstacle("wall", ObjectPose(xy=(black.xy[0] - 0.07, black.xy[1] + 0.05)), BoxShape((0.04, 0.06, 0.12)))
     station = build_station(replace(default_scenario, obstacles=(wall,)))
     visible = _visible_pixels(station, "black_part") / _visible_pixels(default_station, "black_part")
     assert 0.3 < visible < 0.8  # the scene is what the test says it is
@@ -198,7 +199,7 @@ def _hard_scene(default_scenario, index: int):
     """The station of hard scene ``index`` (:data:`_HARD_SCENES`)."""
     parts, obstacles, seed = _HARD_SCENES[index]
     scenario = replace(default_scenario, parts={n: ObjectPose(xy=p[:2], yaw_deg=p[2]) for n, p in parts.items()},
-                       obstacles=tuple(Obstacle(f"obstacle_{k + 1}", ObjectPose(xy=pose[:2], yaw_deg=pose[2]), size)
+                       obstacles=tuple(Obstacle(f"obstacle_{k + 1}", ObjectPose(xy=pose[:2], yaw_deg=pose[2]), BoxShape(size))
                                        for k, (pose, size) in enumerate(obstacles)))
     return build_station(scenario.with_seed(seed))
 

@@ -332,10 +332,11 @@ def toolbox_scene(model, default_scenario):
     forearm comes down on the usual wrist branch: (scenario, parts, obstacles, motions)."""
     from dataclasses import replace as replaced
 
+    from workcell.obstacle_shapes import BoxShape
     from workcell.scenario import ObjectPose, Obstacle
 
     scenario = replaced(default_scenario, obstacles=(
-        Obstacle(name="toolbox", pose=ObjectPose(xy=(0.70, -0.20), yaw_deg=30), size=(0.12, 0.10, 0.25)),))
+        Obstacle(name="toolbox", pose=ObjectPose(xy=(0.70, -0.20), yaw_deg=30), shape=BoxShape((0.12, 0.10, 0.25))),))
     return _right_2_in(model, scenario)
 
 
@@ -408,12 +409,14 @@ def tall_tool_scene(model, default_scenario):
     offset sideways from its pan axis): (scenario, parts, obstacles, motions)."""
     from dataclasses import replace as replaced
 
+    from workcell.obstacle_shapes import BoxShape
     from workcell.scenario import ObjectPose, Obstacle
 
     parts = dict(default_scenario.parts)
     parts["right_side_part"] = ObjectPose(xy=(0.870, -0.323), yaw_deg=154.0)
     scenario = replaced(default_scenario, parts=parts, obstacles=(
-        Obstacle(name="tool", pose=ObjectPose(xy=(0.819, -0.481), yaw_deg=-9.7), size=(0.184, 0.118, 0.297)),))
+        Obstacle(name="tool", pose=ObjectPose(xy=(0.819, -0.481), yaw_deg=-9.7),
+                 shape=BoxShape((0.184, 0.118, 0.297))),))
     return _right_2_in(model, scenario)
 
 
@@ -470,13 +473,14 @@ def test_an_arm_passing_a_tool_closer_than_the_padding_is_refused_and_planned_on
 
     from verify.collision import OBSTACLE_PADDING
     from verify.plan import plan_scene
+    from workcell.obstacle_shapes import BoxShape
     from workcell.scenario import ObjectPose, Obstacle
 
     placed, tools = _SCENE_181
     (x, y, yaw), size = tools[1]
     tools = [tools[0], ((x, y - 0.002, yaw), size), tools[2]]
     scenario = replaced(default_scenario, parts={n: ObjectPose(xy=p[:2], yaw_deg=p[2]) for n, p in placed.items()},
-                        obstacles=tuple(Obstacle(f"tool_{k}", ObjectPose(xy=pose[:2], yaw_deg=pose[2]), size)
+                        obstacles=tuple(Obstacle(f"tool_{k}", ObjectPose(xy=pose[:2], yaw_deg=pose[2]), BoxShape(size))
                                         for k, (pose, size) in enumerate(tools)))
     parts, obstacles = _parts_and_obstacles(scenario)
     kinematics = cell[1]

@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from workcell.obstacle_shapes import BoxShape
 from workcell.scenario import ObjectPose, Obstacle, Scenario, ScenarioError, check_placement
 from workcell.scenes import goal_footprints, obstacle_size, random_scene
 
@@ -135,7 +136,7 @@ def _on_goal(scenario: Scenario, part: str, name: str, rng) -> Scenario | None:
         offset = direction * along + (1 - direction ** 2) * local
         centre = base_pose.xy + np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]) @ offset
     tool = Obstacle(name, ObjectPose(xy=tuple(float(v) for v in centre), yaw_deg=float(base_pose.yaw_deg), z=z),
-                    tuple(float(v) for v in size))
+                    BoxShape(tuple(float(v) for v in size)))
     return replace(scenario, obstacles=(*scenario.obstacles, tool))
 
 
@@ -145,7 +146,8 @@ def _on_part(scenario: Scenario, part: str, name: str, rng) -> Scenario | None:
     pose, size = scenario.parts[part], np.asarray(assembly.parts[part].size)
     board = (float(max(size[:2]) + rng.uniform(0.06, 0.1)), float(max(size[:2]) + rng.uniform(0.03, 0.05)), 0.015)
     z = scenario.table.top_z + size[2] + board[2] / 2
-    tool = Obstacle(name, ObjectPose(xy=pose.xy, yaw_deg=float(pose.yaw_deg + rng.uniform(-20, 20)), z=z), board)
+    tool = Obstacle(name, ObjectPose(xy=pose.xy, yaw_deg=float(pose.yaw_deg + rng.uniform(-20, 20)), z=z),
+                    BoxShape(board))
     return replace(scenario, obstacles=(*scenario.obstacles, tool))
 
 

@@ -5,12 +5,14 @@ and the key names say so. The default scenario, ``models/scenarios/default.yaml`
 scene of the demonstrations and documents every key. :func:`load_scenario` refuses a file
 with a message that names the field and the problem: an unknown key or part, a negative
 size, a part or obstacle that intersects the table or another object, a pose off the
-table, a value that is not finite or beyond what the cell holds (an obstacle 5 mm to
-1.5 m a side, at most :data:`MAX_OBSTACLES` of them, camera images up to 4096 px a side
-and 9.4 Mpx), a name that is not printable ASCII, a part or obstacle named as one of the
-cell's model instances or frames. Every file it names (the catalogue, the cell's
-directives and what they include) is read through :mod:`workcell.reading`: a named pipe,
-a device or a folder is refused as what it is, never opened.
+table, a value that is not finite or beyond what the cell holds (a box obstacle 5 mm to
+1.5 m a side, a mesh obstacle 5 mm to 1 m, at most :data:`MAX_OBSTACLES` of them, camera
+images up to 4096 px a side and 9.4 Mpx), a name that is not printable ASCII, a part or
+obstacle named as one of the cell's model instances or frames. An obstacle's shape is
+one of :mod:`workcell.obstacle_shapes`; the placement checks take its bounding box.
+Every file it names (the catalogue, the cell's directives and what they include, an
+obstacle's mesh) is read through :mod:`workcell.reading`: a named pipe, a device or a
+folder is refused as what it is, never opened.
 """
 
 from __future__ import annotations
@@ -36,10 +38,11 @@ from workcell._checks import (
     sequence,
     vector,
 )
-from workcell.assembly import DEFAULT_ASSEMBLY, MIN_PART_SIDE, Assembly, load_assembly
+from workcell.assembly import DEFAULT_ASSEMBLY, Assembly, load_assembly
 from workcell.cell import DEFAULT_DIRECTIVES, add_cell, reserved_names
 from workcell.errors import clip
 from workcell.objects import footprint_corners, footprints_overlap
+from workcell.obstacle_shapes import SHAPES, ObstacleShape, parse_shape
 from workcell.yaml_files import read_yaml
 
 __all__ = [
@@ -81,7 +84,6 @@ _MIN_TIME_STEP = 1e-5
 DEFAULT_TIME_STEP = 3e-3
 _MAX_SEED = 2**32 - 1  # the simulator's and numpy's random generators take 32-bit seeds
 _MAX_HEIGHT_ABOVE_TABLE = 1.0  # m: a box's centre higher than this floats
-_MAX_OBSTACLE_SIDE = 1.5  # m: longer than the table (1.4 m); the table check does the rest
 
 
 @dataclass(frozen=True)
@@ -105,11 +107,19 @@ class ObjectPose:
 
 @dataclass(frozen=True)
 class Obstacle:
-    """A box that is no part of the assembly (a tool dropped on the table)."""
+    """Something on the table that is no part of the assembly (a tool dropped there), of
+    a shape of :mod:`workcell.obstacle_shapes` (a box, a mesh); ``pose`` places the centre
+    of its bounding box."""
 
     name: str
     pose: ObjectPose
-    size: tuple  # (length x, width y, height z), metres
+    shape: ObstacleShape
+
+    @property
+    def size(self) -> tuple[float, ...]:
+        """Its bounding box (length x, width y, height z), m: what lfd believes it to be
+        when no camera measures it, and what the scenario's placement checks use."""
+        return self.shape.size
 
 
 @dataclass(frozen=True)
@@ -287,7 +297,8 @@ def parse_scenario(data, source: str = "<memory>") -> Scenario:
                                 + ", ".join(assembly.parts))
         parts[part] = _pose(f"{where}: parts.{part}", pose)
 
-    obstacles = _obstacles(where, data.get("obstacles"), assembly, reserved, models_files.directives)
+    obstacles = _obstacles(where, data.get("obstacles"), assembly, reserved=reserved,
+                           directives=models_files.directives, folder=Path(source).parent)
     time_step = number(f"{where}: time_step", data.get("time_step", DEFAULT_TIME_STEP), positive=True)
     if time_step > 0.01:
         raise ScenarioError(f"{where}: time_step: {time_step:g} s is too coarse; use at most 0.01")
@@ -322,10 +333,11 @@ def _reserved_reason(label: str, directives: str, reserved: frozenset) -> str:
             f"{clip(directives, 200)})")
 
 
-def _obstacles(where: str, data, assembly: Assembly, reserved: frozenset = frozenset(),
-               directives: str = DEFAULT_DIRECTIVES) -> list:
-    """The scenario's obstacles: at most :data:`MAX_OBSTACLES` boxes with a unique name
-    that the cell does not take, a size the table holds and a pose."""
+def _obstacles(where: str, data, assembly: Assembly, *, reserved: frozenset = frozenset(),
+               directives: str = DEFAULT_DIRECTIVES, folder: Path = Path(".")) -> list:
+    """The scenario's obstacles: at most :data:`MAX_OBSTACLES` with a unique name that the
+    cell does not take, a shape (:func:`workcell.obstacle_shapes.parse_shape`: a box of a
+    size the table holds, a mesh file in ``folder``) and a pose."""
     items = sequence(f"{where}: obstacles", data)
     if len(items) > MAX_OBSTACLES:
         raise ScenarioError(f"{where}: obstacles: {len(items)} obstacles, above the most, {MAX_OBSTACLES}: "
@@ -334,18 +346,15 @@ def _obstacles(where: str, data, assembly: Assembly, reserved: frozenset = froze
     obstacles: list[Obstacle] = []
     for i, item in enumerate(items):
         at = f"{where}: obstacles[{i}]"
-        check_keys(at, item, {"name", "xy", "size"}, {"yaw_deg", "z"})
-        vector(f"{at}.size", item["size"], 3)  # three finite numbers
-        size = tuple(bounded(f"{at}.size[{k}]", v, low=MIN_PART_SIDE, high=_MAX_OBSTACLE_SIDE, unit="m",
-                             what=" for an obstacle's side on this table (sizes are in metres)")
-                     for k, v in enumerate(item["size"]))
+        check_keys(at, item, {"name", "xy"}, {"yaw_deg", "z", *SHAPES})
+        shape = parse_shape(at, item, folder)
         label = identifier(f"{at}.name", item["name"])
         if label in reserved:
             raise ScenarioError(f"{at}.name: {_reserved_reason(label, directives, reserved)}; rename the obstacle")
         if label in assembly.parts or label in [o.name for o in obstacles]:
             raise ScenarioError(f"{at}.name: {label!r} is already used by a part or obstacle")
         pose = _pose(at, {k: v for k, v in item.items() if k in ("xy", "yaw_deg", "z")})
-        obstacles.append(Obstacle(name=label, pose=pose, size=size))
+        obstacles.append(Obstacle(name=label, pose=pose, shape=shape))
     return obstacles
 
 

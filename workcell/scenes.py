@@ -22,6 +22,7 @@ from workcell.objects import (
     symmetric_yaw_difference,
     symmetry_period,
 )
+from workcell.obstacle_shapes import BoxShape
 from workcell.scenario import (
     ObjectPose,
     Obstacle,
@@ -133,7 +134,7 @@ def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg:
             if in_the_way > 0 and rng.random() < in_the_way:
                 xy = _on_a_carry_path(scenario, parts, rng)
             boxes.append(Obstacle(name=f"obstacle_{i + 1}", pose=ObjectPose(xy=xy, yaw_deg=rng.uniform(-90, 90)),
-                                  size=obstacle_size(rng, part_sizes, obstacle_height)))
+                                  shape=BoxShape(obstacle_size(rng, part_sizes, obstacle_height))))
         candidate = replace(scenario, parts=parts, obstacles=tuple(boxes),
                             source=f"{scenario.source} (randomised)")
         try:

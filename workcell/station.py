@@ -2,9 +2,11 @@
 
 Contents: a discrete MultibodyPlant (SAP) with the torso, the table, two UR10 arms with
 suction grippers, the assembly parts as free bodies (boxes, or meshes drawn as themselves
-and colliding as their convex hull) and the obstacles welded to the table; a SceneGraph with a VTK renderer; position control of both arms (Drake's implicit
-PD actuators, gains in the UR10 model, plus gravity feed-forward); the suction grippers;
-the head camera with its noise model; optionally meshcat.
+and colliding as their convex hull) and the obstacles welded to the table (of their
+shape's geometry, :mod:`workcell.obstacle_shapes`); a SceneGraph with a VTK renderer;
+position control of both arms (Drake's implicit PD actuators, gains in the UR10 model,
+plus gravity feed-forward); the suction grippers; the head camera with its noise model;
+optionally meshcat.
 
 Exported ports
 --------------
@@ -337,13 +339,21 @@ def _add_parts(plant, scenario: Scenario, assembly: Assembly) -> dict:
 
 
 def _add_obstacles(plant, scenario: Scenario) -> dict:
-    """Obstacle name -> body welded to the world where it stands."""
+    """Obstacle name -> body welded to the world where it stands, with its shape's
+    geometry (:mod:`workcell.obstacle_shapes`: a box, a mesh drawn as itself and colliding
+    as its convex hull)."""
     bodies = {}
     for obstacle in scenario.obstacles:
-        body = _add_box(plant, obstacle.name, obstacle.size, OBSTACLE_COLOR, shown_color=OBSTACLE_SHOWN_COLOR)
+        name = obstacle.name
+        geometry = obstacle.shape.geometry(name, support_radius=CORNER_RADIUS)
+        body = plant.AddRigidBody(name, _new_instance(plant, name), SpatialInertia.Zero())
+        _register_visual(plant, body, name, geometry.visual, OBSTACLE_COLOR, OBSTACLE_SHOWN_COLOR)
+        properties = _contact_properties()
+        plant.RegisterCollisionGeometry(body, RigidTransform(), geometry.collision, f"{name}_collision", properties)
+        _register_supports(plant, body, name, geometry.supports, properties)
         plant.WeldFrames(plant.world_frame(), body.body_frame(),
                          _object_pose(obstacle.pose, obstacle.size[2], scenario.table.top_z))
-        bodies[obstacle.name] = body
+        bodies[name] = body
     return bodies
 
 
