@@ -19,9 +19,14 @@ parts:
   left_side_part: {xy: [0.95, 0.40], yaw_deg: 0}
   right_side_part: {xy: [0.95, -0.40], yaw_deg: 0}
 
-# Boxes that are no part of the assembly (a tool left on the table):
+# What is no part of the assembly (a tool left on the table), each of one shape: a box
+# (`size`) or a mesh (`mesh`), never both:
 #   - {name: toolbox, xy: [0.8, 0.3], yaw_deg: 10, size: [0.25, 0.1, 0.12]}
-# `size` is [length x, width y, height z] in metres.
+#   - {name: drill, xy: [0.70, -0.19], yaw_deg: -30, mesh: package://lfd_models/obstacles/drill.obj}
+# `size` is [length x, width y, height z] in metres (5 mm to 1.5 m a side). `mesh` is an
+# OBJ or STL file in metres (5 mm to 1 m a side, closed), a name inside this file's folder
+# or a package://lfd_models/ URL; `xy` and `z` place the centre of its bounding box.
+# lfd believes an obstacle to be its upright bounding box (what the camera measures).
 obstacles: []
 
 # The Kinect-like RGB-D camera on the robot's head.
