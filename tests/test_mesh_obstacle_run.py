@@ -65,3 +65,4 @@ def test_lfd_run_lifts_over_a_mesh_obstacle_it_perceives_as_its_bounding_box(dem
         assert p["demonstrated_mm"] < 3.0 and p["demonstrated_deg"] < 2.0 and p["fastened"], (part, p)
     assert summary["execution"]["collisions"] == [] and summary["execution"]["disturbed"] == []
     assert "success: 0 unintended contacts" in printed.out
+    assert "drill (obstacle)" in (out / "plan" / "preview.html").read_text()

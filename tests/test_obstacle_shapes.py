@@ -10,6 +10,7 @@ import yaml
 from pydrake.geometry import Box, Convex, Mesh
 
 from models import MODELS_DIR
+from verify.preview import legend
 from workcell import DEFAULT_SCENARIO, ScenarioError, load_scenario, parse_scenario
 from workcell.obstacle_shapes import SHAPES, BoxShape, MeshShape, parse_shape
 from workcell.objects import scene_objects
@@ -111,6 +112,7 @@ def test_the_station_draws_the_mesh_and_collides_with_its_hull():
     (visual,) = plant.GetVisualGeometriesForBody(body)
     (collision,) = plant.GetCollisionGeometriesForBody(body)
     assert isinstance(inspector.GetShape(visual), Mesh) and isinstance(inspector.GetShape(collision), Convex)
+    assert "drill (obstacle)" in [name for name, _ in legend(station)]  # the preview draws what the station holds
     context = station.create_context()
     query = station.diagram.GetOutputPort("query_object").Eval(context)
     X_WB = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(context), body)

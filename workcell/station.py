@@ -196,18 +196,16 @@ def _new_instance(plant, name: str):
     return plant.AddModelInstance(name)
 
 
-def _add_box(plant, name, size, color, mass=None, instance=None, shown_color=None):
-    """A box body with visual (illustration + perception) and collision geometry.
-
-    ``color`` is what the cameras see; ``shown_color`` what meshcat draws (default: the
-    same). Tiny spheres in its eight corners give it a stable support polygon (three
+def _add_box(plant, name, size, color, mass=None, instance=None):
+    """A box body with visual (illustration + perception, both ``color``) and collision
+    geometry. Tiny spheres in its eight corners give it a stable support polygon (three
     times faster than compliant hydroelastic boxes, at the same resting height).
     """
     instance = _new_instance(plant, name) if instance is None else instance
     inertia = _spatial_inertia(PartSpec(name, np.asarray(size), mass, color)) if mass else SpatialInertia.Zero()
     body = plant.AddRigidBody(name, instance, inertia)
     shape = Box(*size)
-    _register_visual(plant, body, name, shape, color, shown_color)
+    _register_visual(plant, body, name, shape, color)
     properties = _contact_properties()
     plant.RegisterCollisionGeometry(body, RigidTransform(), shape, f"{name}_collision", properties)
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
