@@ -44,6 +44,8 @@ def test_lfd_run_lifts_over_a_mesh_obstacle_it_perceives_as_its_bounding_box(dem
     (drill,) = scenario.obstacles
     plan = read_plan_folder(out / "plan")
     (seen,) = plan.obstacles
+    # The plan names its scenario; read back from there (lfd execute does), the drill is the same.
+    assert load_scenario(plan.context.scenario).obstacles == scenario.obstacles
     assert np.allclose(seen.size, DRILL_SIZE, atol=0.015), seen
     assert np.allclose(seen.position, (*drill.pose.xy, scenario.table.top_z + DRILL_SIZE[2] / 2), atol=0.01), seen
     assert abs(math.remainder(seen.yaw - math.radians(drill.pose.yaw_deg), math.pi)) < math.radians(3), seen

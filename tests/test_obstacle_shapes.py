@@ -1,6 +1,7 @@
 """Obstacle shapes: a box or a mesh, read from a scenario, refused with the fix, written
 back, and a mesh obstacle in the simulated world (drawn as itself, colliding as its hull)."""
 
+import os
 import shutil
 
 import numpy as np
@@ -52,10 +53,12 @@ def test_the_shipped_scene_has_a_mesh_obstacle_of_the_drills_bounding_box():
     assert set(SHAPES) == {"size", "mesh"}
 
 
-def test_a_mesh_named_beside_the_scenario_is_read(scene_folder):
-    scenario = _scenario_with(scene_folder, {"mesh": "drill.obj"})
-    assert scenario.obstacles[0].shape.path == scene_folder / "drill.obj"
-    assert scenario.obstacles[0].size == pytest.approx(DRILL_SIZE, abs=1e-12)
+@pytest.mark.parametrize("name", ["drill.obj", "drill.stl"])
+def test_a_mesh_named_beside_the_scenario_is_read(scene_folder, name):
+    trimesh.load(DRILL).export(scene_folder / "drill.stl")
+    scenario = _scenario_with(scene_folder, {"mesh": name})
+    assert scenario.obstacles[0].shape.path == scene_folder / name
+    assert scenario.obstacles[0].size == pytest.approx(DRILL_SIZE, abs=1e-6)  # an STL's floats are 32-bit
 
 
 @pytest.mark.parametrize("obstacle", [{"size": [0.16, 0.06, 0.05]}, {"mesh": "drill.obj"}])
@@ -78,6 +81,11 @@ def test_both_keys_or_neither_are_refused(scene_folder):
 
 def test_a_missing_mesh_file_is_refused(scene_folder):
     _refused(scene_folder, {"mesh": "hammer.obj"}, "obstacles[0].mesh", "no such file", "hammer.obj")
+
+
+def test_a_named_pipe_as_the_mesh_is_refused_unopened(scene_folder):
+    os.mkfifo(scene_folder / "pipe.obj")
+    _refused(scene_folder, {"mesh": "pipe.obj"}, "obstacles[0].mesh", "is a named pipe")
 
 
 def test_a_mesh_outside_the_scenarios_folder_is_refused(scene_folder):
