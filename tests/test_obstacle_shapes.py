@@ -80,7 +80,8 @@ def test_both_keys_or_neither_are_refused(scene_folder):
 
 
 def test_a_missing_mesh_file_is_refused(scene_folder):
-    _refused(scene_folder, {"mesh": "hammer.obj"}, "obstacles[0].mesh", "no such file", "hammer.obj")
+    _refused(scene_folder, {"mesh": "hammer.obj"}, "obstacles[0].mesh", "no such file", "hammer.obj",
+             "name an OBJ or STL file inside the scenario's folder")
 
 
 def test_a_named_pipe_as_the_mesh_is_refused_unopened(scene_folder):
@@ -98,12 +99,17 @@ def test_an_open_mesh_is_refused(scene_folder):
     mesh.update_faces(np.arange(len(mesh.faces)) != 0)  # one triangle off: a hole
     (scene_folder / "open.obj").write_text(trimesh.exchange.obj.export_obj(mesh, include_normals=False))
     _refused(scene_folder, {"mesh": "open.obj"}, "obstacles[0].mesh", "not watertight", "close it")
+    two = trimesh.util.concatenate([trimesh.creation.box(extents=[0.03] * 3),
+                                    trimesh.creation.box(extents=[0.03] * 3).apply_translation([0.1, 0, 0])])
+    (scene_folder / "two.obj").write_text(trimesh.exchange.obj.export_obj(two, include_normals=False))
+    _refused(scene_folder, {"mesh": "two.obj"}, "2 separate bodies; an obstacle is one piece")
 
 
 def test_a_mesh_too_big_is_refused(scene_folder):
     mesh = trimesh.creation.box(extents=[1.2, 0.3, 0.2])
     (scene_folder / "bench.obj").write_text(trimesh.exchange.obj.export_obj(mesh, include_normals=False))
-    _refused(scene_folder, {"mesh": "bench.obj"}, "obstacles[0].mesh", "larger than 1 m on a side", "in metres")
+    _refused(scene_folder, {"mesh": "bench.obj"}, "obstacles[0].mesh", "larger than 1 m on a side",
+             "no obstacle of this cell; give it in metres")
     in_millimetres = trimesh.creation.box(extents=[200.0, 60.0, 160.0])
     (scene_folder / "mm.obj").write_text(trimesh.exchange.obj.export_obj(in_millimetres, include_normals=False))
     _refused(scene_folder, {"mesh": "mm.obj"}, "looks like millimetres", "scale it by 0.001")

@@ -120,10 +120,10 @@ def boolean(where: str, value: Any) -> bool:
     return value
 
 
-def existing_file(where: str, url: str, *, what: str = "file"):
+def existing_file(where: str, url: str, *, what: str = "file", missing: str = ""):
     """The file behind ``url`` (a package://lfd_models/ URL or a path), which must be a
     regular file (a named pipe, a device, a folder is refused as what it is; ``what``
-    says what to give instead)."""
+    says what to give instead; ``missing``, what to do when there is no such file)."""
     if not isinstance(url, str) or not url:
         raise ScenarioError(f"{where}: expected a file path or a package://lfd_models/ URL, got {cut(url)}")
     if url.startswith("package://") and not url.startswith("package://lfd_models/"):
@@ -134,7 +134,7 @@ def existing_file(where: str, url: str, *, what: str = "file"):
         path = resolve(url)
         path.stat()
     except FileNotFoundError:
-        raise ScenarioError(f"{where}: no such file: {cut(str(path), 200)}") from None
+        raise ScenarioError(f"{where}: no such file: {cut(str(path), 200)}" + (f"; {missing}" if missing else "")) from None
     except (ValueError, OSError) as err:  # a NUL in the path, a name too long
         reason = getattr(err, "strerror", None) or "not a usable path"
         raise ScenarioError(f"{where}: {cut(url, 200)}: {reason}") from err

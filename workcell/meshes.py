@@ -89,7 +89,7 @@ class MeshPart:
     yaw_symmetry: int
 
 
-def named_mesh_file(at: str, name, folder: Path, *, what: str, named_in: str) -> Path:
+def named_mesh_file(at: str, name, folder: Path, *, what: str, named_in: str, missing: str = "") -> Path:
     """The mesh file a file names: a package://lfd_models/ URL, or a name inside
     ``folder`` (the naming file's; ``named_in`` says whose, "catalogue" or "scenario").
 
@@ -98,7 +98,8 @@ def named_mesh_file(at: str, name, folder: Path, *, what: str, named_in: str) ->
     ScenarioError
         A name that leads to a named pipe, a device or a folder (said as what it is, even
         through a link out of the folder: its kind is the better reason), a name outside
-        the folder, a file that does not exist. ``what`` is what to give instead.
+        the folder, a file that does not exist (``missing`` says what to do then). ``what``
+        is what to give instead.
     """
     if not (isinstance(name, str) and name.startswith("package://")):
         _refuse_special(at, folder, name, what=what)
@@ -107,7 +108,7 @@ def named_mesh_file(at: str, name, folder: Path, *, what: str, named_in: str) ->
         except ScenarioError as err:
             raise ScenarioError(f"{at}: {err}; name a mesh relative to the {named_in}'s folder (inside it) or "
                                 f"as a package://lfd_models/ URL") from None
-    return existing_file(at, name, what=what)
+    return existing_file(at, name, what=what, missing=missing)
 
 
 def _refuse_special(at: str, folder: Path, name, *, what: str) -> None:
@@ -123,15 +124,18 @@ def _refuse_special(at: str, folder: Path, name, *, what: str) -> None:
         existing_file(at, str(candidate), what=what)
 
 
-def load_part_mesh(path, where: str) -> trimesh.Trimesh:
-    """The checked mesh of a part, recentred on its bounding box.
+def load_part_mesh(path, where: str, *, thing: str = "part") -> trimesh.Trimesh:
+    """The checked mesh of a part (or of an obstacle), recentred on its bounding box.
 
     Parameters
     ----------
     path : path-like
         An OBJ or STL file.
     where : str
-        Where the file was named (catalogue file and field), to start each message.
+        Where the file was named (catalogue or scenario file and field), to start each
+        message.
+    thing : str
+        What the mesh is of, as the messages name it: ``"part"`` or ``"obstacle"``.
 
     Raises
     ------
@@ -155,29 +159,29 @@ def load_part_mesh(path, where: str) -> trimesh.Trimesh:
     except ScenarioError as err:  # a folder, a named pipe, a device: named as what it is
         raise ScenarioError(f"{where}: {err}") from None
     if path.suffix.lower() not in _FORMATS:
-        raise ScenarioError(f"{at}: a part mesh is an OBJ or STL file, not {path.suffix or 'a file without a suffix'}; "
+        raise ScenarioError(f"{at}: {_a(thing)} mesh is an OBJ or STL file, not {path.suffix or 'a file without a suffix'}; "
                             f"export it as .obj or .stl")
     data = read_bounded(path, what="mesh", limit=MAX_MESH_BYTES, error=ScenarioError,
-                        too_large=f"more than a part mesh needs ({MAX_MESH_BYTES >> 20} MB at most); simplify it")
-    _check_format(data, path.suffix.lower(), at)
+                        too_large=f"more than {_a(thing)} mesh needs ({MAX_MESH_BYTES >> 20} MB at most); simplify it")
+    _check_format(data, path.suffix.lower(), at, thing=thing)
     if path.suffix.lower() == ".obj":
         _check_material_libraries(data, path.parent, at)
-    mesh = _read(data, path, at)
+    mesh = _read(data, path, at, thing=thing)
     with np.errstate(divide="ignore", invalid="ignore"):  # trimesh divides by a degenerate mesh's volume
-        _check(mesh, at)
+        _check(mesh, at, thing=thing)
     mesh.apply_translation(-mesh.bounds.mean(axis=0))
     return mesh
 
 
-def _check(mesh: trimesh.Trimesh, at: str) -> None:
+def _check(mesh: trimesh.Trimesh, at: str, *, thing: str) -> None:
     """Refuse a mesh that is no single closed outward-facing body in metres."""
     if len(mesh.faces) > MAX_MESH_FACES:
-        raise ScenarioError(f"{at}: {len(mesh.faces)} faces, more than a part needs ({MAX_MESH_FACES} at most); "
+        raise ScenarioError(f"{at}: {len(mesh.faces)} faces, more than {_a(thing)} needs ({MAX_MESH_FACES} at most); "
                             f"simplify it (e.g. trimesh's simplify_quadric_decimation)")
-    _check_extents(mesh.extents, at)
+    _check_extents(mesh.extents, at, thing=thing)
     bodies = mesh.body_count  # connected pieces, as mesh.split() would cut it into
     if bodies > 1:
-        raise ScenarioError(f"{at}: {bodies} separate bodies; a part is one piece: give each body its own part "
+        raise ScenarioError(f"{at}: {bodies} separate bodies; {_a(thing)} is one piece: give each body its own {thing} "
                             f"(or join them into one closed mesh)")
     if not mesh.is_watertight:
         raise ScenarioError(f"{at}: not watertight (the surface has holes or open edges); close it "
@@ -188,17 +192,17 @@ def _check(mesh: trimesh.Trimesh, at: str) -> None:
                             f"(trimesh's fix_normals) and export it again")
     if abs(mesh.volume) < 1e-3 * float(np.prod(extents)) or abs(mesh.volume) < 1e-12:
         raise ScenarioError(f"{at}: encloses (almost) no volume ({abs(mesh.volume):.3g} m^3): degenerate, "
-                            f"a flat or collapsed surface; give the part's solid")
+                            f"a flat or collapsed surface; give the {thing}'s solid")
     if extents.min() < MIN_PART_EXTENT:
         raise ScenarioError(f"{at}: measures {_dimensions(extents)} m, thinner than {1000 * MIN_PART_EXTENT:g} mm "
-                            f"on a side: no part this cell can hold (a foil?); give the part's solid in metres")
+                            f"on a side: no {thing} this cell can hold (a foil?); give the {thing}'s solid in metres")
     if mesh.volume < 0:
         raise ScenarioError(f"{at}: its faces are wound inside out (negative volume {mesh.volume:.3g} m^3); "
                             f"flip them (trimesh's fix_normals, or invert the normals in the modeller) and "
                             f"export it again")
 
 
-def _check_extents(extents, at: str) -> None:
+def _check_extents(extents, at: str, *, thing: str) -> None:
     """Refuse a bounding box no part of this cell has: in millimetres, too large, too small
     or too thin on a side."""
     high = float(extents.max())
@@ -207,27 +211,27 @@ def _check_extents(extents, at: str) -> None:
             raise ScenarioError(f"{at}: looks like millimetres: its bounding box is {_dimensions(extents)} m, "
                                 f"larger than {MAX_PART_EXTENT:g} m; scale it by 0.001 (export it in metres)")
         raise ScenarioError(f"{at}: measures {_dimensions(extents)} m, larger than {MAX_PART_EXTENT:g} m on a "
-                            f"side: no part of this cell; give it in metres")
+                            f"side: no {thing} of this cell; give it in metres")
     if high < MIN_PART_EXTENT:
         raise ScenarioError(f"{at}: measures {_dimensions(extents)} m, smaller than {1000 * MIN_PART_EXTENT:g} mm: "
                             f"give it in metres (a mesh in kilometres or scaled down measures this small)")
 
 
-def _check_format(data: bytes, suffix: str, at: str) -> None:
+def _check_format(data: bytes, suffix: str, at: str, *, thing: str) -> None:
     """Refuse bytes that are not the format the suffix says: an OBJ is text, an STL a
     binary one of the size its header says or an ASCII one that starts with ``solid``."""
     for magic, kind in _ARCHIVES.items():
         if data.startswith(magic) and not (suffix == ".stl" and _binary_stl_size(data) == len(data)):
             raise ScenarioError(f"{at}: not a readable mesh: the file is {kind}, not {_FORMAT_NAMES[suffix]}; "
-                                f"give an OBJ or STL file of the part")
+                                f"give an OBJ or STL file of the {thing}")
     if suffix == ".obj":
         if b"\0" in data:
             raise ScenarioError(f"{at}: not a readable mesh: a binary file (it holds NUL bytes), but an OBJ file "
-                                f"is text; give an OBJ or STL file of the part")
+                                f"is text; give an OBJ or STL file of the {thing}")
         return
     if _binary_stl_size(data) == len(data):
         if (len(data) - 84) // 50 > MAX_MESH_FACES:
-            raise ScenarioError(f"{at}: {(len(data) - 84) // 50} faces, more than a part needs "
+            raise ScenarioError(f"{at}: {(len(data) - 84) // 50} faces, more than {_a(thing)} needs "
                                 f"({MAX_MESH_FACES} at most); simplify it")
         return
     if data.lstrip()[:5].lower() == b"solid" and b"\0" not in data:
@@ -236,7 +240,7 @@ def _check_format(data: bytes, suffix: str, at: str) -> None:
     header = (f"its header counts {(expected - 84) // 50} triangles ({expected} bytes), the file has {len(data)}"
               if expected else f"it is {len(data)} bytes, shorter than an STL header")
     raise ScenarioError(f"{at}: not a readable mesh: neither a binary STL ({header}) nor an ASCII STL (text "
-                        f"that starts with 'solid'); give an OBJ or STL file of the part")
+                        f"that starts with 'solid'); give an OBJ or STL file of the {thing}")
 
 
 _FORMAT_NAMES = {".obj": "an OBJ mesh (text)", ".stl": "an STL mesh"}
@@ -299,21 +303,21 @@ class _FolderResolver(trimesh.resolvers.Resolver):
         return iter(())
 
 
-def _check_vertices(vertices: np.ndarray, at: str) -> None:
+def _check_vertices(vertices: np.ndarray, at: str, *, thing: str) -> None:
     """Refuse a vertex that is not finite or lies farther than any part of the cell."""
     finite = np.isfinite(vertices).all(axis=1)
     if not finite.all():
         index = int(np.flatnonzero(~finite)[0])
         raise ScenarioError(f"{at}: vertex {index + 1} is not finite ({', '.join(f'{v:g}' for v in vertices[index])}); "
-                            f"give the part's mesh with numbers for every coordinate")
+                            f"give the {thing}'s mesh with numbers for every coordinate")
     reach = float(np.abs(vertices).max()) if len(vertices) else 0.0
     if reach > MAX_COORDINATE:
-        raise ScenarioError(f"{at}: coordinates up to {reach:.3g} m: not a part of this cell (a part is at most "
+        raise ScenarioError(f"{at}: coordinates up to {reach:.3g} m: not {_a(thing)} of this cell ({_a(thing)} is at most "
                             f"{MAX_PART_EXTENT:g} m on a side, within {MAX_COORDINATE:g} m of its file's origin); "
                             f"give it in metres")
 
 
-def _read(data: bytes, path: Path, at: str) -> trimesh.Trimesh:
+def _read(data: bytes, path: Path, at: str, *, thing: str) -> trimesh.Trimesh:
     """The file's bytes as one triangle mesh with coincident vertices merged, or a refusal."""
     try:
         with np.errstate(all="ignore"):
@@ -321,16 +325,21 @@ def _read(data: bytes, path: Path, at: str) -> trimesh.Trimesh:
                                   resolver=_FolderResolver(path.parent))
     except Exception as err:  # trimesh raises whatever its readers raise on bad bytes
         raise ScenarioError(f"{at}: not a readable mesh ({type(err).__name__}: {clip(err, 120)}); "
-                            f"give an OBJ or STL file of the part") from None
+                            f"give an OBJ or STL file of the {thing}") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise ScenarioError(f"{at}: not a readable mesh (no triangles found in it); give an OBJ or STL file "
-                            f"of the part")
-    _check_vertices(np.asarray(loaded.vertices, float), at)
+                            f"of the {thing}")
+    _check_vertices(np.asarray(loaded.vertices, float), at, thing=thing)
     loaded.process()
     # Seams of texture coordinates or normals split vertices; merged, the surface closes.
     loaded.merge_vertices(merge_tex=True, merge_norm=True)
     loaded.remove_unreferenced_vertices()
     return loaded
+
+
+def _a(noun: str) -> str:
+    """``noun`` with its indefinite article: "a part", "an obstacle"."""
+    return f"{'an' if noun[:1] in 'aeiou' else 'a'} {noun}"
 
 
 def _dimensions(extents) -> str:

@@ -62,7 +62,8 @@ class MeshShape:
 def parse(where: str, value: Any, folder: Path) -> MeshShape:
     """The mesh obstacle that ``value`` names (see the module docstring), checked and
     measured; a :class:`~workcell._checks.ScenarioError` names the problem and the fix."""
-    path = named_mesh_file(where, value, folder, what=_MESH_FILE, named_in="scenario")
+    path = named_mesh_file(where, value, folder, what=_MESH_FILE, named_in="scenario",
+                           missing="name an OBJ or STL file inside the scenario's folder or a package://lfd_models/ URL")
     stat = path.stat()
     size, hull = _measured(str(path), stat.st_mtime_ns, stat.st_size, where)
     return MeshShape(reference=value, path=path, size=size, hull=hull)
@@ -73,7 +74,7 @@ def _measured(path: str, mtime_ns: int, size: int, where: str) -> tuple[tuple[fl
     """(bounding box, hull vertices shape (n, 3)) of the checked mesh, kept while the file
     stays the same (every scene of an evaluation reads its scenario)."""
     del mtime_ns, size  # the cache key: a changed file is measured anew
-    mesh = load_part_mesh(path, where)
+    mesh = load_part_mesh(path, where, thing="obstacle")
     x, y, z = (float(v) for v in mesh.extents)
     hull = np.array(mesh.convex_hull.vertices, float)
     hull.setflags(write=False)  # shared by every scenario that names the file
