@@ -2,9 +2,11 @@
 
 Contents: a discrete MultibodyPlant (SAP) with the torso, the table, two UR10 arms with
 suction grippers, the assembly parts as free bodies (boxes, or meshes drawn as themselves
-and colliding as their convex hull) and the obstacles welded to the table; a SceneGraph with a VTK renderer; position control of both arms (Drake's implicit
-PD actuators, gains in the UR10 model, plus gravity feed-forward); the suction grippers;
-the head camera with its noise model; optionally meshcat.
+and colliding as their convex hull) and the obstacles welded to the table (of their
+shape's geometry, :mod:`workcell.obstacle_shapes`); a SceneGraph with a VTK renderer;
+position control of both arms (Drake's implicit PD actuators, gains in the UR10 model,
+plus gravity feed-forward); the suction grippers; the head camera with its noise model;
+optionally meshcat.
 
 Exported ports
 --------------
@@ -194,18 +196,16 @@ def _new_instance(plant, name: str):
     return plant.AddModelInstance(name)
 
 
-def _add_box(plant, name, size, color, mass=None, instance=None, shown_color=None):
-    """A box body with visual (illustration + perception) and collision geometry.
-
-    ``color`` is what the cameras see; ``shown_color`` what meshcat draws (default: the
-    same). Tiny spheres in its eight corners give it a stable support polygon (three
+def _add_box(plant, name, size, color, mass=None, instance=None):
+    """A box body with visual (illustration + perception, both ``color``) and collision
+    geometry. Tiny spheres in its eight corners give it a stable support polygon (three
     times faster than compliant hydroelastic boxes, at the same resting height).
     """
     instance = _new_instance(plant, name) if instance is None else instance
     inertia = _spatial_inertia(PartSpec(name, np.asarray(size), mass, color)) if mass else SpatialInertia.Zero()
     body = plant.AddRigidBody(name, instance, inertia)
     shape = Box(*size)
-    _register_visual(plant, body, name, shape, color, shown_color)
+    _register_visual(plant, body, name, shape, color)
     properties = _contact_properties()
     plant.RegisterCollisionGeometry(body, RigidTransform(), shape, f"{name}_collision", properties)
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
@@ -337,13 +337,21 @@ def _add_parts(plant, scenario: Scenario, assembly: Assembly) -> dict:
 
 
 def _add_obstacles(plant, scenario: Scenario) -> dict:
-    """Obstacle name -> body welded to the world where it stands."""
+    """Obstacle name -> body welded to the world where it stands, with its shape's
+    geometry (:mod:`workcell.obstacle_shapes`: a box, a mesh drawn as itself and colliding
+    as its convex hull)."""
     bodies = {}
     for obstacle in scenario.obstacles:
-        body = _add_box(plant, obstacle.name, obstacle.size, OBSTACLE_COLOR, shown_color=OBSTACLE_SHOWN_COLOR)
+        name = obstacle.name
+        geometry = obstacle.shape.geometry(name, support_radius=CORNER_RADIUS)
+        body = plant.AddRigidBody(name, _new_instance(plant, name), SpatialInertia.Zero())
+        _register_visual(plant, body, name, geometry.visual, OBSTACLE_COLOR, OBSTACLE_SHOWN_COLOR)
+        properties = _contact_properties()
+        plant.RegisterCollisionGeometry(body, RigidTransform(), geometry.collision, f"{name}_collision", properties)
+        _register_supports(plant, body, name, geometry.supports, properties)
         plant.WeldFrames(plant.world_frame(), body.body_frame(),
                          _object_pose(obstacle.pose, obstacle.size[2], scenario.table.top_z))
-        bodies[obstacle.name] = body
+        bodies[name] = body
     return bodies
 
 
