@@ -36,7 +36,8 @@ from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
 __all__ = ["CameraModel", "project", "image_rays", "pixel_rays",
            "DepthNoiseParams", "DepthNoise", "ColorNoise", "make_cameras", "make_color_camera",
            "RENDERER_NAME", "Frame",
-           "capture", "add_depth_noise", "add_color_noise"]
+           "capture", "camera_models", "depth_frames", "frame_times", "median_depth", "add_depth_noise", "add_color_noise",
+           "FRAME_RATE_HZ", "DEFAULT_FRAMES"]
 
 # Depth frames the online phase filters (median): 9 at 30 Hz is 0.3 s of a still scene.
 # Over randomised scenes, 5 frames left a small side part's yaw up to 2.5 degrees off,
@@ -166,38 +167,63 @@ def capture(station, context, frames: int = 1) -> Frame:
     one, whose noise the fit averages over its many edge pixels).
     """
     diagram = station.diagram
-    port = diagram.GetOutputPort("depth_image")
-    if frames <= 1:
-        depth = np.array(port.Eval(context).data)[:, :, 0].copy()
-    else:
-        later = context.Clone()
-        images = []
-        for k in range(frames):
-            later.SetTime(context.get_time() + k / FRAME_RATE_HZ)
-            images.append(np.array(port.Eval(later).data)[:, :, 0].copy())
-        stack = np.array(images, dtype=np.float64)
-        seen = np.isfinite(stack) & (stack > 0)
-        with np.errstate(all="ignore"), warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            median = np.nanmedian(np.where(seen, stack, np.nan), axis=0)
-        too_far = np.isinf(stack).sum(axis=0) * 2 >= frames
-        depth = np.where(seen.sum(axis=0) * 2 > frames, median, np.where(too_far, np.inf, 0.0))
-        depth = depth.astype(np.float32)
+    depth = median_depth(depth_frames(station, context, frames))
     def color(name):
         return np.array(diagram.GetOutputPort(name).Eval(context).data)[:, :, :3].copy()
 
     labels = np.array(diagram.GetOutputPort("label_image").Eval(context).data)[:, :, 0]
     plant = station.plant
-    config = station.scenario.camera
     robot = [int(i) for h in station.arms.values() for instance in (h.arm, h.gripper)
              for i in plant.GetBodyIndices(instance)]
     robot.append(int(plant.GetFrameByName("camera_optical").body().index()))
-    return Frame(depth=depth, color=color("color_image"),
-                 camera=_camera_model(plant, context, "camera_optical", config.focal_px, config.width,
-                                      config.height),
-                 robot_mask=np.isin(labels, robot), color_hd=color("color_image_hd"),
-                 color_camera=_camera_model(plant, context, "color_optical", config.color_focal_px,
-                                            config.color_width, config.color_height))
+    camera, color_camera = camera_models(station, context)
+    return Frame(depth=depth, color=color("color_image"), camera=camera, robot_mask=np.isin(labels, robot),
+                 color_hd=color("color_image_hd"), color_camera=color_camera)
+
+
+def camera_models(station, context) -> tuple:
+    """The :class:`CameraModel` of the station's depth camera and of its colour camera
+    at the context's state."""
+    plant, config = station.plant, station.scenario.camera
+    return (_camera_model(plant, context, "camera_optical", config.focal_px, config.width, config.height),
+            _camera_model(plant, context, "color_optical", config.color_focal_px, config.color_width,
+                          config.color_height))
+
+
+def frame_times(context, frames: int) -> list:
+    """The times (s) of ``frames`` consecutive frames of the camera from the context's, at
+    :data:`FRAME_RATE_HZ`."""
+    return [context.get_time() + k / FRAME_RATE_HZ for k in range(frames)]
+
+
+def depth_frames(station, context, frames: int = 1) -> list:
+    """The station's noisy depth images, each array shape (h, w), float32 metres, of
+    ``frames`` consecutive frames from the context's time (the scene standing still)."""
+    port = station.diagram.GetOutputPort("depth_image")
+    if frames <= 1:
+        return [np.array(port.Eval(context).data)[:, :, 0].copy()]
+    later = context.Clone()
+    images = []
+    for t in frame_times(context, frames):
+        later.SetTime(t)
+        images.append(np.array(port.Eval(later).data)[:, :, 0].copy())
+    return images
+
+
+def median_depth(images: list) -> np.ndarray:
+    """The per-pixel median of depth images (each shape (h, w), metres; 0 no return,
+    +inf too far), shape (h, w), float32: a pixel without a return in half the images
+    or more has none (+inf when half or more were too far). One image is itself."""
+    if len(images) == 1:
+        return images[0]
+    stack = np.array(images, dtype=np.float64)
+    seen = np.isfinite(stack) & (stack > 0)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        median = np.nanmedian(np.where(seen, stack, np.nan), axis=0)
+    too_far = np.isinf(stack).sum(axis=0) * 2 >= len(images)
+    depth = np.where(seen.sum(axis=0) * 2 > len(images), median, np.where(too_far, np.inf, 0.0))
+    return depth.astype(np.float32)
 
 
 def _camera_model(plant, context, frame_name: str, focal_px: float, width: int,
