@@ -44,6 +44,7 @@ from lfd.outcomes import (
     classify,
     execution_line,
 )
+from lfd.rgbd_bags import SceneBag
 from verify.plan import SubtaskMotion, execution_plan, plan_scene, verify_scene
 from verify.plan_files import PlanContext
 from verify.preview import frame_table
@@ -260,11 +261,16 @@ class OnlinePhase:
     frames : int
         Depth frames the camera's picture filters (median).
     clock : StageClock, optional
+    bag : lfd.rgbd_bags.SceneBag, optional
+        Take the picture from this recording instead of the simulator's camera (the
+        scenario's objects are then not looked at: the scenario gives the cell and the
+        catalogue).
     """
 
     def __init__(self, scenario, originals: list, model=None, frames: int = DEFAULT_FRAMES,
-                 clock: StageClock | None = None, adaptation=None):
+                 clock: StageClock | None = None, adaptation=None, bag: SceneBag | None = None):
         self.scenario, self.originals, self.model, self.frames = scenario, originals, model, frames
+        self.bag = bag
         self.clock = clock or StageClock()
         self.adaptation = adaptation  # lfd.adaptation.AdaptationParameters, None: the defaults
         self._kinematics: dict | None = None
@@ -277,17 +283,23 @@ class OnlinePhase:
         return self._kinematics
 
     def perceive(self) -> PerceivedScene:
-        """Take the head camera's picture (median of ``frames`` depth frames), find and
-        identify the objects. Raises RefusedError when the camera sees no table or an
-        empty one."""
+        """Take the head camera's picture (median of ``frames`` depth frames), or the
+        phase's bag's, find and identify the objects. Raises RefusedError when the camera
+        sees no table or an empty one; lfd.bags.BagError when the bag holds no picture."""
         start = time.perf_counter()
         with self.clock.stage("perception"):
-            station = build_station(self.scenario)
-            frame = capture(station, station.create_context(), frames=self.frames)
+            notes: list = []
+            if self.bag is None:
+                station = build_station(self.scenario)
+                frame = capture(station, station.create_context(), frames=self.frames)
+            else:
+                picture = self.bag.picture(self.scenario.models.directives, self.frames)
+                frame, notes = picture.frame, picture.notes
             try:
-                result = perceive_frame(frame, known=known_outlines(station.assembly.parts))
+                result = perceive_frame(frame, known=known_outlines(self.scenario.assembly.parts))
             except PerceptionError as err:
                 raise RefusedError(Refusal("perception", "nothing to perceive", str(err))) from err
+            result.warnings.extend(notes)
             found = identify(result.objects, self.originals, frame=frame, table_z=result.table_height)
         _refuse_degenerate([*found.parts.items(), *(("an obstacle", o) for o in found.obstacles)])
         _refuse_merged(found.merged)

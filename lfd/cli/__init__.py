@@ -4,6 +4,8 @@
     lfd evaluate --scenes N --seed S [--workers K] [--ray ADDRESS [--ray-token FILE]] --out DIR
     lfd station [--scenario FILE] [--db DB] [--out DIR] [--port P]
     lfd scene show [--scenario FILE] --html OUT [--png OUT]
+    lfd scene record-bag [--scenario FILE] --out BAG [--frames N] [--storage sqlite3|mcap] [--color raw|jpeg|png]
+                         [--depth 32FC1|16UC1] [--depth-topic T] [--color-topic T] ...
     lfd sim pick-place [--scenario FILE] [--part NAME] [--out DIR]
     lfd demo record [--scenario FILE] [--db DB] --count N --seed S [--workers K]
     lfd demo list [--db DB] [--json]
@@ -14,12 +16,12 @@
     lfd demo delete [--db DB] ID [ID ...]
     lfd demo disable [--db DB] ID [ID ...]
     lfd demo enable [--db DB] ID [ID ...]
-    lfd perceive [--scenario FILE] [--db DB] [--json] [--png OUT] [--frames N]
+    lfd perceive [--scenario FILE] [--db DB] [--json] [--png OUT] [--frames N] [--bag BAG [--depth-topic T] ...]
     lfd task show [--db DB] [--json] [--report OUT.html]
     lfd learn [--db DB] [--gaussians N|bic] [--select DS] [--w1 W] [--seed S] [--report OUT.html]
     lfd model show [--db DB] [--json]
     lfd adapt [--db DB] [--scenario FILE] [--sequence ORDER] [--json] [--report OUT.html]
-    lfd plan [--db DB] [--scenario FILE] [--sequence ORDER] --out DIR
+    lfd plan [--db DB] [--scenario FILE] [--sequence ORDER] [--bag BAG] --out DIR
     lfd execute --out DIR
     lfd export --plan DIR --format ros2 --out DIR [--storage sqlite3|mcap] [--prefix-left P] [--namespace-left NS] ...
     lfd sequence list [--db DB] [--all] [--json]

@@ -1,15 +1,18 @@
-"""``lfd scene`` and ``lfd sim``: the simulated cell itself."""
+"""``lfd scene`` and ``lfd sim``: the simulated cell itself (shown, its camera recorded as a bag)."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
-from lfd.cli._common import add_scenario, command, output_file, output_folder
+from lfd.cli._camera_bags import add_topics, topics_of
+from lfd.cli._common import add_frames, add_scenario, command, output_file, output_folder
 from workcell import build_station, load_scenario
 from workcell.files import write_atomically
 from workcell.local_meshcat import local_meshcat
 from workcell.pictures import frame_cell, render_overview, write_html, write_png
+from workcell.rgbd_recording import STORAGES, record_scene_bag
+from workcell.ros2_images import COLOR_FORMATS, DEPTH_ENCODINGS
 from workcell.scripted import simulate_pick_place
 
 __all__ = ["add_commands"]
@@ -22,6 +25,19 @@ def add_commands(commands) -> None:
     add_scenario(show)
     show.add_argument("--html", type=output_file, required=True, help="output HTML file")
     show.add_argument("--png", type=output_file, default=None, help="also render the cell and the head camera to PNG")
+    record = command(scene, "record-bag", "record the head camera's RGB-D frames of the scene as a rosbag2",
+                     _scene_record_bag)
+    add_scenario(record)
+    record.add_argument("--out", type=output_folder, required=True, help="the bag folder to make (must not exist)")
+    add_frames(record)
+    record.add_argument("--storage", choices=sorted(STORAGES), default="sqlite3",
+                        help="the bag's storage (default: sqlite3, ROS 2 Humble's)")
+    record.add_argument("--color", choices=COLOR_FORMATS, default="raw",
+                        help="the colour image: raw rgb8, or image_transport's jpeg or png (default: raw)")
+    record.add_argument("--depth", choices=DEPTH_ENCODINGS, default="32FC1",
+                        help="the depth image: 32FC1 metres (the simulated depth exactly) or 16UC1 millimetres, "
+                             "as the Azure Kinect driver publishes it (default: 32FC1)")
+    add_topics(record)
     sim = commands.add_parser("sim", help="run motions in the simulator").add_subparsers(
         dest="sim_command", required=True)
     pick = command(sim, "pick-place", "a scripted pick-and-place of one part to its goal", _sim_pick_place)
@@ -41,6 +57,17 @@ def _scene_show(args) -> int:
     if args.png:
         overview, head = render_overview(station, context)
         print(f"wrote {write_png([overview, head], ['cell', 'head camera'], args.png)}")
+    return 0
+
+
+def _scene_record_bag(args) -> int:
+    scenario = load_scenario(args.scenario)
+    station = build_station(scenario)
+    bag = record_scene_bag(station, station.create_context(), args.out, frames=args.frames, storage=args.storage,
+                           color_format=args.color, depth_encoding=args.depth, topics=topics_of(args))
+    counts = ", ".join(f"{topic} {count}" for topic, count in bag.messages.items())
+    print(f"wrote {bag.path}: {bag.frames} frames of {scenario.source} ({args.depth} depth, {args.color} colour, "
+          f"{args.storage}); messages: {counts}")
     return 0
 
 

@@ -23,6 +23,7 @@ from lfd.cli._common import (
     output_file,
     output_folder,
 )
+from lfd.cli._camera_bags import add_bag, scene_bag
 from lfd.database import RobotDatabase
 from lfd.identification import originals_from_demos
 from lfd.learning import newest_or_learned_model
@@ -49,6 +50,7 @@ def add_commands(commands) -> None:
     perceive.add_argument("--png", type=output_file, default="out/perception.png",
                           help="the image with the detections")
     add_frames(perceive)
+    add_bag(perceive)
     adapt = command(commands, "adapt", "adapt the learned paths to the perceived scene", _adapt)
     add_json(adapt)
     adapt.add_argument("--report", type=output_file, default="out/adaptation.html",
@@ -61,6 +63,7 @@ def add_commands(commands) -> None:
         add_scenario(sub, DEFAULT_SCENARIO)
         sub.add_argument("--sequence", default=None, help="an order of the subtasks (default: the learned one)")
         add_frames(sub)
+        add_bag(sub)
     execute = command(commands, "execute", "verify a plan again in the scene now, then run it in the simulator",
                       _execute)
     execute.add_argument("--out", required=True, help="the folder 'lfd plan' wrote")
@@ -74,7 +77,7 @@ def _phase(args):
         originals = originals_from_demos(db.demo(d.id) for d in db.demos())
         model = newest_or_learned_model(db, say=lambda text: print(text, file=sys.stderr))
     order = model.task.order if args.sequence is None else check_order(model.task, parse_order(model.task, args.sequence))
-    return OnlinePhase(scenario, originals, model, args.frames), order
+    return OnlinePhase(scenario, originals, model, args.frames, bag=scene_bag(args)), order
 
 
 def _perceive(args) -> int:
@@ -82,7 +85,8 @@ def _perceive(args) -> int:
     if Path(args.db).exists():
         with RobotDatabase(args.db, read_only=True) as db:
             demos = {d.id: db.demo(d.id) for d in db.demos()}
-    phase = OnlinePhase(load_scenario(args.scenario), originals_from_demos(demos.values()), frames=args.frames)
+    phase = OnlinePhase(load_scenario(args.scenario), originals_from_demos(demos.values()), frames=args.frames,
+                        bag=scene_bag(args))
     scene = phase.perceive()
     result = scene.detections
     object_ids = {}
@@ -100,6 +104,8 @@ def _perceive(args) -> int:
         report = {"scenario": phase.scenario.source, "frames": args.frames,
                   "table_height_m": result.table_height, "objects": [o.to_dict() for o in result.objects],
                   "warnings": result.warnings, "seconds": result.seconds}
+        if args.bag is not None:
+            report["bag"] = args.bag
         if demos:
             report["identification"] = {"parts": {n: o.to_dict() for n, o in scene.parts.items()},
                                         "obstacles": [o.to_dict() for o in scene.obstacles],

@@ -1,0 +1,356 @@
+"""A scene recorded on a cell: a rosbag2 of an RGB-D camera driver's and the UR driver's
+topics -> the :class:`workcell.camera.Frame` perception takes (``lfd perceive --bag``,
+docs/real_camera.md).
+
+From the bag (:class:`workcell.ros2_images.CameraTopics` names the topics; the Azure
+Kinect ROS driver's by default):
+
+- the first ``frames`` depth images (``sensor_msgs/msg/Image``, 16UC1 or 32FC1), their
+  per-pixel median as the live camera takes it (:func:`workcell.camera.median_depth`);
+  a bag with fewer frames gives the median of those it has, and says so;
+- the colour image (an Image, or image_transport's CompressedImage) stamped nearest to
+  the first depth image, at most :data:`MAX_SYNC_S` from it;
+- each image's CameraInfo nearest in time to it (the intrinsics), and from
+  ``/tf_static`` the pose of each image's ``frame_id`` in the cell's ``world`` frame
+  (through any chain of static transforms);
+- the arms' JointState nearest to the first depth image (at most
+  :data:`MAX_JOINTS_OFFSET_S` from it): the robot's own pixels are masked by rendering
+  the cell at those joints (:func:`workcell.self_filter.robot_mask`).
+
+The bag is opened with the demo reader's checks (:mod:`lfd.bags`: every file a regular
+file of bounded size, a damaged bag named so, a missing topic listed with the topics
+there are); images are read only near the frames used, and each message is checked
+against its CameraInfo. A bag that cannot give a picture is refused with a
+:class:`lfd.bags.BagError` naming the problem and the fix.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lfd.bags import BagError, _connections, _deserialized, _open, _raw_messages
+from workcell.assembly import ARMS
+from workcell.camera import CameraModel, Frame, median_depth, pixel_rays, project
+from workcell.errors import clip
+from workcell.ros2_images import (
+    CAMERA_INFO,
+    COMPRESSED_IMAGE,
+    IMAGE,
+    TF_MESSAGE,
+    CameraFrames,
+    CameraTopics,
+    ImageMessageError,
+    camera_model_from_info,
+    color_from_message,
+    depth_from_message,
+    pose_from_transform,
+    stamp_ns,
+)
+from workcell.ros2_types import JOINT_STATE, joint_names
+from workcell.self_filter import robot_mask
+
+__all__ = ["SceneBag", "BagPicture", "read_bag_picture", "registered_color", "MAX_SYNC_S", "MAX_JOINTS_OFFSET_S", "MAX_TF_MESSAGES"]
+
+MAX_SYNC_S = 0.02  # colour and depth of one frame: a synchronised driver stamps them within a millisecond
+MAX_JOINTS_OFFSET_S = 0.1  # the joints the self-filter renders: at most this long before or after the picture
+MAX_TF_MESSAGES = 1000  # /tf_static: a few messages of a few transforms in any recording
+_MAX_CHAIN = 64  # static transforms from an image's frame to the world
+_WINDOW_NS = 2_000_000_000  # messages received this long around the first depth image are searched
+_STAMP = struct.Struct("<iI")  # every message here begins with a Header, whose stamp follows the CDR header
+
+
+@dataclass
+class BagPicture:
+    """The picture a bag holds, and what was read to make it.
+
+    Attributes
+    ----------
+    frame : Frame
+        What perception takes (its ``color`` registered to the depth image from the
+        colour image, for pictures).
+    frames : int
+        Depth frames in the median; ``frames_asked`` how many were asked.
+    joints : dict of arm -> array, shape (6,)
+        The joints the robot's pixels were rendered at.
+    notes : list of str
+        What a person should know (fewer frames than asked).
+    """
+
+    frame: Frame
+    frames: int
+    frames_asked: int
+    joints: dict
+    notes: list
+
+
+@dataclass(frozen=True)
+class SceneBag:
+    """A bag to take the scene's picture from, instead of the simulator's camera: where it
+    is, its topics and its frames' names."""
+
+    path: Path
+    topics: CameraTopics = CameraTopics()
+    camera_frames: CameraFrames = CameraFrames()
+
+    def picture(self, directives: str, frames: int) -> BagPicture:
+        """:func:`read_bag_picture` of this bag."""
+        return read_bag_picture(self.path, directives=directives, frames=frames, topics=self.topics,
+                                camera_frames=self.camera_frames)
+
+
+def _stamp_of(raw) -> int:
+    sec, nanosec = _STAMP.unpack_from(bytes(raw[4:12]))
+    return sec * 1_000_000_000 + nanosec
+
+
+def _option(name: str) -> str:
+    return f"--{name.replace('_', '-')}-topic"
+
+
+def _read(raw, msgtype: str, topic: str, where: str, k: int, read):
+    """``read`` of message ``k`` on ``topic``; its ImageMessageError said with the bag and the message."""
+    message = _deserialized(raw, msgtype, topic, where)
+    try:
+        return message, read(message)
+    except ImageMessageError as err:
+        raise BagError(f"{where}: message {k} on {clip(topic)}: {err}") from err
+
+
+def _depth_frames(reader, topics: CameraTopics, frames: int, where: str) -> tuple:
+    """(images (n,) of shape (h, w), their stamps ns, the first one's receive time ns,
+    the first message, how many the topic holds)."""
+    connections = _connections(reader, topics.depth, IMAGE, where, _option("depth"))
+    held = sum(c.msgcount for c in connections)
+    images: list[np.ndarray] = []
+    stamps: list[int] = []
+    first = None
+    received = 0
+    for k, (receive_ns, raw) in enumerate(_raw_messages(reader, connections, where)):
+        message, depth = _read(raw, IMAGE, topics.depth, where, k, depth_from_message)
+        if images and depth.shape != images[0].shape:
+            raise BagError(f"{where}: depth image {k} on {clip(topics.depth)} is {depth.shape[1]} x {depth.shape[0]}, "
+                           f"the first {images[0].shape[1]} x {images[0].shape[0]}: record one camera mode")
+        if first is None:
+            first, received = message, receive_ns
+        images.append(depth)
+        stamps.append(stamp_ns(message.header.stamp))
+        if len(images) == frames:
+            break
+    return images, stamps, received, first, held
+
+
+def _nearest(reader, connections: list, stamp: int, received: int, where: str):
+    """(index, raw) of the message of ``connections`` stamped nearest to ``stamp``,
+    among those received within :data:`_WINDOW_NS` of ``received``; None when none was."""
+    best = None
+    for k, raw in enumerate(_window(reader, connections, received, where)):
+        offset = abs(_stamp_of(raw) - stamp)
+        if best is None or offset < best[0]:
+            best = (offset, k, raw)
+    return None if best is None else best[1:]
+
+
+def _window(reader, connections: list, received: int, where: str):
+    try:
+        for _, _, raw in reader.messages(connections=connections, start=received - _WINDOW_NS,
+                                         stop=received + _WINDOW_NS):
+            yield raw
+    except Exception as err:  # sqlite or mcap: a damaged file
+        raise BagError(f"{where}: the bag cannot be read on {clip(connections[0].topic)} ({type(err).__name__}); the "
+                       f"bag is damaged: record again") from err
+
+
+def _color_connections(reader, topics: CameraTopics, where: str) -> tuple:
+    """(topic, its connections, Image or CompressedImage) of the colour image."""
+    for topic in (topics.color, topics.compressed_color):
+        found = [c for c in reader.connections if c.topic == topic]
+        if found and found[0].msgtype in (IMAGE, COMPRESSED_IMAGE):
+            return topic, _connections(reader, topic, found[0].msgtype, where, _option("color")), found[0].msgtype
+    found = [c for c in reader.connections if c.topic == topics.color]
+    if found:
+        raise BagError(f"{where}: topic {clip(topics.color)} holds {clip(found[0].msgtype)} messages, not {IMAGE} or "
+                       f"{COMPRESSED_IMAGE}; name the colour image's topic with {_option('color')}")
+    _connections(reader, topics.color, IMAGE, where, _option("color"))  # refuses: the topics there are
+    raise AssertionError("unreachable")
+
+
+def _image_near(reader, topic: str, connections: list, msgtype: str, stamp: int, received: int, where: str, read,
+                what: str) -> tuple:
+    """(message, what ``read`` made of it) of the message on ``topic`` nearest to ``stamp``,
+    refused when it is more than :data:`MAX_SYNC_S` away."""
+    found = _nearest(reader, connections, stamp, received, where)
+    if found is None:
+        raise BagError(f"{where}: no {what} on {clip(topic)} was recorded within {_WINDOW_NS * 1e-9:g} s of the first "
+                       f"depth image: record the camera's topics together (one 'ros2 bag record')")
+    k, raw = found
+    offset = (_stamp_of(raw) - stamp) * 1e-9
+    if abs(offset) > MAX_SYNC_S:
+        raise BagError(f"{where}: the {what} on {clip(topic)} nearest to the first depth image is stamped "
+                       f"{offset * 1000:+.1f} ms from it (at most {MAX_SYNC_S * 1000:g} ms): they are not one "
+                       f"picture; turn on the driver's synchronised capture (colour and depth of each frame)")
+    return _read(raw, msgtype, topic, where, k, read)
+
+
+def _checked_size(info, image_shape: tuple, image_topic: str, info_topic: str, option: str, where: str) -> None:
+    height, width = image_shape[:2]
+    if (int(info.width), int(info.height)) != (width, height):
+        raise BagError(f"{where}: the image on {clip(image_topic)} is {width} x {height} pixels, its CameraInfo on "
+                       f"{clip(info_topic)} says {info.width} x {info.height}: they are not one camera's; record the "
+                       f"image's own camera_info topic (give it with {option})")
+
+
+def _static_poses(reader, topics: CameraTopics, where: str) -> dict:
+    """child frame -> (parent frame, X_PC (4, 4)) of every transform on ``/tf_static``."""
+    connections = _connections(reader, topics.tf_static, TF_MESSAGE, where, _option("tf"))
+    if sum(c.msgcount for c in connections) > MAX_TF_MESSAGES:
+        raise BagError(f"{where}: {clip(topics.tf_static)} holds more than {MAX_TF_MESSAGES} messages; static "
+                       f"transforms are a few: record the drivers' /tf_static")
+    poses = {}
+    for k, (_, raw) in enumerate(_raw_messages(reader, connections, where)):
+        message = _deserialized(raw, TF_MESSAGE, topics.tf_static, where)
+        for transform in message.transforms:
+            try:
+                poses[str(transform.child_frame_id)] = (str(transform.header.frame_id),
+                                                        pose_from_transform(transform.transform))
+            except ImageMessageError as err:
+                raise BagError(f"{where}: message {k} on {clip(topics.tf_static)}, frame "
+                               f"{clip(transform.child_frame_id)}: {err}") from err
+    return poses
+
+
+def _pose_in_world(poses: dict, frame: str, world: str, image_topic: str, where: str) -> np.ndarray:
+    """X_WF of ``frame`` through the static transforms up to ``world``."""
+    X = np.eye(4)
+    at = frame
+    for _ in range(_MAX_CHAIN):
+        if at == world:
+            return X
+        if at not in poses:
+            known = sorted({*poses, *(p for p, _ in poses.values())})
+            shown = ", ".join(clip(n, 40) for n in known[:12]) + (" ..." if len(known) > 12 else "")
+            chain = "" if at == frame else f" (through {clip(at)})"
+            raise BagError(f"{where}: /tf_static does not place {clip(frame)}{chain}, the frame of the images on "
+                           f"{clip(image_topic)}, in {clip(world)} (its frames: {shown or 'none'}); record the "
+                           f"camera driver's and the cell's static transforms (robot_state_publisher) with the images")
+        parent, X_PC = poses[at]
+        X = X_PC @ X
+        at = parent
+    raise BagError(f"{where}: /tf_static's transforms from {clip(frame)} do not end in {clip(world)} within "
+                   f"{_MAX_CHAIN} frames (a loop?); record the drivers' /tf_static again")
+
+
+def _joints(reader, topics: CameraTopics, stamp: int, received: int, where: str) -> dict:
+    """arm -> joint positions (6,) of the JointState nearest to ``stamp`` naming the arm's joints."""
+    connections = _connections(reader, topics.joints, JOINT_STATE, where, _option("joint"))
+    wanted = {arm: joint_names(topics.prefixes[arm]) for arm in ARMS}
+    best: dict = {}
+    for k, raw in enumerate(_window(reader, connections, received, where)):
+        offset = abs(_stamp_of(raw) - stamp)
+        if all(arm in best and best[arm][0] <= offset for arm in ARMS):
+            continue
+        message = _deserialized(raw, JOINT_STATE, topics.joints, where)
+        index = {str(n): i for i, n in enumerate(message.name)}
+        position = np.asarray(message.position, dtype=float)
+        for arm in ARMS:
+            if all(n in index for n in wanted[arm]) and (arm not in best or offset < best[arm][0]):
+                q = position[[index[n] for n in wanted[arm]]] if len(position) == len(index) else None
+                if q is None or not np.all(np.isfinite(q)):
+                    raise BagError(f"{where}: JointState message {k} near the picture on {clip(topics.joints)} "
+                                   f"gives no finite angle of every {arm} joint: the bag is damaged; record again")
+                best[arm] = (offset, q)
+    for arm in ARMS:
+        if arm not in best:
+            raise BagError(f"{where}: no JointState on {clip(topics.joints)} near the picture names the {arm} arm's "
+                           f"joints ({wanted[arm][0]} ... {wanted[arm][-1]}): the robot's own pixels cannot be "
+                           f"masked; record the UR driver's joint states with the camera (or give --prefix-{arm})")
+        if best[arm][0] > MAX_JOINTS_OFFSET_S * 1e9:
+            raise BagError(f"{where}: the {arm} arm's joint states on {clip(topics.joints)} nearest to the picture "
+                           f"are {best[arm][0] * 1e-9:.3g} s from it (at most {MAX_JOINTS_OFFSET_S:g} s): record the "
+                           f"UR driver's joint states with the camera")
+    return {arm: best[arm][1] for arm in ARMS}
+
+
+def registered_color(depth: np.ndarray, camera: CameraModel, color: np.ndarray,
+                     color_camera: CameraModel) -> np.ndarray:
+    """The colour image registered to the depth image, shape (h, w, 3), uint8: each
+    depth pixel's point seen in the colour image (nearest pixel; black where the depth
+    has no return or the point is outside the colour image)."""
+    height, width = depth.shape
+    rows, cols = np.nonzero(np.isfinite(depth) & (depth > 0))
+    X_WC = np.asarray(camera.X_WC)
+    points = X_WC[:3, 3] + pixel_rays(camera, rows, cols) * depth[rows, cols, None]
+    uv = project(color_camera, points)
+    u, v = np.floor(uv[:, 0]).astype(int), np.floor(uv[:, 1]).astype(int)
+    inside = (u >= 0) & (u < color.shape[1]) & (v >= 0) & (v < color.shape[0])
+    out = np.zeros((height, width, 3), dtype=np.uint8)
+    out[rows[inside], cols[inside]] = color[v[inside], u[inside]]
+    return out
+
+
+def read_bag_picture(path, *, directives: str, frames: int, topics: CameraTopics = CameraTopics(),
+                     camera_frames: CameraFrames = CameraFrames()) -> BagPicture:
+    """The picture of the scene in the rosbag2 at ``path`` (a bag folder, or its one
+    ``.db3`` or ``.mcap`` file), as the live camera gives it.
+
+    Parameters
+    ----------
+    directives : str
+        The cell's model directives: the self-filter renders its robot.
+    frames : int
+        Depth frames to filter (median), from the bag's first.
+
+    Raises
+    ------
+    BagError
+        Not a bag; a topic missing or of another type; an image encoding lfd does not
+        read; no CameraInfo, or one whose size is not its image's or with distortion;
+        depth without a single return; colour stamped more than :data:`MAX_SYNC_S`
+        from the depth; ``/tf_static`` without an image's frame; no joint states of
+        both arms near the picture.
+    """
+    path = Path(path)
+    where = clip(path, 200)
+    reader = _open(path)
+    try:
+        images, stamps, received, first, held = _depth_frames(reader, topics, frames, where)
+        stamp = stamps[0]
+        depth_info_connections = _connections(reader, topics.depth_info, CAMERA_INFO, where, _option("depth_info"))
+        depth_info, _ = _image_near(reader, topics.depth_info, depth_info_connections, CAMERA_INFO, stamp, received,
+                                    where, lambda m: m, "CameraInfo")
+        color_topic, color_connections, color_type = _color_connections(reader, topics, where)
+        color_message, color = _image_near(reader, color_topic, color_connections, color_type, stamp, received, where,
+                                           color_from_message, "colour image")
+        color_info_connections = _connections(reader, topics.color_info, CAMERA_INFO, where, _option("color_info"))
+        color_info, _ = _image_near(reader, topics.color_info, color_info_connections, CAMERA_INFO,
+                                    stamp_ns(color_message.header.stamp), received, where, lambda m: m, "CameraInfo")
+        poses = _static_poses(reader, topics, where)
+        joints = _joints(reader, topics, stamp, received, where)
+    finally:
+        reader.close()
+    _checked_size(depth_info, images[0].shape, topics.depth, topics.depth_info, _option("depth_info"), where)
+    _checked_size(color_info, color.shape, color_topic, topics.color_info, _option("color_info"), where)
+    depth = median_depth(images)
+    if not np.any(np.isfinite(depth) & (depth > 0)):
+        raise BagError(f"{where}: the depth images on {clip(topics.depth)} have no return in any pixel (all zero or "
+                       f"NaN{' after the median' if len(images) > 1 else ''}): the camera saw nothing; record with "
+                       f"its emitter on and the cell in its range")
+    models = []
+    for info, topic, info_topic, message in ((depth_info, topics.depth, topics.depth_info, first),
+                                             (color_info, color_topic, topics.color_info, color_message)):
+        X_WC = _pose_in_world(poses, str(message.header.frame_id), camera_frames.world, topic, where)
+        try:
+            models.append(camera_model_from_info(info, X_WC))
+        except ImageMessageError as err:
+            raise BagError(f"{where}: the CameraInfo on {clip(info_topic)}: {err}") from err
+    camera, color_camera = models
+    notes = []
+    if len(images) < frames:
+        notes.append(f"the bag holds {held} depth frame{'s' * (held != 1)} on {clip(topics.depth)}, fewer than the "
+                     f"{frames} asked: the depth is the median of {len(images)}")
+    frame = Frame(depth=depth, color=registered_color(depth, camera, color, color_camera), camera=camera,
+                  robot_mask=robot_mask(directives, joints, camera, depth.shape), color_hd=color, color_camera=color_camera)
+    return BagPicture(frame=frame, frames=len(images), frames_asked=frames, joints=joints, notes=notes)
