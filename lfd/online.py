@@ -299,7 +299,7 @@ class OnlinePhase:
                 station = build_station(self.scenario)
                 frame = capture(station, station.create_context(), frames=self.frames)
             else:
-                picture = self.bag.picture(self.scenario.models.directives, self.frames)
+                picture = self.bag.picture(self.scenario.models, self.frames)
                 frame, notes = picture.frame, picture.notes
             try:
                 result = perceive_frame(frame, known=known_outlines(self.scenario.assembly.parts))

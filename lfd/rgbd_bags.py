@@ -51,6 +51,7 @@ from workcell.ros2_images import (
     stamp_ns,
 )
 from workcell.ros2_types import JOINT_STATE, joint_names
+from workcell.scenario import ModelFiles
 from workcell.self_filter import robot_mask
 
 __all__ = ["SceneBag", "BagPicture", "read_bag_picture", "registered_color", "MAX_SYNC_S", "MAX_JOINTS_OFFSET_S", "MAX_TF_MESSAGES"]
@@ -96,9 +97,9 @@ class SceneBag:
     topics: CameraTopics = CameraTopics()
     camera_frames: CameraFrames = CameraFrames()
 
-    def picture(self, directives: str, frames: int) -> BagPicture:
+    def picture(self, models: ModelFiles, frames: int) -> BagPicture:
         """:func:`read_bag_picture` of this bag."""
-        return read_bag_picture(self.path, directives=directives, frames=frames, topics=self.topics,
+        return read_bag_picture(self.path, models=models, frames=frames, topics=self.topics,
                                 camera_frames=self.camera_frames)
 
 
@@ -291,15 +292,15 @@ def registered_color(depth: np.ndarray, camera: CameraModel, color: np.ndarray,
     return out
 
 
-def read_bag_picture(path, *, directives: str, frames: int, topics: CameraTopics = CameraTopics(),
+def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTopics = CameraTopics(),
                      camera_frames: CameraFrames = CameraFrames()) -> BagPicture:
     """The picture of the scene in the rosbag2 at ``path`` (a bag folder, or its one
     ``.db3`` or ``.mcap`` file), as the live camera gives it.
 
     Parameters
     ----------
-    directives : str
-        The cell's model directives: the self-filter renders its robot.
+    models : workcell.scenario.ModelFiles
+        The cell's models (a scenario's): the self-filter renders its robot.
     frames : int
         Depth frames to filter (median), from the bag's first.
 
@@ -338,19 +339,19 @@ def read_bag_picture(path, *, directives: str, frames: int, topics: CameraTopics
         raise BagError(f"{where}: the depth images on {clip(topics.depth)} have no return in any pixel (all zero or "
                        f"NaN{' after the median' if len(images) > 1 else ''}): the camera saw nothing; record with "
                        f"its emitter on and the cell in its range")
-    models = []
+    placed = []
     for info, topic, info_topic, message in ((depth_info, topics.depth, topics.depth_info, first),
                                              (color_info, color_topic, topics.color_info, color_message)):
         X_WC = _pose_in_world(poses, str(message.header.frame_id), camera_frames.world, topic, where)
         try:
-            models.append(camera_model_from_info(info, X_WC))
+            placed.append(camera_model_from_info(info, X_WC))
         except ImageMessageError as err:
             raise BagError(f"{where}: the CameraInfo on {clip(info_topic)}: {err}") from err
-    camera, color_camera = models
+    camera, color_camera = placed
     notes = []
     if len(images) < frames:
         notes.append(f"the bag holds {held} depth frame{'s' * (held != 1)} on {clip(topics.depth)}, fewer than the "
                      f"{frames} asked: the depth is the median of {len(images)}")
     frame = Frame(depth=depth, color=registered_color(depth, camera, color, color_camera), camera=camera,
-                  robot_mask=robot_mask(directives, joints, camera, depth.shape), color_hd=color, color_camera=color_camera)
+                  robot_mask=robot_mask(models, joints, camera, depth.shape), color_hd=color, color_camera=color_camera)
     return BagPicture(frame=frame, frames=len(images), frames_asked=frames, joints=joints, notes=notes)

@@ -24,7 +24,7 @@ from workcell.scenario import DEFAULT_SCENARIO
 from workcell.station import build_station
 
 CHANGED = DEFAULT_SCENARIO.parent / "changed.yaml"
-DIRECTIVES = load_scenario(CHANGED).models.directives
+MODELS = load_scenario(CHANGED).models
 
 
 @pytest.fixture(scope="module")
@@ -33,14 +33,6 @@ def demos(request, tmp_path_factory):
     path = tmp_path_factory.mktemp("camera_bags") / "lfd.db"
     shutil.copy(source_database(request), path)
     return path
-
-
-@pytest.fixture(scope="module")
-def changed_scene():
-    """(station, context, the live camera's frame) of the changed scene."""
-    station = build_station(load_scenario(CHANGED))
-    context = station.create_context()
-    return station, context, capture(station, context, frames=9)
 
 
 def _perceived(argv: list, capsys) -> dict:
@@ -91,12 +83,18 @@ def test_a_recorded_scene_is_perceived_as_the_live_camera_does(depth, storage, m
     assert (tmp_path / "bag.png").is_file()
 
 
-def test_the_bag_replays_the_live_cameras_frame(changed_scene, tmp_path):
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["changed.yaml", "double_cup.yaml"])
+def test_the_bag_replays_the_live_cameras_frame(scenario, tmp_path):
     """32FC1 depth and raw colour: the frame perception takes is the live one (the camera
-    poses to 1e-15 through their quaternions), the robot's pixels the same."""
-    station, context, frame = changed_scene
+    poses to 1e-15 through their quaternions), the robot's pixels the same (with either
+    gripper)."""
+    loaded = load_scenario(DEFAULT_SCENARIO.parent / scenario)
+    station = build_station(loaded)
+    context = station.create_context()
+    frame = capture(station, context, frames=9)
     record_scene_bag(station, context, tmp_path / "scene", frames=9, storage="mcap")
-    picture = read_bag_picture(tmp_path / "scene", directives=DIRECTIVES, frames=9)
+    picture = read_bag_picture(tmp_path / "scene", models=loaded.models, frames=9)
     assert picture.frames == 9 and picture.notes == []
     assert np.array_equal(picture.frame.depth, frame.depth)
     assert np.array_equal(picture.frame.color_hd, frame.color_hd)
@@ -121,7 +119,7 @@ def test_fewer_frames_than_asked_are_said(demos, tmp_path, capsys):
 @pytest.mark.parametrize("depth, color", [("32FC1", "raw"), ("16UC1", "jpeg"), ("32FC1", "png"), ("16UC1", "raw")])
 def test_every_encoding_and_storage_reads_back(storage, depth, color, tmp_path):
     spec = SyntheticBag(storage=storage, depth_encoding=depth, color_format=color)
-    picture = read_bag_picture(write_bag(tmp_path / "bag", spec), directives=DIRECTIVES, frames=9)
+    picture = read_bag_picture(write_bag(tmp_path / "bag", spec), models=MODELS, frames=9)
     images = depth_images(spec)
     if depth == "16UC1":  # 0 for no return and for too far
         images = [np.where(np.isinf(d), np.float32(0), d) for d in images]

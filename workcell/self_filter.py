@@ -2,8 +2,8 @@
 
 The simulator knows which pixels are the robot's from its label image
 (:func:`workcell.camera.capture`). For a picture from elsewhere, :func:`robot_mask`
-renders the cell alone (torso, table, arms and grippers from the scenario's directives,
-no parts or obstacles) at the arms' joints, seen by the picture's camera (its
+renders the cell alone (torso, table, arms and grippers from the scenario's models, no
+parts or obstacles) at the arms' joints, seen by the picture's camera (its
 intrinsics and pose), and takes the robot's labels there, as the simulator's label
 image gives them. Unlike the simulator's, it cannot know what stands between the camera
 and the robot: such a thing is masked with the robot. (A depth test against the
@@ -32,18 +32,19 @@ from pydrake.systems.sensors import CameraInfo, ImageLabel16I, RgbdSensor
 
 from workcell.camera import RENDERER_NAME, CameraModel
 from workcell.cell import add_cell
+from workcell.scenario import ModelFiles
 
 __all__ = ["robot_mask"]
 _CLIPPING = (0.05, 10.0)  # m, as the station's cameras
 
 
-def robot_mask(directives: str, joints: dict, camera: CameraModel, shape: tuple) -> np.ndarray:
+def robot_mask(models: ModelFiles, joints: dict, camera: CameraModel, shape: tuple) -> np.ndarray:
     """The robot's pixels, array shape (h, w) of bool, in a depth image of ``camera``.
 
     Parameters
     ----------
-    directives : str
-        The cell's model directives (a scenario's ``models.directives``).
+    models : workcell.scenario.ModelFiles
+        The cell's models (a scenario's): its directives and the arms' gripper.
     joints : dict of arm -> array, shape (6,)
         Each arm's joint positions (rad) when the picture was taken.
     camera : CameraModel
@@ -54,7 +55,7 @@ def robot_mask(directives: str, joints: dict, camera: CameraModel, shape: tuple)
     height, width = shape
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
-    cell = add_cell(plant, directives)
+    cell = add_cell(plant, models.directives, gripper_model=models.gripper_model)
     plant.Finalize()
     scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams()))
     info = CameraInfo(width=width, height=height, focal_x=camera.fx, focal_y=camera.fy, center_x=camera.cx,
