@@ -28,26 +28,32 @@ angle that is not finite, a stamp or receive time before 1970, a topic with one 
 every file of the bag it would open (the path given, metadata.yaml and the storage files
 it lists) must be a regular file (a named pipe, a device or a folder is named as such and
 never opened) of bounded size (:data:`MAX_METADATA_BYTES`, :data:`MAX_STORAGE_BYTES`).
-A damaged or cut bag is named so.
+A damaged or cut bag is named so (:mod:`lfd.bag_files`, which every reader of bags opens
+them with).
 """
 
 from __future__ import annotations
 
-import os
 import struct
 from dataclasses import dataclass
-from pathlib import Path, PurePath
+from pathlib import Path
 
 import numpy as np
-import yaml
-from rosbags.rosbag2 import Reader
 
+from lfd.bag_files import (
+    MAX_METADATA_BYTES,
+    MAX_STORAGE_BYTES,
+    BagError,
+    deserialized,
+    open_bag,
+    raw_messages,
+    topic_connections,
+)
 from lfd.demo import Demo, check_demo
 from workcell.assembly import ARMS
-from workcell.errors import UserError, clip, cut
+from workcell.errors import clip
 from workcell.poses import rows_from_poses
-from workcell.reading import read_bounded, regular_file
-from workcell.ros2_types import IO_STATES, JOINT_STATE, MAX_PIN, joint_names, typestore
+from workcell.ros2_types import IO_STATES, JOINT_STATE, MAX_PIN, joint_names
 
 __all__ = ["BagError", "BagTopics", "Recording", "bag_topics", "read_recording", "resample", "demo_from_bag",
            "RATE_HZ", "MAX_GAP_S", "MAX_METADATA_BYTES", "MAX_STORAGE_BYTES", "MAX_IO_GAP_S", "DEFAULT_JOINT_TOPIC", "DEFAULT_IO_TOPIC", "DEFAULT_PREFIXES",
@@ -61,15 +67,7 @@ DEFAULT_IO_TOPIC = "/io_and_status_controller/io_states"  # the driver's GPIO co
 DEFAULT_PREFIXES = {"left": "left_", "right": "right_"}  # the driver's tf_prefix of each arm
 DEFAULT_PINS = {"left": 0, "right": 1}  # digital outputs 0 and 1 switch the two suction valves
 _SHOWN_NAMES = 8
-MAX_METADATA_BYTES = 1 << 20  # metadata.yaml, which rosbags reads whole: a few KiB for any recording
-MAX_STORAGE_BYTES = 8 << 30  # one .db3 or .mcap file: an hour of the driver's topics is well under 1 GiB
-_STORAGE_SUFFIXES = (".db3", ".mcap", ".zstd")
-_BAG = "rosbag2 (the folder 'ros2 bag record' wrote, or its .db3 or .mcap file)"
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/msg/Time in little-endian CDR
-
-
-class BagError(UserError):
-    """A rosbag2 that cannot be imported as a demo; the message names the problem and the fix."""
 
 
 @dataclass(frozen=True)
@@ -155,106 +153,6 @@ class Recording:
     switching_pins: dict
 
 
-def _open(path: Path):
-    """The bag's rosbags Reader, opened."""
-    where = clip(path, 200)
-    if not path.exists():
-        raise BagError(f"{where}: no such file or folder; give the folder 'ros2 bag record' wrote")
-    _check_files(path)
-    try:
-        reader = Reader(path)
-        reader.open()
-    except Exception as err:  # rosbags, sqlite, mcap, YAML: a folder or file rosbags cannot read
-        looks_like_one = (path / "metadata.yaml").is_file() if path.is_dir() else path.suffix in _STORAGE_SUFFIXES
-        fix = ("the bag is damaged or cut short (copied while 'ros2 bag record' was still writing?): copy it again "
-               "from the recording computer, or record again" if looks_like_one else
-               "give the folder 'ros2 bag record' wrote (its metadata.yaml and .db3 or .mcap files)")
-        raise BagError(f"{where}: not a rosbag2 lfd can read ({type(err).__name__}: {cut(str(err), 160)}); "
-                       f"{fix}") from err
-    return reader
-
-
-def _check_files(path: Path) -> None:
-    """Every file of the bag rosbags would open is a regular file of bounded size: a
-    named pipe, a device or a folder in its place is named as such and never opened
-    (rosbags would wait on a pipe for ever and read a device without end)."""
-    if not path.is_dir():
-        _check_storage_file(path)
-        return
-    metadata = path / "metadata.yaml"
-    names = []
-    if metadata.exists() or metadata.is_symlink():
-        raw = read_bounded(metadata, what=f"bag's metadata.yaml; give the {_BAG}", limit=MAX_METADATA_BYTES,
-                           error=BagError, too_large="not the metadata.yaml 'ros2 bag record' writes (a few "
-                                                     "KiB); give the folder it wrote")
-        names = _listed_files(raw)
-    with os.scandir(path) as entries:
-        names += [e.name for e in entries if e.name.endswith(_STORAGE_SUFFIXES)]
-    for name in dict.fromkeys(names):
-        member = path / name
-        if member.exists() or member.is_symlink():
-            _check_storage_file(member)
-
-
-def _listed_files(raw: bytes) -> list:
-    """The file names metadata.yaml lists (``relative_file_paths``), as rosbags takes
-    them (the last part of each); none when it cannot be read (rosbags then says why)."""
-    try:
-        data = yaml.safe_load(raw)
-        listed = data["rosbag2_bagfile_information"]["relative_file_paths"]
-    except Exception:  # not YAML, not a bag's metadata: rosbags' own refusal names it
-        return []
-    if not isinstance(listed, list):
-        return []
-    return [PurePath(x).name for x in listed if isinstance(x, str) and PurePath(x).name]
-
-
-def _check_storage_file(path: Path) -> None:
-    regular_file(path, what=_BAG, error=BagError)
-    size = path.stat().st_size
-    if size > MAX_STORAGE_BYTES:
-        raise BagError(f"{clip(path, 200)}: {size / (1 << 30):.3g} GiB, larger than the "
-                       f"{MAX_STORAGE_BYTES >> 30} GiB lfd reads of one bag file (an hour of the driver's "
-                       f"topics is under 1 GiB); record the demo alone ('ros2 bag record' of the joint states and "
-                       f"IO topics) or split the bag ('ros2 bag convert')")
-
-
-def _connections(reader, topic: str, msgtype: str, where: str, option: str) -> list:
-    """The bag's connections of ``topic``, which must hold ``msgtype`` messages."""
-    found = [c for c in reader.connections if c.topic == topic]
-    if not found:
-        topics = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections})
-        shown = ", ".join(topics[:12]) + (f" and {len(topics) - 12} more" if len(topics) > 12 else "")
-        raise BagError(f"{where}: no topic {clip(topic)} in the bag (it holds {shown or 'no topics'}); record it "
-                       f"('ros2 bag record {clip(topic)} ...') or name the topic that has the {msgtype} messages "
-                       f"with {option}")
-    wrong = [c for c in found if c.msgtype != msgtype]
-    if wrong:
-        raise BagError(f"{where}: topic {clip(topic)} holds {clip(wrong[0].msgtype)} messages, not {msgtype}; name "
-                       f"the right topic with {option}")
-    if not sum(c.msgcount for c in found):
-        raise BagError(f"{where}: topic {clip(topic)} holds no messages; record again with the driver running")
-    return found
-
-
-def _raw_messages(reader, connections: list, where: str):
-    """(receive time ns, CDR bytes) of ``connections``, in the bag's order."""
-    try:
-        for _, timestamp, raw in reader.messages(connections=connections):
-            yield timestamp, raw
-    except Exception as err:  # sqlite or mcap: a damaged file
-        raise BagError(f"{where}: the bag cannot be read on {clip(connections[0].topic)} ({type(err).__name__}: "
-                       f"{cut(str(err), 160)}); the bag is damaged: record again") from err
-
-
-def _deserialized(raw, msgtype: str, topic: str, where: str):
-    try:
-        return typestore().deserialize_cdr(raw, msgtype)
-    except Exception as err:  # a corrupt record, a definition that does not match the data
-        raise BagError(f"{where}: a message on {clip(topic)} cannot be read as {msgtype} ({type(err).__name__}: "
-                       f"{cut(str(err), 160)}); the bag is damaged: record again") from err
-
-
 def _aligned(position: int, alignment: int) -> int:
     """CDR alignment: counted from the end of the 4-byte encapsulation header."""
     return 4 + -(-(position - 4) // alignment) * alignment
@@ -302,9 +200,9 @@ class _JointStateLayout:
 def _joint_messages(reader, connections: list, topic: str, where: str):
     """(index, receive ns, names, stamp ns, positions) of the JointState messages on ``connections``."""
     layout = None
-    for k, (received, raw) in enumerate(_raw_messages(reader, connections, where)):
+    for k, (received, raw) in enumerate(raw_messages(reader, connections, where)):
         if layout is None or not layout.matches(raw):
-            message = _deserialized(raw, JOINT_STATE, topic, where)
+            message = deserialized(raw, JOINT_STATE, topic, where)
             stamp = int(message.header.stamp.sec) * 1_000_000_000 + int(message.header.stamp.nanosec)
             positions = np.asarray(message.position, dtype=float)
             if len(positions) != len(message.name):
@@ -319,7 +217,7 @@ def _joint_messages(reader, connections: list, topic: str, where: str):
 def _joint_states(reader, topic: str, arms: list, topics: BagTopics, where: str) -> dict:
     """arm -> (stamps ns (n,), received ns (n,), positions (n, 6)) of one JointState topic."""
     option = "--topic" if topics.joints["left"] == topics.joints["right"] else f"--topic-{arms[0]}"
-    connections = _connections(reader, topic, JOINT_STATE, where, option)
+    connections = topic_connections(reader, topic, JOINT_STATE, where, option)
     wanted = {arm: joint_names(topics.prefixes[arm]) for arm in arms}
     out: dict[str, tuple[list, list, list, list]] = {arm: ([], [], [], []) for arm in arms}
     seen: list[str] = []  # the joint names met, for the error that lists them
@@ -428,16 +326,16 @@ def _io_states(reader, arm: str, topics: BagTopics, where: str) -> tuple:
     """(received ns (m,), suction on (m,), the digital outputs that switch) of the arm's IO topic and pin."""
     topic, pin = topics.io[arm], topics.pins[arm]
     option = "--io-topic" if topics.io["left"] == topics.io["right"] else f"--io-topic-{arm}"
-    connections = _connections(reader, topic, IO_STATES, where, option)
+    connections = topic_connections(reader, topic, IO_STATES, where, option)
     received_ns: list[int] = []
     states: list[bool] = []
     known: dict[bytes, dict[int, bool]] = {}  # message bytes -> pin -> state
     last: dict[int, bool] | None = None
     switching: set[int] = set()
-    for k, (received, raw) in enumerate(_raw_messages(reader, connections, where)):
+    for k, (received, raw) in enumerate(raw_messages(reader, connections, where)):
         raw = bytes(raw)
         if raw not in known:  # the same bytes, the same states: a few distinct messages in a recording
-            message = _deserialized(raw, IO_STATES, topic, where)
+            message = deserialized(raw, IO_STATES, topic, where)
             known[raw] = {int(d.pin): bool(d.state) for d in message.digital_out_states}
         outputs = known[raw]
         if outputs != last:
@@ -476,7 +374,7 @@ def read_recording(path, topics: BagTopics) -> Recording:
     """
     path = Path(path)
     where = clip(path, 200)
-    reader = _open(path)
+    reader = open_bag(path)
     try:
         joints = {}
         for topic in dict.fromkeys(topics.joints.values()):

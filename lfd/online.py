@@ -291,7 +291,7 @@ class OnlinePhase:
     def perceive(self) -> PerceivedScene:
         """Take the head camera's picture (median of ``frames`` depth frames), or the
         phase's bag's, find and identify the objects. Raises RefusedError when the camera
-        sees no table or an empty one; lfd.bags.BagError when the bag holds no picture."""
+        sees no table or an empty one; lfd.bag_files.BagError when the bag holds no picture."""
         start = time.perf_counter()
         with self.clock.stage("perception"):
             notes: list = []

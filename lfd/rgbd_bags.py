@@ -17,11 +17,11 @@ Kinect ROS driver's by default):
   :data:`MAX_JOINTS_OFFSET_S` from it): the robot's own pixels are masked by rendering
   the cell at those joints (:func:`workcell.self_filter.robot_mask`).
 
-The bag is opened with the demo reader's checks (:mod:`lfd.bags`: every file a regular
-file of bounded size, a damaged bag named so, a missing topic listed with the topics
-there are); images are read only near the frames used, and each message is checked
+The bag is opened with the demo reader's checks (:mod:`lfd.bag_files`: every file a
+regular file of bounded size, a damaged bag named so, a missing topic listed with the
+topics there are); images are read only near the frames used, and each message is checked
 against its CameraInfo. A bag that cannot give a picture is refused with a
-:class:`lfd.bags.BagError` naming the problem and the fix.
+:class:`lfd.bag_files.BagError` naming the problem and the fix.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lfd.bags import BagError, _connections, _deserialized, _open, _raw_messages
+from lfd.bag_files import BagError, deserialized, open_bag, raw_messages, topic_connections
 from workcell.assembly import ARMS
 from workcell.camera import CameraModel, Frame, median_depth, pixel_rays, project
 from workcell.errors import clip
@@ -54,7 +54,8 @@ from workcell.ros2_types import JOINT_STATE, joint_names
 from workcell.scenario import ModelFiles
 from workcell.self_filter import robot_mask
 
-__all__ = ["SceneBag", "BagPicture", "read_bag_picture", "registered_color", "MAX_SYNC_S", "MAX_JOINTS_OFFSET_S", "MAX_TF_MESSAGES"]
+__all__ = ["SceneBag", "BagPicture", "read_bag_picture", "registered_color", "MAX_SYNC_S", "MAX_JOINTS_OFFSET_S",
+           "MAX_TF_MESSAGES"]
 
 MAX_SYNC_S = 0.02  # colour and depth of one frame: a synchronised driver stamps them within a millisecond
 MAX_JOINTS_OFFSET_S = 0.1  # the joints the self-filter renders: at most this long before or after the picture
@@ -103,18 +104,22 @@ class SceneBag:
                                 camera_frames=self.camera_frames)
 
 
-def _stamp_of(raw) -> int:
-    sec, nanosec = _STAMP.unpack_from(bytes(raw[4:12]))
-    return sec * 1_000_000_000 + nanosec
+def _stamp_of(raw, msgtype: str, topic: str, where: str) -> int:
+    """The header stamp (ns) of a message's CDR bytes: read in place when little-endian
+    (what ROS 2 writes), else from the message deserialized."""
+    if len(raw) >= 12 and bytes(raw[:2]) == b"\x00\x01":
+        sec, nanosec = _STAMP.unpack_from(bytes(raw[4:12]))
+        return sec * 1_000_000_000 + nanosec
+    return stamp_ns(deserialized(raw, msgtype, topic, where).header.stamp)
 
 
 def _option(name: str) -> str:
     return f"--{name.replace('_', '-')}-topic"
 
 
-def _read(raw, msgtype: str, topic: str, where: str, k: int, read):
+def _read(raw, *, msgtype: str, topic: str, where: str, k: int, read):
     """``read`` of message ``k`` on ``topic``; its ImageMessageError said with the bag and the message."""
-    message = _deserialized(raw, msgtype, topic, where)
+    message = deserialized(raw, msgtype, topic, where)
     try:
         return message, read(message)
     except ImageMessageError as err:
@@ -124,14 +129,14 @@ def _read(raw, msgtype: str, topic: str, where: str, k: int, read):
 def _depth_frames(reader, topics: CameraTopics, frames: int, where: str) -> tuple:
     """(images (n,) of shape (h, w), their stamps ns, the first one's receive time ns,
     the first message, how many the topic holds)."""
-    connections = _connections(reader, topics.depth, IMAGE, where, _option("depth"))
+    connections = topic_connections(reader, topics.depth, IMAGE, where, _option("depth"))
     held = sum(c.msgcount for c in connections)
     images: list[np.ndarray] = []
     stamps: list[int] = []
     first = None
     received = 0
-    for k, (receive_ns, raw) in enumerate(_raw_messages(reader, connections, where)):
-        message, depth = _read(raw, IMAGE, topics.depth, where, k, depth_from_message)
+    for k, (receive_ns, raw) in enumerate(raw_messages(reader, connections, where)):
+        message, depth = _read(raw, msgtype=IMAGE, topic=topics.depth, where=where, k=k, read=depth_from_message)
         if images and depth.shape != images[0].shape:
             raise BagError(f"{where}: depth image {k} on {clip(topics.depth)} is {depth.shape[1]} x {depth.shape[0]}, "
                            f"the first {images[0].shape[1]} x {images[0].shape[0]}: record one camera mode")
@@ -141,15 +146,18 @@ def _depth_frames(reader, topics: CameraTopics, frames: int, where: str) -> tupl
         stamps.append(stamp_ns(message.header.stamp))
         if len(images) == frames:
             break
+    if not images:
+        raise BagError(f"{where}: topic {clip(topics.depth)} holds no messages; record again with the camera "
+                       f"driver running")
     return images, stamps, received, first, held
 
 
-def _nearest(reader, connections: list, stamp: int, received: int, where: str):
+def _nearest(reader, connections: list, *, msgtype: str, stamp: int, received: int, where: str):
     """(index, raw) of the message of ``connections`` stamped nearest to ``stamp``,
     among those received within :data:`_WINDOW_NS` of ``received``; None when none was."""
     best = None
     for k, raw in enumerate(_window(reader, connections, received, where)):
-        offset = abs(_stamp_of(raw) - stamp)
+        offset = abs(_stamp_of(raw, msgtype, connections[0].topic, where) - stamp)
         if best is None or offset < best[0]:
             best = (offset, k, raw)
     return None if best is None else best[1:]
@@ -170,33 +178,35 @@ def _color_connections(reader, topics: CameraTopics, where: str) -> tuple:
     for topic in (topics.color, topics.compressed_color):
         found = [c for c in reader.connections if c.topic == topic]
         if found and found[0].msgtype in (IMAGE, COMPRESSED_IMAGE):
-            return topic, _connections(reader, topic, found[0].msgtype, where, _option("color")), found[0].msgtype
+            kind = found[0].msgtype
+            return topic, topic_connections(reader, topic, kind, where, _option("color")), kind
     found = [c for c in reader.connections if c.topic == topics.color]
     if found:
         raise BagError(f"{where}: topic {clip(topics.color)} holds {clip(found[0].msgtype)} messages, not {IMAGE} or "
                        f"{COMPRESSED_IMAGE}; name the colour image's topic with {_option('color')}")
-    _connections(reader, topics.color, IMAGE, where, _option("color"))  # refuses: the topics there are
+    topic_connections(reader, topics.color, IMAGE, where, _option("color"))  # refuses: the topics there are
     raise AssertionError("unreachable")
 
 
-def _image_near(reader, topic: str, connections: list, msgtype: str, stamp: int, received: int, where: str, read,
+def _image_near(reader, connections: list, *, msgtype: str, stamp: int, received: int, where: str, read,
                 what: str) -> tuple:
-    """(message, what ``read`` made of it) of the message on ``topic`` nearest to ``stamp``,
-    refused when it is more than :data:`MAX_SYNC_S` away."""
-    found = _nearest(reader, connections, stamp, received, where)
+    """(message, what ``read`` made of it) of the message of ``connections`` nearest to
+    ``stamp``, refused when it is more than :data:`MAX_SYNC_S` away."""
+    topic = connections[0].topic
+    found = _nearest(reader, connections, msgtype=msgtype, stamp=stamp, received=received, where=where)
     if found is None:
         raise BagError(f"{where}: no {what} on {clip(topic)} was recorded within {_WINDOW_NS * 1e-9:g} s of the first "
                        f"depth image: record the camera's topics together (one 'ros2 bag record')")
     k, raw = found
-    offset = (_stamp_of(raw) - stamp) * 1e-9
+    offset = (_stamp_of(raw, msgtype, topic, where) - stamp) * 1e-9
     if abs(offset) > MAX_SYNC_S:
         raise BagError(f"{where}: the {what} on {clip(topic)} nearest to the first depth image is stamped "
                        f"{offset * 1000:+.1f} ms from it (at most {MAX_SYNC_S * 1000:g} ms): they are not one "
                        f"picture; turn on the driver's synchronised capture (colour and depth of each frame)")
-    return _read(raw, msgtype, topic, where, k, read)
+    return _read(raw, msgtype=msgtype, topic=topic, where=where, k=k, read=read)
 
 
-def _checked_size(info, image_shape: tuple, image_topic: str, info_topic: str, option: str, where: str) -> None:
+def _checked_size(info, image_shape: tuple, *, image_topic: str, info_topic: str, option: str, where: str) -> None:
     height, width = image_shape[:2]
     if (int(info.width), int(info.height)) != (width, height):
         raise BagError(f"{where}: the image on {clip(image_topic)} is {width} x {height} pixels, its CameraInfo on "
@@ -206,13 +216,13 @@ def _checked_size(info, image_shape: tuple, image_topic: str, info_topic: str, o
 
 def _static_poses(reader, topics: CameraTopics, where: str) -> dict:
     """child frame -> (parent frame, X_PC (4, 4)) of every transform on ``/tf_static``."""
-    connections = _connections(reader, topics.tf_static, TF_MESSAGE, where, _option("tf"))
+    connections = topic_connections(reader, topics.tf_static, TF_MESSAGE, where, _option("tf"))
     if sum(c.msgcount for c in connections) > MAX_TF_MESSAGES:
         raise BagError(f"{where}: {clip(topics.tf_static)} holds more than {MAX_TF_MESSAGES} messages; static "
                        f"transforms are a few: record the drivers' /tf_static")
     poses = {}
-    for k, (_, raw) in enumerate(_raw_messages(reader, connections, where)):
-        message = _deserialized(raw, TF_MESSAGE, topics.tf_static, where)
+    for k, (_, raw) in enumerate(raw_messages(reader, connections, where)):
+        message = deserialized(raw, TF_MESSAGE, topics.tf_static, where)
         for transform in message.transforms:
             try:
                 poses[str(transform.child_frame_id)] = (str(transform.header.frame_id),
@@ -246,14 +256,14 @@ def _pose_in_world(poses: dict, frame: str, world: str, image_topic: str, where:
 
 def _joints(reader, topics: CameraTopics, stamp: int, received: int, where: str) -> dict:
     """arm -> joint positions (6,) of the JointState nearest to ``stamp`` naming the arm's joints."""
-    connections = _connections(reader, topics.joints, JOINT_STATE, where, _option("joint"))
+    connections = topic_connections(reader, topics.joints, JOINT_STATE, where, _option("joint"))
     wanted = {arm: joint_names(topics.prefixes[arm]) for arm in ARMS}
     best: dict = {}
     for k, raw in enumerate(_window(reader, connections, received, where)):
-        offset = abs(_stamp_of(raw) - stamp)
+        offset = abs(_stamp_of(raw, JOINT_STATE, topics.joints, where) - stamp)
         if all(arm in best and best[arm][0] <= offset for arm in ARMS):
             continue
-        message = _deserialized(raw, JOINT_STATE, topics.joints, where)
+        message = deserialized(raw, JOINT_STATE, topics.joints, where)
         index = {str(n): i for i, n in enumerate(message.name)}
         position = np.asarray(message.position, dtype=float)
         for arm in ARMS:
@@ -315,25 +325,31 @@ def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTop
     """
     path = Path(path)
     where = clip(path, 200)
-    reader = _open(path)
+    reader = open_bag(path)
     try:
         images, stamps, received, first, held = _depth_frames(reader, topics, frames, where)
         stamp = stamps[0]
-        depth_info_connections = _connections(reader, topics.depth_info, CAMERA_INFO, where, _option("depth_info"))
-        depth_info, _ = _image_near(reader, topics.depth_info, depth_info_connections, CAMERA_INFO, stamp, received,
-                                    where, lambda m: m, "CameraInfo")
+        depth_info_connections = topic_connections(reader, topics.depth_info, CAMERA_INFO, where,
+                                                   _option("depth_info"))
+        depth_info, _ = _image_near(reader, depth_info_connections, msgtype=CAMERA_INFO, stamp=stamp,
+                                    received=received, where=where, read=lambda m: m, what="CameraInfo")
         color_topic, color_connections, color_type = _color_connections(reader, topics, where)
-        color_message, color = _image_near(reader, color_topic, color_connections, color_type, stamp, received, where,
-                                           color_from_message, "colour image")
-        color_info_connections = _connections(reader, topics.color_info, CAMERA_INFO, where, _option("color_info"))
-        color_info, _ = _image_near(reader, topics.color_info, color_info_connections, CAMERA_INFO,
-                                    stamp_ns(color_message.header.stamp), received, where, lambda m: m, "CameraInfo")
+        color_message, color = _image_near(reader, color_connections, msgtype=color_type, stamp=stamp,
+                                           received=received, where=where, read=color_from_message,
+                                           what="colour image")
+        color_info_connections = topic_connections(reader, topics.color_info, CAMERA_INFO, where,
+                                                   _option("color_info"))
+        color_info, _ = _image_near(reader, color_info_connections, msgtype=CAMERA_INFO,
+                                    stamp=stamp_ns(color_message.header.stamp), received=received, where=where,
+                                    read=lambda m: m, what="CameraInfo")
         poses = _static_poses(reader, topics, where)
         joints = _joints(reader, topics, stamp, received, where)
     finally:
         reader.close()
-    _checked_size(depth_info, images[0].shape, topics.depth, topics.depth_info, _option("depth_info"), where)
-    _checked_size(color_info, color.shape, color_topic, topics.color_info, _option("color_info"), where)
+    _checked_size(depth_info, images[0].shape, image_topic=topics.depth, info_topic=topics.depth_info,
+                  option=_option("depth_info"), where=where)
+    _checked_size(color_info, color.shape, image_topic=color_topic, info_topic=topics.color_info,
+                  option=_option("color_info"), where=where)
     depth = median_depth(images)
     if not np.any(np.isfinite(depth) & (depth > 0)):
         raise BagError(f"{where}: the depth images on {clip(topics.depth)} have no return in any pixel (all zero or "
