@@ -54,6 +54,8 @@ class SyntheticBag:
     zero_depth: bool = False
     color_offset_ns: int = 0  # the colour stamped this much after the depth
     tf_frames: tuple = ("depth_camera_link", "rgb_camera_link")  # the frames /tf_static places
+    distortion: bool = False  # the colour CameraInfo's D not zero
+    cut_depth: bool = False  # the depth images' data a row short
 
 
 def depth_images(spec: SyntheticBag) -> list:
@@ -111,6 +113,8 @@ def write_bag(path: Path, spec: SyntheticBag, topics: CameraTopics = CameraTopic
             message = depth_message(depth, spec.depth_encoding, stamp=stamp, frame_id=frames.depth)
             if spec.encoding is not None:
                 message.encoding = spec.encoding
+            if spec.cut_depth:
+                message.data = message.data[:-message.step]
             write(topics.depth, stamp, message)
             write(topics.depth_info, stamp, camera_info_message(depth_camera, width=info_shape[1],
                                                                 height=info_shape[0], stamp=stamp,
@@ -118,9 +122,11 @@ def write_bag(path: Path, spec: SyntheticBag, topics: CameraTopics = CameraTopic
             color_stamp = stamp + spec.color_offset_ns
             write(color_topic, color_stamp, color_message(color_image(spec), spec.color_format, stamp=color_stamp,
                                                           frame_id=frames.color))
-            write(topics.color_info, color_stamp, camera_info_message(
-                color_camera, width=spec.color_shape[1], height=spec.color_shape[0], stamp=color_stamp,
-                frame_id=frames.color))
+            info = camera_info_message(color_camera, width=spec.color_shape[1], height=spec.color_shape[0],
+                                       stamp=color_stamp, frame_id=frames.color)
+            if spec.distortion:
+                info.d = np.array([0.1, -0.05, 0.0, 0.0, 0.01])
+            write(topics.color_info, color_stamp, info)
             write(topics.joints, stamp, store.types[JOINT_STATE](
                 header=header(stamp, ""), name=names, position=positions, velocity=np.zeros(12),
                 effort=np.zeros(12)))

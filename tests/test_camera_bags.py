@@ -153,8 +153,11 @@ def test_every_encoding_and_storage_reads_back(storage, depth, color, tmp_path):
     (SyntheticBag(tf_frames=("rgb_camera_link",)), ["/tf_static does not place depth_camera_link",
                                                     "/depth/image_raw", "in world", "rgb_camera_link"]),
     (SyntheticBag(without=("/joint_states",)), ["no topic /joint_states", "--joint-topic"]),
+    (SyntheticBag(distortion=True), ["the CameraInfo on /rgb/camera_info", "lens distortion (plumb_bob, D = 0.1",
+                                     "rectified"]),
+    (SyntheticBag(cut_depth=True), ["message 0 on /depth/image_raw", "does not hold its pixels", "damaged"]),
 ], ids=["missing topic", "encoding", "no camera info", "no colour", "sizes", "all zero", "stamps apart", "no tf",
-        "no joints"])
+        "no joints", "distortion", "cut image"])
 def test_a_bad_bag_is_refused_with_the_fix_and_nothing_written(spec, words, tmp_path, capsys):
     bag = write_bag(tmp_path / "bag", spec)
     png = tmp_path / "perception.png"

@@ -126,9 +126,8 @@ def record_scene_bag(station, context, out, *, frames: int = DEFAULT_FRAMES, sto
                 counts[topic] += 1
 
             tf = store.types[TF_MESSAGE](transforms=[
-                transform_message(depth_camera.X_WC, parent=camera_frames.world, child=camera_frames.depth, stamp=start),
-                transform_message(color_camera.X_WC, parent=camera_frames.world, child=camera_frames.color,
-                                  stamp=start)])
+                transform_message(camera.X_WC, parent=camera_frames.world, child=child, stamp=start)
+                for camera, child in ((depth_camera, camera_frames.depth), (color_camera, camera_frames.color))])
             write(topics.tf_static, start, tf)
             hd_port = station.diagram.GetOutputPort("color_image_hd")
             later = context.Clone()

@@ -6,8 +6,9 @@ import json
 from pathlib import Path
 
 from lfd.cli._camera_bags import add_topics, topics_of
-from lfd.cli._common import add_frames, add_scenario, command, output_file, output_folder
+from lfd.cli._common import MAX_FRAMES, add_scenario, at_least, command, output_file, output_folder
 from workcell import build_station, load_scenario
+from workcell.camera import DEFAULT_FRAMES
 from workcell.files import write_atomically
 from workcell.local_meshcat import local_meshcat
 from workcell.pictures import frame_cell, render_overview, write_html, write_png
@@ -29,7 +30,8 @@ def add_commands(commands) -> None:
                      _scene_record_bag)
     add_scenario(record)
     record.add_argument("--out", type=output_folder, required=True, help="the bag folder to make (must not exist)")
-    add_frames(record)
+    record.add_argument("--frames", type=at_least(1, MAX_FRAMES), default=DEFAULT_FRAMES,
+                        help=f"frames to record, at 30 Hz (default {DEFAULT_FRAMES}: what lfd perceive filters)")
     record.add_argument("--storage", choices=sorted(STORAGES), default="sqlite3",
                         help="the bag's storage (default: sqlite3, ROS 2 Humble's)")
     record.add_argument("--color", choices=COLOR_FORMATS, default="raw",
