@@ -65,14 +65,17 @@ def _worst(live: dict, other: dict) -> tuple:
 
 # 32FC1 with raw (or PNG) colour is the simulated picture bit for bit: the detections agree
 # to 1e-12 mm (the camera's pose goes through a quaternion). 16UC1 rounds depth to 1 mm:
-# measured 0.086 mm and 0.027 degrees at most in this scene.
+# measured 0.086 mm and 0.027 degrees at most in this scene; JPEG (quality 95) moves the
+# colour edges: 0.105 mm and 0.060 degrees.
 @pytest.mark.slow
-@pytest.mark.parametrize("depth, storage, mm, deg", [("32FC1", "sqlite3", 1e-6, 1e-6), ("16UC1", "mcap", 0.1, 0.05)])
-def test_a_recorded_scene_is_perceived_as_the_live_camera_does(depth, storage, mm, deg, live, demos, tmp_path,
-                                                               capsys):
+@pytest.mark.parametrize("depth, color, storage, mm, deg", [("32FC1", "raw", "sqlite3", 1e-6, 1e-6),
+                                                            ("16UC1", "raw", "mcap", 0.1, 0.05),
+                                                            ("32FC1", "jpeg", "mcap", 0.15, 0.1)])
+def test_a_recorded_scene_is_perceived_as_the_live_camera_does(depth, color, storage, mm, deg, live, demos,
+                                                               tmp_path, capsys):
     bag = tmp_path / "scene"
     status, out, err = run_lfd(["scene", "record-bag", "--scenario", CHANGED, "--out", bag, "--depth", depth,
-                                "--storage", storage], capsys)
+                                "--color", color, "--storage", storage], capsys)
     assert status == 0, err[-3000:]
     assert "9 frames" in out
     found = _perceived(["--db", demos, "--png", tmp_path / "bag.png", "--bag", bag], capsys)
