@@ -298,11 +298,12 @@ class OnlinePhase:
             if self.bag is None:
                 station = build_station(self.scenario)
                 frame = capture(station, station.create_context(), frames=self.frames)
+                assembly = station.assembly
             else:
                 picture = self.bag.picture(self.scenario.models, self.frames)
-                frame, notes = picture.frame, picture.notes
+                frame, notes, assembly = picture.frame, picture.notes, self.scenario.assembly
             try:
-                result = perceive_frame(frame, known=known_outlines(self.scenario.assembly.parts))
+                result = perceive_frame(frame, known=known_outlines(assembly.parts))
             except PerceptionError as err:
                 raise RefusedError(Refusal("perception", "nothing to perceive", str(err))) from err
             result.warnings.extend(notes)

@@ -65,6 +65,8 @@ class CameraTopics:
         ``/compressed`` as image_transport publishes it) and its CameraInfo.
     joints : str
         The arms' ``sensor_msgs/msg/JointState`` (the self-filter's joints).
+    tf_static : str
+        The static transforms that place the images' frames in the cell.
     prefixes : dict of arm -> str
         Each arm's joint-name prefix (the UR driver's ``tf_prefix``).
     """
