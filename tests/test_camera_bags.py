@@ -97,6 +97,8 @@ def test_the_bag_replays_the_live_cameras_frame(scenario, tmp_path):
     context = station.create_context()
     frame = capture(station, context, frames=9)
     record_scene_bag(station, context, tmp_path / "scene", frames=9, storage="mcap")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene"]
+    assert sorted(p.name for p in (tmp_path / "scene").iterdir()) == ["metadata.yaml", "scene.mcap"]
     picture = read_bag_picture(tmp_path / "scene", models=loaded.models, frames=9)
     assert picture.frames == 9 and picture.notes == []
     assert np.array_equal(picture.frame.depth, frame.depth)

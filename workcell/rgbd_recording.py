@@ -6,8 +6,8 @@ filters: the same noise, frame by frame) gives a depth image and its CameraInfo,
 colour camera's image and its CameraInfo, and the arms' JointState; ``/tf_static``
 places both cameras' optical frames in the cell's ``world`` frame once, at the start.
 Every message is stamped with its frame's time from ``start_ns`` and received 2 ms
-later. The bag is written beside ``out`` and moved there whole: a failed recording
-leaves nothing.
+later. The bag is written in a hidden folder beside ``out`` and moved there whole: a
+failed recording leaves nothing.
 """
 
 from __future__ import annotations
@@ -115,8 +115,12 @@ def record_scene_bag(station, context, out, *, frames: int = DEFAULT_FRAMES, sto
              color_format != "raw" else IMAGE, topics.color_info: CAMERA_INFO, topics.joints: JOINT_STATE,
              topics.tf_static: TF_MESSAGE}
     counts = dict.fromkeys(kinds, 0)
-    partial = out.parent / f".{out.name}.partial-{os.getpid()}"
-    shutil.rmtree(partial, ignore_errors=True)
+    # rosbags names the storage file after the bag's folder: the bag is written under its
+    # own name in a hidden folder beside ``out``, then moved.
+    staging = out.parent / f".{out.name}.partial-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
+    partial = staging / out.name
     try:
         with Writer(partial, version=8, storage_plugin=STORAGES[storage]) as writer:
             connections = {topic: writer.add_connection(topic, kind, typestore=store) for topic, kind in kinds.items()}
@@ -148,5 +152,5 @@ def record_scene_bag(station, context, out, *, frames: int = DEFAULT_FRAMES, sto
                 write(topics.joints, stamp, _joint_state(stamp, names, np.array(positions)))
         os.rename(partial, out)
     finally:
-        shutil.rmtree(partial, ignore_errors=True)
+        shutil.rmtree(staging, ignore_errors=True)
     return RecordedBag(path=out, frames=frames, messages=counts)
