@@ -45,14 +45,14 @@ def main() -> None:
             moved = replace(pick, position=(pick.position[0] + 0.05, *pick.position[1:]), yaw=pick.yaw + math.radians(20))
             current = {subtask.pick: moved, subtask.place: m.place_object}
             steps = np.union1d(np.linspace(0, m.path[-1, 0], 200), [m.ee_on, m.ee_off])
-            fast = best_of(lambda: adapt_subtask(m, subtask, current, [], steps=steps), args.repeats)
+            fast = best_of(lambda: adapt_subtask(m, subtask, current, obstacles=[], steps=steps), args.repeats)
             gmr_only = best_of(lambda: m.gmm.regress(steps, holds=m.holds), args.repeats)
             reference = gmr.GMM(m.gmm.n_components, priors=m.gmm.priors, means=m.gmm.means, covariances=m.gmm.covariances)
             theirs = best_of(lambda: reference.predict(np.array([0]), steps[:, None]), 5)
             middle = 0.5 * (np.asarray(moved.position) + np.asarray(m.place_object.position))
             box = SceneObject("box", (middle[0], middle[1], 0.8 + 0.125), 0.3, (0.12, 0.10, 0.25))
-            slow = best_of(lambda: adapt_subtask(m, subtask, current, [box]), 5)
-            adapted = adapt_subtask(m, subtask, current, [box])
+            slow = best_of(lambda: adapt_subtask(m, subtask, current, obstacles=[box]), 5)
+            adapted = adapt_subtask(m, subtask, current, obstacles=[box])
             print(f"{subtask.key:<8} {len(steps)} steps: adaptation + GMR {1000 * fast:6.3f} ms "
                   f"(GMR alone {1000 * gmr_only:5.3f} ms, gmr package {1000 * theirs:6.2f} ms); "
                   f"{len(m.path)} steps with an obstacle: {1000 * slow:6.1f} ms, {len(adapted.lifted)} lifted, "

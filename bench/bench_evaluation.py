@@ -32,7 +32,7 @@ def main() -> None:
     with RobotDatabase(args.db) as db:
         model = load_model(db)
         originals = [o.to_dict() for o in originals_from_demos(db.demo(d.id) for d in db.demos())]
-    jobs = scene_jobs(load_scenario(), model.task, args.scenes, seed=0)
+    jobs = scene_jobs(load_scenario(), model.task, n_scenes=args.scenes, seed=0)
     record = model_to_record(model)
     runs = {}
     for name, kwargs in [("1 worker", {"workers": 1}), ("2 workers", {"workers": 2})] + \

@@ -47,7 +47,7 @@ def main() -> None:
     model = learn_paths(learn_task(demos))
     scenario = load_scenario(args.scenario)
     originals = originals_from_demos(demos.values())
-    phase = OnlinePhase(scenario, originals, model)
+    phase = OnlinePhase(scenario, originals, model=model)
     plan = phase.plan(phase.perceive(), list(model.task.order))
     refusal = verification_refusal(plan)
     if refusal is not None:
@@ -57,7 +57,7 @@ def main() -> None:
     runs = {step: [] for step in steps}
     for _ in range(args.repeat):
         for step in steps:  # in turn, so that the machine's moods fall on each alike
-            stepped = OnlinePhase(replace(scenario, time_step=step), originals, model)
+            stepped = OnlinePhase(replace(scenario, time_step=step), originals, model=model)
             start = time.process_time()
             outcome = stepped.execute(plan)
             runs[step].append((time.process_time() - start, outcome))

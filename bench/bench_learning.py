@@ -104,7 +104,7 @@ def run() -> None:
         from lfd.learning import _pose_scale
 
         data = np.vstack(m.diagnostics["training"])
-        fit_times.append(best_of(lambda: fit_gmm(data, m.gmm.n_components, 0, scale=_pose_scale(data)), 2))
+        fit_times.append(best_of(lambda: fit_gmm(data, m.gmm.n_components, random_state=0, scale=_pose_scale(data)), 2))
         reference = gmr.GMM(m.gmm.n_components, priors=m.gmm.priors, means=m.gmm.means,
                             covariances=m.gmm.covariances)
         for steps in (m.path[:, 0], np.linspace(0, m.path[-1, 0], 200)):

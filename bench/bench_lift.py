@@ -43,7 +43,7 @@ def main() -> None:
         model = newest_or_learned_model(db)
     base = load_scenario()
     kinematics = arm_kinematics(base.models)
-    jobs = scene_jobs(base, model.task, args.scenes, args.seed, "hard")
+    jobs = scene_jobs(base, model.task, n_scenes=args.scenes, seed=args.seed, difficulty="hard")
     print(f"{'scene':>5} {'subtask':>8} {'rule':>9} {'length m':>9} {'top z m':>8} {'clearance mm':>13} "
           f"{'motion s':>9}")
     totals = {"clearance": [], "paper": []}
@@ -58,16 +58,17 @@ def main() -> None:
             rows = {}
             for rule in totals:
                 try:
-                    adapted = adapt_subtask(model[key], subtask, parts, obstacles, AdaptationParameters(lift=rule),
+                    adapted = adapt_subtask(model[key], subtask, parts, obstacles=obstacles,
+                                            parameters=AdaptationParameters(lift=rule),
                                             shoulder=kinematics[subtask.arm].shoulder_position(),
                                             parts_in_the_way=others)
                     trajectory = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off,
-                                                     kinematics[subtask.arm], REST[subtask.arm])
+                                                     kinematics=kinematics[subtask.arm], q_start=REST[subtask.arm])
                 except (AdaptationError, PlanningError) as err:
                     rows[rule] = str(err)
                     continue
                 clearance = path_clearance(adapted.path, adapted.ee_on, adapted.ee_off,
-                                           parts[subtask.pick].size, obstacles).min()
+                                           held_size=parts[subtask.pick].size, obstacles=obstacles).min()
                 rows[rule] = (adapted, _length(adapted.path), float(adapted.path[:, 3].max()), clearance,
                               trajectory.end_time)
             if not any(isinstance(r, tuple) and r[0].lifted for r in rows.values()):

@@ -50,11 +50,11 @@ def main() -> None:
     parts = {o.name: o for o in scene_objects(station, station.create_context())}
     kinematics = arm_kinematics(scenario.models)
     subtasks = model.task.subtasks
-    adapted = [adapt_subtask(model[s.key], s, parts, []) for s in subtasks]
+    adapted = [adapt_subtask(model[s.key], s, parts, obstacles=[]) for s in subtasks]
     for s, a in zip(subtasks, adapted):
         kin = kinematics[s.arm]
         start = time.perf_counter()
-        trajectory = plan_arm_trajectory(a.path, a.ee_on, a.ee_off, kin, REST[s.arm])
+        trajectory = plan_arm_trajectory(a.path, a.ee_on, a.ee_off, kinematics=kin, q_start=REST[s.arm])
         drake = time.perf_counter() - start
         X_base = kin.base.CalcPoseInWorld(kin.context)
         kin.plant.SetPositions(kin.context, REST[s.arm])
@@ -93,7 +93,7 @@ def main() -> None:
 def _timed_scene(scenario, motions: list, parts: dict, kinematics: dict) -> tuple:
     """(wall s, process CPU s, ScenePlan) of one plan_scene of ``motions``."""
     wall, cpu = time.perf_counter(), time.process_time()
-    plan = plan_scene(scenario, motions, parts, [], kinematics)
+    plan = plan_scene(scenario, motions, parts=parts, obstacles=[], kinematics=kinematics)
     return time.perf_counter() - wall, time.process_time() - cpu, plan
 
 

@@ -179,7 +179,7 @@ def _carry(mean: np.ndarray, original, current, turn: float) -> np.ndarray:
     return out
 
 
-def _release_for_placement(grasp: np.ndarray, release: np.ndarray, pick_now, place_now, place_yaw: float,
+def _release_for_placement(grasp: np.ndarray, release: np.ndarray, *, pick_now, place_now, place_yaw: float,
                            placement) -> tuple:
     """The place mean moved so that the part, held as it is grasped now, lands where the
     demos placed it relative to the place object (ours).
@@ -231,7 +231,7 @@ def _turn(original, current, parameters: AdaptationParameters, what: str) -> flo
     return turn
 
 
-def path_clearance(path: np.ndarray, ee_on: int, ee_off: int, held_size, obstacles: list,
+def path_clearance(path: np.ndarray, ee_on: int, ee_off: int, *, held_size, obstacles: list,
                    held_yaw_offset: float = 0.0) -> np.ndarray:
     """Smallest distance per step of the gripper (and, between ``ee_on`` and ``ee_off``,
     the held part) to any obstacle, shape (n_steps,); inf without obstacles."""
@@ -250,7 +250,7 @@ def path_clearance(path: np.ndarray, ee_on: int, ee_off: int, held_size, obstacl
     return clearance
 
 
-def _check_reach(subtask, arm: str, pick, released, shoulder, parameters: AdaptationParameters) -> None:
+def _check_reach(subtask, arm: str, *, pick, released, shoulder, parameters: AdaptationParameters) -> None:
     """A part, or where it goes, farther from the arm's shoulder than the arm reaches: stop."""
     for what, target in ((subtask.pick, pick), (f"where {subtask.pick} goes", released)):
         top = np.asarray(target.position, dtype=float) + [0.0, 0.0, target.size[2] / 2]
@@ -278,7 +278,7 @@ def _check_targets(subtask, pick, released, obstacles, parameters):
                     kind="obstacle on a target")
 
 
-def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
+def adapt_subtask(model: SubtaskModel, subtask, current: dict, *, obstacles: list,
                   parameters: AdaptationParameters | None = None, shoulder=None,
                   steps: np.ndarray | None = None, parts_in_the_way: list | None = None) -> AdaptedSubtask:
     """Adapt one learned subtask to the current scene.
@@ -312,7 +312,8 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
     pick_now, place_now = current[subtask.pick], current[subtask.place]
     turn_pick = _turn(model.pick_object, pick_now, parameters, f"{subtask.key}: {subtask.pick}")
     turn_place = _turn(model.place_object, place_now, parameters, f"{subtask.key}: {subtask.place}")
-    modified, moved = _modified_means(model, pick_now, place_now, turn_pick, turn_place, parameters)
+    modified, moved = _modified_means(model, pick_now=pick_now, place_now=place_now, turn_pick=turn_pick,
+                                      turn_place=turn_place, parameters=parameters)
     k_pick, k_place = moved["pick"][0], moved["place"][0]
     held_size = np.asarray(pick_now.size, dtype=float)
     held_yaw_offset = float(tcp_yaw(modified[k_pick][None, 1:])[0] - pick_now.yaw)
@@ -326,15 +327,18 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
                            yaw_symmetry=pick_now.yaw_symmetry)
     _check_targets(subtask, pick_now, released, obstacles, parameters)
     if shoulder is not None:
-        _check_reach(subtask, model.arm, pick_now, released, shoulder, parameters)
+        _check_reach(subtask, model.arm, pick=pick_now, released=released, shoulder=shoulder, parameters=parameters)
     grasp, release = modified[k_pick, 1:].copy(), modified[k_place, 1:].copy()
-    lifted = _lift_out_of_obstacles(modified, model, held_size, obstacles, parameters, (k_pick, k_place))
+    lifted = _lift_out_of_obstacles(modified, model, held_size=held_size, obstacles=obstacles, parameters=parameters,
+                                    targets=(k_pick, k_place))
     steps = model.path[:, 0] if steps is None else np.asarray(steps, dtype=float)
     ee_on, ee_off = (int(np.searchsorted(steps, t)) for t in (model.ee_on, model.ee_off))
     order = np.argsort(model.gmm.means[:, 0])
     fixed = (k_pick, k_place, int(order[0]), int(order[-1]))
-    path, clearance = _clear_path(model, modified, steps, (ee_on, ee_off), held_size, held_yaw_offset, obstacles,
-                                  list(parts_in_the_way or ()), lifted, fixed, parameters, subtask.key, shoulder)
+    path, clearance = _clear_path(model, modified, steps=steps, targets=(ee_on, ee_off), held_size=held_size,
+                                  held_yaw_offset=held_yaw_offset, obstacles=obstacles,
+                                  parts=list(parts_in_the_way or ()), lifted=lifted, fixed=fixed, parameters=parameters,
+                                  key=subtask.key, shoulder=shoulder)
     if shoulder is not None:
         distance = np.linalg.norm(path[:, 1:4] - np.asarray(shoulder), axis=1)
         if distance.max() > parameters.reach:
@@ -347,7 +351,7 @@ def adapt_subtask(model: SubtaskModel, subtask, current: dict, obstacles: list,
                           clearance=float(clearance.min()), original_path=model.path, placed=released)
 
 
-def _modified_means(model: SubtaskModel, pick_now, place_now, turn_pick: float, turn_place: float,
+def _modified_means(model: SubtaskModel, *, pick_now, place_now, turn_pick: float, turn_place: float,
                     parameters: AdaptationParameters) -> tuple:
     """Steps 1-6: the means (n_components, 8) carried to the current objects, and which
     components moved how (``pick``, ``place``, ``close_before_pick``, ..., ``blended``)."""
@@ -359,14 +363,15 @@ def _modified_means(model: SubtaskModel, pick_now, place_now, turn_pick: float, 
            k_place: _carry(means[k_place], model.place_object, place_now, turn_place)}
     if model.placement:
         assert model.place_object is not None, "a learned model has its objects"
-        new[k_place], extra = _release_for_placement(new[k_pick], new[k_place], pick_now, place_now,
-                                                     model.place_object.yaw + turn_place, model.placement)
+        new[k_place], extra = _release_for_placement(new[k_pick], new[k_place], pick_now=pick_now, place_now=place_now,
+                                                     place_yaw=model.place_object.yaw + turn_place,
+                                                     placement=model.placement)
         turn_place += extra
     shift = {k_pick: new[k_pick][1:4] - means[k_pick, 1:4], k_place: new[k_place][1:4] - means[k_place, 1:4]}
     turn = {k_pick: turn_pick, k_place: turn_place}
     moved = {"pick": [k_pick], "place": [k_place], "close_before_pick": [], "close_after_pick": [],
              "close_before_place": [], "close_after_place": [], "blended": []}
-    _move_close(means, new, shift, turn, moved, (first, last), parameters)
+    _move_close(means, new, shift=shift, turn=turn, moved=moved, ends=(first, last), parameters=parameters)
     # Step 6: the rest blended in time between anchors (first and last: unmoved).
     shift[first] = shift[last] = np.zeros(3)
     turn[first] = turn[last] = 0.0
@@ -385,7 +390,7 @@ def _modified_means(model: SubtaskModel, pick_now, place_now, turn_pick: float, 
     return np.array([new[k] for k in range(len(means))]), moved
 
 
-def _move_close(means, new: dict, shift: dict, turn: dict, moved: dict, ends: tuple,
+def _move_close(means, new: dict, *, shift: dict, turn: dict, moved: dict, ends: tuple,
                 parameters: AdaptationParameters) -> None:
     """Steps 4-5: Gaussians close to the pick or place Gaussian move with it (the same
     shift, the same turn about z); ``new``, ``shift``, ``turn`` and ``moved`` gain them."""
@@ -405,7 +410,7 @@ def _move_close(means, new: dict, shift: dict, turn: dict, moved: dict, ends: tu
         shift[k], turn[k] = shift[anchor], turn[anchor]
 
 
-def _lift_out_of_obstacles(modified: np.ndarray, model: SubtaskModel, held_size, obstacles: list,
+def _lift_out_of_obstacles(modified: np.ndarray, model: SubtaskModel, *, held_size, obstacles: list,
                            parameters: AdaptationParameters, targets: tuple) -> dict:
     """Steps 7-8: a mean inside an obstacle's box (grown by the safety distance and, while
     carrying, by the held part) rises by the obstacle's height (plus, carrying, the held
@@ -435,7 +440,7 @@ def _lift_out_of_obstacles(modified: np.ndarray, model: SubtaskModel, held_size,
     return lifted
 
 
-def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple, held_size, held_yaw_offset: float,
+def _clear_path(model: SubtaskModel, modified: np.ndarray, *, steps, targets: tuple, held_size, held_yaw_offset: float,
                 obstacles: list, parts: list, lifted: dict, fixed: tuple, parameters: AdaptationParameters,
                 key: str, shoulder=None) -> tuple:
     """GMR with the modified means, straight at the targets, and, with ``shoulder`` (3,),
@@ -460,9 +465,10 @@ def _clear_path(model: SubtaskModel, modified: np.ndarray, steps, targets: tuple
         # part margin (one closer than the safety distance to the target itself was refused
         # as an obstacle on a target; verification checks the exact geometry).
         margin = np.where(approach, parameters.part_margin, parameters.safety_distance)
-        clearance, deficit = _shortfall(path, ee_on, ee_off, held_size, held_yaw_offset, carrying, obstacles, margin)
-        _, part_deficit = _shortfall(path, ee_on, ee_off, held_size, held_yaw_offset, carrying, parts,
-                                     parameters.part_margin)
+        clearance, deficit = _shortfall(path, ee_on, ee_off, held_size=held_size, held_yaw_offset=held_yaw_offset,
+                                        carrying=carrying, boxes=obstacles, margin=margin)
+        _, part_deficit = _shortfall(path, ee_on, ee_off, held_size=held_size, held_yaw_offset=held_yaw_offset,
+                                     carrying=carrying, boxes=parts, margin=parameters.part_margin)
         deficit = np.maximum(deficit, np.where(approach, 0.0, part_deficit))
         short = deficit > 0
         if not short.any() or round_ == parameters.max_iterations:
@@ -519,7 +525,7 @@ def _approaches(path: np.ndarray, targets, parameters: AdaptationParameters) -> 
     return inside
 
 
-def _shortfall(path, ee_on: int, ee_off: int, held_size, held_yaw_offset: float, carrying, boxes: list,
+def _shortfall(path, ee_on: int, ee_off: int, *, held_size, held_yaw_offset: float, carrying, boxes: list,
                margin) -> tuple:
     """(clearance (n_steps,), deficit (n_steps,)): the distance of gripper and held part to
     ``boxes`` per step, and how much the path must rise where it is closer than
@@ -528,7 +534,7 @@ def _shortfall(path, ee_on: int, ee_off: int, held_size, held_yaw_offset: float,
     clearance, deficit = np.full(len(path), np.inf), np.zeros(len(path))
     reach_below = np.where(carrying, held_size[2], 0.0)
     for box in boxes:
-        one = path_clearance(path, ee_on, ee_off, held_size, [box], held_yaw_offset)
+        one = path_clearance(path, ee_on, ee_off, held_size=held_size, obstacles=[box], held_yaw_offset=held_yaw_offset)
         close = one < margin
         over = box.position[2] + box.size[2] / 2 + margin + reach_below - path[:, 3]
         deficit = np.where(close, np.maximum(deficit, np.maximum(margin - one, over)), deficit)

@@ -96,7 +96,7 @@ class BagTopics:
                 "pins": dict(self.pins)}
 
 
-def bag_topics(topic: str | None = None, topic_left: str | None = None, topic_right: str | None = None,
+def bag_topics(topic: str | None = None, *, topic_left: str | None = None, topic_right: str | None = None,
                prefix_left: str = DEFAULT_PREFIXES["left"], prefix_right: str = DEFAULT_PREFIXES["right"],
                io_topic: str | None = None, io_topic_left: str | None = None, io_topic_right: str | None = None,
                pin_left: int = DEFAULT_PINS["left"], pin_right: int = DEFAULT_PINS["right"]) -> BagTopics:
@@ -346,7 +346,7 @@ def _joint_states(reader, topic: str, arms: list, topics: BagTopics, where: str)
             indices.append(k)
     for arm in arms:
         if not out[arm][0]:
-            raise BagError(_no_joints_message(where, topic, arm, wanted[arm], seen, topics))
+            raise BagError(_no_joints_message(where, topic, arm, wanted=wanted[arm], seen=seen, topics=topics))
     found = {}
     for arm, (s, r, q, k) in out.items():
         found[arm] = (np.array(s, dtype=np.int64), np.array(r, dtype=np.int64), np.array(q))
@@ -389,7 +389,7 @@ def _check_joint_values(stamps: np.ndarray, received: np.ndarray, q: np.ndarray,
                        f"after the last release")
 
 
-def _no_joints_message(where: str, topic: str, arm: str, wanted: list, seen: list, topics: BagTopics) -> str:
+def _no_joints_message(where: str, topic: str, arm: str, *, wanted: list, seen: list, topics: BagTopics) -> str:
     names = ", ".join(clip(n, 40) for n in seen[:_SHOWN_NAMES]) + (" ..." if len(seen) > _SHOWN_NAMES else "")
     prefixes = sorted({n[: -len("shoulder_pan_joint")] for n in seen if n.endswith("shoulder_pan_joint")})
     others = {topics.prefixes[a] for a in ARMS if a != arm and topics.joints[a] == topic}
@@ -538,7 +538,7 @@ def resample(recording: Recording, rate_hz: float = RATE_HZ, where: str = "the b
     return times, joints, suction, start
 
 
-def demo_from_bag(path, topics: BagTopics, kinematics: dict, objects: list, teacher: str, assembly=None,
+def demo_from_bag(path, topics: BagTopics, *, kinematics: dict, objects: list, teacher: str, assembly=None,
                   rate_hz: float = RATE_HZ, cell: str | None = None) -> Demo:
     """The demo a rosbag2 recorded, checked as an imported demo file is.
 

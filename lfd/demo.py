@@ -208,13 +208,13 @@ def read_demo_file(path: str | Path, kinematics: dict | None = None,
     check_samples(samples, COLUMNS, values["rate_hz"], where, first_line=i + 2)
     demo = Demo(samples=samples, **values)
     if kinematics is not None:
-        check_kinematics(demo, kinematics, where, first_line=i + 2, tolerance_m=tcp_tolerance)
+        check_kinematics(demo, kinematics, where=where, first_line=i + 2, tolerance_m=tcp_tolerance)
     if cell is not None:
         check_collisions(demo, cell, where, first_line=i + 2)
     return demo
 
 
-def check_demo(demo: Demo, where: str, kinematics: dict | None = None, tcp_tolerance: float = TCP_TOLERANCE_M,
+def check_demo(demo: Demo, where: str, *, kinematics: dict | None = None, tcp_tolerance: float = TCP_TOLERANCE_M,
                assembly=None, cell: str | None = None) -> Demo:
     """The checks of :func:`read_demo_file` on a demo made in memory (from a recording in
     another format): its header values, its samples and, with ``kinematics`` and
@@ -240,7 +240,7 @@ def check_demo(demo: Demo, where: str, kinematics: dict | None = None, tcp_toler
     check_samples(samples, COLUMNS, values["rate_hz"], where)
     checked = Demo(samples=samples, **values)
     if kinematics is not None:
-        check_kinematics(checked, kinematics, where, first_line=None, tolerance_m=tcp_tolerance)
+        check_kinematics(checked, kinematics, where=where, first_line=None, tolerance_m=tcp_tolerance)
     if cell is not None:
         check_collisions(checked, cell, where, first_line=None)
     return checked

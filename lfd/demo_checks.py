@@ -260,7 +260,7 @@ def _forward(kinematics, q: np.ndarray) -> tuple:
     return positions, quaternions
 
 
-def check_kinematics(demo, kinematics: dict, where: str, first_line: int | None,
+def check_kinematics(demo, kinematics: dict, *, where: str, first_line: int | None,
                      tolerance_m: float = TCP_TOLERANCE_M, tolerance_deg: float = TCP_TOLERANCE_DEG) -> None:
     """Every sample's joints within the plant's limits, and its TCP within ``tolerance_m``
     and ``tolerance_deg`` of forward kinematics of its joints through this cell.

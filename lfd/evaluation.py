@@ -105,7 +105,7 @@ def _allowed_orders(task) -> list:
     return orders
 
 
-def scene_jobs(base_scenario, task, n_scenes: int, seed: int, difficulty: str = "paper",
+def scene_jobs(base_scenario, task, *, n_scenes: int, seed: int, difficulty: str = "paper",
                only: list | None = None) -> list:
     """``n_scenes`` randomised scenes with their orders, each from its own seed (seed, i),
     at ``difficulty`` (``paper``, ``hard`` or ``extreme``: see :mod:`workcell.scenes`
@@ -128,7 +128,7 @@ def scene_jobs(base_scenario, task, n_scenes: int, seed: int, difficulty: str = 
         if difficulty == "extreme":
             assert shoulders is not None  # measured for extreme scenes
             # The hazards in turn, so that any three scenes in a row hold each.
-            scenario, found = extreme_scene(base_scenario, rng, shoulders, camera_xyz=camera_xyz,
+            scenario, found = extreme_scene(base_scenario, rng, shoulders=shoulders, camera_xyz=camera_xyz,
                                             kind=HAZARDS[i % len(HAZARDS)])
             hazard = found.to_dict()
         else:
@@ -174,7 +174,8 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
     another process or on another machine.
     """
     clock = StageClock()
-    phase = OnlinePhase(job.scenario, [SceneObject.from_dict(o) for o in originals], model_from_record(model_record),
+    phase = OnlinePhase(job.scenario, [SceneObject.from_dict(o) for o in originals],
+                        model=model_from_record(model_record),
                         clock=clock, adaptation=AdaptationParameters(lift=job.lift))
     record = _scene_record(job, clock.seconds)
     try:
@@ -182,17 +183,17 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
         record["obstacles_perceived"] = len(scene.obstacles)
         plan = phase.plan(scene, list(job.order))
     except RefusedError as err:
-        return _done(record, classify(err.refusal), clock, job, err.refusal.kind)
+        return _done(record, classify(err.refusal), clock=clock, job=job, refused_kind=err.refusal.kind)
     verdicts = [s.verdict for s in plan.subtasks if s.verdict is not None]
     record["min_clearance_m"] = min((v.min_clearance_m for v in verdicts), default=None)
     record["planning_notes"] = {s.key: list(s.trajectory.notes) for s in plan.subtasks
                                 if s.trajectory is not None and s.trajectory.notes}
     refusal = verification_refusal(plan)
     if refusal is not None:
-        return _done(record, classify(refusal), clock, job, refusal.kind, plan)
+        return _done(record, classify(refusal), clock=clock, job=job, refused_kind=refusal.kind, plan=plan)
     outcome = phase.execute(plan)
     record["execution"] = outcome.to_dict()
-    return _done(record, classify(outcome=outcome), clock, job, plan=plan)
+    return _done(record, classify(outcome=outcome), clock=clock, job=job, plan=plan)
 
 
 def _scene_record(job: SceneJob, seconds: dict) -> dict:
@@ -217,7 +218,7 @@ def crashed_record(job: SceneJob, how: str) -> dict:
     return record
 
 
-def _done(record: dict, outcome: tuple, clock, job: SceneJob, refused_kind: str | None = None, plan=None) -> dict:
+def _done(record: dict, outcome: tuple, *, clock, job: SceneJob, refused_kind: str | None = None, plan=None) -> dict:
     record["outcome"], record["reason"] = outcome
     if refused_kind is not None:
         record["refused_kind"] = refused_kind
@@ -344,7 +345,7 @@ def _connect_to_ray(ray, address: str, token_file: str | None) -> None:
         raise
 
 
-def evaluate(model_record: dict, originals: list, jobs: list, workers: int = 1, ray_address: str | None = None,
+def evaluate(model_record: dict, originals: list, jobs: list, *, workers: int = 1, ray_address: str | None = None,
              on_result=None, ray_token_file: str | None = None) -> list:
     """Every job's record (sorted by scene index); ``on_result(record)`` as each finishes.
 

@@ -200,7 +200,7 @@ def _time_based_start(data: np.ndarray, n_components: int, breaks=None) -> tuple
     return weights, means, np.array(precisions)
 
 
-def _fit_mixture(data: np.ndarray, n_components: int, random_state: int, max_iter: int, tol: float,
+def _fit_mixture(data: np.ndarray, n_components: int, *, random_state: int, max_iter: int, tol: float,
                  scale=None, breaks=None):
     """scikit-learn's EM on scaled data (so that the covariance regularisation means the
     same in every dimension: metres, quaternion units and time steps differ by orders);
@@ -224,7 +224,7 @@ def _fit_mixture(data: np.ndarray, n_components: int, random_state: int, max_ite
     return mixture, scale, standard
 
 
-def fit_gmm(data: np.ndarray, n_components: int, random_state: int = 0,
+def fit_gmm(data: np.ndarray, n_components: int, *, random_state: int = 0,
             max_iter: int = 200, tol: float = 1e-4, scale=None, breaks=None) -> GaussianMixtureModel:
     """EM fit of a GMM to ``data`` (time in column 0), from the time-based start.
 
@@ -250,7 +250,8 @@ def fit_gmm(data: np.ndarray, n_components: int, random_state: int = 0,
     """
     data = _check_data(data, n_components)
     n_components = int(n_components)
-    mixture, scale, _ = _fit_mixture(data, n_components, random_state, max_iter, tol, scale, breaks)
+    mixture, scale, _ = _fit_mixture(data, n_components, random_state=random_state, max_iter=max_iter, tol=tol,
+                                     scale=scale, breaks=breaks)
     return GaussianMixtureModel(priors=mixture.weights_.copy(), means=mixture.means_ * scale,
                                 covariances=mixture.covariances_ * np.outer(scale, scale)[None])
 
@@ -281,7 +282,7 @@ def imitate(demos: list, n_components: int, random_state: int = 0) -> GaussianMi
             k = int(backwards[0])
             raise GMMError(f"demo {i}: its clock runs backwards at row {k + 1} ({demo[k, 0]:g}, then "
                            f"{demo[k + 1, 0]:g}); time (column 0) must not decrease")
-    return fit_gmm(np.vstack(arrays), n_components, random_state)
+    return fit_gmm(np.vstack(arrays), n_components, random_state=random_state)
 
 
 def choose_n_components(data: np.ndarray, candidates, random_state: int = 0,
@@ -300,7 +301,8 @@ def choose_n_components(data: np.ndarray, candidates, random_state: int = 0,
         except GMMError:
             continue
         try:
-            mixture, _, standard = _fit_mixture(data, int(k), random_state, 200, 1e-4, scale, breaks)
+            mixture, _, standard = _fit_mixture(data, int(k), random_state=random_state, max_iter=200, tol=1e-4,
+                                                scale=scale, breaks=breaks)
         except GMMError:
             continue
         bics[int(k)] = float(mixture.bic(standard))

@@ -162,7 +162,7 @@ def identify(detections: list, originals: list, tolerance: float = DIMENSION_TOL
     for i, j in pairs:
         original, detected = originals[j], detections[i]
         if frame is not None and table_z is not None:
-            detected = detected.refined_in_images(original.size, frame.depth, frame.camera, table_z,
+            detected = detected.refined_in_images(original.size, frame.depth, frame.camera, table_z=table_z,
                                                  color=frame.color_hd, color_camera=frame.color_camera)
         else:
             detected = detected.with_known_size(original.size)

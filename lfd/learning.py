@@ -339,7 +339,7 @@ def _fit(data: np.ndarray, breaks: list, n_steps: int, parameters: LearningParam
         if n_components == "bic":
             n_components, bic = choose_n_components(data, parameters.bic_candidates, parameters.random_state,
                                                     scale, breaks)
-        return fit_gmm(data, int(n_components), parameters.random_state, scale=scale, breaks=breaks), bic
+        return fit_gmm(data, int(n_components), random_state=parameters.random_state, scale=scale, breaks=breaks), bic
     except GMMError as err:
         raise LearningError(f"{key}: {err}") from err
 

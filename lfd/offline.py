@@ -22,7 +22,7 @@ from workcell import load_scenario
 __all__ = ["ensure_demos", "ensure_model"]
 
 
-def ensure_demos(db, wanted: int, scenario_path, seed: int, workers: int = 0, say=print, progress=None,
+def ensure_demos(db, wanted: int, *, scenario_path, seed: int, workers: int = 0, say=print, progress=None,
                  clock=None, cancel=None) -> dict:
     """The database's demos by id, after recording (``workers`` processes; 0: up to
     two) as many more as ``wanted`` asks; ``progress(done, total)`` after each. Once
@@ -46,12 +46,12 @@ def ensure_demos(db, wanted: int, scenario_path, seed: int, workers: int = 0, sa
 
         with clock.stage("recording") if clock is not None else nullcontext():
             stored_seeds = [d.seed for d in db.demos(include_disabled=True) if d.seed is not None]
-            record_demos(db, scenario, seed, next_indices(stored_seeds, seed, wanted - have), workers, stored,
-                         cancel=cancel)
+            record_demos(db, scenario, seed=seed, indices=next_indices(stored_seeds, seed, wanted - have),
+                         workers=workers, on_stored=stored, cancel=cancel)
     return {d.id: db.demo(d.id) for d in db.demos()}
 
 
-def ensure_model(db, demos: dict, seed: int, out, say=print, clock=None, progress=None, background=None):
+def ensure_model(db, demos: dict, *, seed: int, out, say=print, clock=None, progress=None, background=None):
     """The newest model learned from exactly ``demos``, or one learned now (EM seeded by
     ``seed``) and stored, its learning report written to ``out/learning.html`` (given a
     :class:`lfd.background.BackgroundWriter`, by its worker: the caller waits for it)."""

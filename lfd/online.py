@@ -209,13 +209,14 @@ def refuse_unverified(stored, use: str) -> None:
                                    f"(lfd plan) in a scene where it passes"))
 
 
-def verified_again(stored, scenario, kinematics: dict, parts: dict, obstacles: list, scene_words: str,
+def verified_again(stored, scenario, *, kinematics: dict, parts: dict, obstacles: list, scene_words: str,
                    consequence: str):
     """The stored plan's trajectories verified again in the scene of ``parts`` and
     ``obstacles`` (nothing in its files is trusted but the trajectories, which are
     checked): the verify.plan.ScenePlan. Raises RefusedError, naming the violation, the
     scene (``scene_words``) and the ``consequence``, when it does not pass."""
-    plan = verify_scene(scenario, stored.motions, stored.trajectories, parts, obstacles, kinematics)
+    plan = verify_scene(scenario, stored.motions, stored.trajectories, parts=parts, obstacles=obstacles,
+                        kinematics=kinematics)
     refusal = verification_refusal(plan)
     if refusal is not None:
         raise RefusedError(Refusal("verification", refusal.kind,
@@ -262,7 +263,7 @@ class OnlinePhase:
     clock : StageClock, optional
     """
 
-    def __init__(self, scenario, originals: list, model=None, frames: int = DEFAULT_FRAMES,
+    def __init__(self, scenario, originals: list, *, model=None, frames: int = DEFAULT_FRAMES,
                  clock: StageClock | None = None, adaptation=None):
         self.scenario, self.originals, self.model, self.frames = scenario, originals, model, frames
         self.clock = clock or StageClock()
@@ -341,7 +342,7 @@ class OnlinePhase:
                 # The other parts, waiting on the table or placed already, are in the way too.
                 others = [o for name, o in current.items() if name not in (subtask.pick, subtask.place)]
                 try:
-                    adapted.append(adapt_subtask(self.model[key], subtask, current, scene.obstacles,
+                    adapted.append(adapt_subtask(self.model[key], subtask, current, obstacles=scene.obstacles,
                                                  parameters=self.adaptation,
                                                  shoulder=self.kinematics[subtask.arm].shoulder_position(),
                                                  parts_in_the_way=others))
@@ -362,8 +363,8 @@ class OnlinePhase:
         adapted = self.adapt(scene, order)
         motions = subtask_motions(self.model, adapted)
         with self.clock.stage("planning_and_verification"):
-            plan = plan_scene(self.scenario, motions, scene.parts, scene.obstacles, self.kinematics,
-                              progress=progress)
+            plan = plan_scene(self.scenario, motions, parts=scene.parts, obstacles=scene.obstacles,
+                              kinematics=self.kinematics, progress=progress)
         plan.seconds.update(perception=scene.seconds, adaptation=self.clock.seconds["adaptation"])
         return plan
 
@@ -382,8 +383,9 @@ class OnlinePhase:
             raise RefusedError(Refusal("perception", "part missing",
                                        f"the camera does not find {', '.join(scene.missing)}, which the plan moves"))
         with self.clock.stage("verification_before_execution"):
-            plan = verified_again(stored, self.scenario, self.kinematics, scene.parts, scene.obstacles,
-                                  "in the scene now", "nothing was executed")
+            plan = verified_again(stored, self.scenario, kinematics=self.kinematics, parts=scene.parts,
+                                  obstacles=scene.obstacles,
+                                  scene_words="in the scene now", consequence="nothing was executed")
         return plan, scene
 
     def execute(self, plan, after_subtask=None, meshcat=None, halt=None, realtime_rate: float = 0.0) -> ExecutionOutcome:
@@ -402,7 +404,8 @@ class OnlinePhase:
             When ``plan`` did not pass verification.
         """
         with self.clock.stage("execution"):
-            return _execute(self.scenario, plan, after_subtask, meshcat, halt, realtime_rate)
+            return _execute(self.scenario, plan, after_subtask=after_subtask, meshcat=meshcat, halt=halt,
+                            realtime_rate=realtime_rate)
 
     def rate(self, library, sequence_id: int, positive: bool, comment: str = ""):
         """Store the collaborator's feedback on an order: only positively rated orders
@@ -410,7 +413,7 @@ class OnlinePhase:
         return library.feedback(sequence_id, positive, comment)
 
 
-def _execute(scenario, plan, after_subtask, meshcat, halt, realtime_rate) -> ExecutionOutcome:
+def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate) -> ExecutionOutcome:
     start = time.perf_counter()
     joint_plan, boundaries = execution_plan(plan)
     executor = Executor(scenario, joint_plan, meshcat=meshcat, halt=halt, realtime_rate=realtime_rate)
@@ -425,7 +428,7 @@ def _execute(scenario, plan, after_subtask, meshcat, halt, realtime_rate) -> Exe
             break
         body = executor.part_held(planned.arm, t0, t1) or pick
         moved.append((body, t0, t1))
-        done = _measured(executor, key, pick, body, planned, poses, outcome)
+        done = _measured(executor, key, pick=pick, body=body, planned=planned, poses=poses, outcome=outcome)
         remaining = [s.key for s in plan.subtasks[k + 1:]]
         if after_subtask is not None and not after_subtask(done, remaining) and remaining:
             outcome.stopped_after = key
@@ -442,7 +445,7 @@ def _execute(scenario, plan, after_subtask, meshcat, halt, realtime_rate) -> Exe
     return outcome
 
 
-def _measured(executor, key: str, pick: str, body: str, planned, poses: dict,
+def _measured(executor, key: str, *, pick: str, body: str, planned, poses: dict,
               outcome: ExecutionOutcome) -> SubtaskExecution:
     """A subtask just done: the parts it should not have moved, where its part lies
     against the demos and the catalogue goal, and the human's fastening of it. ``pick``
@@ -455,9 +458,10 @@ def _measured(executor, key: str, pick: str, body: str, planned, poses: dict,
         if name != body and name not in executor.fastened and moved > _DISTURBED_MM:
             outcome.disturbed.append((key, name, moved))
     parts = station.assembly.parts
-    demonstrated = placement_against(now[planned.place], now[body], planned.placement, parts[pick].size,
-                                     parts[planned.place].size, part_yaw_symmetry(parts[pick]),
-                                     part_yaw_symmetry(parts[planned.place]))
+    demonstrated = placement_against(now[planned.place], now[body], placement=planned.placement,
+                                     part_size=parts[pick].size,
+                                     place_size=parts[planned.place].size, part_symmetry=part_yaw_symmetry(parts[pick]),
+                                     place_symmetry=part_yaw_symmetry(parts[planned.place]))
     message = ""
     try:
         goal = executor.fasten(body)

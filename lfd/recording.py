@@ -126,7 +126,7 @@ def record_demo(scenario: Scenario, teacher: TeacherStyle, seed: int,
     context = station.create_context()
     objects_start = scene_objects(station, context)
     poses = {name: station.part_pose(context, name) for name in station.part_bodies}
-    script = script_demo(teacher, scene.assembly, poses, rest_tcp, rng, station.table_top_z)
+    script = script_demo(teacher, scene.assembly, poses, rest_tcp=rest_tcp, rng=rng, table_top_z=station.table_top_z)
 
     trajectories = {arm: _joint_trajectory(script.times, _follow(script, arm, kinematics[arm]))
                     for arm in ARMS}
@@ -165,7 +165,7 @@ def _record_job(job) -> Demo:
     return record_demo(scenario, teacher_for(index), demo_seed(seed, index))
 
 
-def record_demos(database, scenario: Scenario, seed: int, indices, workers: int = 1, on_stored=None,
+def record_demos(database, scenario: Scenario, *, seed: int, indices, workers: int = 1, on_stored=None,
                  cancel=None) -> list:
     """Record the demos ``indices`` of the session ``seed`` into ``database``; their ids.
 
@@ -180,7 +180,7 @@ def record_demos(database, scenario: Scenario, seed: int, indices, workers: int 
         raise ValueError(f"workers={workers}: use at least one")
     jobs = [(scenario, seed, i) for i in indices]
     if cancel is not None:
-        return _record_cancellable(database, scenario, jobs, workers, on_stored, cancel)
+        return _record_cancellable(database, scenario, jobs, workers=workers, on_stored=on_stored, cancel=cancel)
 
 
     pool = None if workers == 1 or len(jobs) == 1 else ProcessPoolExecutor(
@@ -202,7 +202,7 @@ def record_demos(database, scenario: Scenario, seed: int, indices, workers: int 
     return ids
 
 
-def _record_cancellable(database, scenario: Scenario, jobs: list, workers: int, on_stored, cancel) -> list:
+def _record_cancellable(database, scenario: Scenario, jobs: list, *, workers: int, on_stored, cancel) -> list:
     """:func:`record_demos` in worker processes that ``cancel`` ends at once."""
     if not jobs:
         return []

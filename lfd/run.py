@@ -217,7 +217,8 @@ def collaborative_run(options: RunOptions, collaborator: TerminalDialogue) -> in
         for line in close_unfinished(db):
             collaborator.say(f"  {line}")
         demos = _demos(db, options, collaborator, clock)
-        model = _model(db, demos, options, collaborator, clock, out, background)
+        model = _model(db, demos, options=options, collaborator=collaborator, clock=clock, out=out,
+                       background=background)
         if options.sequence is not None:  # a bad order is the user's input error, not an interrupted run
             check_order(model.task, parse_order(model.task, options.sequence))
         run = RunSession(db, model, out=out, scenario=str(options.working_scenario), clock=clock,
@@ -250,16 +251,16 @@ def _demos(db, options: RunOptions, collaborator: TerminalDialogue, clock: Stage
         bar.update(done - bar.n)
 
     try:
-        return ensure_demos(db, options.demos, options.demo_scenario, options.seed, options.workers,
-                            collaborator.say, progress, clock)
+        return ensure_demos(db, options.demos, scenario_path=options.demo_scenario, seed=options.seed,
+                            workers=options.workers, say=collaborator.say, progress=progress, clock=clock)
     finally:
         if bar is not None:
             bar.close()
 
 
-def _model(db, demos: dict, options: RunOptions, collaborator: TerminalDialogue, clock: StageClock, out: Path,
+def _model(db, demos: dict, *, options: RunOptions, collaborator: TerminalDialogue, clock: StageClock, out: Path,
            background):
-    return ensure_model(db, demos, options.seed, out, collaborator.say, clock, background=background)
+    return ensure_model(db, demos, seed=options.seed, out=out, say=collaborator.say, clock=clock, background=background)
 
 
 def _online(run, demos: dict, options: RunOptions, collaborator: TerminalDialogue) -> int:

@@ -172,7 +172,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
 
 
-def _rest_between(speed, positions, lo, hi, targets, parameters, rate_hz):
+def _rest_between(speed, positions, *, lo, hi, targets, parameters, rate_hz):
     """The rest (first, last sample of a still period) in samples ``lo..hi``.
 
     The still period farthest from the ``targets`` (grasp/release positions beside the
@@ -270,7 +270,7 @@ def _bounds(demo: Demo, arm: str, grasps: list, parameters: SegmentationParamete
         lo = 0 if release is None else release
         hi = n - 1 if grasp is None else grasp
         targets = [positions[i] for i in (release, grasp) if i is not None]
-        rest = _rest_between(speed, positions, lo, hi, targets, parameters, rate)
+        rest = _rest_between(speed, positions, lo=lo, hi=hi, targets=targets, parameters=parameters, rate_hz=rate)
         if rest is None:
             if release is None or grasp is None:
                 rest = (lo, lo) if release is None else (hi, hi)

@@ -170,7 +170,7 @@ class RunSession:
     def perceive(self, scenario, originals: list, frames: int) -> PerceivedScene:
         """The online phase in ``scenario`` (its objects identified against ``originals``)
         and the scene its camera sees (raises RefusedError)."""
-        self.phase = OnlinePhase(scenario, originals, self.model, frames, self.clock)
+        self.phase = OnlinePhase(scenario, originals, model=self.model, frames=frames, clock=self.clock)
         self.summary.update(scenario=scenario.source, model_id=self.model.model_id)
         self.scene = self.phase.perceive()
         return self.scene

@@ -188,7 +188,7 @@ def _tremor(times: np.ndarray, rms: float, rng) -> np.ndarray:
     return out * rms / math.sqrt(1.5)  # 3 unit sines per axis: RMS sqrt(1.5)
 
 
-def _release_offset(style, rng, goal_xyz_in_base, base_size, part_size, yaw_slack):
+def _release_offset(style, rng, *, goal_xyz_in_base, base_size, part_size, yaw_slack):
     """A release offset (dx, dy in the base frame, dyaw) that never pushes into the base.
 
     The person feels the base part: a part placed beside it is pressed towards it until
@@ -216,7 +216,7 @@ def _release_offset(style, rng, goal_xyz_in_base, base_size, part_size, yaw_slac
     return float(dx), float(dy), dyaw
 
 
-def script_demo(style: TeacherStyle, assembly, objects: dict, rest_tcp: dict, rng,
+def script_demo(style: TeacherStyle, assembly, objects: dict, *, rest_tcp: dict, rng,
                 table_top_z: float, sequence=None) -> DemoScript:
     """The teacher's TCP paths and suction schedule for the whole task.
 
@@ -239,10 +239,11 @@ def script_demo(style: TeacherStyle, assembly, objects: dict, rest_tcp: dict, rn
     suction, subtasks = [], []
     for spec in sequence:
         builder = _PathBuilder(rest_tcp[spec.arm], t, style, rng)
-        targets = _targets(style, assembly, spec, objects, rest_tcp[spec.arm], rng)
+        targets = _targets(style, assembly, spec, objects=objects, X_rest=rest_tcp[spec.arm], rng=rng)
         t_grasp, mistake, mistake_interval, corrections = _to_grasp(builder, targets, style, rng, rest_tcp[spec.arm])
-        t_release, detour, corrections_above = _carry(builder, targets, style, rng, mistake,
-                                                      objects[assembly.base], assembly.parts[assembly.base].size)
+        t_release, detour, corrections_above = _carry(builder, targets, style=style, rng=rng, mistake=mistake,
+                                                      X_WBase=objects[assembly.base],
+                                                      base_size=assembly.parts[assembly.base].size)
         t_return = _back_to_rest(builder, targets, style, rng, rest_tcp[spec.arm])
         suction += [(t_grasp, spec.arm, True), (t_release, spec.arm, False)]
         paths[spec.arm].append((np.array(builder.times), builder.poses))
@@ -276,7 +277,7 @@ class _Targets:
     part_size: np.ndarray
 
 
-def _targets(style: TeacherStyle, assembly, spec, objects: dict, X_rest: RigidTransform, rng) -> _Targets:
+def _targets(style: TeacherStyle, assembly, spec, *, objects: dict, X_rest: RigidTransform, rng) -> _Targets:
     size = assembly.parts[spec.part].size
     X_WP, X_WBase = objects[spec.part], objects[assembly.base]
     yaw_part = RollPitchYaw(X_WP.rotation()).yaw_angle()
@@ -296,9 +297,9 @@ def _targets(style: TeacherStyle, assembly, spec, objects: dict, X_rest: RigidTr
     X_goal = assembly.goal_pose(spec.part, X_WBase)
     goal_yaw = RollPitchYaw(X_goal.rotation()).yaw_angle()
     target_yaw = yaw_part + symmetric_yaw_difference(goal_yaw, yaw_part, size)
-    dx, dy, dyaw = _release_offset(style, rng, assembly.goal[spec.part].translation(),
-                                   assembly.parts[assembly.base].size, size,
-                                   abs(grasp_yaw_error) + math.radians(0.5))
+    dx, dy, dyaw = _release_offset(style, rng, goal_xyz_in_base=assembly.goal[spec.part].translation(),
+                                   base_size=assembly.parts[assembly.base].size, part_size=size,
+                                   yaw_slack=abs(grasp_yaw_error) + math.radians(0.5))
     shift = X_WBase.rotation() @ np.array([dx, dy, 0.0])
     drop = rng.uniform(0.0005, 0.0025)
     X_target = RigidTransform(RotationMatrix.MakeZRotation(target_yaw + dyaw),
@@ -329,14 +330,14 @@ def _to_grasp(builder: _PathBuilder, targets: _Targets, style: TeacherStyle, rng
         builder.move(_shifted(targets.X_above_grasp, [0, 0, rng.uniform(0.0, 0.05)]), 0.7)
         builder.hold(rng.uniform(0.3, 0.8))
         interval = [t0, builder.t]
-    corrections = _approach(builder, targets.X_above_grasp, targets.X_grasp, style, rng)
+    corrections = _approach(builder, targets.X_above_grasp, targets.X_grasp, style=style, rng=rng)
     builder.hold(0.15)
     t_grasp = builder.t
     builder.hold(style.pause * rng.uniform(0.6, 1.4))
     return t_grasp, mistake, interval, corrections
 
 
-def _carry(builder: _PathBuilder, targets: _Targets, style: TeacherStyle, rng, mistake, X_WBase,
+def _carry(builder: _PathBuilder, targets: _Targets, *, style: TeacherStyle, rng, mistake, X_WBase,
            base_size) -> tuple:
     """Carry: up, over (a detour when that is the mistake), down to the release, suction
     Off, the pause. Returns (release time, the detour's interval or None, corrections)."""
@@ -363,7 +364,7 @@ def _carry(builder: _PathBuilder, targets: _Targets, style: TeacherStyle, rng, m
     base_top = X_WBase.translation()[2] + base_size[2] / 2
     part_bottom = targets.X_target.translation()[2] - targets.part_size[2] / 2
     clear = max(0.01, base_top - part_bottom + 0.005)
-    corrections = _approach(builder, X_above_release, targets.X_release, style, rng, clear)
+    corrections = _approach(builder, X_above_release, targets.X_release, style=style, rng=rng, clear_height=clear)
     builder.hold(0.2)
     t_release = builder.t
     builder.hold(style.pause * rng.uniform(0.6, 1.4))
@@ -398,7 +399,7 @@ def _sampled(segments: list, X_rest: RigidTransform, times: np.ndarray, style: T
 
 
 def _approach(builder: _PathBuilder, X_above: RigidTransform, X_target: RigidTransform,
-              style: TeacherStyle, rng, clear_height: float = 0.01) -> int:
+              *, style: TeacherStyle, rng, clear_height: float = 0.01) -> int:
     """Down from above to a target, with the teacher's needless corrections near it.
 
     The corrections wobble sideways ``clear_height`` (plus up to 1 cm) above the target,

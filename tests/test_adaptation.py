@@ -70,7 +70,7 @@ def test_randomised_scenes(seed, model, default_scenario, shoulders):
     parts, _, table_z = scene(scenario)
     for subtask in model.task.subtasks:
         m = model[subtask.key]
-        adapted = adapt_subtask(m, subtask, parts, [], shoulder=shoulders[subtask.arm])
+        adapted = adapt_subtask(m, subtask, parts, obstacles=[], shoulder=shoulders[subtask.arm])
         errors = adapted.errors()
         assert errors["grasp_error_mm"] < 2 and errors["grasp_error_deg"] < 1
         assert errors["release_error_mm"] < 2 and errors["release_error_deg"] < 1
@@ -109,7 +109,7 @@ def test_the_papers_fig4_case(model, default_scenario, shoulders):
     current = {subtask.pick: replace(m.pick_object, position=(m.pick_object.position[0] + 0.02,
                                                               *m.pick_object.position[1:])),
                subtask.place: m.place_object}
-    adapted = adapt_subtask(m, subtask, current, [], shoulder=shoulders["right"])
+    adapted = adapt_subtask(m, subtask, current, obstacles=[], shoulder=shoulders["right"])
     shift = adapted.means - m.gmm.means
     k_pick, k_place = m.holds[0][2], m.holds[1][2]
     assert np.allclose(shift[k_pick], [0, 0.02, 0, 0, 0, 0, 0, 0], atol=1e-12)
@@ -140,11 +140,12 @@ def test_obstacles_between_pick_and_place_and_beside_the_approach(model, default
         subtask = model.task.subtask(key)
         m = model[key]
         held = parts[subtask.pick].size
-        plain = adapt_subtask(m, subtask, parts, [], shoulder=shoulders[subtask.arm])
-        before = path_clearance(plain.path, m.ee_on, m.ee_off, held, boxes)
+        plain = adapt_subtask(m, subtask, parts, obstacles=[], shoulder=shoulders[subtask.arm])
+        before = path_clearance(plain.path, m.ee_on, m.ee_off, held_size=held, obstacles=boxes)
         assert before.min() == 0.0, f"{key}: the unadapted path must collide for this test"
-        adapted = adapt_subtask(m, subtask, parts, boxes, parameters, shoulder=shoulders[subtask.arm])
-        after = path_clearance(adapted.path, m.ee_on, m.ee_off, held, boxes)
+        adapted = adapt_subtask(m, subtask, parts, obstacles=boxes, parameters=parameters,
+                                shoulder=shoulders[subtask.arm])
+        after = path_clearance(adapted.path, m.ee_on, m.ee_off, held_size=held, obstacles=boxes)
         assert after.min() >= parameters.safety_distance and adapted.lifted
         assert adapted.errors()["grasp_error_mm"] < 2 and adapted.errors()["release_error_mm"] < 2
         check_shape(adapted, table_z)
@@ -157,16 +158,16 @@ def test_broken_assumptions_stop_with_the_reason(model, default_scenario, should
     black = parts["black_part"]
     on_target = obstacle(black.position[0] + 0.075, black.position[1], (0.06, 0.06, 0.1))
     with pytest.raises(AdaptationError, match="an obstacle on a target"):
-        adapt_subtask(m, subtask, parts, [on_target])
+        adapt_subtask(m, subtask, parts, obstacles=[on_target])
     missing = {n: o for n, o in parts.items() if n != "black_part"}
     with pytest.raises(AdaptationError, match="black_part is not on the table"):
-        adapt_subtask(m, subtask, missing, [])
+        adapt_subtask(m, subtask, missing, obstacles=[])
     turned = dict(parts, black_part=replace(black, yaw=black.yaw + math.radians(30)))
     with pytest.raises(AdaptationError, match="wrist follows at most 20 deg"):
-        adapt_subtask(m, subtask, turned, [], AdaptationParameters(max_turn_deg=20))
+        adapt_subtask(m, subtask, turned, obstacles=[], parameters=AdaptationParameters(max_turn_deg=20))
     tower = obstacle(0.71, -0.19, (0.12, 0.10, 1.5))  # a shelf: over it is out of reach
     with pytest.raises(AdaptationError, match="leaves the arm's reach"):
-        adapt_subtask(m, subtask, parts, [tower], shoulder=shoulders["right"])
+        adapt_subtask(m, subtask, parts, obstacles=[tower], shoulder=shoulders["right"])
 
 
 def test_cli_adapt(nine_demos, tmp_path, capsys):

@@ -31,7 +31,7 @@ def _tower_beside_the_carry(model, parts):
     """A tower beside the top part's carry, where the gripper and the held part pass 2.5 cm
     from it (the adaptation's own check: both as boxes)."""
     subtask = model.task.subtask("left_1")
-    adapted = adapt_subtask(model["left_1"], subtask, parts, [])
+    adapted = adapt_subtask(model["left_1"], subtask, parts, obstacles=[])
     carry = adapted.path[adapted.ee_on: adapted.ee_off]
     i = int(np.argmax(carry[:, 3]))
     along = carry[min(i + 5, len(carry) - 1), 1:3] - carry[max(i - 5, 0), 1:3]
@@ -40,8 +40,8 @@ def _tower_beside_the_carry(model, parts):
     for offset in np.arange(0.05, 0.30, 0.0025):
         xy = carry[i, 1:3] + offset * across
         tower = SceneObject("tower", (xy[0], xy[1], 0.8 + TOWER[2] / 2), math.atan2(along[1], along[0]), TOWER)
-        gap = float(path_clearance(adapted.path, adapted.ee_on, adapted.ee_off, parts["top_part"].size,
-                                   [tower]).min())
+        gap = float(path_clearance(adapted.path, adapted.ee_on, adapted.ee_off, held_size=parts["top_part"].size,
+                                   obstacles=[tower]).min())
         if gap >= 0.025:
             return tower, gap
     raise AssertionError("no place for the tower")
@@ -55,10 +55,11 @@ def test_a_tall_obstacle_beside_the_carry_is_the_reported_clearance(learned_mode
         xy=tuple(tower.position[:2]), yaw_deg=math.degrees(tower.yaw)), TOWER),))
     parts, obstacles = _objects(scenario)
     subtask = learned_model.task.subtask("left_1")
-    adapted = adapt_subtask(learned_model["left_1"], subtask, parts, obstacles)
+    adapted = adapt_subtask(learned_model["left_1"], subtask, parts, obstacles=obstacles)
     assert not adapted.lifted  # the path need not rise: it passes beside the tower
     kinematics = arm_kinematics(scenario.models)
-    plan = plan_scene(scenario, subtask_motions(learned_model, [adapted]), parts, obstacles, kinematics)
+    plan = plan_scene(scenario, subtask_motions(learned_model, [adapted]), parts=parts, obstacles=obstacles,
+                      kinematics=kinematics)
     verdict = plan.subtasks[0].verdict
     assert plan.passed
     closest = verdict.closest
@@ -93,7 +94,7 @@ def test_on_the_changed_scene_no_reported_minimum_is_a_self_pair(learned_model, 
 
     scenario = load_scenario(MODELS_DIR / "scenarios" / "changed.yaml")
     originals = scene_objects(default_station, default_station.create_context())  # as the demos saw them
-    phase = OnlinePhase(scenario, originals, learned_model, frames=3)
+    phase = OnlinePhase(scenario, originals, model=learned_model, frames=3)
     plan = phase.plan(phase.perceive(), learned_model.task.order)
     arm_links = {"base_link", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link",
                  "wrist_3_link", "gripper_body"}

@@ -25,7 +25,7 @@ def shoulders(default_scenario):
 
 @pytest.fixture(scope="module")
 def hard_jobs(default_scenario, learned_model):
-    return scene_jobs(default_scenario, learned_model.task, 12, seed=5, difficulty="hard")
+    return scene_jobs(default_scenario, learned_model.task, n_scenes=12, seed=5, difficulty="hard")
 
 
 def test_hard_scenes_move_parts_farther_and_put_tall_tools_in_the_way(hard_jobs, default_scenario, learned_model):
@@ -52,7 +52,7 @@ def test_hard_scenes_move_parts_farther_and_put_tall_tools_in_the_way(hard_jobs,
     allowed = _allowed_orders(learned_model.task)
     assert len(allowed) > 1 and [j.order for j in hard_jobs] == [allowed[i % len(allowed)] for i in range(12)]
     # Seeded: the same scenes again.
-    again = scene_jobs(default_scenario, learned_model.task, 3, seed=5, difficulty="hard", only=[1, 2])
+    again = scene_jobs(default_scenario, learned_model.task, n_scenes=3, seed=5, difficulty="hard", only=[1, 2])
     assert [(j.scenario.parts, j.scenario.obstacles) for j in again] == \
         [(j.scenario.parts, j.scenario.obstacles) for j in hard_jobs[1:3]]
     assert {"shift_cm", "turn_deg", "obstacles", "obstacle_height_cm", "order"} == set(hard_jobs[0].strata)
@@ -79,8 +79,9 @@ def test_the_lift_clears_a_tall_box_by_the_safety_distance_not_by_its_height(lea
     heights = {}
     for rule in ("clearance", "paper"):
         parameters = AdaptationParameters(lift=rule)
-        adapted = adapt_subtask(m, subtask, parts, tall, parameters, shoulder=shoulders[subtask.arm])
-        clearance = path_clearance(adapted.path, adapted.ee_on, adapted.ee_off, held, tall)
+        adapted = adapt_subtask(m, subtask, parts, obstacles=tall, parameters=parameters,
+                                shoulder=shoulders[subtask.arm])
+        clearance = path_clearance(adapted.path, adapted.ee_on, adapted.ee_off, held_size=held, obstacles=tall)
         assert clearance.min() >= parameters.safety_distance  # both clear it
         heights[rule] = adapted.path[:, 3].max()
     top = tall[0].position[2] + tall[0].size[2] / 2
@@ -96,16 +97,17 @@ def test_other_parts_are_kept_clear_of(learned_model, default_scenario, shoulder
     parts, _ = _scene_objects(default_scenario)
     key = "left_1"
     subtask, m = learned_model.task.subtask(key), learned_model[key]
-    plain = adapt_subtask(m, subtask, parts, [], shoulder=shoulders[subtask.arm])
+    plain = adapt_subtask(m, subtask, parts, obstacles=[], shoulder=shoulders[subtask.arm])
     middle = plain.path[(plain.ee_on + plain.ee_off) // 2]
     # As tall as the carry is high there, and 3 cm more: the path must rise over it.
     other = box(middle[1], middle[2], (0.05, 0.05, middle[3] - 0.8 + 0.03), name="left_side_part")
     held = parts[subtask.pick].size
-    assert path_clearance(plain.path, plain.ee_on, plain.ee_off, held, [other]).min() == 0.0
+    assert path_clearance(plain.path, plain.ee_on, plain.ee_off, held_size=held, obstacles=[other]).min() == 0.0
     parameters = AdaptationParameters()
-    adapted = adapt_subtask(m, subtask, parts, [], parameters, shoulder=shoulders[subtask.arm],
+    adapted = adapt_subtask(m, subtask, parts, obstacles=[], parameters=parameters, shoulder=shoulders[subtask.arm],
                             parts_in_the_way=[other])
-    assert path_clearance(adapted.path, adapted.ee_on, adapted.ee_off, held, [other]).min() >= parameters.part_margin
+    assert path_clearance(adapted.path, adapted.ee_on, adapted.ee_off, held_size=held,
+                          obstacles=[other]).min() >= parameters.part_margin
     assert adapted.errors()["release_error_mm"] < 2 and adapted.lifted
 
 
@@ -117,12 +119,12 @@ def test_a_part_out_of_reach_is_refused_naming_it(learned_model, default_scenari
     far[subtask.pick] = SceneObject(subtask.pick, (1.13, -0.62, parts[subtask.pick].position[2]), 0.0,
                                     parts[subtask.pick].size)
     with pytest.raises(AdaptationError, match=rf"{subtask.pick} .* m from the left arm's shoulder.*out of reach"):
-        adapt_subtask(m, subtask, far, [], shoulder=shoulders["left"])
+        adapt_subtask(m, subtask, far, obstacles=[], shoulder=shoulders["left"])
 
 
 @pytest.fixture(scope="module")
 def extreme_jobs(default_scenario, learned_model):
-    return scene_jobs(default_scenario, learned_model.task, 3, seed=1, difficulty="extreme")
+    return scene_jobs(default_scenario, learned_model.task, n_scenes=3, seed=1, difficulty="extreme")
 
 
 def test_extreme_scenes_hold_each_hazard(extreme_jobs):
@@ -171,9 +173,9 @@ def test_a_part_moved_out_of_reach_is_not_taken_for_a_tool_near_where_it_was(lea
     the black part is found where it is, and the scene refused, naming it out of reach."""
     from lfd.online import OnlinePhase, RefusedError
 
-    job = scene_jobs(default_scenario, learned_model.task, 50, seed=0, difficulty="extreme", only=[26])[0]
+    job = scene_jobs(default_scenario, learned_model.task, n_scenes=50, seed=0, difficulty="extreme", only=[26])[0]
     assert (job.hazard["kind"], job.hazard["part"]) == ("out of reach", "black_part")
-    phase = OnlinePhase(job.scenario, list(_scene_objects(default_scenario)[0].values()), learned_model)
+    phase = OnlinePhase(job.scenario, list(_scene_objects(default_scenario)[0].values()), model=learned_model)
     scene = phase.perceive()
     found = np.asarray(scene.parts["black_part"].position[:2])
     assert np.linalg.norm(found - job.scenario.parts["black_part"].xy) < 0.005, found
@@ -191,9 +193,9 @@ def test_a_part_seen_merged_with_a_tool_against_it_is_refused_naming_it(learned_
     the scene, naming the base and what to do."""
     from lfd.online import OnlinePhase, RefusedError
 
-    job = scene_jobs(default_scenario, learned_model.task, 200, seed=0, difficulty="extreme", only=[81])[0]
+    job = scene_jobs(default_scenario, learned_model.task, n_scenes=200, seed=0, difficulty="extreme", only=[81])[0]
     assert job.hazard["kind"] == "obstacle on a goal"
-    phase = OnlinePhase(job.scenario, list(_scene_objects(default_scenario)[0].values()), learned_model)
+    phase = OnlinePhase(job.scenario, list(_scene_objects(default_scenario)[0].values()), model=learned_model)
     with pytest.raises(RefusedError) as refused:
         phase.perceive()
     refusal = refused.value.refusal

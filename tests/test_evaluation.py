@@ -65,8 +65,8 @@ def test_evaluation_json_reports_success_collisions_and_stage_times(pooled, trai
 
 
 def test_scene_jobs_are_seeded_and_keep_obstacles_off_the_targets(default_scenario, learned_model):
-    jobs = scene_jobs(default_scenario, learned_model.task, 6, seed=11)
-    again = scene_jobs(default_scenario, learned_model.task, 6, seed=11)
+    jobs = scene_jobs(default_scenario, learned_model.task, n_scenes=6, seed=11)
+    again = scene_jobs(default_scenario, learned_model.task, n_scenes=6, seed=11)
     assert [(j.scenario.parts, j.scenario.obstacles, j.order) for j in jobs] == \
         [(j.scenario.parts, j.scenario.obstacles, j.order) for j in again]
     base = default_scenario.parts
@@ -144,7 +144,7 @@ def test_a_scene_that_kills_its_worker_is_marked_crashed_and_the_others_go_on(tr
         model = newest_or_learned_model(db, say=lambda text: None)
         originals = [o.to_dict() for o in originals_from_demos(db.demo(d) for d in model.demo_ids)]
     # Extreme scenes: each is refused before execution, so the test stays short.
-    jobs = scene_jobs(default_scenario, model.task, 2, seed=0, difficulty="extreme")
+    jobs = scene_jobs(default_scenario, model.task, n_scenes=2, seed=0, difficulty="extreme")
     broken = Obstacle(name="obstacle_9", pose=ObjectPose(xy=(0.6, 0.0)), size=(0.1, -0.05, 0.1))
     jobs[0] = replace(jobs[0], scenario=replace(jobs[0].scenario, obstacles=(*jobs[0].scenario.obstacles, broken)))
     records = evaluate(model_to_record(model), originals, jobs, workers=2)

@@ -1,6 +1,7 @@
 """The layer contract (pyproject.toml, import-linter): data flows one way, and an import
 that reaches back breaks the suite."""
 
+import ast
 import os
 import shutil
 import subprocess
@@ -90,3 +91,39 @@ def test_a_wrong_type_is_caught_by_the_type_checker(tmp_path):
     run = _mypy(tmp_path, "broken.py")
     assert run.returncode == 1, run.stdout
     assert 'broken.py:2: error: Incompatible return value type (got "str", expected "float")' in run.stdout
+
+
+MAX_POSITIONAL = 5
+
+
+def _positional_overflow(folder: Path) -> list[str]:
+    """``module:function`` of every function in lfd, verify and workcell under ``folder``
+    that takes more than MAX_POSITIONAL parameters positionally (``self`` and ``cls`` not
+    counted): the parameters past the first few are keyword-only."""
+    found = []
+    for package in ("lfd", "verify", "workcell"):
+        for path in sorted((folder / package).rglob("*.py")):
+            module = ".".join(path.relative_to(folder).with_suffix("").parts)
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    positional = [a.arg for a in node.args.posonlyargs + node.args.args]
+                    if positional[:1] in (["self"], ["cls"]):
+                        positional = positional[1:]
+                    if len(positional) > MAX_POSITIONAL:
+                        found.append(f"{module}:{node.name}")
+    return found
+
+
+def test_no_function_takes_more_than_five_positional_parameters():
+    assert _positional_overflow(ROOT) == []
+
+
+def test_a_function_of_six_positional_parameters_is_caught(tmp_path):
+    (tmp_path / "workcell").mkdir()
+    (tmp_path / "workcell" / "placing.py").write_text(
+        "class Placer:\n"
+        "    def place(self, part, x, y, z, yaw, *, speed=1.0):\n"
+        "        return part\n\n\n"
+        "def place(part, x, y, z, yaw, speed=1.0):\n"
+        "    return part\n")
+    assert _positional_overflow(tmp_path) == ["workcell.placing:place"]

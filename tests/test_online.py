@@ -21,7 +21,7 @@ def originals(default_station):
 
 def test_a_missing_part_is_refused_by_perception(default_scenario, originals, learned_model):
     scenario = replace(default_scenario, parts={n: p for n, p in default_scenario.parts.items() if n != "top_part"})
-    phase = OnlinePhase(scenario, originals, learned_model, frames=3)
+    phase = OnlinePhase(scenario, originals, model=learned_model, frames=3)
     scene = phase.perceive()
     assert scene.missing == ["top_part"]
     with pytest.raises(RefusedError) as refused:
@@ -36,7 +36,7 @@ def test_a_missing_part_is_refused_by_perception(default_scenario, originals, le
 def test_an_obstacle_on_a_target_is_refused_by_adaptation(default_scenario, originals, learned_model):
     black = default_scenario.parts["black_part"]
     tool = Obstacle("tool", ObjectPose(xy=(black.xy[0] + 0.075, black.xy[1])), (0.06, 0.06, 0.10))
-    phase = OnlinePhase(replace(default_scenario, obstacles=(tool,)), originals, learned_model, frames=3)
+    phase = OnlinePhase(replace(default_scenario, obstacles=(tool,)), originals, model=learned_model, frames=3)
     scene = phase.perceive()
     assert len(scene.obstacles) == 1 and not scene.missing
     with pytest.raises(RefusedError) as refused:
@@ -53,7 +53,7 @@ def test_a_tall_box_beside_the_carry_is_refused_by_verification(default_scenario
     box = Obstacle("toolbox", ObjectPose(xy=(0.70, -0.20), yaw_deg=30), (0.12, 0.10, 0.25))
     board = Obstacle("board", ObjectPose(xy=(1.08, -0.40), yaw_deg=0), (0.06, 0.12, 0.28))
     clock = StageClock()
-    phase = OnlinePhase(replace(default_scenario, obstacles=(box, board)), originals, learned_model, frames=3,
+    phase = OnlinePhase(replace(default_scenario, obstacles=(box, board)), originals, model=learned_model, frames=3,
                         clock=clock)
     plan = phase.plan(phase.perceive(), ["right_2"])
     refusal = verification_refusal(plan)
@@ -70,7 +70,7 @@ def test_identical_parts_named_the_other_way_round_are_placed_and_fastened(defau
     """The two side parts look the same: perception may name either one left. The cup
     takes the part that lies where the plan goes, and that part is the one placed and
     fastened at the left goal (at the base's other end, turned), with no collision."""
-    phase = OnlinePhase(default_scenario, originals, learned_model, frames=3)
+    phase = OnlinePhase(default_scenario, originals, model=learned_model, frames=3)
     scene = phase.perceive()
     parts = dict(scene.parts, left_side_part=scene.parts["right_side_part"],
                  right_side_part=scene.parts["left_side_part"])

@@ -304,7 +304,7 @@ def test_an_empty_table_and_no_table_are_refused_with_a_reason(default_scenario,
     empty = build_station(replace(default_scenario, parts={}))
     frame = capture(empty, empty.create_context())
     with pytest.raises(PerceptionError, match="the table is empty"):
-        perceive(frame.depth, frame.camera, frame.robot_mask)
+        perceive(frame.depth, frame.camera, robot_mask=frame.robot_mask)
     with pytest.raises(PerceptionError, match="no table in view"):
         perceive(np.zeros_like(frame.depth), frame.camera)
     assert issubclass(PerceptionError, UserError)  # the user can change the scene

@@ -51,11 +51,13 @@ def test_a_part_at_its_demonstrated_placement_measures_zero(tmp_path, base_yaw_d
                                                          placed=objects["top_part"])], "on")
     sizes = {name: spec.size for name, spec in scenario.assembly.parts.items()}
     X_top_now = station.part_pose(context, "top_part")
-    mm, deg = placement_against(X_base, X_top_now, placement, sizes["top_part"], sizes["base_part"])
+    mm, deg = placement_against(X_base, X_top_now, placement=placement, part_size=sizes["top_part"],
+                                place_size=sizes["base_part"])
     assert mm < 1e-6 and deg < 1e-6, (mm, deg)
     # Turned 1.5 degrees and moved 2 mm on the base: measured as that, not 90 or 180 degrees off.
     X_moved = X_top_now @ RigidTransform(RotationMatrix.MakeZRotation(math.radians(1.5)), [0.0, 0.002, 0.0])
-    mm, deg = placement_against(X_base, X_moved, placement, sizes["top_part"], sizes["base_part"])
+    mm, deg = placement_against(X_base, X_moved, placement=placement, part_size=sizes["top_part"],
+                                place_size=sizes["base_part"])
     assert mm == pytest.approx(2.0, abs=1e-6) and deg == pytest.approx(1.5, abs=1e-6)
 
 
@@ -76,5 +78,6 @@ def test_a_place_object_recorded_at_either_wrap_of_its_yaw_gives_one_placement()
     X_sensor = RigidTransform([0.887, 0.001, 0.8])
     for turn in (0.0, 180.0):
         X = X_plate @ RigidTransform(RotationMatrix.MakeZRotation(math.radians(turn)))
-        mm, deg = placement_against(X, X_sensor, (x, y, 0.0, 0.0), (0.07, 0.07, 0.05), (0.10, 0.22, 0.025))
+        mm, deg = placement_against(X, X_sensor, placement=(x, y, 0.0, 0.0), part_size=(0.07, 0.07, 0.05),
+                                    place_size=(0.10, 0.22, 0.025))
         assert mm < 0.5 and deg < 0.5, (turn, mm, deg)

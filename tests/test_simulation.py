@@ -19,7 +19,7 @@ pytestmark = pytest.mark.slow
 
 def black_part_task(station, context, grasp_offset=(0.0, 0.0, 0.0)):
     """The right arm's move of the black part to its goal against the base part."""
-    task = goal_pick_place(station, context, "black_part", "right", grasp_offset)
+    task = goal_pick_place(station, context, "black_part", "right", grasp_offset=grasp_offset)
     X_goal = station.assembly.goal_pose("black_part", station.part_pose(context, "base_part"))
     return task, station.part_pose(context, "black_part"), X_goal
 

@@ -158,8 +158,8 @@ def scripted_demo(default_station, assembly, teacher, seed, sequence=None) -> De
     poses = {name: default_station.part_pose(context, name) for name in default_station.part_bodies}
     kinematics = arm_kinematics(default_station.scenario.models)
     rest = {arm: kinematics[arm].tcp_pose(REST[arm]) for arm in ARMS}
-    script = script_demo(TEACHERS[teacher], assembly, poses, rest, rng, default_station.table_top_z,
-                         sequence=sequence)
+    script = script_demo(TEACHERS[teacher], assembly, poses, rest_tcp=rest, rng=rng,
+                         table_top_z=default_station.table_top_z, sequence=sequence)
     n = len(script.times)
     samples = np.zeros((n, len(COLUMNS)))
     samples[:, 0] = script.times

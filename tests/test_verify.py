@@ -43,8 +43,9 @@ def black(model, cell):
     """The black part's subtask on the default scene: adapted path and trajectory."""
     parts, kinematics = cell
     subtask = model.task.subtask("right_1")
-    adapted = adapt_subtask(model["right_1"], subtask, parts, [])
-    trajectory = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics["right"], REST["right"])
+    adapted = adapt_subtask(model["right_1"], subtask, parts, obstacles=[])
+    trajectory = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics=kinematics["right"],
+                                     q_start=REST["right"])
     return subtask, adapted, trajectory
 
 
@@ -54,9 +55,10 @@ def verify(default_scenario, cell, subtask, adapted, trajectory, obstacles, para
     poses = {name: upright_pose(obj) for name, obj in parts.items()}
     kin = kinematics[subtask.arm]
     X_grasp = kin.tcp_pose(trajectory.trajectory.value(trajectory.grasp_time).ravel())
-    verdict, _ = verify_subtask(subtask.key, trajectory, adapted.path, kin, checker, {"left": REST["left"]},
-                                subtask.pick, subtask.place, X_grasp.inverse() @ poses[subtask.pick],
-                                parts[subtask.pick].size, poses, parameters)
+    verdict, _ = verify_subtask(subtask.key, trajectory, adapted.path, kinematics=kin, cell=checker,
+                                other_q={"left": REST["left"]},
+                                pick=subtask.pick, place=subtask.place, X_TP=X_grasp.inverse() @ poses[subtask.pick],
+                                held_size=parts[subtask.pick].size, part_poses=poses, parameters=parameters)
     return verdict
 
 
@@ -202,8 +204,9 @@ def test_an_obstacle_in_the_way_is_caught_and_the_adapted_plan_passes(black, cel
     assert collision.kind == "collision" and "obstacle_0" in collision.between
     # It hits while carrying the part (the held part is a shape of the gripper body).
     assert trajectory.grasp_time < collision.time_s < trajectory.release_time
-    adapted = adapt_subtask(model["right_1"], subtask, parts, [box])
-    replanned = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics["right"], REST["right"])
+    adapted = adapt_subtask(model["right_1"], subtask, parts, obstacles=[box])
+    replanned = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics=kinematics["right"],
+                                    q_start=REST["right"])
     verdict = verify(default_scenario, cell, subtask, adapted, replanned, [box])
     assert verdict.passed and verdict.min_clearance_m > 0
     assert verdict.max_path_error_m < 0.01
@@ -302,10 +305,11 @@ def test_no_verified_plan_collides_in_the_simulator(model, default_scenario, cel
         parts, obstacles = _parts_and_obstacles(scenario)
         subtasks = model.task.subtasks
         try:
-            adapted = [adapt_subtask(model[s.key], s, parts, obstacles) for s in subtasks]
+            adapted = [adapt_subtask(model[s.key], s, parts, obstacles=obstacles) for s in subtasks]
         except AdaptationError:
             continue
-        plan = plan_scene(scenario, subtask_motions(model, adapted), parts, obstacles, kinematics)
+        plan = plan_scene(scenario, subtask_motions(model, adapted), parts=parts, obstacles=obstacles,
+                          kinematics=kinematics)
         if not plan.passed:
             continue
         joint_plan, boundaries = execution_plan(plan)
@@ -322,7 +326,7 @@ def _right_2_in(model, scenario):
     """(scenario, parts, obstacles, motions): the right arm's subtask right_2 adapted to
     ``scenario``'s parts and obstacles as they stand in the simulator."""
     parts, obstacles = _parts_and_obstacles(scenario)
-    adapted = [adapt_subtask(model["right_2"], model.task.subtask("right_2"), parts, obstacles)]
+    adapted = [adapt_subtask(model["right_2"], model.task.subtask("right_2"), parts, obstacles=obstacles)]
     return scenario, parts, obstacles, subtask_motions(model, adapted)
 
 
@@ -349,8 +353,9 @@ def test_the_contact_watch_sees_what_verification_refused(toolbox_scene, cell):
     scenario, parts, obstacles, motions = toolbox_scene
     kinematics = cell[1]
     motion = motions[0]
-    usual = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics["right"], REST["right"])
-    plan = verify_scene(scenario, motions, {motion.key: usual}, parts, obstacles, kinematics)
+    usual = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics=kinematics["right"],
+                                q_start=REST["right"])
+    plan = verify_scene(scenario, motions, {motion.key: usual}, parts=parts, obstacles=obstacles, kinematics=kinematics)
     assert not plan.passed
     hit = plan.subtasks[0].verdict.violations[0]
     assert hit.kind == "collision" and hit.between == ("forearm_link", "obstacle_0")
@@ -389,7 +394,7 @@ def test_the_forearm_clears_the_tall_box_on_the_other_wrist_branch(toolbox_scene
 
     scenario, parts, obstacles, motions = toolbox_scene
     kinematics = cell[1]
-    plan = plan_scene(scenario, motions, parts, obstacles, kinematics)
+    plan = plan_scene(scenario, motions, parts=parts, obstacles=obstacles, kinematics=kinematics)
     assert plan.passed, plan.subtasks[0].violations
     trajectory = plan.subtasks[0].trajectory
     (in_start, in_end), (out_start, out_end) = trajectory.joint_moves
@@ -430,13 +435,14 @@ def test_the_arm_clears_a_tall_tool_beside_the_part_on_the_other_shoulder_branch
     motion = motions[0]
     pans = []
     for flip_wrist in (False, True):
-        trajectory = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics["right"],
-                                         REST["right"], flip_wrist=flip_wrist)
-        wrist_branch = verify_scene(scenario, motions, {motion.key: trajectory}, parts, obstacles, kinematics)
+        trajectory = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics=kinematics["right"],
+                                         q_start=REST["right"], flip_wrist=flip_wrist)
+        wrist_branch = verify_scene(scenario, motions, {motion.key: trajectory}, parts=parts, obstacles=obstacles,
+                                    kinematics=kinematics)
         hits = {v.between for v in wrist_branch.subtasks[0].violations if v.kind == "collision"}
         assert ("forearm_link", "obstacle_0") in hits, (flip_wrist, hits)
         pans.append(trajectory.trajectory.value(trajectory.grasp_time).ravel()[0])
-    plan = plan_scene(scenario, motions, parts, obstacles, kinematics)
+    plan = plan_scene(scenario, motions, parts=parts, obstacles=obstacles, kinematics=kinematics)
     assert plan.passed, plan.subtasks[0].violations
     trajectory = plan.subtasks[0].trajectory
     assert any("other shoulder branch" in note for note in trajectory.notes)
@@ -481,28 +487,30 @@ def test_an_arm_passing_a_tool_closer_than_the_padding_is_refused_and_planned_on
     parts, obstacles = _parts_and_obstacles(scenario)
     kinematics = cell[1]
     subtask = model.task.subtask("right_1")
-    adapted = adapt_subtask(model["right_1"], subtask, parts, obstacles,
+    adapted = adapt_subtask(model["right_1"], subtask, parts, obstacles=obstacles,
                             shoulder=kinematics["right"].shoulder_position())
     # As it was planned when it touched (the cup within 0.5 degrees at the grasp and release too).
     loose = TrajectoryParameters(target_angle_tolerance=TrajectoryParameters().angle_tolerance)
-    usual = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics["right"], REST["right"],
-                                loose)
+    usual = plan_arm_trajectory(adapted.path, adapted.ee_on, adapted.ee_off, kinematics=kinematics["right"],
+                                q_start=REST["right"], parameters=loose)
     poses = {name: upright_pose(obj) for name, obj in parts.items()}
     X_grasp = kinematics["right"].tcp_pose(usual.trajectory.value(usual.grasp_time).ravel())
     verdicts = {}
     for padding in (0.0, OBSTACLE_PADDING):
         checker = CellChecker.build(scenario, parts, obstacles, obstacle_padding=padding)
-        verdicts[padding], _ = verify_subtask("right_1", usual, adapted.path, kinematics["right"], checker,
-                                              {"left": REST["left"]}, "black_part", "base_part",
-                                              X_grasp.inverse() @ poses["black_part"], parts["black_part"].size,
-                                              poses)
+        verdicts[padding], _ = verify_subtask("right_1", usual, adapted.path, kinematics=kinematics["right"],
+                                              cell=checker,
+                                              other_q={"left": REST["left"]}, pick="black_part", place="base_part",
+                                              X_TP=X_grasp.inverse() @ poses["black_part"],
+                                              held_size=parts["black_part"].size, part_poses=poses)
     wrist = verdicts[0.0].body_clearance["wrist_1_link"]
     assert verdicts[0.0].passed and 0.0 < wrist.distance < OBSTACLE_PADDING  # the scene is what it says
     assert not verdicts[OBSTACLE_PADDING].passed
     hit = verdicts[OBSTACLE_PADDING].violations[0]
     assert hit.kind == "collision" and hit.between == ("wrist_1_link", wrist.other_body)
     assert wrist.other_body.startswith("obstacle_")
-    plan = plan_scene(scenario, subtask_motions(model, [adapted]), parts, obstacles, kinematics)
+    plan = plan_scene(scenario, subtask_motions(model, [adapted]), parts=parts, obstacles=obstacles,
+                      kinematics=kinematics)
     assert plan.passed and any("other" in note for note in plan.subtasks[0].trajectory.notes)  # another branch
 
 
@@ -529,8 +537,9 @@ def test_a_part_turned_a_quarter_turn_is_set_down_square(model, cell, default_sc
     parts, _ = _parts_and_obstacles(scenario)
     kinematics = cell[1]
     subtask = model.task.subtask("left_2")
-    adapted = adapt_subtask(model["left_2"], subtask, parts, [], shoulder=kinematics["left"].shoulder_position())
-    plan = plan_scene(scenario, subtask_motions(model, [adapted]), parts, [], kinematics)
+    adapted = adapt_subtask(model["left_2"], subtask, parts, obstacles=[],
+                            shoulder=kinematics["left"].shoulder_position())
+    plan = plan_scene(scenario, subtask_motions(model, [adapted]), parts=parts, obstacles=[], kinematics=kinematics)
     assert plan.passed
     joint_plan, boundaries = execution_plan(plan)
     executor = Executor(scenario, joint_plan)
@@ -552,8 +561,8 @@ def test_the_descent_onto_a_part_the_demos_paused_above_stays_on_the_path(model,
     from lfd.evaluation import scene_jobs
     from lfd.online import OnlinePhase
 
-    job = scene_jobs(default_scenario, model.task, 200, seed=0, difficulty="hard", only=[84])[0]
-    phase = OnlinePhase(job.scenario, list(cell[0].values()), model)  # the demos' scene's objects
+    job = scene_jobs(default_scenario, model.task, n_scenes=200, seed=0, difficulty="hard", only=[84])[0]
+    phase = OnlinePhase(job.scenario, list(cell[0].values()), model=model)  # the demos' scene's objects
     plan = phase.plan(phase.perceive(), list(job.order))
     assert plan.passed, [v.describe() for s in plan.subtasks for v in s.violations]
     for s in plan.subtasks:
@@ -574,8 +583,8 @@ def test_a_carry_that_takes_wrist_3_to_its_limit_keeps_within_it(model, cell, de
     from lfd.online import OnlinePhase
     from verify.timing import joint_samples
 
-    job = scene_jobs(default_scenario, model.task, 200, seed=0, difficulty="hard", only=[34])[0]
-    phase = OnlinePhase(job.scenario, list(cell[0].values()), model)
+    job = scene_jobs(default_scenario, model.task, n_scenes=200, seed=0, difficulty="hard", only=[34])[0]
+    phase = OnlinePhase(job.scenario, list(cell[0].values()), model=model)
     plan = phase.plan(phase.perceive(), list(job.order))
     assert plan.passed, [v.describe() for s in plan.subtasks for v in s.violations]
     kin = cell[1]["right"]
@@ -595,8 +604,8 @@ def test_the_other_wrist_branch_is_tried_with_wrist_2_turned_either_way(model, c
     from lfd.evaluation import scene_jobs
     from lfd.online import OnlinePhase
 
-    job = scene_jobs(default_scenario, model.task, 200, seed=0, difficulty="hard", only=[89])[0]
-    phase = OnlinePhase(job.scenario, list(cell[0].values()), model)
+    job = scene_jobs(default_scenario, model.task, n_scenes=200, seed=0, difficulty="hard", only=[89])[0]
+    phase = OnlinePhase(job.scenario, list(cell[0].values()), model=model)
     plan = phase.plan(phase.perceive(), list(job.order))
     assert plan.passed, [v.describe() for s in plan.subtasks for v in s.violations]
     left_2 = next(s for s in plan.subtasks if s.key == "left_2")
@@ -669,9 +678,9 @@ def test_a_carry_past_the_last_wrist_joints_limit_is_planned_with_the_cup_spun(c
     ee_on, ee_off = marks[2], marks[6]  # the pick and the place frames
     monkeypatch.setattr(trajectories, "CUP_SPINS", (0.0,))
     with pytest.raises(PlanningError, match="joint limit"):
-        plan_arm_trajectory(path, ee_on, ee_off, kin, REST["right"])
+        plan_arm_trajectory(path, ee_on, ee_off, kinematics=kin, q_start=REST["right"])
     monkeypatch.undo()
-    trajectory = plan_arm_trajectory(path, ee_on, ee_off, kin, REST["right"])
+    trajectory = plan_arm_trajectory(path, ee_on, ee_off, kinematics=kin, q_start=REST["right"])
     assert trajectory.cup_spin != 0.0 and "spun" in trajectory.notes[-1]
     q = trajectory.trajectory.vector_values(np.linspace(0, trajectory.end_time, 2000)).T
     assert np.all(q >= kin.lower - 1e-9) and np.all(q <= kin.upper + 1e-9)

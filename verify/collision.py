@@ -172,7 +172,7 @@ class CellChecker:
         on every side."""
         builder = RobotDiagramBuilder(time_step=0.0)
         plant = builder.plant()
-        arm_instances = add_cell(plant, scenario.models.directives, parser=builder.parser()).arms
+        arm_instances = add_cell(plant, directives_url=scenario.models.directives, parser=builder.parser()).arms
         gripper_bodies = {arm: [plant.get_body(b) for b in plant.GetBodyIndices(gripper)]
                           for arm, (_, gripper) in arm_instances.items()}
         part_bodies, part_shapes = {}, {}

@@ -117,7 +117,7 @@ def _flange_map(kinematics, samples: int = 4, tolerance: float = 1e-9):
     return kinematics.base.CalcPoseInWorld(context).inverse(), X_tcp_flange
 
 
-def _bridged(solver: PoseSolver, path, previous: int, step: int, seed, depth: int = 4):
+def _bridged(solver: PoseSolver, path, *, previous: int, step: int, seed, depth: int = 4):
     """The joints at ``step`` reached from ``seed`` (the joints at ``previous``) through
     the path steps halfway, recursively, or None.
 
@@ -130,16 +130,16 @@ def _bridged(solver: PoseSolver, path, previous: int, step: int, seed, depth: in
     middle = (previous + step) // 2
     q_middle = solver.solve(pose_from_row(path[middle, 1:]), seed)
     if q_middle is None or np.abs(q_middle - seed).max() > parameters.max_joint_step:
-        q_middle = _bridged(solver, path, previous, middle, seed, depth - 1)
+        q_middle = _bridged(solver, path, previous=previous, step=middle, seed=seed, depth=depth - 1)
         if q_middle is None:
             return None
     q = solver.solve(pose_from_row(path[step, 1:]), q_middle)
     if q is None or np.abs(q - q_middle).max() > parameters.max_joint_step:
-        return _bridged(solver, path, middle, step, q_middle, depth - 1)
+        return _bridged(solver, path, previous=middle, step=step, seed=q_middle, depth=depth - 1)
     return q
 
 
-def densified(path: np.ndarray, steps: np.ndarray, qs: np.ndarray, solver: PoseSolver, contact: np.ndarray,
+def densified(path: np.ndarray, steps: np.ndarray, *, qs: np.ndarray, solver: PoseSolver, contact: np.ndarray,
               rounds: int = 4) -> tuple:
     """(steps, qs) with a waypoint added halfway wherever the TCP, half way between two
     waypoints' joints, strays more than ``joint_path_tolerance`` from the path step
@@ -183,7 +183,7 @@ def joint_waypoints(path: np.ndarray, steps: np.ndarray, solver: PoseSolver, q_s
         X = pose_from_row(path[step, 1:])
         q = solver.solve(X, seed)
         if qs and (q is None or np.abs(q - seed).max() > parameters.max_joint_step):
-            bridged = _bridged(solver, path, int(steps[len(qs) - 1]), int(step), seed)
+            bridged = _bridged(solver, path, previous=int(steps[len(qs) - 1]), step=int(step), seed=seed)
             q = q if bridged is None else bridged
         if q is None:
             raise PlanningError(f"{kinematics.arm_name} arm: no joint solution for path step {step} "

@@ -168,7 +168,7 @@ class ScenePlan:
                 "subtasks": [s.to_dict() for s in self.subtasks]}
 
 
-def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics: dict,
+def plan_scene(scenario, motions: list, *, parts: dict, obstacles: list, kinematics: dict,
                trajectory_parameters: TrajectoryParameters | None = None,
                verification_parameters: VerificationParameters | None = None, progress=None,
                swing_tolerance_deg: float | None = SWING_TOLERANCE_DEG) -> ScenePlan:
@@ -196,8 +196,8 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
             parameters = replace(base_parameters, carry_acceleration=carry_acceleration(
                 catalogue[motion.pick], scenario.time_step, swing_tolerance_deg))
         try:
-            return plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics[motion.arm],
-                                       REST[motion.arm], parameters, flip_wrist=flip_wrist,
+            return plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics=kinematics[motion.arm],
+                                       q_start=REST[motion.arm], parameters=parameters, flip_wrist=flip_wrist,
                                        flip_shoulder=flip_shoulder, branch_rank=rank)
         except PlanningError as err:
             return str(err)
@@ -209,8 +209,8 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
         if progress is not None:
             progress(f"planned {motion.key} (IK, timing)", k + 1, total)
     verified = None if progress is None else (lambda label, done, _: progress(label, len(motions) + done, total))
-    plan = verify_scene(scenario, motions, trajectories, parts, obstacles, kinematics, verification_parameters,
-                        verified)
+    plan = verify_scene(scenario, motions, trajectories, parts=parts, obstacles=obstacles, kinematics=kinematics,
+                        parameters=verification_parameters, progress=verified)
     # An arm link (not the gripper or the held part) in collision: the adaptation keeps
     # the TCP and the part clear, not the forearm; another branch of the arm may.
     verification_s = plan.seconds["verification"]
@@ -223,8 +223,9 @@ def plan_scene(scenario, motions: list, parts: dict, obstacles: list, kinematics
             timings[motion.key] += time.perf_counter() - t0
             if isinstance(trajectory, str):
                 continue
-            again = verify_scene(scenario, motions, {**trajectories, motion.key: trajectory}, parts, obstacles,
-                                 kinematics, verification_parameters, verified)
+            again = verify_scene(scenario, motions, {**trajectories, motion.key: trajectory}, parts=parts,
+                                 obstacles=obstacles,
+                                 kinematics=kinematics, parameters=verification_parameters, progress=verified)
             verification_s += again.seconds["verification"]
             if _failures(again) < _failures(plan):
                 trajectories[motion.key], plan = trajectory, again
@@ -264,7 +265,7 @@ def carry_acceleration(spec, time_step: float, swing_tolerance_deg: float = SWIN
     return math.radians(swing_tolerance_deg) / swing_per_acceleration(spec, time_step)
 
 
-def verify_scene(scenario, motions: list, trajectories: dict, parts: dict, obstacles: list, kinematics: dict,
+def verify_scene(scenario, motions: list, trajectories: dict, *, parts: dict, obstacles: list, kinematics: dict,
                  parameters: VerificationParameters | None = None, progress=None) -> ScenePlan:
     """Verify the joint trajectories of ``motions`` (key -> ArmTrajectory, or the reason
     none was found) on the whole cell, subtask after subtask: the other arm at rest, the
@@ -290,8 +291,9 @@ def verify_scene(scenario, motions: list, trajectories: dict, parts: dict, obsta
         X_TP = X_grasp.inverse() @ poses[motion.pick]
         t0 = time.perf_counter()
         others = {a: REST[a] for a in ARMS if a != arm}
-        verdict, placed = verify_subtask(motion.key, trajectory, motion.path, kinematics[arm], cell, others,
-                                         motion.pick, motion.place, X_TP, parts[motion.pick].size, poses, parameters)
+        verdict, placed = verify_subtask(motion.key, trajectory, motion.path, kinematics=kinematics[arm], cell=cell,
+                                         other_q=others, pick=motion.pick, place=motion.place, X_TP=X_TP,
+                                         held_size=parts[motion.pick].size, part_poses=poses, parameters=parameters)
         poses[motion.pick] = _settled(placed, poses[motion.place], parts, motion)
         planned.append(PlannedSubtask(motion.key, arm, motion.pick, motion.place, trajectory, verdict,
                                       seconds={"verification": time.perf_counter() - t0},

@@ -158,11 +158,13 @@ def write_plan_folder(out, plan, context: PlanContext, execution: dict | None = 
     purpose = "planned" if execution is None else "executed"
     with owned_set(out, what="plan folder", last="manifest.json", purpose=purpose,
                    expect=PLAN_FILES) as folder:
-        _write_json(folder / "verification.json", _verification(plan, scenario, context, execution, scene.parts,
-                                                                scene.obstacles))
+        _write_json(folder / "verification.json",
+                    _verification(plan, scenario, context=context, execution=execution, parts=scene.parts,
+                                                                obstacles=scene.obstacles))
         write_atomically(folder / "plan.npz", _plan_arrays(plan, scene.motions, scene.parts, scene.obstacles,
                                                            scenario.source))
-        write_html_report(plan, scene.kinematics, folder / "report.html", context, execution, figures=figures)
+        write_html_report(plan, scene.kinematics, folder / "report.html", context=context, execution=execution,
+                          figures=figures)
         if plan.passed:
             if execution is not None and claim_folder(out, what="plan folder").owns("preview.html"):
                 shutil.copyfile(out / "preview.html", folder / "preview.html")
@@ -186,7 +188,7 @@ def _write_json(path: Path, data: dict) -> Path:
     return write_atomically(path, json.dumps(data, indent=2) + "\n")
 
 
-def _verification(plan, scenario, context: PlanContext, execution: dict | None, parts: dict,
+def _verification(plan, scenario, *, context: PlanContext, execution: dict | None, parts: dict,
                   obstacles: list) -> dict:
     out = {"format": "lfd-verification 2", "created": now(), **context.to_dict(), **plan.to_dict(),
            "scenario": scenario.source, "product": product_of(scenario.assembly),

@@ -38,7 +38,7 @@ def _mm(contact) -> str:
     return f"{1000 * contact.distance:.1f} ({contact.robot_body} / {contact.other_body}, at {contact.time:.2f} s)"
 
 
-def write_html_report(plan, kinematics: dict, path: str | Path, context, execution: dict | None = None,
+def write_html_report(plan, kinematics: dict, path: str | Path, *, context, execution: dict | None = None,
                       parameters: VerificationParameters | None = None, figures: dict | None = None) -> Path:
     """Write the report of ``plan`` (a verify.plan.ScenePlan) to ``path``.
 

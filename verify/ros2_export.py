@@ -158,7 +158,7 @@ def _rounded(values: np.ndarray, digits: int) -> np.ndarray:
     return np.array([[float(f"{x:.{digits}g}") for x in row] for row in values])
 
 
-def _errors(kept: np.ndarray, breaks, q, written_q, written_v, middles, q_middles) -> tuple:
+def _errors(kept: np.ndarray, breaks, *, q, written_q, written_v, middles, q_middles) -> tuple:
     """The Hermite through the ``kept`` breaks (the values as written): its largest joint
     error against the trajectory at every break, (n,), and half way between two, (n - 1,)."""
     times, positions, velocities = breaks[kept], written_q[kept], written_v[kept]
@@ -192,7 +192,8 @@ def subtask_points(trajectory, tolerance: float = DEVIATIONS_RAD[0]) -> tuple:
     q_middles = trajectory.vector_values(middles).T
     kept = np.array([0, len(breaks) - 1])
     while True:
-        at_breaks, at_middles = _errors(kept, breaks, q, written_q, written_v, middles, q_middles)
+        at_breaks, at_middles = _errors(kept, breaks, q=q, written_q=written_q, written_v=written_v, middles=middles,
+                                        q_middles=q_middles)
         # Where to split: the break with the largest error, its own or beside it.
         score = at_breaks.copy()
         score[:-1] = np.maximum(score[:-1], at_middles)
@@ -316,7 +317,7 @@ def _epoch_ns(created: str) -> int:
         return 0
 
 
-def export_plan(plan, out, names: CellNames | None = None, created: str = "", source: str = "",
+def export_plan(plan, out, *, names: CellNames | None = None, created: str = "", source: str = "",
                 storage: str = "sqlite3") -> list:
     """Write a verified plan's goals, IO requests, steps and bag into ``out`` as one set.
 

@@ -24,7 +24,7 @@ NEAR_TWIN_RAD = 1e-3  # rad: joint waypoints closer than this are one knot of th
 TOPPRA_GRID_ERRORS = (1e-3, 1e-4)  # Toppra's grids tried in turn: Drake's default, then a denser one
 
 
-def timed(qs: np.ndarray, steps: np.ndarray, ee_on: int, ee_off: int, kinematics, parameters,
+def timed(qs: np.ndarray, steps: np.ndarray, *, ee_on: int, ee_off: int, kinematics, parameters,
           q_rest: np.ndarray) -> tuple:
     """(trajectory, (grasp time, release time), "toppra" or "fallback", joint moves):
     sub-paths a, b, c timed rest to rest, with ``dwell`` seconds still at the grasp and
@@ -100,9 +100,10 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
     # spline bends hard between grid points; a grid of about three times the points
     # then times it, a motion several times faster than the fallback's.
     for max_err in TOPPRA_GRID_ERRORS:
-        s_of_t = _toppra(path, kinematics, v_max, a_max, tcp_acceleration, max_err)
+        s_of_t = _toppra(path, kinematics, v_max=v_max, a_max=a_max, tcp_acceleration=tcp_acceleration, max_err=max_err)
         if s_of_t is not None:
-            return _within_limits(PathParameterizedTrajectory(path, s_of_t), s_of_t, path, v_max, a_max), "toppra"
+            return _within_limits(PathParameterizedTrajectory(path, s_of_t), s_of_t, path, v_max=v_max,
+                                  a_max=a_max), "toppra"
     return _fallback_timing(q, v_max, a_max), "fallback"
 
 
@@ -138,7 +139,7 @@ def _straight_move(q0: np.ndarray, q1: np.ndarray, v_max: np.ndarray, a_max: np.
     return PiecewisePolynomial.CubicHermite(breaks, np.outer(delta, u) + q0[:, None], np.outer(delta, du)), "trapezoid"
 
 
-def _toppra(path, kinematics, v_max: np.ndarray, a_max: np.ndarray, tcp_acceleration: float | None,
+def _toppra(path, kinematics, *, v_max: np.ndarray, a_max: np.ndarray, tcp_acceleration: float | None,
             max_err: float):
     """Toppra's time scaling s(t) of the joint ``path`` within the limits, on a grid of
     ``max_err`` (CalcGridPointsOptions), or None where it fails."""
@@ -219,7 +220,7 @@ def _stretch_factor(trajectory, v_max: np.ndarray, a_max: np.ndarray, slack: flo
     return max(1.0, float(np.max(np.abs(v) / v_max)) / slack, float(np.sqrt(np.max(np.abs(a) / a_max) / slack)))
 
 
-def _within_limits(trajectory, s_of_t, path, v_max: np.ndarray, a_max: np.ndarray, slack: float = 1.5,
+def _within_limits(trajectory, s_of_t, path, *, v_max: np.ndarray, a_max: np.ndarray, slack: float = 1.5,
                    dt: float = 0.005):
     """``trajectory`` slowed down uniformly where it overshoots ``slack`` x the limits.
 

@@ -124,7 +124,7 @@ def _waypoints(path: np.ndarray, ee_on: int, ee_off: int, parameters: Trajectory
     return np.array(sorted(keep))
 
 
-def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q_start: np.ndarray,
+def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, *, kinematics, q_start: np.ndarray,
                         parameters: TrajectoryParameters | None = None, flip_wrist: bool = False,
                         flip_shoulder: bool = False, branch_rank: int = 0) -> ArmTrajectory:
     """Joint trajectory of one arm along an adapted path.
@@ -169,12 +169,13 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     else:
         assert first_error is not None  # the loop tries at least once
         raise first_error
-    steps, qs = densified(spun, steps, qs, solver, contact)
+    steps, qs = densified(spun, steps, qs=qs, solver=solver, contact=contact)
     solved = time.perf_counter()
     # The trajectory starts and ends at q_start, where the arm stands: the path's first
     # and last points are near it but not at it (the learned Gaussians' means), and the
     # joint moves that join them are timed and verified with the rest.
-    trajectory, marks, timing, moves = timed(qs, steps, ee_on, ee_off, kinematics, parameters, q_start)
+    trajectory, marks, timing, moves = timed(qs, steps, ee_on=ee_on, ee_off=ee_off, kinematics=kinematics,
+                                             parameters=parameters, q_rest=q_start)
     notes = [] if timing == "toppra" else ["Toppra failed on a segment: timed by the minimum-jerk fallback"]
     if flipped:
         notes.append(f"on the other {branch_words(flip_wrist, flip_shoulder)}, with joint moves into it and back "

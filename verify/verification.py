@@ -192,7 +192,7 @@ def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray
     return out
 
 
-def _path_and_singularity(times, q, path, trajectory, kinematics, verdict, parameters):
+def _path_and_singularity(times, q, path, *, trajectory, kinematics, verdict, parameters):
     tcp_positions, jacobians = [], []
     plant, context = kinematics.plant, kinematics.context
     for qk in q[::4]:
@@ -226,7 +226,7 @@ class _MovingCell:
     """The cell as one subtask moves it: the arm at time t, the pick part on the table,
     held (a shape of the gripper) or placed, and the contacts expected at that moment."""
 
-    def __init__(self, trajectory: ArmTrajectory, kinematics, cell: CellChecker, other_q: dict, pick: str,
+    def __init__(self, trajectory: ArmTrajectory, kinematics, *, cell: CellChecker, other_q: dict, pick: str,
                  place: str, X_TP: RigidTransform, held_size, part_poses: dict, parameters):
         self.trajectory, self.kinematics, self.cell = trajectory, kinematics, cell
         self.other_q, self.pick, self.place = other_q, pick, place
@@ -422,7 +422,7 @@ def _record_clearance(moving: _MovingCell, seen: list, contacts: list, verdict: 
                                             distance_m=contact.distance))
 
 
-def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinematics, cell: CellChecker,
+def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, *, kinematics, cell: CellChecker,
                    other_q: dict, pick: str, place: str, X_TP: RigidTransform, held_size,
                    part_poses: dict, parameters: VerificationParameters | None = None) -> tuple:
     """Verify one subtask's motion; returns (verdict, where the part will be placed).
@@ -441,8 +441,10 @@ def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, kinema
     parameters = parameters or VerificationParameters()
     verdict = SubtaskVerdict(key=key, arm=trajectory.arm, passed=True, min_clearance_m=math.inf, closest=None)
     times, q = _joint_checks(trajectory, kinematics, verdict)
-    _path_and_singularity(times, q, path, trajectory, kinematics, verdict, parameters)
-    moving = _MovingCell(trajectory, kinematics, cell, other_q, pick, place, X_TP, held_size, part_poses, parameters)
+    _path_and_singularity(times, q, path, trajectory=trajectory, kinematics=kinematics, verdict=verdict,
+                          parameters=parameters)
+    moving = _MovingCell(trajectory, kinematics, cell=cell, other_q=other_q, pick=pick, place=place, X_TP=X_TP,
+                         held_size=held_size, part_poses=part_poses, parameters=parameters)
     samples = np.r_[np.arange(0.0, trajectory.end_time, parameters.resolution), trajectory.end_time]
     # No interval may cross a grasp or a release (the held part appears or goes).
     samples = np.union1d(samples, [trajectory.grasp_time - 1e-6, trajectory.grasp_time,

@@ -226,7 +226,8 @@ def _parts(where: str, data) -> dict:
         mass = bounded(f"{at}.mass", spec["mass"], low=MIN_PART_MASS, high=MAX_PART_MASS, unit="kg",
                        what=" for a part in this cell (the suction cup holds 88 N)")
         if "mesh" in spec:
-            parts[part] = _mesh_part(f"{at}.mesh", part, spec["mesh"], Path(where).parent, mass, color)
+            parts[part] = _mesh_part(f"{at}.mesh", part, url=spec["mesh"], folder=Path(where).parent, mass=mass,
+                                     color=color)
         else:
             parts[part] = PartSpec(name=part, size=_size(f"{at}.size", spec["size"]), mass=mass, color=color)
     if len(parts) < 2:
@@ -242,7 +243,7 @@ def _size(at: str, value) -> np.ndarray:
                      for i, v in enumerate(value)])
 
 
-def _mesh_part(at: str, part: str, url, folder: Path, mass: float, color: tuple) -> PartSpec:
+def _mesh_part(at: str, part: str, *, url, folder: Path, mass: float, color: tuple) -> PartSpec:
     """A part given by a mesh file (a name inside the catalogue's folder, or a
     package://lfd_models/ URL), checked and measured."""
     from workcell.meshes import measure_mesh  # cycle: workcell.meshes -> workcell.assembly imports this module

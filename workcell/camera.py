@@ -193,14 +193,14 @@ def capture(station, context, frames: int = 1) -> Frame:
              for i in plant.GetBodyIndices(instance)]
     robot.append(int(plant.GetFrameByName("camera_optical").body().index()))
     return Frame(depth=depth, color=color("color_image"),
-                 camera=_camera_model(plant, context, "camera_optical", config.focal_px, config.width,
-                                      config.height),
+                 camera=_camera_model(plant, context, frame_name="camera_optical", focal_px=config.focal_px,
+                                      width=config.width, height=config.height),
                  robot_mask=np.isin(labels, robot), color_hd=color("color_image_hd"),
-                 color_camera=_camera_model(plant, context, "color_optical", config.color_focal_px,
-                                            config.color_width, config.color_height))
+                 color_camera=_camera_model(plant, context, frame_name="color_optical", focal_px=config.color_focal_px,
+                                            width=config.color_width, height=config.color_height))
 
 
-def _camera_model(plant, context, frame_name: str, focal_px: float, width: int,
+def _camera_model(plant, context, *, frame_name: str, focal_px: float, width: int,
                   height: int) -> CameraModel:
     """The :class:`CameraModel` of a camera at the plant frame ``frame_name``."""
     X_WC = plant.GetFrameByName(frame_name).CalcPoseInWorld(plant.GetMyContextFromRoot(context))

@@ -269,7 +269,7 @@ def _kept(directives, keep: set) -> list:
     return kept
 
 
-def add_cell(plant, directives_url: str = DEFAULT_DIRECTIVES, arms=ARMS, table: bool = True,
+def add_cell(plant, *, directives_url: str = DEFAULT_DIRECTIVES, arms=ARMS, table: bool = True,
              torso: bool = True, parser=None) -> CellInstances:
     """Add the cell of ``directives_url`` to ``plant`` (before ``Finalize``).
 

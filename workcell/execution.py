@@ -209,7 +209,7 @@ class Executor:
     and releases between the steps they take (:class:`workcell.suction.Suction`).
     """
 
-    def __init__(self, scenario: Scenario, plan: JointPlan, meshcat=None, halt=None, realtime_rate: float = 0.0,
+    def __init__(self, scenario: Scenario, plan: JointPlan, *, meshcat=None, halt=None, realtime_rate: float = 0.0,
                  rest_bodies: bool = True):
         station = build_station(scenario, meshcat=meshcat, cameras=False)
         self.station = station

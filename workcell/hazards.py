@@ -59,7 +59,7 @@ class Hazard:
                 "obstacle_xy": None if self.obstacle_xy is None else list(self.obstacle_xy)}
 
 
-def extreme_scene(scenario: Scenario, rng, shoulders: dict, camera_xyz=None, reach: float = 1.3,
+def extreme_scene(scenario: Scenario, rng, *, shoulders: dict, camera_xyz=None, reach: float = 1.3,
                   attempts: int = 200, kind: str | None = None) -> tuple:
     """A scene with one hazard of :data:`HAZARDS`, and the :class:`Hazard`.
 

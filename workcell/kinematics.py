@@ -39,7 +39,7 @@ class ArmKinematics:
     def __init__(self, model_files, arm: str):
         self.arm_name = arm
         plant = MultibodyPlant(0.0)
-        robot, gripper = add_cell(plant, model_files.directives, arms=(arm,), table=False).arms[arm]
+        robot, gripper = add_cell(plant, directives_url=model_files.directives, arms=(arm,), table=False).arms[arm]
         plant.Finalize()
         self.plant = plant
         self.context = plant.CreateDefaultContext()

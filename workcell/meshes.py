@@ -447,11 +447,12 @@ def measure_mesh(path, where: str, mass: float, cup_radius: float) -> MeshPart:
     modification time stay the same."""
     path = Path(path)
     stat = path.stat()
-    return _measured(str(path), stat.st_mtime_ns, stat.st_size, where, float(mass), float(cup_radius))
+    return _measured(str(path), mtime_ns=stat.st_mtime_ns, size=stat.st_size, where=where, mass=float(mass),
+                     cup_radius=float(cup_radius))
 
 
 @functools.lru_cache(maxsize=64)
-def _measured(path: str, mtime_ns: int, size: int, where: str, mass: float, cup_radius: float) -> MeshPart:
+def _measured(path: str, *, mtime_ns: int, size: int, where: str, mass: float, cup_radius: float) -> MeshPart:
     del mtime_ns, size  # the cache key: a changed file is measured anew
     mesh = load_part_mesh(path, where)
     center_of_mass, inertia = mass_properties(mesh, mass)

@@ -135,7 +135,7 @@ def canonical_pose(X_body: RigidTransform, size, yaw_symmetry: int | None = None
     return X_body @ RigidTransform(RotationMatrix.MakeZRotation(yaw - body_yaw)), canonical_size
 
 
-def placement_against(X_place: RigidTransform, X_part: RigidTransform, placement: tuple, part_size,
+def placement_against(X_place: RigidTransform, X_part: RigidTransform, *, placement: tuple, part_size,
                       place_size, part_symmetry: int | None = None, place_symmetry: int | None = None) -> tuple:
     """(mm, deg): a part's pose relative to its place object against ``placement``.
 

@@ -73,7 +73,7 @@ class CellGeometry:
 
     def __init__(self, directives_url: str):
         builder = RobotDiagramBuilder(0.0)
-        cell = add_cell(builder.plant(), directives_url)
+        cell = add_cell(builder.plant(), directives_url=directives_url)
         builder.plant().Finalize()
         self.diagram = cast(RobotDiagram, builder.Build())  # pydrake's stub: Build returns object
         self.plant, self.scene_graph = self.diagram.plant(), self.diagram.scene_graph()

@@ -83,7 +83,7 @@ def _rdp_tree(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.nd
             lo, hi, cap, inner = lo[keep], hi[keep], cap[keep], inner[keep]
         if not len(lo):
             break
-        split, farthest = _split_points(points, lo, hi, inner, offset, scratch)
+        split, farthest = _split_points(points, lo, hi, inner=inner, offset=offset, scratch=scratch)
         value = np.minimum(farthest, cap)
         importance[split] = value
         depth[split] = level
@@ -91,7 +91,7 @@ def _rdp_tree(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.nd
     return importance, depth
 
 
-def _split_points(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, inner: np.ndarray,
+def _split_points(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, inner: np.ndarray,
                   offset: np.ndarray, scratch: np.ndarray) -> tuple:
     """Where RDP splits each segment and its distance there, shapes (n_segments,).
 

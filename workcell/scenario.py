@@ -173,7 +173,7 @@ def read_table_top(directives_url: str) -> TableTop:
     model instance ``table`` of the cell's directives."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-    cell = add_cell(plant, directives_url, arms=(), torso=False)
+    cell = add_cell(plant, directives_url=directives_url, arms=(), torso=False)
     plant.Finalize()
     inspector = scene_graph.model_inspector()
     for body_index in plant.GetBodyIndices(cell.table):

@@ -101,7 +101,7 @@ def obstacle_size(rng, part_sizes, heights: tuple = (0.03, 0.12)) -> tuple:
             return tuple(float(v) for v in size)
 
 
-def random_scene(scenario: Scenario, rng, max_shift: float = 0.10, max_turn_deg: float = 45.0,
+def random_scene(scenario: Scenario, rng, *, max_shift: float = 0.10, max_turn_deg: float = 45.0,
                  obstacles: tuple = (0, 2), camera_xyz=None, attempts: int = 500,
                  obstacle_clearance: float | None = None, obstacle_height: tuple = (0.03, 0.12),
                  in_the_way: float = 0.0) -> Scenario:

@@ -41,7 +41,7 @@ def grasp_pose(X_WP: RigidTransform, part_height: float) -> RigidTransform:
     return cup_down(top, yaw)
 
 
-def goal_pick_place(station, context, part: str, arm: str, grasp_offset=(0.0, 0.0, 0.0),
+def goal_pick_place(station, context, part: str, arm: str, *, grasp_offset=(0.0, 0.0, 0.0),
                     release_height: float = 0.001) -> PickPlace:
     """Move ``part`` from where it lies to its goal on the base part, cup on its top face.
 
@@ -72,7 +72,7 @@ def _duration(q0, q1, velocity_limits, speed: float, minimum: float = 0.3) -> fl
     return max(minimum, float(np.max(1.5 * np.abs(q1 - q0) / (speed * velocity_limits))))
 
 
-def pick_and_place_plan(kinematics: ArmKinematics, task: PickPlace, t0: float = 0.0,
+def pick_and_place_plan(kinematics: ArmKinematics, task: PickPlace, *, t0: float = 0.0,
                         q_start=None, speed: float = 0.4, dwell: float = 0.4,
                         straight_steps: int = 4) -> JointPlan:
     """Rest, above grasp, grasp (suction On), above, above release, release (Off), above, rest.

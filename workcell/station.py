@@ -158,7 +158,7 @@ def _contact_properties() -> ProximityProperties:
     return properties
 
 
-def _register_visual(plant, body, name, shape, color, shown_color=None) -> None:
+def _register_visual(plant, body, *, name, shape, color, shown_color=None) -> None:
     """Illustration and perception geometry (render label: the body's index); ``color``
     is what the cameras see, ``shown_color`` what meshcat draws (default: the same)."""
     if shown_color is None:
@@ -194,7 +194,7 @@ def _new_instance(plant, name: str):
     return plant.AddModelInstance(name)
 
 
-def _add_box(plant, name, size, color, mass=None, instance=None, shown_color=None):
+def _add_box(plant, name, *, size, color, mass=None, instance=None, shown_color=None):
     """A box body with visual (illustration + perception) and collision geometry.
 
     ``color`` is what the cameras see; ``shown_color`` what meshcat draws (default: the
@@ -205,7 +205,7 @@ def _add_box(plant, name, size, color, mass=None, instance=None, shown_color=Non
     inertia = _spatial_inertia(PartSpec(name, np.asarray(size), mass, color)) if mass else SpatialInertia.Zero()
     body = plant.AddRigidBody(name, instance, inertia)
     shape = Box(*size)
-    _register_visual(plant, body, name, shape, color, shown_color)
+    _register_visual(plant, body, name=name, shape=shape, color=color, shown_color=shown_color)
     properties = _contact_properties()
     plant.RegisterCollisionGeometry(body, RigidTransform(), shape, f"{name}_collision", properties)
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
@@ -220,7 +220,7 @@ def _add_mesh_part(plant, spec: PartSpec):
     body = plant.AddRigidBody(spec.name, _new_instance(plant, spec.name), _spatial_inertia(spec))
     visual = InMemoryMesh()
     visual.mesh_file = MemoryFile(render_obj(spec.mesh_file), ".obj", f"{spec.name}.obj")
-    _register_visual(plant, body, spec.name, Mesh(visual), spec.color)
+    _register_visual(plant, body, name=spec.name, shape=Mesh(visual), color=spec.color)
     properties = _contact_properties()
     plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(np.asarray(spec.hull, float).T, spec.name),  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
                                     f"{spec.name}_collision", properties)
@@ -254,7 +254,7 @@ def _look_at(eye, target) -> RigidTransform:
     return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), eye)
 
 
-def _add_sensor(builder, plant, scene_graph, frame, cameras, name: str):
+def _add_sensor(builder, plant, scene_graph, *, frame, cameras, name: str):
     """An RgbdSensor at ``frame`` (a frame fixed to a body) with ``cameras`` (colour,
     depth render cameras), fed by the scene graph."""
     sensor = builder.AddSystem(RgbdSensor(plant.GetBodyFrameIdOrThrow(frame.body().index()),
@@ -285,7 +285,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
                              contact_model="point", use_sampled_output_ports=False), builder)
     # The floor, so that a dropped part lands somewhere; then the cell from its directives.
     _add_floor(plant)
-    cell = add_cell(plant, scenario.models.directives)
+    cell = add_cell(plant, directives_url=scenario.models.directives)
     # The parts as free boxes where the scenario puts them; the obstacles welded.
     part_bodies = _add_parts(plant, scenario, assembly)
     obstacle_bodies = _add_obstacles(plant, scenario)
@@ -298,9 +298,10 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
     handles = {name: _arm_handles(plant, name, *instances) for name, instances in cell.arms.items()}
     # Arm control: desired states to the plant's PD actuators, gravity compensated.
     _add_arm_control(builder, plant, handles)
-    suction = _add_suction(builder, plant, scenario, assembly, handles, part_bodies, couplings)
+    suction = _add_suction(builder, plant, scenario=scenario, assembly=assembly, handles=handles,
+                           part_bodies=part_bodies, couplings=couplings)
     if scenario.camera.enabled and cameras:
-        _add_cameras(builder, plant, scene_graph, scenario, cell.torso, overview_camera)
+        _add_cameras(builder, plant, scene_graph, scenario=scenario, torso=cell.torso, overview_camera=overview_camera)
     visualizer = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(
@@ -330,7 +331,7 @@ def _add_parts(plant, scenario: Scenario, assembly: Assembly) -> dict:
     for name, pose in scenario.parts.items():
         spec = assembly.parts[name]
         body = (_add_mesh_part(plant, spec) if spec.shape == "mesh"
-                else _add_box(plant, name, spec.size, spec.color, mass=spec.mass))
+                else _add_box(plant, name, size=spec.size, color=spec.color, mass=spec.mass))
         plant.SetDefaultFloatingBaseBodyPose(body, _object_pose(pose, spec.height, scenario.table.top_z))
         bodies[name] = body
     return bodies
@@ -340,7 +341,8 @@ def _add_obstacles(plant, scenario: Scenario) -> dict:
     """Obstacle name -> body welded to the world where it stands."""
     bodies = {}
     for obstacle in scenario.obstacles:
-        body = _add_box(plant, obstacle.name, obstacle.size, OBSTACLE_COLOR, shown_color=OBSTACLE_SHOWN_COLOR)
+        body = _add_box(plant, obstacle.name, size=obstacle.size, color=OBSTACLE_COLOR,
+                        shown_color=OBSTACLE_SHOWN_COLOR)
         plant.WeldFrames(plant.world_frame(), body.body_frame(),
                          _object_pose(obstacle.pose, obstacle.size[2], scenario.table.top_z))
         bodies[obstacle.name] = body
@@ -412,7 +414,7 @@ def _add_arm_control(builder, plant, handles: dict) -> None:
         builder.Connect(split.get_output_port(i), plant.get_actuation_input_port(h.arm))
 
 
-def _add_suction(builder, plant, scenario: Scenario, assembly: Assembly, handles: dict,
+def _add_suction(builder, plant, *, scenario: Scenario, assembly: Assembly, handles: dict,
                  part_bodies: dict, couplings: dict) -> Suction:
     cups = [SuctionCup(name, handles[name].tcp.body().index(), handles[name].tcp.GetFixedPoseInBodyFrame())
             for name in ARMS]
@@ -420,22 +422,23 @@ def _add_suction(builder, plant, scenario: Scenario, assembly: Assembly, handles
     held_state = builder.AddSystem(HeldState(len(cups)))
     held_state.set_name("suction_held")
     builder.ExportOutput(held_state.GetOutputPort("held"), "held")
-    return Suction(plant, cups, parts, couplings, held_state, scenario.time_step)
+    return Suction(plant, cups=cups, parts=parts, couplings=couplings, held_state=held_state,
+                   time_step=scenario.time_step)
 
 
-def _add_cameras(builder, plant, scene_graph, scenario: Scenario, torso, overview_camera: bool) -> None:
+def _add_cameras(builder, plant, scene_graph, *, scenario: Scenario, torso, overview_camera: bool) -> None:
     """The head camera (depth, registered colour, labels), the colour camera beside it,
     their noise, and optionally the overview camera."""
     camera = scenario.camera
     scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams()))
-    sensor = _add_sensor(builder, plant, scene_graph, plant.GetFrameByName("camera_optical", torso),
-                         make_cameras(camera), "head_camera")
+    sensor = _add_sensor(builder, plant, scene_graph, frame=plant.GetFrameByName("camera_optical", torso),
+                         cameras=make_cameras(camera), name="head_camera")
     builder.ExportOutput(sensor.color_image_output_port(), "color_image_ideal")
     builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image_ideal")
     builder.ExportOutput(sensor.label_image_output_port(), "label_image")
     # The Kinect's own colour camera, beside the depth camera (its depth is never read).
-    hd_sensor = _add_sensor(builder, plant, scene_graph, plant.GetFrameByName("color_optical", torso),
-                            make_color_camera(camera), "color_camera")
+    hd_sensor = _add_sensor(builder, plant, scene_graph, frame=plant.GetFrameByName("color_optical", torso),
+                            cameras=make_color_camera(camera), name="color_camera")
     if overview_camera:
         _add_overview_camera(builder, scene_graph)
     depth = sensor.depth_image_32F_output_port()

@@ -292,7 +292,7 @@ class Suction:
     params : SuctionParams
     """
 
-    def __init__(self, plant, cups: list, parts: list, couplings: dict, held_state: HeldState, time_step: float,
+    def __init__(self, plant, *, cups: list, parts: list, couplings: dict, held_state: HeldState, time_step: float,
                  params: SuctionParams = SuctionParams()):
         self.plant = plant
         self.cups = list(cups)

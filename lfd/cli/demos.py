@@ -83,7 +83,7 @@ def _record(args) -> int:
             progress.update(1)
             progress.write(f"demo {demo_id}: {demo.teacher}, {demo.duration:.1f} s, {len(demo.samples)} samples")
 
-        record_demos(db, scenario, args.seed, range(args.count), args.workers, stored)
+        record_demos(db, scenario, seed=args.seed, indices=range(args.count), workers=args.workers, on_stored=stored)
     return 0
 
 
@@ -165,13 +165,15 @@ def _import(args) -> int:
 
 
 def _import_bag(args) -> int:
-    topics = bag_topics(args.topic, args.topic_left, args.topic_right, args.prefix_left, args.prefix_right,
-                        args.io_topic, args.io_topic_left, args.io_topic_right, args.pin_left, args.pin_right)
+    topics = bag_topics(args.topic, topic_left=args.topic_left, topic_right=args.topic_right,
+                        prefix_left=args.prefix_left, prefix_right=args.prefix_right,
+                        io_topic=args.io_topic, io_topic_left=args.io_topic_left, io_topic_right=args.io_topic_right,
+                        pin_left=args.pin_left, pin_right=args.pin_right)
     scenario = load_scenario(args.scenario)
     objects = start_objects(scenario if args.objects_from is None else load_scenario(args.objects_from))
     teacher = args.teacher or _bag_teacher(Path(args.bag))
-    demo = demo_from_bag(args.bag, topics, arm_kinematics(scenario.models), objects, teacher, scenario.assembly,
-                         cell=scenario.models.directives)
+    demo = demo_from_bag(args.bag, topics, kinematics=arm_kinematics(scenario.models), objects=objects, teacher=teacher,
+                         assembly=scenario.assembly, cell=scenario.models.directives)
     demo_id = _store(args.db, demo, str(args.bag))
     print(f"imported {shown(args.bag)} as demo {demo_id} ({shown(demo.teacher)}, {len(demo.samples)} samples at "
           f"{demo.rate_hz:g} Hz, {demo.duration:.1f} s)")

@@ -53,14 +53,15 @@ def _export(args) -> int:
     print(f"{args.plan}: verifying the plan again in the scene it was verified in ({len(stored.parts)} parts, "
           f"{len(stored.obstacles)} obstacles, stored with the plan) with {scenario.source}'s cell and catalogue "
           f"...", file=sys.stderr)
-    plan = verified_again(stored, scenario, arm_kinematics(scenario.models), stored.parts, stored.obstacles,
-                          "in the scene it was verified in", "nothing was written")
+    plan = verified_again(stored, scenario, kinematics=arm_kinematics(scenario.models), parts=stored.parts,
+                          obstacles=stored.obstacles,
+                          scene_words="in the scene it was verified in", consequence="nothing was written")
     names = CellNames(prefixes={"left": args.prefix_left, "right": args.prefix_right},
                       namespaces={"left": args.namespace_left, "right": args.namespace_right},
                       controller=args.controller,
                       io_services={"left": args.io_service_left, "right": args.io_service_right},
                       pins={"left": args.pin_left, "right": args.pin_right})
-    subtasks = export_plan(plan, args.out, names, created=stored.context.created, source=str(args.plan),
+    subtasks = export_plan(plan, args.out, names=names, created=stored.context.created, source=str(args.plan),
                            storage=args.storage)
     for k, s in enumerate(subtasks):
         print(f"{k + 1}. {s.key}: {names.action(s.arm)}, {len(s.times)} points ({s.max_error_rad:.1g} rad from the "

@@ -74,7 +74,7 @@ def _phase(args):
         originals = originals_from_demos(db.demo(d.id) for d in db.demos())
         model = newest_or_learned_model(db, say=lambda text: print(text, file=sys.stderr))
     order = model.task.order if args.sequence is None else check_order(model.task, parse_order(model.task, args.sequence))
-    return OnlinePhase(scenario, originals, model, args.frames), order
+    return OnlinePhase(scenario, originals, model=model, frames=args.frames), order
 
 
 def _perceive(args) -> int:

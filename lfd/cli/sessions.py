@@ -95,7 +95,8 @@ def _evaluate(args) -> int:
         model, used = _evaluated_model(db, args)
         originals = [o.to_dict() for o in originals_from_demos(db.demo(d) for d in used)]
     base = load_scenario(args.scenario)
-    jobs = scene_jobs(base, model.task, args.scenes, args.seed, args.difficulty, only=args.only)
+    jobs = scene_jobs(base, model.task, n_scenes=args.scenes, seed=args.seed, difficulty=args.difficulty,
+                      only=args.only)
     out = Path(args.out)
     jobs = [replace(job, preview_dir=str(out / "scenes"), lift=args.lift) for job in jobs]
     where = f"on Ray at {args.ray}" if args.ray else f"{args.workers} worker(s)"
@@ -103,8 +104,8 @@ def _evaluate(args) -> int:
           f"seed {args.seed}, {where}", file=sys.stderr)
     start = time.perf_counter()
     with tqdm(total=len(jobs), desc="scenes", unit="scene", file=sys.stderr) as progress:
-        records = evaluate(model_to_record(model), originals, jobs, args.workers, args.ray,
-                           _progress(progress), ray_token_file=args.ray_token)
+        records = evaluate(model_to_record(model), originals, jobs, workers=args.workers, ray_address=args.ray,
+                           on_result=_progress(progress), ray_token_file=args.ray_token)
     summary = summarise(records, time.perf_counter() - start, args.workers, args.ray)
     summary["demo_set"] = {"demos": len(used), "demo_ids": list(used), "teacher": args.teacher}
     paths = write_evaluation(summary, records, out, _command_line(args), _command_line(args, scene="{index}"))

@@ -309,9 +309,9 @@ class StationSession:
         self.set_state(earlier=earlier)
         self.set_state(stage="recording")
         try:
-            ensure_demos(db, self.options.demos, self.options.demo_scenario, self.options.seed,
-                         self.options.workers, self.say,
-                         lambda done, total: self.show_progress("recording demos", done, total),
+            ensure_demos(db, self.options.demos, scenario_path=self.options.demo_scenario, seed=self.options.seed,
+                         workers=self.options.workers, say=self.say,
+                         progress=lambda done, total: self.show_progress("recording demos", done, total),
                          cancel=self._shutting_down)
         except (RecordingCancelled, StationShutdown):
             have = len(db.demos())
@@ -330,7 +330,7 @@ class StationSession:
             return current, self._demos
         self.set_state(stage="learning", progress=None)
         demos = {d.id: db.demo(d.id) for d in db.demos()}
-        model = ensure_model(db, demos, self.options.seed, self.out, self.say, progress=self.show_progress)
+        model = ensure_model(db, demos, seed=self.options.seed, out=self.out, say=self.say, progress=self.show_progress)
         if self._folder is not None and (self.out / "learning.html").is_file():
             self._folder.record_file("learning.html")  # the report ensure_model wrote is lfd's
         self.set_state(progress=None)

@@ -57,7 +57,7 @@ def _cost_of_squares(squares: np.ndarray) -> float:
     return float(np.sum(np.log1p(squares)))
 
 
-def levenberg_marquardt(evaluate, pose, free, steps, iterations, residuals=None):
+def levenberg_marquardt(evaluate, pose, *, free, steps, iterations, residuals=None):
     """Minimise the Cauchy cost of ``evaluate(pose)`` -> (residuals (n,), the Jacobian's
     transpose (len(free), n): row k the residuals' change per unit of ``pose[free[k]]``)
     over ``pose[free]``; stops when a step is below a fifth of ``steps`` (the
@@ -68,12 +68,13 @@ def levenberg_marquardt(evaluate, pose, free, steps, iterations, residuals=None)
     if it is taken (the last iteration's, or one that small) is judged by; a step not
     taken keeps the Jacobian it started from, so its own is never needed.
     """
-    for pose in levenberg_marquardt_iterates(evaluate, pose, free, steps, iterations, residuals):
+    for pose in levenberg_marquardt_iterates(evaluate, pose, free=free, steps=steps, iterations=iterations,
+                                             residuals=residuals):
         pass
     return pose
 
 
-def levenberg_marquardt_iterates(evaluate, pose, free, steps, iterations, residuals=None):
+def levenberg_marquardt_iterates(evaluate, pose, *, free, steps, iterations, residuals=None):
     """:func:`levenberg_marquardt` one iteration at a time: yields the pose (a copy)
     before the first iteration and after each, until it stops; the last is its result."""
     pose = pose.copy()

@@ -17,7 +17,7 @@ from workcell.perception._morphology import dilate_cross, erode_cross
 __all__ = ["own_pixels", "fit_pixels", "dropped_pixels", "inside_box", "to_box_frame"]
 
 
-def own_pixels(component, top, xy, centre, yaw: float, size_lw, camera_xy,
+def own_pixels(component, top, *, xy, centre, yaw: float, size_lw, camera_xy,
                margin: float = 0.012, inside: float = 0.003) -> np.ndarray:
     """Which pixels of ``component`` (h, w) can be the box's own: within ``margin`` (m)
     of its rectangle (``xy``, shape (h, w, 2), world points), and, unless on the top
@@ -35,7 +35,7 @@ def own_pixels(component, top, xy, centre, yaw: float, size_lw, camera_xy,
     return own
 
 
-def fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7, beyond=None):
+def fit_pixels(component, height, *, unreliable, labels, r0, c0, margin: int = 7, beyond=None):
     """The reliable pixels that tell where the box is: the object's near its outline and
     on its side faces, and the table's within ``margin`` (a top face's interior says
     nothing about the pose); and, where ``beyond`` (h, w), bool, marks the pixels beyond
@@ -50,7 +50,7 @@ def fit_pixels(component, height, unreliable, labels, r0, c0, margin: int = 7, b
     return rows + r0, cols + c0
 
 
-def dropped_pixels(mine, dropped, others, r0, c0, margin: int = 3):
+def dropped_pixels(mine, dropped, others, *, r0, c0, margin: int = 3):
     """Pixels without depth, (rows, cols), within ``margin`` of the object's pixels
     ``mine`` and not of ``others``: the sensor drops pixels on depth steps, its
     silhouette."""

@@ -108,7 +108,7 @@ class ColourRegion:
         out[inside] = self.mask.ravel()[(rows * w + cols)[inside]]
         return out
 
-    def blocked(self, camera, r0: int, c0: int, stride: int, shape, radius: int) -> np.ndarray:
+    def blocked(self, camera, *, r0: int, c0: int, stride: int, shape, radius: int) -> np.ndarray:
         """Which pixels of a grid of ``camera``'s image (from row ``r0``, column ``c0``,
         every ``stride``-th, ``shape`` of them) lie within ``radius`` grid steps of
         where the third surfaces' points fall."""
@@ -141,7 +141,7 @@ def _plane_homography(camera, other, plane_z: float) -> np.ndarray:
     return intrinsics @ X_WO[:3, :3].T @ through_plane @ X_WC[:3, :3] @ unproject
 
 
-def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, height: float,
+def colour_evidence(color: np.ndarray, camera, region: ColourRegion, *, pose, height: float,
                     table_z: float, colour_noise: float, band_px: float = 2.0,
                     max_pixels: int = MAX_PIXELS) -> ColourEvidence:
     """The colour pixels near the faces' outlines of a box near ``pose`` (x, y, yaw,
@@ -177,8 +177,10 @@ def colour_evidence(color: np.ndarray, camera, region: ColourRegion, pose, heigh
         along = along.reshape(-1, 4, len(uv))  # (f, 4, n)
         return np.maximum(np.maximum(along[:, 0], along[:, 1]), np.maximum(along[:, 2], along[:, 3]))
 
-    return colour_evidence_about(color, camera, region, np.c_[u[0].ravel(), v[0].ravel()], distances, height,
-                                 table_z, colour_noise, band_px, max_pixels, screen_blocks=True)
+    return colour_evidence_about(color, camera, region, corners=np.c_[u[0].ravel(), v[0].ravel()], distances=distances,
+                                 height=height,
+                                 table_z=table_z, colour_noise=colour_noise, band_px=band_px, max_pixels=max_pixels,
+                                 screen_blocks=True)
 
 
 _SCREEN_BLOCK = 4  # grid points a side of the blocks that colour_evidence_about screens
@@ -213,7 +215,7 @@ def _blocks_near_outlines(distances, grid_rows: np.ndarray, grid_cols: np.ndarra
     return np.flatnonzero(keep[block_of_row][:, block_of_col])
 
 
-def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corners: np.ndarray, distances,
+def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, *, corners: np.ndarray, distances,
                           height: float, table_z: float, colour_noise: float, band_px: float = 2.0,
                           max_pixels: int = MAX_PIXELS, excluded=None,
                           grid_pixels: int = _GRID_PIXELS, screen_blocks: bool = False) -> ColourEvidence:
@@ -256,7 +258,7 @@ def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, corne
     # A depth pixel spans several colour pixels: the third surfaces' points are grown
     # by one and a half of them to close the gaps between them.
     radius = int(math.ceil(1.5 * camera.fx / region.camera.fx / stride))
-    blocked = region.blocked(camera, r0, c0, stride, shape, radius).ravel()[looked_at]
+    blocked = region.blocked(camera, r0=r0, c0=c0, stride=stride, shape=shape, radius=radius).ravel()[looked_at]
     if excluded is not None:
         explained = ~excluded(uv)
         near, ring = near & explained, ring & explained

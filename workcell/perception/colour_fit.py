@@ -71,7 +71,7 @@ ANY_YAW_SCREENING = 2
 ANY_YAW_KEEP = 2.0
 
 
-def colour_residuals(evidence: ColourEvidence, camera, pose, height: float, table_z: float,
+def colour_residuals(evidence: ColourEvidence, camera, pose, *, height: float, table_z: float,
                      slope: float = COVERAGE_SLOPE, probes: np.ndarray | None = None):
     """Observed minus rendered colour over the scale, shape (3 n,) (channel by channel),
     for a box at ``pose`` (5,) with its least-squares face colours; edges rendered with
@@ -131,7 +131,7 @@ def colour_source(color, camera, region, noise) -> "ColourSource | None":
     return ColourSource(np.asarray(color), camera, region, noise)
 
 
-def fit_box_to_colour(source: ColourSource, pose0, height, table_z, free, stages=COLOUR_STAGES):
+def fit_box_to_colour(source: ColourSource, pose0, *, height, table_z, free, stages=COLOUR_STAGES):
     """Box pose (and footprint) that best explains the colour image near an object
     (:func:`colour_residuals`), or None where the image shows too little of it (no
     contrast against the table, hidden).
@@ -147,16 +147,17 @@ def fit_box_to_colour(source: ColourSource, pose0, height, table_z, free, stages
 def _box_in_colour(source: ColourSource, height, table_z) -> tuple[Callable, Callable]:
     """(evidence, residuals) of a box in ``source``, as :func:`fit_in_stages` takes them."""
     def evidence(pose, band, max_pixels):
-        return colour_evidence(source.color, source.camera, source.region, pose, height, table_z,
-                               source.noise, band_px=band, max_pixels=max_pixels)
+        return colour_evidence(source.color, source.camera, source.region, pose=pose, height=height, table_z=table_z,
+                               colour_noise=source.noise, band_px=band, max_pixels=max_pixels)
 
     def residuals(evidence, pose, slope, offsets):
-        return colour_residuals(evidence, source.camera, pose, height, table_z, slope, offsets)
+        return colour_residuals(evidence, source.camera, pose, height=height, table_z=table_z, slope=slope,
+                                probes=offsets)
 
     return evidence, residuals
 
 
-def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free,
+def fit_box_to_colour_any_yaw(source: ColourSource, pose0, *, height, table_z, free,
                               starts: int = ANY_YAW_STARTS, stages=ANY_YAW_STAGES):
     """The pose of a box of known footprint (``pose0``'s length and width) whose yaw
     was measured from too little of its outline (a near side hidden): the colour fit
@@ -193,7 +194,7 @@ def fit_box_to_colour_any_yaw(source: ColourSource, pose0, height, table_z, free
     common = _evidence_about_any_yaw(source, pose0, height, table_z)
 
     def cost(pose):
-        return cauchy_cost(colour_residuals(common, source.camera, pose, height, table_z))
+        return cauchy_cost(colour_residuals(common, source.camera, pose, height=height, table_z=table_z))
 
     if len(common) < 20:
         order, kept = list(range(len(coarse))), len(coarse)
@@ -228,8 +229,8 @@ def _evidence_about_any_yaw(source: ColourSource, pose0, height, table_z) -> Col
     about = np.array([pose0[0], pose0[1], 0.0, reach, reach])
     eye = np.asarray(source.camera.X_WC)[:3, 3]
     band_px = source.camera.fx * reach / np.linalg.norm(eye - [pose0[0], pose0[1], table_z])
-    return colour_evidence(source.color, source.camera, source.region, about, height, table_z,
-                           source.noise, band_px=band_px, max_pixels=4 * MAX_PIXELS)
+    return colour_evidence(source.color, source.camera, source.region, pose=about, height=height, table_z=table_z,
+                           colour_noise=source.noise, band_px=band_px, max_pixels=4 * MAX_PIXELS)
 
 
 def fit_in_stages(evidence, residuals, pose0, free, stages=COLOUR_STAGES):
@@ -268,5 +269,6 @@ def stage_iterates(evidence, residuals, pose0, free, stage):
     def residuals_alone(p):
         return residuals(found, p, slope, None)
 
-    return levenberg_marquardt_iterates(evaluate, np.asarray(pose0, dtype=float), free, FINITE_DIFFERENCE_STEPS[free],
-                                        int(iterations), residuals_alone)
+    return levenberg_marquardt_iterates(evaluate, np.asarray(pose0, dtype=float), free=free,
+                                        steps=FINITE_DIFFERENCE_STEPS[free],
+                                        iterations=int(iterations), residuals=residuals_alone)

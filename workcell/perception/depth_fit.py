@@ -107,7 +107,7 @@ class DepthEvidence:
     edge_xy: np.ndarray
 
 
-def depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, table_z,
+def depth_evidence(depth, camera, *, pixels, dropped, noise_at_1m, pose, height, table_z,
                    band=0.008, inside=0.003, outline_distance=None) -> DepthEvidence:
     """The :class:`DepthEvidence` of reliable ``pixels`` and ``dropped`` pixels, each
     (rows, cols), about a box ``pose`` (x, y, yaw, length, width) of ``height``. A
@@ -137,7 +137,7 @@ def depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, ta
                          edge_xy=edge_xy[:, near])
 
 
-def fit_box_to_depth(evidence: DepthEvidence, pose0, height, table_z, free, softness,
+def fit_box_to_depth(evidence: DepthEvidence, pose0, *, height, table_z, free, softness,
                      iterations=15):
     """Box pose (and footprint) that best explains the depth image near an object.
 
@@ -161,10 +161,11 @@ def fit_box_to_depth(evidence: DepthEvidence, pose0, height, table_z, free, soft
     """
     e = evidence
     return fit_to_depth(evidence, _soft_box_depth(e.origin, e.rays, height, table_z, softness),
-                        lambda poses: _outline_distance(e.edge_xy, poses), pose0, free, iterations)
+                        outline_distance=lambda poses: _outline_distance(e.edge_xy, poses), pose0=pose0, free=free,
+                        iterations=iterations)
 
 
-def fit_to_depth(evidence: DepthEvidence, render, outline_distance, pose0, free, iterations):
+def fit_to_depth(evidence: DepthEvidence, render, *, outline_distance, pose0, free, iterations):
     """The pose that best explains the depth image near an object, for any shape.
 
     Levenberg-Marquardt as :func:`fit_box_to_depth` describes, on the depths
@@ -184,7 +185,7 @@ def fit_to_depth(evidence: DepthEvidence, render, outline_distance, pose0, free,
             r = np.hstack([r, outline_distance(pose + probe) / _EDGE_SCALE])
         return r[0], (r[1:] - r[0]) / steps[:, None]  # (n,), (free, n)
 
-    return levenberg_marquardt(evaluate, np.asarray(pose0, dtype=float), free, steps, iterations)
+    return levenberg_marquardt(evaluate, np.asarray(pose0, dtype=float), free=free, steps=steps, iterations=iterations)
 
 
 def _outline_distance(edge_xy, poses):

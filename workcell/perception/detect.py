@@ -113,7 +113,7 @@ class DetectedObject:
         position = np.array([centre[0], centre[1], self.position[2] - self.size[2] / 2 + size[2] / 2])
         return replace(self, position=position, yaw=yaw_c, size=np.array(size_c))
 
-    def refined_in_images(self, size, depth: np.ndarray, camera: "CameraModel", table_z: float,
+    def refined_in_images(self, size, depth: np.ndarray, camera: "CameraModel", *, table_z: float,
                           color: np.ndarray | None = None, color_camera: "CameraModel | None" = None):
         """This object, of known ``size``, fitted to the images themselves.
 
@@ -140,19 +140,22 @@ class DetectedObject:
             # coarse stage's wide basin takes the measured centre, a hidden side's
             # length off: the known box's fit to the boundary points (with_known_size)
             # would add a tenth of the time and no accuracy.
-            pose = fit_box_to_colour_any_yaw(colour, self._pose_of_size(self, size), size[2], table_z, free=free)
+            pose = fit_box_to_colour_any_yaw(colour, self._pose_of_size(self, size), height=size[2], table_z=table_z,
+                                             free=free)
         elif colour is not None:
             # From a footprint already fitted in colour, the sharp stages suffice.
             stages = KNOWN_STAGES if self.measured_in_colour else COLOUR_STAGES
-            pose = fit_box_to_colour(colour, self._pose_of_size(self, size), size[2], table_z, free=free,
+            pose = fit_box_to_colour(colour, self._pose_of_size(self, size), height=size[2], table_z=table_z, free=free,
                                      stages=stages)
         if pose is None:
             start = self.with_known_size(size) if self.uncertain else self
             pose0 = self._pose_of_size(start, size)
             dropped = self.dropped if self.dropped is not None else (np.zeros(0, int),) * 2
-            evidence = depth_evidence(depth, camera, self.pixels, dropped, PerceptionParams().noise_at_1m,
-                                      pose0, size[2], table_z)
-            pose = fit_box_to_depth(evidence, pose0, size[2], table_z, free=free, softness=SOFTNESS_KNOWN)
+            evidence = depth_evidence(depth, camera, pixels=self.pixels, dropped=dropped,
+                                      noise_at_1m=PerceptionParams().noise_at_1m,
+                                      pose=pose0, height=size[2], table_z=table_z)
+            pose = fit_box_to_depth(evidence, pose0, height=size[2], table_z=table_z, free=free,
+                                    softness=SOFTNESS_KNOWN)
         yaw_c, size_c = canonical_box(float(pose[2]), size)
         return replace(self, position=np.array([pose[0], pose[1], table_z + size[2] / 2]),
                        yaw=yaw_c, size=np.array(size_c))
@@ -191,11 +194,11 @@ class PerceptionResult:
 def perceive_frame(frame, params: PerceptionParams = PerceptionParams(), known: tuple = ()) -> PerceptionResult:
     """:func:`perceive` on a :class:`workcell.camera.Frame`: its depth, robot mask and
     full-resolution colour image."""
-    return perceive(frame.depth, frame.camera, frame.robot_mask, params,
+    return perceive(frame.depth, frame.camera, robot_mask=frame.robot_mask, params=params,
                     color=frame.color_hd, color_camera=frame.color_camera, known=known)
 
 
-def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None = None,
+def perceive(depth: np.ndarray, camera: CameraModel, *, robot_mask: np.ndarray | None = None,
              params: PerceptionParams = PerceptionParams(),
              color: np.ndarray | None = None, color_camera: CameraModel | None = None,
              known: tuple = ()) -> PerceptionResult:
@@ -227,8 +230,8 @@ def perceive(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | No
     with _timed(seconds, "segmentation"):
         labels, n = label_objects_above(height, image.unreliable, params.min_height, params.max_height)
     with _timed(seconds, "boxes"):
-        objects, warnings = _measure_objects(image, height, table, labels, n, params,
-                                             color, color_camera or camera, tuple(known))
+        objects, warnings = _measure_objects(image, height, table, labels=labels, n_labels=n, params=params,
+                                             color=color, color_camera=color_camera or camera, known=tuple(known))
     if not objects:
         raise PerceptionError("the table is empty: nothing stands on it higher than "
                               f"{1000 * params.min_height:g} mm")
@@ -244,7 +247,7 @@ def _timed(seconds: dict, step: str):
     seconds[step] = time.perf_counter() - start
 
 
-def _measure_objects(image: DepthImage, height: np.ndarray, table: TablePlane, labels: np.ndarray,
+def _measure_objects(image: DepthImage, height: np.ndarray, table: TablePlane, *, labels: np.ndarray,
                      n_labels: int, params: PerceptionParams, color, color_camera, known: tuple) -> tuple:
     """Every object on the table, as :class:`DetectedObject` in the order measured, and
     warnings (list of str).
@@ -265,8 +268,10 @@ def _measure_objects(image: DepthImage, height: np.ndarray, table: TablePlane, l
         if bounds is None or np.count_nonzero(labels[bounds] == k) < params.min_pixels:
             continue
         component = component_window(labels, k, bounds)
-        measured = _measure_component(image, height, table, labels, component, parent_height, params,
-                                      color, color_camera, known, label=f"object_{len(objects) + 1}")
+        measured = _measure_component(image, height, table, labels=labels, component=component,
+                                      parent_height=parent_height, params=params,
+                                      color=color, color_camera=color_camera, known=known,
+                                      label=f"object_{len(objects) + 1}")
         if measured is None:
             continue
         detected, explained, top_height = measured
@@ -279,7 +284,7 @@ def _measure_objects(image: DepthImage, height: np.ndarray, table: TablePlane, l
     return objects, warnings
 
 
-def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane, labels: np.ndarray,
+def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane, *, labels: np.ndarray,
                        component: Component, parent_height: float, params: PerceptionParams, color,
                        color_camera, known: tuple, label: str):
     """The box of a component's highest top face, or the part of ``known`` outline it is.
@@ -307,8 +312,8 @@ def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane,
     top = top_face(mask, local_height, local.unreliable, top_height, band)
     if top.sum() < params.min_pixels // 2:
         return None
-    boundary = top_face_boundary(local, top, table.raised_by(top_height), table.slope, params.max_gap_px,
-                                 component.offset)
+    boundary = top_face_boundary(local, top, top_plane=table.raised_by(top_height), slope=table.slope,
+                                 max_gap=params.max_gap_px, offset=component.offset)
     if len(boundary.xy) < MIN_CROSSINGS:
         return None
     faces = side_faces(mask, top, local.unreliable, local_height, top_height)
@@ -320,23 +325,26 @@ def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane,
     match = None
     if known:
         table_near = (labels[win] == 0) & ~local.unreliable & (np.abs(local_height) < 0.004)
-        match = match_outline(known, top_height, np.vstack([boundary.xy, local.points[faces][:, :2]]),
-                              local.points[top][:, :2], local.points[table_near][:, :2],
-                              (footprint.centre, footprint.yaw, footprint.length, footprint.width))
+        match = match_outline(known, top_height=top_height,
+                              boundary_xy=np.vstack([boundary.xy, local.points[faces][:, :2]]),
+                              top_xy=local.points[top][:, :2], table_xy=local.points[table_near][:, :2],
+                              box=(footprint.centre, footprint.yaw, footprint.length, footprint.width))
     if match is not None:
-        detected, explained = _measure_known_outline(image, local_height, table, labels, component, top, match,
-                                                     uncertain, params, color, color_camera, label)
+        detected, explained = _measure_known_outline(image, local_height, table, labels=labels, component=component,
+                                                     top=top, match=match,
+                                                     uncertain=uncertain, params=params, color=color,
+                                                     color_camera=color_camera, label=label)
         return replace(detected, occluded_fraction=float(boundary.occluded_fraction),
                        evidence=np.vstack(footprint.evidence)), explained, top_height
-    mine = own_pixels(component.mask, top, local.points[..., :2], footprint.centre, footprint.yaw,
-                      (footprint.length, footprint.width), image.camera.X_WC[:2, 3])
+    mine = own_pixels(component.mask, top, xy=local.points[..., :2], centre=footprint.centre, yaw=footprint.yaw,
+                      size_lw=(footprint.length, footprint.width), camera_xy=image.camera.X_WC[:2, 3])
     pixels, dropped, colour_region = _pixels_for_fits(image, local_height, labels, component, mine)
     centre, yaw, length, width = footprint.centre, footprint.yaw, footprint.length, footprint.width
     in_colour = False
     if not uncertain:
         centre, yaw, length, width, in_colour = _footprint_in_images(
-            image, footprint, pixels, dropped, colour_region, top_height, table.z_at(centre), params,
-            color, color_camera)
+            image, footprint, pixels=pixels, dropped=dropped, colour_region=colour_region, height=top_height,
+            table_z=table.z_at(centre), params=params, color=color, color_camera=color_camera)
     position = np.array([centre[0], centre[1], table.z_at(centre) + top_height / 2])
     yaw_c, size = canonical_box(yaw, (length, width, top_height))
     if abs(width - length) > 1e-9 and size[0] != length:
@@ -351,7 +359,7 @@ def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane,
     return detected, explained, top_height
 
 
-def _measure_known_outline(image: DepthImage, height: np.ndarray, table: TablePlane, labels: np.ndarray,
+def _measure_known_outline(image: DepthImage, height: np.ndarray, table: TablePlane, *, labels: np.ndarray,
                            component: Component, top: np.ndarray, match: OutlineMatch, uncertain,
                            params: PerceptionParams, color, color_camera, label: str) -> tuple:
     """The part of a component that ``match`` recognised, fitted to the images
@@ -361,12 +369,14 @@ def _measure_known_outline(image: DepthImage, height: np.ndarray, table: TablePl
     uncertain, as the box measurement found them."""
     shape = match.shape
     local = image.window(component.window)
-    mine = outline_own_pixels(component.mask, top, local.points[..., :2], shape, match.pose,
-                              image.camera.X_WC[:2, 3])
+    mine = outline_own_pixels(component.mask, top, xy=local.points[..., :2], shape=shape, pose=match.pose,
+                              camera_xy=image.camera.X_WC[:2, 3])
     pixels, dropped, colour_region = _pixels_for_fits(image, height, labels, component, mine)
     colour = colour_source(color, color_camera, colour_region, params.colour_noise)
-    pose, in_colour = fit_outline_in_images(shape, match.pose, image.depth, image.camera, pixels, dropped,
-                                            params.noise_at_1m, table.z_at(match.pose[:2]), colour)
+    pose, in_colour = fit_outline_in_images(shape, match.pose, depth=image.depth, camera=image.camera, pixels=pixels,
+                                            dropped=dropped,
+                                            noise_at_1m=params.noise_at_1m, table_z=table.z_at(match.pose[:2]),
+                                            colour=colour)
     hidden = {"position"} | ({"yaw"} & set(uncertain)) if uncertain else set()
     detected = DetectedObject(
         label=label, position=np.array([pose[0], pose[1], table.z_at(pose[:2]) + shape.height / 2]),
@@ -396,8 +406,8 @@ def _pixels_for_fits(image: DepthImage, height: np.ndarray, labels: np.ndarray, 
     # object: the depth fit takes them for the table there. They are no depth step,
     # nor the table whose colour the colour fit reads around the object.
     too_far = np.isinf(local.depth)
-    pixels = fit_pixels(mine, height, local.unreliable, labels[win], r0, c0, beyond=too_far)
-    dropped = dropped_pixels(mine, ~local.valid & ~too_far, component.mask & ~mine, r0, c0)
+    pixels = fit_pixels(mine, height, unreliable=local.unreliable, labels=labels[win], r0=r0, c0=c0, beyond=too_far)
+    dropped = dropped_pixels(mine, ~local.valid & ~too_far, component.mask & ~mine, r0=r0, c0=c0)
     others = ((labels[win] != 0) & ~mine) | too_far
     if local.robot_mask is not None:
         others |= local.robot_mask
@@ -406,7 +416,7 @@ def _pixels_for_fits(image: DepthImage, height: np.ndarray, labels: np.ndarray, 
     return pixels, dropped, region
 
 
-def _footprint_in_images(image: DepthImage, footprint: Footprint, pixels, dropped,
+def _footprint_in_images(image: DepthImage, footprint: Footprint, *, pixels, dropped,
                          colour_region: ColourRegion, height: float, table_z: float,
                          params: PerceptionParams, color, color_camera) -> tuple:
     """Centre (2,), yaw, length and width of a fully seen box of measured ``height``
@@ -414,16 +424,16 @@ def _footprint_in_images(image: DepthImage, footprint: Footprint, pixels, droppe
     :func:`_refine_footprint`), and whether the colour fit held."""
     start_pose = [footprint.centre[0], footprint.centre[1], footprint.yaw, footprint.length,
                   footprint.width]
-    in_depth = depth_evidence(image.depth, image.camera, pixels, dropped, params.noise_at_1m,
-                              start_pose, height, table_z)
+    in_depth = depth_evidence(image.depth, image.camera, pixels=pixels, dropped=dropped, noise_at_1m=params.noise_at_1m,
+                              pose=start_pose, height=height, table_z=table_z)
     colour = colour_source(color, color_camera, colour_region, params.colour_noise)
     centre, yaw, length, width, in_colour = _refine_footprint(
-        in_depth, footprint.centre, footprint.yaw, footprint.length, footprint.width, height, table_z,
-        colour=colour)
+        in_depth, centre=footprint.centre, yaw=footprint.yaw, length=footprint.length, width=footprint.width,
+        height=height, table_z=table_z, colour=colour)
     return centre, yaw, max(length, 1e-3), max(width, 1e-3), in_colour
 
 
-def _refine_footprint(evidence, centre, yaw, length, width, height, table_z,
+def _refine_footprint(evidence, *, centre, yaw, length, width, height, table_z,
                       max_change=0.025, max_turn=math.radians(10), colour=None):
     """Centre (2,), yaw, length and width of a box of measured ``height``, refitted to
     the depth image by :func:`~workcell.perception.depth_fit.fit_box_to_depth` and then, with
@@ -434,9 +444,9 @@ def _refine_footprint(evidence, centre, yaw, length, width, height, table_z,
     start = np.array([centre[0], centre[1], yaw, length, width])
     free = np.ones(5, dtype=bool)
     # A start for the colour fit, which does the measuring: a few iterations suffice.
-    pose = fit_box_to_depth(evidence, start, height, table_z, free=free, softness=SOFTNESS_FREE,
+    pose = fit_box_to_depth(evidence, start, height=height, table_z=table_z, free=free, softness=SOFTNESS_FREE,
                             iterations=6 if colour is not None else 15)
-    in_colour = None if colour is None else fit_box_to_colour(colour, pose, height, table_z, free=free)
+    in_colour = None if colour is None else fit_box_to_colour(colour, pose, height=height, table_z=table_z, free=free)
     if in_colour is not None:
         pose = in_colour
     change = np.abs(pose - start)

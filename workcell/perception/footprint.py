@@ -81,8 +81,8 @@ def fit_footprint(boundary: Boundary, face_xy: np.ndarray, top_xy: np.ndarray,
     offsets = _bound_unseen_sides(offsets, yaw, top_xy)
     # Sides that face the camera show their vertical face: its points locate the
     # edge better than the top face's boundary, which the face's top rows blur.
-    yaw, offsets, evidence = _refit_with_side_faces(boundary.xy, side, boundary.scan, yaw, offsets,
-                                                    face_xy, camera_xy)
+    yaw, offsets, evidence = _refit_with_side_faces(boundary.xy, side, boundary.scan, yaw=yaw, offsets=offsets,
+                                                    face_points=face_xy, camera_xy=camera_xy)
     unmeasured = _unmeasured_sides(evidence, boundary.blind_xy, yaw, offsets)
     # What little was seen of a hidden side may be its corners, or points of its
     # neighbours: the top face itself reaches at least as far.
@@ -194,7 +194,7 @@ def _dominant_yaw(points_2d: np.ndarray, bin_size: float = 0.0025) -> float:
     return float(fine[int(np.argmax(sharpness(fine)))])
 
 
-def _refit_with_side_faces(crossings_xy, crossing_side, scan, yaw, offsets, face_points,
+def _refit_with_side_faces(crossings_xy, crossing_side, scan, *, yaw, offsets, face_points,
                            camera_xy):
     """Refit the rectangle on unbiased evidence: side-face points for the sides that face
     the camera, top-face boundary crossings for the sides that face away.

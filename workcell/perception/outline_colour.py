@@ -125,7 +125,7 @@ class _Projection:
         return np.where(through, -distance, distance)
 
 
-def _design(camera, shape: KnownOutline, poses, table_z: float, slope: float, uv: np.ndarray):
+def _design(camera, shape: KnownOutline, poses, *, table_z: float, slope: float, uv: np.ndarray):
     """Each pixel's coverage by each colour of the model, shape (p, n, b): the top's,
     then the sides' (one per side face in view, or the three of the normal angle),
     with the faces in view at the first pose."""
@@ -147,14 +147,14 @@ def _design(camera, shape: KnownOutline, poses, table_z: float, slope: float, uv
     return np.concatenate([covered_top[:, None], covered_sides[:, None] * share], axis=1).transpose(0, 2, 1)
 
 
-def outline_colour_residuals(evidence: ColourEvidence, camera, shape: KnownOutline, pose, table_z: float,
+def outline_colour_residuals(evidence: ColourEvidence, camera, shape: KnownOutline, pose, *, table_z: float,
                              slope: float = COVERAGE_SLOPE, probes: np.ndarray | None = None):
     """Observed minus rendered colour over the scale, shape (3 n,), for the part at
     ``pose`` (x, y, yaw) with its least-squares colours; with ``probes`` (q, 3), pose
     offsets, also the Jacobian's transpose, shape (q, 3 n), the colours held."""
     pose = np.asarray(pose, dtype=float)
     poses = pose[None] if probes is None else np.vstack([pose, pose + probes])
-    design = _design(camera, shape, poses, table_z, slope, evidence.uv)  # (1 + q, n, b)
+    design = _design(camera, shape, poses, table_z=table_z, slope=slope, uv=evidence.uv)  # (1 + q, n, b)
     base = design[0]
     normal = base.T @ base
     normal += 1e-6 * np.trace(normal) / len(normal) * np.eye(len(normal))
@@ -167,7 +167,7 @@ def outline_colour_residuals(evidence: ColourEvidence, camera, shape: KnownOutli
     return residuals.ravel(), jacobian.reshape(len(probes), -1)
 
 
-def outline_colour_evidence(source: ColourSource, shape: KnownOutline, pose, table_z: float,
+def outline_colour_evidence(source: ColourSource, shape: KnownOutline, pose, *, table_z: float,
                             band_px: float = 2.0, max_pixels: int = 1000) -> ColourEvidence:
     """The colour pixels near the part's top outline and silhouette (and the edges
     between its side faces, when it shows few), but those near a side face that the
@@ -187,9 +187,10 @@ def outline_colour_evidence(source: ColourSource, shape: KnownOutline, pose, tab
         return np.any(signed_distance(uv, view.quads(hidden, hidden))[0] < band_px, axis=0)
 
     corners = np.vstack([view.top[0], view.bottom[0]])
-    return colour_evidence_about(source.color, source.camera, source.region, corners, distances, shape.height,
-                                 table_z, source.noise, band_px, max_pixels, excluded=excluded,
-                                 grid_pixels=_GRID_PIXELS)
+    return colour_evidence_about(source.color, source.camera, source.region, corners=corners, distances=distances,
+                                 height=shape.height,
+                                 table_z=table_z, colour_noise=source.noise, band_px=band_px, max_pixels=max_pixels,
+                                 excluded=excluded, grid_pixels=_GRID_PIXELS)
 
 
 def fit_outline_to_colour(source: ColourSource, shape: KnownOutline, pose0, table_z: float,
@@ -198,10 +199,11 @@ def fit_outline_to_colour(source: ColourSource, shape: KnownOutline, pose0, tabl
     near it, or None where the image shows too little (no contrast against the table,
     hidden); the yaw of a part with continuous symmetry stays as it is."""
     def evidence(pose, band, max_pixels):
-        return outline_colour_evidence(source, shape, pose, table_z, band, max_pixels)
+        return outline_colour_evidence(source, shape, pose, table_z=table_z, band_px=band, max_pixels=max_pixels)
 
     def residuals(evidence, pose, slope, offsets):
-        return outline_colour_residuals(evidence, source.camera, shape, pose, table_z, slope, offsets)
+        return outline_colour_residuals(evidence, source.camera, shape, pose, table_z=table_z, slope=slope,
+                                        probes=offsets)
 
     free = np.array([True, True, shape.yaw_symmetry != 0])
     return fit_in_stages(evidence, residuals, pose0, free, stages)

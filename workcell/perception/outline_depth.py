@@ -20,7 +20,7 @@ from workcell.perception.outline import KnownOutline, piece_slabs, posed_outline
 __all__ = ["outline_depth_evidence", "fit_outline_to_depth", "soft_outline_depth"]
 
 
-def soft_outline_depth(origin, rays, shape: KnownOutline, poses, table_z: float, softness: float):
+def soft_outline_depth(origin, rays, shape: KnownOutline, poses, *, table_z: float, softness: float):
     """Depth along each ray to the part at ``poses`` (p, 3) on the table, shape (p, n),
     with a soft silhouette (see :func:`workcell.perception.depth_fit._soft_box_depth`):
     the first piece a ray passes through gives its depth, the piece it passes deepest
@@ -50,20 +50,24 @@ def _edge_distance(edge_xy, shape: KnownOutline, poses):
     return distance.reshape(-1, s, m).min(axis=1)
 
 
-def outline_depth_evidence(depth, camera, pixels, dropped, noise_at_1m, shape: KnownOutline, pose,
+def outline_depth_evidence(depth, camera, *, pixels, dropped, noise_at_1m, shape: KnownOutline, pose,
                            table_z: float) -> DepthEvidence:
     """The :class:`~workcell.perception.depth_fit.DepthEvidence` about the part at
     ``pose`` (x, y, yaw): reliable ``pixels`` and the dropped pixels near its outline."""
-    return depth_evidence(depth, camera, pixels, dropped, noise_at_1m, None, shape.height, table_z,
+    return depth_evidence(depth, camera, pixels=pixels, dropped=dropped, noise_at_1m=noise_at_1m, pose=None,
+                          height=shape.height, table_z=table_z,
                           outline_distance=lambda edge_xy: _edge_distance(edge_xy, shape, pose)[0])
 
 
-def fit_outline_to_depth(evidence: DepthEvidence, shape: KnownOutline, pose0, table_z: float, softness: float,
+def fit_outline_to_depth(evidence: DepthEvidence, shape: KnownOutline, pose0, *, table_z: float, softness: float,
                          iterations: int = 15) -> np.ndarray:
     """Pose (x, y, yaw), shape (3,), of the part that best explains the depth image
     near it (:func:`~workcell.perception.depth_fit.fit_to_depth`); the yaw of a part
     with continuous symmetry stays as it is."""
     e = evidence
     free = np.array([True, True, shape.yaw_symmetry != 0])
-    return fit_to_depth(evidence, lambda poses: soft_outline_depth(e.origin, e.rays, shape, poses, table_z, softness),
-                        lambda poses: _edge_distance(e.edge_xy, shape, poses), pose0, free, iterations)
+    return fit_to_depth(evidence,
+                        lambda poses: soft_outline_depth(e.origin, e.rays, shape, poses, table_z=table_z,
+                                                         softness=softness),
+                        outline_distance=lambda poses: _edge_distance(e.edge_xy, shape, poses), pose0=pose0, free=free,
+                        iterations=iterations)

@@ -29,7 +29,7 @@ __all__ = ["outline_own_pixels", "inside_outline", "fit_outline_in_images", "OUT
 OUTLINE_STAGES = ((7.0, 2.0, 5, 600),)
 
 
-def outline_own_pixels(component, top, xy, shape: KnownOutline, pose, camera_xy, margin: float = 0.012,
+def outline_own_pixels(component, top, *, xy, shape: KnownOutline, pose, camera_xy, margin: float = 0.012,
                        inside: float = 0.003) -> np.ndarray:
     """Which pixels of ``component`` (h, w) can be the part's own: within ``margin`` (m)
     of its outline at ``pose`` (``xy``, shape (h, w, 2), world points), and, unless on
@@ -52,7 +52,7 @@ def inside_outline(xy: np.ndarray, shape: KnownOutline, pose, margin: float) -> 
     return distance.reshape(xy.shape[:-1]) <= margin
 
 
-def fit_outline_in_images(shape: KnownOutline, pose0, depth, camera, pixels, dropped, noise_at_1m: float,
+def fit_outline_in_images(shape: KnownOutline, pose0, *, depth, camera, pixels, dropped, noise_at_1m: float,
                           table_z: float, colour: ColourSource | None, max_change: float = 0.025,
                           max_turn: float = math.radians(10)) -> tuple:
     """The pose (x, y, yaw), shape (3,), of a part of known outline fitted to the depth
@@ -68,8 +68,10 @@ def fit_outline_in_images(shape: KnownOutline, pose0, depth, camera, pixels, dro
     start = np.asarray(pose0, dtype=float)
     pose = start
     for softness, iterations in ((SOFTNESS_FREE, 8), (SOFTNESS_KNOWN, 8)):
-        evidence = outline_depth_evidence(depth, camera, pixels, dropped, noise_at_1m, shape.rough, pose, table_z)
-        pose = fit_outline_to_depth(evidence, shape.rough, pose, table_z, softness, iterations)
+        evidence = outline_depth_evidence(depth, camera, pixels=pixels, dropped=dropped, noise_at_1m=noise_at_1m,
+                                          shape=shape.rough, pose=pose, table_z=table_z)
+        pose = fit_outline_to_depth(evidence, shape.rough, pose, table_z=table_z, softness=softness,
+                                    iterations=iterations)
     in_colour = None if colour is None else fit_outline_to_colour(colour, shape, pose, table_z, OUTLINE_STAGES)
     if in_colour is not None:
         pose = in_colour

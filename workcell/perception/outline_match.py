@@ -131,7 +131,7 @@ def _fit(points: _Points, shape: KnownOutline, top_centre: np.ndarray, box_centr
         r = points.residuals(shape.outline, pose + probe) / _LOSS_UNIT
         return r[0], (r[1:] - r[0]) / steps[:, None]
 
-    refined = [levenberg_marquardt(evaluate, start, free, steps, _ITERATIONS) for start in chosen]
+    refined = [levenberg_marquardt(evaluate, start, free=free, steps=steps, iterations=_ITERATIONS) for start in chosen]
     scores = outline_score(points.residuals(shape.outline, np.array(refined)), len(points.boundary))
     best = int(np.argmin(scores))
     return refined[best], float(scores[best])
@@ -141,7 +141,7 @@ def _wrapped(angle: float, period: float) -> float:
     return math.remainder(angle, period) if period else 0.0
 
 
-def match_outline(known, top_height: float, boundary_xy: np.ndarray, top_xy: np.ndarray, table_xy: np.ndarray,
+def match_outline(known, *, top_height: float, boundary_xy: np.ndarray, top_xy: np.ndarray, table_xy: np.ndarray,
                   box, height_tolerance: float = 0.006, area_tolerance: float = 0.25, margin: float = 0.0005,
                   max_score: float = 0.0025) -> OutlineMatch | None:
     """The known outline that explains an object, or None (a box, or nothing known).

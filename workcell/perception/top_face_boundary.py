@@ -52,7 +52,7 @@ class Boundary:
         return self.occluded / max(1, self.occluded + len(self.xy))
 
 
-def top_face_boundary(image: DepthImage, top: np.ndarray, top_plane: float, slope: tuple,
+def top_face_boundary(image: DepthImage, top: np.ndarray, *, top_plane: float, slope: tuple,
                       max_gap: int, offset: tuple) -> Boundary:
     """The :class:`Boundary` of a top face.
 
