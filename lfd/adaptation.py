@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -46,12 +47,16 @@ from workcell.errors import UserError
 from workcell.objects import SceneObject, symmetric_yaw_difference, upright_pose
 from workcell.poses import tcp_yaw, turned_about_z
 
-__all__ = ["AdaptationParameters", "AdaptedSubtask", "AdaptationError", "adapt_subtask",
+__all__ = ["AdaptationParameters", "AdaptedSubtask", "AdaptationError", "AdaptationKind", "adapt_subtask",
            "path_clearance", "LIFT_RULES"]
 
 # How far a Gaussian inside an obstacle rises: "clearance" (ours) just over the obstacle's
 # top by the safety distance; "paper" by the obstacle's full height (its rule).
 LIFT_RULES = ("clearance", "paper")
+
+# The assumption an AdaptationError says the scene breaks; a refusal's kind carries these words.
+AdaptationKind = Literal["adaptation", "parameters", "part missing", "turned too far", "obstacle on a target",
+                         "obstacle in the way", "out of reach"]
 
 
 class AdaptationError(UserError):
@@ -61,9 +66,9 @@ class AdaptationError(UserError):
     ``obstacle on a target``, ``obstacle in the way``, ``out of reach``.
     """
 
-    def __init__(self, message: str, kind: str = "adaptation"):
+    def __init__(self, message: str, kind: AdaptationKind = "adaptation"):
         super().__init__(message)
-        self.kind = kind
+        self.kind: AdaptationKind = kind
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ import numpy as np
 
 from lfd.adaptation import AdaptationParameters
 from lfd.learning import model_from_record
-from lfd.online import OUTCOMES, OnlinePhase, RefusedError, StageClock, classify, verification_refusal
+from lfd.online import OUTCOMES, OnlinePhase, RefusalKind, RefusedError, StageClock, classify, verification_refusal
 from lfd.sequences import SequenceError, check_order
 from lfd.worker_process import start_worker
 from verify.plan_files import now
@@ -218,7 +218,8 @@ def crashed_record(job: SceneJob, how: str) -> dict:
     return record
 
 
-def _done(record: dict, outcome: tuple, *, clock, job: SceneJob, refused_kind: str | None = None, plan=None) -> dict:
+def _done(record: dict, outcome: tuple, *, clock, job: SceneJob, refused_kind: RefusalKind | None = None,
+          plan=None) -> dict:
     record["outcome"], record["reason"] = outcome
     if refused_kind is not None:
         record["refused_kind"] = refused_kind

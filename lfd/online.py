@@ -29,10 +29,11 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 
-from lfd.adaptation import AdaptationError, adapt_subtask
+from lfd.adaptation import AdaptationError, AdaptationKind, adapt_subtask
 from lfd.database import SequenceInfo
 from lfd.identification import UNEXPLAINED_DISTANCE, identify
 from lfd.outcomes import (
@@ -47,6 +48,7 @@ from lfd.outcomes import (
 from verify.plan import SubtaskMotion, execution_plan, plan_scene, verify_scene
 from verify.plan_files import PlanContext
 from verify.preview import frame_table
+from verify.verification import ViolationKind
 from workcell.camera import DEFAULT_FRAMES, Frame, capture
 from workcell.errors import UserError
 from workcell.execution import Executor, FasteningError
@@ -64,22 +66,29 @@ __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskEx
 # A part that no subtask is moving must stay where it is.
 _DISTURBED_MM = 3.0
 
+RefusalStage = Literal["perception", "adaptation", "verification"]
+# What a refusal is of: what adaptation or verification found, or what perception or a
+# stored plan's own record lacks.
+RefusalKind = AdaptationKind | ViolationKind | Literal["part missing", "part not clear", "wrong fit",
+                                                        "nothing to perceive", "not verified", "unknown"]
+
+
 @dataclass(frozen=True)
 class Refusal:
     """Why the online phase does not go on.
 
     Attributes
     ----------
-    stage : str
+    stage : RefusalStage
         ``perception``, ``adaptation`` or ``verification``.
-    kind : str
+    kind : RefusalKind
         A few words: ``part missing``, ``obstacle on a target``, ``collision``, ...
     reason : str
         What a person reads: the problem and what to do about it.
     """
 
-    stage: str
-    kind: str
+    stage: RefusalStage
+    kind: RefusalKind
     reason: str
 
     def to_dict(self) -> dict:
@@ -192,7 +201,7 @@ def verification_refusal(plan) -> Refusal | None:
         return None
     subtask, _ = failure
     violations = sorted(subtask.violations, key=lambda v: v.kind != "collision")
-    kind = violations[0].kind if violations else "unknown"
+    kind: RefusalKind = violations[0].kind if violations else "unknown"
     described = list(dict.fromkeys(v.describe() for v in violations))  # in order, once each
     return Refusal("verification", kind, f"{subtask.key}: " + ("; ".join(described[:3]) or kind))
 

@@ -73,10 +73,14 @@ def test_an_undefined_name_is_caught_by_the_linter(tmp_path):
     assert "broken.py:2:12: F821 Undefined name `prat`" in run.stdout
 
 
-def _mypy(folder: Path, *files: str) -> subprocess.CompletedProcess:
+def _mypy(folder: Path, *files: str, mypy_path: Path | None = None) -> subprocess.CompletedProcess:
+    """mypy run in ``folder`` (on ``files``, else the configured ones); ``mypy_path``: where
+    it finds the project's packages, when not in ``folder``."""
+    env = dict(os.environ, PYTHONPATH=str(folder))
+    if mypy_path is not None:
+        env["MYPYPATH"] = str(mypy_path)
     return subprocess.run([sys.executable, "-m", "mypy", "--no-incremental", "--cache-dir", os.devnull, *files],
-                          cwd=folder, capture_output=True, text=True, timeout=600,
-                          env=dict(os.environ, PYTHONPATH=str(folder)))
+                          cwd=folder, capture_output=True, text=True, timeout=600, env=env)
 
 
 def test_the_code_passes_the_type_checker():
@@ -127,3 +131,14 @@ def test_a_function_of_six_positional_parameters_is_caught(tmp_path):
         "def place(part, x, y, z, yaw, speed=1.0):\n"
         "    return part\n")
     assert _positional_overflow(tmp_path) == ["workcell.placing:place"]
+
+
+def test_a_kind_compared_with_a_misspelled_literal_is_caught_by_the_type_checker(tmp_path):
+    shutil.copy(ROOT / "pyproject.toml", tmp_path)
+    (tmp_path / "broken.py").write_text("from verify.verification import Violation\n\n\n"
+                                        "def is_collision(violation: Violation) -> bool:\n"
+                                        "    return violation.kind == 'colision'\n")
+    run = _mypy(tmp_path, "broken.py", mypy_path=ROOT)
+    assert run.returncode == 1, run.stdout
+    assert "broken.py:5: error: Non-overlapping equality check" in run.stdout
+    assert "right operand type: \"Literal['colision']\"" in run.stdout

@@ -11,12 +11,19 @@ whole down uniformly where the spline through them passes the limits.
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 from pydrake.multibody.optimization import CalcGridPointsOptions, Toppra
-from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomial
+from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomial, Trajectory
 
-__all__ = ["SEAM_MARGIN", "NEAR_TWIN_RAD", "TOPPRA_GRID_ERRORS", "timed", "joint_samples"]
+__all__ = ["SEAM_MARGIN", "NEAR_TWIN_RAD", "TOPPRA_GRID_ERRORS", "Timing", "timed", "joint_samples"]
+
+# How a subtask's motion was timed: by Toppra (its joint moves and still moments in closed
+# form), or, where Toppra failed on a segment, by the fallback there.
+Timing = Literal["toppra", "fallback"]
+# How one segment was timed.
+SegmentTiming = Literal["toppra", "still", "trapezoid", "fallback"]
 
 _LONGEST_SEGMENT_S = 120.0  # s: a Toppra timing longer than this is taken as failed
 SEAM_MARGIN = 0.9  # of the UR10's joint limits: the most a whole subtask's motion may use
@@ -25,7 +32,7 @@ TOPPRA_GRID_ERRORS = (1e-3, 1e-4)  # Toppra's grids tried in turn: Drake's defau
 
 
 def timed(qs: np.ndarray, steps: np.ndarray, *, ee_on: int, ee_off: int, kinematics, parameters,
-          q_rest: np.ndarray) -> tuple:
+          q_rest: np.ndarray) -> tuple[PiecewisePolynomial, list[float], Timing, tuple[tuple[float, float], ...]]:
     """(trajectory, (grasp time, release time), "toppra" or "fallback", joint moves):
     sub-paths a, b, c timed rest to rest, with ``dwell`` seconds still at the grasp and
     the release; a joint move from ``q_rest`` to the first waypoint before them and one
@@ -38,7 +45,8 @@ def timed(qs: np.ndarray, steps: np.ndarray, *, ee_on: int, ee_off: int, kinemat
     segments = [(np.array([q_rest, qs[0]]), False), (qs[0: i_on + 1], False), (qs[i_on: i_off + 1], True),
                 (qs[i_off:], False), (np.array([qs[-1], q_rest]), False)]
     dwell_after = {1, 2}  # a dwell after sub-paths a and b
-    pieces, timings = [], []
+    pieces: list = []  # of Trajectory, sampled below (pydrake's stub: vector_values takes no array)
+    timings: list[SegmentTiming] = []
     for k, (q, carrying) in enumerate(segments):
         if k in (0, len(segments) - 1):  # the joint moves
             trajectory, timing = _straight_move(q[0], q[1], velocity, acceleration)
@@ -86,7 +94,7 @@ def timed(qs: np.ndarray, steps: np.ndarray, *, ee_on: int, ee_off: int, kinemat
 
 
 def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarray,
-                  tcp_acceleration: float | None = None):
+                  tcp_acceleration: float | None = None) -> tuple[Trajectory, SegmentTiming]:
     """A rest-to-rest timed spline through joint waypoints (n, 6): (trajectory, timing);
     with ``tcp_acceleration`` (m/s^2), the TCP's translational acceleration bounded too."""
     q = _without_near_twins(q)
@@ -107,13 +115,14 @@ def _time_segment(q: np.ndarray, kinematics, v_max: np.ndarray, a_max: np.ndarra
     return _fallback_timing(q, v_max, a_max), "fallback"
 
 
-def _still(q: np.ndarray):
+def _still(q: np.ndarray) -> tuple[Trajectory, SegmentTiming]:
     """A segment that does not move: the arm held at ``q`` (6,) for a millisecond.
     Returns (trajectory, "still")."""
     return PiecewisePolynomial.ZeroOrderHold([0.0, 1e-3], np.c_[q, q]), "still"
 
 
-def _straight_move(q0: np.ndarray, q1: np.ndarray, v_max: np.ndarray, a_max: np.ndarray):
+def _straight_move(q0: np.ndarray, q1: np.ndarray, v_max: np.ndarray,
+                   a_max: np.ndarray) -> tuple[Trajectory, SegmentTiming]:
     """The time-optimal rest-to-rest motion along the straight joint-space line from
     ``q0`` to ``q1`` (6,) within the joint limits: the trapezoidal (or triangular) speed
     profile, exactly what Toppra finds on that path, in closed form (without Toppra's

@@ -43,7 +43,6 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 from pydrake.trajectories import Trajectory
@@ -51,7 +50,7 @@ from pydrake.trajectories import Trajectory
 from verify.branches import branch_words, other_branch
 from verify.cup_orientation import contact_steps, spun_cup, steady_cup
 from verify.path_ik import PoseSolver, densified, joint_waypoints
-from verify.timing import timed
+from verify.timing import Timing, timed
 from verify.trajectory_parameters import PlanningError, TrajectoryParameters
 from workcell.polyline import rdp_importance
 
@@ -74,7 +73,7 @@ class ArmTrajectory:
     waypoint_steps : array of int
         Path steps of the waypoints.
     waypoint_q : array, shape (n_waypoints, 6)
-    timing : str
+    timing : Timing
         ``"toppra"`` or ``"fallback"``.
     joint_moves : tuple of (float, float)
         Time windows (s) of the two joint moves, from where the arm stands to the path's
@@ -96,7 +95,7 @@ class ArmTrajectory:
     release_time: float
     waypoint_steps: np.ndarray
     waypoint_q: np.ndarray
-    timing: Literal["toppra", "fallback"] = "toppra"
+    timing: Timing = "toppra"
     cup_spin: float = 0.0
     joint_moves: tuple = ()
     notes: list = field(default_factory=list)

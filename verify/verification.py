@@ -12,6 +12,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -23,7 +24,12 @@ from verify.timing import joint_samples
 from verify.trajectory import ArmTrajectory
 from workcell.poses import vector_length
 
-__all__ = ["VerificationParameters", "SubtaskVerdict", "Violation", "verify_subtask", "distance_to_polyline"]
+__all__ = ["VerificationParameters", "SubtaskVerdict", "Violation", "ViolationKind", "verify_subtask",
+           "distance_to_polyline"]
+
+# What a Violation is of; verification.json and the refusals carry these words.
+ViolationKind = Literal["collision", "joint position limit", "joint velocity limit", "joint acceleration limit",
+                        "TCP off the adapted path", "near a singularity", "planning"]
 
 
 @dataclass(frozen=True)
@@ -48,7 +54,7 @@ class Violation:
 
     Attributes
     ----------
-    kind : str
+    kind : ViolationKind
         ``collision``, ``joint position limit``, ``joint velocity limit``, ``joint
         acceleration limit``, ``TCP off the adapted path``, ``near a singularity`` or
         ``planning`` (no joint trajectory: no IK solution, a branch flip).
@@ -62,7 +68,7 @@ class Violation:
         What a person reads (``planning``: why no trajectory was found).
     """
 
-    kind: str
+    kind: ViolationKind
     time_s: float | None = None
     between: tuple = ()
     distance_m: float | None = None
@@ -107,7 +113,7 @@ class SubtaskVerdict:
     passed: bool
     min_clearance_m: float
     closest: Contact | None
-    violations: list = field(default_factory=list)  # of Violation
+    violations: list[Violation] = field(default_factory=list)
     max_path_error_m: float = 0.0
     min_singular_value: float = math.inf
     max_velocity_ratio: float = 0.0

@@ -16,15 +16,17 @@ so that an evaluation can check that the refusal names them.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 
 from workcell.scenario import ObjectPose, Obstacle, Scenario, ScenarioError, check_placement
 from workcell.scenes import goal_footprints, obstacle_size, random_scene
 
-__all__ = ["Hazard", "HAZARDS", "extreme_scene"]
+__all__ = ["Hazard", "HazardKind", "HAZARDS", "extreme_scene"]
 
-HAZARDS = ("obstacle on a goal", "obstacle on a part", "out of reach")
+HazardKind = Literal["obstacle on a goal", "obstacle on a part", "out of reach"]
+HAZARDS: tuple[HazardKind, ...] = ("obstacle on a goal", "obstacle on a part", "out of reach")
 _REACH_MARGIN = 0.08  # m beyond the arm's reach (the UR10's 1.3 m) a part is put
 
 
@@ -34,7 +36,7 @@ class Hazard:
 
     Attributes
     ----------
-    kind : str
+    kind : HazardKind
         One of :data:`HAZARDS`.
     part : str
         The part it concerns.
@@ -47,7 +49,7 @@ class Hazard:
         Where the obstacle stands (m): a refusal may name it by its place instead.
     """
 
-    kind: str
+    kind: HazardKind
     part: str
     obstacle: str | None = None
     named: tuple = ()
@@ -60,7 +62,7 @@ class Hazard:
 
 
 def extreme_scene(scenario: Scenario, rng, *, shoulders: dict, camera_xyz=None, reach: float = 1.3,
-                  attempts: int = 200, kind: str | None = None) -> tuple:
+                  attempts: int = 200, kind: HazardKind | None = None) -> tuple:
     """A scene with one hazard of :data:`HAZARDS`, and the :class:`Hazard`.
 
     Parameters
@@ -74,7 +76,7 @@ def extreme_scene(scenario: Scenario, rng, *, shoulders: dict, camera_xyz=None, 
         The head camera; the other parts stay in its view.
     reach : float
         m, the arm's reach from its shoulder.
-    kind : str, optional
+    kind : HazardKind, optional
         The hazard (one of :data:`HAZARDS`); by default drawn from ``rng``.
     """
     assembly = scenario.assembly

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from typing import Literal
 
 from workcell.errors import clip, cut
 
@@ -25,9 +26,12 @@ class CommandError(ValueError):
     """A command's body the station does not take; the message says why."""
 
 
+FieldKind = Literal["id", "text", "bool"]
+
+
 @dataclass(frozen=True)
 class _Field:
-    kind: str  # "id", "text", "bool"
+    kind: FieldKind
     required: bool = False
     nullable: bool = False
 
