@@ -53,8 +53,8 @@ from workcell.camera import DEFAULT_FRAMES, Frame, capture
 from workcell.errors import UserError
 from workcell.execution import Executor, FasteningError
 from workcell.kinematics import arm_kinematics
-from workcell.objects import part_yaw_symmetry, placement_against
-from workcell.perception import PerceptionError, PerceptionResult, known_outlines, perceive_frame
+from workcell.objects import SceneObject, part_yaw_symmetry, placement_against
+from workcell.perception import DetectedObject, PerceptionError, PerceptionResult, known_outlines, perceive_frame
 from workcell.scenario import ObjectPose, Obstacle
 from workcell.station import build_station
 
@@ -145,9 +145,9 @@ class PerceivedScene:
         The pictures it was found in.
     """
 
-    parts: dict
-    obstacles: list
-    missing: list
+    parts: dict[str, DetectedObject]
+    obstacles: list[DetectedObject]
+    missing: list[str]
     detections: PerceptionResult
     frame: Frame
     seconds: float = 0.0
@@ -344,7 +344,7 @@ class OnlinePhase:
             adapted = []
             # The scene as each subtask will find it: a part an earlier subtask placed is
             # where the human fastens it, at its goal on the base (a later part may go on it).
-            current = dict(scene.parts)
+            current: dict[str, DetectedObject | SceneObject] = dict(scene.parts)
             assembly, base = self.scenario.assembly, self.scenario.assembly.base
             for key in order:
                 subtask = self.model.task.subtask(key)

@@ -25,10 +25,12 @@ release.
 
 from __future__ import annotations
 
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import cast
 
 import numpy as np
+from numpy.typing import NDArray
 from pydrake.geometry import (
     Box,
     Capsule,
@@ -48,7 +50,9 @@ from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 from pydrake.systems.framework import Context
 
 from workcell.cell import add_cell
-from workcell.objects import upright_pose
+from workcell.objects import PlacedBox, upright_pose
+from workcell.poses import FloatVector
+from workcell.scenario import Scenario
 
 __all__ = ["CellChecker", "ArmClearance", "Contact", "INFLUENCE_DISTANCE", "OBSTACLE_PADDING"]
 
@@ -102,20 +106,20 @@ class ArmClearance:
     """
 
     arm: str
-    world: np.ndarray
-    other: np.ndarray
-    own: np.ndarray
-    bodies: np.ndarray
-    names: list  # by int(body index)
+    world: NDArray[np.float64]
+    other: NDArray[np.intp]
+    own: NDArray[np.float64]
+    bodies: NDArray[np.intp]
+    names: list[str]  # by int(body index)
     influence: float
 
-    def nearest(self) -> list:
+    def nearest(self) -> list[tuple[float, str, str]]:
         """(distance, robot body name, other body name) of each body with something
         within the influence distance."""
         return [(float(self.world[i]), self.names[self.bodies[i]], self.names[self.other[i]])
                 for i in np.flatnonzero(self.other >= 0)]
 
-    def pairs(self) -> list:
+    def pairs(self) -> list[tuple[float, str, str]]:
         """(distance, body name, body name) of each pair of the arm's bodies within the
         influence distance of each other."""
         i, j = np.nonzero(np.triu(self.own < self.influence, 1))
@@ -165,7 +169,8 @@ class CellChecker:
     _exempt_masks: dict = field(default_factory=dict)
 
     @staticmethod
-    def build(scenario, parts: dict, obstacles: list, influence: float = INFLUENCE_DISTANCE,
+    def build(scenario: Scenario, parts: Mapping[str, PlacedBox], obstacles: Sequence[PlacedBox],
+              influence: float = INFLUENCE_DISTANCE,
               obstacle_padding: float = OBSTACLE_PADDING) -> "CellChecker":
         """The checker of a scene: the cell, ``parts`` (name -> SceneObject) as free
         bodies, ``obstacles`` (SceneObject) welded, each grown by ``obstacle_padding`` (m)
@@ -237,7 +242,9 @@ class CellChecker:
             out._nothing_near[arm] = (np.full(m, influence), np.full(m, -1), np.full((m, m), influence))
         return out
 
-    def configuration(self, q_arms: dict, part_poses: dict | None = None, base: np.ndarray | None = None) -> np.ndarray:
+    def configuration(self, q_arms: Mapping[str, NDArray[np.float64]],
+                      part_poses: Mapping[str, RigidTransform] | None = None,
+                      base: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """The full plant configuration, array shape (num_positions,), for both arms'
         joints (``q_arms``: arm -> array shape (6,)) and the parts' poses (``part_poses``:
         part -> RigidTransform; the scene's poses for the others), or ``base`` (such a
@@ -266,7 +273,7 @@ class CellChecker:
             self._positions[id(X)] = hit
         return hit[1]
 
-    def hold(self, arm: str, part: str, X_TP: RigidTransform, size) -> None:
+    def hold(self, arm: str, part: str, X_TP: RigidTransform, size: FloatVector) -> None:
         """Attach the held part's shape to the gripper (pose ``X_TP`` in the TCP frame): the
         part's own (a mesh part's convex hull), or a box of ``size`` for a part the checker
         was not built with."""
@@ -277,7 +284,7 @@ class CellChecker:
     def release(self) -> None:
         self.checker.RemoveAllAddedCollisionShapes("held")
 
-    def part_clearance(self, part: str, q: np.ndarray, ignore: set) -> tuple:
+    def part_clearance(self, part: str, q: NDArray[np.float64], ignore: Collection[str]) -> tuple[float, str]:
         """(distance m, the other body's name) of ``part``'s own box at configuration ``q``
         to the nearest body within the influence distance that is not in ``ignore``
         (body names); (influence, "") when nothing is that near.
@@ -318,7 +325,7 @@ class CellChecker:
                     best = (float(pair.distance), name)
         return best
 
-    def clearance(self, q: np.ndarray, exempt: set, moving: str) -> "ArmClearance":
+    def clearance(self, q: NDArray[np.float64], exempt: Collection[tuple[str, str]], moving: str) -> "ArmClearance":
         """Distances of the moving arm's bodies within the influence distance at the
         configuration ``q``: each body's smallest to anything that is not that arm
         (table, parts, obstacles, the other arm) and each pair's within the arm
@@ -388,19 +395,19 @@ class CellChecker:
                 return arm
         return None
 
-    def link_of(self, index) -> int:
+    def link_of(self, index: BodyIndex) -> int:
         """How many of its arm's joints move robot body ``index`` (0: the base)."""
         body = self.plant.get_body(index)
         return _LINK_JOINTS.get(body.name(), 6)
 
-    def reach(self, index, joint: int) -> float:
+    def reach(self, index: BodyIndex, joint: int) -> float:
         """A bound on the distance from joint ``joint``'s axis (1-6) to any point of body
         ``index`` (and, on the gripper, of a held part): the joint offsets between them
         plus the body's extent about its frame."""
         link = self.link_of(index)
         return float(sum(_LINK_OFFSETS[joint - 1: link - 1]) + self.extent[index])
 
-    def reach_row(self, index) -> np.ndarray:
+    def reach_row(self, index: BodyIndex) -> NDArray[np.float64]:
         """:meth:`reach` of robot body ``index`` for joints 1-6, zero for the joints that
         do not move it, shape (6,): ``reach_row @ |dq|`` bounds how far the body moves."""
         if index not in self._reach_rows:
@@ -408,7 +415,7 @@ class CellChecker:
             self._reach_rows[index] = np.array([self.reach(index, k) if k <= link else 0.0 for k in range(1, 7)])
         return self._reach_rows[index]
 
-    def pair_reach_row(self, a, b) -> np.ndarray:
+    def pair_reach_row(self, a: BodyIndex, b: BodyIndex) -> NDArray[np.float64]:
         """Like :meth:`reach_row` for the motion of body ``b`` relative to body ``a`` of the
         same arm (or the other way round): only the joints between the two count, shape (6,)."""
         key = (a, b)

@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from pydrake.math import RigidTransform
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -26,7 +29,9 @@ from workcell.arm_poses import REST
 from workcell.assembly import ARMS
 from workcell.errors import UserError
 from workcell.execution import JointPlan, SuctionEvent
-from workcell.objects import rest_height, upright_pose
+from workcell.kinematics import ArmKinematics
+from workcell.objects import PlacedBox, rest_height, upright_pose
+from workcell.scenario import Scenario
 from workcell.suction import swing_per_acceleration
 
 __all__ = ["SubtaskMotion", "PlanScene", "ScenePlan", "PlannedSubtask", "plan_scene", "verify_scene", "execution_plan",
@@ -35,6 +40,9 @@ __all__ = ["SubtaskMotion", "PlanScene", "ScenePlan", "PlannedSubtask", "plan_sc
 # The most a held part may tilt on the cup while it is carried (degrees): the placement
 # tolerance (bench/bench_swing.py measures the tilt against the carry's acceleration).
 SWING_TOLERANCE_DEG = 2.0
+
+# progress(label, done, total): told after each step of a long job.
+Progress = Callable[[str, int, int], None]
 
 
 class NotVerifiedError(UserError):
@@ -65,14 +73,32 @@ class SubtaskMotion:
     pick: str
     place: str
     relation: str
-    path: np.ndarray
+    path: NDArray[np.float64]
     ee_on: int
     ee_off: int
-    placement: tuple = ()
+    placement: tuple[float, ...] = ()
 
 
 @dataclass
 class PlannedSubtask:
+    """One subtask of a plan: its joint trajectory and what verification found.
+
+    Attributes
+    ----------
+    key, arm, pick, place : str
+        The subtask (:class:`SubtaskMotion`'s).
+    trajectory : ArmTrajectory or None
+        None where planning found none (``error`` says why).
+    verdict : SubtaskVerdict or None
+        None where it was not verified.
+    error : str or None
+        Why planning found no trajectory.
+    seconds : dict of stage -> float
+        Wall time (s): ``ik_and_timing``, ``verification`` and the trajectory's own (``ik``, ``timing``).
+    placement : tuple of 4 floats, or empty
+        The demonstrated placement (x, y, z, yaw) in the place object's frame (m, rad).
+    """
+
     key: str
     arm: str
     pick: str
@@ -80,22 +106,23 @@ class PlannedSubtask:
     trajectory: ArmTrajectory | None  # None: planning failed (``error`` says why)
     verdict: SubtaskVerdict | None  # None: not verified
     error: str | None = None
-    seconds: dict = field(default_factory=dict)
-    placement: tuple = ()  # the demonstrated placement (x, y, z, yaw) in the place object's frame
+    seconds: dict[str, float] = field(default_factory=dict)
+    placement: tuple[float, ...] = ()  # the demonstrated placement (x, y, z, yaw) in the place object's frame
 
     @property
     def passed(self) -> bool:
         return self.error is None and self.verdict is not None and self.verdict.passed
 
     @property
-    def violations(self) -> list:
+    def violations(self) -> list[Violation]:
         """What kept it from passing (:class:`verify.verification.Violation`)."""
         if self.error is not None:
             return [Violation("planning", message=self.error)]
         return list(self.verdict.violations) if self.verdict is not None else []
 
-    def to_dict(self) -> dict:
-        entry = {"key": self.key, "arm": self.arm, "pick": self.pick, "place": self.place, "passed": self.passed,
+    def to_dict(self) -> dict[str, Any]:
+        entry: dict[str, Any] = {"key": self.key, "arm": self.arm, "pick": self.pick, "place": self.place,
+                                 "passed": self.passed,
                  "seconds": self.seconds}
         if self.error or self.verdict is None or self.trajectory is None:
             entry.update(min_clearance_m=None, violations=[v.to_dict() for v in self.violations])
@@ -126,11 +153,11 @@ class PlanScene:
     obstacles : list of objects with position, yaw, size
     """
 
-    scenario: object
-    kinematics: dict
-    motions: list
-    parts: dict
-    obstacles: list
+    scenario: Scenario
+    kinematics: Mapping[str, ArmKinematics]
+    motions: list[SubtaskMotion]
+    parts: Mapping[str, PlacedBox]
+    obstacles: list[PlacedBox]
 
 
 @dataclass
@@ -147,30 +174,31 @@ class ScenePlan:
         What it was planned and verified in (None for a plan put together by hand).
     """
 
-    order: list
-    subtasks: list
-    seconds: dict
+    order: list[str]
+    subtasks: list[PlannedSubtask]
+    seconds: dict[str, float]
     scene: PlanScene | None = None
 
     @property
     def passed(self) -> bool:
         return all(s.passed for s in self.subtasks)
 
-    def first_failure(self):
+    def first_failure(self) -> tuple[PlannedSubtask, Violation | None] | None:
         """(PlannedSubtask, Violation or None) of the first subtask that did not pass, or None."""
         for s in self.subtasks:
             if not s.passed:
                 return s, next(iter(s.violations), None)
         return None
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"passed": self.passed, "order": list(self.order), "seconds": self.seconds,
                 "subtasks": [s.to_dict() for s in self.subtasks]}
 
 
-def plan_scene(scenario, motions: list, *, parts: dict, obstacles: list, kinematics: dict,
+def plan_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], *, parts: Mapping[str, PlacedBox],
+               obstacles: Sequence[PlacedBox], kinematics: Mapping[str, ArmKinematics],
                trajectory_parameters: TrajectoryParameters | None = None,
-               verification_parameters: VerificationParameters | None = None, progress=None,
+               verification_parameters: VerificationParameters | None = None, progress: Progress | None = None,
                swing_tolerance_deg: float | None = SWING_TOLERANCE_DEG) -> ScenePlan:
     """Plan and verify ``motions`` (:class:`SubtaskMotion`, in order) in the scene of
     ``parts`` (name -> object with position, yaw, size) and ``obstacles``: each path to a
@@ -265,8 +293,10 @@ def carry_acceleration(spec, time_step: float, swing_tolerance_deg: float = SWIN
     return math.radians(swing_tolerance_deg) / swing_per_acceleration(spec, time_step)
 
 
-def verify_scene(scenario, motions: list, trajectories: dict, *, parts: dict, obstacles: list, kinematics: dict,
-                 parameters: VerificationParameters | None = None, progress=None) -> ScenePlan:
+def verify_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], trajectories: Mapping[str, ArmTrajectory | str],
+                 *, parts: Mapping[str, PlacedBox], obstacles: Sequence[PlacedBox],
+                 kinematics: Mapping[str, ArmKinematics],
+                 parameters: VerificationParameters | None = None, progress: Progress | None = None) -> ScenePlan:
     """Verify the joint trajectories of ``motions`` (key -> ArmTrajectory, or the reason
     none was found) on the whole cell, subtask after subtask: the other arm at rest, the
     parts placed by the earlier subtasks where their releases leave them.
@@ -306,7 +336,8 @@ def verify_scene(scenario, motions: list, trajectories: dict, *, parts: dict, ob
     return ScenePlan(order=[m.key for m in motions], subtasks=planned, seconds=seconds, scene=scene)
 
 
-def _settled(placed: RigidTransform, place_pose: RigidTransform, parts: dict, motion: SubtaskMotion) -> RigidTransform:
+def _settled(placed: RigidTransform, place_pose: RigidTransform, parts: Mapping[str, PlacedBox],
+             motion: SubtaskMotion) -> RigidTransform:
     """Where a released part comes to rest: let go a little above its support, it drops."""
     p = placed.translation().copy()
     p[2] = place_pose.translation()[2] + rest_height(motion.relation, parts[motion.place].size,
@@ -323,7 +354,7 @@ def execution_plan(plan: ScenePlan):
     for s in plan.subtasks:
         # Between subtasks an arm stands at rest; a trajectory that does not start and end
         # there would be joined to it by a move nobody verified.
-        trajectory = s.trajectory.trajectory
+        trajectory = s.trajectory.trajectory  # type: ignore[union-attr]  # a plan that passed has every trajectory
         for when, t in (("starts", trajectory.start_time()), ("ends", trajectory.end_time())):
             off = float(np.abs(trajectory.value(t).ravel() - REST[s.arm]).max())
             if off > 1e-6:

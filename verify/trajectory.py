@@ -45,6 +45,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 from pydrake.trajectories import Trajectory
 
 from verify.branches import branch_words, other_branch
@@ -52,6 +53,7 @@ from verify.cup_orientation import contact_steps, spun_cup, steady_cup
 from verify.path_ik import PoseSolver, densified, joint_waypoints
 from verify.timing import Timing, timed
 from verify.trajectory_parameters import PlanningError, TrajectoryParameters
+from workcell.kinematics import ArmKinematics
 from workcell.polyline import rdp_importance
 
 __all__ = ["ArmTrajectory", "PlanningError", "TrajectoryParameters", "plan_arm_trajectory", "CUP_SPINS"]
@@ -93,14 +95,14 @@ class ArmTrajectory:
     trajectory: Trajectory
     grasp_time: float
     release_time: float
-    waypoint_steps: np.ndarray
-    waypoint_q: np.ndarray
+    waypoint_steps: NDArray[np.intp]
+    waypoint_q: NDArray[np.float64]
     timing: Timing = "toppra"
     cup_spin: float = 0.0
-    joint_moves: tuple = ()
-    notes: list = field(default_factory=list)
-    seconds: dict = field(default_factory=dict)
-    ik_solves: dict = field(default_factory=dict)
+    joint_moves: tuple[tuple[float, float], ...] = ()
+    notes: list[str] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)
+    ik_solves: dict[str, int] = field(default_factory=dict)
 
     @property
     def end_time(self) -> float:
@@ -123,7 +125,8 @@ def _waypoints(path: np.ndarray, ee_on: int, ee_off: int, parameters: Trajectory
     return np.array(sorted(keep))
 
 
-def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, *, kinematics, q_start: np.ndarray,
+def plan_arm_trajectory(path: NDArray[np.float64], ee_on: int, ee_off: int, *, kinematics: ArmKinematics,
+                        q_start: NDArray[np.float64],
                         parameters: TrajectoryParameters | None = None, flip_wrist: bool = False,
                         flip_shoulder: bool = False, branch_rank: int = 0) -> ArmTrajectory:
     """Joint trajectory of one arm along an adapted path.

@@ -12,17 +12,19 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.spatial import cKDTree
 
-from verify.collision import CellChecker, Contact, park
+from verify.collision import ArmClearance, CellChecker, Contact, park
 from verify.timing import joint_samples
 from verify.trajectory import ArmTrajectory
-from workcell.poses import vector_length
+from workcell.kinematics import ArmKinematics
+from workcell.poses import FloatVector, vector_length
 
 __all__ = ["VerificationParameters", "SubtaskVerdict", "Violation", "ViolationKind", "verify_subtask",
            "distance_to_polyline"]
@@ -70,7 +72,7 @@ class Violation:
 
     kind: ViolationKind
     time_s: float | None = None
-    between: tuple = ()
+    between: tuple[str, ...] = ()
     distance_m: float | None = None
     ratio: float | None = None
     singular_value: float | None = None
@@ -82,8 +84,8 @@ class Violation:
         between = f" ({' / '.join(self.between)})" if self.between else ""
         return f"{self.kind}{where}{between}" + (f": {self.message}" if self.message else "")
 
-    def to_dict(self) -> dict:
-        out: dict[str, object] = {"kind": self.kind}
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"kind": self.kind}
         if self.time_s is not None:
             out["time_s"] = self.time_s
         for key in ("distance_m", "ratio", "singular_value"):
@@ -119,17 +121,18 @@ class SubtaskVerdict:
     max_velocity_ratio: float = 0.0
     max_acceleration_ratio: float = 0.0
     samples: int = 0
-    min_clearance_by_sub_path_m: dict = field(default_factory=dict)  # a, b, c
+    min_clearance_by_sub_path_m: dict[str, float | None] = field(default_factory=dict)  # a, b, c
     min_self_clearance_m: float | None = None
     closest_self: Contact | None = None
     held_part_clearance_m: float | None = None
     closest_held: Contact | None = None
-    body_clearance: dict = field(default_factory=dict)  # robot body -> Contact: its closest approach
-    path_error_curve: list = field(default_factory=list)  # (t, m)
-    clearance_curve: list = field(default_factory=list)  # (t, to the rest of the cell, within the arm)
-    held_curve: list = field(default_factory=list)  # (t, the held part's clearance)
+    body_clearance: dict[str, Contact] = field(default_factory=dict)  # robot body -> its closest approach
+    path_error_curve: list[tuple[float, float]] = field(default_factory=list)  # (t, m)
+    clearance_curve: list[tuple[float, float,
+                                float]] = field(default_factory=list)  # (t, to the rest of the cell, within the arm)
+    held_curve: list[tuple[float, float]] = field(default_factory=list)  # (t, the held part's clearance)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         def contact(c):
             return None if c is None else {"time_s": c.time, "distance_m": c.distance, "robot_body": c.robot_body,
                                            "other_body": c.other_body}
@@ -168,7 +171,7 @@ def _joint_checks(trajectory: ArmTrajectory, kinematics, verdict: SubtaskVerdict
     return times, q
 
 
-def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+def distance_to_polyline(points: NDArray[np.float64], polyline: NDArray[np.float64]) -> NDArray[np.float64]:
     """Distance of each point (m, 3) to the polyline through ``polyline`` (n, 3), shape (m,).
 
     The path's samples are not the path: where it climbs or drops steeply they lie
@@ -290,7 +293,7 @@ class _MovingCell:
             self._bases[phase] = self.cell.configuration(dict(self.other_q), poses)
         return self._bases[phase]
 
-    def clearance_at(self, t: float) -> tuple:
+    def clearance_at(self, t: float) -> tuple[ArmClearance, NDArray[np.float64]]:
         """(:class:`verify.collision.ArmClearance`, arm joints (6,)) at time t."""
         config, exempt, held, qa = self._state(t)
         if held != self._attached:
@@ -304,7 +307,7 @@ class _MovingCell:
         self.cell.release()
         self._attached = None
 
-    def held_clearance(self, t: float) -> tuple:
+    def held_clearance(self, t: float) -> tuple[float, str]:
         """(distance m, the other body) of the held part itself at time t (while held),
         the gripper and the contacts expected at the grasp and the release left out."""
         qa = self.q(t)
@@ -428,9 +431,10 @@ def _record_clearance(moving: _MovingCell, seen: list, contacts: list, verdict: 
                                             distance_m=contact.distance))
 
 
-def verify_subtask(key: str, trajectory: ArmTrajectory, path: np.ndarray, *, kinematics, cell: CellChecker,
-                   other_q: dict, pick: str, place: str, X_TP: RigidTransform, held_size,
-                   part_poses: dict, parameters: VerificationParameters | None = None) -> tuple:
+def verify_subtask(key: str, trajectory: ArmTrajectory, path: NDArray[np.float64], *, kinematics: ArmKinematics,
+                   cell: CellChecker, other_q: dict[str, NDArray[np.float64]], pick: str, place: str,
+                   X_TP: RigidTransform, held_size: FloatVector, part_poses: dict[str, RigidTransform],
+                   parameters: VerificationParameters | None = None) -> tuple[SubtaskVerdict, RigidTransform]:
     """Verify one subtask's motion; returns (verdict, where the part will be placed).
 
     Parameters

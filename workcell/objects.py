@@ -15,15 +15,34 @@ and 0 for continuous symmetry (a cylinder's yaw says nothing).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-__all__ = ["SceneObject", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference",
+from workcell.poses import FloatVector
+
+__all__ = ["SceneObject", "PlacedBox", "canonical_box", "mean_object", "scene_objects", "symmetric_yaw_difference",
            "upright_pose", "symmetry_period", "symmetric_turns", "nearest_symmetric_yaw", "symmetric_angle",
            "rest_height", "placement_against", "canonical_pose", "part_yaw_symmetry",
            "footprint_corners", "footprints_overlap"]
+
+
+class PlacedBox(Protocol):
+    """Anything with a place on the table and a size: a :class:`SceneObject`, a detection
+    (``workcell.perception.DetectedObject``)."""
+
+    @property
+    def position(self) -> FloatVector: ...  # (3,), m, world frame
+
+    @property
+    def yaw(self) -> float: ...  # rad
+
+    @property
+    def size(self) -> FloatVector: ...  # (3,), m
 
 
 @dataclass(frozen=True)
@@ -47,12 +66,12 @@ class SceneObject:
     """
 
     name: str
-    position: tuple
+    position: tuple[float, ...]
     yaw: float
-    size: tuple
+    size: tuple[float, ...]
     yaw_symmetry: int | None = None
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         out = {"name": self.name, "position": list(self.position), "yaw": self.yaw,
                "size": list(self.size)}
         if self.yaw_symmetry is not None:
@@ -60,7 +79,7 @@ class SceneObject:
         return out
 
     @staticmethod
-    def from_dict(data: dict) -> "SceneObject":
+    def from_dict(data: Mapping[str, Any]) -> "SceneObject":
         symmetry = data.get("yaw_symmetry")
         return SceneObject(name=str(data["name"]), position=tuple(float(v) for v in data["position"]),
                            yaw=float(data["yaw"]), size=tuple(float(v) for v in data["size"]),
@@ -71,7 +90,7 @@ class SceneObject:
         return upright_pose(self)
 
 
-def upright_pose(obj) -> RigidTransform:
+def upright_pose(obj: PlacedBox) -> RigidTransform:
     """The pose of anything with ``position`` (3,) and ``yaw`` (a SceneObject, a detection)."""
     return RigidTransform(RollPitchYaw(0.0, 0.0, float(obj.yaw)), np.asarray(obj.position, dtype=float))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
 
@@ -92,7 +111,8 @@ def symmetry_period(size, yaw_symmetry: int | None = None) -> float:
     return math.pi / 2 if math.isclose(float(size[0]), float(size[1]), abs_tol=1e-9) else math.pi
 
 
-def canonical_box(yaw: float, size, yaw_symmetry: int | None = None) -> tuple[float, tuple]:
+def canonical_box(yaw: float, size: FloatVector,
+                  yaw_symmetry: int | None = None) -> tuple[float, tuple[float, float, float]]:
     """The canonical (yaw, size) of a box turned by ``yaw`` about z with ``size`` (l, w, h);
     of a part with ``yaw_symmetry``, its size as it is and its yaw wrapped into its period."""
     length, width, height = (float(v) for v in size)
@@ -124,7 +144,8 @@ def rest_height(relation: str, place_size, part_size) -> float:
     return (part_size[2] - place_size[2]) / 2
 
 
-def canonical_pose(X_body: RigidTransform, size, yaw_symmetry: int | None = None) -> tuple[RigidTransform, tuple]:
+def canonical_pose(X_body: RigidTransform, size: FloatVector,
+                   yaw_symmetry: int | None = None) -> tuple[RigidTransform, tuple[float, float, float]]:
     """A body's pose (in its model's frame, as the plant has it) and size in the frame a
     :class:`SceneObject` uses (:func:`canonical_box`: length along x >= width, yaw wrapped
     into the box's symmetry): the body frame turned about its z by a multiple of 90 deg
@@ -135,8 +156,9 @@ def canonical_pose(X_body: RigidTransform, size, yaw_symmetry: int | None = None
     return X_body @ RigidTransform(RotationMatrix.MakeZRotation(yaw - body_yaw)), canonical_size
 
 
-def placement_against(X_place: RigidTransform, X_part: RigidTransform, *, placement: tuple, part_size,
-                      place_size, part_symmetry: int | None = None, place_symmetry: int | None = None) -> tuple:
+def placement_against(X_place: RigidTransform, X_part: RigidTransform, *, placement: FloatVector,
+                      part_size: FloatVector, place_size: FloatVector, part_symmetry: int | None = None,
+                      place_symmetry: int | None = None) -> tuple[float, float]:
     """(mm, deg): a part's pose relative to its place object against ``placement``.
 
     ``X_place`` and ``X_part`` are body poses in the catalogue's frames (as the plant has
@@ -172,7 +194,7 @@ def nearest_symmetric_yaw(yaw: float, reference: float, size, yaw_symmetry: int 
     return reference + symmetric_yaw_difference(yaw, reference, size, yaw_symmetry)
 
 
-def mean_object(objects: list) -> SceneObject:
+def mean_object(objects: Sequence[SceneObject]) -> SceneObject:
     """One object's mean pose over several records of it (yaw within its symmetry)."""
     reference = objects[0]
     yaws = [reference.yaw + symmetric_yaw_difference(o.yaw, reference.yaw, o.size, o.yaw_symmetry)
@@ -204,14 +226,14 @@ def scene_objects(station, context) -> list[SceneObject]:
     return objects
 
 
-def footprint_corners(xy, yaw_deg: float, size) -> np.ndarray:
+def footprint_corners(xy: FloatVector, yaw_deg: float, size: FloatVector) -> NDArray[np.float64]:
     """Corners of a box's footprint on the table, array shape (4, 2)."""
     c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
     half = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * np.asarray(size[:2]) / 2
     return np.asarray(xy) + half @ np.array([[c, s], [-s, c]])
 
 
-def footprints_overlap(a: np.ndarray, b: np.ndarray, tolerance: float = 1e-4) -> bool:
+def footprints_overlap(a: NDArray[np.float64], b: NDArray[np.float64], tolerance: float = 1e-4) -> bool:
     """Whether two convex quadrilaterals (each shape (4, 2)) overlap by more than
     ``tolerance`` (m) along every separating axis; touching is not overlapping."""
     for poly in (a, b):

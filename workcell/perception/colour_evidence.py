@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+from numpy.typing import NDArray
 
 from workcell.camera import CameraModel, project
 from workcell.perception._morphology import dilate_cross
@@ -49,8 +50,8 @@ class ColourEvidence:
         colour differences from the table): too little, and the colour says nothing.
     """
 
-    uv: np.ndarray
-    colour: np.ndarray
+    uv: NDArray[np.float64]
+    colour: NDArray[np.float64]
     scale: float
     contrast: float = 0.0
 
@@ -58,12 +59,12 @@ class ColourEvidence:
         return len(self.uv)
 
     @cached_property
-    def colour_by_channel(self) -> np.ndarray:
+    def colour_by_channel(self) -> NDArray[np.float64]:
         """``colour`` channel by channel, shape (3, n): every evaluation of a fit asks."""
         return np.ascontiguousarray(self.colour.T)
 
     @cached_property
-    def uv1(self) -> np.ndarray:
+    def uv1(self) -> NDArray[np.float64]:
         """The pixel centres as (u, v, 1), shape (n, 3): every evaluation of a fit asks."""
         return _homogeneous(self.uv)
 
@@ -83,15 +84,15 @@ class ColourRegion:
     camera: CameraModel
     row: int
     col: int
-    mask: np.ndarray
-    others_W: np.ndarray
+    mask: NDArray[np.bool_]
+    others_W: NDArray[np.float64]
     _pixels: dict = field(default_factory=dict, repr=False, compare=False)
     """The pixels (rows, cols) that ``others_W`` fall on, by colour camera: each fit asks."""
     _homographies: dict = field(default_factory=dict, repr=False, compare=False)
     """By (colour camera, plane z): the homography to this window through that plane,
     kept with its camera. A fit asks about the same plane at every stage."""
 
-    def contains_on_plane(self, camera, uv: np.ndarray, plane_z: float) -> np.ndarray:
+    def contains_on_plane(self, camera, uv: NDArray[np.float64], plane_z: float) -> NDArray[np.bool_]:
         """Whether the rays of ``camera``'s image points ``uv`` (n, 2) meet the plane
         z = ``plane_z`` on usable pixels of the window: where those points fall in this
         window's image, by the homography that takes one image to the other through the
@@ -108,7 +109,7 @@ class ColourRegion:
         out[inside] = self.mask.ravel()[(rows * w + cols)[inside]]
         return out
 
-    def blocked(self, camera, *, r0: int, c0: int, stride: int, shape, radius: int) -> np.ndarray:
+    def blocked(self, camera, *, r0: int, c0: int, stride: int, shape, radius: int) -> NDArray[np.bool_]:
         """Which pixels of a grid of ``camera``'s image (from row ``r0``, column ``c0``,
         every ``stride``-th, ``shape`` of them) lie within ``radius`` grid steps of
         where the third surfaces' points fall."""
@@ -141,7 +142,7 @@ def _plane_homography(camera, other, plane_z: float) -> np.ndarray:
     return intrinsics @ X_WO[:3, :3].T @ through_plane @ X_WC[:3, :3] @ unproject
 
 
-def colour_evidence(color: np.ndarray, camera, region: ColourRegion, *, pose, height: float,
+def colour_evidence(color: NDArray[np.uint8], camera, region: ColourRegion, *, pose, height: float,
                     table_z: float, colour_noise: float, band_px: float = 2.0,
                     max_pixels: int = MAX_PIXELS) -> ColourEvidence:
     """The colour pixels near the faces' outlines of a box near ``pose`` (x, y, yaw,
@@ -215,8 +216,8 @@ def _blocks_near_outlines(distances, grid_rows: np.ndarray, grid_cols: np.ndarra
     return np.flatnonzero(keep[block_of_row][:, block_of_col])
 
 
-def colour_evidence_about(color: np.ndarray, camera, region: ColourRegion, *, corners: np.ndarray, distances,
-                          height: float, table_z: float, colour_noise: float, band_px: float = 2.0,
+def colour_evidence_about(color: NDArray[np.uint8], camera, region: ColourRegion, *, corners: NDArray[np.float64],
+                          distances, height: float, table_z: float, colour_noise: float, band_px: float = 2.0,
                           max_pixels: int = MAX_PIXELS, excluded=None,
                           grid_pixels: int = _GRID_PIXELS, screen_blocks: bool = False) -> ColourEvidence:
     """The colour pixels near the outlines of an object's visible faces, of any shape.
@@ -307,7 +308,7 @@ def _homogeneous(uv: np.ndarray) -> np.ndarray:
     return np.c_[uv, np.ones(len(uv))]
 
 
-def colour_usable(others, r0, c0, image_shape, margin: int = 2) -> np.ndarray:
+def colour_usable(others, r0, c0, image_shape, margin: int = 2) -> NDArray[np.bool_]:
     """Which pixels of the window, shape like ``others``, may lend their colour: none
     within ``margin`` of ``others`` (another object, the robot) or of the image's border."""
     usable = ~dilate_cross(others, margin)

@@ -33,6 +33,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from workcell.camera import CameraModel
 from workcell.perception._levenberg_marquardt import (
@@ -72,7 +73,7 @@ ANY_YAW_KEEP = 2.0
 
 
 def colour_residuals(evidence: ColourEvidence, camera, pose, *, height: float, table_z: float,
-                     slope: float = COVERAGE_SLOPE, probes: np.ndarray | None = None):
+                     slope: float = COVERAGE_SLOPE, probes: NDArray[np.float64] | None = None):
     """Observed minus rendered colour over the scale, shape (3 n,) (channel by channel),
     for a box at ``pose`` (5,) with its least-squares face colours; edges rendered with
     coverage ``expit(-slope * distance)`` (a smaller slope blurs them).
@@ -119,7 +120,7 @@ def colour_residuals(evidence: ColourEvidence, camera, pose, *, height: float, t
 class ColourSource:
     """A colour image, its camera, and where in it an object's colour may be read."""
 
-    color: np.ndarray
+    color: NDArray[np.uint8]
     camera: CameraModel
     region: ColourRegion
     noise: float

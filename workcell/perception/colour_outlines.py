@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 __all__ = ["COVERAGE_SLOPE", "box_corners", "coverage_of", "visible_outlines", "visible_edge_lines"]
 
@@ -32,7 +33,7 @@ _FACES = (
 _FACE_CORNERS = np.array([corners for _, corners in _FACES])  # (5, 4)
 
 
-def box_corners(poses, height: float, table_z: float) -> np.ndarray:
+def box_corners(poses, height: float, table_z: float) -> NDArray[np.float64]:
     """Corners, shape (..., 8, 3), of boxes at ``poses`` (..., 5) as (x, y, yaw,
     length, width), standing on the table plane z = ``table_z``."""
     poses = np.asarray(poses, dtype=float)
@@ -69,7 +70,7 @@ def _facing_camera(eye, pose, height: float, table_z: float) -> list:
 _NEXT_CORNER = np.array([1, 2, 3, 0])  # around a face's four corners
 
 
-def coverage_of(distance: np.ndarray, slope: float) -> np.ndarray:
+def coverage_of(distance: NDArray[np.float64], slope: float) -> NDArray[np.float64]:
     """A face's coverage of pixels at signed ``distance`` (pixels, positive outside,
     any shape) from its outline, ``expit(-slope * distance)``, as ``tanh`` gives it
     (a third of scipy's time for this)."""
@@ -80,7 +81,7 @@ def coverage_of(distance: np.ndarray, slope: float) -> np.ndarray:
     return coverage
 
 
-def visible_edge_lines(camera, poses, height: float, table_z: float) -> np.ndarray:
+def visible_edge_lines(camera, poses, height: float, table_z: float) -> NDArray[np.float64]:
     """The edge lines in the image of the faces of boxes ``poses`` (k, 5) that face the
     camera at the first pose, shape (k, 4, f, 3), as :func:`_edge_lines` gives them."""
     return visible_outlines(camera, poses, height, table_z)[2]

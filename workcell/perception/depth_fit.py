@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import special
 
 from workcell.camera import pixel_rays
@@ -100,11 +101,11 @@ class DepthEvidence:
     cross planes from the top face's down to the table's.
     """
 
-    origin: np.ndarray
-    rays: np.ndarray
-    measured: np.ndarray
-    sigma: np.ndarray
-    edge_xy: np.ndarray
+    origin: NDArray[np.float64]
+    rays: NDArray[np.float64]
+    measured: NDArray[np.float64]
+    sigma: NDArray[np.float64]
+    edge_xy: NDArray[np.float64]
 
 
 def depth_evidence(depth, camera, *, pixels, dropped, noise_at_1m, pose, height, table_z,

@@ -6,16 +6,20 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import ndimage
 
-from workcell.camera import CameraModel
+from workcell.camera import CameraModel, Frame
 from workcell.objects import SceneObject, canonical_box
+from workcell.poses import FloatVector
 from workcell.perception._errors import PerceptionError
-from workcell.perception.box_pixels import dropped_pixels, fit_pixels, inside_box, own_pixels
+from workcell.perception.box_pixels import PixelIndices, dropped_pixels, fit_pixels, inside_box, own_pixels
 from workcell.perception.colour_evidence import ColourRegion, colour_usable
 from workcell.perception.colour_fit import (
     COLOUR_STAGES,
@@ -27,6 +31,7 @@ from workcell.perception.colour_fit import (
 from workcell.perception.depth_fit import SOFTNESS_FREE, SOFTNESS_KNOWN, depth_evidence, fit_box_to_depth
 from workcell.perception.footprint import Footprint, fit_footprint, fit_known_box, uncertain_sides
 from workcell.perception.outline_fit import fit_outline_in_images, inside_outline, outline_own_pixels
+from workcell.perception.outline import KnownOutline
 from workcell.perception.outline_match import OutlineMatch, match_outline
 from workcell.perception.segmentation import (
     Component,
@@ -37,7 +42,7 @@ from workcell.perception.segmentation import (
     top_face,
     top_face_height,
 )
-from workcell.perception.table import DepthImage, TablePlane, fit_table_plane, read_depth_image
+from workcell.perception.table import DepthImage, SensorDepth, TablePlane, fit_table_plane, read_depth_image
 from workcell.perception.top_face_boundary import MIN_CROSSINGS, top_face_boundary
 
 __all__ = ["PerceptionParams", "DetectedObject", "PerceptionResult", "perceive", "perceive_frame"]
@@ -77,19 +82,19 @@ class DetectedObject:
     """
 
     label: str
-    position: np.ndarray
+    position: NDArray[np.float64]
     yaw: float
-    size: np.ndarray
+    size: NDArray[np.float64]
     n_pixels: int
-    uncertain: tuple = ()
+    uncertain: tuple[str, ...] = ()
     occluded_fraction: float = 0.0
     measured_in_colour: bool = False
     """Whether the footprint was fitted to the colour image (else to depth alone)."""
-    evidence: np.ndarray | None = field(default=None, repr=False, compare=False)
+    evidence: NDArray[np.float64] | None = field(default=None, repr=False, compare=False)
     """World (x, y) points on the box's sides, shape (n, 2): what the fit used."""
-    pixels: tuple | None = field(default=None, repr=False, compare=False)
+    pixels: PixelIndices | None = field(default=None, repr=False, compare=False)
     """(rows, cols) of the reliable pixels of the object and the table around it."""
-    dropped: tuple | None = field(default=None, repr=False, compare=False)
+    dropped: PixelIndices | None = field(default=None, repr=False, compare=False)
     """(rows, cols) of the pixels without depth around the object (its depth steps)."""
     colour_region: ColourRegion | None = field(default=None, repr=False, compare=False)
     """Where the object's colour mixes only with the table's (no third surface near)."""
@@ -98,7 +103,7 @@ class DetectedObject:
     yaw_symmetry: int | None = None
     """That part's rotational symmetry about z (0 continuous, 1 none, 2, 4); None for a box."""
 
-    def with_known_size(self, size) -> "DetectedObject":
+    def with_known_size(self, size: FloatVector) -> "DetectedObject":
         """This object refitted as a box of known ``size`` (l, w, h): a better pose.
 
         Once identified, a part's footprint is known: fitting a rectangle of that size to
@@ -113,8 +118,9 @@ class DetectedObject:
         position = np.array([centre[0], centre[1], self.position[2] - self.size[2] / 2 + size[2] / 2])
         return replace(self, position=position, yaw=yaw_c, size=np.array(size_c))
 
-    def refined_in_images(self, size, depth: np.ndarray, camera: "CameraModel", *, table_z: float,
-                          color: np.ndarray | None = None, color_camera: "CameraModel | None" = None):
+    def refined_in_images(self, size: FloatVector, depth: SensorDepth, camera: "CameraModel", *, table_z: float,
+                          color: NDArray[np.uint8] | None = None,
+                          color_camera: "CameraModel | None" = None) -> "DetectedObject":
         """This object, of known ``size``, fitted to the images themselves.
 
         Analysis by synthesis: the pose (x, y, yaw) whose rendered box best explains the
@@ -171,8 +177,8 @@ class DetectedObject:
         return SceneObject(self.label, tuple(map(float, self.position)), float(self.yaw),
                            tuple(map(float, self.size)), yaw_symmetry=self.yaw_symmetry)
 
-    def to_dict(self) -> dict:
-        out = {"label": self.label, "position": [float(v) for v in self.position],
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"label": self.label, "position": [float(v) for v in self.position],
                "yaw": float(self.yaw), "yaw_deg": math.degrees(self.yaw),
                "size": [float(v) for v in self.size], "n_pixels": self.n_pixels,
                "uncertain": list(self.uncertain), "occluded_fraction": self.occluded_fraction,
@@ -184,24 +190,29 @@ class DetectedObject:
 
 @dataclass
 class PerceptionResult:
-    objects: list
+    """What :func:`perceive` found: the objects, the table under them (its height, m,
+    and its unit normal, shape (3,)), the wall time per step (s) and what a person should
+    know of the picture."""
+
+    objects: list[DetectedObject]
     table_height: float  # z of the table plane under the objects (m)
-    table_normal: np.ndarray
-    seconds: dict = field(default_factory=dict)  # time per step
-    warnings: list = field(default_factory=list)
+    table_normal: NDArray[np.float64]
+    seconds: dict[str, float] = field(default_factory=dict)  # time per step
+    warnings: list[str] = field(default_factory=list)
 
 
-def perceive_frame(frame, params: PerceptionParams = PerceptionParams(), known: tuple = ()) -> PerceptionResult:
+def perceive_frame(frame: Frame, params: PerceptionParams = PerceptionParams(),
+                   known: Sequence[KnownOutline] = ()) -> PerceptionResult:
     """:func:`perceive` on a :class:`workcell.camera.Frame`: its depth, robot mask and
     full-resolution colour image."""
     return perceive(frame.depth, frame.camera, robot_mask=frame.robot_mask, params=params,
                     color=frame.color_hd, color_camera=frame.color_camera, known=known)
 
 
-def perceive(depth: np.ndarray, camera: CameraModel, *, robot_mask: np.ndarray | None = None,
+def perceive(depth: SensorDepth, camera: CameraModel, *, robot_mask: NDArray[np.bool_] | None = None,
              params: PerceptionParams = PerceptionParams(),
-             color: np.ndarray | None = None, color_camera: CameraModel | None = None,
-             known: tuple = ()) -> PerceptionResult:
+             color: NDArray[np.uint8] | None = None, color_camera: CameraModel | None = None,
+             known: Sequence[KnownOutline] = ()) -> PerceptionResult:
     """Boxes on the table in one depth image, array shape (h, w), metres, and the parts
     of ``known`` outline among them.
 

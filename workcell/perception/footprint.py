@@ -20,12 +20,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import optimize, spatial
 
 from workcell.perception._brent import bounded_minimum
 from workcell.perception._medians import group_medians, median, spread_about_medians
 from workcell.perception.box_pixels import to_box_frame
 from workcell.perception.top_face_boundary import Boundary
+from workcell.poses import FloatVector
 
 __all__ = ["Footprint", "fit_footprint", "uncertain_sides", "fit_known_box"]
 
@@ -52,17 +54,17 @@ class Footprint:
         at least as far out as the top face reaches, a lower bound.
     """
 
-    centre: np.ndarray
+    centre: NDArray[np.float64]
     yaw: float
     length: float
     width: float
-    offsets: np.ndarray
-    evidence: list
-    unmeasured: np.ndarray
+    offsets: NDArray[np.float64]
+    evidence: list[NDArray[np.float64]]
+    unmeasured: NDArray[np.bool_]
 
 
-def fit_footprint(boundary: Boundary, face_xy: np.ndarray, top_xy: np.ndarray,
-                  camera_xy: np.ndarray) -> Footprint:
+def fit_footprint(boundary: Boundary, face_xy: NDArray[np.float64], top_xy: NDArray[np.float64],
+                  camera_xy: NDArray[np.float64]) -> Footprint:
     """The rectangle that the boundary crossings and the side faces' points locate.
 
     Parameters
@@ -94,7 +96,7 @@ def fit_footprint(boundary: Boundary, face_xy: np.ndarray, top_xy: np.ndarray,
                      evidence=evidence, unmeasured=unmeasured)
 
 
-def uncertain_sides(footprint: Footprint) -> list:
+def uncertain_sides(footprint: Footprint) -> list[str]:
     """What a footprint leaves uncertain (any of "length", "width", "position", "yaw";
     empty when every side was measured)."""
     unmeasured = footprint.unmeasured
@@ -294,7 +296,8 @@ def _uncertain_axes(unmeasured) -> list:
     return sorted(out)
 
 
-def fit_known_box(evidence_xy: np.ndarray, size_lw, centre0, yaw0: float):
+def fit_known_box(evidence_xy: NDArray[np.float64], size_lw: FloatVector, centre0: FloatVector,
+                  yaw0: float) -> tuple[NDArray[np.float64], float]:
     """Centre (2,) and yaw of a rectangle of known size that best fits boundary points.
 
     Robust least squares (scipy, soft-L1 loss at 2 mm) on each point's distance to the

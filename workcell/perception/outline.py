@@ -15,9 +15,12 @@ with its ``yaw_symmetry``).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 __all__ = ["KnownOutline", "FINE_TOLERANCE", "COARSE_TOLERANCE", "known_outlines", "box_outline", "posed_outline",
            "signed_distance", "squared_segment_distances", "piece_slabs", "rays_through", "convex_pieces",
@@ -60,12 +63,12 @@ class KnownOutline:
     """
 
     name: str
-    outline: np.ndarray
+    outline: NDArray[np.float64]
     height: float
     yaw_symmetry: int
-    size: np.ndarray
-    pieces: list = field(repr=False)
-    on_hull: np.ndarray = field(repr=False)
+    size: NDArray[np.float64]
+    pieces: list[NDArray[np.intp]] = field(repr=False)
+    on_hull: NDArray[np.bool_] = field(repr=False)
     coarse: "KnownOutline | None" = field(default=None, repr=False)
 
     @staticmethod
@@ -88,14 +91,14 @@ class KnownOutline:
         return self if self.coarse is None else self.coarse
 
     @property
-    def centroid(self) -> np.ndarray:
+    def centroid(self) -> NDArray[np.float64]:
         """Area centroid of the outline in the part frame, shape (2,)."""
         p, q = self.outline, np.roll(self.outline, -1, axis=0)
         cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
         return np.sum((p + q) * cross[:, None], axis=0) / (3.0 * np.sum(cross))
 
 
-def known_outlines(parts: dict) -> tuple:
+def known_outlines(parts: Mapping[str, Any]) -> tuple[KnownOutline, ...]:
     """The :class:`KnownOutline` of every catalogue part (``PartSpec`` by name) that is not
     a box, one per distinct outline and height."""
     out: list[KnownOutline] = []
@@ -122,7 +125,7 @@ def _same(a: KnownOutline, b: KnownOutline) -> bool:
             and math.isclose(a.height, b.height, abs_tol=1e-6))
 
 
-def posed_outline(outline: np.ndarray, poses) -> np.ndarray:
+def posed_outline(outline: NDArray[np.float64], poses) -> NDArray[np.float64]:
     """World (x, y) of the outline's vertices, shape (..., k, 2), at ``poses`` (..., 3+)
     as (x, y, yaw, ...)."""
     poses = np.asarray(poses, dtype=float)
@@ -131,7 +134,8 @@ def posed_outline(outline: np.ndarray, poses) -> np.ndarray:
     return np.stack([poses[..., 0:1] + c * x - s * y, poses[..., 1:2] + s * x + c * y], axis=-1)
 
 
-def squared_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def squared_segment_distances(points: NDArray[np.float64], a: NDArray[np.float64],
+                              b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Squared distances, shape (..., s, n), of ``points`` (n, 2) from segments from
     ``a`` to ``b``, each shape (..., s, 2)."""
     ax, ay = a[..., 0, None], a[..., 1, None]
@@ -143,7 +147,7 @@ def squared_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) 
     return wx * wx + wy * wy
 
 
-def signed_distance(points: np.ndarray, polygons: np.ndarray, nearest: bool = False):
+def signed_distance(points: NDArray[np.float64], polygons: NDArray[np.float64], nearest: bool = False):
     """Exact signed distance of ``points`` (n, 2) to simple polygons ``polygons``
     (..., k, 2), shape (..., n): the distance to the nearest edge, negative inside
     (even-odd rule); with ``nearest``, also the index of that edge, shape (..., n)."""
@@ -197,7 +201,7 @@ def piece_slabs(origin, rays, polygons, height: float, table_z: float):
     return np.maximum(near, centre - spread), np.minimum(far, centre + spread)
 
 
-def rays_through(shape: KnownOutline, origin, rays, poses, table_z: float) -> np.ndarray:
+def rays_through(shape: KnownOutline, origin, rays, poses, table_z: float) -> NDArray[np.float64]:
     """Whether each ray (n, 3) from ``origin`` passes through the part at each of
     ``poses`` (p, 3) on the table, shape (p, n)."""
     through = np.zeros((len(poses), len(rays)), dtype=bool)
@@ -207,7 +211,7 @@ def rays_through(shape: KnownOutline, origin, rays, poses, table_z: float) -> np
     return through
 
 
-def simplified(polygon: np.ndarray, tolerance: float) -> np.ndarray:
+def simplified(polygon: NDArray[np.float64], tolerance: float) -> NDArray[np.float64]:
     """The vertices of a closed polygon (k, 2) that keep it within ``tolerance`` (m) of
     itself (Douglas-Peucker on the two chains between vertex 0 and the vertex farthest
     from it), in order."""
@@ -268,7 +272,7 @@ def _triangles(polygon: np.ndarray) -> list:
     return out
 
 
-def convex_pieces(polygon: np.ndarray) -> list:
+def convex_pieces(polygon: NDArray[np.float64]) -> list[NDArray[np.intp]]:
     """Convex polygons (index arrays into the counter-clockwise ``polygon`` (k, 2), each
     counter-clockwise) whose union is the polygon: the polygon itself when convex, else
     its ear-clipping triangles merged across diagonals while convex (Hertel-Mehlhorn)."""
@@ -304,7 +308,7 @@ def _join(p: list, q: list):
     return None
 
 
-def hull_edges(polygon: np.ndarray) -> np.ndarray:
+def hull_edges(polygon: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Which edges of a counter-clockwise polygon (k, 2) lie on its convex hull: every
     vertex lies on or left of the edge's line. A side face on the hull that faces a
     camera cannot be hidden by the part itself."""

@@ -30,6 +30,7 @@ model renders the fine one.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import special
 
 from workcell.camera import image_rays, project
@@ -148,7 +149,7 @@ def _design(camera, shape: KnownOutline, poses, *, table_z: float, slope: float,
 
 
 def outline_colour_residuals(evidence: ColourEvidence, camera, shape: KnownOutline, pose, *, table_z: float,
-                             slope: float = COVERAGE_SLOPE, probes: np.ndarray | None = None):
+                             slope: float = COVERAGE_SLOPE, probes: NDArray[np.float64] | None = None):
     """Observed minus rendered colour over the scale, shape (3 n,), for the part at
     ``pose`` (x, y, yaw) with its least-squares colours; with ``probes`` (q, 3), pose
     offsets, also the Jacobian's transpose, shape (q, 3 n), the colours held."""

@@ -12,6 +12,7 @@ pixels on the depth steps pull the outline's exact signed distance to zero.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import special
 
 from workcell.perception.depth_fit import DepthEvidence, depth_evidence, fit_to_depth
@@ -60,7 +61,7 @@ def outline_depth_evidence(depth, camera, *, pixels, dropped, noise_at_1m, shape
 
 
 def fit_outline_to_depth(evidence: DepthEvidence, shape: KnownOutline, pose0, *, table_z: float, softness: float,
-                         iterations: int = 15) -> np.ndarray:
+                         iterations: int = 15) -> NDArray[np.float64]:
     """Pose (x, y, yaw), shape (3,), of the part that best explains the depth image
     near it (:func:`~workcell.perception.depth_fit.fit_to_depth`); the yaw of a part
     with continuous symmetry stays as it is."""

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from workcell.perception.colour_fit import ColourSource
 from workcell.perception.depth_fit import SOFTNESS_FREE, SOFTNESS_KNOWN
@@ -30,7 +31,7 @@ OUTLINE_STAGES = ((7.0, 2.0, 5, 600),)
 
 
 def outline_own_pixels(component, top, *, xy, shape: KnownOutline, pose, camera_xy, margin: float = 0.012,
-                       inside: float = 0.003) -> np.ndarray:
+                       inside: float = 0.003) -> NDArray[np.bool_]:
     """Which pixels of ``component`` (h, w) can be the part's own: within ``margin`` (m)
     of its outline at ``pose`` (``xy``, shape (h, w, 2), world points), and, unless on
     the top face (``top``), not beyond (less ``inside``) an edge whose side face faces
@@ -45,7 +46,7 @@ def outline_own_pixels(component, top, *, xy, shape: KnownOutline, pose, camera_
     return component & (distance <= margin) & (top | (distance < -inside) | facing[edge])
 
 
-def inside_outline(xy: np.ndarray, shape: KnownOutline, pose, margin: float) -> np.ndarray:
+def inside_outline(xy: NDArray[np.float64], shape: KnownOutline, pose, margin: float) -> NDArray[np.bool_]:
     """Which world points (..., 2) lie inside the part's outline at ``pose`` grown by
     ``margin`` (m)."""
     distance = signed_distance(xy.reshape(-1, 2), posed_outline(shape.rough.outline, pose))

@@ -22,6 +22,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import spatial
 
 from workcell.objects import symmetry_period
@@ -55,7 +56,7 @@ class OutlineMatch:
     """
 
     shape: KnownOutline
-    pose: np.ndarray
+    pose: NDArray[np.float64]
     score: float
     box_score: float
 
@@ -79,7 +80,7 @@ class _Points:
                                np.maximum(-distance[..., m:], 0.0)], axis=-1)
 
 
-def outline_score(residuals: np.ndarray, n_boundary: int):
+def outline_score(residuals: NDArray[np.float64], n_boundary: int):
     """Root mean square of ``residuals`` (..., m) truncated at 5 mm, over the boundary
     points: the violations by points that should lie inside or outside add to it."""
     clipped = np.minimum(np.abs(residuals), _TRUNCATE)
@@ -141,7 +142,8 @@ def _wrapped(angle: float, period: float) -> float:
     return math.remainder(angle, period) if period else 0.0
 
 
-def match_outline(known, *, top_height: float, boundary_xy: np.ndarray, top_xy: np.ndarray, table_xy: np.ndarray,
+def match_outline(known, *, top_height: float, boundary_xy: NDArray[np.float64], top_xy: NDArray[np.float64],
+                  table_xy: NDArray[np.float64],
                   box, height_tolerance: float = 0.006, area_tolerance: float = 0.25, margin: float = 0.0005,
                   max_score: float = 0.0025) -> OutlineMatch | None:
     """The known outline that explains an object, or None (a box, or nothing known).

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import ndimage
 
 from workcell.perception._morphology import open_square2
@@ -37,18 +38,18 @@ class Component:
     """
 
     label: int
-    window: tuple
-    mask: np.ndarray
+    window: tuple[slice, slice]
+    mask: NDArray[np.bool_]
     touches_border: bool
 
     @property
-    def offset(self) -> tuple:
+    def offset(self) -> tuple[int, int]:
         """(row, col) in the image of the window's top-left pixel."""
         return self.window[0].start, self.window[1].start
 
 
-def label_objects_above(height: np.ndarray, unreliable: np.ndarray, min_height: float,
-                        max_height: float) -> tuple:
+def label_objects_above(height: NDArray[np.float64], unreliable: NDArray[np.bool_], min_height: float,
+                        max_height: float) -> tuple[NDArray[np.int32], int]:
     """Connected components of the reliable pixels standing above the table.
 
     Parameters
@@ -68,7 +69,7 @@ def label_objects_above(height: np.ndarray, unreliable: np.ndarray, min_height: 
     return ndimage.label(above, structure=np.ones((3, 3)))
 
 
-def component_window(labels: np.ndarray, label: int, bounds: tuple, margin: int = 6) -> Component:
+def component_window(labels: NDArray[np.int32], label: int, bounds: tuple[slice, slice], margin: int = 6) -> Component:
     """The :class:`Component` of ``label`` in ``labels`` (h, w), whose bounding box is
     ``bounds`` (row slice, column slice), in a window grown by ``margin`` pixels."""
     h_img, w_img = labels.shape
@@ -79,8 +80,8 @@ def component_window(labels: np.ndarray, label: int, bounds: tuple, margin: int 
     return Component(label, window, labels[window] == label, touches_border)
 
 
-def top_face_height(heights: np.ndarray, depths: np.ndarray, min_height: float,
-                    noise_at_1m: float) -> tuple:
+def top_face_height(heights: NDArray[np.float64], depths: NDArray[np.float64], min_height: float,
+                    noise_at_1m: float) -> tuple[float, float]:
     """Height (m) of a component's top face above the table, and the band (m) about it
     that the depth noise spreads the face over.
 
@@ -102,8 +103,8 @@ def top_face_height(heights: np.ndarray, depths: np.ndarray, min_height: float,
     return float(np.median(heights[near_top])), band
 
 
-def top_face(component: np.ndarray, height: np.ndarray, unreliable: np.ndarray, top_height: float,
-             band: float) -> np.ndarray:
+def top_face(component: NDArray[np.bool_], height: NDArray[np.float64], unreliable: NDArray[np.bool_],
+             top_height: float, band: float) -> NDArray[np.bool_]:
     """The top-face pixels of a component, all arrays shape (h, w) of its window: reliable,
     within ``band`` of ``top_height`` (see :func:`top_face_height`), not a side face's top."""
     # A side face's top rows lie within noise of the top: a 3 x 3 median of the
@@ -116,15 +117,15 @@ def top_face(component: np.ndarray, height: np.ndarray, unreliable: np.ndarray, 
     return open_square2(top)
 
 
-def side_faces(component: np.ndarray, top: np.ndarray, unreliable: np.ndarray, height: np.ndarray,
-               top_height: float) -> np.ndarray:
+def side_faces(component: NDArray[np.bool_], top: NDArray[np.bool_], unreliable: NDArray[np.bool_],
+               height: NDArray[np.float64], top_height: float) -> NDArray[np.bool_]:
     """The reliable pixels of a component, all arrays shape (h, w) of its window, that lie
     on its side faces: between 20% and 85% of its height, off the top face."""
     return component & ~top & ~unreliable & (height > 0.2 * top_height) & (height < 0.85 * top_height)
 
 
-def peel(labels: np.ndarray, component: Component, explained: np.ndarray, min_pixels: int,
-         next_label: int) -> list:
+def peel(labels: NDArray[np.int32], component: Component, explained: NDArray[np.bool_], min_pixels: int,
+         next_label: int) -> list[tuple[int, tuple[slice, slice]]]:
     """Take what a measured object explains out of its component, and label what is left.
 
     ``explained``, shape (h, w) of the component's window: the pixels of the component

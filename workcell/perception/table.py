@@ -10,17 +10,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from sklearn.utils import check_random_state
 from sklearn.utils.random import sample_without_replacement
 
 from workcell.camera import CameraModel, pixel_rays
 from workcell.perception._errors import PerceptionError
 from workcell.perception._morphology import dilate_square3
+from workcell.poses import FloatVector
 
-__all__ = ["DepthImage", "TablePlane", "back_project", "image_pixel_rays", "depth_steps", "read_depth_image",
-           "fit_table_plane", "ray_plane_depth", "pixels_on_plane"]
+__all__ = ["SensorDepth", "DepthImage", "TablePlane", "back_project", "image_pixel_rays", "depth_steps",
+           "read_depth_image", "fit_table_plane", "ray_plane_depth", "pixels_on_plane"]
+
+# A depth image as the sensor gives it (float32) or as read (float64), shape (h, w), metres
+# along the optical axis (0: no return, inf: too far).
+SensorDepth = NDArray[np.floating[Any]]
 
 
 @dataclass(frozen=True)
@@ -48,14 +55,14 @@ class DepthImage:
         The robot's own pixels.
     """
 
-    depth: np.ndarray
+    depth: NDArray[np.float64]
     camera: CameraModel
-    points: np.ndarray
-    rays: np.ndarray
-    valid: np.ndarray
-    unreliable: np.ndarray
-    near_hole: np.ndarray
-    robot_mask: np.ndarray | None
+    points: NDArray[np.float64]
+    rays: NDArray[np.float64]
+    valid: NDArray[np.bool_]
+    unreliable: NDArray[np.bool_]
+    near_hole: NDArray[np.bool_]
+    robot_mask: NDArray[np.bool_] | None
 
     def window(self, window) -> "DepthImage":
         """The part of the image in ``window``, (row slice, column slice): views, not copies."""
@@ -80,17 +87,17 @@ class TablePlane:
         The median z of the table's pixels (m): the table's height under the objects.
     """
 
-    normal: np.ndarray
+    normal: NDArray[np.float64]
     intercept: float
-    slope: tuple
+    slope: tuple[float, float]
     z: float
 
-    def height_above(self, points: np.ndarray) -> np.ndarray:
+    def height_above(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
         """Height above the plane (m, along its normal), shape (...), of world points (..., 3)."""
         a, b = self.slope
         return (points[..., 2] - (a * points[..., 0] + b * points[..., 1] + self.intercept)) * self.normal[2]
 
-    def z_at(self, xy) -> float:
+    def z_at(self, xy: FloatVector) -> float:
         """z of the plane at world (x, y)."""
         a, b = self.slope
         return a * xy[0] + b * xy[1] + self.intercept
@@ -100,7 +107,8 @@ class TablePlane:
         return self.intercept + height / self.normal[2]
 
 
-def back_project(depth: np.ndarray, camera: CameraModel) -> tuple:
+def back_project(depth: SensorDepth, camera: CameraModel) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                                   NDArray[np.bool_]]:
     """Every pixel of a depth image (h, w), metres, as a world point.
 
     Returns
@@ -127,7 +135,7 @@ def back_project(depth: np.ndarray, camera: CameraModel) -> tuple:
 _last_rays: dict = {}  # the rays of the last camera seen: the head camera seldom moves
 
 
-def image_pixel_rays(camera: CameraModel, shape: tuple) -> np.ndarray:
+def image_pixel_rays(camera: CameraModel, shape: tuple[int, int]) -> NDArray[np.float64]:
     """World direction, shape (h, w, 3), of every pixel's ray of an image of ``shape``
     (h, w) seen by ``camera``, scaled to unit camera depth; read-only.
 
@@ -146,7 +154,7 @@ def image_pixel_rays(camera: CameraModel, shape: tuple) -> np.ndarray:
     return rays
 
 
-def depth_steps(depth: np.ndarray, valid: np.ndarray, step: float) -> np.ndarray:
+def depth_steps(depth: SensorDepth, valid: NDArray[np.bool_], step: float) -> NDArray[np.bool_]:
     """Pixels whose 4-neighbourhood spans a depth step (unreliable on a ToF sensor).
 
     ``depth`` (h, w) may be the sensor's float32: the neighbourhood's extremes are
@@ -162,7 +170,7 @@ def depth_steps(depth: np.ndarray, valid: np.ndarray, step: float) -> np.ndarray
     return (high.astype(np.float64) - low) > step
 
 
-def read_depth_image(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndarray | None,
+def read_depth_image(depth: SensorDepth, camera: CameraModel, robot_mask: NDArray[np.bool_] | None,
                      depth_step: float) -> DepthImage:
     """The :class:`DepthImage` of ``depth`` (h, w), metres, seen by ``camera``; a pixel whose
     4-neighbourhood spans more than ``depth_step`` (m) is unreliable, and so is every pixel
@@ -180,7 +188,8 @@ def read_depth_image(depth: np.ndarray, camera: CameraModel, robot_mask: np.ndar
     return DepthImage(depth, camera, points, rays, valid, unreliable, near_hole, robot_mask)
 
 
-def fit_table_plane(points: np.ndarray, reliable: np.ndarray, threshold: float, seed: int) -> TablePlane:
+def fit_table_plane(points: NDArray[np.float64], reliable: NDArray[np.bool_], threshold: float,
+                    seed: int) -> TablePlane:
     """The plane of the largest near-horizontal surface, by RANSAC.
 
     Parameters
@@ -288,7 +297,8 @@ def _least_squares_plane(points: np.ndarray) -> tuple:
     return float(a), float(b), float(mean[2] - a * mean[0] - b * mean[1])
 
 
-def ray_plane_depth(rays_W: np.ndarray, camera: CameraModel, c: float, a: float, b: float) -> np.ndarray:
+def ray_plane_depth(rays_W: NDArray[np.float64], camera: CameraModel, c: float, a: float,
+                    b: float) -> NDArray[np.float64]:
     """Depth (camera z), shape (...), at which each ray ``rays_W`` (..., 3), scaled to
     unit camera depth, meets the plane z = a x + b y + c (inf: parallel to it)."""
     t = camera.X_WC[:3, 3]
@@ -299,8 +309,8 @@ def ray_plane_depth(rays_W: np.ndarray, camera: CameraModel, c: float, a: float,
         return np.where(np.abs(den) > 1e-9, num / den, np.inf)
 
 
-def pixels_on_plane(pixels_rc: np.ndarray, camera: CameraModel, c: float, a: float,
-                    b: float) -> np.ndarray:
+def pixels_on_plane(pixels_rc: NDArray[np.float64], camera: CameraModel, c: float, a: float,
+                    b: float) -> NDArray[np.float64]:
     """World (x, y), shape (n, 2), where the rays through sub-pixel positions (row, col),
     shape (n, 2), meet the plane z = a x + b y + c."""
     rays = pixel_rays(camera, pixels_rc[:, 0], pixels_rc[:, 1])

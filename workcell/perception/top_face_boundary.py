@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from workcell.perception.table import DepthImage, pixels_on_plane, ray_plane_depth
 
@@ -41,9 +42,9 @@ class Boundary:
         How many of those were occluders.
     """
 
-    xy: np.ndarray
-    scan: np.ndarray
-    blind_xy: np.ndarray
+    xy: NDArray[np.float64]
+    scan: NDArray[np.float64]
+    blind_xy: NDArray[np.float64]
     occluded: int
 
     @property
@@ -52,8 +53,8 @@ class Boundary:
         return self.occluded / max(1, self.occluded + len(self.xy))
 
 
-def top_face_boundary(image: DepthImage, top: np.ndarray, *, top_plane: float, slope: tuple,
-                      max_gap: int, offset: tuple) -> Boundary:
+def top_face_boundary(image: DepthImage, top: NDArray[np.bool_], *, top_plane: float, slope: tuple[float, float],
+                      max_gap: int, offset: tuple[int, int]) -> Boundary:
     """The :class:`Boundary` of a top face.
 
     Parameters
