@@ -125,7 +125,7 @@ class AdaptationParameters:
             raise AdaptationError(f"lift rule {self.lift!r}: use one of {', '.join(LIFT_RULES)}", kind="parameters")
 
 
-@dataclass
+@dataclass(kw_only=True)
 class AdaptedSubtask:
     """The adapted model of one subtask.
 

@@ -50,7 +50,7 @@ def demo_columns(arms=ARMS) -> list[str]:
 COLUMNS = demo_columns()
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Demo:
     """A recorded demonstration.
 

@@ -150,7 +150,7 @@ class SubtaskModel:
                             bic={int(k): v for k, v in data.get("bic", {}).items()})
 
 
-@dataclass
+@dataclass(kw_only=True)
 class LearnedModel:
     """Everything learned: the task, the parameters, one model per subtask."""
 

@@ -73,7 +73,7 @@ class SegmentationParameters:
     min_carry: float = 0.02
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Subtask:
     """One pick-and-place of one demo; boundaries are sample indices into the demo.
 

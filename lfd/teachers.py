@@ -102,7 +102,7 @@ class SubtaskScript:
     mistake_interval: list | None = None  # [t0, t1] of the mistake
 
 
-@dataclass
+@dataclass(kw_only=True)
 class DemoScript:
     """The teacher's whole demo: sampled TCP path per arm, when each arm moves, suction."""
 

@@ -98,12 +98,39 @@ def test_a_wrong_type_is_caught_by_the_type_checker(tmp_path):
 
 
 MAX_POSITIONAL = 5
+# What a plain record's dataclass may have besides its fields (and properties).
+_RECORD_METHODS = {"to_dict", "from_dict", "__post_init__"}
+
+
+def _dataclass_positional(node: ast.ClassDef) -> int | None:
+    """How many fields the dataclass ``node`` takes positionally; None for another class
+    or a plain record (no methods but :data:`_RECORD_METHODS` and properties)."""
+    decorators = [d for d in node.decorator_list if ast.unparse(d.func if isinstance(d, ast.Call) else d) == "dataclass"]
+    if not decorators:
+        return None
+    methods = [s for s in node.body if isinstance(s, ast.FunctionDef) and s.name not in _RECORD_METHODS
+               and not any(ast.unparse(d) in ("property", "cached_property") for d in s.decorator_list)]
+    if not methods:
+        return None
+    if isinstance(decorators[0], ast.Call) and any(k.arg == "kw_only" for k in decorators[0].keywords):
+        return 0
+    count = 0
+    for statement in node.body:
+        if isinstance(statement, ast.AnnAssign) and isinstance(statement.target, ast.Name):
+            annotation = ast.unparse(statement.annotation)
+            if annotation == "KW_ONLY":
+                break
+            init = not (isinstance(statement.value, ast.Call) and any(
+                k.arg == "init" and ast.unparse(k.value) == "False" for k in statement.value.keywords))
+            count += init and not annotation.startswith("ClassVar")
+    return count
 
 
 def _positional_overflow(folder: Path) -> list[str]:
     """``module:function`` of every function in lfd, verify and workcell under ``folder``
     that takes more than MAX_POSITIONAL parameters positionally (``self`` and ``cls`` not
-    counted): the parameters past the first few are keyword-only."""
+    counted), and ``module:Class`` of every dataclass that is more than a plain record and
+    takes more fields than that positionally: past the first few they are keyword-only."""
     found = []
     for package in ("lfd", "verify", "workcell"):
         for path in sorted((folder / package).rglob("*.py")):
@@ -115,6 +142,8 @@ def _positional_overflow(folder: Path) -> list[str]:
                         positional = positional[1:]
                     if len(positional) > MAX_POSITIONAL:
                         found.append(f"{module}:{node.name}")
+                elif isinstance(node, ast.ClassDef) and (_dataclass_positional(node) or 0) > MAX_POSITIONAL:
+                    found.append(f"{module}:{node.name}")
     return found
 
 
@@ -125,12 +154,26 @@ def test_no_function_takes_more_than_five_positional_parameters():
 def test_a_function_of_six_positional_parameters_is_caught(tmp_path):
     (tmp_path / "workcell").mkdir()
     (tmp_path / "workcell" / "placing.py").write_text(
+        "from dataclasses import KW_ONLY, dataclass\n\n\n"
         "class Placer:\n"
         "    def place(self, part, x, y, z, yaw, *, speed=1.0):\n"
         "        return part\n\n\n"
         "def place(part, x, y, z, yaw, speed=1.0):\n"
-        "    return part\n")
-    assert _positional_overflow(tmp_path) == ["workcell.placing:place"]
+        "    return part\n\n\n"
+        "@dataclass\n"
+        "class Record:\n"
+        "    a: int\n    b: int\n    c: int\n    d: int\n    e: int\n    f: int\n\n\n"
+        "@dataclass(frozen=True)\n"
+        "class Placement:\n"
+        "    part: str\n    x: float\n    y: float\n    z: float\n    yaw: float\n    speed: float\n\n"
+        "    def moved(self, dx: float) -> 'Placement':\n"
+        "        return self\n\n\n"
+        "@dataclass\n"
+        "class Move:\n"
+        "    part: str\n    _: KW_ONLY\n    x: float\n    y: float\n    z: float\n    yaw: float\n    speed: float\n\n"
+        "    def moved(self, dx: float) -> 'Move':\n"
+        "        return self\n")
+    assert _positional_overflow(tmp_path) == ["workcell.placing:place", "workcell.placing:Placement"]
 
 
 def test_a_kind_compared_with_a_misspelled_literal_is_caught_by_the_type_checker(tmp_path):

@@ -92,8 +92,10 @@ def test_a_perceived_box_of_no_width_is_refused_naming_where_it_is():
     from lfd.online import _refuse_degenerate
     from workcell.perception import DetectedObject
 
-    collapsed = DetectedObject("box", np.array([1.045, -0.097, 0.855]), 1.02, np.array([0.09, -0.0004, 0.11]), 412)
-    whole = DetectedObject("box", np.array([0.70, -0.20, 0.925]), 0.5, np.array([0.12, 0.10, 0.25]), 900)
+    collapsed = DetectedObject("box", position=np.array([1.045, -0.097, 0.855]), yaw=1.02,
+                               size=np.array([0.09, -0.0004, 0.11]), n_pixels=412)
+    whole = DetectedObject("box", position=np.array([0.70, -0.20, 0.925]), yaw=0.5, size=np.array([0.12, 0.10, 0.25]),
+                           n_pixels=900)
     _refuse_degenerate([("an obstacle", whole)])
     with pytest.raises(RefusedError) as refused:
         _refuse_degenerate([("an obstacle", whole), ("an obstacle", collapsed)])

@@ -26,7 +26,7 @@ release.
 from __future__ import annotations
 
 from collections.abc import Collection, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from typing import cast
 
 import numpy as np
@@ -106,6 +106,7 @@ class ArmClearance:
     """
 
     arm: str
+    _: KW_ONLY
     world: NDArray[np.float64]
     other: NDArray[np.intp]
     own: NDArray[np.float64]
@@ -126,7 +127,7 @@ class ArmClearance:
         return [(float(self.own[a, b]), self.names[self.bodies[a]], self.names[self.bodies[b]]) for a, b in zip(i, j)]
 
 
-@dataclass
+@dataclass(kw_only=True)
 class CellChecker:
     """A collision checker of one scene (parts and obstacles as :class:`SceneObject`)."""
 
@@ -342,7 +343,8 @@ class CellChecker:
         n = len(self.body_names)
         world, other, own = (array.copy() for array in self._nothing_near[moving])
         if result.size() == 0:
-            return ArmClearance(moving, world, other, own, bodies, self.body_names, self.influence)
+            return ArmClearance(moving, world=world, other=other, own=own, bodies=bodies, names=self.body_names,
+                                influence=self.influence)
         distance = result.distances()
         robot = np.fromiter(map(int, result.robot_indices()), dtype=int, count=result.size())
         another = np.fromiter(map(int, result.other_indices()), dtype=int, count=result.size())
@@ -368,7 +370,8 @@ class CellChecker:
             nearest = order[first]
             world[body[nearest]] = distance[nearest]
             other[body[nearest]] = partner[nearest]
-        return ArmClearance(moving, world, other, own, bodies, self.body_names, self.influence)
+        return ArmClearance(moving, world=world, other=other, own=own, bodies=bodies, names=self.body_names,
+                            influence=self.influence)
 
     def _exempt_pairs(self, exempt) -> np.ndarray:
         """Which ordered pairs of bodies (i, j) are exempt, at ``i * num_bodies + j``, array

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -72,6 +72,7 @@ class Violation:
 
     kind: ViolationKind
     time_s: float | None = None
+    _: KW_ONLY
     between: tuple[str, ...] = ()
     distance_m: float | None = None
     ratio: float | None = None

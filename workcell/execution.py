@@ -103,7 +103,7 @@ def _resampled(sample_times: np.ndarray, samples: np.ndarray, times: np.ndarray)
     return samples[:, left] + weight * (samples[:, right] - samples[:, left])
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ExecutionResult:
     """What the simulator did.
 

@@ -135,7 +135,7 @@ class CameraConfig:
         return 2.0 * math.atan(0.5 * self.height / self.focal_px)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     parts: dict  # part name -> ObjectPose
     table: "TableTop"  # the top surface of the cell's table (read from its model)

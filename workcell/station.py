@@ -103,7 +103,7 @@ class ArmHandles:
     velocity_indices: np.ndarray  # into the plant's v, shape (6,)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Station:
     diagram: Diagram
     plant: MultibodyPlant

@@ -18,7 +18,7 @@ releases it at the next step.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -90,6 +90,7 @@ class HeldPart:
 
     name: str
     body_index: BodyIndex
+    _: KW_ONLY
     size: np.ndarray
     mass: float
     inertia: np.ndarray | None = None
@@ -110,8 +111,9 @@ class HeldPart:
         if spec.shape == "mesh":
             faces = tuple((float(centre[2]), np.asarray(outline, float))
                           for (centre, _), outline in zip(spec.grasp_faces, spec.grasp_outlines))
-        return HeldPart(spec.name, body_index, np.asarray(spec.size, float), spec.mass,
-                        np.asarray(spec.inertia, float), np.asarray(spec.center_of_mass, float), faces)
+        return HeldPart(spec.name, body_index, size=np.asarray(spec.size, float), mass=spec.mass,
+                        inertia=np.asarray(spec.inertia, float), center_of_mass=np.asarray(spec.center_of_mass, float),
+                        faces=faces)
 
 
 def coupling_gains(mass: float, inertia, p_CQ, time_step: float, params: SuctionParams):

@@ -11,7 +11,7 @@ A face's interior says nothing of the pose and is passed over.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -82,6 +82,7 @@ class ColourRegion:
     """
 
     camera: CameraModel
+    _: KW_ONLY
     row: int
     col: int
     mask: NDArray[np.bool_]

@@ -8,7 +8,7 @@ import math
 import time
 from collections.abc import Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import KW_ONLY, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -82,6 +82,7 @@ class DetectedObject:
     """
 
     label: str
+    _: KW_ONLY
     position: NDArray[np.float64]
     yaw: float
     size: NDArray[np.float64]
@@ -422,8 +423,8 @@ def _pixels_for_fits(image: DepthImage, height: np.ndarray, labels: np.ndarray, 
     others = ((labels[win] != 0) & ~mine) | too_far
     if local.robot_mask is not None:
         others |= local.robot_mask
-    region = ColourRegion(image.camera, r0, c0, colour_usable(others, r0, c0, image.depth.shape),
-                          local.points[others & local.valid])
+    region = ColourRegion(image.camera, row=r0, col=c0, mask=colour_usable(others, r0, c0, image.depth.shape),
+                          others_W=local.points[others & local.valid])
     return pixels, dropped, region
 
 

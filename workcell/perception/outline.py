@@ -33,7 +33,7 @@ FINE_TOLERANCE = 0.00005
 COARSE_TOLERANCE = 0.0005
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class KnownOutline:
     """A part that perception recognises by its outline.
 

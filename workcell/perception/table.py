@@ -9,7 +9,7 @@ own (self-filter). The camera pose is known from the robot.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any
 
 import numpy as np
@@ -57,6 +57,7 @@ class DepthImage:
 
     depth: NDArray[np.float64]
     camera: CameraModel
+    _: KW_ONLY
     points: NDArray[np.float64]
     rays: NDArray[np.float64]
     valid: NDArray[np.bool_]
@@ -66,9 +67,10 @@ class DepthImage:
 
     def window(self, window) -> "DepthImage":
         """The part of the image in ``window``, (row slice, column slice): views, not copies."""
-        return DepthImage(self.depth[window], self.camera, self.points[window], self.rays[window],
-                          self.valid[window], self.unreliable[window], self.near_hole[window],
-                          None if self.robot_mask is None else self.robot_mask[window])
+        return DepthImage(self.depth[window], self.camera, points=self.points[window], rays=self.rays[window],
+                          valid=self.valid[window], unreliable=self.unreliable[window],
+                          near_hole=self.near_hole[window],
+                          robot_mask=None if self.robot_mask is None else self.robot_mask[window])
 
 
 @dataclass(frozen=True)
@@ -185,7 +187,8 @@ def read_depth_image(depth: SensorDepth, camera: CameraModel, robot_mask: NDArra
     near_hole = dilate_square3(dropped)
     if robot_mask is not None:
         unreliable |= robot_mask
-    return DepthImage(depth, camera, points, rays, valid, unreliable, near_hole, robot_mask)
+    return DepthImage(depth, camera, points=points, rays=rays, valid=valid, unreliable=unreliable, near_hole=near_hole,
+                      robot_mask=robot_mask)
 
 
 def fit_table_plane(points: NDArray[np.float64], reliable: NDArray[np.bool_], threshold: float,
