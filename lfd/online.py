@@ -33,7 +33,7 @@ from typing import Literal
 
 import numpy as np
 
-from lfd.adaptation import AdaptationError, AdaptationKind, adapt_subtask
+from lfd.adaptation import AdaptationError, AdaptationKind, AdaptationParameters, adapt_subtask
 from lfd.database import SequenceInfo
 from lfd.identification import UNEXPLAINED_DISTANCE, identify
 from lfd.outcomes import (
@@ -286,6 +286,12 @@ class OnlinePhase:
             self._kinematics = arm_kinematics(self.scenario.models)
         return self._kinematics
 
+    @property
+    def adaptation_parameters(self) -> AdaptationParameters:
+        """The adaptation's thresholds (``adaptation``, or the defaults) with the scene's
+        gripper as its envelope."""
+        return replace(self.adaptation or AdaptationParameters(), gripper_envelope=self.scenario.gripper.envelope)
+
     def perceive(self) -> PerceivedScene:
         """Take the head camera's picture (median of ``frames`` depth frames), find and
         identify the objects. Raises RefusedError when the camera sees no table or an
@@ -352,7 +358,7 @@ class OnlinePhase:
                 others = [o for name, o in current.items() if name not in (subtask.pick, subtask.place)]
                 try:
                     adapted.append(adapt_subtask(self.model[key], subtask, current, obstacles=scene.obstacles,
-                                                 parameters=self.adaptation,
+                                                 parameters=self.adaptation_parameters,
                                                  shoulder=self.kinematics[subtask.arm].shoulder_position(),
                                                  parts_in_the_way=others))
                 except AdaptationError as err:

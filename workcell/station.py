@@ -285,7 +285,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
                              contact_model="point", use_sampled_output_ports=False), builder)
     # The floor, so that a dropped part lands somewhere; then the cell from its directives.
     _add_floor(plant)
-    cell = add_cell(plant, directives_url=scenario.models.directives)
+    cell = add_cell(plant, scenario.models.directives, gripper_model=scenario.models.gripper_model)
     # The parts as free boxes where the scenario puts them; the obstacles welded.
     part_bodies = _add_parts(plant, scenario, assembly)
     obstacle_bodies = _add_obstacles(plant, scenario)
@@ -423,7 +423,7 @@ def _add_suction(builder, plant, *, scenario: Scenario, assembly: Assembly, hand
     held_state.set_name("suction_held")
     builder.ExportOutput(held_state.GetOutputPort("held"), "held")
     return Suction(plant, cups=cups, parts=parts, couplings=couplings, held_state=held_state,
-                   time_step=scenario.time_step)
+                   time_step=scenario.time_step, params=scenario.gripper.suction_params())
 
 
 def _add_cameras(builder, plant, scene_graph, *, scenario: Scenario, torso, overview_camera: bool) -> None:
