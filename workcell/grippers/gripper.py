@@ -37,7 +37,7 @@ class Cup:
     radius: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Gripper:
     """A vacuum gripper of one or more cups in the plane of the TCP.
 
