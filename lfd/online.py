@@ -29,10 +29,11 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 
-from lfd.adaptation import AdaptationError, AdaptationParameters, adapt_subtask
+from lfd.adaptation import AdaptationError, AdaptationKind, AdaptationParameters, adapt_subtask
 from lfd.database import SequenceInfo
 from lfd.identification import UNEXPLAINED_DISTANCE, identify
 from lfd.outcomes import (
@@ -48,13 +49,14 @@ from lfd.rgbd_bags import SceneBag
 from verify.plan import SubtaskMotion, execution_plan, plan_scene, verify_scene
 from verify.plan_files import PlanContext
 from verify.preview import frame_table
+from verify.verification import ViolationKind
 from workcell.camera import DEFAULT_FRAMES, Frame, capture
 from workcell.errors import UserError
 from workcell.execution import Executor, FasteningError
 from workcell.kinematics import arm_kinematics
-from workcell.objects import part_yaw_symmetry, placement_against
+from workcell.objects import SceneObject, part_yaw_symmetry, placement_against
 from workcell.obstacle_shapes import BoxShape
-from workcell.perception import PerceptionError, PerceptionResult, known_outlines, perceive_frame
+from workcell.perception import DetectedObject, PerceptionError, PerceptionResult, known_outlines, perceive_frame
 from workcell.scenario import ObjectPose, Obstacle
 from workcell.station import build_station
 
@@ -66,22 +68,29 @@ __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskEx
 # A part that no subtask is moving must stay where it is.
 _DISTURBED_MM = 3.0
 
+RefusalStage = Literal["perception", "adaptation", "verification"]
+# What a refusal is of: what adaptation or verification found, or what perception or a
+# stored plan's own record lacks.
+RefusalKind = AdaptationKind | ViolationKind | Literal["part missing", "part not clear", "wrong fit",
+                                                        "nothing to perceive", "not verified", "unknown"]
+
+
 @dataclass(frozen=True)
 class Refusal:
     """Why the online phase does not go on.
 
     Attributes
     ----------
-    stage : str
+    stage : RefusalStage
         ``perception``, ``adaptation`` or ``verification``.
-    kind : str
+    kind : RefusalKind
         A few words: ``part missing``, ``obstacle on a target``, ``collision``, ...
     reason : str
         What a person reads: the problem and what to do about it.
     """
 
-    stage: str
-    kind: str
+    stage: RefusalStage
+    kind: RefusalKind
     reason: str
 
     def to_dict(self) -> dict:
@@ -138,9 +147,9 @@ class PerceivedScene:
         The pictures it was found in.
     """
 
-    parts: dict
-    obstacles: list
-    missing: list
+    parts: dict[str, DetectedObject]
+    obstacles: list[DetectedObject]
+    missing: list[str]
     detections: PerceptionResult
     frame: Frame
     seconds: float = 0.0
@@ -194,7 +203,7 @@ def verification_refusal(plan) -> Refusal | None:
         return None
     subtask, _ = failure
     violations = sorted(subtask.violations, key=lambda v: v.kind != "collision")
-    kind = violations[0].kind if violations else "unknown"
+    kind: RefusalKind = violations[0].kind if violations else "unknown"
     described = list(dict.fromkeys(v.describe() for v in violations))  # in order, once each
     return Refusal("verification", kind, f"{subtask.key}: " + ("; ".join(described[:3]) or kind))
 
@@ -211,13 +220,14 @@ def refuse_unverified(stored, use: str) -> None:
                                    f"(lfd plan) in a scene where it passes"))
 
 
-def verified_again(stored, scenario, kinematics: dict, parts: dict, obstacles: list, scene_words: str,
+def verified_again(stored, scenario, *, kinematics: dict, parts: dict, obstacles: list, scene_words: str,
                    consequence: str):
     """The stored plan's trajectories verified again in the scene of ``parts`` and
     ``obstacles`` (nothing in its files is trusted but the trajectories, which are
     checked): the verify.plan.ScenePlan. Raises RefusedError, naming the violation, the
     scene (``scene_words``) and the ``consequence``, when it does not pass."""
-    plan = verify_scene(scenario, stored.motions, stored.trajectories, parts, obstacles, kinematics)
+    plan = verify_scene(scenario, stored.motions, stored.trajectories, parts=parts, obstacles=obstacles,
+                        kinematics=kinematics)
     refusal = verification_refusal(plan)
     if refusal is not None:
         raise RefusedError(Refusal("verification", refusal.kind,
@@ -268,7 +278,7 @@ class OnlinePhase:
         catalogue).
     """
 
-    def __init__(self, scenario, originals: list, model=None, frames: int = DEFAULT_FRAMES,
+    def __init__(self, scenario, originals: list, *, model=None, frames: int = DEFAULT_FRAMES,
                  clock: StageClock | None = None, adaptation=None, bag: SceneBag | None = None):
         self.scenario, self.originals, self.model, self.frames = scenario, originals, model, frames
         self.bag = bag
@@ -355,14 +365,14 @@ class OnlinePhase:
             adapted = []
             # The scene as each subtask will find it: a part an earlier subtask placed is
             # where the human fastens it, at its goal on the base (a later part may go on it).
-            current = dict(scene.parts)
+            current: dict[str, DetectedObject | SceneObject] = dict(scene.parts)
             assembly, base = self.scenario.assembly, self.scenario.assembly.base
             for key in order:
                 subtask = self.model.task.subtask(key)
                 # The other parts, waiting on the table or placed already, are in the way too.
                 others = [o for name, o in current.items() if name not in (subtask.pick, subtask.place)]
                 try:
-                    adapted.append(adapt_subtask(self.model[key], subtask, current, scene.obstacles,
+                    adapted.append(adapt_subtask(self.model[key], subtask, current, obstacles=scene.obstacles,
                                                  parameters=self.adaptation_parameters,
                                                  shoulder=self.kinematics[subtask.arm].shoulder_position(),
                                                  parts_in_the_way=others))
@@ -383,8 +393,8 @@ class OnlinePhase:
         adapted = self.adapt(scene, order)
         motions = subtask_motions(self.model, adapted)
         with self.clock.stage("planning_and_verification"):
-            plan = plan_scene(self.scenario, motions, scene.parts, scene.obstacles, self.kinematics,
-                              progress=progress)
+            plan = plan_scene(self.scenario, motions, parts=scene.parts, obstacles=scene.obstacles,
+                              kinematics=self.kinematics, progress=progress)
         plan.seconds.update(perception=scene.seconds, adaptation=self.clock.seconds["adaptation"])
         return plan
 
@@ -403,8 +413,9 @@ class OnlinePhase:
             raise RefusedError(Refusal("perception", "part missing",
                                        f"the camera does not find {', '.join(scene.missing)}, which the plan moves"))
         with self.clock.stage("verification_before_execution"):
-            plan = verified_again(stored, self.scenario, self.kinematics, scene.parts, scene.obstacles,
-                                  "in the scene now", "nothing was executed")
+            plan = verified_again(stored, self.scenario, kinematics=self.kinematics, parts=scene.parts,
+                                  obstacles=scene.obstacles,
+                                  scene_words="in the scene now", consequence="nothing was executed")
         return plan, scene
 
     def execute(self, plan, after_subtask=None, meshcat=None, halt=None, realtime_rate: float = 0.0) -> ExecutionOutcome:
@@ -423,7 +434,8 @@ class OnlinePhase:
             When ``plan`` did not pass verification.
         """
         with self.clock.stage("execution"):
-            return _execute(self.scenario, plan, after_subtask, meshcat, halt, realtime_rate)
+            return _execute(self.scenario, plan, after_subtask=after_subtask, meshcat=meshcat, halt=halt,
+                            realtime_rate=realtime_rate)
 
     def rate(self, library, sequence_id: int, positive: bool, comment: str = ""):
         """Store the collaborator's feedback on an order: only positively rated orders
@@ -431,7 +443,7 @@ class OnlinePhase:
         return library.feedback(sequence_id, positive, comment)
 
 
-def _execute(scenario, plan, after_subtask, meshcat, halt, realtime_rate) -> ExecutionOutcome:
+def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate) -> ExecutionOutcome:
     start = time.perf_counter()
     joint_plan, boundaries = execution_plan(plan)
     executor = Executor(scenario, joint_plan, meshcat=meshcat, halt=halt, realtime_rate=realtime_rate)
@@ -446,7 +458,7 @@ def _execute(scenario, plan, after_subtask, meshcat, halt, realtime_rate) -> Exe
             break
         body = executor.part_held(planned.arm, t0, t1) or pick
         moved.append((body, t0, t1))
-        done = _measured(executor, key, pick, body, planned, poses, outcome)
+        done = _measured(executor, key, pick=pick, body=body, planned=planned, poses=poses, outcome=outcome)
         remaining = [s.key for s in plan.subtasks[k + 1:]]
         if after_subtask is not None and not after_subtask(done, remaining) and remaining:
             outcome.stopped_after = key
@@ -463,7 +475,7 @@ def _execute(scenario, plan, after_subtask, meshcat, halt, realtime_rate) -> Exe
     return outcome
 
 
-def _measured(executor, key: str, pick: str, body: str, planned, poses: dict,
+def _measured(executor, key: str, *, pick: str, body: str, planned, poses: dict,
               outcome: ExecutionOutcome) -> SubtaskExecution:
     """A subtask just done: the parts it should not have moved, where its part lies
     against the demos and the catalogue goal, and the human's fastening of it. ``pick``
@@ -476,9 +488,10 @@ def _measured(executor, key: str, pick: str, body: str, planned, poses: dict,
         if name != body and name not in executor.fastened and moved > _DISTURBED_MM:
             outcome.disturbed.append((key, name, moved))
     parts = station.assembly.parts
-    demonstrated = placement_against(now[planned.place], now[body], planned.placement, parts[pick].size,
-                                     parts[planned.place].size, part_yaw_symmetry(parts[pick]),
-                                     part_yaw_symmetry(parts[planned.place]))
+    demonstrated = placement_against(now[planned.place], now[body], placement=planned.placement,
+                                     part_size=parts[pick].size,
+                                     place_size=parts[planned.place].size, part_symmetry=part_yaw_symmetry(parts[pick]),
+                                     place_symmetry=part_yaw_symmetry(parts[planned.place]))
     message = ""
     try:
         goal = executor.fasten(body)

@@ -176,7 +176,7 @@ def test_verification_refuses_a_plan_whose_double_cup_would_miss_the_part(defaul
     kinds = {}
     for gripper in ("suction_cup", "double_cup"):
         scenario = replace(default_scenario, models=replace(default_scenario.models, gripper=gripper))
-        phase = OnlinePhase(scenario, originals, learned_model, frames=3)
+        phase = OnlinePhase(scenario, originals, model=learned_model, frames=3)
         scene = phase.perceive()
         plan = phase.plan(scene, ["left_2"])
         assert plan.passed, plan.subtasks[0].verdict.violations
@@ -185,7 +185,7 @@ def test_verification_refuses_a_plan_whose_double_cup_would_miss_the_part(defaul
         moved = tuple(np.asarray(part.position) + 0.015 * along)
         believed = dict(scene.parts, left_side_part=replace(part, position=moved))
         trajectories = {s.key: s.trajectory for s in plan.subtasks}
-        again = verify_scene(scenario, plan.scene.motions, trajectories, believed, plan.scene.obstacles,
-                             plan.scene.kinematics)
+        again = verify_scene(scenario, plan.scene.motions, trajectories, parts=believed,
+                             obstacles=plan.scene.obstacles, kinematics=plan.scene.kinematics)
         kinds[gripper] = {v.kind for v in again.subtasks[0].verdict.violations}
     assert "no seal" not in kinds["suction_cup"] and "no seal" in kinds["double_cup"], kinds

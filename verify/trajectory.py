@@ -44,16 +44,17 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 from pydrake.trajectories import Trajectory
 
 from verify.branches import branch_words, other_branch
 from verify.cup_orientation import contact_steps, spun_cup, steady_cup
 from verify.path_ik import PoseSolver, densified, joint_waypoints
-from verify.timing import timed
+from verify.timing import Timing, timed
 from verify.trajectory_parameters import PlanningError, TrajectoryParameters
+from workcell.kinematics import ArmKinematics
 from workcell.polyline import rdp_importance
 
 __all__ = ["ArmTrajectory", "PlanningError", "TrajectoryParameters", "plan_arm_trajectory"]
@@ -72,7 +73,7 @@ class ArmTrajectory:
     waypoint_steps : array of int
         Path steps of the waypoints.
     waypoint_q : array, shape (n_waypoints, 6)
-    timing : str
+    timing : Timing
         ``"toppra"`` or ``"fallback"``.
     joint_moves : tuple of (float, float)
         Time windows (s) of the two joint moves, from where the arm stands to the path's
@@ -92,14 +93,14 @@ class ArmTrajectory:
     trajectory: Trajectory
     grasp_time: float
     release_time: float
-    waypoint_steps: np.ndarray
-    waypoint_q: np.ndarray
-    timing: Literal["toppra", "fallback"] = "toppra"
+    waypoint_steps: NDArray[np.intp]
+    waypoint_q: NDArray[np.float64]
+    timing: Timing = "toppra"
     cup_spin: float = 0.0
-    joint_moves: tuple = ()
-    notes: list = field(default_factory=list)
-    seconds: dict = field(default_factory=dict)
-    ik_solves: dict = field(default_factory=dict)
+    joint_moves: tuple[tuple[float, float], ...] = ()
+    notes: list[str] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)
+    ik_solves: dict[str, int] = field(default_factory=dict)
 
     @property
     def end_time(self) -> float:
@@ -122,7 +123,8 @@ def _waypoints(path: np.ndarray, ee_on: int, ee_off: int, parameters: Trajectory
     return np.array(sorted(keep))
 
 
-def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q_start: np.ndarray,
+def plan_arm_trajectory(path: NDArray[np.float64], ee_on: int, ee_off: int, *, kinematics: ArmKinematics,
+                        q_start: NDArray[np.float64],
                         parameters: TrajectoryParameters | None = None, flip_wrist: bool = False,
                         flip_shoulder: bool = False, branch_rank: int = 0) -> ArmTrajectory:
     """Joint trajectory of one arm along an adapted path.
@@ -167,12 +169,13 @@ def plan_arm_trajectory(path: np.ndarray, ee_on: int, ee_off: int, kinematics, q
     else:
         assert first_error is not None  # the loop tries at least once
         raise first_error
-    steps, qs = densified(spun, steps, qs, solver, contact)
+    steps, qs = densified(spun, steps, qs=qs, solver=solver, contact=contact)
     solved = time.perf_counter()
     # The trajectory starts and ends at q_start, where the arm stands: the path's first
     # and last points are near it but not at it (the learned Gaussians' means), and the
     # joint moves that join them are timed and verified with the rest.
-    trajectory, marks, timing, moves = timed(qs, steps, ee_on, ee_off, kinematics, parameters, q_start)
+    trajectory, marks, timing, moves = timed(qs, steps, ee_on=ee_on, ee_off=ee_off, kinematics=kinematics,
+                                             parameters=parameters, q_rest=q_start)
     notes = [] if timing == "toppra" else ["Toppra failed on a segment: timed by the minimum-jerk fallback"]
     if flipped:
         notes.append(f"on the other {branch_words(flip_wrist, flip_shoulder)}, with joint moves into it and back "

@@ -185,9 +185,10 @@ def camera_models(station, context) -> tuple:
     """The :class:`CameraModel` of the station's depth camera and of its colour camera
     at the context's state."""
     plant, config = station.plant, station.scenario.camera
-    return (_camera_model(plant, context, "camera_optical", config.focal_px, config.width, config.height),
-            _camera_model(plant, context, "color_optical", config.color_focal_px, config.color_width,
-                          config.color_height))
+    return (_camera_model(plant, context, frame_name="camera_optical", focal_px=config.focal_px, width=config.width,
+                          height=config.height),
+            _camera_model(plant, context, frame_name="color_optical", focal_px=config.color_focal_px,
+                          width=config.color_width, height=config.color_height))
 
 
 def frame_times(context, frames: int) -> list:
@@ -226,7 +227,7 @@ def median_depth(images: list) -> np.ndarray:
     return depth.astype(np.float32)
 
 
-def _camera_model(plant, context, frame_name: str, focal_px: float, width: int,
+def _camera_model(plant, context, *, frame_name: str, focal_px: float, width: int,
                   height: int) -> CameraModel:
     """The :class:`CameraModel` of a camera at the plant frame ``frame_name``."""
     X_WC = plant.GetFrameByName(frame_name).CalcPoseInWorld(plant.GetMyContextFromRoot(context))

@@ -154,7 +154,7 @@ class CameraConfig:
         return 2.0 * math.atan(0.5 * self.height / self.focal_px)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     parts: dict  # part name -> ObjectPose
     table: "TableTop"  # the top surface of the cell's table (read from its model)
@@ -197,7 +197,7 @@ def read_table_top(directives_url: str) -> TableTop:
     model instance ``table`` of the cell's directives."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-    cell = add_cell(plant, directives_url, arms=(), torso=False)
+    cell = add_cell(plant, directives_url=directives_url, arms=(), torso=False)
     plant.Finalize()
     inspector = scene_graph.model_inspector()
     for body_index in plant.GetBodyIndices(cell.table):

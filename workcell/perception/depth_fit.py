@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import special
 
 from workcell.camera import pixel_rays
@@ -100,14 +101,14 @@ class DepthEvidence:
     cross planes from the top face's down to the table's.
     """
 
-    origin: np.ndarray
-    rays: np.ndarray
-    measured: np.ndarray
-    sigma: np.ndarray
-    edge_xy: np.ndarray
+    origin: NDArray[np.float64]
+    rays: NDArray[np.float64]
+    measured: NDArray[np.float64]
+    sigma: NDArray[np.float64]
+    edge_xy: NDArray[np.float64]
 
 
-def depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, table_z,
+def depth_evidence(depth, camera, *, pixels, dropped, noise_at_1m, pose, height, table_z,
                    band=0.008, inside=0.003, outline_distance=None) -> DepthEvidence:
     """The :class:`DepthEvidence` of reliable ``pixels`` and ``dropped`` pixels, each
     (rows, cols), about a box ``pose`` (x, y, yaw, length, width) of ``height``. A
@@ -137,7 +138,7 @@ def depth_evidence(depth, camera, pixels, dropped, noise_at_1m, pose, height, ta
                          edge_xy=edge_xy[:, near])
 
 
-def fit_box_to_depth(evidence: DepthEvidence, pose0, height, table_z, free, softness,
+def fit_box_to_depth(evidence: DepthEvidence, pose0, *, height, table_z, free, softness,
                      iterations=15):
     """Box pose (and footprint) that best explains the depth image near an object.
 
@@ -161,10 +162,11 @@ def fit_box_to_depth(evidence: DepthEvidence, pose0, height, table_z, free, soft
     """
     e = evidence
     return fit_to_depth(evidence, _soft_box_depth(e.origin, e.rays, height, table_z, softness),
-                        lambda poses: _outline_distance(e.edge_xy, poses), pose0, free, iterations)
+                        outline_distance=lambda poses: _outline_distance(e.edge_xy, poses), pose0=pose0, free=free,
+                        iterations=iterations)
 
 
-def fit_to_depth(evidence: DepthEvidence, render, outline_distance, pose0, free, iterations):
+def fit_to_depth(evidence: DepthEvidence, render, *, outline_distance, pose0, free, iterations):
     """The pose that best explains the depth image near an object, for any shape.
 
     Levenberg-Marquardt as :func:`fit_box_to_depth` describes, on the depths
@@ -184,7 +186,7 @@ def fit_to_depth(evidence: DepthEvidence, render, outline_distance, pose0, free,
             r = np.hstack([r, outline_distance(pose + probe) / _EDGE_SCALE])
         return r[0], (r[1:] - r[0]) / steps[:, None]  # (n,), (free, n)
 
-    return levenberg_marquardt(evaluate, np.asarray(pose0, dtype=float), free, steps, iterations)
+    return levenberg_marquardt(evaluate, np.asarray(pose0, dtype=float), free=free, steps=steps, iterations=iterations)
 
 
 def _outline_distance(edge_xy, poses):
