@@ -352,12 +352,17 @@ class StationSession:
 
     def wait_for_go_ahead(self) -> str:
         """The collaborator's answer after a subtask: "continue", "stop", or "gone" when the
-        driving browser went away (its tab closed) while the cell waited."""
+        driving browser went away (its tab closed) while the cell waited.
+
+        The browser gets a whole driver timeout from the moment the cell waits: while a
+        subtask ran, the simulation may have kept the server from answering its polls,
+        and a browser that is still there must not be taken for gone."""
+        waiting_since = time.monotonic()
         while True:
             try:
                 return self._go_ahead.get(timeout=0.2)
             except queue.Empty:
-                if not self.control.alive():
+                if not self.control.alive() and time.monotonic() - waiting_since >= self.control.timeout:
                     return "gone"
 
     def fresh_run(self) -> None:
