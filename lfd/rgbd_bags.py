@@ -35,6 +35,9 @@ import numpy as np
 from lfd.bag_files import BagError, deserialized, open_bag, raw_messages, topic_connections
 from workcell.assembly import ARMS
 from workcell.camera import CameraModel, Frame, median_depth, pixel_rays, project
+from workcell.camera_calibration import CameraCalibration, cell_frames, check_calibration_frames, read_calibration
+from workcell.camera_info_binning import BinningError, published_info
+from workcell.camera_view import table_view_problem
 from workcell.errors import clip
 from workcell.ros2_images import (
     CAMERA_INFO,
@@ -51,7 +54,7 @@ from workcell.ros2_images import (
     stamp_ns,
 )
 from workcell.ros2_types import JOINT_STATE, joint_names
-from workcell.scenario import ModelFiles
+from workcell.scenario import ModelFiles, read_table_top
 from workcell.self_filter import robot_mask
 
 __all__ = ["SceneBag", "BagPicture", "read_bag_picture", "registered_color", "MAX_SYNC_S", "MAX_JOINTS_OFFSET_S",
@@ -97,11 +100,13 @@ class SceneBag:
     path: Path
     topics: CameraTopics = CameraTopics()
     camera_frames: CameraFrames = CameraFrames()
+    calibration: Path | None = None  # a calibration file that places the camera (it wins over /tf_static)
 
     def picture(self, models: ModelFiles, frames: int) -> BagPicture:
-        """:func:`read_bag_picture` of this bag."""
+        """:func:`read_bag_picture` of this bag (its calibration file read first)."""
+        calibration = None if self.calibration is None else read_calibration(self.calibration)
         return read_bag_picture(self.path, models=models, frames=frames, topics=self.topics,
-                                camera_frames=self.camera_frames)
+                                camera_frames=self.camera_frames, calibration=calibration)
 
 
 def _stamp_of(raw, msgtype: str, topic: str, where: str) -> int:
@@ -142,8 +147,14 @@ def _depth_frames(reader, topics: CameraTopics, frames: int, where: str) -> tupl
                            f"the first {images[0].shape[1]} x {images[0].shape[0]}: record one camera mode")
         if first is None:
             first, received = message, receive_ns
+        stamp = stamp_ns(message.header.stamp)
+        if stamps and stamp <= stamps[-1]:
+            raise BagError(f"{where}: depth image {k} on {clip(topics.depth)} is stamped "
+                           f"{(stamp - stamps[-1]) * 1e-6:+.1f} ms from the one before it: the depth frames are "
+                           f"out of order (or one is repeated); record the camera driver's topic as it publishes it "
+                           f"(one 'ros2 bag record', no bag merged or re-stamped)")
         images.append(depth)
-        stamps.append(stamp_ns(message.header.stamp))
+        stamps.append(stamp)
         if len(images) == frames:
             break
     if not images:
@@ -214,6 +225,14 @@ def _checked_size(info, image_shape: tuple, *, image_topic: str, info_topic: str
                        f"image's own camera_info topic (give it with {option})")
 
 
+def _published(info, topic: str, where: str):
+    """``info`` for its image as published (binning and region of interest folded in)."""
+    try:
+        return published_info(info)
+    except BinningError as err:
+        raise BagError(f"{where}: the CameraInfo on {clip(topic)}: {err}") from err
+
+
 def _static_poses(reader, topics: CameraTopics, where: str) -> dict:
     """child frame -> (parent frame, X_PC (4, 4)) of every transform on ``/tf_static``."""
     connections = topic_connections(reader, topics.tf_static, TF_MESSAGE, where, _option("tf"))
@@ -252,6 +271,46 @@ def _pose_in_world(poses: dict, frame: str, world: str, image_topic: str, where:
         at = parent
     raise BagError(f"{where}: /tf_static's transforms from {clip(frame)} do not end in {clip(world)} within "
                    f"{_MAX_CHAIN} frames (a loop?); record the drivers' /tf_static again")
+
+
+def _up_the_tree(poses: dict, frame: str) -> list:
+    """[(frame, X_FA)] from ``frame`` up ``/tf_static``'s tree: each frame met and the
+    pose of ``frame`` in it, ``frame`` itself first, the tree's root last."""
+    chain = [(frame, np.eye(4))]
+    while chain[-1][0] in poses and len(chain) <= _MAX_CHAIN:
+        parent, X_PC = poses[chain[-1][0]]
+        chain.append((parent, X_PC @ chain[-1][1]))
+    return chain
+
+
+def _pose_from_calibration(poses: dict, frame: str, *, calibration: CameraCalibration, cell: dict,
+                           image_topic: str, where: str) -> np.ndarray:
+    """X_WF of an image's ``frame``, the calibration file winning over ``/tf_static``: the
+    frame the file places, or one of ``/tf_static``'s frames between ``frame`` and its
+    root that it places, or else one it places under the same root (the depth camera
+    through the colour camera the file places, by the driver's extrinsics)."""
+    placed = calibration.children
+    chain = _up_the_tree(poses, frame)
+    for at, X_AF in chain:
+        if at in placed:
+            return calibration.pose_in_cell(at, cell) @ X_AF
+    root, X_RF = chain[-1]
+    for child in placed:
+        above = _up_the_tree(poses, child)
+        if above[-1][0] == root and len(above) > 1:
+            return calibration.pose_in_cell(child, cell) @ np.linalg.inv(above[-1][1]) @ X_RF
+    raise BagError(f"{where}: the calibration {clip(calibration.source, 200)} places {', '.join(map(clip, placed))}, "
+                   f"and the bag's /tf_static links none of them with {clip(frame)}, the frame of the images on "
+                   f"{clip(image_topic)}: place {clip(frame)} in the file too (a transform from a frame it places), "
+                   f"or record the camera driver's /tf_static with the images")
+
+
+def _checked_view(camera: CameraModel, *, shape: tuple, table, frame: str, source: str, where: str) -> None:
+    problem = table_view_problem(camera, width=shape[1], height=shape[0], table=table)
+    if problem is not None:
+        raise BagError(f"{where}: the pose of {clip(frame)} from {source} does not see the table: {problem}; check "
+                       f"the calibration (its parent frame, the translation in metres, the quaternion x y z w) "
+                       f"against the cell")
 
 
 def _joints(reader, topics: CameraTopics, stamp: int, received: int, where: str) -> dict:
@@ -303,7 +362,8 @@ def registered_color(depth: np.ndarray, camera: CameraModel, color: np.ndarray,
 
 
 def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTopics = CameraTopics(),
-                     camera_frames: CameraFrames = CameraFrames()) -> BagPicture:
+                     camera_frames: CameraFrames = CameraFrames(),
+                     calibration: CameraCalibration | None = None) -> BagPicture:
     """The picture of the scene in the rosbag2 at ``path`` (a bag folder, or its one
     ``.db3`` or ``.mcap`` file), as the live camera gives it.
 
@@ -313,6 +373,10 @@ def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTop
         The cell's models (a scenario's): the self-filter renders its robot.
     frames : int
         Depth frames to filter (median), from the bag's first.
+    calibration : workcell.camera_calibration.CameraCalibration, optional
+        Places the cameras in the cell instead of ``/tf_static`` (whose transforms
+        between the camera's frames still give the depth-to-colour extrinsics when the
+        file places one camera only).
 
     Raises
     ------
@@ -321,10 +385,17 @@ def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTop
         read; no CameraInfo, or one whose size is not its image's or with distortion;
         depth without a single return; colour stamped more than :data:`MAX_SYNC_S`
         from the depth; ``/tf_static`` without an image's frame; no joint states of
-        both arms near the picture.
+        both arms near the picture; a binning or region of interest that is not its
+        image's; depth images out of order; a camera pose that does not see the table.
+    workcell.camera_calibration.CalibrationError
+        A calibration whose parent frame the cell does not have.
     """
     path = Path(path)
     where = clip(path, 200)
+    cell = None
+    if calibration is not None:
+        cell = cell_frames(models)
+        check_calibration_frames(calibration, cell)
     reader = open_bag(path)
     try:
         images, stamps, received, first, held = _depth_frames(reader, topics, frames, where)
@@ -342,10 +413,13 @@ def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTop
         color_info, _ = _image_near(reader, color_info_connections, msgtype=CAMERA_INFO,
                                     stamp=stamp_ns(color_message.header.stamp), received=received, where=where,
                                     read=lambda m: m, what="CameraInfo")
-        poses = _static_poses(reader, topics, where)
+        recorded = any(c.topic == topics.tf_static for c in reader.connections)
+        poses = _static_poses(reader, topics, where) if recorded or calibration is None else {}
         joints = _joints(reader, topics, stamp, received, where)
     finally:
         reader.close()
+    depth_info = _published(depth_info, topics.depth_info, where)
+    color_info = _published(color_info, topics.color_info, where)
     _checked_size(depth_info, images[0].shape, image_topic=topics.depth, info_topic=topics.depth_info,
                   option=_option("depth_info"), where=where)
     _checked_size(color_info, color.shape, image_topic=color_topic, info_topic=topics.color_info,
@@ -356,13 +430,23 @@ def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTop
                        f"NaN{' after the median' if len(images) > 1 else ''}): the camera saw nothing; record with "
                        f"its emitter on and the cell in its range")
     placed = []
-    for info, topic, info_topic, message in ((depth_info, topics.depth, topics.depth_info, first),
-                                             (color_info, color_topic, topics.color_info, color_message)):
-        X_WC = _pose_in_world(poses, str(message.header.frame_id), camera_frames.world, topic, where)
+    table = read_table_top(models.directives)
+    for info, topic, info_topic, message, shape in (
+            (depth_info, topics.depth, topics.depth_info, first, depth.shape),
+            (color_info, color_topic, topics.color_info, color_message, color.shape)):
+        frame_id = str(message.header.frame_id)
+        if calibration is None:
+            X_WC = _pose_in_world(poses, frame_id, camera_frames.world, topic, where)
+        else:
+            assert cell is not None
+            X_WC = _pose_from_calibration(poses, frame_id, calibration=calibration, cell=cell, image_topic=topic,
+                                          where=where)
         try:
             placed.append(camera_model_from_info(info, X_WC))
         except ImageMessageError as err:
             raise BagError(f"{where}: the CameraInfo on {clip(info_topic)}: {err}") from err
+        source = "/tf_static" if calibration is None else clip(calibration.source, 200)
+        _checked_view(placed[-1], shape=shape, table=table, frame=frame_id, source=source, where=where)
     camera, color_camera = placed
     notes = []
     if len(images) < frames:

@@ -56,6 +56,7 @@ class SyntheticBag:
     tf_frames: tuple = ("depth_camera_link", "rgb_camera_link")  # the frames /tf_static places
     distortion: bool = False  # the colour CameraInfo's D not zero
     cut_depth: bool = False  # the depth images' data a row short
+    reversed_stamps: bool = False  # the depth images stamped last first
 
 
 def depth_images(spec: SyntheticBag) -> list:
@@ -100,22 +101,23 @@ def write_bag(path: Path, spec: SyntheticBag, topics: CameraTopics = CameraTopic
     with Writer(path, version=8, storage_plugin=STORAGES[spec.storage]) as writer:
         connections = {t: writer.add_connection(t, k, typestore=store) for t, k in kinds.items()}
 
-        def write(topic, stamp, message):
+        def write(topic, stamp, message, received=None):
             if topic in connections:
-                writer.write(connections[topic], stamp + 1_000_000, store.serialize_cdr(message, kinds[topic]))
+                writer.write(connections[topic], (stamp if received is None else received) + 1_000_000,
+                             store.serialize_cdr(message, kinds[topic]))
 
         placed = {"depth_camera_link": depth_camera.X_WC, "rgb_camera_link": color_camera.X_WC}
         write(topics.tf_static, EPOCH_NS, store.types[TF_MESSAGE](transforms=[
             transform_message(placed[f], parent=frames.world, child=f, stamp=EPOCH_NS) for f in spec.tf_frames]))
         info_shape = spec.depth_info_shape or spec.depth_shape
         for k, depth in enumerate(depth_images(spec)):
-            stamp = EPOCH_NS + k * PERIOD_NS
+            stamp = EPOCH_NS + (spec.frames - 1 - k if spec.reversed_stamps else k) * PERIOD_NS
             message = depth_message(depth, spec.depth_encoding, stamp=stamp, frame_id=frames.depth)
             if spec.encoding is not None:
                 message.encoding = spec.encoding
             if spec.cut_depth:
                 message.data = message.data[:-message.step]
-            write(topics.depth, stamp, message)
+            write(topics.depth, stamp, message, received=EPOCH_NS + k * PERIOD_NS)
             write(topics.depth_info, stamp, camera_info_message(depth_camera, width=info_shape[1],
                                                                 height=info_shape[0], stamp=stamp,
                                                                 frame_id=frames.depth))

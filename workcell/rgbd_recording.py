@@ -101,6 +101,10 @@ def record_scene_bag(station, context, out, *, frames: int = DEFAULT_FRAMES, sto
     if out.exists() or out.is_symlink():
         raise RecordingError(f"{clip(out, 200)} exists: a bag is a new folder (as 'ros2 bag record -o' makes); give "
                              f"another name or remove it")
+    if topics.depth_info == topics.color_info or camera_frames.depth == camera_frames.color:
+        raise RecordingError(f"one CameraInfo topic or optical frame for depth and colour ({clip(topics.depth_info)}, "
+                             f"{clip(camera_frames.depth)}) is a driver's depth registered to its colour camera; the "
+                             f"simulated camera's depth and colour are two cameras: record another driver's names")
     start = int(time.time()) * 1_000_000_000 if start_ns is None else int(start_ns)
     depth_camera, color_camera = camera_models(station, context)
     color_topic = topics.color if color_format == "raw" else topics.compressed_color

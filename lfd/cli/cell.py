@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from lfd.cli._camera_bags import add_topics, topics_of
+from lfd.cli._camera_bags import add_topics, driver_of, topics_of
 from lfd.cli._common import MAX_FRAMES, add_scenario, at_least, command, output_file, output_folder
 from workcell import build_station, load_scenario
 from workcell.camera import DEFAULT_FRAMES
@@ -66,7 +66,8 @@ def _scene_record_bag(args) -> int:
     scenario = load_scenario(args.scenario)
     station = build_station(scenario)
     bag = record_scene_bag(station, station.create_context(), args.out, frames=args.frames, storage=args.storage,
-                           color_format=args.color, depth_encoding=args.depth, topics=topics_of(args))
+                           color_format=args.color, depth_encoding=args.depth, topics=topics_of(args),
+                           camera_frames=driver_of(args).frames)
     counts = ", ".join(f"{topic} {count}" for topic, count in bag.messages.items())
     print(f"wrote {bag.path}: {bag.frames} frames of {scenario.source} ({args.depth} depth, {args.color} colour, "
           f"{args.storage}); messages: {counts}")
