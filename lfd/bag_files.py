@@ -11,6 +11,7 @@ message that cannot be read names its topic. Each refusal is a :class:`BagError`
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path, PurePath
 
@@ -21,7 +22,7 @@ from workcell.errors import UserError, clip, cut
 from workcell.reading import read_bounded, regular_file
 from workcell.ros2_types import typestore
 
-__all__ = ["BagError", "open_bag", "topic_connections", "raw_messages", "deserialized", "MAX_METADATA_BYTES",
+__all__ = ["BagError", "open_bag", "topic_connections", "raw_messages", "deserialized", "bag_sha256", "MAX_METADATA_BYTES",
            "MAX_STORAGE_BYTES"]
 
 MAX_METADATA_BYTES = 1 << 20  # metadata.yaml, which rosbags reads whole: a few KiB for any recording
@@ -97,6 +98,23 @@ def _check_storage_file(path: Path) -> None:
                        f"{MAX_STORAGE_BYTES >> 30} GiB lfd reads of one bag file (an hour of the driver's "
                        f"topics is under 1 GiB); record the demo alone ('ros2 bag record' of the joint states and "
                        f"IO topics) or split the bag ('ros2 bag convert')")
+
+
+def bag_sha256(path: Path) -> str:
+    """The SHA-256 of a bag's bytes: of its one storage file, or of the regular files of
+    its folder (metadata.yaml and the storage files), each name with its bytes, in name
+    order. Raises BagError for a path that is no bag's."""
+    path = Path(path)
+    _check_files(path)
+    digest = hashlib.sha256()
+    members = [path] if not path.is_dir() else sorted(
+        p for p in path.iterdir() if p.name == "metadata.yaml" or p.name.endswith(_STORAGE_SUFFIXES))
+    for member in members:
+        digest.update(member.name.encode() + b"\0")
+        with open(regular_file(member, what=_BAG, error=BagError), "rb") as file:
+            while block := file.read(1 << 20):
+                digest.update(block)
+    return digest.hexdigest()
 
 
 def topic_connections(reader, topic: str, msgtype: str, where: str, option: str) -> list:

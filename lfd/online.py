@@ -233,7 +233,8 @@ def plan_context(phase, order: list, folder, links: dict | None = None):
     span = f"{demos[0]}-{demos[-1]}" if demos == list(range(demos[0], demos[-1] + 1)) else ", ".join(map(str, demos))
     described = f"model {model.model_id}, learned from demos {span}" if model.model_id is not None else \
         f"learned from demos {span}"
-    return PlanContext(scenario=phase.scenario.source, model=described, order=list(order), links=dict(links or {}))
+    return PlanContext(scenario=phase.scenario.source, model=described, order=list(order), links=dict(links or {}),
+                       scene_bag={} if phase.bag is None else phase.bag.record())
 
 
 def subtask_motions(model, adapted: list) -> list:

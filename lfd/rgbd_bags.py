@@ -26,19 +26,22 @@ against its CameraInfo. A bag that cannot give a picture is refused with a
 
 from __future__ import annotations
 
+import hashlib
+import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from lfd.bag_files import BagError, deserialized, open_bag, raw_messages, topic_connections
+from lfd.bag_files import BagError, bag_sha256, deserialized, open_bag, raw_messages, topic_connections
 from workcell.assembly import ARMS
 from workcell.camera import CameraModel, Frame, median_depth, pixel_rays, project
 from workcell.camera_calibration import CameraCalibration, cell_frames, check_calibration_frames, read_calibration
 from workcell.camera_info_binning import BinningError, published_info
 from workcell.camera_view import table_view_problem
 from workcell.errors import clip
+from workcell.reading import read_bounded
 from workcell.ros2_images import (
     CAMERA_INFO,
     COMPRESSED_IMAGE,
@@ -56,6 +59,7 @@ from workcell.ros2_images import (
 from workcell.ros2_types import JOINT_STATE, joint_names
 from workcell.scenario import ModelFiles, read_table_top
 from workcell.self_filter import robot_mask
+from workcell.yaml_files import MAX_YAML_BYTES
 
 __all__ = ["SceneBag", "BagPicture", "read_bag_picture", "registered_color", "MAX_SYNC_S", "MAX_JOINTS_OFFSET_S",
            "MAX_TF_MESSAGES"]
@@ -102,11 +106,70 @@ class SceneBag:
     camera_frames: CameraFrames = CameraFrames()
     calibration: Path | None = None  # a calibration file that places the camera (it wins over /tf_static)
 
+    def record(self) -> dict:
+        """What a plan keeps of the bag it was planned from (:meth:`from_record` reads it
+        back): the bag's absolute path and SHA-256, its topics, the cell's frame, and the
+        calibration file's path and SHA-256."""
+        topics = {name: getattr(self.topics, name) for name in _TOPIC_FIELDS}
+        calibration = None if self.calibration is None else {
+            "path": os.path.abspath(self.calibration), "sha256": file_sha256(self.calibration)}
+        return {"path": os.path.abspath(self.path), "sha256": bag_sha256(self.path),
+                "topics": {**topics, "prefixes": dict(self.topics.prefixes)}, "world": self.camera_frames.world,
+                "calibration": calibration}
+
+    @staticmethod
+    def from_record(record: dict, where: str) -> "SceneBag":
+        """The bag a plan's :meth:`record` names; ``where`` (the plan) in the refusal of a
+        record lfd did not write."""
+        try:
+            topics = dict(record["topics"])
+            recorded_prefixes = dict(topics.pop("prefixes"))
+            prefixes = {arm: str(recorded_prefixes[arm]) for arm in ARMS}
+            calibration = record.get("calibration")
+            return SceneBag(Path(str(record["path"])),
+                            CameraTopics(**{name: str(topics[name]) for name in _TOPIC_FIELDS}, prefixes=prefixes),
+                            CameraFrames(world=str(record["world"])),
+                            calibration=None if calibration is None else Path(str(calibration["path"])))
+        except (KeyError, TypeError, ValueError, AttributeError) as err:
+            raise BagError(f"{where}: the record of the bag the plan was made from is not as lfd writes it "
+                           f"({type(err).__name__}); plan again (lfd plan --bag BAG)") from err
+
+    def changed_since(self, record: dict) -> str | None:
+        """What changed in this bag (or its calibration file) since ``record``, said with
+        the fix; None when nothing did."""
+        now = bag_sha256(self.path)
+        if now != record.get("sha256"):
+            return (f"the bag {clip(self.path, 200)} has changed since the plan was made from it (SHA-256 now "
+                    f"{now[:16]}..., then {str(record.get('sha256'))[:16]}...)")
+        calibration = record.get("calibration")
+        if self.calibration is not None and isinstance(calibration, dict):
+            now = file_sha256(self.calibration)
+            if now != calibration.get("sha256"):
+                return (f"the calibration {clip(self.calibration, 200)} has changed since the plan was made with it "
+                        f"(SHA-256 now {now[:16]}..., then {str(calibration.get('sha256'))[:16]}...)")
+        return None
+
+    def precheck(self, models: ModelFiles) -> None:
+        """Refuse, before any work, what can be told without the bag's images: the bag's
+        files (not a bag, too large) and the calibration file (malformed, or in a frame
+        the cell of ``models`` lacks)."""
+        open_bag(self.path).close()
+        if self.calibration is not None:
+            check_calibration_frames(read_calibration(self.calibration), cell_frames(models))
+
     def picture(self, models: ModelFiles, frames: int) -> BagPicture:
         """:func:`read_bag_picture` of this bag (its calibration file read first)."""
         calibration = None if self.calibration is None else read_calibration(self.calibration)
         return read_bag_picture(self.path, models=models, frames=frames, topics=self.topics,
                                 camera_frames=self.camera_frames, calibration=calibration)
+
+
+_TOPIC_FIELDS = ("depth", "depth_info", "color", "color_info", "joints", "tf_static")
+
+
+def file_sha256(path) -> str:
+    """The SHA-256 of a calibration file's bytes (read bounded, as it is read)."""
+    return hashlib.sha256(read_bounded(path, what="calibration file", limit=MAX_YAML_BYTES, error=BagError)).hexdigest()
 
 
 def _stamp_of(raw, msgtype: str, topic: str, where: str) -> int:

@@ -33,6 +33,7 @@ import sys
 import threading
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
@@ -48,6 +49,9 @@ from workcell import load_scenario
 from workcell.camera import DEFAULT_FRAMES
 from workcell.files import folder_in_use
 from workcell.scenario import CHANGED_SCENARIO
+
+if TYPE_CHECKING:
+    from lfd.rgbd_bags import SceneBag
 
 __all__ = ["RunOptions", "TerminalDialogue", "collaborative_run", "DEFAULT_WORKING_SCENARIO"]
 
@@ -68,6 +72,7 @@ class RunOptions:
     demos: int = 9
     workers: int = 0  # 0: up to two, as many as there are cores
     frames: int = DEFAULT_FRAMES
+    bag: SceneBag | None = None  # the scene's picture from this recording, not the simulator's camera
 
     @property
     def working_scenario(self):
@@ -266,7 +271,7 @@ def _online(run, demos: dict, options: RunOptions, collaborator: TerminalDialogu
     """Steps 3-7 with the collaborator (:func:`lfd.session.converse`), then the run's summary."""
     scenario = load_scenario(options.working_scenario)
     status = converse(run, collaborator, scenario=scenario, originals=originals_from_demos(demos.values()),
-                      frames=options.frames)
+                      frames=options.frames, bag=options.bag)
     _say_summary(run, collaborator)
     return status
 

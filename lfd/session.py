@@ -43,6 +43,7 @@ from workcell.files import precheck, write_owned
 if TYPE_CHECKING:  # for annotations only: the run layer reaches verify and the outcomes through the phase
     from lfd.database import SequenceInfo
     from lfd.outcomes import ExecutionOutcome
+    from lfd.rgbd_bags import SceneBag
     from verify.plan import ScenePlan
     from verify.plan_files import PlanContext
 
@@ -167,10 +168,11 @@ class RunSession:
         return self.out / PLAN_FOLDER
 
     # -- the steps, in order ------------------------------------------------------------
-    def perceive(self, scenario, originals: list, frames: int) -> PerceivedScene:
+    def perceive(self, scenario, originals: list, frames: int, bag: SceneBag | None = None) -> PerceivedScene:
         """The online phase in ``scenario`` (its objects identified against ``originals``)
-        and the scene its camera sees (raises RefusedError)."""
-        self.phase = OnlinePhase(scenario, originals, self.model, frames, self.clock)
+        and the scene its camera sees, or the scene in ``bag`` (raises RefusedError;
+        lfd.bag_files.BagError for a bag that holds no picture)."""
+        self.phase = OnlinePhase(scenario, originals, self.model, frames, self.clock, bag=bag)
         self.summary.update(scenario=scenario.source, model_id=self.model.model_id)
         self.scene = self.phase.perceive()
         return self.scene
@@ -271,12 +273,14 @@ def _after(value: _T | None, step: str) -> _T:
     return value
 
 
-def converse(run: RunSession, collaborator: Collaborator, *, scenario, originals: list, frames: int) -> int:
-    """The online phase with a collaborator asked in turn: perceive ``scenario``, choose,
-    plan, confirm, execute, rate; run.json written. The exit status: 0 executed with
-    every part at its goal, or declined; 1 refused or not a success."""
+def converse(run: RunSession, collaborator: Collaborator, *, scenario, originals: list, frames: int,
+             bag: SceneBag | None = None) -> int:
+    """The online phase with a collaborator asked in turn: perceive ``scenario`` (or the
+    scene in ``bag``), choose, plan, confirm, execute in ``scenario``'s simulator, rate;
+    run.json written. The exit status: 0 executed with every part at its goal, or
+    declined; 1 refused or not a success."""
     clock, say = run.clock, collaborator.say
-    scene = run.perceive(scenario, originals, frames)
+    scene = run.perceive(scenario, originals, frames, bag=bag)
     say(f"{clock.elapsed()} {scenario.source}: the camera finds {', '.join(scene.parts) or 'no parts'}; "
         f"{len(scene.obstacles)} obstacle(s)" + (f"; missing: {', '.join(scene.missing)}" if scene.missing else ""))
     for obstacle in scene.obstacles:

@@ -87,6 +87,9 @@ class PlanContext:
         When the plan was made (UTC, ISO 8601).
     links : dict of label -> path
         Other pages of the same run, relative to the plan's folder.
+    scene_bag : dict
+        The recording the scene was perceived in (its path, its bytes' SHA-256, its
+        topics: the front end's record of it), empty for the simulator's camera.
     """
 
     scenario: str
@@ -94,15 +97,20 @@ class PlanContext:
     order: list = field(default_factory=list)
     created: str = field(default_factory=now)
     links: dict = field(default_factory=dict)
+    scene_bag: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {"scenario": self.scenario, "model": self.model, "order": list(self.order), "created": self.created,
-                "links": dict(self.links)}
+        out = {"scenario": self.scenario, "model": self.model, "order": list(self.order), "created": self.created,
+               "links": dict(self.links)}
+        if self.scene_bag:  # a plan of the simulator's camera is written as before
+            out["scene_bag"] = dict(self.scene_bag)
+        return out
 
     @staticmethod
     def from_dict(data: dict) -> "PlanContext":
         return PlanContext(scenario=data["scenario"], model=data.get("model", ""), order=list(data.get("order", [])),
-                           created=data.get("created", ""), links=dict(data.get("links", {})))
+                           created=data.get("created", ""), links=dict(data.get("links", {})),
+                           scene_bag=dict(data.get("scene_bag", {})))
 
 
 @dataclass
@@ -459,7 +467,8 @@ def _context(verification) -> PlanContext:
             raise _Bad(f"{name} is not text")
     if not isinstance(verification.get("scenario"), str) or not verification["scenario"]:
         raise _Bad("names no scenario")
-    if not isinstance(verification.get("order", []), list) or not isinstance(verification.get("links", {}), dict):
+    if not isinstance(verification.get("order", []), list) or not isinstance(verification.get("links", {}), dict) \
+            or not isinstance(verification.get("scene_bag", {}), dict):
         raise _Bad("order or links is not as lfd writes it")
     if not isinstance(verification.get("subtasks", []), list) or not all(
             isinstance(s, dict) and isinstance(s.get("key"), str) for s in verification.get("subtasks", [])):

@@ -1,11 +1,11 @@
 """The ``lfd`` command line.
 
-    lfd run [--scenario FILE] [--db DB] [--out DIR] [--seed S] [--sequence ORDER] [--yes]
+    lfd run [--scenario FILE] [--db DB] [--out DIR] [--seed S] [--sequence ORDER] [--yes] [--bag BAG]
     lfd evaluate --scenes N --seed S [--workers K] [--ray ADDRESS [--ray-token FILE]] --out DIR
-    lfd station [--scenario FILE] [--db DB] [--out DIR] [--port P]
+    lfd station [--scenario FILE] [--db DB] [--out DIR] [--port P] [--bag BAG]
     lfd scene show [--scenario FILE] --html OUT [--png OUT]
     lfd scene record-bag [--scenario FILE] --out BAG [--frames N] [--storage sqlite3|mcap] [--color raw|jpeg|png]
-                         [--depth 32FC1|16UC1] [--depth-topic T] [--color-topic T] ...
+                         [--depth 32FC1|16UC1] [--driver NAME] [--depth-topic T] [--color-topic T] ...
     lfd sim pick-place [--scenario FILE] [--part NAME] [--out DIR]
     lfd demo record [--scenario FILE] [--db DB] --count N --seed S [--workers K]
     lfd demo list [--db DB] [--json]
@@ -16,13 +16,14 @@
     lfd demo delete [--db DB] ID [ID ...]
     lfd demo disable [--db DB] ID [ID ...]
     lfd demo enable [--db DB] ID [ID ...]
-    lfd perceive [--scenario FILE] [--db DB] [--json] [--png OUT] [--frames N] [--bag BAG [--depth-topic T] ...]
+    lfd perceive [--scenario FILE] [--db DB] [--json] [--png OUT] [--frames N]
+                 [--bag BAG [--calibration FILE] [--driver NAME] [--depth-topic T] ...]
     lfd task show [--db DB] [--json] [--report OUT.html]
     lfd learn [--db DB] [--gaussians N|bic] [--select DS] [--w1 W] [--seed S] [--report OUT.html]
     lfd model show [--db DB] [--json]
     lfd adapt [--db DB] [--scenario FILE] [--sequence ORDER] [--json] [--report OUT.html]
     lfd plan [--db DB] [--scenario FILE] [--sequence ORDER] [--bag BAG] --out DIR
-    lfd execute --out DIR
+    lfd execute --out DIR [--bag BAG]
     lfd export --plan DIR --format ros2 --out DIR [--storage sqlite3|mcap] [--prefix-left P] [--namespace-left NS] ...
     lfd sequence list [--db DB] [--all] [--json]
     lfd sequence suggest [--db DB] ORDER [--json]

@@ -24,6 +24,7 @@ from lfd.cli._common import (
     output_folder,
 )
 from lfd.cli._camera_bags import add_bag, scene_bag
+from lfd.rgbd_bags import SceneBag
 from lfd.database import RobotDatabase
 from lfd.identification import originals_from_demos
 from lfd.learning import newest_or_learned_model
@@ -34,7 +35,7 @@ from lfd.task import TaskError, learn_task
 from verify.plan import NotVerifiedError
 from verify.plan_files import PLAN_FILES, check_scenario, now, read_plan_folder, write_plan_folder
 from workcell import load_scenario
-from workcell.errors import UserError
+from workcell.errors import UserError, clip
 from workcell.files import RECORD, folder_in_use, precheck
 from workcell.pictures import draw_boxes
 from workcell.reading import regular_file
@@ -68,16 +69,20 @@ def add_commands(commands) -> None:
                       _execute)
     execute.add_argument("--out", required=True, help="the folder 'lfd plan' wrote")
     add_frames(execute)
+    add_bag(execute)
 
 
 def _phase(args):
     """(OnlinePhase of the scenario, the order) with the database's demos and model."""
     scenario = load_scenario(args.scenario)
+    bag = scene_bag(args)
+    if bag is not None:
+        bag.precheck(scenario.models)  # a bad bag or calibration before the database is touched
     with existing_database(args.db) as db:
         originals = originals_from_demos(db.demo(d.id) for d in db.demos())
         model = newest_or_learned_model(db, say=lambda text: print(text, file=sys.stderr))
     order = model.task.order if args.sequence is None else check_order(model.task, parse_order(model.task, args.sequence))
-    return OnlinePhase(scenario, originals, model, args.frames, bag=scene_bag(args)), order
+    return OnlinePhase(scenario, originals, model, args.frames, bag=bag), order
 
 
 def _perceive(args) -> int:
@@ -195,8 +200,10 @@ def _execute(args) -> int:
         stored = read_plan_folder(out)
         scenario = plan_scenario(stored)
         check_scenario(stored, scenario)
-        phase = OnlinePhase(scenario, list(stored.parts.values()), frames=args.frames)
-        print(f"{args.out}: verifying the plan again in the scene the camera sees now ...", file=sys.stderr)
+        bag = _execution_bag(args, stored)
+        phase = OnlinePhase(scenario, list(stored.parts.values()), frames=args.frames, bag=bag)
+        seen = "the camera sees now" if bag is None else f"in {bag.path}"
+        print(f"{args.out}: verifying the plan again in the scene {seen} ...", file=sys.stderr)
         plan, _ = phase.verify_stored(stored)
         outcome = phase.execute(plan, after_subtask=lambda done, _: print(execution_line(done)) or True)
         for t, a, b in outcome.collisions[:5]:
@@ -204,6 +211,24 @@ def _execute(args) -> int:
         paths = _record_execution(out, stored, plan, outcome)
     print(f"{'success' if outcome.success else 'NOT a success'}; wrote {paths[0]} and {paths[2]}")
     return 0 if outcome.success else 1
+
+
+def _execution_bag(args, stored) -> SceneBag | None:
+    """The bag the plan is verified again in: ``--bag``'s, else the one it was planned
+    from (refused when its bytes, or its calibration's, changed since), else None (the
+    simulator's camera)."""
+    if args.bag is not None:
+        return scene_bag(args)
+    recorded = stored.context.scene_bag
+    if not recorded:
+        return None
+    bag = SceneBag.from_record(recorded, str(stored.folder))
+    changed = bag.changed_since(recorded)
+    if changed is not None:
+        raise NotExecutedError(f"{stored.folder}: {changed}: it is not the scene the plan was made in, and nothing was "
+                               f"executed; plan again from it (lfd plan --bag {clip(bag.path, 200)} --out NEW), or "
+                               f"give the scene now with --bag")
+    return bag
 
 
 class NotExecutedError(UserError):

@@ -12,6 +12,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from lfd.adaptation import LIFT_RULES
+from lfd.cli._camera_bags import add_bag, scene_bag
 from lfd.cli._common import (
     DEFAULT_SCENARIO,
     SEED,
@@ -50,6 +51,7 @@ def add_commands(commands) -> None:
     run.add_argument("--workers", type=at_least(0, 64), default=0,
                      help="processes recording demos (default: up to 2)")
     add_frames(run)
+    add_bag(run)
     evaluation = command(commands, "evaluate", "plan, verify and execute the learned task in many randomised "
                                                "scenes; success rate and collisions", _evaluate)
     evaluation.add_argument("--scenes", type=at_least(1, 100_000), required=True, help="how many scenes")
@@ -84,9 +86,12 @@ def add_commands(commands) -> None:
 
 
 def _run(args) -> int:
+    bag = scene_bag(args)
+    if bag is not None:  # a bad bag or calibration before demos are recorded
+        bag.precheck(load_scenario(args.scenario or DEFAULT_WORKING_SCENARIO).models)
     options = RunOptions(scenario=args.scenario, demo_scenario=args.demo_scenario, db=args.db, out=args.out,
                          seed=args.seed, sequence=args.sequence, yes=args.yes, demos=args.demos,
-                         workers=args.workers, frames=args.frames)
+                         workers=args.workers, frames=args.frames, bag=bag)
     return collaborative_run(options, TerminalDialogue(assume_yes=args.yes, sequence=args.sequence))
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from lfd.cli._camera_bags import add_bag, scene_bag
 from lfd.cli._common import (
     DEFAULT_SCENARIO,
     DEMOS,
@@ -19,6 +20,7 @@ from lfd.cli._common import (
 )
 from lfd.session import precheck_run_folder
 from lfd.station import StationOptions, StationSession, serve
+from workcell import load_scenario
 from workcell.scenario import CHANGED_SCENARIO
 
 __all__ = ["add_commands"]
@@ -42,14 +44,18 @@ def add_commands(commands) -> None:
                          help="how fast execution plays: 1 as the cell would move (default), 0 as fast as it can, "
                               "else 0.01 to 100")
     add_frames(station)
+    add_bag(station)
 
 
 def _station(args) -> int:
     precheck_run_folder(args.out)  # a folder of the user's is refused before the cell starts
+    bag = scene_bag(args)
+    if bag is not None:
+        bag.precheck(load_scenario(args.scenario or CHANGED_SCENARIO).models)
     session = StationSession(StationOptions(db=str(args.db), out=args.out, scenario=args.scenario,
                                             demo_scenario=args.demo_scenario, demos=args.demos, seed=args.seed,
                                             workers=args.workers, frames=args.frames,
-                                            realtime_rate=args.realtime_rate))
+                                            realtime_rate=args.realtime_rate, bag=bag))
     serve(session, args.port, on_ready=lambda url: print(f"station at {url} (open it in a browser; Ctrl-C ends it)",
                                                          flush=True))
     return 0

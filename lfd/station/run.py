@@ -61,7 +61,7 @@ class StationRun:
                                            "model": f"model {self.model.model_id}"})
         session.say(f"run {run.record.id}: the camera looks at {self.scenario.source} ...")
         try:
-            scene = run.perceive(self.scenario, self.originals, session.options.frames)
+            scene = run.perceive(self.scenario, self.originals, session.options.frames, bag=session.options.bag)
         except RefusedError as err:
             return self._refused(err.refusal, finish=True)
         assert run.phase is not None  # perceive() made it

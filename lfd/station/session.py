@@ -43,7 +43,7 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from lfd.database import RobotDatabase
 from lfd.demo import Demo
@@ -57,6 +57,9 @@ from lfd.station.run import StationRun
 from workcell.errors import UserError
 from workcell.files import OwnedFolder, folder_in_use
 from workcell.local_meshcat import local_meshcat
+
+if TYPE_CHECKING:
+    from lfd.rgbd_bags import SceneBag
 
 __all__ = ["StationOptions", "StationSession", "Control", "DRIVER_TIMEOUT_S", "StationShutdown"]
 
@@ -86,6 +89,7 @@ class StationOptions:
     seed: int = 0
     workers: int = 0
     frames: int = 9
+    bag: SceneBag | None = None  # the scene's picture from this recording, not the simulator's camera
     realtime_rate: float = 1.0  # how fast execution plays: 1 as the cell would move, 0 as fast as it can
 
 
