@@ -45,6 +45,7 @@ from lfd.outcomes import (
     execution_line,
 )
 from lfd.rgbd_bags import SceneBag
+from lfd.scene_bag_records import bag_record
 from verify.plan import SubtaskMotion, execution_plan, plan_scene, verify_scene
 from verify.plan_files import PlanContext
 from verify.preview import frame_table
@@ -234,7 +235,7 @@ def plan_context(phase, order: list, folder, links: dict | None = None):
     described = f"model {model.model_id}, learned from demos {span}" if model.model_id is not None else \
         f"learned from demos {span}"
     return PlanContext(scenario=phase.scenario.source, model=described, order=list(order), links=dict(links or {}),
-                       scene_bag={} if phase.bag is None else phase.bag.record())
+                       scene_bag={} if phase.bag is None else bag_record(phase.bag))
 
 
 def subtask_motions(model, adapted: list) -> list:

@@ -17,6 +17,11 @@ Kinect ROS driver's by default):
   :data:`MAX_JOINTS_OFFSET_S` from it): the robot's own pixels are masked by rendering
   the cell at those joints (:func:`workcell.self_filter.robot_mask`).
 
+A calibration file (:mod:`workcell.camera_calibration`) places the cameras instead of
+``/tf_static``; a CameraInfo's binning and region of interest are folded into its
+image's intrinsics (:mod:`workcell.camera_info_binning`); a camera pose that does not
+see the table is refused before perception (:mod:`workcell.camera_view`).
+
 The bag is opened with the demo reader's checks (:mod:`lfd.bag_files`: every file a
 regular file of bounded size, a damaged bag named so, a missing topic listed with the
 topics there are); images are read only near the frames used, and each message is checked
@@ -26,48 +31,41 @@ against its CameraInfo. A bag that cannot give a picture is refused with a
 
 from __future__ import annotations
 
-import hashlib
-import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from lfd.bag_files import BagError, bag_sha256, deserialized, open_bag, raw_messages, topic_connections
+from lfd.bag_camera_poses import MAX_TF_MESSAGES, pose_from_calibration, pose_in_world, static_poses
+from lfd.bag_files import BagError, deserialized, open_bag, raw_messages, topic_connections
 from workcell.assembly import ARMS
 from workcell.camera import CameraModel, Frame, median_depth, pixel_rays, project
 from workcell.camera_calibration import CameraCalibration, cell_frames, check_calibration_frames, read_calibration
 from workcell.camera_info_binning import BinningError, published_info
 from workcell.camera_view import table_view_problem
 from workcell.errors import clip
-from workcell.reading import read_bounded
 from workcell.ros2_images import (
     CAMERA_INFO,
     COMPRESSED_IMAGE,
     IMAGE,
-    TF_MESSAGE,
     CameraFrames,
     CameraTopics,
     ImageMessageError,
     camera_model_from_info,
     color_from_message,
     depth_from_message,
-    pose_from_transform,
     stamp_ns,
 )
 from workcell.ros2_types import JOINT_STATE, joint_names
 from workcell.scenario import ModelFiles, read_table_top
 from workcell.self_filter import robot_mask
-from workcell.yaml_files import MAX_YAML_BYTES
 
 __all__ = ["SceneBag", "BagPicture", "read_bag_picture", "registered_color", "MAX_SYNC_S", "MAX_JOINTS_OFFSET_S",
            "MAX_TF_MESSAGES"]
 
 MAX_SYNC_S = 0.02  # colour and depth of one frame: a synchronised driver stamps them within a millisecond
 MAX_JOINTS_OFFSET_S = 0.1  # the joints the self-filter renders: at most this long before or after the picture
-MAX_TF_MESSAGES = 1000  # /tf_static: a few messages of a few transforms in any recording
-_MAX_CHAIN = 64  # static transforms from an image's frame to the world
 _WINDOW_NS = 2_000_000_000  # messages received this long around the first depth image are searched
 _STAMP = struct.Struct("<iI")  # every message here begins with a Header, whose stamp follows the CDR header
 
@@ -106,49 +104,6 @@ class SceneBag:
     camera_frames: CameraFrames = CameraFrames()
     calibration: Path | None = None  # a calibration file that places the camera (it wins over /tf_static)
 
-    def record(self) -> dict:
-        """What a plan keeps of the bag it was planned from (:meth:`from_record` reads it
-        back): the bag's absolute path and SHA-256, its topics, the cell's frame, and the
-        calibration file's path and SHA-256."""
-        topics = {name: getattr(self.topics, name) for name in _TOPIC_FIELDS}
-        calibration = None if self.calibration is None else {
-            "path": os.path.abspath(self.calibration), "sha256": file_sha256(self.calibration)}
-        return {"path": os.path.abspath(self.path), "sha256": bag_sha256(self.path),
-                "topics": {**topics, "prefixes": dict(self.topics.prefixes)}, "world": self.camera_frames.world,
-                "calibration": calibration}
-
-    @staticmethod
-    def from_record(record: dict, where: str) -> "SceneBag":
-        """The bag a plan's :meth:`record` names; ``where`` (the plan) in the refusal of a
-        record lfd did not write."""
-        try:
-            topics = dict(record["topics"])
-            recorded_prefixes = dict(topics.pop("prefixes"))
-            prefixes = {arm: str(recorded_prefixes[arm]) for arm in ARMS}
-            calibration = record.get("calibration")
-            return SceneBag(Path(str(record["path"])),
-                            CameraTopics(**{name: str(topics[name]) for name in _TOPIC_FIELDS}, prefixes=prefixes),
-                            CameraFrames(world=str(record["world"])),
-                            calibration=None if calibration is None else Path(str(calibration["path"])))
-        except (KeyError, TypeError, ValueError, AttributeError) as err:
-            raise BagError(f"{where}: the record of the bag the plan was made from is not as lfd writes it "
-                           f"({type(err).__name__}); plan again (lfd plan --bag BAG)") from err
-
-    def changed_since(self, record: dict) -> str | None:
-        """What changed in this bag (or its calibration file) since ``record``, said with
-        the fix; None when nothing did."""
-        now = bag_sha256(self.path)
-        if now != record.get("sha256"):
-            return (f"the bag {clip(self.path, 200)} has changed since the plan was made from it (SHA-256 now "
-                    f"{now[:16]}..., then {str(record.get('sha256'))[:16]}...)")
-        calibration = record.get("calibration")
-        if self.calibration is not None and isinstance(calibration, dict):
-            now = file_sha256(self.calibration)
-            if now != calibration.get("sha256"):
-                return (f"the calibration {clip(self.calibration, 200)} has changed since the plan was made with it "
-                        f"(SHA-256 now {now[:16]}..., then {str(calibration.get('sha256'))[:16]}...)")
-        return None
-
     def precheck(self, models: ModelFiles) -> None:
         """Refuse, before any work, what can be told without the bag's images: the bag's
         files (not a bag, too large) and the calibration file (malformed, or in a frame
@@ -162,14 +117,6 @@ class SceneBag:
         calibration = None if self.calibration is None else read_calibration(self.calibration)
         return read_bag_picture(self.path, models=models, frames=frames, topics=self.topics,
                                 camera_frames=self.camera_frames, calibration=calibration)
-
-
-_TOPIC_FIELDS = ("depth", "depth_info", "color", "color_info", "joints", "tf_static")
-
-
-def file_sha256(path) -> str:
-    """The SHA-256 of a calibration file's bytes (read bounded, as it is read)."""
-    return hashlib.sha256(read_bounded(path, what="calibration file", limit=MAX_YAML_BYTES, error=BagError)).hexdigest()
 
 
 def _stamp_of(raw, msgtype: str, topic: str, where: str) -> int:
@@ -296,78 +243,6 @@ def _published(info, topic: str, where: str):
         raise BagError(f"{where}: the CameraInfo on {clip(topic)}: {err}") from err
 
 
-def _static_poses(reader, topics: CameraTopics, where: str) -> dict:
-    """child frame -> (parent frame, X_PC (4, 4)) of every transform on ``/tf_static``."""
-    connections = topic_connections(reader, topics.tf_static, TF_MESSAGE, where, _option("tf"))
-    if sum(c.msgcount for c in connections) > MAX_TF_MESSAGES:
-        raise BagError(f"{where}: {clip(topics.tf_static)} holds more than {MAX_TF_MESSAGES} messages; static "
-                       f"transforms are a few: record the drivers' /tf_static")
-    poses = {}
-    for k, (_, raw) in enumerate(raw_messages(reader, connections, where)):
-        message = deserialized(raw, TF_MESSAGE, topics.tf_static, where)
-        for transform in message.transforms:
-            try:
-                poses[str(transform.child_frame_id)] = (str(transform.header.frame_id),
-                                                        pose_from_transform(transform.transform))
-            except ImageMessageError as err:
-                raise BagError(f"{where}: message {k} on {clip(topics.tf_static)}, frame "
-                               f"{clip(transform.child_frame_id)}: {err}") from err
-    return poses
-
-
-def _pose_in_world(poses: dict, frame: str, world: str, image_topic: str, where: str) -> np.ndarray:
-    """X_WF of ``frame`` through the static transforms up to ``world``."""
-    X = np.eye(4)
-    at = frame
-    for _ in range(_MAX_CHAIN):
-        if at == world:
-            return X
-        if at not in poses:
-            known = sorted({*poses, *(p for p, _ in poses.values())})
-            shown = ", ".join(clip(n, 40) for n in known[:12]) + (" ..." if len(known) > 12 else "")
-            chain = "" if at == frame else f" (through {clip(at)})"
-            raise BagError(f"{where}: /tf_static does not place {clip(frame)}{chain}, the frame of the images on "
-                           f"{clip(image_topic)}, in {clip(world)} (its frames: {shown or 'none'}); record the "
-                           f"camera driver's and the cell's static transforms (robot_state_publisher) with the images")
-        parent, X_PC = poses[at]
-        X = X_PC @ X
-        at = parent
-    raise BagError(f"{where}: /tf_static's transforms from {clip(frame)} do not end in {clip(world)} within "
-                   f"{_MAX_CHAIN} frames (a loop?); record the drivers' /tf_static again")
-
-
-def _up_the_tree(poses: dict, frame: str) -> list:
-    """[(frame, X_FA)] from ``frame`` up ``/tf_static``'s tree: each frame met and the
-    pose of ``frame`` in it, ``frame`` itself first, the tree's root last."""
-    chain = [(frame, np.eye(4))]
-    while chain[-1][0] in poses and len(chain) <= _MAX_CHAIN:
-        parent, X_PC = poses[chain[-1][0]]
-        chain.append((parent, X_PC @ chain[-1][1]))
-    return chain
-
-
-def _pose_from_calibration(poses: dict, frame: str, *, calibration: CameraCalibration, cell: dict,
-                           image_topic: str, where: str) -> np.ndarray:
-    """X_WF of an image's ``frame``, the calibration file winning over ``/tf_static``: the
-    frame the file places, or one of ``/tf_static``'s frames between ``frame`` and its
-    root that it places, or else one it places under the same root (the depth camera
-    through the colour camera the file places, by the driver's extrinsics)."""
-    placed = calibration.children
-    chain = _up_the_tree(poses, frame)
-    for at, X_AF in chain:
-        if at in placed:
-            return calibration.pose_in_cell(at, cell) @ X_AF
-    root, X_RF = chain[-1]
-    for child in placed:
-        above = _up_the_tree(poses, child)
-        if above[-1][0] == root and len(above) > 1:
-            return calibration.pose_in_cell(child, cell) @ np.linalg.inv(above[-1][1]) @ X_RF
-    raise BagError(f"{where}: the calibration {clip(calibration.source, 200)} places {', '.join(map(clip, placed))}, "
-                   f"and the bag's /tf_static links none of them with {clip(frame)}, the frame of the images on "
-                   f"{clip(image_topic)}: place {clip(frame)} in the file too (a transform from a frame it places), "
-                   f"or record the camera driver's /tf_static with the images")
-
-
 def _checked_view(camera: CameraModel, *, shape: tuple, table, frame: str, source: str, where: str) -> None:
     problem = table_view_problem(camera, width=shape[1], height=shape[0], table=table)
     if problem is not None:
@@ -477,7 +352,7 @@ def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTop
                                     stamp=stamp_ns(color_message.header.stamp), received=received, where=where,
                                     read=lambda m: m, what="CameraInfo")
         recorded = any(c.topic == topics.tf_static for c in reader.connections)
-        poses = _static_poses(reader, topics, where) if recorded or calibration is None else {}
+        poses = static_poses(reader, topics, where) if recorded or calibration is None else {}
         joints = _joints(reader, topics, stamp, received, where)
     finally:
         reader.close()
@@ -499,11 +374,11 @@ def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTop
             (color_info, color_topic, topics.color_info, color_message, color.shape)):
         frame_id = str(message.header.frame_id)
         if calibration is None:
-            X_WC = _pose_in_world(poses, frame_id, camera_frames.world, topic, where)
+            X_WC = pose_in_world(poses, frame_id, world=camera_frames.world, image_topic=topic, where=where)
         else:
             assert cell is not None
-            X_WC = _pose_from_calibration(poses, frame_id, calibration=calibration, cell=cell, image_topic=topic,
-                                          where=where)
+            X_WC = pose_from_calibration(poses, frame_id, calibration=calibration, cell=cell, image_topic=topic,
+                                         where=where)
         try:
             placed.append(camera_model_from_info(info, X_WC))
         except ImageMessageError as err:

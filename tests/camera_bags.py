@@ -57,6 +57,7 @@ class SyntheticBag:
     distortion: bool = False  # the colour CameraInfo's D not zero
     cut_depth: bool = False  # the depth images' data a row short
     reversed_stamps: bool = False  # the depth images stamped last first
+    registered: bool = False  # the depth registered to the colour camera (set color_shape to depth_shape)
 
 
 def depth_images(spec: SyntheticBag) -> list:
@@ -81,15 +82,19 @@ def color_image(spec: SyntheticBag) -> np.ndarray:
 
 def cameras(spec: SyntheticBag) -> tuple:
     (h, w), (ch, cw) = spec.depth_shape, spec.color_shape
+    if spec.registered:  # the depth registered to the colour camera: one camera
+        camera = CameraModel(50.0, 50.0, w / 2, h / 2, X_WC)
+        return camera, camera
     color_pose = X_WC.copy()
     color_pose[:3, 3] += X_WC[:3, 0] * 0.052
     return CameraModel(50.0, 50.0, w / 2, h / 2, X_WC), CameraModel(90.0, 90.0, cw / 2, ch / 2, color_pose)
 
 
-def write_bag(path: Path, spec: SyntheticBag, topics: CameraTopics = CameraTopics()) -> Path:
-    """Write the bag ``spec`` describes at ``path`` (a new folder)."""
+def write_bag(path: Path, spec: SyntheticBag, topics: CameraTopics = CameraTopics(),
+              frames: CameraFrames = CameraFrames()) -> Path:
+    """Write the bag ``spec`` describes at ``path`` (a new folder), in ``frames``' names
+    (``spec.tf_frames`` are the Azure Kinect's names of its two frames)."""
     store = typestore()
-    frames = CameraFrames()
     depth_camera, color_camera = cameras(spec)
     color_topic = topics.color if spec.color_format == "raw" else topics.compressed_color
     kinds = {topics.depth: IMAGE, topics.depth_info: CAMERA_INFO,
@@ -106,9 +111,11 @@ def write_bag(path: Path, spec: SyntheticBag, topics: CameraTopics = CameraTopic
                 writer.write(connections[topic], (stamp if received is None else received) + 1_000_000,
                              store.serialize_cdr(message, kinds[topic]))
 
-        placed = {"depth_camera_link": depth_camera.X_WC, "rgb_camera_link": color_camera.X_WC}
+        placed = {"depth_camera_link": (frames.depth, depth_camera.X_WC),
+                  "rgb_camera_link": (frames.color, color_camera.X_WC)}
+        named = dict(placed[f] for f in spec.tf_frames)
         write(topics.tf_static, EPOCH_NS, store.types[TF_MESSAGE](transforms=[
-            transform_message(placed[f], parent=frames.world, child=f, stamp=EPOCH_NS) for f in spec.tf_frames]))
+            transform_message(X, parent=frames.world, child=f, stamp=EPOCH_NS) for f, X in named.items()]))
         info_shape = spec.depth_info_shape or spec.depth_shape
         for k, depth in enumerate(depth_images(spec)):
             stamp = EPOCH_NS + (spec.frames - 1 - k if spec.reversed_stamps else k) * PERIOD_NS
@@ -128,7 +135,8 @@ def write_bag(path: Path, spec: SyntheticBag, topics: CameraTopics = CameraTopic
                                        stamp=color_stamp, frame_id=frames.color)
             if spec.distortion:
                 info.d = np.array([0.1, -0.05, 0.0, 0.0, 0.01])
-            write(topics.color_info, color_stamp, info)
+            if topics.color_info != topics.depth_info or not spec.registered:
+                write(topics.color_info, color_stamp, info)
             write(topics.joints, stamp, store.types[JOINT_STATE](
                 header=header(stamp, ""), name=names, position=positions, velocity=np.zeros(12),
                 effort=np.zeros(12)))

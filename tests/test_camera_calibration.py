@@ -279,3 +279,20 @@ def test_a_region_outside_the_sensor_is_refused(scene_bag, tmp_path, capsys):
     status, _, err = run_lfd(["perceive", "--scenario", CHANGED, "--db", tmp_path / "none.db", "--png",
                               tmp_path / "p.png", "--bag", bad], capsys)
     assert_clean_refusal(status, err, "the CameraInfo on /depth/camera_info", "region of interest", "outside")
+
+
+def test_a_driver_of_registered_depth_is_read(tmp_path, capsys):
+    """kinect2_bridge's quarter HD: one CameraInfo and one optical frame for the depth
+    and the colour registered to it."""
+    from workcell.camera_drivers import DRIVERS
+
+    driver = DRIVERS["iai_kinect2"]
+    spec = SyntheticBag(registered=True, color_shape=SyntheticBag().depth_shape)
+    bag = write_bag(tmp_path / "bag", spec, topics=driver.topics, frames=driver.frames)
+    picture = read_bag_picture(bag, models=MODELS, frames=3, topics=driver.topics)
+    depth_camera, color_camera = picture.frame.camera, picture.frame.color_camera
+    assert np.array_equal(depth_camera.X_WC, color_camera.X_WC) and depth_camera.fx == color_camera.fx
+    assert picture.frame.color.shape == picture.frame.color_hd.shape
+    status, _, err = run_lfd(["perceive", "--scenario", CHANGED, "--db", tmp_path / "none.db", "--png",
+                              tmp_path / "p.png", "--bag", bag], capsys)
+    assert_clean_refusal(status, err, "no topic /depth/image_raw", "/kinect2/qhd/image_depth_rect")

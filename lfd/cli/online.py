@@ -25,6 +25,7 @@ from lfd.cli._common import (
 )
 from lfd.cli._camera_bags import add_bag, scene_bag
 from lfd.rgbd_bags import SceneBag
+from lfd.scene_bag_records import bag_from_record, changed_since
 from lfd.database import RobotDatabase
 from lfd.identification import originals_from_demos
 from lfd.learning import newest_or_learned_model
@@ -222,8 +223,8 @@ def _execution_bag(args, stored) -> SceneBag | None:
     recorded = stored.context.scene_bag
     if not recorded:
         return None
-    bag = SceneBag.from_record(recorded, str(stored.folder))
-    changed = bag.changed_since(recorded)
+    bag = bag_from_record(recorded, str(stored.folder))
+    changed = changed_since(bag, recorded)
     if changed is not None:
         raise NotExecutedError(f"{stored.folder}: {changed}: it is not the scene the plan was made in, and nothing was "
                                f"executed; plan again from it (lfd plan --bag {clip(bag.path, 200)} --out NEW), or "
