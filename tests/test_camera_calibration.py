@@ -296,3 +296,18 @@ def test_a_driver_of_registered_depth_is_read(tmp_path, capsys):
     status, _, err = run_lfd(["perceive", "--scenario", CHANGED, "--db", tmp_path / "none.db", "--png",
                               tmp_path / "p.png", "--bag", bag], capsys)
     assert_clean_refusal(status, err, "no topic /depth/image_raw", "/kinect2/qhd/image_depth_rect")
+
+
+def test_a_calibration_a_few_millimetres_off_moves_the_parts_by_as_much(scene_bag, demos, tmp_path, capsys):
+    """The camera placed 3 mm further along the world's x than it is: every part is
+    found 3 mm further too (the robot's edges the mask then misses are no objects)."""
+    X_WD, X_WC = _cameras_in("world")
+    shift = np.eye(4)
+    shift[:3, 3] = [0.003, 0.0, 0.0]
+    calibration = _write_yaml(tmp_path / "c.yaml", {"transforms": [
+        _transform("world", "depth_camera_link", shift @ X_WD), _transform("world", "rgb_camera_link", shift @ X_WC)]})
+    common = ["--db", demos, "--png", tmp_path / "p.png", "--bag", scene_bag]
+    by_tf, by_file = _perceived(common, capsys), _perceived([*common, "--calibration", calibration], capsys)
+    for name, part in by_tf["identification"]["parts"].items():
+        moved = np.subtract(by_file["identification"]["parts"][name]["position"], part["position"])
+        assert np.allclose(moved[:2], [0.003, 0.0], atol=3e-4), (name, moved)

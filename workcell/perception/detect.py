@@ -300,8 +300,10 @@ def _measure_component(image: DepthImage, height: np.ndarray, table: TablePlane,
     """
     win, mask = component.window, component.mask
     local, local_height = image.window(win), height[win]
-    top_height, band = top_face_height(local_height[mask], local.depth[mask], params.min_height,
-                                       params.noise_at_1m)
+    face = top_face_height(local_height[mask], local.depth[mask], params.min_height, params.noise_at_1m)
+    if face is None:
+        return None  # no height level with a face's support
+    top_height, band = face
     if top_height > parent_height - 0.01:
         return None  # what is left of a taller object is the same object, not another
     top = top_face(mask, local_height, local.unreliable, top_height, band)

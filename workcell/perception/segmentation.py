@@ -80,9 +80,11 @@ def component_window(labels: np.ndarray, label: int, bounds: tuple, margin: int 
 
 
 def top_face_height(heights: np.ndarray, depths: np.ndarray, min_height: float,
-                    noise_at_1m: float) -> tuple:
+                    noise_at_1m: float) -> tuple | None:
     """Height (m) of a component's top face above the table, and the band (m) about it
-    that the depth noise spreads the face over.
+    that the depth noise spreads the face over; None when no height level holds enough
+    pixels to be a face (a sliver spread over many heights: the edge of something the
+    robot mask missed by a few pixels, say).
 
     Parameters
     ----------
@@ -95,6 +97,8 @@ def top_face_height(heights: np.ndarray, depths: np.ndarray, min_height: float,
     bins = np.arange(min_height, heights.max() + 0.003, 0.003)
     counts, edges = np.histogram(heights, bins=bins)
     strong = np.flatnonzero(counts >= max(8, 0.08 * counts.max()))
+    if strong.size == 0:
+        return None
     top_level = edges[strong[-1]] + 0.0015
     sigma = noise_at_1m * np.median(depths) ** 2
     band = max(0.004, 3 * sigma)
