@@ -5,14 +5,17 @@ it and refuses it once its bytes changed, ``lfd run --yes --bag`` places every p
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import shutil
 
 import numpy as np
 import pytest
 
-from bad_inputs import assert_clean_refusal, run_lfd, source_database, tree_state
+from bad_inputs import assert_clean_refusal, run_lfd, source_database, state, tree_state
 from lfd.bag_files import bag_sha256
+from lfd.cli import main
 from verify.plan_files import read_plan_folder
 from workcell.scenario import DEFAULT_SCENARIO
 
@@ -26,11 +29,6 @@ def planned(request, tmp_path_factory):
     scene: the bag recorded from it (32FC1, raw colour: the live picture bit for bit)."""
     folder = tmp_path_factory.mktemp("bag_front_ends")
     shutil.copy(source_database(request), folder / "lfd.db")
-    import contextlib
-    import io
-
-    from lfd.cli import main
-
     def lfd(*argv) -> int:
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             return main([str(a) for a in argv])
@@ -109,8 +107,6 @@ def test_lfd_run_yes_with_a_bag_places_every_part(planned, capsys):
 ], ids=["unknown frame", "looking away"])
 def test_a_plan_from_a_bad_calibration_is_refused_and_nothing_stored_or_planned(calibration, words, planned,
                                                                                 tmp_path, capsys):
-    from bad_inputs import state
-
     folder, bag, _, _ = planned
     (tmp_path / "c.yaml").write_text(calibration)
     before = state(folder / "lfd.db")

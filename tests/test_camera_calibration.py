@@ -6,8 +6,11 @@ length or NaN, a pose that does not see the table, depth frames out of order
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import math
+import shutil
 from dataclasses import replace
 
 import numpy as np
@@ -16,6 +19,7 @@ from rosbags.rosbag2 import Reader, Writer
 
 from bad_inputs import assert_clean_refusal, run_lfd, source_database
 from camera_bags import SyntheticBag, write_bag
+from lfd.cli import main
 from lfd.rgbd_bags import read_bag_picture
 from workcell import load_scenario
 from workcell.camera_calibration import cell_frames
@@ -31,8 +35,7 @@ MODELS = load_scenario(CHANGED).models
 
 @pytest.fixture(scope="module")
 def demos(request, tmp_path_factory):
-    import shutil
-
+    """A copy of the nine demos: the originals to identify against."""
     path = tmp_path_factory.mktemp("calibration") / "lfd.db"
     shutil.copy(source_database(request), path)
     return path
@@ -41,11 +44,6 @@ def demos(request, tmp_path_factory):
 @pytest.fixture(scope="module")
 def scene_bag(tmp_path_factory):
     """The changed scene recorded: three frames, the Azure Kinect's names."""
-    import contextlib
-    import io
-
-    from lfd.cli import main
-
     bag = tmp_path_factory.mktemp("scene") / "scene"
     with contextlib.redirect_stdout(io.StringIO()):
         assert main(["scene", "record-bag", "--scenario", str(CHANGED), "--out", str(bag), "--frames", "3"]) == 0
@@ -220,7 +218,8 @@ def test_binning_and_roi_are_folded_into_the_intrinsics():
         model = camera_model_from_info(published, np.eye(4))
         expected = np.stack([(uv[:, 0] - x0) / bx, (uv[:, 1] - y0) / by], axis=1)  # pixel-edge coordinates
         assert np.allclose(project(model, points), expected, rtol=0, atol=1e-9)
-        assert (published.width, published.height) == (((roi or (0, 0, 640))[2]) // bx, ((roi or (0, 0, 0, 480))[3]) // by)
+        w, h = (640, 480) if roi is None else roi[2:]
+        assert (published.width, published.height) == (w // bx, h // by)
 
 
 def _rewritten(source, target, change, topics=("/depth/image_raw", "/depth/camera_info")) -> None:
@@ -311,3 +310,17 @@ def test_a_calibration_a_few_millimetres_off_moves_the_parts_by_as_much(scene_ba
     for name, part in by_tf["identification"]["parts"].items():
         moved = np.subtract(by_file["identification"]["parts"][name]["position"], part["position"])
         assert np.allclose(moved[:2], [0.003, 0.0], atol=3e-4), (name, moved)
+
+
+def test_run_and_station_refuse_a_bad_bag_or_calibration_before_any_work(tmp_path, capsys):
+    bag = write_bag(tmp_path / "bag", SyntheticBag())
+    bad = _bad_calibration(tmp_path, GOOD.replace("parent: world", "parent: camera_mount") % DOWN)
+    status, _, err = run_lfd(["run", "--yes", "--db", tmp_path / "lfd.db", "--out", tmp_path / "out", "--bag", bag,
+                              "--calibration", bad], capsys)
+    assert_clean_refusal(status, err, "frame camera_mount", "not a frame of the cell")
+    status, _, err = run_lfd(["station", "--db", tmp_path / "lfd.db", "--out", tmp_path / "out", "--bag",
+                              tmp_path / "missing"], capsys)
+    assert_clean_refusal(status, err, "no such file or folder")
+    status, _, err = run_lfd(["execute", "--out", tmp_path / "none", "--calibration", bad], capsys)
+    assert status == 2 and "Traceback" not in err
+    assert not (tmp_path / "lfd.db").exists() and not (tmp_path / "out").exists()

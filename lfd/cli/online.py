@@ -218,8 +218,8 @@ def _execution_bag(args, stored) -> SceneBag | None:
     """The bag the plan is verified again in: ``--bag``'s, else the one it was planned
     from (refused when its bytes, or its calibration's, changed since), else None (the
     simulator's camera)."""
-    if args.bag is not None:
-        return scene_bag(args)
+    if args.bag is not None or args.calibration is not None:
+        return scene_bag(args)  # (a calibration alone is refused there)
     recorded = stored.context.scene_bag
     if not recorded:
         return None
