@@ -114,3 +114,14 @@ def test_a_plan_from_a_bad_calibration_is_refused_and_nothing_stored_or_planned(
                                 "--calibration", tmp_path / "c.yaml", "--out", tmp_path / "plan"], capsys)
     assert_clean_refusal(status, err, *words)
     assert state(folder / "lfd.db") == before and not (tmp_path / "plan").exists()
+
+
+@pytest.mark.slow
+def test_execute_with_another_bag_verifies_the_plan_in_that_bags_scene(planned, tmp_path, capsys):
+    folder, bag, _, from_bag = planned
+    plan, other = tmp_path / "plan", tmp_path / "another_bag"
+    shutil.copytree(from_bag, plan)
+    shutil.copytree(bag, other)
+    status, out, err = run_lfd(["execute", "--out", plan, "--bag", other], capsys)
+    assert status == 0, err[-3000:]
+    assert f"in {other}" in err and "success" in out
