@@ -101,7 +101,9 @@ def test_a_calibration_places_the_camera_as_tf_static_does(form, scene_bag, demo
                                _transform("rgb_camera_link", "depth_camera_link", np.linalg.inv(X_TC) @ X_TD)]}
     calibration = _write_yaml(tmp_path / "head.calib", data)
     common = ["--db", demos, "--png", tmp_path / "p.png", "--bag", scene_bag]
-    assert _worst(_perceived(common, capsys), _perceived([*common, "--calibration", calibration], capsys)) < 1e-6
+    calibrated = _perceived([*common, "--calibration", calibration], capsys)
+    assert _worst(_perceived(common, capsys), calibrated) < 1e-6
+    assert calibrated["calibration"] == calibration
 
 
 def test_the_file_wins_over_tf_static(scene_bag, demos, tmp_path, capsys):

@@ -112,6 +112,8 @@ def _perceive(args) -> int:
                   "warnings": result.warnings, "seconds": result.seconds}
         if args.bag is not None:
             report["bag"] = args.bag
+            if args.calibration is not None:
+                report["calibration"] = args.calibration
         if demos:
             report["identification"] = {"parts": {n: o.to_dict() for n, o in scene.parts.items()},
                                         "obstacles": [o.to_dict() for o in scene.obstacles],
