@@ -326,3 +326,51 @@ def test_run_and_station_refuse_a_bad_bag_or_calibration_before_any_work(tmp_pat
     status, _, err = run_lfd(["execute", "--out", tmp_path / "none", "--calibration", bad], capsys)
     assert status == 2 and "Traceback" not in err
     assert not (tmp_path / "lfd.db").exists() and not (tmp_path / "out").exists()
+
+
+MOVEIT_LAUNCH = '''""" Static transform publisher acquired via MoveIt 2 hand-eye calibration """
+""" EYE-TO-HAND: world -> depth_camera_link """
+from launch import LaunchDescription
+from launch_ros.actions import Node
+
+
+def generate_launch_description() -> LaunchDescription:
+    nodes = [
+        Node(
+            package="tf2_ros",
+            executable="static_transform_publisher",
+            output="log",
+            arguments=[
+                "--frame-id",
+                "world",
+                "--child-frame-id",
+                "depth_camera_link",
+%s
+            ],
+        ),
+    ]
+    return LaunchDescription(nodes)
+'''
+
+
+@pytest.mark.parametrize("rotation", ["quaternion", "roll pitch yaw"])
+def test_moveits_launch_file_places_the_camera(rotation, scene_bag, demos, tmp_path, capsys):
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    X_WD, _ = _cameras_in("world")
+    values = dict(zip(("--x", "--y", "--z"), X_WD[:3, 3]))
+    if rotation == "quaternion":
+        q = RotationMatrix(X_WD[:3, :3]).ToQuaternion()
+        values.update({"--qx": q.x(), "--qy": q.y(), "--qz": q.z(), "--qw": q.w()})
+    else:
+        rpy = RollPitchYaw(RotationMatrix(X_WD[:3, :3]))
+        values.update({"--roll": rpy.roll_angle(), "--pitch": rpy.pitch_angle(), "--yaw": rpy.yaw_angle()})
+    lines = "\n".join(f'                "{flag}",\n                "{float(value)!r}",' for flag, value in values.items())
+    lines += '\n                # "--roll",\n                # "0.3",'  # MoveIt leaves the other form commented out
+    launch = tmp_path / "camera_calib_pose.launch.py"
+    launch.write_text(MOVEIT_LAUNCH % lines)
+    common = ["--db", demos, "--png", tmp_path / "p.png", "--bag", scene_bag]
+    assert _worst(_perceived(common, capsys), _perceived([*common, "--calibration", launch], capsys)) < 1e-6
+    launch.write_text(MOVEIT_LAUNCH % '                "--x",\n                "north",')
+    status, _, err = run_lfd(["perceive", "--scenario", CHANGED, *common, "--calibration", launch], capsys)
+    assert_clean_refusal(status, err, "--x north is not a number")

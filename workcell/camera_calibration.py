@@ -1,7 +1,8 @@
 """The camera's pose in the cell from a hand-eye calibration file (``--calibration
 FILE``, docs/real_camera.md), and the frames of the cell it may be given in.
 
-Two formats are read, both YAML (bounded, one key once: :func:`workcell.yaml_files.read_yaml`):
+Three formats are read, the first two YAML (bounded, one key once:
+:func:`workcell.yaml_files.read_yaml`):
 
 - easy_handeye2's ``.calib`` of an eye-on-base calibration: ``parameters``
   (``calibration_type: eye_on_base``, ``robot_base_frame``: the cell's frame,
@@ -10,7 +11,11 @@ Two formats are read, both YAML (bounded, one key once: :func:`workcell.yaml_fil
 - a transform as tf2's ``static_transform_publisher`` takes it (what MoveIt's
   calibration and other tools print): ``parent``, ``child``, ``translation: {x, y, z}``,
   ``rotation: {x, y, z, w}``; or a list of them under ``transforms`` (the colour camera
-  in the cell and the depth camera in the colour camera's frame, say).
+  in the cell and the depth camera in the colour camera's frame, say);
+- the ROS 2 launch file MoveIt 2's hand-eye calibration saves (``*.launch.py``), read as
+  text and never run: the string arguments of its ``static_transform_publisher`` nodes
+  (``--frame-id``, ``--child-frame-id``, ``--x``, ``--y``, ``--z``, and ``--qx``, ``--qy``,
+  ``--qz``, ``--qw`` or ``--roll``, ``--pitch``, ``--yaw``), comments left out.
 
 Each transform's ``parent`` is a frame of the cell fixed to its world (:func:`cell_frames`:
 ``world``, ``torso::torso``, ``table::table``, ...) or another transform's ``child``.
@@ -18,12 +23,13 @@ Each transform's ``parent`` is a frame of the cell fixed to its world (:func:`ce
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FrameIndex
 
@@ -31,7 +37,8 @@ from workcell._checks import check_keys, name, number
 from workcell.cell import add_cell
 from workcell.errors import UserError, clip
 from workcell.scenario import ModelFiles
-from workcell.yaml_files import read_yaml
+from workcell.reading import read_bounded
+from workcell.yaml_files import MAX_YAML_BYTES, read_yaml
 
 __all__ = ["CalibrationError", "CalibratedTransform", "CameraCalibration", "read_calibration", "cell_frames",
            "check_calibration_frames",
@@ -135,6 +142,66 @@ def _easy_handeye2(where: str, data: dict) -> CalibratedTransform:
                                X_PC=_pose(f"{where}.transform", transform))
 
 
+_ARGUMENTS = re.compile(r"arguments\s*=\s*\[(.*?)\]", re.DOTALL)
+_STRING = re.compile(r"\"([^\"\n]*)\"|'([^'\n]*)'")
+_LAUNCH_FLAGS = {"--frame-id", "--child-frame-id", "--x", "--y", "--z", "--qx", "--qy", "--qz", "--qw", "--roll",
+                 "--pitch", "--yaw"}
+
+
+def _launch_value(where: str, flags: dict, flag: str) -> float:
+    try:
+        value = float(flags[flag])
+    except KeyError:
+        raise CalibrationError(f"{where}: the static_transform_publisher gives no {flag}; give the launch file "
+                               f"MoveIt's calibration saved") from None
+    except ValueError:
+        raise CalibrationError(f"{where}: {flag} {clip(flags[flag])} is not a number") from None
+    return number(f"{where}: {flag}", value)
+
+
+def _moveit_launch(where: str, text: str) -> list:
+    """The transforms of a launch file's static_transform_publisher arguments."""
+    transforms = []
+    for k, match in enumerate(_ARGUMENTS.finditer(text)):
+        body = "\n".join(line.split("#", 1)[0] for line in match.group(1).splitlines())
+        tokens = [a if a else b for a, b in _STRING.findall(body)]
+        at = f"{where}: static_transform_publisher {k + 1}"
+        if len(tokens) % 2:
+            raise CalibrationError(f"{at}: its arguments are not flag and value pairs ({len(tokens)} strings)")
+        flags = dict(zip(tokens[::2], tokens[1::2]))
+        unknown = sorted(set(flags) - _LAUNCH_FLAGS)
+        if unknown:
+            raise CalibrationError(f"{at}: argument {clip(unknown[0])}, which lfd does not read (it reads "
+                                   f"{', '.join(sorted(_LAUNCH_FLAGS))})")
+        if "--frame-id" not in flags or "--child-frame-id" not in flags:
+            raise CalibrationError(f"{at}: no --frame-id or --child-frame-id")
+        translation = {axis: _launch_value(at, flags, f"--{axis}") for axis in "xyz"}
+        if {"--qx", "--qy", "--qz", "--qw"} & set(flags):
+            rotation = {axis: _launch_value(at, flags, f"--q{axis}") for axis in "xyzw"}
+        else:
+            q = RollPitchYaw(*(_launch_value(at, flags, f"--{a}") for a in ("roll", "pitch", "yaw"))).ToQuaternion()
+            rotation = {"x": q.x(), "y": q.y(), "z": q.z(), "w": q.w()}
+        transforms.append(CalibratedTransform(parent=name(f"{at} --frame-id", flags["--frame-id"], limit=200),
+                                              child=name(f"{at} --child-frame-id", flags["--child-frame-id"],
+                                                         limit=200),
+                                              X_PC=_pose(at, {"translation": translation, "rotation": rotation})))
+    if not transforms or len(transforms) > MAX_TRANSFORMS:
+        raise CalibrationError(f"{where}: a launch file with {len(transforms)} static_transform_publisher argument "
+                               f"lists (lfd reads 1 to {MAX_TRANSFORMS}): give the file MoveIt's hand-eye "
+                               f"calibration saved")
+    return transforms
+
+
+def _launch_text(path, where: str) -> str:
+    raw = read_bounded(path, what="calibration launch file", limit=MAX_YAML_BYTES, error=CalibrationError,
+                       too_large="a calibration's launch file is a few kB")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise CalibrationError(f"{where}: not UTF-8 text (byte {err.start}); give the launch file MoveIt's "
+                               f"calibration saved") from err
+
+
 def read_calibration(path: str | Path) -> CameraCalibration:
     """The calibration file ``path``, checked field by field (the formats: the module's
     docstring). Its frames are checked against the cell by :meth:`CameraCalibration`'s
@@ -147,6 +214,9 @@ def read_calibration(path: str | Path) -> CameraCalibration:
         unit length, a child given twice.
     """
     where = clip(Path(path), 200)
+    if Path(path).name.endswith(".py"):
+        return _checked(CameraCalibration(source=str(path), transforms=tuple(
+            _moveit_launch(where, _launch_text(path, where)))), where)
     data = read_yaml(path, what="calibration file")
     if not isinstance(data, dict):
         raise CalibrationError(f"{where}: expected a mapping (easy_handeye2's parameters and transform, or parent, "
@@ -162,14 +232,19 @@ def read_calibration(path: str | Path) -> CameraCalibration:
         transforms = [_transform(f"{where}.transforms[{k}]", t) for k, t in enumerate(listed)]
     else:
         transforms = [_transform(where, data)]
+    return _checked(CameraCalibration(source=str(path), transforms=tuple(transforms)), where)
+
+
+def _checked(calibration: CameraCalibration, where: str) -> CameraCalibration:
+    """``calibration``, each frame placed once and never in itself."""
     seen: set = set()
-    for t in transforms:
+    for t in calibration.transforms:
         if t.child in seen:
             raise CalibrationError(f"{where}: frame {clip(t.child)} is placed twice; give each frame once")
         if t.child == t.parent:
             raise CalibrationError(f"{where}: frame {clip(t.child)} is placed in itself; its parent is the cell's")
         seen.add(t.child)
-    return CameraCalibration(source=str(path), transforms=tuple(transforms))
+    return calibration
 
 
 def check_calibration_frames(calibration: CameraCalibration, cell: dict) -> None:

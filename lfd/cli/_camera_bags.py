@@ -45,8 +45,9 @@ def add_bag(parser) -> None:
                              "camera's: docs/real_camera.md) instead of the simulator's camera; --frames of its "
                              "depth images are filtered")
     parser.add_argument("--calibration", default=None, metavar="FILE",
-                        help="the camera's pose in the cell from a hand-eye calibration file (easy_handeye2's, or "
-                             "parent/child/translation/rotation: docs/real_camera.md); it wins over the bag's "
+                        help="the camera's pose in the cell from a hand-eye calibration file (easy_handeye2's "
+                             ".calib, MoveIt 2's .launch.py, or parent/child/translation/rotation YAML: "
+                             "docs/real_camera.md); it wins over the bag's "
                              "/tf_static (default: the bag's /tf_static)")
     add_topics(parser)
 
