@@ -63,7 +63,11 @@ if TYPE_CHECKING:
 
 __all__ = ["StationOptions", "StationSession", "Control", "DRIVER_TIMEOUT_S", "StationShutdown"]
 
-DRIVER_TIMEOUT_S = 6.0  # a driving browser that has not asked for the state this long is gone
+# A driving browser that has not asked for the state this long is gone. A closed tab says
+# so at once (its pagehide beacon); this is for one that vanished silently, and it is long
+# enough for a tab in the background (browsers slow its timers to one a second) or a
+# machine so loaded that the page's polls wait.
+DRIVER_TIMEOUT_S = 30.0
 _LOG_LINES = 40
 _SHUTDOWN_WAIT_S = 10.0  # how long the server waits for the cell thread to stop before it exits anyway
 _QUEUED = ("order", "execute", "feedback", "new_run")  # commands the cell thread takes from its queue
