@@ -10,7 +10,9 @@ Kinect ROS driver's by default):
   a bag with fewer frames gives the median of those it has, and says so;
 - the colour image (an Image, or image_transport's CompressedImage) stamped nearest to
   the first depth image, at most :data:`MAX_SYNC_S` from it;
-- each image's CameraInfo nearest in time to it (the intrinsics), and from
+- each image's CameraInfo nearest in time to it (the intrinsics and the lens distortion,
+  taken out of the image: :func:`workcell.lens.undistorted`, as the live camera's colour
+  is), and from
   ``/tf_static`` the pose of each image's ``frame_id`` in the cell's ``world`` frame
   (through any chain of static transforms);
 - the arms' JointState nearest to the first depth image (at most
@@ -34,8 +36,9 @@ import numpy as np
 
 from lfd.bag_files import BagError, deserialized, open_bag, raw_messages, topic_connections
 from workcell.assembly import ARMS
-from workcell.camera import CameraModel, Frame, median_depth, pixel_rays, project
+from workcell.camera import Frame, median_depth, registered_color
 from workcell.errors import clip
+from workcell.lens import undistorted
 from workcell.ros2_images import (
     CAMERA_INFO,
     COMPRESSED_IMAGE,
@@ -47,6 +50,7 @@ from workcell.ros2_images import (
     camera_model_from_info,
     color_from_message,
     depth_from_message,
+    lens_distortion_from_info,
     pose_from_transform,
     stamp_ns,
 )
@@ -285,23 +289,6 @@ def _joints(reader, topics: CameraTopics, stamp: int, received: int, where: str)
     return {arm: best[arm][1] for arm in ARMS}
 
 
-def registered_color(depth: np.ndarray, camera: CameraModel, color: np.ndarray,
-                     color_camera: CameraModel) -> np.ndarray:
-    """The colour image registered to the depth image, shape (h, w, 3), uint8: each
-    depth pixel's point seen in the colour image (nearest pixel; black where the depth
-    has no return or the point is outside the colour image)."""
-    height, width = depth.shape
-    rows, cols = np.nonzero(np.isfinite(depth) & (depth > 0))
-    X_WC = np.asarray(camera.X_WC)
-    points = X_WC[:3, 3] + pixel_rays(camera, rows, cols) * depth[rows, cols, None]
-    uv = project(color_camera, points)
-    u, v = np.floor(uv[:, 0]).astype(int), np.floor(uv[:, 1]).astype(int)
-    inside = (u >= 0) & (u < color.shape[1]) & (v >= 0) & (v < color.shape[0])
-    out = np.zeros((height, width, 3), dtype=np.uint8)
-    out[rows[inside], cols[inside]] = color[v[inside], u[inside]]
-    return out
-
-
 def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTopics = CameraTopics(),
                      camera_frames: CameraFrames = CameraFrames()) -> BagPicture:
     """The picture of the scene in the rosbag2 at ``path`` (a bag folder, or its one
@@ -318,7 +305,8 @@ def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTop
     ------
     BagError
         Not a bag; a topic missing or of another type; an image encoding lfd does not
-        read; no CameraInfo, or one whose size is not its image's or with distortion;
+        read; no CameraInfo, or one whose size is not its image's or whose distortion
+        model lfd does not undistort (named);
         depth without a single return; colour stamped more than :data:`MAX_SYNC_S`
         from the depth; ``/tf_static`` without an image's frame; no joint states of
         both arms near the picture.
@@ -360,10 +348,14 @@ def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTop
                                              (color_info, color_topic, topics.color_info, color_message)):
         X_WC = _pose_in_world(poses, str(message.header.frame_id), camera_frames.world, topic, where)
         try:
-            placed.append(camera_model_from_info(info, X_WC))
+            placed.append((camera_model_from_info(info, X_WC), lens_distortion_from_info(info)))
         except ImageMessageError as err:
             raise BagError(f"{where}: the CameraInfo on {clip(info_topic)}: {err}") from err
-    camera, color_camera = placed
+    (camera, depth_lens), (color_camera, color_lens) = placed
+    if depth_lens is not None:
+        depth = undistorted(depth, camera, depth_lens, nearest=True)
+    if color_lens is not None:
+        color = undistorted(color, color_camera, color_lens)
     notes = []
     if len(images) < frames:
         notes.append(f"the bag holds {held} depth frame{'s' * (held != 1)} on {clip(topics.depth)}, fewer than the "

@@ -54,7 +54,7 @@ class SyntheticBag:
     zero_depth: bool = False
     color_offset_ns: int = 0  # the colour stamped this much after the depth
     tf_frames: tuple = ("depth_camera_link", "rgb_camera_link")  # the frames /tf_static places
-    distortion: bool = False  # the colour CameraInfo's D not zero
+    distortion: str | None = None  # the colour CameraInfo's distortion model, its D not zero
     cut_depth: bool = False  # the depth images' data a row short
 
 
@@ -125,6 +125,7 @@ def write_bag(path: Path, spec: SyntheticBag, topics: CameraTopics = CameraTopic
             info = camera_info_message(color_camera, width=spec.color_shape[1], height=spec.color_shape[0],
                                        stamp=color_stamp, frame_id=frames.color)
             if spec.distortion:
+                info.distortion_model = spec.distortion
                 info.d = np.array([0.1, -0.05, 0.0, 0.0, 0.01])
             write(topics.color_info, color_stamp, info)
             write(topics.joints, stamp, store.types[JOINT_STATE](

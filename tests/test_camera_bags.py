@@ -158,8 +158,8 @@ def test_every_encoding_and_storage_reads_back(storage, depth, color, tmp_path):
     (SyntheticBag(tf_frames=("rgb_camera_link",)), ["/tf_static does not place depth_camera_link",
                                                     "/depth/image_raw", "in world", "rgb_camera_link"]),
     (SyntheticBag(without=("/joint_states",)), ["no topic /joint_states", "--joint-topic"]),
-    (SyntheticBag(distortion=True), ["the CameraInfo on /rgb/camera_info", "lens distortion (plumb_bob, D = 0.1",
-                                     "rectified"]),
+    (SyntheticBag(distortion="equidistant"), ["the CameraInfo on /rgb/camera_info", "'equidistant' lens distortion",
+                                              "plumb_bob and rational_polynomial", "rectified"]),
     (SyntheticBag(cut_depth=True), ["message 0 on /depth/image_raw", "does not hold its pixels", "damaged"]),
 ], ids=["missing topic", "encoding", "no camera info", "no colour", "sizes", "all zero", "stamps apart", "no tf",
         "no joints", "distortion", "cut image"])

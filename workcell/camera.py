@@ -1,4 +1,11 @@
-"""The Kinect-like RGB-D camera: Drake's RgbdSensor (VTK renderer) plus a depth-noise model.
+"""The head RGB-D camera: Drake's RgbdSensor (VTK renderer) plus a depth-noise model.
+
+Which camera (its sizes, noise and lens) is the scenario's profile
+(:mod:`workcell.camera_profiles`); this module has the Kinect-like one's noise, the
+sensors and the capture every profile shares. A stereo profile's noise is
+:mod:`workcell.stereo_depth`'s, a lens's distortion :mod:`workcell.lens`'s: the colour
+camera's image is distorted in the simulator and undistorted in :func:`capture`, so
+perception always sees a pinhole.
 
 Noise model (Kinect for Xbox One, time of flight): Gaussian depth noise with standard
 deviation ``sigma(z) = noise_at_1m * z**2`` (1.5 mm at 1 m, 6 mm at 2 m), and unreliable
@@ -19,6 +26,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -33,10 +41,12 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
 
+from workcell.lens import undistorted
+
 __all__ = ["CameraModel", "project", "image_rays", "pixel_rays",
            "DepthNoiseParams", "DepthNoise", "ColorNoise", "make_cameras", "make_color_camera",
            "RENDERER_NAME", "Frame",
-           "capture", "camera_models", "depth_frames", "frame_times", "median_depth", "add_depth_noise", "add_color_noise",
+           "capture", "camera_models", "registered_color", "DepthNoiseModel", "depth_frames", "frame_times", "median_depth", "add_depth_noise", "add_color_noise",
            "FRAME_RATE_HZ", "DEFAULT_FRAMES"]
 
 # Depth frames the online phase filters (median): 9 at 30 Hz is 0.3 s of a still scene.
@@ -91,20 +101,40 @@ def pixel_rays(camera: CameraModel, rows, cols) -> np.ndarray:
     return image_rays(camera, np.stack([u, v], axis=-1))
 
 
+class DepthNoiseModel(Protocol):
+    """A camera's noise: what it makes of an exact depth image, and its colour noise."""
+
+    @property
+    def color_noise(self) -> float:
+        """Levels of 255, standard deviation per colour channel."""
+        ...
+
+    def noisy(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The noisy depth image, shape (h, w), float32, of the exact ``depth`` (m)."""
+        ...
+
+
 @dataclass(frozen=True)
 class DepthNoiseParams:
+    """The Kinect-like (time of flight) noise of :func:`add_depth_noise`."""
+
     noise_at_1m: float = 0.0015  # m; sigma grows with depth squared
     edge_jump: float = 0.02  # m; a depth step this large marks both sides unreliable
     edge_dropout: float = 0.5  # probability that an edge pixel reads 0 (else it flies)
     color_noise: float = 3.0  # levels of 255, standard deviation per colour channel
 
+    def noisy(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """:func:`add_depth_noise` with these parameters."""
+        return add_depth_noise(depth, rng, self)
 
-def make_color_camera(camera_config):
-    """The render camera of the Kinect's full-resolution colour camera (its own
-    intrinsics; it sits at the ``color_optical`` frame)."""
+
+def make_color_camera(camera_config, margin: int = 0):
+    """The render camera of the full-resolution colour camera (its own intrinsics; it
+    sits at the ``color_optical`` frame), rendering ``margin`` pixels more on every side
+    (for a lens to bend the image: :class:`workcell.lens.Distort`)."""
     width, height, focal = camera_config.color_width, camera_config.color_height, camera_config.color_focal_px
-    info = CameraInfo(width=width, height=height, focal_x=focal, focal_y=focal,
-                      center_x=width / 2, center_y=height / 2)
+    info = CameraInfo(width=width + 2 * margin, height=height + 2 * margin, focal_x=focal, focal_y=focal,
+                      center_x=width / 2 + margin, center_y=height / 2 + margin)
     core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(0.05, 10.0), RigidTransform())
     return ColorRenderCamera(core, show_window=False), DepthRenderCamera(
         core, DepthRange(camera_config.near_m, camera_config.far_m))
@@ -136,13 +166,16 @@ class Frame:
     depth : array, shape (h, w)
         Metres along the optical axis (0: no return, inf: too far).
     color : array, shape (h, w, 3), uint8
-        The colour registered to the depth image (for pictures).
+        The colour registered to the depth image (for pictures): the Kinect-like
+        simulator's own, or the colour camera's reprojected through the depth
+        (:func:`registered_color`).
     camera : CameraModel
         The depth camera's.
     robot_mask : array, shape (h, w), bool
         The robot's own pixels, from its model at its current joints (self-filter).
     color_hd : array, shape (H, W, 3), uint8, optional
-        The colour camera's own full-resolution image, and ``color_camera`` its model.
+        The colour camera's own full-resolution image, undistorted (a pinhole's), and
+        ``color_camera`` its model.
     """
 
     depth: np.ndarray
@@ -164,10 +197,14 @@ def capture(station, context, frames: int = 1) -> Frame:
     divides the noise by about the square root of ``frames`` and removes most flying
     pixels. A pixel missing in half the frames or more stays missing. Each colour image
     is one frame (the registered one is for pictures; perception fits the full-resolution
-    one, whose noise the fit averages over its many edge pixels).
+    one, whose noise the fit averages over its many edge pixels). A colour lens's
+    distortion (the profile's) is taken out of the colour camera's image
+    (:func:`workcell.lens.undistorted`); a depth camera without a colour image of its
+    own (a stereo camera's) gets the colour camera's registered to it.
     """
     diagram = station.diagram
     depth = median_depth(depth_frames(station, context, frames))
+    profile = station.scenario.camera.profile
     def color(name):
         return np.array(diagram.GetOutputPort(name).Eval(context).data)[:, :, :3].copy()
 
@@ -177,8 +214,30 @@ def capture(station, context, frames: int = 1) -> Frame:
              for i in plant.GetBodyIndices(instance)]
     robot.append(int(plant.GetFrameByName("camera_optical").body().index()))
     camera, color_camera = camera_models(station, context)
-    return Frame(depth=depth, color=color("color_image"), camera=camera, robot_mask=np.isin(labels, robot),
-                 color_hd=color("color_image_hd"), color_camera=color_camera)
+    color_hd = color("color_image_hd")
+    if profile.color_distortion is not None:
+        color_hd = undistorted(color_hd, color_camera, profile.color_distortion)
+    registered = color("color_image") if profile.renders_registered_color else \
+        registered_color(depth, camera, color_hd, color_camera)
+    return Frame(depth=depth, color=registered, camera=camera, robot_mask=np.isin(labels, robot),
+                 color_hd=color_hd, color_camera=color_camera)
+
+
+def registered_color(depth: np.ndarray, camera: CameraModel, color: np.ndarray,
+                     color_camera: CameraModel) -> np.ndarray:
+    """The colour image registered to the depth image, shape (h, w, 3), uint8: each
+    depth pixel's point seen in the colour image (nearest pixel; black where the depth
+    has no return or the point is outside the colour image)."""
+    height, width = depth.shape
+    rows, cols = np.nonzero(np.isfinite(depth) & (depth > 0))
+    X_WC = np.asarray(camera.X_WC)
+    points = X_WC[:3, 3] + pixel_rays(camera, rows, cols) * depth[rows, cols, None]
+    uv = project(color_camera, points)
+    u, v = np.floor(uv[:, 0]).astype(int), np.floor(uv[:, 1]).astype(int)
+    inside = (u >= 0) & (u < color.shape[1]) & (v >= 0) & (v < color.shape[0])
+    out = np.zeros((height, width, 3), dtype=np.uint8)
+    out[rows[inside], cols[inside]] = color[v[inside], u[inside]]
+    return out
 
 
 def camera_models(station, context) -> tuple:
@@ -256,10 +315,11 @@ def add_depth_noise(depth: np.ndarray, rng: np.random.Generator,
 
 
 class DepthNoise(LeafSystem):
-    """Adds :func:`add_depth_noise` to a depth image; seeded by ``seed`` and frame time."""
+    """Adds a camera's depth noise (``params``: :func:`add_depth_noise` by default) to a
+    depth image; seeded by ``seed`` and frame time."""
 
     def __init__(self, width: int, height: int, seed: int,
-                 params: DepthNoiseParams = DepthNoiseParams()):
+                 params: DepthNoiseModel = DepthNoiseParams()):
         super().__init__()
         self._seed = seed
         self._params = params
@@ -274,13 +334,13 @@ class DepthNoise(LeafSystem):
         depth = np.array(image.data, copy=False)[:, :, 0]
         frame = int(round(context.get_time() * 1e6))
         rng = np.random.default_rng([self._seed, frame])
-        noisy = add_depth_noise(depth, rng, self._params)
+        noisy = self._params.noisy(depth, rng)
         result = output.get_mutable_value()
         np.array(result.mutable_data, copy=False)[:, :, 0] = noisy
 
 
 def add_color_noise(color: np.ndarray, rng: np.random.Generator,
-                    params: DepthNoiseParams = DepthNoiseParams()) -> np.ndarray:
+                    params: DepthNoiseModel = DepthNoiseParams()) -> np.ndarray:
     """Sensor noise on a colour image, array shape (height, width, channels), uint8."""
     noisy = color.astype(np.float32) + rng.standard_normal(color.shape, dtype=np.float32) * params.color_noise
     return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
@@ -291,7 +351,7 @@ class ColorNoise(LeafSystem):
     ``seed``, frame time and ``stream`` (one per camera, independent of the depth noise)."""
 
     def __init__(self, width: int, height: int, seed: int,
-                 params: DepthNoiseParams = DepthNoiseParams(), stream: int = 1):
+                 params: DepthNoiseModel = DepthNoiseParams(), stream: int = 1):
         super().__init__()
         self._seed = seed
         self._stream = stream

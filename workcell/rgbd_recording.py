@@ -3,7 +3,8 @@ UR driver would publish it (``lfd scene record-bag``, docs/real_camera.md).
 
 Each of ``frames`` frames at 30 Hz (the frames :func:`workcell.camera.capture`
 filters: the same noise, frame by frame) gives a depth image and its CameraInfo, the
-colour camera's image and its CameraInfo, and the arms' JointState; ``/tf_static``
+colour camera's image (through its lens, as a driver's ``image_raw``) and its CameraInfo
+(stating the lens's distortion), and the arms' JointState; ``/tf_static``
 places both cameras' optical frames in the cell's ``world`` frame once, at the start.
 Every message is stamped with its frame's time from ``start_ns`` and received 2 ms
 later. The bag is written in a hidden folder beside ``out`` and moved there whole: a
@@ -103,6 +104,7 @@ def record_scene_bag(station, context, out, *, frames: int = DEFAULT_FRAMES, sto
                              f"another name or remove it")
     start = int(time.time()) * 1_000_000_000 if start_ns is None else int(start_ns)
     depth_camera, color_camera = camera_models(station, context)
+    color_lens = station.scenario.camera.profile.color_distortion  # the colour is written as its lens bends it
     color_topic = topics.color if color_format == "raw" else topics.compressed_color
     plant = station.plant
     plant_context = plant.GetMyContextFromRoot(context)
@@ -148,7 +150,8 @@ def record_scene_bag(station, context, out, *, frames: int = DEFAULT_FRAMES, sto
                                                         frame_id=camera_frames.color))
                 write(topics.color_info, stamp, camera_info_message(color_camera, width=color.shape[1],
                                                                     height=color.shape[0], stamp=stamp,
-                                                                    frame_id=camera_frames.color))
+                                                                    frame_id=camera_frames.color,
+                                                                    distortion=color_lens))
                 write(topics.joints, stamp, _joint_state(stamp, names, np.array(positions)))
         os.rename(partial, out)
     finally:

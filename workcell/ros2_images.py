@@ -13,8 +13,10 @@ Conventions between the two sides:
   images have 0 for no return and +inf for too far (as Drake renders them).
 - ROS puts pixel (u, v)'s centre at (u, v), Drake at (u + 0.5, v + 0.5): a CameraInfo's
   principal point is lfd's ``cx - 0.5``, ``cy - 0.5``.
-- The camera models are pinholes (``plumb_bob`` with zero distortion); a CameraInfo with
-  distortion is refused until lens distortion is modelled.
+- A camera model is a pinhole (its K) and, when the CameraInfo's D is not zero, its lens
+  distortion (:class:`workcell.lens.LensDistortion`: ``plumb_bob`` or
+  ``rational_polynomial``; another model is refused by name), which the reader takes out
+  of the image (:func:`workcell.lens.undistorted`).
 """
 
 from __future__ import annotations
@@ -29,12 +31,13 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from workcell.camera import CameraModel
 from workcell.errors import UserError, clip
+from workcell.lens import DISTORTION_MODELS, LensDistortion
 from workcell.ros2_types import typestore
 
 __all__ = ["IMAGE", "COMPRESSED_IMAGE", "CAMERA_INFO", "TF_MESSAGE", "DEPTH_ENCODINGS", "COLOR_FORMATS",
            "CameraTopics", "CameraFrames", "ImageMessageError", "MAX_IMAGE_SIDE", "header",
            "depth_message", "depth_from_message", "color_message", "color_from_message",
-           "camera_info_message", "camera_model_from_info", "transform_message", "pose_from_transform",
+           "camera_info_message", "camera_model_from_info", "lens_distortion_from_info", "transform_message", "pose_from_transform",
            "stamp_ns"]
 
 IMAGE = "sensor_msgs/msg/Image"
@@ -217,15 +220,18 @@ def _decompressed(message) -> np.ndarray:
                                 f"message is damaged") from err
 
 
-def camera_info_message(camera: CameraModel, *, width: int, height: int, stamp: int, frame_id: str):
-    """The CameraInfo of a pinhole ``camera`` (no distortion: ``plumb_bob``, D zero)."""
+def camera_info_message(camera: CameraModel, *, width: int, height: int, stamp: int, frame_id: str,
+                        distortion: LensDistortion | None = None):
+    """The CameraInfo of ``camera`` (its K) through ``distortion`` (None: a pinhole,
+    ``plumb_bob`` with D zero)."""
     cx, cy = camera.cx - 0.5, camera.cy - 0.5  # ROS: pixel (u, v)'s centre at (u, v)
     k = np.array([camera.fx, 0.0, cx, 0.0, camera.fy, cy, 0.0, 0.0, 1.0])
     p = np.array([camera.fx, 0.0, cx, 0.0, 0.0, camera.fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0])
     types = typestore().types
     roi = types["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
     return types[CAMERA_INFO](header=header(stamp, frame_id), height=height, width=width,
-                              distortion_model="plumb_bob", d=np.zeros(5), k=k, r=np.eye(3).ravel(), p=p,
+                              distortion_model="plumb_bob" if distortion is None else distortion.model,
+                              d=np.zeros(5) if distortion is None else np.asarray(distortion.coefficients, float), k=k, r=np.eye(3).ravel(), p=p,
                               binning_x=0, binning_y=0, roi=roi)
 
 
@@ -235,23 +241,45 @@ def camera_model_from_info(info, X_WC: np.ndarray) -> CameraModel:
     Raises
     ------
     ImageMessageError
-        K not a pinhole's (focal lengths not positive and finite, skew), distortion,
-        binning or a region of interest.
+        K not a pinhole's (focal lengths not positive and finite, skew), binning or a
+        region of interest. Its distortion is :func:`lens_distortion_from_info`'s.
     """
     k = np.asarray(info.k, dtype=float)
     if k.shape != (9,) or not np.all(np.isfinite(k)) or not (k[0] > 0 and k[4] > 0) or k[1] != 0 \
             or tuple(k[6:]) != (0.0, 0.0, 1.0):
         raise ImageMessageError(f"a CameraInfo whose K ({', '.join(f'{v:g}' for v in k[:9])}) is no pinhole camera's "
                                 f"(fx, fy > 0, no skew): calibrate the camera and record its driver's camera_info")
-    d = np.asarray(info.d, dtype=float)
-    if np.any(d != 0):
-        raise ImageMessageError(f"a CameraInfo with lens distortion ({clip(info.distortion_model)}, D = "
-                                f"{', '.join(f'{v:g}' for v in d[:8])}), which lfd does not model yet: record the "
-                                f"driver's rectified images (image_rect topics, D zero)")
     if info.binning_x > 1 or info.binning_y > 1 or info.roi.width or info.roi.height:
         raise ImageMessageError("a CameraInfo with binning or a region of interest, which lfd does not read: record "
                                 "the driver's full images")
     return CameraModel(float(k[0]), float(k[4]), float(k[2]) + 0.5, float(k[5]) + 0.5, X_WC)
+
+
+def lens_distortion_from_info(info) -> LensDistortion | None:
+    """The lens distortion a CameraInfo states: None when D is empty or zero (a pinhole,
+    whatever the model's name).
+
+    Raises
+    ------
+    ImageMessageError
+        A distortion model other than ``plumb_bob`` and ``rational_polynomial`` (named),
+        D of another length than the model's, or not finite.
+    """
+    d = np.asarray(info.d, dtype=float).ravel()
+    model = str(info.distortion_model)
+    if d.size and not np.all(np.isfinite(d)):
+        raise ImageMessageError(f"a CameraInfo whose distortion D is not finite ({clip(model)}): calibrate the "
+                                f"camera and record its driver's camera_info")
+    if not np.any(d != 0):
+        return None
+    if model not in DISTORTION_MODELS:
+        raise ImageMessageError(f"a CameraInfo with the {clip(model)!r} lens distortion model, which lfd does not "
+                                f"undistort (it reads {' and '.join(DISTORTION_MODELS)}): record the driver's "
+                                f"rectified images (image_rect topics, D zero) or calibrate with one of those")
+    if d.size != DISTORTION_MODELS[model]:
+        raise ImageMessageError(f"a CameraInfo with {model} distortion of {d.size} coefficients (it has "
+                                f"{DISTORTION_MODELS[model]}): the camera_info is damaged; record the driver's own")
+    return LensDistortion(model, tuple(float(v) for v in d))
 
 
 def transform_message(X_PC: np.ndarray, *, parent: str, child: str, stamp: int):

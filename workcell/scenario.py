@@ -39,6 +39,7 @@ from workcell._checks import (
     vector,
 )
 from workcell.assembly import DEFAULT_ASSEMBLY, Assembly, load_assembly
+from workcell.camera_profiles import DEFAULT_PROFILE, PROFILES, CameraProfile
 from workcell.cell import DEFAULT_DIRECTIVES, add_cell, reserved_names
 from workcell.errors import clip
 from workcell.grippers import DEFAULT_GRIPPER, GRIPPERS, Gripper, gripper_named
@@ -133,10 +134,12 @@ class Obstacle:
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """The Kinect-like RGB-D camera on the robot's head: depth 512 x 424 (fx = fy = 365
-    px), and the Kinect's own colour camera, 1920 x 1080 (fx = fy = 1066 px, 84 x 54
-    degrees), 5.2 cm beside it. ``width``, ``height`` and ``focal_px`` are the depth
-    camera's (and of the colour image registered to it)."""
+    """The RGB-D camera on the robot's head: its ``profile``
+    (:mod:`workcell.camera_profiles`: ``kinect_v2`` by default, ``realsense_d435``) gives
+    the sensor's noise and lens and the defaults of the rest. The Kinect-like camera's:
+    depth 512 x 424 (fx = fy = 365 px), and the Kinect's own colour camera, 1920 x 1080
+    (fx = fy = 1066 px, 84 x 54 degrees), 5.2 cm beside it. ``width``, ``height`` and
+    ``focal_px`` are the depth camera's (and of the colour image registered to it)."""
 
     enabled: bool = True
     width: int = 512
@@ -148,6 +151,7 @@ class CameraConfig:
     color_width: int = 1920
     color_height: int = 1080
     color_focal_px: float = 1066.0
+    profile: CameraProfile = DEFAULT_PROFILE
 
     @property
     def fov_y_rad(self) -> float:
@@ -239,11 +243,22 @@ def _image_size(where: str, width: int, height: int, keys: str) -> None:
                             f"more memory than rendering it gets")
 
 
+def _profile_defaults(profile: CameraProfile) -> CameraConfig:
+    """The camera settings a profile gives, before the scenario's own keys."""
+    return CameraConfig(width=profile.width, height=profile.height, focal_px=profile.focal_px,
+                        near_m=profile.near_m, far_m=profile.far_m, color_width=profile.color_width,
+                        color_height=profile.color_height, color_focal_px=profile.color_focal_px, profile=profile)
+
+
 def _camera(where: str, data) -> CameraConfig:
-    keys = {"enabled", "width", "height", "focal_px", "near_m", "far_m", "noise",
+    keys = {"enabled", "profile", "width", "height", "focal_px", "near_m", "far_m", "noise",
             "color_width", "color_height", "color_focal_px"}
     check_keys(where, data, set(), keys)
-    default = CameraConfig()
+    name = data.get("profile", DEFAULT_PROFILE.name)
+    if not isinstance(name, str) or name not in PROFILES:
+        raise ScenarioError(f"{where}.profile: {clip(name, 200)!r} is no camera profile lfd knows; name one of "
+                            f"{', '.join(PROFILES)} (a new camera is a profile in workcell/camera_profiles.py)")
+    default = _profile_defaults(PROFILES[name])
 
     def focal(key: str) -> float:
         return bounded(f"{where}.{key}", data.get(key, getattr(default, key)), low=_MIN_FOCAL_PX,
@@ -262,6 +277,7 @@ def _camera(where: str, data) -> CameraConfig:
         color_width=_pixels(where, data, "color_width", default.color_width),
         color_height=_pixels(where, data, "color_height", default.color_height),
         color_focal_px=focal("color_focal_px"),
+        profile=default.profile,
     )
     _image_size(where, camera.width, camera.height, "width x height")
     _image_size(where, camera.color_width, camera.color_height, "color_width x color_height")

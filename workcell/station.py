@@ -71,12 +71,14 @@ from workcell import arm_poses
 from workcell.assembly import ARMS, Assembly, PartSpec
 from workcell.camera import (
     RENDERER_NAME,
+    CameraModel,
     ColorNoise,
     DepthNoise,
     make_cameras,
     make_color_camera,
 )
 from workcell.cell import add_cell
+from workcell.lens import Distort, render_margin
 from workcell.meshes import CONTINUOUS, render_obj, support_points
 from workcell.pictures import OVERVIEW_EYE, OVERVIEW_TARGET
 from workcell.scenario import Scenario, ScenarioError
@@ -432,33 +434,46 @@ def _add_suction(builder, plant, scenario: Scenario, assembly: Assembly, handles
 
 
 def _add_cameras(builder, plant, scene_graph, scenario: Scenario, torso, overview_camera: bool) -> None:
-    """The head camera (depth, registered colour, labels), the colour camera beside it,
-    their noise, and optionally the overview camera."""
+    """The head camera (depth, registered colour, labels), the colour camera beside it
+    (through its lens, when the camera's profile has one), their noise, and optionally
+    the overview camera."""
     camera = scenario.camera
+    profile = camera.profile
     scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams()))
     sensor = _add_sensor(builder, plant, scene_graph, plant.GetFrameByName("camera_optical", torso),
                          make_cameras(camera), "head_camera")
     builder.ExportOutput(sensor.color_image_output_port(), "color_image_ideal")
     builder.ExportOutput(sensor.depth_image_32F_output_port(), "depth_image_ideal")
     builder.ExportOutput(sensor.label_image_output_port(), "label_image")
-    # The Kinect's own colour camera, beside the depth camera (its depth is never read).
+    # The camera's own colour camera, beside the depth camera (its depth is never read).
+    lens = profile.color_distortion
+    color_width, color_height = camera.color_width, camera.color_height
+    pinhole = CameraModel(camera.color_focal_px, camera.color_focal_px, color_width / 2, color_height / 2,
+                          np.eye(4))
+    margin = 0 if lens is None else render_margin(pinhole, lens, color_width, color_height)
     hd_sensor = _add_sensor(builder, plant, scene_graph, plant.GetFrameByName("color_optical", torso),
-                            make_color_camera(camera), "color_camera")
+                            make_color_camera(camera, margin), "color_camera")
+    hd_port = hd_sensor.color_image_output_port()
+    if lens is not None:
+        distort = builder.AddSystem(Distort(pinhole, lens, width=color_width, height=color_height, margin=margin))
+        distort.set_name("color_lens")
+        builder.Connect(hd_port, distort.get_input_port(0))
+        hd_port = distort.get_output_port(0)
     if overview_camera:
         _add_overview_camera(builder, scene_graph)
+    noise_model = profile.depth_noise(camera.focal_px)
     depth = sensor.depth_image_32F_output_port()
     if camera.noise:
-        noise = builder.AddSystem(DepthNoise(camera.width, camera.height, scenario.seed))
+        noise = builder.AddSystem(DepthNoise(camera.width, camera.height, scenario.seed, noise_model))
         noise.set_name("depth_noise")
         builder.Connect(depth, noise.get_input_port(0))
         depth = noise.get_output_port(0)
     builder.ExportOutput(depth, "depth_image")
-    for colour_sensor, size, stream, name in (
-            (sensor, (camera.width, camera.height), 1, "color_image"),
-            (hd_sensor, (camera.color_width, camera.color_height), 2, "color_image_hd")):
-        port = colour_sensor.color_image_output_port()
+    for port, size, stream, name in (
+            (sensor.color_image_output_port(), (camera.width, camera.height), 1, "color_image"),
+            (hd_port, (color_width, color_height), 2, "color_image_hd")):
         if camera.noise:
-            noise = builder.AddSystem(ColorNoise(*size, scenario.seed, stream=stream))
+            noise = builder.AddSystem(ColorNoise(*size, scenario.seed, noise_model, stream=stream))
             noise.set_name(f"{name}_noise")
             builder.Connect(port, noise.get_input_port(0))
             port = noise.get_output_port(0)
