@@ -1,19 +1,7 @@
-# The default scenario: the scene of the demonstrations (the paper's Fig. 2b).
-# Units are metres and degrees. Every key but `parts` may be left out; the values
-# below are the defaults where one exists.
-
-# Model files, as package://lfd_models/... URLs or file paths: the cell (Drake model
-# directives: torso, table, both UR10s and their grippers, where they and the head
-# camera are mounted) and the product's catalogue.
-models:
-  directives: package://lfd_models/cell/dual_ur10.dmd.yaml      # the cell
-  assembly: package://lfd_models/assembly/assembly.yaml         # parts, goal, task order
-  # gripper: double_cup   # both arms' gripper by name (workcell/grippers): suction_cup (one
-  #                       # 40 mm cup) or double_cup (two 20 mm cups); left out: the cell's own
-
-# Where each part lies on the table: `xy` of its centre (m), `yaw_deg` about the
-# table normal, optional `z` of its centre (m; left out: resting on the table).
-# A part may be left out (it is then missing from the scene).
+# The demonstration scene (default.yaml) seen by a RealSense D435-like stereo camera
+# instead of the Kinect-like one: depth 848 x 480, colour 1280 x 720 through its lens
+# (docs/cell.md). `lfd evaluate --scenario` of this file randomises it with this camera.
+# Same keys as default.yaml.
 parts:
   base_part: {xy: [0.80, 0.00], yaw_deg: 0}
   top_part: {xy: [0.62, 0.38], yaw_deg: 0}
@@ -21,21 +9,7 @@ parts:
   left_side_part: {xy: [0.95, 0.40], yaw_deg: 0}
   right_side_part: {xy: [0.95, -0.40], yaw_deg: 0}
 
-# What is no part of the assembly (a tool left on the table), each of one shape: a box
-# (`size`) or a mesh (`mesh`), never both:
-#   - {name: toolbox, xy: [0.8, 0.3], yaw_deg: 10, size: [0.25, 0.1, 0.12]}
-#   - {name: drill, xy: [0.70, -0.19], yaw_deg: -30, mesh: package://lfd_models/obstacles/drill.obj}
-# `size` is [length x, width y, height z] in metres (5 mm to 1.5 m a side). `mesh` is an
-# OBJ or STL file in metres (5 mm to 1 m a side, closed), a name inside this file's folder
-# or a package://lfd_models/ URL; `xy` and `z` place the centre of its bounding box.
-# lfd believes an obstacle to be its upright bounding box (what the camera measures).
-obstacles: []
-
-# The Kinect-like RGB-D camera on the robot's head.
 camera:
-  enabled: true
   profile: realsense_d435
-  noise: true       # depth noise growing with distance, unreliable edge pixels; colour noise
 
-time_step: 0.003    # s, of the discrete (SAP) plant
-seed: 0             # seeds every random choice (sensor noise, ...)
+seed: 0
