@@ -1,6 +1,6 @@
 """Perception: time per frame and accuracy over seeded random scenes, beside Open3D.
 
-    python bench/bench_perception.py [--scenes N] [--first-seed S] [--frames K]
+    python bench/bench_perception.py [--scenes N] [--first-seed S] [--frames K] [--profile P] [--bag]
 
 Scenes are seeded S, S + 1, ... (S = 0 by default: seeds 0..99 are the measure; other
 seeds, e.g. --first-seed 100, check that nothing was tuned to those). Each scene: the
@@ -8,6 +8,11 @@ default scene with parts moved up to 10 cm and turned up to 45 degrees,
 0-2 obstacles, noise on, no part hidden from the camera. Ours: workcell.perception on
 the K-frame median depth and the colour camera's frame, then identification and the
 known-size refinement; and the same on depth alone (what the colour adds).
+``--profile`` names the head camera's profile (``kinect_v2``, the default, or
+``realsense_d435``: docs/cell.md); ``--bag`` also records each scene as a rosbag2
+(``lfd scene record-bag``: 32FC1 depth, raw colour) and perceives it through the bag
+reader, timing the reading (decoding, the median, the self-filter's rendering, the
+undistortion) and the undistortion of the colour frame alone.
 Beside it, when installed (``pip install open3d``), what a user would otherwise write
 with Open3D on the same point cloud: RANSAC plane, DBSCAN clusters above it, and each
 cluster's minimal oriented bounding box. Accuracy is against the plant's true poses;
@@ -20,19 +25,27 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import tempfile
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
 import workcell
 from lfd.identification import identify
-from workcell import build_station, load_scenario
+from lfd.rgbd_bags import read_bag_picture
+from workcell import build_station, load_scenario, parse_scenario
 from workcell.camera import DEFAULT_FRAMES, capture
+from workcell.camera_profiles import PROFILES
+from workcell.lens import undistorted
 from workcell.objects import canonical_box, scene_objects, symmetric_yaw_difference
 from workcell.perception import perceive_frame
 from workcell.perception.table import back_project
+from workcell.rgbd_recording import record_scene_bag
+from workcell.scenario import DEFAULT_SCENARIO
 from workcell.scenes import random_scene
+from workcell.yaml_files import read_yaml
 
 
 def open3d_clusters(frame, table_threshold=0.008) -> list:
@@ -126,11 +139,39 @@ def _stats() -> dict:
             "obstacles_right": 0, "obstacles": 0}
 
 
+def base_scenario(profile: str | None):
+    """The default scene, with the head camera of ``profile`` (None: the scenario's own)."""
+    if profile is None:
+        return load_scenario()
+    data = read_yaml(DEFAULT_SCENARIO)
+    data["camera"] = {"profile": profile}  # the profile's sizes, not the Kinect's written there
+    return parse_scenario(data, source=str(DEFAULT_SCENARIO))
+
+
+def bag_frame(station, context, scenario, frames: int, folder: Path, stats) -> object:
+    """The scene recorded as a bag and read back: the frame, its reading and undistortion
+    times into ``stats``."""
+    bag = folder / f"scene_{scenario.seed}"
+    record_scene_bag(station, context, bag, frames=frames, start_ns=1_765_000_000 * 1_000_000_000)
+    start = time.perf_counter()
+    picture = read_bag_picture(bag, models=scenario.models, frames=frames)
+    stats["read"].append(time.perf_counter() - start)
+    lens = scenario.camera.profile.color_distortion
+    if lens is not None:
+        start = time.perf_counter()
+        undistorted(picture.frame.color_hd, picture.frame.color_camera, lens)
+        stats["undistort"].append(time.perf_counter() - start)
+    return picture.frame
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenes", type=int, default=100)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--frames", type=int, default=DEFAULT_FRAMES)
+    parser.add_argument("--profile", choices=sorted(PROFILES), default=None,
+                        help="the head camera's profile (default: the default scene's, kinect_v2)")
+    parser.add_argument("--bag", action="store_true", help="also perceive each scene through a recorded bag")
     args = parser.parse_args()
     try:
         import open3d  # noqa: F401
@@ -138,12 +179,14 @@ def main() -> None:
         with_open3d = True
     except ImportError:
         with_open3d = False
-    base = load_scenario()
+    base = base_scenario(args.profile)
     default = build_station(base)
     originals = scene_objects(default, default.create_context())
     camera_xyz = default.plant.GetFrameByName("camera_optical").CalcPoseInWorld(
         default.plant.CreateDefaultContext()).translation()
-    ours, depth_only, theirs = _stats(), _stats(), _stats()
+    ours, depth_only, theirs, bagged = _stats(), _stats(), _stats(), _stats()
+    bagged.update(read=[], undistort=[])
+    folder = Path(tempfile.mkdtemp(prefix="bench_perception_"))
     for seed in range(args.first_seed, args.first_seed + args.scenes):
         scenario = random_scene(base, np.random.default_rng(seed), camera_xyz=camera_xyz).with_seed(seed)
         station = build_station(scenario)
@@ -154,9 +197,14 @@ def main() -> None:
         measure(replace(frame, color_hd=None), scenario, truth, originals, depth_only)
         if with_open3d:
             measure_open3d(frame, scenario, truth, theirs)
+        if args.bag:
+            measure(bag_frame(station, context, scenario, args.frames, folder, bagged), scenario, truth, originals,
+                    bagged)
+    camera = base.camera
     print(f"perception from {os.path.dirname(os.path.dirname(workcell.__file__))}")
-    print(f"{args.scenes} scenes (seeds {args.first_seed}..{args.first_seed + args.scenes - 1}), "
-          f"{args.frames}-frame median depth 512 x 424, one colour frame 1920 x 1080")
+    print(f"{args.scenes} scenes (seeds {args.first_seed}..{args.first_seed + args.scenes - 1}), camera "
+          f"{camera.profile.name}: {args.frames}-frame median depth {camera.width} x {camera.height}, one colour "
+          f"frame {camera.color_width} x {camera.color_height}")
     line("ours (identified)", ours, ours["parts"])
     print(f"{'':<22} obstacles reported as obstacles: {ours['obstacles_right']}/{ours['obstacles']}")
     line("ours, depth alone", depth_only, depth_only["parts"])
@@ -165,6 +213,13 @@ def main() -> None:
     else:
         print("open3d is not installed: pip install open3d to run the baseline beside ours")
     print(colour_time_line(ours, theirs if with_open3d else None))
+    if args.bag:
+        line("ours, through a bag", bagged, bagged["parts"])
+        read_ms = 1000 * np.median(bagged["read"])
+        text = f"per scene reading the bag ({args.frames} depth frames, one colour frame): {read_ms:.1f} ms"
+        if bagged["undistort"]:
+            text += f", of which undistorting the colour frame {1000 * np.median(bagged['undistort']):.1f} ms"
+        print(text)
 
 
 def colour_time_line(ours, theirs=None) -> str:
