@@ -16,7 +16,8 @@ steps (:class:`workcell.suction.Suction`), as the executor runs it.
 outputs: ``plant_state``, ``body_poses``, ``held`` (part index per cup, -1 none),
 ``contact_results`` (of the state now: evaluating it solves the contact problem of the next
 step), ``color_image`` and ``depth_image`` (noisy when the scenario says),
-``color_image_hd`` (the colour camera's full resolution, noisy likewise),
+``color_image_hd`` (the colour camera's full resolution, through its lens when the camera's
+profile has one, noisy likewise),
 ``color_image_ideal``, ``depth_image_ideal``, ``label_image`` (render label = plant body index), ``query_object``.
 """
 
