@@ -99,12 +99,21 @@ def test_stereo_noise_grows_with_the_square_of_the_distance():
     assert spreads[2.0] / spreads[1.0] == pytest.approx(4.0, rel=0.03)
 
 
+def _edges(depth: np.ndarray, jump: float) -> np.ndarray:
+    """The pixels whose 4-neighbourhood spans a depth step above ``jump`` (m)."""
+    valid = np.isfinite(depth) & (depth > 0)
+    padded = np.pad(np.where(valid, depth, np.nan), 1, constant_values=np.nan)
+    around = np.stack([padded[1:-1, 1:-1], padded[:-2, 1:-1], padded[2:, 1:-1], padded[1:-1, :-2], padded[1:-1, 2:]])
+    with np.errstate(invalid="ignore"):
+        return valid & (np.fmax.reduce(around) - np.fmin.reduce(around) > jump)
+
+
 def test_the_simulators_stereo_noise_is_the_model_about_the_exact_depth(realsense):
     _, station, context = realsense
     ideal = np.array(station.diagram.GetOutputPort("depth_image_ideal").Eval(context).data)[:, :, 0]
     noisy = np.array(station.diagram.GetOutputPort("depth_image").Eval(context).data)[:, :, 0]
-    seen = np.isfinite(ideal) & (ideal > 0) & (noisy > 0)
     noise = REALSENSE_D435.depth_noise(440.0)
+    seen = np.isfinite(ideal) & (ideal > 0) & (noisy > 0) & ~_edges(ideal, noise.edge_jump)
     normalised = (noisy[seen] - ideal[seen]) / noise.sigma_at(ideal[seen])
     assert np.std(normalised) == pytest.approx(1.0, rel=0.03) and abs(np.mean(normalised)) < 0.02
 
@@ -122,13 +131,16 @@ def test_the_second_imagers_shadow_is_a_band_left_of_a_box():
 
 
 def test_the_simulators_shadows_lie_left_of_the_parts(realsense):
-    """On the table, every pixel the simulated camera loses to the shadow has something
+    """The simulated camera loses its shadow's pixels; on the table each has something
     nearer just to its right (a part's left edge), nothing nearer on its left. (Nearer
-    than the table, the robot's steep faces turned from the second imager read 0 too.)"""
+    than the table, the robot's steep faces turned from the second imager are shadowed
+    too.)"""
     _, station, context = realsense
     ideal = np.array(station.diagram.GetOutputPort("depth_image_ideal").Eval(context).data)[:, :, 0]
     noisy = np.array(station.diagram.GetOutputPort("depth_image").Eval(context).data)[:, :, 0]
-    lost = np.isfinite(ideal) & (ideal > 1.0) & (noisy == 0)
+    shadow = stereo_shadow(ideal, focal_px=440.0, baseline_m=0.050)
+    assert np.all(noisy[shadow] == 0)
+    lost = shadow & (ideal > 1.0) & ~_edges(ideal, 0.02)
     assert 20 < np.count_nonzero(lost)
     rows, cols = np.nonzero(lost)
     for row, col in zip(rows, cols):
@@ -137,6 +149,21 @@ def test_the_simulators_shadows_lie_left_of_the_parts(realsense):
         left = ideal[row, max(col - 40, 0):col]
         # Nothing nearer just left of it: the band is the left side's, not the right's.
         assert not np.any(np.isfinite(left[-1:]) & (left[-1:] > 0) & (left[-1:] < ideal[row, col] - 0.05))
+
+
+def test_a_stereo_edge_reads_the_nearer_depth_or_nothing():
+    """Across a depth step the match takes the nearer surface (the foreground fattens)
+    or fails (0), about half the time each; off the step the depth is the surface's."""
+    depth = np.full((40, 100), 2.0, dtype=np.float32)
+    depth[10:30, 50:70] = 1.0
+    noise = StereoDepthNoise(focal_px=440.0)
+    noisy = add_stereo_depth_noise(depth, np.random.default_rng(3), noise)
+    edge = _edges(depth, noise.edge_jump) & ~stereo_shadow(depth, focal_px=440.0, baseline_m=0.050)
+    read = noisy[edge]
+    assert 0.3 < np.mean(read == 0) < 0.7
+    assert np.all(np.abs(read[read > 0] - 1.0) < 5 * noise.sigma_at(1.0))
+    off = ~_edges(depth, noise.edge_jump) & (noisy > 0)
+    assert np.all(np.abs(noisy[off] - depth[off]) < 5 * noise.sigma_at(depth[off]))
 
 
 def _brown_conrady(x: np.ndarray, y: np.ndarray, d: tuple) -> tuple:

@@ -9,8 +9,9 @@
 - ``realsense_d435``: an Intel RealSense D435-like active stereo camera: depth 848 x 480
   at 440 px (88 x 57 degrees), colour 1280 x 720 at 920 px (70 x 43 degrees) through a
   lens with Brown-Conrady distortion (``plumb_bob``) that the simulator applies and the
-  CameraInfo states; depth noise from the 0.08 px disparity over a 50 mm baseline and the
-  second imager's shadow beside each depth step (:mod:`workcell.stereo_depth`). Its depth
+  CameraInfo states; depth noise from the 0.08 px disparity over a 50 mm baseline, edge
+  pixels matched across the step and the second imager's shadow beside each depth step
+  (:mod:`workcell.stereo_depth`). Its depth
   has no colour of its own: the colour registered to it is the colour camera's,
   undistorted and reprojected through the depth (:func:`workcell.camera.registered_color`,
   as a driver's ``align_depth`` does).

@@ -13,6 +13,9 @@ A stereo camera measures the disparity ``d = f * b / z`` (px) between its two im
   This is a band on the left of each step down in depth, ``f * b * (1/z_near - 1/z_far)``
   px wide (the difference of the two surfaces' disparities). The projector sits between
   the imagers; its shadow lies within that band.
+- **Edges.** The matching window straddles a depth step: a pixel whose neighbourhood spans
+  more than ``edge_jump`` takes the nearer surface's depth (the foreground fattens) or,
+  as often, no match at all (0).
 
 Out of range stays as the renderer gives it (0 too near, +inf too far).
 """
@@ -41,6 +44,9 @@ class StereoDepthNoise:
         Between the two imagers (m); the second imager is at +x of the reference.
     subpixel_sigma_px : float
         The disparity's standard deviation (px).
+    edge_jump : float
+        A pixel whose 4-neighbourhood spans a depth step this large (m) is matched
+        across the edge: 0 with probability ``edge_dropout``, else the nearer depth.
     color_noise : float
         Levels of 255, standard deviation per colour channel.
     """
@@ -48,6 +54,8 @@ class StereoDepthNoise:
     focal_px: float
     baseline_m: float = 0.050
     subpixel_sigma_px: float = 0.08
+    edge_jump: float = 0.02  # m; a depth step this large across a pixel's 4-neighbourhood
+    edge_dropout: float = 0.5  # probability that such a pixel reads 0 (else the nearer depth)
     color_noise: float = 3.0
 
     def sigma_at(self, z):
@@ -95,7 +103,15 @@ def add_stereo_depth_noise(depth: np.ndarray, rng: np.random.Generator, params: 
     (h, w), metres: float32, shadowed pixels 0."""
     out = depth.astype(np.float32, copy=True)
     valid = np.isfinite(out) & (out > 0)
+    # Across a step, the match takes the nearer surface (or fails, below).
+    finite = np.pad(np.where(valid, depth, np.nan), 1, constant_values=np.nan)
+    around = np.stack([finite[1:-1, 1:-1], finite[:-2, 1:-1], finite[2:, 1:-1], finite[1:-1, :-2], finite[1:-1, 2:]])
+    with np.errstate(invalid="ignore"):
+        hi, lo = np.fmax.reduce(around), np.fmin.reduce(around)
+    edge = valid & (hi - lo > params.edge_jump)
+    out[edge] = lo[edge]
     z = out[valid].astype(np.float64)
     out[valid] += (rng.standard_normal(z.size) * params.sigma_at(z)).astype(np.float32)
+    out[edge & (rng.random(out.shape) < params.edge_dropout)] = 0.0
     out[stereo_shadow(depth, focal_px=params.focal_px, baseline_m=params.baseline_m)] = 0.0
     return out

@@ -36,8 +36,9 @@ obstacles: []
 # below are its own), a Kinect for Xbox One: time-of-flight depth, noise 1.5 mm x z^2,
 # unreliable edge pixels; or realsense_d435, a RealSense D435-like stereo camera: depth
 # 848 x 480 at 440 px (88 x 57 degrees), colour 1280 x 720 at 920 px (70 x 43 degrees)
-# through a lens with plumb_bob distortion, stereo noise z^2 x 0.08 px / (f x 50 mm) and
-# a shadow band left of each depth step (realsense_d435.yaml; workcell/camera_profiles.py).
+# through a lens with plumb_bob distortion, stereo noise z^2 x 0.08 px / (f x 50 mm),
+# unreliable edge pixels and a shadow band left of each depth step (realsense_d435.yaml;
+# workcell/camera_profiles.py).
 camera:
   enabled: true
   profile: kinect_v2
