@@ -1,6 +1,7 @@
 """The head camera's profiles (docs/cell.md): the RealSense D435-like one's sizes,
-intrinsics and lens, its stereo noise and shadows, a distorted colour image undistorted
-from a bag, perception on it; an unknown profile refused."""
+intrinsics and lens, its stereo noise, edges and shadows, a distorted colour image
+undistorted from a bag, a CameraInfo's distortion models, perception on it; an unknown
+profile refused."""
 
 from __future__ import annotations
 
@@ -16,11 +17,13 @@ from lfd.bag_files import deserialized, open_bag, raw_messages, topic_connection
 from lfd.identification import identify
 from lfd.rgbd_bags import read_bag_picture
 from workcell import load_scenario, parse_scenario
-from workcell.camera import capture
+from workcell.camera import CameraModel, capture
 from workcell.camera_profiles import PROFILES, REALSENSE_D435
+from workcell.lens import LensDistortion
 from workcell.objects import scene_objects, symmetric_yaw_difference
 from workcell.perception import perceive_frame
 from workcell.rgbd_recording import record_scene_bag
+from workcell.ros2_images import ImageMessageError, camera_info_message, lens_distortion_from_info
 from workcell.scenario import DEFAULT_SCENARIO, ScenarioError
 from workcell.station import build_station
 from workcell.stereo_depth import StereoDepthNoise, add_stereo_depth_noise, stereo_shadow
@@ -245,3 +248,18 @@ def test_without_noise_the_realsense_depth_is_exact(realsense):
     ideal = np.array(quiet.diagram.GetOutputPort("depth_image_ideal").Eval(context).data)[:, :, 0]
     depth = np.array(quiet.diagram.GetOutputPort("depth_image").Eval(context).data)[:, :, 0]
     np.testing.assert_array_equal(depth, ideal)
+
+
+def test_a_camera_infos_distortion_is_read_by_model_or_refused_by_name():
+    camera = CameraModel(500.0, 500.0, 320.0, 240.0, np.eye(4))
+    rational = LensDistortion("rational_polynomial", (0.1, -0.02, 0.001, 0.0, 0.003, 0.05, -0.01, 0.002))
+    info = camera_info_message(camera, width=640, height=480, stamp=0, frame_id="rgb", distortion=rational)
+    assert lens_distortion_from_info(info) == rational
+    assert lens_distortion_from_info(camera_info_message(camera, width=640, height=480, stamp=0,
+                                                         frame_id="rgb")) is None  # D zero: a pinhole
+    info.distortion_model, info.d = "plumb_bob", np.array([0.1, -0.02, 0.0])
+    with pytest.raises(ImageMessageError, match="plumb_bob distortion of 3 coefficients"):
+        lens_distortion_from_info(info)
+    info.distortion_model, info.d = "equidistant", np.array([0.1, -0.02, 0.01, 0.0])
+    with pytest.raises(ImageMessageError, match="'equidistant' lens distortion model.*plumb_bob and rational_polynomial"):
+        lens_distortion_from_info(info)
