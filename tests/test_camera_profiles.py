@@ -261,5 +261,6 @@ def test_a_camera_infos_distortion_is_read_by_model_or_refused_by_name():
     with pytest.raises(ImageMessageError, match="plumb_bob distortion of 3 coefficients"):
         lens_distortion_from_info(info)
     info.distortion_model, info.d = "equidistant", np.array([0.1, -0.02, 0.01, 0.0])
-    with pytest.raises(ImageMessageError, match="'equidistant' lens distortion model.*plumb_bob and rational_polynomial"):
+    with pytest.raises(ImageMessageError,
+                       match="'equidistant' lens distortion model.*plumb_bob and rational_polynomial"):
         lens_distortion_from_info(info)

@@ -46,7 +46,8 @@ from workcell.lens import undistorted
 __all__ = ["CameraModel", "project", "image_rays", "pixel_rays",
            "DepthNoiseParams", "DepthNoise", "ColorNoise", "make_cameras", "make_color_camera",
            "RENDERER_NAME", "Frame",
-           "capture", "camera_models", "registered_color", "DepthNoiseModel", "depth_frames", "frame_times", "median_depth", "add_depth_noise", "add_color_noise",
+           "capture", "camera_models", "registered_color", "DepthNoiseModel", "depth_frames", "frame_times",
+           "median_depth", "add_depth_noise", "add_color_noise",
            "FRAME_RATE_HZ", "DEFAULT_FRAMES"]
 
 # Depth frames the online phase filters (median): 9 at 30 Hz is 0.3 s of a still scene.

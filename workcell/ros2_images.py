@@ -37,8 +37,8 @@ from workcell.ros2_types import typestore
 __all__ = ["IMAGE", "COMPRESSED_IMAGE", "CAMERA_INFO", "TF_MESSAGE", "DEPTH_ENCODINGS", "COLOR_FORMATS",
            "CameraTopics", "CameraFrames", "ImageMessageError", "MAX_IMAGE_SIDE", "header",
            "depth_message", "depth_from_message", "color_message", "color_from_message",
-           "camera_info_message", "camera_model_from_info", "lens_distortion_from_info", "transform_message", "pose_from_transform",
-           "stamp_ns"]
+           "camera_info_message", "camera_model_from_info", "lens_distortion_from_info", "transform_message",
+           "pose_from_transform", "stamp_ns"]
 
 IMAGE = "sensor_msgs/msg/Image"
 COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
@@ -231,8 +231,8 @@ def camera_info_message(camera: CameraModel, *, width: int, height: int, stamp: 
     roi = types["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
     return types[CAMERA_INFO](header=header(stamp, frame_id), height=height, width=width,
                               distortion_model="plumb_bob" if distortion is None else distortion.model,
-                              d=np.zeros(5) if distortion is None else np.asarray(distortion.coefficients, float), k=k, r=np.eye(3).ravel(), p=p,
-                              binning_x=0, binning_y=0, roi=roi)
+                              d=np.zeros(5) if distortion is None else np.asarray(distortion.coefficients, float),
+                              k=k, r=np.eye(3).ravel(), p=p, binning_x=0, binning_y=0, roi=roi)
 
 
 def camera_model_from_info(info, X_WC: np.ndarray) -> CameraModel:
