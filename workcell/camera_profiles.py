@@ -31,7 +31,7 @@ from workcell.stereo_depth import StereoDepthNoise
 __all__ = ["CameraProfile", "PROFILES", "DEFAULT_PROFILE", "KINECT_V2", "REALSENSE_D435"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CameraProfile:
     """One RGB-D camera's sensors, noise and lens.
 

@@ -74,7 +74,7 @@ def _matrix(fx: float, fy: float, cx: float, cy: float) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8)
-def _undistortion_maps(fx: float, fy: float, cx: float, cy: float, coefficients: tuple, width: int,
+def _undistortion_maps(fx: float, fy: float, cx: float, cy: float, coefficients: tuple, *, width: int,
                        height: int) -> tuple:
     """cv2.initUndistortRectifyMap's (map_x, map_y), each shape (height, width), float32."""
     K = _matrix(fx, fy, cx, cy)
@@ -105,7 +105,7 @@ def undistorted(image: np.ndarray, camera: CameraModel, distortion: LensDistorti
     """
     height, width = image.shape[:2]
     map_x, map_y = _undistortion_maps(camera.fx, camera.fy, camera.cx, camera.cy,
-                                      tuple(float(c) for c in distortion.coefficients), width, height)
+                                      tuple(float(c) for c in distortion.coefficients), width=width, height=height)
     return cv2.remap(image, map_x, map_y, cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 

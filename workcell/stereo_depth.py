@@ -32,7 +32,7 @@ __all__ = ["StereoDepthNoise", "add_stereo_depth_noise", "stereo_shadow"]
 _PIXEL_HALF_WIDTH = 0.5
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class StereoDepthNoise:
     """The depth and colour noise of a D435-like active stereo camera.
 
