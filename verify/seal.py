@@ -12,7 +12,7 @@ from pydrake.math import RigidTransform
 
 from verify.verification import Violation
 from workcell.grippers import Gripper
-from workcell.suction import HeldPart, seal_face, seal_grasp_face
+from workcell.suction import HeldPart, seal_on
 
 __all__ = ["seal_at_grasp"]
 
@@ -37,12 +37,8 @@ def seal_at_grasp(X_TP: RigidTransform, spec, size, gripper: Gripper, *, time_s:
         Its name, for the message.
     """
     params = gripper.suction_params()
-    X_PT = X_TP.inverse()
-    if spec.shape == "mesh":
-        seal = seal_grasp_face(X_PT, HeldPart.of(spec, body_index=0).faces, params)
-    else:
-        seal = seal_face(X_PT, size, params)
-    if seal is not None:
+    faces = HeldPart.of(spec, body_index=0).faces  # None for a box
+    if seal_on(X_TP.inverse(), size=size, faces=faces, params=params) is not None:
         return None
     return Violation(kind="no seal", time_s=time_s,
                      message=f"the {gripper.name} gripper's cups would not seal on {part} at the grasp (each cup "

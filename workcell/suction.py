@@ -29,7 +29,7 @@ from pydrake.systems.framework import LeafSystem
 from workcell.poses import vector_length
 
 __all__ = ["SuctionParams", "SuctionCup", "HeldPart", "Suction", "HeldState", "add_couplings", "coupling_gains",
-           "swing_per_acceleration", "seal_face", "seal_grasp_face", "disc_inside", "CUP_RADIUS"]
+           "swing_per_acceleration", "seal_face", "seal_grasp_face", "seal_on", "disc_inside", "CUP_RADIUS"]
 
 CUP_RADIUS = 0.02  # m: the 40 mm cups of models/suction_gripper
 _FACE_NORMALS = np.vstack([np.eye(3), -np.eye(3)])  # +x, +y, +z, -x, -y, -z
@@ -204,6 +204,13 @@ def seal_grasp_face(X_PT: RigidTransform, faces, params: SuctionParams):
                 and all(disc_inside(centre, radius, polygon) for centre, radius in cups):
             best = gap
     return None if best is None else (np.array([0.0, 0.0, 1.0]), best)
+
+
+def seal_on(X_PT: RigidTransform, *, size, faces, params: SuctionParams):
+    """The face a cup at ``X_PT`` seals on, by the part's shape: a box of ``size`` (any
+    face, :func:`seal_face`) when ``faces`` is None, else a mesh part's grasp faces
+    (:func:`seal_grasp_face`). (normal, gap) or None."""
+    return seal_face(X_PT, size, params) if faces is None else seal_grasp_face(X_PT, faces, params)
 
 
 def _cup_centres(X_PT: RigidTransform, params: SuctionParams) -> list[np.ndarray]:
@@ -387,8 +394,7 @@ class Suction:
             if k in taken:
                 continue
             X_PT = plant.EvalBodyPoseInWorld(plant_context, plant.get_body(part.body_index)).inverse() @ X_WT
-            seal = (seal_face(X_PT, part.size, self.params) if part.faces is None
-                    else seal_grasp_face(X_PT, part.faces, self.params))
+            seal = seal_on(X_PT, size=part.size, faces=part.faces, params=self.params)
             if seal is not None and (best is None or abs(seal[1]) < abs(best[1][1])):
                 best = (k, seal, X_PT)
         if best is None:
