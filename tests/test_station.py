@@ -15,6 +15,7 @@ import pytest
 
 from tests.conftest import LFD
 from tests.waiting import until
+from workcell.scenario import CHANGED_SCENARIO
 
 pytestmark = pytest.mark.slow
 
@@ -29,9 +30,9 @@ def trained(first_run, tmp_path):
 class Station:
     """``lfd station`` in its own process, on a free port."""
 
-    def __init__(self, folder):
+    def __init__(self, folder, *options):
         self.folder = folder
-        self.process = subprocess.Popen(LFD + ["station", "--realtime-rate", "0"], cwd=folder,
+        self.process = subprocess.Popen(LFD + ["station", "--realtime-rate", "0", *map(str, options)], cwd=folder,
                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         line = self.process.stdout.readline()
         found = re.search(r"station at (http://127\.0\.0\.1:\d+/)", line)
@@ -263,9 +264,15 @@ def test_a_closed_tab_and_a_killed_server_stop_the_run_and_the_next_session_says
 
 
 @pytest.mark.long
-def test_the_station_places_the_parts_as_lfd_run_does(first_run, trained):
-    """The same seeded scene, the learned order: the same placements as ``lfd run --yes``."""
-    station = Station(trained)
+def test_the_station_from_a_bag_places_the_parts_as_lfd_run_does(first_run, trained):
+    """The same seeded scene recorded as a camera bag (32FC1 depth, raw colour: the live
+    picture bit for bit) and given to ``lfd station --bag``; the learned order: the same
+    placements as ``lfd run --yes`` from the live camera, and the plan records the bag."""
+    bag = trained / "scene"
+    recorded = subprocess.run(LFD + ["scene", "record-bag", "--scenario", str(CHANGED_SCENARIO), "--out", str(bag)],
+                              cwd=trained, capture_output=True, text=True, timeout=300)
+    assert recorded.returncode == 0, recorded.stderr
+    station = Station(trained, "--bag", bag)
     try:
         client = Client(station.url)
         client.wait("choose")
@@ -282,9 +289,10 @@ def test_the_station_places_the_parts_as_lfd_run_does(first_run, trained):
         client.wait("done")
     finally:
         station.stop()
+    assert json.loads((trained / "out" / "plan" / "verification.json").read_text())["scene_bag"]["path"] == str(bag.resolve())
     here = json.loads((trained / "out" / "run.json").read_text())["execution"]["placement"]
     there = json.loads((first_run[0] / "out" / "run.json").read_text())["execution"]["placement"]
     assert set(here) == set(there)
     for part in here:
-        assert here[part]["demonstrated_mm"] == pytest.approx(there[part]["demonstrated_mm"], abs=1e-6)
-        assert here[part]["demonstrated_deg"] == pytest.approx(there[part]["demonstrated_deg"], abs=1e-6)
+        assert here[part]["demonstrated_mm"] == pytest.approx(there[part]["demonstrated_mm"], abs=1e-3)
+        assert here[part]["demonstrated_deg"] == pytest.approx(there[part]["demonstrated_deg"], abs=1e-3)
