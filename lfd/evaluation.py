@@ -179,6 +179,15 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
                         clock=clock, adaptation=AdaptationParameters(lift=job.lift))
     record = _scene_record(job, clock.seconds)
     try:
+        return _evaluated(phase, record, clock=clock, job=job)
+    except (Exception, SystemExit) as err:  # pydrake reports a failed Drake check as SystemExit
+        record.update(crashed_record(job, _error_words(err), stage=clock.current))
+        record["seconds"] = dict(clock.seconds, total=time.perf_counter() - clock.start)
+        return record
+
+
+def _evaluated(phase: OnlinePhase, record: dict, *, clock: StageClock, job: SceneJob) -> dict:
+    try:
         scene = phase.perceive()
         record["obstacles_perceived"] = len(scene.obstacles)
         plan = phase.plan(scene, list(job.order))
@@ -207,12 +216,15 @@ def _scene_record(job: SceneJob, seconds: dict) -> dict:
             "seconds": seconds}
 
 
-def crashed_record(job: SceneJob, how: str) -> dict:
+def crashed_record(job: SceneJob, how: str, *, stage: str | None = None) -> dict:
     """The record of a scene that stopped with an error, or whose process died, before
-    it ended (outcome ``crashed``); ``how`` says what happened."""
+    it ended (outcome ``crashed``); ``how`` says what happened, ``stage`` (``crashed_in``)
+    the stage it stopped in, when known."""
     record = _scene_record(job, {})
     record["outcome"] = "crashed"
-    record["reason"] = f"the scene stopped before it ended: {how}"
+    where = f" in {stage}" if stage else ""
+    record["reason"] = f"the scene stopped{where} before it ended: {how}"
+    record["crashed_in"] = stage
     if job.hazard is not None:
         record["hazard_named"] = False
     return record

@@ -110,21 +110,25 @@ class StageClock:
     """Wall time per stage of a run, booked in one place.
 
     ``check`` runs after every stage (``lfd run`` raises a Ctrl-C there that a callback
-    from Drake's C++ code swallowed).
+    from Drake's C++ code swallowed). ``current`` names the stage under way, and after a
+    stage raised, that stage.
     """
 
     def __init__(self, check=None):
         self.start = time.perf_counter()
         self.seconds: dict = {}
         self.check = check or (lambda: None)
+        self.current: str | None = None  # the stage under way, or the one an error ended
 
     @contextmanager
     def stage(self, name: str):
         started = time.perf_counter()
+        self.current = name
         try:
             yield
         finally:
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - started
+        self.current = None  # not reached when the stage raised: it stays the one that did
         self.check()
 
     def elapsed(self) -> str:

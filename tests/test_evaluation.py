@@ -131,7 +131,8 @@ def test_the_workers_of_a_killed_command_stop_with_it():
 def test_a_scene_that_kills_its_worker_is_marked_crashed_and_the_others_go_on(trained, default_scenario):
     """Drake stops on a box of negative size (a wrong measurement once gave one, and the
     whole evaluation ended there): that scene is recorded as crashed, with Drake's words,
-    and the other scenes still get theirs."""
+    the stage it reached and the time of every stage so far, and the other scenes still
+    get theirs."""
     from dataclasses import replace
 
     from lfd.database import RobotDatabase
@@ -151,6 +152,10 @@ def test_a_scene_that_kills_its_worker_is_marked_crashed_and_the_others_go_on(tr
     records = evaluate(model_to_record(model), originals, jobs, workers=2)
     assert [r["index"] for r in records] == [0, 1]
     assert records[0]["outcome"] == "crashed" and "Box" in records[0]["reason"]
+    # The stage it stopped in, named in its reason, and every stage's time so far.
+    crashed_in = records[0]["crashed_in"]
+    assert crashed_in in records[0]["seconds"] and records[0]["seconds"]["total"] >= records[0]["seconds"][crashed_in]
+    assert f"stopped in {crashed_in} before it ended" in records[0]["reason"]
     assert records[1]["outcome"].startswith("refused")
 
 

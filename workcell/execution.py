@@ -29,6 +29,7 @@ from workcell.resting import CHECK_PERIOD as RESTING_CHECK_PERIOD
 from workcell.resting import RestingBodies
 from workcell.scenario import Scenario
 from workcell.station import REST_CONFIGURATION, Station, build_station, goal_twins
+from workcell.suction import COUPLING_CHECK_PERIOD
 
 __all__ = [
     "SuctionEvent",
@@ -251,6 +252,7 @@ class Executor:
         self._query_port = station.diagram.GetOutputPort("query_object")
         self._station_context = station.diagram.GetMyContextFromRoot(self.context)
         self._next_contact_check = 0.0
+        self._next_coupling_check = 0.0
         self._next_resting_check = math.inf  # set by advance_to when bodies rest
         self._schedule = _suction_trajectory(plan.suction)
         self._on_segments = _on_segments(self._schedule)
@@ -336,7 +338,8 @@ class Executor:
 
         In strides between the simulator's steps: the suction before each step in which a
         cup is On or holds a part (:meth:`workcell.suction.Suction.update`), a look at the
-        contacts every ``CONTACT_CHECK_PERIOD`` and, with ``rest_bodies``, at what rests
+        contacts every ``CONTACT_CHECK_PERIOD``, the cups' couplings kept clear of gimbal
+        lock every ``COUPLING_CHECK_PERIOD`` and, with ``rest_bodies``, at what rests
         every ``RESTING_CHECK_PERIOD`` from now (no Python runs at the other steps but the
         stop's monitor)."""
         if self._resting is not None:
@@ -349,13 +352,16 @@ class Executor:
             if self.time >= self._next_contact_check:
                 self._record_contacts()
                 self._next_contact_check = self.time + CONTACT_CHECK_PERIOD
+            if self.time >= self._next_coupling_check:
+                self.station.suction.keep_clear_of_gimbal_lock(self.context)
+                self._next_coupling_check = self.time + COUPLING_CHECK_PERIOD
             # Halfway between two steps: the step at look * h is the one still to come.
             if self.time >= (self._look - 0.5) * h:  # reached: the look is a step, not inf
                 step = int(self._look)
                 self.station.suction.update(self.context, self._command(step))
                 self._look = self._next_suction_look(step + 1)
             self.simulator.AdvanceTo(min(t, self._next_contact_check, self._next_resting_check,
-                                         (self._look - 0.5) * h))
+                                         self._next_coupling_check, (self._look - 0.5) * h))
         return not self.halted
 
     def _command(self, k: int) -> np.ndarray:

@@ -29,9 +29,15 @@ from pydrake.systems.framework import LeafSystem
 from workcell.poses import vector_length
 
 __all__ = ["SuctionParams", "SuctionCup", "HeldPart", "Suction", "HeldState", "add_couplings", "coupling_gains",
-           "swing_per_acceleration", "seal_face", "seal_grasp_face", "seal_on", "disc_inside", "CUP_RADIUS"]
+           "swing_per_acceleration", "seal_face", "seal_grasp_face", "seal_on", "disc_inside", "CUP_RADIUS",
+           "COUPLING_CHECK_PERIOD"]
 
 CUP_RADIUS = 0.02  # m: the 40 mm cups of models/suction_gripper
+COUPLING_CHECK_PERIOD = 0.05  # s: at most this long between two Suction.keep_clear_of_gimbal_lock
+# A slack coupling's pitch past this is set back to 0. 60 degrees from gimbal lock and
+# checked every COUPLING_CHECK_PERIOD, it stays clear of it as long as the cup turns
+# against the part at less than 20 rad/s (a UR10's wrist turns at most 3.2 rad/s).
+_REALIGN_SIN_PITCH = 0.5  # sin(30 degrees)
 _FACE_NORMALS = np.vstack([np.eye(3), -np.eye(3)])  # +x, +y, +z, -x, -y, -z
 
 
@@ -58,6 +64,9 @@ class SuctionParams:
     max_force : float
         N; the gripper's holding force, all cups together (one 40 mm cup at -0.7 bar:
         about 88 N).
+    max_peel_deg : float
+        A held part twisted on its cup by more than this has peeled the seal open and
+        falls (:meth:`Suction.keep_clear_of_gimbal_lock`).
     cups : tuple of (x, y, radius)
         m; each cup's centre in the TCP frame's xy and its radius: on a box every cup's
         centre must lie over the face, on a mesh part's grasp face every cup's disc.
@@ -71,6 +80,7 @@ class SuctionParams:
     stability_margin: float = 0.5
     max_force: float = 88.0
     cups: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, CUP_RADIUS),)
+    max_peel_deg: float = 45.0
 
 
 @dataclass(frozen=True)
@@ -379,6 +389,43 @@ class Suction:
                     held[i], changed = float(k), True
                     taken.add(k)
         if changed:
+            self.held_state.set_held(held_context, held, lost)
+
+    def keep_clear_of_gimbal_lock(self, context) -> None:
+        """Keep every coupling far from the pitch of 90 degrees where Drake's
+        ``LinearBushingRollPitchYaw`` cannot tell its angle rates and stops the simulation
+        (gimbal lock). ``context`` is the root context, between two steps; whoever steps
+        calls this at least every :data:`COUPLING_CHECK_PERIOD` s of simulated time, as
+        :class:`workcell.execution.Executor` does.
+
+        A slack coupling (a cup that does not hold that part: every gain zero, no force
+        at any angle) whose frames have turned past a pitch of 30 degrees has its frame on
+        the part put where the cup face is now: pitch 0 again, and no force changes. A
+        held part twisted on its cup past ``max_peel_deg`` has peeled the seal open: it
+        is torn off, as by a pull beyond the holding force, long before its coupling
+        could reach gimbal lock."""
+        plant = self.plant
+        plant_context = plant.GetMyMutableContextFromRoot(context)
+        held_context = self.held_state.GetMyMutableContextFromRoot(context)
+        held = self.held_state.held(held_context).copy()
+        lost = self.held_state.lost(held_context).copy()
+        cos_peel = math.cos(math.radians(self.params.max_peel_deg))
+        peeled = False
+        for i, cup in enumerate(self.cups):
+            X_WT = plant.EvalBodyPoseInWorld(plant_context, plant.get_body(cup.body_index)) @ cup.X_BT
+            R_TW = X_WT.rotation().inverse()
+            for k, part in enumerate(self.parts):
+                seal, _ = self._couplings[i][k]
+                X_WP = plant.EvalBodyPoseInWorld(plant_context, plant.get_body(part.body_index))
+                R_TS = (R_TW @ X_WP.rotation() @ seal.CalcPoseInBodyFrame(plant_context).rotation()).matrix()
+                if int(held[i]) == k:
+                    if (np.trace(R_TS) - 1.0) / 2.0 < cos_peel:
+                        self._slacken(plant_context, i, k)
+                        held[i], lost[i], peeled = -1.0, 1.0, True
+                    continue
+                if abs(R_TS[2, 0]) > _REALIGN_SIN_PITCH:  # R[2, 0] = -sin(pitch) of Drake's roll-pitch-yaw
+                    seal.SetPoseInParentFrame(plant_context, X_WP.inverse() @ X_WT)
+        if peeled:
             self.held_state.set_held(held_context, held, lost)
 
     def _slacken(self, plant_context, i: int, k: int) -> None:
