@@ -47,7 +47,7 @@ from workcell.hazards import HAZARDS, extreme_scene
 from workcell.kinematics import arm_kinematics
 from workcell.objects import SceneObject, part_yaw_symmetry, symmetric_yaw_difference
 from workcell.report import HtmlReport, new_figure
-from workcell.scenes import DIFFICULTIES, random_scene
+from workcell.scenes import DIFFICULTIES
 
 if TYPE_CHECKING:
     from workcell.scenario import Scenario
@@ -132,11 +132,7 @@ def scene_jobs(base_scenario, task, *, n_scenes: int, seed: int, difficulty: str
                                             kind=HAZARDS[i % len(HAZARDS)])
             hazard = found.to_dict()
         else:
-            level = DIFFICULTIES[difficulty]
-            scenario = random_scene(base_scenario, rng, max_shift=level.max_shift, max_turn_deg=level.max_turn_deg,
-                                    obstacles=level.obstacles, camera_xyz=camera_xyz,
-                                    obstacle_clearance=level.obstacle_clearance,
-                                    obstacle_height=level.obstacle_height, in_the_way=level.in_the_way)
+            scenario = DIFFICULTIES[difficulty].scene(base_scenario, rng, camera_xyz=camera_xyz)
         scenario = scenario.with_seed(int(rng.integers(2**31)))
         if difficulty != "extreme" and DIFFICULTIES[difficulty].every_order:
             order = allowed[i % len(allowed)]

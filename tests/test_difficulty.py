@@ -58,6 +58,35 @@ def test_hard_scenes_move_parts_farther_and_put_tall_tools_in_the_way(hard_jobs,
     assert {"shift_cm", "turn_deg", "obstacles", "obstacle_height_cm", "order"} == set(hard_jobs[0].strata)
 
 
+def test_cluttered_scenes_crowd_the_table_and_make_a_narrow_passage_across_a_carry_path(default_scenario,
+                                                                                        learned_model):
+    level, assembly = DIFFICULTIES["cluttered"], default_scenario.assembly
+    jobs = scene_jobs(default_scenario, learned_model.task, n_scenes=6, seed=2, difficulty="cluttered")
+    for job in jobs:
+        obstacles = job.scenario.obstacles
+        assert 4 <= len(obstacles) <= 6 and max(o.size[2] for o in obstacles) <= 0.35
+        assert _obstacle_gap(job.scenario, assembly) >= level.obstacle_clearance - 1e-9
+        # The passage: the first two tools, tall, parallel, a carry path running between them.
+        a, b = obstacles[0], obstacles[1]
+        assert min(a.size[2], b.size[2]) >= 0.20 and a.pose.yaw_deg == b.pose.yaw_deg
+        centres = np.array([a.pose.xy, b.pose.xy])
+        along = np.array([math.cos(math.radians(a.pose.yaw_deg)), math.sin(math.radians(a.pose.yaw_deg))])
+        across = np.array([-along[1], along[0]])
+        inner_gap = abs(float((centres[1] - centres[0]) @ across)) - (a.size[1] + b.size[1]) / 2
+        assert 0.14 - 1e-9 <= inner_gap <= 0.22 + 1e-9
+        turn = built_end_turn(assembly, default_scenario.parts[assembly.base].yaw_deg,
+                              job.scenario.parts[assembly.base].yaw_deg)
+        goals = goal_footprints(job.scenario.parts, assembly, turn)
+        side = math.copysign(1.0, float((centres[1] - centres[0]) @ across))
+        middle = centres[0] + side * (a.size[1] / 2 + inner_gap / 2) * across  # halfway between the inner faces
+        assert min(_segment_distance(middle, np.asarray(job.scenario.parts[n].xy), np.mean(goals[n], axis=0))
+                   for n in goals) < 1e-6  # on a part's line to its goal
+    assert max(abs(math.remainder(p.yaw_deg - default_scenario.parts[n].yaw_deg, 360))
+               for job in jobs for n, p in job.scenario.parts.items()) > 90
+    again = scene_jobs(default_scenario, learned_model.task, n_scenes=6, seed=2, difficulty="cluttered", only=[4])
+    assert again[0].scenario.obstacles == jobs[4].scenario.obstacles
+
+
 def _scene_objects(scenario):
     station = build_station(scenario, cameras=False)
     objects = {o.name: o for o in scene_objects(station, station.create_context())}

@@ -67,6 +67,10 @@ class Difficulty:
     every_order : bool
         Scenes take the orders the task allows in turn (else the learned order, or half of
         the time another allowed one).
+    passages : int
+        How many narrow passages a scene has: two tall tools standing either side of a
+        carry path, parallel to it, ``passage_gap`` (m, a range) apart, ``passage_height``
+        (m, a range) high; they count among ``obstacles``.
     """
 
     name: str
@@ -77,6 +81,17 @@ class Difficulty:
     obstacle_clearance: float
     in_the_way: float = 0.0
     every_order: bool = False
+    passages: int = 0
+    passage_gap: tuple = (0.14, 0.22)
+    passage_height: tuple = (0.20, 0.35)
+
+    def scene(self, scenario: Scenario, rng, *, camera_xyz=None) -> Scenario:
+        """A randomised scene of this level from ``scenario`` (:func:`random_scene`)."""
+        return random_scene(scenario, rng, max_shift=self.max_shift, max_turn_deg=self.max_turn_deg,
+                            obstacles=self.obstacles, camera_xyz=camera_xyz,
+                            obstacle_clearance=self.obstacle_clearance, obstacle_height=self.obstacle_height,
+                            in_the_way=self.in_the_way, passages=self.passages, passage_gap=self.passage_gap,
+                            passage_height=self.passage_height)
 
 
 DIFFICULTIES = {
@@ -88,6 +103,11 @@ DIFFICULTIES = {
     "hard": Difficulty("hard", max_shift=0.15, max_turn_deg=180.0, obstacles=(0, 3),
                        obstacle_height=(0.02, 0.30), obstacle_clearance=0.025, in_the_way=0.5,
                        every_order=True),
+    # A bench at the end of a shift: four to six tools up to 35 cm high, half of them in
+    # the carry paths, one pair of tall ones making a narrow passage a part must go through.
+    "cluttered": Difficulty("cluttered", max_shift=0.15, max_turn_deg=180.0, obstacles=(4, 6),
+                            obstacle_height=(0.02, 0.35), obstacle_clearance=0.025, in_the_way=0.5,
+                            every_order=True, passages=1),
 }
 
 
@@ -105,7 +125,8 @@ def obstacle_size(rng, part_sizes, heights: tuple = (0.03, 0.12)) -> tuple:
 def random_scene(scenario: Scenario, rng, *, max_shift: float = 0.10, max_turn_deg: float = 45.0,
                  obstacles: tuple = (0, 2), camera_xyz=None, attempts: int = 500,
                  obstacle_clearance: float | None = None, obstacle_height: tuple = (0.03, 0.12),
-                 in_the_way: float = 0.0) -> Scenario:
+                 in_the_way: float = 0.0, passages: int = 0, passage_gap: tuple = (0.14, 0.22),
+                 passage_height: tuple = (0.20, 0.35)) -> Scenario:
     """The scenario with every part moved up to ``max_shift`` (m) and turned up to
     ``max_turn_deg``, and between ``obstacles[0]`` and ``obstacles[1]`` boxes added,
     ``obstacle_height`` (m) high.
@@ -115,11 +136,15 @@ def random_scene(scenario: Scenario, rng, *, max_shift: float = 0.10, max_turn_d
     comes closer than that to a part or to where the assembled parts will stand around
     the moved base part (the paper's premise: no obstacle on a target). With
     ``in_the_way`` > 0, that share of the obstacles stands across a carry path: centred
-    on the line from a part to where it goes (see :class:`Difficulty`).
+    on the line from a part to where it goes (see :class:`Difficulty`). ``passages``
+    pairs of tall tools (``passage_height``, m) stand either side of a carry path,
+    ``passage_gap`` (m) apart, and count among the obstacles.
     """
     assembly = scenario.assembly
     part_sizes = [spec.size for spec in assembly.parts.values()]
     n_obstacles = int(rng.integers(obstacles[0], obstacles[1] + 1))
+    if 2 * passages > n_obstacles:
+        raise ScenarioError(f"{passages} passages need {2 * passages} obstacles; the scene has {n_obstacles}")
     for _ in range(attempts):
         parts = {}
         for name, pose in scenario.parts.items():
@@ -128,8 +153,11 @@ def random_scene(scenario: Scenario, rng, *, max_shift: float = 0.10, max_turn_d
             parts[name] = ObjectPose(
                 xy=(pose.xy[0] + radius * math.cos(angle), pose.xy[1] + radius * math.sin(angle)),
                 yaw_deg=pose.yaw_deg + rng.uniform(-max_turn_deg, max_turn_deg), z=pose.z)
-        boxes = []
-        for i in range(n_obstacles):
+        boxes = [Obstacle(name=f"obstacle_{i + 1}", pose=pose, shape=BoxShape(size))
+                 for i, (pose, size) in enumerate(
+                     tool for _ in range(passages)
+                     for tool in _passage(scenario, parts, rng, gap=passage_gap, height=passage_height))]
+        for i in range(len(boxes), n_obstacles):
             xy = (rng.uniform(0.5, 1.1), rng.uniform(-0.55, 0.55))
             if in_the_way > 0 and rng.random() < in_the_way:
                 xy = _on_a_carry_path(scenario, parts, rng)
@@ -192,6 +220,27 @@ def _on_a_carry_path(scenario: Scenario, parts: dict, rng) -> tuple:
     name = sorted(goals)[int(rng.integers(len(goals)))]
     start, end = np.asarray(parts[name].xy), np.mean(goals[name], axis=0)[:2]
     return tuple(float(v) for v in start + rng.uniform(0.25, 0.75) * (end - start))
+
+
+def _passage(scenario: Scenario, parts: dict, rng, *, gap: tuple, height: tuple) -> list:
+    """Two tall tools either side of a carry path (a part's line to where it goes), parallel
+    to it, a gap in ``gap`` (m) between their inner faces: [(ObjectPose, size), ...]."""
+    assembly = scenario.assembly
+    turn = built_end_turn(assembly, scenario.parts[assembly.base].yaw_deg, parts[assembly.base].yaw_deg)
+    goals = goal_footprints(parts, assembly, turn)
+    name = sorted(goals)[int(rng.integers(len(goals)))]
+    start, end = np.asarray(parts[name].xy), np.mean(goals[name], axis=0)[:2]
+    along = (end - start) / max(float(np.linalg.norm(end - start)), 1e-9)
+    across = np.array([-along[1], along[0]])
+    middle = start + rng.uniform(0.35, 0.65) * (end - start)
+    between = rng.uniform(*gap)
+    yaw_deg = math.degrees(math.atan2(along[1], along[0]))
+    tools = []
+    for side in (-1.0, 1.0):
+        size = (float(rng.uniform(0.06, 0.12)), float(rng.uniform(0.03, 0.05)), float(rng.uniform(*height)))
+        xy = middle + side * (between / 2 + size[1] / 2) * across
+        tools.append((ObjectPose(xy=(float(xy[0]), float(xy[1])), yaw_deg=yaw_deg), size))
+    return tools
 
 
 def shape_scene(seed: int, camera_xyz=None, scenario: Scenario | None = None) -> Scenario:

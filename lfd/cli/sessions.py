@@ -32,6 +32,7 @@ from lfd.run import DEFAULT_WORKING_SCENARIO, RunOptions, TerminalDialogue, coll
 from lfd.task import learn_task
 from workcell import load_scenario
 from workcell.errors import UserError
+from workcell.scenes import DIFFICULTIES
 
 __all__ = ["add_commands"]
 
@@ -56,11 +57,12 @@ def add_commands(commands) -> None:
                                                "scenes; success rate and collisions", _evaluate)
     evaluation.add_argument("--scenes", type=at_least(1, 100_000), required=True, help="how many scenes")
     evaluation.add_argument("--seed", type=SEED, default=0, help="seeds the scenes (default 0)")
-    evaluation.add_argument("--difficulty", choices=("paper", "hard", "extreme"), default="paper",
+    evaluation.add_argument("--difficulty", choices=(*DIFFICULTIES, "extreme"), default="paper",
                             help="paper: parts moved up to 10 cm and turned up to 45 deg, up to two low tools "
                                  "kept 4 cm away; hard: moved up to 15 cm, turned any amount, up to three tools "
                                  "2-30 cm high, some across the carry paths, as close as 2.5 cm, every allowed "
-                                 "order; extreme: one impossible thing a scene (a tool on a goal or on a part, a "
+                                 "order; cluttered: as hard with four to six tools up to 35 cm, one pair of tall ones making a "
+                                 "narrow passage across a carry path; extreme: one impossible thing a scene (a tool on a goal or on a part, a "
                                  "part out of reach), to be refused with a reason (default: paper)")
     evaluation.add_argument("--only", type=_indices, default=None, metavar="I[,J...]",
                             help="evaluate just these scenes of the --scenes (reproduces them)")
