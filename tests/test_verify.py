@@ -257,6 +257,9 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     failed = [s for s in report["subtasks"] if not s["passed"]]
     assert failed and all(v["kind"] == "collision" for s in failed for v in s["violations"]), failed
     assert any(v["between"][1].startswith("obstacle_") for s in failed for v in s["violations"])
+    # The collision is in transit, to an obstacle, and its group says so, the margin beside it.
+    assert any(s["clearance"]["transit"]["obstacles"]["distance_m"] <= s["clearance"]["transit"]["obstacles"]
+               ["required_m"] for s in failed)
     assert not (refused / "preview.html").exists()
     status, _, err = run_lfd(["execute", "--out", refused], capsys)
     assert status == 2 and "may not be executed" in err
@@ -267,6 +270,16 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     report = json.loads((verified / "verification.json").read_text())
     assert report["passed"] is True and all(s["min_clearance_m"] > 0 for s in report["subtasks"])
     assert all(min(s["min_clearance_by_sub_path_m"].values()) == s["min_clearance_m"] for s in report["subtasks"])
+    assert report["format"] == "lfd-verification 3"
+    assert report["checks"]["obstacle_padding_m"] == 0.005 and report["checks"]["min_singular_value_m_per_rad"] > 0
+    for s in report["subtasks"]:
+        groups = [*s["clearance"]["transit"].values(), *s["clearance"]["approach"].values()]
+        assert set(s["clearance"]["transit"]) == {"obstacles", "other arm", "torso", "table", "parts"}
+        # Every pair the headline saw is in one group: the nearest group is the headline.
+        assert min(g["distance_m"] for g in groups if g["distance_m"] is not None) == s["min_clearance_m"]
+        assert all(g["required_m"] == report["checks"]["min_clearance_m"] for g in groups)
+        # In the default scene the headline is the held part over its place, an intended approach.
+        assert s["clearance"]["approach"]["release"]["distance_m"] < s["clearance"]["transit"]["torso"]["distance_m"]
     page = (verified / "preview.html").read_text()
     assert "meshcat" in page.lower() and len(page) > 1_000_000  # the animation of the whole plan
     status, _, err = run_lfd(["execute", "--out", verified], capsys)
@@ -278,6 +291,22 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert all(p["demonstrated_mm"] < 3 and p["demonstrated_deg"] < 2 for p in placement.values())
     assert all(p["position_mm"] < 8 for p in placement.values())
     assert "Executed in the simulator" in (verified / "report.html").read_text()
+
+
+def test_clearance_groups_read_back_and_an_older_file_reads_without_them():
+    from verify.clearance_groups import ClearanceGroups, GroupClearance
+    from verify.collision import Contact
+
+    near = GroupClearance("torso", Contact(1.5, 0.0523, "upper_arm_link", "torso"), 0.0, "the torso")
+    far = GroupClearance("other arm", None, 0.0, "the other arm")
+    release = GroupClearance("release", Contact(9.4, 0.0039, "gripper_body", "base_part"), 0.0, "the parts")
+    grasp = GroupClearance("grasp", None, 0.0, "the parts")
+    groups = ClearanceGroups({"torso": near, "other arm": far}, {"grasp": grasp, "release": release}, 0.1, 0.15)
+    assert ClearanceGroups.from_dict(groups.to_dict()) == groups
+    assert groups.smallest_transit() is near
+    assert near.describe(0.15) == "52.3 mm (required > 0 mm): upper_arm_link / torso at 1.50 s"
+    assert far.describe(0.15) == "> 150 mm (required > 0 mm): nothing nearer"
+    assert ClearanceGroups.from_dict(None) is None  # lfd-verification 2 has no "clearance"
 
 
 def _parts_and_obstacles(scenario) -> tuple:

@@ -103,6 +103,10 @@ class ArmClearance:
         Body names by body index.
     influence : float
         m, the distance beyond which nothing is measured.
+    across_body, across_other, across_distance : arrays, shape (p,)
+        Every pair within the influence distance of a body of the arm (its place among
+        the arm's bodies, int) and a body not of the arm (its body index, int), with its
+        distance (m): what :mod:`verify.clearance_groups` sorts by what the arm passes.
     """
 
     arm: str
@@ -113,6 +117,9 @@ class ArmClearance:
     bodies: NDArray[np.intp]
     names: list[str]  # by int(body index)
     influence: float
+    across_body: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    across_other: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    across_distance: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def nearest(self) -> list[tuple[float, str, str]]:
         """(distance, robot body name, other body name) of each body with something
@@ -139,6 +146,7 @@ class CellChecker:
     gripper_bodies: dict
     part_poses: dict = field(default_factory=dict)
     influence: float = INFLUENCE_DISTANCE
+    obstacle_padding: float = OBSTACLE_PADDING  # m every obstacle's box is grown by
     extent: dict = field(default_factory=dict)  # robot body index -> geometry extent (m)
     _query_context: Context | None = None  # for part_clearance, made on first use
     _query_filter: tuple = (None, None)  # (the part it measures, its filter declaration's id)
@@ -168,6 +176,8 @@ class CellChecker:
     # query); the exempt pairs' masks by set (_exempt_pairs).
     _nothing_near: dict = field(default_factory=dict)
     _exempt_masks: dict = field(default_factory=dict)
+    _kinds: list = field(default_factory=list)  # body_kinds(), made on first use
+    obstacle_names: dict = field(default_factory=dict)  # body name (obstacle_k) -> the scene's name of it
 
     @staticmethod
     def build(scenario: Scenario, parts: Mapping[str, PlacedBox], obstacles: Sequence[PlacedBox],
@@ -214,9 +224,11 @@ class CellChecker:
                 extent[body.index()] = offset + extent[body.index()] + HELD_PART_ALLOWANCE
         out = CellChecker(checker=checker, plant=plant, context=context, arm_instances=arm_instances,
                           part_bodies=part_bodies, gripper_bodies=gripper_bodies, influence=influence,
-                          extent=extent, part_shapes=part_shapes)
+                          obstacle_padding=obstacle_padding, extent=extent, part_shapes=part_shapes)
         for name, obj in parts.items():
             out.part_poses[name] = upright_pose(obj)
+        out.obstacle_names = {f"obstacle_{k}": str(getattr(obj, "name", f"obstacle_{k}"))
+                              for k, obj in enumerate(obstacles)}
         out.body_names = [plant.get_body(BodyIndex(i)).name() for i in range(plant.num_bodies())]
         for i, name in enumerate(out.body_names):
             out.body_indices.setdefault(name, []).append(i)
@@ -372,7 +384,8 @@ class CellChecker:
             world[body[nearest]] = distance[nearest]
             other[body[nearest]] = partner[nearest]
         return ArmClearance(moving, world=world, other=other, own=own, bodies=bodies, names=self.body_names,
-                            influence=self.influence)
+                            influence=self.influence, across_body=body, across_other=partner,
+                            across_distance=distance)
 
     def _exempt_pairs(self, exempt) -> np.ndarray:
         """Which ordered pairs of bodies (i, j) are exempt, at ``i * num_bodies + j``, array
@@ -392,6 +405,21 @@ class CellChecker:
                 self._exempt_masks.clear()
             self._exempt_masks[key] = mask
         return mask
+
+    def body_kinds(self) -> list[str]:
+        """What each body of the checker's plant is, by int(body index): ``torso``,
+        ``table``, ``part``, ``obstacle``, the arm it belongs to (``left``, ``right``: its
+        links and gripper) or ``world``."""
+        if not self._kinds:
+            parts = {body.index() for body in self.part_bodies.values()}
+            for i in range(self.plant.num_bodies()):
+                body = self.plant.get_body(BodyIndex(i))
+                instance = self.plant.GetModelInstanceName(body.model_instance())
+                arm = self._arm_of(body)
+                self._kinds.append(arm if arm is not None else "part" if body.index() in parts else
+                                   "obstacle" if instance.startswith("obstacle_") else
+                                   instance if instance in ("torso", "table") else "world")
+        return self._kinds
 
     def _arm_of(self, body) -> str | None:
         for arm, instances in self.arm_instances.items():

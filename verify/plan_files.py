@@ -44,6 +44,7 @@ from verify.plan import NotVerifiedError, SubtaskMotion
 from verify.preview import write_preview
 from verify.report import write_html_report
 from verify.trajectory import ArmTrajectory
+from verify.verification import VerificationParameters
 from workcell.assembly import ARMS
 from workcell.errors import clip
 from workcell.files import claim_folder, owned_set, write_atomically
@@ -55,6 +56,9 @@ __all__ = ["PlanContext", "StoredPlan", "write_plan_folder", "read_plan_folder",
            "PLAN_FILES", "now", "scene_digest", "product_of"]
 
 FORMAT = "lfd-plan 3"  # 3: the product and the scene digest in verification.json
+# 3: each subtask's clearance in transit and at the approaches, the checks' parameters
+# (keys added only: a reader of 2 reads 3, and lfd reads a 2 as before).
+VERIFICATION_FORMAT = "lfd-verification 3"
 # The names of a plan's set: a refused plan has no preview, and leaves none of the plan before.
 PLAN_FILES = ("verification.json", "plan.npz", "report.html", "preview.html", "manifest.json")
 _SAMPLE_DT = 0.01  # s between the stored joint samples
@@ -199,7 +203,8 @@ def _write_json(path: Path, data: dict) -> Path:
 
 def _verification(plan, scenario, *, context: PlanContext, execution: dict | None, parts: dict,
                   obstacles: list) -> dict:
-    out = {"format": "lfd-verification 2", "created": now(), **context.to_dict(), **plan.to_dict(),
+    out = {"format": VERIFICATION_FORMAT, "created": now(), **context.to_dict(), **plan.to_dict(),
+           "checks": VerificationParameters().to_dict(),
            "scenario": scenario.source, "product": product_of(scenario.assembly), "gripper": scenario.gripper.name,
            "scene_sha256": scene_digest(parts, obstacles)}
     if execution is not None:

@@ -20,7 +20,8 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.spatial import cKDTree
 
-from verify.collision import ArmClearance, CellChecker, Contact, park
+from verify.clearance_groups import ClearanceGroups, group_clearances
+from verify.collision import INFLUENCE_DISTANCE, OBSTACLE_PADDING, ArmClearance, CellChecker, Contact, park
 from verify.timing import joint_samples
 from verify.trajectory import ArmTrajectory
 from workcell.kinematics import ArmKinematics
@@ -38,16 +39,27 @@ ViolationKind = Literal["collision", "joint position limit", "joint velocity lim
 class VerificationParameters:
     """resolution : s between first samples; min_clearance : m required (0: no contact);
     contact_zone : m around the grasp/release where the expected contacts are exempt;
-    max_path_error : m the TCP may stray from the adapted path; min_singular_value : of
+    approach_zone : m around the grasp/release within which the table and the parts count
+    as approached, not passed in transit (:mod:`verify.clearance_groups`: the report's
+    grouping only, no check); max_path_error : m the TCP may stray from the adapted path; min_singular_value : of
     the TCP Jacobian (m/rad) below which the arm is too near a singularity;
     smallest_interval : s below which an uncertified interval counts as a contact."""
 
     resolution: float = 0.05
     min_clearance: float = 0.0
     contact_zone: float = 0.03
+    approach_zone: float = 0.10
     max_path_error: float = 0.01
     min_singular_value: float = 0.02
     smallest_interval: float = 1e-4
+
+    def to_dict(self) -> dict[str, float]:
+        """The checks' own parameters as verification.json records them (``checks``), with
+        the checker's obstacle growth and influence distance (m, s, m/rad as the keys say)."""
+        return {"min_clearance_m": self.min_clearance, "obstacle_padding_m": OBSTACLE_PADDING,
+                "contact_zone_m": self.contact_zone, "approach_zone_m": self.approach_zone,
+                "influence_distance_m": INFLUENCE_DISTANCE, "max_path_error_m": self.max_path_error,
+                "min_singular_value_m_per_rad": self.min_singular_value, "resolution_s": self.resolution}
 
 
 @dataclass(frozen=True)
@@ -109,7 +121,9 @@ class SubtaskVerdict:
     distance of the moving arm (with its gripper and the held part) to anything it could
     hit: the table, the torso, the parts, the obstacles, the other arm. The held part's
     own clearance, the arm's clearance to itself and each body's smallest clearance are
-    reported apart. Pairs that cannot meet are left out by the cell's collision filters
+    reported apart; ``clearance_groups`` keeps the clearance in transit (obstacles, the
+    other arm, the torso, the table, the parts) apart from the intended approach at the
+    grasp and at the release, each with its required margin. Pairs that cannot meet are left out by the cell's collision filters
     (models/cell/dual_ur10.dmd.yaml).
     """
 
@@ -134,6 +148,7 @@ class SubtaskVerdict:
     clearance_curve: list[tuple[float, float,
                                 float]] = field(default_factory=list)  # (t, to the rest of the cell, within the arm)
     held_curve: list[tuple[float, float]] = field(default_factory=list)  # (t, the held part's clearance)
+    clearance_groups: ClearanceGroups | None = None
 
     def to_dict(self) -> dict[str, Any]:
         def contact(c):
@@ -149,7 +164,8 @@ class SubtaskVerdict:
                 "min_singular_value_m_per_rad": self.min_singular_value,
                 "max_velocity_ratio": self.max_velocity_ratio,
                 "max_acceleration_ratio": self.max_acceleration_ratio, "samples_checked": self.samples,
-                "min_clearance_by_sub_path_m": self.min_clearance_by_sub_path_m}
+                "min_clearance_by_sub_path_m": self.min_clearance_by_sub_path_m,
+                "clearance": None if self.clearance_groups is None else self.clearance_groups.to_dict()}
 
 
 def _joint_checks(trajectory: ArmTrajectory, kinematics, verdict: SubtaskVerdict, dt: float = 0.005):
@@ -429,6 +445,13 @@ def _record_clearance(moving: _MovingCell, seen: list, contacts: list, verdict: 
                            ("c", (trajectory.release_time, trajectory.end_time + 1e-9))):
         inside = [c[1] for c in verdict.clearance_curve if lo <= c[0] < hi]
         verdict.min_clearance_by_sub_path_m[name] = float(min(inside)) if inside else None
+    parameters = moving.parameters
+    verdict.clearance_groups = group_clearances(
+        seen, [moving.kinematics.tcp_pose(qa).translation() for _, (_, qa) in seen], cell=moving.cell,
+        arm=moving.arm, pick=moving.pick, grasp_time=trajectory.grasp_time, release_time=trajectory.release_time,
+        grasp_point=moving.X_grasp.translation(), release_point=moving.X_release.translation(),
+        approach_zone=parameters.approach_zone, required=parameters.min_clearance,
+        contact_zone=parameters.contact_zone)
     for contact in sorted(contacts, key=lambda c: c.time)[:10]:
         verdict.violations.append(Violation("collision", contact.time, between=(contact.robot_body, contact.other_body),
                                             distance_m=contact.distance))
