@@ -2,6 +2,7 @@
 driven by Selenium through Debian's chromedriver."""
 
 import json
+import re
 import time
 from pathlib import Path
 
@@ -24,7 +25,7 @@ def browser():
     options.binary_location = str(CHROMIUM)
     for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader",
                  "--enable-unsafe-swiftshader", "--disable-quic", "--no-first-run", "--disable-sync",
-                 "--disable-background-networking", "--disable-component-update", "--window-size=1400,1000"):
+                 "--disable-background-networking", "--disable-component-update", "--window-size=1600,1000"):
         options.add_argument(flag)
     driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options)
     yield driver
@@ -80,5 +81,48 @@ def test_the_report_opens_with_the_summary_and_what_was_executed(browser, plan_f
     links = {a.text: a.get_attribute("href") for a in browser.find_elements("css selector", "p.links a")}
     assert set(links) == {"the motion (preview)", "learning report", "the run's record"}
     assert links["learning report"].endswith("/out/learning.html")
-    assert len(browser.find_elements("tag name", "img")) == 4  # a figure per subtask
+    # The scene from above, and per subtask its checks and its joints against their own limits.
+    assert len(browser.find_elements("tag name", "img")) == 1 + 2 * 4
     browser.save_screenshot(str(tmp_path / "report.png"))
+
+
+def test_the_reports_clearances_carry_their_unit_and_required_margin(browser, plan_folder):
+    browser.get((plan_folder / "report.html").as_uri())
+    labels = {row.find_element("tag name", "th").text: row.find_element("tag name", "td").text
+              for row in browser.find_elements("css selector", "#summary-facts tr")}
+    for group in ("obstacles", "torso", "table"):
+        assert re.match(r"\d+\.\d mm \(required > 0 mm\): ", labels[f"in transit, to the {group}"]), labels
+    # The tool case on the table, perceived as an obstacle: the arms' nearest pass by it.
+    assert "(obstacle) at " in labels["in transit, to the obstacles"]
+    assert labels["in transit, to the other arm"].startswith("> 150 mm (required > 0 mm)")
+    for name in ("approach at the grasp", "approach at the release"):
+        assert re.match(r"\d+\.\d mm \(required > 0 mm\): ", labels[name]), labels
+    assert re.match(r"\d+\.\d mm \(", labels["smallest clearance, any pair"])
+    checks = browser.find_element("id", "checks").find_element("xpath", "following-sibling::table[1]").text
+    assert "each obstacle's box grown on every side" in checks and "5 mm" in checks and "0.02 m/rad" in checks
+    verdicts = browser.find_element("id", "verdicts").find_element("xpath", "following-sibling::table[1]").text
+    assert re.search(r"mm \(required > 0 mm\), to the (obstacles|other arm|torso|table|parts)", verdicts)
+    assert "m/rad (required > 0.02)" in verdicts
+
+
+def _contents_jump_to_their_sections(browser) -> None:
+    """Every link of the page's contents list scrolls its section to the top (or the page to its end)."""
+    links = browser.find_elements("css selector", "nav.contents a")
+    for href in [a.get_attribute("href") for a in links]:
+        anchor = href.rsplit("#", 1)[1]
+        browser.execute_script("window.scrollTo(0, 0)")
+        browser.find_element("css selector", f'nav.contents a[href="#{anchor}"]').click()
+        top = browser.execute_script("return document.getElementById(arguments[0]).getBoundingClientRect().top",
+                                     anchor)
+        assert abs(top) < 2 or browser.execute_script(
+            "return innerHeight + scrollY >= document.body.scrollHeight - 1"), (anchor, top)
+
+
+def test_the_reports_contents_jump_to_their_sections(browser, plan_folder):
+    browser.get((plan_folder / "report.html").as_uri())
+    links = [a.text for a in browser.find_elements("css selector", "nav.contents a")]
+    assert links[:5] == ["Summary", "The scene from above", "Verdict per subtask", "The checks and their parameters",
+                         "Executed in the simulator"]
+    assert len(links) == 6 + 4  # the sections, and each subtask under the last
+    _contents_jump_to_their_sections(browser)
+

@@ -293,6 +293,28 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     assert "Executed in the simulator" in (verified / "report.html").read_text()
 
 
+def test_each_joints_position_is_drawn_against_its_own_limits(black, cell):
+    from types import SimpleNamespace
+
+    from matplotlib.colors import to_rgb
+
+    from verify.report import JOINT_NAMES, joint_position_figure
+
+    _, kinematics = cell
+    plant = kinematics["right"].plant
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    fig = joint_position_figure(SimpleNamespace(key="right_1", trajectory=black[2]), kinematics["right"])
+    assert upper[2] == pytest.approx(math.pi) and upper[5] == pytest.approx(2 * math.pi)
+    for j, ax in enumerate(fig.axes):
+        assert ax.get_title().startswith(JOINT_NAMES[j])
+        trace, *limits = [line for line in ax.get_lines() if len(line.get_xdata()) != 2 or
+                          line.get_xdata()[0] != line.get_xdata()[1]]  # the trace, then its limits
+        assert sorted(line.get_ydata()[0] for line in limits) == pytest.approx([lower[j], upper[j]])
+        assert all(to_rgb(line.get_color()) == to_rgb("tab:red") for line in limits)
+        assert to_rgb(trace.get_color()) != to_rgb("tab:red")
+        assert ax.get_ylim()[0] < lower[j] and ax.get_ylim()[1] > upper[j]
+
+
 def test_clearance_groups_read_back_and_an_older_file_reads_without_them():
     from verify.clearance_groups import ClearanceGroups, GroupClearance
     from verify.collision import Contact

@@ -12,6 +12,7 @@ from workcell.files import write_atomically
 
 __all__ = ["HtmlReport", "Html", "new_figure"]
 
+_CONTENTS = "<!--lfd-contents-->"  # where :meth:`HtmlReport.contents` puts the list
 _STYLE = """
 body { font-family: sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
 h1 { font-size: 1.6em; } h2 { font-size: 1.3em; margin-top: 1.6em; border-bottom: 1px solid #ccc; }
@@ -21,6 +22,9 @@ th { background: #f2f2f2; } .fail { color: #b00020; font-weight: bold; } .pass {
 figure { margin: 0.8em 0; } figcaption { font-size: 0.9em; color: #555; }
 img { max-width: 100%; }
 table.facts th { width: 11em; background: #f7f7f7; } p.links a { margin-right: 0.2em; }
+nav.contents { background: #f7f7f7; border: 1px solid #ddd; padding: 0.4em 1em; margin: 0.8em 0; }
+nav.contents ol { margin: 0.3em 0; padding-left: 1.4em; } nav.contents li { margin: 0.15em 0; }
+nav.contents ul { margin: 0.1em 0; padding-left: 1.4em; font-size: 0.92em; }
 """
 
 
@@ -65,11 +69,37 @@ class HtmlReport:
     def __init__(self, title: str):
         self.title = title
         self._parts: list[str] = [f"<h1>{html.escape(title)}</h1>"]
+        self._sections: list[tuple[str, str, int]] = []  # (anchor, text, level) of each heading with an anchor
 
-    def heading(self, text: str, anchor: str | None = None) -> None:
-        """A section heading; ``anchor`` gives it an id to link to."""
+    def heading(self, text: str, anchor: str | None = None, level: int = 2) -> None:
+        """A section heading (``level`` 2, or 3 for a part of a section); ``anchor`` gives it
+        an id to link to, and a place in the :meth:`contents`."""
         attribute = f' id="{html.escape(anchor)}"' if anchor else ""
-        self._parts.append(f"<h2{attribute}>{html.escape(text)}</h2>")
+        self._parts.append(f"<h{level}{attribute}>{html.escape(text)}</h{level}>")
+        if anchor:
+            self._sections.append((anchor, text, level))
+
+    def contents(self) -> None:
+        """Here, a list of links to every heading with an anchor (those made before and
+        after this call), a section's parts indented under it."""
+        self._parts.append(_CONTENTS)
+
+    def _contents_html(self) -> str:
+        items: list[str] = []  # each section's link, and its parts' links under it
+        parts: list[str] = []
+        for anchor, text, level in self._sections + [("", "", 2)]:
+            if level <= 2 and items:
+                items[-1] += f"<ul>{''.join(parts)}</ul>" if parts else ""
+                parts = []
+            link = f'<a href="#{html.escape(anchor)}">{html.escape(text)}</a>'
+            if not anchor:
+                break
+            if level <= 2 or not items:
+                items.append(link)
+            else:
+                parts.append(f"<li>{link}</li>")
+        body = "".join(f"<li>{item}</li>" for item in items)
+        return f'<nav class="contents" id="contents"><b>Contents</b><ol>{body}</ol></nav>'
 
     def facts(self, rows: list, anchor: str | None = None) -> None:
         """A block of (label, value) lines, the values as text (or ``(text, css class)``)."""
@@ -109,7 +139,8 @@ class HtmlReport:
 
     def body(self, title: bool = True) -> str:
         """The report's HTML body (without the title heading when ``title`` is false)."""
-        return "\n".join(self._parts if title else self._parts[1:])
+        parts = [self._contents_html() if part == _CONTENTS else part for part in self._parts]
+        return "\n".join(parts if title else parts[1:])
 
     def write(self, path: str | Path) -> Path:
         return write_atomically(path, f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>"
