@@ -64,6 +64,30 @@ def test_the_preview_plays_the_plan_with_its_controls_open(browser, plan_folder,
     assert "tool_case (obstacle)" in legend and "black_part" in legend
     browser.save_screenshot(str(tmp_path / "preview.png"))
     assert (tmp_path / "preview.png").stat().st_size > 50_000
+    clearance = browser.find_element("id", "lfd-clearance").text
+    assert re.search(r"Clearance in transit, to the \w+: \d+\.\d mm \(required > 0 mm\)", clearance), clearance
+    assert "At the release (intended approach): " in clearance
+    report = browser.find_element("id", "lfd-report")
+    assert report.get_attribute("target") == "_blank"  # not inside the station's 3-D pane
+    # The page's own controls: a timeline as wide as the page, each subtask a segment of it.
+    bar, width = browser.execute_script("return [document.getElementById('lfd-bar').getBoundingClientRect().width,"
+                                        " innerWidth]")
+    assert bar > 0.95 * width
+    segments = [e.get_attribute("title") for e in browser.find_elements("css selector", ".lfd-segment")]
+    assert [t for t in segments if "at rest" not in t] == [
+        "left_1: top_part (left arm)", "right_1: black_part (right arm)", "left_2: left_side_part (left arm)",
+        "right_2: right_side_part (right arm)"]
+    browser.find_element("id", "lfd-play").click()  # pause
+    until(lambda: browser.find_element("id", "lfd-play").text == "play", "paused")
+    jump = browser.find_element("xpath", "//button[@class='lfd-jump' and text()='right_1']")
+    jump.click()
+    start = float(jump.get_attribute("data-start"))
+    assert browser.execute_script(f"return {played}") == pytest.approx(start, abs=0.05)
+    until(lambda: "right_1: right arm, black_part" in browser.find_element("id", "lfd-timeline").text, "right_1")
+    browser.find_element("id", "lfd-forward").click()
+    assert browser.execute_script(f"return {played}") == pytest.approx(start + 0.5, abs=0.05)
+    browser.find_element("id", "lfd-loop").click()  # loop off: each action plays once
+    assert browser.execute_script("return viewer.animator.actions.every(a => a.loop === 2200)")
 
 
 def test_the_report_opens_with_the_summary_and_what_was_executed(browser, plan_folder, tmp_path):
