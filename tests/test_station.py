@@ -173,6 +173,13 @@ def test_a_whole_session_in_the_browser(trained, browser):
         assert "PASSED" in page.find_element("id", "verdict").text
         assert page.find_element("id", "cell").get_attribute("src").endswith("/plan/preview.html")
         assert "mm (" in page.find_element("id", "verdicts").text  # clearance with the pair named
+        # Each subtask's clearance in transit apart from the approaches, the margin beside each.
+        header = page.find_element("css selector", "#verdict-section thead").text
+        assert "clearance in transit" in header and "at the grasp" in header and "at the release" in header
+        # (read at once: the page renders the table afresh at every poll)
+        rows = page.execute_script("return [...document.querySelectorAll('#verdicts tr')].map(r => r.innerText)")
+        assert len(rows) == 4 and all(re.search(r"mm \(required > 0 mm\) to the \w+", r) for r in rows), rows
+        assert all(r.count("(required > 0 mm)") == 3 for r in rows), rows
         page.find_element("id", "execute").click()
         for _ in range(3):
             _wait(page, "waiting")

@@ -208,9 +208,13 @@ class StationRun:
         rows = []
         for s in plan.subtasks:
             closest = None if s.verdict is None else s.verdict.closest
+            groups = None if s.verdict is None else s.verdict.clearance_groups
             rows.append({"key": s.key, "arm": s.arm, "pick": s.pick, "passed": s.passed,
                          "clearance_mm": None if closest is None else round(1000 * closest.distance, 1),
                          "pair": None if closest is None else f"{closest.robot_body} / {closest.other_body}",
+                         "transit": None if groups is None else _group_state(groups.smallest_transit(), groups),
+                         "grasp": None if groups is None else _group_state(groups.approach["grasp"], groups),
+                         "release": None if groups is None else _group_state(groups.approach["release"], groups),
                          "violations": [v.describe() for v in s.violations[:3]]})
         return {"passed": plan.passed, "order": list(plan.order), "subtasks": rows,
                 "report": "plan/report.html", "preview": "plan/preview.html" if plan.passed else None}
@@ -223,3 +227,12 @@ class StationRun:
         self.session.say(f"{refusal.stage} refused: {refusal.reason}")
         if finish:
             self.begun.refused(refusal)
+
+
+def _group_state(group, groups) -> dict:
+    """One group of a subtask's clearance (verify.clearance_groups.GroupClearance) as the
+    page shows it: mm (None: nothing within ``at_least_mm``), the required margin, the pair."""
+    c = group.closest
+    return {"group": group.group, "mm": None if c is None else round(1000 * c.distance, 1),
+            "at_least_mm": round(1000 * groups.influence_m, 1), "required_mm": round(1000 * group.required_m, 1),
+            "pair": None if c is None else f"{c.robot_body} / {c.other_body}"}
