@@ -5,7 +5,8 @@ shaded, the actions (start arm moving, object grasp, object release, stop arm mo
 as vertical lines and the sub-paths a, b, c named. With the learned paths, per subtask
 plots like the paper's Fig. 4a-d for x, y and z: the demos, their RDP sub-paths, the
 selected demos with the Gaussians as ellipses (two standard deviations), and the GMR
-path.
+path. A contents list on top; the paper's terms (the object IDs, the sub-paths a, b, c,
+Ds, w1, ee.on and ee.off) said in words where they first appear.
 """
 
 from __future__ import annotations
@@ -47,10 +48,11 @@ def segmentation_figure(demo, segments: DemoSegments):
                 ax.text(0.5 * (t[a] + t[b]), low + 0.04 * (high - low), sub, ha="center", fontsize=9)
             ax.text(0.5 * (t[s.start] + t[s.stop]), high, f"{arm.title()} subtask {s.index}\n{label.pick}",
                     ha="center", va="top", fontsize=8)
+        ax.plot([], [], ls="none", label="a, b, c: sub-paths to the grasp, the carry, back to rest")
         handles, names = ax.get_legend_handles_labels()
         unique = dict(zip(names, handles))
         ax.legend(unique.values(), unique.keys(), loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
-        ax.set_ylabel(f"{arm} z (m)")
+        ax.set_ylabel(f"{arm} arm: TCP z (m)")
         ax.set_ylim(low - 0.02, high + 0.08)
     axes[-1].set_xlabel("time (s)")
     teacher = escaped(segments.teacher).replace("$", r"\$")  # a name is text, not matplotlib's mathtext
@@ -74,7 +76,10 @@ def paths_figure(model):
     fig, axes = new_figure(4, 3, size=(13, 11))
     diagnostics = model.diagnostics
     pick, place = (h[2] for h in model.holds)
-    titles = ["a: demos (s)", "b: RDP sub-paths (points)", "c: selected demos and GMM", "d: GMR path"]
+    # The paper's panels 4a-d: not the sub-paths a, b, c.
+    titles = ["Fig. 4a: the demos", "Fig. 4b: their sub-paths resampled by RDP",
+              "Fig. 4c: the selected demos and the Gaussians", "Fig. 4d: the GMR path"]
+    xlabels = ["time from the subtask's start in the demo (s)"] + ["path step (resampled point)"] * 3
     for column, (dim, name) in enumerate(zip((1, 2, 3), "xyz")):
         ax = axes[0, column]
         for demo_id, sub_paths in diagnostics["demos"].items():
@@ -98,30 +103,53 @@ def paths_figure(model):
             for t, color in ((model.ee_on, "tab:red"), (model.ee_off, "tab:purple")):
                 axes[row, column].axvline(t, color=color, lw=0.8, ls="--")
         for row in range(4):
-            axes[row, column].set_ylabel(f"{name} (m)")
+            axes[row, column].set_ylabel(f"TCP {name} (m)")
+            axes[row, column].set_xlabel(xlabels[row], fontsize=8)
             axes[row, column].set_title(titles[row], fontsize=9)
     axes[0, 0].legend(fontsize=6, ncol=2)
     fig.suptitle(f"{model.key} ({model.arm} arm): {model.gmm.n_components} Gaussians; "
-                 f"dashed: ee.on (red), ee.off (purple)")
+                 f"dashed: ee.on, the grasp (red), ee.off, the release (purple)")
     return fig
+
+
+_ID_WORDS = ("An object's ID names the subtask it takes part in: left_pick_1 is the object the left arm picked "
+             "in its first subtask, left_place_1 the object it placed it on or next to; one object may carry "
+             "several IDs (the base part is the place object of all).")
+_SEGMENT_WORDS = ("Each demo is split per arm into subtasks, one pick-and-place each, and every subtask into four "
+                  "actions: start arm moving, object grasp (suction On), object release (suction Off) and stop arm "
+                  "moving (from the TCP's speed). The sub-paths between them: a, from the start to the grasp; b, "
+                  "from the grasp to the release (the carry); c, from the release to the stop.")
+_PATH_WORDS = ("Each sub-path is learned over the demos apart. Every demo's sub-path is resampled by RDP "
+               "(Ramer-Douglas-Peucker: the points that keep its shape) to the shortest demo's number of points "
+               "(points a/b/c below). Ds demos are selected per sub-path: the reference, the one with the smallest "
+               "summed distance to the others, and the Ds - 1 nearest to it, by eq. (1): w1 * distPath + "
+               "(1 - w1) * distIP, distPath summed point by point along the sub-paths, distIP at the important "
+               "points (the grasp, the release). A Gaussian mixture (GMM) is fitted to the selected sub-paths, "
+               "joined a, b, c, and Gaussian mixture regression (GMR) gives the path. ee.on is the path step of "
+               "the grasp (where the suction switches On: the length of a), ee.off that of the release (a + b). "
+               "In the figures Fig. 4a-d are the paper's panels, not the sub-paths.")
 
 
 def learning_report(task: Task, demos: dict, path: str | Path, model=None) -> Path:
     """Write the learning report of ``task`` (learned from ``demos``, id -> Demo) to
     ``path``; with ``model`` (lfd.learning.LearnedModel) also the learned paths."""
     report = HtmlReport("Learning report")
-    report.heading("Learned sequence of subtasks")
+    report.contents()
+    report.heading("Learned sequence of subtasks", anchor="sequence")
     report.table(["order", "subtask", "arm", "pick object (ID)", "place object (ID)", "relation", "after"],
                  [[k + 1, s.key, s.arm, f"{s.pick} ({s.pick_id})", f"{s.place} ({s.place_id})", s.relation,
                    ", ".join(s.depends_on) or "-"] for k, s in enumerate(task.subtasks)])
+    report.text(_ID_WORDS)
     report.text("Object IDs: " + "; ".join(f"{name}: {', '.join(ids)}" for name, ids in task.object_ids().items()))
     report.text(f"{len(task.demos)} demos agree on this sequence.")
     if task.disagreeing:
-        report.heading("Demos left out")
+        report.heading("Demos left out", anchor="left-out")
         report.table(["demo", "reason"], [[k, v] for k, v in task.disagreeing.items()])
-    report.heading("Segmentation of each demo (paper Fig. 3)")
+    report.heading("Segmentation of each demo (paper Fig. 3)", anchor="segmentation")
+    report.text(_SEGMENT_WORDS)
     for segments in task.demos:
         demo = demos[segments.demo_id]
+        report.heading(f"demo {segments.demo_id} ({segments.teacher})", anchor=f"demo-{segments.demo_id}", level=3)
         rows = [[label.subtask.key, label.pick, label.place]
                 + [f"{demo.times[getattr(label.subtask, a)]:.2f}" for a in _ACTION_STYLE]
                 for label in segments.labels]
@@ -129,18 +157,22 @@ def learning_report(task: Task, demos: dict, path: str | Path, model=None) -> Pa
         for note in segments.notes:
             report.text(f"note: {note}")
         report.figure(segmentation_figure(demo, segments),
-                      f"demo {segments.demo_id}: z of each arm's TCP with the subtask and action boundaries")
+                      f"demo {segments.demo_id}: z of each arm's TCP with the subtask and action boundaries; "
+                      f"a, b, c: the sub-paths")
     if model is not None:
         parameters = model.parameters
-        report.heading("Learned end-effector paths (paper Fig. 4a-d)")
+        report.heading("Learned end-effector paths (paper Fig. 4a-d)", anchor="paths")
+        report.text(_PATH_WORDS)
         report.text(f"Gaussians: {parameters.n_components}; demos selected per sub-path (Ds): "
-                    f"{parameters.n_selected}; w1 = {parameters.w1}; seed {parameters.random_state}.")
-        report.table(["subtask", "selected a", "selected b", "selected c", "points a/b/c", "ee.on", "ee.off",
-                      "Gaussians"],
+                    f"{parameters.n_selected}; w1 = {parameters.w1} (the path's weight against the important "
+                    f"points'); seed {parameters.random_state}.")
+        report.table(["subtask", "selected for a (demo ids)", "selected for b", "selected for c",
+                      "points a/b/c", "ee.on (step of the grasp)", "ee.off (step of the release)", "Gaussians"],
                      [[m.key, *(", ".join(map(str, m.selected[s])) for s in SUB_PATHS),
                        "/".join(str(m.lengths[s]) for s in SUB_PATHS), m.ee_on, m.ee_off, m.gmm.n_components]
                       for m in model.subtasks.values()])
         for subtask_model in model.subtasks.values():
+            report.heading(f"{subtask_model.key}: the learned path", anchor=f"path-{subtask_model.key}", level=3)
             report.figure(paths_figure(subtask_model),
                           f"{subtask_model.key}: demos, RDP sub-paths, selected demos with the Gaussians "
                           f"(red: pick, purple: place), GMR path")

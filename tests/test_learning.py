@@ -261,6 +261,22 @@ def test_models_are_stored_with_their_parameters(task, model, tmp_path):
 
 
 @pytest.mark.slow
+def test_every_axis_of_the_learning_figures_is_labelled(learned_model, nine_demos):
+    from lfd.database import RobotDatabase
+    from lfd.learning_report import paths_figure, segmentation_figure
+
+    segments = learned_model.task.demos[0]
+    with RobotDatabase(nine_demos) as db:
+        demo = db.demo(segments.demo_id)
+    figures = [paths_figure(learned_model.subtasks["left_1"]), segmentation_figure(demo, segments)]
+    for fig in figures:
+        for ax in fig.axes:
+            assert ax.get_ylabel(), ax.get_title()
+            shown = any(label.get_visible() and label.get_text() for label in ax.get_xticklabels())
+            assert ax.get_xlabel() or not shown, ax.get_title()  # a shared axis is labelled under the last
+
+
+@pytest.mark.slow
 def test_cli_learn_and_model_show(nine_demos, tmp_path, capsys):
     db = tmp_path / "robot.db"
     db.write_bytes(nine_demos.read_bytes())

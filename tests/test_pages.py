@@ -150,3 +150,17 @@ def test_the_reports_contents_jump_to_their_sections(browser, plan_folder):
     assert len(links) == 6 + 4  # the sections, and each subtask under the last
     _contents_jump_to_their_sections(browser)
 
+
+def test_the_learning_report_has_contents_and_says_the_papers_terms(browser, first_run):
+    folder, _ = first_run
+    browser.get((folder / "out" / "learning.html").as_uri())
+    links = [a.text for a in browser.find_elements("css selector", "nav.contents a")]
+    assert links[0] == "Learned sequence of subtasks" and "Learned end-effector paths (paper Fig. 4a-d)" in links
+    assert sum(t.startswith("demo ") for t in links) == 9 and sum(t.endswith(": the learned path") for t in links) == 4
+    _contents_jump_to_their_sections(browser)
+    page = browser.find_element("tag name", "body").text
+    for words in ("left_pick_1 is the object the left arm picked in its first subtask",
+                  "a, from the start to the grasp; b, from the grasp to the release (the carry); c, from the release",
+                  "Ds demos are selected per sub-path", "w1 * distPath + (1 - w1) * distIP",
+                  "ee.on is the path step of the grasp", "Fig. 4a-d are the paper's panels, not the sub-paths"):
+        assert words in page, words
