@@ -186,6 +186,7 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
         return _done(record, classify(err.refusal), clock=clock, job=job, refused_kind=err.refusal.kind)
     verdicts = [s.verdict for s in plan.subtasks if s.verdict is not None]
     record["min_clearance_m"] = min((v.min_clearance_m for v in verdicts), default=None)
+    record.update(_transit_clearance(verdicts))
     record["planning_notes"] = {s.key: list(s.trajectory.notes) for s in plan.subtasks
                                 if s.trajectory is not None and s.trajectory.notes}
     refusal = verification_refusal(plan)
@@ -194,6 +195,18 @@ def evaluate_scene(model_record: dict, originals: list, job: SceneJob) -> dict:
     outcome = phase.execute(plan)
     record["execution"] = outcome.to_dict()
     return _done(record, classify(outcome=outcome), clock=clock, job=job, plan=plan)
+
+
+def _transit_clearance(verdicts: list) -> dict:
+    """The plan's smallest clearance in transit (to obstacles, the other arm, the torso,
+    the table, the parts away from the grasp and the release) and the margin verification
+    required, as a scene record keeps them (empty without verdicts that group their clearance)."""
+    groups = [v.clearance_groups for v in verdicts if v.clearance_groups is not None]
+    if not groups:
+        return {}
+    nearest = [(g.smallest_transit(), g.influence_m) for g in groups]
+    distances = [g.closest.distance if g.closest is not None else influence for g, influence in nearest]
+    return {"transit_clearance_m": min(distances), "required_clearance_m": max(g.required_m for g, _ in nearest)}
 
 
 def _scene_record(job: SceneJob, seconds: dict) -> dict:
@@ -452,16 +465,25 @@ def write_evaluation(summary: dict, records: list, out, command: str, scene_comm
 
 
 def _html(summary: dict, records: list, path: Path, command: str) -> Path:
-    report = HtmlReport("Evaluation over randomised scenes")
-    report.text(f"Command: {command}")
-    report.text(f"{summary['scenes']} scenes: success rate {100 * summary['success_rate']:.1f}%, "
-                f"{summary['collisions_executed']} executed motions collided, {summary['executed']} executed; "
-                f"{summary['wall_s']:.0f} s with {summary['workers']} worker(s)"
-                + (f" on Ray at {summary['ray']}" if summary["ray"] else "")
-                + f" ({summary['scenes_per_minute']:.1f} scenes per minute)")
+    successes = summary["outcomes"].get("success", 0)
+    report = HtmlReport(f"Evaluation: {successes} of {summary['scenes']} scenes succeeded "
+                        f"({100 * summary['success_rate']:.1f}%), {summary['collisions_executed']} collisions")
+    report.contents()
+    report.heading("Summary", anchor="summary")
+    report.facts([
+        ("success rate", (f"{100 * summary['success_rate']:.1f}%: {successes} of {summary['scenes']} scenes",
+                          "pass" if successes == summary["scenes"] else None)),
+        ("collisions", (f"{summary['collisions_executed']} executed motions collided, of {summary['executed']} "
+                        f"executed", "pass" if summary["collisions_executed"] == 0 else "fail")),
+        ("refused", f"{summary['scenes'] - summary['executed']} scenes refused before anything moved"),
+        ("time", f"{summary['wall_s']:.0f} s with {summary['workers']} worker(s)"
+                 + (f" on Ray at {summary['ray']}" if summary["ray"] else "")
+                 + f" ({summary['scenes_per_minute']:.1f} scenes per minute)"),
+        ("command", command)], anchor="headline")
+    report.heading("Outcomes", anchor="outcomes")
     report.table(["outcome", "scenes", "meaning"], [[k, v, OUTCOMES[k]] for k, v in summary["outcomes"].items()])
     placements = [(r["index"], p) for r in records if "execution" in r for p in r["execution"]["placement"].values()]
-    fig, axes = new_figure(1, 3, size=(15, 4))
+    fig, axes = new_figure(1, 3, size=(12, 4))
     if placements:
         mm = [p["demonstrated_mm"] for _, p in placements]
         deg = [p["demonstrated_deg"] for _, p in placements]
@@ -482,28 +504,24 @@ def _html(summary: dict, records: list, path: Path, command: str) -> Path:
                  f"{summary['collisions_executed']} executed motions collided ({command})", fontsize=10)
     fig.tight_layout()
     fig.savefig(path.parent / "evaluation.png", dpi=90)
+    report.heading("Placement and stage times", anchor="placement")
     report.figure(fig, "Placement of every executed part relative to its place object, against the "
                        "demonstrated placement; mean time of each stage per scene.")
-    clearances = [(r["index"], r["min_clearance_m"]) for r in records if r.get("min_clearance_m") is not None]
-    if clearances:
-        fig, ax = new_figure(1, 1, size=(15, 3.5))
-        colours = {"success": "tab:green", "collided": "tab:red", "misplaced": "tab:orange",
-                   "refused_verification": "tab:gray"}
-        for r in records:
-            if r.get("min_clearance_m") is not None:
-                ax.scatter(r["index"], 1000 * r["min_clearance_m"], color=colours.get(r["outcome"], "k"), s=12)
-        ax.set(xlabel="scene", ylabel="smallest clearance (mm)",
-               title="smallest verified clearance per scene (green success, orange misplaced, grey refused)")
-        report.figure(fig)
+    if any(r.get("min_clearance_m") is not None for r in records):
+        report.heading("Clearance per scene", anchor="clearance")
+        report.figure(_clearance_figure(records),
+                      "Each scene's smallest verified clearance in transit (to the obstacles, the other arm, the "
+                      "torso, the table, the parts away from the grasp and the release) and of any pair (nearly "
+                      "always the held part set down on its place, as intended), against the required margin.")
     _strata_section(report, summary)
     if summary.get("hazards"):
         hazards = summary["hazards"]
-        report.heading("Impossible scenes (extreme)")
+        report.heading("Impossible scenes (extreme)", anchor="hazards")
         report.text(f"{hazards['refused_named']} of {hazards['scenes']} refused before execution with a reason "
                     f"naming the part or the obstacle; {hazards['executed']} executed.")
         report.table(["hazard", "scenes", "refused, part named", "executed"],
                      [[k, v["scenes"], v["refused_named"], v["executed"]] for k, v in hazards["kinds"].items()])
-    report.heading("Scenes that did not succeed")
+    report.heading("Scenes that did not succeed", anchor="failed")
     failed = [r for r in records if r["outcome"] != "success"]
     report.table(["scene", "order", "obstacles", "outcome", "reason", "preview", "reproduce"],
                  [[r["index"], ", ".join(r["order"]), r["obstacles"],
@@ -513,23 +531,64 @@ def _html(summary: dict, records: list, path: Path, command: str) -> Path:
     return report.write(path)
 
 
+# What the clearance plot's axis shows at least (mm): the checker measures no farther than 150.
+_CLEARANCE_AXIS_MM = 160.0
+_OUTCOME_COLOURS = {"success": "tab:green", "collided": "tab:red", "misplaced": "tab:orange",
+                    "refused_verification": "tab:gray"}
+
+
+def _clearance_figure(records: list):
+    """Each scene's smallest clearance in transit and of any pair (mm) against its index,
+    on an axis from 0 (lower where a clearance is negative), the required margin drawn."""
+    from matplotlib.ticker import MaxNLocator  # heavy: matplotlib costs 0.13 s that lfd --help must not pay
+
+    fig, ax = new_figure(1, 1, size=(12, 4))
+    planned = [r for r in records if r.get("min_clearance_m") is not None]
+    for outcome, colour in _OUTCOME_COLOURS.items():
+        mine = [r for r in planned if r["outcome"] == outcome]
+        transit = [r for r in mine if r.get("transit_clearance_m") is not None]
+        if transit:
+            ax.scatter([r["index"] for r in transit], [1000 * r["transit_clearance_m"] for r in transit],
+                       color=colour, s=22, label=f"in transit, {outcome}")
+        if mine:
+            ax.scatter([r["index"] for r in mine], [1000 * r["min_clearance_m"] for r in mine], color=colour,
+                       marker="x", s=22, label=f"any pair, {outcome}")
+    required = max((r.get("required_clearance_m", 0.0) for r in planned), default=0.0)
+    ax.axhline(1000 * required, color="tab:red", lw=1.2, ls="--", label=f"required: more than {1000 * required:g} mm")
+    values = [1000 * r[k] for r in planned for k in ("min_clearance_m", "transit_clearance_m") if r.get(k) is not None]
+    ax.set_ylim(0.0 if min(values) >= 0 else min(values) - 5.0, max(_CLEARANCE_AXIS_MM, max(values) + 5.0))
+    ax.set_xlim(-0.5, max(r["index"] for r in records) + 0.5)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set(xlabel="scene (index)", ylabel="smallest clearance (mm)",
+           title="smallest verified clearance per scene: in transit (dots) and of any pair (crosses)")
+    ax.legend(fontsize=9, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    ax.tick_params(labelsize=10)
+    return fig
+
+
 def _strata_section(report, summary: dict) -> None:
     """The success rate per stratum: one table and one bar chart a stratum."""
     strata = {k: v for k, v in summary["strata"].items() if v["bins"]}
     if not strata:
         return
-    report.heading("By stratum")
-    fig, axes = new_figure(1, len(strata), size=(3.2 * len(strata), 3.2))
-    axes = np.atleast_1d(axes)
+    report.heading("By stratum", anchor="strata")
+    # At most three panels a row, the page no wider than the figure: the conditions' labels
+    # stay at least 11 px on the page (9.5 pt at 90 dpi).
+    columns = min(3, len(strata))
+    rows_of_panels = -(-len(strata) // columns)
+    fig, axes = new_figure(rows_of_panels, columns, size=(12, 3.8 * rows_of_panels), squeeze=False)
+    axes = axes.ravel()
+    for ax in axes[len(strata):]:
+        ax.set_visible(False)
     rows = []
     for ax, (key, stratum) in zip(axes, strata.items()):
         labels = list(stratum["bins"])
         rates = [100 * b["success"] / b["scenes"] for b in stratum["bins"].values()]
         ax.bar(labels, rates, color="tab:green")
         for x, b in enumerate(stratum["bins"].values()):
-            ax.text(x, 2, str(b["scenes"]), ha="center", fontsize=8, color="white")
-        ax.set(ylim=(0, 105), title=stratum["title"], ylabel="success (%)" if ax is axes[0] else None)
-        ax.tick_params(axis="x", rotation=30, labelsize=8)
+            ax.text(x, 2, str(b["scenes"]), ha="center", fontsize=9.5, color="white")
+        ax.set(ylim=(0, 105), title=stratum["title"], ylabel="success (%)")
+        ax.tick_params(axis="x", rotation=30, labelsize=9.5)
         rows += [[stratum["title"], label, b["scenes"], b["success"], f"{100 * b['success'] / b['scenes']:.0f}%",
                   b["refused"], b["collided"]] for label, b in stratum["bins"].items()]
     fig.tight_layout()

@@ -61,7 +61,46 @@ def test_evaluation_json_reports_success_collisions_and_stage_times(pooled, trai
     assert {"perception", "adaptation", "planning_and_verification"} <= set(report["stage_seconds"])
     page = (trained / "pool" / "evaluation.html").read_text()
     assert "success rate" in page and page.count("<img") >= 1
+    successes = report["outcomes"].get("success", 0)
+    assert f"<h1>Evaluation: {successes} of 2 scenes succeeded ({100 * report['success_rate']:.1f}%), " \
+           f"{report['collisions_executed']} collisions</h1>" in page
+    assert 'id="headline"' in page and 'href="#clearance"' in page
+    planned = [s for s in report["scenes_detail"] if s.get("min_clearance_m") is not None]
+    assert all(s["transit_clearance_m"] >= s["min_clearance_m"] and s["required_clearance_m"] == 0.0 for s in planned)
     assert "success rate" in run.stdout
+
+
+def test_the_clearance_plot_has_scene_ticks_an_axis_from_zero_and_the_required_margin():
+    from lfd.evaluation import _clearance_figure
+
+    records = [{"index": k, "outcome": "success", "min_clearance_m": 0.004, "transit_clearance_m": 0.05 + 0.01 * k,
+                "required_clearance_m": 0.0} for k in range(3)]
+    fig = _clearance_figure(records)
+    ax = fig.axes[0]
+    fig.canvas.draw()
+    assert ax.get_ylim()[0] == 0.0 and ax.get_ylim()[1] >= 150
+    ticks = [t for t in ax.get_xticks() if ax.get_xlim()[0] <= t <= ax.get_xlim()[1]]
+    assert ticks and all(float(t).is_integer() for t in ticks)
+    assert any(line.get_ydata()[0] == 0.0 and "required" in line.get_label() for line in ax.get_lines())
+    assert ax.get_xlabel() and ax.get_ylabel()
+
+
+def test_the_strata_labels_stay_at_least_11_px_on_the_page(monkeypatch):
+    import workcell.report
+    from lfd.evaluation import _strata_section
+
+    bins = {f"{k}-{k + 2} cm": {"scenes": 3, "success": 3, "refused": 0, "collided": 0} for k in range(0, 10, 2)}
+    summary = {"strata": {key: {"title": key, "bins": bins} for key in ("a", "b", "c", "d", "e")}}
+    shown, real = [], workcell.report.figure_png
+    monkeypatch.setattr(workcell.report, "figure_png", lambda fig: shown.append(fig) or real(fig))
+    _strata_section(workcell.report.HtmlReport("strata"), summary)
+    (fig,) = shown
+    page_width_px, dpi = 1100, 90  # the page's widest figure, report.html's 90 dpi
+    scale = min(1.0, page_width_px / (fig.get_figwidth() * dpi))
+    for ax in fig.axes:
+        if ax.get_visible():
+            sizes = [label.get_fontsize() for label in ax.get_xticklabels()]
+            assert sizes and min(sizes) * dpi / 72 * scale >= 11, sizes
 
 
 def test_scene_jobs_are_seeded_and_keep_obstacles_off_the_targets(default_scenario, learned_model):
