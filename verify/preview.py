@@ -183,7 +183,7 @@ def _overlay(title: str, phases: list, legend: list, *, end_time: float, segment
     clearance = "".join(f"<div>{html.escape(line)}</div>" for line in clearances)
     subtasks = [(t0, key) for t0, _, key, _ in segments if key]
     colours = {key: _SEGMENT_COLOURS[k % len(_SEGMENT_COLOURS)] for k, (_, key) in enumerate(subtasks)}
-    bar = "".join(f'<div class="lfd-segment" data-start="{t0:.3f}" title="{html.escape(label)}" '
+    bar = "".join(f'<div class="lfd-segment" data-start="{t0!r}" title="{html.escape(label)}" '
                   f'style="flex: {max(t1 - t0, 1e-3):.3f} 0 0; background: {colours.get(key, "#ddd")}">'
                   f"{html.escape(label) if key else ''}</div>" for t0, t1, key, label in segments)
     # The suction's switches on the timeline: each grasp (green) and release (purple).
@@ -191,7 +191,7 @@ def _overlay(title: str, phases: list, legend: list, *, end_time: float, segment
                     f'title="{html.escape(text)}"></div>'
                     for t0, t1, text in phases if "suction" in text
                     for colour in ["#2ca02c" if "grasp" in text else "#9467bd"])
-    jumps = "".join(f'<button class="lfd-jump" data-start="{t0:.3f}">{html.escape(key)}</button>'
+    jumps = "".join(f'<button class="lfd-jump" data-start="{t0!r}">{html.escape(key)}</button>'
                     for t0, key in subtasks)
     return f"""<div id="lfd-overlay">
   <div id="lfd-title">{html.escape(title)}</div>
