@@ -48,7 +48,7 @@ def segmentation_figure(demo, segments: DemoSegments):
                 ax.text(0.5 * (t[a] + t[b]), low + 0.04 * (high - low), sub, ha="center", fontsize=9)
             ax.text(0.5 * (t[s.start] + t[s.stop]), high, f"{arm.title()} subtask {s.index}\n{label.pick}",
                     ha="center", va="top", fontsize=8)
-        ax.plot([], [], ls="none", label="a, b, c: sub-paths to the grasp, the carry, back to rest")
+        ax.plot([], [], ls="none", label="a, b, c: the sub-paths")
         handles, names = ax.get_legend_handles_labels()
         unique = dict(zip(names, handles))
         ax.legend(unique.values(), unique.keys(), loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
