@@ -257,7 +257,6 @@ def _overlay(title: str, phases: list, legend: list, *, end_time: float, segment
       const phase = phases.find(p => t >= p[0] && t < p[1]) || phases[phases.length - 1];
       document.getElementById("lfd-timeline").textContent = "t = " + t.toFixed(1) + " s: " + phase[2];
       document.getElementById("lfd-clock").textContent = t.toFixed(1) + " / " + end.toFixed(1) + " s";
-      const bar = document.getElementById("lfd-bar");
       document.getElementById("lfd-cursor").style.left = (100 * Math.min(t, end) / end) + "%";
       const a = animator();
       const finished = a && a.actions.length && a.actions.every(action => action.paused || !action.isRunning());
