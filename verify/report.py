@@ -272,7 +272,8 @@ def joint_position_figure(planned, kinematics):
     trajectory = planned.trajectory
     times, q, _, _ = joint_samples(trajectory.trajectory, 0.01)
     lower, upper = kinematics.plant.GetPositionLowerLimits(), kinematics.plant.GetPositionUpperLimits()
-    fig, axes = new_figure(2, 3, size=(12, 6.5), sharex=True)
+    fig, axes = new_figure(2, 3, size=(12, 6.5), sharex=True,
+                           margins=dict(left=0.06, right=0.99, bottom=0.08, top=0.9, wspace=0.25, hspace=0.22))
     for j, ax in enumerate(axes.ravel()):
         ax.plot(times, q[:, j], lw=1.4, color=JOINT_COLOURS[j], label=f"{JOINT_NAMES[j]}")
         ax.axhline(lower[j], color="tab:red", lw=1.2, ls="--")
@@ -295,7 +296,8 @@ def joint_position_figure(planned, kinematics):
 
 def _subtask_figure(planned, kinematics, parameters: VerificationParameters):
     verdict, trajectory = planned.verdict, planned.trajectory
-    fig, axes = new_figure(4, 1, size=(12, 14), sharex=True)
+    fig, axes = new_figure(4, 1, size=(12, 14), sharex=True,
+                           margins=dict(left=0.07, right=0.99, bottom=0.04, top=0.95, hspace=0.1))
     _clearance_panel(axes[0], verdict, parameters)
     times, q, v, a = joint_samples(trajectory.trajectory, 0.01)
     v_max, a_max = kinematics.plant.GetVelocityUpperLimits(), kinematics.plant.GetAccelerationUpperLimits()

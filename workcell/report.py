@@ -29,24 +29,32 @@ nav.contents ul { margin: 0.1em 0; padding-left: 1.4em; font-size: 0.92em; }
 
 
 def figure_png(fig) -> bytes:
-    """A matplotlib figure laid out and rendered as PNG (90 dpi), then closed."""
+    """A matplotlib figure laid out and rendered as PNG (90 dpi), then closed: laid out by
+    matplotlib's ``tight_layout`` unless :func:`new_figure` gave it fixed margins."""
     import matplotlib.pyplot as plt  # heavy: pyplot costs 0.4 s that lfd --help must not pay
 
     buffer = io.BytesIO()
-    fig.tight_layout()
+    if not getattr(fig, "has_fixed_margins", False):
+        fig.tight_layout()
     fig.savefig(buffer, format="png", dpi=90)
     plt.close(fig)
     return buffer.getvalue()
 
 
-def new_figure(rows: int = 1, columns: int = 1, size=(10, 4), **kwargs):
-    """A matplotlib (figure, axes) on the non-interactive backend."""
+def new_figure(rows: int = 1, columns: int = 1, size=(10, 4), *, margins: dict | None = None, **kwargs):
+    """A matplotlib (figure, axes) on the non-interactive backend. ``margins``
+    (``Figure.subplots_adjust``'s keywords) fixes its layout, which :func:`figure_png`
+    then keeps: half the time of ``tight_layout``, for a figure drawn in every report."""
     import matplotlib  # heavy: pyplot costs 0.4 s that lfd --help must not pay
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # heavy: pyplot costs 0.4 s that lfd --help must not pay
 
-    return plt.subplots(rows, columns, figsize=size, **kwargs)
+    fig, axes = plt.subplots(rows, columns, figsize=size, **kwargs)
+    if margins is not None:
+        fig.subplots_adjust(**margins)
+        fig.has_fixed_margins = True
+    return fig, axes
 
 
 class Html(str):
