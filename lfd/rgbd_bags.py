@@ -11,10 +11,15 @@ Kinect ROS driver's by default):
 - the colour image (an Image, or image_transport's CompressedImage) stamped nearest to
   the first depth image, at most :data:`MAX_SYNC_S` from it;
 - each image's CameraInfo nearest in time to it (the intrinsics and the lens distortion,
-  taken out of the image: :func:`workcell.lens.undistorted`, as the live camera's colour
-  is), and from
+  taken out of the image with OpenCV's undistortion maps: :func:`workcell.lens.undistorted`,
+  as the live camera's colour is), and from
   ``/tf_static`` the pose of each image's ``frame_id`` in the cell's ``world`` frame
   (through any chain of static transforms);
+- the colour registered to the depth image (for pictures): each depth pixel's point
+  projected into the raw colour image through its lens with OpenCV's ``projectPoints``
+  and sampled there with ``remap`` (:func:`workcell.camera.registered_color`); a depth
+  image the driver registered to the colour camera (one frame, one K) takes the
+  undistorted colour as it is;
 - the arms' JointState nearest to the first depth image (at most
   :data:`MAX_JOINTS_OFFSET_S` from it): the robot's own pixels are masked by rendering
   the cell at those joints (:func:`workcell.self_filter.robot_mask`).
@@ -286,6 +291,16 @@ def _joints(reader, topics: CameraTopics, stamp: int, received: int, where: str)
     return {arm: best[arm][1] for arm in ARMS}
 
 
+def _registered_to_color(depth_message, color_message, camera: CameraModel, color_camera: CameraModel,
+                         depth_shape: tuple, color_shape: tuple) -> bool:
+    """Whether the depth image is already the colour camera's (kinect2_bridge's, a
+    RealSense's ``aligned_depth_to_color``): one optical frame, one size, one K."""
+    return (str(depth_message.header.frame_id) == str(color_message.header.frame_id)
+            and tuple(depth_shape[:2]) == tuple(color_shape[:2])
+            and (camera.fx, camera.fy, camera.cx, camera.cy) == (color_camera.fx, color_camera.fy, color_camera.cx,
+                                                                color_camera.cy))
+
+
 def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTopics = CameraTopics(),
                      camera_frames: CameraFrames = CameraFrames(),
                      calibration: CameraCalibration | None = None) -> BagPicture:
@@ -376,12 +391,17 @@ def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTop
     (camera, depth_lens), (color_camera, color_lens) = placed
     if depth_lens is not None:
         depth = undistorted(depth, camera, depth_lens, nearest=True)
-    if color_lens is not None:
-        color = undistorted(color, color_camera, color_lens)
+    color_hd = color if color_lens is None else undistorted(color, color_camera, color_lens)
+    if _registered_to_color(first, color_message, camera, color_camera, depth.shape, color.shape):
+        # The driver registered the depth to the colour image: one camera, nothing to project.
+        registered = np.where((np.isfinite(depth) & (depth > 0))[:, :, None], color_hd, 0).astype(np.uint8)
+    else:
+        registered = registered_color(depth, camera, color, color_camera, distortion=color_lens)
     notes = []
     if len(images) < frames:
         notes.append(f"the bag holds {held} depth frame{'s' * (held != 1)} on {clip(topics.depth)}, fewer than the "
                      f"{frames} asked: the depth is the median of {len(images)}")
-    frame = Frame(depth=depth, color=registered_color(depth, camera, color, color_camera), camera=camera,
-                  robot_mask=robot_mask(models, joints, camera, depth.shape), color_hd=color, color_camera=color_camera)
+    frame = Frame(depth=depth, color=registered, camera=camera,
+                  robot_mask=robot_mask(models, joints, camera, depth.shape), color_hd=color_hd,
+                  color_camera=color_camera)
     return BagPicture(frame=frame, frames=len(images), frames_asked=frames, joints=joints, notes=notes)

@@ -5,7 +5,10 @@ Which camera (its sizes, noise and lens) is the scenario's profile
 sensors and the capture every profile shares. A stereo profile's noise is
 :mod:`workcell.stereo_depth`'s, a lens's distortion :mod:`workcell.lens`'s: the colour
 camera's image is distorted in the simulator and undistorted in :func:`capture`, so
-perception always sees a pinhole.
+perception always sees a pinhole. Which library does what: the undistortion is OpenCV's
+(``initUndistortRectifyMap`` and ``remap``, in :mod:`workcell.lens`); the registration
+of the colour to the depth image is OpenCV's too (``projectPoints`` through the colour
+lens, ``remap``: :func:`registered_color`); rendering and the noise are Drake's and ours.
 
 Noise model (Kinect for Xbox One, time of flight): Gaussian depth noise with standard
 deviation ``sigma(z) = noise_at_1m * z**2`` (1.5 mm at 1 m, 6 mm at 2 m), and unreliable
@@ -28,6 +31,7 @@ import warnings
 from dataclasses import dataclass
 from typing import Protocol
 
+import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
@@ -41,7 +45,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
 
-from workcell.lens import undistorted
+from workcell.lens import LensDistortion, camera_matrix, undistorted
 
 __all__ = ["CameraModel", "project", "image_rays", "pixel_rays",
            "DepthNoiseParams", "DepthNoise", "ColorNoise", "make_cameras", "make_color_camera",
@@ -56,6 +60,10 @@ __all__ = ["CameraModel", "project", "image_rays", "pixel_rays",
 DEFAULT_FRAMES = 9
 
 RENDERER_NAME = "vtk"
+# A depth pixel whose point is off the colour image samples here: far outside it, so
+# cv2.remap's bilinear neighbours are all its border (black).
+_OFF_IMAGE = -16.0
+_PROJECT_BLOCK = 8192  # points a cv2.projectPoints call takes
 
 
 @dataclass(frozen=True)
@@ -168,8 +176,8 @@ class Frame:
         Metres along the optical axis (0: no return, inf: too far).
     color : array, shape (h, w, 3), uint8
         The colour registered to the depth image (for pictures): the Kinect-like
-        simulator's own, or the colour camera's reprojected through the depth
-        (:func:`registered_color`).
+        simulator's own, or the colour camera's sampled where each depth pixel's point
+        falls in it (:func:`registered_color`).
     camera : CameraModel
         The depth camera's.
     robot_mask : array, shape (h, w), bool
@@ -200,8 +208,11 @@ def capture(station, context, frames: int = 1) -> Frame:
     is one frame (the registered one is for pictures; perception fits the full-resolution
     one, whose noise the fit averages over its many edge pixels). A colour lens's
     distortion (the profile's) is taken out of the colour camera's image
-    (:func:`workcell.lens.undistorted`); a depth camera without a colour image of its
-    own (a stereo camera's) gets the colour camera's registered to it.
+    (:func:`workcell.lens.undistorted`, OpenCV's undistortion maps); a depth camera
+    without a colour image of its own (a stereo camera's) gets the colour camera's raw
+    image registered to it through the lens (:func:`registered_color`, OpenCV's
+    ``projectPoints`` and ``remap``). The Kinect-like simulator renders its registered
+    colour itself.
     """
     diagram = station.diagram
     depth = median_depth(depth_frames(station, context, frames))
@@ -215,30 +226,73 @@ def capture(station, context, frames: int = 1) -> Frame:
              for i in plant.GetBodyIndices(instance)]
     robot.append(int(plant.GetFrameByName("camera_optical").body().index()))
     camera, color_camera = camera_models(station, context)
-    color_hd = color("color_image_hd")
-    if profile.color_distortion is not None:
-        color_hd = undistorted(color_hd, color_camera, profile.color_distortion)
+    lens = profile.color_distortion
+    raw = color("color_image_hd")
+    color_hd = raw if lens is None else undistorted(raw, color_camera, lens)
     registered = color("color_image") if profile.renders_registered_color else \
-        registered_color(depth, camera, color_hd, color_camera)
+        registered_color(depth, camera, raw, color_camera, distortion=lens)
     return Frame(depth=depth, color=registered, camera=camera, robot_mask=np.isin(labels, robot),
                  color_hd=color_hd, color_camera=color_camera)
 
 
-def registered_color(depth: np.ndarray, camera: CameraModel, color: np.ndarray,
-                     color_camera: CameraModel) -> np.ndarray:
-    """The colour image registered to the depth image, shape (h, w, 3), uint8: each
-    depth pixel's point seen in the colour image (nearest pixel; black where the depth
-    has no return or the point is outside the colour image)."""
+def registered_color(depth: np.ndarray, camera: CameraModel, color: np.ndarray, color_camera: CameraModel, *,
+                     distortion: LensDistortion | None = None) -> np.ndarray:
+    """The colour image registered to the depth image: each depth pixel's point seen in
+    the colour image, as a driver's ``align_depth`` makes it.
+
+    OpenCV does both steps: ``cv2.projectPoints`` takes each depth pixel's point (back-
+    projected along its ray, :func:`pixel_rays`) into the colour image through the colour
+    camera's K and, when given, its lens's distortion, so a distorted (raw) colour image
+    is sampled where the lens put the point: one resampling, not undistortion then a
+    second one; ``cv2.remap`` samples the colour image there, bilinearly.
+
+    Parameters
+    ----------
+    depth : array, shape (h, w)
+        Metres along the optical axis (0: no return, inf: too far).
+    camera : CameraModel
+        The depth camera's intrinsics and pose.
+    color : array, shape (H, W, 3), uint8
+        The colour camera's image: as its lens bends it when ``distortion`` is given,
+        else a pinhole's.
+    color_camera : CameraModel
+        The colour camera's intrinsics and pose.
+    distortion : LensDistortion, optional
+        The colour lens's (None: ``color`` is a pinhole's image).
+
+    Returns
+    -------
+    array, shape (h, w, 3), uint8
+        Black where the depth has no return or the point falls outside the colour image
+        (more than half a pixel past its edge pixels' centres) or behind the camera.
+    """
     height, width = depth.shape
     rows, cols = np.nonzero(np.isfinite(depth) & (depth > 0))
     X_WC = np.asarray(camera.X_WC)
-    points = X_WC[:3, 3] + pixel_rays(camera, rows, cols) * depth[rows, cols, None]
-    uv = project(color_camera, points)
-    u, v = np.floor(uv[:, 0]).astype(int), np.floor(uv[:, 1]).astype(int)
-    inside = (u >= 0) & (u < color.shape[1]) & (v >= 0) & (v < color.shape[0])
-    out = np.zeros((height, width, 3), dtype=np.uint8)
-    out[rows[inside], cols[inside]] = color[v[inside], u[inside]]
-    return out
+    points_W = X_WC[:3, 3] + pixel_rays(camera, rows, cols) * depth[rows, cols, None]
+    X_WK = np.asarray(color_camera.X_WC)
+    points_K = (points_W - X_WK[:3, 3]) @ X_WK[:3, :3]
+    ahead = points_K[:, 2] > 0
+    rows, cols, points_K = rows[ahead], cols[ahead], points_K[ahead]
+    coefficients = None if distortion is None else np.asarray(distortion.coefficients, dtype=float)
+    K = camera_matrix(color_camera)
+    # The points are in the colour camera's frame: no rotation, no translation. In blocks:
+    # projectPoints also computes its Jacobian (2n x 15), which for a whole image
+    # outgrows the cache (three times slower).
+    blocks = [cv2.projectPoints(points_K[k:k + _PROJECT_BLOCK].reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K,
+                                coefficients)[0].reshape(-1, 2) for k in range(0, len(points_K), _PROJECT_BLOCK)]
+    uv = np.concatenate(blocks) if blocks else np.empty((0, 2))
+    # OpenCV's coordinates (pixel centres at whole numbers): a point within half a pixel
+    # of the edge pixels' centres is on the image, and takes the edge pixel.
+    color_height, color_width = color.shape[:2]
+    inside = (uv[:, 0] >= -0.5) & (uv[:, 0] < color_width - 0.5) & (uv[:, 1] >= -0.5) & \
+        (uv[:, 1] < color_height - 0.5)
+    map_x = np.full((height, width), _OFF_IMAGE, dtype=np.float32)
+    map_y = np.full((height, width), _OFF_IMAGE, dtype=np.float32)
+    map_x[rows[inside], cols[inside]] = np.clip(uv[inside, 0], 0.0, color_width - 1)
+    map_y[rows[inside], cols[inside]] = np.clip(uv[inside, 1], 0.0, color_height - 1)
+    return cv2.remap(np.ascontiguousarray(color), map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                     borderValue=0)
 
 
 def camera_models(station, context) -> tuple:

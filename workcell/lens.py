@@ -32,7 +32,8 @@ from pydrake.systems.sensors import ImageRgba8U
 if TYPE_CHECKING:
     from workcell.camera import CameraModel
 
-__all__ = ["LensDistortion", "DISTORTION_MODELS", "undistorted", "distortion_map", "render_margin", "Distort"]
+__all__ = ["LensDistortion", "DISTORTION_MODELS", "camera_matrix", "undistorted", "distortion_map", "render_margin",
+           "Distort"]
 
 # distortion_model -> how many coefficients D holds, in OpenCV's order
 DISTORTION_MODELS = {"plumb_bob": 5, "rational_polynomial": 8}
@@ -63,8 +64,9 @@ class LensDistortion:
                              f"known: {DISTORTION_MODELS}")
 
 
-def _intrinsics(camera: CameraModel) -> np.ndarray:
-    """OpenCV's camera matrix K, shape (3, 3), of a :class:`CameraModel`."""
+def camera_matrix(camera: CameraModel) -> np.ndarray:
+    """OpenCV's camera matrix K, shape (3, 3), of a :class:`CameraModel` (its principal
+    point half a pixel less: pixel centres at whole coordinates)."""
     return _matrix(camera.fx, camera.fy, camera.cx, camera.cy)
 
 
@@ -120,7 +122,7 @@ def distortion_map(camera: CameraModel, distortion: LensDistortion, width: int, 
     """
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
     points = np.stack([u.ravel(), v.ravel()], axis=-1)[:, None, :]
-    K = _intrinsics(camera)
+    K = camera_matrix(camera)
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, _POINT_ITERATIONS, _POINT_EPSILON)
     # R and P the identity: the undistorted points in normalised image coordinates.
     normal = cv2.undistortPointsIter(points, K, np.asarray(distortion.coefficients, dtype=float), np.eye(3),
