@@ -13,17 +13,24 @@ import pytest
 
 import camera_bags
 from camera_bags import SyntheticBag, write_bag
+from lfd.bag_camera_poses import pose_in_world, static_poses
 from lfd.bag_files import deserialized, open_bag, raw_messages, topic_connections
 from lfd.identification import identify
 from lfd.rgbd_bags import read_bag_picture
 from workcell import load_scenario, parse_scenario
-from workcell.camera import CameraModel, capture
+from workcell.camera import CameraModel, camera_models, capture, registered_color
 from workcell.camera_profiles import PROFILES, REALSENSE_D435
 from workcell.lens import LensDistortion
 from workcell.objects import scene_objects, symmetric_yaw_difference
 from workcell.perception import perceive_frame
 from workcell.rgbd_recording import record_scene_bag
-from workcell.ros2_images import ImageMessageError, camera_info_message, lens_distortion_from_info
+from workcell.ros2_images import (
+    CameraFrames,
+    CameraTopics,
+    ImageMessageError,
+    camera_info_message,
+    lens_distortion_from_info,
+)
 from workcell.scenario import DEFAULT_SCENARIO, ScenarioError
 from workcell.station import build_station
 from workcell.stereo_depth import StereoDepthNoise, add_stereo_depth_noise, stereo_shadow
@@ -264,3 +271,87 @@ def test_a_camera_infos_distortion_is_read_by_model_or_refused_by_name():
     with pytest.raises(ImageMessageError,
                        match="'equidistant' lens distortion model.*plumb_bob and rational_polynomial"):
         lens_distortion_from_info(info)
+
+
+def _interior(mask: np.ndarray, pixels: int) -> np.ndarray:
+    """``mask`` (h, w) of bool eroded by ``pixels``: away from its edges."""
+    inner = mask.copy()
+    for _ in range(pixels):
+        inner[1:-1, 1:-1] &= inner[:-2, 1:-1] & inner[2:, 1:-1] & inner[1:-1, :-2] & inner[1:-1, 2:]
+        inner[[0, -1], :] = inner[:, [0, -1]] = False
+    return inner
+
+
+def test_registration_through_the_lens_puts_each_parts_colour_on_its_depth_pixels(realsense):
+    """The colour registered to the stereo depth (OpenCV's projectPoints through the colour
+    lens, remap) is, on every part's depth pixels, the colour the depth camera's own place
+    renders there (the truth), to within the colour noise; the same raw image taken for a
+    pinhole's puts the parts' edges off. The colour camera is where the profile says."""
+    scenario, station, context = realsense
+    frame = capture(station, context)
+    depth_camera, color_camera = camera_models(station, context)
+    offset = np.linalg.inv(depth_camera.X_WC) @ color_camera.X_WC
+    assert np.allclose(offset[:3, 3], REALSENSE_D435.color_offset_m, atol=1e-12)
+    assert np.allclose(offset[:3, :3], np.eye(3), atol=1e-12)
+    assert np.array_equal(frame.color_camera.X_WC, color_camera.X_WC)
+
+    def port(name):
+        return np.array(station.diagram.GetOutputPort(name).Eval(context).data)
+
+    truth = port("color_image_ideal")[:, :, :3].astype(float)
+    labels = port("label_image")[:, :, 0]
+    raw = port("color_image_hd")[:, :, :3].copy()
+    for name, body in station.part_bodies.items():
+        inner = _interior(labels == int(body.index()), 2) & (frame.depth > 0)
+        assert np.count_nonzero(inner) > 200, name
+        error = np.abs(frame.color[inner].astype(float) - truth[inner]).mean()
+        assert error < 2.5, (name, error)  # the colour noise: 3 levels a channel, about 2.4 on average
+    # Off the image's centre the lens moves the parts' edges by pixels.
+    parts = np.isin(labels, [int(body.index()) for body in station.part_bodies.values()]) & (frame.depth > 0)
+    as_pinhole = registered_color(frame.depth, frame.camera, raw, color_camera)
+    through_lens = np.abs(frame.color[parts].astype(float) - truth[parts]).mean()
+    assert through_lens < 0.6 * np.abs(as_pinhole[parts].astype(float) - truth[parts]).mean()
+
+
+def test_the_recorded_bags_tf_static_carries_the_profiles_colour_offset(realsense, tmp_path):
+    """/tf_static places the colour optical frame at the profile's offset from the depth
+    optical frame (15 mm to its left), not the directives' 52 mm; the Kinect-like camera's
+    stays the directives'."""
+    for scenario_file, offset in ((REALSENSE, REALSENSE_D435.color_offset_m), (DEFAULT_SCENARIO, (0.052, 0.0, 0.0))):
+        if scenario_file == REALSENSE:
+            _, station, context = realsense
+        else:
+            station = build_station(load_scenario(scenario_file))
+            context = station.create_context()
+        bag = tmp_path / scenario_file.stem
+        record_scene_bag(station, context, bag, frames=1, start_ns=camera_bags.EPOCH_NS)
+        reader = open_bag(bag)
+        try:
+            poses = static_poses(reader, CameraTopics(), "bag")
+        finally:
+            reader.close()
+        frames = CameraFrames()
+        X_WD = pose_in_world(poses, frames.depth, world=frames.world, image_topic="depth", where="bag")
+        X_WC = pose_in_world(poses, frames.color, world=frames.world, image_topic="colour", where="bag")
+        assert np.allclose((np.linalg.inv(X_WD) @ X_WC)[:3, 3], offset, atol=1e-9), scenario_file.stem
+
+
+def test_a_scenario_key_gives_another_colour_offset_or_the_directives():
+    """camera.color_offset_m: the profile's by default; the directives' color_optical with
+    ``directives``; a measured offset as given; a word or a metre-scale offset refused."""
+    data = read_yaml(REALSENSE)
+    assert parse_scenario(data, source="rs.yaml").camera.color_offset_m == (-0.015, 0.0, 0.0)
+    assert load_scenario(DEFAULT_SCENARIO).camera.color_offset_m is None
+    for given, expected in (("directives", (0.052, 0.0, 0.0)), ([-0.0147, 0.0001, 0.0], (-0.0147, 0.0001, 0.0))):
+        data["camera"] = {"profile": "realsense_d435", "color_offset_m": given}
+        scenario = parse_scenario(data, source="rs.yaml")
+        station = build_station(scenario, cameras=False)
+        plant = station.plant
+        context = plant.CreateDefaultContext()
+        X_DC = plant.GetFrameByName("color_optical").CalcPose(context, plant.GetFrameByName("camera_optical"))
+        assert np.allclose(X_DC.translation(), expected, atol=1e-12) and np.allclose(X_DC.rotation().matrix(), np.eye(3))
+    for bad, words in (("beside", "expected \\[x, y, z\\] in metres"), ([0.0, 0.0], "expected a list of 3 numbers"),
+                       ([0.6, 0.0, 0.0], "more than 0.5 m from the depth camera")):
+        data["camera"] = {"profile": "realsense_d435", "color_offset_m": bad}
+        with pytest.raises(ScenarioError, match=words):
+            parse_scenario(data, source="rs.yaml")

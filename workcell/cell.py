@@ -31,8 +31,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
-from pydrake.multibody.parsing import (AddModel, LoadModelDirectives, ModelDirective, ModelDirectives, Parser,
-                                       ProcessModelDirectives)
+import numpy as np
+from pydrake.common.schema import Transform
+from pydrake.multibody.parsing import (AddFrame, AddModel, LoadModelDirectives, ModelDirective, ModelDirectives,
+                                       Parser, ProcessModelDirectives)
 
 import models
 from models import resolve
@@ -278,8 +280,19 @@ def _with_gripper(directives: list, gripper_model: str) -> list:
             if d.add_model is not None and d.add_model.name in grippers else d for d in directives]
 
 
+def _with_color_offset(directives: list, offset: tuple) -> list:
+    """``directives`` with the colour camera's frame (``add_frame`` of ``color_optical``)
+    placed at ``offset`` (m) in the depth camera's ``camera_optical``, turned as it is
+    (new directives: the cached ones stay as they are)."""
+    depth_frame, color_frame = CAMERA_FRAMES
+    X_PF = Transform(base_frame=depth_frame, translation=np.asarray(offset, dtype=float))
+    return [ModelDirective(add_frame=AddFrame(name=color_frame, X_PF=X_PF))
+            if d.add_frame is not None and d.add_frame.name == color_frame else d for d in directives]
+
+
 def add_cell(plant, directives_url: str = DEFAULT_DIRECTIVES, arms=ARMS, table: bool = True,
-             torso: bool = True, *, parser=None, gripper_model: str | None = None) -> CellInstances:
+             torso: bool = True, *, parser=None, gripper_model: str | None = None,
+             color_offset: tuple | None = None) -> CellInstances:
     """Add the cell of ``directives_url`` to ``plant`` (before ``Finalize``).
 
     Parameters
@@ -293,6 +306,10 @@ def add_cell(plant, directives_url: str = DEFAULT_DIRECTIVES, arms=ARMS, table: 
     gripper_model : str, optional
         A gripper's model file (:attr:`workcell.grippers.Gripper.model`) that both arms
         carry instead of the grippers the directives name.
+    color_offset : tuple of 3 float, optional
+        The colour camera's origin in the depth camera's optical frame (m): its frame
+        ``color_optical`` placed there instead of where the directives put it (a camera
+        profile's extrinsics, :attr:`workcell.camera_profiles.CameraProfile.color_offset_m`).
 
     Raises
     ------
@@ -307,6 +324,8 @@ def add_cell(plant, directives_url: str = DEFAULT_DIRECTIVES, arms=ARMS, table: 
         kept = _kept(_load(directives_url).directives, keep)
         if gripper_model is not None:
             kept = _with_gripper(kept, gripper_model)
+        if color_offset is not None:
+            kept = _with_color_offset(kept, color_offset)
         ProcessModelDirectives(ModelDirectives(directives=kept), plant, parser)
     except RuntimeError as err:
         problem = str(err).splitlines()[0]

@@ -74,6 +74,8 @@ _MAX_IMAGE_PX = 4096  # px a side: larger images need more memory than the rende
 _MAX_IMAGE_PIXELS = 4096 * 2304  # px of one image (4K, 9.4 Mpx); see _camera for what it costs
 _MIN_FOCAL_PX, _MAX_FOCAL_PX = 10.0, 100_000.0  # px: a field of view from about 175 degrees to a few arc minutes
 _MIN_NEAR_M, _MAX_FAR_M = 0.01, 20.0  # m: the depth range; the cell is 2 m across
+_MAX_COLOR_OFFSET_M = 0.5  # m: an RGB-D camera's colour imager beside its depth camera, a few cm in any real one
+_DIRECTIVES_COLOR_FRAME = "directives"  # camera.color_offset_m: the colour camera where the directives put it
 # The most obstacles a scene may hold: each is a body with its own collision pairs
 # against both arms in every check (hundreds take tens of seconds and gigabytes of
 # memory to build), and a table
@@ -139,7 +141,10 @@ class CameraConfig:
     the sensor's noise and lens and the defaults of the rest. The Kinect-like camera's:
     depth 512 x 424 (fx = fy = 365 px), and the Kinect's own colour camera, 1920 x 1080
     (fx = fy = 1066 px, 84 x 54 degrees), 5.2 cm beside it. ``width``, ``height`` and
-    ``focal_px`` are the depth camera's (and of the colour image registered to it)."""
+    ``focal_px`` are the depth camera's (and of the colour image registered to it).
+    ``color_offset_m`` places the colour camera in the depth camera's optical frame (the
+    profile's, :attr:`CameraProfile.color_offset_m`); None: where the cell's directives
+    put ``color_optical``."""
 
     enabled: bool = True
     width: int = 512
@@ -152,6 +157,7 @@ class CameraConfig:
     color_height: int = 1080
     color_focal_px: float = 1066.0
     profile: CameraProfile = DEFAULT_PROFILE
+    color_offset_m: tuple[float, float, float] | None = None  # in the depth optical frame; None: the directives'
 
     @property
     def fov_y_rad(self) -> float:
@@ -247,12 +253,30 @@ def _profile_defaults(profile: CameraProfile) -> CameraConfig:
     """The camera settings a profile gives, before the scenario's own keys."""
     return CameraConfig(width=profile.width, height=profile.height, focal_px=profile.focal_px,
                         near_m=profile.near_m, far_m=profile.far_m, color_width=profile.color_width,
-                        color_height=profile.color_height, color_focal_px=profile.color_focal_px, profile=profile)
+                        color_height=profile.color_height, color_focal_px=profile.color_focal_px, profile=profile,
+                        color_offset_m=profile.color_offset_m)
+
+
+def _color_offset(where: str, value) -> tuple[float, float, float] | None:
+    """The colour camera's origin in the depth camera's optical frame (m), or None for the
+    directives' ``color_optical`` (the word ``directives``, or a profile without one)."""
+    if value is None or value == _DIRECTIVES_COLOR_FRAME:
+        return None
+    if isinstance(value, str):
+        raise ScenarioError(f"{where}: expected [x, y, z] in metres (the colour camera in the depth camera's optical "
+                            f"frame) or {_DIRECTIVES_COLOR_FRAME!r} (where the cell's directives put color_optical), "
+                            f"got {clip(value, 200)!r}")
+    offset = vector(where, value, 3)
+    if max(abs(x) for x in offset) > _MAX_COLOR_OFFSET_M:
+        raise ScenarioError(f"{where}: {list(offset)} puts the colour camera more than {_MAX_COLOR_OFFSET_M:g} m from "
+                            f"the depth camera; give it in metres, or {_DIRECTIVES_COLOR_FRAME!r} for the cell's "
+                            f"color_optical")
+    return (offset[0], offset[1], offset[2])
 
 
 def _camera(where: str, data) -> CameraConfig:
     keys = {"enabled", "profile", "width", "height", "focal_px", "near_m", "far_m", "noise",
-            "color_width", "color_height", "color_focal_px"}
+            "color_width", "color_height", "color_focal_px", "color_offset_m"}
     check_keys(where, data, set(), keys)
     name = data.get("profile", DEFAULT_PROFILE.name)
     if not isinstance(name, str) or name not in PROFILES:
@@ -278,6 +302,7 @@ def _camera(where: str, data) -> CameraConfig:
         color_height=_pixels(where, data, "color_height", default.color_height),
         color_focal_px=focal("color_focal_px"),
         profile=default.profile,
+        color_offset_m=_color_offset(f"{where}.color_offset_m", data.get("color_offset_m", default.color_offset_m)),
     )
     _image_size(where, camera.width, camera.height, "width x height")
     _image_size(where, camera.color_width, camera.color_height, "color_width x color_height")

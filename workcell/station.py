@@ -288,7 +288,8 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
                              contact_model="point", use_sampled_output_ports=False), builder)
     # The floor, so that a dropped part lands somewhere; then the cell from its directives.
     _add_floor(plant)
-    cell = add_cell(plant, scenario.models.directives, gripper_model=scenario.models.gripper_model)
+    cell = add_cell(plant, scenario.models.directives, gripper_model=scenario.models.gripper_model,
+                    color_offset=scenario.camera.color_offset_m)
     # The parts as free boxes where the scenario puts them; the obstacles welded.
     part_bodies = _add_parts(plant, scenario, assembly)
     obstacle_bodies = _add_obstacles(plant, scenario)

@@ -51,6 +51,10 @@ camera:
   color_width: 1920   # px, the Kinect's colour camera, 5.2 cm beside the depth camera
   color_height: 1080  # px
   color_focal_px: 1066  # about 84 x 54 degrees
+  # color_offset_m: [x, y, z] m, the colour camera in the depth camera's optical frame (the
+  # profile's: realsense_d435 [-0.015, 0, 0]), or directives: where the cell's directives
+  # put color_optical (kinect_v2's, 5.2 cm beside the depth camera). A cell whose camera
+  # was measured elsewhere gives it here.
 
 time_step: 0.003    # s, of the discrete (SAP) plant
 seed: 0             # seeds every random choice (sensor noise, ...)
