@@ -11,8 +11,10 @@ known-size refinement; and the same on depth alone (what the colour adds).
 ``--profile`` names the head camera's profile (``kinect_v2``, the default, or
 ``realsense_d435``: docs/cell.md); ``--bag`` also records each scene as a rosbag2
 (``lfd scene record-bag``: 32FC1 depth, raw colour) and perceives it through the bag
-reader, timing the reading (decoding, the median, the self-filter's rendering, the
-undistortion) and the undistortion of the colour frame alone.
+reader, and prints the time per frame through the bag (reading: decoding, the median,
+the self-filter's rendering, the undistortion, the registration; then perception)
+beside the live camera's (the capture, then perception). ``--per-part`` prints every
+identified part's errors to every digit, to compare two versions by.
 Beside it, when installed (``pip install open3d``), what a user would otherwise write
 with Open3D on the same point cloud: RANSAC plane, DBSCAN clusters above it, and each
 cluster's minimal oriented bounding box. Accuracy is against the plant's true poses;
@@ -36,7 +38,7 @@ import workcell
 from lfd.identification import identify
 from lfd.rgbd_bags import read_bag_picture
 from workcell import build_station, load_scenario, parse_scenario
-from workcell.camera import DEFAULT_FRAMES, capture
+from workcell.camera import DEFAULT_FRAMES, capture, registered_color
 from workcell.camera_profiles import PROFILES
 from workcell.lens import undistorted
 from workcell.objects import canonical_box, scene_objects, symmetric_yaw_difference
@@ -98,6 +100,7 @@ def measure(frame, scenario, truth, originals, stats) -> None:
         stats["found"] += 1
         stats["position"].append(np.linalg.norm(detected.position - real.position))
         stats["yaw"].append(abs(math.degrees(symmetric_yaw_difference(detected.yaw, real.yaw, real.size))))
+        stats["per_part"].append((scenario.seed, name, stats["position"][-1], stats["yaw"][-1]))
     for detected in result.objects:
         name = min(truth, key=lambda n: np.linalg.norm(truth[n].position[:2] - detected.position[:2]))
         if name in scenario.parts and not detected.uncertain:
@@ -136,7 +139,14 @@ def line(label, stats, parts) -> None:
 
 def _stats() -> dict:
     return {"time": [], "cpu": [], "position": [], "yaw": [], "size": [], "found": 0, "parts": 0,
-            "obstacles_right": 0, "obstacles": 0}
+            "obstacles_right": 0, "obstacles": 0, "per_part": []}
+
+
+def per_part_lines(label: str, stats) -> list:
+    """One line per identified part: its scene's seed, its name, its position error (m)
+    and yaw error (degrees) to every digit (a fingerprint to compare two versions by)."""
+    return [f"{label}: seed {seed} {name} position_m {float(position)!r} yaw_deg {float(yaw)!r}"
+            for seed, name, position, yaw in stats["per_part"]]
 
 
 def base_scenario(profile: str | None):
@@ -156,12 +166,16 @@ def bag_frame(station, context, scenario, frames: int, folder: Path, stats) -> o
     start = time.perf_counter()
     picture = read_bag_picture(bag, models=scenario.models, frames=frames)
     stats["read"].append(time.perf_counter() - start)
+    frame = picture.frame
     lens = scenario.camera.profile.color_distortion
     if lens is not None:
         start = time.perf_counter()
-        undistorted(picture.frame.color_hd, picture.frame.color_camera, lens)
+        undistorted(frame.color_hd, frame.color_camera, lens)
         stats["undistort"].append(time.perf_counter() - start)
-    return picture.frame
+    start = time.perf_counter()
+    registered_color(frame.depth, frame.camera, frame.color_hd, frame.color_camera, distortion=lens)
+    stats["register"].append(time.perf_counter() - start)
+    return frame
 
 
 def main() -> None:
@@ -172,6 +186,8 @@ def main() -> None:
     parser.add_argument("--profile", choices=sorted(PROFILES), default=None,
                         help="the head camera's profile (default: the default scene's, kinect_v2)")
     parser.add_argument("--bag", action="store_true", help="also perceive each scene through a recorded bag")
+    parser.add_argument("--per-part", action="store_true",
+                        help="also print every identified part's position and yaw error to every digit")
     args = parser.parse_args()
     try:
         import open3d  # noqa: F401
@@ -185,13 +201,16 @@ def main() -> None:
     camera_xyz = default.plant.GetFrameByName("camera_optical").CalcPoseInWorld(
         default.plant.CreateDefaultContext()).translation()
     ours, depth_only, theirs, bagged = _stats(), _stats(), _stats(), _stats()
-    bagged.update(read=[], undistort=[])
+    ours.update(capture=[])
+    bagged.update(read=[], undistort=[], register=[])
     folder = Path(tempfile.mkdtemp(prefix="bench_perception_"))
     for seed in range(args.first_seed, args.first_seed + args.scenes):
         scenario = random_scene(base, np.random.default_rng(seed), camera_xyz=camera_xyz).with_seed(seed)
         station = build_station(scenario)
         context = station.create_context()
+        start = time.perf_counter()
         frame = capture(station, context, frames=args.frames)
+        ours["capture"].append(time.perf_counter() - start)
         truth = {o.name: o for o in scene_objects(station, context)}
         measure(frame, scenario, truth, originals, ours)
         measure(replace(frame, color_hd=None), scenario, truth, originals, depth_only)
@@ -215,11 +234,29 @@ def main() -> None:
     print(colour_time_line(ours, theirs if with_open3d else None))
     if args.bag:
         line("ours, through a bag", bagged, bagged["parts"])
-        read_ms = 1000 * np.median(bagged["read"])
-        text = f"per scene reading the bag ({args.frames} depth frames, one colour frame): {read_ms:.1f} ms"
-        if bagged["undistort"]:
-            text += f", of which undistorting the colour frame {1000 * np.median(bagged['undistort']):.1f} ms"
-        print(text)
+        print(frame_time_lines(ours, bagged, args.frames))
+    if args.per_part:
+        for label, stats in (("ours", ours), ("depth alone", depth_only)) + ((("bag", bagged),) if args.bag else ()):
+            print("\n".join(per_part_lines(label, stats)))
+
+
+def frame_time_lines(live, bagged, frames: int) -> str:
+    """Median time per frame (ms) of the live camera and of the bag, side by side: getting
+    the frame, then perception and identification on it."""
+    def ms(values) -> float:
+        return 1000 * float(np.median(values))
+
+    live_total = ms(live["capture"]) + ms(live["time"])
+    bag_total = ms(bagged["read"]) + ms(bagged["time"])
+    parts = f"registration {ms(bagged['register']):.1f} ms"
+    if bagged["undistort"]:
+        parts = f"undistortion {ms(bagged['undistort']):.1f} ms, " + parts
+    return (f"time per frame (median): live camera {live_total:.1f} ms = capture {ms(live['capture']):.1f} ms "
+            f"(the simulator rendering {frames} depth frames and the colour frame, the median, undistortion, "
+            f"registration) + perception {ms(live['time']):.1f} ms\n"
+            f"{'':<25}through the bag {bag_total:.1f} ms = reading {ms(bagged['read']):.1f} ms ({frames} depth "
+            f"frames and the colour frame decoded, the median, the self-filter's rendering; {parts}) + perception "
+            f"{ms(bagged['time']):.1f} ms")
 
 
 def colour_time_line(ours, theirs=None) -> str:
