@@ -291,7 +291,7 @@ def _joints(reader, topics: CameraTopics, stamp: int, received: int, where: str)
     return {arm: best[arm][1] for arm in ARMS}
 
 
-def _registered_to_color(depth_message, color_message, camera: CameraModel, color_camera: CameraModel,
+def _registered_to_color(depth_message, color_message, *, camera: CameraModel, color_camera: CameraModel,
                          depth_shape: tuple, color_shape: tuple) -> bool:
     """Whether the depth image is already the colour camera's (kinect2_bridge's, a
     RealSense's ``aligned_depth_to_color``): one optical frame, one size, one K."""
@@ -392,7 +392,8 @@ def read_bag_picture(path, *, models: ModelFiles, frames: int, topics: CameraTop
     if depth_lens is not None:
         depth = undistorted(depth, camera, depth_lens, nearest=True)
     color_hd = color if color_lens is None else undistorted(color, color_camera, color_lens)
-    if _registered_to_color(first, color_message, camera, color_camera, depth.shape, color.shape):
+    if _registered_to_color(first, color_message, camera=camera, color_camera=color_camera, depth_shape=depth.shape,
+                            color_shape=color.shape):
         # The driver registered the depth to the colour image: one camera, nothing to project.
         registered = np.where((np.isfinite(depth) & (depth > 0))[:, :, None], color_hd, 0).astype(np.uint8)
     else:
