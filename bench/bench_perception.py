@@ -252,8 +252,8 @@ def frame_time_lines(live, bagged, frames: int) -> str:
     if bagged["undistort"]:
         parts = f"undistortion {ms(bagged['undistort']):.1f} ms, " + parts
     return (f"time per frame (median): live camera {live_total:.1f} ms = capture {ms(live['capture']):.1f} ms "
-            f"(the simulator rendering {frames} depth frames and the colour frame, the median, undistortion, "
-            f"registration) + perception {ms(live['time']):.1f} ms\n"
+            f"(the simulator rendering {frames} depth frames and the colour frame, the median; with a lens its "
+            f"undistortion and the registration) + perception {ms(live['time']):.1f} ms\n"
             f"{'':<25}through the bag {bag_total:.1f} ms = reading {ms(bagged['read']):.1f} ms ({frames} depth "
             f"frames and the colour frame decoded, the median, the self-filter's rendering; {parts}) + perception "
             f"{ms(bagged['time']):.1f} ms")
