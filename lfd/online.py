@@ -35,6 +35,7 @@ import numpy as np
 
 from lfd.adaptation import AdaptationError, AdaptationKind, AdaptationParameters, adapt_subtask
 from lfd.database import SequenceInfo
+from lfd.execution_watch import ExecutionWatch, cup_places, execution_timeline, part_places
 from lfd.identification import UNEXPLAINED_DISTANCE, identify
 from lfd.outcomes import (
     OUTCOMES,
@@ -420,7 +421,8 @@ class OnlinePhase:
                                   scene_words="in the scene now", consequence="nothing was executed")
         return plan, scene
 
-    def execute(self, plan, after_subtask=None, meshcat=None, halt=None, realtime_rate: float = 0.0) -> ExecutionOutcome:
+    def execute(self, plan, after_subtask=None, meshcat=None, halt=None, realtime_rate: float = 0.0, *,
+                watch: ExecutionWatch | None = None) -> ExecutionOutcome:
         """Run a verified ``plan`` in a fresh simulated cell of the scenario.
 
         After each subtask the arm is back at rest and the part has settled; its placement
@@ -428,7 +430,9 @@ class OnlinePhase:
         ``after_subtask(SubtaskExecution, remaining keys)`` is called: a false answer stops
         the robot there (the collaborator's go-ahead). ``halt``, a callable asked every
         simulator step, stops the cell where it is when it answers true (Stop pressed);
-        ``realtime_rate`` paces the simulation (0: as fast as it can), ``meshcat`` shows it.
+        ``realtime_rate`` paces the simulation (0: as fast as it can), ``meshcat`` shows it
+        (brought up to date before ``after_subtask`` is called) and ``watch`` is told its
+        timeline, its simulated time and the parts' places (:mod:`lfd.execution_watch`).
 
         Raises
         ------
@@ -437,7 +441,7 @@ class OnlinePhase:
         """
         with self.clock.stage("execution"):
             return _execute(self.scenario, plan, after_subtask=after_subtask, meshcat=meshcat, halt=halt,
-                            realtime_rate=realtime_rate)
+                            realtime_rate=realtime_rate, watch=watch)
 
     def rate(self, library, sequence_id: int, positive: bool, comment: str = ""):
         """Store the collaborator's feedback on an order: only positively rated orders
@@ -445,11 +449,15 @@ class OnlinePhase:
         return library.feedback(sequence_id, positive, comment)
 
 
-def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate) -> ExecutionOutcome:
+def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate,
+             watch: ExecutionWatch | None = None) -> ExecutionOutcome:
     start = time.perf_counter()
     joint_plan, boundaries = execution_plan(plan)
-    executor = Executor(scenario, joint_plan, meshcat=meshcat, halt=halt, realtime_rate=realtime_rate)
+    executor = Executor(scenario, joint_plan, meshcat=meshcat, halt=halt, realtime_rate=realtime_rate,
+                        on_advance=None if watch is None else _WatchClock(watch))
     station, context = executor.station, executor.context
+    if watch is not None:
+        watch.started(execution_timeline(plan, boundaries))
     outcome = ExecutionOutcome()
     poses = {name: station.part_pose(context, name) for name in station.part_bodies}
     moved = []  # (part the cup took, t0, t1) of every subtask begun
@@ -457,10 +465,14 @@ def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate) -> 
         if not executor.advance_to(t1 + 0.3):
             outcome.halted_during = key
             moved.append((executor.part_held(planned.arm, t0, executor.time) or pick, t0, t1))
+            _tell_halted(watch, executor, key)
             break
         body = executor.part_held(planned.arm, t0, t1) or pick
         moved.append((body, t0, t1))
         done = _measured(executor, key, pick=pick, body=body, planned=planned, poses=poses, outcome=outcome)
+        executor.show_now()  # what the collaborator is told of, the view shows first
+        if watch is not None:
+            watch.settled(key, part_places(station, context), cup_places(station, context))
         remaining = [s.key for s in plan.subtasks[k + 1:]]
         if after_subtask is not None and not after_subtask(done, remaining) and remaining:
             outcome.stopped_after = key
@@ -468,13 +480,43 @@ def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate) -> 
         # The screws pull the fastened part (and the base) together before the next subtask.
         if remaining and not executor.advance_to(boundaries[k + 1][2]):
             outcome.halted_during = remaining[0]
+            _tell_halted(watch, executor, remaining[0])
             break
         poses = {name: station.part_pose(context, name) for name in station.part_bodies}
+    executor.show_now()
     moved += [(pick, t0, t1) for _, pick, t0, t1 in boundaries[len(moved):]]
     outcome.collisions = executor.unintended_contacts(moved)
     outcome.simulated_s = executor.time
     outcome.wall_s = time.perf_counter() - start
     return outcome
+
+
+def _tell_halted(watch: ExecutionWatch | None, executor, key: str) -> None:
+    """The watch told where a protective stop left the cell, once the view shows it."""
+    executor.show_now()
+    if watch is None:
+        return
+    station, context, now = executor.station, executor.context, executor.time
+    step = station.scenario.time_step
+    held = {arm: executor.part_held(arm, now - 2 * step, now) for arm in station.arms}
+    watch.halted(key, part_places(station, context), cup_places(station, context), held)
+
+
+class _WatchClock:
+    """The executor's ``on_advance``: the watch told the simulated time and the parts'
+    places some 30 times a wall second (the simulator strides far more often)."""
+
+    PERIOD_S = 1 / 30
+
+    def __init__(self, watch: ExecutionWatch):
+        self.watch = watch
+        self._next = 0.0
+
+    def __call__(self, executor) -> None:
+        now = time.perf_counter()
+        if now >= self._next:
+            self._next = now + self.PERIOD_S
+            self.watch.advanced(executor.time, part_places(executor.station, executor.context))
 
 
 def _measured(executor, key: str, *, pick: str, body: str, planned, poses: dict,

@@ -10,6 +10,8 @@ rest configuration.
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -50,6 +52,10 @@ FASTEN_ANGLE_TOLERANCE = np.radians(5.0)
 
 
 CONTACT_CHECK_PERIOD = 0.01  # s between the executor's looks at the contacts
+# Paced, the simulation that falls this far (simulated s) behind the wall clock starts its
+# pace afresh from where it is: it does not race to catch up, which a person watching
+# sees as the arms jumping ahead.
+MAX_PACE_LAG = 0.25
 _SUCCEEDED = EventStatus.Succeeded()  # the monitor's answer every step: made once
 
 
@@ -202,7 +208,10 @@ class Executor:
     executor's diagram, and ``self.context`` is the root context of both. ``halt``, a
     callable, is asked every simulator step: when it answers true the simulation stops
     there and goes no further (a protective stop). ``realtime_rate`` paces the
-    simulation (0: as fast as it can; 1: as the real cell would move, to watch it).
+    simulation (0: as fast as it can; 1: as the real cell would move, to watch it),
+    counted afresh at each :meth:`advance_to` and whenever it falls ``MAX_PACE_LAG``
+    behind, so that it is steady rather than racing to make up lost time;
+    ``on_advance(executor)`` is called after every stride (a live view's clock).
     ``rest_bodies`` holds still what rests (:mod:`workcell.resting`); False simulates
     every body at every step (the same motion, several times slower). Advance it with
     :meth:`advance_to` or :meth:`run`, not through ``self.simulator``: the suction grips
@@ -210,7 +219,7 @@ class Executor:
     """
 
     def __init__(self, scenario: Scenario, plan: JointPlan, *, meshcat=None, halt=None, realtime_rate: float = 0.0,
-                 rest_bodies: bool = True):
+                 rest_bodies: bool = True, on_advance: Callable[["Executor"], None] | None = None):
         station = build_station(scenario, meshcat=meshcat, cameras=False)
         self.station = station
         self.plan = plan
@@ -242,6 +251,9 @@ class Executor:
             station.plant.SetPositions(plant_context, station.arms[arm].arm, q0)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         self.simulator = Simulator(self.diagram, self.context)
         self.simulator.set_target_realtime_rate(realtime_rate)
+        self.realtime_rate = realtime_rate
+        self.on_advance = on_advance  # called after every stride of advance_to (a live view's clock)
+        self._pace_from = (time.perf_counter(), 0.0)  # (wall s, simulated s) the pace counts from
         self.halt = halt  # a callable: true stops the simulation where it is (a protective stop)
         self.halted = False
         self.contacts: list = []  # (time, body, body): what touched an arm, a gripper or an obstacle
@@ -341,6 +353,7 @@ class Executor:
         stop's monitor)."""
         if self._resting is not None:
             self._next_resting_check = self.time
+        self._resume_pacing()  # the time spent outside (a go-ahead awaited) is not made up
         h = self.station.scenario.time_step
         while not self.halted and self.time < t:
             if self._resting is not None and self.time >= self._next_resting_check:
@@ -356,7 +369,37 @@ class Executor:
                 self._look = self._next_suction_look(step + 1)
             self.simulator.AdvanceTo(min(t, self._next_contact_check, self._next_resting_check,
                                          (self._look - 0.5) * h))
+            self._keep_pace()
+            if self.on_advance is not None:
+                self.on_advance(self)
         return not self.halted
+
+    def _resume_pacing(self) -> None:
+        """The real-time pace counted from now: Drake's simulator paces against the wall
+        time since its statistics were reset."""
+        if self.realtime_rate > 0:
+            self.simulator.ResetStatistics()
+            self._pace_from = (time.perf_counter(), self.time)
+
+    def _keep_pace(self) -> None:
+        """A paced simulation that fell more than ``MAX_PACE_LAG`` behind goes on from here
+        at the chosen rate (the pace only slows it down, never hurries it)."""
+        if self.realtime_rate <= 0:
+            return
+        wall0, sim0 = self._pace_from
+        if (time.perf_counter() - wall0) * self.realtime_rate - (self.time - sim0) > MAX_PACE_LAG:
+            self._resume_pacing()
+
+    def show_now(self) -> None:
+        """The 3-D view brought up to the state now and every message delivered to the
+        browsers (Drake's ``Meshcat.Flush``): a part fastened between two steps is shown
+        at its goal before anyone is told it is fastened. Nothing without meshcat."""
+        visualizer = self.station.visualizer
+        if visualizer is None:
+            return
+        visualizer.ForcedPublish(visualizer.GetMyContextFromRoot(self.context))
+        assert self.station.meshcat is not None  # a visualizer is built with its meshcat
+        self.station.meshcat.Flush()
 
     def _command(self, k: int) -> np.ndarray:
         """The suction command (left, right) the cups act on in the plant's step ``k``
