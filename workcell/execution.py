@@ -250,7 +250,8 @@ class Executor:
             q0 = REST_CONFIGURATION[arm] if trajectory is None else trajectory.value(trajectory.start_time()).ravel()
             station.plant.SetPositions(plant_context, station.arms[arm].arm, q0)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         self.simulator = Simulator(self.diagram, self.context)
-        self.simulator.set_target_realtime_rate(realtime_rate)
+        # Paced here, not by Drake's simulator: its pace sleeps holding Python's lock, and
+        # every other thread of the process (a web server showing the run) waits with it.
         self.realtime_rate = realtime_rate
         self.on_advance = on_advance  # called after every stride of advance_to (a live view's clock)
         self._pace_from = (time.perf_counter(), 0.0)  # (wall s, simulated s) the pace counts from
@@ -375,19 +376,20 @@ class Executor:
         return not self.halted
 
     def _resume_pacing(self) -> None:
-        """The real-time pace counted from now: Drake's simulator paces against the wall
-        time since its statistics were reset."""
-        if self.realtime_rate > 0:
-            self.simulator.ResetStatistics()
-            self._pace_from = (time.perf_counter(), self.time)
+        """The real-time pace counted from now."""
+        self._pace_from = (time.perf_counter(), self.time)
 
     def _keep_pace(self) -> None:
-        """A paced simulation that fell more than ``MAX_PACE_LAG`` behind goes on from here
-        at the chosen rate (the pace only slows it down, never hurries it)."""
+        """At the chosen rate: a simulation ahead of the wall clock waits (``time.sleep``,
+        which lets the process's other threads run); one more than ``MAX_PACE_LAG`` behind
+        goes on from here at the rate (the pace only slows it down, never hurries it)."""
         if self.realtime_rate <= 0:
             return
         wall0, sim0 = self._pace_from
-        if (time.perf_counter() - wall0) * self.realtime_rate - (self.time - sim0) > MAX_PACE_LAG:
+        ahead = (self.time - sim0) / self.realtime_rate - (time.perf_counter() - wall0)
+        if ahead > 0:
+            time.sleep(ahead)
+        elif -ahead * self.realtime_rate > MAX_PACE_LAG:
             self._resume_pacing()
 
     def show_now(self) -> None:
