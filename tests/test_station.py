@@ -29,9 +29,9 @@ def trained(first_run, tmp_path):
 class Station:
     """``lfd station`` in its own process, on a free port."""
 
-    def __init__(self, folder):
+    def __init__(self, folder, *, realtime_rate: float = 0):
         self.folder = folder
-        self.process = subprocess.Popen(LFD + ["station", "--realtime-rate", "0"], cwd=folder,
+        self.process = subprocess.Popen(LFD + ["station", "--realtime-rate", str(realtime_rate)], cwd=folder,
                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         line = self.process.stdout.readline()
         found = re.search(r"station at (http://127\.0\.0\.1:\d+/)", line)
@@ -171,7 +171,8 @@ def test_a_whole_session_in_the_browser(trained, browser):
         assert any(re.fullmatch(r"(planned \w+ \(IK, timing\)|verified \w+) \([1-8]/8\)", label) for label in shown), shown
         assert _wait(page, "verified", "refused") == "verified"
         assert "PASSED" in page.find_element("id", "verdict").text
-        assert page.find_element("id", "cell").get_attribute("src").endswith("/plan/preview.html")
+        preview = page.find_element("id", "preview")  # shown in the 3-D pane in place of the live cell
+        assert preview.is_displayed() and "/plan/preview.html?" in preview.get_attribute("src")
         assert "mm (" in page.find_element("id", "verdicts").text  # clearance with the pair named
         page.find_element("id", "execute").click()
         for _ in range(3):
@@ -249,17 +250,18 @@ def test_a_closed_tab_and_a_killed_server_stop_the_run_and_the_next_session_says
         assert driver.post("api/command/stop")[0] == 200
         execution = driver.wait("done", timeout=60)["execution"]
         assert execution["reason"] == "Stop pressed" and execution["halted_during"] == "left_1"
-        assert execution["done"] == []
+        assert execution["done"] == [] and execution["stop"]["subtask"] == "left_1"
         driver.post("api/command/new-run")
         driver.wait("choose")
     finally:
         restarted.stop(signal.SIGTERM)  # a service manager stops it as Ctrl-C does
     with _database(trained) as db:
         runs = db.execute("SELECT stage, executed, summary FROM runs ORDER BY id").fetchall()[-4:]
-        assert [r["stage"] for r in runs] == ["interrupted"] * 4
+        # The last run was perceived, never executed: the shutdown records it declined, not interrupted.
+        assert [r["stage"] for r in runs] == ["interrupted"] * 3 + ["declined"]
         assert [json.loads(r["executed"]) for r in runs] == [["left_1"], ["left_1"], [], []]
-        assert [json.loads(r["summary"]).get("interrupted_by") for r in runs[2:]] == [
-            "Stop pressed", "the station was shut down"]
+        assert json.loads(runs[2]["summary"])["interrupted_by"] == "Stop pressed"
+        assert json.loads(runs[3]["summary"])["ended_by"] == "the station was shut down"
 
 
 @pytest.mark.long

@@ -15,7 +15,8 @@ __all__ = ["LOOPBACK", "local_meshcat"]
 LOOPBACK = "127.0.0.1"
 
 
-def local_meshcat():
+def local_meshcat(*, show_stats_plot: bool = True):
     """A :class:`pydrake.geometry.Meshcat` that listens on 127.0.0.1 only (a free port
-    from Drake's usual range)."""
-    return Meshcat(MeshcatParams(host=LOOPBACK))
+    from Drake's usual range); without ``show_stats_plot``, its page has no real-time
+    rate plot (the "rtr%" corner)."""
+    return Meshcat(MeshcatParams(host=LOOPBACK, show_stats_plot=show_stats_plot))

@@ -8,15 +8,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from lfd.cell_view import OBSTACLE_RGBA, CellView, obstacle_names, shown_colours
+from lfd.execution_watch import PartPlace
 from lfd.online import RefusedError, StageClock, execution_line, missing_parts_refusal, verification_refusal
 from lfd.sequences import SequenceError
 from lfd.session import RunSession
+from lfd.station.live import LiveExecution
+from lfd.station.stop_summary import stop_summary
 from workcell import load_scenario
 from workcell.scenario import CHANGED_SCENARIO
 
 __all__ = ["StationRun"]
 
-_OBSTACLE_RGBA = (0.62, 0.18, 0.78, 1.0)  # as workcell.station draws obstacles
 # Why the robot stopped, by the answer the cell thread got while it waited between subtasks.
 _STOPPED_BY = {"stop": "Stop pressed", "gone": "the driving browser went away", "shutdown": "the station was shut down"}
 
@@ -42,6 +45,10 @@ class StationRun:
         self.scenario = load_scenario(session.options.scenario or CHANGED_SCENARIO)
         self.run: RunSession | None = None  # from begin() on
         self._stop_reason: str | None = None  # why the collaborator's answer stopped the robot between subtasks
+        self.colours = shown_colours({n: p.color for n, p in self.scenario.assembly.parts.items()})
+        self.view: CellView | None = None  # the live view's names and colours, once the scene is perceived
+        self.live: LiveExecution | None = None  # while it executes
+        self._plans = 0  # orders planned in this run: the page tells one plan's preview from the next
 
     @property
     def begun(self) -> RunSession:
@@ -66,7 +73,11 @@ class StationRun:
             return self._refused(err.refusal, finish=True)
         assert run.phase is not None  # perceive() made it
         run.phase.show(scene, self.meshcat)
-        session.set_state(scene=self._scene_state(), orders=self._orders(), stage="choose")
+        names = obstacle_names(scene.obstacles, self.scenario.obstacles)
+        self.view = CellView(self.meshcat, {n: self.colours[n] for n in scene.parts},
+                             {name: _place(o) for name, o in zip(names, scene.obstacles)})
+        self.view.decorate({n: _place(o) for n, o in scene.parts.items()})
+        session.set_state(scene=self._scene_state(), orders=self._orders(), stage="choose", chosen=None)
         session.say(f"the camera finds {', '.join(scene.parts) or 'no parts'} and {len(scene.obstacles)} "
                     f"obstacle(s); choose an order")
         if scene.missing:
@@ -102,7 +113,11 @@ class StationRun:
             session.say(f"that order is refused: {reason}")
             return
         run.choose(chosen)
-        session.set_state(stage="planning", refusal=None, plan=None, orders=self._orders())
+        self._plans += 1
+        session.set_state(stage="planning", refusal=None, plan=None, orders=self._orders(),
+                          chosen={"id": chosen.id, "order": list(chosen.order), "plan": self._plans,
+                                  "typed": arguments.get("sequence_id") is None,
+                                  "described": run.describe(chosen.order)})
         session.say(f"order {chosen.id}: {run.describe(chosen.order)}; adapting, planning and verifying ...")
         try:
             plan = run.plan_order(progress=session.show_progress)
@@ -127,22 +142,29 @@ class StationRun:
             raise RuntimeError("StationRun: execute() needs a verified plan")
         first = run.plan.order[0]
         session.set_state(stage="executing", execution={"done": [], "current": first, "waiting_for": None,
-                                                        "halted_during": None, "reason": None})
+                                                        "next": None, "halted_during": None, "reason": None,
+                                                        "stop": None, "timeline": [], "simulated_s": 0.0,
+                                                        "segment": None, "rate": None, "behind": False,
+                                                        "target_rate": session.options.realtime_rate})
         session.say(f"executing {first} ...")
         self._stop_reason = None
+        assert self.view is not None  # begin() perceived the scene
+        live = self.live = LiveExecution(session, self.view, session.options.realtime_rate, measured=self._measured)
         outcome = run.execute(self._between, meshcat=self.meshcat, halt=session.halting,
-                              realtime_rate=session.options.realtime_rate)
-        state = session.state()["execution"]
+                              realtime_rate=session.options.realtime_rate, watch=live)
         if outcome.complete:
-            session.set_state(stage="rate", execution=dict(state, current=None, waiting_for=None))
-            session.say(("success" if outcome.success else "NOT a success") + ": rate the order")
+            session.update_execution(current=None, waiting_for=None, next=None)
+            session.set_state(stage="rate")
+            session.say(("success" if outcome.success else "NOT a success") + ": both arms are back at rest; "
+                        "rate the order")
             return
         reason = self._stop_reason or session.halt_reason or "stopped"
-        session.set_state(stage="done", execution=dict(state, current=None, waiting_for=None,
-                                                       halted_during=outcome.halted_during, reason=reason))
+        summary = stop_summary(reason=reason, outcome=outcome, halt=live.halt, order=run.plan.order)
+        session.update_execution(current=None, waiting_for=None, next=None, halted_during=outcome.halted_during,
+                                 reason=reason, stop=summary)
+        session.set_state(stage="done")
         run.finish("interrupted", interrupted_by=reason)
-        session.say(f"run {run.record.id} interrupted ({reason}) after "
-                    f"{', '.join(s.key for s in outcome.subtasks) or 'nothing'}")
+        session.say(f"run {run.record.id} interrupted: {summary['headline']}")
 
     def rate(self, positive: bool, comment: str) -> None:
         run = self.begun
@@ -152,30 +174,69 @@ class StationRun:
                                orders=self._orders())
 
     def interrupted(self, reason: str) -> None:
-        """The station goes away: a run under way is recorded as interrupted."""
+        """A fault stopped the run: a run under way is recorded as interrupted."""
         if self.run is not None and self.run.record.stage in ("planning", "executing"):
             self.run.finish("interrupted", interrupted_by=reason)
 
+    def shut_down(self, reason: str) -> None:
+        """The station goes away: a run that executes is recorded as interrupted; one that
+        never began to execute (perceived, maybe planned) as declined, as New run does."""
+        if self.run is None:
+            return
+        if self.run.record.stage == "executing":
+            self.run.finish("interrupted", interrupted_by=reason)
+        elif self.run.record.stage == "planning":
+            self.run.finish("declined", ended_by=reason)
+
     # -- between subtasks ---------------------------------------------------------------
     def _between(self, done, remaining) -> bool:
-        """The page's account of the subtask ``done``; the collaborator's go-ahead for the next."""
+        """The page's account of the subtask ``done`` (the view shows it by now); the
+        collaborator's go-ahead for the next, its part and arm marked in the view."""
         session = self.session
         state = session.state()["execution"]
-        state["done"].append({"key": done.key, "part": done.part, "line": execution_line(done),
-                              "fastened": done.fastened, "at_goal": done.at_goal})
+        done_row = {"key": done.key, "part": done.part, "line": execution_line(done), "fastened": done.fastened,
+                    "at_goal": done.at_goal}
         if not remaining:
-            session.set_state(execution=dict(state, current=None))
+            session.update_execution(done=state["done"] + [done_row], current=None)
             return True
-        session.set_state(stage="waiting", execution=dict(state, current=None, waiting_for=remaining[0]))
-        session.say(f"{done.part} {'fastened' if done.fastened else 'could not be fastened'}: may the robot go on "
-                    f"with {remaining[0]}?")
+        following = self._next_subtask(remaining[0])
+        session.update_execution(done=state["done"] + [done_row], current=None, waiting_for=remaining[0],
+                                 next=following)
+        session.set_state(stage="waiting")
+        outcome = (f"{done.part} is fastened to the base" if done.fastened
+                   else f"{done.part} could not be fastened ({done.message})")
+        session.say(f"{done.key} done: {outcome}. Next: {remaining[0]}, the {following['arm']} arm takes "
+                    f"{following['part']} to {following['place']}")
         answer = session.wait_for_go_ahead()
+        assert self.view is not None
+        self.view.highlight()
         if answer == "continue":
-            session.set_state(stage="executing", execution=dict(state, current=remaining[0], waiting_for=None))
+            session.update_execution(current=remaining[0], waiting_for=None, next=None)
+            session.set_state(stage="executing")
             session.say(f"executing {remaining[0]} ...")
             return True
         self._stop_reason = _STOPPED_BY[answer]
         return False
+
+    def _next_subtask(self, key: str) -> dict:
+        """The page's words on the subtask ``key`` about to start; its part and arm marked
+        in the view."""
+        subtask = self.model.task.subtask(key)
+        live, view = self.live, self.view
+        assert live is not None and view is not None
+        view.highlight(part_place=live.places.get(subtask.pick), cup=live.cups.get(subtask.arm))
+        return {"key": key, "arm": subtask.arm, "part": subtask.pick, "place": subtask.place}
+
+    def _measured(self, places: dict, after: str) -> None:
+        """The scene table's parts where the simulator has them after the subtask ``after``."""
+        scene = self.session.state()["scene"]
+        if scene is None:
+            return
+        for row in scene["parts"]:
+            place = places.get(row["name"])
+            if place is not None:
+                row.update(x_m=place.x_m, y_m=place.y_m, yaw_deg=place.yaw_deg)
+        self.session.set_state(scene=dict(scene, measured_after=after))
 
     # -- what the page shows ------------------------------------------------------------
     def _scene_state(self) -> dict:
@@ -188,9 +249,10 @@ class StationRun:
                     "yaw_deg": float(np.degrees(obj.yaw)), "size_mm": [round(1000 * v, 1) for v in obj.size],
                     "colour": "rgb({}, {}, {})".format(*(int(255 * c) for c in rgba[:3]))}
 
-        return {"parts": [row(n, o, catalogue[n].color) for n, o in scene.parts.items()],
-                "obstacles": [row(f"obstacle {k + 1}", o, _OBSTACLE_RGBA) for k, o in enumerate(scene.obstacles)],
-                "missing": list(scene.missing)}
+        names = obstacle_names(scene.obstacles, self.scenario.obstacles)
+        return {"parts": [row(n, o, self.colours.get(n, catalogue[n].color)) for n, o in scene.parts.items()],
+                "obstacles": [row(f"{name} (obstacle)", o, OBSTACLE_RGBA) for name, o in zip(names, scene.obstacles)],
+                "missing": list(scene.missing), "measured_after": None}
 
     def _orders(self) -> list:
         rows = []
@@ -223,3 +285,9 @@ class StationRun:
         self.session.say(f"{refusal.stage} refused: {refusal.reason}")
         if finish:
             self.begun.refused(refusal)
+
+
+def _place(obj) -> PartPlace:
+    """A perceived object's place (its centre, its turn about z)."""
+    return PartPlace(float(obj.position[0]), float(obj.position[1]), float(obj.position[2]),
+                     float(np.degrees(obj.yaw)))

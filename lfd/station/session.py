@@ -12,9 +12,12 @@ the session's state (:meth:`StationSession.state`, plain data) and hands it comm
 3. the collaborator chooses an order or composes one (checked against the task's
    dependencies; a refused order shows why); it is adapted, planned and verified; the
    verdict per subtask, the report and the preview, the motion to play in meshcat;
-4. Execute: the simulator runs the plan live in meshcat; after each subtask the part
-   is fastened and the collaborator gives the go-ahead (the paper's confirmation in the
-   virtual environment); Stop halts the cell where it is;
+4. Execute: the simulator runs the plan live in meshcat, paced at the chosen rate, the
+   page following it (:mod:`lfd.station.live`: the simulated time, the action under way,
+   the timeline); after each subtask the part is fastened, and once the view shows it the
+   collaborator gives the go-ahead for the next subtask, named and marked in the view
+   (the paper's confirmation in the virtual environment); Stop halts the cell where it
+   is and the page says what it left (:mod:`lfd.station.stop_summary`);
 5. feedback on the order, stored: only orders rated positive are offered again;
    then a new run, the scene perceived afresh.
 
@@ -152,7 +155,8 @@ class StationSession:
         self._lock = threading.Lock()
         self._state: dict[str, Any] = {"stage": "starting", "message": "starting the cell ...", "log": [], "progress": None,
                        "earlier": [], "run": None, "scene": None, "orders": [], "refusal": None, "plan": None,
-                       "execution": None, "feedback": None, "meshcat_url": None, "error": None, "notice": None}
+                       "execution": None, "feedback": None, "meshcat_url": None, "error": None, "notice": None,
+                       "chosen": None, "realtime_rate": options.realtime_rate}
         self._commands: queue.Queue = queue.Queue()
         self._go_ahead: queue.Queue = queue.Queue()
         self._busy: str | None = None  # the queued command the cell thread has not finished
@@ -206,7 +210,8 @@ class StationSession:
 
     def shutdown(self) -> str | None:
         """The server is going away: halt the cell, stop a long stage at its next step and
-        record a run under way as interrupted; a line saying what was kept, if anything."""
+        record a run that executes as interrupted (one never executed as declined); a
+        line saying what was kept, if anything."""
         self.halt_reason = "the station was shut down"
         self._shutting_down.set()
         self._halt.set()
@@ -221,6 +226,11 @@ class StationSession:
         with self._lock:
             self._state.update(changes)
 
+    def update_execution(self, **changes) -> None:
+        """Change keys of the page's ``execution`` (done, current, simulated_s, timeline, ...)."""
+        with self._lock:
+            self._state["execution"] = dict(self._state["execution"] or {}, **changes)
+
     def say(self, text: str) -> None:
         """The page's message, and a line of its log."""
         with self._lock:
@@ -231,7 +241,7 @@ class StationSession:
     # -- the cell thread ----------------------------------------------------------------
     def _cell(self) -> None:
         try:
-            meshcat = local_meshcat()
+            meshcat = local_meshcat(show_stats_plot=False)  # the page shows the rate the simulation keeps
             self.set_state(meshcat_url=meshcat.web_url())
             with folder_in_use(self.out, what="run folder", purpose="used by lfd station") as folder, \
                     RobotDatabase(self.options.db) as db:
@@ -252,7 +262,7 @@ class StationSession:
             name, arguments = self._commands.get()
             if name == "shutdown":
                 if run is not None:
-                    run.interrupted("the station was shut down")
+                    run.shut_down("the station was shut down")
                 return
             try:
                 if name == "new_run" or run is None:
@@ -264,7 +274,7 @@ class StationSession:
                     self._busy = None
             if self._shutting_down.is_set():
                 if run is not None:
-                    run.interrupted("the station was shut down")
+                    run.shut_down("the station was shut down")
                 return
 
     def _guarded(self, step, run):
@@ -274,7 +284,7 @@ class StationSession:
             return step()
         except StationShutdown:
             if run is not None:
-                run.interrupted("the station was shut down")
+                run.shut_down("the station was shut down")
             raise
         except UserError as err:
             self.set_state(stage="error", error=str(err), progress=None)
