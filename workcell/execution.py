@@ -10,6 +10,7 @@ rest configuration.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -195,6 +196,17 @@ def _suction_trajectory(events: list) -> PiecewisePolynomial:
     return PiecewisePolynomial.ZeroOrderHold(times, np.array(values).T)
 
 
+def _halt_monitor(executor_ref):
+    """The simulator's monitor: :meth:`Executor._check_halt` of the executor ``executor_ref``
+    (a weak reference) names. The simulator keeps its monitor in C++, where Python's
+    garbage collector cannot see it: a bound method there would keep the executor, and
+    with it its simulator and cell, alive for ever."""
+    def monitor(root_context):
+        executor = executor_ref()
+        return _SUCCEEDED if executor is None else executor._check_halt(root_context)
+    return monitor
+
+
 class Executor:
     """Plays a :class:`JointPlan` in a freshly built cell of ``scenario``, pausing where asked.
 
@@ -256,7 +268,7 @@ class Executor:
         self._on_segments = _on_segments(self._schedule)
         self._look = self._next_suction_look(0)  # the next plant step the suction acts before
         if halt is not None:
-            self.simulator.set_monitor(self._check_halt)
+            self.simulator.set_monitor(_halt_monitor(weakref.ref(self)))
         self._resting = RestingBodies(station, plan) if rest_bodies else None
         self.simulator.Initialize()
         self.fastened: list[str] = []

@@ -274,8 +274,8 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
     ``overview_camera`` adds a camera that looks at the whole cell from the front left
     (output ``overview_image``), for pictures of the scene. Without ``cameras`` the head
     camera is left out (and its renderer): for what only moves the cell, faster to build
-    and lighter (pydrake keeps every diagram with a Python system alive, and a renderer
-    holds some 70 MB).
+    and lighter (a renderer holds some 70 MB), and freed once dropped: the camera's noise
+    and lens are Python systems, and pydrake never frees a diagram that holds one.
     """
     assembly = scenario.assembly
     builder = DiagramBuilder()
@@ -430,9 +430,8 @@ def _add_suction(builder, plant, *, scenario: Scenario, assembly: Assembly, hand
     cups = [SuctionCup(name, handles[name].tcp.body().index(), handles[name].tcp.GetFixedPoseInBodyFrame())
             for name in ARMS]
     parts = [HeldPart.of(assembly.parts[n], body.index()) for n, body in part_bodies.items()]
-    held_state = builder.AddSystem(HeldState(len(cups)))
-    held_state.set_name("suction_held")
-    builder.ExportOutput(held_state.GetOutputPort("held"), "held")
+    held_state = HeldState(builder, len(cups))
+    builder.ExportOutput(held_state.held_output(), "held")
     return Suction(plant, cups=cups, parts=parts, couplings=couplings, held_state=held_state,
                    time_step=scenario.time_step, params=scenario.gripper.suction_params())
 

@@ -24,7 +24,8 @@ from dataclasses import KW_ONLY, dataclass
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, LinearBushingRollPitchYaw
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
 
 from workcell.poses import vector_length
 
@@ -261,32 +262,47 @@ def add_couplings(plant, tcp_frames: dict, part_bodies: dict) -> dict:
     return couplings
 
 
-class HeldState(LeafSystem):
-    """What each cup holds, as a discrete state with an output (no events, no Python per
-    step): :class:`Suction` sets it between the plant's steps.
+class HeldState:
+    """What each cup holds, kept in the context as the parameters of two of Drake's C++
+    ``ConstantVectorSource`` systems (no events, no Python per step): :class:`Suction`
+    sets them between the plant's steps.
 
-    Output ports
-    ------------
+    C++ systems, not a Python ``LeafSystem``: pydrake never frees a diagram that holds a
+    Python system, and a station is built for every execution and every view of a scene.
+
+    Output ports (of ``held_source``)
+    ---------------------------------
     held : vector, shape (n_cups,)
         Index into the parts of the part each cup holds, -1 for none.
     """
 
-    def __init__(self, n_cups: int):
-        super().__init__()
-        self._held = self.DeclareDiscreteState(np.full(n_cups, -1.0))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+    def __init__(self, builder: DiagramBuilder, n_cups: int) -> None:
+        self.held_source = ConstantVectorSource(np.full(n_cups, -1.0))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+        self.held_source.set_name("suction_held")
         # 1 where a cup has lost its part (torn off) and has not been switched Off since.
-        self._lost = self.DeclareDiscreteState(np.zeros(n_cups))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
-        self.DeclareStateOutputPort("held", self._held)
+        self.lost_source = ConstantVectorSource(np.zeros(n_cups))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+        self.lost_source.set_name("suction_lost")
+        builder.AddSystem(self.held_source)
+        builder.AddSystem(self.lost_source)
+
+    def held_output(self):
+        """The ``held`` output port (vector, shape (n_cups,))."""
+        return self.held_source.get_output_port()
 
     def held(self, context) -> np.ndarray:
-        return context.get_discrete_state(self._held).value()
+        """Part index per cup (-1 none), array shape (n_cups,); ``context`` is the root context."""
+        return self.held_source.get_source_value(self.held_source.GetMyContextFromRoot(context)).value()  # type: ignore[return-value]  # pydrake's stub: ndarray[float64, ...] is no ndarray type
 
     def lost(self, context) -> np.ndarray:
-        return context.get_discrete_state(self._lost).value()
+        """1 per cup that lost its part, array shape (n_cups,); ``context`` is the root context."""
+        return self.lost_source.get_source_value(self.lost_source.GetMyContextFromRoot(context)).value()  # type: ignore[return-value]  # pydrake's stub: ndarray[float64, ...] is no ndarray type
 
     def set_held(self, context, held, lost) -> None:
-        context.get_mutable_discrete_state(self._held).SetFromVector(held)
-        context.get_mutable_discrete_state(self._lost).SetFromVector(lost)
+        """Set ``held`` and ``lost`` (arrays, shape (n_cups,)) in the root ``context``."""
+        self.held_source.get_mutable_source_value(
+            self.held_source.GetMyMutableContextFromRoot(context)).SetFromVector(held)
+        self.lost_source.get_mutable_source_value(
+            self.lost_source.GetMyMutableContextFromRoot(context)).SetFromVector(lost)
 
 
 class Suction:
@@ -329,15 +345,14 @@ class Suction:
     def held(self, context) -> np.ndarray:
         """Part index each cup holds (-1 none), array shape (n_cups,); ``context`` is the
         root context."""
-        return self.held_state.held(self.held_state.GetMyContextFromRoot(context))
+        return self.held_state.held(context)
 
     def needs_update(self, context, command) -> bool:
         """Whether the step about to be taken, with ``command`` (array shape (n_cups,)),
         needs :meth:`update`: a cup holds a part, is On, or has lost its part (switched
         Off now, it may seal again)."""
-        held_context = self.held_state.GetMyContextFromRoot(context)
-        return (max(self.held_state.held(held_context)) >= 0 or max(command) >= 0.5
-                or max(self.held_state.lost(held_context)) > 0)
+        return (max(self.held_state.held(context)) >= 0 or max(command) >= 0.5
+                or max(self.held_state.lost(context)) > 0)
 
     def update(self, context, command) -> None:
         """Grip, hold or release per cup for the plant's next step, from the state in
@@ -349,10 +364,9 @@ class Suction:
         switched Off (its vacuum is lost; a part too heavy for it is not picked up again
         and again as it falls); a cup that is On and holds nothing grips the part it
         seals on (:func:`seal_face`, :func:`seal_grasp_face`), if any."""
-        held_context = self.held_state.GetMyMutableContextFromRoot(context)
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
-        held = self.held_state.held(held_context).copy()
-        lost = self.held_state.lost(held_context).copy()
+        held = self.held_state.held(context).copy()
+        lost = self.held_state.lost(context).copy()
         taken = {int(k) for k in held if k >= 0}
         changed = False
         for i in range(len(self.cups)):
@@ -379,7 +393,7 @@ class Suction:
                     held[i], changed = float(k), True
                     taken.add(k)
         if changed:
-            self.held_state.set_held(held_context, held, lost)
+            self.held_state.set_held(context, held, lost)
 
     def _slacken(self, plant_context, i: int, k: int) -> None:
         _set_gains(plant_context, self._couplings[i][k][1], (0.0, 0.0, 0.0, 0.0))
