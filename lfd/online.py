@@ -27,6 +27,7 @@ stage's wall time is booked on the phase's :class:`StageClock`.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import Literal
@@ -34,6 +35,7 @@ from typing import Literal
 import numpy as np
 
 from lfd.adaptation import AdaptationError, AdaptationKind, AdaptationParameters, adapt_subtask
+from lfd.camera_process import take_picture
 from lfd.database import SequenceInfo
 from lfd.identification import UNEXPLAINED_DISTANCE, identify
 from lfd.outcomes import (
@@ -51,14 +53,14 @@ from verify.plan import SubtaskMotion, execution_plan, plan_scene, verify_scene
 from verify.plan_files import PlanContext
 from verify.preview import frame_table
 from verify.verification import ViolationKind
-from workcell.camera import DEFAULT_FRAMES, Frame, capture
+from workcell.camera import DEFAULT_FRAMES, Frame
 from workcell.errors import UserError
 from workcell.execution import Executor, FasteningError
 from workcell.kinematics import arm_kinematics
 from workcell.objects import SceneObject, part_yaw_symmetry, placement_against
 from workcell.obstacle_shapes import BoxShape
 from workcell.perception import DetectedObject, PerceptionError, PerceptionResult, known_outlines, perceive_frame
-from workcell.scenario import ObjectPose, Obstacle
+from workcell.scenario import ObjectPose, Obstacle, Scenario
 from workcell.station import build_station
 
 __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskExecution", "ExecutionOutcome",
@@ -278,12 +280,19 @@ class OnlinePhase:
         Take the picture from this recording instead of the simulator's camera (the
         scenario's objects are then not looked at: the scenario gives the cell and the
         catalogue).
+    picture : callable, optional
+        ``picture(scenario, frames)`` takes the simulator camera's picture (a
+        workcell.camera.Frame): by default in this process
+        (:func:`lfd.camera_process.take_picture`); a process that lives long takes it in a
+        child (:func:`lfd.camera_process.picture_in_child`), which gives its memory back.
     """
 
     def __init__(self, scenario, originals: list, *, model=None, frames: int = DEFAULT_FRAMES,
-                 clock: StageClock | None = None, adaptation=None, bag: SceneBag | None = None):
+                 clock: StageClock | None = None, adaptation=None, bag: SceneBag | None = None,
+                 picture: Callable[[Scenario, int], Frame] = take_picture):
         self.scenario, self.originals, self.model, self.frames = scenario, originals, model, frames
         self.bag = bag
+        self.picture = picture
         self.clock = clock or StageClock()
         self.adaptation = adaptation  # lfd.adaptation.AdaptationParameters, None: the defaults
         self._kinematics: dict | None = None
@@ -309,9 +318,7 @@ class OnlinePhase:
         with self.clock.stage("perception"):
             notes: list = []
             if self.bag is None:
-                station = build_station(self.scenario)
-                frame = capture(station, station.create_context(), frames=self.frames)
-                assembly = station.assembly
+                frame, assembly = self.picture(self.scenario, self.frames), self.scenario.assembly
             else:
                 picture = self.bag.picture(self.scenario.models, self.frames)
                 frame, notes, assembly = picture.frame, picture.notes, self.scenario.assembly

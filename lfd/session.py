@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol, TypeVar
 
+from lfd.camera_process import take_picture
 from lfd.online import (
     OnlinePhase,
     PerceivedScene,
@@ -44,6 +45,8 @@ if TYPE_CHECKING:  # for annotations only: the run layer reaches verify and the 
     from lfd.database import SequenceInfo
     from lfd.outcomes import ExecutionOutcome
     from lfd.rgbd_bags import SceneBag
+    from workcell.camera import Frame
+    from workcell.scenario import Scenario
     from verify.plan import ScenePlan
     from verify.plan_files import PlanContext
 
@@ -168,11 +171,14 @@ class RunSession:
         return self.out / PLAN_FOLDER
 
     # -- the steps, in order ------------------------------------------------------------
-    def perceive(self, scenario, originals: list, frames: int, bag: SceneBag | None = None) -> PerceivedScene:
+    def perceive(self, scenario, originals: list, frames: int, bag: SceneBag | None = None, *,
+                 picture: Callable[[Scenario, int], Frame] = take_picture) -> PerceivedScene:
         """The online phase in ``scenario`` (its objects identified against ``originals``)
         and the scene its camera sees, or the scene in ``bag`` (raises RefusedError;
-        lfd.bag_files.BagError for a bag that holds no picture)."""
-        self.phase = OnlinePhase(scenario, originals, model=self.model, frames=frames, clock=self.clock, bag=bag)
+        lfd.bag_files.BagError for a bag that holds no picture). ``picture`` takes the
+        simulator camera's picture (:class:`lfd.online.OnlinePhase`)."""
+        self.phase = OnlinePhase(scenario, originals, model=self.model, frames=frames, clock=self.clock, bag=bag,
+                                 picture=picture)
         self.summary.update(scenario=scenario.source, model_id=self.model.model_id)
         self.scene = self.phase.perceive()
         return self.scene

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lfd.camera_process import take_picture
 from lfd.online import RefusedError, StageClock, execution_line, missing_parts_refusal, verification_refusal
 from lfd.sequences import SequenceError
 from lfd.session import RunSession
@@ -35,10 +36,15 @@ class StationRun:
         The demos' objects, to identify the perceived ones against.
     meshcat : pydrake.geometry.Meshcat
         The live 3-D view.
+    picture : callable, optional
+        ``picture(scenario, frames)`` takes the simulator camera's picture
+        (:class:`lfd.online.OnlinePhase`); the station's takes it in a child process
+        (:class:`lfd.camera_process.CameraProcess`).
     """
 
-    def __init__(self, session, db, model, originals: list, meshcat):
+    def __init__(self, session, db, model, originals: list, meshcat, *, picture=take_picture):
         self.session, self.db, self.model, self.originals, self.meshcat = session, db, model, originals, meshcat
+        self.picture = picture
         self.scenario = load_scenario(session.options.scenario or CHANGED_SCENARIO)
         self.run: RunSession | None = None  # from begin() on
         self._stop_reason: str | None = None  # why the collaborator's answer stopped the robot between subtasks
@@ -61,7 +67,8 @@ class StationRun:
                                            "model": f"model {self.model.model_id}"})
         session.say(f"run {run.record.id}: the camera looks at {self.scenario.source} ...")
         try:
-            scene = run.perceive(self.scenario, self.originals, session.options.frames, bag=session.options.bag)
+            scene = run.perceive(self.scenario, self.originals, session.options.frames, bag=session.options.bag,
+                                 picture=self.picture)
         except RefusedError as err:
             return self._refused(err.refusal, finish=True)
         assert run.phase is not None  # perceive() made it

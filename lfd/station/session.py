@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from lfd.camera_process import CameraProcess
 from lfd.database import RobotDatabase
 from lfd.demo import Demo
 from lfd.identification import originals_from_demos
@@ -163,6 +164,8 @@ class StationSession:
         self._model: LearnedModel | None = None
         self._demos: dict[int, Demo] = {}
         self._folder: OwnedFolder | None = None  # the run folder, lfd's while the station runs
+        # Each run's picture in a child process: the camera's cell would stay in this one.
+        self._camera = CameraProcess()
         self._thread = threading.Thread(target=self._cell, name="cell", daemon=True)
 
     # -- what the web server uses ---------------------------------------------------------
@@ -234,7 +237,7 @@ class StationSession:
             meshcat = local_meshcat()
             self.set_state(meshcat_url=meshcat.web_url())
             with folder_in_use(self.out, what="run folder", purpose="used by lfd station") as folder, \
-                    RobotDatabase(self.options.db) as db:
+                    RobotDatabase(self.options.db) as db, self._camera:
                 self._folder = folder
                 self._prepare(db)
                 self._serve_commands(db, meshcat)
@@ -301,7 +304,7 @@ class StationSession:
         if previous is not None:
             previous.close_unexecuted()
         model, demos = self._current_model(db)
-        run = StationRun(self, db, model, originals_from_demos(demos.values()), meshcat)
+        run = StationRun(self, db, model, originals_from_demos(demos.values()), meshcat, picture=self._camera.picture)
         run.begin()
         return run
 
