@@ -10,6 +10,7 @@ camera that frames the table.
 
 from __future__ import annotations
 
+import gc
 import html
 import json
 from dataclasses import replace
@@ -64,6 +65,11 @@ def write_preview(scenario, plan, path: str | Path, context=None, refused: bool 
                                                 if context is not None else "")
     page = meshcat.StaticHtml().replace("<title>Drake MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
     overlay = _overlay(title, timeline(plan, boundaries), legend(station), joint_plan.end_time)
+    # A meshcat must end in the thread that made it, and the garbage collector frees the
+    # cell (which holds this one from C++) in whichever thread it runs: the cell is freed
+    # here, and the meshcat, held until then, as this returns.
+    del station
+    gc.collect()
     return write_atomically(path, page.replace("</body>", overlay + "\n</body>", 1))
 
 

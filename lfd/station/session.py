@@ -35,6 +35,7 @@ learning and planning stop at their next progress step.
 
 from __future__ import annotations
 
+import gc
 import hmac
 import json
 import queue
@@ -240,7 +241,12 @@ class StationSession:
                     RobotDatabase(self.options.db) as db, self._camera:
                 self._folder = folder
                 self._prepare(db)
-                self._serve_commands(db, meshcat)
+                try:
+                    self._serve_commands(db, meshcat)
+                finally:
+                    # The runs' cells hold the meshcat from C++, and a meshcat must end in
+                    # the thread that made it: they are freed here, and it as this returns.
+                    gc.collect()
         except StationShutdown:
             if self.ended is None:
                 self.ended = f"stopped while {self.state()['stage'].replace('_', ' ')}"
