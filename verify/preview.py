@@ -14,6 +14,7 @@ on the right, stay).
 
 from __future__ import annotations
 
+import gc
 import html
 import json
 from dataclasses import replace
@@ -104,6 +105,11 @@ def write_preview(scenario, plan, path: str | Path, context=None, refused: bool 
     page = meshcat.StaticHtml().replace("<title>Drake MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
     overlay = _overlay(title, timeline(plan, boundaries), legend(station), end_time=joint_plan.end_time,
                        segments=segments(plan, boundaries), clearances=clearance_lines(plan))
+    # A meshcat must end in the thread that made it, and the garbage collector frees the
+    # cell (which holds this one from C++) in whichever thread it runs: the cell is freed
+    # here, and the meshcat, held until then, as this returns.
+    del station
+    gc.collect()
     return write_atomically(path, page.replace("</body>", overlay + "\n</body>", 1))
 
 

@@ -8,7 +8,7 @@ mesh-parts product (a cylinder and an L-bracket beside a box), turned any amount
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import KW_ONLY, dataclass, replace
 
 import numpy as np
 
@@ -74,6 +74,7 @@ class Difficulty:
     """
 
     name: str
+    _: KW_ONLY
     max_shift: float
     max_turn_deg: float
     obstacles: tuple

@@ -38,6 +38,7 @@ learning and planning stop at their next progress step.
 
 from __future__ import annotations
 
+import gc
 import hmac
 import json
 import queue
@@ -48,6 +49,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from lfd.camera_process import CameraProcess
 from lfd.database import RobotDatabase
 from lfd.demo import Demo
 from lfd.identification import originals_from_demos
@@ -167,6 +169,8 @@ class StationSession:
         self._model: LearnedModel | None = None
         self._demos: dict[int, Demo] = {}
         self._folder: OwnedFolder | None = None  # the run folder, lfd's while the station runs
+        # Each run's picture in a child process: the camera's cell would stay in this one.
+        self._camera = CameraProcess()
         self._thread = threading.Thread(target=self._cell, name="cell", daemon=True)
 
     # -- what the web server uses ---------------------------------------------------------
@@ -244,10 +248,15 @@ class StationSession:
             meshcat = local_meshcat(show_stats_plot=False)  # the page shows the rate the simulation keeps
             self.set_state(meshcat_url=meshcat.web_url())
             with folder_in_use(self.out, what="run folder", purpose="used by lfd station") as folder, \
-                    RobotDatabase(self.options.db) as db:
+                    RobotDatabase(self.options.db) as db, self._camera:
                 self._folder = folder
                 self._prepare(db)
-                self._serve_commands(db, meshcat)
+                try:
+                    self._serve_commands(db, meshcat)
+                finally:
+                    # The runs' cells hold the meshcat from C++, and a meshcat must end in
+                    # the thread that made it: they are freed here, and it as this returns.
+                    gc.collect()
         except StationShutdown:
             if self.ended is None:
                 self.ended = f"stopped while {self.state()['stage'].replace('_', ' ')}"
@@ -311,7 +320,7 @@ class StationSession:
         if previous is not None:
             previous.close_unexecuted()
         model, demos = self._current_model(db)
-        run = StationRun(self, db, model, originals_from_demos(demos.values()), meshcat)
+        run = StationRun(self, db, model, originals_from_demos(demos.values()), meshcat, picture=self._camera.picture)
         run.begin()
         return run
 
