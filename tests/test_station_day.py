@@ -10,6 +10,7 @@ import time
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.test_station import Station, _take_control, _wait, browser, trained  # noqa: F401 (fixtures)
@@ -119,14 +120,18 @@ def _shown_time(driver) -> float:
 
 def _assert_paced(driver) -> None:
     """The simulated time on the screen advances at the chosen rate, within 10 %, over the
-    first subtask from its first half second on (by the page's own clock at each time it
-    showed one); or, on a machine too busy to keep that rate, the page said so all along
+    first subtask (by the page's own clock at each time it showed one; the slope of a line
+    fitted through them, from 1.5 s after the first was shown: as execution begins the
+    browser loads the cell's every mesh again and its first polls come late, then all at
+    once); or, on a machine too busy to keep that rate, the page said so all along
     ("cannot keep up") most of the time."""
     _wait(driver, "waiting")
     shown = [(t, sim, behind) for t, sim, behind in driver.execute_script("return shownTimes") if sim > 0.5]
-    (wall0, sim0, _), (wall1, sim1, _) = shown[0], shown[-1]
-    assert wall1 - wall0 >= 4.0 and len(shown) >= 3, f"the first subtask shown for {wall1 - wall0:.1f} s: {shown}"
-    rate = (sim1 - sim0) / (wall1 - wall0)
+    shown = [s for s in shown if s[0] >= shown[0][0] + 1.5]
+    (wall0, _, _), (wall1, _, _) = shown[0], shown[-1]
+    assert wall1 - wall0 >= 3.0 and len(shown) >= 3, f"the first subtask shown for {wall1 - wall0:.1f} s: {shown}"
+    walls, sims = np.array([s[0] for s in shown]), np.array([s[1] for s in shown])
+    rate = float(np.polyfit(walls, sims, 1)[0])
     if rate == pytest.approx(RATE, rel=0.1):
         return
     said = sum(behind for _, _, behind in shown)
