@@ -83,23 +83,18 @@ def execution_timeline(plan, boundaries: list) -> list[TimelineSegment]:
     return out
 
 
+def _place_of(X) -> PartPlace:
+    """A pose's (RigidTransform) place: its origin and its turn about z."""
+    R = X.rotation().matrix()
+    x, y, z = (float(v) for v in X.translation())
+    return PartPlace(x, y, z, math.degrees(float(np.arctan2(R[1, 0], R[0, 0]))))
+
+
 def part_places(station, context) -> dict[str, PartPlace]:
     """Every part's :class:`PartPlace` in ``station`` (a ``workcell.station.Station``) now."""
-    places = {}
-    for name in station.part_bodies:
-        X = station.part_pose(context, name)
-        R = X.rotation().matrix()
-        x, y, z = (float(v) for v in X.translation())
-        places[name] = PartPlace(x, y, z, math.degrees(float(np.arctan2(R[1, 0], R[0, 0]))))
-    return places
+    return {name: _place_of(station.part_pose(context, name)) for name in station.part_bodies}
 
 
 def cup_places(station, context) -> dict[str, PartPlace]:
     """Each arm's cup (its TCP) in ``station`` now, by arm name."""
-    places = {}
-    for arm in station.arms:
-        X = station.tcp_pose(context, arm)
-        R = X.rotation().matrix()
-        x, y, z = (float(v) for v in X.translation())
-        places[arm] = PartPlace(x, y, z, math.degrees(float(np.arctan2(R[1, 0], R[0, 0]))))
-    return places
+    return {arm: _place_of(station.tcp_pose(context, arm)) for arm in station.arms}
