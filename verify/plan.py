@@ -355,9 +355,10 @@ def _settled(placed: RigidTransform, place_pose: RigidTransform, parts: Mapping[
     return RigidTransform(placed.rotation(), p)
 
 
-def execution_plan(plan: ScenePlan):
+def execution_plan(plan: ScenePlan, *, start: float = 0.0):
     """The simulator's joint plan of a verified scene plan: subtasks one after another,
-    each arm resting while the other works. Refuses a plan that did not pass."""
+    each arm resting while the other works, from ``start`` (s: the executor's time when a
+    cell that stopped goes on) with both arms at rest. Refuses a plan that did not pass."""
     if not plan.passed:
         failed = [s.key for s in plan.subtasks if not s.passed]
         raise NotVerifiedError(f"verification did not pass {', '.join(failed)}: the plan may not be executed")
@@ -371,13 +372,14 @@ def execution_plan(plan: ScenePlan):
                 raise NotVerifiedError(f"{s.key}'s trajectory {when} {off:.3f} rad from the {s.arm} arm's rest "
                                        f"configuration, and the move from rest to it is not verified: plan the "
                                        f"scene again (lfd plan) before executing it")
-    return _joint_plan(plan)
+    return _joint_plan(plan, start=start)
 
 
-def _joint_plan(plan):
-    """(JointPlan, [(key, pick, start s, end s)]) of ``plan``'s trajectories, unchecked."""
-    samples = {arm: ([0.0], [REST[arm]]) for arm in ARMS}
-    suction, offset, boundaries = [], 0.5, []
+def _joint_plan(plan, *, start: float = 0.0):
+    """(JointPlan, [(key, pick, start s, end s)]) of ``plan``'s trajectories from
+    ``start``, unchecked."""
+    samples = {arm: ([start], [REST[arm]]) for arm in ARMS}
+    suction, offset, boundaries = [], start + 0.5, []
     for s in plan.subtasks:
         trajectory = s.trajectory
         local = np.linspace(0.0, trajectory.end_time, max(2, int(trajectory.end_time / 0.01) + 1))
@@ -395,8 +397,8 @@ def _joint_plan(plan):
         boundaries.append((s.key, s.pick, offset, offset + trajectory.end_time))
         offset += trajectory.end_time + 0.5
     trajectories = {}
-    for arm, (times, values) in samples.items():
-        times, values = np.array(times + [offset]), np.array(values + [values[-1]])
-        keep = np.r_[True, np.diff(times) > 1e-6]
-        trajectories[arm] = PiecewisePolynomial.FirstOrderHold(times[keep], values[keep].T)
+    for arm, (arm_times, arm_values) in samples.items():
+        t_all, q_all = np.array(arm_times + [offset]), np.array(arm_values + [arm_values[-1]])
+        keep = np.r_[True, np.diff(t_all) > 1e-6]
+        trajectories[arm] = PiecewisePolynomial.FirstOrderHold(t_all[keep], q_all[keep].T)
     return JointPlan(trajectories=trajectories, suction=suction), boundaries

@@ -203,6 +203,42 @@ def _suction_trajectory(events: list) -> PiecewisePolynomial:
     return PiecewisePolynomial.ZeroOrderHold(times, np.array(values).T)
 
 
+# How far a continuation may start from where the arm was told to be: the executor's plans
+# are samples of the verified trajectories every 10 ms, joined by straight lines, which lie
+# some 1e-5 rad off the trajectory between two samples.
+_JOIN_TOLERANCE_RAD = 1e-3
+
+
+def _joined(before, after, now: float) -> PiecewisePolynomial:
+    """A first-order hold through ``before`` (q(t), 6 rows) up to ``now`` and ``after``
+    from its start (at or after ``now``); with no ``after``, holding ``before``'s value at
+    ``now``. ``before`` is sampled at its own breaks (every 10 ms, as the executor's
+    plans are) and at ``now``."""
+    start = before.start_time()
+    breaks = [t for t in np.asarray(before.get_segment_times(), float) if t < now - 1e-9] \
+        if isinstance(before, PiecewisePolynomial) else list(np.arange(start, now, 0.01))
+    times = [*breaks, now]
+    values = [before.value(min(max(t, start), before.end_time())).ravel() for t in times]
+    if after is not None:
+        if after.start_time() < now - 1e-9:
+            raise ValueError(f"a continuation must start at or after now ({now:.3f} s), not at "
+                             f"{after.start_time():.3f} s")
+        extra = np.asarray(after.get_segment_times(), float) if isinstance(after, PiecewisePolynomial) \
+            else np.arange(after.start_time(), after.end_time() + 1e-9, 0.01)
+        jump = float(np.abs(after.value(after.start_time()).ravel() - values[-1]).max())
+        if jump > _JOIN_TOLERANCE_RAD:
+            raise ValueError(f"a continuation must start where the arm was told to be now: it starts {jump:.4f} rad "
+                             f"away, and a move nobody planned would join them")
+        for t in extra:
+            if t > times[-1] + 1e-6:
+                times.append(float(t))
+                values.append(after.value(t).ravel())
+    if len(times) == 1:
+        times.append(now + 1.0)
+        values.append(values[-1])
+    return PiecewisePolynomial.FirstOrderHold(np.array(times), np.array(values).T)
+
+
 def _halt_monitor(executor_ref):
     """The simulator's monitor: :meth:`Executor._check_halt` of the executor ``executor_ref``
     (a weak reference) names. The simulator keeps its monitor in C++, where Python's
@@ -238,14 +274,16 @@ class Executor:
         self.plan = plan
         builder = DiagramBuilder()
         workcell = builder.AddSystem(station.diagram)
+        self._sources: dict[str, TrajectorySource] = {}
         for arm in ARMS:
             trajectory = plan.trajectories.get(arm)
             if trajectory is None:
                 trajectory = PiecewisePolynomial(REST_CONFIGURATION[arm])  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
             if trajectory.rows() != 6:
                 raise ValueError(f"{arm} arm trajectory: expected 6 rows (joints), got {trajectory.rows()}")
-            source = builder.AddSystem(TrajectorySource(trajectory, output_derivative_order=1))
+            source = cast(TrajectorySource, builder.AddSystem(TrajectorySource(trajectory, output_derivative_order=1)))
             source.set_name(f"{arm}_trajectory")
+            self._sources[arm] = source
             builder.Connect(source.get_output_port(), workcell.GetInputPort(f"{arm}.desired_state"))
         # Logged at every plant step and resampled to the controller's 125 Hz in result():
         # a log of its own rate would make steps of their own where the plant's step does
@@ -454,6 +492,37 @@ class Executor:
 
     def placement_error(self, part: str) -> PlacementError:
         return placement_error(self.station, self.context, part)
+
+    def continue_with(self, plan: JointPlan) -> None:
+        """Go on from now with ``plan`` in place of what was left of the executor's plan
+        (after a protective stop, or once the plan ran out): the cell, its parts, welds
+        and cups as they are. ``plan``'s trajectories and suction events are in the
+        executor's time and start at or after now; an arm it leaves out holds where it
+        was told to be now. The stop brought the arms to rest: their velocities, and
+        those of the parts the cups hold, are zero from here, and the stop is lifted
+        (``halt`` is asked again from the next step)."""
+        now = self.time
+        plant = self.station.plant
+        plant_context = plant.GetMyMutableContextFromRoot(self.context)
+        merged = {}
+        for arm in ARMS:
+            old = self._sources[arm]
+            before = self.plan.trajectories.get(arm) or PiecewisePolynomial(REST_CONFIGURATION[arm])  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+            merged[arm] = _joined(before, plan.trajectories.get(arm), now)
+            old.UpdateTrajectory(merged[arm])
+            plant.SetVelocities(plant_context, self.station.arms[arm].arm, np.zeros(6))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+        for k in self.station.suction.held(self.context):
+            if k >= 0:
+                body = self.station.part_bodies[self.station.part_names[int(k)]]
+                plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
+        suction = [e for e in self.plan.suction if e.time <= now] + list(plan.suction)
+        self.plan = JointPlan(trajectories=merged, suction=suction)
+        self._schedule = _suction_trajectory(suction)
+        self._on_segments = _on_segments(self._schedule)
+        self._look = self._next_suction_look(int(math.ceil(now / self.station.scenario.time_step - 1e-9)))
+        if self._resting is not None:
+            self._resting.replan(self.plan)
+        self.halted = False
 
     def fasten(self, part: str) -> PlacementError:
         """The human screws ``part`` to the base part: a weld at the goal pose from now on.

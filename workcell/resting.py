@@ -93,9 +93,8 @@ class RestingBodies:
         plant = station.plant
         self._plant = plant
         self._arms = {arm: station.arms[arm] for arm in ARMS if arm in station.arms}
-        self._windows = {
-            arm: motion_windows(plan.trajectories.get(arm), suction_on_intervals(plan.suction, arm))
-            for arm in self._arms}
+        self._windows: dict = {}
+        self.replan(plan)
         self._part_joint = {name: plant.get_joint(plant.GetJointIndices(body.model_instance())[0])
                             for name, body in station.part_bodies.items()}
         self._radius = {name: _bounding_radius(station.assembly.parts[name]) for name in station.part_bodies}
@@ -111,6 +110,13 @@ class RestingBodies:
         self._fixed_geometries = [g for body in plant.GetBodiesWeldedTo(plant.world_body())
                                   for g in plant.GetCollisionGeometriesForBody(body)]
         self._filter = None
+
+    def replan(self, plan) -> None:
+        """When each arm moves, from ``plan`` (a :class:`workcell.execution.JointPlan`; the
+        executor's plan, continued after a stop)."""
+        self._windows = {
+            arm: motion_windows(plan.trajectories.get(arm), suction_on_intervals(plan.suction, arm))
+            for arm in self._arms}
 
     @property
     def asleep(self) -> set:
