@@ -50,6 +50,7 @@ from lfd.outcomes import (
 )
 from lfd.rgbd_bags import SceneBag
 from lfd.scene_bag_records import bag_record
+from lfd.stopped_cell import StoppedCell, come_back, way_back_timeline
 from verify.plan import SubtaskMotion, execution_plan, plan_scene, verify_scene
 from verify.plan_files import PlanContext
 from verify.preview import frame_table
@@ -301,6 +302,7 @@ class OnlinePhase:
         self.clock = clock or StageClock()
         self.adaptation = adaptation  # lfd.adaptation.AdaptationParameters, None: the defaults
         self._kinematics: dict | None = None
+        self.stopped: StoppedCell | None = None  # the cell the last execution's stop left, kept
 
     @property
     def kinematics(self) -> dict:
@@ -370,16 +372,18 @@ class OnlinePhase:
         """
         return library.suggest(order)
 
-    def adapt(self, scene: PerceivedScene, order: list) -> list:
+    def adapt(self, scene: PerceivedScene, order: list, *, fastened: dict | None = None) -> list:
         """The learned paths of ``order`` (subtask keys) adapted to ``scene``
-        (:class:`lfd.adaptation.AdaptedSubtask` list). Raises RefusedError."""
+        (:class:`lfd.adaptation.AdaptedSubtask` list); the parts of ``fastened`` (name ->
+        the position (3,) it was fastened near) are at their goals on the base already.
+        Raises RefusedError."""
         if scene.missing:
             raise RefusedError(missing_parts_refusal(scene.missing))
         with self.clock.stage("adaptation"):
             adapted = []
             # The scene as each subtask will find it: a part an earlier subtask placed is
             # where the human fastens it, at its goal on the base (a later part may go on it).
-            current: dict[str, DetectedObject | SceneObject] = dict(scene.parts)
+            current = self.with_fastened(scene.parts, fastened or {})
             assembly, base = self.scenario.assembly, self.scenario.assembly.base
             for key in order:
                 subtask = self.model.task.subtask(key)
@@ -398,17 +402,28 @@ class OnlinePhase:
                                          if subtask.pick in assembly.goal and base in current else placed)
         return adapted
 
-    def plan(self, scene: PerceivedScene, order: list, progress=None):
+    def with_fastened(self, parts: dict, fastened: dict) -> dict:
+        """``parts`` (name -> perceived object) with those of ``fastened`` (name -> the
+        position (3,) it was fastened near, in the order fastened) where the human
+        fastened them: at their goals on the base as perceived."""
+        current: dict[str, DetectedObject | SceneObject] = dict(parts)
+        assembly, base = self.scenario.assembly, self.scenario.assembly.base
+        for name, near in fastened.items():
+            current[name] = assembly.fastened_object(name, current[base], np.asarray(near, float))
+        return current
+
+    def plan(self, scene: PerceivedScene, order: list, progress=None, *, fastened: dict | None = None):
         """Adapt, plan and verify ``order`` in ``scene``: a verify.plan.ScenePlan, passed or
         not (:func:`verification_refusal`), carrying what it was planned in (its
         ``scene``: the motions, parts, obstacles, scenario and kinematics);
-        ``progress(label, done, total)`` as it goes. Raises RefusedError when adaptation
-        refuses."""
-        adapted = self.adapt(scene, order)
+        ``progress(label, done, total)`` as it goes; the parts of ``fastened`` are at
+        their goals on the base already (the rest of an order after a stop). Raises
+        RefusedError when adaptation refuses."""
+        adapted = self.adapt(scene, order, fastened=fastened)
         motions = subtask_motions(self.model, adapted)
         with self.clock.stage("planning_and_verification"):
-            plan = plan_scene(self.scenario, motions, parts=scene.parts, obstacles=scene.obstacles,
-                              kinematics=self.kinematics, progress=progress)
+            plan = plan_scene(self.scenario, motions, parts=self.with_fastened(scene.parts, fastened or {}),
+                              obstacles=scene.obstacles, kinematics=self.kinematics, progress=progress)
         plan.seconds.update(perception=scene.seconds, adaptation=self.clock.seconds["adaptation"])
         return plan
 
@@ -433,8 +448,10 @@ class OnlinePhase:
         return plan, scene
 
     def execute(self, plan, after_subtask=None, meshcat=None, halt=None, realtime_rate: float = 0.0, *,
-                watch: ExecutionWatch | None = None) -> ExecutionOutcome:
-        """Run a verified ``plan`` in a fresh simulated cell of the scenario.
+                watch: ExecutionWatch | None = None, carry_on: bool = False) -> ExecutionOutcome:
+        """Run a verified ``plan`` in a fresh simulated cell of the scenario, or with
+        ``carry_on`` in the cell the last stop left (:attr:`stopped`, both arms at rest:
+        the rest of an order planned again from there).
 
         After each subtask the arm is back at rest and the part has settled; its placement
         is measured, the human fastens it (refused when it is too far from its goal) and
@@ -445,14 +462,46 @@ class OnlinePhase:
         (brought up to date before ``after_subtask`` is called) and ``watch`` is told its
         timeline, its simulated time and the parts' places (:mod:`lfd.execution_watch`).
 
+        A stop keeps the cell in :attr:`stopped` (:mod:`lfd.stopped_cell`): the arm
+        may come back to rest (:meth:`come_back`) and the rest of the order be planned
+        and executed on from there.
+
         Raises
         ------
         verify.plan.NotVerifiedError
             When ``plan`` did not pass verification.
         """
+        cell = None
+        if carry_on:
+            if self.stopped is None or not self.stopped.at_rest:
+                raise RuntimeError("OnlinePhase.execute: carry_on needs a stopped cell with both arms at rest")
+            cell = self.stopped.executor
+        done_before = [] if self.stopped is None or not carry_on else list(self.stopped.done)
+        fastened_before = {} if self.stopped is None or not carry_on else dict(self.stopped.fastened)
+        self.stopped = None
         with self.clock.stage("execution"):
-            return _execute(self.scenario, plan, after_subtask=after_subtask, meshcat=meshcat, halt=halt,
-                            realtime_rate=realtime_rate, watch=watch)
+            outcome, self.stopped = _execute(self.scenario, plan, after_subtask=after_subtask, meshcat=meshcat,
+                                             halt=halt, realtime_rate=realtime_rate, watch=watch, cell=cell)
+        if self.stopped is not None:
+            self.stopped.done[:0] = done_before
+            self.stopped.fastened = {**fastened_before, **self.stopped.fastened}
+        return outcome
+
+    def come_back(self, *, halt=None, realtime_rate: float = 0.0, watch: ExecutionWatch | None = None):
+        """The arm the last stop left during its subtask back to rest along the way it
+        came (:func:`lfd.stopped_cell.come_back`): a :class:`lfd.stopped_cell.WayBackOutcome`."""
+        cell = self.stopped
+        if cell is None or cell.at_rest:
+            raise RuntimeError("OnlinePhase.come_back: no arm stopped during a subtask")
+        if watch is not None:
+            watch.started(way_back_timeline(cell))
+        with self.clock.stage("execution"):
+            way = come_back(cell, halt=halt, realtime_rate=realtime_rate,
+                            on_advance=None if watch is None else _WatchClock(watch))
+        if watch is not None:
+            station, context = cell.executor.station, cell.executor.context
+            watch.settled(way.subtask, part_places(station, context), cup_places(station, context))
+        return way
 
     def rate(self, library, sequence_id: int, positive: bool, comment: str = ""):
         """Store the collaborator's feedback on an order: only positively rated orders
@@ -460,21 +509,36 @@ class OnlinePhase:
         return library.feedback(sequence_id, positive, comment)
 
 
-def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate,
-             watch: ExecutionWatch | None = None) -> ExecutionOutcome:
+def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate, watch: ExecutionWatch | None = None,
+             cell: Executor | None = None) -> tuple[ExecutionOutcome, StoppedCell | None]:
+    """(what the simulator did, the cell a stop left or None). ``cell``: go on in this
+    executor's cell (both arms at rest) rather than a fresh one."""
     start = time.perf_counter()
-    joint_plan, boundaries = execution_plan(plan)
-    executor = Executor(scenario, joint_plan, meshcat=meshcat, halt=halt, realtime_rate=realtime_rate,
-                        on_advance=None if watch is None else _WatchClock(watch))
+    clock = None if watch is None else _WatchClock(watch)
+    if cell is None:
+        joint_plan, boundaries = execution_plan(plan)
+        executor = Executor(scenario, joint_plan, meshcat=meshcat, halt=halt, realtime_rate=realtime_rate,
+                            on_advance=clock)
+    else:
+        executor = cell
+        joint_plan, boundaries = execution_plan(plan, start=executor.time)
+        executor.halt, executor.realtime_rate, executor.on_advance = halt, realtime_rate, clock
+        executor.continue_with(joint_plan)
+    contacts_before = len(executor.contacts)
     station, context = executor.station, executor.context
     if watch is not None:
         watch.started(execution_timeline(plan, boundaries))
     outcome = ExecutionOutcome()
     poses = {name: station.part_pose(context, name) for name in station.part_bodies}
     moved = []  # (part the cup took, t0, t1) of every subtask begun
+    stopped: StoppedCell | None = None
     for k, ((key, pick, t0, t1), planned) in enumerate(zip(boundaries, plan.subtasks)):
         if not executor.advance_to(t1 + 0.3):
             outcome.halted_during = key
+            into = executor.time - t0
+            stopped = StoppedCell(executor=executor, plan=plan, subtask=key if 0.0 < into < t1 - t0 else None,
+                                  stopped_at=into, poses_before=dict(poses), done=[s.key for s in outcome.subtasks],
+                                  fastened=_fastened(outcome))
             moved.append((executor.part_held(planned.arm, t0, executor.time) or pick, t0, t1))
             _tell_halted(watch, executor, key)
             break
@@ -487,19 +551,33 @@ def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate,
         remaining = [s.key for s in plan.subtasks[k + 1:]]
         if after_subtask is not None and not after_subtask(done, remaining) and remaining:
             outcome.stopped_after = key
+            stopped = _at_rest(executor, plan, poses, outcome)
             break
         # The screws pull the fastened part (and the base) together before the next subtask.
         if remaining and not executor.advance_to(boundaries[k + 1][2]):
             outcome.halted_during = remaining[0]
+            stopped = _at_rest(executor, plan, poses, outcome)
             _tell_halted(watch, executor, remaining[0])
             break
         poses = {name: station.part_pose(context, name) for name in station.part_bodies}
     executor.show_now()
     moved += [(pick, t0, t1) for _, pick, t0, t1 in boundaries[len(moved):]]
-    outcome.collisions = executor.unintended_contacts(moved)
+    new_contacts = executor.contacts[contacts_before:]
+    outcome.collisions = [c for c in executor.unintended_contacts(moved) if c in new_contacts]
     outcome.simulated_s = executor.time
     outcome.wall_s = time.perf_counter() - start
-    return outcome
+    return outcome, stopped
+
+
+def _at_rest(executor, plan, poses: dict, outcome: ExecutionOutcome) -> StoppedCell:
+    """The cell a stop left between two subtasks: both arms at rest, nothing held."""
+    return StoppedCell(executor=executor, plan=plan, subtask=None, stopped_at=0.0, poses_before=dict(poses),
+                       done=[s.key for s in outcome.subtasks], fastened=_fastened(outcome))
+
+
+def _fastened(outcome: ExecutionOutcome) -> dict:
+    """Part -> where it lies (3,), for each part the human fastened in ``outcome``."""
+    return {s.part: s.pose.translation() for s in outcome.subtasks if s.fastened}
 
 
 def _tell_halted(watch: ExecutionWatch | None, executor, key: str) -> None:

@@ -55,7 +55,7 @@ class SubtaskExecution:
                 "message": self.message}
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ExecutionOutcome:
     """What the simulator did with a verified plan.
 
@@ -73,6 +73,9 @@ class ExecutionOutcome:
     disturbed : list of (subtask key, part, mm)
         Parts that moved although no subtask was moving them.
     simulated_s, wall_s : float
+    carried_on : list of str
+        After a stop, what brought the cell back and went on (lines; empty: it ran
+        straight through). See :meth:`after_stop`.
     """
 
     subtasks: list = field(default_factory=list)
@@ -82,6 +85,18 @@ class ExecutionOutcome:
     disturbed: list = field(default_factory=list)
     simulated_s: float = 0.0
     wall_s: float = 0.0
+    carried_on: list = field(default_factory=list)
+
+    def after_stop(self, then: "ExecutionOutcome", *, way_back=None, words: str) -> "ExecutionOutcome":
+        """This outcome (a run a stop cut short) and ``then``, the rest of its order
+        executed on in the same cell, as one: the subtasks of both, every contact, and
+        ``way_back`` (an lfd.stopped_cell.WayBackOutcome: the arm's way back to rest in
+        between) with its contacts; ``words`` says what was done."""
+        collisions = self.collisions + ([] if way_back is None else way_back.collisions) + then.collisions
+        return ExecutionOutcome(subtasks=self.subtasks + then.subtasks, stopped_after=then.stopped_after,
+                                halted_during=then.halted_during, collisions=collisions,
+                                disturbed=self.disturbed + then.disturbed, simulated_s=then.simulated_s,
+                                wall_s=self.wall_s + then.wall_s, carried_on=self.carried_on + [words] + then.carried_on)
 
     @property
     def complete(self) -> bool:
@@ -99,7 +114,8 @@ class ExecutionOutcome:
                 "placement": {s.part: s.to_dict() for s in self.subtasks},
                 "collisions": [{"time_s": t, "between": [a, b]} for t, a, b in self.collisions],
                 "disturbed": [{"after": k, "part": p, "moved_mm": mm} for k, p, mm in self.disturbed],
-                "simulated_s": self.simulated_s, "wall_s": self.wall_s}
+                "simulated_s": self.simulated_s, "wall_s": self.wall_s,
+                **({"carried_on_after_stop": list(self.carried_on)} if self.carried_on else {})}
 
 
 def classify(refusal=None, outcome: ExecutionOutcome | None = None) -> tuple:

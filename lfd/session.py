@@ -30,6 +30,7 @@ from lfd.camera_process import take_picture
 from lfd.online import (
     OnlinePhase,
     PerceivedScene,
+    Refusal,
     RefusedError,
     StageClock,
     plan_context,
@@ -164,6 +165,8 @@ class RunSession:
         self.summary: dict = {"run_id": self.record.id}
         self.run_json: Path | None = None
         self._context: PlanContext | None = None  # the plan's context, from plan_order() on
+        self._carrying_on = False  # the plan is the rest of the order after a stop (plan_rest)
+        self._way_back = None  # the arm's way back to rest after the stop (come_back), once taken
         self._figures: dict = {}  # the plan report's figures, drawn once for its writes before and after it ran
 
     @property
@@ -231,11 +234,58 @@ class RunSession:
             self.record.executed(done.key)
             return go_ahead(done, remaining)
 
-        self.outcome = _after(self.phase, "perceive").execute(_after(self.plan, "plan_order"), after_subtask=between,
-                                                              **simulation)
+        phase = _after(self.phase, "perceive")
+        plan = _after(self.plan, "plan_order")
+        outcome = phase.execute(plan, after_subtask=between, carry_on=self._carrying_on, **simulation)
+        if self._carrying_on and self.outcome is not None:
+            words = "planned again from where the stop left the cell: " + ", ".join(plan.order)
+            if self._way_back is not None:
+                words = f"{self._way_back.line()}; {words}"
+            outcome = self.outcome.after_stop(outcome, way_back=self._way_back, words=words)
+        self.outcome, self._carrying_on, self._way_back = outcome, False, None
         self.summary["execution"] = self.outcome.to_dict()
         self._write_plan(self.summary["execution"])  # in the plan's report and verification.json
         return self.outcome
+
+    # -- after a stop -----------------------------------------------------------------
+    @property
+    def stopped(self):
+        """The cell the last stop left (:class:`lfd.stopped_cell.StoppedCell`), or None."""
+        return None if self.phase is None else self.phase.stopped
+
+    def come_back(self, **simulation):
+        """The arm the stop left during its subtask back to rest along the way it came
+        (:class:`lfd.stopped_cell.WayBackOutcome`); ``simulation`` as for :meth:`execute`."""
+        way = self._way_back = _after(self.phase, "perceive").come_back(**simulation)
+        self.summary["way_back"] = {"kind": way.kind, "subtask": way.subtask, "part": way.part,
+                                    "completed": way.completed, "line": way.line()}
+        return way
+
+    def plan_rest(self, progress=None):
+        """The subtasks the stop left undone, in the chosen order, planned and verified
+        again from the cell as it is now (verify.plan.ScenePlan): the parts fastened so
+        far at their goals on the base, the others where the camera saw them (a part put
+        back lies where it was taken); its plan folder written. Execute then goes on in
+        the same cell. Raises RefusedError when adaptation refuses, or when a placed part
+        could not be fastened (the rest would be planned against a part nobody holds)."""
+        phase = _after(self.phase, "perceive")
+        cell = self.stopped
+        if cell is None or not cell.at_rest:
+            raise RuntimeError("RunSession.plan_rest: the arms must be at rest after a stop (come_back first)")
+        loose = [key for key in cell.done if self.model.task.subtask(key).pick not in cell.fastened]
+        if loose:
+            raise RefusedError(Refusal("adaptation", "part not clear",
+                                       f"{', '.join(loose)} placed a part that could not be fastened: the rest "
+                                       f"cannot be planned around it. End the run, clear the part, then New run"))
+        self.plan = phase.plan(_after(self.scene, "perceive"), cell.not_done, progress=progress,
+                               fastened=dict(cell.fastened))
+        self._carrying_on = True
+        self._context = plan_context(phase, self.plan.order, self.plan_folder, _PLAN_LINKS)
+        self._write_plan()
+        self.summary["rest_of_order"] = {
+            "order": list(self.plan.order), "fastened_before": list(cell.fastened),
+            "verification": {s.key: {"passed": s.passed} for s in self.plan.subtasks}}
+        return self.plan
 
     def rate(self, feedback: tuple | None) -> None:
         """Store the collaborator's (positive, comment) on the chosen order; None: skipped."""

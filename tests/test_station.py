@@ -257,7 +257,7 @@ def test_a_closed_tab_and_a_killed_server_stop_the_run_and_the_next_session_says
         driver.post("api/command/execute")
         driver.wait("executing")
         assert driver.post("api/command/stop")[0] == 200
-        execution = driver.wait("done", timeout=60)["execution"]
+        execution = driver.wait("stopped", timeout=60)["execution"]
         assert execution["reason"] == "Stop pressed" and execution["halted_during"] == "left_1"
         assert execution["done"] == [] and execution["stop"]["subtask"] == "left_1"
         driver.post("api/command/new-run")

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.test_station import Station, _take_control, _wait, browser, trained  # noqa: F401 (fixtures)
+from tests.test_station import Station, _stage, _take_control, _wait, browser, trained  # noqa: F401 (fixtures)
 from tests.waiting import until
 
 pytestmark = pytest.mark.slow
@@ -233,13 +233,31 @@ def test_two_runs_as_a_collaborator_sees_them(trained, browser, tmp_path):  # no
         _wait(page, "verified")
         page.find_element("id", "execute").click()
         _stop_while_carrying(station.url, page)
-        _wait(page, "done")
+        _wait(page, "stopped")
         headline = _seen(page, "question")
         assert "Stop pressed during left_1" in headline and "cup holds top_part" in headline, headline
         summary = page.find_element("id", "stop-summary").text
         assert "the left arm stopped where it was" in summary and "New run" in summary and _seen(page, "new-run")
+        assert _seen(page, "come-back") == "Put top_part back where it was taken, the left arm to rest"
+        assert _seen(page, "end-run") and not page.find_element("id", "plan-rest").is_displayed()
         time.sleep(1)
         _picture(page, "7_stopped", tmp_path)
+        # Back along the way it came: the part put back, then the rest planned from here.
+        page.find_element("id", "come-back").click()
+        until(lambda: "; then " in _state(page, "state.execution.stop.headline") and _stage(page) == "stopped",
+              "the arm back at rest")
+        headline = _seen(page, "question")
+        assert "top_part is put back where the left arm took it" in headline, headline
+        assert _seen(page, "plan-rest").startswith("Plan the rest from here: left_1, right_1")
+        time.sleep(1)
+        _picture(page, "8_put_back", tmp_path)
+        page.find_element("id", "plan-rest").click()
+        _wait(page, "verified")
+        assert _seen(page, "execute") and _seen(page, "end-run")
+        assert "the rest from here" in page.find_element("id", "planned").text
+        page.find_element("id", "end-run").click()
+        _wait(page, "done")
+        assert "recorded as interrupted" in _seen(page, "question") or "stopped" in _seen(page, "question")
         print(f"the view showed each fastened part in its place {LAGS} s after the page said so")
     finally:
         station.stop()

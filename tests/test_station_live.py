@@ -56,7 +56,7 @@ def test_a_protective_stop_is_told_by_its_subtask_its_action_and_the_part_on_the
     outcome = SimpleNamespace(subtasks=[SimpleNamespace(key="left_1", part="top_part", fastened=True)],
                               stopped_after=None)
     summary = stop_summary(reason="Stop pressed", outcome=outcome, halt=halt,
-                           order=["left_1", "left_2", "right_1", "right_2"])
+                           order=["left_1", "left_2", "right_1", "right_2"], actions=[])
     assert summary["headline"] == "Stop pressed during left_2 (carry): the left arm's cup holds left_side_part"
     assert summary["held"] == [{"arm": "left", "part": "left_side_part"}]
     assert summary["arms"][0].startswith("the left arm stopped where it was, its cup at (0.71, 0.22, 1.02) m")
@@ -64,13 +64,15 @@ def test_a_protective_stop_is_told_by_its_subtask_its_action_and_the_part_on_the
     assert summary["not_done"] == ["left_2", "right_1", "right_2"]
     assert any("top_part fastened" in line for line in summary["next_steps"])
     assert any(line.startswith("New run") for line in summary["next_steps"])
+    assert any(line.startswith("Bring the arm back") for line in summary["next_steps"])
+    assert "left_side_part" in summary["next_steps"][0]  # it hangs on the cup: said first
 
 
 def test_a_stop_between_subtasks_leaves_both_arms_at_rest():
     outcome = SimpleNamespace(subtasks=[SimpleNamespace(key="left_1", part="top_part", fastened=True)],
                               stopped_after="left_1")
     summary = stop_summary(reason="the driving browser went away", outcome=outcome, halt=None,
-                           order=["left_1", "right_1"])
+                           order=["left_1", "right_1"], actions=[])
     assert summary["headline"] == "the driving browser went away after left_1: both arms at rest, no cup holds a part"
 
 

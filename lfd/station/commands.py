@@ -43,6 +43,9 @@ ARGUMENTS = {
     "stop": {},
     "feedback": {"positive": _Field("bool", required=True), "comment": _Field("text")},
     "new_run": {},
+    "come_back": {},
+    "plan_rest": {},
+    "end_run": {},
 }
 
 

@@ -55,6 +55,7 @@ class StationRun:
         self.view: CellView | None = None  # the live view's names and colours, once the scene is perceived
         self.live: LiveExecution | None = None  # while it executes
         self._plans = 0  # orders planned in this run: the page tells one plan's preview from the next
+        self._stopped_by: str | None = None  # why the robot stopped, while the run waits on what to do next
 
     @property
     def begun(self) -> RunSession:
@@ -98,11 +99,36 @@ class StationRun:
             self.execute()
         elif name == "feedback":
             self.rate(arguments["positive"], arguments.get("comment", ""))
+        elif name in ("come_back", "plan_rest", "end_run") and self._offered(name):
+            {"come_back": self.come_back, "plan_rest": self.plan_rest, "end_run": self.end_run}[name]()
+
+    def _offered(self, name: str) -> bool:
+        """Whether the stop's summary offers ``name`` now; if not, the page says why."""
+        cell = self.begun.stopped
+        if cell is not None and any(a["command"] == name for a in self._stop_actions()):
+            return True
+        reason = ("the robot was not stopped" if cell is None else
+                  "both arms are at rest already" if name == "come_back" else
+                  "an arm is not at rest yet: bring it back first" if cell is not None and not cell.at_rest else
+                  "nothing is left to plan")
+        self.session.set_state(refusal={"stage": "order", "kind": "order", "reason": f"{name}: not now ({reason})"})
+        self.session.say(f"{name.replace('_', ' ')}: not now ({reason})")
+        return False
 
     def close_unexecuted(self) -> None:
-        """A new run starts: this one, planned but not executed, is recorded as declined."""
-        if self.run is not None and self.run.record.stage == "planning":
+        """A new run starts: this one, planned but not executed, is recorded as declined;
+        one a stop left open, as interrupted."""
+        if self.run is None:
+            return
+        if self.run.record.stage == "planning":
             self.run.finish("declined")
+        elif self.session.state()["stage"] == "stopped":
+            self.end_run(then="a new run")
+
+    def let_go_of_the_cell(self) -> None:
+        """The simulated cell a stop kept is let go of (the run is over)."""
+        if self.run is not None and self.run.phase is not None:
+            self.run.phase.stopped = None
 
     def choose(self, arguments: dict) -> None:
         """The order chosen from those on offer (``sequence_id``) or composed (``order``),
@@ -144,7 +170,9 @@ class StationRun:
         """The verified plan in the simulator, live in meshcat, the go-ahead after each subtask."""
         session, run = self.session, self.begun
         session.fresh_run()
-        self.meshcat.Delete()
+        carrying_on = run.stopped is not None  # the rest of the order, in the cell the stop left: its view stays
+        if not carrying_on:
+            self.meshcat.Delete()
         if run.plan is None:
             raise RuntimeError("StationRun: execute() needs a verified plan")
         first = run.plan.order[0]
@@ -166,17 +194,115 @@ class StationRun:
                         "rate the order")
             return
         reason = self._stop_reason or session.halt_reason or "stopped"
-        summary = stop_summary(reason=reason, outcome=outcome, halt=live.halt, order=run.plan.order)
+        self._stopped_by = reason
+        summary = stop_summary(reason=reason, outcome=outcome, halt=live.halt, order=run.plan.order,
+                               actions=self._stop_actions())
         session.update_execution(current=None, waiting_for=None, next=None, halted_during=outcome.halted_during,
                                  reason=reason, stop=summary)
-        session.set_state(stage="done")
-        run.finish("interrupted", interrupted_by=reason)
-        session.say(f"run {run.record.id} interrupted: {summary['headline']}")
+        if reason in (_STOPPED_BY["gone"], _STOPPED_BY["shutdown"]):
+            # Nobody is there to say what next: the run ends here.
+            session.update_execution(stop=dict(summary, actions=[]))
+            return self.end_run()
+        session.set_state(stage="stopped")
+        session.say(f"run {run.record.id} stopped: {summary['headline']}")
+
+    # -- after a stop -------------------------------------------------------------------
+    def _stop_actions(self) -> list:
+        """What the page offers once the robot stopped: {command, label} each."""
+        cell = self.begun.stopped
+        actions = []
+        if cell is not None and not cell.at_rest and not cell.stranded:
+            way, planned = cell.way_back(), cell.planned()
+            label = {"put back": f"Put {planned.pick} back where it was taken, the {planned.arm} arm to rest",
+                     "back from the approach": f"Bring the {planned.arm} arm back to rest along its approach",
+                     "retreat": f"Let the {planned.arm} arm retreat to rest ({planned.pick} stays placed)"}[way.kind]
+            actions.append({"command": "come_back", "label": label})
+        elif cell is not None and cell.at_rest and cell.not_done:
+            actions.append({"command": "plan_rest", "label": "Plan the rest from here: " + ", ".join(cell.not_done)})
+        actions.append({"command": "end_run", "label": "End the run (recorded as interrupted)"})
+        return actions
+
+    def come_back(self) -> None:
+        """The stopped arm back to rest along the way it came, live in the view."""
+        session, run = self.session, self.begun
+        session.fresh_run()
+        cell = run.stopped
+        assert cell is not None and cell.subtask is not None
+        session.update_execution(current=f"{cell.subtask}, the way back")
+        session.set_state(stage="executing", refusal=None)
+        session.say("the arm comes back to rest along the way it came ...")
+        assert self.view is not None
+        live = self.live = LiveExecution(session, self.view, session.options.realtime_rate, measured=self._measured)
+        way = run.come_back(halt=session.halting, realtime_rate=session.options.realtime_rate, watch=live)
+        self._after_way_back(way.line(), live)
+
+    def _after_way_back(self, line: str, live: LiveExecution) -> None:
+        session, run = self.session, self.begun
+        stop = dict(session.state()["execution"]["stop"] or {})
+        cell = run.stopped
+        at_rest = cell is not None and cell.at_rest
+        stop.update(headline=f"{self._stopped_by}; then {line}",
+                    arms=["both arms at rest"] if at_rest else stop.get("arms", []),
+                    held=[] if at_rest else stop.get("held", []),
+                    done=[] if cell is None else list(cell.done), not_done=[] if cell is None else cell.not_done,
+                    actions=self._stop_actions(), next_steps=self._next_steps_after_way_back(at_rest))
+        session.update_execution(stop=stop)
+        session.set_state(stage="stopped")
+        session.say(line)
+
+    def _next_steps_after_way_back(self, at_rest: bool) -> list:
+        if at_rest:
+            return ["Plan the rest from here: the subtasks not done are planned and verified again in the cell as "
+                    "it is now (the fastened parts at their goals), then executed with your go-ahead as before.",
+                    "End the run: it is recorded as interrupted and not rated."]
+        return ["The way back was stopped too: on a real cell, bring the arm to rest by hand (take the part off "
+                "the cup first).", "End the run: it is recorded as interrupted and not rated."]
+
+    def plan_rest(self) -> None:
+        """The subtasks not done planned and verified again from here; then Execute."""
+        session, run = self.session, self.begun
+        cell = run.stopped
+        assert cell is not None
+        self._plans += 1
+        order = cell.not_done
+        described = run.describe(order)
+        chosen = session.state()["chosen"] or {}
+        session.set_state(stage="planning", refusal=None, plan=None,
+                          chosen=dict(chosen, order=order, plan=self._plans, typed=False, rest=True,
+                                      described=f"the rest from here: {described}"))
+        session.say(f"the rest of the order from here ({described}): adapting, planning and verifying ...")
+        try:
+            plan = run.plan_rest(progress=session.show_progress)
+        except RefusedError as err:
+            session.set_state(progress=None, stage="stopped", refusal=err.refusal.to_dict())
+            session.say(f"{err.refusal.stage} refused: {err.refusal.reason}")
+            return
+        finally:
+            session.set_state(progress=None)
+        session.set_state(plan=self._plan_state())
+        refusal = verification_refusal(plan)
+        if refusal is not None:
+            session.set_state(stage="stopped", refusal=refusal.to_dict())
+            session.say(f"{refusal.stage} refused: {refusal.reason}; End the run or New run")
+            return
+        session.set_state(stage="verified")
+        session.say("verified: the rest of the order may go on from here; watch it in the 3-D view, then Execute")
+
+    def end_run(self, then: str = "") -> None:
+        """The run a stop left is ended: recorded as interrupted, not rated."""
+        run = self.begun
+        run.finish("interrupted", interrupted_by=self._stopped_by or "stopped")
+        self.let_go_of_the_cell()
+        self.session.tidy_memory()
+        self.session.set_state(stage="done")
+        self.session.say(f"run {run.record.id} ended after the stop: recorded as interrupted"
+                         + (f" ({then})" if then else ""))
 
     def rate(self, positive: bool, comment: str) -> None:
         run = self.begun
         run.rate((positive, comment))
         run.finish("executed")
+        self.session.tidy_memory()  # the run is over: before the page says so, so that nothing waits on it
         self.session.set_state(stage="done", feedback={"positive": positive, "comment": comment},
                                orders=self._orders())
 
@@ -190,6 +316,7 @@ class StationRun:
         never began to execute (perceived, maybe planned) as declined, as New run does."""
         if self.run is None:
             return
+        self.let_go_of_the_cell()
         if self.run.record.stage == "executing":
             self.run.finish("interrupted", interrupted_by=reason)
         elif self.run.record.stage == "planning":

@@ -55,6 +55,7 @@ from lfd.demo import Demo
 from lfd.identification import originals_from_demos
 from lfd.learning import LearnedModel, newest_model
 from lfd.offline import ensure_demos, ensure_model
+from lfd.process_memory import give_back_free_memory, limit_allocator_arenas
 from lfd.recording import RecordingCancelled
 from lfd.run_record import close_unfinished
 from lfd.sequences import SequenceError, check_comment
@@ -75,12 +76,15 @@ __all__ = ["StationOptions", "StationSession", "Control", "DRIVER_TIMEOUT_S", "S
 DRIVER_TIMEOUT_S = 30.0
 _LOG_LINES = 40
 _SHUTDOWN_WAIT_S = 10.0  # how long the server waits for the cell thread to stop before it exits anyway
-_QUEUED = ("order", "execute", "feedback", "new_run")  # commands the cell thread takes from its queue
+# Commands the cell thread takes from its queue.
+_QUEUED = ("order", "execute", "feedback", "new_run", "come_back", "plan_rest", "end_run")
 _ALLOWED = {"order": ("choose", "refused", "verified"), "execute": ("verified",), "continue": ("waiting",),
             "stop": ("executing", "waiting"), "feedback": ("rate",),
-            "new_run": ("done", "rate", "refused", "verified", "choose", "error")}
+            "new_run": ("done", "rate", "refused", "verified", "choose", "error", "stopped"),
+            "come_back": ("stopped",), "plan_rest": ("stopped",), "end_run": ("stopped", "verified")}
 _DOING = {"order": "planning an order", "execute": "executing", "feedback": "storing the feedback",
-          "new_run": "starting a new run"}
+          "new_run": "starting a new run", "come_back": "bringing the arm back to rest",
+          "plan_rest": "planning the rest of the order", "end_run": "ending the run"}
 
 
 class StationShutdown(BaseException):
@@ -151,6 +155,7 @@ class StationSession:
     """The session's state and its cell thread."""
 
     def __init__(self, options: StationOptions):
+        limit_allocator_arenas()  # before the station's threads are made: a shift's runs stay level
         self.options = options
         self.out = Path(options.out)
         self.control = Control()
@@ -319,6 +324,8 @@ class StationSession:
         """A run begun on the changed scene, after ``previous`` is closed and the model checked."""
         if previous is not None:
             previous.close_unexecuted()
+            previous.let_go_of_the_cell()
+        self.tidy_memory()
         model, demos = self._current_model(db)
         run = StationRun(self, db, model, originals_from_demos(demos.values()), meshcat, picture=self._camera.picture)
         run.begin()
@@ -391,6 +398,12 @@ class StationSession:
             except queue.Empty:
                 if not self.control.alive() and time.monotonic() - waiting_since >= self.control.timeout:
                     return "gone"
+
+    def tidy_memory(self) -> None:
+        """A run's cells freed now, in the cell thread that made them (a meshcat must end
+        there), and the allocator's free pages handed back (:mod:`lfd.process_memory`)."""
+        gc.collect()
+        give_back_free_memory()
 
     def fresh_run(self) -> None:
         """Before a run executes: no stop left over, no answer left over."""

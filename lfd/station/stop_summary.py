@@ -6,7 +6,7 @@ from __future__ import annotations
 __all__ = ["stop_summary"]
 
 
-def stop_summary(*, reason: str, outcome, halt, order: list) -> dict:
+def stop_summary(*, reason: str, outcome, halt, order: list, actions: list) -> dict:
     """The page's account of a run that did not finish.
 
     Parameters
@@ -20,13 +20,16 @@ def stop_summary(*, reason: str, outcome, halt, order: list) -> dict:
         subtasks (both arms at rest, nothing held).
     order : list of str
         The planned order's subtask keys.
+    actions : list of dict
+        What the station offers now: {command, label} each (the way back to rest, the
+        rest planned from here, the run ended).
 
     Returns
     -------
     dict
         ``headline`` (one line), ``subtask`` and ``action`` (where it stopped), ``held``
         ({arm, part} for each cup that holds a part), ``arms`` (a line per arm), ``done``
-        and ``not_done`` (subtask keys), ``next_steps`` (lines).
+        and ``not_done`` (subtask keys), ``next_steps`` (lines), ``actions``.
     """
     done = [s.key for s in outcome.subtasks]
     not_done = [key for key in order if key not in done]
@@ -49,14 +52,19 @@ def stop_summary(*, reason: str, outcome, halt, order: list) -> dict:
         headline = f"{reason} {where}: both arms at rest, no cup holds a part"
         action, arms, subtask = None, ["both arms at rest"], None
     fastened = [s.part for s in outcome.subtasks if s.fastened]
-    next_steps = [
-        "The run is ended: recorded as interrupted" + (f" after {', '.join(done)}" if done else ", nothing done")
-        + (f" ({', '.join(fastened)} fastened to the base)" if fastened else "") + "; it is not rated.",
-        "New run: the camera looks at the scene afresh. This simulated cell sets the parts out again as the "
-        "scenario has them (the halted cell is not carried on), and the orders are offered again.",
-    ]
+    next_steps = []
+    if halt is not None:
+        next_steps.append("Bring the arm back: it retraces the verified motion it was making (a part on its cup is "
+                          "put back where it was taken, one just placed stays and is fastened), then rests.")
+    if not_done:
+        next_steps.append("Plan the rest from here, once both arms rest: " + ", ".join(not_done) + " planned and "
+                          "verified again in the cell as it is, then executed with your go-ahead.")
+    next_steps.append("End the run: recorded as interrupted" + (f" after {', '.join(done)}" if done else ", nothing done")
+                      + (f" ({', '.join(fastened)} fastened to the base)" if fastened else "") + "; it is not rated.")
+    next_steps.append("New run: the run is ended so, and the camera looks at the scene afresh; this simulated cell "
+                      "sets the parts out again as the scenario has them.")
     if held:
-        next_steps.insert(1, "On a real cell: take " + " and ".join(h["part"] for h in held)
-                          + " off the cup by hand before anything else moves.")
+        next_steps.insert(0, "On a real cell the part hangs on the cup: keep clear of " + " and ".join(
+            h["part"] for h in held) + " until the arm has put it back.")
     return {"headline": headline, "subtask": subtask, "action": action, "held": held, "arms": arms,
-            "done": done, "not_done": not_done, "next_steps": next_steps}
+            "done": done, "not_done": not_done, "next_steps": next_steps, "actions": list(actions)}
