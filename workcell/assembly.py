@@ -17,11 +17,11 @@ from workcell.objects import (
     SceneObject,
     canonical_box,
     footprint_corners,
-    footprints_overlap,
     part_yaw_symmetry,
     symmetric_turns,
     upright_pose,
 )
+from workcell.polygons import footprints_intersect, part_footprints
 from workcell.suction import CUP_RADIUS, SuctionParams
 from workcell.yaml_files import FileCache, read_yaml
 
@@ -131,6 +131,24 @@ class Assembly:
     def goal_pose(self, part: str, X_WBase: RigidTransform) -> RigidTransform:
         """World pose of ``part`` in the assembly whose base part is at ``X_WBase``."""
         return X_WBase @ self.goal[part]
+
+    def nested_in(self, part: str) -> str | None:
+        """The part in whose notch ``part`` stands in the assembled product, or None: another
+        part (not the base) whose bounding box ``part``'s outline overlaps at their goals
+        (their outlines do not: the catalogue refuses goals that intersect)."""
+        if part not in self.goal:
+            return None
+        X_BP, spec = self.goal[part], self.parts[part]
+        pieces = part_footprints(spec, X_BP.translation()[:2], math.degrees(RollPitchYaw(X_BP.rotation()).yaw_angle()))
+        low, high = X_BP.translation()[2] - spec.size[2] / 2, X_BP.translation()[2] + spec.size[2] / 2
+        for other, X_BO in self.goal.items():
+            size = self.parts[other].size
+            box = footprint_corners(X_BO.translation()[:2], math.degrees(RollPitchYaw(X_BO.rotation()).yaw_angle()), size)
+            z_overlap = min(high, X_BO.translation()[2] + size[2] / 2) - max(low, X_BO.translation()[2] - size[2] / 2)
+            if other != part and z_overlap > _GOAL_CONTACT_TOLERANCE and \
+                    footprints_intersect(pieces, [box], _GOAL_CONTACT_TOLERANCE):
+                return other
+        return None
 
     def fastened_object(self, part: str, base_now: SceneObject, near) -> SceneObject:
         """Where ``part`` lies once the human has fastened it: at its goal on the base part
@@ -286,19 +304,22 @@ _GOAL_CONTACT_TOLERANCE = 1e-3  # m: assembled parts may touch (and press) this 
 
 
 def _refuse_intersecting_goals(where: str, goal: dict, parts: dict, base: str) -> None:
-    """Refuse an assembled product in which two parts' boxes intersect (a goal inside the
-    base, two parts at one place): no placement could reach it."""
+    """Refuse an assembled product in which two parts intersect (a goal inside the base,
+    two parts at one place): no placement could reach it. Seen from above a part is its
+    outline (:func:`workcell.polygons.part_footprints`), so a part may stand in another's
+    notch."""
     placed = [(base, RigidTransform())] + list(goal.items())
-    boxes = []
+    footprints = []
     for part, X_BP in placed:
         size = parts[part].size
         yaw = math.degrees(math.atan2(X_BP.rotation().matrix()[1, 0], X_BP.rotation().matrix()[0, 0]))
         centre = X_BP.translation()
-        boxes.append((part, footprint_corners(centre[:2], yaw, size), (centre[2] - size[2] / 2, centre[2] + size[2] / 2)))
-    for i, (part, corners, (low, high)) in enumerate(boxes):
-        for other, other_corners, (other_low, other_high) in boxes[:i]:
+        footprints.append((part, part_footprints(parts[part], centre[:2], yaw),
+                           (centre[2] - size[2] / 2, centre[2] + size[2] / 2)))
+    for i, (part, pieces, (low, high)) in enumerate(footprints):
+        for other, other_pieces, (other_low, other_high) in footprints[:i]:
             z_overlap = min(high, other_high) - max(low, other_low)
-            if z_overlap > _GOAL_CONTACT_TOLERANCE and footprints_overlap(corners, other_corners,
-                                                                          _GOAL_CONTACT_TOLERANCE):
+            if z_overlap > _GOAL_CONTACT_TOLERANCE and footprints_intersect(pieces, other_pieces,
+                                                                            _GOAL_CONTACT_TOLERANCE):
                 raise ScenarioError(f"{where}: goal.{part}: the assembled {part} intersects {other}; "
-                                    f"give goal poses where the parts' boxes at most touch")
+                                    f"give goal poses where the parts at most touch")

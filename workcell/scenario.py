@@ -43,7 +43,8 @@ from workcell.camera_profiles import DEFAULT_PROFILE, PROFILES, CameraProfile
 from workcell.cell import DEFAULT_DIRECTIVES, add_cell, reserved_names
 from workcell.errors import clip
 from workcell.grippers import DEFAULT_GRIPPER, GRIPPERS, Gripper, gripper_named
-from workcell.objects import footprint_corners, footprints_overlap
+from workcell.objects import footprint_corners
+from workcell.polygons import footprints_intersect, part_footprints
 from workcell.obstacle_shapes import SHAPES, ObstacleShape, parse_shape
 from workcell.yaml_files import read_yaml
 
@@ -444,15 +445,17 @@ def _obstacles(where: str, data, assembly: Assembly, *, reserved: frozenset = fr
 
 
 def check_placement(scenario: Scenario, assembly: Assembly) -> None:
-    """Refuse objects off the table, sunk into it, or intersecting each other."""
+    """Refuse objects off the table, sunk into it, or intersecting each other (a part
+    seen from above as its outline, :func:`workcell.polygons.part_footprints`, so a part
+    may stand in another's notch; an obstacle as its box)."""
     table = scenario.table
-    boxes = []  # (field, footprint, z range)
+    boxes: list[tuple] = []  # (field, pose, size, the part's catalogue entry or None)
     for part, pose in scenario.parts.items():
-        boxes.append((f"parts.{part}", pose, assembly.parts[part].size))
+        boxes.append((f"parts.{part}", pose, assembly.parts[part].size, assembly.parts[part]))
     for i, obstacle in enumerate(scenario.obstacles):
-        boxes.append((f"obstacles[{i}] ({obstacle.name})", obstacle.pose, obstacle.size))
-    placed: list[tuple] = []  # (label, corners (4, 2), (bottom z, top z))
-    for label, pose, size in boxes:
+        boxes.append((f"obstacles[{i}] ({obstacle.name})", obstacle.pose, obstacle.size, None))
+    placed: list[tuple] = []  # (label, footprint pieces, (bottom z, top z))
+    for label, pose, size, spec in boxes:
         at = f"{scenario.source}: {label}"
         corners = footprint_corners(pose.xy, pose.yaw_deg, size)
         if not table.contains(corners):
@@ -474,11 +477,12 @@ def check_placement(scenario: Scenario, assembly: Assembly) -> None:
         if bottom > table.top_z + _MAX_HEIGHT_ABOVE_TABLE:
             raise ScenarioError(f"{at}.z: the object floats {bottom - table.top_z:.3g} m above the table "
                                 f"(z is the height of its centre, in metres); omit z to rest it on the table")
-        for other_label, other_corners, other_z in placed:
+        pieces = [corners] if spec is None else part_footprints(spec, pose.xy, pose.yaw_deg)
+        for other_label, other_pieces, other_z in placed:
             z_overlap = min(z + size[2] / 2, other_z[1]) - max(bottom, other_z[0])
-            if z_overlap > _CONTACT_TOLERANCE and footprints_overlap(corners, other_corners, _CONTACT_TOLERANCE):
+            if z_overlap > _CONTACT_TOLERANCE and footprints_intersect(pieces, other_pieces, _CONTACT_TOLERANCE):
                 raise ScenarioError(f"{at}: intersects {other_label}; move one of them apart")
-        placed.append((label, corners, (bottom, z + size[2] / 2)))
+        placed.append((label, pieces, (bottom, z + size[2] / 2)))
 
 
 def load_scenario(path: str | Path | None = None) -> Scenario:

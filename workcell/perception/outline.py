@@ -22,6 +22,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from workcell.polygons import convex_pieces
+
 __all__ = ["KnownOutline", "FINE_TOLERANCE", "COARSE_TOLERANCE", "known_outlines", "box_outline", "posed_outline",
            "signed_distance", "squared_segment_distances", "piece_slabs", "rays_through", "convex_pieces",
            "hull_edges", "simplified"]
@@ -239,73 +241,6 @@ def _area(polygon: np.ndarray) -> float:
     """Signed area, positive counter-clockwise."""
     q = np.roll(polygon, -1, axis=0)
     return 0.5 * float(np.sum(polygon[:, 0] * q[:, 1] - q[:, 0] * polygon[:, 1]))
-
-
-def _cross(o, a, b) -> float:
-    return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
-
-
-def _convex(polygon: np.ndarray) -> bool:
-    """Whether a counter-clockwise polygon (k, 2) turns left (or goes straight) everywhere."""
-    k = len(polygon)
-    return all(_cross(polygon[i - 1], polygon[i], polygon[(i + 1) % k]) >= -1e-12 for i in range(k))
-
-
-def _triangles(polygon: np.ndarray) -> list:
-    """Ear clipping of a simple counter-clockwise polygon (k, 2): vertex index triples."""
-    left = list(range(len(polygon)))
-    out = []
-    while len(left) > 3:
-        for i in range(len(left)):
-            a, b, c = left[i - 1], left[i], left[(i + 1) % len(left)]
-            if _cross(polygon[a], polygon[b], polygon[c]) <= 1e-15:
-                continue  # reflex or straight: no ear
-            if any(_cross(polygon[a], polygon[b], polygon[j]) >= 0 and _cross(polygon[b], polygon[c], polygon[j]) >= 0
-                   and _cross(polygon[c], polygon[a], polygon[j]) >= 0 for j in left if j not in (a, b, c)):
-                continue  # another vertex inside the ear
-            out.append([a, b, c])
-            del left[i]
-            break
-        else:
-            raise ValueError("the outline is not a simple polygon")
-    out.append(left)
-    return out
-
-
-def convex_pieces(polygon: NDArray[np.float64]) -> list[NDArray[np.intp]]:
-    """Convex polygons (index arrays into the counter-clockwise ``polygon`` (k, 2), each
-    counter-clockwise) whose union is the polygon: the polygon itself when convex, else
-    its ear-clipping triangles merged across diagonals while convex (Hertel-Mehlhorn)."""
-    if _convex(polygon):
-        return [np.arange(len(polygon))]
-    pieces = _triangles(polygon)
-    merged = True
-    while merged:
-        merged = False
-        for i in range(len(pieces)):
-            for j in range(i + 1, len(pieces)):
-                joined = _join(pieces[i], pieces[j])
-                if joined is not None and _convex(polygon[joined]):
-                    pieces[i] = joined
-                    del pieces[j]
-                    merged = True
-                    break
-            if merged:
-                break
-    return [np.array(p) for p in pieces]
-
-
-def _join(p: list, q: list):
-    """The polygon of two counter-clockwise index loops that share one edge, or None."""
-    for i in range(len(p)):
-        a, b = p[i], p[(i + 1) % len(p)]
-        for j in range(len(q)):
-            if q[j] == b and q[(j + 1) % len(q)] == a:
-                # Walk p from b round to a, then q from a round to b (shared edge left out).
-                rest_p = [p[(i + 1 + n) % len(p)] for n in range(len(p))]  # b ... a
-                rest_q = [q[(j + 2 + n) % len(q)] for n in range(len(q) - 2)]  # after a, before b
-                return rest_p + rest_q
-    return None
 
 
 def hull_edges(polygon: NDArray[np.float64]) -> NDArray[np.bool_]:
