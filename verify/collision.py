@@ -2,10 +2,11 @@
 
 The checker's plant holds the torso, the table, both arms with their grippers (the
 robot), every part as a free body and every obstacle welded. A part is its box, or, when
-the catalogue gives it as a mesh, the mesh's convex hull (a Drake ``Convex``). Drake's
+the catalogue gives it as a mesh, the mesh's convex pieces (Drake ``Convex``: its hull, or
+an L-bracket's arms, its notch free). Drake's
 ``SceneGraphCollisionChecker`` measures the robot's clearance (arm against table, parts,
 obstacles, the other arm and itself); the part held between grasp and release is added
-to the gripper's body as that same shape (the checker reports robot-involved pairs
+to the gripper's body as those same shapes (the checker reports robot-involved pairs
 only), and its free body is moved out of the way meanwhile. An obstacle is its box
 grown by :data:`OBSTACLE_PADDING`: a clearance to it is measured to that.
 
@@ -152,7 +153,7 @@ class CellChecker:
     _query_filter: tuple = (None, None)  # (the part it measures, its filter declaration's id)
     _geometry_names: dict = field(default_factory=dict)  # geometry id -> body name, in the query context
     _part_geometries: dict = field(default_factory=dict)  # part name -> its collision geometry ids
-    part_shapes: dict = field(default_factory=dict)  # part name -> (shape, pose in the part's frame)
+    part_shapes: dict = field(default_factory=dict)  # part name -> [(shape, pose in the part's frame)]
     body_names: list = field(default_factory=list)  # by int(body index)
     body_indices: dict = field(default_factory=dict)  # body name -> int(body index) of each body of that name
     # Per arm, made once in build: its robot bodies (int body indices, shape (m,)), where
@@ -197,9 +198,10 @@ class CellChecker:
         for name, obj in parts.items():
             instance = plant.AddModelInstance(f"part_{name}")
             body = plant.AddRigidBody(name, instance, SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidBox(*obj.size)))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
-            part_shapes[name] = part_shape(catalogue.get(name), name, obj.size)
-            shape, X_PG = part_shapes[name]
-            plant.RegisterCollisionGeometry(body, X_PG, shape, f"{name}_shape", _proximity())
+            part_shapes[name] = part_shapes_of(catalogue.get(name), name, obj.size)
+            for i, (shape, X_PG) in enumerate(part_shapes[name]):
+                suffix = "" if i == 0 else f"_{i}"
+                plant.RegisterCollisionGeometry(body, X_PG, shape, f"{name}_shape{suffix}", _proximity())
             part_bodies[name] = body
         for k, obj in enumerate(obstacles):
             instance = plant.AddModelInstance(f"obstacle_{k}")
@@ -288,12 +290,12 @@ class CellChecker:
         return hit[1]
 
     def hold(self, arm: str, part: str, X_TP: RigidTransform, size: FloatVector) -> None:
-        """Attach the held part's shape to the gripper (pose ``X_TP`` in the TCP frame): the
-        part's own (a mesh part's convex hull), or a box of ``size`` for a part the checker
+        """Attach the held part's shapes to the gripper (pose ``X_TP`` in the TCP frame): the
+        part's own (a mesh part's convex pieces), or a box of ``size`` for a part the checker
         was not built with."""
         tcp = self.plant.GetFrameByName("tcp", self.arm_instances[arm][1])
-        shape, X_PG = self.part_shapes.get(part, (Box(*size), RigidTransform()))
-        self.checker.AddCollisionShapeToBody("held", tcp.body(), shape, tcp.GetFixedPoseInBodyFrame() @ X_TP @ X_PG)
+        for shape, X_PG in self.part_shapes.get(part, [(Box(*size), RigidTransform())]):
+            self.checker.AddCollisionShapeToBody("held", tcp.body(), shape, tcp.GetFixedPoseInBodyFrame() @ X_TP @ X_PG)
 
     def release(self) -> None:
         self.checker.RemoveAllAddedCollisionShapes("held")
@@ -466,19 +468,22 @@ _LINK_OFFSETS = (0.1273, 0.612, 0.5723, 0.163941, 0.1157)
 HELD_PART_ALLOWANCE = 0.25  # m beyond the gripper's geometry for a held part (base part: 0.22)
 
 
-def part_shape(spec, name: str, size) -> tuple:
-    """(Drake shape, its pose in the part's frame) of a part seen with bounding box
+def part_shapes_of(spec, name: str, size) -> list:
+    """[(Drake shape, its pose in the part's frame)] of a part seen with bounding box
     ``size``: a box of that size, or, for a mesh part of the catalogue (``spec``, a
-    :class:`workcell.assembly.PartSpec`), its convex hull.
+    :class:`workcell.assembly.PartSpec`), its convex pieces
+    (:attr:`~workcell.assembly.PartSpec.collision_hulls`).
 
     A scene object's frame may be the part's turned by 90 degrees about z, its size
-    listed length first (:func:`workcell.objects.canonical_box`): the hull is turned back."""
+    listed length first (:func:`workcell.objects.canonical_box`): the pieces are turned back."""
     if spec is None or spec.shape != "mesh":
-        return Box(*size), RigidTransform()
+        return [(Box(*size), RigidTransform())]
     length, width = spec.size[:2]
     swapped = (size[0] >= size[1]) != (length >= width) and abs(length - width) > 0.02 * max(length, width)
     turn = RotationMatrix.MakeZRotation(-np.pi / 2 if swapped else 0.0)
-    return Convex(np.asarray(spec.hull, float).T, name), RigidTransform(turn, np.zeros(3))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+    pieces = spec.collision_hulls if spec.collision_hulls is not None else (spec.hull,)
+    return [(Convex(np.asarray(piece, float).T, name if i == 0 else f"{name}_{i}"), RigidTransform(turn, np.zeros(3)))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+            for i, piece in enumerate(pieces)]
 
 
 def _shape_radius(shape) -> float:

@@ -77,7 +77,11 @@ class PartSpec:
     inertia : array, shape (3, 3)
         About the centre of mass, kg m^2 (a mesh part's from trimesh, uniform density).
     hull : array, shape (n, 3) or None
-        A mesh part's convex hull vertices in its frame (its collision shape).
+        A mesh part's convex hull vertices in its frame.
+    collision_hulls : tuple of array shape (n, 3), or None
+        A mesh part's collision shape in its frame, as convex pieces (the vertices of
+        each): its hull when its outline is convex, else its outline's convex pieces
+        extruded over its height (an L-bracket's arms), so that its notch is free.
     """
 
     name: str
@@ -93,6 +97,7 @@ class PartSpec:
     center_of_mass: np.ndarray | None = None
     inertia: np.ndarray | None = None
     hull: np.ndarray | None = field(default=None, repr=False)
+    collision_hulls: tuple | None = field(default=None, repr=False)
 
     def __post_init__(self):
         size = np.asarray(self.size, dtype=float)
@@ -273,7 +278,8 @@ def _mesh_part(at: str, part: str, *, url, folder: Path, mass: float, color: tup
     return PartSpec(name=part, size=measured.size, mass=mass, color=color, shape="mesh", mesh_file=path,
                     outline=measured.outline, yaw_symmetry=measured.yaw_symmetry,
                     grasp_faces=measured.grasp_faces, grasp_outlines=measured.grasp_outlines,
-                    center_of_mass=measured.center_of_mass, inertia=measured.inertia, hull=measured.hull)
+                    center_of_mass=measured.center_of_mass, inertia=measured.inertia, hull=measured.hull,
+                    collision_hulls=measured.collision_hulls)
 
 
 _MESH_FILE = "part's mesh (an OBJ or STL file)"

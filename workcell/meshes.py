@@ -5,8 +5,9 @@ anything else with a :class:`~workcell._checks.ScenarioError` that names the fil
 fix, and recentres the mesh on its axis-aligned bounding box: that centre is the part's
 frame (z up, the part lying on its bottom face at z = -height / 2). :func:`measure_mesh`
 gives what the cell needs of it: the bounding box, mass properties scaled to the
-catalogue's mass, the convex hull (the collision shape), the top-view outline, the flat
-upward faces a suction cup can seal on, and the symmetry about z.
+catalogue's mass, the convex hull, the collision shape (the hull, or for a part whose
+outline has a notch, convex pieces that leave the notch free), the top-view outline, the
+flat upward faces a suction cup can seal on, and the symmetry about z.
 
 Top-view geometry is done with shapely (trimesh's own polygon tools use it): an outline is
 the union of the mesh's upward triangles seen from above, so an L-bracket keeps its notch.
@@ -31,10 +32,11 @@ from shapely.ops import polylabel, unary_union
 from workcell._checks import ScenarioError, existing_file
 from workcell.assembly import MAX_PART_SIDE, MIN_PART_SIDE
 from workcell.errors import UserError, clip, cut
+from workcell.polygons import convex_pieces
 from workcell.reading import name_inside, read_bounded, regular_file
 
 __all__ = ["MeshPart", "named_mesh_file", "load_part_mesh", "measure_mesh", "mass_properties", "top_outline", "grasp_faces",
-           "yaw_symmetry", "support_points", "obj_text", "render_obj", "MAX_MESH_BYTES", "MAX_MESH_FACES",
+           "yaw_symmetry", "collision_hulls", "support_points", "obj_text", "render_obj", "MAX_MESH_BYTES", "MAX_MESH_FACES",
            "MAX_PART_EXTENT", "MIN_PART_EXTENT", "CONTINUOUS"]
 
 MAX_MESH_BYTES = 20 << 20  # a part mesh of the size below is a few MB at most
@@ -68,6 +70,8 @@ class MeshPart:
         Rotational inertia about the centre of mass (kg m^2), for the catalogue's mass.
     hull : array, shape (n, 3)
         Vertices of the convex hull.
+    collision_hulls : tuple of array shape (m, 3)
+        The collision shape as convex pieces (:func:`collision_hulls`).
     outline : array, shape (k, 2)
         Top-view outline, counter-clockwise.
     grasp_faces : tuple of (array shape (3,), float)
@@ -83,6 +87,7 @@ class MeshPart:
     center_of_mass: np.ndarray
     inertia: np.ndarray
     hull: np.ndarray
+    collision_hulls: tuple
     outline: np.ndarray
     grasp_faces: tuple
     grasp_outlines: tuple
@@ -439,6 +444,21 @@ def yaw_symmetry(outline: np.ndarray) -> int:
     return 1
 
 
+def collision_hulls(mesh: trimesh.Trimesh, hull: np.ndarray, outline: np.ndarray) -> tuple:
+    """The part's collision shape as convex pieces, each the vertices of one, array shape
+    (m, 3): the convex hull ``hull`` (n, 3) when the top-view ``outline`` (k, 2) is convex;
+    else each convex piece of the outline (:func:`workcell.polygons.convex_pieces`)
+    extruded from the mesh's bottom to its top. A hull would fill an L-bracket's notch,
+    where another part may stand; the extruded pieces are exact for a part of one
+    thickness (a plate, a bracket) and cover any other part whole."""
+    pieces = convex_pieces(np.asarray(outline, float))
+    if len(pieces) == 1:
+        return (np.asarray(hull, float),)
+    low, high = (float(v) for v in mesh.bounds[:, 2])
+    return tuple(np.vstack([np.column_stack([outline[piece], np.full(len(piece), z)]) for z in (low, high)])
+                 for piece in pieces)
+
+
 def support_points(hull: np.ndarray, count: int = 8) -> np.ndarray:
     """Up to ``count`` hull vertices in each of the bottom and the top plane, spread out
     (farthest-point order from the first), array shape (m, 3): where small spheres give
@@ -501,6 +521,7 @@ def _measured(path: str, *, mtime_ns: int, size: int, where: str, mass: float, c
     center_of_mass, inertia = mass_properties(mesh, mass)
     outline = top_outline(mesh)
     faces, outlines = grasp_faces(mesh, cup_radius)
+    hull = np.asarray(mesh.convex_hull.vertices, float)
     return MeshPart(mesh=mesh, size=np.asarray(mesh.extents, float), center_of_mass=center_of_mass,
-                    inertia=inertia, hull=np.asarray(mesh.convex_hull.vertices, float), outline=outline,
+                    inertia=inertia, hull=hull, collision_hulls=collision_hulls(mesh, hull, outline), outline=outline,
                     grasp_faces=faces, grasp_outlines=outlines, yaw_symmetry=yaw_symmetry(outline))

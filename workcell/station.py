@@ -2,7 +2,7 @@
 
 Contents: a discrete MultibodyPlant (SAP) with the torso, the table, two UR10 arms with
 suction grippers, the assembly parts as free bodies (boxes, or meshes drawn as themselves
-and colliding as their convex hull) and the obstacles welded to the table (of their
+and colliding as their convex pieces) and the obstacles welded to the table (of their
 shape's geometry, :mod:`workcell.obstacle_shapes`); a SceneGraph with a VTK renderer;
 position control of both arms (Drake's implicit PD actuators, gains in the UR10 model,
 plus gravity feed-forward); the suction grippers; the head camera with its noise model;
@@ -217,16 +217,20 @@ def _add_box(plant, name, *, size, color, mass=None, instance=None):
 
 
 def _add_mesh_part(plant, spec: PartSpec):
-    """A mesh part: the mesh itself as its visual, its convex hull (Drake ``Convex``) for
-    contact with spheres in the hull's bottom and top corners, inertia from trimesh."""
-    assert spec.hull is not None, "a mesh part has its hull"
+    """A mesh part: the mesh itself as its visual, its convex pieces (Drake ``Convex``:
+    its hull, or an L-bracket's arms) for contact with spheres in the hull's bottom and
+    top corners, inertia from trimesh."""
+    assert spec.hull is not None and spec.collision_hulls is not None, "a mesh part has its hull and pieces"
     body = plant.AddRigidBody(spec.name, _new_instance(plant, spec.name), _spatial_inertia(spec))
     visual = InMemoryMesh()
     visual.mesh_file = MemoryFile(render_obj(spec.mesh_file), ".obj", f"{spec.name}.obj")
     _register_visual(plant, body, name=spec.name, shape=Mesh(visual), color=spec.color)
     properties = _contact_properties()
-    plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(np.asarray(spec.hull, float).T, spec.name),  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
-                                    f"{spec.name}_collision", properties)
+    pieces = spec.collision_hulls
+    for i, piece in enumerate(pieces):
+        suffix = "" if len(pieces) == 1 else f"_{i}"
+        plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(np.asarray(piece, float).T, f"{spec.name}{suffix}"),  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+                                        f"{spec.name}_collision{suffix}", properties)
     _register_supports(plant, body, spec.name, _inset(support_points(spec.hull)), properties)
     return body
 
