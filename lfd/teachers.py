@@ -21,12 +21,14 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from workcell.objects import symmetric_yaw_difference
+from workcell.objects import part_yaw_symmetry, symmetric_yaw_difference
+from workcell.polygons import boundary_distance, footprints_gap, part_footprints
 
 __all__ = ["TeacherStyle", "TEACHERS", "DemoScript", "SubtaskScript", "script_demo", "RATE_HZ"]
 
 RATE_HZ = 125.0  # the UR10 controller's rate: the demos are sampled at it
 ON_BASE_LIMIT = 0.004  # m: how far off a part laid on the base may land
+CUP_SPARE = 0.022  # m from the grasp point to a face's edge that the cup's rim keeps: its 20 mm radius and 2 mm
 
 
 @dataclass(frozen=True)
@@ -94,7 +96,7 @@ class SubtaskScript:
     t_grasp: float  # suction On
     t_release: float  # suction Off
     t_end: float
-    grasp_offset: list  # where the cup landed on the top face, part frame (m)
+    grasp_offset: list  # where the cup landed off the grasp face's centre, part frame (m)
     placement_offset: list  # intended release offset from the goal: dx, dy (m), dyaw (rad)
     corrections: int
     t_return: float = 0.0  # the arm starts back to its rest pose
@@ -237,9 +239,11 @@ def script_demo(style: TeacherStyle, assembly, objects: dict, *, rest_tcp: dict,
     t = rng.uniform(*style.idle)
     paths: dict[str, list[tuple[np.ndarray, list[RigidTransform]]]] = {arm: [] for arm in rest_tcp}  # arm -> (times, poses)
     suction, subtasks = [], []
+    let_go: dict[str, RigidTransform] = {}  # part -> where the teacher let it go
     for spec in sequence:
         builder = _PathBuilder(rest_tcp[spec.arm], t, style, rng)
-        targets = _targets(style, assembly, spec, objects=objects, X_rest=rest_tcp[spec.arm], rng=rng)
+        targets = _targets(style, assembly, spec, objects=objects, X_rest=rest_tcp[spec.arm], rng=rng, let_go=let_go)
+        let_go[spec.part] = targets.X_target
         t_grasp, mistake, mistake_interval, corrections = _to_grasp(builder, targets, style, rng, rest_tcp[spec.arm])
         t_release, detour, corrections_above = _carry(builder, targets, style=style, rng=rng, mistake=mistake,
                                                       X_WBase=objects[assembly.base],
@@ -277,30 +281,44 @@ class _Targets:
     part_size: np.ndarray
 
 
-def _targets(style: TeacherStyle, assembly, spec, *, objects: dict, X_rest: RigidTransform, rng) -> _Targets:
-    size = assembly.parts[spec.part].size
+def _targets(style: TeacherStyle, assembly, spec, *, objects: dict, X_rest: RigidTransform, rng,
+             let_go: dict) -> _Targets:
+    part = assembly.parts[spec.part]
+    size = part.size
+    symmetry = part_yaw_symmetry(part)
     X_WP, X_WBase = objects[spec.part], objects[assembly.base]
     yaw_part = RollPitchYaw(X_WP.rotation()).yaw_angle()
-    # Where the cup lands on the top face, and the cup's yaw (the wrist turns the least
-    # that the part's symmetry allows from its rest yaw).
-    margin = np.maximum(np.asarray(size[:2]) / 2 - 0.022, 0.0)
-    offset_xy = np.clip(rng.normal(0.0, style.grasp_sigma, 2), -margin, margin)
+    # Where the cup lands: near the grasp face's centre, its rim on the face; and the
+    # cup's yaw (the wrist turns the least that the part's symmetry allows from its rest yaw).
+    face = part.grasp_point
+    offset_xy = np.clip(rng.normal(0.0, style.grasp_sigma, 2), -_grasp_scatter(part), _grasp_scatter(part))
     rest_yaw = RollPitchYaw(X_rest.rotation()).yaw_angle()  # cup down: roll = pi
     grasp_yaw_error = math.radians(float(np.clip(rng.normal(0.0, 0.7), -1.5, 1.5)))
     grasp_yaw = yaw_part + symmetric_yaw_difference(rest_yaw, yaw_part, size) + grasp_yaw_error
-    top = X_WP @ np.array([offset_xy[0], offset_xy[1], size[2] / 2])
+    top = X_WP @ (face + [offset_xy[0], offset_xy[1], 0.0])
     press = 0.001
     X_grasp = _cup_down(top - [0, 0, press], grasp_yaw)
     X_PT = X_WP.inverse() @ _cup_down(top, grasp_yaw)  # cup on the part
-    # The release: the part's goal on the base, turned the least from where it lies,
-    # off by the teacher's imprecision, and let go a little above its support.
+    # The release: the part's goal on the base (in the notch of a part placed before it:
+    # where that part was let go), turned the least from where it lies, off by the
+    # teacher's imprecision, and let go a little above its support.
     X_goal = assembly.goal_pose(spec.part, X_WBase)
+    host = assembly.nested_in(spec.part)
+    if host in let_go:
+        X_in_notch = let_go[host] @ assembly.goal[host].inverse() @ assembly.goal[spec.part]
+        X_goal = RigidTransform(X_in_notch.rotation(), np.r_[X_in_notch.translation()[:2], X_goal.translation()[2]])
     goal_yaw = RollPitchYaw(X_goal.rotation()).yaw_angle()
-    target_yaw = yaw_part + symmetric_yaw_difference(goal_yaw, yaw_part, size)
-    dx, dy, dyaw = _release_offset(style, rng, goal_xyz_in_base=assembly.goal[spec.part].translation(),
-                                   base_size=assembly.parts[assembly.base].size, part_size=size,
-                                   yaw_slack=abs(grasp_yaw_error) + math.radians(0.5))
-    shift = X_WBase.rotation() @ np.array([dx, dy, 0.0])
+    target_yaw = yaw_part + symmetric_yaw_difference(goal_yaw, yaw_part, size, symmetry)
+    yaw_slack = abs(grasp_yaw_error) + math.radians(0.5)
+    if host in let_go:
+        dx, dy, dyaw = _release_in_notch(style, rng, assembly=assembly, part=spec.part, host=host,
+                                         yaw_slack=yaw_slack)
+        shift = let_go[host].rotation() @ np.array([dx, dy, 0.0])
+    else:
+        dx, dy, dyaw = _release_offset(style, rng, goal_xyz_in_base=assembly.goal[spec.part].translation(),
+                                       base_size=assembly.parts[assembly.base].size, part_size=size,
+                                       yaw_slack=yaw_slack)
+        shift = X_WBase.rotation() @ np.array([dx, dy, 0.0])
     drop = rng.uniform(0.0005, 0.0025)
     X_target = RigidTransform(RotationMatrix.MakeZRotation(target_yaw + dyaw),
                               X_goal.translation() + shift + [0, 0, drop])
@@ -309,6 +327,36 @@ def _targets(style: TeacherStyle, assembly, spec, *, objects: dict, X_rest: Rigi
     carry = max(approach, 0.12) + rng.uniform(0.0, 0.06)  # above the assembly
     return _Targets(X_grasp, X_release, X_target, _shifted(X_grasp, [0, 0, approach]),
                     _shifted(X_release, [0, 0, carry]), carry, offset_xy, (dx, dy, dyaw), np.asarray(size))
+
+
+def _grasp_scatter(part) -> np.ndarray:
+    """How far (m, along the part's x and y) the cup may land off the grasp face's centre
+    with its rim on the face, array shape (2,): a box's top to its edges, a mesh part's
+    face within the circle its centre keeps from the face's edge."""
+    if part.shape == "box":
+        return np.maximum(np.asarray(part.size[:2]) / 2 - CUP_SPARE, 0.0)
+    room = boundary_distance(part.grasp_point[:2], part.grasp_outlines[0]) - CUP_SPARE
+    return np.full(2, max(room, 0.0) / math.sqrt(2))
+
+
+def _release_in_notch(style, rng, *, assembly, part: str, host: str, yaw_slack: float) -> tuple:
+    """A release offset (dx, dy in the host's frame, dyaw) of a part set into the notch of
+    ``host``: the person sees the notch and keeps the part off its walls, so the scatter
+    is cut to the room the notch leaves around the part's goal (less what a part turned
+    by ``dyaw`` and the grasp's ``yaw_slack`` needs)."""
+    dx, dy = rng.normal(0.0, style.placement_sigma, 2)
+    dyaw = float(np.clip(rng.normal(0.0, style.placement_yaw_sigma),
+                         -2.0 * style.placement_yaw_sigma, 2.0 * style.placement_yaw_sigma))
+    X_in_host = assembly.goal[host].inverse() @ assembly.goal[part]
+    spec = assembly.parts[part]
+    at_goal = part_footprints(spec, X_in_host.translation()[:2], math.degrees(RollPitchYaw(X_in_host.rotation()).yaw_angle()))
+    room = footprints_gap(at_goal, part_footprints(assembly.parts[host], np.zeros(2), 0.0))
+    turned = 0.5 * max(spec.size[:2]) * math.sin(abs(dyaw) + yaw_slack) + 0.0005
+    reach = max(room - turned, 0.0)
+    norm = math.hypot(dx, dy)
+    if norm > reach:
+        dx, dy = dx * reach / norm, dy * reach / norm
+    return float(dx), float(dy), dyaw
 
 
 def _to_grasp(builder: _PathBuilder, targets: _Targets, style: TeacherStyle, rng, X_rest: RigidTransform) -> tuple:

@@ -115,6 +115,12 @@ class PartSpec:
     def height(self) -> float:
         return float(self.size[2])
 
+    @property
+    def grasp_point(self) -> np.ndarray:
+        """Where the cup's centre goes on the part, in its frame, array shape (3,): the
+        centre of its largest grasp face (a box's top face's centre, [0, 0, height / 2])."""
+        return np.array(self.grasp_faces[0][0], dtype=float)  # type: ignore[index]  # set in __post_init__
+
 
 @dataclass(frozen=True)
 class SubtaskSpec:

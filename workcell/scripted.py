@@ -34,27 +34,36 @@ class PickPlace:
     press: float = 0.001  # m the cup is pressed past the face to seal
 
 
-def grasp_pose(X_WP: RigidTransform, part_height: float) -> RigidTransform:
-    """TCP pose on the centre of a part's top face, cup down, turned with the part."""
+def grasp_pose(X_WP: RigidTransform, part_height: float, *, face_centre=None) -> RigidTransform:
+    """TCP pose with the cup on a part's grasp face, cup down, turned with the part: at
+    ``face_centre`` (3,) in the part's frame (a mesh part's
+    :attr:`~workcell.assembly.PartSpec.grasp_point`), or by default on the centre of its
+    top face."""
     yaw = RotationMatrix(X_WP.rotation()).ToRollPitchYaw().yaw_angle()
-    top = X_WP.translation() + [0.0, 0.0, part_height / 2]  # type: ignore[misc]  # pydrake's stub: its ndarray[float64[m, 1]] result is no array to numpy
+    if face_centre is None:
+        top = X_WP.translation() + [0.0, 0.0, part_height / 2]  # type: ignore[misc]  # pydrake's stub: its ndarray[float64[m, 1]] result is no array to numpy
+    else:
+        top = X_WP @ np.asarray(face_centre, dtype=float)
     return cup_down(top, yaw)
 
 
 def goal_pick_place(station, context, part: str, arm: str, *, grasp_offset=(0.0, 0.0, 0.0),
                     release_height: float = 0.001) -> PickPlace:
-    """Move ``part`` from where it lies to its goal on the base part, cup on its top face.
+    """Move ``part`` from where it lies to its goal on the base part, cup on its grasp
+    face (a box's top face's centre, a mesh part's :attr:`~workcell.assembly.PartSpec.grasp_point`).
 
     ``grasp_offset`` (m, world frame) shifts where the cup lands (and so where it lets
     go); the part is let go ``release_height`` above its goal.
     """
     assembly = station.assembly
-    height = assembly.parts[part].height
+    spec = assembly.parts[part]
+    height = spec.height
+    face = None if spec.shape == "box" else spec.grasp_point
     X_goal = assembly.goal_pose(part, station.part_pose(context, assembly.base))
     offset = np.asarray(grasp_offset, dtype=float)
-    X_grasp = grasp_pose(station.part_pose(context, part), height)
+    X_grasp = grasp_pose(station.part_pose(context, part), height, face_centre=face)
     X_release = grasp_pose(RigidTransform(X_goal.rotation(), X_goal.translation() + [0, 0, release_height]),
-                           height)
+                           height, face_centre=face)
     return PickPlace(arm, RigidTransform(X_grasp.rotation(), X_grasp.translation() + offset),
                      RigidTransform(X_release.rotation(), X_release.translation() + offset))
 
