@@ -10,7 +10,7 @@ import pytest
 
 from lfd.station.session import StationOptions, StationSession
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.long]
 
 _TIMEOUT_S = 600.0
 
