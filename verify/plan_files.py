@@ -67,7 +67,7 @@ _LIMITS = {"manifest.json": 1 << 20, "verification.json": 32 << 20, "plan.npz": 
 _PAGE_LIMIT = 512 << 20  # report.html, preview.html
 _MEMBER_LIMIT = 128 << 20  # one array of plan.npz, inflated
 _INFLATED_LIMIT = 512 << 20  # all of them
-_MEMBER = re.compile(r"(meta|s\d{1,3}_(path|t|q|events|joint_moves))\.npy")
+_MEMBER = re.compile(r"(meta|s\d{1,3}_(path|t|q|events|joint_moves|detours))\.npy")
 _MAX_MOTIONS, _MAX_OBJECTS = 64, 256
 
 
@@ -230,6 +230,8 @@ def _plan_arrays(plan, motions: list, parts: dict, obstacles: list, scenario_sou
         arrays[f"s{k}_q"] = np.array([s.trajectory.trajectory.value(t).ravel() for t in times])
         arrays[f"s{k}_events"] = np.array([s.trajectory.grasp_time, s.trajectory.release_time])
         arrays[f"s{k}_joint_moves"] = np.array(s.trajectory.joint_moves, dtype=float).reshape(-1, 2)
+        if s.trajectory.detours:  # written only where the whole-arm step left the path
+            arrays[f"s{k}_detours"] = np.array(s.trajectory.detours, dtype=float).reshape(-1, 2)
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]  # numpy's stub: **arrays could reach allow_pickle
     return buffer.getvalue()
@@ -435,9 +437,11 @@ def _trajectory(k: int, arm: str, arrays: dict):
     if not times[0] <= events[0] <= events[1] <= times[-1]:
         raise _Bad(f"s{k}_events: the grasp and release at {events.tolist()} s lie outside the trajectory")
     moves = _finite(arrays.get(f"s{k}_joint_moves", np.empty((0, 2))), f"s{k}_joint_moves", (None, 2))
+    detours = _finite(arrays.get(f"s{k}_detours", np.empty((0, 2))), f"s{k}_detours", (None, 2))
     trajectory = PiecewisePolynomial.CubicShapePreserving(times, q.T, True)  # type: ignore[call-overload]  # pydrake's stub lacks the (vector, matrix) overload
     return ArmTrajectory(arm, trajectory, float(events[0]), float(events[1]), np.array([]), np.empty((0, 6)),
-                         joint_moves=tuple((float(a), float(b)) for a, b in moves))
+                         joint_moves=tuple((float(a), float(b)) for a, b in moves),
+                         detours=tuple((float(a), float(b)) for a, b in detours))
 
 
 def _read_plan_arrays(data: bytes) -> tuple:

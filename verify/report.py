@@ -165,7 +165,7 @@ def _verdicts(report: HtmlReport, plan, parameters: VerificationParameters) -> N
                      *(_group_cell(None if groups is None else groups.approach[name], influence)
                        for name in APPROACH_GROUPS),
                      _mm(v.closest_self), f"{1000 * v.max_path_error_m:.1f} mm (tolerance "
-                                          f"{1000 * parameters.max_path_error:g} mm)",
+                                          f"{1000 * parameters.max_path_error:g} mm)" + _left_path(v.left_path),
                      f"{v.min_singular_value:.3f} m/rad (required > {parameters.min_singular_value:g})",
                      "; ".join(x.describe() for x in v.violations[:3]) or "-"])
     report.heading("Verdict per subtask", anchor="verdicts")
@@ -175,7 +175,17 @@ def _verdicts(report: HtmlReport, plan, parameters: VerificationParameters) -> N
     notes = [(s.key, note) for s in plan.subtasks if s.trajectory is not None for note in s.trajectory.notes]
     if notes:
         report.text("Planning besides the path: " + "; ".join(f"{key}: {note}" for key, note in notes)
-                    + " (the TCP path check skips joint moves; collisions and limits are checked there too)")
+                    + " (the TCP path check skips joint moves and the stretches the whole-arm step replaced; "
+                      "collisions and limits are checked there too)")
+
+
+def _left_path(left: dict | None) -> str:
+    """Where the whole-arm step left the learned path by design, for the path error's cell."""
+    if left is None:
+        return ""
+    windows = ", ".join(f"{t0:.2f}-{t1:.2f} s" for t0, t1 in left["windows_s"])
+    return f"; left the path by design at {windows} to keep the arm clear, by up to " \
+           f"{left['max_tcp_deviation_mm']:.0f} mm"
 
 
 def _check_parameters(report: HtmlReport, parameters: VerificationParameters, kinematics) -> None:

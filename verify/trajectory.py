@@ -79,6 +79,10 @@ class ArmTrajectory:
         Time windows (s) of the two joint moves, from where the arm stands to the path's
         first point and from its last point back (into and out of another branch, see
         ``flip_wrist``), in which the TCP is off the path by design.
+    detours : tuple of (float, float)
+        Time windows (s) in which the TCP leaves the learned path by design: a stretch
+        the whole-arm step replaced to keep the arm's links clear (:mod:`verify.whole_arm`);
+        empty when the motion follows the path throughout.
     cup_spin : float
         rad, the cup's spin about its own axis from the grasp to the release (0: the path's
         orientation as adapted; see the module's step 2).
@@ -98,6 +102,7 @@ class ArmTrajectory:
     timing: Timing = "toppra"
     cup_spin: float = 0.0
     joint_moves: tuple[tuple[float, float], ...] = ()
+    detours: tuple[tuple[float, float], ...] = ()
     notes: list[str] = field(default_factory=list)
     seconds: dict[str, float] = field(default_factory=dict)
     ik_solves: dict[str, int] = field(default_factory=dict)

@@ -149,6 +149,9 @@ class SubtaskVerdict:
                                 float]] = field(default_factory=list)  # (t, to the rest of the cell, within the arm)
     held_curve: list[tuple[float, float]] = field(default_factory=list)  # (t, the held part's clearance)
     clearance_groups: ClearanceGroups | None = None
+    # Where the whole-arm step left the learned path (verify.whole_arm): the time windows
+    # (s) and the TCP's largest distance from the path in them (mm); None: it followed it.
+    left_path: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         def contact(c):
@@ -164,7 +167,7 @@ class SubtaskVerdict:
                 "min_singular_value_m_per_rad": self.min_singular_value,
                 "max_velocity_ratio": self.max_velocity_ratio,
                 "max_acceleration_ratio": self.max_acceleration_ratio, "samples_checked": self.samples,
-                "min_clearance_by_sub_path_m": self.min_clearance_by_sub_path_m,
+                "min_clearance_by_sub_path_m": self.min_clearance_by_sub_path_m, "left_path": self.left_path,
                 "clearance": None if self.clearance_groups is None else self.clearance_groups.to_dict()}
 
 
@@ -237,6 +240,15 @@ def _path_and_singularity(times, q, path, *, trajectory, kinematics, verdict, pa
     for t0, t1 in trajectory.joint_moves:
         on_path &= ~((sampled > t0) & (sampled < t1))
     errors = distance_to_polyline(np.array(tcp_positions), path[:, 1:4])
+    # A stretch the whole-arm step replaced leaves the path by design: its deviation is
+    # reported (left_path), not held to the path's tolerance.
+    off_path = np.zeros(len(sampled), dtype=bool)
+    for t0, t1 in trajectory.detours:
+        off_path |= (sampled >= t0) & (sampled <= t1)
+    if off_path.any():
+        windows = [[float(t0), float(t1)] for t0, t1 in trajectory.detours]
+        verdict.left_path = {"windows_s": windows, "max_tcp_deviation_mm": 1000 * float(errors[off_path].max())}
+    on_path &= ~off_path
     verdict.max_path_error_m = float(errors[on_path].max())
     verdict.path_error_curve = [(float(t), float(e)) for t, e in zip(sampled[on_path], errors[on_path])]
     verdict.min_singular_value = float(singular[on_path].min())
