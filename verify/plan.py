@@ -22,10 +22,12 @@ from numpy.typing import NDArray
 from pydrake.math import RigidTransform
 from pydrake.trajectories import PiecewisePolynomial
 
+from verify.arm_space import ARM_LINKS, ArmSpace
 from verify.collision import CellChecker
 from verify.seal import seal_at_grasp
 from verify.trajectory import ArmTrajectory, PlanningError, TrajectoryParameters, plan_arm_trajectory
 from verify.verification import SubtaskVerdict, VerificationParameters, Violation, verify_subtask
+from verify.whole_arm import Cleared, WholeArmParameters, clear_whole_arm
 from workcell.arm_poses import REST
 from workcell.assembly import ARMS
 from workcell.errors import UserError
@@ -36,7 +38,7 @@ from workcell.scenario import Scenario
 from workcell.suction import SuctionParams, swing_per_acceleration
 
 __all__ = ["SubtaskMotion", "PlanScene", "ScenePlan", "PlannedSubtask", "plan_scene", "verify_scene", "execution_plan",
-           "carry_acceleration", "NotVerifiedError", "SWING_TOLERANCE_DEG"]
+           "carry_acceleration", "whole_arm_motion", "NotVerifiedError", "SWING_TOLERANCE_DEG", "ARM_LINKS"]
 
 # The most a held part may tilt on the cup while it is carried (degrees): the placement
 # tolerance (bench/bench_swing.py measures the tilt against the carry's acceleration).
@@ -210,6 +212,11 @@ def plan_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], *, parts: M
     other branches in turn (:data:`OTHER_BRANCHES`: the other wrist branch, the other
     shoulder branch, both; :func:`verify.trajectory.plan_arm_trajectory`), the scene
     verified again each time, until it passes; a plan is kept when fewer subtasks fail.
+    When every branch fails, the stretch of its path where the arm comes too near
+    something is replaced and the rest kept (:func:`whole_arm_motion`,
+    :mod:`verify.whole_arm`), the scene verified again; where that cannot be done, or the
+    new motion does not pass, the subtask's first violation says why (the link, what it
+    meets, and why no such motion was found).
 
     With ``swing_tolerance_deg``, each carry is timed so that the held part's steady
     tilt on the cup stays within it (:func:`carry_acceleration`); None: joint limits only."""
@@ -219,15 +226,19 @@ def plan_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], *, parts: M
     base_parameters = trajectory_parameters or TrajectoryParameters()
     catalogue = scenario.assembly.parts  # read from its file on each access
 
-    def planned(motion, flip_wrist=False, flip_shoulder=False, rank=0):
+    def parameters_of(motion):
         parameters = replace(base_parameters, cup_spins=scenario.gripper.spins)
         if swing_tolerance_deg is not None and base_parameters.carry_acceleration is None:
             parameters = replace(base_parameters, carry_acceleration=carry_acceleration(
                 catalogue[motion.pick], scenario.time_step, swing_tolerance_deg,
                 params=scenario.gripper.suction_params()))
+        return parameters
+
+    def planned(motion, flip_wrist=False, flip_shoulder=False, rank=0):
         try:
             return plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics=kinematics[motion.arm],
-                                       q_start=REST[motion.arm], parameters=parameters, flip_wrist=flip_wrist,
+                                       q_start=REST[motion.arm], parameters=parameters_of(motion),
+                                       flip_wrist=flip_wrist,
                                        flip_shoulder=flip_shoulder, branch_rank=rank)
         except PlanningError as err:
             return str(err)
@@ -261,6 +272,36 @@ def plan_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], *, parts: M
                 trajectories[motion.key], plan = trajectory, again
             if plan.subtasks[k].passed:
                 break
+    # Every branch failed: the stretch where the arm's links meet something replaced
+    # (verify.whole_arm), the rest of the path kept; why not, when it cannot be.
+    refusals: dict[str, Violation] = {}
+    for k, motion in enumerate(motions):
+        subtask = plan.subtasks[k]
+        if subtask.passed or subtask.trajectory is None or not _an_arm_link_collides(subtask):
+            continue
+        t0 = time.perf_counter()
+        cleared = whole_arm_motion(scenario, motions, trajectories, k, parts=parts, obstacles=obstacles,
+                                   kinematics=kinematics, trajectory_parameters=parameters_of(motion))
+        timings[motion.key] += time.perf_counter() - t0
+        met = next(v for v in subtask.violations if v.kind == "collision" and v.between[0] in ARM_LINKS)
+        if cleared.trajectory is None:
+            refusals[motion.key] = replace(met, message=f"no whole-arm clearance: {cleared.reason}")
+            continue
+        again = verify_scene(scenario, motions, {**trajectories, motion.key: cleared.trajectory}, parts=parts,
+                             obstacles=obstacles, kinematics=kinematics, parameters=verification_parameters,
+                             progress=verified)
+        verification_s += again.seconds["verification"]
+        if again.subtasks[k].passed and _failures(again) < _failures(plan):
+            trajectories[motion.key], plan = cleared.trajectory, again
+        else:
+            failed = next(iter(again.subtasks[k].violations), None)
+            why = "" if failed is None else f": {failed.describe()}"
+            refusals[motion.key] = replace(met, message=f"no whole-arm clearance: the motion with path steps "
+                                                        f"{cleared.stretch[0]} to {cleared.stretch[1]} replaced "
+                                                        f"did not pass verification{why}")
+    for s in plan.subtasks:
+        if s.key in refusals and not s.passed and s.verdict is not None:
+            s.verdict.violations.insert(0, refusals[s.key])
     plan.seconds["verification"] = verification_s
     for s in plan.subtasks:
         s.seconds["ik_and_timing"] = timings[s.key]
@@ -281,12 +322,49 @@ def _failures(plan: ScenePlan) -> int:
     return sum(not s.passed for s in plan.subtasks)
 
 
-# The links of a UR10 arm (the gripper and a held part are kept clear by the adaptation).
-ARM_LINKS = ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link")
-
-
 def _an_arm_link_collides(subtask: PlannedSubtask) -> bool:
     return any(v.kind == "collision" and v.between and v.between[0] in ARM_LINKS for v in subtask.violations)
+
+
+def whole_arm_motion(scenario: Scenario, motions: Sequence[SubtaskMotion],
+                     trajectories: Mapping[str, ArmTrajectory | str], k: int, *, parts: Mapping[str, PlacedBox],
+                     obstacles: Sequence[PlacedBox], kinematics: Mapping[str, ArmKinematics],
+                     trajectory_parameters: TrajectoryParameters,
+                     parameters: WholeArmParameters | None = None) -> Cleared:
+    """Subtask ``k``'s trajectory with the stretch where its arm meets something replaced
+    (:func:`verify.whole_arm.clear_whole_arm`), in the cell as verification sees it then:
+    the other arm at rest, the parts where the earlier subtasks' releases leave them."""
+    motion, trajectory = motions[k], trajectories[motions[k].key]
+    assert not isinstance(trajectory, str)  # a subtask with a trajectory that collided
+    cell = CellChecker.build(scenario, parts, obstacles)
+    poses, X_TP = _poses_before(motions, trajectories, k, parts=parts, kinematics=kinematics)
+    arm = motion.arm
+    X_release = kinematics[arm].tcp_pose(trajectory.trajectory.value(trajectory.release_time).ravel())
+    space = ArmSpace(cell, arm, other_q={a: REST[a] for a in ARMS if a != arm}, part_poses=poses, pick=motion.pick,
+                     X_TP=X_TP, held_size=parts[motion.pick].size, placed=X_release @ X_TP,
+                     margin=(parameters or WholeArmParameters()).margin)
+    return clear_whole_arm(trajectory, motion.path, motion.ee_on, motion.ee_off, kinematics=kinematics[arm],
+                           space=space, trajectory_parameters=trajectory_parameters, q_rest=REST[arm],
+                           parameters=parameters)
+
+
+def _poses_before(motions: Sequence[SubtaskMotion], trajectories: Mapping[str, ArmTrajectory | str], k: int, *,
+                  parts: Mapping[str, PlacedBox],
+                  kinematics: Mapping[str, ArmKinematics]) -> tuple[dict[str, RigidTransform], RigidTransform]:
+    """(the parts' poses as subtask ``k`` finds them, its pick part in the TCP frame once
+    grasped), as :func:`verify_scene` follows them from subtask to subtask."""
+    poses = {name: upright_pose(obj) for name, obj in parts.items()}
+    for j, motion in enumerate(motions[: k + 1]):
+        trajectory = trajectories[motion.key]
+        if isinstance(trajectory, str):
+            continue
+        arm = kinematics[motion.arm]
+        X_TP = arm.tcp_pose(trajectory.trajectory.value(trajectory.grasp_time).ravel()).inverse() @ poses[motion.pick]
+        if j == k:
+            return poses, X_TP
+        placed = arm.tcp_pose(trajectory.trajectory.value(trajectory.release_time).ravel()) @ X_TP
+        poses[motion.pick] = _settled(placed, poses[motion.place], parts, motion)
+    raise AssertionError("subtask k has a trajectory")
 
 
 def carry_acceleration(spec, time_step: float, swing_tolerance_deg: float = SWING_TOLERANCE_DEG, *,
