@@ -151,9 +151,9 @@ def _scene(nine_demos, learned_model, default_scenario, difficulty: str, n: int,
 ])
 def test_an_arm_that_meets_a_tool_at_the_grasp_or_the_release_is_refused_with_the_reason(
         nine_demos, learned_model, default_scenario, difficulty, n, index, key, link, obstacle, where):
-    """The known refusals: on every branch the arm at the grasp (or the release) pose
-    itself meets the tool, where the path must hold; the refusal names the link, the
-    obstacle and why the step could not replace the stretch."""
+    """The known refusals: the arm at the grasp (or the release) pose itself meets the
+    tool on every one of its eight configurations there, where the path must hold; the
+    refusal names the link, the obstacle and why the step could not replace the stretch."""
     scenario, motions, parts, obstacles = _scene(nine_demos, learned_model, default_scenario, difficulty, n, index)
     plan = plan_scene(scenario, motions, parts=parts, obstacles=obstacles, kinematics=arm_kinematics(scenario.models))
     failed = [s for s in plan.subtasks if not s.passed]
@@ -161,3 +161,5 @@ def test_an_arm_that_meets_a_tool_at_the_grasp_or_the_release_is_refused_with_th
     first = failed[0].violations[0]
     assert first.kind == "collision" and first.between == (link, obstacle)
     assert first.message.startswith("no whole-arm clearance") and where in first.message and "must hold" in first.message
+    # Not the step's doing: at that pose every configuration of the arm meets something.
+    assert "none of the arm's 8 configurations keeps the margin" in first.message

@@ -20,7 +20,7 @@ from pydrake.multibody.inverse_kinematics import InverseKinematics, OrientationC
 from pydrake.solvers import ChooseBestSolver, MakeSolver
 
 from verify.trajectory_parameters import PlanningError, TrajectoryParameters
-from workcell.closed_form_ik import flange_pose, nearest_solution
+from workcell.closed_form_ik import flange_pose, flange_solutions, nearest_solution
 from workcell.poses import pose_from_row
 
 __all__ = ["LIMIT_MARGIN_RAD", "PoseSolver", "joint_waypoints", "densified"]
@@ -84,6 +84,17 @@ class PoseSolver:
         self.numerical_solves += 1
         result = self._solver.Solve(prog, seed, None)  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         return np.asarray(result.GetSolution(q), float) if result.is_success() else None
+
+    def every_solution(self, X: RigidTransform) -> np.ndarray:
+        """The UR10's closed-form joint solutions of the TCP pose ``X`` (world) within the
+        joint limits, shape (k, 6): one per branch (up to eight); none (shape (0, 6)) for
+        an arm the closed form does not describe."""
+        if self._flange is None:
+            return np.empty((0, 6))
+        X_base_inv, X_tcp_flange = self._flange
+        solutions = np.reshape(flange_solutions((X_base_inv @ X @ X_tcp_flange).GetAsMatrix4()), (-1, 6))
+        inside = np.all((solutions >= self.kinematics.lower) & (solutions <= self.kinematics.upper), axis=1)
+        return solutions[inside]
 
     def _closed_form(self, X: RigidTransform, seed: np.ndarray) -> np.ndarray | None:
         """The closed-form solution (6,) of the TCP pose ``X`` nearest to ``seed``, or None,

@@ -40,6 +40,7 @@ from verify.path_ik import PoseSolver, joint_waypoints
 from verify.timing import joint_samples, timed
 from verify.trajectory import ArmTrajectory, PlanningError, TrajectoryParameters
 from workcell.kinematics import ArmKinematics
+from workcell.poses import pose_from_row
 
 __all__ = ["WholeArmParameters", "Cleared", "clear_whole_arm", "blocked_stretches"]
 
@@ -178,7 +179,10 @@ def _replacement(path, *, qs, steps, phases, i0: int, j0: int, contact, space: A
     phase = phases[i0]
     if np.any(contact[inside]) or any(p != phase for p in phases[i0 + 1: j0]):
         step = int(inside[np.flatnonzero(contact[inside])[0]]) if np.any(contact[inside]) else s0
-        return f"{what} between path steps {s0} and {s1}, {_where(step, contact, ee_on, ee_off)}"
+        held = ee_on if abs(step - ee_on) <= abs(step - ee_off) else ee_off
+        pose = _at_the_pose(path, held, space=space, solver=PoseSolver(kinematics, trajectory_parameters),
+                            ee_on=ee_on, ee_off=ee_off) if contact[step] else ""
+        return f"{what} between path steps {s0} and {s1}, {_where(step, contact, ee_on, ee_off)}{pose}"
     shifted = _shifted(path, qs=qs, steps=steps, i0=i0, j0=j0, contact=contact, phase=phase, space=space,
                        kinematics=kinematics, trajectory_parameters=trajectory_parameters, parameters=parameters)
     if shifted is not None:
@@ -206,6 +210,23 @@ def _where(step: int, contact: NDArray[np.bool_], ee_on: int, ee_off: int) -> st
         which = "grasp" if abs(step - ee_on) <= abs(step - ee_off) else "release"
         return f"within the approach to the {which}, where the path must hold"
     return "where no waypoint before or after it is clear"
+
+
+def _at_the_pose(path: NDArray[np.float64], step: int, *, space: ArmSpace, solver: PoseSolver, ee_on: int,
+                 ee_off: int) -> str:
+    """What the arm's configurations at path step ``step``'s pose (its branches) meet, in
+    words: whether any of them keeps the margin."""
+    solutions = solver.every_solution(pose_from_row(path[step, 1:]))
+    if not len(solutions):
+        return ""
+    phase = phase_of_step(step, ee_on, ee_off)
+    met = [space.nearest_blocking(q, phase) for q in solutions]
+    if any(m is None for m in met):
+        return ""
+    which = "grasp" if abs(step - ee_on) <= abs(step - ee_off) else "release"
+    nearest = max((m for m in met if m is not None), key=lambda m: m.distance)
+    return f"; at the {which} none of the arm's {len(solutions)} configurations keeps the margin " \
+           f"(the least blocked: {nearest.robot_body} {1000 * nearest.distance:+.1f} mm from {nearest.other_body})"
 
 
 def _blocked_edges(qs: NDArray[np.float64], phases: list, space: ArmSpace, resolution: float) -> list[int]:
