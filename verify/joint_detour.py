@@ -146,26 +146,32 @@ def _rrt_connect(q_start, q_goal, *, free: Free, lower, upper, rng: np.random.Ge
 
 def _shortcut(path: NDArray[np.float64], *, free: Free, rng: np.random.Generator,
               parameters: DetourParameters) -> NDArray[np.float64]:
-    """``path`` shortened: its edges cut into pieces no longer than a third of ``step``
-    (so that a shortcut can leave an edge part way along it), random pairs of nodes
-    joined straight where the edge between them is free, then, from the start, each node
-    joined to the farthest node after it that it sees."""
-    nodes = list(_pieces(path, parameters.step / 3))
-    for _ in range(parameters.shortcut_rounds):
-        if len(nodes) < 3:
+    """``path`` shortened, in passes until one shortens it by less than 1 %: its edges cut
+    into pieces no longer than a third of ``step`` (so that a shortcut can leave an edge
+    part way along it), random pairs of nodes joined straight where the edge between
+    them is free, then, from the start, each node joined to the farthest node after it
+    that it sees."""
+    for _ in range(4):
+        before = path_length(path)
+        nodes = list(_pieces(path, parameters.step / 3))
+        for _ in range(parameters.shortcut_rounds):
+            if len(nodes) < 3:
+                break
+            i, j = sorted(rng.choice(len(nodes), size=2, replace=False))
+            if j - i < 2:
+                continue
+            if edge_free(nodes[i], nodes[j], free, parameters.resolution):
+                nodes = nodes[: i + 1] + nodes[j:]
+        kept, i = [nodes[0]], 0
+        while i < len(nodes) - 1:
+            j = next(j for j in range(len(nodes) - 1, i, -1)
+                     if j == i + 1 or edge_free(nodes[i], nodes[j], free, parameters.resolution))
+            kept.append(nodes[j])
+            i = j
+        path = np.array(kept)
+        if path_length(path) > 0.99 * before:
             break
-        i, j = sorted(rng.choice(len(nodes), size=2, replace=False))
-        if j - i < 2:
-            continue
-        if edge_free(nodes[i], nodes[j], free, parameters.resolution):
-            nodes = nodes[: i + 1] + nodes[j:]
-    kept, i = [nodes[0]], 0
-    while i < len(nodes) - 1:
-        j = next(j for j in range(len(nodes) - 1, i, -1)
-                 if j == i + 1 or edge_free(nodes[i], nodes[j], free, parameters.resolution))
-        kept.append(nodes[j])
-        i = j
-    return np.array(kept)
+    return path
 
 
 def _pieces(path: NDArray[np.float64], longest: float) -> NDArray[np.float64]:
