@@ -74,7 +74,7 @@ class Cleared:
     how : str
         What replaced each stretch, in words (empty when none was found).
     q_start, q_goal : arrays, shape (6,), or None
-        The first stretch's clear ends in joint space (what the benchmark plans between).
+        The (first) stretch's clear ends in joint space.
     """
 
     trajectory: ArmTrajectory | None
@@ -127,14 +127,17 @@ def clear_whole_arm(trajectory: ArmTrajectory, path: NDArray[np.float64], ee_on:
     timed_trajectory, marks, timing, moves = timed(all_q, all_steps, ee_on=ee_on, ee_off=ee_off,
                                                    kinematics=kinematics, parameters=trajectory_parameters,
                                                    q_rest=q_rest)
-    windows = tuple((_time_at(timed_trajectory, q0), _time_at(timed_trajectory, q1)) for q0, q1 in ends)
+    windows: list[tuple[float, float]] = []
+    for q0, q1 in ends:
+        t0 = _time_at(timed_trajectory, q0, after=windows[-1][1] if windows else 0.0)
+        windows.append((t0, _time_at(timed_trajectory, q1, after=t0)))
     notes = [*trajectory.notes, "the whole arm kept clear: " + "; ".join(
         f"{w} ({t0:.2f} s to {t1:.2f} s off the learned path by design)" for w, (t0, t1) in zip(words, windows))]
     if timing != "toppra" and not any("Toppra failed" in n for n in notes):
         notes.append("Toppra failed on a segment: timed by the minimum-jerk fallback")
     cleared = replace(trajectory, trajectory=timed_trajectory, grasp_time=marks[0], release_time=marks[1],
                       waypoint_steps=all_steps, waypoint_q=all_q, timing=timing, joint_moves=moves, notes=notes,
-                      detours=windows)
+                      detours=tuple(windows))
     first_stretch = (int(steps[stretches[0][0]]), int(steps[stretches[-1][1] + 1]))
     return Cleared(cleared, stretch=first_stretch, how="; ".join(words), q_start=ends[0][0], q_goal=ends[0][1])
 
@@ -302,7 +305,9 @@ def _subdivided(path: NDArray[np.float64], longest: float) -> NDArray[np.float64
     return np.array(out)
 
 
-def _time_at(trajectory, q: NDArray[np.float64]) -> float:
-    """s: when ``trajectory`` passes nearest to the joints ``q`` (6,) (sampled every 5 ms)."""
+def _time_at(trajectory, q: NDArray[np.float64], after: float) -> float:
+    """s: when ``trajectory``, from ``after`` on, passes nearest to the joints ``q`` (6,)
+    (sampled every 5 ms; it passes through them, a waypoint of its spline)."""
     times, samples, _, _ = joint_samples(trajectory)
-    return float(times[int(np.argmin(np.linalg.norm(samples - q, axis=1)))])
+    later = times >= after
+    return float(times[later][int(np.argmin(np.linalg.norm(samples[later] - q, axis=1)))])
