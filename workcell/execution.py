@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import time
 import weakref
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -151,20 +151,22 @@ class ExecutionResult:
 
 
 def _against_goal(station: Station, context, part: str) -> RigidTransform:
-    """``part``'s pose in the frame of its goal on the base part: of the goal at the end of
-    the base it lies nearest (the base's symmetric twin, see :func:`goal_twins`)."""
-    X_BaseP = station.part_pose(context, station.assembly.base).inverse() @ station.part_pose(context, part)
-    return min((X.inverse() @ X_BaseP for X in goal_twins(station.assembly, part)),
+    """The body ``part``'s pose in the frame of its goal on the base part (the goal of the
+    part it was perceived as, :attr:`Station.identity`): of the goal at the end of the base
+    it lies nearest (the base's symmetric twin, see :func:`goal_twins`)."""
+    base = station.body_of(station.assembly.base)
+    X_BaseP = station.part_pose(context, base).inverse() @ station.part_pose(context, part)
+    return min((X.inverse() @ X_BaseP for X in goal_twins(station.assembly, station.identity[part])),
                key=lambda X: np.linalg.norm(X.translation()))
 
 
 def placement_error(station: Station, context, part: str) -> PlacementError:
-    """How far ``part`` lies from its goal pose relative to the base part (at the base's
-    end it lies nearest)."""
+    """How far the body ``part`` lies from its goal pose relative to the base part (at the
+    base's end it lies nearest; the goal of the part it was perceived as)."""
     X_err = _against_goal(station, context, part)
     # A box fits its goal turned by any of its symmetries (a square part by 90 degrees), a
     # mesh part by its own.
-    spec = station.assembly.parts[part]
+    spec = station.assembly.parts[station.identity[part]]
     return PlacementError(
         part=part,
         position_m=float(np.linalg.norm(X_err.translation())),
@@ -226,14 +228,18 @@ class Executor:
     behind, so that it is steady rather than racing to make up lost time;
     ``on_advance(executor)`` is called after every stride (a live view's clock).
     ``rest_bodies`` holds still what rests (:mod:`workcell.resting`); False simulates
-    every body at every step (the same motion, several times slower). Advance it with
+    every body at every step (the same motion, several times slower). ``bodies``
+    (catalogue part -> the body perceived as it) books each body by the part it was
+    perceived as (:func:`workcell.station.build_station`): it is fastened at and measured
+    against that part's goal. Advance it with
     :meth:`advance_to` or :meth:`run`, not through ``self.simulator``: the suction grips
     and releases between the steps they take (:class:`workcell.suction.Suction`).
     """
 
     def __init__(self, scenario: Scenario, plan: JointPlan, *, meshcat=None, halt=None, realtime_rate: float = 0.0,
-                 rest_bodies: bool = True, on_advance: Callable[["Executor"], None] | None = None):
-        station = build_station(scenario, meshcat=meshcat, cameras=False)
+                 rest_bodies: bool = True, on_advance: Callable[["Executor"], None] | None = None,
+                 bodies: Mapping[str, str] | None = None):
+        station = build_station(scenario, meshcat=meshcat, cameras=False, bodies=bodies)
         self.station = station
         self.plan = plan
         builder = DiagramBuilder()
@@ -456,7 +462,8 @@ class Executor:
         return placement_error(self.station, self.context, part)
 
     def fasten(self, part: str) -> PlacementError:
-        """The human screws ``part`` to the base part: a weld at the goal pose from now on.
+        """The human screws the body ``part`` to the base part: a weld at the goal pose (of
+        the part it was perceived as) from now on.
 
         The human holds the base and pushes the part onto its goal as the screws go in:
         the part is set at its goal (the symmetric twin it lies nearest, at most the
@@ -484,7 +491,7 @@ class Executor:
         # The weld of the twin of the goal the part lies nearest to (its own symmetry and
         # the base's), and the part set there.
         station = self.station
-        X_WBase = station.part_pose(self.context, station.assembly.base)
+        X_WBase = station.part_pose(self.context, station.body_of(station.assembly.base))
         X_WP = station.part_pose(self.context, part)
 
         def distance(twin) -> float:
@@ -502,11 +509,8 @@ class Executor:
         return error
 
     def part_held(self, arm: str, t0: float, t1: float) -> str | None:
-        """The part ``arm``'s cup held longest between ``t0`` and ``t1`` (s), or None.
-
-        The plan names the part it moves by what perception took it for; of identical
-        parts (the two side parts look the same) the one the cup took is the one moved,
-        whichever name perception gave it."""
+        """The body ``arm``'s cup held longest between ``t0`` and ``t1`` (s), or None: what
+        it had in hand when a protective stop halted it."""
         log = self._held_log.FindLog(self.context)
         times, column = np.asarray(log.sample_times(), float), log.data()[ARMS.index(arm)].astype(int)
         held = column[(times >= t0) & (times <= t1)]

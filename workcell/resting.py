@@ -119,7 +119,7 @@ class RestingBodies:
 
     def fasten(self, part: str) -> None:
         """``part`` is welded to the base part from now on: they rest and wake together."""
-        base = self.station.assembly.base
+        base = self.station.body_of(self.station.assembly.base)
         group = self._groups[base] | self._groups[part]
         for name in group:
             self._groups[name] = group

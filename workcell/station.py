@@ -24,6 +24,7 @@ profile has one, noisy likewise),
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,7 +86,8 @@ from workcell.pictures import OVERVIEW_EYE, OVERVIEW_TARGET
 from workcell.scenario import Scenario, ScenarioError
 from workcell.suction import HeldPart, HeldState, Suction, SuctionCup, add_couplings
 
-__all__ = ["Station", "ArmHandles", "build_station", "goal_twins", "REST_CONFIGURATION"]
+__all__ = ["Station", "ArmHandles", "build_station", "goal_twins", "part_start_pose", "booked_identities",
+           "REST_CONFIGURATION"]
 
 REST_CONFIGURATION = arm_poses.REST
 PART_FRICTION = CoulombFriction(static_friction=0.6, dynamic_friction=0.5)
@@ -118,12 +120,19 @@ class Station:
     arms: dict  # "left"/"right" -> ArmHandles
     part_bodies: dict  # part name -> Body
     obstacle_bodies: dict
-    fastening: dict  # part name -> [(turn about z, weld constraint id)]: the goal and its symmetric twins
+    fastening: dict  # part name -> [(X_BaseP, weld constraint id)]: its identity's goal and the goal's symmetric twins
     suction: Suction
     meshcat: Meshcat | None = None
     visualizer: MeshcatVisualizer | None = None  # when built with meshcat
     table_top_z: float = 0.0
     part_names: list = field(default_factory=list)  # index order of the ``held`` output
+    # Body name -> the catalogue part it was perceived as: the goal it is fastened at and
+    # measured against (its own name, unless identical parts were perceived the other way round).
+    identity: dict = field(default_factory=dict)
+
+    def body_of(self, part: str) -> str:
+        """The body perceived as the catalogue part ``part``."""
+        return next((body for body, seen_as in self.identity.items() if seen_as == part), part)
 
     def create_context(self):
         """A context in the scenario's initial state: arms at rest, nothing fastened."""
@@ -240,6 +249,12 @@ def _inset(points: np.ndarray) -> np.ndarray:
     return np.column_stack([inward, points[:, 2] - np.sign(points[:, 2]) * CORNER_RADIUS])
 
 
+def part_start_pose(scenario: Scenario, part: str) -> RigidTransform:
+    """Where the body of ``part`` starts in the simulator: its scenario pose, resting on
+    the table unless the scenario gives its height."""
+    return _object_pose(scenario.parts[part], scenario.assembly.parts[part].height, scenario.table.top_z)
+
+
 def _object_pose(pose, height, table_top_z) -> RigidTransform:
     z = table_top_z + height / 2 if pose.z is None else pose.z
     return RigidTransform(RotationMatrix.MakeZRotation(math.radians(pose.yaw_deg)),
@@ -268,8 +283,12 @@ def _add_sensor(builder, plant, scene_graph, *, frame, cameras, name: str):
 
 
 def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_camera: bool = False,
-                  cameras: bool = True) -> Station:
+                  cameras: bool = True, *, bodies: Mapping[str, str] | None = None) -> Station:
     """Build the workcell diagram of ``scenario`` (see the module docstring for ports).
+
+    ``bodies`` (catalogue part -> the body perceived as it, :func:`booked_identities`)
+    books each body by the part it was perceived as: it is fastened at that part's goal
+    (:attr:`Station.identity`). By default every body is the part of its own name.
 
     ``overview_camera`` adds a camera that looks at the whole cell from the front left
     (output ``overview_image``), for pictures of the scene. Without ``cameras`` the head
@@ -292,9 +311,10 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
                     color_offset=scenario.camera.color_offset_m)
     # The parts as free boxes where the scenario puts them; the obstacles welded.
     part_bodies = _add_parts(plant, scenario, assembly)
+    identity = booked_identities(list(part_bodies), bodies or {})
     obstacle_bodies = _add_obstacles(plant, scenario)
     # The human's fastening: a weld to the base part per goal pose, inactive until fastened.
-    fastening = _add_fastening(plant, assembly, part_bodies)
+    fastening = _add_fastening(plant, assembly, part_bodies, identity)
     # The cups' couplings to the parts, slack until a cup grips.
     tcps = {arm: plant.GetFrameByName("tcp", gripper) for arm, (_, gripper) in cell.arms.items()}
     couplings = add_couplings(plant, tcps, part_bodies)
@@ -319,7 +339,29 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None, overview_c
     return Station(diagram=diagram, plant=plant, scene_graph=scene_graph, scenario=scenario, assembly=assembly,
                    arms=handles, part_bodies=part_bodies, obstacle_bodies=obstacle_bodies, fastening=fastening,
                    suction=suction, meshcat=meshcat, visualizer=visualizer, table_top_z=scenario.table.top_z,
-                   part_names=list(part_bodies))
+                   part_names=list(part_bodies), identity=identity)
+
+
+def booked_identities(body_names: list, bodies: Mapping[str, str]) -> dict:
+    """Body name -> the catalogue part it is booked as, for every one of ``body_names``:
+    as ``bodies`` (part -> the body perceived as it) says; a body no part was perceived as
+    by its own name, or where a perceived body took that, by a name no body took.
+
+    Raises
+    ------
+    ValueError
+        When ``bodies`` names a body that is not one of ``body_names``, or one body twice.
+    """
+    unknown = sorted(set(bodies.values()) - set(body_names))
+    if unknown or len(set(bodies.values())) != len(bodies):
+        raise ValueError(f"the perceived parts' bodies {dict(bodies)} are not one body each of {body_names}")
+    identity = {body: part for part, body in bodies.items()}
+    unseen = [body for body in body_names if body not in identity]
+    untaken = [name for name in body_names if name not in bodies]
+    identity.update({body: body for body in unseen if body in untaken})
+    identity.update(zip([body for body in unseen if body not in identity],
+                        [name for name in untaken if name not in unseen]))
+    return {body: identity.get(body, body) for body in body_names}
 
 
 def _add_floor(plant) -> None:
@@ -336,7 +378,7 @@ def _add_parts(plant, scenario: Scenario, assembly: Assembly) -> dict:
         spec = assembly.parts[name]
         body = (_add_mesh_part(plant, spec) if spec.shape == "mesh"
                 else _add_box(plant, name, size=spec.size, color=spec.color, mass=spec.mass))
-        plant.SetDefaultFloatingBaseBodyPose(body, _object_pose(pose, spec.height, scenario.table.top_z))
+        plant.SetDefaultFloatingBaseBodyPose(body, part_start_pose(scenario, name))
         bodies[name] = body
     return bodies
 
@@ -361,20 +403,23 @@ def _add_obstacles(plant, scenario: Scenario) -> dict:
     return bodies
 
 
-def _add_fastening(plant, assembly: Assembly, part_bodies: dict) -> dict:
-    """Part name -> [(X_BaseP, weld constraint id)]: a weld to the base part at each pose
-    the part fits its goal in (offsets are fixed once the plant is finalised), all
-    inactive (see :meth:`Station.create_context`): the goal and its twins by the part's
-    symmetry, and those of the goal at the base's other end, turned by the base's own
-    symmetry (a camera cannot tell a box's two ends apart, nor can the human: the
-    assembly is the same built on either)."""
+def _add_fastening(plant, assembly: Assembly, part_bodies: dict, identity: dict) -> dict:
+    """Body name -> [(X_BaseP, weld constraint id)]: a weld to the base part at each pose
+    the body fits the goal of the part it is booked as (``identity``: body -> part) in
+    (offsets are fixed once the plant is finalised), all inactive (see
+    :meth:`Station.create_context`): the goal and its twins by the part's symmetry, and
+    those of the goal at the base's other end, turned by the base's own symmetry (a
+    camera cannot tell a box's two ends apart, nor can the human: the assembly is the
+    same built on either)."""
     fastening: dict[str, list[tuple[RigidTransform, MultibodyConstraintId]]] = {}
-    if assembly.base not in part_bodies:
+    body_of = {part: body for body, part in identity.items()}
+    if assembly.base not in body_of:
         return fastening
-    base_body = part_bodies[assembly.base]
+    base_body = part_bodies[body_of[assembly.base]]
     for name in assembly.goal:
-        if name in part_bodies:
-            fastening[name] = [(X_BaseP, plant.AddWeldConstraint(base_body, X_BaseP, part_bodies[name],
+        if name in body_of:
+            body = body_of[name]
+            fastening[body] = [(X_BaseP, plant.AddWeldConstraint(base_body, X_BaseP, part_bodies[body],
                                                                  RigidTransform()))
                                for X_BaseP in goal_twins(assembly, name)]
     return fastening
