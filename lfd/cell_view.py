@@ -87,6 +87,7 @@ class CellView:
         self._shown: set[str] = set()  # names whose card is in meshcat now
         self._poses: dict[str, RigidTransform] = {}  # meshcat path -> the card's pose there
         self._drawn = "/drake/visualizer"  # where meshcat has the cell's geometry
+        self._bodies: dict[str, str] = {}  # part -> the body meshcat draws it as, where not its own name
 
     def decorate(self, places: Mapping[str, PartPlace] | None = None, *, drawn: str = "/drake/visualizer") -> None:
         """After meshcat drew the cell afresh: the parts recoloured where they share a
@@ -105,11 +106,16 @@ class CellView:
             self.follow(places)
         self._render_again()
 
+    def drawn_as(self, bodies: Mapping[str, str]) -> None:
+        """From now on meshcat draws each part as the simulator's body perceived as it
+        (``bodies``: part -> body): the part's colour goes to that body."""
+        self._bodies = dict(bodies)
+
     def recolour(self) -> None:
         """The parts in their shown colours (again: a visualizer that draws the cell anew
         draws them in their own)."""
         for name, rgba in self.part_colours.items():
-            self.meshcat.SetProperty(f"{self._drawn}/{name}", "color", list(rgba))
+            self.meshcat.SetProperty(f"{self._drawn}/{self._bodies.get(name, name)}", "color", list(rgba))
 
     def follow(self, places: Mapping[str, PartPlace]) -> None:
         """The parts' names moved over the parts where they are now."""

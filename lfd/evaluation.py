@@ -197,7 +197,7 @@ def _evaluated(phase: OnlinePhase, record: dict, *, clock: StageClock, job: Scen
     refusal = verification_refusal(plan)
     if refusal is not None:
         return _done(record, classify(refusal), clock=clock, job=job, refused_kind=refusal.kind, plan=plan)
-    outcome = phase.execute(plan)
+    outcome = phase.execute(plan, bodies=scene.bodies)
     record["execution"] = outcome.to_dict()
     return _done(record, classify(outcome=outcome), clock=clock, job=job, plan=plan)
 

@@ -64,7 +64,8 @@ class ExecutionWatch(Protocol):
     def halted(self, subtask: str, places: dict[str, PartPlace], cups: dict[str, PartPlace],
                held: dict[str, str | None]) -> None:
         """A protective stop halted the cell during ``subtask``, the view shows it: the
-        parts, the cups (``held``: arm -> the part its cup holds, or None)."""
+        parts, the cups (``held``: arm -> the part its cup holds, or None; parts by what
+        they were perceived as)."""
 
 
 def execution_timeline(plan, boundaries: list) -> list[TimelineSegment]:
@@ -91,8 +92,9 @@ def _place_of(X) -> PartPlace:
 
 
 def part_places(station, context) -> dict[str, PartPlace]:
-    """Every part's :class:`PartPlace` in ``station`` (a ``workcell.station.Station``) now."""
-    return {name: _place_of(station.part_pose(context, name)) for name in station.part_bodies}
+    """Every part's :class:`PartPlace` in ``station`` (a ``workcell.station.Station``) now,
+    by the part each body was perceived as (``Station.identity``)."""
+    return {station.identity[name]: _place_of(station.part_pose(context, name)) for name in station.part_bodies}
 
 
 def cup_places(station, context) -> dict[str, PartPlace]:

@@ -15,7 +15,9 @@ many scenes; the step commands ``lfd perceive/adapt/plan/execute``):
 4. :meth:`~OnlinePhase.execute`: a verified plan in the simulator, subtask by subtask;
    after each one the human fastens the placed part and the collaborator may stop the
    robot (the ``after_subtask`` callback). Every placement is measured against the
-   demonstrated one, and every contact the plan did not intend is reported.
+   demonstrated one, and every contact the plan did not intend is reported. Each part is
+   the simulator body it was perceived as (:attr:`PerceivedScene.bodies`, found right
+   after perception: of identical parts, perception may take either for the other).
 5. :meth:`~OnlinePhase.rate`: the collaborator's feedback on the order.
 
 Where a stage cannot go on it raises :class:`RefusedError` carrying a :class:`Refusal`
@@ -29,7 +31,8 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -47,6 +50,7 @@ from lfd.outcomes import (
     SubtaskExecution,
     classify,
     execution_line,
+    perceived_as_line,
 )
 from lfd.rgbd_bags import SceneBag
 from lfd.scene_bag_records import bag_record
@@ -60,6 +64,7 @@ from workcell.execution import Executor, FasteningError
 from workcell.kinematics import arm_kinematics
 from workcell.objects import SceneObject, part_yaw_symmetry, placement_against
 from workcell.obstacle_shapes import BoxShape
+from workcell.perceived_bodies import BodyMatchError, bodies_perceived
 from workcell.perception import DetectedObject, PerceptionError, PerceptionResult, known_outlines, perceive_frame
 from workcell.scenario import ObjectPose, Obstacle, Scenario
 from workcell.station import build_station
@@ -67,7 +72,7 @@ from workcell.station import build_station
 __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskExecution", "ExecutionOutcome",
            "OnlinePhase", "OUTCOMES", "classify", "missing_parts_refusal", "verification_refusal", "subtask_motions", "plan_context",
            "refuse_unverified", "verified_again",
-           "verdict_lines", "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
+           "verdict_lines", "execution_line", "perceived_as_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
 
 # A part that no subtask is moving must stay where it is.
 _DISTURBED_MM = 3.0
@@ -76,7 +81,8 @@ RefusalStage = Literal["perception", "adaptation", "verification"]
 # What a refusal is of: what adaptation or verification found, or what perception or a
 # stored plan's own record lacks.
 RefusalKind = AdaptationKind | ViolationKind | Literal["part missing", "part not clear", "wrong fit",
-                                                        "nothing to perceive", "not verified", "unknown"]
+                                                        "body unclear", "nothing to perceive", "not verified",
+                                                        "unknown"]
 
 
 @dataclass(frozen=True)
@@ -153,6 +159,11 @@ class PerceivedScene:
         Every object found, before identification (with the table and the warnings).
     frame : workcell.camera.Frame
         The pictures it was found in.
+    bodies : dict of name -> str
+        Each identified part's body in the simulator (the body nearest where it was
+        perceived, :func:`workcell.perceived_bodies.bodies_perceived`): execution carries,
+        fastens, measures and records that body as the part. Empty for a bag's picture
+        (not the simulator's scene): each part is the body of its own name.
     """
 
     parts: dict[str, DetectedObject]
@@ -161,6 +172,11 @@ class PerceivedScene:
     detections: PerceptionResult
     frame: Frame
     seconds: float = 0.0
+    bodies: dict[str, str] = field(default_factory=dict)
+
+    def perceived_as(self) -> dict[str, str]:
+        """The parts perceived as another body than their own name's: part -> body."""
+        return {part: body for part, body in self.bodies.items() if body != part}
 
 
 _SMALLEST_SIZE_M = 0.002  # a perceived box thinner than this in any direction is a wrong fit
@@ -317,8 +333,10 @@ class OnlinePhase:
 
     def perceive(self) -> PerceivedScene:
         """Take the head camera's picture (median of ``frames`` depth frames), or the
-        phase's bag's, find and identify the objects. Raises RefusedError when the camera
-        sees no table or an empty one; lfd.bag_files.BagError when the bag holds no picture."""
+        phase's bag's, find and identify the objects, and (the simulator's picture) which
+        body each part is. Raises RefusedError when the camera sees no table or an empty
+        one, or a part that is no one body of the simulator's; lfd.bag_files.BagError when
+        the bag holds no picture."""
         start = time.perf_counter()
         with self.clock.stage("perception"):
             notes: list = []
@@ -335,8 +353,9 @@ class OnlinePhase:
             found = identify(result.objects, self.originals, frame=frame, table_z=result.table_height)
         _refuse_degenerate([*found.parts.items(), *(("an obstacle", o) for o in found.obstacles)])
         _refuse_merged(found.merged)
+        bodies = {} if self.bag is not None else _bodies(self.scenario, found.parts)
         return PerceivedScene(found.parts, found.obstacles, list(found.missing), result, frame,
-                              time.perf_counter() - start)
+                              time.perf_counter() - start, bodies=bodies)
 
     def show(self, scene: PerceivedScene, meshcat) -> None:
         """What the robot believes is on the table, in ``meshcat``: the cell with the parts
@@ -433,8 +452,12 @@ class OnlinePhase:
         return plan, scene
 
     def execute(self, plan, after_subtask=None, meshcat=None, halt=None, realtime_rate: float = 0.0, *,
-                watch: ExecutionWatch | None = None) -> ExecutionOutcome:
+                watch: ExecutionWatch | None = None, bodies: Mapping[str, str] | None = None) -> ExecutionOutcome:
         """Run a verified ``plan`` in a fresh simulated cell of the scenario.
+
+        ``bodies`` (the plan's scene's :attr:`PerceivedScene.bodies`) says which body each
+        part the plan names is: that body is carried, measured, fastened at the part's goal
+        and recorded as the part (by default each part is the body of its own name).
 
         After each subtask the arm is back at rest and the part has settled; its placement
         is measured, the human fastens it (refused when it is too far from its goal) and
@@ -452,7 +475,7 @@ class OnlinePhase:
         """
         with self.clock.stage("execution"):
             return _execute(self.scenario, plan, after_subtask=after_subtask, meshcat=meshcat, halt=halt,
-                            realtime_rate=realtime_rate, watch=watch)
+                            realtime_rate=realtime_rate, watch=watch, bodies=bodies or {})
 
     def rate(self, library, sequence_id: int, positive: bool, comment: str = ""):
         """Store the collaborator's feedback on an order: only positively rated orders
@@ -460,25 +483,36 @@ class OnlinePhase:
         return library.feedback(sequence_id, positive, comment)
 
 
+def _bodies(scenario, parts: dict) -> dict[str, str]:
+    """Each perceived part's simulator body (:func:`bodies_perceived`); refused when a
+    part is no one body."""
+    try:
+        return bodies_perceived(scenario, {name: obj.position for name, obj in parts.items()})
+    except BodyMatchError as err:
+        raise RefusedError(Refusal("perception", "body unclear", str(err))) from err
+
+
 def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate,
-             watch: ExecutionWatch | None = None) -> ExecutionOutcome:
+             watch: ExecutionWatch | None = None, bodies: Mapping[str, str]) -> ExecutionOutcome:
     start = time.perf_counter()
     joint_plan, boundaries = execution_plan(plan)
     executor = Executor(scenario, joint_plan, meshcat=meshcat, halt=halt, realtime_rate=realtime_rate,
-                        on_advance=None if watch is None else _WatchClock(watch))
+                        on_advance=None if watch is None else _WatchClock(watch), bodies=bodies)
     station, context = executor.station, executor.context
     if watch is not None:
         watch.started(execution_timeline(plan, boundaries))
-    outcome = ExecutionOutcome()
+    outcome = ExecutionOutcome(perceived_as=dict(sorted((part, body) for body, part in station.identity.items()
+                                                        if part != body)))
     poses = {name: station.part_pose(context, name) for name in station.part_bodies}
     moved = []  # (part the cup took, t0, t1) of every subtask begun
     for k, ((key, pick, t0, t1), planned) in enumerate(zip(boundaries, plan.subtasks)):
         if not executor.advance_to(t1 + 0.3):
             outcome.halted_during = key
-            moved.append((executor.part_held(planned.arm, t0, executor.time) or pick, t0, t1))
+            held = executor.part_held(planned.arm, t0, executor.time)  # what the cup had in hand when it halted
+            moved.append((held or station.body_of(pick), t0, t1))
             _tell_halted(watch, executor, key)
             break
-        body = executor.part_held(planned.arm, t0, t1) or pick
+        body = station.body_of(pick)
         moved.append((body, t0, t1))
         done = _measured(executor, key, pick=pick, body=body, planned=planned, poses=poses, outcome=outcome)
         executor.show_now()  # what the collaborator is told of, the view shows first
@@ -495,7 +529,7 @@ def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate,
             break
         poses = {name: station.part_pose(context, name) for name in station.part_bodies}
     executor.show_now()
-    moved += [(pick, t0, t1) for _, pick, t0, t1 in boundaries[len(moved):]]
+    moved += [(station.body_of(pick), t0, t1) for _, pick, t0, t1 in boundaries[len(moved):]]
     outcome.collisions = executor.unintended_contacts(moved)
     outcome.simulated_s = executor.time
     outcome.wall_s = time.perf_counter() - start
@@ -509,7 +543,8 @@ def _tell_halted(watch: ExecutionWatch | None, executor, key: str) -> None:
         return
     station, context, now = executor.station, executor.context, executor.time
     step = station.scenario.time_step
-    held = {arm: executor.part_held(arm, now - 2 * step, now) for arm in station.arms}
+    bodies = {arm: executor.part_held(arm, now - 2 * step, now) for arm in station.arms}
+    held = {arm: None if body is None else station.identity[body] for arm, body in bodies.items()}
     watch.halted(key, part_places(station, context), cup_places(station, context), held)
 
 
@@ -534,8 +569,8 @@ def _measured(executor, key: str, *, pick: str, body: str, planned, poses: dict,
               outcome: ExecutionOutcome) -> SubtaskExecution:
     """A subtask just done: the parts it should not have moved, where its part lies
     against the demos and the catalogue goal, and the human's fastening of it. ``pick``
-    is the part as the plan names it, ``body`` the simulator's part the cup took (of two
-    identical parts perception may have named either)."""
+    is the part as the plan names it, ``body`` the simulator's body perceived as it (of
+    two identical parts perception may have named either): fastened at ``pick``'s goal."""
     station, context = executor.station, executor.context
     now = {name: station.part_pose(context, name) for name in station.part_bodies}
     for name, X in now.items():
@@ -543,7 +578,7 @@ def _measured(executor, key: str, *, pick: str, body: str, planned, poses: dict,
         if name != body and name not in executor.fastened and moved > _DISTURBED_MM:
             outcome.disturbed.append((key, name, moved))
     parts = station.assembly.parts
-    demonstrated = placement_against(now[planned.place], now[body], placement=planned.placement,
+    demonstrated = placement_against(now[station.body_of(planned.place)], now[body], placement=planned.placement,
                                      part_size=parts[pick].size,
                                      place_size=parts[planned.place].size, part_symmetry=part_yaw_symmetry(parts[pick]),
                                      place_symmetry=part_yaw_symmetry(parts[planned.place]))
@@ -554,7 +589,7 @@ def _measured(executor, key: str, *, pick: str, body: str, planned, poses: dict,
     except FasteningError as err:
         goal, fastened, message = executor.placement_error(body), False, str(err)
     done = SubtaskExecution(key, pick, demonstrated[0], demonstrated[1], 1000 * goal.position_m, goal.angle_deg,
-                            fastened, message, pose=now[body])
+                            fastened, message, pose=now[body], body=body)
     outcome.subtasks.append(done)
     return done
 

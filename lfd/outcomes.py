@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["SubtaskExecution", "ExecutionOutcome", "OUTCOMES", "classify", "execution_line",
+__all__ = ["SubtaskExecution", "ExecutionOutcome", "OUTCOMES", "classify", "execution_line", "perceived_as_line",
            "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
 
 # A part is at its goal when it lies this close to where the demos placed it relative to
@@ -32,7 +32,10 @@ OUTCOMES = {
 
 @dataclass
 class SubtaskExecution:
-    """One executed subtask: where its part came to rest and what the human could do."""
+    """One executed subtask: where its part came to rest and what the human could do.
+    ``part`` is the part as the plan names it (what perception took it for), ``body`` the
+    simulator's body perceived as it (the same name unless identical parts were
+    perceived the other way round)."""
 
     key: str
     part: str
@@ -43,6 +46,7 @@ class SubtaskExecution:
     fastened: bool
     message: str = ""
     pose: object = None  # RigidTransform: where the part lay in the world when measured
+    body: str = ""  # the simulator's body perceived as the part ("": the part's own name)
 
     @property
     def at_goal(self) -> bool:
@@ -72,6 +76,10 @@ class ExecutionOutcome:
         it is not moving, anything touching an obstacle).
     disturbed : list of (subtask key, part, mm)
         Parts that moved although no subtask was moving them.
+    perceived_as : dict of part -> body
+        The parts perceived as another body than their own name's (identical parts seen
+        the other way round): each was carried, fastened and measured as the part it was
+        perceived as. Collisions and disturbed parts name the simulator's bodies.
     simulated_s, wall_s : float
     """
 
@@ -80,6 +88,7 @@ class ExecutionOutcome:
     halted_during: str | None = None
     collisions: list = field(default_factory=list)
     disturbed: list = field(default_factory=list)
+    perceived_as: dict = field(default_factory=dict)
     simulated_s: float = 0.0
     wall_s: float = 0.0
 
@@ -99,6 +108,8 @@ class ExecutionOutcome:
                 "placement": {s.part: s.to_dict() for s in self.subtasks},
                 "collisions": [{"time_s": t, "between": [a, b]} for t, a, b in self.collisions],
                 "disturbed": [{"after": k, "part": p, "moved_mm": mm} for k, p, mm in self.disturbed],
+                **({"perceived_as": [{"perceived_as": part, "body": body} for part, body in self.perceived_as.items()]}
+                   if self.perceived_as else {}),
                 "simulated_s": self.simulated_s, "wall_s": self.wall_s}
 
 
@@ -126,3 +137,9 @@ def execution_line(done: SubtaskExecution) -> str:
     return (f"{done.key}: {done.part} placed {done.demonstrated_mm:.2f} mm, {done.demonstrated_deg:.2f} deg from "
             f"where the demos placed it ({done.goal_mm:.2f} mm, {done.goal_deg:.2f} deg from the catalogue goal)"
             + ("; fastened" if done.fastened else f"; not fastened: {done.message}"))
+
+
+def perceived_as_line(part: str, body: str) -> str:
+    """A part perceived as another body than its own name's, in a collaborator's words."""
+    return (f"the part perceived as {part} is the body {body}: identical parts, booked by where they were seen "
+            f"({body} is carried to, fastened at and measured against {part}'s goal)")

@@ -32,6 +32,7 @@ from lfd.online import (
     PerceivedScene,
     RefusedError,
     StageClock,
+    perceived_as_line,
     plan_context,
     verdict_lines,
     verification_refusal,
@@ -52,8 +53,8 @@ if TYPE_CHECKING:  # for annotations only: the run layer reaches verify and the 
 
 _T = TypeVar("_T")
 
-__all__ = ["RunSession", "Collaborator", "Offer", "converse", "describe_order", "precheck_run_folder", "RUN_FORMAT",
-           "PLAN_FOLDER"]
+__all__ = ["RunSession", "Collaborator", "Offer", "converse", "describe_order", "perceived_as_lines",
+           "precheck_run_folder", "RUN_FORMAT", "PLAN_FOLDER"]
 
 RUN_FORMAT = "lfd-run 2"  # run.json's format
 PLAN_FOLDER = "plan"  # the run's plan folder, relative to the run's folder
@@ -72,6 +73,11 @@ def precheck_run_folder(out) -> None:
 def describe_order(task, order: list) -> str:
     """``order`` (subtask keys) as a person reads it: each key with the part it moves."""
     return ", ".join(f"{key} ({task.subtask(key).pick})" for key in order)
+
+
+def perceived_as_lines(scene: PerceivedScene) -> list[str]:
+    """A line for each part of ``scene`` perceived as another body than its own name's."""
+    return [perceived_as_line(part, body) for part, body in scene.perceived_as().items()]
 
 
 @dataclass(frozen=True)
@@ -231,8 +237,9 @@ class RunSession:
             self.record.executed(done.key)
             return go_ahead(done, remaining)
 
+        scene = _after(self.scene, "perceive")
         self.outcome = _after(self.phase, "perceive").execute(_after(self.plan, "plan_order"), after_subtask=between,
-                                                              **simulation)
+                                                              bodies=scene.bodies, **simulation)
         self.summary["execution"] = self.outcome.to_dict()
         self._write_plan(self.summary["execution"])  # in the plan's report and verification.json
         return self.outcome
@@ -292,6 +299,8 @@ def converse(run: RunSession, collaborator: Collaborator, *, scenario, originals
     for obstacle in scene.obstacles:
         say(f"  obstacle at ({obstacle.position[0]:.3f}, {obstacle.position[1]:.3f}) m, "
             f"{' x '.join(f'{1000 * v:.0f}' for v in obstacle.size)} mm")
+    for line in perceived_as_lines(scene):
+        say(f"  {line}")
     chosen = collaborator.choose_order(run.offered(), run.compose)
     run.choose(chosen)
     say(f"{clock.elapsed()} order {chosen.id}: {run.describe(chosen.order)}; adapting, planning and "

@@ -68,18 +68,21 @@ def test_a_tall_box_beside_the_carry_is_refused_by_verification(default_scenario
 
 def test_identical_parts_named_the_other_way_round_are_placed_and_fastened(default_scenario, originals,
                                                                           learned_model):
-    """The two side parts look the same: perception may name either one left. The cup
-    takes the part that lies where the plan goes, and that part is the one placed and
-    fastened at the left goal (at the base's other end, turned), with no collision."""
+    """The two side parts look the same: perception may name either one left. The body
+    perceived as left_side_part (the body right_side_part) is the one the cup takes,
+    placed, measured and fastened at the left goal, with no collision."""
     phase = OnlinePhase(default_scenario, originals, model=learned_model, frames=3)
     scene = phase.perceive()
+    assert scene.perceived_as() == {}
     parts = dict(scene.parts, left_side_part=scene.parts["right_side_part"],
                  right_side_part=scene.parts["left_side_part"])
-    plan = phase.plan(replace(scene, parts=parts), ["left_2"])
+    bodies = dict(scene.bodies, left_side_part="right_side_part", right_side_part="left_side_part")
+    plan = phase.plan(replace(scene, parts=parts, bodies=bodies), ["left_2"])
     assert plan.passed
-    outcome = phase.execute(plan)
+    outcome = phase.execute(plan, bodies=bodies)
     (done,) = outcome.subtasks
-    assert done.part == "left_side_part"  # as the plan names it
+    assert (done.part, done.body) == ("left_side_part", "right_side_part")  # as the plan names it; as it was seen
+    assert outcome.perceived_as == {"left_side_part": "right_side_part", "right_side_part": "left_side_part"}
     assert done.fastened and done.goal_mm < 3.0, done.message
     assert outcome.collisions == [] and outcome.disturbed == []
 

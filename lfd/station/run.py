@@ -13,7 +13,7 @@ from lfd.cell_view import OBSTACLE_RGBA, CellView, obstacle_names, shown_colours
 from lfd.execution_watch import PartPlace
 from lfd.online import RefusedError, StageClock, execution_line, missing_parts_refusal, verification_refusal
 from lfd.sequences import SequenceError
-from lfd.session import RunSession
+from lfd.session import RunSession, perceived_as_lines
 from lfd.station.live import LiveExecution
 from lfd.station.stop_summary import stop_summary
 from workcell import load_scenario
@@ -87,6 +87,8 @@ class StationRun:
         session.set_state(scene=self._scene_state(), orders=self._orders(), stage="choose", chosen=None)
         session.say(f"the camera finds {', '.join(scene.parts) or 'no parts'} and {len(scene.obstacles)} "
                     f"obstacle(s); choose an order")
+        for line in perceived_as_lines(scene):
+            session.say(line)
         if scene.missing:
             self._refused(missing_parts_refusal(scene.missing, "then New run"), finish=False)
 
@@ -155,7 +157,8 @@ class StationRun:
                                                         "target_rate": session.options.realtime_rate})
         session.say(f"executing {first} ...")
         self._stop_reason = None
-        assert self.view is not None  # begin() perceived the scene
+        assert self.view is not None and run.scene is not None  # begin() perceived the scene
+        self.view.drawn_as(run.scene.bodies)  # the simulator draws each part as its body
         live = self.live = LiveExecution(session, self.view, session.options.realtime_rate, measured=self._measured)
         outcome = run.execute(self._between, meshcat=self.meshcat, halt=session.halting,
                               realtime_rate=session.options.realtime_rate, watch=live)
