@@ -29,9 +29,8 @@ stage's wall time is booked on the phase's :class:`StageClock`.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from contextlib import contextmanager
-from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -504,7 +503,7 @@ def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate,
     outcome = ExecutionOutcome(perceived_as=dict(sorted((part, body) for body, part in station.identity.items()
                                                         if part != body)))
     poses = {name: station.part_pose(context, name) for name in station.part_bodies}
-    moved = []  # (part the cup took, t0, t1) of every subtask begun
+    moved = []  # (body the subtask moves, t0, t1) of every subtask begun
     for k, ((key, pick, t0, t1), planned) in enumerate(zip(boundaries, plan.subtasks)):
         if not executor.advance_to(t1 + 0.3):
             outcome.halted_during = key
