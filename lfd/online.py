@@ -71,7 +71,7 @@ from workcell.station import build_station
 __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskExecution", "ExecutionOutcome",
            "OnlinePhase", "OUTCOMES", "classify", "missing_parts_refusal", "verification_refusal", "subtask_motions", "plan_context",
            "refuse_unverified", "verified_again",
-           "verdict_lines", "execution_line", "perceived_as_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
+           "verdict_lines", "execution_line", "perceived_as_line", "seen_as_other_bodies", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
 
 # A part that no subtask is moving must stay where it is.
 _DISTURBED_MM = 3.0
@@ -171,11 +171,12 @@ class PerceivedScene:
     detections: PerceptionResult
     frame: Frame
     seconds: float = 0.0
-    bodies: dict[str, str] = field(default_factory=dict)
+    bodies: dict[str, str] = field(default_factory=dict, kw_only=True)
 
-    def perceived_as(self) -> dict[str, str]:
-        """The parts perceived as another body than their own name's: part -> body."""
-        return {part: body for part, body in self.bodies.items() if body != part}
+
+def seen_as_other_bodies(scene: PerceivedScene) -> dict[str, str]:
+    """The parts of ``scene`` perceived as another body than their own name's: part -> body."""
+    return {part: body for part, body in scene.bodies.items() if body != part}
 
 
 _SMALLEST_SIZE_M = 0.002  # a perceived box thinner than this in any direction is a wrong fit

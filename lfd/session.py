@@ -34,6 +34,7 @@ from lfd.online import (
     StageClock,
     perceived_as_line,
     plan_context,
+    seen_as_other_bodies,
     verdict_lines,
     verification_refusal,
 )
@@ -77,7 +78,7 @@ def describe_order(task, order: list) -> str:
 
 def perceived_as_lines(scene: PerceivedScene) -> list[str]:
     """A line for each part of ``scene`` perceived as another body than its own name's."""
-    return [perceived_as_line(part, body) for part, body in scene.perceived_as().items()]
+    return [perceived_as_line(part, body) for part, body in seen_as_other_bodies(scene).items()]
 
 
 @dataclass(frozen=True)

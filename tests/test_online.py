@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import pytest
 
-from lfd.online import OnlinePhase, RefusedError, StageClock, classify, verification_refusal
+from lfd.online import OnlinePhase, RefusedError, StageClock, classify, seen_as_other_bodies, verification_refusal
 from verify.plan import NotVerifiedError
 from workcell.objects import scene_objects
 from workcell.obstacle_shapes import BoxShape
@@ -73,7 +73,7 @@ def test_identical_parts_named_the_other_way_round_are_placed_and_fastened(defau
     placed, measured and fastened at the left goal, with no collision."""
     phase = OnlinePhase(default_scenario, originals, model=learned_model, frames=3)
     scene = phase.perceive()
-    assert scene.perceived_as() == {}
+    assert seen_as_other_bodies(scene) == {}
     parts = dict(scene.parts, left_side_part=scene.parts["right_side_part"],
                  right_side_part=scene.parts["left_side_part"])
     bodies = dict(scene.bodies, left_side_part="right_side_part", right_side_part="left_side_part")

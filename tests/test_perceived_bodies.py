@@ -11,7 +11,6 @@ import shutil
 import subprocess
 from dataclasses import replace
 
-import numpy as np
 import pytest
 
 from models import MODELS_DIR
@@ -137,9 +136,8 @@ def test_the_default_run_is_booked_by_its_own_names_and_unchanged(first_run):
 
 
 def test_a_perceived_scene_names_only_the_parts_seen_as_another_body():
-    from lfd.online import PerceivedScene
+    from lfd.online import PerceivedScene, seen_as_other_bodies
 
     scene = PerceivedScene({}, [], [], None, None, bodies={"plate": "plate", "peg_a": "peg_b", "peg_b": "peg_a"})
-    assert scene.perceived_as() == {"peg_a": "peg_b", "peg_b": "peg_a"}
-    assert replace(scene, bodies={"plate": "plate"}).perceived_as() == {}
-    assert np.isfinite(BODY_MATCH_TOLERANCE_M)
+    assert seen_as_other_bodies(scene) == {"peg_a": "peg_b", "peg_b": "peg_a"}
+    assert seen_as_other_bodies(replace(scene, bodies={"plate": "plate"})) == {}

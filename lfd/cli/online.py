@@ -30,7 +30,7 @@ from lfd.database import RobotDatabase
 from lfd.identification import originals_from_demos
 from lfd.learning import newest_or_learned_model
 from lfd.learning_report import adaptation_report
-from lfd.online import OnlinePhase, execution_line, perceived_as_line, plan_context, verdict_lines
+from lfd.online import OnlinePhase, execution_line, perceived_as_line, plan_context, seen_as_other_bodies, verdict_lines
 from lfd.sequences import check_order, parse_order
 from lfd.task import TaskError, learn_task
 from verify.plan import NotVerifiedError
@@ -208,7 +208,7 @@ def _execute(args) -> int:
         seen = "the camera sees now" if bag is None else f"in {bag.path}"
         print(f"{args.out}: verifying the plan again in the scene {seen} ...", file=sys.stderr)
         plan, scene = phase.verify_stored(stored)
-        for part, body in scene.perceived_as().items():
+        for part, body in seen_as_other_bodies(scene).items():
             print(perceived_as_line(part, body), file=sys.stderr)
         outcome = phase.execute(plan, after_subtask=lambda done, _: print(execution_line(done)) or True,
                                 bodies=scene.bodies)
