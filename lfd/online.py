@@ -15,7 +15,9 @@ many scenes; the step commands ``lfd perceive/adapt/plan/execute``):
 4. :meth:`~OnlinePhase.execute`: a verified plan in the simulator, subtask by subtask;
    after each one the human fastens the placed part and the collaborator may stop the
    robot (the ``after_subtask`` callback). Every placement is measured against the
-   demonstrated one, and every contact the plan did not intend is reported.
+   demonstrated one, and every contact the plan did not intend is reported. Each part is
+   the simulator body it was perceived as (:attr:`PerceivedScene.bodies`, found right
+   after perception: of identical parts, perception may take either for the other).
 5. :meth:`~OnlinePhase.rate`: the collaborator's feedback on the order.
 
 Where a stage cannot go on it raises :class:`RefusedError` carrying a :class:`Refusal`
@@ -27,9 +29,9 @@ stage's wall time is booked on the phase's :class:`StageClock`.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -47,6 +49,7 @@ from lfd.outcomes import (
     SubtaskExecution,
     classify,
     execution_line,
+    perceived_as_line,
 )
 from lfd.rgbd_bags import SceneBag
 from lfd.scene_bag_records import bag_record
@@ -61,6 +64,7 @@ from workcell.execution import Executor, FasteningError
 from workcell.kinematics import arm_kinematics
 from workcell.objects import SceneObject, part_yaw_symmetry, placement_against
 from workcell.obstacle_shapes import BoxShape
+from workcell.perceived_bodies import BodyMatchError, bodies_perceived
 from workcell.perception import DetectedObject, PerceptionError, PerceptionResult, known_outlines, perceive_frame
 from workcell.scenario import ObjectPose, Obstacle, Scenario
 from workcell.station import build_station
@@ -68,7 +72,7 @@ from workcell.station import build_station
 __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskExecution", "ExecutionOutcome",
            "OnlinePhase", "OUTCOMES", "classify", "missing_parts_refusal", "verification_refusal", "subtask_motions", "plan_context",
            "refuse_unverified", "verified_again",
-           "verdict_lines", "execution_line", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
+           "verdict_lines", "execution_line", "perceived_as_line", "seen_as_other_bodies", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
 
 # A part that no subtask is moving must stay where it is.
 _DISTURBED_MM = 3.0
@@ -77,7 +81,8 @@ RefusalStage = Literal["perception", "adaptation", "verification"]
 # What a refusal is of: what adaptation or verification found, or what perception or a
 # stored plan's own record lacks.
 RefusalKind = AdaptationKind | ViolationKind | Literal["part missing", "part not clear", "wrong fit",
-                                                        "nothing to perceive", "not verified", "unknown"]
+                                                        "body unclear", "nothing to perceive", "not verified",
+                                                        "unknown"]
 
 
 @dataclass(frozen=True)
@@ -154,6 +159,11 @@ class PerceivedScene:
         Every object found, before identification (with the table and the warnings).
     frame : workcell.camera.Frame
         The pictures it was found in.
+    bodies : dict of name -> str
+        Each identified part's body in the simulator (the body nearest where it was
+        perceived, :func:`workcell.perceived_bodies.bodies_perceived`): execution carries,
+        fastens, measures and records that body as the part. Empty for a bag's picture
+        (not the simulator's scene): each part is the body of its own name.
     """
 
     parts: dict[str, DetectedObject]
@@ -162,6 +172,12 @@ class PerceivedScene:
     detections: PerceptionResult
     frame: Frame
     seconds: float = 0.0
+    bodies: dict[str, str] = field(default_factory=dict, kw_only=True)
+
+
+def seen_as_other_bodies(scene: PerceivedScene) -> dict[str, str]:
+    """The parts of ``scene`` perceived as another body than their own name's: part -> body."""
+    return {part: body for part, body in scene.bodies.items() if body != part}
 
 
 _SMALLEST_SIZE_M = 0.002  # a perceived box thinner than this in any direction is a wrong fit
@@ -319,8 +335,10 @@ class OnlinePhase:
 
     def perceive(self) -> PerceivedScene:
         """Take the head camera's picture (median of ``frames`` depth frames), or the
-        phase's bag's, find and identify the objects. Raises RefusedError when the camera
-        sees no table or an empty one; lfd.bag_files.BagError when the bag holds no picture."""
+        phase's bag's, find and identify the objects, and (the simulator's picture) which
+        body each part is. Raises RefusedError when the camera sees no table or an empty
+        one, or a part that is no one body of the simulator's; lfd.bag_files.BagError when
+        the bag holds no picture."""
         start = time.perf_counter()
         with self.clock.stage("perception"):
             notes: list = []
@@ -337,8 +355,9 @@ class OnlinePhase:
             found = identify(result.objects, self.originals, frame=frame, table_z=result.table_height)
         _refuse_degenerate([*found.parts.items(), *(("an obstacle", o) for o in found.obstacles)])
         _refuse_merged(found.merged)
+        bodies = {} if self.bag is not None else _bodies(self.scenario, found.parts)
         return PerceivedScene(found.parts, found.obstacles, list(found.missing), result, frame,
-                              time.perf_counter() - start)
+                              time.perf_counter() - start, bodies=bodies)
 
     def show(self, scene: PerceivedScene, meshcat) -> None:
         """What the robot believes is on the table, in ``meshcat``: the cell with the parts
@@ -448,10 +467,15 @@ class OnlinePhase:
         return plan, scene
 
     def execute(self, plan, after_subtask=None, meshcat=None, halt=None, realtime_rate: float = 0.0, *,
-                watch: ExecutionWatch | None = None, carry_on: bool = False) -> ExecutionOutcome:
+                watch: ExecutionWatch | None = None, bodies: Mapping[str, str] | None = None,
+                carry_on: bool = False) -> ExecutionOutcome:
         """Run a verified ``plan`` in a fresh simulated cell of the scenario, or with
         ``carry_on`` in the cell the last stop left (:attr:`stopped`, both arms at rest:
         the rest of an order planned again from there).
+
+        ``bodies`` (the plan's scene's :attr:`PerceivedScene.bodies`) says which body each
+        part the plan names is: that body is carried, measured, fastened at the part's goal
+        and recorded as the part (by default each part is the body of its own name).
 
         After each subtask the arm is back at rest and the part has settled; its placement
         is measured, the human fastens it (refused when it is too far from its goal) and
@@ -481,7 +505,8 @@ class OnlinePhase:
         self.stopped = None
         with self.clock.stage("execution"):
             outcome, self.stopped = _execute(self.scenario, plan, after_subtask=after_subtask, meshcat=meshcat,
-                                             halt=halt, realtime_rate=realtime_rate, watch=watch, cell=cell)
+                                             halt=halt, realtime_rate=realtime_rate, watch=watch, bodies=bodies or {},
+                                             cell=cell)
         if self.stopped is not None:
             self.stopped.done[:0] = done_before
             self.stopped.fastened = {**fastened_before, **self.stopped.fastened}
@@ -509,16 +534,26 @@ class OnlinePhase:
         return library.feedback(sequence_id, positive, comment)
 
 
+def _bodies(scenario, parts: dict) -> dict[str, str]:
+    """Each perceived part's simulator body (:func:`bodies_perceived`); refused when a
+    part is no one body."""
+    try:
+        return bodies_perceived(scenario, {name: obj.position for name, obj in parts.items()})
+    except BodyMatchError as err:
+        raise RefusedError(Refusal("perception", "body unclear", str(err))) from err
+
+
 def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate, watch: ExecutionWatch | None = None,
-             cell: Executor | None = None) -> tuple[ExecutionOutcome, StoppedCell | None]:
+             bodies: Mapping[str, str], cell: Executor | None = None) -> tuple[ExecutionOutcome, StoppedCell | None]:
     """(what the simulator did, the cell a stop left or None). ``cell``: go on in this
-    executor's cell (both arms at rest) rather than a fresh one."""
+    executor's cell (both arms at rest, its bodies as they were perceived) rather than a
+    fresh one."""
     start = time.perf_counter()
     clock = None if watch is None else _WatchClock(watch)
     if cell is None:
         joint_plan, boundaries = execution_plan(plan)
         executor = Executor(scenario, joint_plan, meshcat=meshcat, halt=halt, realtime_rate=realtime_rate,
-                            on_advance=clock)
+                            on_advance=clock, bodies=bodies)
     else:
         executor = cell
         joint_plan, boundaries = execution_plan(plan, start=executor.time)
@@ -528,9 +563,10 @@ def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate, wat
     station, context = executor.station, executor.context
     if watch is not None:
         watch.started(execution_timeline(plan, boundaries))
-    outcome = ExecutionOutcome()
+    outcome = ExecutionOutcome(perceived_as=dict(sorted((part, body) for body, part in station.identity.items()
+                                                        if part != body)))
     poses = {name: station.part_pose(context, name) for name in station.part_bodies}
-    moved = []  # (part the cup took, t0, t1) of every subtask begun
+    moved = []  # (body the subtask moves, t0, t1) of every subtask begun
     stopped: StoppedCell | None = None
     for k, ((key, pick, t0, t1), planned) in enumerate(zip(boundaries, plan.subtasks)):
         if not executor.advance_to(t1 + 0.3):
@@ -539,10 +575,11 @@ def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate, wat
             stopped = StoppedCell(executor=executor, plan=plan, subtask=key if 0.0 < into < t1 - t0 else None,
                                   stopped_at=into, poses_before=dict(poses), done=[s.key for s in outcome.subtasks],
                                   fastened=_fastened(outcome))
-            moved.append((executor.part_held(planned.arm, t0, executor.time) or pick, t0, t1))
+            held = executor.part_held(planned.arm, t0, executor.time)  # what the cup had in hand when it halted
+            moved.append((held or station.body_of(pick), t0, t1))
             _tell_halted(watch, executor, key)
             break
-        body = executor.part_held(planned.arm, t0, t1) or pick
+        body = station.body_of(pick)
         moved.append((body, t0, t1))
         done = _measured(executor, key, pick=pick, body=body, planned=planned, poses=poses, outcome=outcome)
         executor.show_now()  # what the collaborator is told of, the view shows first
@@ -561,7 +598,7 @@ def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate, wat
             break
         poses = {name: station.part_pose(context, name) for name in station.part_bodies}
     executor.show_now()
-    moved += [(pick, t0, t1) for _, pick, t0, t1 in boundaries[len(moved):]]
+    moved += [(station.body_of(pick), t0, t1) for _, pick, t0, t1 in boundaries[len(moved):]]
     new_contacts = executor.contacts[contacts_before:]
     outcome.collisions = [c for c in executor.unintended_contacts(moved) if c in new_contacts]
     outcome.simulated_s = executor.time
@@ -587,7 +624,8 @@ def _tell_halted(watch: ExecutionWatch | None, executor, key: str) -> None:
         return
     station, context, now = executor.station, executor.context, executor.time
     step = station.scenario.time_step
-    held = {arm: executor.part_held(arm, now - 2 * step, now) for arm in station.arms}
+    bodies = {arm: executor.part_held(arm, now - 2 * step, now) for arm in station.arms}
+    held = {arm: None if body is None else station.identity[body] for arm, body in bodies.items()}
     watch.halted(key, part_places(station, context), cup_places(station, context), held)
 
 
@@ -612,8 +650,8 @@ def _measured(executor, key: str, *, pick: str, body: str, planned, poses: dict,
               outcome: ExecutionOutcome) -> SubtaskExecution:
     """A subtask just done: the parts it should not have moved, where its part lies
     against the demos and the catalogue goal, and the human's fastening of it. ``pick``
-    is the part as the plan names it, ``body`` the simulator's part the cup took (of two
-    identical parts perception may have named either)."""
+    is the part as the plan names it, ``body`` the simulator's body perceived as it (of
+    two identical parts perception may have named either): fastened at ``pick``'s goal."""
     station, context = executor.station, executor.context
     now = {name: station.part_pose(context, name) for name in station.part_bodies}
     for name, X in now.items():
@@ -621,7 +659,7 @@ def _measured(executor, key: str, *, pick: str, body: str, planned, poses: dict,
         if name != body and name not in executor.fastened and moved > _DISTURBED_MM:
             outcome.disturbed.append((key, name, moved))
     parts = station.assembly.parts
-    demonstrated = placement_against(now[planned.place], now[body], placement=planned.placement,
+    demonstrated = placement_against(now[station.body_of(planned.place)], now[body], placement=planned.placement,
                                      part_size=parts[pick].size,
                                      place_size=parts[planned.place].size, part_symmetry=part_yaw_symmetry(parts[pick]),
                                      place_symmetry=part_yaw_symmetry(parts[planned.place]))
@@ -632,7 +670,7 @@ def _measured(executor, key: str, *, pick: str, body: str, planned, poses: dict,
     except FasteningError as err:
         goal, fastened, message = executor.placement_error(body), False, str(err)
     done = SubtaskExecution(key, pick, demonstrated[0], demonstrated[1], 1000 * goal.position_m, goal.angle_deg,
-                            fastened, message, pose=now[body])
+                            fastened, message, pose=now[body], body=body)
     outcome.subtasks.append(done)
     return done
 

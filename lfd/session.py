@@ -33,7 +33,9 @@ from lfd.online import (
     Refusal,
     RefusedError,
     StageClock,
+    perceived_as_line,
     plan_context,
+    seen_as_other_bodies,
     verdict_lines,
     verification_refusal,
 )
@@ -53,8 +55,8 @@ if TYPE_CHECKING:  # for annotations only: the run layer reaches verify and the 
 
 _T = TypeVar("_T")
 
-__all__ = ["RunSession", "Collaborator", "Offer", "converse", "describe_order", "precheck_run_folder", "RUN_FORMAT",
-           "PLAN_FOLDER"]
+__all__ = ["RunSession", "Collaborator", "Offer", "converse", "describe_order", "perceived_as_lines",
+           "precheck_run_folder", "RUN_FORMAT", "PLAN_FOLDER"]
 
 RUN_FORMAT = "lfd-run 2"  # run.json's format
 PLAN_FOLDER = "plan"  # the run's plan folder, relative to the run's folder
@@ -73,6 +75,11 @@ def precheck_run_folder(out) -> None:
 def describe_order(task, order: list) -> str:
     """``order`` (subtask keys) as a person reads it: each key with the part it moves."""
     return ", ".join(f"{key} ({task.subtask(key).pick})" for key in order)
+
+
+def perceived_as_lines(scene: PerceivedScene) -> list[str]:
+    """A line for each part of ``scene`` perceived as another body than its own name's."""
+    return [perceived_as_line(part, body) for part, body in seen_as_other_bodies(scene).items()]
 
 
 @dataclass(frozen=True)
@@ -236,7 +243,8 @@ class RunSession:
 
         phase = _after(self.phase, "perceive")
         plan = _after(self.plan, "plan_order")
-        outcome = phase.execute(plan, after_subtask=between, carry_on=self._carrying_on, **simulation)
+        outcome = phase.execute(plan, after_subtask=between, bodies=_after(self.scene, "perceive").bodies,
+                                carry_on=self._carrying_on, **simulation)
         if self._carrying_on and self.outcome is not None:
             words = "planned again from where the stop left the cell: " + ", ".join(plan.order)
             if self._way_back is not None:
@@ -342,6 +350,8 @@ def converse(run: RunSession, collaborator: Collaborator, *, scenario, originals
     for obstacle in scene.obstacles:
         say(f"  obstacle at ({obstacle.position[0]:.3f}, {obstacle.position[1]:.3f}) m, "
             f"{' x '.join(f'{1000 * v:.0f}' for v in obstacle.size)} mm")
+    for line in perceived_as_lines(scene):
+        say(f"  {line}")
     chosen = collaborator.choose_order(run.offered(), run.compose)
     run.choose(chosen)
     say(f"{clock.elapsed()} order {chosen.id}: {run.describe(chosen.order)}; adapting, planning and "

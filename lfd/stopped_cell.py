@@ -49,7 +49,7 @@ class StoppedCell:
     stopped_at : float
         s into that subtask's trajectory.
     poses_before : dict of str -> RigidTransform
-        The parts where that subtask found them (the simulator's truth).
+        The parts' bodies where that subtask found them (the simulator's truth), by body.
     done : list of str
         The subtasks whose parts were placed (fastened or not), in order.
     fastened : dict of str -> array, shape (3,)
@@ -154,17 +154,17 @@ def come_back(cell: StoppedCell, *, halt, realtime_rate: float, on_advance=None)
     executor.continue_with(JointPlan(trajectories={planned.arm: trajectory}, suction=suction))
     completed = executor.advance_to(now + way.end_time + SETTLE_S)
     executor.show_now()
+    body = executor.station.body_of(planned.pick)  # the body perceived as the part
     # The cup may touch the part it puts back, as a subtask's cup its part, and the one it
     # placed as it retreats.
-    handled = {"put back": [(planned.pick, now, now + way.end_time)],
-               "retreat": [(planned.pick, now, now)]}.get(way.kind, [])
+    handled = {"put back": [(body, now, now + way.end_time)], "retreat": [(body, now, now)]}.get(way.kind, [])
     new_contacts = executor.contacts[contacts_before:]
     collisions = [c for c in executor.unintended_contacts(handled) if c in new_contacts]
     put_back_mm = put_back_deg = None
     if way.kind == "put back":
         station = executor.station
-        X_now = station.part_pose(executor.context, planned.pick)
-        X_then: RigidTransform = cell.poses_before[planned.pick]
+        X_now = station.part_pose(executor.context, body)
+        X_then: RigidTransform = cell.poses_before[body]
         put_back_mm = 1000 * float(np.linalg.norm(np.asarray(X_now.translation()) - np.asarray(X_then.translation())))
         put_back_deg = math.degrees((X_then.rotation().inverse() @ X_now.rotation()).ToAngleAxis().angle())
     fastened = None
@@ -172,9 +172,9 @@ def come_back(cell: StoppedCell, *, halt, realtime_rate: float, on_advance=None)
     if completed:
         if way.kind == "retreat":  # the part was placed: the human fastens it, as after any subtask
             try:
-                executor.fasten(planned.pick)
+                executor.fasten(body)
                 fastened = ""
-                cell.fastened[planned.pick] = executor.station.part_pose(executor.context, planned.pick).translation()
+                cell.fastened[planned.pick] = executor.station.part_pose(executor.context, body).translation()
             except FasteningError as err:
                 fastened = str(err)
             executor.show_now()
