@@ -12,7 +12,7 @@ page's table, so that the table, the legend and the view say the same.
 from __future__ import annotations
 
 import tempfile
-import threading
+import time
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -38,6 +38,7 @@ _ATLAS = "lfd_labels"
 _CARD = ((255, 255, 255, 230), 0.045)  # a name: its background, its height in the view (m)
 _NEXT_RGBA = (1.0, 0.84, 0.04, 0.45)  # the next subtask's marks: a see-through yellow
 _LABEL_LIFT_M = 0.09  # above the object's centre
+_SEND_AGAIN_AFTER_S = (0.5, 2.0)  # new cards' poses sent again this long after: their pictures loaded by then
 _FONT = "/usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf"
 _LABELS = "/lfd_labels"
 _NEXT = "/lfd_next"
@@ -88,6 +89,7 @@ class CellView:
         self._poses: dict[str, RigidTransform] = {}  # meshcat path -> the card's pose there
         self._drawn = "/drake/visualizer"  # where meshcat has the cell's geometry
         self._bodies: dict[str, str] = {}  # part -> the body meshcat draws it as, where not its own name
+        self._send_again_at: list[float] = []  # monotonic s: when the cards are sent again (send_again_if_due)
 
     def decorate(self, places: Mapping[str, PartPlace] | None = None, *, drawn: str = "/drake/visualizer") -> None:
         """After meshcat drew the cell afresh: the parts recoloured where they share a
@@ -148,17 +150,24 @@ class CellView:
         self.meshcat.SetTransform(path, self._poses[path])
 
     def _render_again(self) -> None:
-        """Every card's pose sent again a moment after new cards were sent: the browser
-        draws a card black until its picture has loaded, and meshcat draws the scene again
-        only when something in it changes (a view at rest would keep the black cards)."""
-        def send() -> None:
-            self.recolour()
-            for path, pose in list(self._poses.items()):
-                self.meshcat.SetTransform(path, pose)
-        for delay in (0.5, 2.0):
-            timer = threading.Timer(delay, send)
-            timer.daemon = True
-            timer.start()
+        """Every card's pose to be sent again a moment after new cards were sent
+        (:meth:`send_again_if_due`): the browser draws a card black until its picture has
+        loaded, and meshcat draws the scene again only when something in it changes (a
+        view at rest would keep the black cards)."""
+        now = time.monotonic()
+        self._send_again_at = [now + delay for delay in _SEND_AGAIN_AFTER_S]
+
+    def send_again_if_due(self) -> None:
+        """The cards' poses and the parts' colours sent again, if it is time to
+        (:meth:`_render_again`). Called from the thread that made the meshcat (Drake's
+        meshcat takes calls from that thread only), while it waits or simulates."""
+        now = time.monotonic()
+        if not self._send_again_at or now < self._send_again_at[0]:
+            return
+        self._send_again_at = [t for t in self._send_again_at if t > now]
+        self.recolour()
+        for path, pose in list(self._poses.items()):
+            self.meshcat.SetTransform(path, pose)
 
 
 def _path_name(name: str) -> str:

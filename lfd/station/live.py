@@ -80,6 +80,7 @@ class LiveExecution:
         self.simulated_s, self.places = simulated_s, places
         if now - self._shown_at < _SHOWN_PERIOD_S:
             return
+        self.view.send_again_if_due()
         if self._shown_at == 0.0:  # the simulator's first steps are drawn: its visualizer's colours are there
             self.view.recolour()
         self._shown_at = now

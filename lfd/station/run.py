@@ -124,8 +124,13 @@ class StationRun:
             return
         if self.run.record.stage == "planning":
             self.run.finish("declined")
-        elif self.session.state()["stage"] == "stopped":
+        elif self.run.record.stage == "executing":  # a stop left it open (New run is refused while it moves)
             self.end_run(then="a new run")
+
+    def keep_view_fresh(self) -> None:
+        """What the 3-D view is due to be sent again (the cell thread, between commands)."""
+        if self.view is not None:
+            self.view.send_again_if_due()
 
     def let_go_of_the_cell(self) -> None:
         """The simulated cell a stop kept is let go of (the run is over)."""

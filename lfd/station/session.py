@@ -75,6 +75,7 @@ __all__ = ["StationOptions", "StationSession", "Control", "DRIVER_TIMEOUT_S", "S
 # machine so loaded that the page's polls wait.
 DRIVER_TIMEOUT_S = 30.0
 _LOG_LINES = 40
+_IDLE_LOOK_S = 0.25  # s between the cell thread's looks at the 3-D view while it waits for a command
 _SHUTDOWN_WAIT_S = 10.0  # how long the server waits for the cell thread to stop before it exits anyway
 # Commands the cell thread takes from its queue.
 _QUEUED = ("order", "execute", "feedback", "new_run", "come_back", "plan_rest", "end_run")
@@ -273,7 +274,12 @@ class StationSession:
         """One command at a time until the station shuts down; whatever one raises is shown."""
         run = self._guarded(lambda: self._next_run(db, meshcat, None), None)
         while True:
-            name, arguments = self._commands.get()
+            try:
+                name, arguments = self._commands.get(timeout=_IDLE_LOOK_S)
+            except queue.Empty:
+                if run is not None:
+                    run.keep_view_fresh()
+                continue
             if name == "shutdown":
                 if run is not None:
                     run.shut_down("the station was shut down")
