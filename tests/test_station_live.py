@@ -32,6 +32,9 @@ class _View:
     def recolour(self):
         pass
 
+    def send_again_if_due(self):
+        pass
+
 
 def test_the_rate_shown_is_the_simulated_time_over_the_wall_time_and_a_pause_starts_it_afresh():
     page = _Page()
