@@ -242,9 +242,10 @@ class StationRun:
         assert self.view is not None
         live = self.live = LiveExecution(session, self.view, session.options.realtime_rate, measured=self._measured)
         way = run.come_back(halt=session.halting, realtime_rate=session.options.realtime_rate, watch=live)
-        self._after_way_back(way.line(), live)
+        self._after_way_back(way.line())
 
-    def _after_way_back(self, line: str, live: LiveExecution) -> None:
+    def _after_way_back(self, line: str) -> None:
+        """The stop's account once the way back is over (or stopped too): ``line`` says what it did."""
         session, run = self.session, self.begun
         stop = dict(session.state()["execution"]["stop"] or {})
         cell = run.stopped
