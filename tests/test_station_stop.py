@@ -79,12 +79,18 @@ def _learned_order_verified(session: StationSession) -> None:
     _wait(session, "verified")
 
 
-def test_a_part_stopped_on_its_cup_is_put_back_and_the_order_goes_on_from_there(station):
-    session, folder = station
+def _stopped_during(session: StationSession, action: str) -> dict:
+    """The learned order executed and Stop pressed in ``action`` of its first subtask:
+    the stop's summary."""
     _learned_order_verified(session)
     _send(session, "execute")
-    _stop_during(session, "carry")
-    stop = _wait(session, "stopped")["execution"]["stop"]
+    _stop_during(session, action)
+    return _wait(session, "stopped")["execution"]["stop"]
+
+
+def test_a_part_stopped_on_its_cup_is_put_back_and_the_order_goes_on_from_there(station):
+    session, folder = station
+    stop = _stopped_during(session, "carry")
     assert stop["subtask"] == "left_1" and stop["held"] == [{"arm": "left", "part": "top_part"}]
     assert [a["command"] for a in stop["actions"]] == ["come_back", "end_run"]
     assert stop["actions"][0]["label"] == "Put top_part back where it was taken, the left arm to rest"
@@ -124,10 +130,7 @@ def test_a_part_stopped_on_its_cup_is_put_back_and_the_order_goes_on_from_there(
 
 def test_a_stop_after_the_release_retreats_fastens_the_part_and_plans_only_the_rest(station):
     session, folder = station
-    _learned_order_verified(session)
-    _send(session, "execute")
-    _stop_during(session, "retreat")
-    stop = _wait(session, "stopped")["execution"]["stop"]
+    stop = _stopped_during(session, "retreat")
     assert stop["actions"][0] == {"command": "come_back",
                                   "label": "Let the left arm retreat to rest (top_part stays placed)"}
     _send(session, "come_back")
