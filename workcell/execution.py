@@ -281,6 +281,7 @@ class Executor:
         builder = DiagramBuilder()
         workcell = builder.AddSystem(station.diagram)
         self._sources: dict[str, TrajectorySource] = {}
+        self._commanded: dict = {}  # arm -> the trajectory its source plays (q(t), 6 rows)
         for arm in ARMS:
             trajectory = plan.trajectories.get(arm)
             if trajectory is None:
@@ -289,7 +290,7 @@ class Executor:
                 raise ValueError(f"{arm} arm trajectory: expected 6 rows (joints), got {trajectory.rows()}")
             source = cast(TrajectorySource, builder.AddSystem(TrajectorySource(trajectory, output_derivative_order=1)))
             source.set_name(f"{arm}_trajectory")
-            self._sources[arm] = source
+            self._sources[arm], self._commanded[arm] = source, trajectory
             builder.Connect(source.get_output_port(), workcell.GetInputPort(f"{arm}.desired_state"))
         # Logged at every plant step and resampled to the controller's 125 Hz in result():
         # a log of its own rate would make steps of their own where the plant's step does
@@ -323,9 +324,10 @@ class Executor:
         self._next_contact_check = 0.0
         self._next_coupling_check = 0.0
         self._next_resting_check = math.inf  # set by advance_to when bodies rest
-        self._schedule = _suction_trajectory(plan.suction)
-        self._on_segments = _on_segments(self._schedule)
-        self._look = self._next_suction_look(0)  # the next plant step the suction acts before
+        self._schedule: PiecewisePolynomial  # the cups' commands in time, their On pieces, the next step they act
+        self._on_segments: list
+        self._look: float
+        self._follow_suction(plan.suction, from_step=0)
         if halt is not None:
             self.simulator.set_monitor(_halt_monitor(weakref.ref(self)))
         self._resting = RestingBodies(station, plan) if rest_bodies else None
@@ -510,25 +512,26 @@ class Executor:
         now = self.time
         plant = self.station.plant
         plant_context = plant.GetMyMutableContextFromRoot(self.context)
-        merged = {}
         for arm in ARMS:
-            old = self._sources[arm]
-            before = self.plan.trajectories.get(arm) or PiecewisePolynomial(REST_CONFIGURATION[arm])  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
-            merged[arm] = _joined(before, plan.trajectories.get(arm), now)
-            old.UpdateTrajectory(merged[arm])
+            self._commanded[arm] = _joined(self._commanded[arm], plan.trajectories.get(arm), now)
+            self._sources[arm].UpdateTrajectory(self._commanded[arm])
             plant.SetVelocities(plant_context, self.station.arms[arm].arm, np.zeros(6))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         for k in self.station.suction.held(self.context):
             if k >= 0:
                 body = self.station.part_bodies[self.station.part_names[int(k)]]
                 plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
         suction = [e for e in self.plan.suction if e.time <= now] + list(plan.suction)
-        self.plan = JointPlan(trajectories=merged, suction=suction)
-        self._schedule = _suction_trajectory(suction)
-        self._on_segments = _on_segments(self._schedule)
-        self._look = self._next_suction_look(int(math.ceil(now / self.station.scenario.time_step - 1e-9)))
+        self.plan = JointPlan(trajectories=dict(self._commanded), suction=suction)
+        self._follow_suction(suction, from_step=int(math.ceil(now / self.station.scenario.time_step - 1e-9)))
         if self._resting is not None:
             self._resting.replan(self.plan)
         self.halted = False
+
+    def _follow_suction(self, events: list, *, from_step: int) -> None:
+        """The cups follow ``events`` (SuctionEvent list) from the plant's step ``from_step``."""
+        self._schedule = _suction_trajectory(events)
+        self._on_segments = _on_segments(self._schedule)
+        self._look = self._next_suction_look(from_step)  # the next plant step the suction acts before
 
     def fasten(self, part: str) -> PlacementError:
         """The human screws the body ``part`` to the base part: a weld at the goal pose (of
