@@ -55,7 +55,8 @@ class StoppedCell:
     fastened : dict of str -> array, shape (3,)
         The parts the human fastened (by the plan's names, in order): where each lies.
     way : WayBack or None
-        The way back, once :func:`come_back` took it.
+        The way back, once :meth:`way_back` worked it out (the page's offer, the
+        timeline and :func:`come_back` all read it).
     stranded : bool
         A stop halted the way back too: the arm is neither where it stopped nor at rest,
         and no way back from there was verified.
@@ -85,12 +86,16 @@ class StoppedCell:
         return next(s for s in self.plan.subtasks if s.key == self.subtask)
 
     def way_back(self) -> WayBack:
-        """The stopped arm's way back to rest (:func:`verify.way_back.way_back`)."""
-        planned = self.planned()
-        assert self.plan.scene is not None and planned.trajectory is not None  # an executed plan has both
-        plant = self.plan.scene.kinematics[planned.arm].plant
-        return way_back(planned.trajectory, self.stopped_at, v_limit=np.asarray(plant.GetVelocityUpperLimits(), float),
-                        a_limit=np.asarray(plant.GetAccelerationUpperLimits(), float))
+        """The stopped arm's way back to rest (:func:`verify.way_back.way_back`), worked
+        out once."""
+        if self.way is None:
+            planned = self.planned()
+            assert self.plan.scene is not None and planned.trajectory is not None  # an executed plan has both
+            plant = self.plan.scene.kinematics[planned.arm].plant
+            self.way = way_back(planned.trajectory, self.stopped_at,
+                                v_limit=np.asarray(plant.GetVelocityUpperLimits(), float),
+                                a_limit=np.asarray(plant.GetAccelerationUpperLimits(), float))
+        return self.way
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -145,7 +150,7 @@ def come_back(cell: StoppedCell, *, halt, realtime_rate: float, on_advance=None)
         raise RuntimeError("come_back: the cell stopped between subtasks; both arms are at rest already")
     executor = cell.executor
     planned = cell.planned()
-    way = cell.way = cell.way_back()
+    way = cell.way_back()
     now = executor.time
     trajectory = way.starting_at(now)
     suction = [] if way.release_time is None else [SuctionEvent(now + way.release_time, planned.arm, False)]
