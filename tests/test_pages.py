@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import pytest
+from selenium.webdriver.common.action_chains import ActionChains
 
 from tests.waiting import until
 
@@ -86,8 +87,23 @@ def test_the_preview_plays_the_plan_with_its_controls_open(browser, plan_folder,
     until(lambda: "right_1: right arm, black_part" in browser.find_element("id", "lfd-timeline").text, "right_1")
     browser.find_element("id", "lfd-forward").click()
     assert browser.execute_script(f"return {played}") == pytest.approx(start + 0.5, abs=0.05)
+    # Loop ticked (as it starts): played from near its end, the motion starts over and plays on.
+    end = float(browser.execute_script("return viewer.animator.duration"))
+    near_end = "return [viewer.animator.actions.map(a => a.time).reduce((t, u) => Math.max(t, u), 0)," \
+               " document.getElementById('lfd-play').textContent]"
+    bar_element = browser.find_element("id", "lfd-bar")
+    ActionChains(browser).move_to_element_with_offset(bar_element, int(bar / 2) - 3, 0).click().perform()
+    browser.find_element("id", "lfd-play").click()  # play
+    until(lambda: browser.execute_script(near_end)[0] < 1.0, "started over", timeout=30)
+    assert browser.execute_script(near_end)[1] == "pause"
     browser.find_element("id", "lfd-loop").click()  # loop off: each action plays once
     assert browser.execute_script("return viewer.animator.actions.every(a => a.loop === 2200)")
+    ActionChains(browser).move_to_element_with_offset(bar_element, int(bar / 2) - 3, 0).click().perform()
+    # Played out, meshcat goes back to the start and stops; play plays it again.
+    until(lambda: browser.execute_script(near_end) == [0, "play"], "played out", timeout=30)
+    browser.find_element("id", "lfd-play").click()
+    until(lambda: 0 < browser.execute_script(near_end)[0] < end - 1.0, "played again", timeout=30)
+    assert browser.execute_script(near_end)[1] == "pause"
 
 
 def test_the_report_opens_with_the_summary_and_what_was_executed(browser, plan_folder, tmp_path):

@@ -264,9 +264,12 @@ def _overlay(title: str, phases: list, legend: list, *, end_time: float, segment
       document.getElementById("lfd-timeline").textContent = "t = " + t.toFixed(1) + " s: " + phase[2];
       document.getElementById("lfd-clock").textContent = t.toFixed(1) + " / " + end.toFixed(1) + " s";
       document.getElementById("lfd-cursor").style.left = (100 * Math.min(t, end) / end) + "%";
+      document.getElementById("lfd-play").textContent = playing() ? "pause" : "play";
+    }}
+    function playing() {{  // what the play button shows and what a click on it toggles
       const a = animator();
-      const finished = a && a.actions.length && a.actions.every(action => action.paused || !action.isRunning());
-      document.getElementById("lfd-play").textContent = a && a.playing && !finished ? "pause" : "play";
+      if (!a || !a.playing || !a.actions.length) {{ return false; }}
+      return !a.actions.every(action => action.paused || !action.isRunning());
     }}
     function setLoop(on) {{
       const a = animator();
@@ -285,7 +288,7 @@ def _overlay(title: str, phases: list, legend: list, *, end_time: float, segment
     document.getElementById("lfd-play").addEventListener("click", () => {{
       const a = animator();
       if (!a) {{ return; }}
-      if (a.playing && document.getElementById("lfd-play").textContent === "pause") {{ a.pause(); }}
+      if (playing()) {{ a.pause(); }}
       else {{
         if (now() >= end - 1e-3) {{ seek(0); }}
         a.actions.forEach(action => {{ action.paused = false; }});
@@ -299,6 +302,12 @@ def _overlay(title: str, phases: list, legend: list, *, end_time: float, segment
       if (viewer.animator && viewer.animator.folder) {{ viewer.animator.folder.open(); }}
     }}
     openControls();
+    function loopAsTicked() {{  // meshcat plays a recording once; the box starts ticked
+      const a = animator();
+      if (!a || !a.actions.length) {{ return setTimeout(loopAsTicked, 200); }}
+      setLoop(document.getElementById("lfd-loop").checked);
+    }}
+    loopAsTicked();
     setInterval(show, 100);
   }})();
 </script>"""
