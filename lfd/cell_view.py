@@ -84,7 +84,9 @@ class CellView:
         self.part_colours = dict(part_colours)
         self.obstacles = dict(obstacles)
         words = [*self.part_colours, *(f"{n} (obstacle)" for n in self.obstacles)]
-        self._cards = _cards(Path(tempfile.mkdtemp(prefix="lfd_labels_")), [(w, _CARD) for w in words])
+        # Meshcat reads a card's files whenever it is sent again; they go with the view.
+        self._card_folder = tempfile.TemporaryDirectory(prefix="lfd_labels_")
+        self._cards = _cards(Path(self._card_folder.name), [(w, _CARD) for w in words])
         self._shown: set[str] = set()  # names whose card is in meshcat now
         self._poses: dict[str, RigidTransform] = {}  # meshcat path -> the card's pose there
         self._drawn = "/drake/visualizer"  # where meshcat has the cell's geometry

@@ -2,6 +2,7 @@
 a pause, the rate the page shows, the names and colours, the words after a Stop."""
 
 import time
+from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -100,3 +101,24 @@ def test_after_a_pause_the_paced_simulation_goes_on_at_its_rate_rather_than_raci
     start = time.perf_counter()
     assert executor.advance_to(1.3)
     assert time.perf_counter() - start >= 0.9  # one simulated second took a wall second, not none
+
+
+def test_the_name_cards_go_with_the_view_that_drew_them(tmp_path):
+    """A station open all day makes a view per run: each view's card files are its own,
+    in a temporary folder that goes once the view does."""
+    import gc
+
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from lfd.cell_view import CellView
+
+    meshcat = Meshcat(MeshcatParams(host="localhost", port=None))
+    view = CellView(meshcat, {"top_part": (0.8, 0.2, 0.2, 1.0)},
+                    {"tool_case": PartPlace(x_m=0.5, y_m=0.1, z_m=0.05, yaw_deg=0.0)})
+    folder = Path(view._card_folder.name)
+    assert sorted(p.name for p in folder.iterdir()) == ["card_0.obj", "card_1.obj", "lfd_labels.mtl", "lfd_labels.png"]
+    view.decorate({"top_part": PartPlace(x_m=0.4, y_m=0.0, z_m=0.1, yaw_deg=0.0)})
+    assert meshcat.HasPath("/lfd_labels/top_part") and meshcat.HasPath("/lfd_labels/tool_case__obstacle_")
+    del view
+    gc.collect()
+    assert not folder.exists()
