@@ -189,3 +189,40 @@ def test_verification_refuses_a_plan_whose_double_cup_would_miss_the_part(defaul
                              obstacles=plan.scene.obstacles, kinematics=plan.scene.kinematics)
         kinds[gripper] = {v.kind for v in again.subtasks[0].verdict.violations}
     assert "no seal" not in kinds["suction_cup"] and "no seal" in kinds["double_cup"], kinds
+
+
+@pytest.mark.parametrize("gripper", sorted(GRIPPERS))
+def test_the_envelope_adaptation_keeps_clear_holds_every_collision_shape_of_the_gripper(gripper):
+    """Adaptation keeps the gripper's envelope (a box above the TCP) clear of the tools;
+    verification checks its collision shapes. A shape outside the box is one adaptation
+    would steer into a tool and verification refuse."""
+    from pydrake.geometry import Box, Cylinder
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    from models import resolve
+
+    spec = GRIPPERS[gripper]
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    Parser(plant).AddModels(str(resolve(spec.model)))
+    plant.Finalize()
+    inspector = scene_graph.model_inspector()
+    body = plant.GetBodyByName("gripper_body")
+    X_BT = plant.GetFrameByName("tcp").GetFixedPoseInBodyFrame()
+    length, width, height = spec.envelope
+    shapes = plant.GetCollisionGeometriesForBody(body)
+    assert shapes
+    for geometry in shapes:
+        shape, X_BG = inspector.GetShape(geometry), inspector.GetPoseInFrame(geometry)
+        if isinstance(shape, Cylinder):
+            r, h = shape.radius(), shape.length()
+            corners = [np.array([x * r, y * r, z * h / 2]) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+        else:
+            assert isinstance(shape, Box), shape
+            corners = [np.array([x, y, z]) * shape.size() / 2 for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+        for corner in corners:
+            p_T = X_BT.inverse() @ X_BG @ corner  # in the TCP frame: z out of the cups, the envelope above (z < 0)
+            assert abs(p_T[0]) <= length / 2 + 1e-9 and abs(p_T[1]) <= width / 2 + 1e-9, (inspector.GetName(geometry), p_T)
+            assert -height - 1e-9 <= p_T[2] <= 1e-9, (inspector.GetName(geometry), p_T)

@@ -18,7 +18,7 @@ DOUBLE_CUP = Gripper(
     holding_force=44.0,
     # The bar (60 x 24 mm) lies inside the 90 mm tool body's circle: the same box as the
     # single cup's, 12 cm up to the flange.
-    envelope=(0.06, 0.06, 0.12),
+    envelope=(0.09, 0.09, 0.12),
     # Two cups in a row seal alike only turned by a half turn.
     spins=(0.0, math.pi, -math.pi),
     description="two 20 mm vacuum cups 28 mm apart",

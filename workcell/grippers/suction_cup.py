@@ -15,8 +15,8 @@ SUCTION_CUP = Gripper(
     model="package://lfd_models/suction_gripper/suction_gripper.urdf",
     cups=(Cup(0.0, 0.0, CUP_RADIUS),),
     holding_force=88.0,
-    # The 40 mm cup and the 90 mm body as a box 12 cm up to the flange.
-    envelope=(0.06, 0.06, 0.12),
+    # The 40 mm cup and the 90 mm body (its collision cylinder) as a box 12 cm up to the flange.
+    envelope=(0.09, 0.09, 0.12),
     # A round cup seals alike at any turn: quarter and half turns are tried.
     spins=(0.0, math.pi / 2, -math.pi / 2, math.pi, -math.pi),
     description="one round 40 mm vacuum cup",
