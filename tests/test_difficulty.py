@@ -98,6 +98,33 @@ def box(x, y, size, yaw=0.0, table_z=0.8, name="obstacle"):
     return SceneObject(name, (x, y, table_z + size[2] / 2), yaw, tuple(size))
 
 
+def test_no_tall_tool_stands_where_the_wrist_comes_down_onto_a_part_or_a_goal(default_scenario, learned_model):
+    """Hard scene 143 of seed 0 was drawn with a 30 cm tool 4.8 cm from a side part's goal:
+    the gripper's body and the wrist met it at the release on every branch of the arm. A
+    tall tool now keeps the wrist's room; a low one may still stand as close as 2.5 cm."""
+    from dataclasses import replace
+
+    from workcell.scenes import WRIST_ROOM, wrist_room_gap
+
+    assembly = default_scenario.assembly
+    station = build_station(default_scenario, cameras=False)
+    camera_xyz = station.plant.GetFrameByName("camera_optical").CalcPoseInWorld(
+        station.plant.CreateDefaultContext()).translation()
+    unruled = replace(DIFFICULTIES["hard"], wrist_room=None).scene(default_scenario, np.random.default_rng([0, 143]),
+                                                                   camera_xyz=camera_xyz)
+    assert wrist_room_gap(unruled, assembly) == pytest.approx(0.0478, abs=5e-4)
+    [job] = scene_jobs(default_scenario, learned_model.task, n_scenes=200, seed=0, difficulty="hard", only=[143])
+    assert wrist_room_gap(job.scenario, assembly) >= WRIST_ROOM
+    jobs = scene_jobs(default_scenario, learned_model.task, n_scenes=20, seed=0, difficulty="hard")
+    assert all(wrist_room_gap(j.scenario, assembly) >= WRIST_ROOM for j in jobs)
+    assert min(_obstacle_gap(j.scenario, assembly) for j in jobs if j.scenario.obstacles) < 0.03  # low tools close
+    # The crowded level draws until its rules hold: these scenes found none in 500 layouts.
+    crowded = scene_jobs(default_scenario, learned_model.task, n_scenes=100, seed=0, difficulty="cluttered",
+                         only=[24, 29])
+    assert all(wrist_room_gap(j.scenario, assembly) >= WRIST_ROOM and len(j.scenario.obstacles) >= 4
+               for j in crowded)
+
+
 def test_the_lift_clears_a_tall_box_by_the_safety_distance_not_by_its_height(learned_model, default_scenario,
                                                                              shoulders):
     parts, _ = _scene_objects(default_scenario)

@@ -33,7 +33,7 @@ from workcell.scenario import (
 )
 
 __all__ = ["random_scene", "obstacle_size", "shape_scene", "start_objects", "goal_footprints", "base_twin_turns",
-           "built_end_turn", "Difficulty",
+           "built_end_turn", "Difficulty", "wrist_room_gap", "WRIST_ROOM",
            "DIFFICULTIES", "SHAPES_SCENARIO"]
 
 # The product whose parts are a box, a cylinder and an L-bracket (see its catalogue).
@@ -71,6 +71,13 @@ class Difficulty:
         How many narrow passages a scene has: two tall tools standing either side of a
         carry path, parallel to it, ``passage_gap`` (m, a range) apart, ``passage_height``
         (m, a range) high; they count among ``obstacles``.
+    wrist_room : float or None
+        m: a tool that rises above a gripper coming down onto a part, or setting one down
+        at its goal, keeps this far from the cup's centre there (see :func:`wrist_room_gap`);
+        None: no such rule.
+    attempts : int
+        How many random layouts a scene may draw before one keeps every rule (a crowded
+        level draws many).
     """
 
     name: str
@@ -85,6 +92,8 @@ class Difficulty:
     passages: int = 0
     passage_gap: tuple = (0.14, 0.22)
     passage_height: tuple = (0.20, 0.35)
+    wrist_room: float | None = None
+    attempts: int = 500
 
     def scene(self, scenario: Scenario, rng, *, camera_xyz=None) -> Scenario:
         """A randomised scene of this level from ``scenario`` (:func:`random_scene`)."""
@@ -92,8 +101,15 @@ class Difficulty:
                             obstacles=self.obstacles, camera_xyz=camera_xyz,
                             obstacle_clearance=self.obstacle_clearance, obstacle_height=self.obstacle_height,
                             in_the_way=self.in_the_way, passages=self.passages, passage_gap=self.passage_gap,
-                            passage_height=self.passage_height)
+                            passage_height=self.passage_height, wrist_room=self.wrist_room,
+                            attempts=self.attempts)
 
+
+# A top-down suction grasp needs the column above the cup free from 2 cm over the cup face
+# (where the standard gripper's 90 mm body starts) up to the wrist: the body's 45 mm
+# radius, the 5 mm verification grows every obstacle by, and 5 mm of perception.
+WRIST_ROOM = 0.055
+GRIPPER_BODY_RISE = 0.02
 
 DIFFICULTIES = {
     # The paper's setting: parts moved and turned a little, low tools kept away.
@@ -103,12 +119,12 @@ DIFFICULTIES = {
     # paths, a tool close beside a part.
     "hard": Difficulty("hard", max_shift=0.15, max_turn_deg=180.0, obstacles=(0, 3),
                        obstacle_height=(0.02, 0.30), obstacle_clearance=0.025, in_the_way=0.5,
-                       every_order=True),
+                       every_order=True, wrist_room=WRIST_ROOM),
     # A bench at the end of a shift: four to six tools up to 35 cm high, half of them in
     # the carry paths, one pair of tall ones making a narrow passage a part must go through.
     "cluttered": Difficulty("cluttered", max_shift=0.15, max_turn_deg=180.0, obstacles=(4, 6),
                             obstacle_height=(0.02, 0.35), obstacle_clearance=0.025, in_the_way=0.5,
-                            every_order=True, passages=1),
+                            every_order=True, passages=1, wrist_room=WRIST_ROOM, attempts=5000),
 }
 
 
@@ -127,7 +143,7 @@ def random_scene(scenario: Scenario, rng, *, max_shift: float = 0.10, max_turn_d
                  obstacles: tuple = (0, 2), camera_xyz=None, attempts: int = 500,
                  obstacle_clearance: float | None = None, obstacle_height: tuple = (0.03, 0.12),
                  in_the_way: float = 0.0, passages: int = 0, passage_gap: tuple = (0.14, 0.22),
-                 passage_height: tuple = (0.20, 0.35)) -> Scenario:
+                 passage_height: tuple = (0.20, 0.35), wrist_room: float | None = None) -> Scenario:
     """The scenario with every part moved up to ``max_shift`` (m) and turned up to
     ``max_turn_deg``, and between ``obstacles[0]`` and ``obstacles[1]`` boxes added,
     ``obstacle_height`` (m) high.
@@ -139,7 +155,11 @@ def random_scene(scenario: Scenario, rng, *, max_shift: float = 0.10, max_turn_d
     ``in_the_way`` > 0, that share of the obstacles stands across a carry path: centred
     on the line from a part to where it goes (see :class:`Difficulty`). ``passages``
     pairs of tall tools (``passage_height``, m) stand either side of a carry path,
-    ``passage_gap`` (m) apart, and count among the obstacles.
+    ``passage_gap`` (m) apart, and count among the obstacles. With ``wrist_room`` (m), a
+    tool that rises into the gripper's body over a part or a goal keeps that far from the
+    cup's centre there (:func:`wrist_room_gap`): a tool 2.5 cm from a 4 cm part and taller
+    than it by the body's rise stands where the wrist must come down, and no top-down
+    grasp could reach the part.
     """
     assembly = scenario.assembly
     part_sizes = [spec.size for spec in assembly.parts.values()]
@@ -173,6 +193,8 @@ def random_scene(scenario: Scenario, rng, *, max_shift: float = 0.10, max_turn_d
         if _min_gap(candidate, assembly) < 0.02:
             continue
         if obstacle_clearance is not None and _obstacle_gap(candidate, assembly) < obstacle_clearance:
+            continue
+        if wrist_room is not None and wrist_room_gap(candidate, assembly) < wrist_room:
             continue
         if camera_xyz is None or _parts_visible(candidate, assembly, np.asarray(camera_xyz, float)):
             return candidate
@@ -346,6 +368,36 @@ def _obstacle_gap(scenario: Scenario, assembly) -> float:
         keep_off += list(goal_footprints(scenario.parts, assembly, turn).values())
     return min((_footprint_gap(footprint_corners(o.pose.xy, o.pose.yaw_deg, o.size), f)
                 for o in scenario.obstacles for f in keep_off), default=math.inf)
+
+
+def wrist_room_gap(scenario: Scenario, assembly, rise: float = GRIPPER_BODY_RISE) -> float:
+    """m: the smallest horizontal distance from a cup's centre, over a part where it lies
+    or over a goal (around the base at either of its ends), to a tool whose top is above
+    ``rise`` over the cup face there (the part's top): how much room the gripper's body
+    and the wrist have coming down. inf when no tool rises so high."""
+    gaps = [math.inf]
+    places = [(np.asarray(p.xy, float), assembly.parts[n].size[2]) for n, p in scenario.parts.items()]
+    base_half = assembly.parts[assembly.base].size[2] / 2
+    for turn in base_twin_turns(assembly):
+        for name, corners in goal_footprints(scenario.parts, assembly, turn).items():
+            top = base_half + float(assembly.goal[name].translation()[2]) + assembly.parts[name].size[2] / 2
+            places.append((np.mean(corners, axis=0)[:2], top))
+    for o in scenario.obstacles:
+        footprint = footprint_corners(o.pose.xy, o.pose.yaw_deg, o.size)
+        for centre, top in places:
+            if o.size[2] > top + rise:
+                gaps.append(_point_gap(centre, footprint))
+    return min(gaps)
+
+
+def _point_gap(p, F) -> float:
+    """Distance from the point ``p`` (2,) to the footprint ``F`` (4 corners); 0 inside it."""
+    F = np.asarray(F, float)[:, :2]
+    sides = [(F[(k + 1) % 4] - F[k], p - F[k]) for k in range(4)]
+    signs = [e[0] * d[1] - e[1] * d[0] for e, d in sides]
+    if all(v >= 0 for v in signs) or all(v <= 0 for v in signs):
+        return 0.0
+    return min(_segment_distance(p, F[k], F[(k + 1) % 4]) for k in range(4))
 
 
 def _min_gap(scenario: Scenario, assembly) -> float:
