@@ -88,6 +88,27 @@ def test_the_ik_puts_each_waypoint_on_the_path_by_the_closed_form(black, cell):
     assert numerical.numerical_solves > 0 and numerical.closed_form_solves == 0
 
 
+def test_a_pose_at_a_joint_limit_is_solved_a_little_inside_it(cell):
+    """A TCP pose whose exact joints put wrist 3 4 mrad short of its two turns (seed 1's
+    hard scene 44, where a carry's turn ends there): SNOPT's solution keeps 10 mrad from
+    the limit, within the path's orientation tolerance, so that the spline through it
+    does not swing past the limit, which verification refuses."""
+    from verify.path_ik import SOLVED_LIMIT_MARGIN_RAD, PoseSolver
+
+    kin = cell[1]["right"]
+    parameters = TrajectoryParameters()
+    q_exact = np.array([0.26, -1.08, 2.28, -2.76, -1.57, kin.upper[5] - 0.004])
+    solver = PoseSolver(kin, parameters)
+    q = solver.solve(kin.tcp_pose(q_exact), q_exact)
+    assert q is not None and solver.numerical_solves == 1  # the closed form is within 50 mrad of the limit
+    assert np.all(q <= np.asarray(kin.upper) - SOLVED_LIMIT_MARGIN_RAD + 1e-9)
+    assert q[5] == pytest.approx(kin.upper[5] - SOLVED_LIMIT_MARGIN_RAD, abs=1e-4)
+    X, target = kin.tcp_pose(q), kin.tcp_pose(q_exact)
+    assert np.abs(X.translation() - target.translation()).max() <= parameters.position_tolerance + 1e-7
+    angle = math.acos(min(1.0, (np.trace(X.rotation().matrix().T @ target.rotation().matrix()) - 1) / 2))
+    assert angle <= parameters.angle_tolerance + 1e-7
+
+
 def test_ik_follows_the_path_within_the_tolerances_and_the_limits(black, cell):
     _, kinematics = cell
     subtask, adapted, trajectory = black

@@ -23,9 +23,13 @@ from verify.trajectory_parameters import PlanningError, TrajectoryParameters
 from workcell.closed_form_ik import flange_pose, flange_solutions, nearest_solution
 from workcell.poses import pose_from_row
 
-__all__ = ["LIMIT_MARGIN_RAD", "PoseSolver", "joint_waypoints", "densified"]
+__all__ = ["LIMIT_MARGIN_RAD", "SOLVED_LIMIT_MARGIN_RAD", "PoseSolver", "joint_waypoints", "densified"]
 
 LIMIT_MARGIN_RAD = 0.05  # rad: a closed-form IK solution nearer a joint limit is solved by SNOPT instead
+# rad: what SNOPT's solutions keep from a joint limit. One on the limit itself (wrist 3 at
+# two turns, where a carry's turn ends) lets the spline through it overshoot the limit
+# by a few hundredths of a milliradian, which verification refuses.
+SOLVED_LIMIT_MARGIN_RAD = 0.01
 
 
 class PoseSolver:
@@ -34,8 +38,8 @@ class PoseSolver:
     waypoint would cost a fifth of the IK's time).
 
     The program, per solve: the TCP position within ``position_tolerance`` (each axis)
-    and its orientation within ``angle_tolerance`` of the target, the joint limits, and
-    a quadratic cost pulling the joints towards a reference. The reference is the UR10's
+    and its orientation within ``angle_tolerance`` of the target, the joint limits (less
+    :data:`SOLVED_LIMIT_MARGIN_RAD`), and a quadratic cost pulling the joints towards a reference. The reference is the UR10's
     closed-form solution of the target nearest to the seed (:mod:`workcell.closed_form_ik`,
     the same branch as the seed): that solution is the program's optimum (the cost is
     zero there), and once Drake's evaluators of the program's constraints find it
@@ -57,6 +61,8 @@ class PoseSolver:
         self._orientation = self._ik.AddOrientationConstraint(kinematics.tcp, RotationMatrix(), plant.world_frame(),
                                                               RotationMatrix(), parameters.angle_tolerance)
         self._cost = self._ik.prog().AddQuadraticErrorCost(np.eye(6), np.zeros(6), self._ik.q())  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+        self._ik.prog().AddBoundingBoxConstraint(np.asarray(kinematics.lower) + SOLVED_LIMIT_MARGIN_RAD,  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+                                                 np.asarray(kinematics.upper) - SOLVED_LIMIT_MARGIN_RAD, self._ik.q())
         self._solver = MakeSolver(ChooseBestSolver(self._ik.prog()))  # what Solve() picks: SNOPT
         self._flange = _flange_map(kinematics)
         self.closed_form_solves = self.numerical_solves = 0
