@@ -41,7 +41,7 @@ from typing import Literal
 
 import numpy as np
 
-from lfd.clearance import UprightBox, box_distances, carried_boxes
+from lfd.clearance import UprightBox, box_distances, carried_boxes, cylinder_distances
 from lfd.learning import SubtaskModel
 from workcell.errors import UserError
 from workcell.grippers import SUCTION_CUP
@@ -111,6 +111,9 @@ class AdaptationParameters:
     gripper_envelope : tuple of 3 floats
         m, the gripper as a box (l, w, h) above the TCP
         (:attr:`workcell.grippers.Gripper.envelope`; the round cup's by default).
+    gripper_round : bool
+        The gripper's body is the upright cylinder of diameter ``l`` in that box
+        (:attr:`workcell.grippers.Gripper.round_body`): its clearance is the cylinder's.
     """
 
     close_threshold: tuple = (0.06, 0.06, 0.25)
@@ -124,6 +127,7 @@ class AdaptationParameters:
     lift: str = "clearance"
     part_margin: float = 0.005
     gripper_envelope: tuple = SUCTION_CUP.envelope
+    gripper_round: bool = SUCTION_CUP.round_body
 
     def __post_init__(self):
         if self.lift not in LIFT_RULES:
@@ -242,10 +246,12 @@ def _turn(original, current, parameters: AdaptationParameters, what: str) -> flo
 
 
 def path_clearance(path: np.ndarray, ee_on: int, ee_off: int, *, held_size, obstacles: list,
-                   held_yaw_offset: float = 0.0, envelope=SUCTION_CUP.envelope) -> np.ndarray:
+                   held_yaw_offset: float = 0.0, envelope=SUCTION_CUP.envelope,
+                   round_body: bool = SUCTION_CUP.round_body) -> np.ndarray:
     """Smallest distance per step of the gripper (its ``envelope``, a box (l, w, h) above
-    the TCP) and, between ``ee_on`` and ``ee_off``, the held part to any obstacle, shape
-    (n_steps,); inf without obstacles."""
+    the TCP, or with ``round_body`` the upright cylinder of diameter l in it) and, between
+    ``ee_on`` and ``ee_off``, the held part to any obstacle, shape (n_steps,); inf without
+    obstacles."""
     n = len(path)
     clearance = np.full(n, np.inf)
     if not obstacles:
@@ -255,7 +261,11 @@ def path_clearance(path: np.ndarray, ee_on: int, ee_off: int, *, held_size, obst
     gripper, part = carried_boxes(path[:, 1:], held_size, carrying, held_yaw_offset, envelope=envelope)
     for obstacle in obstacles:
         box = UprightBox.of(obstacle)
-        clearance = np.minimum(clearance, box_distances(gripper, box))
+        if round_body:
+            reach = cylinder_distances(gripper.centres, float(envelope[0]) / 2, float(envelope[2]), box)
+        else:
+            reach = box_distances(gripper, box)
+        clearance = np.minimum(clearance, reach)
         if carrying.any():
             clearance[carrying] = np.minimum(clearance[carrying], box_distances(part, box))
     return clearance
@@ -463,25 +473,31 @@ def _clear_path(model: SubtaskModel, modified: np.ndarray, *, steps, targets: tu
     gmm, holds = model.gmm, model.holds
     ee_on, ee_off = targets
     carrying = None
+    heights = None
     for round_ in range(parameters.max_iterations + 1):
-        path = _straight_at_targets(_regress(gmm, modified, steps, holds), targets, parameters)
+        regressed = _regress(gmm, modified, steps, holds)
+        if heights is None:
+            heights = _straight_heights(regressed, targets, obstacles, parameters)
+        path = _straight_at_targets(regressed, targets, parameters, heights=heights)
         if shoulder is not None:
             # Pushed sideways, the path may meet an obstacle (a tall tool at the
             # cylinder's edge): the clearance is checked after the push.
-            path = _out_of_the_inner_cylinder(path, targets, np.asarray(shoulder), parameters)
+            path = _out_of_the_inner_cylinder(path, targets, np.asarray(shoulder), parameters, heights=heights)
         if carrying is None:
             carrying = (np.arange(len(path)) >= ee_on) & (np.arange(len(path)) < ee_off)
-            approach = _approaches(path, targets, parameters)
+            approach = _approaches(path, targets, parameters, heights=heights)
         # On the straight approaches the path cannot move: there an obstacle must keep the
         # part margin (one closer than the safety distance to the target itself was refused
         # as an obstacle on a target; verification checks the exact geometry).
         margin = np.where(approach, parameters.part_margin, parameters.safety_distance)
         clearance, deficit = _shortfall(path, ee_on, ee_off, held_size=held_size, held_yaw_offset=held_yaw_offset,
                                         carrying=carrying, boxes=obstacles, margin=margin,
-                                        envelope=parameters.gripper_envelope)
+                                        envelope=parameters.gripper_envelope,
+                                        round_body=parameters.gripper_round)
         _, part_deficit = _shortfall(path, ee_on, ee_off, held_size=held_size, held_yaw_offset=held_yaw_offset,
                                      carrying=carrying, boxes=parts, margin=parameters.part_margin,
-                                     envelope=parameters.gripper_envelope)
+                                     envelope=parameters.gripper_envelope,
+                                     round_body=parameters.gripper_round)
         deficit = np.maximum(deficit, np.where(approach, 0.0, part_deficit))
         short = deficit > 0
         if not short.any() or round_ == parameters.max_iterations:
@@ -509,13 +525,13 @@ def _clear_path(model: SubtaskModel, modified: np.ndarray, *, steps, targets: tu
 
 
 def _out_of_the_inner_cylinder(path: np.ndarray, targets, shoulder: np.ndarray,
-                               parameters: AdaptationParameters) -> np.ndarray:
+                               parameters: AdaptationParameters, *, heights: tuple | None = None) -> np.ndarray:
     """``path`` (n, 8) with every step nearer than ``inner_radius`` to the vertical axis
     through ``shoulder`` pushed out to it (sideways, height kept), but for the straight
     approaches to ``targets``."""
     offset = path[:, 1:3] - shoulder[:2]
     radius = np.linalg.norm(offset, axis=1)
-    inside = (radius < parameters.inner_radius) & ~_approaches(path, targets, parameters)
+    inside = (radius < parameters.inner_radius) & ~_approaches(path, targets, parameters, heights=heights)
     if not inside.any():
         return path
     path = path.copy()
@@ -523,12 +539,38 @@ def _out_of_the_inner_cylinder(path: np.ndarray, targets, shoulder: np.ndarray,
     return path
 
 
-def _approaches(path: np.ndarray, targets, parameters: AdaptationParameters) -> np.ndarray:
-    """Steps of the straight approaches: next to a target step and lower than
-    ``straight_height + straight_blend`` above it, shape (n_steps,) bool."""
-    inside = np.zeros(len(path), dtype=bool)
-    reach = parameters.straight_height + parameters.straight_blend
+def _straight_heights(path: np.ndarray, targets, obstacles: list, parameters: AdaptationParameters) -> tuple:
+    """m, per target step: how high above it the path comes straight down onto it (goes
+    straight up from it): ``straight_height``, or, where a tool within the gripper's
+    reach of the target rises higher than that, up to the part margin over the tool's top.
+    Beside a tall tool the gripper cannot come in aslant without passing through it; it
+    comes over the target above the tool (where the lift puts it) and down from there,
+    keeping the part margin from the tool, as on any straight approach."""
+    length, width, _ = parameters.gripper_envelope
+    beside = (length / 2 if parameters.gripper_round else 0.5 * math.hypot(length, width)) + parameters.safety_distance
+    heights = []
     for target in targets:
+        xyz, height = path[target, 1:4], parameters.straight_height
+        for obstacle in obstacles:
+            local = upright_pose(obstacle).inverse() @ xyz
+            half = np.asarray(obstacle.size) / 2
+            gap = math.hypot(max(abs(local[0]) - half[0], 0.0), max(abs(local[1]) - half[1], 0.0))
+            rise = obstacle.position[2] + half[2] + parameters.part_margin - xyz[2]
+            if gap < beside and rise > height:
+                height = rise
+        heights.append(height)
+    return tuple(heights)
+
+
+def _approaches(path: np.ndarray, targets, parameters: AdaptationParameters, *,
+                heights: tuple | None = None) -> np.ndarray:
+    """Steps of the straight approaches: next to a target step and lower than its
+    straight height (``heights``, one per target; ``straight_height`` by default) plus
+    ``straight_blend`` above it, shape (n_steps,) bool."""
+    inside = np.zeros(len(path), dtype=bool)
+    heights = heights or (parameters.straight_height,) * len(targets)
+    for target, height in zip(targets, heights):
+        reach = height + parameters.straight_blend
         inside[target] = True
         for direction in (-1, 1):
             i = target + direction
@@ -539,7 +581,7 @@ def _approaches(path: np.ndarray, targets, parameters: AdaptationParameters) -> 
 
 
 def _shortfall(path, ee_on: int, ee_off: int, *, held_size, held_yaw_offset: float, carrying, boxes: list,
-               margin, envelope) -> tuple:
+               margin, envelope, round_body: bool) -> tuple:
     """(clearance (n_steps,), deficit (n_steps,)): the distance of gripper and held part to
     ``boxes`` per step, and how much the path must rise where it is closer than
     ``margin`` (m, one or per step): by the shortfall, and at least over the top of the
@@ -548,7 +590,7 @@ def _shortfall(path, ee_on: int, ee_off: int, *, held_size, held_yaw_offset: flo
     reach_below = np.where(carrying, held_size[2], 0.0)
     for box in boxes:
         one = path_clearance(path, ee_on, ee_off, held_size=held_size, obstacles=[box], held_yaw_offset=held_yaw_offset,
-                             envelope=envelope)
+                             envelope=envelope, round_body=round_body)
         close = one < margin
         over = box.position[2] + box.size[2] / 2 + margin + reach_below - path[:, 3]
         deficit = np.where(close, np.maximum(deficit, np.maximum(margin - one, over)), deficit)
@@ -556,17 +598,21 @@ def _shortfall(path, ee_on: int, ee_off: int, *, held_size, held_yaw_offset: flo
     return clearance, deficit
 
 
-def _straight_at_targets(path: np.ndarray, targets, parameters: AdaptationParameters) -> np.ndarray:
+def _straight_at_targets(path: np.ndarray, targets, parameters: AdaptationParameters, *,
+                         heights: tuple | None = None) -> np.ndarray:
     """``path`` (n, 8) with its x, y pulled over each target step's where it is lower than
-    ``straight_height`` above it (fully) or up to ``straight_blend`` higher (smoothly)."""
+    its straight height (``heights``, one per target, :func:`_straight_heights`;
+    ``straight_height`` by default) above it (fully) or up to ``straight_blend`` higher
+    (smoothly)."""
     path = path.copy()
-    reach = parameters.straight_height + parameters.straight_blend
-    for target in targets:
+    heights = heights or (parameters.straight_height,) * len(targets)
+    for target, height in zip(targets, heights):
+        reach = height + parameters.straight_blend
         xy, z = path[target, 1:3].copy(), path[target, 3]
         for direction in (-1, 1):
             i = target + direction
             while 0 <= i < len(path) and path[i, 3] - z < reach:
-                u = np.clip((path[i, 3] - z - parameters.straight_height) / parameters.straight_blend, 0.0, 1.0)
+                u = np.clip((path[i, 3] - z - height) / parameters.straight_blend, 0.0, 1.0)
                 w = u * u * (3 - 2 * u)  # 0 near the target, 1 above the blend
                 path[i, 1:3] = w * path[i, 1:3] + (1 - w) * xy
                 i += direction

@@ -17,7 +17,7 @@ import numpy as np
 from workcell.grippers import SUCTION_CUP
 from workcell.poses import tcp_yaw
 
-__all__ = ["UprightBox", "box_distances", "carried_boxes"]
+__all__ = ["UprightBox", "box_distances", "cylinder_distances", "carried_boxes"]
 
 
 @dataclass(frozen=True)
@@ -76,6 +76,18 @@ def box_distances(a: UprightBox, b: UprightBox) -> np.ndarray:
     size_a = np.broadcast_to(np.asarray(a.size, dtype=float), (n, 3))
     size_b = np.broadcast_to(np.asarray(b.size, dtype=float), (n, 3))
     gap = np.maximum(np.abs(a.centres[:, 2] - b.centres[:, 2]) - (size_a[:, 2] + size_b[:, 2]) / 2, 0.0)
+    return np.hypot(d_xy, gap)
+
+
+def cylinder_distances(centres: np.ndarray, radius: float, height: float, b: UprightBox) -> np.ndarray:
+    """Distance of upright cylinders (centres (n, 3), one ``radius`` and ``height``) to the
+    box ``b`` (one), shape (n,): exact, as for boxes, with the disc's distance to the
+    rectangle its centre's less the radius."""
+    centres = np.asarray(centres, dtype=float)
+    one = UprightBox(np.repeat(b.centres, len(centres), 0), np.repeat(b.yaws, len(centres)), b.size)
+    d_xy = np.maximum(_points_to_rectangle(centres[:, None, :2], one)[:, 0] - radius, 0.0)
+    size_b = np.broadcast_to(np.asarray(b.size, dtype=float), (len(centres), 3))
+    gap = np.maximum(np.abs(centres[:, 2] - one.centres[:, 2]) - (height + size_b[:, 2]) / 2, 0.0)
     return np.hypot(d_xy, gap)
 
 

@@ -331,7 +331,8 @@ class OnlinePhase:
     def adaptation_parameters(self) -> AdaptationParameters:
         """The adaptation's thresholds (``adaptation``, or the defaults) with the scene's
         gripper as its envelope."""
-        return replace(self.adaptation or AdaptationParameters(), gripper_envelope=self.scenario.gripper.envelope)
+        return replace(self.adaptation or AdaptationParameters(), gripper_envelope=self.scenario.gripper.envelope,
+                       gripper_round=self.scenario.gripper.round_body)
 
     def perceive(self) -> PerceivedScene:
         """Take the head camera's picture (median of ``frames`` depth frames), or the

@@ -106,3 +106,20 @@ def test_on_the_changed_scene_no_reported_minimum_is_a_self_pair(learned_model, 
                                       "right_side_part", "obstacle_0"}, (s.key, closest)
         # The arm's own clearance is reported apart and is not the 4.9 mm of the filtered pair.
         assert s.verdict.min_self_clearance_m > 0.006
+
+
+def test_a_round_gripper_keeps_its_cylinder_clear_not_its_boxs_corners():
+    """The round cup's body is a 90 mm cylinder: beside a tool on its diagonal it is as
+    far from it as the cylinder is, not as near as the corners of the box round it."""
+    from lfd.clearance import UprightBox, box_distances, cylinder_distances
+
+    tool = UprightBox(np.array([[0.0, 0.0, 0.1]]), np.array([0.0]), np.array([0.10, 0.10, 0.20]))
+    # A cylinder of radius 45 mm, 12 cm high, its axis 70 mm beyond the tool's corner on the diagonal.
+    axis = np.array([[0.05 + 0.07 / math.sqrt(2), 0.05 + 0.07 / math.sqrt(2), 0.06]])
+    assert cylinder_distances(axis, 0.045, 0.12, tool)[0] == pytest.approx(0.025, abs=1e-12)
+    box = UprightBox(axis, np.array([0.0]), np.array([0.09, 0.09, 0.12]))
+    assert box_distances(box, tool)[0] == pytest.approx(0.07 - 0.045 * math.sqrt(2), abs=1e-12)  # the corner: nearer
+    above = axis + [0.0, 0.0, 0.25]  # its bottom 5 cm over the tool's top, beside it by 25 mm
+    assert cylinder_distances(above, 0.045, 0.12, tool)[0] == pytest.approx(math.hypot(0.025, 0.05), abs=1e-12)
+    inside = np.array([[0.02, 0.0, 0.06]])
+    assert cylinder_distances(inside, 0.045, 0.12, tool)[0] == 0.0

@@ -226,3 +226,7 @@ def test_the_envelope_adaptation_keeps_clear_holds_every_collision_shape_of_the_
             p_T = X_BT.inverse() @ X_BG @ corner  # in the TCP frame: z out of the cups, the envelope above (z < 0)
             assert abs(p_T[0]) <= length / 2 + 1e-9 and abs(p_T[1]) <= width / 2 + 1e-9, (inspector.GetName(geometry), p_T)
             assert -height - 1e-9 <= p_T[2] <= 1e-9, (inspector.GetName(geometry), p_T)
+            if spec.round_body:  # inside the upright cylinder adaptation keeps clear
+                centre = X_BT.inverse() @ X_BG.translation()
+                reach = math.hypot(*centre[:2]) + (r if isinstance(shape, Cylinder) else math.hypot(*p_T[:2] - centre[:2]))
+                assert reach <= length / 2 + 1e-9, (inspector.GetName(geometry), reach)

@@ -19,6 +19,7 @@ DOUBLE_CUP = Gripper(
     # The bar (60 x 24 mm) lies inside the 90 mm tool body's circle: the same box as the
     # single cup's, 12 cm up to the flange.
     envelope=(0.09, 0.09, 0.12),
+    round_body=True,
     # Two cups in a row seal alike only turned by a half turn.
     spins=(0.0, math.pi, -math.pi),
     description="two 20 mm vacuum cups 28 mm apart",

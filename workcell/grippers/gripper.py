@@ -7,7 +7,8 @@ facts the rest of lfd reads off a :class:`Gripper`:
 - the simulator's seal rule (:mod:`workcell.suction`): every cup lies on the face it
   seals on, and all together hold ``holding_force``;
 - the scenario's check that every part has a face the gripper seals on (:meth:`fits_on`);
-- adaptation's clearance box around the gripper (``envelope``, :mod:`lfd.clearance`);
+- adaptation's clearance envelope around the gripper (``envelope``, a box, or the
+  upright cylinder in it for a round body: ``round_body``; :mod:`lfd.clearance`);
 - the planner's spins about the cup axis that carry a held part as before (``spins``,
   :mod:`verify.trajectory`): any turn for a round cup, half turns for two cups in a row.
 
@@ -54,6 +55,9 @@ class Gripper:
     envelope : tuple of 3 floats
         (length along the TCP's x, width along its y, height up to the flange), m: the
         box above the TCP that adaptation keeps clear of obstacles.
+    round_body : bool
+        The gripper's body lies in the cylinder of diameter ``envelope[0]`` about the cup
+        axis inside that box: adaptation keeps the cylinder clear, not the box's corners.
     spins : tuple of float
         Turns about the cup axis (rad) that seal the same way: the planner tries them in
         turn when the wrist cannot follow a path (the first must be 0).
@@ -66,6 +70,7 @@ class Gripper:
     cups: tuple[Cup, ...]
     holding_force: float
     envelope: tuple[float, float, float]
+    round_body: bool = False
     spins: tuple[float, ...]
     description: str
 

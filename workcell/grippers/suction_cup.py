@@ -17,6 +17,7 @@ SUCTION_CUP = Gripper(
     holding_force=88.0,
     # The 40 mm cup and the 90 mm body (its collision cylinder) as a box 12 cm up to the flange.
     envelope=(0.09, 0.09, 0.12),
+    round_body=True,
     # A round cup seals alike at any turn: quarter and half turns are tried.
     spins=(0.0, math.pi / 2, -math.pi / 2, math.pi, -math.pi),
     description="one round 40 mm vacuum cup",
