@@ -29,8 +29,9 @@ def _objects(scenario):
 
 
 def _tower_beside_the_carry(model, parts):
-    """A tower beside the top part's carry, where the gripper and the held part pass 2.5 cm
-    from it (the adaptation's own check: both as boxes)."""
+    """A tower beside the top part's carry, where the gripper and the held part pass 2 cm
+    from it, the safety distance (the adaptation's own check: the part as a box, the
+    gripper as its cylinder)."""
     subtask = model.task.subtask("left_1")
     adapted = adapt_subtask(model["left_1"], subtask, parts, obstacles=[])
     carry = adapted.path[adapted.ee_on: adapted.ee_off]
@@ -43,7 +44,7 @@ def _tower_beside_the_carry(model, parts):
         tower = SceneObject("tower", (xy[0], xy[1], 0.8 + TOWER[2] / 2), math.atan2(along[1], along[0]), TOWER)
         gap = float(path_clearance(adapted.path, adapted.ee_on, adapted.ee_off, held_size=parts["top_part"].size,
                                    obstacles=[tower]).min())
-        if gap >= 0.025:
+        if gap >= 0.02:
             return tower, gap
     raise AssertionError("no place for the tower")
 
