@@ -98,13 +98,13 @@ def box(x, y, size, yaw=0.0, table_z=0.8, name="obstacle"):
     return SceneObject(name, (x, y, table_z + size[2] / 2), yaw, tuple(size))
 
 
-def test_no_tall_tool_stands_where_the_wrist_comes_down_onto_a_part_or_a_goal(default_scenario, learned_model):
+def test_no_tall_tool_stands_where_the_wrist_comes_down_and_no_part_lies_where_another_goes(default_scenario, learned_model):
     """Hard scene 143 of seed 0 was drawn with a 30 cm tool 4.8 cm from a side part's goal:
     the gripper's body and the wrist met it at the release on every branch of the arm. A
     tall tool now keeps the wrist's room; a low one may still stand as close as 2.5 cm."""
     from dataclasses import replace
 
-    from workcell.scenes import WRIST_ROOM, wrist_room_gap
+    from workcell.scenes import WRIST_ROOM, _part_goal_gap, wrist_room_gap
 
     assembly = default_scenario.assembly
     station = build_station(default_scenario, cameras=False)
@@ -117,7 +117,15 @@ def test_no_tall_tool_stands_where_the_wrist_comes_down_onto_a_part_or_a_goal(de
     assert wrist_room_gap(job.scenario, assembly) >= WRIST_ROOM
     jobs = scene_jobs(default_scenario, learned_model.task, n_scenes=20, seed=0, difficulty="hard")
     assert all(wrist_room_gap(j.scenario, assembly) >= WRIST_ROOM for j in jobs)
+    assert all(_part_goal_gap(j.scenario, assembly) >= 0.02 for j in jobs)
     assert min(_obstacle_gap(j.scenario, assembly) for j in jobs if j.scenario.obstacles) < 0.03  # low tools close
+    # Seed 1's scene 81 left the top part lying on the black part's goal, which its order
+    # fills first: the held black part met it as it went down. It is drawn again.
+    unruled = replace(DIFFICULTIES["hard"], part_goal_gap=None).scene(default_scenario, np.random.default_rng([1, 81]),
+                                                                      camera_xyz=camera_xyz)
+    assert _part_goal_gap(unruled, assembly) == 0.0
+    [job] = scene_jobs(default_scenario, learned_model.task, n_scenes=200, seed=1, difficulty="hard", only=[81])
+    assert _part_goal_gap(job.scenario, assembly) >= 0.02
     # The crowded level draws until its rules hold: these scenes found none in 500 layouts.
     crowded = scene_jobs(default_scenario, learned_model.task, n_scenes=100, seed=0, difficulty="cluttered",
                          only=[24, 29])

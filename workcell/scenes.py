@@ -41,6 +41,7 @@ SHAPES_SCENARIO = MODELS_DIR / "scenarios" / "mesh_parts.yaml"
 
 # Tools a person may leave on the table: sizes (m) that are no part of the assembly.
 _MIN_DIFFERENCE = 0.015  # an obstacle differs from every part by this much in some size
+_OBJECT_GAP = 0.02  # m: objects on the table keep this far apart
 
 
 @dataclass(frozen=True)
@@ -78,6 +79,8 @@ class Difficulty:
     attempts : int
         How many random layouts a scene may draw before one keeps every rule (a crowded
         level draws many).
+    part_goal_gap : float or None
+        m: a part waiting on the table keeps this far from where another part goes.
     """
 
     name: str
@@ -94,6 +97,7 @@ class Difficulty:
     passage_height: tuple = (0.20, 0.35)
     wrist_room: float | None = None
     attempts: int = 500
+    part_goal_gap: float | None = _OBJECT_GAP
 
     def scene(self, scenario: Scenario, rng, *, camera_xyz=None) -> Scenario:
         """A randomised scene of this level from ``scenario`` (:func:`random_scene`)."""
@@ -102,7 +106,7 @@ class Difficulty:
                             obstacle_clearance=self.obstacle_clearance, obstacle_height=self.obstacle_height,
                             in_the_way=self.in_the_way, passages=self.passages, passage_gap=self.passage_gap,
                             passage_height=self.passage_height, wrist_room=self.wrist_room,
-                            attempts=self.attempts)
+                            attempts=self.attempts, part_goal_gap=self.part_goal_gap)
 
 
 # A top-down suction grasp needs the column above the cup free from 2 cm over the cup face
@@ -143,7 +147,8 @@ def random_scene(scenario: Scenario, rng, *, max_shift: float = 0.10, max_turn_d
                  obstacles: tuple = (0, 2), camera_xyz=None, attempts: int = 500,
                  obstacle_clearance: float | None = None, obstacle_height: tuple = (0.03, 0.12),
                  in_the_way: float = 0.0, passages: int = 0, passage_gap: tuple = (0.14, 0.22),
-                 passage_height: tuple = (0.20, 0.35), wrist_room: float | None = None) -> Scenario:
+                 passage_height: tuple = (0.20, 0.35), wrist_room: float | None = None,
+                 part_goal_gap: float | None = None) -> Scenario:
     """The scenario with every part moved up to ``max_shift`` (m) and turned up to
     ``max_turn_deg``, and between ``obstacles[0]`` and ``obstacles[1]`` boxes added,
     ``obstacle_height`` (m) high.
@@ -152,6 +157,8 @@ def random_scene(scenario: Scenario, rng, *, max_shift: float = 0.10, max_turn_d
     of a part's top face from the camera. With ``obstacle_clearance`` (m), no obstacle
     comes closer than that to a part or to where the assembled parts will stand around
     the moved base part (the paper's premise: no obstacle on a target). With
+    ``part_goal_gap`` (m), no part lies nearer than that to where another goes (it would
+    be an obstacle on that target for an order that places the other first). With
     ``in_the_way`` > 0, that share of the obstacles stands across a carry path: centred
     on the line from a part to where it goes (see :class:`Difficulty`). ``passages``
     pairs of tall tools (``passage_height``, m) stand either side of a carry path,
@@ -190,9 +197,11 @@ def random_scene(scenario: Scenario, rng, *, max_shift: float = 0.10, max_turn_d
             check_placement(candidate, assembly)
         except ScenarioError:
             continue
-        if _min_gap(candidate, assembly) < 0.02:
+        if _min_gap(candidate, assembly) < _OBJECT_GAP:
             continue
         if obstacle_clearance is not None and _obstacle_gap(candidate, assembly) < obstacle_clearance:
+            continue
+        if part_goal_gap is not None and _part_goal_gap(candidate, assembly) < part_goal_gap:
             continue
         if wrist_room is not None and wrist_room_gap(candidate, assembly) < wrist_room:
             continue
@@ -398,6 +407,21 @@ def _point_gap(p, F) -> float:
     if all(v >= 0 for v in signs) or all(v <= 0 for v in signs):
         return 0.0
     return min(_segment_distance(p, F[k], F[(k + 1) % 4]) for k in range(4))
+
+
+def _part_goal_gap(scenario: Scenario, assembly) -> float:
+    """Smallest distance from a part waiting on the table to where another part goes
+    (around the base at either of its ends): a part lying on another's goal is an
+    obstacle on a target for every order that places the other first."""
+    gap = math.inf
+    for turn in base_twin_turns(assembly):
+        goals = goal_footprints(scenario.parts, assembly, turn)
+        for name, pose in scenario.parts.items():
+            if name == assembly.base:
+                continue
+            footprint = footprint_corners(pose.xy, pose.yaw_deg, assembly.parts[name].size)
+            gap = min([gap, *(_footprint_gap(footprint, goal) for other, goal in goals.items() if other != name)])
+    return gap
 
 
 def _min_gap(scenario: Scenario, assembly) -> float:
