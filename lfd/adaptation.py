@@ -562,6 +562,18 @@ def _straight_heights(path: np.ndarray, targets, obstacles: list, parameters: Ad
     return tuple(heights)
 
 
+def _zone_height(path: np.ndarray, target: int, direction: int, height: float,
+                 parameters: AdaptationParameters) -> float:
+    """m: the straight stretch's height on one side of ``target`` (``direction`` -1: the
+    way down onto it, 1: the way up from it): ``height``, where the path rises that high
+    (and the blend) above the target on that side, else ``straight_height``. A straight
+    stretch that reached the path's end would pull the arm's rest pose over the target."""
+    side = path[target::direction, 3]
+    if height > parameters.straight_height and side.max() - path[target, 3] < height + parameters.straight_blend:
+        return parameters.straight_height
+    return height
+
+
 def _approaches(path: np.ndarray, targets, parameters: AdaptationParameters, *,
                 heights: tuple | None = None) -> np.ndarray:
     """Steps of the straight approaches: next to a target step and lower than its
@@ -570,9 +582,9 @@ def _approaches(path: np.ndarray, targets, parameters: AdaptationParameters, *,
     inside = np.zeros(len(path), dtype=bool)
     heights = heights or (parameters.straight_height,) * len(targets)
     for target, height in zip(targets, heights):
-        reach = height + parameters.straight_blend
         inside[target] = True
         for direction in (-1, 1):
+            reach = _zone_height(path, target, direction, height, parameters) + parameters.straight_blend
             i = target + direction
             while 0 <= i < len(path) and path[i, 3] - path[target, 3] < reach:
                 inside[i] = True
@@ -606,10 +618,11 @@ def _straight_at_targets(path: np.ndarray, targets, parameters: AdaptationParame
     (smoothly)."""
     path = path.copy()
     heights = heights or (parameters.straight_height,) * len(targets)
-    for target, height in zip(targets, heights):
-        reach = height + parameters.straight_blend
+    for target, target_height in zip(targets, heights):
         xy, z = path[target, 1:3].copy(), path[target, 3]
         for direction in (-1, 1):
+            height = _zone_height(path, target, direction, target_height, parameters)
+            reach = height + parameters.straight_blend
             i = target + direction
             while 0 <= i < len(path) and path[i, 3] - z < reach:
                 u = np.clip((path[i, 3] - z - height) / parameters.straight_blend, 0.0, 1.0)

@@ -195,3 +195,24 @@ def test_cli_adapt(nine_demos, tmp_path, capsys):
     black = next(s for s in out["subtasks"] if s["key"] == "right_1")
     assert black["lifted_mm"] and black["clearance_m"] >= 0.02
     assert (tmp_path / "adaptation.html").read_text().count("<img") == 4
+
+
+def test_beside_a_tall_tool_the_path_comes_straight_down_from_above_it_but_never_from_its_rest_pose():
+    """The straight stretch over a target reaches over a tall tool beside it where the path
+    rises that high on that side; where it does not (a start at rest lower than the
+    tool), it keeps its 4 cm, and the rest pose stays where it is."""
+    from lfd.adaptation import AdaptationParameters, _straight_at_targets
+
+    parameters = AdaptationParameters()
+    n = 101
+    path = np.zeros((n, 8))
+    path[:, 0], path[:, 7] = np.arange(n), 1.0
+    path[:, 1] = np.linspace(0.3, 0.8, n)  # coming in along x onto the target at step 60
+    path[:, 3] = 0.86 + 0.30 * np.abs(np.arange(n) - 60) / 60  # 30 cm up at the start, at the end 12 cm
+    tall = 0.20  # the tool beside the target rises 20 cm over it
+    straight = _straight_at_targets(path, (60,), parameters, heights=(tall,))
+    assert np.allclose(straight[21:60, 1], path[60, 1])  # the last 20 cm down (steps 21-59): over the target
+    assert np.array_equal(straight[0], path[0])  # the start, at rest, where it was
+    # After it the path rises 12 cm only: its 4 cm straight stretch, the end where it was.
+    up = _straight_at_targets(path, (60,), parameters)
+    assert np.array_equal(straight[61:], up[61:]) and np.array_equal(straight[-1], path[-1])
