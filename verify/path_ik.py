@@ -61,7 +61,7 @@ class PoseSolver:
         self._orientation = self._ik.AddOrientationConstraint(kinematics.tcp, RotationMatrix(), plant.world_frame(),
                                                               RotationMatrix(), parameters.angle_tolerance)
         self._cost = self._ik.prog().AddQuadraticErrorCost(np.eye(6), np.zeros(6), self._ik.q())  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
-        self._ik.prog().AddBoundingBoxConstraint(np.asarray(kinematics.lower) + SOLVED_LIMIT_MARGIN_RAD,  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+        self._ik.prog().AddBoundingBoxConstraint(np.asarray(kinematics.lower) + SOLVED_LIMIT_MARGIN_RAD,
                                                  np.asarray(kinematics.upper) - SOLVED_LIMIT_MARGIN_RAD, self._ik.q())
         self._solver = MakeSolver(ChooseBestSolver(self._ik.prog()))  # what Solve() picks: SNOPT
         self._flange = _flange_map(kinematics)
