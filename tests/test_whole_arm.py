@@ -131,12 +131,13 @@ def test_a_scene_with_no_arm_link_collision_never_takes_the_whole_arm_step(learn
     assert all(not s.trajectory.detours and s.to_dict()["left_path"] is None for s in plan.subtasks)
 
 
-def _scene(nine_demos, learned_model, default_scenario, difficulty: str, n: int, index: int):
+def _scene(nine_demos, learned_model, default_scenario, difficulty: str, n: int, index: int, seed: int = 0):
     """(scenario, motions, parts, obstacles) of ``lfd evaluate --difficulty D --scenes N
-    --seed 0 --only I``'s scene, perceived and adapted as the evaluation does."""
+    --seed S --only I``'s scene, perceived and adapted as the evaluation does."""
     with RobotDatabase(nine_demos) as db:
         originals = list(originals_from_demos(db.demo(d.id) for d in db.demos()))
-    (job,) = scene_jobs(default_scenario, learned_model.task, n_scenes=n, seed=0, difficulty=difficulty, only=[index])
+    (job,) = scene_jobs(default_scenario, learned_model.task, n_scenes=n, seed=seed, difficulty=difficulty,
+                        only=[index])
     phase = OnlinePhase(job.scenario, originals, model=learned_model)
     scene = phase.perceive()
     motions = subtask_motions(learned_model, phase.adapt(scene, list(job.order)))
@@ -144,17 +145,18 @@ def _scene(nine_demos, learned_model, default_scenario, difficulty: str, n: int,
 
 
 @pytest.mark.long
-@pytest.mark.parametrize("difficulty, n, index, key, link, obstacle, where", [
-    ("hard", 200, 143, "right_2", "wrist_3_link", "obstacle_0", "approach to the release"),
-    ("hard", 200, 175, "left_2", "forearm_link", "obstacle_1", "approach to the grasp"),
-    ("cluttered", 10, 3, "left_1", "wrist_1_link", "obstacle_4", "approach to the grasp"),
+@pytest.mark.parametrize("difficulty, n, seed, index, key, link, obstacle, where", [
+    ("hard", 200, 1, 160, "left_1", "wrist_1_link", "obstacle_1", "approach to the release"),
+    ("hard", 200, 0, 175, "left_2", "forearm_link", "obstacle_1", "approach to the grasp"),
+    ("cluttered", 10, 0, 3, "left_1", "wrist_1_link", "obstacle_4", "approach to the grasp"),
 ])
 def test_an_arm_that_meets_a_tool_at_the_grasp_or_the_release_is_refused_with_the_reason(
-        nine_demos, learned_model, default_scenario, difficulty, n, index, key, link, obstacle, where):
+        nine_demos, learned_model, default_scenario, difficulty, n, seed, index, key, link, obstacle, where):
     """The known refusals: the arm at the grasp (or the release) pose itself meets the
     tool on every one of its eight configurations there, where the path must hold; the
     refusal names the link, the obstacle and why the step could not replace the stretch."""
-    scenario, motions, parts, obstacles = _scene(nine_demos, learned_model, default_scenario, difficulty, n, index)
+    scenario, motions, parts, obstacles = _scene(nine_demos, learned_model, default_scenario, difficulty, n, index,
+                                                 seed)
     plan = plan_scene(scenario, motions, parts=parts, obstacles=obstacles, kinematics=arm_kinematics(scenario.models))
     failed = [s for s in plan.subtasks if not s.passed]
     assert [s.key for s in failed] == [key]
