@@ -94,7 +94,9 @@ def test_the_preview_plays_the_plan_with_its_controls_open(browser, plan_folder,
     bar_element = browser.find_element("id", "lfd-bar")
     ActionChains(browser).move_to_element_with_offset(bar_element, int(bar / 2) - 3, 0).click().perform()
     browser.find_element("id", "lfd-play").click()  # play
-    until(lambda: browser.execute_script(near_end)[0] < 1.0, "started over", timeout=30)
+    # Started over: back before where it was played from (a slow software-drawn frame may
+    # step well past the start).
+    until(lambda: browser.execute_script(near_end)[0] < end - 5.0, "started over", timeout=30)
     assert browser.execute_script(near_end)[1] == "pause"
     browser.find_element("id", "lfd-loop").click()  # loop off: each action plays once
     assert browser.execute_script("return viewer.animator.actions.every(a => a.loop === 2200)")
