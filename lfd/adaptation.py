@@ -41,7 +41,7 @@ from typing import Literal
 
 import numpy as np
 
-from lfd.clearance import UprightBox, box_distances, carried_boxes, cylinder_distances
+from lfd.clearance import UprightBox, box_distances, carried_boxes, cylinder_distances, points_to_rectangle
 from lfd.learning import SubtaskModel
 from workcell.errors import UserError
 from workcell.grippers import SUCTION_CUP
@@ -552,10 +552,8 @@ def _straight_heights(path: np.ndarray, targets, obstacles: list, parameters: Ad
     for target in targets:
         xyz, height = path[target, 1:4], parameters.straight_height
         for obstacle in obstacles:
-            local = upright_pose(obstacle).inverse() @ xyz
-            half = np.asarray(obstacle.size) / 2
-            gap = math.hypot(max(abs(local[0]) - half[0], 0.0), max(abs(local[1]) - half[1], 0.0))
-            rise = obstacle.position[2] + half[2] + parameters.part_margin - xyz[2]
+            gap = float(points_to_rectangle(xyz[None, None, :2], UprightBox.of(obstacle))[0, 0])
+            rise = obstacle.position[2] + obstacle.size[2] / 2 + parameters.part_margin - xyz[2]
             if gap < beside and rise > height:
                 height = rise
         heights.append(height)

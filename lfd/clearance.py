@@ -17,7 +17,7 @@ import numpy as np
 from workcell.grippers import SUCTION_CUP
 from workcell.poses import tcp_yaw
 
-__all__ = ["UprightBox", "box_distances", "cylinder_distances", "carried_boxes"]
+__all__ = ["UprightBox", "box_distances", "cylinder_distances", "points_to_rectangle", "carried_boxes"]
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ def _corners(box: UprightBox) -> np.ndarray:
     return np.einsum("nij,nkj->nki", rotation, local) + box.centres[:, None, :2]
 
 
-def _points_to_rectangle(points: np.ndarray, box: UprightBox) -> np.ndarray:
+def points_to_rectangle(points: np.ndarray, box: UprightBox) -> np.ndarray:
     """Distance of points (n, k, 2) to the rectangles of ``box`` (n of them), shape (n, k)."""
     c, s = np.cos(box.yaws)[:, None], np.sin(box.yaws)[:, None]
     d = points - box.centres[:, None, :2]
@@ -71,7 +71,7 @@ def box_distances(a: UprightBox, b: UprightBox) -> np.ndarray:
     if len(b.centres) == 1 and n > 1:
         b = UprightBox(np.repeat(b.centres, n, 0), np.repeat(b.yaws, n), b.size)
     ca, cb = _corners(a), _corners(b)
-    d_xy = np.minimum(_points_to_rectangle(ca, b).min(1), _points_to_rectangle(cb, a).min(1))
+    d_xy = np.minimum(points_to_rectangle(ca, b).min(1), points_to_rectangle(cb, a).min(1))
     d_xy = np.where(_separated(ca, cb), d_xy, 0.0)
     size_a = np.broadcast_to(np.asarray(a.size, dtype=float), (n, 3))
     size_b = np.broadcast_to(np.asarray(b.size, dtype=float), (n, 3))
@@ -85,7 +85,7 @@ def cylinder_distances(centres: np.ndarray, radius: float, height: float, b: Upr
     rectangle its centre's less the radius."""
     centres = np.asarray(centres, dtype=float)
     one = UprightBox(np.repeat(b.centres, len(centres), 0), np.repeat(b.yaws, len(centres)), b.size)
-    d_xy = np.maximum(_points_to_rectangle(centres[:, None, :2], one)[:, 0] - radius, 0.0)
+    d_xy = np.maximum(points_to_rectangle(centres[:, None, :2], one)[:, 0] - radius, 0.0)
     size_b = np.broadcast_to(np.asarray(b.size, dtype=float), (len(centres), 3))
     gap = np.maximum(np.abs(centres[:, 2] - one.centres[:, 2]) - (height + size_b[:, 2]) / 2, 0.0)
     return np.hypot(d_xy, gap)

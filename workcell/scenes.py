@@ -355,15 +355,17 @@ def _segment_distance(p, a, b) -> float:
     return float(np.linalg.norm(p - (a + t * (b - a))))
 
 
+def _inside(p, R) -> bool:
+    """Whether the point ``p`` (2,) lies in the footprint ``R`` (4 corners, (4, 2))."""
+    edges = [(R[(k + 1) % 4] - R[k], p - R[k]) for k in range(4)]
+    signs = [e[0] * d[1] - e[1] * d[0] for e, d in edges]  # z of the 2-D cross products
+    return all(v >= 0 for v in signs) or all(v <= 0 for v in signs)
+
+
 def _footprint_gap(P, Q) -> float:
     """Distance between two footprints (4 corners each, m); 0 when they overlap."""
-    def inside(p, R):
-        edges = [(R[(k + 1) % 4] - R[k], p - R[k]) for k in range(4)]
-        signs = [e[0] * d[1] - e[1] * d[0] for e, d in edges]  # z of the 2-D cross products
-        return all(v >= 0 for v in signs) or all(v <= 0 for v in signs)
-
     P, Q = np.asarray(P, float)[:, :2], np.asarray(Q, float)[:, :2]
-    if any(inside(p, Q) for p in P) or any(inside(q, P) for q in Q):
+    if any(_inside(p, Q) for p in P) or any(_inside(q, P) for q in Q):
         return 0.0
     return min(_segment_distance(p, B[k], B[(k + 1) % 4]) for A, B in ((P, Q), (Q, P)) for p in A for k in range(4))
 
@@ -402,9 +404,7 @@ def wrist_room_gap(scenario: Scenario, assembly, rise: float = GRIPPER_BODY_RISE
 def _point_gap(p, F) -> float:
     """Distance from the point ``p`` (2,) to the footprint ``F`` (4 corners); 0 inside it."""
     F = np.asarray(F, float)[:, :2]
-    sides = [(F[(k + 1) % 4] - F[k], p - F[k]) for k in range(4)]
-    signs = [e[0] * d[1] - e[1] * d[0] for e, d in sides]
-    if all(v >= 0 for v in signs) or all(v <= 0 for v in signs):
+    if _inside(p, F):
         return 0.0
     return min(_segment_distance(p, F[k], F[(k + 1) % 4]) for k in range(4))
 
