@@ -163,5 +163,6 @@ def test_an_arm_that_meets_a_tool_at_the_grasp_or_the_release_is_refused_with_th
     first = failed[0].violations[0]
     assert first.kind == "collision" and first.between == (link, obstacle)
     assert first.message.startswith("no whole-arm clearance") and where in first.message and "must hold" in first.message
-    # Not the step's doing: at that pose every configuration of the arm meets something.
-    assert "none of the arm's 8 configurations keeps the margin" in first.message
+    # Not the step's doing: at that pose every configuration of the arm meets something
+    # (hard seed 1's 160 is then done by the other arm: tests/test_other_arm.py).
+    assert "each of the arm's 8 configurations meets something" in first.message

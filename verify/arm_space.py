@@ -26,6 +26,10 @@ __all__ = ["ARM_LINKS", "ArmSpace", "Phase", "Nearness", "phase_of_step"]
 # The links of a UR10 arm (the gripper and a held part are kept clear by the adaptation).
 ARM_LINKS = ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link")
 
+# The links whose place the arm's branch sets. Wrist 3, the gripper on it and a held part
+# turn about the tool's axis: the path's poses put them where they are on every branch.
+_BRANCH_LINKS = ARM_LINKS[:-1]
+
 # Where in the subtask a configuration is: before the grasp, holding the part, after the release.
 Phase = Literal["before", "held", "after"]
 
@@ -87,16 +91,22 @@ class ArmSpace:
         kinds = cell.body_kinds()
         names = cell.body_names
         bodies = cell.arm_bodies[arm]
-        self._link = np.array([names[b] in ARM_LINKS for b in bodies])
+        self._link = np.array([names[b] in _BRANCH_LINKS for b in bodies])
         self._kept = np.array([kinds[i] in _KEPT_FROM and kinds[i] != arm for i in range(len(names))])
         self.queries = 0
 
-    def nearest_blocking(self, q: NDArray[np.float64], phase: Phase, *, everything: bool = False) -> Nearness | None:
-        """The nearest pair within the margin at arm joints ``q`` (6,) in ``phase``: an arm
-        link within it of anything, the gripper or the held part within it of an
-        obstacle, the torso or the other arm (with ``everything``, of anything: away from
-        the grasp and the release, where a new motion goes), or any of the arm's bodies
-        touching another of them; None when there is none."""
+    def nearest_blocking(self, q: NDArray[np.float64], phase: Phase, *, everything: bool = False,
+                         margin: float | None = None, tool_margin: float | None = None) -> Nearness | None:
+        """The nearest pair too near at arm joints ``q`` (6,) in ``phase``: an arm link up
+        to wrist 2 within the margin (or ``margin``, m) of anything, the tool (wrist 3, the
+        gripper, the held part) within it (or ``tool_margin``) of an obstacle, the torso or the other arm (with
+        ``everything``, of anything: away from the grasp and the release, where a new
+        motion goes), or any of the arm's bodies touching another of them; None when
+        there is none.
+
+        ``tool_margin`` 0 tests the tool as verification does (touching), for the path's
+        own poses: the adaptation sets where the tool goes, as near a tool beside the
+        target as its straight approach needs."""
         holding = phase == "held"
         if holding != self._holding:
             self.cell.release()
@@ -107,7 +117,10 @@ class ArmSpace:
         clearance = self.cell.clearance(self.cell.configuration({self.arm: q}, base=self._bases[phase]), (), self.arm)
         names, bodies = self.cell.body_names, clearance.bodies
         d, body, other = clearance.across_distance, clearance.across_body, clearance.across_other
-        blocking = (d < self.margin) & (everything | self._link[body] | self._kept[other])
+        link_margin = self.margin if margin is None else margin
+        tool = ~self._link[body] & (everything | self._kept[other])
+        blocking = (self._link[body] & (d < link_margin)) | \
+            (tool & (d < (link_margin if tool_margin is None else tool_margin)))
         if blocking.any():
             k = int(np.flatnonzero(blocking)[np.argmin(d[blocking])])
             return Nearness(float(d[k]), names[bodies[body[k]]], names[other[k]])
@@ -116,9 +129,11 @@ class ArmSpace:
             return Nearness(float(clearance.own[i, j]), names[bodies[i]], names[bodies[j]])
         return None
 
-    def free(self, phase: Phase, *, everything: bool = False) -> Callable[[NDArray[np.float64]], bool]:
-        """The test ``free(q)`` of ``phase``: no pair within the margin (:meth:`nearest_blocking`)."""
-        return lambda q: self.nearest_blocking(q, phase, everything=everything) is None
+    def free(self, phase: Phase, *, everything: bool = False, margin: float | None = None,
+             tool_margin: float | None = None) -> Callable[[NDArray[np.float64]], bool]:
+        """The test ``free(q)`` of ``phase``: no pair too near (:meth:`nearest_blocking`)."""
+        return lambda q: self.nearest_blocking(q, phase, everything=everything, margin=margin,
+                                               tool_margin=tool_margin) is None
 
     def done(self) -> None:
         """Take a held part's shape off the gripper (the checker is verification's too)."""

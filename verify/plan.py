@@ -38,7 +38,8 @@ from workcell.scenario import Scenario
 from workcell.suction import SuctionParams, swing_per_acceleration
 
 __all__ = ["SubtaskMotion", "PlanScene", "ScenePlan", "PlannedSubtask", "plan_scene", "verify_scene", "execution_plan",
-           "carry_acceleration", "whole_arm_motion", "NotVerifiedError", "SWING_TOLERANCE_DEG", "ARM_LINKS"]
+           "carry_acceleration", "whole_arm_motion", "NotVerifiedError", "SWING_TOLERANCE_DEG", "ARM_LINKS",
+           "arm_link_collides", "arm_blocked"]
 
 # The most a held part may tilt on the cup while it is carried (degrees): the placement
 # tolerance (bench/bench_swing.py measures the tilt against the carry's acceleration).
@@ -186,6 +187,10 @@ class ScenePlan:
     def passed(self) -> bool:
         return all(s.passed for s in self.subtasks)
 
+    def subtask(self, key: str) -> PlannedSubtask:
+        """The planned subtask ``key``."""
+        return next(s for s in self.subtasks if s.key == key)
+
     def first_failure(self) -> tuple[PlannedSubtask, Violation | None] | None:
         """(PlannedSubtask, Violation or None) of the first subtask that did not pass, or None."""
         for s in self.subtasks:
@@ -255,15 +260,19 @@ def plan_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], *, parts: M
     # An arm link (not the gripper or the held part) in collision: the adaptation keeps
     # the TCP and the part clear, not the forearm; another branch of the arm may.
     verification_s = plan.seconds["verification"]
+    branches: dict[str, list[ArmTrajectory]] = {}  # key -> each branch's trajectory, the usual first
     for k, motion in enumerate(motions):
-        if plan.subtasks[k].trajectory is None or not _an_arm_link_collides(plan.subtasks[k]):
+        if plan.subtasks[k].trajectory is None or not arm_link_collides(plan.subtasks[k]):
             continue
+        usual = trajectories[motion.key]
+        branches[motion.key] = [usual] if isinstance(usual, ArmTrajectory) else []
         for flip_wrist, flip_shoulder, rank in OTHER_BRANCHES:
             t0 = time.perf_counter()
             trajectory = planned(motion, flip_wrist, flip_shoulder, rank)
             timings[motion.key] += time.perf_counter() - t0
             if isinstance(trajectory, str):
                 continue
+            branches[motion.key].append(trajectory)
             again = verify_scene(scenario, motions, {**trajectories, motion.key: trajectory}, parts=parts,
                                  obstacles=obstacles,
                                  kinematics=kinematics, parameters=verification_parameters, progress=verified)
@@ -272,33 +281,39 @@ def plan_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], *, parts: M
                 trajectories[motion.key], plan = trajectory, again
             if plan.subtasks[k].passed:
                 break
-    # Every branch failed: the stretch where the arm's links meet something replaced
-    # (verify.whole_arm), the rest of the path kept; why not, when it cannot be.
+    # Every branch failed: on each branch in turn (the kept one first), the stretch where
+    # the arm's links meet something replaced (verify.whole_arm), the rest of the path
+    # kept; the first that passes is taken. Why not, when none can be: the kept branch's reason.
     refusals: dict[str, Violation] = {}
     for k, motion in enumerate(motions):
         subtask = plan.subtasks[k]
-        if subtask.passed or subtask.trajectory is None or not _an_arm_link_collides(subtask):
+        if subtask.passed or subtask.trajectory is None or not arm_link_collides(subtask):
             continue
-        t0 = time.perf_counter()
-        cleared = whole_arm_motion(scenario, motions, trajectories, k, parts=parts, obstacles=obstacles,
-                                   kinematics=kinematics, trajectory_parameters=parameters_of(motion))
-        timings[motion.key] += time.perf_counter() - t0
         met = next(v for v in subtask.violations if v.kind == "collision" and v.between[0] in ARM_LINKS)
-        if cleared.trajectory is None:
-            refusals[motion.key] = replace(met, message=f"no whole-arm clearance: {cleared.reason}")
-            continue
-        again = verify_scene(scenario, motions, {**trajectories, motion.key: cleared.trajectory}, parts=parts,
-                             obstacles=obstacles, kinematics=kinematics, parameters=verification_parameters,
-                             progress=verified)
-        verification_s += again.seconds["verification"]
-        if again.subtasks[k].passed and _failures(again) < _failures(plan):
-            trajectories[motion.key], plan = cleared.trajectory, again
-        else:
+        kept = trajectories[motion.key]
+        assert isinstance(kept, ArmTrajectory)  # its subtask has a trajectory
+        why_not = ""
+        for branch in [kept, *(b for b in branches.get(motion.key, []) if b is not kept)]:
+            t0 = time.perf_counter()
+            cleared = whole_arm_motion(scenario, motions, {**trajectories, motion.key: branch}, k, parts=parts,
+                                       obstacles=obstacles, kinematics=kinematics,
+                                       trajectory_parameters=parameters_of(motion))
+            timings[motion.key] += time.perf_counter() - t0
+            if cleared.trajectory is None:
+                why_not = why_not or cleared.reason
+                continue
+            again = verify_scene(scenario, motions, {**trajectories, motion.key: cleared.trajectory}, parts=parts,
+                                 obstacles=obstacles, kinematics=kinematics, parameters=verification_parameters,
+                                 progress=verified)
+            verification_s += again.seconds["verification"]
+            if again.subtasks[k].passed and _failures(again) < _failures(plan):
+                trajectories[motion.key], plan = cleared.trajectory, again
+                break
             failed = next(iter(again.subtasks[k].violations), None)
-            why = "" if failed is None else f": {failed.describe()}"
-            refusals[motion.key] = replace(met, message=f"no whole-arm clearance: the motion with path steps "
-                                                        f"{cleared.stretch[0]} to {cleared.stretch[1]} replaced "
-                                                        f"did not pass verification{why}")
+            why_not = why_not or (f"the motion with path steps {cleared.stretch[0]} to {cleared.stretch[1]} "
+                                  f"replaced did not pass verification{'' if failed is None else ': ' + failed.describe()}")
+        else:
+            refusals[motion.key] = replace(met, message=f"no whole-arm clearance: {why_not}")
     for s in plan.subtasks:
         if s.key in refusals and not s.passed and s.verdict is not None:
             s.verdict.violations.insert(0, refusals[s.key])
@@ -322,8 +337,15 @@ def _failures(plan: ScenePlan) -> int:
     return sum(not s.passed for s in plan.subtasks)
 
 
-def _an_arm_link_collides(subtask: PlannedSubtask) -> bool:
+def arm_link_collides(subtask: PlannedSubtask) -> bool:
+    """Whether a link of ``subtask``'s arm (not the gripper or a held part) collides."""
     return any(v.kind == "collision" and v.between and v.between[0] in ARM_LINKS for v in subtask.violations)
+
+
+def arm_blocked(subtask: PlannedSubtask) -> bool:
+    """Whether ``subtask`` failed on its arm's links on every branch and with its
+    stretches replaced (:func:`plan_scene`'s last resort): another arm may do it."""
+    return not subtask.passed and subtask.trajectory is not None and arm_link_collides(subtask)
 
 
 def whole_arm_motion(scenario: Scenario, motions: Sequence[SubtaskMotion],

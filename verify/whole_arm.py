@@ -95,11 +95,11 @@ def clear_whole_arm(trajectory: ArmTrajectory, path: NDArray[np.float64], ee_on:
     parameters = parameters or WholeArmParameters()
     steps, qs = np.asarray(trajectory.waypoint_steps, dtype=int), np.asarray(trajectory.waypoint_q, float)
     phases = [phase_of_step(int(s), ee_on, ee_off) for s in steps]
-    blocked = _blocked_edges(qs, phases, space, parameters.resolution)
+    contact = contact_steps(path, ee_on, ee_off, trajectory_parameters.contact_zone)
+    blocked = _blocked_edges(qs, phases, space, parameters.resolution, contact[steps])
     if not blocked:
         return Cleared(None, "the waypoints and the edges between them keep the margin: the arm meets something "
                              "in the joint moves from rest or between the tested configurations")
-    contact = contact_steps(path, ee_on, ee_off, trajectory_parameters.contact_zone)
     spun = spun_cup(steady_cup(path, ee_on, ee_off, contact), ee_on, ee_off, trajectory.cup_spin)
     stretches = _contiguous(blocked)
     replaced: list[tuple[int, int, NDArray[np.intp], NDArray[np.float64]]] = []  # (i0, j0, steps, joints)
@@ -170,10 +170,11 @@ def _replacement(path, *, qs, steps, phases, i0: int, j0: int, contact, space: A
     """(path steps, joints (n, 6), how in words) of the waypoints that replace those
     between waypoints ``i0`` and ``j0`` (the stretch's clear ends), or why there are none."""
     near = _first_nearness(qs, phases, space, i0, j0 - 1)
-    what = f"{near.robot_body} within {1000 * space.margin:g} mm of {near.other_body}" if near else "the arm"
+    what = _nearness_words(near, space.margin) if near else "the arm"
     s0, s1 = int(steps[i0]), int(steps[j0])
     for end, k in (("first", i0), ("last", j0)):
-        if space.nearest_blocking(qs[k], phases[k]) is not None:
+        if space.nearest_blocking(qs[k], phases[k], margin=0.0 if contact[steps[k]] else None,
+                                  tool_margin=0.0) is not None:
             return f"{what} at the path's {end} waypoint (step {int(steps[k])}), " \
                    f"{_where(int(steps[k]), contact, ee_on, ee_off)}"
     # The edges of the stretch are all of its first waypoint's phase unless it crosses the
@@ -208,6 +209,12 @@ def _replacement(path, *, qs, steps, phases, i0: int, j0: int, contact, space: A
     return new_steps, new_q, f"a joint-space detour ({len(found)} nodes)"
 
 
+def _nearness_words(near: Nearness, margin: float) -> str:
+    if near.distance < 0.0:
+        return f"{near.robot_body} {-1000 * near.distance:.1f} mm into {near.other_body}"
+    return f"{near.robot_body} {1000 * near.distance:.1f} mm from {near.other_body} (the margin: {1000 * margin:g} mm)"
+
+
 def _where(step: int, contact: NDArray[np.bool_], ee_on: int, ee_off: int) -> str:
     if contact[step]:
         which = "grasp" if abs(step - ee_on) <= abs(step - ee_off) else "release"
@@ -218,27 +225,34 @@ def _where(step: int, contact: NDArray[np.bool_], ee_on: int, ee_off: int) -> st
 def _at_the_pose(path: NDArray[np.float64], step: int, *, space: ArmSpace, solver: PoseSolver, ee_on: int,
                  ee_off: int) -> str:
     """What the arm's configurations at path step ``step``'s pose (its branches) meet, in
-    words: whether any of them keeps the margin."""
+    words: whether any of them is clear (the contact zone's test: touching nothing)."""
     solutions = solver.every_solution(pose_from_row(path[step, 1:]))
     if not len(solutions):
         return ""
     phase = phase_of_step(step, ee_on, ee_off)
-    met = [space.nearest_blocking(q, phase) for q in solutions]
+    met = [space.nearest_blocking(q, phase, margin=0.0) for q in solutions]
     if any(m is None for m in met):
         return ""
     which = "grasp" if abs(step - ee_on) <= abs(step - ee_off) else "release"
     nearest = max((m for m in met if m is not None), key=lambda m: m.distance)
-    return f"; at the {which} none of the arm's {len(solutions)} configurations keeps the margin " \
-           f"(the least blocked: {nearest.robot_body} {1000 * nearest.distance:+.1f} mm from {nearest.other_body})"
+    return f"; at the {which} each of the arm's {len(solutions)} configurations meets something " \
+           f"(the least: {nearest.robot_body} {1000 * nearest.distance:+.1f} mm into {nearest.other_body})"
 
 
-def _blocked_edges(qs: NDArray[np.float64], phases: list, space: ArmSpace, resolution: float) -> list[int]:
-    """The edges k (waypoint k to k + 1) on which the arm comes within the margin, increasing."""
+def _blocked_edges(qs: NDArray[np.float64], phases: list, space: ArmSpace, resolution: float,
+                   in_contact: NDArray[np.bool_] | None = None) -> list[int]:
+    """The edges k (waypoint k to k + 1) on which the arm comes within the margin,
+    increasing; an edge between two waypoints of the contact zone (``in_contact``, per
+    waypoint), where the path must hold whatever the step finds, is blocked only where
+    the arm touches something: there the tool stands, by design, nearer a tool beside
+    its target than the margin, and only verification's own test applies."""
     out = []
     for k in range(len(qs) - 1):
+        held_still = in_contact is not None and bool(in_contact[k] and in_contact[k + 1])
         # The edge into the grasp's waypoint is before the grasp, the one into the
         # release's while held: each edge is of its first waypoint's phase.
-        if not edge_free(qs[k], qs[k + 1], space.free(phases[k]), resolution):
+        free = space.free(phases[k], margin=0.0 if held_still else None, tool_margin=0.0)
+        if not edge_free(qs[k], qs[k + 1], free, resolution):
             out.append(k)
     return out
 
