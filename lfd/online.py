@@ -39,8 +39,10 @@ import numpy as np
 from lfd.adaptation import AdaptationError, AdaptationKind, AdaptationParameters, adapt_subtask
 from lfd.camera_process import take_picture
 from lfd.database import SequenceInfo
+from lfd.learning import SubtaskModel
 from lfd.execution_watch import ExecutionWatch, cup_places, execution_timeline, part_places
 from lfd.identification import UNEXPLAINED_DISTANCE, identify
+from lfd.other_arm import borrowed_model, other_arm
 from lfd.outcomes import (
     OUTCOMES,
     PLACEMENT_TOLERANCE_DEG,
@@ -54,7 +56,7 @@ from lfd.outcomes import (
 from lfd.rgbd_bags import SceneBag
 from lfd.scene_bag_records import bag_record
 from lfd.stopped_cell import StoppedCell, come_back, way_back_timeline
-from verify.plan import SubtaskMotion, execution_plan, plan_scene, verify_scene
+from verify.plan import SubtaskMotion, arm_blocked, execution_plan, plan_scene, verify_scene
 from verify.plan_files import PlanContext
 from verify.preview import frame_table
 from verify.verification import ViolationKind
@@ -277,7 +279,7 @@ def subtask_motions(model, adapted: list) -> list:
     motions = []
     for a in adapted:
         subtask = model.task.subtask(a.key)
-        motions.append(SubtaskMotion(key=a.key, arm=subtask.arm, pick=subtask.pick, place=subtask.place,
+        motions.append(SubtaskMotion(key=a.key, arm=a.arm, pick=subtask.pick, place=subtask.place,
                                      relation=subtask.relation, path=a.path, ee_on=a.ee_on, ee_off=a.ee_off,
                                      placement=tuple(model[a.key].placement)))
     return motions
@@ -392,10 +394,13 @@ class OnlinePhase:
         """
         return library.suggest(order)
 
-    def adapt(self, scene: PerceivedScene, order: list, *, fastened: dict | None = None) -> list:
+    def adapt(self, scene: PerceivedScene, order: list, *, fastened: dict | None = None,
+              arms: Mapping[str, str] | None = None) -> list:
         """The learned paths of ``order`` (subtask keys) adapted to ``scene``
         (:class:`lfd.adaptation.AdaptedSubtask` list); the parts of ``fastened`` (name ->
-        the position (3,) it was fastened near) are at their goals on the base already.
+        the position (3,) it was fastened near) are at their goals on the base already;
+        the subtasks of ``arms`` (key -> arm) done by that arm, not the demos' (on a path
+        borrowed from one of its own subtasks, :func:`lfd.other_arm.borrowed_model`).
         Raises RefusedError."""
         if scene.missing:
             raise RefusedError(missing_parts_refusal(scene.missing))
@@ -409,10 +414,11 @@ class OnlinePhase:
                 subtask = self.model.task.subtask(key)
                 # The other parts, waiting on the table or placed already, are in the way too.
                 others = [o for name, o in current.items() if name not in (subtask.pick, subtask.place)]
+                model = self._subtask_model(key, (arms or {}).get(key, subtask.arm))
                 try:
-                    adapted.append(adapt_subtask(self.model[key], subtask, current, obstacles=scene.obstacles,
+                    adapted.append(adapt_subtask(model, subtask, current, obstacles=scene.obstacles,
                                                  parameters=self.adaptation_parameters,
-                                                 shoulder=self.kinematics[subtask.arm].shoulder_position(),
+                                                 shoulder=self.kinematics[model.arm].shoulder_position(),
                                                  parts_in_the_way=others))
                 except AdaptationError as err:
                     raise RefusedError(Refusal("adaptation", err.kind, str(err))) from err
@@ -421,6 +427,18 @@ class OnlinePhase:
                 current[subtask.pick] = (assembly.fastened_object(subtask.pick, current[base], placed.position)
                                          if subtask.pick in assembly.goal and base in current else placed)
         return adapted
+
+    def _subtask_model(self, key: str, arm: str) -> SubtaskModel:
+        """Subtask ``key``'s learned model, or with another arm than its demos', the one
+        that arm borrows (raises RefusedError when it has none)."""
+        own = self.model[key]
+        if arm == own.arm:
+            return own
+        borrowed = borrowed_model(self.model, key, arm)
+        if borrowed is None:
+            raise RefusedError(Refusal("adaptation", "adaptation", f"{key}: the {arm} arm has no learned subtask "
+                                                                   f"that places a part on {own.place_object.name}"))
+        return borrowed
 
     def with_fastened(self, parts: dict, fastened: dict) -> dict:
         """``parts`` (name -> perceived object) with those of ``fastened`` (name -> the
@@ -441,10 +459,38 @@ class OnlinePhase:
         RefusedError when adaptation refuses."""
         adapted = self.adapt(scene, order, fastened=fastened)
         motions = subtask_motions(self.model, adapted)
+        parts = self.with_fastened(scene.parts, fastened or {})
         with self.clock.stage("planning_and_verification"):
-            plan = plan_scene(self.scenario, motions, parts=self.with_fastened(scene.parts, fastened or {}),
-                              obstacles=scene.obstacles, kinematics=self.kinematics, progress=progress)
+            plan = plan_scene(self.scenario, motions, parts=parts, obstacles=scene.obstacles,
+                              kinematics=self.kinematics, progress=progress)
+        plan = self._other_arms(plan, scene, order, fastened=fastened, parts=parts)
         plan.seconds.update(perception=scene.seconds, adaptation=self.clock.seconds["adaptation"])
+        return plan
+
+    def _other_arms(self, plan, scene: PerceivedScene, order: list, *, fastened: dict | None, parts: dict):
+        """``plan`` with each subtask whose arm's links meet something on every branch
+        done by the other arm, in order, where that arm's plan passes and the scene's
+        fails fewer subtasks; the subtask's notes say why (ours: :mod:`lfd.other_arm`)."""
+        arms: dict[str, str] = {}
+        for blocked in [s for s in plan.subtasks if arm_blocked(s)]:
+            other = other_arm(blocked.arm)
+            try:
+                adapted = self.adapt(scene, order, fastened=fastened, arms={**arms, blocked.key: other})
+            except RefusedError:
+                continue  # the other arm's path is refused: the demos' arm's refusal stands
+            with self.clock.stage("planning_and_verification"):
+                again = plan_scene(self.scenario, subtask_motions(self.model, adapted), parts=parts,
+                                   obstacles=scene.obstacles, kinematics=self.kinematics)
+            if not again.subtask(blocked.key).passed or \
+                    sum(not s.passed for s in again.subtasks) >= sum(not s.passed for s in plan.subtasks):
+                continue
+            arms[blocked.key] = other
+            why = blocked.violations[0].describe() if blocked.violations else "its links meet something"
+            trajectory = again.subtask(blocked.key).trajectory
+            assert trajectory is not None  # it passed
+            trajectory.notes.append(f"done by the {other} arm, not the {blocked.arm} arm of the demos (on the path "
+                                    f"of its own subtask most like it): the {blocked.arm} arm was refused: {why}")
+            plan = again
         return plan
 
     def verify_stored(self, stored) -> tuple:
