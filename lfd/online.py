@@ -309,12 +309,17 @@ class OnlinePhase:
         workcell.camera.Frame): by default in this process
         (:func:`lfd.camera_process.take_picture`); a process that lives long takes it in a
         child (:func:`lfd.camera_process.picture_in_child`), which gives its memory back.
+    other_arm : bool
+        Whether a subtask its demos' arm cannot do (its links meet something on every
+        branch) is given to the other arm (:mod:`lfd.other_arm`; default); False keeps
+        every subtask on the arm its demos used, and such a subtask refused.
     """
 
     def __init__(self, scenario, originals: list, *, model=None, frames: int = DEFAULT_FRAMES,
                  clock: StageClock | None = None, adaptation=None, bag: SceneBag | None = None,
-                 picture: Callable[[Scenario, int], Frame] = take_picture):
+                 picture: Callable[[Scenario, int], Frame] = take_picture, other_arm: bool = True):
         self.scenario, self.originals, self.model, self.frames = scenario, originals, model, frames
+        self.other_arm = other_arm
         self.bag = bag
         self.picture = picture
         self.clock = clock or StageClock()
@@ -463,7 +468,8 @@ class OnlinePhase:
         with self.clock.stage("planning_and_verification"):
             plan = plan_scene(self.scenario, motions, parts=parts, obstacles=scene.obstacles,
                               kinematics=self.kinematics, progress=progress)
-        plan = self._other_arms(plan, scene, order, fastened=fastened, parts=parts)
+        if self.other_arm:
+            plan = self._other_arms(plan, scene, order, fastened=fastened, parts=parts)
         plan.seconds.update(perception=scene.seconds, adaptation=self.clock.seconds["adaptation"])
         return plan
 

@@ -38,7 +38,8 @@ def passed(db, tmp_path_factory):
 @pytest.fixture(scope="module")
 def refused(db, tmp_path_factory):
     """The tall box beside the right arm's way, and a board beyond the right side part:
-    the forearm would hit one on either wrist branch."""
+    the forearm would hit one on either wrist branch (planned with the demos' arms only:
+    the left arm would do right_2)."""
     from models import resolve
     from workcell.scenario import DEFAULT_SCENARIO
 
@@ -48,7 +49,7 @@ def refused(db, tmp_path_factory):
         "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.70, -0.20], yaw_deg: 30, size: [0.12, 0.10, 0.25]}"
                          "\n  - {name: board, xy: [1.08, -0.40], yaw_deg: 0, size: [0.06, 0.12, 0.28]}"))
     folder = base / "refused"
-    assert main(["plan", "--db", str(db), "--scenario", str(tall), "--out", str(folder)]) == 1
+    assert main(["plan", "--db", str(db), "--scenario", str(tall), "--out", str(folder), "--demonstrated-arms"]) == 1
     return folder
 
 

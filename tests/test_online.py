@@ -47,16 +47,19 @@ def test_an_obstacle_on_a_target_is_refused_by_adaptation(default_scenario, orig
     assert "right_1" in refusal.reason and "clear it away" in refusal.reason
 
 
-def test_a_tall_box_beside_the_carry_is_refused_by_verification(default_scenario, originals, learned_model):
-    """Adaptation lifts the path over the box's top, but the forearm comes down beside
-    it, and on the other wrist branch onto a board beyond the part: verification
-    refuses, and the refusal names the collision."""
+def test_a_tall_box_beside_the_carry_is_refused_by_verification_and_the_other_arm_does_the_subtask(
+        default_scenario, originals, learned_model):
+    """Adaptation lifts the path over the box's top, but the right arm's forearm comes
+    down beside it, and on the other wrist branch onto a board beyond the part: with the
+    demos' arms only, verification refuses, the refusal names the collision and the plan
+    may not run. Left free to, the left arm does right_2, and its plan passes."""
     box = Obstacle("toolbox", ObjectPose(xy=(0.70, -0.20), yaw_deg=30), BoxShape((0.12, 0.10, 0.25)))
     board = Obstacle("board", ObjectPose(xy=(1.08, -0.40), yaw_deg=0), BoxShape((0.06, 0.12, 0.28)))
     clock = StageClock()
-    phase = OnlinePhase(replace(default_scenario, obstacles=(box, board)), originals, model=learned_model, frames=3,
-                        clock=clock)
-    plan = phase.plan(phase.perceive(), ["right_2"])
+    scenario = replace(default_scenario, obstacles=(box, board))
+    phase = OnlinePhase(scenario, originals, model=learned_model, frames=3, clock=clock, other_arm=False)
+    scene = phase.perceive()
+    plan = phase.plan(scene, ["right_2"])
     refusal = verification_refusal(plan)
     assert not plan.passed and refusal is not None
     assert (refusal.stage, refusal.kind) == ("verification", "collision")
@@ -64,6 +67,11 @@ def test_a_tall_box_beside_the_carry_is_refused_by_verification(default_scenario
     assert set(clock.seconds) == {"perception", "adaptation", "planning_and_verification"}
     with pytest.raises(NotVerifiedError, match="verification did not pass right_2"):
         phase.execute(plan)
+    either = OnlinePhase(scenario, originals, model=learned_model, frames=3).plan(scene, ["right_2"])
+    (done,) = either.subtasks
+    assert either.passed and done.arm == "left"
+    assert any(note.startswith("done by the left arm") and refusal.reason.split(": ", 1)[1][:30] in note
+               for note in done.trajectory.notes), done.trajectory.notes
 
 
 def test_identical_parts_named_the_other_way_round_are_placed_and_fastened(default_scenario, originals,

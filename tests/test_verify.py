@@ -270,8 +270,10 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
     tall.write_text(resolve(str(DEFAULT_SCENARIO)).read_text().replace(
         "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.70, -0.20], yaw_deg: 30, size: [0.12, 0.10, 0.25]}"
                          "\n  - {name: board, xy: [1.08, -0.40], yaw_deg: 0, size: [0.06, 0.12, 0.28]}"))
-    refused = tmp_path / "refused"  # the forearm hits the toolbox or, on the other wrist branch, the board
-    status, _, err = run_lfd(["plan", "--db", db, "--scenario", tall, "--out", refused], capsys)
+    # The right arm's forearm hits the toolbox or, on the other wrist branch, the board
+    # (with the demos' arms only: the left arm would do right_2).
+    refused = tmp_path / "refused"
+    status, _, err = run_lfd(["plan", "--db", db, "--scenario", tall, "--out", refused, "--demonstrated-arms"], capsys)
     assert status == 1, err
     report = json.loads((refused / "verification.json").read_text())
     assert report["passed"] is False

@@ -60,6 +60,9 @@ def add_commands(commands) -> None:
     plan = command(commands, "plan", "adapt, turn into joint trajectories and verify before execution", _plan)
     plan.add_argument("--out", type=output_folder, required=True,
                       help="folder for verification.json, report.html, preview.html (made if missing)")
+    plan.add_argument("--demonstrated-arms", action="store_true",
+                      help="keep every subtask on the arm its demos used: one that arm cannot do is refused, "
+                           "not given to the other arm")
     for sub in (adapt, plan):  # both perceive a scene and adapt the stored model to it
         add_db(sub)
         add_scenario(sub, DEFAULT_SCENARIO)
@@ -73,8 +76,9 @@ def add_commands(commands) -> None:
     add_bag(execute)
 
 
-def _phase(args):
-    """(OnlinePhase of the scenario, the order) with the database's demos and model."""
+def _phase(args, *, other_arm: bool = True):
+    """(OnlinePhase of the scenario, the order) with the database's demos and model;
+    ``other_arm``: whether the other arm may take a subtask (:class:`lfd.online.OnlinePhase`)."""
     scenario = load_scenario(args.scenario)
     bag = scene_bag(args)
     if bag is not None:
@@ -83,7 +87,7 @@ def _phase(args):
         originals = originals_from_demos(db.demo(d.id) for d in db.demos())
         model = newest_or_learned_model(db, say=lambda text: print(text, file=sys.stderr))
     order = model.task.order if args.sequence is None else check_order(model.task, parse_order(model.task, args.sequence))
-    return OnlinePhase(scenario, originals, model=model, frames=args.frames, bag=bag), order
+    return OnlinePhase(scenario, originals, model=model, frames=args.frames, bag=bag, other_arm=other_arm), order
 
 
 def _perceive(args) -> int:
@@ -180,7 +184,7 @@ def _plan(args) -> int:
     out = Path(args.out)
     precheck(out, what="plan folder", expect=PLAN_FILES)  # a folder of the user's is refused before the work
     with folder_in_use(out, what="plan folder", purpose="planned"):  # and one being executed, at once
-        phase, order = _phase(args)
+        phase, order = _phase(args, other_arm=not args.demonstrated_arms)
         scene = phase.perceive()
         print(f"{phase.scenario.source}: {len(scene.parts)} parts, {len(scene.obstacles)} obstacles; planning and "
               f"verifying {', '.join(order)} ...", file=sys.stderr)
