@@ -32,10 +32,13 @@ _COOKIE = "lfd_station"
 class Station:
     """``lfd station`` in its own process on a free port (``extra``: more options)."""
 
-    def __init__(self, folder, *extra):
+    def __init__(self, folder, *extra, ignoring_ctrl_c: bool = False):
         self.folder = folder
+        # ignoring_ctrl_c: started as a script's background job is, with SIGINT ignored.
+        ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if ignoring_ctrl_c else None
         self.process = subprocess.Popen(LFD + ["station", "--realtime-rate", "0", *extra], cwd=folder,
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                        preexec_fn=ignore)
         line = self.process.stdout.readline()
         found = re.search(r"station at http://127\.0\.0\.1:(\d+)/", line)
         assert found, line + self.process.stderr.read()
@@ -498,12 +501,15 @@ def test_ctrl_c_while_recording_ends_at_once_and_keeps_the_finished_demos(reques
     assert f"holds {kept} of the {have + 3} demos" in err and "kept" in err
 
 
-def test_ctrl_c_while_learning_ends_at_once(request, tmp_path):
+@pytest.mark.parametrize("ignoring_ctrl_c", [False, True])
+def test_ctrl_c_while_learning_ends_at_once(request, tmp_path, ignoring_ctrl_c):
+    """Also when the station was started with Ctrl-C ignored (a script's background job):
+    the signal still stops it, and it still ends as interrupted."""
     from tests.conftest import _only_demos
 
     shutil.copy(source_database(request), tmp_path / "lfd.db")
     _only_demos(tmp_path / "lfd.db")  # no model: the station learns one first
-    station = Station(tmp_path)
+    station = Station(tmp_path, ignoring_ctrl_c=ignoring_ctrl_c)
     try:
         watcher = Client(station.url)
         until(lambda: watcher.state()["stage"] == "learning", "the station learning", timeout=120, every=0.05)
