@@ -77,9 +77,10 @@ def floating_box_queries(db_path: str, fractions=(0.25, 0.5, 0.75), side: float 
         space = ArmSpace(cell, motion.arm, other_q={"left": REST["left"]}, part_poses=poses, pick=motion.pick,
                          X_TP=X_TP, held_size=parts[motion.pick].size, placed=X_release @ X_TP,
                          margin=WholeArmParameters().margin)
-        for k, (start, goal, phase) in enumerate(blocked_stretches(trajectory, motion.ee_on, motion.ee_off,
-                                                                   space=space,
-                                                                   resolution=WholeArmParameters().resolution)):
+        stretches = blocked_stretches(trajectory, motion.path, motion.ee_on, motion.ee_off, space=space,
+                                      resolution=WholeArmParameters().resolution,
+                                      contact_zone=parameters.contact_zone)
+        for k, (start, goal, phase) in enumerate(stretches):
             queries.append((f"box at {fraction:.2f} of the way back, stretch {k + 1} ({phase})", space, start, goal,
                             phase, kinematics))
     return queries

@@ -487,8 +487,7 @@ class OnlinePhase:
             with self.clock.stage("planning_and_verification"):
                 again = plan_scene(self.scenario, subtask_motions(self.model, adapted), parts=parts,
                                    obstacles=scene.obstacles, kinematics=self.kinematics)
-            if not again.subtask(blocked.key).passed or \
-                    sum(not s.passed for s in again.subtasks) >= sum(not s.passed for s in plan.subtasks):
+            if not again.subtask(blocked.key).passed or again.failures >= plan.failures:
                 continue
             arms[blocked.key] = other
             why = blocked.violations[0].describe() if blocked.violations else "its links meet something"

@@ -187,6 +187,11 @@ class ScenePlan:
     def passed(self) -> bool:
         return all(s.passed for s in self.subtasks)
 
+    @property
+    def failures(self) -> int:
+        """How many subtasks did not pass."""
+        return sum(not s.passed for s in self.subtasks)
+
     def subtask(self, key: str) -> PlannedSubtask:
         """The planned subtask ``key``."""
         return next(s for s in self.subtasks if s.key == key)
@@ -277,7 +282,7 @@ def plan_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], *, parts: M
                                  obstacles=obstacles,
                                  kinematics=kinematics, parameters=verification_parameters, progress=verified)
             verification_s += again.seconds["verification"]
-            if _failures(again) < _failures(plan):
+            if again.failures < plan.failures:
                 trajectories[motion.key], plan = trajectory, again
             if plan.subtasks[k].passed:
                 break
@@ -306,7 +311,7 @@ def plan_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], *, parts: M
                                  obstacles=obstacles, kinematics=kinematics, parameters=verification_parameters,
                                  progress=verified)
             verification_s += again.seconds["verification"]
-            if again.subtasks[k].passed and _failures(again) < _failures(plan):
+            if again.subtasks[k].passed and again.failures < plan.failures:
                 trajectories[motion.key], plan = cleared.trajectory, again
                 break
             failed = next(iter(again.subtasks[k].violations), None)
@@ -331,10 +336,6 @@ def plan_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], *, parts: M
 # other wrist branch reached by wrist 2's half turn either way (equally far from rest;
 # hard scene 89 clears the forearm one way only), the other shoulder branch, both.
 OTHER_BRANCHES = ((True, False, 0), (True, False, 1), (False, True, 0), (True, True, 0))
-
-
-def _failures(plan: ScenePlan) -> int:
-    return sum(not s.passed for s in plan.subtasks)
 
 
 def arm_link_collides(subtask: PlannedSubtask) -> bool:

@@ -142,14 +142,17 @@ def clear_whole_arm(trajectory: ArmTrajectory, path: NDArray[np.float64], ee_on:
     return Cleared(cleared, stretch=first_stretch, how="; ".join(words), q_start=ends[0][0], q_goal=ends[0][1])
 
 
-def blocked_stretches(trajectory: ArmTrajectory, ee_on: int, ee_off: int, *, space: ArmSpace,
-                      resolution: float) -> list[tuple[NDArray[np.float64], NDArray[np.float64], Phase]]:
+def blocked_stretches(trajectory: ArmTrajectory, path: NDArray[np.float64], ee_on: int, ee_off: int, *,
+                      space: ArmSpace, resolution: float,
+                      contact_zone: float) -> list[tuple[NDArray[np.float64], NDArray[np.float64], Phase]]:
     """(the last clear waypoint's joints (6,), the next clear one's, the phase) of each
-    stretch of ``trajectory``'s waypoints where the arm comes within the margin: what
-    the joint-space detour plans between (``bench/bench_wholearm.py`` races it there)."""
+    stretch of ``trajectory``'s waypoints (planned along ``path``, shape (n_steps, 8))
+    where the arm comes too near something, as :func:`clear_whole_arm` finds them
+    (``contact_zone``, m: the trajectory parameters'): what the joint-space detour plans
+    between (``bench/bench_wholearm.py`` races it there)."""
     steps, qs = np.asarray(trajectory.waypoint_steps, dtype=int), np.asarray(trajectory.waypoint_q, float)
     phases = [phase_of_step(int(s), ee_on, ee_off) for s in steps]
-    blocked = _blocked_edges(qs, phases, space, resolution)
+    blocked = _blocked_edges(qs, phases, space, resolution, contact_steps(path, ee_on, ee_off, contact_zone)[steps])
     return [(qs[a], qs[b + 1], phases[a]) for a, b in (_contiguous(blocked) if blocked else [])]
 
 
@@ -173,7 +176,7 @@ def _replacement(path, *, qs, steps, phases, i0: int, j0: int, contact, space: A
     what = _nearness_words(near, space.margin) if near else "the arm"
     s0, s1 = int(steps[i0]), int(steps[j0])
     for end, k in (("first", i0), ("last", j0)):
-        if space.nearest_blocking(qs[k], phases[k], margin=0.0 if contact[steps[k]] else None,
+        if space.nearest_blocking(qs[k], phases[k], margin=_path_margin(bool(contact[steps[k]])),
                                   tool_margin=0.0) is not None:
             return f"{what} at the path's {end} waypoint (step {int(steps[k])}), " \
                    f"{_where(int(steps[k]), contact, ee_on, ee_off)}"
@@ -207,6 +210,13 @@ def _replacement(path, *, qs, steps, phases, i0: int, j0: int, contact, space: A
     new_q = _subdivided(found, trajectory_parameters.max_joint_step / 3)[1:-1]
     new_steps = np.clip(np.rint(np.linspace(s0, s1, len(new_q) + 2)[1:-1]), s0, max(s0, s1 - 1)).astype(np.intp)
     return new_steps, new_q, f"a joint-space detour ({len(found)} nodes)"
+
+
+def _path_margin(in_contact: bool) -> float | None:
+    """The links' margin a configuration of the path itself is tested with
+    (:meth:`verify.arm_space.ArmSpace.nearest_blocking`; its tool always with 0: the
+    adaptation sets where the tool goes): in the contact zone 0, touching, else the space's."""
+    return 0.0 if in_contact else None
 
 
 def _nearness_words(near: Nearness, margin: float) -> str:
@@ -251,7 +261,7 @@ def _blocked_edges(qs: NDArray[np.float64], phases: list, space: ArmSpace, resol
         held_still = in_contact is not None and bool(in_contact[k] and in_contact[k + 1])
         # The edge into the grasp's waypoint is before the grasp, the one into the
         # release's while held: each edge is of its first waypoint's phase.
-        free = space.free(phases[k], margin=0.0 if held_still else None, tool_margin=0.0)
+        free = space.free(phases[k], margin=_path_margin(held_still), tool_margin=0.0)
         if not edge_free(qs[k], qs[k + 1], free, resolution):
             out.append(k)
     return out

@@ -201,9 +201,9 @@ def serve(session, port: int = 0, on_ready=None) -> None:
     try:
         server.run(sockets=[sock])
         if server.should_exit:
-            # A signal stopped it, but the handler uvicorn raised it again with ignores
-            # it: a station started with Ctrl-C ignored (a script's background job, a
-            # parent that ignores it) still ends as interrupted.
+            # A signal stopped it, and uvicorn raised it again with the handler it
+            # found, which ignored it: a station started with Ctrl-C ignored (a script's
+            # background job) still ends as interrupted.
             raise KeyboardInterrupt
     finally:
         signal.signal(signal.SIGTERM, previous)
