@@ -156,6 +156,10 @@ class AdaptedSubtask:
     placed : SceneObject
         Where the part will stand after the release: the place object of a later subtask
         that puts a part on or beside this one.
+    set_down : tuple of 4 floats, or empty
+        The first motion of a regrasp (:mod:`lfd.regrasp`): the placement (x, y, z, yaw)
+        in the place object's frame at which the part is set down on the table, to be
+        picked up again; empty for a subtask's own motion.
     """
 
     key: str
@@ -171,6 +175,7 @@ class AdaptedSubtask:
     clearance: float = math.inf
     original_path: np.ndarray | None = None
     placed: SceneObject | None = None
+    set_down: tuple = ()
 
     def errors(self) -> dict:
         """Grasp and release errors of the path: mm and degrees."""

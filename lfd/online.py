@@ -30,19 +30,21 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
+from itertools import chain, islice
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
 
-from lfd.adaptation import AdaptationError, AdaptationKind, AdaptationParameters, adapt_subtask
+from lfd.adaptation import AdaptationError, AdaptationKind, AdaptationParameters, AdaptedSubtask, adapt_subtask
 from lfd.camera_process import take_picture
 from lfd.database import SequenceInfo
 from lfd.learning import SubtaskModel
 from lfd.execution_watch import ExecutionWatch, cup_places, execution_timeline, part_places
 from lfd.identification import UNEXPLAINED_DISTANCE, identify
 from lfd.other_arm import borrowed_model, other_arm
+from lfd.regrasp import set_down_key, set_down_model, set_down_part, set_down_support, subtask_of
 from lfd.outcomes import (
     OUTCOMES,
     PLACEMENT_TOLERANCE_DEG,
@@ -58,6 +60,7 @@ from lfd.scene_bag_records import bag_record
 from lfd.stopped_cell import StoppedCell, come_back, way_back_timeline
 from verify.plan import SubtaskMotion, arm_blocked, execution_plan, plan_scene, verify_scene
 from verify.plan_files import PlanContext
+from verify.set_down import SetDownSpot, set_down_spots
 from verify.preview import frame_table
 from verify.verification import ViolationKind
 from workcell.camera import DEFAULT_FRAMES, Frame
@@ -274,14 +277,20 @@ def plan_context(phase, order: list, folder, links: dict | None = None):
                        scene_bag={} if phase.bag is None else bag_record(phase.bag))
 
 
+# The set-down spots a subtask's regrasp is planned at, at most, over its pairs of arms.
+_SPOTS_TRIED = 4
+
+
 def subtask_motions(model, adapted: list) -> list:
-    """What verification needs of each adapted subtask (:class:`verify.plan.SubtaskMotion`)."""
+    """What verification needs of each adapted subtask (:class:`verify.plan.SubtaskMotion`):
+    a regrasp's first motion keyed :func:`lfd.regrasp.set_down_key`, its placement the spot's."""
     motions = []
     for a in adapted:
         subtask = model.task.subtask(a.key)
-        motions.append(SubtaskMotion(key=a.key, arm=a.arm, pick=subtask.pick, place=subtask.place,
-                                     relation=subtask.relation, path=a.path, ee_on=a.ee_on, ee_off=a.ee_off,
-                                     placement=tuple(model[a.key].placement)))
+        motions.append(SubtaskMotion(key=set_down_key(a.key) if a.set_down else a.key, arm=a.arm, pick=subtask.pick,
+                                     place=subtask.place, relation=subtask.relation, path=a.path, ee_on=a.ee_on,
+                                     ee_off=a.ee_off, placement=tuple(a.set_down or model[a.key].placement),
+                                     set_down=bool(a.set_down)))
     return motions
 
 
@@ -313,13 +322,18 @@ class OnlinePhase:
         Whether a subtask its demos' arm cannot do (its links meet something on every
         branch) is given to the other arm (:mod:`lfd.other_arm`; default); False keeps
         every subtask on the arm its demos used, and such a subtask refused.
+    regrasp : bool
+        Whether such a subtask, where no arm does it in one motion, is done in two: the
+        part set down on a clear spot and picked up again there, on another branch or by
+        the other arm (with ``other_arm``) (:mod:`lfd.regrasp`; default).
     """
 
     def __init__(self, scenario, originals: list, *, model=None, frames: int = DEFAULT_FRAMES,
                  clock: StageClock | None = None, adaptation=None, bag: SceneBag | None = None,
-                 picture: Callable[[Scenario, int], Frame] = take_picture, other_arm: bool = True):
+                 picture: Callable[[Scenario, int], Frame] = take_picture, other_arm: bool = True,
+                 regrasp: bool = True):
         self.scenario, self.originals, self.model, self.frames = scenario, originals, model, frames
-        self.other_arm = other_arm
+        self.other_arm, self.regrasp = other_arm, regrasp
         self.bag = bag
         self.picture = picture
         self.clock = clock or StageClock()
@@ -400,13 +414,15 @@ class OnlinePhase:
         return library.suggest(order)
 
     def adapt(self, scene: PerceivedScene, order: list, *, fastened: dict | None = None,
-              arms: Mapping[str, str] | None = None) -> list:
+              arms: Mapping[str, str] | None = None, set_downs: Mapping[str, SetDownSpot] | None = None) -> list:
         """The learned paths of ``order`` (subtask keys) adapted to ``scene``
         (:class:`lfd.adaptation.AdaptedSubtask` list); the parts of ``fastened`` (name ->
         the position (3,) it was fastened near) are at their goals on the base already;
         the subtasks of ``arms`` (key -> arm) done by that arm, not the demos' (on a path
-        borrowed from one of its own subtasks, :func:`lfd.other_arm.borrowed_model`).
-        Raises RefusedError."""
+        borrowed from one of its own subtasks, :func:`lfd.other_arm.borrowed_model`); those
+        of ``set_downs`` (key -> :class:`verify.set_down.SetDownSpot`) in two motions, the
+        part set down at the spot by its first arm and picked up again by its second
+        (:mod:`lfd.regrasp`). Raises RefusedError."""
         if scene.missing:
             raise RefusedError(missing_parts_refusal(scene.missing))
         with self.clock.stage("adaptation"):
@@ -417,21 +433,42 @@ class OnlinePhase:
             assembly, base = self.scenario.assembly, self.scenario.assembly.base
             for key in order:
                 subtask = self.model.task.subtask(key)
-                # The other parts, waiting on the table or placed already, are in the way too.
-                others = [o for name, o in current.items() if name not in (subtask.pick, subtask.place)]
-                model = self._subtask_model(key, (arms or {}).get(key, subtask.arm))
-                try:
-                    adapted.append(adapt_subtask(model, subtask, current, obstacles=scene.obstacles,
-                                                 parameters=self.adaptation_parameters,
-                                                 shoulder=self.kinematics[model.arm].shoulder_position(),
-                                                 parts_in_the_way=others))
-                except AdaptationError as err:
-                    raise RefusedError(Refusal("adaptation", err.kind, str(err))) from err
+                spot = (set_downs or {}).get(key)
+                if spot is not None:
+                    adapted.append(self._set_down(scene, subtask, current, spot))
+                    current[subtask.pick] = set_down_part(current[subtask.pick], spot.xy,
+                                                          scene.detections.table_height)
+                arm = spot.arms[1] if spot is not None else (arms or {}).get(key, subtask.arm)
+                adapted.append(self._adapted(subtask, self._subtask_model(key, arm), current, scene.obstacles))
                 placed = adapted[-1].placed
                 assert placed is not None  # adapt_subtask always says where the part is released
                 current[subtask.pick] = (assembly.fastened_object(subtask.pick, current[base], placed.position)
                                          if subtask.pick in assembly.goal and base in current else placed)
         return adapted
+
+    def _adapted(self, subtask, model: SubtaskModel, current: dict, obstacles: list, *,
+                 also_in_the_way: tuple = ()) -> AdaptedSubtask:
+        """``subtask``'s ``model`` adapted to the objects of ``current``; the other parts,
+        waiting on the table or placed already, are in the way too. Raises RefusedError."""
+        others = [o for name, o in current.items() if name not in (subtask.pick, subtask.place)]
+        try:
+            return adapt_subtask(model, subtask, current, obstacles=obstacles, parameters=self.adaptation_parameters,
+                                 shoulder=self.kinematics[model.arm].shoulder_position(),
+                                 parts_in_the_way=[*others, *also_in_the_way])
+        except AdaptationError as err:
+            raise RefusedError(Refusal("adaptation", err.kind, str(err))) from err
+
+    def _set_down(self, scene: PerceivedScene, subtask, current: dict, spot: SetDownSpot) -> AdaptedSubtask:
+        """The first motion of ``subtask``'s regrasp: its part set down at ``spot`` by the
+        spot's first arm (:mod:`lfd.regrasp`), the place object in the way."""
+        table_z = scene.detections.table_height
+        pick_now, place_now = current[subtask.pick], current[subtask.place]
+        model = set_down_model(self._subtask_model(subtask.key, spot.arms[0]), place_now=place_now, spot_xy=spot.xy,
+                               part_yaw=float(pick_now.yaw), table_z=table_z, part_height=float(pick_now.size[2]))
+        support = set_down_support(place_now, subtask.relation, table_z)
+        down = self._adapted(subtask, model, {**current, subtask.place: support}, scene.obstacles,
+                             also_in_the_way=(place_now,))
+        return replace(down, set_down=tuple(model.placement))
 
     def _subtask_model(self, key: str, arm: str) -> SubtaskModel:
         """Subtask ``key``'s learned model, or with another arm than its demos', the one
@@ -468,15 +505,19 @@ class OnlinePhase:
         with self.clock.stage("planning_and_verification"):
             plan = plan_scene(self.scenario, motions, parts=parts, obstacles=scene.obstacles,
                               kinematics=self.kinematics, progress=progress)
+        arms: dict[str, str] = {}
         if self.other_arm:
-            plan = self._other_arms(plan, scene, order, fastened=fastened, parts=parts)
+            plan, arms = self._other_arms(plan, scene, order, fastened=fastened, parts=parts)
+        if self.regrasp:
+            plan = self._regrasps(plan, scene, order, fastened=fastened, parts=parts, arms=arms)
         plan.seconds.update(perception=scene.seconds, adaptation=self.clock.seconds["adaptation"])
         return plan
 
     def _other_arms(self, plan, scene: PerceivedScene, order: list, *, fastened: dict | None, parts: dict):
-        """``plan`` with each subtask whose arm's links meet something on every branch
+        """(``plan`` with each subtask whose arm's links meet something on every branch
         done by the other arm, in order, where that arm's plan passes and the scene's
-        fails fewer subtasks; the subtask's notes say why (ours: :mod:`lfd.other_arm`)."""
+        fails fewer subtasks, the subtasks so given: key -> arm); the subtask's notes say
+        why (ours: :mod:`lfd.other_arm`)."""
         arms: dict[str, str] = {}
         for blocked in [s for s in plan.subtasks if arm_blocked(s)]:
             other = other_arm(blocked.arm)
@@ -496,6 +537,43 @@ class OnlinePhase:
             trajectory.notes.append(f"done by the {other} arm, not the {blocked.arm} arm of the demos (on the path "
                                     f"of its own subtask most like it): the {blocked.arm} arm was refused: {why}")
             plan = again
+        return plan, arms
+
+    def _regrasps(self, plan, scene: PerceivedScene, order: list, *, fastened: dict | None, parts: dict,
+                  arms: dict[str, str]):
+        """``plan`` with each subtask whose arm's links still meet something on every
+        branch done in two motions where that passes and the scene fails fewer subtasks:
+        its part set down on a clear spot (:func:`verify.set_down.set_down_spots`, at most
+        ``_SPOTS_TRIED`` tried) and picked up again, by its own arm on another branch or
+        (with ``other_arm``) with the other arm at either end (ours: :mod:`lfd.regrasp`)."""
+        set_downs: dict[str, SetDownSpot] = {}
+        for blocked in [s for s in plan.subtasks if arm_blocked(s) and not s.set_down]:
+            own = blocked.arm
+            pairs = [(own, own)]
+            if self.other_arm:
+                other = other_arm(own)
+                pairs += [(other, own), (own, other), (other, other)]
+            spots = chain.from_iterable(set_down_spots(plan, blocked.key, arms=pair) for pair in pairs)
+            for spot in islice(spots, _SPOTS_TRIED):
+                try:
+                    adapted = self.adapt(scene, order, fastened=fastened, arms=arms,
+                                         set_downs={**set_downs, blocked.key: spot})
+                except RefusedError:
+                    continue
+                with self.clock.stage("planning_and_verification"):
+                    again = plan_scene(self.scenario, subtask_motions(self.model, adapted), parts=parts,
+                                       obstacles=scene.obstacles, kinematics=self.kinematics)
+                down, up = again.subtask(set_down_key(blocked.key)), again.subtask(blocked.key)
+                if not (down.passed and up.passed) or again.failures >= plan.failures:
+                    continue
+                set_downs[blocked.key] = spot
+                why = blocked.violations[0].describe() if blocked.violations else "its links meet something"
+                assert up.trajectory is not None  # it passed
+                up.trajectory.notes.append(
+                    f"regrasped: set down at x {spot.xy[0]:.3f}, y {spot.xy[1]:.3f} m by the {spot.arms[0]} arm and "
+                    f"picked up again by the {spot.arms[1]} arm; in one motion the {own} arm was refused: {why}")
+                plan = again
+                break
         return plan
 
     def verify_stored(self, stored) -> tuple:
@@ -622,7 +700,7 @@ def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate, wat
     stopped: StoppedCell | None = None
     for k, ((key, pick, t0, t1), planned) in enumerate(zip(boundaries, plan.subtasks)):
         if not executor.advance_to(t1 + 0.3):
-            outcome.halted_during = key
+            outcome.halted_during = subtask_of(key)
             into = executor.time - t0
             stopped = StoppedCell(executor=executor, plan=plan, subtask=key if 0.0 < into < t1 - t0 else None,
                                   stopped_at=into, poses_before=dict(poses), done=[s.key for s in outcome.subtasks],
@@ -633,12 +711,16 @@ def _execute(scenario, plan, *, after_subtask, meshcat, halt, realtime_rate, wat
             break
         body = station.body_of(pick)
         moved.append((body, t0, t1))
-        done = _measured(executor, key, pick=pick, body=body, planned=planned, poses=poses, outcome=outcome)
+        _disturbed(executor, key, body=body, poses=poses, outcome=outcome)
+        # A part set down for a regrasp waits on the table for the next motion: nobody
+        # fastens it, and the collaborator is asked after the subtask, not half of it.
+        done = None if planned.set_down else _measured(executor, key, pick=pick, body=body, planned=planned,
+                                                      outcome=outcome)
         executor.show_now()  # what the collaborator is told of, the view shows first
         if watch is not None:
             watch.settled(key, part_places(station, context), cup_places(station, context))
-        remaining = [s.key for s in plan.subtasks[k + 1:]]
-        if after_subtask is not None and not after_subtask(done, remaining) and remaining:
+        remaining = [s.key for s in plan.subtasks[k + 1:] if not s.set_down]
+        if done is not None and after_subtask is not None and not after_subtask(done, remaining) and remaining:
             outcome.stopped_after = key
             stopped = _at_rest(executor, plan, poses, outcome)
             break
@@ -698,18 +780,23 @@ class _WatchClock:
             self.watch.advanced(executor.time, part_places(executor.station, executor.context))
 
 
-def _measured(executor, key: str, *, pick: str, body: str, planned, poses: dict,
-              outcome: ExecutionOutcome) -> SubtaskExecution:
-    """A subtask just done: the parts it should not have moved, where its part lies
-    against the demos and the catalogue goal, and the human's fastening of it. ``pick``
-    is the part as the plan names it, ``body`` the simulator's body perceived as it (of
-    two identical parts perception may have named either): fastened at ``pick``'s goal."""
+def _disturbed(executor, key: str, *, body: str, poses: dict, outcome: ExecutionOutcome) -> None:
+    """The parts a motion just done moved that it should not have (all but its own
+    ``body`` and those fastened), by more than :data:`_DISTURBED_MM` from ``poses``."""
     station, context = executor.station, executor.context
-    now = {name: station.part_pose(context, name) for name in station.part_bodies}
-    for name, X in now.items():
-        moved = 1000 * float(np.linalg.norm(X.translation() - poses[name].translation()))
+    for name in station.part_bodies:
+        moved = 1000 * float(np.linalg.norm(station.part_pose(context, name).translation() - poses[name].translation()))
         if name != body and name not in executor.fastened and moved > _DISTURBED_MM:
             outcome.disturbed.append((key, name, moved))
+
+
+def _measured(executor, key: str, *, pick: str, body: str, planned, outcome: ExecutionOutcome) -> SubtaskExecution:
+    """A subtask just done: where its part lies against the demos and the catalogue
+    goal, and the human's fastening of it. ``pick`` is the part as the plan names it,
+    ``body`` the simulator's body perceived as it (of two identical parts perception
+    may have named either): fastened at ``pick``'s goal."""
+    station, context = executor.station, executor.context
+    now = {name: station.part_pose(context, name) for name in station.part_bodies}
     parts = station.assembly.parts
     demonstrated = placement_against(now[station.body_of(planned.place)], now[body], placement=planned.placement,
                                      part_size=parts[pick].size,

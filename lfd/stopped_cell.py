@@ -79,7 +79,8 @@ class StoppedCell:
 
     @property
     def not_done(self) -> list[str]:
-        return [s.key for s in self.plan.subtasks if s.key not in self.done]
+        """The subtasks not done, in order (a regrasp's set-down is part of its subtask)."""
+        return [s.key for s in self.plan.subtasks if not s.set_down and s.key not in self.done]
 
     def planned(self):
         """The stopped subtask's verify.plan.PlannedSubtask."""
@@ -175,7 +176,9 @@ def come_back(cell: StoppedCell, *, halt, realtime_rate: float, on_advance=None)
     fastened = None
     cell.stranded = not completed
     if completed:
-        if way.kind == "retreat":  # the part was placed: the human fastens it, as after any subtask
+        # The part was placed: the human fastens it, as after any subtask; one set down for
+        # a regrasp waits on the table, its subtask not done.
+        if way.kind == "retreat" and not planned.set_down:
             try:
                 executor.fasten(body)
                 fastened = ""

@@ -38,8 +38,9 @@ def passed(db, tmp_path_factory):
 @pytest.fixture(scope="module")
 def refused(db, tmp_path_factory):
     """The tall box beside the right arm's way, and a board beyond the right side part:
-    the forearm would hit one on either wrist branch (planned with the demos' arms only:
-    the left arm would do right_2)."""
+    the forearm would hit one on either wrist branch (planned with the demos' arms only,
+    each subtask in one motion: the left arm would do right_2, or the right arm with a
+    regrasp)."""
     from models import resolve
     from workcell.scenario import DEFAULT_SCENARIO
 
@@ -49,7 +50,8 @@ def refused(db, tmp_path_factory):
         "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.70, -0.20], yaw_deg: 30, size: [0.12, 0.10, 0.25]}"
                          "\n  - {name: board, xy: [1.08, -0.40], yaw_deg: 0, size: [0.06, 0.12, 0.28]}"))
     folder = base / "refused"
-    assert main(["plan", "--db", str(db), "--scenario", str(tall), "--out", str(folder), "--demonstrated-arms"]) == 1
+    assert main(["plan", "--db", str(db), "--scenario", str(tall), "--out", str(folder), "--demonstrated-arms",
+                 "--one-motion"]) == 1
     return folder
 
 

@@ -51,13 +51,14 @@ def test_a_tall_box_beside_the_carry_is_refused_by_verification_and_the_other_ar
         default_scenario, originals, learned_model):
     """Adaptation lifts the path over the box's top, but the right arm's forearm comes
     down beside it, and on the other wrist branch onto a board beyond the part: with the
-    demos' arms only, verification refuses, the refusal names the collision and the plan
+    demos' arms only and each subtask in one motion, verification refuses, the refusal names the collision and the plan
     may not run. Left free to, the left arm does right_2, and its plan passes."""
     box = Obstacle("toolbox", ObjectPose(xy=(0.70, -0.20), yaw_deg=30), BoxShape((0.12, 0.10, 0.25)))
     board = Obstacle("board", ObjectPose(xy=(1.08, -0.40), yaw_deg=0), BoxShape((0.06, 0.12, 0.28)))
     clock = StageClock()
     scenario = replace(default_scenario, obstacles=(box, board))
-    phase = OnlinePhase(scenario, originals, model=learned_model, frames=3, clock=clock, other_arm=False)
+    phase = OnlinePhase(scenario, originals, model=learned_model, frames=3, clock=clock, other_arm=False,
+                        regrasp=False)
     scene = phase.perceive()
     plan = phase.plan(scene, ["right_2"])
     refusal = verification_refusal(plan)

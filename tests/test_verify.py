@@ -271,9 +271,11 @@ def test_cli_plan_refuses_a_colliding_plan_and_executes_a_verified_one(nine_demo
         "obstacles: []", "obstacles:\n  - {name: toolbox, xy: [0.70, -0.20], yaw_deg: 30, size: [0.12, 0.10, 0.25]}"
                          "\n  - {name: board, xy: [1.08, -0.40], yaw_deg: 0, size: [0.06, 0.12, 0.28]}"))
     # The right arm's forearm hits the toolbox or, on the other wrist branch, the board
-    # (with the demos' arms only: the left arm would do right_2).
+    # (with the demos' arms only and each subtask in one motion: the left arm would do
+    # right_2, or the right arm with a regrasp).
     refused = tmp_path / "refused"
-    status, _, err = run_lfd(["plan", "--db", db, "--scenario", tall, "--out", refused, "--demonstrated-arms"], capsys)
+    status, _, err = run_lfd(["plan", "--db", db, "--scenario", tall, "--out", refused, "--demonstrated-arms",
+                              "--one-motion"], capsys)
     assert status == 1, err
     report = json.loads((refused / "verification.json").read_text())
     assert report["passed"] is False

@@ -20,7 +20,7 @@ from pydrake.multibody.inverse_kinematics import InverseKinematics, OrientationC
 from pydrake.solvers import ChooseBestSolver, MakeSolver
 
 from verify.trajectory_parameters import PlanningError, TrajectoryParameters
-from workcell.closed_form_ik import flange_pose, flange_solutions, nearest_solution
+from workcell.closed_form_ik import branch_solutions, flange_pose, nearest_solution
 from workcell.poses import pose_from_row
 
 __all__ = ["LIMIT_MARGIN_RAD", "SOLVED_LIMIT_MARGIN_RAD", "PoseSolver", "joint_waypoints", "densified"]
@@ -95,12 +95,22 @@ class PoseSolver:
         """The UR10's closed-form joint solutions of the TCP pose ``X`` (world) within the
         joint limits, shape (k, 6): one per branch (up to eight); none (shape (0, 6)) for
         an arm the closed form does not describe."""
+        solutions = self.branch_solutions(X)
+        return solutions[~np.isnan(solutions[:, 0])]
+
+    def branch_solutions(self, X: RigidTransform) -> np.ndarray:
+        """The UR10's closed-form joint solution of the TCP pose ``X`` (world) on each of
+        its eight branches (:func:`workcell.closed_form_ik.branch_solutions`'s rows),
+        shape (8, 6): NaN where a branch does not reach it within the joint limits, and
+        every row for an arm the closed form does not describe."""
         if self._flange is None:
-            return np.empty((0, 6))
+            return np.full((8, 6), np.nan)
         X_base_inv, X_tcp_flange = self._flange
-        solutions = np.reshape(flange_solutions((X_base_inv @ X @ X_tcp_flange).GetAsMatrix4()), (-1, 6))
-        inside = np.all((solutions >= self.kinematics.lower) & (solutions <= self.kinematics.upper), axis=1)
-        return solutions[inside]
+        solutions = branch_solutions((X_base_inv @ X @ X_tcp_flange).GetAsMatrix4())
+        with np.errstate(invalid="ignore"):
+            inside = np.all((solutions >= self.kinematics.lower) & (solutions <= self.kinematics.upper), axis=1)
+        solutions[~inside] = np.nan
+        return solutions
 
     def _closed_form(self, X: RigidTransform, seed: np.ndarray) -> np.ndarray | None:
         """The closed-form solution (6,) of the TCP pose ``X`` nearest to ``seed``, or None,

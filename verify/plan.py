@@ -39,7 +39,7 @@ from workcell.suction import SuctionParams, swing_per_acceleration
 
 __all__ = ["SubtaskMotion", "PlanScene", "ScenePlan", "PlannedSubtask", "plan_scene", "verify_scene", "execution_plan",
            "carry_acceleration", "whole_arm_motion", "NotVerifiedError", "SWING_TOLERANCE_DEG", "ARM_LINKS",
-           "arm_link_collides", "arm_blocked"]
+           "arm_link_collides", "arm_blocked", "poses_before"]
 
 # The most a held part may tilt on the cup while it is carried (degrees): the placement
 # tolerance (bench/bench_swing.py measures the tilt against the carry's acceleration).
@@ -70,6 +70,10 @@ class SubtaskMotion:
     placement : tuple (x, y, z, yaw)
         The demonstrated placement of the part in the place object's frame (m, rad), or
         empty; it travels with the plan to measure the executed placement against.
+    set_down : bool
+        The first half of a regrasp: the part is set down on the table (at
+        ``placement``, in the place object's frame) for the next motion to pick it up
+        again on another branch or arm; it is not fastened (:mod:`verify.set_down`).
     """
 
     key: str
@@ -81,6 +85,7 @@ class SubtaskMotion:
     ee_on: int
     ee_off: int
     placement: tuple[float, ...] = ()
+    set_down: bool = False
 
 
 @dataclass
@@ -101,6 +106,8 @@ class PlannedSubtask:
         Wall time (s): ``ik_and_timing``, ``verification`` and the trajectory's own (``ik``, ``timing``).
     placement : tuple of 4 floats, or empty
         The demonstrated placement (x, y, z, yaw) in the place object's frame (m, rad).
+    set_down : bool
+        The part is set down on the table for a regrasp, not placed (:class:`SubtaskMotion`'s).
     """
 
     key: str
@@ -112,6 +119,7 @@ class PlannedSubtask:
     error: str | None = None
     seconds: dict[str, float] = field(default_factory=dict)
     placement: tuple[float, ...] = ()  # the demonstrated placement (x, y, z, yaw) in the place object's frame
+    set_down: bool = False
 
     @property
     def passed(self) -> bool:
@@ -126,7 +134,7 @@ class PlannedSubtask:
 
     def to_dict(self) -> dict[str, Any]:
         entry: dict[str, Any] = {"key": self.key, "arm": self.arm, "pick": self.pick, "place": self.place,
-                                 "passed": self.passed,
+                                 "set_down": self.set_down, "passed": self.passed,
                  "seconds": self.seconds}
         if self.error or self.verdict is None or self.trajectory is None:
             entry.update(min_clearance_m=None, violations=[v.to_dict() for v in self.violations])
@@ -360,7 +368,8 @@ def whole_arm_motion(scenario: Scenario, motions: Sequence[SubtaskMotion],
     motion, trajectory = motions[k], trajectories[motions[k].key]
     assert not isinstance(trajectory, str)  # a subtask with a trajectory that collided
     cell = CellChecker.build(scenario, parts, obstacles)
-    poses, X_TP = _poses_before(motions, trajectories, k, parts=parts, kinematics=kinematics)
+    poses, X_TP = poses_before(motions, trajectories, k, parts=parts, kinematics=kinematics,
+                                table_z=scenario.table.top_z)
     arm = motion.arm
     X_release = kinematics[arm].tcp_pose(trajectory.trajectory.value(trajectory.release_time).ravel())
     space = ArmSpace(cell, arm, other_q={a: REST[a] for a in ARMS if a != arm}, part_poses=poses, pick=motion.pick,
@@ -371,9 +380,9 @@ def whole_arm_motion(scenario: Scenario, motions: Sequence[SubtaskMotion],
                            parameters=parameters)
 
 
-def _poses_before(motions: Sequence[SubtaskMotion], trajectories: Mapping[str, ArmTrajectory | str], k: int, *,
-                  parts: Mapping[str, PlacedBox],
-                  kinematics: Mapping[str, ArmKinematics]) -> tuple[dict[str, RigidTransform], RigidTransform]:
+def poses_before(motions: Sequence[SubtaskMotion], trajectories: Mapping[str, ArmTrajectory | str], k: int, *,
+                  parts: Mapping[str, PlacedBox], kinematics: Mapping[str, ArmKinematics],
+                  table_z: float) -> tuple[dict[str, RigidTransform], RigidTransform]:
     """(the parts' poses as subtask ``k`` finds them, its pick part in the TCP frame once
     grasped), as :func:`verify_scene` follows them from subtask to subtask."""
     poses = {name: upright_pose(obj) for name, obj in parts.items()}
@@ -386,7 +395,7 @@ def _poses_before(motions: Sequence[SubtaskMotion], trajectories: Mapping[str, A
         if j == k:
             return poses, X_TP
         placed = arm.tcp_pose(trajectory.trajectory.value(trajectory.release_time).ravel()) @ X_TP
-        poses[motion.pick] = _settled(placed, poses[motion.place], parts, motion)
+        poses[motion.pick] = _settled(placed, poses[motion.place], parts, motion, table_z=table_z)
     raise AssertionError("subtask k has a trajectory")
 
 
@@ -421,7 +430,7 @@ def verify_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], trajector
         arm, trajectory = motion.arm, trajectories[motion.key]
         if isinstance(trajectory, str):
             planned.append(PlannedSubtask(motion.key, arm, motion.pick, motion.place, None, None, trajectory,
-                                          placement=tuple(motion.placement)))
+                                          placement=tuple(motion.placement), set_down=motion.set_down))
             continue
         X_grasp = kinematics[arm].tcp_pose(trajectory.trajectory.value(trajectory.grasp_time).ravel())
         X_TP = X_grasp.inverse() @ poses[motion.pick]
@@ -435,10 +444,10 @@ def verify_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], trajector
         if no_seal is not None:
             verdict.violations.insert(0, no_seal)
             verdict.passed = False
-        poses[motion.pick] = _settled(placed, poses[motion.place], parts, motion)
+        poses[motion.pick] = _settled(placed, poses[motion.place], parts, motion, table_z=scenario.table.top_z)
         planned.append(PlannedSubtask(motion.key, arm, motion.pick, motion.place, trajectory, verdict,
                                       seconds={"verification": time.perf_counter() - t0},
-                                      placement=tuple(motion.placement)))
+                                      placement=tuple(motion.placement), set_down=motion.set_down))
     seconds["verification"] = time.perf_counter() - start
     if progress is not None and planned:
         progress(f"verified {planned[-1].key}", len(planned), len(motions))
@@ -448,11 +457,15 @@ def verify_scene(scenario: Scenario, motions: Sequence[SubtaskMotion], trajector
 
 
 def _settled(placed: RigidTransform, place_pose: RigidTransform, parts: Mapping[str, PlacedBox],
-             motion: SubtaskMotion) -> RigidTransform:
-    """Where a released part comes to rest: let go a little above its support, it drops."""
+             motion: SubtaskMotion, *, table_z: float) -> RigidTransform:
+    """Where a released part comes to rest: let go a little above its support (the
+    table at ``table_z``, m, for a part set down), it drops."""
     p = placed.translation().copy()
-    p[2] = place_pose.translation()[2] + rest_height(motion.relation, parts[motion.place].size,
-                                                     parts[motion.pick].size)
+    if motion.set_down:
+        p[2] = table_z + parts[motion.pick].size[2] / 2
+    else:
+        p[2] = place_pose.translation()[2] + rest_height(motion.relation, parts[motion.place].size,
+                                                         parts[motion.pick].size)
     return RigidTransform(placed.rotation(), p)
 
 

@@ -216,7 +216,8 @@ def _verification(plan, scenario, *, context: PlanContext, execution: dict | Non
 def _plan_arrays(plan, motions: list, parts: dict, obstacles: list, scenario_source: str) -> bytes:
     meta = {"format": FORMAT, "scenario": scenario_source, "order": list(plan.order),
             "motions": [{"key": m.key, "arm": m.arm, "pick": m.pick, "place": m.place, "relation": m.relation,
-                         "ee_on": int(m.ee_on), "ee_off": int(m.ee_off), "placement": list(m.placement)}
+                         "ee_on": int(m.ee_on), "ee_off": int(m.ee_off), "placement": list(m.placement),
+                         "set_down": m.set_down}
                         for m in motions],
             "parts": {name: _record(name, obj) for name, obj in parts.items()},
             "obstacles": [_record(f"obstacle_{k}", obj) for k, obj in enumerate(obstacles)]}
@@ -421,9 +422,13 @@ def _motion(m, k: int, arrays: dict, parts: dict) -> SubtaskMotion:
     placement = m.get("placement", [])
     if not isinstance(placement, list) or len(placement) not in (0, 4):
         raise _Bad(f"motion {m['key']}'s placement is not (x, y, z, yaw)")
+    set_down = m.get("set_down", False)
+    if not isinstance(set_down, bool):
+        raise _Bad(f"motion {m['key']}'s set_down is {clip(set_down)}, not true or false")
     return SubtaskMotion(key=m["key"], arm=m["arm"], pick=m["pick"], place=m["place"], relation=m["relation"],
                          path=path, ee_on=m["ee_on"], ee_off=m["ee_off"],
-                         placement=tuple(_number(v, f"motion {m['key']}'s placement") for v in placement))
+                         placement=tuple(_number(v, f"motion {m['key']}'s placement") for v in placement),
+                         set_down=set_down)
 
 
 def _trajectory(k: int, arm: str, arrays: dict):

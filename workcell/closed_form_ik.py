@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-__all__ = ["D", "A", "ALPHA", "flange_pose", "flange_solutions", "nearest_solution"]
+__all__ = ["D", "A", "ALPHA", "flange_pose", "flange_solutions", "branch_solutions", "nearest_solution"]
 
 # UR10 DH parameters (m, rad): d along z, a along x, alpha about x of each joint.
 D = np.array([0.1273, 0.0, 0.0, 0.163941, 0.1157, 0.0922])
@@ -42,11 +42,12 @@ def flange_pose(q) -> np.ndarray:
     return T
 
 
-def flange_solutions(T: np.ndarray, singular: float = 1e-9) -> np.ndarray:
-    """Every joint solution of the flange pose ``T`` (4, 4) in ``base_link``, shape
-    (n, 6), n <= 8, angles in (-pi, pi]; none where the pose is out of reach. At a wrist
-    singularity (wrist 2 at 0 or pi, ``|sin| < singular``) wrist 3 is not determined by
-    the pose: such solutions are left out.
+def branch_solutions(T: np.ndarray, singular: float = 1e-9) -> np.ndarray:
+    """The joint solution of the flange pose ``T`` (4, 4) in ``base_link`` on each of
+    the eight branches, shape (8, 6), angles in (-pi, pi]: row 4 i + 2 j + k on the
+    pan's solution i, wrist 2's j and the elbow's k; a row of NaN where that branch
+    does not reach the pose. At a wrist singularity (wrist 2 at 0 or pi, ``|sin| <
+    singular``) wrist 3 is not determined by the pose: such solutions are NaN too.
 
     In scalars (a 4 x 4 product per step costs 15 times as much): with z1 the axis of
     joints 2-4, (sin q1, -cos q1, 0), the flange lies ``d4 + d6 cos q5`` along it; the
@@ -56,16 +57,16 @@ def flange_solutions(T: np.ndarray, singular: float = 1e-9) -> np.ndarray:
     d1, d4, d5, d6, a2, a3 = D[0], D[3], D[4], D[5], A[1], A[2]
     wx, wy, wz = px - d6 * z0, py - d6 * z1, pz - d6 * z2  # the origin of frame 5, on wrist 2's axis
     r = math.hypot(wx, wy)
+    solutions = np.full((8, 6), np.nan)
     if r < abs(d4):
-        return np.zeros((0, 6))
+        return solutions
     psi, phi = math.atan2(wy, wx), math.acos(d4 / r)
-    solutions = []
-    for q1 in (psi + phi + math.pi / 2, psi - phi + math.pi / 2):
+    for i, q1 in enumerate((psi + phi + math.pi / 2, psi - phi + math.pi / 2)):
         s1, c1 = math.sin(q1), math.cos(q1)
         cos5 = (px * s1 - py * c1 - d4) / d6
         if abs(cos5) > 1.0 + 1e-12:
             continue
-        for q5 in (math.acos(max(-1.0, min(1.0, cos5))), -math.acos(max(-1.0, min(1.0, cos5)))):
+        for j, q5 in enumerate((math.acos(max(-1.0, min(1.0, cos5))), -math.acos(max(-1.0, min(1.0, cos5))))):
             s5 = math.sin(q5)
             if abs(s5) < singular:
                 continue
@@ -81,12 +82,18 @@ def flange_solutions(T: np.ndarray, singular: float = 1e-9) -> np.ndarray:
             # x4 = z1 x z4 in frame 1: its angle there is q2 + q3 + q4.
             v0, v1, v2 = -c1 * u2, -s1 * u2, s1 * u1 + c1 * u0
             q234 = math.atan2(v2, v0 * c1 + v1 * s1)
-            for q3 in (math.acos(max(-1.0, min(1.0, cos3))), -math.acos(max(-1.0, min(1.0, cos3)))):
+            for k, q3 in enumerate((math.acos(max(-1.0, min(1.0, cos3))), -math.acos(max(-1.0, min(1.0, cos3))))):
                 q2 = math.atan2(by, bx) - math.atan2(a3 * math.sin(q3), a2 + a3 * math.cos(q3))
-                solutions.append([q1, q2, q3, q234 - q2 - q3, q5, q6])
-    if not solutions:
-        return np.zeros((0, 6))
-    return np.remainder(np.array(solutions) + np.pi, 2 * np.pi) - np.pi
+                solutions[4 * i + 2 * j + k] = [q1, q2, q3, q234 - q2 - q3, q5, q6]
+    return np.remainder(solutions + np.pi, 2 * np.pi) - np.pi
+
+
+def flange_solutions(T: np.ndarray, singular: float = 1e-9) -> np.ndarray:
+    """Every joint solution of the flange pose ``T`` (4, 4) in ``base_link``, shape
+    (n, 6), n <= 8, angles in (-pi, pi]; none where the pose is out of reach (the
+    reachable rows of :func:`branch_solutions`)."""
+    solutions = branch_solutions(T, singular)
+    return solutions[~np.isnan(solutions[:, 0])]
 
 
 def nearest_solution(T: np.ndarray, seed, lower, upper) -> np.ndarray | None:

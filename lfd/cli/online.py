@@ -63,6 +63,9 @@ def add_commands(commands) -> None:
     plan.add_argument("--demonstrated-arms", action="store_true",
                       help="keep every subtask on the arm its demos used: one that arm cannot do is refused, "
                            "not given to the other arm")
+    plan.add_argument("--one-motion", action="store_true",
+                      help="do every subtask in one motion: one that no single motion can do is refused, not "
+                           "set down on a clear spot and picked up again there")
     for sub in (adapt, plan):  # both perceive a scene and adapt the stored model to it
         add_db(sub)
         add_scenario(sub, DEFAULT_SCENARIO)
@@ -76,9 +79,10 @@ def add_commands(commands) -> None:
     add_bag(execute)
 
 
-def _phase(args, *, other_arm: bool = True):
+def _phase(args, *, other_arm: bool = True, regrasp: bool = True):
     """(OnlinePhase of the scenario, the order) with the database's demos and model;
-    ``other_arm``: whether the other arm may take a subtask (:class:`lfd.online.OnlinePhase`)."""
+    ``other_arm``: whether the other arm may take a subtask, ``regrasp``: whether a
+    subtask may be done in two motions (:class:`lfd.online.OnlinePhase`)."""
     scenario = load_scenario(args.scenario)
     bag = scene_bag(args)
     if bag is not None:
@@ -87,7 +91,8 @@ def _phase(args, *, other_arm: bool = True):
         originals = originals_from_demos(db.demo(d.id) for d in db.demos())
         model = newest_or_learned_model(db, say=lambda text: print(text, file=sys.stderr))
     order = model.task.order if args.sequence is None else check_order(model.task, parse_order(model.task, args.sequence))
-    return OnlinePhase(scenario, originals, model=model, frames=args.frames, bag=bag, other_arm=other_arm), order
+    return OnlinePhase(scenario, originals, model=model, frames=args.frames, bag=bag, other_arm=other_arm,
+                       regrasp=regrasp), order
 
 
 def _perceive(args) -> int:
@@ -184,7 +189,7 @@ def _plan(args) -> int:
     out = Path(args.out)
     precheck(out, what="plan folder", expect=PLAN_FILES)  # a folder of the user's is refused before the work
     with folder_in_use(out, what="plan folder", purpose="planned"):  # and one being executed, at once
-        phase, order = _phase(args, other_arm=not args.demonstrated_arms)
+        phase, order = _phase(args, other_arm=not args.demonstrated_arms, regrasp=not args.one_motion)
         scene = phase.perceive()
         print(f"{phase.scenario.source}: {len(scene.parts)} parts, {len(scene.obstacles)} obstacles; planning and "
               f"verifying {', '.join(order)} ...", file=sys.stderr)
