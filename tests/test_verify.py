@@ -702,6 +702,42 @@ def test_the_other_wrist_branch_is_tried_with_wrist_2_turned_either_way(model, c
     assert (nearest[4] - REST["left"][4]) * turn < 0
 
 
+def test_the_other_wrist_branch_is_followed_with_wrist_3_wound_the_other_way_where_one_way_meets_its_limit(
+        model, cell, default_scenario):
+    """Cluttered scene 92 (seed 0): the right arm clears the right side part's grasp only
+    on its other wrist branch. Into it from rest, wrist 3 turns half a turn, and the path
+    before the grasp then drives it into its limit of two turns (6.27 rad at step 105:
+    no solution on).  Half a turn the other way is as far from rest, and there the path
+    is followed with every joint within its limits."""
+    from lfd.evaluation import scene_jobs
+    from lfd.online import OnlinePhase, subtask_motions
+    from verify.branches import other_branch
+    from verify.cup_orientation import contact_steps
+    from verify.path_ik import PoseSolver, joint_waypoints
+    from verify.timing import joint_samples
+    from verify.trajectory import PlanningError, TrajectoryParameters
+
+    job = scene_jobs(default_scenario, model.task, n_scenes=100, seed=0, difficulty="cluttered", only=[92])[0]
+    phase = OnlinePhase(job.scenario, list(cell[0].values()), model=model)
+    motion = next(m for m in subtask_motions(model, phase.adapt(phase.perceive(), list(job.order)))
+                  if m.key == "right_2")
+    kin = cell[1]["right"]
+    parameters = TrajectoryParameters()
+    nearest = other_branch(PoseSolver(kin, parameters), np.asarray(REST["right"], float), True, False)
+    assert nearest[5] > 5.0  # wound towards the limit
+    with pytest.raises(PlanningError, match="out of reach or past a joint limit"):
+        joint_waypoints(motion.path, np.arange(0, motion.ee_on, 3), PoseSolver(kin, parameters), nearest,
+                        contact_steps(motion.path, motion.ee_on, motion.ee_off, parameters.contact_zone))
+    trajectory = plan_arm_trajectory(motion.path, motion.ee_on, motion.ee_off, kinematics=kin,
+                                     q_start=REST["right"], flip_wrist=True)
+    first = trajectory.waypoint_q[0]  # the path's first waypoint, solved from there
+    assert abs(first[5] - (nearest[5] - 2 * math.pi)) < 0.1
+    _, q, _, _ = joint_samples(trajectory.trajectory)
+    assert np.all(q <= kin.upper) and np.all(q >= kin.lower)
+    grasp = trajectory.trajectory.value(trajectory.grasp_time).ravel()
+    assert math.sin(grasp[4]) * math.sin(REST["right"][4]) < 0  # on the other wrist branch
+
+
 def test_a_spun_cup_carries_the_part_exactly_as_before():
     """Spinning the round cup about its own axis from the grasp to the release leaves the
     carry's every motion since the grasp, X(t) X(grasp)^-1 (so the held part's motion),

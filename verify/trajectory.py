@@ -128,6 +128,14 @@ def _waypoints(path: np.ndarray, ee_on: int, ee_off: int, parameters: Trajectory
     return np.array(sorted(keep))
 
 
+def _other_winding(q: NDArray[np.float64], kinematics: ArmKinematics) -> list[NDArray[np.float64]]:
+    """``q`` (6,) with wrist 3 a whole turn the other way round (the same pose), if that
+    is within its limits: [that], or []."""
+    other = np.array(q, dtype=float)
+    other[5] -= math.copysign(2 * math.pi, other[5])
+    return [other] if kinematics.lower[5] <= other[5] <= kinematics.upper[5] else []
+
+
 def plan_arm_trajectory(path: NDArray[np.float64], ee_on: int, ee_off: int, *, kinematics: ArmKinematics,
                         q_start: NDArray[np.float64],
                         parameters: TrajectoryParameters | None = None, flip_wrist: bool = False,
@@ -160,14 +168,17 @@ def plan_arm_trajectory(path: NDArray[np.float64], ee_on: int, ee_off: int, *, k
     q_start = np.asarray(q_start, dtype=float)
     flipped = flip_wrist or flip_shoulder
     q_path = other_branch(solver, q_start, flip_wrist, flip_shoulder, branch_rank) if flipped else q_start
+    # Into another branch, wrist 3 turns half a turn either way, equally far; the path
+    # may then drive it past its limit one way and not the other.
+    starts = [q_path, *_other_winding(q_path, kinematics)] if flipped else [q_path]
     first_error: PlanningError | None = None
     contact = contact_steps(path, ee_on, ee_off, parameters.contact_zone)
     steadied = steady_cup(path, ee_on, ee_off, contact)
-    for spin in parameters.cup_spins:
+    for q_first, spin in ((q, spin) for q in starts for spin in parameters.cup_spins):
         spun = spun_cup(steadied, ee_on, ee_off, spin)  # a spin, blended in before the zone, turns it as a whole
         steps = _waypoints(spun, ee_on, ee_off, parameters)
         try:
-            qs = joint_waypoints(spun, steps, solver, q_path, contact)
+            qs = joint_waypoints(spun, steps, solver, q_first, contact)
             break
         except PlanningError as err:
             first_error = first_error or err
