@@ -10,7 +10,7 @@ part at its goal). The station's page is such a watch (:mod:`lfd.station.live`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -69,7 +69,8 @@ class ExecutionWatch(Protocol):
 
 
 def execution_timeline(plan, boundaries: list) -> list[TimelineSegment]:
-    """Each subtask's actions and the fastening after it, in simulated time.
+    """Each subtask's actions and the fastening after it (none after a regrasp's set-down),
+    in simulated time.
 
     ``plan`` is a verified ``verify.plan.ScenePlan`` and ``boundaries`` its
     ``execution_plan``'s (key, pick, t0 s, t1 s) per subtask."""
@@ -80,7 +81,10 @@ def execution_timeline(plan, boundaries: list) -> list[TimelineSegment]:
         out += [TimelineSegment(key, action, float(a), float(b), s.arm, pick)
                 for action, a, b in zip(ACTIONS, marks, marks[1:])]
         following = boundaries[k + 1][2] if k + 1 < len(boundaries) else t1 + 0.3
-        out.append(TimelineSegment(key, FASTENING, float(t1), float(following), s.arm, pick))
+        if s.set_down:  # set down for a regrasp: nobody fastens it; the arm waits, retreated
+            out[-1] = replace(out[-1], end_s=float(following))
+        else:
+            out.append(TimelineSegment(key, FASTENING, float(t1), float(following), s.arm, pick))
     return out
 
 

@@ -84,7 +84,8 @@ def test_a_side_part_no_one_motion_reaches_is_set_down_picked_up_again_and_assem
     other branch, and the simulator assembles all four parts where the demos put them,
     touching nothing, the set-down part fastened only once it is at its goal. The plan
     written and read back keeps the set-down and passes the execution gate."""
-    from verify.plan import verify_scene
+    from lfd.execution_watch import FASTENING, execution_timeline
+    from verify.plan import execution_plan, verify_scene
     from verify.plan_files import PlanContext, read_plan_folder, write_plan_folder
 
     with RobotDatabase(nine_demos) as db:
@@ -120,6 +121,12 @@ def test_a_side_part_no_one_motion_reaches_is_set_down_picked_up_again_and_assem
     again = verify_scene(default_scenario, stored.motions, stored.trajectories, parts=stored.parts,
                          obstacles=stored.obstacles, kinematics=phase.kinematics)
     assert again.passed and [s.set_down for s in again.subtasks] == [s.set_down for s in plan.subtasks]
+
+    # The station's timeline: no fastening after the set-down, every moment in one segment.
+    timeline = execution_timeline(plan, execution_plan(plan)[1])
+    assert not any(s.subtask == down.key and s.action == FASTENING for s in timeline)
+    assert any(s.subtask == "left_2" and s.action == FASTENING for s in timeline)
+    assert all(a.end_s == b.start_s for a, b in zip(timeline, timeline[1:]))
 
     outcome = phase.execute(plan, bodies=scene.bodies)
     assert not outcome.collisions and not outcome.disturbed
