@@ -30,9 +30,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
-from itertools import chain, islice
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from itertools import chain, islice
 from typing import Literal
 
 import numpy as np
@@ -44,7 +44,6 @@ from lfd.learning import SubtaskModel
 from lfd.execution_watch import ExecutionWatch, cup_places, execution_timeline, part_places
 from lfd.identification import UNEXPLAINED_DISTANCE, identify
 from lfd.other_arm import borrowed_model, other_arm
-from lfd.regrasp import set_down_key, set_down_model, set_down_part, set_down_support, subtask_of
 from lfd.outcomes import (
     OUTCOMES,
     PLACEMENT_TOLERANCE_DEG,
@@ -55,13 +54,14 @@ from lfd.outcomes import (
     execution_line,
     perceived_as_line,
 )
+from lfd.regrasp import set_down_key, set_down_model, set_down_part, set_down_support, subtask_of
 from lfd.rgbd_bags import SceneBag
 from lfd.scene_bag_records import bag_record
 from lfd.stopped_cell import StoppedCell, come_back, way_back_timeline
 from verify.plan import SubtaskMotion, arm_blocked, execution_plan, plan_scene, verify_scene
 from verify.plan_files import PlanContext
-from verify.set_down import SetDownSpot, set_down_spots
 from verify.preview import frame_table
+from verify.set_down import SetDownSpot, set_down_spots
 from verify.verification import ViolationKind
 from workcell.camera import DEFAULT_FRAMES, Frame
 from workcell.errors import UserError
