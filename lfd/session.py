@@ -274,8 +274,10 @@ class RunSession:
         again from the cell as it is now (verify.plan.ScenePlan): the parts fastened so
         far at their goals on the base, the others where the camera saw them (a part put
         back lies where it was taken); its plan folder written. Execute then goes on in
-        the same cell. Raises RefusedError when adaptation refuses, or when a placed part
-        could not be fastened (the rest would be planned against a part nobody holds)."""
+        the same cell. Raises RefusedError when adaptation refuses, when a placed part
+        could not be fastened (the rest would be planned against a part nobody holds), or
+        when a subtask not done was to set its part down for a regrasp (it may lie where
+        no picture shows it)."""
         phase = _after(self.phase, "perceive")
         cell = self.stopped
         if cell is None or not cell.at_rest:
@@ -285,6 +287,11 @@ class RunSession:
             raise RefusedError(Refusal("adaptation", "part not clear",
                                        f"{', '.join(loose)} placed a part that could not be fastened: the rest "
                                        f"cannot be planned around it. End the run, clear the part, then New run"))
+        if cell.regrasps_not_done:
+            raise RefusedError(Refusal("adaptation", "part not clear",
+                                       f"{', '.join(cell.regrasps_not_done)} was to set its part down on the table "
+                                       f"and pick it up again: it may lie there now, where the picture taken before "
+                                       f"the run does not show it. End the run, then New run (the camera looks again)"))
         self.plan = phase.plan(_after(self.scene, "perceive"), cell.not_done, progress=progress,
                                fastened=dict(cell.fastened))
         self._carrying_on = True

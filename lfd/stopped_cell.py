@@ -24,6 +24,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from lfd.execution_watch import TimelineSegment
+from lfd.regrasp import SET_DOWN_SUFFIX
 from verify.plan import ScenePlan
 from verify.way_back import WayBack, way_back
 from workcell.execution import Executor, FasteningError, JointPlan, SuctionEvent
@@ -76,6 +77,14 @@ class StoppedCell:
     def at_rest(self) -> bool:
         """Both arms at rest and nothing on a cup: the rest of the order may be planned."""
         return self.subtask is None
+
+    @property
+    def regrasps_not_done(self) -> list[str]:
+        """The subtasks not done whose plan sets their part down on the table for a
+        regrasp: the part may lie there now, where no picture of the scene shows it."""
+        not_done = set(self.not_done)
+        return [s.key.removesuffix(SET_DOWN_SUFFIX) for s in self.plan.subtasks
+                if s.set_down and s.key.removesuffix(SET_DOWN_SUFFIX) in not_done]
 
     @property
     def not_done(self) -> list[str]:

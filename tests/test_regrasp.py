@@ -85,6 +85,7 @@ def test_a_side_part_no_one_motion_reaches_is_set_down_picked_up_again_and_assem
     touching nothing, the set-down part fastened only once it is at its goal. The plan
     written and read back keeps the set-down and passes the execution gate."""
     from lfd.execution_watch import FASTENING, execution_timeline
+    from lfd.stopped_cell import StoppedCell
     from verify.plan import execution_plan, verify_scene
     from verify.plan_files import PlanContext, read_plan_folder, write_plan_folder
 
@@ -127,6 +128,15 @@ def test_a_side_part_no_one_motion_reaches_is_set_down_picked_up_again_and_assem
     assert not any(s.subtask == down.key and s.action == FASTENING for s in timeline)
     assert any(s.subtask == "left_2" and s.action == FASTENING for s in timeline)
     assert all(a.end_s == b.start_s for a, b in zip(timeline, timeline[1:]))
+
+    # Stopped before left_2 was done, the part may lie set down where no picture shows
+    # it: the rest is not planned from the first picture (RunSession.plan_rest refuses).
+    before = [s.key for s in plan.subtasks[: keys.index(down.key)] if not s.set_down]
+    stopped = StoppedCell(executor=None, plan=plan, subtask=None, stopped_at=0.0, poses_before={}, done=before)
+    assert stopped.regrasps_not_done == ["left_2"] and "left_2" in stopped.not_done
+    assert down.key not in stopped.not_done
+    stopped.done = [*before, "left_2"]  # its part placed at its goal: nothing lies set down
+    assert stopped.regrasps_not_done == []
 
     outcome = phase.execute(plan, bodies=scene.bodies)
     assert not outcome.collisions and not outcome.disturbed
