@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from lfd.execution_watch import TimelineSegment
-from lfd.regrasp import SET_DOWN_SUFFIX
+from lfd.regrasp import subtask_of
 from verify.plan import ScenePlan
 from verify.way_back import WayBack, way_back
 from workcell.execution import Executor, FasteningError, JointPlan, SuctionEvent
@@ -83,8 +83,7 @@ class StoppedCell:
         """The subtasks not done whose plan sets their part down on the table for a
         regrasp: the part may lie there now, where no picture of the scene shows it."""
         not_done = set(self.not_done)
-        return [s.key.removesuffix(SET_DOWN_SUFFIX) for s in self.plan.subtasks
-                if s.set_down and s.key.removesuffix(SET_DOWN_SUFFIX) in not_done]
+        return [subtask_of(s.key) for s in self.plan.subtasks if s.set_down and subtask_of(s.key) in not_done]
 
     @property
     def not_done(self) -> list[str]:

@@ -125,18 +125,18 @@ def set_down_spots(plan: ScenePlan, key: str, *, arms: tuple[str, str],
 
     setting, picking = arms
     solvers = {arm: PoseSolver(scene.kinematics[arm], parameters_ik) for arm in set(arms)}
-    at_grasp = clear_branches(space(setting, poses), solvers[setting], X_grasp, "before", parameters.rises)
+    setting_space = space(setting, poses)  # the part on the table before the grasp, held after it
+    at_grasp = clear_branches(setting_space, solvers[setting], X_grasp, "before", parameters.rises)
     at_release = clear_branches(space(picking, poses), solvers[picking], X_release, "held", parameters.rises)
     if not at_grasp or not at_release:
         cell.release()
         return []
     found = []
-    held_space = space(setting, poses)
     for xy, travel in _candidates(plan, k, poses, parameters):
         X_part = RigidTransform(poses[motion.pick].rotation(),
                                 np.array([xy[0], xy[1], table_z + part.size[2] / 2], float))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
         X_tcp = X_part @ X_TP.inverse()
-        setting_clear = at_grasp & clear_branches(held_space, solvers[setting], X_tcp, "held", parameters.rises)
+        setting_clear = at_grasp & clear_branches(setting_space, solvers[setting], X_tcp, "held", parameters.rises)
         if not setting_clear:
             continue
         picking_space = space(picking, {**poses, motion.pick: X_part})
