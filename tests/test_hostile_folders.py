@@ -481,6 +481,12 @@ STORED_VALUES = {  # case -> (change to plan.npz, what the refusal says)
     "a member of another name": (lambda a, m: a.update(payload=np.zeros(3)), "a member payload.npy that no plan holds"),
     "joint samples as objects": (lambda a, m: a.update(s0_q=np.array([{"x": 1}], dtype=object)), "holds object"),
     "no motions at all": (_drop_motions, "holds no motions"),
+    "seen from NaN": (_set("parts.base_part.seen_from.2", NAN), "NaN"),
+    "seen from below its top": (_set("parts.base_part.seen_from.2", 0.5),
+                                "not above its top; a camera looks down on the table"),
+    "seen from two numbers": (lambda a, m: m["parts"]["top_part"].update(seen_from=[0.0, 0.0]),
+                              "seen_from is three numbers (the camera's place, m)"),
+    "seen from a string": (_set("parts.black_part.seen_from.0", "x"), "black_part's seen_from is x, not a finite number"),
 }
 
 

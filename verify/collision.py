@@ -8,7 +8,9 @@ an L-bracket's arms, its notch free). Drake's
 obstacles, the other arm and itself); the part held between grasp and release is added
 to the gripper's body as those same shapes (the checker reports robot-involved pairs
 only), and its free body is moved out of the way meanwhile. An obstacle is its box
-grown by :data:`OBSTACLE_PADDING`: a clearance to it is measured to that.
+grown by :data:`OBSTACLE_PADDING`: a clearance to it is measured to that. What an obstacle
+hides from the camera (:mod:`verify.unseen`) is a body of its own, ``hidden_by_<obstacle>``,
+not grown.
 
 Certification between samples is conservative advancement: no point of a robot body b
 moves more than ``sum_k R_k(b) |dq_k|`` between two configurations, ``R_k(b)`` bounding
@@ -50,6 +52,7 @@ from pydrake.multibody.tree import BodyIndex, SpatialInertia, UnitInertia
 from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 from pydrake.systems.framework import Context
 
+from verify.unseen import hidden_body_name, hidden_volume, hiding_obstacle
 from workcell.cell import add_cell
 from workcell.objects import PlacedBox, upright_pose
 from workcell.poses import FloatVector
@@ -121,6 +124,15 @@ class ArmClearance:
     across_body: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
     across_other: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
     across_distance: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    hidden_body: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    hidden_other: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    hidden_distance: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+    def hidden_entries(self) -> list[tuple[float, str, str]]:
+        """(distance, robot body name, hidden body name) of each body of the arm inside
+        what an obstacle hides from the camera (distance below zero: how deep)."""
+        return [(float(d), self.names[self.bodies[b]], self.names[o])
+                for b, o, d in zip(self.hidden_body, self.hidden_other, self.hidden_distance) if d < 0]
 
     def nearest(self) -> list[tuple[float, str, str]]:
         """(distance, robot body name, other body name) of each body with something
@@ -179,6 +191,7 @@ class CellChecker:
     _exempt_masks: dict = field(default_factory=dict)
     _kinds: list = field(default_factory=list)  # body_kinds(), made on first use
     obstacle_names: dict = field(default_factory=dict)  # body name (obstacle_k) -> the scene's name of it
+    _hidden: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))  # by int(body index)
 
     @staticmethod
     def build(scenario: Scenario, parts: Mapping[str, PlacedBox], obstacles: Sequence[PlacedBox],
@@ -209,6 +222,14 @@ class CellChecker:
             padded = np.asarray(obj.size, dtype=float) + 2 * obstacle_padding
             plant.RegisterCollisionGeometry(body, RigidTransform(), Box(*padded), f"obstacle_{k}_box", _proximity())
             plant.WeldFrames(plant.world_frame(), body.body_frame(), upright_pose(obj))
+            seen_from = getattr(obj, "seen_from", None)
+            if seen_from is not None:
+                hidden = plant.AddRigidBody(hidden_body_name(f"obstacle_{k}"), plant.AddModelInstance(f"obstacle_{k}_hidden"),
+                                            SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidSphere(1.0)))  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+                plant.RegisterCollisionGeometry(hidden, RigidTransform(),
+                                                Convex(hidden_volume(obj, seen_from).T, f"obstacle_{k}_hidden"),  # type: ignore[arg-type]  # pydrake's stub: ndarray[float64[m, 1]] fits no array
+                                                f"obstacle_{k}_hidden", _proximity())
+                plant.WeldFrames(plant.world_frame(), hidden.body_frame(), RigidTransform())
         plant.Finalize()
         diagram = builder.Build()
         robots = [instance for pair in arm_instances.values() for instance in pair]
@@ -229,9 +250,12 @@ class CellChecker:
                           obstacle_padding=obstacle_padding, extent=extent, part_shapes=part_shapes)
         for name, obj in parts.items():
             out.part_poses[name] = upright_pose(obj)
-        out.obstacle_names = {f"obstacle_{k}": str(getattr(obj, "name", f"obstacle_{k}"))
-                              for k, obj in enumerate(obstacles)}
+        for k, obj in enumerate(obstacles):
+            name = str(getattr(obj, "name", f"obstacle_{k}"))
+            out.obstacle_names[f"obstacle_{k}"] = name
+            out.obstacle_names[hidden_body_name(f"obstacle_{k}")] = f"what {name} hides from the camera"
         out.body_names = [plant.get_body(BodyIndex(i)).name() for i in range(plant.num_bodies())]
+        out._hidden = np.array([hiding_obstacle(name) is not None for name in out.body_names])
         for i, name in enumerate(out.body_names):
             out.body_indices.setdefault(name, []).append(i)
         for name, body in part_bodies.items():
@@ -337,7 +361,7 @@ class CellChecker:
             if pair.distance < best[0]:
                 other = pair.id_B if pair.id_A in own else pair.id_A
                 name = self._geometry_names[other]
-                if name not in ignore:
+                if name not in ignore and hiding_obstacle(name) is None:
                     best = (float(pair.distance), name)
         return best
 
@@ -376,6 +400,10 @@ class CellChecker:
         body = np.where(a >= 0, a, b)[across]
         partner = np.where(a >= 0, another, robot)[across]
         distance = distance[across]
+        # What an obstacle hides is no body to keep clear of: it is reported apart.
+        hidden = self._hidden[partner]
+        hidden_body, hidden_other, hidden_distance = body[hidden], partner[hidden], distance[hidden]
+        body, partner, distance = body[~hidden], partner[~hidden], distance[~hidden]
         if len(distance):
             order = np.lexsort((distance, body))
             sorted_body = body[order]
@@ -387,7 +415,8 @@ class CellChecker:
             other[body[nearest]] = partner[nearest]
         return ArmClearance(moving, world=world, other=other, own=own, bodies=bodies, names=self.body_names,
                             influence=self.influence, across_body=body, across_other=partner,
-                            across_distance=distance)
+                            across_distance=distance, hidden_body=hidden_body, hidden_other=hidden_other,
+                            hidden_distance=hidden_distance)
 
     def _exempt_pairs(self, exempt) -> np.ndarray:
         """Which ordered pairs of bodies (i, j) are exempt, at ``i * num_bodies + j``, array
@@ -410,7 +439,8 @@ class CellChecker:
 
     def body_kinds(self) -> list[str]:
         """What each body of the checker's plant is, by int(body index): ``torso``,
-        ``table``, ``part``, ``obstacle``, the arm it belongs to (``left``, ``right``: its
+        ``table``, ``part``, ``obstacle``, ``hidden`` (what an obstacle hides from the
+        camera), the arm it belongs to (``left``, ``right``: its
         links and gripper) or ``world``."""
         if not self._kinds:
             parts = {body.index() for body in self.part_bodies.values()}
@@ -419,6 +449,7 @@ class CellChecker:
                 instance = self.plant.GetModelInstanceName(body.model_instance())
                 arm = self._arm_of(body)
                 self._kinds.append(arm if arm is not None else "part" if body.index() in parts else
+                                   "hidden" if hiding_obstacle(body.name()) is not None else
                                    "obstacle" if instance.startswith("obstacle_") else
                                    instance if instance in ("torso", "table") else "world")
         return self._kinds

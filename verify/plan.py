@@ -25,6 +25,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from verify.arm_space import ARM_LINKS, ArmSpace
 from verify.collision import CellChecker
 from verify.seal import seal_at_grasp
+from verify.unseen import hidden_volume
 from verify.trajectory import ArmTrajectory, PlanningError, TrajectoryParameters, plan_arm_trajectory
 from verify.verification import SubtaskVerdict, VerificationParameters, Violation, verify_subtask
 from verify.whole_arm import Cleared, WholeArmParameters, clear_whole_arm
@@ -210,6 +211,28 @@ class ScenePlan:
             if not s.passed:
                 return s, next(iter(s.violations), None)
         return None
+
+    def hidden_space(self) -> dict[str, list[str]]:
+        """The perceived tools behind which a motion goes where the camera cannot see
+        (:mod:`verify.unseen`), each with the subtasks that do, in order: the space the
+        collaborator, who sees the cell, must confirm clear before the plan runs."""
+        out: dict[str, list[str]] = {}
+        for s in self.subtasks:
+            for tool in ({} if s.verdict is None else s.verdict.hidden_space):
+                out.setdefault(tool, []).append(s.key)
+        return out
+
+    def hidden_solids(self) -> dict:
+        """For each tool of :meth:`hidden_space` (``obstacle_k``, the k-th of the scene's
+        obstacles): (the tool, the corners of the solid it and what it hides from the
+        camera fill, shape (12, 3), world frame; their hull is the solid,
+        :func:`verify.unseen.hidden_volume`). Empty for a plan without its scene."""
+        if self.scene is None:
+            return {}
+        hidden = self.hidden_space()
+        seen = [(k, obj, getattr(obj, "seen_from", None)) for k, obj in enumerate(self.scene.obstacles)]
+        return {f"obstacle_{k}": (obj, hidden_volume(obj, camera)) for k, obj, camera in seen
+                if f"obstacle_{k}" in hidden and camera is not None}
 
     def to_dict(self) -> dict[str, Any]:
         return {"passed": self.passed, "order": list(self.order), "seconds": self.seconds,

@@ -239,8 +239,12 @@ def _plan_arrays(plan, motions: list, parts: dict, obstacles: list, scenario_sou
 
 
 def _record(name: str, obj) -> dict:
-    return {"name": name, "position": [float(v) for v in obj.position], "yaw": float(obj.yaw),
-            "size": [float(v) for v in obj.size]}
+    out = {"name": name, "position": [float(v) for v in obj.position], "yaw": float(obj.yaw),
+           "size": [float(v) for v in obj.size]}
+    seen_from = getattr(obj, "seen_from", None)
+    if seen_from is not None:  # an obstacle hides what lies beyond it from there
+        out["seen_from"] = [float(v) for v in seen_from]
+    return out
 
 
 # -- reading a plan folder: hostile input ------------------------------------------------------
@@ -398,6 +402,14 @@ def _object(record, what: str) -> SceneObject:
     symmetry = record.get("yaw_symmetry")
     if symmetry is not None and (not isinstance(symmetry, int) or isinstance(symmetry, bool) or symmetry < 0):
         raise _Bad(f"{what}'s yaw_symmetry is {clip(symmetry)}")
+    seen_from = record.get("seen_from")
+    if seen_from is not None:
+        if not isinstance(seen_from, list) or len(seen_from) != 3:
+            raise _Bad(f"{what}: seen_from is three numbers (the camera's place, m)")
+        if _number(seen_from[2], f"{what}'s seen_from") <= position[2] + size[2] / 2:
+            raise _Bad(f"{what}: seen from {seen_from}, not above its top; a camera looks down on the table")
+        for v in seen_from[:2]:
+            _number(v, f"{what}'s seen_from")
     return SceneObject.from_dict(record)
 
 

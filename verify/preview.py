@@ -21,7 +21,8 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Role
+from pydrake.geometry import Rgba, Role
+from scipy.spatial import ConvexHull
 
 from verify.plan import _joint_plan, execution_plan
 from workcell.files import write_atomically
@@ -39,6 +40,9 @@ _HALF_DWELL = 0.15  # s: the hold at a grasp or release around the suction switc
 _STEP = 0.5  # s: what the step buttons move the animation by
 # A subtask's colour on the timeline, by its place in the order (report.html's paths' colours).
 _SEGMENT_COLOURS = ("#1f77b4", "#ff7f0e", "#bcbd22", "#e377c2", "#8c564b", "#17becf", "#7f7f7f")
+# What a tool hides from the camera where the plan goes there: translucent orange.
+HIDDEN_RGBA = Rgba(1.0, 0.55, 0.0, 0.3)
+_HIDDEN_CSS = "rgba(255, 140, 0, 0.5)"
 
 
 def timeline(plan, boundaries: list) -> list:
@@ -103,7 +107,9 @@ def write_preview(scenario, plan, path: str | Path, context=None, refused: bool 
              "Preview of the verified plan") + (f": {Path(context.scenario).name}, {', '.join(plan.order)}"
                                                 if context is not None else "")
     page = meshcat.StaticHtml().replace("<title>Drake MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
-    overlay = _overlay(title, timeline(plan, boundaries), legend(station), end_time=joint_plan.end_time,
+    shown = legend(station) + [(f"what {tool} hides from the camera: the plan goes there", _HIDDEN_CSS)
+                               for tool in plan.hidden_solids()]
+    overlay = _overlay(title, timeline(plan, boundaries), shown, end_time=joint_plan.end_time,
                        segments=segments(plan, boundaries), clearances=clearance_lines(plan))
     # A meshcat must end in the thread that made it, and the garbage collector frees the
     # cell (which holds this one from C++) in whichever thread it runs: the cell is freed
@@ -136,8 +142,12 @@ def _draw(meshcat, scenario, plan, joint_plan, boundaries):
     """:func:`animate` of a plan whose joint plan is made already."""
     station = build_station(scenario, meshcat=meshcat, cameras=False)
     _record(station, plan, joint_plan, boundaries)
+    for tool, (_, corners) in plan.hidden_solids().items():
+        hull = ConvexHull(corners)
+        meshcat.SetTriangleMesh(f"/hidden/{tool}", corners.T, hull.simplices.T.astype(np.int32), HIDDEN_RGBA)
     frame_table(meshcat)
     return station
+
 
 
 def frame_table(meshcat) -> None:

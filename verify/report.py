@@ -126,6 +126,12 @@ def _summary(report: HtmlReport, plan, context, execution) -> None:
     closest = min((s.verdict.closest for s in plan.subtasks if s.verdict is not None),
                   key=lambda c: c.distance, default=None)
     rows.append(("smallest clearance, any pair", _mm(closest)))
+    for s in plan.subtasks:
+        for tool, entry in ({} if s.verdict is None else s.verdict.hidden_space).items():
+            rows.append((f"behind {tool}, where the camera cannot see",
+                         (f"{s.key} goes {-1000 * entry.distance:.0f} mm into what {tool} hides ({entry.robot_body} at "
+                          f"{entry.time:.2f} s): another tool may stand there unseen; the collaborator confirms "
+                          f"that space clear before it runs", "fail")))
     if execution is not None:
         placed = execution["placement"]
         rows.append(("executed", (("success: " if execution["success"] else "NOT a success: ")

@@ -4,8 +4,10 @@ checker had them, each subtask's TCP path with its grasp and release, for report
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from verify.collision import OBSTACLE_PADDING
+from verify.unseen import hidden_volume
 
 __all__ = ["scene_figure"]
 
@@ -30,6 +32,12 @@ def scene_figure(scene, new_figure):
         corners = _outline(part.position, part.yaw, part.size)
         ax.fill(corners[:, 0], corners[:, 1], color="0.85", ec="0.3", lw=1)
         ax.annotate(name, np.asarray(part.position[:2]), fontsize=9, ha="center", va="center")
+    hidden = [hidden_volume(o, o.seen_from) for o in scene.obstacles if getattr(o, "seen_from", None) is not None]
+    for k, corners in enumerate(hidden):
+        outline = corners[ConvexHull(corners[:, :2]).vertices, :2]
+        ax.fill(outline[:, 0], outline[:, 1], color=(1.0, 0.55, 0.0, 0.18), ec=(1.0, 0.55, 0.0, 0.6), lw=0.8,
+                label="what an obstacle hides from the camera (a motion there needs the collaborator's word)"
+                if k == 0 else None)
     for k, obstacle in enumerate(scene.obstacles):
         corners = _outline(obstacle.position, obstacle.yaw, obstacle.size)
         ax.fill(corners[:, 0], corners[:, 1], color="0.55", ec="k", lw=1,

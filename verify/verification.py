@@ -24,6 +24,7 @@ from verify.clearance_groups import ClearanceGroups, group_clearances
 from verify.collision import INFLUENCE_DISTANCE, OBSTACLE_PADDING, ArmClearance, CellChecker, Contact, park
 from verify.timing import joint_samples
 from verify.trajectory import ArmTrajectory
+from verify.unseen import hiding_obstacle
 from workcell.kinematics import ArmKinematics
 from workcell.poses import FloatVector, vector_length
 
@@ -152,6 +153,10 @@ class SubtaskVerdict:
     # Where the whole-arm step left the learned path (verify.whole_arm): the time windows
     # (s) and the TCP's largest distance from the path in them (mm); None: it followed it.
     left_path: dict[str, Any] | None = None
+    # What the motion enters of the space a perceived tool hides from the camera
+    # (verify.unseen), by that tool: its deepest sample (distance below zero). Not a
+    # violation: the collaborator, who sees the cell, confirms that space is clear.
+    hidden_space: dict[str, Contact] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         def contact(c):
@@ -168,6 +173,7 @@ class SubtaskVerdict:
                 "max_velocity_ratio": self.max_velocity_ratio,
                 "max_acceleration_ratio": self.max_acceleration_ratio, "samples_checked": self.samples,
                 "min_clearance_by_sub_path_m": self.min_clearance_by_sub_path_m, "left_path": self.left_path,
+                "hidden_space": {tool: contact(c) for tool, c in self.hidden_space.items()},
                 "clearance": None if self.clearance_groups is None else self.clearance_groups.to_dict()}
 
 
@@ -432,6 +438,11 @@ def _record_clearance(moving: _MovingCell, seen: list, contacts: list, verdict: 
                 closest = Contact(t, distance, robot_name, other_name)
             if robot_name not in bodies or distance < bodies[robot_name].distance:
                 bodies[robot_name] = Contact(t, distance, robot_name, other_name)
+        for distance, robot_name, hidden_name in clearance.hidden_entries():
+            tool = hiding_obstacle(hidden_name) or hidden_name
+            tool = moving.cell.obstacle_names.get(tool, tool)
+            if tool not in verdict.hidden_space or distance < verdict.hidden_space[tool].distance:
+                verdict.hidden_space[tool] = Contact(t, distance, robot_name, hidden_name)
         # Only a sample with a pair nearer than the nearest so far can name a new one.
         if clearance.own.min() < (influence if closest_self is None else closest_self.distance):
             for distance, a, b in clearance.pairs():

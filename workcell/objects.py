@@ -63,6 +63,8 @@ class SceneObject:
     yaw_symmetry : int or None
         None for a box (its symmetry follows from its size); else the order of the
         part's rotational symmetry about z (0 continuous, 1 none, 2, 4).
+    seen_from : tuple of 3 floats or None
+        Where the camera that measured it was (world, m); None when no camera did.
     """
 
     name: str
@@ -70,20 +72,24 @@ class SceneObject:
     yaw: float
     size: tuple[float, ...]
     yaw_symmetry: int | None = None
+    seen_from: tuple[float, ...] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         out = {"name": self.name, "position": list(self.position), "yaw": self.yaw,
                "size": list(self.size)}
         if self.yaw_symmetry is not None:
             out["yaw_symmetry"] = self.yaw_symmetry
+        if self.seen_from is not None:
+            out["seen_from"] = list(self.seen_from)
         return out
 
     @staticmethod
     def from_dict(data: Mapping[str, Any]) -> "SceneObject":
-        symmetry = data.get("yaw_symmetry")
+        symmetry, seen_from = data.get("yaw_symmetry"), data.get("seen_from")
         return SceneObject(name=str(data["name"]), position=tuple(float(v) for v in data["position"]),
                            yaw=float(data["yaw"]), size=tuple(float(v) for v in data["size"]),
-                           yaw_symmetry=None if symmetry is None else int(symmetry))
+                           yaw_symmetry=None if symmetry is None else int(symmetry),
+                           seen_from=None if seen_from is None else tuple(float(v) for v in seen_from))
 
     @property
     def pose(self) -> RigidTransform:

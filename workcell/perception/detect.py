@@ -103,6 +103,9 @@ class DetectedObject:
     """The catalogue part whose outline this is (one of those with that outline); None for a box."""
     yaw_symmetry: int | None = None
     """That part's rotational symmetry about z (0 continuous, 1 none, 2, 4); None for a box."""
+    seen_from: NDArray[np.float64] | None = field(default=None, compare=False)
+    """Where the camera that saw it was (world, m), shape (3,): what it hides lies beyond
+    it from there (:mod:`verify.unseen`)."""
 
     def with_known_size(self, size: FloatVector) -> "DetectedObject":
         """This object refitted as a box of known ``size`` (l, w, h): a better pose.
@@ -176,7 +179,8 @@ class DetectedObject:
 
     def as_scene_object(self) -> SceneObject:
         return SceneObject(self.label, tuple(map(float, self.position)), float(self.yaw),
-                           tuple(map(float, self.size)), yaw_symmetry=self.yaw_symmetry)
+                           tuple(map(float, self.size)), yaw_symmetry=self.yaw_symmetry,
+                           seen_from=None if self.seen_from is None else tuple(map(float, self.seen_from)))
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"label": self.label, "position": [float(v) for v in self.position],
@@ -186,6 +190,8 @@ class DetectedObject:
                "measured_in": "colour" if self.measured_in_colour else "depth"}
         if self.part is not None:
             out.update(part=self.part, yaw_symmetry=self.yaw_symmetry)
+        if self.seen_from is not None:
+            out["seen_from"] = [float(v) for v in self.seen_from]
         return out
 
 
@@ -247,6 +253,8 @@ def perceive(depth: SensorDepth, camera: CameraModel, *, robot_mask: NDArray[np.
     if not objects:
         raise PerceptionError("the table is empty: nothing stands on it higher than "
                               f"{1000 * params.min_height:g} mm")
+    seen_from = np.asarray(camera.X_WC, dtype=float)[:3, 3].copy()
+    objects = [replace(obj, seen_from=seen_from) for obj in objects]
     return PerceptionResult(objects=objects, table_height=table.z,
                             table_normal=table.normal, seconds=seconds, warnings=warnings)
 
