@@ -32,10 +32,20 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.spatial import Delaunay
 
 from lfd.adaptation import AdaptationParameters
 from lfd.learning import model_from_record
-from lfd.online import OUTCOMES, OnlinePhase, RefusalKind, RefusedError, StageClock, classify, verification_refusal
+from lfd.online import (
+    OUTCOMES,
+    OnlinePhase,
+    Refusal,
+    RefusalKind,
+    RefusedError,
+    StageClock,
+    classify,
+    verification_refusal,
+)
 from lfd.sequences import SequenceError, check_order
 from lfd.worker_process import start_worker
 from verify.plan_files import now
@@ -197,9 +207,62 @@ def _evaluated(phase: OnlinePhase, record: dict, *, clock: StageClock, job: Scen
     refusal = verification_refusal(plan)
     if refusal is not None:
         return _done(record, classify(refusal), clock=clock, job=job, refused_kind=refusal.kind, plan=plan)
+    record["hidden_space"] = plan.hidden_space()
+    refusal = looked_behind(plan, scene, job.scenario)
+    if refusal is not None:
+        return _done(record, classify(refusal), clock=clock, job=job, refused_kind=refusal.kind, plan=plan)
     outcome = phase.execute(plan, bodies=scene.bodies)
     record["execution"] = outcome.to_dict()
     return _done(record, classify(outcome=outcome), clock=clock, job=job, plan=plan)
+
+
+def looked_behind(plan, scene, scenario) -> Refusal | None:
+    """The collaborator's answer where ``plan`` goes behind perceived tools, where the
+    camera cannot see (:meth:`verify.plan.ScenePlan.hidden_space`): as a person looking
+    at the cell would, from the scenario's truth. Some of a tool of ``scenario`` standing
+    inside what a tool the plan goes behind hides, and outside every tool perception
+    reported (grown by 5 mm: it was measured short there, or not seen at all), is a
+    refusal that names it; None when there is none."""
+    hidden = plan.hidden_space()
+    for tool, (obj, corners) in plan.hidden_solids().items():
+        solid = Delaunay(corners)
+        table_z = float(obj.position[2] - obj.size[2] / 2)
+        for true in scenario.obstacles:
+            points = _box_points(true, table_z)
+            known = np.zeros(len(points), dtype=bool)
+            for seen in scene.obstacles:
+                known |= _inside(points, seen, _REPORTED_GROWTH)
+            if np.any((solid.find_simplex(points) >= 0) & ~known):
+                unreported = "beyond what perception measured of it" if known.any() else "that perception did not report"
+                return Refusal("perception", "tool hidden",
+                               f"{', '.join(hidden[tool])} would go behind the tool perceived as {tool} (x "
+                               f"{obj.position[0]:.3f}, y {obj.position[1]:.3f}), where the camera cannot see, and the "
+                               f"collaborator sees a tool standing there {unreported} (the scenario's {true.name}, x "
+                               f"{true.pose.xy[0]:.3f}, y {true.pose.xy[1]:.3f}): move it into view")
+    return None
+
+
+_REPORTED_GROWTH = 0.005  # m: as verification grows a perceived tool (verify.collision.OBSTACLE_PADDING)
+
+
+def _inside(points: np.ndarray, obj, grow: float) -> np.ndarray:
+    """Which of ``points`` (n, 3) lie in the upright box ``obj`` (position, yaw, size)
+    grown by ``grow`` (m) on every side, shape (n,)."""
+    c, s = math.cos(float(obj.yaw)), math.sin(float(obj.yaw))
+    d = points - np.asarray(obj.position, dtype=float)
+    local = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]])
+    return np.all(np.abs(local) <= np.asarray(obj.size, dtype=float) / 2 + grow, axis=1)
+
+
+def _box_points(obstacle, table_z: float, n: int = 5) -> np.ndarray:
+    """An n x n x n grid of points over an obstacle's bounding box standing on the table
+    at ``table_z``, shape (n**3, 3), world frame."""
+    u = np.linspace(-0.5, 0.5, n)
+    local = np.stack(np.meshgrid(u, u, u + 0.5, indexing="ij"), axis=-1).reshape(-1, 3) * np.asarray(obstacle.size)
+    yaw = math.radians(obstacle.pose.yaw_deg)
+    c, s = math.cos(yaw), math.sin(yaw)
+    xy = local[:, :2] @ np.array([[c, s], [-s, c]]) + np.asarray(obstacle.pose.xy)
+    return np.column_stack([xy, table_z + np.clip(local[:, 2], 0.001, None)])
 
 
 def _transit_clearance(verdicts: list) -> dict:
@@ -403,6 +466,9 @@ def summarise(records: list, wall_s: float, workers: int, ray_address: str | Non
         "collisions_executed": counts["collided"],
         "executed": sum("execution" in r for r in records),
         "refused": [{"index": r["index"], "outcome": r["outcome"], "reason": r["reason"]} for r in refused],
+        # Verified plans that went behind a tool, where the camera cannot see: the
+        # collaborator looked there before each ran (or refused it: a tool stood there).
+        "behind_a_tool": sum(bool(r.get("hidden_space")) for r in records),
         "placement": {
             "parts": len(placements),
             "max_demonstrated_mm": max((p["demonstrated_mm"] for p in placements), default=None),
@@ -484,6 +550,8 @@ def _html(summary: dict, records: list, path: Path, command: str) -> Path:
         ("collisions", (f"{summary['collisions_executed']} executed motions collided, of {summary['executed']} "
                         f"executed", "pass" if summary["collisions_executed"] == 0 else "fail")),
         ("refused", f"{summary['scenes'] - summary['executed']} scenes refused before anything moved"),
+        ("behind a tool", f"{summary.get('behind_a_tool', 0)} verified plans went behind a tool, where the camera "
+                          f"cannot see: the collaborator looked there first"),
         ("time", f"{summary['wall_s']:.0f} s with {summary['workers']} worker(s)"
                  + (f" on Ray at {summary['ray']}" if summary["ray"] else "")
                  + f" ({summary['scenes_per_minute']:.1f} scenes per minute)"),

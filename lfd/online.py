@@ -77,7 +77,7 @@ from workcell.station import build_station
 __all__ = ["Refusal", "RefusedError", "StageClock", "PerceivedScene", "SubtaskExecution", "ExecutionOutcome",
            "OnlinePhase", "OUTCOMES", "classify", "missing_parts_refusal", "verification_refusal", "subtask_motions", "plan_context",
            "refuse_unverified", "verified_again",
-           "verdict_lines", "execution_line", "perceived_as_line", "seen_as_other_bodies", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
+           "verdict_lines", "hidden_space_question", "execution_line", "perceived_as_line", "seen_as_other_bodies", "PLACEMENT_TOLERANCE_MM", "PLACEMENT_TOLERANCE_DEG"]
 
 # A part that no subtask is moving must stay where it is.
 _DISTURBED_MM = 3.0
@@ -85,7 +85,7 @@ _DISTURBED_MM = 3.0
 RefusalStage = Literal["perception", "adaptation", "verification"]
 # What a refusal is of: what adaptation or verification found, or what perception or a
 # stored plan's own record lacks.
-RefusalKind = AdaptationKind | ViolationKind | Literal["part missing", "part not clear", "wrong fit",
+RefusalKind = AdaptationKind | ViolationKind | Literal["part missing", "part not clear", "wrong fit", "tool hidden",
                                                         "body unclear", "nothing to perceive", "not verified",
                                                         "unknown"]
 
@@ -824,4 +824,20 @@ def verdict_lines(plan) -> list:
             f"{1000 * closest.distance:.1f} mm ({closest.robot_body} / {closest.other_body})"
         lines.append(f"{s.key:<8} {'passed' if s.passed else 'FAILED':<7} clearance {clearance}")
         lines += [f"         {violation.describe()}" for violation in s.violations[:3]]
+        for tool, entry in ({} if s.verdict is None else s.verdict.hidden_space).items():
+            lines.append(f"         goes {-1000 * entry.distance:.0f} mm into what {tool} hides from the camera "
+                         f"at {entry.time:.2f} s ({entry.robot_body})")
     return lines
+
+
+def hidden_space_question(plan) -> str | None:
+    """What the collaborator must confirm before ``plan`` runs: that the space its motions
+    enter behind perceived tools, where the camera cannot see, is clear (None when they
+    enter none). The camera sees a tool's top and near sides only: another tool may stand
+    unseen behind it."""
+    hidden = plan.hidden_space()
+    if not hidden:
+        return None
+    where = "; ".join(f"{', '.join(keys)} behind {tool}" for tool, keys in hidden.items())
+    return (f"the plan goes where the camera cannot see ({where}): another tool may stand there unseen. "
+            f"Look behind {'it' if len(hidden) == 1 else 'them'}: is that space clear?")

@@ -146,6 +146,9 @@ class TerminalDialogue:
     def confirm_execution(self, plan) -> bool:
         return self.confirm("execute the verified plan in the simulator?")
 
+    def confirm_hidden_space(self, question: str) -> bool:
+        return self.confirm(question)
+
     def go_ahead(self, done, remaining: list) -> bool:
         """The part's placement, and the go-ahead for the next subtask (Enter means no)."""
         self.say(execution_line(done))

@@ -33,6 +33,7 @@ from lfd.online import (
     Refusal,
     RefusedError,
     StageClock,
+    hidden_space_question,
     perceived_as_line,
     plan_context,
     seen_as_other_bodies,
@@ -119,6 +120,10 @@ class Collaborator(Protocol):
 
     def confirm_execution(self, plan) -> bool:
         """Whether the verified ``plan`` (verify.plan.ScenePlan) may run."""
+
+    def confirm_hidden_space(self, question: str) -> bool:
+        """Whether the space the plan enters behind perceived tools, which the camera
+        cannot see, is clear (``question`` says where: lfd.online.hidden_space_question)."""
 
     def go_ahead(self, done, remaining: list) -> bool:
         """After the subtask ``done`` (lfd.outcomes.SubtaskExecution): whether the robot
@@ -378,6 +383,13 @@ def converse(run: RunSession, collaborator: Collaborator, *, scenario, originals
         return 1
     say(f"{clock.elapsed()} verified. What the robot will do: {folder / 'preview.html'} (meshcat, offline); the "
         f"checks: {folder / 'report.html'}")
+    question = hidden_space_question(plan)
+    if question is not None and not collaborator.confirm_hidden_space(question):
+        say("not executed: the space behind the tool is not known to be clear; clear it, or move the tool so that "
+            "the camera sees behind it, and run again")
+        run.rate(collaborator.feedback(None))
+        run.finish("declined")
+        return 0
     if not collaborator.confirm_execution(plan):
         say("not executed")
         run.rate(collaborator.feedback(None))

@@ -306,3 +306,38 @@ def test_the_station_from_a_bag_places_the_parts_as_lfd_run_does(first_run, trai
     for part in here:
         assert here[part]["demonstrated_mm"] == pytest.approx(there[part]["demonstrated_mm"], abs=1e-3)
         assert here[part]["demonstrated_deg"] == pytest.approx(there[part]["demonstrated_deg"], abs=1e-3)
+
+
+def test_a_plan_behind_a_tool_is_executed_only_once_the_person_says_the_space_is_clear(trained, browser, tmp_path):
+    """behind_a_tool.yaml: right_1 passes behind a 30 cm toolbox, where the camera cannot
+    see. The verified plan says so beside the verdict; Execute stays disabled until the
+    person ticks that they looked, and the API refuses it without that answer too; once
+    ticked, it executes (the execution itself is the whole session's test)."""
+    station = Station(trained, "--scenario", CHANGED_SCENARIO.parent / "behind_a_tool.yaml")
+    try:
+        page = browser()
+        page.get(station.url)
+        _wait(page, "choose")
+        _take_control(page)
+        page.find_element("id", "plan").click()
+        assert _wait(page, "verified", "refused") == "verified"
+        question = page.find_element("id", "hidden-space-question")
+        assert question.is_displayed()
+        assert "the camera cannot see (right_1 behind obstacle_0)" in question.text, question.text
+        execute, tick = page.find_element("id", "execute"), page.find_element("id", "hidden-space-clear")
+        assert not execute.is_enabled() and not tick.is_selected()
+        page.save_screenshot(str(tmp_path / "behind_a_tool.png"))
+        # The page's own session, without the answer: refused, and the plan still waits.
+        refused = page.execute_script(
+            "return fetch('/api/command/execute', {method: 'POST', headers: {'Content-Type': 'application/json'},"
+            " body: '{}'}).then(r => r.status)")
+        assert refused == 200
+        until(lambda: "Look, tick that the space is clear" in page.find_element("id", "refusal").text,
+              "the refusal on the page")
+        assert _stage(page) == "verified"
+        tick.click()
+        until(lambda: execute.is_enabled(), "Execute enabled once ticked", timeout=10)
+        execute.click()
+        assert _wait(page, "executing", "waiting", "rate") in ("executing", "waiting", "rate")
+    finally:
+        station.stop()

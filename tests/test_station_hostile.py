@@ -242,6 +242,8 @@ _BAD = [
     ("order", b'{"sequence_id": NaN}', 400, "not JSON"),
     ("order", b'{"sequence_id": Infinity}', 400, "not JSON"),
     ("execute", b'{"now": true}', 400, "unknown argument 'now'"),
+    ("execute", b'{"hidden_space_clear": "yes"}', 400, "true or false"),
+    ("execute", b'{"hidden_space_clear": 1}', 400, "true or false"),
     ("continue", b'{"name": "continue"}', 400, "unknown argument"),
     ("new-run", b'{"scenario": "/etc/passwd"}', 400, "unknown argument"),
     ("feedback", b'{"positive": 1}', 400, "true or false"),

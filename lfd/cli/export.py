@@ -6,10 +6,11 @@ import sys
 
 from lfd.cli._common import at_least, command, joint_prefix, output_folder, shown, topic_name
 from lfd.cli.online import plan_scenario
-from lfd.online import refuse_unverified, verified_again
+from lfd.online import hidden_space_question, refuse_unverified, verified_again
 from verify.plan_files import check_scenario, read_plan_folder
 from verify.ros2_export import EXPORT_FILES, CellNames, export_plan
 from workcell import arm_kinematics
+from workcell.errors import UserError
 from workcell.files import precheck
 from workcell.ros2_types import MAX_PIN
 
@@ -25,6 +26,9 @@ def add_commands(commands) -> None:
     export.add_argument("--out", type=output_folder, required=True, help="the folder to write (made if missing)")
     export.add_argument("--storage", choices=["sqlite3", "mcap"], default="sqlite3",
                         help="the bag's storage (default: sqlite3, ROS 2 Humble's own; mcap for Jazzy and later)")
+    export.add_argument("--hidden-space-clear", action="store_true",
+                        help="you looked behind the tools the plan goes behind, where the camera cannot see, and the "
+                             "space there is clear (a plan that goes there is not exported without it)")
     cell = export.add_argument_group("the real cell's names")
     cell.add_argument("--controller", type=joint_prefix, default=names.controller,
                       help=f"each arm's trajectory controller (default: {names.controller})")
@@ -56,6 +60,10 @@ def _export(args) -> int:
     plan = verified_again(stored, scenario, kinematics=arm_kinematics(scenario.models), parts=stored.parts,
                           obstacles=stored.obstacles,
                           scene_words="in the scene it was verified in", consequence="nothing was written")
+    question = hidden_space_question(plan)
+    if question is not None and not args.hidden_space_clear:
+        raise UserError(f"{args.plan}: {question} Nothing was written: look there, and if it is clear export "
+                               f"again with --hidden-space-clear")
     names = CellNames(prefixes={"left": args.prefix_left, "right": args.prefix_right},
                       namespaces={"left": args.namespace_left, "right": args.namespace_right},
                       controller=args.controller,

@@ -30,7 +30,15 @@ from lfd.database import RobotDatabase
 from lfd.identification import originals_from_demos
 from lfd.learning import newest_or_learned_model
 from lfd.learning_report import adaptation_report
-from lfd.online import OnlinePhase, execution_line, perceived_as_line, plan_context, seen_as_other_bodies, verdict_lines
+from lfd.online import (
+    OnlinePhase,
+    execution_line,
+    hidden_space_question,
+    perceived_as_line,
+    plan_context,
+    seen_as_other_bodies,
+    verdict_lines,
+)
 from lfd.sequences import check_order, parse_order
 from lfd.task import TaskError, learn_task
 from verify.plan import NotVerifiedError
@@ -75,6 +83,9 @@ def add_commands(commands) -> None:
     execute = command(commands, "execute", "verify a plan again in the scene now, then run it in the simulator",
                       _execute)
     execute.add_argument("--out", required=True, help="the folder 'lfd plan' wrote")
+    execute.add_argument("--hidden-space-clear", action="store_true",
+                         help="you looked behind the tools the plan goes behind, where the camera cannot see, and "
+                              "the space there is clear (a plan that goes there is not run without it)")
     add_frames(execute)
     add_bag(execute)
 
@@ -219,6 +230,10 @@ def _execute(args) -> int:
         plan, scene = phase.verify_stored(stored)
         for part, body in seen_as_other_bodies(scene).items():
             print(perceived_as_line(part, body), file=sys.stderr)
+        question = hidden_space_question(plan)
+        if question is not None and not args.hidden_space_clear:
+            raise NotExecutedError(f"{args.out}: {question} Nothing was run: look there, and if it is clear run "
+                                   f"again with --hidden-space-clear")
         outcome = phase.execute(plan, after_subtask=lambda done, _: print(execution_line(done)) or True,
                                 bodies=scene.bodies)
         for t, a, b in outcome.collisions[:5]:
@@ -247,7 +262,8 @@ def _execution_bag(args, stored) -> SceneBag | None:
 
 
 class NotExecutedError(UserError):
-    """A plan folder whose execution could not be recorded, or whose record went elsewhere."""
+    """A plan folder that is not run: its execution could not be recorded, its record went elsewhere,
+    or it goes where the camera cannot see without the collaborator's word that the space is clear."""
 
 
 def plan_scenario(stored):

@@ -124,7 +124,9 @@ def _evaluate(args) -> int:
     else:
         print(f"success rate {100 * summary['success_rate']:.1f}% ({summary['outcomes']['success']}/{len(records)}); "
               f"{summary['collisions_executed']} executed motions collided; "
-              + ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items() if v and k != "success"))
+              + ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items() if v and k != "success")
+              + (f"; {summary['behind_a_tool']} plans went behind a tool, where the camera cannot see (the "
+                 f"collaborator looked)" if summary["behind_a_tool"] else ""))
     print(f"{summary['scenes_per_minute']:.1f} scenes per minute; wrote {', '.join(str(p) for p in paths)}")
     return 0 if summary["collisions_executed"] == 0 else 1
 

@@ -38,7 +38,7 @@ class _Field:
 
 ARGUMENTS = {
     "order": {"sequence_id": _Field("id", nullable=True), "order": _Field("text")},
-    "execute": {},
+    "execute": {"hidden_space_clear": _Field("bool")},
     "continue": {},
     "stop": {},
     "feedback": {"positive": _Field("bool", required=True), "comment": _Field("text")},

@@ -11,7 +11,14 @@ import numpy as np
 from lfd.camera_process import take_picture
 from lfd.cell_view import OBSTACLE_RGBA, CellView, obstacle_names, shown_colours
 from lfd.execution_watch import PartPlace
-from lfd.online import RefusedError, StageClock, execution_line, missing_parts_refusal, verification_refusal
+from lfd.online import (
+    RefusedError,
+    StageClock,
+    execution_line,
+    hidden_space_question,
+    missing_parts_refusal,
+    verification_refusal,
+)
 from lfd.sequences import SequenceError
 from lfd.session import RunSession, perceived_as_lines
 from lfd.station.live import LiveExecution
@@ -97,12 +104,24 @@ class StationRun:
         """Do a command of this run (its arguments checked by :mod:`lfd.station.commands`)."""
         if name == "order":
             self.choose(arguments)
-        elif name == "execute":
+        elif name == "execute" and self._looked_behind(arguments):
             self.execute()
         elif name == "feedback":
             self.rate(arguments["positive"], arguments.get("comment", ""))
         elif name in ("come_back", "plan_rest", "end_run") and self._offered(name):
             {"come_back": self.come_back, "plan_rest": self.plan_rest, "end_run": self.end_run}[name]()
+
+    def _looked_behind(self, arguments: dict) -> bool:
+        """Whether the plan may run as far as what the camera cannot see goes: it goes
+        nowhere behind a tool, or the person said that space is clear; if not, the page
+        says why."""
+        question = None if self.begun.plan is None else hidden_space_question(self.begun.plan)
+        if question is None or arguments.get("hidden_space_clear") is True:
+            return True
+        reason = f"{question} Look, tick that the space is clear, then Execute"
+        self.session.set_state(refusal={"stage": "execute", "kind": "hidden space", "reason": reason})
+        self.session.say(f"not executed: {reason}")
+        return False
 
     def _offered(self, name: str) -> bool:
         """Whether the stop's summary offers ``name`` now; if not, the page says why."""
@@ -172,6 +191,9 @@ class StationRun:
         session.set_state(stage="verified")
         session.say("verified: watch the motion in the 3-D view (pause or drag it under Animations), read the "
                     "report, then Execute")
+        question = hidden_space_question(plan)
+        if question is not None:
+            session.say(f"{question[0].upper()}{question[1:]} Execute only once you have looked and it is")
 
     def execute(self) -> None:
         """The verified plan in the simulator, live in meshcat, the go-ahead after each subtask."""
@@ -422,6 +444,7 @@ class StationRun:
                          "release": None if groups is None else _group_state(groups.approach["release"], groups),
                          "violations": [v.describe() for v in s.violations[:3]]})
         return {"passed": plan.passed, "order": list(plan.order), "subtasks": rows,
+                "hidden_space": hidden_space_question(plan),
                 "report": "plan/report.html", "preview": "plan/preview.html" if plan.passed else None}
 
     # -- endings ------------------------------------------------------------------------

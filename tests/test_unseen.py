@@ -1,0 +1,189 @@
+"""What a tool hides from the camera (verify.unseen): the solid behind it is what the
+rendered depth image does not see; a motion that enters it is verified exactly as
+before and named; it runs only once the collaborator says that space is clear; and the
+evaluation's collaborator, who sees the cell, refuses a scene with a tool standing there
+unseen (cluttered seed 1's scenes 46 and 63 collided before)."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.spatial import Delaunay
+
+from bad_inputs import assert_clean_refusal, run_lfd, source_database, tree_state
+from lfd.database import RobotDatabase
+from lfd.evaluation import evaluate_scene, looked_behind, scene_jobs
+from lfd.identification import originals_from_demos
+from lfd.learning import model_to_record
+from lfd.online import OnlinePhase, hidden_space_question, verdict_lines
+from verify.unseen import hidden_volume
+from workcell.camera import project
+from workcell.obstacle_shapes import BoxShape
+from workcell.scenario import DEFAULT_SCENARIO, ObjectPose, Obstacle, load_scenario
+
+BEHIND = DEFAULT_SCENARIO.parent / "behind_a_tool.yaml"
+
+
+@pytest.fixture(scope="module")
+def originals(nine_demos):
+    with RobotDatabase(nine_demos) as db:
+        return list(originals_from_demos(db.demo(d.id) for d in db.demos()))
+
+
+@pytest.fixture(scope="module")
+def behind(originals, learned_model):
+    """(phase, perceived scene, plan) of behind_a_tool.yaml: a 30 cm toolbox between the
+    camera and the right arm's way."""
+    phase = OnlinePhase(load_scenario(BEHIND), originals, model=learned_model)
+    scene = phase.perceive()
+    return phase, scene, phase.plan(scene, learned_model.task.order)
+
+
+def test_the_solid_behind_a_tool_is_what_the_camera_does_not_see(behind):
+    """Points of the solid (outside the toolbox, above the table) lie behind the surface
+    the camera measured along their rays; the same points raised out of it lie in front
+    of it: the camera saw through them."""
+    _, scene, _ = behind
+    (tool,) = scene.obstacles
+    camera = scene.frame.camera
+    assert np.allclose(tool.seen_from, np.asarray(camera.X_WC)[:3, 3])
+    corners = hidden_volume(tool, tool.seen_from)
+    solid = Delaunay(corners)
+    table_z = tool.position[2] - tool.size[2] / 2
+    points = np.random.default_rng(0).dirichlet(np.full(len(corners), 0.3), size=6000) @ corners
+    c, s = math.cos(tool.yaw), math.sin(tool.yaw)
+    local = (points[:, :2] - tool.position[:2]) @ np.array([[c, -s], [s, c]])
+    outside_box = np.any(np.abs(local) > np.asarray(tool.size[:2]) / 2 + 0.01, axis=1)
+    hidden = points[outside_box & (points[:, 2] > table_z + 0.01)]
+    raised = hidden + [0.0, 0.0, 0.06]
+    raised = raised[(solid.find_simplex(raised - [0.0, 0.0, 0.01]) < 0) & (raised[:, 2] < table_z + 0.5)]
+    assert len(hidden) > 1000 and len(raised) > 300
+
+    def seen_depth(points):
+        """(measured depth along each point's pixel, the point's own depth), valid pixels only."""
+        uv = project(camera, points)
+        rows, cols = np.floor(uv[:, 1]).astype(int), np.floor(uv[:, 0]).astype(int)
+        inside = (rows >= 0) & (rows < scene.frame.depth.shape[0]) & (cols >= 0) & (cols < scene.frame.depth.shape[1])
+        measured = np.full(len(points), np.nan)
+        measured[inside] = scene.frame.depth[rows[inside], cols[inside]]
+        own = (points - np.asarray(camera.X_WC)[:3, 3]) @ np.asarray(camera.X_WC)[:3, 2]
+        valid = np.isfinite(measured) & (measured > 0)
+        return measured[valid], own[valid]
+
+    measured, own = seen_depth(hidden)
+    assert np.mean(measured < own - 0.005) > 0.99, np.mean(measured < own - 0.005)
+    measured, own = seen_depth(raised)
+    assert np.mean(measured > own + 0.005) > 0.99, np.mean(measured > own + 0.005)
+
+
+def test_a_motion_behind_the_tool_is_verified_as_before_and_named(behind):
+    """right_1 passes behind the toolbox: the verdict is the one without the hidden space
+    to the digit, and the plan names that space, in the verdict lines, in
+    verification.json's record and in the question to the collaborator."""
+    phase, scene, plan = behind
+    assert plan.passed
+    assert plan.hidden_space() == {"obstacle_0": ["right_1"]}
+    entry = plan.subtask("right_1").verdict.hidden_space["obstacle_0"]
+    assert entry.distance < -0.01 and entry.other_body == "hidden_by_obstacle_0"
+    assert plan.subtask("right_1").verdict.to_dict()["hidden_space"]["obstacle_0"]["distance_m"] == entry.distance
+    unaware = phase.plan(replace(scene, obstacles=[replace(o, seen_from=None) for o in scene.obstacles]),
+                         phase.model.task.order)
+    for a, b in zip(plan.subtasks, unaware.subtasks, strict=True):
+        assert (a.key, a.passed, a.verdict.min_clearance_m, a.verdict.closest) == \
+               (b.key, b.passed, b.verdict.min_clearance_m, b.verdict.closest)
+        assert a.verdict.held_part_clearance_m == b.verdict.held_part_clearance_m
+        assert a.verdict.body_clearance == b.verdict.body_clearance
+        assert b.verdict.hidden_space == {}
+    lines = "\n".join(verdict_lines(plan))
+    assert f"goes {-1000 * entry.distance:.0f} mm into what obstacle_0 hides from the camera" in lines
+    question = hidden_space_question(plan)
+    assert "the camera cannot see (right_1 behind obstacle_0)" in question and "is that space clear?" in question
+    assert hidden_space_question(unaware) is None
+
+
+def test_the_collaborator_refuses_a_tool_standing_unseen_behind_the_toolbox(behind, originals, learned_model):
+    """With nothing behind the toolbox, the evaluation's collaborator lets the plan run;
+    with a 12 cm tool standing in what the toolbox hides (perception reports only the
+    toolbox), it refuses the scene and names the tool."""
+    phase, scene, plan = behind
+    assert looked_behind(plan, scene, phase.scenario) is None
+    hidden_tool = Obstacle("wrench_box", ObjectPose(xy=(0.93, -0.23), yaw_deg=10.0), BoxShape((0.05, 0.03, 0.12)))
+    scenario = replace(phase.scenario, obstacles=(*phase.scenario.obstacles, hidden_tool))
+    with_tool = OnlinePhase(scenario, originals, model=learned_model)
+    seen = with_tool.perceive()
+    assert len(seen.obstacles) == 1  # the camera does not see it
+    (corners,) = [hidden_volume(o, o.seen_from) for o in seen.obstacles]
+    assert Delaunay(corners).find_simplex([[0.93, -0.23, seen.obstacles[0].position[2] - 0.15 + 0.06]])[0] >= 0
+    refusal = looked_behind(plan, seen, scenario)
+    assert refusal is not None and refusal.stage == "perception" and refusal.kind == "tool hidden"
+    assert "wrench_box" in refusal.reason and "behind the tool perceived as obstacle_0" in refusal.reason
+    assert "move it into view" in refusal.reason
+
+
+@pytest.mark.slow
+def test_lfd_export_and_execute_take_a_plan_behind_a_tool_only_once_told_the_space_is_clear(request, tmp_path, capsys):
+    """lfd plan passes and names the space; lfd export and lfd execute refuse it, changing
+    nothing, until --hidden-space-clear says the collaborator looked; then the goals are
+    written and every part is placed."""
+    db = tmp_path / "lfd.db"
+    shutil.copy(source_database(request), db)
+    plan = tmp_path / "plan"
+    status, out, err = run_lfd(["plan", "--db", db, "--scenario", BEHIND, "--out", plan], capsys)
+    assert status == 0, err[-3000:]
+    assert "into what obstacle_0 hides from the camera" in out
+    recorded = json.loads((plan / "verification.json").read_text())
+    assert [s["key"] for s in recorded["subtasks"] if s["hidden_space"]] == ["right_1"]
+    before = tree_state(plan)
+    exported = tmp_path / "exported"
+    status, out, err = run_lfd(["export", "--plan", plan, "--format", "ros2", "--out", exported], capsys)
+    assert_clean_refusal(status, err, "(right_1 behind obstacle_0)", "Nothing was written", "--hidden-space-clear")
+    assert not exported.exists()
+    status, out, err = run_lfd(["export", "--plan", plan, "--format", "ros2", "--out", exported,
+                                "--hidden-space-clear"], capsys)
+    assert status == 0 and (exported / "steps.yaml").is_file(), err[-3000:]
+    status, out, err = run_lfd(["execute", "--out", plan], capsys)
+    assert_clean_refusal(status, err, "the camera cannot see (right_1 behind obstacle_0)", "Nothing was run",
+                         "--hidden-space-clear")
+    assert tree_state(plan) == before
+    status, out, err = run_lfd(["execute", "--out", plan, "--hidden-space-clear"], capsys)
+    assert status == 0, err[-3000:]
+    execution = json.loads((plan / "verification.json").read_text())["execution"]
+    assert all(p["fastened"] and p["demonstrated_mm"] < 3.0 for p in execution["placement"].values())
+    assert execution["collisions"] == []
+
+
+def test_lfd_run_asks_whether_the_space_behind_the_tool_is_clear_and_a_no_runs_nothing(
+        request, tmp_path, capsys, monkeypatch):
+    """The collaborator at the terminal takes the learned order, then is asked about the
+    space behind the toolbox; answering no, nothing runs and the run is recorded declined."""
+    import io
+
+    shutil.copy(source_database(request), tmp_path / "lfd.db")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("sys.stdin", io.StringIO("\nn\n\n"))
+    status, out, err = run_lfd(["run", "--scenario", BEHIND], capsys)
+    assert status == 0, err[-3000:]
+    assert "the plan goes where the camera cannot see (right_1 behind obstacle_0)" in out
+    assert "is that space clear? [y/n]" in out
+    assert "not executed: the space behind the tool is not known to be clear" in out
+    summary = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert summary["stage"] == "declined" and "execution" not in summary
+
+
+@pytest.mark.slow
+def test_a_tool_hidden_behind_a_taller_one_is_refused_not_struck(default_scenario, learned_model, originals):
+    """``lfd evaluate --difficulty cluttered --scenes 100 --seed 1 --only 46``: a 22 cm
+    tool 13 cm behind a 33 cm one shows the camera five pixels; perception reports the
+    taller tool alone, and the plan verified clear of it goes behind it, where the
+    gripper struck the hidden tool. Now the collaborator, looking, refuses the scene."""
+    (job,) = scene_jobs(default_scenario, learned_model.task, n_scenes=100, seed=1, difficulty="cluttered",
+                        only=[46])
+    record = evaluate_scene(model_to_record(learned_model), [o.to_dict() for o in originals], job)
+    assert record["outcome"] == "refused_perception", record
+    assert "obstacle_2" in record["reason"] and "perception did not report" in record["reason"]
+    assert record["hidden_space"] and "execution" not in record
