@@ -56,6 +56,7 @@ from workcell.errors import UserError
 from workcell.hazards import HAZARDS, extreme_scene
 from workcell.kinematics import arm_kinematics
 from workcell.objects import SceneObject, part_yaw_symmetry, symmetric_yaw_difference
+from workcell.perception.box_pixels import inside_box
 from workcell.report import HtmlReport, new_figure
 from workcell.scenes import DIFFICULTIES
 
@@ -248,10 +249,9 @@ _REPORTED_GROWTH = 0.005  # m: as verification grows a perceived tool (verify.co
 def _inside(points: np.ndarray, obj, grow: float) -> np.ndarray:
     """Which of ``points`` (n, 3) lie in the upright box ``obj`` (position, yaw, size)
     grown by ``grow`` (m) on every side, shape (n,)."""
-    c, s = math.cos(float(obj.yaw)), math.sin(float(obj.yaw))
-    d = points - np.asarray(obj.position, dtype=float)
-    local = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]])
-    return np.all(np.abs(local) <= np.asarray(obj.size, dtype=float) / 2 + grow, axis=1)
+    position, size = np.asarray(obj.position, dtype=float), np.asarray(obj.size, dtype=float)
+    return inside_box(points[:, :2], position[:2], float(obj.yaw), size[:2], grow) & \
+        (np.abs(points[:, 2] - position[2]) <= size[2] / 2 + grow)
 
 
 def _box_points(obstacle, table_z: float, n: int = 5) -> np.ndarray:

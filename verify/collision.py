@@ -250,10 +250,8 @@ class CellChecker:
                           obstacle_padding=obstacle_padding, extent=extent, part_shapes=part_shapes)
         for name, obj in parts.items():
             out.part_poses[name] = upright_pose(obj)
-        for k, obj in enumerate(obstacles):
-            name = str(getattr(obj, "name", f"obstacle_{k}"))
-            out.obstacle_names[f"obstacle_{k}"] = name
-            out.obstacle_names[hidden_body_name(f"obstacle_{k}")] = f"what {name} hides from the camera"
+        out.obstacle_names = {f"obstacle_{k}": str(getattr(obj, "name", f"obstacle_{k}"))
+                              for k, obj in enumerate(obstacles)}
         out.body_names = [plant.get_body(BodyIndex(i)).name() for i in range(plant.num_bodies())]
         out._hidden = np.array([hiding_obstacle(name) is not None for name in out.body_names])
         for i, name in enumerate(out.body_names):

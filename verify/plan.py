@@ -25,8 +25,8 @@ from pydrake.trajectories import PiecewisePolynomial
 from verify.arm_space import ARM_LINKS, ArmSpace
 from verify.collision import CellChecker
 from verify.seal import seal_at_grasp
-from verify.unseen import hidden_volume
 from verify.trajectory import ArmTrajectory, PlanningError, TrajectoryParameters, plan_arm_trajectory
+from verify.unseen import hidden_volume
 from verify.verification import SubtaskVerdict, VerificationParameters, Violation, verify_subtask
 from verify.whole_arm import Cleared, WholeArmParameters, clear_whole_arm
 from workcell.arm_poses import REST

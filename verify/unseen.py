@@ -1,11 +1,13 @@
-"""What a tool hides from the camera, counted as occupied.
+"""What a tool hides from the camera.
 
 The head camera sees a tool's top and the sides facing it. Behind the tool, below the
 rays that pass over its top edges, lies space the camera cannot see: another tool may
 stand there unseen (a 22 cm tool a hand's width behind a 33 cm one shows the camera
 nothing), and a motion verified clear of what perception reported could still strike
-it. Verification therefore keeps the robot out of that space as it keeps it out of the
-tool.
+it. The checker measures the moving arm against that space apart from everything it
+keeps clear of (:class:`verify.collision.CellChecker`): what a motion enters is the
+verdict's ``hidden_space``, which the collaborator, who sees the cell, must confirm
+clear before the plan runs.
 
 For a box seen from a point above it, the box and all it hides down to the table are
 one convex solid: the points ``C + s (b - C)`` with ``b`` in the box, ``s >= 1`` (on the
