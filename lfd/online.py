@@ -71,6 +71,9 @@ from workcell.objects import SceneObject, part_yaw_symmetry, placement_against
 from workcell.obstacle_shapes import BoxShape
 from workcell.perceived_bodies import BodyMatchError, bodies_perceived
 from workcell.perception import DetectedObject, PerceptionError, PerceptionResult, known_outlines, perceive_frame
+from workcell.perception.hidden_sides import MAX_REACH_M, reach_hidden_sides
+from workcell.perception.detect import PerceptionParams
+from workcell.perception.table import read_depth_image
 from workcell.scenario import ObjectPose, Obstacle, Scenario
 from workcell.station import build_station
 
@@ -178,6 +181,29 @@ class PerceivedScene:
     frame: Frame
     seconds: float = 0.0
     bodies: dict[str, str] = field(default_factory=dict, kw_only=True)
+
+
+_REACH_ENDS = {"seen past": "to where the camera sees past it", "another object": "up to the object beside it",
+               "reach": f"the most a hidden side is taken ({100 * MAX_REACH_M:.0f} cm)"}
+
+
+def _reached_where_hidden(obstacles: list, parts: list, frame: Frame, notes: list) -> list:
+    """``obstacles`` with each side perception could not measure pushed out as far as the
+    depth image lets it reach unseen (:func:`workcell.perception.hidden_sides.reach_hidden_sides`);
+    a note in ``notes`` for each side pushed."""
+    if not any(o.uncertain for o in obstacles):
+        return obstacles
+    image = read_depth_image(frame.depth, frame.camera, frame.robot_mask, PerceptionParams().depth_step)
+    objects = [*parts, *obstacles]
+    reached = []
+    for obstacle in obstacles:
+        grown, sides = reach_hidden_sides(obstacle, image, others=objects)
+        for side in sides:
+            notes.append(f"the tool at x {obstacle.position[0]:.3f}, y {obstacle.position[1]:.3f}: its {side.side} side "
+                         f"is hidden from the camera; taken {1000 * side.pushed_m:.0f} mm farther out, "
+                         f"{_REACH_ENDS[side.stopped_by]}")
+        reached.append(grown)
+    return reached
 
 
 def seen_as_other_bodies(scene: PerceivedScene) -> dict[str, str]:
@@ -375,6 +401,7 @@ class OnlinePhase:
                 raise RefusedError(Refusal("perception", "nothing to perceive", str(err))) from err
             result.warnings.extend(notes)
             found = identify(result.objects, self.originals, frame=frame, table_z=result.table_height)
+            found.obstacles = _reached_where_hidden(found.obstacles, list(found.parts.values()), frame, result.warnings)
         _refuse_degenerate([*found.parts.items(), *(("an obstacle", o) for o in found.obstacles)])
         _refuse_merged(found.merged)
         bodies = {} if self.bag is not None else _bodies(self.scenario, found.parts)

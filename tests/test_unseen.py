@@ -18,12 +18,14 @@ from scipy.spatial import Delaunay
 from bad_inputs import assert_clean_refusal, run_lfd, source_database, tree_state
 from lfd.database import RobotDatabase
 from lfd.evaluation import evaluate_scene, looked_behind, scene_jobs
-from lfd.identification import originals_from_demos
+from lfd.identification import identify, originals_from_demos
 from lfd.learning import model_to_record
 from lfd.online import OnlinePhase, hidden_space_question, verdict_lines
 from verify.unseen import hidden_volume
 from workcell.camera import project
+from workcell.objects import footprint_corners, footprints_overlap
 from workcell.obstacle_shapes import BoxShape
+from workcell.perception.box_pixels import to_box_frame
 from workcell.scenario import DEFAULT_SCENARIO, ObjectPose, Obstacle, load_scenario
 
 BEHIND = DEFAULT_SCENARIO.parent / "behind_a_tool.yaml"
@@ -187,3 +189,56 @@ def test_a_tool_hidden_behind_a_taller_one_is_refused_not_struck(default_scenari
     assert record["outcome"] == "refused_perception", record
     assert "obstacle_2" in record["reason"] and "perception did not report" in record["reason"]
     assert record["hidden_space"] and "execution" not in record
+
+
+def _raw_and_reported(scenario, originals):
+    """(the tools as perception measured them, the perceived scene OnlinePhase reports)."""
+    phase = OnlinePhase(scenario, originals)
+    scene = phase.perceive()
+    found = identify(scene.detections.objects, originals, frame=scene.frame, table_z=scene.detections.table_height)
+    return found.obstacles, scene
+
+
+def _outside_by(true: Obstacle, reported) -> float:
+    """How far (m) the true tool's farthest footprint corner lies outside ``reported``'s."""
+    corners = footprint_corners(true.pose.xy, true.pose.yaw_deg, true.shape.size)
+    local = np.abs(to_box_frame(corners, reported.position[:2], reported.yaw)) - np.asarray(reported.size[:2]) / 2
+    return float(max(0.0, local.max()))
+
+
+def _nearest(objects, xy):
+    return min(objects, key=lambda o: float(np.linalg.norm(np.asarray(o.position[:2]) - xy)))
+
+
+@pytest.mark.parametrize("case, stopped_by", [
+    # its near end in the toolbox's shadow, its far piece cut off by it and dropped
+    (Obstacle("case", ObjectPose(xy=(0.93, -0.30), yaw_deg=10.0), BoxShape((0.12, 0.05, 0.14))), "seen past"),
+    # its near side hidden all the way to the toolbox
+    (Obstacle("case", ObjectPose(xy=(0.97, -0.22), yaw_deg=10.0), BoxShape((0.10, 0.06, 0.20))), "another object"),
+])
+def test_a_tool_measured_short_behind_the_toolbox_is_reported_as_far_as_it_may_reach(originals, case, stopped_by):
+    """A tool standing partly in the toolbox's shadow is measured centimetres short on
+    the hidden side (flagged uncertain). Reported, that side is pushed out until the
+    depth image sees past it or it meets the toolbox: the report covers the tool within
+    2 mm, says so, and the toolbox, seen whole, is reported as measured."""
+    scenario = replace(load_scenario(BEHIND), obstacles=(*load_scenario(BEHIND).obstacles, case))
+    measured, scene = _raw_and_reported(scenario, originals)
+    assert len(measured) == len(scene.obstacles) == 2
+    short = _nearest(measured, case.pose.xy)
+    assert _outside_by(case, short) > 0.01 and {"length", "width"} & set(short.uncertain)
+    reported = _nearest(scene.obstacles, case.pose.xy)
+    assert _outside_by(case, reported) <= 0.002, _outside_by(case, reported)
+    assert reported.yaw == short.yaw and reported.uncertain == short.uncertain
+    notes = [n for n in scene.detections.warnings if "hidden from the camera" in n]
+    assert notes and all(f"x {short.position[0]:.3f}, y {short.position[1]:.3f}" in n for n in notes)
+    ends = {"seen past": "to where the camera sees past it", "another object": "up to the object beside it"}
+    assert any(ends[stopped_by] in n for n in notes), notes
+    toolbox_true = scenario.obstacles[0]
+    toolbox = _nearest(scene.obstacles, toolbox_true.pose.xy)
+    assert np.allclose(toolbox.size, _nearest(measured, toolbox_true.pose.xy).size)
+    assert _outside_by(toolbox_true, toolbox) <= 0.002
+    toolbox_footprint = footprint_corners(toolbox.position[:2], math.degrees(toolbox.yaw), toolbox.size)
+    reported_footprint = footprint_corners(reported.position[:2], math.degrees(reported.yaw), reported.size)
+    assert not footprints_overlap(toolbox_footprint, reported_footprint, tolerance=0.003)
+    if stopped_by == "another object":  # pushed up to the toolbox: it hides all between
+        assert footprints_overlap(toolbox_footprint, reported_footprint, tolerance=-0.008)
