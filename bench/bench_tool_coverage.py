@@ -1,10 +1,11 @@
 """Perception against the truth on the evaluation's worlds: every part and every tool.
 
-    python bench/bench_tool_coverage.py [--difficulty hard|cluttered] [--scenes N] [--seed S]
-                                        [--workers W] [--db DB] [--cases]
+    python bench/bench_tool_coverage.py [--difficulty perception|hard|cluttered] [--scenes N]
+                                        [--seed S] [--workers W] [--db DB] [--cases] [--json FILE]
 
 The scenes are ``lfd evaluate``'s (``--difficulty``, ``--scenes``, ``--seed``: the same
-layouts, tools 2-35 cm high, as close as 2.5 cm to parts). Each is perceived as the
+layouts, tools 2-35 cm high, as close as 2.5 cm to parts), or with ``--difficulty
+perception`` bench_perception.py's (0-2 tools up to 12 cm, seeded ``--seed`` onwards). Each is perceived as the
 online phase does it (``OnlinePhase.perceive``: the 9-frame median depth and the colour
 frame, identification, the known-size refit of the parts, the hidden sides of the tools
 taken as far as they may reach), and compared with the plant's true poses:
@@ -21,15 +22,18 @@ taken as far as they may reach), and compared with the plant's true poses:
 
 It prints the counts and, with ``--cases`` (and always for defects), every case with its
 seed and scene: ``lfd evaluate --difficulty D --scenes N --seed S --only I`` reproduces it.
+``--json`` writes every scene's reported objects, to compare two versions scene by scene.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import ConvexHull
@@ -44,6 +48,7 @@ from workcell import build_station
 from workcell.objects import canonical_box, footprint_corners, scene_objects, symmetric_yaw_difference
 from workcell.perception.box_pixels import to_box_frame
 from workcell.scenario import DEFAULT_SCENARIO, load_scenario
+from workcell.scenes import random_scene
 
 COVERED_M = 0.002  # m: a tool is covered when no true corner lies farther outside
 SILENT_POSITION_M = 0.003
@@ -135,29 +140,72 @@ def measure_scene(job, originals) -> dict:
         top_short = 0.0 if best is None else max(0.0, top - float(best.position[2] + best.size[2] / 2))
         tools.append(ToolCase(obstacle.name, tuple(round(float(v), 3) for v in true.size), outside, before, kind,
                               flagged, top_short, bool(np.all(hidden | top_known))).__dict__)
+    pushed = sum(not np.allclose(a.size, b.size) for a, b in zip(measured, scene.obstacles, strict=True))
+    reported = {"parts": {n: _pose(o) for n, o in sorted(scene.parts.items())},
+                "obstacles": sorted(_pose(o) for o in scene.obstacles)}
     return {"index": job.index, "parts": parts, "tools": tools, "seconds": time.perf_counter() - started,
-            "missing": list(scene.missing)}
+            "missing": list(scene.missing), "tools_pushed": int(pushed), "reported": reported}
+
+
+def _pose(obj) -> list:
+    """x, y (mm, to 0.01), yaw (deg, to 0.01) and size (mm) of a reported object: what two
+    versions are compared by."""
+    return [round(1000 * float(obj.position[0]), 2), round(1000 * float(obj.position[1]), 2),
+            round(math.degrees(obj.yaw), 2), *(round(1000 * float(v), 2) for v in obj.size)]
+
+
+@dataclass(frozen=True)
+class PerceptionJob:
+    """One of bench/bench_perception.py's scenes: its seed is its index."""
+
+    index: int
+    scenario: object
+
+
+def perception_jobs(base, *, first_seed: int, n_scenes: int) -> list:
+    station = build_station(base, cameras=False)
+    camera_xyz = station.plant.GetFrameByName("camera_optical").CalcPoseInWorld(
+        station.plant.CreateDefaultContext()).translation()
+    return [PerceptionJob(seed, random_scene(base, np.random.default_rng(seed), camera_xyz=camera_xyz).with_seed(seed))
+            for seed in range(first_seed, first_seed + n_scenes)]
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--difficulty", choices=["hard", "cluttered"], default="cluttered")
+    parser.add_argument("--difficulty", choices=["perception", "hard", "cluttered"], default="cluttered",
+                        help="perception: bench_perception.py's scenes, seeded --seed, --seed + 1, ...")
     parser.add_argument("--scenes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--db", default="lfd.db", help="the robot database whose demos' parts are identified")
     parser.add_argument("--cases", action="store_true", help="print every tool not covered, not only defects")
+    parser.add_argument("--json", default=None, metavar="FILE",
+                        help="also write every scene's reported objects and errors there (to compare two versions)")
     args = parser.parse_args(argv)
     with existing_database(args.db) as db:
         model = newest_or_learned_model(db)
         originals = list(originals_from_demos(db.demo(d) for d in model.demo_ids))
-    jobs = scene_jobs(load_scenario(DEFAULT_SCENARIO), model.task, n_scenes=args.scenes, seed=args.seed,
-                      difficulty=args.difficulty)
+    base = load_scenario(DEFAULT_SCENARIO)
+    if args.difficulty == "perception":
+        jobs = perception_jobs(base, first_seed=args.seed, n_scenes=args.scenes)
+    else:
+        jobs = scene_jobs(base, model.task, n_scenes=args.scenes, seed=args.seed, difficulty=args.difficulty)
     started = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(measure_scene, jobs, [originals] * len(jobs)))
     wall = time.perf_counter() - started
-    where = f"--difficulty {args.difficulty} --scenes {args.scenes} --seed {args.seed}"
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
+    if args.difficulty == "perception":
+        where = f"bench_perception.py's seeds {args.seed}..{args.seed + args.scenes - 1}"
+
+        def again(i):
+            return f"bench/bench_perception.py --first-seed {i} --scenes 1"
+    else:
+        where = f"--difficulty {args.difficulty} --scenes {args.scenes} --seed {args.seed}"
+
+        def again(i):
+            return f"lfd evaluate {where} --only {i}"
     parts = [(r["index"], p) for r in results for p in r["parts"]]
     tools = [(r["index"], t) for r in results for t in r["tools"]]
     missing = [(r["index"], m) for r in results for m in r["missing"]]
@@ -175,18 +223,20 @@ def main(argv=None) -> None:
     before = sum(t["measured_outside_m"] <= COVERED_M for _, t in tools)
     print(f"tools covered within {1000 * COVERED_M:g} mm: {sum(t['kind'] == 'covered' for _, t in tools)} of "
           f"{len(tools)} as reported, {before} as measured (before the hidden sides were taken farther out)")
+    pushed = [r["index"] for r in results if r["tools_pushed"]]
+    print(f"scenes with a tool taken farther out than measured: {len(pushed)} ({','.join(map(str, pushed))})")
     defects = [(i, t) for i, t in tools if t["kind"] != "covered" and not t["behind_another"]]
     print(f"defects: {len(defects)} tools uncovered and not behind another tool, "
           f"{sum(p['silent'] for _, p in parts)} silent part errors")
     for i, t in tools:
         if t["kind"] != "covered" and (args.cases or not t["behind_another"]):
-            print(f"  scene {i} ({where} --only {i}): {t['name']} {t['size']} {t['kind']}, "
+            print(f"  scene {i} ({again(i)}): {t['name']} {t['size']} {t['kind']}, "
                   f"{1000 * t['outside_m']:.1f} mm outside (measured: {1000 * t['measured_outside_m']:.1f}; top "
                   f"{1000 * t['top_short_m']:.1f} mm short), flagged {list(t['flagged'])}"
                   + (", behind another tool" if t["behind_another"] else ""))
     for i, p in parts:
         if p["silent"]:
-            print(f"  scene {i} ({where} --only {i}): {p['name']} {p['error_mm']:.1f} mm, {p['error_deg']:.2f} deg, "
+            print(f"  scene {i} ({again(i)}): {p['name']} {p['error_mm']:.1f} mm, {p['error_deg']:.2f} deg, "
                   f"flagged {p['uncertain']}")
 
 

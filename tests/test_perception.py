@@ -95,6 +95,34 @@ def test_randomised_scenes(seed, default_scenario, default_station, originals):
             assert detected.measured_in_colour, name
 
 
+@pytest.mark.parametrize("seed", [519, 582])
+def test_untuned_scenes_are_measured_within_bounds_or_flagged(seed, default_scenario, default_station, originals):
+    """Two of bench_perception.py's scenes no one tuned on, where a fully seen object was
+    measured short and flagged certain. Seed 519: the colour fit put the base part's end
+    16 mm in (the depth fit had it right), and identification took the base for an
+    obstacle. Seed 582: two boundary crossings put a tool's camera-facing end 18 mm
+    inside its top face, and the image fits, started there, kept it 7 mm short. Every
+    object flagged certain is measured within 3 mm, every part is identified where it
+    stands, and every tool is covered within 2 mm."""
+    camera_xyz = default_station.plant.GetFrameByName("camera_optical").CalcPoseInWorld(
+        default_station.plant.CreateDefaultContext()).translation()
+    scenario = random_scene(default_scenario, np.random.default_rng(seed), camera_xyz=camera_xyz)
+    frame, result, truth = look(build_station(scenario.with_seed(seed)), frames=DEFAULT_FRAMES)
+    for detected in result.objects:
+        true = truth[min(truth, key=lambda n: np.linalg.norm(truth[n].position[:2] - detected.position[:2]))]
+        if not detected.uncertain:
+            assert np.all(np.abs(detected.size - true.size) < MEASURED_SIZE_TOLERANCE), (true.name, detected.size)
+            assert np.linalg.norm(detected.position[:2] - true.position[:2]) < MEASURED_SIZE_TOLERANCE, true.name
+    found = identify(result.objects, originals, frame=frame, table_z=result.table_height)
+    assert set(found.parts) == set(scenario.parts), f"missing {found.missing}"
+    for name, detected in found.parts.items():
+        position, yaw = errors(detected, truth[name])
+        assert position < POSITION_TOLERANCE and yaw < YAW_TOLERANCE, (name, position, yaw)
+    assert len(found.obstacles) == len(scenario.obstacles)
+    for obstacle in scenario.obstacles:
+        assert min(_covered_by(d, obstacle) for d in found.obstacles) <= 0.002, obstacle.name
+
+
 def test_without_colour_contrast_the_depth_alone_measures(default_station, originals):
     """A washed-out colour image (every pixel the table's colour, as a part painted like the
     table would look): no colour fit, the depth fit alone, within the issue's bounds."""

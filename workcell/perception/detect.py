@@ -455,6 +455,19 @@ def _footprint_in_images(image: DepthImage, footprint: Footprint, *, pixels, dro
     return centre, yaw, max(length, 1e-3), max(width, 1e-3), in_colour
 
 
+# Beyond these, the colour fit and the depth fit it started from disagree (their noise on
+# seeds 0-3: centres and sizes within 2 mm, yaws within 1 degree of each other).
+_FITS_DISAGREE_M = 0.005
+_FITS_DISAGREE_RAD = math.radians(2.0)
+
+
+def _fits_disagree(in_depth: np.ndarray, in_colour: np.ndarray) -> bool:
+    """Whether two fitted footprints (x, y, yaw, length, width), shape (5,), differ by
+    more than their noise."""
+    change = np.abs(np.asarray(in_colour) - np.asarray(in_depth))
+    return bool(np.any(change[[0, 1, 3, 4]] > _FITS_DISAGREE_M) or change[2] > _FITS_DISAGREE_RAD)
+
+
 def _refine_footprint(evidence, *, centre, yaw, length, width, height, table_z,
                       max_change=0.025, max_turn=math.radians(10), colour=None):
     """Centre (2,), yaw, length and width of a box of measured ``height``, refitted to
@@ -462,13 +475,20 @@ def _refine_footprint(evidence, *, centre, yaw, length, width, height, table_z,
     ``colour`` (a ColourSource), to the colour image by
     :func:`~workcell.perception.colour_fit.fit_box_to_colour`, and whether the
     colour fit held; kept as they are if the fit moves them more than ``max_change``
-    (m) or ``max_turn`` (rad)."""
+    (m) or ``max_turn`` (rad). Where the colour fit and the depth fit disagree beyond
+    their noise, the depth fit, converged, stands."""
     start = np.array([centre[0], centre[1], yaw, length, width])
     free = np.ones(5, dtype=bool)
     # A start for the colour fit, which does the measuring: a few iterations suffice.
     pose = fit_box_to_depth(evidence, start, height=height, table_z=table_z, free=free, softness=SOFTNESS_FREE,
                             iterations=6 if colour is not None else 15)
     in_colour = None if colour is None else fit_box_to_colour(colour, pose, height=height, table_z=table_z, free=free)
+    if in_colour is not None and _fits_disagree(pose, in_colour):
+        # The colour image measures best, but not where it saw another edge than the
+        # depth did (a neighbour of like colour, a shadow): then depth alone, converged.
+        pose = fit_box_to_depth(evidence, start, height=height, table_z=table_z, free=free, softness=SOFTNESS_FREE,
+                                iterations=15)
+        in_colour = None
     if in_colour is not None:
         pose = in_colour
     change = np.abs(pose - start)

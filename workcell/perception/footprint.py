@@ -87,8 +87,9 @@ def fit_footprint(boundary: Boundary, face_xy: NDArray[np.float64], top_xy: NDAr
                                                     face_points=face_xy, camera_xy=camera_xy)
     unmeasured = _unmeasured_sides(evidence, boundary.blind_xy, yaw, offsets)
     # What little was seen of a hidden side may be its corners, or points of its
-    # neighbours: the top face itself reaches at least as far.
-    offsets = _bound_unseen_sides(offsets, yaw, top_xy, unmeasured)
+    # neighbours: the top face itself reaches at least as far. So it does where a side
+    # that few crossings located (a short end) was put inside the top face seen.
+    offsets = _bound_unseen_sides(offsets, yaw, top_xy, unmeasured | _inside_top_face(offsets, yaw, top_xy))
     c, s_ = math.cos(yaw), math.sin(yaw)
     centre = np.array([[c, -s_], [s_, c]]) @ [(offsets[0] + offsets[1]) / 2, (offsets[2] + offsets[3]) / 2]
     length, width = offsets[0] - offsets[1], offsets[2] - offsets[3]
@@ -271,6 +272,24 @@ def _bound_unseen_sides(offsets, yaw: float, top_xy: np.ndarray, unseen=None) ->
     reach = [np.fmax(offsets[0], local[:, 0].max()), np.fmin(offsets[1], local[:, 0].min()),
              np.fmax(offsets[2], local[:, 1].max()), np.fmin(offsets[3], local[:, 1].min())]
     return np.where(unseen, reach, offsets)
+
+
+# m: a side the top face's pixels reach farther beyond than this was located wrong (the
+# top face's boundary blurs outward by about a pixel, 2-3 mm, on a camera-facing side).
+_TOP_BEYOND_M = 0.004
+
+
+def _inside_top_face(offsets, yaw: float, top_xy: np.ndarray) -> np.ndarray:
+    """Which sides (+x, -x, +y, -y), shape (4,), bool, the top face's points ``top_xy``
+    (n, 2) reach more than :data:`_TOP_BEYOND_M` beyond (by their third farthest point:
+    a stray pixel is no face)."""
+    if len(top_xy) < 3:
+        return np.zeros(4, dtype=bool)
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = top_xy @ np.array([[c, -s], [s, c]])
+    x, y = np.sort(local[:, 0]), np.sort(local[:, 1])
+    beyond = np.array([x[-3] - offsets[0], offsets[1] - x[2], y[-3] - offsets[2], offsets[3] - y[2]])
+    return np.nan_to_num(beyond, nan=0.0) > _TOP_BEYOND_M
 
 
 def _side_counts(xy: np.ndarray, centre, yaw: float, offsets) -> np.ndarray:

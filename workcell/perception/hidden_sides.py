@@ -79,8 +79,8 @@ def reach_hidden_sides(tool: DetectedObject, image: DepthImage, *,
     uncertain) and the sides pushed out by at least one strip.
     """
     axes = [axis for axis, name in ((0, "length"), (1, "width")) if name in tool.uncertain]
-    if not axes:
-        return tool, []
+    if not axes or not (np.all(np.isfinite(tool.position)) and np.all(np.isfinite(tool.size))):
+        return tool, []  # a size not measured at all (NaN) has no side to push
     footprints = [footprint_corners(np.asarray(o.position)[:2], math.degrees(o.yaw), o.size)
                   for o in others if o is not tool]
     position, size = np.asarray(tool.position, dtype=float), np.asarray(tool.size, dtype=float)
