@@ -100,7 +100,7 @@ def test_untuned_scenes_are_measured_within_bounds_or_flagged(seed, default_scen
     """Two of bench_perception.py's scenes no one tuned on, where a fully seen object was
     measured short and flagged certain. Seed 519: the colour fit put the base part's end
     16 mm in (the depth fit had it right), and identification took the base for an
-    obstacle. Seed 582: two boundary crossings put a tool's camera-facing end 18 mm
+    obstacle; now the footprint that covers both is taken. Seed 582: two boundary crossings put a tool's camera-facing end 18 mm
     inside its top face, and the image fits, started there, kept it 7 mm short. Every
     object flagged certain is measured within 3 mm, every part is identified where it
     stands, and every tool is covered within 2 mm."""

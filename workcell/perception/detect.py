@@ -16,10 +16,10 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from workcell.camera import CameraModel, Frame
-from workcell.objects import SceneObject, canonical_box
+from workcell.objects import SceneObject, canonical_box, footprint_corners
 from workcell.poses import FloatVector
 from workcell.perception._errors import PerceptionError
-from workcell.perception.box_pixels import PixelIndices, dropped_pixels, fit_pixels, inside_box, own_pixels
+from workcell.perception.box_pixels import PixelIndices, dropped_pixels, fit_pixels, inside_box, own_pixels, to_box_frame
 from workcell.perception.colour_evidence import ColourRegion, colour_usable
 from workcell.perception.colour_fit import (
     COLOUR_STAGES,
@@ -468,6 +468,17 @@ def _fits_disagree(in_depth: np.ndarray, in_colour: np.ndarray) -> bool:
     return bool(np.any(change[[0, 1, 3, 4]] > _FITS_DISAGREE_M) or change[2] > _FITS_DISAGREE_RAD)
 
 
+def _covering_both(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """The footprint (x, y, yaw, length, width), shape (5,), at ``first``'s yaw that covers
+    both ``first`` and ``second`` (each such a footprint)."""
+    corners = np.vstack([footprint_corners(p[:2], math.degrees(p[2]), p[3:5]) for p in (first, second)])
+    local = to_box_frame(corners, first[:2], first[2])
+    low, high = local.min(axis=0), local.max(axis=0)
+    c, s = math.cos(first[2]), math.sin(first[2])
+    centre = first[:2] + np.array([[c, -s], [s, c]]) @ ((low + high) / 2)
+    return np.array([centre[0], centre[1], first[2], high[0] - low[0], high[1] - low[1]])
+
+
 def _refine_footprint(evidence, *, centre, yaw, length, width, height, table_z,
                       max_change=0.025, max_turn=math.radians(10), colour=None):
     """Centre (2,), yaw, length and width of a box of measured ``height``, refitted to
@@ -476,7 +487,7 @@ def _refine_footprint(evidence, *, centre, yaw, length, width, height, table_z,
     :func:`~workcell.perception.colour_fit.fit_box_to_colour`, and whether the
     colour fit held; kept as they are if the fit moves them more than ``max_change``
     (m) or ``max_turn`` (rad). Where the colour fit and the depth fit disagree beyond
-    their noise, the depth fit, converged, stands."""
+    their noise, the footprint at the colour's yaw that covers both."""
     start = np.array([centre[0], centre[1], yaw, length, width])
     free = np.ones(5, dtype=bool)
     # A start for the colour fit, which does the measuring: a few iterations suffice.
@@ -485,10 +496,8 @@ def _refine_footprint(evidence, *, centre, yaw, length, width, height, table_z,
     in_colour = None if colour is None else fit_box_to_colour(colour, pose, height=height, table_z=table_z, free=free)
     if in_colour is not None and _fits_disagree(pose, in_colour):
         # The colour image measures best, but not where it saw another edge than the
-        # depth did (a neighbour of like colour, a shadow): then depth alone, converged.
-        pose = fit_box_to_depth(evidence, start, height=height, table_z=table_z, free=free, softness=SOFTNESS_FREE,
-                                iterations=15)
-        in_colour = None
+        # depth did (a neighbour of like colour, a shadow): neither alone, both covered.
+        in_colour = _covering_both(in_colour, pose)
     if in_colour is not None:
         pose = in_colour
     change = np.abs(pose - start)
