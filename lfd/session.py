@@ -364,6 +364,8 @@ def converse(run: RunSession, collaborator: Collaborator, *, scenario, originals
             f"{' x '.join(f'{1000 * v:.0f}' for v in obstacle.size)} mm")
     for line in perceived_as_lines(scene):
         say(f"  {line}")
+    for note in scene.detections.warnings:
+        say(f"  perception: {note}")
     chosen = collaborator.choose_order(run.offered(), run.compose)
     run.choose(chosen)
     say(f"{clock.elapsed()} order {chosen.id}: {run.describe(chosen.order)}; adapting, planning and "

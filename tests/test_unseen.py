@@ -177,6 +177,27 @@ def test_lfd_run_asks_whether_the_space_behind_the_tool_is_clear_and_a_no_runs_n
     assert summary["stage"] == "declined" and "execution" not in summary
 
 
+def test_lfd_run_says_which_hidden_side_of_a_tool_it_took_farther_out(request, tmp_path, capsys, monkeypatch):
+    """The terminal lists what perception took farther out than it saw, beside the
+    obstacles, before the person chooses an order; adaptation then keeps clear of the
+    tool so reported (here it stands too near the right side part, and says so)."""
+    import io
+
+    shutil.copy(source_database(request), tmp_path / "lfd.db")
+    scenario = _with_tool(tmp_path, Obstacle("case", ObjectPose(xy=(0.92, -0.28), yaw_deg=10.0),
+                                             BoxShape((0.12, 0.05, 0.14))))
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("sys.stdin", io.StringIO("\nn\nn\n\n"))
+    status, out, err = run_lfd(["run", "--scenario", scenario], capsys)
+    assert "2 obstacle(s)" in out and "obstacle at (0.954, -0.257) m, 210 x 84 x 140 mm" in out, out[:3000]
+    lines = [line for line in out.splitlines() if line.startswith("  perception: the tool at x 0.880, y -0.296: its ")]
+    assert len(lines) == 3 and all("side is hidden from the camera; taken" in line for line in lines), out[:3000]
+    assert "+y side is hidden from the camera; taken 55 mm farther out, up to the object beside it" in lines[2]
+    assert out.index(lines[0]) < out.index("which order?")
+    assert status == 1 and "an obstacle (21 x 8 x 14 cm at x 0.954, y -0.257) is 16 mm from the pick object" in out
+    assert json.loads((tmp_path / "out" / "run.json").read_text())["stage"] == "refused"
+
+
 @pytest.mark.slow
 def test_a_tool_hidden_behind_a_taller_one_is_refused_not_struck(default_scenario, learned_model, originals):
     """``lfd evaluate --difficulty cluttered --scenes 100 --seed 1 --only 46``: a 22 cm
@@ -210,18 +231,30 @@ def _nearest(objects, xy):
     return min(objects, key=lambda o: float(np.linalg.norm(np.asarray(o.position[:2]) - xy)))
 
 
+def _with_tool(folder, tool: Obstacle):
+    """behind_a_tool.yaml with ``tool`` beside the toolbox, written to ``folder`` and
+    loaded (so checked as a user's scenario is: nothing intersects)."""
+    (x, y), size = tool.pose.xy, tool.shape.size
+    path = folder / f"{tool.name}_behind_the_toolbox.yaml"
+    path.write_text(BEHIND.read_text().replace(
+        "  - {name: toolbox,", f"  - {{name: {tool.name}, xy: [{x}, {y}], yaw_deg: {tool.pose.yaw_deg}, "
+                               f"size: [{size[0]}, {size[1]}, {size[2]}]}}\n  - {{name: toolbox,"))
+    return path
+
+
 @pytest.mark.parametrize("case, stopped_by", [
     # its near end in the toolbox's shadow, its far piece cut off by it and dropped
-    (Obstacle("case", ObjectPose(xy=(0.93, -0.30), yaw_deg=10.0), BoxShape((0.12, 0.05, 0.14))), "seen past"),
+    (Obstacle("case", ObjectPose(xy=(0.92, -0.28), yaw_deg=10.0), BoxShape((0.12, 0.05, 0.14))), "seen past"),
     # its near side hidden all the way to the toolbox
     (Obstacle("case", ObjectPose(xy=(0.97, -0.22), yaw_deg=10.0), BoxShape((0.10, 0.06, 0.20))), "another object"),
 ])
-def test_a_tool_measured_short_behind_the_toolbox_is_reported_as_far_as_it_may_reach(originals, case, stopped_by):
+def test_a_tool_measured_short_behind_the_toolbox_is_reported_as_far_as_it_may_reach(originals, case, stopped_by,
+                                                                                       tmp_path):
     """A tool standing partly in the toolbox's shadow is measured centimetres short on
     the hidden side (flagged uncertain). Reported, that side is pushed out until the
     depth image sees past it or it meets the toolbox: the report covers the tool within
     2 mm, says so, and the toolbox, seen whole, is reported as measured."""
-    scenario = replace(load_scenario(BEHIND), obstacles=(*load_scenario(BEHIND).obstacles, case))
+    scenario = load_scenario(_with_tool(tmp_path, case))
     measured, scene = _raw_and_reported(scenario, originals)
     assert len(measured) == len(scene.obstacles) == 2
     short = _nearest(measured, case.pose.xy)
@@ -233,7 +266,7 @@ def test_a_tool_measured_short_behind_the_toolbox_is_reported_as_far_as_it_may_r
     assert notes and all(f"x {short.position[0]:.3f}, y {short.position[1]:.3f}" in n for n in notes)
     ends = {"seen past": "to where the camera sees past it", "another object": "up to the object beside it"}
     assert any(ends[stopped_by] in n for n in notes), notes
-    toolbox_true = scenario.obstacles[0]
+    toolbox_true = scenario.obstacles[1]
     toolbox = _nearest(scene.obstacles, toolbox_true.pose.xy)
     assert np.allclose(toolbox.size, _nearest(measured, toolbox_true.pose.xy).size)
     assert _outside_by(toolbox_true, toolbox) <= 0.002

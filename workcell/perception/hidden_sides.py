@@ -42,7 +42,9 @@ _SEEN_PAST_PIXELS = 2  # seen past in this many pixels of a strip, the top face 
 # is about 2.5 mm at the table's 1.9 m; a strip 5 mm beyond a camera-facing top edge
 # shows the side face about 10 mm lower, which must count as the face's end).
 _SEEN_PAST_M = 0.008
-_SIDE_INSET = 0.2
+# m: what is left out at either end of a side's strip (a quarter at most), the most a
+# neighbouring side measured too far out was seen to be.
+_SIDE_INSET_M = 0.008
 _OVERLAP_TOLERANCE_M = 0.002  # m: perceived neighbours may overlap by their measurement error
 
 _SIDES = ("+x", "-x", "+y", "-y")
@@ -140,12 +142,13 @@ def _strip(offsets: NDArray[np.float64], axis: int, start: float, end: float, ax
 def _strip_points(offsets: NDArray[np.float64], axis: int, start: float, end: float, axes_w: NDArray[np.float64],
                   centre: NDArray[np.float64], top_z: float) -> NDArray[np.float64]:
     """World points (n, 3) over that strip at the top face's height ``top_z``: two lines
-    across it, a sample every :data:`_SAMPLE_SPACING_M` along the middle of the side
-    (:data:`_SIDE_INSET` of its length left out at either end: a neighbouring side
-    measured a few millimetres too far out would show the table past its corner)."""
+    across it, a sample every :data:`_SAMPLE_SPACING_M` along the side but
+    :data:`_SIDE_INSET_M` at either end (a neighbouring side measured a few millimetres
+    too far out would show the table past its corner)."""
     other = 1 - axis
     low, high = offsets[2 * other + 1], offsets[2 * other]
-    low, high = low + _SIDE_INSET * (high - low), high - _SIDE_INSET * (high - low)
+    inset = min(_SIDE_INSET_M, 0.25 * (high - low))
+    low, high = low + inset, high - inset
     along = np.linspace(low, high, max(2, int(math.ceil((high - low) / _SAMPLE_SPACING_M)) + 1))
     across = start + (end - start) * np.array([0.5, 1.0])
     a, b = np.meshgrid(across, along, indexing="ij")
