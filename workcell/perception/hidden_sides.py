@@ -98,11 +98,12 @@ def reach_hidden_sides(tool: DetectedObject, image: DepthImage, *,
             pushed, stopped_by, step = 0.0, "reach", STRIP_M
             while pushed < MAX_REACH_M - 1e-9:
                 start, end = offsets[index] + sign * pushed, offsets[index] + sign * (pushed + step)
-                strip = _strip(offsets, axis, start, end, axes_w, position[:2])
+                strip = _strip(offsets, axis, start, end, axes_w=axes_w, centre=position[:2])
                 if any(footprints_overlap(strip, f, _OVERLAP_TOLERANCE_M) for f in footprints):
                     stopped_by = "another object"
                     break
-                if _seen_past(_strip_points(offsets, axis, start, end, axes_w, position[:2], top_z), image):
+                if _seen_past(_strip_points(offsets, axis, start, end, axes_w=axes_w, centre=position[:2], top_z=top_z),
+                              image):
                     stopped_by = "seen past"
                     if step == STRIP_M:  # the face may end inside the strip: on in finer ones
                         step = FINE_STRIP_M
@@ -115,9 +116,9 @@ def reach_hidden_sides(tool: DetectedObject, image: DepthImage, *,
                 # A point maps to the pixel it falls in, whose ray through its centre may
                 # pass up to half a pixel beyond it: the face may reach that much farther.
                 # (A side seen in its first millimetre was measured: it stays.)
-                pushed += _half_pixel(image.camera, _strip_points(offsets, axis, offsets[index] + sign * pushed,
-                                                                  offsets[index] + sign * pushed, axes_w,
-                                                                  position[:2], top_z))
+                at = offsets[index] + sign * pushed
+                pushed += _half_pixel(image.camera, _strip_points(offsets, axis, at, at, axes_w=axes_w,
+                                                                  centre=position[:2], top_z=top_z))
             if pushed > 1e-9:
                 offsets[index] += sign * pushed
                 reached.append(ReachedSide(_SIDES[index], pushed, stopped_by))
@@ -128,7 +129,7 @@ def reach_hidden_sides(tool: DetectedObject, image: DepthImage, *,
     return replace(tool, position=np.array([centre[0], centre[1], position[2]]), size=grown), reached
 
 
-def _strip(offsets: NDArray[np.float64], axis: int, start: float, end: float, axes_w: NDArray[np.float64],
+def _strip(offsets: NDArray[np.float64], axis: int, start: float, end: float, *, axes_w: NDArray[np.float64],
            centre: NDArray[np.float64]) -> NDArray[np.float64]:
     """The footprint (4, 2), world, that the side of ``axis`` sweeps moving from ``start``
     to ``end`` (tool frame) on the rectangle ``offsets`` (+x, -x, +y, -y) about ``centre``."""
@@ -139,7 +140,7 @@ def _strip(offsets: NDArray[np.float64], axis: int, start: float, end: float, ax
     return centre + local @ axes_w.T
 
 
-def _strip_points(offsets: NDArray[np.float64], axis: int, start: float, end: float, axes_w: NDArray[np.float64],
+def _strip_points(offsets: NDArray[np.float64], axis: int, start: float, end: float, *, axes_w: NDArray[np.float64],
                   centre: NDArray[np.float64], top_z: float) -> NDArray[np.float64]:
     """World points (n, 3) over that strip at the top face's height ``top_z``: two lines
     across it, a sample every :data:`_SAMPLE_SPACING_M` along the side but
